@@ -1,0 +1,50 @@
+# The two commands of the README: `make demo` and `make test`. Everything else is a step of them.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+CONFIG ?=
+INSTALLED := $(VENV)/.installed
+EXTENSION := build/.extension
+GENERATED := $(wildcard generated/*.c generated/*.h)
+
+.PHONY: all setup generate build test demo bench lint example clean
+
+all: build
+
+setup: $(INSTALLED)
+
+$(INSTALLED): pyproject.toml setup.py
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev]'
+	@touch $@
+
+# Regenerate generated/ from the symbolic model (CONFIG=path/to/robot.toml for another robot).
+generate: $(INSTALLED)
+	$(BIN)/python -m codegen $(if $(CONFIG),--config $(CONFIG)) --out generated
+	$(BIN)/python -m runtime.build_ffi
+	@mkdir -p build && touch $(EXTENSION)
+
+# Compile the committed generated/ into the cffi extension.
+build: $(EXTENSION)
+
+$(EXTENSION): $(INSTALLED) $(GENERATED) runtime/build_ffi.py
+	$(BIN)/python -m runtime.build_ffi
+	@mkdir -p build && touch $@
+
+test: build
+	$(BIN)/python -m pytest -q
+
+demo: build
+	$(BIN)/python -m runtime demo $(if $(CONFIG),--config $(CONFIG))
+
+bench: build
+	$(BIN)/python -m runtime.bench
+
+example: build
+	$(MAKE) -C examples
+
+lint: $(INSTALLED)
+	$(BIN)/ruff check .
+
+clean:
+	rm -rf build runtime/_prm*.so runtime/_prm.c runtime/_prm.o results .cache

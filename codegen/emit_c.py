@@ -1,0 +1,143 @@
+"""Emit flat, branch-free C99 from a CasADi SX Function's instruction list.
+
+Each Function becomes one C function `void prm_k_<name>(inputs..., outputs...)` with dense,
+row-major arrays, scalar temporaries on the stack (their count is the Function's work size),
+no branches and no allocation. The scalar type is `prm_real` and every math call and literal
+goes through a macro of prm_real.h, so one source builds in double and in single precision.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass
+
+import casadi as ca
+
+
+class CodegenError(RuntimeError):
+    """The Function uses something the emitter cannot translate."""
+
+
+_BINARY = {ca.OP_ADD: "{} + {}", ca.OP_SUB: "{} - {}", ca.OP_MUL: "{} * {}", ca.OP_DIV: "{} / {}",
+           ca.OP_ATAN2: "PRM_ATAN2({}, {})"}
+_UNARY = {ca.OP_NEG: "-{}", ca.OP_SQ: "{0} * {0}", ca.OP_TWICE: "{0} + {0}",
+          ca.OP_INV: "PRM_LIT(1.0) / {}", ca.OP_SQRT: "PRM_SQRT({})", ca.OP_SIN: "PRM_SIN({})",
+          ca.OP_COS: "PRM_COS({})", ca.OP_TAN: "PRM_TAN({})", ca.OP_FABS: "PRM_FABS({})"}
+# Operation classes reported in the op-count comment.
+_CLASS = {ca.OP_ADD: "add", ca.OP_SUB: "add", ca.OP_NEG: "add", ca.OP_TWICE: "add",
+          ca.OP_MUL: "mul", ca.OP_SQ: "mul", ca.OP_DIV: "div", ca.OP_INV: "div",
+          ca.OP_SQRT: "sqrt", ca.OP_SIN: "trig", ca.OP_COS: "trig", ca.OP_TAN: "trig",
+          ca.OP_ATAN2: "trig", ca.OP_FABS: "add"}
+
+
+@dataclass(frozen=True)
+class Port:
+    name: str
+    rows: int
+    cols: int
+
+    @property
+    def size(self) -> int:
+        return self.rows * self.cols
+
+    def describe(self) -> str:
+        shape = f"{self.rows}" if self.cols == 1 else f"{self.rows}x{self.cols} row-major"
+        return f"{self.name}[{self.size}] ({shape})"
+
+
+@dataclass(frozen=True)
+class Kernel:
+    name: str  # C name
+    inputs: tuple[Port, ...]
+    outputs: tuple[Port, ...]
+    ops: Counter
+    n_temps: int
+    declaration: str
+    definition: str
+
+    @property
+    def op_total(self) -> int:
+        return sum(self.ops.values())
+
+
+def c_literal(value: float) -> str:
+    if not math.isfinite(value):
+        raise CodegenError(f"non-finite constant {value!r} in the expression graph")
+    text = repr(float(value))  # shortest string that round-trips
+    return f"PRM_LIT({text})"
+
+
+def _ports(f: ca.Function, inputs: bool) -> tuple[Port, ...]:
+    n = f.n_in() if inputs else f.n_out()
+    name = f.name_in if inputs else f.name_out
+    sp = f.sparsity_in if inputs else f.sparsity_out
+    return tuple(Port(name(i), sp(i).size1(), sp(i).size2()) for i in range(n))
+
+
+def _row_major(sp: ca.Sparsity) -> list[int]:
+    """Row-major dense index of each structural non-zero (CasADi stores column-major)."""
+    rows, cols = sp.get_triplet()
+    return [r * sp.size2() + c for r, c in zip(rows, cols)]
+
+
+def emit_kernel(f: ca.Function, prefix: str = "prm_k_") -> Kernel:
+    """Translate one SX Function into a C kernel."""
+    if not f.is_a("SXFunction"):
+        raise CodegenError(f"{f.name()}: only SX Functions can be emitted")
+    inputs, outputs = _ports(f, True), _ports(f, False)
+    in_index = [_row_major(f.sparsity_in(i)) for i in range(f.n_in())]
+    out_index = [_row_major(f.sparsity_out(i)) for i in range(f.n_out())]
+    for i, port in enumerate(inputs):
+        if len(in_index[i]) != port.size:
+            raise CodegenError(f"{f.name()}: input {port.name} must be dense")
+
+    lines: list[str] = []
+    ops: Counter = Counter()
+    written = [set() for _ in outputs]
+    used = set()
+    for k in range(f.n_instructions()):
+        op = f.instruction_id(k)
+        args = f.instruction_input(k)
+        res = f.instruction_output(k)
+        if op == ca.OP_INPUT:
+            i, nz = args
+            lines.append(f"w{res[0]} = {inputs[i].name}[{in_index[i][nz]}];")
+        elif op == ca.OP_OUTPUT:
+            i, nz = res
+            lines.append(f"{outputs[i].name}[{out_index[i][nz]}] = w{args[0]};")
+            written[i].add(out_index[i][nz])
+        elif op == ca.OP_CONST:
+            lines.append(f"w{res[0]} = {c_literal(f.instruction_constant(k))};")
+        elif op in _BINARY:
+            lines.append(f"w{res[0]} = " + _BINARY[op].format(f"w{args[0]}", f"w{args[1]}") + ";")
+            ops[_CLASS[op]] += 1
+        elif op in _UNARY:
+            lines.append(f"w{res[0]} = " + _UNARY[op].format(f"w{args[0]}") + ";")
+            ops[_CLASS[op]] += 1
+        else:
+            raise CodegenError(f"{f.name()}: unsupported operation code {op}")
+        used.update(res if op != ca.OP_OUTPUT else args)
+    # Structural zeros of the outputs are written too: every output array is dense.
+    for i, port in enumerate(outputs):
+        for j in range(port.size):
+            if j not in written[i]:
+                lines.append(f"{port.name}[{j}] = PRM_LIT(0.0);")
+
+    n_temps = max((int(w) for w in used), default=-1) + 1
+    name = prefix + f.name()
+    params = [f"const prm_real *restrict {p.name}" for p in inputs]
+    params += [f"prm_real *restrict {p.name}" for p in outputs]
+    signature = f"void {name}({', '.join(params)})"
+    summary = ", ".join(f"{cls} {ops[cls]}" for cls in ("add", "mul", "div", "sqrt", "trig")
+                        if ops[cls])
+    doc = (f"/* {f.name()}: " + ", ".join(p.describe() for p in inputs) + " -> "
+           + ", ".join(p.describe() for p in outputs) + "\n"
+           + f" * ops: {sum(ops.values())} ({summary}); temporaries: {n_temps} */")
+    body = []
+    for start in range(0, n_temps, 10):
+        names = ", ".join(f"w{j}" for j in range(start, min(start + 10, n_temps)))
+        body.append(f"  prm_real {names};")
+    body += [f"  {line}" for line in lines]
+    definition = f"{doc}\n{signature}\n{{\n" + "\n".join(body) + "\n}\n"
+    return Kernel(name, inputs, outputs, ops, n_temps, f"{doc}\n{signature};\n", definition)

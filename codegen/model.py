@@ -1,0 +1,250 @@
+"""Symbolic model of the 2RPU-2SPR manipulator in CasADi SX (MODEL.md sections 1-5).
+
+Everything is built from the kinematic chain; every time derivative of a Jacobian is a
+directional derivative along Xdot (automatic differentiation), never derived by hand.
+`build_model(cfg)` returns a SymbolicModel holding the expressions and one named
+`casadi.Function` per output group.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from robotconfig import BODY_NAMES, N_THETA, RobotConfig
+
+N_X = 3  # task coordinates [z, alpha, beta]
+N_Q = 4  # actuated limb lengths
+LIMB_ANGLES = (0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi)
+RPU_LIMBS = (1, 3)  # 0-based: limbs 2 and 4 (phi = 90, 270 deg)
+FK_ITERATIONS = 12  # unrolled Gauss-Newton steps of the symbolic forward kinematics
+
+
+def rot_x(a: ca.SX) -> ca.SX:
+    c, s = ca.cos(a), ca.sin(a)
+    return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, c, -s), ca.horzcat(0, s, c))
+
+
+def rot_y(b: ca.SX) -> ca.SX:
+    c, s = ca.cos(b), ca.sin(b)
+    return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
+
+
+def skew(w: ca.SX) -> ca.SX:
+    return ca.vertcat(
+        ca.horzcat(0, -w[2], w[1]), ca.horzcat(w[2], 0, -w[0]), ca.horzcat(-w[1], w[0], 0)
+    )
+
+
+def time_derivative(A: ca.SX, X: ca.SX, Xdot: ca.SX) -> ca.SX:
+    """dA/dt = sum_k dA/dX_k Xdot_k, by forward-mode AD."""
+    return ca.reshape(ca.jtimes(ca.vec(A), X, Xdot), A.shape[0], A.shape[1])
+
+
+def angular_velocity_jacobian(Rb: ca.SX, X: ca.SX) -> ca.SX:
+    """J_w with w = J_w Xdot, from the exact relation [w x] = Rdot R^T."""
+    cols = []
+    for k in range(X.shape[0]):
+        W = ca.jacobian(ca.vec(Rb), X[k])
+        W = ca.reshape(W, 3, 3) @ Rb.T
+        cols.append(ca.vertcat(W[2, 1], W[0, 2], W[1, 0]))
+    return ca.horzcat(*cols)
+
+
+def inv3(A: ca.SX) -> ca.SX:
+    """Inverse of a 3x3 matrix by its adjugate (branch-free; callers check conditioning)."""
+    a, b, c = A[0, 0], A[0, 1], A[0, 2]
+    d, e, f = A[1, 0], A[1, 1], A[1, 2]
+    g, h, i = A[2, 0], A[2, 1], A[2, 2]
+    co = ca.vertcat(
+        ca.horzcat(e * i - f * h, c * h - b * i, b * f - c * e),
+        ca.horzcat(f * g - d * i, a * i - c * g, c * d - a * f),
+        ca.horzcat(d * h - e * g, b * g - a * h, a * e - b * d),
+    )
+    det = a * co[0, 0] + b * co[1, 0] + c * co[2, 0]
+    return co / det
+
+
+@dataclass
+class Body:
+    """One rigid body's kinematics: centre of mass, orientation and their Jacobians."""
+
+    name: str
+    r: ca.SX  # centre of mass in the fixed frame
+    R: ca.SX  # orientation (columns: body axes)
+    Jv: ca.SX  # d r / d X
+    Jw: ca.SX  # angular velocity Jacobian
+    m: ca.SX  # mass (symbol, from theta)
+    I_body: ca.SX  # principal inertias (symbols, from theta)
+
+    def inertia_world(self) -> ca.SX:
+        return self.R @ ca.diag(self.I_body) @ self.R.T
+
+
+@dataclass
+class SymbolicModel:
+    """Symbols, intermediate expressions and the named Functions of the model."""
+
+    cfg: RobotConfig
+    X: ca.SX
+    Xdot: ca.SX
+    theta: ca.SX
+    wrench: ca.SX
+    p: ca.SX
+    R: ca.SX
+    q: ca.SX
+    s: ca.SX  # 4x3, rows are the unit limb vectors s_i
+    J_p: ca.SX
+    J_q: ca.SX
+    J0: ca.SX
+    bodies: list[Body]
+    M: ca.SX
+    C: ca.SX
+    N: ca.SX
+    functions: dict[str, ca.Function] = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> ca.Function:
+        return self.functions[name]
+
+
+def _kinematics(cfg: RobotConfig, X: ca.SX):
+    g = cfg.geometry
+    z, alpha, beta = X[0], X[1], X[2]
+    R = rot_x(alpha) @ rot_y(beta)
+    p = ca.vertcat(0, -z * ca.tan(alpha), z)
+    b, a, L, d, s = [], [], [], [], []
+    for phi in LIMB_ANGLES:
+        u = np.array([np.cos(phi), np.sin(phi), 0.0])
+        u[np.abs(u) < 1e-15] = 0.0  # exact zeros keep the expressions sparse
+        b_i = ca.DM(g.r_b * u)
+        a_i = R @ ca.DM(g.r_a * u)
+        L_i = p + a_i - b_i
+        d_i = ca.norm_2(L_i)
+        b.append(b_i)
+        a.append(a_i)
+        L.append(L_i)
+        d.append(d_i)
+        s.append(L_i / d_i)
+    return R, p, b, a, d, s
+
+
+def build_model(cfg: RobotConfig) -> SymbolicModel:
+    """Build every expression and Function of the model for one robot configuration."""
+    g = cfg.geometry
+    X = ca.SX.sym("X", N_X)
+    Xdot = ca.SX.sym("Xdot", N_X)
+    theta = ca.SX.sym("theta", N_THETA)
+    wrench = ca.SX.sym("wrench", 6)  # external [f_e; n_e] on the platform
+
+    R, p, b, a, d, s = _kinematics(cfg, X)
+    q = ca.vertcat(*d)
+
+    J_vp = ca.jacobian(p, X)
+    J_wp = angular_velocity_jacobian(R, X)
+    J_p = ca.vertcat(J_vp, J_wp)
+    J_q = ca.vertcat(*[ca.horzcat(s_i.T, ca.cross(a_i, s_i).T) for a_i, s_i in zip(a, s)])
+    J0 = J_q @ J_p
+
+    # Nine bodies: platform, then lower/upper sublimb of each limb.
+    params = [theta[4 * k: 4 * k + 4] for k in range(len(BODY_NAMES))]
+    v_axis = R[:, 1]
+    x_axis = ca.DM([1.0, 0.0, 0.0])
+    frames = [(BODY_NAMES[0], p, R)]
+    for i in range(N_Q):
+        if i in RPU_LIMBS:
+            x_i = x_axis
+            y_i = ca.cross(s[i], x_i)
+        else:
+            y_i = v_axis
+            x_i = ca.cross(y_i, s[i])
+        R_i = ca.horzcat(x_i, y_i, s[i])
+        frames.append((BODY_NAMES[1 + 2 * i], b[i] + g.e1 * s[i], R_i))
+        frames.append((BODY_NAMES[2 + 2 * i], b[i] + (d[i] - g.e2) * s[i], R_i))
+    bodies = [
+        Body(name, r, Rb, ca.jacobian(r, X), angular_velocity_jacobian(Rb, X),
+             params[k][0], params[k][1:4])
+        for k, (name, r, Rb) in enumerate(frames)
+    ]
+
+    gravity = ca.DM(g.gravity)
+    M = ca.SX.zeros(N_X, N_X)
+    C = ca.SX.zeros(N_X, N_X)
+    N = -J_p.T @ wrench
+    V = ca.SX(0)
+    for body in bodies:
+        inertia = body.inertia_world()
+        w = body.Jw @ Xdot
+        M += body.m * body.Jv.T @ body.Jv + body.Jw.T @ inertia @ body.Jw
+        C += body.m * body.Jv.T @ time_derivative(body.Jv, X, Xdot)
+        C += body.Jw.T @ (inertia @ time_derivative(body.Jw, X, Xdot)
+                          + skew(w) @ inertia @ body.Jw)
+        N -= body.m * body.Jv.T @ gravity
+        V -= body.m * ca.dot(gravity, body.r)
+    T = 0.5 * ca.dot(Xdot, M @ Xdot)
+
+    model = SymbolicModel(cfg, X, Xdot, theta, wrench, p, R, q, ca.horzcat(*s).T,
+                          J_p, J_q, J0, bodies, M, C, N)
+    _add_functions(model, V=V, T=T)
+    return model
+
+
+def _add_functions(m: SymbolicModel, *, V: ca.SX, T: ca.SX) -> None:
+    X, Xdot, theta, wrench = m.X, m.Xdot, m.theta, m.wrench
+    F_X = ca.SX.sym("F_X", N_X)
+    Xdot_r = ca.SX.sym("Xdot_r", N_X)
+    Xddot_r = ca.SX.sym("Xddot_r", N_X)
+    Rm = ca.SX.sym("R", 3, 3)
+    z = ca.SX.sym("z")
+    q_in = ca.SX.sym("q", N_Q)
+    X0 = ca.SX.sym("X0", N_X)
+
+    h = m.C @ Xdot + m.N  # bias forces
+    Minv = inv3(m.M)
+    Xddot = Minv @ (F_X - h)
+
+    gram = m.J0.T @ m.J0
+    gram_inv = inv3(gram)
+    tau = m.J0 @ gram_inv @ F_X
+    # Frobenius-norm condition estimate, an upper bound on the 2-norm condition number.
+    cond = ca.norm_fro(gram) * ca.norm_fro(gram_inv)
+
+    # Y is exact: the expression is linear in theta, so its Jacobian is the regressor.
+    zero_wrench = ca.DM.zeros(6)
+    tau_model = (m.M @ Xddot_r + m.C @ Xdot_r
+                 + ca.substitute(m.N, wrench, zero_wrench))
+    Y = ca.jacobian(tau_model, theta)
+    Y = ca.substitute(Y, theta, ca.DM.zeros(N_THETA))  # theta-free; removes dead references
+
+    pose = ca.vertcat(z, ca.atan2(Rm[2, 1], Rm[1, 1]), ca.atan2(Rm[0, 2], Rm[0, 0]))
+
+    # Forward kinematics: Gauss-Newton on q(X) = q, unrolled (branch-free, fixed steps).
+    ik = ca.Function("ik_tmp", [X], [m.q, m.J0])
+    Xk = X0
+    for _ in range(FK_ITERATIONS):
+        qk, Jk = ik(Xk)
+        Xk = Xk + ca.solve(Jk.T @ Jk, Jk.T @ (q_in - qk))
+
+    opts = {"cse": True}
+
+    def fn(name, ins, in_names, outs, out_names):
+        m.functions[name] = ca.Function(name, ins, outs, in_names, out_names, opts)
+
+    fn("inverse_kinematics", [X], ["X"], [m.q, m.s], ["q", "s"])
+    fn("platform_jacobian", [X], ["X"], [m.J_p], ["J_p"])
+    fn("joint_jacobian", [X], ["X"], [m.J_q], ["J_q"])
+    fn("jacobian", [X], ["X"], [m.J0], ["J0"])
+    fn("jacobian_dot_times_xdot", [X, Xdot], ["X", "Xdot"],
+       [ca.jtimes(m.J0 @ Xdot, X, Xdot)], ["Jdot0_Xdot"])
+    fn("mass_matrix", [X, theta], ["X", "theta"], [m.M], ["M"])
+    fn("coriolis", [X, Xdot, theta], ["X", "Xdot", "theta"], [m.C], ["C"])
+    fn("gravity", [X, theta, wrench], ["X", "theta", "wrench"], [m.N], ["N"])
+    fn("bias", [X, Xdot, theta, wrench], ["X", "Xdot", "theta", "wrench"], [h], ["h"])
+    fn("forward_dynamics", [X, Xdot, F_X, theta, wrench],
+       ["X", "Xdot", "F_X", "theta", "wrench"], [Xddot], ["Xddot"])
+    fn("regressor", [X, Xdot, Xdot_r, Xddot_r], ["X", "Xdot", "Xdot_r", "Xddot_r"], [Y], ["Y"])
+    fn("actuator_forces", [X, F_X], ["X", "F_X"], [tau, cond], ["tau_a", "cond"])
+    fn("pose_from_rotation", [Rm, z], ["R", "z"], [pose], ["X"])
+    fn("energy", [X, Xdot, theta], ["X", "Xdot", "theta"], [T, V], ["T", "V"])
+    fn("forward_kinematics", [q_in, X0], ["q", "X0"], [Xk], ["X"])

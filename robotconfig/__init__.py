@@ -1,0 +1,297 @@
+"""Robot, controller and scenario settings, read from TOML into frozen dataclasses.
+
+This is the first stage of the data flow (config -> codegen -> generated -> runtime); it depends
+on nothing but the standard library and numpy.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+DEFAULT_CONFIG = Path(__file__).with_name("robot.toml")
+
+#: Bodies in the order that fixes the parameter vector Theta (MODEL.md section 3).
+BODY_NAMES = (
+    "platform",
+    "lower_1", "upper_1", "lower_2", "upper_2",
+    "lower_3", "upper_3", "lower_4", "upper_4",
+)
+PARAMS_PER_BODY = ("m", "Ixx", "Iyy", "Izz")
+N_THETA = len(BODY_NAMES) * len(PARAMS_PER_BODY)
+THETA_NAMES = tuple(f"{p}_{b}" for b in BODY_NAMES for p in PARAMS_PER_BODY)
+
+VARIANTS = ("smc", "high_gain", "high_frequency")
+EPSDDOT_MODES = ("backward_difference", "zero")
+
+
+class ConfigError(ValueError):
+    """A configuration value is missing or invalid; the message names file, key and value."""
+
+
+@dataclass(frozen=True)
+class Body:
+    mass: float
+    inertia: tuple[float, float, float]  # principal Ixx, Iyy, Izz at the centre of mass
+
+
+@dataclass(frozen=True)
+class Geometry:
+    r_a: float
+    r_b: float
+    e1: float
+    e2: float
+    gravity: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Limits:
+    alpha_max: float
+    cond_max: float
+    stroke: tuple[float, float]  # actuator stroke: limb length range (m)
+    fk_tolerance: float
+    fk_residual_max: float
+    fk_max_iterations: int
+
+
+@dataclass(frozen=True)
+class ControllerGains:
+    variant: str
+    P: tuple[float, float, float]
+    Q: tuple[float, float, float]
+    K: tuple[float, float, float]
+    Lambda: tuple[float, float, float]
+    rho: float
+    delta: float
+    Gamma: tuple[float, ...]  # 36 values, parameter order of THETA_NAMES
+    epsddot: str
+    smc_s_min: float
+
+
+@dataclass(frozen=True)
+class Simulation:
+    duration: float
+    period: float
+    noise: float
+    seed: int
+    initial_offset: tuple[float, float, float]
+    theta_hat_scale: float
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    offset: tuple[float, float, float]
+    amplitude: tuple[float, float, float]
+    omega: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    geometry: Geometry
+    platform: Body
+    lower: Body
+    upper: Body
+    limits: Limits
+    controller: ControllerGains
+    simulation: Simulation
+    trajectory: Trajectory
+    source: str = "<defaults>"
+
+    def bodies(self) -> tuple[Body, ...]:
+        """The nine bodies in the order of BODY_NAMES."""
+        return (self.platform,) + (self.lower, self.upper) * 4
+
+    def theta(self) -> np.ndarray:
+        """True inertial parameters Theta (36,), order of THETA_NAMES."""
+        return np.array([v for b in self.bodies() for v in (b.mass, *b.inertia)], dtype=float)
+
+    def geometry_hash(self) -> str:
+        """Digest of everything the generated C bakes in (geometry and gravity)."""
+        g = self.geometry
+        text = repr((g.r_a, g.r_b, g.e1, g.e2, g.gravity))
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def model_hash(self) -> str:
+        """Digest of geometry and inertial parameters (the dynamic model)."""
+        text = repr((self.geometry_hash(), tuple(self.theta())))
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+class _Reader:
+    """Reads typed values out of the parsed TOML, with errors naming file, key and value."""
+
+    def __init__(self, data: dict[str, Any], source: str):
+        self.data = data
+        self.source = source
+
+    def fail(self, key: str, value: Any, why: str) -> ConfigError:
+        return ConfigError(f"{self.source}: [{key}] = {value!r}: {why}")
+
+    def raw(self, key: str) -> Any:
+        node: Any = self.data
+        for part in key.split("."):
+            if not isinstance(node, dict) or part not in node:
+                raise ConfigError(f"{self.source}: missing key [{key}]")
+            node = node[part]
+        return node
+
+    def number(self, key: str, *, positive: bool = False, nonnegative: bool = False) -> float:
+        value = self.raw(key)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(key, value, "expected a number")
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.fail(key, value, "must be finite")
+        if positive and value <= 0:
+            raise self.fail(key, value, "must be positive")
+        if nonnegative and value < 0:
+            raise self.fail(key, value, "must not be negative")
+        return value
+
+    def integer(self, key: str, *, minimum: int) -> int:
+        value = self.raw(key)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.fail(key, value, "expected an integer")
+        if value < minimum:
+            raise self.fail(key, value, f"must be at least {minimum}")
+        return value
+
+    def vector(self, key: str, n: int | tuple[int, ...], **kw: bool) -> tuple[float, ...]:
+        value = self.raw(key)
+        sizes = (n,) if isinstance(n, int) else n
+        if not isinstance(value, list) or len(value) not in sizes:
+            want = " or ".join(str(s) for s in sizes)
+            raise self.fail(key, value, f"expected a list of {want} numbers")
+        out = []
+        for i, v in enumerate(value):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise self.fail(key, value, f"element {i} ({v!r}) is not a finite number")
+            if kw.get("positive") and v <= 0:
+                raise self.fail(key, value, f"element {i} ({v!r}) must be positive")
+            if kw.get("nonnegative") and v < 0:
+                raise self.fail(key, value, f"element {i} ({v!r}) must not be negative")
+            out.append(float(v))
+        return tuple(out)
+
+    def choice(self, key: str, options: tuple[str, ...]) -> str:
+        value = self.raw(key)
+        if value not in options:
+            raise self.fail(key, value, f"expected one of {', '.join(options)}")
+        return value
+
+
+def _body(r: _Reader, name: str) -> Body:
+    key = f"bodies.{name}"
+    mass = r.number(f"{key}.mass", positive=True)
+    inertia = r.vector(f"{key}.inertia", 3, positive=True)
+    a, b, c = inertia
+    # Principal inertias of a real body satisfy the triangle inequality.
+    if a + b < c or b + c < a or a + c < b:
+        raise r.fail(f"{key}.inertia", list(inertia),
+                     "principal inertias violate the triangle inequality")
+    return Body(mass, inertia)  # type: ignore[arg-type]
+
+
+def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
+    """Build and validate a RobotConfig from parsed TOML data."""
+    r = _Reader(data, source)
+    geometry = Geometry(
+        r_a=r.number("geometry.r_a", positive=True),
+        r_b=r.number("geometry.r_b", positive=True),
+        e1=r.number("geometry.e1", positive=True),
+        e2=r.number("geometry.e2", positive=True),
+        gravity=r.vector("geometry.gravity", 3),  # type: ignore[arg-type]
+    )
+    if geometry.r_a >= geometry.r_b:
+        raise r.fail("geometry.r_a", geometry.r_a,
+                     f"must be smaller than geometry.r_b = {geometry.r_b}")
+    limits = Limits(
+        alpha_max=r.number("limits.alpha_max", positive=True),
+        cond_max=r.number("limits.cond_max", positive=True),
+        stroke=r.vector("limits.stroke", 2, positive=True),  # type: ignore[arg-type]
+        fk_tolerance=r.number("limits.fk_tolerance", positive=True),
+        fk_residual_max=r.number("limits.fk_residual_max", positive=True),
+        fk_max_iterations=r.integer("limits.fk_max_iterations", minimum=1),
+    )
+    if limits.alpha_max >= math.pi / 2:
+        raise r.fail("limits.alpha_max", limits.alpha_max, "must be below pi/2")
+    if limits.stroke[0] >= limits.stroke[1]:
+        raise r.fail("limits.stroke", list(limits.stroke), "expected [min, max] with min < max")
+    if limits.cond_max <= 1:
+        raise r.fail("limits.cond_max", limits.cond_max, "must be greater than 1")
+
+    gamma = r.vector("controller.Gamma", (4, N_THETA), nonnegative=True)
+    if len(gamma) == 4:
+        gamma = gamma * len(BODY_NAMES)
+    controller = ControllerGains(
+        variant=r.choice("controller.variant", VARIANTS),
+        P=r.vector("controller.P", 3, nonnegative=True),  # type: ignore[arg-type]
+        Q=r.vector("controller.Q", 3, nonnegative=True),  # type: ignore[arg-type]
+        K=r.vector("controller.K", 3, positive=True),  # type: ignore[arg-type]
+        Lambda=r.vector("controller.Lambda", 3, positive=True),  # type: ignore[arg-type]
+        rho=r.number("controller.rho", nonnegative=True),
+        delta=r.number("controller.delta", nonnegative=True),
+        Gamma=gamma,
+        epsddot=r.choice("controller.epsddot", EPSDDOT_MODES),
+        smc_s_min=r.number("controller.smc_s_min", positive=True),
+    )
+    simulation = Simulation(
+        duration=r.number("simulation.duration", positive=True),
+        period=r.number("simulation.period", positive=True),
+        noise=r.number("simulation.noise", nonnegative=True),
+        seed=r.integer("simulation.seed", minimum=0),
+        initial_offset=r.vector("simulation.initial_offset", 3),  # type: ignore[arg-type]
+        theta_hat_scale=r.number("simulation.theta_hat_scale", positive=True),
+    )
+    if simulation.period > simulation.duration:
+        raise r.fail("simulation.period", simulation.period,
+                     f"must not exceed simulation.duration = {simulation.duration}")
+    trajectory = Trajectory(
+        offset=r.vector("trajectory.offset", 3),  # type: ignore[arg-type]
+        amplitude=r.vector("trajectory.amplitude", 3),  # type: ignore[arg-type]
+        omega=r.vector("trajectory.omega", 3, nonnegative=True),  # type: ignore[arg-type]
+    )
+    return RobotConfig(
+        geometry=geometry,
+        platform=_body(r, "platform"),
+        lower=_body(r, "lower"),
+        upper=_body(r, "upper"),
+        limits=limits,
+        controller=controller,
+        simulation=simulation,
+        trajectory=trajectory,
+        source=source,
+    )
+
+
+def load(path: str | Path | None = None) -> RobotConfig:
+    """Load and validate a TOML configuration (default: the paper's robot)."""
+    path = Path(path) if path is not None else DEFAULT_CONFIG
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read configuration: {exc.strerror}") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
+    return from_dict(data, str(path))
+
+
+def load_dict(path: str | Path | None = None) -> dict[str, Any]:
+    """The raw parsed TOML of a configuration file (for tests and tools that edit it)."""
+    path = Path(path) if path is not None else DEFAULT_CONFIG
+    return tomllib.loads(Path(path).read_text())
+
+
+__all__ = [
+    "BODY_NAMES", "PARAMS_PER_BODY", "N_THETA", "THETA_NAMES", "VARIANTS", "EPSDDOT_MODES",
+    "ConfigError", "Body", "Geometry", "Limits", "ControllerGains", "Simulation", "Trajectory",
+    "RobotConfig", "DEFAULT_CONFIG", "from_dict", "load", "load_dict",
+]

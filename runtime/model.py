@@ -1,0 +1,267 @@
+"""`Model`: the compiled kinematics and dynamics, numpy in and out.
+
+Every method takes one state (e.g. X of shape (3,)) or a batch (shape (n, 3)); a batch is
+looped in C. Inputs are checked for shape and dtype here and for finiteness and validity in
+C; any failure raises `ModelError` (a ValueError) naming the argument, the row and the value.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import robotconfig
+from robotconfig import N_THETA, RobotConfig
+
+from ._lib import ffi, lib
+
+STATUS = {
+    0: "PRM_OK", 1: "PRM_ERR_NULL", 2: "PRM_ERR_NONFINITE", 3: "PRM_ERR_SINGULAR_ALPHA",
+    4: "PRM_ERR_ILL_CONDITIONED", 5: "PRM_ERR_NO_CONVERGENCE", 6: "PRM_ERR_STROKE",
+    7: "PRM_ERR_DOMAIN", 8: "PRM_ERR_NONFINITE_OUTPUT",
+}
+
+
+class ModelError(ValueError):
+    """A runtime call failed: `status` is the C status code, `row` the failing batch row."""
+
+    def __init__(self, message: str, status: int = 0, row: int | None = None):
+        super().__init__(message)
+        self.status = status
+        self.status_name = STATUS.get(status, "unknown")
+        self.row = row
+
+
+def _array(value: Any, name: str, shape: tuple[int, ...]) -> tuple[np.ndarray, int, bool]:
+    """(C-contiguous float64 array of shape (n, *shape), n, was a single state)."""
+    a = np.asarray(value)
+    if a.dtype != np.float64:
+        if a.dtype.kind not in "iuf":
+            raise ModelError(f"{name}: expected real numbers, got dtype {a.dtype} ({value!r})")
+        a = a.astype(np.float64)
+    if a.shape == shape:
+        return np.ascontiguousarray(a).reshape((1,) + shape), 1, True
+    if a.ndim == len(shape) + 1 and a.shape[1:] == shape:
+        return np.ascontiguousarray(a), a.shape[0], False
+    want = ", ".join(str(s) for s in shape)
+    raise ModelError(f"{name}: expected shape ({want}) or (n, {want}), got {a.shape}")
+
+
+class Model:
+    """The manipulator model compiled from generated/, with the parameters of a configuration.
+
+    The geometry is compiled into the C code; the configuration passed here must have the
+    same geometry (regenerate with `make generate CONFIG=...` otherwise). Inertial parameters
+    and validity limits are taken from the configuration at run time.
+    """
+
+    def __init__(self, config: RobotConfig | str | Path | None = None):
+        cfg = config if isinstance(config, RobotConfig) else robotconfig.load(config)
+        compiled = ffi.string(lib.prm_binding_geometry_hash()).decode()
+        if compiled != cfg.geometry_hash():
+            raise robotconfig.ConfigError(
+                f"{cfg.source}: geometry hash {cfg.geometry_hash()} differs from the compiled "
+                f"runtime's {compiled}: run `make generate CONFIG={cfg.source}`"
+            )
+        self.config = cfg
+        self.theta = cfg.theta()
+        self._c = ffi.new("prm_model *")
+        self._c.theta = list(self.theta)
+        lim = cfg.limits
+        self._c.limits.alpha_max = lim.alpha_max
+        self._c.limits.cond_max = lim.cond_max
+        self._c.limits.stroke_min, self._c.limits.stroke_max = lim.stroke
+        self._c.limits.fk_tolerance = lim.fk_tolerance
+        self._c.limits.fk_residual_max = lim.fk_residual_max
+        self._c.limits.fk_max_iterations = lim.fk_max_iterations
+        self._failed = ffi.new("long *")
+
+    @property
+    def c_model(self) -> Any:
+        """The cffi `prm_model *` (for callers of the C API through this binding)."""
+        return self._c
+
+    # -- plumbing ------------------------------------------------------------------------
+
+    def _rows(self, args: dict[str, tuple[Any, tuple[int, ...]]]):
+        arrays, sizes = {}, {}
+        for name, (value, shape) in args.items():
+            a, m, one = _array(value, name, shape)
+            arrays[name] = a
+            if not one:
+                sizes[name] = m
+        if len(set(sizes.values())) > 1:
+            raise ModelError(f"batch sizes differ: {sizes}")
+        n = next(iter(sizes.values()), 1)
+        for name, a in arrays.items():  # a single state broadcasts over a batch
+            if a.shape[0] != n:
+                arrays[name] = np.ascontiguousarray(np.broadcast_to(a, (n,) + a.shape[1:]))
+        return arrays, n, not sizes
+
+    def _shared(self, value: Any, name: str, size: int):
+        if value is None:
+            return ffi.NULL, None
+        a, n, one = _array(value, name, (size,))
+        if not one:
+            raise ModelError(f"{name}: expected shape ({size},), got {np.shape(value)}")
+        return ffi.from_buffer("double[]", a), a
+
+    def _call(self, fname: str, rows: dict[str, np.ndarray], n: int, shared: list,
+              outputs: list[np.ndarray], scalars: tuple = (), extra: dict | None = None):
+        ptrs = [ffi.from_buffer("double[]", a) for a in rows.values()]
+        ptrs += [ffi.from_buffer("double[]", s) for s in scalars]
+        ptrs += [p for p, _ in shared]
+        ptrs += [ffi.from_buffer("double[]", o) for o in outputs]
+        status = getattr(lib, "prm_batch_" + fname)(self._c, n, *ptrs, self._failed)
+        if status != 0:
+            row = int(self._failed[0])
+            values = {k: v[row] for k, v in rows.items()}
+            values.update(extra or {})
+            values.update({k: v for k, (_, v) in zip(("theta", "wrench"), shared)
+                           if v is not None})
+            raise ModelError(self._explain(fname, status, row, values), status, row)
+
+    def _explain(self, fname: str, status: int, row: int, values: dict[str, Any]) -> str:
+        where = f"{fname}: row {row}: " if row >= 0 else f"{fname}: "
+        text = ffi.string(lib.prm_status_string(status)).decode()
+        if status == 2:
+            bad = [k for k, v in values.items() if not np.all(np.isfinite(v))]
+            detail = ", ".join(f"{k} = {np.asarray(values[k]).tolist()}" for k in bad)
+        elif status == 3 and "X" in values:
+            detail = (f"X = {values['X'].tolist()}: |alpha| = {abs(values['X'][1])!r} >= "
+                      f"alpha_max = {self.config.limits.alpha_max!r}")
+        elif status == 6:
+            lo, hi = self.config.limits.stroke
+            detail = ", ".join(f"{k} = {np.asarray(v).tolist()}" for k, v in values.items())
+            detail += f"; stroke = [{lo}, {hi}] m"
+        else:
+            detail = ", ".join(f"{k} = {np.asarray(v).tolist()}" for k, v in values.items())
+        return f"{where}{text} ({STATUS.get(status, status)}): {detail}"
+
+    @staticmethod
+    def _out(single: bool, *arrays: np.ndarray):
+        res = tuple(a[0] if single else a for a in arrays)
+        return res[0] if len(res) == 1 else res
+
+    # -- kinematics ----------------------------------------------------------------------
+
+    def inverse_kinematics(self, X: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Limb lengths q (4,) and unit limb vectors s (4, 3) at pose X = [z, alpha, beta]."""
+        rows, n, single = self._rows({"X": (X, (3,))})
+        q, s = np.empty((n, 4)), np.empty((n, 4, 3))
+        self._call("inverse_kinematics", rows, n, [], [q, s])
+        return self._out(single, q, s)
+
+    def jacobian(self, X: Any) -> np.ndarray:
+        """J0 (4, 3) with qdot = J0 Xdot."""
+        rows, n, single = self._rows({"X": (X, (3,))})
+        J0 = np.empty((n, 4, 3))
+        self._call("jacobian", rows, n, [], [J0])
+        return self._out(single, J0)
+
+    def jacobian_dot_times_xdot(self, X: Any, Xdot: Any) -> np.ndarray:
+        """Jdot0 Xdot (4,), so that qddot = J0 Xddot + Jdot0 Xdot."""
+        rows, n, single = self._rows({"X": (X, (3,)), "Xdot": (Xdot, (3,))})
+        out = np.empty((n, 4))
+        self._call("jacobian_dot_times_xdot", rows, n, [], [out])
+        return self._out(single, out)
+
+    def pose_from_rotation(self, R: Any, z: Any) -> np.ndarray:
+        """X = [z, alpha, beta] from the platform rotation R = Rx(alpha) Ry(beta) (paper eq. 2)."""
+        rows, n, single = self._rows({"R": (R, (3, 3))})
+        za, nz, one = _array(z, "z", ())
+        za = za.reshape(-1)
+        if one and not single:
+            za = np.full(n, za[0])
+        elif nz != n:
+            raise ModelError(f"z: expected a scalar or {n} values, got shape {np.shape(z)}")
+        X = np.empty((n, 3))
+        self._call("pose_from_rotation", rows, n, [], [X], scalars=(za,), extra={})
+        return self._out(single, X)
+
+    def forward_kinematics(self, q: Any, X0: Any, *, return_info: bool = False):
+        """X with q(X) = q, by Gauss-Newton from X0; raises ModelError if it does not converge.
+
+        With return_info=True returns (X, iterations, residual) and does not raise on
+        non-convergence of individual rows: check `residual` yourself.
+        """
+        rows, n, single = self._rows({"q": (q, (4,)), "X0": (X0, (3,))})
+        X = np.empty((n, 3))
+        iters = np.empty(n, dtype=np.intc)
+        resid = np.empty(n)
+        statuses = np.empty(n, dtype=np.intc)
+        lib.prm_batch_forward_kinematics(
+            self._c, n, ffi.from_buffer("double[]", rows["q"]),
+            ffi.from_buffer("double[]", rows["X0"]), ffi.from_buffer("double[]", X),
+            ffi.from_buffer("int[]", iters), ffi.from_buffer("double[]", resid),
+            ffi.from_buffer("int[]", statuses))
+        bad = np.flatnonzero(statuses)
+        if bad.size and not (return_info and np.all(statuses[bad] == 5)):
+            row = int(bad[0])
+            values = {"q": rows["q"][row], "X0": rows["X0"][row]}
+            msg = self._explain("forward_kinematics", int(statuses[row]), row, values)
+            if statuses[row] == 5:
+                msg += (f"; {int(iters[row])} iterations, residual {resid[row]:.3g} m > "
+                        f"fk_residual_max = {self.config.limits.fk_residual_max}")
+            raise ModelError(msg, int(statuses[row]), row)
+        if return_info:
+            return self._out(single, X, iters, resid)
+        return self._out(single, X)
+
+    # -- dynamics ------------------------------------------------------------------------
+
+    def mass_matrix(self, X: Any, theta: Any = None) -> np.ndarray:
+        """M(X) (3, 3); theta=None uses the configured parameters."""
+        rows, n, single = self._rows({"X": (X, (3,))})
+        M = np.empty((n, 3, 3))
+        self._call("mass_matrix", rows, n, [self._shared(theta, "theta", N_THETA)], [M])
+        return self._out(single, M)
+
+    def coriolis(self, X: Any, Xdot: Any, theta: Any = None) -> np.ndarray:
+        """C(X, Xdot) (3, 3), with Mdot - 2C skew-symmetric."""
+        rows, n, single = self._rows({"X": (X, (3,)), "Xdot": (Xdot, (3,))})
+        C = np.empty((n, 3, 3))
+        self._call("coriolis", rows, n, [self._shared(theta, "theta", N_THETA)], [C])
+        return self._out(single, C)
+
+    def gravity(self, X: Any, theta: Any = None, wrench: Any = None) -> np.ndarray:
+        """N(X) (3,): gravity minus the external platform wrench [f_e, n_e] mapped by J_p^T."""
+        rows, n, single = self._rows({"X": (X, (3,))})
+        N = np.empty((n, 3))
+        shared = [self._shared(theta, "theta", N_THETA), self._shared(wrench, "wrench", 6)]
+        self._call("gravity", rows, n, shared, [N])
+        return self._out(single, N)
+
+    def bias(self, X: Any, Xdot: Any, theta: Any = None, wrench: Any = None) -> np.ndarray:
+        """C(X, Xdot) Xdot + N(X) (3,)."""
+        rows, n, single = self._rows({"X": (X, (3,)), "Xdot": (Xdot, (3,))})
+        h = np.empty((n, 3))
+        shared = [self._shared(theta, "theta", N_THETA), self._shared(wrench, "wrench", 6)]
+        self._call("bias", rows, n, shared, [h])
+        return self._out(single, h)
+
+    def forward_dynamics(self, X: Any, Xdot: Any, F_X: Any, theta: Any = None,
+                         wrench: Any = None) -> np.ndarray:
+        """Xddot = M^-1 (F_X - C Xdot - N)."""
+        rows, n, single = self._rows({"X": (X, (3,)), "Xdot": (Xdot, (3,)), "F_X": (F_X, (3,))})
+        out = np.empty((n, 3))
+        shared = [self._shared(theta, "theta", N_THETA), self._shared(wrench, "wrench", 6)]
+        self._call("forward_dynamics", rows, n, shared, [out])
+        return self._out(single, out)
+
+    def regressor(self, X: Any, Xdot: Any, Xdot_r: Any, Xddot_r: Any) -> np.ndarray:
+        """Y (3, 36) with Y Theta = M Xddot_r + C(X, Xdot) Xdot_r + N."""
+        rows, n, single = self._rows({"X": (X, (3,)), "Xdot": (Xdot, (3,)),
+                                      "Xdot_r": (Xdot_r, (3,)), "Xddot_r": (Xddot_r, (3,))})
+        Y = np.empty((n, 3, N_THETA))
+        self._call("regressor", rows, n, [], [Y])
+        return self._out(single, Y)
+
+    def actuator_forces(self, X: Any, F_X: Any, *, return_cond: bool = False):
+        """Minimum-norm tau_a (4,) with J0^T tau_a = F_X (optionally with cond(J0^T J0))."""
+        rows, n, single = self._rows({"X": (X, (3,)), "F_X": (F_X, (3,))})
+        tau, cond = np.empty((n, 4)), np.empty(n)
+        self._call("actuator_forces", rows, n, [], [tau, cond])
+        return self._out(single, tau, cond) if return_cond else self._out(single, tau)
