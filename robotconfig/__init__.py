@@ -145,14 +145,14 @@ class _Reader:
         value = self.raw(key)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.fail(key, value, "expected a number")
-        value = float(value)
-        if not math.isfinite(value):
+        number = float(value)
+        if not math.isfinite(number):
             raise self.fail(key, value, "must be finite")
-        if positive and value <= 0:
+        if positive and number <= 0:
             raise self.fail(key, value, "must be positive")
-        if nonnegative and value < 0:
+        if nonnegative and number < 0:
             raise self.fail(key, value, "must not be negative")
-        return value
+        return number
 
     def integer(self, key: str, *, minimum: int) -> int:
         value = self.raw(key)

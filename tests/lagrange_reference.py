@@ -10,10 +10,14 @@ so the only things the two share are the kinematic definitions. Geometry and gra
 from the configuration; the 36 inertial parameters Theta stay symbols (everything is linear in
 them), so one derivation serves every Theta.
 
-The derivation takes seconds, not minutes, because nothing is simplified or expanded: the
-expressions are differentiated as they are, common subexpressions are eliminated, and the
-result is printed as plain Python (math module) source. That source text is what is cached on
-disk, keyed by the geometry and a version string, and exec'd on load.
+The derivation takes about a second, not minutes, because nothing is simplified or expanded and
+no big expression is ever differentiated as a whole: every intermediate quantity (trig values,
+limb vectors, centres of mass, velocities, per-body energies) is a node of a straight-line
+program and is differentiated once per variable with the chain rule (_Tape). The program is
+printed as plain Python (math module) source; that text is cached on disk, keyed by the
+geometry and a version string, and exec'd on load.
+
+Usage: ``model = build(); model.mass_matrix(X)``; see LagrangeModel.
 """
 
 from __future__ import annotations
@@ -32,13 +36,15 @@ import numpy as np
 import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+_REPO = Path(__file__).resolve().parent.parent
+if str(_REPO) not in sys.path:  # robotconfig lives at the repository root, not in site-packages
+    sys.path.insert(0, str(_REPO))
 import robotconfig  # noqa: E402
 
 #: Bump when the derivation or the generated code changes, to invalidate old caches.
 VERSION = "lagrange-reference-1"
 
-DEFAULT_CACHE_DIR = Path(__file__).resolve().parent.parent / ".cache" / "lagrange"
+DEFAULT_CACHE_DIR = _REPO / ".cache" / "lagrange"
 
 N_THETA = 36
 _PHI = (0, sp.pi / 2, sp.pi, 3 * sp.pi / 2)  # limb angles phi_1..phi_4
@@ -72,6 +78,13 @@ def _ry(c: sp.Expr, s: sp.Expr) -> sp.Matrix:
 def _vee(w: sp.Matrix) -> sp.Matrix:
     """Vector of a skew-symmetric matrix [w x]."""
     return sp.Matrix([w[2, 1], w[0, 2], w[1, 0]])
+
+
+class _Printer(PythonCodePrinter):
+    """Python printer that writes floats exactly (SymPy's default keeps only 15 digits)."""
+
+    def _print_Float(self, expr: sp.Float) -> str:
+        return repr(float(expr))
 
 
 class _Tape:
@@ -182,7 +195,7 @@ class _Derivation:
             wb = _vee(Rb.T * self.dt(Rb)).applyfunc(let)
             T += let(m * v.dot(v) / 2
                      + (Ixx * wb[0] ** 2 + Iyy * wb[1] ** 2 + Izz * wb[2] ** 2) / 2)
-            V += let(-m * sum(gj * rj for gj, rj in zip(g, r)))
+            V += let(-m * sum(gj * rj for gj, rj in zip(g, r, strict=True)))
         self.T = let(T)
         self.V = let(V)
 
@@ -204,7 +217,7 @@ class _Derivation:
         if isinstance(expr, sp.MatrixBase):
             return expr.applyfunc(self.dt)
         return self.tape.let(sp.Add(*(self.tape.grad(expr, q) * qd
-                                      for q, qd in zip(self.X, self.Xd))))
+                                      for q, qd in zip(self.X, self.Xd, strict=True))))
 
 
 def _function_source(name: str, args: Sequence[str], outputs: sp.Matrix | sp.Expr,
@@ -212,7 +225,7 @@ def _function_source(name: str, args: Sequence[str], outputs: sp.Matrix | sp.Exp
     """Plain-Python source of one numeric function: the straight-line program of its outputs."""
     is_matrix = isinstance(outputs, sp.MatrixBase)
     exprs = list(outputs) if is_matrix else [outputs]
-    printer = PythonCodePrinter({"fully_qualified_modules": True})
+    printer = _Printer({"fully_qualified_modules": True})
     lines = [f"def {name}({', '.join(args)}):"]
     given: set[sp.Symbol] = set()
     for a in args:
@@ -224,7 +237,7 @@ def _function_source(name: str, args: Sequence[str], outputs: sp.Matrix | sp.Exp
                                                                 for e in exprs))
     missing = free - given - set(der.tape.defs)
     if missing:  # e.g. a mass matrix that depends on Xdot would be a derivation bug
-        raise AssertionError(f"{name} depends on {sorted(map(str, missing))}")
+        raise RuntimeError(f"{name} depends on {sorted(map(str, missing))}")
     lines += [f"    {sym} = {printer.doprint(e)}" for sym, e in program]
     values = [printer.doprint(e) for e in exprs]
     if is_matrix:
@@ -371,11 +384,15 @@ def build(config: robotconfig.RobotConfig | None = None,
     config = robotconfig.load() if config is None else config
     if cache_dir is None:
         cache_dir = os.environ.get("PRM_CACHE_DIR") or DEFAULT_CACHE_DIR
-    path = Path(cache_dir) / f"{_cache_key(config)}.json"
+    path = Path(cache_dir) / f"lagrange-{_cache_key(config)}.json"
     sources = _load_sources(path)
-    if sources is None:
-        sources = _derive_sources(config.geometry)
-        _store_sources(path, config, sources)
+    if sources is not None:
+        try:
+            return LagrangeModel(config, _compile(sources))
+        except Exception:  # a damaged cache entry is rebuilt, not fatal
+            pass
+    sources = _derive_sources(config.geometry)
+    _store_sources(path, config, sources)
     return LagrangeModel(config, _compile(sources))
 
 

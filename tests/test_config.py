@@ -1,0 +1,122 @@
+"""Configuration loading: the defaults are the paper's, bad values are named precisely."""
+
+import copy
+
+import numpy as np
+import pytest
+
+import robotconfig
+from robotconfig import ConfigError, from_dict, load, load_dict
+
+
+@pytest.fixture(scope="module")
+def raw():
+    return load_dict()
+
+
+def edited(raw, key, value):
+    data = copy.deepcopy(raw)
+    node = data
+    *path, last = key.split(".")
+    for part in path:
+        node = node[part]
+    if value is DELETE:
+        del node[last]
+    else:
+        node[last] = value
+    return data
+
+
+DELETE = object()
+
+
+def test_defaults_are_the_papers_tables():
+    cfg = load()
+    assert (cfg.geometry.r_a, cfg.geometry.r_b, cfg.geometry.e1, cfg.geometry.e2) == (
+        0.2, 0.339, 0.23, 0.22)
+    assert cfg.platform.mass == 12.75 and cfg.lower.mass == 0.95 and cfg.upper.mass == 1.1
+    np.testing.assert_allclose(cfg.platform.inertia, 0.1 * np.array([0.77, 1.07, 1.83]))
+    np.testing.assert_allclose(cfg.lower.inertia, 0.01 * np.array([2.88, 2.89, 0.05]))
+    np.testing.assert_allclose(cfg.upper.inertia, 0.01 * np.array([2.65, 2.67, 0.03]))
+    c = cfg.controller
+    assert c.P == (0.3,) * 3 and c.Q == (0.5,) * 3
+    assert c.K == (600, 300, 300) and c.Lambda == (100, 50, 50)
+    assert (c.rho, c.delta) == (10, 0.5)
+    assert cfg.simulation.period == 1e-4 and cfg.simulation.duration == 8
+
+
+def test_theta_order_is_body_then_m_ixx_iyy_izz():
+    cfg = load()
+    theta = cfg.theta()
+    assert theta.shape == (36,)
+    assert robotconfig.THETA_NAMES[:5] == ("m_platform", "Ixx_platform", "Iyy_platform",
+                                          "Izz_platform", "m_lower_1")
+    assert theta[0] == 12.75 and theta[4] == 0.95 and theta[8] == 1.1 and theta[32] == 1.1
+    assert theta[11] == cfg.upper.inertia[2]
+
+
+def test_config_is_frozen():
+    cfg = load()
+    with pytest.raises(AttributeError):
+        cfg.geometry.r_a = 1.0  # type: ignore[misc]
+
+
+def test_gamma_four_values_expand_to_36(raw):
+    cfg = from_dict(edited(raw, "controller.Gamma", [1.0, 2.0, 3.0, 4.0]))
+    assert cfg.controller.Gamma == (1.0, 2.0, 3.0, 4.0) * 9
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "expect"),
+    [
+        ("geometry.r_a", DELETE, "missing key [geometry.r_a]"),
+        ("geometry.r_a", -0.2, "[geometry.r_a] = -0.2: must be positive"),
+        ("geometry.r_b", 0.0, "[geometry.r_b] = 0.0: must be positive"),
+        ("geometry.e1", "0.23", "[geometry.e1] = '0.23': expected a number"),
+        ("geometry.r_a", 0.5, "[geometry.r_a] = 0.5: must be smaller than geometry.r_b"),
+        ("geometry.r_a", float("nan"), "must be finite"),
+        ("geometry.gravity", [0, 0], "expected a list of 3 numbers"),
+        ("bodies.platform.mass", 0, "[bodies.platform.mass] = 0: must be positive"),
+        ("bodies.lower.mass", -1.0, "[bodies.lower.mass] = -1.0: must be positive"),
+        ("bodies.upper.inertia", [0.1, -0.1, 0.1], "element 1 (-0.1) must be positive"),
+        ("bodies.upper.inertia", [0.01, 0.01, 0.5], "violate the triangle inequality"),
+        ("bodies.platform.inertia", [1.0, 0.1, 0.1], "violate the triangle inequality"),
+        ("limits.alpha_max", 1.6, "[limits.alpha_max] = 1.6: must be below pi/2"),
+        ("limits.stroke", [1.0, 0.5], "expected [min, max] with min < max"),
+        ("limits.fk_max_iterations", 0, "must be at least 1"),
+        ("limits.fk_max_iterations", 2.5, "expected an integer"),
+        ("controller.variant", "pid", "expected one of smc, high_gain, high_frequency"),
+        ("controller.K", [600, 300], "expected a list of 3 numbers"),
+        ("controller.K", [600, 0, 300], "element 1 (0) must be positive"),
+        ("controller.Gamma", [1.0] * 5, "expected a list of 4 or 36 numbers"),
+        ("controller.epsddot", "exact", "expected one of backward_difference, zero"),
+        ("simulation.period", 0.0, "must be positive"),
+        ("simulation.period", 10.0, "must not exceed simulation.duration"),
+        ("simulation.seed", -1, "must be at least 0"),
+        ("simulation.noise", -5.0, "must not be negative"),
+        ("trajectory.omega", [1.0, True, 1.0], "is not a finite number"),
+    ],
+)
+def test_bad_values_name_file_key_and_value(raw, key, value, expect):
+    with pytest.raises(ConfigError) as err:
+        from_dict(edited(raw, key, value), "my_robot.toml")
+    message = str(err.value)
+    assert message.startswith("my_robot.toml: ")
+    assert expect in message
+
+
+def test_missing_file_and_bad_toml(tmp_path):
+    with pytest.raises(ConfigError, match="cannot read configuration"):
+        load(tmp_path / "nope.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[geometry\nr_a = 1")
+    with pytest.raises(ConfigError, match=r"bad\.toml: not valid TOML"):
+        load(bad)
+
+
+def test_geometry_hash_tracks_geometry_only(raw):
+    base = from_dict(raw)
+    heavier = from_dict(edited(raw, "bodies.platform.mass", 20.0))
+    wider = from_dict(edited(raw, "geometry.r_b", 0.4))
+    assert base.geometry_hash() == heavier.geometry_hash() != wider.geometry_hash()
+    assert base.model_hash() != heavier.model_hash()

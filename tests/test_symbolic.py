@@ -1,0 +1,216 @@
+"""The CasADi model against the properties of MODEL.md sections 2-5 and independent checks."""
+
+import casadi as ca
+import numpy as np
+import pytest
+from conftest import random_poses
+
+from robotconfig import BODY_NAMES, N_THETA, THETA_NAMES
+
+N_STATES = 200
+
+
+def num(x):
+    return np.array(x, dtype=float)
+
+
+def rel_err(a, b):
+    """Norm-wise relative error: max |a - b| over max(1, max |b|)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return np.max(np.abs(a - b)) / max(1.0, np.max(np.abs(b)))
+
+
+@pytest.fixture(scope="module")
+def states():
+    rng = np.random.default_rng(7)
+    X = random_poses(rng, N_STATES)
+    return X, rng.normal(size=(N_STATES, 3)), rng.normal(size=(N_STATES, 3)), \
+        rng.normal(size=(N_STATES, 3))
+
+
+def test_platform_jacobian_matches_model_md(sym, states):
+    X = states[0]
+    for x in X[:50]:
+        z, a, _ = x
+        J_vp = [[0, 0, 0], [-np.tan(a), -z / np.cos(a) ** 2, 0], [1, 0, 0]]
+        J_wp = [[0, 1, 0], [0, 0, np.cos(a)], [0, 0, np.sin(a)]]
+        np.testing.assert_allclose(num(sym["platform_jacobian"](x)), np.vstack([J_vp, J_wp]),
+                                   atol=1e-14)
+
+
+def test_mass_matrix_symmetric_positive_definite(sym, theta, states):
+    for x in states[0]:
+        M = num(sym["mass_matrix"](x, theta))
+        assert np.max(np.abs(M - M.T)) <= 1e-14 * np.max(np.abs(M))
+        assert np.linalg.eigvalsh(M).min() > 0.1  # MODEL.md: about 0.19 kg m^2
+
+
+def test_mdot_minus_2c_is_skew_symmetric(sym, theta, states):
+    Mdot = ca.reshape(ca.jtimes(ca.vec(sym.M), sym.X, sym.Xdot), 3, 3)
+    f = ca.Function("skew", [sym.X, sym.Xdot, sym.theta], [Mdot - 2 * sym.C, Mdot])
+    X, Xdot = states[0], states[1]
+    for x, v in zip(X, Xdot):
+        A, Md = (num(o) for o in f(x, v, theta))
+        scale = max(1.0, np.max(np.abs(Md)))
+        assert np.max(np.abs(A + A.T)) <= 1e-10 * scale
+
+
+def test_regressor_reproduces_dynamics(sym, theta, states):
+    X, Xdot, Xdot_r, Xddot_r = states
+    rng = np.random.default_rng(3)
+    for k in range(N_STATES):
+        # Any theta: the identity holds for the parameters, not just the true ones.
+        th = theta * rng.uniform(0.5, 1.5, N_THETA) if k % 2 else theta
+        Y = num(sym["regressor"](X[k], Xdot[k], Xdot_r[k], Xddot_r[k]))
+        rhs = (num(sym["mass_matrix"](X[k], th)) @ Xddot_r[k]
+               + num(sym["coriolis"](X[k], Xdot[k], th)) @ Xdot_r[k]
+               + num(sym["gravity"](X[k], th, np.zeros(6))).ravel())
+        assert rel_err(Y @ th, rhs) <= 1e-12
+
+
+def test_regressor_is_free_of_theta(sym):
+    f = sym["regressor"]
+    assert f.name_in() == ["X", "Xdot", "Xdot_r", "Xddot_r"]
+    Y = f(*f.sx_in())
+    assert not ca.depends_on(Y, sym.theta)
+
+
+def test_regressor_zero_columns_and_rank(sym, states):
+    X, Xdot, Xdot_r, Xddot_r = states
+    stacked = np.vstack([num(sym["regressor"](X[k], Xdot[k], Xdot_r[k], Xddot_r[k]))
+                         for k in range(50)])
+    zero = [THETA_NAMES[j] for j in range(N_THETA) if not np.any(stacked[:, j])]
+    rpu = [b for b in BODY_NAMES if b.endswith(("_2", "_4"))]
+    assert sorted(zero) == sorted(f"{p}_{b}" for b in rpu for p in ("Iyy", "Izz"))
+    # Structurally zero too, not just numerically.
+    Y = sym["regressor"](*sym["regressor"].sx_in())
+    structural = [j for j in range(N_THETA) if Y[:, j].nnz() == 0 or ca.is_equal(
+        ca.simplify(Y[:, j]), ca.SX.zeros(3, 1))]
+    assert len(structural) == 8
+    assert np.linalg.matrix_rank(stacked) == 18
+
+
+def test_joint_velocity_and_acceleration_by_finite_differences(sym, states):
+    X, Xdot, Xddot = states[0], states[1], states[2]
+    ik = sym["inverse_kinematics"]
+    for x, v, acc in zip(X[:50], Xdot[:50], Xddot[:50]):
+        q = lambda t, x=x, v=v, acc=acc: num(ik(x + v * t + 0.5 * acc * t * t)[0]).ravel()  # noqa: E731
+        h = 1e-5
+        qdot_fd = (q(h) - q(-h)) / (2 * h)
+        J0 = num(sym["jacobian"](x))
+        np.testing.assert_allclose(J0 @ v, qdot_fd, rtol=1e-7, atol=1e-8)
+        h = 1e-4
+        qddot_fd = (q(h) - 2 * q(0) + q(-h)) / h**2
+        qddot = J0 @ acc + num(sym["jacobian_dot_times_xdot"](x, v)).ravel()
+        np.testing.assert_allclose(qddot, qddot_fd, rtol=1e-5, atol=1e-5)
+
+
+def test_angular_velocities_against_the_papers_limb_formula(sym, states):
+    """RPU limbs: w_i = s_i x v_ai / d_i (paper eq. 17); SPR limbs add alphadot s_i[0] s_i."""
+    X, Xdot = states[0], states[1]
+    upper = {i: sym.bodies[2 + 2 * i] for i in range(4)}
+    a_points = [sym.p + sym.R @ ca.DM(np.round(sym.cfg.geometry.r_a * np.array(
+        [np.cos(phi), np.sin(phi), 0.0]), 15)) for phi in (0, np.pi / 2, np.pi, 1.5 * np.pi)]
+    f = ca.Function("w", [sym.X, sym.Xdot], [
+        ca.horzcat(*[upper[i].Jw @ sym.Xdot for i in range(4)]),
+        ca.horzcat(*[ca.jacobian(a_points[i], sym.X) @ sym.Xdot for i in range(4)]),
+        sym.s.T, sym.q])
+    for x, v in zip(X[:50], Xdot[:50]):
+        w, va, s, d = (num(o) for o in f(x, v))
+        for i in range(4):
+            paper = np.cross(s[:, i], va[:, i]) / d[i]
+            spin = 0.0 if i in (1, 3) else v[1] * s[0, i]
+            np.testing.assert_allclose(w[:, i], paper + spin * s[:, i], atol=1e-12)
+
+
+def _rk4_energy_drift(sym, theta, s0, duration, spring):
+    dt = 1e-4
+    K = np.array([3000.0, 300.0, 30.0])
+    X0 = np.array([0.75, 0.0, 0.0])
+
+    def f(s):
+        F = -K * (s[:3] - X0) if spring else ca.DM.zeros(3)
+        return ca.vertcat(s[3:], sym["forward_dynamics"](s[:3], s[3:], F, theta, ca.DM.zeros(6)))
+
+    s = ca.SX.sym("s", 6)
+    k1 = f(s)
+    k2 = f(s + dt / 2 * k1)
+    k3 = f(s + dt / 2 * k2)
+    k4 = f(s + dt * k3)
+    n = int(round(duration / dt))
+    sim = ca.Function("rk4", [s], [s + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)]).mapaccum(n)
+    traj = np.hstack([s0[:, None], num(sim(s0))])
+    energy = sym["energy"]
+
+    def total(x):
+        T, V = energy(x[:3], x[3:], theta)
+        return float(T) + float(V) + (0.5 * np.sum(K * (x[:3] - X0) ** 2) if spring else 0.0)
+
+    E = np.array([total(traj[:, k]) for k in range(0, n + 1, 20)])
+    kinetic = max(float(energy(traj[:3, k], traj[3:, k], theta)[0]) for k in range(0, n + 1, 20))
+    return np.max(np.abs(E - E[0])), abs(E[0]), kinetic, traj[:, -1]
+
+
+def test_energy_conserved_in_free_fall(sym, theta):
+    # F_X = 0: the platform falls; after 0.3 s it is still a valid pose (z ~ 0.4 m). Over a
+    # full second it tumbles into the alpha = -pi/2 singularity, so the 1-s run below holds
+    # it with a conservative spring instead.
+    s0 = np.array([0.75, 0.05, -0.05, 0.3, -0.5, 0.5])
+    drift, E0, kinetic, end = _rk4_energy_drift(sym, theta, s0, 0.3, spring=False)
+    assert end[0] < 0.5  # it really fell
+    assert drift <= 1e-8 * E0 and drift <= 1e-8 * kinetic
+
+
+def test_energy_conserved_over_one_second_with_a_conservative_spring(sym, theta):
+    s0 = np.array([0.75, 0.05, -0.05, 0.3, -0.5, 0.5])
+    drift, E0, kinetic, _ = _rk4_energy_drift(sym, theta, s0, 1.0, spring=True)
+    assert drift <= 1e-8 * E0 and drift <= 1e-8 * kinetic
+
+
+def test_force_distribution_is_the_minimum_norm_solution(sym, states):
+    rng = np.random.default_rng(11)
+    for x in states[0]:
+        F = 100 * rng.normal(size=3)
+        tau, cond = (num(o).ravel() for o in sym["actuator_forces"](x, F))
+        J0 = num(sym["jacobian"](x))
+        np.testing.assert_allclose(J0.T @ tau, F, rtol=1e-12, atol=1e-10)
+        ref = np.linalg.lstsq(J0.T, F, rcond=None)[0]
+        np.testing.assert_allclose(tau, ref, rtol=1e-10, atol=1e-10)
+        assert cond[0] >= np.linalg.cond(J0.T @ J0) * (1 - 1e-12)  # an upper bound
+
+
+def test_forward_kinematics_recovers_the_pose(sym, states):
+    rng = np.random.default_rng(5)
+    for x in states[0][:100]:
+        q = num(sym["inverse_kinematics"](x)[0]).ravel()
+        start = x + 0.05 * rng.choice([-1.0, 1.0], 3)
+        np.testing.assert_allclose(num(sym["forward_kinematics"](q, start)).ravel(), x,
+                                   rtol=0, atol=1e-10)
+
+
+def test_pose_from_rotation_inverts_the_rotation(sym, states):
+    for x in states[0][:50]:
+        R = num(ca.Function("R", [sym.X], [sym.R])(x))
+        np.testing.assert_allclose(num(sym["pose_from_rotation"](R, x[0])).ravel(), x,
+                                   atol=1e-14)
+
+
+def test_gravity_is_the_gradient_of_the_potential(sym, theta, cfg, states):
+    N0 = num(sym["gravity"]([0.75, 0, 0], theta, np.zeros(6))).ravel()
+    weight = 9.81 * (cfg.platform.mass + 4 * (cfg.lower.mass + cfg.upper.mass))
+    assert 9.81 * cfg.platform.mass < N0[0] < weight  # holds the weight: N_z > 0
+    V = lambda x: float(sym["energy"](x, np.zeros(3), theta)[1])  # noqa: E731
+    h = 1e-6
+    for x in states[0][:30]:
+        grad = [(V(x + h * e) - V(x - h * e)) / (2 * h) for e in np.eye(3)]
+        np.testing.assert_allclose(num(sym["gravity"](x, theta, np.zeros(6))).ravel(), grad,
+                                   rtol=1e-7, atol=1e-7)
+
+
+def test_external_wrench_enters_through_the_platform_jacobian(sym, theta, states):
+    rng = np.random.default_rng(2)
+    for x in states[0][:20]:
+        w = rng.normal(size=6)
+        diff = num(sym["gravity"](x, theta, w)) - num(sym["gravity"](x, theta, np.zeros(6)))
+        J_p = num(sym["platform_jacobian"](x))
+        np.testing.assert_allclose(diff.ravel(), -J_p.T @ w, atol=1e-12)
