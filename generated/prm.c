@@ -75,6 +75,7 @@ const char *prm_status_string(int status)
     case PRM_ERR_STROKE: return "a limb length is outside the actuator stroke";
     case PRM_ERR_DOMAIN: return "an argument is outside its domain";
     case PRM_ERR_NONFINITE_OUTPUT: return "the result is not finite";
+    case PRM_ERR_SATURATED: return "an actuator force exceeded force_max";
     default: return "unknown status";
     }
 }

@@ -31,7 +31,8 @@ typedef enum {
     PRM_ERR_NO_CONVERGENCE = 5,   /* forward kinematics did not reach limits.fk_residual_max */
     PRM_ERR_STROKE = 6,           /* a limb length lies outside [stroke_min, stroke_max] */
     PRM_ERR_DOMAIN = 7,           /* an argument is outside its domain (R not a rotation, n < 0) */
-    PRM_ERR_NONFINITE_OUTPUT = 8  /* finite inputs gave a non-finite result */
+    PRM_ERR_NONFINITE_OUTPUT = 8, /* finite inputs gave a non-finite result */
+    PRM_ERR_SATURATED = 9         /* an actuator force exceeded the configured force_max */
 } prm_status;
 
 /* Validity limits, checked on every call. */

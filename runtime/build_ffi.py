@@ -81,6 +81,49 @@ int prm_forward_kinematics(const prm_model *model, const prm_real q[4], const pr
 int prm_batch_forward_kinematics(const prm_model *model, long n, const prm_real *q,
                                  const prm_real *X0, prm_real *X, int *iterations,
                                  prm_real *residual, int *statuses);
+
+typedef struct {
+    prm_real P[3], Q[3], K[3], Lambda[3];
+    prm_real rho, delta, s_min;
+    prm_real Gamma[36];
+    prm_real dt;
+    int variant;
+    int epsddot;
+} prm_controller_params;
+typedef struct {
+    prm_real int_eps[3];
+    prm_real theta_hat[36];
+    prm_real Xdot_prev[3];
+    int has_prev;
+} prm_controller_state;
+typedef struct { prm_real e[3], eps[3], e_star[3], S[3], u[3]; } prm_controller_signals;
+typedef struct { prm_real offset[3], amplitude[3], omega[3]; } prm_trajectory;
+typedef struct {
+    long n_steps;
+    prm_real noise;
+    unsigned long long seed;
+    prm_real force_max;
+    long log_every;
+} prm_sim_settings;
+typedef struct {
+    long capacity, count;
+    prm_real *t, *X, *Xdot, *X_d, *e, *eps, *e_star, *S, *u, *q, *q_d, *tau_a, *tau_a_d;
+    prm_real *theta_hat;
+} prm_log;
+typedef struct { int status; long step; prm_real t; prm_real X[3], Xdot[3]; } prm_sim_result;
+int prm_controller_init(const prm_controller_params *params, const prm_real theta_hat0[36],
+                        prm_controller_state *state);
+int prm_controller_step(const prm_model *model, const prm_controller_params *params,
+                        prm_controller_state *state, const prm_real X[3], const prm_real Xdot[3],
+                        const prm_real X_d[3], const prm_real Xdot_d[3], const prm_real Xddot_d[3],
+                        prm_real tau_a[4], prm_controller_signals *signals);
+void prm_trajectory_eval(const prm_trajectory *traj, prm_real t, prm_real X_d[3],
+                         prm_real Xdot_d[3], prm_real Xddot_d[3]);
+double prm_random_uniform(unsigned long long *state);
+int prm_simulate(const prm_model *model, const prm_controller_params *params,
+                 prm_controller_state *state, const prm_trajectory *traj,
+                 const prm_sim_settings *settings, const prm_real X0[3], const prm_real Xdot0[3],
+                 prm_log *log, prm_sim_result *result);
 """
 
 FK_BATCH = """
@@ -112,7 +155,7 @@ def make_ffi(extra_cdef: str = "", extra_source: str = "") -> FFI:
     sources = [f"generated/{s}" for s in SOURCES if (GENERATED / s).exists()]
     ffi.set_source(
         "runtime._prm",
-        '#include "prm.h"\n' + "\n".join(bodies) + FK_BATCH + extra_source,
+        '#include "prm_control.h"\n' + "\n".join(bodies) + FK_BATCH + extra_source,
         sources=sources,
         include_dirs=["generated"],
         extra_compile_args=CFLAGS,

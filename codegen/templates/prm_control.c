@@ -1,0 +1,347 @@
+/* prm_control.c - controllers and closed loop (see prm_control.h).
+ * Hand-written; copied verbatim into generated/ by `make generate`. */
+#include "prm_control.h"
+#include "prm_kernels.h"
+
+#include <stddef.h>
+
+#define N_TH PRM_N_THETA
+
+static int finite_all(const prm_real *v, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        if (!isfinite(v[i])) return 0;
+    }
+    return 1;
+}
+
+static int check_params(const prm_controller_params *p)
+{
+    int i;
+    if (p == NULL) return PRM_ERR_NULL;
+    if (!finite_all(p->P, 3) || !finite_all(p->Q, 3) || !finite_all(p->K, 3) ||
+        !finite_all(p->Lambda, 3) || !finite_all(p->Gamma, N_TH) || !isfinite(p->rho) ||
+        !isfinite(p->delta) || !isfinite(p->s_min) || !isfinite(p->dt)) {
+        return PRM_ERR_NONFINITE;
+    }
+    if (!(p->dt > 0) || !(p->s_min > 0) || p->rho < 0 || p->delta < 0) return PRM_ERR_DOMAIN;
+    if (p->variant < PRM_SMC || p->variant > PRM_HIGH_FREQUENCY) return PRM_ERR_DOMAIN;
+    if (p->variant == PRM_HIGH_GAIN && !(p->delta > 0)) return PRM_ERR_DOMAIN;
+    if (p->epsddot != PRM_EPSDDOT_BACKWARD && p->epsddot != PRM_EPSDDOT_ZERO) {
+        return PRM_ERR_DOMAIN;
+    }
+    for (i = 0; i < N_TH; ++i) {
+        if (p->Gamma[i] < 0) return PRM_ERR_DOMAIN;
+    }
+    return PRM_OK;
+}
+
+int prm_controller_init(const prm_controller_params *params, const prm_real theta_hat0[36],
+                        prm_controller_state *state)
+{
+    int i, status;
+    if (state == NULL || theta_hat0 == NULL) return PRM_ERR_NULL;
+    status = check_params(params);
+    if (status != PRM_OK) return status;
+    if (!finite_all(theta_hat0, N_TH)) return PRM_ERR_NONFINITE;
+    for (i = 0; i < 3; ++i) {
+        state->int_eps[i] = PRM_LIT(0.0);
+        state->Xdot_prev[i] = PRM_LIT(0.0);
+    }
+    for (i = 0; i < N_TH; ++i) state->theta_hat[i] = theta_hat0[i];
+    state->has_prev = 0;
+    return PRM_OK;
+}
+
+/* H v with H = (1/3)[[2,-1,-1],[-1,2,-1],[-1,-1,2]]: v minus its mean. */
+static void sync_error(const prm_real v[3], prm_real out[3])
+{
+    prm_real mean = (v[0] + v[1] + v[2]) / PRM_LIT(3.0);
+    int i;
+    for (i = 0; i < 3; ++i) out[i] = v[i] - mean;
+}
+
+/* The control law on validated inputs; advances the state. Returns cond(J0^T J0). */
+static prm_real control_law(const prm_controller_params *p, prm_controller_state *st,
+                            const prm_real X[3], const prm_real Xdot[3], const prm_real X_d[3],
+                            const prm_real Xdot_d[3], const prm_real Xddot_d[3],
+                            prm_real tau_a[4], prm_controller_signals *sig)
+{
+    prm_real e[3], edot[3], eddot[3], eps[3], epsdot[3], epsddot[3], e_star[3], edot_star[3];
+    prm_real Xdot_r[3], Xddot_r[3], S[3], u[3], Y[3 * N_TH], cond[1];
+    prm_real norm_S, gain;
+    int i, j;
+    for (i = 0; i < 3; ++i) {
+        e[i] = X_d[i] - X[i];
+        edot[i] = Xdot_d[i] - Xdot[i];
+        /* Xddot is not measured: backward difference of the measured velocity. */
+        eddot[i] = st->has_prev ? Xddot_d[i] - (Xdot[i] - st->Xdot_prev[i]) / p->dt
+                                : Xddot_d[i];
+    }
+    sync_error(e, eps);
+    sync_error(edot, epsdot);
+    sync_error(eddot, epsddot);
+    for (i = 0; i < 3; ++i) {
+        if (p->epsddot == PRM_EPSDDOT_ZERO) epsddot[i] = PRM_LIT(0.0);
+        e_star[i] = e[i] + p->P[i] * eps[i] + p->Q[i] * st->int_eps[i];
+        edot_star[i] = edot[i] + p->P[i] * epsdot[i] + p->Q[i] * eps[i];
+        Xdot_r[i] = Xdot_d[i] + p->P[i] * epsdot[i] + p->Q[i] * eps[i] + p->Lambda[i] * e_star[i];
+        Xddot_r[i] = Xddot_d[i] + p->P[i] * epsddot[i] + p->Q[i] * epsdot[i]
+                     + p->Lambda[i] * edot_star[i];
+        S[i] = Xdot_r[i] - Xdot[i];
+    }
+    prm_k_regressor(X, Xdot, Xdot_r, Xddot_r, Y);
+    norm_S = PRM_SQRT(S[0] * S[0] + S[1] * S[1] + S[2] * S[2]);
+    switch (p->variant) {
+    case PRM_HIGH_GAIN:
+        gain = p->rho * p->rho / p->delta;
+        break;
+    case PRM_HIGH_FREQUENCY: {
+        prm_real den = p->rho * norm_S + p->delta, floor_ = p->rho * p->s_min;
+        gain = p->rho * p->rho / (den > floor_ ? den : floor_);
+        break;
+    }
+    default:
+        gain = p->rho / (norm_S > p->s_min ? norm_S : p->s_min);
+        break;
+    }
+    for (i = 0; i < 3; ++i) {
+        prm_real y_theta = PRM_LIT(0.0);
+        for (j = 0; j < N_TH; ++j) y_theta += Y[N_TH * i + j] * st->theta_hat[j];
+        u[i] = y_theta + p->K[i] * S[i] + gain * S[i];
+    }
+    prm_k_actuator_forces(X, u, tau_a, cond);
+    /* Forward Euler for the integral and the adaptive law theta_hat_dot = Gamma Y^T S. */
+    for (j = 0; j < N_TH; ++j) {
+        prm_real ys = Y[j] * S[0] + Y[N_TH + j] * S[1] + Y[2 * N_TH + j] * S[2];
+        st->theta_hat[j] += p->dt * p->Gamma[j] * ys;
+    }
+    for (i = 0; i < 3; ++i) {
+        st->int_eps[i] += p->dt * eps[i];
+        st->Xdot_prev[i] = Xdot[i];
+    }
+    st->has_prev = 1;
+    if (sig != NULL) {
+        for (i = 0; i < 3; ++i) {
+            sig->e[i] = e[i];
+            sig->eps[i] = eps[i];
+            sig->e_star[i] = e_star[i];
+            sig->S[i] = S[i];
+            sig->u[i] = u[i];
+        }
+    }
+    return cond[0];
+}
+
+int prm_controller_step(const prm_model *model, const prm_controller_params *params,
+                        prm_controller_state *state, const prm_real X[3], const prm_real Xdot[3],
+                        const prm_real X_d[3], const prm_real Xdot_d[3], const prm_real Xddot_d[3],
+                        prm_real tau_a[4], prm_controller_signals *signals)
+{
+    int status;
+    prm_real cond;
+    if (model == NULL || state == NULL || X == NULL || Xdot == NULL || X_d == NULL ||
+        Xdot_d == NULL || Xddot_d == NULL || tau_a == NULL) {
+        return PRM_ERR_NULL;
+    }
+    status = check_params(params);
+    if (status != PRM_OK) return status;
+    if (!finite_all(X, 3) || !finite_all(Xdot, 3) || !finite_all(X_d, 3) ||
+        !finite_all(Xdot_d, 3) || !finite_all(Xddot_d, 3) ||
+        !finite_all(state->theta_hat, N_TH) || !finite_all(state->int_eps, 3)) {
+        return PRM_ERR_NONFINITE;
+    }
+    if (!(PRM_FABS(X[1]) < model->limits.alpha_max)) return PRM_ERR_SINGULAR_ALPHA;
+    cond = control_law(params, state, X, Xdot, X_d, Xdot_d, Xddot_d, tau_a, signals);
+    if (!(cond <= model->limits.cond_max)) return PRM_ERR_ILL_CONDITIONED;
+    return finite_all(tau_a, 4) ? PRM_OK : PRM_ERR_NONFINITE_OUTPUT;
+}
+
+void prm_trajectory_eval(const prm_trajectory *traj, prm_real t, prm_real X_d[3],
+                         prm_real Xdot_d[3], prm_real Xddot_d[3])
+{
+    int i;
+    for (i = 0; i < 3; ++i) {
+        prm_real w = traj->omega[i], a = traj->amplitude[i];
+        prm_real s = PRM_SIN(w * t), c = PRM_COS(w * t);
+        X_d[i] = traj->offset[i] + a * s;
+        Xdot_d[i] = a * w * c;
+        Xddot_d[i] = -a * w * w * s;
+    }
+}
+
+double prm_random_uniform(unsigned long long *state)
+{
+    unsigned long long z = (*state += 0x9E3779B97F4A7C15ULL);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    z = z ^ (z >> 31);
+    return (double)(z >> 11) * (1.0 / 9007199254740992.0);
+}
+
+/* Plant acceleration with the actuator forces held: F_X = J0(X)^T tau_a - tau_d. */
+static void plant(const prm_real *theta, const prm_real X[3], const prm_real Xdot[3],
+                  const prm_real tau_a[4], const prm_real tau_d[3], prm_real Xddot[3])
+{
+    static const prm_real no_wrench[6] = {0, 0, 0, 0, 0, 0};
+    prm_real J0[12], F[3];
+    int i;
+    prm_k_jacobian(X, J0);
+    for (i = 0; i < 3; ++i) {
+        F[i] = J0[i] * tau_a[0] + J0[3 + i] * tau_a[1] + J0[6 + i] * tau_a[2]
+               + J0[9 + i] * tau_a[3] - tau_d[i];
+    }
+    prm_k_forward_dynamics(X, Xdot, F, theta, no_wrench, Xddot);
+}
+
+static void rk4(const prm_real *theta, prm_real X[3], prm_real Xdot[3], const prm_real tau_a[4],
+                const prm_real tau_d[3], prm_real h)
+{
+    prm_real kx[4][3], kv[4][3], Xs[3], Vs[3];
+    static const prm_real c[4] = {0, 0.5, 0.5, 1};
+    int s, i;
+    for (s = 0; s < 4; ++s) {
+        for (i = 0; i < 3; ++i) {
+            Xs[i] = s == 0 ? X[i] : X[i] + c[s] * h * kx[s - 1][i];
+            Vs[i] = s == 0 ? Xdot[i] : Xdot[i] + c[s] * h * kv[s - 1][i];
+            kx[s][i] = Vs[i];
+        }
+        plant(theta, Xs, Vs, tau_a, tau_d, kv[s]);
+    }
+    for (i = 0; i < 3; ++i) {
+        X[i] += h / 6 * (kx[0][i] + 2 * kx[1][i] + 2 * kx[2][i] + kx[3][i]);
+        Xdot[i] += h / 6 * (kv[0][i] + 2 * kv[1][i] + 2 * kv[2][i] + kv[3][i]);
+    }
+}
+
+static void put(prm_real *dst, long row, const prm_real *src, int n)
+{
+    int i;
+    if (dst == NULL) return;
+    for (i = 0; i < n; ++i) dst[row * n + i] = src[i];
+}
+
+/* Ideal forces: the true model's minimum-norm actuator forces along the desired motion. */
+static void ideal_forces(const prm_real *theta, const prm_real X_d[3], const prm_real Xdot_d[3],
+                         const prm_real Xddot_d[3], prm_real tau_d_ideal[4])
+{
+    static const prm_real no_wrench[6] = {0, 0, 0, 0, 0, 0};
+    prm_real M[9], h[3], F[3], cond[1];
+    int i;
+    prm_k_mass_matrix(X_d, theta, M);
+    prm_k_bias(X_d, Xdot_d, theta, no_wrench, h);
+    for (i = 0; i < 3; ++i) {
+        F[i] = M[3 * i] * Xddot_d[0] + M[3 * i + 1] * Xddot_d[1] + M[3 * i + 2] * Xddot_d[2]
+               + h[i];
+    }
+    prm_k_actuator_forces(X_d, F, tau_d_ideal, cond);
+}
+
+static int check_state(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
+                       prm_real q[4])
+{
+    prm_real s[12];
+    int i;
+    if (!finite_all(X, 3) || !finite_all(Xdot, 3)) return PRM_ERR_NONFINITE_OUTPUT;
+    if (!(PRM_FABS(X[1]) < model->limits.alpha_max)) return PRM_ERR_SINGULAR_ALPHA;
+    prm_k_inverse_kinematics(X, q, s);
+    for (i = 0; i < 4; ++i) {
+        if (!(q[i] >= model->limits.stroke_min && q[i] <= model->limits.stroke_max)) {
+            return PRM_ERR_STROKE;
+        }
+    }
+    return PRM_OK;
+}
+
+int prm_simulate(const prm_model *model, const prm_controller_params *params,
+                 prm_controller_state *state, const prm_trajectory *traj,
+                 const prm_sim_settings *settings, const prm_real X0[3], const prm_real Xdot0[3],
+                 prm_log *log, prm_sim_result *result)
+{
+    prm_real X[3], Xdot[3], X_d[3], Xdot_d[3], Xddot_d[3], tau_a[4], tau_d[3], q[4];
+    prm_real theta_used[N_TH], cond;
+    prm_controller_signals sig;
+    unsigned long long rng;
+    long k;
+    int i, status = PRM_OK;
+    const prm_real dt = params != NULL ? params->dt : PRM_LIT(0.0);
+
+    if (model == NULL || state == NULL || traj == NULL || settings == NULL || X0 == NULL ||
+        Xdot0 == NULL || result == NULL) {
+        return PRM_ERR_NULL;
+    }
+    status = check_params(params);
+    if (status != PRM_OK) return status;
+    if (settings->n_steps < 0 || settings->log_every < 1 || !(settings->noise >= 0) ||
+        !(settings->force_max > 0)) {
+        return PRM_ERR_DOMAIN;
+    }
+    if (!finite_all(traj->offset, 3) || !finite_all(traj->amplitude, 3) ||
+        !finite_all(traj->omega, 3) || !finite_all(X0, 3) || !finite_all(Xdot0, 3) ||
+        !finite_all(model->theta, N_TH) || !finite_all(state->theta_hat, N_TH)) {
+        return PRM_ERR_NONFINITE;
+    }
+    rng = settings->seed;
+    for (i = 0; i < 3; ++i) {
+        X[i] = X0[i];
+        Xdot[i] = Xdot0[i];
+    }
+    if (log != NULL) log->count = 0;
+    for (k = 0; k < settings->n_steps; ++k) {
+        const prm_real t = (prm_real)k * dt;
+        status = check_state(model, X, Xdot, q);
+        if (status != PRM_OK) break;
+        prm_trajectory_eval(traj, t, X_d, Xdot_d, Xddot_d);
+        if (log != NULL && k % settings->log_every == 0 && log->count < log->capacity) {
+            for (i = 0; i < N_TH; ++i) theta_used[i] = state->theta_hat[i];
+        }
+        cond = control_law(params, state, X, Xdot, X_d, Xdot_d, Xddot_d, tau_a, &sig);
+        if (!(cond <= model->limits.cond_max)) {
+            status = PRM_ERR_ILL_CONDITIONED;
+            break;
+        }
+        if (!finite_all(tau_a, 4)) {
+            status = PRM_ERR_NONFINITE_OUTPUT;
+            break;
+        }
+        for (i = 0; i < 4; ++i) {
+            if (!(PRM_FABS(tau_a[i]) <= settings->force_max)) status = PRM_ERR_SATURATED;
+        }
+        if (status != PRM_OK) break;
+        if (log != NULL && k % settings->log_every == 0 && log->count < log->capacity) {
+            const long r = log->count++;
+            prm_real qd[4], sd[12], tad[4];
+            prm_real tt = t;
+            prm_k_inverse_kinematics(X_d, qd, sd);
+            ideal_forces(model->theta, X_d, Xdot_d, Xddot_d, tad);
+            put(log->t, r, &tt, 1);
+            put(log->X, r, X, 3);
+            put(log->Xdot, r, Xdot, 3);
+            put(log->X_d, r, X_d, 3);
+            put(log->e, r, sig.e, 3);
+            put(log->eps, r, sig.eps, 3);
+            put(log->e_star, r, sig.e_star, 3);
+            put(log->S, r, sig.S, 3);
+            put(log->u, r, sig.u, 3);
+            put(log->q, r, q, 4);
+            put(log->q_d, r, qd, 4);
+            put(log->tau_a, r, tau_a, 4);
+            put(log->tau_a_d, r, tad, 4);
+            put(log->theta_hat, r, theta_used, N_TH);
+        }
+        for (i = 0; i < 3; ++i) {
+            tau_d[i] = settings->noise * (prm_real)(2.0 * prm_random_uniform(&rng) - 1.0);
+        }
+        rk4(model->theta, X, Xdot, tau_a, tau_d, dt);
+    }
+    if (status == PRM_OK) status = check_state(model, X, Xdot, q);
+    result->status = status;
+    result->step = k;
+    result->t = (prm_real)k * dt;
+    for (i = 0; i < 3; ++i) {
+        result->X[i] = X[i];
+        result->Xdot[i] = Xdot[i];
+    }
+    return status;
+}
