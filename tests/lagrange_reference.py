@@ -133,8 +133,11 @@ class _Tape:
         return self._grad[key]
 
     def _chain(self, expr: sp.Expr, v: sp.Symbol) -> sp.Expr:
+        # Sorted, not set order (which follows the string hash seed), so that every process
+        # generates the same program and the same rounding.
+        symbols = sorted(expr.free_symbols, key=sp.default_sort_key)
         return sp.Add(*(sp.diff(expr, s) * self.grad(s, v)
-                        for s in expr.free_symbols if v in self.deps.get(s, ())))
+                        for s in symbols if v in self.deps.get(s, ())))
 
     def program(self, outputs: Sequence[sp.Expr]) -> list[tuple[sp.Symbol, sp.Expr]]:
         """The node assignments outputs need, in evaluation order."""
@@ -294,6 +297,7 @@ def _store_sources(path: Path, config: robotconfig.RobotConfig, sources: dict[st
     try:
         with os.fdopen(fd, "w") as f:
             json.dump(data, f)
+        os.chmod(tmp, 0o644)  # mkstemp makes it private; the cache is shared like a build dir
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

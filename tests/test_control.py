@@ -1,0 +1,164 @@
+"""Controllers and closed loop: C against an independent numpy loop over the CasADi Functions."""
+
+import numpy as np
+import pytest
+from conftest import random_poses
+
+from robotconfig import VARIANTS
+from runtime import Model
+from runtime._lib import ffi, lib
+from runtime.simulation import Controller, simulate
+
+MASK = (1 << 64) - 1
+
+
+def splitmix64(state: int):
+    """Reference splitmix64 (Steele, Lea, Flood 2014), yielding (new state, uniform [0, 1))."""
+    state = (state + 0x9E3779B97F4A7C15) & MASK
+    z = state
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & MASK
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & MASK
+    z ^= z >> 31
+    return state, (z >> 11) * 2.0**-53
+
+
+@pytest.fixture(scope="module")
+def model():
+    return Model()
+
+
+def test_random_generator_is_splitmix64():
+    state_c = ffi.new("unsigned long long *", 12345)
+    state_py = 12345
+    for _ in range(1000):
+        state_py, u = splitmix64(state_py)
+        assert lib.prm_random_uniform(state_c) == u
+    assert state_c[0] == state_py
+
+
+def reference_loop(sym, cfg, variant, n_steps, noise, seed):
+    """MODEL.md section 6 written out in numpy, plant and kernels from the CasADi Functions."""
+    c = cfg.controller
+    dt = cfg.simulation.period
+    P, Q, K, Lam = (np.array(v) for v in (c.P, c.Q, c.K, c.Lambda))
+    Gamma = np.array(c.Gamma)
+    H = (np.array([[2, -1, -1], [-1, 2, -1], [-1, -1, 2]])) / 3.0
+    tr = cfg.trajectory
+    off, amp, om = (np.array(v) for v in (tr.offset, tr.amplitude, tr.omega))
+    theta = cfg.theta()
+    Y_f, tau_f, J_f, fd_f = (sym[n] for n in ("regressor", "actuator_forces", "jacobian",
+                                              "forward_dynamics"))
+
+    def accel(X, V, tau, tau_d):
+        F = np.array(J_f(X)).T @ tau - tau_d
+        return np.array(fd_f(X, V, F, theta, np.zeros(6))).ravel()
+
+    X = off + np.array(cfg.simulation.initial_offset)
+    V = np.zeros(3)
+    th_hat = cfg.simulation.theta_hat_scale * theta
+    int_eps = np.zeros(3)
+    V_prev = None
+    rng = seed
+    Xs, us, ths = [], [], []
+    for k in range(n_steps):
+        t = k * dt
+        Xd = off + amp * np.sin(om * t)
+        Vd = amp * om * np.cos(om * t)
+        Ad = -amp * om**2 * np.sin(om * t)
+        e, edot = Xd - X, Vd - V
+        eddot = Ad - (V - V_prev) / dt if V_prev is not None else Ad
+        eps, epsdot, epsddot = H @ e, H @ edot, H @ eddot
+        e_star = e + P * eps + Q * int_eps
+        edot_star = edot + P * epsdot + Q * eps
+        Vr = Vd + P * epsdot + Q * eps + Lam * e_star
+        Ar = Ad + P * epsddot + Q * epsdot + Lam * edot_star
+        S = Vr - V
+        Y = np.array(Y_f(X, V, Vr, Ar))
+        nS = np.linalg.norm(S)
+        if variant == "smc":
+            aux = c.rho * S / max(nS, c.smc_s_min)
+        elif variant == "high_gain":
+            aux = c.rho**2 * S / c.delta
+        else:
+            aux = c.rho**2 * S / max(c.rho * nS + c.delta, c.rho * c.smc_s_min)
+        u = Y @ th_hat + K * S + aux
+        tau = np.array(tau_f(X, u)[0]).ravel()
+        ths.append(th_hat.copy())  # the estimate used in this period
+        th_hat = th_hat + dt * Gamma * (Y.T @ S)
+        int_eps = int_eps + dt * eps
+        V_prev = V.copy()
+        Xs.append(X.copy())
+        us.append(u)
+        draws = []
+        for _ in range(3):
+            rng, r = splitmix64(rng)
+            draws.append(noise * (2.0 * r - 1.0))
+        tau_d = np.array(draws)
+        k1x, k1v = V, accel(X, V, tau, tau_d)
+        k2x, k2v = V + dt / 2 * k1v, accel(X + dt / 2 * k1x, V + dt / 2 * k1v, tau, tau_d)
+        k3x, k3v = V + dt / 2 * k2v, accel(X + dt / 2 * k2x, V + dt / 2 * k2v, tau, tau_d)
+        k4x, k4v = V + dt * k3v, accel(X + dt * k3x, V + dt * k3v, tau, tau_d)
+        X = X + dt / 6 * (k1x + 2 * k2x + 2 * k3x + k4x)
+        V = V + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    return np.array(Xs), np.array(us), np.array(ths)
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_c_loop_equals_numpy_reference(sym, cfg, model, variant):
+    n = int(round(0.2 / cfg.simulation.period))
+    X_ref, u_ref, th_ref = reference_loop(sym, cfg, variant, n, noise=5.0, seed=cfg.simulation.seed)
+    r = simulate(model, variant=variant, duration=0.2, noise=5.0, log_every=1)
+    assert r.ok, r.reason
+    assert r.X.shape == X_ref.shape
+    assert np.max(np.abs(r.X - X_ref)) <= 1e-9
+    assert np.max(np.abs(r.u - u_ref)) <= 1e-9 * max(1.0, np.max(np.abs(u_ref)))
+    assert np.max(np.abs(r.theta_hat - th_ref)) <= 1e-9 * np.max(np.abs(th_ref))
+
+
+def test_high_frequency_with_zero_delta_is_smc(model):
+    rng = np.random.default_rng(8)
+    smc = Controller(model, "smc")
+    hf = Controller(model, "high_frequency", delta=0.0)
+    for x in random_poses(rng, 200):
+        args = [x, rng.normal(size=3), x + 0.01 * rng.normal(size=3), rng.normal(size=3),
+                rng.normal(size=3)]
+        np.testing.assert_allclose(hf.step(*args), smc.step(*args), rtol=1e-12, atol=1e-9)
+    a = simulate(model, variant="smc", duration=0.5)
+    b = simulate(model, variant="high_frequency", duration=0.5, delta=0.0)
+    np.testing.assert_allclose(b.u, a.u, rtol=1e-9, atol=1e-7)
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_default_scenario_converges(model, variant):
+    r = simulate(model, variant=variant)
+    assert r.ok, r.reason
+    assert r.t[-1] == pytest.approx(8.0 - 1e-3)
+    for name, series in r.series.items():
+        assert np.all(np.isfinite(series)), name
+    initial = np.abs(r.e[0])
+    last = np.abs(r.e[r.t >= 4.0]).max(axis=0)
+    assert np.all(last < initial / 10), (last, initial)
+
+
+def test_adaptation_identifies_the_base_combinations(model, theta):
+    """No disturbance, persistently exciting trajectory: Y_stack (theta_hat - theta) shrinks."""
+    rng = np.random.default_rng(0)
+    X = random_poses(rng, 60)
+    Y_stack = model.regressor(X, *(rng.normal(size=(60, 3)) for _ in range(3))).reshape(-1, 36)
+    r = simulate(model, variant="high_frequency", noise=0.0,
+                 trajectory=dict(amplitude=[0.05, 0.2, 0.2], omega=[2.1, 3.3, 4.7]))
+    assert r.ok, r.reason
+    before = np.linalg.norm(Y_stack @ (r.theta_hat[0] - theta))
+    after = np.linalg.norm(Y_stack @ (r.theta_hat[-1] - theta))
+    assert after < before / 10, (before, after)
+
+
+def test_bad_controller_settings_are_rejected(model):
+    with pytest.raises(ValueError, match="variant: expected one of"):
+        Controller(model, "pid")
+    with pytest.raises(ValueError, match="PRM_ERR_DOMAIN"):
+        Controller(model, "high_gain", delta=0.0)
+    with pytest.raises(ValueError, match="unknown controller setting"):
+        Controller(model, "smc", kappa=1.0)
+    with pytest.raises(ValueError, match="period: must be a positive"):
+        simulate(model, period=-1e-4)
