@@ -1,0 +1,118 @@
+"""Summary metrics of simulation runs, the summary tables and the check of the paper's claims."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from .simulation import LABELS, SimulationResult
+
+LAST_WINDOW = 4.0  # s: "over the last 4 s"
+
+#: (name, series getter, component labels, display scale, unit)
+QUANTITIES = (
+    ("e", lambda r: r.e, ("z", "alpha", "beta"), (1e3, 1e3, 1e3), ("mm", "mrad", "mrad")),
+    ("eps", lambda r: r.eps, ("1", "2", "3"), (1e3,) * 3, ("mm|mrad",) * 3),
+    ("e_star", lambda r: r.e_star, ("1", "2", "3"), (1e3,) * 3, ("mm|mrad",) * 3),
+    ("joint_error", lambda r: r.joint_error, ("1", "2", "3", "4"), (1e3,) * 4, ("mm",) * 4),
+    ("force_error", lambda r: r.force_error, ("1", "2", "3", "4"), (1.0,) * 4, ("N",) * 4),
+)
+
+
+def metrics(r: SimulationResult) -> list[dict]:
+    """RMS and maximum |.| of every component over the run and over its last 4 s."""
+    rows = []
+    t_end = r.t[-1] if r.t.size else 0.0
+    windows = {"all": np.ones(r.t.size, bool), "last4s": r.t >= t_end - LAST_WINDOW}
+    for name, get, comps, scales, units in QUANTITIES:
+        data = get(r)
+        for j, comp in enumerate(comps):
+            for window, mask in windows.items():
+                x = data[mask, j] * scales[j]
+                rows.append(dict(controller=r.variant, quantity=name, component=comp,
+                                 window=window, unit=units[j],
+                                 rms=float(np.sqrt(np.mean(x**2))) if x.size else np.nan,
+                                 max=float(np.max(np.abs(x))) if x.size else np.nan))
+    return rows
+
+
+def final_masses(r: SimulationResult) -> dict[str, float]:
+    th = r.theta_hat[-1]
+    return {"m_platform": th[0], "m_lower_1": th[4], "m_upper_1": th[8]}
+
+
+def format_table(r: SimulationResult) -> str:
+    lines = [f"{r.label}: {r.reason}",
+             f"  {'quantity':<14}{'unit':<9}{'RMS all':>11}{'max all':>11}"
+             f"{'RMS last4s':>12}{'max last4s':>12}"]
+    rows = metrics(r)
+    for k in range(0, len(rows), 2):
+        a, b = rows[k], rows[k + 1]
+        lines.append(f"  {a['quantity'] + '_' + a['component']:<14}{a['unit']:<9}"
+                     f"{a['rms']:>11.4g}{a['max']:>11.4g}{b['rms']:>12.4g}{b['max']:>12.4g}")
+    masses = ", ".join(f"{k} = {v:.4g} kg (true {t:.4g})" for (k, v), t in
+                       zip(final_masses(r).items(), r.theta[[0, 4, 8]]))
+    lines.append(f"  final mass estimates: {masses}")
+    return "\n".join(lines)
+
+
+def write_csv(results: list[SimulationResult], path: Path) -> None:
+    fields = ["controller", "noise", "status", "quantity", "component", "window", "unit",
+              "rms", "max"]
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields)
+        w.writeheader()
+        for r in results:
+            for row in metrics(r):
+                w.writerow(dict(row, noise=r.noise, status=r.status))
+            for k, v in final_masses(r).items():
+                w.writerow(dict(controller=r.variant, noise=r.noise, status=r.status,
+                                quantity="final_estimate", component=k, window="end",
+                                unit="kg", rms=v, max=v))
+
+
+def _value(r: SimulationResult, quantity: str, component: str, window: str, stat: str) -> float:
+    for row in metrics(r):
+        if (row["quantity"], row["component"], row["window"]) == (quantity, component, window):
+            return row[stat]
+    raise KeyError((quantity, component, window))
+
+
+def check_claims(results: dict[str, SimulationResult],
+                 noise_runs: dict[float, SimulationResult] | None = None) -> list[str]:
+    """The paper's claims (MODEL.md section 8), each with the numbers that decide it."""
+    out = []
+
+    def verdict(ok: bool) -> str:
+        return "HOLDS" if ok else "DOES NOT HOLD"
+
+    e1 = {v: _value(r, "e", "z", "all", "rms") for v, r in results.items()}
+    out.append(f"1. AS-SMC and AS-High-Frequency track better than AS-High-Gain (e_1 = e_z, RMS "
+               f"over the run, mm): SMC {e1['smc']:.4g}, HG {e1['high_gain']:.4g}, HF "
+               f"{e1['high_frequency']:.4g} -> "
+               f"{verdict(e1['smc'] < e1['high_gain'] and e1['high_frequency'] < e1['high_gain'])}")
+    eps2 = {v: _value(r, "eps", "2", "all", "rms") for v, r in results.items()}
+    out.append(f"2. AS-High-Gain has the larger synchronization error eps_2 (RMS, 1e-3): SMC "
+               f"{eps2['smc']:.4g}, HG {eps2['high_gain']:.4g}, HF {eps2['high_frequency']:.4g}"
+               f" -> {verdict(eps2['high_gain'] > max(eps2['smc'], eps2['high_frequency']))}")
+    force = {v: np.sqrt(np.mean(r.force_error[r.t >= r.t[-1] - LAST_WINDOW] ** 2))
+             for v, r in results.items()}
+    out.append(f"3. AS-High-Frequency has the smallest force errors (RMS over 4 actuators, last "
+               f"4 s, N): SMC {force['smc']:.4g}, HG {force['high_gain']:.4g}, HF "
+               f"{force['high_frequency']:.4g} -> "
+               f"{verdict(force['high_frequency'] < min(force['smc'], force['high_gain']))}")
+    if noise_runs:
+        z = {n: _value(r, "e", "z", "last4s", "rms") for n, r in sorted(noise_runs.items())}
+        text = ", ".join(f"noise {n:g}: {v:.4g}" for n, v in z.items())
+        big = [v for n, v in z.items() if n > 10]
+        small = [v for n, v in z.items() if n <= 10]
+        ok = bool(big and small and min(big) > 2 * max(small))
+        out.append(f"4. Robustness degrades when the noise exceeds rho = 10 (RMS e_z, last 4 s, "
+                   f"mm, {next(iter(noise_runs.values())).label}): {text} -> {verdict(ok)} "
+                   "(criterion: error above rho at least twice the error at or below it)")
+    return out
+
+
+__all__ = ["metrics", "format_table", "write_csv", "check_claims", "LABELS"]
