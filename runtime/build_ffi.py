@@ -5,7 +5,7 @@ Run by `make generate` (`python -m runtime.build_ffi`) and by installing the pac
 signature table below, so a batch of states costs one call from Python.
 """
 
-import os
+import shutil
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -147,17 +147,19 @@ int prm_batch_forward_kinematics(const prm_model *model, long n, const prm_real 
 }
 """
 
-def make_ffi(extra_cdef: str = "", extra_source: str = "") -> FFI:
+def make_ffi(root: Path | None = None) -> FFI:
+    """The FFI builder; source paths relative to the repository (setuptools) or under root."""
     decls, bodies = zip(*(_batch_c(b) for b in BATCHES))
     ffi = FFI()
-    ffi.cdef(CDEF_TYPES + "\n".join(decls) + extra_cdef)
-    # Relative to the repository root: setuptools refuses absolute source paths.
-    sources = [f"generated/{s}" for s in SOURCES if (GENERATED / s).exists()]
+    ffi.cdef(CDEF_TYPES + "\n".join(decls))
+    # setuptools refuses absolute source paths; cffi's compile() runs in its tmpdir.
+    prefix = f"{root}/" if root is not None else ""
+    sources = [f"{prefix}generated/{s}" for s in SOURCES if (GENERATED / s).exists()]
     ffi.set_source(
         "runtime._prm",
-        '#include "prm_control.h"\n' + "\n".join(bodies) + FK_BATCH + extra_source,
+        '#include "prm_control.h"\n' + "\n".join(bodies) + FK_BATCH,
         sources=sources,
-        include_dirs=["generated"],
+        include_dirs=[f"{prefix}generated"],
         extra_compile_args=CFLAGS,
         libraries=["m"],
     )
@@ -166,12 +168,15 @@ def make_ffi(extra_cdef: str = "", extra_source: str = "") -> FFI:
 ffibuilder = make_ffi()
 
 def main() -> int:
-    os.chdir(ROOT)
     for stale in (ROOT / "runtime").glob("_prm*.so"):  # one extension, never a stale twin
         stale.unlink()
-    path = ffibuilder.compile(tmpdir=str(ROOT), verbose=False)
-    print(f"built {Path(path).relative_to(ROOT)}")
+    tmp = ROOT / "build" / "cffi"  # intermediate C and object files stay out of the tree
+    built = Path(make_ffi(ROOT).compile(tmpdir=str(tmp), verbose=False))
+    target = ROOT / "runtime" / built.name
+    shutil.copyfile(built, target)
+    print(f"built {target.relative_to(ROOT)}")
     return 0
+
 
 if __name__ == "__main__":
     sys.exit(main())

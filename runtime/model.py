@@ -76,7 +76,6 @@ class Model:
         self._c.limits.fk_tolerance = lim.fk_tolerance
         self._c.limits.fk_residual_max = lim.fk_residual_max
         self._c.limits.fk_max_iterations = lim.fk_max_iterations
-        self._failed = ffi.new("long *")
 
     @property
     def c_model(self) -> Any:
@@ -103,22 +102,26 @@ class Model:
     def _shared(self, value: Any, name: str, size: int):
         if value is None:
             return ffi.NULL, None
+        if np.ndim(value) != 1:
+            raise ModelError(f"{name}: expected shape ({size},), got {np.shape(value)}")
         a, n, one = _array(value, name, (size,))
         if not one:
             raise ModelError(f"{name}: expected shape ({size},), got {np.shape(value)}")
         return ffi.from_buffer("double[]", a), a
 
     def _call(self, fname: str, rows: dict[str, np.ndarray], n: int, shared: list,
-              outputs: list[np.ndarray], scalars: tuple = (), extra: dict | None = None):
+              outputs: list[np.ndarray], scalars: dict[str, np.ndarray] | None = None):
+        scalars = scalars or {}
         ptrs = [ffi.from_buffer("double[]", a) for a in rows.values()]
-        ptrs += [ffi.from_buffer("double[]", s) for s in scalars]
+        ptrs += [ffi.from_buffer("double[]", s) for s in scalars.values()]
         ptrs += [p for p, _ in shared]
         ptrs += [ffi.from_buffer("double[]", o) for o in outputs]
-        status = getattr(lib, "prm_batch_" + fname)(self._c, n, *ptrs, self._failed)
+        failed = ffi.new("long *")  # per call: concurrent calls must not share it
+        status = getattr(lib, "prm_batch_" + fname)(self._c, n, *ptrs, failed)
         if status != 0:
-            row = int(self._failed[0])
+            row = int(failed[0])
             values = {k: v[row] for k, v in rows.items()}
-            values.update(extra or {})
+            values.update({k: v[row] for k, v in scalars.items()})
             values.update({k: v for k, (_, v) in zip(("theta", "wrench"), shared)
                            if v is not None})
             raise ModelError(self._explain(fname, status, row, values), status, row)
@@ -130,7 +133,7 @@ class Model:
             bad = [k for k, v in values.items() if not np.all(np.isfinite(v))]
             detail = ", ".join(f"{k} = {np.asarray(values[k]).tolist()}" for k in bad)
         elif status == 3 and "X" in values:
-            detail = (f"X = {values['X'].tolist()}: |alpha| = {abs(values['X'][1])!r} >= "
+            detail = (f"X = {values['X'].tolist()}: |alpha| = {abs(float(values['X'][1]))!r} >= "
                       f"alpha_max = {self.config.limits.alpha_max!r}")
         elif status == 6:
             lo, hi = self.config.limits.stroke
@@ -178,7 +181,7 @@ class Model:
         elif nz != n:
             raise ModelError(f"z: expected a scalar or {n} values, got shape {np.shape(z)}")
         X = np.empty((n, 3))
-        self._call("pose_from_rotation", rows, n, [], [X], scalars=(za,), extra={})
+        self._call("pose_from_rotation", rows, n, [], [X], scalars={"z": za})
         return self._out(single, X)
 
     def forward_kinematics(self, q: Any, X0: Any, *, return_info: bool = False):
