@@ -109,6 +109,22 @@ class SymbolicModel:
         return self.functions[name]
 
 
+def coriolis_times(m: SymbolicModel, v: ca.SX) -> ca.SX:
+    """C(X, Xdot) v without forming C: the same sum, with Jdot v = d(J v)/dt along Xdot.
+
+    Directional derivatives of the vectors J v cost far fewer operations than the full
+    matrices Jdot, which is what makes the bias, forward dynamics and regressor kernels cheap.
+    """
+    out = ca.SX.zeros(N_X)
+    for body in m.bodies:
+        inertia = body.inertia_world()
+        w = body.Jw @ m.Xdot
+        out += body.m * body.Jv.T @ ca.jtimes(body.Jv @ v, m.X, m.Xdot)
+        out += body.Jw.T @ (inertia @ ca.jtimes(body.Jw @ v, m.X, m.Xdot)
+                            + ca.cross(w, inertia @ (body.Jw @ v)))
+    return out
+
+
 def _kinematics(cfg: RobotConfig, X: ca.SX):
     g = cfg.geometry
     z, alpha, beta = X[0], X[1], X[2]
@@ -200,7 +216,7 @@ def _add_functions(m: SymbolicModel, *, V: ca.SX, T: ca.SX) -> None:
     q_in = ca.SX.sym("q", N_Q)
     X0 = ca.SX.sym("X0", N_X)
 
-    h = m.C @ Xdot + m.N  # bias forces
+    h = coriolis_times(m, Xdot) + m.N  # bias forces C Xdot + N
     Minv = inv3(m.M)
     Xddot = Minv @ (F_X - h)
 
@@ -212,7 +228,7 @@ def _add_functions(m: SymbolicModel, *, V: ca.SX, T: ca.SX) -> None:
 
     # Y is exact: the expression is linear in theta, so its Jacobian is the regressor.
     zero_wrench = ca.DM.zeros(6)
-    tau_model = (m.M @ Xddot_r + m.C @ Xdot_r
+    tau_model = (m.M @ Xddot_r + coriolis_times(m, Xdot_r)
                  + ca.substitute(m.N, wrench, zero_wrench))
     Y = ca.jacobian(tau_model, theta)
     Y = ca.substitute(Y, theta, ca.DM.zeros(N_THETA))  # theta-free; removes dead references

@@ -14,9 +14,9 @@
 #define PRM_K_MASS_MATRIX_OPS 1493
 #define PRM_K_CORIOLIS_OPS 2888
 #define PRM_K_GRAVITY_OPS 298
-#define PRM_K_BIAS_OPS 2960
-#define PRM_K_FORWARD_DYNAMICS_OPS 3779
-#define PRM_K_REGRESSOR_OPS 3449
+#define PRM_K_BIAS_OPS 2352
+#define PRM_K_FORWARD_DYNAMICS_OPS 3171
+#define PRM_K_REGRESSOR_OPS 3166
 #define PRM_K_ACTUATOR_FORCES_OPS 365
 
 /* inverse_kinematics: X[3] (3) -> q[4] (4), s[12] (4x3 row-major)
@@ -48,15 +48,15 @@ void prm_k_coriolis(const prm_real *restrict X, const prm_real *restrict Xdot, c
 void prm_k_gravity(const prm_real *restrict X, const prm_real *restrict theta, const prm_real *restrict wrench, prm_real *restrict N);
 
 /* bias: X[3] (3), Xdot[3] (3), theta[36] (36), wrench[6] (6) -> h[3] (3)
- * ops: 2960 (add 1165, mul 1636, div 150, sqrt 4, trig 5); temporaries: 353 */
+ * ops: 2352 (add 880, mul 1313, div 150, sqrt 4, trig 5); temporaries: 161 */
 void prm_k_bias(const prm_real *restrict X, const prm_real *restrict Xdot, const prm_real *restrict theta, const prm_real *restrict wrench, prm_real *restrict h);
 
 /* forward_dynamics: X[3] (3), Xdot[3] (3), F_X[3] (3), theta[36] (36), wrench[6] (6) -> Xddot[3] (3)
- * ops: 3779 (add 1536, mul 2075, div 159, sqrt 4, trig 5); temporaries: 419 */
+ * ops: 3171 (add 1251, mul 1752, div 159, sqrt 4, trig 5); temporaries: 392 */
 void prm_k_forward_dynamics(const prm_real *restrict X, const prm_real *restrict Xdot, const prm_real *restrict F_X, const prm_real *restrict theta, const prm_real *restrict wrench, prm_real *restrict Xddot);
 
 /* regressor: X[3] (3), Xdot[3] (3), Xdot_r[3] (3), Xddot_r[3] (3) -> Y[108] (3x36 row-major)
- * ops: 3449 (add 1349, mul 1941, div 150, sqrt 4, trig 5); temporaries: 143 */
+ * ops: 3166 (add 1188, mul 1819, div 150, sqrt 4, trig 5); temporaries: 139 */
 void prm_k_regressor(const prm_real *restrict X, const prm_real *restrict Xdot, const prm_real *restrict Xdot_r, const prm_real *restrict Xddot_r, prm_real *restrict Y);
 
 /* actuator_forces: X[3] (3), F_X[3] (3) -> tau_a[4] (4), cond[1] (1)

@@ -214,3 +214,16 @@ def test_external_wrench_enters_through_the_platform_jacobian(sym, theta, states
         diff = num(sym["gravity"](x, theta, w)) - num(sym["gravity"](x, theta, np.zeros(6)))
         J_p = num(sym["platform_jacobian"](x))
         np.testing.assert_allclose(diff.ravel(), -J_p.T @ w, atol=1e-12)
+
+
+def test_bias_and_forward_dynamics_match_the_matrix_form(sym, theta, states):
+    """bias uses C Xdot formed from d(J Xdot)/dt; it must equal C(X, Xdot) @ Xdot + N."""
+    X, Xdot, F = states[0], states[1], 100 * states[2]
+    rng = np.random.default_rng(12)
+    for x, v, f in zip(X[:100], Xdot[:100], F[:100]):
+        w = rng.normal(size=6)
+        M = num(sym["mass_matrix"](x, theta))
+        h = num(sym["coriolis"](x, v, theta)) @ v + num(sym["gravity"](x, theta, w)).ravel()
+        assert rel_err(num(sym["bias"](x, v, theta, w)).ravel(), h) <= 1e-12
+        acc = num(sym["forward_dynamics"](x, v, f, theta, w)).ravel()
+        assert rel_err(acc, np.linalg.solve(M, f - h)) <= 1e-11
