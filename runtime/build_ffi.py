@@ -165,7 +165,9 @@ def make_ffi(root: Path | None = None) -> FFI:
     )
     return ffi
 
-ffibuilder = make_ffi()
+def ffibuilder() -> FFI:
+    """For setup.py's cffi_modules (a function, so importing this module stays cheap)."""
+    return make_ffi()
 
 def main() -> int:
     for stale in (ROOT / "runtime").glob("_prm*.so"):  # one extension, never a stale twin

@@ -15,6 +15,7 @@ import numpy as np
 import robotconfig
 from robotconfig import N_THETA, RobotConfig
 
+from ._fastpath import FAST
 from ._lib import ffi, lib
 
 STATUS = {
@@ -148,29 +149,38 @@ class Model:
         res = tuple(a[0] if single else a for a in arrays)
         return res[0] if len(res) == 1 else res
 
+    def _run(self, fname: str, inputs: tuple, shared: tuple, outputs: tuple) -> list:
+        """Call prm_batch_<fname> with conversion and explained errors (single states that need
+        neither take the fast paths of _fastpath first). inputs: (name, value, shape) per row;
+        shared: (name, value or None, size); outputs: per-row shapes."""
+        rows, n, single = self._rows({name: (v, shape) for name, v, shape in inputs})
+        shared_ptrs = [self._shared(v, name, size) for name, v, size in shared]
+        outs = [np.empty((n,) + shape) for shape in outputs]
+        self._call(fname, rows, n, shared_ptrs, outs)
+        return [o[0] for o in outs] if single else outs
+
     # -- kinematics ----------------------------------------------------------------------
 
     def inverse_kinematics(self, X: Any) -> tuple[np.ndarray, np.ndarray]:
         """Limb lengths q (4,) and unit limb vectors s (4, 3) at pose X = [z, alpha, beta]."""
-        rows, n, single = self._rows({"X": (X, (3,))})
-        q, s = np.empty((n, 4)), np.empty((n, 4, 3))
-        self._call("inverse_kinematics", rows, n, [], [q, s])
-        return self._out(single, q, s)
-
+        r = FAST["inverse_kinematics"](self._c, X)
+        if r is not None:
+            return r
+        q, s = self._run("inverse_kinematics", (("X", X, (3,)),), (), ((4,), (4, 3)))
+        return q, s
     def jacobian(self, X: Any) -> np.ndarray:
         """J0 (4, 3) with qdot = J0 Xdot."""
-        rows, n, single = self._rows({"X": (X, (3,))})
-        J0 = np.empty((n, 4, 3))
-        self._call("jacobian", rows, n, [], [J0])
-        return self._out(single, J0)
-
+        r = FAST["jacobian"](self._c, X)
+        if r is not None:
+            return r
+        return self._run("jacobian", (("X", X, (3,)),), (), ((4, 3),))[0]
     def jacobian_dot_times_xdot(self, X: Any, Xdot: Any) -> np.ndarray:
         """Jdot0 Xdot (4,), so that qddot = J0 Xddot + Jdot0 Xdot."""
-        rows, n, single = self._rows({"X": (X, (3,)), "Xdot": (Xdot, (3,))})
-        out = np.empty((n, 4))
-        self._call("jacobian_dot_times_xdot", rows, n, [], [out])
-        return self._out(single, out)
-
+        r = FAST["jacobian_dot_times_xdot"](self._c, X, Xdot)
+        if r is not None:
+            return r
+        return self._run("jacobian_dot_times_xdot", (("X", X, (3,)), ("Xdot", Xdot, (3,))), (),
+                         ((4,),))[0]
     def pose_from_rotation(self, R: Any, z: Any) -> np.ndarray:
         """X = [z, alpha, beta] from the platform rotation R = Rx(alpha) Ry(beta) (paper eq. 2)."""
         rows, n, single = self._rows({"R": (R, (3, 3))})
@@ -217,54 +227,55 @@ class Model:
 
     def mass_matrix(self, X: Any, theta: Any = None) -> np.ndarray:
         """M(X) (3, 3); theta=None uses the configured parameters."""
-        rows, n, single = self._rows({"X": (X, (3,))})
-        M = np.empty((n, 3, 3))
-        self._call("mass_matrix", rows, n, [self._shared(theta, "theta", N_THETA)], [M])
-        return self._out(single, M)
-
+        r = FAST["mass_matrix"](self._c, X, theta)
+        if r is not None:
+            return r
+        return self._run("mass_matrix", (("X", X, (3,)),), (("theta", theta, N_THETA),),
+                         ((3, 3),))[0]
     def coriolis(self, X: Any, Xdot: Any, theta: Any = None) -> np.ndarray:
         """C(X, Xdot) (3, 3), with Mdot - 2C skew-symmetric."""
-        rows, n, single = self._rows({"X": (X, (3,)), "Xdot": (Xdot, (3,))})
-        C = np.empty((n, 3, 3))
-        self._call("coriolis", rows, n, [self._shared(theta, "theta", N_THETA)], [C])
-        return self._out(single, C)
-
+        r = FAST["coriolis"](self._c, X, Xdot, theta)
+        if r is not None:
+            return r
+        return self._run("coriolis", (("X", X, (3,)), ("Xdot", Xdot, (3,))),
+                         (("theta", theta, N_THETA),), ((3, 3),))[0]
     def gravity(self, X: Any, theta: Any = None, wrench: Any = None) -> np.ndarray:
         """N(X) (3,): gravity minus the external platform wrench [f_e, n_e] mapped by J_p^T."""
-        rows, n, single = self._rows({"X": (X, (3,))})
-        N = np.empty((n, 3))
-        shared = [self._shared(theta, "theta", N_THETA), self._shared(wrench, "wrench", 6)]
-        self._call("gravity", rows, n, shared, [N])
-        return self._out(single, N)
-
+        r = FAST["gravity"](self._c, X, theta, wrench)
+        if r is not None:
+            return r
+        return self._run("gravity", (("X", X, (3,)),),
+                         (("theta", theta, N_THETA), ("wrench", wrench, 6)), ((3,),))[0]
     def bias(self, X: Any, Xdot: Any, theta: Any = None, wrench: Any = None) -> np.ndarray:
         """C(X, Xdot) Xdot + N(X) (3,)."""
-        rows, n, single = self._rows({"X": (X, (3,)), "Xdot": (Xdot, (3,))})
-        h = np.empty((n, 3))
-        shared = [self._shared(theta, "theta", N_THETA), self._shared(wrench, "wrench", 6)]
-        self._call("bias", rows, n, shared, [h])
-        return self._out(single, h)
-
+        r = FAST["bias"](self._c, X, Xdot, theta, wrench)
+        if r is not None:
+            return r
+        return self._run("bias", (("X", X, (3,)), ("Xdot", Xdot, (3,))),
+                         (("theta", theta, N_THETA), ("wrench", wrench, 6)), ((3,),))[0]
     def forward_dynamics(self, X: Any, Xdot: Any, F_X: Any, theta: Any = None,
                          wrench: Any = None) -> np.ndarray:
         """Xddot = M^-1 (F_X - C Xdot - N)."""
-        rows, n, single = self._rows({"X": (X, (3,)), "Xdot": (Xdot, (3,)), "F_X": (F_X, (3,))})
-        out = np.empty((n, 3))
-        shared = [self._shared(theta, "theta", N_THETA), self._shared(wrench, "wrench", 6)]
-        self._call("forward_dynamics", rows, n, shared, [out])
-        return self._out(single, out)
-
+        r = FAST["forward_dynamics"](self._c, X, Xdot, F_X, theta, wrench)
+        if r is not None:
+            return r
+        return self._run("forward_dynamics",
+                         (("X", X, (3,)), ("Xdot", Xdot, (3,)), ("F_X", F_X, (3,))),
+                         (("theta", theta, N_THETA), ("wrench", wrench, 6)), ((3,),))[0]
     def regressor(self, X: Any, Xdot: Any, Xdot_r: Any, Xddot_r: Any) -> np.ndarray:
         """Y (3, 36) with Y Theta = M Xddot_r + C(X, Xdot) Xdot_r + N."""
-        rows, n, single = self._rows({"X": (X, (3,)), "Xdot": (Xdot, (3,)),
-                                      "Xdot_r": (Xdot_r, (3,)), "Xddot_r": (Xddot_r, (3,))})
-        Y = np.empty((n, 3, N_THETA))
-        self._call("regressor", rows, n, [], [Y])
-        return self._out(single, Y)
-
+        r = FAST["regressor"](self._c, X, Xdot, Xdot_r, Xddot_r)
+        if r is not None:
+            return r
+        return self._run("regressor", (("X", X, (3,)), ("Xdot", Xdot, (3,)),
+                                       ("Xdot_r", Xdot_r, (3,)), ("Xddot_r", Xddot_r, (3,))),
+                         (), ((3, N_THETA),))[0]
     def actuator_forces(self, X: Any, F_X: Any, *, return_cond: bool = False):
         """Minimum-norm tau_a (4,) with J0^T tau_a = F_X (optionally with cond(J0^T J0))."""
-        rows, n, single = self._rows({"X": (X, (3,)), "F_X": (F_X, (3,))})
-        tau, cond = np.empty((n, 4)), np.empty(n)
-        self._call("actuator_forces", rows, n, [], [tau, cond])
-        return self._out(single, tau, cond) if return_cond else self._out(single, tau)
+        r = FAST["actuator_forces"](self._c, X, F_X)
+        if r is not None:
+            return (r[0], r[1][0]) if return_cond else r[0]
+        tau, cond = self._run("actuator_forces", (("X", X, (3,)), ("F_X", F_X, (3,))), (),
+                              ((4,), (1,)))
+        cond = cond[..., 0]
+        return (tau, cond) if return_cond else tau
