@@ -1,0 +1,1051 @@
+"""Benchmark: compiled kernels and closed loop vs. the CasADi Functions (`python -m runtime.bench`).
+
+Prints Markdown tables of MEDIAN timings measured on this machine:
+
+1. per kernel: the raw C kernel loop (a standalone C program compiled here with gcc, timed with
+   clock_gettime), the checked C batch API (`lib.prm_batch_<name>` through cffi), one Python
+   `Model` call, a Python batch call (per state) and the same `casadi.Function` called from
+   Python (numpy in);
+2. closed loop: `simulate()` (80,000 periods, RK4 plant) per variant, `prm_simulate` in the
+   standalone program, the same loop written in Python around the casadi.Functions (short
+   horizon, scaled linearly), `Controller.step` and `prm_controller_step` in C;
+3. where the time of one simulated period goes (kernel calls, measured steps, code size);
+4. the standalone program rebuilt with other compiler flags (what if);
+and the targets, each marked PASS or MISS.
+
+A development tool: imports casadi and codegen (the runtime package never imports this module).
+`--quick` cuts rounds and sizes for a smoke test (~10-15 s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import itertools
+import math
+import os
+import platform
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import cffi
+import numpy as np
+
+import robotconfig
+from codegen.model import build_model
+from runtime._lib import ffi, lib
+from runtime.build_ffi import BATCHES, CFLAGS, GENERATED, SOURCES
+from runtime.model import Model
+from runtime.simulation import Controller, simulate
+
+KERNELS = ("inverse_kinematics", "jacobian", "jacobian_dot_times_xdot", "mass_matrix",
+           "coriolis", "gravity", "bias", "forward_dynamics", "regressor", "actuator_forces")
+BATCH = {b.name: b for b in BATCHES}
+
+# Targets (what the README promises); checked and marked PASS/MISS below.
+T_REGRESSOR_C_NS = 1000.0      # regressor in C under 1 us
+T_SINGLE_US = 3.0              # one Python Model call under 3 us
+T_BATCH_US = 1.5               # Python batch under 1.5 us per state
+T_CASADI_RATIO = 20.0          # Python call >= 20x faster than the casadi.Function
+T_SIM_S = 0.3                  # 8-s closed-loop run under 0.3 s
+T_SIM_RATIO = 100.0            # >= 100x faster than the Python/CasADi loop
+T_STEP_US = 2.0                # one controller step under 2 us
+
+# Compiler flags of the "what if" build of the standalone C program (Table 4).
+ALT_FLAGS = ("-march=native", "-ffp-contract=fast")
+
+
+@dataclass(frozen=True)
+class Settings:
+    rounds: int         # rounds per measurement (median taken)
+    round_ns: int       # minimum duration of one round
+    n_batch: int        # states per batch call
+    sim_runs: int       # full 8-s runs per variant
+    py_periods: int     # periods of the Python/CasADi loop
+    py_rounds: int
+    ctrl_rows: int      # distinct controller inputs cycled through
+
+
+FULL = Settings(rounds=11, round_ns=20_000_000, n_batch=10_000, sim_runs=5, py_periods=500,
+                py_rounds=3, ctrl_rows=1000)
+QUICK = Settings(rounds=3, round_ns=2_000_000, n_batch=1_000, sim_runs=1, py_periods=100,
+                 py_rounds=1, ctrl_rows=200)
+
+
+# -- timing helpers -----------------------------------------------------------------------
+
+
+def median_ns_many(tasks: dict[str, tuple[Callable[[], object], int]],
+                   s: Settings) -> dict[str, float]:
+    """{key: median over s.rounds of the ns per item} for tasks {key: (run, items per run)}.
+
+    Each task is warmed up and calibrated (repetitions so that a round lasts at least
+    s.round_ns); the rounds then go round-robin over the tasks, so a burst of other load
+    spreads over all of them. Garbage collection is off while timing (as in timeit).
+    """
+    reps = {}
+    for key, (run, _) in tasks.items():
+        run()
+        t0 = time.perf_counter_ns()
+        run()
+        reps[key] = max(1, -(-s.round_ns // max(time.perf_counter_ns() - t0, 1)))
+    samples: dict[str, list[float]] = {key: [] for key in tasks}
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        for _ in range(s.rounds):
+            for key, (run, per_run) in tasks.items():
+                k = reps[key]
+                t0 = time.perf_counter_ns()
+                for _ in itertools.repeat(None, k):
+                    run()
+                samples[key].append((time.perf_counter_ns() - t0) / (k * per_run))
+    finally:
+        if enabled:
+            gc.enable()
+    return {key: statistics.median(v) for key, v in samples.items()}
+
+
+def median_ns(run: Callable[[], object], per_run: int, s: Settings) -> float:
+    """Median ns per item of one task (see median_ns_many)."""
+    return median_ns_many({"task": (run, per_run)}, s)["task"]
+
+
+def repeat_call(fn: Callable, args: tuple, k: int) -> Callable[[], None]:
+    def run() -> None:
+        for _ in itertools.repeat(None, k):
+            fn(*args)
+    return run
+
+
+def median_wall(fn: Callable[[], object], runs: int) -> tuple[float, object]:
+    """Median wall time (s) of runs calls of fn, and the last result."""
+    times, out = [], None
+    for _ in range(runs):
+        t0 = time.perf_counter_ns()
+        out = fn()
+        times.append((time.perf_counter_ns() - t0) * 1e-9)
+    return statistics.median(times), out
+
+
+# -- machine ------------------------------------------------------------------------------
+
+
+def machine_line() -> str:
+    cpu, logical, cores = platform.processor() or platform.machine(), 0, set()
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        text = ""
+    phys = "0"
+    for line in text.splitlines():
+        key, _, value = (part.strip() for part in line.partition(":"))
+        if key == "model name":
+            cpu = value
+        elif key == "processor":
+            logical += 1
+        elif key == "physical id":
+            phys = value
+        elif key == "core id":
+            cores.add((phys, value))
+    logical = logical or os.cpu_count() or 0
+    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else logical
+    try:
+        gcc = subprocess.run(["gcc", "-dumpfullversion"], capture_output=True, text=True,
+                             check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        gcc = "not found"
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    return (f"Machine: {cpu}, {len(cores) or '?'} cores / {logical} logical CPUs "
+            f"({usable} usable, load average {load:.2f} at start), "
+            f"{platform.system()} {platform.release()} "
+            f"{platform.machine()}; Python {platform.python_version()}, numpy "
+            f"{np.__version__}, casadi {ca.__version__}, cffi {cffi.__version__}; gcc {gcc}")
+
+
+def source_state() -> str:
+    """'commit abc1234' plus the tracked files with uncommitted changes ('' without git)."""
+    root = GENERATED.parent
+    try:
+        sha = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+                             capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain",
+                                "--untracked-files=no"], capture_output=True, text=True,
+                               check=True).stdout.split("\n")
+    except (OSError, subprocess.CalledProcessError):
+        return ""
+    changed = [line[3:] for line in dirty if line.strip()]
+    return f"commit {sha}" + (f" + uncommitted changes to {', '.join(changed)}" if changed
+                              else "")
+
+
+def extension_stale() -> str:
+    """Why the loaded extension may not match generated/ ('' if it looks current)."""
+    so = sorted(Path(__file__).resolve().parent.glob("_prm*.so"))
+    files = [*GENERATED.glob("*.c"), *GENERATED.glob("*.h")]
+    if not so or not files:
+        return ""
+    newest = max(files, key=lambda f: f.stat().st_mtime)
+    if newest.stat().st_mtime > so[0].stat().st_mtime:
+        return (f"{newest.name} is newer than {so[0].name}: the Python columns use an older "
+                "build than the C columns (run `make build`)")
+    return ""
+
+
+def op_counts() -> dict[str, int]:
+    text = (GENERATED / "prm_kernels.h").read_text()
+    return {m[1].lower(): int(m[2]) for m in re.finditer(r"#define PRM_K_(\w+)_OPS (\d+)", text)}
+
+
+# -- inputs -------------------------------------------------------------------------------
+
+
+def make_inputs(n: int, seed: int = 0) -> dict[str, np.ndarray]:
+    """n valid states around the paper's workspace (|alpha|, |beta| <= 0.12 rad)."""
+    rng = np.random.default_rng(seed)
+    X = np.column_stack([rng.uniform(0.71, 0.79, n), rng.uniform(-0.12, 0.12, n),
+                         rng.uniform(-0.12, 0.12, n)])
+    Xdot = rng.uniform(-0.2, 0.2, (n, 3))
+    return {"X": X, "Xdot": Xdot,
+            "F_X": rng.uniform(-50.0, 50.0, (n, 3)) + np.array([200.0, 0.0, 0.0]),
+            "Xdot_r": Xdot + rng.uniform(-0.01, 0.01, (n, 3)),
+            "Xddot_r": rng.uniform(-1.0, 1.0, (n, 3))}
+
+
+def trajectory_inputs(cfg: robotconfig.RobotConfig, m: int) -> np.ndarray:
+    """(m, 15) controller inputs [X, Xdot, X_d, Xdot_d, Xddot_d] along the desired motion."""
+    tr = cfg.trajectory
+    off, amp, om = (np.asarray(v, float) for v in (tr.offset, tr.amplitude, tr.omega))
+    t = np.linspace(0.0, cfg.simulation.duration, m, endpoint=False)[:, None]
+    X_d = off + amp * np.sin(om * t)
+    Xdot_d = amp * om * np.cos(om * t)
+    Xddot_d = -amp * om * om * np.sin(om * t)
+    rng = np.random.default_rng(1)
+    X = X_d + rng.uniform(-1e-3, 1e-3, (m, 3))
+    Xdot = Xdot_d + rng.uniform(-1e-2, 1e-2, (m, 3))
+    return np.ascontiguousarray(np.hstack([X, Xdot, X_d, Xdot_d, Xddot_d]))
+
+
+# -- the standalone C program ---------------------------------------------------------------
+
+C_MAIN = r"""
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "prm_control.h"
+#include "prm_kernels.h"
+
+static long n, m;
+static int rounds;
+static double round_ns;
+static prm_real *X, *Xdot, *F_X, *Xdot_r, *Xddot_r, *ctrl, *out0, *out1;
+static prm_real theta[PRM_N_THETA], wrench[6];
+static double checksum;
+
+static double now_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec * 1e9 + (double)ts.tv_nsec;
+}
+
+static int cmp(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+static double median(double *v, int k)
+{
+    qsort(v, (size_t)k, sizeof *v, cmp);
+    return k % 2 ? v[k / 2] : 0.5 * (v[k / 2 - 1] + v[k / 2]);
+}
+
+static prm_real *load(FILE *f, long count)
+{
+    prm_real *p = malloc((size_t)count * sizeof *p);
+    if (p == NULL || fread(p, sizeof *p, (size_t)count, f) != (size_t)count) {
+        fprintf(stderr, "bench: short input\n");
+        exit(2);
+    }
+    return p;
+}
+
+@KERNEL_PASSES@
+
+static prm_model model;
+static prm_controller_params params = @PARAMS@;
+static prm_trajectory traj = @TRAJECTORY@;
+static prm_sim_settings settings = @SETTINGS@;
+static const prm_real X0[3] = @X0@, Xdot0[3] = {0.0, 0.0, 0.0};
+static prm_real theta_hat0[PRM_N_THETA];
+static prm_controller_state cstate;
+static long failures;
+
+/* One RK4 step of the plant as in prm_control.c: four dependent stages, each
+ * prm_k_jacobian + prm_k_forward_dynamics (a copy: the original is static). */
+static void plant(const prm_real Xs[3], const prm_real Vs[3], const prm_real tau_a[4],
+                  prm_real A[3])
+{
+    prm_real J0[12], F[3];
+    int i;
+    prm_k_jacobian(Xs, J0);
+    for (i = 0; i < 3; ++i) {
+        F[i] = J0[i] * tau_a[0] + J0[3 + i] * tau_a[1] + J0[6 + i] * tau_a[2]
+               + J0[9 + i] * tau_a[3];
+    }
+    prm_k_forward_dynamics(Xs, Vs, F, theta, wrench, A);
+}
+
+/* RK4 step from row j's X, Xdot with tau_a held (as rk4() in prm_control.c). */
+static void rk4_step(const prm_real *X, const prm_real *V, const prm_real tau_a[4])
+{
+    static const prm_real c[4] = {0, 0.5, 0.5, 1};
+    const prm_real h = 1e-4;
+    prm_real kx[4][3], kv[4][3], Xs[3], Vs[3];
+    int s, i;
+    for (s = 0; s < 4; ++s) {
+        for (i = 0; i < 3; ++i) {
+            Xs[i] = s == 0 ? X[i] : X[i] + c[s] * h * kx[s - 1][i];
+            Vs[i] = s == 0 ? V[i] : V[i] + c[s] * h * kv[s - 1][i];
+            kx[s][i] = Vs[i];
+        }
+        plant(Xs, Vs, tau_a, kv[s]);
+    }
+    for (i = 0; i < 3; ++i) checksum += kv[0][i] + 2 * kv[1][i] + 2 * kv[2][i] + kv[3][i];
+}
+
+static void pass_rk4_step(void)
+{
+    static const prm_real tau_a[4] = {40.0, 40.0, 40.0, 40.0};
+    long j;
+    for (j = 0; j < m; ++j) rk4_step(ctrl + 15 * j, ctrl + 15 * j + 3, tau_a);
+}
+
+/* One period's compute as in prm_simulate: controller step, then the RK4 step. */
+static void pass_period(void)
+{
+    prm_real tau[4];
+    prm_controller_signals sig;
+    long j;
+    for (j = 0; j < m; ++j) {
+        const prm_real *c = ctrl + 15 * j;
+        failures += prm_controller_step(&model, &params, &cstate, c, c + 3, c + 6, c + 9,
+                                        c + 12, tau, &sig) != PRM_OK;
+        rk4_step(c, c + 3, tau);
+    }
+    if (prm_controller_init(&params, theta_hat0, &cstate) != PRM_OK) failures++;
+}
+
+/* The whole closed loop, logging as simulate() does (one sample every log_every periods). */
+static prm_real final_X[3];
+
+static double run_simulate(int with_log)
+{
+    long cap = (settings.n_steps + settings.log_every - 1) / settings.log_every;
+    prm_real *buf = malloc((size_t)(cap * (1 + 8 * 3 + 4 * 4 + PRM_N_THETA)) * sizeof *buf);
+    prm_real *b = buf;
+    prm_log log;
+    prm_sim_result res;
+    double t0, t;
+    int i;
+    if (buf == NULL) exit(2);
+    log.capacity = cap;
+    log.t = b; b += cap;
+    log.X = b; b += 3 * cap;
+    log.Xdot = b; b += 3 * cap;
+    log.X_d = b; b += 3 * cap;
+    log.e = b; b += 3 * cap;
+    log.eps = b; b += 3 * cap;
+    log.e_star = b; b += 3 * cap;
+    log.S = b; b += 3 * cap;
+    log.u = b; b += 3 * cap;
+    log.q = b; b += 4 * cap;
+    log.q_d = b; b += 4 * cap;
+    log.tau_a = b; b += 4 * cap;
+    log.tau_a_d = b; b += 4 * cap;
+    log.theta_hat = b;
+    if (prm_controller_init(&params, theta_hat0, &cstate) != PRM_OK) exit(3);
+    t0 = now_ns();
+    failures += prm_simulate(&model, &params, &cstate, &traj, &settings, X0, Xdot0,
+                             with_log ? &log : NULL, &res) != PRM_OK;
+    t = now_ns() - t0;
+    for (i = 0; i < 3; ++i) final_X[i] = res.X[i];
+    free(buf);
+    return t;
+}
+
+static void pass_controller_step(void)
+{
+    prm_real tau[4];
+    prm_controller_signals sig;
+    long j;
+    for (j = 0; j < m; ++j) {
+        const prm_real *c = ctrl + 15 * j;
+        failures += prm_controller_step(&model, &params, &cstate, c, c + 3, c + 6, c + 9,
+                                        c + 12, tau, &sig) != PRM_OK;
+        checksum += tau[0];
+    }
+    /* Restart from theta_hat0 so every pass sees the same state sequence. */
+    if (prm_controller_init(&params, theta_hat0, &cstate) != PRM_OK) failures++;
+}
+
+/* Every timed loop; rounds run round-robin over the tasks, so that a burst of other load
+ * spreads over all of them instead of spoiling one. */
+typedef struct {
+    const char *name;
+    void (*pass)(void);
+    int per_ctrl;  /* a pass does m controller rows (else n batch states) */
+    long reps;
+    double v[101];
+} task;
+
+static task tasks[] = {
+@KERNEL_TASKS@
+    {"controller_step", pass_controller_step, 1, 0, {0}},
+    {"rk4_step", pass_rk4_step, 1, 0, {0}},
+    {"period", pass_period, 1, 0, {0}},
+};
+
+static void measure_all(void)
+{
+    const int count = (int)(sizeof tasks / sizeof tasks[0]);
+    int k, r;
+    for (k = 0; k < count; ++k) {  /* warm-up, then calibrate: a round >= round_ns */
+        double t0, one;
+        tasks[k].pass();
+        t0 = now_ns();
+        tasks[k].pass();
+        one = now_ns() - t0;
+        tasks[k].reps = (long)(round_ns / (one > 1.0 ? one : 1.0)) + 1;
+    }
+    for (r = 0; r < rounds; ++r) {
+        for (k = 0; k < count; ++k) {
+            double t0 = now_ns();
+            long j;
+            for (j = 0; j < tasks[k].reps; ++j) tasks[k].pass();
+            tasks[k].v[r] = (now_ns() - t0)
+                            / ((double)tasks[k].reps * (double)(tasks[k].per_ctrl ? m : n));
+        }
+    }
+    for (k = 0; k < count; ++k) printf("%s %.4f\n", tasks[k].name, median(tasks[k].v, rounds));
+}
+
+int main(int argc, char **argv)
+{
+    FILE *f;
+    int i, sim_runs;
+    if (argc != 6) {
+        fprintf(stderr, "usage: bench inputs.bin rounds round_ns theta_hat_scale sim_runs\n");
+        return 2;
+    }
+    rounds = atoi(argv[2]);
+    sim_runs = atoi(argv[5]);
+    if (rounds < 1 || rounds > 101 || sim_runs < 1 || sim_runs > 101) return 2;
+    round_ns = atof(argv[3]);
+    f = fopen(argv[1], "rb");
+    if (f == NULL) return 2;
+    if (fread(&n, sizeof n, 1, f) != 1 || fread(&m, sizeof m, 1, f) != 1) return 2;
+    X = load(f, 3 * n);
+    Xdot = load(f, 3 * n);
+    F_X = load(f, 3 * n);
+    Xdot_r = load(f, 3 * n);
+    Xddot_r = load(f, 3 * n);
+    ctrl = load(f, 15 * m);
+    fclose(f);
+    out0 = malloc((size_t)(3 * PRM_N_THETA * n) * sizeof *out0);
+    out1 = malloc((size_t)(12 * n) * sizeof *out1);
+    if (out0 == NULL || out1 == NULL) return 2;
+    model = prm_model_default();
+    for (i = 0; i < PRM_N_THETA; ++i) {
+        theta[i] = model.theta[i];
+        theta_hat0[i] = atof(argv[4]) * model.theta[i];
+    }
+    for (i = 0; i < 6; ++i) wrench[i] = 0.0;
+    if (prm_controller_init(&params, theta_hat0, &cstate) != PRM_OK) return 3;
+    measure_all();
+    {
+        double v[101], w[101];
+        int r;
+        for (r = 0; r < sim_runs; ++r) {
+            v[r] = run_simulate(1);
+            w[r] = run_simulate(0);
+        }
+        printf("simulate %.1f\n", median(v, sim_runs));
+        printf("simulate_nolog %.1f\n", median(w, sim_runs));
+        printf("final_X0 %.17g\nfinal_X1 %.17g\nfinal_X2 %.17g\n", final_X[0], final_X[1],
+               final_X[2]);
+    }
+    printf("failures %ld\n", failures);
+    printf("checksum %.17g\n", checksum);
+    return failures != 0;
+}
+"""
+
+
+def c_program(cfg: robotconfig.RobotConfig) -> str:
+    passes, runs = [], []
+    for name in KERNELS:
+        b = BATCH[name]
+        args = [f"{a} + {size} * i" for a, size in b.rows] + list(b.shared)
+        bufs = ("out0", "out1")
+        args += [f"{bufs[k]} + {size} * i" for k, (_, size) in enumerate(b.outputs)]
+        first = b.outputs[0][1]
+        passes.append(
+            f"static void pass_{name}(void)\n{{\n    long i;\n"
+            f"    for (i = 0; i < n; ++i) prm_k_{name}({', '.join(args)});\n"
+            f"    checksum += out0[0] + out0[{first} * (n - 1)];\n}}\n")
+        runs.append(f'    {{"{name}", pass_{name}, 0, 0, {{0}}}},')
+    c = cfg.controller
+
+    def vec(v) -> str:
+        return "{" + ", ".join(repr(float(x)) for x in v) + "}"
+
+    params = (f"{{.P = {vec(c.P)}, .Q = {vec(c.Q)}, .K = {vec(c.K)}, .Lambda = {vec(c.Lambda)},"
+              f" .rho = {c.rho!r}, .delta = {c.delta!r}, .s_min = {c.smc_s_min!r},"
+              f" .Gamma = {vec(c.Gamma)}, .dt = {cfg.simulation.period!r},"
+              f" .variant = {robotconfig.VARIANTS.index(c.variant)},"
+              f" .epsddot = {robotconfig.EPSDDOT_MODES.index(c.epsddot)}}}")
+    tr, sim = cfg.trajectory, cfg.simulation
+    traj = f"{{{vec(tr.offset)}, {vec(tr.amplitude)}, {vec(tr.omega)}}}"
+    n_steps = int(round(sim.duration / sim.period))
+    log_every = max(1, round(1e-3 / sim.period))  # simulate()'s default
+    settings = (f"{{{n_steps}, {float(sim.noise)!r}, {int(sim.seed)}ULL, 1e5, {log_every}}}")
+    X0 = vec(np.asarray(tr.offset, float) + np.asarray(sim.initial_offset, float))
+    subst = {"@KERNEL_PASSES@": "\n".join(passes), "@KERNEL_TASKS@": "\n".join(runs),
+             "@PARAMS@": params, "@TRAJECTORY@": traj, "@SETTINGS@": settings, "@X0@": X0}
+    text = C_MAIN
+    for key, value in subst.items():
+        text = text.replace(key, value)
+    return text
+
+
+def code_sizes(exe: Path) -> dict[str, float]:
+    """{'size_<kernel>': bytes of machine code} from nm (empty without nm)."""
+    try:
+        text = subprocess.run(["nm", "-S", str(exe)], capture_output=True, text=True,
+                              check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return {}
+    sizes = {}
+    for line in text.splitlines():
+        parts = line.split()
+        if len(parts) == 4 and parts[3].startswith("prm_k_"):
+            sizes["size_" + parts[3][len("prm_k_"):]] = float(int(parts[1], 16))
+    return sizes
+
+
+def run_c_bench(cfg: robotconfig.RobotConfig, inputs: dict[str, np.ndarray],
+                ctrl: np.ndarray, s: Settings,
+                flag_sets: tuple[tuple[str, ...], ...]) -> list[dict[str, float] | None]:
+    """For each flag set: ns per call of every prm_k_<name> over the batch, of
+    prm_controller_step, an RK4 step, one period, and a whole prm_simulate run (ns).
+
+    None for a flag set that gcc rejects; [] without gcc.
+    """
+    gcc = shutil.which("gcc")
+    if gcc is None:
+        return []
+    results: list[dict[str, float] | None] = []
+    with tempfile.TemporaryDirectory(prefix="prm-bench-") as tmp:
+        d = Path(tmp)
+        (d / "bench.c").write_text(c_program(cfg))
+        with open(d / "inputs.bin", "wb") as f:
+            np.array([len(inputs["X"]), len(ctrl)], dtype=np.int64).tofile(f)
+            for key in ("X", "Xdot", "F_X", "Xdot_r", "Xddot_r"):
+                np.ascontiguousarray(inputs[key], dtype=np.float64).tofile(f)
+            ctrl.astype(np.float64).tofile(f)
+        sources = [str(GENERATED / src) for src in SOURCES]
+        for k, flags in enumerate(flag_sets):
+            exe = d / f"bench{k}"
+            cmd = [gcc, *flags, "-I", str(GENERATED), "-o", str(exe), str(d / "bench.c"),
+                   *sources, "-lm"]
+            built = subprocess.run(cmd, capture_output=True, text=True)
+            if built.returncode != 0:
+                if k == 0:  # the extension's own flags must work: a bug here
+                    raise RuntimeError(f"compiling the C bench failed:\n{built.stderr}")
+                results.append(None)
+                continue
+            out = subprocess.run([str(exe), str(d / "inputs.bin"), str(s.rounds),
+                                  str(s.round_ns), repr(cfg.simulation.theta_hat_scale),
+                                  str(s.sim_runs)], capture_output=True, text=True)
+            result = {}
+            for line in out.stdout.splitlines():
+                key, _, value = line.partition(" ")
+                result[key] = float(value)
+            if out.returncode != 0 or result.get("failures", 0):
+                raise RuntimeError(f"C bench ({' '.join(flags)}) failed ({out.returncode}): "
+                                   f"{out.stdout}{out.stderr}")
+            result.update(code_sizes(exe))
+            results.append(result)
+    return results
+
+
+# -- Table 1: kernels -----------------------------------------------------------------------
+
+
+def bench_kernels(model: Model, fns: dict[str, ca.Function], inputs: dict[str, np.ndarray],
+                  s: Settings) -> dict[str, dict[str, float]]:
+    n = len(inputs["X"])
+    one = {k: np.ascontiguousarray(v[0]) for k, v in inputs.items()}
+    shared_values = {"theta": model.theta, "wrench": np.zeros(6)}
+    failed = ffi.new("long *")
+    tasks: dict[str, tuple[Callable[[], object], int]] = {}
+    keep = []  # output buffers of the cffi calls
+    for name in KERNELS:
+        b = BATCH[name]
+        # Checked C batch API through cffi: shared theta/wrench NULL (model defaults), as Model.
+        outs = [np.empty((n, size)) for _, size in b.outputs]
+        keep.append(outs)
+        ptrs = [ffi.from_buffer("double[]", inputs[a]) for a, _ in b.rows]
+        ptrs += [ffi.NULL for _ in b.shared]
+        ptrs += [ffi.from_buffer("double[]", o) for o in outs]
+        fn_c = getattr(lib, f"prm_batch_{name}")
+        status = fn_c(model.c_model, n, *ptrs, failed)
+        if status != 0:
+            raise RuntimeError(f"prm_batch_{name}: status {status} at row {failed[0]}")
+        method = getattr(model, name)
+        single = tuple(one[a] for a, _ in b.rows)
+        batch = tuple(inputs[a] for a, _ in b.rows)
+        f = fns[name]
+        ca_args = tuple(one[a] if a in one else shared_values[a] for a in f.name_in())
+        # Same values? (guards against benchmarking something else)
+        ref = f(*ca_args)
+        ref = ref[0] if isinstance(ref, tuple) else ref
+        got = method(*single)
+        got = got[0] if isinstance(got, tuple) else got
+        if not np.allclose(np.asarray(ref).ravel(), np.asarray(got).ravel(), rtol=1e-9,
+                           atol=1e-9):
+            raise RuntimeError(f"{name}: runtime and casadi.Function disagree")
+        tasks[f"{name}/c_batch"] = (repeat_call(fn_c, (model.c_model, n, *ptrs, failed), 1), n)
+        # The binding's floor for one state: the same call with n = 1, pointers prebuilt.
+        tasks[f"{name}/cffi_1"] = (repeat_call(fn_c, (model.c_model, 1, *ptrs, failed), 100),
+                                   100)
+        tasks[f"{name}/py_single"] = (repeat_call(method, single, 100), 100)
+        tasks[f"{name}/py_batch"] = (repeat_call(method, batch, 1), n)
+        # The casadi.Function, numpy in (DM out, not converted).
+        tasks[f"{name}/casadi"] = (repeat_call(f, ca_args, 20), 20)
+    times = median_ns_many(tasks, s)
+    rows: dict[str, dict[str, float]] = {name: {} for name in KERNELS}
+    for key, value in times.items():
+        name, what = key.split("/")
+        rows[name][what] = value
+    return rows
+
+
+# -- Table 2: closed loop -------------------------------------------------------------------
+
+MASK64 = (1 << 64) - 1
+
+
+def splitmix_uniform(state: int) -> tuple[int, float]:
+    """prm_random_uniform in Python: (new state, uniform in [0, 1))."""
+    state = (state + 0x9E3779B97F4A7C15) & MASK64
+    z = state
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & MASK64
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & MASK64
+    z ^= z >> 31
+    return state, (z >> 11) * (1.0 / 9007199254740992.0)
+
+
+def python_casadi_loop(cfg: robotconfig.RobotConfig, fns: dict[str, ca.Function],
+                       theta: np.ndarray, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """prm_simulate's loop in Python: numpy control law, casadi.Functions, RK4 in Python.
+
+    Same scenario, gains, initial state, seed and noise draws; omits the per-period stroke
+    check (inverse kinematics) and the 1-kHz logging that the C run also does.
+    """
+    c, sim, tr = cfg.controller, cfg.simulation, cfg.trajectory
+    P, Q, K, Lam, Gamma = (np.asarray(v, float) for v in (c.P, c.Q, c.K, c.Lambda, c.Gamma))
+    rho, delta, s_min, dt = c.rho, c.delta, c.smc_s_min, sim.period
+    variant, zero_epsddot = c.variant, c.epsddot == "zero"
+    off, amp, om = (np.asarray(v, float) for v in (tr.offset, tr.amplitude, tr.omega))
+    cond_max = cfg.limits.cond_max
+    regressor, actuator_forces = fns["regressor"], fns["actuator_forces"]
+    jacobian, forward_dynamics = fns["jacobian"], fns["forward_dynamics"]
+    wrench = np.zeros(6)
+
+    def plant(Xs, Vs, tau_a, tau_d):
+        J0 = jacobian(Xs).full()
+        F = J0.T @ tau_a - tau_d
+        return forward_dynamics(Xs, Vs, F, theta, wrench).full().ravel()
+
+    X = off + np.asarray(sim.initial_offset, float)
+    Xdot = np.zeros(3)
+    theta_hat = sim.theta_hat_scale * theta
+    int_eps = np.zeros(3)
+    Xdot_prev = None
+    rng = sim.seed
+    h = dt
+    for k in range(n_steps):
+        t = k * dt
+        sn, cs = np.sin(om * t), np.cos(om * t)
+        X_d, Xdot_d, Xddot_d = off + amp * sn, amp * om * cs, -amp * om * om * sn
+        e, edot = X_d - X, Xdot_d - Xdot
+        eddot = Xddot_d if Xdot_prev is None else Xddot_d - (Xdot - Xdot_prev) / dt
+        eps, epsdot = e - e.sum() / 3.0, edot - edot.sum() / 3.0
+        epsddot = np.zeros(3) if zero_epsddot else eddot - eddot.sum() / 3.0
+        e_star = e + P * eps + Q * int_eps
+        edot_star = edot + P * epsdot + Q * eps
+        Xdot_r = Xdot_d + P * epsdot + Q * eps + Lam * e_star
+        Xddot_r = Xddot_d + P * epsddot + Q * epsdot + Lam * edot_star
+        S = Xdot_r - Xdot
+        Y = regressor(X, Xdot, Xdot_r, Xddot_r).full()
+        norm_S = math.sqrt(S @ S)
+        if variant == "high_gain":
+            gain = rho * rho / delta
+        elif variant == "high_frequency":
+            gain = rho * rho / max(rho * norm_S + delta, rho * s_min)
+        else:
+            gain = rho / max(norm_S, s_min)
+        u = Y @ theta_hat + K * S + gain * S
+        tau, cond = actuator_forces(X, u)
+        tau_a = tau.full().ravel()
+        if not float(cond) <= cond_max:
+            raise RuntimeError(f"python loop: ill-conditioned at period {k}")
+        theta_hat = theta_hat + dt * Gamma * (Y.T @ S)
+        int_eps = int_eps + dt * eps
+        Xdot_prev = Xdot
+        draws = []
+        for _ in range(3):
+            rng, r = splitmix_uniform(rng)
+            draws.append(sim.noise * (2.0 * r - 1.0))
+        tau_d = np.array(draws)
+        kx1, kv1 = Xdot, plant(X, Xdot, tau_a, tau_d)
+        kx2 = Xdot + 0.5 * h * kv1
+        kv2 = plant(X + 0.5 * h * kx1, kx2, tau_a, tau_d)
+        kx3 = Xdot + 0.5 * h * kv2
+        kv3 = plant(X + 0.5 * h * kx2, kx3, tau_a, tau_d)
+        kx4 = Xdot + h * kv3
+        kv4 = plant(X + h * kx3, kx4, tau_a, tau_d)
+        X = X + h / 6 * (kx1 + 2 * kx2 + 2 * kx3 + kx4)
+        Xdot = Xdot + h / 6 * (kv1 + 2 * kv2 + 2 * kv3 + kv4)
+    return X, Xdot
+
+
+def bench_closed_loop(model: Model, fns: dict[str, ca.Function], ctrl: np.ndarray,
+                      s: Settings) -> dict[str, object]:
+    cfg = model.config
+    sim = cfg.simulation
+    n_full = int(round(sim.duration / sim.period))
+    res: dict[str, object] = {"n_full": n_full, "period": sim.period, "sim": {}}
+    walls: dict[str, list[float]] = {v: [] for v in robotconfig.VARIANTS}
+    for _ in range(s.sim_runs):  # round-robin over the variants
+        for v in robotconfig.VARIANTS:
+            t0 = time.perf_counter_ns()
+            out = simulate(model, variant=v)
+            walls[v].append((time.perf_counter_ns() - t0) * 1e-9)
+            if not out.ok:
+                raise RuntimeError(f"simulate({v}): {out.reason}")
+    res["sim"] = {v: statistics.median(w) for v, w in walls.items()}
+    res["sim_fixed"], _ = median_wall(
+        lambda: simulate(model, duration=10 * sim.period), max(3, s.sim_runs))
+    # The Python/CasADi loop over a short horizon, checked against the C run.
+    n_py = s.py_periods
+    res["py_periods"] = n_py
+    res["py_wall"], (X_py, Xdot_py) = median_wall(
+        lambda: python_casadi_loop(cfg, fns, model.theta, n_py), s.py_rounds)
+    short = simulate(model, duration=n_py * sim.period)
+    res["py_dev"] = float(max(np.max(np.abs(X_py - short.stop_X)),
+                              np.max(np.abs(Xdot_py - short.stop_Xdot))))
+    # One controller step from Python (the C one is timed by the standalone program).
+    controller = Controller(model)
+    args = [tuple(np.ascontiguousarray(row[3 * j: 3 * j + 3]) for j in range(5))
+            for row in ctrl]
+    step = controller.step
+
+    def run() -> None:
+        for a in args:
+            step(*a)
+
+    res["py_step"] = median_ns(run, len(args), s)
+    return res
+
+
+# -- output ---------------------------------------------------------------------------------
+
+
+def table(header: list[str], rows: list[list[str]], align: str) -> str:
+    """Markdown table padded for plain-text reading; align: one 'l'/'r' per column."""
+    widths = [max(len(str(x)) for x in col) for col in zip(header, *rows)]
+    widths = [max(w, 3) for w in widths]
+
+    def line(cells) -> str:
+        out = [str(c).ljust(w) if a == "l" else str(c).rjust(w)
+               for c, w, a in zip(cells, widths, align)]
+        return "| " + " | ".join(out) + " |"
+
+    rule = "|" + "|".join(("-" * (w + 1) + ":") if a == "r" else ("-" * (w + 2))
+                          for w, a in zip(widths, align)) + "|"
+    return "\n".join([line(header), rule, *(line(r) for r in rows)])
+
+
+def verdict(ok: bool) -> str:
+    return "PASS" if ok else "MISS"
+
+
+def fmt_us(ns: float) -> str:
+    us = ns * 1e-3
+    return f"{us:.3f}" if us < 1 else f"{us:.2f}" if us < 100 else f"{us:.0f}"
+
+
+def l1i_size() -> str:
+    """L1 instruction cache of cpu0 from sysfs ('?' if unknown)."""
+    base = Path("/sys/devices/system/cpu/cpu0/cache")
+    for idx in sorted(base.glob("index*")):
+        try:
+            if (idx / "type").read_text().strip() == "Instruction":
+                return (idx / "size").read_text().strip()
+        except OSError:
+            pass
+    return "?"
+
+
+def report(header: str, s: Settings, quick: bool, c_all: list, kern: dict, loop: dict,
+           ops: dict[str, int]) -> str:
+    c_res = c_all[0] if c_all and c_all[0] else {}
+    c_alt = c_all[1] if len(c_all) > 1 and c_all[1] else {}
+    c_note = (f"gcc {' '.join(CFLAGS)} (the extension's flags), kernels in their own "
+              "translation unit (not inlined)" if c_res else "gcc not found: C columns n/a")
+    out = [header,
+           f"Settings: {'--quick, ' if quick else ''}median of {s.rounds} rounds (each >= "
+           f"{s.round_ns / 1e6:g} ms), batches of {s.n_batch} states, time.perf_counter_ns / "
+           f"clock_gettime(CLOCK_MONOTONIC); C: {c_note}.", ""]
+    out += table1(s, c_res, kern, ops)
+    out += table2(s, c_res, loop)
+    if c_res:
+        out += table3(c_res, loop)
+    if c_res and c_alt:
+        out += table4(c_res, c_alt, loop)
+    out += targets(c_res, kern, loop)
+    return "\n".join(out)
+
+
+def table1(s: Settings, c_res: dict, kern: dict, ops: dict[str, int]) -> list[str]:
+    head = ["kernel", "ops", "C kernel loop (ns)", "C checked API batch (ns)",
+            "cffi n=1 (us)", "Python single (us)", "Python batch (us/state)",
+            "casadi.Function (us)", "casadi / single", "casadi / batch",
+            f"single < {T_SINGLE_US:g} us", f"batch < {T_BATCH_US:g} us",
+            f"casadi/single >= {T_CASADI_RATIO:g}x"]
+    rows = []
+    for name in KERNELS:
+        r = kern[name]
+        ck = c_res.get(name)
+        rows.append([name, str(ops.get(name, "")), f"{ck:.0f}" if ck else "n/a",
+                     f"{r['c_batch']:.0f}", fmt_us(r["cffi_1"]), fmt_us(r["py_single"]),
+                     fmt_us(r["py_batch"]), fmt_us(r["casadi"]),
+                     f"{r['casadi'] / r['py_single']:.1f}x",
+                     f"{r['casadi'] / r['py_batch']:.0f}x",
+                     verdict(r["py_single"] < T_SINGLE_US * 1e3),
+                     verdict(r["py_batch"] < T_BATCH_US * 1e3),
+                     verdict(r["casadi"] / r["py_single"] >= T_CASADI_RATIO)])
+    return [f"Table 1. Kernels: median time per evaluation (batch columns: n = {s.n_batch} "
+            "states, per state)", "",
+            table(head, rows, "lrrrrrrrrrlll"), "",
+            "C kernel loop: standalone C program calling prm_k_<name> over the batch (no "
+            "checks, no Python). C checked API batch: lib.prm_batch_<name> through cffi "
+            "(input and output validation; theta/wrench NULL = the model's, as Model does). "
+            "cffi n=1: that call for one state with prebuilt pointers, i.e. the binding's "
+            "floor without Model's argument handling. Python single/batch: Model.<name>(...) "
+            "with numpy arrays. casadi.Function: numpy in, DM out (not converted). ops: "
+            "operation count of the kernel (prm_kernels.h).", ""]
+
+
+def table2(s: Settings, c_res: dict, loop: dict) -> list[str]:
+    n_full, n_py, dt = loop["n_full"], loop["py_periods"], loop["period"]
+    py_scaled = loop["py_wall"] * n_full / n_py
+    c_smc = loop["sim"][robotconfig.VARIANTS[0]]
+    rows = []
+    for v, wall in loop["sim"].items():
+        rows.append([f"simulate(model, variant={v!r}), {s.sim_runs} runs", f"{wall:.3f} s",
+                     f"{wall / n_full * 1e6:.2f} us", f"< {T_SIM_S:g} s",
+                     verdict(wall < T_SIM_S)])
+    for key, what in (("simulate", "with the log"), ("simulate_nolog", "log = NULL")):
+        if c_res.get(key):
+            ns = c_res[key]
+            rows.append([f"prm_simulate('{robotconfig.VARIANTS[0]}') in standalone C, {what}, "
+                         f"{s.sim_runs} runs", f"{ns * 1e-9:.3f} s",
+                         f"{ns / n_full * 1e-3:.2f} us", f"< {T_SIM_S:g} s",
+                         verdict(ns * 1e-9 < T_SIM_S)])
+    rows.append([f"simulate() fixed cost (10-period run, {max(3, s.sim_runs)} runs)",
+                 f"{loop['sim_fixed'] * 1e3:.2f} ms", "", "", ""])
+    rows.append([f"Python loop + casadi.Functions, scaled from {n_py * dt:g} s ({n_py} "
+                 f"periods, {s.py_rounds} runs) to {n_full * dt:g} s", f"{py_scaled:.1f} s",
+                 f"{loop['py_wall'] / n_py * 1e6:.0f} us", "", ""])
+    rows.append(["ratio: Python/CasADi loop / simulate('smc')", f"{py_scaled / c_smc:.0f}x",
+                 "", f">= {T_SIM_RATIO:g}x", verdict(py_scaled / c_smc >= T_SIM_RATIO)])
+    py_step, c_step = loop["py_step"], c_res.get("controller_step")
+    rows.append(["Controller.step (Python -> C), one call", f"{fmt_us(py_step)} us", "",
+                 f"< {T_STEP_US:g} us", verdict(py_step < T_STEP_US * 1e3)])
+    rows.append(["prm_controller_step in C, one call",
+                 f"{fmt_us(c_step)} us" if c_step else "n/a", "", f"< {T_STEP_US:g} us",
+                 verdict(bool(c_step) and c_step < T_STEP_US * 1e3)])
+    return [f"Table 2. Closed loop: {n_full * dt:g} s at {1 / dt:g} Hz ({n_full} periods, "
+            "RK4 plant), median wall time", "",
+            table(["measurement", "median", "per period", "target", "verdict"], rows, "lrrll"),
+            "",
+            "The Python loop is prm_simulate's loop (same law, gains, seed and noise draws; "
+            f"max |X, Xdot - C| after {n_py} periods = {loop['py_dev']:.1e}) but omits the "
+            "per-period stroke check and the 1-kHz logging of the C run: the ratio is a lower "
+            "bound. Controller steps: along the desired trajectory, default parameters, "
+            "theta_hat(0) = theta_hat_scale * theta.", ""]
+
+
+def table3(c: dict, loop: dict) -> list[str]:
+    n_full = loop["n_full"]
+    log_every = max(1, round(1e-3 / loop["period"]))
+    calls = [("jacobian", 4.0, "RK4 stages (F_X = J0^T tau_a)"),
+             ("forward_dynamics", 4.0, "RK4 stages"),
+             ("regressor", 1.0, "controller"),
+             ("actuator_forces", 1.0, "controller"),
+             ("inverse_kinematics", 1.0 + 1.0 / log_every, "stroke check; log q_d"),
+             ("mass_matrix", 1.0 / log_every, "log: ideal forces"),
+             ("bias", 1.0 / log_every, "log: ideal forces"),
+             ("actuator_forces", 1.0 / log_every, "log: ideal forces")]
+    rows, total = [], 0.0
+    for name, count, why in calls:
+        ns = c[name] * count
+        total += ns
+        size = c.get(f"size_{name}")
+        rows.append([name, f"{count:g}", why, f"{size / 1024:.1f}" if size else "",
+                     f"{c[name]:.0f}", f"{ns:.0f}"])
+    rows.append(["sum of the kernel calls (isolated kernel loops)", "", "", "", "",
+                 f"{total:.0f}"])
+    rk4, step, period = c["rk4_step"], c["controller_step"], c["period"]
+    rows.append(["RK4 step alone, measured (4 dependent stages)", "1", "", "", f"{rk4:.0f}",
+                 f"{rk4:.0f}"])
+    rows.append(["prm_controller_step alone, measured", "1", "", "", f"{step:.0f}",
+                 f"{step:.0f}"])
+    rows.append(["controller step then RK4 step, interleaved, measured", "1", "", "",
+                 f"{period:.0f}", f"{period:.0f}"])
+    for key, what in (("simulate_nolog", "prm_simulate, log = NULL"),
+                      ("simulate", "prm_simulate, with the log")):
+        rows.append([what, "", "", "", "", f"{c[key] / n_full:.0f}"])
+    rows.append(["simulate() from Python", "", "", "", "",
+                 f"{loop['sim'][robotconfig.VARIANTS[0]] / n_full * 1e9:.0f}"])
+    return [f"Table 3. One simulated period in C, ns (kernel calls x {n_full} periods = "
+            f"{total * n_full * 1e-9:.3f} s; L1 instruction cache {l1i_size()})", "",
+            table(["component", "calls/period", "why", "code (KiB)", "ns/call", "ns/period"],
+                  rows, "lrlrrr"), "",
+            "code: size of the kernel's machine code (nm -S). The kernels are straight-line "
+            "code, so every call streams its whole body through the instruction cache.", ""]
+
+
+def table4(c: dict, alt: dict, loop: dict) -> list[str]:
+    n_full = loop["n_full"]
+    dx = max(abs(alt[f"final_X{i}"] - c[f"final_X{i}"]) for i in range(3))
+
+    def code(r: dict) -> str:
+        return f"{(r['size_forward_dynamics'] + r['size_regressor']) / 1024:.1f} KiB"
+
+    rows = [["regressor kernel", f"{c['regressor']:.0f} ns", f"{alt['regressor']:.0f} ns"],
+            ["forward_dynamics kernel", f"{c['forward_dynamics']:.0f} ns",
+             f"{alt['forward_dynamics']:.0f} ns"],
+            ["code of forward_dynamics + regressor", code(c), code(alt)],
+            ["prm_controller_step", f"{c['controller_step']:.0f} ns",
+             f"{alt['controller_step']:.0f} ns"],
+            ["RK4 step", f"{c['rk4_step']:.0f} ns", f"{alt['rk4_step']:.0f} ns"],
+            ["controller step + RK4 step, interleaved", f"{c['period']:.0f} ns",
+             f"{alt['period']:.0f} ns"],
+            [f"prm_simulate, {n_full} periods, with the log", f"{c['simulate'] * 1e-9:.3f} s",
+             f"{alt['simulate'] * 1e-9:.3f} s"],
+            ["max |X(8 s)| difference to the extension's flags", "0", f"{dx:.1e}"]]
+    return ["Table 4. What if: the same standalone C program with other compiler flags "
+            "(not what the extension uses)", "",
+            table(["measurement", " ".join(CFLAGS), "+ " + " ".join(ALT_FLAGS)], rows, "lrr"),
+            "",
+            "-march=native ties the build to this CPU (x86-64-v3, i.e. -mavx2 -mfma, is the "
+            "portable subset); -ffp-contract=fast fuses a*b+c into FMAs, which changes "
+            "rounding at the 1e-16 level, so the 1e-12 agreement tests must be re-run.", ""]
+
+
+def targets(c_res: dict, kern: dict, loop: dict) -> list[str]:
+    n_full, n_py = loop["n_full"], loop["py_periods"]
+    py_scaled = loop["py_wall"] * n_full / n_py
+    c_smc = loop["sim"][robotconfig.VARIANTS[0]]
+    rows = []
+    reg_c, reg_b = c_res.get("regressor"), kern["regressor"]["c_batch"]
+    rows.append(["regressor in C < 1 us (C kernel loop)",
+                 f"{fmt_us(reg_c)} us" if reg_c else "n/a",
+                 verdict(bool(reg_c) and reg_c < T_REGRESSOR_C_NS)])
+    rows.append(["regressor in C < 1 us (C checked API batch)", f"{fmt_us(reg_b)} us",
+                 verdict(reg_b < T_REGRESSOR_C_NS)])
+    for key, label, limit, unit in (("py_single", "single Python call", T_SINGLE_US, "us"),
+                                    ("py_batch", "Python batch", T_BATCH_US, "us/state")):
+        vals = {k: kern[k][key] for k in KERNELS}
+        ok = [k for k, v in vals.items() if v < limit * 1e3]
+        lo, hi = min(vals, key=vals.get), max(vals, key=vals.get)
+        rows.append([f"{label} < {limit:g} {unit}",
+                     f"{len(ok)}/{len(KERNELS)} kernels pass; {fmt_us(vals[lo])} ({lo}) .. "
+                     f"{fmt_us(vals[hi])} ({hi})", verdict(len(ok) == len(KERNELS))])
+    ratios = {k: kern[k]["casadi"] / kern[k]["py_single"] for k in KERNELS}
+    ok = [k for k, v in ratios.items() if v >= T_CASADI_RATIO]
+    lo, hi = min(ratios, key=ratios.get), max(ratios, key=ratios.get)
+    rows.append([f"Python call >= {T_CASADI_RATIO:g}x faster than the casadi.Function",
+                 f"{len(ok)}/{len(KERNELS)} kernels pass; {ratios[lo]:.1f}x ({lo}) .. "
+                 f"{ratios[hi]:.1f}x ({hi})", verdict(len(ok) == len(KERNELS))])
+    worst = max(loop["sim"], key=loop["sim"].get)
+    rows.append([f"{n_full * loop['period']:g}-s closed loop < {T_SIM_S:g} s (simulate)",
+                 f"{loop['sim'][worst]:.3f} s (slowest variant: {worst})",
+                 verdict(loop["sim"][worst] < T_SIM_S)])
+    rows.append([f">= {T_SIM_RATIO:g}x faster than the Python/CasADi loop",
+                 f"{py_scaled / c_smc:.0f}x", verdict(py_scaled / c_smc >= T_SIM_RATIO)])
+    c_step, py_step = c_res.get("controller_step"), loop["py_step"]
+    rows.append([f"controller step < {T_STEP_US:g} us (prm_controller_step in C)",
+                 f"{fmt_us(c_step)} us" if c_step else "n/a",
+                 verdict(bool(c_step) and c_step < T_STEP_US * 1e3)])
+    rows.append([f"controller step < {T_STEP_US:g} us (Controller.step from Python)",
+                 f"{fmt_us(py_step)} us", verdict(py_step < T_STEP_US * 1e3)])
+    return ["Targets", "", table(["target", "measured", "verdict"], rows, "lll")]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m runtime.bench",
+                                 description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true",
+                    help="few rounds, small batches, short runs (smoke test, ~15 s)")
+    ap.add_argument("--config", help="robot TOML (default: robotconfig/robot.toml)")
+    args = ap.parse_args(argv)
+    s = QUICK if args.quick else FULL
+    t_start = time.perf_counter()
+    header = machine_line()
+    ops = op_counts()
+    state = source_state()
+    if state:
+        header += f"\nSources: {state}."
+    stale = extension_stale()
+    if stale:
+        header += f"\nWARNING: {stale}"
+    model = Model(args.config)
+    cfg = model.config
+    fns = build_model(cfg).functions
+    inputs = make_inputs(s.n_batch)
+    ctrl = trajectory_inputs(cfg, s.ctrl_rows)
+    print("timing the standalone C program ...", file=sys.stderr, flush=True)
+    c_all = run_c_bench(cfg, inputs, ctrl, s, (tuple(CFLAGS), (*CFLAGS, *ALT_FLAGS)))
+    print("timing the Python and casadi calls ...", file=sys.stderr, flush=True)
+    kern = bench_kernels(model, fns, inputs, s)
+    print("timing the closed loop ...", file=sys.stderr, flush=True)
+    loop = bench_closed_loop(model, fns, ctrl, s)
+    print(report(header, s, args.quick, c_all, kern, loop, ops))
+    if extension_stale() != stale or op_counts() != ops:
+        print("\nWARNING: generated/ or the extension changed during the run: numbers mix "
+              "versions, run again")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"\n(benchmark took {time.perf_counter() - t_start:.0f} s; load average at the "
+          f"end {load:.2f})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
