@@ -19,6 +19,8 @@ from robotconfig import N_THETA, VARIANTS, RobotConfig
 from ._lib import ffi, lib
 from .model import STATUS, Model, ModelError, _array
 
+_F64 = np.dtype(np.float64)
+_S3 = (3,)
 STATUS_SATURATED = 9
 STATUS[STATUS_SATURATED] = "PRM_ERR_SATURATED"
 
@@ -81,6 +83,7 @@ class Controller:
         self.signals = ffi.new("prm_controller_signals *")
         self._tau = np.empty(4)
         self._tau_ptr = ffi.from_buffer("double[]", self._tau)
+        self._model_c = model.c_model
 
     @property
     def theta_hat(self) -> np.ndarray:
@@ -88,13 +91,24 @@ class Controller:
 
     def step(self, X: Any, Xdot: Any, X_d: Any, Xdot_d: Any, Xddot_d: Any) -> np.ndarray:
         """Actuator forces tau_a (4,) for one period; advances the controller state."""
-        args = []
-        for name, v in (("X", X), ("Xdot", Xdot), ("X_d", X_d), ("Xdot_d", Xdot_d),
-                        ("Xddot_d", Xddot_d)):
-            a = v if (type(v) is np.ndarray and v.dtype == np.float64 and v.shape == (3,)
-                      and v.flags.c_contiguous) else _array(v, name, (3,))[0][0]
-            args.append(ffi.from_buffer("double[]", a))
-        status = lib.prm_controller_step(self.model.c_model, self.params, self.state, *args,
+        # Fast path for float64 (3,) arrays (unrolled: this is called every control period);
+        # from_buffer refuses non-contiguous arrays, which take the converting path.
+        nd, fb = np.ndarray, ffi.from_buffer
+        try:
+            if not (type(X) is nd and X.dtype is _F64 and X.shape == _S3
+                    and type(Xdot) is nd and Xdot.dtype is _F64 and Xdot.shape == _S3
+                    and type(X_d) is nd and X_d.dtype is _F64 and X_d.shape == _S3
+                    and type(Xdot_d) is nd and Xdot_d.dtype is _F64 and Xdot_d.shape == _S3
+                    and type(Xddot_d) is nd and Xddot_d.dtype is _F64
+                    and Xddot_d.shape == _S3):
+                raise ValueError
+            ptrs = (fb("double[]", X), fb("double[]", Xdot), fb("double[]", X_d),
+                    fb("double[]", Xdot_d), fb("double[]", Xddot_d))
+        except ValueError:
+            names = ("X", "Xdot", "X_d", "Xdot_d", "Xddot_d")
+            ptrs = [fb("double[]", _array(a, n, (3,))[0][0])
+                    for a, n in zip((X, Xdot, X_d, Xdot_d, Xddot_d), names)]
+        status = lib.prm_controller_step(self._model_c, self.params, self.state, *ptrs,
                                          self._tau_ptr, self.signals)
         if status:
             raise _status_error(f"controller_step at X = {np.asarray(X).tolist()}", status)
