@@ -15,7 +15,7 @@ setup: $(INSTALLED)
 
 $(INSTALLED): pyproject.toml setup.py
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev]'
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev,sweep]'
 	@touch $@
 
 # Regenerate generated/ from the symbolic model (CONFIG=path/to/robot.toml for another robot).
