@@ -6,6 +6,7 @@ CasADi version, never on time or paths.
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -13,17 +14,19 @@ import casadi as ca
 
 from robotconfig import THETA_NAMES, RobotConfig
 
+from . import base_parameters
 from .emit_c import Kernel, emit_kernel
 from .model import build_model
 
 TEMPLATES = Path(__file__).with_name("templates")
-TEMPLATE_FILES = ("prm_real.h", "prm.h", "prm.c", "prm_control.h", "prm_control.c")
+TEMPLATE_FILES = ("prm_real.h", "prm.h", "prm.c", "prm_control.h", "prm_control.c", "prm_base.h",
+                  "prm_base.c")
 
 #: Functions emitted to C, in header order.
 KERNELS = (
     "inverse_kinematics", "jacobian", "jacobian_dot_times_xdot", "pose_from_rotation",
     "mass_matrix", "coriolis", "gravity", "bias", "forward_dynamics", "regressor",
-    "actuator_forces",
+    "actuator_forces", "base_regressor", "base_parameters",
 )
 
 
@@ -37,7 +40,7 @@ def _c_list(values) -> str:
     return "{" + ", ".join(repr(float(v)) for v in values) + "}"
 
 
-def config_header(cfg: RobotConfig) -> str:
+def config_header(cfg: RobotConfig, base: base_parameters.BaseParameters) -> str:
     g, lim = cfg.geometry, cfg.limits
     theta = cfg.theta()
     theta_lines = ",".join(
@@ -49,7 +52,11 @@ def config_header(cfg: RobotConfig) -> str:
         + "#define PRM_N_X 3      /* task coordinates [z, alpha, beta] */\n"
         + "#define PRM_N_Q 4      /* actuated limbs */\n"
         + "#define PRM_N_THETA 36 /* inertial parameters, 4 per body, 9 bodies */\n"
+        + f"#define PRM_N_BASE {base.n_base}  /* identifiable (base) parameters, see below */\n"
         + f'#define PRM_GEOMETRY_HASH "{cfg.geometry_hash()}"\n\n'
+        + "/* Base parameters beta = P theta (prm_k_base_parameters), Y theta = Y_b beta:\n"
+        + "".join(f" *   beta[{i}] = {n}\n" for i, n in enumerate(base.names()))
+        + " */\n\n"
         + "/* Geometry compiled into the kernels (m, m/s^2). */\n"
         + f"#define PRM_R_A {g.r_a!r}\n#define PRM_R_B {g.r_b!r}\n"
         + f"#define PRM_E1 {g.e1!r}\n#define PRM_E2 {g.e2!r}\n"
@@ -89,10 +96,13 @@ def kernels_source(cfg: RobotConfig, kernels: list[Kernel]) -> str:
 def generate(cfg: RobotConfig, out_dir: Path) -> list[Kernel]:
     """Write every file of generated/ into out_dir; returns the kernels."""
     model = build_model(cfg)
+    base = base_parameters.compute(model["regressor"])
+    base_parameters.add_functions(model, base)
     kernels = [emit_kernel(model[name]) for name in KERNELS]
     out_dir.mkdir(parents=True, exist_ok=True)
     files = {
-        "prm_config.h": config_header(cfg),
+        "prm_config.h": config_header(cfg, base),
+        "base_parameters.json": json.dumps(base_parameters.to_json(base), indent=1) + "\n",
         "prm_kernels.h": kernels_header(cfg, kernels),
         "prm_kernels.c": kernels_source(cfg, kernels),
     }

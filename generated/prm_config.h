@@ -7,7 +7,29 @@
 #define PRM_N_X 3      /* task coordinates [z, alpha, beta] */
 #define PRM_N_Q 4      /* actuated limbs */
 #define PRM_N_THETA 36 /* inertial parameters, 4 per body, 9 bodies */
+#define PRM_N_BASE 18  /* identifiable (base) parameters, see below */
 #define PRM_GEOMETRY_HASH "5d4a052a3338a870"
+
+/* Base parameters beta = P theta (prm_k_base_parameters), Y theta = Y_b beta:
+ *   beta[0] = m_platform
+ *   beta[1] = Ixx_platform + Ixx_lower_1 + Ixx_upper_1 + Ixx_lower_3 + Ixx_upper_3
+ *   beta[2] = Iyy_platform
+ *   beta[3] = Izz_platform + Ixx_lower_1 + Ixx_upper_1 + Ixx_lower_3 + Ixx_upper_3
+ *   beta[4] = m_lower_1
+ *   beta[5] = Izz_lower_1 - Ixx_lower_1 - Ixx_upper_1 + Izz_upper_1
+ *   beta[6] = m_upper_1
+ *   beta[7] = Iyy_upper_1 + Iyy_lower_1
+ *   beta[8] = m_lower_2
+ *   beta[9] = Ixx_lower_2 + Ixx_upper_2
+ *   beta[10] = m_upper_2
+ *   beta[11] = m_lower_3
+ *   beta[12] = Iyy_lower_3 + Iyy_upper_3
+ *   beta[13] = Izz_lower_3 - Ixx_lower_3 - Ixx_upper_3 + Izz_upper_3
+ *   beta[14] = m_upper_3
+ *   beta[15] = m_lower_4
+ *   beta[16] = Ixx_lower_4 + Ixx_upper_4
+ *   beta[17] = m_upper_4
+ */
 
 /* Geometry compiled into the kernels (m, m/s^2). */
 #define PRM_R_A 0.2

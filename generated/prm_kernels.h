@@ -18,6 +18,8 @@
 #define PRM_K_FORWARD_DYNAMICS_OPS 3171
 #define PRM_K_REGRESSOR_OPS 3166
 #define PRM_K_ACTUATOR_FORCES_OPS 365
+#define PRM_K_BASE_REGRESSOR_OPS 2920
+#define PRM_K_BASE_PARAMETERS_OPS 18
 
 /* inverse_kinematics: X[3] (3) -> q[4] (4), s[12] (4x3 row-major)
  * ops: 60 (add 18, mul 23, div 10, sqrt 4, trig 5); temporaries: 18 */
@@ -62,5 +64,13 @@ void prm_k_regressor(const prm_real *restrict X, const prm_real *restrict Xdot, 
 /* actuator_forces: X[3] (3), F_X[3] (3) -> tau_a[4] (4), cond[1] (1)
  * ops: 365 (add 132, mul 202, div 20, sqrt 6, trig 5); temporaries: 37 */
 void prm_k_actuator_forces(const prm_real *restrict X, const prm_real *restrict F_X, prm_real *restrict tau_a, prm_real *restrict cond);
+
+/* base_regressor: X[3] (3), Xdot[3] (3), Xdot_r[3] (3), Xddot_r[3] (3) -> Y_b[54] (3x18 row-major)
+ * ops: 2920 (add 1086, mul 1675, div 150, sqrt 4, trig 5); temporaries: 113 */
+void prm_k_base_regressor(const prm_real *restrict X, const prm_real *restrict Xdot, const prm_real *restrict Xdot_r, const prm_real *restrict Xddot_r, prm_real *restrict Y_b);
+
+/* base_parameters: theta[36] (36) -> beta[18] (18)
+ * ops: 18 (add 18); temporaries: 5 */
+void prm_k_base_parameters(const prm_real *restrict theta, prm_real *restrict beta);
 
 #endif /* PRM_KERNELS_H */

@@ -125,6 +125,28 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return status
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from .sweep import cli_sweep
+
+    return cli_sweep(args)
+
+
+def cmd_sweep_figures(args: argparse.Namespace) -> int:
+    from .sweep import cli_figures
+
+    return cli_figures(args)
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    from . import identification
+    from .model import Model
+
+    model = Model(args.config)
+    result = identification.identify_log(model, args.log, weights=args.weights)
+    print(result.table(identification.base_parameters(model.theta)))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m runtime")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -146,6 +168,31 @@ def main(argv: list[str] | None = None) -> int:
     sim.add_argument("--controller", choices=(*VARIANTS, "all"), default="all")
     add("figures", cmd_figures, "draw the paper's Figures 9-18 (runs what is missing)")
     add("demo", cmd_demo, "model, all three controllers, noise study, summary and figures")
+    ident = sub.add_parser("identify", help="least-squares base parameters from a logged run")
+    ident.add_argument("log", type=Path, help=".npz or .csv with X, Xdot, [Xddot,] F_X or tau_a")
+    ident.add_argument("--config", type=Path, default=None, help="robot configuration TOML")
+    ident.add_argument("--weights", type=float, nargs=3, default=None,
+                       help="weights of the z, alpha, beta rows (default 1 1 1)")
+    ident.set_defaults(func=cmd_identify)
+    sweep = sub.add_parser("sweep", help="robustness sweep / Monte-Carlo study on Dask")
+    sweep.add_argument("spec", type=Path, help="sweep spec TOML (e.g. examples/sweep_noise.toml)")
+    sweep.add_argument("--out", type=Path, default=Path("results/sweep.csv"),
+                       help="results table, appended to (default: results/sweep.csv)")
+    sweep.add_argument("--scheduler", default=None,
+                       help="tcp://HOST:PORT of a running Dask scheduler (default: local cluster)")
+    sweep.add_argument("--workers", type=int, default=None,
+                       help="local worker processes (default: one per core; 0: no Dask)")
+    sweep.add_argument("--retry-errors", action="store_true",
+                       help='run again the runs whose row has status "error"')
+    sweep.set_defaults(func=cmd_sweep)
+    sweep_fig = sub.add_parser("sweep-figures", help="metric-versus-setting plots of a sweep")
+    sweep_fig.add_argument("table", type=Path, help="sweep table (CSV)")
+    sweep_fig.add_argument("--out", type=Path, default=Path("results/sweep"),
+                           help="directory for the PNGs (default: results/sweep)")
+    sweep_fig.add_argument("--metric", action="append", default=None,
+                           help="table column to plot (repeatable; default: RMS e_z, e_alpha, "
+                                "eps_2, force error 1 over the last 4 s)")
+    sweep_fig.set_defaults(func=cmd_sweep_figures)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

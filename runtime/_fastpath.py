@@ -32,7 +32,7 @@ def fast(model, {args}):
 
 def _shape_of(name: str, size: int) -> tuple[int, ...]:
     return {"R": (3, 3), "s": (4, 3), "J0": (4, 3), "M": (3, 3), "C": (3, 3),
-            "Y": (3, 36)}.get(name, (size,))
+            "Y": (3, 36), "Y_b": (3, size // 3)}.get(name, (size,))
 
 
 def _build(batch) -> Callable:

@@ -14,7 +14,7 @@ from cffi import FFI
 
 ROOT = Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"
-SOURCES = ("prm_kernels.c", "prm.c", "prm_control.c")
+SOURCES = ("prm_kernels.c", "prm.c", "prm_control.c", "prm_base.c")
 # No -ffast-math: the runtime must reproduce the symbolic model to 1e-12. The strict warning
 # flags are checked on generated/ by the tests; cffi's own wrapper is not pedantic-clean.
 CFLAGS = ["-O2", "-std=c99", "-fno-fast-math"]
@@ -43,6 +43,8 @@ BATCHES = (
     Batch("regressor", (("X", 3), ("Xdot", 3), ("Xdot_r", 3), ("Xddot_r", 3)), (),
           (("Y", 108),)),
     Batch("actuator_forces", (("X", 3), ("F_X", 3)), (), (("tau_a", 4), ("cond", 1))),
+    Batch("base_regressor", (("X", 3), ("Xdot", 3), ("Xdot_r", 3), ("Xddot_r", 3)), (),
+          (("Y_b", 54),)),
 )
 
 def _batch_c(b: Batch) -> tuple[str, str]:
@@ -76,6 +78,7 @@ typedef struct { int iterations; prm_real residual; } prm_fk_info;
 prm_model prm_model_default(void);
 const char *prm_status_string(int status);
 const char *prm_binding_geometry_hash(void);
+int prm_base_parameters(const prm_model *model, const prm_real *theta, prm_real *beta);
 int prm_forward_kinematics(const prm_model *model, const prm_real q[4], const prm_real X0[3],
                            prm_real X[3], prm_fk_info *info);
 int prm_batch_forward_kinematics(const prm_model *model, long n, const prm_real *q,
@@ -157,7 +160,7 @@ def make_ffi(root: Path | None = None) -> FFI:
     sources = [f"{prefix}generated/{s}" for s in SOURCES if (GENERATED / s).exists()]
     ffi.set_source(
         "runtime._prm",
-        '#include "prm_control.h"\n' + "\n".join(bodies) + FK_BATCH,
+        '#include "prm_control.h"\n#include "prm_base.h"\n' + "\n".join(bodies) + FK_BATCH,
         sources=sources,
         include_dirs=[f"{prefix}generated"],
         extra_compile_args=CFLAGS,

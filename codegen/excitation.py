@@ -1,0 +1,189 @@
+"""Excitation trajectory design for identification (finite Fourier series, IPOPT).
+
+Each task coordinate follows X_j(t) = offset_j + sum_l a_jl sin(l w t) + b_jl cos(l w t),
+l = 1..L, w = 2 pi / period. The coefficients minimise the condition of the stacked base
+regressor A = sum_k Y_b(t_k)^T Y_b(t_k) through the smooth surrogate
+log tr(A) + log tr(A^-1) (>= 2 log n, with equality iff cond(A) = 1), subject to the
+workspace, the actuator stroke, velocity and acceleration bounds at every sample, and a start
+at rest at the offset. `python -m codegen.excitation --out traj.toml` writes a trajectory
+file that `simulate(..., trajectory=...)` and `identify` can use.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+import robotconfig
+from robotconfig import RobotConfig
+
+from .model import build_model
+
+#: Defaults: the workspace of MODEL.md section 8 and moderate motion bounds.
+WORKSPACE = {"z": (0.70, 0.80), "angle_max": 0.25}
+VELOCITY_MAX = (0.2, 1.0, 1.0)  # m/s, rad/s, rad/s
+ACCELERATION_MAX = (2.0, 8.0, 8.0)  # m/s^2, rad/s^2, rad/s^2
+
+
+@dataclass
+class FourierTrajectory:
+    offset: np.ndarray  # (3,)
+    omega: float  # base angular frequency w = 2 pi / period
+    a: np.ndarray  # (3, L) sine coefficients
+    b: np.ndarray  # (3, L) cosine coefficients
+    info: dict = field(default_factory=dict)
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """X, Xdot, Xddot at times t, each (len(t), 3)."""
+        t = np.atleast_1d(np.asarray(t, float))
+        w = self.omega * np.arange(1, self.a.shape[1] + 1)  # (L,)
+        s, c = np.sin(np.outer(t, w)), np.cos(np.outer(t, w))
+        X = self.offset + s @ self.a.T + c @ self.b.T
+        V = (c * w) @ self.a.T - (s * w) @ self.b.T
+        A = -(s * w**2) @ self.a.T - (c * w**2) @ self.b.T
+        return X, V, A
+
+    def terms(self) -> list[list[tuple[float, float, float]]]:
+        """Per coordinate: (sine amplitude, cosine amplitude, omega) of every harmonic."""
+        L = self.a.shape[1]
+        return [[(float(self.a[j, k]), float(self.b[j, k]), self.omega * (k + 1))
+                 for k in range(L)] for j in range(3)]
+
+    def to_toml(self) -> str:
+        lines = ["# Excitation trajectory (python -m codegen.excitation):",
+                 "# X_j(t) = offset_j + sum_k s_k sin(w_k t) + c_k cos(w_k t)",
+                 "# terms: per coordinate [z, alpha, beta], a list of [s_k, c_k, w_k].",
+                 *(f"# {k}: {v}" for k, v in self.info.items()),
+                 "[trajectory]", f"offset = {[float(v) for v in self.offset]}", "terms = ["]
+        for row in self.terms():
+            lines.append("    [" + ", ".join(f"[{s!r}, {c!r}, {w!r}]" for s, c, w in row) + "],")
+        lines.append("]")
+        return "\n".join(lines) + "\n"
+
+
+def stacked_condition(base_regressor: ca.Function, X, V, A) -> float:
+    """Condition number of Y_b stacked along samples (Xdot_r = Xdot, Xddot_r = Xddot)."""
+    n = X.shape[0]
+    Y = np.array(base_regressor.map(n)(X.T, V.T, V.T, A.T))  # 3 x (n_base n)
+    nb = Y.shape[1] // n
+    stacked = np.vstack([Y[:, nb * k: nb * (k + 1)] for k in range(n)])
+    return float(np.linalg.cond(stacked))
+
+
+def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples: int = 120,
+           seed: int = 1, offset=None, max_iter: int = 200, margin: float = 0.02,
+           verbose: bool = False) -> FourierTrajectory:
+    """Optimise the Fourier coefficients with IPOPT; returns the trajectory and its metrics.
+
+    The bounds are imposed at `samples` instants, shrunk by `margin` (a fraction of each
+    range) so that the motion between the instants stays inside the true bounds.
+    """
+    from . import base_parameters
+
+    model = build_model(cfg)
+    base = base_parameters.compute(model["regressor"])
+    base_parameters.add_functions(model, base)
+    Yb_f, ik = model["base_regressor"], model["inverse_kinematics"]
+    offset = np.array(cfg.trajectory.offset if offset is None else offset, float)
+    offset[0] = np.clip(offset[0], *WORKSPACE["z"])
+    L = harmonics
+    w0 = 2 * np.pi / period
+    t = np.linspace(0.0, period, samples, endpoint=False)
+    w = w0 * np.arange(1, L + 1)
+    S, Cm = np.sin(np.outer(t, w)), np.cos(np.outer(t, w))
+
+    c = ca.MX.sym("c", 2 * 3 * L)
+    a = ca.reshape(c[: 3 * L], L, 3).T  # (3, L)
+    b = ca.reshape(c[3 * L:], L, 3).T
+    X = ca.repmat(ca.DM(offset).T, samples, 1) + ca.DM(S) @ a.T + ca.DM(Cm) @ b.T
+    V = ca.DM(Cm * w) @ a.T - ca.DM(S * w) @ b.T
+    Acc = -ca.DM(S * w**2) @ a.T - ca.DM(Cm * w**2) @ b.T
+
+    Yb = Yb_f.map(samples)(X.T, V.T, V.T, Acc.T)  # 3 x (n_base samples)
+    nb = base.n_base
+    info = ca.MX.zeros(nb, nb)
+    for k in range(samples):
+        Yk = Yb[:, nb * k: nb * (k + 1)]
+        info += Yk.T @ Yk
+    info = info / samples + 1e-12 * ca.DM.eye(nb)
+    objective = ca.log(ca.trace(info)) + ca.log(ca.trace(ca.inv(info)))
+
+    q = ik.map(samples)(X.T)[0]  # 4 x samples
+    shrink = 1.0 - margin
+    lo, hi = cfg.limits.stroke
+    lo, hi = lo + margin * (hi - lo) / 2, hi - margin * (hi - lo) / 2
+    amax = WORKSPACE["angle_max"] * shrink
+    z_lo, z_hi = WORKSPACE["z"]
+    z_lo, z_hi = z_lo + margin * (z_hi - z_lo) / 2, z_hi - margin * (z_hi - z_lo) / 2
+    vmax, accmax = shrink * np.array(VELOCITY_MAX), shrink * np.array(ACCELERATION_MAX)
+    g = [ca.vec(X), ca.vec(V), ca.vec(Acc), ca.vec(q),
+         ca.sum2(b), (ca.DM(w).T @ a.T).T]  # start at rest at the offset
+    lbg = np.concatenate([np.repeat([z_lo, -amax, -amax], samples), np.repeat(-vmax, samples),
+                          np.repeat(-accmax, samples), np.full(4 * samples, lo), np.zeros(6)])
+    ubg = np.concatenate([np.repeat([z_hi, amax, amax], samples), np.repeat(vmax, samples),
+                          np.repeat(accmax, samples), np.full(4 * samples, hi), np.zeros(6)])
+    solver = ca.nlpsol("excitation", "ipopt", {"x": c, "f": objective, "g": ca.vertcat(*g)},
+                       {"ipopt.print_level": 5 if verbose else 0, "print_time": verbose,
+                        "ipopt.max_iter": max_iter, "ipopt.sb": "yes"})
+    rng = np.random.default_rng(seed)
+    c0 = 0.01 * rng.normal(size=c.shape[0]) / np.tile(np.repeat(np.arange(1, L + 1), 1), 6)
+    sol = solver(x0=c0, lbg=lbg, ubg=ubg)
+    cs = np.array(sol["x"]).ravel()
+    traj = FourierTrajectory(offset, w0, cs[: 3 * L].reshape(3, L), cs[3 * L:].reshape(3, L))
+    Xs, Vs, As = traj.evaluate(np.linspace(0, period, 400, endpoint=False))
+    traj.info = {"harmonics": L, "period_s": period, "samples": samples,
+                 "ipopt_status": solver.stats()["return_status"],
+                 "condition_number": stacked_condition(Yb_f, Xs, Vs, As)}
+    return traj
+
+
+def default_trajectory_condition(cfg: RobotConfig, duration: float = 8.0, n: int = 400) -> float:
+    """The same condition number along the paper's default trajectory (for comparison)."""
+    from . import base_parameters
+
+    model = build_model(cfg)
+    base_parameters.add_functions(model, base_parameters.compute(model["regressor"]))
+    tr = cfg.trajectory
+    t = np.linspace(0, duration, n, endpoint=False)[:, None]
+    off, amp, om = (np.array(v) for v in (tr.offset, tr.amplitude, tr.omega))
+    X = off + amp * np.sin(om * t)
+    V = amp * om * np.cos(om * t)
+    A = -amp * om**2 * np.sin(om * t)
+    return stacked_condition(model["base_regressor"], X, V, A)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m codegen.excitation", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--config", type=Path, default=None)
+    parser.add_argument("--out", type=Path, default=Path("results/excitation.toml"))
+    parser.add_argument("--harmonics", type=int, default=5)
+    parser.add_argument("--period", type=float, default=8.0, help="seconds")
+    parser.add_argument("--samples", type=int, default=120)
+    parser.add_argument("--verbose", action="store_true")
+    args = parser.parse_args(argv)
+    try:
+        cfg = robotconfig.load(args.config)
+    except robotconfig.ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if args.harmonics < 1 or args.period <= 0 or args.samples < 10:
+        print("error: need --harmonics >= 1, --period > 0, --samples >= 10", file=sys.stderr)
+        return 2
+    traj = design(cfg, harmonics=args.harmonics, period=args.period, samples=args.samples,
+                  verbose=args.verbose)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(traj.to_toml())
+    print(f"IPOPT: {traj.info['ipopt_status']}; condition number of the stacked base regressor "
+          f"{traj.info['condition_number']:.4g} (default trajectory: "
+          f"{default_trajectory_condition(cfg):.4g}); wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,26 @@
+/* prm_base.h - base (identifiable) inertial parameters.
+ *
+ * Only PRM_N_BASE combinations beta = P theta of the 36 parameters are identifiable; the
+ * reduced regressor Y_b (3 x PRM_N_BASE) satisfies Y_b beta = Y theta exactly. The
+ * combinations are listed in prm_config.h. Same conventions and statuses as prm.h. */
+#ifndef PRM_BASE_H
+#define PRM_BASE_H
+
+#include "prm.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+int prm_base_regressor(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
+                       const prm_real Xdot_r[3], const prm_real Xddot_r[3],
+                       prm_real Y_b[3 * PRM_N_BASE]);
+/* beta = P theta; theta NULL selects model->theta. */
+int prm_base_parameters(const prm_model *model, const prm_real *theta,
+                        prm_real beta[PRM_N_BASE]);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* PRM_BASE_H */
