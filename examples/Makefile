@@ -1,6 +1,7 @@
-# Build the embedded example against generated/ only (C99 + libm), in double and in float.
+# Build the embedded examples against generated/ only (C99 + libm), in double and in float:
+# embedded_loop (kinematics and dynamics per tick) and control_loop (the controller at 10 kHz).
 #
-#   make                      # bin/embedded_loop and bin/embedded_loop_float
+#   make                      # bin/<program> and bin/<program>_float
 #   make OUT=/tmp/x           # build somewhere else
 #   make CC=clang CFLAGS=-Os  # another compiler / optimisation (the warning flags stay)
 #   make run                  # build and run both
@@ -18,25 +19,25 @@ CFLAGS ?= -O2
 WARNINGS ?= -std=c99 -Wall -Wextra -Werror -pedantic
 LDLIBS ?= -lm
 
-SOURCES := $(HERE)/embedded_loop.c $(wildcard $(GEN)/*.c)
+PROGRAMS := embedded_loop control_loop
+LIBRARY := $(wildcard $(GEN)/*.c)
 HEADERS := $(wildcard $(GEN)/*.h)
 
 .PHONY: all run clean
 
-all: $(OUT)/embedded_loop $(OUT)/embedded_loop_float
+all: $(foreach p,$(PROGRAMS),$(OUT)/$(p) $(OUT)/$(p)_float)
 
-$(OUT)/embedded_loop: $(SOURCES) $(HEADERS) | $(OUT)
-	$(CC) $(WARNINGS) $(CFLAGS) -I$(GEN) -o $@ $(SOURCES) $(LDFLAGS) $(LDLIBS)
+$(OUT)/%_float: $(HERE)/%.c $(LIBRARY) $(HEADERS) | $(OUT)
+	$(CC) $(WARNINGS) $(CFLAGS) -DPRM_SINGLE -I$(GEN) -o $@ $< $(LIBRARY) $(LDFLAGS) $(LDLIBS)
 
-$(OUT)/embedded_loop_float: $(SOURCES) $(HEADERS) | $(OUT)
-	$(CC) $(WARNINGS) $(CFLAGS) -DPRM_SINGLE -I$(GEN) -o $@ $(SOURCES) $(LDFLAGS) $(LDLIBS)
+$(OUT)/%: $(HERE)/%.c $(LIBRARY) $(HEADERS) | $(OUT)
+	$(CC) $(WARNINGS) $(CFLAGS) -I$(GEN) -o $@ $< $(LIBRARY) $(LDFLAGS) $(LDLIBS)
 
 $(OUT):
 	mkdir -p $@
 
 run: all
-	$(OUT)/embedded_loop
-	$(OUT)/embedded_loop_float
+	$(foreach p,$(PROGRAMS),$(OUT)/$(p) && $(OUT)/$(p)_float &&) true
 
 clean:
 	rm -rf $(OUT)

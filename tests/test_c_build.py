@@ -196,13 +196,14 @@ def test_example_makefile_flags_and_overrides():
     res = run([MAKE, "-n", "-B", "-C", str(EXAMPLES), "OUT=/nonexistent/out"], env=MAKE_ENV)
     assert res.returncode == 0, res.stderr
     cmds = [line for line in res.stdout.splitlines() if " -o /nonexistent/out/" in line]
-    assert len(cmds) == 2
+    assert len(cmds) == 4  # embedded_loop and control_loop, each in double and float
     for cmd in cmds:
         for flag in STRICT + ["-O2", "-lm"]:
             assert f" {flag}" in f" {cmd} ", f"{flag} missing: {cmd}"
         for src in sources():  # every generated/*.c, via the wildcard
             assert src.name in cmd
-    assert sum("-DPRM_SINGLE" in c and "embedded_loop_float" in c for c in cmds) == 1
+    for program in ("embedded_loop", "control_loop"):
+        assert sum("-DPRM_SINGLE" in c and f"{program}_float" in c for c in cmds) == 1
     res = run([MAKE, "-n", "-B", "-C", str(EXAMPLES), "CC=my-cc", "CFLAGS=-Os -g"],
               env=MAKE_ENV)
     assert res.returncode == 0, res.stderr
