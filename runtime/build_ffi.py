@@ -5,6 +5,7 @@ Run by `make generate` (`python -m runtime.build_ffi`) and by installing the pac
 signature table below, so a batch of states costs one call from Python.
 """
 
+import re
 import shutil
 import sys
 from dataclasses import dataclass
@@ -67,67 +68,37 @@ def _batch_c(b: Batch) -> tuple[str, str]:
             "    }\n    *failed_row = -1;\n    return PRM_OK;\n}\n")
     return decl + ";", body
 
-CDEF_TYPES = """
-typedef double prm_real;
-typedef struct {
-    prm_real alpha_max, cond_max, stroke_min, stroke_max, fk_tolerance, fk_residual_max;
-    int fk_max_iterations;
-} prm_limits;
-typedef struct { prm_real theta[36]; prm_limits limits; } prm_model;
-typedef struct { int iterations; prm_real residual; } prm_fk_info;
-prm_model prm_model_default(void);
-const char *prm_status_string(int status);
+HEADERS = ("prm.h", "prm_control.h", "prm_base.h")
+
+# Declarations the binding adds on top of the headers.
+CDEF_EXTRA = """
 const char *prm_binding_geometry_hash(void);
-int prm_base_parameters(const prm_model *model, const prm_real *theta, prm_real *beta);
-int prm_forward_kinematics(const prm_model *model, const prm_real q[4], const prm_real X0[3],
-                           prm_real X[3], prm_fk_info *info);
 int prm_batch_forward_kinematics(const prm_model *model, long n, const prm_real *q,
                                  const prm_real *X0, prm_real *X, int *iterations,
                                  prm_real *residual, int *statuses);
-
-typedef struct {
-    prm_real P[3], Q[3], K[3], Lambda[3];
-    prm_real rho, delta, s_min;
-    prm_real Gamma[36];
-    prm_real dt;
-    int variant;
-    int epsddot;
-} prm_controller_params;
-typedef struct {
-    prm_real int_eps[3];
-    prm_real theta_hat[36];
-    prm_real Xdot_prev[3];
-    int has_prev;
-} prm_controller_state;
-typedef struct { prm_real e[3], eps[3], e_star[3], S[3], u[3]; } prm_controller_signals;
-typedef struct { prm_real offset[3], amplitude[3], omega[3]; } prm_trajectory;
-typedef struct {
-    long n_steps;
-    prm_real noise;
-    unsigned long long seed;
-    prm_real force_max;
-    long log_every;
-} prm_sim_settings;
-typedef struct {
-    long capacity, count;
-    prm_real *t, *X, *Xdot, *X_d, *e, *eps, *e_star, *S, *u, *q, *q_d, *tau_a, *tau_a_d;
-    prm_real *theta_hat;
-} prm_log;
-typedef struct { int status; long step; prm_real t; prm_real X[3], Xdot[3]; } prm_sim_result;
-int prm_controller_init(const prm_controller_params *params, const prm_real theta_hat0[36],
-                        prm_controller_state *state);
-int prm_controller_step(const prm_model *model, const prm_controller_params *params,
-                        prm_controller_state *state, const prm_real X[3], const prm_real Xdot[3],
-                        const prm_real X_d[3], const prm_real Xdot_d[3], const prm_real Xddot_d[3],
-                        prm_real tau_a[4], prm_controller_signals *signals);
-void prm_trajectory_eval(const prm_trajectory *traj, prm_real t, prm_real X_d[3],
-                         prm_real Xdot_d[3], prm_real Xddot_d[3]);
-double prm_random_uniform(unsigned long long *state);
-int prm_simulate(const prm_model *model, const prm_controller_params *params,
-                 prm_controller_state *state, const prm_trajectory *traj,
-                 const prm_sim_settings *settings, const prm_real X0[3], const prm_real Xdot0[3],
-                 prm_log *log, prm_sim_result *result);
 """
+
+
+def header_cdef() -> str:
+    """The cdef, read from generated/'s headers, so the C API is declared in one place.
+
+    cffi parses plain declarations and integer #defines; comments, include guards, the
+    C++ guards and the other preprocessor lines are dropped, and the sizes of prm_config.h
+    become #defines.
+    """
+    config = (GENERATED / "prm_config.h").read_text()
+    sizes = re.findall(r"^#define (PRM_N_\w+) (\d+)", config, flags=re.M)
+    parts = ["typedef double prm_real;"] + [f"#define {k} {v}" for k, v in sizes]
+    for name in HEADERS:
+        path = GENERATED / name
+        if not path.exists():
+            continue
+        text = re.sub(r"/\*.*?\*/", "", path.read_text(), flags=re.S)
+        text = re.sub(r"#ifdef __cplusplus.*?#endif", "", text, flags=re.S)
+        lines = [ln for ln in text.splitlines() if not ln.lstrip().startswith("#")]
+        parts.append("\n".join(lines))
+    return "\n".join(parts)
+
 
 FK_BATCH = """
 const char *prm_binding_geometry_hash(void) { return PRM_GEOMETRY_HASH; }
@@ -154,7 +125,7 @@ def make_ffi(root: Path | None = None) -> FFI:
     """The FFI builder; source paths relative to the repository (setuptools) or under root."""
     decls, bodies = zip(*(_batch_c(b) for b in BATCHES))
     ffi = FFI()
-    ffi.cdef(CDEF_TYPES + "\n".join(decls))
+    ffi.cdef(header_cdef() + CDEF_EXTRA + "\n".join(decls))
     # setuptools refuses absolute source paths; cffi's compile() runs in its tmpdir.
     prefix = f"{root}/" if root is not None else ""
     sources = [f"{prefix}generated/{s}" for s in SOURCES if (GENERATED / s).exists()]
