@@ -1,0 +1,299 @@
+"""Sweeps on Dask (runtime/sweep.py): cluster runs equal in-process runs, failed runs are rows,
+resume runs only the missing rows, spec errors name key and value, no dask -> install hint."""
+
+import builtins
+import itertools
+import json
+
+import numpy as np
+import pytest
+
+from runtime import sweep
+from runtime.__main__ import main
+from runtime.model import Model
+from runtime.report import metrics
+from runtime.simulation import simulate
+
+SMALL = {"sweep": {"seeds": 2}, "fixed": {"duration": 1.0},
+         "grid": {"variant": ["smc", "high_frequency"], "noise": [5.0, 20.0]}}
+
+
+def _write_spec(path, text):
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture(scope="module")
+def client():
+    distributed = pytest.importorskip("distributed")
+    cluster = sweep.local_cluster(2)
+    c = distributed.Client(cluster)
+    c.wait_for_workers(2)
+    yield c
+    c.close()
+    cluster.close()
+
+
+@pytest.fixture(scope="module")
+def small_table(client, tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep") / "small.csv"
+    summary = sweep.run_sweep(sweep.parse_spec(SMALL), out, client=client, log=None)
+    assert summary["submitted"] == 8
+    return out
+
+
+def _expected(r):
+    return {f"{m['quantity']}_{m['component']}_{stat}_{m['window']}": m[stat]
+            for m in metrics(r) for stat in ("rms", "max")}
+
+
+def test_local_cluster_is_loopback_one_thread_per_worker(client):
+    info = client.scheduler_info()
+    assert client.scheduler.address.startswith("tcp://127.0.0.1:")
+    assert len(info["workers"]) == 2
+    for address, w in info["workers"].items():
+        assert address.startswith("tcp://127.0.0.1:")
+        assert w["nthreads"] == 1
+
+
+def test_cluster_sweep_equals_in_process_runs(small_table, tmp_path):
+    header, rows = sweep.read_table(small_table)
+    assert header == list(sweep.COLUMNS)
+    assert len(rows) == 8 and len({r["run_id"] for r in rows}) == 8
+    got = {(r["variant"], float(r["noise"]), int(r["seed"])) for r in rows}
+    assert got == set(itertools.product(["smc", "high_frequency"], [5.0, 20.0], [1, 2]))
+    model = Model()
+    for row in rows:
+        r = simulate(model, variant=row["variant"], noise=float(row["noise"]),
+                     seed=int(row["seed"]), duration=1.0)
+        expected = _expected(r)
+        assert {k: float(row[k]) for k in expected} == expected  # exactly
+        assert row["status"] == "completed" and float(row["stop_time"]) == r.stop_time
+        assert float(row["m_platform_hat"]) == r.theta_hat[-1, 0]
+        assert float(row["m_platform_true"]) == r.theta[0]
+    # ... and the same table, cell for cell, from the in-process path (no Dask)
+    out = tmp_path / "seq.csv"
+    sweep.run_sweep(sweep.parse_spec(SMALL), out, workers=0, log=None)
+    _, seq = sweep.read_table(out)
+    by_id = {r["run_id"]: r for r in seq}
+    for row in rows:
+        other = by_id[row["run_id"]]
+        assert {k: v for k, v in row.items() if k != "elapsed_s"} == \
+            {k: v for k, v in other.items() if k != "elapsed_s"}
+
+
+def test_failed_runs_and_task_errors_are_rows(client, tmp_path, capsys):
+    diverge = sweep.parse_spec({"fixed": {"duration": 0.5}, "grid": {"noise": [5.0, 1e5]}})
+    gamma = sweep.parse_spec({"fixed": {"duration": 0.5, "Gamma_scale": 1e7}})
+    raises = sweep.parse_spec({"fixed": {"duration": 0.5, "period": 0.7}})  # simulate raises
+    tasks = sweep.expand(diverge) + sweep.expand(gamma) + sweep.expand(raises)
+    out = tmp_path / "fail.csv"
+    summary = sweep.run_tasks(tasks, out, client=client)
+    assert summary["statuses"] == {"completed": 1, "PRM_ERR_SATURATED": 2, "error": 1}
+    assert "force_max" in capsys.readouterr().err  # the progress line says why
+    _, rows = sweep.read_table(out)
+    assert len(rows) == 4
+    by = {(float(r["noise"]), float(r["Gamma_scale"]), float(r["period"])): r for r in rows}
+    ok = by[(5.0, 1.0, 1e-4)]
+    assert ok["status"] == "completed" and ok["reason"] == "completed"
+    for key in [(1e5, 1.0, 1e-4), (5.0, 1e7, 1e-4)]:
+        r = by[key]
+        assert r["status"] == "PRM_ERR_SATURATED" and r["status_code"] == "9"
+        assert "force_max" in r["reason"] and float(r["stop_time"]) < 0.5
+        assert r["e_z_rms_all"] != ""  # metrics of the samples logged until the stop
+    err = by[(5.0, 1.0, 0.7)]
+    assert err["status"] == "error" and err["status_code"] == "-1"
+    assert err["reason"].startswith("ValueError: duration") and err["e_z_rms_all"] == ""
+    # resuming skips every row, failed ones included; --retry-errors runs the "error" one again
+    assert sweep.run_tasks(tasks, out, client=client, log=None)["submitted"] == 0
+    again = sweep.run_tasks(tasks, out, client=client, log=None, retry_errors=True)
+    assert again["submitted"] == 1 and again["statuses"] == {"error": 1}
+    _, rows = sweep.read_table(out)
+    assert len(rows) == 5 and len(sweep.latest_rows(rows)) == 4
+
+
+def test_a_foreign_table_is_not_appended_to(tmp_path):
+    out = tmp_path / "other.csv"
+    out.write_text("a,b\n1,2\n")
+    with pytest.raises(sweep.SpecError, match="not a sweep table"):
+        sweep.run_sweep(sweep.parse_spec({"fixed": {"duration": 0.2}}), out, workers=0)
+    assert out.read_text() == "a,b\n1,2\n"
+
+
+def test_cli_exit_status_of_task_errors(tmp_path):
+    spec = _write_spec(tmp_path / "bad.toml", "[fixed]\nduration = 0.5\nperiod = 0.7\n")
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "t.csv"), "--workers", "0"]) == 1
+
+
+def test_resume_runs_only_missing_rows(client, tmp_path, monkeypatch):
+    spec = sweep.parse_spec({"sweep": {"seeds": 3}, "fixed": {"duration": 0.5},
+                             "grid": {"noise": [5.0, 10.0]}})
+    out = tmp_path / "resume.csv"
+    sweep.run_sweep(spec, out, client=client, log=None)
+    lines = out.read_text().splitlines(keepends=True)
+    assert len(lines) == 7
+    # interrupted: the header, two rows and half of a third one
+    out.write_text("".join(lines[:3]) + lines[3][:50])
+    kept = {line.split(",")[0] for line in lines[1:3]}
+    submitted = []
+    real_map = client.map
+
+    def counting_map(func, tasks, **kwargs):
+        submitted.extend(t["run_id"] for t in tasks)
+        return real_map(func, tasks, **kwargs)
+
+    monkeypatch.setattr(client, "map", counting_map)
+    summary = sweep.run_sweep(spec, out, client=client, log=None)
+    all_ids = {t["run_id"] for t in sweep.expand(spec)}
+    assert len(submitted) == 4 and set(submitted) == all_ids - kept
+    assert (summary["skipped"], summary["submitted"]) == (2, 4)
+    text = out.read_text()
+    assert text.startswith("".join(lines[:3]))  # the rows already there are untouched
+    _, rows = sweep.read_table(out)
+    assert sorted(r["run_id"] for r in rows) == sorted(all_ids)
+    submitted.clear()
+    assert sweep.run_sweep(spec, out, client=client, log=None)["submitted"] == 0
+    assert submitted == [] and out.read_text() == text
+
+
+def test_cli_on_an_existing_scheduler_and_on_its_own_cluster(client, tmp_path, capsys):
+    spec = _write_spec(tmp_path / "s.toml", '[fixed]\nduration = 0.5\n'
+                       '[grid]\nvariant = ["smc", "high_gain"]\n')
+    out = tmp_path / "cli.csv"
+    assert main(["sweep", str(spec), "--out", str(out),
+                 "--scheduler", client.scheduler.address]) == 0
+    err = capsys.readouterr().err
+    assert "[2/2]" in err and "2 to run" in err
+    out2 = tmp_path / "own.csv"
+    assert main(["sweep", str(spec), "--out", str(out2), "--workers", "1"]) == 0
+    rows1 = {r["run_id"]: r["e_z_rms_all"] for r in sweep.read_table(out)[1]}
+    rows2 = {r["run_id"]: r["e_z_rms_all"] for r in sweep.read_table(out2)[1]}
+    assert rows1 == rows2 and len(rows1) == 2
+
+
+def test_plant_perturbation_and_initial_estimate(tmp_path):
+    spec = sweep.parse_spec({"fixed": {"duration": 0.5, "mass_scale": 1.2,
+                                       "theta_hat_scale": 0.9, "K_scale": 0.5}})
+    out = tmp_path / "plant.csv"
+    sweep.run_sweep(spec, out, workers=0, log=None)
+    (row,) = sweep.read_table(out)[1]
+    import dataclasses
+
+    import robotconfig
+
+    cfg = robotconfig.load()
+    plant = dataclasses.replace(
+        cfg, platform=robotconfig.Body(cfg.platform.mass * 1.2, cfg.platform.inertia),
+        lower=robotconfig.Body(cfg.lower.mass * 1.2, cfg.lower.inertia),
+        upper=robotconfig.Body(cfg.upper.mass * 1.2, cfg.upper.inertia))
+    r = simulate(Model(plant), duration=0.5, theta_hat0=0.9 * cfg.theta(),
+                 K=np.array(cfg.controller.K) * 0.5)
+    assert {k: float(row[k]) for k in _expected(r)} == _expected(r)
+    assert float(row["m_platform_true"]) == 12.75 * 1.2
+    assert json.loads(row["K"]) == list(cfg.controller.K) and float(row["K_scale"]) == 0.5
+
+
+def test_random_draws_are_stable_and_extend():
+    def spec(samples, extra=None):
+        random = {"rho": {"uniform": [5.0, 20.0]}} | (extra or {})
+        return sweep.parse_spec({"sweep": {"samples": samples, "random_seed": 3},
+                                 "fixed": {"duration": 0.5},
+                                 "grid": {"variant": ["smc", "high_gain"]}, "random": random})
+
+    small, big = sweep.expand(spec(5)), sweep.expand(spec(8))
+    assert len(small) == 10 and len(big) == 16
+    assert {t["run_id"] for t in small} < {t["run_id"] for t in big}
+    rhos = [t["settings"]["rho"] for t in big if t["settings"]["variant"] == "smc"]
+    assert all(5.0 <= r <= 20.0 for r in rhos) and len(set(rhos)) == 8
+    # the same draws at every grid point, and unchanged by adding another random key
+    assert rhos == [t["settings"]["rho"] for t in big if t["settings"]["variant"] == "high_gain"]
+    more = sweep.expand(spec(8, {"mass_scale": {"normal": [1.0, 0.05]}}))
+    assert [t["settings"]["rho"] for t in more if t["settings"]["variant"] == "smc"] == rhos
+
+
+def test_run_id_is_a_hash_of_settings_seed_and_config():
+    a = sweep.expand(sweep.parse_spec({"fixed": {"noise": 5}}))[0]
+    b = sweep.expand(sweep.parse_spec({"fixed": {"noise": 5.0}}))[0]
+    c = sweep.expand(sweep.parse_spec({"sweep": {"seeds": [2]}, "fixed": {"noise": 5.0}}))[0]
+    d = sweep.expand(sweep.parse_spec({}))[0]  # noise from the config: 5
+    assert a["run_id"] == b["run_id"] == d["run_id"] != c["run_id"]
+    assert a["run_id"] == sweep.run_id(a["settings"], 1, sweep.config_digest(a["config"]))
+    assert sweep.run_id(a["settings"], 1, "other config") != a["run_id"]
+
+
+@pytest.mark.parametrize("data, words", [
+    ({"grid": {"noise": [5, -1]}}, ["[grid] noise = [5, -1]", "element 1 (-1)", "negative"]),
+    ({"grid": {"variant": ["smc", "pid"]}}, ["[grid] variant", "'pid'", "expected one of"]),
+    ({"grid": {"nois": [1.0]}}, ["[grid] nois = [1.0]", "unknown setting"]),
+    ({"grid": {"noise": 5.0}}, ["[grid] noise = 5.0", "non-empty list"]),
+    ({"grid": {"noise": [5.0, 5]}}, ["[grid] noise", "duplicate value 5"]),
+    ({"grid": {"seed": [1, 2]}}, ["[grid] seed", "[sweep]"]),
+    ({"fixed": {"K": [1.0, 2.0]}}, ["[fixed] K = [1.0, 2.0]", "list of 3"]),
+    ({"fixed": {"duration": True}}, ["[fixed] duration = True", "expected a number"]),
+    ({"fixed": {"noise": 5.0}, "grid": {"noise": [1.0]}}, ["[grid] noise", "[fixed]"]),
+    ({"sweep": {"seeds": 0}}, ["[sweep] seeds = 0", "at least 1"]),
+    ({"sweep": {"seeds": [1, -2]}}, ["[sweep] seeds = [1, -2]", "element 1"]),
+    ({"sweep": {"seed": 3}}, ["[sweep] seed = 3", "unknown key"]),
+    ({"sweep": {"config": "no_such.toml"}}, ["[sweep] config = 'no_such.toml'", "no such file"]),
+    ({"sweep": {"samples": 3}}, ["[sweep] samples = 3", "[random]"]),
+    ({"random": {"rho": {"uniform": [1.0, 2.0]}}}, ["[random]", "samples"]),
+    ({"sweep": {"samples": 2}, "random": {"rho": {"uniform": [5.0, 1.0]}}},
+     ["[random] rho", "low <= high"]),
+    ({"sweep": {"samples": 2}, "random": {"rho": {"gauss": [5.0, 1.0]}}},
+     ["[random] rho", "uniform, loguniform, normal, choice"]),
+    ({"sweep": {"samples": 2}, "random": {"K": {"uniform": [5.0, 10.0]}}},
+     ["[random] K", "choice"]),
+    ({"sweep": {"samples": 50}, "random": {"mass_scale": {"normal": [1.0, 2.0]}}},
+     ["[random] mass_scale", "drew", "must be positive"]),
+    ({"grids": {}}, ["unknown section", "grids"]),
+])
+def test_spec_errors_name_key_and_value(data, words):
+    with pytest.raises(sweep.SpecError) as info:
+        sweep.parse_spec(data, "spec.toml")
+    message = str(info.value)
+    assert message.startswith("spec.toml: ")
+    for w in words:
+        assert w in message, (w, message)
+
+
+def test_cli_spec_errors_exit_2(tmp_path, capsys):
+    bad = _write_spec(tmp_path / "bad.toml", "[grid]\nnoise = [5.0, -3.0]\n")
+    assert main(["sweep", str(bad), "--out", str(tmp_path / "x.csv"), "--workers", "0"]) == 2
+    assert "[grid] noise = [5.0, -3.0]" in capsys.readouterr().err
+    broken = _write_spec(tmp_path / "broken.toml", "[grid\n")
+    assert main(["sweep", str(broken), "--workers", "0"]) == 2
+    assert "not valid TOML" in capsys.readouterr().err
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_without_dask_says_how_to_install(tmp_path, monkeypatch, capsys):
+    real_import = builtins.__import__
+
+    def no_dask(name, *args, **kwargs):
+        if name.split(".")[0] in ("dask", "distributed"):
+            raise ImportError(f"No module named {name!r}")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_dask)
+    spec = _write_spec(tmp_path / "s.toml", "[fixed]\nduration = 0.5\n")
+    out = tmp_path / "x.csv"
+    assert main(["sweep", str(spec), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "pip install .[sweep]" in err and "dask" in err
+    assert not out.exists()
+
+
+def test_sweep_figures(small_table, tmp_path, capsys):
+    assert main(["sweep-figures", str(small_table), "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "sweep_noise.png").stat().st_size > 10_000
+    assert "sweep_noise.png" in capsys.readouterr().out
+    # a random setting is drawn as a scatter; a failed run is marked, not plotted
+    spec = sweep.parse_spec({"sweep": {"samples": 16}, "fixed": {"duration": 0.2},
+                             "grid": {"variant": ["smc", "high_gain"]},
+                             "random": {"rho": {"loguniform": [1.0, 100.0]}}})
+    table = tmp_path / "random.csv"
+    sweep.run_sweep(spec, table, workers=0, log=None)
+    paths = sweep.draw_figures(table, tmp_path / "r", ["e_z_rms_all"])
+    assert [p.name for p in paths] == ["sweep_rho.png"]
+    with pytest.raises(sweep.SpecError, match="not a column"):
+        sweep.draw_figures(table, tmp_path / "r", ["e_q_rms"])
