@@ -7,10 +7,62 @@
  *   outputs must not alias inputs. Nothing here allocates, and there is no global state:
  *   every function is reentrant.
  *
- *   Every function returns a prm_status. On a non-zero status the outputs are unspecified
- *   (but never read by the library); on PRM_OK every output is finite.
  *   Where theta is NULL, model->theta (the configured true parameters) is used; where the
  *   wrench is NULL, no external wrench acts on the platform.
+ *
+ * Errors
+ *   Every function returns a prm_status. On PRM_OK every output is finite (never NaN or
+ *   Inf). On a non-zero status the outputs are unspecified unless stated below (they may hold
+ *   partial results or NaN), but they are never read by the library.
+ *
+ *   The checks run in this order, and the first that fails is returned:
+ *     1. PRM_ERR_NULL      a required pointer is NULL (optional ones are marked "may be NULL");
+ *     2. PRM_ERR_DOMAIN    the model's limits are unusable (see prm_check_model), or an
+ *                          argument is outside its domain (R not a rotation, ...);
+ *     3. PRM_ERR_NONFINITE an input (or theta, model->theta where used, the wrench) is NaN
+ *                          or infinite;
+ *     4. the validity of a pose X:
+ *        PRM_ERR_SINGULAR_ALPHA  |alpha| >= limits.alpha_max (< pi/2: tan and sec are
+ *                                singular at pi/2, and huge just below it);
+ *        PRM_ERR_STROKE          a limb length d_i(X) lies outside [stroke_min, stroke_max]
+ *                                (also when it overflows). Checked where the limb lengths
+ *                                are the point: prm_inverse_kinematics, the q of
+ *                                prm_forward_kinematics, and the robot's pose in
+ *                                prm_controller_step and prm_simulate (prm_control.h);
+ *        the other functions evaluate the model at any pose with |alpha| < alpha_max whose
+ *        limb lengths are finite, and return PRM_ERR_NONFINITE_OUTPUT for a pose so far
+ *        away (|z| ~ 1e154 or more) that a limb length overflows;
+ *        PRM_ERR_DOMAIN          (every pose-taking function) a limb of numerically zero
+ *                                length, d_i <= sqrt(eps) (r_a + r_b): a pose below the
+ *                                base where a platform joint meets a base joint, at which
+ *                                the limb direction s_i = L_i / d_i is undefined;
+ *     5. the mathematics:
+ *        PRM_ERR_ILL_CONDITIONED a matrix the function inverts is singular, indefinite or
+ *                                has a Frobenius condition estimate ||A||_F ||A^-1||_F
+ *                                above limits.cond_max: J0^T J0 (prm_actuator_forces,
+ *                                prm_forward_kinematics at its solution, the controllers),
+ *                                M (prm_forward_dynamics: M must be positive definite);
+ *        PRM_ERR_NO_CONVERGENCE  forward kinematics did not reach limits.fk_residual_max;
+ *     6. PRM_ERR_NONFINITE_OUTPUT finite inputs gave a non-finite result: the arithmetic
+ *                                overflowed (e.g. Xdot = 1e200 in prm_bias, which is
+ *                                quadratic in Xdot).
+ *   PRM_ERR_SATURATED is reported by prm_simulate only (see prm_control.h).
+ *   prm_status_string() gives a one-line description of any status.
+ *
+ *   Statuses per function (besides PRM_ERR_NULL, and PRM_ERR_DOMAIN for unusable limits
+ *   or, where a pose is taken, a limb of zero length, which any of them can return):
+ *     prm_inverse_kinematics       NONFINITE, SINGULAR_ALPHA, STROKE, NONFINITE_OUTPUT
+ *     prm_jacobian                 NONFINITE, SINGULAR_ALPHA, NONFINITE_OUTPUT
+ *     prm_jacobian_dot_times_xdot  same as prm_jacobian
+ *     prm_pose_from_rotation       NONFINITE, DOMAIN (R not of the form Rx Ry),
+ *                                  SINGULAR_ALPHA (of the resulting pose), NONFINITE_OUTPUT
+ *     prm_forward_kinematics       NONFINITE, SINGULAR_ALPHA (X0), STROKE (q),
+ *                                  NO_CONVERGENCE, ILL_CONDITIONED (J0^T J0 at the solution),
+ *                                  NONFINITE_OUTPUT
+ *     prm_mass_matrix, prm_coriolis, prm_gravity, prm_bias, prm_regressor
+ *                                  NONFINITE, SINGULAR_ALPHA, NONFINITE_OUTPUT
+ *     prm_forward_dynamics         the same and ILL_CONDITIONED (M)
+ *     prm_actuator_forces          the same and ILL_CONDITIONED (J0^T J0)
  */
 #ifndef PRM_H
 #define PRM_H
@@ -27,18 +79,23 @@ typedef enum {
     PRM_ERR_NULL = 1,             /* a required pointer is NULL */
     PRM_ERR_NONFINITE = 2,        /* an input is NaN or infinite */
     PRM_ERR_SINGULAR_ALPHA = 3,   /* |alpha| >= limits.alpha_max (tan, sec singular at pi/2) */
-    PRM_ERR_ILL_CONDITIONED = 4,  /* cond(J0^T J0) > limits.cond_max, or M not positive definite */
+    PRM_ERR_ILL_CONDITIONED = 4,  /* J0^T J0 or M singular, not positive definite, or its
+                                     condition estimate above limits.cond_max */
     PRM_ERR_NO_CONVERGENCE = 5,   /* forward kinematics did not reach limits.fk_residual_max */
     PRM_ERR_STROKE = 6,           /* a limb length lies outside [stroke_min, stroke_max] */
-    PRM_ERR_DOMAIN = 7,           /* an argument is outside its domain (R not a rotation, n < 0) */
-    PRM_ERR_NONFINITE_OUTPUT = 8, /* finite inputs gave a non-finite result */
+    PRM_ERR_DOMAIN = 7,           /* an argument or limit is outside its domain (R not a
+                                     rotation, n_steps < 0, alpha_max >= pi/2, ...) */
+    PRM_ERR_NONFINITE_OUTPUT = 8, /* finite inputs gave a non-finite result (overflow) */
     PRM_ERR_SATURATED = 9         /* an actuator force exceeded the configured force_max */
 } prm_status;
 
-/* Validity limits, checked on every call. */
+/* Validity limits, applied on every call. Usable limits (else PRM_ERR_DOMAIN):
+ * 0 < alpha_max < pi/2, cond_max >= 1 (INFINITY: no bound), 0 <= stroke_min < stroke_max
+ * (stroke_max may be INFINITY), fk_tolerance and fk_residual_max finite and >= 0,
+ * fk_max_iterations >= 0. NaN is never usable. */
 typedef struct {
     prm_real alpha_max;         /* |alpha| must stay below this (< pi/2) */
-    prm_real cond_max;          /* largest accepted condition estimate of J0^T J0 */
+    prm_real cond_max;          /* largest accepted condition estimate of J0^T J0 and of M */
     prm_real stroke_min;        /* actuator stroke: limb length range (m) */
     prm_real stroke_max;
     prm_real fk_tolerance;      /* forward kinematics: stop when the step norm is below this */
@@ -52,17 +109,23 @@ typedef struct {
     prm_limits limits;
 } prm_model;
 
-/* Outcome of a forward kinematics solve. */
+/* Outcome of a forward kinematics solve (filled whatever the status, once the arguments
+ * passed the checks; before that iterations = 0 and residual = +Inf). */
 typedef struct {
-    int iterations;
-    prm_real residual;  /* |q(X) - q| at the returned X */
+    int iterations;     /* Gauss-Newton steps taken */
+    prm_real residual;  /* |q(X) - q| at the returned X (+Inf if it could not be evaluated) */
 } prm_fk_info;
 
 /* A model with the parameters and limits of the configuration this code was generated from. */
 prm_model prm_model_default(void);
+/* A description of any status (also of unknown values); never NULL. */
 const char *prm_status_string(int status);
+/* PRM_OK if model's limits are usable (see prm_limits) and model->theta is finite;
+ * PRM_ERR_NULL, PRM_ERR_DOMAIN or PRM_ERR_NONFINITE otherwise. */
+int prm_check_model(const prm_model *model);
 
 /* Kinematics */
+/* On PRM_ERR_STROKE, q and s hold the limb lengths (possibly +Inf) and directions. */
 int prm_inverse_kinematics(const prm_model *model, const prm_real X[3], prm_real q[4],
                            prm_real s[12]);
 int prm_jacobian(const prm_model *model, const prm_real X[3], prm_real J0[12]);
@@ -70,10 +133,19 @@ int prm_jacobian_dot_times_xdot(const prm_model *model, const prm_real X[3],
                                 const prm_real Xdot[3], prm_real Jdot0_Xdot[4]);
 int prm_pose_from_rotation(const prm_model *model, const prm_real R[9], prm_real z,
                            prm_real X[3]);
+/* Gauss-Newton with step halving on q(X) = q from X0 (any finite X0 with |alpha| <
+ * alpha_max; q must lie in the stroke). PRM_OK only if |q(X) - q| <= fk_residual_max and
+ * cond(J0^T J0) <= cond_max at X, so a success is never a wrong pose. The solution is
+ * returned with z >= 0 (the mirror image [-z, -alpha, -beta] below the base has the same
+ * limb lengths) and with beta wrapped into [-pi, pi] when |beta| < 1e6 and the wrapped pose,
+ * polished by a few steps, still meets fk_residual_max (in double precision, always). On
+ * PRM_ERR_NO_CONVERGENCE, X holds the best iterate (finite) and info its residual and the
+ * iteration count. */
 int prm_forward_kinematics(const prm_model *model, const prm_real q[4], const prm_real X0[3],
                            prm_real X[3], prm_fk_info *info /* may be NULL */);
 
-/* Dynamics: F_X = M Xddot + C Xdot + N */
+/* Dynamics: F_X = M Xddot + C Xdot + N. M, C, N and Y are evaluated for any finite theta;
+ * only prm_forward_dynamics, which solves with M, requires M positive definite. */
 int prm_mass_matrix(const prm_model *model, const prm_real X[3], const prm_real *theta,
                     prm_real M[9]);
 int prm_coriolis(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
@@ -82,13 +154,16 @@ int prm_gravity(const prm_model *model, const prm_real X[3], const prm_real *the
                 const prm_real *wrench, prm_real N[3]);
 int prm_bias(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
              const prm_real *theta, const prm_real *wrench, prm_real h[3]);
+/* Xddot = M^-1 (F_X - C Xdot - N), M by a scaled Cholesky factorisation: PRM_ERR_ILL_CONDITIONED
+ * if M is not positive definite or its condition estimate exceeds cond_max. */
 int prm_forward_dynamics(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
                          const prm_real F_X[3], const prm_real *theta, const prm_real *wrench,
                          prm_real Xddot[3]);
 int prm_regressor(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
                   const prm_real Xdot_r[3], const prm_real Xddot_r[3],
                   prm_real Y[3 * PRM_N_THETA]);
-/* Minimum-norm actuator forces tau_a = J0 (J0^T J0)^-1 F_X; cond may be NULL. */
+/* Minimum-norm actuator forces tau_a = J0 (J0^T J0)^-1 F_X; cond (may be NULL) receives the
+ * condition estimate of J0^T J0, also with PRM_ERR_ILL_CONDITIONED (then it may be NaN/Inf). */
 int prm_actuator_forces(const prm_model *model, const prm_real X[3], const prm_real F_X[3],
                         prm_real tau_a[4], prm_real *cond);
 

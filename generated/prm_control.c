@@ -6,6 +6,9 @@
 #include <stddef.h>
 
 #define N_TH PRM_N_THETA
+/* Largest accepted plant parameter of prm_simulate (kg, kg m^2): keeps M and its
+ * determinant far from overflow in the plant kernel. */
+#define PRM_THETA_PLANT_MAX PRM_LIT(1e30)
 
 static int finite_all(const prm_real *v, int n)
 {
@@ -37,11 +40,17 @@ static int check_params(const prm_controller_params *p)
     return PRM_OK;
 }
 
+static int check_state_finite(const prm_controller_state *st)
+{
+    return finite_all(st->int_eps, 3) && finite_all(st->theta_hat, N_TH) &&
+           finite_all(st->Xdot_prev, 3);
+}
+
 int prm_controller_init(const prm_controller_params *params, const prm_real theta_hat0[36],
                         prm_controller_state *state)
 {
     int i, status;
-    if (state == NULL || theta_hat0 == NULL) return PRM_ERR_NULL;
+    if (state == NULL || theta_hat0 == NULL || params == NULL) return PRM_ERR_NULL;
     status = check_params(params);
     if (status != PRM_OK) return status;
     if (!finite_all(theta_hat0, N_TH)) return PRM_ERR_NONFINITE;
@@ -62,11 +71,18 @@ static void sync_error(const prm_real v[3], prm_real out[3])
     for (i = 0; i < 3; ++i) out[i] = v[i] - mean;
 }
 
-/* The control law on validated inputs; advances the state. Returns cond(J0^T J0). */
-static prm_real control_law(const prm_controller_params *p, prm_controller_state *st,
+/* The next controller state, computed by control_law and committed only on success. */
+typedef struct {
+    prm_real int_eps[3];
+    prm_real theta_hat[N_TH];
+} next_state;
+
+/* The control law on validated inputs: tau_a, the signals and the next state (the state
+ * itself is not touched). Returns cond(J0^T J0). */
+static prm_real control_law(const prm_controller_params *p, const prm_controller_state *st,
                             const prm_real X[3], const prm_real Xdot[3], const prm_real X_d[3],
                             const prm_real Xdot_d[3], const prm_real Xddot_d[3],
-                            prm_real tau_a[4], prm_controller_signals *sig)
+                            prm_real tau_a[4], prm_controller_signals *sig, next_state *next)
 {
     prm_real e[3], edot[3], eddot[3], eps[3], epsdot[3], epsddot[3], e_star[3], edot_star[3];
     prm_real Xdot_r[3], Xddot_r[3], S[3], u[3], Y[3 * N_TH], cond[1];
@@ -115,23 +131,51 @@ static prm_real control_law(const prm_controller_params *p, prm_controller_state
     /* Forward Euler for the integral and the adaptive law theta_hat_dot = Gamma Y^T S. */
     for (j = 0; j < N_TH; ++j) {
         prm_real ys = Y[j] * S[0] + Y[N_TH + j] * S[1] + Y[2 * N_TH + j] * S[2];
-        st->theta_hat[j] += p->dt * p->Gamma[j] * ys;
+        next->theta_hat[j] = st->theta_hat[j] + p->dt * p->Gamma[j] * ys;
     }
     for (i = 0; i < 3; ++i) {
-        st->int_eps[i] += p->dt * eps[i];
+        next->int_eps[i] = st->int_eps[i] + p->dt * eps[i];
+        sig->e[i] = e[i];
+        sig->eps[i] = eps[i];
+        sig->e_star[i] = e_star[i];
+        sig->S[i] = S[i];
+        sig->u[i] = u[i];
+    }
+    return cond[0];
+}
+
+/* Checks of the outcome of control_law: conditioning, then finiteness of everything. */
+static int check_control(const prm_model *model, prm_real cond, const prm_real tau_a[4],
+                         const prm_controller_signals *sig, const next_state *next)
+{
+    if (!(cond <= model->limits.cond_max)) return PRM_ERR_ILL_CONDITIONED;
+    if (!finite_all(tau_a, 4) || !finite_all(sig->e, 3) || !finite_all(sig->eps, 3) ||
+        !finite_all(sig->e_star, 3) || !finite_all(sig->S, 3) || !finite_all(sig->u, 3) ||
+        !finite_all(next->int_eps, 3) || !finite_all(next->theta_hat, N_TH)) {
+        return PRM_ERR_NONFINITE_OUTPUT;
+    }
+    return PRM_OK;
+}
+
+static void commit(prm_controller_state *st, const next_state *next, const prm_real Xdot[3])
+{
+    int i;
+    for (i = 0; i < N_TH; ++i) st->theta_hat[i] = next->theta_hat[i];
+    for (i = 0; i < 3; ++i) {
+        st->int_eps[i] = next->int_eps[i];
         st->Xdot_prev[i] = Xdot[i];
     }
     st->has_prev = 1;
-    if (sig != NULL) {
-        for (i = 0; i < 3; ++i) {
-            sig->e[i] = e[i];
-            sig->eps[i] = eps[i];
-            sig->e_star[i] = e_star[i];
-            sig->S[i] = S[i];
-            sig->u[i] = u[i];
-        }
-    }
-    return cond[0];
+}
+
+/* Usable limits and a pose inside the workspace (via the checked inverse kinematics);
+ * q receives the limb lengths. PRM_ERR_NONFINITE for a non-finite pose. */
+static int check_pose(const prm_model *model, const prm_real X[3], prm_real q[4])
+{
+    prm_real s[12];
+    int status = prm_inverse_kinematics(model, X, q, s);
+    /* The inverse kinematics' own overflow is a pose outside the workspace. */
+    return status == PRM_ERR_NONFINITE_OUTPUT ? PRM_ERR_STROKE : status;
 }
 
 int prm_controller_step(const prm_model *model, const prm_controller_params *params,
@@ -139,27 +183,35 @@ int prm_controller_step(const prm_model *model, const prm_controller_params *par
                         const prm_real X_d[3], const prm_real Xdot_d[3], const prm_real Xddot_d[3],
                         prm_real tau_a[4], prm_controller_signals *signals)
 {
-    int status;
-    prm_real cond;
-    if (model == NULL || state == NULL || X == NULL || Xdot == NULL || X_d == NULL ||
-        Xdot_d == NULL || Xddot_d == NULL || tau_a == NULL) {
+    int status, i;
+    prm_real cond, q[4], tau[4];
+    prm_controller_signals sig;
+    next_state next;
+    if (model == NULL || params == NULL || state == NULL || X == NULL || Xdot == NULL ||
+        X_d == NULL || Xdot_d == NULL || Xddot_d == NULL || tau_a == NULL) {
         return PRM_ERR_NULL;
     }
+    status = prm_check_model(model);
+    if (status == PRM_ERR_DOMAIN) return status;  /* model->theta is not used here */
     status = check_params(params);
     if (status != PRM_OK) return status;
     if (!finite_all(X, 3) || !finite_all(Xdot, 3) || !finite_all(X_d, 3) ||
-        !finite_all(Xdot_d, 3) || !finite_all(Xddot_d, 3) ||
-        !finite_all(state->theta_hat, N_TH) || !finite_all(state->int_eps, 3)) {
+        !finite_all(Xdot_d, 3) || !finite_all(Xddot_d, 3) || !check_state_finite(state)) {
         return PRM_ERR_NONFINITE;
     }
-    if (!(PRM_FABS(X[1]) < model->limits.alpha_max)) return PRM_ERR_SINGULAR_ALPHA;
-    cond = control_law(params, state, X, Xdot, X_d, Xdot_d, Xddot_d, tau_a, signals);
-    if (!(cond <= model->limits.cond_max)) return PRM_ERR_ILL_CONDITIONED;
-    return finite_all(tau_a, 4) ? PRM_OK : PRM_ERR_NONFINITE_OUTPUT;
+    status = check_pose(model, X, q);
+    if (status != PRM_OK) return status;
+    cond = control_law(params, state, X, Xdot, X_d, Xdot_d, Xddot_d, tau, &sig, &next);
+    status = check_control(model, cond, tau, &sig, &next);
+    if (status != PRM_OK) return status;
+    commit(state, &next, Xdot);
+    for (i = 0; i < 4; ++i) tau_a[i] = tau[i];
+    if (signals != NULL) *signals = sig;
+    return PRM_OK;
 }
 
-void prm_trajectory_eval(const prm_trajectory *traj, prm_real t, prm_real X_d[3],
-                         prm_real Xdot_d[3], prm_real Xddot_d[3])
+static void trajectory_at(const prm_trajectory *traj, prm_real t, prm_real X_d[3],
+                          prm_real Xdot_d[3], prm_real Xddot_d[3])
 {
     int i;
     for (i = 0; i < 3; ++i) {
@@ -171,9 +223,27 @@ void prm_trajectory_eval(const prm_trajectory *traj, prm_real t, prm_real X_d[3]
     }
 }
 
+static int check_trajectory(const prm_trajectory *traj)
+{
+    return finite_all(traj->offset, 3) && finite_all(traj->amplitude, 3) &&
+           finite_all(traj->omega, 3);
+}
+
+int prm_trajectory_eval(const prm_trajectory *traj, prm_real t, prm_real X_d[3],
+                        prm_real Xdot_d[3], prm_real Xddot_d[3])
+{
+    if (traj == NULL || X_d == NULL || Xdot_d == NULL || Xddot_d == NULL) return PRM_ERR_NULL;
+    if (!check_trajectory(traj) || !isfinite(t)) return PRM_ERR_NONFINITE;
+    trajectory_at(traj, t, X_d, Xdot_d, Xddot_d);
+    return finite_all(X_d, 3) && finite_all(Xdot_d, 3) && finite_all(Xddot_d, 3)
+               ? PRM_OK : PRM_ERR_NONFINITE_OUTPUT;
+}
+
 double prm_random_uniform(unsigned long long *state)
 {
-    unsigned long long z = (*state += 0x9E3779B97F4A7C15ULL);
+    unsigned long long z;
+    if (state == NULL) return -1.0;
+    z = (*state += 0x9E3779B97F4A7C15ULL);
     z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
     z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
     z = z ^ (z >> 31);
@@ -238,20 +308,74 @@ static void ideal_forces(const prm_real *theta, const prm_real X_d[3], const prm
     prm_k_actuator_forces(X_d, F, tau_d_ideal, cond);
 }
 
+/* The plant's state: finite (else it diverged), then inside the workspace. */
 static int check_state(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
                        prm_real q[4])
 {
-    prm_real s[12];
-    int i;
     if (!finite_all(X, 3) || !finite_all(Xdot, 3)) return PRM_ERR_NONFINITE_OUTPUT;
-    if (!(PRM_FABS(X[1]) < model->limits.alpha_max)) return PRM_ERR_SINGULAR_ALPHA;
-    prm_k_inverse_kinematics(X, q, s);
-    for (i = 0; i < 4; ++i) {
-        if (!(q[i] >= model->limits.stroke_min && q[i] <= model->limits.stroke_max)) {
-            return PRM_ERR_STROKE;
+    return check_pose(model, X, q);
+}
+
+/* The plant's parameters: finite, and physical so that M is positive definite everywhere:
+ * platform mass and inertias > 0, the limbs' >= 0, none above PRM_THETA_PLANT_MAX. */
+static int check_plant_theta(const prm_real theta[N_TH])
+{
+    int i;
+    if (!finite_all(theta, N_TH)) return PRM_ERR_NONFINITE;
+    for (i = 0; i < N_TH; ++i) {
+        if (!(i < 4 ? theta[i] > 0 : theta[i] >= 0) || !(theta[i] <= PRM_THETA_PLANT_MAX)) {
+            return PRM_ERR_DOMAIN;
         }
     }
     return PRM_OK;
+}
+
+static int check_settings(const prm_sim_settings *s, const prm_log *log)
+{
+    if (s->n_steps < 0 || s->log_every < 1 || !(s->noise >= 0) || !isfinite(s->noise) ||
+        !(s->force_max > 0)) {
+        return PRM_ERR_DOMAIN;
+    }
+    if (log != NULL && log->capacity < 0) return PRM_ERR_DOMAIN;
+    return PRM_OK;
+}
+
+static void fill_result(prm_sim_result *result, int status, long step, prm_real t,
+                        const prm_real *X, const prm_real *Xdot, const prm_real *tau_a)
+{
+    int i;
+    result->status = status;
+    result->step = step;
+    result->t = t;
+    for (i = 0; i < 3; ++i) {
+        result->X[i] = X != NULL ? X[i] : PRM_LIT(0.0);
+        result->Xdot[i] = Xdot != NULL ? Xdot[i] : PRM_LIT(0.0);
+    }
+    for (i = 0; i < 4; ++i) result->tau_a[i] = tau_a != NULL ? tau_a[i] : PRM_LIT(0.0);
+}
+
+/* Arguments of prm_simulate, before any period. */
+static int check_run(const prm_model *model, const prm_controller_params *params,
+                     const prm_controller_state *state, const prm_trajectory *traj,
+                     const prm_sim_settings *settings, const prm_real X0[3],
+                     const prm_real Xdot0[3], const prm_log *log)
+{
+    int status;
+    if (model == NULL || params == NULL || state == NULL || traj == NULL || settings == NULL ||
+        X0 == NULL || Xdot0 == NULL) {
+        return PRM_ERR_NULL;
+    }
+    status = prm_check_model(model);
+    if (status == PRM_ERR_DOMAIN) return status;
+    status = check_params(params);
+    if (status != PRM_OK) return status;
+    status = check_settings(settings, log);
+    if (status != PRM_OK) return status;
+    if (!check_trajectory(traj) || !finite_all(X0, 3) || !finite_all(Xdot0, 3) ||
+        !check_state_finite(state)) {
+        return PRM_ERR_NONFINITE;
+    }
+    return check_plant_theta(model->theta);
 }
 
 int prm_simulate(const prm_model *model, const prm_controller_params *params,
@@ -259,89 +383,100 @@ int prm_simulate(const prm_model *model, const prm_controller_params *params,
                  const prm_sim_settings *settings, const prm_real X0[3], const prm_real Xdot0[3],
                  prm_log *log, prm_sim_result *result)
 {
-    prm_real X[3], Xdot[3], X_d[3], Xdot_d[3], Xddot_d[3], tau_a[4], tau_d[3], q[4];
-    prm_real theta_used[N_TH], cond;
+    prm_real X[3], Xdot[3], X_d[3], Xdot_d[3], Xddot_d[3], tau_a[4], tau_d[3], q[4], qd[4];
+    prm_real tau_last[4], X_prev[3], Xdot_prev[3];
+    prm_real cond;
     prm_controller_signals sig;
+    next_state next;
     unsigned long long rng;
     long k;
-    int i, status = PRM_OK;
-    const prm_real dt = params != NULL ? params->dt : PRM_LIT(0.0);
+    int i, status, computed = 0;
+    prm_real dt;
 
-    if (model == NULL || state == NULL || traj == NULL || settings == NULL || X0 == NULL ||
-        Xdot0 == NULL || result == NULL) {
-        return PRM_ERR_NULL;
+    if (result == NULL) return PRM_ERR_NULL;
+    fill_result(result, PRM_OK, 0, PRM_LIT(0.0), X0, Xdot0, NULL);
+    if (log != NULL) log->count = 0;
+    status = check_run(model, params, state, traj, settings, X0, Xdot0, log);
+    if (status != PRM_OK) {
+        result->status = status;
+        return status;
     }
-    status = check_params(params);
-    if (status != PRM_OK) return status;
-    if (settings->n_steps < 0 || settings->log_every < 1 || !(settings->noise >= 0) ||
-        !(settings->force_max > 0)) {
-        return PRM_ERR_DOMAIN;
-    }
-    if (!finite_all(traj->offset, 3) || !finite_all(traj->amplitude, 3) ||
-        !finite_all(traj->omega, 3) || !finite_all(X0, 3) || !finite_all(Xdot0, 3) ||
-        !finite_all(model->theta, N_TH) || !finite_all(state->theta_hat, N_TH)) {
-        return PRM_ERR_NONFINITE;
-    }
+    dt = params->dt;
     rng = settings->seed;
     for (i = 0; i < 3; ++i) {
         X[i] = X0[i];
         Xdot[i] = Xdot0[i];
     }
-    if (log != NULL) log->count = 0;
     for (k = 0; k < settings->n_steps; ++k) {
         const prm_real t = (prm_real)k * dt;
+        const int logged = log != NULL && k % settings->log_every == 0 &&
+                           log->count < log->capacity;
         status = check_state(model, X, Xdot, q);
         if (status != PRM_OK) break;
-        prm_trajectory_eval(traj, t, X_d, Xdot_d, Xddot_d);
-        if (log != NULL && k % settings->log_every == 0 && log->count < log->capacity) {
-            for (i = 0; i < N_TH; ++i) theta_used[i] = state->theta_hat[i];
+        if (k == 0) {  /* the plant's M must be usable (positive definite, conditioned) */
+            static const prm_real zero[3] = {0, 0, 0};
+            prm_real Xddot[3];
+            status = prm_forward_dynamics(model, X, Xdot, zero, NULL, NULL, Xddot);
+            if (status == PRM_ERR_ILL_CONDITIONED) break;
+            status = PRM_OK;
         }
-        cond = control_law(params, state, X, Xdot, X_d, Xdot_d, Xddot_d, tau_a, &sig);
-        if (!(cond <= model->limits.cond_max)) {
-            status = PRM_ERR_ILL_CONDITIONED;
+        trajectory_at(traj, t, X_d, Xdot_d, Xddot_d);
+        if (check_pose(model, X_d, qd) != PRM_OK || !finite_all(Xdot_d, 3) ||
+            !finite_all(Xddot_d, 3)) {
+            status = PRM_ERR_DOMAIN;  /* the desired motion is outside the workspace */
             break;
         }
-        if (!finite_all(tau_a, 4)) {
-            status = PRM_ERR_NONFINITE_OUTPUT;
-            break;
-        }
+        cond = control_law(params, state, X, Xdot, X_d, Xdot_d, Xddot_d, tau_a, &sig, &next);
+        status = check_control(model, cond, tau_a, &sig, &next);
+        if (status != PRM_OK) break;
+        computed = 1;
+        for (i = 0; i < 4; ++i) tau_last[i] = tau_a[i];
         for (i = 0; i < 4; ++i) {
             if (!(PRM_FABS(tau_a[i]) <= settings->force_max)) status = PRM_ERR_SATURATED;
         }
         if (status != PRM_OK) break;
-        if (log != NULL && k % settings->log_every == 0 && log->count < log->capacity) {
-            const long r = log->count++;
-            prm_real qd[4], sd[12], tad[4];
-            prm_real tt = t;
-            prm_k_inverse_kinematics(X_d, qd, sd);
+        if (logged) {
+            prm_real tad[4], tt = t;
             ideal_forces(model->theta, X_d, Xdot_d, Xddot_d, tad);
-            put(log->t, r, &tt, 1);
-            put(log->X, r, X, 3);
-            put(log->Xdot, r, Xdot, 3);
-            put(log->X_d, r, X_d, 3);
-            put(log->e, r, sig.e, 3);
-            put(log->eps, r, sig.eps, 3);
-            put(log->e_star, r, sig.e_star, 3);
-            put(log->S, r, sig.S, 3);
-            put(log->u, r, sig.u, 3);
-            put(log->q, r, q, 4);
-            put(log->q_d, r, qd, 4);
-            put(log->tau_a, r, tau_a, 4);
-            put(log->tau_a_d, r, tad, 4);
-            put(log->theta_hat, r, theta_used, N_TH);
+            if (finite_all(tad, 4)) {
+                const long r = log->count++;
+                put(log->t, r, &tt, 1);
+                put(log->X, r, X, 3);
+                put(log->Xdot, r, Xdot, 3);
+                put(log->X_d, r, X_d, 3);
+                put(log->e, r, sig.e, 3);
+                put(log->eps, r, sig.eps, 3);
+                put(log->e_star, r, sig.e_star, 3);
+                put(log->S, r, sig.S, 3);
+                put(log->u, r, sig.u, 3);
+                put(log->q, r, q, 4);
+                put(log->q_d, r, qd, 4);
+                put(log->tau_a, r, tau_a, 4);
+                put(log->tau_a_d, r, tad, 4);
+                put(log->theta_hat, r, state->theta_hat, N_TH);  /* the estimate used */
+            } else {
+                status = PRM_ERR_NONFINITE_OUTPUT;
+                break;
+            }
         }
+        commit(state, &next, Xdot);
         for (i = 0; i < 3; ++i) {
             tau_d[i] = settings->noise * (prm_real)(2.0 * prm_random_uniform(&rng) - 1.0);
+            X_prev[i] = X[i];
+            Xdot_prev[i] = Xdot[i];
         }
         rk4(model->theta, X, Xdot, tau_a, tau_d, dt);
     }
     if (status == PRM_OK) status = check_state(model, X, Xdot, q);
-    result->status = status;
-    result->step = k;
-    result->t = (prm_real)k * dt;
-    for (i = 0; i < 3; ++i) {
-        result->X[i] = X[i];
-        result->Xdot[i] = Xdot[i];
+    if (status == PRM_ERR_NONFINITE_OUTPUT && k > 0 && !(finite_all(X, 3) &&
+                                                        finite_all(Xdot, 3))) {
+        /* Diverged within the last period: report where it started, the last finite state. */
+        --k;
+        for (i = 0; i < 3; ++i) {
+            X[i] = X_prev[i];
+            Xdot[i] = Xdot_prev[i];
+        }
     }
+    fill_result(result, status, k, (prm_real)k * dt, X, Xdot, computed ? tau_last : NULL);
     return status;
 }

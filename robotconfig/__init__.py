@@ -58,6 +58,7 @@ class Limits:
     fk_tolerance: float
     fk_residual_max: float
     fk_max_iterations: int
+    force_max: float = 1e5  # |tau_a| above this stops a simulation (N); inf: no limit
 
 
 @dataclass(frozen=True)
@@ -141,13 +142,21 @@ class _Reader:
             node = node[part]
         return node
 
-    def number(self, key: str, *, positive: bool = False, nonnegative: bool = False) -> float:
+    def has(self, key: str) -> bool:
+        try:
+            self.raw(key)
+        except ConfigError:
+            return False
+        return True
+
+    def number(self, key: str, *, positive: bool = False, nonnegative: bool = False,
+               allow_inf: bool = False) -> float:
         value = self.raw(key)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.fail(key, value, "expected a number")
         number = float(value)
-        if not math.isfinite(number):
-            raise self.fail(key, value, "must be finite")
+        if not (math.isfinite(number) or (allow_inf and number == math.inf)):
+            raise self.fail(key, value, "must be finite" + (" or inf" if allow_inf else ""))
         if positive and number <= 0:
             raise self.fail(key, value, "must be positive")
         if nonnegative and number < 0:
@@ -218,6 +227,9 @@ def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
         fk_tolerance=r.number("limits.fk_tolerance", positive=True),
         fk_residual_max=r.number("limits.fk_residual_max", positive=True),
         fk_max_iterations=r.integer("limits.fk_max_iterations", minimum=1),
+        # Optional (older configurations lack it): the actuator force limit.
+        force_max=(r.number("limits.force_max", positive=True, allow_inf=True)
+                   if r.has("limits.force_max") else Limits.force_max),
     )
     if limits.alpha_max >= math.pi / 2:
         raise r.fail("limits.alpha_max", limits.alpha_max, "must be below pi/2")

@@ -72,14 +72,19 @@ def _run_all(args: argparse.Namespace, variants: list[str], noise_levels: list[f
 def _summarize(results: dict, noise_runs: dict, out: Path) -> int:
     from .report import format_table, write_csv
 
+    runs = list(results.values()) + list(noise_runs.values())
     for r in results.values():
         print()
-        print(format_table(r))
-    write_csv(list(results.values()) + list(noise_runs.values()), out / "summary.csv")
+        if r.t.size:
+            print(format_table(r))
+        else:  # stopped in its first period: nothing was logged to summarize
+            print(f"{r.label}: {r.reason}\n  (no samples logged)")
+    write_csv([r for r in runs if r.t.size], out / "summary.csv")
     print(f"\nwrote {out / 'summary.csv'}")
-    failed = [r for r in list(results.values()) + list(noise_runs.values()) if not r.ok]
+    failed = [r for r in runs if not r.ok]
     for r in failed:
-        print(f"error: {r.label} (noise {r.noise:g}) stopped early: {r.reason}", file=sys.stderr)
+        print(f"error: {r.label} (noise {r.noise:g}) stopped early ({r.status_name}): "
+              f"{r.reason}", file=sys.stderr)
     return 1 if failed else 0
 
 
@@ -194,6 +199,8 @@ def main(argv: list[str] | None = None) -> int:
                                 "eps_2, force error 1 over the last 4 s)")
     sweep_fig.set_defaults(func=cmd_sweep_figures)
     args = parser.parse_args(argv)
+    # Exit codes: 0 all runs completed, 1 a run stopped early (the reason is printed),
+    # 2 bad input (configuration, arguments, result files; the message names it).
     try:
         return args.func(args)
     except (robotconfig.ConfigError, ValueError) as exc:

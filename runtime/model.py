@@ -21,7 +21,7 @@ from ._lib import ffi, lib
 STATUS = {
     0: "PRM_OK", 1: "PRM_ERR_NULL", 2: "PRM_ERR_NONFINITE", 3: "PRM_ERR_SINGULAR_ALPHA",
     4: "PRM_ERR_ILL_CONDITIONED", 5: "PRM_ERR_NO_CONVERGENCE", 6: "PRM_ERR_STROKE",
-    7: "PRM_ERR_DOMAIN", 8: "PRM_ERR_NONFINITE_OUTPUT",
+    7: "PRM_ERR_DOMAIN", 8: "PRM_ERR_NONFINITE_OUTPUT", 9: "PRM_ERR_SATURATED",
 }
 
 
@@ -31,23 +31,56 @@ class ModelError(ValueError):
     def __init__(self, message: str, status: int = 0, row: int | None = None):
         super().__init__(message)
         self.status = status
-        self.status_name = STATUS.get(status, "unknown")
+        # status 0: rejected in Python (shape, dtype, a setting) before any C call
+        self.status_name = STATUS.get(status, "unknown") if status else "ARGUMENT"
         self.row = row
 
 
+def _short(value: Any, limit: int = 120) -> str:
+    """repr of a value, shortened for messages."""
+    try:
+        text = repr(value.tolist() if isinstance(value, np.ndarray) else value)
+    except Exception:  # noqa: BLE001 - a value whose repr fails is still named
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= limit else text[: limit - 4] + " ..."
+
+
 def _array(value: Any, name: str, shape: tuple[int, ...]) -> tuple[np.ndarray, int, bool]:
-    """(C-contiguous float64 array of shape (n, *shape), n, was a single state)."""
-    a = np.asarray(value)
+    """(C-contiguous float64 array of shape (n, *shape), n, was a single state).
+
+    Checks shape and dtype (real numbers: float, int, unsigned; not bool, complex, strings
+    or objects); finiteness is checked in C, and explained by Model._explain.
+    """
+    try:
+        a = np.asarray(value)
+    except (ValueError, TypeError) as exc:  # ragged lists and the like
+        raise ModelError(f"{name}: expected an array of real numbers, got {_short(value)} "
+                         f"({exc})") from None
     if a.dtype != np.float64:
         if a.dtype.kind not in "iuf":
-            raise ModelError(f"{name}: expected real numbers, got dtype {a.dtype} ({value!r})")
+            raise ModelError(f"{name}: expected real numbers, got dtype {a.dtype} "
+                             f"({_short(value)})")
         a = a.astype(np.float64)
     if a.shape == shape:
         return np.ascontiguousarray(a).reshape((1,) + shape), 1, True
     if a.ndim == len(shape) + 1 and a.shape[1:] == shape:
         return np.ascontiguousarray(a), a.shape[0], False
     want = ", ".join(str(s) for s in shape)
-    raise ModelError(f"{name}: expected shape ({want}) or (n, {want}), got {a.shape}")
+    raise ModelError(f"{name}: expected shape ({want}) or (n, {want}), got {a.shape} "
+                     f"({_short(value)})")
+
+
+def _nonfinite(values: dict[str, Any]) -> str:
+    """'name = value' for every entry with a NaN or an infinity, with the positions."""
+    out = []
+    for k, v in values.items():
+        a = np.asarray(v, dtype=float)
+        bad = np.argwhere(~np.isfinite(a))
+        where = ", ".join(f"[{', '.join(map(str, i))}] = {float(a[tuple(i)])!r}"
+                          for i in bad[:4])
+        if bad.size:
+            out.append(f"{k} = {_short(a)} (not finite at {where})")
+    return "; ".join(out)
 
 
 class Model:
@@ -59,6 +92,9 @@ class Model:
     """
 
     def __init__(self, config: RobotConfig | str | Path | None = None):
+        if not (config is None or isinstance(config, (RobotConfig, str, Path))):
+            raise ModelError(f"config: expected a RobotConfig, a path or None, got "
+                             f"{_short(config)}")
         cfg = config if isinstance(config, RobotConfig) else robotconfig.load(config)
         compiled = ffi.string(lib.prm_binding_geometry_hash()).decode()
         if compiled != cfg.geometry_hash():
@@ -123,26 +159,83 @@ class Model:
             row = int(failed[0])
             values = {k: v[row] for k, v in rows.items()}
             values.update({k: v[row] for k, v in scalars.items()})
-            values.update({k: v for k, (_, v) in zip(("theta", "wrench"), shared)
+            values.update({k: v.reshape(-1) for k, (_, v) in zip(("theta", "wrench"), shared)
                            if v is not None})
-            raise ModelError(self._explain(fname, status, row, values), status, row)
+            out_row = [o[row] for o in outputs] if row >= 0 else []
+            raise ModelError(self._explain(fname, status, row, values, out_row), status, row)
 
-    def _explain(self, fname: str, status: int, row: int, values: dict[str, Any]) -> str:
+    def _explain(self, fname: str, status: int, row: int, values: dict[str, Any],
+                 outputs: list[np.ndarray] | None = None) -> str:
+        """The message of a failed call: function, row, status and the values that caused it."""
         where = f"{fname}: row {row}: " if row >= 0 else f"{fname}: "
         text = ffi.string(lib.prm_status_string(status)).decode()
+        lim = self.config.limits
+        listed = ", ".join(f"{k} = {_short(np.asarray(v))}" for k, v in values.items())
+        pose = next((k for k in ("X", "X0") if k in values), None)
         if status == 2:
-            bad = [k for k, v in values.items() if not np.all(np.isfinite(v))]
-            detail = ", ".join(f"{k} = {np.asarray(values[k]).tolist()}" for k in bad)
-        elif status == 3 and "X" in values:
-            detail = (f"X = {values['X'].tolist()}: |alpha| = {abs(float(values['X'][1]))!r} >= "
-                      f"alpha_max = {self.config.limits.alpha_max!r}")
+            detail = _nonfinite(values) or listed
+        elif status == 3 and pose is not None:
+            X = values[pose]
+            detail = (f"{listed}: |alpha| of {pose} = {abs(float(X[1]))!r} >= "
+                      f"alpha_max = {lim.alpha_max!r}")
+        elif status == 3:
+            detail = f"{listed}: the resulting |alpha| >= alpha_max = {lim.alpha_max!r}"
         elif status == 6:
-            lo, hi = self.config.limits.stroke
-            detail = ", ".join(f"{k} = {np.asarray(v).tolist()}" for k, v in values.items())
-            detail += f"; stroke = [{lo}, {hi}] m"
+            lo, hi = lim.stroke
+            q = values.get("q")
+            if q is None and outputs:  # inverse kinematics: the lengths it computed
+                q = outputs[0]
+            detail = listed
+            if q is not None:
+                out = [f"d_{i + 1} = {float(d):.6g} m" for i, d in enumerate(q)
+                       if not lo <= d <= hi]
+                detail += f"; limb lengths outside the stroke [{lo}, {hi}] m: {', '.join(out)}"
+        elif status == 4 and fname == "actuator_forces":
+            cond = float(outputs[1][0]) if outputs else float("nan")
+            detail = (f"{listed}; cond(J0^T J0) = {cond:.4g} > cond_max = {lim.cond_max:.4g} "
+                      "(a singular or near-singular pose)")
+        elif status == 4 and fname == "forward_dynamics":
+            detail = listed + "; " + self._mass_matrix_diagnosis(values)
+        elif status == 7 and fname == "pose_from_rotation":
+            detail = (f"{listed}: R must be a rotation Rx(alpha) Ry(beta) (orthonormal to 1e-6, "
+                      "R[0, 1] = 0)")
+        elif status == 7 and pose is not None:
+            q = self._limb_lengths(values[pose])
+            short = [f"d_{i + 1} = {d:.3g} m" for i, d in enumerate(q) if not d > 1e-6]
+            detail = (f"{listed}: a limb of zero length ({', '.join(short)}): its direction is "
+                      "undefined (a degenerate pose below the base)" if short else
+                      f"{listed}: check the model's limits ({lim})")
+        elif status == 7:
+            detail = f"{listed}: check the model's limits ({lim})"
+        elif status == 8:
+            detail = f"{listed}: the arithmetic overflowed for these finite inputs"
         else:
-            detail = ", ".join(f"{k} = {np.asarray(v).tolist()}" for k, v in values.items())
+            detail = listed
         return f"{where}{text} ({STATUS.get(status, status)}): {detail}"
+
+    def _limb_lengths(self, X: np.ndarray) -> np.ndarray:
+        """d_i(X), also outside the stroke (the C inverse kinematics fills q then)."""
+        q, s = np.full(4, np.nan), np.empty(12)
+        lib.prm_batch_inverse_kinematics(
+            self._c, 1, ffi.from_buffer("double[]", np.ascontiguousarray(X, dtype=float)),
+            ffi.from_buffer("double[]", q), ffi.from_buffer("double[]", s), ffi.new("long *"))
+        return q
+
+    def _mass_matrix_diagnosis(self, values: dict[str, Any]) -> str:
+        """Why M(X, theta) cannot be solved with: its eigenvalues and condition."""
+        theta = values.get("theta")
+        M = np.empty(9)
+        st = lib.prm_batch_mass_matrix(
+            self._c, 1, ffi.from_buffer("double[]", np.ascontiguousarray(values["X"])),
+            ffi.NULL if theta is None else ffi.from_buffer("double[]", np.asarray(theta)),
+            ffi.from_buffer("double[]", M), ffi.new("long *"))
+        if st != 0 or not np.all(np.isfinite(M)):
+            return "M(X, theta) could not be evaluated"
+        ev = np.linalg.eigvalsh(M.reshape(3, 3))
+        cond_max = self.config.limits.cond_max
+        what = ("is not positive definite" if ev[0] <= 0 else
+                f"has condition {ev[-1] / ev[0]:.4g} (cond_max = {cond_max:.4g})")
+        return f"M(X, theta) {what}: eigenvalues {ev.tolist()}"
 
     @staticmethod
     def _out(single: bool, *arrays: np.ndarray):
@@ -214,11 +307,16 @@ class Model:
         if bad.size and not (return_info and np.all(statuses[bad] == 5)):
             row = int(bad[0])
             values = {"q": rows["q"][row], "X0": rows["X0"][row]}
-            msg = self._explain("forward_kinematics", int(statuses[row]), row, values)
-            if statuses[row] == 5:
+            code = int(statuses[row])
+            msg = self._explain("forward_kinematics", code, row, values)
+            if code == 5:
                 msg += (f"; {int(iters[row])} iterations, residual {resid[row]:.3g} m > "
-                        f"fk_residual_max = {self.config.limits.fk_residual_max}")
-            raise ModelError(msg, int(statuses[row]), row)
+                        f"fk_residual_max = {self.config.limits.fk_residual_max}, best "
+                        f"X = {X[row].tolist()}")
+            elif code == 4:
+                msg += (f"; at the solution X = {X[row].tolist()} cond(J0^T J0) exceeds "
+                        f"cond_max = {self.config.limits.cond_max:.4g}: not locally unique")
+            raise ModelError(msg, code, row)
         if return_info:
             return self._out(single, X, iters, resid)
         return self._out(single, X)

@@ -13,6 +13,11 @@
  *   PRM_HIGH_GAIN       u_aux = rho^2 S / delta                      (delta > 0)
  *   PRM_HIGH_FREQUENCY  u_aux = rho^2 S / max(rho |S| + delta, rho s_min)
  * so that with delta = 0 AS-High-Frequency equals AS-SMC.
+ *
+ * Errors (prm_status of prm.h; checked in the order of prm.h: NULL, DOMAIN, NONFINITE,
+ * workspace, mathematics, NONFINITE_OUTPUT). Usable controller parameters: everything
+ * finite, dt > 0, s_min > 0, rho >= 0, delta >= 0 (> 0 for PRM_HIGH_GAIN), Gamma >= 0, a
+ * known variant and epsddot mode; otherwise PRM_ERR_NONFINITE or PRM_ERR_DOMAIN.
  */
 #ifndef PRM_CONTROL_H
 #define PRM_CONTROL_H
@@ -54,14 +59,15 @@ typedef struct {
 } prm_trajectory;
 
 typedef struct {
-    long n_steps;        /* control periods to run */
-    prm_real noise;      /* tau_d ~ U[-noise, noise]^3, drawn once per period */
+    long n_steps;        /* control periods to run (>= 0) */
+    prm_real noise;      /* tau_d ~ U[-noise, noise]^3, drawn once per period (finite, >= 0) */
     unsigned long long seed;
-    prm_real force_max;  /* |tau_a| above this stops the run (PRM_ERR_SATURATED) */
+    prm_real force_max;  /* |tau_a| above this stops the run (PRM_ERR_SATURATED); > 0,
+                            INFINITY for no limit */
     long log_every;      /* log one sample every log_every periods (>= 1) */
 } prm_sim_settings;
 
-/* Caller-owned log buffers, each with room for capacity samples (NULL: not logged).
+/* Caller-owned log buffers, each with room for capacity (>= 0) samples (NULL: not logged).
  * Row sizes: t 1, X/Xdot/X_d/e/eps/e_star/S/u 3, q/q_d/tau_a/tau_a_d 4, theta_hat 36. */
 typedef struct {
     long capacity, count;
@@ -75,23 +81,52 @@ typedef struct {
     long step;          /* periods completed */
     prm_real t;         /* time reached */
     prm_real X[3], Xdot[3];
+    prm_real tau_a[4];  /* the forces of the last period computed: with PRM_ERR_SATURATED
+                           those that saturated; zeros if no period was computed */
 } prm_sim_result;
 
+/* PRM_ERR_NULL, or the parameter checks above, or PRM_ERR_NONFINITE for theta_hat0. */
 int prm_controller_init(const prm_controller_params *params, const prm_real theta_hat0[36],
                         prm_controller_state *state);
+/* One period of the control law. Besides the checks of prm.h for the pose X (workspace:
+ * PRM_ERR_SINGULAR_ALPHA, PRM_ERR_STROKE): PRM_ERR_NONFINITE for non-finite X, Xdot, X_d,
+ * Xdot_d, Xddot_d or a non-finite state; PRM_ERR_ILL_CONDITIONED for cond(J0^T J0) >
+ * cond_max; PRM_ERR_NONFINITE_OUTPUT if tau_a, the signals or the new state would not be
+ * finite. On any non-zero status the state is left unchanged. */
 int prm_controller_step(const prm_model *model, const prm_controller_params *params,
                         prm_controller_state *state, const prm_real X[3], const prm_real Xdot[3],
                         const prm_real X_d[3], const prm_real Xdot_d[3], const prm_real Xddot_d[3],
                         prm_real tau_a[4], prm_controller_signals *signals /* may be NULL */);
 
-void prm_trajectory_eval(const prm_trajectory *traj, prm_real t, prm_real X_d[3],
-                         prm_real Xdot_d[3], prm_real Xddot_d[3]);
+/* X_d, Xdot_d, Xddot_d at time t: PRM_ERR_NULL, PRM_ERR_NONFINITE (traj or t), or
+ * PRM_ERR_NONFINITE_OUTPUT (overflow, e.g. omega = 1e200). */
+int prm_trajectory_eval(const prm_trajectory *traj, prm_real t, prm_real X_d[3],
+                        prm_real Xdot_d[3], prm_real Xddot_d[3]);
 
-/* Uniform double in [0, 1) from a splitmix64 state (reproducible across platforms). */
+/* Uniform double in [0, 1) from a splitmix64 state (reproducible across platforms);
+ * -1.0 (not a valid draw) if state is NULL. */
 double prm_random_uniform(unsigned long long *state);
 
 /* Closed loop: controller every period, plant (model->theta) by RK4 with tau_a held and
- * F_X = J0(X)^T tau_a - tau_d. Starts from X0, Xdot0 and the given controller state. */
+ * F_X = J0(X)^T tau_a - tau_d. Starts from X0, Xdot0 and the given controller state.
+ *
+ * Invalid arguments return at once, before any period, with PRM_ERR_NULL, PRM_ERR_DOMAIN
+ * (unusable limits, parameters or settings, log->capacity < 0, or a plant model->theta that
+ * is not physical: platform mass and inertias > 0, the limbs' >= 0, all <= 1e30) or
+ * PRM_ERR_NONFINITE (traj, X0, Xdot0, model->theta or the controller state); result (required)
+ * then holds that status, step 0, t = 0 and X0, Xdot0 (zeros where NULL). Otherwise the run stops at the first period k where
+ *   - the state X, Xdot is not finite (diverged):           PRM_ERR_NONFINITE_OUTPUT
+ *   - the pose X leaves the workspace:                      PRM_ERR_SINGULAR_ALPHA, PRM_ERR_STROKE
+ *   - the desired pose X_d(t) is outside the workspace:     PRM_ERR_DOMAIN
+ *   - M(X0) is not usable (period 0 only):                  PRM_ERR_ILL_CONDITIONED
+ *   - cond(J0^T J0) > cond_max:                             PRM_ERR_ILL_CONDITIONED
+ *   - the control is not finite:                            PRM_ERR_NONFINITE_OUTPUT
+ *   - some |tau_a[i]| > force_max:                          PRM_ERR_SATURATED
+ * and result receives that status, step = k (periods completed), t = k dt and the state X,
+ * Xdot at which it stopped; log->count samples (all finite) were logged before it, and the
+ * controller state is that of the start of period k. A state that became non-finite in
+ * period k - 1 is reported as stopping at k - 1, with the last finite state (where that
+ * period started). The return value is result->status. */
 int prm_simulate(const prm_model *model, const prm_controller_params *params,
                  prm_controller_state *state, const prm_trajectory *traj,
                  const prm_sim_settings *settings, const prm_real X0[3], const prm_real Xdot0[3],

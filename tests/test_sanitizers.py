@@ -1,0 +1,203 @@
+"""generated/ under AddressSanitizer and UndefinedBehaviorSanitizer: the examples and the fuzzer.
+
+Every generated/*.c, the embedded examples (examples/*.c) and the fuzz driver
+(fuzz/fuzz_api.c) are built with gcc -fsanitize=address,undefined -fno-sanitize-recover=all
+-g -O1 (and the strict warning flags) and run: zero sanitizer reports, exit status 0, and
+the fuzzer's promises (no PRM_OK with a non-finite output, no wrong forward-kinematics pose,
+...) hold over its corpus and FUZZ_ITERATIONS random calls per seed, in double and in single
+precision. Skipped, with the reason, when gcc or the sanitizer runtimes are missing.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import runtime
+
+ROOT = Path(__file__).resolve().parent.parent
+GENERATED = ROOT / "generated"
+EXAMPLES = ROOT / "examples"
+FUZZ = ROOT / "fuzz" / "fuzz_api.c"
+SANITIZE = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-g", "-O1"]
+STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
+FUZZ_ITERATIONS = int(os.environ.get("FUZZ_ITERATIONS", "400000"))
+SEEDS = (1, 2)
+ENV = dict(os.environ, ASAN_OPTIONS="detect_leaks=1:halt_on_error=1:abort_on_error=0",
+           UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1")
+REPORT = re.compile(r"runtime error|AddressSanitizer|LeakSanitizer|UndefinedBehaviorSanitizer")
+PRECISIONS = {"double": [], "single": ["-DPRM_SINGLE"]}
+
+GCC = shutil.which("gcc")
+
+
+def run(cmd, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run(cmd, capture_output=True, text=True, **kw)
+
+
+def sanitizers_missing(tmp: Path) -> str | None:
+    """Why the sanitizer build cannot run here, or None."""
+    if GCC is None:
+        return "gcc not found"
+    src = tmp / "probe.c"
+    src.write_text("int main(void) { return 0; }\n")
+    res = run([GCC, *SANITIZE, str(src), "-o", str(tmp / "probe")])
+    if res.returncode != 0:
+        return f"gcc cannot link with -fsanitize=address,undefined (libasan/libubsan): " \
+               f"{res.stderr.strip()[:200]}"
+    res = run([str(tmp / "probe")], env=ENV)
+    if res.returncode != 0:
+        return f"sanitized programs do not run here: {res.stderr.strip()[:200]}"
+    return None
+
+
+@pytest.fixture(scope="module")
+def objects(tmp_path_factory) -> dict[str, list[Path]]:
+    """generated/*.c compiled with the sanitizers, per precision, in parallel."""
+    tmp = tmp_path_factory.mktemp("sanitized")
+    why = sanitizers_missing(tmp)
+    if why:
+        pytest.skip(why)
+    jobs, out = [], {p: [] for p in PRECISIONS}
+    for prec, defs in PRECISIONS.items():
+        for src in sorted(GENERATED.glob("*.c")):
+            obj = tmp / f"{src.stem}.{prec}.o"
+            cmd = [GCC, *STRICT, *SANITIZE, *defs, f"-I{GENERATED}", "-c", str(src), "-o",
+                   str(obj)]
+            jobs.append((cmd, subprocess.Popen(cmd, stdout=subprocess.PIPE,
+                                               stderr=subprocess.PIPE, text=True)))
+            out[prec].append(obj)
+    for cmd, proc in jobs:
+        _, err = proc.communicate()
+        assert proc.returncode == 0 and not err.strip(), f"{' '.join(cmd)}\n{err}"
+    return out
+
+
+def link(objects: list[Path], main: Path, exe: Path, defs: list[str]) -> Path:
+    res = run([GCC, *STRICT, *SANITIZE, *defs, f"-I{GENERATED}", "-o", str(exe), str(main),
+               *map(str, objects), "-lm"])
+    assert res.returncode == 0 and not res.stderr.strip(), res.stderr
+    return exe
+
+
+def run_clean(cmd: list[str], timeout: float = 120) -> subprocess.CompletedProcess:
+    res = run(cmd, env=ENV, timeout=timeout)
+    assert not REPORT.search(res.stderr), f"sanitizer report from {cmd[0]}:\n{res.stderr}"
+    assert res.returncode == 0, f"{cmd} exited {res.returncode}:\n{res.stderr[-3000:]}"
+    return res
+
+
+# -- the embedded examples -------------------------------------------------------------------
+
+EXAMPLE_SOURCES = sorted(EXAMPLES.glob("*.c"))
+
+
+@pytest.mark.parametrize("prec", list(PRECISIONS))
+@pytest.mark.parametrize("example", EXAMPLE_SOURCES, ids=lambda p: p.stem)
+def test_examples_run_clean_under_the_sanitizers(objects, tmp_path, example, prec):
+    exe = link(objects[prec], example, tmp_path / example.stem, PRECISIONS[prec])
+    res = run_clean([str(exe)])
+    assert res.stdout.strip(), "the example printed nothing"
+
+
+def test_sanitized_embedded_loop_matches_the_runtime(objects, tmp_path):
+    """The instrumented build computes what the runtime computes (same code, other flags)."""
+    exe = link(objects["double"], EXAMPLES / "embedded_loop.c", tmp_path / "loop", [])
+    rows: dict[int, dict[str, np.ndarray]] = {}
+    for line in run_clean([str(exe)]).stdout.splitlines():
+        _, tick, name, *values = line.split()
+        rows.setdefault(int(tick), {})[name] = np.array([float(v) for v in values])
+    assert len(rows) >= 3
+    model = runtime.Model()
+    for tick, r in rows.items():
+        X = r["X"]
+        want = {"q": model.inverse_kinematics(X)[0], "J0": model.jacobian(X).ravel(),
+                "M": model.mass_matrix(X).ravel()}
+        for name, w in want.items():
+            err = np.abs(r[name] - w).max() / max(1.0, np.abs(w).max())
+            assert err <= 1e-12, (tick, name, err)
+
+
+# -- the fuzzer ------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def fuzzers(objects, tmp_path_factory) -> dict[str, Path]:
+    tmp = tmp_path_factory.mktemp("fuzz")
+    return {prec: link(objects[prec], FUZZ, tmp / f"fuzz_api_{prec}", defs)
+            for prec, defs in PRECISIONS.items()}
+
+
+def parse_corpus(stdout: str) -> dict[tuple[str, str], dict[str, int]]:
+    """'corpus X[1] = NaN: ik=2 J=2 ...' -> {("X[1]", "NaN"): {"ik": 2, "J": 2, ...}}"""
+    out = {}
+    for line in stdout.splitlines():
+        m = re.fullmatch(r"corpus (\S+) = (.+?): ((?:\w+=\d+ ?)+)", line)
+        if m:
+            out[(m[1], m[2])] = {k: int(v) for k, v in re.findall(r"(\w+)=(\d+)", m[3])}
+    return out
+
+
+POSE_FUNCTIONS = ("J", "Jdot", "M", "C", "N", "h", "fd", "Y", "tau")
+
+
+def test_fuzz_corpus_statuses(fuzzers):
+    """Each extreme value in each argument gives the documented status (double build)."""
+    res = run_clean([str(fuzzers["double"]), "0"])
+    corpus = parse_corpus(res.stdout)
+    assert len(corpus) > 400, res.stdout[:2000]
+    for c in range(3):
+        for v in ("NaN", "+Inf", "-Inf"):  # non-finite pose: PRM_ERR_NONFINITE everywhere
+            st = corpus[(f"X[{c}]", v)]
+            assert {f: s for f, s in st.items() if f != "pose"} == dict.fromkeys(
+                ("ik", *POSE_FUNCTIONS, "fk"), 2), (c, v, st)
+            assert st["pose"] == (2 if c == 0 else 0)  # pose_from_rotation takes X[0] as z
+            xdot = corpus[(f"Xdot[{c}]", v)]
+            for f in ("Jdot", "C", "h", "fd", "Y"):  # the functions that take Xdot
+                assert xdot[f] == 2, (c, v, f)
+            assert all(xdot[f] == 0 for f in ("J", "M", "N", "tau")), (c, v, xdot)
+            for f in ("fd", "tau"):
+                assert corpus[(f"F_X[{c}]", v)][f] == 2, (c, v, f)
+        for v in ("1e308", "DBL_MAX"):  # C Xdot (quadratic in Xdot) overflows
+            assert all(corpus[(f"Xdot[{c}]", v)][f] == 8 for f in ("Jdot", "h", "fd")), (c, v)
+    for v in ("alpha_max", "-alpha_max", "alpha_max + ulp", "pi/2", "-pi/2", "pi/2 - ulp",
+              "1e308", "pi"):
+        st = corpus[("X[1]", v)]
+        assert all(st[f] == 3 for f in ("ik", *POSE_FUNCTIONS, "fk")), (v, st)
+    for v in ("alpha_max - ulp", "-(alpha_max - ulp)", "0", "-0", "1e-310 (denormal)"):
+        st = corpus[("X[1]", v)]
+        assert all(st[f] in (0, 6) for f in POSE_FUNCTIONS) and st["ik"] in (0, 6), (v, st)
+    for v in ("1e308", "-1e308", "DBL_MAX"):  # limb lengths overflow: never silent zeros
+        st = corpus[("X[0]", v)]
+        assert st["ik"] == 6 and all(st[f] == 8 for f in POSE_FUNCTIONS), (v, st)
+    for v in ("0", "-0", "1e-310 (denormal)", "DBL_MIN", "1e-12"):  # the base plane
+        assert corpus[("X[0]", v)]["ik"] == 6, v  # below the stroke
+    for v in ("NaN", "+Inf"):
+        assert corpus[("theta[0]", v)]["M"] == 2 and corpus[("theta[0]", v)]["fd"] == 2
+        assert corpus[("q[0]", v)]["fk"] == 2 and corpus[("z[0]", v)]["pose"] == 2
+    assert corpus[("theta[0]", "-1e30")]["fd"] == 4  # M not positive definite
+    assert corpus[("theta[0]", "0")]["fd"] == 0  # a massless platform: M still definite
+    assert corpus[("q[0]", "1e308")]["fk"] == 6 and corpus[("q[0]", "0")]["fk"] == 6
+    assert corpus[("z[0]", "1e308")]["pose"] == 8
+
+
+@pytest.mark.parametrize("prec", list(PRECISIONS))
+@pytest.mark.parametrize("seed", SEEDS)
+def test_fuzz_api_runs_clean(fuzzers, prec, seed):
+    res = run_clean([str(fuzzers[prec]), str(FUZZ_ITERATIONS), str(seed)])
+    assert f"fuzz: {FUZZ_ITERATIONS} iterations, seed {seed}: no failures" in res.stdout
+    table = res.stdout.split("calls by status", 1)[1].splitlines()[1:]
+    counts = {line[:30].strip(): [int(v) for v in line[30:].split()] for line in table}
+    # every function of the API was called, and the interesting statuses were reached
+    assert len(counts) >= 22, sorted(counts)
+    for name, per_status in counts.items():
+        assert sum(per_status) > 100, name
+    assert counts["prm_forward_kinematics"][5] > 0  # no convergence
+    assert counts["prm_forward_dynamics"][4] > 0  # M not positive definite
+    assert counts["prm_simulate"][0] > 0 and counts["prm_simulate"][9] > 0  # saturation
+    assert counts["prm_inverse_kinematics"][6] > 0  # outside the stroke
