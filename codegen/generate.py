@@ -19,8 +19,7 @@ from .emit_c import Kernel, emit_kernel
 from .model import build_model
 
 TEMPLATES = Path(__file__).with_name("templates")
-TEMPLATE_FILES = ("prm_real.h", "prm.h", "prm.c", "prm_control.h", "prm_control.c", "prm_base.h",
-                  "prm_base.c")
+TEMPLATE_FILES = ("prm_real.h", "prm.h", "prm.c", "prm_control.h", "prm_control.c", "prm_base.h")
 
 #: Functions emitted to C, in header order.
 KERNELS = (

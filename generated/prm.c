@@ -1,6 +1,7 @@
 /* prm.c - checked C API over the generated kernels (see prm.h).
  * Hand-written; copied verbatim into generated/ by `make generate`. */
 #include "prm.h"
+#include "prm_base.h"
 #include "prm_kernels.h"
 
 #include <stddef.h>
@@ -504,12 +505,13 @@ int prm_forward_dynamics(const prm_model *model, const prm_real X[3], const prm_
     return finish(Xddot, 3);
 }
 
-int prm_regressor(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
-                  const prm_real Xdot_r[3], const prm_real Xddot_r[3],
-                  prm_real Y[3 * PRM_N_THETA])
+/* Checks shared by the two regressors. */
+static int check_regressor_args(const prm_model *model, const prm_real *X, const prm_real *Xdot,
+                                const prm_real *Xdot_r, const prm_real *Xddot_r,
+                                const prm_real *out)
 {
     if (model == NULL || X == NULL || Xdot == NULL || Xdot_r == NULL || Xddot_r == NULL ||
-        Y == NULL) {
+        out == NULL) {
         return PRM_ERR_NULL;
     }
     TRY(check_limits(model));
@@ -517,9 +519,37 @@ int prm_regressor(const prm_model *model, const prm_real X[3], const prm_real Xd
     TRY(check_vector(Xdot, 3));
     TRY(check_vector(Xdot_r, 3));
     TRY(check_vector(Xddot_r, 3));
-    TRY(check_pose(model, X));
+    return check_pose(model, X);
+}
+
+int prm_regressor(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
+                  const prm_real Xdot_r[3], const prm_real Xddot_r[3],
+                  prm_real Y[3 * PRM_N_THETA])
+{
+    TRY(check_regressor_args(model, X, Xdot, Xdot_r, Xddot_r, Y));
     prm_k_regressor(X, Xdot, Xdot_r, Xddot_r, Y);
     return finish(Y, 3 * PRM_N_THETA);
+}
+
+/* prm_base.h */
+int prm_base_regressor(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
+                       const prm_real Xdot_r[3], const prm_real Xddot_r[3],
+                       prm_real Y_b[3 * PRM_N_BASE])
+{
+    TRY(check_regressor_args(model, X, Xdot, Xdot_r, Xddot_r, Y_b));
+    prm_k_base_regressor(X, Xdot, Xdot_r, Xddot_r, Y_b);
+    return finish(Y_b, 3 * PRM_N_BASE);
+}
+
+int prm_base_parameters(const prm_model *model, const prm_real *theta,
+                        prm_real beta[PRM_N_BASE])
+{
+    const prm_real *th;
+    if (model == NULL || beta == NULL) return PRM_ERR_NULL;
+    TRY(check_limits(model));
+    TRY(resolve_optional(theta, model->theta, PRM_N_THETA, &th));
+    prm_k_base_parameters(th, beta);
+    return finish(beta, PRM_N_BASE);
 }
 
 int prm_actuator_forces(const prm_model *model, const prm_real X[3], const prm_real F_X[3],

@@ -15,7 +15,7 @@ from cffi import FFI
 
 ROOT = Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"
-SOURCES = ("prm_kernels.c", "prm.c", "prm_control.c", "prm_base.c")
+SOURCES = ("prm_kernels.c", "prm.c", "prm_control.c")
 # No -ffast-math: the runtime must reproduce the symbolic model to 1e-12. The strict warning
 # flags are checked on generated/ by the tests; cffi's own wrapper is not pedantic-clean.
 CFLAGS = ["-O2", "-std=c99", "-fno-fast-math"]

@@ -2,7 +2,8 @@
  *
  * Only PRM_N_BASE combinations beta = P theta of the 36 parameters are identifiable; the
  * reduced regressor Y_b (3 x PRM_N_BASE) satisfies Y_b beta = Y theta exactly. The
- * combinations are listed in prm_config.h. Same conventions and statuses as prm.h. */
+ * combinations are listed in prm_config.h. Same conventions and statuses as prm.h
+ * (implemented in prm.c, with the same checks as prm_regressor). */
 #ifndef PRM_BASE_H
 #define PRM_BASE_H
 
