@@ -68,9 +68,12 @@ int main(void)
         {PRM_LIT(100.0), PRM_LIT(50.0), PRM_LIT(50.0)},
         PRM_LIT(10.0), PRM_LIT(0.5), PRM_LIT(1e-9), {0}, PERIOD, PRM_HIGH_FREQUENCY,
         PRM_EPSDDOT_BACKWARD};
+    /* X_d = offset + s sin(w t): one term per coordinate; the other terms stay zero. */
     const prm_trajectory traj = {
-        {PRM_LIT(0.75), PRM_LIT(0.0), PRM_LIT(0.0)}, {PRM_LIT(0.04), PRM_LIT(0.12), PRM_LIT(0.12)},
-        {PRM_LIT(1.5707963267948966), PRM_LIT(1.5707963267948966), PRM_LIT(0.7853981633974483)}};
+        {PRM_LIT(0.75), PRM_LIT(0.0), PRM_LIT(0.0)}, {1, 1, 1},
+        {{PRM_LIT(0.04)}, {PRM_LIT(0.12)}, {PRM_LIT(0.12)}}, {{PRM_LIT(0.0)}},
+        {{PRM_LIT(1.5707963267948966)}, {PRM_LIT(1.5707963267948966)},
+         {PRM_LIT(0.7853981633974483)}}};
     const prm_real gamma[4] = {PRM_LIT(2.0), PRM_LIT(0.02), PRM_LIT(0.02), PRM_LIT(0.02)};
     prm_controller_state state;
     prm_controller_signals sig;

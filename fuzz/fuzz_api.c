@@ -502,21 +502,50 @@ static void fuzz_controller(const prm_model *m, int which)
     }
 }
 
+/* The paper's trajectory, then random changes: values, extra terms, a bad term count. */
+static void random_trajectory(prm_trajectory *tr, double p_value)
+{
+    static const prm_real amp[3] = {0.04, 0.12, 0.12};
+    static const prm_real w[3] = {1.5707963267948966, 1.5707963267948966, 0.7853981633974483};
+    int j, k;
+    for (j = 0; j < 3; ++j) {
+        tr->offset[j] = j == 0 ? (prm_real)0.75 : (prm_real)0.0;
+        tr->n_terms[j] = 1;
+        for (k = 0; k < PRM_TRAJ_MAX_TERMS; ++k) {
+            tr->s[j][k] = k == 0 ? amp[j] : (prm_real)0.0;
+            tr->c[j][k] = (prm_real)0.0;
+            tr->w[j][k] = k == 0 ? w[j] : (prm_real)0.0;
+        }
+    }
+    if (chance(0.2)) {  /* a Fourier series of small terms */
+        j = below(3);
+        tr->n_terms[j] = 1 + below(PRM_TRAJ_MAX_TERMS);
+        for (k = 1; k < tr->n_terms[j]; ++k) {
+            tr->s[j][k] = (prm_real)uniform(-0.01, 0.01);
+            tr->c[j][k] = (prm_real)uniform(-0.01, 0.01);
+            tr->w[j][k] = (prm_real)uniform(0, 10);
+        }
+    }
+    if (chance(0.05)) tr->n_terms[below(3)] = chance(0.5) ? -1 : PRM_TRAJ_MAX_TERMS + 1;
+    if (chance(p_value)) tr->w[below(3)][0] = (prm_real)any_value();
+    if (chance(p_value)) tr->s[below(3)][0] = (prm_real)any_value();
+    if (chance(p_value)) tr->c[below(3)][0] = (prm_real)any_value();
+}
+
 static void fuzz_trajectory(void)
 {
-    prm_trajectory tr = {{0.75, 0, 0}, {0.04, 0.12, 0.12}, {1.5707963, 1.5707963, 0.785398}};
+    prm_trajectory tr;
     prm_real Xd[3], Vd[3], Ad[3], t = (prm_real)(chance(0.2) ? any_value() : uniform(0, 10));
     unsigned long long s = next_u64();
     double u;
     int st;
-    if (chance(0.3)) tr.omega[below(3)] = (prm_real)any_value();
-    if (chance(0.3)) tr.amplitude[below(3)] = (prm_real)any_value();
+    random_trajectory(&tr, 0.3);
     if (chance(0.1)) tr.offset[below(3)] = (prm_real)any_value();
     st = record(F_TRAJ, "prm_trajectory_eval",
                 prm_trajectory_eval(MAYBE(&tr), t, MAYBE(Xd), MAYBE(Vd), MAYBE(Ad)));
-    EXPECT_FINITE("prm_trajectory_eval", st, Xd, 3, dump("omega", tr.omega, 3));
-    EXPECT_FINITE("prm_trajectory_eval", st, Vd, 3, dump("omega", tr.omega, 3));
-    EXPECT_FINITE("prm_trajectory_eval", st, Ad, 3, dump("omega", tr.omega, 3));
+    EXPECT_FINITE("prm_trajectory_eval", st, Xd, 3, dump("w", tr.w[0], 3));
+    EXPECT_FINITE("prm_trajectory_eval", st, Vd, 3, dump("w", tr.w[0], 3));
+    EXPECT_FINITE("prm_trajectory_eval", st, Ad, 3, dump("w", tr.w[0], 3));
     u = prm_random_uniform(chance(0.1) ? NULL : &s);
     record(F_RAND, "prm_random_uniform", 0);
     if (!(u == -1.0 || (u >= 0.0 && u < 1.0))) {
@@ -529,8 +558,7 @@ static void fuzz_simulate(const prm_model *m)
 {
     prm_controller_params p;
     prm_controller_state st;
-    prm_trajectory tr = {{0.75, 0, 0}, {0.04, 0.12, 0.12},
-                         {1.5707963267948966, 1.5707963267948966, 0.7853981633974483}};
+    prm_trajectory tr;
     prm_sim_settings set;
     prm_sim_result res;
     prm_log log;
@@ -543,9 +571,8 @@ static void fuzz_simulate(const prm_model *m)
     random_params(&p);
     random_state(&p, &st);
     start_finite = state_finite(&st);
-    if (chance(0.2)) tr.amplitude[below(3)] = (prm_real)(chance(0.5) ? any_value()
-                                                                     : uniform(-1, 1));
-    if (chance(0.1)) tr.omega[below(3)] = (prm_real)any_value();
+    random_trajectory(&tr, 0.1);
+    if (chance(0.2)) tr.s[below(3)][0] = (prm_real)uniform(-1, 1);
     if (chance(0.2)) fill(X0, 3, -1, 1, 0.5);
     if (chance(0.2)) fill(Xdot0, 3, -50, 50, 0.3);
     set.n_steps = chance(0.05) ? below(3) - 2 : below(21);

@@ -213,27 +213,44 @@ int prm_controller_step(const prm_model *model, const prm_controller_params *par
 static void trajectory_at(const prm_trajectory *traj, prm_real t, prm_real X_d[3],
                           prm_real Xdot_d[3], prm_real Xddot_d[3])
 {
-    int i;
+    int i, k;
     for (i = 0; i < 3; ++i) {
-        prm_real w = traj->omega[i], a = traj->amplitude[i];
-        prm_real s = PRM_SIN(w * t), c = PRM_COS(w * t);
-        X_d[i] = traj->offset[i] + a * s;
-        Xdot_d[i] = a * w * c;
-        Xddot_d[i] = -a * w * w * s;
+        X_d[i] = traj->offset[i];
+        Xdot_d[i] = PRM_LIT(0.0);
+        Xddot_d[i] = PRM_LIT(0.0);
+        for (k = 0; k < traj->n_terms[i]; ++k) {
+            const prm_real w = traj->w[i][k], sn = PRM_SIN(w * t), cs = PRM_COS(w * t);
+            const prm_real pos = traj->s[i][k] * sn + traj->c[i][k] * cs;
+            X_d[i] += pos;
+            Xdot_d[i] += w * (traj->s[i][k] * cs - traj->c[i][k] * sn);
+            Xddot_d[i] -= w * w * pos;
+        }
     }
 }
 
 static int check_trajectory(const prm_trajectory *traj)
 {
-    return finite_all(traj->offset, 3) && finite_all(traj->amplitude, 3) &&
-           finite_all(traj->omega, 3);
+    int i;
+    if (!finite_all(traj->offset, 3)) return PRM_ERR_NONFINITE;
+    for (i = 0; i < 3; ++i) {
+        const int n = traj->n_terms[i];
+        if (n < 0 || n > PRM_TRAJ_MAX_TERMS) return PRM_ERR_DOMAIN;
+        if (!finite_all(traj->s[i], n) || !finite_all(traj->c[i], n) ||
+            !finite_all(traj->w[i], n)) {
+            return PRM_ERR_NONFINITE;
+        }
+    }
+    return PRM_OK;
 }
 
 int prm_trajectory_eval(const prm_trajectory *traj, prm_real t, prm_real X_d[3],
                         prm_real Xdot_d[3], prm_real Xddot_d[3])
 {
+    int status;
     if (traj == NULL || X_d == NULL || Xdot_d == NULL || Xddot_d == NULL) return PRM_ERR_NULL;
-    if (!check_trajectory(traj) || !isfinite(t)) return PRM_ERR_NONFINITE;
+    status = check_trajectory(traj);
+    if (status != PRM_OK) return status;
+    if (!isfinite(t)) return PRM_ERR_NONFINITE;
     trajectory_at(traj, t, X_d, Xdot_d, Xddot_d);
     return finite_all(X_d, 3) && finite_all(Xdot_d, 3) && finite_all(Xddot_d, 3)
                ? PRM_OK : PRM_ERR_NONFINITE_OUTPUT;
@@ -371,8 +388,9 @@ static int check_run(const prm_model *model, const prm_controller_params *params
     if (status != PRM_OK) return status;
     status = check_settings(settings, log);
     if (status != PRM_OK) return status;
-    if (!check_trajectory(traj) || !finite_all(X0, 3) || !finite_all(Xdot0, 3) ||
-        !check_state_finite(state)) {
+    status = check_trajectory(traj);
+    if (status != PRM_OK) return status;
+    if (!finite_all(X0, 3) || !finite_all(Xdot0, 3) || !check_state_finite(state)) {
         return PRM_ERR_NONFINITE;
     }
     return check_plant_theta(model->theta);

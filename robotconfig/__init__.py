@@ -87,9 +87,41 @@ class Simulation:
 
 @dataclass(frozen=True)
 class Trajectory:
+    """X_d,j(t) = offset_j + sum_k s_jk sin(w_jk t) + c_jk cos(w_jk t), j = z, alpha, beta.
+
+    In TOML either `amplitude` and `omega` (one sine per coordinate, the paper's form) or
+    `terms`: per coordinate a list of [s, c, w] (e.g. a designed excitation trajectory).
+    """
+
     offset: tuple[float, float, float]
-    amplitude: tuple[float, float, float]
-    omega: tuple[float, float, float]
+    terms: tuple[tuple[tuple[float, float, float], ...], ...]  # 3 lists of (s, c, w)
+
+    @property
+    def amplitude(self) -> tuple[float, ...]:
+        return tuple(self._single_sine()[0])
+
+    @property
+    def omega(self) -> tuple[float, ...]:
+        return tuple(self._single_sine()[1])
+
+    def _single_sine(self) -> tuple[list[float], list[float]]:
+        if any(len(t) != 1 or t[0][1] != 0.0 for t in self.terms):
+            raise AttributeError("amplitude/omega exist only for one sine term per coordinate; "
+                                 "use terms or evaluate()")
+        return [t[0][0] for t in self.terms], [t[0][2] for t in self.terms]
+
+    def evaluate(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """X_d, Xdot_d, Xddot_d at the times t, each of shape (len(t), 3)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        X = np.tile(np.asarray(self.offset, float), (t.size, 1))
+        V, A = np.zeros_like(X), np.zeros_like(X)
+        for j, terms in enumerate(self.terms):
+            for s, c, w in terms:
+                sn, cs = np.sin(w * t), np.cos(w * t)
+                X[:, j] += s * sn + c * cs
+                V[:, j] += w * (s * cs - c * sn)
+                A[:, j] -= w * w * (s * sn + c * cs)
+        return X, V, A
 
 
 @dataclass(frozen=True)
@@ -207,6 +239,61 @@ def _body(r: _Reader, name: str) -> Body:
     return Body(mass, inertia)  # type: ignore[arg-type]
 
 
+MAX_TRAJECTORY_TERMS = 8  # per coordinate (PRM_TRAJ_MAX_TERMS in the C code)
+
+
+def _trajectory(r: _Reader) -> Trajectory:
+    offset = r.vector("trajectory.offset", 3)
+    section = r.raw("trajectory")
+    if "terms" in section:
+        for key in ("amplitude", "omega"):
+            if key in section:
+                raise r.fail(f"trajectory.{key}", section[key], "give either terms or "
+                             "amplitude and omega, not both")
+        terms = section["terms"]
+        if not isinstance(terms, list) or len(terms) != 3:
+            raise r.fail("trajectory.terms", terms, "expected 3 lists (z, alpha, beta) of "
+                         "[s, c, w] terms")
+        out = []
+        for j, row in enumerate(terms):
+            key = f"trajectory.terms[{j}]"
+            if not isinstance(row, list) or len(row) > MAX_TRAJECTORY_TERMS:
+                raise r.fail(key, row, f"expected a list of at most {MAX_TRAJECTORY_TERMS} "
+                             "[s, c, w] terms")
+            parsed = []
+            for k, term in enumerate(row):
+                ok = (isinstance(term, list) and len(term) == 3 and all(
+                    not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+                    for v in term))
+                if not ok or term[2] < 0:
+                    raise r.fail(f"{key}[{k}]", term, "expected [s, c, w]: finite numbers, w >= 0")
+                parsed.append(tuple(float(v) for v in term))
+            out.append(tuple(parsed))
+        return Trajectory(offset, tuple(out))  # type: ignore[arg-type]
+    amplitude = r.vector("trajectory.amplitude", 3)
+    omega = r.vector("trajectory.omega", 3, nonnegative=True)
+    return Trajectory(offset, tuple(((a, 0.0, w),) for a, w in zip(amplitude, omega)))  # type: ignore[arg-type]
+
+
+def trajectory_from_dict(data: dict[str, Any], source: str = "<trajectory>") -> Trajectory:
+    """A Trajectory from a [trajectory] table (offset with amplitude/omega, or with terms)."""
+    return _trajectory(_Reader({"trajectory": data}, source))
+
+
+def load_trajectory(path: str | Path) -> Trajectory:
+    """The [trajectory] table of a TOML file (a configuration or a designed trajectory)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read trajectory: {exc.strerror}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
+    if "trajectory" not in data:
+        raise ConfigError(f"{path}: missing table [trajectory]")
+    return trajectory_from_dict(data["trajectory"], str(path))
+
+
 def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
     """Build and validate a RobotConfig from parsed TOML data."""
     r = _Reader(data, source)
@@ -264,11 +351,7 @@ def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
     if simulation.period > simulation.duration:
         raise r.fail("simulation.period", simulation.period,
                      f"must not exceed simulation.duration = {simulation.duration}")
-    trajectory = Trajectory(
-        offset=r.vector("trajectory.offset", 3),  # type: ignore[arg-type]
-        amplitude=r.vector("trajectory.amplitude", 3),  # type: ignore[arg-type]
-        omega=r.vector("trajectory.omega", 3, nonnegative=True),  # type: ignore[arg-type]
-    )
+    trajectory = _trajectory(r)
     return RobotConfig(
         geometry=geometry,
         platform=_body(r, "platform"),
@@ -305,5 +388,6 @@ def load_dict(path: str | Path | None = None) -> dict[str, Any]:
 __all__ = [
     "BODY_NAMES", "PARAMS_PER_BODY", "N_THETA", "THETA_NAMES", "VARIANTS", "EPSDDOT_MODES",
     "ConfigError", "Body", "Geometry", "Limits", "ControllerGains", "Simulation", "Trajectory",
-    "RobotConfig", "DEFAULT_CONFIG", "from_dict", "load", "load_dict",
+    "RobotConfig", "DEFAULT_CONFIG", "from_dict", "load", "load_dict", "load_trajectory",
+    "trajectory_from_dict", "MAX_TRAJECTORY_TERMS",
 ]

@@ -517,7 +517,13 @@ def c_program(cfg: robotconfig.RobotConfig) -> str:
               f" .variant = {robotconfig.VARIANTS.index(c.variant)},"
               f" .epsddot = {robotconfig.EPSDDOT_MODES.index(c.epsddot)}}}")
     tr, sim = cfg.trajectory, cfg.simulation
-    traj = f"{{{vec(tr.offset)}, {vec(tr.amplitude)}, {vec(tr.omega)}}}"
+    n_terms = [len(t) for t in tr.terms]
+
+    def rows(i: int) -> str:
+        return "{" + ", ".join(vec([term[i] for term in t]) for t in tr.terms) + "}"
+
+    traj = (f"{{{vec(tr.offset)}, {{{', '.join(map(str, n_terms))}}}, {rows(0)}, {rows(1)}, "
+            f"{rows(2)}}}")
     n_steps = int(round(sim.duration / sim.period))
     log_every = max(1, round(1e-3 / sim.period))  # simulate()'s default
     settings = (f"{{{n_steps}, {float(sim.noise)!r}, {int(sim.seed)}ULL, 1e5, {log_every}}}")

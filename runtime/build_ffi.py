@@ -83,17 +83,21 @@ def header_cdef() -> str:
     """The cdef, read from generated/'s headers, so the C API is declared in one place.
 
     cffi parses plain declarations and integer #defines; comments, include guards, the
-    C++ guards and the other preprocessor lines are dropped, and the sizes of prm_config.h
-    become #defines.
+    C++ guards and the other preprocessor lines are dropped, and the integer constants of
+    the headers (PRM_N_THETA, PRM_TRAJ_MAX_TERMS, ...) stay #defines.
     """
-    config = (GENERATED / "prm_config.h").read_text()
-    sizes = re.findall(r"^#define (PRM_N_\w+) (\d+)", config, flags=re.M)
-    parts = ["typedef double prm_real;"] + [f"#define {k} {v}" for k, v in sizes]
-    for name in HEADERS:
+    parts = ["typedef double prm_real;"]
+    for name in ("prm_config.h",) + HEADERS:
         path = GENERATED / name
         if not path.exists():
             continue
-        text = re.sub(r"/\*.*?\*/", "", path.read_text(), flags=re.S)
+        text = path.read_text()
+        # Integer constants (sizes) survive as #defines, which cffi understands.
+        parts += [f"#define {k} {v}" for k, v in
+                  re.findall(r"^#define (PRM_\w+) (\d+)\s*(?:/\*.*)?$", text, flags=re.M)]
+        if name == "prm_config.h":
+            continue
+        text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
         text = re.sub(r"#ifdef __cplusplus.*?#endif", "", text, flags=re.S)
         lines = [ln for ln in text.splitlines() if not ln.lstrip().startswith("#")]
         parts.append("\n".join(lines))

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+import robotconfig
 from robotconfig import N_THETA, VARIANTS, RobotConfig
 
 from ._lib import ffi, lib
@@ -414,11 +415,56 @@ def _stop_detail(model: Model, status: int, result: Any, force_max: float, traj:
     return ""
 
 
+def _resolve_trajectory(default: robotconfig.Trajectory, given: Any) -> robotconfig.Trajectory:
+    """simulate()'s trajectory argument: a Trajectory, a TOML file with [trajectory] (e.g. from
+    python -m codegen.excitation), or a dict overriding keys of the configured one."""
+    if given is None:
+        return default
+    if isinstance(given, robotconfig.Trajectory):
+        return given
+    if isinstance(given, (str, Path)):
+        return robotconfig.load_trajectory(given)
+    if not isinstance(given, dict):
+        raise _fail(f"trajectory: expected a dict, a Trajectory or a file, got {_short(given)}")
+    known = {"offset", "amplitude", "omega", "terms"}
+    unknown = set(given) - known
+    if unknown:
+        raise _fail(f"trajectory: unknown key(s) {sorted(unknown)}; known: {sorted(known)}")
+    offset = _vector("trajectory.offset", given.get("offset", default.offset), (3,))
+    if "terms" in given:
+        return robotconfig.trajectory_from_dict(
+            {"offset": offset.tolist(), "terms": given["terms"]}, "trajectory")
+    try:
+        amplitude, omega = default.amplitude, default.omega
+    except AttributeError:  # the configured trajectory is not a single sine per coordinate
+        amplitude = omega = None
+    amplitude = _vector("trajectory.amplitude", given.get("amplitude", amplitude), (3,))
+    omega = _vector("trajectory.omega", given.get("omega", omega), (3,))
+    return robotconfig.trajectory_from_dict(
+        {"offset": offset.tolist(), "amplitude": amplitude.tolist(), "omega": omega.tolist()},
+        "trajectory")
+
+
+def c_trajectory(tr: robotconfig.Trajectory) -> Any:
+    """The cffi prm_trajectory of a Trajectory."""
+    traj = ffi.new("prm_trajectory *")
+    traj.offset = list(tr.offset)
+    for j, terms in enumerate(tr.terms):
+        if len(terms) > robotconfig.MAX_TRAJECTORY_TERMS:
+            raise _fail(f"trajectory: {len(terms)} terms for coordinate {j}, at most "
+                        f"{robotconfig.MAX_TRAJECTORY_TERMS}")
+        traj.n_terms[j] = len(terms)
+        for k, (sin_amp, cos_amp, w) in enumerate(terms):
+            traj.s[j][k], traj.c[j][k], traj.w[j][k] = sin_amp, cos_amp, w
+    return traj
+
+
 def simulate(model: Model | RobotConfig | str | Path | None = None, *,
              variant: str | None = None, duration: float | None = None,
              period: float | None = None, noise: float | None = None, seed: int | None = None,
              log_every: int | None = None, theta_hat0: Any = None, X0: Any = None,
-             Xdot0: Any = None, force_max: float | None = None, trajectory: dict | None = None,
+             Xdot0: Any = None, force_max: float | None = None,
+             trajectory: dict | robotconfig.Trajectory | str | Path | None = None,
              **controller_overrides: Any) -> SimulationResult:
     """Run the paper scenario (MODEL.md section 8) in C; every argument defaults to the config.
 
@@ -460,26 +506,14 @@ def simulate(model: Model | RobotConfig | str | Path | None = None, *,
                     f"{math.ceil(n_steps * sum(SERIES.values()) * 8 / MAX_LOG_BYTES)}")
 
     controller = Controller(model, variant, theta_hat0, dt=period, **controller_overrides)
-    traj_cfg = dict(offset=cfg.trajectory.offset, amplitude=cfg.trajectory.amplitude,
-                    omega=cfg.trajectory.omega)
-    if trajectory is not None:
-        if not isinstance(trajectory, dict):
-            raise _fail(f"trajectory: expected a dict with offset, amplitude, omega, got "
-                        f"{_short(trajectory)}")
-        unknown = set(trajectory) - set(traj_cfg)
-        if unknown:
-            raise _fail(f"trajectory: unknown key(s) {sorted(unknown)}; known: "
-                        f"{sorted(traj_cfg)}")
-        traj_cfg |= trajectory
-    traj = ffi.new("prm_trajectory *")
-    for name in ("offset", "amplitude", "omega"):
-        setattr(traj, name, list(_vector(f"trajectory.{name}", traj_cfg[name], (3,))))
+    tr = _resolve_trajectory(cfg.trajectory, trajectory)
+    traj = c_trajectory(tr)
     Xd0, Vd0, Ad0 = np.empty(3), np.empty(3), np.empty(3)
     st = lib.prm_trajectory_eval(traj, 0.0, ffi.from_buffer("double[]", Xd0),
                                  ffi.from_buffer("double[]", Vd0),
                                  ffi.from_buffer("double[]", Ad0))
     if st:
-        raise ModelError(f"trajectory: {traj_cfg}: the desired velocity or acceleration "
+        raise ModelError(f"trajectory: {tr}: the desired velocity or acceleration "
                          f"overflows ({STATUS.get(st, st)})", st)
     try:
         model.inverse_kinematics(Xd0)

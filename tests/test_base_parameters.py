@@ -184,3 +184,29 @@ def test_excitation_design_runs_and_beats_the_default(cfg, model):
     np.testing.assert_allclose(X[0], traj.offset, atol=1e-9)  # starts at rest at the offset
     np.testing.assert_allclose(V[0], 0, atol=1e-9)
     assert traj.info["condition_number"] < excitation.default_trajectory_condition(cfg)
+
+
+def test_c_trajectory_equals_the_configured_fourier_series(cfg):
+    import robotconfig
+    from runtime._lib import ffi, lib
+    from runtime.simulation import c_trajectory
+
+    for tr in (cfg.trajectory, robotconfig.load_trajectory(EXCITATION)):
+        c = c_trajectory(tr)
+        t = np.random.default_rng(4).uniform(0, 20, 50)
+        X, V, A = tr.evaluate(t)
+        out = [np.empty(3) for _ in range(3)]
+        for k, tk in enumerate(t):
+            assert lib.prm_trajectory_eval(c, tk, *(ffi.from_buffer("double[]", o)
+                                                    for o in out)) == 0
+            for o, ref in zip(out, (X[k], V[k], A[k])):
+                np.testing.assert_allclose(o, ref, rtol=1e-13, atol=1e-15)
+
+
+def test_simulation_follows_the_designed_trajectory(model):
+    from runtime import simulate
+
+    r = simulate(model, variant="high_frequency", noise=0.0, trajectory=EXCITATION)
+    assert r.ok, r.reason
+    assert np.abs(r.e[r.t >= 4.0]).max() < 1e-3
+    assert np.ptp(r.X_d[:, 1]) > 0.3  # it really moves along the excitation, not the default

@@ -120,3 +120,34 @@ def test_geometry_hash_tracks_geometry_only(raw):
     wider = from_dict(edited(raw, "geometry.r_b", 0.4))
     assert base.geometry_hash() == heavier.geometry_hash() != wider.geometry_hash()
     assert base.model_hash() != heavier.model_hash()
+
+
+def test_trajectory_terms_and_their_errors(raw):
+    data = copy.deepcopy(raw)
+    data["trajectory"] = {"offset": [0.75, 0, 0],
+                          "terms": [[[0.01, 0.0, 1.0], [0.0, 0.02, 2.0]], [], [[0.1, 0, 3]]]}
+    tr = from_dict(data).trajectory
+    assert tr.terms[0] == ((0.01, 0.0, 1.0), (0.0, 0.02, 2.0)) and tr.terms[1] == ()
+    X, V, A = tr.evaluate([0.0])
+    np.testing.assert_allclose(X[0], [0.77, 0, 0])
+    np.testing.assert_allclose(V[0], [0.01, 0, 0.3])
+    with pytest.raises(AttributeError, match="one sine term per coordinate"):
+        tr.amplitude  # noqa: B018
+    bad = [({"terms": [[], []]}, "expected 3 lists"),
+           ({"terms": [[[1, 2]], [], []]}, r"\[trajectory.terms\[0\]\[0\]\] = \[1, 2\]"),
+           ({"terms": [[[1, 2, -3]], [], []]}, "w >= 0"),
+           ({"terms": [[[0, 0, 1]] * 9, [], []]}, "at most 8"),
+           ({"terms": [[], [], []], "omega": [1, 1, 1]}, "either terms or amplitude")]
+    for extra, expect in bad:
+        data["trajectory"] = {"offset": [0.75, 0, 0], **extra}
+        with pytest.raises(ConfigError, match=expect):
+            from_dict(data, "t.toml")
+
+
+def test_load_trajectory_file(tmp_path):
+    f = tmp_path / "traj.toml"
+    f.write_text("[trajectory]\noffset = [0.75, 0, 0]\nterms = [[[0.01, 0, 1]], [], []]\n")
+    assert robotconfig.load_trajectory(f).terms[0] == ((0.01, 0.0, 1.0),)
+    f.write_text("x = 1\n")
+    with pytest.raises(ConfigError, match="missing table"):
+        robotconfig.load_trajectory(f)

@@ -770,8 +770,8 @@ def test_c_controller_state_is_unchanged_on_failure_and_cond_is_reported(model):
     X = ffi.new("double[]", [0.75, 0.0, 0.0])
     assert lib.prm_controller_step(model.c_model, c.params, c.state, X, z, X, z, z, tau,
                                    ffi.NULL) == NONFINITE
-    traj = ffi.new("prm_trajectory *", {"offset": [0.75, 0, 0], "amplitude": [0.1] * 3,
-                                        "omega": [1e200] * 3})
+    traj = ffi.new("prm_trajectory *", {"offset": [0.75, 0, 0], "n_terms": [1, 1, 1],
+                                        "s": [[0.1]] * 3, "w": [[1e200]] * 3})
     assert lib.prm_trajectory_eval(traj, 0.5, buf(3), buf(3), buf(3)) == NONFINITE_OUT
     assert lib.prm_trajectory_eval(traj, math.nan, buf(3), buf(3), buf(3)) == NONFINITE
 
@@ -780,8 +780,7 @@ def test_c_simulate_rejects_an_unphysical_plant(model):
     m = ffi.new("prm_model *", lib.prm_model_default())
     m.theta[0] = 0.0  # a massless platform: M is singular
     c = Controller(model)
-    traj = ffi.new("prm_trajectory *", {"offset": [0.75, 0, 0], "amplitude": [0.0] * 3,
-                                        "omega": [0.0] * 3})
+    traj = ffi.new("prm_trajectory *", {"offset": [0.75, 0, 0], "n_terms": [0, 0, 0]})
     s = ffi.new("prm_sim_settings *", {"n_steps": 10, "noise": 0.0, "seed": 1,
                                        "force_max": 1e5, "log_every": 1})
     X0 = ffi.new("double[]", [0.75, 0.0, 0.0])

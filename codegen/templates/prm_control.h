@@ -53,9 +53,16 @@ typedef struct {
     prm_real e[3], eps[3], e_star[3], S[3], u[3];
 } prm_controller_signals;
 
-/* Desired trajectory X_d(t) = offset + amplitude * sin(omega t), per component. */
+#define PRM_TRAJ_MAX_TERMS 8
+
+/* Desired trajectory, per component j (z, alpha, beta):
+ *   X_d,j(t) = offset[j] + sum_{k < n_terms[j]} s[j][k] sin(w[j][k] t) + c[j][k] cos(w[j][k] t)
+ * The paper's trajectory is one sine term per component; an excitation trajectory (Fourier
+ * series) one term per harmonic. 0 <= n_terms[j] <= PRM_TRAJ_MAX_TERMS, else PRM_ERR_DOMAIN. */
 typedef struct {
-    prm_real offset[3], amplitude[3], omega[3];
+    prm_real offset[3];
+    int n_terms[3];
+    prm_real s[3][PRM_TRAJ_MAX_TERMS], c[3][PRM_TRAJ_MAX_TERMS], w[3][PRM_TRAJ_MAX_TERMS];
 } prm_trajectory;
 
 typedef struct {
@@ -98,8 +105,9 @@ int prm_controller_step(const prm_model *model, const prm_controller_params *par
                         const prm_real X_d[3], const prm_real Xdot_d[3], const prm_real Xddot_d[3],
                         prm_real tau_a[4], prm_controller_signals *signals /* may be NULL */);
 
-/* X_d, Xdot_d, Xddot_d at time t: PRM_ERR_NULL, PRM_ERR_NONFINITE (traj or t), or
- * PRM_ERR_NONFINITE_OUTPUT (overflow, e.g. omega = 1e200). */
+/* X_d, Xdot_d, Xddot_d at time t: PRM_ERR_NULL, PRM_ERR_NONFINITE (traj or t),
+ * PRM_ERR_DOMAIN (n_terms out of range) or PRM_ERR_NONFINITE_OUTPUT (overflow, e.g.
+ * w = 1e200). */
 int prm_trajectory_eval(const prm_trajectory *traj, prm_real t, prm_real X_d[3],
                         prm_real Xdot_d[3], prm_real Xddot_d[3]);
 
