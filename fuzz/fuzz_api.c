@@ -412,6 +412,7 @@ static void default_params(prm_controller_params *p)
     p->delta = 0.5;
     p->s_min = 1e-9;
     p->dt = 1e-4;
+    p->parameters = chance(0.5) ? PRM_PARAMS_STANDARD : PRM_PARAMS_BASE;
     p->variant = below(3);
     p->epsddot = below(2);
 }
@@ -428,7 +429,11 @@ static void random_params(prm_controller_params *p)
     case 4: p->rho = (prm_real)any_value(); break;
     case 5: p->delta = (prm_real)any_value(); break;
     case 6: p->dt = (prm_real)any_value(); p->s_min = (prm_real)any_value(); break;
-    default: p->variant = below(7) - 2; p->epsddot = below(5) - 2; break;
+    default:
+        p->variant = below(7) - 2;
+        p->epsddot = below(5) - 2;
+        if (chance(0.3)) p->parameters = below(5) - 2;
+        break;
     }
 }
 

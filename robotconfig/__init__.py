@@ -25,10 +25,12 @@ BODY_NAMES = (
 )
 PARAMS_PER_BODY = ("m", "Ixx", "Iyy", "Izz")
 N_THETA = len(BODY_NAMES) * len(PARAMS_PER_BODY)
+N_BASE = 18  # identifiable combinations (codegen/base_parameters.py; checked by the tests)
 THETA_NAMES = tuple(f"{p}_{b}" for b in BODY_NAMES for p in PARAMS_PER_BODY)
 
 VARIANTS = ("smc", "high_gain", "high_frequency")
 EPSDDOT_MODES = ("backward_difference", "zero")
+PARAMETER_SETS = ("standard", "base")
 
 
 class ConfigError(ValueError):
@@ -73,6 +75,7 @@ class ControllerGains:
     Gamma: tuple[float, ...]  # 36 values, parameter order of THETA_NAMES
     epsddot: str
     smc_s_min: float
+    parameters: str = "standard"  # adapt the 36 standard or the 18 base parameters
 
 
 @dataclass(frozen=True)
@@ -325,7 +328,7 @@ def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
     if limits.cond_max <= 1:
         raise r.fail("limits.cond_max", limits.cond_max, "must be greater than 1")
 
-    gamma = r.vector("controller.Gamma", (4, N_THETA), nonnegative=True)
+    gamma = r.vector("controller.Gamma", (4, N_BASE, N_THETA), nonnegative=True)
     if len(gamma) == 4:
         gamma = gamma * len(BODY_NAMES)
     controller = ControllerGains(
@@ -339,7 +342,12 @@ def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
         Gamma=gamma,
         epsddot=r.choice("controller.epsddot", EPSDDOT_MODES),
         smc_s_min=r.number("controller.smc_s_min", positive=True),
+        parameters=(r.choice("controller.parameters", PARAMETER_SETS)
+                    if "parameters" in r.raw("controller") else "standard"),
     )
+    if len(controller.Gamma) == N_BASE and controller.parameters != "base":
+        raise r.fail("controller.Gamma", list(gamma), f"{N_BASE} values are for "
+                     "controller.parameters = 'base'; give 4 or 36")
     simulation = Simulation(
         duration=r.number("simulation.duration", positive=True),
         period=r.number("simulation.period", positive=True),
@@ -387,7 +395,8 @@ def load_dict(path: str | Path | None = None) -> dict[str, Any]:
 
 __all__ = [
     "BODY_NAMES", "PARAMS_PER_BODY", "N_THETA", "THETA_NAMES", "VARIANTS", "EPSDDOT_MODES",
-    "ConfigError", "Body", "Geometry", "Limits", "ControllerGains", "Simulation", "Trajectory",
+    "N_BASE", "PARAMETER_SETS", "ConfigError", "Body", "Geometry", "Limits", "ControllerGains",
+    "Simulation", "Trajectory",
     "RobotConfig", "DEFAULT_CONFIG", "from_dict", "load", "load_dict", "load_trajectory",
     "trajectory_from_dict", "MAX_TRAJECTORY_TERMS",
 ]

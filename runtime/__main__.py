@@ -152,6 +152,14 @@ def cmd_identify(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_adaptation(args: argparse.Namespace) -> int:
+    from .model import Model
+    from .report import compare_adaptation
+
+    print(compare_adaptation(Model(args.config), trajectory=args.trajectory, noise=args.noise))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m runtime")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -173,6 +181,12 @@ def main(argv: list[str] | None = None) -> int:
     sim.add_argument("--controller", choices=(*VARIANTS, "all"), default="all")
     add("figures", cmd_figures, "draw the paper's Figures 9-18 (runs what is missing)")
     add("demo", cmd_demo, "model, all three controllers, noise study, summary and figures")
+    adapt = sub.add_parser("adaptation", help="36 standard vs 18 base adapted parameters")
+    adapt.add_argument("--config", type=Path, default=None, help="robot configuration TOML")
+    adapt.add_argument("--trajectory", type=Path, default=None,
+                       help="a trajectory file (default: the configured trajectory)")
+    adapt.add_argument("--noise", type=float, default=None, help="disturbance amplitude")
+    adapt.set_defaults(func=cmd_adaptation)
     ident = sub.add_parser("identify", help="least-squares base parameters from a logged run")
     ident.add_argument("log", type=Path, help=".npz or .csv with X, Xdot, [Xddot,] F_X or tau_a")
     ident.add_argument("--config", type=Path, default=None, help="robot configuration TOML")

@@ -116,3 +116,41 @@ def check_claims(results: dict[str, SimulationResult],
 
 
 __all__ = ["metrics", "format_table", "write_csv", "check_claims", "LABELS"]
+
+
+def compare_adaptation(model, variants=("smc", "high_gain", "high_frequency"),
+                       trajectory=None, noise=None, n_states: int = 60) -> str:
+    """The 36-parameter law against the 18-base-parameter law: tracking and convergence.
+
+    Convergence is measured on what is identifiable: |Y_b (beta_hat - beta)| over |Y_b beta|
+    with Y_b stacked at random workspace states, and the median relative error of beta_hat.
+    """
+    import time
+
+    from .identification import base_parameters, base_regressor
+    from .simulation import simulate
+
+    rng = np.random.default_rng(0)
+    X = np.column_stack([rng.uniform(0.65, 0.85, n_states),
+                         rng.uniform(-0.25, 0.25, (n_states, 2))])
+    Yb = base_regressor(model, X, *(rng.normal(size=(n_states, 3)) for _ in range(3)))
+    Yb = Yb.reshape(-1, Yb.shape[-1])
+    beta = base_parameters(model.theta)
+    lines = [f"{'controller':<20}{'law':<10}{'RMS e_z last 4 s':>18}{'RMS e_alpha':>13}"
+             f"{'ident. error':>16}{'median |beta err|':>19}{'run (s)':>9}",
+             f"{'':<20}{'':<10}{'(mm)':>18}{'(mrad)':>13}{'start -> end':>16}"
+             f"{'(relative)':>19}"]
+    for v in variants:
+        for law in ("standard", "base"):
+            start = time.perf_counter()
+            r = simulate(model, variant=v, parameters=law, trajectory=trajectory, noise=noise)
+            elapsed = time.perf_counter() - start
+            last = r.t >= r.t[-1] - LAST_WINDOW
+            rms = np.sqrt(np.mean(r.e[last] ** 2, axis=0)) * 1e3
+            err = [np.linalg.norm(Yb @ (b - beta)) / np.linalg.norm(Yb @ beta)
+                   for b in (r.beta_hat[0], r.beta_hat[-1])]
+            rel = np.median(np.abs(r.beta_hat[-1] - beta) / np.abs(beta))
+            lines.append(f"{r.label:<20}{law:<10}{rms[0]:>18.4g}{rms[1]:>13.4g}"
+                         f"{err[0]:>8.3f} -> {err[1]:.4f}{rel:>15.3f}{elapsed:>9.3f}"
+                         + ("" if r.ok else f"  {r.reason}"))
+    return "\n".join(lines)

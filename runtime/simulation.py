@@ -15,12 +15,14 @@ from typing import Any
 import numpy as np
 
 import robotconfig
-from robotconfig import N_THETA, VARIANTS, RobotConfig
+from robotconfig import N_BASE, N_THETA, VARIANTS, RobotConfig
 
 from ._lib import ffi, lib
+from .identification import base_parameter_map, base_parameters
 from .model import STATUS, Model, ModelError, _array, _nonfinite, _short
 
 _F64 = np.dtype(np.float64)
+PARAMETER_SETS = robotconfig.PARAMETER_SETS  # order of prm_controller_params.parameters
 _S3 = (3,)
 STATUS_SATURATED = 9
 STATUS_DOMAIN = 7
@@ -99,7 +101,7 @@ def controller_params(cfg: RobotConfig, variant: str | None = None, **overrides:
     values = {"P": c.P, "Q": c.Q, "K": c.K, "Lambda": c.Lambda, "rho": c.rho,
               "delta": c.delta, "s_min": c.smc_s_min, "Gamma": c.Gamma,
               "dt": cfg.simulation.period, "variant": variant or c.variant,
-              "epsddot": c.epsddot}
+              "epsddot": c.epsddot, "parameters": c.parameters}
     unknown = set(overrides) - set(values)
     if unknown:
         raise _fail(f"unknown controller setting(s): {sorted(unknown)}; known: "
@@ -112,12 +114,26 @@ def controller_params(cfg: RobotConfig, variant: str | None = None, **overrides:
             "backward_difference", "zero"):
         raise _fail(f"epsddot: expected backward_difference or zero, "
                     f"got {values['epsddot']!r}")
+    if values["parameters"] not in PARAMETER_SETS:
+        raise _fail(f"parameters: expected one of {', '.join(PARAMETER_SETS)}, "
+                    f"got {values['parameters']!r}")
     p = ffi.new("prm_controller_params *")
     for name, positive in (("P", False), ("Q", False), ("K", True), ("Lambda", True)):
         setattr(p, name, list(_vector(name, values[name], (3,), positive=positive,
                                       nonnegative=not positive)))
-    gamma = _vector("Gamma", values["Gamma"], (4, N_THETA), nonnegative=True)
-    p.Gamma = list(np.tile(gamma, N_THETA // 4) if gamma.size == 4 else gamma)
+    gamma = _vector("Gamma", values["Gamma"], (4, N_BASE, N_THETA), nonnegative=True)
+    if gamma.size == 4:
+        gamma = np.tile(gamma, N_THETA // 4)
+    if values["parameters"] == "base":
+        # Base mode: Gamma of each base parameter, by default that of the standard parameter
+        # that defines it (beta_i = theta_{independent_i} + regrouped ones).
+        if gamma.size == N_THETA:
+            gamma = gamma[list(base_parameter_map().independent)]
+        gamma = np.concatenate([gamma, np.zeros(N_THETA - N_BASE)])
+    elif gamma.size != N_THETA:
+        raise _fail(f"Gamma: {N_BASE} values are for parameters = 'base'; expected 4 or "
+                    f"{N_THETA}, got {gamma.size}")
+    p.Gamma = list(gamma)
     for name, kw in (("rho", "nonnegative"), ("delta", "nonnegative"), ("s_min", "positive"),
                      ("dt", "positive")):
         setattr(p, name, _real(name, values[name], **{kw: True}))
@@ -126,6 +142,7 @@ def controller_params(cfg: RobotConfig, variant: str | None = None, **overrides:
                     f"{values['delta']!r} (PRM_ERR_DOMAIN)")
     p.variant = VARIANTS.index(values["variant"])
     p.epsddot = 0 if values["epsddot"] == "backward_difference" else 1
+    p.parameters = PARAMETER_SETS.index(values["parameters"])
     return p
 
 
@@ -156,6 +173,9 @@ class Controller:
                else _single(theta_hat0, "theta_hat0", N_THETA))
         if not np.all(np.isfinite(th0)):
             raise ModelError(_nonfinite({"theta_hat0": th0}), 2)
+        self.base = self.params.parameters == PARAMETER_SETS.index("base")
+        if self.base:  # estimate beta = P theta, held in the first N_BASE entries
+            th0 = np.concatenate([base_parameters(th0), np.zeros(N_THETA - N_BASE)])
         status = lib.prm_controller_init(self.params, ffi.from_buffer("double[]", th0),
                                          self.state)
         if status:
@@ -266,6 +286,13 @@ class SimulationResult:
     settings: dict[str, Any] = field(default_factory=dict)
     stop_tau_a: np.ndarray = field(default_factory=lambda: np.zeros(4))
     detail: str = ""
+    parameters: str = "standard"  # what adapted: the 36 standard or the 18 base parameters
+
+    @property
+    def beta_hat(self) -> np.ndarray:
+        """Estimates of the base parameters (n, 18): adapted directly, or P theta_hat."""
+        th = self.series["theta_hat"]
+        return th[:, :N_BASE] if self.parameters == "base" else base_parameters(th)
 
     def __getattr__(self, name: str) -> np.ndarray:
         series = self.__dict__.get("series", {})
@@ -309,7 +336,8 @@ class SimulationResult:
             variant=self.variant, period=self.period, noise=self.noise, seed=self.seed,
             theta=self.theta, status=self.status, stop_step=self.stop_step,
             stop_time=self.stop_time, stop_X=self.stop_X, stop_Xdot=self.stop_Xdot,
-            stop_tau_a=self.stop_tau_a, detail=self.detail).items()}
+            stop_tau_a=self.stop_tau_a, detail=self.detail,
+            parameters=self.parameters).items()}
         np.savez_compressed(path, **meta, **self.series)
 
     @classmethod
@@ -362,6 +390,10 @@ class SimulationResult:
         if len(set(n.values())) > 1:
             raise ModelError(f"{where}: the series have different lengths: {n}")
         detail = str(get("detail", (), "U")) if "detail" in d else ""
+        parameters = str(get("parameters", (), "U")) if "parameters" in d else "standard"
+        if parameters not in PARAMETER_SETS:
+            raise ModelError(f"{where}: entry 'parameters' = {parameters!r}: expected one of "
+                             f"{', '.join(PARAMETER_SETS)}")
         stop_tau = get("stop_tau_a", (4,)).astype(float) if "stop_tau_a" in d else np.zeros(4)
         return cls(variant=variant, period=number("period"), noise=number("noise"),
                    seed=number("seed", integer=True), theta=get("theta", (N_THETA,)),
@@ -370,7 +402,7 @@ class SimulationResult:
                    stop_time=number("stop_time", finite=False),
                    stop_X=get("stop_X", (3,)).astype(float),
                    stop_Xdot=get("stop_Xdot", (3,)).astype(float),
-                   stop_tau_a=stop_tau, detail=detail)
+                   stop_tau_a=stop_tau, detail=detail, parameters=parameters)
 
 
 def _stop_detail(model: Model, status: int, result: Any, force_max: float, traj: Any,
@@ -559,4 +591,5 @@ def simulate(model: Model | RobotConfig | str | Path | None = None, *,
         stop_X=np.array(ffi.unpack(result.X, 3)), stop_Xdot=np.array(ffi.unpack(result.Xdot, 3)),
         settings=dict(duration=duration, log_every=log_every, force_max=force_max,
                       **controller_overrides),
-        stop_tau_a=np.array(ffi.unpack(result.tau_a, 4)), detail=detail)
+        stop_tau_a=np.array(ffi.unpack(result.tau_a, 4)), detail=detail,
+        parameters=PARAMETER_SETS[controller.params.parameters])

@@ -36,8 +36,10 @@ def test_random_generator_is_splitmix64():
     assert state_c[0] == state_py
 
 
-def reference_loop(sym, cfg, variant, n_steps, noise, seed):
-    """MODEL.md section 6 written out in numpy, plant and kernels from the CasADi Functions."""
+def reference_loop(sym, cfg, variant, n_steps, noise, seed, parameters="standard"):
+    """MODEL.md section 6 written out in numpy, plant and kernels from the CasADi Functions.
+
+    parameters="base" adapts beta = P theta with Y_b (the generated base parameters)."""
     c = cfg.controller
     dt = cfg.simulation.period
     P, Q, K, Lam = (np.array(v) for v in (c.P, c.Q, c.K, c.Lambda))
@@ -48,6 +50,13 @@ def reference_loop(sym, cfg, variant, n_steps, noise, seed):
     theta = cfg.theta()
     Y_f, tau_f, J_f, fd_f = (sym[n] for n in ("regressor", "actuator_forces", "jacobian",
                                               "forward_dynamics"))
+    if parameters == "base":
+        from codegen import base_parameters as bp
+
+        base = bp.compute(sym["regressor"])
+        bp.add_functions(sym, base)
+        Y_f = sym["base_regressor"]
+        Gamma = Gamma[list(base.independent)]
 
     def accel(X, V, tau, tau_d):
         F = np.array(J_f(X)).T @ tau - tau_d
@@ -56,6 +65,8 @@ def reference_loop(sym, cfg, variant, n_steps, noise, seed):
     X = off + np.array(cfg.simulation.initial_offset)
     V = np.zeros(3)
     th_hat = cfg.simulation.theta_hat_scale * theta
+    if parameters == "base":
+        th_hat = base.P @ th_hat
     int_eps = np.zeros(3)
     V_prev = None
     rng = seed
@@ -115,6 +126,19 @@ def test_c_loop_equals_numpy_reference(sym, cfg, model, variant):
     assert np.max(np.abs(r.theta_hat - th_ref)) <= 1e-9 * np.max(np.abs(th_ref))
 
 
+def test_c_loop_with_base_parameters_equals_numpy_reference(sym, cfg, model):
+    n = int(round(0.2 / cfg.simulation.period))
+    X_ref, u_ref, beta_ref = reference_loop(sym, cfg, "high_frequency", n, noise=5.0,
+                                            seed=cfg.simulation.seed, parameters="base")
+    r = simulate(model, variant="high_frequency", duration=0.2, noise=5.0, log_every=1,
+                 parameters="base")
+    assert r.ok and r.parameters == "base"
+    assert np.max(np.abs(r.X - X_ref)) <= 1e-9
+    assert np.max(np.abs(r.u - u_ref)) <= 1e-9 * max(1.0, np.max(np.abs(u_ref)))
+    assert np.max(np.abs(r.beta_hat - beta_ref)) <= 1e-9 * np.max(np.abs(beta_ref))
+    np.testing.assert_array_equal(r.theta_hat[:, 18:], 0.0)  # unused in base mode
+
+
 def test_high_frequency_with_zero_delta_is_smc(model):
     rng = np.random.default_rng(8)
     smc = Controller(model, "smc")
@@ -140,16 +164,30 @@ def test_default_scenario_converges(model, variant):
     assert np.all(last < initial / 10), (last, initial)
 
 
-def test_adaptation_identifies_the_base_combinations(model, theta):
-    """No disturbance, persistently exciting trajectory: Y_stack (theta_hat - theta) shrinks."""
+@pytest.mark.parametrize("parameters", ["standard", "base"])
+def test_adaptation_identifies_the_base_combinations(model, theta, parameters):
+    """No disturbance, persistently exciting trajectory: Y_stack (theta_hat - theta) shrinks;
+    with the base-parameter law, Y_b,stack (beta_hat - beta), the same quantity."""
+    from runtime.identification import base_parameters, base_regressor
+
     rng = np.random.default_rng(0)
     X = random_poses(rng, 60)
-    Y_stack = model.regressor(X, *(rng.normal(size=(60, 3)) for _ in range(3))).reshape(-1, 36)
-    r = simulate(model, variant="high_frequency", noise=0.0,
+    args = [rng.normal(size=(60, 3)) for _ in range(3)]
+    Y_stack = model.regressor(X, *args).reshape(-1, 36)
+    Yb_stack = base_regressor(model, X, *args).reshape(-1, 18)
+    r = simulate(model, variant="high_frequency", noise=0.0, parameters=parameters,
                  trajectory=dict(amplitude=[0.05, 0.2, 0.2], omega=[2.1, 3.3, 4.7]))
     assert r.ok, r.reason
-    before = np.linalg.norm(Y_stack @ (r.theta_hat[0] - theta))
-    after = np.linalg.norm(Y_stack @ (r.theta_hat[-1] - theta))
+    beta = base_parameters(theta)
+    if parameters == "standard":
+        before = np.linalg.norm(Y_stack @ (r.theta_hat[0] - theta))
+        after = np.linalg.norm(Y_stack @ (r.theta_hat[-1] - theta))
+        # The same identifiable error seen through the base parameters.
+        np.testing.assert_allclose(np.linalg.norm(Yb_stack @ (r.beta_hat[-1] - beta)), after,
+                                   rtol=1e-9)
+    else:
+        before = np.linalg.norm(Yb_stack @ (r.beta_hat[0] - beta))
+        after = np.linalg.norm(Yb_stack @ (r.beta_hat[-1] - beta))
     assert after < before / 10, (before, after)
 
 

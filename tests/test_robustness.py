@@ -617,7 +617,7 @@ def test_the_command_line_prints_the_reason_and_exits_non_zero(tmp_path):
     (dict(variant="pid"), "variant: expected one of"),
     (dict(rho=-1.0), "rho: must not be negative"),
     (dict(K=[600.0, 0.0, 300.0]), r"K: element 1 \(0.0\) must be positive"),
-    (dict(Gamma=[1.0, 2.0]), "Gamma: expected 4 or 36 real numbers"),
+    (dict(Gamma=[1.0, 2.0]), "Gamma: expected 4 or 18 or 36 real numbers"),
     (dict(s_min=0.0), "s_min: must be a positive"),
     (dict(variant="high_gain", delta=0.0), "PRM_ERR_DOMAIN"),
     (dict(kappa=1.0), r"unknown controller setting\(s\): \['kappa'\]"),

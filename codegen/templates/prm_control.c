@@ -34,6 +34,9 @@ static int check_params(const prm_controller_params *p)
     if (p->epsddot != PRM_EPSDDOT_BACKWARD && p->epsddot != PRM_EPSDDOT_ZERO) {
         return PRM_ERR_DOMAIN;
     }
+    if (p->parameters != PRM_PARAMS_STANDARD && p->parameters != PRM_PARAMS_BASE) {
+        return PRM_ERR_DOMAIN;
+    }
     for (i = 0; i < N_TH; ++i) {
         if (p->Gamma[i] < 0) return PRM_ERR_DOMAIN;
     }
@@ -87,6 +90,8 @@ static prm_real control_law(const prm_controller_params *p, const prm_controller
     prm_real e[3], edot[3], eddot[3], eps[3], epsdot[3], epsddot[3], e_star[3], edot_star[3];
     prm_real Xdot_r[3], Xddot_r[3], S[3], u[3], Y[3 * N_TH], cond[1];
     prm_real norm_S, gain;
+    /* Standard parameters theta, or the base parameters beta (Y_b is 3 x PRM_N_BASE). */
+    const int n = p->parameters == PRM_PARAMS_BASE ? PRM_N_BASE : N_TH;
     int i, j;
     for (i = 0; i < 3; ++i) {
         e[i] = X_d[i] - X[i];
@@ -107,7 +112,11 @@ static prm_real control_law(const prm_controller_params *p, const prm_controller
                      + p->Lambda[i] * edot_star[i];
         S[i] = Xdot_r[i] - Xdot[i];
     }
-    prm_k_regressor(X, Xdot, Xdot_r, Xddot_r, Y);
+    if (n == N_TH) {
+        prm_k_regressor(X, Xdot, Xdot_r, Xddot_r, Y);
+    } else {
+        prm_k_base_regressor(X, Xdot, Xdot_r, Xddot_r, Y);
+    }
     norm_S = PRM_SQRT(S[0] * S[0] + S[1] * S[1] + S[2] * S[2]);
     switch (p->variant) {
     case PRM_HIGH_GAIN:
@@ -124,13 +133,13 @@ static prm_real control_law(const prm_controller_params *p, const prm_controller
     }
     for (i = 0; i < 3; ++i) {
         prm_real y_theta = PRM_LIT(0.0);
-        for (j = 0; j < N_TH; ++j) y_theta += Y[N_TH * i + j] * st->theta_hat[j];
+        for (j = 0; j < n; ++j) y_theta += Y[n * i + j] * st->theta_hat[j];
         u[i] = y_theta + p->K[i] * S[i] + gain * S[i];
     }
     prm_k_actuator_forces(X, u, tau_a, cond);
     /* Forward Euler for the integral and the adaptive law theta_hat_dot = Gamma Y^T S. */
     for (j = 0; j < N_TH; ++j) {
-        prm_real ys = Y[j] * S[0] + Y[N_TH + j] * S[1] + Y[2 * N_TH + j] * S[2];
+        prm_real ys = j < n ? Y[j] * S[0] + Y[n + j] * S[1] + Y[2 * n + j] * S[2] : 0;
         next->theta_hat[j] = st->theta_hat[j] + p->dt * p->Gamma[j] * ys;
     }
     for (i = 0; i < 3; ++i) {

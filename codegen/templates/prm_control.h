@@ -30,6 +30,7 @@ extern "C" {
 
 enum { PRM_SMC = 0, PRM_HIGH_GAIN = 1, PRM_HIGH_FREQUENCY = 2 };
 enum { PRM_EPSDDOT_BACKWARD = 0, PRM_EPSDDOT_ZERO = 1 };
+enum { PRM_PARAMS_STANDARD = 0, PRM_PARAMS_BASE = 1 };
 
 typedef struct {
     prm_real P[3], Q[3], K[3], Lambda[3];  /* diagonal gains */
@@ -38,6 +39,11 @@ typedef struct {
     prm_real dt;                           /* control period (s) */
     int variant;                           /* PRM_SMC, PRM_HIGH_GAIN, PRM_HIGH_FREQUENCY */
     int epsddot;                           /* PRM_EPSDDOT_BACKWARD or PRM_EPSDDOT_ZERO */
+    int parameters;                        /* PRM_PARAMS_STANDARD (theta, 36) or
+                                              PRM_PARAMS_BASE (beta, PRM_N_BASE; prm_base.h):
+                                              then u = Y_b beta_hat + ..., beta_hat_dot =
+                                              Gamma Y_b^T S on the first PRM_N_BASE entries
+                                              of theta_hat and Gamma */
 } prm_controller_params;
 
 /* The controller's own state, owned by the caller. */
