@@ -25,7 +25,7 @@ TEMPLATE_FILES = ("prm_real.h", "prm.h", "prm.c", "prm_control.h", "prm_control.
 KERNELS = (
     "inverse_kinematics", "jacobian", "jacobian_dot_times_xdot", "pose_from_rotation",
     "mass_matrix", "coriolis", "gravity", "bias", "forward_dynamics", "regressor",
-    "actuator_forces", "base_regressor", "base_parameters",
+    "actuator_forces", "base_regressor", "base_parameters", "plant_acceleration",
 )
 
 

@@ -259,6 +259,14 @@ def _add_functions(m: SymbolicModel, *, V: ca.SX, T: ca.SX) -> None:
     fn("bias", [X, Xdot, theta, wrench], ["X", "Xdot", "theta", "wrench"], [h], ["h"])
     fn("forward_dynamics", [X, Xdot, F_X, theta, wrench],
        ["X", "Xdot", "F_X", "theta", "wrench"], [Xddot], ["Xddot"])
+    # The simulated plant in one kernel: actuator forces held, F_X = J0^T tau_a - tau_d, so
+    # that CSE shares the kinematics of J0 with those of M and h.
+    tau_a = ca.SX.sym("tau_a", N_Q)
+    tau_d = ca.SX.sym("tau_d", N_X)
+    h0 = ca.substitute(h, wrench, ca.DM.zeros(6))
+    fn("plant_acceleration", [X, Xdot, tau_a, tau_d, theta],
+       ["X", "Xdot", "tau_a", "tau_d", "theta"], [Minv @ (m.J0.T @ tau_a - tau_d - h0)],
+       ["Xddot"])
     fn("regressor", [X, Xdot, Xdot_r, Xddot_r], ["X", "Xdot", "Xdot_r", "Xddot_r"], [Y], ["Y"])
     fn("actuator_forces", [X, F_X], ["X", "F_X"], [tau, cond], ["tau_a", "cond"])
     fn("pose_from_rotation", [Rm, z], ["R", "z"], [pose], ["X"])

@@ -20,6 +20,7 @@
 #define PRM_K_ACTUATOR_FORCES_OPS 365
 #define PRM_K_BASE_REGRESSOR_OPS 2920
 #define PRM_K_BASE_PARAMETERS_OPS 18
+#define PRM_K_PLANT_ACCELERATION_OPS 3240
 
 /* inverse_kinematics: X[3] (3) -> q[4] (4), s[12] (4x3 row-major)
  * ops: 60 (add 18, mul 23, div 10, sqrt 4, trig 5); temporaries: 18 */
@@ -72,5 +73,9 @@ void prm_k_base_regressor(const prm_real *restrict X, const prm_real *restrict X
 /* base_parameters: theta[36] (36) -> beta[18] (18)
  * ops: 18 (add 18); temporaries: 5 */
 void prm_k_base_parameters(const prm_real *restrict theta, prm_real *restrict beta);
+
+/* plant_acceleration: X[3] (3), Xdot[3] (3), tau_a[4] (4), tau_d[3] (3), theta[36] (36) -> Xddot[3] (3)
+ * ops: 3240 (add 1277, mul 1795, div 159, sqrt 4, trig 5); temporaries: 400 */
+void prm_k_plant_acceleration(const prm_real *restrict X, const prm_real *restrict Xdot, const prm_real *restrict tau_a, const prm_real *restrict tau_d, const prm_real *restrict theta, prm_real *restrict Xddot);
 
 #endif /* PRM_KERNELS_H */

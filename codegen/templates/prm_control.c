@@ -276,19 +276,11 @@ double prm_random_uniform(unsigned long long *state)
     return (double)(z >> 11) * (1.0 / 9007199254740992.0);
 }
 
-/* Plant acceleration with the actuator forces held: F_X = J0(X)^T tau_a - tau_d. */
+/* Plant acceleration with the actuator forces held: F_X = J0(X)^T tau_a - tau_d (one kernel). */
 static void plant(const prm_real *theta, const prm_real X[3], const prm_real Xdot[3],
                   const prm_real tau_a[4], const prm_real tau_d[3], prm_real Xddot[3])
 {
-    static const prm_real no_wrench[6] = {0, 0, 0, 0, 0, 0};
-    prm_real J0[12], F[3];
-    int i;
-    prm_k_jacobian(X, J0);
-    for (i = 0; i < 3; ++i) {
-        F[i] = J0[i] * tau_a[0] + J0[3 + i] * tau_a[1] + J0[6 + i] * tau_a[2]
-               + J0[9 + i] * tau_a[3] - tau_d[i];
-    }
-    prm_k_forward_dynamics(X, Xdot, F, theta, no_wrench, Xddot);
+    prm_k_plant_acceleration(X, Xdot, tau_a, tau_d, theta, Xddot);
 }
 
 static void rk4(const prm_real *theta, prm_real X[3], prm_real Xdot[3], const prm_real tau_a[4],
