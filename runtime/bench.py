@@ -292,19 +292,13 @@ static prm_real theta_hat0[PRM_N_THETA];
 static prm_controller_state cstate;
 static long failures;
 
-/* One RK4 step of the plant as in prm_control.c: four dependent stages, each
- * prm_k_jacobian + prm_k_forward_dynamics (a copy: the original is static). */
+/* One RK4 step of the plant as in prm_control.c: four dependent stages, each one
+ * prm_k_plant_acceleration (a copy: the original is static). */
 static void plant(const prm_real Xs[3], const prm_real Vs[3], const prm_real tau_a[4],
                   prm_real A[3])
 {
-    prm_real J0[12], F[3];
-    int i;
-    prm_k_jacobian(Xs, J0);
-    for (i = 0; i < 3; ++i) {
-        F[i] = J0[i] * tau_a[0] + J0[3 + i] * tau_a[1] + J0[6 + i] * tau_a[2]
-               + J0[9 + i] * tau_a[3];
-    }
-    prm_k_forward_dynamics(Xs, Vs, F, theta, wrench, A);
+    static const prm_real no_disturbance[3] = {0.0, 0.0, 0.0};
+    prm_k_plant_acceleration(Xs, Vs, tau_a, no_disturbance, theta, A);
 }
 
 /* RK4 step from row j's X, Xdot with tau_a held (as rk4() in prm_control.c). */
@@ -910,11 +904,11 @@ def table2(s: Settings, c_res: dict, loop: dict) -> list[str]:
 def table3(c: dict, loop: dict) -> list[str]:
     n_full = loop["n_full"]
     log_every = max(1, round(1e-3 / loop["period"]))
-    calls = [("jacobian", 4.0, "RK4 stages (F_X = J0^T tau_a)"),
-             ("forward_dynamics", 4.0, "RK4 stages"),
-             ("regressor", 1.0, "controller"),
+    # The plant's RK4 stages call prm_k_plant_acceleration (J0^T tau_a and the forward
+    # dynamics in one kernel); its cost is the measured RK4 step below, not in this sum.
+    calls = [("regressor", 1.0, "controller"),
              ("actuator_forces", 1.0, "controller"),
-             ("inverse_kinematics", 1.0 + 1.0 / log_every, "stroke check; log q_d"),
+             ("inverse_kinematics", 2.0, "stroke checks of X and X_d"),
              ("mass_matrix", 1.0 / log_every, "log: ideal forces"),
              ("bias", 1.0 / log_every, "log: ideal forces"),
              ("actuator_forces", 1.0 / log_every, "log: ideal forces")]
@@ -925,11 +919,12 @@ def table3(c: dict, loop: dict) -> list[str]:
         size = c.get(f"size_{name}")
         rows.append([name, f"{count:g}", why, f"{size / 1024:.1f}" if size else "",
                      f"{c[name]:.0f}", f"{ns:.0f}"])
-    rows.append(["sum of the kernel calls (isolated kernel loops)", "", "", "", "",
-                 f"{total:.0f}"])
     rk4, step, period = c["rk4_step"], c["controller_step"], c["period"]
-    rows.append(["RK4 step alone, measured (4 dependent stages)", "1", "", "", f"{rk4:.0f}",
-                 f"{rk4:.0f}"])
+    rows.append(["RK4 step alone, measured (4 stages of plant_acceleration)", "1", "plant",
+                 f"{c['size_plant_acceleration'] / 1024:.1f}"
+                 if c.get("size_plant_acceleration") else "", f"{rk4:.0f}", f"{rk4:.0f}"])
+    total += rk4
+    rows.append(["sum of the above (isolated loops)", "", "", "", "", f"{total:.0f}"])
     rows.append(["prm_controller_step alone, measured", "1", "", "", f"{step:.0f}",
                  f"{step:.0f}"])
     rows.append(["controller step then RK4 step, interleaved, measured", "1", "", "",
