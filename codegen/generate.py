@@ -56,7 +56,8 @@ def config_header(cfg: RobotConfig, base: base_parameters.BaseParameters) -> str
         + "/* Base parameters beta = P theta (prm_k_base_parameters), Y theta = Y_b beta:\n"
         + "".join(f" *   beta[{i}] = {n}\n" for i, n in enumerate(base.names()))
         + " */\n\n"
-        + "/* Geometry compiled into the kernels (m, m/s^2). */\n"
+        + "/* Geometry and gravity as compiled into the kernels (m, m/s^2), for reference:\n"
+        + " * changing them here changes nothing; regenerate with another configuration. */\n"
         + f"#define PRM_R_A {g.r_a!r}\n#define PRM_R_B {g.r_b!r}\n"
         + f"#define PRM_E1 {g.e1!r}\n#define PRM_E2 {g.e2!r}\n"
         + f"#define PRM_GRAVITY_INIT {_c_list(g.gravity)}\n\n"

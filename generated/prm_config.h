@@ -31,7 +31,8 @@
  *   beta[17] = m_upper_4
  */
 
-/* Geometry compiled into the kernels (m, m/s^2). */
+/* Geometry and gravity as compiled into the kernels (m, m/s^2), for reference:
+ * changing them here changes nothing; regenerate with another configuration. */
 #define PRM_R_A 0.2
 #define PRM_R_B 0.339
 #define PRM_E1 0.23

@@ -17,8 +17,6 @@ from typing import Any
 
 import numpy as np
 
-from robotconfig import THETA_NAMES
-
 from .simulation import SimulationResult
 
 DPI = 110
@@ -179,13 +177,17 @@ def _estimate_figure(plt: Any, results: dict[str, SimulationResult], path: Path,
                              sharex=True, squeeze=False, layout="constrained")
     axes = axes[:, 0]
     for k, p in enumerate(params):
-        idx = THETA_NAMES.index(p)
-        true = None
+        drawn = {}  # label -> true value: the standard parameter, or a base combination
         for i, (_, r) in enumerate(results.items()):
-            axes[k].plot(r.t, r.theta_hat[:, idx], color=_color(r, i), lw=1.0, label=_label(r))
-            true = float(r.theta[idx])
-        if true is not None:
-            axes[k].axhline(true, color="k", ls="--", lw=1.0, label=f"true {p} = {true:.4g}")
+            try:
+                label, series, true = r.estimate(p)
+            except KeyError:  # regrouped away under the base-parameter law
+                continue
+            axes[k].plot(r.t, series, color=_color(r, i), lw=1.0, label=_label(r))
+            drawn[label] = true
+        for label, true in drawn.items():
+            axes[k].axhline(true, color="k", ls="--", lw=1.0,
+                            label=f"true {label[:40]} = {true:.4g}")
         axes[k].set_ylabel(f"{p} ({unit})")
         axes[k].grid(True, alpha=0.3)
         axes[k].legend(fontsize=8, loc="best")

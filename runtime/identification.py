@@ -122,13 +122,19 @@ def load_log(model: Model, path: str | Path) -> tuple[dict[str, np.ndarray], lis
     """X, Xdot, Xddot, F_X (n, 3) from a .npz or .csv log, and notes on what was derived."""
     path = Path(path)
     notes: list[str] = []
-    if path.suffix == ".npz":
-        with np.load(path) as d:
-            data = {k: np.asarray(d[k], float) for k in d.files
-                    if k in ("t", "X", "Xdot", "Xddot", "F_X", "tau_a")}
-    elif path.suffix == ".csv":
-        with open(path, newline="") as f:
-            rows = list(csv.DictReader(f))
+    if path.suffix not in (".npz", ".csv"):
+        raise ModelError(f"{path}: expected a .npz or .csv log")
+    try:
+        if path.suffix == ".npz":
+            with np.load(path, allow_pickle=False) as d:
+                data = {k: np.asarray(d[k], float) for k in d.files
+                        if k in ("t", "X", "Xdot", "Xddot", "F_X", "tau_a")}
+        else:
+            with open(path, newline="") as f:
+                rows = list(csv.DictReader(f))
+    except (OSError, ValueError) as exc:
+        raise ModelError(f"{path}: cannot read the log: {exc}") from None
+    if path.suffix == ".csv":
         if not rows:
             raise ModelError(f"{path}: no data rows")
         data = {}
@@ -136,10 +142,11 @@ def load_log(model: Model, path: str | Path) -> tuple[dict[str, np.ndarray], lis
                            ("tau_a", 4)):
             cols = ["t"] if width == 1 else [f"{key}_{i}" for i in range(width)]
             if all(c in rows[0] for c in cols):
-                arr = np.array([[float(r[c]) for c in cols] for r in rows])
+                try:
+                    arr = np.array([[float(r[c]) for c in cols] for r in rows])
+                except (TypeError, ValueError) as exc:
+                    raise ModelError(f"{path}: column {key}: {exc}") from None
                 data[key] = arr[:, 0] if width == 1 else arr
-    else:
-        raise ModelError(f"{path}: expected a .npz or .csv log")
     for key in ("X", "Xdot"):
         if key not in data:
             raise ModelError(f"{path}: the log has no {key}")

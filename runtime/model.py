@@ -104,6 +104,7 @@ class Model:
             )
         self.config = cfg
         self.theta = cfg.theta()
+        self.theta.setflags(write=False)  # copied into C once: changing it would not reach C
         self._c = ffi.new("prm_model *")
         self._c.theta = list(self.theta)
         lim = cfg.limits
@@ -375,5 +376,5 @@ class Model:
             return (r[0], r[1][0]) if return_cond else r[0]
         tau, cond = self._run("actuator_forces", (("X", X, (3,)), ("F_X", F_X, (3,))), (),
                               ((4,), (1,)))
-        cond = cond[..., 0]
+        cond = cond[..., 0] if cond.ndim > 1 else cond[0]  # a scalar for one state, as above
         return (tau, cond) if return_cond else tau

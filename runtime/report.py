@@ -38,9 +38,13 @@ def metrics(r: SimulationResult) -> list[dict]:
     return rows
 
 
-def final_masses(r: SimulationResult) -> dict[str, float]:
-    th = r.theta_hat[-1]
-    return {"m_platform": th[0], "m_lower_1": th[4], "m_upper_1": th[8]}
+def final_masses(r: SimulationResult) -> dict[str, tuple[float, float]]:
+    """Final estimate and true value of the three masses of the paper's Fig. 16."""
+    out = {}
+    for name in ("m_platform", "m_lower_1", "m_upper_1"):
+        _, series, true = r.estimate(name)
+        out[name] = (float(series[-1]) if series.size else float("nan"), true)
+    return out
 
 
 def format_table(r: SimulationResult) -> str:
@@ -52,8 +56,8 @@ def format_table(r: SimulationResult) -> str:
         a, b = rows[k], rows[k + 1]
         lines.append(f"  {a['quantity'] + '_' + a['component']:<14}{a['unit']:<9}"
                      f"{a['rms']:>11.4g}{a['max']:>11.4g}{b['rms']:>12.4g}{b['max']:>12.4g}")
-    masses = ", ".join(f"{k} = {v:.4g} kg (true {t:.4g})" for (k, v), t in
-                       zip(final_masses(r).items(), r.theta[[0, 4, 8]]))
+    masses = ", ".join(f"{k} = {v:.4g} kg (true {t:.4g})"
+                       for k, (v, t) in final_masses(r).items())
     lines.append(f"  final mass estimates: {masses}")
     return "\n".join(lines)
 
@@ -67,7 +71,7 @@ def write_csv(results: list[SimulationResult], path: Path) -> None:
         for r in results:
             for row in metrics(r):
                 w.writerow(dict(row, noise=r.noise, status=r.status))
-            for k, v in final_masses(r).items():
+            for k, (v, _) in final_masses(r).items():
                 w.writerow(dict(controller=r.variant, noise=r.noise, status=r.status,
                                 quantity="final_estimate", component=k, window="end",
                                 unit="kg", rms=v, max=v))

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 import robotconfig
-from robotconfig import N_BASE, N_THETA, VARIANTS, RobotConfig
+from robotconfig import N_BASE, N_THETA, THETA_NAMES, VARIANTS, RobotConfig
 
 from ._lib import ffi, lib
 from .identification import base_parameter_map, base_parameters
@@ -294,6 +294,24 @@ class SimulationResult:
         th = self.series["theta_hat"]
         return th[:, :N_BASE] if self.parameters == "base" else base_parameters(th)
 
+    def estimate(self, name: str) -> tuple[str, np.ndarray, float]:
+        """(label, estimate over time, true value) of a parameter, by its standard name.
+
+        Standard law: theta_hat of that parameter. Base law: the base parameter that the name
+        defines (e.g. 'Ixx_platform' -> 'Ixx_platform + Ixx_lower_1 + ...') against its true
+        value; KeyError for a parameter that is regrouped into another one.
+        """
+        i = THETA_NAMES.index(name)
+        th = self.series["theta_hat"]
+        if self.parameters == "standard":
+            return name, th[:, i], float(self.theta[i])
+        base = base_parameter_map()
+        if i not in base.independent:
+            raise KeyError(f"{name} is regrouped into other base parameters (no estimate of "
+                           "its own with parameters = 'base')")
+        j = base.independent.index(i)
+        return base.names[j], th[:, j], float(base_parameters(self.theta)[j])
+
     def __getattr__(self, name: str) -> np.ndarray:
         series = self.__dict__.get("series", {})
         if name in series:
@@ -526,6 +544,9 @@ def simulate(model: Model | RobotConfig | str | Path | None = None, *,
         raise _fail(f"duration: {duration!r} s is {steps:.3g} periods of {period} s, more "
                     f"than the {MAX_STEPS} a run can have")
     n_steps = int(round(steps))
+    if abs(steps - n_steps) > 1e-6:  # a fraction of a period would be rounded away silently
+        raise _fail(f"duration: {duration!r} s is {steps:.6g} periods of {period} s; it must "
+                    f"be a whole number of periods (e.g. {n_steps * period:.6g} s)")
     if log_every is None:
         log_every = max(1, round(1e-3 / period))
     log_every = _integer("log_every", log_every, minimum=1, maximum=MAX_STEPS)

@@ -523,10 +523,10 @@ def summarize(r: Any) -> dict[str, Any]:
     for m in metrics(r):
         for stat in ("rms", "max"):
             out[f"{m['quantity']}_{m['component']}_{stat}_{m['window']}"] = float(m[stat])
-    last = r.theta_hat[-1] if len(r.theta_hat) else np.full(N_THETA, np.nan)
-    for name, i in zip(MASSES, (0, 4, 8)):
-        out[f"{name}_hat"] = float(last[i])
-        out[f"{name}_true"] = float(r.theta[i])
+    for name in MASSES:  # the same in both adaptation laws: the masses are base parameters
+        _, series, true = r.estimate(name)
+        out[f"{name}_hat"] = float(series[-1]) if series.size else float("nan")
+        out[f"{name}_true"] = true
     return out
 
 

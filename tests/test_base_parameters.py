@@ -210,3 +210,31 @@ def test_simulation_follows_the_designed_trajectory(model):
     assert r.ok, r.reason
     assert np.abs(r.e[r.t >= 4.0]).max() < 1e-3
     assert np.ptp(r.X_d[:, 1]) > 0.3  # it really moves along the excitation, not the default
+
+
+def test_estimates_are_named_right_under_both_laws(model):
+    from runtime import simulate
+    from runtime.report import final_masses
+
+    std = simulate(model, variant="smc", duration=0.01, parameters="standard")
+    base = simulate(model, variant="smc", duration=0.01, parameters="base")
+    for r in (std, base):
+        label, series, true = r.estimate("m_upper_1")
+        assert label == "m_upper_1" and true == pytest.approx(1.1)
+        assert series[0] == pytest.approx(0.7 * 1.1)  # theta_hat(0) = 0.7 theta
+        assert final_masses(r)["m_upper_1"] == (pytest.approx(series[-1]), pytest.approx(1.1))
+    label, _, true = base.estimate("Ixx_platform")
+    assert label.startswith("Ixx_platform + Ixx_lower_1")
+    assert true == pytest.approx(idn.base_parameters(model.theta)[1])
+    with pytest.raises(KeyError, match="regrouped"):
+        base.estimate("Ixx_lower_1")
+    assert std.estimate("Ixx_lower_1")[0] == "Ixx_lower_1"
+
+
+def test_identify_names_a_missing_or_unreadable_log(model, tmp_path):
+    with pytest.raises(ValueError, match="nope.npz: cannot read the log"):
+        idn.identify_log(model, tmp_path / "nope.npz")
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,X_0,X_1,X_2,Xdot_0,Xdot_1,Xdot_2\n0,a,b,c,0,0,0\n")
+    with pytest.raises(ValueError, match="bad.csv: column X"):
+        idn.identify_log(model, bad)

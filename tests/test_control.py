@@ -79,6 +79,8 @@ def reference_loop(sym, cfg, variant, n_steps, noise, seed, parameters="standard
         e, edot = Xd - X, Vd - V
         eddot = Ad - (V - V_prev) / dt if V_prev is not None else Ad
         eps, epsdot, epsddot = H @ e, H @ edot, H @ eddot
+        if c.epsddot == "zero":
+            epsddot = np.zeros(3)
         e_star = e + P * eps + Q * int_eps
         edot_star = edot + P * epsdot + Q * eps
         Vr = Vd + P * epsdot + Q * eps + Lam * e_star
@@ -200,3 +202,9 @@ def test_bad_controller_settings_are_rejected(model):
         Controller(model, "smc", kappa=1.0)
     with pytest.raises(ValueError, match="period: must be a positive"):
         simulate(model, period=-1e-4)
+
+
+def test_duration_must_be_a_whole_number_of_periods(model):
+    with pytest.raises(ValueError, match="whole number of periods"):
+        simulate(model, duration=0.00025)
+    assert simulate(model, duration=0.0003).stop_step == 3

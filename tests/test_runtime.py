@@ -745,3 +745,18 @@ def test_theta_of_wrong_length(rt, size):
 
 def test_theta_batch_is_rejected(rt):
     raises_naming("theta", rt.coriolis, X_OK, X_OK, np.tile(rt.theta, (2, 1)))
+
+
+def test_model_theta_is_read_only():
+    m = runtime.Model()
+    with pytest.raises(ValueError, match="read-only"):
+        m.theta *= 2
+
+
+def test_actuator_forces_condition_is_a_scalar_for_one_state():
+    m = runtime.Model()
+    X = np.array([0.75, 0.1, -0.05])
+    fast = m.actuator_forces(X, np.ones(3), return_cond=True)[1]
+    general = m.actuator_forces([0.75, 0.1, -0.05], [1, 1, 1], return_cond=True)[1]
+    assert np.ndim(fast) == 0 and np.ndim(general) == 0 and fast == general
+    assert m.actuator_forces(np.tile(X, (5, 1)), np.ones(3), return_cond=True)[1].shape == (5,)
