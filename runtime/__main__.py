@@ -203,6 +203,9 @@ def main(argv: list[str] | None = None) -> int:
                        help="local worker processes (default: one per core; 0: no Dask)")
     sweep.add_argument("--retry-errors", action="store_true",
                        help='run again the runs whose row has status "error"')
+    sweep.add_argument("--series", type=Path, default=None,
+                       help="also save every new run's time series as DIR/<run_id>.npz "
+                            "(SimulationResult.load reads it)")
     sweep.set_defaults(func=cmd_sweep)
     sweep_fig = sub.add_parser("sweep-figures", help="metric-versus-setting plots of a sweep")
     sweep_fig.add_argument("table", type=Path, help="sweep table (CSV)")

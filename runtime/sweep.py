@@ -542,11 +542,17 @@ def error_row(task: dict[str, Any], exc: BaseException) -> dict[str, Any]:
 
 
 def run_one(task: dict[str, Any]) -> dict[str, Any]:
-    """One task: simulate and summarize. Never raises; an exception becomes an "error" row."""
+    """One task: simulate and summarize. Never raises; an exception becomes an "error" row.
+
+    With task["series_dir"] set, the whole result is also saved there as <run_id>.npz (by
+    the worker that ran it: on a remote cluster, a directory the workers can write)."""
     start = time.perf_counter()
     try:
         row = dict(run_id=task["run_id"], **task["settings"], seed=task["seed"])
-        row.update(summarize(simulate_task(task)))
+        result = simulate_task(task)
+        row.update(summarize(result))
+        if task.get("series_dir"):
+            result.save(Path(task["series_dir"]) / f"{task['run_id']}.npz")
     except Exception as exc:  # the sweep goes on; the row says what happened
         row = error_row(task, exc)
     row["elapsed_s"] = time.perf_counter() - start
@@ -696,12 +702,14 @@ def _short(v: Any) -> str:
 def run_tasks(tasks: list[dict], out: str | Path, *, client: Any = None,
               scheduler: str | None = None, workers: int | None = None,
               retry_errors: bool = False, keys: list[str] | None = None,
-              log: TextIO | str | None = "stderr") -> dict[str, Any]:
+              log: TextIO | str | None = "stderr",
+              series_dir: str | Path | None = None) -> dict[str, Any]:
     """Run the tasks not yet in the table `out`, appending a row per run as it completes.
 
     client: a dask.distributed Client to use; else scheduler (an address) to connect to; else a
     local cluster of `workers` processes (default: one per core); workers=0 runs in process.
     log: where progress goes ("stderr", a text stream, or None for none).
+    series_dir: also save each new run's full time series there as <run_id>.npz.
     Returns counts: runs, skipped, submitted and the statuses of the new rows.
     """
     log = sys.stderr if log == "stderr" else log
@@ -713,6 +721,9 @@ def run_tasks(tasks: list[dict], out: str | Path, *, client: Any = None,
     done = {r["run_id"] for r in latest_rows(rows)
             if not (retry_errors and r["status"] == "error")}
     todo = [t for t in tasks if t["run_id"] not in done]
+    if series_dir is not None:
+        Path(series_dir).mkdir(parents=True, exist_ok=True)
+        todo = [dict(t, series_dir=str(Path(series_dir).resolve())) for t in todo]
     summary: dict[str, Any] = dict(runs=len(tasks), skipped=len(tasks) - len(todo),
                                    submitted=len(todo), statuses={})
     if log is not None:
@@ -889,7 +900,8 @@ def cli_sweep(args: Any) -> int:
         if args.workers != 0 or args.scheduler is not None:
             import_distributed()
         summary = run_sweep(spec, args.out, scheduler=args.scheduler, workers=args.workers,
-                            retry_errors=args.retry_errors)
+                            retry_errors=args.retry_errors,
+                            series_dir=getattr(args, "series", None))
     except DaskMissing as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -297,3 +297,18 @@ def test_sweep_figures(small_table, tmp_path, capsys):
     assert [p.name for p in paths] == ["sweep_rho.png"]
     with pytest.raises(sweep.SpecError, match="not a column"):
         sweep.draw_figures(table, tmp_path / "r", ["e_q_rms"])
+
+
+def test_time_series_are_saved_when_asked(tmp_path):
+    from runtime.simulation import SimulationResult
+
+    spec = sweep.parse_spec({"sweep": {"seeds": 2}, "fixed": {"duration": 0.05},
+                             "grid": {"variant": ["smc"]}})
+    out, series = tmp_path / "t.csv", tmp_path / "series"
+    sweep.run_sweep(spec, out, workers=0, log=None, series_dir=series)
+    _, rows = sweep.read_table(out)
+    assert len(rows) == 2
+    for row in rows:
+        r = SimulationResult.load(series / f"{row['run_id']}.npz")
+        assert r.ok and r.seed == int(row["seed"])
+        assert float(row["e_z_max_all"]) == pytest.approx(np.abs(r.e[:, 0]).max() * 1e3)
