@@ -79,14 +79,14 @@ int prm_batch_forward_kinematics(const prm_model *model, long n, const prm_real 
 """
 
 
-def header_cdef() -> str:
+def header_cdef(real: str = "double") -> str:
     """The cdef, read from generated/'s headers, so the C API is declared in one place.
 
     cffi parses plain declarations and integer #defines; comments, include guards, the
     C++ guards and the other preprocessor lines are dropped, and the integer constants of
     the headers (PRM_N_THETA, PRM_TRAJ_MAX_TERMS, ...) stay #defines.
     """
-    parts = ["typedef double prm_real;"]
+    parts = [f"typedef {real} prm_real;"]  # "float" for a -DPRM_SINGLE build
     for name in ("prm_config.h",) + HEADERS:
         path = GENERATED / name
         if not path.exists():

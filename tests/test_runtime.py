@@ -29,6 +29,7 @@ import robotconfig
 import runtime
 from codegen.model import build_model
 from runtime import ModelError
+from runtime.build_ffi import header_cdef
 
 ROOT = Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"
@@ -282,45 +283,13 @@ def test_forward_kinematics(sym, rt, states):
 
 # -- 2. float build vs double build --------------------------------------------------------
 
-FLOAT_CDEF = """
-typedef float prm_real;
-typedef struct {
-    prm_real alpha_max; prm_real cond_max; prm_real stroke_min; prm_real stroke_max;
-    prm_real fk_tolerance; prm_real fk_residual_max; int fk_max_iterations;
-} prm_limits;
-typedef struct { prm_real theta[36]; prm_limits limits; } prm_model;
-typedef struct { int iterations; prm_real residual; } prm_fk_info;
-prm_model prm_model_default(void);
-const char *prm_status_string(int status);
+# The single-precision API, declared from generated/'s headers like the double binding.
+FLOAT_CDEF = header_cdef("float") + """
 unsigned long prm_test_sizeof_model(void);
 unsigned long prm_test_offsetof_limits(void);
-int prm_inverse_kinematics(const prm_model *model, const prm_real X[3], prm_real q[4],
-                           prm_real s[12]);
-int prm_jacobian(const prm_model *model, const prm_real X[3], prm_real J0[12]);
-int prm_jacobian_dot_times_xdot(const prm_model *model, const prm_real X[3],
-                                const prm_real Xdot[3], prm_real Jdot0_Xdot[4]);
-int prm_pose_from_rotation(const prm_model *model, const prm_real R[9], prm_real z,
-                           prm_real X[3]);
-int prm_forward_kinematics(const prm_model *model, const prm_real q[4], const prm_real X0[3],
-                           prm_real X[3], prm_fk_info *info);
-int prm_mass_matrix(const prm_model *model, const prm_real X[3], const prm_real *theta,
-                    prm_real M[9]);
-int prm_coriolis(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
-                 const prm_real *theta, prm_real C[9]);
-int prm_gravity(const prm_model *model, const prm_real X[3], const prm_real *theta,
-                const prm_real *wrench, prm_real N[3]);
-int prm_bias(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
-             const prm_real *theta, const prm_real *wrench, prm_real h[3]);
-int prm_forward_dynamics(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
-                         const prm_real F_X[3], const prm_real *theta, const prm_real *wrench,
-                         prm_real Xddot[3]);
-int prm_regressor(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
-                  const prm_real Xdot_r[3], const prm_real Xddot_r[3], prm_real Y[108]);
-int prm_actuator_forces(const prm_model *model, const prm_real X[3], const prm_real F_X[3],
-                        prm_real tau_a[4], prm_real *cond);
 """
 
-# Compiled with the library to check that FLOAT_CDEF's copy of the struct layout is right.
+# Compiled with the library to check that the float struct layout cffi sees is right.
 LAYOUT_C = """
 #include <stddef.h>
 #include "prm.h"
