@@ -186,11 +186,17 @@ def _estimate_figure(plt: Any, results: dict[str, SimulationResult], path: Path,
             axes[k].plot(r.t, series, color=_color(r, i), lw=1.0, label=_label(r))
             drawn[label] = true
         for label, true in drawn.items():
-            axes[k].axhline(true, color="k", ls="--", lw=1.0,
-                            label=f"true {label[:40]} = {true:.4g}")
-        axes[k].set_ylabel(f"{p} ({unit})")
+            short = label if len(label) <= 40 else label[:38].rstrip(" +-") + " + …"
+            axes[k].axhline(true, color="k", ls="--", lw=1.0, label=f"true {short} = {true:.4g}")
+        combined = any(label != p for label in drawn)  # a base combination was drawn
+        axes[k].set_ylabel(f"{p}{' + …' if combined else ''} ({unit})")
         axes[k].grid(True, alpha=0.3)
-        axes[k].legend(fontsize=8, loc="best")
+        if drawn:
+            axes[k].legend(fontsize=8, loc="best")
+        else:
+            axes[k].text(0.5, 0.5, f"{p} has no estimate of its own: with parameters = 'base' it "
+                         "is regrouped\ninto base parameters (generated/prm_config.h)",
+                         ha="center", va="center", transform=axes[k].transAxes, fontsize=9)
     axes[-1].set_xlabel("time t (s)")
     return _finish(plt, fig, title, _notes([(r.label, r) for r in results.values()]), path)
 
