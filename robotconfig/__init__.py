@@ -283,15 +283,25 @@ def trajectory_from_dict(data: dict[str, Any], source: str = "<trajectory>") -> 
     return _trajectory(_Reader({"trajectory": data}, source))
 
 
+def read_toml(path: str | Path, what: str,
+              error: type[ValueError] = ConfigError) -> dict[str, Any]:
+    """Parse a TOML file; `error` names the file, and says whether it is unreadable or
+    not valid TOML (what: "configuration", "trajectory", "sweep spec", ...)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise error(f"{path}: cannot read {what}: {exc.strerror}") from exc
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: not valid TOML: {exc}") from exc
+
+
 def load_trajectory(path: str | Path) -> Trajectory:
     """The [trajectory] table of a TOML file (a configuration or a designed trajectory)."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read trajectory: {exc.strerror}") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
+    data = read_toml(path, "trajectory")
     if "trajectory" not in data:
         raise ConfigError(f"{path}: missing table [trajectory]")
     return trajectory_from_dict(data["trajectory"], str(path))
@@ -376,15 +386,7 @@ def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
 def load(path: str | Path | None = None) -> RobotConfig:
     """Load and validate a TOML configuration (default: the paper's robot)."""
     path = Path(path) if path is not None else DEFAULT_CONFIG
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read configuration: {exc.strerror}") from exc
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
-    return from_dict(data, str(path))
+    return from_dict(read_toml(path, "configuration"), str(path))
 
 
 def load_dict(path: str | Path | None = None) -> dict[str, Any]:
@@ -398,5 +400,5 @@ __all__ = [
     "N_BASE", "PARAMETER_SETS", "ConfigError", "Body", "Geometry", "Limits", "ControllerGains",
     "Simulation", "Trajectory",
     "RobotConfig", "DEFAULT_CONFIG", "from_dict", "load", "load_dict", "load_trajectory",
-    "trajectory_from_dict", "MAX_TRAJECTORY_TERMS",
+    "trajectory_from_dict", "MAX_TRAJECTORY_TERMS", "read_toml",
 ]

@@ -60,7 +60,6 @@ import math
 import os
 import sys
 import time
-import tomllib
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from functools import lru_cache
@@ -407,15 +406,8 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
 def load_spec(path: str | Path) -> Spec:
     """Read and validate a spec file."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise SpecError(f"{path}: cannot read the sweep spec: {exc.strerror}") from exc
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SpecError(f"{path}: not valid TOML: {exc}") from exc
-    return parse_spec(data, str(path), path.parent)
+    return parse_spec(robotconfig.read_toml(path, "the sweep spec", SpecError), str(path),
+                      path.parent)
 
 
 # -- runs ----------------------------------------------------------------------------------
