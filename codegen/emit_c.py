@@ -153,5 +153,5 @@ def emit_kernel(f: ca.Function, prefix: str = "prm_k_") -> Kernel:
         names = ", ".join(f"w{j}" for j in range(start, min(start + 10, n_temps)))
         body.append(f"  prm_real {names};")
     body += [f"  {line}" for line in lines]
-    definition = f"{doc}\n{signature}\n{{\n" + "\n".join(body) + "\n}\n"
+    definition = f"{doc}\nPRM_KERNEL {signature}\n{{\n" + "\n".join(body) + "\n}\n"
     return Kernel(name, inputs, outputs, ops, n_temps, f"{doc}\n{signature};\n", definition)

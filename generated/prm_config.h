@@ -12,7 +12,7 @@
 #define PRM_GEOMETRY_HASH "5d4a052a3338a870"
 /* Digest of this generation (kernels, batch loops, this header); prm_meta.py holds
  * the same, so the runtime can refuse a library built from another generation. */
-#define PRM_GENERATION_ID "b224f5571a8c69b9"
+#define PRM_GENERATION_ID "b05e8d669be79f43"
 
 /* Domains of the controller settings (from the bounds table of the Python package,
  * prm_sync.config.settings): PRM_VALID_<FIELD>(v) for one value of a field of

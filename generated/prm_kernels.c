@@ -5,7 +5,7 @@
 
 /* inverse_kinematics: X[3] (3) -> q[4] (4), s[12] (4x3 row-major)
  * ops: 60 (add 18, mul 23, div 10, sqrt 4, trig 5); temporaries: 18 */
-void prm_k_inverse_kinematics(const prm_real *PRM_RESTRICT X, prm_real *PRM_RESTRICT q, prm_real *PRM_RESTRICT s)
+PRM_KERNEL void prm_k_inverse_kinematics(const prm_real *PRM_RESTRICT X, prm_real *PRM_RESTRICT q, prm_real *PRM_RESTRICT s)
 {
   prm_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9;
   prm_real w10, w11, w12, w13, w14, w15, w16, w17;
@@ -97,7 +97,7 @@ void prm_k_inverse_kinematics(const prm_real *PRM_RESTRICT X, prm_real *PRM_REST
 
 /* jacobian: X[3] (3) -> J0[12] (4x3 row-major)
  * ops: 144 (add 46, mul 78, div 11, sqrt 4, trig 5); temporaries: 33 */
-void prm_k_jacobian(const prm_real *PRM_RESTRICT X, prm_real *PRM_RESTRICT J0)
+PRM_KERNEL void prm_k_jacobian(const prm_real *PRM_RESTRICT X, prm_real *PRM_RESTRICT J0)
 {
   prm_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9;
   prm_real w10, w11, w12, w13, w14, w15, w16, w17, w18, w19;
@@ -270,7 +270,7 @@ void prm_k_jacobian(const prm_real *PRM_RESTRICT X, prm_real *PRM_RESTRICT J0)
 
 /* jacobian_dot_times_xdot: X[3] (3), Xdot[3] (3) -> Jdot0_Xdot[4] (4)
  * ops: 420 (add 163, mul 210, div 38, sqrt 4, trig 5); temporaries: 49 */
-void prm_k_jacobian_dot_times_xdot(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, prm_real *PRM_RESTRICT Jdot0_Xdot)
+PRM_KERNEL void prm_k_jacobian_dot_times_xdot(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, prm_real *PRM_RESTRICT Jdot0_Xdot)
 {
   prm_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9;
   prm_real w10, w11, w12, w13, w14, w15, w16, w17, w18, w19;
@@ -715,7 +715,7 @@ void prm_k_jacobian_dot_times_xdot(const prm_real *PRM_RESTRICT X, const prm_rea
 
 /* pose_from_rotation: R[9] (3x3 row-major), z[1] (1) -> X[3] (3)
  * ops: 2 (trig 2); temporaries: 2 */
-void prm_k_pose_from_rotation(const prm_real *PRM_RESTRICT R, const prm_real *PRM_RESTRICT z, prm_real *PRM_RESTRICT X)
+PRM_KERNEL void prm_k_pose_from_rotation(const prm_real *PRM_RESTRICT R, const prm_real *PRM_RESTRICT z, prm_real *PRM_RESTRICT X)
 {
   prm_real w0, w1;
   w0 = z[0];
@@ -732,7 +732,7 @@ void prm_k_pose_from_rotation(const prm_real *PRM_RESTRICT R, const prm_real *PR
 
 /* mass_matrix: X[3] (3), theta[36] (36) -> M[9] (3x3 row-major)
  * ops: 1493 (add 562, mul 869, div 53, sqrt 4, trig 5); temporaries: 216 */
-void prm_k_mass_matrix(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT theta, prm_real *PRM_RESTRICT M)
+PRM_KERNEL void prm_k_mass_matrix(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT theta, prm_real *PRM_RESTRICT M)
 {
   prm_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9;
   prm_real w10, w11, w12, w13, w14, w15, w16, w17, w18, w19;
@@ -2299,7 +2299,7 @@ void prm_k_mass_matrix(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTR
 
 /* coriolis: X[3] (3), Xdot[3] (3), theta[36] (36) -> C[9] (3x3 row-major)
  * ops: 2888 (add 1130, mul 1599, div 150, sqrt 4, trig 5); temporaries: 364 */
-void prm_k_coriolis(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT theta, prm_real *PRM_RESTRICT C)
+PRM_KERNEL void prm_k_coriolis(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT theta, prm_real *PRM_RESTRICT C)
 {
   prm_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9;
   prm_real w10, w11, w12, w13, w14, w15, w16, w17, w18, w19;
@@ -5279,7 +5279,7 @@ void prm_k_coriolis(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT
 
 /* gravity: X[3] (3), theta[36] (36), wrench[6] (6) -> N[3] (3)
  * ops: 298 (add 104, mul 156, div 29, sqrt 4, trig 5); temporaries: 61 */
-void prm_k_gravity(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT theta, const prm_real *PRM_RESTRICT wrench, prm_real *PRM_RESTRICT N)
+PRM_KERNEL void prm_k_gravity(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT theta, const prm_real *PRM_RESTRICT wrench, prm_real *PRM_RESTRICT N)
 {
   prm_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9;
   prm_real w10, w11, w12, w13, w14, w15, w16, w17, w18, w19;
@@ -5617,7 +5617,7 @@ void prm_k_gravity(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT 
 
 /* bias: X[3] (3), Xdot[3] (3), theta[36] (36), wrench[6] (6) -> h[3] (3)
  * ops: 2352 (add 880, mul 1313, div 150, sqrt 4, trig 5); temporaries: 161 */
-void prm_k_bias(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT theta, const prm_real *PRM_RESTRICT wrench, prm_real *PRM_RESTRICT h)
+PRM_KERNEL void prm_k_bias(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT theta, const prm_real *PRM_RESTRICT wrench, prm_real *PRM_RESTRICT h)
 {
   prm_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9;
   prm_real w10, w11, w12, w13, w14, w15, w16, w17, w18, w19;
@@ -8041,7 +8041,7 @@ void prm_k_bias(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdo
 
 /* forward_dynamics: X[3] (3), Xdot[3] (3), F_X[3] (3), theta[36] (36), wrench[6] (6) -> Xddot[3] (3)
  * ops: 3171 (add 1251, mul 1752, div 159, sqrt 4, trig 5); temporaries: 392 */
-void prm_k_forward_dynamics(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT F_X, const prm_real *PRM_RESTRICT theta, const prm_real *PRM_RESTRICT wrench, prm_real *PRM_RESTRICT Xddot)
+PRM_KERNEL void prm_k_forward_dynamics(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT F_X, const prm_real *PRM_RESTRICT theta, const prm_real *PRM_RESTRICT wrench, prm_real *PRM_RESTRICT Xddot)
 {
   prm_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9;
   prm_real w10, w11, w12, w13, w14, w15, w16, w17, w18, w19;
@@ -11310,7 +11310,7 @@ void prm_k_forward_dynamics(const prm_real *PRM_RESTRICT X, const prm_real *PRM_
 
 /* regressor: X[3] (3), Xdot[3] (3), Xdot_r[3] (3), Xddot_r[3] (3) -> Y[108] (3x36 row-major)
  * ops: 3166 (add 1188, mul 1819, div 150, sqrt 4, trig 5); temporaries: 139 */
-void prm_k_regressor(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT Xdot_r, const prm_real *PRM_RESTRICT Xddot_r, prm_real *PRM_RESTRICT Y)
+PRM_KERNEL void prm_k_regressor(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT Xdot_r, const prm_real *PRM_RESTRICT Xddot_r, prm_real *PRM_RESTRICT Y)
 {
   prm_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9;
   prm_real w10, w11, w12, w13, w14, w15, w16, w17, w18, w19;
@@ -14625,7 +14625,7 @@ void prm_k_regressor(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRIC
 
 /* actuator_forces: X[3] (3), F_X[3] (3) -> tau_a[4] (4), cond[1] (1)
  * ops: 365 (add 132, mul 202, div 20, sqrt 6, trig 5); temporaries: 37 */
-void prm_k_actuator_forces(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT F_X, prm_real *PRM_RESTRICT tau_a, prm_real *PRM_RESTRICT cond)
+PRM_KERNEL void prm_k_actuator_forces(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT F_X, prm_real *PRM_RESTRICT tau_a, prm_real *PRM_RESTRICT cond)
 {
   prm_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9;
   prm_real w10, w11, w12, w13, w14, w15, w16, w17, w18, w19;
@@ -15015,7 +15015,7 @@ void prm_k_actuator_forces(const prm_real *PRM_RESTRICT X, const prm_real *PRM_R
 
 /* base_regressor: X[3] (3), Xdot[3] (3), Xdot_r[3] (3), Xddot_r[3] (3) -> Y_b[54] (3x18 row-major)
  * ops: 2920 (add 1086, mul 1675, div 150, sqrt 4, trig 5); temporaries: 113 */
-void prm_k_base_regressor(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT Xdot_r, const prm_real *PRM_RESTRICT Xddot_r, prm_real *PRM_RESTRICT Y_b)
+PRM_KERNEL void prm_k_base_regressor(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT Xdot_r, const prm_real *PRM_RESTRICT Xddot_r, prm_real *PRM_RESTRICT Y_b)
 {
   prm_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9;
   prm_real w10, w11, w12, w13, w14, w15, w16, w17, w18, w19;
@@ -18028,7 +18028,7 @@ void prm_k_base_regressor(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RE
 
 /* base_parameters: theta[36] (36) -> beta[18] (18)
  * ops: 18 (add 18); temporaries: 5 */
-void prm_k_base_parameters(const prm_real *PRM_RESTRICT theta, prm_real *PRM_RESTRICT beta)
+PRM_KERNEL void prm_k_base_parameters(const prm_real *PRM_RESTRICT theta, prm_real *PRM_RESTRICT beta)
 {
   prm_real w0, w1, w2, w3, w4;
   w0 = theta[0];
@@ -18099,7 +18099,7 @@ void prm_k_base_parameters(const prm_real *PRM_RESTRICT theta, prm_real *PRM_RES
 
 /* plant_acceleration: X[3] (3), Xdot[3] (3), tau_a[4] (4), tau_d[3] (3), theta[36] (36) -> Xddot[3] (3)
  * ops: 3240 (add 1277, mul 1795, div 159, sqrt 4, trig 5); temporaries: 400 */
-void prm_k_plant_acceleration(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT tau_a, const prm_real *PRM_RESTRICT tau_d, const prm_real *PRM_RESTRICT theta, prm_real *PRM_RESTRICT Xddot)
+PRM_KERNEL void prm_k_plant_acceleration(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT tau_a, const prm_real *PRM_RESTRICT tau_d, const prm_real *PRM_RESTRICT theta, prm_real *PRM_RESTRICT Xddot)
 {
   prm_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9;
   prm_real w10, w11, w12, w13, w14, w15, w16, w17, w18, w19;

@@ -3,7 +3,7 @@
 # Do not edit: change the code generator or the configuration and regenerate.
 """Metadata of the generated model, read by the runtime (prm_sync.library)."""
 
-GENERATION_ID = 'b224f5571a8c69b9'
+GENERATION_ID = 'b05e8d669be79f43'
 GEOMETRY_HASH = '5d4a052a3338a870'
 CASADI_VERSION = '3.8.2'
 N_X = 3

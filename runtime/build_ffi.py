@@ -13,6 +13,8 @@ the package.
 
 from __future__ import annotations
 
+import os
+import platform
 import re
 import shutil
 import sys
@@ -32,6 +34,11 @@ CDEF_HEADERS = ("prm.h", "prm_control.h", "prm_base.h", "prm_batch.h")
 # No -ffast-math: the runtime must reproduce the symbolic model to 1e-12. The strict warning
 # flags are checked on the C sources by the tests; cffi's own wrapper is not pedantic-clean.
 CFLAGS = ["-O2", "-std=c99", "-fno-fast-math"]
+#: On x86-64, the kernels are also built for x86-64-v3 (AVX2, FMA) and picked at load time by
+#: the CPU (PRM_KERNEL in prm_real.h). Contraction to FMA is allowed for that build only (the
+#: baseline has no FMA instruction); it changes the rounding of the kernels, a difference the
+#: tests bound (tests/test_dispatch.py). PRM_SYNC_DISPATCH=0 at build time: baseline only.
+DISPATCH_FLAGS = ["-DPRM_DISPATCH", "-ffp-contract=fast"]
 BUILTIN_MODULE = "prm_sync._prm"
 
 
@@ -69,10 +76,20 @@ def c_sources(generated: Path) -> list[Path]:
     return [generated / s for s in GENERATED_SOURCES] + [C_DIR / s for s in C_SOURCES]
 
 
+def dispatch_default() -> bool:
+    """Whether kernels are multiversioned by default: on x86-64, unless PRM_SYNC_DISPATCH=0."""
+    if os.environ.get("PRM_SYNC_DISPATCH", "1").strip() == "0":
+        return False
+    return platform.machine().lower() in ("x86_64", "amd64") and sys.platform != "win32"
+
+
 def make_ffi(generated: Path | None = None, module: str = BUILTIN_MODULE,
-             relative_to: Path | None = None) -> FFI:
+             relative_to: Path | None = None, dispatch: bool | None = None) -> FFI:
     """The FFI builder of a generated model (sources relative to relative_to if given:
-    setuptools refuses absolute source paths)."""
+    setuptools refuses absolute source paths); dispatch: kernels multiversioned for
+    x86-64-v3 (default: dispatch_default())."""
+    if dispatch is None:
+        dispatch = dispatch_default()
     generated = Path(generated) if generated is not None else _default_generated()
     sources = c_sources(generated)
     dirs = [generated, C_DIR]
@@ -83,7 +100,8 @@ def make_ffi(generated: Path | None = None, module: str = BUILTIN_MODULE,
     ffi.cdef(header_cdef(generated))
     ffi.set_source(module, '#include "prm_control.h"\n#include "prm_batch.h"\n',
                    sources=[str(p) for p in sources], include_dirs=[str(d) for d in dirs],
-                   extra_compile_args=CFLAGS, libraries=["m"])
+                   extra_compile_args=CFLAGS + (DISPATCH_FLAGS if dispatch else []),
+                   libraries=["m"])
     return ffi
 
 
@@ -92,12 +110,14 @@ def ffibuilder() -> FFI:
     return make_ffi(HERE.parent / "generated", relative_to=HERE.parent)
 
 
-def compile_extension(generated: Path, module: str, target_dir: Path) -> Path:
+def compile_extension(generated: Path, module: str, target_dir: Path,
+                      dispatch: bool | None = None) -> Path:
     """Compile into target_dir/<module>.<ext suffix>; the intermediate files go to a temporary
     directory. Returns the extension's path."""
     generated = Path(generated).resolve()  # cffi compiles in its temporary directory
     with tempfile.TemporaryDirectory(prefix="prm-sync-build-") as tmp:
-        built = Path(make_ffi(generated, module).compile(tmpdir=tmp, verbose=False))
+        ffi = make_ffi(generated, module, dispatch=dispatch)
+        built = Path(ffi.compile(tmpdir=tmp, verbose=False))
         target = Path(target_dir) / built.name
         for stale in Path(target_dir).glob(module.rsplit(".", 1)[-1] + ".*.so"):
             stale.unlink()  # one extension per module, never a stale twin

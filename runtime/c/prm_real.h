@@ -22,6 +22,17 @@
 #define PRM_RESTRICT
 #endif
 
+/* PRM_KERNEL precedes each kernel's definition. Built with -DPRM_DISPATCH (the Python
+ * extension on x86-64), GCC and Clang compile each kernel twice, for baseline x86-64 and for
+ * x86-64-v3 (AVX2, FMA), and the loader picks one for the CPU (function multiversioning, an
+ * ELF ifunc). Elsewhere, and in exported C, it is empty: one portable build. */
+#if defined(PRM_DISPATCH) && defined(__x86_64__) && defined(__ELF__) && \
+    (defined(__clang__) ? __clang_major__ >= 14 : (defined(__GNUC__) && __GNUC__ >= 12))
+#define PRM_KERNEL __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define PRM_KERNEL
+#endif
+
 #ifdef PRM_SINGLE
 typedef float prm_real;
 #define PRM_LIT(x) x##f
