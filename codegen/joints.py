@@ -36,6 +36,7 @@ limb-side axis is the frame's x and its platform-side axis is v = R v_A, so x.v 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from collections.abc import Callable
 from typing import Any
 
 import casadi as ca
@@ -89,6 +90,10 @@ class LimbBody:
     r: ca.SX
     R: ca.SX | None  # 3x3 frame; None for an axisymmetric (SPS) body
     s: ca.SX  # limb axis
+    #: (J_s, J_wp) -> Omega (3 x n): the body-frame angular velocity Jacobian, omega_b =
+    #: Omega Xdot, from the joints (body_rates); J_s = ds/dX, J_wp the platform's world-frame
+    #: angular velocity Jacobian. For an SPS body, J_s itself (see pipeline.DynamicBody).
+    rates: Callable[[ca.SX, ca.SX], ca.SX] | None = None
 
 
 @dataclass
@@ -177,12 +182,38 @@ def limb_kinematics(limb, p: ca.SX, R: ca.SX) -> LimbKinematics:
     if t.platform == "R" and t.base != "S":
         raise AssertionError(f"{t.name}: not in the library")
 
+    rates = body_rates(t, frame, s, limb)
     lo, hi = limb.bodies
     if not t.slider:
-        bodies = [LimbBody(lo, origin + lo.com * s, frame, s),
-                  LimbBody(hi, origin + (q - hi.com) * s, frame, s)]
+        bodies = [LimbBody(lo, origin + lo.com * s, frame, s, rates),
+                  LimbBody(hi, origin + (q - hi.com) * s, frame, s, rates)]
     else:
         e = ca.DM(list(limb.slider_axis))
-        bodies = [LimbBody(lo, origin + lo.com * e, ca.DM.eye(3), s),
-                  LimbBody(hi, origin + hi.com * s, frame, s)]
+        bodies = [LimbBody(lo, origin + lo.com * e, ca.DM.eye(3), s,
+                           lambda J_s, J_wp: ca.SX.zeros(3, J_s.shape[1])),  # translates
+                  LimbBody(hi, origin + hi.com * s, frame, s, rates)]
     return LimbKinematics(q, s, a, L, jq, bodies, conditions, regular, real, frame)
+
+
+def body_rates(t: LimbType, frame: ca.SX | None, s: ca.SX,
+               limb) -> Callable[[ca.SX, ca.SX], ca.SX]:
+    """The body-frame angular velocity Jacobian of a limb frame [x, y, s], by its joints.
+
+    For any frame, omega_b = (ydot.s, sdot.x, xdot.y) = (-y.sdot, x.sdot, xdot.y) (s.y = 0);
+    what the joints add is the spin xdot.y about the limb, and exact zeros:
+    - R at the base (x = u fixed, s.u = 0): omega is along u, omega_b = (-y.sdot, 0, 0);
+    - U at the base (omega = w1 u + w2 x): spin = w1 u.s = (u.s)/|u x s| x.sdot;
+    - SPR (y = v = R v_A, x = v x s): spin = -x.vdot = s.w_p, the platform's rate about s;
+    - SPS: no frame; J_s (the body is symmetric about s and does not spin, module docstring).
+    So a body that turns about one axis has one row, and no R I R^T is ever formed."""
+    if frame is None:
+        return lambda J_s, J_wp: J_s
+    x, y = frame[:, 0], frame[:, 1]
+    if t.base == "R":
+        return lambda J_s, J_wp: ca.vertcat(-y.T @ J_s, ca.SX.zeros(2, J_s.shape[1]))
+    if t.base == "U":
+        u = ca.DM(list(limb.base_axis))
+        ratio = ca.dot(u, s) / ca.norm_2(ca.cross(u, s))
+        return lambda J_s, J_wp: ca.vertcat(-y.T @ J_s, x.T @ J_s, ratio * (x.T @ J_s))
+    # SPR
+    return lambda J_s, J_wp: ca.vertcat(-y.T @ J_s, x.T @ J_s, s.T @ J_wp)

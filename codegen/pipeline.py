@@ -19,6 +19,7 @@ import numpy as np
 
 from . import base_parameters, expressions
 from .description import Description, DescriptionError
+from .dynamics import DynamicBody, Dynamics, body_rate_jacobian
 from .joints import LimbKinematics, limb_kinematics
 from .model import (
     Body,
@@ -26,8 +27,13 @@ from .model import (
     add_functions,
     angular_velocity_jacobian,
     skew,
-    time_derivative,
+    spd_inverse,
 )
+
+#: The Functions of codegen.model.add_functions that the pipeline keeps (kinematics); the
+#: dynamics are add_dynamics_functions'.
+KINEMATIC = ("inverse_kinematics", "platform_jacobian", "joint_jacobian", "jacobian",
+             "jacobian_dot_times_xdot", "actuator_forces", "forward_kinematics")
 
 CHECK_STATES = 40  # random workspace poses at which the loop closure is checked
 CHECK_SEED = 20260
@@ -108,37 +114,38 @@ def build(desc: Description, *, check: bool = True,
     params = [theta[4 * k: 4 * k + 4] for k in range(n_b)]
     plat = desc.platform
     r_p = p if not any(plat.com) else p + R @ ca.DM(list(plat.com))
-    bodies = [Body(plat.name, r_p, R, ca.jacobian(r_p, X), angular_velocity_jacobian(R, X),
-                   params[0][0], params[0][1:4])]
+    # Body-frame angular velocity Jacobian of the platform: vee(R^T dR/dX_k).
+    Om_p = body_rate_jacobian(R, X)
+    bodies = [Body(plat.name, r_p, R, ca.jacobian(r_p, X), J_wp, params[0][0],
+                   params[0][1:4])]
+    dynamic = [DynamicBody(bodies[0], Om_p, gyroscopic=True)]
     for lk in limbs:
+        J_s = ca.jacobian(lk.s, X)
         for body in lk.bodies:
             k = len(bodies)
             Jv = ca.jacobian(body.r, X)
+            Om = body.rates(J_s, J_wp)
             if body.R is None:  # SPS: w = s x sdot (zero spin)
-                Jw = skew(body.s) @ ca.jacobian(body.s, X)
+                Jw = skew(body.s) @ J_s
                 bodies.append(AxisymmetricBody(body.spec.name, body.r, body.s, Jv, Jw,
                                                params[k][0], params[k][1:4]))
+                dynamic.append(DynamicBody(bodies[-1], Om, gyroscopic=False))
                 continue
             Rb = body.R if isinstance(body.R, ca.SX) else ca.SX(body.R)
+            # The world-frame Jw from [w x] = Rdot R^T, kept for the model's users (tests
+            # compare it with the paper's limb formula); the kernels use Om.
             Jw = angular_velocity_jacobian(Rb, X) if ca.depends_on(Rb, X) \
                 else ca.SX.zeros(3, n_x)
             bodies.append(Body(body.spec.name, body.r, Rb, Jv, Jw, params[k][0],
                                params[k][1:4]))
+            dynamic.append(DynamicBody(bodies[-1], Om, gyroscopic=True))
 
     gravity = ca.DM(list(desc.gravity))
-    M = ca.SX.zeros(n_x, n_x)
-    C = ca.SX.zeros(n_x, n_x)
-    N = -J_p.T @ wrench
-    V = ca.SX(0)
-    for body in bodies:
-        inertia = body.inertia_world()
-        w = body.Jw @ Xdot
-        M += body.m * body.Jv.T @ body.Jv + body.Jw.T @ inertia @ body.Jw
-        C += body.m * body.Jv.T @ time_derivative(body.Jv, X, Xdot)
-        C += body.Jw.T @ (inertia @ time_derivative(body.Jw, X, Xdot)
-                          + skew(w) @ inertia @ body.Jw)
-        N -= body.m * body.Jv.T @ gravity
-        V -= body.m * ca.dot(gravity, body.r)
+    dyn = Dynamics(X, Xdot, dynamic, gravity)
+    M = dyn.mass_matrix()
+    C = dyn.coriolis_matrix()
+    N = dyn.gravity() - J_p.T @ wrench
+    V = dyn.potential()
     T = 0.5 * ca.dot(Xdot, M @ Xdot)
 
     model = RobotModel(None, X, Xdot, theta, wrench, p, R, q,
@@ -146,10 +153,59 @@ def build(desc: Description, *, check: bool = True,
                        description=desc, limbs=limbs, T=T, V=V)
     if check:
         check_description(model)
-    add_functions(model, V=V, T=T, only=only)
+    kinematic = tuple(k for k in KINEMATIC if only is None or k in only)
+    add_functions(model, V=V, T=T, only=kinematic)
+    add_dynamics_functions(model, dyn, only=only)
     opts = {"cse": True}
     model.functions["pose"] = ca.Function("pose", [X], [p, R], ["X"], ["p", "R"], opts)
     return model
+
+
+def add_dynamics_functions(m: RobotModel, dyn: Dynamics,
+                           only: tuple[str, ...] | None = None) -> None:
+    """The dynamics Functions (the names and ports of codegen.model.add_functions), from the
+    body-frame form of codegen.dynamics, plus the controller's fused products Y theta and
+    Y^T S."""
+    X, Xdot, theta, wrench = m.X, m.Xdot, m.theta, m.wrench
+    n_x, n_q = X.shape[0], m.q.shape[0]
+    F_X = ca.SX.sym("F_X", n_x)
+    Xdot_r = ca.SX.sym("Xdot_r", n_x)
+    Xddot_r = ca.SX.sym("Xddot_r", n_x)
+    S = ca.SX.sym("S", n_x)
+    tau_a = ca.SX.sym("tau_a", n_q)
+    tau_d = ca.SX.sym("tau_d", n_x)
+
+    h0 = dyn.force(Xdot, None)  # C Xdot + N without the wrench
+    h = h0 - m.J_p.T @ wrench
+    Minv = spd_inverse(m.M)
+    # Y is the coefficient of each parameter; the expression is theta-free by construction.
+    Y = dyn.regressor(Xdot_r, Xddot_r)
+    opts = {"cse": True}
+
+    def fn(name, ins, in_names, outs, out_names):
+        if only is not None and name not in only:
+            return
+        m.functions[name] = ca.Function(name, ins, outs, in_names, out_names, opts)
+
+    fn("mass_matrix", [X, theta], ["X", "theta"], [m.M], ["M"])
+    fn("coriolis", [X, Xdot, theta], ["X", "Xdot", "theta"], [m.C], ["C"])
+    fn("gravity", [X, theta, wrench], ["X", "theta", "wrench"], [m.N], ["N"])
+    fn("bias", [X, Xdot, theta, wrench], ["X", "Xdot", "theta", "wrench"], [h], ["h"])
+    fn("forward_dynamics", [X, Xdot, F_X, theta, wrench],
+       ["X", "Xdot", "F_X", "theta", "wrench"], [Minv @ (F_X - h)], ["Xddot"])
+    # The simulated plant in one kernel: F_X = J0^T tau_a - tau_d, so that CSE shares the
+    # kinematics of J0 with those of M and h.
+    fn("plant_acceleration", [X, Xdot, tau_a, tau_d, theta],
+       ["X", "Xdot", "tau_a", "tau_d", "theta"], [Minv @ (m.J0.T @ tau_a - tau_d - h0)],
+       ["Xddot"])
+    fn("regressor", [X, Xdot, Xdot_r, Xddot_r], ["X", "Xdot", "Xdot_r", "Xddot_r"], [Y], ["Y"])
+    # What the controllers need of Y: Y theta_hat (the model force) and Y^T S (adaptation).
+    fn("regressor_times_theta", [X, Xdot, Xdot_r, Xddot_r, theta],
+       ["X", "Xdot", "Xdot_r", "Xddot_r", "theta"], [dyn.force(Xdot_r, Xddot_r)], ["Y_theta"])
+    fn("regressor_transpose_times", [X, Xdot, Xdot_r, Xddot_r, S],
+       ["X", "Xdot", "Xdot_r", "Xddot_r", "S"],
+       [dyn.regressor_transpose_times(Xdot_r, Xddot_r, S)], ["Yt_S"])
+    fn("energy", [X, Xdot, theta], ["X", "Xdot", "theta"], [m.T, m.V], ["T", "V"])
 
 
 # --------------------------------------------------------------------------------------------

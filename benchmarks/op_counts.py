@@ -1,0 +1,46 @@
+"""Operation counts of every emitted kernel of the example robots (examples/robots/*.toml),
+as the emitter writes them into the generated headers (codegen.emit_c.emit_kernel).
+
+Usage: python benchmarks/op_counts.py [robot ...]   (default: every example robot)
+Prints one row per kernel and one column per robot; building the models takes seconds each.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from prm_sync.codegen import description, pipeline
+from prm_sync.codegen.emit_c import emit_kernel
+
+ROBOTS = Path(__file__).resolve().parent.parent / "examples" / "robots"
+KERNELS = ("inverse_kinematics", "jacobian", "jacobian_dot_times_xdot", "mass_matrix",
+           "coriolis", "gravity", "bias", "forward_dynamics", "regressor", "actuator_forces",
+           "plant_acceleration", "base_regressor", "regressor_times_theta",
+           "regressor_transpose_times")
+
+
+def op_counts(path: Path) -> dict[str, int]:
+    model = pipeline.build(description.load(path))
+    pipeline.base(model)
+    return {name: emit_kernel(model[name]).op_total for name in KERNELS
+            if name in model.functions}
+
+
+def main(argv: list[str]) -> None:
+    names = argv or sorted(p.stem for p in ROBOTS.glob("*.toml"))
+    table = {}
+    for name in names:
+        t0 = time.perf_counter()
+        table[name] = op_counts(ROBOTS / f"{name}.toml")
+        print(f"# {name}: built in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    print("| kernel | " + " | ".join(names) + " |")
+    print("|---|" + "---|" * len(names))
+    for k in KERNELS:
+        if any(k in table[n] for n in names):
+            print(f"| {k} | " + " | ".join(str(table[n].get(k, "-")) for n in names) + " |")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

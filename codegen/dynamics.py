@@ -1,0 +1,196 @@
+"""The rigid-body dynamics of a robot description in body-frame form (docs/robots.md section 8).
+
+Each body k has a centre of mass r_k(X) with Jacobian Jv_k = dr_k/dX, mass m_k, principal
+inertias I_k in its own frame, and a body-frame angular velocity Jacobian Omega_k (omega_b =
+Omega_k Xdot) that the joints give with their exact zeros (codegen.joints.body_rates). Then
+
+    M = sum_k m_k Jv_k^T Jv_k + sum_j I_kj Omega_kj^T Omega_kj
+
+(rows Omega_kj of Omega_k): a rank-one term per mass and per inertia, and never R I R^T. With
+a reference motion (v_r, a_r), u = Omega v_r, omega = Omega Xdot and
+
+    a_v   = Jv a_r + d/dt(Jv v_r)                       (reference acceleration of the centre)
+    alpha = Omega a_r + d/dt(Omega v_r) + omega x u     (R^T times that of the angular velocity)
+
+the generalised force of the Slotine-Li form M a_r + C v_r + N is, per body,
+
+    m Jv^T (a_v - g) + Omega^T (I alpha + omega x (I u)),
+
+the same C as the world-frame form (Jw = R Omega, Jwdot = [w x] R Omega + R Omegadot), so
+Mdot - 2C stays skew. The regressor's columns are the coefficients of m and of each I_j:
+Jv^T (a_v - g) and Omega^T (e_j alpha_j + omega x e_j u_j). The time derivatives along Xdot are
+directional derivatives (forward-mode AD), never derived by hand.
+
+SPS bodies (no frame, no spin, inertia I_t (1 - s s^T) + I_zz s s^T, codegen.joints): with
+w = s x sdot, Jw^T Jw = J_s^T J_s and Jw^T (Jw a_r + d/dt(Jw v_r)) = J_s^T (J_s a_r +
+d/dt(J_s v_r)) exactly (s.sdot = 0), and every term with I_zz or omega x (.) is along s, which
+Jw^T = -J_s^T [s x] removes: the body is `gyroscopic=False` with Omega = J_s and the one
+inertia I_t = (Ixx + Iyy)/2 (half a column each to Ixx and Iyy, none to Izz).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from .model import Body
+
+
+@dataclass
+class DynamicBody:
+    body: Body  # r, Jv, m, I_body (and the world-frame R, Jw, which the kernels do not use)
+    Om: ca.SX  # 3 x n body-frame angular velocity Jacobian (SPS: J_s)
+    gyroscopic: bool = True  # False: an SPS body (module docstring)
+
+    @property
+    def inertia(self) -> ca.SX:
+        """The principal inertias that multiply the rows of Om."""
+        if self.gyroscopic:
+            return self.body.I_body
+        return ca.repmat(0.5 * (self.body.I_body[0] + self.body.I_body[1]), 3, 1)
+
+
+def _dt(v: ca.SX, X: ca.SX, Xdot: ca.SX) -> ca.SX:
+    """dv/dt along Xdot (forward-mode AD)."""
+    return ca.jtimes(v, X, Xdot)
+
+
+@dataclass
+class Motion:
+    """One body's reference quantities for a reference motion (v_r, a_r)."""
+
+    a_v: ca.SX  # Jv a_r + d/dt(Jv v_r)
+    u: ca.SX  # Om v_r
+    omega: ca.SX  # Om Xdot
+    alpha: ca.SX  # Om a_r + d/dt(Om v_r) + omega x u (gyroscopic bodies)
+
+
+class Dynamics:
+    """M, C, N, the Slotine-Li force and its regressor, for a list of DynamicBody."""
+
+    def __init__(self, X: ca.SX, Xdot: ca.SX, bodies: list[DynamicBody], gravity: ca.DM):
+        self.X, self.Xdot, self.bodies, self.g = X, Xdot, bodies, gravity
+        self.n = X.shape[0]
+
+    def motion(self, b: DynamicBody, v_r: ca.SX, a_r: ca.SX | None) -> Motion:
+        X, Xdot = self.X, self.Xdot
+        Jv, Om = b.body.Jv, b.Om
+        same = v_r is Xdot  # v_r = Xdot: omega x u = 0
+        a_v = _dt(Jv @ v_r, X, Xdot)
+        u = Om @ v_r
+        omega = u if same else Om @ Xdot
+        alpha = _dt(u, X, Xdot)
+        if a_r is not None:
+            a_v = a_v + Jv @ a_r
+            alpha = alpha + Om @ a_r
+        if b.gyroscopic and not same:
+            alpha = alpha + ca.cross(omega, u)
+        return Motion(a_v, u, omega, alpha)
+
+    def mass_matrix(self) -> ca.SX:
+        M = ca.SX.zeros(self.n, self.n)
+        for b in self.bodies:
+            Jv, Om = b.body.Jv, b.Om
+            M += b.body.m * (Jv.T @ Jv) + Om.T @ (b.inertia * Om)
+        return M
+
+    def coriolis_matrix(self) -> ca.SX:
+        """C with C v the Slotine-Li form's velocity term for v_r = v (module docstring)."""
+        X, Xdot = self.X, self.Xdot
+        C = ca.SX.zeros(self.n, self.n)
+        for b in self.bodies:
+            Jv, Om, inertia = b.body.Jv, b.Om, b.inertia
+            Jv_dot = ca.reshape(ca.jtimes(ca.vec(Jv), X, Xdot), Jv.shape[0], self.n)
+            Om_dot = ca.reshape(ca.jtimes(ca.vec(Om), X, Xdot), 3, self.n)
+            C += b.body.m * (Jv.T @ Jv_dot)
+            if b.gyroscopic:
+                omega = Om @ Xdot
+                W = _skew(omega)
+                C += Om.T @ (inertia * (Om_dot + W @ Om) + W @ (inertia * Om))
+            else:
+                C += Om.T @ (inertia * Om_dot)
+        return C
+
+    def gravity(self) -> ca.SX:
+        """N without the external wrench: -sum m Jv^T g."""
+        return -sum((b.body.m * (b.body.Jv.T @ self.g) for b in self.bodies),
+                    ca.SX.zeros(self.n))
+
+    def potential(self) -> ca.SX:
+        return -sum((b.body.m * ca.dot(self.g, b.body.r) for b in self.bodies), ca.SX(0))
+
+    def force(self, v_r: ca.SX, a_r: ca.SX | None, *, gravity: bool = True) -> ca.SX:
+        """M a_r + C(X, Xdot) v_r (+ N without wrench), for the bodies' own parameters."""
+        out = ca.SX.zeros(self.n)
+        for b in self.bodies:
+            mo = self.motion(b, v_r, a_r)
+            a_v = mo.a_v - self.g if gravity else mo.a_v
+            out += b.body.m * (b.body.Jv.T @ a_v)
+            inertia = b.inertia
+            torque = inertia * mo.alpha
+            if b.gyroscopic:
+                torque = torque + ca.cross(mo.omega, inertia * mo.u)
+            out += b.Om.T @ torque
+        return out
+
+    def _coefficients(self, b: DynamicBody, mo: Motion) -> list[tuple[ca.SX, ca.SX]]:
+        """(linear velocity part, body-frame angular part) of the four regressor columns of
+        one body: column = Jv^T first + Om^T second."""
+        zero3 = ca.SX.zeros(3)
+        cols = [(mo.a_v - self.g, zero3)]
+        if b.gyroscopic:
+            for j in range(3):
+                e = ca.DM.zeros(3)
+                e[j] = 1
+                ang = e * mo.alpha[j] + ca.cross(mo.omega, e) * mo.u[j]
+                cols.append((None, ang))
+        else:
+            half = 0.5 * mo.alpha
+            cols += [(None, half), (None, half), (None, None)]
+        return cols
+
+    def regressor(self, v_r: ca.SX, a_r: ca.SX) -> ca.SX:
+        """Y (n x 4 n_bodies): Y theta = M a_r + C v_r + N (no wrench)."""
+        cols = []
+        for b in self.bodies:
+            mo = self.motion(b, v_r, a_r)
+            for lin, ang in self._coefficients(b, mo):
+                if lin is not None:
+                    cols.append(b.body.Jv.T @ lin)
+                elif ang is not None:
+                    cols.append(b.Om.T @ ang)
+                else:
+                    cols.append(ca.SX.zeros(self.n))
+        return ca.horzcat(*cols)
+
+    def regressor_transpose_times(self, v_r: ca.SX, a_r: ca.SX, S: ca.SX) -> ca.SX:
+        """Y^T S without forming Y: Jv S and Om S once per body, then a dot product per
+        column (the adaptation law's only use of Y)."""
+        out = []
+        for b in self.bodies:
+            mo = self.motion(b, v_r, a_r)
+            JvS, OmS = b.body.Jv @ S, b.Om @ S
+            for lin, ang in self._coefficients(b, mo):
+                if lin is not None:
+                    out.append(ca.dot(JvS, lin))
+                elif ang is not None:
+                    out.append(ca.dot(OmS, ang))
+                else:
+                    out.append(ca.SX(0))
+        return ca.vertcat(*out)
+
+
+def _skew(w: ca.SX) -> ca.SX:
+    return ca.vertcat(ca.horzcat(0, -w[2], w[1]), ca.horzcat(w[2], 0, -w[0]),
+                      ca.horzcat(-w[1], w[0], 0))
+
+
+def body_rate_jacobian(R: ca.SX, X: ca.SX) -> ca.SX:
+    """Omega with omega_b = Omega Xdot, from the exact relation [omega_b x] = R^T Rdot."""
+    cols = []
+    for k in range(X.shape[0]):
+        dR = ca.reshape(ca.jacobian(ca.vec(R), X[k]), 3, 3)
+        cols.append(ca.vertcat(ca.dot(R[:, 2], dR[:, 1]), ca.dot(R[:, 0], dR[:, 2]),
+                               ca.dot(R[:, 1], dR[:, 0])))
+    return ca.horzcat(*cols)
