@@ -30,6 +30,7 @@ inertia I_t = (Ixx + Iyy)/2 (half a column each to Ixx and Iyy, none to Izz).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -42,6 +43,36 @@ class DynamicBody:
     body: Body  # r, Jv, m, I_body (and the world-frame R, Jw, which the kernels do not use)
     Om: ca.SX  # 3 x n body-frame angular velocity Jacobian (SPS: J_s)
     gyroscopic: bool = True  # False: an SPS body (module docstring)
+    #: v -> Jv v and v -> Om v by directional derivatives (forward mode), whose derivatives
+    #: along Xdot cost far less than those of the matrices times v (None: the matrices)
+    lin_dir: Callable[[ca.SX], ca.SX] | None = None
+    om_dir: Callable[[ca.SX], ca.SX] | None = None
+    #: (c, dc, J_q): the centre is on the limb axis at c(q) from a fixed joint, r = b + c s,
+    #: dc = dc/dq (0: constant), J_q = dq/dX (codegen.joints.LimbBody.axial); None: not so
+    axial: tuple | None = None
+
+    def mass_rows(self) -> list[tuple[tuple, ca.SX, ca.SX]]:
+        """(key, coefficient, row a): this body's M = sum coefficient a^T a. Rows with one key
+        are one row (the limb's two bodies share Om and J_q), so M sums fewer of them.
+
+        On the limb axis, Jv = c J_s + dc s J_q and s^T J_s = 0, so Jv^T Jv = c^2 J_s^T J_s +
+        dc^2 J_q^T J_q, and J_s^T J_s = Om_x^T Om_x + Om_y^T Om_y for a frame [x, y, s]
+        (x.sdot = omega_y, y.sdot = -omega_x, s.sdot = 0), the rows of Om for SPS (Om = J_s)."""
+        m, Om = self.body.m, self.Om
+        rows = []
+        if self.axial is None:
+            Jv = self.body.Jv
+            rows += [((id(Jv), k), m, Jv[k, :]) for k in range(Jv.shape[0])]
+        else:
+            c, dc, J_q = self.axial
+            mc2 = m * (c * c)
+            rows += [((id(Om), k), mc2, Om[k, :]) for k in ((0, 1) if self.gyroscopic
+                                                            else (0, 1, 2))]
+            if dc:
+                rows.append(((id(J_q), 0), m * (dc * dc), J_q))
+        inertia = self.inertia
+        rows += [((id(Om), k), inertia[k], Om[k, :]) for k in range(3)]
+        return rows
 
     @property
     def inertia(self) -> ca.SX:
@@ -77,8 +108,9 @@ class Dynamics:
         X, Xdot = self.X, self.Xdot
         Jv, Om = b.body.Jv, b.Om
         same = v_r is Xdot  # v_r = Xdot: omega x u = 0
-        a_v = _dt(Jv @ v_r, X, Xdot)
-        u = Om @ v_r
+        Jv_vr = Jv @ v_r if b.lin_dir is None else b.lin_dir(v_r)
+        a_v = _dt(Jv_vr, X, Xdot)
+        u = Om @ v_r if b.om_dir is None else b.om_dir(v_r)
         omega = u if same else Om @ Xdot
         alpha = _dt(u, X, Xdot)
         if a_r is not None:
@@ -89,10 +121,21 @@ class Dynamics:
         return Motion(a_v, u, omega, alpha)
 
     def mass_matrix(self) -> ca.SX:
-        M = ca.SX.zeros(self.n, self.n)
+        """M from its upper triangle (the products of the lower one are the same, commuted,
+        which CSE does not see), each entry one sum over the rows of every body."""
+        merged: dict[tuple, list] = {}  # key -> [coefficient, row]: M = sum c a^T a
         for b in self.bodies:
-            Jv, Om = b.body.Jv, b.Om
-            M += b.body.m * (Jv.T @ Jv) + Om.T @ (b.inertia * Om)
+            for key, c, a in b.mass_rows():
+                if key in merged:
+                    merged[key][0] = merged[key][0] + c
+                else:
+                    merged[key] = [c, a]
+        rows = list(merged.values())
+        M = ca.SX.zeros(self.n, self.n)
+        for i in range(self.n):
+            for j in range(i, self.n):
+                M[i, j] = sum((c * (a[i] * a[j]) for c, a in rows), ca.SX(0))
+                M[j, i] = M[i, j]
         return M
 
     def coriolis_matrix(self) -> ca.SX:
@@ -103,10 +146,10 @@ class Dynamics:
             Jv, Om, inertia = b.body.Jv, b.Om, b.inertia
             Jv_dot = ca.reshape(ca.jtimes(ca.vec(Jv), X, Xdot), Jv.shape[0], self.n)
             Om_dot = ca.reshape(ca.jtimes(ca.vec(Om), X, Xdot), 3, self.n)
+            omega = Om @ Xdot
+            W = _skew(omega)
             C += b.body.m * (Jv.T @ Jv_dot)
             if b.gyroscopic:
-                omega = Om @ Xdot
-                W = _skew(omega)
                 C += Om.T @ (inertia * (Om_dot + W @ Om) + W @ (inertia * Om))
             else:
                 C += Om.T @ (inertia * Om_dot)
@@ -186,11 +229,13 @@ def _skew(w: ca.SX) -> ca.SX:
                       ca.horzcat(-w[1], w[0], 0))
 
 
+def body_rate(R: ca.SX, dR: ca.SX) -> ca.SX:
+    """omega_b from [omega_b x] = R^T Rdot, for Rdot = dR (3 x 3)."""
+    return ca.vertcat(ca.dot(R[:, 2], dR[:, 1]), ca.dot(R[:, 0], dR[:, 2]),
+                      ca.dot(R[:, 1], dR[:, 0]))
+
+
 def body_rate_jacobian(R: ca.SX, X: ca.SX) -> ca.SX:
     """Omega with omega_b = Omega Xdot, from the exact relation [omega_b x] = R^T Rdot."""
-    cols = []
-    for k in range(X.shape[0]):
-        dR = ca.reshape(ca.jacobian(ca.vec(R), X[k]), 3, 3)
-        cols.append(ca.vertcat(ca.dot(R[:, 2], dR[:, 1]), ca.dot(R[:, 0], dR[:, 2]),
-                               ca.dot(R[:, 1], dR[:, 0])))
-    return ca.horzcat(*cols)
+    return ca.horzcat(*[body_rate(R, ca.reshape(ca.jacobian(ca.vec(R), X[k]), 3, 3))
+                        for k in range(X.shape[0])])

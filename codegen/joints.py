@@ -35,8 +35,8 @@ limb-side axis is the frame's x and its platform-side axis is v = R v_A, so x.v 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
@@ -94,6 +94,9 @@ class LimbBody:
     #: Omega Xdot, from the joints (body_rates); J_s = ds/dX, J_wp the platform's world-frame
     #: angular velocity Jacobian. For an SPS body, J_s itself (see pipeline.DynamicBody).
     rates: Callable[[ca.SX, ca.SX], ca.SX] | None = None
+    #: (c, dc): the centre is on the limb axis at c(q) from a fixed joint, r = b + c s, with
+    #: dc = dc/dq (0 for a constant c); None otherwise (codegen.dynamics.DynamicBody.mass_rows)
+    axial: tuple[Any, float] | None = None
 
 
 @dataclass
@@ -185,8 +188,8 @@ def limb_kinematics(limb, p: ca.SX, R: ca.SX) -> LimbKinematics:
     rates = body_rates(t, frame, s, limb)
     lo, hi = limb.bodies
     if not t.slider:
-        bodies = [LimbBody(lo, origin + lo.com * s, frame, s, rates),
-                  LimbBody(hi, origin + (q - hi.com) * s, frame, s, rates)]
+        bodies = [LimbBody(lo, origin + lo.com * s, frame, s, rates, (lo.com, 0.0)),
+                  LimbBody(hi, origin + (q - hi.com) * s, frame, s, rates, (q - hi.com, 1.0))]
     else:
         e = ca.DM(list(limb.slider_axis))
         bodies = [LimbBody(lo, origin + lo.com * e, ca.DM.eye(3), s,

@@ -13,13 +13,14 @@ the workspace; a description that does not is refused with the limb, the field a
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import partial
 
 import casadi as ca
 import numpy as np
 
 from . import base_parameters, expressions
 from .description import Description, DescriptionError
-from .dynamics import DynamicBody, Dynamics, body_rate_jacobian
+from .dynamics import DynamicBody, Dynamics, body_rate, body_rate_jacobian
 from .joints import LimbKinematics, limb_kinematics
 from .model import (
     Body,
@@ -118,18 +119,30 @@ def build(desc: Description, *, check: bool = True,
     Om_p = body_rate_jacobian(R, X)
     bodies = [Body(plat.name, r_p, R, ca.jacobian(r_p, X), J_wp, params[0][0],
                    params[0][1:4])]
-    dynamic = [DynamicBody(bodies[0], Om_p, gyroscopic=True)]
-    for lk in limbs:
+    dynamic = [DynamicBody(bodies[0], Om_p, gyroscopic=True,
+                           lin_dir=lambda v: ca.jtimes(r_p, X, v),
+                           om_dir=lambda v: body_rate(R, ca.jtimes(R, X, v)))]
+    for i, lk in enumerate(limbs):
         J_s = ca.jacobian(lk.s, X)
+        J_qi = J0[i, :]
+        rates = {}  # one Om per limb frame (mass_rows merges the rows of the same Om)
+
+        def s_dir(v, s=lk.s):
+            return ca.jtimes(s, X, v)
         for body in lk.bodies:
             k = len(bodies)
             Jv = ca.jacobian(body.r, X)
-            Om = body.rates(J_s, J_wp)
+            if id(body.rates) not in rates:
+                rates[id(body.rates)] = body.rates(J_s, J_wp)
+            Om = rates[id(body.rates)]
+            axial = None if body.axial is None else (*body.axial, J_qi)
             if body.R is None:  # SPS: w = s x sdot (zero spin)
                 Jw = skew(body.s) @ J_s
                 bodies.append(AxisymmetricBody(body.spec.name, body.r, body.s, Jv, Jw,
                                                params[k][0], params[k][1:4]))
-                dynamic.append(DynamicBody(bodies[-1], Om, gyroscopic=False))
+                dynamic.append(DynamicBody(bodies[-1], Om, gyroscopic=False,
+                                           lin_dir=partial(ca.jtimes, body.r, X),
+                                           om_dir=s_dir, axial=axial))
                 continue
             Rb = body.R if isinstance(body.R, ca.SX) else ca.SX(body.R)
             # The world-frame Jw from [w x] = Rdot R^T, kept for the model's users (tests
@@ -138,7 +151,12 @@ def build(desc: Description, *, check: bool = True,
                 else ca.SX.zeros(3, n_x)
             bodies.append(Body(body.spec.name, body.r, Rb, Jv, Jw, params[k][0],
                                params[k][1:4]))
-            dynamic.append(DynamicBody(bodies[-1], Om, gyroscopic=True))
+
+            def om_dir(v, rates=body.rates, s_dir=s_dir):
+                return rates(s_dir(v), J_wp @ v)
+            dynamic.append(DynamicBody(bodies[-1], Om, gyroscopic=True,
+                                       lin_dir=partial(ca.jtimes, body.r, X), om_dir=om_dir,
+                                       axial=axial))
 
     gravity = ca.DM(list(desc.gravity))
     dyn = Dynamics(X, Xdot, dynamic, gravity)
