@@ -165,16 +165,51 @@ class Dynamics:
 
     def force(self, v_r: ca.SX, a_r: ca.SX | None, *, gravity: bool = True) -> ca.SX:
         """M a_r + C(X, Xdot) v_r (+ N without wrench), for the bodies' own parameters."""
-        out = ca.SX.zeros(self.n)
+        terms = []
         for b in self.bodies:
             mo = self.motion(b, v_r, a_r)
             a_v = mo.a_v - self.g if gravity else mo.a_v
-            out += b.body.m * (b.body.Jv.T @ a_v)
             inertia = b.inertia
             torque = inertia * mo.alpha
             if b.gyroscopic:
                 torque = torque + ca.cross(mo.omega, inertia * mo.u)
-            out += b.Om.T @ torque
+            terms.append((b, b.body.m * a_v, torque))
+        return self.project(terms)
+
+    def project(self, terms: list[tuple[DynamicBody, ca.SX, ca.SX]]) -> ca.SX:
+        """sum Jv^T F + Om^T torque over (body, F, torque), with one projection per limb: on
+        the limb axis Jv^T F = c J_s^T F + dc J_q^T (s.F) (DynamicBody.mass_rows), and J_s^T F
+        = Om^T (-c y.F, c x.F, 0) for a frame [x, y, s] (J_s = x Om_y - y Om_x), = Om^T F for
+        SPS (Om = J_s); so the limb's two bodies and their torques add up before one Om^T."""
+        out = ca.SX.zeros(self.n)
+        angular: dict[int, list] = {}  # id(Om) -> [Om, sum of what multiplies Om^T]
+        axial: dict[int, list] = {}  # id(J_q) -> [J_q, sum of what multiplies J_q^T]
+
+        def add(table, key, basis, value):
+            if key in table:
+                table[key][1] = table[key][1] + value
+            else:
+                table[key] = [basis, value]
+
+        for b, F, torque in terms:
+            Om = b.Om
+            if b.axial is None:
+                out += b.body.Jv.T @ F
+                ang = torque
+            else:
+                c, dc, J_q = b.axial
+                if b.gyroscopic:
+                    Rb = b.body.R
+                    ang = torque + c * ca.vertcat(-ca.dot(Rb[:, 1], F), ca.dot(Rb[:, 0], F), 0)
+                    s = Rb[:, 2]
+                else:
+                    ang = torque + c * F
+                    s = b.body.R  # AxisymmetricBody keeps the limb axis as R
+                if dc:
+                    add(axial, id(J_q), J_q, dc * ca.dot(s, F))
+            add(angular, id(Om), Om, ang)
+        for basis, value in list(angular.values()) + list(axial.values()):
+            out += basis.T @ value
         return out
 
     def _coefficients(self, b: DynamicBody, mo: Motion) -> list[tuple[ca.SX, ca.SX]]:

@@ -69,6 +69,7 @@ class RobotModel(SymbolicModel):
     limbs: list[LimbKinematics] = field(default_factory=list)
     T: ca.SX | None = None
     V: ca.SX | None = None
+    dynamics: Dynamics | None = None  # the body-frame form the dynamics kernels come from
 
     @property
     def theta_names(self) -> tuple[str, ...]:
@@ -122,6 +123,10 @@ def build(desc: Description, *, check: bool = True,
     dynamic = [DynamicBody(bodies[0], Om_p, gyroscopic=True,
                            lin_dir=lambda v: ca.jtimes(r_p, X, v),
                            om_dir=lambda v: body_rate(R, ca.jtimes(R, X, v)))]
+    def wp_dir(v):  # the platform's angular velocity (fixed frame) for Xdot = v
+        W = ca.jtimes(R, X, v) @ R.T
+        return ca.vertcat(W[2, 1], W[0, 2], W[1, 0])
+
     for i, lk in enumerate(limbs):
         J_s = ca.jacobian(lk.s, X)
         J_qi = J0[i, :]
@@ -136,12 +141,16 @@ def build(desc: Description, *, check: bool = True,
                 rates[id(body.rates)] = body.rates(J_s, J_wp)
             Om = rates[id(body.rates)]
             axial = None if body.axial is None else (*body.axial, J_qi)
+            lin_dir = partial(ca.jtimes, body.r, X)
+            if axial is not None:  # r = b + c(q) s: rdot = c sdot + dc qdot s
+                def lin_dir(v, c=axial[0], dc=axial[1], s=lk.s, s_dir=s_dir, q=lk.q):
+                    return c * s_dir(v) + (dc * ca.jtimes(q, X, v)) * s if dc else c * s_dir(v)
             if body.R is None:  # SPS: w = s x sdot (zero spin)
                 Jw = skew(body.s) @ J_s
                 bodies.append(AxisymmetricBody(body.spec.name, body.r, body.s, Jv, Jw,
                                                params[k][0], params[k][1:4]))
                 dynamic.append(DynamicBody(bodies[-1], Om, gyroscopic=False,
-                                           lin_dir=partial(ca.jtimes, body.r, X),
+                                           lin_dir=lin_dir,
                                            om_dir=s_dir, axial=axial))
                 continue
             Rb = body.R if isinstance(body.R, ca.SX) else ca.SX(body.R)
@@ -153,9 +162,9 @@ def build(desc: Description, *, check: bool = True,
                                params[k][1:4]))
 
             def om_dir(v, rates=body.rates, s_dir=s_dir):
-                return rates(s_dir(v), J_wp @ v)
+                return rates(s_dir(v), wp_dir(v))
             dynamic.append(DynamicBody(bodies[-1], Om, gyroscopic=True,
-                                       lin_dir=partial(ca.jtimes, body.r, X), om_dir=om_dir,
+                                       lin_dir=lin_dir, om_dir=om_dir,
                                        axial=axial))
 
     gravity = ca.DM(list(desc.gravity))
@@ -168,7 +177,7 @@ def build(desc: Description, *, check: bool = True,
 
     model = RobotModel(None, X, Xdot, theta, wrench, p, R, q,
                        ca.horzcat(*[lk.s for lk in limbs]).T, J_p, J_q, J0, bodies, M, C, N,
-                       description=desc, limbs=limbs, T=T, V=V)
+                       description=desc, limbs=limbs, T=T, V=V, dynamics=dyn)
     if check:
         check_description(model)
     kinematic = tuple(k for k in KINEMATIC if only is None or k in only)
