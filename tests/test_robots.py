@@ -20,9 +20,14 @@ from prm_sync.codegen.emit_c import emit_kernel
 ROOT = Path(__file__).resolve().parent.parent
 ROBOTS = ROOT / "examples" / "robots"
 NAMES = ("2rpu_2spr", "3rps", "6ups")
-#: Op counts of today's kernels (codegen/model.py, generated/prm_meta.py), to within 5 %.
-TODAY_OPS = {"inverse_kinematics": 60, "mass_matrix": 1493, "bias": 2352,
-             "forward_dynamics": 3171, "regressor": 3166}
+#: Issue 16's goals for the 2RPU-2SPR's kernels, in emitted operations (the hand-written
+#: model's: regressor 3166, plant_acceleration 3240).
+OP_GOALS = {"regressor": 2400, "plant_acceleration": 2400}
+#: The description-built kernels against the hand-written model (codegen/model.py, Jacobian
+#: form, world-frame inertias) and the SymPy/Lagrange reference: a different formulation of the
+#: same equations (codegen/dynamics.py), so equal to rounding. Achieved (50 states, random
+#: theta, 2026-12-15): see the test's printout.
+TOL_SAME_MODEL = 1e-13
 
 
 @pytest.fixture(scope="module")
@@ -50,49 +55,76 @@ def test_the_2rpu_2spr_description_is_robot_toml(robots):
 
 
 def test_the_2rpu_2spr_from_its_description_is_todays_model(robots, sym, theta):
+    """Every dynamics kernel of the body-frame form equals the hand-written model's, and the
+    fused products equal Y theta and Y^T S of its regressor."""
     model = robots["2rpu_2spr"][1]
     rng = np.random.default_rng(13)
-    worst = 0.0
+    worst = {}
     for x in pipeline.workspace_states(model.description, 50, 13):
         v, vr, ar, f = (rng.normal(size=3) for _ in range(4))
         th = theta * rng.uniform(0.5, 1.5, theta.size)
+        w, tau_a = rng.normal(size=6), rng.normal(size=4)
         for name, args in (("mass_matrix", (x, th)), ("coriolis", (x, v, th)),
-                           ("gravity", (x, th, rng.normal(size=6))),
-                           ("regressor", (x, v, vr, ar)), ("bias", (x, v, th, np.zeros(6))),
-                           ("forward_dynamics", (x, v, f, th, np.zeros(6))),
-                           ("jacobian", (x,)), ("actuator_forces", (x, f))):
-            for a, b in zip(model[name](*args) if name == "actuator_forces" else
-                            [model[name](*args)],
-                            sym[name](*args) if name == "actuator_forces" else
-                            [sym[name](*args)]):
-                worst = max(worst, rel_err(a, b))
+                           ("gravity", (x, th, w)), ("regressor", (x, v, vr, ar)),
+                           ("bias", (x, v, th, w)), ("forward_dynamics", (x, v, f, th, w)),
+                           ("plant_acceleration", (x, v, tau_a, f, th)),
+                           ("energy", (x, v, th)), ("jacobian", (x,)),
+                           ("actuator_forces", (x, f))):
+            got, want = model[name](*args), sym[name](*args)
+            if not isinstance(got, tuple):
+                got, want = (got,), (want,)
+            worst[name] = max([worst.get(name, 0.0)] + [rel_err(a, b)
+                                                        for a, b in zip(got, want)])
+        Y = np.array(sym["regressor"](x, v, vr, ar))
+        S = rng.normal(size=3)
+        worst["Y theta"] = max(worst.get("Y theta", 0.0), rel_err(
+            np.array(model["regressor_times_theta"](x, v, vr, ar, th)).ravel(), Y @ th))
+        worst["Y^T S"] = max(worst.get("Y^T S", 0.0), rel_err(
+            np.array(model["regressor_transpose_times"](x, v, vr, ar, S)).ravel(), Y.T @ S))
         C_xdot = np.array(model["coriolis"](x, v, th)) @ v
-        worst = max(worst, rel_err(C_xdot, np.array(sym["coriolis"](x, v, th)) @ v))
-    assert worst <= 1e-13, worst
+        worst["C Xdot"] = max(worst.get("C Xdot", 0.0),
+                              rel_err(C_xdot, np.array(sym["coriolis"](x, v, th)) @ v))
+    print("max relative error, description-built vs hand-written:", worst)
+    assert max(worst.values()) <= TOL_SAME_MODEL, worst
 
 
-def test_the_2rpu_2spr_kernels_are_todays(robots, sym):
+def test_the_2rpu_2spr_kernels_meet_the_op_count_goals(robots, sym):
+    """Fewer operations by structure (issue 16): the emitted kernels against its goals, and
+    the fused products cheaper than the regressor and a matrix product in C."""
     model = robots["2rpu_2spr"][1]
-    for name, ops in TODAY_OPS.items():
-        kernel = emit_kernel(model[name])
-        assert abs(kernel.op_total - ops) <= 0.05 * ops, (name, kernel.op_total, ops)
-        # In fact the emitted C is the same text, so the compiled model is bit for bit today's.
-        assert kernel.definition == emit_kernel(sym[name]).definition, name
+    ops = {name: emit_kernel(model[name]).op_total
+           for name in ("regressor", "plant_acceleration", "regressor_times_theta",
+                        "regressor_transpose_times")}
+    print(ops)
+    for name, goal in OP_GOALS.items():
+        assert ops[name] <= goal, (name, ops[name], goal)
+    n_x, n_theta = model.X.shape[0], model.theta.shape[0]
+    product = n_x * (2 * n_theta - 1)  # Y theta or Y^T S from Y: multiply-adds
+    assert ops["regressor_times_theta"] < ops["regressor"] + product
+    assert ops["regressor_transpose_times"] < ops["regressor"] + product
 
 
 def test_the_2rpu_2spr_from_its_description_equals_lagrange(robots, cfg, theta):
     model = robots["2rpu_2spr"][1]
     ref = lagrange_reference.build(cfg)
     rng = np.random.default_rng(8)
-    for x in pipeline.workspace_states(model.description, 20, 8):
+    worst = {"M": 0.0, "C Xdot": 0.0, "N": 0.0, "T": 0.0, "V": 0.0}
+    for x in pipeline.workspace_states(model.description, 50, 8):
         v = rng.normal(size=3)
         th = theta * rng.uniform(0.5, 1.5, theta.size)
         M = np.array(model["mass_matrix"](x, th))
-        assert rel_err(M, ref.mass_matrix(x, th)) <= 1e-10
+        worst["M"] = max(worst["M"], rel_err(M, ref.mass_matrix(x, th)))
         c = np.array(model["coriolis"](x, v, th)) @ v
-        assert rel_err(c, ref.coriolis_times_xdot(x, v, th)) <= 1e-10
+        worst["C Xdot"] = max(worst["C Xdot"], rel_err(c, ref.coriolis_times_xdot(x, v, th)))
         N = np.array(model["gravity"](x, th, np.zeros(6))).ravel()
-        assert rel_err(N, ref.gravity(x, th)) <= 1e-10
+        worst["N"] = max(worst["N"], rel_err(N, ref.gravity(x, th)))
+        T, V = (float(o) for o in model["energy"](x, v, th))
+        worst["T"] = max(worst["T"], abs(T - ref.kinetic_energy(x, v, th))
+                         / abs(ref.kinetic_energy(x, v, th)))
+        worst["V"] = max(worst["V"], abs(V - ref.potential_energy(x, th))
+                         / abs(ref.potential_energy(x, th)))
+    print("max relative error, description-built vs SymPy/Lagrange:", worst)
+    assert max(worst.values()) <= TOL_SAME_MODEL, worst
 
 
 # --- every robot: Pinocchio --------------------------------------------------------------------
