@@ -34,7 +34,7 @@ from .model import (
 #: The Functions of codegen.model.add_functions that the pipeline keeps (kinematics); the
 #: dynamics are add_dynamics_functions'.
 KINEMATIC = ("inverse_kinematics", "platform_jacobian", "joint_jacobian", "jacobian",
-             "jacobian_dot_times_xdot", "actuator_forces", "forward_kinematics")
+             "actuator_forces", "forward_kinematics")
 
 CHECK_STATES = 40  # random workspace poses at which the loop closure is checked
 CHECK_SEED = 20260
@@ -192,7 +192,7 @@ def add_dynamics_functions(m: RobotModel, dyn: Dynamics,
                            only: tuple[str, ...] | None = None) -> None:
     """The dynamics Functions (the names and ports of codegen.model.add_functions), from the
     body-frame form of codegen.dynamics, plus the controller's fused products Y theta and
-    Y^T S."""
+    Y^T S, and Jdot0 Xdot."""
     X, Xdot, theta, wrench = m.X, m.Xdot, m.theta, m.wrench
     n_x, n_q = X.shape[0], m.q.shape[0]
     F_X = ca.SX.sym("F_X", n_x)
@@ -214,6 +214,10 @@ def add_dynamics_functions(m: RobotModel, dyn: Dynamics,
             return
         m.functions[name] = ca.Function(name, ins, outs, in_names, out_names, opts)
 
+    # Jdot0 Xdot = d^2 q/dt^2 at zero Xddot: forward over forward along Xdot, not the
+    # derivative of the matrix J0 Xdot.
+    fn("jacobian_dot_times_xdot", [X, Xdot], ["X", "Xdot"],
+       [ca.jtimes(ca.jtimes(m.q, X, Xdot), X, Xdot)], ["Jdot0_Xdot"])
     fn("mass_matrix", [X, theta], ["X", "theta"], [m.M], ["M"])
     fn("coriolis", [X, Xdot, theta], ["X", "Xdot", "theta"], [m.C], ["C"])
     fn("gravity", [X, theta, wrench], ["X", "theta", "wrench"], [m.N], ["N"])

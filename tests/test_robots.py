@@ -69,6 +69,7 @@ def test_the_2rpu_2spr_from_its_description_is_todays_model(robots, sym, theta):
                            ("bias", (x, v, th, w)), ("forward_dynamics", (x, v, f, th, w)),
                            ("plant_acceleration", (x, v, tau_a, f, th)),
                            ("energy", (x, v, th)), ("jacobian", (x,)),
+                           ("jacobian_dot_times_xdot", (x, v)),
                            ("actuator_forces", (x, f))):
             got, want = model[name](*args), sym[name](*args)
             if not isinstance(got, tuple):
