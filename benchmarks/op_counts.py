@@ -17,8 +17,8 @@ from prm_sync.codegen.emit_c import emit_kernel
 ROBOTS = Path(__file__).resolve().parent.parent / "examples" / "robots"
 KERNELS = ("inverse_kinematics", "jacobian", "jacobian_dot_times_xdot", "mass_matrix",
            "coriolis", "gravity", "bias", "forward_dynamics", "regressor", "actuator_forces",
-           "plant_acceleration", "base_regressor", "regressor_times_theta",
-           "regressor_transpose_times")
+           "plant_acceleration", "base_regressor", "regressor_products",
+           "base_regressor_products")
 
 
 def op_counts(path: Path) -> dict[str, int]:

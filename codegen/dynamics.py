@@ -242,22 +242,6 @@ class Dynamics:
                     cols.append(ca.SX.zeros(self.n))
         return ca.horzcat(*cols)
 
-    def regressor_transpose_times(self, v_r: ca.SX, a_r: ca.SX, S: ca.SX) -> ca.SX:
-        """Y^T S without forming Y: Jv S and Om S once per body, then a dot product per
-        column (the adaptation law's only use of Y)."""
-        out = []
-        for b in self.bodies:
-            mo = self.motion(b, v_r, a_r)
-            JvS, OmS = b.body.Jv @ S, b.Om @ S
-            for lin, ang in self._coefficients(b, mo):
-                if lin is not None:
-                    out.append(ca.dot(JvS, lin))
-                elif ang is not None:
-                    out.append(ca.dot(OmS, ang))
-                else:
-                    out.append(ca.SX(0))
-        return ca.vertcat(*out)
-
 
 def _skew(w: ca.SX) -> ca.SX:
     return ca.vertcat(ca.horzcat(0, -w[2], w[1]), ca.horzcat(w[2], 0, -w[0]),

@@ -191,8 +191,8 @@ def build(desc: Description, *, check: bool = True,
 def add_dynamics_functions(m: RobotModel, dyn: Dynamics,
                            only: tuple[str, ...] | None = None) -> None:
     """The dynamics Functions (the names and ports of codegen.model.add_functions), from the
-    body-frame form of codegen.dynamics, plus the controller's fused products Y theta and
-    Y^T S, and Jdot0 Xdot."""
+    body-frame form of codegen.dynamics, Jdot0 Xdot, and the controller's fused products
+    Y theta and Y^T S (regressor_products)."""
     X, Xdot, theta, wrench = m.X, m.Xdot, m.theta, m.wrench
     n_x, n_q = X.shape[0], m.q.shape[0]
     F_X = ca.SX.sym("F_X", n_x)
@@ -230,12 +230,11 @@ def add_dynamics_functions(m: RobotModel, dyn: Dynamics,
        ["X", "Xdot", "tau_a", "tau_d", "theta"], [Minv @ (m.J0.T @ tau_a - tau_d - h0)],
        ["Xddot"])
     fn("regressor", [X, Xdot, Xdot_r, Xddot_r], ["X", "Xdot", "Xdot_r", "Xddot_r"], [Y], ["Y"])
-    # What the controllers need of Y: Y theta_hat (the model force) and Y^T S (adaptation).
-    fn("regressor_times_theta", [X, Xdot, Xdot_r, Xddot_r, theta],
-       ["X", "Xdot", "Xdot_r", "Xddot_r", "theta"], [dyn.force(Xdot_r, Xddot_r)], ["Y_theta"])
-    fn("regressor_transpose_times", [X, Xdot, Xdot_r, Xddot_r, S],
-       ["X", "Xdot", "Xdot_r", "Xddot_r", "S"],
-       [dyn.regressor_transpose_times(Xdot_r, Xddot_r, S)], ["Yt_S"])
+    # What the controllers need of Y: Y theta_hat (the model force) and Y^T S (the adaptive
+    # law), both in one kernel: Y stays in registers and CSE shares the columns' work.
+    fn("regressor_products", [X, Xdot, Xdot_r, Xddot_r, theta, S],
+       ["X", "Xdot", "Xdot_r", "Xddot_r", "theta", "S"], [Y @ theta, Y.T @ S],
+       ["Y_theta", "Yt_S"])
     fn("energy", [X, Xdot, theta], ["X", "Xdot", "theta"], [m.T, m.V], ["T", "V"])
 
 
@@ -372,4 +371,18 @@ def base(model: RobotModel, n_states: int = 60, seed: int = 20200):
     bp = base_parameters.compute(model["regressor"], n_states, seed, sample=sampler(desc),
                                  theta_names=desc.theta_names)
     base_parameters.add_functions(model, bp)
+    add_base_products(model)
     return bp
+
+
+def add_base_products(model: RobotModel) -> None:
+    """base_regressor_products: Y_b beta and Y_b^T S (regressor_products for the controller
+    that adapts the base parameters beta)."""
+    Y_f = model["base_regressor"]
+    X, Xdot, Xdot_r, Xddot_r = Y_f.sx_in()
+    Y_b = Y_f(X, Xdot, Xdot_r, Xddot_r)
+    beta = ca.SX.sym("beta", Y_b.shape[1])
+    S = ca.SX.sym("S", X.shape[0])
+    model.functions["base_regressor_products"] = ca.Function(
+        "base_regressor_products", [X, Xdot, Xdot_r, Xddot_r, beta, S], [Y_b @ beta, Y_b.T @ S],
+        ["X", "Xdot", "Xdot_r", "Xddot_r", "beta", "S"], ["Yb_beta", "Ybt_S"], {"cse": True})

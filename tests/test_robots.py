@@ -56,7 +56,7 @@ def test_the_2rpu_2spr_description_is_robot_toml(robots):
 
 def test_the_2rpu_2spr_from_its_description_is_todays_model(robots, sym, theta):
     """Every dynamics kernel of the body-frame form equals the hand-written model's, and the
-    fused products equal Y theta and Y^T S of its regressor."""
+    fused products equal Y theta and Y^T S of its regressor (numpy products)."""
     model = robots["2rpu_2spr"][1]
     rng = np.random.default_rng(13)
     worst = {}
@@ -78,10 +78,10 @@ def test_the_2rpu_2spr_from_its_description_is_todays_model(robots, sym, theta):
                                                         for a, b in zip(got, want)])
         Y = np.array(sym["regressor"](x, v, vr, ar))
         S = rng.normal(size=3)
-        worst["Y theta"] = max(worst.get("Y theta", 0.0), rel_err(
-            np.array(model["regressor_times_theta"](x, v, vr, ar, th)).ravel(), Y @ th))
-        worst["Y^T S"] = max(worst.get("Y^T S", 0.0), rel_err(
-            np.array(model["regressor_transpose_times"](x, v, vr, ar, S)).ravel(), Y.T @ S))
+        y_theta, yt_s = (np.array(o).ravel()
+                         for o in model["regressor_products"](x, v, vr, ar, th, S))
+        worst["Y theta"] = max(worst.get("Y theta", 0.0), rel_err(y_theta, Y @ th))
+        worst["Y^T S"] = max(worst.get("Y^T S", 0.0), rel_err(yt_s, Y.T @ S))
         C_xdot = np.array(model["coriolis"](x, v, th)) @ v
         worst["C Xdot"] = max(worst.get("C Xdot", 0.0),
                               rel_err(C_xdot, np.array(sym["coriolis"](x, v, th)) @ v))
@@ -94,15 +94,15 @@ def test_the_2rpu_2spr_kernels_meet_the_op_count_goals(robots, sym):
     the fused products cheaper than the regressor and a matrix product in C."""
     model = robots["2rpu_2spr"][1]
     ops = {name: emit_kernel(model[name]).op_total
-           for name in ("regressor", "plant_acceleration", "regressor_times_theta",
-                        "regressor_transpose_times")}
+           for name in ("regressor", "plant_acceleration", "regressor_products")}
     print(ops)
     for name, goal in OP_GOALS.items():
         assert ops[name] <= goal, (name, ops[name], goal)
     n_x, n_theta = model.X.shape[0], model.theta.shape[0]
-    product = n_x * (2 * n_theta - 1)  # Y theta or Y^T S from Y: multiply-adds
-    assert ops["regressor_times_theta"] < ops["regressor"] + product
-    assert ops["regressor_transpose_times"] < ops["regressor"] + product
+    # Y theta and Y^T S from Y, as the controller's loops do them: n_x n_theta multiplications
+    # and n_x (n_theta - 1) + n_theta (n_x - 1) additions.
+    products = 2 * n_x * n_theta + n_x * (n_theta - 1) + n_theta * (n_x - 1)
+    assert ops["regressor_products"] < ops["regressor"] + products
 
 
 def test_the_2rpu_2spr_from_its_description_equals_lagrange(robots, cfg, theta):
@@ -195,6 +195,10 @@ def test_base_parameters(robots, name):
         Y = np.array(model["regressor"](x, v, vr, ar))
         Yb = np.array(model["base_regressor"](x, v, vr, ar))
         assert rel_err(Yb @ beta, Y @ th) <= 1e-10
+        S = np.random.default_rng(6).normal(size=desc.n_x)
+        yb_beta, ybt_s = (np.array(o).ravel()
+                          for o in model["base_regressor_products"](x, v, vr, ar, beta, S))
+        assert rel_err(yb_beta, Y @ th) <= 1e-10 and rel_err(ybt_s, Yb.T @ S) <= 1e-13
     stacked = base_parameters.stacked_regressor(model["regressor"], 40, 9,
                                                 pipeline.sampler(desc))
     assert np.linalg.matrix_rank(stacked) == bp.n_base
