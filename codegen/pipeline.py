@@ -28,7 +28,7 @@ from .model import (
     add_functions,
     angular_velocity_jacobian,
     skew,
-    spd_inverse,
+    spd_solve,
 )
 
 #: The Functions of codegen.model.add_functions that the pipeline keeps (kinematics); the
@@ -204,7 +204,6 @@ def add_dynamics_functions(m: RobotModel, dyn: Dynamics,
 
     h0 = dyn.force(Xdot, None)  # C Xdot + N without the wrench
     h = h0 - m.J_p.T @ wrench
-    Minv = spd_inverse(m.M)
     # Y is the coefficient of each parameter; the expression is theta-free by construction.
     Y = dyn.regressor(Xdot_r, Xddot_r)
     opts = {"cse": True}
@@ -223,11 +222,12 @@ def add_dynamics_functions(m: RobotModel, dyn: Dynamics,
     fn("gravity", [X, theta, wrench], ["X", "theta", "wrench"], [m.N], ["N"])
     fn("bias", [X, Xdot, theta, wrench], ["X", "Xdot", "theta", "wrench"], [h], ["h"])
     fn("forward_dynamics", [X, Xdot, F_X, theta, wrench],
-       ["X", "Xdot", "F_X", "theta", "wrench"], [Minv @ (F_X - h)], ["Xddot"])
+       ["X", "Xdot", "F_X", "theta", "wrench"], [spd_solve(m.M, F_X - h)], ["Xddot"])
     # The simulated plant in one kernel: F_X = J0^T tau_a - tau_d, so that CSE shares the
-    # kinematics of J0 with those of M and h.
+    # kinematics of J0 with those of M and h. M^-1 b by an unrolled LDL^T solve (fewer
+    # operations than the adjugate times b).
     fn("plant_acceleration", [X, Xdot, tau_a, tau_d, theta],
-       ["X", "Xdot", "tau_a", "tau_d", "theta"], [Minv @ (m.J0.T @ tau_a - tau_d - h0)],
+       ["X", "Xdot", "tau_a", "tau_d", "theta"], [spd_solve(m.M, m.J0.T @ tau_a - tau_d - h0)],
        ["Xddot"])
     fn("regressor", [X, Xdot, Xdot_r, Xddot_r], ["X", "Xdot", "Xdot_r", "Xddot_r"], [Y], ["Y"])
     # What the controllers need of Y: Y theta_hat (the model force) and Y^T S (the adaptive
