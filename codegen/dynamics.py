@@ -50,6 +50,15 @@ class DynamicBody:
     #: (c, dc, J_q): the centre is on the limb axis at c(q) from a fixed joint, r = b + c s,
     #: dc = dc/dq (0: constant), J_q = dq/dX (codegen.joints.LimbBody.axial); None: not so
     axial: tuple | None = None
+    #: k with Om's third row = k times its second (a universal joint at the base), else None
+    spin_ratio: ca.SX | None = None
+
+    def om_project(self, ang: ca.SX) -> ca.SX:
+        """Om^T ang, with a third row proportional to the second folded into it."""
+        Om = self.Om
+        if self.spin_ratio is None:
+            return Om.T @ ang
+        return Om[0, :].T * ang[0] + Om[1, :].T * (ang[1] + self.spin_ratio * ang[2])
 
     def mass_rows(self) -> list[tuple[tuple, ca.SX, ca.SX]]:
         """(key, coefficient, row a): this body's M = sum coefficient a^T a. Rows with one key
@@ -71,7 +80,12 @@ class DynamicBody:
             if dc:
                 rows.append(((id(J_q), 0), m * (dc * dc), J_q))
         inertia = self.inertia
-        rows += [((id(Om), k), inertia[k], Om[k, :]) for k in range(3)]
+        rows += [((id(Om), k), inertia[k], Om[k, :]) for k in range(2)]
+        if self.spin_ratio is None:
+            rows.append(((id(Om), 2), inertia[2], Om[2, :]))
+        else:  # Om_z = k Om_y: I_z Om_z^T Om_z = k^2 I_z Om_y^T Om_y
+            rows.append(((id(Om), 1), inertia[2] * (self.spin_ratio * self.spin_ratio),
+                         Om[1, :]))
         return rows
 
     @property
@@ -182,7 +196,7 @@ class Dynamics:
         = Om^T (-c y.F, c x.F, 0) for a frame [x, y, s] (J_s = x Om_y - y Om_x), = Om^T F for
         SPS (Om = J_s); so the limb's two bodies and their torques add up before one Om^T."""
         out = ca.SX.zeros(self.n)
-        angular: dict[int, list] = {}  # id(Om) -> [Om, sum of what multiplies Om^T]
+        angular: dict[int, list] = {}  # id(Om) -> [body, sum of what multiplies Om^T]
         axial: dict[int, list] = {}  # id(J_q) -> [J_q, sum of what multiplies J_q^T]
 
         def add(table, key, basis, value):
@@ -207,8 +221,10 @@ class Dynamics:
                     s = b.body.R  # AxisymmetricBody keeps the limb axis as R
                 if dc:
                     add(axial, id(J_q), J_q, dc * ca.dot(s, F))
-            add(angular, id(Om), Om, ang)
-        for basis, value in list(angular.values()) + list(axial.values()):
+            add(angular, id(Om), b, ang)
+        for b, value in angular.values():
+            out += b.om_project(value)
+        for basis, value in axial.values():
             out += basis.T @ value
         return out
 
@@ -237,7 +253,7 @@ class Dynamics:
                 if lin is not None:
                     cols.append(b.body.Jv.T @ lin)
                 elif ang is not None:
-                    cols.append(b.Om.T @ ang)
+                    cols.append(b.om_project(ang))
                 else:
                     cols.append(ca.SX.zeros(self.n))
         return ca.horzcat(*cols)

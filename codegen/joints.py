@@ -97,6 +97,8 @@ class LimbBody:
     #: (c, dc): the centre is on the limb axis at c(q) from a fixed joint, r = b + c s, with
     #: dc = dc/dq (0 for a constant c); None otherwise (codegen.dynamics.DynamicBody.mass_rows)
     axial: tuple[Any, float] | None = None
+    #: k with Omega's spin row = k times its y row (U at the base: (u.s)/|u x s|), else None
+    spin_ratio: ca.SX | None = None
 
 
 @dataclass
@@ -185,21 +187,31 @@ def limb_kinematics(limb, p: ca.SX, R: ca.SX) -> LimbKinematics:
     if t.platform == "R" and t.base != "S":
         raise AssertionError(f"{t.name}: not in the library")
 
-    rates = body_rates(t, frame, s, limb)
+    ratio = spin_ratio(t, s, limb)
+    rates = body_rates(t, frame, s, limb, ratio)
     lo, hi = limb.bodies
     if not t.slider:
-        bodies = [LimbBody(lo, origin + lo.com * s, frame, s, rates, (lo.com, 0.0)),
-                  LimbBody(hi, origin + (q - hi.com) * s, frame, s, rates, (q - hi.com, 1.0))]
+        bodies = [LimbBody(lo, origin + lo.com * s, frame, s, rates, (lo.com, 0.0), ratio),
+                  LimbBody(hi, origin + (q - hi.com) * s, frame, s, rates, (q - hi.com, 1.0),
+                           ratio)]
     else:
         e = ca.DM(list(limb.slider_axis))
         bodies = [LimbBody(lo, origin + lo.com * e, ca.DM.eye(3), s,
                            lambda J_s, J_wp: ca.SX.zeros(3, J_s.shape[1])),  # translates
-                  LimbBody(hi, origin + hi.com * s, frame, s, rates)]
+                  LimbBody(hi, origin + hi.com * s, frame, s, rates, None, ratio)]
     return LimbKinematics(q, s, a, L, jq, bodies, conditions, regular, real, frame)
 
 
-def body_rates(t: LimbType, frame: ca.SX | None, s: ca.SX,
-               limb) -> Callable[[ca.SX, ca.SX], ca.SX]:
+def spin_ratio(t: LimbType, s: ca.SX, limb) -> ca.SX | None:
+    """(u.s)/|u x s| for a universal joint at the base (body_rates), else None."""
+    if t.base != "U":
+        return None
+    u = ca.DM(list(limb.base_axis))
+    return ca.dot(u, s) / ca.norm_2(ca.cross(u, s))
+
+
+def body_rates(t: LimbType, frame: ca.SX | None, s: ca.SX, limb,
+               ratio: ca.SX | None = None) -> Callable[[ca.SX, ca.SX], ca.SX]:
     """The body-frame angular velocity Jacobian of a limb frame [x, y, s], by its joints.
 
     For any frame, omega_b = (ydot.s, sdot.x, xdot.y) = (-y.sdot, x.sdot, xdot.y) (s.y = 0);
@@ -214,9 +226,7 @@ def body_rates(t: LimbType, frame: ca.SX | None, s: ca.SX,
     x, y = frame[:, 0], frame[:, 1]
     if t.base == "R":
         return lambda J_s, J_wp: ca.vertcat(-y.T @ J_s, ca.SX.zeros(2, J_s.shape[1]))
-    if t.base == "U":
-        u = ca.DM(list(limb.base_axis))
-        ratio = ca.dot(u, s) / ca.norm_2(ca.cross(u, s))
+    if t.base == "U":  # ratio: spin_ratio
         return lambda J_s, J_wp: ca.vertcat(-y.T @ J_s, x.T @ J_s, ratio * (x.T @ J_s))
     # SPR
     return lambda J_s, J_wp: ca.vertcat(-y.T @ J_s, x.T @ J_s, s.T @ J_wp)

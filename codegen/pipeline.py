@@ -165,7 +165,7 @@ def build(desc: Description, *, check: bool = True,
                 return rates(s_dir(v), wp_dir(v))
             dynamic.append(DynamicBody(bodies[-1], Om, gyroscopic=True,
                                        lin_dir=lin_dir, om_dir=om_dir,
-                                       axial=axial))
+                                       axial=axial, spin_ratio=body.spin_ratio))
 
     gravity = ca.DM(list(desc.gravity))
     dyn = Dynamics(X, Xdot, dynamic, gravity)
