@@ -153,21 +153,10 @@ class Dynamics:
         return M
 
     def coriolis_matrix(self) -> ca.SX:
-        """C with C v the Slotine-Li form's velocity term for v_r = v (module docstring)."""
-        X, Xdot = self.X, self.Xdot
-        C = ca.SX.zeros(self.n, self.n)
-        for b in self.bodies:
-            Jv, Om, inertia = b.body.Jv, b.Om, b.inertia
-            Jv_dot = ca.reshape(ca.jtimes(ca.vec(Jv), X, Xdot), Jv.shape[0], self.n)
-            Om_dot = ca.reshape(ca.jtimes(ca.vec(Om), X, Xdot), 3, self.n)
-            omega = Om @ Xdot
-            W = _skew(omega)
-            C += b.body.m * (Jv.T @ Jv_dot)
-            if b.gyroscopic:
-                C += Om.T @ (inertia * (Om_dot + W @ Om) + W @ (inertia * Om))
-            else:
-                C += Om.T @ (inertia * Om_dot)
-        return C
+        """C with C v the Slotine-Li form's velocity term for v_r = v (module docstring):
+        column j is that term for v_r = e_j."""
+        return ca.horzcat(*[self.force(ca.DM.eye(self.n)[:, j], None, gravity=False)
+                            for j in range(self.n)])
 
     def gravity(self) -> ca.SX:
         """N without the external wrench: -sum m Jv^T g."""
@@ -257,11 +246,6 @@ class Dynamics:
                 else:
                     cols.append(ca.SX.zeros(self.n))
         return ca.horzcat(*cols)
-
-
-def _skew(w: ca.SX) -> ca.SX:
-    return ca.vertcat(ca.horzcat(0, -w[2], w[1]), ca.horzcat(w[2], 0, -w[0]),
-                      ca.horzcat(-w[1], w[0], 0))
 
 
 def body_rate(R: ca.SX, dR: ca.SX) -> ca.SX:
