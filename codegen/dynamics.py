@@ -114,19 +114,22 @@ class Motion:
 class Dynamics:
     """M, C, N, the Slotine-Li force and its regressor, for a list of DynamicBody."""
 
-    def __init__(self, X: ca.SX, Xdot: ca.SX, bodies: list[DynamicBody], gravity: ca.DM):
+    def __init__(self, X: ca.SX, Xdot: ca.SX, bodies: list[DynamicBody], gravity: ca.DM,
+                 dt: Callable[[ca.SX], ca.SX] | None = None):
         self.X, self.Xdot, self.bodies, self.g = X, Xdot, bodies, gravity
         self.n = X.shape[0]
+        #: the time derivative along Xdot (default: forward-mode AD in X)
+        self.dt = dt if dt is not None else (lambda e: _dt(e, X, Xdot))
 
     def motion(self, b: DynamicBody, v_r: ca.SX, a_r: ca.SX | None) -> Motion:
-        X, Xdot = self.X, self.Xdot
+        Xdot = self.Xdot
         Jv, Om = b.body.Jv, b.Om
         same = v_r is Xdot  # v_r = Xdot: omega x u = 0
         Jv_vr = Jv @ v_r if b.lin_dir is None else b.lin_dir(v_r)
-        a_v = _dt(Jv_vr, X, Xdot)
+        a_v = self.dt(Jv_vr)
         u = Om @ v_r if b.om_dir is None else b.om_dir(v_r)
         omega = u if same else Om @ Xdot
-        alpha = _dt(u, X, Xdot)
+        alpha = self.dt(u)
         if a_r is not None:
             a_v = a_v + Jv @ a_r
             alpha = alpha + Om @ a_r

@@ -127,8 +127,10 @@ def rotate(R: ca.SX, v) -> ca.SX:
     return R @ ca.DM(v)
 
 
-def limb_kinematics(limb, p: ca.SX, R: ca.SX) -> LimbKinematics:
-    """The kinematics of one limb (description.LimbSpec) for the platform pose p, R."""
+def limb_kinematics(limb, p: ca.SX, R: ca.SX,
+                    unit: tuple[ca.SX, ca.SX] | None = None) -> LimbKinematics:
+    """The kinematics of one limb (description.LimbSpec) for the platform pose p, R (unit:
+    symbols that stand for s and d of a prismatic limb, codegen.pipeline.Jet)."""
     t = limb.type
     b = ca.DM(list(limb.base))
     a = R @ ca.DM(list(limb.platform))
@@ -137,6 +139,8 @@ def limb_kinematics(limb, p: ca.SX, R: ca.SX) -> LimbKinematics:
         L = p + a - b
         d = ca.norm_2(L)
         s = L / d
+        if unit is not None:
+            s, d = unit
         q = d
         jq = ca.horzcat(s.T, ca.cross(a, s).T)
         origin = b  # the base joint centre

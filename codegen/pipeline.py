@@ -13,7 +13,6 @@ the workspace; a description that does not is refused with the limb, the field a
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import partial
 
 import casadi as ca
 import numpy as np
@@ -70,6 +69,7 @@ class RobotModel(SymbolicModel):
     T: ca.SX | None = None
     V: ca.SX | None = None
     dynamics: Dynamics | None = None  # the body-frame form the dynamics kernels come from
+    jet: Jet | None = None  # its symbols for the limbs' s and d (Jet.close removes them)
 
     @property
     def theta_names(self) -> tuple[str, ...]:
@@ -91,6 +91,106 @@ def pose(desc: Description, X: ca.SX) -> tuple[ca.SX, ca.SX]:
         R = ca.vertcat(*[ca.horzcat(*[expressions.parse(t, symbols) for t in row])
                          for row in desc.matrix])
     return p, R
+
+
+class Jet:
+    """Symbols for the unit vector s = L/|L| and the length d = |L| of each prismatic limb,
+    with their derivatives by the rules of a unit vector,
+
+        s_v = (L_v - s (s.L_v))/d,   d_v = s.L_v   (L_v = dL/dX v, by AD),
+
+    so that the second derivatives of everything built on s (centres, frames, rates) are
+    forward-mode AD of these short expressions, not of L/sqrt(L.L) twice over. D(f, v) is
+    the total derivative of f(X, s, d) along v; close(f) puts s(X), d(X) back."""
+
+    def __init__(self, X: ca.SX):
+        self.X = X
+        self.units: list[tuple[ca.SX, ca.SX, ca.SX]] = []  # (sigma, delta, L)
+
+    def unit(self, L: ca.SX) -> tuple[ca.SX, ca.SX]:
+        k = len(self.units)
+        sigma, delta = ca.SX.sym(f"s{k}", 3), ca.SX.sym(f"d{k}")
+        self.units.append((sigma, delta, L))
+        return sigma, delta
+
+    @property
+    def Z(self) -> ca.SX:
+        return ca.vertcat(self.X, *[ca.vertcat(s, d) for s, d, _ in self.units])
+
+    def tangent(self, v) -> ca.SX:
+        parts = [v]
+        for sigma, delta, L in self.units:
+            L_v = ca.jtimes(L, self.X, v)
+            d_v = ca.dot(sigma, L_v)
+            parts += [(L_v - sigma * d_v) / delta, d_v]
+        return ca.vertcat(*parts)
+
+    def D(self, f: ca.SX, v) -> ca.SX:
+        return ca.jtimes(f, self.Z, self.tangent(v))
+
+    def jacobian(self, f: ca.SX) -> ca.SX:
+        n = self.X.shape[0]
+        return ca.horzcat(*[self.D(f, ca.DM.eye(n)[:, j]) for j in range(n)])
+
+    def close(self, f: ca.SX) -> ca.SX:
+        if not self.units:
+            return f
+        syms = ca.vertcat(*[ca.vertcat(s, d) for s, d, _ in self.units])
+        values = ca.vertcat(*[ca.vertcat(L / ca.norm_2(L), ca.norm_2(L))
+                              for _, _, L in self.units])
+        return ca.substitute(f, syms, values)
+
+
+def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX, J0: ca.SX,
+                   bodies: list[Body]) -> list[DynamicBody]:
+    """The bodies as codegen.dynamics sees them: the limbs rebuilt on the Jet's symbols,
+    each body with its directional velocities, body-frame rates (joints.body_rates) and
+    the structure of its centre (on the limb axis or not)."""
+    X = jet.X
+
+    def wp_dir(v):  # the platform's angular velocity (fixed frame) for Xdot = v
+        W = ca.jtimes(R, X, v) @ R.T
+        return ca.vertcat(W[2, 1], W[0, 2], W[1, 0])
+
+    plat = bodies[0]
+    out = [DynamicBody(plat, body_rate_jacobian(R, X), gyroscopic=True,
+                       lin_dir=lambda v: ca.jtimes(plat.r, X, v),
+                       om_dir=lambda v: body_rate(R, ca.jtimes(R, X, v)))]
+    k = 1
+    for i, limb in enumerate(desc.limbs):
+        if limb.type.slider:
+            lk = limb_kinematics(limb, p, R)
+        else:
+            L = p + R @ ca.DM(list(limb.platform)) - ca.DM(list(limb.base))
+            lk = limb_kinematics(limb, p, R, unit=jet.unit(L))
+        J_s = jet.jacobian(lk.s)
+        J_qi = J0[i, :]
+        rates = {}  # one Om per limb frame (mass_rows merges the rows of the same Om)
+
+        def s_dir(v, s=lk.s):
+            return jet.D(s, v)
+        for body in lk.bodies:
+            base = bodies[k]
+            k += 1
+            jb = Body(base.name, body.r, body.s if body.R is None else body.R,
+                      jet.jacobian(body.r), None, base.m, base.I_body)
+            if id(body.rates) not in rates:
+                rates[id(body.rates)] = body.rates(J_s, J_wp)
+            Om = rates[id(body.rates)]
+            axial = None if body.axial is None else (*body.axial, J_qi)
+
+            def lin_dir(v, r=body.r):
+                return jet.D(r, v)
+            if body.R is None:  # SPS
+                out.append(DynamicBody(jb, Om, gyroscopic=False, lin_dir=lin_dir,
+                                       om_dir=s_dir, axial=axial))
+                continue
+
+            def om_dir(v, rates=body.rates, s_dir=s_dir):
+                return rates(s_dir(v), wp_dir(v))
+            out.append(DynamicBody(jb, Om, gyroscopic=True, lin_dir=lin_dir, om_dir=om_dir,
+                                   axial=axial, spin_ratio=body.spin_ratio))
+    return out
 
 
 def build(desc: Description, *, check: bool = True,
@@ -116,68 +216,37 @@ def build(desc: Description, *, check: bool = True,
     params = [theta[4 * k: 4 * k + 4] for k in range(n_b)]
     plat = desc.platform
     r_p = p if not any(plat.com) else p + R @ ca.DM(list(plat.com))
-    # Body-frame angular velocity Jacobian of the platform: vee(R^T dR/dX_k).
-    Om_p = body_rate_jacobian(R, X)
     bodies = [Body(plat.name, r_p, R, ca.jacobian(r_p, X), J_wp, params[0][0],
                    params[0][1:4])]
-    dynamic = [DynamicBody(bodies[0], Om_p, gyroscopic=True,
-                           lin_dir=lambda v: ca.jtimes(r_p, X, v),
-                           om_dir=lambda v: body_rate(R, ca.jtimes(R, X, v)))]
-    def wp_dir(v):  # the platform's angular velocity (fixed frame) for Xdot = v
-        W = ca.jtimes(R, X, v) @ R.T
-        return ca.vertcat(W[2, 1], W[0, 2], W[1, 0])
-
-    for i, lk in enumerate(limbs):
-        J_s = ca.jacobian(lk.s, X)
-        J_qi = J0[i, :]
-        rates = {}  # one Om per limb frame (mass_rows merges the rows of the same Om)
-
-        def s_dir(v, s=lk.s):
-            return ca.jtimes(s, X, v)
+    for lk in limbs:
         for body in lk.bodies:
             k = len(bodies)
             Jv = ca.jacobian(body.r, X)
-            if id(body.rates) not in rates:
-                rates[id(body.rates)] = body.rates(J_s, J_wp)
-            Om = rates[id(body.rates)]
-            axial = None if body.axial is None else (*body.axial, J_qi)
-            lin_dir = partial(ca.jtimes, body.r, X)
-            if axial is not None:  # r = b + c(q) s: rdot = c sdot + dc qdot s
-                def lin_dir(v, c=axial[0], dc=axial[1], s=lk.s, s_dir=s_dir, q=lk.q):
-                    return c * s_dir(v) + (dc * ca.jtimes(q, X, v)) * s if dc else c * s_dir(v)
             if body.R is None:  # SPS: w = s x sdot (zero spin)
-                Jw = skew(body.s) @ J_s
+                Jw = skew(body.s) @ ca.jacobian(body.s, X)
                 bodies.append(AxisymmetricBody(body.spec.name, body.r, body.s, Jv, Jw,
                                                params[k][0], params[k][1:4]))
-                dynamic.append(DynamicBody(bodies[-1], Om, gyroscopic=False,
-                                           lin_dir=lin_dir,
-                                           om_dir=s_dir, axial=axial))
                 continue
             Rb = body.R if isinstance(body.R, ca.SX) else ca.SX(body.R)
-            # The world-frame Jw from [w x] = Rdot R^T, kept for the model's users (tests
-            # compare it with the paper's limb formula); the kernels use Om.
+            # The world-frame Jw from [w x] = Rdot R^T, for the model's users (tests compare
+            # it with the paper's limb formula); the kernels use codegen.dynamics' Om.
             Jw = angular_velocity_jacobian(Rb, X) if ca.depends_on(Rb, X) \
                 else ca.SX.zeros(3, n_x)
             bodies.append(Body(body.spec.name, body.r, Rb, Jv, Jw, params[k][0],
                                params[k][1:4]))
 
-            def om_dir(v, rates=body.rates, s_dir=s_dir):
-                return rates(s_dir(v), wp_dir(v))
-            dynamic.append(DynamicBody(bodies[-1], Om, gyroscopic=True,
-                                       lin_dir=lin_dir, om_dir=om_dir,
-                                       axial=axial, spin_ratio=body.spin_ratio))
-
-    gravity = ca.DM(list(desc.gravity))
-    dyn = Dynamics(X, Xdot, dynamic, gravity)
-    M = dyn.mass_matrix()
-    C = dyn.coriolis_matrix()
-    N = dyn.gravity() - J_p.T @ wrench
-    V = dyn.potential()
+    jet = Jet(X)
+    dyn = Dynamics(X, Xdot, dynamic_bodies(desc, jet, p, R, J_wp, J0, bodies),
+                   ca.DM(list(desc.gravity)), dt=lambda e: jet.D(e, Xdot))
+    M = jet.close(dyn.mass_matrix())
+    C = jet.close(dyn.coriolis_matrix())
+    N = jet.close(dyn.gravity()) - J_p.T @ wrench
+    V = jet.close(dyn.potential())
     T = 0.5 * ca.dot(Xdot, M @ Xdot)
 
     model = RobotModel(None, X, Xdot, theta, wrench, p, R, q,
                        ca.horzcat(*[lk.s for lk in limbs]).T, J_p, J_q, J0, bodies, M, C, N,
-                       description=desc, limbs=limbs, T=T, V=V, dynamics=dyn)
+                       description=desc, limbs=limbs, T=T, V=V, dynamics=dyn, jet=jet)
     if check:
         check_description(model)
     kinematic = tuple(k for k in KINEMATIC if only is None or k in only)
@@ -211,6 +280,7 @@ def add_dynamics_functions(m: RobotModel, dyn: Dynamics,
     def fn(name, ins, in_names, outs, out_names):
         if only is not None and name not in only:
             return
+        outs = [m.jet.close(o) for o in outs]
         m.functions[name] = ca.Function(name, ins, outs, in_names, out_names, opts)
 
     # Jdot0 Xdot = d^2 q/dt^2 at zero Xddot: forward over forward along Xdot, not the
