@@ -127,20 +127,25 @@ def rotate(R: ca.SX, v) -> ca.SX:
     return R @ ca.DM(v)
 
 
+def _normalize(c: ca.SX) -> tuple[ca.SX, ca.SX]:
+    n = ca.norm_2(c)
+    return c / n, n
+
+
 def limb_kinematics(limb, p: ca.SX, R: ca.SX,
-                    unit: tuple[ca.SX, ca.SX] | None = None) -> LimbKinematics:
-    """The kinematics of one limb (description.LimbSpec) for the platform pose p, R (unit:
-    symbols that stand for s and d of a prismatic limb, codegen.pipeline.Jet)."""
+                    normalize: Callable[[ca.SX], tuple[ca.SX, ca.SX]] | None = None
+                    ) -> LimbKinematics:
+    """The kinematics of one limb (description.LimbSpec) for the platform pose p, R.
+    normalize(c) -> (c/|c|, |c|) for the limb vector and a universal joint's axis; the
+    default computes them, codegen.pipeline.Jet gives symbols with derivative rules."""
+    normalize = normalize or _normalize
     t = limb.type
     b = ca.DM(list(limb.base))
     a = R @ ca.DM(list(limb.platform))
     conditions, regular, real = [], [], []
     if not t.slider:
         L = p + a - b
-        d = ca.norm_2(L)
-        s = L / d
-        if unit is not None:
-            s, d = unit
+        s, d = normalize(L)
         q = d
         jq = ca.horzcat(s.T, ca.cross(a, s).T)
         origin = b  # the base joint centre
@@ -169,11 +174,9 @@ def limb_kinematics(limb, p: ca.SX, R: ca.SX,
                            "the revolute axis at the base (s.u = 0)"))
     elif t.base == "U":
         u = ca.DM(list(limb.base_axis))
-        c = ca.cross(u, s)
-        n = ca.norm_2(c)
+        x, n = normalize(ca.cross(u, s))
         regular.append(("base_axis", n, "the limb is parallel to the first axis of the "
                         "universal joint (|u x s| = 0): the joint is singular"))
-        x = c / n
         y = ca.cross(s, x)
         frame = ca.horzcat(x, y, s)
     elif t.platform == "R":  # SPR
@@ -191,7 +194,7 @@ def limb_kinematics(limb, p: ca.SX, R: ca.SX,
     if t.platform == "R" and t.base != "S":
         raise AssertionError(f"{t.name}: not in the library")
 
-    ratio = spin_ratio(t, s, limb)
+    ratio = None if t.base != "U" else ca.dot(ca.DM(list(limb.base_axis)), s) / n
     rates = body_rates(t, frame, s, limb, ratio)
     lo, hi = limb.bodies
     if not t.slider:
@@ -204,14 +207,6 @@ def limb_kinematics(limb, p: ca.SX, R: ca.SX,
                            lambda J_s, J_wp: ca.SX.zeros(3, J_s.shape[1])),  # translates
                   LimbBody(hi, origin + hi.com * s, frame, s, rates, None, ratio)]
     return LimbKinematics(q, s, a, L, jq, bodies, conditions, regular, real, frame)
-
-
-def spin_ratio(t: LimbType, s: ca.SX, limb) -> ca.SX | None:
-    """(u.s)/|u x s| for a universal joint at the base (body_rates), else None."""
-    if t.base != "U":
-        return None
-    u = ca.DM(list(limb.base_axis))
-    return ca.dot(u, s) / ca.norm_2(ca.cross(u, s))
 
 
 def body_rates(t: LimbType, frame: ca.SX | None, s: ca.SX, limb,
@@ -230,7 +225,7 @@ def body_rates(t: LimbType, frame: ca.SX | None, s: ca.SX, limb,
     x, y = frame[:, 0], frame[:, 1]
     if t.base == "R":
         return lambda J_s, J_wp: ca.vertcat(-y.T @ J_s, ca.SX.zeros(2, J_s.shape[1]))
-    if t.base == "U":  # ratio: spin_ratio
+    if t.base == "U":  # ratio = (u.s)/|u x s|, limb_kinematics
         return lambda J_s, J_wp: ca.vertcat(-y.T @ J_s, x.T @ J_s, ratio * (x.T @ J_s))
     # SPR
     return lambda J_s, J_wp: ca.vertcat(-y.T @ J_s, x.T @ J_s, s.T @ J_wp)

@@ -94,35 +94,41 @@ def pose(desc: Description, X: ca.SX) -> tuple[ca.SX, ca.SX]:
 
 
 class Jet:
-    """Symbols for the unit vector s = L/|L| and the length d = |L| of each prismatic limb,
-    with their derivatives by the rules of a unit vector,
+    """Symbols for the unit vectors e = c/|c| and lengths |c| of the model (each prismatic
+    limb's s and d, a universal joint's x = (u x s)/|u x s|), with their derivatives by the
+    rules of a unit vector,
 
-        s_v = (L_v - s (s.L_v))/d,   d_v = s.L_v   (L_v = dL/dX v, by AD),
+        e_v = (c_v - e (e.c_v))/|c|,   |c|_v = e.c_v   (c_v = dc/dt along v, by AD),
 
-    so that the second derivatives of everything built on s (centres, frames, rates) are
-    forward-mode AD of these short expressions, not of L/sqrt(L.L) twice over. D(f, v) is
-    the total derivative of f(X, s, d) along v; close(f) puts s(X), d(X) back."""
+    so that the second derivatives of everything built on them (centres, frames, rates) are
+    forward-mode AD of these short expressions, not of c/sqrt(c.c) twice over. c may depend
+    on earlier units' symbols. D(f, v) is the total derivative of f(X, symbols) along v;
+    close(f) puts the symbols' values in X back."""
 
     def __init__(self, X: ca.SX):
         self.X = X
-        self.units: list[tuple[ca.SX, ca.SX, ca.SX]] = []  # (sigma, delta, L)
+        self.units: list[tuple[ca.SX, ca.SX, ca.SX]] = []  # (e, |c|, c)
+        self.values: list[ca.SX] = []  # [e; |c|] of each unit as a function of X only
 
-    def unit(self, L: ca.SX) -> tuple[ca.SX, ca.SX]:
+    def unit(self, c: ca.SX) -> tuple[ca.SX, ca.SX]:
         k = len(self.units)
-        sigma, delta = ca.SX.sym(f"s{k}", 3), ca.SX.sym(f"d{k}")
-        self.units.append((sigma, delta, L))
-        return sigma, delta
+        e, n = ca.SX.sym(f"e{k}", 3), ca.SX.sym(f"n{k}")
+        closed = self.close(c)
+        self.units.append((e, n, c))
+        self.values.append(ca.vertcat(closed / ca.norm_2(closed), ca.norm_2(closed)))
+        return e, n
 
     @property
     def Z(self) -> ca.SX:
-        return ca.vertcat(self.X, *[ca.vertcat(s, d) for s, d, _ in self.units])
+        return ca.vertcat(self.X, *[ca.vertcat(e, n) for e, n, _ in self.units])
 
     def tangent(self, v) -> ca.SX:
-        parts = [v]
-        for sigma, delta, L in self.units:
-            L_v = ca.jtimes(L, self.X, v)
-            d_v = ca.dot(sigma, L_v)
-            parts += [(L_v - sigma * d_v) / delta, d_v]
+        parts, Z = [v], [self.X]
+        for e, n, c in self.units:
+            c_v = ca.jtimes(c, ca.vertcat(*Z), ca.vertcat(*parts))
+            n_v = ca.dot(e, c_v)
+            parts += [(c_v - e * n_v) / n, n_v]
+            Z += [e, n]
         return ca.vertcat(*parts)
 
     def D(self, f: ca.SX, v) -> ca.SX:
@@ -135,10 +141,8 @@ class Jet:
     def close(self, f: ca.SX) -> ca.SX:
         if not self.units:
             return f
-        syms = ca.vertcat(*[ca.vertcat(s, d) for s, d, _ in self.units])
-        values = ca.vertcat(*[ca.vertcat(L / ca.norm_2(L), ca.norm_2(L))
-                              for _, _, L in self.units])
-        return ca.substitute(f, syms, values)
+        syms = ca.vertcat(*[ca.vertcat(e, n) for e, n, _ in self.units])
+        return ca.substitute(f, syms, ca.vertcat(*self.values))
 
 
 def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX, J0: ca.SX,
@@ -158,11 +162,7 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
                        om_dir=lambda v: body_rate(R, ca.jtimes(R, X, v)))]
     k = 1
     for i, limb in enumerate(desc.limbs):
-        if limb.type.slider:
-            lk = limb_kinematics(limb, p, R)
-        else:
-            L = p + R @ ca.DM(list(limb.platform)) - ca.DM(list(limb.base))
-            lk = limb_kinematics(limb, p, R, unit=jet.unit(L))
+        lk = limb_kinematics(limb, p, R, normalize=jet.unit)
         J_s = jet.jacobian(lk.s)
         J_qi = J0[i, :]
         rates = {}  # one Om per limb frame (mass_rows merges the rows of the same Om)
