@@ -70,6 +70,8 @@ class RobotModel(SymbolicModel):
     V: ca.SX | None = None
     dynamics: Dynamics | None = None  # the body-frame form the dynamics kernels come from
     jet: Jet | None = None  # its symbols for the limbs' s and d (Jet.close removes them)
+    q_jet: ca.SX | None = None  # q on those symbols
+    J0_jet: ca.SX | None = None  # J0 on those symbols (the rows the dynamics use)
 
     @property
     def theta_names(self) -> tuple[str, ...]:
@@ -145,11 +147,12 @@ class Jet:
         return ca.substitute(f, syms, ca.vertcat(*self.values))
 
 
-def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX, J0: ca.SX,
-                   bodies: list[Body]) -> list[DynamicBody]:
+def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
+                   bodies: list[Body]) -> tuple[list[DynamicBody], ca.SX, ca.SX]:
     """The bodies as codegen.dynamics sees them: the limbs rebuilt on the Jet's symbols,
     each body with its directional velocities, body-frame rates (joints.body_rates) and
-    the structure of its centre (on the limb axis or not)."""
+    the structure of its centre (on the limb axis or not); and q, J0 = dq/dX on the
+    symbols."""
     X = jet.X
 
     def wp_dir(v):  # the platform's angular velocity (fixed frame) for Xdot = v
@@ -161,10 +164,13 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
                        lin_dir=lambda v: ca.jtimes(plat.r, X, v),
                        om_dir=lambda v: body_rate(R, ca.jtimes(R, X, v)))]
     k = 1
-    for i, limb in enumerate(desc.limbs):
+    J0, q = [], []
+    for limb in desc.limbs:
         lk = limb_kinematics(limb, p, R, normalize=jet.unit)
+        q.append(lk.q)
         J_s = jet.jacobian(lk.s)
-        J_qi = J0[i, :]
+        J_qi = jet.jacobian(lk.q)
+        J0.append(J_qi)
         rates = {}  # one Om per limb frame (mass_rows merges the rows of the same Om)
 
         def s_dir(v, s=lk.s):
@@ -190,7 +196,7 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
                 return rates(s_dir(v), wp_dir(v))
             out.append(DynamicBody(jb, Om, gyroscopic=True, lin_dir=lin_dir, om_dir=om_dir,
                                    axial=axial, spin_ratio=body.spin_ratio))
-    return out
+    return out, ca.vertcat(*q), ca.vertcat(*J0)
 
 
 def build(desc: Description, *, check: bool = True,
@@ -236,8 +242,10 @@ def build(desc: Description, *, check: bool = True,
                                params[k][1:4]))
 
     jet = Jet(X)
-    dyn = Dynamics(X, Xdot, dynamic_bodies(desc, jet, p, R, J_wp, J0, bodies),
-                   ca.DM(list(desc.gravity)), dt=lambda e: jet.D(e, Xdot))
+    dynamic, q_jet, J0_jet = dynamic_bodies(desc, jet, p, R, J_wp, bodies)
+    # J0 = dq/dX (= J_q J_p) from the Jet's rules too: fewer operations in every kernel.
+    J0 = jet.close(J0_jet)
+    dyn = Dynamics(X, Xdot, dynamic, ca.DM(list(desc.gravity)), dt=lambda e: jet.D(e, Xdot))
     M = jet.close(dyn.mass_matrix())
     C = jet.close(dyn.coriolis_matrix())
     N = jet.close(dyn.gravity()) - J_p.T @ wrench
@@ -246,7 +254,8 @@ def build(desc: Description, *, check: bool = True,
 
     model = RobotModel(None, X, Xdot, theta, wrench, p, R, q,
                        ca.horzcat(*[lk.s for lk in limbs]).T, J_p, J_q, J0, bodies, M, C, N,
-                       description=desc, limbs=limbs, T=T, V=V, dynamics=dyn, jet=jet)
+                       description=desc, limbs=limbs, T=T, V=V, dynamics=dyn, jet=jet,
+                       q_jet=q_jet, J0_jet=J0_jet)
     if check:
         check_description(model)
     kinematic = tuple(k for k in KINEMATIC if only is None or k in only)
@@ -283,10 +292,10 @@ def add_dynamics_functions(m: RobotModel, dyn: Dynamics,
         outs = [m.jet.close(o) for o in outs]
         m.functions[name] = ca.Function(name, ins, outs, in_names, out_names, opts)
 
-    # Jdot0 Xdot = d^2 q/dt^2 at zero Xddot: forward over forward along Xdot, not the
-    # derivative of the matrix J0 Xdot.
+    # Jdot0 Xdot = d^2 q/dt^2 at zero Xddot: forward over forward along Xdot (with the Jet's
+    # rules), not the derivative of the matrix J0 Xdot.
     fn("jacobian_dot_times_xdot", [X, Xdot], ["X", "Xdot"],
-       [ca.jtimes(ca.jtimes(m.q, X, Xdot), X, Xdot)], ["Jdot0_Xdot"])
+       [m.jet.D(m.jet.D(m.q_jet, Xdot), Xdot)], ["Jdot0_Xdot"])
     fn("mass_matrix", [X, theta], ["X", "theta"], [m.M], ["M"])
     fn("coriolis", [X, Xdot, theta], ["X", "Xdot", "theta"], [m.C], ["C"])
     fn("gravity", [X, theta, wrench], ["X", "theta", "wrench"], [m.N], ["N"])
@@ -297,7 +306,7 @@ def add_dynamics_functions(m: RobotModel, dyn: Dynamics,
     # kinematics of J0 with those of M and h. M^-1 b by an unrolled LDL^T solve (fewer
     # operations than the adjugate times b).
     fn("plant_acceleration", [X, Xdot, tau_a, tau_d, theta],
-       ["X", "Xdot", "tau_a", "tau_d", "theta"], [spd_solve(m.M, m.J0.T @ tau_a - tau_d - h0)],
+       ["X", "Xdot", "tau_a", "tau_d", "theta"], [spd_solve(m.M, m.J0_jet.T @ tau_a - tau_d - h0)],
        ["Xddot"])
     fn("regressor", [X, Xdot, Xdot_r, Xddot_r], ["X", "Xdot", "Xdot_r", "Xddot_r"], [Y], ["Y"])
     # What the controllers need of Y: Y theta_hat (the model force) and Y^T S (the adaptive
