@@ -1,4 +1,4 @@
-"""The rigid-body dynamics of a robot description in body-frame form (docs/robots.md section 8).
+"""The rigid-body dynamics of a robot description in body-frame form (docs/robots.md section 4).
 
 Each body k has a centre of mass r_k(X) with Jacobian Jv_k = dr_k/dX, mass m_k, principal
 inertias I_k in its own frame, and a body-frame angular velocity Jacobian Omega_k (omega_b =
@@ -18,8 +18,10 @@ the generalised force of the Slotine-Li form M a_r + C v_r + N is, per body,
 
 the same C as the world-frame form (Jw = R Omega, Jwdot = [w x] R Omega + R Omegadot), so
 Mdot - 2C stays skew. The regressor's columns are the coefficients of m and of each I_j:
-Jv^T (a_v - g) and Omega^T (e_j alpha_j + omega x e_j u_j). The time derivatives along Xdot are
-directional derivatives (forward-mode AD), never derived by hand.
+Jv^T (a_v - g) and Omega^T (e_j alpha_j + omega x e_j u_j). Velocities are directional
+derivatives and their time derivatives along Xdot forward-mode AD (`dt`; the pipeline's Jet
+adds the derivative rules of its unit vectors), never derived by hand. What the structure
+saves: M sums merged rows (mass_rows), a limb's forces fold into one projection (project).
 
 SPS bodies (no frame, no spin, inertia I_t (1 - s s^T) + I_zz s s^T, codegen.joints): with
 w = s x sdot, Jw^T Jw = J_s^T J_s and Jw^T (Jw a_r + d/dt(Jw v_r)) = J_s^T (J_s a_r +

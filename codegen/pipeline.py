@@ -1,13 +1,16 @@
 """The symbolic pipeline for any robot description (docs/robots.md).
 
-`build(description)` turns a Description (codegen.description) into the same SymbolicModel as
-codegen.model.build_model gives for the 2RPU-2SPR: the platform pose p(X), R(X) parsed from the
-description's expressions, each limb's kinematics from the joint library (codegen.joints), the
-bodies' exact angular velocities from [w x] = Rdot R^T of the frames the joints impose, and then
-M, C, N, Y, forward dynamics and minimum-norm actuator forces by the Functions of
-codegen.model (the same code for every robot). Before anything is returned, `check` makes sure
-that the joints close the loop for the platform pose, at the home pose and at random poses of
-the workspace; a description that does not is refused with the limb, the field and the reason.
+`build(description)` turns a Description (codegen.description) into a SymbolicModel with the
+Functions (names and ports) that codegen.model.build_model gives for the 2RPU-2SPR: the
+platform pose p(X), R(X) parsed from the description's expressions, each limb's kinematics
+from the joint library (codegen.joints), the bodies' exact angular velocities from [w x] =
+Rdot R^T of the frames the joints impose; the kinematic Functions by codegen.model's
+add_functions, and M, C, N, Y, forward dynamics, the plant and the controller's products by
+the body-frame form of codegen.dynamics (add_dynamics_functions), whose limbs stand on the
+symbols of a Jet (s and d with the derivative rules of a unit vector). Before anything is
+returned, `check` makes sure that the joints close the loop for the platform pose, at the home
+pose and at random poses of the workspace; a description that does not is refused with the
+limb, the field and the reason.
 """
 
 from __future__ import annotations
