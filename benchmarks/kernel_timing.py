@@ -24,7 +24,8 @@ from prm_sync.codegen.emit_c import emit_kernel
 from prm_sync.codegen.model import build_model
 
 ROOT = Path(__file__).resolve().parent.parent
-KERNELS = ("jacobian_dot_times_xdot", "mass_matrix", "coriolis", "bias", "forward_dynamics",
+KERNELS = ("jacobian", "jacobian_dot_times_xdot", "actuator_forces", "mass_matrix", "coriolis",
+           "bias", "forward_dynamics",
            "regressor", "base_regressor", "plant_acceleration")
 NEW_ONLY = ("regressor_products",)
 N_STATES = 256
