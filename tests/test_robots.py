@@ -26,7 +26,8 @@ OP_GOALS = {"regressor": 2400, "plant_acceleration": 2400}
 #: The description-built kernels against the hand-written model (codegen/model.py, Jacobian
 #: form, world-frame inertias) and the SymPy/Lagrange reference: a different formulation of the
 #: same equations (codegen/dynamics.py), so equal to rounding. Achieved (50 states, random
-#: theta, 2026-12-15): see the test's printout.
+#: theta, 2026-12-15): 1.1e-15 against the hand-written model (Jdot0 Xdot; Y 5.3e-16, plant
+#: 8.1e-16), 3.1e-15 against SymPy/Lagrange (C Xdot; M 4.2e-16).
 TOL_SAME_MODEL = 1e-13
 
 
