@@ -35,6 +35,7 @@ limb-side axis is the frame's x and its platform-side axis is v = R v_A, so x.v 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -89,6 +90,15 @@ class LimbBody:
     r: ca.SX
     R: ca.SX | None  # 3x3 frame; None for an axisymmetric (SPS) body
     s: ca.SX  # limb axis
+    #: (J_s, J_wp) -> Omega (3 x n): the body-frame angular velocity Jacobian, omega_b =
+    #: Omega Xdot, from the joints (body_rates); J_s = ds/dX, J_wp the platform's world-frame
+    #: angular velocity Jacobian. For an SPS body, J_s itself (see pipeline.DynamicBody).
+    rates: Callable[[ca.SX, ca.SX], ca.SX] | None = None
+    #: (c, dc): the centre is on the limb axis at c(q) from a fixed joint, r = b + c s, with
+    #: dc = dc/dq (0 for a constant c); None otherwise (codegen.dynamics.DynamicBody.mass_rows)
+    axial: tuple[Any, float] | None = None
+    #: k with Omega's spin row = k times its y row (U at the base: (u.s)/|u x s|), else None
+    spin_ratio: ca.SX | None = None
 
 
 @dataclass
@@ -117,16 +127,25 @@ def rotate(R: ca.SX, v) -> ca.SX:
     return R @ ca.DM(v)
 
 
-def limb_kinematics(limb, p: ca.SX, R: ca.SX) -> LimbKinematics:
-    """The kinematics of one limb (description.LimbSpec) for the platform pose p, R."""
+def _normalize(c: ca.SX) -> tuple[ca.SX, ca.SX]:
+    n = ca.norm_2(c)
+    return c / n, n
+
+
+def limb_kinematics(limb, p: ca.SX, R: ca.SX,
+                    normalize: Callable[[ca.SX], tuple[ca.SX, ca.SX]] | None = None
+                    ) -> LimbKinematics:
+    """The kinematics of one limb (description.LimbSpec) for the platform pose p, R.
+    normalize(c) -> (c/|c|, |c|) for the limb vector and a universal joint's axis; the
+    default computes them, codegen.pipeline.Jet gives symbols with derivative rules."""
+    normalize = normalize or _normalize
     t = limb.type
     b = ca.DM(list(limb.base))
     a = R @ ca.DM(list(limb.platform))
     conditions, regular, real = [], [], []
     if not t.slider:
         L = p + a - b
-        d = ca.norm_2(L)
-        s = L / d
+        s, d = normalize(L)
         q = d
         jq = ca.horzcat(s.T, ca.cross(a, s).T)
         origin = b  # the base joint centre
@@ -155,11 +174,9 @@ def limb_kinematics(limb, p: ca.SX, R: ca.SX) -> LimbKinematics:
                            "the revolute axis at the base (s.u = 0)"))
     elif t.base == "U":
         u = ca.DM(list(limb.base_axis))
-        c = ca.cross(u, s)
-        n = ca.norm_2(c)
+        x, n = normalize(ca.cross(u, s))
         regular.append(("base_axis", n, "the limb is parallel to the first axis of the "
                         "universal joint (|u x s| = 0): the joint is singular"))
-        x = c / n
         y = ca.cross(s, x)
         frame = ca.horzcat(x, y, s)
     elif t.platform == "R":  # SPR
@@ -177,12 +194,38 @@ def limb_kinematics(limb, p: ca.SX, R: ca.SX) -> LimbKinematics:
     if t.platform == "R" and t.base != "S":
         raise AssertionError(f"{t.name}: not in the library")
 
+    ratio = None if t.base != "U" else ca.dot(ca.DM(list(limb.base_axis)), s) / n
+    rates = body_rates(t, frame, s, limb, ratio)
     lo, hi = limb.bodies
     if not t.slider:
-        bodies = [LimbBody(lo, origin + lo.com * s, frame, s),
-                  LimbBody(hi, origin + (q - hi.com) * s, frame, s)]
+        bodies = [LimbBody(lo, origin + lo.com * s, frame, s, rates, (lo.com, 0.0), ratio),
+                  LimbBody(hi, origin + (q - hi.com) * s, frame, s, rates, (q - hi.com, 1.0),
+                           ratio)]
     else:
         e = ca.DM(list(limb.slider_axis))
-        bodies = [LimbBody(lo, origin + lo.com * e, ca.DM.eye(3), s),
-                  LimbBody(hi, origin + hi.com * s, frame, s)]
+        bodies = [LimbBody(lo, origin + lo.com * e, ca.DM.eye(3), s,
+                           lambda J_s, J_wp: ca.SX.zeros(3, J_s.shape[1])),  # translates
+                  LimbBody(hi, origin + hi.com * s, frame, s, rates, None, ratio)]
     return LimbKinematics(q, s, a, L, jq, bodies, conditions, regular, real, frame)
+
+
+def body_rates(t: LimbType, frame: ca.SX | None, s: ca.SX, limb,
+               ratio: ca.SX | None = None) -> Callable[[ca.SX, ca.SX], ca.SX]:
+    """The body-frame angular velocity Jacobian of a limb frame [x, y, s], by its joints.
+
+    For any frame, omega_b = (ydot.s, sdot.x, xdot.y) = (-y.sdot, x.sdot, xdot.y) (s.y = 0);
+    what the joints add is the spin xdot.y about the limb, and exact zeros:
+    - R at the base (x = u fixed, s.u = 0): omega is along u, omega_b = (-y.sdot, 0, 0);
+    - U at the base (omega = w1 u + w2 x): spin = w1 u.s = (u.s)/|u x s| x.sdot;
+    - SPR (y = v = R v_A, x = v x s): spin = -x.vdot = s.w_p, the platform's rate about s;
+    - SPS: no frame; J_s (the body is symmetric about s and does not spin, module docstring).
+    So a body that turns about one axis has one row, and no R I R^T is ever formed."""
+    if frame is None:
+        return lambda J_s, J_wp: J_s
+    x, y = frame[:, 0], frame[:, 1]
+    if t.base == "R":
+        return lambda J_s, J_wp: ca.vertcat(-y.T @ J_s, ca.SX.zeros(2, J_s.shape[1]))
+    if t.base == "U":  # ratio = (u.s)/|u x s|, limb_kinematics
+        return lambda J_s, J_wp: ca.vertcat(-y.T @ J_s, x.T @ J_s, ratio * (x.T @ J_s))
+    # SPR
+    return lambda J_s, J_wp: ca.vertcat(-y.T @ J_s, x.T @ J_s, s.T @ J_wp)

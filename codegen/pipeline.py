@@ -1,13 +1,16 @@
 """The symbolic pipeline for any robot description (docs/robots.md).
 
-`build(description)` turns a Description (codegen.description) into the same SymbolicModel as
-codegen.model.build_model gives for the 2RPU-2SPR: the platform pose p(X), R(X) parsed from the
-description's expressions, each limb's kinematics from the joint library (codegen.joints), the
-bodies' exact angular velocities from [w x] = Rdot R^T of the frames the joints impose, and then
-M, C, N, Y, forward dynamics and minimum-norm actuator forces by the Functions of
-codegen.model (the same code for every robot). Before anything is returned, `check` makes sure
-that the joints close the loop for the platform pose, at the home pose and at random poses of
-the workspace; a description that does not is refused with the limb, the field and the reason.
+`build(description)` turns a Description (codegen.description) into a SymbolicModel with the
+Functions (names and ports) that codegen.model.build_model gives for the 2RPU-2SPR: the
+platform pose p(X), R(X) parsed from the description's expressions, each limb's kinematics
+from the joint library (codegen.joints), the bodies' exact angular velocities from [w x] =
+Rdot R^T of the frames the joints impose; the kinematic Functions by codegen.model's
+add_functions, and M, C, N, Y, forward dynamics, the plant and the controller's products by
+the body-frame form of codegen.dynamics (add_dynamics_functions), whose limbs stand on the
+symbols of a Jet (s and d with the derivative rules of a unit vector). Before anything is
+returned, `check` makes sure that the joints close the loop for the platform pose, at the home
+pose and at random poses of the workspace; a description that does not is refused with the
+limb, the field and the reason.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import numpy as np
 
 from . import base_parameters, expressions
 from .description import Description, DescriptionError
+from .dynamics import DynamicBody, Dynamics, body_rate, body_rate_jacobian
 from .joints import LimbKinematics, limb_kinematics
 from .model import (
     Body,
@@ -26,8 +30,13 @@ from .model import (
     add_functions,
     angular_velocity_jacobian,
     skew,
-    time_derivative,
+    spd_solve,
 )
+
+#: The Functions of codegen.model.add_functions that the pipeline keeps (kinematics); the
+#: dynamics are add_dynamics_functions'.
+KINEMATIC = ("inverse_kinematics", "platform_jacobian", "joint_jacobian", "jacobian",
+             "actuator_forces", "forward_kinematics")
 
 CHECK_STATES = 40  # random workspace poses at which the loop closure is checked
 CHECK_SEED = 20260
@@ -62,6 +71,10 @@ class RobotModel(SymbolicModel):
     limbs: list[LimbKinematics] = field(default_factory=list)
     T: ca.SX | None = None
     V: ca.SX | None = None
+    dynamics: Dynamics | None = None  # the body-frame form the dynamics kernels come from
+    jet: Jet | None = None  # its symbols for the limbs' s and d (Jet.close removes them)
+    q_jet: ca.SX | None = None  # q on those symbols
+    J0_jet: ca.SX | None = None  # J0 on those symbols (the rows the dynamics use)
 
     @property
     def theta_names(self) -> tuple[str, ...]:
@@ -83,6 +96,110 @@ def pose(desc: Description, X: ca.SX) -> tuple[ca.SX, ca.SX]:
         R = ca.vertcat(*[ca.horzcat(*[expressions.parse(t, symbols) for t in row])
                          for row in desc.matrix])
     return p, R
+
+
+class Jet:
+    """Symbols for the unit vectors e = c/|c| and lengths |c| of the model (each prismatic
+    limb's s and d, a universal joint's x = (u x s)/|u x s|), with their derivatives by the
+    rules of a unit vector,
+
+        e_v = (c_v - e (e.c_v))/|c|,   |c|_v = e.c_v   (c_v = dc/dt along v, by AD),
+
+    so that the second derivatives of everything built on them (centres, frames, rates) are
+    forward-mode AD of these short expressions, not of c/sqrt(c.c) twice over. c may depend
+    on earlier units' symbols. D(f, v) is the total derivative of f(X, symbols) along v;
+    close(f) puts the symbols' values in X back."""
+
+    def __init__(self, X: ca.SX):
+        self.X = X
+        self.units: list[tuple[ca.SX, ca.SX, ca.SX]] = []  # (e, |c|, c)
+        self.values: list[ca.SX] = []  # [e; |c|] of each unit as a function of X only
+
+    def unit(self, c: ca.SX) -> tuple[ca.SX, ca.SX]:
+        k = len(self.units)
+        e, n = ca.SX.sym(f"e{k}", 3), ca.SX.sym(f"n{k}")
+        closed = self.close(c)
+        self.units.append((e, n, c))
+        self.values.append(ca.vertcat(closed / ca.norm_2(closed), ca.norm_2(closed)))
+        return e, n
+
+    @property
+    def Z(self) -> ca.SX:
+        return ca.vertcat(self.X, *[ca.vertcat(e, n) for e, n, _ in self.units])
+
+    def tangent(self, v) -> ca.SX:
+        parts, Z = [v], [self.X]
+        for e, n, c in self.units:
+            c_v = ca.jtimes(c, ca.vertcat(*Z), ca.vertcat(*parts))
+            n_v = ca.dot(e, c_v)
+            parts += [(c_v - e * n_v) / n, n_v]
+            Z += [e, n]
+        return ca.vertcat(*parts)
+
+    def D(self, f: ca.SX, v) -> ca.SX:
+        return ca.jtimes(f, self.Z, self.tangent(v))
+
+    def jacobian(self, f: ca.SX) -> ca.SX:
+        n = self.X.shape[0]
+        return ca.horzcat(*[self.D(f, ca.DM.eye(n)[:, j]) for j in range(n)])
+
+    def close(self, f: ca.SX) -> ca.SX:
+        if not self.units:
+            return f
+        syms = ca.vertcat(*[ca.vertcat(e, n) for e, n, _ in self.units])
+        return ca.substitute(f, syms, ca.vertcat(*self.values))
+
+
+def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
+                   bodies: list[Body]) -> tuple[list[DynamicBody], ca.SX, ca.SX]:
+    """The bodies as codegen.dynamics sees them: the limbs rebuilt on the Jet's symbols,
+    each body with its directional velocities, body-frame rates (joints.body_rates) and
+    the structure of its centre (on the limb axis or not); and q, J0 = dq/dX on the
+    symbols."""
+    X = jet.X
+
+    def wp_dir(v):  # the platform's angular velocity (fixed frame) for Xdot = v
+        W = ca.jtimes(R, X, v) @ R.T
+        return ca.vertcat(W[2, 1], W[0, 2], W[1, 0])
+
+    plat = bodies[0]
+    out = [DynamicBody(plat, body_rate_jacobian(R, X), gyroscopic=True,
+                       lin_dir=lambda v: ca.jtimes(plat.r, X, v),
+                       om_dir=lambda v: body_rate(R, ca.jtimes(R, X, v)))]
+    k = 1
+    J0, q = [], []
+    for limb in desc.limbs:
+        lk = limb_kinematics(limb, p, R, normalize=jet.unit)
+        q.append(lk.q)
+        J_s = jet.jacobian(lk.s)
+        J_qi = jet.jacobian(lk.q)
+        J0.append(J_qi)
+        rates = {}  # one Om per limb frame (mass_rows merges the rows of the same Om)
+
+        def s_dir(v, s=lk.s):
+            return jet.D(s, v)
+        for body in lk.bodies:
+            base = bodies[k]
+            k += 1
+            jb = Body(base.name, body.r, body.s if body.R is None else body.R,
+                      jet.jacobian(body.r), None, base.m, base.I_body)
+            if id(body.rates) not in rates:
+                rates[id(body.rates)] = body.rates(J_s, J_wp)
+            Om = rates[id(body.rates)]
+            axial = None if body.axial is None else (*body.axial, J_qi)
+
+            def lin_dir(v, r=body.r):
+                return jet.D(r, v)
+            if body.R is None:  # SPS
+                out.append(DynamicBody(jb, Om, gyroscopic=False, lin_dir=lin_dir,
+                                       om_dir=s_dir, axial=axial))
+                continue
+
+            def om_dir(v, rates=body.rates, s_dir=s_dir):
+                return rates(s_dir(v), wp_dir(v))
+            out.append(DynamicBody(jb, Om, gyroscopic=True, lin_dir=lin_dir, om_dir=om_dir,
+                                   axial=axial, spin_ratio=body.spin_ratio))
+    return out, ca.vertcat(*q), ca.vertcat(*J0)
 
 
 def build(desc: Description, *, check: bool = True,
@@ -108,8 +225,8 @@ def build(desc: Description, *, check: bool = True,
     params = [theta[4 * k: 4 * k + 4] for k in range(n_b)]
     plat = desc.platform
     r_p = p if not any(plat.com) else p + R @ ca.DM(list(plat.com))
-    bodies = [Body(plat.name, r_p, R, ca.jacobian(r_p, X), angular_velocity_jacobian(R, X),
-                   params[0][0], params[0][1:4])]
+    bodies = [Body(plat.name, r_p, R, ca.jacobian(r_p, X), J_wp, params[0][0],
+                   params[0][1:4])]
     for lk in limbs:
         for body in lk.bodies:
             k = len(bodies)
@@ -120,36 +237,87 @@ def build(desc: Description, *, check: bool = True,
                                                params[k][0], params[k][1:4]))
                 continue
             Rb = body.R if isinstance(body.R, ca.SX) else ca.SX(body.R)
+            # The world-frame Jw from [w x] = Rdot R^T, for the model's users (tests compare
+            # it with the paper's limb formula); the kernels use codegen.dynamics' Om.
             Jw = angular_velocity_jacobian(Rb, X) if ca.depends_on(Rb, X) \
                 else ca.SX.zeros(3, n_x)
             bodies.append(Body(body.spec.name, body.r, Rb, Jv, Jw, params[k][0],
                                params[k][1:4]))
 
-    gravity = ca.DM(list(desc.gravity))
-    M = ca.SX.zeros(n_x, n_x)
-    C = ca.SX.zeros(n_x, n_x)
-    N = -J_p.T @ wrench
-    V = ca.SX(0)
-    for body in bodies:
-        inertia = body.inertia_world()
-        w = body.Jw @ Xdot
-        M += body.m * body.Jv.T @ body.Jv + body.Jw.T @ inertia @ body.Jw
-        C += body.m * body.Jv.T @ time_derivative(body.Jv, X, Xdot)
-        C += body.Jw.T @ (inertia @ time_derivative(body.Jw, X, Xdot)
-                          + skew(w) @ inertia @ body.Jw)
-        N -= body.m * body.Jv.T @ gravity
-        V -= body.m * ca.dot(gravity, body.r)
+    jet = Jet(X)
+    dynamic, q_jet, J0_jet = dynamic_bodies(desc, jet, p, R, J_wp, bodies)
+    # J0 = dq/dX (= J_q J_p) from the Jet's rules too: fewer operations in every kernel.
+    J0 = jet.close(J0_jet)
+    dyn = Dynamics(X, Xdot, dynamic, ca.DM(list(desc.gravity)), dt=lambda e: jet.D(e, Xdot))
+    M = jet.close(dyn.mass_matrix())
+    C = jet.close(dyn.coriolis_matrix())
+    N = jet.close(dyn.gravity()) - J_p.T @ wrench
+    V = jet.close(dyn.potential())
     T = 0.5 * ca.dot(Xdot, M @ Xdot)
 
     model = RobotModel(None, X, Xdot, theta, wrench, p, R, q,
                        ca.horzcat(*[lk.s for lk in limbs]).T, J_p, J_q, J0, bodies, M, C, N,
-                       description=desc, limbs=limbs, T=T, V=V)
+                       description=desc, limbs=limbs, T=T, V=V, dynamics=dyn, jet=jet,
+                       q_jet=q_jet, J0_jet=J0_jet)
     if check:
         check_description(model)
-    add_functions(model, V=V, T=T, only=only)
+    kinematic = tuple(k for k in KINEMATIC if only is None or k in only)
+    add_functions(model, V=V, T=T, only=kinematic)
+    add_dynamics_functions(model, dyn, only=only)
     opts = {"cse": True}
     model.functions["pose"] = ca.Function("pose", [X], [p, R], ["X"], ["p", "R"], opts)
     return model
+
+
+def add_dynamics_functions(m: RobotModel, dyn: Dynamics,
+                           only: tuple[str, ...] | None = None) -> None:
+    """The dynamics Functions (the names and ports of codegen.model.add_functions), from the
+    body-frame form of codegen.dynamics, Jdot0 Xdot, and the controller's fused products
+    Y theta and Y^T S (regressor_products)."""
+    X, Xdot, theta, wrench = m.X, m.Xdot, m.theta, m.wrench
+    n_x, n_q = X.shape[0], m.q.shape[0]
+    F_X = ca.SX.sym("F_X", n_x)
+    Xdot_r = ca.SX.sym("Xdot_r", n_x)
+    Xddot_r = ca.SX.sym("Xddot_r", n_x)
+    S = ca.SX.sym("S", n_x)
+    tau_a = ca.SX.sym("tau_a", n_q)
+    tau_d = ca.SX.sym("tau_d", n_x)
+
+    h0 = dyn.force(Xdot, None)  # C Xdot + N without the wrench
+    h = h0 - m.J_p.T @ wrench
+    # Y is the coefficient of each parameter; the expression is theta-free by construction.
+    Y = dyn.regressor(Xdot_r, Xddot_r)
+    opts = {"cse": True}
+
+    def fn(name, ins, in_names, outs, out_names):
+        if only is not None and name not in only:
+            return
+        outs = [m.jet.close(o) for o in outs]
+        m.functions[name] = ca.Function(name, ins, outs, in_names, out_names, opts)
+
+    # Jdot0 Xdot = d^2 q/dt^2 at zero Xddot: forward over forward along Xdot (with the Jet's
+    # rules), not the derivative of the matrix J0 Xdot.
+    fn("jacobian_dot_times_xdot", [X, Xdot], ["X", "Xdot"],
+       [m.jet.D(m.jet.D(m.q_jet, Xdot), Xdot)], ["Jdot0_Xdot"])
+    fn("mass_matrix", [X, theta], ["X", "theta"], [m.M], ["M"])
+    fn("coriolis", [X, Xdot, theta], ["X", "Xdot", "theta"], [m.C], ["C"])
+    fn("gravity", [X, theta, wrench], ["X", "theta", "wrench"], [m.N], ["N"])
+    fn("bias", [X, Xdot, theta, wrench], ["X", "Xdot", "theta", "wrench"], [h], ["h"])
+    fn("forward_dynamics", [X, Xdot, F_X, theta, wrench],
+       ["X", "Xdot", "F_X", "theta", "wrench"], [spd_solve(m.M, F_X - h)], ["Xddot"])
+    # The simulated plant in one kernel: F_X = J0^T tau_a - tau_d, so that CSE shares the
+    # kinematics of J0 with those of M and h. M^-1 b by an unrolled LDL^T solve (fewer
+    # operations than the adjugate times b).
+    fn("plant_acceleration", [X, Xdot, tau_a, tau_d, theta],
+       ["X", "Xdot", "tau_a", "tau_d", "theta"], [spd_solve(m.M, m.J0_jet.T @ tau_a - tau_d - h0)],
+       ["Xddot"])
+    fn("regressor", [X, Xdot, Xdot_r, Xddot_r], ["X", "Xdot", "Xdot_r", "Xddot_r"], [Y], ["Y"])
+    # What the controllers need of Y: Y theta_hat (the model force) and Y^T S (the adaptive
+    # law), both in one kernel: Y stays in registers and CSE shares the columns' work.
+    fn("regressor_products", [X, Xdot, Xdot_r, Xddot_r, theta, S],
+       ["X", "Xdot", "Xdot_r", "Xddot_r", "theta", "S"], [Y @ theta, Y.T @ S],
+       ["Y_theta", "Yt_S"])
+    fn("energy", [X, Xdot, theta], ["X", "Xdot", "theta"], [m.T, m.V], ["T", "V"])
 
 
 # --------------------------------------------------------------------------------------------
@@ -285,4 +453,18 @@ def base(model: RobotModel, n_states: int = 60, seed: int = 20200):
     bp = base_parameters.compute(model["regressor"], n_states, seed, sample=sampler(desc),
                                  theta_names=desc.theta_names)
     base_parameters.add_functions(model, bp)
+    add_base_products(model)
     return bp
+
+
+def add_base_products(model: RobotModel) -> None:
+    """base_regressor_products: Y_b beta and Y_b^T S (regressor_products for the controller
+    that adapts the base parameters beta)."""
+    Y_f = model["base_regressor"]
+    X, Xdot, Xdot_r, Xddot_r = Y_f.sx_in()
+    Y_b = Y_f(X, Xdot, Xdot_r, Xddot_r)
+    beta = ca.SX.sym("beta", Y_b.shape[1])
+    S = ca.SX.sym("S", X.shape[0])
+    model.functions["base_regressor_products"] = ca.Function(
+        "base_regressor_products", [X, Xdot, Xdot_r, Xddot_r, beta, S], [Y_b @ beta, Y_b.T @ S],
+        ["X", "Xdot", "Xdot_r", "Xddot_r", "beta", "S"], ["Yb_beta", "Ybt_S"], {"cse": True})

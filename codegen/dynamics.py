@@ -1,0 +1,265 @@
+"""The rigid-body dynamics of a robot description in body-frame form (docs/robots.md section 4).
+
+Each body k has a centre of mass r_k(X) with Jacobian Jv_k = dr_k/dX, mass m_k, principal
+inertias I_k in its own frame, and a body-frame angular velocity Jacobian Omega_k (omega_b =
+Omega_k Xdot) that the joints give with their exact zeros (codegen.joints.body_rates). Then
+
+    M = sum_k m_k Jv_k^T Jv_k + sum_j I_kj Omega_kj^T Omega_kj
+
+(rows Omega_kj of Omega_k): a rank-one term per mass and per inertia, and never R I R^T. With
+a reference motion (v_r, a_r), u = Omega v_r, omega = Omega Xdot and
+
+    a_v   = Jv a_r + d/dt(Jv v_r)                       (reference acceleration of the centre)
+    alpha = Omega a_r + d/dt(Omega v_r) + omega x u     (R^T times that of the angular velocity)
+
+the generalised force of the Slotine-Li form M a_r + C v_r + N is, per body,
+
+    m Jv^T (a_v - g) + Omega^T (I alpha + omega x (I u)),
+
+the same C as the world-frame form (Jw = R Omega, Jwdot = [w x] R Omega + R Omegadot), so
+Mdot - 2C stays skew. The regressor's columns are the coefficients of m and of each I_j:
+Jv^T (a_v - g) and Omega^T (e_j alpha_j + omega x e_j u_j). Velocities are directional
+derivatives and their time derivatives along Xdot forward-mode AD (`dt`; the pipeline's Jet
+adds the derivative rules of its unit vectors), never derived by hand. What the structure
+saves: M sums merged rows (mass_rows), a limb's forces fold into one projection (project).
+
+SPS bodies (no frame, no spin, inertia I_t (1 - s s^T) + I_zz s s^T, codegen.joints): with
+w = s x sdot, Jw^T Jw = J_s^T J_s and Jw^T (Jw a_r + d/dt(Jw v_r)) = J_s^T (J_s a_r +
+d/dt(J_s v_r)) exactly (s.sdot = 0), and every term with I_zz or omega x (.) is along s, which
+Jw^T = -J_s^T [s x] removes: the body is `gyroscopic=False` with Omega = J_s and the one
+inertia I_t = (Ixx + Iyy)/2 (half a column each to Ixx and Iyy, none to Izz).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import casadi as ca
+
+from .model import Body
+
+
+@dataclass
+class DynamicBody:
+    body: Body  # r, Jv, m, I_body (and the world-frame R, Jw, which the kernels do not use)
+    Om: ca.SX  # 3 x n body-frame angular velocity Jacobian (SPS: J_s)
+    gyroscopic: bool = True  # False: an SPS body (module docstring)
+    #: v -> Jv v and v -> Om v by directional derivatives (forward mode), whose derivatives
+    #: along Xdot cost far less than those of the matrices times v (None: the matrices)
+    lin_dir: Callable[[ca.SX], ca.SX] | None = None
+    om_dir: Callable[[ca.SX], ca.SX] | None = None
+    #: (c, dc, J_q): the centre is on the limb axis at c(q) from a fixed joint, r = b + c s,
+    #: dc = dc/dq (0: constant), J_q = dq/dX (codegen.joints.LimbBody.axial); None: not so
+    axial: tuple | None = None
+    #: k with Om's third row = k times its second (a universal joint at the base), else None
+    spin_ratio: ca.SX | None = None
+
+    def om_project(self, ang: ca.SX) -> ca.SX:
+        """Om^T ang, with a third row proportional to the second folded into it."""
+        Om = self.Om
+        if self.spin_ratio is None:
+            return Om.T @ ang
+        return Om[0, :].T * ang[0] + Om[1, :].T * (ang[1] + self.spin_ratio * ang[2])
+
+    def mass_rows(self) -> list[tuple[tuple, ca.SX, ca.SX]]:
+        """(key, coefficient, row a): this body's M = sum coefficient a^T a. Rows with one key
+        are one row (the limb's two bodies share Om and J_q), so M sums fewer of them.
+
+        On the limb axis, Jv = c J_s + dc s J_q and s^T J_s = 0, so Jv^T Jv = c^2 J_s^T J_s +
+        dc^2 J_q^T J_q, and J_s^T J_s = Om_x^T Om_x + Om_y^T Om_y for a frame [x, y, s]
+        (x.sdot = omega_y, y.sdot = -omega_x, s.sdot = 0), the rows of Om for SPS (Om = J_s)."""
+        m, Om = self.body.m, self.Om
+        rows = []
+        if self.axial is None:
+            Jv = self.body.Jv
+            rows += [((id(Jv), k), m, Jv[k, :]) for k in range(Jv.shape[0])]
+        else:
+            c, dc, J_q = self.axial
+            mc2 = m * (c * c)
+            rows += [((id(Om), k), mc2, Om[k, :]) for k in ((0, 1) if self.gyroscopic
+                                                            else (0, 1, 2))]
+            if dc:
+                rows.append(((id(J_q), 0), m * (dc * dc), J_q))
+        inertia = self.inertia
+        rows += [((id(Om), k), inertia[k], Om[k, :]) for k in range(2)]
+        if self.spin_ratio is None:
+            rows.append(((id(Om), 2), inertia[2], Om[2, :]))
+        else:  # Om_z = k Om_y: I_z Om_z^T Om_z = k^2 I_z Om_y^T Om_y
+            rows.append(((id(Om), 1), inertia[2] * (self.spin_ratio * self.spin_ratio),
+                         Om[1, :]))
+        return rows
+
+    @property
+    def inertia(self) -> ca.SX:
+        """The principal inertias that multiply the rows of Om."""
+        if self.gyroscopic:
+            return self.body.I_body
+        return ca.repmat(0.5 * (self.body.I_body[0] + self.body.I_body[1]), 3, 1)
+
+
+def _dt(v: ca.SX, X: ca.SX, Xdot: ca.SX) -> ca.SX:
+    """dv/dt along Xdot (forward-mode AD)."""
+    return ca.jtimes(v, X, Xdot)
+
+
+@dataclass
+class Motion:
+    """One body's reference quantities for a reference motion (v_r, a_r)."""
+
+    a_v: ca.SX  # Jv a_r + d/dt(Jv v_r)
+    u: ca.SX  # Om v_r
+    omega: ca.SX  # Om Xdot
+    alpha: ca.SX  # Om a_r + d/dt(Om v_r) + omega x u (gyroscopic bodies)
+
+
+class Dynamics:
+    """M, C, N, the Slotine-Li force and its regressor, for a list of DynamicBody."""
+
+    def __init__(self, X: ca.SX, Xdot: ca.SX, bodies: list[DynamicBody], gravity: ca.DM,
+                 dt: Callable[[ca.SX], ca.SX] | None = None):
+        self.X, self.Xdot, self.bodies, self.g = X, Xdot, bodies, gravity
+        self.n = X.shape[0]
+        #: the time derivative along Xdot (default: forward-mode AD in X)
+        self.dt = dt if dt is not None else (lambda e: _dt(e, X, Xdot))
+
+    def motion(self, b: DynamicBody, v_r: ca.SX, a_r: ca.SX | None) -> Motion:
+        Xdot = self.Xdot
+        Jv, Om = b.body.Jv, b.Om
+        same = v_r is Xdot  # v_r = Xdot: omega x u = 0
+        Jv_vr = Jv @ v_r if b.lin_dir is None else b.lin_dir(v_r)
+        a_v = self.dt(Jv_vr)
+        u = Om @ v_r if b.om_dir is None else b.om_dir(v_r)
+        omega = u if same else Om @ Xdot
+        alpha = self.dt(u)
+        if a_r is not None:
+            a_v = a_v + Jv @ a_r
+            alpha = alpha + Om @ a_r
+        if b.gyroscopic and not same:
+            alpha = alpha + ca.cross(omega, u)
+        return Motion(a_v, u, omega, alpha)
+
+    def mass_matrix(self) -> ca.SX:
+        """M from its upper triangle (the products of the lower one are the same, commuted,
+        which CSE does not see), each entry one sum over the rows of every body."""
+        merged: dict[tuple, list] = {}  # key -> [coefficient, row]: M = sum c a^T a
+        for b in self.bodies:
+            for key, c, a in b.mass_rows():
+                if key in merged:
+                    merged[key][0] = merged[key][0] + c
+                else:
+                    merged[key] = [c, a]
+        rows = list(merged.values())
+        M = ca.SX.zeros(self.n, self.n)
+        for i in range(self.n):
+            for j in range(i, self.n):
+                M[i, j] = sum((c * (a[i] * a[j]) for c, a in rows), ca.SX(0))
+                M[j, i] = M[i, j]
+        return M
+
+    def coriolis_matrix(self) -> ca.SX:
+        """C with C v the Slotine-Li form's velocity term for v_r = v (module docstring):
+        column j is that term for v_r = e_j."""
+        return ca.horzcat(*[self.force(ca.DM.eye(self.n)[:, j], None, gravity=False)
+                            for j in range(self.n)])
+
+    def gravity(self) -> ca.SX:
+        """N without the external wrench: -sum m Jv^T g."""
+        return -sum((b.body.m * (b.body.Jv.T @ self.g) for b in self.bodies),
+                    ca.SX.zeros(self.n))
+
+    def potential(self) -> ca.SX:
+        return -sum((b.body.m * ca.dot(self.g, b.body.r) for b in self.bodies), ca.SX(0))
+
+    def force(self, v_r: ca.SX, a_r: ca.SX | None, *, gravity: bool = True) -> ca.SX:
+        """M a_r + C(X, Xdot) v_r (+ N without wrench), for the bodies' own parameters."""
+        terms = []
+        for b in self.bodies:
+            mo = self.motion(b, v_r, a_r)
+            a_v = mo.a_v - self.g if gravity else mo.a_v
+            inertia = b.inertia
+            torque = inertia * mo.alpha
+            if b.gyroscopic:
+                torque = torque + ca.cross(mo.omega, inertia * mo.u)
+            terms.append((b, b.body.m * a_v, torque))
+        return self.project(terms)
+
+    def project(self, terms: list[tuple[DynamicBody, ca.SX, ca.SX]]) -> ca.SX:
+        """sum Jv^T F + Om^T torque over (body, F, torque), with one projection per limb: on
+        the limb axis Jv^T F = c J_s^T F + dc J_q^T (s.F) (DynamicBody.mass_rows), and J_s^T F
+        = Om^T (-c y.F, c x.F, 0) for a frame [x, y, s] (J_s = x Om_y - y Om_x), = Om^T F for
+        SPS (Om = J_s); so the limb's two bodies and their torques add up before one Om^T."""
+        out = ca.SX.zeros(self.n)
+        angular: dict[int, list] = {}  # id(Om) -> [body, sum of what multiplies Om^T]
+        axial: dict[int, list] = {}  # id(J_q) -> [J_q, sum of what multiplies J_q^T]
+
+        def add(table, key, basis, value):
+            if key in table:
+                table[key][1] = table[key][1] + value
+            else:
+                table[key] = [basis, value]
+
+        for b, F, torque in terms:
+            Om = b.Om
+            if b.axial is None:
+                out += b.body.Jv.T @ F
+                ang = torque
+            else:
+                c, dc, J_q = b.axial
+                if b.gyroscopic:
+                    Rb = b.body.R
+                    ang = torque + c * ca.vertcat(-ca.dot(Rb[:, 1], F), ca.dot(Rb[:, 0], F), 0)
+                    s = Rb[:, 2]
+                else:
+                    ang = torque + c * F
+                    s = b.body.R  # AxisymmetricBody keeps the limb axis as R
+                if dc:
+                    add(axial, id(J_q), J_q, dc * ca.dot(s, F))
+            add(angular, id(Om), b, ang)
+        for b, value in angular.values():
+            out += b.om_project(value)
+        for basis, value in axial.values():
+            out += basis.T @ value
+        return out
+
+    def _coefficients(self, b: DynamicBody, mo: Motion) -> list[tuple[ca.SX, ca.SX]]:
+        """(linear velocity part, body-frame angular part) of the four regressor columns of
+        one body: column = Jv^T first + Om^T second."""
+        zero3 = ca.SX.zeros(3)
+        cols = [(mo.a_v - self.g, zero3)]
+        if b.gyroscopic:
+            for j in range(3):
+                e = ca.DM.zeros(3)
+                e[j] = 1
+                ang = e * mo.alpha[j] + ca.cross(mo.omega, e) * mo.u[j]
+                cols.append((None, ang))
+        else:
+            half = 0.5 * mo.alpha
+            cols += [(None, half), (None, half), (None, None)]
+        return cols
+
+    def regressor(self, v_r: ca.SX, a_r: ca.SX) -> ca.SX:
+        """Y (n x 4 n_bodies): Y theta = M a_r + C v_r + N (no wrench)."""
+        cols = []
+        for b in self.bodies:
+            mo = self.motion(b, v_r, a_r)
+            for lin, ang in self._coefficients(b, mo):
+                if lin is not None:
+                    cols.append(b.body.Jv.T @ lin)
+                elif ang is not None:
+                    cols.append(b.om_project(ang))
+                else:
+                    cols.append(ca.SX.zeros(self.n))
+        return ca.horzcat(*cols)
+
+
+def body_rate(R: ca.SX, dR: ca.SX) -> ca.SX:
+    """omega_b from [omega_b x] = R^T Rdot, for Rdot = dR (3 x 3)."""
+    return ca.vertcat(ca.dot(R[:, 2], dR[:, 1]), ca.dot(R[:, 0], dR[:, 2]),
+                      ca.dot(R[:, 1], dR[:, 0]))
+
+
+def body_rate_jacobian(R: ca.SX, X: ca.SX) -> ca.SX:
+    """Omega with omega_b = Omega Xdot, from the exact relation [omega_b x] = R^T Rdot."""
+    return ca.horzcat(*[body_rate(R, ca.reshape(ca.jacobian(ca.vec(R), X[k]), 3, 3))
+                        for k in range(X.shape[0])])
