@@ -46,7 +46,7 @@ import numpy as np
 
 import prm_sync
 from prm_sync import config
-from prm_sync.build_ffi import C_DIR, CFLAGS, c_sources
+from prm_sync.build_ffi import C_DIR, CFLAGS, DISPATCH_FLAGS, c_sources, dispatch_default
 from prm_sync.codegen.model import build_model
 from prm_sync.library import builtin
 from prm_sync.model import Model
@@ -95,6 +95,8 @@ T_STEP_US = 2.0                # one controller step under 2 us
 
 # Compiler flags of the "what if" build of the standalone C program (Table 4).
 ALT_FLAGS = ("-march=native", "-ffp-contract=fast")
+# The extension's own flags (with its x86-64-v3 kernel builds where it has them).
+EXT_FLAGS = (*CFLAGS, *(DISPATCH_FLAGS if dispatch_default() else ()))
 
 
 @dataclass(frozen=True)
@@ -338,8 +340,11 @@ def code_sizes(exe: Path) -> dict[str, float]:
     sizes = {}
     for line in text.splitlines():
         parts = line.split()
-        if len(parts) == 4 and parts[3].startswith("prm_k_"):
-            sizes["size_" + parts[3][len("prm_k_"):]] = float(int(parts[1], 16))
+        # a multiversioned kernel: the x86-64-v3 build's size (the one this CPU runs, if it
+        # has AVX2); its baseline build is prm_k_<name>.default
+        name, _, clone = parts[3].partition(".") if len(parts) == 4 else ("", "", "")
+        if name.startswith("prm_k_") and clone in ("", "arch_x86_64_v3"):
+            sizes["size_" + name[len("prm_k_"):]] = float(int(parts[1], 16))
     return sizes
 
 
@@ -549,7 +554,7 @@ def report(header: str, s: Settings, quick: bool, c_all: list, kern: dict, loop:
            ops: dict[str, int]) -> str:
     c_res = c_all[0] if c_all and c_all[0] else {}
     c_alt = c_all[1] if len(c_all) > 1 and c_all[1] else {}
-    c_note = (f"gcc {' '.join(CFLAGS)} (the extension's flags), kernels in their own "
+    c_note = (f"gcc {' '.join(EXT_FLAGS)} (the extension's flags), kernels in their own "
               "translation unit (not inlined)" if c_res else "gcc not found: C columns n/a")
     out = [header,
            f"Settings: {'--quick, ' if quick else ''}median of {s.rounds} rounds (each >= "
@@ -698,7 +703,7 @@ def table4(c: dict, alt: dict, loop: dict) -> list[str]:
             ["max |X(8 s)| difference to the extension's flags", "0", f"{dx:.1e}"]]
     return ["Table 4. What if: the same standalone C program with other compiler flags "
             "(not what the extension uses)", "",
-            table(["measurement", " ".join(CFLAGS), "+ " + " ".join(ALT_FLAGS)], rows, "lrr"),
+            table(["measurement", " ".join(EXT_FLAGS), "+ " + " ".join(ALT_FLAGS)], rows, "lrr"),
             "",
             "-march=native ties the build to this CPU (x86-64-v3, i.e. -mavx2 -mfma, is the "
             "portable subset); -ffp-contract=fast fuses a*b+c into FMAs, which changes "
@@ -746,7 +751,7 @@ def targets(c_res: dict, kern: dict, loop: dict) -> list[str]:
 
 
 def run(model: Model, s: Settings, quick: bool = False,
-        flag_sets: tuple[tuple[str, ...], ...] = (tuple(CFLAGS), (*CFLAGS, *ALT_FLAGS))) -> str:
+        flag_sets: tuple[tuple[str, ...], ...] = (EXT_FLAGS, (*CFLAGS, *ALT_FLAGS))) -> str:
     """Every measurement on model with settings s; the report (tables and targets)."""
     cfg = model.config
     header = machine_line()

@@ -64,7 +64,9 @@ def straight_line_ops(name: str, body: str) -> int:
 
 
 def kernel_bodies(source: str) -> dict[str, str]:
-    found = re.findall(r"^void (prm_k_\w+)\([^)]*\)\n\{\n(.*?)\n\}$", source, flags=re.M | re.S)
+    # every definition carries PRM_KERNEL (the x86-64-v3 build of the extension, prm_real.h)
+    found = re.findall(r"^PRM_KERNEL void (prm_k_\w+)\([^)]*\)\n\{\n(.*?)\n\}$", source,
+                       flags=re.M | re.S)
     return dict(found)
 
 
@@ -75,7 +77,8 @@ def test_emitted_kernels_are_straight_line_code():
     declared = re.findall(r"^void (prm_k_\w+)\(", header, flags=re.M)
     assert sorted(bodies) == sorted(declared) and len(bodies) == 14, sorted(bodies)
     # nothing outside the kernels but the banner comment, the include and the doc comments
-    rest = re.sub(r"^void prm_k_\w+\([^)]*\)\n\{\n.*?\n\}$", "", source, flags=re.M | re.S)
+    rest = re.sub(r"^PRM_KERNEL void prm_k_\w+\([^)]*\)\n\{\n.*?\n\}$", "", source,
+                  flags=re.M | re.S)
     rest = re.sub(r"/\*.*?\*/", "", rest, flags=re.S)
     assert rest.split() == ["#include", '"prm_kernels.h"'], rest[:500]
     stated = {m[1].lower(): int(m[2])
