@@ -17,7 +17,17 @@ import casadi as ca
 
 
 class CodegenError(RuntimeError):
-    """The Function uses something the emitter cannot translate."""
+    """The Function uses something the emitter cannot translate.
+
+    Examples
+    --------
+    >>> from prm_sync.codegen.emit_c import CodegenError, c_literal
+    >>> try:
+    ...     c_literal(float("inf"))
+    ... except CodegenError as exc:
+    ...     print(exc)
+    non-finite constant inf in the expression graph
+    """
 
 
 _BINARY = {ca.OP_ADD: "{} + {}", ca.OP_SUB: "{} - {}", ca.OP_MUL: "{} * {}", ca.OP_DIV: "{} / {}",
@@ -34,39 +44,103 @@ _CLASS = {ca.OP_ADD: "add", ca.OP_SUB: "add", ca.OP_NEG: "add", ca.OP_TWICE: "ad
 
 @dataclass(frozen=True)
 class Port:
+    """One input or output of a kernel: a dense matrix, passed as a flat row-major array.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name.
+    rows, cols : int
+        Its shape.
+
+    Examples
+    --------
+    >>> from prm_sync.codegen.emit_c import Port
+    >>> Port("M", 3, 3).describe()
+    'M[9] (3x3 row-major)'
+    """
+
     name: str
     rows: int
     cols: int
 
     @property
     def size(self) -> int:
+        """Number of values (rows x cols)."""
         return self.rows * self.cols
 
     def describe(self) -> str:
+        """The argument as the C comments give it, e.g. 'q[4] (4)'.
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> from prm_sync.codegen.emit_c import Port
+        >>> Port("q", 4, 1).describe()
+        'q[4] (4)'
+        """
         shape = f"{self.rows}" if self.cols == 1 else f"{self.rows}x{self.cols} row-major"
         return f"{self.name}[{self.size}] ({shape})"
 
 
 @dataclass(frozen=True)
 class Kernel:
+    """One emitted C kernel: its name, ports, operation counts and C text.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen.emit_c import emit_kernel
+    >>> from prm_sync.codegen.model import build_model
+    >>> k = emit_kernel(build_model(config.load())["inverse_kinematics"])
+    >>> k.name, [p.name for p in k.inputs], [p.name for p in k.outputs]
+    ('prm_k_inverse_kinematics', ['X'], ['q', 's'])
+    """
+
     name: str  # C name
     inputs: tuple[Port, ...]
     outputs: tuple[Port, ...]
-    ops: Counter
+    ops: Counter[str]
     n_temps: int
     declaration: str
     definition: str
 
     @property
     def op_total(self) -> int:
+        """Total arithmetic operations (add/sub, mul, div, sqrt, trig)."""
         return sum(self.ops.values())
 
 
-#: Literals must be exact enough in the float build too: |x| within float's normal range.
+#: Literals must be exact enough in the float build too: abs(x) within float's normal range.
 FLOAT_MAX, FLOAT_MIN_NORMAL = 3.4028234663852886e38, 1.1754943508222875e-38
 
 
 def c_literal(value: float) -> str:
+    """A constant as an exact C literal (``PRM_LIT(...)``, so the float build gets ``f``).
+
+    Parameters
+    ----------
+    value : float
+        The constant.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    CodegenError
+        If the value is not finite or outside the normal range of single precision.
+
+    Examples
+    --------
+    >>> from prm_sync.codegen.emit_c import c_literal
+    >>> c_literal(0.5)
+    'PRM_LIT(0.5)'
+    """
     if not math.isfinite(value):
         raise CodegenError(f"non-finite constant {value!r} in the expression graph")
     if value != 0 and not FLOAT_MIN_NORMAL <= abs(value) <= FLOAT_MAX:
@@ -91,7 +165,37 @@ def _row_major(sp: ca.Sparsity) -> list[int]:
 
 
 def emit_kernel(f: ca.Function, prefix: str = "prm_k_") -> Kernel:
-    """Translate one SX Function into a C kernel."""
+    """Translate one SX Function into a flat, branch-free C kernel.
+
+    One C statement per instruction of the Function's algorithm (built with common
+    subexpression elimination); inputs and outputs dense and row-major.
+
+    Parameters
+    ----------
+    f : casadi.Function
+        An SX Function.
+    prefix : str, optional
+        Prefix of the C name.
+
+    Returns
+    -------
+    Kernel
+
+    Raises
+    ------
+    CodegenError
+        If f is not an SX Function, or uses an operation or constant the emitter cannot
+        write.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen.emit_c import emit_kernel
+    >>> from prm_sync.codegen.model import build_model
+    >>> k = emit_kernel(build_model(config.load())["jacobian"])
+    >>> k.op_total, k.declaration.splitlines()[-1]
+    (144, 'void prm_k_jacobian(const prm_real *restrict X, prm_real *restrict J0);')
+    """
     if not f.is_a("SXFunction"):
         raise CodegenError(f"{f.name()}: only SX Functions can be emitted")
     inputs, outputs = _ports(f, True), _ports(f, False)
@@ -102,8 +206,8 @@ def emit_kernel(f: ca.Function, prefix: str = "prm_k_") -> Kernel:
             raise CodegenError(f"{f.name()}: input {port.name} must be dense")
 
     lines: list[str] = []
-    ops: Counter = Counter()
-    written = [set() for _ in outputs]
+    ops: Counter[str] = Counter()
+    written: list[set[int]] = [set() for _ in outputs]
     used = set()
     read = set()  # inputs the Function reads
     for k in range(f.n_instructions()):
