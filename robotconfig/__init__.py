@@ -555,12 +555,50 @@ class _Reader:
 
 
 def hold_periods(hold: float, period: float) -> int:
-    """The control periods a disturbance draw is held (disturbance_hold in s; 0: one)."""
+    """The control periods a disturbance draw is held.
+
+    Parameters
+    ----------
+    hold : float
+        ``simulation.disturbance_hold`` (s); 0: one period.
+    period : float
+        The control period (s).
+
+    Returns
+    -------
+    int
+        At least 1.
+
+    Examples
+    --------
+    >>> from prm_sync.config import hold_periods
+    >>> hold_periods(0.0, 1e-4), hold_periods(0.01, 1e-4)
+    (1, 100)
+    """
     return max(1, round(hold / period))
 
 
 def hold_problem(hold: float, period: float) -> str | None:
-    """Why disturbance_hold (s) is not 0 or a whole number of control periods, or None."""
+    """Why a disturbance hold is not 0 or a whole number of control periods, or None.
+
+    Parameters
+    ----------
+    hold : float
+        ``simulation.disturbance_hold`` (s).
+    period : float
+        The control period (s).
+
+    Returns
+    -------
+    str or None
+        The problem, for a message; None if the hold is valid.
+
+    Examples
+    --------
+    >>> from prm_sync.config import hold_problem
+    >>> hold_problem(0.01, 1e-4) is None, hold_problem(1.5e-4, 1e-4)[:7]
+    (True, 'must be')
+    """
     n = hold / period
     if hold != 0 and (n < 1 - 1e-6 or abs(n - round(n)) > 1e-6 * max(1.0, n)):
         return (f"must be 0 (redrawn every period) or a whole number of periods of "

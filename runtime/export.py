@@ -7,7 +7,7 @@ and, rendered from the templates of prm_sync/templates (which hold only placehol
 - prm_params.h    the configuration's controller parameters and scenario as initializers
                   (PRM_CONTROLLER_PARAMS_INIT, PRM_THETA_HAT0_INIT, PRM_TRAJECTORY_INIT, ...),
                   from the same configuration the model was generated from;
-- prm_prefix.h    the symbol prefix: with --prefix NAME_, one #define per public symbol
+- prm_prefix.h    the symbol prefix: with ``--prefix NAME_``, one #define per public symbol
                   (prm_controller_step -> NAME_controller_step, prm_k_* -> NAME_k_*, the
                   types too), so two robots link into one program;
 - CMakeLists.txt  a static library target (option <NAME>_SINGLE for single precision);
@@ -50,14 +50,43 @@ _PREFIX = re.compile(r"[A-Za-z][A-Za-z0-9]*(?:_[A-Za-z0-9]+)*_?")
 
 
 class ExportError(ValueError):
-    """A bad export request (prefix, configuration); the message says which."""
+    """A bad export request (prefix, configuration); the message says which.
+
+    Examples
+    --------
+    >>> from prm_sync.export import ExportError, normalize_prefix
+    >>> try:
+    ...     normalize_prefix("2left")
+    ... except ExportError as exc:
+    ...     print(str(exc).split(":")[0])
+    --prefix '2left'
+    """
 
 
 def normalize_prefix(name: str) -> str:
     """The symbol prefix, ending in one underscore: "left" and "left_" give "left_".
 
-    A C identifier that starts with a letter and has no double underscore (those and a
-    leading underscore are reserved to the implementation)."""
+    Parameters
+    ----------
+    name : str
+        A C identifier prefix: starts with a letter and has no double underscore (those and
+        a leading underscore are reserved to the implementation).
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ExportError
+        If `name` is not such a prefix.
+
+    Examples
+    --------
+    >>> from prm_sync.export import normalize_prefix
+    >>> normalize_prefix("left"), normalize_prefix("right_")
+    ('left_', 'right_')
+    """
     if not isinstance(name, str) or not _PREFIX.fullmatch(name):
         raise ExportError(f"--prefix {name!r}: expected a C identifier prefix such as left_ "
                           "(letters, digits and single underscores, starting with a letter)")
@@ -69,7 +98,30 @@ def _templates():
 
 
 def render(template: str, values: dict[str, str]) -> str:
-    """Replace every @NAME@ of a template; a placeholder without a value is an error."""
+    """Replace every ``@NAME@`` placeholder of a template.
+
+    Parameters
+    ----------
+    template : str
+        The template text.
+    values : dict of str to str
+        Placeholder name -> text.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    KeyError
+        If a placeholder has no value.
+
+    Examples
+    --------
+    >>> from prm_sync.export import render
+    >>> render("#define N @N@", {"N": "3"})
+    '#define N 3'
+    """
     missing = sorted(set(_PLACEHOLDER.findall(template)) - set(values))
     if missing:
         raise KeyError(f"template placeholders without a value: {missing}")
@@ -94,10 +146,26 @@ def _load_meta(generated) -> ModuleType:
 # -- the symbol prefix -------------------------------------------------------------------------
 
 def public_symbols(headers: dict[str, str]) -> list[str]:
-    """Every prm_* name the headers declare (functions, kernels, types), sorted.
+    """Every ``prm_*`` name the headers declare (functions, kernels, types), sorted.
 
     Read from the code of the headers (comments and preprocessor lines removed), so a new
-    function is renamed without a list to keep up to date."""
+    function is renamed without a list to keep up to date.
+
+    Parameters
+    ----------
+    headers : dict of str to str
+        Header file name -> its text.
+
+    Returns
+    -------
+    list of str
+
+    Examples
+    --------
+    >>> from prm_sync.export import public_symbols
+    >>> public_symbols({"a.h": "int prm_step(prm_model *m); /* prm_not_code */"})
+    ['prm_model', 'prm_step']
+    """
     names: set[str] = set()
     for text in headers.values():
         code = re.sub(r"/\*.*?\*/", " ", text, flags=re.S)
@@ -107,6 +175,25 @@ def public_symbols(headers: dict[str, str]) -> list[str]:
 
 
 def prefix_header(prefix: str, symbols: list[str]) -> str:
+    """The text of ``prm_prefix.h``: one ``#define`` per public symbol, to its prefixed name.
+
+    Parameters
+    ----------
+    prefix : str
+        The prefix (`normalize_prefix`), e.g. "left_".
+    symbols : list of str
+        The ``prm_*`` names (`public_symbols`).
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from prm_sync.export import prefix_header
+    >>> "#define prm_step left_step" in prefix_header("left_", ["prm_step"])
+    True
+    """
     width = max(len(s) for s in symbols)
     defines = "".join(f"#define {s:<{width}} {prefix}{s.removeprefix('prm_')}\n"
                       for s in symbols)
@@ -134,10 +221,36 @@ def _named_list(values, names) -> str:
 
 
 def controller_gamma(cfg: robotconfig.RobotConfig, meta: ModuleType) -> list[float]:
-    """The 36 entries of prm_controller_params.Gamma for a configuration, as the runtime
-    sets them (prm_sync.simulation.controller_params): 4 values repeat per body; with
-    parameters = "base" the first N_BASE entries are the base parameters' gains (from 36
-    values, each base parameter's defining standard parameter), the rest zero."""
+    """The n_theta entries of ``prm_controller_params.Gamma`` for a configuration.
+
+    As the runtime sets them (`prm_sync.simulation.controller_params`): 4 values repeat per
+    body; with ``parameters = "base"`` the first n_base entries are the base parameters' gains
+    (from n_theta values, each base parameter's defining standard parameter), the rest zero.
+
+    Parameters
+    ----------
+    cfg : RobotConfig
+        The configuration (``[controller] Gamma`` and ``parameters``).
+    meta : module
+        The generated model's metadata (``prm_meta``).
+
+    Returns
+    -------
+    list of float
+
+    Raises
+    ------
+    ExportError
+        If Gamma has a number of values that fits neither mode.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.generated import prm_meta           # the built-in model's metadata
+    >>> from prm_sync import export
+    >>> export.controller_gamma(config.load(), prm_meta)[:4]
+    [2.0, 0.02, 0.02, 0.02]
+    """
     n_theta, n_base = meta.N_THETA, meta.N_BASE
     gamma = list(cfg.controller.Gamma)
     if len(gamma) == 4:
@@ -156,8 +269,30 @@ def controller_gamma(cfg: robotconfig.RobotConfig, meta: ModuleType) -> list[flo
 
 
 def theta_hat0(cfg: robotconfig.RobotConfig, meta: ModuleType) -> list[float]:
-    """The initial estimate of the scenario (theta_hat_scale * theta; in base mode P of it,
-    padded with zeros), as prm_sync.simulation.Controller sets it."""
+    """The initial estimate of the scenario, as `prm_sync.simulation.Controller` sets it.
+
+    theta_hat_scale x theta; with ``parameters = "base"`` P of it, padded with zeros to n_theta.
+
+    Parameters
+    ----------
+    cfg : RobotConfig
+        The configuration.
+    meta : module
+        The generated model's metadata (``prm_meta``).
+
+    Returns
+    -------
+    list of float
+        n_theta values (kg, kg m^2).
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.generated import prm_meta           # the built-in model's metadata
+    >>> from prm_sync import export
+    >>> len(export.theta_hat0(config.load(), prm_meta))
+    36
+    """
     th0 = cfg.simulation.theta_hat_scale * cfg.theta()
     if cfg.controller.parameters == "base":
         beta = th0 @ np.asarray(meta.BASE_P, dtype=float).T  # as Model.base_parameters
@@ -166,7 +301,27 @@ def theta_hat0(cfg: robotconfig.RobotConfig, meta: ModuleType) -> list[float]:
 
 
 def scenario_start(cfg: robotconfig.RobotConfig) -> list[float]:
-    """X(0) = X_d(0) + initial_offset, X_d(0) as prm_trajectory_eval computes it at t = 0."""
+    """The start X(0) = X_d(0) + initial_offset of the configured scenario.
+
+    X_d(0) as ``prm_trajectory_eval`` computes it at t = 0.
+
+    Parameters
+    ----------
+    cfg : RobotConfig
+        The configuration.
+
+    Returns
+    -------
+    list of float
+        n_x values (m, rad, rad).
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.export import scenario_start
+    >>> [round(x, 6) for x in scenario_start(config.load())]
+    [0.755, 0.02, -0.02]
+    """
     X = []
     for j, terms in enumerate(cfg.trajectory.terms):
         x = cfg.trajectory.offset[j]
@@ -193,6 +348,37 @@ def _trajectory_init(cfg: robotconfig.RobotConfig, max_terms: int) -> str:
 
 
 def params_values(cfg: robotconfig.RobotConfig, meta: ModuleType) -> dict[str, str]:
+    """The placeholder values of ``prm_params.h`` for a configuration.
+
+    The controller parameters, Gamma, the initial estimate, the trajectory, X0 and the
+    scenario (duration, noise, seed, disturbance, sensor noise) as C initializers.
+
+    Parameters
+    ----------
+    cfg : RobotConfig
+        The configuration.
+    meta : module
+        The generated model's metadata (``prm_meta``).
+
+    Returns
+    -------
+    dict of str to str
+
+    Raises
+    ------
+    ExportError
+        For a non-finite value, a bad Gamma, or a trajectory with more terms than the C
+        holds.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.generated import prm_meta           # the built-in model's metadata
+    >>> from prm_sync import export
+    >>> values = export.params_values(config.load(), prm_meta)
+    >>> values["VARIANT"], values["SEED"]
+    ('smc', '1ULL')
+    """
     c, sim, lim = cfg.controller, cfg.simulation, cfg.limits
     names = list(meta.THETA_NAMES)
     gamma_names = (list(meta.BASE_NAMES) + ["unused"] * (meta.N_THETA - meta.N_BASE)
@@ -249,9 +435,51 @@ def params_values(cfg: robotconfig.RobotConfig, meta: ModuleType) -> dict[str, s
 def export(out: str | Path, generated: str | Path | None = None, *,
            prefix: str = DEFAULT_PREFIX,
            cfg: robotconfig.RobotConfig | None = None) -> list[Path]:
-    """Write the kit of a generated model (default: the built-in one) into out; returns the
-    paths written. cfg is the configuration it was generated from (default: the built-in
-    robot.toml): its controller gains and scenario go into prm_params.h."""
+    """Write the embedding kit of a generated model into one folder (``prm-sync export``).
+
+    The folder gets the emitted kernels, batch loops and ``prm_config.h`` of the generation,
+    the hand-written checked API, controllers and simulator with their headers, and, from the
+    templates, ``prm_params.h`` (the configuration's gains and scenario as initializers),
+    ``CMakeLists.txt``, ``prm.mk``, ``EMBEDDING.md`` and ``main.c`` (see the module
+    docstring); with a `prefix` other than ``prm_`` also ``prm_prefix.h``. Compile every
+    library source with a C99 compiler and link libm (``-lm``); ``-DPRM_SINGLE`` builds it in
+    single precision.
+
+    Parameters
+    ----------
+    out : str or Path
+        The folder to write (created if missing; files of the same names are replaced).
+    generated : str or Path, optional
+        A generated model's directory (``prm-sync generate --out DIR``); None: the built-in
+        model.
+    prefix : str, optional
+        The symbol prefix (`normalize_prefix`): with "left_", ``prm_controller_step`` is
+        linked as ``left_controller_step``, so two robots link into one program.
+    cfg : RobotConfig, optional
+        The configuration the model was generated from (default: the built-in robot.toml);
+        its controller gains and scenario go into ``prm_params.h``.
+
+    Returns
+    -------
+    list of Path
+        The files written, sorted.
+
+    Raises
+    ------
+    ExportError
+        For a bad prefix, a configuration of another geometry than the model, or a value
+        that cannot be written as C.
+    OSError
+        If the folder cannot be created or written.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from prm_sync.export import export
+    >>> names = [p.name for p in export(tempfile.mkdtemp(), prefix="left")]
+    >>> "prm.h" in names, "prm_params.h" in names, "prm_prefix.h" in names, "main.c" in names
+    (True, True, True, True)
+    """
     prefix = normalize_prefix(prefix)
     stem = prefix.rstrip("_")
     cfg = cfg if cfg is not None else robotconfig.load()

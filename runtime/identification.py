@@ -7,6 +7,7 @@ Stacking the samples of a log gives an over-determined linear system solved by (
 least squares (Gautier and Khalil's inverse dynamic identification model).
 
 Two kinds of log (`prepare`):
+
 - exact: the simulator's own log holds, per sample, the plant's acceleration Xddot and the
   force F_X = J0^T tau_a - tau_d that produced it at that instant (see prm_control.h), so
   the regression holds to rounding;
@@ -14,6 +15,8 @@ Two kinds of log (`prepare`):
   velocities and accelerations are derived after a zero-phase low-pass filter, and the
   forces go through the same filter (parallel filtering), then both are decimated. See
   `prepare` for the choices and why.
+
+The columns of a log, and the CSV a robot writes: `load_log`.
 
 Then `identify` gives the least-squares estimate with standard errors, condition numbers and
 warnings; `consistent_parameters` the standard parameters closest to it that are physical (a
@@ -66,13 +69,60 @@ CUTOFF_MAX_FRACTION = 0.05
 
 
 def base_regressor(model: Model, X: Any, Xdot: Any, Xdot_r: Any, Xddot_r: Any) -> np.ndarray:
-    """Y_b (n_x, n_base) with Y_b beta = Y theta; one state or a batch (Model.base_regressor)."""
+    """The base regressor Y_b with Y_b beta = Y theta (`Model.base_regressor`).
+
+    Parameters
+    ----------
+    model : Model
+        The model.
+    X : array_like, shape (n_x,) or (n, n_x)
+        Pose [z, alpha, beta] (m, rad, rad).
+    Xdot, Xdot_r : array_like, shape (n_x,) or (n, n_x)
+        Velocity and reference velocity (m/s, rad/s, rad/s).
+    Xddot_r : array_like, shape (n_x,) or (n, n_x)
+        Reference acceleration (m/s^2, rad/s^2, rad/s^2).
+
+    Returns
+    -------
+    ndarray, shape (n_x, n_base) or (n, n_x, n_base)
+
+    Raises
+    ------
+    ModelError
+        For a bad input or a pose outside the workspace.
+
+    Examples
+    --------
+    >>> from prm_sync import Model
+    >>> from prm_sync.identification import base_regressor
+    >>> base_regressor(Model(), [0.75, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0]).shape
+    (3, 18)
+    """
     return model.base_regressor(X, Xdot, Xdot_r, Xddot_r)
 
 
 def parameter_units(model: Model) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """Units of the standard parameters ('kg' for masses, 'kg m^2' for inertias) and of the
-    base parameters (those of the standard parameter that defines each)."""
+    """The units of the standard and of the base parameters.
+
+    Parameters
+    ----------
+    model : Model
+        The model (its parameter names and base map).
+
+    Returns
+    -------
+    tuple of (tuple of str, tuple of str)
+        'kg' for a mass, 'kg m^2' for an inertia: per standard parameter (n_theta), then per
+        base parameter (n_base; the unit of the standard parameter that defines it).
+
+    Examples
+    --------
+    >>> from prm_sync import Model
+    >>> from prm_sync.identification import parameter_units
+    >>> std, base = parameter_units(Model())
+    >>> std[:2], len(base)
+    (('kg', 'kg m^2'), 18)
+    """
     names = model.library.meta.THETA_NAMES
     std = tuple("kg" if n.startswith("m_") else "kg m^2" for n in names)
     return std, tuple(std[i] for i in model.base_map.independent)
@@ -83,8 +133,31 @@ def parameter_units(model: Model) -> tuple[tuple[str, ...], tuple[str, ...]]:
 
 @dataclass
 class Log:
-    """The validated columns of a log file (arrays (n, width), t (n,)); noise and period from
-    a simulator log (None otherwise)."""
+    """The validated columns of a log file (`load_log`).
+
+    Parameters
+    ----------
+    path : str
+        Where it was read from (for messages).
+    columns : dict of str to ndarray
+        Column name (`COLUMNS`) -> array: t of shape (n,), X (n, n_x), tau_a (n, n_q), ...
+    noise : float, optional
+        The disturbance amplitude of a simulator log (N, N m); None for a measured log.
+    period : float, optional
+        The control period of a simulator log (s); None otherwise.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from prm_sync import Model, simulate
+    >>> from prm_sync import identification as idn
+    >>> model = Model()
+    >>> log = tempfile.mkdtemp() + "/run.npz"
+    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> data = idn.load_log(model, log)
+    >>> data.n, data.has("X", "tau_a"), data.noise
+    (1000, True, 5.0)
+    """
 
     path: str
     columns: dict[str, np.ndarray]
@@ -93,19 +166,76 @@ class Log:
 
     @property
     def n(self) -> int:
+        """Number of samples (rows).
+        """
         return next(iter(self.columns.values())).shape[0]
 
     def has(self, *names: str) -> bool:
+        """Whether the log has every one of these columns.
+
+        Parameters
+        ----------
+        *names : str
+            Column names (`COLUMNS`).
+
+        Returns
+        -------
+        bool
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from prm_sync.identification import Log
+        >>> Log("x.csv", {"t": np.zeros(3), "X": np.zeros((3, 3))}).has("t", "X")
+        True
+        """
         return all(k in self.columns for k in names)
 
     @classmethod
     def from_result(cls, result: Any, where: str = "<simulation>") -> Log:
-        """The log of a SimulationResult (its series, disturbance amplitude and period)."""
+        """The log of a `SimulationResult`: its series, disturbance amplitude and period.
+
+        Parameters
+        ----------
+        result : SimulationResult
+            A run of `prm_sync.simulate`.
+        where : str, optional
+            The name used in messages.
+
+        Returns
+        -------
+        Log
+
+        Examples
+        --------
+        >>> from prm_sync import simulate
+        >>> from prm_sync.identification import Log
+        >>> Log.from_result(simulate(duration=0.2)).n
+        200
+        """
         cols = {k: np.asarray(v, float) for k, v in result.series.items() if k in COLUMNS}
         return cls(where, cols, noise=float(result.noise), period=float(result.period))
 
     def with_columns(self, **columns: np.ndarray) -> Log:
-        """A copy with columns replaced, added (arrays) or removed (None)."""
+        """A copy with columns replaced, added (arrays) or removed (None).
+
+        Parameters
+        ----------
+        **columns : ndarray or None
+            Column name -> new array, or None to remove the column.
+
+        Returns
+        -------
+        Log
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from prm_sync.identification import Log
+        >>> log = Log("x.csv", {"t": np.zeros(3), "Xddot": np.zeros((3, 3))})
+        >>> sorted(log.with_columns(Xddot=None, X=np.ones((3, 3))).columns)
+        ['X', 't']
+        """
         cols = dict(self.columns)
         for k, v in columns.items():
             if v is None:
@@ -132,12 +262,53 @@ def _check_finite(path: Path, name: str, a: np.ndarray, csv_names: list[str] | N
 
 
 def load_log(model: Model, path: str | Path) -> Log:
-    """Read and check a .npz or .csv log; ModelError naming the file, column and row of the
-    first problem (unreadable or truncated file, wrong widths, different lengths, NaN/Inf).
+    """Read and check a .npz or .csv log.
 
-    npz: arrays named as COLUMNS (t (n,), X (n, n_x), tau_a (n, n_q), ...), optionally the
-    scalars noise and period (a saved SimulationResult has them all). csv: a header row, then
-    one row per sample; columns t, X_0..X_{n_x-1}, Xdot_0.., tau_a_0..tau_a_{n_q-1}, ...
+    A ``.npz`` log holds arrays named as `COLUMNS` (t of shape (n,), X (n, n_x), Xdot, Xddot,
+    F_X, tau_d (n, n_x), tau_a, q, qdot (n, n_q)) and optionally the scalars noise and period;
+    a saved `SimulationResult` has them all. The log a robot writes, as CSV: a header row,
+    then one row per sample at a constant rate, with the columns
+
+    - ``t`` (s);
+    - ``X_0 .. X_{n_x-1}``: the pose z, alpha, beta (m, rad, rad), or ``q_0 .. q_{n_q-1}``:
+      the limb lengths (m), from which X is found by forward kinematics;
+    - optionally ``Xdot_*`` (m/s, rad/s) or ``qdot_*`` (m/s), ``Xddot_*``;
+    - ``tau_a_0 .. tau_a_{n_q-1}``: the actuator forces (N), or ``F_X_*`` (N, N m).
+
+    Other columns are ignored.
+
+    Parameters
+    ----------
+    model : Model
+        The model (the widths n_x and n_q).
+    path : str or Path
+        A ``.npz`` or ``.csv`` file.
+
+    Returns
+    -------
+    Log
+
+    Raises
+    ------
+    ModelError
+        Naming the file, column and row of the first problem: another suffix, an unreadable
+        or truncated file, wrong widths, columns of different lengths, NaN or Inf.
+
+    Examples
+    --------
+    >>> import csv, pathlib, tempfile
+    >>> from prm_sync import Model
+    >>> from prm_sync.identification import load_log
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "log.csv"
+    >>> cols = ["t"] + [f"X_{i}" for i in range(3)] + [f"tau_a_{i}" for i in range(4)]
+    >>> with open(path, "w", newline="") as f:
+    ...     w = csv.writer(f)
+    ...     _ = w.writerow(cols)
+    ...     for k in range(5):
+    ...         _ = w.writerow([k * 1e-3, 0.75, 0, 0, 40, 40, 40, 40])
+    >>> log = load_log(Model(), path)
+    >>> log.n, log.columns["X"].shape, log.columns["tau_a"].shape
+    (5, (5, 3), (5, 4))
     """
     path = Path(path)
     if path.suffix not in (".npz", ".csv"):
@@ -220,13 +391,39 @@ def load_log(model: Model, path: str | Path) -> Log:
 
 
 def lowpass_kernel(cutoff: float, rate: float, offset: float = 0.0) -> np.ndarray:
-    """Symmetric (zero-phase) FIR low-pass: a Kaiser-windowed sinc with cut-off `cutoff` Hz at
-    sampling rate `rate` Hz, transition band FILTER_TRANSITION * cutoff wide around it and
-    FILTER_ATTENUATION_DB of stop-band attenuation (pass-band ripple 1e-5), unit DC gain.
+    """A symmetric (zero-phase) FIR low-pass: a Kaiser-windowed sinc.
 
-    offset (in samples) evaluates the interpolating kernel off the sample grid: filtering
-    with offset o gives the filtered signal at fractional index k - o (used to centre a
-    force held over each sample interval).
+    Cut-off `cutoff` Hz at the sampling rate `rate` Hz, a transition band
+    ``FILTER_TRANSITION * cutoff`` wide around it and ``FILTER_ATTENUATION_DB`` of stop-band
+    attenuation (pass-band ripple 1e-5), unit DC gain.
+
+    Parameters
+    ----------
+    cutoff : float
+        Cut-off frequency (Hz), in (0, rate / 2).
+    rate : float
+        Sampling rate (Hz).
+    offset : float, optional
+        Evaluates the interpolating kernel off the sample grid (in samples): filtering with
+        offset o gives the filtered signal at fractional index k - o (used to centre a force
+        held over each sample interval).
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        The kernel, m odd.
+
+    Raises
+    ------
+    ModelError
+        If `cutoff` is not in (0, rate / 2).
+
+    Examples
+    --------
+    >>> from prm_sync.identification import lowpass_kernel
+    >>> h = lowpass_kernel(10.0, 1000.0)
+    >>> h.size % 2, round(float(h.sum()), 12)
+    (1, 1.0)
     """
     if not (0 < cutoff < rate / 2):
         raise ModelError(f"cutoff: must be in (0, {rate / 2:g}) Hz (half the sampling rate "
@@ -240,8 +437,33 @@ def lowpass_kernel(cutoff: float, rate: float, offset: float = 0.0) -> np.ndarra
 
 
 def filtfilt_valid(x: np.ndarray, h: np.ndarray) -> np.ndarray:
-    """x (n, ...) convolved with the symmetric kernel h along axis 0 (FFT), only where the
-    kernel fits: (n - len(h) + 1, ...), sample j aligned with x[j + (len(h) - 1) // 2]."""
+    """Convolve with a symmetric kernel along axis 0 (by FFT), only where it fits.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, ...)
+        The signal.
+    h : ndarray, shape (m,)
+        A symmetric kernel (`lowpass_kernel`), m <= n.
+
+    Returns
+    -------
+    ndarray, shape (n - m + 1, ...)
+        Sample j is aligned with ``x[j + (m - 1) // 2]``.
+
+    Raises
+    ------
+    ModelError
+        If the signal is shorter than the kernel.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from prm_sync.identification import filtfilt_valid
+    >>> filtfilt_valid(np.ones((10, 2)), np.full(3, 1 / 3)).round(12)[:2]
+    array([[1., 1.],
+           [1., 1.]])
+    """
     n, m = x.shape[0], h.size
     if n < m:
         raise ModelError(f"the filter needs {m} samples, the log has {n}")
@@ -253,10 +475,32 @@ def filtfilt_valid(x: np.ndarray, h: np.ndarray) -> np.ndarray:
 
 
 def trajectory_bandwidth(t: np.ndarray, X: np.ndarray) -> float:
-    """The motion's bandwidth (Hz): the highest frequency at which the power spectrum of a
-    coordinate of X (detrended, Hann window) exceeds both 1e-6 of its peak and 1000 times
-    its noise floor (the median over the upper half of the frequencies); the largest over
-    the coordinates. Used for the default cut-off."""
+    """The motion's bandwidth (Hz), for the default cut-off.
+
+    The highest frequency at which the power spectrum of a coordinate of X (detrended, Hann
+    window) exceeds both 1e-6 of its peak and 1000 times its noise floor (the median over the
+    upper half of the frequencies); the largest over the coordinates.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Times (s), at a constant rate.
+    X : ndarray, shape (n, n_x)
+        Poses (m, rad, rad).
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from prm_sync.identification import trajectory_bandwidth
+    >>> t = np.arange(2000) * 1e-3
+    >>> X = np.column_stack([np.sin(2 * np.pi * 2 * t)] * 3)
+    >>> 2.0 <= trajectory_bandwidth(t, X) < 3.0
+    True
+    """
     dt = float(np.median(np.diff(t)))
     n = len(t)
     x = X - X.mean(axis=0)
@@ -280,10 +524,44 @@ def trajectory_bandwidth(t: np.ndarray, X: np.ndarray) -> float:
 
 @dataclass
 class Regression:
-    """Stacked samples of F_X = W beta: W (n, n_x, n_base), F (n, n_x), and how they were made.
+    """Stacked samples of F = W beta (`prepare`), and how they were made.
 
-    noise_std is the stated noise of F per component after the preparation (N, N m), when the
-    log states it (a simulator log's disturbance amplitude); None otherwise."""
+    Parameters
+    ----------
+    W : ndarray, shape (n, n_x, n_base)
+        The base regressor per sample.
+    F : ndarray, shape (n, n_x)
+        The task-space forces (N, N m, N m).
+    t : ndarray, shape (n,)
+        Their times (s).
+    method : str
+        "exact" or "filtered".
+    notes : list of str
+        What was derived and how.
+    path : str, optional
+        The log's file.
+    cutoff : float, optional
+        The filter's cut-off (Hz), for a filtered log.
+    decimation : int, optional
+        Every how many samples one was kept.
+    noise_std : ndarray, shape (n_x,), optional
+        The stated noise of F per component after the preparation (N, N m), when the log
+        states it (a simulator log's disturbance amplitude).
+    force : str, optional
+        The force used: "received" or "commanded".
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from prm_sync import Model, simulate
+    >>> from prm_sync import identification as idn
+    >>> model = Model()
+    >>> log = tempfile.mkdtemp() + "/run.npz"
+    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> reg = idn.prepare(model, idn.load_log(model, log))
+    >>> reg.method, reg.W.shape, reg.F.shape
+    ('exact', (1000, 3, 18), (1000, 3))
+    """
 
     W: np.ndarray
     F: np.ndarray
@@ -365,27 +643,70 @@ def prepare(model: Model, log: Log, *, force: str = "auto", cutoff: float | None
     Exact (the log has Xddot, and the force is the one received, or no disturbance acted):
     W = Y_b(X, Xdot, Xdot, Xddot) per sample, F the logged force.
 
-    Filtered (no Xddot; or forced with filtered=True, e.g. the commanded force of a log with
-    a disturbance, whose own acceleration is then in Xddot): a measured log.
-    - A zero-phase FIR low-pass (lowpass_kernel; cut-off `cutoff` Hz, default
-      CUTOFF_FACTOR x the motion's bandwidth, at most CUTOFF_MAX_FRACTION of the sampling
-      rate) is applied to the pose and to the forces (parallel filtering), and to the
-      velocities when they are used.
+    Filtered (no Xddot; or forced with ``filtered=True``, e.g. the commanded force of a log
+    with a disturbance, whose own acceleration is then in Xddot): a measured log.
+
+    - A zero-phase FIR low-pass (`lowpass_kernel`; cut-off `cutoff` Hz, default
+      ``CUTOFF_FACTOR`` x the motion's bandwidth, at most ``CUTOFF_MAX_FRACTION`` of the
+      sampling rate) is applied to the pose and to the forces (parallel filtering), and to
+      the velocities when they are used.
     - Velocity and acceleration are central differences of the filtered signal: from the
-      pose (velocity_from = "position", the default when a pose is logged: encoders are
+      pose (``velocity_from="position"``, the default when a pose is logged: encoders are
       precise, and the derivative of a filtered position with 1e-6 noise is far less noisy
       than a logged velocity) or from the logged velocity (Xdot, or qdot mapped by J0).
-    - hold (default: when the force comes from tau_a): tau_a is held over each sample
+    - `hold` (default: when the force comes from tau_a): tau_a is held over each sample
       interval (a digital controller's zero-order hold), so the force of sample k acts from
       t_k to t_k+1. It is evaluated with J0 at the middle of the interval and filtered with a
       half-sample offset, which aligns it with the central differences.
     - The first and last (len(kernel) - 1) / 2 samples are dropped (the filter does not fit
-      there), then the samples are decimated by `decimation` (default: the sampling rate over
-      the filter's noise bandwidth 1 / sum(h^2) samples, i.e. about half the cut-off's
+      there), then the samples are decimated by `decimation` (default: the sampling rate
+      over the filter's noise bandwidth 1 / sum(h^2) samples, i.e. about half the cut-off's
       Nyquist rate, so that filtered noise and the slow errors of the derived signals are
       nearly uncorrelated between the kept samples and the standard errors hold: over 40
       disturbance seeds they cover the true values as a calibrated, slightly conservative
       estimator does).
+
+    Parameters
+    ----------
+    model : Model
+        The model.
+    log : Log
+        The log (`load_log`, `Log.from_result`).
+    force : {"auto", "received", "commanded"}, optional
+        The force regressed on: the one the plant received (F_X, or J0^T tau_a - tau_d), or
+        the commanded J0^T tau_a; "auto": received when the log has it.
+    cutoff : float, optional
+        The low-pass cut-off (Hz) of a filtered log.
+    decimation : int, optional
+        Keep one sample in this many (filtered log).
+    velocity_from : {"auto", "position", "velocity"}, optional
+        Where the velocity of a filtered log comes from.
+    hold : bool, optional
+        Whether the force is held over each sample interval.
+    filtered : bool, optional
+        Force the filtered (True) or exact (False) treatment; None: by the log's columns.
+
+    Returns
+    -------
+    Regression
+
+    Raises
+    ------
+    ModelError
+        For a bad option value (named), a log without a pose or without forces, too few
+        samples for the filter, or an uneven sampling rate.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from prm_sync import Model, simulate
+    >>> from prm_sync import identification as idn
+    >>> model = Model()
+    >>> log = tempfile.mkdtemp() + "/run.npz"
+    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> reg = idn.prepare(model, idn.load_log(model, log), filtered=True, cutoff=40.0)
+    >>> reg.method, reg.cutoff, reg.W.shape[1:]
+    ('filtered', 40.0, (3, 18))
     """
     c, notes = log.columns, []
     n_x = model.n_x
@@ -496,13 +817,53 @@ def _xdot_from_qdot(model: Model, X: np.ndarray, qdot: np.ndarray) -> np.ndarray
 class Identification:
     """Least-squares base parameters and what goes with them.
 
-    beta (n_base,) in the units of `units`; std_error the same; cov (n_base, n_base);
-    cond the condition number of the stacked weighted regressor, cond_scaled of the same with
-    unit-norm columns (insensitive to the parameters' units); residual_rms per task
-    component (N, N m, N m); weights the row weights used (1/N, 1/(N m)); poorly_determined:
-    the combinations of the smallest singular values of the scaled regressor, as text.
-    consistent: the physically consistent standard parameters (see consistent_parameters)
-    when computed; validation: the prediction on other logs (see validate).
+    Parameters
+    ----------
+    beta : ndarray, shape (n_base,)
+        The estimates, in the units of `units`.
+    std_error : ndarray, shape (n_base,)
+        Their standard errors.
+    cond : float
+        Condition number of the stacked weighted regressor.
+    cond_scaled : float
+        The same with unit-norm columns (insensitive to the parameters' units).
+    residual_rms : ndarray, shape (n_x,)
+        RMS residual per task component (N, N m, N m).
+    n_samples : int
+        Samples used.
+    notes : list of str
+        What was derived from the log, and how.
+    names, units : tuple of str
+        The base parameters' definitions (e.g. "Iyy_upper_1 + Iyy_lower_1") and units.
+    cov : ndarray, shape (n_base, n_base)
+        Covariance of beta.
+    weights : ndarray, shape (n_x,)
+        The row weights used (1/N, 1/(N m)).
+    warnings, poorly_determined : list of str
+        Warnings, and the combinations of the smallest singular values of the scaled
+        regressor, as text.
+    information : ndarray, shape (n_base, n_base)
+        The information matrix (inverse covariance).
+    method, path : str
+        "exact" or "filtered", and the log's file.
+    consistent : Consistent, optional
+        The physically consistent standard parameters (`consistent_parameters`), if computed.
+    validation : list of Validation
+        The predictions on other logs (`validate`).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from prm_sync import Model, simulate
+    >>> from prm_sync import identification as idn
+    >>> model = Model()
+    >>> log = tempfile.mkdtemp() + "/run.npz"
+    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> result = idn.identify_log(model, log)
+    >>> result.method, result.n_samples, result.beta.shape
+    ('exact', 1000, (18,))
+    >>> bool(abs(result.beta - model.base_parameters()).max() < 1e-6)   # exact data
+    True
     """
 
     beta: np.ndarray
@@ -525,8 +886,32 @@ class Identification:
     validation: list[Validation] = field(default_factory=list)
 
     def table(self, reference: np.ndarray | None = None) -> str:
-        """The estimates as a text table (with the configured values `reference`, if given,
-        and the physically consistent estimate, if computed)."""
+        """The estimates as a text table (what ``prm-sync identify`` prints).
+
+        Parameters
+        ----------
+        reference : array_like, shape (n_base,), optional
+            Values to compare with (e.g. ``model.base_parameters()``): adds the columns
+            "configured" and "(LS-cfg)/se".
+
+        Returns
+        -------
+        str
+            A line per base parameter (name, unit, estimate, standard error, and the consistent
+            estimate if computed), then the samples, condition numbers, residual RMS, the
+            validations, notes and warnings.
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> from prm_sync import Model, simulate
+        >>> from prm_sync import identification as idn
+        >>> model = Model()
+        >>> log = tempfile.mkdtemp() + "/run.npz"
+        >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+        >>> print(idn.identify_log(model, log).table().splitlines()[1])
+        m_platform                                              kg             12.75   7.7e-06       12.75
+        """
         names = self.names or tuple(f"beta[{i}]" for i in range(self.beta.size))
         units = self.units or ("",) * self.beta.size
         head = f"{'base parameter':<56}{'unit':<8}{'LS estimate':>12}{'std err':>10}"
@@ -562,7 +947,27 @@ class Identification:
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
-        """Everything, as JSON-ready Python values (the command line's --json)."""
+        """Everything, as JSON-ready Python values (``prm-sync identify --json``).
+
+        Returns
+        -------
+        dict
+            log, method, n_samples, base_parameters (name, unit, estimate, std_error each),
+            covariance, cond, cond_scaled, residual_rms, weights, notes, warnings,
+            poorly_determined, consistent (if computed) and validation.
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> from prm_sync import Model, simulate
+        >>> from prm_sync import identification as idn
+        >>> model = Model()
+        >>> log = tempfile.mkdtemp() + "/run.npz"
+        >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+        >>> d = idn.identify_log(model, log, consistent=False).to_dict()
+        >>> d["method"], d["base_parameters"][0]["name"], "consistent" in d
+        ('exact', 'm_platform', False)
+        """
         d: dict[str, Any] = {
             "log": self.path, "method": self.method, "n_samples": self.n_samples,
             "base_parameters": [
@@ -579,6 +984,24 @@ class Identification:
         return d
 
     def to_json(self) -> str:
+        """`to_dict` as JSON text (NaN allowed).
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> from prm_sync import Model, simulate
+        >>> from prm_sync import identification as idn
+        >>> model = Model()
+        >>> log = tempfile.mkdtemp() + "/run.npz"
+        >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+        >>> import json
+        >>> json.loads(idn.identify_log(model, log, consistent=False).to_json())["n_samples"]
+        1000
+        """
         return json.dumps(self.to_dict(), indent=2, allow_nan=True)
 
 
@@ -596,7 +1019,53 @@ def _combination(v: np.ndarray, names: tuple[str, ...], limit: int = 4) -> str:
 
 def identify(model: Model, X: Any, Xdot: Any, Xddot: Any, F_X: Any,
              weights: Any = None) -> Identification:
-    """Least-squares base parameters from samples (n, n_x) of X, Xdot, Xddot and F_X."""
+    """Least-squares base parameters from samples of the motion and the applied forces.
+
+    Solves F_X = Y_b(X, Xdot, Xdot, Xddot) beta in the least-squares sense, stacked over the
+    samples (`least_squares`).
+
+    Parameters
+    ----------
+    model : Model
+        The model (its base regressor).
+    X : array_like, shape (n, n_x)
+        Poses [z, alpha, beta] (m, rad, rad).
+    Xdot : array_like, shape (n, n_x)
+        Task velocities (m/s, rad/s, rad/s).
+    Xddot : array_like, shape (n, n_x)
+        Task accelerations (m/s^2, rad/s^2, rad/s^2).
+    F_X : array_like, shape (n, n_x)
+        Task forces (N, N m, N m); from actuator forces, F_X = J0(X)^T tau_a.
+    weights : None, "auto" or array_like, shape (n_x,), optional
+        Row weights, as for `least_squares`.
+
+    Returns
+    -------
+    Identification
+
+    Raises
+    ------
+    ModelError
+        If the arrays' shapes differ from (n, n_x), a row is not finite, there are too few
+        samples, the weights are bad, a sample is outside the model's domain, or the data
+        leave a base parameter unidentified (rank deficient).
+
+    Examples
+    --------
+    Exact forces at random states recover the configured base parameters:
+
+    >>> import numpy as np
+    >>> from prm_sync import Model
+    >>> from prm_sync.identification import identify
+    >>> model = Model()
+    >>> rng = np.random.default_rng(0)
+    >>> X = np.column_stack([rng.uniform(0.7, 0.8, 50), rng.uniform(-0.2, 0.2, (50, 2))])
+    >>> V, A = rng.normal(size=(50, 3)), rng.normal(size=(50, 3))
+    >>> F_X = model.regressor(X, V, V, A) @ model.theta             # exact dynamics
+    >>> est = identify(model, X, V, A, F_X)
+    >>> bool(np.allclose(est.beta, model.base_parameters(), rtol=1e-8))
+    True
+    """
     X, Xdot, Xddot, F_X = (np.ascontiguousarray(a, dtype=float) for a in (X, Xdot, Xddot, F_X))
     n, n_x = X.shape[0], model.n_x
     for name, a in (("X", X), ("Xdot", Xdot), ("Xddot", Xddot), ("F_X", F_X)):
@@ -619,13 +1088,47 @@ def _enough(model: Model, n: int, where: str) -> None:
 
 def least_squares(model: Model, W: np.ndarray, F: np.ndarray, *, weights: Any = None,
                   noise_std: np.ndarray | None = None, where: str = "") -> Identification:
-    """Weighted least squares on W (n, n_x, n_base) beta = F (n, n_x).
+    """Weighted least squares on W beta = F.
 
-    weights: None (1 per component), "auto" (1 / the residual RMS of each component from an
-    unweighted first pass: Gautier's weighting by the noise of each equation) or n_x
-    positive numbers. Raises ModelError naming the unidentifiable combinations when the
-    stacked regressor is rank deficient. noise_std (stated noise of F per component) turns
-    on the check of the residual against it.
+    Parameters
+    ----------
+    model : Model
+        The model (the base parameters' names and units).
+    W : ndarray, shape (n, n_x, n_base)
+        The base regressor per sample.
+    F : ndarray, shape (n, n_x)
+        The forces (N, N m, N m).
+    weights : None, "auto" or array_like, shape (n_x,), optional
+        None: 1 per component; "auto": 1 / the residual RMS of each component from an
+        unweighted first pass (Gautier's weighting by the noise of each equation); or n_x
+        positive numbers.
+    noise_std : ndarray, shape (n_x,), optional
+        The stated noise of F per component (N, N m): turns on the check of the residual
+        against it (a warning when the model does not explain the data).
+    where : str, optional
+        Prefix of the messages (the log's name).
+
+    Returns
+    -------
+    Identification
+
+    Raises
+    ------
+    ModelError
+        For too few samples, bad weights, or a rank-deficient regressor (naming the
+        unidentifiable combinations of base parameters).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from prm_sync import Model, simulate
+    >>> from prm_sync import identification as idn
+    >>> model = Model()
+    >>> log = tempfile.mkdtemp() + "/run.npz"
+    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> reg = idn.prepare(model, idn.load_log(model, log))
+    >>> idn.least_squares(model, reg.W, reg.F).n_samples
+    1000
     """
     n, n_x, n_base = W.shape
     names = model.base_map.names
@@ -730,9 +1233,46 @@ def identify_log(model: Model, path: str | Path, weights: Any = "auto", *, force
                  velocity_from: str = "auto", filtered: bool | None = None,
                  hold: bool | None = None, noise_std: Any = None,
                  consistent: bool = True) -> Identification:
-    """Identify from a log file: load_log, prepare, least_squares and (by default) the
-    physically consistent estimate. noise_std (N, N m; one value or n_x) overrides the noise
-    stated by the log."""
+    """Identify the base parameters from a log file.
+
+    `load_log`, `prepare`, `least_squares` and (by default) `consistent_parameters`.
+
+    Parameters
+    ----------
+    model : Model
+        The model.
+    path : str or Path
+        A ``.npz`` or ``.csv`` log (see `load_log` for the columns).
+    weights : None, "auto" or array_like, shape (n_x,), optional
+        Row weights, as for `least_squares` (default "auto").
+    force, cutoff, decimation, velocity_from, filtered, hold
+        The preparation, as for `prepare`.
+    noise_std : float or array_like, shape (n_x,), optional
+        The noise of the forces (N, N m; one value or n_x), overriding the one the log states.
+    consistent : bool, optional
+        Also compute the physically consistent estimate (``result.consistent``).
+
+    Returns
+    -------
+    Identification
+
+    Raises
+    ------
+    ModelError
+        As `load_log`, `prepare`, `least_squares` and `consistent_parameters`.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from prm_sync import Model, simulate
+    >>> from prm_sync import identification as idn
+    >>> model = Model()
+    >>> log = tempfile.mkdtemp() + "/run.npz"
+    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> result = idn.identify_log(model, log)
+    >>> result.method, result.consistent.converged
+    ('exact', True)
+    """
     log = load_log(model, path)
     reg = prepare(model, log, force=force, cutoff=cutoff, decimation=decimation,
                   velocity_from=velocity_from, filtered=filtered, hold=hold)
@@ -754,10 +1294,40 @@ def identify_log(model: Model, path: str | Path, weights: Any = "auto", *, force
 
 @dataclass
 class Consistent:
-    """Standard parameters theta (n_theta,) that are physical, with beta = P theta; distance:
-    sqrt((beta - beta_LS)^T I (beta - beta_LS)), I the information matrix (0 when the LS
-    estimate is itself reproducible by physical parameters); active: constraints at their
-    bound; violations: the largest violation of any constraint (<= 0 up to rounding)."""
+    """Standard parameters that are physical, with beta = P theta (`consistent_parameters`).
+
+    Parameters
+    ----------
+    theta : ndarray, shape (n_theta,)
+        The standard parameters (kg, kg m^2).
+    beta : ndarray, shape (n_base,)
+        P theta.
+    distance : float
+        sqrt((beta - beta_LS)^T I (beta - beta_LS)), I the information matrix: in standard
+        errors, 0 when the least-squares estimate is itself reproducible by physical parameters.
+    active : int
+        Constraints at their bound.
+    iterations : int
+        QP iterations.
+    converged : bool
+        Whether the QP converged.
+    names : tuple of str
+        Names of the standard parameters.
+    violation : float
+        The largest violation of any constraint (<= 0 up to rounding).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from prm_sync import Model, simulate
+    >>> from prm_sync import identification as idn
+    >>> model = Model()
+    >>> log = tempfile.mkdtemp() + "/run.npz"
+    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> c = idn.identify_log(model, log).consistent
+    >>> c.theta.shape, c.converged, c.violation <= 1e-9
+    ((36,), True, True)
+    """
 
     theta: np.ndarray
     beta: np.ndarray
@@ -769,6 +1339,25 @@ class Consistent:
     violation: float
 
     def to_dict(self) -> dict[str, Any]:
+        """As JSON-ready Python values (part of `Identification.to_dict`).
+
+        Returns
+        -------
+        dict
+            theta (name -> value), beta, distance_std_errors, active_constraints, qp_iterations,
+            converged, largest_violation.
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> from prm_sync import Model, simulate
+        >>> from prm_sync import identification as idn
+        >>> model = Model()
+        >>> log = tempfile.mkdtemp() + "/run.npz"
+        >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+        >>> sorted(idn.identify_log(model, log).consistent.to_dict())[:3]
+        ['active_constraints', 'beta', 'converged']
+        """
         return {"theta": {n: float(v) for n, v in zip(self.names, self.theta)},
                 "beta": self.beta.tolist(), "distance_std_errors": self.distance,
                 "active_constraints": self.active, "qp_iterations": self.iterations,
@@ -778,9 +1367,34 @@ class Consistent:
 def physical_constraints(model: Model, min_mass: float = 1e-6,
                          min_inertia: float = 1e-9) -> tuple[np.ndarray, np.ndarray,
                                                              list[str]]:
-    """G theta <= h for every body [m, Ixx, Iyy, Izz] (principal inertias at the centre of
-    mass): m >= min_mass (kg), each inertia >= min_inertia (kg m^2), and the triangle
-    inequalities Ixx <= Iyy + Izz, Iyy <= Ixx + Izz, Izz <= Ixx + Iyy. Also the names."""
+    """The linear constraints G theta <= h of physical standard parameters.
+
+    For every body [m, Ixx, Iyy, Izz] (principal inertias at the centre of mass): m >=
+    `min_mass`, each inertia >= `min_inertia`, and the triangle inequalities Ixx <= Iyy + Izz,
+    Iyy <= Ixx + Izz, Izz <= Ixx + Iyy.
+
+    Parameters
+    ----------
+    model : Model
+        The model (its bodies).
+    min_mass : float, optional
+        Smallest mass (kg).
+    min_inertia : float, optional
+        Smallest principal inertia (kg m^2).
+
+    Returns
+    -------
+    tuple of (ndarray, ndarray, list of str)
+        G of shape (7 n_bodies, n_theta), h of shape (7 n_bodies,), and a label per row.
+
+    Examples
+    --------
+    >>> from prm_sync import Model
+    >>> from prm_sync.identification import physical_constraints
+    >>> G, h, labels = physical_constraints(Model())
+    >>> G.shape, labels[0]
+    ((63, 36), 'm_platform >= 1e-06 kg')
+    """
     names = model.library.meta.THETA_NAMES
     n = model.n_theta
     rows, h, labels = [], [], []
@@ -813,15 +1427,50 @@ def consistent_parameters(model: Model, result: Identification, prior: Any = Non
                           min_inertia: float = 1e-9) -> Consistent:
     """The physically consistent standard parameters closest to the least-squares estimate.
 
-    minimise (P theta - beta_LS)^T I (P theta - beta_LS) + prior_weight * lambda_max(I)
-             * |D (theta - prior)|^2
-    subject to physical_constraints (masses and principal inertias positive, triangle
-    inequalities), I = the information matrix of the estimate (inverse covariance), D =
-    diag(1 / |prior|). The first term reproduces the base estimate as closely as the data
-    allow (directions the data determine poorly cost little to move); the second, tiny,
-    fixes what the data cannot see (the n_theta - n_base directions with P d = 0, and the
-    unexcited ones) at the prior (default: the configured parameters). A QP, solved by
-    prm_sync.qp.solve_qp.
+    Minimises ``(P theta - beta_LS)^T I (P theta - beta_LS) + prior_weight * lambda_max(I) *
+    norm(D (theta - prior))^2`` subject to `physical_constraints` (masses and principal
+    inertias positive, triangle inequalities), I the information matrix of the estimate
+    (inverse covariance), D = diag(1 / abs(prior)). The first term reproduces the base
+    estimate as closely as the data allow (directions the data determine poorly cost little
+    to move); the second, tiny, fixes what the data cannot see (the n_theta - n_base
+    directions with P d = 0, and the unexcited ones) at the prior. A QP, solved by
+    `prm_sync.qp.solve_qp`.
+
+    Parameters
+    ----------
+    model : Model
+        The model.
+    result : Identification
+        The least-squares estimate; a warning is added to it when the nearest physical
+        parameters are far from it.
+    prior : array_like, shape (n_theta,), optional
+        The parameters the unseen directions are fixed at (default: the configured ones).
+    prior_weight : float, optional
+        Weight of the prior term, relative to the largest eigenvalue of I.
+    min_mass, min_inertia : float, optional
+        As for `physical_constraints` (kg, kg m^2).
+
+    Returns
+    -------
+    Consistent
+
+    Raises
+    ------
+    ModelError
+        If the QP does not converge.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from prm_sync import Model, simulate
+    >>> from prm_sync import identification as idn
+    >>> model = Model()
+    >>> log = tempfile.mkdtemp() + "/run.npz"
+    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> result = idn.identify_log(model, log, consistent=False)
+    >>> c = idn.consistent_parameters(model, result)
+    >>> bool(c.distance < 1.0), bool((c.theta[0::4] > 0).all())      # masses positive
+    (True, True)
     """
     P = model.base_map.P
     theta0 = model.theta if prior is None else np.asarray(prior, float)
@@ -861,8 +1510,37 @@ def consistent_parameters(model: Model, result: Identification, prior: Any = Non
 
 
 def save_parameters(result: Identification, path: str | Path) -> None:
-    """Write the estimates as .npz: theta (the consistent standard parameters, kg and kg m^2;
-    needs result.consistent), beta and std_error (base, least squares), names."""
+    """Write the estimates as ``.npz``.
+
+    theta (the consistent standard parameters, kg and kg m^2), beta and std_error (base,
+    least squares), theta_names and base_names; `load_parameters`, ``simulate
+    --theta-hat0`` and ``--plant`` read it.
+
+    Parameters
+    ----------
+    result : Identification
+        An estimate with its consistent parameters (``result.consistent``).
+    path : str or Path
+        The file to write.
+
+    Raises
+    ------
+    ModelError
+        If the result has no consistent estimate.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from prm_sync import Model, simulate
+    >>> from prm_sync import identification as idn
+    >>> model = Model()
+    >>> log = tempfile.mkdtemp() + "/run.npz"
+    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> out = tempfile.mkdtemp() + "/theta.npz"
+    >>> idn.save_parameters(idn.identify_log(model, log), out)
+    >>> idn.load_parameters(model, out).shape
+    (36,)
+    """
     if result.consistent is None:
         raise ModelError("save_parameters: the result has no consistent estimate")
     np.savez(path, theta=result.consistent.theta, beta=result.beta,
@@ -871,8 +1549,37 @@ def save_parameters(result: Identification, path: str | Path) -> None:
 
 
 def load_parameters(model: Model, path: str | Path) -> np.ndarray:
-    """theta (n_theta,) from a file of save_parameters (or any .npz with theta); ModelError
-    naming the file for a missing, misshapen or non-finite theta."""
+    """The standard parameters theta from a file of `save_parameters` (or any .npz with theta).
+
+    Parameters
+    ----------
+    model : Model
+        The model (n_theta).
+    path : str or Path
+        The ``.npz`` file.
+
+    Returns
+    -------
+    ndarray, shape (n_theta,)
+        kg and kg m^2.
+
+    Raises
+    ------
+    ModelError
+        Naming the file, for an unreadable file or a missing, misshapen or non-finite theta.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import numpy as np
+    >>> from prm_sync import Model
+    >>> from prm_sync.identification import load_parameters
+    >>> model = Model()
+    >>> path = tempfile.mkdtemp() + "/theta.npz"
+    >>> np.savez(path, theta=model.theta)
+    >>> bool((load_parameters(model, path) == model.theta).all())
+    True
+    """
     try:
         with np.load(path, allow_pickle=False) as d:
             theta = np.asarray(d["theta"], float) if "theta" in d.files else None
@@ -890,9 +1597,36 @@ def load_parameters(model: Model, path: str | Path) -> np.ndarray:
 
 @dataclass
 class Validation:
-    """Force prediction on a log: RMS error per component (N, N m, N m) of the least-squares
-    base estimate, of the consistent estimate and of the configured parameters, against the
-    measured (prepared) force, whose RMS is measured_rms."""
+    """The force prediction on a log (`validate`).
+
+    Parameters
+    ----------
+    path : str
+        The log.
+    n_samples : int
+        Samples compared.
+    rms_ls, rms_consistent, rms_configured : ndarray, shape (n_x,)
+        RMS prediction error per component (N, N m, N m) of the least-squares base estimate,
+        of the consistent estimate (None if not computed) and of the configured parameters.
+    measured_rms : ndarray, shape (n_x,)
+        RMS of the measured (prepared) force.
+    t : ndarray, shape (n,)
+        Times (s).
+    measured, predicted_ls, predicted_consistent, predicted_configured : ndarray, shape (n, n_x)
+        The forces (N, N m, N m).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from prm_sync import Model, simulate
+    >>> from prm_sync import identification as idn
+    >>> model = Model()
+    >>> log = tempfile.mkdtemp() + "/run.npz"
+    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> v = idn.validate(model, idn.identify_log(model, log), log)
+    >>> v.n_samples, bool(v.rms_ls.max() < 1e-6)
+    (1000, True)
+    """
 
     path: str
     n_samples: int
@@ -907,6 +1641,23 @@ class Validation:
     predicted_configured: np.ndarray
 
     def text(self) -> str:
+        """One line: the RMS prediction errors and the RMS of the force.
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> from prm_sync import Model, simulate
+        >>> from prm_sync import identification as idn
+        >>> model = Model()
+        >>> log = tempfile.mkdtemp() + "/run.npz"
+        >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+        >>> idn.validate(model, idn.identify_log(model, log), log).text()[:30]
+        'validation on /...'
+        """
         f = lambda a: np.array2string(np.asarray(a), precision=4)  # noqa: E731
         out = (f"validation on {self.path} ({self.n_samples} samples): RMS prediction error "
                f"[N, N m, N m]: least squares {f(self.rms_ls)}")
@@ -916,6 +1667,24 @@ class Validation:
                 f"{f(self.measured_rms)}")
 
     def to_dict(self) -> dict[str, Any]:
+        """As JSON-ready Python values (without the series).
+
+        Returns
+        -------
+        dict
+            log, n_samples, rms_ls, rms_consistent, rms_configured, measured_rms.
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> from prm_sync import Model, simulate
+        >>> from prm_sync import identification as idn
+        >>> model = Model()
+        >>> log = tempfile.mkdtemp() + "/run.npz"
+        >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+        >>> sorted(idn.validate(model, idn.identify_log(model, log), log).to_dict())[:2]
+        ['log', 'measured_rms']
+        """
         return {"log": self.path, "n_samples": self.n_samples, "rms_ls": self.rms_ls.tolist(),
                 "rms_consistent": (None if self.rms_consistent is None
                                    else self.rms_consistent.tolist()),
@@ -925,8 +1694,45 @@ class Validation:
 
 def validate(model: Model, result: Identification, path: str | Path, **prepare_kw: Any
              ) -> Validation:
-    """Predict the forces of another log from the estimates (prepared as `prepare` does, with
-    the same keyword settings) and compare them with its measured forces."""
+    """Predict the forces of another log from the estimates and compare with its own.
+
+    The log is prepared as `prepare` does, with the same keyword settings; the validation is
+    also appended to ``result.validation``.
+
+    Parameters
+    ----------
+    model : Model
+        The model.
+    result : Identification
+        The estimate.
+    path : str or Path
+        Another log.
+    **prepare_kw
+        Options of `prepare` (force, cutoff, decimation, velocity_from, hold, filtered).
+
+    Returns
+    -------
+    Validation
+
+    Raises
+    ------
+    ModelError
+        As `load_log` and `prepare`, or for too few samples.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from prm_sync import Model, simulate
+    >>> from prm_sync import identification as idn
+    >>> model = Model()
+    >>> log = tempfile.mkdtemp() + "/run.npz"
+    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> other = tempfile.mkdtemp() + "/other.npz"
+    >>> simulate(model, duration=1.0, seed=7, noise=5.0).save(other)
+    >>> v = idn.validate(model, idn.identify_log(model, log), other)
+    >>> bool(v.rms_ls.max() < 1e-6 * v.measured_rms.max())
+    True
+    """
     log = load_log(model, path)
     reg = prepare(model, log, **prepare_kw)
     _enough(model, reg.W.shape[0], f"{log.path}: ")
@@ -945,7 +1751,32 @@ def validate(model: Model, result: Identification, path: str | Path, **prepare_k
 
 
 def validation_figure(v: Validation, out: str | Path) -> Path:
-    """Predicted against measured task-space forces, one panel per component (PNG/PDF/SVG)."""
+    """Predicted against measured task-space forces, one panel per component.
+
+    Parameters
+    ----------
+    v : Validation
+        A validation (`validate`).
+    out : str or Path
+        The image to write (PNG, PDF or SVG, by its suffix).
+
+    Returns
+    -------
+    Path
+        `out`.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from prm_sync import Model, simulate
+    >>> from prm_sync import identification as idn
+    >>> model = Model()
+    >>> log = tempfile.mkdtemp() + "/run.npz"
+    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> v = idn.validate(model, idn.identify_log(model, log), log)
+    >>> idn.validation_figure(v, tempfile.mkdtemp() + "/validation.png").suffix
+    '.png'
+    """
     import matplotlib
 
     matplotlib.use("Agg")

@@ -22,9 +22,33 @@ import numpy as np
 
 @dataclass
 class QPResult:
-    """x the minimiser, z >= 0 the multipliers of G x <= h (z_i > 0: constraint i is
-    active), iterations, and the final residuals of stationarity, primal feasibility and
-    complementarity (scaled by the problem's size)."""
+    """The solution of `solve_qp`.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,)
+        The minimiser.
+    z : ndarray, shape (m,)
+        The multipliers of G x <= h, >= 0 (z_i > 0: constraint i is active).
+    iterations : int
+        Interior-point iterations.
+    converged : bool
+        Whether the tolerance was reached.
+    stationarity, feasibility, gap : float
+        The final residuals of stationarity, primal feasibility and complementarity (scaled
+        by the problem's size).
+    objective : float
+        0.5 x^T H x + g^T x.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from prm_sync.qp import solve_qp
+    >>> # minimise (x0 - 1)^2 + (x1 - 2)^2 subject to x0 + x1 <= 1
+    >>> r = solve_qp(2 * np.eye(2), [-2.0, -4.0], [[1.0, 1.0]], [1.0])
+    >>> r.converged, r.x.round(6) + 0.0, r.z.round(6)
+    (True, array([0., 1.]), array([2.]))
+    """
 
     x: np.ndarray
     z: np.ndarray
@@ -95,8 +119,37 @@ def solve_qp(H: np.ndarray, g: np.ndarray, G: np.ndarray, h: np.ndarray, *,
              tol: float = 1e-10, max_iter: int = 200) -> QPResult:
     """Minimise 0.5 x^T H x + g^T x subject to G x <= h (see the module docstring).
 
-    Raises ValueError for inconsistent shapes or non-finite data. A problem whose
-    constraints cannot be met (or that is unbounded) ends with converged = False.
+    Parameters
+    ----------
+    H : array_like, shape (n, n)
+        Symmetric positive semi-definite.
+    g : array_like, shape (n,)
+    G : array_like, shape (m, n)
+    h : array_like, shape (m,)
+    tol : float, optional
+        Tolerance of the scaled residuals.
+    max_iter : int, optional
+        Most iterations.
+
+    Returns
+    -------
+    QPResult
+        A problem whose constraints cannot be met (or that is unbounded) ends with
+        ``converged = False``.
+
+    Raises
+    ------
+    ValueError
+        For inconsistent shapes or non-finite data.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from prm_sync.qp import solve_qp
+    >>> # minimise (x0 - 1)^2 + (x1 - 2)^2 subject to x0 + x1 <= 1
+    >>> r = solve_qp(2 * np.eye(2), [-2.0, -4.0], [[1.0, 1.0]], [1.0])
+    >>> r.x.round(6) + 0.0, r.iterations < 50
+    (array([0., 1.]), True)
     """
     H = np.asarray(H, float)
     g = np.asarray(g, float).ravel()

@@ -136,10 +136,32 @@ def format_table(r: SimulationResult) -> str:
 
 
 def estimates_table(results: dict[str, SimulationResult]) -> list[dict]:
-    """The final estimates of every parameter the paper reports (Figs. 16-18) against the
-    paper's numbers and the plant's true values: one row per parameter, with each run's final
-    estimate and its deviation from the paper's (relative). Under the base-parameter law a
-    parameter regrouped away has no estimate (NaN)."""
+    """The final estimates of every parameter the paper reports (Figs. 16-18).
+
+    Against the paper's numbers (`prm_sync.scenarios.PAPER_ESTIMATES`) and the plant's true
+    values. Under the base-parameter law a parameter regrouped away has no estimate (NaN).
+
+    Parameters
+    ----------
+    results : dict of str to SimulationResult
+        Runs by controller variant.
+
+    Returns
+    -------
+    list of dict
+        One row per parameter: parameter, paper, true (kg or kg m^2), and each run's final
+        estimate under its variant's key.
+
+    Examples
+    --------
+    >>> from prm_sync import simulate
+    >>> from prm_sync import report
+    >>> runs = {v: simulate(variant=v, duration=0.6) for v in ("smc", "high_gain",
+    ...                                                      "high_frequency")}
+    >>> row = report.estimates_table(runs)[0]
+    >>> row["parameter"], row["paper"], sorted(row)[:3]
+    ('m_platform', 12.71, ['high_frequency', 'high_gain', 'paper'])
+    """
     from .scenarios import PAPER_ESTIMATES
 
     rows = []
@@ -157,8 +179,29 @@ def estimates_table(results: dict[str, SimulationResult]) -> list[dict]:
 
 
 def format_estimates(results: dict[str, SimulationResult]) -> str:
-    """estimates_table as text: true value (Table 1), the paper's, and each run's final
-    estimate with its deviation from the paper's."""
+    """`estimates_table` as text.
+
+    The true value (Table 1), the paper's, and each run's final estimate with its deviation
+    from the paper's.
+
+    Parameters
+    ----------
+    results : dict of str to SimulationResult
+        Runs by controller variant.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from prm_sync import simulate
+    >>> from prm_sync import report
+    >>> runs = {v: simulate(variant=v, duration=0.6) for v in ("smc", "high_gain",
+    ...                                                      "high_frequency")}
+    >>> report.format_estimates(runs).splitlines()[1].split()[0]
+    'm_platform'
+    """
     rows = estimates_table(results)
     runs = list(results)
     lines = [f"{'parameter':<14}{'Table 1':>10}{'paper':>10}"
@@ -239,8 +282,27 @@ CLAIMS = (
 
 @dataclass(frozen=True)
 class Verdict:
-    """One claim in one window: the numbers compared and whether it holds (None: not
-    decidable, e.g. no samples in the window or a run missing)."""
+    """One claim in one window: the numbers compared and whether it holds.
+
+    Parameters
+    ----------
+    claim : int
+        The claim, 1-4 (`CLAIMS`).
+    window : str
+        The window's label (`CLAIM_WINDOWS`).
+    values : dict of str to float
+        The numbers compared ("SMC", "HG", "HF", or "noise N" for claim 4); inf for a run
+        that stopped before the window's end.
+    holds : bool or None
+        The verdict; None: not decidable (no samples in the window, a run missing, or two
+        runs of one comparison stopped early).
+
+    Examples
+    --------
+    >>> from prm_sync.report import Verdict
+    >>> Verdict(1, "whole run", {"SMC": 1.0, "HG": 2.0, "HF": 1.5}, True).word
+    'holds'
+    """
 
     claim: int
     window: str
@@ -249,6 +311,8 @@ class Verdict:
 
     @property
     def word(self) -> str:
+        """"holds", "fails" or "n/a".
+        """
         return {True: "holds", False: "fails", None: "n/a"}[self.holds]
 
 
@@ -305,11 +369,35 @@ def judge_claims(results: dict[str, SimulationResult],
                  ) -> list[Verdict]:
     """Each of the paper's four claims in each window: the numbers and the verdict.
 
-    results: one run per controller (variant -> result); noise_runs: AS-High-Frequency runs
-    by noise amplitude (claim 4). A run that stopped early counts as an infinite error in
-    the windows it did not get through (a saturated AS-High-Gain run tracks worse than a
-    completed AS-SMC run). A claim whose runs are missing, a window without samples, or two
-    runs stopped early in one comparison, is not decidable (holds None)."""
+    A run that stopped early counts as an infinite error in the windows it did not get
+    through (a saturated AS-High-Gain run tracks worse than a completed AS-SMC run). A claim
+    whose runs are missing, a window without samples, or two runs stopped early in one
+    comparison, is not decidable (holds None).
+
+    Parameters
+    ----------
+    results : dict of str to SimulationResult
+        One run per controller: "smc", "high_gain", "high_frequency".
+    noise_runs : dict of float to SimulationResult, optional
+        AS-High-Frequency runs by noise amplitude (claim 4).
+    windows : tuple of (str, float, float), optional
+        (label, start, end) in s, end excluded (default `CLAIM_WINDOWS`).
+
+    Returns
+    -------
+    list of Verdict
+        Per claim, per window.
+
+    Examples
+    --------
+    >>> from prm_sync import simulate
+    >>> from prm_sync import report
+    >>> runs = {v: simulate(variant=v, duration=0.6) for v in ("smc", "high_gain",
+    ...                                                      "high_frequency")}
+    >>> verdicts = report.judge_claims(runs)
+    >>> len(verdicts), verdicts[-1].claim, verdicts[-1].holds     # claim 4 needs noise runs
+    (20, 4, None)
+    """
     out = []
     for claim in CLAIMS:
         for label, start, end in windows:
@@ -325,7 +413,26 @@ def judge_claims(results: dict[str, SimulationResult],
 
 
 def format_claims(verdicts: list[Verdict]) -> str:
-    """The verdicts as one table per claim: a row per window, with the claim's criterion."""
+    """The verdicts as one table per claim: a row per window, with the claim's criterion.
+
+    Parameters
+    ----------
+    verdicts : list of Verdict
+        Of `judge_claims`.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from prm_sync import simulate
+    >>> from prm_sync import report
+    >>> runs = {v: simulate(variant=v, duration=0.6) for v in ("smc", "high_gain",
+    ...                                                      "high_frequency")}
+    >>> report.format_claims(report.judge_claims(runs)).splitlines()[1].strip()[:8]
+    'measure:'
+    """
     lines = []
     for claim in CLAIMS:
         rows = [v for v in verdicts if v.claim == claim.number]

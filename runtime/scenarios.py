@@ -21,6 +21,23 @@ PAPER_ESTIMATES: dict[str, float] = {
 
 @dataclass(frozen=True)
 class Scenario:
+    """A named set of `prm_sync.simulate` settings.
+
+    Parameters
+    ----------
+    name : str
+        The name (``simulate(scenario=...)``, ``prm-sync simulate --scenario``).
+    description : str
+        Which reading of the paper it is, and why.
+    settings : dict, optional
+        Keyword arguments of `prm_sync.simulate`.
+
+    Examples
+    --------
+    >>> from prm_sync.scenarios import SCENARIOS
+    >>> SCENARIOS["paper-estimates"].settings
+    {'theta_hat_scale': 1.0, 'Gamma': [0.1, 0.001, 0.001, 0.001]}
+    """
     name: str
     description: str
     settings: dict[str, Any] = field(default_factory=dict)
@@ -45,8 +62,29 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
 
 
 def scenario_settings(name: str | None) -> dict[str, Any]:
-    """The settings of a named scenario (None: the default one, no settings); a ValueError
-    naming the known scenarios for an unknown name."""
+    """The settings of a named scenario.
+
+    Parameters
+    ----------
+    name : str or None
+        A key of `SCENARIOS`; None: the default one (no settings).
+
+    Returns
+    -------
+    dict
+        A copy of its settings.
+
+    Raises
+    ------
+    ValueError
+        For an unknown name (the message lists the known ones).
+
+    Examples
+    --------
+    >>> from prm_sync.scenarios import scenario_settings
+    >>> scenario_settings("default"), scenario_settings(None)
+    ({}, {})
+    """
     if name is None:
         return {}
     if not isinstance(name, str) or name not in SCENARIOS:

@@ -33,7 +33,24 @@ THRESHOLDS = {1: 1.0, 2: 1.0, 3: 1.0, 4: DEGRADED_FACTOR}
 
 @dataclass(frozen=True)
 class Point:
-    """One point of the study: a name and the simulate() settings it changes."""
+    """One point of the study: a name and the `prm_sync.simulate` settings it changes.
+
+    Parameters
+    ----------
+    name : str
+        The point's name (``prm-sync study --point NAME``).
+    choice : str
+        Which open choice it varies ("" for the default scenario).
+    settings : dict, optional
+        Keyword arguments of `prm_sync.simulate`.
+
+    Examples
+    --------
+    >>> from prm_sync.study import POINTS
+    >>> POINTS[1]
+    Point(name='disturbance on the actuators', choice='disturbance_space',
+          settings={'disturbance_space': 'joint'})
+    """
 
     name: str
     choice: str                       # which open choice it varies ("" for the default)
@@ -60,7 +77,25 @@ POINTS = (
 
 
 def margin(v: Verdict) -> float:
-    """The ratio the claim's criterion compares (see the module docstring); NaN if undecided."""
+    """The ratio a claim's criterion compares (see the module docstring).
+
+    Parameters
+    ----------
+    v : Verdict
+        One claim in one window (`prm_sync.report.judge_claims`).
+
+    Returns
+    -------
+    float
+        Above `THRESHOLDS` [claim] when the claim holds; NaN if it is not decidable.
+
+    Examples
+    --------
+    >>> from prm_sync.report import Verdict
+    >>> from prm_sync.study import margin
+    >>> margin(Verdict(1, "whole run", {"SMC": 1.0, "HG": 3.0, "HF": 1.5}, True))
+    2.0
+    """
     x = v.values
     if v.holds is None:
         return math.nan
@@ -104,6 +139,34 @@ def _run(task: tuple[Any, Point, int, float | None]) -> tuple[list[Verdict], str
 
 @dataclass(frozen=True)
 class Row:
+    """One claim in one window for one study point and seed (a row of ``study.csv``).
+
+    Parameters
+    ----------
+    point, choice : str
+        The study point (`Point`).
+    seed : int
+        The disturbance seed.
+    claim : int
+        The claim, 1-4 (`prm_sync.report.CLAIMS`).
+    window : str
+        The window's label (`prm_sync.report.CLAIM_WINDOWS`).
+    holds : bool or None
+        The verdict (None: not decidable).
+    margin : float
+        `margin` of the verdict.
+    values : dict of str to float
+        The numbers compared.
+    stopped : str, optional
+        The runs of this point and seed that stopped early.
+
+    Examples
+    --------
+    >>> from prm_sync import study
+    >>> rows = study.run_study([study.POINTS[0]], seeds=[1], duration=0.6, workers=1)
+    >>> rows[0].point, rows[0].claim, rows[0].window
+    ('default', 1, '[0, 0.5) s')
+    """
     point: str
     choice: str
     seed: int
@@ -118,7 +181,38 @@ class Row:
 def run_study(points: Iterable[Point] = POINTS, seeds: Iterable[int] = (1, 2, 3),
               config_path: Any = None, duration: float | None = None,
               workers: int | None = None, progress: Any = None) -> list[Row]:
-    """Every point at every seed (in `workers` processes; 0 or 1: here)."""
+    """Run every point at every seed and judge the claims.
+
+    For each, the three controllers at noise ``NOISE_LEVELS[0]`` and AS-High-Frequency at the
+    other noise levels (five runs).
+
+    Parameters
+    ----------
+    points : iterable of Point, optional
+        The study points (default: all of `POINTS`).
+    seeds : iterable of int, optional
+        Disturbance seeds.
+    config_path : str or Path, optional
+        The robot configuration (default: the paper's robot).
+    duration : float, optional
+        Length of each run (s); default: the configuration's.
+    workers : int, optional
+        Processes (default: one per core, at most one per task); 0 or 1: in this process.
+    progress : callable, optional
+        Called as ``progress(k, total)`` after each point and seed.
+
+    Returns
+    -------
+    list of Row
+        Per point, seed, claim and window.
+
+    Examples
+    --------
+    >>> from prm_sync import study
+    >>> rows = study.run_study([study.POINTS[0]], seeds=[1], duration=0.6, workers=1)
+    >>> len(rows)                       # 4 claims x 5 windows
+    20
+    """
     points, seeds = list(points), list(seeds)
     tasks = [(config_path, p, s, duration) for p in points for s in seeds]
     workers = min(len(tasks), os.cpu_count() or 1) if workers is None else workers
@@ -144,7 +238,26 @@ def run_study(points: Iterable[Point] = POINTS, seeds: Iterable[int] = (1, 2, 3)
 
 
 def summary(rows: list[Row]) -> dict[tuple[str, int, str], tuple[int, int, float]]:
-    """(point, claim, window) -> (seeds where it holds, seeds decided, median margin)."""
+    """The rows aggregated over the seeds.
+
+    Parameters
+    ----------
+    rows : list of Row
+        Rows of `run_study`.
+
+    Returns
+    -------
+    dict
+        (point, claim, window) -> (seeds where it holds, seeds decided, median margin).
+
+    Examples
+    --------
+    >>> from prm_sync import study
+    >>> rows = study.run_study([study.POINTS[0]], seeds=[1], duration=0.6, workers=1)
+    >>> k, n, m = study.summary(rows)[("default", 1, "whole run")]
+    >>> n
+    1
+    """
     out: dict[tuple[str, int, str], list[Row]] = {}
     for r in rows:
         out.setdefault((r.point, r.claim, r.window), []).append(r)
@@ -155,8 +268,27 @@ def summary(rows: list[Row]) -> dict[tuple[str, int, str], tuple[int, int, float
 
 
 def format_study(rows: list[Row]) -> str:
-    """One table per claim: a row per study point, a column per window, each cell "k/n m" (k
-    of n seeds where it holds, median margin m)."""
+    """The study as text: one table per claim (``study.txt``).
+
+    A row per study point, a column per window, each cell "k/n m" (k of n seeds where the
+    claim holds, median margin m); then the runs that stopped early.
+
+    Parameters
+    ----------
+    rows : list of Row
+        Rows of `run_study`.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from prm_sync import study
+    >>> rows = study.run_study([study.POINTS[0]], seeds=[1], duration=0.6, workers=1)
+    >>> study.format_study(rows).splitlines()[0][:40]
+    '1. AS-SMC and AS-High-Frequency track be'
+    """
     s = summary(rows)
     points = list(dict.fromkeys(r.point for r in rows))
     windows = [w for w, _, _ in CLAIM_WINDOWS]
@@ -181,6 +313,25 @@ def format_study(rows: list[Row]) -> str:
 
 
 def write_csv(rows: list[Row], path: Path) -> None:
+    """Write the rows as CSV (``study.csv``): one line per row, a column per compared value.
+
+    Parameters
+    ----------
+    rows : list of Row
+        Rows of `run_study`.
+    path : Path
+        The file to write.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from prm_sync import study
+    >>> rows = study.run_study([study.POINTS[0]], seeds=[1], duration=0.6, workers=1)
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "study.csv"
+    >>> study.write_csv(rows, path)
+    >>> path.read_text().splitlines()[0].split(",")[:4]
+    ['point', 'choice', 'seed', 'claim']
+    """
     keys = sorted({k for r in rows for k in r.values})
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
@@ -194,8 +345,26 @@ def write_csv(rows: list[Row], path: Path) -> None:
 
 
 def figure(rows: list[Row]) -> Any:
-    """A matplotlib Figure: per claim, the median margin (log scale, colour) of every study
-    point in every window, with the seeds where the claim holds written in each cell."""
+    """The study as a matplotlib Figure: per claim, the median margin of every point and window.
+
+    Log scale, coloured (blue: holds), with the seeds where the claim holds in each cell.
+
+    Parameters
+    ----------
+    rows : list of Row
+        Rows of `run_study`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> from prm_sync import study
+    >>> rows = study.run_study([study.POINTS[0]], seeds=[1], duration=0.6, workers=1)
+    >>> len(study.figure(rows).axes)         # 4 panels and their colour bars
+    8
+    """
     from matplotlib.colors import TwoSlopeNorm
     from matplotlib.figure import Figure
 
