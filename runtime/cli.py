@@ -293,6 +293,38 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_study(args: argparse.Namespace) -> int:
+    """``prm-sync study``: how each open choice of the paper moves its four claims.
+
+    Runs `prm_sync.study.run_study` and writes ``study.csv``, ``study.txt`` and the figure
+    into ``--out``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code: 0.
+
+    Raises
+    ------
+    CommandError
+        For ``--seeds`` below 1, an unknown ``--point``, or an ``--out`` that cannot be
+        written.
+
+    Examples
+    --------
+    >>> import contextlib, io, tempfile
+    >>> from prm_sync.cli import main
+    >>> argv = ["study", "--out", tempfile.mkdtemp(), "--seeds", "1", "--duration", "0.6",
+    ...         "--point", "default", "--workers", "1"]
+    >>> with contextlib.redirect_stdout(io.StringIO()) as out:
+    ...     code = main(argv)
+    >>> code, out.getvalue().splitlines()[0]
+    (0, 'study: 1 points x 1 seeds, 5 runs each (5 runs)')
+    """
     from . import study
 
     if args.seeds < 1:
@@ -509,6 +541,38 @@ def cmd_sweep_figures(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep_export(args: argparse.Namespace) -> int:
+    """``prm-sync sweep-export TABLE --out FILE``: a sweep table as CSV or Parquet.
+
+    See `prm_sync.sweep.export.export_table`.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code: 0.
+
+    Raises
+    ------
+    prm_sync.sweep.SpecError
+        For a missing table, one of another version, or an unknown format.
+
+    Examples
+    --------
+    >>> import contextlib, io, pathlib, tempfile
+    >>> from prm_sync.cli import main
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> spec = folder / "spec.toml"
+    >>> _ = spec.write_text("[fixed]\\nduration = 0.05\\n[grid]\\nnoise = [0.0, 5.0]\\n")
+    >>> with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+    ...     _ = main(["sweep", str(spec), "--out", str(folder / "s.sqlite"), "--workers", "0"])
+    ...     code = main(["sweep-export", str(folder / "s.sqlite"), "--out", str(folder / "s.csv")])
+    >>> code, len((folder / "s.csv").read_text().splitlines())
+    (0, 3)
+    """
     from .sweep.cli import cli_export
 
     return cli_export(args)

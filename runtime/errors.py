@@ -1,11 +1,11 @@
 """The exceptions of the runtime and the C status codes.
 
 Every C function of the model returns a `prm_status` (``runtime/c/prm.h``); in Python it is
-`Status`, an `enum.IntEnum` with the same names (without the ``PRM_`` prefix) and values.
-`Status` is declared here, so that type checkers and the reference see its members, and
-`header_statuses` reads the enum of the installed header, so the tests check the two agree
-(and agree with the compiled library's constants). Statuses have names also where no compiled
-library is loaded, e.g. when reading saved results.
+`Status`, an `enum.IntEnum` with the same names (without the ``PRM_`` prefix) and values,
+built from the enum of the installed header (`header_statuses`), so that statuses have names
+also where no compiled library is loaded, e.g. when reading saved results; the tests check
+that it agrees with the compiled library's constants, and that the declaration type checkers
+see agrees with the header.
 
 Exceptions:
 
@@ -20,45 +20,54 @@ from __future__ import annotations
 import re
 from enum import IntEnum
 from importlib import resources
+from typing import TYPE_CHECKING
+
+_STATUS_DOC = """The C API's ``prm_status`` (``runtime/c/prm.h``): what a model call returned.
+
+``Status.OK`` (0) is success; every other member is the reason of a failure, in the order
+in which the C functions check them (see the C API reference): ERR_NULL, ERR_NONFINITE,
+ERR_SINGULAR_ALPHA, ERR_ILL_CONDITIONED, ERR_NO_CONVERGENCE, ERR_STROKE, ERR_DOMAIN,
+ERR_NONFINITE_OUTPUT, and for simulations ERR_SATURATED and ERR_INTERRUPTED. The members
+are read from the installed header. `ModelError.status` holds one, and
+``SimulationResult.status`` is the one a run stopped with.
+
+Examples
+--------
+>>> from prm_sync import Status
+>>> Status.ERR_STROKE
+<Status.ERR_STROKE: 6>
+>>> Status(6).name
+'ERR_STROKE'
+"""
 
 
-class Status(IntEnum):
-    """The C API's ``prm_status`` (``runtime/c/prm.h``): what a call into the model returned.
-
-    ``Status.OK`` (0) is success; every other member is the reason of a failure, in the order
-    in which the C functions check them (see the C API reference). `ModelError.status` holds
-    one, and ``SimulationResult.status`` is the one a run stopped with.
-
-    Examples
-    --------
-    >>> from prm_sync import Status
-    >>> Status.ERR_STROKE
-    <Status.ERR_STROKE: 6>
-    >>> Status(6).name
-    'ERR_STROKE'
-    """
-
-    #: Success: every output is finite.
-    OK = 0
-    #: A required pointer is NULL (C only).
-    ERR_NULL = 1
-    #: An input is NaN or infinite.
-    ERR_NONFINITE = 2
-    #: abs(alpha) >= limits.alpha_max (tan and sec are singular at pi/2).
-    ERR_SINGULAR_ALPHA = 3
-    #: J0^T J0 or M is singular, not positive definite, or its condition estimate exceeds
-    #: limits.cond_max.
-    ERR_ILL_CONDITIONED = 4
-    #: Forward kinematics did not reach limits.fk_residual_max.
-    ERR_NO_CONVERGENCE = 5
-    #: A limb length lies outside the actuator stroke [stroke_min, stroke_max].
-    ERR_STROKE = 6
-    #: An argument or a limit is outside its domain (R not a rotation, ...).
-    ERR_DOMAIN = 7
-    #: Finite inputs gave a non-finite result (overflow).
-    ERR_NONFINITE_OUTPUT = 8
-    #: An actuator force exceeded force_max (simulations only).
-    ERR_SATURATED = 9
+if TYPE_CHECKING:
+    # For type checkers only (mypy sees the members); at run time Status is built from the
+    # header below, the one source of the values. tests/test_docs.py checks the two agree.
+    class Status(IntEnum):
+        #: Success: every output is finite.
+        OK = 0
+        #: A required pointer is NULL (C only).
+        ERR_NULL = 1
+        #: An input is NaN or infinite.
+        ERR_NONFINITE = 2
+        #: abs(alpha) >= limits.alpha_max (tan and sec are singular at pi/2).
+        ERR_SINGULAR_ALPHA = 3
+        #: J0^T J0 or M is singular, not positive definite, or its condition estimate exceeds
+        #: limits.cond_max.
+        ERR_ILL_CONDITIONED = 4
+        #: Forward kinematics did not reach limits.fk_residual_max.
+        ERR_NO_CONVERGENCE = 5
+        #: A limb length lies outside the actuator stroke [stroke_min, stroke_max].
+        ERR_STROKE = 6
+        #: An argument or a limit is outside its domain (R not a rotation, ...).
+        ERR_DOMAIN = 7
+        #: Finite inputs gave a non-finite result (overflow).
+        ERR_NONFINITE_OUTPUT = 8
+        #: An actuator force exceeded force_max (simulations only).
+        ERR_SATURATED = 9
+        #: The caller asked a running simulation to stop (Ctrl-C; simulations only).
+        ERR_INTERRUPTED = 10
 
 
 def header_statuses() -> dict[str, int]:
@@ -86,6 +95,12 @@ def header_statuses() -> dict[str, int]:
         raise ImportError("prm_sync/c/prm.h: the prm_status enum is missing")
     members = re.findall(r"\b(PRM_\w+)\s*=\s*(\d+)", re.sub(r"/\*.*?\*/", "", body[1], flags=re.S))
     return {name.removeprefix("PRM_"): int(v) for name, v in members}
+
+
+if not TYPE_CHECKING:
+    Status = IntEnum("Status", list(header_statuses().items()), module=__name__,
+                     qualname="Status")
+    Status.__doc__ = _STATUS_DOC
 
 
 def status_name(status: int) -> str:

@@ -132,7 +132,18 @@ def test_docstring_examples_run(module: str, tmp_path: Path,
 
 
 def test_status_enum_matches_the_header() -> None:
+    """Status is built from the header; the declaration that type checkers see (under
+    TYPE_CHECKING in errors.py) must list the same members and values."""
+    import ast
+
+    import prm_sync.errors
     from prm_sync import Status
     from prm_sync.errors import header_statuses
 
     assert header_statuses() == {s.name: s.value for s in Status}
+    tree = ast.parse(Path(prm_sync.errors.__file__).read_text())
+    stub = next(n for n in ast.walk(tree) if isinstance(n, ast.ClassDef) and n.name == "Status")
+    declared = {t.id: v.value for a in stub.body if isinstance(a, ast.Assign)
+                for t, v in [(a.targets[0], a.value)] if isinstance(t, ast.Name)
+                and isinstance(v, ast.Constant)}
+    assert declared == header_statuses()

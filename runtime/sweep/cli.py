@@ -28,7 +28,26 @@ from .table import open_table
 
 
 def add_sweep_options(sweep: argparse.ArgumentParser) -> None:
-    """The options of `prm-sync sweep` beyond spec, --out and --workers."""
+    """Add the options of ``prm-sync sweep`` beyond spec, ``--out`` and ``--workers``.
+
+    TLS (``--tls-ca``, ``--tls-cert``, ``--tls-key``), batch and SSH clusters (``--cluster``,
+    ``--queue``, ``--jobs``, ``--hosts``, ...), ``--cluster-config``, ``--dry-run`` and
+    ``--chunk``; see the command-line page.
+
+    Parameters
+    ----------
+    sweep : argparse.ArgumentParser
+        The subcommand's parser (changed in place).
+
+    Examples
+    --------
+    >>> import argparse
+    >>> from prm_sync.sweep.cli import add_sweep_options
+    >>> parser = argparse.ArgumentParser()
+    >>> add_sweep_options(parser)
+    >>> parser.parse_args(["--cluster", "slurm", "--jobs", "4"]).jobs
+    4
+    """
     remote = sweep.add_argument_group(
         "remote schedulers (TLS)", "a plain tcp:// scheduler on another machine lets anyone "
         "who reaches it run code on its workers: use an SSH tunnel or tls://")
@@ -225,7 +244,41 @@ def cli_figures(args: argparse.Namespace) -> int:
 
 
 def cli_export(args: argparse.Namespace) -> int:
-    """`prm-sync sweep-export TABLE --out FILE`: the table as CSV or Parquet."""
+    """``prm-sync sweep-export TABLE --out FILE``: the table as CSV or Parquet.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments: table, out and optionally export_format.
+
+    Returns
+    -------
+    int
+        The exit code: 0.
+
+    Raises
+    ------
+    SpecError
+        As `prm_sync.sweep.export.export_table`.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from prm_sync.sweep import expand, parse_spec
+    >>> from prm_sync.sweep.runs import run_chunk
+    >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+    ...                                     "grid": {"noise": [0.0, 5.0]}})))
+    >>> import argparse, contextlib, io
+    >>> from prm_sync.sweep.cli import cli_export
+    >>> from prm_sync.sweep.table import CsvTable
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> CsvTable(folder / "sweep.csv").write(rows)
+    >>> args = argparse.Namespace(table=folder / "sweep.csv", out=folder / "copy.csv")
+    >>> with contextlib.redirect_stdout(io.StringIO()) as out:
+    ...     code = cli_export(args)
+    >>> code, out.getvalue().split()[:2]
+    (0, ['wrote', '2'])
+    """
     n = export_table(args.table, args.out, getattr(args, "export_format", None))
     print(f"wrote {n} rows to {args.out}")
     return 0

@@ -51,7 +51,24 @@ _MEMORY = re.compile(r"^\d+(\.\d+)?\s*([kKmMgGtT]i?[bB]?|[bB])?$")
 # -- the risk of a plain tcp:// scheduler ---------------------------------------------------
 
 def address_host(address: str) -> tuple[str, str]:
-    """(scheme, host) of a Dask address: tcp://HOST:PORT, tls://[::1]:8786, HOST:PORT."""
+    """The scheme and host of a Dask address.
+
+    Parameters
+    ----------
+    address : str
+        ``tcp://HOST:PORT``, ``tls://[::1]:8786``, ``HOST:PORT`` (scheme tcp), ...
+
+    Returns
+    -------
+    tuple of (str, str)
+        (scheme in lower case, host).
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import clusters
+    >>> clusters.address_host("tls://[::1]:8786"), clusters.address_host("node7:8786")
+    (('tls', '::1'), ('tcp', 'node7'))
+    """
     scheme, sep, rest = address.partition("://")
     if not sep:
         scheme, rest = "tcp", address
@@ -66,8 +83,26 @@ def address_host(address: str) -> tuple[str, str]:
 
 
 def is_loopback(host: str) -> bool:
-    """Whether host is this machine's loopback: localhost, 127.0.0.0/8 or ::1. A name other
-    than localhost counts as remote: it is not resolved (that would be network traffic)."""
+    """Whether a host is this machine's loopback: localhost, 127.0.0.0/8 or ::1.
+
+    A name other than localhost counts as remote: it is not resolved (that would be network
+    traffic).
+
+    Parameters
+    ----------
+    host : str
+        A host name or IP address.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import clusters
+    >>> clusters.is_loopback("127.0.0.2"), clusters.is_loopback("10.0.0.5")
+    (True, False)
+    """
     if host.lower() in ("localhost", "localhost.localdomain"):
         return True
     try:
@@ -79,8 +114,28 @@ def is_loopback(host: str) -> bool:
 
 
 def scheduler_warning(address: str) -> str | None:
-    """The warning for connecting to `address`, or None: a scheduler that is not on this
-    machine reached without TLS (tcp://, ws://, ucx:// or no scheme)."""
+    """The warning for connecting to a scheduler that is not on this machine without TLS.
+
+    tcp://, ws://, ucx:// or no scheme: anyone who can reach it can run code on its workers.
+
+    Parameters
+    ----------
+    address : str
+        The ``--scheduler`` address.
+
+    Returns
+    -------
+    str or None
+        The warning (it says how to use an SSH tunnel or TLS), or None.
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import clusters
+    >>> clusters.scheduler_warning("tcp://127.0.0.1:8786") is None
+    True
+    >>> clusters.scheduler_warning("tcp://10.0.0.5:8786")[:30]
+    'warning: --scheduler tcp://10.'
+    """
     scheme, host = address_host(address)
     if scheme in ("tls", "wss", "inproc") or is_loopback(host):
         return None
@@ -93,7 +148,23 @@ def scheduler_warning(address: str) -> str | None:
 
 
 def hosts_warning(hosts: list[str]) -> str | None:
-    """The warning for an SSH cluster on other machines without TLS, or None."""
+    """The warning for an SSH cluster on other machines without TLS, or None.
+
+    Parameters
+    ----------
+    hosts : list of str
+        The ``--hosts`` (``[user@]host``).
+
+    Returns
+    -------
+    str or None
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import clusters
+    >>> clusters.hosts_warning(["localhost", "127.0.0.1"]) is None
+    True
+    """
     remote = [h for h in hosts if not is_loopback(h.split("@")[-1])]
     if not remote:
         return None
@@ -107,17 +178,58 @@ def hosts_warning(hosts: list[str]) -> str | None:
 
 @dataclass(frozen=True)
 class TLSFiles:
-    """The CA, certificate and key given as options (each may be None)."""
+    """The CA, certificate and key given as ``--tls-ca``, ``--tls-cert``, ``--tls-key``.
+
+    Parameters
+    ----------
+    ca, cert, key : Path, optional
+        The PEM files (each may be None).
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import clusters
+    >>> clusters.TLSFiles().given()
+    False
+    """
 
     ca: Path | None = None
     cert: Path | None = None
     key: Path | None = None
 
     def given(self) -> bool:
+        """Whether any of the three was given.
+
+        Returns
+        -------
+        bool
+
+        Examples
+        --------
+        >>> from pathlib import Path
+        >>> from prm_sync.sweep import clusters
+        >>> clusters.TLSFiles(ca=Path("ca.pem")).given()
+        True
+        """
         return any(v is not None for v in (self.ca, self.cert, self.key))
 
     def check(self) -> None:
-        """SpecError unless all three are given and are readable files."""
+        """Check that all three are given and are readable files.
+
+        Raises
+        ------
+        SpecError
+            Naming the option that is missing or unreadable.
+
+        Examples
+        --------
+        >>> from pathlib import Path
+        >>> from prm_sync.sweep import clusters
+        >>> try:
+        ...     clusters.TLSFiles(ca=Path("ca.pem")).check()
+        ... except clusters.SpecError as exc:
+        ...     print(exc)
+        --tls-ca ca.pem: no such file
+        """
         for option, value in (("--tls-ca", self.ca), ("--tls-cert", self.cert),
                               ("--tls-key", self.key)):
             if value is None:
@@ -132,11 +244,34 @@ class TLSFiles:
 
 
 def scheduler_security(scheduler: str, tls: TLSFiles | None) -> Any:
-    """The distributed.Security for connecting to `scheduler`, or None (not TLS).
+    """The ``distributed.Security`` for connecting to a scheduler, or None (not TLS).
 
-    tls:// takes the --tls-* files, or else Dask's configuration (distributed.comm.tls.ca-file,
-    .client.cert, .client.key); a SpecError names what is missing. --tls-* with a scheduler
-    that is not tls:// is an error too (they would be ignored)."""
+    A ``tls://`` scheduler takes the ``--tls-*`` files, or else Dask's configuration
+    (distributed.comm.tls.ca-file, .client.cert, .client.key).
+
+    Parameters
+    ----------
+    scheduler : str
+        The ``--scheduler`` address.
+    tls : TLSFiles or None
+        The ``--tls-*`` files.
+
+    Returns
+    -------
+    distributed.Security or None
+
+    Raises
+    ------
+    SpecError
+        If TLS lacks a file, or ``--tls-*`` is given for a scheduler that is not tls:// (they
+        would be ignored).
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import clusters
+    >>> clusters.scheduler_security("tcp://127.0.0.1:8786", None) is None
+    True
+    """
     tls = tls or TLSFiles()
     scheme, _ = address_host(scheduler)
     if scheme != "tls":
@@ -159,9 +294,36 @@ def scheduler_security(scheduler: str, tls: TLSFiles | None) -> Any:
 
 
 def cluster_security(tls: TLSFiles | None, enabled: bool = True) -> Any:
-    """The Security of a cluster whose scheduler runs here (batch or SSH): the --tls-* files
-    for every role, else temporary self-signed credentials (needs `cryptography`), or None
-    when TLS is turned off."""
+    """The Security of a cluster whose scheduler runs here (batch or SSH).
+
+    The ``--tls-*`` files for every role, else temporary self-signed credentials (needs
+    ``cryptography``), or None when TLS is turned off.
+
+    Parameters
+    ----------
+    tls : TLSFiles or None
+        The ``--tls-*`` files.
+    enabled : bool, optional
+        False for ``--no-tls``.
+
+    Returns
+    -------
+    distributed.Security or None
+
+    Raises
+    ------
+    SpecError
+        If temporary certificates are needed and ``cryptography`` is missing, or a file is
+        missing.
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import clusters
+    >>> clusters.cluster_security(None, enabled=False) is None
+    True
+    >>> clusters.cluster_security(None).require_encryption      # temporary certificates
+    True
+    """
     if not enabled:
         return None
     from distributed.security import Security
@@ -210,7 +372,30 @@ def _check(key: str, value: Any, where: str) -> Any:
 
 
 def parse_cluster_section(data: Mapping[str, Any], source: str) -> dict[str, Any]:
-    """The validated [cluster] section of a spec or cluster file (errors name key and value)."""
+    """The validated ``[cluster]`` section of a spec or cluster file.
+
+    Parameters
+    ----------
+    data : mapping
+        The section as parsed (keys of `KEYS`).
+    source : str
+        The file's name, for messages.
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    SpecError
+        For an unknown key or a bad value (the message names the key and value).
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import clusters
+    >>> clusters.parse_cluster_section({"kind": "slurm", "jobs": 4}, "spec.toml")
+    {'kind': 'slurm', 'jobs': 4}
+    """
     out = {}
     for key, value in data.items():
         if key not in KEYS:
@@ -221,7 +406,33 @@ def parse_cluster_section(data: Mapping[str, Any], source: str) -> dict[str, Any
 
 
 def load_cluster_file(path: str | Path) -> dict[str, Any]:
-    """The [cluster] section of a TOML file (--cluster-config)."""
+    """The ``[cluster]`` section of a TOML file (``--cluster-config FILE``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file; it may hold only a ``[cluster]`` section.
+
+    Returns
+    -------
+    dict
+        As `parse_cluster_section`.
+
+    Raises
+    ------
+    SpecError
+        For an unreadable file, another section, or a bad key or value.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from prm_sync.sweep import clusters
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "cluster.toml"
+    >>> lines = ["[cluster]", 'kind = "pbs"', 'queue = "short"']
+    >>> _ = path.write_text("\\n".join(lines))
+    >>> clusters.load_cluster_file(path)
+    {'kind': 'pbs', 'queue': 'short'}
+    """
     from prm_sync import config
 
     data = config.read_toml(Path(path), "the cluster configuration", SpecError)
@@ -232,7 +443,32 @@ def load_cluster_file(path: str | Path) -> dict[str, Any]:
 
 
 def resolve(section: Mapping[str, Any], options: Mapping[str, Any]) -> dict[str, Any]:
-    """The cluster settings: the section's, overridden by the options that were given."""
+    """The cluster settings: the section's, overridden by the options that were given.
+
+    Parameters
+    ----------
+    section : mapping
+        The ``[cluster]`` section (`parse_cluster_section`).
+    options : mapping
+        Key -> option value (None or [] when the option was not given).
+
+    Returns
+    -------
+    dict
+        The plan, with ``kind`` (default "local").
+
+    Raises
+    ------
+    SpecError
+        For a bad value, or options that do not fit the kind (a batch option for an SSH
+        cluster, ``--hosts`` without ``--cluster ssh``, ...).
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import clusters
+    >>> clusters.resolve({"kind": "slurm", "jobs": 2}, {"jobs": 8, "queue": None})
+    {'kind': 'slurm', 'jobs': 8}
+    """
     out = dict(section)
     for key, value in options.items():
         if value is None or (isinstance(value, list) and not value):
@@ -261,7 +497,23 @@ def resolve(section: Mapping[str, Any], options: Mapping[str, Any]) -> dict[str,
 # -- batch systems (dask-jobqueue) ----------------------------------------------------------
 
 def import_jobqueue() -> Any:
-    """dask_jobqueue, or SpecError saying how to install it."""
+    """The ``dask_jobqueue`` module.
+
+    Returns
+    -------
+    module
+
+    Raises
+    ------
+    SpecError
+        If it is not installed, saying how to install it.
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import clusters
+    >>> clusters.import_jobqueue().__name__
+    'dask_jobqueue'
+    """
     try:
         import dask_jobqueue
     except ImportError as exc:
@@ -271,8 +523,32 @@ def import_jobqueue() -> Any:
 
 
 def job_kwargs(plan: Mapping[str, Any]) -> dict[str, Any]:
-    """The job options of dask-jobqueue from the cluster settings, with this project's
-    defaults: 1 core and 2 GB per core, one single-threaded worker process per core, 1 h."""
+    """The job options of dask-jobqueue from the cluster settings.
+
+    With this project's defaults: 1 core and 2 GB per core, one single-threaded worker
+    process per core, 1 h.
+
+    Parameters
+    ----------
+    plan : mapping
+        The cluster settings (`resolve`).
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    SpecError
+        If there are more processes than cores.
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import clusters
+    >>> kw = clusters.job_kwargs({"kind": "slurm", "cores": 4})
+    >>> kw["cores"], kw["processes"], kw["memory"], kw["walltime"]
+    (4, 4, '8GB', '01:00:00')
+    """
     cores = plan.get("cores", 1)
     kwargs: dict[str, Any] = dict(
         cores=cores, processes=plan.get("processes", cores),
@@ -301,8 +577,36 @@ def _placeholder_security(shared_dir: str) -> Any:
 
 def job_script(plan: Mapping[str, Any], tls: TLSFiles | None = None,
                shared_dir: str = ".") -> str:
-    """The job script that `--cluster slurm|pbs` submits for each job, without starting a
-    scheduler or submitting anything (the scheduler's address is a placeholder)."""
+    """The job script that ``--cluster slurm|pbs`` submits for each job.
+
+    Without starting a scheduler or submitting anything (the scheduler's address is a
+    placeholder); ``--dry-run`` prints it.
+
+    Parameters
+    ----------
+    plan : mapping
+        The cluster settings (`resolve`), kind "slurm" or "pbs".
+    tls : TLSFiles, optional
+        The ``--tls-*`` files.
+    shared_dir : str, optional
+        Where temporary certificates would go.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    SpecError
+        If dask-jobqueue is missing or rejects a setting.
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import clusters
+    >>> script = clusters.job_script({"kind": "slurm", "queue": "short"})
+    >>> script.splitlines()[0], "#SBATCH -p short" in script
+    ('#!/usr/bin/env bash', True)
+    """
     jq = import_jobqueue()
     job_cls = {"slurm": jq.slurm.SLURMJob, "pbs": jq.pbs.PBSJob}[plan["kind"]]
     secure = plan.get("tls", True)
@@ -329,8 +633,40 @@ def job_script(plan: Mapping[str, Any], tls: TLSFiles | None = None,
 @contextlib.contextmanager
 def start_cluster(plan: Mapping[str, Any], tls: TLSFiles | None, shared_dir: str,
                   log: Any = None) -> Iterator[Any]:
-    """Start the cluster of the plan (slurm, pbs or ssh) and yield it; closed (jobs
-    cancelled, remote processes stopped) on exit."""
+    """Start the cluster of a plan (slurm, pbs or ssh), as a context manager.
+
+    Closed on exit: jobs cancelled, remote processes stopped.
+
+    Parameters
+    ----------
+    plan : mapping
+        The cluster settings (`resolve`).
+    tls : TLSFiles or None
+        The ``--tls-*`` files.
+    shared_dir : str
+        Where temporary certificates go (a file system the compute nodes see).
+    log : text stream, optional
+        Where notes and warnings go.
+
+    Yields
+    ------
+    dask_jobqueue.JobQueueCluster or distributed.SSHCluster
+
+    Raises
+    ------
+    SpecError
+        For a setting the cluster rejects, or a missing package.
+    ValueError
+        For a kind that is not a remote cluster.
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import clusters
+    >>> with clusters.start_cluster({"kind": "local"}, None, "."):
+    ...     pass
+    Traceback (most recent call last):
+    ValueError: start_cluster: not a remote cluster kind: local
+    """
     import dask
     import distributed
 
@@ -388,8 +724,29 @@ def start_cluster(plan: Mapping[str, Any], tls: TLSFiles | None, shared_dir: str
 
 def describe(plan: Mapping[str, Any], tls: TLSFiles | None = None,
              shared_dir: str = ".") -> str:
-    """What --dry-run prints about the cluster: the job script of a batch cluster, the hosts
-    and commands of an SSH cluster."""
+    """What ``--dry-run`` prints about the cluster.
+
+    The job script of a batch cluster; the hosts and commands of an SSH cluster.
+
+    Parameters
+    ----------
+    plan : mapping
+        The cluster settings (`resolve`).
+    tls : TLSFiles, optional
+        The ``--tls-*`` files.
+    shared_dir : str, optional
+        Where temporary certificates would go.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import clusters
+    >>> clusters.describe({"kind": "ssh", "hosts": ["a", "b"]}).split(";")[0]
+    'cluster: ssh'
+    """
     kind = plan["kind"]
     if kind in ("slurm", "pbs"):
         secure = plan.get("tls", True)

@@ -40,7 +40,24 @@ _NAN_IF_NULL = frozenset(("stop_time", *METRICS))
 
 
 def is_sqlite(path: str | Path) -> bool:
-    """Whether the table at path is (or, not existing yet, will be) an SQLite database."""
+    """Whether the table at a path is (or, not existing yet, will be) an SQLite database.
+
+    By the file's first bytes when it exists, else by the suffix (.sqlite, .sqlite3, .db).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> from prm_sync.sweep.db import is_sqlite
+    >>> is_sqlite("/nonexistent/sweep.db"), is_sqlite("/nonexistent/sweep.csv")
+    (True, False)
+    """
     path = Path(path)
     try:
         with open(path, "rb") as f:
@@ -95,7 +112,28 @@ _UPSERT = (f"INSERT INTO runs ({_COLS}) VALUES ({', '.join('?' * len(COLUMNS))})
 
 
 class SqliteTable:
-    """An SQLite sweep table (see the module docstring). create=False only reads."""
+    """An SQLite sweep table (see the module docstring).
+
+    Parameters
+    ----------
+    path : str or Path
+        The database file (created by the first write, not before).
+    create : bool, optional
+        False only reads.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from prm_sync.sweep import expand, parse_spec
+    >>> from prm_sync.sweep.runs import run_chunk
+    >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+    ...                                     "grid": {"noise": [0.0, 5.0]}})))
+    >>> from prm_sync.sweep.db import SqliteTable
+    >>> table = SqliteTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.sqlite")
+    >>> table.write(rows)
+    >>> table.count(), table.kind
+    (2, 'sqlite')
+    """
 
     kind = "sqlite"
 
@@ -111,6 +149,8 @@ class SqliteTable:
         self.close()
 
     def close(self) -> None:
+        """Close the file or connection (the table stays usable: it reopens on use).
+        """
         if self._db is not None:
             self._db.close()
             self._db = None
@@ -163,7 +203,28 @@ class SqliteTable:
         return db
 
     def header(self) -> list[str] | None:
-        """COLUMNS, or None for a table that does not exist yet."""
+        """The columns of the table.
+
+        Returns
+        -------
+        list of str or None
+            `prm_sync.sweep.table.COLUMNS` for a table of this version; None for one that does
+            not exist yet (or is empty).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep import expand, parse_spec
+        >>> from prm_sync.sweep.runs import run_chunk
+        >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+        ...                                     "grid": {"noise": [0.0, 5.0]}})))
+        >>> from prm_sync.sweep.db import SqliteTable
+        >>> table = SqliteTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.sqlite")
+        >>> table.write(rows)
+        >>> from prm_sync.sweep.table import COLUMNS
+        >>> table.header() == list(COLUMNS), table.header()[0]
+        (True, 'run_id')
+        """
         if not self._exists():
             return None
         db = self._connect()
@@ -171,17 +232,82 @@ class SqliteTable:
         return list(COLUMNS) if has else None
 
     def check(self) -> None:
-        """SpecError unless this is (or can become) a sweep table of this version."""
+        """Check that this is (or can become) a sweep table of this version.
+
+        Raises
+        ------
+        SpecError
+            If its columns differ (write to another ``--out``).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep import expand, parse_spec
+        >>> from prm_sync.sweep.runs import run_chunk
+        >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+        ...                                     "grid": {"noise": [0.0, 5.0]}})))
+        >>> from prm_sync.sweep.db import SqliteTable
+        >>> table = SqliteTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.sqlite")
+        >>> table.write(rows)
+        >>> table.check()
+        """
         if self._exists():
             self._connect()
 
     def count(self) -> int:
+        """The number of rows.
+
+        Returns
+        -------
+        int
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep import expand, parse_spec
+        >>> from prm_sync.sweep.runs import run_chunk
+        >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+        ...                                     "grid": {"noise": [0.0, 5.0]}})))
+        >>> from prm_sync.sweep.db import SqliteTable
+        >>> table = SqliteTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.sqlite")
+        >>> table.write(rows)
+        >>> table.count()
+        2
+        """
         if self.header() is None:
             return 0
         return self._connect().execute("SELECT count(*) FROM runs").fetchone()[0]
 
     def done_ids(self, retry_errors: bool = False, repair: bool = True) -> IdSet:
-        """The run ids that have a row (with retry_errors: a row that is not an error)."""
+        """The run ids that have a row.
+
+        Parameters
+        ----------
+        retry_errors : bool, optional
+            Count only the runs whose (last) row is not an error row.
+        repair : bool, optional
+            Remove rows cut short (a CSV table, rewritten atomically).
+
+        Returns
+        -------
+        IdSet
+            The ids as integers (`prm_sync.sweep.ids.id_int`).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep import expand, parse_spec
+        >>> from prm_sync.sweep.runs import run_chunk
+        >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+        ...                                     "grid": {"noise": [0.0, 5.0]}})))
+        >>> from prm_sync.sweep.db import SqliteTable
+        >>> table = SqliteTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.sqlite")
+        >>> table.write(rows)
+        >>> from prm_sync.sweep.ids import id_int
+        >>> ids = table.done_ids()
+        >>> len(ids), id_int(rows[0]["run_id"]) in ids
+        (2, True)
+        """
         out = IdSet()
         if self.header() is None:
             return out
@@ -196,7 +322,26 @@ class SqliteTable:
         return out
 
     def write(self, rows: list[dict]) -> None:
-        """Insert the rows in one transaction (see the module docstring for duplicates)."""
+        """Write rows in one transaction (see the module docstring for duplicates).
+
+        Parameters
+        ----------
+        rows : list of dict
+            Rows of `prm_sync.sweep.runs.run_one` (column -> value).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep import expand, parse_spec
+        >>> from prm_sync.sweep.runs import run_chunk
+        >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+        ...                                     "grid": {"noise": [0.0, 5.0]}})))
+        >>> from prm_sync.sweep.db import SqliteTable
+        >>> table = SqliteTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.sqlite")
+        >>> table.write(rows)
+        >>> sum(1 for _ in table.iter_rows())
+        2
+        """
         if not rows:
             return
         db = self._connect(write=True)
@@ -211,7 +356,37 @@ class SqliteTable:
 
     def iter_rows(self, columns: Iterable[str] | None = None,
                   batch: int = 10_000) -> Iterator[dict[str, str]]:
-        """The rows, as the CSV's text cells, in the order they were first written."""
+        """The rows, as the CSV's text cells, one at a time, in the order they were written.
+
+        Parameters
+        ----------
+        columns : iterable of str, optional
+            Only these columns (default: all).
+        batch : int, optional
+            Rows fetched at a time.
+
+        Yields
+        ------
+        dict of str to str
+
+        Raises
+        ------
+        SpecError or TableError
+            For an unknown column (SQLite).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep import expand, parse_spec
+        >>> from prm_sync.sweep.runs import run_chunk
+        >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+        ...                                     "grid": {"noise": [0.0, 5.0]}})))
+        >>> from prm_sync.sweep.db import SqliteTable
+        >>> table = SqliteTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.sqlite")
+        >>> table.write(rows)
+        >>> [r["noise"] for r in table.iter_rows(["noise"])]
+        ['0.0', '5.0']
+        """
         if self.header() is None:
             return
         keep = list(columns) if columns is not None else list(COLUMNS)

@@ -26,7 +26,32 @@ BATCH = 50_000
 
 
 def export_format(out: Path, fmt: str | None) -> str:
-    """The format to write: --format, else from the suffix of --out."""
+    """The format to write: ``--format``, else from the suffix of ``--out``.
+
+    Parameters
+    ----------
+    out : Path
+        The file to write (.csv, .parquet or .pq).
+    fmt : {"csv", "parquet"} or None
+        The ``--format`` given.
+
+    Returns
+    -------
+    str
+        "csv" or "parquet".
+
+    Raises
+    ------
+    SpecError
+        For another format, or a name that does not tell it.
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> from prm_sync.sweep.export import export_format
+    >>> export_format(Path("runs.pq"), None), export_format(Path("runs.txt"), "csv")
+    ('parquet', 'csv')
+    """
     if fmt is not None:
         if fmt not in FORMATS:
             raise SpecError(f"--format {fmt}: expected one of {', '.join(FORMATS)}")
@@ -103,8 +128,45 @@ def _write_csv(rows: Iterator[dict[str, str]], tmp: Path) -> int:
 
 
 def export_table(table: str | Path, out: str | Path, fmt: str | None = None) -> int:
-    """Write the rows of the sweep table `table` (SQLite or CSV) to `out` as CSV or Parquet;
-    the number of rows. The file appears whole or not at all (written beside, then renamed)."""
+    """Write the rows of a sweep table (SQLite or CSV) as CSV or Parquet.
+
+    The file appears whole or not at all (written beside, then renamed). Parquet needs
+    pyarrow (the ``parquet`` extra); its columns are typed.
+
+    Parameters
+    ----------
+    table : str or Path
+        The sweep table.
+    out : str or Path
+        The file to write.
+    fmt : {"csv", "parquet"}, optional
+        Default: from the suffix of `out`.
+
+    Returns
+    -------
+    int
+        The number of rows written.
+
+    Raises
+    ------
+    SpecError
+        For a missing table, one of another version, `out` being the table, or an unknown
+        format.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from prm_sync.sweep import expand, parse_spec
+    >>> from prm_sync.sweep.runs import run_chunk
+    >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+    ...                                     "grid": {"noise": [0.0, 5.0]}})))
+    >>> from prm_sync.sweep.db import SqliteTable
+    >>> from prm_sync.sweep.export import export_table
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> SqliteTable(folder / "sweep.sqlite").write(rows)
+    >>> export_table(folder / "sweep.sqlite", folder / "sweep.csv")
+    2
+    """
     table, out = Path(table), Path(out)
     fmt = export_format(out, fmt)
     if not table.exists():

@@ -396,5 +396,26 @@ def run_one(task: dict[str, Any]) -> dict[str, Any]:
 
 
 def run_chunk(tasks: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Several tasks in one (one Dask task): their rows, in order. Never raises."""
+    """Several tasks in one (one Dask task): their rows, in order. Never raises.
+
+    Parameters
+    ----------
+    tasks : list of dict
+        Tasks of `expand`.
+
+    Returns
+    -------
+    list of dict
+        One row per task (`run_one`; an error row for a task that raised).
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from prm_sync.sweep import expand, parse_spec
+    >>> from prm_sync.sweep.runs import run_chunk
+    >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+    ...                                     "grid": {"noise": [0.0, 5.0]}})))
+    >>> [r["status"] for r in rows]
+    ['completed', 'completed']
+    """
     return [run_one(t) for t in tasks]

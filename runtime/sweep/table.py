@@ -390,7 +390,26 @@ def _lines(path: Path, f) -> Iterator[str]:
 
 
 class CsvTable:
-    """A CSV sweep table (see the module docstring): appended to, streamed for resumes."""
+    """A CSV sweep table (see the module docstring): appended to, streamed for resumes.
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from prm_sync.sweep import expand, parse_spec
+    >>> from prm_sync.sweep.runs import run_chunk
+    >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+    ...                                     "grid": {"noise": [0.0, 5.0]}})))
+    >>> from prm_sync.sweep.table import CsvTable
+    >>> table = CsvTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.csv")
+    >>> table.write(rows)
+    >>> table.kind, len(table.done_ids())
+    ('csv', 2)
+    """
 
     kind = "csv"
 
@@ -406,12 +425,35 @@ class CsvTable:
         self.close()
 
     def close(self) -> None:
+        """Close the file or connection (the table stays usable: it reopens on use).
+        """
         if self._file is not None:
             self._file.close()
             self._file = None
 
     def header(self) -> list[str] | None:
-        """The header line, or None for a table that does not exist yet or is empty."""
+        """The columns of the table.
+
+        Returns
+        -------
+        list of str or None
+            `prm_sync.sweep.table.COLUMNS` for a table of this version; None for one that does
+            not exist yet (or is empty).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep import expand, parse_spec
+        >>> from prm_sync.sweep.runs import run_chunk
+        >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+        ...                                     "grid": {"noise": [0.0, 5.0]}})))
+        >>> from prm_sync.sweep.table import CsvTable
+        >>> table = CsvTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.csv")
+        >>> table.write(rows)
+        >>> from prm_sync.sweep.table import COLUMNS
+        >>> table.header() == list(COLUMNS), table.header()[0]
+        (True, 'run_id')
+        """
         if not self.path.exists() or self.path.stat().st_size == 0:
             return None
         with open(self.path, "rb") as f:
@@ -419,15 +461,60 @@ class CsvTable:
         return next(csv.reader([first]), None) or None
 
     def check(self) -> None:
+        """Check that this is (or can become) a sweep table of this version.
+
+        Raises
+        ------
+        SpecError
+            If its columns differ (write to another ``--out``).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep import expand, parse_spec
+        >>> from prm_sync.sweep.runs import run_chunk
+        >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+        ...                                     "grid": {"noise": [0.0, 5.0]}})))
+        >>> from prm_sync.sweep.table import CsvTable
+        >>> table = CsvTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.csv")
+        >>> table.write(rows)
+        >>> table.check()
+        """
         header = self.header()
         if header is not None and header != list(COLUMNS):
             raise SpecError(f"{self.path}: not a sweep table of this version (its columns "
                             "differ); write to another --out")
 
     def done_ids(self, retry_errors: bool = False, repair: bool = True) -> IdSet:
-        """The run ids that have a row (with retry_errors: whose last row is not an error),
-        reading the table once, line by line (_whole; the last line in full). Rows cut short
-        are not counted and, with repair, removed from the file (rewritten atomically)."""
+        """The run ids that have a row.
+
+        Parameters
+        ----------
+        retry_errors : bool, optional
+            Count only the runs whose (last) row is not an error row.
+        repair : bool, optional
+            Remove rows cut short (a CSV table, rewritten atomically).
+
+        Returns
+        -------
+        IdSet
+            The ids as integers (`prm_sync.sweep.ids.id_int`).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep import expand, parse_spec
+        >>> from prm_sync.sweep.runs import run_chunk
+        >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+        ...                                     "grid": {"noise": [0.0, 5.0]}})))
+        >>> from prm_sync.sweep.table import CsvTable
+        >>> table = CsvTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.csv")
+        >>> table.write(rows)
+        >>> from prm_sync.sweep.ids import id_int
+        >>> ids = table.done_ids()
+        >>> len(ids), id_int(rows[0]["run_id"]) in ids
+        (2, True)
+        """
         header = self.header()
         if header is None:
             return IdSet()
@@ -481,7 +568,26 @@ class CsvTable:
         os.replace(tmp, self.path)
 
     def write(self, rows: list[dict]) -> None:
-        """Append rows (the header first, for a new table) and flush."""
+        """Write rows (the header first, for a new table) and flush.
+
+        Parameters
+        ----------
+        rows : list of dict
+            Rows of `prm_sync.sweep.runs.run_one` (column -> value).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep import expand, parse_spec
+        >>> from prm_sync.sweep.runs import run_chunk
+        >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+        ...                                     "grid": {"noise": [0.0, 5.0]}})))
+        >>> from prm_sync.sweep.table import CsvTable
+        >>> table = CsvTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.csv")
+        >>> table.write(rows)
+        >>> sum(1 for _ in table.iter_rows())
+        2
+        """
         if self._file is None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             new = self.header() is None
@@ -493,7 +599,35 @@ class CsvTable:
         self._file.flush()
 
     def iter_rows(self, columns: Iterable[str] | None = None) -> Iterator[dict[str, str]]:
-        """The complete rows, as text (the cells of the file), one at a time."""
+        """The rows, as the CSV's text cells, one at a time, in the order they were written.
+
+        Parameters
+        ----------
+        columns : iterable of str, optional
+            Only these columns (default: all).
+
+        Yields
+        ------
+        dict of str to str
+
+        Raises
+        ------
+        SpecError or TableError
+            For an unknown column, or a CSV table that repeats its header (two sweeps wrote it at once).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep import expand, parse_spec
+        >>> from prm_sync.sweep.runs import run_chunk
+        >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+        ...                                     "grid": {"noise": [0.0, 5.0]}})))
+        >>> from prm_sync.sweep.table import CsvTable
+        >>> table = CsvTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.csv")
+        >>> table.write(rows)
+        >>> [r["noise"] for r in table.iter_rows(["noise"])]
+        ['0.0', '5.0']
+        """
         header = self.header()
         if header is None:
             return
@@ -516,9 +650,28 @@ class CsvTable:
 
 
 def open_table(path: str | Path, write: bool = True) -> Any:
-    """The table at path: an SqliteTable (db) for an SQLite file or an .sqlite, .sqlite3 or
-    .db name, else a CsvTable. Either has check, done_ids, write, iter_rows and close;
-    write=False opens an SQLite table read-only."""
+    """The table at a path, of either format, behind one interface.
+
+    An `prm_sync.sweep.db.SqliteTable` for an SQLite file or an .sqlite, .sqlite3 or .db
+    name, else a `CsvTable`. Either has check, done_ids, write, iter_rows and close.
+
+    Parameters
+    ----------
+    path : str or Path
+        The table.
+    write : bool, optional
+        False opens an SQLite table read-only.
+
+    Returns
+    -------
+    CsvTable or SqliteTable
+
+    Examples
+    --------
+    >>> from prm_sync.sweep.table import open_table
+    >>> open_table("results/sweep.db").kind, open_table("results/sweep.csv").kind
+    ('sqlite', 'csv')
+    """
     from . import db
 
     if db.is_sqlite(path):
