@@ -4,21 +4,21 @@ A limb joins a base point b (fixed frame) to a platform point a_A (platform fram
 the fixed frame, relative to the platform origin A at p). Two families:
 
 - **Prismatic actuator between passive joints** (RPU, SPR, UPS, RPS, UPU, SPS): the actuated
-  coordinate is the limb length d = |L|, L = p + a - b, s = L/d. The limb has two bodies,
+  coordinate is the limb length d = norm(L), L = p + a - b, s = L/d. The limb has two bodies,
   `lower` (on the base side of the prismatic joint, centre of mass at b + com s) and `upper`
   (platform side, centre of mass at b + (d - com) s: `com` is measured from the platform joint).
   Both share one orientation.
 - **Base slider with a fixed-length link** (PRS, PUS): the actuated coordinate is the slider
   displacement rho along the unit axis e from the base point b; the slider joint is at
-  c = b + rho e and the link of length l joins c to a: |p + a - c| = l, solved in closed form
-  rho = w.e + branch sqrt((w.e)^2 - |w|^2 + l^2), w = p + a - b. Bodies: `slider` (translates
+  c = b + rho e and the link of length l joins c to a: norm(p + a - c) = l, solved in closed form
+  rho = w.e + branch sqrt((w.e)^2 - norm(w)^2 + l^2), w = p + a - b. Bodies: `slider` (translates
   only; centre of mass at c + com e) and `link` (centre of mass at c + com s, s = (a + p - c)/l).
 
 Orientation of the limb bodies, a frame [x, y, s] fixed by the joints (docs/robots.md):
 
 - R at the base (or slider), axis u (fixed frame): x = u, y = s x u.
 - U at the base (or slider), first axis u (fixed frame), second axis perpendicular to u and to
-  the limb (it is the frame's x): x = (u x s)/|u x s|, y = s x x.
+  the limb (it is the frame's x): x = (u x s)/norm(u x s), y = s x x.
 - S at the base with R at the platform (SPR), axis v = R v_A: y = v, x = v x s.
 - S at both ends (SPS): no frame, see below.
 

@@ -152,8 +152,8 @@ def spd_solve(A: ca.SX, B: ca.SX) -> ca.SX:
     """A^-1 B for a symmetric positive definite A, by an unrolled LDL^T factorisation
     (branch-free, no pivoting: valid for SPD matrices; callers check conditioning)."""
     n = A.shape[0]
-    L = [[None] * n for _ in range(n)]
-    D = [None] * n
+    L: list[list[Any]] = [[None] * n for _ in range(n)]
+    D: list[Any] = [None] * n
     for j in range(n):
         D[j] = A[j, j] - sum((L[j][k] * L[j][k] * D[k] for k in range(j)), ca.SX(0))
         for i in range(j + 1, n):
@@ -161,14 +161,15 @@ def spd_solve(A: ca.SX, B: ca.SX) -> ca.SX:
                                      ca.SX(0))) / D[j]
     cols = []
     for c in range(B.shape[1]):
-        y = [None] * n
+        y: list[Any] = [None] * n
         for i in range(n):
             y[i] = B[i, c] - sum((L[i][k] * y[k] for k in range(i)), ca.SX(0))
-        x = [None] * n
+        x: list[Any] = [None] * n
         for i in reversed(range(n)):
             x[i] = y[i] / D[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
         cols.append(ca.vertcat(*x))
-    return ca.horzcat(*cols)
+    out: ca.SX = ca.horzcat(*cols)
+    return out
 
 
 def spd_inverse(A: ca.SX) -> ca.SX:

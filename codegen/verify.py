@@ -385,7 +385,7 @@ def property_errors(model, n_states: int = 20, seed: int = 2) -> dict[str, float
 def energy_drift(model, duration: float = 0.2, dt: float = 1e-3, speed: float = 0.3,
                  seed: int = 3) -> tuple[float, float]:
     """The unforced plant (F_X = 0, gravity only) integrated by RK4 from the home pose with a
-    random velocity: (max |E(t) - E(0)| / max kinetic energy, distance travelled in X)."""
+    random velocity: (max abs(E(t) - E(0)) / max kinetic energy, distance travelled in X)."""
     desc = model.description
     th = desc.theta()
     rng = np.random.default_rng(seed)

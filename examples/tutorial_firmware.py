@@ -18,6 +18,11 @@ status. A firmware loop uses it like this (examples/control_loop.c is the whole 
         if (status != PRM_OK) stop the actuators          /* the state is unchanged */
         write tau to the actuators
 
+The folder also holds prm_params.h (the configuration's gains and scenario as initializers),
+CMakeLists.txt and prm.mk (a static library), EMBEDDING.md (the guide) and main.c (a minimal
+program); `--prefix NAME` renames every symbol prm_* to NAME_* so two robots link into one
+program.
+
 This script exports the C, compiles examples/control_loop.c against the exported folder
 alone (in double and in single precision, with strict warnings), runs it, and checks it
 against prm_sync.simulate. Needs gcc (or CC=...).
@@ -34,7 +39,7 @@ import numpy as np
 
 import prm_sync.generated
 from prm_sync import Model, simulate
-from prm_sync.export import export
+from prm_sync.export import LIBRARY_SOURCES, export
 
 out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(tempfile.mkdtemp(prefix="prm-fw-"))
 out.mkdir(parents=True, exist_ok=True)
@@ -48,9 +53,11 @@ c_dir = out / "prm_c"
 files = export(c_dir, Path(prm_sync.generated.__file__).parent)
 print(f"exported {len(files)} files into {c_dir}: {', '.join(f.name for f in files)}")
 
-# 2. Compile the firmware loop against that folder only: every .c of it, plus your program.
+# 2. Compile the firmware loop against that folder only: the library's sources (LIBRARY_SOURCES;
+#    the kit's own main.c is a minimal program of its own, left out here), plus your program.
+#    The kit's CMakeLists.txt and prm.mk build the same library.
 loop = Path(__file__).resolve().parent / "control_loop.c"
-sources = sorted(str(p) for p in c_dir.glob("*.c"))
+sources = [str(c_dir / name) for name in LIBRARY_SOURCES]
 flags = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O0"]  # -O2 in production
 programs = {}
 for name, extra in (("double", []), ("float", ["-DPRM_SINGLE"])):
@@ -58,8 +65,8 @@ for name, extra in (("double", []), ("float", ["-DPRM_SINGLE"])):
     cmd = [cc, *flags, *extra, f"-I{c_dir}", "-o", str(programs[name]), str(loop), *sources,
            "-lm"]
     subprocess.run(cmd, check=True)
-    print("compiled:", " ".join([cc, *flags, *extra, "-I prm_c", "control_loop.c", "prm_c/*.c",
-                                 "-lm"]))
+    print("compiled:", " ".join([cc, *flags, *extra, "-I prm_c", "control_loop.c",
+                                 *(f"prm_c/{name}" for name in LIBRARY_SOURCES), "-lm"]))
 
 
 # 3. Run it: 1 s at 10 kHz; it prints t, e (3) and tau (4) every 1000 periods.

@@ -53,7 +53,7 @@ EPSDDOT_MODES = ("backward_difference", "zero")
 PARAMETER_SETS = ("standard", "base")
 #: Where the disturbance acts: the task space (tau_d, eq. 30) or the four actuators (tau_a + d).
 DISTURBANCE_SPACES = ("task", "joint")
-#: AS-SMC's robust term: rho S/|S| (Euclidean norm) or rho sign(S_i) per component.
+#: AS-SMC's robust term: rho S/norm(S) (Euclidean norm) or rho sign(S_i) per component.
 SMC_NORMS = ("euclidean", "componentwise")
 
 
@@ -851,9 +851,9 @@ def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
                            if r.has("simulation.disturbance_space") else "task"),
         disturbance_hold=(r.setting("disturbance_hold")
                           if r.has("simulation.disturbance_hold") else 0.0),
-        sensor_noise_X=(r.setting("sensor_noise_X", sizes=(N_TASK,))
+        sensor_noise_X=(r.setting("sensor_noise_X", sizes=(N_TASK,))  # type: ignore[arg-type]
                         if r.has("simulation.sensor_noise_X") else (0.0,) * N_TASK),
-        sensor_noise_Xdot=(r.setting("sensor_noise_Xdot", sizes=(N_TASK,))
+        sensor_noise_Xdot=(r.setting("sensor_noise_Xdot", sizes=(N_TASK,))  # type: ignore[arg-type]
                            if r.has("simulation.sensor_noise_Xdot") else (0.0,) * N_TASK),
     )
     if simulation.period > simulation.duration:

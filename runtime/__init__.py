@@ -26,7 +26,8 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # what the lazy exports are, for type checkers and editors
     from .errors import LibraryError, ModelError, Status
-    from .model import BaseParameterMap, Model
+    from .library import BaseParameterMap
+    from .model import Model
     from .results import SimulationResult
     from .simulation import Controller, simulate
 

@@ -109,6 +109,26 @@ class SeriesAccess:
         ``parameters == 'base'``, the base parameters in the first n_base columns."""
         return self._get("theta_hat")
 
+    @property
+    def Xddot(self) -> Series:
+        """Task acceleration of the plant at each sample (m/s^2, rad/s^2, rad/s^2), shape
+        (n, n_x); M Xddot + C Xdot + N = F_X holds exactly there. Results saved before it
+        was logged do not have it."""
+        return self._get("Xddot")
+
+    @property
+    def F_X(self) -> Series:
+        """Task-space force the plant received, F_X = J0^T tau_a - tau_d (N, N m, N m), shape
+        (n, n_x). Results saved before it was logged do not have it."""
+        return self._get("F_X")
+
+    @property
+    def tau_d(self) -> Series:
+        """Task-space disturbance (N, N m, N m), shape (n, n_x); with
+        ``disturbance_space="joint"`` the task-space image of the actuator disturbance.
+        Results saved before it was logged do not have it."""
+        return self._get("tau_d")
+
     def __repr__(self) -> str:
         t = self.series.get("t", np.empty(0))
         span = f", t=[{t[0]:.6g}, {t[-1]:.6g}] s" if len(t) else ""

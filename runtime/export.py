@@ -64,7 +64,7 @@ class ExportError(ValueError):
 
 
 def normalize_prefix(name: str) -> str:
-    """The symbol prefix, ending in one underscore: "left" and "left_" give "left_".
+    """The symbol prefix, ending in one underscore: ``"left"`` and ``"left_"`` give ``"left_"``.
 
     Parameters
     ----------
@@ -180,7 +180,7 @@ def prefix_header(prefix: str, symbols: list[str]) -> str:
     Parameters
     ----------
     prefix : str
-        The prefix (`normalize_prefix`), e.g. "left_".
+        The prefix (`normalize_prefix`), e.g. ``"left_"``.
     symbols : list of str
         The ``prm_*`` names (`public_symbols`).
 
@@ -453,7 +453,7 @@ def export(out: str | Path, generated: str | Path | None = None, *,
         A generated model's directory (``prm-sync generate --out DIR``); None: the built-in
         model.
     prefix : str, optional
-        The symbol prefix (`normalize_prefix`): with "left_", ``prm_controller_step`` is
+        The symbol prefix (`normalize_prefix`): with ``"left_"``, ``prm_controller_step`` is
         linked as ``left_controller_step``, so two robots link into one program.
     cfg : RobotConfig, optional
         The configuration the model was generated from (default: the built-in robot.toml);

@@ -35,6 +35,7 @@ import json
 import math
 import zipfile
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -44,7 +45,7 @@ import numpy as np
 from .model import Model, ModelError
 from .qp import solve_qp
 
-#: Logged columns the identification reads, and their widths (n_x: "x", n_q: "q").
+#: Logged columns the identification reads, and their widths ("x" for n_x, "q" for n_q).
 COLUMNS = {"t": "1", "X": "x", "Xdot": "x", "Xddot": "x", "F_X": "x", "tau_a": "q",
            "tau_d": "x", "q": "q", "qdot": "q", "X_d": "x"}
 #: Scalars of a simulator log: the disturbance amplitude and the control period.
@@ -168,7 +169,8 @@ class Log:
     def n(self) -> int:
         """Number of samples (rows).
         """
-        return next(iter(self.columns.values())).shape[0]
+        n: int = next(iter(self.columns.values())).shape[0]
+        return n
 
     def has(self, *names: str) -> bool:
         """Whether the log has every one of these columns.
@@ -216,7 +218,7 @@ class Log:
         cols = {k: np.asarray(v, float) for k, v in result.series.items() if k in COLUMNS}
         return cls(where, cols, noise=float(result.noise), period=float(result.period))
 
-    def with_columns(self, **columns: np.ndarray) -> Log:
+    def with_columns(self, **columns: np.ndarray | None) -> Log:
         """A copy with columns replaced, added (arrays) or removed (None).
 
         Parameters
@@ -433,7 +435,8 @@ def lowpass_kernel(cutoff: float, rate: float, offset: float = 0.0) -> np.ndarra
     n = int(math.ceil((a - 8) / (2.285 * width))) | 1
     x = np.arange(n) - (n - 1) / 2 - offset
     h = 2 * cutoff / rate * np.sinc(2 * cutoff / rate * x) * np.kaiser(n, 0.1102 * (a - 8.7))
-    return h / h.sum()
+    kernel: np.ndarray = h / h.sum()
+    return kernel
 
 
 def filtfilt_valid(x: np.ndarray, h: np.ndarray) -> np.ndarray:
@@ -578,7 +581,7 @@ class Regression:
 def _forces(model: Model, log: Log, force: str, X_force: np.ndarray) -> tuple[np.ndarray, str,
                                                                               list[str]]:
     """The task-space force of each sample, and which one (received or commanded)."""
-    c, notes = log.columns, []
+    c, notes = log.columns, list[str]()
     if force not in FORCE_MODES:
         raise ModelError(f"force: expected one of {', '.join(FORCE_MODES)}, got {force!r}")
     if force == "auto":
@@ -708,7 +711,7 @@ def prepare(model: Model, log: Log, *, force: str = "auto", cutoff: float | None
     >>> reg.method, reg.cutoff, reg.W.shape[1:]
     ('filtered', 40.0, (3, 18))
     """
-    c, notes = log.columns, []
+    c, notes = log.columns, list[str]()
     n_x = model.n_x
     if velocity_from not in VELOCITY_SOURCES:
         raise ModelError(f"velocity_from: expected one of {', '.join(VELOCITY_SOURCES)}, got "
@@ -909,8 +912,8 @@ class Identification:
         >>> model = Model()
         >>> log = tempfile.mkdtemp() + "/run.npz"
         >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
-        >>> print(idn.identify_log(model, log).table().splitlines()[1])
-        m_platform                                              kg             12.75   7.7e-06       12.75
+        >>> idn.identify_log(model, log).table().splitlines()[1].split()
+        ['m_platform', 'kg', '12.75', '7.7e-06', '12.75']
         """
         names = self.names or tuple(f"beta[{i}]" for i in range(self.beta.size))
         units = self.units or ("",) * self.beta.size
@@ -1658,7 +1661,7 @@ class Validation:
         >>> idn.validate(model, idn.identify_log(model, log), log).text()[:30]
         'validation on /...'
         """
-        f = lambda a: np.array2string(np.asarray(a), precision=4)  # noqa: E731
+        f: Callable[[Any], str] = lambda a: np.array2string(np.asarray(a), precision=4)  # noqa: E731
         out = (f"validation on {self.path} ({self.n_samples} samples): RMS prediction error "
                f"[N, N m, N m]: least squares {f(self.rms_ls)}")
         if self.rms_consistent is not None:
@@ -1740,7 +1743,8 @@ def validate(model: Model, result: Identification, path: str | Path, **prepare_k
     cfg = np.einsum("nij,j->ni", reg.W, model.base_parameters())
     cons = (np.einsum("nij,j->ni", reg.W, result.consistent.beta)
             if result.consistent is not None else None)
-    rms = lambda p: np.sqrt(np.mean((p - reg.F) ** 2, axis=0))  # noqa: E731
+    rms: Callable[[np.ndarray], np.ndarray] = lambda p: np.sqrt(  # noqa: E731
+        np.mean((p - reg.F) ** 2, axis=0))
     v = Validation(path=log.path, n_samples=reg.W.shape[0], rms_ls=rms(pred),
                    rms_consistent=None if cons is None else rms(cons),
                    rms_configured=rms(cfg), measured_rms=np.sqrt(np.mean(reg.F**2, axis=0)),
@@ -1791,7 +1795,7 @@ def validation_figure(v: Validation, out: str | Path) -> Path:
                 label=f"least squares (RMS err {v.rms_ls[j]:.3g})")
         if v.predicted_consistent is not None:
             ax.plot(v.t, v.predicted_consistent[:, j], "C2:", lw=1.2,
-                    label=f"consistent (RMS err {v.rms_consistent[j]:.3g})")
+                    label=f"consistent (RMS err {v.rms_consistent[j]:.3g})")  # type: ignore[index]
         ax.plot(v.t, v.predicted_configured[:, j], "C3", lw=0.8, alpha=0.6,
                 label=f"configured (RMS err {v.rms_configured[j]:.3g})")
         ax.set_ylabel(labels[j] if j < len(labels) else f"F_{j}")

@@ -7,14 +7,17 @@ physically consistent identification (36 variables, 63 inequalities), where it c
 15-30 iterations to a KKT residual near rounding. No dependency beyond numpy, so that the
 runtime keeps numpy, cffi and matplotlib as its only requirements.
 
-Method: Mehrotra's predictor-corrector on the perturbed KKT conditions
+Method: Mehrotra's predictor-corrector on the perturbed KKT conditions ::
+
     H x + g + G^T z = 0,   G x + s = h,   s, z >= 0,   s_i z_i = mu,
+
 eliminating s and z to a dense (n x n) system H + G^T diag(z/s) G, solved by Cholesky
 (with a tiny diagonal shift if H is only semi-definite).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,7 +73,8 @@ def _solve_spd(K: np.ndarray, r: np.ndarray) -> np.ndarray:
             return np.linalg.solve(L.T, np.linalg.solve(L, r))
         except np.linalg.LinAlgError:
             shift = scale * 1e-14 if shift == 0.0 else shift * 100
-    return np.linalg.lstsq(K, r, rcond=None)[0]
+    x: np.ndarray = np.linalg.lstsq(K, r, rcond=None)[0]
+    return x
 
 
 def _direction(G: np.ndarray, K: np.ndarray, r_d: np.ndarray, r_p: np.ndarray, s: np.ndarray,
@@ -105,7 +109,7 @@ def _polish(H: np.ndarray, g: np.ndarray, G: np.ndarray, h: np.ndarray, x: np.nd
         return x, z
     xp, za = sol[:n], sol[n:]
     scale = 1.0 + np.abs(h).max()
-    obj = lambda v: 0.5 * v @ H @ v + g @ v  # noqa: E731
+    obj: Callable[[np.ndarray], float] = lambda v: 0.5 * v @ H @ v + g @ v  # noqa: E731
     za_floor = -1e-12 * (1 + np.abs(za).max(initial=0.0))
     if (np.all(G @ xp - h <= 1e-12 * scale) and np.all(za >= za_floor)
             and obj(xp) <= obj(x) + 1e-12 * (1 + abs(obj(x)))):
@@ -159,8 +163,8 @@ def solve_qp(H: np.ndarray, g: np.ndarray, G: np.ndarray, h: np.ndarray, *,
     if H.shape != (n, n) or G.shape != (m, n):
         raise ValueError(f"solve_qp: H {H.shape}, g {g.shape}, G {G.shape}, h {h.shape} do "
                          "not fit together")
-    for name, a in (("H", H), ("g", g), ("G", G), ("h", h)):
-        if not np.all(np.isfinite(a)):
+    for name, arr in (("H", H), ("g", g), ("G", G), ("h", h)):
+        if not np.all(np.isfinite(arr)):
             raise ValueError(f"solve_qp: {name} is not finite")
     H = 0.5 * (H + H.T)
     # Start: x from the unconstrained problem (regularised), s and z positive.

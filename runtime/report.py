@@ -135,7 +135,7 @@ def format_table(r: SimulationResult) -> str:
     return "\n".join(lines)
 
 
-def estimates_table(results: dict[str, SimulationResult]) -> list[dict]:
+def estimates_table(results: dict[str, SimulationResult]) -> list[dict[str, Any]]:
     """The final estimates of every parameter the paper reports (Figs. 16-18).
 
     Against the paper's numbers (`prm_sync.scenarios.PAPER_ESTIMATES`) and the plant's true
@@ -166,7 +166,7 @@ def estimates_table(results: dict[str, SimulationResult]) -> list[dict]:
 
     rows = []
     for name, paper in PAPER_ESTIMATES.items():
-        row: dict = dict(parameter=name, paper=paper)
+        row: dict[str, Any] = dict(parameter=name, paper=paper)
         for v, r in results.items():
             try:
                 _, series, true = r.estimate(name)

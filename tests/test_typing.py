@@ -106,7 +106,7 @@ EXPECTED = [
     "prm_sync.model.FKResult",
     "prm_sync.model.ForcesResult",
     "numpy.ndarray[tuple[Any, ...], numpy.dtype[numpy.float64]]",
-    "prm_sync.model.BaseParameterMap",
+    "prm_sync.library.BaseParameterMap",
     "prm_sync.results.SimulationResult",
     "numpy.ndarray[tuple[Any, ...], numpy.dtype[numpy.float64]]",
     "numpy.ndarray[tuple[Any, ...], numpy.dtype[numpy.float64]]",

@@ -3,7 +3,7 @@
 `prm-sync sweep SPEC.toml` expands a spec into runs (`spec`, `runs`), runs them as Dask tasks
 (closed-loop simulations in C, several short runs per task; every worker process imports
 `prm_sync` and loads the compiled library itself; `execute`) and writes one row per run as the
-runs complete (`table`, `db`): a CSV table, or SQLite for --out *.sqlite. Running the same
+runs complete (`table`, `db`): a CSV table, or SQLite for ``--out *.sqlite``. Running the same
 spec again runs only the run ids not yet in the table. The expansion is lazy and the runs are
 submitted in bounded chunks, so a study of millions of runs starts at once in bounded memory.
 `prm-sync sweep-figures TABLE` draws metric-versus-setting plots per controller
@@ -18,7 +18,7 @@ submitted in bounded chunks, so a study of millions of runs starts at once in bo
 - cli: cli_sweep, cli_figures, cli_export, behind `prm-sync sweep`, `sweep-figures` and
   `sweep-export`
 - ids: IdSet, a compact set of run ids (8 bytes each) for resumes and de-duplication
-- db: SqliteTable, the table as an SQLite database (--out *.sqlite)
+- db: SqliteTable, the table as an SQLite database (``--out *.sqlite``)
 - clusters: TLS to remote schedulers and its warning, batch clusters (dask-jobqueue: SLURM,
   PBS) and SSH clusters, the [cluster] section
 - export: export_table (sweep-export), CSV or Parquet

@@ -1,9 +1,9 @@
 """The sweep table: its columns, reading it (with repair of a cut-off last line), appending rows.
 
-Two formats, the same rows: a CSV file (here) and an SQLite database (`db`, for --out
-*.sqlite, *.sqlite3 or *.db, or any file that is one). `open_table` gives either behind one
-interface (done_ids, write, iter_rows), which the sweep, resume, figures and export use; a
-resume streams the table (the run ids kept as 8-byte integers), it never loads it whole.
+Two formats, the same rows: a CSV file (here) and an SQLite database (`db`, for ``--out``
+names ending in .sqlite, .sqlite3 or .db, or any file that is one). `open_table` gives either
+behind one interface (done_ids, write, iter_rows), which the sweep, resume, figures and export
+use; a resume streams the table (the run ids kept as 8-byte integers), it never loads it whole.
 
 One row per run: `run_id` (a hash of every setting, the seed and the robot configuration),
 every setting, the seed, how the run ended (`status` is "completed", the C status name such as
@@ -613,7 +613,8 @@ class CsvTable:
         Raises
         ------
         SpecError or TableError
-            For an unknown column, or a CSV table that repeats its header (two sweeps wrote it at once).
+            For an unknown column, or a CSV table that repeats its header (two sweeps
+            wrote it at once).
 
         Examples
         --------
