@@ -35,7 +35,29 @@ AXES = ("x", "y", "z")
 
 
 class DescriptionError(ConfigError):
-    """A description is invalid. `limb`, `field` and `reason` say where and why."""
+    """A description is invalid. `limb`, `field` and `reason` say where and why.
+
+    Parameters
+    ----------
+    source : str
+        The description's file.
+    field : str
+        The field (key) at fault.
+    reason : str
+        Why.
+    limb : str, optional
+        The limb, if the field is one of a limb.
+    value : object, optional
+        The value at fault, shown when `has_value`.
+    has_value : bool, optional
+        Whether `value` was given.
+
+    Examples
+    --------
+    >>> from prm_sync.codegen.description import DescriptionError
+    >>> str(DescriptionError("r.toml", "stroke", "expected [min, max]", limb="2"))
+    "r.toml: limb '2': field 'stroke': expected [min, max]"
+    """
 
     def __init__(self, source: str, field: str, reason: str, *, limb: str | None = None,
                  value: Any = None, has_value: bool = False):
@@ -47,6 +69,25 @@ class DescriptionError(ConfigError):
 
 @dataclass(frozen=True)
 class Coordinate:
+    """A task coordinate of a description.
+
+    Parameters
+    ----------
+    name, unit : str
+        E.g. "z" and "m".
+    lower, upper : float
+        The workspace bounds used for checks and random states.
+    home : float
+        The home pose's value.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> desc.coordinates[0]
+    Coordinate(name='z', unit='m', lower=0.65, upper=0.85, home=0.75)
+    """
     name: str
     unit: str
     lower: float  # workspace bounds used for checks and random states
@@ -56,6 +97,28 @@ class Coordinate:
 
 @dataclass(frozen=True)
 class BodySpec:
+    """A rigid body of a description.
+
+    Parameters
+    ----------
+    name : str
+        E.g. "platform", "lower_1".
+    mass : float
+        kg.
+    inertia : tuple of 3 float
+        Principal Ixx, Iyy, Izz at the centre of mass (kg m^2).
+    com : float or tuple of 3 float
+        The centre of mass: along the limb (see `prm_sync.codegen.joints`), or a 3-vector in
+        the platform frame (m).
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> desc.platform.name, desc.platform.mass == config.load().platform.mass
+    ('platform', True)
+    """
     name: str  # e.g. "platform", "lower_1"
     mass: float
     inertia: tuple[float, float, float]  # principal Ixx, Iyy, Izz at the centre of mass
@@ -64,6 +127,39 @@ class BodySpec:
 
 @dataclass(frozen=True)
 class LimbSpec:
+    """A limb of a description: its joint types, points, axes, stroke and two bodies.
+
+    Parameters
+    ----------
+    name : str
+    type : LimbType
+        One of `prm_sync.codegen.joints.LIMB_TYPES`.
+    base : tuple of 3 float
+        The base joint centre (sliders: the slider origin), fixed frame (m).
+    platform : tuple of 3 float
+        The platform joint centre, platform frame (m).
+    base_axis, platform_axis : tuple of 3 float or None
+        Unit axes of an R or U joint at the base (or slider) and at the platform.
+    slider_axis : tuple of 3 float or None
+        Unit axis of the slider, fixed frame (PRS, PUS).
+    length : float or None
+        The link length (PRS, PUS; m).
+    branch : float
+        +1 or -1: the root of the slider's quadratic (PRS, PUS).
+    stroke : tuple of 2 float
+        The accepted range of the actuated coordinate (m).
+    bodies : tuple of 2 BodySpec
+        The limb's two bodies, base side first.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> limb = desc.limbs[1]
+    >>> limb.name, limb.type.name, limb.stroke == tuple(config.load().limits.stroke)
+    ('2', 'RPU', True)
+    """
     name: str
     type: LimbType
     base: tuple[float, float, float]  # base joint centre (sliders: slider origin), fixed frame
@@ -79,6 +175,37 @@ class LimbSpec:
 
 @dataclass(frozen=True)
 class Description:
+    """A parallel robot's mechanism (docs/robots.md): coordinates, pose, limbs, bodies.
+
+    Parameters
+    ----------
+    name, source : str
+        The robot's name and the description's file.
+    coordinates : tuple of Coordinate
+        The task coordinates X.
+    defines : tuple of (str, str)
+        Intermediate names and their expressions, in order.
+    position : tuple of 3 str
+        The platform position p(X) (m).
+    rotation : tuple of (str, str) or None
+        R = R_a1(e1) R_a2(e2) ... (intrinsic; axis, angle expression).
+    matrix : tuple of 3 tuples of 3 str or None
+        Or R given entry by entry.
+    platform : BodySpec
+    limbs : tuple of LimbSpec
+    gravity : tuple of 3 float
+        m/s^2, fixed frame.
+    cond_max : float
+        The largest condition number accepted.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> desc.name, desc.n_x, desc.n_q, desc.coordinate_names
+    ('2RPU-2SPR', 3, 4, ('z', 'alpha', 'beta'))
+    """
     name: str
     source: str
     coordinates: tuple[Coordinate, ...]
@@ -93,33 +220,98 @@ class Description:
 
     @property
     def n_x(self) -> int:
+        """The number of task coordinates.
+        """
         return len(self.coordinates)
 
     @property
     def n_q(self) -> int:
+        """The number of limbs (actuated coordinates).
+        """
         return len(self.limbs)
 
     @property
     def coordinate_names(self) -> tuple[str, ...]:
+        """The names of the task coordinates, in order.
+        """
         return tuple(c.name for c in self.coordinates)
 
     def bodies(self) -> tuple[BodySpec, ...]:
-        """Every body in the order that fixes Theta: the platform, then each limb's two."""
+        """Every body in the order that fixes theta: the platform, then each limb's two.
+
+        Returns
+        -------
+        tuple of BodySpec
+
+        Examples
+        --------
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> [b.name for b in desc.bodies()][:3]
+        ['platform', 'lower_1', 'upper_1']
+        """
         return (self.platform,) + tuple(b for limb in self.limbs for b in limb.bodies)
 
     @property
     def theta_names(self) -> tuple[str, ...]:
+        """The names of the standard parameters: [m, Ixx, Iyy, Izz] per body of `bodies`.
+        """
         return tuple(f"{p}_{b.name}" for b in self.bodies() for p in ("m", "Ixx", "Iyy", "Izz"))
 
     def theta(self):
+        """The standard parameters of the description's bodies.
+
+        Returns
+        -------
+        ndarray, shape (4 n_bodies,)
+            kg and kg m^2, in the order of `theta_names`.
+
+        Examples
+        --------
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> desc.theta().shape, desc.theta_names[0]
+        ((36,), 'm_platform')
+        """
         import numpy as np
 
         return np.array([v for b in self.bodies() for v in (b.mass, *b.inertia)], dtype=float)
 
     def home(self) -> tuple[float, ...]:
+        """The home pose.
+
+        Returns
+        -------
+        tuple of float
+            One value per task coordinate.
+
+        Examples
+        --------
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> desc.home()
+        (0.75, 0.0, 0.0)
+        """
         return tuple(c.home for c in self.coordinates)
 
     def digest(self) -> str:
+        """A short hash of the whole description (16 hex digits).
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> len(desc.digest())
+        16
+        """
         return hashlib.sha256(repr(self).encode()).hexdigest()[:16]
 
 
@@ -239,6 +431,36 @@ _LIMB = ("name", "type", "base", "platform", "base_axis", "platform_axis", "slid
 
 
 def from_dict(data: dict[str, Any], source: str = "<description>") -> Description:
+    """Check parsed description data and make the `Description`.
+
+    The format is in docs/robots.md; examples/robots/ has three robots.
+
+    Parameters
+    ----------
+    data : dict
+        The description as parsed from TOML.
+    source : str, optional
+        Its name, for messages.
+
+    Returns
+    -------
+    Description
+
+    Raises
+    ------
+    DescriptionError
+        For an unknown or missing key, or a bad value: the message names the limb, field,
+        value and reason.
+
+    Examples
+    --------
+    >>> from prm_sync.codegen.description import DescriptionError, from_dict
+    >>> try:
+    ...     from_dict({"name": ""}, "robot.toml")
+    ... except DescriptionError as exc:
+    ...     print(exc.field, "-", exc.reason)
+    name - expected a non-empty string
+    """
     r = _Reader(source)
     r.table(data, "", _TOP)
     name = r.get(data, "name", "name")
@@ -413,8 +635,27 @@ def _limb(r: _Reader, d: dict[str, Any], name: str, stroke) -> LimbSpec:
 
 
 def from_config(cfg) -> Description:
-    """The 2RPU-2SPR of a configuration's [geometry] and [bodies] (docs/model.md) as a
-    description: the same mechanism as examples/robots/2rpu_2spr.toml for robot.toml."""
+    """The 2RPU-2SPR of a configuration's [geometry] and [bodies] as a description.
+
+    The same mechanism as examples/robots/2rpu_2spr.toml for robot.toml (docs/model.md).
+
+    Parameters
+    ----------
+    cfg : RobotConfig
+        A configuration (`prm_sync.config.load`).
+
+    Returns
+    -------
+    Description
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> [limb.type.name for limb in desc.limbs]
+    ['SPR', 'RPU', 'SPR', 'RPU']
+    """
     g = cfg.geometry
     pt = lambda r, k: (*_on_circle(r, 90.0 * k), 0.0)  # noqa: E731
     lim = cfg.limits
@@ -439,12 +680,60 @@ def from_config(cfg) -> Description:
 
 
 def for_config(cfg) -> Description:
-    """The description a configuration names (its key `description`), else from_config."""
+    """The description a configuration names (its key ``description``), else `from_config`.
+
+    Parameters
+    ----------
+    cfg : RobotConfig
+
+    Returns
+    -------
+    Description
+
+    Raises
+    ------
+    DescriptionError
+        For an invalid description file.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen.description import for_config
+    >>> for_config(config.load()).name
+    '2RPU-2SPR'
+    """
     return load(cfg.description) if cfg.description is not None else from_config(cfg)
 
 
 def load(path: str | Path) -> Description:
-    """Read and check a description file."""
+    """Read and check a description file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A TOML file (docs/robots.md; examples/robots/).
+
+    Returns
+    -------
+    Description
+
+    Raises
+    ------
+    DescriptionError
+        For an unreadable file or an invalid description (limb, field, value and reason).
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from prm_sync.codegen.description import DescriptionError, load
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "robot.toml"
+    >>> _ = path.write_text('name = "x"')
+    >>> try:
+    ...     load(path)
+    ... except DescriptionError as exc:
+    ...     print(exc.field)
+    coordinates
+    """
     path = Path(path)
     data = read_toml(path, "robot description", _FileError)
     return from_dict(data, str(path))

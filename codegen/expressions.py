@@ -30,7 +30,17 @@ MAX_LENGTH = 2000  # characters: a pose expression is a formula, not a program
 
 
 class ExpressionError(ValueError):
-    """The text is not an expression of the language; the message names the reason."""
+    """The text is not an expression of the language; the message names the reason.
+
+    Examples
+    --------
+    >>> from prm_sync.codegen.expressions import ExpressionError, names_in
+    >>> try:
+    ...     names_in("z ==")
+    ... except ExpressionError as exc:
+    ...     print(str(exc)[:17])
+    not an expression
+    """
 
 
 def _binary(op: ast.operator, a, b):
@@ -50,7 +60,28 @@ def _binary(op: ast.operator, a, b):
 
 
 def names_in(text: str) -> set[str]:
-    """The bare names an expression refers to (not the functions it calls)."""
+    """The bare names an expression refers to (not the functions it calls).
+
+    Parameters
+    ----------
+    text : str
+        An expression (module docstring).
+
+    Returns
+    -------
+    set of str
+
+    Raises
+    ------
+    ExpressionError
+        If the text is not an expression.
+
+    Examples
+    --------
+    >>> from prm_sync.codegen.expressions import names_in
+    >>> sorted(names_in("-z*tan(alpha) + r_b"))
+    ['alpha', 'r_b', 'z']
+    """
     tree = _parse(text)
     called = {id(n.func) for n in ast.walk(tree) if isinstance(n, ast.Call)}
     return {n.id for n in ast.walk(tree) if isinstance(n, ast.Name) and id(n) not in called}
@@ -70,7 +101,33 @@ def _parse(text: str) -> ast.Expression:
 
 
 def parse(text: str, symbols: Mapping[str, ca.SX]) -> ca.SX:
-    """The SX of an expression; `symbols` maps each allowed name to its SX."""
+    """The CasADi expression (SX) of a text.
+
+    Parameters
+    ----------
+    text : str
+        An expression (module docstring).
+    symbols : mapping of str to casadi.SX
+        Each allowed name and its SX.
+
+    Returns
+    -------
+    casadi.SX
+
+    Raises
+    ------
+    ExpressionError
+        For a name not in `symbols`, a function or operator not allowed, or text that is not
+        an expression.
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> from prm_sync.codegen.expressions import parse
+    >>> z = ca.SX.sym("z")
+    >>> float(ca.Function("f", [z], [parse("2*z + 1", {"z": z})])(3.0))
+    7.0
+    """
     tree = _parse(text)
 
     def visit(node: ast.AST):

@@ -72,8 +72,22 @@ def _c_bound(bound: Bound) -> str:
 
 
 def bounds_section() -> str:
-    """#defines PRM_VALID_<FIELD>(v): the domain of each controller setting, written from the
-    one bounds table (prm_sync.config.settings), so that C and Python accept the same values."""
+    """The ``PRM_VALID_<FIELD>(v)`` #defines: the domain of each controller setting.
+
+    Written from the one bounds table (`prm_sync.config.settings.BOUNDS`), so that C and
+    Python accept the same values.
+
+    Returns
+    -------
+    str
+        C preprocessor lines, for prm_config.h.
+
+    Examples
+    --------
+    >>> from prm_sync.codegen.generate import bounds_section
+    >>> "#define PRM_VALID_RHO(v)" in bounds_section()
+    True
+    """
     lines = ["/* Domains of the controller settings (from the bounds table of the Python package,",
              " * prm_sync.config.settings): PRM_VALID_<FIELD>(v) for one value of a field of",
              " * prm_controller_params; NaN is never valid. */"]

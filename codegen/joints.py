@@ -43,6 +43,29 @@ import casadi as ca
 
 @dataclass(frozen=True)
 class LimbType:
+    """A limb type of the joint library (`LIMB_TYPES`): its joints and bodies.
+
+    Parameters
+    ----------
+    name : str
+        E.g. "RPU".
+    base : str
+        The passive joint at the base (R, U, S), or at the slider for PRS and PUS.
+    platform : str
+        The passive joint at the platform (R, U, S).
+    slider : bool
+        An actuated base slider with a fixed-length link (else a prismatic actuator).
+    roles : tuple of 2 str
+        The limb's two bodies, base side first.
+    summary : str
+
+    Examples
+    --------
+    >>> from prm_sync.codegen.joints import LIMB_TYPES
+    >>> t = LIMB_TYPES["RPU"]
+    >>> t.needs_base_axis, t.needs_platform_axis, t.roles
+    (True, True, ('lower', 'upper'))
+    """
     name: str
     base: str  # passive joint at the base (R, U, S), or at the slider for PRS/PUS
     platform: str  # passive joint at the platform (R, U, S)
@@ -52,10 +75,14 @@ class LimbType:
 
     @property
     def needs_base_axis(self) -> bool:
+        """Whether the base joint (R or U) needs an axis.
+        """
         return self.base in "RU"
 
     @property
     def needs_platform_axis(self) -> bool:
+        """Whether the platform joint (R or U) needs an axis.
+        """
         return self.platform in "RU"
 
     @property
@@ -83,7 +110,30 @@ LIMB_TYPES: dict[str, LimbType] = {t.name: t for t in (
 
 @dataclass
 class LimbBody:
-    """One body of a limb: centre of mass and orientation (a frame, or the limb axis s)."""
+    """One body of a limb: centre of mass and orientation (a frame, or the limb axis s).
+
+    Parameters
+    ----------
+    spec : BodySpec
+        The body.
+    r : casadi.SX, 3 x 1
+        Its centre of mass, fixed frame.
+    R : casadi.SX, 3 x 3, or None
+        Its frame; None for an axisymmetric (SPS) body.
+    s : casadi.SX, 3 x 1
+        The limb axis.
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> from prm_sync.codegen.joints import limb_kinematics
+    >>> desc = description.from_config(config.load())
+    >>> lk = limb_kinematics(desc.limbs[0], ca.SX([0, 0, 0.75]), ca.SX.eye(3))
+    >>> [b.spec.name for b in lk.bodies]
+    ['lower_1', 'upper_1']
+    """
 
     spec: Any  # description.BodySpec
     r: ca.SX
@@ -93,6 +143,39 @@ class LimbBody:
 
 @dataclass
 class LimbKinematics:
+    """The kinematics of one limb for a platform pose (`limb_kinematics`).
+
+    Parameters
+    ----------
+    q : casadi.SX
+        The actuated coordinate (limb length, or slider displacement; m).
+    s : casadi.SX, 3 x 1
+        The unit vector along the limb (the link, for sliders).
+    a : casadi.SX, 3 x 1
+        The platform point relative to the platform origin, fixed frame (R a_A).
+    L : casadi.SX, 3 x 1
+        The limb vector (base or slider joint -> platform joint).
+    jq : casadi.SX, 1 x 6
+        qdot = jq [v_p; w_p].
+    bodies : list of LimbBody
+    conditions, regular, real : list of (str, casadi.SX, str)
+        (field, expression, reason) that must vanish, stay at least ``SINGULAR_MIN`` in
+        magnitude, or stay non-negative over the workspace.
+    frame : casadi.SX, 3 x 3, or None
+        The limb frame [x, y, s] (None for SPS).
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> from prm_sync.codegen.joints import limb_kinematics
+    >>> desc = description.from_config(config.load())
+    >>> lk = limb_kinematics(desc.limbs[0], ca.SX([0, 0, 0.75]), ca.SX.eye(3))
+    >>> g = config.load().geometry          # limb 1 joins (r_b, 0, 0) to (r_a, 0, 0.75)
+    >>> bool(abs(float(ca.DM(lk.q)) - ((g.r_a - g.r_b) ** 2 + 0.75 ** 2) ** 0.5) < 1e-15)
+    True
+    """
     q: ca.SX  # actuated coordinate (limb length, or slider displacement)
     s: ca.SX  # unit vector along the limb (the link, for sliders)
     a: ca.SX  # platform point relative to A, fixed frame (R a_A)
@@ -109,7 +192,24 @@ class LimbKinematics:
 
 
 def rotate(R: ca.SX, v) -> ca.SX:
-    """R v for a constant v; a unit coordinate vector picks a column (no arithmetic)."""
+    """R v for a constant v; a unit coordinate vector picks a column (no arithmetic).
+
+    Parameters
+    ----------
+    R : casadi.SX, 3 x 3
+    v : sequence of 3 float
+
+    Returns
+    -------
+    casadi.SX, 3 x 1
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> from prm_sync.codegen.joints import rotate
+    >>> ca.DM(rotate(ca.SX.eye(3), (0, -1, 0))).full().ravel().tolist()
+    [0.0, -1.0, 0.0]
+    """
     v = [float(c) for c in v]
     nz = [k for k, c in enumerate(v) if c != 0.0]
     if len(nz) == 1 and abs(v[nz[0]]) == 1.0:
@@ -118,7 +218,32 @@ def rotate(R: ca.SX, v) -> ca.SX:
 
 
 def limb_kinematics(limb, p: ca.SX, R: ca.SX) -> LimbKinematics:
-    """The kinematics of one limb (description.LimbSpec) for the platform pose p, R."""
+    """The kinematics of one limb for the platform pose p, R.
+
+    Parameters
+    ----------
+    limb : LimbSpec
+        The limb (`prm_sync.codegen.description`).
+    p : casadi.SX, 3 x 1
+        The platform position (m), fixed frame.
+    R : casadi.SX, 3 x 3
+        The platform rotation.
+
+    Returns
+    -------
+    LimbKinematics
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> from prm_sync.codegen.joints import limb_kinematics
+    >>> desc = description.from_config(config.load())
+    >>> lk = limb_kinematics(desc.limbs[1], ca.SX([0, 0, 0.75]), ca.SX.eye(3))
+    >>> lk.jq.shape
+    (1, 6)
+    """
     t = limb.type
     b = ca.DM(list(limb.base))
     a = R @ ca.DM(list(limb.platform))

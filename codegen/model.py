@@ -149,8 +149,30 @@ def angular_velocity_jacobian(Rb: ca.SX, X: ca.SX) -> ca.SX:
 
 
 def spd_solve(A: ca.SX, B: ca.SX) -> ca.SX:
-    """A^-1 B for a symmetric positive definite A, by an unrolled LDL^T factorisation
-    (branch-free, no pivoting: valid for SPD matrices; callers check conditioning)."""
+    """A^-1 B for a symmetric positive definite A, by an unrolled LDL^T factorisation.
+
+    Branch-free, no pivoting: valid for SPD matrices; callers check conditioning.
+
+    Parameters
+    ----------
+    A : casadi.SX, n x n
+        Symmetric positive definite.
+    B : casadi.SX, n x k
+
+    Returns
+    -------
+    casadi.SX, n x k
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> import numpy as np
+    >>> from prm_sync.codegen.model import spd_solve
+    >>> A = np.array([[4.0, 1.0], [1.0, 3.0]])
+    >>> x = ca.DM(spd_solve(ca.SX(A), ca.SX(ca.DM([1.0, 2.0])))).full().ravel()
+    >>> bool(np.allclose(A @ x, [1.0, 2.0]))
+    True
+    """
     n = A.shape[0]
     L: list[list[Any]] = [[None] * n for _ in range(n)]
     D: list[Any] = [None] * n
@@ -173,8 +195,28 @@ def spd_solve(A: ca.SX, B: ca.SX) -> ca.SX:
 
 
 def spd_inverse(A: ca.SX) -> ca.SX:
-    """Inverse of a symmetric positive definite matrix: the adjugate for 3x3 (the kernels of
-    today's 3-coordinate robots), an unrolled LDL^T otherwise."""
+    """The inverse of a symmetric positive definite matrix.
+
+    The adjugate for 3 x 3 (`inv3`; the kernels of today's 3-coordinate robots), an unrolled
+    LDL^T (`spd_solve`) otherwise.
+
+    Parameters
+    ----------
+    A : casadi.SX, n x n
+
+    Returns
+    -------
+    casadi.SX, n x n
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> import numpy as np
+    >>> from prm_sync.codegen.model import spd_inverse
+    >>> A = np.diag([2.0, 4.0, 5.0, 8.0])
+    >>> ca.DM(spd_inverse(ca.SX(A))).full().diagonal().tolist()
+    [0.5, 0.25, 0.2, 0.125]
+    """
     if A.shape == (3, 3):
         return inv3(A)
     return spd_solve(A, ca.SX.eye(A.shape[0]))
@@ -448,9 +490,33 @@ def build_model(cfg: RobotConfig) -> SymbolicModel:
 
 def add_functions(m: SymbolicModel, *, V: ca.SX, T: ca.SX, pose_from_rotation: bool = False,
                   only: tuple[str, ...] | None = None) -> None:
-    """The named Functions of a model with any number of task coordinates and actuators
-    (pose_from_rotation: the sensor map of the 2RPU-2SPR, docs/model.md section 2; only: make
-    just these Functions, since making the big ones with CSE takes seconds)."""
+    """Add the named Functions of a model with any number of task coordinates and actuators.
+
+    inverse_kinematics, jacobian, mass_matrix, coriolis, gravity, regressor, forward
+    dynamics, actuator forces, ... (docs/model.md), made from the model's expressions.
+
+    Parameters
+    ----------
+    m : SymbolicModel
+        The model (changed in place: ``m.functions``).
+    V : casadi.SX
+        The potential energy (J).
+    T : casadi.SX
+        The kinetic energy (J).
+    pose_from_rotation : bool, optional
+        Also the sensor map of the 2RPU-2SPR (docs/model.md section 2).
+    only : tuple of str, optional
+        Make just these Functions (making the big ones with CSE takes seconds).
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description, pipeline
+    >>> model = pipeline.build(description.from_config(config.load()),
+    ...                        only=("inverse_kinematics", "jacobian"))   # calls add_functions
+    >>> sorted(model.functions)
+    ['inverse_kinematics', 'jacobian', 'pose']
+    """
     _add_functions(m, V=V, T=T, pose_from_rotation=pose_from_rotation, only=only)
 
 

@@ -37,6 +37,25 @@ RANK_TOL = 1e-8  # relative singular value counted as zero in the mobility check
 
 
 def rot(axis: str, angle: ca.SX) -> ca.SX:
+    """The rotation about a coordinate axis by an angle.
+
+    Parameters
+    ----------
+    axis : {"x", "y", "z"}
+    angle : casadi.SX
+        rad.
+
+    Returns
+    -------
+    casadi.SX, 3 x 3
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> from prm_sync.codegen.pipeline import rot
+    >>> ca.DM(rot("z", ca.SX(0.0))).full().diagonal().tolist()
+    [1.0, 1.0, 1.0]
+    """
     c, s = ca.cos(angle), ca.sin(angle)
     if axis == "x":
         return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, c, -s), ca.horzcat(0, s, c))
@@ -46,8 +65,21 @@ def rot(axis: str, angle: ca.SX) -> ca.SX:
 
 
 class AxisymmetricBody(Body):
-    """A body of an SPS limb: no frame; inertia symmetric about the limb axis s (= R here),
-    I = (Ixx + Iyy)/2 (1 - s s^T) + Izz s s^T, and zero spin (joints module docstring)."""
+    """A body of an SPS limb: no frame, inertia symmetric about the limb axis.
+
+    s (= R here) is the limb axis; I = (Ixx + Iyy)/2 (1 - s s^T) + Izz s s^T, and zero spin
+    (`prm_sync.codegen.joints`). Built by `build` for SPS limbs.
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> from prm_sync.codegen.pipeline import AxisymmetricBody
+    >>> s = ca.SX([0, 0, 1])                              # the limb axis
+    >>> b = AxisymmetricBody("limb", ca.SX.zeros(3), s, ca.SX.zeros(3, 3), ca.SX.zeros(3, 3),
+    ...                      ca.SX(1.0), ca.SX([1.0, 2.0, 0.5]))
+    >>> ca.DM(b.inertia_world()).full().diagonal().tolist()   # (1 + 2)/2 across, 0.5 along
+    [1.5, 1.5, 0.5]
+    """
 
     def inertia_world(self) -> ca.SX:
         s = self.R
@@ -57,7 +89,25 @@ class AxisymmetricBody(Body):
 
 @dataclass
 class RobotModel(SymbolicModel):
-    """A SymbolicModel built from a description, with the limbs' kinematics kept."""
+    """A `SymbolicModel` built from a description, with the limbs' kinematics kept.
+
+    Parameters
+    ----------
+    limbs : list of LimbKinematics
+        Per limb (`prm_sync.codegen.joints.limb_kinematics`).
+    T, V : casadi.SX, optional
+        The kinetic and potential energy.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> from prm_sync.codegen import pipeline
+    >>> model = pipeline.build(desc)
+    >>> len(model.limbs), model.theta_names[:2]
+    (4, ('m_platform', 'Ixx_platform'))
+    """
 
     limbs: list[LimbKinematics] = field(default_factory=list)
     T: ca.SX | None = None
@@ -65,11 +115,39 @@ class RobotModel(SymbolicModel):
 
     @property
     def theta_names(self) -> tuple[str, ...]:
+        """The names of the standard parameters (those of the description).
+        """
         return self.description.theta_names
 
 
 def pose(desc: Description, X: ca.SX) -> tuple[ca.SX, ca.SX]:
-    """p(X) and R(X) from the description's expressions."""
+    """The platform position p(X) and rotation R(X) from the description's expressions.
+
+    Parameters
+    ----------
+    desc : Description
+    X : casadi.SX, n_x x 1
+
+    Returns
+    -------
+    tuple of (casadi.SX 3 x 1, casadi.SX 3 x 3)
+
+    Raises
+    ------
+    ExpressionError
+        For an expression that is not valid.
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> from prm_sync.codegen.pipeline import pose
+    >>> p, R = pose(desc, ca.SX.sym("X", 3))
+    >>> p.shape, R.shape
+    ((3, 1), (3, 3))
+    """
     symbols = {c.name: X[k] for k, c in enumerate(desc.coordinates)}
     for name, text in desc.defines:
         symbols[name] = expressions.parse(text, symbols)
@@ -87,8 +165,35 @@ def pose(desc: Description, X: ca.SX) -> tuple[ca.SX, ca.SX]:
 
 def build(desc: Description, *, check: bool = True,
           only: tuple[str, ...] | None = None) -> RobotModel:
-    """Every expression and Function of the model of one description (only: just these
-    Functions of codegen.model.add_functions, and `pose`)."""
+    """Every expression and Function of the model of one description.
+
+    Parameters
+    ----------
+    desc : Description
+    check : bool, optional
+        Check the description (`check_description`).
+    only : tuple of str, optional
+        Make just these Functions of `prm_sync.codegen.model.add_functions` (and ``pose``):
+        making the big ones with CSE takes longer.
+
+    Returns
+    -------
+    RobotModel
+
+    Raises
+    ------
+    DescriptionError
+        If the check fails (limb, field and reason).
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> from prm_sync.codegen import pipeline
+    >>> sorted(pipeline.build(desc, only=("inverse_kinematics",)).functions)
+    ['inverse_kinematics', 'pose']
+    """
     n_x, n_b = desc.n_x, len(desc.bodies())
     X = ca.SX.sym("X", n_x)
     Xdot = ca.SX.sym("Xdot", n_x)
@@ -156,7 +261,28 @@ def build(desc: Description, *, check: bool = True,
 # Checks: the joints close the loop, nothing is singular, the actuators drive the pose.
 
 def workspace_states(desc: Description, n: int, seed: int) -> np.ndarray:
-    """n random poses (n x n_x), uniform in the description's coordinate ranges."""
+    """Random poses, uniform in the description's coordinate ranges.
+
+    Parameters
+    ----------
+    desc : Description
+    n : int
+        Number of poses.
+    seed : int
+
+    Returns
+    -------
+    ndarray, shape (n, n_x)
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> from prm_sync.codegen.pipeline import workspace_states
+    >>> workspace_states(desc, 5, 0).shape
+    (5, 3)
+    """
     rng = np.random.default_rng(seed)
     lo = np.array([c.lower for c in desc.coordinates])
     hi = np.array([c.upper for c in desc.coordinates])
@@ -168,8 +294,30 @@ def _fmt(x: np.ndarray) -> str:
 
 
 def check_description(m: RobotModel) -> None:
-    """DescriptionError (limb, field, reason) unless the joints close the loop over the
-    workspace (docs/robots.md, "Checks")."""
+    """Check that the joints close the loop over the workspace (docs/robots.md, "Checks").
+
+    Also that nothing is singular, the home pose is within the strokes, and the actuators
+    determine the pose.
+
+    Parameters
+    ----------
+    m : RobotModel
+        A model of `build`.
+
+    Raises
+    ------
+    DescriptionError
+        Naming the limb, field and reason of the first failure.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> from prm_sync.codegen import pipeline
+    >>> model = pipeline.build(desc)
+    >>> pipeline.check_description(model)        # the 2RPU-2SPR passes
+    """
     desc = m.description
     states = np.vstack([np.array(desc.home())[None, :],
                         workspace_states(desc, CHECK_STATES, CHECK_SEED)])
@@ -219,9 +367,30 @@ def check_description(m: RobotModel) -> None:
 
 
 def constraint_gradients(m: RobotModel) -> ca.Function:
-    """X -> G (c x 6): the gradient of every loop-closure condition with respect to a twist
-    [dp; dphi] of the platform (fixed frame), at the pose of X. Its null space is the motion
-    that the passive joints allow the platform."""
+    """The gradient of every loop-closure condition with respect to a platform twist.
+
+    Parameters
+    ----------
+    m : RobotModel
+
+    Returns
+    -------
+    casadi.Function
+        X -> G (c x 6): with respect to a twist [dp; dphi] of the platform (fixed frame), at
+        the pose of X. Its null space is the motion that the passive joints allow the
+        platform.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> from prm_sync.codegen import pipeline
+    >>> model = pipeline.build(desc)
+    >>> G = pipeline.constraint_gradients(model)(desc.home())
+    >>> G.shape
+    (6, 6)
+    """
     desc = m.description
     delta = ca.SX.sym("delta", 6)
     p = m.p + delta[:3]
@@ -273,14 +442,56 @@ def _check_mobility(m: RobotModel, states: np.ndarray) -> None:
 # --------------------------------------------------------------------------------------------
 
 def sampler(desc: Description):
-    """Random poses of the workspace, for base_parameters.compute."""
+    """Random poses of the workspace, for `prm_sync.codegen.base_parameters.compute`.
+
+    Parameters
+    ----------
+    desc : Description
+
+    Returns
+    -------
+    callable
+        ``sample(rng, n)`` -> ndarray of shape (n, n_x).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> from prm_sync.codegen.pipeline import sampler
+    >>> sampler(desc)(np.random.default_rng(0), 4).shape
+    (4, 3)
+    """
     # One coordinate after the other, as the 2RPU-2SPR's own sampler draws them.
     return lambda rng, n: np.column_stack([rng.uniform(c.lower, c.upper, n)
                                            for c in desc.coordinates])
 
 
 def base(model: RobotModel, n_states: int = 60, seed: int = 20200):
-    """The base parameters of a model built from a description (and add their Functions)."""
+    """The base parameters of a model built from a description (and add their Functions).
+
+    Parameters
+    ----------
+    model : RobotModel
+        Changed in place: gets ``base_regressor`` and ``base_parameters``.
+    n_states, seed : int, optional
+        As for `prm_sync.codegen.base_parameters.compute`.
+
+    Returns
+    -------
+    BaseParameters
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> from prm_sync.codegen import pipeline
+    >>> model = pipeline.build(desc)
+    >>> pipeline.base(model).n_base
+    18
+    """
     desc = model.description
     bp = base_parameters.compute(model["regressor"], n_states, seed, sample=sampler(desc),
                                  theta_names=desc.theta_names)

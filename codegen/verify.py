@@ -54,7 +54,29 @@ class _Slot:
 
 
 class PinocchioReference:
-    """A Pinocchio model of a description's mechanism and its constrained dynamics."""
+    """The robot of a model as a Pinocchio tree with loop-closure constraints.
+
+    An independent model of the same mechanism (module docstring): `forward_dynamics` by the
+    null-space method, and `pin_dynamics` by Pinocchio's own constrained dynamics.
+
+    Parameters
+    ----------
+    model : RobotModel
+        A model of `prm_sync.codegen.pipeline.build`.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> from prm_sync.codegen import pipeline
+    >>> model = pipeline.build(desc)
+    >>> from prm_sync.codegen import verify
+    >>> ref = verify.PinocchioReference(model)             # needs pin (Pinocchio)
+    >>> q, v, _ = ref.tree_state(desc.home(), [0.0, 0.0, 0.0])
+    >>> q.shape == (ref.model.nq,)
+    True
+    """
 
     def __init__(self, model):
         import pinocchio as pin
@@ -216,8 +238,32 @@ class PinocchioReference:
 
     # ----------------------------------------------------------------------------------------
     def tree_state(self, X, Xdot, Xddot=None):
-        """(q, v, qddot) of the tree for the task state; qddot is the generated Xddot mapped
-        forward (None if Xddot is None)."""
+        """The tree's state for a task state.
+
+        Parameters
+        ----------
+        X, Xdot : array_like, shape (n_x,)
+        Xddot : array_like, shape (n_x,), optional
+            The generated Xddot, mapped forward.
+
+        Returns
+        -------
+        tuple of (ndarray, ndarray, ndarray or None)
+            q, v and qddot of the tree (None if Xddot is None).
+
+        Examples
+        --------
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> from prm_sync.codegen import pipeline
+        >>> model = pipeline.build(desc)
+        >>> from prm_sync.codegen import verify
+        >>> ref = verify.PinocchioReference(model)             # needs pin (Pinocchio)
+        >>> q, v, a = ref.tree_state(desc.home(), [0.1, 0.0, 0.0], [0.0, 0.0, 0.0])
+        >>> v.shape == a.shape == (ref.model.nv,)
+        True
+        """
         pin = self.pin
         n = self.desc.n_x
         out = _num(self._map, X, Xdot, np.zeros(n) if Xddot is None else Xddot)
@@ -242,8 +288,32 @@ class PinocchioReference:
         return np.array(q), np.array(v), (None if Xddot is None else np.array(a))
 
     def constraint_terms(self, q, v):
-        """(residual, J_c, gamma): position residual of the closures, their Jacobian and drift
-        (J_c qddot + gamma = 0)."""
+        """The loop closures at a tree state.
+
+        Parameters
+        ----------
+        q, v : ndarray
+            The tree's configuration and velocity.
+
+        Returns
+        -------
+        tuple of (ndarray, ndarray, ndarray)
+            The position residual of the closures, their Jacobian J_c and drift gamma (J_c qddot
+            + gamma = 0).
+
+        Examples
+        --------
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> from prm_sync.codegen import pipeline
+        >>> model = pipeline.build(desc)
+        >>> from prm_sync.codegen import verify
+        >>> ref = verify.PinocchioReference(model)             # needs pin (Pinocchio)
+        >>> res, J, gamma = ref.constraint_terms(*ref.tree_state(desc.home(), [0.0] * 3)[:2])
+        >>> bool(abs(res).max() < 1e-9), J.shape[1] == ref.model.nv
+        (True, True)
+        """
         pin, pm, data = self.pin, self.model, self.data
         pin.forwardKinematics(pm, data, q, v, np.zeros(pm.nv))
         pin.computeJointJacobians(pm, data, q)
@@ -267,12 +337,61 @@ class PinocchioReference:
         return np.concatenate(res), np.vstack(rows), np.concatenate(drift)
 
     def tau(self, tau_a):
+        """The tree's generalized forces of actuator forces.
+
+        Parameters
+        ----------
+        tau_a : array_like, shape (n_q,)
+            N.
+
+        Returns
+        -------
+        ndarray, shape (nv,)
+            tau_a at the actuated joints, zero elsewhere.
+
+        Examples
+        --------
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> from prm_sync.codegen import pipeline
+        >>> model = pipeline.build(desc)
+        >>> from prm_sync.codegen import verify
+        >>> ref = verify.PinocchioReference(model)             # needs pin (Pinocchio)
+        >>> float(ref.tau([1.0, 2.0, 3.0, 4.0]).sum())
+        10.0
+        """
         t = np.zeros(self.model.nv)
         t[self.actuated] = tau_a
         return t
 
     def forward_dynamics(self, q, v, tau_a):
-        """Constrained qddot by the null-space method (module docstring)."""
+        """Constrained qddot by the null-space method (module docstring).
+
+        Parameters
+        ----------
+        q, v : ndarray
+            The tree's configuration and velocity.
+        tau_a : array_like, shape (n_q,)
+            Actuator forces (N).
+
+        Returns
+        -------
+        ndarray, shape (nv,)
+
+        Examples
+        --------
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> from prm_sync.codegen import pipeline
+        >>> model = pipeline.build(desc)
+        >>> from prm_sync.codegen import verify
+        >>> ref = verify.PinocchioReference(model)             # needs pin (Pinocchio)
+        >>> q, v, _ = ref.tree_state(desc.home(), [0.0] * 3)
+        >>> ref.forward_dynamics(q, v, [40.0] * 4).shape == (ref.model.nv,)
+        True
+        """
         pin, pm, data = self.pin, self.model, self.data
         M = pin.crba(pm, data, q)
         M = np.triu(M) + np.triu(M, 1).T
@@ -286,8 +405,43 @@ class PinocchioReference:
         return a_p + Z @ y
 
     def pin_dynamics(self, q, v, tau_a):
-        """pinocchio.constraintDynamics (proximal), for trees without stubs (all platform
-        joints spherical): 3D contact constraints between limb ends and platform points."""
+        """``pinocchio.constraintDynamics`` (proximal), for trees without stubs.
+
+        Only when all platform joints are spherical: 3D contact constraints between limb ends and
+        platform points.
+
+        Parameters
+        ----------
+        q, v : ndarray
+            The tree's configuration and velocity.
+        tau_a : array_like, shape (n_q,)
+            Actuator forces (N).
+
+        Returns
+        -------
+        ndarray, shape (nv,)
+
+        Raises
+        ------
+        ValueError
+            If the tree has massless stubs (use `forward_dynamics`).
+
+        Examples
+        --------
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> from prm_sync.codegen import pipeline
+        >>> model = pipeline.build(desc)
+        >>> from prm_sync.codegen import verify
+        >>> ref = verify.PinocchioReference(model)             # needs pin (Pinocchio)
+        >>> q, v, _ = ref.tree_state(desc.home(), [0.0] * 3)
+        >>> try:
+        ...     ref.pin_dynamics(q, v, [40.0] * 4)       # the 2RPU-2SPR has R and U joints
+        ... except ValueError as exc:
+        ...     print(exc)
+        the tree has massless stubs; use forward_dynamics
+        """
         pin, pm = self.pin, self.model
         if self.stubs:
             raise ValueError("the tree has massless stubs; use forward_dynamics")
@@ -313,8 +467,34 @@ class PinocchioReference:
 def compare_with_pinocchio(model, ref: PinocchioReference, n_states: int = 25, seed: int = 1,
                            use_pin_dynamics: bool = False) -> dict[str, float]:
     """Generated forward dynamics against Pinocchio's constrained dynamics at random states.
-    Returns the worst relative errors (joint space and task space) and the worst closure
-    residuals of the mapped states."""
+
+    Parameters
+    ----------
+    model : RobotModel
+    ref : PinocchioReference
+    n_states, seed : int, optional
+        Random states.
+
+    Returns
+    -------
+    dict of str to float
+        The worst relative errors ("qddot" in joint space, "Xddot" in task space) and the
+        worst closure residuals of the mapped states ("position residual", "velocity
+        residual").
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> from prm_sync.codegen import pipeline
+    >>> model = pipeline.build(desc)
+    >>> from prm_sync.codegen import verify
+    >>> ref = verify.PinocchioReference(model)             # needs pin (Pinocchio)
+    >>> worst = verify.compare_with_pinocchio(model, ref, n_states=3)
+    >>> bool(worst["Xddot"] < 1e-9)
+    True
+    """
     from .pipeline import workspace_states
 
     desc = model.description
@@ -345,6 +525,28 @@ def compare_with_pinocchio(model, ref: PinocchioReference, n_states: int = 25, s
 
 
 def random_states(desc, n: int, seed: int):
+    """Random task states of the workspace, for the property checks.
+
+    Parameters
+    ----------
+    desc : Description
+    n, seed : int
+
+    Returns
+    -------
+    tuple of 4 ndarray, shape (n, n_x)
+        X (`prm_sync.codegen.pipeline.workspace_states`), Xdot, Xdot_r and Xddot_r
+        (standard normal).
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> from prm_sync.codegen.verify import random_states
+    >>> [a.shape for a in random_states(desc, 2, 0)]
+    [(2, 3), (2, 3), (2, 3), (2, 3)]
+    """
     from .pipeline import workspace_states
 
     rng = np.random.default_rng(seed)
@@ -354,8 +556,33 @@ def random_states(desc, n: int, seed: int):
 
 
 def property_errors(model, n_states: int = 20, seed: int = 2) -> dict[str, float]:
-    """M symmetric positive definite (smallest eigenvalue / largest), Mdot - 2C skew, and
-    Y Theta = M Xddot_r + C Xdot_r + N, at random states (any Theta)."""
+    """The structural properties of the dynamics at random states (any theta).
+
+    M symmetric positive definite (smallest eigenvalue / largest), Mdot - 2C skew, and
+    Y theta = M Xddot_r + C Xdot_r + N.
+
+    Parameters
+    ----------
+    model : RobotModel
+    n_states, seed : int, optional
+
+    Returns
+    -------
+    dict of str to float
+        "M asymmetry", "M min eig / max eig", "Mdot - 2C skew", "Y theta".
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> from prm_sync.codegen import pipeline
+    >>> model = pipeline.build(desc)
+    >>> from prm_sync.codegen import verify
+    >>> errors = verify.property_errors(model, n_states=3)
+    >>> bool(errors["Mdot - 2C skew"] < 1e-12), bool(errors["M min eig / max eig"] > 0)
+    (True, True)
+    """
     desc = model.description
     n = desc.n_x
     Mdot = ca.reshape(ca.jtimes(ca.vec(model.M), model.X, model.Xdot), n, n)
@@ -384,8 +611,38 @@ def property_errors(model, n_states: int = 20, seed: int = 2) -> dict[str, float
 
 def energy_drift(model, duration: float = 0.2, dt: float = 1e-3, speed: float = 0.3,
                  seed: int = 3) -> tuple[float, float]:
-    """The unforced plant (F_X = 0, gravity only) integrated by RK4 from the home pose with a
-    random velocity: (max abs(E(t) - E(0)) / max kinetic energy, distance travelled in X)."""
+    """The energy drift of the unforced plant (F_X = 0, gravity only), integrated by RK4.
+
+    From the home pose with a random velocity.
+
+    Parameters
+    ----------
+    model : RobotModel
+    duration : float, optional
+        s.
+    dt : float, optional
+        RK4 step (s).
+    speed : float, optional
+        Scale of the random initial velocity.
+    seed : int, optional
+
+    Returns
+    -------
+    tuple of (float, float)
+        max abs(E(t) - E(0)) / max kinetic energy, and the distance travelled in X.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> from prm_sync.codegen import pipeline
+    >>> model = pipeline.build(desc)
+    >>> from prm_sync.codegen import verify
+    >>> drift, travelled = verify.energy_drift(model, duration=0.02)
+    >>> bool(drift < 1e-8), bool(travelled > 0)
+    (True, True)
+    """
     desc = model.description
     th = desc.theta()
     rng = np.random.default_rng(seed)

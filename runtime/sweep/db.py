@@ -150,6 +150,15 @@ class SqliteTable:
 
     def close(self) -> None:
         """Close the file or connection (the table stays usable: it reopens on use).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep.table import open_table
+        >>> table = open_table(pathlib.Path(tempfile.mkdtemp()) / "sweep.sqlite")
+        >>> table.close()
+        >>> table.header() is None
+        True
         """
         if self._db is not None:
             self._db.close()

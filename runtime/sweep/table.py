@@ -426,6 +426,15 @@ class CsvTable:
 
     def close(self) -> None:
         """Close the file or connection (the table stays usable: it reopens on use).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep.table import open_table
+        >>> table = open_table(pathlib.Path(tempfile.mkdtemp()) / "sweep.csv")
+        >>> table.close()
+        >>> table.header() is None
+        True
         """
         if self._file is not None:
             self._file.close()
