@@ -194,7 +194,7 @@ def emit_kernel(f: ca.Function, prefix: str = "prm_k_") -> Kernel:
     >>> from prm_sync.codegen.model import build_model
     >>> k = emit_kernel(build_model(config.load())["jacobian"])
     >>> k.op_total, k.declaration.splitlines()[-1]
-    (144, 'void prm_k_jacobian(const prm_real *restrict X, prm_real *restrict J0);')
+    (144, 'void prm_k_jacobian(const prm_real *PRM_RESTRICT X, prm_real *PRM_RESTRICT J0);')
     """
     if not f.is_a("SXFunction"):
         raise CodegenError(f"{f.name()}: only SX Functions can be emitted")
