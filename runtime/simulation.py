@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from prm_sync import config
 from prm_sync.config import DISTURBANCE_SPACES, SMC_NORMS, VARIANTS, RobotConfig
@@ -276,7 +277,8 @@ class Controller:
         the base parameters are its first n_base entries."""
         return np.array(self._ffi.unpack(self.state.theta_hat, self.model.n_theta))
 
-    def step(self, X: Any, Xdot: Any, X_d: Any, Xdot_d: Any, Xddot_d: Any) -> np.ndarray:
+    def step(self, X: ArrayLike, Xdot: ArrayLike, X_d: ArrayLike, Xdot_d: ArrayLike,
+             Xddot_d: ArrayLike) -> NDArray[np.float64]:
         """The actuator forces for one control period; advances the controller state.
 
         Parameters

@@ -64,7 +64,8 @@ def test_package_passes_mypy_strict(tree: Path, cache: Path) -> None:
 USER_SCRIPT = '''
 import numpy as np
 from prm_sync import Controller, Model, ModelError, SimulationResult, Status, config, simulate
-from prm_sync.identification import identify
+from prm_sync.identification import identify, identify_log
+from prm_sync.study import run_study
 
 model = Model()
 X = np.array([0.75, 0.1, -0.05])
@@ -87,6 +88,8 @@ reveal_type(r.ok)
 reveal_type(SimulationResult.load("run.npz"))
 reveal_type(Controller(model).step(X, X, X, X, X))
 reveal_type(identify(model, X[None], X[None], X[None], X[None]))
+reveal_type(identify_log(model, "run.npz").consistent)
+reveal_type(run_study(seeds=[1]))
 reveal_type(config.load())
 reveal_type(config.load().trajectory.evaluate([0.0, 1.0]))
 reveal_type(Status.ERR_STROKE)
@@ -113,8 +116,10 @@ EXPECTED = [
     "numpy.ndarray[tuple[Any, ...], numpy.dtype[numpy.float64]]",
     "bool",
     "prm_sync.results.SimulationResult",
-    "numpy.ndarray[tuple[Any, ...], numpy.dtype[Any]]",  # simulation.py: -> np.ndarray, for now
+    "numpy.ndarray[tuple[Any, ...], numpy.dtype[numpy.float64]]",
     "prm_sync.identification.Identification",
+    "prm_sync.identification.Consistent | None",
+    "list[prm_sync.study.Row]",
     "prm_sync.config.RobotConfig",
     "prm_sync.config.TrajectorySample",
     "Literal[prm_sync.errors.Status.ERR_STROKE]?",
@@ -131,10 +136,9 @@ def test_user_script_sees_the_real_types(tree: Path, cache: Path, tmp_path: Path
     for got, want in zip(revealed, EXPECTED):
         # (a named tuple shows as tuple[..., fallback=prm_sync.model.IKResult])
         assert got == want or got.endswith(f"fallback={want}]"), f"expected {want}: {got}"
-    # Any appears only as numpy's shape parameter (tuple[Any, ...]), and in the one dtype
-    # that simulation.py still annotates as a bare np.ndarray (Controller.step).
-    bare = [t for t in EXPECTED if "Any" in t.replace("tuple[Any, ...]", "")]
-    assert bare == ["numpy.ndarray[tuple[Any, ...], numpy.dtype[Any]]"]
+    # Any appears only as numpy's shape parameter (tuple[Any, ...]).
+    bare = [t for t in revealed if "Any" in t.replace("tuple[Any, ...]", "")]
+    assert not bare, bare
     errors = [line for line in res.stdout.splitlines() if ": error:" in line]
     assert not errors, "\n".join(errors)
 
