@@ -24,8 +24,9 @@ DOCTEST_FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
 
 # -- the reference ------------------------------------------------------------------------------
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def built(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The reference, built once per test session (every page test reads this build)."""
     pytest.importorskip("sphinx")
     pytest.importorskip("myst_parser")
     out = tmp_path_factory.mktemp("docs")
