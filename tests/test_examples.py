@@ -29,7 +29,8 @@ NEEDS = {
 }
 WRITES = {
     "tutorial_simulation.py": ["tracking_errors.png", "noise_tracking.png", "smc.npz"],
-    "tutorial_identification.py": ["simulated.npz", "robot_log.csv", "robot_log_2.csv", "theta.npz"],
+    "tutorial_identification.py": ["simulated.npz", "robot_log.csv", "robot_log_2.csv",
+                                   "theta.npz"],
     "tutorial_sweep.py": ["local.csv", "remote.csv", "figures/sweep_noise.png"],
     "tutorial_firmware.py": ["prm_c/prm.h", "control_loop_double", "control_loop_float"],
     "tutorial_own_geometry.py": ["my_robot.toml", "my_model/prm_meta.py"],
