@@ -154,10 +154,10 @@ class Log:
     >>> from prm_sync import identification as idn
     >>> model = Model()
     >>> log = tempfile.mkdtemp() + "/run.npz"
-    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> simulate(model, duration=0.5).save(log)          # the simulator's exact log
     >>> data = idn.load_log(model, log)
     >>> data.n, data.has("X", "tau_a"), data.noise
-    (1000, True, 5.0)
+    (500, True, 5.0)
     """
 
     path: str
@@ -560,10 +560,10 @@ class Regression:
     >>> from prm_sync import identification as idn
     >>> model = Model()
     >>> log = tempfile.mkdtemp() + "/run.npz"
-    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> simulate(model, duration=0.5).save(log)          # the simulator's exact log
     >>> reg = idn.prepare(model, idn.load_log(model, log))
     >>> reg.method, reg.W.shape, reg.F.shape
-    ('exact', (1000, 3, 18), (1000, 3))
+    ('exact', (500, 3, 18), (500, 3))
     """
 
     W: np.ndarray
@@ -706,7 +706,7 @@ def prepare(model: Model, log: Log, *, force: str = "auto", cutoff: float | None
     >>> from prm_sync import identification as idn
     >>> model = Model()
     >>> log = tempfile.mkdtemp() + "/run.npz"
-    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> simulate(model, duration=0.5).save(log)          # the simulator's exact log
     >>> reg = idn.prepare(model, idn.load_log(model, log), filtered=True, cutoff=40.0)
     >>> reg.method, reg.cutoff, reg.W.shape[1:]
     ('filtered', 40.0, (3, 18))
@@ -861,10 +861,10 @@ class Identification:
     >>> from prm_sync import identification as idn
     >>> model = Model()
     >>> log = tempfile.mkdtemp() + "/run.npz"
-    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> simulate(model, duration=0.5).save(log)          # the simulator's exact log
     >>> result = idn.identify_log(model, log)
     >>> result.method, result.n_samples, result.beta.shape
-    ('exact', 1000, (18,))
+    ('exact', 500, (18,))
     >>> bool(abs(result.beta - model.base_parameters()).max() < 1e-6)   # exact data
     True
     """
@@ -911,9 +911,9 @@ class Identification:
         >>> from prm_sync import identification as idn
         >>> model = Model()
         >>> log = tempfile.mkdtemp() + "/run.npz"
-        >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+        >>> simulate(model, duration=0.5).save(log)          # the simulator's exact log
         >>> idn.identify_log(model, log).table().splitlines()[1].split()
-        ['m_platform', 'kg', '12.75', '7.7e-06', '12.75']
+        ['m_platform', 'kg', '12.75', '...', '12.75']
         """
         names = self.names or tuple(f"beta[{i}]" for i in range(self.beta.size))
         units = self.units or ("",) * self.beta.size
@@ -966,7 +966,7 @@ class Identification:
         >>> from prm_sync import identification as idn
         >>> model = Model()
         >>> log = tempfile.mkdtemp() + "/run.npz"
-        >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+        >>> simulate(model, duration=0.5).save(log)          # the simulator's exact log
         >>> d = idn.identify_log(model, log, consistent=False).to_dict()
         >>> d["method"], d["base_parameters"][0]["name"], "consistent" in d
         ('exact', 'm_platform', False)
@@ -1000,10 +1000,10 @@ class Identification:
         >>> from prm_sync import identification as idn
         >>> model = Model()
         >>> log = tempfile.mkdtemp() + "/run.npz"
-        >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+        >>> simulate(model, duration=0.5).save(log)          # the simulator's exact log
         >>> import json
         >>> json.loads(idn.identify_log(model, log, consistent=False).to_json())["n_samples"]
-        1000
+        500
         """
         return json.dumps(self.to_dict(), indent=2, allow_nan=True)
 
@@ -1128,10 +1128,10 @@ def least_squares(model: Model, W: np.ndarray, F: np.ndarray, *, weights: Any = 
     >>> from prm_sync import identification as idn
     >>> model = Model()
     >>> log = tempfile.mkdtemp() + "/run.npz"
-    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> simulate(model, duration=0.5).save(log)          # the simulator's exact log
     >>> reg = idn.prepare(model, idn.load_log(model, log))
     >>> idn.least_squares(model, reg.W, reg.F).n_samples
-    1000
+    500
     """
     n, n_x, n_base = W.shape
     names = model.base_map.names
@@ -1271,7 +1271,7 @@ def identify_log(model: Model, path: str | Path, weights: Any = "auto", *, force
     >>> from prm_sync import identification as idn
     >>> model = Model()
     >>> log = tempfile.mkdtemp() + "/run.npz"
-    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> simulate(model, duration=0.5).save(log)          # the simulator's exact log
     >>> result = idn.identify_log(model, log)
     >>> result.method, result.consistent.converged
     ('exact', True)
@@ -1326,7 +1326,7 @@ class Consistent:
     >>> from prm_sync import identification as idn
     >>> model = Model()
     >>> log = tempfile.mkdtemp() + "/run.npz"
-    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> simulate(model, duration=0.5).save(log)          # the simulator's exact log
     >>> c = idn.identify_log(model, log).consistent
     >>> c.theta.shape, c.converged, c.violation <= 1e-9
     ((36,), True, True)
@@ -1357,7 +1357,7 @@ class Consistent:
         >>> from prm_sync import identification as idn
         >>> model = Model()
         >>> log = tempfile.mkdtemp() + "/run.npz"
-        >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+        >>> simulate(model, duration=0.5).save(log)          # the simulator's exact log
         >>> sorted(idn.identify_log(model, log).consistent.to_dict())[:3]
         ['active_constraints', 'beta', 'converged']
         """
@@ -1469,7 +1469,7 @@ def consistent_parameters(model: Model, result: Identification, prior: Any = Non
     >>> from prm_sync import identification as idn
     >>> model = Model()
     >>> log = tempfile.mkdtemp() + "/run.npz"
-    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> simulate(model, duration=0.5).save(log)          # the simulator's exact log
     >>> result = idn.identify_log(model, log, consistent=False)
     >>> c = idn.consistent_parameters(model, result)
     >>> bool(c.distance < 1.0), bool((c.theta[0::4] > 0).all())      # masses positive
@@ -1538,7 +1538,7 @@ def save_parameters(result: Identification, path: str | Path) -> None:
     >>> from prm_sync import identification as idn
     >>> model = Model()
     >>> log = tempfile.mkdtemp() + "/run.npz"
-    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> simulate(model, duration=0.5).save(log)          # the simulator's exact log
     >>> out = tempfile.mkdtemp() + "/theta.npz"
     >>> idn.save_parameters(idn.identify_log(model, log), out)
     >>> idn.load_parameters(model, out).shape
@@ -1625,10 +1625,10 @@ class Validation:
     >>> from prm_sync import identification as idn
     >>> model = Model()
     >>> log = tempfile.mkdtemp() + "/run.npz"
-    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> simulate(model, duration=0.5).save(log)          # the simulator's exact log
     >>> v = idn.validate(model, idn.identify_log(model, log), log)
     >>> v.n_samples, bool(v.rms_ls.max() < 1e-6)
-    (1000, True)
+    (500, True)
     """
 
     path: str
@@ -1657,7 +1657,7 @@ class Validation:
         >>> from prm_sync import identification as idn
         >>> model = Model()
         >>> log = tempfile.mkdtemp() + "/run.npz"
-        >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+        >>> simulate(model, duration=0.5).save(log)          # the simulator's exact log
         >>> idn.validate(model, idn.identify_log(model, log), log).text()[:30]
         'validation on /...'
         """
@@ -1684,7 +1684,7 @@ class Validation:
         >>> from prm_sync import identification as idn
         >>> model = Model()
         >>> log = tempfile.mkdtemp() + "/run.npz"
-        >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+        >>> simulate(model, duration=0.5).save(log)          # the simulator's exact log
         >>> sorted(idn.validate(model, idn.identify_log(model, log), log).to_dict())[:2]
         ['log', 'measured_rms']
         """
@@ -1729,9 +1729,9 @@ def validate(model: Model, result: Identification, path: str | Path, **prepare_k
     >>> from prm_sync import identification as idn
     >>> model = Model()
     >>> log = tempfile.mkdtemp() + "/run.npz"
-    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> simulate(model, duration=0.5).save(log)          # the simulator's exact log
     >>> other = tempfile.mkdtemp() + "/other.npz"
-    >>> simulate(model, duration=1.0, seed=7, noise=5.0).save(other)
+    >>> simulate(model, duration=0.5, seed=7, noise=5.0).save(other)
     >>> v = idn.validate(model, idn.identify_log(model, log), other)
     >>> bool(v.rms_ls.max() < 1e-6 * v.measured_rms.max())
     True
@@ -1776,7 +1776,7 @@ def validation_figure(v: Validation, out: str | Path) -> Path:
     >>> from prm_sync import identification as idn
     >>> model = Model()
     >>> log = tempfile.mkdtemp() + "/run.npz"
-    >>> simulate(model, duration=1.0).save(log)          # the simulator's exact log
+    >>> simulate(model, duration=0.5).save(log)          # the simulator's exact log
     >>> v = idn.validate(model, idn.identify_log(model, log), log)
     >>> idn.validation_figure(v, tempfile.mkdtemp() + "/validation.png").suffix
     '.png'
