@@ -7,14 +7,17 @@ physically consistent identification (36 variables, 63 inequalities), where it c
 15-30 iterations to a KKT residual near rounding. No dependency beyond numpy, so that the
 runtime keeps numpy, cffi and matplotlib as its only requirements.
 
-Method: Mehrotra's predictor-corrector on the perturbed KKT conditions
+Method: Mehrotra's predictor-corrector on the perturbed KKT conditions ::
+
     H x + g + G^T z = 0,   G x + s = h,   s, z >= 0,   s_i z_i = mu,
+
 eliminating s and z to a dense (n x n) system H + G^T diag(z/s) G, solved by Cholesky
 (with a tiny diagonal shift if H is only semi-definite).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,9 +25,33 @@ import numpy as np
 
 @dataclass
 class QPResult:
-    """x the minimiser, z >= 0 the multipliers of G x <= h (z_i > 0: constraint i is
-    active), iterations, and the final residuals of stationarity, primal feasibility and
-    complementarity (scaled by the problem's size)."""
+    """The solution of `solve_qp`.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,)
+        The minimiser.
+    z : ndarray, shape (m,)
+        The multipliers of G x <= h, >= 0 (z_i > 0: constraint i is active).
+    iterations : int
+        Interior-point iterations.
+    converged : bool
+        Whether the tolerance was reached.
+    stationarity, feasibility, gap : float
+        The final residuals of stationarity, primal feasibility and complementarity (scaled
+        by the problem's size).
+    objective : float
+        0.5 x^T H x + g^T x.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from prm_sync.qp import solve_qp
+    >>> # minimise (x0 - 1)^2 + (x1 - 2)^2 subject to x0 + x1 <= 1
+    >>> r = solve_qp(2 * np.eye(2), [-2.0, -4.0], [[1.0, 1.0]], [1.0])
+    >>> r.converged, r.x.round(6) + 0.0, r.z.round(6)
+    (True, array([0., 1.]), array([2.]))
+    """
 
     x: np.ndarray
     z: np.ndarray
@@ -46,7 +73,8 @@ def _solve_spd(K: np.ndarray, r: np.ndarray) -> np.ndarray:
             return np.linalg.solve(L.T, np.linalg.solve(L, r))
         except np.linalg.LinAlgError:
             shift = scale * 1e-14 if shift == 0.0 else shift * 100
-    return np.linalg.lstsq(K, r, rcond=None)[0]
+    x: np.ndarray = np.linalg.lstsq(K, r, rcond=None)[0]
+    return x
 
 
 def _direction(G: np.ndarray, K: np.ndarray, r_d: np.ndarray, r_p: np.ndarray, s: np.ndarray,
@@ -81,7 +109,7 @@ def _polish(H: np.ndarray, g: np.ndarray, G: np.ndarray, h: np.ndarray, x: np.nd
         return x, z
     xp, za = sol[:n], sol[n:]
     scale = 1.0 + np.abs(h).max()
-    obj = lambda v: 0.5 * v @ H @ v + g @ v  # noqa: E731
+    obj: Callable[[np.ndarray], float] = lambda v: 0.5 * v @ H @ v + g @ v  # noqa: E731
     za_floor = -1e-12 * (1 + np.abs(za).max(initial=0.0))
     if (np.all(G @ xp - h <= 1e-12 * scale) and np.all(za >= za_floor)
             and obj(xp) <= obj(x) + 1e-12 * (1 + abs(obj(x)))):
@@ -95,8 +123,37 @@ def solve_qp(H: np.ndarray, g: np.ndarray, G: np.ndarray, h: np.ndarray, *,
              tol: float = 1e-10, max_iter: int = 200) -> QPResult:
     """Minimise 0.5 x^T H x + g^T x subject to G x <= h (see the module docstring).
 
-    Raises ValueError for inconsistent shapes or non-finite data. A problem whose
-    constraints cannot be met (or that is unbounded) ends with converged = False.
+    Parameters
+    ----------
+    H : array_like, shape (n, n)
+        Symmetric positive semi-definite.
+    g : array_like, shape (n,)
+    G : array_like, shape (m, n)
+    h : array_like, shape (m,)
+    tol : float, optional
+        Tolerance of the scaled residuals.
+    max_iter : int, optional
+        Most iterations.
+
+    Returns
+    -------
+    QPResult
+        A problem whose constraints cannot be met (or that is unbounded) ends with
+        ``converged = False``.
+
+    Raises
+    ------
+    ValueError
+        For inconsistent shapes or non-finite data.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from prm_sync.qp import solve_qp
+    >>> # minimise (x0 - 1)^2 + (x1 - 2)^2 subject to x0 + x1 <= 1
+    >>> r = solve_qp(2 * np.eye(2), [-2.0, -4.0], [[1.0, 1.0]], [1.0])
+    >>> r.x.round(6) + 0.0, r.iterations < 50
+    (array([0., 1.]), True)
     """
     H = np.asarray(H, float)
     g = np.asarray(g, float).ravel()
@@ -106,8 +163,8 @@ def solve_qp(H: np.ndarray, g: np.ndarray, G: np.ndarray, h: np.ndarray, *,
     if H.shape != (n, n) or G.shape != (m, n):
         raise ValueError(f"solve_qp: H {H.shape}, g {g.shape}, G {G.shape}, h {h.shape} do "
                          "not fit together")
-    for name, a in (("H", H), ("g", g), ("G", G), ("h", h)):
-        if not np.all(np.isfinite(a)):
+    for name, arr in (("H", H), ("g", g), ("G", G), ("h", h)):
+        if not np.all(np.isfinite(arr)):
             raise ValueError(f"solve_qp: {name} is not finite")
     H = 0.5 * (H + H.T)
     # Start: x from the unconstrained problem (regularised), s and z positive.

@@ -28,7 +28,26 @@ from .table import open_table
 
 
 def add_sweep_options(sweep: argparse.ArgumentParser) -> None:
-    """The options of `prm-sync sweep` beyond spec, --out and --workers."""
+    """Add the options of ``prm-sync sweep`` beyond spec, ``--out`` and ``--workers``.
+
+    TLS (``--tls-ca``, ``--tls-cert``, ``--tls-key``), batch and SSH clusters (``--cluster``,
+    ``--queue``, ``--jobs``, ``--hosts``, ...), ``--cluster-config``, ``--dry-run`` and
+    ``--chunk``; see the command-line page.
+
+    Parameters
+    ----------
+    sweep : argparse.ArgumentParser
+        The subcommand's parser (changed in place).
+
+    Examples
+    --------
+    >>> import argparse
+    >>> from prm_sync.sweep.cli import add_sweep_options
+    >>> parser = argparse.ArgumentParser()
+    >>> add_sweep_options(parser)
+    >>> parser.parse_args(["--cluster", "slurm", "--jobs", "4"]).jobs
+    4
+    """
     remote = sweep.add_argument_group(
         "remote schedulers (TLS)", "a plain tcp:// scheduler on another machine lets anyone "
         "who reaches it run code on its workers: use an SSH tunnel or tls://")
@@ -122,8 +141,36 @@ def _dry_run(args: argparse.Namespace, spec: Any, plan: dict[str, Any], tls: TLS
 
 
 def cli_sweep(args: argparse.Namespace) -> int:
-    """`prm-sync sweep`: 0 when every run has a row (failed runs included); 1 when a task
-    raised (rows with status "error"); 2 for a bad spec or without dask."""
+    """``prm-sync sweep``: run the spec's missing runs into the table.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments: spec, out, scheduler, workers, retry_errors, series.
+
+    Returns
+    -------
+    int
+        0 when every run has a row (runs that stopped early included); 1 when a task raised
+        (rows with status "error"); 2 without dask.
+
+    Raises
+    ------
+    SpecError
+        For a bad spec, a bad --workers, or a table of another version.
+
+    Examples
+    --------
+    >>> import argparse, contextlib, io, pathlib, tempfile
+    >>> from prm_sync.sweep import cli_sweep
+    >>> tmp = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (tmp / "spec.toml").write_text("[fixed]\\nduration = 0.05\\n")
+    >>> args = argparse.Namespace(spec=tmp / "spec.toml", out=tmp / "t.csv", scheduler=None,
+    ...                           workers=0, retry_errors=False, series=None)
+    >>> with contextlib.redirect_stderr(io.StringIO()):
+    ...     cli_sweep(args)
+    0
+    """
     spec = load_spec(args.spec)
     if args.workers is not None and args.workers < 0:
         raise SpecError(f"--workers {args.workers}: must be 0 (in process) or more")
@@ -159,7 +206,36 @@ def cli_sweep(args: argparse.Namespace) -> int:
 
 
 def cli_figures(args: argparse.Namespace) -> int:
-    """`prm-sync sweep-figures`: the figures of a table, in each of args.format (default png)."""
+    """``prm-sync sweep-figures``: the figures of a table, in each of args.format (default png).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments: table, out, metric, format.
+
+    Returns
+    -------
+    int
+        0.
+
+    Raises
+    ------
+    SpecError
+        If the table has no rows, is of another version, varies nothing, or a metric is not
+        one of its columns.
+
+    Examples
+    --------
+    >>> import argparse, pathlib, tempfile
+    >>> from prm_sync.sweep import SpecError, cli_figures
+    >>> empty = pathlib.Path(tempfile.mkdtemp()) / "empty.csv"
+    >>> args = argparse.Namespace(table=empty, out=empty.parent, metric=None, format=None)
+    >>> try:
+    ...     cli_figures(args)
+    ... except SpecError as exc:
+    ...     print(str(exc).endswith("no rows to plot"))
+    True
+    """
     formats = getattr(args, "format", None) or ["png"]
     for path in draw_figures(args.table, args.out, args.metric or DEFAULT_FIGURE_METRICS,
                              formats):
@@ -168,7 +244,41 @@ def cli_figures(args: argparse.Namespace) -> int:
 
 
 def cli_export(args: argparse.Namespace) -> int:
-    """`prm-sync sweep-export TABLE --out FILE`: the table as CSV or Parquet."""
+    """``prm-sync sweep-export TABLE --out FILE``: the table as CSV or Parquet.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments: table, out and optionally export_format.
+
+    Returns
+    -------
+    int
+        The exit code: 0.
+
+    Raises
+    ------
+    SpecError
+        As `prm_sync.sweep.export.export_table`.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from prm_sync.sweep import expand, parse_spec
+    >>> from prm_sync.sweep.runs import run_chunk
+    >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+    ...                                     "grid": {"noise": [0.0, 5.0]}})))
+    >>> import argparse, contextlib, io
+    >>> from prm_sync.sweep.cli import cli_export
+    >>> from prm_sync.sweep.table import CsvTable
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> CsvTable(folder / "sweep.csv").write(rows)
+    >>> args = argparse.Namespace(table=folder / "sweep.csv", out=folder / "copy.csv")
+    >>> with contextlib.redirect_stdout(io.StringIO()) as out:
+    ...     code = cli_export(args)
+    >>> code, out.getvalue().split()[:2]
+    (0, ['wrote', '2'])
+    """
     n = export_table(args.table, args.out, getattr(args, "export_format", None))
     print(f"wrote {n} rows to {args.out}")
     return 0

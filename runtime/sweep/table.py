@@ -1,9 +1,9 @@
 """The sweep table: its columns, reading it (with repair of a cut-off last line), appending rows.
 
-Two formats, the same rows: a CSV file (here) and an SQLite database (`db`, for --out
-*.sqlite, *.sqlite3 or *.db, or any file that is one). `open_table` gives either behind one
-interface (done_ids, write, iter_rows), which the sweep, resume, figures and export use; a
-resume streams the table (the run ids kept as 8-byte integers), it never loads it whole.
+Two formats, the same rows: a CSV file (here) and an SQLite database (`db`, for ``--out``
+names ending in .sqlite, .sqlite3 or .db, or any file that is one). `open_table` gives either
+behind one interface (done_ids, write, iter_rows), which the sweep, resume, figures and export
+use; a resume streams the table (the run ids kept as 8-byte integers), it never loads it whole.
 
 One row per run: `run_id` (a hash of every setting, the seed and the robot configuration),
 every setting, the seed, how the run ended (`status` is "completed", the C status name such as
@@ -68,7 +68,25 @@ COLUMNS = ("run_id", *SETTINGS, "seed", *STATUS_COLUMNS, *METRICS, "elapsed_s")
 
 
 def cell(v: Any) -> Any:
-    """A value as written to the table: vectors as JSON lists, numpy scalars as Python ones."""
+    """A value as written to the table: vectors as JSON lists, numpy scalars as Python ones.
+
+    Parameters
+    ----------
+    v : object
+        A setting or metric value.
+
+    Returns
+    -------
+    object
+        What the CSV writer gets.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from prm_sync.sweep.table import cell
+    >>> cell([1, 2.5]), cell(np.float64(0.5)), cell("smc")
+    ('[1.0, 2.5]', 0.5, 'smc')
+    """
     if isinstance(v, (list, tuple, np.ndarray)):
         return json.dumps([float(x) for x in v])
     if isinstance(v, (np.floating, np.integer)):
@@ -77,7 +95,23 @@ def cell(v: Any) -> Any:
 
 
 def short(v: Any) -> str:
-    """A setting value, shortened for progress lines and legends."""
+    """A setting value, shortened for progress lines and legends.
+
+    Parameters
+    ----------
+    v : object
+        A setting value (float, list of floats or str).
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from prm_sync.sweep.table import short
+    >>> short(0.123456789), short([1.0, 2.0])
+    ('0.123457', '[1,2]')
+    """
     if isinstance(v, float):
         return f"{v:.6g}"
     if isinstance(v, list):
@@ -86,7 +120,20 @@ def short(v: Any) -> str:
 
 
 class TableError(ValueError):
-    """A sweep table that cannot be used as it is (the message names the file and line)."""
+    """A sweep table that cannot be used as it is (the message names the file and line).
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from prm_sync.sweep.table import TableError, read_table
+    >>> bad = pathlib.Path(tempfile.mkdtemp()) / "t.csv"
+    >>> _ = bad.write_bytes(b"\\xff\\xfe")
+    >>> try:
+    ...     read_table(bad)
+    ... except TableError as exc:
+    ...     print(str(exc).split(": ", 1)[1])
+    not a sweep table (not UTF-8 text at byte 0)
+    """
 
 
 def _complete(row: dict) -> bool:
@@ -107,12 +154,35 @@ def _complete(row: dict) -> bool:
 
 
 def read_table(path: str | Path, repair: bool = False) -> tuple[list[str] | None, list[dict]]:
-    """(header, rows) of a sweep table; (None, []) if it does not exist or is empty.
+    """The header and rows of a sweep table.
 
     Only complete rows count (every column present, every number parses): an interrupted write
     can leave a cut-off row, which is ignored, so that its run is run again; with repair=True
-    such rows are also removed from the file (rewritten atomically). A second header line (two
-    writers without the lock) is a TableError.
+    such rows are also removed from the file (rewritten atomically).
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV table.
+    repair : bool, optional
+        Rewrite the file without its incomplete rows.
+
+    Returns
+    -------
+    tuple of (list of str or None, list of dict)
+        The header and the complete rows (as strings); (None, []) if the file does not
+        exist or is empty.
+
+    Raises
+    ------
+    TableError
+        If the file is not UTF-8 text, or repeats its header (two writers without the lock).
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import read_table
+    >>> read_table("no-such-table.csv")
+    (None, [])
     """
     path = Path(path)
     if not path.exists() or path.stat().st_size == 0:
@@ -154,9 +224,32 @@ def read_table(path: str | Path, repair: bool = False) -> tuple[list[str] | None
 
 @contextlib.contextmanager
 def locked(path: str | Path, log: TextIO | None = None) -> Iterator[None]:
-    """Hold an exclusive lock on the table (a `<table>.lock` file beside it) for a whole
-    sweep: a second sweep of the same table waits until the first is done, then reads what
-    it wrote, so no run is written twice and the header once."""
+    """Hold an exclusive lock on the table (a ``<table>.lock`` file beside it) for a sweep.
+
+    A second sweep of the same table waits until the first is done, then reads what it
+    wrote, so no run is written twice and the header once.
+
+    Parameters
+    ----------
+    path : str or Path
+        The table (its folder is created).
+    log : text stream, optional
+        Where to say that the lock is waited for.
+
+    Yields
+    ------
+    None
+        While the lock is held.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from prm_sync.sweep.table import locked
+    >>> table = pathlib.Path(tempfile.mkdtemp()) / "sweep.csv"
+    >>> with locked(table):
+    ...     (table.parent / "sweep.csv.lock").exists()
+    True
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd = os.open(path.with_name(path.name + ".lock"), os.O_RDWR | os.O_CREAT, 0o644)
@@ -174,7 +267,26 @@ def locked(path: str | Path, log: TextIO | None = None) -> Iterator[None]:
 
 
 def latest_rows(rows: Iterable[dict]) -> list[dict]:
-    """One row per run id: the last one written (a retried run supersedes its error row)."""
+    """One row per run id: the last one written (a retried run supersedes its error row).
+
+    Parameters
+    ----------
+    rows : iterable of dict
+        Rows with a "run_id".
+
+    Returns
+    -------
+    list of dict
+        The last row of each run id, in the order of those last rows.
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import latest_rows
+    >>> rows = [{"run_id": "a", "status": "error"}, {"run_id": "b", "status": "completed"},
+    ...         {"run_id": "a", "status": "completed"}]
+    >>> [(r["run_id"], r["status"]) for r in latest_rows(rows)]
+    [('b', 'completed'), ('a', 'completed')]
+    """
     by_id: dict[str, dict] = {}
     for r in rows:
         by_id.pop(r["run_id"], None)
@@ -184,8 +296,30 @@ def latest_rows(rows: Iterable[dict]) -> list[dict]:
 
 @contextlib.contextmanager
 def appender(path: str | Path, header: bool) -> Iterator[Callable[[dict], None]]:
-    """Open the table for appending (creating its folder); yields write(row), which writes the
-    row's COLUMNS and flushes. header=True first writes the header line (for a new table)."""
+    """Open the table for appending (creating its folder).
+
+    Parameters
+    ----------
+    path : str or Path
+        The table.
+    header : bool
+        First write the header line (for a new table).
+
+    Yields
+    ------
+    callable
+        write(row): writes the row's `COLUMNS` (missing ones empty) and flushes.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from prm_sync.sweep.table import appender
+    >>> table = pathlib.Path(tempfile.mkdtemp()) / "sweep.csv"
+    >>> with appender(table, header=True) as write:
+    ...     write({"run_id": "0123456789abcdef", "status": "error"})
+    >>> len(table.read_text().splitlines())
+    2
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "a", newline="") as f:
@@ -256,7 +390,26 @@ def _lines(path: Path, f) -> Iterator[str]:
 
 
 class CsvTable:
-    """A CSV sweep table (see the module docstring): appended to, streamed for resumes."""
+    """A CSV sweep table (see the module docstring): appended to, streamed for resumes.
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from prm_sync.sweep import expand, parse_spec
+    >>> from prm_sync.sweep.runs import run_chunk
+    >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+    ...                                     "grid": {"noise": [0.0, 5.0]}})))
+    >>> from prm_sync.sweep.table import CsvTable
+    >>> table = CsvTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.csv")
+    >>> table.write(rows)
+    >>> table.kind, len(table.done_ids())
+    ('csv', 2)
+    """
 
     kind = "csv"
 
@@ -272,12 +425,44 @@ class CsvTable:
         self.close()
 
     def close(self) -> None:
+        """Close the file or connection (the table stays usable: it reopens on use).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep.table import open_table
+        >>> table = open_table(pathlib.Path(tempfile.mkdtemp()) / "sweep.csv")
+        >>> table.close()
+        >>> table.header() is None
+        True
+        """
         if self._file is not None:
             self._file.close()
             self._file = None
 
     def header(self) -> list[str] | None:
-        """The header line, or None for a table that does not exist yet or is empty."""
+        """The columns of the table.
+
+        Returns
+        -------
+        list of str or None
+            `prm_sync.sweep.table.COLUMNS` for a table of this version; None for one that does
+            not exist yet (or is empty).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep import expand, parse_spec
+        >>> from prm_sync.sweep.runs import run_chunk
+        >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+        ...                                     "grid": {"noise": [0.0, 5.0]}})))
+        >>> from prm_sync.sweep.table import CsvTable
+        >>> table = CsvTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.csv")
+        >>> table.write(rows)
+        >>> from prm_sync.sweep.table import COLUMNS
+        >>> table.header() == list(COLUMNS), table.header()[0]
+        (True, 'run_id')
+        """
         if not self.path.exists() or self.path.stat().st_size == 0:
             return None
         with open(self.path, "rb") as f:
@@ -285,15 +470,60 @@ class CsvTable:
         return next(csv.reader([first]), None) or None
 
     def check(self) -> None:
+        """Check that this is (or can become) a sweep table of this version.
+
+        Raises
+        ------
+        SpecError
+            If its columns differ (write to another ``--out``).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep import expand, parse_spec
+        >>> from prm_sync.sweep.runs import run_chunk
+        >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+        ...                                     "grid": {"noise": [0.0, 5.0]}})))
+        >>> from prm_sync.sweep.table import CsvTable
+        >>> table = CsvTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.csv")
+        >>> table.write(rows)
+        >>> table.check()
+        """
         header = self.header()
         if header is not None and header != list(COLUMNS):
             raise SpecError(f"{self.path}: not a sweep table of this version (its columns "
                             "differ); write to another --out")
 
     def done_ids(self, retry_errors: bool = False, repair: bool = True) -> IdSet:
-        """The run ids that have a row (with retry_errors: whose last row is not an error),
-        reading the table once, line by line (_whole; the last line in full). Rows cut short
-        are not counted and, with repair, removed from the file (rewritten atomically)."""
+        """The run ids that have a row.
+
+        Parameters
+        ----------
+        retry_errors : bool, optional
+            Count only the runs whose (last) row is not an error row.
+        repair : bool, optional
+            Remove rows cut short (a CSV table, rewritten atomically).
+
+        Returns
+        -------
+        IdSet
+            The ids as integers (`prm_sync.sweep.ids.id_int`).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep import expand, parse_spec
+        >>> from prm_sync.sweep.runs import run_chunk
+        >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+        ...                                     "grid": {"noise": [0.0, 5.0]}})))
+        >>> from prm_sync.sweep.table import CsvTable
+        >>> table = CsvTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.csv")
+        >>> table.write(rows)
+        >>> from prm_sync.sweep.ids import id_int
+        >>> ids = table.done_ids()
+        >>> len(ids), id_int(rows[0]["run_id"]) in ids
+        (2, True)
+        """
         header = self.header()
         if header is None:
             return IdSet()
@@ -347,7 +577,26 @@ class CsvTable:
         os.replace(tmp, self.path)
 
     def write(self, rows: list[dict]) -> None:
-        """Append rows (the header first, for a new table) and flush."""
+        """Write rows (the header first, for a new table) and flush.
+
+        Parameters
+        ----------
+        rows : list of dict
+            Rows of `prm_sync.sweep.runs.run_one` (column -> value).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep import expand, parse_spec
+        >>> from prm_sync.sweep.runs import run_chunk
+        >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+        ...                                     "grid": {"noise": [0.0, 5.0]}})))
+        >>> from prm_sync.sweep.table import CsvTable
+        >>> table = CsvTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.csv")
+        >>> table.write(rows)
+        >>> sum(1 for _ in table.iter_rows())
+        2
+        """
         if self._file is None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             new = self.header() is None
@@ -359,7 +608,36 @@ class CsvTable:
         self._file.flush()
 
     def iter_rows(self, columns: Iterable[str] | None = None) -> Iterator[dict[str, str]]:
-        """The complete rows, as text (the cells of the file), one at a time."""
+        """The rows, as the CSV's text cells, one at a time, in the order they were written.
+
+        Parameters
+        ----------
+        columns : iterable of str, optional
+            Only these columns (default: all).
+
+        Yields
+        ------
+        dict of str to str
+
+        Raises
+        ------
+        SpecError or TableError
+            For an unknown column, or a CSV table that repeats its header (two sweeps
+            wrote it at once).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep import expand, parse_spec
+        >>> from prm_sync.sweep.runs import run_chunk
+        >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05},
+        ...                                     "grid": {"noise": [0.0, 5.0]}})))
+        >>> from prm_sync.sweep.table import CsvTable
+        >>> table = CsvTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.csv")
+        >>> table.write(rows)
+        >>> [r["noise"] for r in table.iter_rows(["noise"])]
+        ['0.0', '5.0']
+        """
         header = self.header()
         if header is None:
             return
@@ -382,9 +660,28 @@ class CsvTable:
 
 
 def open_table(path: str | Path, write: bool = True) -> Any:
-    """The table at path: an SqliteTable (db) for an SQLite file or an .sqlite, .sqlite3 or
-    .db name, else a CsvTable. Either has check, done_ids, write, iter_rows and close;
-    write=False opens an SQLite table read-only."""
+    """The table at a path, of either format, behind one interface.
+
+    An `prm_sync.sweep.db.SqliteTable` for an SQLite file or an .sqlite, .sqlite3 or .db
+    name, else a `CsvTable`. Either has check, done_ids, write, iter_rows and close.
+
+    Parameters
+    ----------
+    path : str or Path
+        The table.
+    write : bool, optional
+        False opens an SQLite table read-only.
+
+    Returns
+    -------
+    CsvTable or SqliteTable
+
+    Examples
+    --------
+    >>> from prm_sync.sweep.table import open_table
+    >>> open_table("results/sweep.db").kind, open_table("results/sweep.csv").kind
+    ('sqlite', 'csv')
+    """
     from . import db
 
     if db.is_sqlite(path):
