@@ -147,7 +147,7 @@ class LimbBody:
     #: (c, dc): the centre is on the limb axis at c(q) from a fixed joint, r = b + c s, with
     #: dc = dc/dq (0 for a constant c); None otherwise (codegen.dynamics.DynamicBody.mass_rows)
     axial: tuple[Any, float] | None = None
-    #: k with Omega's spin row = k times its y row (U at the base: (u.s)/|u x s|), else None
+    #: k with Omega's spin row = k times its y row (U at the base: (u.s)/norm(u x s)), else None
     spin_ratio: ca.SX | None = None
 
 
@@ -246,7 +246,7 @@ def limb_kinematics(limb, p: ca.SX, R: ca.SX,
     R : casadi.SX, 3 x 3
         The platform rotation.
     normalize : callable, optional
-        normalize(c) -> (c/|c|, |c|) for the limb vector and a universal joint's axis; the
+        normalize(c) -> (c/norm(c), norm(c)) for the limb vector and a universal joint's axis; the
         default computes them, `prm_sync.codegen.pipeline.Jet` gives symbols with
         derivative rules.
 
@@ -343,7 +343,7 @@ def body_rates(t: LimbType, frame: ca.SX | None, s: ca.SX, limb,
     For any frame, omega_b = (ydot.s, sdot.x, xdot.y) = (-y.sdot, x.sdot, xdot.y) (s.y = 0);
     what the joints add is the spin xdot.y about the limb, and exact zeros:
     - R at the base (x = u fixed, s.u = 0): omega is along u, omega_b = (-y.sdot, 0, 0);
-    - U at the base (omega = w1 u + w2 x): spin = w1 u.s = (u.s)/|u x s| x.sdot;
+    - U at the base (omega = w1 u + w2 x): spin = w1 u.s = (u.s)/norm(u x s) x.sdot;
     - SPR (y = v = R v_A, x = v x s): spin = -x.vdot = s.w_p, the platform's rate about s;
     - SPS: no frame; J_s (the body is symmetric about s and does not spin, module docstring).
     So a body that turns about one axis has one row, and no R I R^T is ever formed."""

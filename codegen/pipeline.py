@@ -177,11 +177,11 @@ def pose(desc: Description, X: ca.SX) -> tuple[ca.SX, ca.SX]:
 
 
 class Jet:
-    """Symbols for the unit vectors e = c/|c| and lengths |c| of the model (each prismatic
-    limb's s and d, a universal joint's x = (u x s)/|u x s|), with their derivatives by the
+    """Symbols for the unit vectors e = c/norm(c) and lengths norm(c) of the model (each prismatic
+    limb's s and d, a universal joint's x = (u x s)/norm(u x s)), with their derivatives by the
     rules of a unit vector,
 
-        e_v = (c_v - e (e.c_v))/|c|,   |c|_v = e.c_v   (c_v = dc/dt along v, by AD),
+        e_v = (c_v - e (e.c_v))/norm(c),   norm(c)_v = e.c_v   (c_v = dc/dt along v, by AD),
 
     so that the second derivatives of everything built on them (centres, frames, rates) are
     forward-mode AD of these short expressions, not of c/sqrt(c.c) twice over. c may depend

@@ -813,7 +813,7 @@ class Model:
         Examples
         --------
         >>> from prm_sync import Model
-        >>> Model().gravity([0.75, 0.0, 0.0]).round(2)
+        >>> Model().gravity([0.75, 0.0, 0.0]).round(2) + 0.0  # + 0.0: no -0.0 to print
         array([168.2,   0. ,   0. ])
         """
         out: FloatArray = self._invoke("gravity", X, theta, wrench)
