@@ -195,6 +195,37 @@ def test_plant_perturbation_and_initial_estimate(tmp_path):
     assert json.loads(row["K"]) == list(cfg.controller.K) and float(row["K_scale"]) == 0.5
 
 
+def test_sigma_is_a_sweep_setting():
+    """The leakage gain reaches the run (the row equals simulate(..., sigma=...) and differs
+    from the configured sigma = 0), within the one bounds table and sigma * period <= 1."""
+    from prm_sync.config.settings import BOUNDS
+    from prm_sync.sweep.runs import simulate_task
+
+    tasks = sweep.expand(sweep.parse_spec({"fixed": {"duration": 0.3},
+                                           "grid": {"sigma": [0.0, 5.0]}}))
+    assert [t["settings"]["sigma"] for t in tasks] == [0.0, 5.0]
+    model = Model()
+    runs = [simulate_task(t) for t in tasks]
+    for t, r in zip(tasks, runs):
+        ref = simulate(model, duration=0.3, sigma=t["settings"]["sigma"])
+        np.testing.assert_array_equal(r.theta_hat, ref.theta_hat)
+    assert not np.array_equal(runs[0].theta_hat, runs[1].theta_hat)
+    assert sweep.SETTINGS["sigma"].bound("sigma") == BOUNDS["sigma"]
+    for data, words in (({"grid": {"sigma": [0.0, -0.1]}}, ["[grid] sigma", "negative"]),
+                        ({"fixed": {"period": 0.01}, "grid": {"sigma": [1.0, 150.0]}},
+                         ["sigma = 150.0 ([grid])", "period = 0.01 ([fixed])",
+                          "sigma * period must not exceed 1"]),
+                        ({"sweep": {"samples": 4}, "fixed": {"sigma": 2e4},
+                          "random": {"period": {"uniform": [1e-5, 1e-4]}}},
+                         ["sigma = 20000.0 ([fixed])", "([random])", "must not exceed 1"])):
+        with pytest.raises(sweep.SpecError) as info:
+            sweep.parse_spec(data, "spec.toml")
+        for w in words:
+            assert w in str(info.value), (w, str(info.value))
+    # the largest product that is allowed (exactly 1) is a valid spec
+    assert sweep.count_runs(sweep.parse_spec({"fixed": {"period": 0.01, "sigma": 100.0}})) == 1
+
+
 def test_random_draws_are_stable_and_extend():
     def spec(samples, extra=None):
         random = {"rho": {"uniform": [5.0, 20.0]}} | (extra or {})

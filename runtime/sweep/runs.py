@@ -142,7 +142,8 @@ def simulate_task(task: dict[str, Any]) -> Any:
                     P=s["P"], Q=s["Q"], Gamma=gamma * s["Gamma_scale"], epsddot=s["epsddot"],
                     disturbance_space=s["disturbance_space"],
                     disturbance_hold=s["disturbance_hold"], sensor_noise_X=s["sensor_noise_X"],
-                    sensor_noise_Xdot=s["sensor_noise_Xdot"], smc_norm=s["smc_norm"])
+                    sensor_noise_Xdot=s["sensor_noise_Xdot"], smc_norm=s["smc_norm"],
+                    sigma=s["sigma"])
 
 
 def summarize(r: Any) -> dict[str, Any]:

@@ -54,6 +54,7 @@ SETTINGS: dict[str, Setting] = {
     "Q": Setting("vector", "Q (diagonal, 1/s)", sizes=_GAINS),
     "Gamma": Setting("vector", r"$\Gamma$ ([m, Ixx, Iyy, Izz] or 36 values)",
                      sizes=(4, N_THETA)),
+    "sigma": Setting("number", r"leakage $\sigma$ of the adaptive law (1/s)"),
     "K_scale": Setting("number", "K / configured K"),
     "Lambda_scale": Setting("number", r"$\Lambda$ / configured $\Lambda$"),
     "Gamma_scale": Setting("number", r"$\Gamma$ / configured $\Gamma$"),
@@ -107,6 +108,6 @@ def defaults(cfg: RobotConfig) -> dict[str, Any]:
                K=list(c.K), Lambda=list(c.Lambda), P=list(c.P), Q=list(c.Q), Gamma=gamma,
                disturbance_space=s.disturbance_space, disturbance_hold=s.disturbance_hold,
                sensor_noise_X=list(s.sensor_noise_X), sensor_noise_Xdot=list(s.sensor_noise_Xdot),
-               smc_norm=c.smc_norm)
+               smc_norm=c.smc_norm, sigma=c.sigma)
     out.update(dict.fromkeys(SCALES, 1.0))
     return {k: canonical(k, out[k]) for k in SETTINGS}

@@ -287,9 +287,29 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
     spec = Spec(source=source, config=config_json, config_source=config_source, fixed=fixed,
                 grid=grid, random=random, samples=samples, random_seed=random_seed, seeds=seeds,
                 cluster=cluster)
-    for _ in iter_draws(source, random, samples, random_seed, data.get("random", {})):
-        pass  # every draw is validated here, none is kept
+    configured = {"sigma": cfg.controller.sigma, "period": cfg.simulation.period}
+    for draw in iter_draws(source, random, samples, random_seed, data.get("random", {})):
+        _check_leakage(source, fixed, grid, draw, configured)  # every draw is validated
     return spec
+
+
+def _check_leakage(source: str, fixed: dict[str, Any], grid: dict[str, list[Any]],
+                   draw: dict[str, Any], configured: dict[str, float]) -> None:
+    """sigma * period <= 1 for every run (the leakage step would overshoot): a draw meets
+    every grid point, so the largest sigma and period of the grid are the ones to check."""
+    where, worst = {}, {}
+    for key in ("sigma", "period"):
+        for section, values in (("random", [draw.get(key)]), ("grid", grid.get(key)),
+                                ("fixed", [fixed.get(key)])):
+            if values is not None and values[0] is not None:
+                where[key], worst[key] = f"[{section}]", max(values)
+                break
+        else:
+            where[key], worst[key] = "the configuration", configured[key]
+    if worst["sigma"] * worst["period"] > 1:
+        raise SpecError(f"{source}: sigma = {worst['sigma']!r} ({where['sigma']}) with period "
+                        f"= {worst['period']!r} ({where['period']}): sigma * period must not "
+                        "exceed 1 (the leakage step would overshoot)")
 
 
 def load_spec(path: str | Path) -> Spec:
