@@ -164,6 +164,8 @@ BOUNDS: dict[str, Bound] = {
     "mass_scale": Bound("sweep mass_scale", "number", "", **_POS),
     "inertia_scale": Bound("sweep inertia_scale", "number", "", **_POS),
     "platform_mass_scale": Bound("sweep platform_mass_scale", "number", "", **_POS),
+    # how a sweep runs (not part of a run's id): the wall-clock limit of one run (inf: none)
+    "run_timeout": Bound("sweep --run-timeout", "number", "s", allow_inf=True, **_POS),
 }
 #: The configuration key of every bounded setting -> its entry.
 BY_KEY: dict[str, Bound] = {b.key: b for b in BOUNDS.values()}

@@ -564,7 +564,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--workers", type=int, default=None,
                        help="local worker processes (default: one per core; 0: no Dask)")
     sweep.add_argument("--retry-errors", action="store_true",
-                       help='run again the runs whose row has status "error"')
+                       help='run again the runs whose row has status "error" or "timeout"')
     sweep.add_argument("--series", type=Path, default=None,
                        help="also save every new run's time series as DIR/<run_id>.npz "
                             "(SimulationResult.load reads it)")

@@ -334,13 +334,40 @@ def _resolve_trajectory(default: config.Trajectory, given: Any) -> config.Trajec
 INTERRUPTIBLE_FROM = 20_000
 
 
-def _run_interruptibly(fn: Any, args: tuple, settings: Any, ffi: Any, n_steps: int) -> int:
+class Stop:
+    """A request, from another thread, that a running simulation stop: `simulate(...,
+    stop=s)`, then `s.set()` makes the C loop return within one period with
+    PRM_ERR_INTERRUPTED and the samples logged so far (set before the run starts: it stops
+    at its first period). The sweep's wall-clock limit per run uses it."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._flags: list[Any] = []
+        self.requested = False
+
+    def set(self) -> None:
+        with self._lock:
+            self.requested = True
+            for flag in self._flags:
+                flag[0] = 1
+
+    def _attach(self, flag: Any) -> None:
+        with self._lock:
+            self._flags.append(flag)
+            if self.requested:
+                flag[0] = 1
+
+
+def _run_interruptibly(fn: Any, args: tuple, settings: Any, ffi: Any, n_steps: int,
+                       stop: Stop | None = None) -> int:
     """fn(*args) (prm_simulate), stoppable with Ctrl-C: a long run goes to a worker thread
     while the main thread waits; SIGINT (KeyboardInterrupt) sets the run's interrupt flag,
     which the C loop reads every period, so it returns within one period with
     PRM_ERR_INTERRUPTED and the samples logged so far."""
     flag = ffi.new("int *")
     settings.interrupt = flag
+    if stop is not None:
+        stop._attach(flag)
     if n_steps < INTERRUPTIBLE_FROM or threading.current_thread() is not threading.main_thread():
         return int(fn(*args))
     out: list[int] = []
@@ -386,6 +413,7 @@ def simulate(model: Model | RobotConfig | str | Path | None = None, *,
              trajectory: dict | config.Trajectory | str | Path | None = None,
              disturbance_space: str | None = None, disturbance_hold: float | None = None,
              sensor_noise_X: Any = None, sensor_noise_Xdot: Any = None,
+             stop: Stop | None = None,  # Stop.set() from another thread ends the run
              **controller_overrides: Any) -> SimulationResult:
     """Run the paper scenario (docs/model.md section 8) in C; every argument defaults to the config.
 
@@ -427,7 +455,7 @@ def simulate(model: Model | RobotConfig | str | Path | None = None, *,
             given[key] = value if given[key] is None else given[key]
         else:  # a controller setting
             controller_overrides.setdefault(key, value)
-    return _simulate(model, scenario or "default", controller_overrides, **given)
+    return _simulate(model, scenario or "default", controller_overrides, stop=stop, **given)
 
 
 def _sensor_noise(name: str, value: Any, n_x: int) -> tuple[float, ...]:
@@ -446,7 +474,8 @@ def _simulate(model: Model | RobotConfig | str | Path | None, scenario: str,
               theta_hat_scale: float | None, X0: Any, initial_offset: Any, Xdot0: Any,
               force_max: float | None,
               trajectory: Any, disturbance_space: str | None, disturbance_hold: float | None,
-              sensor_noise_X: Any, sensor_noise_Xdot: Any) -> SimulationResult:
+              sensor_noise_X: Any, sensor_noise_Xdot: Any,
+              stop: Stop | None = None) -> SimulationResult:
     model = model if isinstance(model, Model) else Model(model)
     ffi, lib, n_x = model.ffi, model.lib, model.n_x
     widths = series_widths(n_x, model.n_q, model.n_theta)
@@ -542,7 +571,7 @@ def _simulate(model: Model | RobotConfig | str | Path | None, scenario: str,
     result = ffi.new("prm_sim_result *")
     args = (model.c_model, controller.params, controller.state, traj, settings,
             ffi.from_buffer("double[]", X0), ffi.from_buffer("double[]", Xdot0), log, result)
-    status = _run_interruptibly(lib.prm_simulate, args, settings, ffi, n_steps)
+    status = _run_interruptibly(lib.prm_simulate, args, settings, ffi, n_steps, stop)
     if status in (Status.ERR_NULL, Status.ERR_NONFINITE, Status.ERR_DOMAIN) and result.step == 0:
         # Rejected before the first period (everything checked above passed, so this is
         # what only C checks, e.g. a plant theta changed through model.c_model).

@@ -391,3 +391,111 @@ def test_a_retried_run_counts_by_its_last_row():
     latest = sweep.latest_rows(rows)
     assert [r["run_id"] for r in latest] == ["b", "a"]
     assert {r["run_id"]: r["status"] for r in latest} == {"a": "completed", "b": "completed"}
+
+
+# -- the wall-clock limit of a run (--run-timeout) --------------------------------------------
+
+#: Run in a worker process (client.run(exec, ...)): the run with noise 7 hangs (sleeps) before
+#: it simulates, as a run stuck outside the C loop would; the grace after the limit is short.
+_HANG = """
+import time
+from prm_sync.sweep import runs
+real = getattr(runs.simulate_task, "real", runs.simulate_task)
+def hanging(task, stop=None):
+    if task["settings"]["noise"] == 7.0:
+        time.sleep(30)
+    return real(task, stop)
+hanging.real = real
+runs.simulate_task, runs.STOP_GRACE = hanging, 0.2
+"""
+_UNHANG = """
+from prm_sync.sweep import runs
+runs.simulate_task = getattr(runs.simulate_task, "real", runs.simulate_task)
+runs.STOP_GRACE = 5.0
+"""
+
+
+def _hung_run_checks(rows, n):
+    by_noise = {float(r["noise"]): r for r in rows}
+    assert len(rows) == n
+    hung = by_noise[7.0]
+    assert hung["status"] == "timeout" and hung["status_code"] == "-1"
+    assert "limit of 0.5 s" in hung["reason"] and "did not stop" in hung["reason"]
+    assert hung["stop_time"] == hung["e_z_rms_all"] == ""
+    assert 0.5 <= float(hung["elapsed_s"]) < 10
+    assert all(r["status"] == "completed" for k, r in by_noise.items() if k != 7.0)
+
+
+def test_a_hung_run_is_a_timeout_row_and_the_sweep_goes_on(client, tmp_path, monkeypatch):
+    spec = sweep.parse_spec({"fixed": {"duration": 0.05}, "grid": {"noise": [5.0, 7.0, 9.0]}})
+    # in this process (--workers 0)
+    from prm_sync.sweep import runs
+
+    exec(_HANG, {})
+    try:
+        out = tmp_path / "hung.csv"
+        summary = sweep.run_sweep(spec, out, workers=0, log=None, run_timeout=0.5)
+        assert summary["statuses"] == {"completed": 2, "timeout": 1}
+        _hung_run_checks(sweep.read_table(out)[1], 3)
+    finally:
+        exec(_UNHANG, {})
+    assert runs.STOP_GRACE == 5.0
+    # on the Dask workers (processes of their own), into SQLite
+    client.run(exec, _HANG, {})
+    try:
+        db = tmp_path / "hung.sqlite"
+        summary = sweep.run_sweep(spec, db, client=client, log=None, run_timeout=0.5)
+        assert summary["statuses"] == {"completed": 2, "timeout": 1}
+        _hung_run_checks(sweep.read_table(db)[1], 3)
+    finally:
+        client.run(exec, _UNHANG, {})
+    # a resume skips the timeout row; --retry-errors runs it again (now it completes) and
+    # the new row supersedes it in both formats
+    for table in (out, db):
+        assert sweep.run_sweep(spec, table, workers=0, log=None)["submitted"] == 0
+        again = sweep.run_sweep(spec, table, workers=0, log=None, retry_errors=True)
+        assert again["submitted"] == 1 and again["statuses"] == {"completed": 1}
+        rows = sweep.latest_rows(sweep.read_table(table)[1])
+        assert len(rows) == 3 and {r["status"] for r in rows} == {"completed"}
+
+
+def test_a_long_simulation_is_stopped_at_the_run_timeout(tmp_path, capsys):
+    """A run still in its C loop at the limit stops within a period: a timeout row with the
+    metrics of the samples until then (60 s of simulated time take over 2 s here)."""
+    spec = sweep.parse_spec({"grid": {"duration": [0.05, 60.0]}})
+    out = tmp_path / "long.sqlite"
+    summary = sweep.run_sweep(spec, out, workers=0, run_timeout=0.5)
+    assert summary["statuses"] == {"completed": 1, "timeout": 1}
+    assert "wall-clock limit of 0.5 s per run" in capsys.readouterr().err  # progress says why
+    rows = {float(r["duration"]): r for r in sweep.read_table(out)[1]}
+    long = rows[60.0]
+    assert long["status"] == "timeout" and long["status_code"] == "10"  # PRM_ERR_INTERRUPTED
+    assert 0 < float(long["stop_time"]) < 30 and f"t = {float(long['stop_time']):g} s" in \
+        long["reason"]
+    assert float(long["e_z_rms_all"]) > 0 and float(long["m_platform_hat"]) > 0
+    assert 0.5 <= float(long["elapsed_s"]) < 5
+    assert rows[0.05]["status"] == "completed"
+    # the CLI: the same limit as an option, exit status 1 for a timeout, 2 for a bad limit
+    path = _write_spec(tmp_path / "s.toml", "[grid]\nduration = [0.05, 60.0]\n")
+    csv = tmp_path / "long.csv"
+    assert main(["sweep", str(path), "--out", str(csv), "--workers", "0",
+                 "--run-timeout", "0.5"]) == 1
+    assert "timeout: 1" in capsys.readouterr().err
+    assert {r["status"] for r in sweep.read_table(csv)[1]} == {"completed", "timeout"}
+    for bad, why in (("0", "must be positive"), ("nan", "must be finite or inf"),
+                     ("-3", "must be positive")):
+        assert main(["sweep", str(path), "--out", str(tmp_path / "x.csv"), "--workers", "0",
+                     "--run-timeout", bad]) == 2
+        assert f"--run-timeout {float(bad)!r}: {why}" in capsys.readouterr().err
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_the_run_timeout_is_bounded_in_the_one_table():
+    from prm_sync.config.settings import BOUNDS
+    from prm_sync.sweep.execute import DEFAULT_RUN_TIMEOUT
+
+    b = BOUNDS["run_timeout"]
+    assert b.problem(DEFAULT_RUN_TIMEOUT) is None and b.problem(float("inf")) is None
+    assert b.problem(0.0) == "must be positive"
+    with pytest.raises(sweep.SpecError, match="--run-timeout -1.0: must be positive"):
+        sweep.run_tasks([], "unused.csv", run_timeout=-1.0)

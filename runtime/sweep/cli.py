@@ -18,13 +18,13 @@ from .clusters import (
     scheduler_warning,
     start_cluster,
 )
-from .execute import DaskMissing, import_distributed, run_sweep
+from .execute import DEFAULT_RUN_TIMEOUT, DaskMissing, import_distributed, run_sweep
 from .export import FORMATS as EXPORT_FORMATS
 from .export import export_table
 from .figures import DEFAULT_FIGURE_METRICS, draw_figures
 from .runs import count_runs
 from .spec import SpecError, load_spec
-from .table import open_table
+from .table import RETRIED, open_table
 
 
 def add_sweep_options(sweep: argparse.ArgumentParser) -> None:
@@ -79,6 +79,10 @@ def add_sweep_options(sweep: argparse.ArgumentParser) -> None:
     sweep.add_argument("--chunk", type=int, default=None,
                        help="runs per Dask task (default: sized from the run time, ~0.5 s "
                             "of work each)")
+    sweep.add_argument("--run-timeout", type=float, default=DEFAULT_RUN_TIMEOUT,
+                       help="wall-clock limit of one run in s (default "
+                            f"{DEFAULT_RUN_TIMEOUT:g}; inf: none): a run still running then "
+                            'is stopped and recorded with status "timeout"')
     sweep.add_argument("--dry-run", action="store_true",
                        help="print the plan (runs, table, cluster, job script) and run nothing")
 
@@ -123,7 +127,8 @@ def _dry_run(args: argparse.Namespace, spec: Any, plan: dict[str, Any], tls: TLS
 
 def cli_sweep(args: argparse.Namespace) -> int:
     """`prm-sync sweep`: 0 when every run has a row (failed runs included); 1 when a task
-    raised (rows with status "error"); 2 for a bad spec or without dask."""
+    raised or reached --run-timeout (rows with status "error" or "timeout"); 2 for a bad
+    spec or without dask."""
     spec = load_spec(args.spec)
     if args.workers is not None and args.workers < 0:
         raise SpecError(f"--workers {args.workers}: must be 0 (in process) or more")
@@ -147,7 +152,8 @@ def cli_sweep(args: argparse.Namespace) -> int:
         summary = run_sweep(spec, args.out, scheduler=args.scheduler, workers=args.workers,
                             retry_errors=args.retry_errors,
                             series_dir=getattr(args, "series", None), tls=tls,
-                            cluster=cluster, chunk=opts.get("chunk"))
+                            cluster=cluster, chunk=opts.get("chunk"),
+                            run_timeout=opts.get("run_timeout", DEFAULT_RUN_TIMEOUT))
     except DaskMissing as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -155,7 +161,7 @@ def cli_sweep(args: argparse.Namespace) -> int:
     print(f"sweep: wrote {summary['submitted']} rows to {args.out}"
           + (f" ({counts})" if counts else "")
           + f"; {summary['skipped']} were already there", file=sys.stderr)
-    return 1 if summary["statuses"].get("error") else 0
+    return 1 if any(summary["statuses"].get(s) for s in RETRIED) else 0
 
 
 def cli_figures(args: argparse.Namespace) -> int:

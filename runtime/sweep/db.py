@@ -9,7 +9,7 @@ typed (numbers REAL or INTEGER, the vector settings as the JSON text of the CSV)
   a resume runs exactly the runs that have no row;
 - one transaction per batch of results (`write`), so a crash never leaves half a row;
 - `run_id` is the primary key: a run has at most one row whatever the writers do. A second row
-  of a run replaces the first only when the first is an error row (a --retry-errors rerun);
+  of a run replaces the first only when the first is an error or timeout row (a rerun);
   otherwise the first row written stays (two writers that ran the same run: one row).
 
 Only the standard library's sqlite3. Reading gives the rows as the CSV's text (`iter_rows`),
@@ -28,7 +28,7 @@ from typing import Any
 from .ids import IdSet, id_int
 from .settings import SETTINGS
 from .spec import SpecError
-from .table import COLUMNS, METRICS, cell
+from .table import COLUMNS, METRICS, cell, has_result
 
 SUFFIXES = (".sqlite", ".sqlite3", ".db")
 MAGIC = b"SQLite format 3\x00"
@@ -91,7 +91,7 @@ _COLS = ", ".join(f'"{k}"' for k in COLUMNS)
 _UPSERT = (f"INSERT INTO runs ({_COLS}) VALUES ({', '.join('?' * len(COLUMNS))}) "
            f"ON CONFLICT(run_id) DO UPDATE SET "
            + ", ".join(f'"{k}" = excluded."{k}"' for k in COLUMNS if k != "run_id")
-           + " WHERE runs.status = 'error'")
+           + " WHERE runs.status IN ('error', 'timeout')")
 
 
 class SqliteTable:
@@ -187,8 +187,8 @@ class SqliteTable:
             return out
         import numpy as np
 
-        query = "SELECT run_id FROM runs" + (" WHERE status != 'error'" if retry_errors
-                                             else "")
+        query = "SELECT run_id FROM runs" + (" WHERE status NOT IN ('error', 'timeout')"
+                                             if retry_errors else "")
         cursor = self._connect().execute(query)
         while batch := cursor.fetchmany(100_000):
             out.add_array(np.fromiter((id_int(r[0]) for r in batch), dtype=np.uint64,
@@ -218,11 +218,11 @@ class SqliteTable:
         unknown = [k for k in keep if k not in COLUMNS]
         if unknown:
             raise SpecError(f"{self.path}: no column {unknown[0]!r}")
-        fetch = keep if "status" in keep else [*keep, "status"]
+        fetch = keep + [k for k in ("status", "stop_time") if k not in keep]
         cols = ", ".join(f'"{k}"' for k in fetch)
         cursor = self._connect().execute(f"SELECT {cols} FROM runs ORDER BY rowid")
-        si = fetch.index("status")
+        si, ti = fetch.index("status"), fetch.index("stop_time")
         while chunk := cursor.fetchmany(batch):
             for r in chunk:
-                finished = r[si] != "error"
+                finished = has_result(r[si], r[ti])
                 yield {k: _text(k, v, finished) for k, v in zip(keep, r)}

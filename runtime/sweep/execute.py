@@ -29,6 +29,8 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
+from prm_sync.config.settings import BOUNDS
+
 from .clusters import TLSFiles, scheduler_security, scheduler_warning
 from .ids import IdSet, id_int
 from .runs import count_runs, error_row, iter_tasks, plant_model, run_chunk, run_one
@@ -38,6 +40,9 @@ from .table import locked, open_table, short
 INSTALL_HINT = "pip install .[sweep]"
 DEFAULT_TABLE = Path("results/sweep.csv")
 TASK_PREFIX = "prm-sweep-"
+#: Wall-clock limit of one run (s) unless --run-timeout says otherwise: hours of simulated
+#: time (the 8-s scenario takes 0.3 s here), so that only a run that hangs reaches it.
+DEFAULT_RUN_TIMEOUT = 3600.0
 
 
 class DaskMissing(RuntimeError):
@@ -112,10 +117,11 @@ class _Chunker:
 
 
 class _Todo:
-    """The tasks not yet in the table, taken in chunks from a (lazy) iterator."""
+    """The tasks not yet in the table, taken in chunks from a (lazy) iterator; `extra` is
+    added to each task taken (series_dir, run_timeout)."""
 
-    def __init__(self, tasks: Iterator[dict], done: IdSet, series_dir: str | None) -> None:
-        self.tasks, self.done, self.series_dir = tasks, done, series_dir
+    def __init__(self, tasks: Iterator[dict], done: IdSet, extra: dict[str, Any]) -> None:
+        self.tasks, self.done, self.extra = tasks, done, extra
         self.ready: collections.deque[dict] = collections.deque()  # checked, not yet taken
         self.exhausted = False
 
@@ -131,8 +137,8 @@ class _Todo:
         while len(self.ready) < n and not self.exhausted:
             self._refill()
         out = [self.ready.popleft() for _ in range(min(n, len(self.ready)))]
-        if self.series_dir is not None:
-            out = [dict(t, series_dir=self.series_dir) for t in out]
+        if self.extra:
+            out = [t | self.extra for t in out]
         return out
 
     def put_back(self, tasks: list[dict]) -> None:
@@ -255,7 +261,8 @@ def run_tasks(tasks: Sequence[dict] | Callable[[], Iterator[dict]], out: str | P
               log: TextIO | str | None = "stderr", series_dir: str | Path | None = None,
               total: int | None = None, tls: TLSFiles | None = None,
               cluster: Callable[[], Any] | None = None,
-              chunk: int | None = None) -> dict[str, Any]:
+              chunk: int | None = None,
+              run_timeout: float = DEFAULT_RUN_TIMEOUT) -> dict[str, Any]:
     """Run the tasks not yet in the table `out`, writing the rows as the runs complete.
 
     tasks: a list of tasks, or a function returning a fresh iterator over them (a lazy
@@ -268,6 +275,8 @@ def run_tasks(tasks: Sequence[dict] | Callable[[], Iterator[dict]], out: str | P
     log: where progress goes ("stderr", a text stream, or None for none).
     series_dir: also save each new run's full time series there as <run_id>.npz.
     chunk: runs per Dask task (default: sized from the run time, about 0.5 s of work each).
+    run_timeout: wall-clock limit of one run (s; inf: none): a run still running then is
+    stopped and its row has status "timeout" (runs.run_one), and the sweep goes on.
     Returns counts: runs, skipped, submitted and the statuses of the new rows.
     """
     log = sys.stderr if log == "stderr" else log
@@ -280,6 +289,9 @@ def run_tasks(tasks: Sequence[dict] | Callable[[], Iterator[dict]], out: str | P
         total = sum(1 for _ in make())
     if chunk is not None and chunk < 1:
         raise SpecError(f"--chunk {chunk}: must be at least 1")
+    if (why := BOUNDS["run_timeout"].problem(run_timeout)) is not None:
+        raise SpecError(f"--run-timeout {run_timeout!r}: {why}")
+    run_timeout = float(run_timeout)
     security = None
     if client is None and scheduler is not None:  # said before anything is read or written
         if (warning := scheduler_warning(scheduler)) is not None and log is not None:
@@ -300,8 +312,10 @@ def run_tasks(tasks: Sequence[dict] | Callable[[], Iterator[dict]], out: str | P
             return summary
         if series_dir is not None:
             Path(series_dir).mkdir(parents=True, exist_ok=True)
-        todo = _Todo(make(), done, None if series_dir is None
-                     else str(Path(series_dir).resolve()))
+        extra: dict[str, Any] = {} if math.isinf(run_timeout) else {"run_timeout": run_timeout}
+        if series_dir is not None:
+            extra["series_dir"] = str(Path(series_dir).resolve())
+        todo = _Todo(make(), done, extra)
         first = todo.take(1)
         if not first:
             return summary

@@ -19,7 +19,7 @@ from prm_sync.config import VARIANTS
 
 from .settings import SETTINGS
 from .spec import SpecError
-from .table import COLUMNS, METRICS, latest_rows, open_table, short
+from .table import COLUMNS, METRICS, RETRIED, latest_rows, open_table, short
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -62,7 +62,7 @@ def sweep_figures(table: str | Path,
     rows = _read_rows(table, metrics)
     seen: dict[str, dict] = {}
     for r in rows:  # a run id twice: only a retried error row may be superseded
-        if r["run_id"] in seen and seen[r["run_id"]]["status"] != "error":
+        if r["run_id"] in seen and seen[r["run_id"]]["status"] not in RETRIED:
             raise SpecError(f"{table}: run {r['run_id']} has two result rows (two sweeps wrote "
                             "this table at once?): it cannot be trusted")
         seen[r["run_id"]] = r

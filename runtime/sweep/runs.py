@@ -13,6 +13,9 @@ import dataclasses
 import hashlib
 import itertools
 import json
+import math
+import queue
+import threading
 import time
 from collections.abc import Iterator
 from functools import lru_cache
@@ -24,10 +27,11 @@ import numpy as np
 from prm_sync import config
 from prm_sync.config import N_THETA, RobotConfig
 
+from ..errors import Status
 from .ids import IdSet
 from .settings import SETTINGS, defaults
 from .spec import Spec, iter_draws
-from .table import MASSES
+from .table import MASSES, TIMEOUT
 
 
 @lru_cache(maxsize=8)
@@ -122,8 +126,8 @@ def plant_model(config_json: str, mass_scale: float = 1.0, inertia_scale: float 
     return Model(cfg)
 
 
-def simulate_task(task: dict[str, Any]) -> Any:
-    """Run one task's closed-loop simulation (a SimulationResult)."""
+def simulate_task(task: dict[str, Any], stop: Any = None) -> Any:
+    """Run one task's closed-loop simulation (a SimulationResult); stop: a simulation.Stop."""
     from ..simulation import simulate
 
     s = task["settings"]
@@ -143,7 +147,7 @@ def simulate_task(task: dict[str, Any]) -> Any:
                     disturbance_space=s["disturbance_space"],
                     disturbance_hold=s["disturbance_hold"], sensor_noise_X=s["sensor_noise_X"],
                     sensor_noise_Xdot=s["sensor_noise_Xdot"], smc_norm=s["smc_norm"],
-                    sigma=s["sigma"])
+                    sigma=s["sigma"], stop=stop)
 
 
 def summarize(r: Any) -> dict[str, Any]:
@@ -173,20 +177,83 @@ def error_row(task: dict[str, Any], exc: BaseException) -> dict[str, Any]:
     return row
 
 
-def run_one(task: dict[str, Any]) -> dict[str, Any]:
-    """One task: simulate and summarize. Never raises; an exception becomes an "error" row.
-
-    With task["series_dir"] set, the whole result is also saved there as <run_id>.npz (by
-    the worker that ran it: on a remote cluster, a directory the workers can write)."""
-    start = time.perf_counter()
+def _run(task: dict[str, Any], stop: Any = None) -> dict[str, Any]:
     try:
         row = dict(run_id=task["run_id"], **task["settings"], seed=task["seed"])
-        result = simulate_task(task)
+        result = simulate_task(task, stop)
         row.update(summarize(result))
         if task.get("series_dir"):
             result.save(Path(task["series_dir"]) / f"{task['run_id']}.npz")
     except Exception as exc:  # the sweep goes on; the row says what happened
         row = error_row(task, exc)
+    return row
+
+
+#: Seconds a run is given to return after its Stop was set (the C loop stops within one
+#: period; what follows, the metrics of the samples, takes milliseconds).
+STOP_GRACE = 5.0
+
+
+class _Helper:
+    """One daemon thread of this process that runs the tasks with a wall-clock limit, so
+    that the calling thread (a Dask worker's, or the sweep's with --workers 0) can give up on
+    a run that does not return. A thread given up on is left behind (it may never return:
+    Python cannot end it) and the next run gets a new one."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._requests: queue.SimpleQueue | None = None
+
+    def _loop(self, requests: queue.SimpleQueue) -> None:
+        while True:
+            task, stop, box, done = requests.get()
+            box.append(_run(task, stop))
+            done.set()
+
+    def run(self, task: dict[str, Any], timeout: float) -> dict[str, Any]:
+        from ..simulation import Stop
+
+        with self._lock:  # (one Dask worker thread per process here; locked all the same)
+            if self._requests is None:
+                self._requests = queue.SimpleQueue()
+                threading.Thread(target=self._loop, args=(self._requests,), daemon=True,
+                                 name="prm-sweep-run").start()
+            requests = self._requests
+            stop, box, done = Stop(), [], threading.Event()
+            requests.put((task, stop, box, done))
+            if done.wait(timeout):
+                return box[0]
+            stop.set()  # a simulation that is still in its C loop ends within one period
+            if done.wait(STOP_GRACE):
+                row = box[0]
+                if row.get("status_code") == int(Status.ERR_INTERRUPTED):  # by the limit
+                    row.update(status=TIMEOUT, reason=_oneline(
+                        f"wall-clock limit of {timeout:g} s per run (run_timeout) reached; "
+                        f"the simulation was stopped at t = {row['stop_time']:g} s"))
+                return row
+            self._requests = None  # the thread is stuck: give up on it
+        row = error_row(task, TimeoutError())
+        row.update(status=TIMEOUT, reason=(
+            f"wall-clock limit of {timeout:g} s per run (run_timeout) reached and the run did "
+            f"not stop within {STOP_GRACE:g} s more (hung outside the simulation loop); its "
+            "thread was left behind"))
+        return row
+
+
+_HELPER = _Helper()
+
+
+def run_one(task: dict[str, Any]) -> dict[str, Any]:
+    """One task: simulate and summarize. Never raises; an exception becomes an "error" row.
+
+    With task["series_dir"] set, the whole result is also saved there as <run_id>.npz (by
+    the worker that ran it: on a remote cluster, a directory the workers can write). With
+    task["run_timeout"] finite, a run still running after that many seconds (wall clock) is
+    stopped and becomes a "timeout" row: with the metrics of the samples until then when the
+    simulation stopped, without any when the run did not return (see _Helper)."""
+    start = time.perf_counter()
+    timeout = task.get("run_timeout", math.inf)
+    row = _run(task) if math.isinf(timeout) else _HELPER.run(task, timeout)
     row["elapsed_s"] = time.perf_counter() - start
     return row
 

@@ -39,6 +39,16 @@ _UNIT_TEX = {"mm|mrad": r"$10^{-3}$, m and rad mixed"}
 _QUANTITY_TEX = {"e": "e", "eps": r"\varepsilon", "e_star": "e^*", "joint_error": "q_d - q",
                  "force_error": r"\tau_a - \tau_{a,d}"}
 MASSES = ("m_platform", "m_lower_1", "m_upper_1")
+#: The status of a run that reached the sweep's wall-clock limit per run (run_timeout).
+TIMEOUT = "timeout"
+#: Statuses of rows that --retry-errors runs again and that a later row of the run supersedes.
+RETRIED = ("error", TIMEOUT)
+
+
+def has_result(status: str, stop_time: Any) -> bool:
+    """Whether a row has a stop time and metrics: not an error row, nor a timeout row of a
+    run that did not return (a timeout row of a stopped simulation has them)."""
+    return status != "error" and not (status == TIMEOUT and stop_time in ("", None))
 
 
 def _metric_columns() -> dict[str, str]:
@@ -95,7 +105,7 @@ def _complete(row: dict) -> bool:
         return False
     if len(row["run_id"]) != 16 or not row["status"]:
         return False
-    finished = row["status"] != "error"  # an error row has no stop and no metrics
+    finished = has_result(row["status"], row["stop_time"])  # an error row has no metrics
     try:
         int(row["seed"]), int(row["status_code"])
         for k in ("stop_time", *METRICS, "elapsed_s"):
@@ -211,7 +221,7 @@ def _complete_fields(fields: list[str]) -> bool:
         return False
     if len(fields[0]) != 16 or not fields[_STATUS]:
         return False
-    finished = fields[_STATUS] != "error"
+    finished = has_result(fields[_STATUS], fields[_STOP_TIME])
     try:
         int(fields[_SEED]), int(fields[_STATUS_CODE])
         for i in _FLOAT_INDEX:
@@ -237,7 +247,8 @@ def _whole(fields: list[str]) -> bool:
     return True
 
 
-_STATUS, _SEED, _STATUS_CODE = (COLUMNS.index(k) for k in ("status", "seed", "status_code"))
+_STATUS, _SEED, _STATUS_CODE, _STOP_TIME = (
+    COLUMNS.index(k) for k in ("status", "seed", "status_code", "stop_time"))
 _FLOAT_INDEX = tuple(COLUMNS.index(k) for k in _FLOAT_COLUMNS)
 _ELAPSED = COLUMNS.index("elapsed_s")
 
@@ -291,7 +302,8 @@ class CsvTable:
                             "differ); write to another --out")
 
     def done_ids(self, retry_errors: bool = False, repair: bool = True) -> IdSet:
-        """The run ids that have a row (with retry_errors: whose last row is not an error),
+        """The run ids that have a row (with retry_errors: whose last row is not an error or a
+        timeout),
         reading the table once, line by line (_whole; the last line in full). Rows cut short
         are not counted and, with repair, removed from the file (rewritten atomically)."""
         header = self.header()
@@ -310,14 +322,14 @@ class CsvTable:
                                      "trusted")
                 if previous is not None:
                     ids.append(id_int(previous[0]))
-                    errors.append(previous[_STATUS] == "error")
+                    errors.append(previous[_STATUS] in RETRIED)
                 previous = fields if _whole(fields) else None
                 bad += previous is None
             if previous is not None and not _complete_fields(previous):
                 previous, bad = None, bad + 1
             if previous is not None:
                 ids.append(id_int(previous[0]))
-                errors.append(previous[_STATUS] == "error")
+                errors.append(previous[_STATUS] in RETRIED)
             f.seek(max(f.tell() - 1, 0))
             ends_with_newline = f.read(1) in (b"\n", b"")
         if repair and (bad or not ends_with_newline):
