@@ -194,14 +194,13 @@ def _run(task: dict[str, Any], stop: Any = None) -> dict[str, Any]:
 STOP_GRACE = 5.0
 
 
-class _Helper:
-    """One daemon thread of this process that runs the tasks with a wall-clock limit, so
-    that the calling thread (a Dask worker's, or the sweep's with --workers 0) can give up on
-    a run that does not return. A thread given up on is left behind (it may never return:
-    Python cannot end it) and the next run gets a new one."""
+class _Helper(threading.local):
+    """A daemon thread per calling thread (a Dask worker's, or the sweep's with --workers 0)
+    that runs the tasks with a wall-clock limit, so that the caller can give up on a run that
+    does not return. A thread given up on is left behind (it may never return: Python cannot
+    end it) and the next run gets a new one."""
 
     def __init__(self) -> None:
-        self._lock = threading.Lock()
         self._requests: queue.SimpleQueue | None = None
 
     def _loop(self, requests: queue.SimpleQueue) -> None:
@@ -213,25 +212,23 @@ class _Helper:
     def run(self, task: dict[str, Any], timeout: float) -> dict[str, Any]:
         from ..simulation import Stop
 
-        with self._lock:  # (one Dask worker thread per process here; locked all the same)
-            if self._requests is None:
-                self._requests = queue.SimpleQueue()
-                threading.Thread(target=self._loop, args=(self._requests,), daemon=True,
-                                 name="prm-sweep-run").start()
-            requests = self._requests
-            stop, box, done = Stop(), [], threading.Event()
-            requests.put((task, stop, box, done))
-            if done.wait(timeout):
-                return box[0]
-            stop.set()  # a simulation that is still in its C loop ends within one period
-            if done.wait(STOP_GRACE):
-                row = box[0]
-                if row.get("status_code") == int(Status.ERR_INTERRUPTED):  # by the limit
-                    row.update(status=TIMEOUT, reason=_oneline(
-                        f"wall-clock limit of {timeout:g} s per run (run_timeout) reached; "
-                        f"the simulation was stopped at t = {row['stop_time']:g} s"))
-                return row
-            self._requests = None  # the thread is stuck: give up on it
+        if self._requests is None:
+            self._requests = queue.SimpleQueue()
+            threading.Thread(target=self._loop, args=(self._requests,), daemon=True,
+                             name="prm-sweep-run").start()
+        stop, box, done = Stop(), [], threading.Event()
+        self._requests.put((task, stop, box, done))
+        if done.wait(timeout):
+            return box[0]
+        stop.set()  # a simulation that is still in its C loop ends within one period
+        if done.wait(STOP_GRACE):
+            row = box[0]
+            if row.get("status_code") == int(Status.ERR_INTERRUPTED):  # by the limit
+                row.update(status=TIMEOUT, reason=_oneline(
+                    f"wall-clock limit of {timeout:g} s per run (run_timeout) reached; "
+                    f"the simulation was stopped at t = {row['stop_time']:g} s"))
+            return row
+        self._requests = None  # the thread is stuck: give up on it
         row = error_row(task, TimeoutError())
         row.update(status=TIMEOUT, reason=(
             f"wall-clock limit of {timeout:g} s per run (run_timeout) reached and the run did "
