@@ -8,18 +8,19 @@ from __future__ import annotations
 
 import json
 import math
-import sys
+from array import array
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from prm_sync.config import VARIANTS
 
+from .ids import id_int
 from .settings import SETTINGS
 from .spec import SpecError
-from .table import COLUMNS, METRICS, RETRIED, latest_rows, open_table, short
+from .table import COLUMNS, METRICS, RETRIED, open_table, short
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -44,6 +45,13 @@ def short_cell(v: str) -> str:
     return f"{f:.4g}" if math.isfinite(f) else v
 
 
+#: A numeric setting with more distinct values than this (a random draw) is drawn as a
+#: scatter of the runs.
+SCATTER_FROM = 15
+#: Lines per controller before the other settings' combinations are pooled into one.
+_STYLES = ("-", "--", ":", "-.")
+
+
 def sweep_figures(table: str | Path,
                   metrics: Iterable[str] = DEFAULT_FIGURE_METRICS) -> dict[str, Figure]:
     """One figure per swept setting, by name ("sweep_<setting>"): the metrics against it, per
@@ -53,46 +61,217 @@ def sweep_figures(table: str | Path,
     of the completed runs, the band their minimum to maximum; runs that stopped early are
     left out and counted in the legend. A setting with many distinct values (a random draw)
     is drawn as a scatter of the runs.
+
+    The table (CSV or SQLite) is streamed, twice: once for the run ids and the settings that
+    vary (_scan), once to aggregate the metrics per line and x value (_aggregate). No row is
+    kept: the memory is that of 8-byte numbers, a few per row (its run id, seed and for each
+    swept setting its plotted metrics), whatever the number of rows.
     """
     metrics = list(metrics)
     for m in metrics:
         if m not in METRICS:
             raise SpecError(f"--metric {m!r}: not a column of the sweep table; expected one of "
                             f"{', '.join(METRICS)}")
-    rows = _read_rows(table, metrics)
-    seen: dict[str, dict] = {}
-    for r in rows:  # a run id twice: only a retried error row may be superseded
-        if r["run_id"] in seen and seen[r["run_id"]]["status"] not in RETRIED:
-            raise SpecError(f"{table}: run {r['run_id']} has two result rows (two sweeps wrote "
-                            "this table at once?): it cannot be trusted")
-        seen[r["run_id"]] = r
-    rows = latest_rows(rows)
-    swept = [k for k in SETTINGS if k != "variant" and len({r[k] for r in rows}) > 1]
-    if not swept:
-        raise SpecError(f"{table}: no setting besides the controller and the seed varies "
-                        "across the rows: nothing to plot against")
-    return {f"sweep_{key}": _setting_figure(rows, key, swept, metrics) for key in swept}
-
-
-def _read_rows(table: str | Path, metrics: list[str]) -> list[dict]:
-    """The table's rows (CSV or SQLite), only the columns the figures use, streamed: repeated
-    cells (the settings) are shared, so a big table costs a fraction of its size."""
     path = Path(table)
     if not path.exists() or path.stat().st_size == 0:
         raise SpecError(f"{table}: no rows to plot")
-    columns = ["run_id", *SETTINGS, "seed", "status", *dict.fromkeys(metrics)]
-    shared = set(SETTINGS) | {"seed", "status"}
     with open_table(path, write=False) as t:
         header = t.header()
         if header is None:
             raise SpecError(f"{table}: no rows to plot")
         if header != list(COLUMNS):
             raise SpecError(f"{table}: not a sweep table of this version (its columns differ)")
-        rows = [{k: sys.intern(v) if k in shared else v for k, v in r.items()}
-                for r in t.iter_rows(columns)]
-    if not rows:
+        keep, seen = _scan(t, table)
+        decisions = _decide(seen)
+        while True:  # once, unless superseded rows had settings their last rows do not have
+            agg = _aggregate(t, keep, decisions, metrics)
+            if _decide(agg.distinct) == decisions:
+                break
+            decisions = _decide(agg.distinct)
+    swept = list(decisions)
+    if not swept:
+        raise SpecError(f"{table}: no setting besides the controller and the seed varies "
+                        "across the rows: nothing to plot against")
+    return {f"sweep_{key}": _setting_figure(agg, key, swept, metrics) for key in swept}
+
+
+class _Distinct:
+    """The distinct cells of one setting: all of a choice or vector; of a number at most
+    SCATTER_FROM + 1, then (`many`) only the smallest and largest value."""
+
+    def __init__(self, numeric: bool) -> None:
+        self.numeric, self.many = numeric, False
+        self.cells: set[str] = set()
+        self.low = self.high = math.nan
+
+    def add(self, v: str) -> None:
+        if not self.many:
+            self.cells.add(v)
+            if self.numeric and len(self.cells) > SCATTER_FROM:
+                self.many = True
+                floats = [_float(c) for c in self.cells]
+                self.low, self.high = min(floats), max(floats)
+                self.cells = set()
+        else:
+            f = _float(v)
+            self.low, self.high = min(self.low, f), max(self.high, f)
+
+    @property
+    def varies(self) -> bool:
+        return self.many or len(self.cells) > 1
+
+
+def _distinct() -> dict[str, _Distinct]:
+    return {k: _Distinct(SETTINGS[k].kind == "number") for k in SETTINGS}
+
+
+def _decide(distinct: dict[str, _Distinct]) -> dict[str, bool]:
+    """The swept settings (all but the controller that vary), each with whether it is drawn
+    as a scatter."""
+    return {k: d.many for k, d in distinct.items() if k != "variant" and d.varies}
+
+
+def _scan(t: Any, table: str | Path) -> tuple[np.ndarray, dict[str, _Distinct]]:
+    """First pass: which rows count (the last one of each run id; a run id twice is allowed
+    only over an error or timeout row, superseded by a retry) and the settings' values."""
+    ids, retried = array("Q"), array("b")
+    distinct = _distinct()
+    trackers = list(distinct.items())
+    for r in t.iter_rows(["run_id", "status", *SETTINGS]):
+        try:
+            ids.append(id_int(r["run_id"]))
+        except ValueError:
+            raise SpecError(f"{table}: run id {r['run_id']!r} is not 16 hexadecimal digits: "
+                            "not a sweep table") from None
+        retried.append(r["status"] in RETRIED)
+        for k, d in trackers:
+            d.add(r[k])
+    if not ids:
         raise SpecError(f"{table}: no rows to plot")
-    return rows
+    a = np.frombuffer(ids, dtype=np.uint64)
+    order = np.argsort(a, kind="stable")
+    pairs = np.flatnonzero(a[order][1:] == a[order][:-1])
+    earlier, later = order[pairs], order[pairs + 1]  # two rows of a run, one after the other
+    bad = ~np.frombuffer(retried, dtype=np.int8)[earlier].astype(bool)
+    if bad.any():  # named at the row where it shows, as a reader of the table sees it
+        run = int(a[later[bad].min()])
+        raise SpecError(f"{table}: run {run:016x} has two result rows (two sweeps wrote "
+                        "this table at once?): it cannot be trusted")
+    keep = np.ones(a.size, dtype=bool)
+    keep[earlier] = False
+    return keep, distinct
+
+
+class _Line:
+    """What one line (or scatter) of a figure needs: its runs counted, the x values where
+    runs stopped early, and the finite metrics of the completed runs per x value (a scatter:
+    every completed run's x and metrics, in table order)."""
+
+    def __init__(self, n_metrics: int) -> None:
+        self.n = self.failed = 0
+        self.n_metrics = n_metrics
+        self.stopped: set[Any] = set()
+        self.cells: dict[str, list[array]] = {}   # x cell -> finite values per metric
+        self.x = array("d")                        # scatter
+        self.ys = [array("d") for _ in range(n_metrics)]
+
+    def merge(self, other: _Line) -> None:
+        self.n += other.n
+        self.failed += other.failed
+        self.stopped |= other.stopped
+        for v, arrays in other.cells.items():
+            mine = self.cells.setdefault(v, [array("d") for _ in range(self.n_metrics)])
+            for a, b in zip(mine, arrays):
+                a.extend(b)
+
+
+class _Lines:
+    """The lines of one controller in the figure of one setting: one per combination of the
+    other swept settings, or one (pooled) when they have more than the line styles."""
+
+    def __init__(self, n_metrics: int) -> None:
+        self.n_metrics = n_metrics
+        self.by_combo: dict[tuple, _Line] = {}
+        self.pooled: _Line | None = None
+
+    def line(self, combo: tuple) -> _Line:
+        if self.pooled is not None:
+            return self.pooled
+        line = self.by_combo.get(combo)
+        if line is None:
+            if len(self.by_combo) == len(_STYLES):  # one combination more: pool them all
+                self.pooled = _Line(self.n_metrics)
+                for other in self.by_combo.values():
+                    self.pooled.merge(other)
+                self.by_combo = {}
+                return self.pooled
+            line = self.by_combo[combo] = _Line(self.n_metrics)
+        return line
+
+    def groups(self) -> list[tuple[tuple, _Line]]:
+        if self.pooled is not None:
+            return [((), self.pooled)]
+        return sorted(self.by_combo.items())
+
+
+class _Aggregate:
+    def __init__(self) -> None:
+        self.distinct = _distinct()
+        self.lines: dict[str, dict[str, _Lines]] = {}  # setting -> variant -> lines
+        self.seeds = array("Q")
+        self.other_seeds: set[str] = set()  # seeds that are not 64-bit unsigned integers
+
+    def n_seeds(self) -> int:
+        return np.unique(np.frombuffer(self.seeds, dtype=np.uint64)).size + len(
+            self.other_seeds)
+
+
+def _aggregate(t: Any, keep: np.ndarray, decisions: dict[str, bool],
+               metrics: list[str]) -> _Aggregate:
+    """Second pass: the rows that count, into the lines of every figure."""
+    agg = _Aggregate()
+    swept = list(decisions)
+    plan = [(key, decisions[key], [k for k in swept if k != key], agg.lines.setdefault(key, {}))
+            for key in swept]
+    trackers = list(agg.distinct.items())
+    n_metrics = len(metrics)
+    columns = ["status", "seed", *SETTINGS, *dict.fromkeys(metrics)]
+    for i, r in enumerate(t.iter_rows(columns)):
+        if i >= keep.size:
+            break  # rows appended since the first pass are not part of this drawing
+        if not keep[i]:
+            continue
+        for k, d in trackers:
+            d.add(r[k])
+        try:
+            agg.seeds.append(int(r["seed"]))
+        except (ValueError, OverflowError):
+            agg.other_seeds.add(r["seed"])
+        good = r["status"] == "completed"
+        ys = [_float(r[m]) for m in metrics] if good else []
+        variant = r["variant"]
+        for key, scatter, others, by_variant in plan:
+            lines = by_variant.get(variant)
+            if lines is None:
+                lines = by_variant[variant] = _Lines(n_metrics)
+            v = r[key]
+            line = lines.line(()) if scatter else lines.line(tuple(r[k] for k in others))
+            line.n += 1
+            if not good:
+                line.failed += 1
+                line.stopped.add(_float(v) if scatter else v)
+            elif scatter:
+                line.x.append(_float(v))
+                for a, y in zip(line.ys, ys):
+                    a.append(y)
+            else:
+                cell = line.cells.get(v)
+                if cell is None:
+                    cell = line.cells[v] = [array("d") for _ in range(n_metrics)]
+                for a, y in zip(cell, ys):
+                    if math.isfinite(y):
+                        a.append(y)
+    return agg
 
 
 def save_figures(figures: Mapping[str, Figure], out_dir: str | Path,
@@ -121,7 +300,8 @@ def draw_figures(table: str | Path, out_dir: str | Path,
     return save_figures(sweep_figures(table, metrics), out_dir, formats)
 
 
-def _setting_figure(rows: list[dict], key: str, swept: list[str], metrics: list[str]) -> Figure:
+def _setting_figure(agg: _Aggregate, key: str, swept: list[str], metrics: list[str]
+                    ) -> Figure:
     from matplotlib.figure import Figure
 
     from ..figures import COLORS
@@ -129,53 +309,47 @@ def _setting_figure(rows: list[dict], key: str, swept: list[str], metrics: list[
 
     setting = SETTINGS[key]
     numeric = setting.kind == "number"
-    values = sorted({r[key] for r in rows}, key=(_float if numeric else str))
-    scatter = numeric and len(values) > 15
+    distinct = agg.distinct[key]
+    scatter = distinct.many
+    values = sorted(distinct.cells, key=(_float if numeric else str))
     xpos = {v: (_float(v) if numeric else i) for i, v in enumerate(values)}
     others = [k for k in swept if k != key]
-    n_seeds = len({r["seed"] for r in rows})
+    n_seeds = agg.n_seeds()
     ncols = 2 if len(metrics) > 1 else 1
     nrows = math.ceil(len(metrics) / ncols)
     fig = Figure(figsize=(6.2 * ncols, 3.8 * nrows))
     axes = fig.subplots(nrows, ncols, squeeze=False)
     pooled = False
-    styles = ("-", "--", ":", "-.")
-    for variant in [v for v in VARIANTS if any(r["variant"] == v for r in rows)]:
-        vrows = [r for r in rows if r["variant"] == variant]
-        combos = sorted({tuple(r[k] for k in others) for r in vrows})
-        if len(combos) > len(styles) or scatter:
-            groups = {(): vrows}
-            pooled = pooled or len(combos) > 1
-        else:
-            groups = {c: [r for r in vrows if tuple(r[k] for k in others) == c] for c in combos}
-        for g, (combo, grows) in enumerate(groups.items()):
-            failed = sum(r["status"] != "completed" for r in grows)
+    by_variant = agg.lines[key]
+    for variant in [v for v in VARIANTS if v in by_variant]:
+        lines = by_variant[variant]
+        pooled = pooled or (lines.pooled is not None and not scatter)
+        for g, (combo, line) in enumerate(lines.groups()):
             label = LABELS[variant] + "".join(f", {k}={short_cell(v)}"
                                               for k, v in zip(others, combo))
-            if failed:
-                label += f" ({failed} of {len(grows)} runs stopped early)"
-            good = [r for r in grows if r["status"] == "completed"]
-            stopped = sorted({xpos[r[key]] for r in grows if r["status"] != "completed"})
-            for ax, metric in zip(axes.flat, metrics):
+            if line.failed:
+                label += f" ({line.failed} of {line.n} runs stopped early)"
+            stopped = sorted(line.stopped if scatter else {xpos[v] for v in line.stopped})
+            for j, ax in zip(range(len(metrics)), axes.flat):
                 color = COLORS.get(variant, "k")
                 if stopped:  # along the top edge: where runs stopped early
                     y = 0.97 - 0.04 * VARIANTS.index(variant) - 0.01 * g
                     ax.plot(stopped, [y] * len(stopped), "x", color=color, ms=7,
                             transform=ax.get_xaxis_transform(), clip_on=False)
                 if scatter:
-                    ax.plot([xpos[r[key]] for r in good], [_float(r[metric]) for r in good], "o",
+                    ax.plot(np.frombuffer(line.x), np.frombuffer(line.ys[j]), "o",
                             color=color, ms=3, alpha=0.6, label=label)
                     continue
                 xs, med, lo, hi = [], [], [], []
                 for v in values:
-                    y = [_float(r[metric]) for r in good if r[key] == v]
-                    y = [a for a in y if math.isfinite(a)]
-                    if y:
+                    cell = line.cells.get(v)
+                    y = np.frombuffer(cell[j]) if cell is not None else ()
+                    if len(y):
                         xs.append(xpos[v])
                         med.append(float(np.median(y)))
-                        lo.append(min(y))
-                        hi.append(max(y))
-                ax.plot(xs, med, styles[g % len(styles)], marker="o", color=color, ms=4,
+                        lo.append(float(y.min()))
+                        hi.append(float(y.max()))
+                ax.plot(xs, med, _STYLES[g % len(_STYLES)], marker="o", color=color, ms=4,
                         label=label)
                 ax.fill_between(xs, lo, hi, color=color, alpha=0.15, lw=0)
     for ax, metric in zip(axes.flat, metrics):
@@ -185,10 +359,12 @@ def _setting_figure(rows: list[dict], key: str, swept: list[str], metrics: list[
               for y in line.get_ydata() if np.isfinite(y)]
         if ys and min(ys) > 0 and max(ys) / min(ys) > 30:
             ax.set_yscale("log")
+        low, high = ((distinct.low, distinct.high) if scatter else
+                     (min(map(_float, values)), max(map(_float, values))) if numeric
+                     else (math.nan, math.nan))
         if not numeric:
             ax.set_xticks(range(len(values)), [short_cell(v) for v in values])
-        elif all(_float(v) > 0 for v in values) and max(map(_float, values)) > 30 * min(
-                map(_float, values)):
+        elif low > 0 and high > 30 * low:
             ax.set_xscale("log")
         ax.grid(True, alpha=0.3)
     for ax in list(axes.flat)[len(metrics):]:
