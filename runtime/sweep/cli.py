@@ -47,7 +47,7 @@ def add_sweep_options(sweep: argparse.ArgumentParser) -> None:
     batch.add_argument("--cluster-config", type=Path, default=None,
                        help="TOML file with a [cluster] section (keys: kind, queue, account, "
                             "walltime, cores, memory, processes, jobs, directives, prologue, "
-                            "python, interface, shared_dir, log_dir, hosts, tls)")
+                            "python, interface, shared_dir, log_dir, hosts, tls, ssh_config)")
     batch.add_argument("--queue", default=None, help="partition (SLURM) or queue (PBS)")
     batch.add_argument("--account", default=None, help="account/project to charge")
     batch.add_argument("--walltime", default=None, help="per job, HH:MM:SS (default 01:00:00)")
@@ -72,6 +72,9 @@ def add_sweep_options(sweep: argparse.ArgumentParser) -> None:
     batch.add_argument("--log-dir", default=None, help="directory for the jobs' output")
     batch.add_argument("--hosts", default=None,
                        help="ssh: HOST1,HOST2,... (the first runs the scheduler)")
+    batch.add_argument("--ssh-config", default=None,
+                       help="ssh: an OpenSSH-style config file for the connections (Port, "
+                            "User, IdentityFile, UserKnownHostsFile; default ~/.ssh/config)")
     batch.add_argument("--remote-python", default=None,
                        help="python of the workers (default: this one for batch jobs)")
     batch.add_argument("--no-tls", action="store_true",
@@ -96,7 +99,8 @@ def _plan(args: argparse.Namespace, spec: Any) -> dict[str, Any]:
                    processes=args.processes, jobs=args.jobs, directives=args.job_directive,
                    prologue=args.job_prologue, python=args.remote_python,
                    interface=args.interface, shared_dir=args.shared_dir, log_dir=args.log_dir,
-                   hosts=args.hosts, tls=False if args.no_tls else None)
+                   hosts=args.hosts, tls=False if args.no_tls else None,
+                   ssh_config=args.ssh_config)
     plan = resolve(section, options)
     if plan["kind"] != "local" and args.scheduler is not None:
         raise SpecError(f"--scheduler and --cluster {plan['kind']}: give one or the other")

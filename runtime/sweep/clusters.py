@@ -35,7 +35,7 @@ KEYS: dict[str, str] = {
     "kind": "str", "queue": "str", "account": "str", "walltime": "str", "memory": "str",
     "cores": "int", "processes": "int", "jobs": "int", "directives": "list",
     "prologue": "list", "python": "str", "interface": "str", "shared_dir": "str",
-    "log_dir": "str", "hosts": "list", "tls": "bool",
+    "log_dir": "str", "hosts": "list", "tls": "bool", "ssh_config": "str",
 }
 #: The command-line option of each key (the error messages name it).
 OPTIONS = {"kind": "--cluster", "queue": "--queue", "account": "--account",
@@ -43,7 +43,7 @@ OPTIONS = {"kind": "--cluster", "queue": "--queue", "account": "--account",
            "processes": "--processes", "jobs": "--jobs", "directives": "--job-directive",
            "prologue": "--job-prologue", "python": "--remote-python",
            "interface": "--interface", "shared_dir": "--shared-dir", "log_dir": "--log-dir",
-           "hosts": "--hosts", "tls": "--no-tls"}
+           "hosts": "--hosts", "tls": "--no-tls", "ssh_config": "--ssh-config"}
 _WALLTIME = re.compile(r"^(\d+-)?\d+(:\d{1,2}){0,2}$")
 _MEMORY = re.compile(r"^\d+(\.\d+)?\s*([kKmMgGtT]i?[bB]?|[bB])?$")
 
@@ -250,8 +250,11 @@ def resolve(section: Mapping[str, Any], options: Mapping[str, Any]) -> dict[str,
     if kind == "ssh" and "hosts" not in out:
         raise SpecError("--cluster ssh: needs --hosts HOST1,HOST2,... (the first runs the "
                         "scheduler, the others the workers)")
-    if kind != "ssh" and "hosts" in out:
-        raise SpecError(f"--hosts: only with --cluster ssh (the cluster is {kind})")
+    for key in ("hosts", "ssh_config"):
+        if kind != "ssh" and key in out:
+            raise SpecError(f"{OPTIONS[key]}: only with --cluster ssh (the cluster is {kind})")
+    if "ssh_config" in out and not Path(out["ssh_config"]).is_file():
+        raise SpecError(f"--ssh-config {out['ssh_config']}: no such file")
     if kind == "local" and ("python" in out or "processes" in out):
         raise SpecError(f"{OPTIONS['python' if 'python' in out else 'processes']}: only with "
                         "--cluster slurm, pbs or ssh (use --workers for the local cluster)")
@@ -362,6 +365,8 @@ def start_cluster(plan: Mapping[str, Any], tls: TLSFiles | None, shared_dir: str
             hosts = hosts * 2  # the scheduler and the workers on the one host
         worker_options: dict[str, Any] = {"nthreads": 1, "n_workers": plan.get("processes", 1)}
         scheduler_options: dict[str, Any] = {"port": 0, "dashboard_address": "127.0.0.1:0"}
+        if all(is_loopback(h.split("@")[-1]) for h in hosts):  # loopback only, as locally
+            scheduler_options["host"] = worker_options["host"] = "127.0.0.1"
         security = None
         settings: dict[str, Any] = {}
         if tls is not None and tls.given():
@@ -376,8 +381,10 @@ def start_cluster(plan: Mapping[str, Any], tls: TLSFiles | None, shared_dir: str
         elif (warning := hosts_warning(hosts)) is not None and log is not None:
             print(warning, file=log, flush=True)
         with dask.config.set(settings):  # inherited by the remote processes
+            # (asyncssh reads ~/.ssh/config; --ssh-config FILE instead: ports, keys, users)
+            connect = {"config": [plan["ssh_config"]]} if "ssh_config" in plan else {}
             cluster = distributed.SSHCluster(
-                hosts, connect_options={}, worker_options=worker_options,
+                hosts, connect_options=connect, worker_options=worker_options,
                 scheduler_options=scheduler_options, remote_python=plan.get("python"),
                 security=security)
         with cluster:
@@ -407,6 +414,7 @@ def describe(plan: Mapping[str, Any], tls: TLSFiles | None = None,
         protocol = "tls" if tls is not None and tls.given() else "tcp"
         return (f"cluster: ssh; scheduler on {hosts[0]} (started over SSH), "
                 f"{plan.get('processes', 1)} single-threaded worker process(es) on each of "
-                f"{', '.join(workers)}; remote python: {python}; protocol: {protocol}://\n"
+                f"{', '.join(workers)}; remote python: {python}; protocol: {protocol}://; "
+                f"SSH settings: {plan.get('ssh_config', '~/.ssh/config')}\n"
                 f"each host runs: {python} -m distributed.cli.dask_spec ...")
     return "cluster: local (one single-threaded worker process per core, loopback only)"
