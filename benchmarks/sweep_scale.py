@@ -17,7 +17,8 @@ and on its CSV export (`prm-sync sweep-export`). Each step is its own process; t
 
 Prints a Markdown table (progress on stderr). Not a test: at the 300-750 runs/s measured on a
 shared 2-core machine, a million runs take 25-55 min; `--synthetic` measures only the resume,
-on a table of copies of one real row. Not part of the installed package.
+on a table of copies of one real row; `--figures` only `prm-sync sweep-figures`, on such a
+table whose controller and noise vary. Not part of the installed package.
 """
 
 from __future__ import annotations
@@ -100,10 +101,11 @@ def watch(args: list[str], table: Path | None = None, total: int = 0,
                 stderr=err)
 
 
-def synthesize(spec: Path, table: Path, log: Any = sys.stderr) -> float:
+def synthesize(spec: Path, table: Path, log: Any = sys.stderr, vary: bool = False) -> float:
     """Fill an SQLite table with a row for every run of the spec without running them: copies
     of one real row with each run's id and seed (for timing a resume on a full table when
-    the machine has no time for the real sweep). Its wall time."""
+    the machine has no time for the real sweep); with vary, the controller and the noise
+    cycle over 3 x 4 values (so that sweep-figures has something to plot). Its wall time."""
     from prm_sync.sweep import SqliteTable, iter_tasks, load_spec, run_one
 
     start = time.perf_counter()
@@ -114,7 +116,12 @@ def synthesize(spec: Path, table: Path, log: Any = sys.stderr) -> float:
         for task in iter_tasks(loaded):
             if template is None:
                 template = run_one(task)
-            batch.append(dict(template, run_id=task["run_id"], seed=task["seed"]))
+            row = dict(template, run_id=task["run_id"], seed=task["seed"])
+            if vary:
+                i = len(batch)
+                row.update(variant=("smc", "high_gain", "high_frequency")[i % 3],
+                           noise=(5.0, 10.0, 20.0, 40.0)[(i // 3) % 4])
+            batch.append(row)
             if len(batch) == 50_000:
                 t.write(batch)
                 batch = []
@@ -156,6 +163,27 @@ def benchmark(runs: int, duration: float, workers: int | None, directory: Path,
                 db_bytes=db.stat().st_size, csv_bytes=csv.stat().st_size)
 
 
+def figures_benchmark(rows: int, directory: Path, log: Any = sys.stderr) -> dict[str, Any]:
+    """`prm-sync sweep-figures` on a synthesized SQLite table of `rows` rows (3 controllers x
+    4 noise values, the rest seeds): its wall time and peak memory (VmHWM)."""
+    spec = directory / "figures.toml"
+    spec.write_text(f"[sweep]\nseeds = {rows}\n[fixed]\nduration = 0.001\n")
+    db = directory / "figures.sqlite"
+    for q in db.parent.glob(db.name + "*"):
+        q.unlink()
+    made = synthesize(spec, db, log, vary=True)
+    figures = watch([*PRM_SYNC, "sweep-figures", str(db), "--out", str(directory / "fig")])
+    return dict(rows=rows, synthesized=made, figures=figures, db_bytes=db.stat().st_size)
+
+
+def format_figures(r: dict[str, Any]) -> str:
+    return "\n".join([
+        f"| sweep-figures, {r['rows']:,} rows (SQLite, {r['db_bytes'] / 2**20:.0f} MiB, "
+        "synthesized) | |", "|---|---:|",
+        f"| wall time | {r['figures']['seconds']:.1f} s |",
+        f"| peak memory of the process | {r['figures']['peak']} MiB |"])
+
+
 def format_benchmark(r: dict[str, Any]) -> str:
     run = r["run"]
     head = [f"| {r['runs']:,} runs of {r['duration']:g} s, local cluster of {r['workers']} "
@@ -191,16 +219,21 @@ def _main(argv: list[str] | None = None) -> int:
     p.add_argument("--synthetic", action="store_true",
                    help="only the resume: fill the table with copies of one real row instead "
                         "of running the sweep")
+    p.add_argument("--figures", action="store_true",
+                   help="only sweep-figures, on a synthesized table of --runs rows")
     args = p.parse_args(argv)
     directory = args.dir or Path(tempfile.mkdtemp(prefix="prm-sweep-scale-"))
     directory.mkdir(parents=True, exist_ok=True)
     try:
-        result = benchmark(args.runs, args.duration, args.workers, directory,
-                           synthetic=args.synthetic)
+        if args.figures:
+            text = format_figures(figures_benchmark(args.runs, directory))
+        else:
+            text = format_benchmark(benchmark(args.runs, args.duration, args.workers,
+                                              directory, synthetic=args.synthetic))
     finally:
         if not args.keep and args.dir is None:
             shutil.rmtree(directory, ignore_errors=True)
-    print(format_benchmark(result))
+    print(text)
     return 0
 
 
