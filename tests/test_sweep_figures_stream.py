@@ -162,10 +162,9 @@ def _peak(table) -> int:
 
 def test_memory_does_not_grow_like_the_rows(tmp_path):
     """Peak Python memory of the figures of 500 and 2,500 rows of a CSV table (two swept
-    settings, no scatter): the 2,000 rows more cost under 200 bytes each, where the rows
-    themselves, as the in-memory computation holds them, take several kB each (measured
-    here with four swept settings: about 4-5 MB at 1,000, 5,000 and 20,000 rows alike).
-    SQLite reads in batches of 10,000 rows: a fixed cost on top."""
+    settings, no scatter): the 2,000 rows more cost under 200 bytes each (measured here: 19
+    bytes per row; the in-memory reference, which holds every row: 10 kB per row). SQLite
+    reads in batches of 10,000 rows: a fixed cost on top."""
     rng = np.random.default_rng(3)
     peaks = []
     for n in (500, 2_500):
