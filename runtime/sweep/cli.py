@@ -18,13 +18,13 @@ from .clusters import (
     scheduler_warning,
     start_cluster,
 )
-from .execute import DaskMissing, import_distributed, run_sweep
+from .execute import DEFAULT_RUN_TIMEOUT, DaskMissing, import_distributed, run_sweep
 from .export import FORMATS as EXPORT_FORMATS
 from .export import export_table
 from .figures import DEFAULT_FIGURE_METRICS, draw_figures
 from .runs import count_runs
 from .spec import SpecError, load_spec
-from .table import open_table
+from .table import RETRIED, open_table
 
 
 def add_sweep_options(sweep: argparse.ArgumentParser) -> None:
@@ -66,7 +66,7 @@ def add_sweep_options(sweep: argparse.ArgumentParser) -> None:
     batch.add_argument("--cluster-config", type=Path, default=None,
                        help="TOML file with a [cluster] section (keys: kind, queue, account, "
                             "walltime, cores, memory, processes, jobs, directives, prologue, "
-                            "python, interface, shared_dir, log_dir, hosts, tls)")
+                            "python, interface, shared_dir, log_dir, hosts, tls, ssh_config)")
     batch.add_argument("--queue", default=None, help="partition (SLURM) or queue (PBS)")
     batch.add_argument("--account", default=None, help="account/project to charge")
     batch.add_argument("--walltime", default=None, help="per job, HH:MM:SS (default 01:00:00)")
@@ -91,6 +91,9 @@ def add_sweep_options(sweep: argparse.ArgumentParser) -> None:
     batch.add_argument("--log-dir", default=None, help="directory for the jobs' output")
     batch.add_argument("--hosts", default=None,
                        help="ssh: HOST1,HOST2,... (the first runs the scheduler)")
+    batch.add_argument("--ssh-config", default=None,
+                       help="ssh: an OpenSSH-style config file for the connections (Port, "
+                            "User, IdentityFile, UserKnownHostsFile; default ~/.ssh/config)")
     batch.add_argument("--remote-python", default=None,
                        help="python of the workers (default: this one for batch jobs)")
     batch.add_argument("--no-tls", action="store_true",
@@ -98,6 +101,10 @@ def add_sweep_options(sweep: argparse.ArgumentParser) -> None:
     sweep.add_argument("--chunk", type=int, default=None,
                        help="runs per Dask task (default: sized from the run time, ~0.5 s "
                             "of work each)")
+    sweep.add_argument("--run-timeout", type=float, default=DEFAULT_RUN_TIMEOUT,
+                       help="wall-clock limit of one run in s (default "
+                            f"{DEFAULT_RUN_TIMEOUT:g}; inf: none): a run still running then "
+                            'is stopped and recorded with status "timeout"')
     sweep.add_argument("--dry-run", action="store_true",
                        help="print the plan (runs, table, cluster, job script) and run nothing")
 
@@ -111,7 +118,8 @@ def _plan(args: argparse.Namespace, spec: Any) -> dict[str, Any]:
                    processes=args.processes, jobs=args.jobs, directives=args.job_directive,
                    prologue=args.job_prologue, python=args.remote_python,
                    interface=args.interface, shared_dir=args.shared_dir, log_dir=args.log_dir,
-                   hosts=args.hosts, tls=False if args.no_tls else None)
+                   hosts=args.hosts, tls=False if args.no_tls else None,
+                   ssh_config=args.ssh_config)
     plan = resolve(section, options)
     if plan["kind"] != "local" and args.scheduler is not None:
         raise SpecError(f"--scheduler and --cluster {plan['kind']}: give one or the other")
@@ -152,7 +160,7 @@ def cli_sweep(args: argparse.Namespace) -> int:
     -------
     int
         0 when every run has a row (runs that stopped early included); 1 when a task raised
-        (rows with status "error"); 2 without dask.
+        or reached --run-timeout (rows with status "error" or "timeout"); 2 without dask.
 
     Raises
     ------
@@ -194,7 +202,8 @@ def cli_sweep(args: argparse.Namespace) -> int:
         summary = run_sweep(spec, args.out, scheduler=args.scheduler, workers=args.workers,
                             retry_errors=args.retry_errors,
                             series_dir=getattr(args, "series", None), tls=tls,
-                            cluster=cluster, chunk=opts.get("chunk"))
+                            cluster=cluster, chunk=opts.get("chunk"),
+                            run_timeout=opts.get("run_timeout", DEFAULT_RUN_TIMEOUT))
     except DaskMissing as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -202,7 +211,7 @@ def cli_sweep(args: argparse.Namespace) -> int:
     print(f"sweep: wrote {summary['submitted']} rows to {args.out}"
           + (f" ({counts})" if counts else "")
           + f"; {summary['skipped']} were already there", file=sys.stderr)
-    return 1 if summary["statuses"].get("error") else 0
+    return 1 if any(summary["statuses"].get(s) for s in RETRIED) else 0
 
 
 def cli_figures(args: argparse.Namespace) -> int:
