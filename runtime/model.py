@@ -479,33 +479,76 @@ class Model:
         res = tuple(a[0] if single else a for a in arrays)
         return res[0] if len(res) == 1 else res
 
-    def _invoke(self, fname: str, *args: Any) -> Any:
+    def _out_arrays(self, fname: str, out: Any, names: list[str],
+                    shapes: list[tuple[int, ...]], n: int, single: bool,
+                    inputs: list[Any]) -> list[FloatArray]:
+        """The arrays the C writes into, of shape (n, *shape): views of the caller's `out`
+        (an array, or a tuple with an array or None per output; None: allocate), checked."""
+        given = out if isinstance(out, tuple) else (out,)
+        if len(given) != len(names) or (len(names) > 1 and not isinstance(out, tuple)):
+            raise ModelError(f"{fname}: out: expected "
+                             + (f"a tuple of {len(names)} arrays ({', '.join(names)})"
+                                if len(names) > 1 else "an array")
+                             + f", got {_short(out)}")
+        arrays: list[FloatArray] = []
+        for name, shape, o in zip(names, shapes, given):
+            if o is None:
+                arrays.append(np.empty((n, *shape)))
+                continue
+            want = shape if single else (n, *shape)
+            if not (isinstance(o, np.ndarray) and o.dtype == np.float64 and o.shape == want):
+                got = (f"{o.dtype} array of shape {o.shape}" if isinstance(o, np.ndarray)
+                       else type(o).__name__)
+                raise ModelError(f"{fname}: out ({name}): expected a float64 array of shape "
+                                 f"{want}, got a {got}")
+            if not (o.flags.c_contiguous and o.flags.writeable):
+                raise ModelError(f"{fname}: out ({name}): must be C-contiguous and writeable")
+            for other in [*inputs, *arrays]:
+                if other is not None and np.shares_memory(o, other):
+                    raise ModelError(f"{fname}: out ({name}) overlaps an input or another "
+                                     "output (the C functions' outputs must not alias)")
+            arrays.append(o.reshape((n, *shape)))  # a view: the C writes into `out`
+        return arrays
+
+    def _invoke(self, fname: str, *args: Any, out: Any = None) -> Any:
         """Call prm_batch_<fname> with the arguments in the order of its signature (rows, then
-        shared): the fast path for plain single states, else conversion, broadcasting and
-        explained errors. Returns the output, or a tuple of outputs."""
-        r = self._fast[fname](self._c, *args)
-        if r is not None:
-            return r
+        shared), with conversion, broadcasting and explained errors: the general path, after
+        the method's fast path (prm_sync._fastpath) for plain single states returned None.
+        Returns the output, or a tuple of outputs; with `out`, the caller's arrays, written
+        in place."""
         sig = self.library.signature(fname)
         n_rows = len(sig["rows"])
         rows, n, single = self._rows({name: (v, tuple(shape)) for (name, shape), v
                                       in zip(sig["rows"], args[:n_rows])})
         shared = [self._shared(v, name, tuple(shape)) for (name, shape), v
                   in zip(sig["shared"], args[n_rows:])]
-        outs = [np.empty((n, *shape)) for _, shape in sig["outputs"]]
+        shapes = [tuple(shape) for _, shape in sig["outputs"]]
+        if out is None:
+            outs = [np.empty((n, *shape)) for shape in shapes]
+        else:
+            outs = self._out_arrays(fname, out, [name for name, _ in sig["outputs"]], shapes,
+                                    n, single, [*rows.values(), *(a for _, a in shared)])
         self._call(fname, rows, n, shared, outs)
         res = [o[0] for o in outs] if single else outs
+        if out is not None:  # the caller's own arrays (not views of them)
+            given = out if isinstance(out, tuple) else (out,)
+            res = [g if g is not None else r for g, r in zip(given, res)]
         return res[0] if len(res) == 1 else tuple(res)
 
     # -- kinematics ----------------------------------------------------------------------
 
-    def inverse_kinematics(self, X: ArrayLike) -> IKResult:
+    def inverse_kinematics(self, X: ArrayLike, *,
+                           out: tuple[FloatArray, FloatArray] | None = None
+                           ) -> IKResult:
         """Limb lengths and unit limb vectors at a pose (docs/model.md section 2).
 
         Parameters
         ----------
         X : array_like, shape (n_x,) or (n, n_x)
             Pose [z, alpha, beta] (m, rad, rad).
+        out : tuple of two ndarrays, optional
+            Where to write q and s: float64 arrays of their shapes (C-contiguous, writeable,
+            not overlapping X); the result holds them (no allocation per call).
 
         Returns
         -------
@@ -530,16 +573,21 @@ class Model:
         >>> s.shape
         (4, 3)
         """
-        q, s = self._invoke("inverse_kinematics", X)
+        r = self._fast["inverse_kinematics"](self._c, X, out)
+        q, s = self._invoke("inverse_kinematics", X, out=out) if r is None else r
         return IKResult(q, s)
 
-    def jacobian(self, X: ArrayLike) -> FloatArray:
+    def jacobian(self, X: ArrayLike, *,
+                 out: FloatArray | None = None) -> FloatArray:
         """The inverse Jacobian J0 with qdot = J0 Xdot.
 
         Parameters
         ----------
         X : array_like, shape (n_x,) or (n, n_x)
             Pose [z, alpha, beta] (m, rad, rad).
+        out : ndarray, optional
+            Where to write the result: a float64 array of the result's shape, C-contiguous,
+            writeable, not overlapping the inputs; it is returned (no allocation per call).
 
         Returns
         -------
@@ -560,10 +608,13 @@ class Model:
         >>> J0.shape
         (4, 3)
         """
-        out: FloatArray = self._invoke("jacobian", X)
-        return out
+        res: FloatArray | None = self._fast["jacobian"](self._c, X, out)
+        if res is None:
+            res = self._invoke("jacobian", X, out=out)
+        return res
 
-    def jacobian_dot_times_xdot(self, X: ArrayLike, Xdot: ArrayLike) -> FloatArray:
+    def jacobian_dot_times_xdot(self, X: ArrayLike, Xdot: ArrayLike, *,
+                                out: FloatArray | None = None) -> FloatArray:
         """Jdot0 Xdot, so that qddot = J0 Xddot + Jdot0 Xdot.
 
         Parameters
@@ -572,6 +623,9 @@ class Model:
             Pose [z, alpha, beta] (m, rad, rad).
         Xdot : array_like, shape (n_x,) or (n, n_x)
             Task velocity (m/s, rad/s, rad/s).
+        out : ndarray, optional
+            Where to write the result: a float64 array of the result's shape, C-contiguous,
+            writeable, not overlapping the inputs; it is returned (no allocation per call).
 
         Returns
         -------
@@ -590,8 +644,10 @@ class Model:
         >>> Model().jacobian_dot_times_xdot([0.75, 0.0, 0.0], [0.0, 0.0, 0.0])
         array([0., 0., 0., 0.])
         """
-        out: FloatArray = self._invoke("jacobian_dot_times_xdot", X, Xdot)
-        return out
+        res: FloatArray | None = self._fast["jacobian_dot_times_xdot"](self._c, X, Xdot, out)
+        if res is None:
+            res = self._invoke("jacobian_dot_times_xdot", X, Xdot, out=out)
+        return res
 
     def pose_from_rotation(self, R: ArrayLike, z: ArrayLike) -> FloatArray:
         """The pose X = [z, alpha, beta] of a platform rotation R = Rx(alpha) Ry(beta) (eq. 2).
@@ -719,7 +775,8 @@ class Model:
 
     # -- dynamics ------------------------------------------------------------------------
 
-    def mass_matrix(self, X: ArrayLike, theta: ArrayLike | None = None) -> FloatArray:
+    def mass_matrix(self, X: ArrayLike, theta: ArrayLike | None = None, *,
+                    out: FloatArray | None = None) -> FloatArray:
         """The task-space mass matrix M(X) of F_X = M Xddot + C Xdot + N (docs/model.md 4).
 
         Parameters
@@ -729,6 +786,9 @@ class Model:
         theta : array_like, shape (n_theta,), optional
             Inertial parameters (kg, kg m^2; order of `prm_sync.config.THETA_NAMES`); None
             (the default) uses the configured ones, `Model.theta`.
+        out : ndarray, optional
+            Where to write the result: a float64 array of the result's shape, C-contiguous,
+            writeable, not overlapping the inputs; it is returned (no allocation per call).
 
         Returns
         -------
@@ -750,11 +810,14 @@ class Model:
                [ 0.   ,  9.05 ,  0.   ],
                [ 0.   ,  0.   ,  0.194]])
         """
-        out: FloatArray = self._invoke("mass_matrix", X, theta)
-        return out
+        res: FloatArray | None = self._fast["mass_matrix"](self._c, X, theta, out)
+        if res is None:
+            res = self._invoke("mass_matrix", X, theta, out=out)
+        return res
 
     def coriolis(self, X: ArrayLike, Xdot: ArrayLike,
-                 theta: ArrayLike | None = None) -> FloatArray:
+                 theta: ArrayLike | None = None, *,
+                 out: FloatArray | None = None) -> FloatArray:
         """The Coriolis and centrifugal matrix C(X, Xdot), with Mdot - 2C skew-symmetric.
 
         Parameters
@@ -765,6 +828,9 @@ class Model:
             Task velocity (m/s, rad/s, rad/s).
         theta : array_like, shape (n_theta,), optional
             Inertial parameters; None uses the configured ones.
+        out : ndarray, optional
+            Where to write the result: a float64 array of the result's shape, C-contiguous,
+            writeable, not overlapping the inputs; it is returned (no allocation per call).
 
         Returns
         -------
@@ -784,11 +850,14 @@ class Model:
                [0., 0., 0.],
                [0., 0., 0.]])
         """
-        out: FloatArray = self._invoke("coriolis", X, Xdot, theta)
-        return out
+        res: FloatArray | None = self._fast["coriolis"](self._c, X, Xdot, theta, out)
+        if res is None:
+            res = self._invoke("coriolis", X, Xdot, theta, out=out)
+        return res
 
     def gravity(self, X: ArrayLike, theta: ArrayLike | None = None,
-                wrench: ArrayLike | None = None) -> FloatArray:
+                wrench: ArrayLike | None = None, *,
+                out: FloatArray | None = None) -> FloatArray:
         """The gravity term N(X), minus an external platform wrench mapped by J_p^T.
 
         Parameters
@@ -799,6 +868,9 @@ class Model:
             Inertial parameters; None uses the configured ones.
         wrench : array_like, shape (6,), optional
             External wrench [f_e, n_e] on the platform (N, N m, fixed frame); None: none.
+        out : ndarray, optional
+            Where to write the result: a float64 array of the result's shape, C-contiguous,
+            writeable, not overlapping the inputs; it is returned (no allocation per call).
 
         Returns
         -------
@@ -816,11 +888,14 @@ class Model:
         >>> Model().gravity([0.75, 0.0, 0.0]).round(2) + 0.0  # + 0.0: no -0.0 to print
         array([168.2,   0. ,   0. ])
         """
-        out: FloatArray = self._invoke("gravity", X, theta, wrench)
-        return out
+        res: FloatArray | None = self._fast["gravity"](self._c, X, theta, wrench, out)
+        if res is None:
+            res = self._invoke("gravity", X, theta, wrench, out=out)
+        return res
 
     def bias(self, X: ArrayLike, Xdot: ArrayLike, theta: ArrayLike | None = None,
-             wrench: ArrayLike | None = None) -> FloatArray:
+             wrench: ArrayLike | None = None, *,
+             out: FloatArray | None = None) -> FloatArray:
         """The bias forces h = C(X, Xdot) Xdot + N(X), in one call.
 
         Parameters
@@ -833,6 +908,9 @@ class Model:
             Inertial parameters; None uses the configured ones.
         wrench : array_like, shape (6,), optional
             External platform wrench [f_e, n_e] (N, N m); None: none.
+        out : ndarray, optional
+            Where to write the result: a float64 array of the result's shape, C-contiguous,
+            writeable, not overlapping the inputs; it is returned (no allocation per call).
 
         Returns
         -------
@@ -854,12 +932,15 @@ class Model:
         >>> bool(np.allclose(h, model.coriolis(X, Xdot) @ Xdot + model.gravity(X)))
         True
         """
-        out: FloatArray = self._invoke("bias", X, Xdot, theta, wrench)
-        return out
+        res: FloatArray | None = self._fast["bias"](self._c, X, Xdot, theta, wrench, out)
+        if res is None:
+            res = self._invoke("bias", X, Xdot, theta, wrench, out=out)
+        return res
 
     def forward_dynamics(self, X: ArrayLike, Xdot: ArrayLike, F_X: ArrayLike,
                          theta: ArrayLike | None = None,
-                         wrench: ArrayLike | None = None) -> FloatArray:
+                         wrench: ArrayLike | None = None, *,
+                         out: FloatArray | None = None) -> FloatArray:
         """The task acceleration Xddot = M^-1 (F_X - C Xdot - N).
 
         M is factorised by a scaled Cholesky decomposition, so it must be positive definite
@@ -878,6 +959,9 @@ class Model:
             Inertial parameters; None uses the configured ones.
         wrench : array_like, shape (6,), optional
             External platform wrench (N, N m); None: none.
+        out : ndarray, optional
+            Where to write the result: a float64 array of the result's shape, C-contiguous,
+            writeable, not overlapping the inputs; it is returned (no allocation per call).
 
         Returns
         -------
@@ -898,11 +982,15 @@ class Model:
         >>> model.forward_dynamics(X, [0, 0, 0], model.gravity(X)).round(12)  # holds still
         array([0., 0., 0.])
         """
-        out: FloatArray = self._invoke("forward_dynamics", X, Xdot, F_X, theta, wrench)
-        return out
+        res: FloatArray | None = self._fast["forward_dynamics"](self._c, X, Xdot, F_X, theta,
+                                                                 wrench, out)
+        if res is None:
+            res = self._invoke("forward_dynamics", X, Xdot, F_X, theta, wrench, out=out)
+        return res
 
     def regressor(self, X: ArrayLike, Xdot: ArrayLike, Xdot_r: ArrayLike,
-                  Xddot_r: ArrayLike) -> FloatArray:
+                  Xddot_r: ArrayLike, *,
+                  out: FloatArray | None = None) -> FloatArray:
         """The regressor Y with Y theta = M Xddot_r + C(X, Xdot) Xdot_r + N (docs/model.md 5).
 
         The dynamics are linear in the inertial parameters; with Xdot_r = Xdot and Xddot_r =
@@ -919,6 +1007,9 @@ class Model:
             Reference velocity (m/s, rad/s, rad/s).
         Xddot_r : array_like, shape (n_x,) or (n, n_x)
             Reference acceleration (m/s^2, rad/s^2, rad/s^2).
+        out : ndarray, optional
+            Where to write the result: a float64 array of the result's shape, C-contiguous,
+            writeable, not overlapping the inputs; it is returned (no allocation per call).
 
         Returns
         -------
@@ -942,11 +1033,14 @@ class Model:
         >>> bool(np.allclose(Y @ model.theta, model.bias(X, Xdot)))
         True
         """
-        out: FloatArray = self._invoke("regressor", X, Xdot, Xdot_r, Xddot_r)
-        return out
+        res: FloatArray | None = self._fast["regressor"](self._c, X, Xdot, Xdot_r, Xddot_r, out)
+        if res is None:
+            res = self._invoke("regressor", X, Xdot, Xdot_r, Xddot_r, out=out)
+        return res
 
     def base_regressor(self, X: ArrayLike, Xdot: ArrayLike, Xdot_r: ArrayLike,
-                       Xddot_r: ArrayLike) -> FloatArray:
+                       Xddot_r: ArrayLike, *,
+                       out: FloatArray | None = None) -> FloatArray:
         """The reduced regressor Y_b with Y_b beta = Y theta, beta = `base_parameters` (theta).
 
         Only n_base combinations of the parameters are identifiable; Y_b has one column per
@@ -956,6 +1050,9 @@ class Model:
         ----------
         X, Xdot, Xdot_r, Xddot_r : array_like, shape (n_x,) or (n, n_x)
             As for `regressor`.
+        out : ndarray, optional
+            Where to write the result: a float64 array of the result's shape, C-contiguous,
+            writeable, not overlapping the inputs; it is returned (no allocation per call).
 
         Returns
         -------
@@ -980,8 +1077,11 @@ class Model:
         ...                  @ model.theta))
         True
         """
-        out: FloatArray = self._invoke("base_regressor", X, Xdot, Xdot_r, Xddot_r)
-        return out
+        res: FloatArray | None = self._fast["base_regressor"](self._c, X, Xdot, Xdot_r,
+                                                               Xddot_r, out)
+        if res is None:
+            res = self._invoke("base_regressor", X, Xdot, Xdot_r, Xddot_r, out=out)
+        return res
 
     def base_parameters(self, theta: ArrayLike | None = None) -> FloatArray:
         """The base parameters beta = P theta of a parameter vector.
@@ -1015,14 +1115,17 @@ class Model:
 
     @overload
     def actuator_forces(self, X: ArrayLike, F_X: ArrayLike, *,
-                        return_cond: Literal[False] = ...) -> FloatArray: ...
+                        return_cond: Literal[False] = ...,
+                        out: FloatArray | None = None) -> FloatArray: ...
 
     @overload
     def actuator_forces(self, X: ArrayLike, F_X: ArrayLike, *,
-                        return_cond: Literal[True]) -> ForcesResult: ...
+                        return_cond: Literal[True],
+                        out: FloatArray | None = None) -> ForcesResult: ...
 
     def actuator_forces(self, X: ArrayLike, F_X: ArrayLike, *,
-                        return_cond: bool = False) -> FloatArray | ForcesResult:
+                        return_cond: bool = False,
+                        out: FloatArray | None = None) -> FloatArray | ForcesResult:
         """Minimum-norm actuator forces tau_a = J0 (J0^T J0)^-1 F_X, so J0^T tau_a = F_X.
 
         The robot is redundantly actuated (4 actuators, 3 coordinates): of the forces that
@@ -1036,6 +1139,9 @@ class Model:
             Task-space force [f_z, n_alpha, n_beta] (N, N m, N m).
         return_cond : bool, optional
             If True, also return the condition estimate of J0^T J0.
+        out : ndarray, optional
+            Where to write tau_a: a float64 array of its shape, C-contiguous, writeable, not
+            overlapping the inputs; it is returned (no allocation per call for tau_a).
 
         Returns
         -------
@@ -1057,7 +1163,9 @@ class Model:
         >>> model.actuator_forces(X, model.gravity(X)).round(3)    # the static forces
         array([42.766, 42.766, 42.766, 42.766])
         """
-        tau, cond = self._invoke("actuator_forces", X, F_X)
+        outs = None if out is None else (out, None)
+        r = self._fast["actuator_forces"](self._c, X, F_X, outs)
+        tau, cond = self._invoke("actuator_forces", X, F_X, out=outs) if r is None else r
         if not return_cond:
             return tau  # type: ignore[no-any-return]
         if cond.ndim == 1:  # one state: a scalar

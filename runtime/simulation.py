@@ -176,6 +176,9 @@ def _single(value: Any, name: str, size: int) -> np.ndarray:
     return a[0]
 
 
+_STEP_INPUTS = ("X", "Xdot", "X_d", "Xdot_d", "Xddot_d")
+
+
 class Controller:
     """One adaptive robust synchronous controller with its own state, stepped once per period.
 
@@ -270,6 +273,9 @@ class Controller:
         self._tau_ptr = ffi.from_buffer("double[]", self._tau)
         self._model_c = model.c_model
         self._shape = (model.n_x,)
+        # the lean path's buffers (step_inputs): rows X, Xdot, X_d, Xdot_d, Xddot_d
+        self._inputs = np.zeros((len(_STEP_INPUTS), model.n_x))
+        self._inputs_ptrs = tuple(ffi.from_buffer("double[]", row) for row in self._inputs)
 
     @property
     def theta_hat(self) -> np.ndarray:
@@ -278,7 +284,8 @@ class Controller:
         return np.array(self._ffi.unpack(self.state.theta_hat, self.model.n_theta))
 
     def step(self, X: ArrayLike, Xdot: ArrayLike, X_d: ArrayLike, Xdot_d: ArrayLike,
-             Xddot_d: ArrayLike) -> NDArray[np.float64]:
+             Xddot_d: ArrayLike, *, out: NDArray[np.float64] | None = None
+             ) -> NDArray[np.float64]:
         """The actuator forces for one control period; advances the controller state.
 
         Parameters
@@ -289,11 +296,14 @@ class Controller:
             Measured task velocity (m/s, rad/s, rad/s).
         X_d, Xdot_d, Xddot_d : array_like, shape (n_x,)
             Desired pose, velocity and acceleration at this period's time.
+        out : ndarray, shape (n_q,), optional
+            Where to write tau_a: a float64 array, C-contiguous, writeable, not overlapping
+            the inputs; it is returned (no allocation per call). Unchanged on an error.
 
         Returns
         -------
         ndarray, shape (n_q,)
-            tau_a, the actuator forces (N) to hold during the period.
+            tau_a, the actuator forces (N) to hold during the period (`out` if given).
 
         Raises
         ------
@@ -330,13 +340,84 @@ class Controller:
             names = ("X", "Xdot", "X_d", "Xdot_d", "Xddot_d")
             ptrs = [fb("double[]", _single(a, n, s[0]))
                     for a, n in zip((X, Xdot, X_d, Xdot_d, Xddot_d), names)]
+        tau_ptr = self._tau_ptr if out is None else self._out_ptr(out, (X, Xdot, X_d, Xdot_d,
+                                                                          Xddot_d))
         status = self._lib.prm_controller_step(self._model_c, self.params, self.state, *ptrs,
-                                               self._tau_ptr, self.signals)
+                                               tau_ptr, self.signals)
         if status:
             args = {n: np.frombuffer(self._ffi.buffer(p), dtype=float).copy()
                     for n, p in zip(("X", "Xdot", "X_d", "Xdot_d", "Xddot_d"), ptrs)}
             raise self._error(status, args)
-        return self._tau.copy()
+        return self._tau.copy() if out is None else out
+
+    @property
+    def inputs(self) -> NDArray[np.float64]:
+        """The buffers of `step_inputs`, shape (5, n_x): rows X, Xdot, X_d, Xdot_d, Xddot_d
+        (write into them; the array itself cannot be replaced)."""
+        return self._inputs
+
+    def step_inputs(self) -> NDArray[np.float64]:
+        """`step` on the controller's own buffers: the lean path of a control loop.
+
+        Write the measurements and the desired motion into the rows of `inputs` (X, Xdot,
+        X_d, Xdot_d, Xddot_d, each shape (n_x,)), then call this: no argument is converted,
+        checked in Python or allocated (the C function still checks every value).
+
+        Returns
+        -------
+        ndarray, shape (n_q,)
+            tau_a (N): the controller's own array, overwritten by the next call (copy it to
+            keep it).
+
+        Raises
+        ------
+        ModelError
+            As `step`; the state is then unchanged.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from prm_sync import Controller, Model
+        >>> ctrl = Controller(Model())
+        >>> ctrl.inputs[:] = [[0.75, 0, 0], [0, 0, 0], [0.75, 0, 0], [0, 0, 0], [0, 0, 0]]
+        >>> tau = ctrl.step_inputs()
+        >>> bool(np.array_equal(tau, Controller(Model()).step(*ctrl.inputs)))
+        True
+        """
+        status = self._lib.prm_controller_step(self._model_c, self.params, self.state,
+                                               *self._inputs_ptrs, self._tau_ptr,
+                                               self.signals)
+        if status:
+            raise self._error(status, {n: self._inputs[i].copy()
+                                       for i, n in enumerate(_STEP_INPUTS)})
+        return self._tau
+
+    def _out_ptr(self, out: Any, inputs: tuple[Any, ...]) -> Any:
+        """A pointer into `out` for tau_a, after checking it (shape, dtype, layout, and no
+        memory shared with an input: the C function's output must not alias)."""
+        nd = np.ndarray
+        if not (type(out) is nd and out.dtype is _F64 and out.shape == self._tau.shape):
+            got = (f"a {out.dtype} array of shape {out.shape}" if isinstance(out, nd)
+                   else f"a {type(out).__name__}")
+            raise ModelError(f"step: out: expected a float64 array of shape "
+                             f"{self._tau.shape}, got {got}")
+        try:  # from_buffer refuses a non-contiguous or read-only array
+            ptr = self._ffi.from_buffer("double[]", out, require_writable=True)
+        except (ValueError, TypeError):
+            raise ModelError("step: out: must be C-contiguous and writeable") from None
+        # distinct memory owners (numpy collapses a view's base to the owning array) cannot
+        # overlap; otherwise (the same owner, or one that is not an ndarray) ask numpy
+        owner = out if out.base is None else out.base
+        for name, a in zip(_STEP_INPUTS, inputs):
+            if not isinstance(a, nd):
+                continue  # converted to a new array by the fast path's fallback
+            wa = a if a.base is None else a.base
+            if wa is not owner and type(wa) is nd and type(owner) is nd:
+                continue
+            if np.shares_memory(a, out):
+                raise ModelError(f"step: out overlaps the input {name} (the C "
+                                 "function's output must not alias an input)")
+        return ptr
 
     def _error(self, status: int, args: dict[str, np.ndarray]) -> ModelError:
         text = self.model.status_text(status)
