@@ -38,7 +38,7 @@ def fast(model, {args}, out=None):
 '''
 
 
-def _build(ffi: Any, lib: Any, name: str, sig: dict[str, Any]) -> Callable:
+def _build(ffi: Any, lib: Any, name: str, sig: dict[str, Any]) -> Callable[..., Any]:
     if sig["scalar_row"]:  # pose_from_rotation: the general path handles the scalar z
         return lambda *args, out=None: None
     rows = [n for n, _ in sig["rows"]]
@@ -77,7 +77,8 @@ def _build(ffi: Any, lib: Any, name: str, sig: dict[str, Any]) -> Callable:
     env |= {f"S_{n}": tuple(shape) for n, shape in
             list(sig["rows"]) + list(sig["shared"]) + list(sig["outputs"])}
     exec(compile(source, f"<fastpath {name}>", "exec"), env)  # noqa: S102
-    return env["fast"]
+    fast: Callable[..., Any] = env["fast"]
+    return fast
 
 
 def build_fast_paths(library: Any) -> dict[str, Callable[..., Any]]:
