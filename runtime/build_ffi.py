@@ -114,7 +114,22 @@ def c_sources(generated: Path) -> list[Path]:
 
 
 def dispatch_default() -> bool:
-    """Whether kernels are multiversioned by default: on x86-64, unless PRM_SYNC_DISPATCH=0."""
+    """Whether kernels are multiversioned by default: on x86-64, unless PRM_SYNC_DISPATCH=0.
+
+    Returns
+    -------
+    bool
+        True on x86-64 (not Windows) when the environment variable PRM_SYNC_DISPATCH is not
+        ``0``: the extension then carries each kernel for baseline x86-64 and x86-64-v3.
+
+    Examples
+    --------
+    >>> import os, platform
+    >>> from prm_sync.build_ffi import dispatch_default
+    >>> on_x86 = platform.machine().lower() in ("x86_64", "amd64")
+    >>> dispatch_default() == (on_x86 and os.environ.get("PRM_SYNC_DISPATCH", "1") != "0")
+    True
+    """
     if os.environ.get("PRM_SYNC_DISPATCH", "1").strip() == "0":
         return False
     return platform.machine().lower() in ("x86_64", "amd64") and sys.platform != "win32"

@@ -547,7 +547,18 @@ class Stop:
     """A request, from another thread, that a running simulation stop: `simulate(...,
     stop=s)`, then `s.set()` makes the C loop return within one period with
     PRM_ERR_INTERRUPTED and the samples logged so far (set before the run starts: it stops
-    at its first period). The sweep's wall-clock limit per run uses it."""
+    at its first period). The sweep's wall-clock limit per run uses it.
+
+    Examples
+    --------
+    >>> from prm_sync import Model, simulate
+    >>> from prm_sync.simulation import Stop
+    >>> s = Stop()
+    >>> s.set()                       # before the run: it stops at its first period
+    >>> r = simulate(Model(), duration=1.0, stop=s)
+    >>> r.stop_time, len(r.t)        # stopped at t = 0, nothing logged
+    (0.0, 0)
+    """
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
@@ -555,6 +566,15 @@ class Stop:
         self.requested = False
 
     def set(self) -> None:
+        """Ask the simulations given this Stop to end (thread-safe; idempotent).
+
+        Examples
+        --------
+        >>> from prm_sync.simulation import Stop
+        >>> s = Stop()
+        >>> s.set(); s.requested
+        True
+        """
         with self._lock:
             self.requested = True
             for flag in self._flags:

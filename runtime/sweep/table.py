@@ -47,7 +47,27 @@ RETRIED = ("error", TIMEOUT)
 
 def has_result(status: str, stop_time: Any) -> bool:
     """Whether a row has a stop time and metrics: not an error row, nor a timeout row of a
-    run that did not return (a timeout row of a stopped simulation has them)."""
+    run that did not return (a timeout row of a stopped simulation has them).
+
+    Parameters
+    ----------
+    status : str
+        The row's status column.
+    stop_time : float, str or None
+        The row's stop_time column ("" or None when the run left none).
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> from prm_sync.sweep.table import has_result
+    >>> has_result("completed", 8.0), has_result("error", ""), has_result("timeout", "")
+    (True, False, False)
+    >>> has_result("timeout", 12.5)
+    True
+    """
     return status != "error" and not (status == TIMEOUT and stop_time in ("", None))
 
 
