@@ -92,6 +92,13 @@ T_CASADI_RATIO = 20.0          # Python call >= 20x faster than the casadi.Funct
 T_SIM_S = 0.3                  # 8-s closed-loop run under 0.3 s
 T_SIM_RATIO = 100.0            # >= 100x faster than the Python/CasADi loop
 T_STEP_US = 2.0                # one controller step under 2 us
+# Round two (issue 16), for the 2RPU-2SPR.
+G_Y_OPS = 2400                 # regressor kernel operations
+G_Y_NS = 400.0                 # regressor kernel in C
+G_PLANT_OPS = 2400             # plant kernel operations
+G_SIM_S = 0.2                  # 8-s closed loop with the default build
+G_FD_US = 1.7                  # Model.forward_dynamics, one state from Python
+G_STEP_US = 1.5                # Controller.step from Python
 
 # Compiler flags of the "what if" build of the standalone C program (Table 4).
 ALT_FLAGS = ("-march=native", "-ffp-contract=fast")
@@ -508,6 +515,17 @@ def bench_closed_loop(model: Model, sym: Any, ctrl: np.ndarray,
             step(*a)
 
     res["py_step"] = median_ns(run, len(args), s)
+    # The lean path: the controller's own input buffers (Controller.step_inputs).
+    lean = Controller(model)
+    rows = [np.vstack(a) for a in args]
+    buf, step_inputs = lean.inputs, lean.step_inputs
+
+    def run_lean() -> None:
+        for r in rows:
+            buf[:] = r
+            step_inputs()
+
+    res["py_step_inputs"] = median_ns(run_lean, len(rows), s)
     return res
 
 
@@ -567,6 +585,7 @@ def report(header: str, s: Settings, quick: bool, c_all: list, kern: dict, loop:
     if c_res and c_alt:
         out += table4(c_res, c_alt, loop)
     out += targets(c_res, kern, loop)
+    out += goals_round_two(c_res, kern, loop, ops)
     return "\n".join(out)
 
 
@@ -748,6 +767,30 @@ def targets(c_res: dict, kern: dict, loop: dict) -> list[str]:
     rows.append([f"controller step < {T_STEP_US:g} us (Controller.step from Python)",
                  f"{fmt_us(py_step)} us", verdict(py_step < T_STEP_US * 1e3)])
     return ["Targets", "", table(["target", "measured", "verdict"], rows, "lll")]
+
+
+def goals_round_two(c_res: dict, kern: dict, loop: dict, ops: dict[str, int]) -> list[str]:
+    """Issue 16's goals: measured / goal / verdict."""
+    worst = max(loop["sim"], key=loop["sim"].get)
+    y_ns = c_res.get("regressor")
+    fd = kern["forward_dynamics"]["py_single"]
+    rows = [["regressor operations", f"{ops['regressor']}", f"<= {G_Y_OPS}",
+             verdict(ops["regressor"] <= G_Y_OPS)],
+            ["regressor kernel in C", f"{fmt_us(y_ns)} us" if y_ns else "n/a",
+             f"<= {G_Y_NS / 1e3:g} us", verdict(bool(y_ns) and y_ns <= G_Y_NS)],
+            ["plant kernel operations", f"{ops['plant_acceleration']}", f"<= {G_PLANT_OPS}",
+             verdict(ops["plant_acceleration"] <= G_PLANT_OPS)],
+            [f"8-s closed loop (slowest variant: {worst})", f"{loop['sim'][worst]:.3f} s",
+             f"<= {G_SIM_S:g} s", verdict(loop["sim"][worst] <= G_SIM_S)],
+            ["Model.forward_dynamics, one state", f"{fmt_us(fd)} us", f"<= {G_FD_US:g} us",
+             verdict(fd <= G_FD_US * 1e3)],
+            ["Controller.step from Python", f"{fmt_us(loop['py_step'])} us",
+             f"<= {G_STEP_US:g} us", verdict(loop["py_step"] <= G_STEP_US * 1e3)],
+            ["Controller.step_inputs (own buffers) from Python",
+             f"{fmt_us(loop['py_step_inputs'])} us", f"<= {G_STEP_US:g} us",
+             verdict(loop["py_step_inputs"] <= G_STEP_US * 1e3)]]
+    return ["", "Goals of round two (issue 16)", "",
+            table(["goal", "measured", "goal", "verdict"], rows, "lrrl")]
 
 
 def run(model: Model, s: Settings, quick: bool = False,
