@@ -34,6 +34,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 
@@ -47,11 +48,11 @@ class DynamicBody:
     gyroscopic: bool = True  # False: an SPS body (module docstring)
     #: v -> Jv v and v -> Om v by directional derivatives (forward mode), whose derivatives
     #: along Xdot cost far less than those of the matrices times v (None: the matrices)
-    lin_dir: Callable[[ca.SX], ca.SX] | None = None
-    om_dir: Callable[[ca.SX], ca.SX] | None = None
+    lin_dir: Callable[[ca.SX | ca.DM], ca.SX] | None = None
+    om_dir: Callable[[ca.SX | ca.DM], ca.SX] | None = None
     #: (c, dc, J_q): the centre is on the limb axis at c(q) from a fixed joint, r = b + c s,
     #: dc = dc/dq (0: constant), J_q = dq/dX (codegen.joints.LimbBody.axial); None: not so
-    axial: tuple | None = None
+    axial: tuple[ca.SX | float, ca.SX | float, ca.SX] | None = None
     #: k with Om's third row = k times its second (a universal joint at the base), else None
     spin_ratio: ca.SX | None = None
 
@@ -62,7 +63,7 @@ class DynamicBody:
             return Om.T @ ang
         return Om[0, :].T * ang[0] + Om[1, :].T * (ang[1] + self.spin_ratio * ang[2])
 
-    def mass_rows(self) -> list[tuple[tuple, ca.SX, ca.SX]]:
+    def mass_rows(self) -> list[tuple[tuple[int, int], ca.SX, ca.SX]]:
         """(key, coefficient, row a): this body's M = sum coefficient a^T a. Rows with one key
         are one row (the limb's two bodies share Om and J_q), so M sums fewer of them.
 
@@ -123,7 +124,7 @@ class Dynamics:
         #: the time derivative along Xdot (default: forward-mode AD in X)
         self.dt = dt if dt is not None else (lambda e: _dt(e, X, Xdot))
 
-    def motion(self, b: DynamicBody, v_r: ca.SX, a_r: ca.SX | None) -> Motion:
+    def motion(self, b: DynamicBody, v_r: ca.SX | ca.DM, a_r: ca.SX | ca.DM | None) -> Motion:
         Xdot = self.Xdot
         Jv, Om = b.body.Jv, b.Om
         same = v_r is Xdot  # v_r = Xdot: omega x u = 0
@@ -142,7 +143,8 @@ class Dynamics:
     def mass_matrix(self) -> ca.SX:
         """M from its upper triangle (the products of the lower one are the same, commuted,
         which CSE does not see), each entry one sum over the rows of every body."""
-        merged: dict[tuple, list] = {}  # key -> [coefficient, row]: M = sum c a^T a
+        # key -> [coefficient, row]: M = sum c a^T a
+        merged: dict[tuple[int, int], list[ca.SX]] = {}
         for b in self.bodies:
             for key, c, a in b.mass_rows():
                 if key in merged:
@@ -171,7 +173,8 @@ class Dynamics:
     def potential(self) -> ca.SX:
         return -sum((b.body.m * ca.dot(self.g, b.body.r) for b in self.bodies), ca.SX(0))
 
-    def force(self, v_r: ca.SX, a_r: ca.SX | None, *, gravity: bool = True) -> ca.SX:
+    def force(self, v_r: ca.SX | ca.DM, a_r: ca.SX | ca.DM | None, *,
+              gravity: bool = True) -> ca.SX:
         """M a_r + C(X, Xdot) v_r (+ N without wrench), for the bodies' own parameters."""
         terms = []
         for b in self.bodies:
@@ -190,10 +193,10 @@ class Dynamics:
         = Om^T (-c y.F, c x.F, 0) for a frame [x, y, s] (J_s = x Om_y - y Om_x), = Om^T F for
         SPS (Om = J_s); so the limb's two bodies and their torques add up before one Om^T."""
         out = ca.SX.zeros(self.n)
-        angular: dict[int, list] = {}  # id(Om) -> [body, sum of what multiplies Om^T]
-        axial: dict[int, list] = {}  # id(J_q) -> [J_q, sum of what multiplies J_q^T]
+        angular: dict[int, list[Any]] = {}  # id(Om) -> [body, sum of what multiplies Om^T]
+        axial: dict[int, list[Any]] = {}  # id(J_q) -> [J_q, sum of what multiplies J_q^T]
 
-        def add(table, key, basis, value):
+        def add(table: dict[int, list[Any]], key: int, basis: Any, value: ca.SX) -> None:
             if key in table:
                 table[key][1] = table[key][1] + value
             else:
@@ -222,11 +225,12 @@ class Dynamics:
             out += basis.T @ value
         return out
 
-    def _coefficients(self, b: DynamicBody, mo: Motion) -> list[tuple[ca.SX, ca.SX]]:
+    def _coefficients(self, b: DynamicBody, mo: Motion
+                      ) -> list[tuple[ca.SX | None, ca.SX | None]]:
         """(linear velocity part, body-frame angular part) of the four regressor columns of
         one body: column = Jv^T first + Om^T second."""
         zero3 = ca.SX.zeros(3)
-        cols = [(mo.a_v - self.g, zero3)]
+        cols: list[tuple[ca.SX | None, ca.SX | None]] = [(mo.a_v - self.g, zero3)]
         if b.gyroscopic:
             for j in range(3):
                 e = ca.DM.zeros(3)
