@@ -43,6 +43,44 @@ from .model import Body
 
 @dataclass
 class DynamicBody:
+    """One body as the body-frame dynamics sees it (module docstring).
+
+    Parameters
+    ----------
+    body : Body
+        Its centre r (m, fixed frame), Jacobian Jv = dr/dX (3 x n), mass m and principal
+        inertias I_body (symbols of theta: kg, kg m^2); the world-frame R and Jw are not used
+        (but R, or the limb axis s of an SPS body, is for `Dynamics.project`).
+    Om : casadi.SX, 3 x n
+        The body-frame angular velocity Jacobian, omega_b = Om Xdot (SPS: J_s = ds/dX).
+    gyroscopic : bool, optional
+        False for an SPS body: no spin, the one inertia (Ixx + Iyy)/2 (module docstring).
+    lin_dir, om_dir : callable, optional
+        v -> Jv v and v -> Om v (v: n x 1) by directional derivatives, whose derivatives along
+        Xdot cost far less than those of the matrices times v (None: the matrices).
+    axial : tuple, optional
+        (c, dc, J_q) when the centre is on the limb axis at c(q) (m) from a fixed joint,
+        r = b + c s, with dc = dc/dq (0: constant) and J_q = dq/dX (1 x n)
+        (`prm_sync.codegen.joints.LimbBody`); None: not so.
+    spin_ratio : casadi.SX, optional
+        k with Om's third row = k times its second (a universal joint at the base), else None.
+
+    Examples
+    --------
+    >>> import casadi as ca, numpy as np
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description, pipeline
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> m = pipeline.build(desc, only=("inverse_kinematics",))
+    >>> dyn = m.dynamics
+    >>> def at_home(e):  # e at the home pose, Xdot = (0.1, -0.2, 0.3), the nominal theta
+    ...     f = ca.Function("f", [m.X, m.Xdot, m.theta], [m.jet.close(e)])
+    ...     return f(desc.home(), [0.1, -0.2, 0.3], desc.theta()).full()
+    >>> b = dyn.bodies[2]                                   # a limb's upper body
+    >>> b.body.name, b.Om.shape, b.gyroscopic, b.axial is not None
+    ('upper_1', (3, 3), True, True)
+    """
+
     body: Body  # r, Jv, m, I_body (and the world-frame R, Jw, which the kernels do not use)
     Om: ca.SX  # 3 x n body-frame angular velocity Jacobian (SPS: J_s)
     gyroscopic: bool = True  # False: an SPS body (module docstring)
@@ -57,7 +95,35 @@ class DynamicBody:
     spin_ratio: ca.SX | None = None
 
     def om_project(self, ang: ca.SX) -> ca.SX:
-        """Om^T ang, with a third row proportional to the second folded into it."""
+        """Om^T ang, with a third row proportional to the second folded into it.
+
+        Parameters
+        ----------
+        ang : casadi.SX, 3 x 1
+            What multiplies Om^T: a body-frame torque (N m), or a regressor column's
+            angular part.
+
+        Returns
+        -------
+        casadi.SX, n x 1
+            Om^T ang, the generalised force of X.
+
+        Examples
+        --------
+        >>> import casadi as ca, numpy as np
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description, pipeline
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> m = pipeline.build(desc, only=("inverse_kinematics",))
+        >>> dyn = m.dynamics
+        >>> def at_home(e):  # e at the home pose, Xdot = (0.1, -0.2, 0.3), the nominal theta
+        ...     f = ca.Function("f", [m.X, m.Xdot, m.theta], [m.jet.close(e)])
+        ...     return f(desc.home(), [0.1, -0.2, 0.3], desc.theta()).full()
+        >>> b = dyn.bodies[2]
+        >>> ang = ca.DM([1.0, 2.0, 3.0])
+        >>> bool(np.allclose(at_home(b.om_project(ang)), at_home(b.Om.T @ ang)))
+        True
+        """
         Om = self.Om
         if self.spin_ratio is None:
             return Om.T @ ang
@@ -69,7 +135,34 @@ class DynamicBody:
 
         On the limb axis, Jv = c J_s + dc s J_q and s^T J_s = 0, so Jv^T Jv = c^2 J_s^T J_s +
         dc^2 J_q^T J_q, and J_s^T J_s = Om_x^T Om_x + Om_y^T Om_y for a frame [x, y, s]
-        (x.sdot = omega_y, y.sdot = -omega_x, s.sdot = 0), the rows of Om for SPS (Om = J_s)."""
+        (x.sdot = omega_y, y.sdot = -omega_x, s.sdot = 0), the rows of Om for SPS (Om = J_s).
+
+        Returns
+        -------
+        list of (tuple of int, casadi.SX, casadi.SX 1 x n)
+            (key, coefficient, row a): the key names the row (the same for the same row of
+            the same matrix), the coefficient is a mass (kg) times a squared length, or an
+            inertia (kg m^2).
+
+        Examples
+        --------
+        The rows give m Jv^T Jv + Om^T diag(I) Om, the body's M:
+
+        >>> import casadi as ca, numpy as np
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description, pipeline
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> m = pipeline.build(desc, only=("inverse_kinematics",))
+        >>> dyn = m.dynamics
+        >>> def at_home(e):  # e at the home pose, Xdot = (0.1, -0.2, 0.3), the nominal theta
+        ...     f = ca.Function("f", [m.X, m.Xdot, m.theta], [m.jet.close(e)])
+        ...     return f(desc.home(), [0.1, -0.2, 0.3], desc.theta()).full()
+        >>> b = dyn.bodies[2]                                   # on the limb axis
+        >>> M_b = sum((c * (a.T @ a) for _, c, a in b.mass_rows()), ca.SX.zeros(3, 3))
+        >>> ref = b.body.m * (b.body.Jv.T @ b.body.Jv) + b.Om.T @ ca.diag(b.inertia) @ b.Om
+        >>> bool(np.allclose(at_home(M_b), at_home(ref)))
+        True
+        """
         m, Om = self.body.m, self.Om
         rows = []
         if self.axial is None:
@@ -106,7 +199,34 @@ def _dt(v: ca.SX, X: ca.SX, Xdot: ca.SX) -> ca.SX:
 
 @dataclass
 class Motion:
-    """One body's reference quantities for a reference motion (v_r, a_r)."""
+    """One body's reference quantities for a reference motion (v_r, a_r).
+
+    Parameters
+    ----------
+    a_v : casadi.SX, 3 x 1
+        Jv a_r + d/dt(Jv v_r), the reference acceleration of the centre (m/s^2).
+    u : casadi.SX, 3 x 1
+        Om v_r, the reference body-frame angular velocity (rad/s).
+    omega : casadi.SX, 3 x 1
+        Om Xdot, the body-frame angular velocity (rad/s).
+    alpha : casadi.SX, 3 x 1
+        Om a_r + d/dt(Om v_r) (+ omega x u for gyroscopic bodies) (rad/s^2).
+
+    Examples
+    --------
+    >>> import casadi as ca, numpy as np
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description, pipeline
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> m = pipeline.build(desc, only=("inverse_kinematics",))
+    >>> dyn = m.dynamics
+    >>> def at_home(e):  # e at the home pose, Xdot = (0.1, -0.2, 0.3), the nominal theta
+    ...     f = ca.Function("f", [m.X, m.Xdot, m.theta], [m.jet.close(e)])
+    ...     return f(desc.home(), [0.1, -0.2, 0.3], desc.theta()).full()
+    >>> mo = dyn.motion(dyn.bodies[2], m.Xdot, None)
+    >>> type(mo).__name__, mo.a_v.shape
+    ('Motion', (3, 1))
+    """
 
     a_v: ca.SX  # Jv a_r + d/dt(Jv v_r)
     u: ca.SX  # Om v_r
@@ -115,7 +235,33 @@ class Motion:
 
 
 class Dynamics:
-    """M, C, N, the Slotine-Li force and its regressor, for a list of DynamicBody."""
+    """M, C, N, the Slotine-Li force and its regressor, for a list of DynamicBody.
+
+    Parameters
+    ----------
+    X, Xdot : casadi.SX, n x 1
+        The task coordinates (m, rad) and their velocities (m/s, rad/s).
+    bodies : list of DynamicBody
+    gravity : casadi.DM, 3 x 1
+        The gravitational acceleration (m/s^2), fixed frame.
+    dt : callable, optional
+        e -> de/dt along Xdot (default: forward-mode AD in X; the pipeline passes its
+        `prm_sync.codegen.pipeline.Jet`'s).
+
+    Examples
+    --------
+    >>> import casadi as ca, numpy as np
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description, pipeline
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> m = pipeline.build(desc, only=("inverse_kinematics",))
+    >>> dyn = m.dynamics
+    >>> def at_home(e):  # e at the home pose, Xdot = (0.1, -0.2, 0.3), the nominal theta
+    ...     f = ca.Function("f", [m.X, m.Xdot, m.theta], [m.jet.close(e)])
+    ...     return f(desc.home(), [0.1, -0.2, 0.3], desc.theta()).full()
+    >>> dyn.n, len(dyn.bodies)                              # a platform, 4 limbs of 2
+    (3, 9)
+    """
 
     def __init__(self, X: ca.SX, Xdot: ca.SX, bodies: list[DynamicBody], gravity: ca.DM,
                  dt: Callable[[ca.SX], ca.SX] | None = None):
@@ -125,6 +271,37 @@ class Dynamics:
         self.dt = dt if dt is not None else (lambda e: _dt(e, X, Xdot))
 
     def motion(self, b: DynamicBody, v_r: ca.SX | ca.DM, a_r: ca.SX | ca.DM | None) -> Motion:
+        """One body's reference quantities (module docstring).
+
+        Parameters
+        ----------
+        b : DynamicBody
+        v_r : casadi.SX or casadi.DM, n x 1
+            The reference velocity (m/s, rad/s); ``self.Xdot`` itself skips omega x u = 0.
+        a_r : casadi.SX or casadi.DM, n x 1, or None
+            The reference acceleration (m/s^2, rad/s^2); None: zero (the velocity terms
+            only).
+
+        Returns
+        -------
+        Motion
+
+        Examples
+        --------
+        >>> import casadi as ca, numpy as np
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description, pipeline
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> m = pipeline.build(desc, only=("inverse_kinematics",))
+        >>> dyn = m.dynamics
+        >>> def at_home(e):  # e at the home pose, Xdot = (0.1, -0.2, 0.3), the nominal theta
+        ...     f = ca.Function("f", [m.X, m.Xdot, m.theta], [m.jet.close(e)])
+        ...     return f(desc.home(), [0.1, -0.2, 0.3], desc.theta()).full()
+        >>> b = dyn.bodies[2]
+        >>> mo = dyn.motion(b, m.Xdot, None)
+        >>> bool(np.allclose(at_home(mo.omega), at_home(b.Om @ m.Xdot)))
+        True
+        """
         Xdot = self.Xdot
         Jv, Om = b.body.Jv, b.Om
         same = v_r is Xdot  # v_r = Xdot: omega x u = 0
@@ -142,7 +319,29 @@ class Dynamics:
 
     def mass_matrix(self) -> ca.SX:
         """M from its upper triangle (the products of the lower one are the same, commuted,
-        which CSE does not see), each entry one sum over the rows of every body."""
+        which CSE does not see), each entry one sum over the rows of every body.
+
+        Returns
+        -------
+        casadi.SX, n x n
+            M(X) in the task coordinates (kg, kg m, kg m^2), symmetric; a function of X,
+            theta and the Jet's symbols (close them with ``Jet.close``).
+
+        Examples
+        --------
+        >>> import casadi as ca, numpy as np
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description, pipeline
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> m = pipeline.build(desc, only=("inverse_kinematics",))
+        >>> dyn = m.dynamics
+        >>> def at_home(e):  # e at the home pose, Xdot = (0.1, -0.2, 0.3), the nominal theta
+        ...     f = ca.Function("f", [m.X, m.Xdot, m.theta], [m.jet.close(e)])
+        ...     return f(desc.home(), [0.1, -0.2, 0.3], desc.theta()).full()
+        >>> M = at_home(dyn.mass_matrix())
+        >>> bool(np.allclose(M, M.T)), bool(np.all(np.linalg.eigvalsh(M) > 0))
+        (True, True)
+        """
         # key -> [coefficient, row]: M = sum c a^T a
         merged: dict[tuple[int, int], list[ca.SX]] = {}
         for b in self.bodies:
@@ -161,21 +360,116 @@ class Dynamics:
 
     def coriolis_matrix(self) -> ca.SX:
         """C with C v the Slotine-Li form's velocity term for v_r = v (module docstring):
-        column j is that term for v_r = e_j."""
+        column j is that term for v_r = e_j.
+
+        Returns
+        -------
+        casadi.SX, n x n
+            C(X, Xdot), with Mdot - 2 C skew-symmetric.
+
+        Examples
+        --------
+        >>> import casadi as ca, numpy as np
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description, pipeline
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> m = pipeline.build(desc, only=("inverse_kinematics",))
+        >>> dyn = m.dynamics
+        >>> def at_home(e):  # e at the home pose, Xdot = (0.1, -0.2, 0.3), the nominal theta
+        ...     f = ca.Function("f", [m.X, m.Xdot, m.theta], [m.jet.close(e)])
+        ...     return f(desc.home(), [0.1, -0.2, 0.3], desc.theta()).full()
+        >>> S = at_home(dyn.dt(dyn.mass_matrix()) - 2 * dyn.coriolis_matrix())
+        >>> bool(np.allclose(S, -S.T))
+        True
+        """
         return ca.horzcat(*[self.force(ca.DM.eye(self.n)[:, j], None, gravity=False)
                             for j in range(self.n)])
 
     def gravity(self) -> ca.SX:
-        """N without the external wrench: -sum m Jv^T g."""
+        """N without the external wrench: -sum m Jv^T g.
+
+        Returns
+        -------
+        casadi.SX, n x 1
+            The gravity force of X (N, N m), the gradient of `potential`.
+
+        Examples
+        --------
+        >>> import casadi as ca, numpy as np
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description, pipeline
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> m = pipeline.build(desc, only=("inverse_kinematics",))
+        >>> dyn = m.dynamics
+        >>> def at_home(e):  # e at the home pose, Xdot = (0.1, -0.2, 0.3), the nominal theta
+        ...     f = ca.Function("f", [m.X, m.Xdot, m.theta], [m.jet.close(e)])
+        ...     return f(desc.home(), [0.1, -0.2, 0.3], desc.theta()).full()
+        >>> N = at_home(dyn.gravity())
+        >>> V_X = at_home(ca.gradient(m.jet.close(dyn.potential()), m.X))
+        >>> bool(np.allclose(N, V_X)), round(float(N[0, 0]), 1)      # N along z
+        (True, 168.2)
+        """
         return -sum((b.body.m * (b.body.Jv.T @ self.g) for b in self.bodies),
                     ca.SX.zeros(self.n))
 
     def potential(self) -> ca.SX:
+        """The potential energy of gravity, -sum m g.r.
+
+        Returns
+        -------
+        casadi.SX, 1 x 1
+            V(X) (J), zero with every centre at the origin.
+
+        Examples
+        --------
+        >>> import casadi as ca, numpy as np
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description, pipeline
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> m = pipeline.build(desc, only=("inverse_kinematics",))
+        >>> dyn = m.dynamics
+        >>> def at_home(e):  # e at the home pose, Xdot = (0.1, -0.2, 0.3), the nominal theta
+        ...     f = ca.Function("f", [m.X, m.Xdot, m.theta], [m.jet.close(e)])
+        ...     return f(desc.home(), [0.1, -0.2, 0.3], desc.theta()).full()
+        >>> round(float(at_home(dyn.potential())[0, 0]), 1)
+        125.3
+        """
         return -sum((b.body.m * ca.dot(self.g, b.body.r) for b in self.bodies), ca.SX(0))
 
     def force(self, v_r: ca.SX | ca.DM, a_r: ca.SX | ca.DM | None, *,
               gravity: bool = True) -> ca.SX:
-        """M a_r + C(X, Xdot) v_r (+ N without wrench), for the bodies' own parameters."""
+        """M a_r + C(X, Xdot) v_r (+ N without wrench), for the bodies' own parameters.
+
+        Parameters
+        ----------
+        v_r : casadi.SX or casadi.DM, n x 1
+            The reference velocity (m/s, rad/s).
+        a_r : casadi.SX or casadi.DM, n x 1, or None
+            The reference acceleration (m/s^2, rad/s^2); None: zero.
+        gravity : bool, optional
+            Add N (without the wrench).
+
+        Returns
+        -------
+        casadi.SX, n x 1
+            The generalised force of X (N, N m).
+
+        Examples
+        --------
+        >>> import casadi as ca, numpy as np
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description, pipeline
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> m = pipeline.build(desc, only=("inverse_kinematics",))
+        >>> dyn = m.dynamics
+        >>> def at_home(e):  # e at the home pose, Xdot = (0.1, -0.2, 0.3), the nominal theta
+        ...     f = ca.Function("f", [m.X, m.Xdot, m.theta], [m.jet.close(e)])
+        ...     return f(desc.home(), [0.1, -0.2, 0.3], desc.theta()).full()
+        >>> v_r, a_r = ca.DM([0.2, 0.1, -0.1]), ca.DM([1.0, 0.5, 0.0])
+        >>> ref = dyn.mass_matrix() @ a_r + dyn.coriolis_matrix() @ v_r + dyn.gravity()
+        >>> bool(np.allclose(at_home(dyn.force(v_r, a_r)), at_home(ref)))
+        True
+        """
         terms = []
         for b in self.bodies:
             mo = self.motion(b, v_r, a_r)
@@ -191,7 +485,36 @@ class Dynamics:
         """sum Jv^T F + Om^T torque over (body, F, torque), with one projection per limb: on
         the limb axis Jv^T F = c J_s^T F + dc J_q^T (s.F) (DynamicBody.mass_rows), and J_s^T F
         = Om^T (-c y.F, c x.F, 0) for a frame [x, y, s] (J_s = x Om_y - y Om_x), = Om^T F for
-        SPS (Om = J_s); so the limb's two bodies and their torques add up before one Om^T."""
+        SPS (Om = J_s); so the limb's two bodies and their torques add up before one Om^T.
+
+        Parameters
+        ----------
+        terms : list of (DynamicBody, casadi.SX 3 x 1, casadi.SX 3 x 1)
+            (body, F, torque): a force on its centre (N, fixed frame) and a torque (N m,
+            body frame; the rows of Om for SPS).
+
+        Returns
+        -------
+        casadi.SX, n x 1
+            sum Jv^T F + Om^T torque, the generalised force of X (N, N m).
+
+        Examples
+        --------
+        >>> import casadi as ca, numpy as np
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description, pipeline
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> m = pipeline.build(desc, only=("inverse_kinematics",))
+        >>> dyn = m.dynamics
+        >>> def at_home(e):  # e at the home pose, Xdot = (0.1, -0.2, 0.3), the nominal theta
+        ...     f = ca.Function("f", [m.X, m.Xdot, m.theta], [m.jet.close(e)])
+        ...     return f(desc.home(), [0.1, -0.2, 0.3], desc.theta()).full()
+        >>> b = dyn.bodies[2]                                   # on the limb axis
+        >>> F, torque = ca.DM([0.3, -0.2, 1.0]), ca.DM([0.1, 0.2, 0.3])
+        >>> ref = b.body.Jv.T @ F + b.Om.T @ torque
+        >>> bool(np.allclose(at_home(dyn.project([(b, F, torque)])), at_home(ref)))
+        True
+        """
         out = ca.SX.zeros(self.n)
         angular: dict[int, list[Any]] = {}  # id(Om) -> [body, sum of what multiplies Om^T]
         axial: dict[int, list[Any]] = {}  # id(J_q) -> [J_q, sum of what multiplies J_q^T]
@@ -243,7 +566,38 @@ class Dynamics:
         return cols
 
     def regressor(self, v_r: ca.SX, a_r: ca.SX) -> ca.SX:
-        """Y (n x 4 n_bodies): Y theta = M a_r + C v_r + N (no wrench)."""
+        """Y (n x 4 n_bodies): Y theta = M a_r + C v_r + N (no wrench).
+
+        Parameters
+        ----------
+        v_r : casadi.SX, n x 1
+            The reference velocity (m/s, rad/s).
+        a_r : casadi.SX, n x 1
+            The reference acceleration (m/s^2, rad/s^2).
+
+        Returns
+        -------
+        casadi.SX, n x 4 n_bodies
+            Free of theta; the columns of [m, Ixx, Iyy, Izz] of each body in turn.
+
+        Examples
+        --------
+        >>> import casadi as ca, numpy as np
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description, pipeline
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> m = pipeline.build(desc, only=("inverse_kinematics",))
+        >>> dyn = m.dynamics
+        >>> def at_home(e):  # e at the home pose, Xdot = (0.1, -0.2, 0.3), the nominal theta
+        ...     f = ca.Function("f", [m.X, m.Xdot, m.theta], [m.jet.close(e)])
+        ...     return f(desc.home(), [0.1, -0.2, 0.3], desc.theta()).full()
+        >>> v_r, a_r = ca.DM([0.2, 0.1, -0.1]), ca.DM([1.0, 0.5, 0.0])
+        >>> Y = dyn.regressor(v_r, a_r)
+        >>> Y.shape, bool(ca.depends_on(Y, m.theta))
+        ((3, 36), False)
+        >>> bool(np.allclose(at_home(Y @ m.theta), at_home(dyn.force(v_r, a_r))))
+        True
+        """
         cols = []
         for b in self.bodies:
             mo = self.motion(b, v_r, a_r)
@@ -258,12 +612,65 @@ class Dynamics:
 
 
 def body_rate(R: ca.SX, dR: ca.SX) -> ca.SX:
-    """omega_b from [omega_b x] = R^T Rdot, for Rdot = dR (3 x 3)."""
+    """omega_b from [omega_b x] = R^T Rdot, for Rdot = dR (3 x 3).
+
+    Parameters
+    ----------
+    R : casadi.SX, 3 x 3
+        A rotation (columns: the body axes in the fixed frame).
+    dR : casadi.SX, 3 x 3
+        Its time derivative (1/s), or its derivative along a direction.
+
+    Returns
+    -------
+    casadi.SX, 3 x 1
+        The body-frame angular velocity (rad/s): the entries (3, 2), (1, 3), (2, 1) of
+        R^T dR.
+
+    Examples
+    --------
+    A turn about z at unit rate:
+
+    >>> import casadi as ca
+    >>> from prm_sync.codegen.dynamics import body_rate
+    >>> from prm_sync.codegen.pipeline import rot
+    >>> t = ca.SX.sym("t")
+    >>> R = rot("z", t)
+    >>> dR = ca.reshape(ca.jacobian(ca.vec(R), t), 3, 3)
+    >>> ca.evalf(body_rate(R, dR)).full().ravel().tolist()
+    [0.0, 0.0, 1.0]
+    """
     return ca.vertcat(ca.dot(R[:, 2], dR[:, 1]), ca.dot(R[:, 0], dR[:, 2]),
                       ca.dot(R[:, 1], dR[:, 0]))
 
 
 def body_rate_jacobian(R: ca.SX, X: ca.SX) -> ca.SX:
-    """Omega with omega_b = Omega Xdot, from the exact relation [omega_b x] = R^T Rdot."""
+    """Omega with omega_b = Omega Xdot, from the exact relation [omega_b x] = R^T Rdot.
+
+    Parameters
+    ----------
+    R : casadi.SX, 3 x 3
+        A rotation, a function of X.
+    X : casadi.SX, n x 1
+        The coordinates.
+
+    Returns
+    -------
+    casadi.SX, 3 x n
+        Omega (rad per unit of each coordinate), column k by `body_rate` of dR/dX_k.
+
+    Examples
+    --------
+    R = Rz(X_0) Rx(X_1) at X_1 = 0: X_0 turns about the body's z, X_1 about its x.
+
+    >>> import casadi as ca, numpy as np
+    >>> from prm_sync.codegen.dynamics import body_rate_jacobian
+    >>> from prm_sync.codegen.pipeline import rot
+    >>> X = ca.SX.sym("X", 2)
+    >>> Om = body_rate_jacobian(rot("z", X[0]) @ rot("x", X[1]), X)
+    >>> Om0 = ca.Function("Om", [X], [Om])([0.3, 0.0]).full()
+    >>> Om.shape, bool(np.allclose(Om0, [[0, 1], [0, 0], [1, 0]]))
+    ((3, 2), True)
+    """
     return ca.horzcat(*[body_rate(R, ca.reshape(ca.jacobian(ca.vec(R), X[k]), 3, 3))
                         for k in range(X.shape[0])])
