@@ -346,7 +346,45 @@ def body_rates(t: LimbType, frame: ca.SX | None, s: ca.SX, limb,
     - U at the base (omega = w1 u + w2 x): spin = w1 u.s = (u.s)/norm(u x s) x.sdot;
     - SPR (y = v = R v_A, x = v x s): spin = -x.vdot = s.w_p, the platform's rate about s;
     - SPS: no frame; J_s (the body is symmetric about s and does not spin, module docstring).
-    So a body that turns about one axis has one row, and no R I R^T is ever formed."""
+    So a body that turns about one axis has one row, and no R I R^T is ever formed.
+
+    Parameters
+    ----------
+    t : LimbType
+        The limb's joints.
+    frame : casadi.SX, 3 x 3, or None
+        The limb frame [x, y, s] (`limb_kinematics`); None for SPS.
+    s : casadi.SX, 3 x 1
+        The unit vector along the limb.
+    limb : LimbSpec
+        The limb (`prm_sync.codegen.description`).
+    ratio : casadi.SX, optional
+        (u.s)/norm(u x s) for a universal joint at the base (its spin per x.sdot).
+
+    Returns
+    -------
+    callable
+        (J_s, J_wp) -> Omega (3 x n), from J_s = ds/dX (3 x n) and the platform's angular
+        velocity Jacobian J_wp (3 x n, fixed frame); omega_b = Omega Xdot (rad/s).
+
+    Examples
+    --------
+    An RPU limb turns about its revolute axis only: Omega's last two rows are exact zeros.
+
+    >>> import casadi as ca
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description, pipeline
+    >>> from prm_sync.codegen.joints import body_rates, limb_kinematics
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> limb = desc.limbs[1]
+    >>> X = ca.SX.sym("X", 3)
+    >>> p, R = pipeline.pose(desc, X)
+    >>> lk = limb_kinematics(limb, p, R)
+    >>> rates = body_rates(limb.type, lk.frame, lk.s, limb)
+    >>> Om = rates(ca.jacobian(lk.s, X), ca.SX.zeros(3, 3))
+    >>> limb.type.name, Om.shape, bool(Om[1:, :].is_zero()), bool(Om[0, :].is_zero())
+    ('RPU', (3, 3), True, False)
+    """
     if frame is None:
         return lambda J_s, J_wp: J_s
     x, y = frame[:, 0], frame[:, 1]

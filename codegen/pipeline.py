@@ -186,7 +186,28 @@ class Jet:
     so that the second derivatives of everything built on them (centres, frames, rates) are
     forward-mode AD of these short expressions, not of c/sqrt(c.c) twice over. c may depend
     on earlier units' symbols. D(f, v) is the total derivative of f(X, symbols) along v;
-    close(f) puts the symbols' values in X back."""
+    close(f) puts the symbols' values in X back.
+
+    Parameters
+    ----------
+    X : casadi.SX, n x 1
+        The coordinates everything is a function of.
+
+    Examples
+    --------
+    The Jacobian of e = X/norm(X) by the rules, against AD of the closed form:
+
+    >>> import casadi as ca
+    >>> from prm_sync.codegen.pipeline import Jet
+    >>> X = ca.SX.sym("X", 3)
+    >>> jet = Jet(X)
+    >>> e, n = jet.unit(X)                  # X/norm(X), norm(X)
+    >>> J = ca.Function("J", [X], [jet.close(jet.jacobian(e)),
+    ...                            ca.jacobian(X / ca.norm_2(X), X)])
+    >>> by_rules, by_ad = J([3.0, 0.0, 4.0])
+    >>> bool(ca.norm_inf(by_rules - by_ad) < 1e-12)
+    True
+    """
 
     def __init__(self, X: ca.SX):
         self.X = X
@@ -194,6 +215,30 @@ class Jet:
         self.values: list[ca.SX] = []  # [e; |c|] of each unit as a function of X only
 
     def unit(self, c: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """New symbols for c/norm(c) and norm(c), with their derivative rules.
+
+        Parameters
+        ----------
+        c : casadi.SX, 3 x 1
+            A vector of X and of the symbols of earlier units (a length in m, or unitless).
+
+        Returns
+        -------
+        e : casadi.SX, 3 x 1
+            The symbol of c/norm(c).
+        n : casadi.SX, 1 x 1
+            The symbol of norm(c).
+
+        Examples
+        --------
+        >>> import casadi as ca
+        >>> from prm_sync.codegen.pipeline import Jet
+        >>> X = ca.SX.sym("X", 3)
+        >>> jet = Jet(X)
+        >>> e, n = jet.unit(X)                                  # X/norm(X), norm(X)
+        >>> e.shape, n.shape, len(jet.units)
+        ((3, 1), (1, 1), 1)
+        """
         k = len(self.units)
         e, n = ca.SX.sym(f"e{k}", 3), ca.SX.sym(f"n{k}")
         closed = self.close(c)
@@ -203,9 +248,44 @@ class Jet:
 
     @property
     def Z(self) -> ca.SX:
+        """X and every unit's symbols [e; n], in order: what expressions are functions of.
+
+        Examples
+        --------
+        >>> import casadi as ca
+        >>> from prm_sync.codegen.pipeline import Jet
+        >>> X = ca.SX.sym("X", 3)
+        >>> jet = Jet(X)
+        >>> e, n = jet.unit(X)                                  # X/norm(X), norm(X)
+        >>> jet.Z.shape                                         # 3 + 3 + 1
+        (7, 1)
+        """
         return ca.vertcat(self.X, *[ca.vertcat(e, n) for e, n, _ in self.units])
 
     def tangent(self, v) -> ca.SX:
+        """The derivative of Z along v: v, then each unit's (e_v, n_v) by the rules.
+
+        Parameters
+        ----------
+        v : casadi.SX or casadi.DM, n x 1
+            A direction of X (Xdot for a time derivative).
+
+        Returns
+        -------
+        casadi.SX, like Z
+            dZ along v; its last entry for a unit is n_v = e.c_v.
+
+        Examples
+        --------
+        >>> import casadi as ca
+        >>> from prm_sync.codegen.pipeline import Jet
+        >>> X = ca.SX.sym("X", 3)
+        >>> jet = Jet(X)
+        >>> e, n = jet.unit(X)                                  # X/norm(X), norm(X)
+        >>> t = jet.tangent(ca.DM([1.0, 0.0, 0.0]))
+        >>> t.shape, float(ca.Function("n_v", [X], [jet.close(t[6])])([3.0, 0.0, 4.0]))
+        ((7, 1), 0.6)
+        """
         parts, Z = [v], [self.X]
         for e, n, c in self.units:
             c_v = ca.jtimes(c, ca.vertcat(*Z), ca.vertcat(*parts))
@@ -215,13 +295,87 @@ class Jet:
         return ca.vertcat(*parts)
 
     def D(self, f: ca.SX, v) -> ca.SX:
+        """The total derivative of f(X, symbols) along v (forward-mode AD over the rules).
+
+        Parameters
+        ----------
+        f : casadi.SX
+            A function of Z.
+        v : casadi.SX or casadi.DM, n x 1
+            A direction of X (Xdot for a time derivative).
+
+        Returns
+        -------
+        casadi.SX, the shape of f
+            Still a function of Z (close it with `close`).
+
+        Examples
+        --------
+        d norm(X) along x is e_x = X_0/norm(X):
+
+        >>> import casadi as ca
+        >>> from prm_sync.codegen.pipeline import Jet
+        >>> X = ca.SX.sym("X", 3)
+        >>> jet = Jet(X)
+        >>> e, n = jet.unit(X)                                  # X/norm(X), norm(X)
+        >>> dn = jet.close(jet.D(n, ca.DM([1.0, 0.0, 0.0])))
+        >>> float(ca.Function("dn", [X], [dn])([3.0, 0.0, 4.0]))
+        0.6
+        """
         return ca.jtimes(f, self.Z, self.tangent(v))
 
     def jacobian(self, f: ca.SX) -> ca.SX:
+        """df/dX by the rules: column j is `D` along e_j.
+
+        Parameters
+        ----------
+        f : casadi.SX, m x 1
+            A function of Z.
+
+        Returns
+        -------
+        casadi.SX, m x n
+            Still a function of Z (close it with `close`).
+
+        Examples
+        --------
+        de/dX = (1 - e e^T)/norm(X):
+
+        >>> import casadi as ca
+        >>> from prm_sync.codegen.pipeline import Jet
+        >>> X = ca.SX.sym("X", 3)
+        >>> jet = Jet(X)
+        >>> e, n = jet.unit(X)                                  # X/norm(X), norm(X)
+        >>> J = ca.Function("J", [X], [jet.close(jet.jacobian(e))])([3.0, 0.0, 4.0])
+        >>> e0 = ca.DM([0.6, 0.0, 0.8])
+        >>> J.shape, bool(ca.norm_inf(J - (ca.DM.eye(3) - e0 @ e0.T) / 5) < 1e-12)
+        ((3, 3), True)
+        """
         n = self.X.shape[0]
         return ca.horzcat(*[self.D(f, ca.DM.eye(n)[:, j]) for j in range(n)])
 
     def close(self, f: ca.SX) -> ca.SX:
+        """f with the units' symbols replaced by their values: a function of X only.
+
+        Parameters
+        ----------
+        f : casadi.SX
+            A function of Z.
+
+        Returns
+        -------
+        casadi.SX, the shape of f
+
+        Examples
+        --------
+        >>> import casadi as ca
+        >>> from prm_sync.codegen.pipeline import Jet
+        >>> X = ca.SX.sym("X", 3)
+        >>> jet = Jet(X)
+        >>> e, n = jet.unit(X)                                  # X/norm(X), norm(X)
+        >>> float(ca.Function("n", [X], [jet.close(n)])([3.0, 0.0, 4.0]))
+        5.0
+        """
         if not self.units:
             return f
         syms = ca.vertcat(*[ca.vertcat(e, n) for e, n, _ in self.units])
@@ -233,7 +387,46 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
     """The bodies as codegen.dynamics sees them: the limbs rebuilt on the Jet's symbols,
     each body with its directional velocities, body-frame rates (joints.body_rates) and
     the structure of its centre (on the limb axis or not); and q, J0 = dq/dX on the
-    symbols."""
+    symbols.
+
+    Parameters
+    ----------
+    desc : Description
+    jet : Jet
+        Of the coordinates X; gets the units of the limbs.
+    p : casadi.SX, 3 x 1
+        The platform position (m), fixed frame (`pose`).
+    R : casadi.SX, 3 x 3
+        The platform rotation (`pose`).
+    J_wp : casadi.SX, 3 x n
+        The platform's angular velocity Jacobian (fixed frame).
+    bodies : list of Body
+        The model's bodies: the platform, then the limbs' (names, masses and inertias).
+
+    Returns
+    -------
+    bodies : list of DynamicBody
+        The platform's, then two per limb; functions of the Jet's Z.
+    q : casadi.SX, n_q x 1
+        The joint coordinates (m), on the Jet's symbols.
+    J0 : casadi.SX, n_q x n
+        dq/dX, on the Jet's symbols.
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description, pipeline
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> m = pipeline.build(desc, only=("inverse_kinematics",))
+    >>> jet = pipeline.Jet(m.X)
+    >>> bodies, q, J0 = pipeline.dynamic_bodies(desc, jet, m.p, m.R, m.J_p[3:, :], m.bodies)
+    >>> len(bodies), q.shape, J0.shape
+    (9, (4, 1), (4, 3))
+    >>> J0_home, ref = ca.Function("J0", [m.X], [jet.close(J0), m.J0])(desc.home())
+    >>> bool(ca.norm_inf(J0_home - ref) < 1e-12)                # J0 = J_q J_p
+    True
+    """
     X = jet.X
 
     def wp_dir(v):  # the platform's angular velocity (fixed frame) for Xdot = v
@@ -378,7 +571,31 @@ def add_dynamics_functions(m: RobotModel, dyn: Dynamics,
                            only: tuple[str, ...] | None = None) -> None:
     """The dynamics Functions (the names and ports of codegen.model.add_functions), from the
     body-frame form of codegen.dynamics, Jdot0 Xdot, and the controller's fused products
-    Y theta and Y^T S (regressor_products)."""
+    Y theta and Y^T S (regressor_products).
+
+    Parameters
+    ----------
+    m : RobotModel
+        Changed in place: gets the Functions in ``m.functions``.
+    dyn : Dynamics
+        The model's body-frame dynamics (``m.dynamics``).
+    only : tuple of str, optional
+        Make just these Functions (default: all).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description, pipeline
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> m = pipeline.build(desc, only=("inverse_kinematics",))
+    >>> pipeline.add_dynamics_functions(m, m.dynamics, only=("mass_matrix",))
+    >>> sorted(m.functions)
+    ['inverse_kinematics', 'mass_matrix', 'pose']
+    >>> M = m["mass_matrix"](desc.home(), desc.theta()).full()
+    >>> bool(np.allclose(M, M.T)), bool(np.all(np.linalg.eigvalsh(M) > 0))
+    (True, True)
+    """
     X, Xdot, theta, wrench = m.X, m.Xdot, m.theta, m.wrench
     n_x, n_q = X.shape[0], m.q.shape[0]
     F_X = ca.SX.sym("F_X", n_x)
@@ -670,7 +887,35 @@ def base(model: RobotModel, n_states: int = 60, seed: int = 20200):
 
 def add_base_products(model: RobotModel) -> None:
     """base_regressor_products: Y_b beta and Y_b^T S (regressor_products for the controller
-    that adapts the base parameters beta)."""
+    that adapts the base parameters beta).
+
+    Parameters
+    ----------
+    model : RobotModel
+        With ``base_regressor`` (`prm_sync.codegen.base_parameters.add_functions`); changed
+        in place: gets ``base_regressor_products``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import base_parameters, description, pipeline
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+    >>> model = pipeline.build(desc, only=("regressor",))
+    >>> bp = base_parameters.compute(model["regressor"], 60, 20200,
+    ...                              sample=pipeline.sampler(desc), theta_names=desc.theta_names)
+    >>> base_parameters.add_functions(model, bp)
+    >>> pipeline.add_base_products(model)
+    >>> rng = np.random.default_rng(0)
+    >>> args = [desc.home(), *rng.normal(size=(3, 3))]     # X, Xdot, Xdot_r, Xddot_r
+    >>> Y_b = model["base_regressor"](*args).full()
+    >>> beta, S = rng.normal(size=Y_b.shape[1]), rng.normal(size=3)
+    >>> Yb_beta, Ybt_S = model["base_regressor_products"](*args, beta, S)
+    >>> bool(np.allclose(Yb_beta.full().ravel(), Y_b @ beta))
+    True
+    >>> bool(np.allclose(Ybt_S.full().ravel(), Y_b.T @ S))
+    True
+    """
     Y_f = model["base_regressor"]
     X, Xdot, Xdot_r, Xddot_r = Y_f.sx_in()
     Y_b = Y_f(X, Xdot, Xdot_r, Xddot_r)

@@ -114,7 +114,23 @@ def c_sources(generated: Path) -> list[Path]:
 
 
 def dispatch_default() -> bool:
-    """Whether kernels are multiversioned by default: on x86-64, unless PRM_SYNC_DISPATCH=0."""
+    """Whether kernels are multiversioned by default: on x86-64, unless PRM_SYNC_DISPATCH=0.
+
+    Returns
+    -------
+    bool
+        True on x86-64 (not Windows) unless the environment variable ``PRM_SYNC_DISPATCH``
+        is ``0``.
+
+    Examples
+    --------
+    >>> import os
+    >>> from unittest import mock
+    >>> from prm_sync.build_ffi import dispatch_default
+    >>> with mock.patch.dict(os.environ, {"PRM_SYNC_DISPATCH": "0"}):
+    ...     dispatch_default()
+    False
+    """
     if os.environ.get("PRM_SYNC_DISPATCH", "1").strip() == "0":
         return False
     return platform.machine().lower() in ("x86_64", "amd64") and sys.platform != "win32"
