@@ -67,15 +67,11 @@ class DynamicBody:
 
     Examples
     --------
-    >>> import casadi as ca, numpy as np
     >>> from prm_sync import config
     >>> from prm_sync.codegen import description, pipeline
     >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
     >>> m = pipeline.build(desc, only=("inverse_kinematics",))
     >>> dyn = m.dynamics
-    >>> def at_home(e):  # e at the home pose, Xdot = (0.1, -0.2, 0.3), the nominal theta
-    ...     f = ca.Function("f", [m.X, m.Xdot, m.theta], [m.jet.close(e)])
-    ...     return f(desc.home(), [0.1, -0.2, 0.3], desc.theta()).full()
     >>> b = dyn.bodies[2]                                   # a limb's upper body
     >>> b.body.name, b.Om.shape, b.gyroscopic, b.axial is not None
     ('upper_1', (3, 3), True, True)
@@ -214,15 +210,11 @@ class Motion:
 
     Examples
     --------
-    >>> import casadi as ca, numpy as np
     >>> from prm_sync import config
     >>> from prm_sync.codegen import description, pipeline
     >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
     >>> m = pipeline.build(desc, only=("inverse_kinematics",))
     >>> dyn = m.dynamics
-    >>> def at_home(e):  # e at the home pose, Xdot = (0.1, -0.2, 0.3), the nominal theta
-    ...     f = ca.Function("f", [m.X, m.Xdot, m.theta], [m.jet.close(e)])
-    ...     return f(desc.home(), [0.1, -0.2, 0.3], desc.theta()).full()
     >>> mo = dyn.motion(dyn.bodies[2], m.Xdot, None)
     >>> type(mo).__name__, mo.a_v.shape
     ('Motion', (3, 1))
@@ -250,15 +242,11 @@ class Dynamics:
 
     Examples
     --------
-    >>> import casadi as ca, numpy as np
     >>> from prm_sync import config
     >>> from prm_sync.codegen import description, pipeline
     >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
     >>> m = pipeline.build(desc, only=("inverse_kinematics",))
     >>> dyn = m.dynamics
-    >>> def at_home(e):  # e at the home pose, Xdot = (0.1, -0.2, 0.3), the nominal theta
-    ...     f = ca.Function("f", [m.X, m.Xdot, m.theta], [m.jet.close(e)])
-    ...     return f(desc.home(), [0.1, -0.2, 0.3], desc.theta()).full()
     >>> dyn.n, len(dyn.bodies)                              # a platform, 4 limbs of 2
     (3, 9)
     """

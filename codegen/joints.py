@@ -142,8 +142,8 @@ class LimbBody:
     s: ca.SX  # limb axis
     #: (J_s, J_wp) -> Omega (3 x n): the body-frame angular velocity Jacobian, omega_b =
     #: Omega Xdot, from the joints (body_rates); J_s = ds/dX, J_wp the platform's world-frame
-    #: angular velocity Jacobian. For an SPS body, J_s itself (see pipeline.DynamicBody).
-    rates: Callable[[ca.SX, ca.SX], ca.SX] | None = None
+    #: angular velocity Jacobian. For an SPS body, J_s itself (see codegen.dynamics).
+    rates: Callable[[ca.SX, ca.SX], ca.SX]
     #: (c, dc): the centre is on the limb axis at c(q) from a fixed joint, r = b + c s, with
     #: dc = dc/dq (0 for a constant c); None otherwise (codegen.dynamics.DynamicBody.mass_rows)
     axial: tuple[Any, float] | None = None
