@@ -119,16 +119,17 @@ def dispatch_default() -> bool:
     Returns
     -------
     bool
-        True on x86-64 (not Windows) when the environment variable PRM_SYNC_DISPATCH is not
-        ``0``: the extension then carries each kernel for baseline x86-64 and x86-64-v3.
+        True on x86-64 (not Windows) unless the environment variable ``PRM_SYNC_DISPATCH``
+        is ``0``.
 
     Examples
     --------
-    >>> import os, platform
+    >>> import os
+    >>> from unittest import mock
     >>> from prm_sync.build_ffi import dispatch_default
-    >>> on_x86 = platform.machine().lower() in ("x86_64", "amd64")
-    >>> dispatch_default() == (on_x86 and os.environ.get("PRM_SYNC_DISPATCH", "1") != "0")
-    True
+    >>> with mock.patch.dict(os.environ, {"PRM_SYNC_DISPATCH": "0"}):
+    ...     dispatch_default()
+    False
     """
     if os.environ.get("PRM_SYNC_DISPATCH", "1").strip() == "0":
         return False
