@@ -40,8 +40,8 @@ from .table import locked, open_table, short
 INSTALL_HINT = "pip install .[sweep]"
 DEFAULT_TABLE = Path("results/sweep.csv")
 TASK_PREFIX = "prm-sweep-"
-#: Wall-clock limit of one run (s) unless --run-timeout says otherwise: hours of simulated
-#: time (the 8-s scenario takes 0.3 s here), so that only a run that hangs reaches it.
+#: Wall-clock limit of one run in seconds unless --run-timeout says otherwise. An hour is
+#: hours of simulated time (the 8-s scenario takes 0.3 s here), so only a hung run reaches it.
 DEFAULT_RUN_TIMEOUT = 3600.0
 
 
