@@ -90,6 +90,9 @@ class Description:
     limbs: tuple[LimbSpec, ...]
     gravity: tuple[float, float, float]
     cond_max: float
+    #: [pose] from_rotation = true: emit the sensor map X = f(R, z) of a pose X = [z, a, b]
+    #: with R = Rx(a) Ry(b) and p_z = z (the 2RPU-2SPR's prm_pose_from_rotation).
+    from_rotation: bool = False
 
     @property
     def n_x(self) -> int:
@@ -276,7 +279,7 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
 
     # Platform pose.
     pose = r.table(r.get(data, "pose", "pose"), "pose",
-                   ("define", "position", "rotation", "matrix"))
+                   ("define", "position", "rotation", "matrix", "from_rotation"))
     defines = []
     raw_def = pose.get("define", {})
     r.table(raw_def, "pose.define", tuple(raw_def) if isinstance(raw_def, dict) else ())
@@ -317,6 +320,19 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
         matrix = tuple(tuple(r.expression(t, f"pose.matrix[{i}][{j}]", names)
                              for j, t in enumerate(row)) for i, row in enumerate(raw_m))
 
+    from_rotation = pose.get("from_rotation", False)
+    if not isinstance(from_rotation, bool):
+        raise r.fail("pose.from_rotation", "expected true or false", value=from_rotation)
+    if from_rotation:
+        cn = [c.name for c in coords]
+        if not (len(cn) == 3 and rotation is not None and len(rotation) == 2
+                and [a for a, _ in rotation] == ["x", "y"]
+                and [t.strip() for _, t in rotation] == cn[1:]
+                and position[2].strip() == cn[0]):
+            raise r.fail("pose.from_rotation", "only for coordinates [z, a, b] with rotation "
+                         "[[\"x\", \"a\"], [\"y\", \"b\"]] and position[2] = \"z\" (R = Rx(a) "
+                         "Ry(b): a = atan2(R32, R22), b = atan2(R13, R11))")
+
     platform = r.body(data.get("platform"), "platform", "platform", com_kind="platform")
 
     limits = r.table(data.get("limits", {}), "limits", ("stroke", "cond_max"))
@@ -348,7 +364,7 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
         raise r.fail("limbs", f"{len(limbs)} actuated limbs cannot drive {len(coords)} task "
                      "coordinates")
     return Description(name, source, tuple(coords), tuple(defines), position, rotation, matrix,
-                       platform, tuple(limbs), gravity, cond_max)
+                       platform, tuple(limbs), gravity, cond_max, from_rotation)
 
 
 def _limb(r: _Reader, d: dict[str, Any], name: str, stroke) -> LimbSpec:
@@ -435,7 +451,7 @@ def from_config(cfg) -> Description:
          Coordinate("beta", "rad", -0.25, 0.25, 0.0)),
         (), ("0", "-z*tan(alpha)", "z"), (("x", "alpha"), ("y", "beta")), None,
         BodySpec("platform", cfg.platform.mass, tuple(cfg.platform.inertia), (0.0, 0.0, 0.0)),
-        tuple(limbs), tuple(g.gravity), lim.cond_max)
+        tuple(limbs), tuple(g.gravity), lim.cond_max, from_rotation=True)
 
 
 def for_config(cfg) -> Description:

@@ -9,17 +9,18 @@ never on time or paths.
 from __future__ import annotations
 
 import hashlib
+import math
 import pprint
 from pathlib import Path
 
 import casadi as ca
 
-from prm_sync.config import MAX_TRAJECTORY_TERMS, THETA_NAMES, RobotConfig
+from prm_sync.config import MAX_TRAJECTORY_TERMS, RobotConfig
 from prm_sync.config.settings import BOUNDS, Bound
 
-from . import base_parameters
+from . import base_parameters, description, pipeline
+from .description import Description
 from .emit_c import Kernel, emit_kernel
-from .model import N_Q, N_X, build_model
 from .signatures import Signature, signatures
 
 #: Functions emitted to C, in header order.
@@ -28,6 +29,11 @@ KERNELS = (
     "mass_matrix", "coriolis", "gravity", "bias", "forward_dynamics", "regressor",
     "actuator_forces", "base_regressor", "base_parameters", "plant_acceleration",
 )
+#: Functions the pipeline must make (the base ones follow from the regressor).
+_PIPELINE = tuple(k for k in KERNELS if k not in ("base_regressor", "base_parameters"))
+#: Kernels only some descriptions have (docs/robots.md): pose_from_rotation needs
+#: [pose] from_rotation = true.
+OPTIONAL = ("pose_from_rotation",)
 #: Every file generate() writes; nothing else belongs in its output directory.
 OUTPUTS = ("prm_config.h", "prm_kernels.h", "prm_kernels.c", "prm_batch.h", "prm_batch.c",
            "prm_meta.py", "__init__.py")
@@ -80,17 +86,72 @@ def bounds_section() -> str:
     return "\n".join(lines) + "\n\n"
 
 
-def config_header(cfg: RobotConfig, base: base_parameters.BaseParameters) -> str:
-    g, lim = cfg.geometry, cfg.limits
-    theta = cfg.theta()
+def _robot_section(cfg: RobotConfig, desc: Description) -> str:
+    """What the hand-written C needs to know about the mechanism (docs/robots.md, section 9):
+    which robot-specific parts of prm.c apply, and the geometry scale of its limb check."""
+    builtin = cfg.description is None
+    coords = desc.coordinate_names
+    lines = ["/* The mechanism as the hand-written C sees it (prm.c). */",
+             f"#define PRM_HAS_POSE_FROM_ROTATION {int(desc.from_rotation)} "
+             "/* prm_pose_from_rotation is emitted */"]
+    if builtin:
+        alpha = coords.index("alpha")
+        lines += [
+            "#define PRM_HAS_ALPHA_MAX 1 /* |X[PRM_ALPHA_INDEX]| < limits.alpha_max */",
+            f"#define PRM_ALPHA_INDEX {alpha}",
+            "#define PRM_FK_MIRROR 1 /* q(-X) = q(X): forward kinematics returns X[0] >= 0 */",
+            f"#define PRM_FK_WRAP_INDEX {coords.index('beta')} "
+            "/* forward kinematics wraps this angle into [-pi, pi] */",
+            "#define PRM_WORKSPACE_BOX 0 /* no box of coordinate ranges */",
+        ]
+    else:
+        lines += [
+            "#define PRM_HAS_ALPHA_MAX 0",
+            "#define PRM_FK_MIRROR 0",
+            "#define PRM_WORKSPACE_BOX 1 /* limits.X_min <= X <= limits.X_max */",
+        ]
+    scale = max(math.hypot(*l.base) + math.hypot(*l.platform) for l in desc.limbs)
+    lines.append("/* Length scale of the limb check (m): the largest |b_i| + |a_i|. */")
+    lines.append("#define PRM_LIMB_SCALE (PRM_R_A + PRM_R_B)" if builtin
+                 else f"#define PRM_LIMB_SCALE {scale!r}")
+    return "\n".join(lines) + "\n\n"
+
+
+def config_header(cfg: RobotConfig, desc: Description,
+                  base: base_parameters.BaseParameters) -> str:
+    lim = cfg.limits
+    theta = desc.theta()
+    names = desc.theta_names
+    builtin = cfg.description is None
     theta_lines = ",".join(
-        f"\\\n    {repr(float(v))} /* {n} */" for v, n in zip(theta, THETA_NAMES)
+        f"\\\n    {repr(float(v))} /* {n} */" for v, n in zip(theta, names)
     )
+    coords = ", ".join(desc.coordinate_names)
+    if builtin:
+        g = cfg.geometry
+        geometry = ("/* Geometry and gravity as compiled into the kernels (m, m/s^2), for "
+                    "reference:\n * changing them here changes nothing; regenerate with another "
+                    "configuration. */\n"
+                    f"#define PRM_R_A {g.r_a!r}\n#define PRM_R_B {g.r_b!r}\n"
+                    f"#define PRM_E1 {g.e1!r}\n#define PRM_E2 {g.e2!r}\n"
+                    f"#define PRM_GRAVITY_INIT {_c_list(g.gravity)}\n\n")
+        limits = (f"{lim.alpha_max!r}, {lim.cond_max!r}, {lim.stroke[0]!r}, {lim.stroke[1]!r}, "
+                  f"{lim.fk_tolerance!r}, {lim.fk_residual_max!r}, {lim.fk_max_iterations}")
+    else:
+        geometry = ("/* Gravity as compiled into the kernels (m/s^2), for reference. */\n"
+                    f"#define PRM_GRAVITY_INIT {_c_list(desc.gravity)}\n"
+                    "/* The workspace box: the coordinates' ranges of the description. */\n"
+                    f"#define PRM_X_MIN_INIT {_c_list(c.lower for c in desc.coordinates)}\n"
+                    f"#define PRM_X_MAX_INIT {_c_list(c.upper for c in desc.coordinates)}\n\n")
+        limits = (f"{lim.cond_max!r}, {lim.stroke[0]!r}, {lim.stroke[1]!r}, "
+                  f"{lim.fk_tolerance!r}, {lim.fk_residual_max!r}, {lim.fk_max_iterations}, "
+                  "PRM_X_MIN_INIT, PRM_X_MAX_INIT")
     return (
         _c_banner(cfg, "prm_config.h - sizes and constants of the configured robot.")
         + "#ifndef PRM_CONFIG_H\n#define PRM_CONFIG_H\n\n"
-        + f"#define PRM_N_X {N_X}      /* task coordinates [z, alpha, beta] */\n"
-        + f"#define PRM_N_Q {N_Q}      /* actuated limbs */\n"
+        + f"/* Robot: {desc.name} */\n"
+        + f"#define PRM_N_X {desc.n_x}      /* task coordinates [{coords}] */\n"
+        + f"#define PRM_N_Q {desc.n_q}      /* actuated limbs */\n"
         + f"#define PRM_N_THETA {theta.size} /* inertial parameters, 4 per body */\n"
         + f"#define PRM_N_BASE {base.n_base}  /* identifiable (base) parameters, see below */\n"
         + f"#define PRM_TRAJ_MAX_TERMS {MAX_TRAJECTORY_TERMS} /* trajectory terms per "
@@ -99,20 +160,15 @@ def config_header(cfg: RobotConfig, base: base_parameters.BaseParameters) -> str
         + "/* Digest of this generation (kernels, batch loops, this header); prm_meta.py holds\n"
           " * the same, so the runtime can refuse a library built from another generation. */\n"
         + f'#define PRM_GENERATION_ID "{_ID_PLACEHOLDER}"\n\n'
+        + _robot_section(cfg, desc)
         + bounds_section()
         + "/* Base parameters beta = P theta (prm_k_base_parameters), Y theta = Y_b beta:\n"
         + "".join(f" *   beta[{i}] = {n}\n" for i, n in enumerate(base.names()))
         + " */\n\n"
-        + "/* Geometry and gravity as compiled into the kernels (m, m/s^2), for reference:\n"
-        + " * changing them here changes nothing; regenerate with another configuration. */\n"
-        + f"#define PRM_R_A {g.r_a!r}\n#define PRM_R_B {g.r_b!r}\n"
-        + f"#define PRM_E1 {g.e1!r}\n#define PRM_E2 {g.e2!r}\n"
-        + f"#define PRM_GRAVITY_INIT {_c_list(g.gravity)}\n\n"
+        + geometry
         + "/* Initializers for prm_model (prm.h) with the configured values. */\n"
         + f"#define PRM_THETA_INIT {{{theta_lines}}}\n"
-        + "#define PRM_LIMITS_INIT {"
-        + f"{lim.alpha_max!r}, {lim.cond_max!r}, {lim.stroke[0]!r}, {lim.stroke[1]!r}, "
-        + f"{lim.fk_tolerance!r}, {lim.fk_residual_max!r}, {lim.fk_max_iterations}}}\n"
+        + "#define PRM_LIMITS_INIT {" + limits + "}\n"
         + "#define PRM_MODEL_INIT {PRM_THETA_INIT, PRM_LIMITS_INIT}\n\n"
         + "#endif /* PRM_CONFIG_H */\n"
     )
@@ -178,13 +234,13 @@ _FK_DECLARATION = ("int prm_batch_forward_kinematics(const prm_model *model, lon
                    "prm_real *residual, int *statuses)")
 
 
-def _fk_definition() -> str:
+def _fk_definition(n_x: int, n_q: int) -> str:
     return (f"{_FK_DECLARATION}\n{{\n    long i;\n    int worst = PRM_OK;\n"
             "    if (statuses == NULL || iterations == NULL || residual == NULL) "
             "return PRM_ERR_NULL;\n"
             "    for (i = 0; i < n; ++i) {\n        prm_fk_info info;\n"
-            f"        statuses[i] = prm_forward_kinematics(model, q + {N_Q} * i, X0 + {N_X} * i,"
-            f" X + {N_X} * i, &info);\n"
+            f"        statuses[i] = prm_forward_kinematics(model, q + {n_q} * i, X0 + {n_x} * i,"
+            f" X + {n_x} * i, &info);\n"
             "        iterations[i] = info.iterations;\n        residual[i] = info.residual;\n"
             "        if (statuses[i] != PRM_OK && worst == PRM_OK) worst = statuses[i];\n"
             "    }\n    return worst;\n}\n")
@@ -209,17 +265,17 @@ def batch_header(cfg: RobotConfig, sigs: tuple[Signature, ...]) -> str:
     )
 
 
-def batch_source(cfg: RobotConfig, sigs: tuple[Signature, ...]) -> str:
+def batch_source(cfg: RobotConfig, desc: Description, sigs: tuple[Signature, ...]) -> str:
     return (
         _c_banner(cfg, "prm_batch.c - batch loops over the checked API.")
         + '#include "prm_batch.h"\n\n#include <stddef.h>\n\n'
         + "\n".join(_batch_definition(s) for s in sigs) + "\n"
-        + _fk_definition() + "\n"
+        + _fk_definition(desc.n_x, desc.n_q) + "\n"
         + "const char *prm_generation_id(void) { return PRM_GENERATION_ID; }\n"
     )
 
 
-def meta_module(cfg: RobotConfig, base: base_parameters.BaseParameters,
+def meta_module(cfg: RobotConfig, desc: Description, base: base_parameters.BaseParameters,
                 sigs: tuple[Signature, ...], kernels: list[Kernel]) -> str:
     """prm_meta.py: what the runtime needs to know about this generation, as Python literals."""
     fmt = pprint.PrettyPrinter(width=96, compact=True, sort_dicts=False).pformat
@@ -227,12 +283,25 @@ def meta_module(cfg: RobotConfig, base: base_parameters.BaseParameters,
         "GENERATION_ID": _ID_PLACEHOLDER,
         "GEOMETRY_HASH": cfg.geometry_hash(),
         "CASADI_VERSION": ca.__version__,
-        "N_X": N_X,
-        "N_Q": N_Q,
-        "N_THETA": len(THETA_NAMES),
+        "ROBOT": desc.name,
+        "N_X": desc.n_x,
+        "N_Q": desc.n_q,
+        "N_THETA": len(desc.theta_names),
         "N_BASE": base.n_base,
         "TRAJ_MAX_TERMS": MAX_TRAJECTORY_TERMS,
-        "THETA_NAMES": tuple(THETA_NAMES),
+        "TASK_COORDINATES": desc.coordinate_names,
+        "COORDINATE_UNITS": tuple(c.unit for c in desc.coordinates),
+        "COORDINATE_RANGES": tuple((c.lower, c.upper) for c in desc.coordinates),
+        "HOME": desc.home(),
+        "LIMB_NAMES": tuple(limb.name for limb in desc.limbs),
+        "BODY_NAMES": tuple(b.name for b in desc.bodies()),
+        "THETA_NAMES": desc.theta_names,
+        "THETA": tuple(float(v) for v in desc.theta()),
+        "STROKE": tuple(float(v) for v in cfg.limits.stroke),
+        # Which robot-specific parts of the C apply (prm_config.h, docs/robots.md).
+        "HAS_POSE_FROM_ROTATION": desc.from_rotation,
+        "HAS_ALPHA_MAX": cfg.description is None,
+        "WORKSPACE_BOX": cfg.description is not None,
         "BASE_NAMES": tuple(base.names()),
         "BASE_INDEPENDENT": tuple(base.independent),
         "BASE_DEPENDENT": tuple(base.dependent),
@@ -248,20 +317,35 @@ def meta_module(cfg: RobotConfig, base: base_parameters.BaseParameters,
             + body)
 
 
-def render(cfg: RobotConfig) -> tuple[dict[str, str], list[Kernel]]:
-    """Every output file's text, and the kernels."""
-    model = build_model(cfg)
-    base = base_parameters.compute(model["regressor"])
-    base_parameters.add_functions(model, base)
-    kernels = [emit_kernel(model[name]) for name in KERNELS]
-    sigs = signatures(N_X, N_Q, len(THETA_NAMES), base.n_base)
+def build(cfg: RobotConfig):
+    """(description, symbolic model with every kernel's Function, base parameters)."""
+    desc = description.for_config(cfg)
+    model = pipeline.build(desc, only=_PIPELINE)
+    if cfg.description is None:
+        # The built-in 2RPU-2SPR: the base parameters exactly as before the description.
+        base = base_parameters.compute(model["regressor"])
+        base_parameters.add_functions(model, base)
+    else:
+        base = pipeline.base(model)
+    return desc, model, base
+
+
+def render(cfg: RobotConfig, built: tuple | None = None) -> tuple[dict[str, str], list[Kernel]]:
+    """Every output file's text, and the kernels (built: what build(cfg) returned)."""
+    desc, model, base = build(cfg) if built is None else built
+    names = [k for k in KERNELS if k in model.functions]
+    missing = [k for k in KERNELS if k not in names and k not in OPTIONAL]
+    assert not missing, missing
+    kernels = [emit_kernel(model[name]) for name in names]
+    sigs = tuple(s for s in signatures(desc.n_x, desc.n_q, len(desc.theta_names), base.n_base)
+                 if s.name in names)
     files = {
-        "prm_config.h": config_header(cfg, base),
+        "prm_config.h": config_header(cfg, desc, base),
         "prm_kernels.h": kernels_header(cfg, kernels),
         "prm_kernels.c": kernels_source(cfg, kernels),
         "prm_batch.h": batch_header(cfg, sigs),
-        "prm_batch.c": batch_source(cfg, sigs),
-        "prm_meta.py": meta_module(cfg, base, sigs, kernels),
+        "prm_batch.c": batch_source(cfg, desc, sigs),
+        "prm_meta.py": meta_module(cfg, desc, base, sigs, kernels),
         "__init__.py": _py_banner(cfg, "__init__.py - the generated model as package data.")
         + '"""Emitted C sources and metadata (prm_meta) of the built-in model."""\n',
     }

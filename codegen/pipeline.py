@@ -146,7 +146,7 @@ def build(desc: Description, *, check: bool = True,
                        description=desc, limbs=limbs, T=T, V=V)
     if check:
         check_description(model)
-    add_functions(model, V=V, T=T, only=only)
+    add_functions(model, V=V, T=T, pose_from_rotation=desc.from_rotation, only=only)
     opts = {"cse": True}
     model.functions["pose"] = ca.Function("pose", [X], [p, R], ["X"], ["p", "R"], opts)
     return model

@@ -4,6 +4,7 @@
 #ifndef PRM_CONFIG_H
 #define PRM_CONFIG_H
 
+/* Robot: 2RPU-2SPR */
 #define PRM_N_X 3      /* task coordinates [z, alpha, beta] */
 #define PRM_N_Q 4      /* actuated limbs */
 #define PRM_N_THETA 36 /* inertial parameters, 4 per body */
@@ -12,7 +13,17 @@
 #define PRM_GEOMETRY_HASH "5d4a052a3338a870"
 /* Digest of this generation (kernels, batch loops, this header); prm_meta.py holds
  * the same, so the runtime can refuse a library built from another generation. */
-#define PRM_GENERATION_ID "b224f5571a8c69b9"
+#define PRM_GENERATION_ID "90bbaf353d4fdb31"
+
+/* The mechanism as the hand-written C sees it (prm.c). */
+#define PRM_HAS_POSE_FROM_ROTATION 1 /* prm_pose_from_rotation is emitted */
+#define PRM_HAS_ALPHA_MAX 1 /* |X[PRM_ALPHA_INDEX]| < limits.alpha_max */
+#define PRM_ALPHA_INDEX 1
+#define PRM_FK_MIRROR 1 /* q(-X) = q(X): forward kinematics returns X[0] >= 0 */
+#define PRM_FK_WRAP_INDEX 2 /* forward kinematics wraps this angle into [-pi, pi] */
+#define PRM_WORKSPACE_BOX 0 /* no box of coordinate ranges */
+/* Length scale of the limb check (m): the largest |b_i| + |a_i|. */
+#define PRM_LIMB_SCALE (PRM_R_A + PRM_R_B)
 
 /* Domains of the controller settings (from the bounds table of the Python package,
  * prm_sync.config.settings): PRM_VALID_<FIELD>(v) for one value of a field of

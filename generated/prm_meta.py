@@ -3,20 +3,35 @@
 # Do not edit: change the code generator or the configuration and regenerate.
 """Metadata of the generated model, read by the runtime (prm_sync.library)."""
 
-GENERATION_ID = 'b224f5571a8c69b9'
+GENERATION_ID = '90bbaf353d4fdb31'
 GEOMETRY_HASH = '5d4a052a3338a870'
 CASADI_VERSION = '3.8.2'
+ROBOT = '2RPU-2SPR'
 N_X = 3
 N_Q = 4
 N_THETA = 36
 N_BASE = 18
 TRAJ_MAX_TERMS = 8
+TASK_COORDINATES = ('z', 'alpha', 'beta')
+COORDINATE_UNITS = ('m', 'rad', 'rad')
+COORDINATE_RANGES = ((0.65, 0.85), (-0.25, 0.25), (-0.25, 0.25))
+HOME = (0.75, 0.0, 0.0)
+LIMB_NAMES = ('1', '2', '3', '4')
+BODY_NAMES = ('platform', 'lower_1', 'upper_1', 'lower_2', 'upper_2', 'lower_3', 'upper_3', 'lower_4',
+ 'upper_4')
 THETA_NAMES = ('m_platform', 'Ixx_platform', 'Iyy_platform', 'Izz_platform', 'm_lower_1', 'Ixx_lower_1',
  'Iyy_lower_1', 'Izz_lower_1', 'm_upper_1', 'Ixx_upper_1', 'Iyy_upper_1', 'Izz_upper_1',
  'm_lower_2', 'Ixx_lower_2', 'Iyy_lower_2', 'Izz_lower_2', 'm_upper_2', 'Ixx_upper_2',
  'Iyy_upper_2', 'Izz_upper_2', 'm_lower_3', 'Ixx_lower_3', 'Iyy_lower_3', 'Izz_lower_3',
  'm_upper_3', 'Ixx_upper_3', 'Iyy_upper_3', 'Izz_upper_3', 'm_lower_4', 'Ixx_lower_4',
  'Iyy_lower_4', 'Izz_lower_4', 'm_upper_4', 'Ixx_upper_4', 'Iyy_upper_4', 'Izz_upper_4')
+THETA = (12.75, 0.077, 0.107, 0.183, 0.95, 0.0288, 0.0289, 0.0005, 1.1, 0.0265, 0.0267, 0.0003, 0.95,
+ 0.0288, 0.0289, 0.0005, 1.1, 0.0265, 0.0267, 0.0003, 0.95, 0.0288, 0.0289, 0.0005, 1.1, 0.0265,
+ 0.0267, 0.0003, 0.95, 0.0288, 0.0289, 0.0005, 1.1, 0.0265, 0.0267, 0.0003)
+STROKE = (0.5, 1.1)
+HAS_POSE_FROM_ROTATION = True
+HAS_ALPHA_MAX = True
+WORKSPACE_BOX = False
 BASE_NAMES = ('m_platform', 'Ixx_platform + Ixx_lower_1 + Ixx_upper_1 + Ixx_lower_3 + Ixx_upper_3',
  'Iyy_platform', 'Izz_platform + Ixx_lower_1 + Ixx_upper_1 + Ixx_lower_3 + Ixx_upper_3',
  'm_lower_1', 'Izz_lower_1 - Ixx_lower_1 - Ixx_upper_1 + Izz_upper_1', 'm_upper_1',

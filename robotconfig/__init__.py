@@ -64,7 +64,7 @@ class Geometry:
 
 @dataclass(frozen=True)
 class Limits:
-    alpha_max: float
+    alpha_max: float | None  # None for a robot of a description (its coordinate ranges bound it)
     cond_max: float
     stroke: tuple[float, float]  # actuator stroke: limb length range (m)
     fk_tolerance: float
@@ -148,11 +148,27 @@ class Trajectory:
 
 
 @dataclass(frozen=True)
+class DescriptionFacts:
+    """What the configuration needs from the robot description it names (read from the TOML
+    alone: the description itself is checked by prm_sync.codegen.description)."""
+
+    path: str
+    digest: str  # of the file's bytes: the geometry hash of the generated model
+    coordinates: tuple[str, ...]
+    n_limbs: int
+    stroke: tuple[float, float]
+
+    @property
+    def n_theta(self) -> int:
+        return len(PARAMS_PER_BODY) * (1 + 2 * self.n_limbs)  # platform, two bodies per limb
+
+
+@dataclass(frozen=True)
 class RobotConfig:
-    geometry: Geometry
-    platform: Body
-    lower: Body
-    upper: Body
+    geometry: Geometry | None  # None when the mechanism is a description's (`description`)
+    platform: Body | None
+    lower: Body | None
+    upper: Body | None
     limits: Limits
     controller: ControllerGains
     simulation: Simulation
@@ -162,23 +178,51 @@ class RobotConfig:
     #: the top-level key `description`, resolved against the configuration's folder. None:
     #: the 2RPU-2SPR of [geometry] and [bodies] (prm_sync.codegen.description.from_config).
     description: str | None = None
+    #: The sizes and names of the description's robot (None: the 2RPU-2SPR of [geometry]).
+    facts: DescriptionFacts | None = None
+
+    @property
+    def task_coordinates(self) -> tuple[str, ...]:
+        return self.facts.coordinates if self.facts is not None else TASK_COORDINATES
+
+    @property
+    def n_task(self) -> int:
+        return len(self.task_coordinates)
+
+    @property
+    def n_theta(self) -> int:
+        return self.facts.n_theta if self.facts is not None else N_THETA
 
     def bodies(self) -> tuple[Body, ...]:
         """The nine bodies in the order of BODY_NAMES."""
-        return (self.platform,) + (self.lower, self.upper) * 4
+        if self.facts is not None:
+            raise ConfigError(f"{self.source}: the bodies are those of its description "
+                              f"{self.description}")
+        return (self.platform,) + (self.lower, self.upper) * 4  # type: ignore[operator]
 
     def theta(self) -> np.ndarray:
-        """True inertial parameters Theta (36,), order of THETA_NAMES."""
+        """True inertial parameters Theta (36,), order of THETA_NAMES. A configuration that
+        names a description has them in the description: ConfigError (use Model(cfg).theta,
+        from the generated model)."""
+        if self.facts is not None:
+            raise ConfigError(f"{self.source}: the inertial parameters are in its description "
+                              f"{self.description}; Model(config).theta has them")
         return np.array([v for b in self.bodies() for v in (b.mass, *b.inertia)], dtype=float)
 
     def geometry_hash(self) -> str:
-        """Digest of everything the generated C bakes in (geometry and gravity)."""
+        """Digest of everything the generated C bakes in (geometry and gravity; for a
+        description, the description file, which holds the inertial parameters too)."""
+        if self.facts is not None:
+            return self.facts.digest
         g = self.geometry
+        assert g is not None
         text = repr((g.r_a, g.r_b, g.e1, g.e2, g.gravity))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def model_hash(self) -> str:
         """Digest of geometry and inertial parameters (the dynamic model)."""
+        if self.facts is not None:
+            return self.facts.digest
         text = repr((self.geometry_hash(), tuple(self.theta())))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -287,8 +331,9 @@ def _body(r: _Reader, name: str) -> Body:
 MAX_TRAJECTORY_TERMS = 8  # per coordinate (PRM_TRAJ_MAX_TERMS in the C code)
 
 
-def _trajectory(r: _Reader) -> Trajectory:
-    offset = r.vector("trajectory.offset", 3)
+def _trajectory(r: _Reader, n: int = N_TASK,
+                names: tuple[str, ...] = TASK_COORDINATES) -> Trajectory:
+    offset = r.vector("trajectory.offset", n)
     section = r.raw("trajectory")
     if "terms" in section:
         for key in ("amplitude", "omega"):
@@ -296,9 +341,9 @@ def _trajectory(r: _Reader) -> Trajectory:
                 raise r.fail(f"trajectory.{key}", section[key], "give either terms or "
                              "amplitude and omega, not both")
         terms = r.raw("trajectory.terms")
-        if not isinstance(terms, list) or len(terms) != 3:
-            raise r.fail("trajectory.terms", terms, "expected 3 lists (z, alpha, beta) of "
-                         "[s, c, w] terms")
+        if not isinstance(terms, list) or len(terms) != n:
+            raise r.fail("trajectory.terms", terms, f"expected {n} lists ({', '.join(names)}) "
+                         "of [s, c, w] terms")
         out = []
         for j, row in enumerate(terms):
             key = f"trajectory.terms[{j}]"
@@ -315,15 +360,21 @@ def _trajectory(r: _Reader) -> Trajectory:
                 parsed.append(tuple(float(v) for v in term))
             out.append(tuple(parsed))
         return Trajectory(offset, tuple(out))  # type: ignore[arg-type]
-    amplitude = r.vector("trajectory.amplitude", 3)
-    omega = r.vector("trajectory.omega", 3, nonnegative=True)
+    amplitude = r.vector("trajectory.amplitude", n)
+    omega = r.vector("trajectory.omega", n, nonnegative=True)
     return Trajectory(offset, tuple(((a, 0.0, w),) for a, w in zip(amplitude, omega)))  # type: ignore[arg-type]
 
 
-def trajectory_from_dict(data: dict[str, Any], source: str = "<trajectory>") -> Trajectory:
-    """A Trajectory from a [trajectory] table (offset with amplitude/omega, or with terms)."""
+def trajectory_from_dict(data: dict[str, Any], source: str = "<trajectory>",
+                         n: int | None = None) -> Trajectory:
+    """A Trajectory from a [trajectory] table (offset with amplitude/omega, or with terms);
+    n task coordinates (None: as many as the offset has)."""
     r = _Reader({"trajectory": data}, source)
-    trajectory = _trajectory(r)
+    if n is None:
+        offset = data.get("offset") if isinstance(data, dict) else None
+        n = len(offset) if isinstance(offset, list) and offset else N_TASK
+    trajectory = _trajectory(r, n, tuple(f"X_{k}" for k in range(n)) if n != N_TASK
+                             else TASK_COORDINATES)
     r.reject_unknown()
     return trajectory
 
@@ -358,24 +409,29 @@ def load_trajectory(path: str | Path) -> Trajectory:
 def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
     """Build and validate a RobotConfig from parsed TOML data."""
     r = _Reader(data, source)
-    geometry = Geometry(
-        r_a=r.setting("r_a"), r_b=r.setting("r_b"), e1=r.setting("e1"), e2=r.setting("e2"),
-        gravity=r.setting("gravity"),
-    )
-    if geometry.r_a >= geometry.r_b:
-        raise r.fail("geometry.r_a", geometry.r_a,
-                     f"must be smaller than geometry.r_b = {geometry.r_b}")
+    description, facts = _description(r, source)
+    geometry = None
+    if facts is None:
+        geometry = Geometry(
+            r_a=r.setting("r_a"), r_b=r.setting("r_b"), e1=r.setting("e1"), e2=r.setting("e2"),
+            gravity=r.setting("gravity"),
+        )
+        if geometry.r_a >= geometry.r_b:
+            raise r.fail("geometry.r_a", geometry.r_a,
+                         f"must be smaller than geometry.r_b = {geometry.r_b}")
+    n_task = len(facts.coordinates) if facts is not None else N_TASK
+    n_theta = facts.n_theta if facts is not None else N_THETA
     limits = Limits(
-        alpha_max=r.setting("alpha_max"),
+        alpha_max=r.setting("alpha_max") if facts is None else None,
         cond_max=r.setting("cond_max"),
-        stroke=r.setting("stroke"),
+        stroke=r.setting("stroke") if facts is None else facts.stroke,
         fk_tolerance=r.setting("fk_tolerance"),
         fk_residual_max=r.setting("fk_residual_max"),
         fk_max_iterations=r.setting("fk_max_iterations"),
         # Optional (older configurations lack it): the actuator force limit.
         force_max=(r.setting("force_max") if r.has("limits.force_max") else Limits.force_max),
     )
-    if limits.alpha_max >= math.pi / 2:
+    if limits.alpha_max is not None and limits.alpha_max >= math.pi / 2:
         raise r.fail("limits.alpha_max", limits.alpha_max, "must be below pi/2")
     if limits.stroke[0] >= limits.stroke[1]:
         raise r.fail("limits.stroke", list(limits.stroke), "expected [min, max] with min < max")
@@ -385,16 +441,16 @@ def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
     # With parameters = "base", Gamma may also give one value per base parameter; how many
     # there are is a result of code generation, checked when a Controller is made.
     raw_gamma = r.raw("controller.Gamma")
-    sizes: tuple[int, ...] = (4, N_THETA)
-    if parameters == "base" and isinstance(raw_gamma, list) and 0 < len(raw_gamma) < N_THETA:
+    sizes: tuple[int, ...] = (4, n_theta)
+    if parameters == "base" and isinstance(raw_gamma, list) and 0 < len(raw_gamma) < n_theta:
         sizes = (len(raw_gamma),)
     gamma = r.setting("Gamma", sizes=sizes)
     if len(gamma) == 4:
-        gamma = gamma * len(BODY_NAMES)
+        gamma = gamma * (n_theta // 4)
     controller = ControllerGains(
         variant=r.choice("controller.variant", VARIANTS),
-        P=r.setting("P", sizes=(N_TASK,)), Q=r.setting("Q", sizes=(N_TASK,)),
-        K=r.setting("K", sizes=(N_TASK,)), Lambda=r.setting("Lambda", sizes=(N_TASK,)),
+        P=r.setting("P", sizes=(n_task,)), Q=r.setting("Q", sizes=(n_task,)),
+        K=r.setting("K", sizes=(n_task,)), Lambda=r.setting("Lambda", sizes=(n_task,)),
         rho=r.setting("rho"),
         delta=r.setting("delta"),
         Gamma=gamma,
@@ -411,17 +467,17 @@ def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
         period=r.setting("period"),
         noise=r.setting("noise"),
         seed=r.setting("seed"),
-        initial_offset=r.setting("initial_offset", sizes=(N_TASK,)),
+        initial_offset=r.setting("initial_offset", sizes=(n_task,)),
         theta_hat_scale=r.setting("theta_hat_scale"),
         # Optional (older configurations lack them): the open choices, at today's defaults.
         disturbance_space=(r.choice("simulation.disturbance_space", DISTURBANCE_SPACES)
                            if r.has("simulation.disturbance_space") else "task"),
         disturbance_hold=(r.setting("disturbance_hold")
                           if r.has("simulation.disturbance_hold") else 0.0),
-        sensor_noise_X=(r.setting("sensor_noise_X", sizes=(N_TASK,))
-                        if r.has("simulation.sensor_noise_X") else (0.0,) * N_TASK),
-        sensor_noise_Xdot=(r.setting("sensor_noise_Xdot", sizes=(N_TASK,))
-                           if r.has("simulation.sensor_noise_Xdot") else (0.0,) * N_TASK),
+        sensor_noise_X=(r.setting("sensor_noise_X", sizes=(n_task,))
+                        if r.has("simulation.sensor_noise_X") else (0.0,) * n_task),
+        sensor_noise_Xdot=(r.setting("sensor_noise_Xdot", sizes=(n_task,))
+                           if r.has("simulation.sensor_noise_Xdot") else (0.0,) * n_task),
     )
     if simulation.period > simulation.duration:
         raise r.fail("simulation.period", simulation.period,
@@ -438,19 +494,10 @@ def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
     why = hold_problem(simulation.disturbance_hold, simulation.period)
     if why:
         raise r.fail("simulation.disturbance_hold", simulation.disturbance_hold, why)
-    trajectory = _trajectory(r)
-    bodies = {name: _body(r, name) for name in ("platform", "lower", "upper")}
-    description = None
-    if r.has("description"):
-        raw = r.raw("description")
-        if not isinstance(raw, str) or not raw:
-            raise r.fail("description", raw, "expected the path of a robot description file")
-        path = Path(raw)
-        if not path.is_absolute() and Path(source).is_file():
-            path = Path(source).resolve().parent / path
-        if not path.is_file():
-            raise r.fail("description", raw, f"no such file ({path})")
-        description = str(path)
+    trajectory = _trajectory(r, n_task, facts.coordinates if facts else TASK_COORDINATES)
+    bodies: dict[str, Body | None] = (
+        {name: _body(r, name) for name in ("platform", "lower", "upper")} if facts is None
+        else dict.fromkeys(("platform", "lower", "upper")))
     r.reject_unknown()
     return RobotConfig(
         geometry=geometry,
@@ -463,7 +510,78 @@ def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
         trajectory=trajectory,
         source=source,
         description=description,
+        facts=facts,
     )
+
+
+#: Settings a configuration that names a description must not give: the description does.
+_FROM_DESCRIPTION = ("geometry", "bodies", "limits.alpha_max", "limits.stroke")
+
+
+def _description(r: _Reader, source: str) -> tuple[str | None, DescriptionFacts | None]:
+    """The robot description a configuration names (its key `description`), and the facts
+    the configuration needs from it; (None, None) for the built-in 2RPU-2SPR."""
+    if not r.has("description"):
+        return None, None
+    raw = r.raw("description")
+    if not isinstance(raw, str) or not raw:
+        raise r.fail("description", raw, "expected the path of a robot description file")
+    path = Path(raw)
+    if not path.is_absolute() and Path(source).is_file():
+        path = Path(source).resolve().parent / path
+    if not path.is_file():
+        raise r.fail("description", raw, f"no such file ({path})")
+    for key in _FROM_DESCRIPTION:
+        if key in r.data if "." not in key else (
+                isinstance(r.data.get("limits"), dict) and key.split(".")[1] in r.data["limits"]):
+            raise ConfigError(f"{source}: [{key}] is given by the description {raw} (the "
+                              "mechanism, its bodies, its workspace and its strokes): remove it")
+    data = read_toml(path, "robot description")
+    where = f"{source}: description {path}"
+    coords = data.get("coordinates")
+    if not isinstance(coords, list) or not coords or not all(
+            isinstance(c, dict) and isinstance(c.get("name"), str) for c in coords):
+        raise ConfigError(f"{where}: expected [[coordinates]] tables with names")
+    limbs = data.get("limbs")
+    if not isinstance(limbs, list) or not limbs or not all(isinstance(x, dict) for x in limbs):
+        raise ConfigError(f"{where}: expected [[limbs]] tables")
+    defaults = data.get("limb_defaults", {})
+    shared = (data.get("limits") or {}).get("stroke") if isinstance(data.get("limits"),
+                                                                      dict) else None
+    strokes = []
+    for k, limb in enumerate(limbs):
+        st = limb.get("stroke", defaults.get("stroke", shared) if isinstance(defaults, dict)
+                      else shared)
+        why = BOUNDS["stroke"].problem(st) if st is not None else "missing"
+        if why is not None or not isinstance(st, list) or not st[0] < st[1]:
+            raise ConfigError(f"{where}: limb {limb.get('name', k + 1)!r}: stroke = {st!r}: "
+                              f"{why or 'expected [min, max] with min < max'}")
+        strokes.append((float(st[0]), float(st[1])))
+    if len(set(strokes)) != 1:
+        raise ConfigError(f"{where}: the limbs have different strokes {sorted(set(strokes))}: "
+                          "the runtime checks one stroke [stroke_min, stroke_max] for every "
+                          "actuator")
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+    return str(path), DescriptionFacts(str(path), digest, tuple(c["name"] for c in coords),
+                                       len(limbs), strokes[0])
+
+
+def for_description(path: str | Path) -> RobotConfig:
+    """For code generation only (`prm-sync generate --description`): a configuration naming
+    the description at path, with robot.toml's limits; its controller, scenario and
+    trajectory are robot.toml's and are not used (nor valid for this robot: name the
+    description from a configuration of its own to run it)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: no such robot description")
+    default = load()
+    data = {"description": str(path.resolve())}
+    _, facts = _description(_Reader(data, str(path)), str(path))
+    assert facts is not None
+    return dataclasses.replace(
+        default, geometry=None, platform=None, lower=None, upper=None,
+        limits=dataclasses.replace(default.limits, alpha_max=None, stroke=facts.stroke),
+        source=str(path), description=str(path.resolve()), facts=facts)
 
 
 def load(path: str | Path | None = None) -> RobotConfig:
@@ -483,7 +601,8 @@ __all__ = [
     "VARIANTS", "EPSDDOT_MODES", "DISTURBANCE_SPACES", "SMC_NORMS", "hold_periods",
     "hold_problem",
     "PARAMETER_SETS", "ConfigError", "Body", "Geometry", "Limits", "ControllerGains",
+    "DescriptionFacts",
     "Simulation", "Trajectory",
     "RobotConfig", "DEFAULT_CONFIG", "from_dict", "load", "load_dict", "load_trajectory",
-    "trajectory_from_dict", "MAX_TRAJECTORY_TERMS", "read_toml",
+    "trajectory_from_dict", "MAX_TRAJECTORY_TERMS", "read_toml", "for_description",
 ]

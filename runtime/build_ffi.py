@@ -49,19 +49,46 @@ def header_cdef(generated: Path, real: str = "double") -> str:
     the headers (PRM_N_THETA, PRM_TRAJ_MAX_TERMS, ...) stay #defines.
     """
     parts = [f"typedef {real} prm_real;"]  # "float" for a -DPRM_SINGLE build
+    macros: dict[str, int] = {}
     for name in ("prm_config.h",) + CDEF_HEADERS:
         path = (generated if (generated / name).exists() else C_DIR) / name
         text = path.read_text()
         # Integer constants (sizes) survive as #defines, which cffi understands.
-        parts += [f"#define {k} {v}" for k, v in
-                  re.findall(r"^#define (PRM_\w+) (\d+)\s*(?:/\*.*)?$", text, flags=re.M)]
+        found = re.findall(r"^#define (PRM_\w+) (\d+)\s*(?:/\*.*)?$", text, flags=re.M)
+        macros.update((k, int(v)) for k, v in found)
+        parts += [f"#define {k} {v}" for k, v in found]
         if name == "prm_config.h":
             continue
         text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
         text = re.sub(r"#ifdef __cplusplus.*?#endif", "", text, flags=re.S)
-        lines = [ln for ln in text.splitlines() if not ln.lstrip().startswith("#")]
-        parts.append("\n".join(lines))
+        parts.append("\n".join(_conditional_lines(text.splitlines(), macros, path)))
     return "\n".join(parts)
+
+
+def _conditional_lines(lines: list[str], macros: dict[str, int], path: Path) -> list[str]:
+    """The lines of a header without preprocessor lines, keeping only the branches of
+    `#if NAME` / `#if !NAME` (... `#else` ... `#endif`) that the integer macros of
+    prm_config.h select (robot-specific members such as limits.alpha_max); #ifndef/#ifdef
+    (the include guards) keep their contents."""
+    out, stack = [], []  # stack: whether each enclosing branch is kept
+    for ln in lines:
+        d = ln.strip()
+        if d.startswith("#if "):
+            expr = d[4:].strip()
+            neg = expr.startswith("!")
+            key = expr.lstrip("!").strip()
+            if key not in macros:
+                raise ValueError(f"{path}: #if {expr}: unknown macro (prm_config.h)")
+            stack.append(bool(macros[key]) != neg)
+        elif d.startswith(("#ifndef", "#ifdef")):
+            stack.append(True)
+        elif d.startswith("#else"):
+            stack[-1] = not stack[-1]
+        elif d.startswith("#endif"):
+            stack.pop()
+        elif not d.startswith("#") and all(stack):
+            out.append(ln)
+    return out
 
 
 def c_sources(generated: Path) -> list[Path]:

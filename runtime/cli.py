@@ -115,7 +115,10 @@ def _summarize(results: dict, noise_runs: dict, out: Path) -> int:
         else:  # stopped in its first period: nothing was logged to summarize
             print(f"{r.label}: {r.reason}\n  (no samples logged)")
     logged = {v: r for v, r in results.items() if r.t.size}
-    if logged:
+    # The paper's estimates (Figs. 16-18) are of its robot, the 2RPU-2SPR.
+    paper = all(tuple(r.task_coordinates) == ("z", "alpha", "beta") and r.stop_tau_a.size == 4
+                for r in logged.values())
+    if logged and paper:
         print("\nFinal estimates against the paper's (Figs. 16-18; deviation from the paper's):")
         print(format_estimates(logged))
     write_csv([r for r in runs if r.t.size], out / "summary.csv")
@@ -287,7 +290,10 @@ def cmd_generate(args: argparse.Namespace) -> int:
     _codegen()
     from .codegen.generate import generate
 
-    cfg = config.load(args.config)
+    if args.description is not None and args.config is not None:
+        raise CommandError("give --config or --description, not both")
+    cfg = (config.load(args.config) if args.description is None
+           else config.for_description(args.description))
     out = args.out if args.out is not None else library.model_dir(cfg.geometry_hash())
     _writable_dir(out, "--out")
     start = time.perf_counter()
@@ -449,9 +455,14 @@ def build_parser() -> argparse.ArgumentParser:
                        help="adaptation gain: 4 values [m, Ixx, Iyy, Izz] or 36")
 
     gen = sub.add_parser("generate", help="emit the C model for a robot and compile it",
-                         description="Emit the C model of a configuration's geometry and compile "
-                         "it for this Python; Model(config) then finds it.")
+                         description="Emit the C model of a configuration's robot (its "
+                         "[geometry], or the robot description it names) and compile it for "
+                         "this Python; Model(config) then finds it.")
     common(gen, library=False)
+    gen.add_argument("--description", type=Path, default=None,
+                     help="a robot description (docs/robots.md) instead of --config: the "
+                          "model that a configuration naming it uses (limits compiled in: "
+                          "the defaults of robot.toml)")
     gen.add_argument("--out", type=Path, default=None,
                      help="output directory (default: the model cache, see prm_sync.library)")
     gen.add_argument("--no-build", action="store_true",

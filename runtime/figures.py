@@ -45,9 +45,6 @@ ZOOM_LAST = 4.0
 COLORS = {"smc": "C0", "high_gain": "C1", "high_frequency": "C2"}
 NOISE_COLORS = ("C0", "C1", "C3", "C4", "C5")
 
-_XYZ = ("z", r"\alpha", r"\beta")
-_UNITS3 = ("mm", "mrad", "mrad")
-_LIMBS = range(1, 5)
 _WINDOWS = ((-np.inf, SETTLED_FROM, rf"transient, $t \leq$ {SETTLED_FROM:g} s"),
             (SETTLED_FROM, np.inf, rf"after the transient, $t \geq$ {SETTLED_FROM:g} s"))
 
@@ -217,47 +214,77 @@ def _estimate_figure(runs: Sequence[SimulationResult], title: str, params: Seque
 # -- the figures -----------------------------------------------------------------------------
 
 
+def _coordinates(runs: Sequence[SimulationResult]) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """TeX names and milli-units (mm, mrad) of the runs' task coordinates (those of the first
+    run: the runs of one figure are of one robot)."""
+    r = runs[0]
+    names = tuple(_TEX.get(c, c) for c in r.task_coordinates)
+    units = tuple(f"m{u}" if u in ("m", "rad") else (f"1e-3 {u}" if u else "1e-3")
+                  for u in r.coordinate_units)
+    return names, units
+
+
+_TEX = {"alpha": r"\alpha", "beta": r"\beta", "gamma": r"\gamma", "roll": r"\phi",
+        "pitch": r"\theta", "yaw": r"\psi"}
+
+
+def _limbs(runs: Sequence[SimulationResult]) -> range:
+    return range(1, runs[0].stop_tau_a.size + 1)
+
+
 def tracking_errors(results: Runs) -> Figure:
-    """Fig. 9: task-space tracking errors e = X_d - X (z in mm, alpha and beta in mrad).
+    """Fig. 9: task-space tracking errors e = X_d - X (lengths in mm, angles in mrad).
 
     Rows: the components; columns: the transient (t <= 1 s) and the rest of the run, whose
     legends give each run's RMS error."""
-    return _component_figure(_runs(results), r"Task-space tracking errors $e = X_d - X$",
-                             lambda r: r.tracking_error, tuple(rf"$e_{{{c}}}$" for c in _XYZ),
-                             _UNITS3, 1e3,
-                             _WINDOWS)
+    runs = _runs(results)
+    xyz, units = _coordinates(runs)
+    return _component_figure(runs, r"Task-space tracking errors $e = X_d - X$",
+                             lambda r: r.tracking_error, tuple(rf"$e_{{{c}}}$" for c in xyz),
+                             units, 1e3, _WINDOWS)
 
 
 def synchronization_errors(results: Runs) -> Figure:
     """Fig. 10: synchronization errors epsilon, laid out as Fig. 9."""
+    runs = _runs(results)
+    xyz, units = _coordinates(runs)
     return _component_figure(
-        _runs(results), r"Synchronization errors $\varepsilon$", lambda r: r.sync_error,
-        tuple(rf"$\varepsilon_{i}$ (${c}$)" for i, c in enumerate(_XYZ, 1)), _UNITS3, 1e3,
+        runs, r"Synchronization errors $\varepsilon$", lambda r: r.sync_error,
+        tuple(rf"$\varepsilon_{i}$ (${c}$)" for i, c in enumerate(xyz, 1)), units, 1e3,
         _WINDOWS)
 
 
 def cross_coupling_errors(results: Runs) -> Figure:
     """Fig. 11: cross-coupling errors e*, laid out as Fig. 9."""
+    runs = _runs(results)
+    xyz, units = _coordinates(runs)
     return _component_figure(
-        _runs(results), r"Cross-coupling errors $e^*$", lambda r: r.e_star,
-        tuple(rf"$e^*_{i}$ (${c}$)" for i, c in enumerate(_XYZ, 1)), _UNITS3, 1e3, _WINDOWS)
+        runs, r"Cross-coupling errors $e^*$", lambda r: r.e_star,
+        tuple(rf"$e^*_{i}$ (${c}$)" for i, c in enumerate(xyz, 1)), units, 1e3, _WINDOWS)
 
 
 def joint_errors(results: Runs) -> Figure:
-    """Fig. 12: joint position errors q(X_d) - q(X) of the four actuators (mm)."""
+    """Fig. 12: joint position errors q(X_d) - q(X) of the actuators (mm)."""
+    runs = _runs(results)
+    limbs = _limbs(runs)
     return _component_figure(
-        _runs(results), r"Joint position errors $q(X_d) - q(X)$", lambda r: r.joint_error,
-        tuple(rf"$q_{{d,{i}}} - q_{i}$" for i in _LIMBS), ("mm",) * 4, 1e3, _WINDOWS)
+        runs, r"Joint position errors $q(X_d) - q(X)$", lambda r: r.joint_error,
+        tuple(rf"$q_{{d,{i}}} - q_{i}$" for i in limbs), ("mm",) * len(limbs), 1e3, _WINDOWS)
 
 
 _FORCE_TITLE = r"Actuator force errors $\tau_a - \tau_{a,d}$"
-_FORCE_NAMES = tuple(rf"$\tau_{{a,{i}}} - \tau_{{ad,{i}}}$" for i in _LIMBS)
+
+
+def _force_names(runs: Sequence[SimulationResult]) -> tuple[str, ...]:
+    return tuple(rf"$\tau_{{a,{i}}} - \tau_{{ad,{i}}}$" for i in _limbs(runs))
 
 
 def force_errors(results: Runs) -> Figure:
     """Fig. 13: actuator force errors tau_a - tau_a,d (N), laid out as Fig. 9."""
-    return _component_figure(_runs(results), _FORCE_TITLE, lambda r: r.force_error,
-                             _FORCE_NAMES, ("N",) * 4, 1.0, _WINDOWS)
+    runs = _runs(results)
+    names = _force_names(runs)
+    return _component_figure(runs, _FORCE_TITLE, lambda r: r.force_error,
+                             names, ("N",) * len(names), 1.0, _WINDOWS)
 
 
 def force_errors_zoom(results: Runs) -> Figure:
@@ -265,8 +292,9 @@ def force_errors_zoom(results: Runs) -> Figure:
     column per controller with a shared y-range, and each run's RMS in its legend."""
     runs = _runs(results)
     lo = max(0.0, _t_end(runs) - ZOOM_LAST)
+    names = _force_names(runs)
     return _component_figure(runs, rf"{_FORCE_TITLE}, last {ZOOM_LAST:g} s",
-                             lambda r: r.force_error, _FORCE_NAMES, ("N",) * 4, 1.0,
+                             lambda r: r.force_error, names, ("N",) * len(names), 1.0,
                              ((lo, np.inf, rf"$t \geq$ {lo:.1f} s"),), split=True)
 
 
@@ -282,18 +310,20 @@ def _noise_figure(pairs: Sequence[tuple[float, SimulationResult]]) -> Figure:
     fig, axes = _new_figure(3, 1, (9.0, 8.5), sharex=True)
     axes = axes[:, 0]
     labels = sorted({r.label for _, r in pairs})
+    names = pairs[0][1].task_coordinates if pairs else ()
+    kz = names.index("z") if "z" in names else 0  # the height (column 0 otherwise)
     drawn_d = False
     for i, (amp, r) in enumerate(pairs):
         c = NOISE_COLORS[i % len(NOISE_COLORS)]
         name = f"noise {amp:g}" + ("" if r.ok else f" (stopped at t = {r.stop_time:.3f} s)")
         if not drawn_d and len(r.t):
-            axes[0].plot(r.t, r.X_d[:, 0] * 1e3, "k--", lw=1.2, label="$z_d$")
+            axes[0].plot(r.t, r.X_d[:, kz] * 1e3, "k--", lw=1.2, label="$z_d$")
             drawn_d = True
-        axes[0].plot(r.t, r.X[:, 0] * 1e3, color=c, lw=0.9, label=f"$z$, {name}")
-        axes[1].plot(r.t, r.tracking_error[:, 0] * 1e3, color=c, lw=0.9, label=name)
+        axes[0].plot(r.t, r.X[:, kz] * 1e3, color=c, lw=0.9, label=f"$z$, {name}")
+        axes[1].plot(r.t, r.tracking_error[:, kz] * 1e3, color=c, lw=0.9, label=name)
         keep = r.t >= SETTLED_FROM
-        axes[2].plot(r.t[keep], r.tracking_error[keep, 0] * 1e3, color=c, lw=0.9,
-                     label=f"{name}, rms {_rms(r.tracking_error[keep, 0] * 1e3):.3g} mm")
+        axes[2].plot(r.t[keep], r.tracking_error[keep, kz] * 1e3, color=c, lw=0.9,
+                     label=f"{name}, rms {_rms(r.tracking_error[keep, kz] * 1e3):.3g} mm")
     axes[0].set_ylabel("$z$ (mm)")
     axes[0].set_title("platform height $z$ and desired $z_d$", fontsize=10)
     axes[1].set_ylabel("$e_z = z_d - z$ (mm)")

@@ -103,14 +103,17 @@ class Model:
                 f"{cfg.source}: geometry hash {wanted} differs from that of the compiled model "
                 f"({lib.origin}: {lib.geometry_hash}): run "
                 f"`prm-sync generate --config {cfg.source}` and load that")
-        if len(cfg.theta()) != lib.n_theta:
+        if cfg.n_theta != lib.n_theta or cfg.n_task != lib.n_x:
             raise configuration.ConfigError(
-                f"{cfg.source}: {len(cfg.theta())} inertial parameters, the compiled model "
-                f"has {lib.n_theta}")
+                f"{cfg.source}: {cfg.n_theta} inertial parameters and {cfg.n_task} task "
+                f"coordinates, the compiled model has {lib.n_theta} and {lib.n_x}")
         self.config = cfg
         self.library = lib
         self._ffi, self._lib, self._fast = lib.ffi, lib.lib, lib.fast
-        self.theta = cfg.theta()
+        # A description's robot has its inertial parameters in the description, compiled
+        # into the model (prm_meta.THETA); the 2RPU-2SPR's are the configuration's [bodies].
+        self.theta = (np.array(lib.meta.THETA, dtype=float) if cfg.facts is not None
+                      else cfg.theta())
         if theta is not None:
             th = np.asarray(theta, dtype=float) if np.ndim(theta) == 1 else None
             if th is None or th.shape != (lib.n_theta,) or not np.all(np.isfinite(th)):
@@ -119,9 +122,11 @@ class Model:
             self.theta = th.copy()
         self.theta.setflags(write=False)  # copied into C once: changing it would not reach C
         self._c = self._ffi.new("prm_model *")
+        self._c[0] = self._lib.prm_model_default()  # the compiled workspace box, if any
         self._c.theta = list(self.theta)
         lim = cfg.limits
-        self._c.limits.alpha_max = lim.alpha_max
+        if self.has_alpha_max:
+            self._c.limits.alpha_max = lim.alpha_max
         self._c.limits.cond_max = lim.cond_max
         self._c.limits.stroke_min, self._c.limits.stroke_max = lim.stroke
         self._c.limits.fk_tolerance = lim.fk_tolerance
@@ -152,6 +157,36 @@ class Model:
     def n_base(self) -> int:
         """Number of base (identifiable) parameters."""
         return self.library.n_base
+
+    @property
+    def has_alpha_max(self) -> bool:
+        """Whether the model bounds |alpha| by limits.alpha_max (the 2RPU-2SPR); a robot of a
+        description is bounded by the box of its coordinate ranges instead."""
+        return bool(getattr(self.library.meta, "HAS_ALPHA_MAX", True))
+
+    @property
+    def task_coordinates(self) -> tuple[str, ...]:
+        """Names of the task coordinates (of the generated model)."""
+        return tuple(getattr(self.library.meta, "TASK_COORDINATES",
+                             configuration.TASK_COORDINATES))
+
+    @property
+    def coordinate_units(self) -> tuple[str, ...]:
+        return tuple(getattr(self.library.meta, "COORDINATE_UNITS", ("m", "rad", "rad")))
+
+    @property
+    def body_names(self) -> tuple[str, ...]:
+        """The bodies in the order of theta (4 parameters each)."""
+        return tuple(getattr(self.library.meta, "BODY_NAMES", configuration.BODY_NAMES))
+
+    @property
+    def workspace(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(X_min, X_max) of the workspace box (a robot of a description), else None."""
+        if self.has_alpha_max:
+            return None
+        lim = self._c.limits
+        return (np.array(self._ffi.unpack(lim.X_min, self.n_x)),
+                np.array(self._ffi.unpack(lim.X_max, self.n_x)))
 
     @property
     def c_model(self) -> Any:
@@ -234,6 +269,8 @@ class Model:
                       f"alpha_max = {lim.alpha_max!r}")
         elif status == Status.ERR_SINGULAR_ALPHA:
             detail = f"{listed}: the resulting |alpha| >= alpha_max = {lim.alpha_max!r}"
+        elif status == Status.ERR_WORKSPACE and pose is not None:
+            detail = f"{listed}: {self.outside_workspace(values[pose])}"
         elif status == Status.ERR_STROKE:
             lo, hi = lim.stroke
             q = values.get("q")
@@ -266,6 +303,17 @@ class Model:
         else:
             detail = listed
         return f"{where}{text} ({status_name(status)}): {detail}"
+
+    def outside_workspace(self, X: Any) -> str:
+        """Which coordinates of X lie outside the workspace box, with the bounds."""
+        box = self.workspace
+        if box is None:
+            return "no workspace box"
+        X = np.asarray(X, dtype=float).reshape(-1)
+        out = [f"{n} = {x:.6g} {u} not in [{lo:g}, {hi:g}]" for n, u, x, lo, hi in
+               zip(self.task_coordinates, self.coordinate_units, X, *box)
+               if not lo <= x <= hi]
+        return ", ".join(out) + " (the workspace box of the description's coordinate ranges)"
 
     def limb_lengths(self, X: Any) -> np.ndarray:
         """d_i(X) (n_q,) for one pose, also outside the stroke (where inverse_kinematics
@@ -328,7 +376,16 @@ class Model:
         return self._invoke("jacobian_dot_times_xdot", X, Xdot)
 
     def pose_from_rotation(self, R: Any, z: Any) -> np.ndarray:
-        """X = [z, alpha, beta] from the platform rotation R = Rx(alpha) Ry(beta) (paper eq. 2)."""
+        """X = [z, alpha, beta] from the platform rotation R = Rx(alpha) Ry(beta) (paper eq. 2).
+
+        Only for a model generated with it (the 2RPU-2SPR; a description with [pose]
+        from_rotation = true); otherwise ModelError with PRM_ERR_UNSUPPORTED."""
+        if "pose_from_rotation" not in self.library.meta.SIGNATURES:
+            raise ModelError(f"pose_from_rotation: the model of "
+                             f"{getattr(self.library.meta, 'ROBOT', '?')} has no sensor map "
+                             "X(R, z) (its description has no [pose] from_rotation = true): "
+                             f"{self.status_text(Status.ERR_UNSUPPORTED)} "
+                             "(PRM_ERR_UNSUPPORTED)", Status.ERR_UNSUPPORTED)
         rows, n, single = self._rows({"R": (R, (3, 3))})
         za, nz, one = _array(z, "z", ())
         za = za.reshape(-1)

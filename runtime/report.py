@@ -26,12 +26,29 @@ QUANTITIES = (
 )
 
 
+def quantities(r: SimulationResult) -> tuple:
+    """QUANTITIES for the robot of a run: its task coordinates (names, mm or mrad) and its
+    actuators; those of the 2RPU-2SPR are QUANTITIES."""
+    n_x, n_q = len(r.task_coordinates), r.stop_tau_a.size
+    if tuple(r.task_coordinates) == ("z", "alpha", "beta") and n_q == 4:
+        return QUANTITIES
+    units = tuple(f"m{u}" if u in ("m", "rad") else "1e-3" for u in r.coordinate_units)
+    mixed = "|".join(dict.fromkeys(units))
+    idx = tuple(str(k) for k in range(1, n_x + 1))
+    limbs = tuple(str(k) for k in range(1, n_q + 1))
+    return (("e", QUANTITIES[0][1], tuple(r.task_coordinates), (1e3,) * n_x, units),
+            ("eps", QUANTITIES[1][1], idx, (1e3,) * n_x, (mixed,) * n_x),
+            ("e_star", QUANTITIES[2][1], idx, (1e3,) * n_x, (mixed,) * n_x),
+            ("joint_error", QUANTITIES[3][1], limbs, (1e3,) * n_q, ("mm",) * n_q),
+            ("force_error", QUANTITIES[4][1], limbs, (1.0,) * n_q, ("N",) * n_q))
+
+
 def metrics(r: SimulationResult) -> list[dict]:
     """RMS and maximum |.| of every component over the run and over its last 4 s."""
     rows = []
     t_end = r.t[-1] if r.t.size else 0.0
     windows = {"all": np.ones(r.t.size, bool), "last4s": r.t >= t_end - LAST_WINDOW}
-    for name, get, comps, scales, units in QUANTITIES:
+    for name, get, comps, scales, units in quantities(r):
         data = get(r)
         for j, comp in enumerate(comps):
             for window, mask in windows.items():

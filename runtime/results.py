@@ -77,8 +77,18 @@ class SimulationResult:
     base_names: tuple[str, ...] = ()
     base_independent: tuple[int, ...] = ()
     base_P: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    #: Names and units of the task coordinates (from the model's metadata; empty: the
+    #: 2RPU-2SPR's z, alpha, beta in m, rad, rad, as results saved before these fields).
+    task_coordinates: tuple[str, ...] = ()
+    coordinate_units: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        if not self.task_coordinates and self.stop_X.size == 3:
+            self.task_coordinates = ("z", "alpha", "beta")
+            self.coordinate_units = ("m", "rad", "rad")
+        elif not self.task_coordinates:
+            self.task_coordinates = tuple(f"X_{k + 1}" for k in range(self.stop_X.size))
+            self.coordinate_units = ("",) * self.stop_X.size
         if not self.theta_names:  # results of the built-in model saved before these fields
             self.theta_names = tuple(_builtin_meta().THETA_NAMES)
             self.base_names = tuple(_builtin_meta().BASE_NAMES)
@@ -147,7 +157,7 @@ class SimulationResult:
 
     @property
     def tracking_error(self) -> np.ndarray:
-        """The true tracking error X_d - X (n, 3). The logged e is the controller's, from the X
+        """The true tracking error X_d - X (n, n_x). The logged e is the controller's, from the X
         it saw: the two are equal (bit for bit) without sensor noise."""
         return self.series["X_d"] - self.series["X"]
 
@@ -155,8 +165,11 @@ class SimulationResult:
     def sync_error(self) -> np.ndarray:
         """The true synchronisation error H (X_d - X): the tracking error minus its mean (the
         logged eps is the controller's, computed the same way from what it saw)."""
-        e = self.tracking_error
-        return e - ((e[:, 0] + e[:, 1] + e[:, 2]) / 3.0)[:, None]
+        e = self.tracking_error  # H = I - 1 1^T / n for n coordinates, summed as in C
+        total = e[:, 0].copy()
+        for j in range(1, e.shape[1]):
+            total += e[:, j]
+        return e - (total / float(e.shape[1]))[:, None]
 
     @property
     def joint_error(self) -> np.ndarray:
@@ -175,7 +188,8 @@ class SimulationResult:
             parameters=self.parameters, status_text=self.status_text,
             theta_names=np.array(self.theta_names), base_names=np.array(self.base_names),
             base_independent=np.array(self.base_independent, dtype=np.int64),
-            base_P=self.base_P).items()}
+            base_P=self.base_P, task_coordinates=np.array(self.task_coordinates),
+            coordinate_units=np.array(self.coordinate_units)).items()}
         np.savez_compressed(path, **meta, **self.series)
 
     @classmethod
@@ -251,6 +265,13 @@ class SimulationResult:
         elif theta.size != len(_builtin_meta().THETA_NAMES):
             raise ModelError(f"{where}: {theta.size} parameters and no parameter names")
         status_text = str(get("status_text", (), "U")) if "status_text" in d else ""
+        if "task_coordinates" in d:
+            names["task_coordinates"] = tuple(str(s) for s in get("task_coordinates", None, "U"))
+            names["coordinate_units"] = tuple(str(s) for s in get("coordinate_units", None, "U"))
+            if not len(names["task_coordinates"]) == len(names["coordinate_units"]) == \
+                    stop_X.size:
+                raise ModelError(f"{where}: the task coordinates' names and units do not fit "
+                                 "stop_X")
         return cls(variant=variant, period=number("period"), noise=number("noise"),
                    seed=number("seed", integer=True), theta=theta.astype(float),
                    series=series, status=number("status", integer=True),

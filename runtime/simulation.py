@@ -565,4 +565,5 @@ def _simulate(model: Model | RobotConfig | str | Path | None, scenario: str,
         parameters=PARAMETER_SETS[controller.params.parameters],
         status_text=model.status_text(int(result.status)) if status else "",
         theta_names=tuple(model.library.meta.THETA_NAMES), base_names=base.names,
-        base_independent=base.independent, base_P=base.P)
+        base_independent=base.independent, base_P=base.P,
+        task_coordinates=model.task_coordinates, coordinate_units=model.coordinate_units)

@@ -349,14 +349,36 @@ def test_an_sps_robot_is_modelled_with_zero_spin(robots):
 
 
 def test_a_configuration_can_point_to_a_description(tmp_path):
-    text = robotconfig.DEFAULT_CONFIG.read_text()
+    """A configuration naming a description has its sizes from it (n coordinates, the
+    parameters of its bodies, its stroke) and must not give what the description gives."""
+    scenario = (ROBOTS / "3rps_config.toml").read_text()
     path = tmp_path / "robot.toml"
-    path.write_text(f'description = "{ROBOTS / "2rpu_2spr.toml"}"\n' + text)
+    path.write_text(scenario.replace('description = "3rps.toml"',
+                                     f'description = "{ROBOTS / "3rps.toml"}"'))
     cfg = robotconfig.load(path)
-    assert description.for_config(cfg).name == "2RPU-2SPR"
+    desc = description.for_config(cfg)
+    assert desc.name == "3-RPS" and cfg.facts is not None
+    assert cfg.task_coordinates == desc.coordinate_names and cfg.n_theta == desc.theta().size
+    assert cfg.limits.stroke == desc.limbs[0].stroke and cfg.limits.alpha_max is None
+    assert cfg.geometry_hash() == robotconfig.for_description(ROBOTS / "3rps.toml"
+                                                              ).geometry_hash()
     assert description.for_config(robotconfig.load()) == description.from_config(
         robotconfig.load())
-    path.write_text('description = "missing.toml"\n' + text)
+    with pytest.raises(robotconfig.ConfigError, match="Model\\(config\\).theta"):
+        cfg.theta()
+    text = path.read_text()
+    for extra, key in (("[geometry]\nr_a = 0.2\n", "geometry"),
+                       ("[bodies.platform]\nmass = 1.0\n", "bodies")):
+        path.write_text(text + extra)
+        with pytest.raises(robotconfig.ConfigError, match=rf"\[{key}\] is given by the desc"):
+            robotconfig.load(path)
+    path.write_text(text.replace("[limits]\n", "[limits]\nalpha_max = 1.0\n"))
+    with pytest.raises(robotconfig.ConfigError, match=r"\[limits.alpha_max\] is given by"):
+        robotconfig.load(path)
+    path.write_text(text.replace("P = [0.3, 0.3, 0.3]", "P = [0.3, 0.3]"))
+    with pytest.raises(robotconfig.ConfigError, match=r"controller.P"):
+        robotconfig.load(path)
+    path.write_text(text.replace(str(ROBOTS / "3rps.toml"), "missing.toml"))
     with pytest.raises(robotconfig.ConfigError, match=r"\[description\].*no such file"):
         robotconfig.load(path)
 

@@ -22,8 +22,12 @@
 #define PRM_PI PRM_LIT(3.141592653589793)
 /* Step halvings per forward-kinematics iteration before it gives up on a step. */
 #define PRM_FK_HALVINGS 40
-/* Shortest limb length at which the limb still has a direction: sqrt(eps) (r_a + r_b). */
-#define PRM_LIMB_MIN (PRM_SQRT(PRM_EPS) * (prm_real)(PRM_R_A + PRM_R_B))
+/* Shortest limb length at which the limb still has a direction: sqrt(eps) times the length
+ * scale of the geometry (r_a + r_b for the 2RPU-2SPR; prm_config.h). */
+#define PRM_LIMB_MIN (PRM_SQRT(PRM_EPS) * (prm_real)(PRM_LIMB_SCALE))
+/* Sizes (prm_config.h): task coordinates, actuators. */
+#define NX PRM_N_X
+#define NQ PRM_N_Q
 
 #define TRY(expr) do { int status_ = (expr); if (status_ != PRM_OK) return status_; } while (0)
 
@@ -33,7 +37,16 @@ static int check_limits(const prm_model *model)
     const prm_limits *l;
     if (model == NULL) return PRM_ERR_NULL;
     l = &model->limits;
+#if PRM_HAS_ALPHA_MAX
     if (!(l->alpha_max > PRM_LIT(0.0) && l->alpha_max < PRM_HALF_PI)) return PRM_ERR_DOMAIN;
+#else
+    {
+        int i;  /* the workspace box: lower < upper (either may be infinite), no NaN */
+        for (i = 0; i < NX; ++i) {
+            if (!(l->X_min[i] < l->X_max[i])) return PRM_ERR_DOMAIN;
+        }
+    }
+#endif
     if (!(l->cond_max >= PRM_LIT(1.0))) return PRM_ERR_DOMAIN;
     if (!(isfinite(l->stroke_min) && l->stroke_min >= PRM_LIT(0.0) &&
           l->stroke_max > l->stroke_min)) {
@@ -47,10 +60,10 @@ static int check_limits(const prm_model *model)
     return PRM_OK;
 }
 
-static int check_stroke(const prm_model *model, const prm_real q[4])
+static int check_stroke(const prm_model *model, const prm_real q[NQ])
 {
     int i;
-    for (i = 0; i < 4; ++i) {
+    for (i = 0; i < NQ; ++i) {
         if (!(q[i] >= model->limits.stroke_min && q[i] <= model->limits.stroke_max)) {
             return PRM_ERR_STROKE;
         }
@@ -58,23 +71,41 @@ static int check_stroke(const prm_model *model, const prm_real q[4])
     return PRM_OK;
 }
 
-/* A finite pose: |alpha| < alpha_max, then (q, s receive the inverse kinematics) every limb
+/* The task coordinates inside their bounds: |alpha| < alpha_max (the 2RPU-2SPR), or the
+ * workspace box X_min <= X <= X_max of a description's coordinate ranges. */
+static int check_coordinates(const prm_limits *l, const prm_real X[NX])
+{
+#if PRM_HAS_ALPHA_MAX
+    if (!(PRM_FABS(X[PRM_ALPHA_INDEX]) < l->alpha_max)) return PRM_ERR_SINGULAR_ALPHA;
+#endif
+#if PRM_WORKSPACE_BOX
+    int i;
+    for (i = 0; i < NX; ++i) {
+        if (!(X[i] >= l->X_min[i] && X[i] <= l->X_max[i])) return PRM_ERR_WORKSPACE;
+    }
+#endif
+    (void)l;
+    (void)X;
+    return PRM_OK;
+}
+
+/* A finite pose: |alpha| < alpha_max (or inside the box), then (q, s receive the inverse kinematics) every limb
  * length within the stroke if `stroke`, else merely finite: a pose so far away that a limb
  * length overflows would make the kernels divide by infinity and return silent zeros.
  * Finally no limb may be (numerically) of zero length: its direction s_i = L_i / d_i would
  * be rounding noise. The limits must have been checked. */
-static int check_workspace(const prm_model *model, const prm_real X[3], prm_real q[4],
-                           prm_real s[12], int stroke)
+static int check_workspace(const prm_model *model, const prm_real X[NX], prm_real q[NQ],
+                           prm_real s[3 * NQ], int stroke)
 {
     int i;
-    if (!(PRM_FABS(X[1]) < model->limits.alpha_max)) return PRM_ERR_SINGULAR_ALPHA;
+    TRY(check_coordinates(&model->limits, X));
     prm_k_inverse_kinematics(X, q, s);
     if (stroke) {
         TRY(check_stroke(model, q));
-    } else if (!prm_all_finite(q, 4) || !prm_all_finite(s, 12)) {
+    } else if (!prm_all_finite(q, NQ) || !prm_all_finite(s, 3 * NQ)) {
         return PRM_ERR_NONFINITE_OUTPUT;
     }
-    for (i = 0; i < 4; ++i) {
+    for (i = 0; i < NQ; ++i) {
         if (!(q[i] > PRM_LIMB_MIN)) return PRM_ERR_DOMAIN;
     }
     return PRM_OK;
@@ -83,10 +114,10 @@ static int check_workspace(const prm_model *model, const prm_real X[3], prm_real
 /* Limits, then a finite pose with |alpha| < alpha_max and finite limb lengths. */
 static int check_pose(const prm_model *model, const prm_real *X)
 {
-    prm_real q[4], s[12];
+    prm_real q[NQ], s[3 * NQ];
     int status = check_limits(model);
     if (status != PRM_OK) return status;
-    if (!prm_all_finite(X, 3)) return PRM_ERR_NONFINITE;
+    if (!prm_all_finite(X, NX)) return PRM_ERR_NONFINITE;
     return check_workspace(model, X, q, s, 0);
 }
 
@@ -139,6 +170,9 @@ const char *prm_status_string(int status)
     case PRM_ERR_NONFINITE_OUTPUT: return "the result is not finite (overflow)";
     case PRM_ERR_SATURATED: return "an actuator force exceeded force_max";
     case PRM_ERR_INTERRUPTED: return "the run was interrupted";
+    case PRM_ERR_WORKSPACE:
+        return "a task coordinate is outside the workspace box [limits.X_min, limits.X_max]";
+    case PRM_ERR_UNSUPPORTED: return "this robot's model does not have this function";
     default: return "unknown status";
     }
 }
@@ -149,40 +183,42 @@ int prm_check_model(const prm_model *model)
     return check_vector(model->theta, PRM_N_THETA);
 }
 
-int prm_inverse_kinematics(const prm_model *model, const prm_real X[3], prm_real q[4],
-                           prm_real s[12])
+int prm_inverse_kinematics(const prm_model *model, const prm_real X[PRM_N_X],
+                           prm_real q[PRM_N_Q], prm_real s[3 * PRM_N_Q])
 {
     if (model == NULL || X == NULL || q == NULL || s == NULL) return PRM_ERR_NULL;
     TRY(check_limits(model));
-    TRY(check_vector(X, 3));
+    TRY(check_vector(X, NX));
     TRY(check_workspace(model, X, q, s, 1));
-    TRY(finish(q, 4));
-    return finish(s, 12);
+    TRY(finish(q, NQ));
+    return finish(s, 3 * NQ);
 }
 
-int prm_jacobian(const prm_model *model, const prm_real X[3], prm_real J0[12])
+int prm_jacobian(const prm_model *model, const prm_real X[PRM_N_X],
+                 prm_real J0[PRM_N_Q * PRM_N_X])
 {
     if (model == NULL || X == NULL || J0 == NULL) return PRM_ERR_NULL;
     TRY(check_pose(model, X));
     prm_k_jacobian(X, J0);
-    return finish(J0, 12);
+    return finish(J0, NQ * NX);
 }
 
-int prm_jacobian_dot_times_xdot(const prm_model *model, const prm_real X[3],
-                                const prm_real Xdot[3], prm_real Jdot0_Xdot[4])
+int prm_jacobian_dot_times_xdot(const prm_model *model, const prm_real X[PRM_N_X],
+                                const prm_real Xdot[PRM_N_X], prm_real Jdot0_Xdot[PRM_N_Q])
 {
     if (model == NULL || X == NULL || Xdot == NULL || Jdot0_Xdot == NULL) return PRM_ERR_NULL;
     TRY(check_limits(model));
-    TRY(check_vector(X, 3));
-    TRY(check_vector(Xdot, 3));
+    TRY(check_vector(X, NX));
+    TRY(check_vector(Xdot, NX));
     TRY(check_pose(model, X));
     prm_k_jacobian_dot_times_xdot(X, Xdot, Jdot0_Xdot);
-    return finish(Jdot0_Xdot, 4);
+    return finish(Jdot0_Xdot, NQ);
 }
 
 int prm_pose_from_rotation(const prm_model *model, const prm_real R[9], prm_real z,
-                           prm_real X[3])
+                           prm_real X[PRM_N_X])
 {
+#if PRM_HAS_POSE_FROM_ROTATION
     int i, j, k;
     prm_real zz[1];
     if (model == NULL || R == NULL || X == NULL) return PRM_ERR_NULL;
@@ -209,41 +245,54 @@ int prm_pose_from_rotation(const prm_model *model, const prm_real R[9], prm_real
     if (!isfinite(z)) return PRM_ERR_NONFINITE;
     zz[0] = z;
     prm_k_pose_from_rotation(R, zz, X);
-    TRY(finish(X, 3));
+    TRY(finish(X, NX));
     return check_pose(model, X);
+#else
+    (void)model;
+    (void)R;
+    (void)z;
+    (void)X;
+    return PRM_ERR_UNSUPPORTED;  /* the description has no [pose] from_rotation */
+#endif
 }
 
-/* Cholesky factor (lower, row-major) of the symmetric 3x3 A, from its lower triangle;
- * 0 unless every pivot is positive (NaN fails). */
-static int cholesky3(const prm_real A[9], prm_real L[9])
+/* Cholesky factor (lower, row-major) of the symmetric NX x NX A, from its lower triangle;
+ * 0 unless every pivot is positive (NaN fails). The sums run in index order, so for NX = 3
+ * this is the unrolled factorisation of before, operation for operation. */
+static int cholesky(const prm_real A[NX * NX], prm_real L[NX * NX])
 {
     prm_real d;
-    d = A[0];
-    if (!(d > PRM_LIT(0.0))) return 0;
-    L[0] = PRM_SQRT(d);
-    L[1] = L[2] = L[5] = PRM_LIT(0.0);
-    L[3] = A[3] / L[0];
-    L[6] = A[6] / L[0];
-    d = A[4] - L[3] * L[3];
-    if (!(d > PRM_LIT(0.0))) return 0;
-    L[4] = PRM_SQRT(d);
-    L[7] = (A[7] - L[6] * L[3]) / L[4];
-    d = A[8] - L[6] * L[6] - L[7] * L[7];
-    if (!(d > PRM_LIT(0.0))) return 0;
-    L[8] = PRM_SQRT(d);
+    int i, j, k;
+    for (j = 0; j < NX; ++j) {
+        d = A[NX * j + j];
+        for (k = 0; k < j; ++k) d -= L[NX * j + k] * L[NX * j + k];
+        if (!(d > PRM_LIT(0.0))) return 0;
+        L[NX * j + j] = PRM_SQRT(d);
+        for (i = j + 1; i < NX; ++i) {
+            d = A[NX * i + j];
+            for (k = 0; k < j; ++k) d -= L[NX * i + k] * L[NX * j + k];
+            L[NX * i + j] = d / L[NX * j + j];
+            L[NX * j + i] = PRM_LIT(0.0);
+        }
+    }
     return 1;
 }
 
 /* x = (L L^T)^-1 b */
-static void cholesky_solve3(const prm_real L[9], const prm_real b[3], prm_real x[3])
+static void cholesky_solve(const prm_real L[NX * NX], const prm_real b[NX], prm_real x[NX])
 {
-    prm_real y0, y1, y2;
-    y0 = b[0] / L[0];
-    y1 = (b[1] - L[3] * y0) / L[4];
-    y2 = (b[2] - L[6] * y0 - L[7] * y1) / L[8];
-    x[2] = y2 / L[8];
-    x[1] = (y1 - L[7] * x[2]) / L[4];
-    x[0] = (y0 - L[3] * x[1] - L[6] * x[2]) / L[0];
+    prm_real y[NX], acc;
+    int i, k;
+    for (i = 0; i < NX; ++i) {
+        acc = b[i];
+        for (k = 0; k < i; ++k) acc -= L[NX * i + k] * y[k];
+        y[i] = acc / L[NX * i + i];
+    }
+    for (i = NX - 1; i >= 0; --i) {
+        acc = y[i];
+        for (k = i + 1; k < NX; ++k) acc -= L[NX * k + i] * x[k];
+        x[i] = acc / L[NX * i + i];
+    }
 }
 
 /* x = A^-1 b for a symmetric A that must be finite, positive definite and have a Frobenius
@@ -251,34 +300,34 @@ static void cholesky_solve3(const prm_real L[9], const prm_real b[3], prm_real x
  * when A is not positive definite). A is scaled by its largest |entry| first, so a huge or
  * a tiny (denormal) A neither overflows nor underflows in the factorisation; x itself may
  * still overflow, which the caller detects. PRM_ERR_ILL_CONDITIONED otherwise. */
-static int solve_spd3(const prm_real A[9], const prm_real b[3], prm_real cond_max,
-                      prm_real x[3], prm_real *cond)
+static int solve_spd(const prm_real A[NX * NX], const prm_real b[NX], prm_real cond_max,
+                     prm_real x[NX], prm_real *cond)
 {
-    prm_real scale = PRM_LIT(0.0), As[9], L[9], col[3], e[3], norm_a = PRM_LIT(0.0);
-    prm_real norm_inv = PRM_LIT(0.0), c;
+    prm_real scale = PRM_LIT(0.0), As[NX * NX], L[NX * NX], col[NX], e[NX];
+    prm_real norm_a = PRM_LIT(0.0), norm_inv = PRM_LIT(0.0), c;
     int i, j;
     if (cond != NULL) *cond = (prm_real)HUGE_VAL;
-    if (!prm_all_finite(A, 9)) return PRM_ERR_ILL_CONDITIONED;
-    for (i = 0; i < 9; ++i) {
+    if (!prm_all_finite(A, NX * NX)) return PRM_ERR_ILL_CONDITIONED;
+    for (i = 0; i < NX * NX; ++i) {
         if (PRM_FABS(A[i]) > scale) scale = PRM_FABS(A[i]);
     }
     if (!(scale > PRM_LIT(0.0))) return PRM_ERR_ILL_CONDITIONED;
-    for (i = 0; i < 9; ++i) {
+    for (i = 0; i < NX * NX; ++i) {
         As[i] = A[i] / scale;
         norm_a += As[i] * As[i];
     }
-    if (!cholesky3(As, L)) return PRM_ERR_ILL_CONDITIONED;
-    for (j = 0; j < 3; ++j) {  /* columns of As^-1 */
-        for (i = 0; i < 3; ++i) e[i] = i == j ? PRM_LIT(1.0) : PRM_LIT(0.0);
-        cholesky_solve3(L, e, col);
-        for (i = 0; i < 3; ++i) norm_inv += col[i] * col[i];
+    if (!cholesky(As, L)) return PRM_ERR_ILL_CONDITIONED;
+    for (j = 0; j < NX; ++j) {  /* columns of As^-1 */
+        for (i = 0; i < NX; ++i) e[i] = i == j ? PRM_LIT(1.0) : PRM_LIT(0.0);
+        cholesky_solve(L, e, col);
+        for (i = 0; i < NX; ++i) norm_inv += col[i] * col[i];
     }
     c = PRM_SQRT(norm_a) * PRM_SQRT(norm_inv);
     if (!isfinite(c)) c = (prm_real)HUGE_VAL;
     if (cond != NULL) *cond = c;
     if (!(c <= cond_max)) return PRM_ERR_ILL_CONDITIONED;
-    cholesky_solve3(L, b, x);
-    for (i = 0; i < 3; ++i) x[i] /= scale;
+    cholesky_solve(L, b, x);
+    for (i = 0; i < NX; ++i) x[i] /= scale;
     return PRM_OK;
 }
 
@@ -291,54 +340,67 @@ static prm_real norm(const prm_real *v, int n)
 }
 
 /* |q - q(X)|, +Inf when it is not finite; qk receives q(X). */
-static prm_real fk_residual(const prm_real q[4], const prm_real X[3], prm_real qk[4])
+static prm_real fk_residual(const prm_real q[NQ], const prm_real X[NX], prm_real qk[NQ])
 {
-    prm_real s[12], r[4], res;
+    prm_real s[3 * NQ], r[NQ], res;
     int i;
     prm_k_inverse_kinematics(X, qk, s);
-    for (i = 0; i < 4; ++i) r[i] = q[i] - qk[i];
-    res = norm(r, 4);
+    for (i = 0; i < NQ; ++i) r[i] = q[i] - qk[i];
+    res = norm(r, NQ);
     return isfinite(res) ? res : (prm_real)HUGE_VAL;
 }
 
 /* J0^T J0 and J0^T r at X. */
-static void normal_equations(const prm_real X[3], const prm_real r[4], prm_real A[9],
-                             prm_real g[3])
+static void normal_equations(const prm_real X[NX], const prm_real r[NQ], prm_real A[NX * NX],
+                             prm_real g[NX])
 {
-    prm_real J[12];
+    prm_real J[NQ * NX];
     int i, j, k;
     prm_k_jacobian(X, J);
-    for (i = 0; i < 3; ++i) {
+    for (i = 0; i < NX; ++i) {
         g[i] = PRM_LIT(0.0);
-        for (k = 0; k < 4; ++k) g[i] += J[3 * k + i] * r[k];
-        for (j = 0; j < 3; ++j) {
-            A[3 * i + j] = PRM_LIT(0.0);
-            for (k = 0; k < 4; ++k) A[3 * i + j] += J[3 * k + i] * J[3 * k + j];
+        for (k = 0; k < NQ; ++k) g[i] += J[NX * k + i] * r[k];
+        for (j = 0; j < NX; ++j) {
+            A[NX * i + j] = PRM_LIT(0.0);
+            for (k = 0; k < NQ; ++k) A[NX * i + j] += J[NX * k + i] * J[NX * k + j];
         }
     }
 }
 
-/* Gauss-Newton on q(X) = q (4 equations, 3 unknowns, J0 = dq/dX) from Xk, at most max_it
- * steps, each halved until the residual does not grow and the iterate stays finite with
- * |alpha| < alpha_max. Xk (finite), qk = q(Xk) and *res stay those of the best iterate.
- * Returns the number of steps taken. */
-static int gauss_newton(const prm_limits *lim, const prm_real q[4], prm_real Xk[3],
-                        prm_real qk[4], prm_real *res, int max_it)
+/* Where a Gauss-Newton iterate may go: finite, and (the 2RPU-2SPR) |alpha| < alpha_max,
+ * where tan and sec are regular. A description's workspace box does not bound the iterates. */
+static int fk_admissible(const prm_limits *lim, const prm_real X[NX])
 {
-    prm_real Xt[3], qt[4], r[4], A[9], g[3], dx[3], res_t, step;
+    if (!prm_all_finite(X, NX)) return 0;
+#if PRM_HAS_ALPHA_MAX
+    if (!(PRM_FABS(X[PRM_ALPHA_INDEX]) < lim->alpha_max)) return 0;
+#endif
+    (void)lim;
+    return 1;
+}
+
+/* Gauss-Newton on q(X) = q (NQ equations, NX unknowns, J0 = dq/dX) from Xk, at most max_it
+ * steps, each halved until the residual does not grow and the iterate stays admissible.
+ * Xk (finite), qk = q(Xk) and *res stay those of the best iterate. Returns the number of
+ * steps taken. */
+static int gauss_newton(const prm_limits *lim, const prm_real q[NQ], prm_real Xk[NX],
+                        prm_real qk[NQ], prm_real *res, int max_it)
+{
+    prm_real Xt[NX], qt[NQ], r[NQ], A[NX * NX], g[NX], dx[NX], res_t, step;
     int it, i, h, accepted, stalled, iterations = 0;
     for (it = 1; it <= max_it && *res > PRM_LIT(0.0); ++it) {
-        for (i = 0; i < 4; ++i) r[i] = q[i] - qk[i];
+        for (i = 0; i < NQ; ++i) r[i] = q[i] - qk[i];
         normal_equations(Xk, r, A, g);
-        if (solve_spd3(A, g, (prm_real)HUGE_VAL, dx, NULL) != PRM_OK || !prm_all_finite(dx, 3)) {
+        if (solve_spd(A, g, (prm_real)HUGE_VAL, dx, NULL) != PRM_OK ||
+            !prm_all_finite(dx, NX)) {
             break;
         }
         accepted = 0;
         step = PRM_LIT(1.0);
         res_t = *res;
         for (h = 0; h < PRM_FK_HALVINGS; ++h) {
-            for (i = 0; i < 3; ++i) Xt[i] = Xk[i] + step * dx[i];
-            if (prm_all_finite(Xt, 3) && PRM_FABS(Xt[1]) < lim->alpha_max) {
+            for (i = 0; i < NX; ++i) Xt[i] = Xk[i] + step * dx[i];
+            if (fk_admissible(lim, Xt)) {
                 res_t = fk_residual(q, Xt, qt);
                 if (res_t <= *res) {
                     accepted = 1;
@@ -348,23 +410,26 @@ static int gauss_newton(const prm_limits *lim, const prm_real q[4], prm_real Xk[
             step *= PRM_LIT(0.5);
         }
         if (!accepted) break;  /* no descent along the step: converged or stuck */
-        for (i = 0; i < 3; ++i) Xk[i] = Xt[i];
-        for (i = 0; i < 4; ++i) qk[i] = qt[i];
+        for (i = 0; i < NX; ++i) Xk[i] = Xt[i];
+        for (i = 0; i < NQ; ++i) qk[i] = qt[i];
         iterations = it;
         stalled = res_t == *res;  /* stagnation: the next step would be the same */
         *res = res_t;
-        if (stalled || step * norm(dx, 3) < lim->fk_tolerance) break;
+        if (stalled || step * norm(dx, NX) < lim->fk_tolerance) break;
     }
     return iterations;
 }
 
-/* Steps that polish a solution moved by the wrapping of beta (which rounds in float). */
+/* Steps that polish a solution moved by the wrapping of an angle (which rounds in float). */
 #define PRM_FK_POLISH 5
 
-int prm_forward_kinematics(const prm_model *model, const prm_real q[4], const prm_real X0[3],
-                           prm_real X[3], prm_fk_info *info)
+int prm_forward_kinematics(const prm_model *model, const prm_real q[PRM_N_Q],
+                           const prm_real X0[PRM_N_X], prm_real X[PRM_N_X], prm_fk_info *info)
 {
-    prm_real Xk[3], Xt[3], qk[4], qt[4], r[4], A[9], g[3], dx[3], res, res_t, cond;
+    prm_real Xk[NX], qk[NQ], r[NQ], A[NX * NX], g[NX], dx[NX], res, cond;
+#if PRM_FK_MIRROR || defined(PRM_FK_WRAP_INDEX)
+    prm_real Xt[NX], qt[NQ], res_t;
+#endif
     const prm_limits *lim;
     int i, iterations, status;
     if (info != NULL) {
@@ -373,123 +438,131 @@ int prm_forward_kinematics(const prm_model *model, const prm_real q[4], const pr
     }
     if (model == NULL || q == NULL || X0 == NULL || X == NULL) return PRM_ERR_NULL;
     TRY(check_limits(model));
-    TRY(check_vector(q, 4));
-    TRY(check_vector(X0, 3));
+    TRY(check_vector(q, NQ));
+    TRY(check_vector(X0, NX));
     lim = &model->limits;
-    if (!(PRM_FABS(X0[1]) < lim->alpha_max)) return PRM_ERR_SINGULAR_ALPHA;
+#if PRM_HAS_ALPHA_MAX
+    if (!(PRM_FABS(X0[PRM_ALPHA_INDEX]) < lim->alpha_max)) return PRM_ERR_SINGULAR_ALPHA;
+#endif
     TRY(check_stroke(model, q));
-    for (i = 0; i < 3; ++i) Xk[i] = X0[i];
+    for (i = 0; i < NX; ++i) Xk[i] = X0[i];
     res = fk_residual(q, Xk, qk);
     iterations = gauss_newton(lim, q, Xk, qk, &res, lim->fk_max_iterations);
+#if PRM_FK_MIRROR
     if (res <= lim->fk_residual_max && Xk[0] < PRM_LIT(0.0)) {
-        /* The mirror image below the base, [-z, -alpha, -beta], has the same limb lengths
-         * (exactly: the kernels are odd in alpha and beta); the platform is above it. */
-        for (i = 0; i < 3; ++i) Xt[i] = -Xk[i];
+        /* The mirror image below the base, -X = [-z, -alpha, -beta], has the same limb
+         * lengths (exactly: the kernels are odd in alpha and beta); the platform is above it. */
+        for (i = 0; i < NX; ++i) Xt[i] = -Xk[i];
         res_t = fk_residual(q, Xt, qt);
         if (res_t <= lim->fk_residual_max) {
-            for (i = 0; i < 3; ++i) Xk[i] = Xt[i];
+            for (i = 0; i < NX; ++i) Xk[i] = Xt[i];
             res = res_t;
         }
     }
-    if (res <= lim->fk_residual_max && PRM_FABS(Xk[2]) > PRM_PI &&
-        PRM_FABS(Xk[2]) < PRM_LIT(1e6)) {
-        /* beta in [-pi, pi], polished by a few steps where the wrapping rounded */
-        for (i = 0; i < 3; ++i) Xt[i] = Xk[i];
-        Xt[2] -= PRM_TWO_PI * PRM_FLOOR(Xt[2] / PRM_TWO_PI + PRM_LIT(0.5));
-        if (PRM_FABS(Xt[2]) > PRM_PI) Xt[2] = Xt[2] > 0 ? PRM_PI : -PRM_PI;
+#endif
+#ifdef PRM_FK_WRAP_INDEX
+#define W PRM_FK_WRAP_INDEX
+    if (res <= lim->fk_residual_max && PRM_FABS(Xk[W]) > PRM_PI &&
+        PRM_FABS(Xk[W]) < PRM_LIT(1e6)) {
+        /* the angle in [-pi, pi], polished by a few steps where the wrapping rounded */
+        for (i = 0; i < NX; ++i) Xt[i] = Xk[i];
+        Xt[W] -= PRM_TWO_PI * PRM_FLOOR(Xt[W] / PRM_TWO_PI + PRM_LIT(0.5));
+        if (PRM_FABS(Xt[W]) > PRM_PI) Xt[W] = Xt[W] > 0 ? PRM_PI : -PRM_PI;
         res_t = fk_residual(q, Xt, qt);
         iterations += gauss_newton(lim, q, Xt, qt, &res_t, PRM_FK_POLISH);
-        if (res_t <= lim->fk_residual_max && PRM_FABS(Xt[2]) <= PRM_PI) {
-            for (i = 0; i < 3; ++i) Xk[i] = Xt[i];
+        if (res_t <= lim->fk_residual_max && PRM_FABS(Xt[W]) <= PRM_PI) {
+            for (i = 0; i < NX; ++i) Xk[i] = Xt[i];
             res = res_t;
         }
     }
-    for (i = 0; i < 3; ++i) X[i] = Xk[i];
+#undef W
+#endif
+    for (i = 0; i < NX; ++i) X[i] = Xk[i];
     if (info != NULL) {
         info->iterations = iterations;
         info->residual = res;
     }
     if (!(res <= lim->fk_residual_max)) return PRM_ERR_NO_CONVERGENCE;
     /* A solution where J0^T J0 is ill-conditioned is not locally unique. */
-    for (i = 0; i < 4; ++i) r[i] = PRM_LIT(0.0);
+    for (i = 0; i < NQ; ++i) r[i] = PRM_LIT(0.0);
     normal_equations(Xk, r, A, g);
-    status = solve_spd3(A, g, lim->cond_max, dx, &cond);
+    status = solve_spd(A, g, lim->cond_max, dx, &cond);
     if (status != PRM_OK) return status;
-    return finish(X, 3);
+    return finish(X, NX);
 }
 
-int prm_mass_matrix(const prm_model *model, const prm_real X[3], const prm_real *theta,
-                    prm_real M[9])
+int prm_mass_matrix(const prm_model *model, const prm_real X[PRM_N_X], const prm_real *theta,
+                    prm_real M[PRM_N_X * PRM_N_X])
 {
     const prm_real *th;
     if (model == NULL || X == NULL || M == NULL) return PRM_ERR_NULL;
     TRY(check_limits(model));
-    TRY(check_vector(X, 3));
+    TRY(check_vector(X, NX));
     TRY(resolve_optional(theta, model->theta, PRM_N_THETA, &th));
     TRY(check_pose(model, X));
     prm_k_mass_matrix(X, th, M);
-    return finish(M, 9);
+    return finish(M, NX * NX);
 }
 
-int prm_coriolis(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
-                 const prm_real *theta, prm_real C[9])
+int prm_coriolis(const prm_model *model, const prm_real X[PRM_N_X], const prm_real Xdot[PRM_N_X],
+                 const prm_real *theta, prm_real C[PRM_N_X * PRM_N_X])
 {
     const prm_real *th;
     if (model == NULL || X == NULL || Xdot == NULL || C == NULL) return PRM_ERR_NULL;
     TRY(check_limits(model));
-    TRY(check_vector(X, 3));
-    TRY(check_vector(Xdot, 3));
+    TRY(check_vector(X, NX));
+    TRY(check_vector(Xdot, NX));
     TRY(resolve_optional(theta, model->theta, PRM_N_THETA, &th));
     TRY(check_pose(model, X));
     prm_k_coriolis(X, Xdot, th, C);
-    return finish(C, 9);
+    return finish(C, NX * NX);
 }
 
-int prm_gravity(const prm_model *model, const prm_real X[3], const prm_real *theta,
-                const prm_real *wrench, prm_real N[3])
+int prm_gravity(const prm_model *model, const prm_real X[PRM_N_X], const prm_real *theta,
+                const prm_real *wrench, prm_real N[PRM_N_X])
 {
     const prm_real *th, *wr;
     prm_real zero[6];
     if (model == NULL || X == NULL || N == NULL) return PRM_ERR_NULL;
     TRY(check_limits(model));
-    TRY(check_vector(X, 3));
+    TRY(check_vector(X, NX));
     TRY(resolve_optional(theta, model->theta, PRM_N_THETA, &th));
     TRY(resolve_optional(wrench, zero_wrench(zero), 6, &wr));
     TRY(check_pose(model, X));
     prm_k_gravity(X, th, wr, N);
-    return finish(N, 3);
+    return finish(N, NX);
 }
 
-int prm_bias(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
-             const prm_real *theta, const prm_real *wrench, prm_real h[3])
+int prm_bias(const prm_model *model, const prm_real X[PRM_N_X], const prm_real Xdot[PRM_N_X],
+             const prm_real *theta, const prm_real *wrench, prm_real h[PRM_N_X])
 {
     const prm_real *th, *wr;
     prm_real zero[6];
     if (model == NULL || X == NULL || Xdot == NULL || h == NULL) return PRM_ERR_NULL;
     TRY(check_limits(model));
-    TRY(check_vector(X, 3));
-    TRY(check_vector(Xdot, 3));
+    TRY(check_vector(X, NX));
+    TRY(check_vector(Xdot, NX));
     TRY(resolve_optional(theta, model->theta, PRM_N_THETA, &th));
     TRY(resolve_optional(wrench, zero_wrench(zero), 6, &wr));
     TRY(check_pose(model, X));
     prm_k_bias(X, Xdot, th, wr, h);
-    return finish(h, 3);
+    return finish(h, NX);
 }
 
-int prm_forward_dynamics(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
-                         const prm_real F_X[3], const prm_real *theta, const prm_real *wrench,
-                         prm_real Xddot[3])
+int prm_forward_dynamics(const prm_model *model, const prm_real X[PRM_N_X], const prm_real Xdot[PRM_N_X],
+                         const prm_real F_X[PRM_N_X], const prm_real *theta, const prm_real *wrench,
+                         prm_real Xddot[PRM_N_X])
 {
     const prm_real *th, *wr;
-    prm_real zero[6], M[9], h[3], rhs[3];
+    prm_real zero[6], M[NX * NX], h[NX], rhs[NX];
     int i;
     if (model == NULL || X == NULL || Xdot == NULL || F_X == NULL || Xddot == NULL) {
         return PRM_ERR_NULL;
     }
     TRY(check_limits(model));
-    TRY(check_vector(X, 3));
-    TRY(check_vector(Xdot, 3));
-    TRY(check_vector(F_X, 3));
+    TRY(check_vector(X, NX));
+    TRY(check_vector(Xdot, NX));
+    TRY(check_vector(F_X, NX));
     TRY(resolve_optional(theta, model->theta, PRM_N_THETA, &th));
     TRY(resolve_optional(wrench, zero_wrench(zero), 6, &wr));
     TRY(check_pose(model, X));
@@ -497,12 +570,12 @@ int prm_forward_dynamics(const prm_model *model, const prm_real X[3], const prm_
      * cannot tell an indefinite M, and its determinant overflows (to a silent 0) first. */
     prm_k_mass_matrix(X, th, M);
     prm_k_bias(X, Xdot, th, wr, h);
-    TRY(finish(M, 9));
+    TRY(finish(M, NX * NX));
     /* An overflow of C Xdot + N (h, rhs) shows in Xddot: it is reported after the check of
      * M, the mathematics before the output (the order of prm.h). */
-    for (i = 0; i < 3; ++i) rhs[i] = F_X[i] - h[i];
-    TRY(solve_spd3(M, rhs, model->limits.cond_max, Xddot, NULL));
-    return finish(Xddot, 3);
+    for (i = 0; i < NX; ++i) rhs[i] = F_X[i] - h[i];
+    TRY(solve_spd(M, rhs, model->limits.cond_max, Xddot, NULL));
+    return finish(Xddot, NX);
 }
 
 /* Checks shared by the two regressors. */
@@ -515,30 +588,30 @@ static int check_regressor_args(const prm_model *model, const prm_real *X, const
         return PRM_ERR_NULL;
     }
     TRY(check_limits(model));
-    TRY(check_vector(X, 3));
-    TRY(check_vector(Xdot, 3));
-    TRY(check_vector(Xdot_r, 3));
-    TRY(check_vector(Xddot_r, 3));
+    TRY(check_vector(X, NX));
+    TRY(check_vector(Xdot, NX));
+    TRY(check_vector(Xdot_r, NX));
+    TRY(check_vector(Xddot_r, NX));
     return check_pose(model, X);
 }
 
-int prm_regressor(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
-                  const prm_real Xdot_r[3], const prm_real Xddot_r[3],
-                  prm_real Y[3 * PRM_N_THETA])
+int prm_regressor(const prm_model *model, const prm_real X[PRM_N_X], const prm_real Xdot[PRM_N_X],
+                  const prm_real Xdot_r[PRM_N_X], const prm_real Xddot_r[PRM_N_X],
+                  prm_real Y[PRM_N_X * PRM_N_THETA])
 {
     TRY(check_regressor_args(model, X, Xdot, Xdot_r, Xddot_r, Y));
     prm_k_regressor(X, Xdot, Xdot_r, Xddot_r, Y);
-    return finish(Y, 3 * PRM_N_THETA);
+    return finish(Y, NX * PRM_N_THETA);
 }
 
 /* prm_base.h */
-int prm_base_regressor(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
-                       const prm_real Xdot_r[3], const prm_real Xddot_r[3],
-                       prm_real Y_b[3 * PRM_N_BASE])
+int prm_base_regressor(const prm_model *model, const prm_real X[PRM_N_X], const prm_real Xdot[PRM_N_X],
+                       const prm_real Xdot_r[PRM_N_X], const prm_real Xddot_r[PRM_N_X],
+                       prm_real Y_b[PRM_N_X * PRM_N_BASE])
 {
     TRY(check_regressor_args(model, X, Xdot, Xdot_r, Xddot_r, Y_b));
     prm_k_base_regressor(X, Xdot, Xdot_r, Xddot_r, Y_b);
-    return finish(Y_b, 3 * PRM_N_BASE);
+    return finish(Y_b, NX * PRM_N_BASE);
 }
 
 int prm_base_parameters(const prm_model *model, const prm_real *theta,
@@ -552,17 +625,17 @@ int prm_base_parameters(const prm_model *model, const prm_real *theta,
     return finish(beta, PRM_N_BASE);
 }
 
-int prm_actuator_forces(const prm_model *model, const prm_real X[3], const prm_real F_X[3],
-                        prm_real tau_a[4], prm_real *cond)
+int prm_actuator_forces(const prm_model *model, const prm_real X[PRM_N_X], const prm_real F_X[PRM_N_X],
+                        prm_real tau_a[PRM_N_Q], prm_real *cond)
 {
     prm_real c[1];
     if (model == NULL || X == NULL || F_X == NULL || tau_a == NULL) return PRM_ERR_NULL;
     TRY(check_limits(model));
-    TRY(check_vector(X, 3));
-    TRY(check_vector(F_X, 3));
+    TRY(check_vector(X, NX));
+    TRY(check_vector(F_X, NX));
     TRY(check_pose(model, X));
     prm_k_actuator_forces(X, F_X, tau_a, c);
     if (cond != NULL) *cond = c[0];
     if (!(c[0] <= model->limits.cond_max)) return PRM_ERR_ILL_CONDITIONED;
-    return finish(tau_a, 4);
+    return finish(tau_a, NQ);
 }

@@ -1,9 +1,16 @@
-/* prm.h - C API of the 2RPU-2SPR parallel manipulator model.
+/* prm.h - C API of a parallel manipulator model (the 2RPU-2SPR of the paper by default).
  *
  * Conventions
- *   X = [z, alpha, beta] (m, rad), q = limb lengths d_1..d_4 (m), theta = 36 inertial
- *   parameters, per body [m, Ixx, Iyy, Izz] in the order platform, lower_1, upper_1, ...,
- *   lower_4, upper_4. Matrices are dense and row-major. All buffers are owned by the caller;
+ *   Sizes come from prm_config.h: PRM_N_X task coordinates X, PRM_N_Q actuated limb lengths
+ *   q, PRM_N_THETA inertial parameters theta, per body [m, Ixx, Iyy, Izz] in the order
+ *   platform, then each limb's two bodies. For the 2RPU-2SPR: X = [z, alpha, beta] (m, rad),
+ *   q = limb lengths d_1..d_4 (m), theta = 36 parameters (platform, lower_1, upper_1, ...,
+ *   lower_4, upper_4); the comments below use it as the example. A robot generated from a
+ *   description (docs/robots.md) has its own sizes and names (prm_config.h, prm_meta.py);
+ *   instead of alpha_max, its task coordinates are bounded by the workspace box
+ *   limits.X_min <= X <= limits.X_max (PRM_ERR_WORKSPACE), and prm_pose_from_rotation
+ *   returns PRM_ERR_UNSUPPORTED unless its description has [pose] from_rotation = true.
+ *   Matrices are dense and row-major. All buffers are owned by the caller;
  *   outputs must not alias inputs. Nothing here allocates, and there is no global state:
  *   every function is reentrant.
  *
@@ -88,7 +95,11 @@ typedef enum {
                                      rotation, n_steps < 0, alpha_max >= pi/2, ...) */
     PRM_ERR_NONFINITE_OUTPUT = 8, /* finite inputs gave a non-finite result (overflow) */
     PRM_ERR_SATURATED = 9,        /* an actuator force exceeded the configured force_max */
-    PRM_ERR_INTERRUPTED = 10      /* the caller asked a running simulation to stop */
+    PRM_ERR_INTERRUPTED = 10,     /* the caller asked a running simulation to stop */
+    PRM_ERR_WORKSPACE = 11,       /* a task coordinate outside [limits.X_min, limits.X_max]
+                                     (robots of a description, PRM_WORKSPACE_BOX) */
+    PRM_ERR_UNSUPPORTED = 12      /* this robot's model has no such function (e.g.
+                                     prm_pose_from_rotation without PRM_HAS_POSE_FROM_ROTATION) */
 } prm_status;
 
 /* Validity limits, applied on every call. Usable limits (else PRM_ERR_DOMAIN):
@@ -96,13 +107,19 @@ typedef enum {
  * (stroke_max may be INFINITY), fk_tolerance and fk_residual_max finite and >= 0,
  * fk_max_iterations >= 0. NaN is never usable. */
 typedef struct {
+#if PRM_HAS_ALPHA_MAX
     prm_real alpha_max;         /* |alpha| must stay below this (< pi/2) */
+#endif
     prm_real cond_max;          /* largest accepted condition estimate of J0^T J0 and of M */
     prm_real stroke_min;        /* actuator stroke: limb length range (m) */
     prm_real stroke_max;
     prm_real fk_tolerance;      /* forward kinematics: stop when the step norm is below this */
     prm_real fk_residual_max;   /* ... and succeed only if |q(X) - q| is below this (m) */
     int fk_max_iterations;
+#if PRM_WORKSPACE_BOX
+    prm_real X_min[PRM_N_X];    /* workspace box: X_min < X_max (either may be infinite) */
+    prm_real X_max[PRM_N_X];
+#endif
 } prm_limits;
 
 /* The constant part of the model (cf. Pinocchio's Model); geometry is compiled in. */
@@ -128,13 +145,16 @@ int prm_check_model(const prm_model *model);
 
 /* Kinematics */
 /* On PRM_ERR_STROKE, q and s hold the limb lengths (possibly +Inf) and directions. */
-int prm_inverse_kinematics(const prm_model *model, const prm_real X[3], prm_real q[4],
-                           prm_real s[12]);
-int prm_jacobian(const prm_model *model, const prm_real X[3], prm_real J0[12]);
-int prm_jacobian_dot_times_xdot(const prm_model *model, const prm_real X[3],
-                                const prm_real Xdot[3], prm_real Jdot0_Xdot[4]);
+int prm_inverse_kinematics(const prm_model *model, const prm_real X[PRM_N_X],
+                           prm_real q[PRM_N_Q], prm_real s[3 * PRM_N_Q]);
+int prm_jacobian(const prm_model *model, const prm_real X[PRM_N_X],
+                 prm_real J0[PRM_N_Q * PRM_N_X]);
+int prm_jacobian_dot_times_xdot(const prm_model *model, const prm_real X[PRM_N_X],
+                                const prm_real Xdot[PRM_N_X], prm_real Jdot0_Xdot[PRM_N_Q]);
+/* PRM_ERR_UNSUPPORTED (after the NULL checks' place, for any arguments) unless
+ * PRM_HAS_POSE_FROM_ROTATION. */
 int prm_pose_from_rotation(const prm_model *model, const prm_real R[9], prm_real z,
-                           prm_real X[3]);
+                           prm_real X[PRM_N_X]);
 /* Gauss-Newton with step halving on q(X) = q from X0 (any finite X0 with |alpha| <
  * alpha_max; q must lie in the stroke). PRM_OK only if |q(X) - q| <= fk_residual_max and
  * cond(J0^T J0) <= cond_max at X, so a success is never a wrong pose. The solution is
@@ -143,31 +163,33 @@ int prm_pose_from_rotation(const prm_model *model, const prm_real R[9], prm_real
  * polished by a few steps, still meets fk_residual_max (in double precision, always). On
  * PRM_ERR_NO_CONVERGENCE, X holds the best iterate (finite) and info its residual and the
  * iteration count. */
-int prm_forward_kinematics(const prm_model *model, const prm_real q[4], const prm_real X0[3],
-                           prm_real X[3], prm_fk_info *info /* may be NULL */);
+int prm_forward_kinematics(const prm_model *model, const prm_real q[PRM_N_Q],
+                           const prm_real X0[PRM_N_X], prm_real X[PRM_N_X],
+                           prm_fk_info *info /* may be NULL */);
 
 /* Dynamics: F_X = M Xddot + C Xdot + N. M, C, N and Y are evaluated for any finite theta;
  * only prm_forward_dynamics, which solves with M, requires M positive definite. */
-int prm_mass_matrix(const prm_model *model, const prm_real X[3], const prm_real *theta,
-                    prm_real M[9]);
-int prm_coriolis(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
-                 const prm_real *theta, prm_real C[9]);
-int prm_gravity(const prm_model *model, const prm_real X[3], const prm_real *theta,
-                const prm_real *wrench, prm_real N[3]);
-int prm_bias(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
-             const prm_real *theta, const prm_real *wrench, prm_real h[3]);
+int prm_mass_matrix(const prm_model *model, const prm_real X[PRM_N_X], const prm_real *theta,
+                    prm_real M[PRM_N_X * PRM_N_X]);
+int prm_coriolis(const prm_model *model, const prm_real X[PRM_N_X], const prm_real Xdot[PRM_N_X],
+                 const prm_real *theta, prm_real C[PRM_N_X * PRM_N_X]);
+int prm_gravity(const prm_model *model, const prm_real X[PRM_N_X], const prm_real *theta,
+                const prm_real *wrench, prm_real N[PRM_N_X]);
+int prm_bias(const prm_model *model, const prm_real X[PRM_N_X], const prm_real Xdot[PRM_N_X],
+             const prm_real *theta, const prm_real *wrench, prm_real h[PRM_N_X]);
 /* Xddot = M^-1 (F_X - C Xdot - N), M by a scaled Cholesky factorisation: PRM_ERR_ILL_CONDITIONED
  * if M is not positive definite or its condition estimate exceeds cond_max. */
-int prm_forward_dynamics(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
-                         const prm_real F_X[3], const prm_real *theta, const prm_real *wrench,
-                         prm_real Xddot[3]);
-int prm_regressor(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
-                  const prm_real Xdot_r[3], const prm_real Xddot_r[3],
-                  prm_real Y[3 * PRM_N_THETA]);
+int prm_forward_dynamics(const prm_model *model, const prm_real X[PRM_N_X],
+                         const prm_real Xdot[PRM_N_X], const prm_real F_X[PRM_N_X],
+                         const prm_real *theta, const prm_real *wrench,
+                         prm_real Xddot[PRM_N_X]);
+int prm_regressor(const prm_model *model, const prm_real X[PRM_N_X], const prm_real Xdot[PRM_N_X],
+                  const prm_real Xdot_r[PRM_N_X], const prm_real Xddot_r[PRM_N_X],
+                  prm_real Y[PRM_N_X * PRM_N_THETA]);
 /* Minimum-norm actuator forces tau_a = J0 (J0^T J0)^-1 F_X; cond (may be NULL) receives the
  * condition estimate of J0^T J0, also with PRM_ERR_ILL_CONDITIONED (then it may be NaN/Inf). */
-int prm_actuator_forces(const prm_model *model, const prm_real X[3], const prm_real F_X[3],
-                        prm_real tau_a[4], prm_real *cond);
+int prm_actuator_forces(const prm_model *model, const prm_real X[PRM_N_X],
+                        const prm_real F_X[PRM_N_X], prm_real tau_a[PRM_N_Q], prm_real *cond);
 
 #ifdef __cplusplus
 }

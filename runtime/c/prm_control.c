@@ -7,6 +7,8 @@
 #include <stddef.h>
 
 #define N_TH PRM_N_THETA
+#define NX PRM_N_X  /* task coordinates */
+#define NQ PRM_N_Q  /* actuators */
 /* Largest accepted plant parameter of prm_simulate (kg, kg m^2): keeps M and its
  * determinant far from overflow in the plant kernel. */
 #define PRM_THETA_PLANT_MAX PRM_LIT(1e30)
@@ -29,7 +31,7 @@ static int params_domain(const prm_controller_params *p)
     if (isfinite(p->sigma) && isfinite(p->dt) && p->sigma * p->dt > 1) {
         return PRM_ERR_DOMAIN;  /* the leakage step would overshoot */
     }
-    for (i = 0; i < 3; ++i) {
+    for (i = 0; i < NX; ++i) {
         if (OUT_OF(PRM_VALID_P, p->P[i]) || OUT_OF(PRM_VALID_Q, p->Q[i]) ||
             OUT_OF(PRM_VALID_K, p->K[i]) || OUT_OF(PRM_VALID_LAMBDA, p->Lambda[i])) {
             return PRM_ERR_DOMAIN;
@@ -56,8 +58,8 @@ static int params_domain(const prm_controller_params *p)
 
 static int params_finite(const prm_controller_params *p)
 {
-    return prm_all_finite(p->P, 3) && prm_all_finite(p->Q, 3) && prm_all_finite(p->K, 3) &&
-           prm_all_finite(p->Lambda, 3) && prm_all_finite(p->Gamma, N_TH) &&
+    return prm_all_finite(p->P, NX) && prm_all_finite(p->Q, NX) && prm_all_finite(p->K, NX) &&
+           prm_all_finite(p->Lambda, NX) && prm_all_finite(p->Gamma, N_TH) &&
            isfinite(p->rho) && isfinite(p->delta) && isfinite(p->s_min) && isfinite(p->dt) &&
            isfinite(p->sigma);
 }
@@ -73,11 +75,11 @@ static int check_params(const prm_controller_params *p)
 
 static int check_state_finite(const prm_controller_state *st)
 {
-    return prm_all_finite(st->int_eps, 3) && prm_all_finite(st->theta_hat, N_TH) &&
-           prm_all_finite(st->Xdot_prev, 3) && prm_all_finite(st->theta_hat0, N_TH);
+    return prm_all_finite(st->int_eps, NX) && prm_all_finite(st->theta_hat, N_TH) &&
+           prm_all_finite(st->Xdot_prev, NX) && prm_all_finite(st->theta_hat0, N_TH);
 }
 
-int prm_controller_init(const prm_controller_params *params, const prm_real theta_hat0[36],
+int prm_controller_init(const prm_controller_params *params, const prm_real theta_hat0[PRM_N_THETA],
                         prm_controller_state *state)
 {
     int i, status;
@@ -85,7 +87,7 @@ int prm_controller_init(const prm_controller_params *params, const prm_real thet
     status = check_params(params);
     if (status != PRM_OK) return status;
     if (!prm_all_finite(theta_hat0, N_TH)) return PRM_ERR_NONFINITE;
-    for (i = 0; i < 3; ++i) {
+    for (i = 0; i < NX; ++i) {
         state->int_eps[i] = PRM_LIT(0.0);
         state->Xdot_prev[i] = PRM_LIT(0.0);
     }
@@ -94,34 +96,37 @@ int prm_controller_init(const prm_controller_params *params, const prm_real thet
     return PRM_OK;
 }
 
-/* H v with H = (1/3)[[2,-1,-1],[-1,2,-1],[-1,-1,2]]: v minus its mean. */
-static void sync_error(const prm_real v[3], prm_real out[3])
+/* H v with H = I - 1 1^T / n (for n = 3, (1/3)[[2,-1,-1],[-1,2,-1],[-1,-1,2]]): v minus
+ * its mean. */
+static void sync_error(const prm_real v[NX], prm_real out[NX])
 {
-    prm_real mean = (v[0] + v[1] + v[2]) / PRM_LIT(3.0);
+    prm_real mean = v[0];
     int i;
-    for (i = 0; i < 3; ++i) out[i] = v[i] - mean;
+    for (i = 1; i < NX; ++i) mean += v[i];
+    mean /= (prm_real)NX;
+    for (i = 0; i < NX; ++i) out[i] = v[i] - mean;
 }
 
 /* The next controller state, computed by control_law and committed only on success. */
 typedef struct {
-    prm_real int_eps[3];
+    prm_real int_eps[NX];
     prm_real theta_hat[N_TH];
 } next_state;
 
 /* The control law on validated inputs: tau_a, the signals and the next state (the state
  * itself is not touched). Returns cond(J0^T J0). */
 static prm_real control_law(const prm_controller_params *p, const prm_controller_state *st,
-                            const prm_real X[3], const prm_real Xdot[3], const prm_real X_d[3],
-                            const prm_real Xdot_d[3], const prm_real Xddot_d[3],
-                            prm_real tau_a[4], prm_controller_signals *sig, next_state *next)
+                            const prm_real X[NX], const prm_real Xdot[NX], const prm_real X_d[NX],
+                            const prm_real Xdot_d[NX], const prm_real Xddot_d[NX],
+                            prm_real tau_a[NQ], prm_controller_signals *sig, next_state *next)
 {
-    prm_real e[3], edot[3], eddot[3], eps[3], epsdot[3], epsddot[3], e_star[3], edot_star[3];
-    prm_real Xdot_r[3], Xddot_r[3], S[3], u[3], Y[3 * N_TH], cond[1];
+    prm_real e[NX], edot[NX], eddot[NX], eps[NX], epsdot[NX], epsddot[NX], e_star[NX], edot_star[NX];
+    prm_real Xdot_r[NX], Xddot_r[NX], S[NX], u[NX], Y[NX * N_TH], cond[1];
     prm_real norm_S, gain;
-    /* Standard parameters theta, or the base parameters beta (Y_b is 3 x PRM_N_BASE). */
+    /* Standard parameters theta, or the base parameters beta (Y_b is PRM_N_X x PRM_N_BASE). */
     const int n = p->parameters == PRM_PARAMS_BASE ? PRM_N_BASE : N_TH;
     int i, j;
-    for (i = 0; i < 3; ++i) {
+    for (i = 0; i < NX; ++i) {
         e[i] = X_d[i] - X[i];
         edot[i] = Xdot_d[i] - Xdot[i];
         /* Xddot is not measured: backward difference of the measured velocity. */
@@ -131,7 +136,7 @@ static prm_real control_law(const prm_controller_params *p, const prm_controller
     sync_error(e, eps);
     sync_error(edot, epsdot);
     sync_error(eddot, epsddot);
-    for (i = 0; i < 3; ++i) {
+    for (i = 0; i < NX; ++i) {
         if (p->epsddot == PRM_EPSDDOT_ZERO) epsddot[i] = PRM_LIT(0.0);
         e_star[i] = e[i] + p->P[i] * eps[i] + p->Q[i] * st->int_eps[i];
         edot_star[i] = edot[i] + p->P[i] * epsdot[i] + p->Q[i] * eps[i];
@@ -145,7 +150,9 @@ static prm_real control_law(const prm_controller_params *p, const prm_controller
     } else {
         prm_k_base_regressor(X, Xdot, Xdot_r, Xddot_r, Y);
     }
-    norm_S = PRM_SQRT(S[0] * S[0] + S[1] * S[1] + S[2] * S[2]);
+    norm_S = S[0] * S[0];
+    for (i = 1; i < NX; ++i) norm_S += S[i] * S[i];
+    norm_S = PRM_SQRT(norm_S);
     switch (p->variant) {
     case PRM_HIGH_GAIN:
         gain = p->rho * p->rho / p->delta;
@@ -160,7 +167,7 @@ static prm_real control_law(const prm_controller_params *p, const prm_controller
         gain = p->rho / (norm_S > p->s_min ? norm_S : p->s_min);
         break;
     }
-    for (i = 0; i < 3; ++i) {
+    for (i = 0; i < NX; ++i) {
         prm_real y_theta = PRM_LIT(0.0), g = gain;
         for (j = 0; j < n; ++j) y_theta += Y[n * i + j] * st->theta_hat[j];
         if (p->variant == PRM_SMC && p->smc_norm == PRM_SMC_NORM_COMPONENTWISE) {
@@ -173,11 +180,15 @@ static prm_real control_law(const prm_controller_params *p, const prm_controller
     /* Forward Euler for the integral and the adaptive law theta_hat_dot = Gamma Y^T S
      * - sigma (theta_hat - theta_hat0) (with sigma = 0, exactly the paper's law). */
     for (j = 0; j < N_TH; ++j) {
-        prm_real ys = j < n ? Y[j] * S[0] + Y[n + j] * S[1] + Y[2 * n + j] * S[2] : 0;
+        prm_real ys = PRM_LIT(0.0);
+        if (j < n) {
+            ys = Y[j] * S[0];
+            for (i = 1; i < NX; ++i) ys += Y[n * i + j] * S[i];
+        }
         next->theta_hat[j] = st->theta_hat[j] + p->dt * p->Gamma[j] * ys
                              - p->dt * p->sigma * (st->theta_hat[j] - st->theta_hat0[j]);
     }
-    for (i = 0; i < 3; ++i) {
+    for (i = 0; i < NX; ++i) {
         next->int_eps[i] = st->int_eps[i] + p->dt * eps[i];
         sig->e[i] = e[i];
         sig->eps[i] = eps[i];
@@ -189,23 +200,23 @@ static prm_real control_law(const prm_controller_params *p, const prm_controller
 }
 
 /* Checks of the outcome of control_law: conditioning, then finiteness of everything. */
-static int check_control(const prm_model *model, prm_real cond, const prm_real tau_a[4],
+static int check_control(const prm_model *model, prm_real cond, const prm_real tau_a[NQ],
                          const prm_controller_signals *sig, const next_state *next)
 {
     if (!(cond <= model->limits.cond_max)) return PRM_ERR_ILL_CONDITIONED;
-    if (!prm_all_finite(tau_a, 4) || !prm_all_finite(sig->e, 3) || !prm_all_finite(sig->eps, 3) ||
-        !prm_all_finite(sig->e_star, 3) || !prm_all_finite(sig->S, 3) || !prm_all_finite(sig->u, 3) ||
-        !prm_all_finite(next->int_eps, 3) || !prm_all_finite(next->theta_hat, N_TH)) {
+    if (!prm_all_finite(tau_a, NQ) || !prm_all_finite(sig->e, NX) || !prm_all_finite(sig->eps, NX) ||
+        !prm_all_finite(sig->e_star, NX) || !prm_all_finite(sig->S, NX) || !prm_all_finite(sig->u, NX) ||
+        !prm_all_finite(next->int_eps, NX) || !prm_all_finite(next->theta_hat, N_TH)) {
         return PRM_ERR_NONFINITE_OUTPUT;
     }
     return PRM_OK;
 }
 
-static void commit(prm_controller_state *st, const next_state *next, const prm_real Xdot[3])
+static void commit(prm_controller_state *st, const next_state *next, const prm_real Xdot[NX])
 {
     int i;
     for (i = 0; i < N_TH; ++i) st->theta_hat[i] = next->theta_hat[i];
-    for (i = 0; i < 3; ++i) {
+    for (i = 0; i < NX; ++i) {
         st->int_eps[i] = next->int_eps[i];
         st->Xdot_prev[i] = Xdot[i];
     }
@@ -214,21 +225,21 @@ static void commit(prm_controller_state *st, const next_state *next, const prm_r
 
 /* Usable limits and a pose inside the workspace (via the checked inverse kinematics);
  * q receives the limb lengths. PRM_ERR_NONFINITE for a non-finite pose. */
-static int check_pose(const prm_model *model, const prm_real X[3], prm_real q[4])
+static int check_pose(const prm_model *model, const prm_real X[NX], prm_real q[NQ])
 {
-    prm_real s[12];
+    prm_real s[3 * NQ];
     int status = prm_inverse_kinematics(model, X, q, s);
     /* The inverse kinematics' own overflow is a pose outside the workspace. */
     return status == PRM_ERR_NONFINITE_OUTPUT ? PRM_ERR_STROKE : status;
 }
 
 int prm_controller_step(const prm_model *model, const prm_controller_params *params,
-                        prm_controller_state *state, const prm_real X[3], const prm_real Xdot[3],
-                        const prm_real X_d[3], const prm_real Xdot_d[3], const prm_real Xddot_d[3],
-                        prm_real tau_a[4], prm_controller_signals *signals)
+                        prm_controller_state *state, const prm_real X[NX], const prm_real Xdot[NX],
+                        const prm_real X_d[NX], const prm_real Xdot_d[NX], const prm_real Xddot_d[NX],
+                        prm_real tau_a[NQ], prm_controller_signals *signals)
 {
     int status, i;
-    prm_real cond, q[4], tau[4];
+    prm_real cond, q[NQ], tau[NQ];
     prm_controller_signals sig;
     next_state next;
     if (model == NULL || params == NULL || state == NULL || X == NULL || Xdot == NULL ||
@@ -239,8 +250,8 @@ int prm_controller_step(const prm_model *model, const prm_controller_params *par
     if (status == PRM_ERR_DOMAIN) return status;  /* model->theta is not used here */
     status = check_params(params);
     if (status != PRM_OK) return status;
-    if (!prm_all_finite(X, 3) || !prm_all_finite(Xdot, 3) || !prm_all_finite(X_d, 3) ||
-        !prm_all_finite(Xdot_d, 3) || !prm_all_finite(Xddot_d, 3) || !check_state_finite(state)) {
+    if (!prm_all_finite(X, NX) || !prm_all_finite(Xdot, NX) || !prm_all_finite(X_d, NX) ||
+        !prm_all_finite(Xdot_d, NX) || !prm_all_finite(Xddot_d, NX) || !check_state_finite(state)) {
         return PRM_ERR_NONFINITE;
     }
     status = check_pose(model, X, q);
@@ -250,16 +261,16 @@ int prm_controller_step(const prm_model *model, const prm_controller_params *par
     status = check_control(model, cond, tau, &sig, &next);
     if (status != PRM_OK) return status;
     commit(state, &next, Xdot);
-    for (i = 0; i < 4; ++i) tau_a[i] = tau[i];
+    for (i = 0; i < NQ; ++i) tau_a[i] = tau[i];
     if (signals != NULL) *signals = sig;
     return PRM_OK;
 }
 
-static void trajectory_at(const prm_trajectory *traj, prm_real t, prm_real X_d[3],
-                          prm_real Xdot_d[3], prm_real Xddot_d[3])
+static void trajectory_at(const prm_trajectory *traj, prm_real t, prm_real X_d[NX],
+                          prm_real Xdot_d[NX], prm_real Xddot_d[NX])
 {
     int i, k;
-    for (i = 0; i < 3; ++i) {
+    for (i = 0; i < NX; ++i) {
         X_d[i] = traj->offset[i];
         Xdot_d[i] = PRM_LIT(0.0);
         Xddot_d[i] = PRM_LIT(0.0);
@@ -276,7 +287,7 @@ static void trajectory_at(const prm_trajectory *traj, prm_real t, prm_real X_d[3
 static int trajectory_domain(const prm_trajectory *traj)
 {
     int i;
-    for (i = 0; i < 3; ++i) {
+    for (i = 0; i < NX; ++i) {
         if (traj->n_terms[i] < 0 || traj->n_terms[i] > PRM_TRAJ_MAX_TERMS) return PRM_ERR_DOMAIN;
     }
     return PRM_OK;
@@ -286,8 +297,8 @@ static int trajectory_domain(const prm_trajectory *traj)
 static int trajectory_finite(const prm_trajectory *traj)
 {
     int i;
-    if (!prm_all_finite(traj->offset, 3)) return 0;
-    for (i = 0; i < 3; ++i) {
+    if (!prm_all_finite(traj->offset, NX)) return 0;
+    for (i = 0; i < NX; ++i) {
         const int n = traj->n_terms[i];
         if (!prm_all_finite(traj->s[i], n) || !prm_all_finite(traj->c[i], n) ||
             !prm_all_finite(traj->w[i], n)) {
@@ -304,8 +315,8 @@ static int check_trajectory(const prm_trajectory *traj)
     return trajectory_finite(traj) ? PRM_OK : PRM_ERR_NONFINITE;
 }
 
-int prm_trajectory_eval(const prm_trajectory *traj, prm_real t, prm_real X_d[3],
-                        prm_real Xdot_d[3], prm_real Xddot_d[3])
+int prm_trajectory_eval(const prm_trajectory *traj, prm_real t, prm_real X_d[NX],
+                        prm_real Xdot_d[NX], prm_real Xddot_d[NX])
 {
     int status;
     if (traj == NULL || X_d == NULL || Xdot_d == NULL || Xddot_d == NULL) return PRM_ERR_NULL;
@@ -313,7 +324,7 @@ int prm_trajectory_eval(const prm_trajectory *traj, prm_real t, prm_real X_d[3],
     if (status != PRM_OK) return status;
     if (!isfinite(t)) return PRM_ERR_NONFINITE;
     trajectory_at(traj, t, X_d, Xdot_d, Xddot_d);
-    return prm_all_finite(X_d, 3) && prm_all_finite(Xdot_d, 3) && prm_all_finite(Xddot_d, 3)
+    return prm_all_finite(X_d, NX) && prm_all_finite(Xdot_d, NX) && prm_all_finite(Xddot_d, NX)
                ? PRM_OK : PRM_ERR_NONFINITE_OUTPUT;
 }
 
@@ -343,29 +354,29 @@ static void random_normal(unsigned long long *state, prm_real *out, int n)
 }
 
 /* Plant acceleration with the actuator forces held: F_X = J0(X)^T tau_a - tau_d (one kernel). */
-static void plant(const prm_real *theta, const prm_real X[3], const prm_real Xdot[3],
-                  const prm_real tau_a[4], const prm_real tau_d[3], prm_real Xddot[3])
+static void plant(const prm_real *theta, const prm_real X[NX], const prm_real Xdot[NX],
+                  const prm_real tau_a[NQ], const prm_real tau_d[NX], prm_real Xddot[NX])
 {
     prm_k_plant_acceleration(X, Xdot, tau_a, tau_d, theta, Xddot);
 }
 
-static void rk4(const prm_real *theta, prm_real X[3], prm_real Xdot[3], const prm_real tau_a[4],
-                const prm_real tau_d[3], prm_real h)
+static void rk4(const prm_real *theta, prm_real X[NX], prm_real Xdot[NX], const prm_real tau_a[NQ],
+                const prm_real tau_d[NX], prm_real h)
 {
-    prm_real kx[4][3], kv[4][3], Xs[3], Vs[3];
+    prm_real kx[4][NX], kv[4][NX], Xs[NX], Vs[NX];  /* 4 RK4 stages */
     static const prm_real c[4] = {0, 0.5, 0.5, 1};
     int s, i;
     for (s = 0; s < 4; ++s) {
-        for (i = 0; i < 3; ++i) {
+        for (i = 0; i < NX; ++i) {
             Xs[i] = s == 0 ? X[i] : X[i] + c[s] * h * kx[s - 1][i];
             Vs[i] = s == 0 ? Xdot[i] : Xdot[i] + c[s] * h * kv[s - 1][i];
             kx[s][i] = Vs[i];
         }
         plant(theta, Xs, Vs, tau_a, tau_d, kv[s]);
     }
-    for (i = 0; i < 3; ++i) {
-        X[i] += h / 6 * (kx[0][i] + 2 * kx[1][i] + 2 * kx[2][i] + kx[3][i]);
-        Xdot[i] += h / 6 * (kv[0][i] + 2 * kv[1][i] + 2 * kv[2][i] + kv[3][i]);
+    for (i = 0; i < NX; ++i) {
+        X[i] += h / 6 * (kx[0][i] + 2 * kx[1][i] + 2 * kx[2][i] + kx[NX][i]);
+        Xdot[i] += h / 6 * (kv[0][i] + 2 * kv[1][i] + 2 * kv[2][i] + kv[NX][i]);
     }
 }
 
@@ -377,26 +388,27 @@ static void put(prm_real *dst, long row, const prm_real *src, int n)
 }
 
 /* Ideal forces: the true model's minimum-norm actuator forces along the desired motion. */
-static void ideal_forces(const prm_real *theta, const prm_real X_d[3], const prm_real Xdot_d[3],
-                         const prm_real Xddot_d[3], prm_real tau_d_ideal[4])
+static void ideal_forces(const prm_real *theta, const prm_real X_d[NX], const prm_real Xdot_d[NX],
+                         const prm_real Xddot_d[NX], prm_real tau_d_ideal[NQ])
 {
     static const prm_real no_wrench[6] = {0, 0, 0, 0, 0, 0};
-    prm_real M[9], h[3], F[3], cond[1];
-    int i;
+    prm_real M[NX * NX], h[NX], F[NX], cond[1];
+    int i, j;
     prm_k_mass_matrix(X_d, theta, M);
     prm_k_bias(X_d, Xdot_d, theta, no_wrench, h);
-    for (i = 0; i < 3; ++i) {
-        F[i] = M[3 * i] * Xddot_d[0] + M[3 * i + 1] * Xddot_d[1] + M[3 * i + 2] * Xddot_d[2]
-               + h[i];
+    for (i = 0; i < NX; ++i) {
+        F[i] = M[NX * i] * Xddot_d[0];
+        for (j = 1; j < NX; ++j) F[i] += M[NX * i + j] * Xddot_d[j];
+        F[i] += h[i];
     }
     prm_k_actuator_forces(X_d, F, tau_d_ideal, cond);
 }
 
 /* The plant's state: finite (else it diverged), then inside the workspace. */
-static int check_state(const prm_model *model, const prm_real X[3], const prm_real Xdot[3],
-                       prm_real q[4])
+static int check_state(const prm_model *model, const prm_real X[NX], const prm_real Xdot[NX],
+                       prm_real q[NQ])
 {
-    if (!prm_all_finite(X, 3) || !prm_all_finite(Xdot, 3)) return PRM_ERR_NONFINITE_OUTPUT;
+    if (!prm_all_finite(X, NX) || !prm_all_finite(Xdot, NX)) return PRM_ERR_NONFINITE_OUTPUT;
     return check_pose(model, X, q);
 }
 
@@ -424,7 +436,7 @@ static int check_settings(const prm_sim_settings *s, const prm_log *log)
          s->disturbance_space != PRM_DISTURBANCE_JOINT)) {
         return PRM_ERR_DOMAIN;
     }
-    for (i = 0; i < 3; ++i) {
+    for (i = 0; i < NX; ++i) {
         if (!(s->sensor_noise_X[i] >= 0) || !isfinite(s->sensor_noise_X[i]) ||
             !(s->sensor_noise_Xdot[i] >= 0) || !isfinite(s->sensor_noise_Xdot[i])) {
             return PRM_ERR_DOMAIN;
@@ -441,18 +453,18 @@ static void fill_result(prm_sim_result *result, int status, long step, prm_real 
     result->status = status;
     result->step = step;
     result->t = t;
-    for (i = 0; i < 3; ++i) {
+    for (i = 0; i < NX; ++i) {
         result->X[i] = X != NULL ? X[i] : PRM_LIT(0.0);
         result->Xdot[i] = Xdot != NULL ? Xdot[i] : PRM_LIT(0.0);
     }
-    for (i = 0; i < 4; ++i) result->tau_a[i] = tau_a != NULL ? tau_a[i] : PRM_LIT(0.0);
+    for (i = 0; i < NQ; ++i) result->tau_a[i] = tau_a != NULL ? tau_a[i] : PRM_LIT(0.0);
 }
 
 /* Arguments of prm_simulate, before any period. */
 static int check_run(const prm_model *model, const prm_controller_params *params,
                      const prm_controller_state *state, const prm_trajectory *traj,
-                     const prm_sim_settings *settings, const prm_real X0[3],
-                     const prm_real Xdot0[3], const prm_log *log)
+                     const prm_sim_settings *settings, const prm_real X0[NX],
+                     const prm_real Xdot0[NX], const prm_log *log)
 {
     int status;
     if (model == NULL || params == NULL || state == NULL || traj == NULL || settings == NULL ||
@@ -470,8 +482,8 @@ static int check_run(const prm_model *model, const prm_controller_params *params
     if (status != PRM_OK) return status;
     status = plant_theta_domain(model->theta);
     if (status != PRM_OK) return status;
-    if (!params_finite(params) || !trajectory_finite(traj) || !prm_all_finite(X0, 3) ||
-        !prm_all_finite(Xdot0, 3) || !check_state_finite(state) ||
+    if (!params_finite(params) || !trajectory_finite(traj) || !prm_all_finite(X0, NX) ||
+        !prm_all_finite(Xdot0, NX) || !check_state_finite(state) ||
         !prm_all_finite(model->theta, N_TH)) {
         return PRM_ERR_NONFINITE;
     }
@@ -480,12 +492,12 @@ static int check_run(const prm_model *model, const prm_controller_params *params
 
 int prm_simulate(const prm_model *model, const prm_controller_params *params,
                  prm_controller_state *state, const prm_trajectory *traj,
-                 const prm_sim_settings *settings, const prm_real X0[3], const prm_real Xdot0[3],
+                 const prm_sim_settings *settings, const prm_real X0[NX], const prm_real Xdot0[NX],
                  prm_log *log, prm_sim_result *result)
 {
-    prm_real X[3], Xdot[3], X_d[3], Xdot_d[3], Xddot_d[3], tau_a[4], tau_d[3], q[4], qd[4];
-    prm_real tau_last[4], X_prev[3], Xdot_prev[3];
-    prm_real tau_p[4], d[4] = {0, 0, 0, 0}, Xm[3], Xdotm[3];  /* plant's forces; measured */
+    prm_real X[NX], Xdot[NX], X_d[NX], Xdot_d[NX], Xddot_d[NX], tau_a[NQ], tau_d[NX], q[NQ], qd[NQ];
+    prm_real tau_last[NQ], X_prev[NX], Xdot_prev[NX];
+    prm_real tau_p[NQ], d[NQ] = {0}, Xm[NX], Xdotm[NX];  /* plant's forces; measured */
     prm_real cond;
     prm_controller_signals sig;
     next_state next;
@@ -508,7 +520,7 @@ int prm_simulate(const prm_model *model, const prm_controller_params *params,
     rng_sensor = settings->seed + 0x8000000000000000ULL;  /* a stream 2^63 draws away */
     joint = settings->disturbance_space == PRM_DISTURBANCE_JOINT;
     sensed = 0;
-    for (i = 0; i < 3; ++i) {
+    for (i = 0; i < NX; ++i) {
         X[i] = X0[i];
         Xdot[i] = Xdot0[i];
         tau_d[i] = PRM_LIT(0.0);
@@ -525,36 +537,36 @@ int prm_simulate(const prm_model *model, const prm_controller_params *params,
         status = check_state(model, X, Xdot, q);
         if (status != PRM_OK) break;
         if (k == 0) {  /* the plant's M must be usable (positive definite, conditioned) */
-            static const prm_real zero[3] = {0, 0, 0};
-            prm_real Xddot[3];
+            static const prm_real zero[NX] = {0};
+            prm_real Xddot[NX];
             status = prm_forward_dynamics(model, X, Xdot, zero, NULL, NULL, Xddot);
             if (status == PRM_ERR_ILL_CONDITIONED) break;
             status = PRM_OK;
         }
         trajectory_at(traj, t, X_d, Xdot_d, Xddot_d);
-        if (check_pose(model, X_d, qd) != PRM_OK || !prm_all_finite(Xdot_d, 3) ||
-            !prm_all_finite(Xddot_d, 3)) {
+        if (check_pose(model, X_d, qd) != PRM_OK || !prm_all_finite(Xdot_d, NX) ||
+            !prm_all_finite(Xddot_d, NX)) {
             status = PRM_ERR_DOMAIN;  /* the desired motion is outside the workspace */
             break;
         }
-        for (i = 0; i < 3; ++i) {  /* what the controller sees */
+        for (i = 0; i < NX; ++i) {  /* what the controller sees */
             Xm[i] = X[i];
             Xdotm[i] = Xdot[i];
         }
         if (sensed) {
-            prm_real n[6];
-            random_normal(&rng_sensor, n, 6);
-            for (i = 0; i < 3; ++i) {
+            prm_real n[2 * NX];
+            random_normal(&rng_sensor, n, 2 * NX);
+            for (i = 0; i < NX; ++i) {
                 Xm[i] += settings->sensor_noise_X[i] * n[i];
-                Xdotm[i] += settings->sensor_noise_Xdot[i] * n[3 + i];
+                Xdotm[i] += settings->sensor_noise_Xdot[i] * n[NX + i];
             }
         }
         cond = control_law(params, state, Xm, Xdotm, X_d, Xdot_d, Xddot_d, tau_a, &sig, &next);
         status = check_control(model, cond, tau_a, &sig, &next);
         if (status != PRM_OK) break;
         computed = 1;
-        for (i = 0; i < 4; ++i) tau_last[i] = tau_a[i];
-        for (i = 0; i < 4; ++i) {
+        for (i = 0; i < NQ; ++i) tau_last[i] = tau_a[i];
+        for (i = 0; i < NQ; ++i) {
             if (!(PRM_FABS(tau_a[i]) <= settings->force_max)) status = PRM_ERR_SATURATED;
         }
         if (status != PRM_OK) break;
@@ -562,66 +574,66 @@ int prm_simulate(const prm_model *model, const prm_controller_params *params,
          * the sample records the force the plant receives), and redrawn every
          * disturbance_hold periods. */
         if (settings->disturbance_hold <= 1 || k % settings->disturbance_hold == 0) {
-            for (i = 0; i < (joint ? 4 : 3); ++i) {
+            for (i = 0; i < (joint ? NQ : NX); ++i) {
                 const prm_real v = settings->noise *
                                    (prm_real)(2.0 * prm_random_uniform(&rng) - 1.0);
                 if (joint) d[i] = v; else tau_d[i] = v;
             }
         }
-        for (i = 0; i < 4; ++i) tau_p[i] = joint ? tau_a[i] + d[i] : tau_a[i];
+        for (i = 0; i < NQ; ++i) tau_p[i] = joint ? tau_a[i] + d[i] : tau_a[i];
         if (logged) {
-            prm_real tad[4], tt = t, Xddot[3], F_X[3], J0[12], tau_d_log[3];
+            prm_real tad[NQ], tt = t, Xddot[NX], F_X[NX], J0[NQ * NX], tau_d_log[NX];
             int j;
             ideal_forces(model->theta, X_d, Xdot_d, Xddot_d, tad);
             /* The pair that satisfies the dynamics exactly at t: the acceleration of the
              * first RK4 stage and the task-space force it results from. */
             plant(model->theta, X, Xdot, tau_p, tau_d, Xddot);
             prm_k_jacobian(X, J0);
-            for (j = 0; j < 3; ++j) {
+            for (j = 0; j < NX; ++j) {
                 F_X[j] = -tau_d[j];
                 tau_d_log[j] = tau_d[j];  /* joint space: -J0^T d, the task equivalent */
-                for (i = 0; i < 4; ++i) {
-                    F_X[j] += J0[3 * i + j] * tau_p[i];
-                    if (joint) tau_d_log[j] -= J0[3 * i + j] * d[i];
+                for (i = 0; i < NQ; ++i) {
+                    F_X[j] += J0[NX * i + j] * tau_p[i];
+                    if (joint) tau_d_log[j] -= J0[NX * i + j] * d[i];
                 }
             }
-            if (prm_all_finite(tad, 4) && prm_all_finite(Xddot, 3) && prm_all_finite(F_X, 3)) {
+            if (prm_all_finite(tad, NQ) && prm_all_finite(Xddot, NX) && prm_all_finite(F_X, NX)) {
                 const long r = log->count++;
                 put(log->t, r, &tt, 1);
-                put(log->X, r, X, 3);
-                put(log->Xdot, r, Xdot, 3);
-                put(log->X_d, r, X_d, 3);
-                put(log->e, r, sig.e, 3);
-                put(log->eps, r, sig.eps, 3);
-                put(log->e_star, r, sig.e_star, 3);
-                put(log->S, r, sig.S, 3);
-                put(log->u, r, sig.u, 3);
-                put(log->q, r, q, 4);
-                put(log->q_d, r, qd, 4);
-                put(log->tau_a, r, tau_a, 4);
-                put(log->tau_a_d, r, tad, 4);
+                put(log->X, r, X, NX);
+                put(log->Xdot, r, Xdot, NX);
+                put(log->X_d, r, X_d, NX);
+                put(log->e, r, sig.e, NX);
+                put(log->eps, r, sig.eps, NX);
+                put(log->e_star, r, sig.e_star, NX);
+                put(log->S, r, sig.S, NX);
+                put(log->u, r, sig.u, NX);
+                put(log->q, r, q, NQ);
+                put(log->q_d, r, qd, NQ);
+                put(log->tau_a, r, tau_a, NQ);
+                put(log->tau_a_d, r, tad, NQ);
                 put(log->theta_hat, r, state->theta_hat, N_TH);  /* the estimate used */
-                put(log->Xddot, r, Xddot, 3);
-                put(log->F_X, r, F_X, 3);
-                put(log->tau_d, r, tau_d_log, 3);
+                put(log->Xddot, r, Xddot, NX);
+                put(log->F_X, r, F_X, NX);
+                put(log->tau_d, r, tau_d_log, NX);
             } else {
                 status = PRM_ERR_NONFINITE_OUTPUT;
                 break;
             }
         }
         commit(state, &next, Xdotm);  /* the velocity the controller saw */
-        for (i = 0; i < 3; ++i) {
+        for (i = 0; i < NX; ++i) {
             X_prev[i] = X[i];
             Xdot_prev[i] = Xdot[i];
         }
         rk4(model->theta, X, Xdot, tau_p, tau_d, dt);
     }
     if (status == PRM_OK) status = check_state(model, X, Xdot, q);
-    if (status == PRM_ERR_NONFINITE_OUTPUT && k > 0 && !(prm_all_finite(X, 3) &&
-                                                        prm_all_finite(Xdot, 3))) {
+    if (status == PRM_ERR_NONFINITE_OUTPUT && k > 0 && !(prm_all_finite(X, NX) &&
+                                                        prm_all_finite(Xdot, NX))) {
         /* Diverged within the last period: report where it started, the last finite state. */
         --k;
-        for (i = 0; i < 3; ++i) {
+        for (i = 0; i < NX; ++i) {
             X[i] = X_prev[i];
             Xdot[i] = Xdot_prev[i];
         }

@@ -1,6 +1,8 @@
 /* prm_control.h - adaptive robust synchronous controllers and a closed-loop simulation.
  *
- * Control law (docs/model.md section 6), evaluated once per period dt:
+ * Control law (docs/model.md section 6), evaluated once per period dt, for n = PRM_N_X task
+ * coordinates and PRM_N_Q >= n actuators (sizes of prm_config.h; the comments give the
+ * 2RPU-2SPR's 3, 4 and 36), with the synchronization coupling H = I - 1 1^T / n:
  *   e = X_d - X, eps = H e, e* = e + P eps + Q int(eps), edot* = edot + P epsdot + Q eps
  *   Xdot_r = Xdot_d + P epsdot + Q eps + Lambda e*,  Xddot_r = Xddot_d + P epsddot + Q epsdot
  *            + Lambda edot*,  S = Xdot_r - Xdot
@@ -39,7 +41,7 @@ enum { PRM_SMC_NORM_EUCLIDEAN = 0, PRM_SMC_NORM_COMPONENTWISE = 1 };
 enum { PRM_DISTURBANCE_TASK = 0, PRM_DISTURBANCE_JOINT = 1 };
 
 typedef struct {
-    prm_real P[3], Q[3], K[3], Lambda[3];  /* diagonal gains */
+    prm_real P[PRM_N_X], Q[PRM_N_X], K[PRM_N_X], Lambda[PRM_N_X];  /* diagonal gains */
     prm_real rho, delta, s_min;
     prm_real Gamma[PRM_N_THETA];           /* diagonal adaptation gain */
     prm_real dt;                           /* control period (s) */
@@ -61,16 +63,16 @@ typedef struct {
 
 /* The controller's own state, owned by the caller. */
 typedef struct {
-    prm_real int_eps[3];               /* integral of eps */
+    prm_real int_eps[PRM_N_X];         /* integral of eps */
     prm_real theta_hat[PRM_N_THETA];   /* parameter estimate */
-    prm_real Xdot_prev[3];             /* for the backward-difference acceleration */
+    prm_real Xdot_prev[PRM_N_X];       /* for the backward-difference acceleration */
     int has_prev;
     prm_real theta_hat0[PRM_N_THETA];  /* the initial estimate: the target of the leakage */
 } prm_controller_state;
 
 /* Intermediate signals of one step (for logging). */
 typedef struct {
-    prm_real e[3], eps[3], e_star[3], S[3], u[3];
+    prm_real e[PRM_N_X], eps[PRM_N_X], e_star[PRM_N_X], S[PRM_N_X], u[PRM_N_X];
 } prm_controller_signals;
 
 /* PRM_TRAJ_MAX_TERMS (terms per coordinate) comes from prm_config.h. */
@@ -80,9 +82,10 @@ typedef struct {
  * The paper's trajectory is one sine term per component; an excitation trajectory (Fourier
  * series) one term per harmonic. 0 <= n_terms[j] <= PRM_TRAJ_MAX_TERMS, else PRM_ERR_DOMAIN. */
 typedef struct {
-    prm_real offset[3];
-    int n_terms[3];
-    prm_real s[3][PRM_TRAJ_MAX_TERMS], c[3][PRM_TRAJ_MAX_TERMS], w[3][PRM_TRAJ_MAX_TERMS];
+    prm_real offset[PRM_N_X];
+    int n_terms[PRM_N_X];
+    prm_real s[PRM_N_X][PRM_TRAJ_MAX_TERMS], c[PRM_N_X][PRM_TRAJ_MAX_TERMS];
+    prm_real w[PRM_N_X][PRM_TRAJ_MAX_TERMS];
 } prm_trajectory;
 
 typedef struct {
@@ -102,7 +105,7 @@ typedef struct {
                                F_X = J0^T (tau_a + d) */
     long disturbance_hold;  /* periods a draw is held (>= 0): redrawn at the periods k with
                                k % hold == 0; 0 or 1: every period */
-    prm_real sensor_noise_X[3], sensor_noise_Xdot[3];
+    prm_real sensor_noise_X[PRM_N_X], sensor_noise_Xdot[PRM_N_X];
                             /* standard deviations (>= 0; m, rad and m/s, rad/s) of the
                                Gaussian noise on the X and Xdot the controller sees; the plant
                                and the logged X, Xdot stay noise-free */
@@ -110,8 +113,8 @@ typedef struct {
 
 /* Caller-owned log buffers, each with room for capacity (>= 0) samples (NULL: not logged;
  * set every member: a pointer left uninitialised is written to).
- * Row sizes: t 1, X/Xdot/X_d/e/eps/e_star/S/u/Xddot/F_X/tau_d 3, q/q_d/tau_a/tau_a_d 4,
- * theta_hat 36.
+ * Row sizes: t 1, X/Xdot/X_d/e/eps/e_star/S/u/Xddot/F_X/tau_d PRM_N_X (3),
+ * q/q_d/tau_a/tau_a_d PRM_N_Q (4), theta_hat PRM_N_THETA (36).
  *
  * A sample describes the instant t = k dt at the start of period k, where the dynamics hold
  * exactly for the logged quantities:
@@ -136,13 +139,14 @@ typedef struct {
     int status;
     long step;          /* periods completed */
     prm_real t;         /* time reached */
-    prm_real X[3], Xdot[3];
-    prm_real tau_a[4];  /* the forces of the last period computed: with PRM_ERR_SATURATED
+    prm_real X[PRM_N_X], Xdot[PRM_N_X];
+    prm_real tau_a[PRM_N_Q];  /* the forces of the last period computed: with PRM_ERR_SATURATED
                            those that saturated; zeros if no period was computed */
 } prm_sim_result;
 
 /* PRM_ERR_NULL, or the parameter checks above, or PRM_ERR_NONFINITE for theta_hat0. */
-int prm_controller_init(const prm_controller_params *params, const prm_real theta_hat0[36],
+int prm_controller_init(const prm_controller_params *params,
+                        const prm_real theta_hat0[PRM_N_THETA],
                         prm_controller_state *state);
 /* One period of the control law. Besides the checks of prm.h for the pose X (workspace:
  * PRM_ERR_SINGULAR_ALPHA, PRM_ERR_STROKE): PRM_ERR_NONFINITE for non-finite X, Xdot, X_d,
@@ -151,15 +155,16 @@ int prm_controller_init(const prm_controller_params *params, const prm_real thet
  * cond(J0^T J0) > cond_max; PRM_ERR_NONFINITE_OUTPUT if tau_a, the signals or the new state would not be
  * finite. On any non-zero status the state is left unchanged. */
 int prm_controller_step(const prm_model *model, const prm_controller_params *params,
-                        prm_controller_state *state, const prm_real X[3], const prm_real Xdot[3],
-                        const prm_real X_d[3], const prm_real Xdot_d[3], const prm_real Xddot_d[3],
-                        prm_real tau_a[4], prm_controller_signals *signals /* may be NULL */);
+                        prm_controller_state *state, const prm_real X[PRM_N_X],
+                        const prm_real Xdot[PRM_N_X], const prm_real X_d[PRM_N_X],
+                        const prm_real Xdot_d[PRM_N_X], const prm_real Xddot_d[PRM_N_X],
+                        prm_real tau_a[PRM_N_Q], prm_controller_signals *signals /* may be NULL */);
 
 /* X_d, Xdot_d, Xddot_d at time t: PRM_ERR_NULL, PRM_ERR_NONFINITE (traj or t),
  * PRM_ERR_DOMAIN (n_terms out of range) or PRM_ERR_NONFINITE_OUTPUT (overflow, e.g.
  * w = 1e200). */
-int prm_trajectory_eval(const prm_trajectory *traj, prm_real t, prm_real X_d[3],
-                        prm_real Xdot_d[3], prm_real Xddot_d[3]);
+int prm_trajectory_eval(const prm_trajectory *traj, prm_real t, prm_real X_d[PRM_N_X],
+                        prm_real Xdot_d[PRM_N_X], prm_real Xddot_d[PRM_N_X]);
 
 /* Uniform double in [0, 1) from a splitmix64 state (reproducible across platforms);
  * -1.0 (not a valid draw) if state is NULL. */
@@ -191,8 +196,8 @@ double prm_random_uniform(unsigned long long *state);
  * period started). The return value is result->status. */
 int prm_simulate(const prm_model *model, const prm_controller_params *params,
                  prm_controller_state *state, const prm_trajectory *traj,
-                 const prm_sim_settings *settings, const prm_real X0[3], const prm_real Xdot0[3],
-                 prm_log *log, prm_sim_result *result);
+                 const prm_sim_settings *settings, const prm_real X0[PRM_N_X],
+                 const prm_real Xdot0[PRM_N_X], prm_log *log, prm_sim_result *result);
 
 #ifdef __cplusplus
 }

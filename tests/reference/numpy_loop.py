@@ -11,6 +11,9 @@ returning arrays, e.g. casadi DMs), the rest is here:
 - `closed_loop`: prm_simulate's loop (same law, gains, seed and noise draws), without its
   per-period workspace (stroke) check and its logging.
 
+Sizes follow the configuration: n task coordinates (its trajectory and initial offset) and
+m >= n actuators (the Jacobian's rows); H = I - 1 1^T / n.
+
 Used by the tests (C loop against this) and by benchmarks/bench.py (the Python/CasADi loop
 that `simulate()` is timed against). Imports numpy only.
 """
@@ -73,7 +76,7 @@ class Desired:
         terms = trajectory.terms
         k = max(1, max(len(t) for t in terms))
         # Padded with zero terms, which add exact zeros.
-        self.s, self.c, self.w = (np.zeros((3, k)) for _ in range(3))
+        self.s, self.c, self.w = (np.zeros((len(terms), k)) for _ in range(3))
         for j, row in enumerate(terms):
             for i, (s, c, w) in enumerate(row):
                 self.s[j, i], self.c[j, i], self.w[j, i] = s, c, w
@@ -120,9 +123,10 @@ class Gains:
         (base-parameter law: Gamma of each base parameter is that of its standard one)."""
         c = cfg.controller
         P, Q, K, Lam, Gamma = (np.asarray(v, float) for v in (c.P, c.Q, c.K, c.Lambda, c.Gamma))
+        n_theta = cfg.n_theta  # a description's robot: no cfg.theta(), its sizes
         if Gamma.size == 4:  # per body
-            Gamma = np.tile(Gamma, len(cfg.theta()) // 4)
-        if independent is not None and Gamma.size == len(cfg.theta()):
+            Gamma = np.tile(Gamma, n_theta // 4)
+        if independent is not None and Gamma.size == n_theta:
             Gamma = Gamma[list(independent)]
         variant = variant or c.variant
         if variant not in VARIANTS:
@@ -134,8 +138,8 @@ class Gains:
 
 
 def sync(v: np.ndarray) -> np.ndarray:
-    """Synchronisation error H v: v minus its mean."""
-    return v - v.sum() / 3.0
+    """Synchronisation error H v = (I - 1 1^T / n) v: v minus its mean."""
+    return v - v.sum() / float(v.size)
 
 
 def control_law(fns: Mapping[str, Callable], g: Gains, st: ControllerState, X: np.ndarray,
@@ -146,7 +150,7 @@ def control_law(fns: Mapping[str, Callable], g: Gains, st: ControllerState, X: n
     e, edot = X_d - X, Xdot_d - Xdot
     eddot = Xddot_d if st.Xdot_prev is None else Xddot_d - (Xdot - st.Xdot_prev) / g.dt
     eps, epsdot = sync(e), sync(edot)
-    epsddot = np.zeros(3) if g.zero_epsddot else sync(eddot)
+    epsddot = np.zeros(X.size) if g.zero_epsddot else sync(eddot)
     e_star = e + g.P * eps + g.Q * st.int_eps
     edot_star = edot + g.P * epsdot + g.Q * eps
     Xdot_r = Xdot_d + g.P * epsdot + g.Q * eps + g.Lambda * e_star
@@ -200,14 +204,15 @@ def closed_loop(fns: Mapping[str, Callable], cfg: Any, n_steps: int, *,
                 sensor_noise_Xdot: Any = None) -> LoopResult:
     """prm_simulate's loop for n_steps periods; arguments default to the configuration.
 
-    disturbance_space "task" (tau_d, 3 draws) or "joint" (d added to tau_a, 4 draws), redrawn
+    disturbance_space "task" (tau_d, n draws) or "joint" (d added to tau_a, m draws), redrawn
     every hold_periods periods; sensor_noise_X, sensor_noise_Xdot: standard deviations of the
     Gaussian noise on what the controller sees (6 draws per period from a second splitmix64
     stream, seeded with seed + 2^63). The controller's state keeps the velocity it saw.
 
     fns: "regressor", "actuator_forces" (tau_a, cond), "jacobian" (J0) and
     "forward_dynamics" (X, Xdot, F_X, theta, wrench), and "base_regressor" with base.
-    theta: the plant's parameters (cfg.theta()); the estimate starts at
+    theta: the plant's parameters (cfg.theta(); required for a configuration that names a
+    description, e.g. Model(cfg).theta); the estimate starts at
     simulation.theta_hat_scale * theta. base: an object with P (beta = P theta) and
     independent (codegen.base_parameters.BaseParameters): adapt beta with Y_b.
     The plant: RK4 over each period, control held, F_X = J0^T tau_a - tau_d with tau_d ~
@@ -220,12 +225,15 @@ def closed_loop(fns: Mapping[str, Callable], cfg: Any, n_steps: int, *,
     rng = sim.seed if seed is None else seed
     rng_sensor = (rng + SENSOR_STREAM_OFFSET) & MASK64
     space = disturbance_space or getattr(sim, "disturbance_space", "task")
-    n_X = np.asarray(getattr(sim, "sensor_noise_X", np.zeros(3)) if sensor_noise_X is None
-                     else sensor_noise_X, float) * np.ones(3)
-    n_Xdot = np.asarray(getattr(sim, "sensor_noise_Xdot", np.zeros(3)) if sensor_noise_Xdot
-                        is None else sensor_noise_Xdot, float) * np.ones(3)
+    n_x = len(sim.initial_offset)
+    X0 = np.asarray(cfg.trajectory.offset, float)
+    n_q = np.asarray(fns["jacobian"](X0), dtype=float).shape[0]
+    n_X = np.asarray(getattr(sim, "sensor_noise_X", np.zeros(n_x)) if sensor_noise_X is None
+                     else sensor_noise_X, float) * np.ones(n_x)
+    n_Xdot = np.asarray(getattr(sim, "sensor_noise_Xdot", np.zeros(n_x)) if sensor_noise_Xdot
+                        is None else sensor_noise_Xdot, float) * np.ones(n_x)
     sensed = bool(np.any(n_X > 0) or np.any(n_Xdot > 0))
-    tau_d, d = np.zeros(3), np.zeros(4)
+    tau_d, d = np.zeros(n_x), np.zeros(n_q)
     g = Gains.of(cfg, variant, None if base is None else base.independent)
     regressor = "regressor" if base is None else "base_regressor"
     cond_max = cfg.limits.cond_max
@@ -237,16 +245,17 @@ def closed_loop(fns: Mapping[str, Callable], cfg: Any, n_steps: int, *,
     theta_hat = sim.theta_hat_scale * theta
     if base is not None:
         theta_hat = np.asarray(base.P) @ theta_hat
-    st = ControllerState(theta_hat, np.zeros(3), None, theta_hat.copy())
+    st = ControllerState(theta_hat, np.zeros(n_x), None, theta_hat.copy())
     X = desired(0.0)[0] + np.asarray(sim.initial_offset, float)
-    Xdot = np.zeros(3)
+    Xdot = np.zeros(n_x)
     logs: tuple[list, ...] = ([], [], [], [], [], [])
     for k in range(n_steps):
         X_d, Xdot_d, Xddot_d = desired(k * dt)
         X_seen, Xdot_seen = X, Xdot
         if sensed:
-            rng_sensor, n = normal_pairs(rng_sensor, 6)
-            X_seen, Xdot_seen = X + n_X * np.array(n[:3]), Xdot + n_Xdot * np.array(n[3:])
+            rng_sensor, n = normal_pairs(rng_sensor, 2 * n_x)
+            X_seen = X + n_X * np.array(n[:n_x])
+            Xdot_seen = Xdot + n_Xdot * np.array(n[n_x:])
         tau_a, u, cond, nxt = control_law(fns, g, st, X_seen, Xdot_seen, X_d, Xdot_d, Xddot_d,
                                           regressor)
         if not cond <= cond_max:
@@ -255,7 +264,7 @@ def closed_loop(fns: Mapping[str, Callable], cfg: Any, n_steps: int, *,
         st = nxt
         if hold_periods <= 1 or k % hold_periods == 0:
             draws = []
-            for _ in range(4 if space == "joint" else 3):
+            for _ in range(n_q if space == "joint" else n_x):
                 rng, r = splitmix64(rng)
                 draws.append(noise * (2.0 * r - 1.0))
             if space == "joint":

@@ -1,0 +1,161 @@
+"""Every example robot (examples/robots/) generated from its description, compiled, and run in
+closed loop: its scenario with all three controllers, the C loop against the numpy loop of
+tests/reference/numpy_loop.py (written from the equations, n coordinates) over 0.2 s.
+
+Each robot's model is generated and compiled once per session (the 6-UPS's kernels take the
+longest); the 2RPU-2SPR is the built-in model, its Functions those of its description.
+"""
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from reference.numpy_loop import closed_loop
+
+from prm_sync import Model, ModelError, build_ffi, library, simulate
+from prm_sync import config as robotconfig
+from prm_sync.codegen import description, generate, pipeline
+from prm_sync.config import VARIANTS
+from prm_sync.errors import Status
+
+ROOT = Path(__file__).resolve().parent.parent
+ROBOTS = ROOT / "examples" / "robots"
+#: robot -> its scenario (None: the built-in robot.toml)
+CONFIGS = {"2rpu_2spr": None, "3rps": ROBOTS / "3rps_config.toml",
+           "6ups": ROBOTS / "6ups_config.toml"}
+LOOP_STEPS = 2000  # 0.2 s at the scenarios' 1e-4 s period
+_BUILT: dict[str, tuple] = {}
+
+
+def robot(name: str) -> tuple:
+    """(config, Model, symbolic model) of an example robot, generated and compiled once."""
+    if name not in _BUILT:
+        cfg = robotconfig.load(CONFIGS[name])
+        if CONFIGS[name] is None:
+            sym = pipeline.build(description.from_config(cfg), only=FNS)
+            model = Model(cfg)
+        else:
+            built = generate.build(cfg)
+            model = Model(cfg, library=compiled(cfg, name, built))
+            sym = built[1]
+        _BUILT[name] = (cfg, model, sym)
+    return _BUILT[name]
+
+
+#: Compiled example models, kept between test sessions (the 6-UPS's kernels take minutes to
+#: compile): one directory per digest of everything the extension is built from.
+MODEL_STORE = ROOT / "build" / "test-models"
+
+
+def compiled(cfg, name: str, built: tuple) -> Path:
+    """The directory of the robot's generated and compiled model: reused when the generated
+    files, the hand-written C and the compiler flags are those it was built from."""
+    files, _ = generate.render(cfg, built)
+    h = hashlib.sha256()
+    for key in sorted(files):
+        h.update(files[key].encode())
+    for src in sorted(build_ffi.C_DIR.glob("*.[ch]")):
+        h.update(src.read_bytes())
+    h.update(repr(build_ffi.CFLAGS).encode())
+    out = MODEL_STORE / f"{name}-{h.hexdigest()[:16]}"
+    if not list(out.glob("_prm_*.so")):
+        out.mkdir(parents=True, exist_ok=True)
+        for key, text in files.items():
+            (out / key).write_text(text)
+        library.compile_model(out)
+    return out
+
+
+FNS = ("regressor", "actuator_forces", "jacobian", "forward_dynamics", "inverse_kinematics",
+       "mass_matrix")
+
+
+@pytest.fixture(scope="module", params=list(CONFIGS))
+def example(request):
+    return (request.param, *robot(request.param))
+
+
+def test_the_model_has_the_description_sizes_and_names(example):
+    name, cfg, model, sym = example
+    desc = description.for_config(cfg)
+    assert (model.n_x, model.n_q, model.n_theta) == (desc.n_x, desc.n_q, 4 * len(desc.bodies()))
+    assert model.task_coordinates == desc.coordinate_names
+    assert model.body_names == tuple(b.name for b in desc.bodies())
+    np.testing.assert_array_equal(model.theta, desc.theta())
+    assert model.lib.PRM_N_X == desc.n_x and model.lib.PRM_N_Q == desc.n_q
+    # The compiled kernels are the description's Functions (C against CasADi).
+    rng = np.random.default_rng(3)
+    for x in pipeline.workspace_states(desc, 5, 4):
+        f = rng.normal(size=desc.n_x)
+        tau, cond = sym["actuator_forces"](x, f)
+        np.testing.assert_allclose(model.actuator_forces(x, f), np.ravel(tau), rtol=1e-12,
+                                   atol=1e-9)
+        np.testing.assert_allclose(model.mass_matrix(x), np.array(sym["mass_matrix"](
+            x, model.theta)), rtol=1e-12, atol=1e-12)
+
+
+def test_forward_kinematics_recovers_workspace_poses(example):
+    name, cfg, model, sym = example
+    desc = description.for_config(cfg)
+    X = pipeline.workspace_states(desc, 20, 11)
+    q, _ = model.inverse_kinematics(X)
+    home = np.tile(desc.home(), (len(X), 1))
+    np.testing.assert_allclose(model.forward_kinematics(q, home), X, rtol=0, atol=1e-9)
+
+
+def test_the_workspace_is_the_description_box(example):
+    name, cfg, model, sym = example
+    desc = description.for_config(cfg)
+    if cfg.description is None:  # the built-in robot keeps alpha_max (docs/model.md)
+        assert model.workspace is None and model.has_alpha_max
+        return
+    lo, hi = model.workspace
+    np.testing.assert_array_equal(lo, [c.lower for c in desc.coordinates])
+    np.testing.assert_array_equal(hi, [c.upper for c in desc.coordinates])
+    X = np.array(desc.home())
+    X[0] = desc.coordinates[0].upper + 1e-3
+    with pytest.raises(ModelError, match=rf"{desc.coordinates[0].name} = .* not in") as err:
+        model.mass_matrix(X)
+    assert err.value.status == Status.ERR_WORKSPACE
+    with pytest.raises(ModelError, match="no sensor map") as err:
+        model.pose_from_rotation(np.eye(3), 0.6)
+    assert err.value.status == Status.ERR_UNSUPPORTED
+    out = np.empty(model.n_x)
+    ffi = model.ffi
+    assert model.lib.prm_pose_from_rotation(
+        model.c_model, ffi.from_buffer("double[]", np.eye(3).ravel().copy()), 0.6,
+        ffi.from_buffer("double[]", out)) == model.lib.PRM_ERR_UNSUPPORTED
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_the_c_loop_equals_the_numpy_loop(example, variant):
+    """0.2 s of the scenario with each controller: the C loop (prm_simulate) against the numpy
+    loop over the CasADi Functions of the same description."""
+    name, cfg, model, sym = example
+    r = simulate(model, variant=variant, duration=LOOP_STEPS * cfg.simulation.period)
+    assert r.ok, (name, variant, r.reason)
+    ref = closed_loop(sym.functions, cfg, LOOP_STEPS, variant=variant, theta=model.theta)
+    scale = max(1.0, float(np.abs(ref.X).max()))
+    assert np.abs(r.stop_X - ref.X).max() <= 1e-9 * scale, (name, variant)
+    assert np.abs(r.stop_Xdot - ref.Xdot).max() <= 1e-9 * max(1.0, np.abs(ref.Xdot).max())
+    # The logged controls (one sample per ms) are the numpy loop's of the same periods.
+    every = r.settings["log_every"]
+    u_ref = ref.log_u[::every][: len(r.series["u"])]
+    assert np.abs(r.series["u"] - u_ref).max() <= 1e-9 * max(1.0, np.abs(u_ref).max())
+    print(name, variant, np.abs(r.stop_X - ref.X).max())
+
+
+def test_the_scenario_runs_with_every_controller(example):
+    """The whole scenario (its configured duration) with each controller, inside the
+    workspace and the force limit, tracking to within the initial offset."""
+    name, cfg, model, sym = example
+    if name == "2rpu_2spr":
+        pytest.skip("the paper's scenario: tests/test_claims.py and tests/test_control.py")
+    for variant in VARIANTS:
+        r = simulate(model, variant=variant, log_every=100)
+        assert r.ok, (name, variant, r.reason)
+        last = r.series["t"] >= r.series["t"][-1] - 1.0
+        err = np.abs(r.tracking_error[last]).max(axis=0)
+        assert np.all(err < np.abs(cfg.simulation.initial_offset) + 1e-3), (variant, err)
+        print(name, variant, "max |e| over the last second", err)
