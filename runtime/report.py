@@ -159,7 +159,7 @@ CLAIMS = (
     Claim(2, "AS-High-Gain has the larger synchronization error eps_2",
           "RMS eps_2 (1e-3, m and rad mixed)", "HG > SMC and HG > HF"),
     Claim(3, "AS-High-Frequency has the smallest force errors",
-          "RMS tau_a - tau_a,d over the 4 actuators (N)", "HF < SMC and HF < HG"),
+          "RMS tau_a - tau_a,d over the actuators (N)", "HF < SMC and HF < HG"),
     Claim(4, "Robustness degrades when the noise exceeds rho = 10",
           "RMS e_z of AS-High-Frequency (mm) per noise amplitude",
           f"RMS at every noise > {RHO_PAPER:g} at least {DEGRADED_FACTOR:g} x the largest "

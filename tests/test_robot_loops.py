@@ -146,12 +146,12 @@ def test_the_c_loop_equals_the_numpy_loop(example, variant):
     print(name, variant, np.abs(r.stop_X - ref.X).max())
 
 
-def test_the_scenario_runs_with_every_controller(example):
+@pytest.mark.parametrize("name", [n for n, c in CONFIGS.items() if c is not None])
+def test_the_scenario_runs_with_every_controller(name):
     """The whole scenario (its configured duration) with each controller, inside the
-    workspace and the force limit, tracking to within the initial offset."""
-    name, cfg, model, sym = example
-    if name == "2rpu_2spr":
-        pytest.skip("the paper's scenario: tests/test_claims.py and tests/test_control.py")
+    workspace and the force limit, tracking to within the initial offset (the 2RPU-2SPR's,
+    the paper's scenario, is tested by tests/test_claims.py and tests/test_control.py)."""
+    cfg, model, sym = robot(name)
     for variant in VARIANTS:
         r = simulate(model, variant=variant, log_every=100)
         assert r.ok, (name, variant, r.reason)

@@ -375,8 +375,8 @@ static void rk4(const prm_real *theta, prm_real X[NX], prm_real Xdot[NX], const 
         plant(theta, Xs, Vs, tau_a, tau_d, kv[s]);
     }
     for (i = 0; i < NX; ++i) {
-        X[i] += h / 6 * (kx[0][i] + 2 * kx[1][i] + 2 * kx[2][i] + kx[NX][i]);
-        Xdot[i] += h / 6 * (kv[0][i] + 2 * kv[1][i] + 2 * kv[2][i] + kv[NX][i]);
+        X[i] += h / 6 * (kx[0][i] + 2 * kx[1][i] + 2 * kx[2][i] + kx[3][i]);
+        Xdot[i] += h / 6 * (kv[0][i] + 2 * kv[1][i] + 2 * kv[2][i] + kv[3][i]);
     }
 }
 
