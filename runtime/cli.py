@@ -52,11 +52,13 @@ def _model(args: argparse.Namespace):
 
 def cmd_model(args: argparse.Namespace) -> int:
     model = _model(args)
-    X = np.array([model.config.trajectory.offset[0]] + [0.0] * (model.n_x - 1))
+    home = getattr(model.library.meta, "HOME", None)
+    X = (np.array([model.config.trajectory.offset[0]] + [0.0] * (model.n_x - 1))
+         if model.has_alpha_max or home is None else np.array(home, dtype=float))
     np.set_printoptions(precision=6, suppress=True)
     q, _ = model.inverse_kinematics(X)
     print(repr(model))
-    print(f"home pose X = {X.tolist()} (z, alpha, beta)")
+    print(f"home pose X = {X.tolist()} ({', '.join(model.task_coordinates)})")
     print(f"limb lengths q = {q}")
     print(f"J0 =\n{model.jacobian(X) + 0.0}")
     print(f"M =\n{model.mass_matrix(X) + 0.0}")

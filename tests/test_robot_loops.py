@@ -159,3 +159,79 @@ def test_the_scenario_runs_with_every_controller(name):
         err = np.abs(r.tracking_error[last]).max(axis=0)
         assert np.all(err < np.abs(cfg.simulation.initial_offset) + 1e-3), (variant, err)
         print(name, variant, "max |e| over the last second", err)
+
+
+#: A generic driver: the robot's scenario-like closed loop through the C API alone, with
+#: every size from prm_config.h (no 3 or 4), as a firmware would run it.
+DRIVER = r"""
+#include "prm_control.h"
+#include <stdio.h>
+
+int main(void)
+{
+    prm_model model = prm_model_default();
+    prm_controller_params p;
+    prm_controller_state st;
+    prm_trajectory traj;
+    prm_sim_settings set;
+    prm_sim_result res;
+    prm_real X0[PRM_N_X], Xdot0[PRM_N_X], th0[PRM_N_THETA], tau[PRM_N_Q];
+    const prm_real home[PRM_N_X] = HOME;
+    int i, status;
+    for (i = 0; i < PRM_N_X; ++i) {
+        p.P[i] = PRM_LIT(0.3); p.Q[i] = PRM_LIT(0.5); p.K[i] = PRM_LIT(60.0);
+        p.Lambda[i] = PRM_LIT(50.0);
+        traj.offset[i] = home[i]; traj.n_terms[i] = 1; traj.s[i][0] = PRM_LIT(0.01);
+        traj.c[i][0] = PRM_LIT(0.0); traj.w[i][0] = PRM_LIT(1.5);
+        X0[i] = home[i]; Xdot0[i] = PRM_LIT(0.0);
+        set.sensor_noise_X[i] = PRM_LIT(1e-6); set.sensor_noise_Xdot[i] = PRM_LIT(1e-5);
+    }
+    p.rho = 10; p.delta = PRM_LIT(0.5); p.s_min = PRM_LIT(1e-9); p.dt = PRM_LIT(1e-4);
+    p.variant = PRM_HIGH_FREQUENCY; p.epsddot = PRM_EPSDDOT_BACKWARD;
+    p.parameters = PRM_PARAMS_STANDARD; p.sigma = 0; p.smc_norm = PRM_SMC_NORM_EUCLIDEAN;
+    for (i = 0; i < PRM_N_THETA; ++i) {
+        p.Gamma[i] = i % 4 == 0 ? PRM_LIT(2.0) : PRM_LIT(0.002);
+        th0[i] = PRM_LIT(0.7) * model.theta[i];
+    }
+    set.n_steps = 500; set.noise = 5; set.seed = 1; set.force_max = PRM_LIT(1e5);
+    set.log_every = 1; set.interrupt = NULL; set.disturbance_space = PRM_DISTURBANCE_JOINT;
+    set.disturbance_hold = 0;
+    if (prm_controller_init(&p, th0, &st) != PRM_OK) return 2;
+    status = prm_simulate(&model, &p, &st, &traj, &set, X0, Xdot0, NULL, &res);
+    if (status != PRM_OK) return 3;
+    if (prm_controller_step(&model, &p, &st, res.X, res.Xdot, home, Xdot0, Xdot0, tau, NULL)
+        != PRM_OK) return 4;
+    printf("%ld %g\n", res.step, (double)res.X[0]);
+    return 0;
+}
+"""
+
+
+def test_a_description_robot_is_strict_c_and_sanitizer_clean(tmp_path):
+    """The 3-RPS's emitted and hand-written C compile warning-free under the strict flags,
+    and a closed loop through the C API alone (every size from prm_config.h; joint-space
+    disturbance and sensor noise, so that the m- and 2n-sized draws run) is clean under
+    AddressSanitizer and UBSan."""
+    from test_sanitizers import ENV, GCC, REPORT, SANITIZE, STRICT, sanitizers_missing
+
+    why = sanitizers_missing(tmp_path)
+    if why:
+        pytest.fail(why)  # gcc with the sanitizers is part of the test environment
+    cfg, model, _ = robot("3rps")
+    gen = Path(model.library.origin)
+    home = ", ".join(repr(v) for v in model.library.meta.HOME)
+    main = tmp_path / "driver.c"
+    main.write_text(DRIVER.replace("HOME", "{" + home + "}"))
+    sources = [gen / "prm_kernels.c", gen / "prm_batch.c",
+               *(build_ffi.C_DIR / s for s in build_ffi.C_SOURCES), main]
+    exe = tmp_path / "driver"
+    import subprocess
+
+    res = subprocess.run([GCC, *STRICT, *SANITIZE, f"-I{gen}", f"-I{build_ffi.C_DIR}",
+                          *map(str, sources), "-o", str(exe), "-lm"],
+                         capture_output=True, text=True)
+    assert res.returncode == 0 and not res.stderr.strip(), res.stderr
+    run = subprocess.run([str(exe)], capture_output=True, text=True, env=ENV, timeout=120)
+    assert not REPORT.search(run.stderr), run.stderr
+    assert run.returncode == 0, (run.returncode, run.stderr)
+    assert run.stdout.split()[0] == "500"

@@ -448,3 +448,27 @@ def test_the_rest_of_the_joint_library_matches_pinocchio(make):
     print(model.description.name, worst)
     assert worst["position residual"] <= 1e-12 and worst["velocity residual"] <= 1e-12, worst
     assert worst["qddot"] <= 1e-10 and worst["Xddot"] <= 1e-10, worst
+
+
+def test_generate_from_a_description_or_a_configuration_naming_it(tmp_path, capsys):
+    """`prm-sync generate --description FILE` and `--config` of a configuration naming FILE
+    write the same model (the geometry hash is the description file's digest), with the
+    description's sizes; giving both, or a configuration that repeats the mechanism, is a
+    clear error (exit 2)."""
+    from prm_sync import cli
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert cli.main(["generate", "--description", str(ROBOTS / "3rps.toml"), "--out", str(a),
+                     "--no-build"]) == 0
+    assert cli.main(["generate", "--config", str(ROBOTS / "3rps_config.toml"), "--out",
+                     str(b), "--no-build"]) == 0
+    for name in ("prm_kernels.c", "prm_batch.c", "prm_config.h"):
+        assert (a / name).read_text() == (b / name).read_text(), name
+    config_h = (a / "prm_config.h").read_text()
+    assert "#define PRM_N_X 3 " in config_h and "#define PRM_N_Q 3 " in config_h
+    assert "#define PRM_HAS_POSE_FROM_ROTATION 0" in config_h
+    assert "#define PRM_WORKSPACE_BOX 1" in config_h
+    assert "prm_k_pose_from_rotation" not in (a / "prm_kernels.h").read_text()
+    assert cli.main(["generate", "--description", str(ROBOTS / "3rps.toml"), "--config",
+                     str(ROBOTS / "3rps_config.toml"), "--out", str(a), "--no-build"]) == 2
+    assert "not both" in capsys.readouterr().err
