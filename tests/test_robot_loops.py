@@ -7,6 +7,7 @@ longest); the 2RPU-2SPR is the built-in model, its Functions those of its descri
 """
 
 import hashlib
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +61,8 @@ def compiled(cfg, name: str, built: tuple) -> Path:
     h.update(repr(build_ffi.CFLAGS).encode())
     out = MODEL_STORE / f"{name}-{h.hexdigest()[:16]}"
     if not list(out.glob("_prm_*.so")):
+        for stale in MODEL_STORE.glob(f"{name}-*"):  # built from other sources
+            shutil.rmtree(stale, ignore_errors=True)
         out.mkdir(parents=True, exist_ok=True)
         for key, text in files.items():
             (out / key).write_text(text)
