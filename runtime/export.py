@@ -158,7 +158,9 @@ def controller_gamma(cfg: robotconfig.RobotConfig, meta: ModuleType) -> list[flo
 def theta_hat0(cfg: robotconfig.RobotConfig, meta: ModuleType) -> list[float]:
     """The initial estimate of the scenario (theta_hat_scale * theta; in base mode P of it,
     padded with zeros), as prm_sync.simulation.Controller sets it."""
-    th0 = cfg.simulation.theta_hat_scale * cfg.theta()
+    # A description's robot has its parameters in the generated model (prm_meta.THETA).
+    theta = np.asarray(meta.THETA, dtype=float) if cfg.facts is not None else cfg.theta()
+    th0 = cfg.simulation.theta_hat_scale * theta
     if cfg.controller.parameters == "base":
         beta = th0 @ np.asarray(meta.BASE_P, dtype=float).T  # as Model.base_parameters
         th0 = np.concatenate([beta, np.zeros(meta.N_THETA - meta.N_BASE)])
