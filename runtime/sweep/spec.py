@@ -220,6 +220,10 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
         config_source = str(config.DEFAULT_CONFIG)
     config_data = config.load_dict(config_source)
     cfg = config.from_dict(config_data, config_source)  # ConfigError names file and key
+    if cfg.description is not None:  # its settings (masses, sizes) are the 2RPU-2SPR's
+        raise _fail(source, "sweep", "config", sweep.get("config"), "sweeps run the built-in "
+                    "2RPU-2SPR's [geometry] and [bodies] only, not a robot of a description "
+                    f"({cfg.description}; docs/robots.md, section 11)")
     config_json = json.dumps(config_data, sort_keys=True, default=str)
 
     seen: dict[str, str] = {}
