@@ -157,6 +157,7 @@ class DescriptionFacts:
     coordinates: tuple[str, ...]
     n_limbs: int
     stroke: tuple[float, float]
+    cond_max: float  # the description's [limits] cond_max (default 1e8)
 
     @property
     def n_theta(self) -> int:
@@ -423,7 +424,7 @@ def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
     n_theta = facts.n_theta if facts is not None else N_THETA
     limits = Limits(
         alpha_max=r.setting("alpha_max") if facts is None else None,
-        cond_max=r.setting("cond_max"),
+        cond_max=r.setting("cond_max") if facts is None else facts.cond_max,
         stroke=r.setting("stroke") if facts is None else facts.stroke,
         fk_tolerance=r.setting("fk_tolerance"),
         fk_residual_max=r.setting("fk_residual_max"),
@@ -515,7 +516,8 @@ def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
 
 
 #: Settings a configuration that names a description must not give: the description does.
-_FROM_DESCRIPTION = ("geometry", "bodies", "limits.alpha_max", "limits.stroke")
+_FROM_DESCRIPTION = ("geometry", "bodies", "limits.alpha_max", "limits.stroke",
+                     "limits.cond_max")
 
 
 def _description(r: _Reader, source: str) -> tuple[str | None, DescriptionFacts | None]:
@@ -535,7 +537,8 @@ def _description(r: _Reader, source: str) -> tuple[str | None, DescriptionFacts 
         if key in r.data if "." not in key else (
                 isinstance(r.data.get("limits"), dict) and key.split(".")[1] in r.data["limits"]):
             raise ConfigError(f"{source}: [{key}] is given by the description {raw} (the "
-                              "mechanism, its bodies, its workspace and its strokes): remove it")
+                              "mechanism, its bodies, its workspace, its strokes and cond_max): "
+                              "remove it")
     data = read_toml(path, "robot description")
     where = f"{source}: description {path}"
     coords = data.get("coordinates")
@@ -561,9 +564,14 @@ def _description(r: _Reader, source: str) -> tuple[str | None, DescriptionFacts 
         raise ConfigError(f"{where}: the limbs have different strokes {sorted(set(strokes))}: "
                           "the runtime checks one stroke [stroke_min, stroke_max] for every "
                           "actuator")
+    cond_max = (data.get("limits") or {}).get("cond_max", 1e8) if isinstance(
+        data.get("limits"), dict) else 1e8
+    why = BOUNDS["cond_max"].problem(cond_max)
+    if why is not None:
+        raise ConfigError(f"{where}: [limits] cond_max = {cond_max!r}: {why}")
     digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
     return str(path), DescriptionFacts(str(path), digest, tuple(c["name"] for c in coords),
-                                       len(limbs), strokes[0])
+                                       len(limbs), strokes[0], float(cond_max))
 
 
 def for_description(path: str | Path) -> RobotConfig:
@@ -580,7 +588,8 @@ def for_description(path: str | Path) -> RobotConfig:
     assert facts is not None
     return dataclasses.replace(
         default, geometry=None, platform=None, lower=None, upper=None,
-        limits=dataclasses.replace(default.limits, alpha_max=None, stroke=facts.stroke),
+        limits=dataclasses.replace(default.limits, alpha_max=None, stroke=facts.stroke,
+                                   cond_max=facts.cond_max),
         source=str(path), description=str(path.resolve()), facts=facts)
 
 

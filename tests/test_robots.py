@@ -360,6 +360,7 @@ def test_a_configuration_can_point_to_a_description(tmp_path):
     assert desc.name == "3-RPS" and cfg.facts is not None
     assert cfg.task_coordinates == desc.coordinate_names and cfg.n_theta == desc.theta().size
     assert cfg.limits.stroke == desc.limbs[0].stroke and cfg.limits.alpha_max is None
+    assert cfg.limits.cond_max == desc.cond_max
     assert cfg.geometry_hash() == robotconfig.for_description(ROBOTS / "3rps.toml"
                                                               ).geometry_hash()
     assert description.for_config(robotconfig.load()) == description.from_config(
@@ -372,9 +373,10 @@ def test_a_configuration_can_point_to_a_description(tmp_path):
         path.write_text(text + extra)
         with pytest.raises(robotconfig.ConfigError, match=rf"\[{key}\] is given by the desc"):
             robotconfig.load(path)
-    path.write_text(text.replace("[limits]\n", "[limits]\nalpha_max = 1.0\n"))
-    with pytest.raises(robotconfig.ConfigError, match=r"\[limits.alpha_max\] is given by"):
-        robotconfig.load(path)
+    for key in ("alpha_max", "cond_max", "stroke"):
+        path.write_text(text.replace("force_max = ", f"{key} = 1.0\nforce_max = "))
+        with pytest.raises(robotconfig.ConfigError, match=rf"\[limits.{key}\] is given by"):
+            robotconfig.load(path)
     path.write_text(text.replace("P = [0.3, 0.3, 0.3]", "P = [0.3, 0.3]"))
     with pytest.raises(robotconfig.ConfigError, match=r"controller.P"):
         robotconfig.load(path)
