@@ -31,6 +31,8 @@
  *     4. the validity of a pose X:
  *        PRM_ERR_SINGULAR_ALPHA  |alpha| >= limits.alpha_max (< pi/2: tan and sec are
  *                                singular at pi/2, and huge just below it);
+ *        PRM_ERR_WORKSPACE       (a robot of a description, PRM_WORKSPACE_BOX, instead of
+ *                                the alpha check) a coordinate outside [X_min, X_max];
  *        PRM_ERR_STROKE          a limb length d_i(X) lies outside [stroke_min, stroke_max]
  *                                (also when it overflows). Checked where the limb lengths
  *                                are the point: prm_inverse_kinematics, the q of
