@@ -89,9 +89,10 @@ static int check_coordinates(const prm_limits *l, const prm_real X[NX])
     return PRM_OK;
 }
 
-/* A finite pose: |alpha| < alpha_max (or inside the box), then (q, s receive the inverse kinematics) every limb
- * length within the stroke if `stroke`, else merely finite: a pose so far away that a limb
- * length overflows would make the kernels divide by infinity and return silent zeros.
+/* A finite pose: |alpha| < alpha_max (or inside the box), then (q, s receive the inverse
+ * kinematics) every limb length within the stroke if `stroke`, else merely finite: a pose so
+ * far away that a limb length overflows would make the kernels divide by infinity and return
+ * silent zeros.
  * Finally no limb may be (numerically) of zero length: its direction s_i = L_i / d_i would
  * be rounding noise. The limits must have been checked. */
 static int check_workspace(const prm_model *model, const prm_real X[NX], prm_real q[NQ],
@@ -549,8 +550,9 @@ int prm_bias(const prm_model *model, const prm_real X[PRM_N_X], const prm_real X
     return finish(h, NX);
 }
 
-int prm_forward_dynamics(const prm_model *model, const prm_real X[PRM_N_X], const prm_real Xdot[PRM_N_X],
-                         const prm_real F_X[PRM_N_X], const prm_real *theta, const prm_real *wrench,
+int prm_forward_dynamics(const prm_model *model, const prm_real X[PRM_N_X],
+                         const prm_real Xdot[PRM_N_X], const prm_real F_X[PRM_N_X],
+                         const prm_real *theta, const prm_real *wrench,
                          prm_real Xddot[PRM_N_X])
 {
     const prm_real *th, *wr;
@@ -605,9 +607,9 @@ int prm_regressor(const prm_model *model, const prm_real X[PRM_N_X], const prm_r
 }
 
 /* prm_base.h */
-int prm_base_regressor(const prm_model *model, const prm_real X[PRM_N_X], const prm_real Xdot[PRM_N_X],
-                       const prm_real Xdot_r[PRM_N_X], const prm_real Xddot_r[PRM_N_X],
-                       prm_real Y_b[PRM_N_X * PRM_N_BASE])
+int prm_base_regressor(const prm_model *model, const prm_real X[PRM_N_X],
+                       const prm_real Xdot[PRM_N_X], const prm_real Xdot_r[PRM_N_X],
+                       const prm_real Xddot_r[PRM_N_X], prm_real Y_b[PRM_N_X * PRM_N_BASE])
 {
     TRY(check_regressor_args(model, X, Xdot, Xdot_r, Xddot_r, Y_b));
     prm_k_base_regressor(X, Xdot, Xdot_r, Xddot_r, Y_b);
@@ -625,8 +627,8 @@ int prm_base_parameters(const prm_model *model, const prm_real *theta,
     return finish(beta, PRM_N_BASE);
 }
 
-int prm_actuator_forces(const prm_model *model, const prm_real X[PRM_N_X], const prm_real F_X[PRM_N_X],
-                        prm_real tau_a[PRM_N_Q], prm_real *cond)
+int prm_actuator_forces(const prm_model *model, const prm_real X[PRM_N_X],
+                        const prm_real F_X[PRM_N_X], prm_real tau_a[PRM_N_Q], prm_real *cond)
 {
     prm_real c[1];
     if (model == NULL || X == NULL || F_X == NULL || tau_a == NULL) return PRM_ERR_NULL;

@@ -120,7 +120,8 @@ static prm_real control_law(const prm_controller_params *p, const prm_controller
                             const prm_real Xdot_d[NX], const prm_real Xddot_d[NX],
                             prm_real tau_a[NQ], prm_controller_signals *sig, next_state *next)
 {
-    prm_real e[NX], edot[NX], eddot[NX], eps[NX], epsdot[NX], epsddot[NX], e_star[NX], edot_star[NX];
+    prm_real e[NX], edot[NX], eddot[NX], eps[NX], epsdot[NX], epsddot[NX], e_star[NX];
+    prm_real edot_star[NX];
     prm_real Xdot_r[NX], Xddot_r[NX], S[NX], u[NX], Y[NX * N_TH], cond[1];
     prm_real norm_S, gain;
     /* Standard parameters theta, or the base parameters beta (Y_b is PRM_N_X x PRM_N_BASE). */
@@ -204,8 +205,9 @@ static int check_control(const prm_model *model, prm_real cond, const prm_real t
                          const prm_controller_signals *sig, const next_state *next)
 {
     if (!(cond <= model->limits.cond_max)) return PRM_ERR_ILL_CONDITIONED;
-    if (!prm_all_finite(tau_a, NQ) || !prm_all_finite(sig->e, NX) || !prm_all_finite(sig->eps, NX) ||
-        !prm_all_finite(sig->e_star, NX) || !prm_all_finite(sig->S, NX) || !prm_all_finite(sig->u, NX) ||
+    if (!prm_all_finite(tau_a, NQ) || !prm_all_finite(sig->e, NX) ||
+        !prm_all_finite(sig->eps, NX) || !prm_all_finite(sig->e_star, NX) ||
+        !prm_all_finite(sig->S, NX) || !prm_all_finite(sig->u, NX) ||
         !prm_all_finite(next->int_eps, NX) || !prm_all_finite(next->theta_hat, N_TH)) {
         return PRM_ERR_NONFINITE_OUTPUT;
     }
@@ -234,8 +236,9 @@ static int check_pose(const prm_model *model, const prm_real X[NX], prm_real q[N
 }
 
 int prm_controller_step(const prm_model *model, const prm_controller_params *params,
-                        prm_controller_state *state, const prm_real X[NX], const prm_real Xdot[NX],
-                        const prm_real X_d[NX], const prm_real Xdot_d[NX], const prm_real Xddot_d[NX],
+                        prm_controller_state *state, const prm_real X[NX],
+                        const prm_real Xdot[NX], const prm_real X_d[NX],
+                        const prm_real Xdot_d[NX], const prm_real Xddot_d[NX],
                         prm_real tau_a[NQ], prm_controller_signals *signals)
 {
     int status, i;
