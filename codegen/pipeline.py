@@ -559,8 +559,9 @@ def build(desc: Description, *, check: bool = True,
                        q_jet=q_jet, J0_jet=J0_jet)
     if check:
         check_description(model)
-    kinematic = tuple(k for k in KINEMATIC if only is None or k in only)
-    add_functions(model, V=V, T=T, only=kinematic)
+    kinematic = tuple(k for k in KINEMATIC + (("pose_from_rotation",) if desc.from_rotation
+                                              else ()) if only is None or k in only)
+    add_functions(model, V=V, T=T, pose_from_rotation=desc.from_rotation, only=kinematic)
     add_dynamics_functions(model, dyn, only=only)
     opts = {"cse": True}
     model.functions["pose"] = ca.Function("pose", [X], [p, R], ["X"], ["p", "R"], opts)

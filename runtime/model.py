@@ -247,14 +247,17 @@ class Model:
                 f"{cfg.source}: geometry hash {wanted} differs from that of the compiled model "
                 f"({lib.origin}: {lib.geometry_hash}): run "
                 f"`prm-sync generate --config {cfg.source}` and load that")
-        if len(cfg.theta()) != lib.n_theta:
+        if cfg.n_theta != lib.n_theta or cfg.n_task != lib.n_x:
             raise configuration.ConfigError(
-                f"{cfg.source}: {len(cfg.theta())} inertial parameters, the compiled model "
-                f"has {lib.n_theta}")
+                f"{cfg.source}: {cfg.n_theta} inertial parameters and {cfg.n_task} task "
+                f"coordinates, the compiled model has {lib.n_theta} and {lib.n_x}")
         self.config: RobotConfig = cfg
         self.library: libraries.Library = lib
         self._ffi, self._lib, self._fast = lib.ffi, lib.lib, lib.fast
-        self.theta: FloatArray = cfg.theta()
+        # A description's robot has its inertial parameters in the description, compiled
+        # into the model (prm_meta.THETA); the 2RPU-2SPR's are the configuration's [bodies].
+        self.theta: FloatArray = (np.array(lib.meta.THETA, dtype=float) if cfg.facts is not None
+                                  else cfg.theta())
         if theta is not None:
             th = np.asarray(theta, dtype=float) if np.ndim(theta) == 1 else None
             if th is None or th.shape != (lib.n_theta,) or not np.all(np.isfinite(th)):
@@ -263,9 +266,11 @@ class Model:
             self.theta = th.copy()
         self.theta.setflags(write=False)  # copied into C once: changing it would not reach C
         self._c = self._ffi.new("prm_model *")
+        self._c[0] = self._lib.prm_model_default()  # the compiled workspace box, if any
         self._c.theta = list(self.theta)
         lim = cfg.limits
-        self._c.limits.alpha_max = lim.alpha_max
+        if self.has_alpha_max:
+            self._c.limits.alpha_max = lim.alpha_max
         self._c.limits.cond_max = lim.cond_max
         self._c.limits.stroke_min, self._c.limits.stroke_max = lim.stroke
         self._c.limits.fk_tolerance = lim.fk_tolerance
@@ -296,6 +301,36 @@ class Model:
     def n_base(self) -> int:
         """Number of base (identifiable) parameters (18 for the paper's robot)."""
         return self.library.n_base
+
+    @property
+    def has_alpha_max(self) -> bool:
+        """Whether the model bounds |alpha| by limits.alpha_max (the 2RPU-2SPR); a robot of a
+        description is bounded by the box of its coordinate ranges instead."""
+        return bool(getattr(self.library.meta, "HAS_ALPHA_MAX", True))
+
+    @property
+    def task_coordinates(self) -> tuple[str, ...]:
+        """Names of the task coordinates (of the generated model)."""
+        return tuple(getattr(self.library.meta, "TASK_COORDINATES",
+                             configuration.TASK_COORDINATES))
+
+    @property
+    def coordinate_units(self) -> tuple[str, ...]:
+        return tuple(getattr(self.library.meta, "COORDINATE_UNITS", ("m", "rad", "rad")))
+
+    @property
+    def body_names(self) -> tuple[str, ...]:
+        """The bodies in the order of theta (4 parameters each)."""
+        return tuple(getattr(self.library.meta, "BODY_NAMES", configuration.BODY_NAMES))
+
+    @property
+    def workspace(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(X_min, X_max) of the workspace box (a robot of a description), else None."""
+        if self.has_alpha_max:
+            return None
+        lim = self._c.limits
+        return (np.array(self._ffi.unpack(lim.X_min, self.n_x)),
+                np.array(self._ffi.unpack(lim.X_max, self.n_x)))
 
     @property
     def c_model(self) -> Any:
@@ -399,6 +434,8 @@ class Model:
                       f"alpha_max = {lim.alpha_max!r}")
         elif status == Status.ERR_SINGULAR_ALPHA:
             detail = f"{listed}: the resulting abs(alpha) >= alpha_max = {lim.alpha_max!r}"
+        elif status == Status.ERR_WORKSPACE and pose is not None:
+            detail = f"{listed}: {self.outside_workspace(values[pose])}"
         elif status == Status.ERR_STROKE:
             lo, hi = lim.stroke
             q = values.get("q")
@@ -431,6 +468,35 @@ class Model:
         else:
             detail = listed
         return f"{where}{text} ({status_name(status)}): {detail}"
+
+    def outside_workspace(self, X: ArrayLike) -> str:
+        """Which coordinates of a pose lie outside the workspace box, with the bounds.
+
+        Parameters
+        ----------
+        X : array_like, shape (n_x,)
+            A pose.
+
+        Returns
+        -------
+        str
+            The coordinates outside the box of the description's coordinate ranges, or
+            "no workspace box" for a model without one (the built-in 2RPU-2SPR).
+
+        Examples
+        --------
+        >>> from prm_sync import Model
+        >>> Model().outside_workspace([0.75, 0.0, 0.0])
+        'no workspace box'
+        """
+        box = self.workspace
+        if box is None:
+            return "no workspace box"
+        X = np.asarray(X, dtype=float).reshape(-1)
+        out = [f"{n} = {x:.6g} {u} not in [{lo:g}, {hi:g}]" for n, u, x, lo, hi in
+               zip(self.task_coordinates, self.coordinate_units, X, *box)
+               if not lo <= x <= hi]
+        return ", ".join(out) + " (the workspace box of the description's coordinate ranges)"
 
     def limb_lengths(self, X: ArrayLike) -> FloatArray:
         """Limb lengths d_i(X) for one pose, also outside the stroke.
@@ -669,7 +735,9 @@ class Model:
         ModelError
             If R is not a rotation of the form Rx(alpha) Ry(beta) (orthonormal to 1e-6 and
             R[0, 1] = 0: ``ERR_DOMAIN``), an input is not finite, the resulting abs(alpha) >=
-            ``limits.alpha_max``, or the number of z values differs from the batch.
+            ``limits.alpha_max``, or the number of z values differs from the batch;
+            ``ERR_UNSUPPORTED`` for a model generated without this map (a description
+            without ``[pose] from_rotation = true``).
 
         Examples
         --------
@@ -678,6 +746,12 @@ class Model:
         >>> Model().pose_from_rotation(np.eye(3), 0.75)
         array([0.75, 0.  , 0.  ])
         """
+        if "pose_from_rotation" not in self.library.meta.SIGNATURES:
+            raise ModelError(f"pose_from_rotation: the model of "
+                             f"{getattr(self.library.meta, 'ROBOT', '?')} has no sensor map "
+                             "X(R, z) (its description has no [pose] from_rotation = true): "
+                             f"{self.status_text(Status.ERR_UNSUPPORTED)} "
+                             "(PRM_ERR_UNSUPPORTED)", Status.ERR_UNSUPPORTED)
         rows, n, single = self._rows({"R": (R, (3, 3))})
         za, nz, one = _array(z, "z", ())
         za = za.reshape(-1)

@@ -34,6 +34,42 @@ QUANTITIES: tuple[tuple[str, Callable[[SimulationResult], NDArray[np.float64]], 
 )
 
 
+def quantities(r: SimulationResult) -> tuple[Any, ...]:
+    """The error quantities of a run's robot, as `QUANTITIES`.
+
+    Its task coordinates (names, mm or mrad) and its actuators; for the 2RPU-2SPR, QUANTITIES.
+
+    Parameters
+    ----------
+    r : SimulationResult
+        A run.
+
+    Returns
+    -------
+    tuple
+        (name, label, components, scales, units) per quantity.
+
+    Examples
+    --------
+    >>> from prm_sync import simulate
+    >>> from prm_sync.report import QUANTITIES, quantities
+    >>> quantities(simulate(duration=0.01)) == QUANTITIES
+    True
+    """
+    n_x, n_q = len(r.task_coordinates), r.stop_tau_a.size
+    if tuple(r.task_coordinates) == ("z", "alpha", "beta") and n_q == 4:
+        return QUANTITIES
+    units = tuple(f"m{u}" if u in ("m", "rad") else "1e-3" for u in r.coordinate_units)
+    mixed = "|".join(dict.fromkeys(units))
+    idx = tuple(str(k) for k in range(1, n_x + 1))
+    limbs = tuple(str(k) for k in range(1, n_q + 1))
+    return (("e", QUANTITIES[0][1], tuple(r.task_coordinates), (1e3,) * n_x, units),
+            ("eps", QUANTITIES[1][1], idx, (1e3,) * n_x, (mixed,) * n_x),
+            ("e_star", QUANTITIES[2][1], idx, (1e3,) * n_x, (mixed,) * n_x),
+            ("joint_error", QUANTITIES[3][1], limbs, (1e3,) * n_q, ("mm",) * n_q),
+            ("force_error", QUANTITIES[4][1], limbs, (1.0,) * n_q, ("N",) * n_q))
+
+
 def metrics(r: SimulationResult) -> list[dict[str, Any]]:
     """The RMS and the maximum absolute value of every error component of a run.
 
@@ -62,7 +98,7 @@ def metrics(r: SimulationResult) -> list[dict[str, Any]]:
     rows = []
     t_end = r.t[-1] if r.t.size else 0.0
     windows = {"all": np.ones(r.t.size, bool), "last4s": r.t >= t_end - LAST_WINDOW}
-    for name, get, comps, scales, units in QUANTITIES:
+    for name, get, comps, scales, units in quantities(r):
         data = get(r)
         for j, comp in enumerate(comps):
             for window, mask in windows.items():
@@ -272,7 +308,7 @@ CLAIMS = (
     Claim(2, "AS-High-Gain has the larger synchronization error eps_2",
           "RMS eps_2 (1e-3, m and rad mixed)", "HG > SMC and HG > HF"),
     Claim(3, "AS-High-Frequency has the smallest force errors",
-          "RMS tau_a - tau_a,d over the 4 actuators (N)", "HF < SMC and HF < HG"),
+          "RMS tau_a - tau_a,d over the actuators (N)", "HF < SMC and HF < HG"),
     Claim(4, "Robustness degrades when the noise exceeds rho = 10",
           "RMS e_z of AS-High-Frequency (mm) per noise amplitude",
           f"RMS at every noise > {RHO_PAPER:g} at least {DEGRADED_FACTOR:g} x the largest "

@@ -387,14 +387,38 @@ def test_an_sps_robot_is_modelled_with_zero_spin(robots):
 
 
 def test_a_configuration_can_point_to_a_description(tmp_path):
-    text = robotconfig.DEFAULT_CONFIG.read_text()
+    """A configuration naming a description has its sizes from it (n coordinates, the
+    parameters of its bodies, its stroke) and must not give what the description gives."""
+    scenario = (ROBOTS / "3rps_config.toml").read_text()
     path = tmp_path / "robot.toml"
-    path.write_text(f'description = "{ROBOTS / "2rpu_2spr.toml"}"\n' + text)
+    path.write_text(scenario.replace('description = "3rps.toml"',
+                                     f'description = "{ROBOTS / "3rps.toml"}"'))
     cfg = robotconfig.load(path)
-    assert description.for_config(cfg).name == "2RPU-2SPR"
+    desc = description.for_config(cfg)
+    assert desc.name == "3-RPS" and cfg.facts is not None
+    assert cfg.task_coordinates == desc.coordinate_names and cfg.n_theta == desc.theta().size
+    assert cfg.limits.stroke == desc.limbs[0].stroke and cfg.limits.alpha_max is None
+    assert cfg.limits.cond_max == desc.cond_max
+    assert cfg.geometry_hash() == robotconfig.for_description(ROBOTS / "3rps.toml"
+                                                              ).geometry_hash()
     assert description.for_config(robotconfig.load()) == description.from_config(
         robotconfig.load())
-    path.write_text('description = "missing.toml"\n' + text)
+    with pytest.raises(robotconfig.ConfigError, match="Model\\(config\\).theta"):
+        cfg.theta()
+    text = path.read_text()
+    for extra, key in (("[geometry]\nr_a = 0.2\n", "geometry"),
+                       ("[bodies.platform]\nmass = 1.0\n", "bodies")):
+        path.write_text(text + extra)
+        with pytest.raises(robotconfig.ConfigError, match=rf"\[{key}\] is given by the desc"):
+            robotconfig.load(path)
+    for key in ("alpha_max", "cond_max", "stroke"):
+        path.write_text(text.replace("force_max = ", f"{key} = 1.0\nforce_max = "))
+        with pytest.raises(robotconfig.ConfigError, match=rf"\[limits.{key}\] is given by"):
+            robotconfig.load(path)
+    path.write_text(text.replace("P = [0.3, 0.3, 0.3]", "P = [0.3, 0.3]"))
+    with pytest.raises(robotconfig.ConfigError, match=r"controller.P"):
+        robotconfig.load(path)
+    path.write_text(text.replace(str(ROBOTS / "3rps.toml"), "missing.toml"))
     with pytest.raises(robotconfig.ConfigError, match=r"\[description\].*no such file"):
         robotconfig.load(path)
 
@@ -464,3 +488,27 @@ def test_the_rest_of_the_joint_library_matches_pinocchio(make):
     print(model.description.name, worst)
     assert worst["position residual"] <= 1e-12 and worst["velocity residual"] <= 1e-12, worst
     assert worst["qddot"] <= 1e-10 and worst["Xddot"] <= 1e-10, worst
+
+
+def test_generate_from_a_description_or_a_configuration_naming_it(tmp_path, capsys):
+    """`prm-sync generate --description FILE` and `--config` of a configuration naming FILE
+    write the same model (the geometry hash is the description file's digest), with the
+    description's sizes; giving both, or a configuration that repeats the mechanism, is a
+    clear error (exit 2)."""
+    from prm_sync import cli
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert cli.main(["generate", "--description", str(ROBOTS / "3rps.toml"), "--out", str(a),
+                     "--no-build"]) == 0
+    assert cli.main(["generate", "--config", str(ROBOTS / "3rps_config.toml"), "--out",
+                     str(b), "--no-build"]) == 0
+    for name in ("prm_kernels.c", "prm_batch.c", "prm_config.h"):
+        assert (a / name).read_text() == (b / name).read_text(), name
+    config_h = (a / "prm_config.h").read_text()
+    assert "#define PRM_N_X 3 " in config_h and "#define PRM_N_Q 3 " in config_h
+    assert "#define PRM_HAS_POSE_FROM_ROTATION 0" in config_h
+    assert "#define PRM_WORKSPACE_BOX 1" in config_h
+    assert "prm_k_pose_from_rotation" not in (a / "prm_kernels.h").read_text()
+    assert cli.main(["generate", "--description", str(ROBOTS / "3rps.toml"), "--config",
+                     str(ROBOTS / "3rps_config.toml"), "--out", str(a), "--no-build"]) == 2
+    assert "not both" in capsys.readouterr().err

@@ -1,0 +1,268 @@
+"""Every example robot (examples/robots/) generated from its description, compiled, and run in
+closed loop: its scenario with all three controllers, the C loop against the numpy loop of
+tests/reference/numpy_loop.py (written from the equations, n coordinates) over 0.2 s.
+
+Each robot's model is generated and compiled once per session (the 6-UPS's kernels take the
+longest); the 2RPU-2SPR is the built-in model, its Functions those of its description.
+"""
+
+import hashlib
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from reference.numpy_loop import closed_loop
+
+from prm_sync import Model, ModelError, build_ffi, library, simulate
+from prm_sync import config as robotconfig
+from prm_sync.codegen import description, generate, pipeline
+from prm_sync.config import VARIANTS
+from prm_sync.errors import Status
+
+ROOT = Path(__file__).resolve().parent.parent
+ROBOTS = ROOT / "examples" / "robots"
+#: robot -> its scenario (None: the built-in robot.toml)
+CONFIGS = {"2rpu_2spr": None, "3rps": ROBOTS / "3rps_config.toml",
+           "6ups": ROBOTS / "6ups_config.toml"}
+LOOP_STEPS = 2000  # 0.2 s at the scenarios' 1e-4 s period
+_BUILT: dict[str, tuple] = {}
+
+
+def robot(name: str) -> tuple:
+    """(config, Model, symbolic model) of an example robot, generated and compiled once."""
+    if name not in _BUILT:
+        cfg = robotconfig.load(CONFIGS[name])
+        if CONFIGS[name] is None:
+            sym = pipeline.build(description.from_config(cfg), only=FNS)
+            model = Model(cfg)
+        else:
+            built = generate.build(cfg)
+            model = Model(cfg, library=compiled(cfg, name, built))
+            sym = built[1]
+        _BUILT[name] = (cfg, model, sym)
+    return _BUILT[name]
+
+
+#: Compiled example models, kept between test sessions (the 6-UPS's kernels take minutes to
+#: compile): one directory per digest of everything the extension is built from.
+MODEL_STORE = ROOT / "build" / "test-models"
+
+
+def compiled(cfg, name: str, built: tuple) -> Path:
+    """The directory of the robot's generated and compiled model: reused when the generated
+    files, the hand-written C and the compiler flags are those it was built from."""
+    files, _ = generate.render(cfg, built)
+    h = hashlib.sha256()
+    for key in sorted(files):
+        h.update(files[key].encode())
+    for src in sorted(build_ffi.C_DIR.glob("*.[ch]")):
+        h.update(src.read_bytes())
+    h.update(repr(build_ffi.CFLAGS).encode())
+    out = MODEL_STORE / f"{name}-{h.hexdigest()[:16]}"
+    if not list(out.glob("_prm_*.so")):
+        for stale in MODEL_STORE.glob(f"{name}-*"):  # built from other sources
+            shutil.rmtree(stale, ignore_errors=True)
+        out.mkdir(parents=True, exist_ok=True)
+        for key, text in files.items():
+            (out / key).write_text(text)
+        library.compile_model(out)
+    return out
+
+
+FNS = ("regressor", "actuator_forces", "jacobian", "forward_dynamics", "inverse_kinematics",
+       "mass_matrix")
+
+
+@pytest.fixture(scope="module", params=list(CONFIGS))
+def example(request):
+    return (request.param, *robot(request.param))
+
+
+def test_the_model_has_the_description_sizes_and_names(example):
+    name, cfg, model, sym = example
+    desc = description.for_config(cfg)
+    assert (model.n_x, model.n_q, model.n_theta) == (desc.n_x, desc.n_q, 4 * len(desc.bodies()))
+    assert model.task_coordinates == desc.coordinate_names
+    assert model.body_names == tuple(b.name for b in desc.bodies())
+    np.testing.assert_array_equal(model.theta, desc.theta())
+    assert model.lib.PRM_N_X == desc.n_x and model.lib.PRM_N_Q == desc.n_q
+    # The compiled kernels are the description's Functions (C against CasADi).
+    rng = np.random.default_rng(3)
+    for x in pipeline.workspace_states(desc, 5, 4):
+        f = rng.normal(size=desc.n_x)
+        tau, cond = sym["actuator_forces"](x, f)
+        np.testing.assert_allclose(model.actuator_forces(x, f), np.ravel(tau), rtol=1e-12,
+                                   atol=1e-9)
+        np.testing.assert_allclose(model.mass_matrix(x), np.array(sym["mass_matrix"](
+            x, model.theta)), rtol=1e-12, atol=1e-12)
+
+
+def test_forward_kinematics_recovers_workspace_poses(example):
+    name, cfg, model, sym = example
+    desc = description.for_config(cfg)
+    X = pipeline.workspace_states(desc, 20, 11)
+    q, _ = model.inverse_kinematics(X)
+    home = np.tile(desc.home(), (len(X), 1))
+    np.testing.assert_allclose(model.forward_kinematics(q, home), X, rtol=0, atol=1e-9)
+
+
+def test_the_workspace_is_the_description_box(example):
+    name, cfg, model, sym = example
+    desc = description.for_config(cfg)
+    if cfg.description is None:  # the built-in robot keeps alpha_max (docs/model.md)
+        assert model.workspace is None and model.has_alpha_max
+        return
+    lo, hi = model.workspace
+    np.testing.assert_array_equal(lo, [c.lower for c in desc.coordinates])
+    np.testing.assert_array_equal(hi, [c.upper for c in desc.coordinates])
+    X = np.array(desc.home())
+    X[0] = desc.coordinates[0].upper + 1e-3
+    with pytest.raises(ModelError, match=rf"{desc.coordinates[0].name} = .* not in") as err:
+        model.mass_matrix(X)
+    assert err.value.status == Status.ERR_WORKSPACE
+    with pytest.raises(ModelError, match="no sensor map") as err:
+        model.pose_from_rotation(np.eye(3), 0.6)
+    assert err.value.status == Status.ERR_UNSUPPORTED
+    out = np.empty(model.n_x)
+    ffi = model.ffi
+    assert model.lib.prm_pose_from_rotation(
+        model.c_model, ffi.from_buffer("double[]", np.eye(3).ravel().copy()), 0.6,
+        ffi.from_buffer("double[]", out)) == model.lib.PRM_ERR_UNSUPPORTED
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_the_c_loop_equals_the_numpy_loop(example, variant):
+    """0.2 s of the scenario with each controller: the C loop (prm_simulate) against the numpy
+    loop over the CasADi Functions of the same description."""
+    name, cfg, model, sym = example
+    r = simulate(model, variant=variant, duration=LOOP_STEPS * cfg.simulation.period)
+    assert r.ok, (name, variant, r.reason)
+    ref = closed_loop(sym.functions, cfg, LOOP_STEPS, variant=variant, theta=model.theta)
+    scale = max(1.0, float(np.abs(ref.X).max()))
+    assert np.abs(r.stop_X - ref.X).max() <= 1e-9 * scale, (name, variant)
+    assert np.abs(r.stop_Xdot - ref.Xdot).max() <= 1e-9 * max(1.0, np.abs(ref.Xdot).max())
+    # The logged controls (one sample per ms) are the numpy loop's of the same periods.
+    every = r.settings["log_every"]
+    u_ref = ref.log_u[::every][: len(r.series["u"])]
+    assert np.abs(r.series["u"] - u_ref).max() <= 1e-9 * max(1.0, np.abs(u_ref).max())
+    print(name, variant, np.abs(r.stop_X - ref.X).max())
+
+
+@pytest.mark.parametrize("name", [n for n, c in CONFIGS.items() if c is not None])
+def test_the_scenario_runs_with_every_controller(name):
+    """The whole scenario (its configured duration) with each controller, inside the
+    workspace and the force limit, tracking to within the initial offset (the 2RPU-2SPR's,
+    the paper's scenario, is tested by tests/test_claims.py and tests/test_control.py)."""
+    cfg, model, sym = robot(name)
+    for variant in VARIANTS:
+        r = simulate(model, variant=variant, log_every=100)
+        assert r.ok, (name, variant, r.reason)
+        last = r.series["t"] >= r.series["t"][-1] - 1.0
+        err = np.abs(r.tracking_error[last]).max(axis=0)
+        assert np.all(err < np.abs(cfg.simulation.initial_offset) + 1e-3), (variant, err)
+        print(name, variant, "max |e| over the last second", err)
+
+
+#: A generic driver: the robot's scenario-like closed loop through the C API alone, with
+#: every size from prm_config.h (no 3 or 4), as a firmware would run it.
+DRIVER = r"""
+#include "prm_control.h"
+#include <stdio.h>
+
+int main(void)
+{
+    prm_model model = prm_model_default();
+    prm_controller_params p;
+    prm_controller_state st;
+    prm_trajectory traj;
+    prm_sim_settings set;
+    prm_sim_result res;
+    prm_real X0[PRM_N_X], Xdot0[PRM_N_X], th0[PRM_N_THETA], tau[PRM_N_Q];
+    const prm_real home[PRM_N_X] = HOME;
+    int i, status;
+    for (i = 0; i < PRM_N_X; ++i) {
+        p.P[i] = PRM_LIT(0.3); p.Q[i] = PRM_LIT(0.5); p.K[i] = PRM_LIT(60.0);
+        p.Lambda[i] = PRM_LIT(50.0);
+        traj.offset[i] = home[i]; traj.n_terms[i] = 1; traj.s[i][0] = PRM_LIT(0.01);
+        traj.c[i][0] = PRM_LIT(0.0); traj.w[i][0] = PRM_LIT(1.5);
+        X0[i] = home[i]; Xdot0[i] = PRM_LIT(0.0);
+        set.sensor_noise_X[i] = PRM_LIT(1e-6); set.sensor_noise_Xdot[i] = PRM_LIT(1e-5);
+    }
+    p.rho = 10; p.delta = PRM_LIT(0.5); p.s_min = PRM_LIT(1e-9); p.dt = PRM_LIT(1e-4);
+    p.variant = PRM_HIGH_FREQUENCY; p.epsddot = PRM_EPSDDOT_BACKWARD;
+    p.parameters = PRM_PARAMS_STANDARD; p.sigma = 0; p.smc_norm = PRM_SMC_NORM_EUCLIDEAN;
+    for (i = 0; i < PRM_N_THETA; ++i) {
+        p.Gamma[i] = i % 4 == 0 ? PRM_LIT(2.0) : PRM_LIT(0.002);
+        th0[i] = PRM_LIT(0.7) * model.theta[i];
+    }
+    set.n_steps = 500; set.noise = 5; set.seed = 1; set.force_max = PRM_LIT(1e5);
+    set.log_every = 1; set.interrupt = NULL; set.disturbance_space = PRM_DISTURBANCE_JOINT;
+    set.disturbance_hold = 0;
+    if (prm_controller_init(&p, th0, &st) != PRM_OK) return 2;
+    status = prm_simulate(&model, &p, &st, &traj, &set, X0, Xdot0, NULL, &res);
+    if (status != PRM_OK) return 3;
+    if (prm_controller_step(&model, &p, &st, res.X, res.Xdot, home, Xdot0, Xdot0, tau, NULL)
+        != PRM_OK) return 4;
+    printf("%ld %g\n", res.step, (double)res.X[0]);
+    return 0;
+}
+"""
+
+
+def test_a_description_robot_is_strict_c_and_sanitizer_clean(tmp_path):
+    """The 3-RPS's emitted and hand-written C compile warning-free under the strict flags,
+    and a closed loop through the C API alone (every size from prm_config.h; joint-space
+    disturbance and sensor noise, so that the m- and 2n-sized draws run) is clean under
+    AddressSanitizer and UBSan."""
+    from test_sanitizers import ENV, GCC, REPORT, SANITIZE, STRICT, sanitizers_missing
+
+    why = sanitizers_missing(tmp_path)
+    if why:
+        pytest.fail(why)  # gcc with the sanitizers is part of the test environment
+    cfg, model, _ = robot("3rps")
+    gen = Path(model.library.origin)
+    home = ", ".join(repr(v) for v in model.library.meta.HOME)
+    main = tmp_path / "driver.c"
+    main.write_text(DRIVER.replace("HOME", "{" + home + "}"))
+    sources = [gen / "prm_kernels.c", gen / "prm_batch.c",
+               *(build_ffi.C_DIR / s for s in build_ffi.C_SOURCES), main]
+    exe = tmp_path / "driver"
+    import subprocess
+
+    res = subprocess.run([GCC, *STRICT, *SANITIZE, f"-I{gen}", f"-I{build_ffi.C_DIR}",
+                          *map(str, sources), "-o", str(exe), "-lm"],
+                         capture_output=True, text=True)
+    assert res.returncode == 0 and not res.stderr.strip(), res.stderr
+    run = subprocess.run([str(exe)], capture_output=True, text=True, env=ENV, timeout=120)
+    assert not REPORT.search(run.stderr), run.stderr
+    assert run.returncode == 0, (run.returncode, run.stderr)
+    assert run.stdout.split()[0] == "500"
+
+
+def test_the_export_kit_of_a_description_robot_runs_its_scenario(tmp_path):
+    """`prm-sync export` of the 3-RPS: the kit compiles under the strict flags and its
+    main.c (the controller in a firmware-style loop, sizes from prm_config.h) ends 0.1 s of
+    the scenario where the simulator does."""
+    import subprocess
+
+    from test_sanitizers import GCC, STRICT
+
+    from prm_sync import export
+
+    cfg, model, _ = robot("3rps")
+    kit = tmp_path / "kit"
+    export.export(kit, Path(model.library.origin), cfg=cfg)
+    sources = sorted(str(p) for p in kit.glob("*.c"))
+    exe = tmp_path / "main"
+    res = subprocess.run([GCC, *STRICT, "-O2", "-DPRM_MAIN_SECONDS=0.1", *sources, "-o",
+                          str(exe), "-lm"], capture_output=True, text=True)
+    assert res.returncode == 0 and not res.stderr.strip(), res.stderr
+    out = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stdout[-2000:]
+    rows = {line.split()[0]: line.split()[1:] for line in out.stdout.splitlines()}
+    assert rows["final"][:4] == ["step", "1000", "status", "0"]
+    X = np.array(rows["X"], dtype=float)
+    r = simulate(model, duration=0.1)
+    assert r.ok and X.shape == (model.n_x,)
+    np.testing.assert_allclose(X, r.stop_X, rtol=0, atol=1e-12)
