@@ -262,7 +262,7 @@ class Description:
         """
         return tuple(f"{p}_{b.name}" for b in self.bodies() for p in ("m", "Ixx", "Iyy", "Izz"))
 
-    def theta(self):
+    def theta(self) -> Any:
         """The standard parameters of the description's bodies.
 
         Returns

@@ -169,6 +169,7 @@ def config_header(cfg: RobotConfig, desc: Description,
     coords = ", ".join(desc.coordinate_names)
     if builtin:
         g = cfg.geometry
+        assert g is not None  # builtin: the configuration's own [geometry]
         geometry = ("/* Geometry and gravity as compiled into the kernels (m, m/s^2), for "
                     "reference:\n * changing them here changes nothing; regenerate with another "
                     "configuration. */\n"

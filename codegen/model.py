@@ -388,6 +388,8 @@ def coriolis_times(m: SymbolicModel, v: ca.SX) -> ca.SX:
 
 def _kinematics(cfg: RobotConfig, X: ca.SX) -> Any:
     g = cfg.geometry
+    if g is None:  # a configuration naming a description: codegen.pipeline builds it
+        raise ValueError(f"{cfg.source}: the hand-written 2RPU-2SPR model needs [geometry]")
     z, alpha, beta = X[0], X[1], X[2]
     R = rot_x(alpha) @ rot_y(beta)
     p = ca.vertcat(0, -z * ca.tan(alpha), z)
@@ -431,6 +433,8 @@ def build_model(cfg: RobotConfig) -> SymbolicModel:
     array([17.102,  9.05 ,  0.194])
     """
     g = cfg.geometry
+    if g is None:  # a configuration naming a description: codegen.pipeline builds it
+        raise ValueError(f"{cfg.source}: the hand-written 2RPU-2SPR model needs [geometry]")
     X = ca.SX.sym("X", N_X)
     Xdot = ca.SX.sym("Xdot", N_X)
     theta = ca.SX.sym("theta", N_THETA)

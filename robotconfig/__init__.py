@@ -257,8 +257,8 @@ class Simulation:
     # as read in docs/model.md: a task-space disturbance redrawn every period, exact sensors).
     disturbance_space: str = "task"       # "task" (tau_d) or "joint" (tau_a + d)
     disturbance_hold: float = 0.0         # s a draw is held; 0: one period
-    sensor_noise_X: tuple[float, float, float] = (0.0, 0.0, 0.0)     # std (m, rad)
-    sensor_noise_Xdot: tuple[float, float, float] = (0.0, 0.0, 0.0)  # std (m/s, rad/s)
+    sensor_noise_X: tuple[float, ...] = (0.0, 0.0, 0.0)     # std (m, rad), per coordinate
+    sensor_noise_Xdot: tuple[float, ...] = (0.0, 0.0, 0.0)  # std (m/s, rad/s)
 
 
 class TrajectorySample(NamedTuple):
@@ -364,7 +364,16 @@ class Trajectory:
 @dataclass(frozen=True)
 class DescriptionFacts:
     """What the configuration needs from the robot description it names (read from the TOML
-    alone: the description itself is checked by prm_sync.codegen.description)."""
+    alone: the description itself is checked by prm_sync.codegen.description).
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> facts = config.DescriptionFacts("my_robot.toml", "0" * 16, ("z", "alpha", "beta"),
+    ...                                 3, (0.5, 0.9), 1e8)
+    >>> facts.n_theta                   # platform and two bodies per limb, 4 parameters each
+    28
+    """
 
     path: str
     digest: str  # of the file's bytes: the geometry hash of the generated model
@@ -375,6 +384,7 @@ class DescriptionFacts:
 
     @property
     def n_theta(self) -> int:
+        """Number of inertial parameters: 4 per body, the platform and two per limb."""
         return len(PARAMS_PER_BODY) * (1 + 2 * self.n_limbs)  # platform, two bodies per limb
 
 
@@ -431,14 +441,17 @@ class RobotConfig:
 
     @property
     def task_coordinates(self) -> tuple[str, ...]:
+        """Names of the task coordinates (the description's, or z, alpha, beta)."""
         return self.facts.coordinates if self.facts is not None else TASK_COORDINATES
 
     @property
     def n_task(self) -> int:
+        """Number of task coordinates."""
         return len(self.task_coordinates)
 
     @property
     def n_theta(self) -> int:
+        """Number of inertial parameters of the robot."""
         return self.facts.n_theta if self.facts is not None else N_THETA
 
     def bodies(self) -> tuple[Body, ...]:
@@ -463,7 +476,9 @@ class RobotConfig:
         if self.facts is not None:
             raise ConfigError(f"{self.source}: the bodies are those of its description "
                               f"{self.description}")
-        return (self.platform,) + (self.lower, self.upper) * 4  # type: ignore[operator]
+        if self.platform is None or self.lower is None or self.upper is None:
+            raise ConfigError(f"{self.source}: no [bodies]")
+        return (self.platform,) + (self.lower, self.upper) * 4
 
     def theta(self) -> NDArray[np.float64]:
         """The true inertial parameters Theta, in the order of `THETA_NAMES`.
@@ -1021,10 +1036,36 @@ def _description(r: _Reader, source: str) -> tuple[str | None, DescriptionFacts 
 
 
 def for_description(path: str | Path) -> RobotConfig:
-    """For code generation only (`prm-sync generate --description`): a configuration naming
-    the description at path, with robot.toml's limits; its controller, scenario and
-    trajectory are robot.toml's and are not used (nor valid for this robot: name the
-    description from a configuration of its own to run it)."""
+    """A configuration naming a description, for code generation only.
+
+    What `prm-sync generate --description` uses: the description at path with robot.toml's
+    limits; its controller, scenario and trajectory are robot.toml's and are not used (nor
+    valid for this robot: name the description from a configuration of its own to run it).
+
+    Parameters
+    ----------
+    path : str or Path
+        A robot description (TOML; docs/robots.md).
+
+    Returns
+    -------
+    RobotConfig
+
+    Raises
+    ------
+    ConfigError
+        If there is no such file, or the description is not one the configuration accepts
+        (e.g. different strokes per actuator).
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> try:
+    ...     config.for_description("no_such_robot.toml")
+    ... except config.ConfigError as exc:
+    ...     print(exc)
+    no_such_robot.toml: no such robot description
+    """
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"{path}: no such robot description")

@@ -68,6 +68,10 @@ if TYPE_CHECKING:
         ERR_SATURATED = 9
         #: The caller asked a running simulation to stop (Ctrl-C; simulations only).
         ERR_INTERRUPTED = 10
+        #: A task coordinate outside [limits.X_min, limits.X_max] (a robot of a description).
+        ERR_WORKSPACE = 11
+        #: The model was generated without this function (pose_from_rotation).
+        ERR_UNSUPPORTED = 12
 
 
 def header_statuses() -> dict[str, int]:

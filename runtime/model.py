@@ -304,8 +304,8 @@ class Model:
 
     @property
     def has_alpha_max(self) -> bool:
-        """Whether the model bounds |alpha| by limits.alpha_max (the 2RPU-2SPR); a robot of a
-        description is bounded by the box of its coordinate ranges instead."""
+        """Whether the model bounds abs(alpha) by limits.alpha_max (the 2RPU-2SPR); a robot of
+        a description is bounded by the box of its coordinate ranges instead."""
         return bool(getattr(self.library.meta, "HAS_ALPHA_MAX", True))
 
     @property
@@ -316,6 +316,7 @@ class Model:
 
     @property
     def coordinate_units(self) -> tuple[str, ...]:
+        """Units of the task coordinates (of the generated model), e.g. ("m", "rad", "rad")."""
         return tuple(getattr(self.library.meta, "COORDINATE_UNITS", ("m", "rad", "rad")))
 
     @property
@@ -879,7 +880,7 @@ class Model:
         Examples
         --------
         >>> from prm_sync import Model
-        >>> Model().mass_matrix([0.75, 0.0, 0.0]).round(3)
+        >>> Model().mass_matrix([0.75, 0.0, 0.0]).round(3) + 0.0  # + 0.0: no -0.0 to print
         array([[17.102,  0.   ,  0.   ],
                [ 0.   ,  9.05 ,  0.   ],
                [ 0.   ,  0.   ,  0.194]])
