@@ -1,4 +1,4 @@
-"""Long runs stop on Ctrl-C: SIGINT to a running 60-s simulation returns within 0.2 s with the
+"""Long runs stop on Ctrl-C: SIGINT to a running 600-s simulation returns within 0.2 s with the
 samples logged until then and a status saying it was interrupted."""
 
 from __future__ import annotations
@@ -18,7 +18,10 @@ import signal, sys, time
 signal.signal(signal.SIGINT, signal.default_int_handler)
 from prm_sync import simulate
 print("start", time.monotonic(), flush=True)
-r = simulate(duration=60.0, log_every=100)
+# sigma = 0.1: a run that cannot end before the signal (with the defaults AS-SMC saturates
+# at t = 50.07 s, about 1 s of wall time with the current kernels; with the leakage it
+# completes 600 s, benchmarks/soak.py)
+r = simulate(duration=600.0, log_every=100, sigma=0.1)
 print("done", time.monotonic(), r.status_name, r.t.size, r.stop_time, r.reason, flush=True)
 """
 
@@ -29,7 +32,7 @@ def test_sigint_stops_a_long_simulation_with_its_partial_result():
                             stderr=subprocess.PIPE, text=True)
     line = proc.stdout.readline()
     assert line.startswith("start"), (line, proc.stderr.read())
-    time.sleep(1.0)  # well into the run (about 4 s of wall time at 10 kHz)
+    time.sleep(1.0)  # well into the run (600 s of simulated time take 10-20 s of wall time)
     sent = time.monotonic()
     os.kill(proc.pid, signal.SIGINT)
     out, err = proc.communicate(timeout=30)
@@ -38,7 +41,7 @@ def test_sigint_stops_a_long_simulation_with_its_partial_result():
     assert done == "done" and status == "PRM_ERR_INTERRUPTED", out
     assert float(when) - sent <= 0.2, f"returned {float(when) - sent:.3f} s after SIGINT"
     # The samples logged until then: one per 100 periods (10 ms) up to the stop.
-    assert 0.1 < float(stop_time) < 60.0
+    assert 0.1 < float(stop_time) < 600.0
     assert int(samples) == int(round(float(stop_time) / 0.01)) or \
         abs(int(samples) - float(stop_time) / 0.01) <= 1
     assert "interrupted" in " ".join(reason)
