@@ -304,7 +304,7 @@ class Model:
 
     @property
     def has_alpha_max(self) -> bool:
-        """Whether the model bounds |alpha| by limits.alpha_max (the 2RPU-2SPR); a robot of a
+        """Whether the model bounds ``|alpha|`` by limits.alpha_max (the 2RPU-2SPR); a robot of a
         description is bounded by the box of its coordinate ranges instead."""
         return bool(getattr(self.library.meta, "HAS_ALPHA_MAX", True))
 

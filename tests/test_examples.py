@@ -26,6 +26,7 @@ NEEDS = {
     "tutorial_sweep.py": ("distributed",),
     "tutorial_own_geometry.py": ("casadi", "gcc"),
     "tutorial_firmware.py": ("gcc",),
+    "tutorial_own_robot.py": ("casadi", "gcc"),
 }
 WRITES = {
     "tutorial_simulation.py": ["tracking_errors.png", "noise_tracking.png", "smc.npz"],
@@ -34,13 +35,16 @@ WRITES = {
     "tutorial_sweep.py": ["local.csv", "remote.csv", "figures/sweep_noise.png"],
     "tutorial_firmware.py": ["prm_c/prm.h", "control_loop_double", "control_loop_float"],
     "tutorial_own_geometry.py": ["my_robot.toml", "my_model/prm_meta.py"],
+    "tutorial_own_robot.py": ["my_3rps.toml", "my_3rps_config.toml", "my_model/prm_meta.py",
+                              "my_3rps_tracking.png"],
 }
 
 
 def test_the_tutorials_exist() -> None:
     assert set(TUTORIALS) >= {"tutorial_model.py", "tutorial_simulation.py",
                               "tutorial_identification.py", "tutorial_sweep.py",
-                              "tutorial_firmware.py", "tutorial_own_geometry.py"}
+                              "tutorial_firmware.py", "tutorial_own_geometry.py",
+                              "tutorial_own_robot.py"}
 
 
 def test_the_reference_includes_every_tutorial() -> None:
