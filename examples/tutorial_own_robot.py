@@ -7,8 +7,8 @@ robot description: a TOML file with the task coordinates, the platform pose p(X)
 expressions, and the limbs from the joint library (docs/robots.md explains every key). Here
 we copy the 3-RPS of examples/robots/3rps.toml, give it other dimensions and masses, generate
 and compile its C, check its forward dynamics against Pinocchio (when `pin` is installed) and
-run it in closed loop. Needs the `codegen` extra (casadi) and a C compiler; compiling the
-3-RPS's kernels takes 15-20 s.
+run it in closed loop. Needs the `codegen` extra (casadi) and a C compiler; generating and
+compiling the 3-RPS takes a few seconds (6 s here).
 """
 
 import subprocess
@@ -37,6 +37,16 @@ for old, new in (('name = "3-RPS"', 'name = "my 3-RPS"'), ('r_a = "0.15"', 'r_a 
     text = text.replace(old, new)
 my_robot = out / "my_3rps.toml"
 my_robot.write_text(text)
+
+# Forgetting one of the two places is caught before any C is written: the command says which
+# limb and field, and at which pose the loop does not close (exit status 2, no traceback).
+half_done = out / "half_done.toml"
+half_done.write_text(text.replace('r_a = "0.12"', 'r_a = "0.15"'))
+res = subprocess.run([sys.executable, "-m", "prm_sync", "generate", "--description",
+                      str(half_done), "--out", str(out / "half_done"), "--no-build"],
+                     capture_output=True, text=True)
+print(f"$ prm-sync generate --description half_done.toml\n{res.stderr.strip()}")
+assert res.returncode == 2 and "cannot close the loop" in res.stderr
 
 # The scenario (gains, trajectory, simulation) is a robot.toml naming the description; the
 #    3-RPS's is a good start. Its gains, offsets and trajectory have one entry per coordinate.
