@@ -27,8 +27,9 @@ _STATUS_DOC = """The C API's ``prm_status`` (``runtime/c/prm.h``): what a model 
 ``Status.OK`` (0) is success; every other member is the reason of a failure, in the order
 in which the C functions check them (see the C API reference): ERR_NULL, ERR_NONFINITE,
 ERR_SINGULAR_ALPHA, ERR_ILL_CONDITIONED, ERR_NO_CONVERGENCE, ERR_STROKE, ERR_DOMAIN,
-ERR_NONFINITE_OUTPUT, and for simulations ERR_SATURATED and ERR_INTERRUPTED. The members
-are read from the installed header. `ModelError.status` holds one, and
+ERR_NONFINITE_OUTPUT, and for simulations ERR_SATURATED and ERR_INTERRUPTED; for robots of a
+description ERR_WORKSPACE (outside the coordinate ranges) and ERR_UNSUPPORTED (a function
+the model lacks). The members are read from the installed header. `ModelError.status` holds one, and
 ``SimulationResult.status`` is the one a run stopped with.
 
 Examples
@@ -68,6 +69,11 @@ if TYPE_CHECKING:
         ERR_SATURATED = 9
         #: The caller asked a running simulation to stop (Ctrl-C; simulations only).
         ERR_INTERRUPTED = 10
+        #: A task coordinate lies outside [limits.X_min, limits.X_max] (robots of a
+        #: description).
+        ERR_WORKSPACE = 11
+        #: This robot's model has no such function (e.g. pose_from_rotation).
+        ERR_UNSUPPORTED = 12
 
 
 def header_statuses() -> dict[str, int]:

@@ -879,7 +879,7 @@ class Model:
         Examples
         --------
         >>> from prm_sync import Model
-        >>> Model().mass_matrix([0.75, 0.0, 0.0]).round(3)
+        >>> Model().mass_matrix([0.75, 0.0, 0.0]).round(3) + 0.0   # + 0.0 turns -0.0 into 0.0
         array([[17.102,  0.   ,  0.   ],
                [ 0.   ,  9.05 ,  0.   ],
                [ 0.   ,  0.   ,  0.194]])
