@@ -364,7 +364,31 @@ class Trajectory:
 @dataclass(frozen=True)
 class DescriptionFacts:
     """What the configuration needs from the robot description it names (read from the TOML
-    alone: the description itself is checked by prm_sync.codegen.description)."""
+    alone: the description itself is checked by prm_sync.codegen.description).
+
+    Parameters
+    ----------
+    path : str
+        The description file.
+    digest : str
+        The digest of the file's bytes: the geometry hash of the generated model.
+    coordinates : tuple of str
+        The task coordinates' names, in the order of X.
+    n_limbs : int
+        The number of limbs (two bodies each).
+    stroke : tuple of 2 floats
+        The actuator stroke [min, max] (m), the same for every limb.
+    cond_max : float
+        The description's ``[limits] cond_max`` (default 1e8).
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> facts = config.DescriptionFacts("3rps.toml", "0" * 16, ("z", "alpha", "beta"), 3,
+    ...                                 (0.4, 1.0), 1e8)
+    >>> facts.n_theta              # [m, Ixx, Iyy, Izz] of the platform and six limb bodies
+    28
+    """
 
     path: str
     digest: str  # of the file's bytes: the geometry hash of the generated model
@@ -375,6 +399,7 @@ class DescriptionFacts:
 
     @property
     def n_theta(self) -> int:
+        """The number of inertial parameters: four per body, the platform and two per limb."""
         return len(PARAMS_PER_BODY) * (1 + 2 * self.n_limbs)  # platform, two bodies per limb
 
 
@@ -431,14 +456,17 @@ class RobotConfig:
 
     @property
     def task_coordinates(self) -> tuple[str, ...]:
+        """The names of the configured robot's task coordinates, in the order of X."""
         return self.facts.coordinates if self.facts is not None else TASK_COORDINATES
 
     @property
     def n_task(self) -> int:
+        """The number of task coordinates of the configured robot."""
         return len(self.task_coordinates)
 
     @property
     def n_theta(self) -> int:
+        """The number of inertial parameters of the configured robot (four per body)."""
         return self.facts.n_theta if self.facts is not None else N_THETA
 
     def bodies(self) -> tuple[Body, ...]:
@@ -1024,7 +1052,39 @@ def for_description(path: str | Path) -> RobotConfig:
     """For code generation only (`prm-sync generate --description`): a configuration naming
     the description at path, with robot.toml's limits; its controller, scenario and
     trajectory are robot.toml's and are not used (nor valid for this robot: name the
-    description from a configuration of its own to run it)."""
+    description from a configuration of its own to run it).
+
+    Parameters
+    ----------
+    path : str or Path
+        The robot description (docs/robots.md); only the facts the configuration needs are
+        read here (`DescriptionFacts`).
+
+    Returns
+    -------
+    RobotConfig
+        Naming the description, with its stroke and cond_max.
+
+    Raises
+    ------
+    ConfigError
+        If the file is missing, or its coordinates, limbs, strokes or cond_max are not valid.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from prm_sync import config
+    >>> path = Path(tempfile.mkdtemp()) / "robot.toml"
+    >>> _ = path.write_text('[[coordinates]]\\nname = "z"\\n[[limbs]]\\nstroke = [0.4, 1.0]\\n')
+    >>> cfg = config.for_description(path)
+    >>> cfg.task_coordinates, cfg.n_theta, cfg.limits.stroke
+    (('z',), 12, (0.4, 1.0))
+    >>> config.for_description("missing.toml")
+    Traceback (most recent call last):
+    ...
+    prm_sync.config.ConfigError: missing.toml: no such robot description
+    """
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"{path}: no such robot description")

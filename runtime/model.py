@@ -316,6 +316,7 @@ class Model:
 
     @property
     def coordinate_units(self) -> tuple[str, ...]:
+        """The units of the task coordinates, in their order (e.g. "m", "rad", "rad")."""
         return tuple(getattr(self.library.meta, "COORDINATE_UNITS", ("m", "rad", "rad")))
 
     @property
