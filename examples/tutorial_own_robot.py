@@ -48,7 +48,7 @@ res = subprocess.run([sys.executable, "-m", "prm_sync", "generate", "--descripti
 print(f"$ prm-sync generate --description half_done.toml\n{res.stderr.strip()}")
 assert res.returncode == 2 and "cannot close the loop" in res.stderr
 
-# The scenario (gains, trajectory, simulation) is a robot.toml naming the description; the
+#    The scenario (gains, trajectory, simulation) is a robot.toml naming the description; the
 #    3-RPS's is a good start. Its gains, offsets and trajectory have one entry per coordinate.
 scenario = (ROBOTS / "3rps_config.toml").read_text()
 assert 'description = "3rps.toml"' in scenario
