@@ -64,16 +64,18 @@ def _build(ffi: Any, lib: Any, name: str, sig: dict[str, Any]) -> Callable[..., 
     alias += [f"w_{o} is not w_{a}" for k, o in enumerate(outs)
               for a in rows + shared + outs[:k]]
     # the single-state C function: no batch loop, no failed-row pointer to allocate
-    ptrs = [f'fb("double[]", {a})' for a in rows]
-    ptrs += [f'(NULL if {s} is None else fb("double[]", {s}))' for s in shared]
-    ptrs += [f'fb("double[]", {o})' for o in outs]
+    # D: the resolved ctype of "double[]" (from_buffer parses a string each call)
+    ptrs = [f'fb(D, {a})' for a in rows]
+    ptrs += [f'(NULL if {s} is None else fb(D, {s}))' for s in shared]
+    ptrs += [f'fb(D, {o})' for o in outs]
     source = _TEMPLATE.format(args=", ".join(rows + shared), guards=" and ".join(guards),
                               allocs=allocs, unpack=unpack, fill=fill, owners=owners,
                               alias_guards=" and ".join(alias),
                               out_guards=" and ".join(out_guards), ptrs=", ".join(ptrs),
                               outs=", ".join(outs) if len(outs) > 1 else outs[0])
     env = {"nd": np.ndarray, "F64": np.dtype(np.float64), "empty": np.empty,
-           "fb": ffi.from_buffer, "NULL": ffi.NULL, "fn": getattr(lib, f"prm_{name}")}
+           "fb": ffi.from_buffer, "D": ffi.typeof("double[]"), "NULL": ffi.NULL,
+           "fn": getattr(lib, f"prm_{name}")}
     env |= {f"S_{n}": tuple(shape) for n, shape in
             list(sig["rows"]) + list(sig["shared"]) + list(sig["outputs"])}
     exec(compile(source, f"<fastpath {name}>", "exec"), env)  # noqa: S102

@@ -271,6 +271,7 @@ class Controller:
         self.signals = ffi.new("prm_controller_signals *")
         self._tau = np.empty(model.n_q)
         self._tau_ptr = ffi.from_buffer("double[]", self._tau)
+        self._double_array = ffi.typeof("double[]")  # resolved once (see step)
         self._model_c = model.c_model
         self._shape = (model.n_x,)
         # the lean path's buffers (step_inputs): rows X, Xdot, X_d, Xdot_d, Xddot_d
@@ -334,8 +335,8 @@ class Controller:
                     and type(Xddot_d) is nd and Xddot_d.dtype is _F64
                     and Xddot_d.shape == s):
                 raise ValueError
-            ptrs = (fb("double[]", X), fb("double[]", Xdot), fb("double[]", X_d),
-                    fb("double[]", Xdot_d), fb("double[]", Xddot_d))
+            d = self._double_array
+            ptrs = (fb(d, X), fb(d, Xdot), fb(d, X_d), fb(d, Xdot_d), fb(d, Xddot_d))
         except ValueError:
             names = ("X", "Xdot", "X_d", "Xdot_d", "Xddot_d")
             ptrs = [fb("double[]", _single(a, n, s[0]))
