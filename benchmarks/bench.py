@@ -45,7 +45,7 @@ import cffi
 import numpy as np
 
 import prm_sync
-from prm_sync import config
+from prm_sync import config, library
 from prm_sync.build_ffi import C_DIR, CFLAGS, DISPATCH_FLAGS, c_sources, dispatch_default
 from prm_sync.codegen.model import build_model
 from prm_sync.library import builtin
@@ -56,6 +56,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 GENERATED = ROOT / "generated"  # the emitted C of the built-in model
 C_BENCH = HERE / "bench_kernels.c"
+ROBOTS = ROOT / "examples" / "robots"  # the example robots' configurations, *_config.toml
 
 # The numpy closed loop of the tests (one copy of the reference, imported by path).
 sys.path.insert(0, str(ROOT / "tests" / "reference"))
@@ -272,12 +273,13 @@ def make_inputs(n: int, seed: int = 0) -> dict[str, np.ndarray]:
 
 
 def trajectory_inputs(cfg: config.RobotConfig, m: int) -> np.ndarray:
-    """(m, 15) controller inputs [X, Xdot, X_d, Xdot_d, Xddot_d] along the desired motion."""
+    """(m, 5 n_x) controller inputs [X, Xdot, X_d, Xdot_d, Xddot_d] along the desired motion."""
     t = np.linspace(0.0, cfg.simulation.duration, m, endpoint=False)
     X_d, Xdot_d, Xddot_d = cfg.trajectory.evaluate(t)
     rng = np.random.default_rng(1)
-    X = X_d + rng.uniform(-1e-3, 1e-3, (m, 3))
-    Xdot = Xdot_d + rng.uniform(-1e-2, 1e-2, (m, 3))
+    n_x = X_d.shape[1]
+    X = X_d + rng.uniform(-1e-3, 1e-3, (m, n_x))
+    Xdot = Xdot_d + rng.uniform(-1e-2, 1e-2, (m, n_x))
     return np.ascontiguousarray(np.hstack([X, Xdot, X_d, Xdot_d, Xddot_d]))
 
 
@@ -504,9 +506,17 @@ def bench_closed_loop(model: Model, sym: Any, ctrl: np.ndarray,
     short = simulate(model, duration=n_py * sim.period)
     res["py_dev"] = float(max(np.max(np.abs(X_py - short.stop_X)),
                               np.max(np.abs(Xdot_py - short.stop_Xdot))))
-    # One controller step from Python (the C one is timed by the standalone program).
+    res["py_step"], res["py_step_inputs"] = bench_controller(model, ctrl, s)
+    return res
+
+
+def bench_controller(model: Model, ctrl: np.ndarray, s: Settings) -> tuple[float, float]:
+    """ns per call of Controller.step and of Controller.step_inputs from Python, along the
+    controller inputs ctrl (trajectory_inputs); the C step is timed by the standalone
+    program."""
     controller = Controller(model)
-    args = [tuple(np.ascontiguousarray(row[3 * j: 3 * j + 3]) for j in range(5))
+    n = model.n_x
+    args = [tuple(np.ascontiguousarray(row[n * j: n * j + n]) for j in range(5))
             for row in ctrl]
     step = controller.step
 
@@ -514,7 +524,7 @@ def bench_closed_loop(model: Model, sym: Any, ctrl: np.ndarray,
         for a in args:
             step(*a)
 
-    res["py_step"] = median_ns(run, len(args), s)
+    py_step = median_ns(run, len(args), s)
     # The lean path: the controller's own input buffers (Controller.step_inputs).
     lean = Controller(model)
     rows = [np.vstack(a) for a in args]
@@ -525,8 +535,200 @@ def bench_closed_loop(model: Model, sym: Any, ctrl: np.ndarray,
             buf[:] = r
             step_inputs()
 
-    res["py_step_inputs"] = median_ns(run_lean, len(rows), s)
-    return res
+    return py_step, median_ns(run_lean, len(rows), s)
+
+
+# -- every example robot ----------------------------------------------------------------------
+
+
+def _cached_generation(geometry_hash: str) -> str | None:
+    """GENERATION_ID of the cached model of a geometry (read as text, so that a stale model is
+    not loaded: its extension could not be reloaded after a recompile), None if none."""
+    pointer = library.cache_dir() / "models" / f"{geometry_hash}.path"
+    dirs = [library.model_dir(geometry_hash)]
+    if pointer.is_file():
+        dirs.append(Path(pointer.read_text().strip()))
+    for d in dirs:
+        meta = d / library.META_FILE
+        if meta.is_file():
+            m = re.search(r"^GENERATION_ID = '(\w+)'", meta.read_text(), re.M)
+            return m[1] if m else ""
+    return None
+
+
+def _current_generation(cfg: config.RobotConfig) -> str:
+    """GENERATION_ID that the current generator gives the geometry (emitted, not compiled)."""
+    from prm_sync.codegen.generate import generate
+
+    with tempfile.TemporaryDirectory(prefix="prm-bench-gen-") as tmp:
+        generate(cfg, Path(tmp))
+        m = re.search(r"^GENERATION_ID = '(\w+)'",
+                      (Path(tmp) / library.META_FILE).read_text(), re.M)
+    return m[1] if m else ""
+
+
+def example_models(paths: list[Path], compile_missing: bool,
+                   check_current: bool) -> tuple[list[Model], list[str]]:
+    """The compiled models of the example robots' configurations, and notes for the report.
+
+    A model missing from the model cache (or, with check_current, older than what the current
+    generator emits: the generation id is a hash of the emitted C) is compiled with `prm-sync
+    generate --config FILE` if compile_missing, else the robot is skipped.
+    """
+    models, notes = [], []
+    for path in paths:
+        cfg = config.load(path)
+        h = cfg.geometry_hash()
+        cached = _cached_generation(h)
+        why = ("not in the model cache" if cached is None else
+               "older than the current generator"
+               if check_current and cached != _current_generation(cfg) else "")
+        rel = path.relative_to(ROOT) if path.is_relative_to(ROOT) else path
+        if why and not compile_missing:
+            notes.append(f"{rel}: skipped, its model is {why} (--compile-robots compiles it)")
+            continue
+        if why:
+            print(f"compiling the model of {rel} ({why}): prm-sync generate --config {rel} ...",
+                  file=sys.stderr, flush=True)
+            t0 = time.perf_counter()
+            done = subprocess.run([sys.executable, "-m", "prm_sync", "generate", "--config",
+                                   str(path)], capture_output=True, text=True)
+            if done.returncode != 0:
+                raise RuntimeError(f"prm-sync generate --config {rel} failed:\n{done.stderr}")
+            notes.append(f"{rel}: compiled by this run ({why}; "
+                         f"{time.perf_counter() - t0:.0f} s)")
+        elif not check_current:
+            notes.append(f"{rel}: the cached model was not checked against the current "
+                         "generator (--quick)")
+        model = Model(cfg)
+        stale = extension_stale(model)
+        if stale:
+            notes.append(f"{rel}: WARNING: {stale}")
+        models.append(model)
+    return models, notes
+
+
+def robot_inputs(model: Model, n: int) -> dict[str, np.ndarray]:
+    """n states near the configuration's desired motion (inside its workspace), and forces and
+    reference motions around them, for the single-state and batch calls."""
+    nx = model.n_x
+    rows = trajectory_inputs(model.config, n)
+    rng = np.random.default_rng(2)
+    X, Xdot = (np.ascontiguousarray(rows[:, k * nx:(k + 1) * nx]) for k in range(2))
+    return {"X": X, "Xdot": Xdot,
+            "F_X": model.gravity(X) + rng.uniform(-5.0, 5.0, (n, nx)),
+            "Xdot_r": Xdot + rng.uniform(-0.01, 0.01, (n, nx)),
+            "Xddot_r": np.ascontiguousarray(rows[:, 4 * nx:])}
+
+
+def bench_robots(models: list[Model], s: Settings) -> list[dict[str, Any]]:
+    """Per model: op counts (its metadata), the single-state and batch Python calls of
+    forward_dynamics and regressor (all models' calls timed round-robin), Controller.step and
+    step_inputs, and simulate(model) per variant (round-robin over the variants)."""
+    tasks: dict[str, tuple[Callable[[], object], int]] = {}
+    for k, model in enumerate(models):
+        inp = robot_inputs(model, s.n_batch)
+        one = {key: np.ascontiguousarray(v[0]) for key, v in inp.items()}
+        for name, args in (("forward_dynamics", ("X", "Xdot", "F_X")),
+                           ("regressor", ("X", "Xdot", "Xdot_r", "Xddot_r"))):
+            method = getattr(model, name)
+            if not np.all(np.isfinite(method(*(inp[a] for a in args)))):
+                raise RuntimeError(f"{model.library.meta.ROBOT}: {name} is not finite")
+            tasks[f"{k}/{name}/single"] = (repeat_call(method, tuple(one[a] for a in args),
+                                                       100), 100)
+            tasks[f"{k}/{name}/batch"] = (repeat_call(method, tuple(inp[a] for a in args), 1),
+                                          s.n_batch)
+    times = median_ns_many(tasks, s)
+    out = []
+    for k, model in enumerate(models):
+        sim = model.config.simulation
+        r: dict[str, Any] = {"model": model, "ops": dict(model.library.meta.OPS),
+                             "n_periods": int(round(sim.duration / sim.period))}
+        for key, value in times.items():
+            i, name, what = key.split("/")
+            if int(i) == k:
+                r[f"{name}/{what}"] = value
+        ctrl = trajectory_inputs(model.config, s.ctrl_rows)
+        r["step"], r["step_inputs"] = bench_controller(model, ctrl, s)
+        walls: dict[str, list[float]] = {v: [] for v in config.VARIANTS}
+        for _ in range(s.sim_runs):
+            for v in config.VARIANTS:
+                t0 = time.perf_counter_ns()
+                res = simulate(model, variant=v)
+                walls[v].append((time.perf_counter_ns() - t0) * 1e-9)
+                if not res.ok:
+                    raise RuntimeError(f"{model.config.source}: simulate({v}): {res.reason}")
+        r["sim"] = {v: statistics.median(w) for v, w in walls.items()}
+        out.append(r)
+    return out
+
+
+def robots_table(results: list[dict[str, Any]], s: Settings, notes: list[str]) -> list[str]:
+    """Every robot side by side; the goals of round two and their verdicts for the
+    2RPU-2SPR (the built-in model) only."""
+    names = [r["model"].library.meta.ROBOT for r in results]
+    ref = next((r for r in results if r["model"].library is builtin()), None)
+
+    def row(label: str, cell: Callable[[dict[str, Any]], str], goal: str = "",
+            ok: Callable[[dict[str, Any]], bool | None] | None = None) -> list[str]:
+        met = ok(ref) if ok is not None and ref is not None else None
+        verdict_ = "" if ok is None or ref is None else "n/a" if met is None else verdict(met)
+        return [label, *(cell(r) for r in results), goal, verdict_]
+
+    def variant(r: dict[str, Any]) -> str:
+        return r["model"].config.controller.variant
+
+    def slowest(r: dict[str, Any]) -> str:
+        return max(r["sim"], key=r["sim"].get)
+
+    def loop_goal(r: dict[str, Any]) -> bool | None:  # the goal is for the 8-s scenario
+        if r["model"].config.simulation.duration != 8.0:
+            return None
+        return r["sim"][slowest(r)] <= G_SIM_S
+
+    rows = [row("n_x / n_q / n_theta", lambda r: f"{r['model'].n_x} / {r['model'].n_q} / "
+                                                 f"{r['model'].n_theta}")]
+    for name, goal in (("regressor", G_Y_OPS), ("plant_acceleration", G_PLANT_OPS),
+                       ("forward_dynamics", None), ("mass_matrix", None)):
+        rows.append(row(f"{name} operations", lambda r, n=name: f"{r['ops'][n]}",
+                        f"<= {goal}" if goal else "",
+                        (lambda r, n=name, g=goal: r["ops"][n] <= g) if goal else None))
+    rows += [
+        row("Model.forward_dynamics, one state",
+            lambda r: f"{fmt_us(r['forward_dynamics/single'])} us",
+            f"<= {G_FD_US:g} us", lambda r: r["forward_dynamics/single"] <= G_FD_US * 1e3),
+        row("Model.regressor, one state", lambda r: f"{fmt_us(r['regressor/single'])} us"),
+        row(f"Model.forward_dynamics, batch of {s.n_batch}",
+            lambda r: f"{fmt_us(r['forward_dynamics/batch'])} us/state"),
+        row(f"Model.regressor, batch of {s.n_batch}",
+            lambda r: f"{fmt_us(r['regressor/batch'])} us/state"),
+        row("Controller.step from Python", lambda r: f"{fmt_us(r['step'])} us",
+            f"<= {G_STEP_US:g} us", lambda r: r["step"] <= G_STEP_US * 1e3),
+        row("Controller.step_inputs (own buffers) from Python",
+            lambda r: f"{fmt_us(r['step_inputs'])} us", f"<= {G_STEP_US:g} us",
+            lambda r: r["step_inputs"] <= G_STEP_US * 1e3),
+        row("closed loop: scenario", lambda r: f"{r['model'].config.simulation.duration:g} s "
+            f"at {1 / r['model'].config.simulation.period:g} Hz, {r['n_periods']} periods"),
+        row("simulate(model), configured variant",
+            lambda r: f"{r['sim'][variant(r)]:.3f} s ({variant(r)})"),
+        row("  per period", lambda r: f"{r['sim'][variant(r)] / r['n_periods'] * 1e6:.2f} us"),
+        row("simulate(model), slowest variant",
+            lambda r: f"{r['sim'][slowest(r)]:.3f} s ({slowest(r)})",
+            f"<= {G_SIM_S:g} s (8-s run)",
+            loop_goal),
+        row("  per period", lambda r: f"{r['sim'][slowest(r)] / r['n_periods'] * 1e6:.2f} us"),
+    ]
+    head = ["measurement", *names, "goal (2RPU-2SPR)", "verdict (2RPU-2SPR)"]
+    return (["", "Every example robot (issue 16): median time per call, side by side", "",
+             table(head, rows, "l" + "r" * len(names) + "ll"), "",
+             "Goals of round two are stated for the 2RPU-2SPR (issue 16), so the verdict is "
+             "given for its column only; the other robots' figures are measured values, not "
+             "compared with any goal (none is scaled to their size). Operation counts: the "
+             "compiled model's metadata (prm_meta.OPS). States: near each configuration's "
+             "desired motion (trajectory_inputs), so the 2RPU-2SPR's figures can differ "
+             "slightly from Table 1's. Closed loop: simulate(model) of each configuration's "
+             f"scenario, median of {s.sim_runs} runs per variant ({', '.join(config.VARIANTS)}"
+             ", round-robin)."] + [f"- {n}" for n in notes])
 
 
 # -- output ---------------------------------------------------------------------------------
@@ -827,9 +1029,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true",
                     help="few rounds, small batches, short runs (smoke test, ~15 s)")
     ap.add_argument("--config", help="robot TOML (default: robotconfig/robot.toml)")
+    ap.add_argument("--no-robots", action="store_true",
+                    help="leave out the table of every example robot")
+    ap.add_argument("--compile-robots", action="store_true",
+                    help="with --quick: compile the example robots' models that are not in the "
+                         "model cache (without --quick they are always compiled, and "
+                         "recompiled if older than the generator)")
     args = ap.parse_args(argv)
     t_start = time.perf_counter()
-    print(run(Model(args.config), QUICK if args.quick else FULL, args.quick))
+    s = QUICK if args.quick else FULL
+    text = run(Model(args.config), s, args.quick)
+    if not args.no_robots:
+        models, notes = example_models(sorted(ROBOTS.glob("*_config.toml")),
+                                       compile_missing=args.compile_robots or not args.quick,
+                                       check_current=not args.quick)
+        print("timing every example robot ...", file=sys.stderr, flush=True)
+        text += "\n" + "\n".join(robots_table(bench_robots([Model(), *models], s), s, notes))
+    print(text)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"\n(benchmark took {time.perf_counter() - t_start:.0f} s; load average at the "
           f"end {load:.2f})")

@@ -6,6 +6,7 @@ scenario, and the report has its tables.
 """
 
 import importlib.util
+import re
 import shutil
 import sys
 from dataclasses import replace
@@ -46,3 +47,27 @@ def test_benchmark_report_builds_with_tiny_settings(bench, cfg):
     for name in bench.KERNELS:
         assert f"| {name} " in text
     assert "n/a" not in text  # every C column was measured
+
+
+def test_robot_table_skips_uncompiled_robots_and_names_them(bench, cfg):
+    # The tests' private model cache has no example robot: without compile_missing (what
+    # --quick does) each is skipped and said so, and the table still has the 2RPU-2SPR.
+    paths = sorted(bench.ROBOTS.glob("*_config.toml"))
+    assert paths
+    models, notes = bench.example_models(paths, compile_missing=False, check_current=False)
+    assert models == []
+    assert len(notes) == len(paths)
+    assert all("skipped" in n and "--compile-robots" in n for n in notes)
+    short = replace(cfg, simulation=replace(cfg.simulation, duration=0.05))
+    tiny = bench.Settings(rounds=1, round_ns=0, n_batch=20, sim_runs=1, py_periods=3,
+                          py_rounds=1, ctrl_rows=5)
+    text = "\n".join(bench.robots_table(bench.bench_robots([Model(short)], tiny), tiny, notes))
+    assert re.search(r"\|\s+2RPU-2SPR\s+\|", text.splitlines()[3])  # the header row
+    for label in ("regressor operations", "Model.forward_dynamics, one state",
+                  "Controller.step_inputs", "simulate(model), slowest variant"):
+        assert label in text
+    # the 8-s loop goal does not apply to a 0.05-s run
+    line = next(x for x in text.splitlines() if "slowest variant" in x)
+    assert line.rstrip(" |").endswith("n/a")
+    for p in paths:
+        assert str(p.relative_to(bench.ROOT)) in text
