@@ -15,9 +15,14 @@ Prints Markdown tables of MEDIAN timings measured on this machine:
    `Controller.step` and `prm_controller_step` in C;
 3. where the time of one simulated period goes (kernel calls, measured steps, code size);
 4. the standalone program rebuilt with other compiler flags (what if);
-and the targets, each marked PASS or MISS.
+and the targets, each marked PASS or MISS, and the goals of round two (issue 16);
+5. every example robot (examples/robots/*_config.toml) side by side with the 2RPU-2SPR: op
+   counts, single-state and batch Python calls, Controller.step, the closed loop of its
+   scenario. A robot whose model is not in the model cache (or is older than the generator)
+   is compiled first with `prm-sync generate --config FILE`; with --quick it is skipped
+   instead (unless --compile-robots), and cached models are not checked for staleness.
 
-`--quick` cuts rounds and sizes for a smoke test (~10-15 s).
+`--quick` cuts rounds and sizes for a smoke test (~10-15 s); `--no-robots` leaves out 5.
 """
 
 from __future__ import annotations
