@@ -605,6 +605,9 @@ def example_models(paths: list[Path], compile_missing: bool,
         elif not check_current:
             notes.append(f"{rel}: the cached model was not checked against the current "
                          "generator (--quick)")
+        else:
+            notes.append(f"{rel}: the cached model is what the current generator emits "
+                         f"(generation {cached})")
         model = Model(cfg)
         stale = extension_stale(model)
         if stale:
