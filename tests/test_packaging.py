@@ -14,7 +14,6 @@ import subprocess
 import sys
 import tarfile
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -115,10 +114,9 @@ def test_readme_has_python_blocks():
 def test_readme_python_block_runs(index, tmp_path):
     block = readme_blocks()[index]
     # As from a checkout (examples/ at hand), in a scratch directory for the files it writes,
-    # with an activated virtual environment: its commands (prm-sync) are on PATH.
+    # with the environment as it is (no venv on PATH: a block calls the interpreter it runs in).
     (tmp_path / "examples").symlink_to(ROOT / "examples", target_is_directory=True)
-    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
-    res = run([sys.executable, "-c", block], cwd=tmp_path, timeout=300, env=env)
+    res = run([sys.executable, "-c", block], cwd=tmp_path, timeout=300)
     assert res.returncode == 0, f"README block {index + 1}:\n{block}\n{res.stderr[-3000:]}"
 
 
