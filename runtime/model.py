@@ -14,6 +14,7 @@ model; a generated model states its own in `Model.n_base`).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, Literal, NamedTuple, overload
 
@@ -153,6 +154,36 @@ def _nonfinite(values: dict[str, Any]) -> str:
         if bad.size:
             out.append(f"{k} = {_short(a)} (not finite at {where})")
     return "; ".join(out)
+
+
+_F64 = np.dtype(np.float64)
+
+
+def _checked_out(label: str, o: Any, want: tuple[int, ...],
+                others: Iterable[tuple[str, Any]]) -> FloatArray:
+    """`o` as an array the C writes into: float64 of shape `want`, C-contiguous, writeable,
+    and sharing no memory with the arrays of `others` ((description, array) pairs; the C
+    functions' outputs must not alias their inputs or each other). ModelError naming
+    `label` otherwise. Used by the general path of Model's methods and Controller.step."""
+    if not (isinstance(o, np.ndarray) and (o.dtype is _F64 or o.dtype == _F64)
+            and o.shape == want):
+        got = (f"{o.dtype} array of shape {o.shape}" if isinstance(o, np.ndarray)
+               else type(o).__name__)
+        raise ModelError(f"{label}: expected a float64 array of shape {want}, got a {got}")
+    flags = o.flags
+    if not (flags.c_contiguous and flags.writeable):
+        raise ModelError(f"{label}: must be C-contiguous and writeable")
+    owner = o if o.base is None else o.base
+    for what, a in others:
+        if not isinstance(a, np.ndarray):
+            continue
+        wa = a if a.base is None else a.base
+        if wa is not owner and type(wa) is np.ndarray and type(owner) is np.ndarray:
+            continue  # distinct owning arrays (numpy collapses a view's base) cannot overlap
+        if np.shares_memory(a, o):
+            raise ModelError(f"{label} overlaps {what} (the C functions' outputs must not "
+                             "alias their inputs or each other)")
+    return o
 
 
 class Model:
@@ -548,7 +579,7 @@ class Model:
 
     def _out_arrays(self, fname: str, out: Any, names: list[str],
                     shapes: list[tuple[int, ...]], n: int, single: bool,
-                    inputs: list[Any]) -> list[FloatArray]:
+                    inputs: dict[str, Any]) -> list[FloatArray]:
         """The arrays the C writes into, of shape (n, *shape): views of the caller's `out`
         (an array, or a tuple with an array or None per output; None: allocate), checked."""
         given = out if isinstance(out, tuple) else (out,)
@@ -557,23 +588,14 @@ class Model:
                              + (f"a tuple of {len(names)} arrays ({', '.join(names)})"
                                 if len(names) > 1 else "an array")
                              + f", got {_short(out)}")
+        others = [(f"the input {k}", v) for k, v in inputs.items()]
         arrays: list[FloatArray] = []
         for name, shape, o in zip(names, shapes, given):
             if o is None:
                 arrays.append(np.empty((n, *shape)))
                 continue
-            want = shape if single else (n, *shape)
-            if not (isinstance(o, np.ndarray) and o.dtype == np.float64 and o.shape == want):
-                got = (f"{o.dtype} array of shape {o.shape}" if isinstance(o, np.ndarray)
-                       else type(o).__name__)
-                raise ModelError(f"{fname}: out ({name}): expected a float64 array of shape "
-                                 f"{want}, got a {got}")
-            if not (o.flags.c_contiguous and o.flags.writeable):
-                raise ModelError(f"{fname}: out ({name}): must be C-contiguous and writeable")
-            for other in [*inputs, *arrays]:
-                if other is not None and np.shares_memory(o, other):
-                    raise ModelError(f"{fname}: out ({name}) overlaps an input or another "
-                                     "output (the C functions' outputs must not alias)")
+            _checked_out(f"{fname}: out ({name})", o, shape if single else (n, *shape), others)
+            others.append((f"the output {name}", o))
             arrays.append(o.reshape((n, *shape)))  # a view: the C writes into `out`
         return arrays
 
@@ -593,8 +615,9 @@ class Model:
         if out is None:
             outs = [np.empty((n, *shape)) for shape in shapes]
         else:
+            inputs = {**rows, **{name: a for (name, _), (_, a) in zip(sig["shared"], shared)}}
             outs = self._out_arrays(fname, out, [name for name, _ in sig["outputs"]], shapes,
-                                    n, single, [*rows.values(), *(a for _, a in shared)])
+                                    n, single, inputs)
         self._call(fname, rows, n, shared, outs)
         res = [o[0] for o in outs] if single else outs
         if out is not None:  # the caller's own arrays (not views of them)

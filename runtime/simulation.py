@@ -21,10 +21,9 @@ from prm_sync.config import DISTURBANCE_SPACES, SMC_NORMS, VARIANTS, RobotConfig
 from prm_sync.config.settings import BOUNDS, MAX_STEPS
 
 from .errors import ModelError, Status, status_name
-from .model import Model, _array, _nonfinite, _short
+from .model import _F64, Model, _array, _checked_out, _nonfinite, _short
 from .results import SimulationResult, series_widths
 
-_F64 = np.dtype(np.float64)
 PARAMETER_SETS = config.PARAMETER_SETS  # order of prm_controller_params.parameters
 #: Largest log simulate() allocates (bytes): beyond it, ask for a larger log_every.
 MAX_LOG_BYTES = 1 << 30
@@ -177,6 +176,7 @@ def _single(value: Any, name: str, size: int) -> np.ndarray:
 
 
 _STEP_INPUTS = ("X", "Xdot", "X_d", "Xdot_d", "Xddot_d")
+_STEP_WHAT = tuple(f"the input {n}" for n in _STEP_INPUTS)  # for _checked_out's messages
 
 
 class Controller:
@@ -394,31 +394,9 @@ class Controller:
         return self._tau
 
     def _out_ptr(self, out: Any, inputs: tuple[Any, ...]) -> Any:
-        """A pointer into `out` for tau_a, after checking it (shape, dtype, layout, and no
-        memory shared with an input: the C function's output must not alias)."""
-        nd = np.ndarray
-        if not (type(out) is nd and out.dtype is _F64 and out.shape == self._tau.shape):
-            got = (f"a {out.dtype} array of shape {out.shape}" if isinstance(out, nd)
-                   else f"a {type(out).__name__}")
-            raise ModelError(f"step: out: expected a float64 array of shape "
-                             f"{self._tau.shape}, got {got}")
-        try:  # from_buffer refuses a non-contiguous or read-only array
-            ptr = self._ffi.from_buffer("double[]", out, require_writable=True)
-        except (ValueError, TypeError):
-            raise ModelError("step: out: must be C-contiguous and writeable") from None
-        # distinct memory owners (numpy collapses a view's base to the owning array) cannot
-        # overlap; otherwise (the same owner, or one that is not an ndarray) ask numpy
-        owner = out if out.base is None else out.base
-        for name, a in zip(_STEP_INPUTS, inputs):
-            if not isinstance(a, nd):
-                continue  # converted to a new array by the fast path's fallback
-            wa = a if a.base is None else a.base
-            if wa is not owner and type(wa) is nd and type(owner) is nd:
-                continue
-            if np.shares_memory(a, out):
-                raise ModelError(f"step: out overlaps the input {name} (the C "
-                                 "function's output must not alias an input)")
-        return ptr
+        """A pointer into `out` for tau_a, after checking it (model._checked_out)."""
+        _checked_out("step: out", out, self._tau.shape, zip(_STEP_WHAT, inputs))
+        return self._ffi.from_buffer(self._double_array, out)
 
     def _error(self, status: int, args: dict[str, np.ndarray]) -> ModelError:
         text = self.model.status_text(status)
