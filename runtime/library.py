@@ -431,13 +431,15 @@ def find(geometry_hash: str) -> Library | None:
     return None
 
 
-def compile_model(generated: Path) -> Path:
+def compile_model(generated: Path, dispatch: bool | None = None) -> Path:
     """Compile a generated model's directory in place (needs a C compiler).
 
     Parameters
     ----------
     generated : Path
         A directory written by ``prm-sync generate --no-build``.
+    dispatch : bool, optional
+        Build the kernels for x86-64-v3 too (default: `prm_sync.build_ffi.dispatch_default`).
 
     Returns
     -------
@@ -462,7 +464,7 @@ def compile_model(generated: Path) -> Path:
 
     meta = _load_module("prm_sync_meta_build", Path(generated) / META_FILE, extension=False)
     return build_ffi.compile_extension(Path(generated), f"_prm_{meta.GEOMETRY_HASH}",
-                                       Path(generated))
+                                       Path(generated), dispatch=dispatch)
 
 
 __all__ = ["Library", "BaseParameterMap", "builtin", "load", "find", "cache_dir", "model_dir",

@@ -47,9 +47,7 @@ def baseline(tmp_path_factory):
     for f in GENERATED.iterdir():
         if f.is_file() and f.suffix in (".c", ".h", ".py"):
             shutil.copy(f, d / f.name)
-    meta = library._load_module("prm_sync_meta_baseline", d / library.META_FILE,
-                                extension=False)
-    build_ffi.compile_extension(d, f"_prm_{meta.GEOMETRY_HASH}", d, dispatch=False)
+    library.compile_model(d, dispatch=False)
     return Model(library=d)
 
 
