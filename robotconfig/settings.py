@@ -116,6 +116,31 @@ class Bound:
             return f"must be at most {self._num(self.upper)}"
         return None
 
+    def _fits(self, x: Any) -> bool:
+        """Whether x, a float or an int of the setting's kind, is inside the domain (False
+        for NaN). Only a quick yes: a False goes on to the full check, which has the words."""
+        return ((self.lower is None or (x > self.lower if self.strict else x >= self.lower))
+                and (self.upper is None or x <= self.upper)
+                and (self.kind == "integer" or math.isfinite(x)))
+
+    def _inside(self, value: Any) -> bool:
+        """The common case, quickly: a plain float (int for an integer setting), or a list,
+        tuple or 1-d float64 array of plain floats, inside the domain (a setting is checked
+        some 18 times a run; the general path costs tens of microseconds). Anything else:
+        False, and the general check decides."""
+        t = type(value)
+        if self.kind != "vector":
+            return (t is int if self.kind == "integer" else t is float) and self._fits(value)
+        if t is np.ndarray and value.dtype == np.float64 and value.ndim == 1:
+            value = value.tolist()  # floats, as problem() reads them
+        elif t is not tuple and t is not list or set(map(type, value)) - {float}:
+            return False
+        if self.sizes and len(value) not in self.sizes:
+            return False
+        # a finite sum: no NaN or inf among them; then the extremes are inside or not
+        return not value or (math.isfinite(sum(value)) and self._fits(min(value))
+                             and self._fits(max(value)))
+
     def problem(self, value: Any) -> str | None:
         """Why a value is outside the domain, or None if it is inside.
 
@@ -134,6 +159,10 @@ class Bound:
         >>> BOUNDS["stroke"].problem([0.5, 1.1]) is None, BOUNDS["stroke"].problem([0.5])
         (True, 'expected a list of 2 numbers')
         """
+        return None if self._inside(value) else self._problem(value)
+
+    def _problem(self, value: Any) -> str | None:
+        """problem() without the quick path (what decides, and words, every other case)."""
         if self.kind != "vector":
             return self._scalar(value)
         if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
@@ -201,7 +230,9 @@ class Bound:
         (600.0, 300.0, 300.0)
         """
         if self.kind == "vector":
-            return tuple(float(v) for v in value)
+            if type(value) is np.ndarray:
+                value = value.tolist()  # Python numbers at C speed, not numpy scalars
+            return tuple(map(float, value))
         return int(value) if self.kind == "integer" else float(value)
 
 

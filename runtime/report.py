@@ -95,19 +95,44 @@ def metrics(r: SimulationResult) -> list[dict[str, Any]]:
     >>> len(rows), sorted(rows[0])
     (34, ['component', 'controller', 'max', 'quantity', 'rms', 'unit', 'window'])
     """
-    rows = []
+    return [dict(controller=r.variant, quantity=name, component=comp, window=window,
+                 unit=unit, rms=rms, max=mx)
+            for name, comp, unit, window, rms, mx in _metric_values(r)]
+
+
+def _column_stats(x: NDArray[np.float64]) -> tuple[list[float], list[float]]:
+    """sqrt(mean(c**2)) and max(abs(c)) of every column c of x (n, k), as Python floats; NaN
+    for n = 0. Bit for bit what np.mean and np.max give on each column alone: a row of the
+    transposed copy is contiguous, and numpy sums along the contiguous axis pairwise, as it
+    sums a 1-d array (tests/test_report_metrics.py compares the two)."""
+    n, k = x.shape
+    if n == 0:
+        return [math.nan] * k, [math.nan] * k
+    cols = np.ascontiguousarray(x.T)
+    return (np.sqrt(np.add.reduce(cols * cols, axis=1) / n).tolist(),
+            np.max(np.abs(cols), axis=1).tolist())
+
+
+def _metric_values(r: SimulationResult) -> list[tuple[str, str, str, str, float, float]]:
+    """(quantity, component, unit, window, rms, max) of `metrics`, in its order: one pass
+    over the components of all quantities at once (a run of 1 ms spent most of its
+    summary in 34 x 2 numpy calls on arrays of one sample)."""
+    qs = quantities(r)
+    parts = [get(r) for _, get, _, _, _ in qs]
+    scales = np.array([s for q in qs for s in q[3]], float)
+    x = np.concatenate(parts, axis=1) * scales if parts else np.zeros((r.t.size, 0))
     t_end = r.t[-1] if r.t.size else 0.0
-    windows = {"all": np.ones(r.t.size, bool), "last4s": r.t >= t_end - LAST_WINDOW}
-    for name, get, comps, scales, units in quantities(r):
-        data = get(r)
-        for j, comp in enumerate(comps):
-            for window, mask in windows.items():
-                x = data[mask, j] * scales[j]
-                rows.append(dict(controller=r.variant, quantity=name, component=comp,
-                                 window=window, unit=units[j],
-                                 rms=float(np.sqrt(np.mean(x**2))) if x.size else np.nan,
-                                 max=float(np.max(np.abs(x))) if x.size else np.nan))
-    return rows
+    last = r.t >= t_end - LAST_WINDOW
+    stats = {"all": _column_stats(x)}
+    stats["last4s"] = stats["all"] if last.all() else _column_stats(x[last])
+    out, j = [], 0
+    for name, _, comps, _, units in qs:
+        for comp, unit in zip(comps, units):
+            for window in ("all", "last4s"):
+                rms, mx = stats[window]
+                out.append((name, comp, unit, window, rms[j], mx[j]))
+            j += 1
+    return out
 
 
 def final_masses(r: SimulationResult) -> dict[str, tuple[float, float]]:

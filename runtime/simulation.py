@@ -8,6 +8,7 @@ loop of your own.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import threading
 from pathlib import Path
@@ -18,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from prm_sync import config
 from prm_sync.config import DISTURBANCE_SPACES, SMC_NORMS, VARIANTS, RobotConfig
-from prm_sync.config.settings import BOUNDS, MAX_STEPS
+from prm_sync.config.settings import BOUNDS, MAX_STEPS, Bound
 
 from .errors import ModelError, Status, status_name
 from .model import _F64, Model, _array, _checked_out, _nonfinite, _short
@@ -40,8 +41,15 @@ def _setting(name: str, value: Any, bound: str | None = None, **changes: Any) ->
     a ValueError naming it and its value."""
     b = BOUNDS[bound or name]
     if changes:
-        b = dataclasses.replace(b, **changes)
+        b = _changed(b, tuple(sorted(changes.items())))
     return b.check(name, value)
+
+
+@functools.lru_cache(maxsize=256)
+def _changed(b: Bound, changes: tuple[tuple[str, Any], ...]) -> Bound:
+    """A bound with some fields changed (e.g. the sizes of a vector), made once (a run
+    asks for the same few ones some 10 times)."""
+    return dataclasses.replace(b, **dict(changes))
 
 
 def _vector(name: str, value: Any, sizes: tuple[int, ...], *, positive: bool = False,

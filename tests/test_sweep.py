@@ -4,6 +4,7 @@ resume runs only the missing rows, spec errors name key and value, no dask -> in
 import builtins
 import itertools
 import json
+import pickle
 import subprocess
 import sys
 
@@ -140,9 +141,9 @@ def test_resume_runs_only_missing_rows(client, tmp_path, monkeypatch):
     submitted = []
     real_submit = client.submit
 
-    def counting_submit(func, tasks, **kwargs):  # one Dask task runs a chunk of runs
-        submitted.extend(t["run_id"] for t in tasks)
-        return real_submit(func, tasks, **kwargs)
+    def counting_submit(func, chunk, **kwargs):  # one Dask task runs a chunk of runs
+        submitted.extend(t["run_id"] for t in pickle.loads(chunk))  # sent pickled
+        return real_submit(func, chunk, **kwargs)
 
     monkeypatch.setattr(client, "submit", counting_submit)
     summary = sweep.run_sweep(spec, out, client=client, log=None)

@@ -18,8 +18,10 @@ so figures and export treat both formats alike.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
+import operator
 import sqlite3
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -93,6 +95,43 @@ def _value(key: str, v: Any) -> Any:
     if _sql_type(key) == "REAL":
         return float(v)
     return v
+
+
+_GET = operator.itemgetter(*COLUMNS)
+#: Per column of COLUMNS: the Python type that _value stores unchanged (a float in a REAL
+#: column, an int in an INTEGER one, a str in a TEXT one, but "" is NULL).
+_AS_IS = tuple({"REAL": float, "INTEGER": int, "TEXT": str}[_sql_type(k)] for k in COLUMNS)
+_TEXT = tuple(i for i, k in enumerate(COLUMNS) if _sql_type(k) == "TEXT")
+
+
+@functools.lru_cache(maxsize=64)
+def _to_convert(types: tuple[type, ...]) -> tuple[int, ...]:
+    """The columns that _value must convert, for a row whose values have these types."""
+    return tuple(i for i, (t, want) in enumerate(zip(types, _AS_IS)) if t is not want)
+
+
+def _values(r: dict, memo: dict[int, Any]) -> tuple:
+    """_value of every column of a row: a million-run sweep writes 10^8 cells, most of
+    them floats that _value returns as they are; those are taken as they are. memo: the
+    stored value of each vector setting by id(), for one batch (whose rows hold them: the
+    rows of one grid point share their vectors, which would each be JSON-encoded again)."""
+    try:
+        values = list(_GET(r))
+    except KeyError:  # a row without some column (an error row)
+        return tuple(_value(k, r.get(k, "")) for k in COLUMNS)
+    for i in _to_convert(tuple(map(type, values))):
+        v = values[i]
+        if type(v) is list or type(v) is tuple:
+            stored = memo.get(id(v))
+            if stored is None:
+                stored = memo[id(v)] = _value(COLUMNS[i], v)
+            values[i] = stored
+        else:
+            values[i] = _value(COLUMNS[i], v)
+    for i in _TEXT:
+        if values[i] == "":
+            values[i] = None
+    return tuple(values)
 
 
 def _text(key: str, v: Any, finished: bool) -> str:
@@ -354,7 +393,8 @@ class SqliteTable:
         if not rows:
             return
         db = self._connect(write=True)
-        values = [tuple(_value(k, r.get(k, "")) for k in COLUMNS) for r in rows]
+        memo: dict[int, Any] = {}
+        values = [_values(r, memo) for r in rows]
         db.execute("BEGIN IMMEDIATE")
         try:
             db.executemany(_UPSERT, values)

@@ -23,6 +23,7 @@ import contextlib
 import itertools
 import math
 import os
+import pickle
 import sys
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -225,6 +226,17 @@ def _threads(client: Any) -> int:
         return 1
 
 
+_PROTOCOL = pickle.HIGHEST_PROTOCOL
+
+
+def _run_pickled(chunk: bytes) -> bytes:
+    """run_chunk of a pickled chunk, its rows pickled: one pickle each way, which Dask passes
+    as bytes. Given the list itself, Dask walks and rebuilds every task on submit (so that
+    their settings no longer share their vectors) and sizes and serializes the rows on
+    return: a large part of the cost of a run of a millisecond."""
+    return pickle.dumps(run_chunk(pickle.loads(chunk)), _PROTOCOL)
+
+
 def _stream_dask(todo: _Todo, client: Any, distributed: Any, chunker: _Chunker,
                  emit: Callable[[list[dict]], None]) -> None:
     """Submit chunks as results come back, at most a few in flight per worker thread."""
@@ -243,7 +255,8 @@ def _stream_dask(todo: _Todo, client: Any, distributed: Any, chunker: _Chunker,
                 break
             chunker.taken += len(chunk)
             key = f"{TASK_PREFIX}{chunk[0]['run_id']}-{len(chunk)}"
-            future = client.submit(run_chunk, chunk, key=key, pure=False)
+            future = client.submit(_run_pickled, pickle.dumps(chunk, _PROTOCOL), key=key,
+                                   pure=False)
             chunks[future.key] = chunk
             pending.add(future)
 
@@ -251,7 +264,7 @@ def _stream_dask(todo: _Todo, client: Any, distributed: Any, chunker: _Chunker,
     for future in pending:
         chunk = chunks.pop(future.key)
         try:
-            rows = future.result()
+            rows = pickle.loads(future.result())
         except Exception as exc:  # the worker died, or the task could not be run
             rows = [error_row(t, exc) for t in chunk]
         future.release()

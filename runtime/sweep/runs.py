@@ -321,18 +321,26 @@ def summarize(r: Any) -> dict[str, Any]:
     >>> row["status"], "e_z_rms_all" in row
     ('completed', True)
     """
-    from ..report import metrics
+    from ..report import _metric_values
     out: dict[str, Any] = dict(status="completed" if r.ok else r.status_name,
                                status_code=int(r.status), reason=r.reason,
                                stop_time=float(r.stop_time))
-    for m in metrics(r):
-        for stat in ("rms", "max"):
-            out[f"{m['quantity']}_{m['component']}_{stat}_{m['window']}"] = float(m[stat])
+    for name, comp, _, window, rms, mx in _metric_values(r):  # the columns of report.metrics
+        k_rms, k_max = _metric_keys(name, comp, window)
+        out[k_rms] = rms
+        out[k_max] = mx
     for name in MASSES:  # the same in both adaptation laws: the masses are base parameters
         _, series, true = r.estimate(name)
         out[f"{name}_hat"] = float(series[-1]) if series.size else float("nan")
         out[f"{name}_true"] = true
     return out
+
+
+@lru_cache(maxsize=1024)
+def _metric_keys(name: str, comp: str, window: str) -> tuple[str, str]:
+    """The rms and max column names of a metric: the same str objects for every row, which
+    pickle (rows going back from a worker) then writes once per batch, not once per row."""
+    return f"{name}_{comp}_rms_{window}", f"{name}_{comp}_max_{window}"
 
 
 def _oneline(text: str) -> str:
