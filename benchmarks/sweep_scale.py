@@ -15,8 +15,9 @@ and on its CSV export (`prm-sync sweep-export`). Each step is its own process; t
 - the resume: wall time and peak memory of `prm-sync sweep` with all rows present (it reads
   the table's run ids, expands the spec, finds nothing to run).
 
-Prints a Markdown table (progress on stderr). Not a test: at the 300-750 runs/s measured on a
-shared 2-core machine, a million runs take 25-55 min; `--synthetic` measures only the resume,
+Prints a Markdown table (progress on stderr). Not a test: at the 494 runs/s measured on a
+shared 2-core machine (commit 910e457), a million runs take 34 min, and the resume and export
+steps 6 min more; `--synthetic` measures only the resume,
 on a table of copies of one real row; `--figures` only `prm-sync sweep-figures`, on such a
 table whose controller and noise vary. Not part of the installed package.
 """
