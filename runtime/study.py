@@ -121,7 +121,7 @@ def _run(task: tuple[Any, Point, int, float | None]) -> tuple[list[Verdict], str
     if config_path not in _MODELS:
         _MODELS[config_path] = Model(config_path)
     model = _MODELS[config_path]
-    kw = dict(point.settings, seed=seed)
+    kw: dict[str, Any] = dict(point.settings, seed=seed)
     if duration is not None:
         kw["duration"] = duration
     results = {v: simulate(model, variant=v, noise=NOISE_LEVELS[0], **kw)

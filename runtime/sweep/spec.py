@@ -439,7 +439,7 @@ def _check_leakage(source: str, fixed: dict[str, Any], grid: dict[str, list[Any]
         for section, values in (("random", [draw.get(key)]), ("grid", grid.get(key)),
                                 ("fixed", [fixed.get(key)])):
             if values is not None and values[0] is not None:
-                where[key], worst[key] = f"[{section}]", max(values)
+                where[key], worst[key] = f"[{section}]", max(v for v in values if v is not None)
                 break
         else:
             where[key], worst[key] = "the configuration", configured[key]
