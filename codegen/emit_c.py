@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 
@@ -196,6 +197,123 @@ def emit_kernel(f: ca.Function, prefix: str = "prm_k_") -> Kernel:
     >>> k.op_total, k.declaration.splitlines()[-1]
     (144, 'void prm_k_jacobian(const prm_real *PRM_RESTRICT X, prm_real *PRM_RESTRICT J0);')
     """
+    lines, ops, n_temps, inputs, outputs = _statements(f, _scalar_names)
+    name = prefix + f.name()
+    signature = _signature(name, inputs, outputs)
+    doc = _doc(f.name(), inputs, outputs, ops, n_temps)
+    body = []
+    for start in range(0, n_temps, 10):
+        names = ", ".join(f"w{j}" for j in range(start, min(start + 10, n_temps)))
+        body.append(f"  prm_real {names};")
+    body += [f"  {lhs};" if not rhs else f"  {lhs} = {rhs};" for lhs, rhs, _ in lines]
+    definition = f"{doc}\nPRM_KERNEL {signature}\n{{\n" + "\n".join(body) + "\n}\n"
+    return Kernel(name, inputs, outputs, ops, n_temps, f"{doc}\n{signature};\n", definition)
+
+
+def emit_lane_kernel(f: ca.Function, prefix: str = "prm_kl_") -> Kernel:
+    """Translate one SX Function into a kernel that evaluates PRM_LANES points at once.
+
+    The same statements as `emit_kernel`, in the same order (so each lane rounds exactly as
+    the single-point kernel does), on arrays of PRM_LANES values: entry j of an argument of
+    lane l is ``arg[j * PRM_LANES + l]``, lane innermost, and temporary j is ``w[j][l]``.
+    Each stretch of arithmetic between two math calls is one loop over the lanes, whose
+    statements the compiler turns into one vector instruction each (C99, no intrinsics: a
+    loop of a constant trip count without calls); each math call is a loop of its own.
+
+    Parameters
+    ----------
+    f : casadi.Function
+        An SX Function.
+    prefix : str, optional
+        Prefix of the C name.
+
+    Returns
+    -------
+    Kernel
+        Its ports are those of one lane; n_temps counts arrays of PRM_LANES values.
+
+    Raises
+    ------
+    CodegenError
+        As `emit_kernel`.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen.emit_c import emit_lane_kernel
+    >>> from prm_sync.codegen.model import build_model
+    >>> k = emit_lane_kernel(build_model(config.load())["jacobian"])
+    >>> k.declaration.splitlines()[-1]
+    'void prm_kl_jacobian(const prm_real *PRM_RESTRICT X, prm_real *PRM_RESTRICT J0);'
+    >>> "for (l = 0; l < PRM_LANES; ++l)" in k.definition
+    True
+    """
+    lines, ops, n_temps, inputs, outputs = _statements(f, _lane_names)
+    name = prefix + f.name()
+    signature = _signature(name, inputs, outputs)
+    doc = _doc(f.name(), inputs, outputs, ops, n_temps, lanes=True)
+    body = [f"  prm_real w[{max(n_temps, 1)}][PRM_LANES];", "  int l;"]
+    group: list[str] = []
+
+    def flush() -> None:
+        if group:
+            body.append("  for (l = 0; l < PRM_LANES; ++l) {")
+            body.extend(f"    {g}" for g in group)
+            body.append("  }")
+            group.clear()
+
+    for lhs, rhs, call in lines:
+        if lhs.startswith("(void)"):
+            body.append(f"  {lhs};")
+            continue
+        if call:
+            flush()
+            body.append(f"  for (l = 0; l < PRM_LANES; ++l) {lhs} = {rhs};")
+            continue
+        group.append(f"{lhs} = {rhs};")
+    flush()
+    definition = f"{doc}\nPRM_KERNEL {signature}\n{{\n" + "\n".join(body) + "\n}\n"
+    return Kernel(name, inputs, outputs, ops, n_temps, f"{doc}\n{signature};\n", definition)
+
+
+def _scalar_names(kind: str, name: str, index: int) -> str:
+    return f"w{index}" if kind == "w" else f"{name}[{index}]"
+
+
+def _lane_names(kind: str, name: str, index: int) -> str:
+    if kind == "w":
+        return f"w[{index}][l]"
+    return f"{name}[l]" if index == 0 else f"{name}[{index} * PRM_LANES + l]"
+
+
+def _signature(name: str, inputs: tuple[Port, ...], outputs: tuple[Port, ...]) -> str:
+    params = [f"const prm_real *PRM_RESTRICT {p.name}" for p in inputs]
+    params += [f"prm_real *PRM_RESTRICT {p.name}" for p in outputs]
+    return f"void {name}({', '.join(params)})"
+
+
+def _doc(name: str, inputs: tuple[Port, ...], outputs: tuple[Port, ...], ops: Counter[str],
+         n_temps: int, lanes: bool = False) -> str:
+    summary = ", ".join(f"{cls} {ops[cls]}" for cls in ("add", "mul", "div", "sqrt", "trig")
+                        if ops[cls])
+    head = f"/* {name}" + (" at PRM_LANES points, lane innermost (arg[j * PRM_LANES + l])"
+                           if lanes else "")
+    return (head + ": " + ", ".join(p.describe() for p in inputs) + " -> "
+            + ", ".join(p.describe() for p in outputs) + "\n"
+            + f" * ops: {sum(ops.values())} ({summary})" + (" per lane" if lanes else "")
+            + f"; temporaries: {n_temps} */")
+
+
+#: Operations whose statement calls libm (a loop of its own in a lane kernel).
+_CALLS = {ca.OP_SQRT, ca.OP_SIN, ca.OP_COS, ca.OP_TAN, ca.OP_ATAN2, ca.OP_FABS}
+
+
+def _statements(f: ca.Function, names: Any
+                ) -> tuple[list[tuple[str, str, bool]], Counter[str], int,
+                           tuple[Port, ...], tuple[Port, ...]]:
+    """The Function's algorithm as (lhs, rhs, calls libm) assignments, with names(kind,
+    name, index) naming a temporary (kind "w") or an argument's entry; the op counts, the
+    number of temporaries and the ports."""
     if not f.is_a("SXFunction"):
         raise CodegenError(f"{f.name()}: only SX Functions can be emitted")
     inputs, outputs = _ports(f, True), _ports(f, False)
@@ -205,7 +323,10 @@ def emit_kernel(f: ca.Function, prefix: str = "prm_k_") -> Kernel:
         if len(in_index[i]) != port.size:
             raise CodegenError(f"{f.name()}: input {port.name} must be dense")
 
-    lines: list[str] = []
+    def w(j: int) -> str:
+        return names("w", "", j)
+
+    lines: list[tuple[str, str, bool]] = []
     ops: Counter[str] = Counter()
     written: list[set[int]] = [set() for _ in outputs]
     used = set()
@@ -217,18 +338,18 @@ def emit_kernel(f: ca.Function, prefix: str = "prm_k_") -> Kernel:
         if op == ca.OP_INPUT:
             i, nz = args
             read.add(i)
-            lines.append(f"w{res[0]} = {inputs[i].name}[{in_index[i][nz]}];")
+            lines.append((w(res[0]), names("arg", inputs[i].name, in_index[i][nz]), False))
         elif op == ca.OP_OUTPUT:
             i, nz = res
-            lines.append(f"{outputs[i].name}[{out_index[i][nz]}] = w{args[0]};")
+            lines.append((names("arg", outputs[i].name, out_index[i][nz]), w(args[0]), False))
             written[i].add(out_index[i][nz])
         elif op == ca.OP_CONST:
-            lines.append(f"w{res[0]} = {c_literal(f.instruction_constant(k))};")
+            lines.append((w(res[0]), c_literal(f.instruction_constant(k)), False))
         elif op in _BINARY:
-            lines.append(f"w{res[0]} = " + _BINARY[op].format(f"w{args[0]}", f"w{args[1]}") + ";")
+            lines.append((w(res[0]), _BINARY[op].format(w(args[0]), w(args[1])), op in _CALLS))
             ops[_CLASS[op]] += 1
         elif op in _UNARY:
-            lines.append(f"w{res[0]} = " + _UNARY[op].format(f"w{args[0]}") + ";")
+            lines.append((w(res[0]), _UNARY[op].format(w(args[0])), op in _CALLS))
             ops[_CLASS[op]] += 1
         else:
             raise CodegenError(f"{f.name()}: unsupported operation code {op}")
@@ -237,25 +358,9 @@ def emit_kernel(f: ca.Function, prefix: str = "prm_k_") -> Kernel:
     for i, port in enumerate(outputs):
         for j in range(port.size):
             if j not in written[i]:
-                lines.append(f"{port.name}[{j}] = PRM_LIT(0.0);")
-
+                lines.append((names("arg", port.name, j), "PRM_LIT(0.0)", False))
     # An input no output depends on (theta of the gravity kernel without gravity) is still
     # part of the signature: mark it used, for -Wunused-parameter.
-    lines[:0] = [f"(void){p.name};" for i, p in enumerate(inputs) if i not in read]
-    n_temps = max((int(w) for w in used), default=-1) + 1
-    name = prefix + f.name()
-    params = [f"const prm_real *PRM_RESTRICT {p.name}" for p in inputs]
-    params += [f"prm_real *PRM_RESTRICT {p.name}" for p in outputs]
-    signature = f"void {name}({', '.join(params)})"
-    summary = ", ".join(f"{cls} {ops[cls]}" for cls in ("add", "mul", "div", "sqrt", "trig")
-                        if ops[cls])
-    doc = (f"/* {f.name()}: " + ", ".join(p.describe() for p in inputs) + " -> "
-           + ", ".join(p.describe() for p in outputs) + "\n"
-           + f" * ops: {sum(ops.values())} ({summary}); temporaries: {n_temps} */")
-    body = []
-    for start in range(0, n_temps, 10):
-        names = ", ".join(f"w{j}" for j in range(start, min(start + 10, n_temps)))
-        body.append(f"  prm_real {names};")
-    body += [f"  {line}" for line in lines]
-    definition = f"{doc}\nPRM_KERNEL {signature}\n{{\n" + "\n".join(body) + "\n}\n"
-    return Kernel(name, inputs, outputs, ops, n_temps, f"{doc}\n{signature};\n", definition)
+    lines[:0] = [(f"(void){p.name}", "", False) for i, p in enumerate(inputs) if i not in read]
+    n_temps = max((int(j) for j in used), default=-1) + 1
+    return lines, ops, n_temps, inputs, outputs

@@ -22,7 +22,7 @@ from prm_sync.config.settings import BOUNDS, Bound
 
 from . import base_parameters, description, pipeline
 from .description import Description
-from .emit_c import Kernel, emit_kernel
+from .emit_c import Kernel, emit_kernel, emit_lane_kernel
 from .signatures import Signature, signatures
 
 #: Functions emitted to C, in header order.
@@ -31,14 +31,17 @@ KERNELS = (
     "mass_matrix", "coriolis", "gravity", "bias", "forward_dynamics", "regressor",
     "actuator_forces", "base_regressor", "base_parameters", "plant_acceleration",
 )
+#: Kernels also emitted for PRM_LANES points at once (emit_lane_kernel): those of the closed
+#: loop's period, which prm_simulate_many advances for several runs in lockstep.
+LANE_KERNELS = ("plant_acceleration", "regressor", "base_regressor", "actuator_forces")
 #: Functions the pipeline must make (the base ones follow from the regressor).
 _PIPELINE = tuple(k for k in KERNELS if k not in ("base_regressor", "base_parameters"))
 #: Kernels only some descriptions have (docs/robots.md): pose_from_rotation needs
 #: [pose] from_rotation = true.
 OPTIONAL = ("pose_from_rotation",)
 #: Every file generate() writes; nothing else belongs in its output directory.
-OUTPUTS = ("prm_config.h", "prm_kernels.h", "prm_kernels.c", "prm_batch.h", "prm_batch.c",
-           "prm_meta.py", "__init__.py")
+OUTPUTS = ("prm_config.h", "prm_kernels.h", "prm_kernels.c", "prm_lanes.h", "prm_lanes.c",
+           "prm_batch.h", "prm_batch.c", "prm_meta.py", "__init__.py")
 _ID_PLACEHOLDER = "@GENERATION_ID@"
 
 
@@ -283,6 +286,70 @@ def kernels_source(cfg: RobotConfig, kernels: list[Kernel]) -> str:
              '#include "prm_kernels.h"\n\n']
     parts += [k.definition + "\n" for k in kernels]
     return "".join(parts)
+
+
+def lanes_header(cfg: RobotConfig, lanes: list[Kernel]) -> str:
+    """The text of prm_lanes.h: the lane kernels' declarations (prm_simulate_many's).
+
+    Parameters
+    ----------
+    cfg : RobotConfig
+        The robot (for the banner).
+    lanes : list of Kernel
+        The lane kernels (`emit_lane_kernel`).
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen.emit_c import emit_lane_kernel
+    >>> from prm_sync.codegen.generate import lanes_header
+    >>> from prm_sync.codegen.model import build_model
+    >>> cfg = config.load()
+    >>> k = emit_lane_kernel(build_model(cfg)["jacobian"])
+    >>> "void prm_kl_jacobian(" in lanes_header(cfg, [k])
+    True
+    """
+    return "".join([
+        _c_banner(cfg, "prm_lanes.h - the kernels of a closed-loop period at PRM_LANES points "
+                       "at once."),
+        "#ifndef PRM_LANES_H\n#define PRM_LANES_H\n\n#include \"prm_real.h\"\n\n",
+        "#ifdef __cplusplus\nextern \"C\" {\n#endif\n\n",
+        *(k.declaration + "\n" for k in lanes),
+        "#ifdef __cplusplus\n}\n#endif\n\n#endif /* PRM_LANES_H */\n"])
+
+
+def lanes_source(cfg: RobotConfig, lanes: list[Kernel]) -> str:
+    """The text of prm_lanes.c: the lane kernels' definitions.
+
+    Parameters
+    ----------
+    cfg : RobotConfig
+        The robot (for the banner).
+    lanes : list of Kernel
+        The lane kernels (`emit_lane_kernel`).
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen.emit_c import emit_lane_kernel
+    >>> from prm_sync.codegen.generate import lanes_source
+    >>> from prm_sync.codegen.model import build_model
+    >>> cfg = config.load()
+    >>> k = emit_lane_kernel(build_model(cfg)["jacobian"])
+    >>> lanes_source(cfg, [k]).count("void prm_kl_jacobian(")
+    1
+    """
+    return "".join([_c_banner(cfg, "prm_lanes.c - the lane kernels (arguments lane "
+                                   "innermost)."),
+                    '#include "prm_lanes.h"\n\n', *(k.definition + "\n" for k in lanes)])
 
 
 def _size(shape: tuple[int, ...]) -> int:
@@ -541,12 +608,15 @@ def render(cfg: RobotConfig, built: tuple[Any, ...] | None = None
     missing = [k for k in KERNELS if k not in names and k not in OPTIONAL]
     assert not missing, missing
     kernels = [emit_kernel(model[name]) for name in names]
+    lanes = [emit_lane_kernel(model[name]) for name in LANE_KERNELS]
     sigs = tuple(s for s in signatures(desc.n_x, desc.n_q, len(desc.theta_names), base.n_base)
                  if s.name in names)
     files = {
         "prm_config.h": config_header(cfg, desc, base),
         "prm_kernels.h": kernels_header(cfg, kernels),
         "prm_kernels.c": kernels_source(cfg, kernels),
+        "prm_lanes.h": lanes_header(cfg, lanes),
+        "prm_lanes.c": lanes_source(cfg, lanes),
         "prm_batch.h": batch_header(cfg, sigs),
         "prm_batch.c": batch_source(cfg, desc, sigs),
         "prm_meta.py": meta_module(cfg, desc, base, sigs, kernels),

@@ -114,8 +114,9 @@ def build(kit: Path, cpu: str, out: Path, opt: str = "-O2") -> subprocess.Comple
 
 def build_host_float(kit: Path, out: Path, cc: str = "gcc") -> subprocess.CompletedProcess:
     """The kit's main.c for the host, single precision, the firmware's C flags."""
-    sources = [str(kit / "main.c")] + [str(kit / s) for s in (
-        "prm_kernels.c", "prm_batch.c", "prm.c", "prm_control.c")]
+    from prm_sync.export import LIBRARY_SOURCES
+
+    sources = [str(kit / "main.c")] + [str(kit / s) for s in LIBRARY_SOURCES]
     return _run([cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Wdouble-promotion",
                  "-Werror", "-DPRM_SINGLE", f"-I{kit}", "-o", str(out), *sources, "-lm"])
 

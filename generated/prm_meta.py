@@ -3,7 +3,7 @@
 # Do not edit: change the code generator or the configuration and regenerate.
 """Metadata of the generated model, read by the runtime (prm_sync.library)."""
 
-GENERATION_ID = '3ff464ccb0fe2c0b'
+GENERATION_ID = '4af1ef0c9f8cff88'
 GEOMETRY_HASH = '5d4a052a3338a870'
 CASADI_VERSION = '3.8.2'
 ROBOT = '2RPU-2SPR'

@@ -6,6 +6,7 @@ The names most scripts need are exported here:
 - `Model`: the compiled kinematics and dynamics (numpy in and out);
 - `Controller`: one controller, stepped once per control period;
 - `simulate`: a whole closed-loop run in C, returning a `SimulationResult`;
+- `simulate_many`: several runs in one C call, advanced in lockstep (vectorised across runs);
 - `ModelError`, `LibraryError`, `Status`: errors and the C status codes;
 - `BaseParameterMap`: the identifiable (base) parameters of a generation.
 
@@ -29,11 +30,12 @@ if TYPE_CHECKING:  # what the lazy exports are, for type checkers and editors
     from .library import BaseParameterMap
     from .model import Model
     from .results import SimulationResult
-    from .simulation import Controller, simulate
+    from .simulation import Controller, simulate, simulate_many
 
 _EXPORTS = {"Model": "model", "BaseParameterMap": "library", "ModelError": "errors",
             "Status": "errors", "LibraryError": "errors", "Controller": "simulation",
-            "simulate": "simulation", "SimulationResult": "results"}
+            "simulate": "simulation", "simulate_many": "simulation",
+            "SimulationResult": "results"}
 
 try:
     __version__ = metadata.version("prm-sync")
@@ -41,7 +43,7 @@ except metadata.PackageNotFoundError:  # pragma: no cover - running from an unbu
     __version__ = "0+unknown"
 
 __all__ = ["BaseParameterMap", "Controller", "LibraryError", "Model", "ModelError",
-           "SimulationResult", "Status", "__version__", "simulate"]
+           "SimulationResult", "Status", "__version__", "simulate", "simulate_many"]
 
 
 def __getattr__(name: str) -> Any:

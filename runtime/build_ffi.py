@@ -29,7 +29,7 @@ C_DIR = HERE / "c"  # the hand-written C: checked API, controllers, simulator
 #: The hand-written C sources and headers, compiled with every generated model.
 C_SOURCES = ("prm.c", "prm_control.c")
 #: The emitted sources (codegen.generate writes them; prm_config.h first in the cdef).
-GENERATED_SOURCES = ("prm_kernels.c", "prm_batch.c")
+GENERATED_SOURCES = ("prm_kernels.c", "prm_lanes.c", "prm_batch.c")
 #: Headers whose declarations the binding exposes, in include order.
 CDEF_HEADERS = ("prm.h", "prm_control.h", "prm_base.h", "prm_batch.h")
 # No -ffast-math: the runtime must reproduce the symbolic model to 1e-12. The strict warning
@@ -76,6 +76,7 @@ def header_cdef(generated: Path, real: str = "double") -> str:
     (True, True)
     """
     parts = [f"typedef {real} prm_real;"]  # "float" for a -DPRM_SINGLE build
+    parts.append("#define PRM_LANES ...")  # prm_real.h's, by platform: the compiler's value
     macros: dict[str, int] = {}
     for name in ("prm_config.h",) + CDEF_HEADERS:
         path = (generated if (generated / name).exists() else C_DIR) / name
@@ -135,7 +136,7 @@ def c_sources(generated: Path) -> list[Path]:
     >>> from pathlib import Path
     >>> from prm_sync.build_ffi import c_sources
     >>> [p.name for p in c_sources(Path("generated"))]
-    ['prm_kernels.c', 'prm_batch.c', 'prm.c', 'prm_control.c']
+    ['prm_kernels.c', 'prm_lanes.c', 'prm_batch.c', 'prm.c', 'prm_control.c']
     """
     return [generated / s for s in GENERATED_SOURCES] + [C_DIR / s for s in C_SOURCES]
 

@@ -29,11 +29,12 @@ from types import ModuleType
 import numpy as np
 
 from . import config as robotconfig
+from .build_ffi import C_SOURCES, GENERATED_SOURCES
 
 C_SUFFIXES = (".c", ".h")
 DEFAULT_PREFIX = "prm_"
 #: The library's sources, in build order (main.c is not one of them).
-LIBRARY_SOURCES = ("prm_kernels.c", "prm_batch.c", "prm.c", "prm_control.c")
+LIBRARY_SOURCES = GENERATED_SOURCES + C_SOURCES
 #: Kit files rendered from templates: output name -> template name.
 TEMPLATES = {
     "prm_params.h": "prm_params.h.in",

@@ -8,6 +8,7 @@ loop of your own.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import threading
 from pathlib import Path
@@ -568,12 +569,14 @@ class Stop:
 
 def _run_interruptibly(fn: Any, args: tuple, settings: Any, ffi: Any, n_steps: int,
                        stop: Stop | None = None) -> int:
-    """fn(*args) (prm_simulate), stoppable with Ctrl-C: a long run goes to a worker thread
-    while the main thread waits; SIGINT (KeyboardInterrupt) sets the run's interrupt flag,
-    which the C loop reads every period, so it returns within one period with
-    PRM_ERR_INTERRUPTED and the samples logged so far."""
+    """fn(*args) (prm_simulate or prm_simulate_many), stoppable with Ctrl-C: a long run goes
+    to a worker thread while the main thread waits; SIGINT (KeyboardInterrupt) sets the
+    runs' interrupt flag (of settings: one prm_sim_settings or a list), which the C loop
+    reads every period, so it returns within one period with PRM_ERR_INTERRUPTED and the
+    samples logged so far."""
     flag = ffi.new("int *")
-    settings.interrupt = flag
+    for s in settings if isinstance(settings, list) else [settings]:
+        s.interrupt = flag
     if stop is not None:
         stop._attach(flag)
     if n_steps < INTERRUPTIBLE_FROM or threading.current_thread() is not threading.main_thread():
@@ -741,15 +744,37 @@ def simulate(model: Model | RobotConfig | str | Path | None = None, *,
     >>> bool(abs(r.e[-1, 0]) < abs(r.e[0, 0]))       # the z error shrinks
     True
     """
+    plan = _plan_of(dict(
+        controller_overrides, model=model, scenario=scenario, variant=variant,
+        duration=duration, period=period, noise=noise, seed=seed, log_every=log_every,
+        theta_hat0=theta_hat0, theta_hat_scale=theta_hat_scale, X0=X0,
+        initial_offset=initial_offset, Xdot0=Xdot0, force_max=force_max, trajectory=trajectory,
+        disturbance_space=disturbance_space, disturbance_hold=disturbance_hold,
+        sensor_noise_X=sensor_noise_X, sensor_noise_Xdot=sensor_noise_Xdot))
+    status = _run_interruptibly(plan.model.lib.prm_simulate, plan.args(), plan.settings,
+                                plan.model.ffi, plan.n_steps, stop)
+    return plan.result(status)
+
+
+#: simulate's keyword arguments besides the controller settings (and stop).
+_GIVEN = ("variant", "duration", "period", "noise", "seed", "log_every", "theta_hat0",
+          "theta_hat_scale", "X0", "initial_offset", "Xdot0", "force_max", "trajectory",
+          "disturbance_space", "disturbance_hold", "sensor_noise_X", "sensor_noise_Xdot")
+
+
+def _plan_of(arguments: dict[str, Any]) -> _Plan:
+    """The plan of one run from simulate's keyword arguments (model and scenario among them;
+    the rest that is not one of _GIVEN is a controller setting)."""
     from .scenarios import scenario_settings
 
+    arguments = dict(arguments)
+    if "stop" in arguments:
+        raise _fail("stop: give one Stop to simulate_many, not one per run")
+    model = arguments.pop("model", None)
+    scenario = arguments.pop("scenario", None)
+    given = {k: arguments.pop(k, None) for k in _GIVEN}
+    overrides = arguments  # controller settings
     preset = scenario_settings(scenario)
-    given = dict(variant=variant, duration=duration, period=period, noise=noise, seed=seed,
-                 log_every=log_every, theta_hat0=theta_hat0, theta_hat_scale=theta_hat_scale,
-                 X0=X0, initial_offset=initial_offset, Xdot0=Xdot0, force_max=force_max,
-                 trajectory=trajectory,
-                 disturbance_space=disturbance_space, disturbance_hold=disturbance_hold,
-                 sensor_noise_X=sensor_noise_X, sensor_noise_Xdot=sensor_noise_Xdot)
     for one in (("theta_hat0", "theta_hat_scale"), ("X0", "initial_offset")):
         if any(given[k] is not None for k in one):  # two ways of giving one setting
             for k in one:
@@ -758,8 +783,106 @@ def simulate(model: Model | RobotConfig | str | Path | None = None, *,
         if key in given:
             given[key] = value if given[key] is None else given[key]
         else:  # a controller setting
-            controller_overrides.setdefault(key, value)
-    return _simulate(model, scenario or "default", controller_overrides, stop=stop, **given)
+            overrides.setdefault(key, value)
+    return _plan(model, scenario or "default", overrides, **given)
+
+
+@functools.lru_cache(maxsize=1)
+def lanes() -> int:
+    """How many runs `simulate_many` advances at once (PRM_LANES of the compiled library).
+
+    Returns
+    -------
+    int
+        4 on x86-64 and AArch64 (a vector register of doubles), 1 elsewhere.
+
+    Examples
+    --------
+    >>> from prm_sync.simulation import lanes
+    >>> lanes() >= 1
+    True
+    """
+    return int(Model().lib.PRM_LANES)
+
+
+def simulate_many(runs: Any, *, stop: Stop | None = None) -> list[SimulationResult]:
+    """Several closed-loop simulations in one C call, advanced in lockstep.
+
+    Each run is exactly the run `simulate` makes with the same arguments (the same checks,
+    statuses, logs and results, to rounding: the same operations on each run's values), but
+    up to `lanes()` runs advance together, one control period at a time, and the plant,
+    regressor and actuator-force kernels of a period are evaluated for all of them in one
+    call of vectorised lane kernels. A run that ends frees its lane for the next one. For
+    a study of many runs this is faster than one `simulate` call per run (``make bench``).
+
+    Parameters
+    ----------
+    runs : iterable of dict
+        Per run, the keyword arguments of `simulate` (``model``, ``scenario``, ``variant``,
+        ``seed``, ..., controller settings), except ``stop``. The models must be of one
+        compiled robot (their parameters may differ: each run's model is its plant).
+    stop : Stop, optional
+        Set from another thread to stop every run still going (``ERR_INTERRUPTED``).
+
+    Returns
+    -------
+    list of SimulationResult
+        One per run, in order.
+
+    Raises
+    ------
+    ModelError
+        For a run's bad argument, as `simulate` raises it, with the run's index
+        (``runs[2]: ...``); then no run is made.
+
+    Examples
+    --------
+    >>> from prm_sync import simulate
+    >>> from prm_sync.simulation import simulate_many
+    >>> runs = [dict(duration=0.05, seed=s, noise=10.0) for s in range(6)]
+    >>> many = simulate_many(runs)
+    >>> [r.ok for r in many]
+    [True, True, True, True, True, True]
+    >>> one = simulate(duration=0.05, seed=4, noise=10.0)
+    >>> bool(abs(many[4].e - one.e).max() <= 1e-12)
+    True
+    """
+    plans = []
+    for i, arguments in enumerate(runs):
+        if not isinstance(arguments, dict):
+            raise _fail(f"runs[{i}]: expected a dict of simulate's keyword arguments, got "
+                        f"{type(arguments).__name__}")
+        try:
+            plans.append(_plan_of(arguments))
+        except ModelError as exc:
+            raise ModelError(f"runs[{i}]: {exc}", exc.status) from None
+    statuses = _run_plans(plans, stop)
+    return [plan.result(status) for plan, status in zip(plans, statuses)]
+
+
+def _run_plans(plans: list[_Plan], stop: Stop | None = None) -> list[int]:
+    """prm_simulate_many over the plans (one compiled robot): each run's status."""
+    if not plans:
+        return []
+    lib, ffi = plans[0].model.lib, plans[0].model.ffi
+    for i, plan in enumerate(plans):
+        if plan.model.lib is not lib:
+            raise _fail(f"runs[{i}]: its model is of another compiled robot than runs[0]'s "
+                        f"({plan.model.library.origin} against "
+                        f"{plans[0].model.library.origin}): simulate them separately")
+    runs = ffi.new("prm_run[]", len(plans))
+    keep = []
+    for c, plan in zip(runs, plans):
+        (c.model, c.params, c.state, c.traj, c.settings, x0, xdot0, c.log,
+         c.result) = plan.args()
+        keep += [x0, xdot0]
+        c.X0, c.Xdot0 = x0, xdot0
+    status = _run_interruptibly(lib.prm_simulate_many, (runs, len(plans)),
+                                [p.settings for p in plans], ffi,
+                                max(p.n_steps for p in plans), stop)
+    if status:  # only for arguments the plans never make (NULL, n < 0)
+        raise ModelError(f"simulate_many: {status_name(status)}", status)
+    return [int(p.c_result.status) for p in plans]
 
 
 def _sensor_noise(name: str, value: Any, n_x: int) -> tuple[float, ...]:
@@ -771,15 +894,71 @@ def _sensor_noise(name: str, value: Any, n_x: int) -> tuple[float, ...]:
     return _setting(name, value, sizes=(n_x,))
 
 
-def _simulate(model: Model | RobotConfig | str | Path | None, scenario: str,
-              controller_overrides: dict[str, Any], *, variant: str | None,
-              duration: float | None, period: float | None, noise: float | None,
-              seed: int | None, log_every: int | None, theta_hat0: Any,
-              theta_hat_scale: float | None, X0: Any, initial_offset: Any, Xdot0: Any,
-              force_max: float | None,
-              trajectory: Any, disturbance_space: str | None, disturbance_hold: float | None,
-              sensor_noise_X: Any, sensor_noise_Xdot: Any,
-              stop: Stop | None = None) -> SimulationResult:
+@dataclasses.dataclass
+class _Plan:
+    """One run, checked and ready for C: its C arguments, buffers and what its result
+    needs."""
+
+    model: Model
+    controller: Controller
+    traj: Any
+    settings: Any
+    X0: np.ndarray
+    Xdot0: np.ndarray
+    log: Any
+    c_result: Any
+    buffers: dict[str, np.ndarray]
+    keep: list[Any]
+    n_steps: int
+    traj_config: Any
+    meta: dict[str, Any]
+
+    def args(self) -> tuple[Any, ...]:
+        """prm_simulate's arguments."""
+        ffi = self.model.ffi
+        return (self.model.c_model, self.controller.params, self.controller.state, self.traj,
+                self.settings, ffi.from_buffer("double[]", self.X0),
+                ffi.from_buffer("double[]", self.Xdot0), self.log, self.c_result)
+
+    def result(self, status: int) -> SimulationResult:
+        """The SimulationResult of the run, once C returned status."""
+        model, ffi, result, m = self.model, self.model.ffi, self.c_result, self.meta
+        n_x = model.n_x
+        widths = series_widths(n_x, model.n_q, model.n_theta)
+        if status in (Status.ERR_NULL, Status.ERR_NONFINITE, Status.ERR_DOMAIN) and \
+                result.step == 0:
+            # Rejected before the first period (everything checked above passed, so this
+            # is what only C checks, e.g. a plant theta changed through model.c_model).
+            raise _status_error(model, "simulate: invalid settings", status)
+        count = self.log.count
+        series = {k: (v[:count, 0] if widths[k] == 1 else v[:count])
+                  for k, v in self.buffers.items()}
+        detail = (_stop_detail(model, status, result, m["force_max"], self.traj)
+                  if status else "")
+        base = model.base_map
+        return SimulationResult(
+            variant=m["variant"], period=m["period"], noise=m["noise"], seed=m["seed"],
+            theta=model.theta.copy(), series=series, status=int(result.status),
+            stop_step=int(result.step), stop_time=float(result.t),
+            stop_X=np.array(ffi.unpack(result.X, n_x)),
+            stop_Xdot=np.array(ffi.unpack(result.Xdot, n_x)),
+            settings=m["settings"],
+            stop_tau_a=np.array(ffi.unpack(result.tau_a, model.n_q)), detail=detail,
+            parameters=PARAMETER_SETS[self.controller.params.parameters],
+            status_text=model.status_text(int(result.status)) if status else "",
+            theta_names=tuple(model.library.meta.THETA_NAMES), base_names=base.names,
+            base_independent=base.independent, base_P=base.P,
+            task_coordinates=model.task_coordinates, coordinate_units=model.coordinate_units)
+
+
+def _plan(model: Model | RobotConfig | str | Path | None, scenario: str,
+          controller_overrides: dict[str, Any], *, variant: str | None,
+          duration: float | None, period: float | None, noise: float | None,
+          seed: int | None, log_every: int | None, theta_hat0: Any,
+          theta_hat_scale: float | None, X0: Any, initial_offset: Any, Xdot0: Any,
+          force_max: float | None,
+          trajectory: Any, disturbance_space: str | None, disturbance_hold: float | None,
+          sensor_noise_X: Any, sensor_noise_Xdot: Any) -> _Plan:
     model = model if isinstance(model, Model) else Model(model)
     ffi, lib, n_x = model.ffi, model.lib, model.n_x
     widths = series_widths(n_x, model.n_q, model.n_theta)
@@ -872,31 +1051,12 @@ def _simulate(model: Model | RobotConfig | str | Path | None, scenario: str,
         ptr = ffi.from_buffer("double[]", buf)
         keep.append(ptr)
         setattr(log, k, ptr)
-    result = ffi.new("prm_sim_result *")
-    args = (model.c_model, controller.params, controller.state, traj, settings,
-            ffi.from_buffer("double[]", X0), ffi.from_buffer("double[]", Xdot0), log, result)
-    status = _run_interruptibly(lib.prm_simulate, args, settings, ffi, n_steps, stop)
-    if status in (Status.ERR_NULL, Status.ERR_NONFINITE, Status.ERR_DOMAIN) and result.step == 0:
-        # Rejected before the first period (everything checked above passed, so this is
-        # what only C checks, e.g. a plant theta changed through model.c_model).
-        raise _status_error(model, "simulate: invalid settings", status)
-    count = log.count
-    series = {k: (v[:count, 0] if widths[k] == 1 else v[:count]) for k, v in buffers.items()}
-    detail = _stop_detail(model, status, result, force_max, traj) if status else ""
-    base = model.base_map
-    return SimulationResult(
-        variant=variant or cfg.controller.variant, period=period, noise=noise, seed=seed,
-        theta=model.theta.copy(), series=series, status=int(result.status),
-        stop_step=int(result.step), stop_time=float(result.t),
-        stop_X=np.array(ffi.unpack(result.X, n_x)),
-        stop_Xdot=np.array(ffi.unpack(result.Xdot, n_x)),
-        settings=dict(duration=duration, log_every=log_every, force_max=force_max,
-                      scenario=scenario, disturbance_space=space, disturbance_hold=hold,
-                      sensor_noise_X=tuple(noise_X), sensor_noise_Xdot=tuple(noise_Xdot),
-                      **controller_overrides),
-        stop_tau_a=np.array(ffi.unpack(result.tau_a, model.n_q)), detail=detail,
-        parameters=PARAMETER_SETS[controller.params.parameters],
-        status_text=model.status_text(int(result.status)) if status else "",
-        theta_names=tuple(model.library.meta.THETA_NAMES), base_names=base.names,
-        base_independent=base.independent, base_P=base.P,
-        task_coordinates=model.task_coordinates, coordinate_units=model.coordinate_units)
+    meta = dict(variant=variant or cfg.controller.variant, period=period, noise=noise,
+                seed=seed, force_max=force_max,
+                settings=dict(duration=duration, log_every=log_every, force_max=force_max,
+                              scenario=scenario, disturbance_space=space,
+                              disturbance_hold=hold, sensor_noise_X=tuple(noise_X),
+                              sensor_noise_Xdot=tuple(noise_Xdot), **controller_overrides))
+    return _Plan(model=model, controller=controller, traj=traj, settings=settings, X0=X0,
+                 Xdot0=Xdot0, log=log, c_result=ffi.new("prm_sim_result *"),
+                 buffers=buffers, keep=keep, n_steps=n_steps, traj_config=tr, meta=meta)

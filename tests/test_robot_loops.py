@@ -204,6 +204,36 @@ int main(void)
     if (status != PRM_OK) return 3;
     if (prm_controller_step(&model, &p, &st, res.X, res.Xdot, home, Xdot0, Xdot0, tau, NULL)
         != PRM_OK) return 4;
+    {   /* 6 runs of different lengths and seeds in lockstep, each against its own run */
+        enum { RUNS = 6 };
+        prm_controller_state s_many[RUNS], s_one;
+        prm_sim_settings set_i[RUNS];
+        prm_sim_result r_many[RUNS], r_one;
+        prm_run runs[RUNS];
+        int k;
+        for (k = 0; k < RUNS; ++k) {
+            set_i[k] = set;
+            set_i[k].n_steps = 50 * (k + 1);
+            set_i[k].seed = (unsigned long long)k + 7;
+            if (prm_controller_init(&p, th0, &s_many[k]) != PRM_OK) return 5;
+            runs[k].model = &model; runs[k].params = &p; runs[k].state = &s_many[k];
+            runs[k].traj = &traj; runs[k].settings = &set_i[k]; runs[k].X0 = X0;
+            runs[k].Xdot0 = Xdot0; runs[k].log = NULL; runs[k].result = &r_many[k];
+        }
+        if (prm_simulate_many(runs, RUNS) != PRM_OK) return 6;
+        for (k = 0; k < RUNS; ++k) {
+            if (prm_controller_init(&p, th0, &s_one) != PRM_OK) return 7;
+            prm_simulate(&model, &p, &s_one, &traj, &set_i[k], X0, Xdot0, NULL, &r_one);
+            if (r_one.status != PRM_OK || r_many[k].status != PRM_OK ||
+                r_one.step != r_many[k].step) return 8;
+            for (i = 0; i < PRM_N_X; ++i) {
+                if (r_one.X[i] != r_many[k].X[i] || r_one.Xdot[i] != r_many[k].Xdot[i]) return 9;
+            }
+            for (i = 0; i < PRM_N_THETA; ++i) {
+                if (s_one.theta_hat[i] != s_many[k].theta_hat[i]) return 10;
+            }
+        }
+    }
     printf("%ld %g\n", res.step, (double)res.X[0]);
     return 0;
 }
@@ -215,7 +245,15 @@ def test_a_description_robot_is_strict_c_and_sanitizer_clean(tmp_path):
     and a closed loop through the C API alone (every size from prm_config.h; joint-space
     disturbance and sensor noise, so that the m- and 2n-sized draws run) is clean under
     AddressSanitizer and UBSan."""
-    from test_sanitizers import ENV, GCC, REPORT, SANITIZE, STRICT, sanitizers_missing
+    from test_sanitizers import (
+        ENV,
+        GCC,
+        REPORT,
+        SANITIZE,
+        STRICT,
+        compile_sanitized,
+        sanitizers_missing,
+    )
 
     why = sanitizers_missing(tmp_path)
     if why:
@@ -225,14 +263,13 @@ def test_a_description_robot_is_strict_c_and_sanitizer_clean(tmp_path):
     home = ", ".join(repr(v) for v in model.library.meta.HOME)
     main = tmp_path / "driver.c"
     main.write_text(DRIVER.replace("HOME", "{" + home + "}"))
-    sources = [gen / "prm_kernels.c", gen / "prm_batch.c",
-               *(build_ffi.C_DIR / s for s in build_ffi.C_SOURCES), main]
+    includes = [f"-I{gen}", f"-I{build_ffi.C_DIR}"]
+    objects = compile_sanitized(build_ffi.c_sources(gen), includes, tmp_path)
     exe = tmp_path / "driver"
     import subprocess
 
-    res = subprocess.run([GCC, *STRICT, *SANITIZE, f"-I{gen}", f"-I{build_ffi.C_DIR}",
-                          *map(str, sources), "-o", str(exe), "-lm"],
-                         capture_output=True, text=True)
+    res = subprocess.run([GCC, *STRICT, *SANITIZE, *includes, str(main), *map(str, objects),
+                          "-o", str(exe), "-lm"], capture_output=True, text=True)
     assert res.returncode == 0 and not res.stderr.strip(), res.stderr
     run = subprocess.run([str(exe)], capture_output=True, text=True, env=ENV, timeout=120)
     assert not REPORT.search(run.stderr), run.stderr

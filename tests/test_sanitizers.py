@@ -28,6 +28,32 @@ ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
 FUZZ = ROOT / "fuzz" / "fuzz_api.c"
 SANITIZE = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-g", "-O1"]
+#: The lane kernels (prm_lanes.c) under AddressSanitizer only: UBSan's instrumentation of them
+#: takes gcc about 40 s a kernel, and their code, arithmetic on doubles at fixed indices, has
+#: no undefined behaviour to find but an out-of-bounds access, which ASan checks.
+LANES_SANITIZE = ["-fsanitize=address", "-fno-sanitize-recover=all", "-g", "-O1"]
+
+
+def sanitize_flags(src: Path) -> list[str]:
+    """The sanitizer flags a source of the library is compiled with."""
+    return LANES_SANITIZE if src.name == "prm_lanes.c" else SANITIZE
+
+
+def compile_sanitized(sources: list[Path], includes: list[str], tmp: Path,
+                      defs: tuple[str, ...] = ()) -> list[Path]:
+    """The sources compiled to objects in tmp, in parallel, each with sanitize_flags."""
+    jobs, objects = [], []
+    for src in sources:
+        obj = tmp / f"{src.stem}{''.join(defs).replace('-D', '.')}.o"
+        cmd = [GCC, *STRICT, *sanitize_flags(src), *defs, *includes, "-c", str(src), "-o",
+               str(obj)]
+        jobs.append((cmd, subprocess.Popen(cmd, stdout=subprocess.PIPE,
+                                           stderr=subprocess.PIPE, text=True)))
+        objects.append(obj)
+    for cmd, proc in jobs:
+        _, err = proc.communicate()
+        assert proc.returncode == 0 and not err.strip(), f"{' '.join(cmd)}\n{err}"
+    return objects
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 DEFAULT_FUZZ_ITERATIONS = 400000
 FUZZ_ITERATIONS = int(os.environ.get("FUZZ_ITERATIONS", str(DEFAULT_FUZZ_ITERATIONS)))
@@ -67,19 +93,8 @@ def objects(tmp_path_factory) -> dict[str, list[Path]]:
     why = sanitizers_missing(tmp)
     if why:
         pytest.skip(why)
-    jobs, out = [], {p: [] for p in PRECISIONS}
-    for prec, defs in PRECISIONS.items():
-        for src in list(C_SOURCES):
-            obj = tmp / f"{src.stem}.{prec}.o"
-            cmd = [GCC, *STRICT, *SANITIZE, *defs, *C_INCLUDES, "-c", str(src), "-o",
-                   str(obj)]
-            jobs.append((cmd, subprocess.Popen(cmd, stdout=subprocess.PIPE,
-                                               stderr=subprocess.PIPE, text=True)))
-            out[prec].append(obj)
-    for cmd, proc in jobs:
-        _, err = proc.communicate()
-        assert proc.returncode == 0 and not err.strip(), f"{' '.join(cmd)}\n{err}"
-    return out
+    return {prec: compile_sanitized(list(C_SOURCES), C_INCLUDES, tmp, tuple(defs))
+            for prec, defs in PRECISIONS.items()}
 
 
 def link(objects: list[Path], main: Path, exe: Path, defs: list[str]) -> Path:
@@ -248,8 +263,10 @@ def test_another_generation_fuzzes_clean(gravity_free, tmp_path):
     _, generated = gravity_free
     assert "#define PRM_N_BASE 14" in (generated / "prm_config.h").read_text()
     exe = tmp_path / "fuzz_gravity_free"
-    res = run([GCC, *STRICT, *SANITIZE, f"-I{generated}", f"-I{C_DIR}", "-o", str(exe),
-               str(FUZZ), *map(str, c_sources(generated)), "-lm"])
+    includes = [f"-I{generated}", f"-I{C_DIR}"]
+    objects = compile_sanitized(c_sources(generated), includes, tmp_path)
+    res = run([GCC, *STRICT, *SANITIZE, *includes, "-o", str(exe), str(FUZZ),
+               *map(str, objects), "-lm"])
     assert res.returncode == 0 and not res.stderr.strip(), res.stderr
     iterations = max(FUZZ_ITERATIONS // 20, 1000)
     res = run_clean([str(exe), str(iterations), "3"])

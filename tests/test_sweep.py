@@ -14,7 +14,7 @@ from prm_sync import sweep
 from prm_sync.cli import main
 from prm_sync.model import Model
 from prm_sync.report import metrics
-from prm_sync.simulation import simulate
+from prm_sync.simulation import simulate, simulate_many
 
 SMALL = {"sweep": {"seeds": 2}, "fixed": {"duration": 1.0},
          "grid": {"variant": ["smc", "high_frequency"], "noise": [5.0, 20.0]}}
@@ -66,13 +66,20 @@ def test_cluster_sweep_equals_in_process_runs(small_table, tmp_path):
     assert got == set(itertools.product(["smc", "high_frequency"], [5.0, 20.0], [1, 2]))
     model = Model()
     for row in rows:
-        r = simulate(model, variant=row["variant"], noise=float(row["noise"]),
-                     seed=int(row["seed"]), duration=1.0)
+        run = dict(model=model, variant=row["variant"], noise=float(row["noise"]),
+                   seed=int(row["seed"]), duration=1.0)
+        # The sweep runs in lockstep (simulate_many's lane kernels): the same run alone
+        # through them gives the row exactly, whatever runs were in step with it ...
+        r = simulate_many([run])[0]
         expected = _expected(r)
         assert {k: float(row[k]) for k in expected} == expected  # exactly
         assert row["status"] == "completed" and float(row["stop_time"]) == r.stop_time
         assert float(row["m_platform_hat"]) == r.theta_hat[-1, 0]
         assert float(row["m_platform_true"]) == r.theta[0]
+        # ... and simulate (the single-point kernels) to rounding.
+        alone = _expected(simulate(**run))
+        for k, v in alone.items():
+            assert float(row[k]) == pytest.approx(v, rel=1e-9, abs=1e-15), k
     # ... and the same table, cell for cell, from the in-process path (no Dask)
     out = tmp_path / "seq.csv"
     sweep.run_sweep(sweep.parse_spec(SMALL), out, workers=0, log=None)
@@ -188,8 +195,8 @@ def test_plant_perturbation_and_initial_estimate(tmp_path):
         cfg, platform=robotconfig.Body(cfg.platform.mass * 1.2, cfg.platform.inertia),
         lower=robotconfig.Body(cfg.lower.mass * 1.2, cfg.lower.inertia),
         upper=robotconfig.Body(cfg.upper.mass * 1.2, cfg.upper.inertia))
-    r = simulate(Model(plant), duration=0.5, theta_hat0=0.9 * cfg.theta(),
-                 K=np.array(cfg.controller.K) * 0.5)
+    r = simulate_many([dict(model=Model(plant), duration=0.5, theta_hat0=0.9 * cfg.theta(),
+                            K=np.array(cfg.controller.K) * 0.5)])[0]  # as the sweep runs it
     assert {k: float(row[k]) for k in _expected(r)} == _expected(r)
     assert float(row["m_platform_true"]) == 12.75 * 1.2
     assert json.loads(row["K"]) == list(cfg.controller.K) and float(row["K_scale"]) == 0.5
@@ -207,7 +214,7 @@ def test_sigma_is_a_sweep_setting():
     model = Model()
     runs = [simulate_task(t) for t in tasks]
     for t, r in zip(tasks, runs):
-        ref = simulate(model, duration=0.3, sigma=t["settings"]["sigma"])
+        ref = simulate_many([dict(model=model, duration=0.3, sigma=t["settings"]["sigma"])])[0]
         np.testing.assert_array_equal(r.theta_hat, ref.theta_hat)
     assert not np.array_equal(runs[0].theta_hat, runs[1].theta_hat)
     assert sweep.SETTINGS["sigma"].bound("sigma") == BOUNDS["sigma"]
@@ -400,17 +407,17 @@ def test_a_retried_run_counts_by_its_last_row():
 _HANG = """
 import time
 from prm_sync.sweep import runs
-real = getattr(runs.simulate_task, "real", runs.simulate_task)
-def hanging(task, stop=None):
+real = getattr(runs.task_arguments, "real", runs.task_arguments)
+def hanging(task):
     if task["settings"]["noise"] == 7.0:
         time.sleep(30)
-    return real(task, stop)
+    return real(task)
 hanging.real = real
-runs.simulate_task, runs.STOP_GRACE = hanging, 0.2
+runs.task_arguments, runs.STOP_GRACE = hanging, 0.2
 """
 _UNHANG = """
 from prm_sync.sweep import runs
-runs.simulate_task = getattr(runs.simulate_task, "real", runs.simulate_task)
+runs.task_arguments = getattr(runs.task_arguments, "real", runs.task_arguments)
 runs.STOP_GRACE = 5.0
 """
 

@@ -3,6 +3,7 @@
 #include "prm_control.h"
 #include "prm_internal.h"
 #include "prm_kernels.h"
+#include "prm_lanes.h"
 
 #include <stddef.h>
 
@@ -113,46 +114,56 @@ typedef struct {
     prm_real theta_hat[N_TH];
 } next_state;
 
-/* The control law on validated inputs: tau_a, the signals and the next state (the state
- * itself is not touched). Returns cond(J0^T J0). */
-static prm_real control_law(const prm_controller_params *p, const prm_controller_state *st,
-                            const prm_real X[NX], const prm_real Xdot[NX], const prm_real X_d[NX],
-                            const prm_real Xdot_d[NX], const prm_real Xddot_d[NX],
-                            prm_real tau_a[NQ], prm_controller_signals *sig, next_state *next)
+/* What the law computes before the regressor: the errors and the reference motion. */
+typedef struct {
+    prm_real e[NX], eps[NX], e_star[NX], Xdot_r[NX], Xddot_r[NX], S[NX];
+} reference;
+
+/* Standard parameters theta, or the base parameters beta (Y_b is PRM_N_X x PRM_N_BASE). */
+static int n_params(const prm_controller_params *p)
 {
-    prm_real e[NX], edot[NX], eddot[NX], eps[NX], epsdot[NX], epsddot[NX], e_star[NX];
-    prm_real edot_star[NX];
-    prm_real Xdot_r[NX], Xddot_r[NX], S[NX], u[NX], Y[NX * N_TH], cond[1];
-    prm_real norm_S, gain;
-    /* Standard parameters theta, or the base parameters beta (Y_b is PRM_N_X x PRM_N_BASE). */
-    const int n = p->parameters == PRM_PARAMS_BASE ? PRM_N_BASE : N_TH;
-    int i, j;
+    return p->parameters == PRM_PARAMS_BASE ? PRM_N_BASE : N_TH;
+}
+
+/* The law up to the regressor's arguments X, Xdot, Xdot_r, Xddot_r. */
+static void control_reference(const prm_controller_params *p, const prm_controller_state *st,
+                              const prm_real X[NX], const prm_real Xdot[NX],
+                              const prm_real X_d[NX], const prm_real Xdot_d[NX],
+                              const prm_real Xddot_d[NX], reference *r)
+{
+    prm_real edot[NX], eddot[NX], epsdot[NX], epsddot[NX], edot_star[NX];
+    int i;
     for (i = 0; i < NX; ++i) {
-        e[i] = X_d[i] - X[i];
+        r->e[i] = X_d[i] - X[i];
         edot[i] = Xdot_d[i] - Xdot[i];
         /* Xddot is not measured: backward difference of the measured velocity. */
         eddot[i] = st->has_prev ? Xddot_d[i] - (Xdot[i] - st->Xdot_prev[i]) / p->dt
                                 : Xddot_d[i];
     }
-    sync_error(e, eps);
+    sync_error(r->e, r->eps);
     sync_error(edot, epsdot);
     sync_error(eddot, epsddot);
     for (i = 0; i < NX; ++i) {
         if (p->epsddot == PRM_EPSDDOT_ZERO) epsddot[i] = PRM_LIT(0.0);
-        e_star[i] = e[i] + p->P[i] * eps[i] + p->Q[i] * st->int_eps[i];
-        edot_star[i] = edot[i] + p->P[i] * epsdot[i] + p->Q[i] * eps[i];
-        Xdot_r[i] = Xdot_d[i] + p->P[i] * epsdot[i] + p->Q[i] * eps[i] + p->Lambda[i] * e_star[i];
-        Xddot_r[i] = Xddot_d[i] + p->P[i] * epsddot[i] + p->Q[i] * epsdot[i]
-                     + p->Lambda[i] * edot_star[i];
-        S[i] = Xdot_r[i] - Xdot[i];
+        r->e_star[i] = r->e[i] + p->P[i] * r->eps[i] + p->Q[i] * st->int_eps[i];
+        edot_star[i] = edot[i] + p->P[i] * epsdot[i] + p->Q[i] * r->eps[i];
+        r->Xdot_r[i] = Xdot_d[i] + p->P[i] * epsdot[i] + p->Q[i] * r->eps[i]
+                       + p->Lambda[i] * r->e_star[i];
+        r->Xddot_r[i] = Xddot_d[i] + p->P[i] * epsddot[i] + p->Q[i] * epsdot[i]
+                        + p->Lambda[i] * edot_star[i];
+        r->S[i] = r->Xdot_r[i] - Xdot[i];
     }
-    if (n == N_TH) {
-        prm_k_regressor(X, Xdot, Xdot_r, Xddot_r, Y);
-    } else {
-        prm_k_base_regressor(X, Xdot, Xdot_r, Xddot_r, Y);
-    }
-    norm_S = S[0] * S[0];
-    for (i = 1; i < NX; ++i) norm_S += S[i] * S[i];
+}
+
+/* The task-space control u = Y theta_hat + K S + u_aux, from the regressor Y. */
+static void control_force(const prm_controller_params *p, const prm_controller_state *st,
+                          const reference *r, const prm_real *Y, prm_real u[NX])
+{
+    const int n = n_params(p);
+    prm_real norm_S, gain;
+    int i, j;
+    norm_S = r->S[0] * r->S[0];
+    for (i = 1; i < NX; ++i) norm_S += r->S[i] * r->S[i];
     norm_S = PRM_SQRT(norm_S);
     switch (p->variant) {
     case PRM_HIGH_GAIN:
@@ -172,31 +183,65 @@ static prm_real control_law(const prm_controller_params *p, const prm_controller
         prm_real y_theta = PRM_LIT(0.0), g = gain;
         for (j = 0; j < n; ++j) y_theta += Y[n * i + j] * st->theta_hat[j];
         if (p->variant == PRM_SMC && p->smc_norm == PRM_SMC_NORM_COMPONENTWISE) {
-            const prm_real a = PRM_FABS(S[i]);  /* rho sign(S_i), boundary layer s_min */
+            const prm_real a = PRM_FABS(r->S[i]);  /* rho sign(S_i), boundary layer s_min */
             g = p->rho / (a > p->s_min ? a : p->s_min);
         }
-        u[i] = y_theta + p->K[i] * S[i] + g * S[i];
+        u[i] = y_theta + p->K[i] * r->S[i] + g * r->S[i];
     }
-    prm_k_actuator_forces(X, u, tau_a, cond);
-    /* Forward Euler for the integral and the adaptive law theta_hat_dot = Gamma Y^T S
-     * - sigma (theta_hat - theta_hat0) (with sigma = 0, exactly the paper's law). */
+}
+
+/* Forward Euler for the integral and the adaptive law theta_hat_dot = Gamma Y^T S
+ * - sigma (theta_hat - theta_hat0) (with sigma = 0, exactly the paper's law); the signals. */
+static void control_update(const prm_controller_params *p, const prm_controller_state *st,
+                           const reference *r, const prm_real *Y, const prm_real u[NX],
+                           prm_controller_signals *sig, next_state *next)
+{
+    const int n = n_params(p);
+    int i, j;
     for (j = 0; j < N_TH; ++j) {
         prm_real ys = PRM_LIT(0.0);
         if (j < n) {
-            ys = Y[j] * S[0];
-            for (i = 1; i < NX; ++i) ys += Y[n * i + j] * S[i];
+            ys = Y[j] * r->S[0];
+            for (i = 1; i < NX; ++i) ys += Y[n * i + j] * r->S[i];
         }
         next->theta_hat[j] = st->theta_hat[j] + p->dt * p->Gamma[j] * ys
                              - p->dt * p->sigma * (st->theta_hat[j] - st->theta_hat0[j]);
     }
     for (i = 0; i < NX; ++i) {
-        next->int_eps[i] = st->int_eps[i] + p->dt * eps[i];
-        sig->e[i] = e[i];
-        sig->eps[i] = eps[i];
-        sig->e_star[i] = e_star[i];
-        sig->S[i] = S[i];
+        next->int_eps[i] = st->int_eps[i] + p->dt * r->eps[i];
+        sig->e[i] = r->e[i];
+        sig->eps[i] = r->eps[i];
+        sig->e_star[i] = r->e_star[i];
+        sig->S[i] = r->S[i];
         sig->u[i] = u[i];
     }
+}
+
+/* The regressor of the controller's parameter set (standard or base). */
+static void regressor_of(const prm_controller_params *p, const prm_real X[NX],
+                         const prm_real Xdot[NX], const reference *r, prm_real *Y)
+{
+    if (n_params(p) == N_TH) {
+        prm_k_regressor(X, Xdot, r->Xdot_r, r->Xddot_r, Y);
+    } else {
+        prm_k_base_regressor(X, Xdot, r->Xdot_r, r->Xddot_r, Y);
+    }
+}
+
+/* The control law on validated inputs: tau_a, the signals and the next state (the state
+ * itself is not touched). Returns cond(J0^T J0). */
+static prm_real control_law(const prm_controller_params *p, const prm_controller_state *st,
+                            const prm_real X[NX], const prm_real Xdot[NX], const prm_real X_d[NX],
+                            const prm_real Xdot_d[NX], const prm_real Xddot_d[NX],
+                            prm_real tau_a[NQ], prm_controller_signals *sig, next_state *next)
+{
+    reference r;
+    prm_real u[NX], Y[NX * N_TH], cond[1];
+    control_reference(p, st, X, Xdot, X_d, Xdot_d, Xddot_d, &r);
+    regressor_of(p, X, Xdot, &r, Y);
+    control_force(p, st, &r, Y, u);
+    prm_k_actuator_forces(X, u, tau_a, cond);
+    control_update(p, st, &r, Y, u, sig, next);
     return cond[0];
 }
 
@@ -363,26 +408,6 @@ static void plant(const prm_real *theta, const prm_real X[NX], const prm_real Xd
     prm_k_plant_acceleration(X, Xdot, tau_a, tau_d, theta, Xddot);
 }
 
-static void rk4(const prm_real *theta, prm_real X[NX], prm_real Xdot[NX], const prm_real tau_a[NQ],
-                const prm_real tau_d[NX], prm_real h)
-{
-    prm_real kx[4][NX], kv[4][NX], Xs[NX], Vs[NX];  /* 4 RK4 stages */
-    static const prm_real c[4] = {0, 0.5, 0.5, 1};
-    int s, i;
-    for (s = 0; s < 4; ++s) {
-        for (i = 0; i < NX; ++i) {
-            Xs[i] = s == 0 ? X[i] : X[i] + c[s] * h * kx[s - 1][i];
-            Vs[i] = s == 0 ? Xdot[i] : Xdot[i] + c[s] * h * kv[s - 1][i];
-            kx[s][i] = Vs[i];
-        }
-        plant(theta, Xs, Vs, tau_a, tau_d, kv[s]);
-    }
-    for (i = 0; i < NX; ++i) {
-        X[i] += h / 6 * (kx[0][i] + 2 * kx[1][i] + 2 * kx[2][i] + kx[3][i]);
-        Xdot[i] += h / 6 * (kv[0][i] + 2 * kv[1][i] + 2 * kv[2][i] + kv[3][i]);
-    }
-}
-
 static void put(prm_real *dst, long row, const prm_real *src, int n)
 {
     int i;
@@ -493,154 +518,428 @@ static int check_run(const prm_model *model, const prm_controller_params *params
     return PRM_OK;
 }
 
+/* -- The closed loop: each run's period in three parts around the kernels, so that up to
+ * PRM_LANES runs (lanes) advance in lockstep, their kernels evaluated in one call. -- */
+
+/* One run in a lane: prm_simulate's loop state. */
+typedef struct {
+    const prm_run *run;  /* NULL: the lane is free */
+    prm_real X[NX], Xdot[NX], X_d[NX], Xdot_d[NX], Xddot_d[NX], tau_a[NQ], tau_d[NX];
+    prm_real q[NQ], qd[NQ], tau_last[NQ], X_prev[NX], Xdot_prev[NX];
+    prm_real tau_p[NQ], d[NQ], Xm[NX], Xdotm[NX];  /* plant's forces; measured */
+    prm_real Y[NX * N_TH], u[NX], cond;
+    prm_real kx[4][NX], kv[4][NX], Xs[NX], Vs[NX];  /* the RK4 stages */
+    reference ref;
+    prm_controller_signals sig;
+    next_state next;
+    unsigned long long rng, rng_sensor;
+    int joint, sensed, computed, status;
+    long k;
+} lane;
+
+/* Starts a run in a free lane: prm_simulate's checks before any period. 0 if the run
+ * ended there (result written). */
+static int lane_start(lane *L, const prm_run *r)
+{
+    const prm_sim_settings *settings = r->settings;
+    int i;
+    fill_result(r->result, PRM_OK, 0, PRM_LIT(0.0), r->X0, r->Xdot0, NULL);
+    if (r->log != NULL) r->log->count = 0;
+    L->status = check_run(r->model, r->params, r->state, r->traj, settings, r->X0, r->Xdot0,
+                          r->log);
+    if (L->status != PRM_OK) {
+        r->result->status = L->status;
+        return 0;
+    }
+    L->run = r;
+    L->rng = settings->seed;
+    L->rng_sensor = settings->seed + 0x8000000000000000ULL;  /* a stream 2^63 draws away */
+    L->joint = settings->disturbance_space == PRM_DISTURBANCE_JOINT;
+    L->sensed = 0;
+    L->computed = 0;
+    L->k = 0;
+    for (i = 0; i < NX; ++i) {
+        L->X[i] = r->X0[i];
+        L->Xdot[i] = r->Xdot0[i];
+        L->tau_d[i] = PRM_LIT(0.0);
+        L->sensed |= settings->sensor_noise_X[i] > 0 || settings->sensor_noise_Xdot[i] > 0;
+    }
+    for (i = 0; i < NQ; ++i) L->d[i] = PRM_LIT(0.0);
+    return 1;
+}
+
+/* Where the run stopped (L->status) or ended: its result; frees the lane. */
+static void lane_end(lane *L)
+{
+    const prm_run *r = L->run;
+    long k = L->k;
+    int i, status = L->status;
+    if (status == PRM_OK) status = check_state(r->model, L->X, L->Xdot, L->q);
+    if (status == PRM_ERR_NONFINITE_OUTPUT && k > 0 && !(prm_all_finite(L->X, NX) &&
+                                                        prm_all_finite(L->Xdot, NX))) {
+        /* Diverged within the last period: report where it started, the last finite state. */
+        --k;
+        for (i = 0; i < NX; ++i) {
+            L->X[i] = L->X_prev[i];
+            L->Xdot[i] = L->Xdot_prev[i];
+        }
+    }
+    fill_result(r->result, status, k, (prm_real)k * r->params->dt, L->X, L->Xdot,
+                L->computed ? L->tau_last : NULL);
+    L->run = NULL;
+}
+
+/* The period's start, up to the regressor's arguments. 0 to go on; else the run ended
+ * (all periods run: L->status is PRM_OK) or stopped (L->status). */
+static int lane_begin(lane *L)
+{
+    const prm_run *r = L->run;
+    const prm_sim_settings *settings = r->settings;
+    const prm_model *model = r->model;
+    const prm_real t = (prm_real)L->k * r->params->dt;
+    int i;
+    if (L->k >= settings->n_steps) return 1;
+    if (settings->interrupt != NULL && *settings->interrupt != 0) {
+        L->status = PRM_ERR_INTERRUPTED;
+        return 1;
+    }
+    L->status = check_state(model, L->X, L->Xdot, L->q);
+    if (L->status != PRM_OK) return 1;
+    if (L->k == 0) {  /* the plant's M must be usable (positive definite, conditioned) */
+        static const prm_real zero[NX] = {0};
+        prm_real Xddot[NX];
+        if (prm_forward_dynamics(model, L->X, L->Xdot, zero, NULL, NULL, Xddot) ==
+            PRM_ERR_ILL_CONDITIONED) {
+            L->status = PRM_ERR_ILL_CONDITIONED;
+            return 1;
+        }
+    }
+    trajectory_at(r->traj, t, L->X_d, L->Xdot_d, L->Xddot_d);
+    if (check_pose(model, L->X_d, L->qd) != PRM_OK || !prm_all_finite(L->Xdot_d, NX) ||
+        !prm_all_finite(L->Xddot_d, NX)) {
+        L->status = PRM_ERR_DOMAIN;  /* the desired motion is outside the workspace */
+        return 1;
+    }
+    for (i = 0; i < NX; ++i) {  /* what the controller sees */
+        L->Xm[i] = L->X[i];
+        L->Xdotm[i] = L->Xdot[i];
+    }
+    if (L->sensed) {
+        prm_real n[2 * NX];
+        random_normal(&L->rng_sensor, n, 2 * NX);
+        for (i = 0; i < NX; ++i) {
+            L->Xm[i] += settings->sensor_noise_X[i] * n[i];
+            L->Xdotm[i] += settings->sensor_noise_Xdot[i] * n[NX + i];
+        }
+    }
+    control_reference(r->params, r->state, L->Xm, L->Xdotm, L->X_d, L->Xdot_d, L->Xddot_d,
+                      &L->ref);
+    return 0;
+}
+
+/* The logged sample of period k (before the state is committed); 0 if it is not finite. */
+static int lane_log(lane *L)
+{
+    const prm_run *r = L->run;
+    prm_log *log = r->log;
+    const prm_real *theta = r->model->theta;
+    prm_real tad[NQ], tt = (prm_real)L->k * r->params->dt, Xddot[NX], F_X[NX], J0[NQ * NX];
+    prm_real tau_d_log[NX];
+    int i, j;
+    ideal_forces(theta, L->X_d, L->Xdot_d, L->Xddot_d, tad);
+    /* The pair that satisfies the dynamics exactly at t: the acceleration of the first RK4
+     * stage and the task-space force it results from. */
+    plant(theta, L->X, L->Xdot, L->tau_p, L->tau_d, Xddot);
+    prm_k_jacobian(L->X, J0);
+    for (j = 0; j < NX; ++j) {
+        F_X[j] = -L->tau_d[j];
+        tau_d_log[j] = L->tau_d[j];  /* joint space: -J0^T d, the task equivalent */
+        for (i = 0; i < NQ; ++i) {
+            F_X[j] += J0[NX * i + j] * L->tau_p[i];
+            if (L->joint) tau_d_log[j] -= J0[NX * i + j] * L->d[i];
+        }
+    }
+    if (!(prm_all_finite(tad, NQ) && prm_all_finite(Xddot, NX) && prm_all_finite(F_X, NX))) {
+        return 0;
+    }
+    {
+        const long row = log->count++;
+        put(log->t, row, &tt, 1);
+        put(log->X, row, L->X, NX);
+        put(log->Xdot, row, L->Xdot, NX);
+        put(log->X_d, row, L->X_d, NX);
+        put(log->e, row, L->sig.e, NX);
+        put(log->eps, row, L->sig.eps, NX);
+        put(log->e_star, row, L->sig.e_star, NX);
+        put(log->S, row, L->sig.S, NX);
+        put(log->u, row, L->sig.u, NX);
+        put(log->q, row, L->q, NQ);
+        put(log->q_d, row, L->qd, NQ);
+        put(log->tau_a, row, L->tau_a, NQ);
+        put(log->tau_a_d, row, tad, NQ);
+        put(log->theta_hat, row, r->state->theta_hat, N_TH);  /* the estimate used */
+        put(log->Xddot, row, Xddot, NX);
+        put(log->F_X, row, F_X, NX);
+        put(log->tau_d, row, tau_d_log, NX);
+    }
+    return 1;
+}
+
+/* The period after the actuator forces: checks, disturbance, log and the committed
+ * controller state. 0 to go on to the plant; else the run stopped (L->status). */
+static int lane_commit(lane *L)
+{
+    const prm_run *r = L->run;
+    const prm_sim_settings *settings = r->settings;
+    const prm_log *log = r->log;
+    int i;
+    control_update(r->params, r->state, &L->ref, L->Y, L->u, &L->sig, &L->next);
+    L->status = check_control(r->model, L->cond, L->tau_a, &L->sig, &L->next);
+    if (L->status != PRM_OK) return 1;
+    L->computed = 1;
+    for (i = 0; i < NQ; ++i) L->tau_last[i] = L->tau_a[i];
+    for (i = 0; i < NQ; ++i) {
+        if (!(PRM_FABS(L->tau_a[i]) <= settings->force_max)) L->status = PRM_ERR_SATURATED;
+    }
+    if (L->status != PRM_OK) return 1;
+    /* This period's disturbance, held with tau_a over it (drawn before the log so that the
+     * sample records the force the plant receives), and redrawn every disturbance_hold
+     * periods. */
+    if (settings->disturbance_hold <= 1 || L->k % settings->disturbance_hold == 0) {
+        for (i = 0; i < (L->joint ? NQ : NX); ++i) {
+            const prm_real v = settings->noise *
+                               (prm_real)(2.0 * prm_random_uniform(&L->rng) - 1.0);
+            if (L->joint) L->d[i] = v; else L->tau_d[i] = v;
+        }
+    }
+    for (i = 0; i < NQ; ++i) L->tau_p[i] = L->joint ? L->tau_a[i] + L->d[i] : L->tau_a[i];
+    if (log != NULL && L->k % settings->log_every == 0 && log->count < log->capacity &&
+        !lane_log(L)) {
+        L->status = PRM_ERR_NONFINITE_OUTPUT;
+        return 1;
+    }
+    commit(r->state, &L->next, L->Xdotm);  /* the velocity the controller saw */
+    for (i = 0; i < NX; ++i) {
+        L->X_prev[i] = L->X[i];
+        L->Xdot_prev[i] = L->Xdot[i];
+    }
+    return 0;
+}
+
+/* RK4 stage s's point, before the plant kernel. */
+static void stage_point(lane *L, int s)
+{
+    static const prm_real c[4] = {0, 0.5, 0.5, 1};
+    const prm_real h = L->run->params->dt;
+    int i;
+    for (i = 0; i < NX; ++i) {
+        L->Xs[i] = s == 0 ? L->X[i] : L->X[i] + c[s] * h * L->kx[s - 1][i];
+        L->Vs[i] = s == 0 ? L->Xdot[i] : L->Xdot[i] + c[s] * h * L->kv[s - 1][i];
+        L->kx[s][i] = L->Vs[i];
+    }
+}
+
+/* The RK4 step from its four stages, with the forces held over the period. */
+static void rk4_step(lane *L)
+{
+    const prm_real h = L->run->params->dt;
+    int i;
+    for (i = 0; i < NX; ++i) {
+        L->X[i] += h / 6 * (L->kx[0][i] + 2 * L->kx[1][i] + 2 * L->kx[2][i] + L->kx[3][i]);
+        L->Xdot[i] += h / 6 * (L->kv[0][i] + 2 * L->kv[1][i] + 2 * L->kv[2][i] + L->kv[3][i]);
+    }
+}
+
+/* -- The kernels of a period for the n lanes of `at` (1 <= n <= PRM_LANES): the lane
+ * kernel, its unused lanes filled with the first lane's arguments (their results are not
+ * read), or with single = 1 (prm_simulate; PRM_LANES 1) the single-point kernel. A run's
+ * rounding thus depends on which of the two functions made it, never on the other runs in
+ * step with it. -- */
+
+#if PRM_LANES > 1
+static void pack(prm_real *dst, int l, const prm_real *src, int size)
+{
+    int j;
+    for (j = 0; j < size; ++j) dst[j * PRM_LANES + l] = src[j];
+}
+
+static void unpack(prm_real *dst, const prm_real *src, int l, int size)
+{
+    int j;
+    for (j = 0; j < size; ++j) dst[j] = src[j * PRM_LANES + l];
+}
+#endif
+
+static void lanes_regressor(lane *const at[], int n, int single, int base)
+{
+    int l;
+    if (single) {
+        regressor_of(at[0]->run->params, at[0]->Xm, at[0]->Xdotm, &at[0]->ref, at[0]->Y);
+        return;
+    }
+#if PRM_LANES > 1
+    {
+        const int ny = NX * (base ? PRM_N_BASE : N_TH);
+        prm_real X[NX * PRM_LANES], V[NX * PRM_LANES], R[NX * PRM_LANES], A[NX * PRM_LANES];
+        prm_real Y[NX * N_TH * PRM_LANES];
+        for (l = 0; l < PRM_LANES; ++l) {
+            const lane *L = at[l < n ? l : 0];
+            pack(X, l, L->Xm, NX);
+            pack(V, l, L->Xdotm, NX);
+            pack(R, l, L->ref.Xdot_r, NX);
+            pack(A, l, L->ref.Xddot_r, NX);
+        }
+        if (base) prm_kl_base_regressor(X, V, R, A, Y); else prm_kl_regressor(X, V, R, A, Y);
+        for (l = 0; l < n; ++l) unpack(at[l]->Y, Y, l, ny);
+    }
+#else
+    (void)l;
+    (void)n;
+    (void)base;
+#endif
+}
+
+static void lanes_actuator_forces(lane *const at[], int n, int single)
+{
+    int l;
+    if (single) {
+        prm_real cond[1];
+        prm_k_actuator_forces(at[0]->Xm, at[0]->u, at[0]->tau_a, cond);
+        at[0]->cond = cond[0];
+        return;
+    }
+#if PRM_LANES > 1
+    {
+        prm_real X[NX * PRM_LANES], u[NX * PRM_LANES], tau[NQ * PRM_LANES], cond[PRM_LANES];
+        for (l = 0; l < PRM_LANES; ++l) {
+            const lane *L = at[l < n ? l : 0];
+            pack(X, l, L->Xm, NX);
+            pack(u, l, L->u, NX);
+        }
+        prm_kl_actuator_forces(X, u, tau, cond);
+        for (l = 0; l < n; ++l) {
+            unpack(at[l]->tau_a, tau, l, NQ);
+            at[l]->cond = cond[l];
+        }
+    }
+#else
+    (void)l;
+    (void)n;
+#endif
+}
+
+static void lanes_plant(lane *const at[], int n, int single, int s)
+{
+    int l;
+    if (single) {
+        lane *L = at[0];
+        plant(L->run->model->theta, L->Xs, L->Vs, L->tau_p, L->tau_d, L->kv[s]);
+        return;
+    }
+#if PRM_LANES > 1
+    {
+        prm_real X[NX * PRM_LANES], V[NX * PRM_LANES], tau[NQ * PRM_LANES];
+        prm_real tau_d[NX * PRM_LANES], theta[N_TH * PRM_LANES], A[NX * PRM_LANES];
+        for (l = 0; l < PRM_LANES; ++l) {
+            const lane *L = at[l < n ? l : 0];
+            pack(X, l, L->Xs, NX);
+            pack(V, l, L->Vs, NX);
+            pack(tau, l, L->tau_p, NQ);
+            pack(tau_d, l, L->tau_d, NX);
+            pack(theta, l, L->run->model->theta, N_TH);
+        }
+        prm_kl_plant_acceleration(X, V, tau, tau_d, theta, A);
+        for (l = 0; l < n; ++l) unpack(at[l]->kv[s], A, l, NX);
+    }
+#else
+    (void)l;
+    (void)n;
+    (void)s;
+#endif
+}
+
+/* prm_simulate_many with single (1: one lane, the single-point kernels) or PRM_LANES lanes. */
+static int simulate_runs(const prm_run *runs, long n, int single)
+{
+    lane lanes[PRM_LANES];
+    const int width = single ? 1 : PRM_LANES;
+    lane *at[PRM_LANES], *std_at[PRM_LANES], *base_at[PRM_LANES];
+    long next = 0, i;
+    int l, m, n_std, n_base, s;
+    if (n < 0) return PRM_ERR_DOMAIN;
+    if (n > 0 && runs == NULL) return PRM_ERR_NULL;
+    for (i = 0; i < n; ++i) {
+        if (runs[i].result == NULL) return PRM_ERR_NULL;
+    }
+    for (l = 0; l < width; ++l) lanes[l].run = NULL;
+    for (;;) {
+        /* Free lanes take the next runs; every lane with a run starts its period. */
+        m = 0;
+        for (l = 0; l < width; ++l) {
+            lane *L = &lanes[l];
+            for (;;) {
+                if (L->run == NULL) {
+                    if (next >= n) break;
+                    if (!lane_start(L, &runs[next++])) continue;  /* rejected: next run */
+                }
+                if (!lane_begin(L)) {
+                    at[m++] = L;
+                    break;
+                }
+                lane_end(L);
+            }
+        }
+        if (m == 0) break;  /* every run has ended */
+        n_std = n_base = 0;
+        for (l = 0; l < m; ++l) {
+            if (n_params(at[l]->run->params) == N_TH) std_at[n_std++] = at[l];
+            else base_at[n_base++] = at[l];
+        }
+        if (n_std > 0) lanes_regressor(std_at, n_std, single, 0);
+        if (n_base > 0) lanes_regressor(base_at, n_base, single, 1);
+        for (l = 0; l < m; ++l) {
+            control_force(at[l]->run->params, at[l]->run->state, &at[l]->ref, at[l]->Y,
+                          at[l]->u);
+        }
+        lanes_actuator_forces(at, m, single);
+        for (l = n_std = 0; l < m; ++l) {  /* the lanes that go on to the plant */
+            if (lane_commit(at[l])) lane_end(at[l]); else at[n_std++] = at[l];
+        }
+        m = n_std;
+        if (m == 0) continue;
+        for (s = 0; s < 4; ++s) {
+            for (l = 0; l < m; ++l) stage_point(at[l], s);
+            lanes_plant(at, m, single, s);
+        }
+        for (l = 0; l < m; ++l) {
+            rk4_step(at[l]);
+            ++at[l]->k;
+        }
+    }
+    return PRM_OK;
+}
+
+int prm_simulate_many(const prm_run *runs, long n)
+{
+    return simulate_runs(runs, n, PRM_LANES == 1);
+}
+
 int prm_simulate(const prm_model *model, const prm_controller_params *params,
                  prm_controller_state *state, const prm_trajectory *traj,
                  const prm_sim_settings *settings, const prm_real X0[NX], const prm_real Xdot0[NX],
                  prm_log *log, prm_sim_result *result)
 {
-    prm_real X[NX], Xdot[NX], X_d[NX], Xdot_d[NX], Xddot_d[NX], tau_a[NQ], tau_d[NX], q[NQ], qd[NQ];
-    prm_real tau_last[NQ], X_prev[NX], Xdot_prev[NX];
-    prm_real tau_p[NQ], d[NQ] = {0}, Xm[NX], Xdotm[NX];  /* plant's forces; measured */
-    prm_real cond;
-    prm_controller_signals sig;
-    next_state next;
-    unsigned long long rng, rng_sensor;
-    int joint, sensed;
-    long k;
-    int i, status, computed = 0;
-    prm_real dt;
-
+    prm_run run;
     if (result == NULL) return PRM_ERR_NULL;
-    fill_result(result, PRM_OK, 0, PRM_LIT(0.0), X0, Xdot0, NULL);
-    if (log != NULL) log->count = 0;
-    status = check_run(model, params, state, traj, settings, X0, Xdot0, log);
-    if (status != PRM_OK) {
-        result->status = status;
-        return status;
-    }
-    dt = params->dt;
-    rng = settings->seed;
-    rng_sensor = settings->seed + 0x8000000000000000ULL;  /* a stream 2^63 draws away */
-    joint = settings->disturbance_space == PRM_DISTURBANCE_JOINT;
-    sensed = 0;
-    for (i = 0; i < NX; ++i) {
-        X[i] = X0[i];
-        Xdot[i] = Xdot0[i];
-        tau_d[i] = PRM_LIT(0.0);
-        sensed |= settings->sensor_noise_X[i] > 0 || settings->sensor_noise_Xdot[i] > 0;
-    }
-    for (k = 0; k < settings->n_steps; ++k) {
-        const prm_real t = (prm_real)k * dt;
-        const int logged = log != NULL && k % settings->log_every == 0 &&
-                           log->count < log->capacity;
-        if (settings->interrupt != NULL && *settings->interrupt != 0) {
-            status = PRM_ERR_INTERRUPTED;
-            break;
-        }
-        status = check_state(model, X, Xdot, q);
-        if (status != PRM_OK) break;
-        if (k == 0) {  /* the plant's M must be usable (positive definite, conditioned) */
-            static const prm_real zero[NX] = {0};
-            prm_real Xddot[NX];
-            status = prm_forward_dynamics(model, X, Xdot, zero, NULL, NULL, Xddot);
-            if (status == PRM_ERR_ILL_CONDITIONED) break;
-            status = PRM_OK;
-        }
-        trajectory_at(traj, t, X_d, Xdot_d, Xddot_d);
-        if (check_pose(model, X_d, qd) != PRM_OK || !prm_all_finite(Xdot_d, NX) ||
-            !prm_all_finite(Xddot_d, NX)) {
-            status = PRM_ERR_DOMAIN;  /* the desired motion is outside the workspace */
-            break;
-        }
-        for (i = 0; i < NX; ++i) {  /* what the controller sees */
-            Xm[i] = X[i];
-            Xdotm[i] = Xdot[i];
-        }
-        if (sensed) {
-            prm_real n[2 * NX];
-            random_normal(&rng_sensor, n, 2 * NX);
-            for (i = 0; i < NX; ++i) {
-                Xm[i] += settings->sensor_noise_X[i] * n[i];
-                Xdotm[i] += settings->sensor_noise_Xdot[i] * n[NX + i];
-            }
-        }
-        cond = control_law(params, state, Xm, Xdotm, X_d, Xdot_d, Xddot_d, tau_a, &sig, &next);
-        status = check_control(model, cond, tau_a, &sig, &next);
-        if (status != PRM_OK) break;
-        computed = 1;
-        for (i = 0; i < NQ; ++i) tau_last[i] = tau_a[i];
-        for (i = 0; i < NQ; ++i) {
-            if (!(PRM_FABS(tau_a[i]) <= settings->force_max)) status = PRM_ERR_SATURATED;
-        }
-        if (status != PRM_OK) break;
-        /* This period's disturbance, held with tau_a over it (drawn before the log so that
-         * the sample records the force the plant receives), and redrawn every
-         * disturbance_hold periods. */
-        if (settings->disturbance_hold <= 1 || k % settings->disturbance_hold == 0) {
-            for (i = 0; i < (joint ? NQ : NX); ++i) {
-                const prm_real v = settings->noise *
-                                   (prm_real)(2.0 * prm_random_uniform(&rng) - 1.0);
-                if (joint) d[i] = v; else tau_d[i] = v;
-            }
-        }
-        for (i = 0; i < NQ; ++i) tau_p[i] = joint ? tau_a[i] + d[i] : tau_a[i];
-        if (logged) {
-            prm_real tad[NQ], tt = t, Xddot[NX], F_X[NX], J0[NQ * NX], tau_d_log[NX];
-            int j;
-            ideal_forces(model->theta, X_d, Xdot_d, Xddot_d, tad);
-            /* The pair that satisfies the dynamics exactly at t: the acceleration of the
-             * first RK4 stage and the task-space force it results from. */
-            plant(model->theta, X, Xdot, tau_p, tau_d, Xddot);
-            prm_k_jacobian(X, J0);
-            for (j = 0; j < NX; ++j) {
-                F_X[j] = -tau_d[j];
-                tau_d_log[j] = tau_d[j];  /* joint space: -J0^T d, the task equivalent */
-                for (i = 0; i < NQ; ++i) {
-                    F_X[j] += J0[NX * i + j] * tau_p[i];
-                    if (joint) tau_d_log[j] -= J0[NX * i + j] * d[i];
-                }
-            }
-            if (prm_all_finite(tad, NQ) && prm_all_finite(Xddot, NX) && prm_all_finite(F_X, NX)) {
-                const long r = log->count++;
-                put(log->t, r, &tt, 1);
-                put(log->X, r, X, NX);
-                put(log->Xdot, r, Xdot, NX);
-                put(log->X_d, r, X_d, NX);
-                put(log->e, r, sig.e, NX);
-                put(log->eps, r, sig.eps, NX);
-                put(log->e_star, r, sig.e_star, NX);
-                put(log->S, r, sig.S, NX);
-                put(log->u, r, sig.u, NX);
-                put(log->q, r, q, NQ);
-                put(log->q_d, r, qd, NQ);
-                put(log->tau_a, r, tau_a, NQ);
-                put(log->tau_a_d, r, tad, NQ);
-                put(log->theta_hat, r, state->theta_hat, N_TH);  /* the estimate used */
-                put(log->Xddot, r, Xddot, NX);
-                put(log->F_X, r, F_X, NX);
-                put(log->tau_d, r, tau_d_log, NX);
-            } else {
-                status = PRM_ERR_NONFINITE_OUTPUT;
-                break;
-            }
-        }
-        commit(state, &next, Xdotm);  /* the velocity the controller saw */
-        for (i = 0; i < NX; ++i) {
-            X_prev[i] = X[i];
-            Xdot_prev[i] = Xdot[i];
-        }
-        rk4(model->theta, X, Xdot, tau_p, tau_d, dt);
-    }
-    if (status == PRM_OK) status = check_state(model, X, Xdot, q);
-    if (status == PRM_ERR_NONFINITE_OUTPUT && k > 0 && !(prm_all_finite(X, NX) &&
-                                                        prm_all_finite(Xdot, NX))) {
-        /* Diverged within the last period: report where it started, the last finite state. */
-        --k;
-        for (i = 0; i < NX; ++i) {
-            X[i] = X_prev[i];
-            Xdot[i] = Xdot_prev[i];
-        }
-    }
-    fill_result(result, status, k, (prm_real)k * dt, X, Xdot, computed ? tau_last : NULL);
-    return status;
+    run.model = model;
+    run.params = params;
+    run.state = state;
+    run.traj = traj;
+    run.settings = settings;
+    run.X0 = X0;
+    run.Xdot0 = Xdot0;
+    run.log = log;
+    run.result = result;
+    simulate_runs(&run, 1, 1);
+    return result->status;
 }

@@ -199,6 +199,30 @@ int prm_simulate(const prm_model *model, const prm_controller_params *params,
                  const prm_sim_settings *settings, const prm_real X0[PRM_N_X],
                  const prm_real Xdot0[PRM_N_X], prm_log *log, prm_sim_result *result);
 
+/* One run of prm_simulate_many: the arguments of prm_simulate. */
+typedef struct {
+    const prm_model *model;  /* model->theta is this run's plant */
+    const prm_controller_params *params;
+    prm_controller_state *state;
+    const prm_trajectory *traj;
+    const prm_sim_settings *settings;
+    const prm_real *X0, *Xdot0;
+    prm_log *log;            /* may be NULL */
+    prm_sim_result *result;  /* required */
+} prm_run;
+
+/* n closed-loop runs, each exactly as prm_simulate with its arguments (the same checks,
+ * statuses, results and logs; the same operations on each run's values), advanced up to
+ * PRM_LANES (prm_real.h) at a time in lockstep: the regressor, actuator-force and plant
+ * kernels of one period are evaluated for all the runs in step in one call of the lane
+ * kernels (prm_kl_*, vectorised across runs). A run that ends frees its lane for the next.
+ * The runs may differ in everything (models of the same robot, controllers, trajectories,
+ * settings, lengths) but must not share a state, log or result.
+ * Returns PRM_ERR_DOMAIN for n < 0, PRM_ERR_NULL for runs NULL (n > 0) or any run's
+ * result NULL (then no run is started), else PRM_OK: each run's status is its
+ * result->status. */
+int prm_simulate_many(const prm_run *runs, long n);
+
 #ifdef __cplusplus
 }
 #endif

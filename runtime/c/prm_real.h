@@ -33,6 +33,21 @@
 #define PRM_KERNEL
 #endif
 
+/* Points evaluated at once by the lane kernels (prm_kl_*, arguments lane innermost) and runs
+ * advanced in lockstep by prm_simulate_many: 4 doubles fill an AVX2 register (two NEON
+ * ones). Where there is no vector unit for them (a Cortex-M), 1: the closed loop then calls
+ * only the single-point kernels, and the lane kernels are left out of the link. */
+#ifndef PRM_LANES
+#if defined(__x86_64__) || defined(_M_X64) || defined(__aarch64__) || defined(_M_ARM64)
+#define PRM_LANES 4
+#else
+#define PRM_LANES 1
+#endif
+#endif
+#if PRM_LANES < 1
+#error "PRM_LANES must be at least 1"
+#endif
+
 #ifdef PRM_SINGLE
 typedef float prm_real;
 #define PRM_LIT(x) x##f

@@ -33,7 +33,7 @@ from prm_sync.config.settings import BOUNDS
 
 from .clusters import TLSFiles, scheduler_security, scheduler_warning
 from .ids import IdSet, id_int
-from .runs import count_runs, error_row, iter_tasks, plant_model, run_chunk, run_one
+from .runs import count_runs, error_row, iter_tasks, plant_model, run_chunk
 from .spec import Spec, SpecError
 from .table import locked, open_table, short
 
@@ -263,7 +263,7 @@ def _stream_dask(todo: _Todo, client: Any, distributed: Any, chunker: _Chunker,
 def _stream_local(todo: _Todo, chunker: _Chunker, emit: Callable[[list[dict]], None]) -> None:
     while chunk := todo.take(chunker.size(1)):
         chunker.taken += len(chunk)
-        rows = [run_one(t) for t in chunk]
+        rows = run_chunk(chunk)
         chunker.observe(rows)
         emit(rows)
 
@@ -396,7 +396,7 @@ def run_tasks(tasks: Sequence[dict] | Callable[[], Iterator[dict]], out: str | P
         Runs per Dask task (default: sized from the run time, about 0.5 s of work each).
     run_timeout : float, optional
         Wall-clock limit of one run (s; inf: none): a run still running then is stopped and
-        its row has status "timeout" (`prm_sync.sweep.runs.run_one`), and the sweep goes on.
+        its row has status "timeout" (`prm_sync.sweep.runs.run_chunk`), and the sweep goes on.
 
     Returns
     -------

@@ -248,6 +248,48 @@ def plant_model(config_json: str, mass_scale: float = 1.0, inertia_scale: float 
     return Model(cfg)
 
 
+def task_arguments(task: dict[str, Any]) -> dict[str, Any]:
+    """The keyword arguments of `prm_sync.simulate` for one task's run.
+
+    Parameters
+    ----------
+    task : dict
+        A task of `expand`.
+
+    Returns
+    -------
+    dict
+        model (the plant, `plant_model`), the controller's settings, seed, ...: the
+        controller starts from theta_hat_scale times the nominal parameters.
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import expand, parse_spec
+    >>> from prm_sync.sweep.runs import task_arguments
+    >>> task = expand(parse_spec({"fixed": {"duration": 0.05}}))[0]
+    >>> task_arguments(task)["duration"]
+    0.05
+    """
+    s = task["settings"]
+    nominal = _config(task["config"])
+    model = plant_model(task["config"], s["mass_scale"], s["inertia_scale"],
+                        s["platform_mass_scale"])
+    gamma = np.asarray(s["Gamma"], float)
+    if gamma.size == 4:
+        gamma = np.tile(gamma, N_THETA // 4)
+    return dict(model=model, variant=s["variant"], duration=s["duration"], period=s["period"],
+                noise=s["noise"], seed=task["seed"],
+                theta_hat0=s["theta_hat_scale"] * nominal.theta(),
+                rho=s["rho"], delta=s["delta"],
+                K=np.asarray(s["K"], float) * s["K_scale"],
+                Lambda=np.asarray(s["Lambda"], float) * s["Lambda_scale"],
+                P=s["P"], Q=s["Q"], Gamma=gamma * s["Gamma_scale"], epsddot=s["epsddot"],
+                disturbance_space=s["disturbance_space"],
+                disturbance_hold=s["disturbance_hold"], sensor_noise_X=s["sensor_noise_X"],
+                sensor_noise_Xdot=s["sensor_noise_Xdot"], smc_norm=s["smc_norm"],
+                sigma=s["sigma"])
+
+
 def simulate_task(task: dict[str, Any], stop: Any = None) -> Any:
     """Run one task's closed-loop simulation.
 
@@ -263,7 +305,9 @@ def simulate_task(task: dict[str, Any], stop: Any = None) -> Any:
     -------
     SimulationResult
         The run; the controller starts from theta_hat_scale times the nominal parameters,
-        the plant has the scaled ones.
+        the plant has the scaled ones. Made as the sweep makes it, through
+        `prm_sync.simulate_many` (the lane kernels: `prm_sync.simulate` with the same
+        arguments gives it to rounding).
 
     Raises
     ------
@@ -277,26 +321,9 @@ def simulate_task(task: dict[str, Any], stop: Any = None) -> Any:
     >>> simulate_task(task).ok
     True
     """
-    from ..simulation import simulate
+    from ..simulation import simulate_many
 
-    s = task["settings"]
-    nominal = _config(task["config"])
-    model = plant_model(task["config"], s["mass_scale"], s["inertia_scale"],
-                        s["platform_mass_scale"])
-    gamma = np.asarray(s["Gamma"], float)
-    if gamma.size == 4:
-        gamma = np.tile(gamma, N_THETA // 4)
-    return simulate(model, variant=s["variant"], duration=s["duration"], period=s["period"],
-                    noise=s["noise"], seed=task["seed"],
-                    theta_hat0=s["theta_hat_scale"] * nominal.theta(),
-                    rho=s["rho"], delta=s["delta"],
-                    K=np.asarray(s["K"], float) * s["K_scale"],
-                    Lambda=np.asarray(s["Lambda"], float) * s["Lambda_scale"],
-                    P=s["P"], Q=s["Q"], Gamma=gamma * s["Gamma_scale"], epsddot=s["epsddot"],
-                    disturbance_space=s["disturbance_space"],
-                    disturbance_hold=s["disturbance_hold"], sensor_noise_X=s["sensor_noise_X"],
-                    sensor_noise_Xdot=s["sensor_noise_Xdot"], smc_norm=s["smc_norm"],
-                    sigma=s["sigma"], stop=stop)
+    return simulate_many([task_arguments(task)], stop=stop)[0]
 
 
 def summarize(r: Any) -> dict[str, Any]:
@@ -367,16 +394,46 @@ def error_row(task: dict[str, Any], exc: BaseException) -> dict[str, Any]:
     return row
 
 
-def _run(task: dict[str, Any], stop: Any = None) -> dict[str, Any]:
+def _finish(task: dict[str, Any], result: Any) -> dict[str, Any]:
+    """A task's row from its result (an error row if that raises)."""
     try:
         row = dict(run_id=task["run_id"], **task["settings"], seed=task["seed"])
-        result = simulate_task(task, stop)
         row.update(summarize(result))
         if task.get("series_dir"):
             result.save(Path(task["series_dir"]) / f"{task['run_id']}.npz")
     except Exception as exc:  # the sweep goes on; the row says what happened
         row = error_row(task, exc)
     return row
+
+
+def _run(tasks: list[dict[str, Any]], stop: Any = None) -> list[dict[str, Any]]:
+    """The tasks' rows, their runs made in lockstep (`prm_sync.simulation.simulate_many`'s
+    C call); a task whose settings are refused, or whose result cannot be read, gets an
+    error row and the others go on."""
+    from ..simulation import _plan_of, _run_plans
+
+    rows: list[dict[str, Any] | None] = [None] * len(tasks)
+    plans, planned = [], []
+    for i, task in enumerate(tasks):
+        try:
+            plans.append(_plan_of(task_arguments(task)))
+            planned.append(i)
+        except Exception as exc:  # the sweep goes on; the row says what happened
+            rows[i] = error_row(task, exc)
+    try:
+        statuses = _run_plans(plans, stop)
+    except Exception as exc:
+        for i in planned:
+            rows[i] = error_row(tasks[i], exc)
+        return [r for r in rows if r is not None]
+    for i, plan, status in zip(planned, plans, statuses):
+        try:
+            result = plan.result(status)
+        except Exception as exc:
+            rows[i] = error_row(tasks[i], exc)
+            continue
+        rows[i] = _finish(tasks[i], result)
+    return [r for r in rows if r is not None]
 
 
 #: Seconds a run is given to return after its Stop was set (the C loop stops within one
@@ -386,20 +443,23 @@ STOP_GRACE = 5.0
 
 class _Helper(threading.local):
     """A daemon thread per calling thread (a Dask worker's, or the sweep's with --workers 0)
-    that runs the tasks with a wall-clock limit, so that the caller can give up on a run that
-    does not return. A thread given up on is left behind (it may never return: Python cannot
-    end it) and the next run gets a new one."""
+    that runs the tasks, a lockstep group at a time, with a wall-clock limit per run (the
+    runs of a group start together: the group's time is each run's), so that the caller can
+    give up on a run that does not return. A thread given up on is left behind (it may never
+    return: Python cannot end it) and the next group gets a new one."""
 
     def __init__(self) -> None:
         self._requests: queue.SimpleQueue | None = None
 
     def _loop(self, requests: queue.SimpleQueue) -> None:
         while True:
-            task, stop, box, done = requests.get()
-            box.append(_run(task, stop))
+            tasks, stop, box, done = requests.get()
+            box.append(_run(tasks, stop))
             done.set()
 
-    def run(self, task: dict[str, Any], timeout: float) -> dict[str, Any]:
+    def run(self, tasks: list[dict[str, Any]], timeout: float
+            ) -> tuple[list[dict[str, Any]], bool]:
+        """The tasks' rows, and whether their thread was given up on (stuck)."""
         from ..simulation import Stop
 
         if self._requests is None:
@@ -407,24 +467,26 @@ class _Helper(threading.local):
             threading.Thread(target=self._loop, args=(self._requests,), daemon=True,
                              name="prm-sweep-run").start()
         stop, box, done = Stop(), [], threading.Event()
-        self._requests.put((task, stop, box, done))
+        self._requests.put((tasks, stop, box, done))
         if done.wait(timeout):
-            return box[0]
-        stop.set()  # a simulation that is still in its C loop ends within one period
+            return box[0], False
+        stop.set()  # the simulations still in their C loop end within one period
         if done.wait(STOP_GRACE):
-            row = box[0]
-            if row.get("status_code") == int(Status.ERR_INTERRUPTED):  # by the limit
-                row.update(status=TIMEOUT, reason=_oneline(
-                    f"wall-clock limit of {timeout:g} s per run (run_timeout) reached; "
-                    f"the simulation was stopped at t = {row['stop_time']:g} s"))
-            return row
+            rows = box[0]
+            for row in rows:
+                if row.get("status_code") == int(Status.ERR_INTERRUPTED):  # by the limit
+                    row.update(status=TIMEOUT, reason=_oneline(
+                        f"wall-clock limit of {timeout:g} s per run (run_timeout) reached; "
+                        f"the simulation was stopped at t = {row['stop_time']:g} s"))
+            return rows, False
         self._requests = None  # the thread is stuck: give up on it
-        row = error_row(task, TimeoutError())
-        row.update(status=TIMEOUT, reason=(
-            f"wall-clock limit of {timeout:g} s per run (run_timeout) reached and the run did "
-            f"not stop within {STOP_GRACE:g} s more (hung outside the simulation loop); its "
-            "thread was left behind"))
-        return row
+        rows = [error_row(task, TimeoutError()) for task in tasks]
+        for row in rows:
+            row.update(status=TIMEOUT, reason=(
+                f"wall-clock limit of {timeout:g} s per run (run_timeout) reached and the run "
+                f"did not stop within {STOP_GRACE:g} s more (hung outside the simulation "
+                "loop); its thread was left behind"))
+        return rows, True
 
 
 _HELPER = _Helper()
@@ -456,15 +518,33 @@ def run_one(task: dict[str, Any]) -> dict[str, Any]:
     >>> row["status"], row["elapsed_s"] > 0
     ('completed', True)
     """
+    return _run_group([task])[0]
+
+
+def _run_group(tasks: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Tasks run together in lockstep (at most the lanes of the library): their rows, each
+    with elapsed_s the group's wall time shared equally."""
     start = time.perf_counter()
-    timeout = task.get("run_timeout", math.inf)
-    row = _run(task) if math.isinf(timeout) else _HELPER.run(task, timeout)
-    row["elapsed_s"] = time.perf_counter() - start
-    return row
+    timeout = min(t.get("run_timeout", math.inf) for t in tasks)
+    if math.isinf(timeout):
+        rows = _run(tasks)
+    else:
+        rows, stuck = _HELPER.run(tasks, timeout)
+        if stuck and len(tasks) > 1:  # hung outside the C loop: find which run, alone
+            return [row for t in tasks for row in _run_group([t])]
+    elapsed = (time.perf_counter() - start) / len(tasks)
+    for row in rows:
+        row["elapsed_s"] = elapsed
+    return rows
 
 
 def run_chunk(tasks: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Several tasks in one (one Dask task): their rows, in order. Never raises.
+
+    The runs are made `prm_sync.simulation.lanes()` at a time, in lockstep (one C call of
+    `prm_sync.simulation.simulate_many` a group); a row's elapsed_s is its group's wall time
+    divided by the group's runs, and a run_timeout applies to each run from its group's
+    start (the runs of a group start together).
 
     Parameters
     ----------
@@ -486,4 +566,7 @@ def run_chunk(tasks: list[dict[str, Any]]) -> list[dict[str, Any]]:
     >>> [r["status"] for r in rows]
     ['completed', 'completed']
     """
-    return [run_one(t) for t in tasks]
+    from ..simulation import lanes
+
+    n = lanes()
+    return [row for i in range(0, len(tasks), n) for row in _run_group(tasks[i:i + n])]
