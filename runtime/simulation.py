@@ -854,8 +854,8 @@ def simulate_many(runs: Any, *, stop: Stop | None = None) -> list[SimulationResu
                         f"{type(arguments).__name__}")
         try:
             plans.append(_plan_of(arguments))
-        except ModelError as exc:
-            raise ModelError(f"runs[{i}]: {exc}", exc.status) from None
+        except ValueError as exc:  # ModelError, or a setting's own error
+            raise ModelError(f"runs[{i}]: {exc}", getattr(exc, "status", 0)) from None
     statuses = _run_plans(plans, stop)
     return [plan.result(status) for plan, status in zip(plans, statuses)]
 
