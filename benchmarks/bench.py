@@ -515,6 +515,62 @@ def bench_closed_loop(model: Model, sym: Any, ctrl: np.ndarray,
     return res
 
 
+#: Runs per second per core of the paper's 8-s scenario when issue 16 was filed (one simulate
+#: call per run); the baseline of part 4's figure.
+BASELINE_RUNS_PER_S = 3.3
+
+
+def bench_lockstep(model: Model, s: Settings, quick: bool) -> dict[str, Any]:
+    """Runs per second on one core of the configured scenario (the paper's 8 s unless
+    --quick: 1 s), 2 x lanes() runs of the three variants: one simulate call per run, one
+    simulate_many call for all, and the sweep's own path (run_chunk: lockstep groups, the
+    table rows' metrics included)."""
+    from prm_sync.simulation import lanes, simulate_many
+    from prm_sync.sweep import expand, parse_spec
+    from prm_sync.sweep.runs import run_chunk
+
+    cfg = model.config
+    duration = 1.0 if quick else cfg.simulation.duration
+    n = 2 * lanes()
+    runs = [dict(model=model, variant=config.VARIANTS[i % 3], seed=i + 1, duration=duration)
+            for i in range(n)]
+    spec = parse_spec({"sweep": {"seeds": n // 3 + 1},
+                       "fixed": {"duration": duration},
+                       "grid": {"variant": list(config.VARIANTS)}})
+    tasks = expand(spec)[:n]
+    walls: dict[str, list[float]] = {"simulate": [], "simulate_many": [], "sweep": []}
+    for _ in range(max(1, s.sim_runs // 2)):  # round-robin over the three ways
+        t0 = time.perf_counter()
+        one = [simulate(**r) for r in runs]
+        t1 = time.perf_counter()
+        many = simulate_many(runs)
+        t2 = time.perf_counter()
+        rows = run_chunk(tasks)
+        t3 = time.perf_counter()
+        walls["simulate"].append(t1 - t0)
+        walls["simulate_many"].append(t2 - t1)
+        walls["sweep"].append(t3 - t2)
+        if not all(r.ok for r in one + many) or any(r["status"] != "completed" for r in rows):
+            raise RuntimeError("a lockstep benchmark run did not complete")
+    return {"duration": duration, "runs": n, "lanes": lanes(),
+            "runs_per_s": {k: n / statistics.median(w) for k, w in walls.items()}}
+
+
+def lockstep_table(lock: dict[str, Any]) -> list[str]:
+    """Part 4 of issue 16: runs per second per core, against the baseline."""
+    r = lock["runs_per_s"]
+    base = r["simulate"]
+    rows = [["one simulate call per run", f"{base:.2f}", "1.00"],
+            [f"simulate_many ({lock['lanes']} runs in lockstep)", f"{r['simulate_many']:.2f}",
+             f"{r['simulate_many'] / base:.2f}"],
+            ["the sweep's path (run_chunk: lockstep groups and the rows' metrics)",
+             f"{r['sweep']:.2f}", f"{r['sweep'] / base:.2f}"]]
+    return ["", f"Throughput for studies (issue 16, part 4): {lock['duration']:g}-s runs of the "
+                f"scenario, {lock['runs']} runs (the three variants), one core; when the issue "
+                f"was filed: {BASELINE_RUNS_PER_S:g} runs/s", "",
+            table(["path", "runs/s per core", "vs one call per run"], rows, "lrr")]
+
+
 def bench_controller(model: Model, ctrl: np.ndarray, s: Settings) -> tuple[float, float]:
     """ns per call of Controller.step and of Controller.step_inputs from Python, along the
     controller inputs ctrl (trajectory_inputs); the C step is timed by the standalone
@@ -1024,7 +1080,10 @@ def run(model: Model, s: Settings, quick: bool = False,
     kern = bench_kernels(model, sym.functions, inputs, s)
     print("timing the closed loop ...", file=sys.stderr, flush=True)
     loop = bench_closed_loop(model, sym, ctrl, s)
-    text = report(header, s, quick, c_all, kern, loop, ops)
+    print("timing runs in lockstep ...", file=sys.stderr, flush=True)
+    lock = bench_lockstep(model, s, quick)
+    text = report(header, s, quick, c_all, kern, loop, ops) + "\n" + "\n".join(
+        lockstep_table(lock))
     if extension_stale(model) != stale or op_counts(model) != ops:
         text += ("\n\nWARNING: generated/ or the extension changed during the run: numbers mix "
                  "versions, run again")
