@@ -723,6 +723,24 @@ def bench_robots(models: list[Model], s: Settings) -> list[dict[str, Any]]:
                 if not res.ok:
                     raise RuntimeError(f"{model.config.source}: simulate({v}): {res.reason}")
         r["sim"] = {v: statistics.median(w) for v, w in walls.items()}
+        # part 4: the configured variant's run, 2 x lanes() seeds, one call per run against
+        # one simulate_many call (round-robin)
+        from prm_sync.simulation import lanes, simulate_many
+
+        runs = [dict(model=model, seed=i + 1) for i in range(2 * lanes())]
+        one_w, many_w = [], []
+        for _ in range(max(1, s.sim_runs // 2)):
+            t0 = time.perf_counter()
+            ones = [simulate(**run) for run in runs]
+            t1 = time.perf_counter()
+            many = simulate_many(runs)
+            t2 = time.perf_counter()
+            one_w.append(t1 - t0)
+            many_w.append(t2 - t1)
+            if [x.status for x in ones] != [x.status for x in many]:
+                raise RuntimeError(f"{model.config.source}: simulate_many's statuses differ")
+        r["runs_per_s"] = (len(runs) / statistics.median(one_w),
+                           len(runs) / statistics.median(many_w))
         out.append(r)
     return out
 
@@ -781,6 +799,10 @@ def robots_table(results: list[dict[str, Any]], s: Settings, notes: list[str]) -
             f"<= {G_SIM_S:g} s (8-s run)",
             loop_goal),
         row("  per period", lambda r: f"{r['sim'][slowest(r)] / r['n_periods'] * 1e6:.2f} us"),
+        row("runs/s per core: one simulate call per run",
+            lambda r: f"{r['runs_per_s'][0]:.2f}"),
+        row("runs/s per core: simulate_many (lockstep)",
+            lambda r: f"{r['runs_per_s'][1]:.2f} ({r['runs_per_s'][1] / r['runs_per_s'][0]:.2f}x)"),
     ]
     head = ["measurement", *names, "goal (2RPU-2SPR)", "verdict (2RPU-2SPR)"]
     return (["", "Every example robot (issue 16): median time per call, side by side", "",
