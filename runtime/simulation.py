@@ -870,7 +870,7 @@ def _run_plans(plans: list[_Plan], stop: Stop | None = None) -> list[int]:
             raise _fail(f"runs[{i}]: its model is of another compiled robot than runs[0]'s "
                         f"({plan.model.library.origin} against "
                         f"{plans[0].model.library.origin}): simulate them separately")
-    runs = ffi.new("prm_run[]", len(plans))
+    runs = ffi.new("prm_sim_run[]", len(plans))
     keep = []
     for c, plan in zip(runs, plans):
         (c.model, c.params, c.state, c.traj, c.settings, x0, xdot0, c.log,

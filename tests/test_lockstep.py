@@ -130,7 +130,7 @@ def test_c_arguments():
     assert lib.prm_simulate_many(ffi.NULL, -1) == Status.ERR_DOMAIN
     assert lib.prm_simulate_many(ffi.NULL, 1) == Status.ERR_NULL
     assert lib.prm_simulate_many(ffi.NULL, 0) == Status.OK
-    runs = ffi.new("prm_run[]", 2)
+    runs = ffi.new("prm_sim_run[]", 2)
     keep = []
     for c, p in zip(runs, plans):
         (c.model, c.params, c.state, c.traj, c.settings, x0, v0, c.log, c.result) = p.args()

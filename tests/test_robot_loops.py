@@ -209,7 +209,7 @@ int main(void)
         prm_controller_state s_many[RUNS], s_one;
         prm_sim_settings set_i[RUNS];
         prm_sim_result r_many[RUNS], r_one;
-        prm_run runs[RUNS];
+        prm_sim_run runs[RUNS];
         int k;
         for (k = 0; k < RUNS; ++k) {
             set_i[k] = set;

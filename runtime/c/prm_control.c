@@ -523,7 +523,7 @@ static int check_run(const prm_model *model, const prm_controller_params *params
 
 /* One run in a lane: prm_simulate's loop state. */
 typedef struct {
-    const prm_run *run;  /* NULL: the lane is free */
+    const prm_sim_run *run;  /* NULL: the lane is free */
     prm_real X[NX], Xdot[NX], X_d[NX], Xdot_d[NX], Xddot_d[NX], tau_a[NQ], tau_d[NX];
     prm_real q[NQ], qd[NQ], tau_last[NQ], X_prev[NX], Xdot_prev[NX];
     prm_real tau_p[NQ], d[NQ], Xm[NX], Xdotm[NX];  /* plant's forces; measured */
@@ -539,7 +539,7 @@ typedef struct {
 
 /* Starts a run in a free lane: prm_simulate's checks before any period. 0 if the run
  * ended there (result written). */
-static int lane_start(lane *L, const prm_run *r)
+static int lane_start(lane *L, const prm_sim_run *r)
 {
     const prm_sim_settings *settings = r->settings;
     int i;
@@ -571,7 +571,7 @@ static int lane_start(lane *L, const prm_run *r)
 /* Where the run stopped (L->status) or ended: its result; frees the lane. */
 static void lane_end(lane *L)
 {
-    const prm_run *r = L->run;
+    const prm_sim_run *r = L->run;
     long k = L->k;
     int i, status = L->status;
     if (status == PRM_OK) status = check_state(r->model, L->X, L->Xdot, L->q);
@@ -593,7 +593,7 @@ static void lane_end(lane *L)
  * (all periods run: L->status is PRM_OK) or stopped (L->status). */
 static int lane_begin(lane *L)
 {
-    const prm_run *r = L->run;
+    const prm_sim_run *r = L->run;
     const prm_sim_settings *settings = r->settings;
     const prm_model *model = r->model;
     const prm_real t = (prm_real)L->k * r->params->dt;
@@ -640,7 +640,7 @@ static int lane_begin(lane *L)
 /* The logged sample of period k (before the state is committed); 0 if it is not finite. */
 static int lane_log(lane *L)
 {
-    const prm_run *r = L->run;
+    const prm_sim_run *r = L->run;
     prm_log *log = r->log;
     const prm_real *theta = r->model->theta;
     prm_real tad[NQ], tt = (prm_real)L->k * r->params->dt, Xddot[NX], F_X[NX], J0[NQ * NX];
@@ -689,7 +689,7 @@ static int lane_log(lane *L)
  * controller state. 0 to go on to the plant; else the run stopped (L->status). */
 static int lane_commit(lane *L)
 {
-    const prm_run *r = L->run;
+    const prm_sim_run *r = L->run;
     const prm_sim_settings *settings = r->settings;
     const prm_log *log = r->log;
     int i;
@@ -859,7 +859,7 @@ static void lanes_plant(lane *const at[], int n, int single, int s)
 }
 
 /* prm_simulate_many with single (1: one lane, the single-point kernels) or PRM_LANES lanes. */
-static int simulate_runs(const prm_run *runs, long n, int single)
+static int simulate_runs(const prm_sim_run *runs, long n, int single)
 {
     lane lanes[PRM_LANES];
     const int width = single ? 1 : PRM_LANES;
@@ -919,7 +919,7 @@ static int simulate_runs(const prm_run *runs, long n, int single)
     return PRM_OK;
 }
 
-int prm_simulate_many(const prm_run *runs, long n)
+int prm_simulate_many(const prm_sim_run *runs, long n)
 {
     return simulate_runs(runs, n, PRM_LANES == 1);
 }
@@ -929,7 +929,7 @@ int prm_simulate(const prm_model *model, const prm_controller_params *params,
                  const prm_sim_settings *settings, const prm_real X0[NX], const prm_real Xdot0[NX],
                  prm_log *log, prm_sim_result *result)
 {
-    prm_run run;
+    prm_sim_run run;
     if (result == NULL) return PRM_ERR_NULL;
     run.model = model;
     run.params = params;

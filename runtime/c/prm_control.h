@@ -209,7 +209,7 @@ typedef struct {
     const prm_real *X0, *Xdot0;
     prm_log *log;            /* may be NULL */
     prm_sim_result *result;  /* required */
-} prm_run;
+} prm_sim_run;
 
 /* n closed-loop runs, each exactly as prm_simulate with its arguments (the same checks,
  * statuses, results and logs; the same operations on each run's values), advanced up to
@@ -221,7 +221,7 @@ typedef struct {
  * Returns PRM_ERR_DOMAIN for n < 0, PRM_ERR_NULL for runs NULL (n > 0) or any run's
  * result NULL (then no run is started), else PRM_OK: each run's status is its
  * result->status. */
-int prm_simulate_many(const prm_run *runs, long n);
+int prm_simulate_many(const prm_sim_run *runs, long n);
 
 #ifdef __cplusplus
 }
