@@ -53,14 +53,16 @@ def _build(ffi: Any, lib: Any, name: str, sig: dict[str, Any]) -> Callable[..., 
     fill = "; ".join(f"{o} = empty(S_{o[2:]}) if {o} is None else {o}" for o in outs)
     out_guards = [f"type({o}) is nd and {o}.dtype is F64 and {o}.shape == S_{o[2:]} and "
                   f"{o}.flags.writeable" for o in outs]
-    # Outputs must not alias inputs (restrict in C): each array's memory owner (an ndarray:
-    # numpy collapses a view's base to the owning array), distinct between every output and
-    # every input and between outputs; an owner that is not an ndarray (a bytes object, a
-    # memoryview) is not compared here: the general path checks with np.shares_memory.
+    # Outputs must not alias inputs (restrict in C): each array's memory owner (numpy
+    # collapses a view's base to the owning array), distinct between every output and every
+    # input and between outputs. Only an owner that is an ndarray without a base of its own
+    # counts: a base that is not an ndarray (bytes, a memoryview), or an ndarray that is
+    # itself a view of such an object (np.frombuffer of a memoryview), sends the call to the
+    # general path, which checks with np.shares_memory.
     arrays = rows + shared + outs
     owners = "; ".join(f"w_{a} = {a} if {a} is None or {a}.base is None else {a}.base"
                        for a in arrays)
-    alias = [f"(w_{a} is None or type(w_{a}) is nd)" for a in arrays]
+    alias = [f"(w_{a} is None or (type(w_{a}) is nd and w_{a}.base is None))" for a in arrays]
     alias += [f"w_{o} is not w_{a}" for k, o in enumerate(outs)
               for a in rows + shared + outs[:k]]
     # the single-state C function: no batch loop, no failed-row pointer to allocate

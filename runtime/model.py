@@ -174,12 +174,14 @@ def _checked_out(label: str, o: Any, want: tuple[int, ...],
     if not (flags.c_contiguous and flags.writeable):
         raise ModelError(f"{label}: must be C-contiguous and writeable")
     owner = o if o.base is None else o.base
+    plain = type(owner) is np.ndarray and owner.base is None
     for what, a in others:
         if not isinstance(a, np.ndarray):
             continue
         wa = a if a.base is None else a.base
-        if wa is not owner and type(wa) is np.ndarray and type(owner) is np.ndarray:
-            continue  # distinct owning arrays (numpy collapses a view's base) cannot overlap
+        if plain and wa is not owner and type(wa) is np.ndarray and wa.base is None:
+            continue  # distinct owning arrays (numpy collapses a view's base) cannot overlap;
+            # a base that is itself a view (np.frombuffer of a memoryview) is checked exactly
         if np.shares_memory(a, o):
             raise ModelError(f"{label} overlaps {what} (the C functions' outputs must not "
                              "alias their inputs or each other)")

@@ -274,6 +274,10 @@ class Controller:
         self._double_array = ffi.typeof("double[]")  # resolved once (see step)
         self._model_c = model.c_model
         self._shape = (model.n_x,)
+        # bound once: step unpacks one tuple instead of six attribute lookups
+        self._step_bound = (ffi.from_buffer, self._double_array, self._lib.prm_controller_step,
+                            self._model_c)
+        self._kept_out: tuple[Any, Any] = (None, None)  # step's last `out` and its cdata
         # the lean path's buffers (step_inputs): rows X, Xdot, X_d, Xdot_d, Xddot_d
         self._inputs = np.zeros((len(_STEP_INPUTS), model.n_x))
         self._inputs_ptrs = tuple(ffi.from_buffer("double[]", row) for row in self._inputs)
@@ -326,7 +330,9 @@ class Controller:
         """
         # Fast path for float64 (n_x,) arrays (unrolled: this is called every control
         # period); from_buffer refuses non-contiguous arrays, which take the converting path.
-        nd, fb, s = np.ndarray, self._ffi.from_buffer, self._shape
+        nd, s = np.ndarray, self._shape
+        fb, d, step_c, model_c = self._step_bound
+        status = None
         try:
             if not (type(X) is nd and X.dtype is _F64 and X.shape == s
                     and type(Xdot) is nd and Xdot.dtype is _F64 and Xdot.shape == s
@@ -335,20 +341,26 @@ class Controller:
                     and type(Xddot_d) is nd and Xddot_d.dtype is _F64
                     and Xddot_d.shape == s):
                 raise ValueError
-            d = self._double_array
-            ptrs = (fb(d, X), fb(d, Xdot), fb(d, X_d), fb(d, Xdot_d), fb(d, Xddot_d))
+            if out is None:  # the common call: the pointers straight into the C call
+                status = step_c(model_c, self.params, self.state, fb(d, X), fb(d, Xdot),
+                                fb(d, X_d), fb(d, Xdot_d), fb(d, Xddot_d), self._tau_ptr,
+                                self.signals)
+            else:
+                ptrs = (fb(d, X), fb(d, Xdot), fb(d, X_d), fb(d, Xdot_d), fb(d, Xddot_d))
         except ValueError:
-            names = ("X", "Xdot", "X_d", "Xdot_d", "Xddot_d")
-            ptrs = [fb("double[]", _single(a, n, s[0]))
-                    for a, n in zip((X, Xdot, X_d, Xdot_d, Xddot_d), names)]
-        tau_ptr = self._tau_ptr if out is None else self._out_ptr(out, (X, Xdot, X_d, Xdot_d,
-                                                                          Xddot_d))
-        status = self._lib.prm_controller_step(self._model_c, self.params, self.state, *ptrs,
-                                               tau_ptr, self.signals)
-        if status:
-            args = {n: np.frombuffer(self._ffi.buffer(p), dtype=float).copy()
-                    for n, p in zip(("X", "Xdot", "X_d", "Xdot_d", "Xddot_d"), ptrs)}
-            raise self._error(status, args)
+            ptrs = tuple(fb(d, _single(a, n, s[0]))
+                         for a, n in zip((X, Xdot, X_d, Xdot_d, Xddot_d), _STEP_INPUTS))
+        if status is None:
+            tau_ptr = self._tau_ptr if out is None else self._out_ptr(out, (X, Xdot, X_d,
+                                                                              Xdot_d, Xddot_d))
+            status = step_c(model_c, self.params, self.state, *ptrs, tau_ptr, self.signals)
+            if status:
+                raise self._error(status, {n: np.frombuffer(self._ffi.buffer(p),
+                                                            dtype=float).copy()
+                                           for n, p in zip(_STEP_INPUTS, ptrs)})
+        elif status:  # the fast path's arguments are float64 arrays of shape (n_x,)
+            raise self._error(status, {n: np.array(a) for n, a in
+                                       zip(_STEP_INPUTS, (X, Xdot, X_d, Xdot_d, Xddot_d))})
         return self._tau.copy() if out is None else out
 
     @property
@@ -394,7 +406,27 @@ class Controller:
         return self._tau
 
     def _out_ptr(self, out: Any, inputs: tuple[Any, ...]) -> Any:
-        """A pointer into `out` for tau_a, after checking it (model._checked_out)."""
+        """A pointer into `out` for tau_a, after checking it: first the plain case, a float64
+        array of the shape, C-contiguous and writeable, whose memory owner is none of the
+        inputs' (distinct owning arrays cannot overlap), with the cdata kept for the next call
+        if it is the same array (the cdata holds a reference to it, so its memory is the
+        same); anything else through model._checked_out, which explains or checks exactly."""
+        nd = np.ndarray
+        if type(out) is nd and out.dtype is _F64 and out.shape == self._tau.shape:
+            flags = out.flags
+            owner = out if out.base is None else out.base
+            plain = (flags.c_contiguous and flags.writeable and type(owner) is nd
+                     and owner.base is None)
+            for a in inputs:  # other owners (memoryview, bytes, views of them): checked exactly
+                wa = a.base if type(a) is nd and a.base is not None else a
+                plain = plain and type(wa) is nd and wa.base is None and wa is not owner
+            if plain:
+                kept, ptr = self._kept_out
+                if out is not kept:
+                    ptr = self._ffi.from_buffer(self._double_array, out)
+                    if owner is out:  # a view is not kept (it would keep its base alive)
+                        self._kept_out = (out, ptr)
+                return ptr
         _checked_out("step: out", out, self._tau.shape, zip(_STEP_WHAT, inputs))
         return self._ffi.from_buffer(self._double_array, out)
 
