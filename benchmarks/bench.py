@@ -8,7 +8,9 @@ Prints Markdown tables of MEDIAN timings measured on this machine:
 1. per kernel: the raw C kernel loop (benchmarks/bench_kernels.c, compiled here with gcc,
    timed with clock_gettime), the checked C batch API (`lib.prm_batch_<name>` through cffi),
    one Python `Model` call, a Python batch call (per state) and the same `casadi.Function`
-   called from Python (numpy in);
+   called from Python (numpy in); 1b. `Model.forward_dynamics` beside Pinocchio's constrained
+   forward dynamics of the same robot (the kinematic tree with loop closures of
+   prm_sync.codegen.verify, q, v and tau given; skipped without pin);
 2. closed loop: `simulate()` (80,000 periods, RK4 plant) per variant, `prm_simulate` in the
    standalone program, the same loop written in Python around the casadi.Functions (the numpy
    reference of the tests, tests/reference/numpy_loop.py; short horizon, scaled linearly),
@@ -105,6 +107,7 @@ G_PLANT_OPS = 2400             # plant kernel operations
 G_SIM_S = 0.2                  # 8-s closed loop with the default build
 G_FD_US = 1.7                  # Model.forward_dynamics, one state from Python
 G_STEP_US = 1.5                # Controller.step from Python
+G_PIN_RATIO = 3.0              # Model.forward_dynamics vs Pinocchio, one state
 
 # Compiler flags of the "what if" build of the standalone C program (Table 4).
 ALT_FLAGS = ("-march=native", "-ffp-contract=fast")
@@ -470,6 +473,105 @@ def bench_kernels(model: Model, fns: dict[str, ca.Function], inputs: dict[str, n
     return rows
 
 
+PIN_STATES = 200        # distinct states cycled through (new arrays each call)
+PIN_AGREEMENT = 1e-6    # largest relative difference of qddot accepted from Pinocchio
+# Pinocchio's solvers, tried in this order: (name, proximal settings (accuracy, mu, max_iter)).
+# constraintDynamics with the settings of verify.pin_dynamics; lcaba (loop-constrained ABA)
+# with mu = 1e-6, the value its documentation suggests (smaller mu: larger errors here).
+PIN_SOLVERS = (("constraintDynamics", (1e-14, 1e-12, 50)), ("lcaba", (1e-12, 1e-6, 50)))
+
+
+def bench_pinocchio(model: Model, inputs: dict[str, np.ndarray],
+                    s: Settings) -> dict[str, Any]:
+    """Model.forward_dynamics beside Pinocchio's constrained forward dynamics of the same robot,
+    one state from Python: the tree with loop closures of prm_sync.codegen.verify
+    (PinocchioReference), q, v and tau given, the same states for both (new arrays each call),
+    timed round-robin. The first solver of PIN_SOLVERS whose qddot agrees with ours (mapped to
+    the tree) is timed; {"skipped": why} without pin or without an agreeing solver."""
+    try:
+        import pinocchio as pin
+    except ImportError:
+        return {"skipped": "pin (Pinocchio) is not installed"}
+    from prm_sync.codegen import description, pipeline, verify
+
+    ref = verify.PinocchioReference(pipeline.build(description.for_config(model.config),
+                                                   only=()))
+    pm = ref.model
+    kinds = {"3D": pin.ContactType.CONTACT_3D, "6D": pin.ContactType.CONTACT_6D}
+    n = min(PIN_STATES, len(inputs["X"]))
+    ours_args, tree_args, expected = [], [], []
+    for k in range(n):
+        X, Xdot, F_X = (np.array(inputs[a][k]) for a in ("X", "Xdot", "F_X"))
+        J0 = model.jacobian(X)
+        tau_a = np.linalg.lstsq(J0.T, F_X, rcond=None)[0]  # F_X = J0^T tau_a
+        F_X = J0.T @ tau_a
+        q, v, a = ref.tree_state(X, Xdot, model.forward_dynamics(X, Xdot, F_X))
+        ours_args.append((X, Xdot, F_X))
+        tree_args.append((q, v, ref.tau(tau_a)))
+        expected.append(a)
+    closures = ", ".join(f"{sum(c[0] == kd for c in ref.constraints)} x {kd}" for kd in kinds
+                         if any(c[0] == kd for c in ref.constraints))
+    stubs = ", R and U platform joints as massless stubs welded on" if ref.stubs else ""
+    result: dict[str, Any] = {"tree": f"nq = {pm.nq}, nv = {pm.nv}, loop closures {closures}"
+                                      f"{stubs}", "rejected": []}
+    chosen = None
+    for name, (accuracy, mu, max_iter) in PIN_SOLVERS:
+        solver = getattr(pin, name, None)
+        if solver is None:
+            result["rejected"].append(f"{name}: not in this pin")
+            continue
+        # the constraints as verify.pin_dynamics builds them, with a 6D weld for a stub
+        models = pin.StdVec_RigidConstraintModel()
+        for kind, f1, f2 in ref.constraints:
+            F1, F2 = pm.frames[f1], pm.frames[f2]
+            models.append(pin.RigidConstraintModel(kinds[kind], pm, F1.parentJoint,
+                                                   F1.placement, F2.parentJoint, F2.placement,
+                                                   pin.ReferenceFrame.LOCAL))
+        datas = pin.StdVec_RigidConstraintData()
+        for cm in models:
+            datas.append(cm.createData())
+        data = pm.createData()
+        if name == "lcaba":
+            pin.computeJointMinimalOrdering(pm, data, models)
+        else:
+            pin.initConstraintDynamics(pm, data, models, datas)
+        prox = pin.ProximalSettings(accuracy, mu, max_iter)
+        errs, iters = [], 0
+        with np.errstate(all="ignore"):
+            for (q, v, tau), a in zip(tree_args, expected):
+                got = solver(pm, data, q, v, tau, models, datas, prox)
+                errs.append(np.max(np.abs(got - a)) / np.max(np.abs(a)))
+                iters = max(iters, prox.iter)
+        err = float(np.max(errs))  # NaN if any is
+        settings = f"accuracy {accuracy:g}, mu {mu:g}, at most {max_iter} iterations"
+        if err <= PIN_AGREEMENT:
+            chosen = (solver, [(pm, data, q, v, tau, models, datas, prox)
+                               for q, v, tau in tree_args])
+            result.update(solver=name, settings=settings, err=err, iters=iters, n=n)
+            break
+        why = (" (NaN; the tree's joint-space inertia is singular at its massless stubs)"
+               if ref.stubs and err != err else "")
+        result["rejected"].append(f"{name} ({settings}): relative difference {err:.1e} to our "
+                                  f"qddot{why}")
+    if chosen is None:
+        result["skipped"] = ("no Pinocchio solver agrees with our forward dynamics: "
+                             + "; ".join(result["rejected"]))
+        return result
+    solve, pin_args = chosen
+    ours = model.forward_dynamics
+
+    def run_ours() -> None:
+        for args in ours_args:
+            ours(*args)
+
+    def run_pin() -> None:
+        for args in pin_args:
+            solve(*args)
+
+    result.update(median_ns_many({"ours": (run_ours, n), "pin": (run_pin, n)}, s))
+    return result
+
+
 # -- Table 2: closed loop -------------------------------------------------------------------
 
 
@@ -779,7 +881,7 @@ def l1i_size() -> str:
 
 
 def report(header: str, s: Settings, quick: bool, c_all: list, kern: dict, loop: dict,
-           ops: dict[str, int]) -> str:
+           ops: dict[str, int], pin_res: dict[str, Any]) -> str:
     c_res = c_all[0] if c_all and c_all[0] else {}
     c_alt = c_all[1] if len(c_all) > 1 and c_all[1] else {}
     c_note = (f"gcc {' '.join(EXT_FLAGS)} (the extension's flags), kernels in their own "
@@ -789,13 +891,14 @@ def report(header: str, s: Settings, quick: bool, c_all: list, kern: dict, loop:
            f"{s.round_ns / 1e6:g} ms), batches of {s.n_batch} states, time.perf_counter_ns / "
            f"clock_gettime(CLOCK_MONOTONIC); C: {c_note}.", ""]
     out += table1(s, c_res, kern, ops)
+    out += table_pinocchio(kern, pin_res)
     out += table2(s, c_res, loop)
     if c_res:
         out += table3(c_res, loop)
     if c_res and c_alt:
         out += table4(c_res, c_alt, loop)
     out += targets(c_res, kern, loop)
-    out += goals_round_two(c_res, kern, loop, ops)
+    out += goals_round_two(c_res, kern, loop, ops, pin_res)
     return "\n".join(out)
 
 
@@ -827,6 +930,27 @@ def table1(s: Settings, c_res: dict, kern: dict, ops: dict[str, int]) -> list[st
             "floor without Model's argument handling. Python single/batch: Model.<name>(...) "
             "with numpy arrays. casadi.Function: numpy in, DM out (not converted). ops: "
             "operation count of the kernel (prm_kernels.h).", ""]
+
+
+def table_pinocchio(kern: dict, pin_res: dict[str, Any]) -> list[str]:
+    title = ("Table 1b. Forward dynamics beside Pinocchio: one state from Python, median per "
+             "call")
+    if "ours" not in pin_res:
+        return [title, "", f"Pinocchio: skipped ({pin_res['skipped']}).", ""]
+    ours, theirs = pin_res["ours"], pin_res["pin"]
+    rows = [["Model.forward_dynamics(X, Xdot, F_X), new arrays each call", f"{fmt_us(ours)} us",
+             "1.0x"],
+            ["Model.forward_dynamics, the same arrays each call (Table 1)",
+             f"{fmt_us(kern['forward_dynamics']['py_single'])} us", ""],
+            [f"pinocchio.{pin_res['solver']}(model, data, q, v, tau, constraints, datas, prox)",
+             f"{fmt_us(theirs)} us", f"{theirs / ours:.1f}x"]]
+    rejected = "".join(f" Not timed: {r}." for r in pin_res["rejected"])
+    return [title, "", table(["call", "median", "time / ours"], rows, "lrr"), "",
+            f"The same {pin_res['n']} states for both, timed round-robin. Pinocchio: the robot "
+            "as a kinematic tree with loop closures, as prm_sync.codegen.verify builds it "
+            f"({pin_res['tree']}); q, v and tau given; proximal settings {pin_res['settings']}, "
+            f"up to {pin_res['iters']} taken; its qddot agrees with ours mapped to the tree "
+            f"within {pin_res['err']:.1e} (relative).{rejected}", ""]
 
 
 def table2(s: Settings, c_res: dict, loop: dict) -> list[str]:
@@ -979,7 +1103,8 @@ def targets(c_res: dict, kern: dict, loop: dict) -> list[str]:
     return ["Targets", "", table(["target", "measured", "verdict"], rows, "lll")]
 
 
-def goals_round_two(c_res: dict, kern: dict, loop: dict, ops: dict[str, int]) -> list[str]:
+def goals_round_two(c_res: dict, kern: dict, loop: dict, ops: dict[str, int],
+                    pin_res: dict[str, Any]) -> list[str]:
     """Issue 16's goals: measured / goal / verdict."""
     worst = max(loop["sim"], key=loop["sim"].get)
     y_ns = c_res.get("regressor")
@@ -994,6 +1119,7 @@ def goals_round_two(c_res: dict, kern: dict, loop: dict, ops: dict[str, int]) ->
              f"<= {G_SIM_S:g} s", verdict(loop["sim"][worst] <= G_SIM_S)],
             ["Model.forward_dynamics, one state", f"{fmt_us(fd)} us", f"<= {G_FD_US:g} us",
              verdict(fd <= G_FD_US * 1e3)],
+            pin_goal(pin_res),
             ["Controller.step from Python", f"{fmt_us(loop['py_step'])} us",
              f"<= {G_STEP_US:g} us", verdict(loop["py_step"] <= G_STEP_US * 1e3)],
             ["Controller.step_inputs (own buffers) from Python",
@@ -1001,6 +1127,16 @@ def goals_round_two(c_res: dict, kern: dict, loop: dict, ops: dict[str, int]) ->
              verdict(loop["py_step_inputs"] <= G_STEP_US * 1e3)]]
     return ["", "Goals of round two (issue 16)", "",
             table(["goal", "measured", "goal", "verdict"], rows, "lrrl")]
+
+
+def pin_goal(pin_res: dict[str, Any]) -> list[str]:
+    """The goals row of forward_dynamics against Pinocchio (Table 1b)."""
+    if "ours" not in pin_res:
+        return ["forward_dynamics vs Pinocchio", f"skipped: {pin_res['skipped']}",
+                f">= {G_PIN_RATIO:g}x", "skipped"]
+    ratio = pin_res["pin"] / pin_res["ours"]
+    return [f"forward_dynamics vs Pinocchio ({pin_res['solver']}, Table 1b)", f"{ratio:.1f}x",
+            f">= {G_PIN_RATIO:g}x", verdict(ratio >= G_PIN_RATIO)]
 
 
 def run(model: Model, s: Settings, quick: bool = False,
@@ -1022,9 +1158,11 @@ def run(model: Model, s: Settings, quick: bool = False,
     c_all = run_c_bench(model, inputs, ctrl, s, flag_sets)
     print("timing the Python and casadi calls ...", file=sys.stderr, flush=True)
     kern = bench_kernels(model, sym.functions, inputs, s)
+    print("timing Pinocchio's constrained dynamics ...", file=sys.stderr, flush=True)
+    pin_res = bench_pinocchio(model, inputs, s)
     print("timing the closed loop ...", file=sys.stderr, flush=True)
     loop = bench_closed_loop(model, sym, ctrl, s)
-    text = report(header, s, quick, c_all, kern, loop, ops)
+    text = report(header, s, quick, c_all, kern, loop, ops, pin_res)
     if extension_stale(model) != stale or op_counts(model) != ops:
         text += ("\n\nWARNING: generated/ or the extension changed during the run: numbers mix "
                  "versions, run again")

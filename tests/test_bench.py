@@ -71,3 +71,36 @@ def test_robot_table_skips_uncompiled_robots_and_names_them(bench, cfg):
     assert line.rstrip(" |").endswith("n/a")
     for p in paths:
         assert str(p.relative_to(bench.ROOT)) in text
+
+
+TINY = dict(rounds=1, round_ns=0, n_batch=20, sim_runs=1, py_periods=3, py_rounds=1,
+            ctrl_rows=5)
+
+
+def test_pinocchio_table_times_a_solver_that_agrees(bench):
+    """Table 1b: a Pinocchio solver is timed only if its qddot agrees with ours (mapped to
+    the tree); on the 2RPU-2SPR (massless stubs) constraintDynamics gives NaN and is named
+    as not timed."""
+    pytest.importorskip("pinocchio")
+    model = Model()
+    res = bench.bench_pinocchio(model, bench.make_inputs(20), bench.Settings(**TINY))
+    assert "skipped" not in res, res
+    assert res["err"] <= bench.PIN_AGREEMENT and res["ours"] > 0 and res["pin"] > 0
+    assert res["solver"] == "lcaba" and any("constraintDynamics" in r and "nan" in r
+                                            for r in res["rejected"])
+    text = "\n".join(bench.table_pinocchio({"forward_dynamics": {"py_single": 1.0}}, res))
+    assert "pinocchio.lcaba(" in text and "Not timed: constraintDynamics" in text
+    row = bench.pin_goal(res)
+    assert row[0].startswith("forward_dynamics vs Pinocchio (lcaba")
+    assert row[3] == ("PASS" if res["pin"] / res["ours"] >= bench.G_PIN_RATIO else "MISS")
+
+
+def test_pinocchio_rows_say_skipped_without_pin(bench, monkeypatch):
+    monkeypatch.setitem(sys.modules, "pinocchio", None)  # import pinocchio: ImportError
+    res = bench.bench_pinocchio(Model(), bench.make_inputs(5), bench.Settings(**TINY))
+    assert res == {"skipped": "pin (Pinocchio) is not installed"}
+    text = "\n".join(bench.table_pinocchio({}, res))
+    assert "Pinocchio: skipped (pin (Pinocchio) is not installed)" in text
+    assert bench.pin_goal(res) == ["forward_dynamics vs Pinocchio",
+                                   "skipped: pin (Pinocchio) is not installed", ">= 3x",
+                                   "skipped"]
