@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import casadi as ca
 
@@ -308,7 +308,7 @@ def _doc(name: str, inputs: tuple[Port, ...], outputs: tuple[Port, ...], ops: Co
 _CALLS = {ca.OP_SQRT, ca.OP_SIN, ca.OP_COS, ca.OP_TAN, ca.OP_ATAN2, ca.OP_FABS}
 
 
-def _statements(f: ca.Function, names: Any
+def _statements(f: ca.Function, names: Callable[[str, str, int], str]
                 ) -> tuple[list[tuple[str, str, bool]], Counter[str], int,
                            tuple[Port, ...], tuple[Port, ...]]:
     """The Function's algorithm as (lhs, rhs, calls libm) assignments, with names(kind,

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from reference.numpy_loop import closed_loop, normal_pairs, splitmix64
 
-from prm_sync import Model, config, simulate
+from prm_sync import Model, config, simulate, simulate_many
 from prm_sync.library import builtin
 from prm_sync.simulation import Controller
 
@@ -262,9 +262,16 @@ smc_norm = ["euclidean", "componentwise"]
              and t["settings"]["smc_norm"] == "componentwise")
     assert t["settings"]["sensor_noise_Xdot"] == [0.0, 0.0, 0.0]  # the configured default
     r = simulate_task(t)
-    same_run(r, simulate(model, variant="smc", duration=0.05, disturbance_space="joint",
-                         disturbance_hold=0.01, smc_norm="componentwise",
-                         sensor_noise_X=[1e-6, 1e-5, 1e-5], theta_hat_scale=0.7))
+    given = dict(model=model, variant="smc", duration=0.05, disturbance_space="joint",
+                 disturbance_hold=0.01, smc_norm="componentwise",
+                 sensor_noise_X=[1e-6, 1e-5, 1e-5], theta_hat_scale=0.7)
+    # A sweep runs in lockstep: bit for bit the lockstep run, and the single run to rounding
+    # (the lane kernels may contract to FMA where the single-point ones do not).
+    same_run(r, simulate_many([given])[0])
+    single = simulate(**given)
+    for k in r.series:
+        np.testing.assert_allclose(r.series[k], single.series[k], rtol=1e-9, atol=1e-12,
+                                   err_msg=k)
     bad = tmp_path / "b.toml"
     bad.write_text('[grid]\ndisturbance_space = ["task", "legs"]\n')
     with pytest.raises(ValueError, match="disturbance_space"):
