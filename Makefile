@@ -31,8 +31,11 @@ $(EXTENSION): $(INSTALLED) $(GENERATED) runtime/build_ffi.py
 	$(BIN)/python -m prm_sync.build_ffi
 	@mkdir -p build && touch $@
 
+# One pytest worker per core (pytest-xdist), each test file on one worker (module fixtures
+# compile models); TEST_JOBS=0 runs in this process, e.g. to debug with pdb.
+TEST_JOBS ?= auto
 test: build
-	$(BIN)/pytest -q
+	$(BIN)/pytest -q $(if $(filter 0,$(TEST_JOBS)),,-n $(TEST_JOBS) --dist loadfile)
 
 demo: build
 	$(BIN)/python -m prm_sync demo $(if $(CONFIG),--config $(CONFIG))

@@ -49,9 +49,12 @@ def test_benchmark_report_builds_with_tiny_settings(bench, cfg):
     assert "n/a" not in text  # every C column was measured
 
 
-def test_robot_table_skips_uncompiled_robots_and_names_them(bench, cfg):
-    # The tests' private model cache has no example robot: without compile_missing (what
-    # --quick does) each is skipped and said so, and the table still has the 2RPU-2SPR.
+def test_robot_table_skips_uncompiled_robots_and_names_them(bench, cfg, tmp_path,
+                                                           monkeypatch):
+    # An empty model cache has no example robot (the session's may, once another test has
+    # generated one): without compile_missing (what --quick does) each is skipped and said
+    # so, and the table still has the 2RPU-2SPR.
+    monkeypatch.setenv("PRM_SYNC_CACHE", str(tmp_path / "cache"))
     paths = sorted(bench.ROBOTS.glob("*_config.toml"))
     assert paths
     models, notes = bench.example_models(paths, compile_missing=False, check_current=False)

@@ -6,6 +6,7 @@ Each robot's model is generated and compiled once per session (the 6-UPS's kerne
 longest); the 2RPU-2SPR is the built-in model, its Functions those of its description.
 """
 
+import fcntl
 import hashlib
 import shutil
 from pathlib import Path
@@ -60,13 +61,17 @@ def compiled(cfg, name: str, built: tuple) -> Path:
         h.update(src.read_bytes())
     h.update(repr(build_ffi.CFLAGS).encode())
     out = MODEL_STORE / f"{name}-{h.hexdigest()[:16]}"
-    if not list(out.glob("_prm_*.so")):
-        for stale in MODEL_STORE.glob(f"{name}-*"):  # built from other sources
-            shutil.rmtree(stale, ignore_errors=True)
-        out.mkdir(parents=True, exist_ok=True)
-        for key, text in files.items():
-            (out / key).write_text(text)
-        library.compile_model(out)
+    MODEL_STORE.mkdir(parents=True, exist_ok=True)
+    # One builder at a time (pytest -n: another worker's test file may want the same robot).
+    with open(MODEL_STORE / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not list(out.glob("_prm_*.so")):
+            for stale in MODEL_STORE.glob(f"{name}-*"):  # built from other sources
+                shutil.rmtree(stale, ignore_errors=True)
+            out.mkdir(parents=True, exist_ok=True)
+            for key, text in files.items():
+                (out / key).write_text(text)
+            library.compile_model(out)
     return out
 
 
