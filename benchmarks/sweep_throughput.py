@@ -1,11 +1,11 @@
-"""Sweep throughput: a sequential in-process loop against local Dask clusters of 1 and 2 workers.
+"""Sweep throughput: one process (lockstep groups) against local Dask clusters of 1 and 2 workers.
 
     .venv/bin/python benchmarks/sweep_throughput.py [--runs 200] [--duration 8] [--workers 1 2]
 
 prints a Markdown table (progress on stderr). Not part of the installed package: it runs from
 the repository, with the project installed in the environment (`make setup`) and dask
-(`pip install .[sweep]`). The tasks are prm_sync.sweep.run_one, which the worker processes
-import from the installed package.
+(`pip install .[sweep]`). The tasks are chunks for prm_sync.sweep.run_chunk, which the worker
+processes import from the installed package.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from prm_sync.simulation import lanes
 from prm_sync.sweep import (
     METRICS,
     DaskMissing,
@@ -31,7 +32,7 @@ from prm_sync.sweep import (
     parse_spec,
     plant_model,
     read_table,
-    run_one,
+    run_chunk,
     run_tasks,
 )
 
@@ -49,7 +50,7 @@ def _busy_cpu_seconds() -> float:
 
 def benchmark(n_runs: int = 200, duration: float = 8.0, worker_counts: Iterable[int] = (1, 2),
               log: TextIO | str | None = "stderr") -> list[dict[str, Any]]:
-    """Throughput of an n_runs sweep: sequential in-process loop vs local clusters.
+    """Throughput of an n_runs sweep: in one process (lockstep groups) vs local clusters.
 
     The runs: AS-SMC and AS-High-Frequency x noise 5, 10, 20, 40 x seeds, `duration` s each.
     Each cluster row gives the sweep alone (cluster running, workers up) and end to end
@@ -68,17 +69,19 @@ def benchmark(n_runs: int = 200, duration: float = 8.0, worker_counts: Iterable[
     plant_model(tasks[0]["config"])
     busy, cpu, start = _busy_cpu_seconds(), time.process_time(), time.perf_counter()
     reference, elapsed = {}, []
-    for t in tasks:
-        row = run_one(t)
-        reference[row["run_id"]] = {k: row[k] for k in METRICS}
-        elapsed.append(row["elapsed_s"])
+    group = lanes()  # what --workers 0 does: run_chunk advances `group` runs in lockstep
+    for i in range(0, len(tasks), group):
+        for row in run_chunk(tasks[i:i + group]):
+            reference[row["run_id"]] = {k: row[k] for k in METRICS}
+            elapsed.append(row["elapsed_s"])
     seq = time.perf_counter() - start
     others = _busy_cpu_seconds() - busy - (time.process_time() - cpu)
-    out = [dict(mode="sequential in-process loop", runs=n_runs, seconds=seq,
+    out = [dict(mode=f"in one process, lockstep groups of {group} (--workers 0)",
+                runs=n_runs, seconds=seq,
                 per_second=n_runs / seq, end_to_end=seq, task=float(np.mean(elapsed)),
                 other_load=others / seq)]
     if log is not None:
-        print(f"sequential: {n_runs} runs in {seq:.2f} s", file=log, flush=True)
+        print(f"one process: {n_runs} runs in {seq:.2f} s", file=log, flush=True)
     for n in worker_counts:
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()

@@ -507,3 +507,42 @@ def test_the_run_timeout_is_bounded_in_the_one_table():
     assert b.problem(0.0) == "must be positive"
     with pytest.raises(sweep.SpecError, match="--run-timeout -1.0: must be positive"):
         sweep.run_tasks([], "unused.csv", run_timeout=-1.0)
+
+
+def test_chunks_are_whole_lockstep_groups(tmp_path, monkeypatch):
+    from prm_sync.simulation import lanes
+    from prm_sync.sweep import execute
+
+    # The sizing rule: about CHUNK_SECONDS of measured work, at most a share of what is left
+    # per thread, rounded up to whole groups of `group` runs.
+    c = execute._Chunker(None, None, group=4)
+    assert c.size(2) == 1  # nothing measured yet: one run, to measure
+    c.observe([{"elapsed_s": 0.3}])  # 8-s runs: 0.5 s of work is one run, so one group
+    assert c.size(2) == 4
+    c = execute._Chunker(None, 100, group=4)
+    c.observe([{"elapsed_s": 0.05}])  # 10 runs of work -> 12, three groups
+    assert c.size(2) == 12
+    c.taken = 90  # 10 left over 2 threads: a share of 3 -> one group
+    assert c.size(2) == 4
+    assert execute._Chunker(7, 100, group=4).size(2) == 7  # --chunk is taken as given
+    one = execute._Chunker(None, 100, group=1)
+    one.observe([{"elapsed_s": 0.3}])
+    assert one.size(2) == 1
+
+    # A sweep in this process: after the first, measured, run every chunk but the last is a
+    # whole number of groups, and every run is in the table once.
+    sizes = []
+    real = execute.run_chunk
+
+    def recording(tasks):
+        sizes.append(len(tasks))
+        return real(tasks)
+
+    monkeypatch.setattr(execute, "run_chunk", recording)
+    spec = sweep.parse_spec({"sweep": {"seeds": 50}, "fixed": {"duration": 0.002}})
+    out = tmp_path / "groups.csv"
+    sweep.run_sweep(spec, out, workers=0, log=None)
+    assert sizes[0] == 1 and sum(sizes) == 50 and len(sizes) > 3
+    assert all(n % lanes() == 0 for n in sizes[1:-1]), sizes
+    _, rows = sweep.read_table(out)
+    assert sorted(r["run_id"] for r in rows) == sorted(t["run_id"] for t in sweep.expand(spec))

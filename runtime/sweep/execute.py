@@ -151,11 +151,12 @@ MIN_IN_FLIGHT = 4
 
 
 class _Chunker:
-    """Chunk sizes from the measured time per run: about CHUNK_SECONDS of work a chunk, fewer
-    near the end so that the last chunks spread over the workers."""
+    """Chunk sizes from the measured time per run: about CHUNK_SECONDS of work a chunk, in
+    whole lockstep groups of `group` runs (run_chunk advances that many at once), fewer near
+    the end so that the last chunks spread over the workers."""
 
-    def __init__(self, fixed: int | None, total: int | None) -> None:
-        self.fixed, self.total = fixed, total
+    def __init__(self, fixed: int | None, total: int | None, group: int = 1) -> None:
+        self.fixed, self.total, self.group = fixed, total, max(group, 1)
         self.per_run: float | None = None
         self.taken = 0
 
@@ -171,10 +172,10 @@ class _Chunker:
         if self.per_run is None:
             return 1
         n = max(1, min(MAX_CHUNK, int(CHUNK_SECONDS / max(self.per_run, 1e-6))))
-        if self.total is not None:
+        if self.total is not None:  # near the end, a share of what is left per thread
             left = max(self.total - self.taken, 0)
-            n = min(n, max(1, math.ceil(left / (2 * max(threads, 1)))))
-        return n
+            n = min(n, math.ceil(left / (2 * max(threads, 1))))
+        return max(1, math.ceil(n / self.group) * self.group)  # part-filled groups waste lanes
 
 
 class _Todo:
@@ -484,7 +485,9 @@ def run_tasks(tasks: Sequence[dict] | Callable[[], Iterator[dict]], out: str | P
             for row in rows:
                 progress.update(row)
 
-        chunker = _Chunker(chunk, todo_n)
+        from ..simulation import lanes
+
+        chunker = _Chunker(chunk, todo_n, lanes())
         if client is None and scheduler is None and cluster is None and workers == 0:
             _stream_local(todo, chunker, emit)
         else:
