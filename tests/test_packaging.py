@@ -185,6 +185,11 @@ def test_the_installed_package_works_outside_the_tree(installed, tmp_path):
     code = ("from prm_sync import simulate\nimport prm_sync, sys\n"
             "r = simulate(duration=0.2, parameters='base')\n"
             "assert r.ok and r.beta_hat.shape[1] == r.base_P.shape[0], r.reason\n"
+            # the wheel's lane kernels: runs in lockstep, each its single run to rounding
+            "import numpy as np\nfrom prm_sync import simulate_many\n"
+            "runs = [dict(duration=0.05, variant=v) for v in ('smc', 'high_gain', 'smc')]\n"
+            "for a, kw in zip(simulate_many(runs), runs):\n"
+            "    np.testing.assert_allclose(a.tau_a, simulate(**kw).tau_a, rtol=1e-9)\n"
             "print(prm_sync.__file__)")
     res = run([str(bin_ / "python"), "-c", code], cwd=tmp_path, env=env)
     assert res.returncode == 0, res.stderr
