@@ -11,6 +11,7 @@ import dataclasses
 import functools
 import math
 import threading
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -873,6 +874,9 @@ def simulate_many(runs: Any, *, stop: Stop | None = None) -> list[SimulationResu
     ModelError
         For a run's bad argument, as `simulate` raises it, with the run's index
         (``runs[2]: ...``); then no run is made.
+    ValueError
+        If `runs` is not an iterable of dicts (one run's dict, a string and None are
+        refused whole), or a run's setting is bad (named as above).
 
     Examples
     --------
@@ -886,6 +890,9 @@ def simulate_many(runs: Any, *, stop: Stop | None = None) -> list[SimulationResu
     >>> bool(abs(many[4].e - one.e).max() <= 1e-12)
     True
     """
+    if isinstance(runs, (str, bytes, dict)) or not isinstance(runs, Iterable):
+        raise _fail(f"runs: expected a list of dicts of simulate's keyword arguments, got "
+                    f"{type(runs).__name__}")
     plans = []
     for i, arguments in enumerate(runs):
         if not isinstance(arguments, dict):

@@ -101,6 +101,10 @@ def test_bad_runs_are_named_and_nothing_runs():
         simulate_many([dict(duration=0.02), dict(duration=0.02, noise=-1.0)])
     with pytest.raises(ValueError, match=r"runs\[0\]: expected a dict"):
         simulate_many([0.5])
+    # one run's keywords, a string or nothing is not a list of runs (not taken apart)
+    for runs, kind in ((dict(duration=0.02), "dict"), ("smc", "str"), (None, "NoneType")):
+        with pytest.raises(ValueError, match=rf"^runs: expected a list of dicts .*got {kind}$"):
+            simulate_many(runs)
     with pytest.raises(ValueError, match=r"stop: give one Stop"):
         simulate_many([dict(duration=0.02, stop=Stop())])
     with pytest.raises(ModelError, match=r"runs\[0\]: .*unknown setting|runs\[0\]: .*bogus"):
