@@ -855,6 +855,11 @@ def simulate_many(runs: Any, *, stop: Stop | None = None) -> list[SimulationResu
     call of vectorised lane kernels. A run that ends frees its lane for the next one. For
     a study of many runs this is faster than one `simulate` call per run (``make bench``).
 
+    A run does not depend on the runs in step with it (bit for bit). "To rounding": the lane
+    kernels are compiled apart from the single-point ones and may round the last bit
+    differently (FMA contraction), which AS-SMC's switching term can amplify over a long run
+    (the 8-s scenario without disturbance: 2.8e-4 relative in u, 1.1e-9 in X).
+
     Parameters
     ----------
     runs : iterable of dict
@@ -903,7 +908,13 @@ def simulate_many(runs: Any, *, stop: Stop | None = None) -> list[SimulationResu
         except ValueError as exc:  # ModelError, or a setting's own error
             raise ModelError(f"runs[{i}]: {exc}", getattr(exc, "status", 0)) from None
     statuses = _run_plans(plans, stop)
-    return [plan.result(status) for plan, status in zip(plans, statuses)]
+    results = []
+    for i, (plan, status) in enumerate(zip(plans, statuses)):
+        try:
+            results.append(plan.result(status))
+        except ModelError as exc:  # refused by the C checks before its first period
+            raise ModelError(f"runs[{i}]: {exc}", exc.status) from None
+    return results
 
 
 def _run_plans(plans: list[_Plan], stop: Stop | None = None) -> list[int]:
@@ -923,9 +934,11 @@ def _run_plans(plans: list[_Plan], stop: Stop | None = None) -> list[int]:
          c.result) = plan.args()
         keep += [x0, xdot0]
         c.X0, c.Xdot0 = x0, xdot0
+    # The call's length is every run's periods over the lanes, not the longest run's: many
+    # short runs are one long call, which must be interruptible too.
+    periods = max(max(p.n_steps for p in plans), sum(p.n_steps for p in plans) // lanes())
     status = _run_interruptibly(lib.prm_simulate_many, (runs, len(plans)),
-                                [p.settings for p in plans], ffi,
-                                max(p.n_steps for p in plans), stop)
+                                [p.settings for p in plans], ffi, periods, stop)
     if status:  # only for arguments the plans never make (NULL, n < 0)
         raise ModelError(f"simulate_many: {status_name(status)}", status)
     return [int(p.c_result.status) for p in plans]

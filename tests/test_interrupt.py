@@ -45,3 +45,34 @@ def test_sigint_stops_a_long_simulation_with_its_partial_result():
     assert int(samples) == int(round(float(stop_time) / 0.01)) or \
         abs(int(samples) - float(stop_time) / 0.01) <= 1
     assert "interrupted" in " ".join(reason)
+
+
+MANY = """
+import signal, sys, time
+signal.signal(signal.SIGINT, signal.default_int_handler)
+from prm_sync import simulate_many
+# 400 runs of 1 s (10,000 periods each, under simulate's own threshold for a stoppable
+# call): one C call of about a million lockstep periods, several seconds of wall time.
+runs = [dict(duration=1.0, seed=s, log_every=100) for s in range(400)]
+print("start", time.monotonic(), flush=True)
+rs = simulate_many(runs)
+print("done", time.monotonic(), sum(r.status_name == "PRM_ERR_INTERRUPTED" for r in rs),
+      sum(r.ok for r in rs), flush=True)
+"""
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="platform: POSIX signals")
+def test_sigint_stops_many_short_runs_in_lockstep():
+    proc = subprocess.Popen([sys.executable, "-c", MANY], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    line = proc.stdout.readline()
+    assert line.startswith("start"), (line, proc.stderr.read())
+    time.sleep(2.0)  # past the runs' setup in Python (about 0.5 s), inside the C call (~6 s)
+    sent = time.monotonic()
+    os.kill(proc.pid, signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err  # the results come back (no KeyboardInterrupt)
+    done, when, interrupted, completed = out.split()
+    assert done == "done" and float(when) - sent <= 0.2, out
+    # the runs under way stop, those not yet begun are reported interrupted at step 0
+    assert int(interrupted) >= 1 and int(interrupted) + int(completed) == 400, out

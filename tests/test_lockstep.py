@@ -101,6 +101,13 @@ def test_bad_runs_are_named_and_nothing_runs():
         simulate_many([dict(duration=0.02), dict(duration=0.02, noise=-1.0)])
     with pytest.raises(ValueError, match=r"runs\[0\]: expected a dict"):
         simulate_many([0.5])
+    # a parameter only the C checks refuse (a negative mass, written past Model's checks):
+    # the run is named, as simulate names it
+    bad = Model()
+    bad.c_model.theta[0] = -1.0
+    with pytest.raises(ModelError, match=r"^runs\[1\]: .*PRM_ERR_DOMAIN") as err:
+        simulate_many([dict(duration=0.01), dict(model=bad, duration=0.01)])
+    assert err.value.status == Status.ERR_DOMAIN
     # one run's keywords, a string or nothing is not a list of runs (not taken apart)
     for runs, kind in ((dict(duration=0.02), "dict"), ("smc", "str"), (None, "NoneType")):
         with pytest.raises(ValueError, match=rf"^runs: expected a list of dicts .*got {kind}$"):
