@@ -51,9 +51,10 @@ MANY = """
 import signal, sys, time
 signal.signal(signal.SIGINT, signal.default_int_handler)
 from prm_sync import simulate_many
-# 400 runs of 1 s (10,000 periods each, under simulate's own threshold for a stoppable
-# call): one C call of about a million lockstep periods, several seconds of wall time.
-runs = [dict(duration=1.0, seed=s, log_every=100) for s in range(400)]
+# 600 runs of 1 s (10,000 periods each, under simulate's own threshold for a stoppable
+# call): one C call of 1.5 million lockstep periods, about 9 s of wall time on an idle
+# 2-core machine, after about 0.8 s of setup in Python.
+runs = [dict(duration=1.0, seed=s, log_every=100) for s in range(600)]
 print("start", time.monotonic(), flush=True)
 rs = simulate_many(runs)
 print("done", time.monotonic(), sum(r.status_name == "PRM_ERR_INTERRUPTED" for r in rs),
@@ -67,7 +68,7 @@ def test_sigint_stops_many_short_runs_in_lockstep():
                             stderr=subprocess.PIPE, text=True)
     line = proc.stdout.readline()
     assert line.startswith("start"), (line, proc.stderr.read())
-    time.sleep(2.0)  # past the runs' setup in Python (about 0.5 s), inside the C call (~6 s)
+    time.sleep(3.0)  # past the runs' setup in Python, inside the C call (twice as slow too)
     sent = time.monotonic()
     os.kill(proc.pid, signal.SIGINT)
     out, err = proc.communicate(timeout=60)
@@ -75,4 +76,4 @@ def test_sigint_stops_many_short_runs_in_lockstep():
     done, when, interrupted, completed = out.split()
     assert done == "done" and float(when) - sent <= 0.2, out
     # the runs under way stop, those not yet begun are reported interrupted at step 0
-    assert int(interrupted) >= 1 and int(interrupted) + int(completed) == 400, out
+    assert int(interrupted) >= 1 and int(interrupted) + int(completed) == 600, out
