@@ -497,7 +497,6 @@ def bench_pinocchio(model: Model, inputs: dict[str, np.ndarray],
     ref = verify.PinocchioReference(pipeline.build(description.for_config(model.config),
                                                    only=()))
     pm = ref.model
-    kinds = {"3D": pin.ContactType.CONTACT_3D, "6D": pin.ContactType.CONTACT_6D}
     n = min(PIN_STATES, len(inputs["X"]))
     ours_args, tree_args, expected = [], [], []
     for k in range(n):
@@ -509,8 +508,8 @@ def bench_pinocchio(model: Model, inputs: dict[str, np.ndarray],
         ours_args.append((X, Xdot, F_X))
         tree_args.append((q, v, ref.tau(tau_a)))
         expected.append(a)
-    closures = ", ".join(f"{sum(c[0] == kd for c in ref.constraints)} x {kd}" for kd in kinds
-                         if any(c[0] == kd for c in ref.constraints))
+    closures = ", ".join(f"{sum(c[0] == kd for c in ref.constraints)} x {kd}"
+                         for kd in ("3D", "6D") if any(c[0] == kd for c in ref.constraints))
     stubs = ", R and U platform joints as massless stubs welded on" if ref.stubs else ""
     result: dict[str, Any] = {"tree": f"nq = {pm.nq}, nv = {pm.nv}, loop closures {closures}"
                                       f"{stubs}", "rejected": []}
@@ -520,16 +519,7 @@ def bench_pinocchio(model: Model, inputs: dict[str, np.ndarray],
         if solver is None:
             result["rejected"].append(f"{name}: not in this pin")
             continue
-        # the constraints as verify.pin_dynamics builds them, with a 6D weld for a stub
-        models = pin.StdVec_RigidConstraintModel()
-        for kind, f1, f2 in ref.constraints:
-            F1, F2 = pm.frames[f1], pm.frames[f2]
-            models.append(pin.RigidConstraintModel(kinds[kind], pm, F1.parentJoint,
-                                                   F1.placement, F2.parentJoint, F2.placement,
-                                                   pin.ReferenceFrame.LOCAL))
-        datas = pin.StdVec_RigidConstraintData()
-        for cm in models:
-            datas.append(cm.createData())
+        models, datas = ref.rigid_constraints()
         data = pm.createData()
         if name == "lcaba":
             pin.computeJointMinimalOrdering(pm, data, models)

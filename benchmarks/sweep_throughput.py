@@ -69,14 +69,12 @@ def benchmark(n_runs: int = 200, duration: float = 8.0, worker_counts: Iterable[
     plant_model(tasks[0]["config"])
     busy, cpu, start = _busy_cpu_seconds(), time.process_time(), time.perf_counter()
     reference, elapsed = {}, []
-    group = lanes()  # what --workers 0 does: run_chunk advances `group` runs in lockstep
-    for i in range(0, len(tasks), group):
-        for row in run_chunk(tasks[i:i + group]):
-            reference[row["run_id"]] = {k: row[k] for k in METRICS}
-            elapsed.append(row["elapsed_s"])
+    for row in run_chunk(tasks):  # what --workers 0 does: lockstep groups of lanes() runs
+        reference[row["run_id"]] = {k: row[k] for k in METRICS}
+        elapsed.append(row["elapsed_s"])
     seq = time.perf_counter() - start
     others = _busy_cpu_seconds() - busy - (time.process_time() - cpu)
-    out = [dict(mode=f"in one process, lockstep groups of {group} (--workers 0)",
+    out = [dict(mode=f"in one process, lockstep groups of {lanes()} (--workers 0)",
                 runs=n_runs, seconds=seq,
                 per_second=n_runs / seq, end_to_end=seq, task=float(np.mean(elapsed)),
                 other_load=others / seq)]

@@ -404,6 +404,27 @@ class PinocchioReference:
         y = np.linalg.solve(Z.T @ M @ Z, Z.T @ (self.tau(tau_a) - h - M @ a_p))
         return a_p + Z @ y
 
+    def rigid_constraints(self):
+        """The loop closures as Pinocchio's constraint models and their data: a 3D contact
+        at a spherical platform joint, a 6D weld at a stub's end (frames in LOCAL).
+
+        Returns
+        -------
+        (pinocchio.StdVec_RigidConstraintModel, pinocchio.StdVec_RigidConstraintData)
+        """
+        pin, pm = self.pin, self.model
+        kinds = {"3D": pin.ContactType.CONTACT_3D, "6D": pin.ContactType.CONTACT_6D}
+        models = pin.StdVec_RigidConstraintModel()
+        for kind, f1, f2 in self.constraints:
+            F1, F2 = pm.frames[f1], pm.frames[f2]
+            models.append(pin.RigidConstraintModel(kinds[kind], pm, F1.parentJoint,
+                                                   F1.placement, F2.parentJoint,
+                                                   F2.placement, pin.ReferenceFrame.LOCAL))
+        datas = pin.StdVec_RigidConstraintData()
+        for cm in models:
+            datas.append(cm.createData())
+        return models, datas
+
     def pin_dynamics(self, q, v, tau_a):
         """``pinocchio.constraintDynamics`` (proximal), for trees without stubs.
 
@@ -445,16 +466,7 @@ class PinocchioReference:
         pin, pm = self.pin, self.model
         if self.stubs:
             raise ValueError("the tree has massless stubs; use forward_dynamics")
-        models = pin.StdVec_RigidConstraintModel()
-        for _, f1, f2 in self.constraints:
-            F1, F2 = pm.frames[f1], pm.frames[f2]
-            models.append(pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, pm,
-                                                   F1.parentJoint, F1.placement,
-                                                   F2.parentJoint, F2.placement,
-                                                   pin.ReferenceFrame.LOCAL))
-        datas = pin.StdVec_RigidConstraintData()
-        for cm in models:
-            datas.append(cm.createData())
+        models, datas = self.rigid_constraints()
         data = pm.createData()
         pin.initConstraintDynamics(pm, data, models, datas)
         prox = pin.ProximalSettings(1e-14, 1e-12, 50)
