@@ -411,6 +411,16 @@ class PinocchioReference:
         Returns
         -------
         (pinocchio.StdVec_RigidConstraintModel, pinocchio.StdVec_RigidConstraintData)
+
+        Examples
+        --------
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description, pipeline, verify
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> ref = verify.PinocchioReference(pipeline.build(desc, only=()))  # needs pin
+        >>> models, datas = ref.rigid_constraints()
+        >>> [m.type.name for m in models], len(datas)       # every limb ends in a welded stub
+        (['CONTACT_6D', 'CONTACT_6D', 'CONTACT_6D', 'CONTACT_6D'], 4)
         """
         pin, pm = self.pin, self.model
         kinds = {"3D": pin.ContactType.CONTACT_3D, "6D": pin.ContactType.CONTACT_6D}
