@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 CONFIG ?=
 INSTALLED := $(VENV)/.installed
 EXTENSION := build/.extension
-GENERATED := $(wildcard generated/*.c generated/*.h generated/*.py runtime/c/*.c runtime/c/*.h)
+GENERATED := $(wildcard generated/*.c generated/*.h generated/*.py runtime/c/*.c runtime/c/*.h runtime/ext/*.c)
 
 .PHONY: all setup generate build test demo bench lint example mutation firmware docs typecheck clean
 
@@ -72,4 +72,4 @@ typecheck: $(INSTALLED)
 	$(BIN)/python tests/test_typing.py
 
 clean:
-	rm -rf build runtime/_prm*.so results .cache
+	rm -rf build runtime/_prm*.so runtime/_fastcall*.so results .cache

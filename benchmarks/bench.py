@@ -52,7 +52,7 @@ import cffi
 import numpy as np
 
 import prm_sync
-from prm_sync import config, library
+from prm_sync import _fastpath, config, library
 from prm_sync.build_ffi import C_DIR, CFLAGS, DISPATCH_FLAGS, c_sources, dispatch_default
 from prm_sync.codegen.model import build_model
 from prm_sync.library import builtin
@@ -549,17 +549,37 @@ def bench_pinocchio(model: Model, inputs: dict[str, np.ndarray],
         return result
     solve, pin_args = chosen
     ours = model.forward_dynamics
+    # the same call with the fast path in Python through cffi's from_buffer (no _fastcall)
+    ours_cffi = cffi_only(model).forward_dynamics
 
     def run_ours() -> None:
         for args in ours_args:
             ours(*args)
 
+    def run_ours_cffi() -> None:
+        for args in ours_args:
+            ours_cffi(*args)
+
     def run_pin() -> None:
         for args in pin_args:
             solve(*args)
 
-    result.update(median_ns_many({"ours": (run_ours, n), "pin": (run_pin, n)}, s))
+    result.update(median_ns_many({"ours": (run_ours, n), "ours_cffi": (run_ours_cffi, n),
+                                  "pin": (run_pin, n)}, s))
     return result
+
+
+def cffi_only(model: Model) -> Model:
+    """The same model with its single-state calls through cffi only (PRM_SYNC_FASTCALL=0)."""
+    saved = os.environ.get(_fastpath.ENV_SWITCH)
+    os.environ[_fastpath.ENV_SWITCH] = "0"
+    try:
+        return Model(model.config, library=model.library, theta=model.theta)
+    finally:
+        if saved is None:
+            del os.environ[_fastpath.ENV_SWITCH]
+        else:
+            os.environ[_fastpath.ENV_SWITCH] = saved
 
 
 # -- Table 2: closed loop -------------------------------------------------------------------
@@ -603,7 +623,8 @@ def bench_closed_loop(model: Model, sym: Any, ctrl: np.ndarray,
     short = simulate(model, duration=n_py * sim.period)
     res["py_dev"] = float(max(np.max(np.abs(X_py - short.stop_X)),
                               np.max(np.abs(Xdot_py - short.stop_Xdot))))
-    res["py_step"], res["py_step_inputs"] = bench_controller(model, ctrl, s)
+    res["py_step"], res["py_step_inputs"], res["py_step_cffi"] = bench_controller(model, ctrl,
+                                                                                  s)
     return res
 
 
@@ -663,21 +684,26 @@ def lockstep_table(lock: dict[str, Any]) -> list[str]:
             table(["path", "runs/s per core", "vs one call per run"], rows, "lrr")]
 
 
-def bench_controller(model: Model, ctrl: np.ndarray, s: Settings) -> tuple[float, float]:
-    """ns per call of Controller.step and of Controller.step_inputs from Python, along the
-    controller inputs ctrl (trajectory_inputs); the C step is timed by the standalone
-    program."""
-    controller = Controller(model)
+def bench_controller(model: Model, ctrl: np.ndarray, s: Settings
+                     ) -> tuple[float, float, float]:
+    """ns per call of Controller.step, of Controller.step_inputs, and of Controller.step
+    through cffi only (PRM_SYNC_FASTCALL=0) from Python, along the controller inputs ctrl
+    (trajectory_inputs); the C step is timed by the standalone program."""
     n = model.n_x
     args = [tuple(np.ascontiguousarray(row[n * j: n * j + n]) for j in range(5))
             for row in ctrl]
-    step = controller.step
+    step, step_cffi = Controller(model).step, Controller(cffi_only(model)).step
 
     def run() -> None:
         for a in args:
             step(*a)
 
-    py_step = median_ns(run, len(args), s)
+    def run_cffi() -> None:
+        for a in args:
+            step_cffi(*a)
+
+    both = median_ns_many({"fast": (run, len(args)), "cffi": (run_cffi, len(args))}, s)
+    py_step = both["fast"]
     # The lean path: the controller's own input buffers (Controller.step_inputs).
     lean = Controller(model)
     rows = [np.vstack(a) for a in args]
@@ -688,7 +714,7 @@ def bench_controller(model: Model, ctrl: np.ndarray, s: Settings) -> tuple[float
             buf[:] = r
             step_inputs()
 
-    return py_step, median_ns(run_lean, len(rows), s)
+    return py_step, median_ns(run_lean, len(rows), s), both["cffi"]
 
 
 # -- every example robot ----------------------------------------------------------------------
@@ -805,7 +831,7 @@ def bench_robots(models: list[Model], s: Settings) -> list[dict[str, Any]]:
             if int(i) == k:
                 r[f"{name}/{what}"] = value
         ctrl = trajectory_inputs(model.config, s.ctrl_rows)
-        r["step"], r["step_inputs"] = bench_controller(model, ctrl, s)
+        r["step"], r["step_inputs"], _ = bench_controller(model, ctrl, s)
         walls: dict[str, list[float]] = {v: [] for v in config.VARIANTS}
         for _ in range(s.sim_runs):
             for v in config.VARIANTS:
@@ -1010,6 +1036,8 @@ def table_pinocchio(kern: dict, pin_res: dict[str, Any]) -> list[str]:
              "1.0x"],
             ["Model.forward_dynamics, the same arrays each call (Table 1)",
              f"{fmt_us(kern['forward_dynamics']['py_single'])} us", ""],
+            ["the same, checked in Python and through cffi (PRM_SYNC_FASTCALL=0)",
+             f"{fmt_us(pin_res['ours_cffi'])} us", f"{pin_res['ours_cffi'] / ours:.1f}x"],
             [f"pinocchio.{pin_res['solver']}(model, data, q, v, tau, constraints, datas, prox)",
              f"{fmt_us(theirs)} us", f"{theirs / ours:.1f}x"]]
     rejected = "".join(f" Not timed: {r}." for r in pin_res["rejected"])
@@ -1047,6 +1075,8 @@ def table2(s: Settings, c_res: dict, loop: dict) -> list[str]:
     py_step, c_step = loop["py_step"], c_res.get("controller_step")
     rows.append(["Controller.step (Python -> C), one call", f"{fmt_us(py_step)} us", "",
                  f"< {T_STEP_US:g} us", verdict(py_step < T_STEP_US * 1e3)])
+    rows.append(["Controller.step checked in Python, through cffi (PRM_SYNC_FASTCALL=0)",
+                 f"{fmt_us(loop['py_step_cffi'])} us", "", "", ""])
     rows.append(["prm_controller_step in C, one call",
                  f"{fmt_us(c_step)} us" if c_step else "n/a", "", f"< {T_STEP_US:g} us",
                  verdict(bool(c_step) and c_step < T_STEP_US * 1e3)])

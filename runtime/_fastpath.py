@@ -2,45 +2,76 @@
 
 A generic wrapper loops over its arguments and costs about 1.5 us more per call than the
 kernel itself; these specialised functions do the same checks unrolled (type, dtype, shape,
-then from_buffer, which refuses non-contiguous and, for outputs, read-only arrays) and call the
-single-state C function (prm_<name>, no failed-row pointer). They return None whenever anything
-is unusual (a batch, a list, another dtype, an `out` that does not fit, a failing status), and
-the caller then takes the general path, which converts, or explains the error.
+contiguity, for outputs writeability and the memory owners) and call the single-state C
+function (prm_<name>, no failed-row pointer). They return None whenever anything is unusual (a
+batch, a list, another dtype, an `out` that does not fit, a failing status), and the caller
+then takes the general path, which converts, or explains the error.
+
+Two implementations with one contract, bound to one model's ``prm_model *``:
+
+- prm_sync._fastcall (runtime/ext/_fastcall.c), the default: the checks in C through the
+  NumPy C API, calling the model's ``prm_fc_<name>`` trampoline. Each array through cffi's
+  from_buffer costs about 0.2 us, which puts a call with four arrays above 1.7 us whatever
+  the C does; this path costs about 0.1 us for all of them.
+- the Python template below, with cffi's from_buffer: where the extension is not built, or
+  with ``PRM_SYNC_FASTCALL=0`` (tests/test_fastcall.py compares the two).
 """
 
 from __future__ import annotations
 
+import importlib
+import os
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-_TEMPLATE = '''
-def fast(model, {args}, out=None):
+
+def _load_fastcall() -> Any:
+    """prm_sync._fastcall, or None where it is not built (a source tree before `make build`):
+    then the Python template serves."""
     try:
-        if not ({guards}):
-            return None
-        if out is None:
-            {allocs}
-        else:
-            {unpack}
-            {fill}
-            if not ({out_guards}):
-                return None
-            {owners}
-            if not ({alias_guards}):
-                return None
-        if fn(model, {ptrs}) == 0:
-            return {outs}
-    except (ValueError, TypeError):
-        pass
-    return None
+        return importlib.import_module("prm_sync._fastcall")
+    except ImportError:
+        return None
+
+
+_fastcall: Any = _load_fastcall()
+
+#: ``PRM_SYNC_FASTCALL=0``: the Python template even where prm_sync._fastcall is built.
+ENV_SWITCH = "PRM_SYNC_FASTCALL"
+
+_TEMPLATE = '''
+def make(model):
+  def fast({args}, out=None):
+      try:
+          if not ({guards}):
+              return None
+          if out is None:
+              {allocs}
+          else:
+              {unpack}
+              {fill}
+              if not ({out_guards}):
+                  return None
+              {owners}
+              if not ({alias_guards}):
+                  return None
+          if fn(model, {ptrs}) == 0:
+              return {outs}
+      except (ValueError, TypeError):
+          pass
+      return None
+
+  return fast
 '''
 
 
-def _build(ffi: Any, lib: Any, name: str, sig: dict[str, Any]) -> Callable[..., Any]:
+def _python_factory(ffi: Any, lib: Any, name: str,
+                    sig: dict[str, Any]) -> Callable[[Any], Callable[..., Any]]:
+    """make(model_c) -> fast(*args, out=None): the Python template for one function."""
     if sig["scalar_row"]:  # pose_from_rotation: the general path handles the scalar z
-        return lambda *args, out=None: None
+        return lambda model: lambda *args, out=None: None
     rows = [n for n, _ in sig["rows"]]
     shared = [n for n, _ in sig["shared"]]
     guards = [f"type({a}) is nd and {a}.dtype is F64 and {a}.shape == S_{a}" for a in rows]
@@ -66,7 +97,8 @@ def _build(ffi: Any, lib: Any, name: str, sig: dict[str, Any]) -> Callable[..., 
     alias += [f"w_{o} is not w_{a}" for k, o in enumerate(outs)
               for a in rows + shared + outs[:k]]
     # the single-state C function: no batch loop, no failed-row pointer to allocate
-    # D: the resolved ctype of "double[]" (from_buffer parses a string each call)
+    # D: the resolved ctype of "double[]" (from_buffer parses a string each call);
+    # from_buffer refuses non-contiguous arrays (ValueError: the general path)
     ptrs = [f'fb(D, {a})' for a in rows]
     ptrs += [f'(NULL if {s} is None else fb(D, {s}))' for s in shared]
     ptrs += [f'fb(D, {o})' for o in outs]
@@ -81,11 +113,78 @@ def _build(ffi: Any, lib: Any, name: str, sig: dict[str, Any]) -> Callable[..., 
     env |= {f"S_{n}": tuple(shape) for n, shape in
             list(sig["rows"]) + list(sig["shared"]) + list(sig["outputs"])}
     exec(compile(source, f"<fastpath {name}>", "exec"), env)  # noqa: S102
-    fast: Callable[..., Any] = env["fast"]
-    return fast
+    make: Callable[[Any], Callable[..., Any]] = env["make"]
+    return make
 
 
-def build_fast_paths(library: Any) -> dict[str, Callable[..., Any]]:
-    """{name: fast(c_model, *args, out=None) -> outputs or None} for every batch function."""
-    return {name: _build(library.ffi, library.lib, name, sig)
+def python_factories(library: Any) -> dict[str, Callable[[Any], Callable[..., Any]]]:
+    """{name: make(c_model) -> fast(*args, out=None)} for every batch function (compiled once
+    per library; Library.fast caches it)."""
+    return {name: _python_factory(library.ffi, library.lib, name, sig)
             for name, sig in library.meta.SIGNATURES.items()}
+
+
+def fastcall_active() -> bool:
+    """Whether new bindings use prm_sync._fastcall: it is built and PRM_SYNC_FASTCALL is not 0.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> import os
+    >>> from unittest import mock
+    >>> from prm_sync._fastpath import fastcall_active
+    >>> with mock.patch.dict(os.environ, {"PRM_SYNC_FASTCALL": "0"}):
+    ...     fastcall_active()
+    False
+    """
+    return _fastcall is not None and os.environ.get(ENV_SWITCH, "1").strip() != "0"
+
+
+def address(ffi: Any, cdata: Any) -> int:
+    """The address held by a cffi pointer (a struct pointer or a function)."""
+    return int(ffi.cast("uintptr_t", cdata))
+
+
+def caller(library: Any, function: str, before: tuple[Any, ...],
+           rows: list[tuple[int, ...]], shared: list[tuple[int, ...]],
+           outs: list[tuple[int, ...]], after: tuple[Any, ...] = ()) -> Any:
+    """A prm_sync._fastcall.Caller of ``prm_<function>`` (its prm_fc_ trampoline) with the
+    cffi pointers `before` and `after` around the arrays; it keeps them alive."""
+    ffi = library.ffi
+    fn = ffi.addressof(library.lib, f"prm_fc_{function}")
+    return _fastcall.Caller(address(ffi, fn), tuple(address(ffi, p) for p in before),
+                            tuple(map(tuple, rows)), tuple(map(tuple, shared)),
+                            tuple(map(tuple, outs)), tuple(address(ffi, p) for p in after),
+                            (before, after, library), function)
+
+
+def bind(library: Any, model_c: Any, use_c: bool) -> dict[str, Callable[..., Any]]:
+    """{name: fast(*args, out=None) -> outputs or None} for every batch function, bound to
+    one ``prm_model *`` (Model keeps the dict).
+
+    Parameters
+    ----------
+    library : Library
+        The compiled model.
+    model_c : cffi object
+        The ``prm_model *`` the calls use.
+    use_c : bool
+        prm_sync._fastcall callers (see `fastcall_active`), else the Python template's.
+
+    Returns
+    -------
+    dict
+    """
+    if not use_c:
+        return {name: make(model_c) for name, make in library.fast.items()}
+    out: dict[str, Callable[..., Any]] = {}
+    for name, sig in library.meta.SIGNATURES.items():
+        if sig["scalar_row"]:
+            out[name] = library.fast[name](model_c)
+            continue
+        out[name] = caller(library, name, (model_c,), [s for _, s in sig["rows"]],
+                           [s for _, s in sig["shared"]], [s for _, s in sig["outputs"]])
+    return out

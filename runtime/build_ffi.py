@@ -21,6 +21,7 @@ import shutil
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 from cffi import FFI
 
@@ -41,6 +42,9 @@ CFLAGS = ["-O2", "-std=c99", "-fno-fast-math"]
 #: tests bound (tests/test_dispatch.py). PRM_SYNC_DISPATCH=0 at build time: baseline only.
 DISPATCH_FLAGS = ["-DPRM_DISPATCH", "-ffp-contract=fast"]
 BUILTIN_MODULE = "prm_sync._prm"
+#: The fast caller (CPython + NumPy C API), one for every model: runtime/ext/_fastcall.c.
+FASTCALL_MODULE = "prm_sync._fastcall"
+FASTCALL_SOURCE = HERE / "ext" / "_fastcall.c"
 
 
 def _default_generated() -> Path:
@@ -117,6 +121,52 @@ def _conditional_lines(lines: list[str], macros: dict[str, int], path: Path) -> 
         elif not d.startswith("#") and all(stack):
             out.append(ln)
     return out
+
+
+#: Prefix of the uniform trampolines `int prm_fc_<name>(void *const *args)` (see `trampolines`).
+TRAMPOLINE_PREFIX = "prm_fc_"
+
+
+def trampolines(cdef: str) -> tuple[str, str]:
+    """Uniform entry points for prm_sync._fastcall: one per single-state function of the cdef.
+
+    ``int prm_fc_<name>(void *const *args)`` calls ``prm_<name>(args[0], args[1], ...)``, so
+    the fast caller can call any of them through one function-pointer type (calling a
+    function through a pointer of another type would be undefined in C). Functions with a
+    parameter that is not a pointer, and the batch functions, get none.
+
+    Parameters
+    ----------
+    cdef : str
+        Declarations, as from `header_cdef`.
+
+    Returns
+    -------
+    tuple of str
+        The declarations (for the cdef) and the definitions (for the extension's source).
+
+    Examples
+    --------
+    >>> from prm_sync.build_ffi import trampolines
+    >>> decl, src = trampolines("int prm_gravity(const prm_model *model, const prm_real *X, "
+    ...                         "prm_real N[3]);")
+    >>> decl
+    'int prm_fc_gravity(void *const *args);'
+    >>> "return prm_gravity(args[0], args[1], args[2]);" in src
+    True
+    """
+    decls, defs = [], []
+    for name, params in re.findall(r"^\s*int\s+prm_(\w+)\s*\(([^;]*?)\)\s*;", cdef,
+                                   flags=re.M | re.S):
+        parts = [p.strip() for p in params.split(",")]
+        if name.startswith("batch_") or not all(("*" in p or "[" in p) and "(" not in p
+                                                for p in parts):
+            continue
+        decl = f"int {TRAMPOLINE_PREFIX}{name}(void *const *args)"
+        call = ", ".join(f"args[{i}]" for i in range(len(parts)))
+        decls.append(decl + ";")
+        defs.append(f"{decl}\n{{\n    return prm_{name}({call});\n}}\n")
+    return "\n".join(decls), "\n".join(defs)
 
 
 def c_sources(generated: Path) -> list[Path]:
@@ -201,8 +251,10 @@ def make_ffi(generated: Path | None = None, module: str = BUILTIN_MODULE,
         sources = [p.relative_to(relative_to) for p in sources]
         dirs = [p.relative_to(relative_to) for p in dirs]
     ffi = FFI()
-    ffi.cdef(header_cdef(generated))
-    ffi.set_source(module, '#include "prm_control.h"\n#include "prm_batch.h"\n',
+    cdef = header_cdef(generated)
+    decls, defs = trampolines(cdef)
+    ffi.cdef(cdef + "\n" + decls)
+    ffi.set_source(module, '#include "prm_control.h"\n#include "prm_batch.h"\n' + defs,
                    sources=[str(p) for p in sources], include_dirs=[str(d) for d in dirs],
                    extra_compile_args=CFLAGS + (DISPATCH_FLAGS if dispatch else []),
                    libraries=["m"])
@@ -270,6 +322,67 @@ def compile_extension(generated: Path, module: str, target_dir: Path,
     return target
 
 
+def fastcall_extension(relative_to: Path | None = None) -> Any:
+    """The setuptools Extension of prm_sync._fastcall (setup.py's ext_modules, `main`).
+
+    Parameters
+    ----------
+    relative_to : Path, optional
+        Give the source path relative to this directory (setuptools refuses absolute paths).
+
+    Returns
+    -------
+    setuptools.Extension
+
+    Examples
+    --------
+    >>> from prm_sync.build_ffi import fastcall_extension
+    >>> fastcall_extension().name
+    'prm_sync._fastcall'
+    """
+    import numpy
+    from setuptools import Extension
+
+    source = FASTCALL_SOURCE if relative_to is None else FASTCALL_SOURCE.relative_to(relative_to)
+    return Extension(FASTCALL_MODULE, [str(source)], include_dirs=[numpy.get_include()],
+                     extra_compile_args=["-O2"] if sys.platform != "win32" else [])
+
+
+def compile_fastcall(target_dir: Path) -> Path:
+    """Compile prm_sync._fastcall into ``target_dir/_fastcall.<extension suffix>``.
+
+    Parameters
+    ----------
+    target_dir : Path
+        Where the extension goes (runtime/ for `make build`).
+
+    Returns
+    -------
+    Path
+        The extension.
+
+    Examples
+    --------
+    >>> from prm_sync.build_ffi import compile_fastcall
+    >>> compile_fastcall(HERE).name                                 # doctest: +SKIP
+    '_fastcall.cpython-311-x86_64-linux-gnu.so'
+    """
+    from setuptools import Distribution
+
+    with tempfile.TemporaryDirectory(prefix="prm-sync-build-") as tmp:
+        dist = Distribution({"ext_modules": [fastcall_extension()]})
+        cmd = dist.get_command_obj("build_ext")
+        cmd.build_lib, cmd.build_temp = str(Path(tmp) / "lib"), str(Path(tmp) / "temp")
+        cmd.ensure_finalized()
+        cmd.run()
+        built = Path(cmd.get_ext_fullpath(FASTCALL_MODULE))
+        target = Path(target_dir) / built.name
+        for stale in Path(target_dir).glob("_fastcall.*.so"):
+            stale.unlink()
+        shutil.copyfile(built, target)
+    return target
+
+
 def main() -> int:
     """``python -m prm_sync.build_ffi`` (make build): compile the built-in model in place.
 
@@ -287,6 +400,7 @@ def main() -> int:
     """
     target = compile_extension(_default_generated(), BUILTIN_MODULE, HERE)
     print(f"built {target}")
+    print(f"built {compile_fastcall(HERE)}")
     return 0
 
 

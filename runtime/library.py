@@ -189,10 +189,12 @@ class Library:
 
     @cached_property
     def fast(self) -> dict[str, Any]:
-        """Single-state fast paths of every batch function (built on first use)."""
-        from ._fastpath import build_fast_paths
+        """The Python single-state fast paths, ``{name: make(c_model) -> fast}``, of every
+        batch function (compiled on first use; `_fastpath.bind` uses them where
+        prm_sync._fastcall is not built)."""
+        from ._fastpath import python_factories
 
-        return build_fast_paths(self)
+        return python_factories(self)
 
     def __repr__(self) -> str:
         return (f"<prm_sync Library {self.origin}: geometry {self.geometry_hash}, "

@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from prm_sync import config as configuration
 from prm_sync.config import RobotConfig
 
+from . import _fastpath
 from . import library as libraries
 from .errors import ModelError, Status, status_name
 from .library import BaseParameterMap
@@ -286,7 +287,7 @@ class Model:
                 f"coordinates, the compiled model has {lib.n_theta} and {lib.n_x}")
         self.config: RobotConfig = cfg
         self.library: libraries.Library = lib
-        self._ffi, self._lib, self._fast = lib.ffi, lib.lib, lib.fast
+        self._ffi, self._lib = lib.ffi, lib.lib
         # A description's robot has its inertial parameters in the description, compiled
         # into the model (prm_meta.THETA); the 2RPU-2SPR's are the configuration's [bodies].
         self.theta: FloatArray = (np.array(lib.meta.THETA, dtype=float) if cfg.facts is not None
@@ -309,6 +310,9 @@ class Model:
         self._c.limits.fk_tolerance = lim.fk_tolerance
         self._c.limits.fk_residual_max = lim.fk_residual_max
         self._c.limits.fk_max_iterations = lim.fk_max_iterations
+        # single-state calls bound to self._c: in C (prm_sync._fastcall) unless not built
+        self._fastcall = _fastpath.fastcall_active()
+        self._fast = _fastpath.bind(lib, self._c, self._fastcall)
 
     def __repr__(self) -> str:
         return (f"Model({self.config.source!r}: n_x={self.n_x}, n_q={self.n_q}, "
@@ -665,7 +669,7 @@ class Model:
         >>> s.shape
         (4, 3)
         """
-        r = self._fast["inverse_kinematics"](self._c, X, out)
+        r = self._fast["inverse_kinematics"](X, out)
         q, s = self._invoke("inverse_kinematics", X, out=out) if r is None else r
         return IKResult(q, s)
 
@@ -700,7 +704,7 @@ class Model:
         >>> J0.shape
         (4, 3)
         """
-        res: FloatArray | None = self._fast["jacobian"](self._c, X, out)
+        res: FloatArray | None = self._fast["jacobian"](X, out)
         if res is None:
             res = self._invoke("jacobian", X, out=out)
         return res
@@ -736,7 +740,7 @@ class Model:
         >>> Model().jacobian_dot_times_xdot([0.75, 0.0, 0.0], [0.0, 0.0, 0.0])
         array([0., 0., 0., 0.])
         """
-        res: FloatArray | None = self._fast["jacobian_dot_times_xdot"](self._c, X, Xdot, out)
+        res: FloatArray | None = self._fast["jacobian_dot_times_xdot"](X, Xdot, out)
         if res is None:
             res = self._invoke("jacobian_dot_times_xdot", X, Xdot, out=out)
         return res
@@ -910,7 +914,7 @@ class Model:
                [ 0.   ,  9.05 ,  0.   ],
                [ 0.   ,  0.   ,  0.194]])
         """
-        res: FloatArray | None = self._fast["mass_matrix"](self._c, X, theta, out)
+        res: FloatArray | None = self._fast["mass_matrix"](X, theta, out)
         if res is None:
             res = self._invoke("mass_matrix", X, theta, out=out)
         return res
@@ -950,7 +954,7 @@ class Model:
                [0., 0., 0.],
                [0., 0., 0.]])
         """
-        res: FloatArray | None = self._fast["coriolis"](self._c, X, Xdot, theta, out)
+        res: FloatArray | None = self._fast["coriolis"](X, Xdot, theta, out)
         if res is None:
             res = self._invoke("coriolis", X, Xdot, theta, out=out)
         return res
@@ -988,7 +992,7 @@ class Model:
         >>> Model().gravity([0.75, 0.0, 0.0]).round(2) + 0.0  # + 0.0: no -0.0 to print
         array([168.2,   0. ,   0. ])
         """
-        res: FloatArray | None = self._fast["gravity"](self._c, X, theta, wrench, out)
+        res: FloatArray | None = self._fast["gravity"](X, theta, wrench, out)
         if res is None:
             res = self._invoke("gravity", X, theta, wrench, out=out)
         return res
@@ -1032,7 +1036,7 @@ class Model:
         >>> bool(np.allclose(h, model.coriolis(X, Xdot) @ Xdot + model.gravity(X)))
         True
         """
-        res: FloatArray | None = self._fast["bias"](self._c, X, Xdot, theta, wrench, out)
+        res: FloatArray | None = self._fast["bias"](X, Xdot, theta, wrench, out)
         if res is None:
             res = self._invoke("bias", X, Xdot, theta, wrench, out=out)
         return res
@@ -1082,7 +1086,7 @@ class Model:
         >>> model.forward_dynamics(X, [0, 0, 0], model.gravity(X)).round(12)  # holds still
         array([0., 0., 0.])
         """
-        res: FloatArray | None = self._fast["forward_dynamics"](self._c, X, Xdot, F_X, theta,
+        res: FloatArray | None = self._fast["forward_dynamics"](X, Xdot, F_X, theta,
                                                                  wrench, out)
         if res is None:
             res = self._invoke("forward_dynamics", X, Xdot, F_X, theta, wrench, out=out)
@@ -1133,7 +1137,7 @@ class Model:
         >>> bool(np.allclose(Y @ model.theta, model.bias(X, Xdot)))
         True
         """
-        res: FloatArray | None = self._fast["regressor"](self._c, X, Xdot, Xdot_r, Xddot_r, out)
+        res: FloatArray | None = self._fast["regressor"](X, Xdot, Xdot_r, Xddot_r, out)
         if res is None:
             res = self._invoke("regressor", X, Xdot, Xdot_r, Xddot_r, out=out)
         return res
@@ -1177,7 +1181,7 @@ class Model:
         ...                  @ model.theta))
         True
         """
-        res: FloatArray | None = self._fast["base_regressor"](self._c, X, Xdot, Xdot_r,
+        res: FloatArray | None = self._fast["base_regressor"](X, Xdot, Xdot_r,
                                                                Xddot_r, out)
         if res is None:
             res = self._invoke("base_regressor", X, Xdot, Xdot_r, Xddot_r, out=out)
@@ -1264,7 +1268,7 @@ class Model:
         array([42.766, 42.766, 42.766, 42.766])
         """
         outs = None if out is None else (out, None)
-        r = self._fast["actuator_forces"](self._c, X, F_X, outs)
+        r = self._fast["actuator_forces"](X, F_X, outs)
         tau, cond = self._invoke("actuator_forces", X, F_X, out=outs) if r is None else r
         if not return_cond:
             return tau  # type: ignore[no-any-return]

@@ -22,6 +22,7 @@ from prm_sync import config
 from prm_sync.config import DISTURBANCE_SPACES, SMC_NORMS, VARIANTS, RobotConfig
 from prm_sync.config.settings import BOUNDS, MAX_STEPS, Bound
 
+from . import _fastpath
 from .errors import ModelError, Status, status_name
 from .model import _F64, Model, _array, _checked_out, _nonfinite, _short
 from .results import SimulationResult, series_widths
@@ -290,6 +291,13 @@ class Controller:
         # the lean path's buffers (step_inputs): rows X, Xdot, X_d, Xdot_d, Xddot_d
         self._inputs = np.zeros((len(_STEP_INPUTS), model.n_x))
         self._inputs_ptrs = tuple(ffi.from_buffer("double[]", row) for row in self._inputs)
+        self._input_rows = tuple(self._inputs)
+        # step's plain calls, checked in C (prm_sync._fastcall; None: the Python checks)
+        self._step_fast = (_fastpath.caller(model.library, "controller_step",
+                                            (self._model_c, self.params, self.state),
+                                            [self._shape] * len(_STEP_INPUTS), [],
+                                            [(model.n_q,)], (self.signals,))
+                           if model._fastcall else None)
 
     @property
     def theta_hat(self) -> np.ndarray:
@@ -337,6 +345,11 @@ class Controller:
         >>> ctrl.step(X, np.zeros(3), X, np.zeros(3), np.zeros(3)).shape
         (4,)
         """
+        fast = self._step_fast  # plain arrays (or None for anything else or an error)
+        if fast is not None:
+            tau = fast(X, Xdot, X_d, Xdot_d, Xddot_d, out)
+            if tau is not None:
+                return tau
         # Fast path for float64 (n_x,) arrays (unrolled: this is called every control
         # period); from_buffer refuses non-contiguous arrays, which take the converting path.
         nd, s = np.ndarray, self._shape
@@ -406,6 +419,9 @@ class Controller:
         >>> bool(np.array_equal(tau, Controller(Model()).step(*ctrl.inputs)))
         True
         """
+        fast = self._step_fast
+        if fast is not None and fast(*self._input_rows, self._tau) is not None:
+            return self._tau
         status = self._lib.prm_controller_step(self._model_c, self.params, self.state,
                                                *self._inputs_ptrs, self._tau_ptr,
                                                self.signals)

@@ -1,9 +1,9 @@
-"""The single-state fast paths (prm_sync._fastpath) and Controller.step's: results that are
-the caller's own, arrays changed in place between two calls (checked again, never a stale
-pointer: step keeps the cdata of an `out` given again), inputs in every form, and aliasing
-through memory owners that are not plain arrays. Every result is compared with the general
-path (the same method on a batch of one state, which converts and loops in C) or with a
-fresh Controller fed copies."""
+"""The single-state fast paths (prm_sync._fastpath, in C and in Python) and Controller.step's:
+results that are the caller's own, arrays changed in place between two calls (checked again,
+never a stale pointer: step keeps the cdata of an `out` given again), inputs in every form,
+and aliasing through memory owners that are not plain arrays. Every result is compared with
+the general path (the same method on a batch of one state, which converts and loops in C) or
+with a fresh Controller fed copies."""
 
 import threading
 
@@ -14,9 +14,15 @@ from conftest import reachable_poses
 from prm_sync import Controller, Model, ModelError
 
 
-@pytest.fixture(scope="module")
-def model():
-    return Model()
+@pytest.fixture(scope="module", params=["fastcall", "python"])
+def model(request):
+    """The built-in model with each implementation of the fast paths: prm_sync._fastcall
+    (which `make build` and the wheel build, so it must be there) and the Python template."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("PRM_SYNC_FASTCALL", "1" if request.param == "fastcall" else "0")
+        m = Model()
+    assert m._fastcall == (request.param == "fastcall")
+    return m
 
 
 def states(model, rng, n):

@@ -155,10 +155,13 @@ def test_wheel_installs_one_top_level_package(installed):
                    "prm_sync/py.typed"):  # PEP 561: type checkers read the package's hints
         assert needed in members, needed
     assert not any(m.startswith("prm_sync/bench") for m in members)
+    # the compiled extensions: the built-in model (cffi) and the fast caller
+    assert any(m.startswith("prm_sync/_prm.") for m in members)
+    assert any(m.startswith("prm_sync/_fastcall.") for m in members)
     with tarfile.open(installed["sdist"]) as t:
         files = {"/".join(n.split("/")[1:]) for n in t.getnames()}
     assert {"runtime/c/prm.h", "generated/prm_batch.h", "generated/prm_meta.py",
-            "docs/model.md", "LICENSE"} <= files
+            "docs/model.md", "LICENSE", "runtime/ext/_fastcall.c"} <= files
 
 
 def test_the_installed_package_works_outside_the_tree(installed, tmp_path):
@@ -190,6 +193,10 @@ def test_the_installed_package_works_outside_the_tree(installed, tmp_path):
             "runs = [dict(duration=0.05, variant=v) for v in ('smc', 'high_gain', 'smc')]\n"
             "for a, kw in zip(simulate_many(runs), runs):\n"
             "    np.testing.assert_allclose(a.tau_a, simulate(**kw).tau_a, rtol=1e-9)\n"
+            # the wheel's fast caller serves the single-state calls
+            "from prm_sync import Model\nm = Model()\nassert m._fastcall\n"
+            "X = np.array([0.75, 0.01, 0.0])\n"
+            "assert np.array_equal(m.mass_matrix(X), m.mass_matrix(X[None])[0])\n"
             "print(prm_sync.__file__)")
     res = run([str(bin_ / "python"), "-c", code], cwd=tmp_path, env=env)
     assert res.returncode == 0, res.stderr
@@ -202,6 +209,9 @@ def test_the_installed_package_works_outside_the_tree(installed, tmp_path):
     assert res.returncode == 1 and "prm-sync generate --config my.toml" in res.stderr
     cli("generate", "--config", "my.toml", "--out", "mymodel")
     code = ("from prm_sync import Model\nm = Model('my.toml')\nprint(m.library.origin)\n"
+            # a generated model has the fast caller's trampolines too
+            "import numpy as np\nX = np.array([0.75, 0.0, 0.0])\nassert m._fastcall\n"
+            "assert np.array_equal(m.inverse_kinematics(X)[0], m.inverse_kinematics([X]).q[0])\n"
             "print(Model('my.toml', library='mymodel').inverse_kinematics([0.75, 0, 0])[0]"
             ".tolist())")
     res = run([str(bin_ / "python"), "-c", code], cwd=tmp_path, env=env)

@@ -25,7 +25,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 LIST = ROOT / "tools" / "mutations.toml"
-REBUILD = ("runtime/c/", "generated/")
+REBUILD = ("runtime/c/", "runtime/ext/", "generated/")
 
 
 def load(path: Path) -> list[dict]:
