@@ -143,6 +143,29 @@ def fastcall_active() -> bool:
     return _fastcall is not None and os.environ.get(ENV_SWITCH, "1").strip() != "0"
 
 
+def has_entry_points(library: Any) -> bool:
+    """Whether a compiled model has the prm_fc_ trampolines of every function the callers use
+    (an extension compiled before they existed has none: its calls take the Python template).
+
+    Parameters
+    ----------
+    library : Library
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> from prm_sync.library import builtin
+    >>> from prm_sync._fastpath import has_entry_points
+    >>> has_entry_points(builtin())
+    True
+    """
+    names = [n for n, sig in library.meta.SIGNATURES.items() if not sig["scalar_row"]]
+    return all(hasattr(library.lib, f"prm_fc_{n}") for n in names + ["controller_step"])
+
+
 def address(ffi: Any, cdata: Any) -> int:
     """The address held by a cffi pointer (a struct pointer or a function)."""
     return int(ffi.cast("uintptr_t", cdata))

@@ -311,7 +311,7 @@ class Model:
         self._c.limits.fk_residual_max = lim.fk_residual_max
         self._c.limits.fk_max_iterations = lim.fk_max_iterations
         # single-state calls bound to self._c: in C (prm_sync._fastcall) unless not built
-        self._fastcall = _fastpath.fastcall_active()
+        self._fastcall = _fastpath.fastcall_active() and _fastpath.has_entry_points(lib)
         self._fast = _fastpath.bind(lib, self._c, self._fastcall)
 
     def __repr__(self) -> str:

@@ -13,6 +13,7 @@ import pytest
 from conftest import reachable_poses
 
 from prm_sync import Controller, Model, _fastpath
+from prm_sync.library import Library
 
 
 @pytest.fixture(scope="module")
@@ -292,3 +293,30 @@ def test_caller_argument_errors(pair):
     X = np.array([0.75, 0.0, 0.0])
     assert np.array_equal(g(X, None, None, out=np.empty(3)), g(X, None, None))
     assert "gravity" in repr(g)
+
+
+class _OlderBuild:
+    """A compiled model's lib as an extension built before the prm_fc_ entry points."""
+
+    def __init__(self, lib):
+        self._lib = lib
+
+    def __getattr__(self, name):
+        if name.startswith("prm_fc_"):
+            raise AttributeError(name)
+        return getattr(self._lib, name)
+
+
+def test_an_extension_without_entry_points_takes_the_python_template(pair):
+    """A model compiled by an earlier version (in a user's model cache) has no prm_fc_
+    functions: its Model and Controller use the Python template, with the same results."""
+    c, _ = pair
+    b = c.library
+    older = Model(library=Library(b.ffi, _OlderBuild(b.lib), b.meta, "older build"))
+    assert not _fastpath.has_entry_points(older.library) and not older._fastcall
+    X, V = np.array([0.75, 0.02, -0.01]), np.array([0.1, 0.0, 0.2])
+    assert np.array_equal(older.bias(X, V), c.bias(X, V))
+    ctrl = Controller(older)
+    assert ctrl._step_fast is None
+    z = np.zeros(3)
+    assert np.array_equal(ctrl.step(X, V, X, z, z), Controller(c).step(X, V, X, z, z))
