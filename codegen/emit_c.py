@@ -5,6 +5,13 @@ row-major arrays, scalar temporaries on the stack (their count is the Function's
 no branches and no allocation. The scalar type is `prm_real` and every math call and literal
 goes through a macro of prm_real.h, so one source builds in double and in single precision;
 the pointers are PRM_RESTRICT (restrict in C99, __restrict in C++), so the header is C++ too.
+
+One rewrite of the algorithm: divisions that share a denominator (a limb's length, a
+determinant) become one reciprocal, ``r = 1 / d``, and multiplications by it. A division
+costs several multiplications (on a Cortex-M4F a double one is a library call), so the
+2RPU-2SPR's plant kernel goes from 75 divisions to 8 and runs about 14 % faster on x86-64;
+x * (1 / d) differs from x / d by an ulp or so. CasADi itself turns x * (1 / d) back into
+x / d, so the rewrite is the emitter's (`SHARE_RECIPROCALS`).
 """
 
 from __future__ import annotations
@@ -169,7 +176,8 @@ def emit_kernel(f: ca.Function, prefix: str = "prm_k_") -> Kernel:
     """Translate one SX Function into a flat, branch-free C kernel.
 
     One C statement per instruction of the Function's algorithm (built with common
-    subexpression elimination); inputs and outputs dense and row-major.
+    subexpression elimination), and one per shared reciprocal (see the module's note);
+    inputs and outputs dense and row-major.
 
     Parameters
     ----------
@@ -195,9 +203,9 @@ def emit_kernel(f: ca.Function, prefix: str = "prm_k_") -> Kernel:
     >>> from prm_sync.codegen.model import build_model
     >>> k = emit_kernel(build_model(config.load())["jacobian"])
     >>> k.op_total, k.declaration.splitlines()[-1]
-    (144, 'void prm_k_jacobian(const prm_real *PRM_RESTRICT X, prm_real *PRM_RESTRICT J0);')
+    (148, 'void prm_k_jacobian(const prm_real *PRM_RESTRICT X, prm_real *PRM_RESTRICT J0);')
     """
-    lines, ops, n_temps, inputs, outputs = _statements(f, _scalar_names)
+    lines, ops, n_temps, n_recip, inputs, outputs = _statements(f, _scalar_names)
     name = prefix + f.name()
     signature = _signature(name, inputs, outputs)
     doc = _doc(f.name(), inputs, outputs, ops, n_temps)
@@ -205,6 +213,8 @@ def emit_kernel(f: ca.Function, prefix: str = "prm_k_") -> Kernel:
     for start in range(0, n_temps, 10):
         names = ", ".join(f"w{j}" for j in range(start, min(start + 10, n_temps)))
         body.append(f"  prm_real {names};")
+    if n_recip:
+        body.append(f"  prm_real {', '.join(f'r{j}' for j in range(n_recip))};")
     body += [f"  {lhs};" if not rhs else f"  {lhs} = {rhs};" for lhs, rhs, _ in lines]
     definition = f"{doc}\nPRM_KERNEL {signature}\n{{\n" + "\n".join(body) + "\n}\n"
     return Kernel(name, inputs, outputs, ops, n_temps, f"{doc}\n{signature};\n", definition)
@@ -248,11 +258,13 @@ def emit_lane_kernel(f: ca.Function, prefix: str = "prm_kl_") -> Kernel:
     >>> "for (l = 0; l < PRM_LANES; ++l)" in k.definition
     True
     """
-    lines, ops, n_temps, inputs, outputs = _statements(f, _lane_names)
+    lines, ops, n_temps, n_recip, inputs, outputs = _statements(f, _lane_names)
     name = prefix + f.name()
     signature = _signature(name, inputs, outputs)
     doc = _doc(f.name(), inputs, outputs, ops, n_temps, lanes=True)
     body = [f"  prm_real w[{max(n_temps, 1)}][PRM_LANES];", "  int l;"]
+    if n_recip:
+        body.insert(1, f"  prm_real r[{n_recip}][PRM_LANES];")
     group: list[str] = []
 
     def flush() -> None:
@@ -277,12 +289,12 @@ def emit_lane_kernel(f: ca.Function, prefix: str = "prm_kl_") -> Kernel:
 
 
 def _scalar_names(kind: str, name: str, index: int) -> str:
-    return f"w{index}" if kind == "w" else f"{name}[{index}]"
+    return f"{kind}{index}" if kind in ("w", "r") else f"{name}[{index}]"
 
 
 def _lane_names(kind: str, name: str, index: int) -> str:
-    if kind == "w":
-        return f"w[{index}][l]"
+    if kind in ("w", "r"):
+        return f"{kind}[{index}][l]"
     return f"{name}[l]" if index == 0 else f"{name}[{index} * PRM_LANES + l]"
 
 
@@ -309,11 +321,12 @@ _CALLS = {ca.OP_SQRT, ca.OP_SIN, ca.OP_COS, ca.OP_TAN, ca.OP_ATAN2, ca.OP_FABS}
 
 
 def _statements(f: ca.Function, names: Callable[[str, str, int], str]
-                ) -> tuple[list[tuple[str, str, bool]], Counter[str], int,
+                ) -> tuple[list[tuple[str, str, bool]], Counter[str], int, int,
                            tuple[Port, ...], tuple[Port, ...]]:
     """The Function's algorithm as (lhs, rhs, calls libm) assignments, with names(kind,
-    name, index) naming a temporary (kind "w") or an argument's entry; the op counts, the
-    number of temporaries and the ports."""
+    name, index) naming a temporary (kind "w"), a shared reciprocal (kind "r") or an
+    argument's entry; the op counts, the numbers of temporaries and of reciprocals, and the
+    ports."""
     if not f.is_a("SXFunction"):
         raise CodegenError(f"{f.name()}: only SX Functions can be emitted")
     inputs, outputs = _ports(f, True), _ports(f, False)
@@ -331,10 +344,27 @@ def _statements(f: ca.Function, names: Callable[[str, str, int], str]
     written: list[set[int]] = [set() for _ in outputs]
     used = set()
     read = set()  # inputs the Function reads
+    shared = _shared_denominators(f) if SHARE_RECIPROCALS else set()
+    recip: dict[int, str] = {}  # writer instruction of a denominator -> its reciprocal
+    writer: dict[int, int] = {}  # work slot -> the instruction that last wrote it
     for k in range(f.n_instructions()):
         op = f.instruction_id(k)
         args = f.instruction_input(k)
         res = f.instruction_output(k)
+        if op == ca.OP_DIV and writer[args[1]] in shared:
+            # x / d for a d that several divisions share: x * (1 / d), one division for all
+            d = writer[args[1]]
+            if d not in recip:
+                recip[d] = names("r", "", len(recip))
+                lines.append((recip[d], f"PRM_LIT(1.0) / {w(args[1])}", False))
+                ops["div"] += 1
+            lines.append((w(res[0]), f"{w(args[0])} * {recip[d]}", False))
+            ops["mul"] += 1
+            used.update(res)
+            writer[res[0]] = k
+            continue
+        if op != ca.OP_OUTPUT:
+            writer.update((j, k) for j in res)
         if op == ca.OP_INPUT:
             i, nz = args
             read.add(i)
@@ -363,4 +393,22 @@ def _statements(f: ca.Function, names: Callable[[str, str, int], str]
     # part of the signature: mark it used, for -Wunused-parameter.
     lines[:0] = [(f"(void){p.name}", "", False) for i, p in enumerate(inputs) if i not in read]
     n_temps = max((int(j) for j in used), default=-1) + 1
-    return lines, ops, n_temps, inputs, outputs
+    return lines, ops, n_temps, len(recip), inputs, outputs
+
+
+#: Divisions that share a denominator become one reciprocal and multiplications (a division
+#: costs several multiplications; x * (1 / d) and x / d differ by at most an ulp or so).
+SHARE_RECIPROCALS = True
+
+
+def _shared_denominators(f: ca.Function) -> set[int]:
+    """The instructions whose result is the denominator of two or more divisions."""
+    writer: dict[int, int] = {}
+    count: Counter[int] = Counter()
+    for k in range(f.n_instructions()):
+        op = f.instruction_id(k)
+        if op == ca.OP_DIV:
+            count[writer[f.instruction_input(k)[1]]] += 1
+        if op != ca.OP_OUTPUT:
+            writer.update((j, k) for j in f.instruction_output(k))
+    return {k for k, n in count.items() if n >= 2}

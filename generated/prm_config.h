@@ -13,7 +13,7 @@
 #define PRM_GEOMETRY_HASH "5d4a052a3338a870"
 /* Digest of this generation (kernels, batch loops, this header); prm_meta.py holds
  * the same, so the runtime can refuse a library built from another generation. */
-#define PRM_GENERATION_ID "4af1ef0c9f8cff88"
+#define PRM_GENERATION_ID "515a15baec847b61"
 
 /* The mechanism as the hand-written C sees it (prm.c). */
 #define PRM_HAS_POSE_FROM_ROTATION 1 /* prm_pose_from_rotation is emitted */

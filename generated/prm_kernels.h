@@ -7,35 +7,35 @@
 #include "prm_real.h"
 
 /* Operation counts (add/sub, mul, div, sqrt, trig) per kernel. */
-#define PRM_K_INVERSE_KINEMATICS_OPS 60
-#define PRM_K_JACOBIAN_OPS 110
-#define PRM_K_JACOBIAN_DOT_TIMES_XDOT_OPS 216
+#define PRM_K_INVERSE_KINEMATICS_OPS 64
+#define PRM_K_JACOBIAN_OPS 114
+#define PRM_K_JACOBIAN_DOT_TIMES_XDOT_OPS 221
 #define PRM_K_POSE_FROM_ROTATION_OPS 2
-#define PRM_K_MASS_MATRIX_OPS 528
-#define PRM_K_CORIOLIS_OPS 1912
-#define PRM_K_GRAVITY_OPS 259
-#define PRM_K_BIAS_OPS 1113
-#define PRM_K_FORWARD_DYNAMICS_OPS 1365
-#define PRM_K_REGRESSOR_OPS 1403
-#define PRM_K_ACTUATOR_FORCES_OPS 299
-#define PRM_K_BASE_REGRESSOR_OPS 1347
+#define PRM_K_MASS_MATRIX_OPS 532
+#define PRM_K_CORIOLIS_OPS 1917
+#define PRM_K_GRAVITY_OPS 263
+#define PRM_K_BIAS_OPS 1118
+#define PRM_K_FORWARD_DYNAMICS_OPS 1372
+#define PRM_K_REGRESSOR_OPS 1408
+#define PRM_K_ACTUATOR_FORCES_OPS 304
+#define PRM_K_BASE_REGRESSOR_OPS 1352
 #define PRM_K_BASE_PARAMETERS_OPS 18
-#define PRM_K_PLANT_ACCELERATION_OPS 1370
+#define PRM_K_PLANT_ACCELERATION_OPS 1377
 
 #ifdef __cplusplus
 extern "C" {
 #endif
 
 /* inverse_kinematics: X[3] (3) -> q[4] (4), s[12] (4x3 row-major)
- * ops: 60 (add 18, mul 23, div 10, sqrt 4, trig 5); temporaries: 18 */
+ * ops: 64 (add 18, mul 33, div 4, sqrt 4, trig 5); temporaries: 18 */
 void prm_k_inverse_kinematics(const prm_real *PRM_RESTRICT X, prm_real *PRM_RESTRICT q, prm_real *PRM_RESTRICT s);
 
 /* jacobian: X[3] (3) -> J0[12] (4x3 row-major)
- * ops: 110 (add 34, mul 56, div 11, sqrt 4, trig 5); temporaries: 27 */
+ * ops: 114 (add 34, mul 66, div 5, sqrt 4, trig 5); temporaries: 27 */
 void prm_k_jacobian(const prm_real *PRM_RESTRICT X, prm_real *PRM_RESTRICT J0);
 
 /* jacobian_dot_times_xdot: X[3] (3), Xdot[3] (3) -> Jdot0_Xdot[4] (4)
- * ops: 216 (add 74, mul 111, div 22, sqrt 4, trig 5); temporaries: 36 */
+ * ops: 221 (add 74, mul 133, div 5, sqrt 4, trig 5); temporaries: 36 */
 void prm_k_jacobian_dot_times_xdot(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, prm_real *PRM_RESTRICT Jdot0_Xdot);
 
 /* pose_from_rotation: R[9] (3x3 row-major), z[1] (1) -> X[3] (3)
@@ -43,35 +43,35 @@ void prm_k_jacobian_dot_times_xdot(const prm_real *PRM_RESTRICT X, const prm_rea
 void prm_k_pose_from_rotation(const prm_real *PRM_RESTRICT R, const prm_real *PRM_RESTRICT z, prm_real *PRM_RESTRICT X);
 
 /* mass_matrix: X[3] (3), theta[36] (36) -> M[9] (3x3 row-major)
- * ops: 528 (add 181, mul 301, div 37, sqrt 4, trig 5); temporaries: 63 */
+ * ops: 532 (add 181, mul 337, div 5, sqrt 4, trig 5); temporaries: 63 */
 void prm_k_mass_matrix(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT theta, prm_real *PRM_RESTRICT M);
 
 /* coriolis: X[3] (3), Xdot[3] (3), theta[36] (36) -> C[9] (3x3 row-major)
- * ops: 1912 (add 736, mul 1065, div 102, sqrt 4, trig 5); temporaries: 188 */
+ * ops: 1917 (add 736, mul 1167, div 5, sqrt 4, trig 5); temporaries: 188 */
 void prm_k_coriolis(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT theta, prm_real *PRM_RESTRICT C);
 
 /* gravity: X[3] (3), theta[36] (36), wrench[6] (6) -> N[3] (3)
- * ops: 259 (add 93, mul 136, div 21, sqrt 4, trig 5); temporaries: 48 */
+ * ops: 263 (add 93, mul 156, div 5, sqrt 4, trig 5); temporaries: 48 */
 void prm_k_gravity(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT theta, const prm_real *PRM_RESTRICT wrench, prm_real *PRM_RESTRICT N);
 
 /* bias: X[3] (3), Xdot[3] (3), theta[36] (36), wrench[6] (6) -> h[3] (3)
- * ops: 1113 (add 421, mul 614, div 69, sqrt 4, trig 5); temporaries: 117 */
+ * ops: 1118 (add 421, mul 683, div 5, sqrt 4, trig 5); temporaries: 117 */
 void prm_k_bias(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT theta, const prm_real *PRM_RESTRICT wrench, prm_real *PRM_RESTRICT h);
 
 /* forward_dynamics: X[3] (3), Xdot[3] (3), F_X[3] (3), theta[36] (36), wrench[6] (6) -> Xddot[3] (3)
- * ops: 1365 (add 513, mul 768, div 75, sqrt 4, trig 5); temporaries: 138 */
+ * ops: 1372 (add 513, mul 842, div 8, sqrt 4, trig 5); temporaries: 138 */
 void prm_k_forward_dynamics(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT F_X, const prm_real *PRM_RESTRICT theta, const prm_real *PRM_RESTRICT wrench, prm_real *PRM_RESTRICT Xddot);
 
 /* regressor: X[3] (3), Xdot[3] (3), Xdot_r[3] (3), Xddot_r[3] (3) -> Y[108] (3x36 row-major)
- * ops: 1403 (add 545, mul 769, div 80, sqrt 4, trig 5); temporaries: 121 */
+ * ops: 1408 (add 545, mul 849, div 5, sqrt 4, trig 5); temporaries: 121 */
 void prm_k_regressor(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT Xdot_r, const prm_real *PRM_RESTRICT Xddot_r, prm_real *PRM_RESTRICT Y);
 
 /* actuator_forces: X[3] (3), F_X[3] (3) -> tau_a[4] (4), cond[1] (1)
- * ops: 299 (add 104, mul 164, div 20, sqrt 6, trig 5); temporaries: 32 */
+ * ops: 304 (add 104, mul 183, div 6, sqrt 6, trig 5); temporaries: 32 */
 void prm_k_actuator_forces(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT F_X, prm_real *PRM_RESTRICT tau_a, prm_real *PRM_RESTRICT cond);
 
 /* base_regressor: X[3] (3), Xdot[3] (3), Xdot_r[3] (3), Xddot_r[3] (3) -> Y_b[54] (3x18 row-major)
- * ops: 1347 (add 519, mul 739, div 80, sqrt 4, trig 5); temporaries: 111 */
+ * ops: 1352 (add 519, mul 819, div 5, sqrt 4, trig 5); temporaries: 111 */
 void prm_k_base_regressor(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT Xdot_r, const prm_real *PRM_RESTRICT Xddot_r, prm_real *PRM_RESTRICT Y_b);
 
 /* base_parameters: theta[36] (36) -> beta[18] (18)
@@ -79,7 +79,7 @@ void prm_k_base_regressor(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RE
 void prm_k_base_parameters(const prm_real *PRM_RESTRICT theta, prm_real *PRM_RESTRICT beta);
 
 /* plant_acceleration: X[3] (3), Xdot[3] (3), tau_a[4] (4), tau_d[3] (3), theta[36] (36) -> Xddot[3] (3)
- * ops: 1370 (add 515, mul 771, div 75, sqrt 4, trig 5); temporaries: 142 */
+ * ops: 1377 (add 515, mul 845, div 8, sqrt 4, trig 5); temporaries: 142 */
 void prm_k_plant_acceleration(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT tau_a, const prm_real *PRM_RESTRICT tau_d, const prm_real *PRM_RESTRICT theta, prm_real *PRM_RESTRICT Xddot);
 
 #ifdef __cplusplus

@@ -4,10 +4,11 @@
 #include "prm_lanes.h"
 
 /* plant_acceleration at PRM_LANES points, lane innermost (arg[j * PRM_LANES + l]): X[3] (3), Xdot[3] (3), tau_a[4] (4), tau_d[3] (3), theta[36] (36) -> Xddot[3] (3)
- * ops: 1370 (add 515, mul 771, div 75, sqrt 4, trig 5) per lane; temporaries: 142 */
+ * ops: 1377 (add 515, mul 845, div 8, sqrt 4, trig 5) per lane; temporaries: 142 */
 PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT tau_a, const prm_real *PRM_RESTRICT tau_d, const prm_real *PRM_RESTRICT theta, prm_real *PRM_RESTRICT Xddot)
 {
   prm_real w[142][PRM_LANES];
+  prm_real r[7][PRM_LANES];
   int l;
   for (l = 0; l < PRM_LANES; ++l) {
     w[0][l] = X[l];
@@ -47,8 +48,9 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
   }
   for (l = 0; l < PRM_LANES; ++l) w[10][l] = PRM_SQRT(w[10][l]);
   for (l = 0; l < PRM_LANES; ++l) {
-    w[7][l] = w[7][l] / w[10][l];
-    w[13][l] = w[13][l] / w[10][l];
+    r[0][l] = PRM_LIT(1.0) / w[10][l];
+    w[7][l] = w[7][l] * r[0][l];
+    w[13][l] = w[13][l] * r[0][l];
     w[15][l] = w[13][l] * w[2][l];
     w[15][l] = w[7][l] - w[15][l];
     w[16][l] = tau_a[l];
@@ -64,8 +66,9 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
   }
   for (l = 0; l < PRM_LANES; ++l) w[9][l] = PRM_SQRT(w[9][l]);
   for (l = 0; l < PRM_LANES; ++l) {
-    w[19][l] = w[19][l] / w[9][l];
-    w[21][l] = w[21][l] / w[9][l];
+    r[1][l] = PRM_LIT(1.0) / w[9][l];
+    w[19][l] = w[19][l] * r[1][l];
+    w[21][l] = w[21][l] * r[1][l];
     w[22][l] = w[21][l] * w[2][l];
     w[22][l] = w[19][l] - w[22][l];
     w[23][l] = tau_a[1 * PRM_LANES + l];
@@ -87,8 +90,9 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
   }
   for (l = 0; l < PRM_LANES; ++l) w[28][l] = PRM_SQRT(w[28][l]);
   for (l = 0; l < PRM_LANES; ++l) {
-    w[25][l] = w[25][l] / w[28][l];
-    w[29][l] = w[29][l] / w[28][l];
+    r[2][l] = PRM_LIT(1.0) / w[28][l];
+    w[25][l] = w[25][l] * r[2][l];
+    w[29][l] = w[29][l] * r[2][l];
     w[30][l] = w[29][l] * w[2][l];
     w[30][l] = w[25][l] - w[30][l];
     w[31][l] = tau_a[2 * PRM_LANES + l];
@@ -105,8 +109,9 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
   }
   for (l = 0; l < PRM_LANES; ++l) w[27][l] = PRM_SQRT(w[27][l]);
   for (l = 0; l < PRM_LANES; ++l) {
-    w[33][l] = w[33][l] / w[27][l];
-    w[14][l] = w[14][l] / w[27][l];
+    r[3][l] = PRM_LIT(1.0) / w[27][l];
+    w[33][l] = w[33][l] * r[3][l];
+    w[14][l] = w[14][l] * r[3][l];
     w[35][l] = w[14][l] * w[2][l];
     w[35][l] = w[33][l] - w[35][l];
     w[36][l] = tau_a[3 * PRM_LANES + l];
@@ -118,10 +123,11 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[38][l] = Xdot[l];
     w[39][l] = Xdot[1 * PRM_LANES + l];
     w[40][l] = w[3][l] * w[3][l];
-    w[41][l] = w[39][l] / w[40][l];
+    r[4][l] = PRM_LIT(1.0) / w[40][l];
+    w[41][l] = w[39][l] * r[4][l];
     w[42][l] = w[38][l] * w[41][l];
     w[43][l] = w[41][l] * w[38][l];
-    w[44][l] = w[41][l] / w[40][l];
+    w[44][l] = w[41][l] * r[4][l];
     w[45][l] = w[3][l] + w[3][l];
     w[46][l] = w[11][l] * w[39][l];
     w[45][l] = w[45][l] * w[46][l];
@@ -136,15 +142,15 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[44][l] = w[44][l] + w[45][l];
     w[45][l] = w[13][l] * w[15][l];
     w[45][l] = w[2][l] + w[45][l];
-    w[45][l] = w[45][l] / w[10][l];
+    w[45][l] = w[45][l] * r[0][l];
     w[47][l] = w[3][l] * w[45][l];
     w[48][l] = PRM_LIT(1.0);
     w[49][l] = w[7][l] * w[15][l];
     w[49][l] = w[48][l] - w[49][l];
-    w[49][l] = w[49][l] / w[10][l];
+    w[49][l] = w[49][l] * r[0][l];
     w[50][l] = w[11][l] * w[49][l];
     w[47][l] = w[47][l] - w[50][l];
-    w[8][l] = w[8][l] / w[10][l];
+    w[8][l] = w[8][l] * r[0][l];
     w[50][l] = w[11][l] * w[8][l];
     w[51][l] = w[3][l] * w[39][l];
     w[52][l] = w[5][l] * w[51][l];
@@ -171,20 +177,20 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[41][l] = w[41][l] + w[61][l];
     w[61][l] = w[13][l] * w[41][l];
     w[61][l] = w[55][l] - w[61][l];
-    w[61][l] = w[61][l] / w[10][l];
+    w[61][l] = w[61][l] * r[0][l];
     w[62][l] = w[50][l] * w[61][l];
     w[63][l] = w[3][l] * w[7][l];
     w[64][l] = w[11][l] * w[13][l];
     w[63][l] = w[63][l] - w[64][l];
     w[64][l] = w[8][l] * w[41][l];
     w[64][l] = w[58][l] + w[64][l];
-    w[64][l] = w[64][l] / w[10][l];
+    w[64][l] = w[64][l] * r[0][l];
     w[65][l] = w[63][l] * w[64][l];
     w[62][l] = w[62][l] - w[65][l];
     w[65][l] = w[3][l] * w[8][l];
     w[66][l] = w[7][l] * w[41][l];
     w[66][l] = w[60][l] - w[66][l];
-    w[66][l] = w[66][l] / w[10][l];
+    w[66][l] = w[66][l] * r[0][l];
     w[67][l] = w[65][l] * w[66][l];
     w[62][l] = w[62][l] - w[67][l];
     w[67][l] = theta[7 * PRM_LANES + l];
@@ -256,8 +262,8 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[60][l] = w[13][l] * w[55][l];
     w[85][l] = w[85][l] + w[60][l];
     w[83][l] = w[83][l] - w[85][l];
-    w[83][l] = w[83][l] / w[10][l];
-    w[60][l] = w[61][l] / w[10][l];
+    w[83][l] = w[83][l] * r[0][l];
+    w[60][l] = w[61][l] * r[0][l];
     w[60][l] = w[60][l] * w[41][l];
     w[83][l] = w[83][l] - w[60][l];
     w[60][l] = w[3][l] * w[83][l];
@@ -268,8 +274,8 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[90][l] = w[7][l] * w[55][l];
     w[89][l] = w[89][l] + w[90][l];
     w[58][l] = w[58][l] - w[89][l];
-    w[58][l] = w[58][l] / w[10][l];
-    w[90][l] = w[66][l] / w[10][l];
+    w[58][l] = w[58][l] * r[0][l];
+    w[90][l] = w[66][l] * r[0][l];
     w[90][l] = w[90][l] * w[41][l];
     w[58][l] = w[58][l] - w[90][l];
     w[90][l] = w[11][l] * w[58][l];
@@ -322,7 +328,7 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[77][l] = w[77][l] + w[96][l];
     w[96][l] = w[47][l] * w[77][l];
     w[102][l] = w[8][l] * w[15][l];
-    w[102][l] = w[102][l] / w[10][l];
+    w[102][l] = w[102][l] * r[0][l];
     w[102][l] = w[63][l] * w[102][l];
     w[45][l] = w[50][l] * w[45][l];
     w[102][l] = w[102][l] + w[45][l];
@@ -346,8 +352,8 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[45][l] = w[41][l] * w[64][l];
     w[55][l] = w[55][l] - w[45][l];
     w[86][l] = w[86][l] + w[55][l];
-    w[86][l] = w[86][l] / w[10][l];
-    w[45][l] = w[64][l] / w[10][l];
+    w[86][l] = w[86][l] * r[0][l];
+    w[45][l] = w[64][l] * r[0][l];
     w[45][l] = w[45][l] * w[41][l];
     w[86][l] = w[86][l] - w[45][l];
     w[45][l] = w[63][l] * w[86][l];
@@ -402,11 +408,11 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[44][l] = w[44][l] + w[96][l];
     w[96][l] = w[21][l] * w[22][l];
     w[96][l] = w[2][l] + w[96][l];
-    w[96][l] = w[96][l] / w[9][l];
+    w[96][l] = w[96][l] * r[1][l];
     w[96][l] = w[19][l] * w[96][l];
     w[49][l] = w[19][l] * w[22][l];
     w[49][l] = w[48][l] - w[49][l];
-    w[49][l] = w[49][l] / w[9][l];
+    w[49][l] = w[49][l] * r[1][l];
     w[49][l] = w[21][l] * w[49][l];
     w[96][l] = w[96][l] + w[49][l];
     w[49][l] = theta[13 * PRM_LANES + l];
@@ -419,10 +425,10 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[95][l] = w[95][l] - w[71][l];
     w[71][l] = w[21][l] * w[95][l];
     w[71][l] = w[41][l] + w[71][l];
-    w[71][l] = w[71][l] / w[9][l];
+    w[71][l] = w[71][l] * r[1][l];
     w[93][l] = w[19][l] * w[95][l];
     w[93][l] = w[86][l] - w[93][l];
-    w[93][l] = w[93][l] / w[9][l];
+    w[93][l] = w[93][l] * r[1][l];
     w[76][l] = w[71][l] * w[93][l];
     w[103][l] = w[1][l] * w[39][l];
     w[103][l] = w[103][l] + w[42][l];
@@ -438,8 +444,8 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[41][l] = w[95][l] * w[71][l];
     w[105][l] = w[105][l] - w[41][l];
     w[103][l] = w[103][l] + w[105][l];
-    w[103][l] = w[103][l] / w[9][l];
-    w[41][l] = w[71][l] / w[9][l];
+    w[103][l] = w[103][l] * r[1][l];
+    w[41][l] = w[71][l] * r[1][l];
     w[41][l] = w[41][l] * w[95][l];
     w[103][l] = w[103][l] - w[41][l];
     w[41][l] = w[19][l] * w[103][l];
@@ -449,8 +455,8 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[86][l] = w[19][l] * w[86][l];
     w[106][l] = w[106][l] + w[86][l];
     w[104][l] = w[104][l] + w[106][l];
-    w[104][l] = w[104][l] / w[9][l];
-    w[86][l] = w[93][l] / w[9][l];
+    w[104][l] = w[104][l] * r[1][l];
+    w[86][l] = w[93][l] * r[1][l];
     w[86][l] = w[86][l] * w[95][l];
     w[104][l] = w[104][l] + w[86][l];
     w[86][l] = w[21][l] * w[104][l];
@@ -493,14 +499,14 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[44][l] = w[44][l] + w[76][l];
     w[76][l] = w[29][l] * w[30][l];
     w[76][l] = w[2][l] + w[76][l];
-    w[76][l] = w[76][l] / w[28][l];
+    w[76][l] = w[76][l] * r[2][l];
     w[71][l] = w[3][l] * w[76][l];
     w[93][l] = w[25][l] * w[30][l];
     w[93][l] = w[48][l] - w[93][l];
-    w[93][l] = w[93][l] / w[28][l];
+    w[93][l] = w[93][l] * r[2][l];
     w[104][l] = w[11][l] * w[93][l];
     w[71][l] = w[71][l] - w[104][l];
-    w[26][l] = w[26][l] / w[28][l];
+    w[26][l] = w[26][l] * r[2][l];
     w[104][l] = w[11][l] * w[26][l];
     w[95][l] = w[24][l] * w[52][l];
     w[95][l] = w[95][l] - w[56][l];
@@ -514,20 +520,20 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[103][l] = w[103][l] + w[112][l];
     w[112][l] = w[29][l] * w[103][l];
     w[112][l] = w[95][l] - w[112][l];
-    w[112][l] = w[112][l] / w[28][l];
+    w[112][l] = w[112][l] * r[2][l];
     w[113][l] = w[104][l] * w[112][l];
     w[114][l] = w[3][l] * w[25][l];
     w[115][l] = w[11][l] * w[29][l];
     w[114][l] = w[114][l] - w[115][l];
     w[115][l] = w[26][l] * w[103][l];
     w[115][l] = w[110][l] + w[115][l];
-    w[115][l] = w[115][l] / w[28][l];
+    w[115][l] = w[115][l] * r[2][l];
     w[116][l] = w[114][l] * w[115][l];
     w[113][l] = w[113][l] - w[116][l];
     w[116][l] = w[3][l] * w[26][l];
     w[117][l] = w[25][l] * w[103][l];
     w[117][l] = w[111][l] - w[117][l];
-    w[117][l] = w[117][l] / w[28][l];
+    w[117][l] = w[117][l] * r[2][l];
     w[118][l] = w[116][l] * w[117][l];
     w[113][l] = w[113][l] - w[118][l];
     w[118][l] = theta[23 * PRM_LANES + l];
@@ -562,8 +568,8 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[111][l] = w[29][l] * w[95][l];
     w[126][l] = w[126][l] + w[111][l];
     w[125][l] = w[125][l] - w[126][l];
-    w[125][l] = w[125][l] / w[28][l];
-    w[111][l] = w[112][l] / w[28][l];
+    w[125][l] = w[125][l] * r[2][l];
+    w[111][l] = w[112][l] * r[2][l];
     w[111][l] = w[111][l] * w[103][l];
     w[125][l] = w[125][l] - w[111][l];
     w[111][l] = w[3][l] * w[125][l];
@@ -574,8 +580,8 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[130][l] = w[25][l] * w[95][l];
     w[129][l] = w[129][l] + w[130][l];
     w[128][l] = w[128][l] - w[129][l];
-    w[128][l] = w[128][l] / w[28][l];
-    w[130][l] = w[117][l] / w[28][l];
+    w[128][l] = w[128][l] * r[2][l];
+    w[130][l] = w[117][l] * r[2][l];
     w[130][l] = w[130][l] * w[103][l];
     w[128][l] = w[128][l] - w[130][l];
     w[130][l] = w[11][l] * w[128][l];
@@ -625,7 +631,7 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[121][l] = w[121][l] + w[134][l];
     w[134][l] = w[71][l] * w[121][l];
     w[139][l] = w[26][l] * w[30][l];
-    w[139][l] = w[139][l] / w[28][l];
+    w[139][l] = w[139][l] * r[2][l];
     w[139][l] = w[114][l] * w[139][l];
     w[76][l] = w[104][l] * w[76][l];
     w[139][l] = w[139][l] + w[76][l];
@@ -649,8 +655,8 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[76][l] = w[103][l] * w[115][l];
     w[95][l] = w[95][l] - w[76][l];
     w[127][l] = w[127][l] + w[95][l];
-    w[127][l] = w[127][l] / w[28][l];
-    w[76][l] = w[115][l] / w[28][l];
+    w[127][l] = w[127][l] * r[2][l];
+    w[76][l] = w[115][l] * r[2][l];
     w[76][l] = w[76][l] * w[103][l];
     w[127][l] = w[127][l] - w[76][l];
     w[76][l] = w[114][l] * w[127][l];
@@ -705,11 +711,11 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[44][l] = w[44][l] + w[134][l];
     w[134][l] = w[14][l] * w[35][l];
     w[134][l] = w[2][l] + w[134][l];
-    w[134][l] = w[134][l] / w[27][l];
+    w[134][l] = w[134][l] * r[3][l];
     w[134][l] = w[33][l] * w[134][l];
     w[93][l] = w[33][l] * w[35][l];
     w[48][l] = w[48][l] - w[93][l];
-    w[48][l] = w[48][l] / w[27][l];
+    w[48][l] = w[48][l] * r[3][l];
     w[48][l] = w[14][l] * w[48][l];
     w[134][l] = w[134][l] + w[48][l];
     w[48][l] = theta[29 * PRM_LANES + l];
@@ -722,10 +728,10 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[56][l] = w[56][l] - w[103][l];
     w[103][l] = w[14][l] * w[56][l];
     w[103][l] = w[93][l] + w[103][l];
-    w[103][l] = w[103][l] / w[27][l];
+    w[103][l] = w[103][l] * r[3][l];
     w[127][l] = w[33][l] * w[56][l];
     w[127][l] = w[38][l] - w[127][l];
-    w[127][l] = w[127][l] / w[27][l];
+    w[127][l] = w[127][l] * r[3][l];
     w[133][l] = w[103][l] * w[127][l];
     w[119][l] = w[24][l] * w[39][l];
     w[119][l] = w[119][l] + w[42][l];
@@ -741,8 +747,8 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[93][l] = w[56][l] * w[103][l];
     w[132][l] = w[132][l] - w[93][l];
     w[119][l] = w[119][l] + w[132][l];
-    w[119][l] = w[119][l] / w[27][l];
-    w[93][l] = w[103][l] / w[27][l];
+    w[119][l] = w[119][l] * r[3][l];
+    w[93][l] = w[103][l] * r[3][l];
     w[93][l] = w[93][l] * w[56][l];
     w[119][l] = w[119][l] - w[93][l];
     w[93][l] = w[33][l] * w[119][l];
@@ -752,8 +758,8 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[38][l] = w[33][l] * w[38][l];
     w[120][l] = w[120][l] + w[38][l];
     w[42][l] = w[42][l] + w[120][l];
-    w[42][l] = w[42][l] / w[27][l];
-    w[38][l] = w[127][l] / w[27][l];
+    w[42][l] = w[42][l] * r[3][l];
+    w[38][l] = w[127][l] * r[3][l];
     w[38][l] = w[38][l] * w[56][l];
     w[42][l] = w[42][l] + w[38][l];
     w[38][l] = w[14][l] * w[42][l];
@@ -883,8 +889,9 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[88][l] = w[35][l] * w[35][l];
     w[88][l] = w[140][l] * w[88][l];
     w[44][l] = w[44][l] + w[88][l];
-    w[88][l] = w[17][l] / w[44][l];
-    w[0][l] = w[0][l] / w[40][l];
+    r[5][l] = PRM_LIT(1.0) / w[44][l];
+    w[88][l] = w[17][l] * r[5][l];
+    w[0][l] = w[0][l] * r[4][l];
     w[2][l] = w[2][l] * w[0][l];
     w[2][l] = w[37][l] * w[2][l];
     w[60][l] = w[5][l] * w[3][l];
@@ -897,11 +904,11 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[38][l] = w[38][l] + w[122][l];
     w[122][l] = w[13][l] * w[38][l];
     w[48][l] = w[48][l] - w[122][l];
-    w[48][l] = w[48][l] / w[10][l];
+    w[48][l] = w[48][l] * r[0][l];
     w[122][l] = w[3][l] * w[48][l];
     w[137][l] = w[7][l] * w[38][l];
     w[111][l] = w[111][l] - w[137][l];
-    w[111][l] = w[111][l] / w[10][l];
+    w[111][l] = w[111][l] * r[0][l];
     w[137][l] = w[11][l] * w[111][l];
     w[122][l] = w[122][l] + w[137][l];
     w[137][l] = w[47][l] * w[122][l];
@@ -909,7 +916,7 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[2][l] = w[2][l] - w[137][l];
     w[48][l] = w[50][l] * w[48][l];
     w[137][l] = w[8][l] * w[38][l];
-    w[137][l] = w[137][l] / w[10][l];
+    w[137][l] = w[137][l] * r[0][l];
     w[137][l] = w[63][l] * w[137][l];
     w[48][l] = w[48][l] - w[137][l];
     w[111][l] = w[65][l] * w[111][l];
@@ -926,11 +933,11 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[111][l] = w[111][l] - w[137][l];
     w[137][l] = w[21][l] * w[111][l];
     w[18][l] = w[18][l] + w[137][l];
-    w[18][l] = w[18][l] / w[9][l];
+    w[18][l] = w[18][l] * r[1][l];
     w[18][l] = w[19][l] * w[18][l];
     w[19][l] = w[19][l] * w[111][l];
     w[20][l] = w[20][l] - w[19][l];
-    w[20][l] = w[20][l] / w[9][l];
+    w[20][l] = w[20][l] * r[1][l];
     w[21][l] = w[21][l] * w[20][l];
     w[18][l] = w[18][l] + w[21][l];
     w[96][l] = w[96][l] * w[18][l];
@@ -947,11 +954,11 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[96][l] = w[96][l] + w[20][l];
     w[20][l] = w[29][l] * w[96][l];
     w[22][l] = w[22][l] - w[20][l];
-    w[22][l] = w[22][l] / w[28][l];
+    w[22][l] = w[22][l] * r[2][l];
     w[20][l] = w[3][l] * w[22][l];
     w[9][l] = w[25][l] * w[96][l];
     w[21][l] = w[21][l] - w[9][l];
-    w[21][l] = w[21][l] / w[28][l];
+    w[21][l] = w[21][l] * r[2][l];
     w[9][l] = w[11][l] * w[21][l];
     w[20][l] = w[20][l] + w[9][l];
     w[9][l] = w[71][l] * w[20][l];
@@ -959,7 +966,7 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[2][l] = w[2][l] - w[9][l];
     w[22][l] = w[104][l] * w[22][l];
     w[9][l] = w[26][l] * w[96][l];
-    w[9][l] = w[9][l] / w[28][l];
+    w[9][l] = w[9][l] * r[2][l];
     w[9][l] = w[114][l] * w[9][l];
     w[22][l] = w[22][l] - w[9][l];
     w[21][l] = w[116][l] * w[21][l];
@@ -976,11 +983,11 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[21][l] = w[21][l] - w[9][l];
     w[9][l] = w[14][l] * w[21][l];
     w[32][l] = w[32][l] + w[9][l];
-    w[32][l] = w[32][l] / w[27][l];
+    w[32][l] = w[32][l] * r[3][l];
     w[32][l] = w[33][l] * w[32][l];
     w[33][l] = w[33][l] * w[21][l];
     w[34][l] = w[34][l] - w[33][l];
-    w[34][l] = w[34][l] / w[27][l];
+    w[34][l] = w[34][l] * r[3][l];
     w[14][l] = w[14][l] * w[34][l];
     w[32][l] = w[32][l] + w[14][l];
     w[134][l] = w[134][l] * w[32][l];
@@ -989,7 +996,7 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[35][l] = w[35][l] * w[21][l];
     w[35][l] = w[140][l] * w[35][l];
     w[2][l] = w[2][l] + w[35][l];
-    w[2][l] = w[2][l] / w[44][l];
+    w[2][l] = w[2][l] * r[5][l];
     w[35][l] = w[38][l] * w[16][l];
     w[23][l] = w[111][l] * w[23][l];
     w[35][l] = w[35][l] + w[23][l];
@@ -1249,7 +1256,8 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[140][l] = w[2][l] * w[2][l];
     w[140][l] = w[140][l] * w[44][l];
     w[37][l] = w[37][l] - w[140][l];
-    w[140][l] = w[35][l] / w[37][l];
+    r[6][l] = PRM_LIT(1.0) / w[37][l];
+    w[140][l] = w[35][l] * r[6][l];
     w[21][l] = w[4][l] * w[4][l];
     w[120][l] = w[12][l] * w[12][l];
     w[21][l] = w[21][l] + w[120][l];
@@ -1273,11 +1281,11 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[131][l] = w[131][l] - w[109][l];
     w[109][l] = w[7][l] * w[131][l];
     w[27][l] = w[27][l] + w[109][l];
-    w[27][l] = w[27][l] / w[10][l];
+    w[27][l] = w[27][l] * r[0][l];
     w[109][l] = w[11][l] * w[27][l];
     w[111][l] = w[13][l] * w[131][l];
     w[32][l] = w[32][l] - w[111][l];
-    w[32][l] = w[32][l] / w[10][l];
+    w[32][l] = w[32][l] * r[0][l];
     w[111][l] = w[3][l] * w[32][l];
     w[109][l] = w[109][l] - w[111][l];
     w[122][l] = w[122][l] * w[109][l];
@@ -1286,7 +1294,7 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[50][l] = w[50][l] * w[32][l];
     w[32][l] = w[8][l] * w[131][l];
     w[1][l] = w[1][l] + w[32][l];
-    w[1][l] = w[1][l] / w[10][l];
+    w[1][l] = w[1][l] * r[0][l];
     w[63][l] = w[63][l] * w[1][l];
     w[50][l] = w[50][l] - w[63][l];
     w[65][l] = w[65][l] * w[27][l];
@@ -1324,11 +1332,11 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[38][l] = w[38][l] - w[5][l];
     w[5][l] = w[25][l] * w[38][l];
     w[73][l] = w[73][l] + w[5][l];
-    w[73][l] = w[73][l] / w[28][l];
+    w[73][l] = w[73][l] * r[2][l];
     w[11][l] = w[11][l] * w[73][l];
     w[5][l] = w[29][l] * w[38][l];
     w[70][l] = w[70][l] - w[5][l];
-    w[70][l] = w[70][l] / w[28][l];
+    w[70][l] = w[70][l] * r[2][l];
     w[3][l] = w[3][l] * w[70][l];
     w[11][l] = w[11][l] - w[3][l];
     w[20][l] = w[20][l] * w[11][l];
@@ -1337,7 +1345,7 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[104][l] = w[104][l] * w[70][l];
     w[70][l] = w[26][l] * w[38][l];
     w[24][l] = w[24][l] + w[70][l];
-    w[24][l] = w[24][l] / w[28][l];
+    w[24][l] = w[24][l] * r[2][l];
     w[114][l] = w[114][l] * w[24][l];
     w[104][l] = w[104][l] - w[114][l];
     w[116][l] = w[116][l] * w[73][l];
@@ -1373,11 +1381,11 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
     w[30][l] = w[30][l] * w[38][l];
     w[30][l] = w[138][l] * w[30][l];
     w[47][l] = w[47][l] + w[30][l];
-    w[47][l] = w[47][l] / w[44][l];
+    w[47][l] = w[47][l] * r[5][l];
     w[30][l] = w[47][l] * w[2][l];
     w[30][l] = w[30][l] * w[44][l];
     w[107][l] = w[107][l] - w[30][l];
-    w[107][l] = w[107][l] / w[37][l];
+    w[107][l] = w[107][l] * r[6][l];
     w[16][l] = w[131][l] * w[16][l];
     w[31][l] = w[38][l] * w[31][l];
     w[16][l] = w[16][l] + w[31][l];
@@ -1456,10 +1464,11 @@ PRM_KERNEL void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const 
 }
 
 /* regressor at PRM_LANES points, lane innermost (arg[j * PRM_LANES + l]): X[3] (3), Xdot[3] (3), Xdot_r[3] (3), Xddot_r[3] (3) -> Y[108] (3x36 row-major)
- * ops: 1403 (add 545, mul 769, div 80, sqrt 4, trig 5) per lane; temporaries: 121 */
+ * ops: 1408 (add 545, mul 849, div 5, sqrt 4, trig 5) per lane; temporaries: 121 */
 PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT Xdot_r, const prm_real *PRM_RESTRICT Xddot_r, prm_real *PRM_RESTRICT Y)
 {
   prm_real w[121][PRM_LANES];
+  prm_real r[5][PRM_LANES];
   int l;
   for (l = 0; l < PRM_LANES; ++l) {
     w[0][l] = X[1 * PRM_LANES + l];
@@ -1472,14 +1481,15 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
   for (l = 0; l < PRM_LANES; ++l) w[4][l] = PRM_COS(w[0][l]);
   for (l = 0; l < PRM_LANES; ++l) {
     w[5][l] = w[4][l] * w[4][l];
-    w[6][l] = w[3][l] / w[5][l];
+    r[0][l] = PRM_LIT(1.0) / w[5][l];
+    w[6][l] = w[3][l] * r[0][l];
     w[7][l] = w[2][l] * w[6][l];
     w[8][l] = Xdot_r[1 * PRM_LANES + l];
-    w[9][l] = w[8][l] / w[5][l];
+    w[9][l] = w[8][l] * r[0][l];
     w[10][l] = Xdot[l];
     w[11][l] = w[9][l] * w[10][l];
     w[12][l] = X[l];
-    w[13][l] = w[9][l] / w[5][l];
+    w[13][l] = w[9][l] * r[0][l];
     w[14][l] = w[4][l] + w[4][l];
   }
   for (l = 0; l < PRM_LANES; ++l) w[0][l] = PRM_SIN(w[0][l]);
@@ -1492,7 +1502,7 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[7][l] = w[7][l] + w[11][l];
     w[11][l] = Xddot_r[l];
     w[13][l] = w[1][l] * w[11][l];
-    w[14][l] = w[12][l] / w[5][l];
+    w[14][l] = w[12][l] * r[0][l];
     w[16][l] = Xddot_r[1 * PRM_LANES + l];
     w[17][l] = w[14][l] * w[16][l];
     w[13][l] = w[13][l] + w[17][l];
@@ -1719,13 +1729,14 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
   }
   for (l = 0; l < PRM_LANES; ++l) w[21][l] = PRM_SQRT(w[21][l]);
   for (l = 0; l < PRM_LANES; ++l) {
-    w[42][l] = w[42][l] / w[21][l];
-    w[37][l] = w[37][l] / w[21][l];
-    w[46][l] = w[46][l] / w[21][l];
+    r[1][l] = PRM_LIT(1.0) / w[21][l];
+    w[42][l] = w[42][l] * r[1][l];
+    w[37][l] = w[37][l] * r[1][l];
+    w[46][l] = w[46][l] * r[1][l];
     w[56][l] = w[46][l] * w[1][l];
     w[56][l] = w[37][l] - w[56][l];
     w[50][l] = w[42][l] * w[56][l];
-    w[54][l] = w[50][l] / w[21][l];
+    w[54][l] = w[50][l] * r[1][l];
     w[63][l] = w[49][l] * w[54][l];
     w[64][l] = w[38][l] * w[58][l];
     w[65][l] = w[38][l] * w[39][l];
@@ -1748,7 +1759,7 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[6][l] = w[6][l] + w[70][l];
     w[70][l] = w[46][l] * w[6][l];
     w[9][l] = w[9][l] - w[70][l];
-    w[9][l] = w[9][l] / w[21][l];
+    w[9][l] = w[9][l] * r[1][l];
     w[70][l] = w[65][l] * w[9][l];
     w[71][l] = w[38][l] * w[34][l];
     w[71][l] = w[71][l] - w[7][l];
@@ -1758,7 +1769,7 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[73][l] = w[38][l] * w[52][l];
     w[74][l] = w[42][l] * w[6][l];
     w[68][l] = w[68][l] + w[74][l];
-    w[68][l] = w[68][l] / w[21][l];
+    w[68][l] = w[68][l] * r[1][l];
     w[74][l] = w[73][l] * w[68][l];
     w[72][l] = w[72][l] - w[74][l];
     w[70][l] = w[70][l] - w[72][l];
@@ -1766,7 +1777,7 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[72][l] = w[2][l] - w[72][l];
     w[74][l] = w[37][l] * w[6][l];
     w[69][l] = w[69][l] - w[74][l];
-    w[69][l] = w[69][l] / w[21][l];
+    w[69][l] = w[69][l] * r[1][l];
     w[74][l] = w[72][l] * w[69][l];
     w[75][l] = w[38][l] * w[48][l];
     w[76][l] = w[37][l] * w[75][l];
@@ -1781,11 +1792,11 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[77][l] = w[76][l] * w[68][l];
     w[74][l] = w[74][l] - w[77][l];
     w[64][l] = w[64][l] + w[74][l];
-    w[64][l] = w[64][l] / w[21][l];
+    w[64][l] = w[64][l] * r[1][l];
     w[77][l] = w[42][l] * w[76][l];
     w[73][l] = w[73][l] + w[77][l];
-    w[73][l] = w[73][l] / w[21][l];
-    w[77][l] = w[73][l] / w[21][l];
+    w[73][l] = w[73][l] * r[1][l];
+    w[77][l] = w[73][l] * r[1][l];
     w[77][l] = w[77][l] * w[6][l];
     w[64][l] = w[64][l] - w[77][l];
     w[77][l] = w[49][l] * w[64][l];
@@ -1797,7 +1808,7 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[82][l] = w[37][l] * w[81][l];
     w[80][l] = w[80][l] + w[82][l];
     w[82][l] = w[42][l] * w[80][l];
-    w[83][l] = w[82][l] / w[21][l];
+    w[83][l] = w[82][l] * r[1][l];
     w[84][l] = w[49][l] * w[83][l];
     w[85][l] = w[84][l] * w[16][l];
     w[78][l] = w[78][l] + w[85][l];
@@ -1811,7 +1822,7 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[87][l] = w[87][l] - w[89][l];
     w[89][l] = w[42][l] * w[87][l];
     w[85][l] = w[85][l] + w[89][l];
-    w[85][l] = w[85][l] / w[21][l];
+    w[85][l] = w[85][l] * r[1][l];
     w[90][l] = w[49][l] * w[85][l];
     w[91][l] = w[90][l] * w[61][l];
     w[78][l] = w[78][l] + w[91][l];
@@ -1819,30 +1830,30 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[63][l] = w[63][l] * w[77][l];
     w[78][l] = w[46][l] * w[56][l];
     w[91][l] = w[1][l] + w[78][l];
-    w[91][l] = w[91][l] / w[21][l];
+    w[91][l] = w[91][l] * r[1][l];
     w[92][l] = w[49][l] * w[91][l];
     w[93][l] = w[76][l] * w[9][l];
     w[94][l] = w[46][l] * w[70][l];
     w[93][l] = w[93][l] + w[94][l];
     w[71][l] = w[71][l] - w[93][l];
-    w[71][l] = w[71][l] / w[21][l];
+    w[71][l] = w[71][l] * r[1][l];
     w[94][l] = w[46][l] * w[76][l];
     w[65][l] = w[65][l] - w[94][l];
-    w[65][l] = w[65][l] / w[21][l];
-    w[94][l] = w[65][l] / w[21][l];
+    w[65][l] = w[65][l] * r[1][l];
+    w[94][l] = w[65][l] * r[1][l];
     w[94][l] = w[94][l] * w[6][l];
     w[71][l] = w[71][l] - w[94][l];
     w[94][l] = w[49][l] * w[71][l];
     w[95][l] = w[46][l] * w[80][l];
     w[79][l] = w[79][l] - w[95][l];
-    w[79][l] = w[79][l] / w[21][l];
+    w[79][l] = w[79][l] * r[1][l];
     w[96][l] = w[49][l] * w[79][l];
     w[97][l] = w[96][l] * w[16][l];
     w[98][l] = w[92][l] * w[11][l];
     w[97][l] = w[97][l] - w[98][l];
     w[98][l] = w[46][l] * w[87][l];
     w[86][l] = w[86][l] - w[98][l];
-    w[86][l] = w[86][l] / w[21][l];
+    w[86][l] = w[86][l] * r[1][l];
     w[99][l] = w[49][l] * w[86][l];
     w[100][l] = w[99][l] * w[61][l];
     w[97][l] = w[97][l] + w[100][l];
@@ -1852,30 +1863,30 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[92][l] = PRM_LIT(1.0);
     w[56][l] = w[37][l] * w[56][l];
     w[97][l] = w[92][l] - w[56][l];
-    w[97][l] = w[97][l] / w[21][l];
+    w[97][l] = w[97][l] * r[1][l];
     w[100][l] = w[49][l] * w[97][l];
     w[101][l] = w[76][l] * w[69][l];
     w[70][l] = w[37][l] * w[70][l];
     w[101][l] = w[101][l] + w[70][l];
     w[75][l] = w[75][l] - w[101][l];
-    w[75][l] = w[75][l] / w[21][l];
+    w[75][l] = w[75][l] * r[1][l];
     w[76][l] = w[37][l] * w[76][l];
     w[72][l] = w[72][l] - w[76][l];
-    w[72][l] = w[72][l] / w[21][l];
-    w[76][l] = w[72][l] / w[21][l];
+    w[72][l] = w[72][l] * r[1][l];
+    w[76][l] = w[72][l] * r[1][l];
     w[76][l] = w[76][l] * w[6][l];
     w[75][l] = w[75][l] - w[76][l];
     w[76][l] = w[49][l] * w[75][l];
     w[70][l] = w[100][l] * w[11][l];
     w[80][l] = w[37][l] * w[80][l];
     w[81][l] = w[81][l] - w[80][l];
-    w[81][l] = w[81][l] / w[21][l];
+    w[81][l] = w[81][l] * r[1][l];
     w[102][l] = w[49][l] * w[81][l];
     w[103][l] = w[102][l] * w[16][l];
     w[70][l] = w[70][l] + w[103][l];
     w[87][l] = w[37][l] * w[87][l];
     w[88][l] = w[88][l] + w[87][l];
-    w[88][l] = w[88][l] / w[21][l];
+    w[88][l] = w[88][l] * r[1][l];
     w[103][l] = w[49][l] * w[88][l];
     w[104][l] = w[103][l] * w[61][l];
     w[70][l] = w[70][l] - w[104][l];
@@ -2219,13 +2230,14 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
   }
   for (l = 0; l < PRM_LANES; ++l) w[44][l] = PRM_SQRT(w[44][l]);
   for (l = 0; l < PRM_LANES; ++l) {
-    w[33][l] = w[33][l] / w[44][l];
-    w[118][l] = w[118][l] / w[44][l];
+    r[2][l] = PRM_LIT(1.0) / w[44][l];
+    w[33][l] = w[33][l] * r[2][l];
+    w[118][l] = w[118][l] * r[2][l];
     w[36][l] = w[33][l] * w[1][l];
     w[36][l] = w[118][l] - w[36][l];
     w[117][l] = w[33][l] * w[36][l];
     w[103][l] = w[1][l] + w[117][l];
-    w[103][l] = w[103][l] / w[44][l];
+    w[103][l] = w[103][l] * r[2][l];
     w[116][l] = w[49][l] * w[103][l];
     w[115][l] = w[38][l] * w[29][l];
     w[115][l] = w[115][l] + w[7][l];
@@ -2240,7 +2252,7 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[101][l] = w[101][l] - w[93][l];
     w[93][l] = w[118][l] * w[101][l];
     w[87][l] = w[87][l] - w[93][l];
-    w[87][l] = w[87][l] / w[44][l];
+    w[87][l] = w[87][l] * r[2][l];
     w[93][l] = w[89][l] * w[87][l];
     w[74][l] = w[38][l] * w[8][l];
     w[82][l] = w[118][l] * w[74][l];
@@ -2250,7 +2262,7 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[38][l] = w[38][l] + w[66][l];
     w[80][l] = w[33][l] * w[101][l];
     w[98][l] = w[98][l] + w[80][l];
-    w[98][l] = w[98][l] / w[44][l];
+    w[98][l] = w[98][l] * r[2][l];
     w[80][l] = w[38][l] * w[98][l];
     w[82][l] = w[82][l] - w[80][l];
     w[93][l] = w[93][l] - w[82][l];
@@ -2261,11 +2273,11 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[95][l] = w[80][l] * w[98][l];
     w[82][l] = w[82][l] - w[95][l];
     w[115][l] = w[115][l] + w[82][l];
-    w[115][l] = w[115][l] / w[44][l];
+    w[115][l] = w[115][l] * r[2][l];
     w[95][l] = w[33][l] * w[80][l];
     w[38][l] = w[38][l] + w[95][l];
-    w[38][l] = w[38][l] / w[44][l];
-    w[95][l] = w[38][l] / w[44][l];
+    w[38][l] = w[38][l] * r[2][l];
+    w[95][l] = w[38][l] * r[2][l];
     w[95][l] = w[95][l] * w[101][l];
     w[115][l] = w[115][l] - w[95][l];
     w[95][l] = w[49][l] * w[115][l];
@@ -2276,7 +2288,7 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[56][l] = w[56][l] - w[72][l];
     w[72][l] = w[33][l] * w[56][l];
     w[90][l] = w[90][l] + w[72][l];
-    w[90][l] = w[90][l] / w[44][l];
+    w[90][l] = w[90][l] * r[2][l];
     w[21][l] = w[49][l] * w[90][l];
     w[88][l] = w[21][l] * w[16][l];
     w[50][l] = w[50][l] + w[88][l];
@@ -2284,12 +2296,12 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[116][l] = w[116][l] * w[95][l];
     w[36][l] = w[118][l] * w[36][l];
     w[50][l] = w[92][l] - w[36][l];
-    w[50][l] = w[50][l] / w[44][l];
+    w[50][l] = w[50][l] * r[2][l];
     w[88][l] = w[49][l] * w[50][l];
     w[81][l] = w[88][l] * w[11][l];
     w[56][l] = w[118][l] * w[56][l];
     w[99][l] = w[99][l] - w[56][l];
-    w[99][l] = w[99][l] / w[44][l];
+    w[99][l] = w[99][l] * r[2][l];
     w[75][l] = w[49][l] * w[99][l];
     w[6][l] = w[75][l] * w[16][l];
     w[81][l] = w[81][l] + w[6][l];
@@ -2297,11 +2309,11 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[93][l] = w[118][l] * w[93][l];
     w[6][l] = w[6][l] + w[93][l];
     w[74][l] = w[74][l] + w[6][l];
-    w[74][l] = w[74][l] / w[44][l];
+    w[74][l] = w[74][l] * r[2][l];
     w[80][l] = w[118][l] * w[80][l];
     w[89][l] = w[89][l] - w[80][l];
-    w[89][l] = w[89][l] / w[44][l];
-    w[80][l] = w[89][l] / w[44][l];
+    w[89][l] = w[89][l] * r[2][l];
+    w[80][l] = w[89][l] * r[2][l];
     w[80][l] = w[80][l] * w[101][l];
     w[74][l] = w[74][l] + w[80][l];
     w[80][l] = w[49][l] * w[74][l];
@@ -2403,13 +2415,14 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
   }
   for (l = 0; l < PRM_LANES; ++l) w[72][l] = PRM_SQRT(w[72][l]);
   for (l = 0; l < PRM_LANES; ++l) {
-    w[19][l] = w[19][l] / w[72][l];
-    w[32][l] = w[32][l] / w[72][l];
-    w[35][l] = w[35][l] / w[72][l];
+    r[3][l] = PRM_LIT(1.0) / w[72][l];
+    w[19][l] = w[19][l] * r[3][l];
+    w[32][l] = w[32][l] * r[3][l];
+    w[35][l] = w[35][l] * r[3][l];
     w[56][l] = w[35][l] * w[1][l];
     w[56][l] = w[32][l] - w[56][l];
     w[6][l] = w[19][l] * w[56][l];
-    w[82][l] = w[6][l] / w[72][l];
+    w[82][l] = w[6][l] * r[3][l];
     w[117][l] = w[49][l] * w[82][l];
     w[58][l] = w[118][l] * w[58][l];
     w[39][l] = w[118][l] * w[39][l];
@@ -2426,7 +2439,7 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[36][l] = w[36][l] + w[89][l];
     w[89][l] = w[35][l] * w[36][l];
     w[60][l] = w[60][l] - w[89][l];
-    w[60][l] = w[60][l] / w[72][l];
+    w[60][l] = w[60][l] * r[3][l];
     w[89][l] = w[39][l] * w[60][l];
     w[34][l] = w[118][l] * w[34][l];
     w[34][l] = w[34][l] - w[7][l];
@@ -2436,7 +2449,7 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[52][l] = w[118][l] * w[52][l];
     w[99][l] = w[19][l] * w[36][l];
     w[27][l] = w[27][l] + w[99][l];
-    w[27][l] = w[27][l] / w[72][l];
+    w[27][l] = w[27][l] * r[3][l];
     w[99][l] = w[52][l] * w[27][l];
     w[44][l] = w[44][l] - w[99][l];
     w[89][l] = w[89][l] - w[44][l];
@@ -2444,7 +2457,7 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[43][l] = w[2][l] - w[43][l];
     w[44][l] = w[32][l] * w[36][l];
     w[55][l] = w[55][l] - w[44][l];
-    w[55][l] = w[55][l] / w[72][l];
+    w[55][l] = w[55][l] * r[3][l];
     w[44][l] = w[43][l] * w[55][l];
     w[48][l] = w[118][l] * w[48][l];
     w[99][l] = w[32][l] * w[48][l];
@@ -2459,11 +2472,11 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[74][l] = w[99][l] * w[27][l];
     w[44][l] = w[44][l] - w[74][l];
     w[58][l] = w[58][l] + w[44][l];
-    w[58][l] = w[58][l] / w[72][l];
+    w[58][l] = w[58][l] * r[3][l];
     w[74][l] = w[19][l] * w[99][l];
     w[52][l] = w[52][l] + w[74][l];
-    w[52][l] = w[52][l] / w[72][l];
-    w[74][l] = w[52][l] / w[72][l];
+    w[52][l] = w[52][l] * r[3][l];
+    w[74][l] = w[52][l] * r[3][l];
     w[74][l] = w[74][l] * w[36][l];
     w[58][l] = w[58][l] - w[74][l];
     w[74][l] = w[49][l] * w[58][l];
@@ -2475,7 +2488,7 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[38][l] = w[32][l] * w[47][l];
     w[50][l] = w[50][l] + w[38][l];
     w[38][l] = w[19][l] * w[50][l];
-    w[90][l] = w[38][l] / w[72][l];
+    w[90][l] = w[38][l] * r[3][l];
     w[115][l] = w[49][l] * w[90][l];
     w[103][l] = w[115][l] * w[16][l];
     w[101][l] = w[101][l] + w[103][l];
@@ -2489,7 +2502,7 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[103][l] = w[103][l] - w[87][l];
     w[87][l] = w[19][l] * w[103][l];
     w[17][l] = w[17][l] + w[87][l];
-    w[17][l] = w[17][l] / w[72][l];
+    w[17][l] = w[17][l] * r[3][l];
     w[98][l] = w[49][l] * w[17][l];
     w[33][l] = w[98][l] * w[61][l];
     w[101][l] = w[101][l] + w[33][l];
@@ -2497,30 +2510,30 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[117][l] = w[117][l] * w[74][l];
     w[101][l] = w[35][l] * w[56][l];
     w[33][l] = w[1][l] + w[101][l];
-    w[33][l] = w[33][l] / w[72][l];
+    w[33][l] = w[33][l] * r[3][l];
     w[75][l] = w[49][l] * w[33][l];
     w[81][l] = w[99][l] * w[60][l];
     w[95][l] = w[35][l] * w[89][l];
     w[81][l] = w[81][l] + w[95][l];
     w[34][l] = w[34][l] - w[81][l];
-    w[34][l] = w[34][l] / w[72][l];
+    w[34][l] = w[34][l] * r[3][l];
     w[95][l] = w[35][l] * w[99][l];
     w[39][l] = w[39][l] - w[95][l];
-    w[39][l] = w[39][l] / w[72][l];
-    w[95][l] = w[39][l] / w[72][l];
+    w[39][l] = w[39][l] * r[3][l];
+    w[95][l] = w[39][l] * r[3][l];
     w[95][l] = w[95][l] * w[36][l];
     w[34][l] = w[34][l] - w[95][l];
     w[95][l] = w[49][l] * w[34][l];
     w[116][l] = w[35][l] * w[50][l];
     w[45][l] = w[45][l] - w[116][l];
-    w[45][l] = w[45][l] / w[72][l];
+    w[45][l] = w[45][l] * r[3][l];
     w[88][l] = w[49][l] * w[45][l];
     w[80][l] = w[88][l] * w[16][l];
     w[93][l] = w[75][l] * w[11][l];
     w[80][l] = w[80][l] - w[93][l];
     w[93][l] = w[35][l] * w[103][l];
     w[20][l] = w[20][l] - w[93][l];
-    w[20][l] = w[20][l] / w[72][l];
+    w[20][l] = w[20][l] * r[3][l];
     w[97][l] = w[49][l] * w[20][l];
     w[78][l] = w[97][l] * w[61][l];
     w[80][l] = w[80][l] + w[78][l];
@@ -2529,30 +2542,30 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[117][l] = w[117][l] - w[75][l];
     w[56][l] = w[32][l] * w[56][l];
     w[75][l] = w[92][l] - w[56][l];
-    w[75][l] = w[75][l] / w[72][l];
+    w[75][l] = w[75][l] * r[3][l];
     w[80][l] = w[49][l] * w[75][l];
     w[78][l] = w[99][l] * w[55][l];
     w[89][l] = w[32][l] * w[89][l];
     w[78][l] = w[78][l] + w[89][l];
     w[48][l] = w[48][l] - w[78][l];
-    w[48][l] = w[48][l] / w[72][l];
+    w[48][l] = w[48][l] * r[3][l];
     w[99][l] = w[32][l] * w[99][l];
     w[43][l] = w[43][l] - w[99][l];
-    w[43][l] = w[43][l] / w[72][l];
-    w[99][l] = w[43][l] / w[72][l];
+    w[43][l] = w[43][l] * r[3][l];
+    w[99][l] = w[43][l] * r[3][l];
     w[99][l] = w[99][l] * w[36][l];
     w[48][l] = w[48][l] - w[99][l];
     w[99][l] = w[49][l] * w[48][l];
     w[89][l] = w[80][l] * w[11][l];
     w[50][l] = w[32][l] * w[50][l];
     w[47][l] = w[47][l] - w[50][l];
-    w[47][l] = w[47][l] / w[72][l];
+    w[47][l] = w[47][l] * r[3][l];
     w[65][l] = w[49][l] * w[47][l];
     w[86][l] = w[65][l] * w[16][l];
     w[89][l] = w[89][l] + w[86][l];
     w[103][l] = w[32][l] * w[103][l];
     w[22][l] = w[22][l] + w[103][l];
-    w[22][l] = w[22][l] / w[72][l];
+    w[22][l] = w[22][l] * r[3][l];
     w[86][l] = w[49][l] * w[22][l];
     w[79][l] = w[86][l] * w[61][l];
     w[89][l] = w[89][l] - w[79][l];
@@ -2843,13 +2856,14 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
   }
   for (l = 0; l < PRM_LANES; ++l) w[21][l] = PRM_SQRT(w[21][l]);
   for (l = 0; l < PRM_LANES; ++l) {
-    w[59][l] = w[59][l] / w[21][l];
-    w[12][l] = w[12][l] / w[21][l];
+    r[4][l] = PRM_LIT(1.0) / w[21][l];
+    w[59][l] = w[59][l] * r[4][l];
+    w[12][l] = w[12][l] * r[4][l];
     w[97][l] = w[59][l] * w[1][l];
     w[97][l] = w[12][l] - w[97][l];
     w[108][l] = w[59][l] * w[97][l];
     w[1][l] = w[1][l] + w[108][l];
-    w[1][l] = w[1][l] / w[21][l];
+    w[1][l] = w[1][l] * r[4][l];
     w[98][l] = w[49][l] * w[1][l];
     w[29][l] = w[118][l] * w[29][l];
     w[29][l] = w[29][l] + w[7][l];
@@ -2864,7 +2878,7 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[24][l] = w[24][l] - w[67][l];
     w[67][l] = w[12][l] * w[24][l];
     w[10][l] = w[10][l] - w[67][l];
-    w[10][l] = w[10][l] / w[21][l];
+    w[10][l] = w[10][l] * r[4][l];
     w[67][l] = w[2][l] * w[10][l];
     w[8][l] = w[118][l] * w[8][l];
     w[30][l] = w[12][l] * w[8][l];
@@ -2874,7 +2888,7 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[118][l] = w[118][l] + w[66][l];
     w[66][l] = w[59][l] * w[24][l];
     w[15][l] = w[15][l] + w[66][l];
-    w[15][l] = w[15][l] / w[21][l];
+    w[15][l] = w[15][l] * r[4][l];
     w[66][l] = w[118][l] * w[15][l];
     w[30][l] = w[30][l] - w[66][l];
     w[67][l] = w[67][l] - w[30][l];
@@ -2885,11 +2899,11 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[23][l] = w[66][l] * w[15][l];
     w[30][l] = w[30][l] - w[23][l];
     w[29][l] = w[29][l] + w[30][l];
-    w[29][l] = w[29][l] / w[21][l];
+    w[29][l] = w[29][l] * r[4][l];
     w[23][l] = w[59][l] * w[66][l];
     w[118][l] = w[118][l] + w[23][l];
-    w[118][l] = w[118][l] / w[21][l];
-    w[23][l] = w[118][l] / w[21][l];
+    w[118][l] = w[118][l] * r[4][l];
+    w[23][l] = w[118][l] * r[4][l];
     w[23][l] = w[23][l] * w[24][l];
     w[29][l] = w[29][l] - w[23][l];
     w[23][l] = w[49][l] * w[29][l];
@@ -2900,7 +2914,7 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[14][l] = w[14][l] - w[85][l];
     w[85][l] = w[59][l] * w[14][l];
     w[0][l] = w[0][l] + w[85][l];
-    w[0][l] = w[0][l] / w[21][l];
+    w[0][l] = w[0][l] * r[4][l];
     w[5][l] = w[49][l] * w[0][l];
     w[73][l] = w[5][l] * w[16][l];
     w[7][l] = w[7][l] + w[73][l];
@@ -2908,12 +2922,12 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[98][l] = w[98][l] * w[23][l];
     w[97][l] = w[12][l] * w[97][l];
     w[92][l] = w[92][l] - w[97][l];
-    w[92][l] = w[92][l] / w[21][l];
+    w[92][l] = w[92][l] * r[4][l];
     w[7][l] = w[49][l] * w[92][l];
     w[73][l] = w[7][l] * w[11][l];
     w[14][l] = w[12][l] * w[14][l];
     w[4][l] = w[4][l] - w[14][l];
-    w[4][l] = w[4][l] / w[21][l];
+    w[4][l] = w[4][l] * r[4][l];
     w[86][l] = w[49][l] * w[4][l];
     w[91][l] = w[86][l] * w[16][l];
     w[73][l] = w[73][l] + w[91][l];
@@ -2921,11 +2935,11 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
     w[67][l] = w[12][l] * w[67][l];
     w[91][l] = w[91][l] + w[67][l];
     w[8][l] = w[8][l] + w[91][l];
-    w[8][l] = w[8][l] / w[21][l];
+    w[8][l] = w[8][l] * r[4][l];
     w[66][l] = w[12][l] * w[66][l];
     w[2][l] = w[2][l] - w[66][l];
-    w[2][l] = w[2][l] / w[21][l];
-    w[66][l] = w[2][l] / w[21][l];
+    w[2][l] = w[2][l] * r[4][l];
+    w[66][l] = w[2][l] * r[4][l];
     w[66][l] = w[66][l] * w[24][l];
     w[8][l] = w[8][l] + w[66][l];
     w[49][l] = w[49][l] * w[8][l];
@@ -3016,10 +3030,11 @@ PRM_KERNEL void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real 
 }
 
 /* base_regressor at PRM_LANES points, lane innermost (arg[j * PRM_LANES + l]): X[3] (3), Xdot[3] (3), Xdot_r[3] (3), Xddot_r[3] (3) -> Y_b[54] (3x18 row-major)
- * ops: 1347 (add 519, mul 739, div 80, sqrt 4, trig 5) per lane; temporaries: 111 */
+ * ops: 1352 (add 519, mul 819, div 5, sqrt 4, trig 5) per lane; temporaries: 111 */
 PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT Xdot_r, const prm_real *PRM_RESTRICT Xddot_r, prm_real *PRM_RESTRICT Y_b)
 {
   prm_real w[111][PRM_LANES];
+  prm_real r[5][PRM_LANES];
   int l;
   for (l = 0; l < PRM_LANES; ++l) {
     w[0][l] = X[1 * PRM_LANES + l];
@@ -3032,14 +3047,15 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
   for (l = 0; l < PRM_LANES; ++l) w[4][l] = PRM_COS(w[0][l]);
   for (l = 0; l < PRM_LANES; ++l) {
     w[5][l] = w[4][l] * w[4][l];
-    w[6][l] = w[3][l] / w[5][l];
+    r[0][l] = PRM_LIT(1.0) / w[5][l];
+    w[6][l] = w[3][l] * r[0][l];
     w[7][l] = w[2][l] * w[6][l];
     w[8][l] = Xdot_r[1 * PRM_LANES + l];
-    w[9][l] = w[8][l] / w[5][l];
+    w[9][l] = w[8][l] * r[0][l];
     w[10][l] = Xdot[l];
     w[11][l] = w[9][l] * w[10][l];
     w[12][l] = X[l];
-    w[13][l] = w[9][l] / w[5][l];
+    w[13][l] = w[9][l] * r[0][l];
     w[14][l] = w[4][l] + w[4][l];
   }
   for (l = 0; l < PRM_LANES; ++l) w[0][l] = PRM_SIN(w[0][l]);
@@ -3052,7 +3068,7 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[7][l] = w[7][l] + w[11][l];
     w[11][l] = Xddot_r[l];
     w[13][l] = w[1][l] * w[11][l];
-    w[14][l] = w[12][l] / w[5][l];
+    w[14][l] = w[12][l] * r[0][l];
     w[16][l] = Xddot_r[1 * PRM_LANES + l];
     w[17][l] = w[14][l] * w[16][l];
     w[13][l] = w[13][l] + w[17][l];
@@ -3279,13 +3295,14 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
   }
   for (l = 0; l < PRM_LANES; ++l) w[21][l] = PRM_SQRT(w[21][l]);
   for (l = 0; l < PRM_LANES; ++l) {
-    w[42][l] = w[42][l] / w[21][l];
-    w[37][l] = w[37][l] / w[21][l];
-    w[46][l] = w[46][l] / w[21][l];
+    r[1][l] = PRM_LIT(1.0) / w[21][l];
+    w[42][l] = w[42][l] * r[1][l];
+    w[37][l] = w[37][l] * r[1][l];
+    w[46][l] = w[46][l] * r[1][l];
     w[56][l] = w[46][l] * w[1][l];
     w[56][l] = w[37][l] - w[56][l];
     w[50][l] = w[42][l] * w[56][l];
-    w[54][l] = w[50][l] / w[21][l];
+    w[54][l] = w[50][l] * r[1][l];
     w[63][l] = w[49][l] * w[54][l];
     w[64][l] = w[38][l] * w[58][l];
     w[65][l] = w[38][l] * w[39][l];
@@ -3308,7 +3325,7 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[6][l] = w[6][l] + w[70][l];
     w[70][l] = w[46][l] * w[6][l];
     w[9][l] = w[9][l] - w[70][l];
-    w[9][l] = w[9][l] / w[21][l];
+    w[9][l] = w[9][l] * r[1][l];
     w[70][l] = w[65][l] * w[9][l];
     w[71][l] = w[38][l] * w[34][l];
     w[71][l] = w[71][l] - w[7][l];
@@ -3318,7 +3335,7 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[73][l] = w[38][l] * w[52][l];
     w[74][l] = w[42][l] * w[6][l];
     w[68][l] = w[68][l] + w[74][l];
-    w[68][l] = w[68][l] / w[21][l];
+    w[68][l] = w[68][l] * r[1][l];
     w[74][l] = w[73][l] * w[68][l];
     w[72][l] = w[72][l] - w[74][l];
     w[70][l] = w[70][l] - w[72][l];
@@ -3326,7 +3343,7 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[72][l] = w[2][l] - w[72][l];
     w[74][l] = w[37][l] * w[6][l];
     w[69][l] = w[69][l] - w[74][l];
-    w[69][l] = w[69][l] / w[21][l];
+    w[69][l] = w[69][l] * r[1][l];
     w[74][l] = w[72][l] * w[69][l];
     w[75][l] = w[38][l] * w[48][l];
     w[76][l] = w[37][l] * w[75][l];
@@ -3341,11 +3358,11 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[77][l] = w[76][l] * w[68][l];
     w[74][l] = w[74][l] - w[77][l];
     w[64][l] = w[64][l] + w[74][l];
-    w[64][l] = w[64][l] / w[21][l];
+    w[64][l] = w[64][l] * r[1][l];
     w[77][l] = w[42][l] * w[76][l];
     w[73][l] = w[73][l] + w[77][l];
-    w[73][l] = w[73][l] / w[21][l];
-    w[77][l] = w[73][l] / w[21][l];
+    w[73][l] = w[73][l] * r[1][l];
+    w[77][l] = w[73][l] * r[1][l];
     w[77][l] = w[77][l] * w[6][l];
     w[64][l] = w[64][l] - w[77][l];
     w[77][l] = w[49][l] * w[64][l];
@@ -3357,7 +3374,7 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[82][l] = w[37][l] * w[81][l];
     w[80][l] = w[80][l] + w[82][l];
     w[82][l] = w[42][l] * w[80][l];
-    w[83][l] = w[82][l] / w[21][l];
+    w[83][l] = w[82][l] * r[1][l];
     w[84][l] = w[49][l] * w[83][l];
     w[85][l] = w[84][l] * w[16][l];
     w[78][l] = w[78][l] + w[85][l];
@@ -3371,7 +3388,7 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[87][l] = w[87][l] - w[89][l];
     w[89][l] = w[42][l] * w[87][l];
     w[85][l] = w[85][l] + w[89][l];
-    w[85][l] = w[85][l] / w[21][l];
+    w[85][l] = w[85][l] * r[1][l];
     w[90][l] = w[49][l] * w[85][l];
     w[91][l] = w[90][l] * w[61][l];
     w[78][l] = w[78][l] + w[91][l];
@@ -3379,30 +3396,30 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[63][l] = w[63][l] * w[77][l];
     w[78][l] = w[46][l] * w[56][l];
     w[91][l] = w[1][l] + w[78][l];
-    w[91][l] = w[91][l] / w[21][l];
+    w[91][l] = w[91][l] * r[1][l];
     w[92][l] = w[49][l] * w[91][l];
     w[93][l] = w[76][l] * w[9][l];
     w[94][l] = w[46][l] * w[70][l];
     w[93][l] = w[93][l] + w[94][l];
     w[71][l] = w[71][l] - w[93][l];
-    w[71][l] = w[71][l] / w[21][l];
+    w[71][l] = w[71][l] * r[1][l];
     w[94][l] = w[46][l] * w[76][l];
     w[65][l] = w[65][l] - w[94][l];
-    w[65][l] = w[65][l] / w[21][l];
-    w[94][l] = w[65][l] / w[21][l];
+    w[65][l] = w[65][l] * r[1][l];
+    w[94][l] = w[65][l] * r[1][l];
     w[94][l] = w[94][l] * w[6][l];
     w[71][l] = w[71][l] - w[94][l];
     w[94][l] = w[49][l] * w[71][l];
     w[95][l] = w[46][l] * w[80][l];
     w[79][l] = w[79][l] - w[95][l];
-    w[79][l] = w[79][l] / w[21][l];
+    w[79][l] = w[79][l] * r[1][l];
     w[96][l] = w[49][l] * w[79][l];
     w[97][l] = w[96][l] * w[16][l];
     w[98][l] = w[92][l] * w[11][l];
     w[97][l] = w[97][l] - w[98][l];
     w[98][l] = w[46][l] * w[87][l];
     w[86][l] = w[86][l] - w[98][l];
-    w[86][l] = w[86][l] / w[21][l];
+    w[86][l] = w[86][l] * r[1][l];
     w[99][l] = w[49][l] * w[86][l];
     w[100][l] = w[99][l] * w[61][l];
     w[97][l] = w[97][l] + w[100][l];
@@ -3412,30 +3429,30 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[92][l] = PRM_LIT(1.0);
     w[56][l] = w[37][l] * w[56][l];
     w[97][l] = w[92][l] - w[56][l];
-    w[97][l] = w[97][l] / w[21][l];
+    w[97][l] = w[97][l] * r[1][l];
     w[100][l] = w[49][l] * w[97][l];
     w[101][l] = w[76][l] * w[69][l];
     w[70][l] = w[37][l] * w[70][l];
     w[101][l] = w[101][l] + w[70][l];
     w[75][l] = w[75][l] - w[101][l];
-    w[75][l] = w[75][l] / w[21][l];
+    w[75][l] = w[75][l] * r[1][l];
     w[76][l] = w[37][l] * w[76][l];
     w[72][l] = w[72][l] - w[76][l];
-    w[72][l] = w[72][l] / w[21][l];
-    w[76][l] = w[72][l] / w[21][l];
+    w[72][l] = w[72][l] * r[1][l];
+    w[76][l] = w[72][l] * r[1][l];
     w[76][l] = w[76][l] * w[6][l];
     w[75][l] = w[75][l] - w[76][l];
     w[76][l] = w[49][l] * w[75][l];
     w[70][l] = w[100][l] * w[11][l];
     w[80][l] = w[37][l] * w[80][l];
     w[81][l] = w[81][l] - w[80][l];
-    w[81][l] = w[81][l] / w[21][l];
+    w[81][l] = w[81][l] * r[1][l];
     w[102][l] = w[49][l] * w[81][l];
     w[103][l] = w[102][l] * w[16][l];
     w[70][l] = w[70][l] + w[103][l];
     w[87][l] = w[37][l] * w[87][l];
     w[88][l] = w[88][l] + w[87][l];
-    w[88][l] = w[88][l] / w[21][l];
+    w[88][l] = w[88][l] * r[1][l];
     w[103][l] = w[49][l] * w[88][l];
     w[104][l] = w[103][l] * w[61][l];
     w[70][l] = w[70][l] - w[104][l];
@@ -3739,13 +3756,14 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
   }
   for (l = 0; l < PRM_LANES; ++l) w[44][l] = PRM_SQRT(w[44][l]);
   for (l = 0; l < PRM_LANES; ++l) {
-    w[62][l] = w[62][l] / w[44][l];
-    w[108][l] = w[108][l] / w[44][l];
+    r[2][l] = PRM_LIT(1.0) / w[44][l];
+    w[62][l] = w[62][l] * r[2][l];
+    w[108][l] = w[108][l] * r[2][l];
     w[25][l] = w[62][l] * w[1][l];
     w[25][l] = w[108][l] - w[25][l];
     w[65][l] = w[62][l] * w[25][l];
     w[107][l] = w[1][l] + w[65][l];
-    w[107][l] = w[107][l] / w[44][l];
+    w[107][l] = w[107][l] * r[2][l];
     w[33][l] = w[49][l] * w[107][l];
     w[76][l] = w[38][l] * w[29][l];
     w[76][l] = w[76][l] + w[7][l];
@@ -3760,7 +3778,7 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[89][l] = w[89][l] - w[31][l];
     w[31][l] = w[108][l] * w[89][l];
     w[84][l] = w[84][l] - w[31][l];
-    w[84][l] = w[84][l] / w[44][l];
+    w[84][l] = w[84][l] * r[2][l];
     w[31][l] = w[90][l] * w[84][l];
     w[94][l] = w[38][l] * w[8][l];
     w[72][l] = w[108][l] * w[94][l];
@@ -3770,7 +3788,7 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[38][l] = w[38][l] + w[66][l];
     w[42][l] = w[62][l] * w[89][l];
     w[63][l] = w[63][l] + w[42][l];
-    w[63][l] = w[63][l] / w[44][l];
+    w[63][l] = w[63][l] * r[2][l];
     w[42][l] = w[38][l] * w[63][l];
     w[72][l] = w[72][l] - w[42][l];
     w[31][l] = w[31][l] - w[72][l];
@@ -3781,11 +3799,11 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[68][l] = w[42][l] * w[63][l];
     w[72][l] = w[72][l] - w[68][l];
     w[76][l] = w[76][l] + w[72][l];
-    w[76][l] = w[76][l] / w[44][l];
+    w[76][l] = w[76][l] * r[2][l];
     w[68][l] = w[62][l] * w[42][l];
     w[38][l] = w[38][l] + w[68][l];
-    w[38][l] = w[38][l] / w[44][l];
-    w[68][l] = w[38][l] / w[44][l];
+    w[38][l] = w[38][l] * r[2][l];
+    w[68][l] = w[38][l] * r[2][l];
     w[68][l] = w[68][l] * w[89][l];
     w[76][l] = w[76][l] - w[68][l];
     w[68][l] = w[49][l] * w[76][l];
@@ -3796,7 +3814,7 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[73][l] = w[73][l] - w[99][l];
     w[99][l] = w[62][l] * w[73][l];
     w[106][l] = w[106][l] + w[99][l];
-    w[106][l] = w[106][l] / w[44][l];
+    w[106][l] = w[106][l] * r[2][l];
     w[64][l] = w[49][l] * w[106][l];
     w[69][l] = w[64][l] * w[16][l];
     w[75][l] = w[75][l] + w[69][l];
@@ -3804,12 +3822,12 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[33][l] = w[33][l] * w[68][l];
     w[25][l] = w[108][l] * w[25][l];
     w[75][l] = w[92][l] - w[25][l];
-    w[75][l] = w[75][l] / w[44][l];
+    w[75][l] = w[75][l] * r[2][l];
     w[69][l] = w[49][l] * w[75][l];
     w[46][l] = w[69][l] * w[11][l];
     w[73][l] = w[108][l] * w[73][l];
     w[102][l] = w[102][l] - w[73][l];
-    w[102][l] = w[102][l] / w[44][l];
+    w[102][l] = w[102][l] * r[2][l];
     w[9][l] = w[49][l] * w[102][l];
     w[37][l] = w[9][l] * w[16][l];
     w[46][l] = w[46][l] + w[37][l];
@@ -3817,11 +3835,11 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[31][l] = w[108][l] * w[31][l];
     w[37][l] = w[37][l] + w[31][l];
     w[94][l] = w[94][l] + w[37][l];
-    w[94][l] = w[94][l] / w[44][l];
+    w[94][l] = w[94][l] * r[2][l];
     w[42][l] = w[108][l] * w[42][l];
     w[90][l] = w[90][l] - w[42][l];
-    w[90][l] = w[90][l] / w[44][l];
-    w[42][l] = w[90][l] / w[44][l];
+    w[90][l] = w[90][l] * r[2][l];
+    w[42][l] = w[90][l] * r[2][l];
     w[42][l] = w[42][l] * w[89][l];
     w[94][l] = w[94][l] + w[42][l];
     w[42][l] = w[49][l] * w[94][l];
@@ -3908,13 +3926,14 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
   }
   for (l = 0; l < PRM_LANES; ++l) w[37][l] = PRM_SQRT(w[37][l]);
   for (l = 0; l < PRM_LANES; ++l) {
-    w[19][l] = w[19][l] / w[37][l];
-    w[32][l] = w[32][l] / w[37][l];
-    w[35][l] = w[35][l] / w[37][l];
+    r[3][l] = PRM_LIT(1.0) / w[37][l];
+    w[19][l] = w[19][l] * r[3][l];
+    w[32][l] = w[32][l] * r[3][l];
+    w[35][l] = w[35][l] * r[3][l];
     w[72][l] = w[35][l] * w[1][l];
     w[72][l] = w[32][l] - w[72][l];
     w[65][l] = w[19][l] * w[72][l];
-    w[25][l] = w[65][l] / w[37][l];
+    w[25][l] = w[65][l] * r[3][l];
     w[90][l] = w[49][l] * w[25][l];
     w[58][l] = w[99][l] * w[58][l];
     w[39][l] = w[99][l] * w[39][l];
@@ -3931,7 +3950,7 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[44][l] = w[44][l] + w[102][l];
     w[102][l] = w[35][l] * w[44][l];
     w[60][l] = w[60][l] - w[102][l];
-    w[60][l] = w[60][l] / w[37][l];
+    w[60][l] = w[60][l] * r[3][l];
     w[102][l] = w[39][l] * w[60][l];
     w[34][l] = w[99][l] * w[34][l];
     w[34][l] = w[34][l] - w[7][l];
@@ -3941,7 +3960,7 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[52][l] = w[99][l] * w[52][l];
     w[89][l] = w[19][l] * w[44][l];
     w[27][l] = w[27][l] + w[89][l];
-    w[27][l] = w[27][l] / w[37][l];
+    w[27][l] = w[27][l] * r[3][l];
     w[89][l] = w[52][l] * w[27][l];
     w[94][l] = w[94][l] - w[89][l];
     w[102][l] = w[102][l] - w[94][l];
@@ -3949,7 +3968,7 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[43][l] = w[2][l] - w[43][l];
     w[94][l] = w[32][l] * w[44][l];
     w[55][l] = w[55][l] - w[94][l];
-    w[55][l] = w[55][l] / w[37][l];
+    w[55][l] = w[55][l] * r[3][l];
     w[94][l] = w[43][l] * w[55][l];
     w[48][l] = w[99][l] * w[48][l];
     w[89][l] = w[32][l] * w[48][l];
@@ -3964,11 +3983,11 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[75][l] = w[89][l] * w[27][l];
     w[94][l] = w[94][l] - w[75][l];
     w[58][l] = w[58][l] + w[94][l];
-    w[58][l] = w[58][l] / w[37][l];
+    w[58][l] = w[58][l] * r[3][l];
     w[75][l] = w[19][l] * w[89][l];
     w[52][l] = w[52][l] + w[75][l];
-    w[52][l] = w[52][l] / w[37][l];
-    w[75][l] = w[52][l] / w[37][l];
+    w[52][l] = w[52][l] * r[3][l];
+    w[75][l] = w[52][l] * r[3][l];
     w[75][l] = w[75][l] * w[44][l];
     w[58][l] = w[58][l] - w[75][l];
     w[75][l] = w[49][l] * w[58][l];
@@ -3980,7 +3999,7 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[76][l] = w[32][l] * w[47][l];
     w[106][l] = w[106][l] + w[76][l];
     w[76][l] = w[19][l] * w[106][l];
-    w[107][l] = w[76][l] / w[37][l];
+    w[107][l] = w[76][l] * r[3][l];
     w[108][l] = w[49][l] * w[107][l];
     w[84][l] = w[108][l] * w[16][l];
     w[38][l] = w[38][l] + w[84][l];
@@ -3994,7 +4013,7 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[84][l] = w[84][l] - w[64][l];
     w[64][l] = w[19][l] * w[84][l];
     w[17][l] = w[17][l] + w[64][l];
-    w[17][l] = w[17][l] / w[37][l];
+    w[17][l] = w[17][l] * r[3][l];
     w[63][l] = w[49][l] * w[17][l];
     w[62][l] = w[63][l] * w[61][l];
     w[38][l] = w[38][l] + w[62][l];
@@ -4002,30 +4021,30 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[90][l] = w[90][l] * w[75][l];
     w[38][l] = w[35][l] * w[72][l];
     w[62][l] = w[1][l] + w[38][l];
-    w[62][l] = w[62][l] / w[37][l];
+    w[62][l] = w[62][l] * r[3][l];
     w[9][l] = w[49][l] * w[62][l];
     w[46][l] = w[89][l] * w[60][l];
     w[68][l] = w[35][l] * w[102][l];
     w[46][l] = w[46][l] + w[68][l];
     w[34][l] = w[34][l] - w[46][l];
-    w[34][l] = w[34][l] / w[37][l];
+    w[34][l] = w[34][l] * r[3][l];
     w[68][l] = w[35][l] * w[89][l];
     w[39][l] = w[39][l] - w[68][l];
-    w[39][l] = w[39][l] / w[37][l];
-    w[68][l] = w[39][l] / w[37][l];
+    w[39][l] = w[39][l] * r[3][l];
+    w[68][l] = w[39][l] * r[3][l];
     w[68][l] = w[68][l] * w[44][l];
     w[34][l] = w[34][l] - w[68][l];
     w[68][l] = w[49][l] * w[34][l];
     w[33][l] = w[35][l] * w[106][l];
     w[45][l] = w[45][l] - w[33][l];
-    w[45][l] = w[45][l] / w[37][l];
+    w[45][l] = w[45][l] * r[3][l];
     w[69][l] = w[49][l] * w[45][l];
     w[42][l] = w[69][l] * w[16][l];
     w[31][l] = w[9][l] * w[11][l];
     w[42][l] = w[42][l] - w[31][l];
     w[31][l] = w[35][l] * w[84][l];
     w[20][l] = w[20][l] - w[31][l];
-    w[20][l] = w[20][l] / w[37][l];
+    w[20][l] = w[20][l] * r[3][l];
     w[103][l] = w[49][l] * w[20][l];
     w[71][l] = w[103][l] * w[61][l];
     w[42][l] = w[42][l] + w[71][l];
@@ -4034,30 +4053,30 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[90][l] = w[90][l] - w[9][l];
     w[72][l] = w[32][l] * w[72][l];
     w[9][l] = w[92][l] - w[72][l];
-    w[9][l] = w[9][l] / w[37][l];
+    w[9][l] = w[9][l] * r[3][l];
     w[42][l] = w[49][l] * w[9][l];
     w[71][l] = w[89][l] * w[55][l];
     w[102][l] = w[32][l] * w[102][l];
     w[71][l] = w[71][l] + w[102][l];
     w[48][l] = w[48][l] - w[71][l];
-    w[48][l] = w[48][l] / w[37][l];
+    w[48][l] = w[48][l] * r[3][l];
     w[89][l] = w[32][l] * w[89][l];
     w[43][l] = w[43][l] - w[89][l];
-    w[43][l] = w[43][l] / w[37][l];
-    w[89][l] = w[43][l] / w[37][l];
+    w[43][l] = w[43][l] * r[3][l];
+    w[89][l] = w[43][l] * r[3][l];
     w[89][l] = w[89][l] * w[44][l];
     w[48][l] = w[48][l] - w[89][l];
     w[89][l] = w[49][l] * w[48][l];
     w[102][l] = w[42][l] * w[11][l];
     w[106][l] = w[32][l] * w[106][l];
     w[47][l] = w[47][l] - w[106][l];
-    w[47][l] = w[47][l] / w[37][l];
+    w[47][l] = w[47][l] * r[3][l];
     w[87][l] = w[49][l] * w[47][l];
     w[101][l] = w[87][l] * w[16][l];
     w[102][l] = w[102][l] + w[101][l];
     w[84][l] = w[32][l] * w[84][l];
     w[22][l] = w[22][l] + w[84][l];
-    w[22][l] = w[22][l] / w[37][l];
+    w[22][l] = w[22][l] * r[3][l];
     w[101][l] = w[49][l] * w[22][l];
     w[98][l] = w[101][l] * w[61][l];
     w[102][l] = w[102][l] - w[98][l];
@@ -4308,13 +4327,14 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
   }
   for (l = 0; l < PRM_LANES; ++l) w[73][l] = PRM_SQRT(w[73][l]);
   for (l = 0; l < PRM_LANES; ++l) {
-    w[59][l] = w[59][l] / w[73][l];
-    w[12][l] = w[12][l] / w[73][l];
+    r[4][l] = PRM_LIT(1.0) / w[73][l];
+    w[59][l] = w[59][l] * r[4][l];
+    w[12][l] = w[12][l] * r[4][l];
     w[64][l] = w[59][l] * w[1][l];
     w[64][l] = w[12][l] - w[64][l];
     w[84][l] = w[59][l] * w[64][l];
     w[1][l] = w[1][l] + w[84][l];
-    w[1][l] = w[1][l] / w[73][l];
+    w[1][l] = w[1][l] * r[4][l];
     w[71][l] = w[49][l] * w[1][l];
     w[29][l] = w[99][l] * w[29][l];
     w[29][l] = w[29][l] + w[7][l];
@@ -4329,7 +4349,7 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[24][l] = w[24][l] - w[67][l];
     w[67][l] = w[12][l] * w[24][l];
     w[10][l] = w[10][l] - w[67][l];
-    w[10][l] = w[10][l] / w[73][l];
+    w[10][l] = w[10][l] * r[4][l];
     w[67][l] = w[2][l] * w[10][l];
     w[8][l] = w[99][l] * w[8][l];
     w[30][l] = w[12][l] * w[8][l];
@@ -4339,7 +4359,7 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[99][l] = w[99][l] + w[66][l];
     w[66][l] = w[59][l] * w[24][l];
     w[15][l] = w[15][l] + w[66][l];
-    w[15][l] = w[15][l] / w[73][l];
+    w[15][l] = w[15][l] * r[4][l];
     w[66][l] = w[99][l] * w[15][l];
     w[30][l] = w[30][l] - w[66][l];
     w[67][l] = w[67][l] - w[30][l];
@@ -4350,11 +4370,11 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[23][l] = w[66][l] * w[15][l];
     w[30][l] = w[30][l] - w[23][l];
     w[29][l] = w[29][l] + w[30][l];
-    w[29][l] = w[29][l] / w[73][l];
+    w[29][l] = w[29][l] * r[4][l];
     w[23][l] = w[59][l] * w[66][l];
     w[99][l] = w[99][l] + w[23][l];
-    w[99][l] = w[99][l] / w[73][l];
-    w[23][l] = w[99][l] / w[73][l];
+    w[99][l] = w[99][l] * r[4][l];
+    w[23][l] = w[99][l] * r[4][l];
     w[23][l] = w[23][l] * w[24][l];
     w[29][l] = w[29][l] - w[23][l];
     w[23][l] = w[49][l] * w[29][l];
@@ -4365,7 +4385,7 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[14][l] = w[14][l] - w[31][l];
     w[31][l] = w[59][l] * w[14][l];
     w[0][l] = w[0][l] + w[31][l];
-    w[0][l] = w[0][l] / w[73][l];
+    w[0][l] = w[0][l] * r[4][l];
     w[46][l] = w[49][l] * w[0][l];
     w[94][l] = w[46][l] * w[16][l];
     w[7][l] = w[7][l] + w[94][l];
@@ -4373,12 +4393,12 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[71][l] = w[71][l] * w[23][l];
     w[64][l] = w[12][l] * w[64][l];
     w[92][l] = w[92][l] - w[64][l];
-    w[92][l] = w[92][l] / w[73][l];
+    w[92][l] = w[92][l] * r[4][l];
     w[7][l] = w[49][l] * w[92][l];
     w[94][l] = w[7][l] * w[11][l];
     w[14][l] = w[12][l] * w[14][l];
     w[4][l] = w[4][l] - w[14][l];
-    w[4][l] = w[4][l] / w[73][l];
+    w[4][l] = w[4][l] * r[4][l];
     w[76][l] = w[49][l] * w[4][l];
     w[106][l] = w[76][l] * w[16][l];
     w[94][l] = w[94][l] + w[106][l];
@@ -4386,11 +4406,11 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
     w[67][l] = w[12][l] * w[67][l];
     w[106][l] = w[106][l] + w[67][l];
     w[8][l] = w[8][l] + w[106][l];
-    w[8][l] = w[8][l] / w[73][l];
+    w[8][l] = w[8][l] * r[4][l];
     w[66][l] = w[12][l] * w[66][l];
     w[2][l] = w[2][l] - w[66][l];
-    w[2][l] = w[2][l] / w[73][l];
-    w[66][l] = w[2][l] / w[73][l];
+    w[2][l] = w[2][l] * r[4][l];
+    w[66][l] = w[2][l] * r[4][l];
     w[66][l] = w[66][l] * w[24][l];
     w[8][l] = w[8][l] + w[66][l];
     w[49][l] = w[49][l] * w[8][l];
@@ -4466,10 +4486,11 @@ PRM_KERNEL void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_
 }
 
 /* actuator_forces at PRM_LANES points, lane innermost (arg[j * PRM_LANES + l]): X[3] (3), F_X[3] (3) -> tau_a[4] (4), cond[1] (1)
- * ops: 299 (add 104, mul 164, div 20, sqrt 6, trig 5) per lane; temporaries: 32 */
+ * ops: 304 (add 104, mul 183, div 6, sqrt 6, trig 5) per lane; temporaries: 32 */
 PRM_KERNEL void prm_kl_actuator_forces(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT F_X, prm_real *PRM_RESTRICT tau_a, prm_real *PRM_RESTRICT cond)
 {
   prm_real w[32][PRM_LANES];
+  prm_real r[5][PRM_LANES];
   int l;
   for (l = 0; l < PRM_LANES; ++l) {
     w[0][l] = X[l];
@@ -4509,8 +4530,9 @@ PRM_KERNEL void prm_kl_actuator_forces(const prm_real *PRM_RESTRICT X, const prm
   }
   for (l = 0; l < PRM_LANES; ++l) w[10][l] = PRM_SQRT(w[10][l]);
   for (l = 0; l < PRM_LANES; ++l) {
-    w[7][l] = w[7][l] / w[10][l];
-    w[13][l] = w[13][l] / w[10][l];
+    r[0][l] = PRM_LIT(1.0) / w[10][l];
+    w[7][l] = w[7][l] * r[0][l];
+    w[13][l] = w[13][l] * r[0][l];
     w[15][l] = w[13][l] * w[2][l];
     w[15][l] = w[7][l] - w[15][l];
     w[16][l] = w[5][l] * w[3][l];
@@ -4535,9 +4557,10 @@ PRM_KERNEL void prm_kl_actuator_forces(const prm_real *PRM_RESTRICT X, const prm
   }
   for (l = 0; l < PRM_LANES; ++l) w[9][l] = PRM_SQRT(w[9][l]);
   for (l = 0; l < PRM_LANES; ++l) {
-    w[22][l] = w[22][l] / w[9][l];
+    r[1][l] = PRM_LIT(1.0) / w[9][l];
+    w[22][l] = w[22][l] * r[1][l];
     w[23][l] = w[22][l] * w[23][l];
-    w[24][l] = w[24][l] / w[9][l];
+    w[24][l] = w[24][l] * r[1][l];
     w[21][l] = w[21][l] + w[18][l];
     w[21][l] = w[24][l] * w[21][l];
     w[23][l] = w[23][l] - w[21][l];
@@ -4559,11 +4582,12 @@ PRM_KERNEL void prm_kl_actuator_forces(const prm_real *PRM_RESTRICT X, const prm
   }
   for (l = 0; l < PRM_LANES; ++l) w[26][l] = PRM_SQRT(w[26][l]);
   for (l = 0; l < PRM_LANES; ++l) {
-    w[12][l] = w[12][l] / w[26][l];
+    r[2][l] = PRM_LIT(1.0) / w[26][l];
+    w[12][l] = w[12][l] * r[2][l];
     w[16][l] = w[21][l] * w[16][l];
     w[16][l] = w[16][l] - w[18][l];
     w[16][l] = w[12][l] * w[16][l];
-    w[6][l] = w[6][l] / w[26][l];
+    w[6][l] = w[6][l] * r[2][l];
     w[19][l] = w[21][l] * w[19][l];
     w[19][l] = w[6][l] * w[19][l];
     w[16][l] = w[16][l] + w[19][l];
@@ -4580,9 +4604,10 @@ PRM_KERNEL void prm_kl_actuator_forces(const prm_real *PRM_RESTRICT X, const prm
   }
   for (l = 0; l < PRM_LANES; ++l) w[25][l] = PRM_SQRT(w[25][l]);
   for (l = 0; l < PRM_LANES; ++l) {
-    w[0][l] = w[0][l] / w[25][l];
+    r[3][l] = PRM_LIT(1.0) / w[25][l];
+    w[0][l] = w[0][l] * r[3][l];
     w[27][l] = w[0][l] * w[27][l];
-    w[14][l] = w[14][l] / w[25][l];
+    w[14][l] = w[14][l] * r[3][l];
     w[19][l] = w[19][l] + w[18][l];
     w[19][l] = w[14][l] * w[19][l];
     w[27][l] = w[27][l] - w[19][l];
@@ -4591,7 +4616,7 @@ PRM_KERNEL void prm_kl_actuator_forces(const prm_real *PRM_RESTRICT X, const prm
     w[11][l] = w[11][l] * w[4][l];
     w[19][l] = w[1][l] * w[11][l];
     w[13][l] = w[13][l] * w[19][l];
-    w[8][l] = w[8][l] / w[10][l];
+    w[8][l] = w[8][l] * r[0][l];
     w[10][l] = w[1][l] * w[5][l];
     w[8][l] = w[8][l] * w[10][l];
     w[13][l] = w[13][l] - w[8][l];
@@ -4602,7 +4627,7 @@ PRM_KERNEL void prm_kl_actuator_forces(const prm_real *PRM_RESTRICT X, const prm
     w[7][l] = w[13][l] * w[13][l];
     w[11][l] = w[21][l] * w[11][l];
     w[11][l] = w[12][l] * w[11][l];
-    w[9][l] = w[9][l] / w[26][l];
+    w[9][l] = w[9][l] * r[2][l];
     w[5][l] = w[21][l] * w[5][l];
     w[9][l] = w[9][l] * w[5][l];
     w[11][l] = w[11][l] - w[9][l];
@@ -4664,12 +4689,13 @@ PRM_KERNEL void prm_kl_actuator_forces(const prm_real *PRM_RESTRICT X, const prm
     w[4][l] = w[4][l] - w[8][l];
     w[8][l] = w[1][l] * w[4][l];
     w[14][l] = w[14][l] + w[8][l];
-    w[21][l] = w[21][l] / w[14][l];
+    r[4][l] = PRM_LIT(1.0) / w[14][l];
+    w[21][l] = w[21][l] * r[4][l];
     w[8][l] = w[15][l] * w[21][l];
-    w[24][l] = w[24][l] / w[14][l];
+    w[24][l] = w[24][l] * r[4][l];
     w[10][l] = w[17][l] * w[24][l];
     w[8][l] = w[8][l] + w[10][l];
-    w[4][l] = w[4][l] / w[14][l];
+    w[4][l] = w[4][l] * r[4][l];
     w[10][l] = w[13][l] * w[4][l];
     w[8][l] = w[8][l] + w[10][l];
     w[10][l] = F_X[l];
@@ -4677,18 +4703,18 @@ PRM_KERNEL void prm_kl_actuator_forces(const prm_real *PRM_RESTRICT X, const prm
     w[19][l] = w[1][l] * w[9][l];
     w[18][l] = w[2][l] * w[7][l];
     w[19][l] = w[19][l] - w[18][l];
-    w[19][l] = w[19][l] / w[14][l];
+    w[19][l] = w[19][l] * r[4][l];
     w[18][l] = w[15][l] * w[19][l];
     w[25][l] = w[5][l] * w[7][l];
     w[28][l] = w[1][l] * w[12][l];
     w[25][l] = w[25][l] - w[28][l];
-    w[25][l] = w[25][l] / w[14][l];
+    w[25][l] = w[25][l] * r[4][l];
     w[28][l] = w[17][l] * w[25][l];
     w[18][l] = w[18][l] + w[28][l];
     w[28][l] = w[2][l] * w[12][l];
     w[29][l] = w[5][l] * w[9][l];
     w[28][l] = w[28][l] - w[29][l];
-    w[28][l] = w[28][l] / w[14][l];
+    w[28][l] = w[28][l] * r[4][l];
     w[29][l] = w[13][l] * w[28][l];
     w[18][l] = w[18][l] + w[29][l];
     w[29][l] = F_X[1 * PRM_LANES + l];
@@ -4697,18 +4723,18 @@ PRM_KERNEL void prm_kl_actuator_forces(const prm_real *PRM_RESTRICT X, const prm
     w[18][l] = w[2][l] * w[3][l];
     w[30][l] = w[1][l] * w[20][l];
     w[18][l] = w[18][l] - w[30][l];
-    w[18][l] = w[18][l] / w[14][l];
+    w[18][l] = w[18][l] * r[4][l];
     w[15][l] = w[15][l] * w[18][l];
     w[30][l] = w[1][l] * w[26][l];
     w[31][l] = w[5][l] * w[3][l];
     w[30][l] = w[30][l] - w[31][l];
-    w[30][l] = w[30][l] / w[14][l];
+    w[30][l] = w[30][l] * r[4][l];
     w[17][l] = w[17][l] * w[30][l];
     w[15][l] = w[15][l] + w[17][l];
     w[17][l] = w[5][l] * w[20][l];
     w[31][l] = w[2][l] * w[26][l];
     w[17][l] = w[17][l] - w[31][l];
-    w[17][l] = w[17][l] / w[14][l];
+    w[17][l] = w[17][l] * r[4][l];
     w[13][l] = w[13][l] * w[17][l];
     w[15][l] = w[15][l] + w[13][l];
     w[13][l] = F_X[2 * PRM_LANES + l];

@@ -11,19 +11,19 @@ extern "C" {
 #endif
 
 /* plant_acceleration at PRM_LANES points, lane innermost (arg[j * PRM_LANES + l]): X[3] (3), Xdot[3] (3), tau_a[4] (4), tau_d[3] (3), theta[36] (36) -> Xddot[3] (3)
- * ops: 1370 (add 515, mul 771, div 75, sqrt 4, trig 5) per lane; temporaries: 142 */
+ * ops: 1377 (add 515, mul 845, div 8, sqrt 4, trig 5) per lane; temporaries: 142 */
 void prm_kl_plant_acceleration(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT tau_a, const prm_real *PRM_RESTRICT tau_d, const prm_real *PRM_RESTRICT theta, prm_real *PRM_RESTRICT Xddot);
 
 /* regressor at PRM_LANES points, lane innermost (arg[j * PRM_LANES + l]): X[3] (3), Xdot[3] (3), Xdot_r[3] (3), Xddot_r[3] (3) -> Y[108] (3x36 row-major)
- * ops: 1403 (add 545, mul 769, div 80, sqrt 4, trig 5) per lane; temporaries: 121 */
+ * ops: 1408 (add 545, mul 849, div 5, sqrt 4, trig 5) per lane; temporaries: 121 */
 void prm_kl_regressor(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT Xdot_r, const prm_real *PRM_RESTRICT Xddot_r, prm_real *PRM_RESTRICT Y);
 
 /* base_regressor at PRM_LANES points, lane innermost (arg[j * PRM_LANES + l]): X[3] (3), Xdot[3] (3), Xdot_r[3] (3), Xddot_r[3] (3) -> Y_b[54] (3x18 row-major)
- * ops: 1347 (add 519, mul 739, div 80, sqrt 4, trig 5) per lane; temporaries: 111 */
+ * ops: 1352 (add 519, mul 819, div 5, sqrt 4, trig 5) per lane; temporaries: 111 */
 void prm_kl_base_regressor(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT Xdot_r, const prm_real *PRM_RESTRICT Xddot_r, prm_real *PRM_RESTRICT Y_b);
 
 /* actuator_forces at PRM_LANES points, lane innermost (arg[j * PRM_LANES + l]): X[3] (3), F_X[3] (3) -> tau_a[4] (4), cond[1] (1)
- * ops: 299 (add 104, mul 164, div 20, sqrt 6, trig 5) per lane; temporaries: 32 */
+ * ops: 304 (add 104, mul 183, div 6, sqrt 6, trig 5) per lane; temporaries: 32 */
 void prm_kl_actuator_forces(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT F_X, prm_real *PRM_RESTRICT tau_a, prm_real *PRM_RESTRICT cond);
 
 #ifdef __cplusplus

@@ -3,7 +3,7 @@
 # Do not edit: change the code generator or the configuration and regenerate.
 """Metadata of the generated model, read by the runtime (prm_sync.library)."""
 
-GENERATION_ID = '4af1ef0c9f8cff88'
+GENERATION_ID = '515a15baec847b61'
 GEOMETRY_HASH = '5d4a052a3338a870'
 CASADI_VERSION = '3.8.2'
 ROBOT = '2RPU-2SPR'
@@ -78,20 +78,20 @@ BASE_P = ((1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
   0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
  (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
   0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0))
-OPS = {'inverse_kinematics': 60,
- 'jacobian': 110,
- 'jacobian_dot_times_xdot': 216,
+OPS = {'inverse_kinematics': 64,
+ 'jacobian': 114,
+ 'jacobian_dot_times_xdot': 221,
  'pose_from_rotation': 2,
- 'mass_matrix': 528,
- 'coriolis': 1912,
- 'gravity': 259,
- 'bias': 1113,
- 'forward_dynamics': 1365,
- 'regressor': 1403,
- 'actuator_forces': 299,
- 'base_regressor': 1347,
+ 'mass_matrix': 532,
+ 'coriolis': 1917,
+ 'gravity': 263,
+ 'bias': 1118,
+ 'forward_dynamics': 1372,
+ 'regressor': 1408,
+ 'actuator_forces': 304,
+ 'base_regressor': 1352,
  'base_parameters': 18,
- 'plant_acceleration': 1370}
+ 'plant_acceleration': 1377}
 SIGNATURES = {'inverse_kinematics': {'rows': (('X', (3,)),),
                         'shared': (),
                         'outputs': (('q', (4,)), ('s', (4, 3))),

@@ -1083,7 +1083,7 @@ class Model:
         >>> from prm_sync import Model
         >>> model = Model()
         >>> X = [0.75, 0.0, 0.0]
-        >>> model.forward_dynamics(X, [0, 0, 0], model.gravity(X)).round(12)  # holds still
+        >>> model.forward_dynamics(X, [0, 0, 0], model.gravity(X)).round(12) + 0.0  # still
         array([0., 0., 0.])
         """
         res: FloatArray | None = self._fast["forward_dynamics"](X, Xdot, F_X, theta,

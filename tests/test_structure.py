@@ -29,7 +29,7 @@ ffi, lib = builtin().ffi, builtin().lib
 
 # -- 1. straight-line kernels ----------------------------------------------------------------
 
-_W = r"w\d+"
+_W = r"[wr]\d+"  # temporaries w<j> and shared reciprocals r<j>
 _ARRAY = r"[A-Za-z_]\w*\[\d+\]"
 _LIT = r"PRM_LIT\(-?\d+(?:\.\d*)?(?:e[-+]?\d+)?\)"
 # (pattern, operations it performs); anything else in a kernel body is a failure.
@@ -98,6 +98,34 @@ def test_the_emitter_writes_every_operation_branch_free():
     kernel = emit_kernel(f)
     (body,) = kernel_bodies(kernel.definition).values()
     assert straight_line_ops("every_op", body) == kernel.op_total == len(outs)
+
+
+def test_divisions_by_one_denominator_share_its_reciprocal():
+    """x/y, 3x/y and (x+1)/y share 1/y; x/(y+1) alone stays a division. The emitted
+    statements say so, and the op count is the C's (one division and three multiplications
+    for the three shared, one division for the other)."""
+    x = ca.SX.sym("x", 2)
+    a, b = x[0], x[1]
+    f = ca.Function("shared", [x], [ca.vertcat(a / b, (3 * a) / b, (a + 1) / b, a / (b + 1))],
+                    ["x"], ["y"])
+    kernel = emit_kernel(f)
+    (body,) = kernel_bodies(kernel.definition).values()
+    assert len(re.findall(r"^  r0 = PRM_LIT\(1\.0\) / w\d+;$", body, flags=re.M)) == 1
+    assert len(re.findall(r" \* r0;$", body, flags=re.M)) == 3
+    assert len(re.findall(r"/ w\d+;$", body, flags=re.M)) == 2  # 1/y and x/(y+1)
+    assert kernel.ops["div"] == 2
+    assert straight_line_ops("shared", body) == kernel.op_total
+
+
+def test_the_builtin_kernels_divide_once_per_denominator():
+    """The plant and regressor kernels of the built-in model: CasADi's algorithm divides 75
+    and 80 times by 8 and 5 distinct values; the emitted kernels hold one division for each
+    (the headers' counts, which test_emitted_kernels_are_straight_line_code checks against
+    the C)."""
+    header = (GENERATED / "prm_kernels.h").read_text()
+    divs = {m[1]: int(m[2]) for m in re.finditer(
+        r"^/\* (\w+): .*\n \* ops: \d+ \(.*?div (\d+)", header, flags=re.M)}
+    assert divs["plant_acceleration"] <= 8 and divs["regressor"] <= 5, divs
 
 
 @pytest.mark.parametrize("name", ["fmax", "fmin", "if_else", "lt", "floor", "sign"])
