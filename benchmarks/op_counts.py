@@ -2,7 +2,9 @@
 as the emitter writes them into the generated headers (codegen.emit_c.emit_kernel).
 
 Usage: python benchmarks/op_counts.py [robot ...]   (default: every example robot)
-Prints one row per kernel and one column per robot; building the models takes seconds each.
+Prints one row per kernel and one column per robot, then the divisions of each kernel in
+CasADi's algorithm and as emitted (divisions by one denominator share its reciprocal);
+building the models takes seconds each.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from prm_sync.codegen import description, pipeline
+from prm_sync.codegen import description, emit_c, pipeline
 from prm_sync.codegen.emit_c import emit_kernel
 
 ROBOTS = Path(__file__).resolve().parent.parent / "examples" / "robots"
@@ -21,25 +23,39 @@ KERNELS = ("inverse_kinematics", "jacobian", "jacobian_dot_times_xdot", "mass_ma
            "base_regressor_products")
 
 
-def op_counts(path: Path) -> dict[str, int]:
+def op_counts(path: Path) -> tuple[dict[str, int], dict[str, str]]:
+    """{kernel: operations as emitted}, {kernel: "divisions in CasADi's algorithm -> emitted"}."""
     model = pipeline.build(description.load(path))
     pipeline.base(model)
-    return {name: emit_kernel(model[name]).op_total for name in KERNELS
-            if name in model.functions}
+    ops, divs = {}, {}
+    for name in KERNELS:
+        if name not in model.functions:
+            continue
+        emitted = emit_kernel(model[name])
+        emit_c.SHARE_RECIPROCALS = False
+        try:
+            plain = emit_kernel(model[name])
+        finally:
+            emit_c.SHARE_RECIPROCALS = True
+        ops[name] = emitted.op_total
+        divs[name] = f"{plain.ops['div']} -> {emitted.ops['div']}"
+    return ops, divs
 
 
 def main(argv: list[str]) -> None:
-    names = argv or sorted(p.stem for p in ROBOTS.glob("*.toml"))
-    table = {}
+    names = argv or sorted(p.stem for p in ROBOTS.glob("*.toml")
+                           if not p.stem.endswith("_config"))  # descriptions only
+    table, divisions = {}, {}
     for name in names:
         t0 = time.perf_counter()
-        table[name] = op_counts(ROBOTS / f"{name}.toml")
+        table[name], divisions[name] = op_counts(ROBOTS / f"{name}.toml")
         print(f"# {name}: built in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
-    print("| kernel | " + " | ".join(names) + " |")
-    print("|---|" + "---|" * len(names))
-    for k in KERNELS:
-        if any(k in table[n] for n in names):
-            print(f"| {k} | " + " | ".join(str(table[n].get(k, "-")) for n in names) + " |")
+    for title, cells in (("operations", table), ("divisions", divisions)):
+        print(f"\n{title}\n\n| kernel | " + " | ".join(names) + " |")
+        print("|---|" + "---|" * len(names))
+        for k in KERNELS:
+            if any(k in cells[n] for n in names):
+                print(f"| {k} | " + " | ".join(str(cells[n].get(k, "-")) for n in names) + " |")
 
 
 if __name__ == "__main__":

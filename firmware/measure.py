@@ -736,6 +736,8 @@ def table(results: dict[str, CpuResult], host: MainOutput) -> str:
         lines.append(f"| {CPUS[cpu]['name']} at {mhz} MHz | {budget:,} | {mix.instructions:,} | "
                      f"{div}, {ls:,} | {cycles} | {time} | {share} |")
     m4_share = shares["m4"][0]
+    m4_div = results["m4"].mix.classes.get("vdiv/vsqrt", 0)
+    m4_div_share = 100 * 14 * m4_div / results["m4"].mix.m4_cycles
     verdict = ("**10 kHz does not fit**" if m4_share >= 100 else
                "**10 kHz does not fit** with room for the drivers" if m4_share >= 70 else
                f"10 kHz fits, with {100 - m4_share:.0f} % of the period left")
@@ -745,8 +747,9 @@ def table(results: dict[str, CpuResult], host: MainOutput) -> str:
         "10-kHz period even from zero-wait-state memory (from flash at 168 MHz, with 5 wait "
         f"states and mostly 32-bit FPU instructions, it can only be slower): {verdict}. "
         "At 5 kHz it takes about "
-        f"{m4_share / 2:.0f} %, at 2 kHz {m4_share / 5:.0f} %. The divisions are a large "
-        f"share ({results['m4'].mix.classes.get('vdiv/vsqrt', 0)} per period at 14 cycles). "
+        f"{m4_share / 2:.0f} %, at 2 kHz {m4_share / 5:.0f} %. The divisions and square roots "
+        f"take {m4_div} per period at 14 cycles, {m4_div_share:.0f} % of the estimate (the "
+        "emitter shares one reciprocal among the divisions by one value). "
         "Measure on the board (`DWT->CYCCNT`) before fixing the rate.",
         f"- **Cortex-M7 at 480 MHz**: {shares['m7'][0]:.0f} to {shares['m7'][1]:.0f} % of a "
         "10-kHz period with code and data in TCM or cache: 10 kHz fits.",
