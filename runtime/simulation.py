@@ -291,13 +291,17 @@ class Controller:
         # the lean path's buffers (step_inputs): rows X, Xdot, X_d, Xdot_d, Xddot_d
         self._inputs = np.zeros((len(_STEP_INPUTS), model.n_x))
         self._inputs_ptrs = tuple(ffi.from_buffer("double[]", row) for row in self._inputs)
-        self._input_rows = tuple(self._inputs)
         # step's plain calls, checked in C (prm_sync._fastcall; None: the Python checks)
         self._step_fast = (_fastpath.caller(model.library, "controller_step",
                                             (self._model_c, self.params, self.state),
                                             [self._shape] * len(_STEP_INPUTS), [],
                                             [(model.n_q,)], (self.signals,))
                            if model._fastcall else None)
+        self._step_inputs_fast = (_fastpath.caller(model.library, "controller_step",
+                                                   (self._model_c, self.params, self.state,
+                                                    *self._inputs_ptrs, self._tau_ptr,
+                                                    self.signals), [], [], [])
+                                  if model._fastcall else None)
 
     @property
     def theta_hat(self) -> np.ndarray:
@@ -419,8 +423,8 @@ class Controller:
         >>> bool(np.array_equal(tau, Controller(Model()).step(*ctrl.inputs)))
         True
         """
-        fast = self._step_fast
-        if fast is not None and fast(*self._input_rows, self._tau) is not None:
+        fast = self._step_inputs_fast  # every pointer fixed: only the C checks remain
+        if fast is not None and fast() is not None:
             return self._tau
         status = self._lib.prm_controller_step(self._model_c, self.params, self.state,
                                                *self._inputs_ptrs, self._tau_ptr,

@@ -281,10 +281,20 @@ def test_caller_argument_errors(pair):
                           ({"before": [model]}, "before must be a tuple"),
                           ({"rows": ((0,),)}, r"rows\[0\] has a dimension 0 < 1"),
                           ({"rows": ((1, 1, 1, 1, 1),)}, r"rows\[0\] must be a tuple"),
-                          ({"outs": ()}, "at least one output"),
-                          ({"before": (1, 2, 3, 4, 5)}, "at most 4 pointers in before")]:
+                          ({"rows": ((3,),) * 13}, "at most 12 shapes"),
+                          ({"rows": ((3,),) * 7, "shared": ((3,),) * 6}, "at most 12 inputs"),
+                          ({"before": tuple(range(1, 14))}, "at most 12 pointers in before")]:
         with pytest.raises((ValueError, TypeError), match=match):
             Caller(**(ok | change))
+    # every pointer fixed (as Controller.step_inputs): True on success, None on a failure
+    X, J = np.array([0.75, 0.01, 0.0]), np.empty((c.n_q, c.n_x))
+    ptrs = [c.ffi.from_buffer("double[]", a) for a in (X, J)]
+    fixed = Caller(_fastpath.address(c.ffi, c.ffi.addressof(c.lib, "prm_fc_jacobian")),
+                   (model, *(_fastpath.address(c.ffi, p) for p in ptrs)), (), (), (), (),
+                   ptrs, "jacobian")
+    assert fixed() is True and np.array_equal(J, c.jacobian(X))
+    X[0] = np.nan
+    assert fixed() is None
     g = c._fast["gravity"]
     with pytest.raises(TypeError, match="takes 3 inputs"):
         g(np.zeros(3))

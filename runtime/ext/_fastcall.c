@@ -7,8 +7,9 @@
  * does in C what runtime/_fastpath.py's Python template does: it accepts only plain arrays
  * (exactly ndarray, native float64, the shape, C-contiguous, aligned; shared arguments may be
  * None), refuses an `out` that could overlap an input, calls the function and returns the
- * outputs, or None for anything unusual or a failing status: the caller then takes the
- * general path, which converts or explains. It never raises for bad arguments.
+ * outputs (True for a Caller whose pointers are all fixed), or None for anything unusual or a
+ * failing status: the caller then takes the general path, which converts or explains. It
+ * never raises for bad arguments.
  *
  * Hand-written; not part of the exported C (it is the Python binding's, beside cffi's). */
 
@@ -20,7 +21,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define MAX_FIXED 4  /* pointers before / after the arrays */
+#define MAX_FIXED 12  /* pointers before / after the arrays */
 #define MAX_ARRAYS 12
 #define MAX_DIMS 4
 
@@ -163,6 +164,7 @@ static PyObject *caller_vectorcall(PyObject *self_obj, PyObject *const *args, si
         for (j = 0; j < self->n_outs; ++j) Py_DECREF(outs[j]);
         Py_RETURN_NONE;
     }
+    if (self->n_outs == 0) Py_RETURN_TRUE;  /* everything fixed: the status alone */
     if (self->n_outs == 1) return outs[0];
     result = PyTuple_New(self->n_outs);
     if (result == NULL) {
@@ -265,9 +267,9 @@ static PyObject *caller_new(PyTypeObject *type, PyObject *args, PyObject *kwargs
         Py_DECREF(self);
         return NULL;
     }
-    if (self->n_outs < 1 || self->n_rows + self->n_shared > MAX_ARRAYS) {
+    if (self->n_rows + self->n_shared > MAX_ARRAYS) {
         Py_DECREF(self);
-        PyErr_SetString(PyExc_ValueError, "Caller: at least one output, at most 12 inputs");
+        PyErr_Format(PyExc_ValueError, "Caller: at most %d inputs", MAX_ARRAYS);
         return NULL;
     }
     Py_INCREF(keep);
