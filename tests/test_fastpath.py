@@ -55,9 +55,10 @@ def test_results_are_new_arrays(model, rng):
 
 
 def test_threads_get_their_own_results(model, rng):
-    """cffi releases the GIL during the C call: calls from several threads at once must
-    not write into one buffer (a shared output buffer fails this: measured 16 wrong results
-    of 8000). Each thread's results equal the general path's."""
+    """cffi releases the GIL during the C call (the Python template; the C caller holds
+    it): calls from several threads at once must not write into one buffer (a shared output
+    buffer fails this: measured 16 wrong results of 8000). Each thread's results equal the
+    general path's."""
     work = states(model, rng, 50)
     want = [batch_of_one(model, *s) for s in work]
     bad: list[int] = []
