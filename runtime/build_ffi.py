@@ -315,11 +315,7 @@ def compile_extension(generated: Path, module: str, target_dir: Path,
     with tempfile.TemporaryDirectory(prefix="prm-sync-build-") as tmp:
         ffi = make_ffi(generated, module, dispatch=dispatch)
         built = Path(ffi.compile(tmpdir=tmp, verbose=False))
-        target = Path(target_dir) / built.name
-        for stale in Path(target_dir).glob(module.rsplit(".", 1)[-1] + ".*.so"):
-            stale.unlink()  # one extension per module, never a stale twin
-        shutil.copyfile(built, target)
-    return target
+        return _install(built, target_dir, module)
 
 
 def fastcall_extension(relative_to: Path | None = None) -> Any:
@@ -375,11 +371,17 @@ def compile_fastcall(target_dir: Path) -> Path:
         cmd.build_lib, cmd.build_temp = str(Path(tmp) / "lib"), str(Path(tmp) / "temp")
         cmd.ensure_finalized()
         cmd.run()
-        built = Path(cmd.get_ext_fullpath(FASTCALL_MODULE))
-        target = Path(target_dir) / built.name
-        for stale in Path(target_dir).glob("_fastcall.*.so"):
-            stale.unlink()
-        shutil.copyfile(built, target)
+        return _install(Path(cmd.get_ext_fullpath(FASTCALL_MODULE)), target_dir,
+                        FASTCALL_MODULE)
+
+
+def _install(built: Path, target_dir: Path, module: str) -> Path:
+    """Copy a compiled extension into target_dir, replacing any other build of the module
+    there (one extension per module, never a stale twin)."""
+    target = Path(target_dir) / built.name
+    for stale in Path(target_dir).glob(module.rsplit(".", 1)[-1] + ".*.so"):
+        stale.unlink()
+    shutil.copyfile(built, target)
     return target
 
 
