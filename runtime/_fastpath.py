@@ -80,7 +80,12 @@ def _python_factory(ffi: Any, lib: Any, name: str,
     outs = [f"o_{n}" for n, _ in sig["outputs"]]
     allocs = "; ".join(f"o_{n} = empty(S_{n})" for n, _ in sig["outputs"])
     # out: the array (one output) or the tuple of arrays (several), as the method returns
-    unpack = f"{outs[0]} = out" if len(outs) == 1 else f"{', '.join(outs)} = out"
+    # (a tuple as the general path requires: a list or another iterable goes there, which
+    # refuses it)
+    unpack = (f"{outs[0]} = out" if len(outs) == 1 else
+              f"if not (isinstance(out, tuple) and len(out) == {len(outs)}):\n"
+              f"                  return None\n"
+              f"              {', '.join(outs)} = out")
     fill = "; ".join(f"{o} = empty(S_{o[2:]}) if {o} is None else {o}" for o in outs)
     out_guards = [f"type({o}) is nd and {o}.dtype is F64 and {o}.shape == S_{o[2:]} and "
                   f"{o}.flags.writeable" for o in outs]

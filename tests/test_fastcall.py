@@ -212,14 +212,28 @@ def test_out_forms_same_answer(pair, name, rng):
         check(shared_owner, False, "two outputs in one owner")
         wrong = both(pair, name, args, tuple(out_arrays(c, name))[:-1],
                      tuple(out_arrays(c, name))[:-1])
-        assert wrong == (None, None) or wrong[0] is None  # too few outputs: general path
+        assert wrong == (None, None)  # too few outputs: the general path explains
+        # only a tuple, as the general path requires (which refuses a list or a generator)
+        for container in (list, lambda a: (x for x in a)):
+            assert both(pair, name, args, container(out_arrays(c, name)),
+                        container(out_arrays(c, name))) == (None, None), f"{name} {container}"
+
+        class Result(tuple):  # a tuple subclass, as an earlier result (a NamedTuple) is
+            pass
+
+        out_c, out_py = Result(out_arrays(c, name)), Result(out_arrays(c, name))
+        got_c, got_py = both(pair, name, args, out_c, out_py)
+        assert results_equal(got_c, want) and results_equal(got_py, want), name
+        assert all(r is o for r, o in zip(got_c + got_py, out_c + out_py)), name
     same = np.asarray(args[0])  # an input given as out (when the shapes agree)
     if n_out == 1 and same.shape == out_arrays(c, name)[0].shape:
         assert both(pair, name, args, same, same) == (None, None)
 
 
 def test_failing_status_returns_none_and_keeps_out(pair):
-    """A non-finite input fails in C: both return None and the out array is not written."""
+    """A non-finite input fails in C's first checks: both return None and the out array is
+    not written (a failure found later, in the output's check, may have written it: on every
+    path, as the C function documents)."""
     c, py = pair
     X, V, F = np.array([0.75, 0.0, 0.0]), np.array([np.nan, 0.0, 0.0]), np.zeros(3)
     for m in (c, py):

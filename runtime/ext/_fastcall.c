@@ -112,17 +112,13 @@ static PyObject *caller_vectorcall(PyObject *self_obj, PyObject *const *args, si
     }
     given = out != Py_None;
     if (given) {
-        /* one output: the array; several: a tuple or list of arrays or None (allocated here) */
+        /* one output: the array; several: a tuple (or a tuple's subclass, e.g. an earlier
+         * result, as the general path accepts) of arrays or None (allocated here) */
         if (self->n_outs == 1) {
             outs[0] = out;
         } else {
-            if (PyTuple_CheckExact(out) && PyTuple_GET_SIZE(out) == self->n_outs) {
-                for (j = 0; j < self->n_outs; ++j) outs[j] = PyTuple_GET_ITEM(out, j);
-            } else if (PyList_CheckExact(out) && PyList_GET_SIZE(out) == self->n_outs) {
-                for (j = 0; j < self->n_outs; ++j) outs[j] = PyList_GET_ITEM(out, j);
-            } else {
-                Py_RETURN_NONE;
-            }
+            if (!PyTuple_Check(out) || PyTuple_GET_SIZE(out) != self->n_outs) Py_RETURN_NONE;
+            for (j = 0; j < self->n_outs; ++j) outs[j] = PyTuple_GET_ITEM(out, j);
         }
         for (j = 0; j < self->n_outs; ++j) {
             if (outs[j] != Py_None && !plain(outs[j], &self->outs[j], 1)) Py_RETURN_NONE;
