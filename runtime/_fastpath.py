@@ -42,7 +42,7 @@ _fastcall: Any = _load_fastcall()
 ENV_SWITCH = "PRM_SYNC_FASTCALL"
 
 _TEMPLATE = '''
-def make(model):
+def make({fixed}):
   def fast({args}, out=None):
       try:
           if not ({guards}):
@@ -57,7 +57,7 @@ def make(model):
               {owners}
               if not ({alias_guards}):
                   return None
-          if fn(model, {ptrs}) == 0:
+          if fn({call}) == 0:
               return {outs}
       except (ValueError, TypeError):
           pass
@@ -67,11 +67,10 @@ def make(model):
 '''
 
 
-def _python_factory(ffi: Any, lib: Any, name: str,
-                    sig: dict[str, Any]) -> Callable[[Any], Callable[..., Any]]:
-    """make(model_c) -> fast(*args, out=None): the Python template for one function."""
-    if sig["scalar_row"]:  # pose_from_rotation: the general path handles the scalar z
-        return lambda model: lambda *args, out=None: None
+def _python_factory(ffi: Any, fn: Any, name: str, sig: dict[str, Any], n_before: int,
+                    n_after: int) -> Callable[..., Callable[..., Any]]:
+    """make(*before, *after) -> fast(*args, out=None): the Python template for the C
+    function fn, whose arrays `sig` names, between n_before and n_after fixed pointers."""
     rows = [n for n, _ in sig["rows"]]
     shared = [n for n, _ in sig["shared"]]
     guards = [f"type({a}) is nd and {a}.dtype is F64 and {a}.shape == S_{a}" for a in rows]
@@ -104,29 +103,24 @@ def _python_factory(ffi: Any, lib: Any, name: str,
     # the single-state C function: no batch loop, no failed-row pointer to allocate
     # D: the resolved ctype of "double[]" (from_buffer parses a string each call);
     # from_buffer refuses non-contiguous arrays (ValueError: the general path)
+    before = [f"b{i}" for i in range(n_before)]
+    after = [f"a{i}" for i in range(n_after)]
     ptrs = [f'fb(D, {a})' for a in rows]
     ptrs += [f'(NULL if {s} is None else fb(D, {s}))' for s in shared]
     ptrs += [f'fb(D, {o})' for o in outs]
-    source = _TEMPLATE.format(args=", ".join(rows + shared), guards=" and ".join(guards),
-                              allocs=allocs, unpack=unpack, fill=fill, owners=owners,
-                              alias_guards=" and ".join(alias),
-                              out_guards=" and ".join(out_guards), ptrs=", ".join(ptrs),
+    source = _TEMPLATE.format(fixed=", ".join(before + after), args=", ".join(rows + shared),
+                              guards=" and ".join(guards), allocs=allocs, unpack=unpack,
+                              fill=fill, owners=owners, alias_guards=" and ".join(alias),
+                              out_guards=" and ".join(out_guards),
+                              call=", ".join(before + ptrs + after),
                               outs=", ".join(outs) if len(outs) > 1 else outs[0])
     env = {"nd": np.ndarray, "F64": np.dtype(np.float64), "empty": np.empty,
-           "fb": ffi.from_buffer, "D": ffi.typeof("double[]"), "NULL": ffi.NULL,
-           "fn": getattr(lib, f"prm_{name}")}
+           "fb": ffi.from_buffer, "D": ffi.typeof("double[]"), "NULL": ffi.NULL, "fn": fn}
     env |= {f"S_{n}": tuple(shape) for n, shape in
             list(sig["rows"]) + list(sig["shared"]) + list(sig["outputs"])}
     exec(compile(source, f"<fastpath {name}>", "exec"), env)  # noqa: S102
-    make: Callable[[Any], Callable[..., Any]] = env["make"]
+    make: Callable[..., Callable[..., Any]] = env["make"]
     return make
-
-
-def python_factories(library: Any) -> dict[str, Callable[[Any], Callable[..., Any]]]:
-    """{name: make(c_model) -> fast(*args, out=None)} for every batch function (compiled once
-    per library; Library.fast caches it)."""
-    return {name: _python_factory(library.ffi, library.lib, name, sig)
-            for name, sig in library.meta.SIGNATURES.items()}
 
 
 def fastcall_active() -> bool:
@@ -176,17 +170,35 @@ def address(ffi: Any, cdata: Any) -> int:
     return int(ffi.cast("uintptr_t", cdata))
 
 
-def caller(library: Any, function: str, before: tuple[Any, ...],
-           rows: list[tuple[int, ...]], shared: list[tuple[int, ...]],
-           outs: list[tuple[int, ...]], after: tuple[Any, ...] = ()) -> Any:
-    """A prm_sync._fastcall.Caller of ``prm_<function>`` (its prm_fc_ trampoline) with the
-    cffi pointers `before` and `after` around the arrays; it keeps them alive."""
+def caller(library: Any, function: str, sig: dict[str, Any], before: tuple[Any, ...],
+           after: tuple[Any, ...] = (), use_c: bool = True) -> Callable[..., Any]:
+    """fast(*rows, *shared, out=None) -> outputs or None: ``prm_<function>`` of a compiled
+    model called with the cffi pointers `before` and `after` around the arrays `sig` names
+    (rows, shared, outputs: name and shape each; as in the metadata's SIGNATURES).
+
+    A prm_sync._fastcall.Caller of its prm_fc_ trampoline with use_c (see `fastcall_active`
+    and `has_entry_points`), else the Python template (compiled once per library and
+    arity). Either keeps the pointers alive.
+    """
+    if sig["scalar_row"]:  # pose_from_rotation: the general path handles the scalar z
+        return lambda *args, out=None: None
     ffi = library.ffi
+    if not use_c:
+        key = (function, len(before), len(after))
+        cache = library.python_fast
+        if key not in cache:
+            cache[key] = _python_factory(ffi, getattr(library.lib, f"prm_{function}"),
+                                         function, sig, len(before), len(after))
+        fast: Callable[..., Any] = cache[key](*before, *after)
+        return fast
     fn = ffi.addressof(library.lib, f"prm_fc_{function}")
-    return _fastcall.Caller(address(ffi, fn), tuple(address(ffi, p) for p in before),
-                            tuple(map(tuple, rows)), tuple(map(tuple, shared)),
-                            tuple(map(tuple, outs)), tuple(address(ffi, p) for p in after),
-                            (before, after, library), function)
+    in_c: Callable[..., Any] = _fastcall.Caller(
+        address(ffi, fn), tuple(address(ffi, p) for p in before),
+        tuple(tuple(shape) for _, shape in sig["rows"]),
+        tuple(tuple(shape) for _, shape in sig["shared"]),
+        tuple(tuple(shape) for _, shape in sig["outputs"]),
+        tuple(address(ffi, p) for p in after), (before, after, library), function)
+    return in_c
 
 
 def bind(library: Any, model_c: Any, use_c: bool) -> dict[str, Callable[..., Any]]:
@@ -206,13 +218,5 @@ def bind(library: Any, model_c: Any, use_c: bool) -> dict[str, Callable[..., Any
     -------
     dict
     """
-    if not use_c:
-        return {name: make(model_c) for name, make in library.fast.items()}
-    out: dict[str, Callable[..., Any]] = {}
-    for name, sig in library.meta.SIGNATURES.items():
-        if sig["scalar_row"]:
-            out[name] = library.fast[name](model_c)
-            continue
-        out[name] = caller(library, name, (model_c,), [s for _, s in sig["rows"]],
-                           [s for _, s in sig["shared"]], [s for _, s in sig["outputs"]])
-    return out
+    return {name: caller(library, name, sig, (model_c,), (), use_c)
+            for name, sig in library.meta.SIGNATURES.items()}

@@ -118,6 +118,9 @@ class Library:
 
     def __init__(self, ffi: Any, lib: Any, meta: ModuleType, origin: str):
         self.ffi, self.lib, self.meta, self.origin = ffi, lib, meta, origin
+        #: the Python template's single-state fast paths, compiled on first use
+        #: (`_fastpath.caller`): {(function, fixed pointers before, after): make}
+        self.python_fast: dict[tuple[str, int, int], Any] = {}
         compiled = ffi.string(lib.prm_generation_id()).decode()
         if compiled != meta.GENERATION_ID:
             raise LibraryError(
@@ -186,15 +189,6 @@ class Library:
         """
         sig: dict[str, Any] = self.meta.SIGNATURES[name]
         return sig
-
-    @cached_property
-    def fast(self) -> dict[str, Any]:
-        """The Python single-state fast paths, ``{name: make(c_model) -> fast}``, of every
-        batch function (compiled on first use; `_fastpath.bind` uses them where
-        prm_sync._fastcall is not built)."""
-        from ._fastpath import python_factories
-
-        return python_factories(self)
 
     def __repr__(self) -> str:
         return (f"<prm_sync Library {self.origin}: geometry {self.geometry_hash}, "

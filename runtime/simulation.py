@@ -24,7 +24,7 @@ from prm_sync.config.settings import BOUNDS, MAX_STEPS, Bound
 
 from . import _fastpath
 from .errors import ModelError, Status, status_name
-from .model import _F64, Model, _array, _checked_out, _nonfinite, _short
+from .model import Model, _array, _checked_out, _nonfinite, _short
 from .results import SimulationResult, series_widths
 
 PARAMETER_SETS = config.PARAMETER_SETS  # order of prm_controller_params.parameters
@@ -283,25 +283,21 @@ class Controller:
         self._tau_ptr = ffi.from_buffer("double[]", self._tau)
         self._double_array = ffi.typeof("double[]")  # resolved once (see step)
         self._model_c = model.c_model
-        self._shape = (model.n_x,)
-        # bound once: step unpacks one tuple instead of six attribute lookups
-        self._step_bound = (ffi.from_buffer, self._double_array, self._lib.prm_controller_step,
-                            self._model_c)
-        self._kept_out: tuple[Any, Any] = (None, None)  # step's last `out` and its cdata
         # the lean path's buffers (step_inputs): rows X, Xdot, X_d, Xdot_d, Xddot_d
         self._inputs = np.zeros((len(_STEP_INPUTS), model.n_x))
         self._inputs_ptrs = tuple(ffi.from_buffer("double[]", row) for row in self._inputs)
-        # step's plain calls, checked in C (prm_sync._fastcall; None: the Python checks)
-        self._step_fast = (_fastpath.caller(model.library, "controller_step",
-                                            (self._model_c, self.params, self.state),
-                                            [self._shape] * len(_STEP_INPUTS), [],
-                                            [(model.n_q,)], (self.signals,))
-                           if model._fastcall else None)
-        self._step_inputs_fast = (_fastpath.caller(model.library, "controller_step",
-                                                   (self._model_c, self.params, self.state,
-                                                    *self._inputs_ptrs, self._tau_ptr,
-                                                    self.signals), [], [], [])
-                                  if model._fastcall else None)
+        # step's plain calls (plain arrays), checked in C or in Python as the model's are
+        fixed = (self._model_c, self.params, self.state), (self.signals,)
+        step = {"rows": tuple((n, (model.n_x,)) for n in _STEP_INPUTS), "shared": (),
+                "outputs": (("tau_a", (model.n_q,)),), "scalar_row": False}
+        self._step_fast = _fastpath.caller(model.library, "controller_step", step, *fixed,
+                                           use_c=model._fastcall)
+        # step_inputs in C: every pointer fixed, nothing to check but the C function's own
+        lean = {"rows": (), "shared": (), "outputs": (), "scalar_row": False}
+        self._step_inputs_fast = (
+            _fastpath.caller(model.library, "controller_step", lean,
+                             (*fixed[0], *self._inputs_ptrs, self._tau_ptr), fixed[1])
+            if model._fastcall else None)
 
     @property
     def theta_hat(self) -> np.ndarray:
@@ -349,44 +345,24 @@ class Controller:
         >>> ctrl.step(X, np.zeros(3), X, np.zeros(3), np.zeros(3)).shape
         (4,)
         """
-        fast = self._step_fast  # plain arrays (or None for anything else or an error)
-        if fast is not None:
-            tau = fast(X, Xdot, X_d, Xdot_d, Xddot_d, out)
-            if tau is not None:
-                return tau
-        # Fast path for float64 (n_x,) arrays (unrolled: this is called every control
-        # period); from_buffer refuses non-contiguous arrays, which take the converting path.
-        nd, s = np.ndarray, self._shape
-        fb, d, step_c, model_c = self._step_bound
-        status = None
-        try:
-            if not (type(X) is nd and X.dtype is _F64 and X.shape == s
-                    and type(Xdot) is nd and Xdot.dtype is _F64 and Xdot.shape == s
-                    and type(X_d) is nd and X_d.dtype is _F64 and X_d.shape == s
-                    and type(Xdot_d) is nd and Xdot_d.dtype is _F64 and Xdot_d.shape == s
-                    and type(Xddot_d) is nd and Xddot_d.dtype is _F64
-                    and Xddot_d.shape == s):
-                raise ValueError
-            if out is None:  # the common call: the pointers straight into the C call
-                status = step_c(model_c, self.params, self.state, fb(d, X), fb(d, Xdot),
-                                fb(d, X_d), fb(d, Xdot_d), fb(d, Xddot_d), self._tau_ptr,
-                                self.signals)
-            else:
-                ptrs = (fb(d, X), fb(d, Xdot), fb(d, X_d), fb(d, Xdot_d), fb(d, Xddot_d))
-        except ValueError:
-            ptrs = tuple(fb(d, _single(a, n, s[0]))
-                         for a, n in zip((X, Xdot, X_d, Xdot_d, Xddot_d), _STEP_INPUTS))
-        if status is None:
-            tau_ptr = self._tau_ptr if out is None else self._out_ptr(out, (X, Xdot, X_d,
-                                                                              Xdot_d, Xddot_d))
-            status = step_c(model_c, self.params, self.state, *ptrs, tau_ptr, self.signals)
-            if status:
-                raise self._error(status, {n: np.frombuffer(self._ffi.buffer(p),
-                                                            dtype=float).copy()
-                                           for n, p in zip(_STEP_INPUTS, ptrs)})
-        elif status:  # the fast path's arguments are float64 arrays of shape (n_x,)
-            raise self._error(status, {n: np.array(a) for n, a in
-                                       zip(_STEP_INPUTS, (X, Xdot, X_d, Xdot_d, Xddot_d))})
+        tau = self._step_fast(X, Xdot, X_d, Xdot_d, Xddot_d, out)
+        if tau is not None:
+            return tau
+        # The general path (anything but plain arrays, or a failing status): convert, check
+        # `out`, call, explain. A failed call changed nothing, so calling again is safe.
+        fb, d = self._ffi.from_buffer, self._double_array
+        inputs = (X, Xdot, X_d, Xdot_d, Xddot_d)
+        ptrs = tuple(fb(d, _single(a, n, self.model.n_x)) for a, n in zip(inputs, _STEP_INPUTS))
+        if out is None:
+            tau_ptr = self._tau_ptr
+        else:
+            _checked_out("step: out", out, self._tau.shape, zip(_STEP_WHAT, inputs))
+            tau_ptr = fb(d, out)
+        status = self._lib.prm_controller_step(self._model_c, self.params, self.state, *ptrs,
+                                               tau_ptr, self.signals)
+        if status:
+            raise self._error(status, {n: np.frombuffer(self._ffi.buffer(p), dtype=float).copy()
+                                       for n, p in zip(_STEP_INPUTS, ptrs)})
         return self._tau.copy() if out is None else out
 
     @property
@@ -433,31 +409,6 @@ class Controller:
             raise self._error(status, {n: self._inputs[i].copy()
                                        for i, n in enumerate(_STEP_INPUTS)})
         return self._tau
-
-    def _out_ptr(self, out: Any, inputs: tuple[Any, ...]) -> Any:
-        """A pointer into `out` for tau_a, after checking it: first the plain case, a float64
-        array of the shape, C-contiguous and writeable, whose memory owner is none of the
-        inputs' (distinct owning arrays cannot overlap), with the cdata kept for the next call
-        if it is the same array (the cdata holds a reference to it, so its memory is the
-        same); anything else through model._checked_out, which explains or checks exactly."""
-        nd = np.ndarray
-        if type(out) is nd and out.dtype is _F64 and out.shape == self._tau.shape:
-            flags = out.flags
-            owner = out if out.base is None else out.base
-            plain = (flags.c_contiguous and flags.writeable and type(owner) is nd
-                     and owner.base is None)
-            for a in inputs:  # other owners (memoryview, bytes, views of them): checked exactly
-                wa = a.base if type(a) is nd and a.base is not None else a
-                plain = plain and type(wa) is nd and wa.base is None and wa is not owner
-            if plain:
-                kept, ptr = self._kept_out
-                if out is not kept:
-                    ptr = self._ffi.from_buffer(self._double_array, out)
-                    if owner is out:  # a view is not kept (it would keep its base alive)
-                        self._kept_out = (out, ptr)
-                return ptr
-        _checked_out("step: out", out, self._tau.shape, zip(_STEP_WHAT, inputs))
-        return self._ffi.from_buffer(self._double_array, out)
 
     def _error(self, status: int, args: dict[str, np.ndarray]) -> ModelError:
         text = self.model.status_text(status)

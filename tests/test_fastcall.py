@@ -248,7 +248,9 @@ def test_controller_step_same_bits(pair, variant, rng):
     same forces and the same estimate, bit for bit."""
     c, py = pair
     ctrls = [Controller(c, variant), Controller(py, variant), Controller(c, variant)]
-    assert ctrls[0]._step_fast is not None and ctrls[1]._step_fast is None
+    Caller = _fastpath._fastcall.Caller
+    assert isinstance(ctrls[0]._step_fast, Caller) and not isinstance(ctrls[1]._step_fast,
+                                                                      Caller)
     X = np.array([0.755, 0.02, 0.0])
     X_d, zero = np.array([0.75, 0.0, 0.0]), np.zeros(3)
     out = np.empty(c.n_q)
@@ -341,6 +343,7 @@ def test_an_extension_without_entry_points_takes_the_python_template(pair):
     X, V = np.array([0.75, 0.02, -0.01]), np.array([0.1, 0.0, 0.2])
     assert np.array_equal(older.bias(X, V), c.bias(X, V))
     ctrl = Controller(older)
-    assert ctrl._step_fast is None
+    assert not isinstance(ctrl._step_fast, _fastpath._fastcall.Caller)
+    assert ctrl._step_inputs_fast is None
     z = np.zeros(3)
     assert np.array_equal(ctrl.step(X, V, X, z, z), Controller(c).step(X, V, X, z, z))

@@ -1,9 +1,8 @@
 """The single-state fast paths (prm_sync._fastpath, in C and in Python) and Controller.step's:
 results that are the caller's own, arrays changed in place between two calls (checked again,
-never a stale pointer: step keeps the cdata of an `out` given again), inputs in every form,
-and aliasing through memory owners that are not plain arrays. Every result is compared with
-the general path (the same method on a batch of one state, which converts and loops in C) or
-with a fresh Controller fed copies."""
+never a stale pointer), inputs in every form, and aliasing through memory owners that are not
+plain arrays. Every result is compared with the general path (the same method on a batch of
+one state, which converts and loops in C) or with a fresh Controller fed copies."""
 
 import threading
 
@@ -182,8 +181,8 @@ def test_step_matches_a_fresh_controller_on_copies(model, rng, how):
 
 
 def test_step_out_kept_then_changed_in_place(model):
-    """step's out: the same array again (its cdata kept), then read-only, then another dtype
-    in place: refused with the checks' messages, out unchanged and the state unchanged."""
+    """step's out: the same array again, then read-only, then another dtype in place:
+    refused with the checks' messages, out unchanged and the state unchanged."""
     X, z = np.array([0.75, 0.01, 0.0]), np.zeros(3)
     ref, ctrl = Controller(model), Controller(model)
     out = np.empty(model.n_q)
