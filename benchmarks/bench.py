@@ -54,7 +54,6 @@ import numpy as np
 import prm_sync
 from prm_sync import _fastpath, config, library
 from prm_sync.build_ffi import C_DIR, CFLAGS, DISPATCH_FLAGS, c_sources, dispatch_default
-from prm_sync.codegen.model import build_model
 from prm_sync.library import builtin
 from prm_sync.model import Model
 from prm_sync.simulation import Controller, c_trajectory, simulate
@@ -65,8 +64,10 @@ GENERATED = ROOT / "generated"  # the emitted C of the built-in model
 C_BENCH = HERE / "bench_kernels.c"
 ROBOTS = ROOT / "examples" / "robots"  # the example robots' configurations, *_config.toml
 
-# The numpy closed loop of the tests (one copy of the reference, imported by path).
+# The numpy closed loop and the hand-written model of the tests (one copy of each reference,
+# imported by path).
 sys.path.insert(0, str(ROOT / "tests" / "reference"))
+from handwritten_model import build_model  # noqa: E402
 from numpy_loop import closed_loop  # noqa: E402
 
 KERNELS = ("inverse_kinematics", "jacobian", "jacobian_dot_times_xdot", "mass_matrix",

@@ -1,4 +1,4 @@
-"""Time the dynamics kernels of the 2RPU-2SPR: the hand-written model (codegen/model.py) against
+"""Time the dynamics kernels of the 2RPU-2SPR: the hand-written model (tests/reference) against
 the description-built body-frame form (codegen.pipeline, codegen.dynamics), compiled standalone.
 
 Both sets are emitted by codegen.emit_c into one temporary directory (prefixes prm_old_ and
@@ -21,9 +21,11 @@ from prm_sync import build_ffi
 from prm_sync import config as robotconfig
 from prm_sync.codegen import base_parameters, description, pipeline
 from prm_sync.codegen.emit_c import emit_kernel
-from prm_sync.codegen.model import build_model
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tests" / "reference"))  # the tests' hand-written model
+from handwritten_model import build_model  # noqa: E402
+
 KERNELS = ("jacobian", "jacobian_dot_times_xdot", "actuator_forces", "mass_matrix", "coriolis",
            "bias", "forward_dynamics",
            "regressor", "base_regressor", "plant_acceleration")

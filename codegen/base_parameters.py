@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike
 from prm_sync.config import THETA_NAMES
 
 if TYPE_CHECKING:
-    from .model import SymbolicModel
+    from .symbolic import SymbolicModel
 
 RANK_TOL = 1e-9  # relative to the largest diagonal entry of R
 ZERO_TOL = 1e-12  # a column whose largest entry is below this times Y's largest is zero
@@ -52,8 +52,9 @@ class BaseParameters:
     --------
     >>> from prm_sync import config
     >>> from prm_sync.codegen import base_parameters
-    >>> from prm_sync.codegen.model import build_model
-    >>> base = base_parameters.compute(build_model(config.load())["regressor"])
+    >>> from prm_sync.codegen import description, pipeline
+    >>> model = pipeline.build(description.from_config(config.load()), only=("regressor",))
+    >>> base = base_parameters.compute(model["regressor"])
     >>> base.n_base, len(base.zero), base.names()[7]
     (18, 8, 'Iyy_upper_1 + Iyy_lower_1')
     """
@@ -180,8 +181,9 @@ def stacked_regressor(regressor: ca.Function, n_states: int, seed: int,
     --------
     >>> from prm_sync import config
     >>> from prm_sync.codegen.base_parameters import stacked_regressor
-    >>> from prm_sync.codegen.model import build_model
-    >>> stacked_regressor(build_model(config.load())["regressor"], 10, 0).shape
+    >>> from prm_sync.codegen import description, pipeline
+    >>> model = pipeline.build(description.from_config(config.load()), only=("regressor",))
+    >>> stacked_regressor(model["regressor"], 10, 0).shape
     (30, 36)
     """
     rng = np.random.default_rng(seed)
@@ -225,8 +227,9 @@ def compute(regressor: ca.Function, n_states: int = 60, seed: int = 20200, *,
     --------
     >>> from prm_sync import config
     >>> from prm_sync.codegen import base_parameters
-    >>> from prm_sync.codegen.model import build_model
-    >>> base_parameters.compute(build_model(config.load())["regressor"]).P.shape
+    >>> from prm_sync.codegen import description, pipeline
+    >>> model = pipeline.build(description.from_config(config.load()), only=("regressor",))
+    >>> base_parameters.compute(model["regressor"]).P.shape
     (18, 36)
     """
     Y = stacked_regressor(regressor, n_states, seed, sample)
@@ -259,7 +262,7 @@ def add_functions(model: SymbolicModel, base: BaseParameters) -> None:
     Parameters
     ----------
     model : SymbolicModel
-        The model (`prm_sync.codegen.model.build_model`); changed in place.
+        The model (`prm_sync.codegen.pipeline.build`); changed in place.
     base : BaseParameters
         Its base parameters (`compute`).
 
@@ -267,8 +270,8 @@ def add_functions(model: SymbolicModel, base: BaseParameters) -> None:
     --------
     >>> from prm_sync import config
     >>> from prm_sync.codegen import base_parameters
-    >>> from prm_sync.codegen.model import build_model
-    >>> model = build_model(config.load())
+    >>> from prm_sync.codegen import description, pipeline
+    >>> model = pipeline.build(description.from_config(config.load()), only=("regressor",))
     >>> base_parameters.add_functions(model, base_parameters.compute(model["regressor"]))
     >>> model["base_regressor"].size_out(0)
     (3, 18)

@@ -38,7 +38,7 @@ from typing import Any
 
 import casadi as ca
 
-from .model import Body
+from .symbolic import Body
 
 
 @dataclass
@@ -621,7 +621,7 @@ def body_rate(R: ca.SX, dR: ca.SX) -> ca.SX:
 
     >>> import casadi as ca
     >>> from prm_sync.codegen.dynamics import body_rate
-    >>> from prm_sync.codegen.pipeline import rot
+    >>> from prm_sync.codegen.symbolic import rot
     >>> t = ca.SX.sym("t")
     >>> R = rot("z", t)
     >>> dR = ca.reshape(ca.jacobian(ca.vec(R), t), 3, 3)
@@ -653,7 +653,7 @@ def body_rate_jacobian(R: ca.SX, X: ca.SX) -> ca.SX:
 
     >>> import casadi as ca, numpy as np
     >>> from prm_sync.codegen.dynamics import body_rate_jacobian
-    >>> from prm_sync.codegen.pipeline import rot
+    >>> from prm_sync.codegen.symbolic import rot
     >>> X = ca.SX.sym("X", 2)
     >>> Om = body_rate_jacobian(rot("z", X[0]) @ rot("x", X[1]), X)
     >>> Om0 = ca.Function("Om", [X], [Om])([0.3, 0.0]).full()

@@ -102,8 +102,9 @@ class Kernel:
     --------
     >>> from prm_sync import config
     >>> from prm_sync.codegen.emit_c import emit_kernel
-    >>> from prm_sync.codegen.model import build_model
-    >>> k = emit_kernel(build_model(config.load())["inverse_kinematics"])
+    >>> from prm_sync.codegen import description, pipeline
+    >>> model = pipeline.build(description.from_config(config.load()), only=("inverse_kinematics",))
+    >>> k = emit_kernel(model["inverse_kinematics"])
     >>> k.name, [p.name for p in k.inputs], [p.name for p in k.outputs]
     ('prm_k_inverse_kinematics', ['X'], ['q', 's'])
     """
@@ -200,10 +201,11 @@ def emit_kernel(f: ca.Function, prefix: str = "prm_k_") -> Kernel:
     --------
     >>> from prm_sync import config
     >>> from prm_sync.codegen.emit_c import emit_kernel
-    >>> from prm_sync.codegen.model import build_model
-    >>> k = emit_kernel(build_model(config.load())["jacobian"])
+    >>> from prm_sync.codegen import description, pipeline
+    >>> model = pipeline.build(description.from_config(config.load()), only=("jacobian",))
+    >>> k = emit_kernel(model["jacobian"])
     >>> k.op_total, k.declaration.splitlines()[-1]
-    (148, 'void prm_k_jacobian(const prm_real *PRM_RESTRICT X, prm_real *PRM_RESTRICT J0);')
+    (114, 'void prm_k_jacobian(const prm_real *PRM_RESTRICT X, prm_real *PRM_RESTRICT J0);')
     """
     lines, ops, n_temps, n_recip, inputs, outputs = _statements(f, _scalar_names)
     name = prefix + f.name()
@@ -251,8 +253,9 @@ def emit_lane_kernel(f: ca.Function, prefix: str = "prm_kl_") -> Kernel:
     --------
     >>> from prm_sync import config
     >>> from prm_sync.codegen.emit_c import emit_lane_kernel
-    >>> from prm_sync.codegen.model import build_model
-    >>> k = emit_lane_kernel(build_model(config.load())["jacobian"])
+    >>> from prm_sync.codegen import description, pipeline
+    >>> model = pipeline.build(description.from_config(config.load()), only=("jacobian",))
+    >>> k = emit_lane_kernel(model["jacobian"])
     >>> k.declaration.splitlines()[-1]
     'void prm_kl_jacobian(const prm_real *PRM_RESTRICT X, prm_real *PRM_RESTRICT J0);'
     >>> "for (l = 0; l < PRM_LANES; ++l)" in k.definition

@@ -21,8 +21,10 @@ from numpy.typing import ArrayLike, NDArray
 from prm_sync import config
 from prm_sync.config import RobotConfig
 
-from .model import build_model
+from . import description, pipeline
 
+#: The Functions the excitation design uses (the base regressor is added from the regressor).
+_NEEDED = ("regressor", "inverse_kinematics")
 #: Defaults: the workspace of docs/model.md section 8 and moderate motion bounds.
 WORKSPACE: dict[str, Any] = {"z": (0.70, 0.80), "angle_max": 0.25}
 VELOCITY_MAX = (0.2, 1.0, 1.0)  # m/s, rad/s, rad/s
@@ -154,8 +156,8 @@ def stacked_condition(base_regressor: ca.Function, X: NDArray[np.float64],
     >>> from prm_sync import config
     >>> from prm_sync.codegen import base_parameters
     >>> from prm_sync.codegen.excitation import stacked_condition
-    >>> from prm_sync.codegen.model import build_model
-    >>> m = build_model(config.load())
+    >>> from prm_sync.codegen import description, pipeline
+    >>> m = pipeline.build(description.from_config(config.load()), only=("regressor",))
     >>> base_parameters.add_functions(m, base_parameters.compute(m["regressor"]))
     >>> X, V, A = config.load().trajectory.evaluate(np.linspace(0, 8, 50))
     >>> stacked_condition(m["base_regressor"], X, V, A) > 1
@@ -218,7 +220,7 @@ def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples
     """
     from . import base_parameters
 
-    model = build_model(cfg)
+    model = pipeline.build(description.for_config(cfg), only=_NEEDED)
     base = base_parameters.compute(model["regressor"])
     base_parameters.add_functions(model, base)
     Yb_f, ik = model["base_regressor"], model["inverse_kinematics"]
@@ -267,7 +269,19 @@ def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples
     c0 = 0.01 * rng.normal(size=c.shape[0]) / np.tile(np.repeat(np.arange(1, L + 1), 1), 6)
     sol = solver(x0=c0, lbg=lbg, ubg=ubg)
     cs = np.array(sol["x"]).ravel()
-    traj = FourierTrajectory(offset, w0, cs[: 3 * L].reshape(3, L), cs[3 * L:].reshape(3, L))
+    a_opt, b_opt = cs[: 3 * L].reshape(3, L), cs[3 * L:].reshape(3, L)
+    # The bounds hold at the samples only, and IPOPT may stop early (max_iter): scale each
+    # coordinate's oscillation about the offset so that the box holds between samples too
+    # (1e-4 below the box: the dense grid's own gaps are below 1e-5 relative).
+    dense = FourierTrajectory(offset, w0, a_opt, b_opt).evaluate(
+        np.linspace(0, period, max(4000, 50 * samples), endpoint=False))[0] - offset
+    lower = np.array([WORKSPACE["z"][0], -WORKSPACE["angle_max"], -WORKSPACE["angle_max"]])
+    upper = np.array([WORKSPACE["z"][1], WORKSPACE["angle_max"], WORKSPACE["angle_max"]])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        room = np.minimum(np.where(dense.max(0) > 0, (upper - offset) / dense.max(0), np.inf),
+                          np.where(dense.min(0) < 0, (lower - offset) / dense.min(0), np.inf))
+    scale = np.minimum(1.0, (1.0 - 1e-4) * room)[:, None]
+    traj = FourierTrajectory(offset, w0, a_opt * scale, b_opt * scale)
     Xs, Vs, As = traj.evaluate(np.linspace(0, period, 400, endpoint=False))
     traj.info = {"harmonics": L, "period_s": period, "samples": samples,
                  "ipopt_status": solver.stats()["return_status"],
@@ -300,7 +314,7 @@ def default_trajectory_condition(cfg: RobotConfig, duration: float = 8.0, n: int
     """
     from . import base_parameters
 
-    model = build_model(cfg)
+    model = pipeline.build(description.for_config(cfg), only=_NEEDED)
     base_parameters.add_functions(model, base_parameters.compute(model["regressor"]))
     X, V, A = cfg.trajectory.evaluate(np.linspace(0, duration, n, endpoint=False))
     return stacked_condition(model["base_regressor"], X, V, A)

@@ -237,9 +237,10 @@ def kernels_header(cfg: RobotConfig, kernels: list[Kernel]) -> str:
     >>> from prm_sync import config
     >>> from prm_sync.codegen.emit_c import emit_kernel
     >>> from prm_sync.codegen.generate import kernels_header
-    >>> from prm_sync.codegen.model import build_model
+    >>> from prm_sync.codegen import description, pipeline
     >>> cfg = config.load()
-    >>> k = emit_kernel(build_model(cfg)["jacobian"])
+    >>> model = pipeline.build(description.from_config(cfg), only=("jacobian",))
+    >>> k = emit_kernel(model["jacobian"])
     >>> "void prm_k_jacobian(" in kernels_header(cfg, [k])
     True
     """
@@ -276,9 +277,10 @@ def kernels_source(cfg: RobotConfig, kernels: list[Kernel]) -> str:
     >>> from prm_sync import config
     >>> from prm_sync.codegen.emit_c import emit_kernel
     >>> from prm_sync.codegen.generate import kernels_source
-    >>> from prm_sync.codegen.model import build_model
+    >>> from prm_sync.codegen import description, pipeline
     >>> cfg = config.load()
-    >>> k = emit_kernel(build_model(cfg)["jacobian"])
+    >>> model = pipeline.build(description.from_config(cfg), only=("jacobian",))
+    >>> k = emit_kernel(model["jacobian"])
     >>> kernels_source(cfg, [k]).count("void prm_k_jacobian(")
     1
     """
@@ -307,9 +309,10 @@ def lanes_header(cfg: RobotConfig, lanes: list[Kernel]) -> str:
     >>> from prm_sync import config
     >>> from prm_sync.codegen.emit_c import emit_lane_kernel
     >>> from prm_sync.codegen.generate import lanes_header
-    >>> from prm_sync.codegen.model import build_model
+    >>> from prm_sync.codegen import description, pipeline
     >>> cfg = config.load()
-    >>> k = emit_lane_kernel(build_model(cfg)["jacobian"])
+    >>> model = pipeline.build(description.from_config(cfg), only=("jacobian",))
+    >>> k = emit_lane_kernel(model["jacobian"])
     >>> "void prm_kl_jacobian(" in lanes_header(cfg, [k])
     True
     """
@@ -341,9 +344,10 @@ def lanes_source(cfg: RobotConfig, lanes: list[Kernel]) -> str:
     >>> from prm_sync import config
     >>> from prm_sync.codegen.emit_c import emit_lane_kernel
     >>> from prm_sync.codegen.generate import lanes_source
-    >>> from prm_sync.codegen.model import build_model
+    >>> from prm_sync.codegen import description, pipeline
     >>> cfg = config.load()
-    >>> k = emit_lane_kernel(build_model(cfg)["jacobian"])
+    >>> model = pipeline.build(description.from_config(cfg), only=("jacobian",))
+    >>> k = emit_lane_kernel(model["jacobian"])
     >>> lanes_source(cfg, [k]).count("void prm_kl_jacobian(")
     1
     """

@@ -1,10 +1,10 @@
 """The symbolic pipeline for any robot description (docs/robots.md).
 
 `build(description)` turns a Description (codegen.description) into a SymbolicModel with the
-Functions (names and ports) that codegen.model.build_model gives for the 2RPU-2SPR: the
+named Functions of codegen.symbolic (those the tests' hand-written 2RPU-2SPR also has): the
 platform pose p(X), R(X) parsed from the description's expressions, each limb's kinematics
 from the joint library (codegen.joints), the bodies' exact angular velocities from [w x] =
-Rdot R^T of the frames the joints impose; the kinematic Functions by codegen.model's
+Rdot R^T of the frames the joints impose; the kinematic Functions by codegen.symbolic's
 add_functions, and M, C, N, Y, forward dynamics, the plant and the controller's products by
 the body-frame form of codegen.dynamics (add_dynamics_functions), whose limbs stand on the
 symbols of a Jet (s and d with the derivative rules of a unit vector). Before anything is
@@ -24,16 +24,17 @@ from . import base_parameters, expressions
 from .description import Description, DescriptionError
 from .dynamics import DynamicBody, Dynamics, body_rate, body_rate_jacobian
 from .joints import LimbKinematics, limb_kinematics
-from .model import (
+from .symbolic import (
     Body,
     SymbolicModel,
     add_functions,
     angular_velocity_jacobian,
+    rot,
     skew,
     spd_solve,
 )
 
-#: The Functions of codegen.model.add_functions that the pipeline keeps (kinematics); the
+#: The Functions of codegen.symbolic.add_functions that the pipeline keeps (kinematics); the
 #: dynamics are add_dynamics_functions'.
 KINEMATIC = ("inverse_kinematics", "platform_jacobian", "joint_jacobian", "jacobian",
              "actuator_forces", "forward_kinematics")
@@ -43,34 +44,6 @@ CHECK_SEED = 20260
 CLOSURE_TOL = 1e-9  # |condition| (a cosine) accepted as zero
 REGULAR_MIN = 1e-3  # smallest |value| of a quantity that must stay away from zero
 RANK_TOL = 1e-8  # relative singular value counted as zero in the mobility check
-
-
-def rot(axis: str, angle: ca.SX) -> ca.SX:
-    """The rotation about a coordinate axis by an angle.
-
-    Parameters
-    ----------
-    axis : {"x", "y", "z"}
-    angle : casadi.SX
-        rad.
-
-    Returns
-    -------
-    casadi.SX, 3 x 3
-
-    Examples
-    --------
-    >>> import casadi as ca
-    >>> from prm_sync.codegen.pipeline import rot
-    >>> ca.DM(rot("z", ca.SX(0.0))).full().diagonal().tolist()
-    [1.0, 1.0, 1.0]
-    """
-    c, s = ca.cos(angle), ca.sin(angle)
-    if axis == "x":
-        return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, c, -s), ca.horzcat(0, s, c))
-    if axis == "y":
-        return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
-    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
 
 
 class AxisymmetricBody(Body):
@@ -483,7 +456,7 @@ def build(desc: Description, *, check: bool = True,
     check : bool, optional
         Check the description (`check_description`).
     only : tuple of str, optional
-        Make just these Functions of `prm_sync.codegen.model.add_functions` (and ``pose``):
+        Make just these Functions of `prm_sync.codegen.symbolic.add_functions` (and ``pose``):
         making the big ones with CSE takes longer.
 
     Returns
@@ -570,7 +543,7 @@ def build(desc: Description, *, check: bool = True,
 
 def add_dynamics_functions(m: RobotModel, dyn: Dynamics,
                            only: tuple[str, ...] | None = None) -> None:
-    """The dynamics Functions (the names and ports of codegen.model.add_functions), from the
+    """The dynamics Functions (the names and ports of codegen.symbolic.add_functions), from the
     body-frame form of codegen.dynamics, Jdot0 Xdot, and the controller's fused products
     Y theta and Y^T S (regressor_products).
 

@@ -104,7 +104,7 @@ def cfg():
 
 @pytest.fixture(scope="session")
 def sym(cfg):
-    from prm_sync.codegen.model import build_model
+    from reference.handwritten_model import build_model
 
     return build_model(cfg)
 

@@ -23,7 +23,7 @@ NAMES = ("2rpu_2spr", "3rps", "6ups")
 #: Issue 16's goals for the 2RPU-2SPR's kernels, in emitted operations (the hand-written
 #: model's: regressor 3166, plant_acceleration 3240).
 OP_GOALS = {"regressor": 2400, "plant_acceleration": 2400}
-#: The description-built kernels against the hand-written model (codegen/model.py, Jacobian
+#: The description-built kernels against the hand-written model (tests/reference, Jacobian
 #: form, world-frame inertias) and the SymPy/Lagrange reference: a different formulation of the
 #: same equations (codegen/dynamics.py), so equal to rounding. Achieved (50 states, random
 #: theta, 2026-12-15): 1.1e-15 against the hand-written model (Jdot0 Xdot; Y 5.3e-16, plant

@@ -223,7 +223,7 @@ _IK = {}
 
 def build_ik():
     if "f" not in _IK:
-        from prm_sync.codegen.model import build_model
+        from reference.handwritten_model import build_model
 
         _IK["f"] = build_model(robotconfig.load())["inverse_kinematics"]
     return _IK["f"]

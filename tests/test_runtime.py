@@ -1,4 +1,4 @@
-"""The compiled runtime (runtime.Model) against the symbolic model (codegen.model Functions).
+"""The compiled runtime (runtime.Model) against the hand-written reference model's Functions.
 
 1. Every output of every Model method equals its casadi.Function to 1e-14 (norm-wise relative)
    at >= 1000 random workspace states, including the box faces and corners; batch calls and
@@ -25,12 +25,12 @@ import casadi as ca
 import numpy as np
 import pytest
 from conftest import C_INCLUDES, C_SOURCES, GENERATED
+from reference.handwritten_model import build_model
 
 import prm_sync as runtime
 from prm_sync import ModelError
 from prm_sync import config as robotconfig
 from prm_sync.build_ffi import header_cdef
-from prm_sync.codegen.model import build_model
 
 ROOT = Path(__file__).resolve().parent.parent
 

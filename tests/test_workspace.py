@@ -21,11 +21,11 @@ import lagrange_reference
 import numpy as np
 import pytest
 from conftest import pose_acceptor, reachable_poses
+from reference.handwritten_model import build_model
 from reference.numpy_loop import rk4_step
 
 from prm_sync import Model
 from prm_sync import config as robotconfig
-from prm_sync.codegen.model import build_model
 from prm_sync.library import builtin
 
 N_STATES = 200

@@ -1,9 +1,10 @@
-"""Symbolic model of the 2RPU-2SPR manipulator in CasADi SX (docs/model.md sections 1-5).
+"""Symbolic building blocks shared by every model: rotations, skew matrices, time derivatives
+along Xdot, SPD solves, the rigid bodies and the model's named Functions (docs/model.md 1-5).
 
-Everything is built from the kinematic chain; every time derivative of a Jacobian is a
-directional derivative along Xdot (automatic differentiation), never derived by hand.
-`build_model(cfg)` returns a SymbolicModel holding the expressions and one named
-`casadi.Function` per output group.
+Every time derivative of a Jacobian is a directional derivative along Xdot (automatic
+differentiation), never derived by hand. `codegen.pipeline` builds a robot's model from a
+description with these; `add_functions` makes the named `casadi.Function` of each output
+group that `codegen.generate` emits as C.
 """
 
 from __future__ import annotations
@@ -12,24 +13,18 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
-import numpy as np
 
-from prm_sync.config import BODY_NAMES, N_TASK, N_THETA, RobotConfig
-
-N_X = N_TASK  # task coordinates [z, alpha, beta]
-N_Q = 4  # actuated limb lengths
-LIMB_ANGLES = (0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi)
-RPU_LIMBS = (1, 3)  # 0-based: limbs 2 and 4 (phi = 90, 270 deg)
 FK_ITERATIONS = 12  # unrolled Gauss-Newton steps of the symbolic forward kinematics
 
 
-def rot_x(a: ca.SX) -> ca.SX:
-    """The rotation matrix about the x axis, Rx(a).
+def rot(axis: str, angle: ca.SX) -> ca.SX:
+    """The rotation about a coordinate axis by an angle.
 
     Parameters
     ----------
-    a : casadi.SX
-        The angle (rad).
+    axis : {"x", "y", "z"}
+    angle : casadi.SX
+        rad.
 
     Returns
     -------
@@ -38,35 +33,16 @@ def rot_x(a: ca.SX) -> ca.SX:
     Examples
     --------
     >>> import casadi as ca
-    >>> from prm_sync.codegen.model import rot_x
-    >>> ca.DM(rot_x(ca.SX(0.0))).full().diagonal()
-    array([1., 1., 1.])
+    >>> from prm_sync.codegen.symbolic import rot
+    >>> ca.DM(rot("z", ca.SX(0.0))).full().diagonal().tolist()
+    [1.0, 1.0, 1.0]
     """
-    c, s = ca.cos(a), ca.sin(a)
-    return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, c, -s), ca.horzcat(0, s, c))
-
-
-def rot_y(b: ca.SX) -> ca.SX:
-    """The rotation matrix about the y axis, Ry(b).
-
-    Parameters
-    ----------
-    b : casadi.SX
-        The angle (rad).
-
-    Returns
-    -------
-    casadi.SX, 3 x 3
-
-    Examples
-    --------
-    >>> import casadi as ca
-    >>> from prm_sync.codegen.model import rot_y
-    >>> float(ca.DM(rot_y(ca.SX(0.0)))[0, 2])
-    0.0
-    """
-    c, s = ca.cos(b), ca.sin(b)
-    return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
+    c, s = ca.cos(angle), ca.sin(angle)
+    if axis == "x":
+        return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, c, -s), ca.horzcat(0, s, c))
+    if axis == "y":
+        return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
+    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
 
 
 def skew(w: ca.SX) -> ca.SX:
@@ -83,7 +59,7 @@ def skew(w: ca.SX) -> ca.SX:
     Examples
     --------
     >>> import casadi as ca
-    >>> from prm_sync.codegen.model import skew
+    >>> from prm_sync.codegen.symbolic import skew
     >>> ca.DM(skew(ca.SX([1, 2, 3]))).full()[0]
     array([ 0., -3.,  2.])
     """
@@ -110,7 +86,7 @@ def time_derivative(A: ca.SX, X: ca.SX, Xdot: ca.SX) -> ca.SX:
     Examples
     --------
     >>> import casadi as ca
-    >>> from prm_sync.codegen.model import time_derivative
+    >>> from prm_sync.codegen.symbolic import time_derivative
     >>> X, V = ca.SX.sym("X", 1), ca.SX.sym("V", 1)
     >>> str(time_derivative(X * X, X, V))
     '((2.*X)*V)'
@@ -135,9 +111,9 @@ def angular_velocity_jacobian(Rb: ca.SX, X: ca.SX) -> ca.SX:
     Examples
     --------
     >>> import casadi as ca
-    >>> from prm_sync.codegen.model import angular_velocity_jacobian, rot_x
+    >>> from prm_sync.codegen.symbolic import angular_velocity_jacobian, rot
     >>> X = ca.SX.sym("X", 1)
-    >>> ca.DM(ca.substitute(angular_velocity_jacobian(rot_x(X[0]), X), X, 0.3)).full().ravel()
+    >>> ca.DM(ca.substitute(angular_velocity_jacobian(rot("x", X[0]), X), X, 0.3)).full().ravel()
     array([1., 0., 0.])
     """
     cols = []
@@ -167,7 +143,7 @@ def spd_solve(A: ca.SX, B: ca.SX) -> ca.SX:
     --------
     >>> import casadi as ca
     >>> import numpy as np
-    >>> from prm_sync.codegen.model import spd_solve
+    >>> from prm_sync.codegen.symbolic import spd_solve
     >>> A = np.array([[4.0, 1.0], [1.0, 3.0]])
     >>> x = ca.DM(spd_solve(ca.SX(A), ca.SX(ca.DM([1.0, 2.0])))).full().ravel()
     >>> bool(np.allclose(A @ x, [1.0, 2.0]))
@@ -212,7 +188,7 @@ def spd_inverse(A: ca.SX) -> ca.SX:
     --------
     >>> import casadi as ca
     >>> import numpy as np
-    >>> from prm_sync.codegen.model import spd_inverse
+    >>> from prm_sync.codegen.symbolic import spd_inverse
     >>> A = np.diag([2.0, 4.0, 5.0, 8.0])
     >>> ca.DM(spd_inverse(ca.SX(A))).full().diagonal().tolist()
     [0.5, 0.25, 0.2, 0.125]
@@ -236,7 +212,7 @@ def inv3(A: ca.SX) -> ca.SX:
     Examples
     --------
     >>> import casadi as ca
-    >>> from prm_sync.codegen.model import inv3
+    >>> from prm_sync.codegen.symbolic import inv3
     >>> ca.DM(inv3(ca.SX(ca.DM([[2, 0, 0], [0, 4, 0], [0, 0, 5]])))).full().diagonal()
     array([0.5 , 0.25, 0.2 ])
     """
@@ -259,7 +235,7 @@ class Body:
     Parameters
     ----------
     name : str
-        The body (`prm_sync.config.BODY_NAMES`).
+        The body, e.g. "platform", "lower_1".
     r : casadi.SX
         Centre of mass in the fixed frame.
     R : casadi.SX
@@ -276,8 +252,8 @@ class Body:
     Examples
     --------
     >>> from prm_sync import config
-    >>> from prm_sync.codegen.model import build_model
-    >>> m = build_model(config.load())
+    >>> from prm_sync.codegen import description, pipeline
+    >>> m = pipeline.build(description.from_config(config.load()), only=("mass_matrix",))
     >>> [b.name for b in m.bodies][:3]
     ['platform', 'lower_1', 'upper_1']
     """
@@ -300,8 +276,8 @@ class Body:
         Examples
         --------
         >>> from prm_sync import config
-        >>> from prm_sync.codegen.model import build_model
-        >>> m = build_model(config.load())
+        >>> from prm_sync.codegen import description, pipeline
+        >>> m = pipeline.build(description.from_config(config.load()), only=("mass_matrix",))
         >>> m.bodies[0].inertia_world().shape
         (3, 3)
         """
@@ -318,13 +294,13 @@ class SymbolicModel:
     Examples
     --------
     >>> from prm_sync import config
-    >>> from prm_sync.codegen.model import build_model
-    >>> m = build_model(config.load())
+    >>> from prm_sync.codegen import description, pipeline
+    >>> m = pipeline.build(description.from_config(config.load()), only=("mass_matrix",))
     >>> m["mass_matrix"].name_in()
     ['X', 'theta']
     """
 
-    cfg: RobotConfig
+    cfg: Any  # the RobotConfig of a hand-written model; None for one built from a description
     X: ca.SX
     Xdot: ca.SX
     theta: ca.SX
@@ -368,12 +344,12 @@ def coriolis_times(m: SymbolicModel, v: ca.SX) -> ca.SX:
     --------
     >>> import casadi as ca
     >>> from prm_sync import config
-    >>> from prm_sync.codegen.model import build_model
-    >>> m = build_model(config.load())
+    >>> from prm_sync.codegen import description, pipeline
+    >>> m = pipeline.build(description.from_config(config.load()), only=("mass_matrix",))
     >>> import numpy as np
-    >>> from prm_sync.codegen.model import coriolis_times
+    >>> from prm_sync.codegen.symbolic import coriolis_times
     >>> f = ca.Function("f", [m.X, m.Xdot, m.theta], [coriolis_times(m, m.Xdot) - m.C @ m.Xdot])
-    >>> bool(np.allclose(np.asarray(f([0.75, 0.1, 0], [0.1, 0.2, 0.3], m.cfg.theta())), 0))
+    >>> bool(np.allclose(np.asarray(f([0.75, 0.1, 0], [0.1, 0.2, 0.3], m.description.theta())), 0))
     True
     """
     out = ca.SX.zeros(m.X.shape[0])
@@ -384,112 +360,6 @@ def coriolis_times(m: SymbolicModel, v: ca.SX) -> ca.SX:
         out += body.Jw.T @ (inertia @ ca.jtimes(body.Jw @ v, m.X, m.Xdot)
                             + ca.cross(w, inertia @ (body.Jw @ v)))
     return out
-
-
-def _kinematics(cfg: RobotConfig, X: ca.SX) -> Any:
-    g = cfg.geometry
-    if g is None:  # a configuration naming a description: codegen.pipeline builds it
-        raise ValueError(f"{cfg.source}: the hand-written 2RPU-2SPR model needs [geometry]")
-    z, alpha, beta = X[0], X[1], X[2]
-    R = rot_x(alpha) @ rot_y(beta)
-    p = ca.vertcat(0, -z * ca.tan(alpha), z)
-    b, a, L, d, s = [], [], [], [], []
-    for phi in LIMB_ANGLES:
-        u = np.array([np.cos(phi), np.sin(phi), 0.0])
-        u[np.abs(u) < 1e-15] = 0.0  # exact zeros keep the expressions sparse
-        b_i = ca.DM(g.r_b * u)
-        a_i = R @ ca.DM(g.r_a * u)
-        L_i = p + a_i - b_i
-        d_i = ca.norm_2(L_i)
-        b.append(b_i)
-        a.append(a_i)
-        L.append(L_i)
-        d.append(d_i)
-        s.append(L_i / d_i)
-    return R, p, b, a, d, s
-
-
-def build_model(cfg: RobotConfig) -> SymbolicModel:
-    """Build every expression and Function of the model for one robot configuration.
-
-    Parameters
-    ----------
-    cfg : RobotConfig
-        The robot (its geometry and gravity are baked into the expressions; theta stays a
-        symbol).
-
-    Returns
-    -------
-    SymbolicModel
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from prm_sync import config
-    >>> from prm_sync.codegen.model import build_model
-    >>> cfg = config.load()
-    >>> M = build_model(cfg)["mass_matrix"]([0.75, 0, 0], cfg.theta())
-    >>> np.asarray(M).diagonal().round(3)
-    array([17.102,  9.05 ,  0.194])
-    """
-    g = cfg.geometry
-    if g is None:  # a configuration naming a description: codegen.pipeline builds it
-        raise ValueError(f"{cfg.source}: the hand-written 2RPU-2SPR model needs [geometry]")
-    X = ca.SX.sym("X", N_X)
-    Xdot = ca.SX.sym("Xdot", N_X)
-    theta = ca.SX.sym("theta", N_THETA)
-    wrench = ca.SX.sym("wrench", 6)  # external [f_e; n_e] on the platform
-
-    R, p, b, a, d, s = _kinematics(cfg, X)
-    q = ca.vertcat(*d)
-
-    J_vp = ca.jacobian(p, X)
-    J_wp = angular_velocity_jacobian(R, X)
-    J_p = ca.vertcat(J_vp, J_wp)
-    J_q = ca.vertcat(*[ca.horzcat(s_i.T, ca.cross(a_i, s_i).T) for a_i, s_i in zip(a, s)])
-    J0 = J_q @ J_p
-
-    # Nine bodies: platform, then lower/upper sublimb of each limb.
-    params = [theta[4 * k: 4 * k + 4] for k in range(len(BODY_NAMES))]
-    v_axis = R[:, 1]
-    x_axis = ca.DM([1.0, 0.0, 0.0])
-    frames = [(BODY_NAMES[0], p, R)]
-    for i in range(N_Q):
-        if i in RPU_LIMBS:
-            x_i = x_axis
-            y_i = ca.cross(s[i], x_i)
-        else:
-            y_i = v_axis
-            x_i = ca.cross(y_i, s[i])
-        R_i = ca.horzcat(x_i, y_i, s[i])
-        frames.append((BODY_NAMES[1 + 2 * i], b[i] + g.e1 * s[i], R_i))
-        frames.append((BODY_NAMES[2 + 2 * i], b[i] + (d[i] - g.e2) * s[i], R_i))
-    bodies = [
-        Body(name, r, Rb, ca.jacobian(r, X), angular_velocity_jacobian(Rb, X),
-             params[k][0], params[k][1:4])
-        for k, (name, r, Rb) in enumerate(frames)
-    ]
-
-    gravity = ca.DM(g.gravity)
-    M = ca.SX.zeros(N_X, N_X)
-    C = ca.SX.zeros(N_X, N_X)
-    N = -J_p.T @ wrench
-    V = ca.SX(0)
-    for body in bodies:
-        inertia = body.inertia_world()
-        w = body.Jw @ Xdot
-        M += body.m * body.Jv.T @ body.Jv + body.Jw.T @ inertia @ body.Jw
-        C += body.m * body.Jv.T @ time_derivative(body.Jv, X, Xdot)
-        C += body.Jw.T @ (inertia @ time_derivative(body.Jw, X, Xdot)
-                          + skew(w) @ inertia @ body.Jw)
-        N -= body.m * body.Jv.T @ gravity
-        V -= body.m * ca.dot(gravity, body.r)
-    T = 0.5 * ca.dot(Xdot, M @ Xdot)
-
-    model = SymbolicModel(cfg, X, Xdot, theta, wrench, p, R, q, ca.horzcat(*s).T,
-                          J_p, J_q, J0, bodies, M, C, N)
-    _add_functions(model, V=V, T=T)
-    return model
 
 
 def add_functions(m: SymbolicModel, *, V: ca.SX, T: ca.SX, pose_from_rotation: bool = False,
@@ -521,11 +391,6 @@ def add_functions(m: SymbolicModel, *, V: ca.SX, T: ca.SX, pose_from_rotation: b
     >>> sorted(model.functions)
     ['inverse_kinematics', 'jacobian', 'pose']
     """
-    _add_functions(m, V=V, T=T, pose_from_rotation=pose_from_rotation, only=only)
-
-
-def _add_functions(m: SymbolicModel, *, V: ca.SX, T: ca.SX,
-                   pose_from_rotation: bool = True, only: tuple[str, ...] | None = None) -> None:
     X, Xdot, theta, wrench = m.X, m.Xdot, m.theta, m.wrench
     n_x, n_q = X.shape[0], m.q.shape[0]
     F_X = ca.SX.sym("F_X", n_x)
