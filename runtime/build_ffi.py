@@ -14,6 +14,7 @@ the package.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import platform
 import re
@@ -315,7 +316,7 @@ def compile_extension(generated: Path, module: str, target_dir: Path,
     with tempfile.TemporaryDirectory(prefix="prm-sync-build-") as tmp:
         ffi = make_ffi(generated, module, dispatch=dispatch)
         built = Path(ffi.compile(tmpdir=tmp, verbose=False))
-        return _install(built, target_dir, module)
+        return install_extension(built, target_dir, module)
 
 
 def fastcall_extension(relative_to: Path | None = None) -> Any:
@@ -371,17 +372,73 @@ def compile_fastcall(target_dir: Path) -> Path:
         cmd.build_lib, cmd.build_temp = str(Path(tmp) / "lib"), str(Path(tmp) / "temp")
         cmd.ensure_finalized()
         cmd.run()
-        return _install(Path(cmd.get_ext_fullpath(FASTCALL_MODULE)), target_dir,
+        return install_extension(Path(cmd.get_ext_fullpath(FASTCALL_MODULE)), target_dir,
                         FASTCALL_MODULE)
 
 
-def _install(built: Path, target_dir: Path, module: str) -> Path:
-    """Copy a compiled extension into target_dir, replacing any other build of the module
-    there (one extension per module, never a stale twin)."""
+#: The prefix of temporary files (prm_sync.fileio.TEMP_PREFIX; this file imports nothing
+#: from the package).
+TEMP_PREFIX = ".prm-tmp-"
+
+
+def install_extension(built: Path, target_dir: Path, module: str) -> Path:
+    """Copy a compiled extension into target_dir atomically, then remove any other build of
+    the module there (one extension per module, never a stale twin).
+
+    The copy goes to a temporary file beside the target, renamed over it: a failed or
+    interrupted install (a full disk, Ctrl-C) leaves the earlier extension as it was, and a
+    process that has the earlier one loaded keeps its (unchanged) mapping instead of crashing
+    on a file rewritten in place.
+
+    Parameters
+    ----------
+    built : Path
+        The compiled extension.
+    target_dir : Path
+        The folder to install it into.
+    module : str
+        The module's dotted name (its last part names the stale builds to remove).
+
+    Returns
+    -------
+    Path
+        The installed file.
+
+    Raises
+    ------
+    OSError
+        If the copy fails; it names the target, not the source or the temporary file.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from prm_sync.build_ffi import install_extension
+    >>> src, dst = pathlib.Path(tempfile.mkdtemp()), pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (dst / "_m.cpython-39-x86_64-linux-gnu.so").write_bytes(b"old build")
+    >>> _ = (src / "_m.cpython-311-x86_64-linux-gnu.so").write_bytes(b"new build")
+    >>> target = install_extension(src / "_m.cpython-311-x86_64-linux-gnu.so", dst, "pkg._m")
+    >>> [p.name for p in dst.iterdir()], target.read_bytes()
+    (['_m.cpython-311-x86_64-linux-gnu.so'], b'new build')
+    """
     target = Path(target_dir) / built.name
+    tmp = target.with_name(f"{TEMP_PREFIX}{os.getpid()}-{os.urandom(4).hex()}-{target.name}")
+    try:
+        with open(built, "rb") as src, open(tmp, "xb") as dst:
+            shutil.copyfileobj(src, dst)
+            dst.flush()
+            os.fsync(dst.fileno())
+        shutil.copymode(built, tmp)
+        os.replace(tmp, target)
+    except BaseException as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        if isinstance(exc, OSError) and exc.errno is not None and \
+                exc.filename in (None, str(tmp)):
+            raise type(exc)(exc.errno, exc.strerror, str(target)) from exc
+        raise
     for stale in Path(target_dir).glob(module.rsplit(".", 1)[-1] + ".*.so"):
-        stale.unlink()
-    shutil.copyfile(built, target)
+        if stale.name != target.name:
+            stale.unlink()
     return target
 
 

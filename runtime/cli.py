@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from prm_sync import __version__, config
+from prm_sync import __version__, config, fileio
 from prm_sync.config import DISTURBANCE_SPACES, SMC_NORMS, VARIANTS
 
 from .errors import LibraryError, Status
@@ -355,11 +355,12 @@ def cmd_study(args: argparse.Namespace) -> int:
     text = study.format_study(rows)
     print(text)
     study.write_csv(rows, args.out / "study.csv")
-    (args.out / "study.txt").write_text(text)
+    fileio.write_text(args.out / "study.txt", text)
     paths = []
     for fmt in args.format:
         path = args.out / f"study.{fmt}"
-        study.figure(rows).savefig(path)
+        with fileio.atomic_path(path) as tmp:
+            study.figure(rows).savefig(tmp, format=fmt)
         paths.append(path)
     print(f"wrote {args.out / 'study.csv'}, {args.out / 'study.txt'}, "
           + ", ".join(map(str, paths)))
@@ -755,7 +756,7 @@ def cmd_excitation(args: argparse.Namespace) -> int:
     _writable_dir(args.out.parent, "--out")
     traj = excitation.design(cfg, harmonics=args.harmonics, period=args.period,
                              samples=args.samples, verbose=args.verbose)
-    args.out.write_text(traj.to_toml())
+    fileio.write_text(args.out, traj.to_toml())
     print(f"IPOPT: {traj.info['ipopt_status']}; condition number of the stacked base regressor "
           f"{traj.info['condition_number']:.4g} (default trajectory: "
           f"{excitation.default_trajectory_condition(cfg):.4g}); wrote {args.out}")

@@ -31,6 +31,7 @@ from typing import Any, TypeAlias
 import numpy as np
 from matplotlib.figure import Figure
 
+from . import fileio
 from .results import SimulationResult
 from .scenarios import PAPER_ESTIMATES
 
@@ -743,6 +744,7 @@ def save_all(results: Runs, noise_results: NoiseRuns | None, out_dir: str | Path
     for stem, draw in plan:
         for fmt in formats:
             path = out_dir / f"{stem}.{fmt}"
-            draw().savefig(path, format=fmt, dpi=DPI)
+            with fileio.atomic_path(path) as tmp:  # an interrupted save keeps the earlier file
+                draw().savefig(tmp, format=fmt, dpi=DPI)
             paths.append(path)
     return paths

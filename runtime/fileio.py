@@ -32,6 +32,7 @@ import contextlib
 import os
 import secrets
 import shutil
+import stat
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
@@ -81,11 +82,51 @@ def _fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
-def _named(exc: OSError, path: Path) -> OSError:
-    """The same error, naming the destination instead of the temporary file."""
+def _named(exc: OSError, tmp: Path, path: Path) -> OSError:
+    """The same error, naming the destination instead of the temporary file (or a file inside
+    a temporary folder: the same file inside the destination folder).
+
+    An error without a file name (a write on a full disk) is about the destination too. A copy
+    names both files (``shutil`` puts the source first, the destination second: a full disk
+    during a copy named the source); the destination wins. An error naming only another file
+    (a source that cannot be read) is left as it is.
+    """
     if exc.errno is None:
         return exc
-    return type(exc)(exc.errno, exc.strerror, str(path))
+
+    def ours(name: object) -> Path | None:
+        if name is None:
+            return None
+        p = Path(os.fsdecode(name)) if isinstance(name, (str, bytes, os.PathLike)) else None
+        if p is None:
+            return None
+        if p == tmp:
+            return path
+        try:
+            return path / p.relative_to(tmp)
+        except ValueError:
+            return None
+
+    where = ours(exc.filename2) or ours(exc.filename)
+    if where is None:
+        if exc.filename is not None:
+            return exc  # about another file
+        where = path
+    return type(exc)(exc.errno, exc.strerror, str(where))
+
+
+def _keep_mode(path: Path, tmp: Path) -> None:
+    """Give the new file the permission bits of the one it replaces (writing in place kept
+    them; a new file gets the umask's)."""
+    try:
+        mode = stat.S_IMODE(os.stat(path).st_mode)
+    except OSError:
+        return  # no earlier file
+    os.chmod(tmp, mode)
+
+
+def _present(path: Path) -> bool:
+    return path.exists() or path.is_symlink()
 
 
 def _remove(tmp: Path) -> None:
@@ -94,6 +135,30 @@ def _remove(tmp: Path) -> None:
             shutil.rmtree(tmp)
         else:
             tmp.unlink()
+
+
+def npz_path(path: str | os.PathLike[str]) -> Path:
+    """The file `np.savez` writes for `path`: ``.npz`` added to a name not ending with it.
+
+    Writers give this name to `atomic_path`, whose temporary file keeps the
+    suffix, so that numpy adds nothing to the temporary name.
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    Path
+
+    Examples
+    --------
+    >>> from prm_sync.fileio import npz_path
+    >>> npz_path("runs/smc").name, npz_path("runs/smc.npz").name, npz_path("a.dat").name
+    ('smc.npz', 'smc.npz', 'a.dat.npz')
+    """
+    text = os.fspath(path)
+    return Path(text if text.endswith(".npz") else text + ".npz")
 
 
 @contextlib.contextmanager
@@ -131,18 +196,22 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     [0, 1, 2]
     """
     path = Path(path)
+    named = path
+    if path.is_symlink():  # write through the link, as open(path, "w") did
+        path = Path(os.path.realpath(path))
     tmp = temp_path(path)
     try:
         yield tmp
         if not tmp.exists():
-            raise FileNotFoundError(2, "the writer wrote nothing", str(path))
+            raise FileNotFoundError(2, "the writer wrote nothing", str(named))
         if tmp.is_file():
             with open(tmp, "rb+") as f:
                 os.fsync(f.fileno())
+            _keep_mode(path, tmp)
         os.replace(tmp, path)
     except OSError as exc:
         _remove(tmp)
-        raise _named(exc, path) from exc
+        raise _named(exc, tmp, named) from exc
     except BaseException:
         _remove(tmp)
         raise
@@ -239,6 +308,45 @@ def write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
         f.write(data)
 
 
+def copy_file(source: str | os.PathLike[str], path: str | os.PathLike[str]) -> None:
+    """Copy the contents of `source` to `path` atomically (`atomic_open`).
+
+    Unlike `shutil.copyfile`, a failed write (a full disk) names the destination, not the
+    source, and leaves an earlier `path` as it was. An error reading `source` names `source`.
+
+    Parameters
+    ----------
+    source : path-like
+        The file to copy.
+    path : path-like
+        The destination.
+
+    Raises
+    ------
+    OSError
+        Naming `source` if it cannot be read, `path` if it cannot be written.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from prm_sync.fileio import copy_file, write_text
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> write_text(folder / "a.c", "int x;\\n")
+    >>> copy_file(folder / "a.c", folder / "b.c")
+    >>> (folder / "b.c").read_text()
+    'int x;\\n'
+    """
+    with open(source, "rb") as src, atomic_open(path, "wb") as dst:
+        while True:
+            try:
+                chunk = src.read(1 << 20)
+            except OSError as exc:  # a read error names the source, not the destination
+                raise type(exc)(exc.errno, exc.strerror, os.fspath(source)) from exc
+            if not chunk:
+                break
+            dst.write(chunk)
+
+
 @contextlib.contextmanager
 def atomic_dir(path: str | os.PathLike[str]) -> Iterator[Path]:
     """A temporary folder to fill; swapped in for `path` when the block ends without error.
@@ -273,19 +381,20 @@ def atomic_dir(path: str | os.PathLike[str]) -> Iterator[Path]:
         tmp.mkdir()
         yield tmp
         old = temp_path(path) if path.exists() or path.is_symlink() else None
-        if old is not None:
-            os.replace(path, old)
         try:
+            if old is not None:
+                os.replace(path, old)
             os.replace(tmp, path)
         except BaseException:
-            if old is not None:
+            # judged by what is on disk: also right for an interrupt between the two renames
+            if old is not None and _present(old) and not _present(path):
                 os.replace(old, path)
             raise
         if old is not None:
             _remove(old)
     except OSError as exc:
         _remove(tmp)
-        raise _named(exc, path) from exc
+        raise _named(exc, tmp, path) from exc
     except BaseException:
         _remove(tmp)
         raise

@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from . import fileio
 from .model import Model, ModelError
 from .qp import solve_qp
 
@@ -1524,12 +1525,15 @@ def save_parameters(result: Identification, path: str | Path) -> None:
     result : Identification
         An estimate with its consistent parameters (``result.consistent``).
     path : str or Path
-        The file to write.
+        The file to write (``.npz`` added if the name does not end with it, as numpy does),
+        atomically (`prm_sync.fileio`): a failed write leaves an earlier file as it was.
 
     Raises
     ------
     ModelError
         If the result has no consistent estimate.
+    OSError
+        If the file cannot be written; it names `path`.
 
     Examples
     --------
@@ -1546,9 +1550,10 @@ def save_parameters(result: Identification, path: str | Path) -> None:
     """
     if result.consistent is None:
         raise ModelError("save_parameters: the result has no consistent estimate")
-    np.savez(path, theta=result.consistent.theta, beta=result.beta,
-             std_error=result.std_error, theta_names=np.array(result.consistent.names),
-             base_names=np.array(result.names))
+    with fileio.atomic_path(fileio.npz_path(path)) as tmp:
+        np.savez(tmp, theta=result.consistent.theta, beta=result.beta,
+                 std_error=result.std_error, theta_names=np.array(result.consistent.names),
+                 base_names=np.array(result.names))
 
 
 def load_parameters(model: Model, path: str | Path) -> np.ndarray:
@@ -1762,12 +1767,19 @@ def validation_figure(v: Validation, out: str | Path) -> Path:
     v : Validation
         A validation (`validate`).
     out : str or Path
-        The image to write (PNG, PDF or SVG, by its suffix).
+        The image to write (PNG, PDF or SVG, by its suffix; ``.png`` is added to a name
+        without one), atomically (`prm_sync.fileio`): a failed write leaves an earlier file
+        as it was.
 
     Returns
     -------
     Path
-        `out`.
+        The file written: `out`, with ``.png`` added if it had no suffix.
+
+    Raises
+    ------
+    OSError
+        If the file cannot be written; it names the file.
 
     Examples
     --------
@@ -1805,6 +1817,11 @@ def validation_figure(v: Validation, out: str | Path) -> Path:
     fig.suptitle(f"Force prediction on {Path(v.path).name}")
     fig.tight_layout()
     out = Path(out)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
+    if not out.suffix:  # what matplotlib would write (it adds the default format's suffix)
+        out = out.with_name(out.name + ".png")
+    try:
+        with fileio.atomic_path(out) as tmp:
+            fig.savefig(tmp, dpi=120)
+    finally:
+        plt.close(fig)
     return out

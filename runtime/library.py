@@ -373,11 +373,12 @@ def register(directory: Path, geometry_hash: str) -> Path:
     >>> pointer.name, pointer.read_text().strip()
     ('0123456789abcdef.path', '/models/mine')
     """
+    from . import fileio
+
     pointer = cache_dir() / "models" / f"{geometry_hash}.path"
     pointer.parent.mkdir(parents=True, exist_ok=True)
-    tmp = pointer.with_suffix(f".tmp{os.getpid()}")
-    tmp.write_text(str(Path(directory).resolve()) + "\n")
-    os.replace(tmp, pointer)  # atomic: a concurrent reader sees the old or the new pointer
+    # atomic: a concurrent reader sees the old or the new pointer; a failure leaves no temp
+    fileio.write_text(pointer, str(Path(directory).resolve()) + "\n")
     return pointer
 
 

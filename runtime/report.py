@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from . import fileio
 from .results import LABELS, SimulationResult
 
 if TYPE_CHECKING:
@@ -281,7 +282,13 @@ def write_csv(results: list[SimulationResult], path: Path) -> None:
     results : list of SimulationResult
         The runs.
     path : Path
-        The file.
+        The file, written atomically (`prm_sync.fileio`): a failed write leaves an earlier
+        file as it was.
+
+    Raises
+    ------
+    OSError
+        If the file cannot be written; it names `path`.
 
     Examples
     --------
@@ -295,7 +302,7 @@ def write_csv(results: list[SimulationResult], path: Path) -> None:
     """
     fields = ["controller", "noise", "status", "quantity", "component", "window", "unit",
               "rms", "max"]
-    with open(path, "w", newline="") as f:
+    with fileio.atomic_open(path, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=fields)
         w.writeheader()
         for r in results:

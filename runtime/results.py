@@ -15,6 +15,7 @@ import numpy as np
 
 from prm_sync.config import PARAMETER_SETS, VARIANTS
 
+from . import fileio
 from ._series import SeriesAccess
 from .errors import ModelError, status_name
 
@@ -306,12 +307,14 @@ class SimulationResult(SeriesAccess):
         Parameters
         ----------
         path : str or Path
-            The file; numpy adds ``.npz`` if it has no suffix.
+            The file; ``.npz`` is added to a name that does not end with it (as numpy does).
+            It is written atomically (`prm_sync.fileio`): a failed or interrupted save leaves
+            an earlier file there as it was.
 
         Raises
         ------
         OSError
-            If the file cannot be written.
+            If the file cannot be written; it names `path`.
 
         Examples
         --------
@@ -333,7 +336,8 @@ class SimulationResult(SeriesAccess):
             base_independent=np.array(self.base_independent, dtype=np.int64),
             base_P=self.base_P, task_coordinates=np.array(self.task_coordinates),
             coordinate_units=np.array(self.coordinate_units)).items()}
-        np.savez_compressed(path, **meta, **self.series)
+        with fileio.atomic_path(fileio.npz_path(path)) as tmp:
+            np.savez_compressed(tmp, **meta, **self.series)
 
     @classmethod
     def load(cls, path: str | Path) -> SimulationResult:

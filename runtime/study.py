@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from . import fileio
 from .report import CLAIM_WINDOWS, CLAIMS, DEGRADED_FACTOR, RHO_PAPER, Verdict, judge_claims
 
 #: The noise levels of claim 4 (paper Fig. 15); the first is the scenario's own.
@@ -320,7 +321,13 @@ def write_csv(rows: list[Row], path: Path) -> None:
     rows : list of Row
         Rows of `run_study`.
     path : Path
-        The file to write.
+        The file to write, atomically (`prm_sync.fileio`): a failed write leaves an earlier
+        file as it was.
+
+    Raises
+    ------
+    OSError
+        If the file cannot be written; it names `path`.
 
     Examples
     --------
@@ -333,7 +340,7 @@ def write_csv(rows: list[Row], path: Path) -> None:
     ['point', 'choice', 'seed', 'claim']
     """
     keys = sorted({k for r in rows for k in r.values})
-    with open(path, "w", newline="") as f:
+    with fileio.atomic_open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["point", "choice", "seed", "claim", "window", "holds", "margin", *keys,
                     "stopped"])
