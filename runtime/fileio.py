@@ -29,6 +29,7 @@ Examples
 from __future__ import annotations
 
 import contextlib
+import glob
 import os
 import secrets
 import shutil
@@ -129,12 +130,31 @@ def _present(path: Path) -> bool:
     return path.exists() or path.is_symlink()
 
 
-def _remove(tmp: Path) -> None:
-    with contextlib.suppress(OSError):
-        if tmp.is_dir() and not tmp.is_symlink():
-            shutil.rmtree(tmp)
-        else:
-            tmp.unlink()
+def _suffixed(tmp: Path) -> list[Path]:
+    """Files a writer made by adding a suffix to the temporary name (np.savez adds ``.npz``,
+    savefig the format's); the random name makes them ours."""
+    try:
+        return sorted(tmp.parent.glob(glob.escape(tmp.name) + "?*"))
+    except OSError:
+        return []
+
+
+def _nothing_written(tmp: Path) -> str:
+    extra = _suffixed(tmp)
+    if extra:
+        added = extra[0].name[len(tmp.name):]
+        return (f"the writer wrote nothing there (it added {added!r} to the name: give a name "
+                "that ends with it)")
+    return "the writer wrote nothing"
+
+
+def _remove(tmp: Path, also_suffixed: bool = False) -> None:
+    for p in [tmp, *(_suffixed(tmp) if also_suffixed else [])]:
+        with contextlib.suppress(OSError):
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p)
+            else:
+                p.unlink()
 
 
 def npz_path(path: str | os.PathLike[str]) -> Path:
@@ -203,17 +223,17 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     try:
         yield tmp
         if not tmp.exists():
-            raise FileNotFoundError(2, "the writer wrote nothing", str(named))
+            raise FileNotFoundError(2, _nothing_written(tmp), str(named))
         if tmp.is_file():
             with open(tmp, "rb+") as f:
                 os.fsync(f.fileno())
             _keep_mode(path, tmp)
         os.replace(tmp, path)
     except OSError as exc:
-        _remove(tmp)
+        _remove(tmp, also_suffixed=True)
         raise _named(exc, tmp, named) from exc
     except BaseException:
-        _remove(tmp)
+        _remove(tmp, also_suffixed=True)
         raise
     _fsync_dir(path.parent)
 

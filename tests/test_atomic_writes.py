@@ -615,3 +615,13 @@ def test_a_full_file_system_keeps_the_earlier_result(tiny_fs, result):
     assert "Traceback" not in proc.stderr
     assert _listing(out) == earlier
     SimulationResult.load(out / "smc.npz")
+
+
+def test_a_writer_that_adds_a_suffix_leaves_no_temp_and_says_so(tmp_path):
+    dest = tmp_path / "theta.dat"
+    dest.write_bytes(b"earlier")
+    with pytest.raises(FileNotFoundError) as info, fileio.atomic_path(dest) as tmp:
+        np.savez(tmp, x=np.arange(3))  # numpy writes tmp + ".npz"
+    assert info.value.filename == str(dest) and "'.npz'" in str(info.value)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["theta.dat"]
+    assert dest.read_bytes() == b"earlier"
