@@ -18,13 +18,19 @@ from __future__ import annotations
 
 import ast
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from typing import TypeAlias
 
 import casadi as ca
 
+#: What a node of an expression stands for: a number while it is constant (folded, so that a
+#: constant subexpression costs no operations), else an SX.
+_Value: TypeAlias = "ca.SX | float"
+
 #: Functions an expression may call, with their number of arguments.
-FUNCTIONS = {"sin": (1, ca.sin), "cos": (1, ca.cos), "tan": (1, ca.tan), "sqrt": (1, ca.sqrt),
-             "atan2": (2, ca.atan2)}
+FUNCTIONS: dict[str, tuple[int, Callable[..., _Value]]] = {
+    "sin": (1, ca.sin), "cos": (1, ca.cos), "tan": (1, ca.tan), "sqrt": (1, ca.sqrt),
+    "atan2": (2, ca.atan2)}
 CONSTANTS = {"pi": math.pi}
 MAX_LENGTH = 2000  # characters: a pose expression is a formula, not a program
 
@@ -43,7 +49,7 @@ class ExpressionError(ValueError):
     """
 
 
-def _binary(op: ast.operator, a, b):
+def _binary(op: ast.operator, a: _Value, b: _Value) -> _Value:
     if isinstance(op, ast.Add):
         return a + b
     if isinstance(op, ast.Sub):
@@ -130,7 +136,7 @@ def parse(text: str, symbols: Mapping[str, ca.SX]) -> ca.SX:
     """
     tree = _parse(text)
 
-    def visit(node: ast.AST):
+    def visit(node: ast.AST) -> _Value:
         if isinstance(node, ast.Expression):
             return visit(node.body)
         if isinstance(node, ast.Constant):

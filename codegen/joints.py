@@ -35,11 +35,19 @@ limb-side axis is the frame's x and its platform-side axis is v = R v_A, so x.v 
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, TypeVar
 
 import casadi as ca
+
+if TYPE_CHECKING:  # description imports this module
+    from .description import BodySpec, LimbSpec
+
+_V = TypeVar("_V")
+
+#: (J_s, J_wp) -> Omega: a limb body's body-frame angular velocity Jacobian (`body_rates`).
+Rates = Callable[[ca.SX, ca.SX], ca.SX]
 
 
 @dataclass(frozen=True)
@@ -136,17 +144,17 @@ class LimbBody:
     ['lower_1', 'upper_1']
     """
 
-    spec: Any  # description.BodySpec
+    spec: BodySpec
     r: ca.SX
     R: ca.SX | None  # 3x3 frame; None for an axisymmetric (SPS) body
     s: ca.SX  # limb axis
     #: (J_s, J_wp) -> Omega (3 x n): the body-frame angular velocity Jacobian, omega_b =
     #: Omega Xdot, from the joints (body_rates); J_s = ds/dX, J_wp the platform's world-frame
     #: angular velocity Jacobian. For an SPS body, J_s itself (see codegen.dynamics).
-    rates: Callable[[ca.SX, ca.SX], ca.SX]
+    rates: Rates
     #: (c, dc): the centre is on the limb axis at c(q) from a fixed joint, r = b + c s, with
     #: dc = dc/dq (0 for a constant c); None otherwise (codegen.dynamics.DynamicBody.mass_rows)
-    axial: tuple[Any, float] | None = None
+    axial: tuple[ca.SX | float, float] | None = None
     #: k with Omega's spin row = k times its y row (U at the base: (u.s)/norm(u x s)), else None
     spin_ratio: ca.SX | None = None
 
@@ -201,7 +209,7 @@ class LimbKinematics:
     frame: ca.SX | None = None  # the limb frame [x, y, s] (None for SPS)
 
 
-def rotate(R: ca.SX, v) -> ca.SX:
+def rotate(R: ca.SX, v: Sequence[float]) -> ca.SX:
     """R v for a constant v; a unit coordinate vector picks a column (no arithmetic).
 
     Parameters
@@ -232,7 +240,14 @@ def _normalize(c: ca.SX) -> tuple[ca.SX, ca.SX]:
     return c / n, n
 
 
-def limb_kinematics(limb, p: ca.SX, R: ca.SX,
+def _given(value: _V | None, limb: LimbSpec, name: str) -> _V:
+    """A field that the reader requires of this limb type (codegen.description)."""
+    if value is None:
+        raise AssertionError(f"limb {limb.name!r} ({limb.type.name}): no {name}")
+    return value
+
+
+def limb_kinematics(limb: LimbSpec, p: ca.SX, R: ca.SX,
                     normalize: Callable[[ca.SX], tuple[ca.SX, ca.SX]] | None = None
                     ) -> LimbKinematics:
     """The kinematics of one limb for the platform pose p, R.
@@ -269,7 +284,10 @@ def limb_kinematics(limb, p: ca.SX, R: ca.SX,
     t = limb.type
     b = ca.DM(list(limb.base))
     a = R @ ca.DM(list(limb.platform))
-    conditions, regular, real = [], [], []
+    conditions: list[tuple[str, ca.SX, str]] = []
+    regular: list[tuple[str, ca.SX, str]] = []
+    real: list[tuple[str, ca.SX, str]] = []
+    origin: ca.SX | ca.DM  # the base joint centre (a constant), or the slider joint's
     if not t.slider:
         L = p + a - b
         s, d = normalize(L)
@@ -277,51 +295,55 @@ def limb_kinematics(limb, p: ca.SX, R: ca.SX,
         jq = ca.horzcat(s.T, ca.cross(a, s).T)
         origin = b  # the base joint centre
     else:
-        e = ca.DM(list(limb.slider_axis))
+        e = ca.DM(list(_given(limb.slider_axis, limb, "slider_axis")))
+        length = _given(limb.length, limb, "length")
         w = p + a - b
         we = ca.dot(w, e)
-        disc = we * we - ca.dot(w, w) + limb.length ** 2
+        disc = we * we - ca.dot(w, w) + length ** 2
         real.append(("length", disc, "the link cannot reach the platform point from the "
                      "slider axis (no real slider position)"))
         q = we + limb.branch * ca.sqrt(disc)
         origin = b + q * e  # the slider joint centre
         L = p + a - origin
-        s = L / limb.length
+        s = L / length
         se = ca.dot(s, e)
         regular.append(("slider_axis", se, "the link is perpendicular to the slider axis "
                         "(the slider cannot move the platform point)"))
         jq = ca.horzcat(s.T, ca.cross(a, s).T) / se
-    frame = None
+    frame: ca.SX | None = None
+    x: ca.SX | ca.DM  # the frame's first axis (the constant u of a revolute base joint)
     if t.base == "R":
-        u = ca.DM(list(limb.base_axis))
+        u = ca.DM(list(_given(limb.base_axis, limb, "base_axis")))
         x = u
         y = ca.cross(s, x)
         frame = ca.horzcat(x, y, s)
         conditions.append(("base_axis", ca.dot(s, u), "the limb must stay perpendicular to "
                            "the revolute axis at the base (s.u = 0)"))
     elif t.base == "U":
-        u = ca.DM(list(limb.base_axis))
+        u = ca.DM(list(_given(limb.base_axis, limb, "base_axis")))
         x, n = normalize(ca.cross(u, s))
         regular.append(("base_axis", n, "the limb is parallel to the first axis of the "
                         "universal joint (|u x s| = 0): the joint is singular"))
         y = ca.cross(s, x)
         frame = ca.horzcat(x, y, s)
     elif t.platform == "R":  # SPR
-        v = rotate(R, limb.platform_axis)
+        v = rotate(R, _given(limb.platform_axis, limb, "platform_axis"))
         y = v
         x = ca.cross(y, s)
         frame = ca.horzcat(x, y, s)
         conditions.append(("platform_axis", ca.dot(s, v), "the limb must stay perpendicular "
                            "to the revolute axis at the platform (s.v = 0)"))
     if t.platform == "U":
-        v = rotate(R, limb.platform_axis)
+        assert frame is not None  # a U at the platform has R or U at the base (the library)
+        v = rotate(R, _given(limb.platform_axis, limb, "platform_axis"))
         conditions.append(("platform_axis", ca.dot(frame[:, 0], v), "the universal joint "
                            "at the platform needs its limb-side axis (the limb frame's x) "
                            "perpendicular to its platform-side axis (x.v = 0)"))
     if t.platform == "R" and t.base != "S":
         raise AssertionError(f"{t.name}: not in the library")
 
-    ratio = None if t.base != "U" else ca.dot(ca.DM(list(limb.base_axis)), s) / n
+    ratio = None if t.base != "U" else ca.dot(ca.DM(list(_given(limb.base_axis, limb,
+                                                                 "base_axis"))), s) / n
     rates = body_rates(t, frame, s, limb, ratio)
     lo, hi = limb.bodies
     if not t.slider:
@@ -329,15 +351,15 @@ def limb_kinematics(limb, p: ca.SX, R: ca.SX,
                   LimbBody(hi, origin + (q - hi.com) * s, frame, s, rates, (q - hi.com, 1.0),
                            ratio)]
     else:
-        e = ca.DM(list(limb.slider_axis))
-        bodies = [LimbBody(lo, origin + lo.com * e, ca.DM.eye(3), s,
+        e = ca.DM(list(_given(limb.slider_axis, limb, "slider_axis")))
+        bodies = [LimbBody(lo, origin + lo.com * e, ca.SX.eye(3), s,
                            lambda J_s, J_wp: ca.SX.zeros(3, J_s.shape[1])),  # translates
                   LimbBody(hi, origin + hi.com * s, frame, s, rates, None, ratio)]
     return LimbKinematics(q, s, a, L, jq, bodies, conditions, regular, real, frame)
 
 
-def body_rates(t: LimbType, frame: ca.SX | None, s: ca.SX, limb,
-               ratio: ca.SX | None = None) -> Callable[[ca.SX, ca.SX], ca.SX]:
+def body_rates(t: LimbType, frame: ca.SX | None, s: ca.SX, limb: LimbSpec,
+               ratio: ca.SX | None = None) -> Rates:
     """The body-frame angular velocity Jacobian of a limb frame [x, y, s], by its joints.
 
     For any frame, omega_b = (ydot.s, sdot.x, xdot.y) = (-y.sdot, x.sdot, xdot.y) (s.y = 0);
@@ -391,6 +413,9 @@ def body_rates(t: LimbType, frame: ca.SX | None, s: ca.SX, limb,
     if t.base == "R":
         return lambda J_s, J_wp: ca.vertcat(-y.T @ J_s, ca.SX.zeros(2, J_s.shape[1]))
     if t.base == "U":  # ratio = (u.s)/|u x s|, limb_kinematics
+        if ratio is None:
+            raise ValueError(f"limb {limb.name!r}: a universal joint at the base needs the "
+                             "ratio (u.s)/|u x s| (limb_kinematics)")
         return lambda J_s, J_wp: ca.vertcat(-y.T @ J_s, x.T @ J_s, ratio * (x.T @ J_s))
     # SPR
     return lambda J_s, J_wp: ca.vertcat(-y.T @ J_s, x.T @ J_s, s.T @ J_wp)
