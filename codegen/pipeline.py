@@ -15,15 +15,18 @@ limb, the field and the reason.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import KW_ONLY, dataclass, field
 
 import casadi as ca
 import numpy as np
+from numpy.typing import NDArray
 
 from . import base_parameters, expressions
+from .base_parameters import BaseParameters
 from .description import Description, DescriptionError
 from .dynamics import DynamicBody, Dynamics, body_rate, body_rate_jacobian
-from .joints import LimbKinematics, limb_kinematics
+from .joints import LimbKinematics, Rates, limb_kinematics
 from .symbolic import (
     Body,
     SymbolicModel,
@@ -73,12 +76,22 @@ class AxisymmetricBody(Body):
 class RobotModel(SymbolicModel):
     """A `SymbolicModel` built from a description, with the limbs' kinematics kept.
 
+    The fields below are keyword-only and required (`build` gives them all).
+
     Parameters
     ----------
     limbs : list of LimbKinematics
         Per limb (`prm_sync.codegen.joints.limb_kinematics`).
-    T, V : casadi.SX, optional
+    T, V : casadi.SX
         The kinetic and potential energy.
+    dynamics : Dynamics
+        The body-frame form the dynamics kernels come from.
+    jet : Jet
+        Its symbols for the limbs' s and d (`Jet.close` removes them).
+    q_jet, J0_jet : casadi.SX
+        q and J0 on those symbols.
+    description : Description
+        What the model is built from.
 
     Examples
     --------
@@ -91,13 +104,16 @@ class RobotModel(SymbolicModel):
     (4, ('m_platform', 'Ixx_platform'))
     """
 
-    limbs: list[LimbKinematics] = field(default_factory=list)
-    T: ca.SX | None = None
-    V: ca.SX | None = None
-    dynamics: Dynamics | None = None  # the body-frame form the dynamics kernels come from
-    jet: Jet | None = None  # its symbols for the limbs' s and d (Jet.close removes them)
-    q_jet: ca.SX | None = None  # q on those symbols
-    J0_jet: ca.SX | None = None  # J0 on those symbols (the rows the dynamics use)
+    _: KW_ONLY
+    limbs: list[LimbKinematics]
+    T: ca.SX
+    V: ca.SX
+    dynamics: Dynamics  # the body-frame form the dynamics kernels come from
+    jet: Jet  # its symbols for the limbs' s and d (Jet.close removes them)
+    q_jet: ca.SX  # q on those symbols
+    J0_jet: ca.SX  # J0 on those symbols (the rows the dynamics use)
+    # SymbolicModel's, required here (field(): without it the inherited default None stays)
+    description: Description = field()
 
     @property
     def theta_names(self) -> tuple[str, ...]:
@@ -138,14 +154,16 @@ def pose(desc: Description, X: ca.SX) -> tuple[ca.SX, ca.SX]:
     for name, text in desc.defines:
         symbols[name] = expressions.parse(text, symbols)
     p = ca.vertcat(*[expressions.parse(t, symbols) for t in desc.position])
+    R: ca.SX | None = None
     if desc.rotation is not None:
-        R = None
         for axis, text in desc.rotation:
             Rk = rot(axis, expressions.parse(text, symbols))
             R = Rk if R is None else R @ Rk
     else:
+        assert desc.matrix is not None  # the reader gives one of rotation and matrix
         R = ca.vertcat(*[ca.horzcat(*[expressions.parse(t, symbols) for t in row])
                          for row in desc.matrix])
+    assert R is not None  # the reader refuses an empty rotation
     return p, R
 
 
@@ -182,7 +200,7 @@ class Jet:
     True
     """
 
-    def __init__(self, X: ca.SX):
+    def __init__(self, X: ca.SX) -> None:
         self.X = X
         self.units: list[tuple[ca.SX, ca.SX, ca.SX]] = []  # (e, |c|, c)
         self.values: list[ca.SX] = []  # [e; |c|] of each unit as a function of X only
@@ -235,7 +253,7 @@ class Jet:
         """
         return ca.vertcat(self.X, *[ca.vertcat(e, n) for e, n, _ in self.units])
 
-    def tangent(self, v) -> ca.SX:
+    def tangent(self, v: ca.SX | ca.DM) -> ca.SX:
         """The derivative of Z along v: v, then each unit's (e_v, n_v) by the rules.
 
         Parameters
@@ -259,7 +277,8 @@ class Jet:
         >>> t.shape, float(ca.Function("n_v", [X], [jet.close(t[6])])([3.0, 0.0, 4.0]))
         ((7, 1), 0.6)
         """
-        parts, Z = [v], [self.X]
+        parts: list[ca.SX | ca.DM] = [v]
+        Z = [self.X]
         for e, n, c in self.units:
             c_v = ca.jtimes(c, ca.vertcat(*Z), ca.vertcat(*parts))
             n_v = ca.dot(e, c_v)
@@ -267,7 +286,7 @@ class Jet:
             Z += [e, n]
         return ca.vertcat(*parts)
 
-    def D(self, f: ca.SX, v) -> ca.SX:
+    def D(self, f: ca.SX, v: ca.SX | ca.DM) -> ca.SX:
         """The total derivative of f(X, symbols) along v (forward-mode AD over the rules).
 
         Parameters
@@ -402,7 +421,7 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
     """
     X = jet.X
 
-    def wp_dir(v):  # the platform's angular velocity (fixed frame) for Xdot = v
+    def wp_dir(v: ca.SX | ca.DM) -> ca.SX:  # the platform's angular velocity for Xdot = v
         W = ca.jtimes(R, X, v) @ R.T
         return ca.vertcat(W[2, 1], W[0, 2], W[1, 0])
 
@@ -411,35 +430,38 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
                        lin_dir=lambda v: ca.jtimes(plat.r, X, v),
                        om_dir=lambda v: body_rate(R, ca.jtimes(R, X, v)))]
     k = 1
-    J0, q = [], []
+    J0: list[ca.SX] = []
+    q: list[ca.SX] = []
     for limb in desc.limbs:
         lk = limb_kinematics(limb, p, R, normalize=jet.unit)
         q.append(lk.q)
         J_s = jet.jacobian(lk.s)
         J_qi = jet.jacobian(lk.q)
         J0.append(J_qi)
-        rates = {}  # one Om per limb frame (mass_rows merges the rows of the same Om)
+        rates: dict[int, ca.SX] = {}  # one Om per limb frame (mass_rows merges the same Om's)
 
-        def s_dir(v, s=lk.s):
+        def s_dir(v: ca.SX | ca.DM, s: ca.SX = lk.s) -> ca.SX:
             return jet.D(s, v)
         for body in lk.bodies:
             base = bodies[k]
             k += 1
+            # (the kernels use neither R nor the world-frame Jw: it is the model's)
             jb = Body(base.name, body.r, body.s if body.R is None else body.R,
-                      jet.jacobian(body.r), None, base.m, base.I_body)
+                      jet.jacobian(body.r), base.Jw, base.m, base.I_body)
             if id(body.rates) not in rates:
                 rates[id(body.rates)] = body.rates(J_s, J_wp)
             Om = rates[id(body.rates)]
             axial = None if body.axial is None else (*body.axial, J_qi)
 
-            def lin_dir(v, r=body.r):
+            def lin_dir(v: ca.SX | ca.DM, r: ca.SX = body.r) -> ca.SX:
                 return jet.D(r, v)
             if body.R is None:  # SPS
                 out.append(DynamicBody(jb, Om, gyroscopic=False, lin_dir=lin_dir,
                                        om_dir=s_dir, axial=axial))
                 continue
 
-            def om_dir(v, rates=body.rates, s_dir=s_dir):
+            def om_dir(v: ca.SX | ca.DM, rates: Rates = body.rates,
+                       s_dir: Callable[[ca.SX | ca.DM], ca.SX] = s_dir) -> ca.SX:
                 return rates(s_dir(v), wp_dir(v))
             out.append(DynamicBody(jb, Om, gyroscopic=True, lin_dir=lin_dir, om_dir=om_dir,
                                    axial=axial, spin_ratio=body.spin_ratio))
@@ -585,11 +607,12 @@ def add_dynamics_functions(m: RobotModel, dyn: Dynamics,
     Y = dyn.regressor(Xdot_r, Xddot_r)
     opts = {"cse": True}
 
-    def fn(name, ins, in_names, outs, out_names):
+    def fn(name: str, ins: list[ca.SX], in_names: list[str], outs: list[ca.SX],
+           out_names: list[str]) -> None:
         if only is not None and name not in only:
             return
-        outs = [m.jet.close(o) for o in outs]
-        m.functions[name] = ca.Function(name, ins, outs, in_names, out_names, opts)
+        closed = [m.jet.close(o) for o in outs]
+        m.functions[name] = ca.Function(name, ins, closed, in_names, out_names, opts)
 
     # Jdot0 Xdot = d^2 q/dt^2 at zero Xddot: forward over forward along Xdot (with the Jet's
     # rules), not the derivative of the matrix J0 Xdot.
@@ -619,7 +642,7 @@ def add_dynamics_functions(m: RobotModel, dyn: Dynamics,
 # --------------------------------------------------------------------------------------------
 # Checks: the joints close the loop, nothing is singular, the actuators drive the pose.
 
-def workspace_states(desc: Description, n: int, seed: int) -> np.ndarray:
+def workspace_states(desc: Description, n: int, seed: int) -> NDArray[np.float64]:
     """Random poses, uniform in the description's coordinate ranges.
 
     Parameters
@@ -643,8 +666,8 @@ def workspace_states(desc: Description, n: int, seed: int) -> np.ndarray:
     (5, 3)
     """
     rng = np.random.default_rng(seed)
-    lo = np.array([c.lower for c in desc.coordinates])
-    hi = np.array([c.upper for c in desc.coordinates])
+    lo = np.array([c.lower for c in desc.coordinates], dtype=np.float64)
+    hi = np.array([c.upper for c in desc.coordinates], dtype=np.float64)
     return lo + (hi - lo) * rng.uniform(size=(n, desc.n_x))
 
 
@@ -693,27 +716,25 @@ def check_description(m: RobotModel) -> None:
         groups = [("conditions", lk.conditions), ("regular", lk.regular), ("real", lk.real)]
         exprs = [e for _, items in groups for _, e, _ in items]
         if not exprs:
-            f = None
-        else:
-            f = ca.Function("c", [m.X], [ca.vertcat(*exprs)])
-        if f is not None:
-            for x in states:
-                values = np.array(f(x), float).ravel()
-                k = 0
-                for kind, items in groups:
-                    for fld, _, reason in items:
-                        v = values[k]
-                        k += 1
-                        bad = (not np.isfinite(v)
-                               or (kind == "conditions" and abs(v) > CLOSURE_TOL)
-                               or (kind == "regular" and abs(v) < REGULAR_MIN)
-                               or (kind == "real" and v < 0))
-                        if bad:
-                            raise DescriptionError(
-                                desc.source, fld, f"the joints cannot close the loop: {reason} "
-                                f"(value {v:.3g} at X = {_fmt(x)})" if kind != "regular"
-                                else f"{reason} (value {v:.3g} at X = {_fmt(x)})",
-                                limb=limb.name)
+            continue
+        f = ca.Function("c", [m.X], [ca.vertcat(*exprs)])
+        for x in states:
+            values = np.array(f(x), float).ravel()
+            k = 0
+            for kind, items in groups:
+                for fld, _, reason in items:
+                    v = values[k]
+                    k += 1
+                    bad = (not np.isfinite(v)
+                           or (kind == "conditions" and abs(v) > CLOSURE_TOL)
+                           or (kind == "regular" and abs(v) < REGULAR_MIN)
+                           or (kind == "real" and v < 0))
+                    if bad:
+                        raise DescriptionError(
+                            desc.source, fld, f"the joints cannot close the loop: {reason} "
+                            f"(value {v:.3g} at X = {_fmt(x)})" if kind != "regular"
+                            else f"{reason} (value {v:.3g} at X = {_fmt(x)})",
+                            limb=limb.name)
     # The actuated coordinates at the home pose are inside their strokes.
     qf = ca.Function("q", [m.X], [m.q])
     q_home = np.array(qf(states[0]), float).ravel()
@@ -800,7 +821,7 @@ def _check_mobility(m: RobotModel, states: np.ndarray) -> None:
 
 # --------------------------------------------------------------------------------------------
 
-def sampler(desc: Description):
+def sampler(desc: Description) -> Callable[[np.random.Generator, int], NDArray[np.float64]]:
     """Random poses of the workspace, for `prm_sync.codegen.base_parameters.compute`.
 
     Parameters
@@ -827,7 +848,7 @@ def sampler(desc: Description):
                                            for c in desc.coordinates])
 
 
-def base(model: RobotModel, n_states: int = 60, seed: int = 20200):
+def base(model: RobotModel, n_states: int = 60, seed: int = 20200) -> BaseParameters:
     """The base parameters of a model built from a description (and add their Functions).
 
     Parameters

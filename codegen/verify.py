@@ -30,21 +30,36 @@ squares are compared with the generated Xddot as well.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, TypeAlias, overload
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    import pinocchio as pin  # untyped: its names are Any, they say what a value is
+
+    from .description import BodySpec, Description
+    from .joints import LimbKinematics
+    from .pipeline import RobotModel
+
+#: A numeric vector as the methods take it (and as a casadi.Function takes it).
+Vector: TypeAlias = "NDArray[np.float64] | Sequence[float]"
+Array: TypeAlias = "NDArray[np.float64]"
 
 
-def _signed_angle(axis, u, w):
+def _signed_angle(axis: ca.SX | ca.DM, u: ca.SX | ca.DM, w: ca.SX | ca.DM) -> ca.SX:
     """The angle about `axis` that turns u into w (both perpendicular to axis)."""
     return ca.atan2(ca.dot(axis, ca.cross(u, w)), ca.dot(u, w))
 
 
-def _num(f: ca.Function, *args) -> list[np.ndarray]:
-    out = f(*args)
-    out = out if isinstance(out, (list, tuple)) else [out]
-    return [np.array(o, dtype=float) for o in out]
+def _num(f: ca.Function, *args: Vector) -> list[Array]:
+    # (casadi's stubs type a call as one DM: with several outputs it is a tuple of them)
+    out: ca.DM | tuple[ca.DM, ...] = f(*args)
+    outs = out if isinstance(out, (list, tuple)) else [out]
+    return [np.array(o, dtype=float) for o in outs]
 
 
 @dataclass
@@ -78,7 +93,7 @@ class PinocchioReference:
     True
     """
 
-    def __init__(self, model):
+    def __init__(self, model: RobotModel) -> None:
         import pinocchio as pin
 
         self.pin = pin
@@ -111,47 +126,53 @@ class PinocchioReference:
         slots.append(_Slot("ff", 0))
         bodies = {b.name: b for b in model.bodies}
 
-        def inertia(spec, Rl0_, com):
+        def inertia(spec: BodySpec, Rl0_: Array, com: ArrayLike) -> pin.Inertia:
             return pin.Inertia(spec.mass, np.asarray(com, float),
                                Rl0_ @ np.diag(spec.inertia) @ Rl0_.T)
 
-        def add_angle(parent, axis, placement, name, expr):
-            j = pm.addJoint(parent, pin.JointModelRevoluteUnaligned(np.asarray(axis, float)),
-                            placement, name)
+        def add_angle(parent: int, axis: ArrayLike, placement: pin.SE3, name: str,
+                      expr: ca.SX) -> int:
+            j: int = pm.addJoint(parent, pin.JointModelRevoluteUnaligned(np.asarray(axis, float)),
+                                 placement, name)
             slots.append(_Slot("angle", len(angles)))
             angles.append(expr)
             return j
 
-        def add_prismatic(parent, axis, placement, name, expr):
-            j = pm.addJoint(parent, pin.JointModelPrismaticUnaligned(np.asarray(axis, float)),
-                            placement, name)
+        def add_prismatic(parent: int, axis: ArrayLike, placement: pin.SE3, name: str,
+                          expr: ca.SX) -> int:
+            j: int = pm.addJoint(parent, pin.JointModelPrismaticUnaligned(np.asarray(axis, float)),
+                                 placement, name)
             self.actuated.append(pm.joints[j].idx_v)
             slots.append(_Slot("angle", len(angles)))
             angles.append(expr)
             return j
 
-        def add_passive(parent, kind, axis, Rl, Rl0_, placement, name, body_name):
+        def add_passive(parent: int, kind: str, axis: Sequence[float] | None, Rl: ca.SX,
+                        Rl0_: Array, placement: pin.SE3, name: str, body_name: str) -> int:
             """The joint(s) of kind R/U/S at the base (or slider); returns the child joint and
             the child frame F (world orientation of the child joint frame)."""
             F = Rl @ ca.DM(Rl0_).T
             if kind == "R":
+                assert axis is not None  # the reader requires the axis of an R or U joint
                 u = ca.DM(axis)
                 w0 = ca.DM(Rl0_[:, 1])
                 return add_angle(parent, axis, placement, name, _signed_angle(u, w0, F @ w0))
             if kind == "U":
+                assert axis is not None
                 u = ca.DM(axis)
                 a2 = ca.DM(Rl0_[:, 0])
                 j1 = add_angle(parent, axis, placement, name + "_u1",
                                _signed_angle(u, a2, F @ a2))
                 return add_angle(j1, Rl0_[:, 0], pin.SE3.Identity(), name + "_u2",
                                  _signed_angle(F @ a2, u, F @ u))
-            j = pm.addJoint(parent, pin.JointModelSpherical(), placement, name)
+            j: int = pm.addJoint(parent, pin.JointModelSpherical(), placement, name)
             slots.append(_Slot("sph", len(spheres)))
             spheres.append((F, bodies[body_name].Jw))
             return j
 
-        def add_frame(joint, placement, name):
-            return pm.addFrame(pin.Frame(name, joint, placement, pin.FrameType.OP_FRAME))
+        def add_frame(joint: int, placement: pin.SE3, name: str) -> int:
+            f: int = pm.addFrame(pin.Frame(name, joint, placement, pin.FrameType.OP_FRAME))
+            return f
 
         for limb, lk, Rl0_ in zip(desc.limbs, model.limbs, Rl0):
             t = limb.type
@@ -169,6 +190,7 @@ class PinocchioReference:
                                      pin.SE3.Identity())
                 end = pin.SE3.Identity()  # the platform joint centre
             else:
+                assert limb.length is not None  # the reader requires it of a slider limb
                 e = np.array(limb.slider_axis, float)
                 j_s = add_prismatic(0, e, at, f"P_{limb.name}", lk.q)
                 pm.appendBodyToJoint(j_s, inertia(lo, np.eye(3), e * lo.com), pin.SE3.Identity())
@@ -216,19 +238,23 @@ class PinocchioReference:
         acc_p = model.J_p @ Xddot + ca.jtimes(model.J_p @ Xdot, X, Xdot)
         ff_a = ca.vertcat(R.T @ acc_p[:3] - ca.cross(w_loc, v_lin), R.T @ acc_p[3:])
         ang_a = J_ang @ Xddot + ca.jtimes(J_ang @ Xdot, X, Xdot)
-        sph_v, sph_a, sph_F = [], [], []
+        sph_v: list[ca.SX] = []
+        sph_a: list[ca.SX] = []
+        sph_F: list[ca.SX] = []
         for F, Jw in spheres:
             sph_F.append(ca.vec(F))
             sph_v.append(F.T @ (Jw @ Xdot))
             sph_a.append(F.T @ (Jw @ Xddot + ca.jtimes(Jw @ Xdot, X, Xdot)))
-        cat = lambda xs: ca.vertcat(*xs) if xs else ca.SX.zeros(0, 1)  # noqa: E731
+
+        def cat(xs: list[ca.SX]) -> ca.SX:
+            return ca.vertcat(*xs) if xs else ca.SX.zeros(0, 1)
         self._map = ca.Function(
             "tree", [X, Xdot, Xddot],
             [model.p, ca.vec(R), ang, cat(sph_F), ca.vertcat(v_lin, w_loc), J_ang @ Xdot,
              cat(sph_v), ff_a, ang_a, cat(sph_a)])
 
     @staticmethod
-    def _sps_frame(lk) -> ca.SX:
+    def _sps_frame(lk: LimbKinematics) -> ca.SX:
         """Some frame with z along an SPS limb (its spin is immaterial for its symmetric
         bodies); the velocities use the zero-spin w = s x sdot, not this frame's."""
         s = lk.s
@@ -237,7 +263,16 @@ class PinocchioReference:
         return ca.horzcat(x, ca.cross(s, x), s)
 
     # ----------------------------------------------------------------------------------------
-    def tree_state(self, X, Xdot, Xddot=None):
+    @overload
+    def tree_state(self, X: Vector, Xdot: Vector, Xddot: None = None
+                   ) -> tuple[Array, Array, None]: ...
+
+    @overload
+    def tree_state(self, X: Vector, Xdot: Vector, Xddot: Vector) -> tuple[Array, Array, Array]:
+        ...
+
+    def tree_state(self, X: Vector, Xdot: Vector, Xddot: Vector | None = None
+                   ) -> tuple[Array, Array, Array | None]:
         """The tree's state for a task state.
 
         Parameters
@@ -269,7 +304,9 @@ class PinocchioReference:
         out = _num(self._map, X, Xdot, np.zeros(n) if Xddot is None else Xddot)
         p, Rv, ang, sphF, ffv, angv, sphv, ffa, anga, spha = (o.ravel() for o in out)
         R = Rv.reshape(3, 3, order="F")
-        q, v, a = [], [], []
+        q: list[float] = []
+        v: list[float] = []
+        a: list[float] = []
         for slot in self.slots:
             if slot.kind == "ff":
                 q += [*p, *pin.Quaternion(R).coeffs()]
@@ -287,7 +324,7 @@ class PinocchioReference:
                 a += list(spha[3 * k: 3 * k + 3])
         return np.array(q), np.array(v), (None if Xddot is None else np.array(a))
 
-    def constraint_terms(self, q, v):
+    def constraint_terms(self, q: Array, v: Array) -> tuple[Array, Array, Array]:
         """The loop closures at a tree state.
 
         Parameters
@@ -319,7 +356,9 @@ class PinocchioReference:
         pin.computeJointJacobians(pm, data, q)
         pin.updateFramePlacements(pm, data)
         LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        res, rows, drift = [], [], []
+        res: list[Array] = []
+        rows: list[Array] = []
+        drift: list[Array] = []
         for kind, f1, f2 in self.constraints:
             J1 = pin.getFrameJacobian(pm, data, f1, LWA)
             J2 = pin.getFrameJacobian(pm, data, f2, LWA)
@@ -336,7 +375,7 @@ class PinocchioReference:
                 drift.append(np.concatenate([a1.linear - a2.linear, a1.angular - a2.angular]))
         return np.concatenate(res), np.vstack(rows), np.concatenate(drift)
 
-    def tau(self, tau_a):
+    def tau(self, tau_a: ArrayLike) -> Array:
         """The tree's generalized forces of actuator forces.
 
         Parameters
@@ -365,7 +404,7 @@ class PinocchioReference:
         t[self.actuated] = tau_a
         return t
 
-    def forward_dynamics(self, q, v, tau_a):
+    def forward_dynamics(self, q: Array, v: Array, tau_a: ArrayLike) -> Array:
         """Constrained qddot by the null-space method (module docstring).
 
         Parameters
@@ -393,18 +432,19 @@ class PinocchioReference:
         True
         """
         pin, pm, data = self.pin, self.model, self.data
-        M = pin.crba(pm, data, q)
+        M: Array = pin.crba(pm, data, q)
         M = np.triu(M) + np.triu(M, 1).T
-        h = pin.nle(pm, data, q, v)
+        h: Array = pin.nle(pm, data, q, v)
         _, J, gamma = self.constraint_terms(q, v)
         U, S, Vt = np.linalg.svd(J)
         rank = int(np.sum(S > 1e-10 * S[0]))
-        Z = Vt[rank:].T
-        a_p = -np.linalg.pinv(J, rcond=1e-10) @ gamma
+        Z: Array = Vt[rank:].T
+        a_p: Array = -np.linalg.pinv(J, rcond=1e-10) @ gamma
         y = np.linalg.solve(Z.T @ M @ Z, Z.T @ (self.tau(tau_a) - h - M @ a_p))
         return a_p + Z @ y
 
-    def rigid_constraints(self):
+    def rigid_constraints(self) -> tuple[pin.StdVec_RigidConstraintModel,
+                                         pin.StdVec_RigidConstraintData]:
         """The loop closures as Pinocchio's constraint models and their data: a 3D contact
         at a spherical platform joint, a 6D weld at a stub's end (frames in LOCAL).
 
@@ -435,7 +475,7 @@ class PinocchioReference:
             datas.append(cm.createData())
         return models, datas
 
-    def pin_dynamics(self, q, v, tau_a):
+    def pin_dynamics(self, q: Array, v: Array, tau_a: ArrayLike) -> Array:
         """``pinocchio.constraintDynamics`` (proximal), for trees without stubs.
 
         Only when all platform joints are spherical: 3D contact constraints between limb ends and
@@ -480,14 +520,16 @@ class PinocchioReference:
         data = pm.createData()
         pin.initConstraintDynamics(pm, data, models, datas)
         prox = pin.ProximalSettings(1e-14, 1e-12, 50)
-        return pin.constraintDynamics(pm, data, q, v, self.tau(tau_a), models, datas, prox)
+        qddot: Array = pin.constraintDynamics(pm, data, q, v, self.tau(tau_a), models, datas,
+                                              prox)
+        return qddot
 
 
 # --------------------------------------------------------------------------------------------
 # Property checks of the generated model (any description); each returns the measured error.
 
-def compare_with_pinocchio(model, ref: PinocchioReference, n_states: int = 25, seed: int = 1,
-                           use_pin_dynamics: bool = False) -> dict[str, float]:
+def compare_with_pinocchio(model: RobotModel, ref: PinocchioReference, n_states: int = 25,
+                           seed: int = 1, use_pin_dynamics: bool = False) -> dict[str, float]:
     """Generated forward dynamics against Pinocchio's constrained dynamics at random states.
 
     Parameters
@@ -546,7 +588,7 @@ def compare_with_pinocchio(model, ref: PinocchioReference, n_states: int = 25, s
     return worst
 
 
-def random_states(desc, n: int, seed: int):
+def random_states(desc: Description, n: int, seed: int) -> tuple[Array, Array, Array, Array]:
     """Random task states of the workspace, for the property checks.
 
     Parameters
@@ -577,7 +619,7 @@ def random_states(desc, n: int, seed: int):
         rng.normal(size=(n, desc.n_x))
 
 
-def property_errors(model, n_states: int = 20, seed: int = 2) -> dict[str, float]:
+def property_errors(model: RobotModel, n_states: int = 20, seed: int = 2) -> dict[str, float]:
     """The structural properties of the dynamics at random states (any theta).
 
     M symmetric positive definite (smallest eigenvalue / largest), Mdot - 2C skew, and
@@ -631,7 +673,7 @@ def property_errors(model, n_states: int = 20, seed: int = 2) -> dict[str, float
     return out
 
 
-def energy_drift(model, duration: float = 0.2, dt: float = 1e-3, speed: float = 0.3,
+def energy_drift(model: RobotModel, duration: float = 0.2, dt: float = 1e-3, speed: float = 0.3,
                  seed: int = 3) -> tuple[float, float]:
     """The energy drift of the unforced plant (F_X = 0, gravity only), integrated by RK4.
 
@@ -672,7 +714,7 @@ def energy_drift(model, duration: float = 0.2, dt: float = 1e-3, speed: float = 
     s = ca.SX.sym("s", 2 * n)
     zero = ca.DM.zeros(n)
 
-    def f(state):
+    def f(state: ca.SX) -> ca.SX:
         return ca.vertcat(state[n:], model["forward_dynamics"](state[:n], state[n:], zero, th,
                                                                ca.DM.zeros(6)))
 
