@@ -18,7 +18,7 @@ from prm_sync.figures import COLORS
 from prm_sync.results import LABELS
 from prm_sync.sweep.figures import short_cell
 from prm_sync.sweep.settings import SETTINGS
-from prm_sync.sweep.table import METRICS, latest_rows
+from prm_sync.sweep.table import METRICS
 
 
 def _float(v: str) -> float:
@@ -34,12 +34,13 @@ def figures_in_memory(csv_path, metrics) -> dict[str, Figure]:
         rows = list(csv.DictReader(f))
     metrics = list(metrics)
     seen: dict[str, dict] = {}
-    for r in rows:  # a run id twice: only a retried error row may be superseded
-        if r["run_id"] in seen and seen[r["run_id"]]["status"] not in ("error", "timeout"):
-            raise ValueError(f"{csv_path}: run {r['run_id']} has two result rows (two sweeps wrote "
-                            "this table at once?): it cannot be trusted")
+    for r in rows:  # a run id twice: the same row (but elapsed_s), or over an error/timeout row
+        before = seen.pop(r["run_id"], None)
+        same = before is not None and all(before[k] == r[k] for k in r if k != "elapsed_s")
+        if before is not None and not same and before["status"] not in ("error", "timeout"):
+            raise ValueError(f"{csv_path}: run {r['run_id']} has two different rows")
         seen[r["run_id"]] = r
-    rows = latest_rows(rows)
+    rows = list(seen.values())
     swept = [k for k in SETTINGS if k != "variant" and len({r[k] for r in rows}) > 1]
     if not swept:
         raise ValueError(f"{csv_path}: no setting besides the controller and the seed varies "

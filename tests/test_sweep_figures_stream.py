@@ -138,13 +138,25 @@ def test_streamed_figures_equal_the_in_memory_ones(tmp_path, case, rho_values, m
         assert len(lines) == 3 * 2 * 2  # per controller: Gamma x rho
 
 
-def test_a_second_result_row_is_refused_as_before(tmp_path):
+def test_a_second_row_of_a_run_counts_once_or_is_refused(tmp_path):
+    """One policy (prm_sync.sweep.table.resolve_duplicates): the same row twice is one row;
+    a second, different result row of a run is refused, naming the run and both lines."""
     rows = _rows(300, np.random.default_rng(1), rho_values=2, mass_values=2, retried=0)
-    rows.insert(200, dict(rows[10]))  # a completed run written twice
-    csv_path, db_path = _write(rows, tmp_path, "twice")
-    with pytest.raises(ValueError, match=f"run {rows[10]['run_id']} has two result rows"):
+    once, _ = _write(rows, tmp_path, "once")
+    twice = [*rows[:200], dict(rows[10], elapsed_s=9.9), *rows[200:]]  # the same run again
+    csv_path, db_path = _write(twice, tmp_path, "twice")
+    reference = figures_in_memory(once, FIGURE_METRICS)
+    streamed = sweep.sweep_figures(csv_path, FIGURE_METRICS)
+    assert list(streamed) == list(reference)
+    for name in reference:
+        _assert_same(_artists(streamed[name]), _artists(reference[name]))
+    differing = [*rows[:200], dict(rows[10], e_z_rms_last4s=rows[10]["e_z_rms_last4s"] + 1),
+                 *rows[200:]]
+    csv_path, db_path = _write(differing, tmp_path, "differing")
+    with pytest.raises(ValueError, match=f"run {rows[10]['run_id']} has two different rows"):
         figures_in_memory(csv_path, FIGURE_METRICS)
-    with pytest.raises(sweep.SpecError, match=f"run {rows[10]['run_id']} has two result rows"):
+    with pytest.raises(sweep.TableError, match=f"run {rows[10]['run_id']} has two different "
+                       "rows \\(line 12 and line 202\\)"):
         sweep.sweep_figures(csv_path, FIGURE_METRICS)
     # (SQLite keeps one row per run by its primary key: nothing to refuse there)
     assert sweep.sweep_figures(db_path, FIGURE_METRICS).keys() == {

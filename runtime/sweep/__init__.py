@@ -12,7 +12,8 @@ submitted in bounded chunks, so a study of millions of runs starts at once in bo
 - settings: what a run may set (SETTINGS), validation of values, defaults from a configuration
 - spec: the spec format, parse_spec / load_spec, SpecError, the draws of [random] settings
 - runs: run ids, expand (spec -> tasks), plant_model, simulate_task, summarize, run_one
-- table: the table's columns (COLUMNS, METRICS), read_table, latest_rows, appending rows
+- table: the table's columns (COLUMNS, METRICS), read_table, latest_rows, appending rows,
+  TableError, resolve_duplicates (the one policy for a run id present twice)
 - execute: dask import, local_cluster, progress lines, run_tasks, run_sweep
 - figures: sweep_figures (matplotlib Figure objects), save_figures, draw_figures
 - cli: cli_sweep, cli_figures, cli_export, behind `prm-sync sweep`, `sweep-figures` and
@@ -65,20 +66,25 @@ from .table import (
     METRICS,
     STATUS_COLUMNS,
     CsvTable,
+    Selection,
+    TableError,
     latest_rows,
     open_table,
     read_table,
+    resolve_duplicates,
 )
 
 __all__ = [
     "COLUMNS", "DEFAULT_FIGURE_METRICS", "DEFAULT_TABLE", "DISTRIBUTIONS", "INSTALL_HINT",
     "MASSES", "MAX_RUNS", "METRICS", "SCALES", "SETTINGS", "STATUS_COLUMNS", "CsvTable",
+    "Selection", "TableError",
     "DaskMissing", "IdSet", "Progress", "Setting", "Spec", "SpecError", "SqliteTable",
     "TLSFiles", "canonical", "cli_export", "cli_figures", "cli_sweep", "config_digest",
     "cores", "count_runs", "defaults", "draw_figures", "draws", "error_row", "expand",
     "export_table", "import_distributed", "is_loopback", "is_sqlite", "iter_draws",
     "iter_tasks", "job_script", "latest_rows", "load_spec", "local_cluster", "open_table",
-    "parse_spec", "plant_model", "read_table", "run_chunk", "run_id", "run_one", "run_sweep",
+    "parse_spec", "plant_model", "read_table", "resolve_duplicates", "run_chunk", "run_id",
+    "run_one", "run_sweep",
     "run_tasks", "save_figures", "scheduler_warning", "simulate_task", "summarize",
     "sweep_figures",
 ]

@@ -13,24 +13,28 @@ typed (numbers REAL or INTEGER, the vector settings as the JSON text of the CSV)
   otherwise the first row written stays (two writers that ran the same run: one row).
 
 Only the standard library's sqlite3. Reading gives the rows as the CSV's text (`iter_rows`),
-so figures and export treat both formats alike.
+so figures and export treat both formats alike. A database that is not a sweep table, one of
+another format version (`sweep_meta`), a corrupted one and a full disk are `TableError`s
+naming the file, never sqlite3's exceptions.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import math
 import operator
 import sqlite3
-from collections.abc import Iterable, Iterator
+from array import array
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
 from .ids import IdSet, id_int
 from .settings import SETTINGS
 from .spec import SpecError
-from .table import COLUMNS, METRICS, cell, has_result
+from .table import COLUMNS, METRICS, RETRIED, Selection, TableError, cell, has_result, select_rows
 
 SUFFIXES = (".sqlite", ".sqlite3", ".db")
 MAGIC = b"SQLite format 3\x00"
@@ -203,8 +207,21 @@ class SqliteTable:
             self._db.close()
             self._db = None
 
-    def _fail(self, exc: Exception) -> SpecError:
-        return SpecError(f"{self.path}: not a sweep table (SQLite: {exc})")
+    def _fail(self, exc: Exception) -> TableError:
+        return TableError(f"{self.path}: not a sweep table (SQLite: {exc})")
+
+    @contextlib.contextmanager
+    def _guard(self, doing: str) -> Iterator[None]:
+        """sqlite3's errors while reading or writing (a corrupted file, a full disk) as a
+        TableError naming the file."""
+        try:
+            yield
+        except sqlite3.Error as exc:
+            full = "full" in str(exc)
+            raise TableError(f"{self.path}: cannot {doing} the sweep table (SQLite: {exc}"
+                             + ("; free some space, the rows written so far are kept)"
+                                if full else "; the file may be damaged: PRAGMA "
+                                "integrity_check tells)")) from None
 
     def _exists(self) -> bool:
         return self._db is not None or (self.path.exists() and self.path.stat().st_size > 0)
@@ -230,16 +247,31 @@ class SqliteTable:
                                                "WHERE type = 'table'")}
         except sqlite3.DatabaseError as exc:
             raise self._fail(exc) from None
-        if tables - {"runs", "sweep_meta"}:
+        try:
+            with self._guard("read"):
+                self._check_tables(db, tables, create)
+        except BaseException:
             db.close()
-            raise SpecError(f"{self.path}: not a sweep table (an SQLite database with the "
-                            f"tables {sorted(tables)}); write to another --out")
+            raise
+        self._db = db
+        return db
+
+    def _check_tables(self, db: sqlite3.Connection, tables: set[str], create: bool) -> None:
+        if tables - {"runs", "sweep_meta"}:
+            raise TableError(f"{self.path}: not a sweep table (an SQLite database with the "
+                             f"tables {sorted(tables)}); write to another --out")
         if "runs" in tables:
             columns = [r[1] for r in db.execute("PRAGMA table_info(runs)")]
             if columns != list(COLUMNS):
-                db.close()
-                raise SpecError(f"{self.path}: not a sweep table of this version (its columns "
-                                "differ); write to another --out")
+                raise TableError(f"{self.path}: not a sweep table of this version (its "
+                                 "columns differ); write to another --out")
+            meta = (dict(db.execute("SELECT key, value FROM sweep_meta").fetchall())
+                    if "sweep_meta" in tables else {})
+            if meta.get("format") != FORMAT:
+                found = repr(meta["format"]) if "format" in meta else "none"
+                raise TableError(f"{self.path}: a sweep table of format {found}, not "
+                                 f"{FORMAT!r} (written by another version of prm-sync?): "
+                                 "write to another --out, or read it with that version")
         elif create:
             db.execute("BEGIN IMMEDIATE")
             db.execute(_schema())
@@ -247,8 +279,6 @@ class SqliteTable:
             db.execute("INSERT OR IGNORE INTO sweep_meta VALUES ('format', ?), ('columns', ?)",
                        (FORMAT, json.dumps(list(COLUMNS))))
             db.execute("COMMIT")
-        self._db = db
-        return db
 
     def header(self) -> list[str] | None:
         """The columns of the table.
@@ -276,7 +306,8 @@ class SqliteTable:
         if not self._exists():
             return None
         db = self._connect()
-        has = db.execute("SELECT 1 FROM sqlite_master WHERE name = 'runs'").fetchone()
+        with self._guard("read"):
+            has = db.execute("SELECT 1 FROM sqlite_master WHERE name = 'runs'").fetchone()
         return list(COLUMNS) if has else None
 
     def check(self) -> None:
@@ -324,7 +355,8 @@ class SqliteTable:
         """
         if self.header() is None:
             return 0
-        return self._connect().execute("SELECT count(*) FROM runs").fetchone()[0]
+        with self._guard("read"):
+            return int(self._connect().execute("SELECT count(*) FROM runs").fetchone()[0])
 
     def done_ids(self, retry_errors: bool = False, repair: bool = True) -> IdSet:
         """The run ids that have a row.
@@ -357,17 +389,49 @@ class SqliteTable:
         (2, True)
         """
         out = IdSet()
-        if self.header() is None:
-            return out
-        import numpy as np
-
-        query = "SELECT run_id FROM runs" + (" WHERE status NOT IN ('error', 'timeout')"
-                                             if retry_errors else "")
-        cursor = self._connect().execute(query)
-        while batch := cursor.fetchmany(100_000):
-            out.add_array(np.fromiter((id_int(r[0]) for r in batch), dtype=np.uint64,
-                                      count=len(batch)))
+        out.add_array(self.selection().done(retry_errors))
         return out
+
+    def selection(self, columns: Iterable[str] = (),
+                  each: Callable[[dict[str, str]], None] | None = None) -> Selection:
+        """The rows that count (`prm_sync.sweep.table.resolve_duplicates`; `run_id` is the
+        primary key, so each run has one row), in one pass.
+
+        Parameters
+        ----------
+        columns : iterable of str, optional
+            Columns to pass to `each`.
+        each : callable, optional
+            Called with every row's `columns` (as text), in table order.
+
+        Returns
+        -------
+        prm_sync.sweep.table.Selection
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep import expand, parse_spec
+        >>> from prm_sync.sweep.runs import run_chunk
+        >>> rows = run_chunk(expand(parse_spec({"fixed": {"duration": 0.05}})))
+        >>> from prm_sync.sweep.db import SqliteTable
+        >>> table = SqliteTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.sqlite")
+        >>> table.write(rows + rows)
+        >>> table.selection().keep.tolist()
+        [True]
+        """
+        ids, retried = array("Q"), array("b")
+        columns = list(columns)
+        for r in self.iter_rows(["run_id", "status", *columns]):
+            try:
+                ids.append(id_int(r["run_id"]))
+            except ValueError:
+                raise TableError(f"{self.path}: run id {r['run_id'][:40]!r} is not 16 "
+                                 "hexadecimal digits: not a sweep table") from None
+            retried.append(r["status"] in RETRIED)
+            if each is not None:
+                each({k: r[k] for k in columns})
+        return select_rows(self.path, ids, retried, None)
 
     def write(self, rows: list[dict]) -> None:
         """Write rows in one transaction (see the module docstring for duplicates).
@@ -395,13 +459,15 @@ class SqliteTable:
         db = self._connect(write=True)
         memo: dict[int, Any] = {}
         values = [_values(r, memo) for r in rows]
-        db.execute("BEGIN IMMEDIATE")
-        try:
-            db.executemany(_UPSERT, values)
-        except BaseException:
-            db.execute("ROLLBACK")
-            raise
-        db.execute("COMMIT")
+        with self._guard("write"):
+            db.execute("BEGIN IMMEDIATE")
+            try:
+                db.executemany(_UPSERT, values)
+            except BaseException:
+                if db.in_transaction:
+                    db.execute("ROLLBACK")
+                raise
+            db.execute("COMMIT")
 
     def iter_rows(self, columns: Iterable[str] | None = None,
                   batch: int = 10_000) -> Iterator[dict[str, str]]:
@@ -444,9 +510,15 @@ class SqliteTable:
             raise SpecError(f"{self.path}: no column {unknown[0]!r}")
         fetch = keep + [k for k in ("status", "stop_time") if k not in keep]
         cols = ", ".join(f'"{k}"' for k in fetch)
-        cursor = self._connect().execute(f"SELECT {cols} FROM runs ORDER BY rowid")
+        db = self._connect()
         si, ti = fetch.index("status"), fetch.index("stop_time")
-        while chunk := cursor.fetchmany(batch):
+        with self._guard("read"):
+            cursor = db.execute(f"SELECT {cols} FROM runs ORDER BY rowid")
+        while True:
+            with self._guard("read"):
+                chunk = cursor.fetchmany(batch)
+            if not chunk:
+                break
             for r in chunk:
                 finished = has_result(r[si], r[ti])
                 yield {k: _text(k, v, finished) for k, v in zip(keep, r)}

@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from .. import fileio
 from .settings import SETTINGS
 from .spec import SpecError
 from .table import COLUMNS, METRICS, open_table
@@ -118,7 +118,7 @@ def _write_parquet(rows: Iterator[dict[str, str]], tmp: Path) -> int:
 
 def _write_csv(rows: Iterator[dict[str, str]], tmp: Path) -> int:
     n = 0
-    with open(tmp, "w", newline="") as f:
+    with open(tmp, "w", newline="", encoding="utf-8") as f:
         writer = csv.writer(f, lineterminator="\n")
         writer.writerow(COLUMNS)
         for batch in _batches(rows):
@@ -130,8 +130,10 @@ def _write_csv(rows: Iterator[dict[str, str]], tmp: Path) -> int:
 def export_table(table: str | Path, out: str | Path, fmt: str | None = None) -> int:
     """Write the rows of a sweep table (SQLite or CSV) as CSV or Parquet.
 
-    The file appears whole or not at all (written beside, then renamed). Parquet needs
-    pyarrow (the ``parquet`` extra); its columns are typed.
+    The file appears whole or not at all (`prm_sync.fileio.atomic_path`). One row per run:
+    a run id present twice counts once, by the policy of
+    `prm_sync.sweep.table.resolve_duplicates` (two different rows of a run are an error).
+    Parquet needs pyarrow (the ``parquet`` extra); its columns are typed.
 
     Parameters
     ----------
@@ -151,7 +153,8 @@ def export_table(table: str | Path, out: str | Path, fmt: str | None = None) -> 
     ------
     SpecError
         For a missing table, one of another version, `out` being the table, or an unknown
-        format.
+        format; a `prm_sync.sweep.table.TableError` for a damaged table or two different
+        rows of one run.
 
     Examples
     --------
@@ -174,14 +177,18 @@ def export_table(table: str | Path, out: str | Path, fmt: str | None = None) -> 
     if out.exists() and out.resolve() == table.resolve():
         raise SpecError(f"--out {out}: is the table being exported")
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
     with open_table(table, write=False) as source:
         if source.header() != list(COLUMNS):
             raise SpecError(f"{table}: not a sweep table of this version (its columns differ)")
-        try:
-            n = (_write_parquet if fmt == "parquet" else _write_csv)(source.iter_rows(), tmp)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
-    os.replace(tmp, out)
+        keep = source.selection().keep  # one row per run (resolve_duplicates)
+
+        def rows() -> Iterator[dict[str, str]]:
+            for i, r in enumerate(source.iter_rows()):
+                if i >= keep.size:
+                    break  # rows appended since the selection are not part of this export
+                if keep[i]:
+                    yield r
+
+        with fileio.atomic_path(out) as tmp:  # the file appears whole or not at all
+            n = (_write_parquet if fmt == "parquet" else _write_csv)(rows(), tmp)
     return n

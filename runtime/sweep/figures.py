@@ -17,10 +17,9 @@ import numpy as np
 
 from prm_sync.config import VARIANTS
 
-from .ids import id_int
 from .settings import SETTINGS
 from .spec import SpecError
-from .table import COLUMNS, METRICS, RETRIED, open_table, short
+from .table import COLUMNS, METRICS, open_table, short
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -99,7 +98,9 @@ def sweep_figures(table: str | Path,
     ------
     SpecError
         If a metric is not a column, the table has no rows, is of another version, has two
-        result rows for a run, or varies no setting besides the controller.
+        different rows for a run (`prm_sync.sweep.table.resolve_duplicates`), or varies no
+        setting besides the controller; a `prm_sync.sweep.table.TableError` for a damaged
+        table.
 
     Examples
     --------
@@ -176,34 +177,19 @@ def _decide(distinct: dict[str, _Distinct]) -> dict[str, bool]:
 
 
 def _scan(t: Any, table: str | Path) -> tuple[np.ndarray, dict[str, _Distinct]]:
-    """First pass: which rows count (the last one of each run id; a run id twice is allowed
-    only over an error or timeout row, superseded by a retry) and the settings' values."""
-    ids, retried = array("Q"), array("b")
+    """First pass: which rows count (the table's `selection`: the one policy for a run id
+    present twice, `prm_sync.sweep.table.resolve_duplicates`) and the settings' values."""
     distinct = _distinct()
     trackers = list(distinct.items())
-    for r in t.iter_rows(["run_id", "status", *SETTINGS]):
-        try:
-            ids.append(id_int(r["run_id"]))
-        except ValueError:
-            raise SpecError(f"{table}: run id {r['run_id']!r} is not 16 hexadecimal digits: "
-                            "not a sweep table") from None
-        retried.append(r["status"] in RETRIED)
+
+    def track(r: dict[str, str]) -> None:
         for k, d in trackers:
             d.add(r[k])
-    if not ids:
+
+    selected = t.selection(SETTINGS, track)
+    if not len(selected):
         raise SpecError(f"{table}: no rows to plot")
-    a = np.frombuffer(ids, dtype=np.uint64)
-    order = np.argsort(a, kind="stable")
-    pairs = np.flatnonzero(a[order][1:] == a[order][:-1])
-    earlier, later = order[pairs], order[pairs + 1]  # two rows of a run, one after the other
-    bad = ~np.frombuffer(retried, dtype=np.int8)[earlier].astype(bool)
-    if bad.any():  # named at the row where it shows, as a reader of the table sees it
-        run = int(a[later[bad].min()])
-        raise SpecError(f"{table}: run {run:016x} has two result rows (two sweeps wrote "
-                        "this table at once?): it cannot be trusted")
-    keep = np.ones(a.size, dtype=bool)
-    keep[earlier] = False
-    return keep, distinct
+    return selected.keep, distinct
 
 
 class _Line:
@@ -349,6 +335,7 @@ def save_figures(figures: Mapping[str, Figure], out_dir: str | Path,
     >>> [p.name for p in save_figures({"empty": Figure()}, tempfile.mkdtemp(), ["svg"])]
     ['empty.svg']
     """
+    from .. import fileio
     from ..figures import DPI
 
     for fmt in formats:
@@ -360,7 +347,8 @@ def save_figures(figures: Mapping[str, Figure], out_dir: str | Path,
     for name, fig in figures.items():
         for fmt in formats:
             path = out_dir / f"{name}.{fmt}"
-            fig.savefig(path, format=fmt, dpi=DPI)
+            with fileio.atomic_path(path) as tmp:  # a failed save leaves the earlier file
+                fig.savefig(tmp, format=fmt, dpi=DPI)
             paths.append(path)
     return paths
 
