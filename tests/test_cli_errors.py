@@ -227,9 +227,14 @@ def test_sweep_figures_refuse_doubled_tables(tmp_path):
     assert cli("sweep", spec, "--workers", "0", "--out", table).returncode == 0
     lines = table.read_text().splitlines()
     doubled = tmp_path / "doubled.csv"
-    doubled.write_text("\n".join(lines + lines[1:]) + "\n")  # every run twice
-    assert_bad_input(cli("sweep-figures", doubled, "--out", tmp_path / "f"), str(doubled),
-                     "has two result rows")
+    doubled.write_text("\n".join(lines + lines[1:]) + "\n")  # every run twice, the same: one row
+    assert cli("sweep-figures", doubled, "--out", tmp_path / "ok").returncode == 0
+    other = lines[1].split(",")
+    other[-2] = "12.5"  # the final mass of the plant differs: two different rows of one run
+    differing = tmp_path / "differing.csv"
+    differing.write_text("\n".join(lines + [",".join(other)]) + "\n")
+    assert_bad_input(cli("sweep-figures", differing, "--out", tmp_path / "f"), str(differing),
+                     f"run {other[0]} has two different rows (line 2 and line {len(lines) + 1})")
     two_headers = tmp_path / "headers.csv"
     two_headers.write_text("\n".join(lines + lines) + "\n")
     assert_bad_input(cli("sweep-figures", two_headers, "--out", tmp_path / "f"),

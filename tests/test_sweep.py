@@ -92,10 +92,23 @@ def test_cluster_sweep_equals_in_process_runs(small_table, tmp_path):
             {k: v for k, v in other.items() if k != "elapsed_s"}
 
 
+def far_config(folder):
+    """A configuration whose trajectory starts outside the workspace: every run of it raises
+    (a spec whose runs fail by its settings is refused before it runs)."""
+    from prm_sync import config
+
+    text = config.DEFAULT_CONFIG.read_text()
+    assert "offset = [0.75, 0.0, 0.0]" in text
+    path = folder / "far.toml"
+    path.write_text(text.replace("offset = [0.75, 0.0, 0.0]", "offset = [5.0, 0.0, 0.0]"))
+    return path
+
+
 def test_failed_runs_and_task_errors_are_rows(client, tmp_path, capsys):
     diverge = sweep.parse_spec({"fixed": {"duration": 0.5}, "grid": {"noise": [5.0, 1e5]}})
     gamma = sweep.parse_spec({"fixed": {"duration": 0.5, "Gamma_scale": 1e7}})
-    raises = sweep.parse_spec({"fixed": {"duration": 0.5, "period": 0.7}})  # simulate raises
+    raises = sweep.parse_spec({"sweep": {"config": str(far_config(tmp_path))},  # simulate raises
+                               "fixed": {"duration": 0.5, "noise": 6.0}})
     tasks = sweep.expand(diverge) + sweep.expand(gamma) + sweep.expand(raises)
     out = tmp_path / "fail.csv"
     summary = sweep.run_tasks(tasks, out, client=client)
@@ -111,9 +124,9 @@ def test_failed_runs_and_task_errors_are_rows(client, tmp_path, capsys):
         assert r["status"] == "PRM_ERR_SATURATED" and r["status_code"] == "9"
         assert "force_max" in r["reason"] and float(r["stop_time"]) < 0.5
         assert r["e_z_rms_all"] != ""  # metrics of the samples logged until the stop
-    err = by[(5.0, 1.0, 0.7)]
+    err = by[(6.0, 1.0, 1e-4)]
     assert err["status"] == "error" and err["status_code"] == "-1"
-    assert err["reason"].startswith("ValueError: duration") and err["e_z_rms_all"] == ""
+    assert err["reason"].startswith("ModelError: trajectory.offset") and err["e_z_rms_all"] == ""
     # resuming skips every row, failed ones included; --retry-errors runs the "error" one again
     assert sweep.run_tasks(tasks, out, client=client, log=None)["submitted"] == 0
     again = sweep.run_tasks(tasks, out, client=client, log=None, retry_errors=True)
@@ -131,7 +144,9 @@ def test_a_foreign_table_is_not_appended_to(tmp_path):
 
 
 def test_cli_exit_status_of_task_errors(tmp_path):
-    spec = _write_spec(tmp_path / "bad.toml", "[fixed]\nduration = 0.5\nperiod = 0.7\n")
+    far_config(tmp_path)
+    spec = _write_spec(tmp_path / "bad.toml", '[sweep]\nconfig = "far.toml"\n'
+                       "[fixed]\nduration = 0.05\n")
     assert main(["sweep", str(spec), "--out", str(tmp_path / "t.csv"), "--workers", "0"]) == 1
 
 

@@ -361,7 +361,10 @@ def test_sqlite_table_equals_the_csv_and_feeds_figures_and_export(tmp_path):
 
 
 def test_sqlite_resume_retry_and_foreign_files(tmp_path, capsys):
-    fails = sweep.parse_spec({"fixed": {"duration": 0.5, "period": 0.7}})  # the task raises
+    from test_sweep import far_config
+
+    fails = sweep.parse_spec({"sweep": {"config": str(far_config(tmp_path))},  # the task raises
+                              "fixed": {"duration": 0.05}})
     out = tmp_path / "t.sqlite"
     assert sweep.run_sweep(fails, out, workers=0, log=None)["statuses"] == {"error": 1}
     assert sweep.run_sweep(fails, out, workers=0, log=None)["submitted"] == 0

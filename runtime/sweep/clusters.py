@@ -18,8 +18,11 @@ FILE's); an option wins over the section. `parse_cluster_section` validates the 
 from __future__ import annotations
 
 import contextlib
+import functools
 import ipaddress
 import re
+import socket
+import ssl
 import sys
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
@@ -113,6 +116,87 @@ def is_loopback(host: str) -> bool:
     return bool(ip.is_loopback or (mapped is not None and mapped.is_loopback))
 
 
+def _ip(text: str) -> str | None:
+    """An IP address in its normal form (IPv4-mapped IPv6 as IPv4, no zone), or None."""
+    try:
+        ip = ipaddress.ip_address(text.split("%", 1)[0])
+    except ValueError:
+        return None
+    mapped = getattr(ip, "ipv4_mapped", None)
+    return str(mapped if mapped is not None else ip)
+
+
+@functools.lru_cache(maxsize=1)
+def own_addresses() -> frozenset[str]:
+    """This machine's names and IP addresses (besides loopback's).
+
+    Its host name and fully qualified name, the addresses they resolve to
+    (``socket.gethostbyname_ex``, ``socket.getaddrinfo``: the local resolver, usually
+    /etc/hosts) and those of its network interfaces (``psutil``, which Dask's distributed
+    installs, when it is there). Names in lower case, addresses in their normal form; found
+    once per process.
+
+    Returns
+    -------
+    frozenset of str
+
+    Examples
+    --------
+    >>> import socket
+    >>> from prm_sync.sweep.clusters import own_addresses
+    >>> socket.gethostname().lower() in own_addresses()
+    True
+    """
+    names = {socket.gethostname().lower()}
+    with contextlib.suppress(OSError):
+        names.add(socket.getfqdn().lower())
+    found: set[str] = set()
+    for name in list(names):
+        with contextlib.suppress(OSError, UnicodeError):
+            _, aliases, addresses = socket.gethostbyname_ex(name)
+            names.update(a.lower() for a in aliases)
+            found.update(addresses)
+        with contextlib.suppress(OSError, UnicodeError):
+            found.update(str(info[4][0]) for info in socket.getaddrinfo(name, None))
+    try:
+        import psutil
+    except ImportError:
+        pass
+    else:
+        with contextlib.suppress(Exception):  # interfaces: cheap, but psutil may be partial
+            for entries in psutil.net_if_addrs().values():
+                found.update(e.address for e in entries
+                             if e.family in (socket.AF_INET, socket.AF_INET6))
+    return frozenset(names | {ip for a in found if (ip := _ip(a)) is not None})
+
+
+def is_this_host(host: str) -> bool:
+    """Whether a host is this machine: loopback, one of its names or one of its addresses
+    (`own_addresses`); another name is not resolved (that would be network traffic).
+
+    Parameters
+    ----------
+    host : str
+        A host name or IP address.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> import socket
+    >>> from prm_sync.sweep.clusters import is_this_host
+    >>> is_this_host("127.0.0.1"), is_this_host(socket.gethostname()), is_this_host("192.0.2.77")
+    (True, True, False)
+    """
+    if is_loopback(host):
+        return True
+    own = own_addresses()
+    ip = _ip(host)
+    return (ip if ip is not None else host.lower()) in own
+
+
 def scheduler_warning(address: str) -> str | None:
     """The warning for connecting to a scheduler that is not on this machine without TLS.
 
@@ -139,12 +223,20 @@ def scheduler_warning(address: str) -> str | None:
     scheme, host = address_host(address)
     if scheme in ("tls", "wss", "inproc") or is_loopback(host):
         return None
-    return (f"warning: --scheduler {address} is not on this machine and the connection is "
-            "neither encrypted nor authenticated: anyone who can reach that address can run "
-            "code on its workers (Dask executes the tasks it is sent), and tasks and results "
-            "cross the network in clear. Use an SSH tunnel (ssh -N -L 8786:localhost:8786 "
-            "HOST, then --scheduler tcp://127.0.0.1:8786) or TLS (--scheduler tls://HOST:PORT "
-            "--tls-ca CA.pem --tls-cert CERT.pem --tls-key KEY.pem)")
+    if is_this_host(host):  # this machine, but on an address its networks reach
+        where = (f"is this machine's address {host}, which other machines on its networks "
+                 "can reach, and the connection is")
+        fix = ("Let the scheduler listen on loopback only (--scheduler tcp://127.0.0.1:PORT), "
+               "use an SSH tunnel from other machines, or TLS")
+    else:
+        where = "is not on this machine and the connection is"
+        fix = ("Use an SSH tunnel (ssh -N -L 8786:localhost:8786 HOST, then --scheduler "
+               "tcp://127.0.0.1:8786) or TLS")
+    return (f"warning: --scheduler {address} {where} neither encrypted nor authenticated: "
+            "anyone who can reach that address can run code on its workers (Dask executes the "
+            "tasks it is sent), and tasks and results cross the network in clear. "
+            f"{fix} (--scheduler tls://HOST:PORT --tls-ca CA.pem --tls-cert CERT.pem "
+            "--tls-key KEY.pem)")
 
 
 def hosts_warning(hosts: list[str]) -> str | None:
@@ -213,12 +305,14 @@ class TLSFiles:
         return any(v is not None for v in (self.ca, self.cert, self.key))
 
     def check(self) -> None:
-        """Check that all three are given and are readable files.
+        """Check that all three are given, are readable files, and load as TLS files do: the
+        CA and the certificate as PEM certificates, the key as the certificate's key (`ssl`),
+        so that a bad file is named here, not seen as a connection that times out.
 
         Raises
         ------
         SpecError
-            Naming the option that is missing or unreadable.
+            Naming the option and file that is missing, unreadable or not what it should be.
 
         Examples
         --------
@@ -241,6 +335,22 @@ class TLSFiles:
                 Path(value).read_bytes()
             except OSError as exc:
                 raise SpecError(f"{option} {value}: cannot read: {exc.strerror}") from None
+        for option, value in (("--tls-ca", self.ca), ("--tls-cert", self.cert)):
+            try:
+                ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT).load_verify_locations(cafile=str(value))
+            except (ssl.SSLError, ValueError) as exc:
+                raise SpecError(f"{option} {value}: not a PEM certificate "
+                                f"({_ssl_reason(exc)})") from None
+        try:
+            ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT).load_cert_chain(str(self.cert),
+                                                                     str(self.key))
+        except (ssl.SSLError, ValueError) as exc:
+            raise SpecError(f"--tls-key {self.key}: not a PEM private key of the certificate "
+                            f"--tls-cert {self.cert} ({_ssl_reason(exc)})") from None
+
+
+def _ssl_reason(exc: Exception) -> str:
+    return str(getattr(exc, "reason", None) or exc)
 
 
 def scheduler_security(scheduler: str, tls: TLSFiles | None) -> Any:

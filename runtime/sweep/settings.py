@@ -159,7 +159,11 @@ def canonical(key: str, v: Any) -> Any:
     if isinstance(v, tuple):
         v = list(v)
     bound = s.bound(key)
-    why = bound.problem(v)
+    try:
+        why = bound.problem(v)
+    except OverflowError:  # an integer beyond the range of a float (400 digits in TOML)
+        why = "is beyond the range of a float" if s.kind != "vector" else \
+            "has an element beyond the range of a float"
     if why is None and s.kind == "vector" and not isinstance(v, list):
         why = f"expected a list of {' or '.join(map(str, s.sizes))} numbers"
     if why is not None:

@@ -37,6 +37,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from prm_sync import config
+from prm_sync.config.settings import BOUNDS, MAX_STEPS
 
 from .settings import SETTINGS, Bad, canonical
 
@@ -119,8 +121,22 @@ class Spec:
         return [k for k in SETTINGS if k in self.grid or k in self.random]
 
 
+def _shown(value: Any) -> str:
+    """A value for a message, at most about 80 characters (a 400-digit integer is cut)."""
+    text = repr(value)
+    return text if len(text) <= 80 else f"{text[:60]}... ({len(text)} characters)"
+
+
 def _fail(source: str, section: str, key: str, value: Any, why: str) -> SpecError:
-    return SpecError(f"{source}: [{section}] {key} = {value!r}: {why}")
+    return SpecError(f"{source}: [{section}] {key} = {_shown(value)}: {why}")
+
+
+def _seed_problem(value: Any) -> str | None:
+    """Why a seed is not one a run takes (a 64-bit unsigned integer: BOUNDS["seed"])."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        return "not an integer"
+    why = BOUNDS["seed"].problem(value)
+    return None if why is None else f"{why} (a seed is a 64-bit unsigned integer)"
 
 
 def _seeds(source: str, sweep: dict, default_first: int) -> tuple[int, ...]:
@@ -128,6 +144,8 @@ def _seeds(source: str, sweep: dict, default_first: int) -> tuple[int, ...]:
     first = sweep.get("first_seed", default_first)
     if isinstance(first, bool) or not isinstance(first, int) or first < 0:
         raise _fail(source, "sweep", "first_seed", first, "expected a non-negative integer")
+    if (why := _seed_problem(first)) is not None:
+        raise _fail(source, "sweep", "first_seed", first, why)
     if isinstance(value, bool):
         raise _fail(source, "sweep", "seeds", value, "expected a count or a list of seeds")
     if isinstance(value, int):
@@ -136,12 +154,17 @@ def _seeds(source: str, sweep: dict, default_first: int) -> tuple[int, ...]:
         if value > MAX_RUNS:
             raise _fail(source, "sweep", "seeds", value,
                         f"more seeds than the {MAX_RUNS:,} runs a sweep may have")
+        if (why := _seed_problem(first + value - 1)) is not None:
+            raise _fail(source, "sweep", "seeds", value, f"the last seed, first_seed + "
+                        f"{value - 1} = {_shown(first + value - 1)}, {why}")
         return tuple(range(first, first + value))
     if isinstance(value, list) and value:
         for i, s in enumerate(value):
             if isinstance(s, bool) or not isinstance(s, int) or s < 0:
                 raise _fail(source, "sweep", "seeds", value,
-                            f"element {i} ({s!r}) is not a non-negative integer")
+                            f"element {i} ({_shown(s)}) is not a non-negative integer")
+            if (why := _seed_problem(s)) is not None:
+                raise _fail(source, "sweep", "seeds", value, f"element {i} ({_shown(s)}) {why}")
         if len(set(value)) != len(value):
             raise _fail(source, "sweep", "seeds", value, "duplicate seeds")
         if "first_seed" in sweep:
@@ -174,7 +197,7 @@ def _distribution(source: str, key: str, value: Any) -> tuple[str, Any]:
                     f"{kind} needs a numeric setting; {key} takes only choice = [...]")
     if (not isinstance(params, list) or len(params) != 2
             or not all(isinstance(p, (int, float)) and not isinstance(p, bool)
-                       and math.isfinite(p) for p in params)):
+                       and _finite(p) for p in params)):
         raise _fail(source, "random", key, value, f"{kind}: expected two finite numbers")
     a, b = map(float, params)
     if kind in ("uniform", "loguniform") and a > b:
@@ -184,6 +207,13 @@ def _distribution(source: str, key: str, value: Any) -> tuple[str, Any]:
     if kind == "normal" and b < 0:
         raise _fail(source, "random", key, value, "normal: expected [mean, std] with std >= 0")
     return kind, [a, b]
+
+
+def _finite(x: float) -> bool:
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an integer beyond the range of a float
+        return False
 
 
 def _key_stream(random_seed: int, key: str) -> np.random.Generator:
@@ -346,8 +376,12 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
             raise _fail(source, "sweep", "config", sweep["config"], "expected a file name")
         path = Path(sweep["config"])
         path = path if path.is_absolute() else base / path
-        if not path.is_file():
-            raise _fail(source, "sweep", "config", sweep["config"], f"no such file: {path}")
+        if not path.is_file():  # named in full: a relative name is taken from the spec's folder
+            where = os.path.normpath(path.absolute())
+            what = "is a folder, not a file" if path.is_dir() else "no such file"
+            raise _fail(source, "sweep", "config", sweep["config"],
+                        f"{what}: {where}" + ("" if Path(sweep["config"]).is_absolute()
+                                              else f" (relative to {base.absolute()})"))
         config_source = str(path)
     else:
         config_source = str(config.DEFAULT_CONFIG)
@@ -411,6 +445,8 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
     if isinstance(random_seed, bool) or not isinstance(random_seed, int) or random_seed < 0:
         raise _fail(source, "sweep", "random_seed", random_seed,
                     "expected a non-negative integer")
+    if (why := _seed_problem(random_seed)) is not None:
+        raise _fail(source, "sweep", "random_seed", random_seed, why)
     seeds = _seeds(source, sweep, cfg.simulation.seed)
     runs = math.prod(len(v) for v in grid.values()) * samples * len(seeds)
     if runs > MAX_RUNS:  # said before anything of that size is allocated
@@ -424,10 +460,96 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
     spec = Spec(source=source, config=config_json, config_source=config_source, fixed=fixed,
                 grid=grid, random=random, samples=samples, random_seed=random_seed, seeds=seeds,
                 cluster=cluster)
-    configured = {"sigma": cfg.controller.sigma, "period": cfg.simulation.period}
+    configured = {"sigma": cfg.controller.sigma, "period": cfg.simulation.period,
+                  "duration": cfg.simulation.duration,
+                  "disturbance_hold": cfg.simulation.disturbance_hold}
+    lengths = _RunLengths(source, config_json)
+    drawn = bool({"duration", "period", "disturbance_hold"} & set(random))
+    if not drawn:
+        lengths.check(fixed, grid, {}, configured)
     for draw in iter_draws(source, random, samples, random_seed, data.get("random", {})):
         _check_leakage(source, fixed, grid, draw, configured)  # every draw is validated
+        if drawn:
+            lengths.check(fixed, grid, draw, configured)
     return spec
+
+
+def _candidates(key: str, fixed: dict[str, Any], grid: dict[str, list[Any]],
+                draw: dict[str, Any], configured: dict[str, float]) -> list[tuple[float, str]]:
+    """The values a setting takes in the runs of one draw, each with where it is set."""
+    if key in draw:
+        return [(draw[key], "[random]")]
+    if key in grid:
+        return [(v, "[grid]") for v in grid[key]]
+    if key in fixed:
+        return [(fixed[key], "[fixed]")]
+    return [(configured[key], "the configuration")]
+
+
+class _RunLengths:
+    """The checks of a run's length that `prm_sync.simulate` makes before it runs (at least
+    one period, at most MAX_STEPS of them, a whole number, a log of at most MAX_LOG_BYTES;
+    a disturbance hold of whole periods), made for every duration and period of a spec, so
+    that a spec whose runs would fail is refused before any work starts."""
+
+    def __init__(self, source: str, config_json: str) -> None:
+        self.source, self.config_json = source, config_json
+        self.sample_bytes: int | None = None  # per logged sample, from the model (lazily)
+        self.seen: set[tuple[float, float]] = set()
+        self.seen_holds: set[tuple[float, float]] = set()
+
+    def _sample_bytes(self) -> int:
+        if self.sample_bytes is None:
+            from ..results import series_widths
+            from .runs import plant_model
+
+            m = plant_model(self.config_json)
+            self.sample_bytes = 8 * sum(series_widths(m.n_x, m.n_q, m.n_theta).values())
+        return self.sample_bytes
+
+    def problem(self, duration: float, period: float) -> str | None:
+        from ..simulation import MAX_LOG_BYTES
+
+        if duration < period:
+            return "a run must last at least one period"
+        steps = duration / period
+        if not steps <= MAX_STEPS:
+            return f"{steps:.3g} periods, more than the {MAX_STEPS} a run can have"
+        n = round(steps)
+        if abs(steps - n) > 1e-6:
+            return f"{steps:.6g} periods: a run must last a whole number of periods"
+        log_every = max(1, round(1e-3 / period))  # simulate()'s default, as the sweep runs it
+        samples = (n + log_every - 1) // log_every
+        if samples * 8 > MAX_LOG_BYTES / 1000 and samples * self._sample_bytes() > MAX_LOG_BYTES:
+            return (f"the run would log {samples:.3g} samples, "
+                    f"{samples * self._sample_bytes() / 2**30:.3g} GiB, more than the "
+                    f"{MAX_LOG_BYTES / 2**30:g} GiB a run may log")
+        return None
+
+    def check(self, fixed: dict[str, Any], grid: dict[str, list[Any]], draw: dict[str, Any],
+              configured: dict[str, float]) -> None:
+        for duration, dwhere in _candidates("duration", fixed, grid, draw, configured):
+            for period, pwhere in _candidates("period", fixed, grid, draw, configured):
+                if (duration, period) in self.seen:
+                    continue
+                why = self.problem(duration, period)
+                if why is not None:
+                    raise SpecError(f"{self.source}: duration = {duration!r} ({dwhere}) with "
+                                    f"period = {period!r} ({pwhere}): {why}, so the runs with them "
+                                    "would fail: change duration or period")
+                if len(self.seen) < 100_000:
+                    self.seen.add((duration, period))
+        for hold, hwhere in _candidates("disturbance_hold", fixed, grid, draw, configured):
+            for period, pwhere in _candidates("period", fixed, grid, draw, configured):
+                if (hold, period) in self.seen_holds:
+                    continue
+                why = config.hold_problem(hold, period)
+                if why is not None:
+                    raise SpecError(f"{self.source}: disturbance_hold = {hold!r} ({hwhere}) "
+                                    f"with period = {period!r} ({pwhere}): {why}, so the runs "
+                                    "with them would fail")
+                if len(self.seen_holds) < 100_000:
+                    self.seen_holds.add((hold, period))
 
 
 def _check_leakage(source: str, fixed: dict[str, Any], grid: dict[str, list[Any]],
