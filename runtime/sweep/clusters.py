@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import importlib
 import ipaddress
 import re
 import socket
@@ -159,7 +160,7 @@ def own_addresses() -> frozenset[str]:
         with contextlib.suppress(OSError, UnicodeError):
             found.update(str(info[4][0]) for info in socket.getaddrinfo(name, None))
     try:
-        import psutil
+        psutil: Any = importlib.import_module("psutil")  # (no type stubs)
     except ImportError:
         pass
     else:

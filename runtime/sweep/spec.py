@@ -29,7 +29,14 @@ The spec (TOML; `examples/sweep_noise.toml` is one)::
 Runs: every grid point x every random draw x every seed. The draws do not depend on the grid or on
 the order of the keys (one generator per key, seeded by random_seed and the key's name), and the
 first n draws stay the same when `samples` grows, so a larger study extends a smaller one.
-The settings a spec may give are those of `settings.SETTINGS`.
+The settings a spec may give are those of `settings.SETTINGS`, in the domains of
+``prm_sync.config.settings.BOUNDS``; seeds (and random_seed) are 64-bit unsigned integers.
+Reading a spec (and so ``--dry-run``) also refuses what would make runs fail in
+`prm_sync.simulate` before they start, for every duration, period and disturbance hold the
+grid, [fixed], the draws or the configuration give: a run shorter than one period, more than
+``MAX_STEPS`` periods, a duration that is not a whole number of periods, a log larger than
+simulate's ``MAX_LOG_BYTES``, a hold that is not whole periods. The message names the spec
+file and the keys.
 """
 
 from __future__ import annotations
