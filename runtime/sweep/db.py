@@ -14,7 +14,7 @@ typed (numbers REAL or INTEGER, the vector settings as the JSON text of the CSV)
 
 Only the standard library's sqlite3. Reading gives the rows as the CSV's text (`iter_rows`),
 so figures and export treat both formats alike. A database that is not a sweep table, one of
-another format version (`sweep_meta`), a corrupted one and a full disk are `TableError`s
+another format version (`sweep_meta`), a corrupted one and a full disk are `TableError` exceptions
 naming the file, never sqlite3's exceptions.
 """
 

@@ -181,7 +181,7 @@ class TableError(SpecError):
     """
 
 
-#: The statuses a sweep writes besides the C status names (PRM_..., `prm_sync.status_name`).
+#: The statuses a sweep writes besides the C status names (``PRM_...``, `prm_sync.status_name`).
 STATUSES = ("completed", "error", TIMEOUT)
 _C_STATUS = re.compile(r"PRM_[A-Z][A-Z0-9_]*")
 _RUN_ID = re.compile(r"[0-9a-f]{16}")
