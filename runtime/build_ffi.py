@@ -15,10 +15,13 @@ the package.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import platform
 import re
 import shutil
+import signal
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -314,9 +317,62 @@ def compile_extension(generated: Path, module: str, target_dir: Path,
     """
     generated = Path(generated).resolve()  # cffi compiles in its temporary directory
     with tempfile.TemporaryDirectory(prefix="prm-sync-build-") as tmp:
-        ffi = make_ffi(generated, module, dispatch=dispatch)
-        built = Path(ffi.compile(tmpdir=tmp, verbose=False))
+        built = _compile_in_child(generated, module, tmp, dispatch)
         return install_extension(built, target_dir, module)
+
+
+class CompileError(RuntimeError):
+    """The C compiler (run by cffi and setuptools) failed; the message holds its output.
+
+    Examples
+    --------
+    >>> from prm_sync.build_ffi import CompileError
+    >>> issubclass(CompileError, RuntimeError)
+    True
+    """
+
+
+_BUILT = "prm-sync-built: "
+# Run by the child: this file loaded by path (it imports nothing from the package).
+_CHILD = ("import importlib.util, sys\n"
+          "spec = importlib.util.spec_from_file_location('prm_sync_build_ffi', sys.argv[1])\n"
+          "mod = importlib.util.module_from_spec(spec)\n"
+          "spec.loader.exec_module(mod)\n"
+          "mod._child(sys.argv[2])\n")
+
+
+def _child(arguments: str) -> None:
+    generated, module, tmp, dispatch = json.loads(arguments)
+    ffi = make_ffi(Path(generated), module, dispatch=dispatch)
+    print(_BUILT + str(ffi.compile(tmpdir=tmp, verbose=False)), flush=True)
+
+
+def _compile_in_child(generated: Path, module: str, tmp: str, dispatch: bool | None) -> Path:
+    """ffi.compile in a child process of its own process group (session), with the compiler
+    processes setuptools starts: an interrupt of this process (KeyboardInterrupt, SIGTERM
+    turned into one by prm_sync.cli) ends the whole group at once instead of leaving a
+    compiler running."""
+    arguments = json.dumps([str(generated), module, tmp, dispatch])
+    posix = os.name == "posix"
+    proc = subprocess.Popen([sys.executable, "-c", _CHILD, str(Path(__file__).resolve()),
+                             arguments], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=posix)
+    try:
+        out, err = proc.communicate()
+    except BaseException:
+        if posix:
+            with contextlib.suppress(OSError):
+                os.killpg(proc.pid, signal.SIGKILL)
+        else:
+            proc.kill()
+        proc.wait()
+        raise
+    built = [line[len(_BUILT):] for line in out.splitlines() if line.startswith(_BUILT)]
+    if proc.returncode != 0 or not built:
+        output = "\n".join((err + out).strip().splitlines()[-40:])
+        raise CompileError(f"compiling {generated} into {module} failed (exit status "
+                           f"{proc.returncode}):\n{output}")
+    return Path(built[-1])
 
 
 def fastcall_extension(relative_to: Path | None = None) -> Any:

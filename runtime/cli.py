@@ -8,11 +8,15 @@ Exit codes, for every subcommand: 0 done; 1 a run stopped early (the reason is p
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
 import os
+import shutil
+import signal
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +24,7 @@ import numpy as np
 from prm_sync import __version__, config, fileio
 from prm_sync.config import DISTURBANCE_SPACES, SMC_NORMS, VARIANTS
 
+from . import interrupts
 from .errors import LibraryError, Status
 
 NOISE_LEVELS = [5.0, 10.0, 40.0]  # paper Fig. 15
@@ -113,8 +118,10 @@ def _run_all(args: argparse.Namespace, variants: list[str], noise_levels: list[f
     model = _model(args)
     out: Path = args.out
     _writable_dir(out, "--out")
+    interrupts.keep(f"nothing written to {out}/")
     jobs = [(v, None) for v in variants] + [(NOISE_CONTROLLER, n) for n in noise_levels]
     results, noise_runs = {}, {}
+    saved: list[str] = []
     for k, (variant, noise) in enumerate(jobs, 1):
         what = LABELS[variant] + (f", noise {noise:g}" if noise is not None else "")
         print(f"[{k}/{len(jobs)}] simulating {what} ...", end=" ", flush=True)
@@ -129,16 +136,29 @@ def _run_all(args: argparse.Namespace, variants: list[str], noise_levels: list[f
             kwargs["theta_hat0"] = load_parameters(model, args.theta_hat0)
         r = simulate(model, variant=variant, noise=noise if noise is not None else args.noise,
                      seed=args.seed, **kwargs)
-        print(f"{time.perf_counter() - start:.2f} s, {r.reason}")
+        interrupted = r.status == Status.ERR_INTERRUPTED
+        print(f"{time.perf_counter() - start:.2f} s, "
+              + (f"interrupted at t = {r.stop_time:g} s" if interrupted else r.reason))
+        if interrupted:  # SIGINT/SIGTERM stopped the C loop
+            # Not saved: `figures` would take a truncated run for a complete one, and
+            # compressing a long run's samples takes longer than the second an interrupt has.
+            interrupts.keep(f"{what} stopped at t = {r.stop_time:g} s, not saved; {k - 1} of "
+                            f"{len(jobs)} runs saved in {out}/"
+                            + (f" ({', '.join(saved)})" if saved else "")
+                            + "; summary.csv not written")
+            interrupts.check()
+            raise interrupts.Interrupted(signal.SIGINT)  # a Ctrl-C outside main()
+        name = f"{variant}.npz" if noise is None else f"noise_{noise:g}.npz"
         if noise is None:
             results[variant] = r
-            r.save(out / f"{variant}.npz")
         else:
             noise_runs[noise] = r
-            r.save(out / f"noise_{noise:g}.npz")
-        if r.status == Status.ERR_INTERRUPTED:  # Ctrl-C: keep this run, start no other
-            print("interrupted: the runs after this one were not started", file=sys.stderr)
-            break
+        r.save(out / name)
+        saved.append(name)
+        interrupts.keep(f"{k} of {len(jobs)} runs saved in {out}/ ({', '.join(saved)}); "
+                        "summary.csv not written")
+    interrupts.keep(f"{len(jobs)} of {len(jobs)} runs saved in {out}/; summary.csv not "
+                    "written")
     return results, noise_runs
 
 
@@ -160,6 +180,7 @@ def _summarize(results: dict, noise_runs: dict, out: Path) -> int:
         print("\nFinal estimates against the paper's (Figs. 16-18; deviation from the paper's):")
         print(format_estimates(logged))
     write_csv([r for r in runs if r.t.size], out / "summary.csv")
+    interrupts.keep(f"{len(runs)} runs and summary.csv saved in {out}/")
     print(f"\nwrote {out / 'summary.csv'}")
     failed = [r for r in runs if not r.ok]
     for r in failed:
@@ -204,6 +225,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def _draw(results: dict, noise_runs: dict, out: Path, formats: list[str]) -> list[Path]:
     from .figures import save_all
 
+    interrupts.keep(f"the runs are saved in {out}/; the figures were being drawn there (those "
+                    "written are complete)")
     return save_all(results, noise_runs, out, formats=formats)
 
 
@@ -639,24 +662,58 @@ def cmd_generate(args: argparse.Namespace) -> int:
     cfg = (config.load(args.config) if args.description is None
            else config.for_description(args.description))
     out = args.out if args.out is not None else library.model_dir(cfg.geometry_hash())
+    existed = out.exists()
     _writable_dir(out, "--out")
+    interrupts.keep(f"nothing written to {out}/")
     start = time.perf_counter()
-    try:
-        kernels = generate(cfg, out)
-    except RuntimeError as exc:  # CodegenError: something the emitter cannot write
-        raise CommandError(f"{cfg.source}: {exc}") from None
-    for k in kernels:
-        print(f"  {k.name:32s} {k.op_total:6d} ops  {k.n_temps:4d} temporaries")
+    ext = None
+    # Generated and compiled in a folder beside `out`, moved in when complete: an interrupt
+    # or a failure leaves `out` as it was.
+    with _staged(out, created=not existed) as stage:
+        try:
+            kernels = generate(cfg, stage)
+        except RuntimeError as exc:  # CodegenError: something the emitter cannot write
+            raise CommandError(f"{cfg.source}: {exc}") from None
+        for k in kernels:
+            print(f"  {k.name:32s} {k.op_total:6d} ops  {k.n_temps:4d} temporaries")
+        if not args.no_build:
+            print(f"compiling {out}/ ...", flush=True)
+            ext = out / library.compile_model(stage).name
     print(f"wrote {out}/ in {time.perf_counter() - start:.2f} s "
           f"(geometry hash {cfg.geometry_hash()})")
-    if args.no_build:
+    if ext is None:
         return 0
-    ext = library.compile_model(out)
     print(f"built {ext}")
     if args.out is not None:
         pointer = library.register(out, cfg.geometry_hash())
         print(f"registered in {pointer}: Model({str(cfg.source)!r}) finds it")
     return 0
+
+
+@contextlib.contextmanager
+def _staged(out: Path, created: bool) -> Iterator[Path]:
+    """A temporary folder beside `out` to write into; its files are moved into `out` when the
+    block ends without error (an extension replaces its builds for other Pythons there), and
+    it is removed otherwise, with `out` itself if the command `created` it."""
+    from .fileio import temp_path
+
+    stage = temp_path(out)
+    stage.mkdir()
+    try:
+        yield stage
+        with interrupts.deferred():  # the moves are not cut in two by a signal
+            for path in sorted(stage.iterdir()):
+                if path.suffix == ".so":
+                    for twin in out.glob(path.name.split(".")[0] + ".*.so"):
+                        twin.unlink()
+                os.replace(path, out / path.name)
+            stage.rmdir()
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        if created:
+            with contextlib.suppress(OSError):  # only if still empty
+                out.rmdir()
+        raise
 
 
 def cmd_export(args: argparse.Namespace) -> int:
@@ -1076,15 +1133,21 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if getattr(args, "format", "unset") is None:
         args.format = ["png"]
-    try:
-        return args.func(args)
-    except (config.ConfigError, ValueError, LibraryError, CommandError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:  # a file that cannot be read or written, named by the OS
-        where = f"{exc.filename}: " if exc.filename else ""
-        print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
-        return 2
+    with interrupts.handling(args.command) as note:
+        try:
+            return args.func(args)
+        except KeyboardInterrupt as exc:  # Interrupted (SIGINT, SIGTERM), or a bare Ctrl-C
+            signum = exc.signum if isinstance(exc, interrupts.Interrupted) else signal.SIGINT
+            interrupts.end_children()  # those the command's own unwinding did not end
+            print(note.message(signum), file=sys.stderr, flush=True)
+            return 128 + signum
+        except (config.ConfigError, ValueError, LibraryError, CommandError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        except OSError as exc:  # a file that cannot be read or written, named by the OS
+            where = f"{exc.filename}: " if exc.filename else ""
+            print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
+            return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

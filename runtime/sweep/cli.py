@@ -24,7 +24,7 @@ from .export import export_table
 from .figures import DEFAULT_FIGURE_METRICS, draw_figures
 from .runs import count_runs
 from .spec import SpecError, load_spec
-from .table import RETRIED, open_table
+from .table import open_table
 
 
 def add_sweep_options(sweep: argparse.ArgumentParser) -> None:
@@ -211,7 +211,8 @@ def cli_sweep(args: argparse.Namespace) -> int:
     print(f"sweep: wrote {summary['submitted']} rows to {args.out}"
           + (f" ({counts})" if counts else "")
           + f"; {summary['skipped']} were already there", file=sys.stderr)
-    return 1 if any(summary["statuses"].get(s) for s in RETRIED) else 0
+    # 1 when a run of this sweep stopped early (saturated, diverged, timeout) or raised
+    return 1 if any(n and s != "completed" for s, n in summary["statuses"].items()) else 0
 
 
 def cli_figures(args: argparse.Namespace) -> int:

@@ -32,6 +32,8 @@ from typing import Any, TextIO
 
 from prm_sync.config.settings import BOUNDS
 
+from .. import interrupts
+from ..errors import Status
 from .clusters import TLSFiles, scheduler_security, scheduler_warning
 from .ids import IdSet, id_int
 from .runs import count_runs, error_row, iter_tasks, plant_model, run_chunk
@@ -481,9 +483,19 @@ def run_tasks(tasks: Sequence[dict] | Callable[[], Iterator[dict]], out: str | P
         progress = Progress(todo_n, keys if keys is not None else [], log)
 
         def emit(rows: list[dict]) -> None:
+            if interrupts.received() is not None:  # runs a Ctrl-C stopped are not results
+                rows = [r for r in rows if r.get("status_code") != int(Status.ERR_INTERRUPTED)]
             table.write(rows)
             for row in rows:
                 progress.update(row)
+            kept()
+            interrupts.check()
+
+        def kept() -> None:
+            interrupts.keep(f"{summary['skipped'] + progress.done} of {total} runs in {out} "
+                            f"({progress.done} new); the same command runs the others")
+
+        kept()
 
         from ..simulation import lanes
 
@@ -492,18 +504,40 @@ def run_tasks(tasks: Sequence[dict] | Callable[[], Iterator[dict]], out: str | P
             _stream_local(todo, chunker, emit)
         else:
             distributed = import_distributed()
+            running = None
             if client is None:
                 if scheduler is not None:
                     client = stack.enter_context(_connect(scheduler, security=security))
                 else:
-                    running = stack.enter_context(cluster() if cluster is not None
-                                                  else local_cluster(workers))
-                    client = stack.enter_context(distributed.Client(running))
-            _stream_dask(todo, client, distributed, chunker, emit)
+                    # Ctrl-C reaches the whole process group: the workers must leave it to
+                    # this process, which ends them (else they print tracebacks).
+                    with interrupts.children_ignore_sigint():
+                        running = stack.enter_context(cluster() if cluster is not None
+                                                      else local_cluster(workers))
+                        client = stack.enter_context(distributed.Client(running))
+            try:
+                _stream_dask(todo, client, distributed, chunker, emit)
+            except KeyboardInterrupt:
+                if cluster is None and scheduler is None and running is not None:
+                    _end_local_workers(running)  # else closing waits for their runs
+                raise
         summary["submitted"] = progress.done
         summary["skipped"] = total - progress.done
         summary["statuses"] = dict(progress.counts)
         return summary
+
+
+def _end_local_workers(cluster: Any) -> None:
+    """Kill a LocalCluster's worker processes (their nannies told not to restart them), so
+    that the cluster closes at once on an interrupt instead of after the runs under way."""
+    import signal
+
+    for nanny in list(getattr(cluster, "workers", {}).values()):
+        nanny.auto_restart = False
+        pid = getattr(getattr(getattr(nanny, "process", None), "process", None), "pid", None)
+        if pid is not None:
+            with contextlib.suppress(OSError):
+                os.kill(pid, getattr(signal, "SIGKILL", signal.SIGTERM))
 
 
 def run_sweep(spec: Spec, out: str | Path = DEFAULT_TABLE, **kwargs: Any) -> dict[str, Any]:
