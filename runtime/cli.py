@@ -2,7 +2,9 @@
 
 Exit codes, for every subcommand: 0 done; 1 a run stopped early (the reason is printed);
 2 bad input (configuration, arguments, files; the message names it), printed as
-`error: ...` without a traceback.
+`error: ...` without a traceback; 130 interrupted by SIGINT (Ctrl-C), 143 by SIGTERM: the
+command ends its child processes, removes its partial outputs and prints one line,
+``interrupted: COMMAND (SIGNAL); what was kept`` (see `prm_sync.interrupts`).
 """
 
 from __future__ import annotations
@@ -241,7 +243,7 @@ def cmd_figures(args: argparse.Namespace) -> int:
     Returns
     -------
     int
-        The exit code: 0.
+        The exit code: 0, or 1 if a run it simulated stopped early.
 
     Raises
     ------
@@ -266,13 +268,18 @@ def cmd_figures(args: argparse.Namespace) -> int:
                   if (args.out / f"noise_{n:g}.npz").exists()}
     missing = [v for v in VARIANTS if v not in results]
     missing_noise = [n for n in NOISE_LEVELS if n not in noise_runs]
+    failed = []
     if missing or missing_noise:
         more, more_noise = _run_all(args, missing, missing_noise)
         results.update(more)
         noise_runs.update(more_noise)
+        failed = [r for r in [*more.values(), *more_noise.values()] if not r.ok]
     for p in _draw(results, noise_runs, args.out, args.format):
         print(f"wrote {p}")
-    return 0
+    for r in failed:
+        print(f"error: {r.label} (noise {r.noise:g}) stopped early ({r.status_name}): "
+              f"{r.reason}", file=sys.stderr)
+    return 1 if failed else 0
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -334,7 +341,7 @@ def cmd_study(args: argparse.Namespace) -> int:
     Returns
     -------
     int
-        The exit code: 0.
+        The exit code: 0, or 1 if a run stopped early (each is named on stderr).
 
     Raises
     ------
@@ -366,6 +373,7 @@ def cmd_study(args: argparse.Namespace) -> int:
         points = tuple(known[n] for n in args.point)
     config.load(args.config)  # a bad configuration is named before any work
     _writable_dir(args.out, "--out")
+    interrupts.keep(f"nothing written to {args.out}/")
     n = len(points) * args.seeds
     print(f"study: {len(points)} points x {args.seeds} seeds, 5 runs each ({5 * n} runs)")
     start = time.perf_counter()
@@ -388,7 +396,10 @@ def cmd_study(args: argparse.Namespace) -> int:
     print(f"wrote {args.out / 'study.csv'}, {args.out / 'study.txt'}, "
           + ", ".join(map(str, paths)))
     print(f"How to read it: {CLAIMS_SECTION}.")
-    return 0
+    stopped = {(r.point, r.seed): r.stopped for r in rows if r.stopped}
+    for (point, seed), what in stopped.items():
+        print(f"error: study point {point}, seed {seed}: {what}", file=sys.stderr)
+    return 1 if stopped else 0
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
@@ -503,8 +514,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     Returns
     -------
     int
-        The exit code: 0 when every run has a row (runs that stopped early included), 1 when
-        a task raised (rows with status "error"), 2 without dask.
+        The exit code: 0 when every run of this sweep completed, 1 when one stopped early
+        (saturated, diverged, timed out or raised: its row says why), 2 without dask.
 
     Raises
     ------
@@ -876,7 +887,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="prm-sync", description="Symbolic dynamics, C code generation and adaptive robust "
         "synchronous control of the 2RPU-2SPR parallel manipulator.",
-        epilog="Exit codes: 0 done, 1 a run stopped early, 2 bad input.")
+        epilog="Exit codes: 0 done, 1 a run stopped early, 2 bad input, 130 interrupted by "
+        "SIGINT (Ctrl-C), 143 by SIGTERM (one line says what was kept).")
     parser.add_argument("--version", action="version", version=f"prm-sync {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -1113,7 +1125,8 @@ def main(argv: list[str] | None = None) -> int:
     -------
     int
         The exit code: 0 done, 1 a run stopped early, 2 bad input (the message is printed
-        as ``error: ...`` on stderr, without a traceback).
+        as ``error: ...`` on stderr, without a traceback), 128 + the signal number when
+        interrupted (130 SIGINT, 143 SIGTERM; ``interrupted: ...`` on stderr).
 
     Raises
     ------

@@ -145,6 +145,7 @@ class _State:
         self.note: Note | None = None
         self.received: int | None = None
         self.deferring = 0
+        self.pid = os.getpid()
 
 
 _STATE = _State()
@@ -209,6 +210,8 @@ def check() -> None:
 
 
 def _handler(signum: int, frame: FrameType | None) -> None:
+    if os.getpid() != _STATE.pid:  # a forked child (a process pool's): its parent ends it
+        return
     if _STATE.received is None:
         _STATE.received = signum
         if not _STATE.deferring:
@@ -255,7 +258,7 @@ def handling(command: str) -> Iterator[Note]:
     130 nothing written
     """
     outer = (_STATE.note, _STATE.received)
-    _STATE.note, _STATE.received = Note(command), None
+    _STATE.note, _STATE.received, _STATE.pid = Note(command), None, os.getpid()
     before: dict[int, Any] = {}
     if threading.current_thread() is threading.main_thread():
         for signum in SIGNALS:
@@ -390,14 +393,16 @@ def children(pid: int | None = None) -> list[int]:
     return out
 
 
-def end_children(timeout: float = 0.5) -> int:
+def end_children(timeout: float = 0.5, pids: list[int] | None = None) -> int:
     """End this process's descendants: SIGTERM, and SIGKILL for those still there after
-    `timeout` seconds.
+    `timeout` seconds (multiprocessing's resource tracker is left to end by itself).
 
     Parameters
     ----------
     timeout : float, optional
         Seconds they are given to exit after SIGTERM.
+    pids : list of int, optional
+        Only these of them (default: all, and those started meanwhile).
 
     Returns
     -------
@@ -409,10 +414,11 @@ def end_children(timeout: float = 0.5) -> int:
     >>> import subprocess, sys
     >>> from prm_sync.interrupts import end_children
     >>> p = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
-    >>> end_children() >= 1, p.wait() != 0
-    (True, True)
+    >>> end_children(pids=[p.pid]), p.wait() != 0
+    (1, True)
     """
-    pids = children()
+    chosen = pids
+    pids = [p for p in children() if not _tracker(p) and (chosen is None or p in chosen)]
     kill = getattr(signal, "SIGKILL", signal.SIGTERM)
     for pid in pids:
         with contextlib.suppress(OSError):
@@ -421,13 +427,21 @@ def end_children(timeout: float = 0.5) -> int:
     while time.monotonic() < deadline and any(p in pids for p in children()):
         time.sleep(0.02)
     for pid in children():
-        if pid in pids:
+        # those still there, and any started meanwhile (a Dask nanny restarting its worker)
+        if (pid in pids or chosen is None) and not _tracker(pid):
             with contextlib.suppress(OSError):
                 os.kill(pid, kill)
-    for pid in children():  # started meanwhile (a Dask nanny restarting its worker)
-        with contextlib.suppress(OSError):
-            os.kill(pid, kill)
     return len(pids)
+
+
+def _tracker(pid: int) -> bool:
+    """multiprocessing's resource tracker: it ignores SIGTERM, ends by itself when this
+    process exits and then removes what the others left (killed, it would leak them)."""
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            return b"multiprocessing.resource_tracker" in f.read()
+    except OSError:
+        return False
 
 
 __all__ = ["Interrupted", "Note", "SIGNALS", "check", "children", "children_ignore_sigint",

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from . import fileio
+from . import fileio, interrupts
 from .report import CLAIM_WINDOWS, CLAIMS, DEGRADED_FACTOR, RHO_PAPER, Verdict, judge_claims
 
 #: The noise levels of claim 4 (paper Fig. 15); the first is the scenario's own.
@@ -221,10 +221,14 @@ def run_study(points: Iterable[Point] = POINTS, seeds: Iterable[int] = (1, 2, 3)
         with ProcessPoolExecutor(workers) as pool:
             outs = pool.map(_run, tasks)
             verdicts = []
-            for k, out in enumerate(outs, 1):
-                verdicts.append(out)
-                if progress:
-                    progress(k, len(tasks))
+            try:
+                for k, out in enumerate(outs, 1):
+                    verdicts.append(out)
+                    if progress:
+                        progress(k, len(tasks))
+            except KeyboardInterrupt:  # SIGINT, SIGTERM (prm_sync.interrupts): the pool's
+                interrupts.end_children(timeout=0.2)  # exit would wait for every run
+                raise
     else:
         verdicts = []
         for k, t in enumerate(tasks, 1):

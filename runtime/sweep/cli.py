@@ -159,8 +159,10 @@ def cli_sweep(args: argparse.Namespace) -> int:
     Returns
     -------
     int
-        0 when every run has a row (runs that stopped early included); 1 when a task raised
-        or reached --run-timeout (rows with status "error" or "timeout"); 2 without dask.
+        0 when every run made completed; 1 when one stopped early (a status other than
+        "completed": saturated, diverged, "timeout", "error"; its row says why); 2 without
+        dask. Interrupted (SIGINT, SIGTERM) it raises `prm_sync.interrupts.Interrupted` after
+        writing the rows of the runs finished (`prm_sync.cli.main` exits 130 or 143).
 
     Raises
     ------
@@ -211,8 +213,12 @@ def cli_sweep(args: argparse.Namespace) -> int:
     print(f"sweep: wrote {summary['submitted']} rows to {args.out}"
           + (f" ({counts})" if counts else "")
           + f"; {summary['skipped']} were already there", file=sys.stderr)
-    # 1 when a run of this sweep stopped early (saturated, diverged, timeout) or raised
-    return 1 if any(n and s != "completed" for s, n in summary["statuses"].items()) else 0
+    early = {s: n for s, n in summary["statuses"].items() if n and s != "completed"}
+    if early:  # exit 1, as for every command where a run stopped early
+        print(f"error: {sum(early.values())} of the {summary['submitted']} runs stopped early ("
+              + ", ".join(f"{k}: {v}" for k, v in sorted(early.items()))
+              + f"); their rows in {args.out} say why", file=sys.stderr)
+    return 1 if early else 0
 
 
 def cli_figures(args: argparse.Namespace) -> int:

@@ -483,13 +483,14 @@ def run_tasks(tasks: Sequence[dict] | Callable[[], Iterator[dict]], out: str | P
         progress = Progress(todo_n, keys if keys is not None else [], log)
 
         def emit(rows: list[dict]) -> None:
-            if interrupts.received() is not None:  # runs a Ctrl-C stopped are not results
-                rows = [r for r in rows if r.get("status_code") != int(Status.ERR_INTERRUPTED)]
-            table.write(rows)
-            for row in rows:
-                progress.update(row)
-            kept()
-            interrupts.check()
+            with interrupts.deferred():  # the rows, their lines and the count agree
+                if interrupts.received() is not None:  # runs a Ctrl-C stopped: no results
+                    rows = [r for r in rows
+                            if r.get("status_code") != int(Status.ERR_INTERRUPTED)]
+                table.write(rows)
+                for row in rows:
+                    progress.update(row)
+                kept()
 
         def kept() -> None:
             interrupts.keep(f"{summary['skipped'] + progress.done} of {total} runs in {out} "
