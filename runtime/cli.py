@@ -577,6 +577,7 @@ def cmd_sweep_figures(args: argparse.Namespace) -> int:
     """
     from .sweep import cli_figures
 
+    interrupts.keep(f"{args.out}/ may hold some of the figures; run the command again for all")
     return cli_figures(args)
 
 
@@ -664,6 +665,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     (0, True)
     """
     from . import library
+    from .build_ffi import CompileError
 
     _codegen()
     from .codegen.generate import generate
@@ -689,7 +691,10 @@ def cmd_generate(args: argparse.Namespace) -> int:
             print(f"  {k.name:32s} {k.op_total:6d} ops  {k.n_temps:4d} temporaries")
         if not args.no_build:
             print(f"compiling {out}/ ...", flush=True)
-            ext = out / library.compile_model(stage).name
+            try:
+                ext = out / library.compile_model(stage).name
+            except CompileError as exc:  # the compiler's output, without a traceback
+                raise CommandError(str(exc)) from None
     print(f"wrote {out}/ in {time.perf_counter() - start:.2f} s "
           f"(geometry hash {cfg.geometry_hash()})")
     if ext is None:
@@ -767,6 +772,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     except ExportError as exc:
         raise CommandError(str(exc)) from None
     _writable_dir(args.out, "DIR")
+    interrupts.keep(f"{args.out}/ may hold part of the files; run the command again")
     with tempfile.TemporaryDirectory(prefix="prm-sync-export-") as tmp:
         generated = cfg = None
         if args.config is not None:

@@ -323,10 +323,10 @@ def children_ignore_sigint() -> Iterator[None]:
     >>> from prm_sync.interrupts import children_ignore_sigint
     >>> with children_ignore_sigint():
     ...     child = subprocess.run([sys.executable, "-c", "import signal; "
-    ...                             "print(signal.getsignal(signal.SIGINT))"],
+    ...                             "print(signal.getsignal(signal.SIGINT) == signal.SIG_IGN)"],
     ...                            capture_output=True, text=True)
     >>> child.stdout.strip()
-    'Handlers.SIG_IGN'
+    'True'
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -378,7 +378,7 @@ def children(pid: int | None = None) -> list[int]:
                 parents.setdefault(int(fields[1]), []).append(int(entry))
     else:
         try:
-            import psutil
+            import psutil  # type: ignore[import-untyped]
         except ImportError:
             return []
         try:
