@@ -55,6 +55,7 @@ import prm_sync
 from prm_sync import _fastpath, config, library
 from prm_sync.build_ffi import C_DIR, CFLAGS, DISPATCH_FLAGS, c_sources, dispatch_default
 from prm_sync.codegen.model import build_model
+from prm_sync.errors import LibraryError
 from prm_sync.library import builtin
 from prm_sync.model import Model
 from prm_sync.simulation import Controller, c_trajectory, simulate
@@ -730,8 +731,10 @@ def _cached_generation(geometry_hash: str) -> str | None:
     for d in dirs:
         meta = d / library.META_FILE
         if meta.is_file():
-            m = re.search(r"^GENERATION_ID = '(\w+)'", meta.read_text(), re.M)
-            return m[1] if m else ""
+            try:
+                return library.read_meta(meta).GENERATION_ID
+            except LibraryError:
+                return ""
     return None
 
 
@@ -741,9 +744,7 @@ def _current_generation(cfg: config.RobotConfig) -> str:
 
     with tempfile.TemporaryDirectory(prefix="prm-bench-gen-") as tmp:
         generate(cfg, Path(tmp))
-        m = re.search(r"^GENERATION_ID = '(\w+)'",
-                      (Path(tmp) / library.META_FILE).read_text(), re.M)
-    return m[1] if m else ""
+        return library.read_meta(Path(tmp)).GENERATION_ID
 
 
 def example_models(paths: list[Path], compile_missing: bool,

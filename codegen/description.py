@@ -27,6 +27,7 @@ from typing import Any
 import casadi as ca
 
 from prm_sync.config import ConfigError, read_toml
+from prm_sync.names import problem as names_problem
 
 from . import expressions
 from .joints import LIMB_TYPES, LimbType
@@ -342,6 +343,15 @@ class _Reader:
                                 limb=limb)
         return data
 
+    def name(self, kind: str, value: Any, field: str) -> None:
+        """A name of one of the documented character sets (prm_sync.names.RULES), else the
+        error; the value is shown escaped, so a hostile one cannot garble the message."""
+        why = names_problem(kind, value)
+        if why is not None:
+            shown = value if not isinstance(value, str) or len(value) <= 80 else (
+                value[:80] + "...")
+            raise self.fail(field, why, value=shown, has_value=True)
+
     def get(self, data: dict, key: str, field: str, *, limb: str | None = None) -> Any:
         if key not in data:
             raise self.fail(field, "missing", limb=limb)
@@ -469,6 +479,7 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
     name = r.get(data, "name", "name")
     if not isinstance(name, str) or not name:
         raise r.fail("name", "expected a non-empty string", value=name)
+    r.name("robot", name, "name")
 
     # Task coordinates.
     raw = r.get(data, "coordinates", "coordinates")
@@ -479,6 +490,7 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
         f = f"coordinates[{k}]"
         r.table(c, f, ("name", "unit", "range", "home"))
         cname = r.get(c, "name", f"{f}.name")
+        r.name("coordinate", cname, f"{f}.name")
         if not isinstance(cname, str) or not cname.isidentifier() or keyword.iskeyword(
                 cname) or cname in (
                 *expressions.FUNCTIONS, *expressions.CONSTANTS):
@@ -487,8 +499,7 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
         if cname in [x.name for x in coords]:
             raise r.fail(f"{f}.name", "duplicate coordinate name", value=cname)
         unit = c.get("unit", "")
-        if not isinstance(unit, str):
-            raise r.fail(f"{f}.unit", "expected a string", value=unit)
+        r.name("unit", unit, f"{f}.unit")
         lo, hi = r.vector(r.get(c, "range", f"{f}.range"), f"{f}.range", n=2)
         if not lo < hi:
             raise r.fail(f"{f}.range", "expected [lower, upper] with lower < upper",
@@ -507,6 +518,7 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
     r.table(raw_def, "pose.define", tuple(raw_def) if isinstance(raw_def, dict) else ())
     for dname, text in raw_def.items():
         f = f"pose.define.{dname}"
+        r.name("coordinate", dname, f)
         if not dname.isidentifier() or keyword.iskeyword(dname) or dname in names or dname in (
                 *expressions.FUNCTIONS, *expressions.CONSTANTS):
             raise r.fail(f, "a definition needs a new identifier (not a coordinate, "
@@ -574,11 +586,9 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
         if not isinstance(raw_limb, dict):
             raise r.fail(f"limbs[{k}]", "expected a table", value=raw_limb)
         limb_name = raw_limb.get("name", str(k + 1))
-        if not isinstance(limb_name, (str, int)) or isinstance(limb_name, bool) or \
-                not str(limb_name).replace("_", "").isalnum():
-            raise r.fail(f"limbs[{k}].name", "expected letters, digits and _",
-                         value=limb_name)
-        limb_name = str(limb_name)
+        if isinstance(limb_name, int) and not isinstance(limb_name, bool):
+            limb_name = str(limb_name)  # name = 2
+        r.name("limb", limb_name, f"limbs[{k}].name")
         if limb_name in [x.name for x in limbs]:
             raise r.fail("name", "duplicate limb name", limb=limb_name)
         limbs.append(_limb(r, {**defaults, **raw_limb}, limb_name, stroke))

@@ -9,16 +9,19 @@ never on time or paths.
 from __future__ import annotations
 
 import hashlib
+import json
 import math
-import pprint
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 import casadi as ca
 
+from prm_sync import fileio
 from prm_sync.config import MAX_TRAJECTORY_TERMS, RobotConfig
 from prm_sync.config.settings import BOUNDS, Bound
+from prm_sync.library import META_FILE
+from prm_sync.names import c_comment, c_string
 
 from . import base_parameters, description, pipeline
 from .description import Description
@@ -41,7 +44,7 @@ _PIPELINE = tuple(k for k in KERNELS if k not in ("base_regressor", "base_parame
 OPTIONAL = ("pose_from_rotation",)
 #: Every file generate() writes; nothing else belongs in its output directory.
 OUTPUTS = ("prm_config.h", "prm_kernels.h", "prm_kernels.c", "prm_lanes.h", "prm_lanes.c",
-           "prm_batch.h", "prm_batch.c", "prm_meta.py", "__init__.py")
+           "prm_batch.h", "prm_batch.c", META_FILE, "__init__.py")
 _ID_PLACEHOLDER = "@GENERATION_ID@"
 
 
@@ -53,7 +56,7 @@ def _banner(cfg: RobotConfig, what: str) -> str:
 
 
 def _c_banner(cfg: RobotConfig, what: str) -> str:
-    lines = _banner(cfg, what).splitlines()
+    lines = [c_comment(line) for line in _banner(cfg, what).splitlines()]
     return "/* " + "\n * ".join(lines) + " */\n"
 
 
@@ -167,9 +170,10 @@ def config_header(cfg: RobotConfig, desc: Description,
     names = desc.theta_names
     builtin = cfg.description is None
     theta_lines = ",".join(
-        f"\\\n    {repr(float(v))} /* {n} */" for v, n in zip(theta, names)
+        f"\\\n    {repr(float(v))} /* {c_comment(n)} */" for v, n in zip(theta, names)
     )
-    coords = ", ".join(desc.coordinate_names)
+    # Every name goes through c_comment (or c_string), whatever the reader accepted.
+    coords = c_comment(", ".join(desc.coordinate_names))
     if builtin:
         g = cfg.geometry
         assert g is not None  # builtin: the configuration's own [geometry]
@@ -193,7 +197,8 @@ def config_header(cfg: RobotConfig, desc: Description,
     return (
         _c_banner(cfg, "prm_config.h - sizes and constants of the configured robot.")
         + "#ifndef PRM_CONFIG_H\n#define PRM_CONFIG_H\n\n"
-        + f"/* Robot: {desc.name} */\n"
+        + f"/* Robot: {c_comment(desc.name)} */\n"
+        + f"#define PRM_ROBOT_NAME {c_string(desc.name)}\n"
         + f"#define PRM_N_X {desc.n_x}      /* task coordinates [{coords}] */\n"
         + f"#define PRM_N_Q {desc.n_q}      /* actuated limbs */\n"
         + f"#define PRM_N_THETA {theta.size} /* inertial parameters, 4 per body */\n"
@@ -201,13 +206,13 @@ def config_header(cfg: RobotConfig, desc: Description,
         + f"#define PRM_TRAJ_MAX_TERMS {MAX_TRAJECTORY_TERMS} /* trajectory terms per "
           "coordinate */\n"
         + f'#define PRM_GEOMETRY_HASH "{cfg.geometry_hash()}"\n'
-        + "/* Digest of this generation (kernels, batch loops, this header); prm_meta.py holds\n"
+        + f"/* Digest of this generation (kernels, batch loops, this header); {META_FILE} holds\n"
           " * the same, so the runtime can refuse a library built from another generation. */\n"
         + f'#define PRM_GENERATION_ID "{_ID_PLACEHOLDER}"\n\n'
         + _robot_section(cfg, desc)
         + bounds_section()
         + "/* Base parameters beta = P theta (prm_k_base_parameters), Y theta = Y_b beta:\n"
-        + "".join(f" *   beta[{i}] = {n}\n" for i, n in enumerate(base.names()))
+        + "".join(f" *   beta[{i}] = {c_comment(n)}\n" for i, n in enumerate(base.names()))
         + " */\n\n"
         + geometry
         + "/* Initializers for prm_model (prm.h) with the configured values. */\n"
@@ -478,17 +483,20 @@ def batch_source(cfg: RobotConfig, desc: Description, sigs: tuple[Signature, ...
     )
 
 
-def meta_module(cfg: RobotConfig, desc: Description, base: base_parameters.BaseParameters,
-                sigs: tuple[Signature, ...], kernels: list[Kernel]) -> str:
-    """The text of prm_meta.py: what the runtime needs to know about a generation.
+def meta_json(cfg: RobotConfig, desc: Description, base: base_parameters.BaseParameters,
+              sigs: tuple[Signature, ...], kernels: list[Kernel]) -> str:
+    """The text of prm_meta.json: what the runtime needs to know about a generation.
 
     Sizes, names, the base-parameter map, the batch signatures, operation counts and the
-    generation id, as Python literals (the runtime imports neither casadi nor sympy).
+    generation id, as JSON: data that the runtime reads and checks
+    (`prm_sync.library.read_meta`), never code that it runs; one key per line.
 
     Parameters
     ----------
     cfg : RobotConfig
         The robot.
+    desc : Description
+        Its mechanism.
     base : BaseParameters
         Its base parameters.
     sigs : tuple of Signature
@@ -502,14 +510,16 @@ def meta_module(cfg: RobotConfig, desc: Description, base: base_parameters.BaseP
 
     Examples
     --------
+    >>> import json
     >>> from prm_sync import config
     >>> from prm_sync.codegen.generate import render
-    >>> files, _ = render(config.load())          # meta_module writes files["prm_meta.py"]
-    >>> "N_BASE = 18" in files["prm_meta.py"]
-    True
+    >>> files, _ = render(config.load())          # meta_json writes files["prm_meta.json"]
+    >>> json.loads(files["prm_meta.json"])["N_BASE"]
+    18
     """
-    fmt = pprint.PrettyPrinter(width=96, compact=True, sort_dicts=False).pformat
     values = {
+        "ABOUT": _banner(cfg, f"{META_FILE} - sizes, names, base parameters and batch "
+                              "signatures of this generation, read by prm_sync.library."),
         "GENERATION_ID": _ID_PLACEHOLDER,
         "GEOMETRY_HASH": cfg.geometry_hash(),
         "CASADI_VERSION": getattr(ca, "__version__", "unknown"),
@@ -520,31 +530,29 @@ def meta_module(cfg: RobotConfig, desc: Description, base: base_parameters.BaseP
         "N_BASE": base.n_base,
         "TRAJ_MAX_TERMS": MAX_TRAJECTORY_TERMS,
         "TASK_COORDINATES": desc.coordinate_names,
-        "COORDINATE_UNITS": tuple(c.unit for c in desc.coordinates),
-        "COORDINATE_RANGES": tuple((c.lower, c.upper) for c in desc.coordinates),
+        "COORDINATE_UNITS": [c.unit for c in desc.coordinates],
+        "COORDINATE_RANGES": [(c.lower, c.upper) for c in desc.coordinates],
         "HOME": desc.home(),
-        "LIMB_NAMES": tuple(limb.name for limb in desc.limbs),
-        "BODY_NAMES": tuple(b.name for b in desc.bodies()),
+        "LIMB_NAMES": [limb.name for limb in desc.limbs],
+        "BODY_NAMES": [b.name for b in desc.bodies()],
         "THETA_NAMES": desc.theta_names,
-        "THETA": tuple(float(v) for v in desc.theta()),
-        "STROKE": tuple(float(v) for v in cfg.limits.stroke),
+        "THETA": [float(v) for v in desc.theta()],
+        "STROKE": [float(v) for v in cfg.limits.stroke],
         # Which robot-specific parts of the C apply (prm_config.h, docs/robots.md).
         "HAS_POSE_FROM_ROTATION": desc.from_rotation,
         "HAS_ALPHA_MAX": cfg.description is None,
         "WORKSPACE_BOX": cfg.description is not None,
-        "BASE_NAMES": tuple(base.names()),
-        "BASE_INDEPENDENT": tuple(base.independent),
-        "BASE_DEPENDENT": tuple(base.dependent),
-        "BASE_ZERO": tuple(base.zero),
-        "BASE_P": tuple(tuple(float(v) for v in row) for row in base.P),
+        "BASE_NAMES": list(base.names()),
+        "BASE_INDEPENDENT": [int(i) for i in base.independent],
+        "BASE_DEPENDENT": [int(i) for i in base.dependent],
+        "BASE_ZERO": [int(i) for i in base.zero],
+        "BASE_P": [[float(v) for v in row] for row in base.P],
         "OPS": {k.name.removeprefix("prm_k_"): k.op_total for k in kernels},
         "SIGNATURES": {s.name: s.as_dict() for s in sigs},
     }
-    body = "".join(f"{k} = {fmt(v)}\n" for k, v in values.items())
-    return (_py_banner(cfg, "prm_meta.py - sizes, names, base parameters and batch signatures "
-                            "of this generation.")
-            + '"""Metadata of the generated model, read by the runtime (prm_sync.library)."""\n\n'
-            + body)
+    # allow_nan=False: a NaN or an infinity is an error here, not a non-JSON token there.
+    lines = [f"  {json.dumps(k)}: {json.dumps(v, allow_nan=False)}" for k, v in values.items()]
+    return "{\n" + ",\n".join(lines) + "\n}\n"
 
 
 def build(cfg: RobotConfig) -> tuple[Description, Any, base_parameters.BaseParameters]:
@@ -619,9 +627,9 @@ def render(cfg: RobotConfig, built: tuple[Any, ...] | None = None
         "prm_lanes.c": lanes_source(cfg, lanes),
         "prm_batch.h": batch_header(cfg, sigs),
         "prm_batch.c": batch_source(cfg, desc, sigs),
-        "prm_meta.py": meta_module(cfg, desc, base, sigs, kernels),
+        META_FILE: meta_json(cfg, desc, base, sigs, kernels),
         "__init__.py": _py_banner(cfg, "__init__.py - the generated model as package data.")
-        + '"""Emitted C sources and metadata (prm_meta) of the built-in model."""\n',
+        + '"""Emitted C sources and metadata (prm_meta.json) of the built-in model."""\n',
     }
     digest = hashlib.sha256("\0".join(files[k] for k in sorted(files)).encode()).hexdigest()
     files = {k: v.replace(_ID_PLACEHOLDER, digest[:16]) for k, v in files.items()}
@@ -667,5 +675,5 @@ def generate(cfg: RobotConfig, out_dir: Path) -> list[Kernel]:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     for name, text in files.items():
-        (out_dir / name).write_text(text)
+        fileio.write_text(out_dir / name, text)
     return kernels

@@ -1,8 +1,8 @@
 """The checked C API functions that the binding loops over, with the shape of every argument.
 
 This table is the one source of the binding's sizes: the generator emits the batch loops
-(prm_batch.c) and the metadata module (prm_meta.py) from it, and the runtime reads its shapes
-from prm_meta.py, so no size of the model is written by hand in Python.
+(prm_batch.c) and the metadata (prm_meta.json) from it, and the runtime reads its shapes
+from prm_meta.json, so no size of the model is written by hand in Python.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ class Signature:
     scalar_row: str | None = None
 
     def as_dict(self) -> dict[str, Any]:
-        """The signature as the metadata module stores it (``prm_meta.SIGNATURES``).
+        """The signature as the metadata module stores it (``SIGNATURES`` of prm_meta.json).
 
         Returns
         -------

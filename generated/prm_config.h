@@ -5,15 +5,16 @@
 #define PRM_CONFIG_H
 
 /* Robot: 2RPU-2SPR */
+#define PRM_ROBOT_NAME "2RPU-2SPR"
 #define PRM_N_X 3      /* task coordinates [z, alpha, beta] */
 #define PRM_N_Q 4      /* actuated limbs */
 #define PRM_N_THETA 36 /* inertial parameters, 4 per body */
 #define PRM_N_BASE 18  /* identifiable (base) parameters, see below */
 #define PRM_TRAJ_MAX_TERMS 8 /* trajectory terms per coordinate */
 #define PRM_GEOMETRY_HASH "5d4a052a3338a870"
-/* Digest of this generation (kernels, batch loops, this header); prm_meta.py holds
+/* Digest of this generation (kernels, batch loops, this header); prm_meta.json holds
  * the same, so the runtime can refuse a library built from another generation. */
-#define PRM_GENERATION_ID "515a15baec847b61"
+#define PRM_GENERATION_ID "b4018ec3cdbfaddb"
 
 /* The mechanism as the hand-written C sees it (prm.c). */
 #define PRM_HAS_POSE_FROM_ROTATION 1 /* prm_pose_from_rotation is emitted */

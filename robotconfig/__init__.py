@@ -31,6 +31,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from prm_sync.names import problem as names_problem
+
 from .settings import BOUNDS, Bound, SettingError
 
 DEFAULT_CONFIG = Path(__file__).with_name("robot.toml")
@@ -989,6 +991,8 @@ def _description(r: _Reader, source: str) -> tuple[str | None, DescriptionFacts 
     raw = r.raw("description")
     if not isinstance(raw, str) or not raw:
         raise r.fail("description", raw, "expected the path of a robot description file")
+    if any(ord(c) < 0x20 or ord(c) == 0x7F for c in raw):  # NUL, newline: not a file name
+        raise r.fail("description", raw, "a path without control characters (NUL, newline)")
     path = Path(raw)
     if not path.is_absolute() and Path(source).is_file():
         path = Path(source).resolve().parent / path
@@ -1006,6 +1010,10 @@ def _description(r: _Reader, source: str) -> tuple[str | None, DescriptionFacts 
     if not isinstance(coords, list) or not coords or not all(
             isinstance(c, dict) and isinstance(c.get("name"), str) for c in coords):
         raise ConfigError(f"{where}: expected [[coordinates]] tables with names")
+    for k, c in enumerate(coords):
+        why = names_problem("coordinate", c["name"])
+        if why is not None:  # before the names reach a message, a trajectory, C comments
+            raise ConfigError(f"{where}: [coordinates[{k}].name] = {c['name'][:80]!r}: {why}")
     limbs = data.get("limbs")
     if not isinstance(limbs, list) or not limbs or not all(isinstance(x, dict) for x in limbs):
         raise ConfigError(f"{where}: expected [[limbs]] tables")

@@ -193,5 +193,5 @@ class LibraryError(ImportError):
     ...     load("/nonexistent")
     ... except LibraryError as exc:
     ...     print(str(exc).split(";")[0])
-    /nonexistent: not a generated model (no prm_meta.py)
+    /nonexistent: not a generated model (no prm_meta.json)
     """

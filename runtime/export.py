@@ -21,15 +21,17 @@ from __future__ import annotations
 
 import math
 import re
-import shutil
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
-from types import ModuleType
 
 import numpy as np
 
 from . import config as robotconfig
+from . import fileio
 from .build_ffi import C_SOURCES, GENERATED_SOURCES
+from .library import META_FILE, Meta, builtin_meta, read_meta
+from .names import c_comment, c_string
 
 C_SUFFIXES = (".c", ".h")
 DEFAULT_PREFIX = "prm_"
@@ -48,6 +50,28 @@ PREFIX_TEMPLATE = "prm_prefix.h.in"
 FOOTPRINT = "footprint.md"
 _PLACEHOLDER = re.compile(r"@([A-Z][A-Z0-9_]*)@")
 _PREFIX = re.compile(r"[A-Za-z][A-Za-z0-9]*(?:_[A-Za-z0-9]+)*_?")
+#: C keywords (C99, C11, C23) and C++ keywords: not a prefix's stem, which names the
+#: library (CMake target, lib<stem>.a) and the <STEM>_ variables.
+KEYWORDS = frozenset("""
+auto break case char const continue default do double else enum extern float for goto if
+inline int long register restrict return short signed sizeof static struct switch typedef
+union unsigned void volatile while _Alignas _Alignof _Atomic _Bool _Complex _Generic
+_Imaginary _Noreturn _Static_assert _Thread_local alignas alignof bool constexpr false
+nullptr static_assert thread_local true typeof typeof_unqual asm catch class const_cast
+delete dynamic_cast explicit export friend mutable namespace new noexcept operator private
+protected public reinterpret_cast static_cast template this throw try typeid typename using
+virtual wchar_t char8_t char16_t char32_t concept consteval constinit co_await co_return
+co_yield decltype requires and and_eq bitand bitor compl not not_eq or or_eq xor xor_eq
+""".split())
+#: Target names CMake reserves (add_library(<stem>) fails with them).
+CMAKE_RESERVED = frozenset({"all", "clean", "help", "install", "test", "package",
+                            "package_source", "preinstall", "edit_cache", "rebuild_cache",
+                            "depend", "list_install_components", "ALL_BUILD", "ZERO_CHECK",
+                            "RUN_TESTS", "INSTALL", "PACKAGE"})
+PREFIX_RULE = ("letters, digits and single underscores, starting with a letter, at most 32 "
+               "characters; not prm_* (but prm itself, the default), not a C or C++ keyword, "
+               "not a CMake target name (all, test, install, ...), and no identifier of the "
+               "library's C may start with it (e.g. check_, lane_)")
 
 
 class ExportError(ValueError):
@@ -67,11 +91,18 @@ class ExportError(ValueError):
 def normalize_prefix(name: str) -> str:
     """The symbol prefix, ending in one underscore: ``"left"`` and ``"left_"`` give ``"left_"``.
 
+    Accepted (`PREFIX_RULE`): a C identifier prefix that starts with a letter and has no
+    double underscore (those and a leading underscore are reserved to the implementation),
+    that is not a keyword or a CMake target name, and that renames every symbol to a name
+    the library's C does not use: ``prm_`` itself (the default, renaming nothing) is
+    accepted, any other prefix starting with ``prm`` is not (``prm_k_`` would rename
+    ``prm_step`` to ``prm_k_step``, itself renamed again), nor one that begins an identifier
+    of the library (``check_`` would clash with its ``check_state``).
+
     Parameters
     ----------
     name : str
-        A C identifier prefix: starts with a letter and has no double underscore (those and
-        a leading underscore are reserved to the implementation).
+        The prefix, with or without its final underscore.
 
     Returns
     -------
@@ -88,10 +119,55 @@ def normalize_prefix(name: str) -> str:
     >>> normalize_prefix("left"), normalize_prefix("right_")
     ('left_', 'right_')
     """
-    if not isinstance(name, str) or not _PREFIX.fullmatch(name):
-        raise ExportError(f"--prefix {name!r}: expected a C identifier prefix such as left_ "
-                          "(letters, digits and single underscores, starting with a letter)")
-    return name if name.endswith("_") else name + "_"
+    if not isinstance(name, str) or len(name) > 33 or not _PREFIX.fullmatch(name):
+        raise ExportError(f"--prefix {str(name)[:40]!r}: expected a C identifier prefix such "
+                          f"as left_ ({PREFIX_RULE})")
+    prefix = name if name.endswith("_") else name + "_"
+    stem = prefix[:-1]
+    if prefix == DEFAULT_PREFIX:
+        return prefix
+    why = None
+    if stem.lower().startswith("prm"):
+        why = "the library's own names start with prm_ and PRM_ (renaming chains)"
+    elif stem in KEYWORDS or stem.lower() in KEYWORDS:
+        why = f"{stem} is a C or C++ keyword"
+    elif stem in CMAKE_RESERVED or stem.upper().startswith(("CMAKE", "MAKE")):
+        why = f"{stem} is a name CMake or make reserves"
+    else:
+        clash = next((i for i in library_identifiers() if i.startswith(prefix)), None)
+        if clash is not None:
+            why = f"the library's C has an identifier {clash} that it would clash with"
+    if why is not None:
+        raise ExportError(f"--prefix {name!r}: {why}; expected {PREFIX_RULE}")
+    return prefix
+
+
+@lru_cache(maxsize=1)
+def library_identifiers() -> frozenset[str]:
+    """Every identifier of the library's C and of the kit's main.c (not the prm_* ones).
+
+    Read from the code (comments and string literals removed) of the hand-written C and
+    the built-in model's emitted C; another robot's emitted C has the same names.
+
+    Returns
+    -------
+    frozenset of str
+
+    Examples
+    --------
+    >>> from prm_sync.export import library_identifiers
+    >>> "check_state" in library_identifiers(), "prm_controller_step" in library_identifiers()
+    (True, False)
+    """
+    texts = [_templates().joinpath(TEMPLATES["main.c"]).read_text()]
+    for folder in (resources.files("prm_sync").joinpath("c"),
+                   resources.files("prm_sync.generated")):
+        texts += [f.read_text() for f in _c_files(folder)]
+    names: set[str] = set()
+    for text in texts:
+        code = re.sub(r'/\*.*?\*/|//[^\n]*|"(?:\\.|[^"\\\n])*"', " ", text, flags=re.S)
+        names.update(re.findall(r"\b[A-Za-z_][A-Za-z0-9_]*\b", code))
+    return frozenset(n for n in names if not n.lower().startswith("prm_"))
 
 
 def _templates():
@@ -134,14 +210,8 @@ def _c_files(directory) -> list:
                   key=lambda f: f.name)
 
 
-def _load_meta(generated) -> ModuleType:
-    if generated is None:
-        from .generated import prm_meta
-
-        return prm_meta
-    from .library import META_FILE, _load_module
-
-    return _load_module("prm_sync_export_meta", Path(generated) / META_FILE, extension=False)
+def _load_meta(generated) -> Meta:
+    return builtin_meta() if generated is None else read_meta(Path(generated) / META_FILE)
 
 
 # -- the symbol prefix -------------------------------------------------------------------------
@@ -199,7 +269,8 @@ def prefix_header(prefix: str, symbols: list[str]) -> str:
     defines = "".join(f"#define {s:<{width}} {prefix}{s.removeprefix('prm_')}\n"
                       for s in symbols)
     template = _templates().joinpath(PREFIX_TEMPLATE).read_text()
-    return render(template, {"PREFIX": prefix, "DEFINES": defines.rstrip("\n")})
+    return render(template, {"PREFIX": c_comment(prefix), "PREFIX_STRING": c_string(prefix),
+                             "DEFINES": defines.rstrip("\n")})
 
 
 # -- the controller parameters and the scenario --------------------------------------------------
@@ -218,10 +289,11 @@ def _list(values) -> str:
 
 
 def _named_list(values, names) -> str:
-    return "{" + ",".join(f"\\\n    {_lit(v)} /* {n} */" for v, n in zip(values, names)) + "}"
+    return "{" + ",".join(f"\\\n    {_lit(v)} /* {c_comment(n)} */"
+                          for v, n in zip(values, names)) + "}"
 
 
-def controller_gamma(cfg: robotconfig.RobotConfig, meta: ModuleType) -> list[float]:
+def controller_gamma(cfg: robotconfig.RobotConfig, meta: Meta) -> list[float]:
     """The n_theta entries of ``prm_controller_params.Gamma`` for a configuration.
 
     As the runtime sets them (`prm_sync.simulation.controller_params`): 4 values repeat per
@@ -232,8 +304,8 @@ def controller_gamma(cfg: robotconfig.RobotConfig, meta: ModuleType) -> list[flo
     ----------
     cfg : RobotConfig
         The configuration (``[controller] Gamma`` and ``parameters``).
-    meta : module
-        The generated model's metadata (``prm_meta``).
+    meta : Meta
+        The generated model's metadata (`prm_sync.library.read_meta`).
 
     Returns
     -------
@@ -247,9 +319,9 @@ def controller_gamma(cfg: robotconfig.RobotConfig, meta: ModuleType) -> list[flo
     Examples
     --------
     >>> from prm_sync import config
-    >>> from prm_sync.generated import prm_meta           # the built-in model's metadata
     >>> from prm_sync import export
-    >>> export.controller_gamma(config.load(), prm_meta)[:4]
+    >>> from prm_sync.library import builtin_meta       # the built-in model's metadata
+    >>> export.controller_gamma(config.load(), builtin_meta())[:4]
     [2.0, 0.02, 0.02, 0.02]
     """
     n_theta, n_base = meta.N_THETA, meta.N_BASE
@@ -269,7 +341,7 @@ def controller_gamma(cfg: robotconfig.RobotConfig, meta: ModuleType) -> list[flo
     return [float(g) for g in gamma]
 
 
-def theta_hat0(cfg: robotconfig.RobotConfig, meta: ModuleType) -> list[float]:
+def theta_hat0(cfg: robotconfig.RobotConfig, meta: Meta) -> list[float]:
     """The initial estimate of the scenario, as `prm_sync.simulation.Controller` sets it.
 
     theta_hat_scale x theta; with ``parameters = "base"`` P of it, padded with zeros to n_theta.
@@ -278,8 +350,8 @@ def theta_hat0(cfg: robotconfig.RobotConfig, meta: ModuleType) -> list[float]:
     ----------
     cfg : RobotConfig
         The configuration.
-    meta : module
-        The generated model's metadata (``prm_meta``).
+    meta : Meta
+        The generated model's metadata (`prm_sync.library.read_meta`).
 
     Returns
     -------
@@ -289,12 +361,12 @@ def theta_hat0(cfg: robotconfig.RobotConfig, meta: ModuleType) -> list[float]:
     Examples
     --------
     >>> from prm_sync import config
-    >>> from prm_sync.generated import prm_meta           # the built-in model's metadata
     >>> from prm_sync import export
-    >>> len(export.theta_hat0(config.load(), prm_meta))
+    >>> from prm_sync.library import builtin_meta       # the built-in model's metadata
+    >>> len(export.theta_hat0(config.load(), builtin_meta()))
     36
     """
-    # A description's robot has its parameters in the generated model (prm_meta.THETA).
+    # A description's robot has its parameters in the generated model (meta.THETA).
     theta = np.asarray(meta.THETA, dtype=float) if cfg.facts is not None else cfg.theta()
     th0 = cfg.simulation.theta_hat_scale * theta
     if cfg.controller.parameters == "base":
@@ -350,7 +422,7 @@ def _trajectory_init(cfg: robotconfig.RobotConfig, max_terms: int) -> str:
     return "{" + ",".join(f"\\\n    {p}" for p in parts) + "}"
 
 
-def params_values(cfg: robotconfig.RobotConfig, meta: ModuleType) -> dict[str, str]:
+def params_values(cfg: robotconfig.RobotConfig, meta: Meta) -> dict[str, str]:
     """The placeholder values of ``prm_params.h`` for a configuration.
 
     The controller parameters, Gamma, the initial estimate, the trajectory, X0 and the
@@ -360,8 +432,8 @@ def params_values(cfg: robotconfig.RobotConfig, meta: ModuleType) -> dict[str, s
     ----------
     cfg : RobotConfig
         The configuration.
-    meta : module
-        The generated model's metadata (``prm_meta``).
+    meta : Meta
+        The generated model's metadata (`prm_sync.library.read_meta`).
 
     Returns
     -------
@@ -376,9 +448,9 @@ def params_values(cfg: robotconfig.RobotConfig, meta: ModuleType) -> dict[str, s
     Examples
     --------
     >>> from prm_sync import config
-    >>> from prm_sync.generated import prm_meta           # the built-in model's metadata
     >>> from prm_sync import export
-    >>> values = export.params_values(config.load(), prm_meta)
+    >>> from prm_sync.library import builtin_meta       # the built-in model's metadata
+    >>> values = export.params_values(config.load(), builtin_meta())
     >>> values["VARIANT"], values["SEED"]
     ('smc', '1ULL')
     """
@@ -402,7 +474,9 @@ def params_values(cfg: robotconfig.RobotConfig, meta: ModuleType) -> dict[str, s
     n_steps = int(round(steps))
     log_every = max(1, round(1e-3 / sim.period))
     return {
-        "SOURCE": Path(cfg.source).name,
+        # A file name may hold anything: escaped for the C comments (and EMBEDDING.md's
+        # inline code), as every text from outside is.
+        "SOURCE": c_comment(Path(cfg.source).name).replace("`", "%60"),
         "MODEL_HASH": cfg.model_hash(),
         "GEOMETRY_HASH": cfg.geometry_hash(),
         "GENERATION_ID": meta.GENERATION_ID,
@@ -499,13 +573,13 @@ def export(out: str | Path, generated: str | Path | None = None, *,
     headers: dict[str, str] = {}
     for source in _c_files(emitted) + _c_files(resources.files("prm_sync").joinpath("c")):
         target = out / source.name
-        with resources.as_file(source) as path:
-            shutil.copyfile(path, target)
+        data = source.read_bytes()
+        fileio.write_bytes(target, data)
         if target.suffix == ".h":
-            headers[target.name] = target.read_text()
+            headers[target.name] = data.decode()
         written.append(target)
     if prefix != DEFAULT_PREFIX:
-        (out / "prm_prefix.h").write_text(prefix_header(prefix, public_symbols(headers)))
+        fileio.write_text(out / "prm_prefix.h", prefix_header(prefix, public_symbols(headers)))
     values = params_values(cfg, meta)
     values.update({
         "PREFIX": prefix,
@@ -516,6 +590,6 @@ def export(out: str | Path, generated: str | Path | None = None, *,
     })
     for name, template in TEMPLATES.items():
         target = out / name
-        target.write_text(render(_templates().joinpath(template).read_text(), values))
+        fileio.write_text(target, render(_templates().joinpath(template).read_text(), values))
         written.append(target)
     return sorted(set(written))

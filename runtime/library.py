@@ -1,9 +1,10 @@
 """Compiled models: the built-in one and those a user generated, found and checked.
 
-A compiled model is a cffi extension plus the metadata module (prm_meta.py) that the same
+A compiled model is a cffi extension plus the metadata (prm_meta.json) that the same
 generation step wrote: sizes, parameter names, the base-parameter map and the shapes of the
-batch functions. Nothing else in the runtime states a size of the model. A library whose
-generation id differs from its metadata's is refused.
+batch functions. The metadata is data, read and checked into a frozen `Meta` (`read_meta`),
+never code that is run. Nothing else in the runtime states a size of the model. A library
+whose generation id differs from its metadata's is refused.
 
 Where models are found (Model(config) looks for the configuration's geometry hash):
 
@@ -18,11 +19,16 @@ from __future__ import annotations
 import importlib
 import importlib.machinery
 import importlib.util
+import json
+import math
 import os
-from dataclasses import dataclass
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
 from functools import cached_property
+from importlib import resources
 from pathlib import Path
-from types import ModuleType
+from types import MappingProxyType, ModuleType
 from typing import Any
 
 import numpy as np
@@ -30,7 +36,305 @@ from numpy.typing import NDArray
 
 from .errors import LibraryError
 
-META_FILE = "prm_meta.py"
+META_FILE = "prm_meta.json"
+
+
+@dataclass(frozen=True)
+class Meta:
+    """The metadata of one generation (``prm_meta.json``), read and checked by `read_meta`.
+
+    The attributes have the names of the file's keys; sequences are tuples, the operation
+    counts and signatures read-only mappings. See `prm_sync.codegen.generate.meta_json`.
+
+    Examples
+    --------
+    >>> from prm_sync.library import builtin_meta
+    >>> meta = builtin_meta()
+    >>> meta.ROBOT, meta.N_X, meta.TASK_COORDINATES, meta.SIGNATURES["jacobian"]["outputs"]
+    ('2RPU-2SPR', 3, ('z', 'alpha', 'beta'), (('J0', (4, 3)),))
+    """
+
+    ABOUT: str
+    GENERATION_ID: str
+    GEOMETRY_HASH: str
+    CASADI_VERSION: str
+    ROBOT: str
+    N_X: int
+    N_Q: int
+    N_THETA: int
+    N_BASE: int
+    TRAJ_MAX_TERMS: int
+    TASK_COORDINATES: tuple[str, ...]
+    COORDINATE_UNITS: tuple[str, ...]
+    COORDINATE_RANGES: tuple[tuple[float, float], ...]
+    HOME: tuple[float, ...]
+    LIMB_NAMES: tuple[str, ...]
+    BODY_NAMES: tuple[str, ...]
+    THETA_NAMES: tuple[str, ...]
+    THETA: tuple[float, ...]
+    STROKE: tuple[float, float]
+    HAS_POSE_FROM_ROTATION: bool
+    HAS_ALPHA_MAX: bool
+    WORKSPACE_BOX: bool
+    BASE_NAMES: tuple[str, ...]
+    BASE_INDEPENDENT: tuple[int, ...]
+    BASE_DEPENDENT: tuple[int, ...]
+    BASE_ZERO: tuple[int, ...]
+    BASE_P: tuple[tuple[float, ...], ...]
+    OPS: Mapping[str, int]
+    SIGNATURES: Mapping[str, Mapping[str, Any]]
+
+
+class _MetaReader:
+    """Checks the parsed JSON key by key; every error names the file and the key."""
+
+    def __init__(self, data: Any, where: str):
+        self.where = where
+        if not isinstance(data, dict):
+            raise self.fail("", "expected a JSON object")
+        self.data = data
+
+    def fail(self, key: str, why: str) -> LibraryError:
+        return LibraryError(f"{self.where}: key {key!r}: {why}" if key else
+                            f"{self.where}: {why}")
+
+    def get(self, key: str) -> Any:
+        if key not in self.data:
+            raise self.fail(key, "missing")
+        return self.data[key]
+
+    def text(self, key: str, pattern: str | None = None) -> str:
+        value = self.get(key)
+        if not isinstance(value, str) or (pattern and not re.fullmatch(pattern, value)):
+            raise self.fail(key, f"expected a string{f' matching {pattern}' if pattern else ''}"
+                            f", got {str(value)[:80]!r}")
+        return value
+
+    def count(self, key: str, value: Any = None, *, positive: bool = True) -> int:
+        value = self.get(key) if value is None else value
+        if isinstance(value, bool) or not isinstance(value, int) or value < int(positive):
+            raise self.fail(key, f"expected a{' positive' if positive else 'n'} integer, "
+                            f"got {str(value)[:80]!r}")
+        return value
+
+    def flag(self, key: str) -> bool:
+        value = self.get(key)
+        if not isinstance(value, bool):
+            raise self.fail(key, f"expected true or false, got {str(value)[:80]!r}")
+        return value
+
+    def items(self, key: str, n: int | None, value: Any = None) -> list[Any]:
+        value = self.get(key) if value is None else value
+        if not isinstance(value, list) or (n is not None and len(value) != n):
+            raise self.fail(key, f"expected a list{f' of {n} entries' if n is not None else ''}")
+        return value
+
+    def strings(self, key: str, n: int | None) -> tuple[str, ...]:
+        values = self.items(key, n)
+        if not all(isinstance(v, str) for v in values):
+            raise self.fail(key, "expected a list of strings")
+        return tuple(values)
+
+    def numbers(self, key: str, n: int | None, value: Any = None) -> tuple[float, ...]:
+        values = self.items(key, n, value)
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                   for v in values):
+            raise self.fail(key, "expected a list of finite numbers")
+        return tuple(float(v) for v in values)
+
+    def indices(self, key: str, n: int | None, below: int) -> tuple[int, ...]:
+        values = self.items(key, n)
+        if not all(isinstance(v, int) and not isinstance(v, bool) and 0 <= v < below
+                   for v in values):
+            raise self.fail(key, f"expected a list of indices in [0, {below})")
+        return tuple(values)
+
+    def shape(self, key: str, value: Any) -> tuple[int, ...]:
+        dims = self.items(key, None, value)
+        return tuple(self.count(key, d) for d in dims)
+
+    def ports(self, key: str, value: Any) -> tuple[tuple[str, tuple[int, ...]], ...]:
+        out = []
+        for port in self.items(key, None, value):
+            if not (isinstance(port, list) and len(port) == 2 and isinstance(port[0], str)
+                    and re.fullmatch(r"[A-Za-z_]\w*", port[0])):
+                raise self.fail(key, "expected [name, shape] pairs")
+            out.append((port[0], self.shape(key, port[1])))
+        return tuple(out)
+
+    def signatures(self, key: str) -> Mapping[str, Mapping[str, Any]]:
+        value = self.get(key)
+        if not isinstance(value, dict):
+            raise self.fail(key, "expected an object")
+        out: dict[str, Mapping[str, Any]] = {}
+        for name, sig in value.items():
+            k = f"{key}.{name}"
+            if not isinstance(sig, dict) or set(sig) != {"rows", "shared", "outputs",
+                                                          "scalar_row"}:
+                raise self.fail(k, "expected an object of rows, shared, outputs, scalar_row")
+            row = sig["scalar_row"]
+            if row is not None and not (isinstance(row, str) and row.isidentifier()):
+                raise self.fail(f"{k}.scalar_row", "expected a name or null")
+            out[name] = MappingProxyType({"rows": self.ports(f"{k}.rows", sig["rows"]),
+                                          "shared": self.ports(f"{k}.shared", sig["shared"]),
+                                          "outputs": self.ports(f"{k}.outputs", sig["outputs"]),
+                                          "scalar_row": row})
+        return MappingProxyType(out)
+
+    def ops(self, key: str) -> Mapping[str, int]:
+        value = self.get(key)
+        if not isinstance(value, dict):
+            raise self.fail(key, "expected an object")
+        return MappingProxyType({name: self.count(f"{key}.{name}", v, positive=False)
+                                 for name, v in value.items()})
+
+
+def meta_from_dict(data: Any, where: str = "<metadata>") -> Meta:
+    """Check parsed metadata (the JSON of ``prm_meta.json``) and make the `Meta`.
+
+    Every key must be there with its type and size (the sizes N_X, N_Q, N_THETA, N_BASE fix
+    the lengths of the lists); no other key is accepted.
+
+    Parameters
+    ----------
+    data : object
+        The parsed JSON.
+    where : str, optional
+        Its file, for messages.
+
+    Returns
+    -------
+    Meta
+
+    Raises
+    ------
+    LibraryError
+        For a missing, unknown, wrong-typed or wrong-sized key: the message names the file
+        and the key.
+
+    Examples
+    --------
+    >>> import json
+    >>> from prm_sync import LibraryError
+    >>> from prm_sync.library import builtin_meta, meta_from_dict
+    >>> data = json.loads(json.dumps(builtin_meta().__dict__, default=dict))
+    >>> meta_from_dict(data).N_BASE
+    18
+    >>> data["N_X"] = "3"
+    >>> try:
+    ...     meta_from_dict(data, "m/prm_meta.json")
+    ... except LibraryError as exc:
+    ...     print(exc)
+    m/prm_meta.json: key 'N_X': expected a positive integer, got '3'
+    """
+    r = _MetaReader(data, where)
+    known = [f.name for f in fields(Meta)]
+    unknown = sorted(set(r.data) - set(known))
+    if unknown:
+        raise r.fail(unknown[0], f"unknown key (known: {', '.join(known)})")
+    hex16 = r"[0-9a-f]{16}"  # GEOMETRY_HASH names the extension's file: nothing else
+    n_x, n_q, n_theta, n_base = (r.count(k) for k in ("N_X", "N_Q", "N_THETA", "N_BASE"))
+    ranges = tuple(r.numbers("COORDINATE_RANGES", 2, v)
+                   for v in r.items("COORDINATE_RANGES", n_x))
+    base_p = tuple(r.numbers("BASE_P", n_theta, row) for row in r.items("BASE_P", n_base))
+    return Meta(
+        ABOUT=r.text("ABOUT"), GENERATION_ID=r.text("GENERATION_ID", hex16),
+        GEOMETRY_HASH=r.text("GEOMETRY_HASH", hex16), CASADI_VERSION=r.text("CASADI_VERSION"),
+        ROBOT=r.text("ROBOT"), N_X=n_x, N_Q=n_q, N_THETA=n_theta, N_BASE=n_base,
+        TRAJ_MAX_TERMS=r.count("TRAJ_MAX_TERMS"),
+        TASK_COORDINATES=r.strings("TASK_COORDINATES", n_x),
+        COORDINATE_UNITS=r.strings("COORDINATE_UNITS", n_x),
+        COORDINATE_RANGES=tuple((lo, hi) for lo, hi in ranges),
+        HOME=r.numbers("HOME", n_x), LIMB_NAMES=r.strings("LIMB_NAMES", n_q),
+        BODY_NAMES=r.strings("BODY_NAMES", None), THETA_NAMES=r.strings("THETA_NAMES", n_theta),
+        THETA=r.numbers("THETA", n_theta),
+        STROKE=tuple(r.numbers("STROKE", 2)),  # type: ignore[arg-type]  # checked: 2 values
+        HAS_POSE_FROM_ROTATION=r.flag("HAS_POSE_FROM_ROTATION"),
+        HAS_ALPHA_MAX=r.flag("HAS_ALPHA_MAX"), WORKSPACE_BOX=r.flag("WORKSPACE_BOX"),
+        BASE_NAMES=r.strings("BASE_NAMES", n_base),
+        BASE_INDEPENDENT=r.indices("BASE_INDEPENDENT", n_base, n_theta),
+        BASE_DEPENDENT=r.indices("BASE_DEPENDENT", None, n_theta),
+        BASE_ZERO=r.indices("BASE_ZERO", None, n_theta),
+        BASE_P=base_p, OPS=r.ops("OPS"), SIGNATURES=r.signatures("SIGNATURES"))
+
+
+def read_meta(path: str | Path) -> Meta:
+    """Read and check a generated model's metadata file (``prm_meta.json``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file, or the generated model's directory.
+
+    Returns
+    -------
+    Meta
+
+    Raises
+    ------
+    LibraryError
+        If the file cannot be read, is not JSON, or a key is missing, unknown or of the
+        wrong type or size (the message names the file and the key).
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from prm_sync import LibraryError
+    >>> from prm_sync.library import read_meta
+    >>> bad = pathlib.Path(tempfile.mkdtemp()) / "prm_meta.json"
+    >>> _ = bad.write_text('{"N_X": 3')
+    >>> try:
+    ...     read_meta(bad)
+    ... except LibraryError as exc:
+    ...     print("not valid JSON" in str(exc))
+    True
+    """
+    path = Path(path)
+    if path.is_dir():
+        path = path / META_FILE
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise LibraryError(f"{path}: cannot read the model's metadata: {exc}") from exc
+    try:
+        data = json.loads(text, parse_constant=_no_constant)
+    except ValueError as exc:
+        raise LibraryError(f"{path}: not valid JSON: {exc}") from exc
+    return meta_from_dict(data, str(path))
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def builtin_meta() -> Meta:
+    """The metadata of the model compiled into the package (``prm_sync/generated``).
+
+    Read without loading the compiled library (saved results of the built-in model use it).
+
+    Returns
+    -------
+    Meta
+
+    Raises
+    ------
+    LibraryError
+        If the package's metadata is missing or corrupt.
+
+    Examples
+    --------
+    >>> from prm_sync.library import builtin_meta
+    >>> builtin_meta().N_THETA
+    36
+    """
+    if "builtin" not in _META:
+        source = resources.files("prm_sync.generated").joinpath(META_FILE)
+        with resources.as_file(source) as path:
+            _META["builtin"] = read_meta(path)
+    return _META["builtin"]
+
+
+_META: dict[str, Meta] = {}
 
 
 @dataclass(frozen=True)
@@ -66,12 +370,12 @@ class BaseParameterMap:
 
     @classmethod
     def from_meta(cls, meta: Any) -> BaseParameterMap:
-        """The map of a generated model's metadata module (``prm_meta.py``).
+        """The map of a generated model's metadata (``prm_meta.json``).
 
         Parameters
         ----------
-        meta : module
-            A generated ``prm_meta`` module (``BASE_NAMES``, ``BASE_INDEPENDENT``,
+        meta : Meta
+            A generated model's metadata (`read_meta`; ``BASE_NAMES``, ``BASE_INDEPENDENT``,
             ``BASE_P``).
 
         Returns
@@ -80,9 +384,8 @@ class BaseParameterMap:
 
         Examples
         --------
-        >>> from prm_sync.generated import prm_meta
-        >>> from prm_sync.library import BaseParameterMap
-        >>> BaseParameterMap.from_meta(prm_meta).n_base
+        >>> from prm_sync.library import BaseParameterMap, builtin_meta
+        >>> BaseParameterMap.from_meta(builtin_meta()).n_base
         18
         """
         return cls(tuple(meta.BASE_NAMES), tuple(meta.BASE_INDEPENDENT),
@@ -98,8 +401,8 @@ class Library:
         The extension's FFI.
     lib : object
         The extension's compiled library (the ``prm_*`` functions).
-    meta : module
-        The generated metadata module of the same generation (``prm_meta.py``).
+    meta : Meta
+        The generated metadata of the same generation (``prm_meta.json``, `read_meta`).
     origin : str
         Where it came from ("built-in model" or a directory), for messages.
 
@@ -116,7 +419,7 @@ class Library:
     (3, 4, 36, 18, 'built-in model')
     """
 
-    def __init__(self, ffi: Any, lib: Any, meta: ModuleType, origin: str):
+    def __init__(self, ffi: Any, lib: Any, meta: Meta, origin: str):
         self.ffi, self.lib, self.meta, self.origin = ffi, lib, meta, origin
         #: the Python template's single-state fast paths, compiled on first use
         #: (`_fastpath.caller`): {(function, fixed pointers before, after): make}
@@ -163,7 +466,7 @@ class Library:
         """The base parameters of this generation (beta = P theta)."""
         return BaseParameterMap.from_meta(self.meta)
 
-    def signature(self, name: str) -> dict[str, Any]:
+    def signature(self, name: str) -> Mapping[str, Any]:
         """The shapes of a batch function's arguments, from the generated metadata.
 
         Parameters
@@ -173,8 +476,9 @@ class Library:
 
         Returns
         -------
-        dict
-            "rows" and "shared" (input names and shapes), "outputs", "scalar_row".
+        Mapping
+            "rows" and "shared" (input names and shapes), "outputs", "scalar_row"
+            (read-only).
 
         Raises
         ------
@@ -187,8 +491,7 @@ class Library:
         >>> builtin().signature("mass_matrix")["outputs"]
         (('M', (3, 3)),)
         """
-        sig: dict[str, Any] = self.meta.SIGNATURES[name]
-        return sig
+        return self.meta.SIGNATURES[name]
 
     def __repr__(self) -> str:
         return (f"<prm_sync Library {self.origin}: geometry {self.geometry_hash}, "
@@ -225,18 +528,13 @@ def builtin() -> Library:
                 "the compiled runtime (prm_sync._prm) is missing or was built for another "
                 f"Python: run `make build` in the repository, or reinstall prm-sync ({exc})"
             ) from exc
-        from .generated import prm_meta
-
-        _LOADED["builtin"] = Library(_prm.ffi, _prm.lib, prm_meta, "built-in model")
+        _LOADED["builtin"] = Library(_prm.ffi, _prm.lib, builtin_meta(), "built-in model")
     return _LOADED["builtin"]
 
 
-def _load_module(name: str, path: Path, extension: bool) -> ModuleType:
-    if extension:
-        loader: Any = importlib.machinery.ExtensionFileLoader(name, str(path))
-        spec = importlib.util.spec_from_file_location(name, path, loader=loader)
-    else:
-        spec = importlib.util.spec_from_file_location(name, path)
+def _load_extension(name: str, path: Path) -> ModuleType:
+    loader: Any = importlib.machinery.ExtensionFileLoader(name, str(path))
+    spec = importlib.util.spec_from_file_location(name, path, loader=loader)
     if spec is None or spec.loader is None:  # pragma: no cover - paths are checked before
         raise LibraryError(f"{path}: cannot be loaded")
     module = importlib.util.module_from_spec(spec)
@@ -245,7 +543,7 @@ def _load_module(name: str, path: Path, extension: bool) -> ModuleType:
 
 
 def load(path: str | Path) -> Library:
-    """Load a generated model's directory (prm_meta.py and its _prm_<hash> extension).
+    """Load a generated model's directory (prm_meta.json and its _prm_<hash> extension).
 
     Parameters
     ----------
@@ -260,8 +558,9 @@ def load(path: str | Path) -> Library:
     Raises
     ------
     LibraryError
-        If the directory has no ``prm_meta.py``, no compiled library for this Python, or
-        one that cannot be loaded or does not match its metadata.
+        If the directory has no ``prm_meta.json`` (or a corrupt one: the message names the
+        key), no compiled library for this Python, or one that cannot be loaded or does not
+        match its metadata.
 
     Examples
     --------
@@ -284,15 +583,15 @@ def load(path: str | Path) -> Library:
     if not meta_path.is_file():
         raise LibraryError(f"{directory}: not a generated model (no {META_FILE}); create one "
                            "with `prm-sync generate --config ROBOT.toml --out DIR`")
+    meta = read_meta(meta_path)
     try:
-        meta = _load_module(f"prm_sync_meta_{abs(hash(key))}", meta_path, extension=False)
         module = f"_prm_{meta.GEOMETRY_HASH}"
         suffixes = importlib.machinery.EXTENSION_SUFFIXES
         found = [directory / (module + s) for s in suffixes if (directory / (module + s)).is_file()]
         if not found:
             raise LibraryError(f"{directory}: no compiled library {module}{suffixes[0]} for "
                                f"this Python: run `prm-sync generate` for it again")
-        ext = _load_module(module, found[0], extension=True)
+        ext = _load_extension(module, found[0])
     except LibraryError:
         raise
     except Exception as exc:  # noqa: BLE001 - a broken file is named, not a traceback
@@ -458,10 +757,11 @@ def compile_model(generated: Path, dispatch: bool | None = None) -> Path:
     """
     from . import build_ffi
 
-    meta = _load_module("prm_sync_meta_build", Path(generated) / META_FILE, extension=False)
+    meta = read_meta(Path(generated) / META_FILE)
     return build_ffi.compile_extension(Path(generated), f"_prm_{meta.GEOMETRY_HASH}",
                                        Path(generated), dispatch=dispatch)
 
 
-__all__ = ["Library", "BaseParameterMap", "builtin", "load", "find", "cache_dir", "model_dir",
+__all__ = ["Library", "BaseParameterMap", "Meta", "meta_from_dict", "read_meta", "builtin_meta",
+           "builtin", "load", "find", "cache_dir", "model_dir",
            "register", "compile_model"]

@@ -289,7 +289,7 @@ class Model:
         self.library: libraries.Library = lib
         self._ffi, self._lib = lib.ffi, lib.lib
         # A description's robot has its inertial parameters in the description, compiled
-        # into the model (prm_meta.THETA); the 2RPU-2SPR's are the configuration's [bodies].
+        # into the model (meta.THETA); the 2RPU-2SPR's are the configuration's [bodies].
         self.theta: FloatArray = (np.array(lib.meta.THETA, dtype=float) if cfg.facts is not None
                                   else cfg.theta())
         if theta is not None:

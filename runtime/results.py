@@ -58,9 +58,9 @@ OPTIONAL_SERIES = ("Xddot", "F_X", "tau_d")
 
 @lru_cache(maxsize=1)
 def _builtin_meta() -> Any:
-    from .generated import prm_meta
+    from .library import builtin_meta
 
-    return prm_meta
+    return builtin_meta()
 
 
 @dataclass(repr=False)  # SeriesAccess.__repr__: a summary, not every array

@@ -76,7 +76,9 @@ def test_runtime_base_kernels_match_casadi(sym, base, model, theta):
 
 
 def test_generated_map_is_the_computed_one(base):
-    from prm_sync.generated import prm_meta
+    from prm_sync.library import builtin_meta
+
+    prm_meta = builtin_meta()
 
     assert tuple(prm_meta.BASE_INDEPENDENT) == base.independent
     np.testing.assert_array_equal(np.array(prm_meta.BASE_P), base.P)

@@ -34,8 +34,8 @@ WRITES = {
                                    "theta.npz"],
     "tutorial_sweep.py": ["local.csv", "remote.csv", "figures/sweep_noise.png"],
     "tutorial_firmware.py": ["prm_c/prm.h", "control_loop_double", "control_loop_float"],
-    "tutorial_own_geometry.py": ["my_robot.toml", "my_model/prm_meta.py"],
-    "tutorial_own_robot.py": ["my_3rps.toml", "my_3rps_config.toml", "my_model/prm_meta.py",
+    "tutorial_own_geometry.py": ["my_robot.toml", "my_model/prm_meta.json"],
+    "tutorial_own_robot.py": ["my_3rps.toml", "my_3rps_config.toml", "my_model/prm_meta.json",
                               "my_3rps_tracking.png"],
 }
 

@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import subprocess
@@ -49,9 +50,9 @@ def test_a_library_of_another_generation_is_refused(tmp_path, gravity_free):
     for f in out.iterdir():
         if f.is_file():
             (bad / f.name).write_bytes(f.read_bytes())
-    meta = (bad / "prm_meta.py").read_text()
-    (bad / "prm_meta.py").write_text(re.sub(r"GENERATION_ID = '\w+'",
-                                            "GENERATION_ID = '0123456789abcdef'", meta))
+    meta = json.loads((bad / "prm_meta.json").read_text())
+    meta["GENERATION_ID"] = "0123456789abcdef"
+    (bad / "prm_meta.json").write_text(json.dumps(meta))
     with pytest.raises(LibraryError, match="generation 0123456789abcdef"):
         load(bad)
 
@@ -150,8 +151,9 @@ def test_wheel_installs_one_top_level_package(installed):
         members = z.namelist()
     assert {n for n in names if not n.endswith(".dist-info")} == {"prm_sync"}
     assert top.split() == ["prm_sync"]
-    for needed in ("prm_sync/c/prm.h", "prm_sync/c/prm_control.c", "prm_sync/generated/prm_meta.py",
-                   "prm_sync/generated/prm_kernels.c", "prm_sync/config/robot.toml",
+    for needed in ("prm_sync/c/prm.h", "prm_sync/c/prm_control.c",
+                   "prm_sync/generated/prm_meta.json", "prm_sync/generated/prm_kernels.c",
+                   "prm_sync/config/robot.toml",
                    "prm_sync/py.typed"):  # PEP 561: type checkers read the package's hints
         assert needed in members, needed
     assert not any(m.startswith("prm_sync/bench") for m in members)
@@ -160,7 +162,7 @@ def test_wheel_installs_one_top_level_package(installed):
     assert any(m.startswith("prm_sync/_fastcall.") for m in members)
     with tarfile.open(installed["sdist"]) as t:
         files = {"/".join(n.split("/")[1:]) for n in t.getnames()}
-    assert {"runtime/c/prm.h", "generated/prm_batch.h", "generated/prm_meta.py",
+    assert {"runtime/c/prm.h", "generated/prm_batch.h", "generated/prm_meta.json",
             "docs/model.md", "LICENSE", "runtime/ext/_fastcall.c"} <= files
 
 

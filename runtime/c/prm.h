@@ -6,7 +6,7 @@
  *   platform, then each limb's two bodies. For the 2RPU-2SPR: X = [z, alpha, beta] (m, rad),
  *   q = limb lengths d_1..d_4 (m), theta = 36 parameters (platform, lower_1, upper_1, ...,
  *   lower_4, upper_4); the comments below use it as the example. A robot generated from a
- *   description (docs/robots.md) has its own sizes and names (prm_config.h, prm_meta.py);
+ *   description (docs/robots.md) has its own sizes and names (prm_config.h, prm_meta.json);
  *   instead of alpha_max, its task coordinates are bounded by the workspace box
  *   limits.X_min <= X <= limits.X_max (PRM_ERR_WORKSPACE), and prm_pose_from_rotation
  *   returns PRM_ERR_UNSUPPORTED unless its description has [pose] from_rotation = true.
