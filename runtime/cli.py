@@ -1038,7 +1038,11 @@ def build_parser() -> argparse.ArgumentParser:
                              "built-in model's C and robot.toml)")
     export.add_argument("--prefix", default="prm_", metavar="NAME",
                         help="symbol prefix: NAME_controller_step, NAME_k_regressor, ... "
-                             "(default prm_), so that two robots link into one program")
+                             "(default prm_), so that two robots link into one program. "
+                             "Accepted: letters, digits and single underscores, starting "
+                             "with a letter, at most 32 characters; not prm_* (but prm), not "
+                             "a C/C++ keyword or CMake target name, not the start of an "
+                             "identifier of the library's C (e.g. check_)")
     export.set_defaults(func=cmd_export)
     return parser
 

@@ -119,7 +119,8 @@ def normalize_prefix(name: str) -> str:
     >>> normalize_prefix("left"), normalize_prefix("right_")
     ('left_', 'right_')
     """
-    if not isinstance(name, str) or len(name) > 33 or not _PREFIX.fullmatch(name):
+    if not isinstance(name, str) or len(name.removesuffix("_")) > 32 or not _PREFIX.fullmatch(
+            name):
         raise ExportError(f"--prefix {str(name)[:40]!r}: expected a C identifier prefix such "
                           f"as left_ ({PREFIX_RULE})")
     prefix = name if name.endswith("_") else name + "_"
@@ -138,7 +139,7 @@ def normalize_prefix(name: str) -> str:
         if clash is not None:
             why = f"the library's C has an identifier {clash} that it would clash with"
     if why is not None:
-        raise ExportError(f"--prefix {name!r}: {why}; expected {PREFIX_RULE}")
+        raise ExportError(f"--prefix {name!r}: {why} (accepted: {PREFIX_RULE})")
     return prefix
 
 
