@@ -518,7 +518,7 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
     r.table(raw_def, "pose.define", tuple(raw_def) if isinstance(raw_def, dict) else ())
     for dname, text in raw_def.items():
         f = f"pose.define.{dname}"
-        r.name("coordinate", dname, f)
+        r.name("coordinate", dname, "pose.define")
         if not dname.isidentifier() or keyword.iskeyword(dname) or dname in names or dname in (
                 *expressions.FUNCTIONS, *expressions.CONSTANTS):
             raise r.fail(f, "a definition needs a new identifier (not a coordinate, "

@@ -996,8 +996,12 @@ def _description(r: _Reader, source: str) -> tuple[str | None, DescriptionFacts 
     path = Path(raw)
     if not path.is_absolute() and Path(source).is_file():
         path = Path(source).resolve().parent / path
-    if not path.is_file():
-        raise r.fail("description", raw, f"no such file ({path})")
+    try:
+        found = path.is_file()
+    except OSError as exc:  # e.g. a name too long for the file system
+        raise r.fail("description", raw[:200], f"not a usable path ({exc.strerror})") from None
+    if not found:
+        raise r.fail("description", raw[:200], f"no such file ({str(path)[:200]})")
     for key in _FROM_DESCRIPTION:
         if key in r.data if "." not in key else (
                 isinstance(r.data.get("limits"), dict) and key.split(".")[1] in r.data["limits"]):

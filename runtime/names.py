@@ -16,8 +16,8 @@ Examples
 >>> from prm_sync.names import c_comment, c_string, problem
 >>> problem("robot", "3-RPS (bench)") is None
 True
->>> print(problem("robot", "x */ int y; /*"))
-expected letters, digits, space and - _ . + ( ) (at most 64 characters), got '*' at 2
+>>> print(problem("limb", "x */ int y; /*"))
+expected letters, digits and _ (at most 32 characters), got ' ' at 1
 >>> print(c_comment("a */ b"), c_string('say "hi"'))
 a *%2F b "say \"hi\""
 """
@@ -60,7 +60,8 @@ class Rule:
 
 #: The accepted names, by kind (docs/robots.md, "Names").
 RULES: dict[str, Rule] = {
-    "robot": Rule("letters, digits, space and - _ . + ( )", r"[A-Za-z0-9 _.+()\-]", 64),
+    "robot": Rule("letters, digits, space and - _ . + ( ), starting with a letter or digit",
+                  r"[A-Za-z0-9 _.+()\-]", 64),
     "coordinate": Rule("an ASCII identifier: a letter or _, then letters, digits, _",
                        r"[A-Za-z_][A-Za-z0-9_]*", 32),
     "limb": Rule("letters, digits and _", r"[A-Za-z0-9_]", 32),
@@ -112,6 +113,8 @@ def problem(kind: str, value: object) -> str | None:
     for i, c in enumerate(value):
         if not re.fullmatch(rule.pattern, c, flags=re.ASCII):
             return f"{expected}, got {c!r} at {i}"
+    if kind == "robot" and not re.fullmatch(r"[A-Za-z0-9]", value[0], flags=re.ASCII):
+        return f"{expected}, got {value[0]!r} at 0"
     for pair in ("*/", "/*"):
         if pair in value:
             return f"{expected}, got \"{pair}\""
@@ -173,7 +176,9 @@ def c_string(text: str) -> str:
 
     Printable ASCII stays as it is, except ``"``, backslash and ``?`` (escaped: no trigraph);
     everything else (NUL, newline, non-ASCII bytes) is a three-digit octal escape, which
-    cannot run into the next character as a hex escape would.
+    cannot run into the next character as a hex escape would. (C99 promises literals of
+    4095 characters only: a longer text is exact with gcc or clang but draws a -pedantic
+    warning; the readers accept names of at most 64.)
 
     Parameters
     ----------
