@@ -374,8 +374,7 @@ ALLOWED = {
 }
 #: Files of other engineers' areas, converted on their branches (issue 25): remove an entry
 #: once its file goes through fileio (the test fails on an entry that has no raw write left).
-PENDING = {"runtime/export.py", "runtime/sweep/export.py", "runtime/sweep/figures.py",
-           "runtime/sweep/table.py", "codegen/generate.py"}
+PENDING = {"runtime/sweep/export.py", "runtime/sweep/figures.py", "runtime/sweep/table.py"}
 
 
 def _raw_writes(path: Path) -> list[tuple[int, str]]:
