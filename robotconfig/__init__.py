@@ -31,7 +31,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .settings import BOUNDS, Bound, SettingError
+from .settings import BOUNDS, Bound, SettingError, finite_number, shown
 
 DEFAULT_CONFIG = Path(__file__).with_name("robot.toml")
 
@@ -559,7 +559,7 @@ class _Reader:
         self.read: set[str] = set()  # every key looked up, for reject_unknown()
 
     def fail(self, key: str, value: Any, why: str) -> ConfigError:
-        return ConfigError(f"{self.source}: [{key}] = {value!r}: {why}")
+        return ConfigError(f"{self.source}: [{key}] = {shown(value)}: {why}")
 
     def raw(self, key: str) -> Any:
         node: Any = self.data
@@ -695,6 +695,10 @@ MAX_TRAJECTORY_TERMS = 8  # per coordinate (PRM_TRAJ_MAX_TERMS in the C code)
 
 def _trajectory(r: _Reader, n: int = N_TASK,
                 names: tuple[str, ...] = TASK_COORDINATES) -> Trajectory:
+    given = r.raw("trajectory.offset")
+    if isinstance(given, list) and len(given) != n:  # another robot's trajectory
+        raise r.fail("trajectory.offset", given, f"{len(given)} coordinates, the robot has "
+                     f"{n} ({', '.join(names)})")
     offset = r.vector("trajectory.offset", n)
     section = r.raw("trajectory")
     if "terms" in section:
@@ -714,9 +718,8 @@ def _trajectory(r: _Reader, n: int = N_TASK,
                              "[s, c, w] terms")
             parsed = []
             for k, term in enumerate(row):
-                ok = (isinstance(term, list) and len(term) == 3 and all(
-                    not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
-                    for v in term))
+                ok = (isinstance(term, list) and len(term) == 3
+                      and all(finite_number(v) for v in term))
                 if not ok or term[2] < 0:
                     raise r.fail(f"{key}[{k}]", term, "expected [s, c, w]: finite numbers, w >= 0")
                 parsed.append(tuple(float(v) for v in term))
@@ -728,7 +731,8 @@ def _trajectory(r: _Reader, n: int = N_TASK,
 
 
 def trajectory_from_dict(data: dict[str, Any], source: str = "<trajectory>",
-                         n: int | None = None) -> Trajectory:
+                         n: int | None = None,
+                         names: tuple[str, ...] | None = None) -> Trajectory:
     """A Trajectory from a [trajectory] table (offset with amplitude/omega, or with terms).
 
     Parameters
@@ -740,6 +744,8 @@ def trajectory_from_dict(data: dict[str, Any], source: str = "<trajectory>",
         Its name, for messages.
     n : int, optional
         The number of task coordinates (default: as many as the offset has).
+    names : tuple of str, optional
+        Their names, for messages (default: z, alpha, beta for 3, else X_0, X_1, ...).
 
     Returns
     -------
@@ -758,12 +764,15 @@ def trajectory_from_dict(data: dict[str, Any], source: str = "<trajectory>",
     >>> tr.terms
     (((0.01, 0.0, 2.0),), (), ())
     """
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: [trajectory]: expected a table, got {shown(data)}")
     r = _Reader({"trajectory": data}, source)
     if n is None:
-        offset = data.get("offset") if isinstance(data, dict) else None
+        offset = data.get("offset")
         n = len(offset) if isinstance(offset, list) and offset else N_TASK
-    trajectory = _trajectory(r, n, tuple(f"X_{k}" for k in range(n)) if n != N_TASK
-                             else TASK_COORDINATES)
+    if names is None or len(names) != n:
+        names = tuple(f"X_{k}" for k in range(n)) if n != N_TASK else TASK_COORDINATES
+    trajectory = _trajectory(r, n, names)
     r.reject_unknown()
     return trajectory
 
@@ -811,13 +820,19 @@ def read_toml(path: str | Path, what: str,
         raise error(f"{path}: not valid TOML: {exc}") from exc
 
 
-def load_trajectory(path: str | Path) -> Trajectory:
+def load_trajectory(path: str | Path, n: int | None = None,
+                    names: tuple[str, ...] | None = None) -> Trajectory:
     """The [trajectory] table of a TOML file (a configuration or a designed trajectory).
 
     Parameters
     ----------
     path : str or Path
         E.g. ``examples/excitation.toml`` or a configuration.
+    n : int, optional
+        The robot's number of task coordinates: a trajectory of another number is refused
+        (default: as many as its offset has).
+    names : tuple of str, optional
+        The robot's task coordinates, for messages.
 
     Returns
     -------
@@ -826,19 +841,21 @@ def load_trajectory(path: str | Path) -> Trajectory:
     Raises
     ------
     ConfigError
-        If the file cannot be read, has no [trajectory] table, or it is invalid.
+        If the file cannot be read, has no [trajectory] table, it is invalid, or it has
+        another number of coordinates than `n`.
 
     Examples
     --------
     >>> from prm_sync import config
-    >>> config.load_trajectory(config.DEFAULT_CONFIG).offset
+    >>> config.load_trajectory(config.DEFAULT_CONFIG, 3).offset
     (0.75, 0.0, 0.0)
     """
     path = Path(path)
     data = read_toml(path, "trajectory")
-    if "trajectory" not in data:
-        raise ConfigError(f"{path}: missing table [trajectory]")
-    return trajectory_from_dict(data["trajectory"], str(path))
+    if not isinstance(data.get("trajectory"), dict):
+        raise ConfigError(f"{path}: missing table [trajectory]" + (
+            " (the file is empty)" if not data else ""))
+    return trajectory_from_dict(data["trajectory"], str(path), n, names)
 
 
 def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
@@ -945,6 +962,10 @@ def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
         raise r.fail("simulation.period", simulation.period,
                      f"must not exceed simulation.duration = {simulation.duration}")
     steps = simulation.duration / simulation.period
+    if BOUNDS["steps"].problem(round(steps)):  # a run that would not end (period 1e-12 s)
+        raise r.fail("simulation.period", simulation.period,
+                     f"simulation.duration = {simulation.duration} s would be {steps:.3g} "
+                     f"periods, more than the {BOUNDS['steps'].upper:.0f} a run may have")
     if abs(steps - round(steps)) > 1e-6:  # a fraction of a period would be dropped silently
         raise r.fail("simulation.duration", simulation.duration,
                      f"must be a whole number of periods of simulation.period = "
@@ -1105,7 +1126,10 @@ def load(path: str | Path | None = None) -> RobotConfig:
     ('smc', (0.75, 0.0, 0.0))
     """
     path = Path(path) if path is not None else DEFAULT_CONFIG
-    return from_dict(read_toml(path, "configuration"), str(path))
+    data = read_toml(path, "configuration")
+    if not data:
+        raise ConfigError(f"{path}: the configuration is empty (copy robotconfig/robot.toml)")
+    return from_dict(data, str(path))
 
 
 def load_dict(path: str | Path | None = None) -> dict[str, Any]:
@@ -1132,7 +1156,7 @@ def load_dict(path: str | Path | None = None) -> dict[str, Any]:
     ['bodies', 'controller', 'geometry']
     """
     path = Path(path) if path is not None else DEFAULT_CONFIG
-    return tomllib.loads(Path(path).read_text())
+    return read_toml(path, "configuration")
 
 
 __all__ = [

@@ -103,7 +103,10 @@ class Bound:
         if integer and not isinstance(v, (int, np.integer)) and not (
                 math.isfinite(v) and float(v).is_integer()):
             return "expected an integer"
-        x = int(v) if integer else float(v)
+        try:
+            x = int(v) if integer else float(v)
+        except OverflowError:  # an integer of hundreds of digits (TOML has no limit)
+            return "is too large (beyond the largest float, about 1.8e308)"
         if not integer and (math.isnan(x) or (math.isinf(x) and not (self.allow_inf
                                                                        and x > 0))):
             return "must be finite" + (" or inf" if self.allow_inf else "")
@@ -175,7 +178,7 @@ class Bound:
             if why is not None:
                 why = "is not a finite number" if why.startswith(("expected", "must be f")) \
                     else why
-                return f"element {i} ({v!r}) {why}"
+                return f"element {i} ({shown(v)}) {why}"
         return None
 
     def _sizes(self) -> str:
@@ -208,7 +211,7 @@ class Bound:
         """
         why = self.problem(value)
         if why is not None:
-            raise SettingError(f"{name}: {why}, got {value!r}")
+            raise SettingError(f"{name}: {why}, got {shown(value)}")
         return self.convert(value)
 
     def convert(self, value: Any) -> Any:
@@ -236,11 +239,77 @@ class Bound:
         return int(value) if self.kind == "integer" else float(value)
 
 
+def shown(value: Any, limit: int = 60) -> str:
+    """repr of a value for a message, shortened (a 400-digit integer, a long list).
+
+    Parameters
+    ----------
+    value : object
+        The value.
+    limit : int, optional
+        The most characters shown.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from prm_sync.config.settings import shown
+    >>> shown(10**400)
+    '10000000000000000000000000000000000000000000000000000000 ...'
+    >>> shown([1.0, 2.0])
+    '[1.0, 2.0]'
+    """
+    try:
+        text = repr(value.tolist() if isinstance(value, np.ndarray) else value)
+    except Exception:  # noqa: BLE001 - a value whose repr fails is still named by its type
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= limit else text[: limit - 4] + " ..."
+
+
+def finite_number(value: Any) -> bool:
+    """Whether a value is a real number (not a bool) with a finite float value.
+
+    An integer too large for a float (hundreds of digits) is not: ``math.isfinite`` would
+    raise OverflowError on it.
+
+    Parameters
+    ----------
+    value : object
+        The value.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> from prm_sync.config.settings import finite_number
+    >>> finite_number(2), finite_number(float("nan")), finite_number(10**400), finite_number(True)
+    (True, False, False, False)
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(
+            value, (int, float, np.integer, np.floating)):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
 _POS: dict[str, Any] = {"lower": 0.0, "strict": True}
 _NONNEG: dict[str, Any] = {"lower": 0.0}
-#: The most control periods of one run, and samples between two logged ones (the C code
-#: counts them in a long; 2^62 periods are about 15 million years at 10 kHz).
-MAX_STEPS = 2**62
+#: The most control periods of one run (simulate, simulate_many, a configuration's
+#: duration / period), and samples between two logged ones: 1e9 periods are 27.8 simulated
+#: hours at 10 kHz and some 40 minutes of computing (2.3 us a period); more is a mistake of
+#: the duration or the period (a period of 1e-12 s), refused before the run starts rather
+#: than a run that would not end. Split a longer study into runs.
+MAX_STEPS = 10**9
+#: The most bytes the arrays of one .npz file (a result, a log, parameters) may declare
+#: together: a file is refused before anything is allocated (a crafted header can declare
+#: terabytes). Four times simulate's largest log (simulation.MAX_LOG_BYTES, 1 GiB).
+MAX_NPZ_BYTES = 1 << 32
 #: C's largest int (fk_max_iterations is an int).
 C_INT_MAX = 2**31 - 1
 #: A plant parameter or gain beyond this is a mistake (and overflows the float build).
@@ -253,6 +322,9 @@ BOUNDS: dict[str, Bound] = {
     "noise": Bound("simulation.noise", "number", "N, N m", **_NONNEG),
     "seed": Bound("simulation.seed", "integer", "", 0.0, upper=2**64 - 1),
     "log_every": Bound("simulate(log_every=...)", "integer", "periods", 1.0, upper=MAX_STEPS),
+    # the control periods of one run, duration / period (checked where both are known)
+    "steps": Bound("simulation.duration / simulation.period", "integer", "periods", 1.0,
+                   upper=MAX_STEPS),
     "theta_hat_scale": Bound("simulation.theta_hat_scale", "number", "", **_POS),
     "initial_offset": Bound("simulation.initial_offset", "vector", "m, rad"),
     # the choices the paper leaves open (docs/model.md section 8): how long a disturbance draw

@@ -33,8 +33,6 @@ import csv
 import io
 import json
 import math
-import zipfile
-import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,8 +40,11 @@ from typing import Any
 
 import numpy as np
 
+from prm_sync.config.settings import BOUNDS
+
 from .model import Model, ModelError
 from .qp import solve_qp
+from .results import check_times, read_npz
 
 #: Logged columns the identification reads, and their widths ("x" for n_x, "q" for n_q).
 COLUMNS = {"t": "1", "X": "x", "Xdot": "x", "Xddot": "x", "F_X": "x", "tau_a": "q",
@@ -252,10 +253,11 @@ def _width(model: Model, code: str) -> int:
 
 
 def _check_finite(path: Path, name: str, a: np.ndarray, csv_names: list[str] | None) -> None:
-    bad = np.argwhere(~np.isfinite(a.reshape(a.shape[0], -1)))
+    a2 = a if a.ndim == 2 else a[:, None]
+    bad = np.argwhere(~np.isfinite(a2))
     if bad.size:
         row, j = (int(v) for v in bad[0])
-        value = float(a.reshape(a.shape[0], -1)[row, j])
+        value = float(a2[row, j])
         col = (csv_names[j] if csv_names else (name if a.ndim == 1 else f"{name}[{j}]"))
         where = f"row {row}" + (f" (line {row + 2})" if csv_names else "")
         more = f"; {len(bad)} such entries" if len(bad) > 1 else ""
@@ -315,18 +317,16 @@ def load_log(model: Model, path: str | Path) -> Log:
     path = Path(path)
     if path.suffix not in (".npz", ".csv"):
         raise ModelError(f"{path}: expected a .npz or .csv log")
+    if path.is_dir():
+        raise ModelError(f"{path}: cannot read the log: it is a directory")
     if not path.is_file():
         raise ModelError(f"{path}: cannot read the log: no such file")
     columns: dict[str, np.ndarray] = {}
     csv_names: dict[str, list[str]] = {}
     scalars: dict[str, float] = {}
     if path.suffix == ".npz":
-        try:
-            with np.load(path, allow_pickle=False) as d:
-                raw = {k: d[k] for k in d.files if k in COLUMNS or k in SCALARS}
-        except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
-            raise ModelError(f"{path}: cannot read the log (truncated or not an .npz "
-                             f"archive): {exc}") from None
+        raw = read_npz(path, "the log", [*COLUMNS, *SCALARS],
+                       not_npz="cannot read the log (truncated or not an .npz archive)")
         for k, a in raw.items():
             if a.dtype.kind not in "iuf":
                 raise ModelError(f"{path}: column {k}: expected numbers, got dtype {a.dtype}")
@@ -343,13 +343,22 @@ def load_log(model: Model, path: str | Path) -> Log:
             columns[k] = a.astype(float)
     else:
         try:
-            text = path.read_text()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ModelError(f"{path}: cannot read the log: {exc}") from None
-        rows = list(csv.reader(io.StringIO(text)))
+            # utf-8-sig: a spreadsheet's byte-order mark is not part of the first column name
+            text = path.read_text(encoding="utf-8-sig")
+        except OSError as exc:
+            raise ModelError(f"{path}: cannot read the log: {exc.strerror or exc}") from None
+        except UnicodeDecodeError as exc:
+            raise ModelError(f"{path}: cannot read the log: not UTF-8 text (byte {exc.start}: "
+                             f"{exc.object[exc.start:exc.start + 1]!r})") from None
+        try:
+            rows = list(csv.reader(io.StringIO(text)))
+        except csv.Error as exc:
+            raise ModelError(f"{path}: not a CSV log: {exc}") from None
         rows = [r for r in rows if r]
         if not rows:
             raise ModelError(f"{path}: empty file (expected a header row and data rows)")
+        if len(rows) == 1:
+            raise ModelError(f"{path}: a header row and no data rows (the log is empty)")
         header = [h.strip() for h in rows[0]]
         for i, r in enumerate(rows[1:]):
             if len(r) != len(header):
@@ -379,13 +388,20 @@ def load_log(model: Model, path: str | Path) -> Log:
     if len(set(lengths.values())) > 1:
         raise ModelError(f"{path}: the columns have different lengths {lengths} (a truncated "
                          "file?)")
+    if not columns:
+        raise ModelError(f"{path}: no known columns (expected some of {', '.join(COLUMNS)})")
+    if not next(iter(lengths.values())):
+        raise ModelError(f"{path}: the log is empty (its columns have no rows)")
     for k, a in columns.items():
         _check_finite(path, k, a, csv_names.get(k))
+    if "t" in columns:  # reversed, repeated or zero times
+        check_times(columns["t"], str(path), "t", 2 if csv_names else None)
     for k, v in scalars.items():
         if not math.isfinite(v):
             raise ModelError(f"{path}: entry {k} = {v!r} is not finite")
-    if not columns:
-        raise ModelError(f"{path}: no known columns (expected some of {', '.join(COLUMNS)})")
+        why = BOUNDS[k].problem(v)  # the domain simulate() has for them
+        if why is not None:
+            raise ModelError(f"{path}: entry {k} = {v!r}: {why}")
     return Log(str(path), columns, noise=scalars.get("noise"), period=scalars.get("period"))
 
 
@@ -1583,13 +1599,12 @@ def load_parameters(model: Model, path: str | Path) -> np.ndarray:
     >>> bool((load_parameters(model, path) == model.theta).all())
     True
     """
-    try:
-        with np.load(path, allow_pickle=False) as d:
-            theta = np.asarray(d["theta"], float) if "theta" in d.files else None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
-        raise ModelError(f"{path}: cannot read the parameters: {exc}") from None
+    theta = read_npz(path, "the parameters", ["theta"]).get("theta")
     if theta is None or theta.shape != (model.n_theta,):
         raise ModelError(f"{path}: expected an entry theta of {model.n_theta} parameters")
+    if theta.dtype.kind not in "iuf":  # complex (its imaginary part would be dropped), text
+        raise ModelError(f"{path}: theta: expected real numbers, got dtype {theta.dtype}")
+    theta = theta.astype(float)
     if not np.all(np.isfinite(theta)):
         raise ModelError(f"{path}: theta is not finite: {theta.tolist()}")
     return theta

@@ -293,11 +293,11 @@ class Model:
         self.theta: FloatArray = (np.array(lib.meta.THETA, dtype=float) if cfg.facts is not None
                                   else cfg.theta())
         if theta is not None:
-            th = np.asarray(theta, dtype=float) if np.ndim(theta) == 1 else None
-            if th is None or th.shape != (lib.n_theta,) or not np.all(np.isfinite(th)):
+            th, _, single = _array(theta, "theta", (lib.n_theta,))
+            if not single or not np.all(np.isfinite(th)):
                 raise ModelError(f"theta: expected {lib.n_theta} finite numbers, got "
                                  f"{_short(theta)}")
-            self.theta = th.copy()
+            self.theta = th.reshape(-1).copy()
         self.theta.setflags(write=False)  # copied into C once: changing it would not reach C
         self._c = self._ffi.new("prm_model *")
         self._c[0] = self._lib.prm_model_default()  # the compiled workspace box, if any
@@ -1200,6 +1200,12 @@ class Model:
         ndarray, shape (n_base,) or (n, n_base)
             beta, in the order of ``base_map.names``.
 
+        Raises
+        ------
+        ModelError
+            If theta is not real numbers (strings, complex, bools, None are refused), has
+            another shape, or holds NaN or an infinity (named with its position).
+
         Examples
         --------
         >>> from prm_sync import Model
@@ -1208,9 +1214,13 @@ class Model:
         >>> beta.shape, model.base_map.names[7]
         ((18,), 'Iyy_upper_1 + Iyy_lower_1')
         """
-        th = self.theta if theta is None else np.asarray(theta, float)
+        if theta is None:
+            return self.theta @ self.base_map.P.T  # type: ignore[no-any-return]
+        th, _, single = _array(theta, "theta", (self.n_theta,))
+        if not np.all(np.isfinite(th)):
+            raise ModelError(f"base_parameters: {_nonfinite({'theta': th[0] if single else th})}")
         out: FloatArray = th @ self.base_map.P.T
-        return out
+        return out[0] if single else out
 
     @property
     def base_map(self) -> BaseParameterMap:

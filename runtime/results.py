@@ -6,6 +6,11 @@ parameter names and base-parameter map of the model that produced it.
 
 from __future__ import annotations
 
+import io
+import math
+import zipfile
+import zlib
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -14,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from prm_sync.config import PARAMETER_SETS, VARIANTS
+from prm_sync.config.settings import BOUNDS, MAX_NPZ_BYTES
 
 from ._series import SeriesAccess
 from .errors import ModelError, status_name
@@ -54,6 +60,133 @@ def series_widths(n_x: int, n_q: int, n_theta: int) -> dict[str, int]:
 
 #: Series that results saved before they were logged do not have (loaded without them).
 OPTIONAL_SERIES = ("Xddot", "F_X", "tau_d")
+
+
+def check_times(t: np.ndarray, where: str, column: str = "t",
+                line_offset: int | None = None) -> None:
+    """Check that sample times strictly increase (ModelError naming the first bad row).
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        The times (s), finite.
+    where : str
+        The file, for messages.
+    column : str, optional
+        The name of the times, for messages.
+    line_offset : int, optional
+        For a text file: the line of row 0, named too.
+
+    Raises
+    ------
+    ModelError
+        For a time that does not exceed the one before it (reversed, repeated or zero
+        times), with ``row`` set to it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from prm_sync import ModelError
+    >>> from prm_sync.results import check_times
+    >>> check_times(np.array([0.0, 0.1, 0.2]), "log.csv")
+    >>> try:
+    ...     check_times(np.array([0.0, 0.1, 0.1]), "log.csv")
+    ... except ModelError as exc:
+    ...     print(exc)
+    log.csv: column t, row 2: t = 0.1 does not exceed 0.1 of row 1: the sample times must increase
+    """
+    bad = np.flatnonzero(~(np.diff(t) > 0))
+    if bad.size:
+        i = int(bad[0]) + 1
+        line = f" (line {i + line_offset})" if line_offset is not None else ""
+        more = f" ({bad.size} such rows)" if bad.size > 1 else ""
+        raise ModelError(f"{where}: column {column}, row {i}{line}: {column} = {float(t[i])!r} "
+                         f"does not exceed {float(t[i - 1])!r} of row {i - 1}: the sample "
+                         f"times must increase{more}", row=i)
+
+
+def read_npz(path: str | Path, what: str, names: Iterable[str] | None = None, *,
+             not_npz: str | None = None) -> dict[str, np.ndarray]:
+    """The arrays of an ``.npz`` file, checked before anything is allocated.
+
+    Each array's header (shape and dtype) is read first and must fit the bytes the archive
+    holds for it, and the arrays together must not exceed
+    ``prm_sync.config.settings.MAX_NPZ_BYTES``: a crafted header that declares terabytes is
+    refused instead of allocated. Pickled objects are refused too.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    what : str
+        What it should be, for messages ("a simulation result", "the log", ...).
+    names : iterable of str, optional
+        Only these arrays (default: every one).
+    not_npz : str, optional
+        The message after the path for a file that is not an .npz archive of plain arrays
+        (default: "cannot read WHAT (truncated, or not an .npz archive of plain arrays)").
+
+    Returns
+    -------
+    dict of str to ndarray
+
+    Raises
+    ------
+    ModelError
+        Naming the file (and the array): missing, a directory, not an .npz archive,
+        truncated, an array whose header does not fit its data, or too large.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> import numpy as np
+    >>> from prm_sync.results import read_npz
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "a.npz"
+    >>> np.savez(path, x=np.arange(3.0))
+    >>> read_npz(path, "an example")["x"].tolist()
+    [0.0, 1.0, 2.0]
+    """
+    path = Path(path)
+    wanted = None if names is None else set(names)
+    if path.is_dir():
+        raise ModelError(f"{path}: cannot read {what}: it is a directory")
+    out: dict[str, np.ndarray] = {}
+    try:
+        with zipfile.ZipFile(path) as archive:
+            members = [m for m in archive.infolist() if m.filename.endswith(".npy") and (
+                wanted is None or m.filename[:-4] in wanted)]
+            total = sum(m.file_size for m in members)
+            if total > MAX_NPZ_BYTES:
+                raise ModelError(f"{path}: cannot read {what}: its arrays hold {total} bytes, "
+                                 f"more than the {MAX_NPZ_BYTES} allowed")
+            for m in members:
+                key = m.filename[:-4]
+                raw = archive.read(m)
+                f = io.BytesIO(raw)
+                version = np.lib.format.read_magic(f)
+                # (3, 0) differs from (2, 0) only in allowing UTF-8 field names (refused below)
+                read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                               else np.lib.format.read_array_header_2_0)
+                shape, _, dtype = read_header(f)
+                declared = math.prod(shape) * dtype.itemsize
+                held = len(raw) - f.tell()
+                if declared > held:
+                    raise ModelError(f"{path}: cannot read {what}: array {key!r} declares "
+                                     f"shape {shape} of {dtype} ({declared} bytes), the file "
+                                     f"holds {held} bytes for it (crafted or truncated)")
+                f.seek(0)
+                out[key] = np.load(f, allow_pickle=False)
+    except ModelError:
+        raise
+    except FileNotFoundError:
+        raise ModelError(f"{path}: cannot read {what}: no such file") from None
+    except OSError as exc:
+        raise ModelError(f"{path}: cannot read {what}: {exc.strerror or exc}") from None
+    except (ValueError, EOFError, zipfile.BadZipFile, zlib.error, NotImplementedError,
+            MemoryError, TypeError) as exc:
+        why = not_npz or f"cannot read {what} (truncated, or not an .npz archive of plain arrays)"
+        raise ModelError(f"{path}: {why}: {exc}") from None
+    return out
 
 
 @lru_cache(maxsize=1)
@@ -181,6 +314,11 @@ class SimulationResult(SeriesAccess):
         ndarray, shape (n_base,) or (n, n_base)
             beta.
 
+        Raises
+        ------
+        ModelError
+            For another shape, values that are not real numbers, or NaN or an infinity.
+
         Examples
         --------
         >>> from prm_sync import simulate
@@ -188,7 +326,15 @@ class SimulationResult(SeriesAccess):
         >>> r.base_parameters(r.theta).shape
         (18,)
         """
-        return np.asarray(theta, float) @ self.base_P.T
+        th = np.asarray(theta) if not isinstance(theta, np.ndarray) else theta
+        n = self.base_P.shape[1]
+        if th.dtype.kind not in "iuf" or th.ndim not in (1, 2) or th.shape[-1] != n:
+            raise ModelError(f"theta: expected {n} real numbers per row (shape ({n},) or "
+                             f"(n, {n})), got dtype {th.dtype} of shape {th.shape}")
+        if not np.all(np.isfinite(th)):
+            raise ModelError(f"theta: not finite at {np.argwhere(~np.isfinite(th))[0].tolist()}")
+        out: np.ndarray = th.astype(float) @ self.base_P.T
+        return out
 
     @property
     def beta_hat(self) -> np.ndarray:
@@ -363,18 +509,8 @@ class SimulationResult(SeriesAccess):
         ...     print(str(exc).split(":")[0])
         missing.npz
         """
-        try:
-            with np.load(path, allow_pickle=False) as d:
-                data = {k: d[k] for k in d.files}
-        except OSError as exc:
-            raise ModelError(f"{path}: cannot read a simulation result: "
-                             f"{exc.strerror or exc}") from None
-        except Exception as exc:  # noqa: BLE001 - not an .npz of plain arrays
-            raise ModelError(f"{path}: not a simulation result (.npz written by "
-                             f"SimulationResult.save): {exc}") from None
-        if not isinstance(data, dict):
-            raise ModelError(f"{path}: not a simulation result (.npz written by "
-                             "SimulationResult.save)")
+        data = read_npz(path, "a simulation result", not_npz="not a simulation result (.npz "
+                        "written by SimulationResult.save)")
         return cls._from_arrays(data, str(path))
 
     @classmethod
@@ -416,6 +552,24 @@ class SimulationResult(SeriesAccess):
         n = {k: v.shape[0] for k, v in series.items()}
         if len(set(n.values())) > 1:
             raise ModelError(f"{where}: the series have different lengths: {n}")
+        for k, a in series.items():  # simulate logs finite samples only
+            a2 = a if a.ndim == 2 else a[:, None]
+            bad = np.argwhere(~np.isfinite(a2))
+            if bad.size:
+                row, j = (int(v) for v in bad[0])
+                col = k if a.ndim == 1 else f"{k}[{j}]"
+                raise ModelError(f"{where}: entry {col!r}, row {row}: "
+                                 f"{float(a2[row, j])!r} is not finite "
+                                 f"({len(bad)} such values)", row=row)
+        check_times(series["t"], where, "t")
+        scalars = dict(period=number("period"), noise=number("noise"),
+                       seed=number("seed", integer=True))
+        for name, value in scalars.items():  # the domain simulate() has for them
+            why = BOUNDS[name].problem(value)
+            if why is not None:
+                raise ModelError(f"{where}: entry {name!r} = {value!r}: {why}")
+        if not np.all(np.isfinite(theta)):
+            raise ModelError(f"{where}: entry 'theta' is not finite: {theta.tolist()}")
         detail = str(get("detail", (), "U")) if "detail" in d else ""
         parameters = str(get("parameters", (), "U")) if "parameters" in d else "standard"
         if parameters not in PARAMETER_SETS:
@@ -440,8 +594,7 @@ class SimulationResult(SeriesAccess):
                     stop_X.size:
                 raise ModelError(f"{where}: the task coordinates' names and units do not fit "
                                  "stop_X")
-        return cls(variant=variant, period=number("period"), noise=number("noise"),
-                   seed=number("seed", integer=True), theta=theta.astype(float),
+        return cls(variant=variant, **scalars, theta=theta.astype(float),
                    series=series, status=number("status", integer=True),
                    stop_step=number("stop_step", integer=True),
                    stop_time=number("stop_time", finite=False),

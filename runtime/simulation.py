@@ -32,10 +32,11 @@ PARAMETER_SETS = config.PARAMETER_SETS  # order of prm_controller_params.paramet
 MAX_LOG_BYTES = 1 << 30
 
 
-def _fail(message: str) -> ValueError:
-    """A bad setting (a keyword of simulate() or Controller): a plain ValueError naming it and
-    its value (array arguments of the model raise ModelError, a ValueError too)."""
-    return ValueError(message)
+def _fail(message: str) -> ModelError:
+    """A bad setting (a keyword of simulate() or Controller), named with its value: a
+    ModelError of status 0 (rejected in Python), a ValueError as before; the project's own
+    exception, as the model's array arguments raise."""
+    return ModelError(message)
 
 
 def _setting(name: str, value: Any, bound: str | None = None, **changes: Any) -> Any:
@@ -499,26 +500,31 @@ def _stop_detail(model: Model, status: int, result: Any, force_max: float, traj:
     return ""
 
 
-def _resolve_trajectory(default: config.Trajectory, given: Any) -> config.Trajectory:
+def _resolve_trajectory(default: config.Trajectory, given: Any,
+                        names: tuple[str, ...]) -> config.Trajectory:
     """simulate()'s trajectory argument: a Trajectory, a TOML file with [trajectory] (e.g. from
-    python -m codegen.excitation), or a dict overriding keys of the configured one."""
+    python -m codegen.excitation), or a dict overriding keys of the configured one; of as
+    many coordinates as the robot's task coordinates (names)."""
+    n = len(names)  # one offset and one term list per task coordinate
     if given is None:
         return default
     if isinstance(given, config.Trajectory):
+        if len(given.offset) != n or len(given.terms) != n:
+            raise _fail(f"trajectory: {len(given.offset)} offsets and {len(given.terms)} term "
+                        f"lists, the robot has {n} task coordinates ({', '.join(names)})")
         return given
     if isinstance(given, (str, Path)):
-        return config.load_trajectory(given)
+        return config.load_trajectory(given, n, names)
     if not isinstance(given, dict):
         raise _fail(f"trajectory: expected a dict, a Trajectory or a file, got {_short(given)}")
     known = {"offset", "amplitude", "omega", "terms"}
     unknown = set(given) - known
     if unknown:
         raise _fail(f"trajectory: unknown key(s) {sorted(unknown)}; known: {sorted(known)}")
-    n = len(default.offset)  # one term list per task coordinate
     offset = _vector("trajectory.offset", given.get("offset", default.offset), (n,))
     if "terms" in given:
         return config.trajectory_from_dict(
-            {"offset": offset.tolist(), "terms": given["terms"]}, "trajectory")
+            {"offset": offset.tolist(), "terms": given["terms"]}, "trajectory", n, names)
     try:
         amplitude, omega = default.amplitude, default.omega
     except AttributeError:  # the configured trajectory is not a single sine per coordinate
@@ -527,7 +533,7 @@ def _resolve_trajectory(default: config.Trajectory, given: Any) -> config.Trajec
     omega = _vector("trajectory.omega", given.get("omega", omega), (n,))
     return config.trajectory_from_dict(
         {"offset": offset.tolist(), "amplitude": amplitude.tolist(), "omega": omega.tolist()},
-        "trajectory")
+        "trajectory", n, names)
 
 
 #: Runs of fewer periods take well under 0.2 s and run in the calling thread.
@@ -1020,9 +1026,9 @@ def _plan(model: Model | RobotConfig | str | Path | None, scenario: str,
     if duration < period:
         raise _fail(f"duration: must be at least one period ({period}), got {duration!r}")
     steps = duration / period
-    if not steps <= MAX_STEPS:
+    if BOUNDS["steps"].problem(round(steps)):  # a run that would not end (period 1e-12 s)
         raise _fail(f"duration: {duration!r} s is {steps:.3g} periods of {period} s, more "
-                    f"than the {MAX_STEPS} a run can have")
+                    f"than the {MAX_STEPS} a run may have (period too small?)")
     n_steps = int(round(steps))
     if abs(steps - n_steps) > 1e-6:  # a fraction of a period would be rounded away silently
         raise _fail(f"duration: {duration!r} s is {steps:.6g} periods of {period} s; it must "
@@ -1039,7 +1045,7 @@ def _plan(model: Model | RobotConfig | str | Path | None, scenario: str,
                     f"{math.ceil(n_steps * sum(widths.values()) * 8 / MAX_LOG_BYTES)}")
 
     controller = Controller(model, variant, theta_hat0, dt=period, **controller_overrides)
-    tr = _resolve_trajectory(cfg.trajectory, trajectory)
+    tr = _resolve_trajectory(cfg.trajectory, trajectory, model.task_coordinates)
     traj = c_trajectory(model, tr)
     Xd0, Vd0, Ad0 = np.empty(n_x), np.empty(n_x), np.empty(n_x)
     st = lib.prm_trajectory_eval(traj, 0.0, ffi.from_buffer("double[]", Xd0),

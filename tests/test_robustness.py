@@ -633,7 +633,7 @@ def test_the_command_line_prints_the_reason_and_exits_non_zero(tmp_path):
     (dict(duration=math.nan), "duration: must be finite"),
     (dict(duration=1e-5), r"duration: must be at least one period"),
     (dict(duration=1e30), "periods of"),
-    (dict(duration=1e6, log_every=1), "GiB, more than"),
+    (dict(duration=1e5, log_every=1), "GiB, more than"),
     (dict(period=0.0), "period: must be positive"),
     (dict(noise=-1.0), "noise: must not be negative"),
     (dict(noise=math.inf), "noise: must be finite"),
