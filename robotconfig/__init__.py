@@ -23,6 +23,7 @@ import dataclasses
 import difflib
 import hashlib
 import math
+import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,7 +32,14 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .settings import BOUNDS, Bound, SettingError, finite_number, shown
+from .settings import (
+    BOUNDS,
+    MAX_TRAJECTORY_TERMS,
+    Bound,
+    SettingError,
+    finite_number,
+    shown,
+)
 
 DEFAULT_CONFIG = Path(__file__).with_name("robot.toml")
 
@@ -690,7 +698,6 @@ def _body(r: _Reader, name: str) -> Body:
     return Body(mass, inertia)
 
 
-MAX_TRAJECTORY_TERMS = 8  # per coordinate (PRM_TRAJ_MAX_TERMS in the C code)
 
 
 def _trajectory(r: _Reader, n: int = N_TASK,
@@ -806,6 +813,8 @@ def read_toml(path: str | Path, what: str,
     >>> config.read_toml(config.DEFAULT_CONFIG, "the configuration")["geometry"]["r_a"]
     0.2
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise error(f"{what}: expected the path of a TOML file, got {shown(path)}")
     path = Path(path)
     try:
         text = path.read_bytes().decode("utf-8")
@@ -850,8 +859,8 @@ def load_trajectory(path: str | Path, n: int | None = None,
     >>> config.load_trajectory(config.DEFAULT_CONFIG, 3).offset
     (0.75, 0.0, 0.0)
     """
-    path = Path(path)
     data = read_toml(path, "trajectory")
+    path = Path(path)
     if not isinstance(data.get("trajectory"), dict):
         raise ConfigError(f"{path}: missing table [trajectory]" + (
             " (the file is empty)" if not data else ""))
@@ -1125,7 +1134,7 @@ def load(path: str | Path | None = None) -> RobotConfig:
     >>> cfg.controller.variant, cfg.trajectory.offset
     ('smc', (0.75, 0.0, 0.0))
     """
-    path = Path(path) if path is not None else DEFAULT_CONFIG
+    path = path if path is not None else DEFAULT_CONFIG
     data = read_toml(path, "configuration")
     if not data:
         raise ConfigError(f"{path}: the configuration is empty (copy robotconfig/robot.toml)")
@@ -1155,8 +1164,7 @@ def load_dict(path: str | Path | None = None) -> dict[str, Any]:
     >>> sorted(config.load_dict())[:3]
     ['bodies', 'controller', 'geometry']
     """
-    path = Path(path) if path is not None else DEFAULT_CONFIG
-    return read_toml(path, "configuration")
+    return read_toml(path if path is not None else DEFAULT_CONFIG, "configuration")
 
 
 __all__ = [

@@ -310,6 +310,8 @@ MAX_STEPS = 10**9
 #: together: a file is refused before anything is allocated (a crafted header can declare
 #: terabytes). Four times simulate's largest log (simulation.MAX_LOG_BYTES, 1 GiB).
 MAX_NPZ_BYTES = 1 << 32
+#: Terms per coordinate of a trajectory (PRM_TRAJ_MAX_TERMS in the C code).
+MAX_TRAJECTORY_TERMS = 8
 #: C's largest int (fk_max_iterations is an int).
 C_INT_MAX = 2**31 - 1
 #: A plant parameter or gain beyond this is a mistake (and overflows the float build).
@@ -370,6 +372,16 @@ BOUNDS: dict[str, Bound] = {
     "mass_scale": Bound("sweep mass_scale", "number", "", **_POS),
     "inertia_scale": Bound("sweep inertia_scale", "number", "", **_POS),
     "platform_mass_scale": Bound("sweep platform_mass_scale", "number", "", **_POS),
+    # prm-sync study: how many seeds (each is 5 runs per study point), and processes (0 or
+    # 1: in the calling process)
+    "study_seeds": Bound("study --seeds", "integer", "seeds", 1.0, upper=10_000),
+    "study_workers": Bound("study --workers", "integer", "processes", 0.0, upper=1024),
+    # prm-sync excitation: a harmonic is one [s, c, w] term per coordinate of the trajectory
+    # it writes; the samples are the instants where IPOPT imposes the bounds (its cost)
+    "excitation_harmonics": Bound("excitation --harmonics", "integer", "", 1.0,
+                                  upper=MAX_TRAJECTORY_TERMS),
+    "excitation_samples": Bound("excitation --samples", "integer", "", 10.0, upper=100_000),
+    "excitation_period": Bound("excitation --period", "number", "s", **_POS),
     # how a sweep runs (not part of a run's id): the wall-clock limit of one run (inf: none)
     "run_timeout": Bound("sweep --run-timeout", "number", "s", allow_inf=True, **_POS),
 }

@@ -43,7 +43,7 @@ class CommandError(Exception):
     >>> from prm_sync.cli import main
     >>> with contextlib.redirect_stderr(io.StringIO()) as err:
     ...     code = main(["excitation", "--samples", "3"])
-    >>> code, err.getvalue().startswith("error: need --harmonics >= 1")
+    >>> code, err.getvalue().startswith("error: --samples: must be at least 10")
     (2, True)
     """
 
@@ -316,7 +316,8 @@ def cmd_study(args: argparse.Namespace) -> int:
     Raises
     ------
     CommandError
-        For ``--seeds`` below 1, an unknown ``--point``, or an ``--out`` that cannot be
+        For ``--seeds`` outside 1..10000 or a negative ``--workers`` (the bounds table's
+        study_seeds, study_workers), an unknown ``--point``, or an ``--out`` that cannot be
         written.
 
     Examples
@@ -330,10 +331,15 @@ def cmd_study(args: argparse.Namespace) -> int:
     >>> code, out.getvalue().splitlines()[0]
     (0, 'study: 1 points x 1 seeds, 5 runs each (5 runs)')
     """
+    from prm_sync.config.settings import BOUNDS, shown
+
     from . import study
 
-    if args.seeds < 1:
-        raise CommandError(f"--seeds: expected at least 1, got {args.seeds}")
+    for option, name in (("seeds", "study_seeds"), ("workers", "study_workers")):
+        value = getattr(args, option)
+        why = BOUNDS[name].problem(value) if value is not None else None
+        if why is not None:
+            raise CommandError(f"--{option}: {why}, got {shown(value)}")
     points = study.POINTS
     if args.point:
         known = {p.name: p for p in study.POINTS}
@@ -745,13 +751,19 @@ def cmd_excitation(args: argparse.Namespace) -> int:
     >>> code, err.getvalue().split(":")[0]
     (2, 'error')
     """
+    from prm_sync.config.settings import BOUNDS, shown
+
     _codegen()
     from .codegen import excitation
 
     cfg = config.load(args.config)
-    if not (args.harmonics >= 1 and args.period > 0 and args.samples >= 10):
-        raise CommandError(f"need --harmonics >= 1, --period > 0, --samples >= 10; got "
-                           f"{args.harmonics}, {args.period}, {args.samples}")
+    for option in ("harmonics", "samples", "period"):  # checked before IPOPT's 30 s
+        value = getattr(args, option)
+        why = BOUNDS[f"excitation_{option}"].problem(value)
+        if why is not None:
+            raise CommandError(f"--{option}: {why}, got {shown(value)}")
+    if args.out.is_dir():
+        raise CommandError(f"--out {args.out}: is a directory (give the trajectory file)")
     _writable_dir(args.out.parent, "--out")
     traj = excitation.design(cfg, harmonics=args.harmonics, period=args.period,
                              samples=args.samples, verbose=args.verbose)

@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from prm_sync.config.settings import BOUNDS
+from prm_sync.config.settings import BOUNDS, finite_number, shown
 
 from .model import Model, ModelError
 from .qp import solve_qp
@@ -729,6 +729,11 @@ def prepare(model: Model, log: Log, *, force: str = "auto", cutoff: float | None
     """
     c, notes = log.columns, list[str]()
     n_x = model.n_x
+    if cutoff is not None and not (finite_number(cutoff) and cutoff > 0):
+        raise ModelError(f"cutoff: expected a positive number of Hz, got {cutoff!r}")
+    if decimation is not None and not (isinstance(decimation, (int, np.integer))
+                                       and not isinstance(decimation, bool) and decimation >= 1):
+        raise ModelError(f"decimation: expected a positive integer, got {decimation!r}")
     if velocity_from not in VELOCITY_SOURCES:
         raise ModelError(f"velocity_from: expected one of {', '.join(VELOCITY_SOURCES)}, got "
                          f"{velocity_from!r}")
@@ -744,6 +749,13 @@ def prepare(model: Model, log: Log, *, force: str = "auto", cutoff: float | None
     if not filtered:
         if "Xddot" not in c:
             raise ModelError(f"{log.path}: filtered = False needs the column Xddot")
+        given = [k for k, v in (("cutoff", cutoff), ("decimation", decimation)) if v is not None]
+        if given:  # they would be ignored silently
+            verb, them = ("apply", "them") if len(given) > 1 else ("applies", "it")
+            raise ModelError(f"{log.path}: {' and '.join(given)} {verb} to a measured log "
+                             "(low-pass filtered); this one is identified exactly from its "
+                             f"logged Xddot: leave {them} out (or pass filtered=True to "
+                             "filter it)")
         if "Xdot" not in c:
             raise ModelError(f"{log.path}: the log has Xddot but no Xdot")
         F, force, fnotes = _forces(model, log, force, X)
@@ -1292,12 +1304,19 @@ def identify_log(model: Model, path: str | Path, weights: Any = "auto", *, force
     >>> result.method, result.consistent.converged
     ('exact', True)
     """
+    if noise_std is not None:  # checked before the log is read
+        given = np.asarray(noise_std) if not isinstance(noise_std, np.ndarray) else noise_std
+        if (given.dtype.kind not in "iuf" or given.ndim > 1
+                or given.size not in (1, model.n_x)) or not np.all(np.isfinite(given)) \
+                or np.any(given < 0):
+            raise ModelError(f"noise_std: expected one or {model.n_x} finite non-negative "
+                             f"numbers (N, N m), got {shown(noise_std)}")
     log = load_log(model, path)
     reg = prepare(model, log, force=force, cutoff=cutoff, decimation=decimation,
                   velocity_from=velocity_from, filtered=filtered, hold=hold)
     stated = reg.noise_std
     if noise_std is not None:
-        stated = np.broadcast_to(np.asarray(noise_std, float), (model.n_x,)).copy()
+        stated = np.broadcast_to(given.astype(float).reshape(-1), (model.n_x,)).copy()
     result = least_squares(model, reg.W, reg.F, weights=weights, noise_std=stated,
                            where=f"{log.path}: ")
     result.notes = reg.notes

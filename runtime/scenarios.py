@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from .errors import ModelError
+
 #: The paper's final estimates of AS-High-Frequency (Figs. 16-18 and the text of Section 6),
 #: by standard parameter name (kg, kg m^2). I_1xx and I_2xx are read as limb 1's.
 PAPER_ESTIMATES: dict[str, float] = {
@@ -76,8 +78,8 @@ def scenario_settings(name: str | None) -> dict[str, Any]:
 
     Raises
     ------
-    ValueError
-        For an unknown name (the message lists the known ones).
+    ModelError
+        For an unknown name (the message lists the known ones); a ValueError.
 
     Examples
     --------
@@ -88,7 +90,7 @@ def scenario_settings(name: str | None) -> dict[str, Any]:
     if name is None:
         return {}
     if not isinstance(name, str) or name not in SCENARIOS:
-        raise ValueError(f"scenario: expected one of {', '.join(SCENARIOS)}, got {name!r}")
+        raise ModelError(f"scenario: expected one of {', '.join(SCENARIOS)}, got {name!r}")
     return dict(SCENARIOS[name].settings)
 
 

@@ -24,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from prm_sync.config.settings import BOUNDS, SettingError
+
 from .report import CLAIM_WINDOWS, CLAIMS, DEGRADED_FACTOR, RHO_PAPER, Verdict, judge_claims
 
 #: The noise levels of claim 4 (paper Fig. 15); the first is the scenario's own.
@@ -206,6 +208,12 @@ def run_study(points: Iterable[Point] = POINTS, seeds: Iterable[int] = (1, 2, 3)
     list of Row
         Per point, seed, claim and window.
 
+    Raises
+    ------
+    prm_sync.config.settings.SettingError
+        Before any run: no seeds or more than ``BOUNDS["study_seeds"]``, a seed outside
+        ``BOUNDS["seed"]``, a bad duration or a negative number of workers.
+
     Examples
     --------
     >>> from prm_sync import study
@@ -214,6 +222,15 @@ def run_study(points: Iterable[Point] = POINTS, seeds: Iterable[int] = (1, 2, 3)
     20
     """
     points, seeds = list(points), list(seeds)
+    # checked here, before any run (a bad value would fail in each worker process)
+    if not seeds or BOUNDS["study_seeds"].problem(len(seeds)):
+        raise SettingError(f"seeds: expected 1 to {BOUNDS['study_seeds'].upper:.0f} seeds, "
+                           f"got {len(seeds)}")
+    seeds = [BOUNDS["seed"].check(f"seeds[{i}]", s) for i, s in enumerate(seeds)]
+    if duration is not None:
+        duration = BOUNDS["duration"].check("duration", duration)
+    if workers is not None:
+        workers = BOUNDS["study_workers"].check("workers", workers)
     tasks = [(config_path, p, s, duration) for p in points for s in seeds]
     workers = min(len(tasks), os.cpu_count() or 1) if workers is None else workers
     if workers > 1:
