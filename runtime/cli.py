@@ -753,15 +753,15 @@ def cmd_excitation(args: argparse.Namespace) -> int:
     """
     from prm_sync.config.settings import BOUNDS, shown
 
-    _codegen()
-    from .codegen import excitation
-
-    cfg = config.load(args.config)
     for option in ("harmonics", "samples", "period"):  # checked before IPOPT's 30 s
         value = getattr(args, option)
         why = BOUNDS[f"excitation_{option}"].problem(value)
         if why is not None:
             raise CommandError(f"--{option}: {why}, got {shown(value)}")
+    _codegen()
+    from .codegen import excitation
+
+    cfg = config.load(args.config)
     if args.out.is_dir():
         raise CommandError(f"--out {args.out}: is a directory (give the trajectory file)")
     _writable_dir(args.out.parent, "--out")

@@ -1215,7 +1215,8 @@ class Model:
         ((18,), 'Iyy_upper_1 + Iyy_lower_1')
         """
         if theta is None:
-            return self.theta @ self.base_map.P.T  # type: ignore[no-any-return]
+            configured: FloatArray = self.theta @ self.base_map.P.T
+            return configured
         th, _, single = _array(theta, "theta", (self.n_theta,))
         if not np.all(np.isfinite(th)):
             raise ModelError(f"base_parameters: {_nonfinite({'theta': th[0] if single else th})}")
