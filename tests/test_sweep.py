@@ -113,7 +113,7 @@ def test_failed_runs_and_task_errors_are_rows(client, tmp_path, capsys):
         assert r["e_z_rms_all"] != ""  # metrics of the samples logged until the stop
     err = by[(5.0, 1.0, 0.7)]
     assert err["status"] == "error" and err["status_code"] == "-1"
-    assert err["reason"].startswith("ValueError: duration") and err["e_z_rms_all"] == ""
+    assert err["reason"].startswith("ModelError: duration") and err["e_z_rms_all"] == ""
     # resuming skips every row, failed ones included; --retry-errors runs the "error" one again
     assert sweep.run_tasks(tasks, out, client=client, log=None)["submitted"] == 0
     again = sweep.run_tasks(tasks, out, client=client, log=None, retry_errors=True)
