@@ -371,10 +371,14 @@ ALLOWED = {
     ("runtime/build_ffi.py", "install_extension"): "stand-alone (imports nothing of the "
     "package): its own temporary file and rename, fault-tested above",
     ("runtime/cli.py", "_writable_dir"): "an empty probe of the folder, removed at once",
+    ("runtime/sweep/export.py", "_write_csv"): "writes the temporary path export_table's "
+    "fileio.atomic_path gives it",
+    ("runtime/sweep/table.py", "write"): "the CSV table is append-only: a cut-off last line is "
+    "found and truncated away (tests/test_sweep_reliability.py), earlier rows never rewritten",
 }
 #: Files of other engineers' areas, converted on their branches (issue 25): remove an entry
 #: once its file goes through fileio (the test fails on an entry that has no raw write left).
-PENDING = {"runtime/sweep/export.py", "runtime/sweep/figures.py", "runtime/sweep/table.py"}
+PENDING: set[str] = set()
 
 
 def _raw_writes(path: Path) -> list[tuple[int, str]]:
