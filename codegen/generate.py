@@ -1,7 +1,9 @@
-"""Write the emitted part of the C model: kernels, batch loops, configuration header, metadata.
+"""Write the emitted part of the C model: kernels, lane kernels, configuration header, metadata.
 
-The hand-written C (checked API, controllers, simulator) lives in the runtime (runtime/c,
-installed as prm_sync/c); this module writes only what varies with the robot. The output is
+The hand-written C (checked API, batch loops, controllers, simulator) lives in the runtime
+(runtime/c, installed as prm_sync/c); this module writes only what varies with the robot.
+The emitted C sits below the hand-written C: its headers include only each other and
+prm_real.h (tests/test_c_layers.py). The output is
 deterministic: it depends only on the configuration, the model code and the CasADi version,
 never on time or paths.
 """
@@ -44,7 +46,7 @@ _PIPELINE = tuple(k for k in KERNELS if k not in ("base_regressor", "base_parame
 OPTIONAL = ("pose_from_rotation",)
 #: Every file generate() writes; nothing else belongs in its output directory.
 OUTPUTS = ("prm_config.h", "prm_kernels.h", "prm_kernels.c", "prm_lanes.h", "prm_lanes.c",
-           "prm_batch.h", "prm_batch.c", META_FILE, "__init__.py")
+           META_FILE, "__init__.py")
 _ID_PLACEHOLDER = "@GENERATION_ID@"
 
 
@@ -206,7 +208,7 @@ def config_header(cfg: RobotConfig, desc: Description,
         + f"#define PRM_TRAJ_MAX_TERMS {MAX_TRAJECTORY_TERMS} /* trajectory terms per "
           "coordinate */\n"
         + f'#define PRM_GEOMETRY_HASH "{cfg.geometry_hash()}"\n'
-        + f"/* Digest of this generation (kernels, batch loops, this header); {META_FILE} holds\n"
+        + f"/* Digest of this generation (kernels, lane kernels, this header); {META_FILE} holds\n"
           " * the same, so the runtime can refuse a library built from another generation. */\n"
         + f'#define PRM_GENERATION_ID "{_ID_PLACEHOLDER}"\n\n'
         + _robot_section(cfg, desc)
@@ -361,132 +363,6 @@ def lanes_source(cfg: RobotConfig, lanes: list[Kernel]) -> str:
                     '#include "prm_lanes.h"\n\n', *(k.definition + "\n" for k in lanes)])
 
 
-def _size(shape: tuple[int, ...]) -> int:
-    n = 1
-    for d in shape:
-        n *= d
-    return n
-
-
-def _batch_declaration(s: Signature) -> str:
-    params = ["const prm_model *model", "long n"]
-    params += [f"const prm_real *{name}" for name, _ in s.rows]
-    if s.scalar_row:
-        params.append(f"const prm_real *{s.scalar_row}")
-    params += [f"const prm_real *{name}" for name, _ in s.shared]
-    params += [f"prm_real *{name}" for name, _ in s.outputs]
-    params.append("long *failed_row")
-    return f"int prm_batch_{s.name}({', '.join(params)})"
-
-
-def _batch_definition(s: Signature) -> str:
-    args = ["model"] + [f"{name} + {_size(shape)} * i" for name, shape in s.rows]
-    if s.scalar_row:
-        args.append(f"{s.scalar_row}[i]")
-    args += [name for name, _ in s.shared]
-    args += [f"{name} + {_size(shape)} * i" for name, shape in s.outputs]
-    return (f"{_batch_declaration(s)}\n{{\n    long i;\n"
-            "    if (failed_row == NULL) return PRM_ERR_NULL;\n"
-            "    for (i = 0; i < n; ++i) {\n"
-            f"        int status = prm_{s.name}({', '.join(args)});\n"
-            "        if (status != PRM_OK) { *failed_row = i; return status; }\n"
-            "    }\n    *failed_row = -1;\n    return PRM_OK;\n}\n")
-
-
-_FK_DECLARATION = ("int prm_batch_forward_kinematics(const prm_model *model, long n, "
-                   "const prm_real *q,\n                                 const prm_real *X0, "
-                   "prm_real *X, int *iterations,\n                                 "
-                   "prm_real *residual, int *statuses)")
-
-
-def _fk_definition(n_x: int, n_q: int) -> str:
-    return (f"{_FK_DECLARATION}\n{{\n    long i;\n    int worst = PRM_OK;\n"
-            "    if (statuses == NULL || iterations == NULL || residual == NULL) "
-            "return PRM_ERR_NULL;\n"
-            "    for (i = 0; i < n; ++i) {\n        prm_fk_info info;\n"
-            f"        statuses[i] = prm_forward_kinematics(model, q + {n_q} * i, X0 + {n_x} * i,"
-            f" X + {n_x} * i, &info);\n"
-            "        iterations[i] = info.iterations;\n        residual[i] = info.residual;\n"
-            "        if (statuses[i] != PRM_OK && worst == PRM_OK) worst = statuses[i];\n"
-            "    }\n    return worst;\n}\n")
-
-
-def batch_header(cfg: RobotConfig, sigs: tuple[Signature, ...]) -> str:
-    """The text of prm_batch.h: the batch loops' declarations.
-
-    Parameters
-    ----------
-    cfg : RobotConfig
-        The robot (for the banner).
-    sigs : tuple of Signature
-        The batch table (`prm_sync.codegen.signatures.signatures`).
-
-    Returns
-    -------
-    str
-
-    Examples
-    --------
-    >>> from prm_sync import config
-    >>> from prm_sync.codegen.generate import batch_header
-    >>> from prm_sync.codegen.signatures import signatures
-    >>> "int prm_batch_mass_matrix(" in batch_header(config.load(), signatures(3, 4, 36, 18))
-    True
-    """
-    decls = "".join(f"{_batch_declaration(s)};\n" for s in sigs)
-    return (
-        _c_banner(cfg, "prm_batch.h - batch loops over the checked API (one call per batch).")
-        + "#ifndef PRM_BATCH_H\n#define PRM_BATCH_H\n\n#include \"prm_base.h\"\n\n"
-        + "#ifdef __cplusplus\nextern \"C\" {\n#endif\n\n"
-        + "/* Each loops prm_<name> over n states laid out row after row; on the first failing\n"
-        + " * row it stores the row in *failed_row and returns its status (else -1, PRM_OK).\n"
-        + " * theta and wrench are shared by the batch (NULL: the model's, none). */\n"
-        + decls
-        + "/* Forward kinematics reports every row's status: one failed row does not stop the\n"
-        + " * batch; returns the first failing status (PRM_OK if none). */\n"
-        + _FK_DECLARATION + ";\n"
-        + "/* PRM_GENERATION_ID of the generation this library was compiled from. */\n"
-        + "const char *prm_generation_id(void);\n\n"
-        + "#ifdef __cplusplus\n}\n#endif\n\n#endif /* PRM_BATCH_H */\n"
-    )
-
-
-def batch_source(cfg: RobotConfig, desc: Description, sigs: tuple[Signature, ...]) -> str:
-    """The text of prm_batch.c: the batch loops over the checked API.
-
-    Parameters
-    ----------
-    cfg : RobotConfig
-        The robot (for the banner).
-    desc : Description
-        Its mechanism.
-    sigs : tuple of Signature
-        The batch table.
-
-    Returns
-    -------
-    str
-
-    Examples
-    --------
-    >>> from prm_sync import config
-    >>> from prm_sync.codegen import description
-    >>> from prm_sync.codegen.generate import batch_source
-    >>> from prm_sync.codegen.signatures import signatures
-    >>> cfg = config.load()
-    >>> text = batch_source(cfg, description.for_config(cfg), signatures(3, 4, 36, 18))
-    >>> "prm_mass_matrix(model" in text
-    True
-    """
-    return (
-        _c_banner(cfg, "prm_batch.c - batch loops over the checked API.")
-        + '#include "prm_batch.h"\n\n#include <stddef.h>\n\n'
-        + "\n".join(_batch_definition(s) for s in sigs) + "\n"
-        + _fk_definition(desc.n_x, desc.n_q) + "\n"
-        + "const char *prm_generation_id(void) { return PRM_GENERATION_ID; }\n"
-    )
-
-
 def meta_json(cfg: RobotConfig, desc: Description, base: base_parameters.BaseParameters,
               sigs: tuple[Signature, ...], kernels: list[Kernel]) -> str:
     """The text of prm_meta.json: what the runtime needs to know about a generation.
@@ -629,8 +505,6 @@ def render(cfg: RobotConfig, built: tuple[Any, ...] | None = None
         "prm_kernels.c": kernels_source(cfg, kernels),
         "prm_lanes.h": lanes_header(cfg, lanes),
         "prm_lanes.c": lanes_source(cfg, lanes),
-        "prm_batch.h": batch_header(cfg, sigs),
-        "prm_batch.c": batch_source(cfg, desc, sigs),
         META_FILE: meta_json(cfg, desc, base, sigs, kernels),
         "__init__.py": _py_banner(cfg, "__init__.py - the generated model as package data.")
         + '"""Emitted C sources and metadata (prm_meta.json) of the built-in model."""\n',
@@ -673,7 +547,7 @@ def generate(cfg: RobotConfig, out_dir: Path) -> list[Kernel]:
     >>> out = pathlib.Path(tempfile.mkdtemp())
     >>> kernels = generate(config.load(), out)
     >>> sorted(p.name for p in out.iterdir())[:3]
-    ['__init__.py', 'prm_batch.c', 'prm_batch.h']
+    ['__init__.py', 'prm_config.h', 'prm_kernels.c']
     """
     files, kernels = render(cfg)
     out_dir = Path(out_dir)

@@ -1,8 +1,10 @@
 """The checked C API functions that the binding loops over, with the shape of every argument.
 
-This table is the one source of the binding's sizes: the generator emits the batch loops
-(prm_batch.c) and the metadata (prm_meta.json) from it, and the runtime reads its shapes
-from prm_meta.json, so no size of the model is written by hand in Python.
+This table is the one source of the binding's sizes: the generator writes the metadata
+(prm_meta.json) from it, and the runtime reads its shapes from prm_meta.json, so no size of
+the model is written by hand in Python. The batch loops it describes are hand-written C
+(runtime/c/prm_batch.c, over the PRM_N_* sizes); tests/test_c_layers.py checks that their
+declarations and row strides are the ones of this table.
 """
 
 from __future__ import annotations

@@ -12,9 +12,9 @@
 #define PRM_N_BASE 18  /* identifiable (base) parameters, see below */
 #define PRM_TRAJ_MAX_TERMS 8 /* trajectory terms per coordinate */
 #define PRM_GEOMETRY_HASH "5d4a052a3338a870"
-/* Digest of this generation (kernels, batch loops, this header); prm_meta.json holds
+/* Digest of this generation (kernels, lane kernels, this header); prm_meta.json holds
  * the same, so the runtime can refuse a library built from another generation. */
-#define PRM_GENERATION_ID "b4018ec3cdbfaddb"
+#define PRM_GENERATION_ID "9ea88330e09b2c1e"
 
 /* The mechanism as the hand-written C sees it (prm.c). */
 #define PRM_HAS_POSE_FROM_ROTATION 1 /* prm_pose_from_rotation is emitted */

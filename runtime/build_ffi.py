@@ -32,10 +32,10 @@ from cffi import FFI
 HERE = Path(__file__).resolve().parent
 C_DIR = HERE / "c"  # the hand-written C: checked API, controllers, simulator
 #: The hand-written C sources and headers, compiled with every generated model.
-C_SOURCES = ("prm.c", "prm_control.c")
+C_SOURCES = ("prm.c", "prm_control.c", "prm_batch.c")
 #: The emitted sources (codegen.generate writes them; prm_config.h first in the cdef).
-GENERATED_SOURCES = ("prm_kernels.c", "prm_lanes.c", "prm_batch.c")
-#: Headers whose declarations the binding exposes, in include order.
+GENERATED_SOURCES = ("prm_kernels.c", "prm_lanes.c")
+#: Hand-written headers (C_DIR) whose declarations the binding exposes, in include order.
 CDEF_HEADERS = ("prm.h", "prm_control.h", "prm_base.h", "prm_batch.h")
 # No -ffast-math: the runtime must reproduce the symbolic model to 1e-12. The strict warning
 # flags are checked on the C sources by the tests; cffi's own wrapper is not pedantic-clean.
@@ -67,7 +67,7 @@ def header_cdef(generated: Path, real: str = "double") -> str:
     Parameters
     ----------
     generated : Path
-        A generated model's directory (its prm_config.h and prm_batch.h).
+        A generated model's directory (its prm_config.h).
     real : {"double", "float"}, optional
         The C type of ``prm_real``.
 
@@ -87,7 +87,8 @@ def header_cdef(generated: Path, real: str = "double") -> str:
     parts.append("#define PRM_LANES ...")  # prm_real.h's, by platform: the compiler's value
     macros: dict[str, int] = {}
     for name in ("prm_config.h",) + CDEF_HEADERS:
-        path = (generated if (generated / name).exists() else C_DIR) / name
+        # prm_config.h is the generation's; the declarations are the runtime's own.
+        path = (generated if name == "prm_config.h" else C_DIR) / name
         text = path.read_text()
         # Integer constants (sizes) survive as #defines, which cffi understands.
         found = re.findall(r"^#define (PRM_\w+) (\d+)\s*(?:/\*.*)?$", text, flags=re.M)
@@ -190,7 +191,7 @@ def c_sources(generated: Path) -> list[Path]:
     >>> from pathlib import Path
     >>> from prm_sync.build_ffi import c_sources
     >>> [p.name for p in c_sources(Path("generated"))]
-    ['prm_kernels.c', 'prm_lanes.c', 'prm_batch.c', 'prm.c', 'prm_control.c']
+    ['prm_kernels.c', 'prm_lanes.c', 'prm.c', 'prm_control.c', 'prm_batch.c']
     """
     return [generated / s for s in GENERATED_SOURCES] + [C_DIR / s for s in C_SOURCES]
 
@@ -250,7 +251,9 @@ def make_ffi(generated: Path | None = None, module: str = BUILTIN_MODULE,
         dispatch = dispatch_default()
     generated = Path(generated) if generated is not None else _default_generated()
     sources = c_sources(generated)
-    dirs = [generated, C_DIR]
+    # The runtime's headers first: a file left in an older generation's folder (its
+    # prm_batch.h, before the batch loops became hand-written) cannot shadow them.
+    dirs = [C_DIR, generated]
     if relative_to is not None:
         sources = [p.relative_to(relative_to) for p in sources]
         dirs = [p.relative_to(relative_to) for p in dirs]

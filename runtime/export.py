@@ -1,7 +1,7 @@
 """`prm-sync export DIR`: the C of a model as a kit for a firmware project, in one folder.
 
-The folder holds the emitted kernels, batch loops and configuration header, the hand-written
-checked API, controllers, simulator and their headers (every header also compiles as C++),
+The folder holds the emitted kernels and configuration header, the hand-written checked
+API, batch loops, controllers, simulator and their headers (every header also compiles as C++),
 and, rendered from the templates of prm_sync/templates (which hold only placeholders):
 
 - prm_params.h    the configuration's controller parameters and scenario as initializers
@@ -515,8 +515,8 @@ def export(out: str | Path, generated: str | Path | None = None, *,
            cfg: robotconfig.RobotConfig | None = None) -> list[Path]:
     """Write the embedding kit of a generated model into one folder (``prm-sync export``).
 
-    The folder gets the emitted kernels, batch loops and ``prm_config.h`` of the generation,
-    the hand-written checked API, controllers and simulator with their headers, and, from the
+    The folder gets the emitted kernels and ``prm_config.h`` of the generation, the
+    hand-written checked API, batch loops, controllers and simulator with their headers, and, from the
     templates, ``prm_params.h`` (the configuration's gains and scenario as initializers),
     ``CMakeLists.txt``, ``prm.mk``, ``EMBEDDING.md`` and ``main.c`` (see the module
     docstring); with a `prefix` other than ``prm_`` also ``prm_prefix.h``. Compile every

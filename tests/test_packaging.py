@@ -162,7 +162,7 @@ def test_wheel_installs_one_top_level_package(installed):
     assert any(m.startswith("prm_sync/_fastcall.") for m in members)
     with tarfile.open(installed["sdist"]) as t:
         files = {"/".join(n.split("/")[1:]) for n in t.getnames()}
-    assert {"runtime/c/prm.h", "generated/prm_batch.h", "generated/prm_meta.json",
+    assert {"runtime/c/prm.h", "generated/prm_kernels.h", "runtime/c/prm_batch.h", "generated/prm_meta.json",
             "docs/model.md", "LICENSE", "runtime/ext/_fastcall.c"} <= files
 
 

@@ -502,7 +502,7 @@ def test_generate_from_a_description_or_a_configuration_naming_it(tmp_path, caps
                      "--no-build"]) == 0
     assert cli.main(["generate", "--config", str(ROBOTS / "3rps_config.toml"), "--out",
                      str(b), "--no-build"]) == 0
-    for name in ("prm_kernels.c", "prm_batch.c", "prm_config.h"):
+    for name in ("prm_kernels.c", "prm_lanes.c", "prm_config.h"):
         assert (a / name).read_text() == (b / name).read_text(), name
     config_h = (a / "prm_config.h").read_text()
     assert "#define PRM_N_X 3 " in config_h and "#define PRM_N_Q 3 " in config_h
