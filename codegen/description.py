@@ -22,11 +22,11 @@ import keyword
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import casadi as ca
 
-from prm_sync.config import ConfigError, read_toml
+from prm_sync.config import Body, ConfigError, RobotConfig, read_toml
 from prm_sync.names import problem as names_problem
 
 from . import expressions
@@ -352,7 +352,7 @@ class _Reader:
                 value[:80] + "...")
             raise self.fail(field, why, value=shown, has_value=True)
 
-    def get(self, data: dict, key: str, field: str, *, limb: str | None = None) -> Any:
+    def get(self, data: dict[str, Any], key: str, field: str, *, limb: str | None = None) -> Any:
         if key not in data:
             raise self.fail(field, "missing", limb=limb)
         return data[key]
@@ -374,7 +374,7 @@ class _Reader:
             raise self.fail(field, f"expected a list of {n} numbers", limb=limb, value=value)
         return tuple(self.number(v, field, limb=limb) for v in value)
 
-    def point(self, value: Any, field: str, *, limb: str | None = None) -> tuple[float, ...]:
+    def point(self, value: Any, field: str, *, limb: str | None = None) -> Vec3:
         """[x, y, z], or {radius, angle_deg, z} on a circle about the z axis."""
         if isinstance(value, dict):
             self.table(value, field, ("radius", "angle_deg", "z"), limb=limb)
@@ -384,20 +384,20 @@ class _Reader:
                               f"{field}.angle_deg", limb=limb)
             z = self.number(value.get("z", 0.0), f"{field}.z", limb=limb)
             return (*_on_circle(r, ang), z)
-        return self.vector(value, field, limb=limb)
+        return _three(self.vector(value, field, limb=limb))
 
-    def axis(self, value: Any, field: str, *, limb: str | None = None) -> tuple[float, ...]:
+    def axis(self, value: Any, field: str, *, limb: str | None = None) -> Vec3:
         """A unit vector: [x, y, z] (normalised) or {angle_deg} (horizontal)."""
         if isinstance(value, dict):
             self.table(value, field, ("angle_deg",), limb=limb)
             ang = self.number(self.get(value, "angle_deg", f"{field}.angle_deg", limb=limb),
                               f"{field}.angle_deg", limb=limb)
             return (*_on_circle(1.0, ang), 0.0)
-        v = self.vector(value, field, limb=limb)
+        v = _three(self.vector(value, field, limb=limb))
         n = math.sqrt(sum(c * c for c in v))
         if n < 1e-12:
             raise self.fail(field, "an axis must not be the zero vector", limb=limb, value=value)
-        return v if abs(n - 1.0) < 1e-15 else tuple(c / n for c in v)
+        return v if abs(n - 1.0) < 1e-15 else (v[0] / n, v[1] / n, v[2] / n)
 
     def expression(self, text: Any, field: str, names: set[str], *,
                    limb: str | None = None) -> str:
@@ -405,7 +405,7 @@ class _Reader:
             expressions.parse(text, {n: ca.SX.sym(n) for n in names})
         except expressions.ExpressionError as exc:
             raise self.fail(field, str(exc), limb=limb, value=text) from None
-        return text
+        return str(text)  # parse accepts only a str
 
     def body(self, data: Any, field: str, name: str, *, limb: str | None = None,
              com_kind: str = "limb") -> BodySpec:
@@ -415,7 +415,7 @@ class _Reader:
         mass = self.number(self.get(data, "mass", f"{field}.mass", limb=limb),
                            f"{field}.mass", limb=limb, positive=True)
         raw = self.get(data, "inertia", f"{field}.inertia", limb=limb)
-        inertia = self.vector(raw, f"{field}.inertia", limb=limb)
+        inertia = _three(self.vector(raw, f"{field}.inertia", limb=limb))
         if any(v <= 0 for v in inertia):
             raise self.fail(f"{field}.inertia", "principal inertias must be positive",
                             limb=limb, value=raw)
@@ -423,6 +423,7 @@ class _Reader:
         if a + b < c or b + c < a or a + c < b:
             raise self.fail(f"{field}.inertia", "principal inertias violate the triangle "
                             "inequality", limb=limb, value=raw)
+        com: float | tuple[float, ...]
         if com_kind == "limb":
             com = self.number(self.get(data, "com", f"{field}.com", limb=limb),
                               f"{field}.com", limb=limb)
@@ -433,8 +434,24 @@ class _Reader:
 
 def _on_circle(r: float, angle_deg: float) -> tuple[float, float]:
     phi = math.radians(angle_deg)
-    u = [math.cos(phi), math.sin(phi)]
-    return tuple(0.0 if abs(c) < 1e-15 else r * c for c in u)  # exact zeros stay sparse
+    c, s = math.cos(phi), math.sin(phi)
+    return (0.0 if abs(c) < 1e-15 else r * c,  # exact zeros stay sparse
+            0.0 if abs(s) < 1e-15 else r * s)
+
+
+_T = TypeVar("_T")
+Vec3 = tuple[float, float, float]
+
+
+def _three(v: tuple[_T, ...]) -> tuple[_T, _T, _T]:
+    """A tuple checked to have 3 items (by the reader before) as the type says."""
+    a, b, c = v
+    return (a, b, c)
+
+
+def _two(v: tuple[_T, ...]) -> tuple[_T, _T]:
+    a, b = v
+    return (a, b)
 
 
 _TOP = ("name", "coordinates", "pose", "platform", "limb_defaults", "limbs", "gravity",
@@ -485,7 +502,7 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
     raw = r.get(data, "coordinates", "coordinates")
     if not isinstance(raw, list) or not raw:
         raise r.fail("coordinates", "expected an array of tables [[coordinates]]", value=raw)
-    coords = []
+    coords: list[Coordinate] = []
     for k, c in enumerate(raw):
         f = f"coordinates[{k}]"
         r.table(c, f, ("name", "unit", "range", "home"))
@@ -551,8 +568,8 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
         if not isinstance(raw_m, list) or len(raw_m) != 3 or any(
                 not isinstance(row, list) or len(row) != 3 for row in raw_m):
             raise r.fail("pose.matrix", "expected 3 rows of 3 expressions", value=raw_m)
-        matrix = tuple(tuple(r.expression(t, f"pose.matrix[{i}][{j}]", names)
-                             for j, t in enumerate(row)) for i, row in enumerate(raw_m))
+        matrix = tuple(_three(tuple(r.expression(t, f"pose.matrix[{i}][{j}]", names)
+                                    for j, t in enumerate(row))) for i, row in enumerate(raw_m))
 
     from_rotation = pose.get("from_rotation", False)
     if not isinstance(from_rotation, bool):
@@ -574,7 +591,7 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
     if "stroke" in limits:
         stroke = r.vector(limits["stroke"], "limits.stroke", n=2)
     cond_max = r.number(limits.get("cond_max", 1e8), "limits.cond_max", positive=True)
-    gravity = r.vector(data.get("gravity", [0.0, 0.0, -9.81]), "gravity")
+    gravity = _three(r.vector(data.get("gravity", [0.0, 0.0, -9.81]), "gravity"))
 
     defaults = data.get("limb_defaults", {})
     r.table(defaults, "limb_defaults", _LIMB)
@@ -599,7 +616,8 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
                        platform, tuple(limbs), gravity, cond_max, from_rotation)
 
 
-def _limb(r: _Reader, d: dict[str, Any], name: str, stroke) -> LimbSpec:
+def _limb(r: _Reader, d: dict[str, Any], name: str,
+          stroke: tuple[float, ...] | None) -> LimbSpec:
     r.table(d, "", _LIMB, limb=name)
     tname = r.get(d, "type", "type", limb=name)
     if tname not in LIMB_TYPES:
@@ -611,7 +629,7 @@ def _limb(r: _Reader, d: dict[str, Any], name: str, stroke) -> LimbSpec:
     base = r.point(r.get(d, "base", "base", limb=name), "base", limb=name)
     platform = r.point(r.get(d, "platform", "platform", limb=name), "platform", limb=name)
 
-    def needed(key: str, need: bool, why: str):
+    def needed(key: str, need: bool, why: str) -> Vec3 | None:
         if need and key not in d:
             raise r.fail(key, f"missing: {why}", limb=name)
         if not need and key in d:
@@ -642,7 +660,8 @@ def _limb(r: _Reader, d: dict[str, Any], name: str, stroke) -> LimbSpec:
         if role in d and role not in t.roles:
             raise r.fail(role, f"a {tname} limb has the bodies {' and '.join(t.roles)}",
                          limb=name)
-    bodies = tuple(r.body(d.get(role), role, f"{role}_{name}", limb=name) for role in t.roles)
+    bodies = _two(tuple(r.body(d.get(role), role, f"{role}_{name}", limb=name)
+                        for role in t.roles))
     if t.axisymmetric:
         for b, role in zip(bodies, t.roles):
             if abs(b.inertia[0] - b.inertia[1]) > 1e-12 * max(b.inertia):
@@ -652,7 +671,7 @@ def _limb(r: _Reader, d: dict[str, Any], name: str, stroke) -> LimbSpec:
     raw_stroke = d.get("stroke", stroke)
     if raw_stroke is None:
         raise r.fail("stroke", "missing (here or in [limits])", limb=name)
-    lim = r.vector(list(raw_stroke), "stroke", limb=name, n=2)
+    lim = _two(r.vector(list(raw_stroke), "stroke", limb=name, n=2))
     if not lim[0] < lim[1]:
         raise r.fail("stroke", "expected [min, max] with min < max", limb=name, value=list(lim))
     return LimbSpec(name, t, base, platform, base_axis, platform_axis,
@@ -660,7 +679,7 @@ def _limb(r: _Reader, d: dict[str, Any], name: str, stroke) -> LimbSpec:
                     lim, bodies)
 
 
-def from_config(cfg) -> Description:
+def from_config(cfg: RobotConfig) -> Description:
     """The 2RPU-2SPR of a configuration's [geometry] and [bodies] as a description.
 
     The same mechanism as examples/robots/2rpu_2spr.toml for robot.toml (docs/model.md).
@@ -674,6 +693,11 @@ def from_config(cfg) -> Description:
     -------
     Description
 
+    Raises
+    ------
+    ConfigError
+        If the configuration's mechanism is a description's (it has no [geometry]).
+
     Examples
     --------
     >>> from prm_sync import config
@@ -682,30 +706,38 @@ def from_config(cfg) -> Description:
     >>> [limb.type.name for limb in desc.limbs]
     ['SPR', 'RPU', 'SPR', 'RPU']
     """
-    g = cfg.geometry
-    pt = lambda r, k: (*_on_circle(r, 90.0 * k), 0.0)  # noqa: E731
+    g, platform, lower, upper = cfg.geometry, cfg.platform, cfg.lower, cfg.upper
+    if g is None or platform is None or lower is None or upper is None:
+        raise ConfigError(f"{cfg.source}: its mechanism is a description's (no [geometry] "
+                          "and [bodies]): use for_config")
     lim = cfg.limits
-    body = lambda b, role, name, com: BodySpec(f"{role}_{name}", b.mass, tuple(b.inertia),  # noqa: E731
-                                               com)
-    limbs = []
+
+    def pt(r: float, k: int) -> Vec3:
+        return (*_on_circle(r, 90.0 * k), 0.0)
+
+    def body(b: Body, role: str, name: str, com: float) -> BodySpec:
+        return BodySpec(f"{role}_{name}", b.mass, _three(tuple(b.inertia)), com)
+
+    limbs: list[LimbSpec] = []
     for k in range(4):
         name = str(k + 1)
         spr = k % 2 == 0
         limbs.append(LimbSpec(name, LIMB_TYPES["SPR" if spr else "RPU"], pt(g.r_b, k),
                               pt(g.r_a, k), None if spr else (1.0, 0.0, 0.0), (0.0, 1.0, 0.0),
-                              None, None, 1.0, tuple(lim.stroke),
-                              (body(cfg.lower, "lower", name, g.e1),
-                               body(cfg.upper, "upper", name, g.e2))))
+                              None, None, 1.0, _two(tuple(lim.stroke)),
+                              (body(lower, "lower", name, g.e1),
+                               body(upper, "upper", name, g.e2))))
     return Description(
         "2RPU-2SPR", cfg.source,
         (Coordinate("z", "m", 0.65, 0.85, 0.75), Coordinate("alpha", "rad", -0.25, 0.25, 0.0),
          Coordinate("beta", "rad", -0.25, 0.25, 0.0)),
         (), ("0", "-z*tan(alpha)", "z"), (("x", "alpha"), ("y", "beta")), None,
-        BodySpec("platform", cfg.platform.mass, tuple(cfg.platform.inertia), (0.0, 0.0, 0.0)),
-        tuple(limbs), tuple(g.gravity), lim.cond_max, from_rotation=True)
+        BodySpec("platform", platform.mass, _three(tuple(platform.inertia)),
+                 (0.0, 0.0, 0.0)),
+        tuple(limbs), _three(tuple(g.gravity)), lim.cond_max, from_rotation=True)
 
 
-def for_config(cfg) -> Description:
+def for_config(cfg: RobotConfig) -> Description:
     """The description a configuration names (its key ``description``), else `from_config`.
 
     Parameters

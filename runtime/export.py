@@ -21,8 +21,10 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Iterable
 from functools import lru_cache
 from importlib import resources
+from importlib.resources.abc import Traversable
 from pathlib import Path
 
 import numpy as np
@@ -171,7 +173,7 @@ def library_identifiers() -> frozenset[str]:
     return frozenset(n for n in names if not n.lower().startswith("prm_"))
 
 
-def _templates():
+def _templates() -> Traversable:
     return resources.files("prm_sync").joinpath("templates")
 
 
@@ -206,12 +208,12 @@ def render(template: str, values: dict[str, str]) -> str:
     return _PLACEHOLDER.sub(lambda m: values[m[1]], template)
 
 
-def _c_files(directory) -> list:
+def _c_files(directory: Traversable) -> list[Traversable]:
     return sorted((f for f in directory.iterdir() if f.name.endswith(C_SUFFIXES)),
                   key=lambda f: f.name)
 
 
-def _load_meta(generated) -> Meta:
+def _load_meta(generated: str | Path | None) -> Meta:
     return builtin_meta() if generated is None else read_meta(Path(generated) / META_FILE)
 
 
@@ -285,11 +287,11 @@ def _lit(value: float) -> str:
     return f"PRM_LIT({value!r})"
 
 
-def _list(values) -> str:
+def _list(values: Iterable[float]) -> str:
     return "{" + ", ".join(_lit(v) for v in values) + "}"
 
 
-def _named_list(values, names) -> str:
+def _named_list(values: Iterable[float], names: Iterable[str]) -> str:
     return "{" + ",".join(f"\\\n    {_lit(v)} /* {c_comment(n)} */"
                           for v, n in zip(values, names)) + "}"
 
@@ -409,7 +411,7 @@ def scenario_start(cfg: robotconfig.RobotConfig) -> list[float]:
 
 def _trajectory_init(cfg: robotconfig.RobotConfig, max_terms: int) -> str:
     tr = cfg.trajectory
-    rows = {"s": [], "c": [], "w": []}
+    rows: dict[str, list[str]] = {"s": [], "c": [], "w": []}
     for terms in tr.terms:
         if len(terms) > max_terms:
             raise ExportError(f"{cfg.source}: a trajectory coordinate has {len(terms)} terms, "
@@ -516,10 +518,10 @@ def export(out: str | Path, generated: str | Path | None = None, *,
     """Write the embedding kit of a generated model into one folder (``prm-sync export``).
 
     The folder gets the emitted kernels and ``prm_config.h`` of the generation, the
-    hand-written checked API, batch loops, controllers and simulator with their headers, and, from the
-    templates, ``prm_params.h`` (the configuration's gains and scenario as initializers),
-    ``CMakeLists.txt``, ``prm.mk``, ``EMBEDDING.md`` and ``main.c`` (see the module
-    docstring); with a `prefix` other than ``prm_`` also ``prm_prefix.h``. Compile every
+    hand-written checked API, batch loops, controllers and simulator with their headers,
+    and, from the templates, ``prm_params.h`` (the configuration's gains and scenario as
+    initializers), ``CMakeLists.txt``, ``prm.mk``, ``EMBEDDING.md`` and ``main.c`` (see the
+    module docstring); with a `prefix` other than ``prm_`` also ``prm_prefix.h``. Compile every
     library source with a C99 compiler and link libm (``-lm``); ``-DPRM_SINGLE`` builds it in
     single precision.
 

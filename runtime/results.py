@@ -387,7 +387,7 @@ class SimulationResult(SeriesAccess):
         return self.base_names[j], th[:, j], float(self.base_parameters(self.theta)[j])
 
     def __getattr__(self, name: str) -> np.ndarray:
-        series = self.__dict__.get("series", {})
+        series: dict[str, np.ndarray] = self.__dict__.get("series", {})
         if name in series:
             return series[name]
         raise AttributeError(name)
@@ -425,7 +425,8 @@ class SimulationResult(SeriesAccess):
     def tracking_error(self) -> np.ndarray:
         """The true tracking error X_d - X (n, n_x). The logged e is the controller's, from the X
         it saw: the two are equal (bit for bit) without sensor noise."""
-        return self.series["X_d"] - self.series["X"]
+        e: np.ndarray = self.series["X_d"] - self.series["X"]
+        return e
 
     @property
     def sync_error(self) -> np.ndarray:
@@ -435,17 +436,20 @@ class SimulationResult(SeriesAccess):
         total = e[:, 0].copy()
         for j in range(1, e.shape[1]):
             total += e[:, j]
-        return e - (total / float(e.shape[1]))[:, None]
+        sync: np.ndarray = e - (total / float(e.shape[1]))[:, None]
+        return sync
 
     @property
     def joint_error(self) -> np.ndarray:
         """Joint position errors q_d - q (m), shape (n, n_q) (the paper's Fig. 12)."""
-        return self.series["q_d"] - self.series["q"]
+        err: np.ndarray = self.series["q_d"] - self.series["q"]
+        return err
 
     @property
     def force_error(self) -> np.ndarray:
         """Actuator force errors tau_a - tau_a_d (N), shape (n, n_q) (Fig. 13)."""
-        return self.series["tau_a"] - self.series["tau_a_d"]
+        err: np.ndarray = self.series["tau_a"] - self.series["tau_a_d"]
+        return err
 
     def save(self, path: str | Path) -> None:
         """Write the result to a compressed ``.npz`` file (read it back with `load`).
@@ -483,7 +487,9 @@ class SimulationResult(SeriesAccess):
             base_P=self.base_P, task_coordinates=np.array(self.task_coordinates),
             coordinate_units=np.array(self.coordinate_units)).items()}
         with fileio.atomic_path(fileio.npz_path(path)) as tmp:
-            np.savez_compressed(tmp, **meta, **self.series)
+            # One mapping: numpy's stub would match a ** of arrays against allow_pickle.
+            arrays: dict[str, Any] = {**meta, **self.series}
+            np.savez_compressed(tmp, **arrays)
 
     @classmethod
     def load(cls, path: str | Path) -> SimulationResult:
@@ -519,7 +525,8 @@ class SimulationResult(SeriesAccess):
 
     @classmethod
     def _from_arrays(cls, d: dict[str, np.ndarray], where: str) -> SimulationResult:
-        def get(key: str, shape: tuple[int, ...] | None = None, kind: str = "iuf"):
+        def get(key: str, shape: tuple[int, ...] | None = None,
+                kind: str = "iuf") -> np.ndarray:
             if key not in d:
                 raise ModelError(f"{where}: missing entry {key!r}")
             a = d[key]
@@ -529,11 +536,14 @@ class SimulationResult(SeriesAccess):
                                  f" of kind {kind!r}, got shape {a.shape} dtype {a.dtype}")
             return a
 
-        def number(key: str, integer: bool = False, finite: bool = True):
-            a = get(key, (), "iu" if integer else "iuf")
+        def number(key: str, finite: bool = True) -> float:
+            a = get(key, (), "iuf")
             if finite and not np.isfinite(a):
                 raise ModelError(f"{where}: entry {key!r} = {float(a)!r} is not finite")
-            return int(a) if integer else float(a)
+            return float(a)
+
+        def integer(key: str) -> int:
+            return int(get(key, (), "iu"))  # always finite
 
         variant = str(get("variant", (), "U"))
         if variant not in VARIANTS:
@@ -566,9 +576,9 @@ class SimulationResult(SeriesAccess):
                                  f"{float(a2[row, j])!r} is not finite "
                                  f"({len(bad)} such values)", row=row)
         check_times(series["t"], where, "t")
-        scalars = dict(period=number("period"), noise=number("noise"),
-                       seed=number("seed", integer=True))
-        for name, value in scalars.items():  # the domain simulate() has for them
+        period, noise, seed = number("period"), number("noise"), integer("seed")
+        for name, value in (("period", period), ("noise", noise), ("seed", seed)):
+            # the domain simulate() has for them
             why = BOUNDS[name].problem(value)
             if why is not None:
                 raise ModelError(f"{where}: entry {name!r} = {value!r}: {why}")
@@ -579,7 +589,7 @@ class SimulationResult(SeriesAccess):
         if parameters not in PARAMETER_SETS:
             raise ModelError(f"{where}: entry 'parameters' = {parameters!r}: expected one of "
                              f"{', '.join(PARAMETER_SETS)}")
-        names = {}
+        names: dict[str, Any] = {}
         if "theta_names" in d:  # written by this version: the model's own names and map
             names = dict(theta_names=tuple(str(s) for s in get("theta_names", None, "U")),
                          base_names=tuple(str(s) for s in get("base_names", None, "U")),
@@ -598,9 +608,10 @@ class SimulationResult(SeriesAccess):
                     stop_X.size:
                 raise ModelError(f"{where}: the task coordinates' names and units do not fit "
                                  "stop_X")
-        return cls(variant=variant, **scalars, theta=theta.astype(float),
-                   series=series, status=number("status", integer=True),
-                   stop_step=number("stop_step", integer=True),
+        return cls(variant=variant, period=period, noise=noise, seed=seed,
+                   theta=theta.astype(float),
+                   series=series, status=integer("status"),
+                   stop_step=integer("stop_step"),
                    stop_time=number("stop_time", finite=False),
                    stop_X=stop_X.astype(float),
                    stop_Xdot=get("stop_Xdot", stop_X.shape).astype(float),

@@ -162,8 +162,9 @@ def test_wheel_installs_one_top_level_package(installed):
     assert any(m.startswith("prm_sync/_fastcall.") for m in members)
     with tarfile.open(installed["sdist"]) as t:
         files = {"/".join(n.split("/")[1:]) for n in t.getnames()}
-    assert {"runtime/c/prm.h", "generated/prm_kernels.h", "runtime/c/prm_batch.h", "generated/prm_meta.json",
-            "docs/model.md", "LICENSE", "runtime/ext/_fastcall.c"} <= files
+    assert {"runtime/c/prm.h", "runtime/c/prm_batch.h", "generated/prm_kernels.h",
+            "generated/prm_meta.json", "docs/model.md", "LICENSE",
+            "runtime/ext/_fastcall.c"} <= files
 
 
 def test_the_installed_package_works_outside_the_tree(installed, tmp_path):
