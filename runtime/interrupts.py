@@ -277,6 +277,11 @@ def deferred() -> Iterator[None]:
     """A step that must not be cut in two (renaming a finished folder into place): a signal
     received inside is raised at its end.
 
+    Yields
+    ------
+    None
+        The block runs with the signal held.
+
     Raises
     ------
     Interrupted
@@ -316,6 +321,11 @@ def children_ignore_sigint() -> Iterator[None]:
     handler of its own), so a Ctrl-C inside the block is lost: keep it short (starting a
     cluster). The command ends those children itself on an interrupt (`end_children`).
     Outside the main thread (where Python cannot set handlers) it does nothing.
+
+    Yields
+    ------
+    None
+        The block runs with SIGINT ignored; the earlier handler is back when it ends.
 
     Examples
     --------

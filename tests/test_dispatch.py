@@ -45,7 +45,7 @@ def baseline(tmp_path_factory):
     """The built-in model's generated C compiled without dispatch, loaded as a library."""
     d = tmp_path_factory.mktemp("baseline")
     for f in GENERATED.iterdir():
-        if f.is_file() and f.suffix in (".c", ".h", ".py"):
+        if f.is_file() and f.suffix in (".c", ".h", ".py", ".json"):
             shutil.copy(f, d / f.name)
     library.compile_model(d, dispatch=False)
     return Model(library=d)

@@ -50,11 +50,13 @@ def test_sigint_stops_a_long_simulation_with_its_partial_result():
 MANY = """
 import signal, sys, time
 signal.signal(signal.SIGINT, signal.default_int_handler)
-from prm_sync import simulate_many
+from prm_sync import Model, simulate_many
 # 600 runs of 1 s (10,000 periods each, under simulate's own threshold for a stoppable
 # call): one C call of 1.5 million lockstep periods, about 9 s of wall time on an idle
-# 2-core machine, after about 0.8 s of setup in Python.
-runs = [dict(duration=1.0, seed=s, log_every=100) for s in range(600)]
+# 2-core machine, after about 0.8 s of setup in Python (one Model for all: a model per run
+# would read the configuration 600 times, over 3 s on a loaded machine).
+model = Model()
+runs = [dict(model=model, duration=1.0, seed=s, log_every=100) for s in range(600)]
 print("start", time.monotonic(), flush=True)
 rs = simulate_many(runs)
 print("done", time.monotonic(), sum(r.status_name == "PRM_ERR_INTERRUPTED" for r in rs),

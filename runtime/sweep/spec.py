@@ -428,9 +428,9 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
                         c = canonical(key, v)
                     except Bad as exc:
                         raise _fail(source, section, key, value,
-                                    f"element {i} ({v!r}): {exc}") from None
+                                    f"element {i} ({_shown(v)}): {exc}") from None
                     if c in values:
-                        raise _fail(source, section, key, value, f"duplicate value {v!r}")
+                        raise _fail(source, section, key, value, f"duplicate value {_shown(v)}")
                     values.append(c)
                 grid[key] = values
             else:
