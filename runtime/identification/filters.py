@@ -23,11 +23,13 @@ FILTER_TRANSITION = 1.0
 
 
 def lowpass_kernel(cutoff: float, rate: float, offset: float = 0.0) -> np.ndarray:
-    """A symmetric (zero-phase) FIR low-pass: a Kaiser-windowed sinc.
+    """A symmetric FIR low-pass, a Kaiser-windowed sinc (scipy.signal.firwin's design).
 
-    Cut-off `cutoff` Hz at the sampling rate `rate` Hz, a transition band
-    ``FILTER_TRANSITION * cutoff`` wide around it and ``FILTER_ATTENUATION_DB`` of stop-band
-    attenuation (pass-band ripple 1e-5), unit DC gain.
+    Cut-off `cutoff` Hz (gain 0.5) at the sampling rate `rate` Hz, a transition band
+    ``FILTER_TRANSITION * cutoff`` wide around it, unit DC gain; its length and window are
+    Kaiser's formulas for ``FILTER_ATTENUATION_DB`` of stop-band attenuation, which they
+    reach to about 1.5 dB (measured 98.5 dB: pass-band ripple and stop-band gain below
+    1.5e-5). Symmetric, so linear-phase; `zero_phase_fir` removes the delay.
 
     Parameters
     ----------
