@@ -30,19 +30,20 @@ if TYPE_CHECKING:  # what the lazy exports are, for type checkers and editors
     from .library import BaseParameterMap
     from .model import Model
     from .results import SimulationResult
+    from .run_settings import RunSettings
     from .simulation import Controller, simulate, simulate_many
 
 _EXPORTS = {"Model": "model", "BaseParameterMap": "library", "ModelError": "errors",
             "Status": "errors", "LibraryError": "errors", "Controller": "simulation",
             "simulate": "simulation", "simulate_many": "simulation",
-            "SimulationResult": "results"}
+            "SimulationResult": "results", "RunSettings": "run_settings"}
 
 try:
     __version__ = metadata.version("prm-sync")
 except metadata.PackageNotFoundError:  # pragma: no cover - running from an unbuilt tree
     __version__ = "0+unknown"
 
-__all__ = ["BaseParameterMap", "Controller", "LibraryError", "Model", "ModelError",
+__all__ = ["BaseParameterMap", "Controller", "LibraryError", "Model", "ModelError", "RunSettings",
            "SimulationResult", "Status", "__version__", "simulate", "simulate_many"]
 
 

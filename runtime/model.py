@@ -14,7 +14,6 @@ model; a generated model states its own in `Model.n_base`).
 
 from __future__ import annotations
 
-from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, Literal, NamedTuple, overload
 
@@ -26,6 +25,10 @@ from prm_sync.config import RobotConfig
 
 from . import _fastpath
 from . import library as libraries
+from .arrays import array as _array
+from .arrays import checked_out as _checked_out
+from .arrays import nonfinite as _nonfinite
+from .arrays import short as _short
 from .errors import ModelError, Status, status_name
 from .library import BaseParameterMap
 
@@ -108,85 +111,6 @@ class ForcesResult(NamedTuple):
 
     tau_a: FloatArray
     cond: float | FloatArray
-
-
-def _short(value: Any, limit: int = 120) -> str:
-    """repr of a value, shortened for messages."""
-    try:
-        text = repr(value.tolist() if isinstance(value, np.ndarray) else value)
-    except Exception:  # noqa: BLE001 - a value whose repr fails is still named
-        text = f"<{type(value).__name__}>"
-    return text if len(text) <= limit else text[: limit - 4] + " ..."
-
-
-def _array(value: Any, name: str, shape: tuple[int, ...]) -> tuple[FloatArray, int, bool]:
-    """(C-contiguous float64 array of shape (n, *shape), n, was a single state).
-
-    Checks shape and dtype (real numbers: float, int, unsigned; not bool, complex, strings
-    or objects); finiteness is checked in C, and explained by Model._explain.
-    """
-    try:
-        a = np.asarray(value)
-    except (ValueError, TypeError) as exc:  # ragged lists and the like
-        raise ModelError(f"{name}: expected an array of real numbers, got {_short(value)} "
-                         f"({exc})") from None
-    if a.dtype != np.float64:
-        if a.dtype.kind not in "iuf":
-            raise ModelError(f"{name}: expected real numbers, got dtype {a.dtype} "
-                             f"({_short(value)})")
-        a = a.astype(np.float64)
-    if a.shape == shape:
-        return np.ascontiguousarray(a).reshape((1,) + shape), 1, True
-    if a.ndim == len(shape) + 1 and a.shape[1:] == shape:
-        return np.ascontiguousarray(a), a.shape[0], False
-    want = ", ".join(str(s) for s in shape)
-    raise ModelError(f"{name}: expected shape ({want}) or (n, {want}), got {a.shape} "
-                     f"({_short(value)})")
-
-
-def _nonfinite(values: dict[str, Any]) -> str:
-    """'name = value' for every entry with a NaN or an infinity, with the positions."""
-    out = []
-    for k, v in values.items():
-        a = np.asarray(v, dtype=float)
-        bad = np.argwhere(~np.isfinite(a))
-        where = ", ".join(f"[{', '.join(map(str, i))}] = {float(a[tuple(i)])!r}"
-                          for i in bad[:4])
-        if bad.size:
-            out.append(f"{k} = {_short(a)} (not finite at {where})")
-    return "; ".join(out)
-
-
-_F64 = np.dtype(np.float64)
-
-
-def _checked_out(label: str, o: Any, want: tuple[int, ...],
-                others: Iterable[tuple[str, Any]]) -> FloatArray:
-    """`o` as an array the C writes into: float64 of shape `want`, C-contiguous, writeable,
-    and sharing no memory with the arrays of `others` ((description, array) pairs; the C
-    functions' outputs must not alias their inputs or each other). ModelError naming
-    `label` otherwise. Used by the general path of Model's methods and Controller.step."""
-    if not (isinstance(o, np.ndarray) and (o.dtype is _F64 or o.dtype == _F64)
-            and o.shape == want):
-        got = (f"{o.dtype} array of shape {o.shape}" if isinstance(o, np.ndarray)
-               else type(o).__name__)
-        raise ModelError(f"{label}: expected a float64 array of shape {want}, got a {got}")
-    flags = o.flags
-    if not (flags.c_contiguous and flags.writeable):
-        raise ModelError(f"{label}: must be C-contiguous and writeable")
-    owner = o if o.base is None else o.base
-    plain = type(owner) is np.ndarray and owner.base is None
-    for what, a in others:
-        if not isinstance(a, np.ndarray):
-            continue
-        wa = a if a.base is None else a.base
-        if plain and wa is not owner and type(wa) is np.ndarray and wa.base is None:
-            continue  # distinct owning arrays (numpy collapses a view's base) cannot overlap;
-            # a base that is itself a view (np.frombuffer of a memoryview) is checked exactly
-        if np.shares_memory(a, o):
-            raise ModelError(f"{label} overlaps {what} (the C functions' outputs must not "
-                             "alias their inputs or each other)")
-    return o
 
 
 class Model:

@@ -418,25 +418,25 @@ def _run(tasks: list[dict[str, Any]], stop: Any = None) -> list[dict[str, Any]]:
     """The tasks' rows, their runs made in lockstep (`prm_sync.simulation.simulate_many`'s
     C call); a task whose settings are refused, or whose result cannot be read, gets an
     error row and the others go on."""
-    from ..simulation import _plan_of, _run_plans
+    from ..run_plan import plan, run_plans
 
     rows: list[dict[str, Any] | None] = [None] * len(tasks)
     plans, planned = [], []
     for i, task in enumerate(tasks):
         try:
-            plans.append(_plan_of(task_arguments(task)))
+            plans.append(plan(**task_arguments(task)))
             planned.append(i)
         except Exception as exc:  # the sweep goes on; the row says what happened
             rows[i] = error_row(task, exc)
     try:
-        statuses = _run_plans(plans, stop)
+        statuses = run_plans(plans, stop)
     except Exception as exc:
         for i in planned:
             rows[i] = error_row(tasks[i], exc)
         return [r for r in rows if r is not None]
-    for i, plan, status in zip(planned, plans, statuses):
+    for i, p, status in zip(planned, plans, statuses):
         try:
-            result = plan.result(status)
+            result = p.result(status)
         except Exception as exc:
             rows[i] = error_row(tasks[i], exc)
             continue
