@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from prm_sync import Model, ModelError, Status, simulate, simulate_many
-from prm_sync.simulation import Stop, _plan_of, _run_plans, lanes
+from prm_sync.simulation import Stop, lanes, plan, run_plans
 
 #: Runs that differ in everything prm_simulate_many lets differ: controllers (the base
 #: parameter set too), lengths (so lanes are refilled mid-way), seeds, disturbances, sensor
@@ -135,7 +135,7 @@ def test_a_stop_ends_every_run():
 
 def test_c_arguments():
     """prm_simulate_many's own checks: n < 0, NULL runs, a NULL result (nothing runs)."""
-    plans = [_plan_of(dict(duration=0.01, seed=s)) for s in range(2)]
+    plans = [plan(duration=0.01, seed=s) for s in range(2)]
     model = plans[0].model
     ffi, lib = model.ffi, model.lib
     assert lib.prm_simulate_many(ffi.NULL, -1) == Status.ERR_DOMAIN
@@ -153,8 +153,8 @@ def test_c_arguments():
     assert plans[0].c_result.step == 12345  # not started
     # a run C refuses (its plant's theta made non-physical behind Python's back) ends with
     # its status while the other runs
-    bad = _plan_of(dict(duration=0.01))
+    bad = plan(duration=0.01)
     bad.model.c_model.theta[0] = -1.0
-    good = _plan_of(dict(duration=0.01, seed=3))
-    assert _run_plans([bad, good]) == [Status.ERR_DOMAIN, Status.OK]
+    good = plan(duration=0.01, seed=3)
+    assert run_plans([bad, good]) == [Status.ERR_DOMAIN, Status.OK]
     assert good.c_result.step == 100
