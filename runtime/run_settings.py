@@ -28,7 +28,7 @@ from .scenarios import SCENARIOS, scenario_settings
 if TYPE_CHECKING:
     from prm_sync.config import RobotConfig
 
-__all__ = ["CONTROLLER_FIELDS", "FIELDS", "RunSettings", "check_setting"]
+__all__ = ["CLI_FIELDS", "CONTROLLER_FIELDS", "FIELDS", "RunSettings", "check_setting"]
 
 #: The ways of the estimate (epsddot) the controller takes.
 EPSDDOT = ("backward_difference", "zero")
@@ -366,6 +366,35 @@ class RunSettings:
         values.update(overrides)
         return cls.build(**values)
 
+    @classmethod
+    def from_args(cls, args: Any, **overrides: Any) -> RunSettings:
+        """The settings the options of a run command give (`prm_sync.cli`).
+
+        Parameters
+        ----------
+        args : argparse.Namespace
+            The parsed arguments: an attribute per field with an option (`CLI_FIELDS`),
+            None when not given.
+        **overrides
+            Fields given over them (e.g. theta_hat0, loaded from the file of --theta-hat0).
+
+        Returns
+        -------
+        RunSettings
+
+        Examples
+        --------
+        >>> from prm_sync.cli import build_parser
+        >>> from prm_sync.run_settings import RunSettings
+        >>> args = build_parser().parse_args(["simulate", "--noise", "10", "--gamma", "1", "0.1",
+        ...                                   "0.1", "0.1"])
+        >>> RunSettings.from_args(args).given()
+        {'noise': 10.0, 'Gamma': [1.0, 0.1, 0.1, 0.1]}
+        """
+        values = {f.name: v for f in CLI_FIELDS if (v := getattr(args, f.name, None)) is not None}
+        values.update(overrides)
+        return cls.build(**values)
+
     def resolved(self) -> RunSettings:
         """These settings with their scenario's filling the fields left None.
 
@@ -435,7 +464,7 @@ FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(RunSettings))
 #: The fields that are controller settings (`controller_params`).
 CONTROLLER_FIELDS: tuple[str, ...] = tuple(
     f.name for f in dataclasses.fields(RunSettings) if f.metadata["controller"])
-#: The fields the run commands of the command line take, as (field, its metadata).
+#: The fields the run commands of the command line take (their metadata: option, kind, ...).
 CLI_FIELDS: tuple[dataclasses.Field[Any], ...] = tuple(
     f for f in dataclasses.fields(RunSettings) if f.metadata["option"] is not None)
 

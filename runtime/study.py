@@ -28,6 +28,7 @@ from prm_sync.config.settings import BOUNDS, SettingError
 
 from . import fileio, interrupts
 from .report import CLAIM_WINDOWS, CLAIMS, DEGRADED_FACTOR, RHO_PAPER, Verdict, judge_claims
+from .run_settings import RunSettings
 
 #: The noise levels of claim 4 (paper Fig. 15); the first is the scenario's own.
 NOISE_LEVELS = (5.0, 10.0, 40.0)
@@ -58,6 +59,31 @@ class Point:
     name: str
     choice: str                       # which open choice it varies ("" for the default)
     settings: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        RunSettings.build(**self.settings)  # a point's settings are checked when it is made
+
+    def run_settings(self, base: RunSettings | None = None, **overrides: Any) -> RunSettings:
+        """The point's settings over `base`, and `overrides` over them.
+
+        Parameters
+        ----------
+        base : RunSettings, optional
+            The settings every point of the study starts from; None: the configuration's.
+        **overrides
+            Fields of RunSettings given over the point's (the seed, the variant, ...).
+
+        Returns
+        -------
+        RunSettings
+
+        Examples
+        --------
+        >>> from prm_sync.study import POINTS
+        >>> POINTS[2].run_settings(seed=3).given()
+        {'seed': 3, 'disturbance_hold': 0.01}
+        """
+        return RunSettings.build(RunSettings.build(base, **self.settings), **overrides)
 
 
 #: The default study: one choice at a time, away from the default scenario.
@@ -114,24 +140,22 @@ def margin(v: Verdict) -> float:
 _MODELS: dict[Any, Any] = {}
 
 
-def _run(task: tuple[Any, Point, int, float | None]) -> tuple[list[Verdict], str]:
+def _run(task: tuple[Any, Point, int, RunSettings | None]) -> tuple[list[Verdict], str]:
     """One point at one seed: the verdicts of its five runs, and which of them stopped early
     (in a worker process)."""
     from .model import Model
     from .simulation import simulate
 
-    config_path, point, seed, duration = task
+    config_path, point, seed, base = task
     if config_path not in _MODELS:
         _MODELS[config_path] = Model(config_path)
     model = _MODELS[config_path]
-    kw: dict[str, Any] = dict(point.settings, seed=seed)
-    if duration is not None:
-        kw["duration"] = duration
-    results = {v: simulate(model, variant=v, noise=NOISE_LEVELS[0], **kw)
+    settings = point.run_settings(base, seed=seed)
+    results = {v: simulate(model, settings, variant=v, noise=NOISE_LEVELS[0])
                for v in ("smc", "high_gain", "high_frequency")}
     noise_runs = {NOISE_LEVELS[0]: results["high_frequency"]}
     for n in NOISE_LEVELS[1:]:
-        noise_runs[n] = simulate(model, variant="high_frequency", noise=n, **kw)
+        noise_runs[n] = simulate(model, settings, variant="high_frequency", noise=n)
     # A run that stopped early counts as an infinite error after its stop (report._measure).
     runs = [(r.label, 5.0, r) for r in results.values()] + [
         (r.label, n, r) for n, r in noise_runs.items() if n != NOISE_LEVELS[0]]
@@ -183,7 +207,8 @@ class Row:
 
 def run_study(points: Iterable[Point] = POINTS, seeds: Iterable[int] = (1, 2, 3),
               config_path: Any = None, duration: float | None = None,
-              workers: int | None = None, progress: Any = None) -> list[Row]:
+              workers: int | None = None, progress: Any = None, *,
+              settings: RunSettings | None = None) -> list[Row]:
     """Run every point at every seed and judge the claims.
 
     For each, the three controllers at noise ``NOISE_LEVELS[0]`` and AS-High-Frequency at the
@@ -203,6 +228,10 @@ def run_study(points: Iterable[Point] = POINTS, seeds: Iterable[int] = (1, 2, 3)
         Processes (default: one per core, at most one per task); 0 or 1: in this process.
     progress : callable, optional
         Called as ``progress(k, total)`` after each point and seed.
+    settings : RunSettings, optional
+        The settings every run starts from (``duration`` replaces its duration); a point's
+        settings, the seed and each run's controller and noise apply over them. None: the
+        configuration's.
 
     Returns
     -------
@@ -228,11 +257,10 @@ def run_study(points: Iterable[Point] = POINTS, seeds: Iterable[int] = (1, 2, 3)
         raise SettingError(f"seeds: expected 1 to {BOUNDS['study_seeds'].upper:.0f} seeds, "
                            f"got {len(seeds)}")
     seeds = [BOUNDS["seed"].check(f"seeds[{i}]", s) for i, s in enumerate(seeds)]
-    if duration is not None:
-        duration = BOUNDS["duration"].check("duration", duration)
+    base = RunSettings.build(settings, duration=duration) if duration is not None else settings
     if workers is not None:
         workers = BOUNDS["study_workers"].check("workers", workers)
-    tasks = [(config_path, p, s, duration) for p in points for s in seeds]
+    tasks = [(config_path, p, s, base) for p in points for s in seeds]
     workers = min(len(tasks), os.cpu_count() or 1) if workers is None else workers
     if workers > 1:
         with ProcessPoolExecutor(workers) as pool:
