@@ -133,7 +133,8 @@ def single(value: Any, name: str, size: int) -> FloatArray:
     a, _, one = array(value, name, (size,))
     if not one:
         raise ModelError(f"{name}: expected shape ({size},), got {np.shape(value)}")
-    return a[0]
+    first: FloatArray = a[0]
+    return first
 
 
 def vector(name: str, value: Any, sizes: tuple[int, ...], *, positive: bool = False,
@@ -279,4 +280,4 @@ def checked_out(label: str, o: Any, want: tuple[int, ...],
         if np.shares_memory(a, o):
             raise ModelError(f"{label} overlaps {what} (the C functions' outputs must not "
                              "alias their inputs or each other)")
-    return o  # type: ignore[no-any-return]
+    return o

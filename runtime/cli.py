@@ -358,7 +358,7 @@ def main(argv: list[str] | None = None) -> int:
         args.format = ["png"]
     with interrupts.handling(args.command) as note:
         try:
-            return args.func(args)
+            return int(args.func(args))
         except KeyboardInterrupt as exc:  # Interrupted (SIGINT, SIGTERM), or a bare Ctrl-C
             signum = exc.signum if isinstance(exc, interrupts.Interrupted) else signal.SIGINT
             interrupts.end_children()  # those the command's own unwinding did not end

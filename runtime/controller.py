@@ -291,7 +291,7 @@ class Controller:
         >>> ctrl.step(X, np.zeros(3), X, np.zeros(3), np.zeros(3)).shape
         (4,)
         """
-        tau = self._step_fast(X, Xdot, X_d, Xdot_d, Xddot_d, out)
+        tau: NDArray[np.float64] | None = self._step_fast(X, Xdot, X_d, Xdot_d, Xddot_d, out)
         if tau is not None:
             return tau
         # The general path (anything but plain arrays, or a failing status): convert, check

@@ -62,12 +62,13 @@ def resolve_trajectory(default: config.Trajectory, given: Any,
     if "terms" in given:
         return config.trajectory_from_dict(
             {"offset": offset.tolist(), "terms": given["terms"]}, "trajectory", n, names)
+    configured: tuple[Any, Any]
     try:
-        amplitude, omega = default.amplitude, default.omega
+        configured = default.amplitude, default.omega
     except AttributeError:  # the configured trajectory is not a single sine per coordinate
-        amplitude = omega = None
-    amplitude = vector("trajectory.amplitude", given.get("amplitude", amplitude), (n,))
-    omega = vector("trajectory.omega", given.get("omega", omega), (n,))
+        configured = None, None
+    amplitude = vector("trajectory.amplitude", given.get("amplitude", configured[0]), (n,))
+    omega = vector("trajectory.omega", given.get("omega", configured[1]), (n,))
     return config.trajectory_from_dict(
         {"offset": offset.tolist(), "amplitude": amplitude.tolist(), "omega": omega.tolist()},
         "trajectory", n, names)
@@ -121,7 +122,7 @@ class Stop:
                 flag[0] = 1
 
 
-def _run_interruptibly(fn: Any, args: tuple, settings: Any, ffi: Any, n_steps: int,
+def _run_interruptibly(fn: Any, args: tuple[Any, ...], settings: Any, ffi: Any, n_steps: int,
                        stop: Stop | None = None) -> int:
     """fn(*args) (prm_simulate or prm_simulate_many), stoppable with Ctrl-C: a long run goes
     to a worker thread while the main thread waits; SIGINT (KeyboardInterrupt) sets the

@@ -349,7 +349,7 @@ class RunSettings:
         True
         """
         sim, c = cfg.simulation, cfg.controller
-        values = dict(
+        values: dict[str, Any] = dict(
             variant=c.variant, duration=sim.duration, period=sim.period, noise=sim.noise,
             seed=sim.seed,
             theta_hat_scale=sim.theta_hat_scale, initial_offset=sim.initial_offset,

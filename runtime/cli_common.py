@@ -1,0 +1,89 @@
+"""What the subcommands of the command line share: `CommandError`, the model of the
+arguments, the checks of output folders and of numbers (`prm_sync.cli` builds the parser)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .model import Model
+
+NOISE_LEVELS = [5.0, 10.0, 40.0]  # paper Fig. 15
+#: The README section that explains the verdicts of the claims (printed by the demo).
+CLAIMS_SECTION = ("README.md, section \"The paper's claims: what the control law decides and "
+                  "what a choice decides\"")
+NOISE_CONTROLLER = "high_frequency"
+FIGURE_FORMATS = ("png", "pdf", "svg")
+FORCE_CHOICES = ("auto", "received", "commanded")
+
+
+__all__ = ["CLAIMS_SECTION", "FIGURE_FORMATS", "FORCE_CHOICES", "NOISE_CONTROLLER",
+           "NOISE_LEVELS", "CommandError"]
+
+
+class CommandError(Exception):
+    """A bad argument found by a subcommand: `main` prints it as ``error: ...`` and exits 2.
+
+    Examples
+    --------
+    >>> import contextlib, io
+    >>> from prm_sync.cli import main
+    >>> with contextlib.redirect_stderr(io.StringIO()) as err:
+    ...     code = main(["excitation", "--samples", "3"])
+    >>> code, err.getvalue().startswith("error: --samples: must be at least 10")
+    (2, True)
+    """
+
+def load_model(args: argparse.Namespace) -> Model:
+    """The model of the arguments: --config, --library, and the plant of --plant."""
+    from .model import Model
+
+    theta = None
+    if getattr(args, "plant", None) is not None:
+        from .identification import load_parameters
+
+        theta = load_parameters(Model(args.config, library=getattr(args, "library", None)),
+                                args.plant)
+    return Model(args.config, library=getattr(args, "library", None), theta=theta)
+
+def writable_dir(path: Path, what: str) -> None:
+    """Create a directory for output and check that it takes files, before any work is done;
+    a CommandError naming the option otherwise."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except (OSError, ValueError) as exc:
+        raise CommandError(f"{what} {path}: cannot create the directory: "
+                           f"{getattr(exc, 'strerror', None) or exc}") from None
+    probe = path / f".prm-sync-write-test-{os.getpid()}"
+    try:
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise CommandError(f"{what} {path}: cannot write into the directory: "
+                           f"{exc.strerror or exc}") from None
+
+
+def finite(text: str) -> float:
+    value = float(text)
+    if not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def periods(text: str) -> int:
+    """A count of control periods: an integer >= 1 (the bounds table's log_every)."""
+    from prm_sync.config.settings import BOUNDS
+
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    why = BOUNDS["log_every"].problem(value)
+    if why is not None:
+        raise argparse.ArgumentTypeError(f"{why}, got {text!r}")
+    return value

@@ -1,0 +1,438 @@
+"""The run commands of the command line: ``prm-sync model``, ``simulate``, ``figures``,
+``demo``, ``study`` and ``adaptation`` (`prm_sync.cli` builds their parsers)."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from prm_sync import config, fileio
+from prm_sync.config import VARIANTS
+
+from . import interrupts
+from .cli_common import (
+    CLAIMS_SECTION,
+    NOISE_CONTROLLER,
+    NOISE_LEVELS,
+    CommandError,
+    load_model,
+    writable_dir,
+)
+from .errors import Status
+from .run_settings import RunSettings
+
+if TYPE_CHECKING:
+    from .model import Model
+    from .results import SimulationResult
+
+
+def cmd_model(args: argparse.Namespace) -> int:
+    """``prm-sync model``: print the model at the home pose and the kernels' operation counts.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code: 0.
+
+    Raises
+    ------
+    ValueError, prm_sync.config.ConfigError, LibraryError
+        For a bad configuration or setting (`main` prints them as ``error: ...``, exit 2).
+
+    Examples
+    --------
+    >>> import contextlib, io, tempfile
+    >>> from prm_sync.cli import main
+    >>> with contextlib.redirect_stdout(io.StringIO()) as out:
+    ...     code = main(["model"])
+    >>> code, out.getvalue().splitlines()[1]
+    (0, 'home pose X = [0.75, 0.0, 0.0] (z, alpha, beta)')
+    """
+    model = load_model(args)
+    home = getattr(model.library.meta, "HOME", None)
+    X = (np.array([model.config.trajectory.offset[0]] + [0.0] * (model.n_x - 1))
+         if model.has_alpha_max or home is None else np.array(home, dtype=float))
+    np.set_printoptions(precision=6, suppress=True)
+    q, _ = model.inverse_kinematics(X)
+    print(repr(model))
+    print(f"home pose X = {X.tolist()} ({', '.join(model.task_coordinates)})")
+    print(f"limb lengths q = {q}")
+    print(f"J0 =\n{model.jacobian(X) + 0.0}")
+    print(f"M =\n{model.mass_matrix(X) + 0.0}")
+    print(f"N = {model.gravity(X) + 0.0}")
+    print("operation counts of the generated kernels:")
+    for name, ops in model.library.meta.OPS.items():
+        print(f"  {name:28s} {ops:6d}")
+    return 0
+
+
+def run_settings(args: argparse.Namespace, model: Model) -> RunSettings:
+    """The settings of a run command's options (`RunSettings.from_args`), with the estimate
+    of --theta-hat0 read from its file.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of ``simulate``, ``figures`` or ``demo``.
+    model : Model
+        The model (the file's parameters are checked against it).
+
+    Returns
+    -------
+    RunSettings
+
+    Examples
+    --------
+    >>> from prm_sync import Model
+    >>> from prm_sync.cli import build_parser
+    >>> from prm_sync.cli_runs import run_settings
+    >>> args = build_parser().parse_args(["demo", "--seed", "4", "--smc-norm", "componentwise"])
+    >>> run_settings(args, Model()).given()
+    {'seed': 4, 'smc_norm': 'componentwise'}
+    """
+    theta_hat0 = {}
+    if getattr(args, "theta_hat0", None) is not None:
+        from .identification import load_parameters
+
+        theta_hat0["theta_hat0"] = load_parameters(model, args.theta_hat0)
+    return RunSettings.from_args(args, **theta_hat0)
+
+
+def _run_all(args: argparse.Namespace, variants: list[str], noise_levels: list[float]
+             ) -> tuple[dict[str, SimulationResult], dict[float, SimulationResult]]:
+    """Run the scenario for each controller and the noise study, with progress lines."""
+    from .results import LABELS
+    from .simulation import simulate
+
+    model = load_model(args)
+    out: Path = args.out
+    writable_dir(out, "--out")
+    interrupts.keep(f"nothing written to {out}/")
+    settings = run_settings(args, model)
+    jobs = [(v, None) for v in variants] + [(NOISE_CONTROLLER, n) for n in noise_levels]
+    results, noise_runs = {}, {}
+    saved: list[str] = []
+    for k, (variant, noise) in enumerate(jobs, 1):
+        what = LABELS[variant] + (f", noise {noise:g}" if noise is not None else "")
+        print(f"[{k}/{len(jobs)}] simulating {what} ...", end=" ", flush=True)
+        start = time.perf_counter()
+        overrides: dict[str, Any] = {"variant": variant}
+        if noise is not None:
+            overrides["noise"] = noise
+        r = simulate(model, settings, **overrides)
+        interrupted = r.status == Status.ERR_INTERRUPTED
+        print(f"{time.perf_counter() - start:.2f} s, "
+              + (f"interrupted at t = {r.stop_time:g} s" if interrupted else r.reason))
+        if interrupted:  # SIGINT/SIGTERM stopped the C loop
+            # Not saved: `figures` would take a truncated run for a complete one, and
+            # compressing a long run's samples takes longer than the second an interrupt has.
+            interrupts.keep(f"{what} stopped at t = {r.stop_time:g} s, not saved; {k - 1} of "
+                            f"{len(jobs)} runs saved in {out}/"
+                            + (f" ({', '.join(saved)})" if saved else "")
+                            + "; summary.csv not written")
+            interrupts.check()
+            raise interrupts.Interrupted(signal.SIGINT)  # a Ctrl-C outside main()
+        name = f"{variant}.npz" if noise is None else f"noise_{noise:g}.npz"
+        if noise is None:
+            results[variant] = r
+        else:
+            noise_runs[noise] = r
+        r.save(out / name)
+        saved.append(name)
+        interrupts.keep(f"{k} of {len(jobs)} runs saved in {out}/ ({', '.join(saved)}); "
+                        "summary.csv not written")
+    interrupts.keep(f"{len(jobs)} of {len(jobs)} runs saved in {out}/; summary.csv not "
+                    "written")
+    return results, noise_runs
+
+
+def _summarize(results: dict[str, SimulationResult], noise_runs: dict[float, SimulationResult],
+               out: Path) -> int:
+    from .report import format_estimates, format_table, write_csv
+
+    runs = list(results.values()) + list(noise_runs.values())
+    for r in results.values():
+        print()
+        if r.t.size:
+            print(format_table(r))
+        else:  # stopped in its first period: nothing was logged to summarize
+            print(f"{r.label}: {r.reason}\n  (no samples logged)")
+    logged = {v: r for v, r in results.items() if r.t.size}
+    # The paper's estimates (Figs. 16-18) are of its robot, the 2RPU-2SPR.
+    paper = all(tuple(r.task_coordinates) == ("z", "alpha", "beta") and r.stop_tau_a.size == 4
+                for r in logged.values())
+    if logged and paper:
+        print("\nFinal estimates against the paper's (Figs. 16-18; deviation from the paper's):")
+        print(format_estimates(logged))
+    write_csv([r for r in runs if r.t.size], out / "summary.csv")
+    interrupts.keep(f"{len(runs)} runs and summary.csv saved in {out}/")
+    print(f"\nwrote {out / 'summary.csv'}")
+    failed = [r for r in runs if not r.ok]
+    for r in failed:
+        print(f"error: {r.label} (noise {r.noise:g}) stopped early ({r.status_name}): "
+              f"{r.reason}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """``prm-sync simulate``: run the scenario per controller; a .npz per run and summary.csv.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code: 0 if every run completed, 1 if one stopped early.
+
+    Raises
+    ------
+    ValueError, prm_sync.config.ConfigError, LibraryError
+        For a bad configuration or setting (`main` prints them as ``error: ...``, exit 2).
+
+    Examples
+    --------
+    >>> import contextlib, io, tempfile
+    >>> from prm_sync.cli import main
+    >>> out_dir = tempfile.mkdtemp()
+    >>> with contextlib.redirect_stdout(io.StringIO()) as out:
+    ...     code = main(["simulate", "--controller", "smc", "--duration", "0.05", "--out", out_dir])
+    >>> code, sorted(p.name for p in __import__("pathlib").Path(out_dir).iterdir())
+    (0, ['smc.npz', 'summary.csv'])
+    """
+    variants = list(VARIANTS) if args.controller == "all" else [args.controller]
+    results, _ = _run_all(args, variants, [])
+    return _summarize(results, {}, args.out)
+
+
+def _draw(results: dict[str, SimulationResult], noise_runs: dict[float, SimulationResult],
+          out: Path, formats: list[str]) -> list[Path]:
+    from .figures import save_all
+
+    interrupts.keep(f"the runs are saved in {out}/; the figures were being drawn there (those "
+                    "written are complete)")
+    return save_all(results, noise_runs, out, formats=formats)
+
+
+def cmd_figures(args: argparse.Namespace) -> int:
+    """``prm-sync figures``: draw Figures 9-18 from the saved runs, simulating those missing.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code: 0, or 1 if a run it simulated stopped early.
+
+    Raises
+    ------
+    ValueError, prm_sync.config.ConfigError, LibraryError
+        For a bad configuration or setting (`main` prints them as ``error: ...``, exit 2).
+
+    Examples
+    --------
+    Drawing the ten figures takes a few seconds, so this example only parses the command
+    (examples/tutorial_simulation.py draws them):
+
+    >>> from prm_sync.cli import build_parser, cmd_figures
+    >>> args = build_parser().parse_args(["figures", "--out", "results", "--format", "pdf"])
+    >>> args.func is cmd_figures, args.format
+    (True, ['pdf'])
+    """
+    from .results import SimulationResult
+
+    results = {v: SimulationResult.load(args.out / f"{v}.npz") for v in VARIANTS
+               if (args.out / f"{v}.npz").exists()}
+    noise_runs = {n: SimulationResult.load(args.out / f"noise_{n:g}.npz") for n in NOISE_LEVELS
+                  if (args.out / f"noise_{n:g}.npz").exists()}
+    missing = [v for v in VARIANTS if v not in results]
+    missing_noise = [n for n in NOISE_LEVELS if n not in noise_runs]
+    failed = []
+    if missing or missing_noise:
+        more, more_noise = _run_all(args, missing, missing_noise)
+        results.update(more)
+        noise_runs.update(more_noise)
+        failed = [r for r in [*more.values(), *more_noise.values()] if not r.ok]
+    for p in _draw(results, noise_runs, args.out, args.format):
+        print(f"wrote {p}")
+    for r in failed:
+        print(f"error: {r.label} (noise {r.noise:g}) stopped early ({r.status_name}): "
+              f"{r.reason}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """``prm-sync demo``: the model, the three controllers, the noise study, the summary, the
+    paper's claims and the figures.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code: 0 if every run completed, 1 if one stopped early.
+
+    Raises
+    ------
+    ValueError, prm_sync.config.ConfigError, LibraryError
+        For a bad configuration or setting (`main` prints them as ``error: ...``, exit 2).
+
+    Examples
+    --------
+    The demo runs six 8-s simulations and draws ten figures, so this example only parses
+    the command:
+
+    >>> from prm_sync.cli import build_parser, cmd_demo
+    >>> args = build_parser().parse_args(["demo", "--duration", "1.0"])
+    >>> args.func is cmd_demo, args.duration, args.out.name
+    (True, 1.0, 'results')
+    """
+    from .report import check_claims
+
+    cmd_model(args)
+    print()
+    results, noise_runs = _run_all(args, list(VARIANTS), NOISE_LEVELS)
+    status = _summarize(results, noise_runs, args.out)
+    print("\nThe paper's claims in this simulation, judged per time window:")
+    for line in check_claims(results, noise_runs):
+        print(f"  {line}")
+    print(f"Why these verdicts, and which of them depend on a choice the paper leaves open: "
+          f"{CLAIMS_SECTION}; `prm-sync study` measures them.")
+    paths = _draw(results, noise_runs, args.out, args.format)
+    print(f"\nwrote {len(paths)} figures into {args.out}/")
+    return status
+
+
+def cmd_study(args: argparse.Namespace) -> int:
+    """``prm-sync study``: how each open choice of the paper moves its four claims.
+
+    Runs `prm_sync.study.run_study` and writes ``study.csv``, ``study.txt`` and the figure
+    into ``--out``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code: 0, or 1 if a run stopped early (each is named on stderr).
+
+    Raises
+    ------
+    CommandError
+        For ``--seeds`` outside 1..10000 or a negative ``--workers`` (the bounds table's
+        study_seeds, study_workers), an unknown ``--point``, or an ``--out`` that cannot be
+        written.
+
+    Examples
+    --------
+    >>> import contextlib, io, tempfile
+    >>> from prm_sync.cli import main
+    >>> argv = ["study", "--out", tempfile.mkdtemp(), "--seeds", "1", "--duration", "0.6",
+    ...         "--point", "default", "--workers", "1"]
+    >>> with contextlib.redirect_stdout(io.StringIO()) as out:
+    ...     code = main(argv)
+    >>> code, out.getvalue().splitlines()[0]
+    (0, 'study: 1 points x 1 seeds, 5 runs each (5 runs)')
+    """
+    from prm_sync.config.settings import BOUNDS, shown
+
+    from . import study
+
+    for option, name in (("seeds", "study_seeds"), ("workers", "study_workers")):
+        value = getattr(args, option)
+        why = BOUNDS[name].problem(value) if value is not None else None
+        if why is not None:
+            raise CommandError(f"--{option}: {why}, got {shown(value)}")
+    points: tuple[study.Point, ...] = study.POINTS
+    if args.point:
+        known = {p.name: p for p in study.POINTS}
+        unknown = [n for n in args.point if n not in known]
+        if unknown:
+            raise CommandError(f"--point: unknown {unknown}; known: {list(known)}")
+        points = tuple(known[n] for n in args.point)
+    config.load(args.config)  # a bad configuration is named before any work
+    writable_dir(args.out, "--out")
+    interrupts.keep(f"nothing written to {args.out}/")
+    n = len(points) * args.seeds
+    print(f"study: {len(points)} points x {args.seeds} seeds, 5 runs each ({5 * n} runs)")
+    start = time.perf_counter()
+
+    def progress(k: int, total: int) -> None:
+        print(f"  [{k}/{total}] {time.perf_counter() - start:.0f} s", flush=True)
+
+    rows = study.run_study(points, range(1, args.seeds + 1), args.config, args.duration,
+                           args.workers, progress)
+    text = study.format_study(rows)
+    print(text)
+    study.write_csv(rows, args.out / "study.csv")
+    fileio.write_text(args.out / "study.txt", text)
+    paths = []
+    for fmt in args.format:
+        path = args.out / f"study.{fmt}"
+        with fileio.atomic_path(path) as tmp:
+            study.figure(rows).savefig(tmp, format=fmt)
+        paths.append(path)
+    print(f"wrote {args.out / 'study.csv'}, {args.out / 'study.txt'}, "
+          + ", ".join(map(str, paths)))
+    print(f"How to read it: {CLAIMS_SECTION}.")
+    stopped = {(r.point, r.seed): r.stopped for r in rows if r.stopped}
+    for (point, seed), what in stopped.items():
+        print(f"error: study point {point}, seed {seed}: {what}", file=sys.stderr)
+    return 1 if stopped else 0
+
+
+
+def cmd_adaptation(args: argparse.Namespace) -> int:
+    """``prm-sync adaptation``: the standard-parameter law against the base-parameter law.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code: 0.
+
+    Raises
+    ------
+    ValueError, prm_sync.config.ConfigError, LibraryError
+        For a bad configuration or setting (`main` prints them as ``error: ...``, exit 2).
+
+    Examples
+    --------
+    The comparison runs six 8-s simulations (about 2 s), so this example only parses the
+    command:
+
+    >>> from prm_sync.cli import build_parser, cmd_adaptation
+    >>> args = build_parser().parse_args(["adaptation", "--noise", "10"])
+    >>> args.func is cmd_adaptation, args.noise
+    (True, 10.0)
+    """
+    from .report import compare_adaptation
+
+    print(compare_adaptation(load_model(args), trajectory=args.trajectory, noise=args.noise))
+    return 0

@@ -1,0 +1,429 @@
+"""The tool commands of the command line: ``prm-sync identify``, ``sweep``,
+``sweep-figures``, ``sweep-export``, ``generate``, ``export`` and ``excitation``
+(`prm_sync.cli` builds their parsers)."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib.util
+import os
+import shutil
+import tempfile
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from types import ModuleType
+
+from prm_sync import config, fileio
+
+from . import interrupts
+from .cli_common import CommandError, load_model, writable_dir
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    """``prm-sync identify LOG``: least-squares base parameters from a .npz or .csv log.
+
+    With ``--validate`` the estimate is checked on further logs, ``--figure`` draws the last
+    validation, ``--save`` writes the estimate (``simulate --theta-hat0`` / ``--plant`` read
+    it) and ``--json`` prints the result as JSON.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code: 0.
+
+    Raises
+    ------
+    prm_sync.ModelError
+        If the log cannot be read or lacks a column (see `prm_sync.identification.load_log`).
+
+    Examples
+    --------
+    >>> import contextlib, io, tempfile
+    >>> from prm_sync.cli import main
+    >>> from prm_sync import simulate
+    >>> log = tempfile.mkdtemp() + "/run.npz"
+    >>> simulate(duration=0.5).save(log)
+    >>> with contextlib.redirect_stdout(io.StringIO()) as out:
+    ...     code = main(["identify", log])
+    >>> code, out.getvalue().splitlines()[0].split()[:2]
+    (0, ['base', 'parameter'])
+    """
+    import json
+
+    from . import identification as idn
+
+    model = load_model(args)
+    weights = "auto" if args.weights is None else args.weights
+    if args.unweighted:
+        weights = None
+    prep = dict(force=args.force, cutoff=args.cutoff, decimation=args.decimation,
+                velocity_from=args.velocity_from, hold=args.hold)
+    result = idn.identify_log(model, args.log, weights=weights, noise_std=args.noise_std,
+                              **prep)
+    for other in args.validate or []:
+        idn.validate(model, result, other, **prep)
+    figures = []
+    if args.figure is not None and result.validation:
+        figures.append(str(idn.validation_figure(result.validation[-1], args.figure)))
+    if args.save is not None:
+        idn.save_parameters(result, args.save)
+    if args.json:
+        d = result.to_dict()
+        d["figures"] = figures
+        print(json.dumps(d, indent=2))
+    else:
+        print(result.table(model.base_parameters()))
+        for f in figures:
+            print(f"wrote {f}")
+        if args.save is not None:
+            print(f"wrote {args.save} (theta: the consistent estimate; simulate --theta-hat0 / "
+                  "--plant read it)")
+    return 0
+
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``prm-sync sweep SPEC``: run a sweep spec's missing runs into its CSV table.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code: 0 when every run of this sweep completed, 1 when one stopped early
+        (saturated, diverged, timed out or raised: its row says why), 2 without dask.
+
+    Raises
+    ------
+    prm_sync.sweep.SpecError
+        For an invalid spec or table (`main` prints it as ``error: ...``, exit 2).
+
+    Examples
+    --------
+    >>> import contextlib, io, tempfile
+    >>> from prm_sync.cli import main
+    >>> import pathlib
+    >>> tmp = pathlib.Path(tempfile.mkdtemp())
+    >>> spec = '[fixed]\\nduration = 0.05\\n[grid]\\nnoise = [0.0, 5.0]\\n'
+    >>> _ = (tmp / "spec.toml").write_text(spec)
+    >>> with contextlib.redirect_stderr(io.StringIO()):
+    ...     code = main(["sweep", str(tmp / "spec.toml"), "--workers", "0",
+    ...                  "--out", str(tmp / "sweep.csv")])
+    >>> code, len((tmp / "sweep.csv").read_text().splitlines())
+    (0, 3)
+    """
+    from .sweep import cli_sweep
+
+    return cli_sweep(args)
+
+
+def cmd_sweep_figures(args: argparse.Namespace) -> int:
+    """``prm-sync sweep-figures TABLE``: metric-versus-setting plots of a sweep table.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code: 0.
+
+    Raises
+    ------
+    prm_sync.sweep.SpecError
+        If the table cannot be read or a metric is not one of its columns.
+
+    Examples
+    --------
+    >>> import contextlib, io, tempfile
+    >>> from prm_sync.cli import main
+    >>> import pathlib
+    >>> tmp = pathlib.Path(tempfile.mkdtemp())
+    >>> spec = '[fixed]\\nduration = 0.05\\n[grid]\\nnoise = [0.0, 5.0]\\n'
+    >>> _ = (tmp / "spec.toml").write_text(spec)
+    >>> with contextlib.redirect_stderr(io.StringIO()):
+    ...     _ = main(["sweep", str(tmp / "spec.toml"), "--workers", "0",
+    ...               "--out", str(tmp / "sweep.csv")])
+    >>> with contextlib.redirect_stdout(io.StringIO()) as out:
+    ...     code = main(["sweep-figures", str(tmp / "sweep.csv"), "--out", str(tmp / "figs")])
+    >>> code, len(list((tmp / "figs").glob("*.png"))) > 0
+    (0, True)
+    """
+    from .sweep import cli_figures
+
+    interrupts.keep(f"{args.out}/ may hold some of the figures; run the command again for all")
+    return cli_figures(args)
+
+
+def cmd_sweep_export(args: argparse.Namespace) -> int:
+    """``prm-sync sweep-export TABLE --out FILE``: a sweep table as CSV or Parquet.
+
+    See `prm_sync.sweep.export.export_table`.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code: 0.
+
+    Raises
+    ------
+    prm_sync.sweep.SpecError
+        For a missing table, one of another version, or an unknown format.
+
+    Examples
+    --------
+    >>> import contextlib, io, pathlib, tempfile
+    >>> from prm_sync.cli import main
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> spec = folder / "spec.toml"
+    >>> _ = spec.write_text("[fixed]\\nduration = 0.05\\n[grid]\\nnoise = [0.0, 5.0]\\n")
+    >>> with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+    ...     _ = main(["sweep", str(spec), "--out", str(folder / "s.sqlite"), "--workers", "0"])
+    ...     code = main(["sweep-export", str(folder / "s.sqlite"), "--out", str(folder / "s.csv")])
+    >>> code, len((folder / "s.csv").read_text().splitlines())
+    (0, 3)
+    """
+    from .sweep.cli import cli_export
+
+    return cli_export(args)
+
+
+def _codegen() -> ModuleType:
+    """prm_sync.codegen, or a CommandError saying how to install what it needs."""
+    # Looked up, not imported: the runtime never imports casadi (prm_sync.codegen does).
+    if importlib.util.find_spec("casadi") is None:
+        raise CommandError("code generation needs casadi: pip install 'prm-sync[codegen]'")
+    from . import codegen
+
+    return codegen
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    """``prm-sync generate``: emit the C model of a configuration's geometry and compile it.
+
+    Without ``--out`` it writes into the model cache (`prm_sync.library.model_dir`); with
+    ``--out DIR`` it also registers DIR there, so that ``Model(config)`` finds it. Needs the
+    ``codegen`` extra (casadi) and, to build, a C compiler.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code: 0.
+
+    Raises
+    ------
+    CommandError
+        If casadi is missing, the output directory is not writable, or the emitter cannot
+        write the model.
+
+    Examples
+    --------
+    >>> import contextlib, io, tempfile
+    >>> from prm_sync.cli import main
+    >>> from prm_sync import config
+    >>> out_dir = tempfile.mkdtemp()
+    >>> with contextlib.redirect_stdout(io.StringIO()) as out:
+    ...     code = main(["generate", "--config", str(config.DEFAULT_CONFIG), "--out", out_dir,
+    ...                  "--no-build"])
+    >>> code, out.getvalue().splitlines()[-1].startswith("wrote")
+    (0, True)
+    """
+    from . import library
+    from .build_ffi import CompileError
+
+    _codegen()
+    from .codegen.generate import generate
+
+    if args.description is not None and args.config is not None:
+        raise CommandError("give --config or --description, not both")
+    cfg = (config.load(args.config) if args.description is None
+           else config.for_description(args.description))
+    out = args.out if args.out is not None else library.model_dir(cfg.geometry_hash())
+    existed = out.exists()
+    writable_dir(out, "--out")
+    interrupts.keep(f"nothing written to {out}/")
+    start = time.perf_counter()
+    ext = None
+    # Generated and compiled in a folder beside `out`, moved in when complete: an interrupt
+    # or a failure leaves `out` as it was.
+    with _staged(out, created=not existed) as stage:
+        try:
+            kernels = generate(cfg, stage)
+        except RuntimeError as exc:  # CodegenError: something the emitter cannot write
+            raise CommandError(f"{cfg.source}: {exc}") from None
+        for k in kernels:
+            print(f"  {k.name:32s} {k.op_total:6d} ops  {k.n_temps:4d} temporaries")
+        if not args.no_build:
+            print(f"compiling {out}/ ...", flush=True)
+            try:
+                ext = out / library.compile_model(stage).name
+            except CompileError as exc:  # the compiler's output, without a traceback
+                raise CommandError(str(exc)) from None
+    print(f"wrote {out}/ in {time.perf_counter() - start:.2f} s "
+          f"(geometry hash {cfg.geometry_hash()})")
+    if ext is None:
+        return 0
+    print(f"built {ext}")
+    if args.out is not None:
+        pointer = library.register(out, cfg.geometry_hash())
+        print(f"registered in {pointer}: Model({str(cfg.source)!r}) finds it")
+    return 0
+
+
+@contextlib.contextmanager
+def _staged(out: Path, created: bool) -> Iterator[Path]:
+    """A temporary folder beside `out` to write into; its files are moved into `out` when the
+    block ends without error (an extension replaces its builds for other Pythons there), and
+    it is removed otherwise, with `out` itself if the command `created` it."""
+    from .fileio import temp_path
+
+    stage = temp_path(out)
+    stage.mkdir()
+    try:
+        yield stage
+        with interrupts.deferred():  # the moves are not cut in two by a signal
+            for path in sorted(stage.iterdir()):
+                if path.suffix == ".so":
+                    for twin in out.glob(path.name.split(".")[0] + ".*.so"):
+                        twin.unlink()
+                os.replace(path, out / path.name)
+            stage.rmdir()
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        if created:
+            with contextlib.suppress(OSError):  # only if still empty
+                out.rmdir()
+        raise
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    """``prm-sync export DIR``: write the complete C for embedding into one folder.
+
+    See `prm_sync.export.export`; ``--prefix NAME`` renames the C symbols ``prm_*`` to
+    ``NAME_*``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code: 0.
+
+    Raises
+    ------
+    CommandError
+        If ``--prefix`` is not a C identifier prefix, DIR cannot be written, or casadi is
+        missing for ``--config``.
+
+    Examples
+    --------
+    >>> import contextlib, io, tempfile
+    >>> from prm_sync.cli import main
+    >>> from prm_sync import config
+    >>> out_dir = tempfile.mkdtemp()
+    >>> with contextlib.redirect_stdout(io.StringIO()) as out:
+    ...     code = main(["export", out_dir, "--config", str(config.DEFAULT_CONFIG)])
+    >>> code, "prm.h" in out.getvalue()
+    (0, True)
+    """
+    from .export import ExportError, export, normalize_prefix
+
+    try:
+        normalize_prefix(args.prefix)
+    except ExportError as exc:
+        raise CommandError(str(exc)) from None
+    writable_dir(args.out, "DIR")
+    interrupts.keep(f"{args.out}/ may hold part of the files; run the command again")
+    with tempfile.TemporaryDirectory(prefix="prm-sync-export-") as tmp:
+        generated = cfg = None
+        if args.config is not None:
+            _codegen()
+            from .codegen.generate import generate
+
+            cfg = config.load(args.config)
+            generated = Path(tmp)
+            generate(cfg, generated)
+        try:
+            written = export(args.out, generated, prefix=args.prefix, cfg=cfg)
+        except ExportError as exc:
+            raise CommandError(str(exc)) from None
+        for path in written:
+            print(f"wrote {path}")
+    return 0
+
+
+def cmd_excitation(args: argparse.Namespace) -> int:
+    """``prm-sync excitation``: design an excitation trajectory with IPOPT (about 30 s) and write
+    it as a trajectory file (needs casadi).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code: 0.
+
+    Raises
+    ------
+    CommandError
+        If casadi is missing, a design setting is out of range, or the output is not
+        writable.
+
+    Examples
+    --------
+    >>> import contextlib, io, tempfile
+    >>> from prm_sync.cli import main
+    >>> with contextlib.redirect_stderr(io.StringIO()) as err:
+    ...     code = main(["excitation", "--harmonics", "0"])      # a bad setting: exit 2
+    >>> code, err.getvalue().split(":")[0]
+    (2, 'error')
+    """
+    from prm_sync.config.settings import BOUNDS, shown
+
+    for option in ("harmonics", "samples", "period"):  # checked before IPOPT's 30 s
+        value = getattr(args, option)
+        why = BOUNDS[f"excitation_{option}"].problem(value)
+        if why is not None:
+            raise CommandError(f"--{option}: {why}, got {shown(value)}")
+    _codegen()
+    from .codegen import excitation
+
+    cfg = config.load(args.config)
+    if args.out.is_dir():
+        raise CommandError(f"--out {args.out}: is a directory (give the trajectory file)")
+    writable_dir(args.out.parent, "--out")
+    traj = excitation.design(cfg, harmonics=args.harmonics, period=args.period,
+                             samples=args.samples, verbose=args.verbose)
+    fileio.write_text(args.out, traj.to_toml())
+    print(f"IPOPT: {traj.info['ipopt_status']}; condition number of the stacked base regressor "
+          f"{traj.info['condition_number']:.4g} (default trajectory: "
+          f"{excitation.default_trajectory_condition(cfg):.4g}); wrote {args.out}")
+    return 0
