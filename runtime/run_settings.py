@@ -155,7 +155,7 @@ class RunSettings:
     parameters : {"standard", "base"}, optional
         Which parameters the adaptive law estimates.
     smc_norm : {"euclidean", "componentwise"}, optional
-        AS-SMC's robust term: rho S/|S| or rho sign(S_i).
+        AS-SMC's robust term: ``rho S / |S|`` or ``rho sign(S_i)``.
 
     Raises
     ------
@@ -343,7 +343,7 @@ class RunSettings:
         >>> model = Model()
         >>> s = RunSettings.from_config(model.config, duration=0.05)
         >>> s.variant, s.period, s.noise
-        ('high_frequency', 0.0001, 5.0)
+        ('smc', 0.0001, 5.0)
         >>> a, b = simulate(model, s), simulate(model, duration=0.05)
         >>> bool((a.e == b.e).all())
         True
