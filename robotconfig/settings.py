@@ -4,6 +4,9 @@ The configuration reader (robot.toml), the keywords of `simulate()` and `Control
 sweep specs all check a value against the entry of this table, so a setting has the same
 domain wherever it is given. Each entry is keyed by the short name used by the keywords and
 sweep specs, and names its configuration key.
+
+The errors of a bad value are here too: `SettingError` (a value outside its domain) and its
+subclass `ConfigError` (a configuration file's value, named by file and key).
 """
 
 from __future__ import annotations
@@ -26,6 +29,22 @@ class SettingError(ValueError):
     ... except SettingError as exc:
     ...     print(exc)
     noise: must not be negative, got -1.0
+    """
+
+
+class ConfigError(SettingError):
+    """A configuration value is missing or invalid; the message names file, key and value.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> data = config.load_dict()
+    >>> data["geometry"]["r_a"] = -1.0
+    >>> try:
+    ...     config.from_dict(data, "my_robot.toml")
+    ... except config.ConfigError as exc:
+    ...     print(exc)
+    my_robot.toml: [geometry.r_a] = -1.0: must be positive
     """
 
 
@@ -169,10 +188,10 @@ class Bound:
         if self.kind != "vector":
             return self._scalar(value)
         if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
-            return f"expected a list of {self._sizes()} numbers"
+            return f"expected a list of {self.sizes_text()} numbers"
         items = list(value) if not isinstance(value, np.ndarray) else value.tolist()
         if np.ndim(items) != 1 or (self.sizes and len(items) not in self.sizes):
-            return f"expected a list of {self._sizes()} numbers"
+            return f"expected a list of {self.sizes_text()} numbers"
         for i, v in enumerate(items):
             why = self._scalar(v)
             if why is not None:
@@ -181,7 +200,20 @@ class Bound:
                 return f"element {i} ({shown(v)}) {why}"
         return None
 
-    def _sizes(self) -> str:
+    def sizes_text(self) -> str:
+        """The accepted lengths of a vector in words, for messages.
+
+        Returns
+        -------
+        str
+            E.g. "2", "4 or 36", "any number of".
+
+        Examples
+        --------
+        >>> from prm_sync.config.settings import BOUNDS
+        >>> BOUNDS["stroke"].sizes_text(), BOUNDS["K"].sizes_text()
+        ('2', 'any number of')
+        """
         return " or ".join(map(str, self.sizes)) if self.sizes else "any number of"
 
     def check(self, name: str, value: Any) -> Any:

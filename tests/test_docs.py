@@ -117,7 +117,7 @@ def test_the_audit_sees_the_public_api() -> None:
     names = {e.name for e in docstring_audit.entries()}
     for name in ("prm_sync.model.Model.mass_matrix", "prm_sync.simulation.simulate",
                  "prm_sync.simulation.Controller.step", "prm_sync.identification.identify",
-                 "prm_sync.sweep.execute.run_sweep", "prm_sync.config.load",
+                 "prm_sync.sweep.execute.run_sweep", "prm_sync.config.robot.load",
                  "prm_sync.results.SimulationResult.save"):
         assert name in names
     assert len(names) > 200
