@@ -17,8 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from prm_sync import build_ffi
-from prm_sync import config as robotconfig
+from prm_sync import build_ffi, config
 from prm_sync.codegen import base_parameters, description, pipeline
 from prm_sync.codegen.emit_c import emit_kernel
 
@@ -73,7 +72,7 @@ CALL = r"""    for (r = 0; r < rounds; ++r) {
 
 def main(argv: list[str]) -> None:
     rounds = int(argv[0]) if argv else 200
-    cfg = robotconfig.load()
+    cfg = config.load()
     old = build_model(cfg)
     base_parameters.add_functions(old, base_parameters.compute(old["regressor"]))
     desc = description.load(ROOT / "examples" / "robots" / "2rpu_2spr.toml")

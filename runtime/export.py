@@ -27,8 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import config as robotconfig
-from . import fileio
+from . import config, fileio
 from .build_ffi import C_SOURCES, GENERATED_SOURCES
 from .library import META_FILE, Meta, builtin_meta, read_meta
 from .names import c_comment, c_string
@@ -294,7 +293,7 @@ def _named_list(values, names) -> str:
                           for v, n in zip(values, names)) + "}"
 
 
-def controller_gamma(cfg: robotconfig.RobotConfig, meta: Meta) -> list[float]:
+def controller_gamma(cfg: config.RobotConfig, meta: Meta) -> list[float]:
     """The n_theta entries of ``prm_controller_params.Gamma`` for a configuration.
 
     As the runtime sets them (`prm_sync.simulation.controller_params`): 4 values repeat per
@@ -342,7 +341,7 @@ def controller_gamma(cfg: robotconfig.RobotConfig, meta: Meta) -> list[float]:
     return [float(g) for g in gamma]
 
 
-def theta_hat0(cfg: robotconfig.RobotConfig, meta: Meta) -> list[float]:
+def theta_hat0(cfg: config.RobotConfig, meta: Meta) -> list[float]:
     """The initial estimate of the scenario, as `prm_sync.simulation.Controller` sets it.
 
     theta_hat_scale x theta; with ``parameters = "base"`` P of it, padded with zeros to n_theta.
@@ -376,7 +375,7 @@ def theta_hat0(cfg: robotconfig.RobotConfig, meta: Meta) -> list[float]:
     return [float(v) for v in th0]
 
 
-def scenario_start(cfg: robotconfig.RobotConfig) -> list[float]:
+def scenario_start(cfg: config.RobotConfig) -> list[float]:
     """The start X(0) = X_d(0) + initial_offset of the configured scenario.
 
     X_d(0) as ``prm_trajectory_eval`` computes it at t = 0.
@@ -407,7 +406,7 @@ def scenario_start(cfg: robotconfig.RobotConfig) -> list[float]:
     return X
 
 
-def _trajectory_init(cfg: robotconfig.RobotConfig, max_terms: int) -> str:
+def _trajectory_init(cfg: config.RobotConfig, max_terms: int) -> str:
     tr = cfg.trajectory
     rows = {"s": [], "c": [], "w": []}
     for terms in tr.terms:
@@ -423,7 +422,7 @@ def _trajectory_init(cfg: robotconfig.RobotConfig, max_terms: int) -> str:
     return "{" + ",".join(f"\\\n    {p}" for p in parts) + "}"
 
 
-def params_values(cfg: robotconfig.RobotConfig, meta: Meta) -> dict[str, str]:
+def params_values(cfg: config.RobotConfig, meta: Meta) -> dict[str, str]:
     """The placeholder values of ``prm_params.h`` for a configuration.
 
     The controller parameters, Gamma, the initial estimate, the trajectory, X0 and the
@@ -502,7 +501,7 @@ def params_values(cfg: robotconfig.RobotConfig, meta: Meta) -> dict[str, str]:
         "LOG_EVERY": f"{log_every}L",
         "DISTURBANCE_SPACE": {"task": "PRM_DISTURBANCE_TASK",
                               "joint": "PRM_DISTURBANCE_JOINT"}[sim.disturbance_space],
-        "DISTURBANCE_HOLD": f"{robotconfig.hold_periods(sim.disturbance_hold, sim.period)}L",
+        "DISTURBANCE_HOLD": f"{config.hold_periods(sim.disturbance_hold, sim.period)}L",
         "SENSOR_NOISE_X": _list(sim.sensor_noise_X),
         "SENSOR_NOISE_XDOT": _list(sim.sensor_noise_Xdot),
     }
@@ -512,7 +511,7 @@ def params_values(cfg: robotconfig.RobotConfig, meta: Meta) -> dict[str, str]:
 
 def export(out: str | Path, generated: str | Path | None = None, *,
            prefix: str = DEFAULT_PREFIX,
-           cfg: robotconfig.RobotConfig | None = None) -> list[Path]:
+           cfg: config.RobotConfig | None = None) -> list[Path]:
     """Write the embedding kit of a generated model into one folder (``prm-sync export``).
 
     The folder gets the emitted kernels, batch loops and ``prm_config.h`` of the generation,
@@ -560,7 +559,7 @@ def export(out: str | Path, generated: str | Path | None = None, *,
     """
     prefix = normalize_prefix(prefix)
     stem = prefix.rstrip("_")
-    cfg = cfg if cfg is not None else robotconfig.load()
+    cfg = cfg if cfg is not None else config.load()
     meta = _load_meta(generated)
     if cfg.geometry_hash() != meta.GEOMETRY_HASH:
         raise ExportError(f"{cfg.source}: its geometry (hash {cfg.geometry_hash()}) is not "

@@ -21,8 +21,8 @@ from typing import Any, Literal, NamedTuple, overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from prm_sync import config as configuration
-from prm_sync.config import RobotConfig
+from prm_sync.config import BODY_NAMES, TASK_COORDINATES, ConfigError, RobotConfig
+from prm_sync.config import load as load_config
 
 from . import _fastpath
 from . import library as libraries
@@ -261,7 +261,7 @@ class Model:
         if not (config is None or isinstance(config, (RobotConfig, str, Path))):
             raise ModelError(f"config: expected a RobotConfig, a path or None, got "
                              f"{_short(config)}")
-        cfg = config if isinstance(config, RobotConfig) else configuration.load(config)
+        cfg = config if isinstance(config, RobotConfig) else load_config(config)
         wanted = cfg.geometry_hash()
         if isinstance(library, libraries.Library):
             lib = library
@@ -270,19 +270,19 @@ class Model:
         else:
             found = libraries.find(wanted)
             if found is None:
-                raise configuration.ConfigError(
+                raise ConfigError(
                     f"{cfg.source}: no compiled model for its geometry (hash {wanted}; the "
                     f"built-in model has {libraries.builtin().geometry_hash}): run "
                     f"`prm-sync generate --config {cfg.source}` (then Model() finds it), or "
                     "pass library=DIR for a model generated with --out DIR")
             lib = found
         if lib.geometry_hash != wanted:
-            raise configuration.ConfigError(
+            raise ConfigError(
                 f"{cfg.source}: geometry hash {wanted} differs from that of the compiled model "
                 f"({lib.origin}: {lib.geometry_hash}): run "
                 f"`prm-sync generate --config {cfg.source}` and load that")
         if cfg.n_theta != lib.n_theta or cfg.n_task != lib.n_x:
-            raise configuration.ConfigError(
+            raise ConfigError(
                 f"{cfg.source}: {cfg.n_theta} inertial parameters and {cfg.n_task} task "
                 f"coordinates, the compiled model has {lib.n_theta} and {lib.n_x}")
         self.config: RobotConfig = cfg
@@ -349,7 +349,7 @@ class Model:
     def task_coordinates(self) -> tuple[str, ...]:
         """Names of the task coordinates (of the generated model)."""
         return tuple(getattr(self.library.meta, "TASK_COORDINATES",
-                             configuration.TASK_COORDINATES))
+                             TASK_COORDINATES))
 
     @property
     def coordinate_units(self) -> tuple[str, ...]:
@@ -359,7 +359,7 @@ class Model:
     @property
     def body_names(self) -> tuple[str, ...]:
         """The bodies in the order of theta (4 parameters each)."""
-        return tuple(getattr(self.library.meta, "BODY_NAMES", configuration.BODY_NAMES))
+        return tuple(getattr(self.library.meta, "BODY_NAMES", BODY_NAMES))
 
     @property
     def workspace(self) -> tuple[np.ndarray, np.ndarray] | None:

@@ -15,8 +15,7 @@ import pytest
 # that tests/test_ci_skips.py can load it into a pytest run of its own).
 from ci_skips import ALLOWED_SKIPS, IN_CI, pytest_runtest_makereport  # noqa: F401
 
-from prm_sync import build_ffi
-from prm_sync import config as robotconfig
+from prm_sync import build_ffi, config
 
 ROOT = Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"  # the emitted C of the built-in model
@@ -99,7 +98,7 @@ def reachable_poses(rng: np.random.Generator, n: int, accept=None) -> np.ndarray
 
 @pytest.fixture(scope="session")
 def cfg():
-    return robotconfig.load()
+    return config.load()
 
 
 @pytest.fixture(scope="session")

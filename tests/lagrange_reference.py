@@ -40,7 +40,7 @@ from sympy.printing.pycode import PythonCodePrinter
 _REPO = Path(__file__).resolve().parent.parent
 if str(_REPO) not in sys.path:  # robotconfig lives at the repository root, not in site-packages
     sys.path.insert(0, str(_REPO))
-from prm_sync import config as robotconfig  # noqa: E402
+from prm_sync import config  # noqa: E402
 
 #: Bump when the derivation or the generated code changes, to invalidate old caches.
 VERSION = "lagrange-reference-1"
@@ -155,7 +155,7 @@ class _Tape:
 class _Derivation:
     """The energies of docs/model.md sections 1-3 and their Lagrange derivatives, on a _Tape."""
 
-    def __init__(self, geometry: robotconfig.Geometry):
+    def __init__(self, geometry: config.Geometry):
         self.X = sp.symbols("z alpha beta")
         self.Xd = sp.symbols("zd alphad betad")
         self.th = sp.symbols(f"th0:{N_THETA}")
@@ -171,7 +171,7 @@ class _Derivation:
         R = R.applyfunc(let)
         p = sp.Matrix([0, let(-z * sp.tan(al)), z])
 
-        # Each body as (centre of mass, orientation), in the order of robotconfig.BODY_NAMES.
+        # Each body as (centre of mass, orientation), in the order of config.BODY_NAMES.
         bodies: list[tuple[sp.Matrix, sp.Matrix]] = [(p, R)]
         for i, phi in enumerate(_PHI):
             u = sp.Matrix([sp.cos(phi), sp.sin(phi), 0])
@@ -253,7 +253,7 @@ def _function_source(name: str, args: Sequence[str], outputs: sp.Matrix | sp.Exp
     return "\n".join(lines) + "\n"
 
 
-def _derive_sources(geometry: robotconfig.Geometry) -> dict[str, str]:
+def _derive_sources(geometry: config.Geometry) -> dict[str, str]:
     der = _Derivation(geometry)
     outputs: dict[str, sp.Matrix | sp.Expr] = {
         "mass_matrix": der.M,
@@ -271,8 +271,8 @@ def _derive_sources(geometry: robotconfig.Geometry) -> dict[str, str]:
 # Cache of the generated source
 # --------------------------------------------------------------------------------------------
 
-def _cache_key(config: robotconfig.RobotConfig) -> str:
-    text = repr((VERSION, config.geometry_hash(), sp.__version__))
+def _cache_key(cfg: config.RobotConfig) -> str:
+    text = repr((VERSION, cfg.geometry_hash(), sp.__version__))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -289,9 +289,9 @@ def _load_sources(path: Path) -> dict[str, str] | None:
     return sources
 
 
-def _store_sources(path: Path, config: robotconfig.RobotConfig, sources: dict[str, str]) -> None:
+def _store_sources(path: Path, cfg: config.RobotConfig, sources: dict[str, str]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    data = {"version": VERSION, "geometry_hash": config.geometry_hash(), "sources": sources}
+    data = {"version": VERSION, "geometry_hash": cfg.geometry_hash(), "sources": sources}
     # Write a temporary file in the same directory and rename it: concurrent builds (several
     # pytest processes) then each leave a complete file, never a torn one.
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
@@ -319,9 +319,9 @@ def _compile(sources: dict[str, str]) -> dict[str, Callable[..., Any]]:
 class LagrangeModel:
     """Numeric M, C Xdot, N and energies of one configuration; theta=None means cfg.theta()."""
 
-    def __init__(self, config: robotconfig.RobotConfig, functions: dict[str, Callable[..., Any]]):
-        self.config = config
-        self.theta = config.theta()
+    def __init__(self, cfg: config.RobotConfig, functions: dict[str, Callable[..., Any]]):
+        self.config = cfg
+        self.theta = cfg.theta()
         self._f = functions
 
     def _theta(self, theta: np.ndarray | Sequence[float] | None) -> np.ndarray:
@@ -380,25 +380,25 @@ class LagrangeModel:
         return self._f["potential"](self._vec3(X, "X"), self._theta(theta))
 
 
-def build(config: robotconfig.RobotConfig | None = None,
+def build(cfg: config.RobotConfig | None = None,
           cache_dir: str | Path | None = None) -> LagrangeModel:
     """Derive (or load from the cache) the reference model of a configuration.
 
     cache_dir defaults to $PRM_CACHE_DIR, else <repo>/.cache/lagrange.
     """
-    config = robotconfig.load() if config is None else config
+    cfg = config.load() if cfg is None else cfg
     if cache_dir is None:
         cache_dir = os.environ.get("PRM_CACHE_DIR") or DEFAULT_CACHE_DIR
-    path = Path(cache_dir) / f"lagrange-{_cache_key(config)}.json"
+    path = Path(cache_dir) / f"lagrange-{_cache_key(cfg)}.json"
     sources = _load_sources(path)
     if sources is not None:
         try:
-            return LagrangeModel(config, _compile(sources))
+            return LagrangeModel(cfg, _compile(sources))
         except Exception:  # a damaged cache entry is rebuilt, not fatal
             pass
-    sources = _derive_sources(config.geometry)
-    _store_sources(path, config, sources)
-    return LagrangeModel(config, _compile(sources))
+    sources = _derive_sources(cfg.geometry)
+    _store_sources(path, cfg, sources)
+    return LagrangeModel(cfg, _compile(sources))
 
 
 __all__ = ["VERSION", "LagrangeModel", "build"]

@@ -187,10 +187,10 @@ def _stacked_condition(model, trajectory, duration: float = 8.0, n: int = 400) -
 
 def test_committed_excitation_trajectory_is_feasible_and_better(cfg, model):
     """Computed from the trajectory itself (not from the comment the designer wrote)."""
-    from prm_sync import config as robotconfig
+    from prm_sync import config
 
     _check_limits(cfg, model, EXCITATION.read_text())
-    cond = _stacked_condition(model, robotconfig.load_trajectory(EXCITATION))
+    cond = _stacked_condition(model, config.load_trajectory(EXCITATION))
     default = _stacked_condition(model, cfg.trajectory)
     # Measured: 1.0e4 along the committed trajectory, 2.0e6 along the default one.
     assert cond < 2e4 and cond < default / 50, (cond, default)
@@ -210,12 +210,12 @@ def test_excitation_design_runs_and_beats_the_default(cfg, model):
 
 
 def test_c_trajectory_equals_the_configured_fourier_series(cfg):
-    from prm_sync import config as robotconfig
+    from prm_sync import config
     from prm_sync.simulation import c_trajectory
 
     model = Model(cfg)
     ffi, lib = model.ffi, model.lib
-    for tr in (cfg.trajectory, robotconfig.load_trajectory(EXCITATION)):
+    for tr in (cfg.trajectory, config.load_trajectory(EXCITATION)):
         c = c_trajectory(model, tr)
         t = np.random.default_rng(4).uniform(0, 20, 50)
         X, V, A = tr.evaluate(t)

@@ -17,7 +17,7 @@ import pytest
 from conftest import C_INCLUDES, C_SOURCES, GENERATED
 
 import prm_sync as runtime
-from prm_sync import config as robotconfig
+from prm_sync import config
 from prm_sync.codegen.generate import OUTPUTS, generate
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -59,7 +59,7 @@ MAKE_ENV = {k: v for k, v in os.environ.items()
 
 @pytest.fixture(scope="module")
 def cfg():
-    return robotconfig.load()
+    return config.load()
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ import copy
 import numpy as np
 import pytest
 
-from prm_sync import config as robotconfig
+from prm_sync import config
 from prm_sync.config import ConfigError, from_dict, load, load_dict
 
 
@@ -53,7 +53,7 @@ def test_theta_order_is_body_then_m_ixx_iyy_izz():
     cfg = load()
     theta = cfg.theta()
     assert theta.shape == (36,)
-    assert robotconfig.THETA_NAMES[:5] == ("m_platform", "Ixx_platform", "Iyy_platform",
+    assert config.THETA_NAMES[:5] == ("m_platform", "Ixx_platform", "Iyy_platform",
                                           "Izz_platform", "m_lower_1")
     assert theta[0] == 12.75 and theta[4] == 0.95 and theta[8] == 1.1 and theta[32] == 1.1
     assert theta[11] == cfg.upper.inertia[2]
@@ -153,7 +153,7 @@ def test_trajectory_terms_and_their_errors(raw):
 def test_load_trajectory_file(tmp_path):
     f = tmp_path / "traj.toml"
     f.write_text("[trajectory]\noffset = [0.75, 0, 0]\nterms = [[[0.01, 0, 1]], [], []]\n")
-    assert robotconfig.load_trajectory(f).terms[0] == ((0.01, 0.0, 1.0),)
+    assert config.load_trajectory(f).terms[0] == ((0.01, 0.0, 1.0),)
     f.write_text("x = 1\n")
     with pytest.raises(ConfigError, match="missing table"):
-        robotconfig.load_trajectory(f)
+        config.load_trajectory(f)

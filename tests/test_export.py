@@ -19,8 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from prm_sync import Model
-from prm_sync import config as robotconfig
+from prm_sync import Model, config
 from prm_sync import export as kit_export
 from prm_sync.cli import main as cli
 from prm_sync.simulation import Controller, c_trajectory, controller_params
@@ -164,10 +163,10 @@ def test_params_initializers_equal_the_runtime(tmp_path, parameters):
     """PRM_CONTROLLER_PARAMS_INIT & co. are what the runtime sets up for the same
     configuration (prm_sync.simulation.controller_params, Controller, simulate)."""
     need("gcc")
-    data = robotconfig.load_dict()
+    data = config.load_dict()
     data["controller"]["parameters"] = parameters
     data["controller"]["variant"] = "high_frequency"
-    cfg = robotconfig.from_dict(data, "base.toml")
+    cfg = config.from_dict(data, "base.toml")
     kit_export.export(tmp_path / "kit", cfg=cfg)
     got = dump_params(tmp_path / "kit", tmp_path)
     model = Model(cfg)
@@ -195,9 +194,9 @@ def test_params_initializers_equal_the_runtime(tmp_path, parameters):
 
 
 def test_export_refuses_a_configuration_of_another_geometry(tmp_path):
-    data = robotconfig.load_dict()
+    data = config.load_dict()
     data["geometry"]["r_a"] = 0.21
-    cfg = robotconfig.from_dict(data, "other.toml")
+    cfg = config.from_dict(data, "other.toml")
     with pytest.raises(kit_export.ExportError, match="geometry"):
         kit_export.export(tmp_path, cfg=cfg)
 
@@ -460,9 +459,9 @@ def two_robots(tmp_path_factory) -> Path:
     pytest.importorskip("casadi")
     tmp = tmp_path_factory.mktemp("two_robots")
     other = tmp / "other.toml"
-    other.write_text(robotconfig.DEFAULT_CONFIG.read_text().replace(
+    other.write_text(config.DEFAULT_CONFIG.read_text().replace(
         "r_a = 0.2 ", "r_a = 0.18"))
-    assert robotconfig.load(other).geometry.r_a == 0.18
+    assert config.load(other).geometry.r_a == 0.18
     assert cli(["export", str(tmp / "left"), "--prefix", "left"]) == 0
     assert cli(["export", str(tmp / "right"), "--prefix", "right_", "--config", str(other)]) == 0
     build = tmp / "build"

@@ -25,7 +25,7 @@ from urllib.parse import unquote
 
 import pytest
 
-from prm_sync import config as robotconfig
+from prm_sync import config
 from prm_sync import export as kit_export
 from prm_sync.cli import main as cli
 from prm_sync.config import ConfigError
@@ -158,7 +158,7 @@ def built():
     pytest.importorskip("casadi")
     from prm_sync.codegen.generate import build, render
 
-    cfg = robotconfig.load(ROBOTS / "3rps_config.toml")
+    cfg = config.load(ROBOTS / "3rps_config.toml")
     desc, model, base = build(cfg)
     files, kernels = render(cfg, (desc, model, base))
     from prm_sync.codegen.signatures import signatures
@@ -275,7 +275,7 @@ def test_configuration_reader_refuses_hostile_strings(tmp_path: Path, field: str
         section, _, key = field.rpartition(".")
         (data[section] if section else data)[key] = value
         with pytest.raises(ConfigError) as exc:
-            robotconfig.from_dict(data, str(tmp_path / "cfg.toml"))
+            config.from_dict(data, str(tmp_path / "cfg.toml"))
         message = str(exc.value)
         assert f"{tmp_path / 'cfg.toml'}: " in message and f"[{field}]" in message, message
 
@@ -289,7 +289,7 @@ def test_configuration_reader_checks_the_descriptions_coordinate_names(tmp_path:
         data = _config_data(tmp_path)
         data["description"] = str(tmp_path / "d.toml")
         with pytest.raises(ConfigError) as exc:
-            robotconfig.from_dict(data, str(tmp_path / "cfg.toml"))
+            config.from_dict(data, str(tmp_path / "cfg.toml"))
         message = str(exc.value)
         assert "cfg.toml" in message and "d.toml" in message, message
         assert "coordinates[0].name" in message, message
@@ -302,7 +302,7 @@ def test_export_escapes_file_and_parameter_names(tmp_path: Path) -> None:
     kit_export.export(kit)
     template = (ROOT / "runtime" / "templates" / "prm_params.h.in").read_text()
     meta = builtin_meta()
-    cfg = robotconfig.load()
+    cfg = config.load()
     src = kit / "use.c"
     src.write_text('#include "prm_params.h"\nint main(void)\n{\n'
                    "    prm_controller_params p = PRM_CONTROLLER_PARAMS_INIT;\n"
@@ -450,7 +450,7 @@ def test_canary_never_runs_model_and_kit(built, tmp_path: Path) -> None:
         text = text.replace(old, new, 1)
     (tmp_path / "3rps.toml").write_text(text)
     (tmp_path / "cfg.toml").write_text((ROBOTS / "3rps_config.toml").read_text())
-    cfg = robotconfig.load(tmp_path / "cfg.toml")
+    cfg = config.load(tmp_path / "cfg.toml")
     desc, model, base = build(cfg)
     files, _ = render(cfg, (dataclasses.replace(desc, name=name), model, base))
     out = tmp_path / "model"

@@ -8,14 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from prm_sync import Model
-from prm_sync import config as robotconfig
+from prm_sync import Model, config
 from prm_sync.codegen.generate import generate
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def limb_lengths(cfg: robotconfig.RobotConfig, X: np.ndarray) -> np.ndarray:
+def limb_lengths(cfg: config.RobotConfig, X: np.ndarray) -> np.ndarray:
     """docs/model.md section 2 in numpy: d_i = |p + R a_i - b_i|."""
     z, a, b = X
     ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
@@ -33,14 +32,14 @@ def limb_lengths(cfg: robotconfig.RobotConfig, X: np.ndarray) -> np.ndarray:
 @pytest.fixture(scope="module")
 def other(tmp_path_factory):
     """The default robot.toml with another geometry (and nothing else changed)."""
-    text = robotconfig.DEFAULT_CONFIG.read_text()
+    text = config.DEFAULT_CONFIG.read_text()
     for key, value in (("r_a", 0.15), ("r_b", 0.30), ("e1", 0.2), ("e2", 0.18)):
         text, n = re.subn(rf"^{key} = [0-9.]+", f"{key} = {value}", text, flags=re.M)
         assert n == 1, key
     tmp = tmp_path_factory.mktemp("other_robot")
     path = tmp / "other.toml"
     path.write_text(text)
-    cfg = robotconfig.load(path)
+    cfg = config.load(path)
     assert (cfg.geometry.r_a, cfg.geometry.r_b) == (0.15, 0.30)
     generate(cfg, tmp / "generated")
     return cfg, tmp
@@ -51,7 +50,7 @@ def test_generated_for_the_other_geometry(other):
     header = (tmp / "generated" / "prm_config.h").read_text()
     assert f'PRM_GEOMETRY_HASH "{cfg.geometry_hash()}"' in header
     assert "#define PRM_R_B 0.3\n" in header
-    assert cfg.geometry_hash() != robotconfig.load().geometry_hash()
+    assert cfg.geometry_hash() != config.load().geometry_hash()
 
 
 def test_the_example_built_on_it_computes_the_other_robot(other):
@@ -75,5 +74,5 @@ def test_the_example_built_on_it_computes_the_other_robot(other):
 
 def test_the_runtime_refuses_a_configuration_it_was_not_built_for(other):
     cfg, _ = other
-    with pytest.raises(robotconfig.ConfigError, match="prm-sync generate --config"):
+    with pytest.raises(config.ConfigError, match="prm-sync generate --config"):
         Model(cfg)

@@ -15,8 +15,7 @@ import numpy as np
 import pytest
 from reference.numpy_loop import closed_loop
 
-from prm_sync import Model, ModelError, build_ffi, library, simulate
-from prm_sync import config as robotconfig
+from prm_sync import Model, ModelError, build_ffi, config, library, simulate
 from prm_sync.codegen import description, generate, pipeline
 from prm_sync.config import VARIANTS
 from prm_sync.errors import Status
@@ -33,7 +32,7 @@ _BUILT: dict[str, tuple] = {}
 def robot(name: str) -> tuple:
     """(config, Model, symbolic model) of an example robot, generated and compiled once."""
     if name not in _BUILT:
-        cfg = robotconfig.load(CONFIGS[name])
+        cfg = config.load(CONFIGS[name])
         if CONFIGS[name] is None:
             sym = pipeline.build(description.from_config(cfg), only=FNS)
             model = Model(cfg)

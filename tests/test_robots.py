@@ -12,7 +12,7 @@ import lagrange_reference
 import numpy as np
 import pytest
 
-from prm_sync import config as robotconfig
+from prm_sync import config
 from prm_sync.codegen import base_parameters, description, pipeline, verify
 from prm_sync.codegen.description import DescriptionError
 from prm_sync.codegen.emit_c import emit_kernel
@@ -51,7 +51,7 @@ def rel_err(a, b):
 
 def test_the_2rpu_2spr_description_is_robot_toml(robots):
     desc = robots["2rpu_2spr"][0]
-    from_cfg = description.from_config(robotconfig.load())
+    from_cfg = description.from_config(config.load())
     assert dataclasses.replace(from_cfg, source="") == dataclasses.replace(desc, source="")
 
 
@@ -393,34 +393,34 @@ def test_a_configuration_can_point_to_a_description(tmp_path):
     path = tmp_path / "robot.toml"
     path.write_text(scenario.replace('description = "3rps.toml"',
                                      f'description = "{ROBOTS / "3rps.toml"}"'))
-    cfg = robotconfig.load(path)
+    cfg = config.load(path)
     desc = description.for_config(cfg)
     assert desc.name == "3-RPS" and cfg.facts is not None
     assert cfg.task_coordinates == desc.coordinate_names and cfg.n_theta == desc.theta().size
     assert cfg.limits.stroke == desc.limbs[0].stroke and cfg.limits.alpha_max is None
     assert cfg.limits.cond_max == desc.cond_max
-    assert cfg.geometry_hash() == robotconfig.for_description(ROBOTS / "3rps.toml"
+    assert cfg.geometry_hash() == config.for_description(ROBOTS / "3rps.toml"
                                                               ).geometry_hash()
-    assert description.for_config(robotconfig.load()) == description.from_config(
-        robotconfig.load())
-    with pytest.raises(robotconfig.ConfigError, match="Model\\(config\\).theta"):
+    assert description.for_config(config.load()) == description.from_config(
+        config.load())
+    with pytest.raises(config.ConfigError, match="Model\\(config\\).theta"):
         cfg.theta()
     text = path.read_text()
     for extra, key in (("[geometry]\nr_a = 0.2\n", "geometry"),
                        ("[bodies.platform]\nmass = 1.0\n", "bodies")):
         path.write_text(text + extra)
-        with pytest.raises(robotconfig.ConfigError, match=rf"\[{key}\] is given by the desc"):
-            robotconfig.load(path)
+        with pytest.raises(config.ConfigError, match=rf"\[{key}\] is given by the desc"):
+            config.load(path)
     for key in ("alpha_max", "cond_max", "stroke"):
         path.write_text(text.replace("force_max = ", f"{key} = 1.0\nforce_max = "))
-        with pytest.raises(robotconfig.ConfigError, match=rf"\[limits.{key}\] is given by"):
-            robotconfig.load(path)
+        with pytest.raises(config.ConfigError, match=rf"\[limits.{key}\] is given by"):
+            config.load(path)
     path.write_text(text.replace("P = [0.3, 0.3, 0.3]", "P = [0.3, 0.3]"))
-    with pytest.raises(robotconfig.ConfigError, match=r"controller.P"):
-        robotconfig.load(path)
+    with pytest.raises(config.ConfigError, match=r"controller.P"):
+        config.load(path)
     path.write_text(text.replace(str(ROBOTS / "3rps.toml"), "missing.toml"))
-    with pytest.raises(robotconfig.ConfigError, match=r"\[description\].*no such file"):
-        robotconfig.load(path)
+    with pytest.raises(config.ConfigError, match=r"\[description\].*no such file"):
+        config.load(path)
 
 
 def test_expressions_are_parsed_not_evaluated():

@@ -29,8 +29,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from prm_sync import Model, ModelError, SimulationResult, simulate
-from prm_sync import config as robotconfig
+from prm_sync import Model, ModelError, SimulationResult, config, simulate
 from prm_sync.library import builtin
 from prm_sync.simulation import Controller
 
@@ -70,10 +69,10 @@ def ref(sym):
     return Reference(sym.functions)
 
 
-def config_with(cfg_source: Path | None = None, **limits) -> robotconfig.RobotConfig:
-    raw = robotconfig.load_dict(cfg_source)
+def config_with(cfg_source: Path | None = None, **limits) -> config.RobotConfig:
+    raw = config.load_dict(cfg_source)
     raw["limits"].update(limits)
-    return robotconfig.from_dict(raw, "<test>")
+    return config.from_dict(raw, "<test>")
 
 
 @pytest.fixture(scope="module")
@@ -225,7 +224,7 @@ def build_ik():
     if "f" not in _IK:
         from reference.handwritten_model import build_model
 
-        _IK["f"] = build_model(robotconfig.load())["inverse_kinematics"]
+        _IK["f"] = build_model(config.load())["inverse_kinematics"]
     return _IK["f"]
 
 
@@ -699,19 +698,19 @@ def test_model_inputs_name_the_offending_value(model):
     (math.nan, "[limits.force_max] = nan: must be finite or inf"),
 ])
 def test_force_max_configuration_errors(value, expect):
-    raw = robotconfig.load_dict()
+    raw = config.load_dict()
     raw["limits"]["force_max"] = value
-    with pytest.raises(robotconfig.ConfigError) as err:
-        robotconfig.from_dict(raw, "my_robot.toml")
+    with pytest.raises(config.ConfigError) as err:
+        config.from_dict(raw, "my_robot.toml")
     assert str(err.value).startswith("my_robot.toml: ") and expect in str(err.value)
 
 
 def test_force_max_is_optional_and_may_be_infinite():
-    raw = robotconfig.load_dict()
+    raw = config.load_dict()
     del raw["limits"]["force_max"]
-    assert robotconfig.from_dict(raw).limits.force_max == 1e5
+    assert config.from_dict(raw).limits.force_max == 1e5
     raw["limits"]["force_max"] = math.inf
-    assert robotconfig.from_dict(raw).limits.force_max == math.inf
+    assert config.from_dict(raw).limits.force_max == math.inf
 
 
 def test_bad_result_files_name_the_file_and_the_entry(model, tmp_path):

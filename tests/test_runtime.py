@@ -28,8 +28,7 @@ from conftest import C_INCLUDES, C_SOURCES, GENERATED
 from reference.handwritten_model import build_model
 
 import prm_sync as runtime
-from prm_sync import ModelError
-from prm_sync import config as robotconfig
+from prm_sync import ModelError, config
 from prm_sync.build_ffi import header_cdef
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -58,7 +57,7 @@ N_CHUNKS = 4  # the batch is split into chunks, each with its own random theta (
 
 @pytest.fixture(scope="module")
 def cfg():
-    return robotconfig.load()
+    return config.load()
 
 
 @pytest.fixture(scope="module")

@@ -204,13 +204,13 @@ def test_plant_perturbation_and_initial_estimate(tmp_path):
     (row,) = sweep.read_table(out)[1]
     import dataclasses
 
-    from prm_sync import config as robotconfig
+    from prm_sync import config
 
-    cfg = robotconfig.load()
+    cfg = config.load()
     plant = dataclasses.replace(
-        cfg, platform=robotconfig.Body(cfg.platform.mass * 1.2, cfg.platform.inertia),
-        lower=robotconfig.Body(cfg.lower.mass * 1.2, cfg.lower.inertia),
-        upper=robotconfig.Body(cfg.upper.mass * 1.2, cfg.upper.inertia))
+        cfg, platform=config.Body(cfg.platform.mass * 1.2, cfg.platform.inertia),
+        lower=config.Body(cfg.lower.mass * 1.2, cfg.lower.inertia),
+        upper=config.Body(cfg.upper.mass * 1.2, cfg.upper.inertia))
     r = simulate_many([dict(model=Model(plant), duration=0.5, theta_hat0=0.9 * cfg.theta(),
                             K=np.array(cfg.controller.K) * 0.5)])[0]  # as the sweep runs it
     assert {k: float(row[k]) for k in _expected(r)} == _expected(r)

@@ -24,8 +24,7 @@ from conftest import pose_acceptor, reachable_poses
 from reference.handwritten_model import build_model
 from reference.numpy_loop import rk4_step
 
-from prm_sync import Model
-from prm_sync import config as robotconfig
+from prm_sync import Model, config
 from prm_sync.library import builtin
 
 N_STATES = 200
@@ -100,10 +99,10 @@ def test_casadi_equals_lagrange_over_the_reachable_workspace(sym, cfg, theta, re
 def second():
     """Another geometry (r_a = 0.21, e1 = 0.25; the rest as configured): its configuration,
     CasADi model, SymPy/Lagrange reference and 100 of its reachable states."""
-    raw = robotconfig.load_dict()
+    raw = config.load_dict()
     raw["geometry"].update(r_a=0.21, e1=0.25)
-    cfg2 = robotconfig.from_dict(raw, "<second geometry>")
-    assert cfg2.geometry_hash() != robotconfig.load().geometry_hash()
+    cfg2 = config.from_dict(raw, "<second geometry>")
+    assert cfg2.geometry_hash() != config.load().geometry_hash()
     sym2 = build_model(cfg2)
     rng = np.random.default_rng(77)
     X = reachable_poses(rng, 100, pose_acceptor(sym=sym2, cfg=cfg2))
@@ -120,7 +119,7 @@ def test_a_second_geometry_equals_its_lagrange_reference(second):
     # achieved 2026-12-15: M 5.1e-16, C Xdot 3.2e-15, N 2.8e-16, T 6.8e-16, V 4.5e-16
     assert all(worst[k] <= LAGRANGE_TOL[k] for k in worst), worst
     # ... and it is another robot: the built-in model differs there by far more than that
-    sym1 = build_model(robotconfig.load())
+    sym1 = build_model(config.load())
     x = X[0]
     assert rel_err(num(sym1["mass_matrix"](x, th)), ref2.mass_matrix(x, th)) > 1e-3
     # its kinematics: limb lengths from the definition, J0 by finite differences
@@ -136,7 +135,7 @@ def test_a_second_geometry_equals_its_lagrange_reference(second):
     assert kin["q"] <= 5e-15 and kin["qdot"] <= 1e-8, kin  # achieved 2.1e-16, 2.9e-10
 
 
-def limb_lengths(g: robotconfig.Geometry, X: np.ndarray) -> np.ndarray:
+def limb_lengths(g: config.Geometry, X: np.ndarray) -> np.ndarray:
     """docs/model.md section 2 in numpy: d_i = |p + R a_i - b_i|."""
     z, a, b = X
     ca_, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
