@@ -157,3 +157,44 @@ def test_load_trajectory_file(tmp_path):
     f.write_text("x = 1\n")
     with pytest.raises(ConfigError, match="missing table"):
         config.load_trajectory(f)
+
+
+#: What prm_sync.config offered before it was split into modules (issue 26): __all__ and the
+#: other public names that code imports from it.
+PUBLIC_BEFORE_THE_SPLIT = (
+    "BODY_NAMES", "PARAMS_PER_BODY", "TASK_COORDINATES", "N_TASK", "N_THETA", "THETA_NAMES",
+    "VARIANTS", "EPSDDOT_MODES", "DISTURBANCE_SPACES", "SMC_NORMS", "hold_periods",
+    "hold_problem", "PARAMETER_SETS", "ConfigError", "Body", "Geometry", "Limits",
+    "ControllerGains", "DescriptionFacts", "Simulation", "Trajectory", "RobotConfig",
+    "DEFAULT_CONFIG", "from_dict", "load", "load_dict", "load_trajectory",
+    "trajectory_from_dict", "MAX_TRAJECTORY_TERMS", "read_toml", "for_description",
+    "TrajectorySample", "BOUNDS", "Bound", "SettingError", "finite_number", "shown",
+)
+
+
+def test_the_package_still_offers_every_public_name():
+    missing = [n for n in PUBLIC_BEFORE_THE_SPLIT if not hasattr(config, n)]
+    assert not missing, f"prm_sync.config lost {missing}"
+    assert sorted(config.__all__) == sorted(PUBLIC_BEFORE_THE_SPLIT[:31])
+
+
+def test_config_error_is_defined_once():
+    from prm_sync.config import reader, robot, settings, trajectory
+
+    assert config.ConfigError is settings.ConfigError is reader.ConfigError
+    assert robot.ConfigError is trajectory.ConfigError is settings.ConfigError
+    assert issubclass(config.ConfigError, config.SettingError)
+    assert issubclass(config.ConfigError, ValueError)
+    with pytest.raises(config.ConfigError, match=r"t\.toml: \[geometry\.r_a\] = -1\.0"):
+        from_dict(edited(load_dict(), "geometry.r_a", -1.0), "t.toml")
+
+
+def test_the_default_file_is_the_package_data():
+    # DEFAULT_CONFIG moved with load() into config/robot.py: still the robot.toml beside it.
+    from pathlib import Path
+
+    from prm_sync.config import settings
+
+    assert config.DEFAULT_CONFIG.name == "robot.toml"
+    assert config.DEFAULT_CONFIG.parent == Path(settings.__file__).parent
+    assert config.load().source == str(config.DEFAULT_CONFIG)
