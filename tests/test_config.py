@@ -5,7 +5,7 @@ import copy
 import numpy as np
 import pytest
 
-from prm_sync import config as robotconfig
+from prm_sync import config
 from prm_sync.config import ConfigError, from_dict, load, load_dict
 
 
@@ -53,7 +53,7 @@ def test_theta_order_is_body_then_m_ixx_iyy_izz():
     cfg = load()
     theta = cfg.theta()
     assert theta.shape == (36,)
-    assert robotconfig.THETA_NAMES[:5] == ("m_platform", "Ixx_platform", "Iyy_platform",
+    assert config.THETA_NAMES[:5] == ("m_platform", "Ixx_platform", "Iyy_platform",
                                           "Izz_platform", "m_lower_1")
     assert theta[0] == 12.75 and theta[4] == 0.95 and theta[8] == 1.1 and theta[32] == 1.1
     assert theta[11] == cfg.upper.inertia[2]
@@ -153,7 +153,48 @@ def test_trajectory_terms_and_their_errors(raw):
 def test_load_trajectory_file(tmp_path):
     f = tmp_path / "traj.toml"
     f.write_text("[trajectory]\noffset = [0.75, 0, 0]\nterms = [[[0.01, 0, 1]], [], []]\n")
-    assert robotconfig.load_trajectory(f).terms[0] == ((0.01, 0.0, 1.0),)
+    assert config.load_trajectory(f).terms[0] == ((0.01, 0.0, 1.0),)
     f.write_text("x = 1\n")
     with pytest.raises(ConfigError, match="missing table"):
-        robotconfig.load_trajectory(f)
+        config.load_trajectory(f)
+
+
+#: What prm_sync.config offered before it was split into modules (issue 26): __all__ and the
+#: other public names that code imports from it.
+PUBLIC_BEFORE_THE_SPLIT = (
+    "BODY_NAMES", "PARAMS_PER_BODY", "TASK_COORDINATES", "N_TASK", "N_THETA", "THETA_NAMES",
+    "VARIANTS", "EPSDDOT_MODES", "DISTURBANCE_SPACES", "SMC_NORMS", "hold_periods",
+    "hold_problem", "PARAMETER_SETS", "ConfigError", "Body", "Geometry", "Limits",
+    "ControllerGains", "DescriptionFacts", "Simulation", "Trajectory", "RobotConfig",
+    "DEFAULT_CONFIG", "from_dict", "load", "load_dict", "load_trajectory",
+    "trajectory_from_dict", "MAX_TRAJECTORY_TERMS", "read_toml", "for_description",
+    "TrajectorySample", "BOUNDS", "Bound", "SettingError", "finite_number", "shown",
+)
+
+
+def test_the_package_still_offers_every_public_name():
+    missing = [n for n in PUBLIC_BEFORE_THE_SPLIT if not hasattr(config, n)]
+    assert not missing, f"prm_sync.config lost {missing}"
+    assert sorted(config.__all__) == sorted(PUBLIC_BEFORE_THE_SPLIT[:31])
+
+
+def test_config_error_is_defined_once():
+    from prm_sync.config import reader, robot, settings, trajectory
+
+    assert config.ConfigError is settings.ConfigError is reader.ConfigError
+    assert robot.ConfigError is trajectory.ConfigError is settings.ConfigError
+    assert issubclass(config.ConfigError, config.SettingError)
+    assert issubclass(config.ConfigError, ValueError)
+    with pytest.raises(config.ConfigError, match=r"t\.toml: \[geometry\.r_a\] = -1\.0"):
+        from_dict(edited(load_dict(), "geometry.r_a", -1.0), "t.toml")
+
+
+def test_the_default_file_is_the_package_data():
+    # DEFAULT_CONFIG moved with load() into config/robot.py: still the robot.toml beside it.
+    from pathlib import Path
+
+    from prm_sync.config import settings
+
+    assert config.DEFAULT_CONFIG.name == "robot.toml"
+    assert config.DEFAULT_CONFIG.parent == Path(settings.__file__).parent
+    assert config.load().source == str(config.DEFAULT_CONFIG)

@@ -118,7 +118,7 @@ def test_the_audit_sees_the_public_api() -> None:
     for name in ("prm_sync.model.Model.mass_matrix", "prm_sync.simulation.simulate",
                  "prm_sync.controller.Controller.step",
                  "prm_sync.identification.regression.identify",
-                 "prm_sync.sweep.execute.run_sweep", "prm_sync.config.load",
+                 "prm_sync.sweep.execute.run_sweep", "prm_sync.config.robot.load",
                  "prm_sync.results.SimulationResult.save"):
         assert name in names
     assert len(names) > 200
