@@ -98,7 +98,7 @@ def metrics(r: SimulationResult) -> list[dict[str, Any]]:
     """
     return [dict(controller=r.variant, quantity=name, component=comp, window=window,
                  unit=unit, rms=rms, max=mx)
-            for name, comp, unit, window, rms, mx in _metric_values(r)]
+            for name, comp, unit, window, rms, mx in metric_values(r)]
 
 
 def _column_stats(x: NDArray[np.float64]) -> tuple[list[float], list[float]]:
@@ -114,10 +114,30 @@ def _column_stats(x: NDArray[np.float64]) -> tuple[list[float], list[float]]:
             np.max(np.abs(cols), axis=1).tolist())
 
 
-def _metric_values(r: SimulationResult) -> list[tuple[str, str, str, str, float, float]]:
-    """(quantity, component, unit, window, rms, max) of `metrics`, in its order: one pass
-    over the components of all quantities at once (a run of 1 ms spent most of its
-    summary in 34 x 2 numpy calls on arrays of one sample)."""
+def metric_values(r: SimulationResult) -> list[tuple[str, str, str, str, float, float]]:
+    """The values of `metrics` as tuples, in its order (what a sweep's row holds).
+
+    One pass over the components of all quantities at once (a run of 1 ms spent most of its
+    summary in 34 x 2 numpy calls on arrays of one sample).
+
+    Parameters
+    ----------
+    r : SimulationResult
+        A run.
+
+    Returns
+    -------
+    list of tuple
+        (quantity, component, unit, window, rms, max) per row of `metrics`.
+
+    Examples
+    --------
+    >>> from prm_sync import simulate
+    >>> from prm_sync.report import metric_values
+    >>> values = metric_values(simulate(duration=0.1))
+    >>> len(values), values[0][:4]
+    (34, ('e', 'z', 'mm', 'all'))
+    """
     qs = quantities(r)
     parts = [get(r) for _, get, _, _, _ in qs]
     scales = np.array([s for q in qs for s in q[3]], float)
@@ -548,8 +568,8 @@ def check_claims(results: dict[str, SimulationResult],
     return format_claims(judge_claims(results, noise_runs)).splitlines()
 
 
-__all__ = ["metrics", "format_table", "write_csv", "check_claims", "judge_claims",
-           "estimates_table", "format_estimates",
+__all__ = ["metrics", "metric_values", "format_table", "write_csv", "check_claims",
+           "judge_claims", "estimates_table", "format_estimates",
            "format_claims", "CLAIMS", "CLAIM_WINDOWS", "Verdict", "LABELS"]
 
 

@@ -1,6 +1,6 @@
 """The sweep table as an SQLite database (`--out study.sqlite`): the same rows as the CSV.
 
-One table `runs` with the columns of the CSV (`table.COLUMNS`), `run_id` its primary key,
+One table `runs` with the columns of the CSV (`tableformat.COLUMNS`), `run_id` its primary key,
 typed (numbers REAL or INTEGER, the vector settings as the JSON text of the CSV); a table
 `sweep_meta` says which format version wrote it. The guarantees are the database's:
 
@@ -31,10 +31,10 @@ from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
+from .errors import SpecError, TableError
 from .ids import IdSet, id_int
 from .settings import SETTINGS
-from .spec import SpecError
-from .table import COLUMNS, METRICS, RETRIED, Selection, TableError, cell, has_result, select_rows
+from .tableformat import COLUMNS, METRICS, RETRIED, Selection, cell, has_result, select_rows
 
 SUFFIXES = (".sqlite", ".sqlite3", ".db")
 MAGIC = b"SQLite format 3\x00"
@@ -286,7 +286,7 @@ class SqliteTable:
         Returns
         -------
         list of str or None
-            `prm_sync.sweep.table.COLUMNS` for a table of this version; None for one that does
+            `prm_sync.sweep.tableformat.COLUMNS` for a table of this version; None for one that does
             not exist yet (or is empty).
 
         Examples
@@ -299,7 +299,7 @@ class SqliteTable:
         >>> from prm_sync.sweep.db import SqliteTable
         >>> table = SqliteTable(pathlib.Path(tempfile.mkdtemp()) / "sweep.sqlite")
         >>> table.write(rows)
-        >>> from prm_sync.sweep.table import COLUMNS
+        >>> from prm_sync.sweep.tableformat import COLUMNS
         >>> table.header() == list(COLUMNS), table.header()[0]
         (True, 'run_id')
         """
@@ -394,7 +394,7 @@ class SqliteTable:
 
     def selection(self, columns: Iterable[str] = (),
                   each: Callable[[dict[str, str]], None] | None = None) -> Selection:
-        """The rows that count (`prm_sync.sweep.table.resolve_duplicates`; `run_id` is the
+        """The rows that count (`prm_sync.sweep.tableformat.resolve_duplicates`; `run_id` is the
         primary key, so each run has one row), in one pass.
 
         Parameters
@@ -406,7 +406,7 @@ class SqliteTable:
 
         Returns
         -------
-        prm_sync.sweep.table.Selection
+        prm_sync.sweep.tableformat.Selection
 
         Examples
         --------

@@ -16,9 +16,10 @@ from pathlib import Path
 from typing import Any
 
 from .. import fileio
+from .errors import SpecError
 from .settings import SETTINGS
-from .spec import SpecError
-from .table import COLUMNS, METRICS, open_table
+from .table import open_table
+from .tableformat import COLUMNS, METRICS
 
 FORMATS = ("csv", "parquet")
 _SUFFIXES = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}

@@ -17,9 +17,10 @@ import numpy as np
 
 from prm_sync.config import VARIANTS
 
+from .errors import SpecError
 from .settings import SETTINGS
-from .spec import SpecError
-from .table import COLUMNS, METRICS, open_table, short
+from .table import open_table
+from .tableformat import COLUMNS, METRICS, short
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure

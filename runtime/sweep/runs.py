@@ -9,7 +9,6 @@ specs. `run_chunk` runs several tasks in one Dask task (short runs cost less per
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import itertools
 import json
@@ -24,20 +23,14 @@ from typing import Any
 
 import numpy as np
 
-from prm_sync import config
-from prm_sync.config import N_THETA, RobotConfig
+from prm_sync.config import N_THETA
 
 from ..errors import Status
 from .ids import IdSet
+from .plant import config_of, plant_model
 from .settings import SETTINGS, defaults
 from .spec import Spec, iter_draws
-from .table import MASSES, TIMEOUT
-
-
-@lru_cache(maxsize=8)
-def _config(config_json: str) -> RobotConfig:
-    data = json.loads(config_json)
-    return config.from_dict(data, "<sweep config>")
+from .tableformat import MASSES, TIMEOUT
 
 
 def config_digest(config_json: str) -> str:
@@ -138,7 +131,7 @@ def iter_tasks(spec: Spec) -> Iterator[dict[str, Any]]:
     >>> sorted(next(tasks)), sum(1 for _ in tasks)
     (['config', 'run_id', 'seed', 'settings'], 3)
     """
-    base = defaults(_config(spec.config))
+    base = defaults(config_of(spec.config))
     keys = list(spec.grid)
     digest = config_digest(spec.config)
     for point in itertools.product(*(spec.grid[k] for k in keys)):
@@ -203,51 +196,6 @@ def expand(spec: Spec) -> list[dict[str, Any]]:
     return list(iter_tasks(spec))
 
 
-def _body(b: config.Body, mass: float, inertia: float) -> config.Body:
-    return config.Body(b.mass * mass, tuple(i * inertia for i in b.inertia))
-
-
-@lru_cache(maxsize=32)
-def plant_model(config_json: str, mass_scale: float = 1.0, inertia_scale: float = 1.0,
-                platform_mass_scale: float = 1.0) -> Any:
-    """The Model of a configuration with its bodies' masses and inertias scaled (the plant).
-
-    Cached per process (a Dask worker builds each plant once).
-
-    Parameters
-    ----------
-    config_json : str
-        The robot configuration as JSON (`Spec.config`).
-    mass_scale, inertia_scale : float, optional
-        Factors on every body's mass and inertias.
-    platform_mass_scale : float, optional
-        A further factor on the platform mass (a payload).
-
-    Returns
-    -------
-    Model
-        The model with the scaled parameters (same geometry, same compiled library).
-
-    Examples
-    --------
-    >>> from prm_sync.sweep import parse_spec, plant_model
-    >>> spec = parse_spec({})
-    >>> float(plant_model(spec.config, platform_mass_scale=2.0).theta[0])   # platform mass
-    25.5
-    """
-    from ..model import Model
-
-    cfg = _config(config_json)
-    if (mass_scale, inertia_scale, platform_mass_scale) != (1.0, 1.0, 1.0):
-        cfg = dataclasses.replace(
-            cfg, platform=_body(cfg.platform, mass_scale * platform_mass_scale, inertia_scale),
-            lower=_body(cfg.lower, mass_scale, inertia_scale),
-            upper=_body(cfg.upper, mass_scale, inertia_scale),
-            source=f"{cfg.source} (plant: masses x {mass_scale}, inertias x {inertia_scale}, "
-                   f"platform mass x {platform_mass_scale})")
-    return Model(cfg)
-
-
 def task_arguments(task: dict[str, Any]) -> dict[str, Any]:
     """The keyword arguments of `prm_sync.simulate` for one task's run.
 
@@ -271,7 +219,7 @@ def task_arguments(task: dict[str, Any]) -> dict[str, Any]:
     0.05
     """
     s = task["settings"]
-    nominal = _config(task["config"])
+    nominal = config_of(task["config"])
     model = plant_model(task["config"], s["mass_scale"], s["inertia_scale"],
                         s["platform_mass_scale"])
     gamma = np.asarray(s["Gamma"], float)
@@ -348,11 +296,12 @@ def summarize(r: Any) -> dict[str, Any]:
     >>> row["status"], "e_z_rms_all" in row
     ('completed', True)
     """
-    from ..report import _metric_values
+    from ..report import metric_values
+
     out: dict[str, Any] = dict(status="completed" if r.ok else r.status_name,
                                status_code=int(r.status), reason=r.reason,
                                stop_time=float(r.stop_time))
-    for name, comp, _, window, rms, mx in _metric_values(r):  # the columns of report.metrics
+    for name, comp, _, window, rms, mx in metric_values(r):  # the columns of report.metrics
         k_rms, k_max = _metric_keys(name, comp, window)
         out[k_rms] = rms
         out[k_max] = mx

@@ -55,6 +55,9 @@ import numpy as np
 from prm_sync import config
 from prm_sync.config.settings import BOUNDS, MAX_STEPS
 
+from .cluster_settings import parse_cluster_section
+from .errors import SpecError as SpecError
+from .plant import plant_model
 from .settings import SETTINGS, Bad, canonical
 
 DISTRIBUTIONS = ("uniform", "loguniform", "normal", "choice")
@@ -62,20 +65,6 @@ DISTRIBUTIONS = ("uniform", "loguniform", "normal", "choice")
 #: about 8 bytes per run, but 1e7 rows are already a 15 GB CSV table: split bigger studies.
 MAX_RUNS = 10_000_000
 SWEEP_KEYS = ("config", "seeds", "first_seed", "samples", "random_seed")
-
-
-class SpecError(ValueError):
-    """The sweep spec (or the table it writes to) is invalid; the message names key and value.
-
-    Examples
-    --------
-    >>> from prm_sync.sweep import SpecError, parse_spec
-    >>> try:
-    ...     parse_spec({"grid": {"noise": []}}, "spec.toml")
-    ... except SpecError as exc:
-    ...     print(exc)
-    spec.toml: [grid] noise = []: expected a non-empty list of values (use [fixed] for one)
-    """
 
 
 @dataclass(frozen=True)
@@ -461,8 +450,6 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
                            + [f"{samples} samples", f"{len(seeds)} seeds"])
         raise SpecError(f"{source}: the spec expands to {runs:,} runs ({sizes}), more than the "
                         f"{MAX_RUNS:,} a sweep may have: split it into several specs")
-    from .clusters import parse_cluster_section
-
     cluster = parse_cluster_section(data.get("cluster", {}), source)
     spec = Spec(source=source, config=config_json, config_source=config_source, fixed=fixed,
                 grid=grid, random=random, samples=samples, random_seed=random_seed, seeds=seeds,
@@ -508,7 +495,6 @@ class _RunLengths:
     def _sample_bytes(self) -> int:
         if self.sample_bytes is None:
             from ..results import series_widths
-            from .runs import plant_model
 
             m = plant_model(self.config_json)
             self.sample_bytes = 8 * sum(series_widths(m.n_x, m.n_q, m.n_theta).values())
