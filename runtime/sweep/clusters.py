@@ -572,7 +572,7 @@ def job_script(plan: Mapping[str, Any], tls: TLSFiles | None = None,
         job = job_cls(f"{protocol}<this-host>:<port>", name="prm-sync-worker",
                       protocol=protocol if security is not None else None, security=security,
                       **job_kwargs(plan))
-        return job.job_script()
+        return str(job.job_script())
     except ValueError as exc:
         raise SpecError(f"--cluster {plan['kind']}: {exc}") from None
 

@@ -480,7 +480,7 @@ class CsvTable:
         out.add_array(selected.done(retry_errors))
         return out
 
-    def write(self, rows: list[dict]) -> None:
+    def write(self, rows: list[dict[str, Any]]) -> None:
         """Write rows (the header first, for a new table) and flush.
 
         Before the first write to an existing file, a last line cut short (a sweep killed
@@ -575,7 +575,7 @@ def _text_cell(v: Any) -> Any:
 
 
 @contextlib.contextmanager
-def appender(path: str | Path, header: bool) -> Iterator[Callable[[dict], None]]:
+def appender(path: str | Path, header: bool) -> Iterator[Callable[[dict[str, Any]], None]]:
     """Open the table for appending (creating its folder): `CsvTable.write` one row at a time.
 
     Parameters

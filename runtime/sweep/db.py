@@ -114,7 +114,7 @@ def _to_convert(types: tuple[type, ...]) -> tuple[int, ...]:
     return tuple(i for i, (t, want) in enumerate(zip(types, _AS_IS)) if t is not want)
 
 
-def _values(r: dict, memo: dict[int, Any]) -> tuple:
+def _values(r: dict[str, Any], memo: dict[int, Any]) -> tuple[Any, ...]:
     """_value of every column of a row: a million-run sweep writes 10^8 cells, most of
     them floats that _value returns as they are; those are taken as they are. memo: the
     stored value of each vector setting by id(), for one batch (whose rows hold them: the
@@ -433,7 +433,7 @@ class SqliteTable:
                 each({k: r[k] for k in columns})
         return select_rows(self.path, ids, retried, None)
 
-    def write(self, rows: list[dict]) -> None:
+    def write(self, rows: list[dict[str, Any]]) -> None:
         """Write rows in one transaction (see the module docstring for duplicates).
 
         Parameters

@@ -202,7 +202,7 @@ class _Line:
         self.n = self.failed = 0
         self.n_metrics = n_metrics
         self.stopped: set[Any] = set()
-        self.cells: dict[str, list[array]] = {}   # x cell -> finite values per metric
+        self.cells: dict[str, list[array[float]]] = {}   # x cell -> finite values per metric
         self.x = array("d")                        # scatter
         self.ys = [array("d") for _ in range(n_metrics)]
 
@@ -222,10 +222,10 @@ class _Lines:
 
     def __init__(self, n_metrics: int) -> None:
         self.n_metrics = n_metrics
-        self.by_combo: dict[tuple, _Line] = {}
+        self.by_combo: dict[tuple[Any, ...], _Line] = {}
         self.pooled: _Line | None = None
 
-    def line(self, combo: tuple) -> _Line:
+    def line(self, combo: tuple[Any, ...]) -> _Line:
         if self.pooled is not None:
             return self.pooled
         line = self.by_combo.get(combo)
@@ -239,7 +239,7 @@ class _Lines:
             line = self.by_combo[combo] = _Line(self.n_metrics)
         return line
 
-    def groups(self) -> list[tuple[tuple, _Line]]:
+    def groups(self) -> list[tuple[tuple[Any, ...], _Line]]:
         if self.pooled is not None:
             return [((), self.pooled)]
         return sorted(self.by_combo.items())
@@ -436,12 +436,12 @@ def _setting_figure(agg: _Aggregate, key: str, swept: list[str], metrics: list[s
                 xs, med, lo, hi = [], [], [], []
                 for v in values:
                     cell = line.cells.get(v)
-                    y = np.frombuffer(cell[j]) if cell is not None else ()
-                    if len(y):
+                    found = np.frombuffer(cell[j]) if cell is not None else np.zeros(0)
+                    if len(found):
                         xs.append(xpos[v])
-                        med.append(float(np.median(y)))
-                        lo.append(float(y.min()))
-                        hi.append(float(y.max()))
+                        med.append(float(np.median(found)))
+                        lo.append(float(found.min()))
+                        hi.append(float(found.max()))
                 ax.plot(xs, med, _STYLES[g % len(_STYLES)], marker="o", color=color, ms=4,
                         label=label)
                 ax.fill_between(xs, lo, hi, color=color, alpha=0.15, lw=0)

@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 import numpy as np
+from numpy.typing import NDArray
 
 
 def id_int(run_id: str) -> int:
@@ -164,6 +165,7 @@ class IdSet:
         """
         v = np.array(values, dtype=np.uint64)
         a = self._sorted
+        out: NDArray[np.bool_]
         if a.size:
             i = np.minimum(np.searchsorted(a, v), a.size - 1)
             out = a[i] == v

@@ -46,8 +46,12 @@ def config_of(config_json: str) -> RobotConfig:
     return config.from_dict(data, "<sweep config>")
 
 
-def _body(b: config.Body, mass: float, inertia: float) -> config.Body:
-    return config.Body(b.mass * mass, tuple(i * inertia for i in b.inertia))
+def _body(b: config.Body | None, mass: float, inertia: float, source: str) -> config.Body:
+    if b is None:  # (parse_spec refuses such configurations first)
+        raise ValueError(f"{source}: a sweep scales the bodies of [bodies]; a robot of a "
+                         "description has none")
+    ixx, iyy, izz = b.inertia
+    return config.Body(b.mass * mass, (ixx * inertia, iyy * inertia, izz * inertia))
 
 
 @lru_cache(maxsize=32)
@@ -83,9 +87,10 @@ def plant_model(config_json: str, mass_scale: float = 1.0, inertia_scale: float 
     cfg = config_of(config_json)
     if (mass_scale, inertia_scale, platform_mass_scale) != (1.0, 1.0, 1.0):
         cfg = dataclasses.replace(
-            cfg, platform=_body(cfg.platform, mass_scale * platform_mass_scale, inertia_scale),
-            lower=_body(cfg.lower, mass_scale, inertia_scale),
-            upper=_body(cfg.upper, mass_scale, inertia_scale),
+            cfg, platform=_body(cfg.platform, mass_scale * platform_mass_scale, inertia_scale,
+                           cfg.source),
+            lower=_body(cfg.lower, mass_scale, inertia_scale, cfg.source),
+            upper=_body(cfg.upper, mass_scale, inertia_scale, cfg.source),
             source=f"{cfg.source} (plant: masses x {mass_scale}, inertias x {inertia_scale}, "
                    f"platform mass x {platform_mass_scale})")
     return Model(cfg)

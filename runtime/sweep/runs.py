@@ -398,6 +398,11 @@ def _run(tasks: list[dict[str, Any]], stop: Any = None) -> list[dict[str, Any]]:
 STOP_GRACE = 5.0
 
 
+#: What _Helper's thread is sent: the tasks, their Stop, a list for their rows, an Event set
+#: when the rows are there.
+_Request = tuple[list[dict[str, Any]], Any, list[list[dict[str, Any]]], threading.Event]
+
+
 class _Helper(threading.local):
     """A daemon thread per calling thread (a Dask worker's, or the sweep's with --workers 0)
     that runs the tasks, a lockstep group at a time, with a wall-clock limit per run (the
@@ -406,9 +411,9 @@ class _Helper(threading.local):
     return: Python cannot end it) and the next group gets a new one."""
 
     def __init__(self) -> None:
-        self._requests: queue.SimpleQueue | None = None
+        self._requests: queue.SimpleQueue[_Request] | None = None
 
-    def _loop(self, requests: queue.SimpleQueue) -> None:
+    def _loop(self, requests: queue.SimpleQueue[_Request]) -> None:
         while True:
             tasks, stop, box, done = requests.get()
             box.append(_run(tasks, stop))
@@ -423,7 +428,8 @@ class _Helper(threading.local):
             self._requests = queue.SimpleQueue()
             threading.Thread(target=self._loop, args=(self._requests,), daemon=True,
                              name="prm-sweep-run").start()
-        stop, box, done = Stop(), [], threading.Event()
+        stop, done = Stop(), threading.Event()
+        box: list[list[dict[str, Any]]] = []
         self._requests.put((tasks, stop, box, done))
         if done.wait(timeout):
             return box[0], False

@@ -135,7 +135,7 @@ def _seed_problem(value: Any) -> str | None:
     return None if why is None else f"{why} (a seed is a 64-bit unsigned integer)"
 
 
-def _seeds(source: str, sweep: dict, default_first: int) -> tuple[int, ...]:
+def _seeds(source: str, sweep: dict[str, Any], default_first: int) -> tuple[int, ...]:
     value = sweep.get("seeds", 1)
     first = sweep.get("first_seed", default_first)
     if isinstance(first, bool) or not isinstance(first, int) or first < 0:

@@ -77,7 +77,8 @@ def open_table(path: str | Path, write: bool = True) -> Table:
     return CsvTable(path)
 
 
-def read_table(path: str | Path, repair: bool = False) -> tuple[list[str] | None, list[dict]]:
+def read_table(path: str | Path, repair: bool = False
+               ) -> tuple[list[str] | None, list[dict[str, str]]]:
     """The header and rows of a sweep table, every row as written (see `latest_rows`).
 
     A last line cut short by an interrupted write is left out (with repair=True also

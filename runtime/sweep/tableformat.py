@@ -298,7 +298,8 @@ class Selection:
         return self.ids[~self.retried] if retry_errors else self.ids
 
 
-def select_rows(source: str | Path, ids: array, retried: array, digests: array | None,
+def select_rows(source: str | Path, ids: array[int], retried: array[int],
+                digests: array[int] | None,
                 where: Callable[[list[int]], list[str]] | None = None) -> Selection:
     """The `Selection` of a table read into arrays (`resolve_duplicates` on them).
 
@@ -335,13 +336,13 @@ def select_rows(source: str | Path, ids: array, retried: array, digests: array |
     return Selection(keep, a[keep], r[keep])
 
 
-def _row_digest(row: dict) -> int:
+def _row_digest(row: dict[str, Any]) -> int:
     """A digest of a row as a dict (all but elapsed_s), for resolve_duplicates."""
     return hash(json.dumps({k: cell(v) for k, v in row.items() if k != "elapsed_s"},
                            sort_keys=True, default=str))
 
 
-def latest_rows(rows: Iterable[dict]) -> list[dict]:
+def latest_rows(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
     """One row per run id, by the policy of `resolve_duplicates` (a retried run supersedes its
     error row; the same row twice counts once).
 
