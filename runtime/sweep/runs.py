@@ -26,6 +26,7 @@ import numpy as np
 from prm_sync.config import N_THETA
 
 from ..errors import Status
+from ..report import metric_values
 from .ids import IdSet
 from .plant import config_of, plant_model
 from .settings import SETTINGS, defaults
@@ -296,8 +297,6 @@ def summarize(r: Any) -> dict[str, Any]:
     >>> row["status"], "e_z_rms_all" in row
     ('completed', True)
     """
-    from ..report import metric_values
-
     out: dict[str, Any] = dict(status="completed" if r.ok else r.status_name,
                                status_code=int(r.status), reason=r.reason,
                                stop_time=float(r.stop_time))

@@ -22,7 +22,7 @@ The spec (TOML; `examples/sweep_noise.toml` is one)::
 
     [cluster]                 # optional: where to run (not part of the run ids), e.g.
     kind = "slurm"            # local, slurm, pbs or ssh; options such as --queue override
-    queue = "short"           # these (see prm_sync.sweep.clusters for the keys)
+    queue = "short"           # these (prm_sync.sweep.cluster_settings: the keys)
     walltime = "02:00:00"
     cores = 8
 

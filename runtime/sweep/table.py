@@ -20,32 +20,29 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, TextIO
 
-from .csvtable import MAX_REASON, CsvTable, appender
-from .db import SqliteTable, is_sqlite
-from .errors import TableError
-from .tableformat import (
-    COLUMNS,
-    MASSES,
-    METRICS,
-    RETRIED,
-    STATUS_COLUMNS,
-    STATUSES,
-    TIMEOUT,
-    Selection,
-    Table,
-    cell,
-    has_result,
-    known_status,
-    latest_rows,
-    resolve_duplicates,
-    select_rows,
-    short,
-)
-
-__all__ = ["COLUMNS", "MASSES", "MAX_REASON", "METRICS", "RETRIED", "STATUSES",
-           "STATUS_COLUMNS", "TIMEOUT", "CsvTable", "Selection", "SqliteTable", "Table",
-           "TableError", "appender", "cell", "has_result", "known_status", "latest_rows",
-           "locked", "open_table", "read_table", "resolve_duplicates", "select_rows", "short"]
+# re-exported (X as X): the names this module held before the formats were split out
+from .csvtable import MAX_REASON as MAX_REASON
+from .csvtable import CsvTable as CsvTable
+from .csvtable import appender as appender
+from .db import SqliteTable as SqliteTable
+from .db import is_sqlite
+from .errors import TableError as TableError
+from .tableformat import COLUMNS as COLUMNS
+from .tableformat import MASSES as MASSES
+from .tableformat import METRICS as METRICS
+from .tableformat import RETRIED as RETRIED
+from .tableformat import STATUS_COLUMNS as STATUS_COLUMNS
+from .tableformat import STATUSES as STATUSES
+from .tableformat import TIMEOUT as TIMEOUT
+from .tableformat import Selection as Selection
+from .tableformat import Table as Table
+from .tableformat import cell as cell
+from .tableformat import has_result as has_result
+from .tableformat import known_status as known_status
+from .tableformat import latest_rows as latest_rows
+from .tableformat import resolve_duplicates as resolve_duplicates
+from .tableformat import select_rows as select_rows
+from .tableformat import short as short
 
 
 def open_table(path: str | Path, write: bool = True) -> Table:
