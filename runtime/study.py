@@ -24,7 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from . import fileio
+from prm_sync.config.settings import BOUNDS, SettingError
+
+from . import fileio, interrupts
 from .report import CLAIM_WINDOWS, CLAIMS, DEGRADED_FACTOR, RHO_PAPER, Verdict, judge_claims
 
 #: The noise levels of claim 4 (paper Fig. 15); the first is the scenario's own.
@@ -207,6 +209,12 @@ def run_study(points: Iterable[Point] = POINTS, seeds: Iterable[int] = (1, 2, 3)
     list of Row
         Per point, seed, claim and window.
 
+    Raises
+    ------
+    prm_sync.config.settings.SettingError
+        Before any run: no seeds or more than ``BOUNDS["study_seeds"]``, a seed outside
+        ``BOUNDS["seed"]``, a bad duration or a negative number of workers.
+
     Examples
     --------
     >>> from prm_sync import study
@@ -215,16 +223,29 @@ def run_study(points: Iterable[Point] = POINTS, seeds: Iterable[int] = (1, 2, 3)
     20
     """
     points, seeds = list(points), list(seeds)
+    # checked here, before any run (a bad value would fail in each worker process)
+    if not seeds or BOUNDS["study_seeds"].problem(len(seeds)):
+        raise SettingError(f"seeds: expected 1 to {BOUNDS['study_seeds'].upper:.0f} seeds, "
+                           f"got {len(seeds)}")
+    seeds = [BOUNDS["seed"].check(f"seeds[{i}]", s) for i, s in enumerate(seeds)]
+    if duration is not None:
+        duration = BOUNDS["duration"].check("duration", duration)
+    if workers is not None:
+        workers = BOUNDS["study_workers"].check("workers", workers)
     tasks = [(config_path, p, s, duration) for p in points for s in seeds]
     workers = min(len(tasks), os.cpu_count() or 1) if workers is None else workers
     if workers > 1:
         with ProcessPoolExecutor(workers) as pool:
             outs = pool.map(_run, tasks)
             verdicts = []
-            for k, out in enumerate(outs, 1):
-                verdicts.append(out)
-                if progress:
-                    progress(k, len(tasks))
+            try:
+                for k, out in enumerate(outs, 1):
+                    verdicts.append(out)
+                    if progress:
+                        progress(k, len(tasks))
+            except KeyboardInterrupt:  # SIGINT, SIGTERM (prm_sync.interrupts): the pool's
+                interrupts.end_children(timeout=0.2)  # exit would wait for every run
+                raise
     else:
         verdicts = []
         for k, t in enumerate(tasks, 1):
