@@ -373,7 +373,7 @@ ALLOWED = {
     ("runtime/cli.py", "_writable_dir"): "an empty probe of the folder, removed at once",
     ("runtime/sweep/export.py", "_write_csv"): "writes the temporary path export_table's "
     "fileio.atomic_path gives it",
-    ("runtime/sweep/table.py", "write"): "the CSV table is append-only: a cut-off last line is "
+    ("runtime/sweep/csvtable.py", "write"): "the CSV table is append-only: a cut-off last line is "
     "found and truncated away (tests/test_sweep_reliability.py), earlier rows never rewritten",
 }
 #: Files of other engineers' areas, converted on their branches (issue 25): remove an entry
