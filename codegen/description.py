@@ -30,42 +30,11 @@ from prm_sync.config import Body, ConfigError, RobotConfig, read_toml
 from prm_sync.names import problem as names_problem
 
 from . import expressions
+from .errors import DescriptionError as DescriptionError
+from .errors import DescriptionFileError
 from .joints import LIMB_TYPES, LimbType
 
 AXES = ("x", "y", "z")
-
-
-class DescriptionError(ConfigError):
-    """A description is invalid. `limb`, `field` and `reason` say where and why.
-
-    Parameters
-    ----------
-    source : str
-        The description's file.
-    field : str
-        The field (key) at fault.
-    reason : str
-        Why.
-    limb : str, optional
-        The limb, if the field is one of a limb.
-    value : object, optional
-        The value at fault, shown when `has_value`.
-    has_value : bool, optional
-        Whether `value` was given.
-
-    Examples
-    --------
-    >>> from prm_sync.codegen.description import DescriptionError
-    >>> str(DescriptionError("r.toml", "stroke", "expected [min, max]", limb="2"))
-    "r.toml: limb '2': field 'stroke': expected [min, max]"
-    """
-
-    def __init__(self, source: str, field: str, reason: str, *, limb: str | None = None,
-                 value: Any = None, has_value: bool = False):
-        self.source, self.limb, self.field, self.reason = source, limb, field, reason
-        where = f"limb {limb!r}: " if limb is not None else ""
-        shown = f" = {value!r}" if has_value else ""
-        super().__init__(f"{source}: {where}field {field!r}{shown}: {reason}")
 
 
 @dataclass(frozen=True)
@@ -793,14 +762,7 @@ def load(path: str | Path) -> Description:
     coordinates
     """
     path = Path(path)
-    data = read_toml(path, "robot description", _FileError)
+    data = read_toml(path, "robot description", DescriptionFileError)
     return from_dict(data, str(path))
 
 
-class _FileError(DescriptionError):
-    """The file itself cannot be read or is not TOML (no limb, no field)."""
-
-    def __init__(self, message: str):
-        self.source, self.limb, self.field, self.reason = str(message).split(":", 1)[0], \
-            None, "", str(message)
-        ConfigError.__init__(self, message)

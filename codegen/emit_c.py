@@ -23,20 +23,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-
-class CodegenError(RuntimeError):
-    """The Function uses something the emitter cannot translate.
-
-    Examples
-    --------
-    >>> from prm_sync.codegen.emit_c import CodegenError, c_literal
-    >>> try:
-    ...     c_literal(float("inf"))
-    ... except CodegenError as exc:
-    ...     print(exc)
-    non-finite constant inf in the expression graph
-    """
-
+from .errors import CodegenError as CodegenError
 
 _BINARY = {ca.OP_ADD: "{} + {}", ca.OP_SUB: "{} - {}", ca.OP_MUL: "{} * {}", ca.OP_DIV: "{} / {}",
            ca.OP_ATAN2: "PRM_ATAN2({}, {})"}

@@ -23,6 +23,8 @@ from typing import TypeAlias
 
 import casadi as ca
 
+from .errors import ExpressionError as ExpressionError
+
 #: What a node of an expression stands for: a number while it is constant (folded, so that a
 #: constant subexpression costs no operations), else an SX.
 _Value: TypeAlias = "ca.SX | float"
@@ -35,18 +37,7 @@ CONSTANTS = {"pi": math.pi}
 MAX_LENGTH = 2000  # characters: a pose expression is a formula, not a program
 
 
-class ExpressionError(ValueError):
-    """The text is not an expression of the language; the message names the reason.
 
-    Examples
-    --------
-    >>> from prm_sync.codegen.expressions import ExpressionError, names_in
-    >>> try:
-    ...     names_in("z ==")
-    ... except ExpressionError as exc:
-    ...     print(str(exc)[:17])
-    not an expression
-    """
 
 
 def _binary(op: ast.operator, a: _Value, b: _Value) -> _Value:

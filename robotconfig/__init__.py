@@ -19,8 +19,8 @@ Examples
 Every name is importable from here (``config.load``, ``config.ConfigError``); the modules that
 define them, lowest first:
 
-- `prm_sync.config.settings`: the bounds of every numeric setting, `SettingError` and
-  `ConfigError`;
+- `prm_sync.config.errors`: the configuration's exceptions, `SettingError` and `ConfigError`;
+- `prm_sync.config.settings`: the bounds of every numeric setting;
 - `prm_sync.config.reader`: reading a TOML file (`read_toml`) and its keys (`Reader`);
 - `prm_sync.config.geometry`: the dimensions (`Geometry`), the bodies (`Body`) and the names of
   the inertial parameters (`THETA_NAMES`);

@@ -5,8 +5,9 @@ sweep specs all check a value against the entry of this table, so a setting has 
 domain wherever it is given. Each entry is keyed by the short name used by the keywords and
 sweep specs, and names its configuration key.
 
-The errors of a bad value are here too: `SettingError` (a value outside its domain) and its
-subclass `ConfigError` (a configuration file's value, named by file and key).
+The errors of a bad value, `SettingError` (a value outside its domain) and its subclass
+`ConfigError` (a configuration file's value, named by file and key), are defined in
+`prm_sync.config.errors` and importable from here too.
 """
 
 from __future__ import annotations
@@ -17,35 +18,8 @@ from typing import Any
 
 import numpy as np
 
-
-class SettingError(ValueError):
-    """A value outside its setting's domain: the message names the setting and the value.
-
-    Examples
-    --------
-    >>> from prm_sync.config.settings import SettingError, check
-    >>> try:
-    ...     check("noise", -1.0)
-    ... except SettingError as exc:
-    ...     print(exc)
-    noise: must not be negative, got -1.0
-    """
-
-
-class ConfigError(SettingError):
-    """A configuration value is missing or invalid; the message names file, key and value.
-
-    Examples
-    --------
-    >>> from prm_sync import config
-    >>> data = config.load_dict()
-    >>> data["geometry"]["r_a"] = -1.0
-    >>> try:
-    ...     config.from_dict(data, "my_robot.toml")
-    ... except config.ConfigError as exc:
-    ...     print(exc)
-    my_robot.toml: [geometry.r_a] = -1.0: must be positive
-    """
+from .errors import ConfigError as ConfigError
+from .errors import SettingError as SettingError
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .errors import CommandError
+
 if TYPE_CHECKING:
     from .model import Model
 
@@ -25,19 +27,6 @@ FORCE_CHOICES = ("auto", "received", "commanded")
 __all__ = ["CLAIMS_SECTION", "FIGURE_FORMATS", "FORCE_CHOICES", "NOISE_CONTROLLER",
            "NOISE_LEVELS", "CommandError"]
 
-
-class CommandError(Exception):
-    """A bad argument found by a subcommand: `main` prints it as ``error: ...`` and exits 2.
-
-    Examples
-    --------
-    >>> import contextlib, io
-    >>> from prm_sync.cli import main
-    >>> with contextlib.redirect_stderr(io.StringIO()) as err:
-    ...     code = main(["excitation", "--samples", "3"])
-    >>> code, err.getvalue().startswith("error: --samples: must be at least 10")
-    (2, True)
-    """
 
 def load_model(args: argparse.Namespace) -> Model:
     """The model of the arguments: --config, --library, and the plant of --plant."""

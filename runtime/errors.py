@@ -7,17 +7,31 @@ also where no compiled library is loaded, e.g. when reading saved results; the t
 that it agrees with the compiled library's constants, and that the declaration type checkers
 see agrees with the header.
 
-Exceptions:
+The exceptions of the runtime layer, all defined here (the configuration's are in
+`prm_sync.config.errors`, the code generator's in `prm_sync.codegen.errors`); the modules that
+raise them re-export them under the names scripts already use:
 
 - `ModelError` (a `ValueError`): a call into the model failed, with the C status and the row
-  of the batch that failed;
+  of the batch that failed; also a run's settings that are out of bounds;
 - `LibraryError` (an `ImportError`): no compiled model could be loaded, or one does not match
-  its generated metadata.
+  its generated metadata;
+- `CommandError`: a bad argument of a subcommand (``error: ...``, exit 2);
+- `ExportError` (a `ValueError`): a bad export request (``prm-sync export``);
+- `SpecError` (a `ValueError`) and its `TableError`: a bad sweep spec, or a sweep table that
+  cannot be used;
+- `DaskMissing` (a `RuntimeError`): a sweep needs the ``sweep`` extra;
+- `BadValue`: a sweep setting's value is invalid (the spec reader turns it into a `SpecError`
+  naming the file and key);
+- `Interrupted` (a `KeyboardInterrupt`): SIGINT or SIGTERM (exit 130 / 143).
+
+`prm_sync.build_ffi.CompileError` stays in the build script: it runs stand-alone (in a child
+interpreter, before the package is importable) and so imports nothing of the package.
 """
 
 from __future__ import annotations
 
 import re
+import signal
 from enum import IntEnum
 from importlib import resources
 from typing import TYPE_CHECKING
@@ -194,4 +208,151 @@ class LibraryError(ImportError):
     ... except LibraryError as exc:
     ...     print(str(exc).split(";")[0])
     /nonexistent: not a generated model (no prm_meta.json)
+    """
+
+
+class CommandError(Exception):
+    """A bad argument found by a subcommand: `main` prints it as ``error: ...`` and exits 2.
+
+    Examples
+    --------
+    >>> import contextlib, io
+    >>> from prm_sync.cli import main
+    >>> with contextlib.redirect_stderr(io.StringIO()) as err:
+    ...     code = main(["excitation", "--samples", "3"])
+    >>> code, err.getvalue().startswith("error: --samples: must be at least 10")
+    (2, True)
+    """
+
+
+class ExportError(ValueError):
+    """A bad export request (prefix, configuration); the message says which.
+
+    Examples
+    --------
+    >>> from prm_sync.export import ExportError, normalize_prefix
+    >>> try:
+    ...     normalize_prefix("2left")
+    ... except ExportError as exc:
+    ...     print(str(exc).split(":")[0])
+    --prefix '2left'
+    """
+
+
+def signal_name(signum: int) -> str:
+    """The name of a signal number, e.g. ``"SIGTERM"``.
+
+    Parameters
+    ----------
+    signum : int
+        The signal.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> import signal
+    >>> from prm_sync.errors import signal_name
+    >>> signal_name(signal.SIGINT)
+    'SIGINT'
+    """
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"
+
+
+class Interrupted(KeyboardInterrupt):
+    """The command was interrupted by a signal (SIGINT or SIGTERM).
+
+    A `KeyboardInterrupt`, so that code that stops cleanly on Ctrl-C (a simulation's C loop,
+    ``with`` blocks, `prm_sync.fileio`) does the same on SIGTERM.
+
+    Parameters
+    ----------
+    signum : int
+        The signal.
+
+    Examples
+    --------
+    >>> import signal
+    >>> from prm_sync.interrupts import Interrupted
+    >>> exc = Interrupted(signal.SIGINT)
+    >>> exc.exit_code, exc.signal_name, isinstance(exc, KeyboardInterrupt)
+    (130, 'SIGINT', True)
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = int(signum)
+
+    @property
+    def exit_code(self) -> int:
+        """128 + the signal number (130 for SIGINT, 143 for SIGTERM), as a shell reports it."""
+        return 128 + self.signum
+
+    @property
+    def signal_name(self) -> str:
+        """The signal's name, e.g. ``"SIGINT"``."""
+        return signal_name(self.signum)
+
+
+class SpecError(ValueError):
+    """The sweep spec (or the table it writes to) is invalid; the message names key and value.
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import SpecError, parse_spec
+    >>> try:
+    ...     parse_spec({"grid": {"noise": []}}, "spec.toml")
+    ... except SpecError as exc:
+    ...     print(exc)
+    spec.toml: [grid] noise = []: expected a non-empty list of values (use [fixed] for one)
+    """
+
+
+class TableError(SpecError):
+    """A sweep table that cannot be used as it is (the message names the file, and the line or
+    the run id where that says more). A `SpecError`, as the spec's errors are.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from prm_sync.sweep.table import TableError, read_table
+    >>> bad = pathlib.Path(tempfile.mkdtemp()) / "t.csv"
+    >>> _ = bad.write_bytes(b"\\xff\\xfe")
+    >>> try:
+    ...     read_table(bad)
+    ... except TableError as exc:
+    ...     print(str(exc).split(": ", 1)[1])
+    not a sweep table (not UTF-8 text at byte 0)
+    """
+
+
+class DaskMissing(RuntimeError):
+    """dask.distributed is not installed (the message says how to install it).
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import DaskMissing
+    >>> issubclass(DaskMissing, RuntimeError)
+    True
+    """
+
+
+class BadValue(Exception):
+    """A sweep setting's value is invalid: the reason, without the key (the sweep spec's reader
+    adds the file, section and key, and raises a `SpecError`).
+
+    Examples
+    --------
+    >>> from prm_sync.sweep.settings import canonical
+    >>> from prm_sync.errors import BadValue
+    >>> try:
+    ...     canonical("variant", "pid")
+    ... except BadValue as exc:
+    ...     print(exc)
+    expected one of smc, high_gain, high_frequency
     """

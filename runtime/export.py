@@ -31,6 +31,7 @@ import numpy as np
 
 from . import config, fileio
 from .build_ffi import C_SOURCES, GENERATED_SOURCES
+from .errors import ExportError as ExportError
 from .library import META_FILE, Meta, builtin_meta, read_meta
 from .names import c_comment, c_string
 
@@ -75,18 +76,6 @@ PREFIX_RULE = ("letters, digits and single underscores, starting with a letter, 
                "library's C may start with it (e.g. check_, lane_)")
 
 
-class ExportError(ValueError):
-    """A bad export request (prefix, configuration); the message says which.
-
-    Examples
-    --------
-    >>> from prm_sync.export import ExportError, normalize_prefix
-    >>> try:
-    ...     normalize_prefix("2left")
-    ... except ExportError as exc:
-    ...     print(str(exc).split(":")[0])
-    --prefix '2left'
-    """
 
 
 def normalize_prefix(name: str) -> str:

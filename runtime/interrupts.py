@@ -34,69 +34,13 @@ from collections.abc import Iterator
 from types import FrameType
 from typing import Any
 
+from .errors import Interrupted, signal_name
+
 #: The signals a command is interrupted by (SIGTERM where the platform has it).
 SIGNALS = tuple(s for s in (signal.SIGINT, getattr(signal, "SIGTERM", None)) if s is not None)
 NOTHING = "nothing written"
 
 
-class Interrupted(KeyboardInterrupt):
-    """The command was interrupted by a signal (SIGINT or SIGTERM).
-
-    A `KeyboardInterrupt`, so that code that stops cleanly on Ctrl-C (a simulation's C loop,
-    ``with`` blocks, `prm_sync.fileio`) does the same on SIGTERM.
-
-    Parameters
-    ----------
-    signum : int
-        The signal.
-
-    Examples
-    --------
-    >>> import signal
-    >>> from prm_sync.interrupts import Interrupted
-    >>> exc = Interrupted(signal.SIGINT)
-    >>> exc.exit_code, exc.signal_name, isinstance(exc, KeyboardInterrupt)
-    (130, 'SIGINT', True)
-    """
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signum)
-        self.signum = int(signum)
-
-    @property
-    def exit_code(self) -> int:
-        """128 + the signal number (130 for SIGINT, 143 for SIGTERM), as a shell reports it."""
-        return 128 + self.signum
-
-    @property
-    def signal_name(self) -> str:
-        """The signal's name, e.g. ``"SIGINT"``."""
-        return signal_name(self.signum)
-
-
-def signal_name(signum: int) -> str:
-    """The name of a signal number, e.g. ``"SIGTERM"``.
-
-    Parameters
-    ----------
-    signum : int
-        The signal.
-
-    Returns
-    -------
-    str
-
-    Examples
-    --------
-    >>> import signal
-    >>> from prm_sync.interrupts import signal_name
-    >>> signal_name(signal.SIGINT)
-    'SIGINT'
-    """
-    try:
-        return signal.Signals(signum).name
-    except ValueError:
-        return f"signal {signum}"
 
 
 class Note:

@@ -57,7 +57,7 @@ def check_setting(name: str, value: Any, bound: str | None = None, **changes: An
 
     Raises
     ------
-    prm_sync.config.settings.SettingError
+    prm_sync.config.errors.SettingError
         Naming the setting and its value (a ValueError).
 
     Examples
@@ -159,7 +159,7 @@ class RunSettings:
 
     Raises
     ------
-    ModelError, prm_sync.config.settings.SettingError
+    ModelError, prm_sync.config.errors.SettingError
         For a value outside its bound or choices, or both of a pair (theta_hat0 and
         theta_hat_scale; X0 and initial_offset); the message names the field.
 
@@ -174,7 +174,7 @@ class RunSettings:
     >>> RunSettings(noise=-1.0)
     Traceback (most recent call last):
     ...
-    prm_sync.config.settings.SettingError: noise: must not be negative, got -1.0
+    prm_sync.config.errors.SettingError: noise: must not be negative, got -1.0
     """
 
     scenario: str | None = _field(

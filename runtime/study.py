@@ -240,7 +240,7 @@ def run_study(points: Iterable[Point] = POINTS, seeds: Iterable[int] = (1, 2, 3)
 
     Raises
     ------
-    prm_sync.config.settings.SettingError
+    prm_sync.config.errors.SettingError
         Before any run: no seeds or more than ``BOUNDS["study_seeds"]``, a seed outside
         ``BOUNDS["seed"]``, a bad duration or a negative number of workers.
 

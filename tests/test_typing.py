@@ -120,8 +120,8 @@ EXPECTED = [
     "prm_sync.identification.regression.Identification",
     "prm_sync.identification.consistent.Consistent | None",
     "list[prm_sync.study.Row]",
-    "prm_sync.config.RobotConfig",
-    "prm_sync.config.TrajectorySample",
+    "prm_sync.config.robot.RobotConfig",
+    "prm_sync.config.trajectory.TrajectorySample",
     "Literal[prm_sync.errors.Status.ERR_STROKE]?",
     "int",
 ]

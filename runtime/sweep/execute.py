@@ -33,6 +33,7 @@ from typing import Any, TextIO
 from prm_sync.config.settings import BOUNDS
 
 from .. import interrupts
+from ..errors import DaskMissing as DaskMissing
 from ..errors import Status
 from .clusters import TLSFiles, scheduler_security, scheduler_warning
 from .ids import IdSet, id_int
@@ -46,17 +47,6 @@ TASK_PREFIX = "prm-sweep-"
 #: Wall-clock limit of one run in seconds unless --run-timeout says otherwise. An hour is
 #: hours of simulated time (the 8-s scenario takes 0.3 s here), so only a hung run reaches it.
 DEFAULT_RUN_TIMEOUT = 3600.0
-
-
-class DaskMissing(RuntimeError):
-    """dask.distributed is not installed (the message says how to install it).
-
-    Examples
-    --------
-    >>> from prm_sync.sweep import DaskMissing
-    >>> issubclass(DaskMissing, RuntimeError)
-    True
-    """
 
 
 def import_distributed() -> Any:

@@ -21,6 +21,7 @@ from prm_sync.config import (
     RobotConfig,
 )
 from prm_sync.config.settings import BOUNDS, Bound
+from prm_sync.errors import BadValue
 
 
 @dataclass(frozen=True)
@@ -111,20 +112,6 @@ SCALES = ("K_scale", "Lambda_scale", "Gamma_scale", "mass_scale", "inertia_scale
           "platform_mass_scale")
 
 
-class Bad(Exception):
-    """A value is invalid: the reason, without the key (the caller adds section and key).
-
-    Examples
-    --------
-    >>> from prm_sync.sweep.settings import Bad, canonical
-    >>> try:
-    ...     canonical("variant", "pid")
-    ... except Bad as exc:
-    ...     print(exc)
-    expected one of smc, high_gain, high_frequency
-    """
-
-
 def canonical(key: str, v: Any) -> Any:
     """The validated canonical value of a setting.
 
@@ -142,7 +129,7 @@ def canonical(key: str, v: Any) -> Any:
 
     Raises
     ------
-    Bad
+    BadValue
         If the value is outside the setting's domain (the message says why).
 
     Examples
@@ -154,7 +141,7 @@ def canonical(key: str, v: Any) -> Any:
     s = SETTINGS[key]
     if s.kind == "choice":
         if v not in s.options:
-            raise Bad(f"expected one of {', '.join(s.options)}")
+            raise BadValue(f"expected one of {', '.join(s.options)}")
         return v
     if isinstance(v, tuple):
         v = list(v)
@@ -167,7 +154,7 @@ def canonical(key: str, v: Any) -> Any:
     if why is None and s.kind == "vector" and not isinstance(v, list):
         why = f"expected a list of {' or '.join(map(str, s.sizes))} numbers"
     if why is not None:
-        raise Bad(why)
+        raise BadValue(why)
     value = bound.convert(v)
     return list(value) if s.kind == "vector" else value
 

@@ -55,10 +55,11 @@ import numpy as np
 from prm_sync import config
 from prm_sync.config.settings import BOUNDS, MAX_STEPS
 
+from ..errors import BadValue
 from .cluster_settings import parse_cluster_section
 from .errors import SpecError as SpecError
 from .plant import plant_model
-from .settings import SETTINGS, Bad, canonical
+from .settings import SETTINGS, canonical
 
 DISTRIBUTIONS = ("uniform", "loguniform", "normal", "choice")
 #: The most runs one spec may expand to. The expansion is lazy (iter_tasks) and a sweep keeps
@@ -185,7 +186,7 @@ def _distribution(source: str, key: str, value: Any) -> tuple[str, Any]:
         for i, p in enumerate(params):
             try:
                 out.append(canonical(key, p))
-            except Bad as exc:
+            except BadValue as exc:
                 raise _fail(source, "random", key, value, f"choice element {i}: {exc}") from None
         return kind, out
     if setting.kind != "number":
@@ -272,7 +273,7 @@ def iter_draws(spec_source: str, random: dict[str, tuple[str, Any]], samples: in
                 v = float(rng.normal(params[0], params[1]))
             try:
                 out[key] = canonical(key, v)
-            except Bad as exc:
+            except BadValue as exc:
                 raise _fail(spec_source, "random", key, raw.get(key, dict([random[key]])),
                             f"sample {i} drew {v!r}, which {exc}: narrow the distribution"
                             ) from None
@@ -405,7 +406,7 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
             if section == "fixed":
                 try:
                     fixed[key] = canonical(key, value)
-                except Bad as exc:
+                except BadValue as exc:
                     raise _fail(source, section, key, value, str(exc)) from None
             elif section == "grid":
                 if not isinstance(value, list) or not value:
@@ -415,7 +416,7 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
                 for i, v in enumerate(value):
                     try:
                         c = canonical(key, v)
-                    except Bad as exc:
+                    except BadValue as exc:
                         raise _fail(source, section, key, value,
                                     f"element {i} ({_shown(v)}): {exc}") from None
                     if c in values:
