@@ -4,12 +4,12 @@ arguments, the checks of output folders and of numbers (`prm_sync.cli` builds th
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from . import fileio
 from .errors import CommandError
 
 if TYPE_CHECKING:
@@ -48,10 +48,12 @@ def writable_dir(path: Path, what: str) -> None:
     except (OSError, ValueError) as exc:
         raise CommandError(f"{what} {path}: cannot create the directory: "
                            f"{getattr(exc, 'strerror', None) or exc}") from None
-    probe = path / f".prm-sync-write-test-{os.getpid()}"
+    probe = fileio.temp_path(path / "write-test")  # a leftover is a known temporary name
     try:
-        probe.write_bytes(b"")
-        probe.unlink()
+        try:
+            probe.write_bytes(b"")
+        finally:
+            probe.unlink(missing_ok=True)
     except OSError as exc:
         raise CommandError(f"{what} {path}: cannot write into the directory: "
                            f"{exc.strerror or exc}") from None

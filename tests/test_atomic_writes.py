@@ -370,7 +370,8 @@ ALLOWED = {
     ("runtime/figures.py", "_repr_png_"): "savefig into a BytesIO (a notebook's image)",
     ("runtime/build_ffi.py", "install_extension"): "stand-alone (imports nothing of the "
     "package): its own temporary file and rename, fault-tested above",
-    ("runtime/cli.py", "_writable_dir"): "an empty probe of the folder, removed at once",
+    ("runtime/cli_common.py", "writable_dir"): "an empty probe of the folder (a fileio "
+    "temporary name), removed at once",
     ("runtime/sweep/export.py", "_write_csv"): "writes the temporary path export_table's "
     "fileio.atomic_path gives it",
     ("runtime/sweep/csvtable.py", "write"): "the CSV table is append-only: a cut-off last line is "

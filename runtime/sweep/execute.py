@@ -37,7 +37,8 @@ from ..errors import DaskMissing as DaskMissing
 from ..errors import Status
 from .clusters import TLSFiles, scheduler_security, scheduler_warning
 from .ids import IdSet, id_int
-from .runs import count_runs, error_row, iter_tasks, plant_model, run_chunk
+from .plant import plant_model
+from .runs import count_runs, error_row, iter_tasks, run_chunk
 from .spec import Spec, SpecError
 from .table import locked, open_table, short
 
@@ -152,7 +153,7 @@ class _Chunker:
         self.per_run: float | None = None
         self.taken = 0
 
-    def observe(self, rows: list[dict]) -> None:
+    def observe(self, rows: list[dict[str, Any]]) -> None:
         times = [r["elapsed_s"] for r in rows if isinstance(r.get("elapsed_s"), float)]
         if times:
             mean = sum(times) / len(times)
@@ -174,9 +175,10 @@ class _Todo:
     """The tasks not yet in the table, taken in chunks from a (lazy) iterator; `extra` is
     added to each task taken (series_dir, run_timeout)."""
 
-    def __init__(self, tasks: Iterator[dict], done: IdSet, extra: dict[str, Any]) -> None:
+    def __init__(self, tasks: Iterator[dict[str, Any]], done: IdSet, extra: dict[str, Any]) -> None:
         self.tasks, self.done, self.extra = tasks, done, extra
-        self.ready: collections.deque[dict] = collections.deque()  # checked, not yet taken
+        # checked, not yet taken
+        self.ready: collections.deque[dict[str, Any]] = collections.deque()
         self.exhausted = False
 
     def _refill(self) -> None:
@@ -187,7 +189,7 @@ class _Todo:
         there = self.done.contains_many([id_int(t["run_id"]) for t in block])
         self.ready.extend(t for t, d in zip(block, there) if not d)
 
-    def take(self, n: int) -> list[dict]:
+    def take(self, n: int) -> list[dict[str, Any]]:
         while len(self.ready) < n and not self.exhausted:
             self._refill()
         out = [self.ready.popleft() for _ in range(min(n, len(self.ready)))]
@@ -195,7 +197,7 @@ class _Todo:
             out = [t | self.extra for t in out]
         return out
 
-    def put_back(self, tasks: list[dict]) -> None:
+    def put_back(self, tasks: list[dict[str, Any]]) -> None:
         self.ready.extendleft(reversed(tasks))
 
     @property
@@ -203,7 +205,7 @@ class _Todo:
         return self.exhausted and not self.ready
 
 
-def _count_todo(tasks: Iterable[dict], done: IdSet) -> int:
+def _count_todo(tasks: Iterable[dict[str, Any]], done: IdSet) -> int:
     """How many of the tasks have no row in the table (a pass over the run ids only)."""
     todo = 0
     it = iter(tasks)
@@ -231,10 +233,10 @@ def _run_pickled(chunk: bytes) -> bytes:
 
 
 def _stream_dask(todo: _Todo, client: Any, distributed: Any, chunker: _Chunker,
-                 emit: Callable[[list[dict]], None]) -> None:
+                 emit: Callable[[list[dict[str, Any]]], None]) -> None:
     """Submit chunks as results come back, at most a few in flight per worker thread."""
     pending = distributed.as_completed()
-    chunks: dict[str, list[dict]] = {}
+    chunks: dict[str, list[dict[str, Any]]] = {}
     threads, checked = _threads(client), time.monotonic()
 
     def fill() -> None:
@@ -266,7 +268,8 @@ def _stream_dask(todo: _Todo, client: Any, distributed: Any, chunker: _Chunker,
         emit(rows)
 
 
-def _stream_local(todo: _Todo, chunker: _Chunker, emit: Callable[[list[dict]], None]) -> None:
+def _stream_local(todo: _Todo, chunker: _Chunker,
+                  emit: Callable[[list[dict[str, Any]]], None]) -> None:
     while chunk := todo.take(chunker.size(1)):
         chunker.taken += len(chunk)
         rows = run_chunk(chunk)
@@ -303,7 +306,7 @@ class Progress:
         self.start = self.last = time.perf_counter()
         self.counts: dict[str, int] = {}
 
-    def update(self, row: dict) -> None:
+    def update(self, row: dict[str, Any]) -> None:
         """Count a completed run's row and print its line.
 
         Parameters
@@ -356,7 +359,8 @@ def _connect(scheduler: str, timeout: float = 10.0, security: Any = None) -> Any
                         f"{exc}") from None
 
 
-def run_tasks(tasks: Sequence[dict] | Callable[[], Iterator[dict]], out: str | Path, *,
+def run_tasks(tasks: Sequence[dict[str, Any]] | Callable[[], Iterator[dict[str, Any]]],
+              out: str | Path, *,
               client: Any = None, scheduler: str | None = None, workers: int | None = None,
               retry_errors: bool = False, keys: list[str] | None = None,
               log: TextIO | str | None = "stderr", series_dir: str | Path | None = None,
@@ -428,7 +432,10 @@ def run_tasks(tasks: Sequence[dict] | Callable[[], Iterator[dict]], out: str | P
     >>> run_tasks(tasks, table, workers=0, log=None)["skipped"]        # already there
     2
     """
-    log = sys.stderr if log == "stderr" else log
+    if isinstance(log, str):
+        if log != "stderr":
+            raise SpecError(f"log: expected a text file, 'stderr' or None, got {log!r}")
+        log = sys.stderr
     if callable(tasks):
         make = tasks
     else:
@@ -472,7 +479,7 @@ def run_tasks(tasks: Sequence[dict] | Callable[[], Iterator[dict]], out: str | P
         todo.put_back(first)
         progress = Progress(todo_n, keys if keys is not None else [], log)
 
-        def emit(rows: list[dict]) -> None:
+        def emit(rows: list[dict[str, Any]]) -> None:
             with interrupts.deferred():  # the rows, their lines and the count agree
                 if interrupts.received() is not None:  # runs a Ctrl-C stopped: no results
                     rows = [r for r in rows
