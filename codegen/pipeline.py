@@ -8,9 +8,9 @@ Rdot R^T of the frames the joints impose; the kinematic Functions by codegen.sym
 add_functions, and M, C, N, Y, forward dynamics, the plant and the controller's products by
 the body-frame form of codegen.dynamics (add_dynamics_functions), whose limbs stand on the
 symbols of a Jet (s and d with the derivative rules of a unit vector). Before anything is
-returned, `check` makes sure that the joints close the loop for the platform pose, at the home
-pose and at random poses of the workspace; a description that does not is refused with the
-limb, the field and the reason.
+returned, `check` (codegen.closure) makes sure that the joints close the loop for the
+platform pose, at the home pose and at random poses of the workspace; a description that does
+not is refused with the limb, the field and the reason.
 """
 
 from __future__ import annotations
@@ -19,12 +19,14 @@ from collections.abc import Callable
 from dataclasses import KW_ONLY, dataclass, field
 
 import casadi as ca
-import numpy as np
-from numpy.typing import NDArray
 
 from . import base_parameters, expressions
 from .base_parameters import BaseParameters
-from .description import Description, DescriptionError
+from .closure import check_description as check_description
+from .closure import constraint_gradients as constraint_gradients
+from .closure import sampler as sampler
+from .closure import workspace_states as workspace_states
+from .description import Description
 from .dynamics import DynamicBody, Dynamics, body_rate, body_rate_jacobian
 from .joints import LimbKinematics, Rates, limb_kinematics
 from .symbolic import (
@@ -42,11 +44,6 @@ from .symbolic import (
 KINEMATIC = ("inverse_kinematics", "platform_jacobian", "joint_jacobian", "jacobian",
              "actuator_forces", "forward_kinematics")
 
-CHECK_STATES = 40  # random workspace poses at which the loop closure is checked
-CHECK_SEED = 20260
-CLOSURE_TOL = 1e-9  # |condition| (a cosine) accepted as zero
-REGULAR_MIN = 1e-3  # smallest |value| of a quantity that must stay away from zero
-RANK_TOL = 1e-8  # relative singular value counted as zero in the mobility check
 
 
 class AxisymmetricBody(Body):
@@ -637,215 +634,6 @@ def add_dynamics_functions(m: RobotModel, dyn: Dynamics,
        ["X", "Xdot", "Xdot_r", "Xddot_r", "theta", "S"], [Y @ theta, Y.T @ S],
        ["Y_theta", "Yt_S"])
     fn("energy", [X, Xdot, theta], ["X", "Xdot", "theta"], [m.T, m.V], ["T", "V"])
-
-
-# --------------------------------------------------------------------------------------------
-# Checks: the joints close the loop, nothing is singular, the actuators drive the pose.
-
-def workspace_states(desc: Description, n: int, seed: int) -> NDArray[np.float64]:
-    """Random poses, uniform in the description's coordinate ranges.
-
-    Parameters
-    ----------
-    desc : Description
-    n : int
-        Number of poses.
-    seed : int
-
-    Returns
-    -------
-    ndarray, shape (n, n_x)
-
-    Examples
-    --------
-    >>> from prm_sync import config
-    >>> from prm_sync.codegen import description
-    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
-    >>> from prm_sync.codegen.pipeline import workspace_states
-    >>> workspace_states(desc, 5, 0).shape
-    (5, 3)
-    """
-    rng = np.random.default_rng(seed)
-    lo = np.array([c.lower for c in desc.coordinates], dtype=np.float64)
-    hi = np.array([c.upper for c in desc.coordinates], dtype=np.float64)
-    return lo + (hi - lo) * rng.uniform(size=(n, desc.n_x))
-
-
-def _fmt(x: np.ndarray) -> str:
-    return "[" + ", ".join(f"{v:.4g}" for v in x) + "]"
-
-
-def check_description(m: RobotModel) -> None:
-    """Check that the joints close the loop over the workspace (docs/robots.md, "Checks").
-
-    Also that nothing is singular, the home pose is within the strokes, and the actuators
-    determine the pose.
-
-    Parameters
-    ----------
-    m : RobotModel
-        A model of `build`.
-
-    Raises
-    ------
-    DescriptionError
-        Naming the limb, field and reason of the first failure.
-
-    Examples
-    --------
-    >>> from prm_sync import config
-    >>> from prm_sync.codegen import description
-    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
-    >>> from prm_sync.codegen import pipeline
-    >>> model = pipeline.build(desc)
-    >>> pipeline.check_description(model)        # the 2RPU-2SPR passes
-    """
-    desc = m.description
-    states = np.vstack([np.array(desc.home())[None, :],
-                        workspace_states(desc, CHECK_STATES, CHECK_SEED)])
-    # The rotation of a `matrix` pose must be a rotation.
-    if desc.matrix is not None:
-        f = ca.Function("RtR", [m.X], [m.R.T @ m.R - ca.DM.eye(3), ca.det(m.R)])
-        for x in states:
-            E, det = (np.array(o, float) for o in f(x))
-            if np.max(np.abs(E)) > 1e-9 or det.item() < 0:
-                raise DescriptionError(desc.source, "pose.matrix", "R(X) is not a rotation "
-                                       f"(|R^T R - I| = {np.max(np.abs(E)):.3g}, det = "
-                                       f"{det.item():.3g} at X = {_fmt(x)})")
-    for limb, lk in zip(desc.limbs, m.limbs):
-        groups = [("conditions", lk.conditions), ("regular", lk.regular), ("real", lk.real)]
-        exprs = [e for _, items in groups for _, e, _ in items]
-        if not exprs:
-            continue
-        f = ca.Function("c", [m.X], [ca.vertcat(*exprs)])
-        for x in states:
-            values = np.array(f(x), float).ravel()
-            k = 0
-            for kind, items in groups:
-                for fld, _, reason in items:
-                    v = values[k]
-                    k += 1
-                    bad = (not np.isfinite(v)
-                           or (kind == "conditions" and abs(v) > CLOSURE_TOL)
-                           or (kind == "regular" and abs(v) < REGULAR_MIN)
-                           or (kind == "real" and v < 0))
-                    if bad:
-                        raise DescriptionError(
-                            desc.source, fld, f"the joints cannot close the loop: {reason} "
-                            f"(value {v:.3g} at X = {_fmt(x)})" if kind != "regular"
-                            else f"{reason} (value {v:.3g} at X = {_fmt(x)})",
-                            limb=limb.name)
-    # The actuated coordinates at the home pose are inside their strokes.
-    qf = ca.Function("q", [m.X], [m.q])
-    q_home = np.array(qf(states[0]), float).ravel()
-    for limb, qv in zip(desc.limbs, q_home):
-        if not limb.stroke[0] <= qv <= limb.stroke[1]:
-            raise DescriptionError(desc.source, "stroke", f"at the home pose the actuated "
-                                   f"coordinate is {qv:.6g}, outside the stroke "
-                                   f"[{limb.stroke[0]:g}, {limb.stroke[1]:g}]", limb=limb.name)
-    _check_mobility(m, states)
-
-
-def constraint_gradients(m: RobotModel) -> ca.Function:
-    """The gradient of every loop-closure condition with respect to a platform twist.
-
-    Parameters
-    ----------
-    m : RobotModel
-
-    Returns
-    -------
-    casadi.Function
-        X -> G (c x 6): with respect to a twist [dp; dphi] of the platform (fixed frame), at
-        the pose of X. Its null space is the motion that the passive joints allow the
-        platform.
-
-    Examples
-    --------
-    >>> from prm_sync import config
-    >>> from prm_sync.codegen import description
-    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
-    >>> from prm_sync.codegen import pipeline
-    >>> model = pipeline.build(desc)
-    >>> G = pipeline.constraint_gradients(model)(desc.home())
-    >>> G.shape
-    (6, 6)
-    """
-    desc = m.description
-    delta = ca.SX.sym("delta", 6)
-    p = m.p + delta[:3]
-    R = (ca.SX.eye(3) + skew(delta[3:])) @ m.R
-    rows = []
-    for limb in desc.limbs:
-        lk = limb_kinematics(limb, p, R)
-        rows += [e for _, e, _ in lk.conditions]
-    if not rows:
-        return ca.Function("G", [m.X], [ca.DM.zeros(0, 6)])
-    G = ca.jacobian(ca.vertcat(*rows), delta)
-    G = ca.substitute(G, delta, ca.DM.zeros(6))
-    return ca.Function("G", [m.X], [G])
-
-
-def _rank(A: np.ndarray) -> int:
-    if A.size == 0:
-        return 0
-    sv = np.linalg.svd(A, compute_uv=False)
-    return int(np.sum(sv > RANK_TOL * max(sv[0], 1e-300)))
-
-
-def _check_mobility(m: RobotModel, states: np.ndarray) -> None:
-    desc = m.description
-    n = desc.n_x
-    G_f = constraint_gradients(m)
-    f = ca.Function("k", [m.X], [m.J_p, m.J_q, m.J0])
-    for x in states:
-        G = np.array(G_f(x), float)
-        J_p, J_q, J0 = (np.array(o, float) for o in f(x))
-        if _rank(J_p) != n:
-            raise DescriptionError(desc.source, "pose", f"the platform pose does not depend on "
-                                   f"the {n} task coordinates independently (rank of dp, "
-                                   f"dR / dX is {_rank(J_p)} at X = {_fmt(x)})")
-        free = 6 - _rank(G)
-        if free != n:
-            raise DescriptionError(desc.source, "pose", f"the limbs' passive joints leave the "
-                                   f"platform {free} degrees of freedom, but the description "
-                                   f"has {n} task coordinates (at X = {_fmt(x)}): the pose "
-                                   "expressions fix motions that no joint constrains"
-                                   if free > n else "the joints constrain motions that the "
-                                   "pose expressions allow")
-        if _rank(np.vstack([G, J_q])) != 6 or _rank(J0) != n:
-            raise DescriptionError(desc.source, "limbs", "the actuators do not determine the "
-                                   f"platform pose (rank of J0 is {_rank(J0)} of {n} at "
-                                   f"X = {_fmt(x)})")
-
-
-# --------------------------------------------------------------------------------------------
-
-def sampler(desc: Description) -> Callable[[np.random.Generator, int], NDArray[np.float64]]:
-    """Random poses of the workspace, for `prm_sync.codegen.base_parameters.compute`.
-
-    Parameters
-    ----------
-    desc : Description
-
-    Returns
-    -------
-    callable
-        ``sample(rng, n)`` -> ndarray of shape (n, n_x).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from prm_sync import config
-    >>> from prm_sync.codegen import description
-    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
-    >>> from prm_sync.codegen.pipeline import sampler
-    >>> sampler(desc)(np.random.default_rng(0), 4).shape
-    (4, 3)
-    """
-    # One coordinate after the other, as the 2RPU-2SPR's own sampler draws them.
-    return lambda rng, n: np.column_stack([rng.uniform(c.lower, c.upper, n)
-                                           for c in desc.coordinates])
 
 
 def base(model: RobotModel, n_states: int = 60, seed: int = 20200) -> BaseParameters:

@@ -559,7 +559,7 @@ def compare_with_pinocchio(model: RobotModel, ref: PinocchioReference, n_states:
     >>> bool(worst["Xddot"] < 1e-9)
     True
     """
-    from .pipeline import workspace_states
+    from .closure import workspace_states
 
     desc = model.description
     rng = np.random.default_rng(seed)
@@ -599,7 +599,7 @@ def random_states(desc: Description, n: int, seed: int) -> tuple[Array, Array, A
     Returns
     -------
     tuple of 4 ndarray, shape (n, n_x)
-        X (`prm_sync.codegen.pipeline.workspace_states`), Xdot, Xdot_r and Xddot_r
+        X (`prm_sync.codegen.closure.workspace_states`), Xdot, Xdot_r and Xddot_r
         (standard normal).
 
     Examples
@@ -611,7 +611,7 @@ def random_states(desc: Description, n: int, seed: int) -> tuple[Array, Array, A
     >>> [a.shape for a in random_states(desc, 2, 0)]
     [(2, 3), (2, 3), (2, 3), (2, 3)]
     """
-    from .pipeline import workspace_states
+    from .closure import workspace_states
 
     rng = np.random.default_rng(seed)
     X = workspace_states(desc, n, seed)

@@ -10,6 +10,10 @@ lengths d_1..d_4 (m); theta are the 36 inertial parameters, per body [m, Ixx, Iy
 F_X = [f_z, n_alpha, n_beta] are in N, N m, N m; actuator forces tau_a in N. Shapes below use
 n_x = 3 (task coordinates), n_q = 4 (actuators), n_theta = 36 and n_base = 18 (the built-in
 model; a generated model states its own in `Model.n_base`).
+
+One concept, one module, though over 800 lines: `Model` is the Python face of one compiled
+model, one method per kernel (each checking its arguments and documenting shapes, units,
+errors and an example), and the named tuples its methods return.
 """
 
 from __future__ import annotations
