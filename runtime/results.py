@@ -6,7 +6,6 @@ parameter names and base-parameter map of the model that produced it.
 
 from __future__ import annotations
 
-import io
 import math
 import zipfile
 import zlib
@@ -162,21 +161,22 @@ def read_npz(path: str | Path, what: str, names: Iterable[str] | None = None, *,
                                  f"more than the {MAX_NPZ_BYTES} allowed")
             for m in members:
                 key = m.filename[:-4]
-                raw = archive.read(m)
-                f = io.BytesIO(raw)
-                version = np.lib.format.read_magic(f)
-                # (3, 0) differs from (2, 0) only in allowing UTF-8 field names (refused below)
-                read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
-                               else np.lib.format.read_array_header_2_0)
-                shape, _, dtype = read_header(f)
+                # The header first, from the stream: its declared size is checked against the
+                # member's size in the archive's directory before anything is decompressed.
+                with archive.open(m) as f:
+                    version = np.lib.format.read_magic(f)
+                    # (3, 0) differs from (2, 0) only in allowing UTF-8 field names
+                    read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                                   else np.lib.format.read_array_header_2_0)
+                    shape, _, dtype = read_header(f)
+                    held = m.file_size - f.tell()
                 declared = math.prod(shape) * dtype.itemsize
-                held = len(raw) - f.tell()
                 if declared > held:
                     raise ModelError(f"{path}: cannot read {what}: array {key!r} declares "
                                      f"shape {shape} of {dtype} ({declared} bytes), the file "
                                      f"holds {held} bytes for it (crafted or truncated)")
-                f.seek(0)
-                out[key] = np.load(f, allow_pickle=False)
+                with archive.open(m) as f:  # read into the array itself: no second copy
+                    out[key] = np.lib.format.read_array(f, allow_pickle=False)
     except ModelError:
         raise
     except FileNotFoundError:

@@ -152,6 +152,27 @@ def test_read_npz_refuses_before_allocating(tmp_path, monkeypatch):
         read_npz(path, "x")
 
 
+def test_a_compressed_member_is_checked_before_it_is_decompressed(tmp_path, monkeypatch):
+    # A zip bomb: a deflated member whose header declares more than the member holds. It must
+    # be refused from the header and the archive's directory alone (a review found 2.3 MB of
+    # such a file taking 17 s and 4.7 GB before the refusal).
+    header = io.BytesIO()
+    np.lib.format.write_array_header_2_0(
+        header, {"descr": "<f8", "fortran_order": False, "shape": (2_000_000,)})
+    path = tmp_path / "bomb.npz"
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("t.npy", header.getvalue() + bytes(8 * 1_000_000))
+    assert path.stat().st_size < 100_000  # 8 MB of zeros deflate to a few kB
+
+    def no_decompression(*args, **kwargs):
+        raise AssertionError("the array was read before its size was checked")
+
+    monkeypatch.setattr(np.lib.format, "read_array", no_decompression)
+    monkeypatch.setattr(zipfile.ZipFile, "read", no_decompression)
+    with pytest.raises(ModelError, match=r"'t' declares shape \(2000000,\).*holds 8000000"):
+        read_npz(path, "x")
+
+
 def test_a_filtered_identification_still_takes_a_cutoff(model, tmp_path):
     simulate(model, duration=1.0).save(tmp_path / "run.npz")
     result = idn.identify_log(model, tmp_path / "run.npz", filtered=True, cutoff=40.0,
