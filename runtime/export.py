@@ -73,7 +73,8 @@ CMAKE_RESERVED = frozenset({"all", "clean", "help", "install", "test", "package"
 PREFIX_RULE = ("letters, digits and single underscores, starting with a letter, at most 32 "
                "characters; not prm_* (but prm itself, the default), not a C or C++ keyword, "
                "not a CMake target name (all, test, install, ...), and no identifier of the "
-               "library's C may start with it (e.g. check_, lane_)")
+               "library's C may start with it (e.g. check_, lane_), and no part after an "
+               "underscore may begin a library name (left_k_ would clash with left_'s kit)")
 
 
 
@@ -126,11 +127,33 @@ def normalize_prefix(name: str) -> str:
         why = f"{stem} is a name CMake or make reserves"
     else:
         clash = next((i for i in library_identifiers() if i.startswith(prefix)), None)
+        parts = stem.split("_")
+        # Two kits link into one program: left_k_ would rename prm_inverse_kinematics to
+        # left_k_inverse_kinematics, which left_'s kit has (its prm_k_inverse_kinematics).
+        twin = next(((f"{'_'.join(parts[:j])}_", f"{'_'.join(parts[:j])}_{x}")
+                     for j in range(1, len(parts)) for x in sorted(renamed_suffixes())
+                     if x.startswith("_".join(parts[j:]) + "_")), None)
         if clash is not None:
             why = f"the library's C has an identifier {clash} that it would clash with"
+        elif twin is not None:
+            why = (f"the kit of prefix {twin[0]} would define {twin[1]} too, so the two "
+                   "could not link into one program")
     if why is not None:
         raise ExportError(f"--prefix {name!r}: {why} (accepted: {PREFIX_RULE})")
     return prefix
+
+
+@lru_cache(maxsize=1)
+def _identifiers() -> frozenset[str]:
+    texts = [_templates().joinpath(TEMPLATES["main.c"]).read_text()]
+    for folder in (resources.files("prm_sync").joinpath("c"),
+                   resources.files("prm_sync.generated")):
+        texts += [f.read_text() for f in _c_files(folder)]
+    names: set[str] = set()
+    for text in texts:
+        code = re.sub(r'/\*.*?\*/|//[^\n]*|"(?:\\.|[^"\\\n])*"', " ", text, flags=re.S)
+        names.update(re.findall(r"\b[A-Za-z_][A-Za-z0-9_]*\b", code))
+    return frozenset(names)
 
 
 @lru_cache(maxsize=1)
@@ -150,15 +173,24 @@ def library_identifiers() -> frozenset[str]:
     >>> "check_state" in library_identifiers(), "prm_controller_step" in library_identifiers()
     (True, False)
     """
-    texts = [_templates().joinpath(TEMPLATES["main.c"]).read_text()]
-    for folder in (resources.files("prm_sync").joinpath("c"),
-                   resources.files("prm_sync.generated")):
-        texts += [f.read_text() for f in _c_files(folder)]
-    names: set[str] = set()
-    for text in texts:
-        code = re.sub(r'/\*.*?\*/|//[^\n]*|"(?:\\.|[^"\\\n])*"', " ", text, flags=re.S)
-        names.update(re.findall(r"\b[A-Za-z_][A-Za-z0-9_]*\b", code))
-    return frozenset(n for n in names if not n.lower().startswith("prm_"))
+    return frozenset(n for n in _identifiers() if not n.lower().startswith("prm_"))
+
+
+@lru_cache(maxsize=1)
+def renamed_suffixes() -> frozenset[str]:
+    """What follows ``prm_`` in each of the library's names that a prefix renames.
+
+    Returns
+    -------
+    frozenset of str
+
+    Examples
+    --------
+    >>> from prm_sync.export import renamed_suffixes
+    >>> "k_inverse_kinematics" in renamed_suffixes()
+    True
+    """
+    return frozenset(n[4:] for n in _identifiers() if n.startswith("prm_"))
 
 
 def _templates() -> Traversable:

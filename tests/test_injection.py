@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import itertools
 import json
 import shutil
 import subprocess
@@ -408,6 +409,24 @@ def test_accepted_prefixes_rename_without_chains(name: str) -> None:
     if prefix != "prm_":
         assert not renamed & set(symbols)  # no #define renames a name another one produced
         assert not renamed & kit_export.library_identifiers()
+
+
+@pytest.mark.parametrize("name", ["left_k", "left_kl", "arm_batch", "a_b_k"])
+def test_prefixes_that_twin_another_kit_are_refused(name: str) -> None:
+    # left_k_ renames prm_inverse_kinematics to left_k_inverse_kinematics, which the kit of
+    # prefix left_ defines for prm_k_inverse_kinematics (found by a review: both linked into
+    # one program gave "multiple definition").
+    with pytest.raises(kit_export.ExportError, match="could not link into one program"):
+        kit_export.normalize_prefix(name)
+
+
+def test_accepted_prefixes_rename_into_disjoint_names() -> None:
+    accepted = ["x", "w", "left", "right", "R2d2_arm", "robot2_", "a_b_c", "left_right"]
+    suffixes = kit_export.renamed_suffixes()
+    assert "k_inverse_kinematics" in suffixes and "controller_step" in suffixes
+    names = {p: {kit_export.normalize_prefix(p) + s for s in suffixes} for p in accepted}
+    for a, b in itertools.combinations(accepted, 2):
+        assert not names[a] & names[b], (a, b, sorted(names[a] & names[b])[:3])
 
 
 # -- the canary, end to end ---------------------------------------------------------------------
