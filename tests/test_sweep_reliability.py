@@ -189,6 +189,21 @@ def test_an_sqlite_table_of_another_format_is_refused(tmp_path, rows):
         export_table(path, tmp_path / "e.csv")
 
 
+@pytest.mark.parametrize("column, value", [("noise", "abc"), ("seed", "x"),
+                                           ("e_z_rms_all", b"\x00\xff")])
+def test_a_number_cell_changed_by_hand_is_refused(tmp_path, rows, column, value):
+    # SQLite keeps text in a REAL column (type affinity); the export wrote it as it was (found
+    # by a review).
+    path = _sqlite(tmp_path / "t.sqlite", rows)
+    with sqlite3.connect(path) as db:
+        db.execute(f'UPDATE runs SET "{column}" = ? WHERE rowid = 1', (value,))
+    for use in (lambda: export_table(path, tmp_path / "e.csv"),
+                lambda: list(sweep.SqliteTable(path).iter_rows())):
+        with pytest.raises(TableError, match=f"{path}: run [0-9a-f]{{16}}: column {column}"):
+            use()
+    assert not (tmp_path / "e.csv").exists()
+
+
 def test_a_full_disk_under_sqlite_is_a_table_error_and_keeps_the_rows(tmp_path, rows):
     path = tmp_path / "t.sqlite"
     table = sweep.SqliteTable(path)

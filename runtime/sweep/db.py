@@ -105,6 +105,9 @@ _GET = operator.itemgetter(*COLUMNS)
 #: Per column of COLUMNS: the Python type that _value stores unchanged (a float in a REAL
 #: column, an int in an INTEGER one, a str in a TEXT one, but "" is NULL).
 _AS_IS = tuple({"REAL": float, "INTEGER": int, "TEXT": str}[_sql_type(k)] for k in COLUMNS)
+#: Per column: the Python types sqlite3 may give back for what a sweep wrote into it.
+_STORED: dict[str, tuple[type, ...]] = {
+    k: {"REAL": (float, int), "INTEGER": (int,), "TEXT": (str,)}[_sql_type(k)] for k in COLUMNS}
 _TEXT = tuple(i for i, k in enumerate(COLUMNS) if _sql_type(k) == "TEXT")
 
 
@@ -508,10 +511,10 @@ class SqliteTable:
         unknown = [k for k in keep if k not in COLUMNS]
         if unknown:
             raise SpecError(f"{self.path}: no column {unknown[0]!r}")
-        fetch = keep + [k for k in ("status", "stop_time") if k not in keep]
+        fetch = keep + [k for k in ("status", "stop_time", "run_id") if k not in keep]
         cols = ", ".join(f'"{k}"' for k in fetch)
         db = self._connect()
-        si, ti = fetch.index("status"), fetch.index("stop_time")
+        si, ti, ri = fetch.index("status"), fetch.index("stop_time"), fetch.index("run_id")
         with self._guard("read"):
             cursor = db.execute(f"SELECT {cols} FROM runs ORDER BY rowid")
         while True:
@@ -520,5 +523,11 @@ class SqliteTable:
             if not chunk:
                 break
             for r in chunk:
+                for k, v in zip(fetch, r):  # a REAL/INTEGER cell of text: edited by hand
+                    if v is not None and not isinstance(v, _STORED[k]):
+                        raise TableError(
+                            f"{self.path}: run {str(r[ri])[:16]}: column {k} holds "
+                            f"{str(v)[:40]!r} ({type(v).__name__}), not the {_sql_type(k)} a "
+                            "sweep writes (the table was changed by hand?)")
                 finished = has_result(r[si], r[ti])
                 yield {k: _text(k, v, finished) for k, v in zip(keep, r)}
