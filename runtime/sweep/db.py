@@ -105,9 +105,11 @@ _GET = operator.itemgetter(*COLUMNS)
 #: Per column of COLUMNS: the Python type that _value stores unchanged (a float in a REAL
 #: column, an int in an INTEGER one, a str in a TEXT one, but "" is NULL).
 _AS_IS = tuple({"REAL": float, "INTEGER": int, "TEXT": str}[_sql_type(k)] for k in COLUMNS)
-#: Per column: the Python types sqlite3 may give back for what a sweep wrote into it.
+#: Per column type: the Python types, and SQLite's typeof() names, of what a sweep writes.
 _STORED: dict[str, tuple[type, ...]] = {
     k: {"REAL": (float, int), "INTEGER": (int,), "TEXT": (str,)}[_sql_type(k)] for k in COLUMNS}
+_TYPEOF = {"REAL": "('real', 'integer', 'null')", "INTEGER": "('integer', 'null')",
+           "TEXT": "('text', 'null')"}
 _TEXT = tuple(i for i, k in enumerate(COLUMNS) if _sql_type(k) == "TEXT")
 
 
@@ -515,6 +517,18 @@ class SqliteTable:
         cols = ", ".join(f'"{k}"' for k in fetch)
         db = self._connect()
         si, ti, ri = fetch.index("status"), fetch.index("stop_time"), fetch.index("run_id")
+        # A cell of another type than its column's (SQLite keeps text in a REAL column):
+        # edited by hand. One query finds the first such row before any row is given out.
+        odd = " OR ".join(f'typeof("{k}") NOT IN {_TYPEOF[_sql_type(k)]}' for k in fetch)
+        with self._guard("read"):
+            bad = db.execute(f"SELECT {cols} FROM runs WHERE {odd} ORDER BY rowid LIMIT 1"
+                             ).fetchone()
+        if bad is not None:
+            k, v = next((k, v) for k, v in zip(fetch, bad)
+                        if v is not None and not isinstance(v, _STORED[k]))
+            raise TableError(f"{self.path}: run {str(bad[ri])[:16]}: column {k} holds "
+                             f"{str(v)[:40]!r} ({type(v).__name__}), not the {_sql_type(k)} "
+                             "a sweep writes (the table was changed by hand?)")
         with self._guard("read"):
             cursor = db.execute(f"SELECT {cols} FROM runs ORDER BY rowid")
         while True:
@@ -523,11 +537,5 @@ class SqliteTable:
             if not chunk:
                 break
             for r in chunk:
-                for k, v in zip(fetch, r):  # a REAL/INTEGER cell of text: edited by hand
-                    if v is not None and not isinstance(v, _STORED[k]):
-                        raise TableError(
-                            f"{self.path}: run {str(r[ri])[:16]}: column {k} holds "
-                            f"{str(v)[:40]!r} ({type(v).__name__}), not the {_sql_type(k)} a "
-                            "sweep writes (the table was changed by hand?)")
                 finished = has_result(r[si], r[ti])
                 yield {k: _text(k, v, finished) for k, v in zip(keep, r)}
