@@ -119,7 +119,7 @@ def test_bad_runs_are_named_and_nothing_runs():
 
 
 def test_runs_of_another_robot_are_refused():
-    from test_robot_loops import robot
+    from example_robots import robot
 
     other = robot("3rps")[1]
     with pytest.raises(ValueError, match=r"runs\[1\]: its model is of another compiled robot"):
