@@ -5,15 +5,30 @@
 #   make OUT=/tmp/x           # build somewhere else
 #   make CC=clang CFLAGS=-Os  # another compiler / optimisation (the warning flags stay)
 #   make run                  # build and run both
+#   make KIT=DIR              # against a folder written by `prm-sync export DIR [--config F]`
 #
 # The model's C is the emitted part (GEN, generated/) and the hand-written part (CSRC,
 # runtime/c/); every .c of both is compiled. GEN=DIR builds against another generation, and
-# GEN=DIR CSRC=DIR against a folder written by `prm-sync export DIR` (its main.c left out).
+# KIT=DIR (the same as GEN=DIR CSRC=DIR) against a folder written by `prm-sync export DIR`
+# (its main.c left out): that is how to build them outside the repository (after
+# `prm-sync examples DIR`), and for any robot (export --config its_config.toml). When the
+# folder holds prm_params.h, the programs take the configuration's scenario from it
+# (-DPRM_EXAMPLE_PARAMS); without, the built-in 2RPU-2SPR's written in them.
 
 HERE := $(patsubst %/,%,$(dir $(lastword $(MAKEFILE_LIST))))
+ifneq ($(KIT),)
+GEN ?= $(KIT)
+CSRC ?= $(KIT)
+endif
 GEN ?= $(HERE)/../generated
 CSRC ?= $(HERE)/../runtime/c
 OUT ?= bin
+
+ifeq ($(filter clean,$(MAKECMDGOALS)),)
+ifeq ($(wildcard $(GEN)/prm_config.h),)
+$(error GEN=$(GEN) holds no prm_config.h: outside the repository, write the model's C with `prm-sync export DIR` (--config FILE for another robot) and build with make KIT=DIR)
+endif
+endif
 
 ifeq ($(origin CC),default)
 CC = gcc
@@ -26,16 +41,18 @@ PROGRAMS := embedded_loop control_loop
 LIBRARY := $(sort $(filter-out %/main.c,$(wildcard $(GEN)/*.c $(CSRC)/*.c)))  # a kit's main.c is not
 HEADERS := $(wildcard $(GEN)/*.h $(CSRC)/*.h)
 INCLUDES := -I$(GEN) -I$(CSRC)
+# the configuration's scenario, when the folder has one (a kit of `prm-sync export`)
+PARAMS := $(if $(wildcard $(GEN)/prm_params.h $(CSRC)/prm_params.h),-DPRM_EXAMPLE_PARAMS)
 
 .PHONY: all run clean
 
 all: $(foreach p,$(PROGRAMS),$(OUT)/$(p) $(OUT)/$(p)_float)
 
 $(OUT)/%_float: $(HERE)/%.c $(LIBRARY) $(HEADERS) | $(OUT)
-	$(CC) $(WARNINGS) $(CFLAGS) -DPRM_SINGLE $(INCLUDES) -o $@ $< $(LIBRARY) $(LDFLAGS) $(LDLIBS)
+	$(CC) $(WARNINGS) $(CFLAGS) -DPRM_SINGLE $(PARAMS) $(INCLUDES) -o $@ $< $(LIBRARY) $(LDFLAGS) $(LDLIBS)
 
 $(OUT)/%: $(HERE)/%.c $(LIBRARY) $(HEADERS) | $(OUT)
-	$(CC) $(WARNINGS) $(CFLAGS) $(INCLUDES) -o $@ $< $(LIBRARY) $(LDFLAGS) $(LDLIBS)
+	$(CC) $(WARNINGS) $(CFLAGS) $(PARAMS) $(INCLUDES) -o $@ $< $(LIBRARY) $(LDFLAGS) $(LDLIBS)
 
 $(OUT):
 	mkdir -p $@

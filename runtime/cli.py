@@ -39,6 +39,7 @@ from .cli_runs import (
     cmd_study,
 )
 from .cli_tools import (
+    cmd_examples,
     cmd_excitation,
     cmd_export,
     cmd_generate,
@@ -52,9 +53,9 @@ from .run_settings import CLI_FIELDS
 
 __all__ = ["CLAIMS_SECTION", "FIGURE_FORMATS", "FORCE_CHOICES", "NOISE_CONTROLLER",
            "NOISE_LEVELS", "CommandError", "build_parser", "cmd_adaptation", "cmd_demo",
-           "cmd_excitation", "cmd_export", "cmd_figures", "cmd_generate", "cmd_identify",
-           "cmd_model", "cmd_simulate", "cmd_study", "cmd_sweep", "cmd_sweep_export",
-           "cmd_sweep_figures", "main"]
+           "cmd_examples", "cmd_excitation", "cmd_export", "cmd_figures", "cmd_generate",
+           "cmd_identify", "cmd_model", "cmd_simulate", "cmd_study", "cmd_sweep",
+           "cmd_sweep_export", "cmd_sweep_figures", "main"]
 
 #: What a field's kind of option takes on the command line (RunSettings' metadata).
 KINDS: dict[str, dict[str, Any]] = {
@@ -294,6 +295,23 @@ def _add_export(sub: Any) -> None:
     export.set_defaults(func=cmd_export)
 
 
+def _add_examples(sub: Any) -> None:
+    """examples."""
+    ex = sub.add_parser(
+        "examples", help="copy the examples (robots, sweep specs, tutorials, C) into a folder",
+        description="Copy the shipped examples into DIR: the robot descriptions and "
+        "configurations (robots/), the sweep specs, the excitation trajectory, the tutorials "
+        "(tutorial_*.py) and the C examples with their Makefile. DIR must be new or empty "
+        "(then it is written whole or not at all), unless --force.")
+    ex.add_argument("dir", type=Path, nargs="?", default=None, metavar="DIR",
+                    help="folder to copy into (e.g. examples)")
+    ex.add_argument("--force", action="store_true",
+                    help="into a non-empty DIR: overwrite the example files, keep the others")
+    ex.add_argument("--list", action="store_true",
+                    help="print the example files (relative paths) and copy nothing")
+    ex.set_defaults(func=cmd_examples)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``prm-sync`` command line: one subparser per subcommand (the reference's CLI page).
 
@@ -318,7 +336,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     for add in (_add_generate, _add_model, _add_runs, _add_study, _add_identify,
-                _add_adaptation, _add_sweep, _add_excitation, _add_export):
+                _add_adaptation, _add_sweep, _add_excitation, _add_export, _add_examples):
         add(sub)
     return parser
 

@@ -1,17 +1,20 @@
 """The tool commands of the command line: ``prm-sync identify``, ``sweep``,
-``sweep-figures``, ``sweep-export``, ``generate``, ``export`` and ``excitation``
-(`prm_sync.cli` builds their parsers)."""
+``sweep-figures``, ``sweep-export``, ``generate``, ``export``, ``excitation`` and
+``examples`` (`prm_sync.cli` builds their parsers)."""
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import fnmatch
 import importlib.util
 import os
 import shutil
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from importlib import resources
+from importlib.resources.abc import Traversable
 from pathlib import Path
 from types import ModuleType
 
@@ -426,4 +429,129 @@ def cmd_excitation(args: argparse.Namespace) -> int:
     print(f"IPOPT: {traj.info['ipopt_status']}; condition number of the stacked base regressor "
           f"{traj.info['condition_number']:.4g} (default trajectory: "
           f"{excitation.default_trajectory_condition(cfg):.4g}); wrote {args.out}")
+    return 0
+
+
+#: The files of examples/ that ship (package data of prm_sync.examples, pyproject.toml holds
+#: the same patterns besides *.py): paths relative to examples/, one pattern per part.
+EXAMPLE_PATTERNS = ("*.py", "*.toml", "*.c", "*.h", "Makefile", "robots/*.toml")
+#: Files of examples/ that are not examples (the package marker importlib.resources needs).
+_NOT_EXAMPLES = frozenset({"__init__.py"})
+
+
+def _matches(relative: str) -> bool:
+    parts = relative.split("/")
+    return relative not in _NOT_EXAMPLES and any(
+        len(p := pattern.split("/")) == len(parts)
+        and all(fnmatch.fnmatchcase(a, b) for a, b in zip(parts, p))
+        for pattern in EXAMPLE_PATTERNS)
+
+
+def example_files() -> dict[str, Traversable]:
+    """The shipped examples: path relative to the examples folder -> the file, sorted.
+
+    From the installed package (``importlib.resources.files("prm_sync.examples")``): the
+    robot descriptions and configurations (``robots/``), the sweep specs, the excitation
+    trajectory, the tutorials and the C examples with their Makefile (`EXAMPLE_PATTERNS`).
+
+    Returns
+    -------
+    dict of str to importlib.resources.abc.Traversable
+        E.g. ``"robots/3rps.toml"`` -> that file (``read_bytes()``, ``read_text()``).
+
+    Examples
+    --------
+    >>> from prm_sync.cli_tools import example_files
+    >>> files = example_files()
+    >>> "robots/3rps.toml" in files, "tutorial_model.py" in files, "Makefile" in files
+    (True, True, True)
+    """
+    root = resources.files("prm_sync.examples")
+    found: dict[str, Traversable] = {}
+    stack: list[tuple[str, Traversable]] = [("", root)]
+    while stack:
+        prefix, folder = stack.pop()
+        for entry in folder.iterdir():
+            relative = prefix + entry.name
+            if entry.is_dir():
+                if entry.name != "__pycache__":
+                    stack.append((relative + "/", entry))
+            elif _matches(relative):
+                found[relative] = entry
+    return dict(sorted(found.items()))
+
+
+def _copy_examples(files: dict[str, Traversable], into: Path,
+                   write: Callable[[Path, bytes], object]) -> None:
+    for name, source in files.items():
+        (into / name).parent.mkdir(parents=True, exist_ok=True)
+        write(into / name, source.read_bytes())
+
+
+def cmd_examples(args: argparse.Namespace) -> int:
+    """``prm-sync examples DIR``: copy the shipped examples into DIR (``--list``: name them).
+
+    DIR must be new or empty: it is then written as a whole or not at all
+    (`prm_sync.fileio.atomic_dir`). Into a non-empty DIR only with ``--force``, which
+    overwrites the example files there (each atomically) and keeps every other file.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code: 0.
+
+    Raises
+    ------
+    CommandError
+        If DIR is missing without ``--list``, is not a directory, or is not empty without
+        ``--force``.
+
+    Examples
+    --------
+    >>> import contextlib, io, pathlib, tempfile
+    >>> from prm_sync.cli import main
+    >>> out_dir = pathlib.Path(tempfile.mkdtemp()) / "examples"
+    >>> with contextlib.redirect_stdout(io.StringIO()):
+    ...     code = main(["examples", str(out_dir)])
+    >>> code, (out_dir / "robots" / "3rps.toml").is_file()
+    (0, True)
+    >>> with contextlib.redirect_stderr(io.StringIO()) as err:   # not empty now: refused
+    ...     code = main(["examples", str(out_dir)])
+    >>> code, err.getvalue().startswith("error: DIR")
+    (2, True)
+    """
+    files = example_files()
+    if args.list:
+        if args.dir is not None:
+            raise CommandError("--list names the examples and copies nothing: give no DIR")
+        for name in files:
+            print(name)
+        return 0
+    if args.dir is None:
+        raise CommandError("give the directory to copy the examples into (DIR), or --list")
+    dest: Path = args.dir
+    if dest.exists() and not dest.is_dir():
+        raise CommandError(f"DIR {dest}: exists and is not a directory")
+    if dest.is_dir() and any(dest.iterdir()) and not args.force:
+        raise CommandError(
+            f"DIR {dest}: is not empty; give a new or empty directory, or --force to "
+            "overwrite the example files in it (its other files are kept)")
+    if dest.is_dir():  # filled in place, one file at a time (it may be the working directory)
+        interrupts.keep(f"{dest}/: the example files copied so far; run the command again")
+        _copy_examples(files, dest, fileio.write_bytes)
+    else:
+        writable_dir(dest.parent, "DIR")
+        with fileio.atomic_dir(dest) as tmp:
+            _copy_examples(files, tmp, Path.write_bytes)
+    tutorials = [n for n in files if n.startswith("tutorial_")]
+    print(f"copied {len(files)} example files into {dest}/: robots/ (robot descriptions and "
+          f"configurations), {len(tutorials)} tutorials (tutorial_*.py), sweep specs, "
+          "excitation.toml, the C examples and their Makefile")
+    if tutorials:
+        print(f"run one:  python {dest / tutorials[0]}")
     return 0
