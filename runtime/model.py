@@ -1,15 +1,20 @@
 """`Model`: the compiled kinematics and dynamics, numpy in and out.
 
-Every method takes one state (e.g. X of shape (3,)) or a batch (shape (n, 3)); a batch is
+Every method takes one state (X of shape (n_x,)) or a batch (shape (n, n_x)); a batch is
 looped in C. Inputs are checked for shape and dtype here and for finiteness and validity in
 C; any failure raises `ModelError` (a ValueError) naming the argument, the row and the value.
 
-Conventions (docs/model.md): the pose is X = [z, alpha, beta] (m, rad, rad); q are the limb
-lengths d_1..d_4 (m); theta are the 36 inertial parameters, per body [m, Ixx, Iyy, Izz]
-(kg, kg m^2) in the order platform, lower_1, upper_1, ..., lower_4, upper_4; task forces
-F_X = [f_z, n_alpha, n_beta] are in N, N m, N m; actuator forces tau_a in N. Shapes below use
-n_x = 3 (task coordinates), n_q = 4 (actuators), n_theta = 36 and n_base = 18 (the built-in
-model; a generated model states its own in `Model.n_base`).
+Conventions: the sizes are the loaded model's, read from its generated metadata. The pose X
+has n_x = `Model.n_x` task coordinates (`Model.task_coordinates`, units
+`Model.coordinate_units`), velocities and accelerations their units per s and s^2; q are the
+lengths d_1..d_m of the m = `Model.n_q` >= n_x actuated limbs (m); theta are the
+`Model.n_theta` inertial parameters, per body [m, Ixx, Iyy, Izz] (kg, kg m^2) in the order
+of `Model.body_names`, of which `Model.n_base` combinations are identifiable; a task force
+F_X has one entry per coordinate (N for a length, N m for an angle); actuator forces tau_a
+are in N. The examples use the built-in 2RPU-2SPR (docs/model.md): X = [z, alpha, beta]
+(m, rad, rad), F_X = [f_z, n_alpha, n_beta], n_x = 3, n_q = 4 limbs, n_theta = 36 (bodies
+platform, lower_1, upper_1, ..., lower_4, upper_4) and n_base = 18; a robot of a description
+(docs/robots.md) has its own.
 
 One concept, one module, though over 800 lines: `Model` is the Python face of one compiled
 model, one method per kernel (each checking its arguments and documenting shapes, units,
@@ -72,7 +77,7 @@ class FKResult(NamedTuple):
     Attributes
     ----------
     X : ndarray
-        The pose [z, alpha, beta] (m, rad, rad), shape (n_x,) or (n, n_x): the solution, or
+        The pose in the task coordinates, shape (n_x,) or (n, n_x): the solution, or
         the best iterate of a row that did not converge.
     iterations : int or ndarray
         Gauss-Newton steps taken (an int, or one per row).
@@ -125,8 +130,8 @@ class Model:
     `prm_sync.library`), or takes the directory of a generated model as `library`. Inertial
     parameters and validity limits are taken from the configuration at run time.
 
-    Every method takes one state (X of shape (3,)) or a batch (shape (n, 3), looped in C) and
-    returns float64 arrays, with the leading dimension n for a batch. A single state given
+    Every method takes one state (X of shape (n_x,)) or a batch (shape (n, n_x), looped in C)
+    and returns float64 arrays, with the leading dimension n for a batch. A single state given
     with a batch is broadcast over it.
 
     Parameters
@@ -249,22 +254,24 @@ class Model:
     # Sizes of the compiled model (from the code generator's metadata).
     @property
     def n_x(self) -> int:
-        """Number of task coordinates (3 here, z, alpha and beta)."""
+        """Number n_x of task coordinates, `task_coordinates` (the 2RPU-2SPR: 3, z, alpha and
+        beta)."""
         return self.library.n_x
 
     @property
     def n_q(self) -> int:
-        """Number of actuators (4 limbs)."""
+        """Number n_q of actuators, one per actuated limb, n_q >= n_x (the 2RPU-2SPR: 4)."""
         return self.library.n_q
 
     @property
     def n_theta(self) -> int:
-        """Number of standard inertial parameters (36 here, [m, Ixx, Iyy, Izz] of 9 bodies)."""
+        """Number of standard inertial parameters: [m, Ixx, Iyy, Izz] per body of `body_names`
+        (the 2RPU-2SPR: 36, of 9 bodies)."""
         return self.library.n_theta
 
     @property
     def n_base(self) -> int:
-        """Number of base (identifiable) parameters (18 for the paper's robot)."""
+        """Number of base (identifiable) parameters, `base_map` (the 2RPU-2SPR: 18 of 36)."""
         return self.library.n_base
 
     @property
@@ -473,12 +480,13 @@ class Model:
         Parameters
         ----------
         X : array_like, shape (n_x,)
-            Pose [z, alpha, beta] (m, rad, rad).
+            Pose in the task coordinates (`task_coordinates`; the 2RPU-2SPR: [z, alpha,
+            beta] in m, rad, rad).
 
         Returns
         -------
         ndarray, shape (n_q,)
-            d_1..d_4 (m); NaN where they cannot be evaluated (e.g. a non-finite X).
+            d_1..d_m, m = n_q (m); NaN where they cannot be evaluated (e.g. a non-finite X).
 
         Examples
         --------
@@ -569,7 +577,8 @@ class Model:
         Parameters
         ----------
         X : array_like, shape (n_x,) or (n, n_x)
-            Pose [z, alpha, beta] (m, rad, rad).
+            Pose in the task coordinates (`task_coordinates`; the 2RPU-2SPR: [z, alpha,
+            beta] in m, rad, rad).
         out : tuple of two ndarrays, optional
             Where to write q and s: float64 arrays of their shapes (C-contiguous, writeable,
             not overlapping X); the result holds them (no allocation per call).
@@ -584,7 +593,9 @@ class Model:
         ------
         ModelError
             For a bad shape or dtype; a NaN or infinite X (``ERR_NONFINITE``);
-            abs(alpha) >= ``limits.alpha_max`` (``ERR_SINGULAR_ALPHA``); a limb length outside
+            a pose that is not valid (the 2RPU-2SPR: abs(alpha) >= ``limits.alpha_max``,
+            ``ERR_SINGULAR_ALPHA``; a robot of a description: outside its workspace box,
+            ``ERR_WORKSPACE``); a limb length outside
             ``limits.stroke`` (``ERR_STROKE``, the message names the limb); a limb of zero
             length (``ERR_DOMAIN``).
 
@@ -608,7 +619,8 @@ class Model:
         Parameters
         ----------
         X : array_like, shape (n_x,) or (n, n_x)
-            Pose [z, alpha, beta] (m, rad, rad).
+            Pose in the task coordinates (`task_coordinates`; the 2RPU-2SPR: [z, alpha,
+            beta] in m, rad, rad).
         out : ndarray, optional
             Where to write the result: a float64 array of the result's shape, C-contiguous,
             writeable, not overlapping the inputs; it is returned (no allocation per call).
@@ -616,13 +628,14 @@ class Model:
         Returns
         -------
         ndarray, shape (n_q, n_x) or (n, n_q, n_x)
-            J0: row i maps Xdot (m/s, rad/s) to the limb velocity qdot_i (m/s). Its transpose
+            J0: row i maps Xdot to the limb velocity qdot_i (m/s). Its transpose
             maps actuator forces to task forces, F_X = J0^T tau_a.
 
         Raises
         ------
         ModelError
-            For a bad shape or dtype, a non-finite X, abs(alpha) >= ``limits.alpha_max`` or a
+            For a bad shape or dtype, a non-finite X, a pose that is not valid (as for
+            `inverse_kinematics`) or a
             limb of zero length (the limb stroke is not checked here).
 
         Examples
@@ -644,9 +657,10 @@ class Model:
         Parameters
         ----------
         X : array_like, shape (n_x,) or (n, n_x)
-            Pose [z, alpha, beta] (m, rad, rad).
+            Pose in the task coordinates (`task_coordinates`; the 2RPU-2SPR: [z, alpha,
+            beta] in m, rad, rad).
         Xdot : array_like, shape (n_x,) or (n, n_x)
-            Task velocity (m/s, rad/s, rad/s).
+            Task velocity (the coordinates' units per s).
         out : ndarray, optional
             Where to write the result: a float64 array of the result's shape, C-contiguous,
             writeable, not overlapping the inputs; it is returned (no allocation per call).
@@ -735,15 +749,17 @@ class Model:
         """The pose X with q(X) = q, by Gauss-Newton (with step halving) from X0.
 
         A success is never a wrong pose: it requires norm(q(X) - q) <= ``limits.fk_residual_max``
-        and cond(J0^T J0) <= ``limits.cond_max`` at X. The solution has z >= 0 (the mirror
-        image below the base has the same limb lengths) and beta wrapped into [-pi, pi].
+        and cond(J0^T J0) <= ``limits.cond_max`` at X. For the 2RPU-2SPR the solution has
+        z >= 0 (the mirror image below the base has the same limb lengths) and beta wrapped
+        into [-pi, pi] (prm_config.h says which models do: PRM_FK_MIRROR, PRM_FK_WRAP_INDEX).
 
         Parameters
         ----------
         q : array_like, shape (n_q,) or (n, n_q)
             Limb lengths (m), within ``limits.stroke``.
         X0 : array_like, shape (n_x,) or (n, n_x)
-            Starting pose [z, alpha, beta] (m, rad, rad), with abs(alpha) < ``limits.alpha_max``.
+            Starting pose in the task coordinates, a valid one (the 2RPU-2SPR: abs(alpha) <
+            ``limits.alpha_max``; a robot of a description: inside its workspace box).
         return_info : bool, optional
             If True, return an `FKResult` with the iteration counts and residuals, and do not
             raise for rows that did not converge (check ``residual`` yourself).
@@ -751,16 +767,16 @@ class Model:
         Returns
         -------
         ndarray or FKResult
-            X, shape (n_x,) or (n, n_x) (m, rad, rad); with ``return_info=True`` the
+            X, shape (n_x,) or (n, n_x); with ``return_info=True`` the
             named tuple ``(X, iterations, residual)``.
 
         Raises
         ------
         ModelError
-            For a bad input (shape, non-finite, abs(alpha) of X0, q outside the stroke); if a row
-            did not converge (``ERR_NO_CONVERGENCE``, unless ``return_info``; the message has
-            the iterations, the residual and the best X); if the solution is ill-conditioned
-            (``ERR_ILL_CONDITIONED``: not locally unique).
+            For a bad input (shape, non-finite, an X0 that is not valid, q outside the
+            stroke); if a row did not converge (``ERR_NO_CONVERGENCE``, unless
+            ``return_info``; the message has the iterations, the residual and the best X); if
+            the solution is ill-conditioned (``ERR_ILL_CONDITIONED``: not locally unique).
 
         Examples
         --------
@@ -814,7 +830,8 @@ class Model:
         Parameters
         ----------
         X : array_like, shape (n_x,) or (n, n_x)
-            Pose [z, alpha, beta] (m, rad, rad).
+            Pose in the task coordinates (`task_coordinates`; the 2RPU-2SPR: [z, alpha,
+            beta] in m, rad, rad).
         theta : array_like, shape (n_theta,), optional
             Inertial parameters (kg, kg m^2; order of `prm_sync.config.THETA_NAMES`); None
             (the default) uses the configured ones, `Model.theta`.
@@ -825,13 +842,13 @@ class Model:
         Returns
         -------
         ndarray, shape (n_x, n_x) or (n, n_x, n_x)
-            M, symmetric (kg, kg m and kg m^2 entries: rows and columns follow z, alpha,
-            beta); positive definite for physical parameters.
+            M, symmetric, rows and columns in the order of the task coordinates (kg, kg m
+            or kg m^2 entries by their units); positive definite for physical parameters.
 
         Raises
         ------
         ModelError
-            For a bad shape or dtype, a non-finite X or theta, abs(alpha) >= ``alpha_max``, a
+            For a bad shape or dtype, a non-finite X or theta, a pose that is not valid, a
             limb of zero length, or an overflowing result.
 
         Examples
@@ -855,9 +872,10 @@ class Model:
         Parameters
         ----------
         X : array_like, shape (n_x,) or (n, n_x)
-            Pose [z, alpha, beta] (m, rad, rad).
+            Pose in the task coordinates (`task_coordinates`; the 2RPU-2SPR: [z, alpha,
+            beta] in m, rad, rad).
         Xdot : array_like, shape (n_x,) or (n, n_x)
-            Task velocity (m/s, rad/s, rad/s).
+            Task velocity (the coordinates' units per s).
         theta : array_like, shape (n_theta,), optional
             Inertial parameters; None uses the configured ones.
         out : ndarray, optional
@@ -867,7 +885,7 @@ class Model:
         Returns
         -------
         ndarray, shape (n_x, n_x) or (n, n_x, n_x)
-            C, so that C Xdot is the velocity-product part of F_X (N, N m, N m).
+            C, so that C Xdot is the velocity-product part of F_X (N or N m per coordinate).
 
         Raises
         ------
@@ -895,7 +913,8 @@ class Model:
         Parameters
         ----------
         X : array_like, shape (n_x,) or (n, n_x)
-            Pose [z, alpha, beta] (m, rad, rad).
+            Pose in the task coordinates (`task_coordinates`; the 2RPU-2SPR: [z, alpha,
+            beta] in m, rad, rad).
         theta : array_like, shape (n_theta,), optional
             Inertial parameters; None uses the configured ones.
         wrench : array_like, shape (6,), optional
@@ -907,7 +926,7 @@ class Model:
         Returns
         -------
         ndarray, shape (n_x,) or (n, n_x)
-            N (N, N m, N m).
+            N (N for a length coordinate, N m for an angle).
 
         Raises
         ------
@@ -933,9 +952,10 @@ class Model:
         Parameters
         ----------
         X : array_like, shape (n_x,) or (n, n_x)
-            Pose [z, alpha, beta] (m, rad, rad).
+            Pose in the task coordinates (`task_coordinates`; the 2RPU-2SPR: [z, alpha,
+            beta] in m, rad, rad).
         Xdot : array_like, shape (n_x,) or (n, n_x)
-            Task velocity (m/s, rad/s, rad/s).
+            Task velocity (the coordinates' units per s).
         theta : array_like, shape (n_theta,), optional
             Inertial parameters; None uses the configured ones.
         wrench : array_like, shape (6,), optional
@@ -947,7 +967,7 @@ class Model:
         Returns
         -------
         ndarray, shape (n_x,) or (n, n_x)
-            h (N, N m, N m).
+            h (N for a length coordinate, N m for an angle).
 
         Raises
         ------
@@ -981,12 +1001,13 @@ class Model:
         Parameters
         ----------
         X : array_like, shape (n_x,) or (n, n_x)
-            Pose [z, alpha, beta] (m, rad, rad).
+            Pose in the task coordinates (`task_coordinates`; the 2RPU-2SPR: [z, alpha,
+            beta] in m, rad, rad).
         Xdot : array_like, shape (n_x,) or (n, n_x)
-            Task velocity (m/s, rad/s, rad/s).
+            Task velocity (the coordinates' units per s).
         F_X : array_like, shape (n_x,) or (n, n_x)
-            Task-space force [f_z, n_alpha, n_beta] (N, N m, N m); from actuator forces,
-            F_X = J0^T tau_a.
+            Task-space force, one entry per coordinate (N for a length, N m for an angle;
+            the 2RPU-2SPR: [f_z, n_alpha, n_beta]); from actuator forces, F_X = J0^T tau_a.
         theta : array_like, shape (n_theta,), optional
             Inertial parameters; None uses the configured ones.
         wrench : array_like, shape (6,), optional
@@ -998,7 +1019,7 @@ class Model:
         Returns
         -------
         ndarray, shape (n_x,) or (n, n_x)
-            Xddot (m/s^2, rad/s^2, rad/s^2).
+            Xddot (the coordinates' units per s^2).
 
         Raises
         ------
@@ -1032,13 +1053,14 @@ class Model:
         Parameters
         ----------
         X : array_like, shape (n_x,) or (n, n_x)
-            Pose [z, alpha, beta] (m, rad, rad).
+            Pose in the task coordinates (`task_coordinates`; the 2RPU-2SPR: [z, alpha,
+            beta] in m, rad, rad).
         Xdot : array_like, shape (n_x,) or (n, n_x)
-            Task velocity (m/s, rad/s, rad/s).
+            Task velocity (the coordinates' units per s).
         Xdot_r : array_like, shape (n_x,) or (n, n_x)
-            Reference velocity (m/s, rad/s, rad/s).
+            Reference velocity (units per s).
         Xddot_r : array_like, shape (n_x,) or (n, n_x)
-            Reference acceleration (m/s^2, rad/s^2, rad/s^2).
+            Reference acceleration (units per s^2).
         out : ndarray, optional
             Where to write the result: a float64 array of the result's shape, C-contiguous,
             writeable, not overlapping the inputs; it is returned (no allocation per call).
@@ -1171,15 +1193,18 @@ class Model:
                         out: FloatArray | None = None) -> FloatArray | ForcesResult:
         """Minimum-norm actuator forces tau_a = J0 (J0^T J0)^-1 F_X, so J0^T tau_a = F_X.
 
-        The robot is redundantly actuated (4 actuators, 3 coordinates): of the forces that
-        produce F_X, this is the one of least Euclidean norm.
+        With more actuators than coordinates (n_q > n_x: the 2RPU-2SPR's 4 and 3, redundant
+        actuation), of the forces that produce F_X this is the one of least Euclidean norm;
+        with n_q = n_x it is the only one.
 
         Parameters
         ----------
         X : array_like, shape (n_x,) or (n, n_x)
-            Pose [z, alpha, beta] (m, rad, rad).
+            Pose in the task coordinates (`task_coordinates`; the 2RPU-2SPR: [z, alpha,
+            beta] in m, rad, rad).
         F_X : array_like, shape (n_x,) or (n, n_x)
-            Task-space force [f_z, n_alpha, n_beta] (N, N m, N m).
+            Task-space force, one entry per coordinate (N for a length, N m for an angle;
+            the 2RPU-2SPR: [f_z, n_alpha, n_beta]).
         return_cond : bool, optional
             If True, also return the condition estimate of J0^T J0.
         out : ndarray, optional
