@@ -552,6 +552,7 @@ def cmd_examples(args: argparse.Namespace) -> int:
     print(f"copied {len(files)} example files into {dest}/: robots/ (robot descriptions and "
           f"configurations), {len(tutorials)} tutorials (tutorial_*.py), sweep specs, "
           "excitation.toml, the C examples and their Makefile")
-    if tutorials:
-        print(f"run one:  python {dest / tutorials[0]}")
+    if tutorials:  # the first tutorial, else the first of the others
+        first = "tutorial_model.py" if "tutorial_model.py" in files else tutorials[0]
+        print(f"run one:  python {dest / first}")
     return 0

@@ -1,20 +1,19 @@
-"""The installed package: one import name, a self-contained wheel, the layering, the README.
+"""The package: one source of truth, the layering, the README's Python.
 
-- sdist -> wheel -> a fresh virtual environment, used from outside the repository;
 - a generated model with another number of base parameters works end to end;
 - the runtime imports neither casadi nor sympy;
-- every Python block of the README runs as written.
+- every Python block of the README runs as written, beside the shipped examples.
+
+The built wheel (sdist -> wheel -> a fresh virtual environment, the examples, the tutorials
+and the README's commands from it) is tests/test_wheel.py.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import re
 import subprocess
 import sys
-import tarfile
-import zipfile
 
 import numpy as np
 import pytest
@@ -114,114 +113,9 @@ def test_readme_has_python_blocks():
 @pytest.mark.parametrize("index", range(len(readme_blocks())))
 def test_readme_python_block_runs(index, tmp_path):
     block = readme_blocks()[index]
-    # As from a checkout (examples/ at hand), in a scratch directory for the files it writes,
-    # with the environment as it is (no venv on PATH: a block calls the interpreter it runs in).
-    (tmp_path / "examples").symlink_to(ROOT / "examples", target_is_directory=True)
+    # In a scratch directory after `prm-sync examples examples` (the examples as shipped), with
+    # the environment as it is (no venv on PATH: a block calls the interpreter it runs in).
+    res = run([sys.executable, "-m", "prm_sync", "examples", "examples"], cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
     res = run([sys.executable, "-c", block], cwd=tmp_path, timeout=300)
     assert res.returncode == 0, f"README block {index + 1}:\n{block}\n{res.stderr[-3000:]}"
-
-
-# -- sdist -> wheel -> fresh environment --------------------------------------------------------
-
-@pytest.fixture(scope="module")
-def installed(tmp_path_factory):
-    """The wheel built from the sdist, installed with the codegen extra into a new venv."""
-    pytest.importorskip("build")
-    tmp = tmp_path_factory.mktemp("package")
-    dist = tmp / "dist"
-    res = run([sys.executable, "-m", "build", "--sdist", "--outdir", str(dist), str(ROOT)])
-    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
-    (sdist,) = dist.glob("prm_sync-*.tar.gz")
-    res = run([sys.executable, "-m", "build", "--wheel", "--outdir", str(dist), str(sdist)])
-    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
-    (wheel,) = dist.glob("prm_sync-*.whl")
-    venv = tmp / "venv"
-    assert run([sys.executable, "-m", "venv", str(venv)]).returncode == 0
-    res = run([str(venv / "bin" / "pip"), "install", "--quiet", "--disable-pip-version-check",
-               f"{wheel}[codegen]"])
-    assert res.returncode == 0, res.stderr[-3000:]
-    return {"sdist": sdist, "wheel": wheel, "bin": venv / "bin", "tmp": tmp}
-
-
-def test_wheel_installs_one_top_level_package(installed):
-    with zipfile.ZipFile(installed["wheel"]) as z:
-        names = {n.split("/")[0] for n in z.namelist()}
-        top = z.read(next(n for n in z.namelist() if n.endswith("top_level.txt"))).decode() \
-            if any(n.endswith("top_level.txt") for n in z.namelist()) else "prm_sync\n"
-        members = z.namelist()
-    assert {n for n in names if not n.endswith(".dist-info")} == {"prm_sync"}
-    assert top.split() == ["prm_sync"]
-    for needed in ("prm_sync/c/prm.h", "prm_sync/c/prm_control.c",
-                   "prm_sync/generated/prm_meta.json", "prm_sync/generated/prm_kernels.c",
-                   "prm_sync/config/robot.toml",
-                   "prm_sync/py.typed"):  # PEP 561: type checkers read the package's hints
-        assert needed in members, needed
-    assert not any(m.startswith("prm_sync/bench") for m in members)
-    # the compiled extensions: the built-in model (cffi) and the fast caller
-    assert any(m.startswith("prm_sync/_prm.") for m in members)
-    assert any(m.startswith("prm_sync/_fastcall.") for m in members)
-    with tarfile.open(installed["sdist"]) as t:
-        files = {"/".join(n.split("/")[1:]) for n in t.getnames()}
-    assert {"runtime/c/prm.h", "runtime/c/prm_batch.h", "generated/prm_kernels.h",
-            "generated/prm_meta.json", "docs/model.md", "LICENSE",
-            "runtime/ext/_fastcall.c"} <= files
-
-
-def test_the_installed_package_works_outside_the_tree(installed, tmp_path):
-    bin_ = installed["bin"]
-    env = dict(os.environ, PRM_SYNC_CACHE=str(tmp_path / "cache"))
-    env.pop("PYTHONPATH", None)
-
-    def cli(*args, ok=0):
-        res = run([str(bin_ / "prm-sync"), *args], cwd=tmp_path, env=env, timeout=600)
-        assert res.returncode == ok, f"prm-sync {' '.join(args)}:\n{res.stdout}\n{res.stderr}"
-        return res.stdout
-
-    from prm_sync import __version__
-
-    assert cli("--version").strip() == f"prm-sync {__version__}"
-    assert "operation counts" in cli("model")
-    out = cli("simulate", "--duration", "0.5", "--controller", "high_frequency",
-              "--out", "runs")
-    assert "completed" in out and (tmp_path / "runs" / "high_frequency.npz").exists()
-    res = run([str(bin_ / "python"), "-m", "prm_sync", "identify", "runs/high_frequency.npz"],
-              cwd=tmp_path, env=env)
-    assert res.returncode == 0, res.stderr
-    assert "m_platform" in res.stdout
-    code = ("from prm_sync import simulate\nimport prm_sync, sys\n"
-            "r = simulate(duration=0.2, parameters='base')\n"
-            "assert r.ok and r.beta_hat.shape[1] == r.base_P.shape[0], r.reason\n"
-            # the wheel's lane kernels: runs in lockstep, each its single run to rounding
-            "import numpy as np\nfrom prm_sync import simulate_many\n"
-            "runs = [dict(duration=0.05, variant=v) for v in ('smc', 'high_gain', 'smc')]\n"
-            "for a, kw in zip(simulate_many(runs), runs):\n"
-            "    np.testing.assert_allclose(a.tau_a, simulate(**kw).tau_a, rtol=1e-9)\n"
-            # the wheel's fast caller serves the single-state calls
-            "from prm_sync import Model\nm = Model()\nassert m._fastcall\n"
-            "X = np.array([0.75, 0.01, 0.0])\n"
-            "assert np.array_equal(m.mass_matrix(X), m.mass_matrix(X[None])[0])\n"
-            "print(prm_sync.__file__)")
-    res = run([str(bin_ / "python"), "-c", code], cwd=tmp_path, env=env)
-    assert res.returncode == 0, res.stderr
-    assert str(ROOT) not in res.stdout and "site-packages" in res.stdout
-    # Another geometry: generate, compile, load from the cache and from the directory.
-    raw = (ROOT / "robotconfig" / "robot.toml").read_text()
-    (tmp_path / "my.toml").write_text(raw.replace("r_a = 0.2 ", "r_a = 0.21"))
-    res = run([str(bin_ / "python"), "-c", "from prm_sync import Model; Model('my.toml')"],
-              cwd=tmp_path, env=env)
-    assert res.returncode == 1 and "prm-sync generate --config my.toml" in res.stderr
-    cli("generate", "--config", "my.toml", "--out", "mymodel")
-    code = ("from prm_sync import Model\nm = Model('my.toml')\nprint(m.library.origin)\n"
-            # a generated model has the fast caller's trampolines too
-            "import numpy as np\nX = np.array([0.75, 0.0, 0.0])\nassert m._fastcall\n"
-            "assert np.array_equal(m.inverse_kinematics(X)[0], m.inverse_kinematics([X]).q[0])\n"
-            "print(Model('my.toml', library='mymodel').inverse_kinematics([0.75, 0, 0])[0]"
-            ".tolist())")
-    res = run([str(bin_ / "python"), "-c", code], cwd=tmp_path, env=env)
-    assert res.returncode == 0, res.stderr
-    origin, q = res.stdout.splitlines()
-    assert origin == str(tmp_path / "mymodel")
-    # The limb lengths of the new geometry, from the definition (docs/model.md section 2).
-    r_a, r_b, z = 0.21, 0.339, 0.75
-    np.testing.assert_allclose(np.array(q.strip("[]").split(","), float),
-                               np.hypot(r_b - r_a, z), rtol=1e-15, atol=0)
