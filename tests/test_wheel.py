@@ -34,25 +34,26 @@ from prm_sync.cli_tools import EXAMPLE_PATTERNS, example_files
 
 EXAMPLES = ROOT / "examples"
 TUTORIALS = sorted(p.name for p in EXAMPLES.glob("tutorial_*.py"))
-#: README commands not run here, with the reason (tests/test_wheel.py reports a stale entry).
+#: README commands not run here: a pattern (re.search on the command line) -> the reason.
+#: Each pattern must still match a README command (test_readme_exclusions_are_current).
 EXCLUDED = {
-    "prm-sync sweep examples/sweep_noise.toml":
+    r"^prm-sync sweep examples/sweep_noise\.toml":
         "90 runs of 8 s (a minute of both cores); a sweep from the wheel runs in "
         "tutorial_sweep.py, and it exits 1 by design (its noise-80 runs saturate)",
-    "prm-sync sweep-figures results/sweep.csv": "needs the table of the sweep above",
-    "prm-sync sweep-export results/sweep.sqlite --out runs.parquet":
+    r"^prm-sync sweep-figures results/sweep\.csv": "needs the table of the sweep above",
+    r"^prm-sync sweep-export results/sweep\.sqlite":
         "needs a sweep's SQLite table and the parquet extra (pyarrow)",
-    "prm-sync study --seeds 3": "dozens of 8-s runs (minutes); tests/test_claims.py runs it",
-    "prm-sync excitation --out traj.toml":
-        "IPOPT, 30-100 s; tests/test_identification.py designs one",
-    "prm-sync generate --config my.toml": "my.toml is a placeholder (the README's Python "
-                                          "block with my_robot.toml does this)",
-    "prm-sync export DIR": "DIR is a placeholder (`prm-sync export kit/` runs)",
-    "prm-sync export right/ --config my.toml --prefix right_":
-        "my.toml is a placeholder (test_c_examples_from_the_wheel exports the 3-RPS's kit)",
-    "prm-sync demo --config examples/robots/6ups_config.toml --out out/6ups":
-        "the README does not generate the 6-UPS first, and compiling it takes minutes",
+    r"^prm-sync study\b": "dozens of 8-s runs (minutes); tests/test_claims.py runs it",
+    r"^prm-sync excitation\b": "IPOPT, 30-100 s; tests/test_identification.py designs one",
+    r"--config my\.toml\b": "my.toml is a placeholder (the README's Python block with "
+                             "my_robot.toml generates one; test_c_examples_from_the_wheel "
+                             "exports the 3-RPS's kit)",
+    r"^prm-sync export DIR\b": "DIR is a placeholder (`prm-sync export kit/` runs)",
+    r"6ups_config\.toml": "the 6-UPS's kernels take minutes to compile",
 }
+#: README commands the `workdir` fixture has run already (a second run would find examples/
+#: not empty).
+SETUP = ("prm-sync examples examples",)
 #: README commands that exit non-zero by design: command -> (exit code, text of stderr).
 EXPECTED_EXIT = {
     # the scenario's noise-40 run of AS-High-Frequency exceeds force_max at t = 1.3 s
@@ -104,11 +105,17 @@ def test_the_example_patterns_are_pyprojects_and_cover_the_examples():
             "control_loop.c", "embedded_loop.c", "sweep_noise.toml"} <= shipped_examples()
 
 
+def excluded(line: str) -> bool:
+    return line in SETUP or any(re.search(p, line) for p in EXCLUDED)
+
+
 def test_readme_exclusions_are_current():
     commands = readme_commands()
     assert len(commands) >= 10, commands
-    assert set(EXCLUDED) <= set(commands), set(EXCLUDED) - set(commands)
-    assert set(EXPECTED_EXIT) <= set(commands) - set(EXCLUDED)
+    stale = [p for p in EXCLUDED if not any(re.search(p, c) for c in commands)]
+    assert not stale, f"exclusions that match no README command: {stale}"
+    assert all(c in commands and not excluded(c) for c in EXPECTED_EXIT)
+    assert sum(not excluded(c) for c in commands) >= 8  # most of them run
 
 
 # -- sdist -> wheel -> fresh environment --------------------------------------------------------
@@ -288,7 +295,7 @@ def test_readme_commands_run_from_the_wheel(workdir):
     where, env, _ = workdir
     ran = []
     for line in readme_commands():
-        if line in EXCLUDED:
+        if excluded(line):
             continue
         code, text = EXPECTED_EXIT.get(line, (0, ""))
         res = run(line.split(), cwd=where, env=env, timeout=900)
