@@ -545,7 +545,7 @@ def cmd_examples(args: argparse.Namespace) -> int:
         interrupts.keep(f"{dest}/: the example files copied so far; run the command again")
         _copy_examples(files, dest, fileio.write_bytes)
     else:
-        writable_dir(dest.parent, "DIR")
+        writable_dir(dest.parent, f"DIR {dest}: its folder")
         with fileio.atomic_dir(dest) as tmp:
             _copy_examples(files, tmp, Path.write_bytes)
     tutorials = [n for n in files if n.startswith("tutorial_")]

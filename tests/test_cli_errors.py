@@ -122,7 +122,7 @@ def read_only_dir(tmp_path):
 
 @pytest.mark.parametrize("where", ["file", "under-file", "read-only"])
 @pytest.mark.parametrize("command", ["simulate", "demo", "figures", "generate", "export",
-                                     "excitation", "sweep", "sweep-figures"])
+                                     "excitation", "sweep", "sweep-figures", "examples"])
 def test_unwritable_outputs_are_named(tmp_path, request, where, command):
     if where == "read-only":
         out = request.getfixturevalue("read_only_dir") / "results"
@@ -143,7 +143,7 @@ def test_unwritable_outputs_are_named(tmp_path, request, where, command):
             "generate": ["--no-build", "--out", target], "export": [target],
             "excitation": ["--samples", "10", "--out", target],
             "sweep": [spec, "--workers", "0", "--out", target],
-            "sweep-figures": [table, "--out", target]}[command]
+            "sweep-figures": [table, "--out", target], "examples": [target]}[command]
     res = cli(command, *args, cwd=tmp_path)
     assert_bad_input(res, str(out))
     if where != "read-only":
