@@ -459,6 +459,11 @@ def example_files() -> dict[str, Traversable]:
     dict of str to importlib.resources.abc.Traversable
         E.g. ``"robots/3rps.toml"`` -> that file (``read_bytes()``, ``read_text()``).
 
+    Raises
+    ------
+    CommandError
+        If the installed package has no examples (an editable install older than them).
+
     Examples
     --------
     >>> from prm_sync.cli_tools import example_files
@@ -466,7 +471,12 @@ def example_files() -> dict[str, Traversable]:
     >>> "robots/3rps.toml" in files, "tutorial_model.py" in files, "Makefile" in files
     (True, True, True)
     """
-    root = resources.files("prm_sync.examples")
+    try:
+        root = resources.files("prm_sync.examples")
+    except ModuleNotFoundError:  # an editable install made before examples/ was mapped
+        raise CommandError("the examples are not installed with this prm_sync "
+                           "(no prm_sync.examples): reinstall the package (in a checkout: "
+                           "pip install -e .)") from None
     found: dict[str, Traversable] = {}
     stack: list[tuple[str, Traversable]] = [("", root)]
     while stack:
