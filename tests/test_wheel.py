@@ -6,11 +6,12 @@ from an empty directory outside the repository.
   glob) runs from that copy;
 - the README's shell commands (the lines of its ```sh blocks that start with ``prm-sync``)
   run there, but for those `EXCLUDED` names with the reason;
-- the C examples build and run against an exported kit, of the built-in robot and of the
-  3-RPS (`make -C examples KIT=DIR`).
+- the C examples build and run against an exported kit of the 3-RPS
+  (`make -C examples KIT=DIR`).
 
-The wheel is built and installed once per session of this module (about a minute); the
-tutorials and the README commands share one model cache, so each geometry compiles once.
+The wheel is built and installed once per session of this module (about 110 s with the
+codegen and sweep extras); the tutorials and the README commands share one model cache.
+The whole module took 5 min 33 s on the 2-core machine shared with other work (2026-12-24).
 """
 
 from __future__ import annotations
@@ -309,19 +310,18 @@ def test_readme_commands_run_from_the_wheel(workdir):
 
 
 def test_c_examples_from_the_wheel(workdir):
-    """examples/Makefile outside the repository: against the exported kit of the built-in
-    robot and of the 3-RPS (export --config, its sizes and scenario), in double and float."""
+    """examples/Makefile outside the repository: against the exported kit of the 3-RPS
+    (export --config: its sizes and scenario), in double and float."""
     if shutil.which("gcc") is None or shutil.which("make") is None:
         pytest.skip("platform: no gcc or make")
     where, env, _ = workdir
     # without a kit, the Makefile says what to do (there is no generated/ beside it)
     res = run(["make", "-C", "examples"], cwd=where, env=env)
     assert res.returncode != 0 and "prm-sync export DIR" in res.stderr, res.stderr
-    # (task coordinates, actuators) of each mechanism, by its definition: the 2RPU-2SPR moves
-    # z, alpha, beta with 4 limbs, the 3-RPS with 3
+    # The 3-RPS (the built-in robot's control_loop.c against a kit: tutorial_firmware.py):
+    # (task coordinates, actuators) by the mechanism's definition, z, alpha, beta with 3 limbs.
     for kit, args, n_x, n_q in (
-            ("kit_builtin", [], 3, 4),
-            ("kit_3rps", ["--config", "examples/robots/3rps_config.toml"], 3, 3)):
+            ("kit_3rps", ["--config", "examples/robots/3rps_config.toml"], 3, 3),):
         res = run(["prm-sync", "export", kit, *args], cwd=where, env=env, timeout=600)
         assert res.returncode == 0, res.stderr
         res = run(["make", "-s", "-j2", "-C", "examples", f"KIT=../{kit}", f"OUT=../bin_{kit}"],
