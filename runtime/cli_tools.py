@@ -12,7 +12,7 @@ import os
 import shutil
 import tempfile
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from importlib import resources
 from importlib.resources.abc import Traversable
 from pathlib import Path
@@ -491,11 +491,10 @@ def example_files() -> dict[str, Traversable]:
     return dict(sorted(found.items()))
 
 
-def _copy_examples(files: dict[str, Traversable], into: Path,
-                   write: Callable[[Path, bytes], object]) -> None:
+def _copy_examples(files: dict[str, Traversable], into: Path) -> None:
     for name, source in files.items():
         (into / name).parent.mkdir(parents=True, exist_ok=True)
-        write(into / name, source.read_bytes())
+        fileio.write_bytes(into / name, source.read_bytes())
 
 
 def cmd_examples(args: argparse.Namespace) -> int:
@@ -553,11 +552,11 @@ def cmd_examples(args: argparse.Namespace) -> int:
             "overwrite the example files in it (its other files are kept)")
     if dest.is_dir():  # filled in place, one file at a time (it may be the working directory)
         interrupts.keep(f"{dest}/: the example files copied so far; run the command again")
-        _copy_examples(files, dest, fileio.write_bytes)
+        _copy_examples(files, dest)
     else:
         writable_dir(dest.parent, f"DIR {dest}: its folder")
         with fileio.atomic_dir(dest) as tmp:
-            _copy_examples(files, tmp, Path.write_bytes)
+            _copy_examples(files, tmp)
     tutorials = [n for n in files if n.startswith("tutorial_")]
     print(f"copied {len(files)} example files into {dest}/: robots/ (robot descriptions and "
           f"configurations), {len(tutorials)} tutorials (tutorial_*.py), sweep specs, "
