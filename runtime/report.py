@@ -22,6 +22,65 @@ if TYPE_CHECKING:
 
 LAST_WINDOW = 4.0  # s: "over the last 4 s"
 
+#: The paper's robot, the 2RPU-2SPR, as told by its structure (`is_paper_robot`): its task
+#: coordinates and its number of actuators.
+PAPER_ROBOT = ("2RPU-2SPR", ("z", "alpha", "beta"), 4)
+
+
+def is_paper_robot(x: Any) -> bool:
+    """Whether a model or a run is of the paper's robot, the 2RPU-2SPR: the paper's claims,
+    its estimates (Figs. 16-18) and its study points are that robot's.
+
+    The one test the package uses: the task coordinates are the 2RPU-2SPR's (z, alpha, beta)
+    and there are four actuators (`PAPER_ROBOT`). The built-in model (a configuration without
+    ``description``) and a configuration naming examples/robots/2rpu_2spr.toml are; the
+    3-RPS (three actuators) and the 6-UPS (six coordinates) are not. It reads what a saved
+    run carries too (a run has no robot name).
+
+    Parameters
+    ----------
+    x : Model or SimulationResult
+        A model (``task_coordinates``, ``n_q``) or a run (``task_coordinates``,
+        ``stop_tau_a``).
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> from prm_sync import Model, simulate
+    >>> from prm_sync.report import is_paper_robot
+    >>> is_paper_robot(Model()), is_paper_robot(simulate(duration=0.01))
+    (True, True)
+    """
+    n_q = x.n_q if hasattr(x, "n_q") else np.asarray(x.stop_tau_a).size
+    _, coordinates, actuators = PAPER_ROBOT
+    return tuple(x.task_coordinates) == coordinates and int(n_q) == actuators
+
+
+def milli_units(units: tuple[str, ...]) -> tuple[str, ...]:
+    """The display units of task coordinates in these units, at a scale of 1e3: mm for m, mrad
+    for rad, "1e-3 U" otherwise.
+
+    Parameters
+    ----------
+    units : tuple of str
+        The coordinates' units (``Model.coordinate_units``).
+
+    Returns
+    -------
+    tuple of str
+
+    Examples
+    --------
+    >>> from prm_sync.report import milli_units
+    >>> milli_units(("m", "rad", "deg"))
+    ('mm', 'mrad', '1e-3 deg')
+    """
+    return tuple(f"m{u}" if u in ("m", "rad") else (f"1e-3 {u}" if u else "1e-3")
+                 for u in units)
+
 #: (name, series getter, component labels, display scale, unit). e and eps are the true errors
 #: (from X_d - X), which equal the controller's logged e and eps without sensor noise.
 QUANTITIES: tuple[tuple[str, Callable[[SimulationResult], NDArray[np.float64]], tuple[str, ...],
@@ -58,7 +117,7 @@ def quantities(r: SimulationResult) -> tuple[Any, ...]:
     True
     """
     n_x, n_q = len(r.task_coordinates), r.stop_tau_a.size
-    if tuple(r.task_coordinates) == ("z", "alpha", "beta") and n_q == 4:
+    if is_paper_robot(r):
         return QUANTITIES
     units = tuple(f"m{u}" if u in ("m", "rad") else "1e-3" for u in r.coordinate_units)
     mixed = "|".join(dict.fromkeys(units))
@@ -167,7 +226,8 @@ def final_masses(r: SimulationResult) -> dict[str, tuple[float, float]]:
     Returns
     -------
     dict of str to (float, float)
-        m_platform, m_lower_1, m_upper_1 -> (final estimate, true value) (kg).
+        m_platform, m_lower_1, m_upper_1 -> (final estimate, true value) (kg); those of
+        them the run's model has.
 
     Examples
     --------
@@ -178,6 +238,8 @@ def final_masses(r: SimulationResult) -> dict[str, tuple[float, float]]:
     """
     out = {}
     for name in ("m_platform", "m_lower_1", "m_upper_1"):
+        if name not in r.theta_names:  # a description's bodies of other names
+            continue
         _, series, true = r.estimate(name)
         out[name] = (float(series[-1]) if series.size else float("nan"), true)
     return out
@@ -213,7 +275,8 @@ def format_table(r: SimulationResult) -> str:
                      f"{a['rms']:>11.4g}{a['max']:>11.4g}{b['rms']:>12.4g}{b['max']:>12.4g}")
     masses = ", ".join(f"{k} = {v:.4g} kg (true {t:.4g})"
                        for k, (v, t) in final_masses(r).items())
-    lines.append(f"  final mass estimates: {masses}")
+    if masses:
+        lines.append(f"  final mass estimates: {masses}")
     return "\n".join(lines)
 
 
@@ -332,6 +395,229 @@ def write_csv(results: list[SimulationResult], path: Path) -> None:
                 w.writerow(dict(controller=r.variant, noise=r.noise, status=r.status,
                                 quantity="final_estimate", component=k, window="end",
                                 unit="kg", rms=v, max=v))
+
+
+#: Convergence: the tracking error of a coordinate has converged from the last time its
+#: magnitude was above this many times its peak in the steady window (`run_metrics`).
+CONVERGENCE_FACTOR = 2.0
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    """Metrics of one run that mean the same for any robot (`run_metrics`).
+
+    Parameters
+    ----------
+    variant : str
+        The controller ("smc", "high_gain", "high_frequency").
+    noise : float
+        The disturbance amplitude.
+    status : str
+        The C name of how the run ended ("PRM_OK", "PRM_ERR_SATURATED", ...).
+    stop_time : float
+        The time the run reached (s).
+    reason : str
+        Why it stopped, in words, or "completed" (`SimulationResult.reason`).
+    window : tuple of (float, float)
+        The steady window [start, end) in s: the last half of the run, at most its last
+        `LAST_WINDOW` s.
+    coordinates, units : tuple of str
+        The task coordinates' names and the display units of rms and peak (mm, mrad).
+    rms, peak : tuple of float
+        Per coordinate, the RMS and the largest magnitude of the tracking error X_d - X over
+        the steady window, in `units`; NaN for a run that stopped before the window's end.
+    convergence_time : float
+        The time (s) from which the tracking error of every coordinate stays within
+        `CONVERGENCE_FACTOR` times its peak in the steady window; NaN for a stopped run.
+    peak_force : float
+        The largest actuator force magnitude (N) of the logged periods and of the last
+        period computed (for a saturated run, the force that saturated).
+    peak_force_actuator : int
+        Which actuator had it (1-based).
+    drift : float
+        The largest relative change of a parameter estimate over the run,
+        abs(theta_hat_j(end) - theta_hat_j(0)) / Theta_j over the parameters with Theta_j > 0
+        (as benchmarks/soak.py); base parameters under the base-parameter law.
+    drift_parameter : str
+        The parameter of `drift`.
+
+    Examples
+    --------
+    >>> from prm_sync import simulate
+    >>> from prm_sync.report import run_metrics
+    >>> m = run_metrics(simulate(duration=0.2))
+    >>> m.coordinates, m.units, m.window
+    (('z', 'alpha', 'beta'), ('mm', 'mrad', 'mrad'), (0.1, 0.2))
+    """
+
+    variant: str
+    noise: float
+    status: str
+    stop_time: float
+    reason: str
+    window: tuple[float, float]
+    coordinates: tuple[str, ...]
+    units: tuple[str, ...]
+    rms: tuple[float, ...]
+    peak: tuple[float, ...]
+    convergence_time: float
+    peak_force: float
+    peak_force_actuator: int
+    drift: float
+    drift_parameter: str
+
+    @property
+    def ok(self) -> bool:
+        """True if the run completed."""
+        return self.status == "PRM_OK"
+
+    @property
+    def label(self) -> str:
+        """The controller's name in the paper (AS-SMC, ...)."""
+        return LABELS[self.variant]
+
+
+def steady_window(duration: float) -> tuple[float, float]:
+    """The steady window of a run of this length: its last half, at most its last
+    `LAST_WINDOW` s.
+
+    Parameters
+    ----------
+    duration : float
+        The run's length (s).
+
+    Returns
+    -------
+    tuple of (float, float)
+        [start, end) in s.
+
+    Examples
+    --------
+    >>> from prm_sync.report import steady_window
+    >>> steady_window(8.0), steady_window(0.5), steady_window(20.0)
+    ((4.0, 8.0), (0.25, 0.5), (16.0, 20.0))
+    """
+    return (duration - min(LAST_WINDOW, duration / 2.0), duration)
+
+
+def run_metrics(r: SimulationResult, duration: float | None = None) -> RunMetrics:
+    """The metrics of a run that mean the same for any robot (`RunMetrics`).
+
+    Parameters
+    ----------
+    r : SimulationResult
+        A run.
+    duration : float, optional
+        The length the run was asked for (s); default its settings' duration (or, for a
+        result without settings, the time it reached).
+
+    Returns
+    -------
+    RunMetrics
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from prm_sync import simulate
+    >>> from prm_sync.report import run_metrics
+    >>> r = simulate(duration=0.2)
+    >>> m = run_metrics(r)
+    >>> keep = r.t >= 0.1 - 1e-12
+    >>> bool(np.isclose(m.rms[0], np.sqrt(np.mean((r.X_d - r.X)[keep, 0] ** 2)) * 1e3))
+    True
+    """
+    from .errors import Status
+
+    T = float(r.settings.get("duration", r.stop_time) if duration is None else duration)
+    start, end = steady_window(T)
+    n_x = len(r.task_coordinates)
+    e = r.tracking_error * 1e3 if r.t.size else np.zeros((0, n_x))
+    keep = r.t >= start - 1e-12
+    completed = r.ok or (r.status != Status.ERR_INTERRUPTED and r.stop_time >= end - 1e-12)
+    if completed and keep.any():
+        rms, peak = _column_stats(e[keep])
+        over = np.abs(e) > CONVERGENCE_FACTOR * np.asarray(peak)
+        last = [int(np.flatnonzero(over[:, j])[-1]) if over[:, j].any() else -1
+                for j in range(n_x)]
+        k = max(last)
+        conv = 0.0 if k < 0 else float(r.t[min(k + 1, r.t.size - 1)])
+    else:
+        rms = peak = [math.nan] * n_x
+        conv = math.nan
+    forces = np.abs(np.concatenate([r.series["tau_a"], np.atleast_2d(r.stop_tau_a)]))
+    finite = np.where(np.isfinite(forces), forces, 0.0)
+    j_force = int(np.unravel_index(int(np.argmax(finite)), finite.shape)[1]) if finite.size \
+        else 0
+    peak_force = float(finite.max()) if finite.size else math.nan
+    if r.parameters == "base":
+        est, true, names = r.beta_hat, r.base_parameters(r.theta), r.base_names
+    else:
+        est, true, names = r.series["theta_hat"], np.asarray(r.theta), r.theta_names
+    drift, drift_name = math.nan, ""
+    if est.shape[0] and np.any(true > 0):
+        change = np.abs(est[-1] - est[0])
+        rel = np.where(true > 0, change / np.where(true > 0, true, 1.0), -1.0)
+        j = int(np.argmax(rel))
+        drift, drift_name = float(rel[j]), str(names[j])
+    return RunMetrics(
+        variant=r.variant, noise=float(r.noise), status=r.status_name,
+        stop_time=float(r.stop_time), reason=r.reason, window=(start, end),
+        coordinates=tuple(r.task_coordinates), units=milli_units(tuple(r.coordinate_units)),
+        rms=tuple(rms), peak=tuple(peak), convergence_time=conv, peak_force=peak_force,
+        peak_force_actuator=j_force + 1, drift=drift, drift_parameter=drift_name)
+
+
+def format_run_metrics(ms: list[RunMetrics], names: list[str] | None = None) -> str:
+    """Runs' `RunMetrics` as a table: a row per run, RMS and peak per coordinate, convergence
+    time, peak force, drift; then the runs that stopped early, with their reasons.
+
+    Parameters
+    ----------
+    ms : list of RunMetrics
+        The runs' metrics (of one robot).
+    names : list of str, optional
+        A name per row (default: the controller and the noise).
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from prm_sync import simulate
+    >>> from prm_sync.report import format_run_metrics, run_metrics
+    >>> text = format_run_metrics([run_metrics(simulate(duration=0.2))])
+    >>> text.splitlines()[0][:40]
+    'Tracking error over the steady window [0'
+    """
+    if not ms:
+        return "(no runs)"
+    names = names or [f"{m.label}, noise {m.noise:g}" for m in ms]
+    width = max(24, *(len(n) + 2 for n in names))
+    first = ms[0]
+    lo, hi = first.window
+    head = [f"Tracking error over the steady window [{lo:g}, {hi:g}) s (RMS / peak per "
+            f"coordinate), convergence time (s: from when every coordinate's error stays "
+            f"within {CONVERGENCE_FACTOR:g} x its steady peak), peak actuator force (N), "
+            "parameter drift (largest relative change of an estimate over the run):"]
+    cols = [f"{c} ({u})" for c, u in zip(first.coordinates, first.units)]
+    head.append(f"   {'run':<{width}}" + "".join(f"{c:>20}" for c in cols)
+                + f"{'converged':>11}{'peak force':>12}{'drift':>9}  parameter")
+    rows = []
+    for name, m in zip(names, ms):
+        if not math.isnan(m.rms[0]):
+            cells = "".join(f"{f'{a:.4g} / {b:.3g}':>20}" for a, b in zip(m.rms, m.peak))
+            conv = f"{m.convergence_time:>11.3g}"
+        else:
+            what = f"stopped at {m.stop_time:.4g} s ({m.status})"
+            cells = f"{what:>{20 * len(m.rms)}}"
+            conv = f"{'-':>11}"
+        rows.append(f"   {name:<{width}}{cells}{conv}{m.peak_force:>12.4g}{m.drift:>9.3g}"
+                    f"  {m.drift_parameter}")
+    stops = [f"   {name}: {m.reason}" for name, m in zip(names, ms) if not m.ok]
+    tail = (["Runs that stopped early (a result of the run, with its reason):", *stops]
+            if stops else [])
+    return "\n".join(head + rows + tail)
 
 
 #: The windows in which each claim is judged: (label, start, end) in s, end excluded; the
@@ -570,7 +856,9 @@ def check_claims(results: dict[str, SimulationResult],
 
 __all__ = ["metrics", "metric_values", "format_table", "write_csv", "check_claims",
            "judge_claims", "estimates_table", "format_estimates",
-           "format_claims", "CLAIMS", "CLAIM_WINDOWS", "Verdict", "LABELS"]
+           "format_claims", "CLAIMS", "CLAIM_WINDOWS", "Verdict", "LABELS", "PAPER_ROBOT",
+           "is_paper_robot", "milli_units", "RunMetrics", "run_metrics", "steady_window",
+           "format_run_metrics", "CONVERGENCE_FACTOR"]
 
 
 def compare_adaptation(model: Model, variants: tuple[str, ...] = ("smc", "high_gain",

@@ -1,4 +1,5 @@
-"""How each choice the paper leaves open moves its four claims (`prm-sync study`).
+"""How each choice the paper leaves open moves its four claims (`prm-sync study`), and the
+metrics of any robot's runs.
 
 For every study point (the default scenario with one choice changed) and every disturbance
 seed it runs the three controllers at noise 5 and AS-High-Frequency at noise 10 and 40, and
@@ -9,6 +10,12 @@ criterion compares, so that it holds when the margin is above its threshold:
   2. RMS eps_2 of AS-High-Gain / the larger of the other two                      (> 1)
   3. the smaller RMS force error of AS-SMC and AS-High-Gain / AS-High-Frequency's  (> 1)
   4. the smallest RMS e_z above rho / the largest at or below rho (AS-High-Freq.)  (>= 2)
+
+The claims are the paper's robot's (`prm_sync.report.is_paper_robot`). For any robot, the
+paper's too, each run also gives metrics that mean the same for every robot
+(`prm_sync.report.RunMetrics`: the tracking error per coordinate over the steady window, the
+convergence time, the peak actuator force, the parameter drift, how the run ended). A run that
+stops early is a result of the study: its metrics say so, with the reason (`Study`).
 """
 
 from __future__ import annotations
@@ -27,7 +34,19 @@ import numpy as np
 from prm_sync.config.settings import BOUNDS, SettingError
 
 from . import fileio, interrupts
-from .report import CLAIM_WINDOWS, CLAIMS, DEGRADED_FACTOR, RHO_PAPER, Verdict, judge_claims
+from .errors import ModelError
+from .report import (
+    CLAIM_WINDOWS,
+    CLAIMS,
+    DEGRADED_FACTOR,
+    LABELS,
+    RHO_PAPER,
+    RunMetrics,
+    Verdict,
+    is_paper_robot,
+    judge_claims,
+    run_metrics,
+)
 from .run_settings import RunSettings
 
 #: The noise levels of claim 4 (paper Fig. 15); the first is the scenario's own.
@@ -47,29 +66,49 @@ class Point:
         Which open choice it varies ("" for the default scenario).
     settings : dict, optional
         Keyword arguments of `prm_sync.simulate`.
+    scale : dict of str to float, optional
+        Settings given as a factor of the run's own (`base`'s, else the configuration's):
+        {"Gamma": 10.0} is ten times the robot's Gamma, {"initial_offset": 0.0} no initial
+        error, whatever the robot's size.
+    paper_only : str, optional
+        Why the point means something only for the paper's robot (empty: for any robot);
+        `run` skips it for another robot and says why.
 
     Examples
     --------
     >>> from prm_sync.study import POINTS
     >>> POINTS[1]
     Point(name='disturbance on the actuators', choice='disturbance_space',
-          settings={'disturbance_space': 'joint'})
+          settings={'disturbance_space': 'joint'}, scale={}, paper_only='')
     """
 
     name: str
     choice: str                       # which open choice it varies ("" for the default)
     settings: dict[str, Any] = field(default_factory=dict)
+    scale: dict[str, float] = field(default_factory=dict)
+    paper_only: str = ""
 
     def __post_init__(self) -> None:
         RunSettings.build(**self.settings)  # a point's settings are checked when it is made
+        for key, factor in self.scale.items():
+            if key not in SCALABLE:
+                raise SettingError(f"point {self.name!r}: scale {key!r}: expected one of "
+                                   f"{', '.join(SCALABLE)}")
+            if not isinstance(factor, (int, float)) or not math.isfinite(factor):
+                raise SettingError(f"point {self.name!r}: scale {key!r}: expected a finite "
+                                   f"number, got {factor!r}")
 
-    def run_settings(self, base: RunSettings | None = None, **overrides: Any) -> RunSettings:
+    def run_settings(self, base: RunSettings | None = None, config: Any = None,
+                     **overrides: Any) -> RunSettings:
         """The point's settings over `base`, and `overrides` over them.
 
         Parameters
         ----------
         base : RunSettings, optional
             The settings every point of the study starts from; None: the configuration's.
+        config : RobotConfig, optional
+            The robot's configuration, for a point with `scale` (its values are scaled where
+            `base` does not give them).
         **overrides
             Fields of RunSettings given over the point's (the seed, the variant, ...).
 
@@ -82,8 +121,28 @@ class Point:
         >>> from prm_sync.study import POINTS
         >>> POINTS[2].run_settings(seed=3).given()
         {'seed': 3, 'disturbance_hold': 0.01}
+        >>> from prm_sync import config
+        >>> POINTS[9].run_settings(config=config.load()).Gamma[:4]
+        [20.0, 0.2, 0.2, 0.2]
         """
-        return RunSettings.build(RunSettings.build(base, **self.settings), **overrides)
+        settings = dict(self.settings)
+        if self.scale:
+            if config is None:
+                raise SettingError(f"point {self.name!r} scales {', '.join(self.scale)}: "
+                                   "its settings need the robot's configuration")
+            own = RunSettings.from_config(config, **(base.given() if base else {}))
+            for key, factor in self.scale.items():
+                value = getattr(own, key)
+                if value is None:
+                    raise SettingError(f"point {self.name!r} scales {key}, which the study's "
+                                       "settings replace (X0 given: no initial_offset)")
+                # + 0.0: a factor 0 gives 0.0, not -0.0, for a negative value
+                settings[key] = [factor * float(v) + 0.0 for v in np.ravel(value)]
+        return RunSettings.build(RunSettings.build(base, **settings), **overrides)
+
+
+#: Settings a point may give as a factor of the robot's own (`Point.scale`).
+SCALABLE = ("Gamma", "initial_offset")
 
 
 #: The default study: one choice at a time, away from the default scenario.
@@ -99,9 +158,12 @@ POINTS = (
     Point("AS-SMC sign per component", "smc_norm", {"smc_norm": "componentwise"}),
     Point("epsddot = 0", "epsddot", {"epsddot": "zero"}),
     Point("theta_hat(0) = Theta", "theta_hat0", {"theta_hat_scale": 1.0}),
-    Point("Gamma x 10", "Gamma", {"Gamma": [20.0, 0.2, 0.2, 0.2]}),
-    Point("no initial error", "initial_offset", {"initial_offset": [0.0, 0.0, 0.0]}),
-    Point("scenario paper-estimates", "scenario", {"scenario": "paper-estimates"}),
+    Point("Gamma x 10", "Gamma", scale={"Gamma": 10.0}),
+    Point("no initial error", "initial_offset", scale={"initial_offset": 0.0}),
+    Point("scenario paper-estimates", "scenario", {"scenario": "paper-estimates"},
+          paper_only="the paper-estimates scenario is the reading of the paper's gaps that "
+          "brings the 2RPU-2SPR's final estimates closest to the paper's (Figs. 16-18); "
+          "another robot has no published estimates to come close to"),
 )
 
 
@@ -140,17 +202,54 @@ def margin(v: Verdict) -> float:
 _MODELS: dict[Any, Any] = {}
 
 
-def _run(task: tuple[Any, Point, int, RunSettings | None]) -> tuple[list[Verdict], str]:
-    """One point at one seed: the verdicts of its five runs, and which of them stopped early
-    (in a worker process)."""
+def _model(config_path: Any, library: Any) -> Any:
+    """The model of a configuration and a library, loaded once per process."""
     from .model import Model
+
+    key = (str(config_path), str(library))
+    if key not in _MODELS:
+        _MODELS[key] = Model(config_path, library=library)
+    return _MODELS[key]
+
+
+#: The five runs of a point and seed: (variant, noise).
+RUNS = (("smc", NOISE_LEVELS[0]), ("high_gain", NOISE_LEVELS[0]),
+        ("high_frequency", NOISE_LEVELS[0]),
+        *(("high_frequency", n) for n in NOISE_LEVELS[1:]))
+
+
+def run_name(variant: str, noise: float) -> str:
+    """The name of one of the five runs of a point, e.g. "AS-SMC, noise 5".
+
+    Parameters
+    ----------
+    variant : str
+        The controller.
+    noise : float
+        The disturbance amplitude.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from prm_sync.study import RUNS, run_name
+    >>> [run_name(v, n) for v, n in RUNS][-1]
+    'AS-High-Frequency, noise 40'
+    """
+    return f"{LABELS[variant]}, noise {noise:g}"
+
+
+def _run(task: tuple[Any, Any, Point, int, RunSettings | None, bool]
+         ) -> tuple[list[Verdict], str, list[RunMetrics]]:
+    """One point at one seed: the verdicts of its five runs (the paper's robot), which of them
+    stopped early, and the metrics of each (in a worker process)."""
     from .simulation import simulate
 
-    config_path, point, seed, base = task
-    if config_path not in _MODELS:
-        _MODELS[config_path] = Model(config_path)
-    model = _MODELS[config_path]
-    settings = point.run_settings(base, seed=seed)
+    config_path, library, point, seed, base, paper = task
+    model = _model(config_path, library)
+    settings = point.run_settings(base, model.config, seed=seed)
     results = {v: simulate(model, settings, variant=v, noise=NOISE_LEVELS[0])
                for v in ("smc", "high_gain", "high_frequency")}
     noise_runs = {NOISE_LEVELS[0]: results["high_frequency"]}
@@ -161,7 +260,10 @@ def _run(task: tuple[Any, Point, int, RunSettings | None]) -> tuple[list[Verdict
         (r.label, n, r) for n, r in noise_runs.items() if n != NOISE_LEVELS[0]]
     stopped = "; ".join(f"{label} at noise {n:g} stopped at {r.stop_time:.3g} s "
                         f"({r.status_name})" for label, n, r in runs if not r.ok)
-    return judge_claims(results, noise_runs), stopped
+    duration = settings.duration if settings.duration is not None else \
+        model.config.simulation.duration
+    metrics = [run_metrics(r, duration) for _, _, r in runs]
+    return (judge_claims(results, noise_runs) if paper else []), stopped, metrics
 
 
 @dataclass(frozen=True)
@@ -205,11 +307,169 @@ class Row:
     stopped: str = ""  # the runs of this point and seed that stopped early
 
 
+@dataclass(frozen=True)
+class MetricRow:
+    """The metrics of one run of one study point and seed (a row of ``metrics.csv``).
+
+    Parameters
+    ----------
+    point, choice : str
+        The study point (`Point`).
+    seed : int
+        The disturbance seed.
+    run : RunMetrics
+        The run's metrics (its controller and noise among them).
+
+    Examples
+    --------
+    >>> from prm_sync import study
+    >>> st = study.run([study.POINTS[0]], seeds=[1], duration=0.2, workers=1)
+    >>> [study.run_name(m.run.variant, m.run.noise) for m in st.metrics][:2]
+    ['AS-SMC, noise 5', 'AS-High-Gain, noise 5']
+    """
+    point: str
+    choice: str
+    seed: int
+    run: RunMetrics
+
+
+@dataclass(frozen=True)
+class Study:
+    """What `run` measured: the claims (the paper's robot), every run's metrics, the points
+    skipped and why.
+
+    Parameters
+    ----------
+    robot : str
+        The robot's name (its model's metadata).
+    paper : bool
+        Whether it is the paper's robot (`prm_sync.report.is_paper_robot`): only then are the
+        paper's claims judged.
+    rows : list of Row
+        The claims per point, seed and window; empty for another robot.
+    metrics : list of MetricRow
+        Per point, seed and run (`RUNS`).
+    skipped : dict of str to str
+        Points not run for this robot -> why (`Point.paper_only`).
+
+    Examples
+    --------
+    >>> from prm_sync import study
+    >>> st = study.run([study.POINTS[0]], seeds=[1], duration=0.2, workers=1)
+    >>> st.robot, st.paper, len(st.rows), len(st.metrics), st.stopped
+    ('2RPU-2SPR', True, 20, 5, [])
+    """
+    robot: str
+    paper: bool
+    rows: list[Row]
+    metrics: list[MetricRow]
+    skipped: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def stopped(self) -> list[MetricRow]:
+        """The runs that stopped early."""
+        return [m for m in self.metrics if not m.run.ok]
+
+
+def run(points: Iterable[Point] = POINTS, seeds: Iterable[int] = (1, 2, 3),
+        config_path: Any = None, duration: float | None = None,
+        workers: int | None = None, progress: Any = None, *,
+        settings: RunSettings | None = None, library: Any = None) -> Study:
+    """Run every point at every seed: the metrics of every run, and for the paper's robot the
+    verdicts of its claims.
+
+    For each, the three controllers at noise ``NOISE_LEVELS[0]`` and AS-High-Frequency at the
+    other noise levels (five runs, `RUNS`). A point that means something only for the paper's
+    robot (`Point.paper_only`) is skipped for another, with its reason in `Study.skipped`. A
+    run that stops early is a result: its metrics hold how and why (`Study.stopped`).
+
+    Parameters
+    ----------
+    points : iterable of Point, optional
+        The study points (default: all of `POINTS`).
+    seeds : iterable of int, optional
+        Disturbance seeds.
+    config_path : str or Path, optional
+        The robot configuration (default: the paper's robot).
+    duration : float, optional
+        Length of each run (s); default: the configuration's.
+    workers : int, optional
+        Processes (default: one per core, at most one per task); 0 or 1: in this process.
+    progress : callable, optional
+        Called as ``progress(k, total)`` after each point and seed.
+    settings : RunSettings, optional
+        The settings every run starts from (``duration`` replaces its duration); a point's
+        settings, the seed and each run's controller and noise apply over them. None: the
+        configuration's.
+    library : str or Path, optional
+        The directory of the robot's compiled model (``prm-sync generate --out DIR``);
+        default: found by the configuration's geometry (`prm_sync.Model`).
+
+    Returns
+    -------
+    Study
+
+    Raises
+    ------
+    prm_sync.config.errors.SettingError
+        Before any run: no seeds or more than ``BOUNDS["study_seeds"]``, a seed outside
+        ``BOUNDS["seed"]``, a bad duration or a negative number of workers.
+    prm_sync.config.ConfigError, prm_sync.errors.LibraryError
+        Before any run, for a configuration or a model that does not load.
+
+    Examples
+    --------
+    >>> from prm_sync import study
+    >>> st = study.run([study.POINTS[0]], seeds=[1], duration=0.2, workers=1)
+    >>> m = st.metrics[0].run
+    >>> m.variant, m.coordinates, m.units
+    ('smc', ('z', 'alpha', 'beta'), ('mm', 'mrad', 'mrad'))
+    """
+    points, seeds = list(points), list(seeds)
+    # checked here, before any run (a bad value would fail in each worker process)
+    if not seeds or BOUNDS["study_seeds"].problem(len(seeds)):
+        raise SettingError(f"seeds: expected 1 to {BOUNDS['study_seeds'].upper:.0f} seeds, "
+                           f"got {len(seeds)}")
+    seeds = [BOUNDS["seed"].check(f"seeds[{i}]", s) for i, s in enumerate(seeds)]
+    base = RunSettings.build(settings, duration=duration) if duration is not None else settings
+    if workers is not None:
+        workers = BOUNDS["study_workers"].check("workers", workers)
+    model = _model(config_path, library)  # a bad configuration or model: before any run
+    paper = is_paper_robot(model)
+    skipped = {p.name: p.paper_only for p in points if p.paper_only and not paper}
+    tasks = [(config_path, library, p, s, base, paper) for p in points if p.name not in skipped
+             for s in seeds]
+    workers = min(len(tasks), os.cpu_count() or 1) if workers is None else workers
+    outs: list[tuple[list[Verdict], str, list[RunMetrics]]] = []
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            try:
+                for k, out in enumerate(pool.map(_run, tasks), 1):
+                    outs.append(out)
+                    if progress:
+                        progress(k, len(tasks))
+            except KeyboardInterrupt:  # SIGINT, SIGTERM (prm_sync.interrupts): the pool's
+                interrupts.end_children(timeout=0.2)  # exit would wait for every run
+                raise
+    else:
+        for k, t in enumerate(tasks, 1):
+            outs.append(_run(t))
+            if progress:
+                progress(k, len(tasks))
+    rows, metric_rows = [], []
+    for (_, _, p, s, _, _), (vs, stopped, ms) in zip(tasks, outs):
+        rows += [Row(p.name, p.choice, s, v.claim, v.window, v.holds, margin(v), v.values,
+                     stopped) for v in vs]
+        metric_rows += [MetricRow(p.name, p.choice, s, m) for m in ms]
+    return Study(str(getattr(model.library.meta, "ROBOT", "?")), paper, rows, metric_rows,
+                 skipped)
+
+
 def run_study(points: Iterable[Point] = POINTS, seeds: Iterable[int] = (1, 2, 3),
               config_path: Any = None, duration: float | None = None,
               workers: int | None = None, progress: Any = None, *,
-              settings: RunSettings | None = None) -> list[Row]:
-    """Run every point at every seed and judge the claims.
+              settings: RunSettings | None = None, library: Any = None) -> list[Row]:
+    """Run every point at every seed and judge the paper's claims (the rows of `run`).
 
     For each, the three controllers at noise ``NOISE_LEVELS[0]`` and AS-High-Frequency at the
     other noise levels (five runs).
@@ -232,6 +492,8 @@ def run_study(points: Iterable[Point] = POINTS, seeds: Iterable[int] = (1, 2, 3)
         The settings every run starts from (``duration`` replaces its duration); a point's
         settings, the seed and each run's controller and noise apply over them. None: the
         configuration's.
+    library : str or Path, optional
+        The directory of the robot's compiled model (as `run`).
 
     Returns
     -------
@@ -243,6 +505,9 @@ def run_study(points: Iterable[Point] = POINTS, seeds: Iterable[int] = (1, 2, 3)
     prm_sync.config.errors.SettingError
         Before any run: no seeds or more than ``BOUNDS["study_seeds"]``, a seed outside
         ``BOUNDS["seed"]``, a bad duration or a negative number of workers.
+    prm_sync.errors.ModelError
+        Before any run, for a robot other than the paper's: the claims are the 2RPU-2SPR's
+        (`run` gives any robot's metrics).
 
     Examples
     --------
@@ -251,40 +516,11 @@ def run_study(points: Iterable[Point] = POINTS, seeds: Iterable[int] = (1, 2, 3)
     >>> len(rows)                       # 4 claims x 5 windows
     20
     """
-    points, seeds = list(points), list(seeds)
-    # checked here, before any run (a bad value would fail in each worker process)
-    if not seeds or BOUNDS["study_seeds"].problem(len(seeds)):
-        raise SettingError(f"seeds: expected 1 to {BOUNDS['study_seeds'].upper:.0f} seeds, "
-                           f"got {len(seeds)}")
-    seeds = [BOUNDS["seed"].check(f"seeds[{i}]", s) for i, s in enumerate(seeds)]
-    base = RunSettings.build(settings, duration=duration) if duration is not None else settings
-    if workers is not None:
-        workers = BOUNDS["study_workers"].check("workers", workers)
-    tasks = [(config_path, p, s, base) for p in points for s in seeds]
-    workers = min(len(tasks), os.cpu_count() or 1) if workers is None else workers
-    if workers > 1:
-        with ProcessPoolExecutor(workers) as pool:
-            outs = pool.map(_run, tasks)
-            verdicts = []
-            try:
-                for k, out in enumerate(outs, 1):
-                    verdicts.append(out)
-                    if progress:
-                        progress(k, len(tasks))
-            except KeyboardInterrupt:  # SIGINT, SIGTERM (prm_sync.interrupts): the pool's
-                interrupts.end_children(timeout=0.2)  # exit would wait for every run
-                raise
-    else:
-        verdicts = []
-        for k, t in enumerate(tasks, 1):
-            verdicts.append(_run(t))
-            if progress:
-                progress(k, len(tasks))
-    rows = []
-    for (_, p, s, _), (vs, stopped) in zip(tasks, verdicts):
-        rows += [Row(p.name, p.choice, s, v.claim, v.window, v.holds, margin(v), v.values,
-                     stopped) for v in vs]
-    return rows
+    if not is_paper_robot(_model(config_path, library)):
+        raise ModelError(f"config {config_path}: the paper's claims are the 2RPU-2SPR's; this "
+                         "robot is another: prm_sync.study.run gives its metrics")
+    return run(points, seeds, config_path, duration, workers, progress, settings=settings,
+               library=library).rows
 
 
 def summary(rows: list[Row]) -> dict[tuple[str, int, str], tuple[int, int, float]]:
@@ -453,5 +689,265 @@ def figure(rows: list[Row]) -> Any:
     return fig
 
 
-__all__ = ["POINTS", "Point", "Row", "run_study", "summary", "format_study", "write_csv",
-           "figure", "margin", "NOISE_LEVELS", "THRESHOLDS"]
+def metric_summary(metrics: list[MetricRow]
+                   ) -> dict[tuple[str, str], dict[str, Any]]:
+    """The metrics aggregated over the seeds, per point and run.
+
+    Parameters
+    ----------
+    metrics : list of MetricRow
+        `Study.metrics`.
+
+    Returns
+    -------
+    dict
+        (point, run name) -> {"rms", "peak": per coordinate, "convergence_time",
+        "peak_force", "drift": medians over the seeds whose run completed (NaN if none did),
+        "completed": how many did, "seeds": of how many}.
+
+    Examples
+    --------
+    >>> from prm_sync import study
+    >>> st = study.run([study.POINTS[0]], seeds=[1], duration=0.2, workers=1)
+    >>> s = study.metric_summary(st.metrics)[("default", "AS-SMC, noise 5")]
+    >>> s["completed"], s["seeds"], len(s["rms"])
+    (1, 1, 3)
+    """
+    groups: dict[tuple[str, str], list[RunMetrics]] = {}
+    for m in metrics:
+        groups.setdefault((m.point, run_name(m.run.variant, m.run.noise)), []).append(m.run)
+
+    def med(xs: list[float]) -> float:
+        xs = [x for x in xs if not math.isnan(x)]
+        return float(np.median(xs)) if xs else math.nan
+
+    out = {}
+    for key, ms in groups.items():
+        done = [m for m in ms if m.ok]
+        n_x = len(ms[0].coordinates)
+        out[key] = {
+            "rms": tuple(med([m.rms[j] for m in done]) for j in range(n_x)),
+            "peak": tuple(med([m.peak[j] for m in done]) for j in range(n_x)),
+            "convergence_time": med([m.convergence_time for m in done]),
+            "peak_force": med([m.peak_force for m in ms]),
+            "drift": med([m.drift for m in ms]),
+            "completed": len(done), "seeds": len(ms)}
+    return out
+
+
+def format_metrics(metrics: list[MetricRow]) -> str:
+    """The metrics as text: a row per point and run, medians over the seeds.
+
+    RMS and peak tracking error per coordinate over the steady window (`RunMetrics`), the
+    convergence time, the peak actuator force and the parameter drift; "k/n" the seeds whose
+    run completed; then the runs that stopped early, each with its reason.
+
+    Parameters
+    ----------
+    metrics : list of MetricRow
+        `Study.metrics`.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from prm_sync import study
+    >>> st = study.run([study.POINTS[0]], seeds=[1], duration=0.2, workers=1)
+    >>> study.format_metrics(st.metrics).splitlines()[0][:30]
+    'Metrics of every run (medians '
+    """
+    if not metrics:
+        return "(no runs)"
+    from .report import CONVERGENCE_FACTOR
+
+    first = metrics[0].run
+    lo, hi = first.window
+    cols = [f"{c} ({u})" for c, u in zip(first.coordinates, first.units)]
+    s = metric_summary(metrics)
+    lines = ["Metrics of every run (medians over the seeds whose run completed; "
+             "done = completed / seeds):"]
+    width = max(len(p) for p, _ in s) + 2
+    tables = (("RMS tracking error over the steady window", "rms"),
+              ("peak |tracking error| over the steady window", "peak"))
+    for title, key in tables:
+        lines.append(f"  {title} [{lo:g}, {hi:g}) s:")
+        lines.append(f"   {'point':<{width}}{'run':<30}{'done':>6}"
+                     + "".join(f"{c:>16}" for c in cols))
+        for (point, name), v in s.items():
+            lines.append(f"   {point:<{width}}{name:<30}{v['completed']:>3}/{v['seeds']:<2}"
+                         + "".join(f"{x:>16.4g}" for x in v[key]))
+    lines.append(f"  convergence time (s: from when every coordinate's error stays within "
+                 f"{CONVERGENCE_FACTOR:g} x its steady peak), peak actuator force (N), "
+                 "parameter drift (largest relative change of an estimate over the run):")
+    lines.append(f"   {'point':<{width}}{'run':<30}{'done':>6}{'converged':>12}"
+                 f"{'peak force':>12}{'drift':>10}")
+    for (point, name), v in s.items():
+        lines.append(f"   {point:<{width}}{name:<30}{v['completed']:>3}/{v['seeds']:<2}"
+                     f"{v['convergence_time']:>12.4g}{v['peak_force']:>12.4g}"
+                     f"{v['drift']:>10.4g}")
+    stops = [m for m in metrics if not m.run.ok]
+    if stops:
+        lines.append("Runs that stopped early (a result of the study: no steady-window metrics "
+                     "for them):")
+        lines += [f"   {m.point}, seed {m.seed}, {run_name(m.run.variant, m.run.noise)}: "
+                  f"{m.run.reason}" for m in stops]
+    return "\n".join(lines)
+
+
+def format_run(st: Study) -> str:
+    """The whole study as text (``study.txt``): the claims for the paper's robot (or why
+    they are not judged), the metrics of every run, the points skipped and why.
+
+    Parameters
+    ----------
+    st : Study
+        Of `run`.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from prm_sync import study
+    >>> st = study.run([study.POINTS[0]], seeds=[1], duration=0.2, workers=1)
+    >>> "1. AS-SMC and AS-High-Frequency" in study.format_run(st)
+    True
+    """
+    parts = []
+    if st.paper:
+        parts.append(format_study(st.rows))
+    else:
+        parts.append(f"The paper's claims are the 2RPU-2SPR's; this robot ({st.robot}): "
+                     "generic metrics.")
+    parts.append(format_metrics(st.metrics))
+    if st.skipped:
+        parts.append("Points skipped for this robot:\n" + "\n".join(
+            f"   {name}: {why}" for name, why in st.skipped.items()))
+    return "\n\n".join(parts)
+
+
+def write_metrics_csv(metrics: list[MetricRow], path: Path) -> None:
+    """Write the metrics as CSV (``metrics.csv``): one line per point, seed and run.
+
+    Columns: point, choice, seed, controller, noise, status, stop_time, window_start,
+    window_end, rms_<coordinate>_<unit> and peak_<coordinate>_<unit> per coordinate,
+    convergence_time, peak_force, peak_force_actuator, drift, drift_parameter, reason. A
+    run that stopped early has empty steady-window cells.
+
+    Parameters
+    ----------
+    metrics : list of MetricRow
+        `Study.metrics`.
+    path : Path
+        The file to write, atomically (`prm_sync.fileio`): a failed write leaves an earlier
+        file as it was.
+
+    Raises
+    ------
+    OSError
+        If the file cannot be written; it names `path`.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from prm_sync import study
+    >>> st = study.run([study.POINTS[0]], seeds=[1], duration=0.2, workers=1)
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "metrics.csv"
+    >>> study.write_metrics_csv(st.metrics, path)
+    >>> path.read_text().splitlines()[0].split(",")[9:11]
+    ['rms_z_mm', 'rms_alpha_mrad']
+    """
+    first = metrics[0].run if metrics else None
+    names = [f"{c}_{u.replace(' ', '')}" for c, u in zip(first.coordinates, first.units)] \
+        if first else []
+
+    def num(x: float) -> str:
+        return "" if math.isnan(x) else f"{x:.9g}"
+
+    with fileio.atomic_open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["point", "choice", "seed", "controller", "noise", "status", "stop_time",
+                    "window_start", "window_end", *(f"rms_{n}" for n in names),
+                    *(f"peak_{n}" for n in names), "convergence_time", "peak_force",
+                    "peak_force_actuator", "drift", "drift_parameter", "reason"])
+        for m in metrics:
+            r = m.run
+            w.writerow([m.point, m.choice, m.seed, r.variant, f"{r.noise:g}", r.status,
+                        f"{r.stop_time:.9g}", f"{r.window[0]:.9g}", f"{r.window[1]:.9g}",
+                        *map(num, r.rms), *map(num, r.peak), num(r.convergence_time),
+                        num(r.peak_force), r.peak_force_actuator, num(r.drift),
+                        r.drift_parameter, r.reason])
+
+
+def metrics_figure(metrics: list[MetricRow]) -> Any:
+    """The metrics as a matplotlib Figure: per run (`RUNS`), a panel of the median RMS
+    tracking error of every point (rows) and coordinate (columns).
+
+    The colour is log10 of the ratio to the default point's (red: larger), or to the
+    column's median without a default point; a cell gives the value, "stopped" where every
+    seed's run stopped early.
+
+    Parameters
+    ----------
+    metrics : list of MetricRow
+        `Study.metrics`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> from prm_sync import study
+    >>> st = study.run([study.POINTS[0]], seeds=[1], duration=0.2, workers=1)
+    >>> len(study.metrics_figure(st.metrics).axes)    # 5 runs and their colour bars
+    10
+    """
+    from matplotlib.colors import TwoSlopeNorm
+    from matplotlib.figure import Figure
+
+    s = metric_summary(metrics)
+    points = list(dict.fromkeys(m.point for m in metrics))
+    runs = list(dict.fromkeys(run_name(m.run.variant, m.run.noise) for m in metrics))
+    first = metrics[0].run if metrics else None
+    cols = [f"{c}\n({u})" for c, u in zip(first.coordinates, first.units)] if first else []
+    n_x = len(cols)
+    fig = Figure(figsize=(max(8.0, 1.1 * n_x * 2 + 4), 1.6 + 0.42 * len(points) * 3),
+                 constrained_layout=True)
+    axes = np.atleast_1d(fig.subplots(int(math.ceil(len(runs) / 2)) or 1, 2)).ravel()
+    for ax in axes[len(runs):]:
+        ax.set_visible(False)
+    for ax, name in zip(axes, runs):
+        m = np.array([s[(p, name)]["rms"] if (p, name) in s else (math.nan,) * n_x
+                      for p in points], dtype=float).reshape(len(points), n_x)
+        ref = m[points.index("default")] if "default" in points else np.nanmedian(m, axis=0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            z = np.log10(m / ref)
+        finite = np.isfinite(z)
+        lim = max(0.05, float(np.max(np.abs(z[finite])))) if np.any(finite) else 1.0
+        im = ax.imshow(np.where(finite, z, np.nan), cmap="RdBu_r",
+                       norm=TwoSlopeNorm(0.0, -lim, lim), aspect="auto")
+        for i, p in enumerate(points):
+            for j in range(n_x):
+                v = s.get((p, name))
+                text = "n/a" if v is None else ("stopped" if not v["completed"]
+                                                else f"{m[i, j]:.3g}")
+                ax.text(j, i, text, ha="center", va="center", fontsize=7)
+        ax.set_xticks(range(n_x), cols, fontsize=8)
+        ax.set_yticks(range(len(points)), points, fontsize=8)
+        ax.set_title(name, fontsize=9)
+        fig.colorbar(im, ax=ax, label="log10(RMS / default's)" if "default" in points
+                     else "log10(RMS / median)")
+    lo, hi = first.window if first else (0.0, 0.0)
+    fig.suptitle(f"RMS tracking error over the steady window [{lo:g}, {hi:g}) s, median over "
+                 "the seeds (red: larger than the default point's)", fontsize=10)
+    return fig
+
+
+__all__ = ["POINTS", "Point", "Row", "MetricRow", "Study", "RUNS", "SCALABLE", "run",
+           "run_name", "run_study", "summary", "format_study", "format_metrics", "format_run",
+           "metric_summary", "write_csv", "write_metrics_csv", "figure", "metrics_figure",
+           "margin", "NOISE_LEVELS", "THRESHOLDS"]
