@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from prm_sync import config, fileio
+from prm_sync import fileio
 from prm_sync.config import VARIANTS
 
 from . import interrupts
@@ -323,10 +323,15 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_study(args: argparse.Namespace) -> int:
-    """``prm-sync study``: how each open choice of the paper moves its four claims.
+    """``prm-sync study``: how each open choice of the paper moves its four claims, and the
+    metrics of every run, for any robot.
 
-    Runs `prm_sync.study.run_study` and writes ``study.csv``, ``study.txt`` and the figure
-    into ``--out``.
+    Runs `prm_sync.study.run` and writes into ``--out`` ``metrics.csv`` (every run's metrics),
+    ``study.txt`` (what it prints) and the figure ``metrics.png``; for the paper's robot also
+    ``study.csv`` and ``study.png`` (the claims). For another robot the claims are not judged
+    (they are the 2RPU-2SPR's) and the points that mean something only for the paper's robot
+    are skipped, each with its reason. A run that stops early is a result of the study: its
+    metrics say so with the reason, and the exit code is 1.
 
     Parameters
     ----------
@@ -336,14 +341,14 @@ def cmd_study(args: argparse.Namespace) -> int:
     Returns
     -------
     int
-        The exit code: 0, or 1 if a run stopped early (each is named on stderr).
+        The exit code: 0, or 1 if a run stopped early (each is listed with its reason).
 
     Raises
     ------
     CommandError
         For ``--seeds`` outside 1..10000 or a negative ``--workers`` (the bounds table's
-        study_seeds, study_workers), an unknown ``--point``, or an ``--out`` that cannot be
-        written.
+        study_seeds, study_workers), an unknown ``--point`` or one that does not apply to the
+        robot, or an ``--out`` that cannot be written.
 
     Examples
     --------
@@ -359,6 +364,7 @@ def cmd_study(args: argparse.Namespace) -> int:
     from prm_sync.config.settings import BOUNDS, shown
 
     from . import study
+    from .report import is_paper_robot
 
     for option, name in (("seeds", "study_seeds"), ("workers", "study_workers")):
         value = getattr(args, option)
@@ -372,36 +378,61 @@ def cmd_study(args: argparse.Namespace) -> int:
         if unknown:
             raise CommandError(f"--point: unknown {unknown}; known: {list(known)}")
         points = tuple(known[n] for n in args.point)
-    config.load(args.config)  # a bad configuration is named before any work
+    model = load_model(args)  # a bad configuration or model is named before any work
+    paper = is_paper_robot(model)
+    robot = getattr(model.library.meta, "ROBOT", "?")
+    if args.point and not paper:
+        for p in points:
+            if p.paper_only:
+                raise CommandError(f"--point {p.name!r}: only for the paper's robot, the "
+                                   f"2RPU-2SPR (this is the {robot}): {p.paper_only}")
+    skipped = [p for p in points if p.paper_only and not paper]
     writable_dir(args.out, "--out")
     interrupts.keep(f"nothing written to {args.out}/")
-    n = len(points) * args.seeds
-    print(f"study: {len(points)} points x {args.seeds} seeds, 5 runs each ({5 * n} runs)")
+    n = (len(points) - len(skipped)) * args.seeds
+    print(f"study: {len(points) - len(skipped)} points x {args.seeds} seeds, 5 runs each "
+          f"({5 * n} runs)")
+    if not paper:
+        print(f"robot: {robot} ({', '.join(model.task_coordinates)}): the paper's claims are "
+              "the 2RPU-2SPR's; this robot: generic metrics")
+        for p in skipped:
+            print(f"skipped: {p.name}: {p.paper_only}")
     start = time.perf_counter()
 
     def progress(k: int, total: int) -> None:
         print(f"  [{k}/{total}] {time.perf_counter() - start:.0f} s", flush=True)
 
-    rows = study.run_study(points, range(1, args.seeds + 1), args.config, args.duration,
-                           args.workers, progress)
-    text = study.format_study(rows)
+    st = study.run(points, range(1, args.seeds + 1), args.config, args.duration,
+                   args.workers, progress, library=args.library)
+    text = study.format_run(st)
     print(text)
-    study.write_csv(rows, args.out / "study.csv")
+    written = []
+    if st.paper:
+        study.write_csv(st.rows, args.out / "study.csv")
+        written.append(args.out / "study.csv")
+    study.write_metrics_csv(st.metrics, args.out / "metrics.csv")
     fileio.write_text(args.out / "study.txt", text)
-    paths = []
+    written += [args.out / "metrics.csv", args.out / "study.txt"]
     for fmt in args.format:
-        path = args.out / f"study.{fmt}"
-        with fileio.atomic_path(path) as tmp:
-            study.figure(rows).savefig(tmp, format=fmt)
-        paths.append(path)
-    print(f"wrote {args.out / 'study.csv'}, {args.out / 'study.txt'}, "
-          + ", ".join(map(str, paths)))
-    print(f"How to read it: {CLAIMS_SECTION}.")
-    stopped = {(r.point, r.seed): r.stopped for r in rows if r.stopped}
-    for (point, seed), what in stopped.items():
-        print(f"error: study point {point}, seed {seed}: {what}", file=sys.stderr)
+        drawn = [("study", lambda: study.figure(st.rows))] if st.paper else []
+        for stem, draw in [*drawn, ("metrics", lambda: study.metrics_figure(st.metrics))]:
+            path = args.out / f"{stem}.{fmt}"
+            with fileio.atomic_path(path) as tmp:
+                draw().savefig(tmp, format=fmt)
+            written.append(path)
+    print("wrote " + ", ".join(map(str, written)))
+    if st.paper:
+        print(f"How to read it: {CLAIMS_SECTION}.")
+    stopped = st.stopped
+    if stopped:
+        codes: dict[str, int] = {}
+        for m in stopped:
+            codes[m.run.status] = codes.get(m.run.status, 0) + 1
+        print(f"study: {len(stopped)} of the {len(st.metrics)} runs stopped early ("
+              + ", ".join(f"{k}: {v}" for k, v in codes.items())
+              + "), a result of the study listed above with the reasons (exit code 1)",
+              file=sys.stderr)
     return 1 if stopped else 0
-
 
 
 def cmd_adaptation(args: argparse.Namespace) -> int:
