@@ -159,7 +159,7 @@ def _run_all(args: argparse.Namespace, variants: list[str], noise_levels: list[f
 
 def _summarize(results: dict[str, SimulationResult], noise_runs: dict[float, SimulationResult],
                out: Path) -> int:
-    from .report import format_estimates, format_table, write_csv
+    from .report import format_estimates, format_table, is_paper_robot, write_csv
 
     runs = list(results.values()) + list(noise_runs.values())
     for r in results.values():
@@ -170,9 +170,7 @@ def _summarize(results: dict[str, SimulationResult], noise_runs: dict[float, Sim
             print(f"{r.label}: {r.reason}\n  (no samples logged)")
     logged = {v: r for v, r in results.items() if r.t.size}
     # The paper's estimates (Figs. 16-18) are of its robot, the 2RPU-2SPR.
-    paper = all(tuple(r.task_coordinates) == ("z", "alpha", "beta") and r.stop_tau_a.size == 4
-                for r in logged.values())
-    if logged and paper:
+    if logged and all(is_paper_robot(r) for r in logged.values()):
         print("\nFinal estimates against the paper's (Figs. 16-18; deviation from the paper's):")
         print(format_estimates(logged))
     write_csv([r for r in runs if r.t.size], out / "summary.csv")
@@ -279,7 +277,8 @@ def cmd_figures(args: argparse.Namespace) -> int:
 
 def cmd_demo(args: argparse.Namespace) -> int:
     """``prm-sync demo``: the model, the three controllers, the noise study, the summary, the
-    paper's claims and the figures.
+    paper's claims (for another robot than the paper's: the metrics of its runs,
+    `prm_sync.report.run_metrics`) and the figures.
 
     Parameters
     ----------
@@ -306,17 +305,26 @@ def cmd_demo(args: argparse.Namespace) -> int:
     >>> args.func is cmd_demo, args.duration, args.out.name
     (True, 1.0, 'results')
     """
-    from .report import check_claims
+    from .report import check_claims, format_run_metrics, is_paper_robot, run_metrics
 
     cmd_model(args)
     print()
     results, noise_runs = _run_all(args, list(VARIANTS), NOISE_LEVELS)
     status = _summarize(results, noise_runs, args.out)
-    print("\nThe paper's claims in this simulation, judged per time window:")
-    for line in check_claims(results, noise_runs):
-        print(f"  {line}")
-    print(f"Why these verdicts, and which of them depend on a choice the paper leaves open: "
-          f"{CLAIMS_SECTION}; `prm-sync study` measures them.")
+    runs = list({(r.variant, r.noise): r for r in [*results.values(), *noise_runs.values()]
+                 }.values())  # the noise study's run at the scenario's noise once
+    if all(is_paper_robot(r) for r in runs):
+        print("\nThe paper's claims in this simulation, judged per time window:")
+        for line in check_claims(results, noise_runs):
+            print(f"  {line}")
+        print(f"Why these verdicts, and which of them depend on a choice the paper leaves "
+              f"open: {CLAIMS_SECTION}; `prm-sync study` measures them.")
+    else:
+        robot = getattr(load_model(args).library.meta, "ROBOT", "?")
+        print(f"\nThe paper's claims are the 2RPU-2SPR's; this robot ({robot}): generic "
+              "metrics of its runs (`prm-sync study` varies the open choices):")
+        for line in format_run_metrics([run_metrics(r) for r in runs]).splitlines():
+            print(f"  {line}")
     paths = _draw(results, noise_runs, args.out, args.format)
     print(f"\nwrote {len(paths)} figures into {args.out}/")
     return status

@@ -32,6 +32,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from . import fileio
+from .report import is_paper_robot
 from .results import SimulationResult
 from .scenarios import PAPER_ESTIMATES
 
@@ -189,12 +190,18 @@ def _component_figure(runs: Sequence[SimulationResult], title: str,
 
 def _estimate_figure(runs: Sequence[SimulationResult], title: str, params: Sequence[str],
                      unit: str) -> Figure:
-    """One panel per parameter: the estimates of each controller, the true value dashed."""
+    """One panel per parameter: the estimates of each controller, the true value dashed; the
+    paper's final estimate dotted, for the paper's robot."""
+    # The parameters the runs' model has (a description may name its bodies otherwise).
+    params = [p for p in params if any(p in r.theta_names for r in runs)] or list(params)[:1]
+    paper = all(is_paper_robot(r) for r in runs)
     fig, axes = _new_figure(len(params), 1, (9.0, 2.4 * len(params) + 0.8), sharex=True)
     axes = axes[:, 0]
     for k, p in enumerate(params):
         drawn = {}  # label -> true value: the standard parameter, or a base combination
         for i, r in enumerate(runs):
+            if p not in r.theta_names:
+                continue
             try:
                 label, series, true = r.estimate(p)
             except KeyError:  # regrouped away under the base-parameter law
@@ -204,7 +211,7 @@ def _estimate_figure(runs: Sequence[SimulationResult], title: str, params: Seque
         for label, true in drawn.items():
             short = label if len(label) <= 40 else label[:38].rstrip(" +-") + " + …"
             axes[k].axhline(true, color="k", ls="--", lw=1.0, label=f"true {short} = {true:.4g}")
-        if p in PAPER_ESTIMATES and p in drawn:  # the paper's final estimate (Figs. 16-18)
+        if paper and p in PAPER_ESTIMATES and p in drawn:  # the paper's (Figs. 16-18)
             axes[k].axhline(PAPER_ESTIMATES[p], color="tab:red", ls=":", lw=1.2,
                             label=f"paper's final estimate {PAPER_ESTIMATES[p]:.4g}")
         combined = any(label != p for label in drawn)  # a base combination was drawn
@@ -212,6 +219,9 @@ def _estimate_figure(runs: Sequence[SimulationResult], title: str, params: Seque
         axes[k].grid(True, alpha=0.3)
         if drawn:
             axes[k].legend(fontsize=8, loc="best")
+        elif not any(p in r.theta_names for r in runs):
+            axes[k].text(0.5, 0.5, f"this robot's model has no parameter {p}", ha="center",
+                         va="center", transform=axes[k].transAxes, fontsize=9)
         else:
             axes[k].text(0.5, 0.5, f"{p} has no estimate of its own: with parameters = 'base' it "
                          "is regrouped\ninto base parameters (generated/prm_config.h)",
@@ -499,29 +509,33 @@ def _noise_figure(pairs: Sequence[tuple[float, SimulationResult]]) -> Figure:
     labels = sorted({r.label for _, r in pairs})
     names = pairs[0][1].task_coordinates if pairs else ()
     kz = names.index("z") if "z" in names else 0  # the height (column 0 otherwise)
+    zn = _TEX.get(names[kz], names[kz]) if names else "z"
+    zu = _coordinates([pairs[0][1]])[1][kz] if pairs else "mm"
     drawn_d = False
     for i, (amp, r) in enumerate(pairs):
         c = NOISE_COLORS[i % len(NOISE_COLORS)]
         name = f"noise {amp:g}" + ("" if r.ok else f" (stopped at t = {r.stop_time:.3f} s)")
         if not drawn_d and len(r.t):
-            axes[0].plot(r.t, r.X_d[:, kz] * 1e3, "k--", lw=1.2, label="$z_d$")
+            axes[0].plot(r.t, r.X_d[:, kz] * 1e3, "k--", lw=1.2, label=f"${zn}_d$")
             drawn_d = True
-        axes[0].plot(r.t, r.X[:, kz] * 1e3, color=c, lw=0.9, label=f"$z$, {name}")
+        axes[0].plot(r.t, r.X[:, kz] * 1e3, color=c, lw=0.9, label=f"${zn}$, {name}")
         axes[1].plot(r.t, r.tracking_error[:, kz] * 1e3, color=c, lw=0.9, label=name)
         keep = r.t >= SETTLED_FROM
         axes[2].plot(r.t[keep], r.tracking_error[keep, kz] * 1e3, color=c, lw=0.9,
-                     label=f"{name}, rms {_rms(r.tracking_error[keep, kz] * 1e3):.3g} mm")
-    axes[0].set_ylabel("$z$ (mm)")
-    axes[0].set_title("platform height $z$ and desired $z_d$", fontsize=10)
-    axes[1].set_ylabel("$e_z = z_d - z$ (mm)")
-    axes[1].set_title("$z$ tracking error, whole run", fontsize=10)
-    axes[2].set_ylabel("$e_z = z_d - z$ (mm)")
-    axes[2].set_title(f"$z$ tracking error, $t \\geq$ {SETTLED_FROM:g} s", fontsize=10)
+                     label=f"{name}, rms {_rms(r.tracking_error[keep, kz] * 1e3):.3g} {zu}")
+    axes[0].set_ylabel(f"${zn}$ ({zu})")
+    axes[0].set_title(("platform height " if zn == "z" else "")
+                      + f"${zn}$ and desired ${zn}_d$", fontsize=10)
+    axes[1].set_ylabel(f"$e_{{{zn}}} = {zn}_d - {zn}$ ({zu})")
+    axes[1].set_title(f"${zn}$ tracking error, whole run", fontsize=10)
+    axes[2].set_ylabel(f"$e_{{{zn}}} = {zn}_d - {zn}$ ({zu})")
+    axes[2].set_title(f"${zn}$ tracking error, $t \\geq$ {SETTLED_FROM:g} s", fontsize=10)
     axes[2].set_xlabel("time t (s)")
     for ax in axes:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="best")
-    title = (rf"$z$ tracking under noise $\tau_d \sim U[-a, a]$, a = noise ({', '.join(labels)})")
+    title = (rf"${zn}$ tracking under noise $\tau_d \sim U[-a, a]$, a = noise "
+             f"({', '.join(labels)})")
     return _finish(fig, title, _notes([(f"noise {a:g}", r) for a, r in pairs]))
 
 
