@@ -167,8 +167,16 @@ def _load_text(p: Path) -> None:
     assert p.read_text(encoding="utf-8")
 
 
+def _metric_rows() -> list[study.MetricRow]:
+    run = report.RunMetrics("smc", 5.0, "PRM_OK", 0.2, "completed", (0.1, 0.2),
+                            ("z", "alpha"), ("mm", "mrad"), (0.1, 0.2), (0.3, 0.4), 0.05,
+                            100.0, 1, 0.01, "m_platform")
+    return [study.MetricRow("default", "as published", 1, run)]
+
+
 def _cli_study(folder: Path, monkeypatch) -> None:
-    monkeypatch.setattr(study, "run_study", lambda *a, **k: _rows())
+    monkeypatch.setattr(study, "run", lambda *a, **k: study.Study(
+        "2RPU-2SPR", True, _rows(), _metric_rows()))
     args = build_parser().parse_args(["study", "--out", str(folder), "--seeds", "1",
                                       "--point", "default", "--format", "svg"])
     with contextlib.redirect_stdout(io.StringIO()):
@@ -225,7 +233,8 @@ WRITERS: dict[str, tuple[Callable[..., None], dict[str, Callable[[Path], None]]]
                         {"study.csv": _load_csv}),
     "prm-sync study (csv, txt, figure)": (lambda d, mp, r: _cli_study(d, mp),
                                           {"study.csv": _load_csv, "study.txt": _load_text,
-                                           "study.svg": _load_svg}),
+                                           "study.svg": _load_svg, "metrics.csv": _load_csv,
+                                           "metrics.svg": _load_svg}),
     "identification.save_parameters (identify --save)": (
         lambda d, mp, r: idn.save_parameters(_identification(), d / "theta.npz"),
         {"theta.npz": lambda p: np.load(p)["theta"]}),
