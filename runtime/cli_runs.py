@@ -422,11 +422,11 @@ def cmd_study(args: argparse.Namespace) -> int:
     fileio.write_text(args.out / "study.txt", text)
     written += [args.out / "metrics.csv", args.out / "study.txt"]
     for fmt in args.format:
-        drawn = [("study", lambda: study.figure(st.rows))] if st.paper else []
-        for stem, draw in [*drawn, ("metrics", lambda: study.metrics_figure(st.metrics))]:
+        for stem in (["study"] if st.paper else []) + ["metrics"]:
             path = args.out / f"{stem}.{fmt}"
+            fig = study.figure(st.rows) if stem == "study" else study.metrics_figure(st.metrics)
             with fileio.atomic_path(path) as tmp:
-                draw().savefig(tmp, format=fmt)
+                fig.savefig(tmp, format=fmt)
             written.append(path)
     print("wrote " + ", ".join(map(str, written)))
     if st.paper:

@@ -236,7 +236,7 @@ def final_masses(r: SimulationResult) -> dict[str, tuple[float, float]]:
     >>> final_masses(simulate(duration=0.01))["m_platform"][1]
     12.75
     """
-    out = {}
+    out: dict[str, tuple[float, float]] = {}
     for name in ("m_platform", "m_lower_1", "m_upper_1"):
         if name not in r.theta_names:  # a description's bodies of other names
             continue
@@ -416,7 +416,7 @@ class RunMetrics:
         The C name of how the run ended ("PRM_OK", "PRM_ERR_SATURATED", ...).
     stop_time : float
         The time the run reached (s).
-    reason : str
+    stop_reason : str
         Why it stopped, in words, or "completed" (`SimulationResult.reason`).
     window : tuple of (float, float)
         The steady window [start, end) in s: the last half of the run, at most its last
@@ -454,7 +454,7 @@ class RunMetrics:
     noise: float
     status: str
     stop_time: float
-    reason: str
+    stop_reason: str
     window: tuple[float, float]
     coordinates: tuple[str, ...]
     units: tuple[str, ...]
@@ -561,7 +561,7 @@ def run_metrics(r: SimulationResult, duration: float | None = None) -> RunMetric
         drift, drift_name = float(rel[j]), str(names[j])
     return RunMetrics(
         variant=r.variant, noise=float(r.noise), status=r.status_name,
-        stop_time=float(r.stop_time), reason=r.reason, window=(start, end),
+        stop_time=float(r.stop_time), stop_reason=r.reason, window=(start, end),
         coordinates=tuple(r.task_coordinates), units=milli_units(tuple(r.coordinate_units)),
         rms=tuple(rms), peak=tuple(peak), convergence_time=conv, peak_force=peak_force,
         peak_force_actuator=j_force + 1, drift=drift, drift_parameter=drift_name)
@@ -614,7 +614,7 @@ def format_run_metrics(ms: list[RunMetrics], names: list[str] | None = None) -> 
             conv = f"{'-':>11}"
         rows.append(f"   {name:<{width}}{cells}{conv}{m.peak_force:>12.4g}{m.drift:>9.3g}"
                     f"  {m.drift_parameter}")
-    stops = [f"   {name}: {m.reason}" for name, m in zip(names, ms) if not m.ok]
+    stops = [f"   {name}: {m.stop_reason}" for name, m in zip(names, ms) if not m.ok]
     tail = (["Runs that stopped early (a result of the run, with its reason):", *stops]
             if stops else [])
     return "\n".join(head + rows + tail)

@@ -792,7 +792,7 @@ def format_metrics(metrics: list[MetricRow]) -> str:
         lines.append("Runs that stopped early (a result of the study: no steady-window metrics "
                      "for them):")
         lines += [f"   {m.point}, seed {m.seed}, {run_name(m.run.variant, m.run.noise)}: "
-                  f"{m.run.reason}" for m in stops]
+                  f"{m.run.stop_reason}" for m in stops]
     return "\n".join(lines)
 
 
@@ -879,7 +879,7 @@ def write_metrics_csv(metrics: list[MetricRow], path: Path) -> None:
                         f"{r.stop_time:.9g}", f"{r.window[0]:.9g}", f"{r.window[1]:.9g}",
                         *map(num, r.rms), *map(num, r.peak), num(r.convergence_time),
                         num(r.peak_force), r.peak_force_actuator, num(r.drift),
-                        r.drift_parameter, r.reason])
+                        r.drift_parameter, r.stop_reason])
 
 
 def metrics_figure(metrics: list[MetricRow]) -> Any:
@@ -903,8 +903,9 @@ def metrics_figure(metrics: list[MetricRow]) -> Any:
     --------
     >>> from prm_sync import study
     >>> st = study.run([study.POINTS[0]], seeds=[1], duration=0.2, workers=1)
-    >>> len(study.metrics_figure(st.metrics).axes)    # 5 runs and their colour bars
-    10
+    >>> fig = study.metrics_figure(st.metrics)
+    >>> len([ax for ax in fig.axes if ax.get_title()])    # a panel per run
+    5
     """
     from matplotlib.colors import TwoSlopeNorm
     from matplotlib.figure import Figure
