@@ -776,17 +776,19 @@ def format_metrics(metrics: list[MetricRow]) -> str:
         lines.append(f"   {'point':<{width}}{'run':<30}{'done':>6}"
                      + "".join(f"{c:>16}" for c in cols))
         for (point, name), v in s.items():
+            cells = "".join(f"{x:>16.4g}" if v["completed"] else f"{'stopped':>16}"
+                            for x in v[key])
             lines.append(f"   {point:<{width}}{name:<30}{v['completed']:>3}/{v['seeds']:<2}"
-                         + "".join(f"{x:>16.4g}" for x in v[key]))
+                         + cells)
     lines.append(f"  convergence time (s: from when every coordinate's error stays within "
                  f"{CONVERGENCE_FACTOR:g} x its steady peak), peak actuator force (N), "
                  "parameter drift (largest relative change of an estimate over the run):")
     lines.append(f"   {'point':<{width}}{'run':<30}{'done':>6}{'converged':>12}"
                  f"{'peak force':>12}{'drift':>10}")
     for (point, name), v in s.items():
+        conv = f"{v['convergence_time']:>12.4g}" if v["completed"] else f"{'stopped':>12}"
         lines.append(f"   {point:<{width}}{name:<30}{v['completed']:>3}/{v['seeds']:<2}"
-                     f"{v['convergence_time']:>12.4g}{v['peak_force']:>12.4g}"
-                     f"{v['drift']:>10.4g}")
+                     f"{conv}{v['peak_force']:>12.4g}{v['drift']:>10.4g}")
     stops = [m for m in metrics if not m.run.ok]
     if stops:
         lines.append("Runs that stopped early (a result of the study: no steady-window metrics "
