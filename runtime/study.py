@@ -701,9 +701,10 @@ def metric_summary(metrics: list[MetricRow]
     Returns
     -------
     dict
-        (point, run name) -> {"rms", "peak": per coordinate, "convergence_time",
-        "peak_force", "drift": medians over the seeds whose run completed (NaN if none did),
-        "completed": how many did, "seeds": of how many}.
+        (point, run name) -> {"rms", "peak": per coordinate, "convergence_time": medians
+        over the seeds whose run completed (NaN if none did); "peak_force", "drift": medians
+        over every seed (a stopped run's peak force is the one that stopped it);
+        "completed": how many seeds' runs completed, "seeds": of how many}.
 
     Examples
     --------
@@ -766,8 +767,9 @@ def format_metrics(metrics: list[MetricRow]) -> str:
     lo, hi = first.window
     cols = [f"{c} ({u})" for c, u in zip(first.coordinates, first.units)]
     s = metric_summary(metrics)
-    lines = ["Metrics of every run (medians over the seeds whose run completed; "
-             "done = completed / seeds):"]
+    lines = ["Metrics of every run (done = runs completed / seeds; the tracking errors and "
+             "the convergence time are medians over the completed runs, the peak force and "
+             "the drift over every seed's):"]
     width = max(len(p) for p, _ in s) + 2
     tables = (("RMS tracking error over the steady window", "rms"),
               ("peak |tracking error| over the steady window", "peak"))

@@ -205,3 +205,23 @@ def test_demo_of_another_robot_prints_its_metrics_not_the_papers_claims(tmp_path
     paper = figures.mass_estimates(simulate(duration=0.05))
     assert any(line.get_label().startswith("paper's") for ax in paper.axes
                for line in ax.get_lines())
+
+
+def test_metrics_over_the_seeds_are_the_medians_of_each_seeds():
+    _, model, _ = robot("3rps")
+    st = study.run([study.POINTS[0]], seeds=[1, 2, 3], duration=0.05,
+                   config_path=CONFIGS["3rps"], library=str(model.library.origin), workers=1)
+    summary = study.metric_summary(st.metrics)
+    for variant, noise in study.RUNS:
+        name = study.run_name(variant, noise)
+        per_seed = [m.run for m in st.metrics if (m.run.variant, m.run.noise) == (variant, noise)]
+        assert [m.seed for m in st.metrics
+                if (m.run.variant, m.run.noise) == (variant, noise)] == [1, 2, 3]
+        v = summary[("default", name)]
+        assert v["completed"] == v["seeds"] == 3
+        for j in range(model.n_x):
+            assert v["rms"][j] == np.median([m.rms[j] for m in per_seed])
+        assert v["peak_force"] == np.median([m.peak_force for m in per_seed])
+    # the seeds differ (the disturbance draws): the medians are not one seed's copy
+    rms = [m.run.rms[0] for m in st.metrics if m.run.variant == "smc"]
+    assert len(set(rms)) == 3
