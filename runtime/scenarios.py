@@ -33,16 +33,23 @@ class Scenario:
         Which reading of the paper it is, and why.
     settings : dict, optional
         Keyword arguments of `prm_sync.simulate`.
+    paper_only : str, optional
+        Why the scenario means something only for the paper's robot, the 2RPU-2SPR (empty:
+        for any robot). Its settings apply to any robot; `prm-sync study` skips it for
+        another robot with this reason.
 
     Examples
     --------
     >>> from prm_sync.scenarios import SCENARIOS
     >>> SCENARIOS["paper-estimates"].settings
     {'theta_hat_scale': 1.0, 'Gamma': [0.1, 0.001, 0.001, 0.001]}
+    >>> SCENARIOS["paper-estimates"].paper_only[:30]
+    'it is the reading of the paper'
     """
     name: str
     description: str
     settings: dict[str, Any] = field(default_factory=dict)
+    paper_only: str = ""
 
 
 SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
@@ -59,7 +66,10 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
         "the limbs' Ixx are not identifiable one by one, so their estimates can end within a "
         "few per cent of Table 1, as the paper's do, only if they start there; and from a "
         "start away from Table 1 no Gamma tried brings the masses within 10 % in 8 s",
-        {"theta_hat_scale": 1.0, "Gamma": [0.1, 0.001, 0.001, 0.001]}),
+        {"theta_hat_scale": 1.0, "Gamma": [0.1, 0.001, 0.001, 0.001]},
+        paper_only="it is the reading of the paper's gaps that brings the 2RPU-2SPR's final "
+        "estimates closest to the paper's (Figs. 16-18); another robot has no published "
+        "estimates to come close to"),
 )}
 
 

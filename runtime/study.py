@@ -48,6 +48,7 @@ from .report import (
     run_metrics,
 )
 from .run_settings import RunSettings
+from .scenarios import SCENARIOS
 
 #: The noise levels of claim 4 (paper Fig. 15); the first is the scenario's own.
 NOISE_LEVELS = (5.0, 10.0, 40.0)
@@ -161,9 +162,8 @@ POINTS = (
     Point("Gamma x 10", "Gamma", scale={"Gamma": 10.0}),
     Point("no initial error", "initial_offset", scale={"initial_offset": 0.0}),
     Point("scenario paper-estimates", "scenario", {"scenario": "paper-estimates"},
-          paper_only="the paper-estimates scenario is the reading of the paper's gaps that "
-          "brings the 2RPU-2SPR's final estimates closest to the paper's (Figs. 16-18); "
-          "another robot has no published estimates to come close to"),
+          paper_only="the scenario paper-estimates: "
+          + SCENARIOS["paper-estimates"].paper_only),
 )
 
 
@@ -757,7 +757,7 @@ def format_metrics(metrics: list[MetricRow]) -> str:
     >>> from prm_sync import study
     >>> st = study.run([study.POINTS[0]], seeds=[1], duration=0.2, workers=1)
     >>> study.format_metrics(st.metrics).splitlines()[0][:30]
-    'Metrics of every run (medians '
+    'Metrics of every run (done = r'
     """
     if not metrics:
         return "(no runs)"
