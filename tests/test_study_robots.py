@@ -190,7 +190,7 @@ def test_demo_of_another_robot_prints_its_metrics_not_the_papers_claims(tmp_path
     _, model, _ = robot("3rps")
     out = tmp_path / "demo"
     res = _cli("demo", "--config", str(CONFIGS["3rps"]), "--library",
-               str(model.library.origin), "--duration", str(DURATION), "--out", str(out))
+               str(model.library.origin), "--duration", "0.1", "--out", str(out))
     assert res.returncode == 0, res.stderr[-3000:]
     for line in CLAIM_LINES:
         assert line not in res.stdout, line
