@@ -21,8 +21,8 @@ from .clusters import (
 from .execute import DEFAULT_RUN_TIMEOUT, DaskMissing, import_distributed, run_sweep
 from .export import FORMATS as EXPORT_FORMATS
 from .export import export_table
-from .figures import DEFAULT_FIGURE_METRICS, draw_figures
-from .runs import count_runs
+from .figures import draw_figures
+from .runs import count_runs, iter_tasks, task_layout
 from .spec import SpecError, load_spec
 from .table import open_table
 
@@ -131,7 +131,8 @@ def _plan(args: argparse.Namespace, spec: Any) -> dict[str, Any]:
 
 def _dry_run(args: argparse.Namespace, spec: Any, plan: dict[str, Any], tls: TLSFiles) -> int:
     total = count_runs(spec)
-    with open_table(args.out, write=False) as table:
+    layout = next((task_layout(t) for t in iter_tasks(spec)), None)
+    with open_table(args.out, write=False, layout=layout) as table:
         table.check()
         present = len(table.done_ids(repair=False))
     print(f"sweep: {total} runs in {args.spec}; {args.out} ({table.kind}) has {present} "
@@ -253,7 +254,7 @@ def cli_figures(args: argparse.Namespace) -> int:
     True
     """
     formats = getattr(args, "format", None) or ["png"]
-    for path in draw_figures(args.table, args.out, args.metric or DEFAULT_FIGURE_METRICS,
+    for path in draw_figures(args.table, args.out, args.metric or None,
                              formats):
         print(f"wrote {path}")
     return 0

@@ -18,20 +18,22 @@ import os
 import re
 from array import array
 from collections.abc import Callable, Iterable, Iterator
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, TextIO
 
 from .errors import SpecError, TableError
 from .ids import IdSet
 from .tableformat import (
-    COLUMNS,
-    METRICS,
+    BUILTIN,
     RETRIED,
     STATUSES,
+    Layout,
     Selection,
     cell,
     has_result,
     known_status,
+    layout_of,
     select_rows,
 )
 
@@ -39,49 +41,58 @@ _RUN_ID = re.compile(r"[0-9a-f]{16}")
 _RUN_ID_PREFIX = re.compile(r"[0-9a-f]{1,16}")
 #: The longest reason a CSV table stores (the csv module reads fields up to 131,072 characters).
 MAX_REASON = 4000
-_INT_COLUMNS = ("seed", "status_code")
-_FLOAT_COLUMNS = ("stop_time", *METRICS, "elapsed_s")
-_STATUS, _SEED, _STATUS_CODE, _STOP_TIME = (
-    COLUMNS.index(k) for k in ("status", "seed", "status_code", "stop_time"))
-_FLOAT_INDEX = tuple(COLUMNS.index(k) for k in _FLOAT_COLUMNS)
-_ELAPSED = COLUMNS.index("elapsed_s")
-assert _ELAPSED == len(COLUMNS) - 1  # the digest of a CSV row is that of fields[:-1]
-_HEADER_LINE = ",".join(COLUMNS) + "\n"
+class _Form:
+    """The checks of a row of one layout (its columns' places)."""
 
+    def __init__(self, layout: Layout) -> None:
+        cols = self.columns = layout.columns
+        self.status, self.seed, self.status_code, self.stop_time = (
+            cols.index(k) for k in ("status", "seed", "status_code", "stop_time"))
+        self.float_index = tuple(cols.index(k) for k in ("stop_time", *layout.metrics,
+                                                          "elapsed_s"))
+        self.elapsed = cols.index("elapsed_s")
+        assert self.elapsed == len(cols) - 1  # the digest of a CSV row is that of fields[:-1]
+        self.header_line = ",".join(cols) + "\n"
 
-def _problem(fields: list[str]) -> str | None:
-    """Why a row read from a table was not written whole by a sweep, checked by its
-    structure (every field there, a run id, a status a sweep writes, integer seed and
-    status code), or None. The last line of a file is checked in full (_last_problem)."""
-    if len(fields) != len(COLUMNS):
-        return f"has {len(fields)} fields, not the {len(COLUMNS)} of a row"
-    if _RUN_ID.fullmatch(fields[0]) is None:
-        return f"has run_id {fields[0][:40]!r}, not 16 hexadecimal digits"
-    if not known_status(fields[_STATUS]):
-        return (f"has status {fields[_STATUS][:40]!r}, which a sweep does not write "
-                f"(expected {', '.join(STATUSES)} or a PRM_ status name)")
-    for i in (_SEED, _STATUS_CODE):
-        try:
-            int(fields[i])
-        except ValueError:
-            return f"has {COLUMNS[i]} {fields[i][:40]!r}, not an integer"
-    return None
-
-
-def _last_problem(fields: list[str]) -> str | None:
-    """_problem, and every number of the row parses (a stopped run's metrics may be empty)."""
-    why = _problem(fields)
-    if why is not None:
-        return why
-    finished = has_result(fields[_STATUS], fields[_STOP_TIME])
-    for i in _FLOAT_INDEX:
-        v = fields[i]
-        if v != "" or (finished and i != _ELAPSED):
+    def problem(self, fields: list[str]) -> str | None:
+        """Why a row read from a table was not written whole by a sweep, checked by its
+        structure (every field there, a run id, a status a sweep writes, integer seed and
+        status code), or None. The last line of a file is checked in full (last_problem)."""
+        cols = self.columns
+        if len(fields) != len(cols):
+            return f"has {len(fields)} fields, not the {len(cols)} of a row"
+        if _RUN_ID.fullmatch(fields[0]) is None:
+            return f"has run_id {fields[0][:40]!r}, not 16 hexadecimal digits"
+        if not known_status(fields[self.status]):
+            return (f"has status {fields[self.status][:40]!r}, which a sweep does not write "
+                    f"(expected {', '.join(STATUSES)} or a PRM_ status name)")
+        for i in (self.seed, self.status_code):
             try:
-                float(v)
+                int(fields[i])
             except ValueError:
-                return f"has {COLUMNS[i]} {v[:40]!r}, not a number"
-    return None
+                return f"has {cols[i]} {fields[i][:40]!r}, not an integer"
+        return None
+
+    def last_problem(self, fields: list[str]) -> str | None:
+        """problem, and every number of the row parses (a stopped run's metrics may be
+        empty)."""
+        why = self.problem(fields)
+        if why is not None:
+            return why
+        finished = has_result(fields[self.status], fields[self.stop_time])
+        for i in self.float_index:
+            v = fields[i]
+            if v != "" or (finished and i != self.elapsed):
+                try:
+                    float(v)
+                except ValueError:
+                    return f"has {self.columns[i]} {v[:40]!r}, not a number"
+        return None
+
+
+@lru_cache(maxsize=16)
+def _form(layout: Layout) -> _Form:
+    return _Form(layout)
 
 
 class _Source:
@@ -130,6 +141,9 @@ class CsvTable:
     ----------
     path : str or Path
         The CSV file.
+    layout : Layout, optional
+        Its columns (`prm_sync.sweep.tableformat.layout_for`: a sweep gives its robot's);
+        default: those of its header, or the built-in robot's for a new table.
 
     Examples
     --------
@@ -147,8 +161,9 @@ class CsvTable:
 
     kind = "csv"
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, layout: Layout | None = None) -> None:
         self.path = Path(path)
+        self._layout = layout
         self._file: TextIO | None = None
         self._writer: Any = None
         #: (line, byte offset) of a last line cut short, found by the last full read
@@ -156,6 +171,25 @@ class CsvTable:
 
     def __enter__(self) -> CsvTable:
         return self
+
+    @property
+    def layout(self) -> Layout:
+        """The table's columns: the layout given, else its header's (the built-in robot's for
+        a table not written yet, or one whose header is not a sweep's: `check` refuses it)."""
+        if self._layout is not None:
+            return self._layout
+        header = self.header()
+        if header is None:
+            return BUILTIN
+        found = layout_of(header)
+        if found is None:
+            return BUILTIN
+        self._layout = found
+        return found
+
+    @property
+    def _f(self) -> _Form:
+        return _form(self.layout)
 
     def __exit__(self, *exc: object) -> None:
         self.close()
@@ -219,7 +253,8 @@ class CsvTable:
         except UnicodeDecodeError as exc:
             raise TableError(f"{self.path}: not a sweep table (not UTF-8 text at byte "
                              f"{exc.start})") from None
-        if not first.endswith("\n") and _HEADER_LINE.startswith(first):
+        expected = _form(self._layout or BUILTIN).header_line
+        if not first.endswith("\n") and expected.startswith(first):
             return None  # the header line cut short: nothing was written after it
         return next(csv.reader([first]), None) or None
 
@@ -244,9 +279,10 @@ class CsvTable:
         >>> table.check()
         """
         header = self.header()
-        if header is not None and header != list(COLUMNS):
-            raise TableError(f"{self.path}: not a sweep table of this version (its columns "
-                             "differ); write to another --out")
+        if header is not None and header != list(self.layout.columns):
+            raise TableError(f"{self.path}: not a sweep table of this version, robot and "
+                             f"settings (its columns differ{_difference(header, self.layout)}); "
+                             "write to another --out")
 
     def records(self, full: bool = False) -> Iterator[tuple[int, list[str]]]:
         """The rows as (line number, fields), in file order, each checked.
@@ -289,10 +325,11 @@ class CsvTable:
         header = self.header()
         if header is None:
             return
-        if header != list(COLUMNS):
+        form = self._f
+        if header != list(form.columns):
             raise TableError(f"{self.path}: not a sweep table of this version (its columns "
                              "differ)")
-        check = _last_problem if full else _problem
+        check = form.last_problem if full else form.problem
         with open(self.path, "rb") as f:
             src = _Source(f)
             reader = csv.reader(src)
@@ -328,7 +365,7 @@ class CsvTable:
                 return
             line, fields, why, start, cut_char = pending
             if why is None:
-                why = _last_problem(fields) if not full else None
+                why = form.last_problem(fields) if not full else None
             if why is None and not src.newline:
                 why = "has no newline at its end"
             if why is None:
@@ -373,14 +410,15 @@ class CsvTable:
             begin = max(0, size - (1 << 20))
             f.seek(begin)
             data = f.read()
-        if begin == 0 and not data.endswith(b"\n") and _HEADER_LINE.encode().startswith(data):
+        form = self._f
+        if begin == 0 and not data.endswith(b"\n") and form.header_line.encode().startswith(data):
             return 0
         cut = data.rfind(b"\n", 0, len(data) - 1)
         if cut < 0:
             return None  # only the header, or a last line too long to be a row: records decides
         last = data[cut + 1:]
         fields = next(csv.reader([last.decode("utf-8", "replace")]), [])
-        if last.endswith(b"\n") and _last_problem(fields) is None:
+        if last.endswith(b"\n") and form.last_problem(fields) is None:
             return None
         if fields and _RUN_ID_PREFIX.fullmatch(fields[0]) is not None and b"\x00" not in last:
             return begin + cut + 1
@@ -420,10 +458,12 @@ class CsvTable:
         [False, True]
         """
         ids, retried, digests = array("Q"), array("b"), array("q")
-        index = [(k, COLUMNS.index(k)) for k in columns]
+        form = self._f
+        index = [(k, form.columns.index(k)) for k in columns]
+        status = form.status
         for _, fields in self.records():
             ids.append(int(fields[0], 16))
-            retried.append(fields[_STATUS] in RETRIED)
+            retried.append(fields[status] in RETRIED)
             digests.append(hash(tuple(fields[:-1])))
             if each is not None:
                 each({k: fields[i] for k, i in index})
@@ -518,8 +558,9 @@ class CsvTable:
             self._file = open(self.path, "a", newline="", encoding="utf-8")
             self._writer = csv.writer(self._file, lineterminator="\n")
             if new:
-                self._writer.writerow(COLUMNS)
-        self._writer.writerows([_text_cell(row.get(k, "")) for k in COLUMNS] for row in rows)
+                self._writer.writerow(self.layout.columns)
+        cols = self.layout.columns
+        self._writer.writerows([_text_cell(row.get(k, "")) for k in cols] for row in rows)
         self._file.flush()
 
     def iter_rows(self, columns: Iterable[str] | None = None) -> Iterator[dict[str, str]]:
@@ -554,13 +595,26 @@ class CsvTable:
         >>> [r["noise"] for r in table.iter_rows(["noise"])]
         ['0.0', '5.0']
         """
-        keep = list(columns) if columns is not None else list(COLUMNS)
-        unknown = [k for k in keep if k not in COLUMNS]
+        all_columns = self.layout.columns
+        keep = list(columns) if columns is not None else list(all_columns)
+        unknown = [k for k in keep if k not in all_columns]
         if unknown:
             raise SpecError(f"{self.path}: no column {unknown[0]!r}")
-        index = [COLUMNS.index(k) for k in keep]
+        index = [all_columns.index(k) for k in keep]
         for _, fields in self.records(full=True):
             yield {k: fields[i] for k, i in zip(keep, index)}
+
+
+def _difference(header: list[str], layout: Layout) -> str:
+    """What differs between a table's columns and a layout's, for a message."""
+    missing = [k for k in layout.columns if k not in header]
+    more = [k for k in header if k not in layout.columns]
+    parts = []
+    if missing:
+        parts.append(f"it lacks {', '.join(missing[:4])}" + (", ..." if len(missing) > 4 else ""))
+    if more:
+        parts.append(f"it has {', '.join(more[:4])}" + (", ..." if len(more) > 4 else ""))
+    return ": " + "; ".join(parts) if parts else ""
 
 
 def _text_cell(v: Any) -> Any:
@@ -575,7 +629,8 @@ def _text_cell(v: Any) -> Any:
 
 
 @contextlib.contextmanager
-def appender(path: str | Path, header: bool) -> Iterator[Callable[[dict[str, Any]], None]]:
+def appender(path: str | Path, header: bool,
+             layout: Layout | None = None) -> Iterator[Callable[[dict[str, Any]], None]]:
     """Open the table for appending (creating its folder): `CsvTable.write` one row at a time.
 
     Parameters
@@ -584,6 +639,8 @@ def appender(path: str | Path, header: bool) -> Iterator[Callable[[dict[str, Any
         The table.
     header : bool
         Unused: the header is written when the table is new (kept for compatibility).
+    layout : Layout, optional
+        The table's columns (as `CsvTable`).
 
     Yields
     ------
@@ -600,5 +657,5 @@ def appender(path: str | Path, header: bool) -> Iterator[Callable[[dict[str, Any
     >>> len(table.read_text().splitlines())
     2
     """
-    with CsvTable(path) as table:
+    with CsvTable(path, layout) as table:
         yield lambda row: table.write([row])

@@ -1,6 +1,8 @@
 """The sweep table as an SQLite database (`--out study.sqlite`): the same rows as the CSV.
 
-One table `runs` with the columns of the CSV (`tableformat.COLUMNS`), `run_id` its primary key,
+One table `runs` with the columns of the CSV (`tableformat.Layout`: `tableformat.COLUMNS` for
+the built-in robot, another robot's metrics and a spec's per-parameter scales else), `run_id`
+its primary key,
 typed (numbers REAL or INTEGER, the vector settings as the JSON text of the CSV); a table
 `sweep_meta` says which format version wrote it. The guarantees are the database's:
 
@@ -33,16 +35,21 @@ from typing import Any
 
 from .errors import SpecError, TableError
 from .ids import IdSet, id_int
-from .settings import SETTINGS
-from .tableformat import COLUMNS, METRICS, RETRIED, Selection, cell, has_result, select_rows
+from .tableformat import (
+    BUILTIN,
+    RETRIED,
+    Layout,
+    Selection,
+    cell,
+    has_result,
+    layout_of,
+    select_rows,
+)
 
 SUFFIXES = (".sqlite", ".sqlite3", ".db")
 MAGIC = b"SQLite format 3\x00"
 FORMAT = "prm-sync sweep table 1"
 _INTEGER = ("seed", "status_code")
-_REAL = ("stop_time", *METRICS, "elapsed_s")
-#: Columns whose NULL is a NaN in a finished row (SQLite stores a NaN as NULL).
-_NAN_IF_NULL = frozenset(("stop_time", *METRICS))
 
 
 def is_sqlite(path: str | Path) -> bool:
@@ -75,88 +82,115 @@ def is_sqlite(path: str | Path) -> bool:
     return path.suffix.lower() in SUFFIXES
 
 
-def _sql_type(key: str) -> str:
-    if key in _INTEGER:
-        return "INTEGER"
-    if key in _REAL or (key in SETTINGS and SETTINGS[key].kind == "number"):
-        return "REAL"
-    return "TEXT"
+_TYPEOF = {"REAL": "('real', 'integer', 'null')", "INTEGER": "('integer', 'null')",
+           "TEXT": "('text', 'null')"}
 
 
-def _schema() -> str:
-    cols = [f'"{k}" {_sql_type(k)}' + (" PRIMARY KEY NOT NULL" if k == "run_id" else "")
-            for k in COLUMNS]
-    return f"CREATE TABLE IF NOT EXISTS runs ({', '.join(cols)})"
+class _Codec:
+    """How the rows of one layout are stored: the SQL type of each column, the conversions
+    of a row's values, the upsert."""
+
+    def __init__(self, layout: Layout) -> None:
+        cols = self.columns = layout.columns
+        self.real = frozenset(("stop_time", *layout.metrics, "elapsed_s",
+                               *(k for k in layout.settings if layout.kind(k) == "number")))
+        #: Columns whose NULL is a NaN in a finished row (SQLite stores a NaN as NULL).
+        self.nan_if_null = frozenset(("stop_time", *layout.metrics))
+        self.types = {k: self.sql_type(k) for k in cols}
+        self.get = operator.itemgetter(*cols)
+        #: Per column: the Python type that value() stores unchanged (a float in a REAL
+        #: column, an int in an INTEGER one, a str in a TEXT one, but "" is NULL).
+        self.as_is = tuple({"REAL": float, "INTEGER": int, "TEXT": str}[self.types[k]]
+                           for k in cols)
+        #: Per column: the Python types of what a sweep writes.
+        self.stored: dict[str, tuple[type, ...]] = {
+            k: {"REAL": (float, int), "INTEGER": (int,), "TEXT": (str,)}[self.types[k]]
+            for k in cols}
+        self.text = tuple(i for i, k in enumerate(cols) if self.types[k] == "TEXT")
+        names = ", ".join(f'"{k}"' for k in cols)
+        self.upsert = (f"INSERT INTO runs ({names}) VALUES ({', '.join('?' * len(cols))}) "
+                       f"ON CONFLICT(run_id) DO UPDATE SET "
+                       + ", ".join(f'"{k}" = excluded."{k}"' for k in cols if k != "run_id")
+                       + " WHERE runs.status IN ('error', 'timeout')")
+        self._convert: dict[tuple[type, ...], tuple[int, ...]] = {}
+
+    def sql_type(self, key: str) -> str:
+        if key in _INTEGER:
+            return "INTEGER"
+        return "REAL" if key in self.real else "TEXT"
+
+    def schema(self) -> str:
+        cols = [f'"{k}" {self.types[k]}' + (" PRIMARY KEY NOT NULL" if k == "run_id" else "")
+                for k in self.columns]
+        return f"CREATE TABLE IF NOT EXISTS runs ({', '.join(cols)})"
+
+    def value(self, key: str, v: Any) -> Any:
+        """A row's value as stored: the CSV cell, with "" as NULL and numbers as numbers."""
+        v = cell(v)
+        if v == "" or v is None:
+            return None
+        if key in _INTEGER:
+            return int(v)
+        if self.types.get(key) == "REAL":
+            return float(v)
+        return v
+
+    def to_convert(self, types: tuple[type, ...]) -> tuple[int, ...]:
+        """The columns that value() must convert, for a row whose values have these types."""
+        out = self._convert.get(types)
+        if out is None:
+            out = tuple(i for i, (t, want) in enumerate(zip(types, self.as_is)) if t is not want)
+            if len(self._convert) < 64:
+                self._convert[types] = out
+        return out
+
+    def values(self, r: dict[str, Any], memo: dict[int, Any]) -> tuple[Any, ...]:
+        """value() of every column of a row: a million-run sweep writes 10^8 cells, most of
+        them floats that value() returns as they are; those are taken as they are. memo: the
+        stored value of each vector setting by id(), for one batch (whose rows hold them:
+        the rows of one grid point share their vectors, which would each be JSON-encoded
+        again)."""
+        cols = self.columns
+        try:
+            values = list(self.get(r))
+        except KeyError:  # a row without some column (an error row)
+            return tuple(self.value(k, r.get(k, "")) for k in cols)
+        for i in self.to_convert(tuple(map(type, values))):
+            v = values[i]
+            if type(v) is list or type(v) is tuple:
+                stored = memo.get(id(v))
+                if stored is None:
+                    stored = memo[id(v)] = self.value(cols[i], v)
+                values[i] = stored
+            else:
+                values[i] = self.value(cols[i], v)
+        for i in self.text:
+            if values[i] == "":
+                values[i] = None
+        return tuple(values)
+
+    def text_of(self, key: str, v: Any, finished: bool) -> str:
+        """A stored value as the CSV cell it came from."""
+        if v is None:
+            return "nan" if finished and key in self.nan_if_null else ""
+        if isinstance(v, float) and math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return str(v)
+
+
+@functools.lru_cache(maxsize=16)
+def _codec(layout: Layout) -> _Codec:
+    return _Codec(layout)
 
 
 def _value(key: str, v: Any) -> Any:
-    """A row's value as stored: the CSV cell, with "" as NULL and numbers as numbers."""
-    v = cell(v)
-    if v == "" or v is None:
-        return None
-    if key in _INTEGER:
-        return int(v)
-    if _sql_type(key) == "REAL":
-        return float(v)
-    return v
-
-
-_GET = operator.itemgetter(*COLUMNS)
-#: Per column of COLUMNS: the Python type that _value stores unchanged (a float in a REAL
-#: column, an int in an INTEGER one, a str in a TEXT one, but "" is NULL).
-_AS_IS = tuple({"REAL": float, "INTEGER": int, "TEXT": str}[_sql_type(k)] for k in COLUMNS)
-#: Per column type: the Python types, and SQLite's typeof() names, of what a sweep writes.
-_STORED: dict[str, tuple[type, ...]] = {
-    k: {"REAL": (float, int), "INTEGER": (int,), "TEXT": (str,)}[_sql_type(k)] for k in COLUMNS}
-_TYPEOF = {"REAL": "('real', 'integer', 'null')", "INTEGER": "('integer', 'null')",
-           "TEXT": "('text', 'null')"}
-_TEXT = tuple(i for i, k in enumerate(COLUMNS) if _sql_type(k) == "TEXT")
-
-
-@functools.lru_cache(maxsize=64)
-def _to_convert(types: tuple[type, ...]) -> tuple[int, ...]:
-    """The columns that _value must convert, for a row whose values have these types."""
-    return tuple(i for i, (t, want) in enumerate(zip(types, _AS_IS)) if t is not want)
+    """A value of the built-in robot's table as stored (`_Codec.value`)."""
+    return _codec(BUILTIN).value(key, v)
 
 
 def _values(r: dict[str, Any], memo: dict[int, Any]) -> tuple[Any, ...]:
-    """_value of every column of a row: a million-run sweep writes 10^8 cells, most of
-    them floats that _value returns as they are; those are taken as they are. memo: the
-    stored value of each vector setting by id(), for one batch (whose rows hold them: the
-    rows of one grid point share their vectors, which would each be JSON-encoded again)."""
-    try:
-        values = list(_GET(r))
-    except KeyError:  # a row without some column (an error row)
-        return tuple(_value(k, r.get(k, "")) for k in COLUMNS)
-    for i in _to_convert(tuple(map(type, values))):
-        v = values[i]
-        if type(v) is list or type(v) is tuple:
-            stored = memo.get(id(v))
-            if stored is None:
-                stored = memo[id(v)] = _value(COLUMNS[i], v)
-            values[i] = stored
-        else:
-            values[i] = _value(COLUMNS[i], v)
-    for i in _TEXT:
-        if values[i] == "":
-            values[i] = None
-    return tuple(values)
-
-
-def _text(key: str, v: Any, finished: bool) -> str:
-    """A stored value as the CSV cell it came from."""
-    if v is None:
-        return "nan" if finished and key in _NAN_IF_NULL else ""
-    if isinstance(v, float) and math.isinf(v):
-        return "inf" if v > 0 else "-inf"
-    return str(v)
-
-
-_COLS = ", ".join(f'"{k}"' for k in COLUMNS)
-_UPSERT = (f"INSERT INTO runs ({_COLS}) VALUES ({', '.join('?' * len(COLUMNS))}) "
-           f"ON CONFLICT(run_id) DO UPDATE SET "
-           + ", ".join(f'"{k}" = excluded."{k}"' for k in COLUMNS if k != "run_id")
-           + " WHERE runs.status IN ('error', 'timeout')")
+    """A row of the built-in robot's table as stored (`_Codec.values`)."""
+    return _codec(BUILTIN).values(r, memo)
 
 
 class SqliteTable:
@@ -168,6 +202,9 @@ class SqliteTable:
         The database file (created by the first write, not before).
     create : bool, optional
         False only reads.
+    layout : Layout, optional
+        Its columns (`prm_sync.sweep.tableformat.layout_for`: a sweep gives its robot's);
+        default: those of the database, or the built-in robot's for a new table.
 
     Examples
     --------
@@ -185,10 +222,27 @@ class SqliteTable:
 
     kind = "sqlite"
 
-    def __init__(self, path: str | Path, create: bool = True) -> None:
+    def __init__(self, path: str | Path, create: bool = True,
+                 layout: Layout | None = None) -> None:
         self.path = Path(path)
         self.create = create
+        self._layout = layout
+        self._found: Layout | None = None  # the layout of the database's columns
         self._db: sqlite3.Connection | None = None
+
+    @property
+    def layout(self) -> Layout:
+        """The table's columns: the layout given, else the database's (the built-in robot's
+        for a table not written yet)."""
+        if self._layout is not None:
+            return self._layout
+        if self._exists():
+            self._connect()
+        return self._found or BUILTIN
+
+    @property
+    def _c(self) -> _Codec:
+        return _codec(self.layout)
 
     def __enter__(self) -> SqliteTable:
         return self
@@ -267,9 +321,12 @@ class SqliteTable:
                              f"tables {sorted(tables)}); write to another --out")
         if "runs" in tables:
             columns = [r[1] for r in db.execute("PRAGMA table_info(runs)")]
-            if columns != list(COLUMNS):
-                raise TableError(f"{self.path}: not a sweep table of this version (its "
-                                 "columns differ); write to another --out")
+            found = layout_of(columns)
+            want = self._layout or found
+            if want is None or columns != list(want.columns):
+                raise TableError(f"{self.path}: not a sweep table of this version, robot and "
+                                 "settings (its columns differ); write to another --out")
+            self._found = found
             meta = (dict(db.execute("SELECT key, value FROM sweep_meta").fetchall())
                     if "sweep_meta" in tables else {})
             if meta.get("format") != FORMAT:
@@ -278,12 +335,14 @@ class SqliteTable:
                                  f"{FORMAT!r} (written by another version of prm-sync?): "
                                  "write to another --out, or read it with that version")
         elif create:
+            layout = self._layout or BUILTIN
             db.execute("BEGIN IMMEDIATE")
-            db.execute(_schema())
+            db.execute(_codec(layout).schema())
             db.execute("CREATE TABLE IF NOT EXISTS sweep_meta (key TEXT PRIMARY KEY, value TEXT)")
             db.execute("INSERT OR IGNORE INTO sweep_meta VALUES ('format', ?), ('columns', ?)",
-                       (FORMAT, json.dumps(list(COLUMNS))))
+                       (FORMAT, json.dumps(list(layout.columns))))
             db.execute("COMMIT")
+            self._found = layout
 
     def header(self) -> list[str] | None:
         """The columns of the table.
@@ -313,7 +372,7 @@ class SqliteTable:
         db = self._connect()
         with self._guard("read"):
             has = db.execute("SELECT 1 FROM sqlite_master WHERE name = 'runs'").fetchone()
-        return list(COLUMNS) if has else None
+        return list(self.layout.columns) if has else None
 
     def check(self) -> None:
         """Check that this is (or can become) a sweep table of this version.
@@ -463,11 +522,12 @@ class SqliteTable:
             return
         db = self._connect(write=True)
         memo: dict[int, Any] = {}
-        values = [_values(r, memo) for r in rows]
+        codec = self._c
+        values = [codec.values(r, memo) for r in rows]
         with self._guard("write"):
             db.execute("BEGIN IMMEDIATE")
             try:
-                db.executemany(_UPSERT, values)
+                db.executemany(codec.upsert, values)
             except BaseException:
                 if db.in_transaction:
                     db.execute("ROLLBACK")
@@ -509,8 +569,9 @@ class SqliteTable:
         """
         if self.header() is None:
             return
-        keep = list(columns) if columns is not None else list(COLUMNS)
-        unknown = [k for k in keep if k not in COLUMNS]
+        codec = self._c
+        keep = list(columns) if columns is not None else list(codec.columns)
+        unknown = [k for k in keep if k not in codec.types]
         if unknown:
             raise SpecError(f"{self.path}: no column {unknown[0]!r}")
         fetch = keep + [k for k in ("status", "stop_time", "run_id") if k not in keep]
@@ -519,15 +580,15 @@ class SqliteTable:
         si, ti, ri = fetch.index("status"), fetch.index("stop_time"), fetch.index("run_id")
         # A cell of another type than its column's (SQLite keeps text in a REAL column):
         # edited by hand. One query finds the first such row before any row is given out.
-        odd = " OR ".join(f'typeof("{k}") NOT IN {_TYPEOF[_sql_type(k)]}' for k in fetch)
+        odd = " OR ".join(f'typeof("{k}") NOT IN {_TYPEOF[codec.types[k]]}' for k in fetch)
         with self._guard("read"):
             bad = db.execute(f"SELECT {cols} FROM runs WHERE {odd} ORDER BY rowid LIMIT 1"
                              ).fetchone()
         if bad is not None:
             k, v = next((k, v) for k, v in zip(fetch, bad)
-                        if v is not None and not isinstance(v, _STORED[k]))
+                        if v is not None and not isinstance(v, codec.stored[k]))
             raise TableError(f"{self.path}: run {str(bad[ri])[:16]}: column {k} holds "
-                             f"{str(v)[:40]!r} ({type(v).__name__}), not the {_sql_type(k)} "
+                             f"{str(v)[:40]!r} ({type(v).__name__}), not the {codec.types[k]} "
                              "a sweep writes (the table was changed by hand?)")
         with self._guard("read"):
             cursor = db.execute(f"SELECT {cols} FROM runs ORDER BY rowid")
@@ -538,4 +599,4 @@ class SqliteTable:
                 break
             for r in chunk:
                 finished = has_result(r[si], r[ti])
-                yield {k: _text(k, v, finished) for k, v in zip(keep, r)}
+                yield {k: codec.text_of(k, v, finished) for k, v in zip(keep, r)}

@@ -38,7 +38,7 @@ from ..errors import Status
 from .clusters import TLSFiles, scheduler_security, scheduler_warning
 from .ids import IdSet, id_int
 from .plant import plant_model
-from .runs import count_runs, error_row, iter_tasks, run_chunk
+from .runs import count_runs, error_row, iter_tasks, run_chunk, task_layout
 from .spec import Spec, SpecError
 from .table import locked, open_table, short
 
@@ -454,8 +454,12 @@ def run_tasks(tasks: Sequence[dict[str, Any]] | Callable[[], Iterator[dict[str, 
             print(warning, file=log, flush=True)
         security = scheduler_security(scheduler, tls)
     out = Path(out)
+    layout = None
+    for task in make():  # the table's columns: the first task's robot's (every task's)
+        layout = task_layout(task)
+        break
     with locked(out, log), contextlib.ExitStack() as stack:
-        table = stack.enter_context(open_table(out))
+        table = stack.enter_context(open_table(out, layout=layout))
         table.check()
         done = table.done_ids(retry_errors=retry_errors, repair=True)
         todo_n = total if not len(done) else _count_todo(make(), done)

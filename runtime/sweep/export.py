@@ -17,9 +17,8 @@ from typing import Any
 
 from .. import fileio
 from .errors import SpecError
-from .settings import SETTINGS
 from .table import open_table
-from .tableformat import COLUMNS, METRICS
+from .tableformat import Layout, layout_of
 
 FORMATS = ("csv", "parquet")
 _SUFFIXES = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}
@@ -64,14 +63,12 @@ def export_format(out: Path, fmt: str | None) -> str:
                         ".parquet name or --format csv|parquet") from None
 
 
-def _kind(key: str) -> str:
+def _kind(layout: Layout, key: str) -> str:
     if key in ("seed", "status_code"):
         return "int"
-    if key in ("stop_time", "elapsed_s", *METRICS):
+    if key in ("stop_time", "elapsed_s", *layout.metrics):
         return "float"
-    if key in SETTINGS:
-        return {"number": "float", "vector": "vector"}.get(SETTINGS[key].kind, "str")
-    return "str"
+    return {"number": "float", "vector": "vector"}.get(layout.kind(key), "str")
 
 
 def _typed(key: str, kind: str, v: str) -> Any:
@@ -97,33 +94,35 @@ def _batches(rows: Iterator[dict[str, str]]) -> Iterator[list[dict[str, str]]]:
         yield batch
 
 
-def _write_parquet(rows: Iterator[dict[str, str]], tmp: Path) -> int:
+def _write_parquet(rows: Iterator[dict[str, str]], tmp: Path, layout: Layout) -> int:
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError:
         raise SpecError("--format parquet needs pyarrow, which is not installed: "
                         "pip install pyarrow (or write --out FILE.csv)") from None
-    kinds = {k: _kind(k) for k in COLUMNS}
+    columns = layout.columns
+    kinds = {k: _kind(layout, k) for k in columns}
     types = {"int": pa.int64(), "float": pa.float64(), "str": pa.string(),
              "vector": pa.list_(pa.float64())}
-    schema = pa.schema([(k, types[kinds[k]]) for k in COLUMNS])
+    schema = pa.schema([(k, types[kinds[k]]) for k in columns])
     n = 0
     with pq.ParquetWriter(tmp, schema) as writer:
         for batch in _batches(rows):
-            data = {k: [_typed(k, kinds[k], r[k]) for r in batch] for k in COLUMNS}
+            data = {k: [_typed(k, kinds[k], r[k]) for r in batch] for k in columns}
             writer.write_table(pa.Table.from_pydict(data, schema=schema))
             n += len(batch)
     return n
 
 
-def _write_csv(rows: Iterator[dict[str, str]], tmp: Path) -> int:
+def _write_csv(rows: Iterator[dict[str, str]], tmp: Path, layout: Layout) -> int:
     n = 0
+    columns = layout.columns
     with open(tmp, "w", newline="", encoding="utf-8") as f:
         writer = csv.writer(f, lineterminator="\n")
-        writer.writerow(COLUMNS)
+        writer.writerow(columns)
         for batch in _batches(rows):
-            writer.writerows([r[k] for k in COLUMNS] for r in batch)
+            writer.writerows([r[k] for k in columns] for r in batch)
             n += len(batch)
     return n
 
@@ -179,7 +178,9 @@ def export_table(table: str | Path, out: str | Path, fmt: str | None = None) -> 
         raise SpecError(f"--out {out}: is the table being exported")
     out.parent.mkdir(parents=True, exist_ok=True)
     with open_table(table, write=False) as source:
-        if source.header() != list(COLUMNS):
+        header = source.header()
+        layout = layout_of(header) if header is not None else None
+        if layout is None:
             raise SpecError(f"{table}: not a sweep table of this version (its columns differ)")
         keep = source.selection().keep  # one row per run (resolve_duplicates)
 
@@ -191,5 +192,5 @@ def export_table(table: str | Path, out: str | Path, fmt: str | None = None) -> 
                     yield r
 
         with fileio.atomic_path(out) as tmp:  # the file appears whole or not at all
-            n = (_write_parquet if fmt == "parquet" else _write_csv)(rows(), tmp)
+            n = (_write_parquet if fmt == "parquet" else _write_csv)(rows(), tmp, layout)
     return n

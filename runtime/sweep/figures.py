@@ -18,9 +18,9 @@ import numpy as np
 from prm_sync.config import VARIANTS
 
 from .errors import SpecError
-from .settings import SETTINGS
+from .settings import SETTINGS, Setting
 from .table import open_table
-from .tableformat import COLUMNS, METRICS, short
+from .tableformat import Layout, layout_of, short
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -28,6 +28,42 @@ if TYPE_CHECKING:
 DEFAULT_FIGURE_METRICS = ("e_z_rms_last4s", "e_alpha_rms_last4s", "eps_2_rms_last4s",
                           "force_error_1_rms_last4s")
 FORMATS = ("png", "pdf", "svg")
+
+
+def default_metrics(layout: Layout) -> tuple[str, ...]:
+    """The metrics drawn by default for a table's robot: the RMS tracking error of its first
+    two coordinates, eps_2 and the first actuator's force error, over the last 4 s
+    (`DEFAULT_FIGURE_METRICS` for the built-in 2RPU-2SPR).
+
+    Parameters
+    ----------
+    layout : prm_sync.sweep.tableformat.Layout
+        The table's columns (``table.layout``).
+
+    Returns
+    -------
+    tuple of str
+
+    Examples
+    --------
+    >>> from prm_sync.sweep.figures import DEFAULT_FIGURE_METRICS, default_metrics
+    >>> from prm_sync.sweep.tableformat import BUILTIN, layout_for
+    >>> default_metrics(BUILTIN) == DEFAULT_FIGURE_METRICS
+    True
+    >>> default_metrics(layout_for(("x", "y", "yaw"), ("m", "m", "rad"), 6))[:2]
+    ('e_x_rms_last4s', 'e_y_rms_last4s')
+    """
+    errors = [k for k in layout.metrics if k.startswith("e_") and not k.startswith("e_star_")
+              and k.endswith("_rms_last4s")]
+    return tuple(k for k in (*errors[:2], "eps_2_rms_last4s", "force_error_1_rms_last4s")
+                 if k in layout.metrics)
+
+
+def _setting(layout: Layout, key: str) -> Setting:
+    """A setting column's kind and axis label (a per-parameter scale's too)."""
+    if key in SETTINGS:
+        return SETTINGS[key]
+    return Setting("number", f"plant {key.removesuffix('_scale')} / nominal")
 
 
 def _float(v: str) -> float:
@@ -69,7 +105,7 @@ _STYLES = ("-", "--", ":", "-.")
 
 
 def sweep_figures(table: str | Path,
-                  metrics: Iterable[str] = DEFAULT_FIGURE_METRICS) -> dict[str, Figure]:
+                  metrics: Iterable[str] | None = None) -> dict[str, Figure]:
     """One figure per swept setting, by name ("sweep_<setting>"): the metrics against it, per
     controller, with the spread.
 
@@ -88,7 +124,8 @@ def sweep_figures(table: str | Path,
     table : str or Path
         A sweep table.
     metrics : iterable of str, optional
-        Metric columns to plot (keys of `METRICS`), one row of panels each.
+        Metric columns to plot (of the table's robot: `METRICS` for the 2RPU-2SPR), one row
+        of panels each; default `default_metrics` of the table.
 
     Returns
     -------
@@ -113,11 +150,6 @@ def sweep_figures(table: str | Path,
     >>> list(sweep_figures(table, ["e_z_rms_all"]))
     ['sweep_noise']
     """
-    metrics = list(metrics)
-    for m in metrics:
-        if m not in METRICS:
-            raise SpecError(f"--metric {m!r}: not a column of the sweep table; expected one of "
-                            f"{', '.join(METRICS)}")
     path = Path(table)
     if not path.exists() or path.stat().st_size == 0:
         raise SpecError(f"{table}: no rows to plot")
@@ -125,12 +157,18 @@ def sweep_figures(table: str | Path,
         header = t.header()
         if header is None:
             raise SpecError(f"{table}: no rows to plot")
-        if header != list(COLUMNS):
+        layout = layout_of(header)
+        if layout is None:
             raise SpecError(f"{table}: not a sweep table of this version (its columns differ)")
-        keep, seen = _scan(t, table)
+        metrics = list(metrics) if metrics is not None else list(default_metrics(layout))
+        for m in metrics:
+            if m not in layout.metrics:
+                raise SpecError(f"--metric {m!r}: not a column of the sweep table {table}; "
+                                f"expected one of {', '.join(layout.metrics)}")
+        keep, seen = _scan(t, table, layout)
         decisions = _decide(seen)
         while True:  # once, unless superseded rows had settings their last rows do not have
-            agg = _aggregate(t, keep, decisions, metrics)
+            agg = _aggregate(t, keep, decisions, metrics, layout)
             if _decide(agg.distinct) == decisions:
                 break
             decisions = _decide(agg.distinct)
@@ -138,7 +176,8 @@ def sweep_figures(table: str | Path,
     if not swept:
         raise SpecError(f"{table}: no setting besides the controller and the seed varies "
                         "across the rows: nothing to plot against")
-    return {f"sweep_{key}": _setting_figure(agg, key, swept, metrics) for key in swept}
+    return {f"sweep_{key}": _setting_figure(agg, key, swept, metrics, layout)
+            for key in swept}
 
 
 class _Distinct:
@@ -167,8 +206,8 @@ class _Distinct:
         return self.many or len(self.cells) > 1
 
 
-def _distinct() -> dict[str, _Distinct]:
-    return {k: _Distinct(SETTINGS[k].kind == "number") for k in SETTINGS}
+def _distinct(layout: Layout) -> dict[str, _Distinct]:
+    return {k: _Distinct(layout.kind(k) == "number") for k in layout.settings}
 
 
 def _decide(distinct: dict[str, _Distinct]) -> dict[str, bool]:
@@ -177,17 +216,17 @@ def _decide(distinct: dict[str, _Distinct]) -> dict[str, bool]:
     return {k: d.many for k, d in distinct.items() if k != "variant" and d.varies}
 
 
-def _scan(t: Any, table: str | Path) -> tuple[np.ndarray, dict[str, _Distinct]]:
+def _scan(t: Any, table: str | Path, layout: Layout) -> tuple[np.ndarray, dict[str, _Distinct]]:
     """First pass: which rows count (the table's `selection`: the one policy for a run id
     present twice, `prm_sync.sweep.table.resolve_duplicates`) and the settings' values."""
-    distinct = _distinct()
+    distinct = _distinct(layout)
     trackers = list(distinct.items())
 
     def track(r: dict[str, str]) -> None:
         for k, d in trackers:
             d.add(r[k])
 
-    selected = t.selection(SETTINGS, track)
+    selected = t.selection(layout.settings, track)
     if not len(selected):
         raise SpecError(f"{table}: no rows to plot")
     return selected.keep, distinct
@@ -246,8 +285,8 @@ class _Lines:
 
 
 class _Aggregate:
-    def __init__(self) -> None:
-        self.distinct = _distinct()
+    def __init__(self, layout: Layout) -> None:
+        self.distinct = _distinct(layout)
         self.lines: dict[str, dict[str, _Lines]] = {}  # setting -> variant -> lines
         self.seeds = array("Q")
         self.other_seeds: set[str] = set()  # seeds that are not 64-bit unsigned integers
@@ -258,15 +297,15 @@ class _Aggregate:
 
 
 def _aggregate(t: Any, keep: np.ndarray, decisions: dict[str, bool],
-               metrics: list[str]) -> _Aggregate:
+               metrics: list[str], layout: Layout) -> _Aggregate:
     """Second pass: the rows that count, into the lines of every figure."""
-    agg = _Aggregate()
+    agg = _Aggregate(layout)
     swept = list(decisions)
     plan = [(key, decisions[key], [k for k in swept if k != key], agg.lines.setdefault(key, {}))
             for key in swept]
     trackers = list(agg.distinct.items())
     n_metrics = len(metrics)
-    columns = ["status", "seed", *SETTINGS, *dict.fromkeys(metrics)]
+    columns = ["status", "seed", *layout.settings, *dict.fromkeys(metrics)]
     for i, r in enumerate(t.iter_rows(columns)):
         if i >= keep.size:
             break  # rows appended since the first pass are not part of this drawing
@@ -355,7 +394,7 @@ def save_figures(figures: Mapping[str, Figure], out_dir: str | Path,
 
 
 def draw_figures(table: str | Path, out_dir: str | Path,
-                 metrics: Iterable[str] = DEFAULT_FIGURE_METRICS,
+                 metrics: Iterable[str] | None = None,
                  formats: Sequence[str] = ("png",)) -> list[Path]:
     """Draw the figures of a table (`sweep_figures`) and save them (`save_figures`).
 
@@ -366,7 +405,7 @@ def draw_figures(table: str | Path, out_dir: str | Path,
     out_dir : str or Path
         The folder for the files.
     metrics : iterable of str, optional
-        Metric columns to plot.
+        Metric columns to plot (default: `default_metrics` of the table).
     formats : sequence of str, optional
         Some of png, pdf, svg.
 
@@ -393,14 +432,14 @@ def draw_figures(table: str | Path, out_dir: str | Path,
     return save_figures(sweep_figures(table, metrics), out_dir, formats)
 
 
-def _setting_figure(agg: _Aggregate, key: str, swept: list[str], metrics: list[str]
-                    ) -> Figure:
+def _setting_figure(agg: _Aggregate, key: str, swept: list[str], metrics: list[str],
+                    layout: Layout) -> Figure:
     from matplotlib.figure import Figure
 
     from ..figures import COLORS
     from ..results import LABELS
 
-    setting = SETTINGS[key]
+    setting = _setting(layout, key)
     numeric = setting.kind == "number"
     distinct = agg.distinct[key]
     scatter = distinct.many
@@ -447,7 +486,7 @@ def _setting_figure(agg: _Aggregate, key: str, swept: list[str], metrics: list[s
                 ax.fill_between(xs, lo, hi, color=color, alpha=0.15, lw=0)
     for ax, metric in zip(axes.flat, metrics):
         ax.set_xlabel(setting.label)
-        ax.set_ylabel(METRICS[metric])
+        ax.set_ylabel(layout.metrics[metric])
         ys = [y for line in ax.get_lines() if line.get_transform() is ax.transData
               for y in line.get_ydata() if np.isfinite(y)]
         if ys and min(ys) > 0 and max(ys) / min(ys) > 30:

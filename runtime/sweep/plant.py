@@ -1,6 +1,11 @@
 """The plant of a run: the robot configuration of a spec (`config_of`) and its Model with the
 bodies' masses and inertias scaled (`plant_model`), cached per process (a Dask worker builds
 each plant once; reading a spec builds the nominal one to size its runs' logs).
+
+The built-in 2RPU-2SPR's plant scales the configuration's [bodies]; a robot of a description
+(whose inertial parameters are compiled into its model) has its model's parameters scaled:
+the same numbers. The compiled model of a description's robot is found as `prm_sync.Model`
+finds it (the model cache: ``prm-sync generate --config FILE`` puts it there).
 """
 
 from __future__ import annotations
@@ -10,8 +15,11 @@ import json
 from functools import lru_cache
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from prm_sync import config
 from prm_sync.config import RobotConfig
+from prm_sync.library import Meta, builtin_meta
 
 if TYPE_CHECKING:
     from ..model import Model
@@ -56,7 +64,8 @@ def _body(b: config.Body | None, mass: float, inertia: float, source: str) -> co
 
 @lru_cache(maxsize=32)
 def plant_model(config_json: str, mass_scale: float = 1.0, inertia_scale: float = 1.0,
-                platform_mass_scale: float = 1.0) -> Model:
+                platform_mass_scale: float = 1.0,
+                scales: tuple[tuple[str, float], ...] = ()) -> Model:
     """The Model of a configuration with its bodies' masses and inertias scaled (the plant).
 
     Cached per process (a Dask worker builds each plant once).
@@ -69,11 +78,21 @@ def plant_model(config_json: str, mass_scale: float = 1.0, inertia_scale: float 
         Factors on every body's mass and inertias.
     platform_mass_scale : float, optional
         A further factor on the platform mass (a payload).
+    scales : tuple of (str, float), optional
+        Further factors on single parameters, by the model's names (("m_lower_2", 1.5),
+        ...; the sweep's ``<parameter>_scale`` settings).
 
     Returns
     -------
     Model
         The model with the scaled parameters (same geometry, same compiled library).
+
+    Raises
+    ------
+    prm_sync.config.ConfigError
+        If there is no compiled model of the configuration's geometry.
+    ValueError
+        If a name of `scales` is not one of the model's parameters.
 
     Examples
     --------
@@ -85,7 +104,24 @@ def plant_model(config_json: str, mass_scale: float = 1.0, inertia_scale: float 
     from ..model import Model  # here: reading a spec needs no compiled library
 
     cfg = config_of(config_json)
-    if (mass_scale, inertia_scale, platform_mass_scale) != (1.0, 1.0, 1.0):
+    scaled = (mass_scale, inertia_scale, platform_mass_scale) != (1.0, 1.0, 1.0)
+    if cfg.facts is not None:  # a description's robot: its parameters are its model's
+        nominal = _nominal(config_json)
+        if not scaled and not scales:
+            return nominal
+        names = nominal.library.meta.THETA_NAMES
+        theta = np.array(nominal.theta, dtype=float)
+        if scaled:  # as _body scales the 2RPU-2SPR's bodies, product for product
+            for i, name in enumerate(names):
+                if name.startswith("m_"):
+                    factor = mass_scale * (platform_mass_scale if name == "m_platform" else 1.0)
+                else:
+                    factor = inertia_scale
+                theta[i] = theta[i] * factor
+        return _with_scales(nominal, cfg, theta, scales,
+                            f"masses x {mass_scale}, inertias x {inertia_scale}, "
+                            f"platform mass x {platform_mass_scale}")
+    if scaled:
         cfg = dataclasses.replace(
             cfg, platform=_body(cfg.platform, mass_scale * platform_mass_scale, inertia_scale,
                            cfg.source),
@@ -93,4 +129,65 @@ def plant_model(config_json: str, mass_scale: float = 1.0, inertia_scale: float 
             upper=_body(cfg.upper, mass_scale, inertia_scale, cfg.source),
             source=f"{cfg.source} (plant: masses x {mass_scale}, inertias x {inertia_scale}, "
                    f"platform mass x {platform_mass_scale})")
-    return Model(cfg)
+    model = Model(cfg)
+    if not scales:
+        return model
+    return _with_scales(model, model.config, np.array(model.theta, dtype=float), scales, "")
+
+
+@lru_cache(maxsize=8)
+def _nominal(config_json: str) -> Model:
+    """The Model of a configuration as configured (its compiled library found once)."""
+    from ..model import Model
+
+    return Model(config_of(config_json))
+
+
+def _with_scales(model: Model, cfg: RobotConfig, theta: np.ndarray,
+                 scales: tuple[tuple[str, float], ...], what: str) -> Model:
+    """The model with theta, times the factors of `scales` on the named parameters."""
+    from ..model import Model
+
+    names = list(model.library.meta.THETA_NAMES)
+    for name, factor in scales:
+        if name not in names:
+            raise ValueError(f"{cfg.source}: no inertial parameter {name!r}; the robot's are "
+                             f"{', '.join(names)}")
+        i = names.index(name)
+        theta[i] = theta[i] * factor
+    parts = [what] if what else []
+    parts += [f"{name} x {factor}" for name, factor in scales]
+    source = f"{cfg.source} (plant: {', '.join(parts)})" if parts else cfg.source
+    return Model(dataclasses.replace(cfg, source=source), library=model.library, theta=theta)
+
+
+def model_meta(config_json: str) -> Meta:
+    """The generated metadata of a configuration's compiled model: its sizes and names.
+
+    The built-in 2RPU-2SPR's without loading a library; a description's robot's from its
+    compiled model (found as `prm_sync.Model` finds it: the model cache).
+
+    Parameters
+    ----------
+    config_json : str
+        The robot configuration as JSON (`Spec.config`).
+
+    Returns
+    -------
+    prm_sync.library.Meta
+
+    Raises
+    ------
+    prm_sync.config.ConfigError
+        If the description's robot has no compiled model (``prm-sync generate --config``).
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import parse_spec
+    >>> from prm_sync.sweep.plant import model_meta
+    >>> model_meta(parse_spec({}).config).BODY_NAMES[:2]
+    ('platform', 'lower_1')
+    """
+    if config_of(config_json).facts is None:
+        return builtin_meta()
+    return _nominal(config_json).library.meta

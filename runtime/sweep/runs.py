@@ -23,15 +23,13 @@ from typing import Any
 
 import numpy as np
 
-from prm_sync.config import N_THETA
-
 from ..errors import Status
 from ..report import metric_values
 from .ids import IdSet
-from .plant import config_of, plant_model
-from .settings import SETTINGS, defaults
+from .plant import config_of, model_meta, plant_model
+from .settings import SCALE_SUFFIX, SETTINGS, defaults
 from .spec import Spec, iter_draws
-from .tableformat import MASSES, TIMEOUT
+from .tableformat import MASSES, TIMEOUT, Layout, layout_for
 
 
 def config_digest(config_json: str) -> str:
@@ -62,7 +60,8 @@ def run_id(settings: dict[str, Any], seed: int, config: str = "") -> str:
     Parameters
     ----------
     settings : dict
-        A value for every key of `SETTINGS`.
+        A value for every key of `SETTINGS`, and of the per-parameter scales a spec gives
+        (``m_platform_scale``, ...: keys ending in ``_scale`` besides those of `SETTINGS`).
     seed : int
         The disturbance seed.
     config : str, optional
@@ -82,15 +81,22 @@ def run_id(settings: dict[str, Any], seed: int, config: str = "") -> str:
     True
     """
     text = json.dumps({"config": config, "seed": int(seed),
-                       "settings": {k: settings[k] for k in SETTINGS}}, sort_keys=True)
+                       "settings": {k: settings[k] for k in _id_keys(settings)}},
+                      sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _id_keys(settings: dict[str, Any]) -> list[str]:
+    """The settings a run id hashes: those of SETTINGS, then the per-parameter scales (a
+    spec without any keeps the ids it had before they existed)."""
+    return [*SETTINGS, *(k for k in settings if k.endswith(SCALE_SUFFIX) and k not in SETTINGS)]
 
 
 def _id_parts(settings: dict[str, Any], config: str) -> tuple[bytes, bytes]:
     """The text that run_id hashes, around the seed: prefix + str(seed) + suffix (the same
     bytes as json.dumps with sorted keys, built once per setting instead of once per run)."""
     head = '{"config": ' + json.dumps(config) + ', "seed": '
-    tail = ', "settings": ' + json.dumps({k: settings[k] for k in SETTINGS},
+    tail = ', "settings": ' + json.dumps({k: settings[k] for k in _id_keys(settings)},
                                          sort_keys=True) + "}"
     return head.encode(), tail.encode()
 
@@ -101,7 +107,8 @@ def _unique_draws(spec: Spec) -> Iterator[dict[str, Any]]:
         yield {}
         return
     seen = IdSet()
-    for draw in iter_draws(spec.source, spec.random, spec.samples, spec.random_seed, {}):
+    for draw in iter_draws(spec.source, spec.random, spec.samples, spec.random_seed, {},
+                           spec.settings):
         digest = hashlib.sha256(json.dumps(draw, sort_keys=True).encode()).digest()
         key = int.from_bytes(digest[:8], "little")
         if key not in seen:
@@ -132,7 +139,7 @@ def iter_tasks(spec: Spec) -> Iterator[dict[str, Any]]:
     >>> sorted(next(tasks)), sum(1 for _ in tasks)
     (['config', 'run_id', 'seed', 'settings'], 3)
     """
-    base = defaults(config_of(spec.config))
+    base = defaults(config_of(spec.config), model_meta(spec.config), spec.extra)
     keys = list(spec.grid)
     digest = config_digest(spec.config)
     for point in itertools.product(*(spec.grid[k] for k in keys)):
@@ -220,15 +227,18 @@ def task_arguments(task: dict[str, Any]) -> dict[str, Any]:
     0.05
     """
     s = task["settings"]
-    nominal = config_of(task["config"])
+    nominal = plant_model(task["config"])
+    scales = tuple((k[:-len(SCALE_SUFFIX)], float(v)) for k, v in s.items()
+                   if k.endswith(SCALE_SUFFIX) and k not in SETTINGS and v != 1.0)
     model = plant_model(task["config"], s["mass_scale"], s["inertia_scale"],
-                        s["platform_mass_scale"])
+                        s["platform_mass_scale"], scales)
     gamma = np.asarray(s["Gamma"], float)
-    if gamma.size == 4:
-        gamma = np.tile(gamma, N_THETA // 4)
+    per_body = nominal.n_theta // len(nominal.body_names)
+    if gamma.size == per_body:  # the same gains for every body
+        gamma = np.tile(gamma, nominal.n_theta // per_body)
     return dict(model=model, variant=s["variant"], duration=s["duration"], period=s["period"],
                 noise=s["noise"], seed=task["seed"],
-                theta_hat0=s["theta_hat_scale"] * nominal.theta(),
+                theta_hat0=s["theta_hat_scale"] * nominal.theta,
                 rho=s["rho"], delta=s["delta"],
                 K=np.asarray(s["K"], float) * s["K_scale"],
                 Lambda=np.asarray(s["Lambda"], float) * s["Lambda_scale"],
@@ -532,3 +542,32 @@ def run_chunk(tasks: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
     n = lanes()
     return [row for i in range(0, len(tasks), n) for row in _run_group(tasks[i:i + n])]
+
+
+def task_layout(task: dict[str, Any]) -> Layout:
+    """The columns of the table of a task's sweep: its robot's metrics (from its compiled
+    model's metadata) and the per-parameter scales of its settings.
+
+    Parameters
+    ----------
+    task : dict
+        A task of `expand`.
+
+    Returns
+    -------
+    prm_sync.sweep.tableformat.Layout
+
+    Examples
+    --------
+    >>> from prm_sync.sweep import expand, parse_spec
+    >>> from prm_sync.sweep.runs import task_layout
+    >>> from prm_sync.sweep.tableformat import BUILTIN
+    >>> task_layout(expand(parse_spec({}))[0]) == BUILTIN
+    True
+    >>> task = expand(parse_spec({"grid": {"m_lower_2_scale": [1.0, 2.0]}}))[0]
+    >>> task_layout(task).extra
+    ('m_lower_2_scale',)
+    """
+    meta = model_meta(task["config"])
+    extra = tuple(k for k in task["settings"] if k.endswith(SCALE_SUFFIX) and k not in SETTINGS)
+    return layout_for(meta.TASK_COORDINATES, meta.COORDINATE_UNITS, meta.N_Q, extra)

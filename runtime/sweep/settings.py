@@ -1,8 +1,14 @@
 """What a sweep may set per run (besides the seed): the settings, their validation, defaults.
 
 Settings not given in a spec take the configuration's value; the scale factors default to 1.
-The plant perturbations (mass_scale, inertia_scale, platform_mass_scale) change the simulated
-plant only: the controller starts from theta_hat_scale times the *nominal* parameters.
+The plant perturbations (mass_scale, inertia_scale, platform_mass_scale, and the factor on one
+inertial parameter of one body, ``<parameter>_scale`` such as m_platform_scale or
+Ixx_lower_2_scale: `parameter_scales`) change the simulated plant only: the controller starts
+from theta_hat_scale times the *nominal* parameters.
+
+`SETTINGS` has the vector sizes of the built-in 2RPU-2SPR (from its generated metadata);
+`robot_settings` gives the table of any compiled model (a robot of a description: K of
+n_x values, Gamma of 4 per body or n_theta values, and its parameters' scale settings).
 """
 
 from __future__ import annotations
@@ -14,14 +20,13 @@ from typing import Any
 from prm_sync.config import (
     DISTURBANCE_SPACES,
     EPSDDOT_MODES,
-    N_TASK,
-    N_THETA,
     SMC_NORMS,
     VARIANTS,
     RobotConfig,
 )
 from prm_sync.config.settings import BOUNDS, Bound
 from prm_sync.errors import BadValue
+from prm_sync.library import Meta, builtin_meta
 
 
 @dataclass(frozen=True)
@@ -38,6 +43,9 @@ class Setting:
         The accepted values of a choice.
     sizes : tuple of int, optional
         The accepted lengths of a vector.
+    domain : str, optional
+        The key of ``config.settings.BOUNDS`` of its domain, when it is not the setting's
+        name (the per-parameter scales take mass_scale's or inertia_scale's).
 
     Examples
     --------
@@ -50,6 +58,7 @@ class Setting:
     label: str                     # axis label, with unit
     options: tuple[str, ...] = ()  # accepted values of a choice
     sizes: tuple[int, ...] = ()    # accepted lengths of a vector (the robot's)
+    domain: str = ""               # its BOUNDS key, if not its name
 
     def bound(self, key: str) -> Bound:
         """The domain of a number or vector setting: its entry of the one bounds table.
@@ -70,11 +79,14 @@ class Setting:
         >>> SETTINGS["noise"].bound("noise").problem(-1.0) is not None
         True
         """
-        b = BOUNDS[key]
+        b = BOUNDS[self.domain or key]
         return dataclasses.replace(b, sizes=self.sizes) if self.sizes else b
 
 
-_GAINS = (N_TASK,)
+_BUILTIN = builtin_meta()
+_GAINS = (_BUILTIN.N_X,)
+#: Inertial parameters per body ([m, Ixx, Iyy, Izz]): a Gamma of that many values is tiled.
+PER_BODY = _BUILTIN.N_THETA // len(_BUILTIN.BODY_NAMES)
 #: What a spec may set per run (besides the seed), in the column order of the table; the
 #: domains come from prm_sync.config.settings.BOUNDS.
 SETTINGS: dict[str, Setting] = {
@@ -90,8 +102,8 @@ SETTINGS: dict[str, Setting] = {
     "Lambda": Setting("vector", r"$\Lambda$ (diagonal, 1/s)", sizes=_GAINS),
     "P": Setting("vector", "P (diagonal)", sizes=_GAINS),
     "Q": Setting("vector", "Q (diagonal, 1/s)", sizes=_GAINS),
-    "Gamma": Setting("vector", r"$\Gamma$ ([m, Ixx, Iyy, Izz] or 36 values)",
-                     sizes=(4, N_THETA)),
+    "Gamma": Setting("vector", r"$\Gamma$ ([m, Ixx, Iyy, Izz] per body, or n_theta values)",
+                     sizes=(PER_BODY, _BUILTIN.N_THETA)),
     "sigma": Setting("number", r"leakage $\sigma$ of the adaptive law (1/s)"),
     "K_scale": Setting("number", "K / configured K"),
     "Lambda_scale": Setting("number", r"$\Lambda$ / configured $\Lambda$"),
@@ -112,15 +124,17 @@ SCALES = ("K_scale", "Lambda_scale", "Gamma_scale", "mass_scale", "inertia_scale
           "platform_mass_scale")
 
 
-def canonical(key: str, v: Any) -> Any:
+def canonical(key: str, v: Any, settings: dict[str, Setting] | None = None) -> Any:
     """The validated canonical value of a setting.
 
     Parameters
     ----------
     key : str
-        A key of `SETTINGS`.
+        A key of `settings`.
     v : object
         The value, as given in a spec.
+    settings : dict of str to Setting, optional
+        The robot's settings (`robot_settings`; default `SETTINGS`, the 2RPU-2SPR's).
 
     Returns
     -------
@@ -138,7 +152,7 @@ def canonical(key: str, v: Any) -> Any:
     >>> canonical("noise", 5), canonical("K", (1, 2, 3))
     (5.0, [1.0, 2.0, 3.0])
     """
-    s = SETTINGS[key]
+    s = (SETTINGS if settings is None else settings)[key]
     if s.kind == "choice":
         if v not in s.options:
             raise BadValue(f"expected one of {', '.join(s.options)}")
@@ -159,13 +173,19 @@ def canonical(key: str, v: Any) -> Any:
     return list(value) if s.kind == "vector" else value
 
 
-def defaults(cfg: RobotConfig) -> dict[str, Any]:
+def defaults(cfg: RobotConfig, meta: Meta | None = None,
+             extra: tuple[str, ...] = ()) -> dict[str, Any]:
     """Every setting at its configured value (the scale factors at 1).
 
     Parameters
     ----------
     cfg : RobotConfig
         The configuration.
+    meta : prm_sync.library.Meta, optional
+        Its compiled model's metadata, for the sizes (``model.library.meta``; default: the
+        built-in 2RPU-2SPR's).
+    extra : tuple of str, optional
+        Per-parameter scale settings (`parameter_scales`) to include, at 1.
 
     Returns
     -------
@@ -181,9 +201,11 @@ def defaults(cfg: RobotConfig) -> dict[str, Any]:
     ('smc', 1.0, [2.0, 0.02, 0.02, 0.02])
     """
     c, s = cfg.controller, cfg.simulation
+    table = SETTINGS if meta is None else robot_settings(meta, c.parameters)
+    per_body = table["Gamma"].sizes[0]
     gamma = [float(g) for g in c.Gamma]
-    if gamma == gamma[:4] * (N_THETA // 4):
-        gamma = gamma[:4]
+    if len(gamma) > per_body and gamma == gamma[:per_body] * (len(gamma) // per_body):
+        gamma = gamma[:per_body]  # the same for every body: shown as one body's
     out = dict(variant=c.variant, noise=s.noise, rho=c.rho, delta=c.delta, duration=s.duration,
                period=s.period, theta_hat_scale=s.theta_hat_scale, epsddot=c.epsddot,
                K=list(c.K), Lambda=list(c.Lambda), P=list(c.P), Q=list(c.Q), Gamma=gamma,
@@ -191,4 +213,80 @@ def defaults(cfg: RobotConfig) -> dict[str, Any]:
                sensor_noise_X=list(s.sensor_noise_X), sensor_noise_Xdot=list(s.sensor_noise_Xdot),
                smc_norm=c.smc_norm, sigma=c.sigma)
     out.update(dict.fromkeys(SCALES, 1.0))
-    return {k: canonical(k, out[k]) for k in SETTINGS}
+    out.update(dict.fromkeys(extra, 1.0))
+    return {k: canonical(k, out[k], table) for k in (*SETTINGS, *extra)}
+
+
+#: The suffix of a per-parameter scale setting: m_platform_scale scales m_platform.
+SCALE_SUFFIX = "_scale"
+
+
+def parameter_scales(meta: Meta) -> dict[str, Setting]:
+    """The plant perturbations of one inertial parameter each, by the model's parameter names.
+
+    ``<parameter>_scale`` (m_platform_scale, Izz_upper_3_scale, ...) multiplies that
+    parameter of the plant (after mass_scale, inertia_scale and platform_mass_scale); masses
+    take the domain of mass_scale, inertias that of inertia_scale.
+
+    Parameters
+    ----------
+    meta : prm_sync.library.Meta
+        The compiled model's metadata (``model.library.meta``): its generated parameter
+        names, ``<m|Ixx|Iyy|Izz>_<body>``.
+
+    Returns
+    -------
+    dict of str to Setting
+        In the order of the model's parameters.
+
+    Examples
+    --------
+    >>> from prm_sync.library import builtin_meta
+    >>> from prm_sync.sweep.settings import parameter_scales
+    >>> list(parameter_scales(builtin_meta()))[:2]
+    ['m_platform_scale', 'Ixx_platform_scale']
+    """
+    out = {}
+    for name in meta.THETA_NAMES:
+        mass = name.startswith("m_")
+        out[name + SCALE_SUFFIX] = Setting(
+            "number", f"plant {name} / nominal", domain="mass_scale" if mass else "inertia_scale")
+    return out
+
+
+def robot_settings(meta: Meta, parameters: str = "standard") -> dict[str, Setting]:
+    """The settings a sweep of a robot may set: `SETTINGS` with its model's vector sizes, and
+    its per-parameter plant scales (`parameter_scales`).
+
+    Parameters
+    ----------
+    meta : prm_sync.library.Meta
+        The compiled model's metadata (``model.library.meta``): K, Lambda, P, Q and the
+        sensor noises take N_X values, Gamma 4 per body (the same for every body) or
+        N_THETA.
+    parameters : {"standard", "base"}, optional
+        The adaptation law's parameters (``[controller] parameters``): under "base", Gamma
+        may also take N_BASE values.
+
+    Returns
+    -------
+    dict of str to Setting
+
+    Examples
+    --------
+    >>> from prm_sync.library import builtin_meta
+    >>> from prm_sync.sweep.settings import robot_settings
+    >>> table = robot_settings(builtin_meta())
+    >>> table["K"].sizes, table["Gamma"].sizes, "m_lower_1_scale" in table
+    ((3,), (4, 36), True)
+    """
+    per_body = meta.N_THETA // len(meta.BODY_NAMES)
+    gamma: tuple[int, ...] = (per_body, meta.N_THETA)
+    if parameters == "base":
+        gamma = (*gamma, meta.N_BASE)
+    out = {}
+    for key, s in SETTINGS.items():
+        if s.kind == "vector":
+            s = dataclasses.replace(s, sizes=gamma if key == "Gamma" else (meta.N_X,))
+        out[key] = s
+    return out | parameter_scales(meta)

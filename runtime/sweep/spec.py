@@ -19,6 +19,7 @@ The spec (TOML; `examples/sweep_noise.toml` is one)::
     [random]                  # `samples` draws, each combined with every grid point
     mass_scale = { uniform = [0.8, 1.2] }
     rho = { loguniform = [1.0, 100.0] }    # also normal = [mean, std] and choice = [a, b, ...]
+    m_platform_scale = { uniform = [1.0, 2.0] }  # one parameter of one body of the plant
 
     [cluster]                 # optional: where to run (not part of the run ids), e.g.
     kind = "slurm"            # local, slurm, pbs or ssh; options such as --queue override
@@ -30,7 +31,11 @@ Runs: every grid point x every random draw x every seed. The draws do not depend
 the order of the keys (one generator per key, seeded by random_seed and the key's name), and the
 first n draws stay the same when `samples` grows, so a larger study extends a smaller one.
 The settings a spec may give are those of `settings.SETTINGS`, in the domains of
-``prm_sync.config.settings.BOUNDS``; seeds (and random_seed) are 64-bit unsigned integers.
+``prm_sync.config.settings.BOUNDS``, with the sizes of the configuration's robot (the
+built-in 2RPU-2SPR, or a robot of a description whose compiled model the model cache has:
+``prm-sync generate --config FILE``), and ``<parameter>_scale`` for any inertial parameter
+of the robot's model (``<m|Ixx|Iyy|Izz>_<body>`` with the model's body names:
+`settings.parameter_scales`); seeds (and random_seed) are 64-bit unsigned integers.
 Reading a spec (and so ``--dry-run``) also refuses what would make runs fail in
 `prm_sync.simulate` before they start, for every duration, period and disturbance hold the
 grid, [fixed], the draws or the configuration give: a run shorter than one period, more than
@@ -55,11 +60,11 @@ import numpy as np
 from prm_sync import config
 from prm_sync.config.settings import BOUNDS, MAX_STEPS
 
-from ..errors import BadValue
+from ..errors import BadValue, LibraryError
 from .cluster_settings import parse_cluster_section
 from .errors import SpecError as SpecError
-from .plant import plant_model
-from .settings import SETTINGS, canonical
+from .plant import model_meta, plant_model
+from .settings import SCALE_SUFFIX, SETTINGS, Setting, canonical, robot_settings
 
 DISTRIBUTIONS = ("uniform", "loguniform", "normal", "choice")
 #: The most runs one spec may expand to. The expansion is lazy (iter_tasks) and a sweep keeps
@@ -92,6 +97,11 @@ class Spec:
         Seed of the draws.
     seeds : tuple of int
         Disturbance seeds per point.
+    cluster : dict, optional
+        The [cluster] section (where to run).
+    extra : tuple of str, optional
+        The per-parameter scale settings the spec gives (``m_platform_scale``, ...), in the
+        order of the model's parameters: table columns after those of `SETTINGS`.
 
     Examples
     --------
@@ -111,11 +121,17 @@ class Spec:
     random_seed: int
     seeds: tuple[int, ...]
     cluster: dict[str, Any] = field(default_factory=dict)  # [cluster]: where to run, not what
+    extra: tuple[str, ...] = ()   # per-parameter scale settings, after SETTINGS
 
     @property
     def swept(self) -> list[str]:
         """The settings that vary across the runs (grid and random keys)."""
-        return [k for k in SETTINGS if k in self.grid or k in self.random]
+        return [k for k in (*SETTINGS, *self.extra) if k in self.grid or k in self.random]
+
+    @property
+    def settings(self) -> dict[str, Setting]:
+        """The settings of the spec's robot (`prm_sync.sweep.settings.robot_settings`)."""
+        return _robot_settings(self.config)
 
 
 def _shown(value: Any) -> str:
@@ -172,20 +188,27 @@ def _seeds(source: str, sweep: dict[str, Any], default_first: int) -> tuple[int,
                 "expected a count (at least 1) or a non-empty list of seeds")
 
 
-def _distribution(source: str, key: str, value: Any) -> tuple[str, Any]:
+def _robot_settings(config_json: str) -> dict[str, Setting]:
+    from .plant import config_of
+
+    return robot_settings(model_meta(config_json), config_of(config_json).controller.parameters)
+
+
+def _distribution(source: str, key: str, value: Any,
+                  table: dict[str, Setting]) -> tuple[str, Any]:
     if not isinstance(value, dict) or len(value) != 1 or next(iter(value)) not in DISTRIBUTIONS:
         raise _fail(source, "random", key, value,
                     f"expected a table with one of {', '.join(DISTRIBUTIONS)}, e.g. "
                     f"{key} = {{ uniform = [low, high] }}")
     kind, params = next(iter(value.items()))
-    setting = SETTINGS[key]
+    setting = table[key]
     if kind == "choice":
         if not isinstance(params, list) or not params:
             raise _fail(source, "random", key, value, "choice: expected a non-empty list")
         out = []
         for i, p in enumerate(params):
             try:
-                out.append(canonical(key, p))
+                out.append(canonical(key, p, table))
             except BadValue as exc:
                 raise _fail(source, "random", key, value, f"choice element {i}: {exc}") from None
         return kind, out
@@ -219,7 +242,8 @@ def _key_stream(random_seed: int, key: str) -> np.random.Generator:
 
 
 def iter_draws(spec_source: str, random: dict[str, tuple[str, Any]], samples: int,
-               random_seed: int, raw: dict[str, Any]) -> Iterator[dict[str, Any]]:
+               random_seed: int, raw: dict[str, Any],
+               settings: dict[str, Setting] | None = None) -> Iterator[dict[str, Any]]:
     """The draws of the [random] settings, one at a time (one generator per key, independent
     of the others: draw i of a key is the i-th value of its generator).
 
@@ -235,6 +259,8 @@ def iter_draws(spec_source: str, random: dict[str, tuple[str, Any]], samples: in
         Seed of the draws.
     raw : dict
         The [random] section as written (for messages).
+    settings : dict of str to Setting, optional
+        The robot's settings (`Spec.settings`; default `SETTINGS`).
 
     Yields
     ------
@@ -272,7 +298,7 @@ def iter_draws(spec_source: str, random: dict[str, tuple[str, Any]], samples: in
             else:
                 v = float(rng.normal(params[0], params[1]))
             try:
-                out[key] = canonical(key, v)
+                out[key] = canonical(key, v, settings)
             except BadValue as exc:
                 raise _fail(spec_source, "random", key, raw.get(key, dict([random[key]])),
                             f"sample {i} drew {v!r}, which {exc}: narrow the distribution"
@@ -281,7 +307,8 @@ def iter_draws(spec_source: str, random: dict[str, tuple[str, Any]], samples: in
 
 
 def draws(spec_source: str, random: dict[str, tuple[str, Any]], samples: int,
-          random_seed: int, raw: dict[str, Any]) -> list[dict[str, Any]]:
+          random_seed: int, raw: dict[str, Any],
+          settings: dict[str, Setting] | None = None) -> list[dict[str, Any]]:
     """The draws of the [random] settings as a list (`iter_draws` yields them one at a time).
 
     Parameters
@@ -296,6 +323,8 @@ def draws(spec_source: str, random: dict[str, tuple[str, Any]], samples: int,
         Seed of the draws.
     raw : dict
         The [random] section as written (for messages).
+    settings : dict of str to Setting, optional
+        The robot's settings (`Spec.settings`; default `SETTINGS`).
 
     Returns
     -------
@@ -314,7 +343,7 @@ def draws(spec_source: str, random: dict[str, tuple[str, Any]], samples: int,
     >>> len(d), all(0 <= x["noise"] <= 10 for x in d)
     (3, True)
     """
-    return list(iter_draws(spec_source, random, samples, random_seed, raw))
+    return list(iter_draws(spec_source, random, samples, random_seed, raw, settings))
 
 
 def parse_spec(data: dict[str, Any], source: str = "<spec>",
@@ -384,11 +413,13 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
         config_source = str(config.DEFAULT_CONFIG)
     config_data = config.load_dict(config_source)
     cfg = config.from_dict(config_data, config_source)  # ConfigError names file and key
-    if cfg.description is not None:  # its settings (masses, sizes) are the 2RPU-2SPR's
-        raise _fail(source, "sweep", "config", sweep.get("config"), "sweeps run the built-in "
-                    "2RPU-2SPR's [geometry] and [bodies] only, not a robot of a description "
-                    f"({cfg.description}; docs/robots.md, section 11)")
     config_json = json.dumps(config_data, sort_keys=True, default=str)
+    try:  # the robot's sizes and names: its compiled model's metadata
+        table = _robot_settings(config_json)
+    except (config.ConfigError, LibraryError) as exc:
+        raise _fail(source, "sweep", "config", sweep.get("config", config_source),
+                    f"its robot's compiled model: {exc}") from None
+    names = model_meta(config_json).THETA_NAMES
 
     seen: dict[str, str] = {}
     fixed, grid, random = {}, {}, {}
@@ -397,15 +428,15 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
             if key == "seed":
                 raise _fail(source, section, key, value,
                             "seeds are set in [sweep] (seeds = count or list, first_seed)")
-            if key not in SETTINGS:
+            if key not in table:
                 raise _fail(source, section, key, value,
-                            f"unknown setting; expected one of {', '.join(SETTINGS)}")
+                            _unknown_setting(key, model_meta(config_json)))
             if key in seen:
                 raise _fail(source, section, key, value, f"already set in [{seen[key]}]")
             seen[key] = section
             if section == "fixed":
                 try:
-                    fixed[key] = canonical(key, value)
+                    fixed[key] = canonical(key, value, table)
                 except BadValue as exc:
                     raise _fail(source, section, key, value, str(exc)) from None
             elif section == "grid":
@@ -415,7 +446,7 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
                 values = []
                 for i, v in enumerate(value):
                     try:
-                        c = canonical(key, v)
+                        c = canonical(key, v, table)
                     except BadValue as exc:
                         raise _fail(source, section, key, value,
                                     f"element {i} ({_shown(v)}): {exc}") from None
@@ -424,7 +455,7 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
                     values.append(c)
                 grid[key] = values
             else:
-                random[key] = _distribution(source, key, value)
+                random[key] = _distribution(source, key, value, table)
 
     if random:
         if "samples" not in sweep:
@@ -452,9 +483,10 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
         raise SpecError(f"{source}: the spec expands to {runs:,} runs ({sizes}), more than the "
                         f"{MAX_RUNS:,} a sweep may have: split it into several specs")
     cluster = parse_cluster_section(data.get("cluster", {}), source)
+    extra = tuple(n + SCALE_SUFFIX for n in names if n + SCALE_SUFFIX in seen)
     spec = Spec(source=source, config=config_json, config_source=config_source, fixed=fixed,
                 grid=grid, random=random, samples=samples, random_seed=random_seed, seeds=seeds,
-                cluster=cluster)
+                cluster=cluster, extra=extra)
     configured = {"sigma": cfg.controller.sigma, "period": cfg.simulation.period,
                   "duration": cfg.simulation.duration,
                   "disturbance_hold": cfg.simulation.disturbance_hold}
@@ -462,11 +494,24 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
     drawn = bool({"duration", "period", "disturbance_hold"} & set(random))
     if not drawn:
         lengths.check(fixed, grid, {}, configured)
-    for draw in iter_draws(source, random, samples, random_seed, data.get("random", {})):
+    for draw in iter_draws(source, random, samples, random_seed, data.get("random", {}), table):
         _check_leakage(source, fixed, grid, draw, configured)  # every draw is validated
         if drawn:
             lengths.check(fixed, grid, draw, configured)
     return spec
+
+
+def _unknown_setting(key: str, meta: Any) -> str:
+    """Why a key is not a setting, with the names that exist (the robot's bodies and
+    parameters for what looks like a parameter's scale)."""
+    if key.endswith(SCALE_SUFFIX) and key.split("_")[0] in ("m", "Ixx", "Iyy", "Izz"):
+        return (f"no inertial parameter {key[:-len(SCALE_SUFFIX)]!r} in the model of "
+                f"{meta.ROBOT}: its bodies are {', '.join(meta.BODY_NAMES)} (parameters "
+                "<m|Ixx|Iyy|Izz>_<body>, scaled by <parameter>_scale, e.g. "
+                f"{meta.THETA_NAMES[0]}_scale)")
+    return (f"unknown setting; expected one of {', '.join(SETTINGS)}, or <parameter>_scale "
+            f"for a parameter of the model of {meta.ROBOT} ({', '.join(meta.THETA_NAMES[:4])}, "
+            f"...; its bodies: {', '.join(meta.BODY_NAMES)})")
 
 
 def _candidates(key: str, fixed: dict[str, Any], grid: dict[str, list[Any]],

@@ -34,6 +34,7 @@ from .tableformat import RETRIED as RETRIED
 from .tableformat import STATUS_COLUMNS as STATUS_COLUMNS
 from .tableformat import STATUSES as STATUSES
 from .tableformat import TIMEOUT as TIMEOUT
+from .tableformat import Layout as Layout
 from .tableformat import Selection as Selection
 from .tableformat import Table as Table
 from .tableformat import cell as cell
@@ -45,7 +46,7 @@ from .tableformat import select_rows as select_rows
 from .tableformat import short as short
 
 
-def open_table(path: str | Path, write: bool = True) -> Table:
+def open_table(path: str | Path, write: bool = True, layout: Layout | None = None) -> Table:
     """The table at a path, of either format, behind one interface (`tableformat.Table`).
 
     An `prm_sync.sweep.db.SqliteTable` for an SQLite file or an .sqlite, .sqlite3 or .db
@@ -57,6 +58,9 @@ def open_table(path: str | Path, write: bool = True) -> Table:
         The table.
     write : bool, optional
         False opens an SQLite table read-only.
+    layout : Layout, optional
+        The columns the table must have (a sweep's robot's, `tableformat.layout_for`);
+        default: its own (the built-in robot's for a new table).
 
     Returns
     -------
@@ -70,8 +74,8 @@ def open_table(path: str | Path, write: bool = True) -> Table:
     ('sqlite', 'csv')
     """
     if is_sqlite(path):
-        return SqliteTable(path, create=write)
-    return CsvTable(path)
+        return SqliteTable(path, create=write, layout=layout)
+    return CsvTable(path, layout)
 
 
 def read_table(path: str | Path, repair: bool = False

@@ -23,16 +23,19 @@ from __future__ import annotations
 import json
 import re
 from array import array
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from functools import cached_property, lru_cache
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from types import SimpleNamespace
+from typing import Any, Protocol, cast, runtime_checkable
 
 import numpy as np
 
 from ..report import LAST_WINDOW, QUANTITIES
 from .errors import TableError
 from .ids import IdSet
-from .settings import SETTINGS
+from .settings import SCALE_SUFFIX, SETTINGS
 
 #: eps = H e and e* mix the z error (m) with the angle errors (rad): both scaled by 1e3.
 _UNIT_TEX = {"mm|mrad": r"$10^{-3}$, m and rad mixed"}
@@ -71,13 +74,14 @@ def has_result(status: str, stop_time: Any) -> bool:
     return status != "error" and not (status == TIMEOUT and stop_time in ("", None))
 
 
-def _metric_columns() -> dict[str, str]:
-    """Metric column -> axis label with unit."""
+def _metric_columns(quantities: Sequence[Any] = QUANTITIES) -> dict[str, str]:
+    """Metric column -> axis label with unit, for the quantities of a robot
+    (`prm_sync.report.quantities`)."""
     out = {}
-    for name, _, comps, _, units in QUANTITIES:
+    for name, _, comps, _, units in quantities:
         for comp, unit in zip(comps, units):
             unit = _UNIT_TEX.get(unit, unit)
-            sub = rf"\{comp}" if comp in ("alpha", "beta") else comp
+            sub = rf"\{comp}" if comp in ("alpha", "beta", "gamma") else comp
             for window in ("all", "last4s"):
                 when = "over the run" if window == "all" else f"last {LAST_WINDOW:g} s"
                 for stat in ("rms", "max"):
@@ -91,10 +95,174 @@ def _metric_columns() -> dict[str, str]:
     return out
 
 
-#: Metric column -> axis label with unit.
+#: Metric column -> axis label with unit (of the built-in 2RPU-2SPR: `Layout.metrics` has
+#: another robot's).
 METRICS = _metric_columns()
 STATUS_COLUMNS = ("status", "status_code", "reason", "stop_time")
 COLUMNS = ("run_id", *SETTINGS, "seed", *STATUS_COLUMNS, *METRICS, "elapsed_s")
+_QUANTITY = re.compile(r"(e_star|eps|e|joint_error|force_error)_(\w+)_(rms|max)_(all|last4s)")
+_MASS = re.compile(r"(m_\w+)_(hat|true)")
+_PARAMETER_SCALE = re.compile(r"(?:m|Ixx|Iyy|Izz)_\w+" + SCALE_SUFFIX)
+
+
+@dataclass(frozen=True)
+class Layout:
+    """The columns of a sweep table of one robot: run_id, the settings (`SETTINGS`, then the
+    per-parameter scales a spec gives), seed, `STATUS_COLUMNS`, the robot's metrics, elapsed_s.
+
+    The built-in 2RPU-2SPR's without per-parameter scales is `BUILTIN` (its columns are
+    `COLUMNS`); `layout_for` gives a robot's, `layout_of` reads one from a table's header.
+
+    Parameters
+    ----------
+    extra : tuple of str
+        The per-parameter scale settings (``m_platform_scale``, ...), after `SETTINGS`.
+    metric_labels : tuple of (str, str)
+        The metric columns, each with its axis label.
+
+    Examples
+    --------
+    >>> from prm_sync.sweep.tableformat import BUILTIN, COLUMNS
+    >>> BUILTIN.columns == COLUMNS
+    True
+    """
+
+    extra: tuple[str, ...] = ()
+    metric_labels: tuple[tuple[str, str], ...] = tuple(METRICS.items())
+
+    @cached_property
+    def settings(self) -> tuple[str, ...]:
+        """The setting columns."""
+        return (*SETTINGS, *self.extra)
+
+    @cached_property
+    def metrics(self) -> dict[str, str]:
+        """Metric column -> axis label with unit."""
+        return dict(self.metric_labels)
+
+    @cached_property
+    def columns(self) -> tuple[str, ...]:
+        """Every column, in order."""
+        return ("run_id", *self.settings, "seed", *STATUS_COLUMNS, *self.metrics, "elapsed_s")
+
+    def kind(self, key: str) -> str:
+        """"number", "vector" or "choice" for a setting column, else "".
+
+        Parameters
+        ----------
+        key : str
+            A column.
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> from prm_sync.sweep.tableformat import BUILTIN
+        >>> BUILTIN.kind("noise"), BUILTIN.kind("K"), BUILTIN.kind("seed")
+        ('number', 'vector', '')
+        """
+        if key in SETTINGS:
+            return SETTINGS[key].kind
+        return "number" if key in self.extra else ""
+
+
+BUILTIN = Layout()
+
+
+def layout_for(task_coordinates: Sequence[str], coordinate_units: Sequence[str], n_q: int,
+               extra: Sequence[str] = ()) -> Layout:
+    """The layout of a robot's table: its metrics are those of `prm_sync.report.quantities`
+    for its coordinates and actuators.
+
+    Parameters
+    ----------
+    task_coordinates, coordinate_units : sequence of str
+        The model's (``model.task_coordinates``, ``model.coordinate_units``).
+    n_q : int
+        Its actuators (``model.n_q``).
+    extra : sequence of str, optional
+        The per-parameter scale settings of the spec (`Spec.extra`).
+
+    Returns
+    -------
+    Layout
+
+    Examples
+    --------
+    >>> from prm_sync.sweep.tableformat import BUILTIN, layout_for
+    >>> layout_for(("z", "alpha", "beta"), ("m", "rad", "rad"), 4) == BUILTIN
+    True
+    >>> "e_yaw_rms_all" in layout_for(("x", "yaw"), ("m", "rad"), 6).metrics
+    True
+    """
+    return _layout_for(tuple(task_coordinates), tuple(coordinate_units), int(n_q), tuple(extra))
+
+
+@lru_cache(maxsize=64)
+def _layout_for(coords: tuple[str, ...], units: tuple[str, ...], n_q: int,
+                extra: tuple[str, ...]) -> Layout:
+    from ..report import quantities
+
+    # quantities() reads only these of a result
+    probe = SimpleNamespace(task_coordinates=coords, coordinate_units=units,
+                            stop_tau_a=np.zeros(n_q))
+    return Layout(extra, tuple(_metric_columns(quantities(cast(Any, probe))).items()))
+
+
+def layout_of(header: Sequence[str]) -> Layout | None:
+    """The layout of a table with this header, or None if it is not one a sweep writes.
+
+    Metric labels of another robot than the built-in one say the quantity and component,
+    without a unit (the table does not hold the units).
+
+    Parameters
+    ----------
+    header : sequence of str
+        A table's columns.
+
+    Returns
+    -------
+    Layout or None
+
+    Examples
+    --------
+    >>> from prm_sync.sweep.tableformat import BUILTIN, COLUMNS, layout_of
+    >>> layout_of(COLUMNS) == BUILTIN, layout_of(["run_id", "x"])
+    (True, None)
+    """
+    header = tuple(header)
+    if header == COLUMNS:
+        return BUILTIN
+    n = len(SETTINGS)
+    if header[:1 + n] != ("run_id", *SETTINGS) or "seed" not in header or \
+            header[-1:] != ("elapsed_s",):
+        return None
+    i = header.index("seed")
+    extra = header[1 + n:i]
+    if any(_PARAMETER_SCALE.fullmatch(k) is None for k in extra) or \
+            len(set(extra)) != len(extra):
+        return None
+    if header[i + 1:i + 1 + len(STATUS_COLUMNS)] != STATUS_COLUMNS:
+        return None
+    metrics = header[i + 1 + len(STATUS_COLUMNS):-1]
+    labels = []
+    for k in metrics:
+        if k in METRICS:
+            labels.append((k, METRICS[k]))
+        elif (m := _QUANTITY.fullmatch(k)) is not None:
+            name, comp, stat, window = m.groups()
+            what = "RMS" if stat == "rms" else "max |.|"
+            when = "over the run" if window == "all" else f"last {LAST_WINDOW:g} s"
+            labels.append((k, f"{what} ({name})_{comp}, {when}"))
+        elif (m := _MASS.fullmatch(k)) is not None:
+            labels.append((k, f"{'final estimate' if m[2] == 'hat' else 'plant'} {m[1]} (kg)"))
+        else:
+            return None
+    if len(set(metrics)) != len(metrics):
+        return None
+    return Layout(extra, tuple(labels))
 
 
 def cell(v: Any) -> Any:
@@ -404,6 +572,19 @@ class Table(Protocol):
 
     kind: str
     path: Path
+
+    @property
+    def layout(self) -> Layout:
+        """The table's columns (`Layout`).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.sweep.table import open_table
+        >>> from prm_sync.sweep.tableformat import BUILTIN
+        >>> open_table(pathlib.Path(tempfile.mkdtemp()) / "sweep.csv").layout == BUILTIN
+        True
+        """
 
     def __enter__(self) -> Table: ...
 
