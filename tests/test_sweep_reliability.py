@@ -339,7 +339,7 @@ def test_a_failed_export_or_figure_leaves_the_earlier_file(tmp_path, rows, monke
     assert export_table(path, out) == 3
     before = out.read_bytes()
 
-    def broken(rows_, tmp):
+    def broken(rows_, tmp, layout):
         tmp.write_text("half")
         raise OSError(28, "No space left on device")
 

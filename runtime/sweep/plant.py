@@ -11,6 +11,7 @@ finds it (the model cache: ``prm-sync generate --config FILE`` puts it there).
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 from functools import lru_cache
 from typing import TYPE_CHECKING
@@ -25,7 +26,19 @@ if TYPE_CHECKING:
     from ..model import Model
 
 
-@lru_cache(maxsize=8)
+def _stamp(config_json: str) -> str:
+    """What the configuration's JSON does not say: the bytes of the description it names
+    (a digest), so that the caches below see a description changed on disk."""
+    if '"description"' not in config_json:
+        return ""
+    path = json.loads(config_json).get("description")
+    try:
+        with open(path, "rb") as f:
+            return hashlib.sha256(f.read()).hexdigest()
+    except (OSError, TypeError, ValueError):
+        return "unreadable"  # from_dict says why
+
+
 def config_of(config_json: str) -> RobotConfig:
     """The robot configuration of a spec, from its canonical JSON (cached).
 
@@ -50,6 +63,11 @@ def config_of(config_json: str) -> RobotConfig:
     >>> config_of(parse_spec({}).config).platform.mass
     12.75
     """
+    return _config_of(config_json, _stamp(config_json))
+
+
+@lru_cache(maxsize=8)
+def _config_of(config_json: str, stamp: str) -> RobotConfig:
     data = json.loads(config_json)
     return config.from_dict(data, "<sweep config>")
 
@@ -62,7 +80,6 @@ def _body(b: config.Body | None, mass: float, inertia: float, source: str) -> co
     return config.Body(b.mass * mass, (ixx * inertia, iyy * inertia, izz * inertia))
 
 
-@lru_cache(maxsize=32)
 def plant_model(config_json: str, mass_scale: float = 1.0, inertia_scale: float = 1.0,
                 platform_mass_scale: float = 1.0,
                 scales: tuple[tuple[str, float], ...] = ()) -> Model:
@@ -101,12 +118,19 @@ def plant_model(config_json: str, mass_scale: float = 1.0, inertia_scale: float 
     >>> float(plant_model(spec.config, platform_mass_scale=2.0).theta[0])   # platform mass
     25.5
     """
+    return _plant_model(config_json, _stamp(config_json), mass_scale, inertia_scale,
+                        platform_mass_scale, tuple(scales))
+
+
+@lru_cache(maxsize=32)
+def _plant_model(config_json: str, stamp: str, mass_scale: float, inertia_scale: float,
+                 platform_mass_scale: float, scales: tuple[tuple[str, float], ...]) -> Model:
     from ..model import Model  # here: reading a spec needs no compiled library
 
-    cfg = config_of(config_json)
+    cfg = _config_of(config_json, stamp)
     scaled = (mass_scale, inertia_scale, platform_mass_scale) != (1.0, 1.0, 1.0)
     if cfg.facts is not None:  # a description's robot: its parameters are its model's
-        nominal = _nominal(config_json)
+        nominal = _nominal(config_json, stamp)
         if not scaled and not scales:
             return nominal
         names = nominal.library.meta.THETA_NAMES
@@ -136,11 +160,11 @@ def plant_model(config_json: str, mass_scale: float = 1.0, inertia_scale: float 
 
 
 @lru_cache(maxsize=8)
-def _nominal(config_json: str) -> Model:
+def _nominal(config_json: str, stamp: str) -> Model:
     """The Model of a configuration as configured (its compiled library found once)."""
     from ..model import Model
 
-    return Model(config_of(config_json))
+    return Model(_config_of(config_json, stamp))
 
 
 def _with_scales(model: Model, cfg: RobotConfig, theta: np.ndarray,
@@ -188,6 +212,7 @@ def model_meta(config_json: str) -> Meta:
     >>> model_meta(parse_spec({}).config).BODY_NAMES[:2]
     ('platform', 'lower_1')
     """
-    if config_of(config_json).facts is None:
+    stamp = _stamp(config_json)
+    if _config_of(config_json, stamp).facts is None:
         return builtin_meta()
-    return _nominal(config_json).library.meta
+    return _nominal(config_json, stamp).library.meta

@@ -51,6 +51,14 @@ def config_digest(config_json: str) -> str:
     >>> len(config_digest('{"a": 1}'))
     16
     """
+    if '"description"' in config_json:
+        # a robot of a description: its description's digest, not where the file is (a
+        # folder moved keeps its table's run ids; a changed description changes them)
+        facts = config_of(config_json).facts
+        if facts is not None:
+            data = json.loads(config_json)
+            data["description"] = f"digest {facts.digest}"
+            config_json = json.dumps(data, sort_keys=True, default=str)
     return hashlib.sha256(config_json.encode()).hexdigest()[:16]
 
 

@@ -413,6 +413,8 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
         config_source = str(config.DEFAULT_CONFIG)
     config_data = config.load_dict(config_source)
     cfg = config.from_dict(config_data, config_source)  # ConfigError names file and key
+    if cfg.description is not None:  # the tasks' configuration is read without its folder
+        config_data = dict(config_data, description=str(Path(cfg.description).resolve()))
     config_json = json.dumps(config_data, sort_keys=True, default=str)
     try:  # the robot's sizes and names: its compiled model's metadata
         table = _robot_settings(config_json)
