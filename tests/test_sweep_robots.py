@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from example_robots import ROBOTS, robot
+
 from prm_sync import Model, library, sweep
 from prm_sync.cli import main
 from prm_sync.report import metrics

@@ -13,9 +13,11 @@ bounded memory.
 - settings: what a run may set (SETTINGS), validation of values, defaults from a configuration
 - spec: the spec format, parse_spec / load_spec, the draws of [random] settings
 - errors: SpecError, TableError (below every other module: each raises them)
-- plant: the robot configuration of a spec and plant_model (its Model with scaled masses)
+- plant: the robot configuration of a spec and plant_model (its Model with scaled masses),
+  model_meta (its compiled model's sizes and names: the built-in robot's or a description's)
 - runs: run ids, expand (spec -> tasks), simulate_task, summarize, run_one
-- tableformat: what a table is: its columns (COLUMNS, METRICS), statuses, cells, the
+- tableformat: what a table is: its columns (Layout: a robot's metrics and the spec's
+  per-parameter scales; COLUMNS, METRICS of the built-in robot), statuses, cells, the
   interface of both formats (Table), resolve_duplicates and latest_rows (the one policy for
   a run id present twice)
 - table: open_table (either format), read_table, locked (one sweep per table at a time)
@@ -52,9 +54,15 @@ from .execute import (
     run_tasks,
 )
 from .export import export_table
-from .figures import DEFAULT_FIGURE_METRICS, draw_figures, save_figures, sweep_figures
+from .figures import (
+    DEFAULT_FIGURE_METRICS,
+    default_metrics,
+    draw_figures,
+    save_figures,
+    sweep_figures,
+)
 from .ids import IdSet
-from .plant import plant_model
+from .plant import model_meta, plant_model
 from .runs import (
     config_digest,
     count_runs,
@@ -66,23 +74,38 @@ from .runs import (
     run_one,
     simulate_task,
     summarize,
+    task_layout,
 )
-from .settings import SCALES, SETTINGS, Setting, canonical, defaults
+from .settings import (
+    SCALES,
+    SETTINGS,
+    Setting,
+    canonical,
+    defaults,
+    parameter_scales,
+    robot_settings,
+)
 from .spec import DISTRIBUTIONS, MAX_RUNS, Spec, draws, iter_draws, load_spec, parse_spec
 from .table import open_table, read_table
 from .tableformat import (
+    BUILTIN,
     COLUMNS,
     MASSES,
     METRICS,
     STATUS_COLUMNS,
+    Layout,
     Selection,
     Table,
     latest_rows,
+    layout_for,
+    layout_of,
     resolve_duplicates,
 )
 
 __all__ = [
-    "COLUMNS", "DEFAULT_FIGURE_METRICS", "DEFAULT_TABLE", "DISTRIBUTIONS", "INSTALL_HINT",
+    "BUILTIN", "COLUMNS", "DEFAULT_FIGURE_METRICS", "Layout", "default_metrics", "layout_for",
+    "layout_of", "model_meta", "parameter_scales", "robot_settings", "task_layout",
+    "DEFAULT_TABLE", "DISTRIBUTIONS", "INSTALL_HINT",
     "MASSES", "MAX_RUNS", "METRICS", "SCALES", "SETTINGS", "STATUS_COLUMNS", "CsvTable",
     "Selection", "Table", "TableError",
     "DaskMissing", "IdSet", "Progress", "Setting", "Spec", "SpecError", "SqliteTable",

@@ -321,12 +321,12 @@ class SqliteTable:
                              f"tables {sorted(tables)}); write to another --out")
         if "runs" in tables:
             columns = [r[1] for r in db.execute("PRAGMA table_info(runs)")]
-            found = layout_of(columns)
-            want = self._layout or found
+            own = layout_of(columns)
+            want = self._layout or own
             if want is None or columns != list(want.columns):
                 raise TableError(f"{self.path}: not a sweep table of this version, robot and "
                                  "settings (its columns differ); write to another --out")
-            self._found = found
+            self._found = own
             meta = (dict(db.execute("SELECT key, value FROM sweep_meta").fetchall())
                     if "sweep_meta" in tables else {})
             if meta.get("format") != FORMAT:
