@@ -102,6 +102,10 @@ STATUS_COLUMNS = ("status", "status_code", "reason", "stop_time")
 COLUMNS = ("run_id", *SETTINGS, "seed", *STATUS_COLUMNS, *METRICS, "elapsed_s")
 _QUANTITY = re.compile(r"(e_star|eps|e|joint_error|force_error)_(\w+)_(rms|max)_(all|last4s)")
 _MASS = re.compile(r"(m_\w+)_(hat|true)")
+#: The units of the quantities whose unit does not depend on the coordinate (a table does not
+#: say whether a coordinate is a length or an angle).
+_UNITS_OF = {"eps": _UNIT_TEX["mm|mrad"], "e_star": _UNIT_TEX["mm|mrad"], "joint_error": "mm",
+             "force_error": "N"}
 _PARAMETER_SCALE = re.compile(r"(?:m|Ixx|Iyy|Izz)_\w+" + SCALE_SUFFIX)
 
 
@@ -255,7 +259,9 @@ def layout_of(header: Sequence[str]) -> Layout | None:
             name, comp, stat, window = m.groups()
             what = "RMS" if stat == "rms" else "max |.|"
             when = "over the run" if window == "all" else f"last {LAST_WINDOW:g} s"
-            labels.append((k, f"{what} ({name})_{comp}, {when}"))
+            sub = rf"\{comp}" if comp in ("alpha", "beta", "gamma") else comp
+            unit = _UNITS_OF.get(name, "mm or mrad")
+            labels.append((k, rf"{what} $({_QUANTITY_TEX[name]})_{{{sub}}}$, {when} ({unit})"))
         elif (m := _MASS.fullmatch(k)) is not None:
             labels.append((k, f"{'final estimate' if m[2] == 'hat' else 'plant'} {m[1]} (kg)"))
         else:
