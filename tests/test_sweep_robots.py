@@ -306,3 +306,24 @@ def test_the_example_specs_of_the_robots_parse(models, tmp_path, capsys):
         assert main(["sweep", str(path), "--dry-run", "--out", str(tmp_path / "t.csv"),
                      "--workers", "0"]) == 0
         assert "nothing is run" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name", ROBOT_NAMES)
+def test_gains_have_the_robots_sizes(name, models):
+    """K of n_x values; Gamma of one body's [m, Ixx, Iyy, Izz] is the same for every body of
+    the description (the platform and two per limb), or n_theta values."""
+    cfg, model, _ = models[name]
+    n_bodies = 1 + 2 * len(description(name)["limbs"])
+    n_x = len(description(name)["coordinates"])
+    per_body = [3.0, 0.01, 0.02, 0.03]
+    full = list(np.linspace(1.0, 2.0, 4 * n_bodies))
+    spec = sweep.parse_spec({"sweep": {"config": str(ROBOTS / f"{name}_config.toml")},
+                             "fixed": {"K": [7.0] * n_x, "duration": 0.01},
+                             "grid": {"Gamma": [per_body, full]}})
+    tasks = sweep.expand(spec)
+    a, b = (sweep.runs.task_arguments(t) for t in tasks)
+    assert np.array_equal(a["Gamma"], np.tile(per_body, n_bodies))
+    assert np.array_equal(b["Gamma"], full)
+    assert np.array_equal(a["K"], [7.0] * n_x)
+    row = sweep.run_one(tasks[0])
+    assert row["status"] == "completed" and row["K"] == [7.0] * n_x

@@ -221,9 +221,9 @@ class CsvTable:
         Returns
         -------
         list of str or None
-            `prm_sync.sweep.tableformat.COLUMNS` for a table of this version; None for one that does
-            not exist yet, is empty, or holds only the start of the header line (a sweep
-            killed while creating it).
+            Its header (`prm_sync.sweep.tableformat.COLUMNS` for the built-in robot's table,
+            `Layout.columns` for another's); None for one that does not exist yet, is empty,
+            or holds only the start of the header line (a sweep killed while creating it).
 
         Raises
         ------
@@ -264,7 +264,8 @@ class CsvTable:
         Raises
         ------
         TableError
-            If its columns differ (write to another ``--out``).
+            If its columns differ from its layout's (another robot or other per-parameter
+            scales: write to another ``--out``).
 
         Examples
         --------

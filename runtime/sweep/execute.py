@@ -377,7 +377,9 @@ def run_tasks(tasks: Sequence[dict[str, Any]] | Callable[[], Iterator[dict[str, 
         expansion such as `iter_tasks`, with `total` its length).
     out : str or Path
         The table: CSV, or SQLite for the suffixes .sqlite, .sqlite3, .db (see
-        `prm_sync.sweep.db`); created, or appended to (runs already in it are skipped).
+        `prm_sync.sweep.db`); created, or appended to (runs already in it are skipped). Its
+        columns are those of the tasks' robot and settings (`prm_sync.sweep.runs.task_layout`
+        of the first task).
     client : distributed.Client, optional
         A client of a running cluster to use.
     scheduler : str, optional
@@ -416,8 +418,11 @@ def run_tasks(tasks: Sequence[dict[str, Any]] | Callable[[], Iterator[dict[str, 
     Raises
     ------
     SpecError
-        If the table is of another version, `chunk` is below 1, or the scheduler cannot be
-        reached.
+        If `chunk` is below 1, or the scheduler cannot be reached.
+    TableError
+        If the table is of another version, robot or set of settings (its columns differ).
+    prm_sync.config.ConfigError
+        If the tasks' robot has no compiled model.
     DaskMissing
         If a cluster is asked for without dask installed.
 

@@ -367,9 +367,11 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
     Raises
     ------
     SpecError
-        For an unknown section, key or setting, a bad value or distribution, a bad
-        [cluster] section, or a spec of more than ``MAX_RUNS`` runs; the message names the
-        section, key and value.
+        For an unknown section, key or setting (a ``<parameter>_scale`` of a body the
+        robot lacks: the message lists its bodies), a bad value or distribution, a bad
+        [cluster] section, a spec of more than ``MAX_RUNS`` runs, or a configuration of a
+        description whose model is not compiled (``prm-sync generate --config``); the
+        message names the spec file, section, key and value.
     prm_sync.config.ConfigError
         For an invalid robot configuration.
 
