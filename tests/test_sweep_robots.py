@@ -251,13 +251,24 @@ def test_bad_names_and_sizes_of_a_robot_are_errors(name, models, tmp_path, capsy
         assert main(["sweep", str(spec), "--out", str(tmp_path / "x.csv"),
                      "--workers", "0"]) == 2
         assert "error:" in capsys.readouterr().err
-    # another robot's table is not appended to, nor one with other scale columns
+    # another robot's table is not appended to (CSV, SQLite: unchanged), nor one with
+    # other scale columns
     ok = sweep.load_spec(write_spec(tmp_path, name))
-    table = tmp_path / "builtin.csv"
-    sweep.run_sweep(sweep.parse_spec({"fixed": {"duration": 0.01}}), table, workers=0,
-                    log=None)
-    with pytest.raises(sweep.TableError, match="columns differ"):
-        sweep.run_sweep(ok, table, workers=0, log=None)
+    other_scale = tmp_path / "other_scale.toml"  # m_upper_1_scale for m_lower_1_scale
+    other_scale.write_text(write_spec(tmp_path, name).read_text().replace("m_lower_1_scale",
+                                                                         "m_upper_1_scale"))
+    fewer = sweep.load_spec(other_scale)
+    for suffix in ("csv", "sqlite"):
+        table = tmp_path / f"builtin.{suffix}"
+        sweep.run_sweep(sweep.parse_spec({"fixed": {"duration": 0.01}}), table, workers=0,
+                        log=None)
+        mine = tmp_path / f"mine.{suffix}"
+        sweep.run_tasks(sweep.expand(ok)[:1], mine, workers=0, log=None)
+        for spec, other in ((ok, table), (fewer, mine)):
+            before = other.read_bytes()
+            with pytest.raises(sweep.TableError, match="columns differ"):
+                sweep.run_sweep(spec, other, workers=0, log=None)
+            assert other.read_bytes() == before
 
 
 def test_a_description_without_a_compiled_model_is_an_error(tmp_path, monkeypatch):
