@@ -338,3 +338,25 @@ def test_gains_have_the_robots_sizes(name, models):
     assert np.array_equal(a["K"], [7.0] * n_x)
     row = sweep.run_one(tasks[0])
     assert row["status"] == "completed" and row["K"] == [7.0] * n_x
+
+
+def test_the_builtin_robot_takes_per_parameter_scales_too():
+    """The 2RPU-2SPR's plant: its configured [bodies] (cfg.theta()), one parameter scaled by
+    name on top of mass_scale; its table gets the scale's column after the settings."""
+    from prm_sync import config
+
+    cfg = config.load()
+    names = list(config.THETA_NAMES)
+    spec = sweep.parse_spec({"fixed": {"duration": 0.01, "mass_scale": 1.1},
+                             "grid": {"Izz_upper_3_scale": [1.0, 3.0]}})
+    assert spec.extra == ("Izz_upper_3_scale",)
+    plants = [sweep.runs.task_arguments(t)["model"].theta for t in sweep.expand(spec)]
+    for factor, theta in zip([1.0, 3.0], plants):
+        want = cfg.theta().copy()
+        for i, n in enumerate(names):
+            want[i] *= 1.1 if n.startswith("m_") else 1.0
+        want[names.index("Izz_upper_3")] *= factor
+        assert np.array_equal(theta, want)
+    layout = sweep.task_layout(sweep.expand(spec)[0])
+    assert layout.columns == (*sweep.COLUMNS[:sweep.COLUMNS.index("seed")], "Izz_upper_3_scale",
+                              *sweep.COLUMNS[sweep.COLUMNS.index("seed"):])
