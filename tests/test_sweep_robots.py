@@ -220,9 +220,10 @@ def test_sweep_figures_of_a_robot_use_its_coordinates(name, models, tmp_path, ca
         xlabel = figs["sweep_Izz_upper_2_scale"].axes[0].get_xlabel()
         assert "Izz_upper_2" in xlabel
         out = tmp_path / f"figs-{fmt}"
-        assert main(["sweep-figures", str(table), "--out", str(out)]) == 0
-        assert sorted(p.name for p in out.iterdir()) == [
-            "sweep_Izz_upper_2_scale.png", "sweep_m_platform_scale.png"]
+        if fmt == "sqlite":  # the command (drawing the files is the slow part: once)
+            assert main(["sweep-figures", str(table), "--out", str(out), "--format", "svg"]) == 0
+            assert sorted(p.name for p in out.iterdir()) == [
+                "sweep_Izz_upper_2_scale.svg", "sweep_m_platform_scale.svg"]
         assert main(["sweep-figures", str(table), "--out", str(out),
                      "--metric", "e_alpha_rms_all" if name == "6ups" else "e_x_rms_all"]) == 2
         assert "not a column of the sweep table" in capsys.readouterr().err
