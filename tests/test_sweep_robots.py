@@ -361,3 +361,37 @@ def test_the_builtin_robot_takes_per_parameter_scales_too():
     layout = sweep.task_layout(sweep.expand(spec)[0])
     assert layout.columns == (*sweep.COLUMNS[:sweep.COLUMNS.index("seed")], "Izz_upper_3_scale",
                               *sweep.COLUMNS[sweep.COLUMNS.index("seed"):])
+
+
+def test_a_killed_sweep_of_a_robot_resumes_to_the_uninterrupted_table(models, tmp_path):
+    """`prm-sync sweep` of the 6-UPS killed (SIGKILL) while it writes its rows, then run
+    again: the table equals the one of an uninterrupted sweep, cell for cell."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text(f'[sweep]\nconfig = "{ROBOTS / "6ups_config.toml"}"\nseeds = 30\n'
+                    '[fixed]\nduration = 0.05\n[grid]\nm_platform_scale = [1.0, 1.5]\n')
+    reference = tmp_path / "reference.csv"
+    sweep.run_sweep(sweep.load_spec(spec), reference, workers=0, log=None)
+    out = tmp_path / "t.csv"
+    cmd = [sys.executable, "-m", "prm_sync", "sweep", str(spec), "--out", str(out),
+           "--workers", "0", "--chunk", "1"]  # the model cache: this module's (environment)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None:
+        if out.exists() and out.read_bytes().count(b"\n") > 5:
+            break
+        time.sleep(0.002)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    written = out.read_bytes().count(b"\n") - 1
+    assert 0 < written < 60, "the sweep was not killed while writing"
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert f"{written} already in {out}, {60 - written} to run" in res.stderr, res.stderr
+    _, rows = sweep.read_table(out)
+    _, want = sweep.read_table(reference)
+    assert len(rows) == 60 and _cells(rows) == _cells(want)
