@@ -22,6 +22,8 @@ from prm_sync import config
 from prm_sync.config import RobotConfig
 from prm_sync.library import Meta, builtin_meta
 
+from .errors import SpecError
+
 if TYPE_CHECKING:
     from ..model import Model
 
@@ -108,7 +110,7 @@ def plant_model(config_json: str, mass_scale: float = 1.0, inertia_scale: float 
     ------
     prm_sync.config.ConfigError
         If there is no compiled model of the configuration's geometry.
-    ValueError
+    SpecError
         If a name of `scales` is not one of the model's parameters.
 
     Examples
@@ -175,7 +177,7 @@ def _with_scales(model: Model, cfg: RobotConfig, theta: np.ndarray,
     names = list(model.library.meta.THETA_NAMES)
     for name, factor in scales:
         if name not in names:
-            raise ValueError(f"{cfg.source}: no inertial parameter {name!r}; the robot's are "
+            raise SpecError(f"{cfg.source}: no inertial parameter {name!r}; the robot's are "
                              f"{', '.join(names)}")
         i = names.index(name)
         theta[i] = theta[i] * factor

@@ -58,12 +58,13 @@ from typing import Any
 import numpy as np
 
 from prm_sync import config
+from prm_sync import library as libraries
 from prm_sync.config.settings import BOUNDS, MAX_STEPS
 
 from ..errors import BadValue, LibraryError
 from .cluster_settings import parse_cluster_section
 from .errors import SpecError as SpecError
-from .plant import model_meta, plant_model
+from .plant import config_of, model_meta, plant_model
 from .settings import SCALE_SUFFIX, SETTINGS, Setting, canonical, robot_settings
 
 DISTRIBUTIONS = ("uniform", "loguniform", "normal", "choice")
@@ -189,8 +190,6 @@ def _seeds(source: str, sweep: dict[str, Any], default_first: int) -> tuple[int,
 
 
 def _robot_settings(config_json: str) -> dict[str, Setting]:
-    from .plant import config_of
-
     return robot_settings(model_meta(config_json), config_of(config_json).controller.parameters)
 
 
@@ -419,6 +418,11 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
         config_data = dict(config_data, description=str(Path(cfg.description).resolve()))
     config_json = json.dumps(config_data, sort_keys=True, default=str)
     try:  # the robot's sizes and names: its compiled model's metadata
+        if cfg.description is not None and libraries.find(cfg.geometry_hash()) is None:
+            raise _fail(source, "sweep", "config", sweep.get("config", config_source),
+                        f"no compiled model of its robot ({cfg.description}, geometry hash "
+                        f"{cfg.geometry_hash()}) in the model cache ({libraries.cache_dir()}): "
+                        f"run `prm-sync generate --config {config_source}` first")
         table = _robot_settings(config_json)
     except (config.ConfigError, LibraryError) as exc:
         raise _fail(source, "sweep", "config", sweep.get("config", config_source),
