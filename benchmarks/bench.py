@@ -331,7 +331,7 @@ def config_header(model: Model) -> str:
     settings = ffi.new("prm_sim_settings *")
     settings.n_steps = int(round(sim.duration / sim.period))
     settings.noise, settings.seed = sim.noise, sim.seed
-    settings.force_max = cfg.limits.force_max
+    settings.force_max = list(cfg.limits.force_limits)
     settings.log_every = max(1, round(1e-3 / sim.period))  # simulate()'s default
     values = {"MODEL": model.c_model[0], "PARAMS": controller.params[0],
               "TRAJECTORY": traj[0], "SETTINGS": settings[0],

@@ -120,6 +120,9 @@ class LimbSpec:
         The accepted range of the actuated coordinate (m).
     bodies : tuple of 2 BodySpec
         The limb's two bodies, base side first.
+    force_max : float, optional
+        The actuator's force limit (N; inf: none): a simulation stops when abs(tau_a) of
+        this limb exceeds it (default the description's ``[limits] force_max``, else 1e5).
 
     Examples
     --------
@@ -141,6 +144,7 @@ class LimbSpec:
     branch: float  # +1 or -1: the root of the slider's quadratic (PRS, PUS)
     stroke: tuple[float, float]  # accepted actuated-coordinate range
     bodies: tuple[BodySpec, BodySpec]
+    force_max: float = 1e5  # the actuator's force limit (N); inf: none
 
 
 @dataclass(frozen=True)
@@ -426,7 +430,7 @@ def _two(v: tuple[_T, ...]) -> tuple[_T, _T]:
 _TOP = ("name", "coordinates", "pose", "platform", "limb_defaults", "limbs", "gravity",
         "limits")
 _LIMB = ("name", "type", "base", "platform", "base_axis", "platform_axis", "slider_axis",
-         "length", "branch", "stroke", "lower", "upper", "slider", "link")
+         "length", "branch", "stroke", "force_max", "lower", "upper", "slider", "link")
 
 
 def from_dict(data: dict[str, Any], source: str = "<description>") -> Description:
@@ -555,10 +559,11 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
 
     platform = r.body(data.get("platform"), "platform", "platform", com_kind="platform")
 
-    limits = r.table(data.get("limits", {}), "limits", ("stroke", "cond_max"))
+    limits = r.table(data.get("limits", {}), "limits", ("stroke", "cond_max", "force_max"))
     stroke = None
     if "stroke" in limits:
         stroke = r.vector(limits["stroke"], "limits.stroke", n=2)
+    force_max = _force_max(r, limits.get("force_max", 1e5), "limits.force_max")
     cond_max = r.number(limits.get("cond_max", 1e8), "limits.cond_max", positive=True)
     gravity = _three(r.vector(data.get("gravity", [0.0, 0.0, -9.81]), "gravity"))
 
@@ -577,7 +582,7 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
         r.name("limb", limb_name, f"limbs[{k}].name")
         if limb_name in [x.name for x in limbs]:
             raise r.fail("name", "duplicate limb name", limb=limb_name)
-        limbs.append(_limb(r, {**defaults, **raw_limb}, limb_name, stroke))
+        limbs.append(_limb(r, {**defaults, **raw_limb}, limb_name, stroke, force_max))
     if len(limbs) < len(coords):
         raise r.fail("limbs", f"{len(limbs)} actuated limbs cannot drive {len(coords)} task "
                      "coordinates")
@@ -585,8 +590,15 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
                        platform, tuple(limbs), gravity, cond_max, from_rotation)
 
 
+def _force_max(r: _Reader, value: Any, field: str, limb: str | None = None) -> float:
+    """A force limit: positive, inf for none (TOML writes inf)."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and value == math.inf:
+        return math.inf
+    return r.number(value, field, limb=limb, positive=True)
+
+
 def _limb(r: _Reader, d: dict[str, Any], name: str,
-          stroke: tuple[float, ...] | None) -> LimbSpec:
+          stroke: tuple[float, ...] | None, force_max: float) -> LimbSpec:
     r.table(d, "", _LIMB, limb=name)
     tname = r.get(d, "type", "type", limb=name)
     if tname not in LIMB_TYPES:
@@ -645,7 +657,8 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
         raise r.fail("stroke", "expected [min, max] with min < max", limb=name, value=list(lim))
     return LimbSpec(name, t, base, platform, base_axis, platform_axis,
                     slider_axis, length, float(branch) if branch is not None else 1.0,
-                    lim, bodies)
+                    lim, bodies, _force_max(r, d.get("force_max", force_max), "force_max",
+                                            limb=name))
 
 
 def from_config(cfg: RobotConfig) -> Description:
@@ -693,9 +706,9 @@ def from_config(cfg: RobotConfig) -> Description:
         spr = k % 2 == 0
         limbs.append(LimbSpec(name, LIMB_TYPES["SPR" if spr else "RPU"], pt(g.r_b, k),
                               pt(g.r_a, k), None if spr else (1.0, 0.0, 0.0), (0.0, 1.0, 0.0),
-                              None, None, 1.0, _two(tuple(lim.stroke)),
+                              None, None, 1.0, _two(tuple(lim.strokes[k])),
                               (body(lower, "lower", name, g.e1),
-                               body(upper, "upper", name, g.e2))))
+                               body(upper, "upper", name, g.e2)), lim.force_limits[k]))
     return Description(
         "2RPU-2SPR", cfg.source,
         (Coordinate("z", "m", 0.65, 0.85, 0.75), Coordinate("alpha", "rad", -0.25, 0.25, 0.0),

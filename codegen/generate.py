@@ -185,7 +185,8 @@ def config_header(cfg: RobotConfig, desc: Description,
                     f"#define PRM_R_A {g.r_a!r}\n#define PRM_R_B {g.r_b!r}\n"
                     f"#define PRM_E1 {g.e1!r}\n#define PRM_E2 {g.e2!r}\n"
                     f"#define PRM_GRAVITY_INIT {_c_list(g.gravity)}\n\n")
-        limits = (f"{lim.alpha_max!r}, {lim.cond_max!r}, {lim.stroke[0]!r}, {lim.stroke[1]!r}, "
+        limits = (f"{lim.alpha_max!r}, {lim.cond_max!r}, PRM_STROKE_MIN_INIT, "
+                  "PRM_STROKE_MAX_INIT, "
                   f"{lim.fk_tolerance!r}, {lim.fk_residual_max!r}, {lim.fk_max_iterations}")
     else:
         geometry = ("/* Gravity as compiled into the kernels (m/s^2), for reference. */\n"
@@ -193,7 +194,7 @@ def config_header(cfg: RobotConfig, desc: Description,
                     "/* The workspace box: the coordinates' ranges of the description. */\n"
                     f"#define PRM_X_MIN_INIT {_c_list(c.lower for c in desc.coordinates)}\n"
                     f"#define PRM_X_MAX_INIT {_c_list(c.upper for c in desc.coordinates)}\n\n")
-        limits = (f"{lim.cond_max!r}, {lim.stroke[0]!r}, {lim.stroke[1]!r}, "
+        limits = (f"{lim.cond_max!r}, PRM_STROKE_MIN_INIT, PRM_STROKE_MAX_INIT, "
                   f"{lim.fk_tolerance!r}, {lim.fk_residual_max!r}, {lim.fk_max_iterations}, "
                   "PRM_X_MIN_INIT, PRM_X_MAX_INIT")
     return (
@@ -219,6 +220,9 @@ def config_header(cfg: RobotConfig, desc: Description,
         + geometry
         + "/* Initializers for prm_model (prm.h) with the configured values. */\n"
         + f"#define PRM_THETA_INIT {{{theta_lines}}}\n"
+        + "/* Each actuator's stroke (m), in the limbs' order. */\n"
+        + f"#define PRM_STROKE_MIN_INIT {_c_list(lo for lo, _ in lim.strokes)}\n"
+        + f"#define PRM_STROKE_MAX_INIT {_c_list(hi for _, hi in lim.strokes)}\n"
         + "#define PRM_LIMITS_INIT {" + limits + "}\n"
         + "#define PRM_MODEL_INIT {PRM_THETA_INIT, PRM_LIMITS_INIT}\n\n"
         + "#endif /* PRM_CONFIG_H */\n"
@@ -417,7 +421,7 @@ def meta_json(cfg: RobotConfig, desc: Description, base: base_parameters.BasePar
         "BODY_NAMES": [b.name for b in desc.bodies()],
         "THETA_NAMES": desc.theta_names,
         "THETA": [float(v) for v in desc.theta()],
-        "STROKE": [float(v) for v in cfg.limits.stroke],
+        "STROKES": [[float(lo), float(hi)] for lo, hi in cfg.limits.strokes],
         # Which robot-specific parts of the C apply (prm_config.h, docs/robots.md).
         "HAS_POSE_FROM_ROTATION": desc.from_rotation,
         "HAS_ALPHA_MAX": cfg.description is None,

@@ -115,8 +115,8 @@ static void build_corpus(const prm_model *m)
     add(3.141592653589793, "pi");
     add(1.0, "1");
     add(-1.0, "-1");
-    add((double)m->limits.stroke_min, "stroke_min");
-    add((double)m->limits.stroke_max, "stroke_max");
+    add((double)m->limits.stroke_min[0], "stroke_min[0]");
+    add((double)m->limits.stroke_max[0], "stroke_max[0]");
     add(-0.75, "-0.75 (mirror z)");
     add(0.75, "0.75");
     add(1e-12, "1e-12");
@@ -311,10 +311,19 @@ static void random_model(prm_model *m)
                                                                   : uniform(0.1, 1.5707963));
     if (chance(0.3)) m->limits.cond_max = (prm_real)(chance(0.5) ? any_value()
                                                                  : pow(10.0, uniform(0, 12)));
-    if (chance(0.3)) m->limits.stroke_min = (prm_real)(chance(0.5) ? any_value()
-                                                                   : uniform(0.0, 0.6));
-    if (chance(0.3)) m->limits.stroke_max = (prm_real)(chance(0.5) ? any_value()
-                                                                   : uniform(0.8, 20.0));
+    /* every actuator's own stroke: all of them, or one */
+    if (chance(0.3)) {
+        const int all = chance(0.5), k = below(PRM_N_Q);
+        const prm_real v = (prm_real)(chance(0.5) ? any_value() : uniform(0.0, 0.6));
+        int i;
+        for (i = 0; i < PRM_N_Q; ++i) if (all || i == k) m->limits.stroke_min[i] = v;
+    }
+    if (chance(0.3)) {
+        const int all = chance(0.5), k = below(PRM_N_Q);
+        const prm_real v = (prm_real)(chance(0.5) ? any_value() : uniform(0.8, 20.0));
+        int i;
+        for (i = 0; i < PRM_N_Q; ++i) if (all || i == k) m->limits.stroke_max[i] = v;
+    }
     if (chance(0.2)) m->limits.fk_tolerance = (prm_real)any_value();
     if (chance(0.2)) m->limits.fk_residual_max = (prm_real)any_value();
     if (chance(0.2)) m->limits.fk_max_iterations = below(80) - 2;
@@ -347,8 +356,8 @@ static void fuzz_kinematics(const prm_model *m, int which)
                 const prm_real *si = s + 3 * i;  /* unit vectors: squares cannot overflow */
                 double len = sqrt((double)si[0] * si[0] + (double)si[1] * si[1]
                                   + (double)si[2] * si[2]);
-                if (!(fabs(len - 1.0) <= K_TOL * PRM_EPS) || !(q[i] >= m->limits.stroke_min
-                                                                && q[i] <= m->limits.stroke_max)) {
+                if (!(fabs(len - 1.0) <= K_TOL * PRM_EPS) || !(q[i] >= m->limits.stroke_min[i]
+                                                                && q[i] <= m->limits.stroke_max[i])) {
                     fail("prm_inverse_kinematics", "PRM_OK with |s_i| != 1 or q outside the "
                          "stroke", st);
                     dump("X", X, 3);
@@ -802,7 +811,11 @@ static void fuzz_simulate(const prm_model *m)
     set.n_steps = chance(0.05) ? below(3) - 2 : below(21);
     set.noise = (prm_real)(chance(0.2) ? any_value() : uniform(0, 50));
     set.seed = next_u64();
-    set.force_max = (prm_real)(chance(0.2) ? any_value() : 1e5);
+    {
+        const int all = chance(0.5), k = below(PRM_N_Q);  /* all limits, or one actuator's */
+        const prm_real v = (prm_real)(chance(0.2) ? any_value() : 1e5);
+        for (i = 0; i < PRM_N_Q; ++i) set.force_max[i] = all || i == k ? v : PRM_LIT(1e5);
+    }
     set.log_every = chance(0.05) ? below(2) - 1 : below(4) + 1;
     side();
     set.disturbance_space = chance(0.05) ? below(5) - 2 : below(2);

@@ -14,7 +14,7 @@
 #define PRM_GEOMETRY_HASH "5d4a052a3338a870"
 /* Digest of this generation (kernels, lane kernels, this header); prm_meta.json holds
  * the same, so the runtime can refuse a library built from another generation. */
-#define PRM_GENERATION_ID "9ea88330e09b2c1e"
+#define PRM_GENERATION_ID "570b62960e43162a"
 
 /* The mechanism as the hand-written C sees it (prm.c). */
 #define PRM_HAS_POSE_FROM_ROTATION 1 /* prm_pose_from_rotation is emitted */
@@ -107,7 +107,10 @@
     0.0265 /* Ixx_upper_4 */,\
     0.0267 /* Iyy_upper_4 */,\
     0.0003 /* Izz_upper_4 */}
-#define PRM_LIMITS_INIT {1.4, 100000000.0, 0.5, 1.1, 1e-12, 1e-06, 50}
+/* Each actuator's stroke (m), in the limbs' order. */
+#define PRM_STROKE_MIN_INIT {0.5, 0.5, 0.5, 0.5}
+#define PRM_STROKE_MAX_INIT {1.1, 1.1, 1.1, 1.1}
+#define PRM_LIMITS_INIT {1.4, 100000000.0, PRM_STROKE_MIN_INIT, PRM_STROKE_MAX_INIT, 1e-12, 1e-06, 50}
 #define PRM_MODEL_INIT {PRM_THETA_INIT, PRM_LIMITS_INIT}
 
 #endif /* PRM_CONFIG_H */

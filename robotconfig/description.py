@@ -2,7 +2,8 @@
 
 The description itself (a mechanism of joints and bodies in TOML, docs/robots.md) is read and
 checked by prm_sync.codegen.description; here only what the configuration depends on, read
-from the TOML alone: the task coordinates, the number of limbs, the stroke and cond_max.
+from the TOML alone: the task coordinates, the number of limbs, each limb's stroke and
+force limit, and cond_max.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ class DescriptionFacts:
     --------
     >>> from prm_sync import config
     >>> facts = config.DescriptionFacts("my_robot.toml", "0" * 16, ("z", "alpha", "beta"),
-    ...                                 3, (0.5, 0.9), 1e8)
+    ...                                 3, ((0.5, 0.9),) * 3, 1e8)
     >>> facts.n_theta                   # platform and two bodies per limb, 4 parameters each
     28
     """
@@ -36,8 +37,11 @@ class DescriptionFacts:
     digest: str  # of the file's bytes: the geometry hash of the generated model
     coordinates: tuple[str, ...]
     n_limbs: int
-    stroke: tuple[float, float]
+    strokes: tuple[tuple[float, float], ...]  # per limb, in the limbs' order
     cond_max: float  # the description's [limits] cond_max (default 1e8)
+    #: Per limb (N), if the description gives a force_max anywhere; else None (the
+    #: configuration's [limits] force_max, default 1e5, applies).
+    force_limits: tuple[float, ...] | None = None
 
     @property
     def n_theta(self) -> int:
@@ -77,7 +81,8 @@ def description_facts(r: Reader, source: str
     ------
     ConfigError
         If the path is not a file, the configuration gives what the description gives, or
-        the description lacks what the configuration needs (one stroke for every actuator).
+        the description lacks what the configuration needs (a stroke for every limb), or
+        both give force limits.
 
     Examples
     --------
@@ -122,21 +127,31 @@ def description_facts(r: Reader, source: str
     if not isinstance(limbs, list) or not limbs or not all(isinstance(x, dict) for x in limbs):
         raise ConfigError(f"{where}: expected [[limbs]] tables")
     defaults = data.get("limb_defaults", {})
-    shared = (data.get("limits") or {}).get("stroke") if isinstance(data.get("limits"),
-                                                                      dict) else None
-    strokes = []
+    defaults = defaults if isinstance(defaults, dict) else {}
+    top = data.get("limits") if isinstance(data.get("limits"), dict) else {}
+    strokes, forces = [], []
     for k, limb in enumerate(limbs):
-        st = limb.get("stroke", defaults.get("stroke", shared) if isinstance(defaults, dict)
-                      else shared)
+        name = limb.get("name", k + 1)
+        st = limb.get("stroke", defaults.get("stroke", top.get("stroke")))
         why = BOUNDS["stroke"].problem(st) if st is not None else "missing"
         if why is not None or not isinstance(st, list) or not st[0] < st[1]:
-            raise ConfigError(f"{where}: limb {limb.get('name', k + 1)!r}: stroke = {st!r}: "
+            raise ConfigError(f"{where}: limb {name!r}: stroke = {st!r}: "
                               f"{why or 'expected [min, max] with min < max'}")
         strokes.append((float(st[0]), float(st[1])))
-    if len(set(strokes)) != 1:
-        raise ConfigError(f"{where}: the limbs have different strokes {sorted(set(strokes))}: "
-                          "the runtime checks one stroke [stroke_min, stroke_max] for every "
-                          "actuator")
+        fm = limb.get("force_max", defaults.get("force_max", top.get("force_max")))
+        if fm is not None:
+            why = BOUNDS["force_max"].problem(fm)
+            if why is not None:
+                raise ConfigError(f"{where}: limb {name!r}: force_max = {fm!r}: {why}")
+            forces.append(float(fm))
+    force_limits = None
+    if forces:  # given somewhere: every limb has one (its own, a default or 1e5)
+        force_limits = tuple(
+            float(x.get("force_max", defaults.get("force_max", top.get("force_max", 1e5))))
+            for x in limbs)
+        if isinstance(r.data.get("limits"), dict) and "force_max" in r.data["limits"]:
+            raise ConfigError(f"{source}: [limits.force_max] is given by the description "
+                              f"{raw} (its limbs' force limits): remove it")
     cond_max = (data.get("limits") or {}).get("cond_max", 1e8) if isinstance(
         data.get("limits"), dict) else 1e8
     why = BOUNDS["cond_max"].problem(cond_max)
@@ -144,4 +159,5 @@ def description_facts(r: Reader, source: str
         raise ConfigError(f"{where}: [limits] cond_max = {cond_max!r}: {why}")
     digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
     return str(path), DescriptionFacts(str(path), digest, tuple(c["name"] for c in coords),
-                                       len(limbs), strokes[0], float(cond_max))
+                                       len(limbs), tuple(strokes), float(cond_max),
+                                       force_limits)

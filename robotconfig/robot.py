@@ -16,12 +16,15 @@ from numpy.typing import NDArray
 
 from .description import DescriptionFacts, description_facts
 from .gains import EPSDDOT_MODES, PARAMETER_SETS, SMC_NORMS, VARIANTS, ControllerGains
-from .geometry import N_TASK, N_THETA, TASK_COORDINATES, Body, Geometry
-from .limits import Limits
+from .geometry import BODY_NAMES, N_TASK, N_THETA, TASK_COORDINATES, Body, Geometry
+from .limits import FORCE_MAX_DEFAULT, Limits
 from .reader import Reader, read_toml
 from .scenario import DISTURBANCE_SPACES, Simulation, hold_problem
 from .settings import BOUNDS, ConfigError
 from .trajectory import Trajectory, read_trajectory
+
+#: Actuated limbs of the built-in 2RPU-2SPR (the platform, then two bodies per limb).
+N_LIMBS = (len(BODY_NAMES) - 1) // 2
 
 DEFAULT_CONFIG = Path(__file__).with_name("robot.toml")
 
@@ -202,6 +205,18 @@ def _body(r: Reader, name: str) -> Body:
 
 
 
+def _force_limits(r: Reader, n_q: int, facts: DescriptionFacts | None) -> tuple[float, ...]:
+    """The actuators' force limits: [limits] force_max, one number for all or a list of one
+    per actuator (optional: older configurations lack it), else the description's limbs'."""
+    if facts is not None and facts.force_limits is not None:
+        return facts.force_limits  # (description_facts refused a [limits] force_max beside)
+    if not r.has("limits.force_max"):
+        return (FORCE_MAX_DEFAULT,) * n_q
+    if isinstance(r.raw("limits.force_max"), list):
+        return tuple(r.setting("force_max", kind="vector", sizes=(n_q,)))
+    return (r.setting("force_max"),) * n_q
+
+
 def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
     """Build and validate a RobotConfig from parsed TOML data.
 
@@ -244,20 +259,25 @@ def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
                          f"must be smaller than geometry.r_b = {geometry.r_b}")
     n_task = len(facts.coordinates) if facts is not None else N_TASK
     n_theta = facts.n_theta if facts is not None else N_THETA
+    n_q = facts.n_limbs if facts is not None else N_LIMBS
+    if facts is None:
+        stroke = r.setting("stroke")
+        if stroke[0] >= stroke[1]:
+            raise r.fail("limits.stroke", list(stroke), "expected [min, max] with min < max")
+        strokes = (stroke,) * n_q
+    else:
+        strokes = facts.strokes
     limits = Limits(
         alpha_max=r.setting("alpha_max") if facts is None else None,
         cond_max=r.setting("cond_max") if facts is None else facts.cond_max,
-        stroke=r.setting("stroke") if facts is None else facts.stroke,
+        strokes=strokes,
         fk_tolerance=r.setting("fk_tolerance"),
         fk_residual_max=r.setting("fk_residual_max"),
         fk_max_iterations=r.setting("fk_max_iterations"),
-        # Optional (older configurations lack it): the actuator force limit.
-        force_max=(r.setting("force_max") if r.has("limits.force_max") else Limits.force_max),
+        force_limits=_force_limits(r, n_q, facts),
     )
     if limits.alpha_max is not None and limits.alpha_max >= math.pi / 2:
         raise r.fail("limits.alpha_max", limits.alpha_max, "must be below pi/2")
-    if limits.stroke[0] >= limits.stroke[1]:
-        raise r.fail("limits.stroke", list(limits.stroke), "expected [min, max] with min < max")
 
     parameters = (r.choice("controller.parameters", PARAMETER_SETS)
                   if r.has("controller.parameters") else "standard")
@@ -361,7 +381,7 @@ def for_description(path: str | Path) -> RobotConfig:
     ------
     ConfigError
         If there is no such file, or the description is not one the configuration accepts
-        (e.g. different strokes per actuator).
+        (e.g. a limb without a stroke).
 
     Examples
     --------
@@ -381,8 +401,9 @@ def for_description(path: str | Path) -> RobotConfig:
     assert facts is not None
     return dataclasses.replace(
         default, geometry=None, platform=None, lower=None, upper=None,
-        limits=dataclasses.replace(default.limits, alpha_max=None, stroke=facts.stroke,
-                                   cond_max=facts.cond_max),
+        limits=dataclasses.replace(
+            default.limits, alpha_max=None, strokes=facts.strokes, cond_max=facts.cond_max,
+            force_limits=facts.force_limits or (default.limits.force_max,) * facts.n_limbs),
         source=str(path), description=str(path.resolve()), facts=facts)
 
 

@@ -9,6 +9,8 @@ actuator, against which limit.
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -396,17 +398,14 @@ def pose_detail(model: Model, status: int, X: np.ndarray, with_X: bool = True) -
     if status == Status.ERR_SINGULAR_ALPHA:
         return f"{at}|alpha| = {abs(float(X[1])):.10g} >= alpha_max = {lim.alpha_max!r}"
     if status == Status.ERR_STROKE:
-        q = model.limb_lengths(X)
-        lo, hi = lim.stroke
-        out = ", ".join(f"d_{i + 1} = {d:.10g} m" for i, d in enumerate(q)
-                        if not lo <= d <= hi)
-        return f"{at}limb lengths outside the stroke [{lo}, {hi}] m: {out}"
+        return at + lim.stroke_problem(model.limb_lengths(X), model.limb_names)
     if status == Status.ERR_ILL_CONDITIONED:
         return f"{at}cond(J0^T J0) = {condition(model, X):.4g} > cond_max = {lim.cond_max:.4g}"
     return f"X = {X.tolist()}"
 
 
-def stop_detail(model: Model, status: int, result: Any, force_max: float, traj: Any) -> str:
+def stop_detail(model: Model, status: int, result: Any, force_max: float | Sequence[float],
+                traj: Any) -> str:
     """The numbers behind a stop: which limb, which actuator, which value against which limit."""
     ffi = model.ffi
     X = np.array(ffi.unpack(result.X, model.n_x))
@@ -420,9 +419,9 @@ def stop_detail(model: Model, status: int, result: Any, force_max: float, traj: 
         return pose_detail(model, status, X, with_X=False)
     if status == Status.ERR_SATURATED:
         tau = np.array(ffi.unpack(result.tau_a, model.n_q))
-        over = ", ".join(f"tau_{i + 1} = {v:.6g} N" for i, v in enumerate(tau)
-                         if not abs(v) <= force_max)
-        return f"{over} beyond force_max = {force_max:g} N"
+        limits = dataclasses.replace(  # the run's force limits (a keyword may override them)
+            model.config.limits, force_limits=tuple(np.broadcast_to(force_max, model.n_q)))
+        return limits.force_problem(tau, model.limb_names)
     if status == Status.ERR_INTERRUPTED:
         return "stopped on request (Ctrl-C / SIGINT); the samples logged until then are kept"
     if status == Status.ERR_NONFINITE_OUTPUT:

@@ -520,7 +520,7 @@ def params_values(cfg: config.RobotConfig, meta: Meta) -> dict[str, str]:
         "SCENARIO_STEPS": f"{n_steps}L",
         "NOISE": _lit(sim.noise),
         "SEED": f"{sim.seed}ULL",
-        "FORCE_MAX": _lit(lim.force_max),
+        "FORCE_MAX": _list(lim.force_limits),  # one per actuator
         "LOG_EVERY": f"{log_every}L",
         "DISTURBANCE_SPACE": {"task": "PRM_DISTURBANCE_TASK",
                               "joint": "PRM_DISTURBANCE_JOINT"}[sim.disturbance_space],

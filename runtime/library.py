@@ -72,7 +72,7 @@ class Meta:
     BODY_NAMES: tuple[str, ...]
     THETA_NAMES: tuple[str, ...]
     THETA: tuple[float, ...]
-    STROKE: tuple[float, float]
+    STROKES: tuple[tuple[float, float], ...]  # per actuator, as compiled (prm_config.h)
     HAS_POSE_FROM_ROTATION: bool
     HAS_ALPHA_MAX: bool
     WORKSPACE_BOX: bool
@@ -237,6 +237,7 @@ def meta_from_dict(data: Any, where: str = "<metadata>") -> Meta:
     ranges = tuple(r.numbers("COORDINATE_RANGES", 2, v)
                    for v in r.items("COORDINATE_RANGES", n_x))
     base_p = tuple(r.numbers("BASE_P", n_theta, row) for row in r.items("BASE_P", n_base))
+    strokes = tuple(r.numbers("STROKES", 2, v) for v in r.items("STROKES", n_q))
     return Meta(
         ABOUT=r.text("ABOUT"), GENERATION_ID=r.text("GENERATION_ID", hex16),
         GEOMETRY_HASH=r.text("GEOMETRY_HASH", hex16), CASADI_VERSION=r.text("CASADI_VERSION"),
@@ -248,7 +249,7 @@ def meta_from_dict(data: Any, where: str = "<metadata>") -> Meta:
         HOME=r.numbers("HOME", n_x), LIMB_NAMES=r.strings("LIMB_NAMES", n_q),
         BODY_NAMES=r.strings("BODY_NAMES", None), THETA_NAMES=r.strings("THETA_NAMES", n_theta),
         THETA=r.numbers("THETA", n_theta),
-        STROKE=tuple(r.numbers("STROKE", 2)),  # type: ignore[arg-type]  # checked: 2 values
+        STROKES=tuple((lo, hi) for lo, hi in strokes),
         HAS_POSE_FROM_ROTATION=r.flag("HAS_POSE_FROM_ROTATION"),
         HAS_ALPHA_MAX=r.flag("HAS_ALPHA_MAX"), WORKSPACE_BOX=r.flag("WORKSPACE_BOX"),
         BASE_NAMES=r.strings("BASE_NAMES", n_base),

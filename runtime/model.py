@@ -234,7 +234,11 @@ class Model:
         if self.has_alpha_max:
             self._c.limits.alpha_max = lim.alpha_max
         self._c.limits.cond_max = lim.cond_max
-        self._c.limits.stroke_min, self._c.limits.stroke_max = lim.stroke
+        if len(lim.strokes) != lib.n_q:  # a configuration of another robot than the library's
+            raise ModelError(f"limits: {len(lim.strokes)} actuator strokes for a model of "
+                             f"{lib.n_q} actuators")
+        self._c.limits.stroke_min = [lo for lo, _ in lim.strokes]
+        self._c.limits.stroke_max = [hi for _, hi in lim.strokes]
         self._c.limits.fk_tolerance = lim.fk_tolerance
         self._c.limits.fk_residual_max = lim.fk_residual_max
         self._c.limits.fk_max_iterations = lim.fk_max_iterations
@@ -283,6 +287,11 @@ class Model:
     def coordinate_units(self) -> tuple[str, ...]:
         """Units of the task coordinates (of the generated model), e.g. ("m", "rad", "rad")."""
         return tuple(getattr(self.library.meta, "COORDINATE_UNITS", ("m", "rad", "rad")))
+
+    @property
+    def limb_names(self) -> tuple[str, ...]:
+        """Names of the actuated limbs, in the order of q and tau_a (of the generated model)."""
+        return tuple(self.library.meta.LIMB_NAMES)
 
     @property
     def body_names(self) -> tuple[str, ...]:
@@ -403,15 +412,13 @@ class Model:
         elif status == Status.ERR_WORKSPACE and pose is not None:
             detail = f"{listed}: {self.outside_workspace(values[pose])}"
         elif status == Status.ERR_STROKE:
-            lo, hi = lim.stroke
             q = values.get("q")
             if q is None and outputs:  # inverse kinematics: the lengths it computed
                 q = outputs[0]
             detail = listed
             if q is not None:
-                out = [f"d_{i + 1} = {float(d):.6g} m" for i, d in enumerate(q)
-                       if not lo <= d <= hi]
-                detail += f"; limb lengths outside the stroke [{lo}, {hi}] m: {', '.join(out)}"
+                detail += "; " + lim.stroke_problem(np.asarray(q, dtype=float).ravel(),
+                                                    self.limb_names, digits=6)
         elif status == Status.ERR_ILL_CONDITIONED and fname == "actuator_forces":
             cond = float(outputs[1][0]) if outputs else float("nan")
             detail = (f"{listed}; cond(J0^T J0) = {cond:.4g} > cond_max = {lim.cond_max:.4g} "

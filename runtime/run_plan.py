@@ -481,7 +481,11 @@ def plan(model: Model | RobotConfig | str | Path | None = None,
     duration = sim.duration if s.duration is None else s.duration
     noise = sim.noise if s.noise is None else s.noise
     seed = sim.seed if s.seed is None else s.seed
-    force_max = cfg.limits.force_max if s.force_max is None else s.force_max
+    # One limit per actuator; recorded as one number where they are all equal (as before).
+    force_limits = (cfg.limits.force_limits if s.force_max is None
+                    else (s.force_max,) * model.n_q)
+    force_max: float | list[float] = (force_limits[0] if len(set(force_limits)) == 1
+                                      else list(force_limits))
     space = sim.disturbance_space if s.disturbance_space is None else s.disturbance_space
     hold = sim.disturbance_hold if s.disturbance_hold is None else s.disturbance_hold
     why = config.hold_problem(hold, period)
@@ -545,7 +549,7 @@ def plan(model: Model | RobotConfig | str | Path | None = None,
 
     c_settings = ffi.new("prm_sim_settings *")
     c_settings.n_steps, c_settings.noise, c_settings.seed = n_steps, noise, seed
-    c_settings.force_max, c_settings.log_every = force_max, log_every
+    c_settings.force_max, c_settings.log_every = list(force_limits), log_every
     c_settings.disturbance_space = DISTURBANCE_SPACES.index(space)
     c_settings.disturbance_hold = config.hold_periods(hold, period)
     c_settings.sensor_noise_X = list(noise_X)

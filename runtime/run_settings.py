@@ -130,7 +130,8 @@ class RunSettings:
     Xdot0 : array_like, shape (n_x,), optional
         Initial velocity (m/s, rad/s, rad/s); default at rest.
     force_max : float, optional
-        A run stops when some abs(tau_a) exceeds this (N); default ``limits.force_max``.
+        A run stops when some abs(tau_a) exceeds this (N; the same for every actuator);
+        default the configuration's per-actuator ``limits.force_limits``.
     trajectory : dict, Trajectory, str or Path, optional
         The desired motion: a `prm_sync.config.Trajectory`, a TOML file with a
         ``[trajectory]`` table (e.g. ``examples/excitation.toml``), or a dict of keys
@@ -353,7 +354,10 @@ class RunSettings:
             variant=c.variant, duration=sim.duration, period=sim.period, noise=sim.noise,
             seed=sim.seed,
             theta_hat_scale=sim.theta_hat_scale, initial_offset=sim.initial_offset,
-            force_max=cfg.limits.force_max, trajectory=cfg.trajectory,
+            # per-actuator limits differ: None takes them from the configuration
+            force_max=(cfg.limits.force_limits[0]
+                       if len(set(cfg.limits.force_limits)) == 1 else None),
+            trajectory=cfg.trajectory,
             disturbance_space=sim.disturbance_space, disturbance_hold=sim.disturbance_hold,
             sensor_noise_X=sim.sensor_noise_X, sensor_noise_Xdot=sim.sensor_noise_Xdot,
             P=c.P, Q=c.Q, K=c.K, Lambda=c.Lambda, rho=c.rho, delta=c.delta, s_min=c.smc_s_min,

@@ -140,7 +140,7 @@ int main(void)
         row("w", tr.w[j], PRM_TRAJ_MAX_TERMS);
     }
     printf("settings %ld %.17g %llu %.17g %ld\n", s.n_steps, (double)s.noise, s.seed,
-           (double)s.force_max, s.log_every);
+           (double)s.force_max[PRM_N_Q - 1], s.log_every);
     return 0;
 }
 """
@@ -301,7 +301,7 @@ def runtime_closed_loop(model: Model, seconds: float):
     settings = ffi.new("prm_sim_settings *")
     settings.n_steps = round(seconds / cfg.simulation.period)
     settings.noise, settings.seed = cfg.simulation.noise, cfg.simulation.seed
-    settings.force_max, settings.log_every = cfg.limits.force_max, 1
+    settings.force_max, settings.log_every = list(cfg.limits.force_limits), 1
     X0 = np.array(kit_export.scenario_start(cfg))
     Xdot0 = np.zeros(3)
     result = ffi.new("prm_sim_result *")

@@ -222,7 +222,8 @@ def test_c_refuses_bad_open_choices(model):
     traj = ffi.new("prm_trajectory *", {"offset": [0.75, 0, 0], "n_terms": [0, 0, 0]})
     X0 = ffi.new("double[]", [0.75, 0.0, 0.0])
     res = ffi.new("prm_sim_result *")
-    good = {"n_steps": 10, "noise": 1.0, "seed": 1, "force_max": 1e5, "log_every": 1}
+    good = {"n_steps": 10, "noise": 1.0, "seed": 1, "force_max": [1e5] * lib.PRM_N_Q,
+            "log_every": 1}
     z = ffi.new("double[]", 3)
     s = ffi.new("prm_sim_settings *", good)
     assert lib.prm_simulate(model.c_model, c.params, c.state, traj, s, X0, z, ffi.NULL,

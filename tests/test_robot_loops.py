@@ -143,7 +143,8 @@ int main(void)
         p.Gamma[i] = i % 4 == 0 ? PRM_LIT(2.0) : PRM_LIT(0.002);
         th0[i] = PRM_LIT(0.7) * model.theta[i];
     }
-    set.n_steps = 500; set.noise = 5; set.seed = 1; set.force_max = PRM_LIT(1e5);
+    set.n_steps = 500; set.noise = 5; set.seed = 1;
+    for (i = 0; i < PRM_N_Q; ++i) set.force_max[i] = PRM_LIT(1e5);
     set.log_every = 1; set.interrupt = NULL; set.disturbance_space = PRM_DISTURBANCE_JOINT;
     set.disturbance_hold = 0;
     if (prm_controller_init(&p, th0, &st) != PRM_OK) return 2;

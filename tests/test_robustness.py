@@ -790,7 +790,10 @@ def test_every_c_function_rejects_null_pointers():
 def test_unusable_limits_are_domain_errors(field, value):
     m = ffi.new("prm_model *", lib.prm_model_default())
     assert lib.prm_check_model(m) == OK
-    setattr(m.limits, field, value)
+    if field.startswith("stroke"):  # one actuator's stroke (each is checked)
+        getattr(m.limits, field)[2] = value
+    else:
+        setattr(m.limits, field, value)
     X = ffi.new("double[]", [0.75, 0.05, -0.05])
     assert lib.prm_check_model(m) == DOMAIN
     assert lib.prm_jacobian(m, X, buf(12)) == DOMAIN
@@ -822,7 +825,7 @@ def test_c_simulate_rejects_an_unphysical_plant(model):
     c = Controller(model)
     traj = ffi.new("prm_trajectory *", {"offset": [0.75, 0, 0], "n_terms": [0, 0, 0]})
     s = ffi.new("prm_sim_settings *", {"n_steps": 10, "noise": 0.0, "seed": 1,
-                                       "force_max": 1e5, "log_every": 1})
+                                       "force_max": [1e5] * lib.PRM_N_Q, "log_every": 1})
     X0 = ffi.new("double[]", [0.75, 0.0, 0.0])
     res = ffi.new("prm_sim_result *")
     assert lib.prm_simulate(m, c.params, c.state, traj, s, X0, buf(3), ffi.NULL, res) == DOMAIN

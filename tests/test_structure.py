@@ -349,7 +349,8 @@ class ControlArgs:
             "offset": [0.75, 0.0, 0.0], "n_terms": [1, 1, 1],
             "s": [[0.04], [0.12], [0.12]], "w": [[math.pi / 2], [math.pi / 2], [math.pi / 4]]})
         self.settings = ffi.new("prm_sim_settings *", {
-            "n_steps": 10, "noise": 0.0, "seed": 1, "force_max": 1e5, "log_every": 1})
+            "n_steps": 10, "noise": 0.0, "seed": 1, "force_max": [1e5] * lib.PRM_N_Q,
+            "log_every": 1})
         self.values = {"X": [0.755, 0.02, -0.02], "Xdot": [0.0, 0.0, 0.0],
                        "X_d": [0.75, 0.0, 0.0], "Xdot_d": [0.0, 0.1, 0.1],
                        "Xddot_d": [0.0, 0.0, 0.0], "theta_hat0": list(c.state.theta_hat),

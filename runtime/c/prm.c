@@ -48,9 +48,14 @@ static int check_limits(const prm_model *model)
     }
 #endif
     if (!(l->cond_max >= PRM_LIT(1.0))) return PRM_ERR_DOMAIN;
-    if (!(isfinite(l->stroke_min) && l->stroke_min >= PRM_LIT(0.0) &&
-          l->stroke_max > l->stroke_min)) {
-        return PRM_ERR_DOMAIN;
+    {
+        int i;  /* every actuator's own stroke */
+        for (i = 0; i < NQ; ++i) {
+            if (!(isfinite(l->stroke_min[i]) && l->stroke_min[i] >= PRM_LIT(0.0) &&
+                  l->stroke_max[i] > l->stroke_min[i])) {
+                return PRM_ERR_DOMAIN;
+            }
+        }
     }
     if (!(isfinite(l->fk_tolerance) && l->fk_tolerance >= PRM_LIT(0.0))) return PRM_ERR_DOMAIN;
     if (!(isfinite(l->fk_residual_max) && l->fk_residual_max >= PRM_LIT(0.0))) {
@@ -64,7 +69,7 @@ static int check_stroke(const prm_model *model, const prm_real q[NQ])
 {
     int i;
     for (i = 0; i < NQ; ++i) {
-        if (!(q[i] >= model->limits.stroke_min && q[i] <= model->limits.stroke_max)) {
+        if (!(q[i] >= model->limits.stroke_min[i] && q[i] <= model->limits.stroke_max[i])) {
             return PRM_ERR_STROKE;
         }
     }
@@ -90,7 +95,7 @@ static int check_coordinates(const prm_limits *l, const prm_real X[NX])
 }
 
 /* A finite pose: |alpha| < alpha_max (or inside the box), then (q, s receive the inverse
- * kinematics) every limb length within the stroke if `stroke`, else merely finite: a pose so
+ * kinematics) every limb length within its own stroke if `stroke`, else merely finite: a pose so
  * far away that a limb length overflows would make the kernels divide by infinity and return
  * silent zeros.
  * Finally no limb may be (numerically) of zero length: its direction s_i = L_i / d_i would

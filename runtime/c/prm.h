@@ -33,8 +33,8 @@
  *                                singular at pi/2, and huge just below it);
  *        PRM_ERR_WORKSPACE       (a robot of a description, PRM_WORKSPACE_BOX, instead of
  *                                the alpha check) a coordinate outside [X_min, X_max];
- *        PRM_ERR_STROKE          a limb length d_i(X) lies outside [stroke_min, stroke_max]
- *                                (also when it overflows). Checked where the limb lengths
+ *        PRM_ERR_STROKE          a limb length d_i(X) lies outside its own stroke
+ *                                [stroke_min[i], stroke_max[i]] (also when it overflows). Checked where the limb lengths
  *                                are the point: prm_inverse_kinematics, the q of
  *                                prm_forward_kinematics, and the robot's pose in
  *                                prm_controller_step and prm_simulate (prm_control.h);
@@ -92,7 +92,8 @@ typedef enum {
     PRM_ERR_ILL_CONDITIONED = 4,  /* J0^T J0 or M singular, not positive definite, or its
                                      condition estimate above limits.cond_max */
     PRM_ERR_NO_CONVERGENCE = 5,   /* forward kinematics did not reach limits.fk_residual_max */
-    PRM_ERR_STROKE = 6,           /* a limb length lies outside [stroke_min, stroke_max] */
+    PRM_ERR_STROKE = 6,           /* a limb length d_i lies outside its stroke
+                                     [stroke_min[i], stroke_max[i]] */
     PRM_ERR_DOMAIN = 7,           /* an argument or limit is outside its domain (R not a
                                      rotation, n_steps < 0, alpha_max >= pi/2, ...) */
     PRM_ERR_NONFINITE_OUTPUT = 8, /* finite inputs gave a non-finite result (overflow) */
@@ -105,16 +106,16 @@ typedef enum {
 } prm_status;
 
 /* Validity limits, applied on every call. Usable limits (else PRM_ERR_DOMAIN):
- * 0 < alpha_max < pi/2, cond_max >= 1 (INFINITY: no bound), 0 <= stroke_min < stroke_max
- * (stroke_max may be INFINITY), fk_tolerance and fk_residual_max finite and >= 0,
+ * 0 < alpha_max < pi/2, cond_max >= 1 (INFINITY: no bound), for every actuator i
+ * 0 <= stroke_min[i] < stroke_max[i] (stroke_max[i] may be INFINITY), fk_tolerance and fk_residual_max finite and >= 0,
  * fk_max_iterations >= 0. NaN is never usable. */
 typedef struct {
 #if PRM_HAS_ALPHA_MAX
     prm_real alpha_max;         /* |alpha| must stay below this (< pi/2) */
 #endif
     prm_real cond_max;          /* largest accepted condition estimate of J0^T J0 and of M */
-    prm_real stroke_min;        /* actuator stroke: limb length range (m) */
-    prm_real stroke_max;
+    prm_real stroke_min[PRM_N_Q];  /* actuator strokes: limb i's length range (m) */
+    prm_real stroke_max[PRM_N_Q];
     prm_real fk_tolerance;      /* forward kinematics: stop when the step norm is below this */
     prm_real fk_residual_max;   /* ... and succeed only if |q(X) - q| is below this (m) */
     int fk_max_iterations;
@@ -158,7 +159,7 @@ int prm_jacobian_dot_times_xdot(const prm_model *model, const prm_real X[PRM_N_X
 int prm_pose_from_rotation(const prm_model *model, const prm_real R[9], prm_real z,
                            prm_real X[PRM_N_X]);
 /* Gauss-Newton with step halving on q(X) = q from X0 (any finite X0 with |alpha| <
- * alpha_max; q must lie in the stroke). PRM_OK only if |q(X) - q| <= fk_residual_max and
+ * alpha_max; each q[i] must lie in its stroke). PRM_OK only if |q(X) - q| <= fk_residual_max and
  * cond(J0^T J0) <= cond_max at X, so a success is never a wrong pose. The solution is
  * returned with z >= 0 (the mirror image [-z, -alpha, -beta] below the base has the same
  * limb lengths) and with beta wrapped into [-pi, pi] when |beta| < 1e6 and the wrapped pose,

@@ -459,10 +459,13 @@ static int check_settings(const prm_sim_settings *s, const prm_log *log)
 {
     int i;
     if (s->n_steps < 0 || s->log_every < 1 || !(s->noise >= 0) || !isfinite(s->noise) ||
-        !(s->force_max > 0) || s->disturbance_hold < 0 ||
+        s->disturbance_hold < 0 ||
         (s->disturbance_space != PRM_DISTURBANCE_TASK &&
          s->disturbance_space != PRM_DISTURBANCE_JOINT)) {
         return PRM_ERR_DOMAIN;
+    }
+    for (i = 0; i < NQ; ++i) {
+        if (!(s->force_max[i] > 0)) return PRM_ERR_DOMAIN;
     }
     for (i = 0; i < NX; ++i) {
         if (!(s->sensor_noise_X[i] >= 0) || !isfinite(s->sensor_noise_X[i]) ||
@@ -699,7 +702,7 @@ static int lane_commit(lane *L)
     L->computed = 1;
     for (i = 0; i < NQ; ++i) L->tau_last[i] = L->tau_a[i];
     for (i = 0; i < NQ; ++i) {
-        if (!(PRM_FABS(L->tau_a[i]) <= settings->force_max)) L->status = PRM_ERR_SATURATED;
+        if (!(PRM_FABS(L->tau_a[i]) <= settings->force_max[i])) L->status = PRM_ERR_SATURATED;
     }
     if (L->status != PRM_OK) return 1;
     /* This period's disturbance, held with tau_a over it (drawn before the log so that the

@@ -92,8 +92,8 @@ typedef struct {
     long n_steps;        /* control periods to run (>= 0) */
     prm_real noise;      /* tau_d ~ U[-noise, noise]^3, drawn once per period (finite, >= 0) */
     unsigned long long seed;
-    prm_real force_max;  /* |tau_a| above this stops the run (PRM_ERR_SATURATED); > 0,
-                            INFINITY for no limit */
+    prm_real force_max[PRM_N_Q];  /* |tau_a[i]| above force_max[i] stops the run
+                                     (PRM_ERR_SATURATED); > 0, INFINITY for no limit */
     long log_every;      /* log one sample every log_every periods (>= 1) */
     const volatile int *interrupt;  /* may be NULL; read once per period: non-zero (set by
                                        another thread or a signal handler) stops the run
@@ -187,7 +187,7 @@ double prm_random_uniform(unsigned long long *state);
  *   - M(X0) is not usable (period 0 only):                  PRM_ERR_ILL_CONDITIONED
  *   - cond(J0^T J0) > cond_max:                             PRM_ERR_ILL_CONDITIONED
  *   - the control is not finite:                            PRM_ERR_NONFINITE_OUTPUT
- *   - some |tau_a[i]| > force_max:                          PRM_ERR_SATURATED
+ *   - some |tau_a[i]| > force_max[i]:                       PRM_ERR_SATURATED
  *   - *settings->interrupt became non-zero:                 PRM_ERR_INTERRUPTED
  * and result receives that status, step = k (periods completed), t = k dt and the state X,
  * Xdot at which it stopped; log->count samples (all finite) were logged before it, and the
