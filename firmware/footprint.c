@@ -74,8 +74,13 @@ static prm_controller_params params = PRM_CONTROLLER_PARAMS_INIT;
 static const prm_trajectory traj = PRM_TRAJECTORY_INIT;
 static prm_controller_state state;
 static prm_controller_signals sig;
-static prm_real X[3] = PRM_X0_INIT, Xdot[3] = PRM_XDOT0_INIT, X_d[3], Xdot_d[3], Xddot_d[3];
-static prm_real tau_a[4], tau_d[3], t_now, out[3 * PRM_N_THETA], q[4], s[12], X_fk[3];
+/* Sizes from prm_config.h: any robot's export (out holds the largest result, Y). */
+#define NX PRM_N_X
+#define NQ PRM_N_Q
+static prm_real X[NX] = PRM_X0_INIT, Xdot[NX] = PRM_XDOT0_INIT, X_d[NX], Xdot_d[NX],
+    Xddot_d[NX];
+static prm_real tau_a[NQ], tau_d[NX], t_now, out[NX * PRM_N_THETA], q[NQ], s[3 * NQ],
+    X_fk[NX];
 static unsigned long long rng = PRM_SEED;
 static int status, first_error;
 
@@ -111,17 +116,17 @@ static void call_plant_period(void)
 {
     static const prm_real c[4] = {0, 0.5, 0.5, 1};
     const prm_real h = params.dt;
-    prm_real kx[4][3], kv[4][3], Xs[3], Vs[3];
+    prm_real kx[4][NX], kv[4][NX], Xs[NX], Vs[NX];
     int k, i;
     for (k = 0; k < 4; ++k) {
-        for (i = 0; i < 3; ++i) {
+        for (i = 0; i < NX; ++i) {
             Xs[i] = k == 0 ? X[i] : X[i] + c[k] * h * kx[k - 1][i];
             Vs[i] = k == 0 ? Xdot[i] : Xdot[i] + c[k] * h * kv[k - 1][i];
             kx[k][i] = Vs[i];
         }
         prm_k_plant_acceleration(Xs, Vs, tau_a, tau_d, model.theta, kv[k]);
     }
-    for (i = 0; i < 3; ++i) {
+    for (i = 0; i < NX; ++i) {
         X[i] += h / 6 * (kx[0][i] + 2 * kx[1][i] + 2 * kx[2][i] + kx[3][i]);
         Xdot[i] += h / 6 * (kv[0][i] + 2 * kv[1][i] + 2 * kv[2][i] + kv[3][i]);
     }
@@ -143,7 +148,7 @@ static void call_regressor(void)
 
 static void call_forward_dynamics(void)
 {
-    prm_real F[3] = {0, 0, 0};
+    prm_real F[NX] = {0};
     status = prm_forward_dynamics(&model, X, Xdot, F, NULL, NULL, out);
 }
 
@@ -244,7 +249,7 @@ int main(void)
             measure(E_ACTUATOR_FORCES, call_actuator_forces, 1);
             measure(E_PLANT_ACCELERATION, call_plant_acceleration, 1);
         }
-        for (i = 0; i < 3; ++i) {
+        for (i = 0; i < NX; ++i) {
             tau_d[i] = PRM_NOISE * (prm_real)(2.0 * prm_random_uniform(&rng) - 1.0);
         }
         measure(E_PLANT_PERIOD, call_plant_period, sample);

@@ -1,16 +1,17 @@
 """Build, run and measure an exported kit on emulated Cortex-M4F and Cortex-M7 boards.
 
-    python firmware/measure.py [--out DIR] [--write]
+    python firmware/measure.py [--out DIR] [--write] [--config CONFIG.toml]
 
-exports the built-in model (`prm-sync export`), builds firmware/Makefile's images for both
-CPUs (single precision, -Wdouble-promotion -Werror) and the kit's main.c for the host in
-float, runs main.c (1 s of the paper scenario) on QEMU and on the host and compares them,
-runs footprint.elf under QEMU -icount, and analyses the images: flash and RAM per entry
-point (a link that keeps only what the entry point reaches), worst stack depth (static,
-from the call graph and each function's frame; and measured, by painting), double-precision
-soft-float calls on the controller path, instructions per call. It prints the Markdown
-table of EMBEDDING.md; --write also stores it in runtime/templates/footprint.md, which
-`prm-sync export` puts into EMBEDDING.md.
+exports the built-in model (`prm-sync export`; with --config the robot of that
+configuration, e.g. examples/robots/6ups_config.toml, generated first), builds
+firmware/Makefile's images for both CPUs (single precision, -Wdouble-promotion -Werror) and
+the kit's main.c for the host in float, runs main.c (1 s of the configured scenario) on QEMU
+and on the host and compares them, runs footprint.elf under QEMU -icount, and analyses the
+images: flash and RAM per entry point (a link that keeps only what the entry point reaches),
+worst stack depth (static, from the call graph and each function's frame; and measured, by
+painting), double-precision soft-float calls on the controller path, instructions per call.
+It prints the Markdown table of EMBEDDING.md; --write (the built-in robot only) also stores
+it in runtime/templates/footprint.md, which `prm-sync export` puts into EMBEDDING.md.
 
 The functions are used by tests/test_firmware.py. Standard library only (plus prm_sync for
 the export).
@@ -99,11 +100,28 @@ def make_env() -> dict[str, str]:
 
 # -- building and running ------------------------------------------------------------------
 
-def export_kit(out: Path) -> Path:
+def export_kit(out: Path, config_path: Path | None = None) -> Path:
+    """`prm-sync export OUT [--config CONFIG]`: the built-in model's kit, or that of the
+    configuration's robot (generated here: its C sources, not compiled)."""
     from prm_sync.export import export
 
-    export(out)
+    if config_path is None:
+        export(out)
+        return out
+    from prm_sync import config
+    from prm_sync.codegen.generate import generate
+
+    cfg = config.load(config_path)
+    with tempfile.TemporaryDirectory(prefix="prm-firmware-gen-") as tmp:
+        generate(cfg, Path(tmp))
+        export(out, tmp, cfg=cfg)
     return out
+
+
+def robot_name(kit: Path) -> str:
+    """The robot of a kit (PRM_ROBOT_NAME of its prm_config.h)."""
+    m = re.search(r'#define PRM_ROBOT_NAME "([^"]*)"', (kit / "prm_config.h").read_text())
+    return m[1] if m else "?"
 
 
 def build(kit: Path, cpu: str, out: Path, opt: str = "-O2") -> subprocess.CompletedProcess:
@@ -599,8 +617,9 @@ def _controller_path_image(out: Path, cpu: str) -> tuple[int, int]:
             sections.get(".data", 0) + sections.get(".bss", 0))
 
 
-def measure_all(out: Path) -> tuple[dict[str, CpuResult], MainOutput, Path]:
-    kit = export_kit(out / "kit")
+def measure_all(out: Path, config_path: Path | None = None
+                ) -> tuple[dict[str, CpuResult], MainOutput, Path]:
+    kit = export_kit(out / "kit", config_path)
     host = out / "host_float"
     with concurrent.futures.ThreadPoolExecutor(3) as pool:
         jobs = {cpu: pool.submit(measure_cpu, kit, cpu, out / cpu) for cpu in CPUS}
@@ -626,15 +645,19 @@ def _worst(results: dict[str, CpuResult], host: MainOutput, name: str) -> float:
     return max(relative(getattr(r.scenario, name), getattr(host, name)) for r in results.values())
 
 
-def table(results: dict[str, CpuResult], host: MainOutput) -> str:
-    """The footprint section of EMBEDDING.md (Markdown)."""
+def table(results: dict[str, CpuResult], host: MainOutput, robot: str = "the built-in robot",
+          scenario: str = "the paper scenario") -> str:
+    """The footprint section of EMBEDDING.md (Markdown), of one robot."""
     m4, m7 = results["m4"], results["m7"]
+    run = scenario if robot == "the built-in robot" else f"the scenario of {scenario}"
     gcc = _run([CROSS + "gcc", "-dumpversion"]).stdout.strip()
     qemu_version = _run([QEMU, "--version"]).stdout.splitlines()[0].split("version")[-1]
     lines = [
         f"Measured with arm-none-eabi-gcc {gcc} -O2 (newlib), QEMU {qemu_version.strip()}, for "
-        "the built-in robot in single precision: Cortex-M4F `" + CPUS["m4"]["flags"] + "`, "
-        "Cortex-M7 `" + CPUS["m7"]["flags"] + "` (`python firmware/measure.py` repeats it).",
+        f"{robot} in single precision: Cortex-M4F `" + CPUS["m4"]["flags"] + "`, "
+        "Cortex-M7 `" + CPUS["m7"]["flags"] + "` (`python firmware/measure.py"
+        + ("" if robot == "the built-in robot" else f" --config {scenario}")
+        + "` repeats it).",
         "",
         "| entry point | what | flash M4F / M7 | worst stack M4F (static / painted) | "
         "instructions per call M4F / M7 (mean, max) |",
@@ -683,7 +706,7 @@ def table(results: dict[str, CpuResult], host: MainOutput) -> str:
         "`prm_simulate` does use double, for its disturbance generator "
         "(`prm_random_uniform`: " + ", ".join(f"`{n}`" for n in
                                                 m4.double_simulate["soft_float"]) + ").",
-        "- **Emulated run**: 1 s of the paper scenario (`main.c`: controller and plant in "
+        f"- **Emulated run**: 1 s of {run} (`main.c`: controller and plant in "
         "float, 10,000 periods, every one `PRM_OK`) ends on the M4F and the M7 boards within "
         + ", ".join(f"{_worst(results, host, k):.1e} ({k})" for k in ("X", "Xdot", "theta_hat"))
         + " (relative) of the host's float build of the same sources (x86-64 gcc -O2).",
@@ -764,14 +787,28 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=None, help="build folder (default: temporary)")
     ap.add_argument("--write", action="store_true", help=f"store the table in {FOOTPRINT_MD}")
+    ap.add_argument("--config", type=Path, default=None,
+                    help="measure the robot of this configuration (e.g. "
+                         "examples/robots/3rps_config.toml); default the built-in robot")
     args = ap.parse_args(argv)
+    if args.config is not None and args.write:
+        print(f"error: --write stores the built-in robot's table ({FOOTPRINT_MD}); leave it "
+              "out with --config", file=sys.stderr)
+        return 2
+    if args.config is not None and not args.config.is_file():
+        print(f"error: --config {args.config}: no such file", file=sys.stderr)
+        return 2
     missing = missing_tools()
     if missing:
         print(f"missing: {', '.join(missing)}", file=sys.stderr)
         return 2
     with tempfile.TemporaryDirectory(prefix="prm-firmware-") as tmp:
         out = args.out or Path(tmp)
-        results, host, _ = measure_all(out)
+        try:
+            results, host, kit = measure_all(out, args.config)
+        except ValueError as exc:  # a bad configuration (ConfigError, DescriptionError)
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
         for cpu, r in results.items():
             if r.build.returncode:
                 print(f"{cpu}: build failed\n{r.build.stdout}{r.build.stderr}", file=sys.stderr)
@@ -785,7 +822,10 @@ def main(argv: list[str] | None = None) -> int:
                   f"{relative(r.scenario.Xdot, host.Xdot):.2e}, theta_hat "
                   f"{relative(r.scenario.theta_hat, host.theta_hat):.2e}; controller path "
                   f"double: {r.double}")
-        text = table(results, host)
+        if args.config is None:
+            text = table(results, host)
+        else:
+            text = table(results, host, f"the {robot_name(kit)}", str(args.config))
         print(text)
         if args.write:
             FOOTPRINT_MD.write_text(text)
