@@ -775,7 +775,9 @@ def table(results: dict[str, CpuResult], host: MainOutput, robot: str = "the bui
         "emitter shares one reciprocal among the divisions by one value). "
         "Measure on the board (`DWT->CYCCNT`) before fixing the rate.",
         f"- **Cortex-M7 at 480 MHz**: {shares['m7'][0]:.0f} to {shares['m7'][1]:.0f} % of a "
-        "10-kHz period with code and data in TCM or cache: 10 kHz fits.",
+        "10-kHz period with code and data in TCM or cache: "
+        + ("10 kHz fits." if shares["m7"][1] < 100 else "10 kHz does not fit."
+           if shares["m7"][0] >= 100 else "10 kHz may not fit."),
         f"- The plant stand-in of `main.c` (RK4, four plant evaluations) costs "
         f"{plant[0].insn_mean:,} instructions per period on the M4F: simulating the robot on "
         "the target is for testing, not for a real-time loop.",

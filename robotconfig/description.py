@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from prm_sync.names import problem as names_problem
 
@@ -126,9 +127,9 @@ def description_facts(r: Reader, source: str
     limbs = data.get("limbs")
     if not isinstance(limbs, list) or not limbs or not all(isinstance(x, dict) for x in limbs):
         raise ConfigError(f"{where}: expected [[limbs]] tables")
-    defaults = data.get("limb_defaults", {})
-    defaults = defaults if isinstance(defaults, dict) else {}
-    top = data.get("limits") if isinstance(data.get("limits"), dict) else {}
+    raw_defaults, raw_top = data.get("limb_defaults", {}), data.get("limits")
+    defaults: dict[str, Any] = raw_defaults if isinstance(raw_defaults, dict) else {}
+    top: dict[str, Any] = raw_top if isinstance(raw_top, dict) else {}
     strokes, forces = [], []
     for k, limb in enumerate(limbs):
         name = limb.get("name", k + 1)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 from .errors import ConfigError
@@ -107,13 +107,13 @@ class Limits:
                               f"{list(self.force_limits)}: use limits.force_limits")
         return self.force_limits[0]
 
-    def stroke_problem(self, q: Sequence[float], names: Sequence[str] | None = None,
+    def stroke_problem(self, q: Iterable[float], names: Sequence[str] | None = None,
                        digits: int = 10) -> str:
         """The limbs whose length lies outside their own stroke, in words (for messages).
 
         Parameters
         ----------
-        q : sequence of float
+        q : iterable of float
             One length per actuator (m).
         names : sequence of str, optional
             The limbs' names (default 1, 2, ...), named where the strokes differ.
@@ -144,12 +144,12 @@ class Limits:
             f"d_{i + 1} = {values[i]:.{digits}g} m (limb {_name(names, i)}: stroke "
             f"[{self.strokes[i][0]}, {self.strokes[i][1]}] m)" for i in out)
 
-    def force_problem(self, tau_a: Sequence[float], names: Sequence[str] | None = None) -> str:
+    def force_problem(self, tau_a: Iterable[float], names: Sequence[str] | None = None) -> str:
         """The actuators whose force exceeds their own limit, in words (for messages).
 
         Parameters
         ----------
-        tau_a : sequence of float
+        tau_a : iterable of float
             One force per actuator (N).
         names : sequence of str, optional
             The limbs' names (default 1, 2, ...), named where the limits differ.

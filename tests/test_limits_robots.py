@@ -9,13 +9,20 @@ each q[i] against its own limb's stroke. Its configuration gives one force limit
 ([limits] force_max = [..]): a run stops at the first period where limb 3's force exceeds its
 own limit, by the forces logged in a run without the limit, although limb 2's force exceeded
 that value earlier. The export kit of each example robot compiles under the strict flags and
-its main.c ends 0.1 s of the scenario where the simulator does.
+its main.c ends 0.1 s of the scenario where the simulator does; its Cortex-M4F image
+(firmware/Makefile) builds and ends 1 s of the scenario on QEMU where the host's float build
+does (needs gcc-arm-none-eabi, libnewlib-arm-none-eabi, qemu-system-arm: skipped with the
+reason where they are missing, a failure under CI).
 """
 
 from __future__ import annotations
 
+import importlib.util
 import math
+import os
+import shutil
 import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -27,6 +34,8 @@ from prm_sync import Model, ModelError, config, simulate
 from prm_sync.codegen import description, generate
 from prm_sync.errors import Status
 
+ROOT = Path(__file__).resolve().parent.parent
+CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
 NARROW = (0.55, 0.68)  # limb 2's stroke; the others keep the description's [0.4, 1.0]
 FORCE_3 = 90.0  # limb 3's force limit (N); the others 1e5
 
@@ -274,3 +283,45 @@ def test_the_export_kit_of_each_example_robot_runs_its_scenario(tmp_path, name):
     r = simulate(model, duration=0.1)
     assert r.ok and X.shape == (model.n_x,)
     np.testing.assert_allclose(X, r.stop_X, rtol=0, atol=1e-12)
+
+
+def _measure():
+    spec = importlib.util.spec_from_file_location("prm_firmware_measure_limits",
+                                                  ROOT / "firmware" / "measure.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("name", ["3rps", "6ups"])
+def test_the_firmware_of_each_example_robot_runs_on_the_emulated_board(tmp_path, name):
+    """firmware/Makefile's Cortex-M4F image of the robot's kit (what `python
+    firmware/measure.py --config CONFIG` measures) builds warning-free in single precision,
+    and its main.c ends 1 s of the scenario on QEMU where the host's float build does."""
+    measure = _measure()
+    missing = measure.missing_tools() + [t for t in ("gcc",) if shutil.which(t) is None]
+    if missing:
+        why = (f"not installed: {', '.join(missing)} (Debian: gcc-arm-none-eabi "
+               "libnewlib-arm-none-eabi qemu-system-arm; .ci/run installs them)")
+        if CI:
+            pytest.fail(why)
+        pytest.skip(why)
+    from prm_sync import export
+
+    cfg, model, _ = robot(name)
+    kit = tmp_path / "kit"
+    export.export(kit, Path(model.library.origin), cfg=cfg)
+    assert measure.robot_name(kit) == model.library.meta.ROBOT
+    built = measure.build(kit, "m4", tmp_path / "m4")
+    assert built.returncode == 0, built.stdout + built.stderr
+    assert "warning" not in built.stderr
+    host = measure.build_host_float(kit, tmp_path / "host_float")
+    assert host.returncode == 0 and host.stderr == "", host.stderr
+    want = measure.parse_main(measure._run([str(tmp_path / "host_float")], timeout=120).stdout)
+    run = measure.qemu(tmp_path / "m4" / "scenario.elf", "m4")
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr
+    got = measure.parse_main(run.stdout)
+    assert (got.step, got.status) == (round(1.0 / cfg.simulation.period), 0)
+    for key in ("X", "Xdot", "theta_hat"):
+        assert measure.relative(getattr(got, key), getattr(want, key)) < 1e-5, key
