@@ -50,11 +50,12 @@ mutation: build
 example: build
 	$(MAKE) -C examples
 
-# Export the built-in model, build it for a Cortex-M4F and a Cortex-M7, run it on QEMU and
-# print its footprint (needs gcc-arm-none-eabi, libnewlib-arm-none-eabi, qemu-system-arm);
-# FIRMWARE_FLAGS=--write also updates the figures of EMBEDDING.md.
+# Export the built-in model (CONFIG=examples/robots/6ups_config.toml: that robot), build it
+# for a Cortex-M4F and a Cortex-M7, run it on QEMU and print its footprint (needs
+# gcc-arm-none-eabi, libnewlib-arm-none-eabi, qemu-system-arm); FIRMWARE_FLAGS=--write also
+# updates the figures of EMBEDDING.md (the built-in robot's).
 firmware: build
-	$(BIN)/python firmware/measure.py $(FIRMWARE_FLAGS)
+	$(BIN)/python firmware/measure.py $(if $(CONFIG),--config $(CONFIG)) $(FIRMWARE_FLAGS)
 
 lint: $(INSTALLED)
 	$(BIN)/ruff check .

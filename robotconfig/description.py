@@ -16,6 +16,7 @@ from typing import Any
 from prm_sync.names import problem as names_problem
 
 from .geometry import PARAMS_PER_BODY
+from .limits import FORCE_MAX_DEFAULT
 from .reader import Reader, read_toml
 from .settings import BOUNDS, ConfigError
 
@@ -130,7 +131,9 @@ def description_facts(r: Reader, source: str
     raw_defaults, raw_top = data.get("limb_defaults", {}), data.get("limits")
     defaults: dict[str, Any] = raw_defaults if isinstance(raw_defaults, dict) else {}
     top: dict[str, Any] = raw_top if isinstance(raw_top, dict) else {}
-    strokes, forces = [], []
+    strokes: list[tuple[float, float]] = []
+    forces: list[float] = []
+    given: list[bool] = []
     for k, limb in enumerate(limbs):
         name = limb.get("name", k + 1)
         st = limb.get("stroke", defaults.get("stroke", top.get("stroke")))
@@ -140,19 +143,18 @@ def description_facts(r: Reader, source: str
                               f"{why or 'expected [min, max] with min < max'}")
         strokes.append((float(st[0]), float(st[1])))
         fm = limb.get("force_max", defaults.get("force_max", top.get("force_max")))
-        if fm is not None:
-            why = BOUNDS["force_max"].problem(fm)
-            if why is not None:
-                raise ConfigError(f"{where}: limb {name!r}: force_max = {fm!r}: {why}")
-            forces.append(float(fm))
-    force_limits = None
-    if forces:  # given somewhere: every limb has one (its own, a default or 1e5)
-        force_limits = tuple(
-            float(x.get("force_max", defaults.get("force_max", top.get("force_max", 1e5))))
-            for x in limbs)
-        if isinstance(r.data.get("limits"), dict) and "force_max" in r.data["limits"]:
-            raise ConfigError(f"{source}: [limits.force_max] is given by the description "
-                              f"{raw} (its limbs' force limits): remove it")
+        given.append(fm is not None)
+        why = BOUNDS["force_max"].problem(fm) if fm is not None else None
+        if why is not None:
+            raise ConfigError(f"{where}: limb {name!r}: force_max = {fm!r}: {why}")
+        forces.append(float(fm) if fm is not None else FORCE_MAX_DEFAULT)
+    # Given anywhere in the description: its limbs' limits (1e5 where a limb has none), and
+    # the configuration must not give them too; else the configuration's.
+    force_limits = tuple(forces) if any(given) else None
+    if force_limits is not None and isinstance(r.data.get("limits"), dict) and \
+            "force_max" in r.data["limits"]:
+        raise ConfigError(f"{source}: [limits.force_max] is given by the description "
+                          f"{raw} (its limbs' force limits): remove it")
     cond_max = (data.get("limits") or {}).get("cond_max", 1e8) if isinstance(
         data.get("limits"), dict) else 1e8
     why = BOUNDS["cond_max"].problem(cond_max)
