@@ -592,8 +592,8 @@ class Model:
         ModelError
             For a bad shape or dtype; a NaN or infinite X (``ERR_NONFINITE``);
             abs(alpha) >= ``limits.alpha_max`` (``ERR_SINGULAR_ALPHA``); a limb length outside
-            ``limits.stroke`` (``ERR_STROKE``, the message names the limb); a limb of zero
-            length (``ERR_DOMAIN``).
+            its own stroke, ``limits.strokes[i]`` (``ERR_STROKE``, the message names the limb);
+            a limb of zero length (``ERR_DOMAIN``).
 
         Examples
         --------
@@ -748,7 +748,7 @@ class Model:
         Parameters
         ----------
         q : array_like, shape (n_q,) or (n, n_q)
-            Limb lengths (m), within ``limits.stroke``.
+            Limb lengths (m), each within its limb's stroke ``limits.strokes[i]``.
         X0 : array_like, shape (n_x,) or (n, n_x)
             Starting pose [z, alpha, beta] (m, rad, rad), with abs(alpha) < ``limits.alpha_max``.
         return_info : bool, optional
