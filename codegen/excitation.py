@@ -1,16 +1,26 @@
 """Excitation trajectory design for identification (finite Fourier series, IPOPT).
 
-Each task coordinate follows X_j(t) = offset_j + sum_l a_jl sin(l w t) + b_jl cos(l w t),
-l = 1..L, w = 2 pi / period. The coefficients minimise the condition of the stacked base
-regressor A = sum_k Y_b(t_k)^T Y_b(t_k) through the smooth surrogate
-log tr(A) + log tr(A^-1) (>= 2 log n, with equality iff cond(A) = 1), subject to the
-workspace, the actuator stroke, velocity and acceleration bounds at every sample, and a start
-at rest at the offset. `prm-sync excitation --out traj.toml` writes a trajectory
-file that `simulate(..., trajectory=...)` and `identify` can use.
+Each of the robot's n task coordinates follows X_j(t) = offset_j + sum_l a_jl sin(l w t) +
+b_jl cos(l w t), l = 1..L, w = 2 pi / period. The coefficients minimise the condition of the
+stacked base regressor A = sum_k Y_b(t_k)^T Y_b(t_k) through the smooth surrogate
+log tr(A) + log tr(A^-1) (>= 2 log n_base, with equality iff cond(A) = 1), subject to, at
+every sample: the workspace box (`workspace_box`), each actuator's stroke (the description's
+per-limb strokes), the velocity and acceleration bounds (`motion_bounds`), and a start at rest
+at the offset. The actuator force limits (the minimum-norm actuator forces of the configured
+parameters along the trajectory, within ``limits.force_max``) and the conditioning bound
+(the runtime's condition estimate of J0^T J0 within ``limits.cond_max``) are added to the
+problem when the design without them violates them (they are inactive for most limits, and
+costly for a large robot). Finally the whole trajectory is checked on a dense grid, and its
+oscillation about the offset scaled down until every bound holds there too.
+
+`prm-sync excitation --config C --out traj.toml` writes a trajectory file that
+``prm-sync simulate --config C --trajectory traj.toml`` and `simulate(..., trajectory=...)`
+read.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -19,34 +29,53 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from prm_sync import config
-from prm_sync.config import RobotConfig
+from prm_sync.config import ConfigError, RobotConfig
 
 from . import description, pipeline
 
 #: The Functions the excitation design uses (the base regressor is added from the regressor).
-_NEEDED = ("regressor", "inverse_kinematics")
-#: Defaults: the workspace of docs/model.md section 8 and moderate motion bounds.
+_NEEDED = ("regressor", "inverse_kinematics", "jacobian")
+#: The built-in 2RPU-2SPR's box (docs/model.md section 8; descriptions use their coordinate
+#: ranges, `workspace_box`).
 WORKSPACE: dict[str, Any] = {"z": (0.70, 0.80), "angle_max": 0.25}
-VELOCITY_MAX = (0.2, 1.0, 1.0)  # m/s, rad/s, rad/s
-ACCELERATION_MAX = (2.0, 8.0, 8.0)  # m/s^2, rad/s^2, rad/s^2
+#: Velocity and acceleration bounds per unit of a task coordinate (m/s and rad/s; m/s^2 and
+#: rad/s^2). A coordinate of another unit gets RANGE_RATES times its range per second
+#: (per second squared): what the metre and radian bounds are for the 2RPU-2SPR's box.
+VELOCITY_MAX: dict[str, float] = {"m": 0.2, "rad": 1.0}
+ACCELERATION_MAX: dict[str, float] = {"m": 2.0, "rad": 8.0}
+RANGE_RATES = (2.0, 16.0)
+
+
+class ExcitationError(ConfigError):
+    """An excitation design that cannot satisfy the robot's bounds (e.g. an offset outside
+    the stroke), or bad design options; the message names the bound or option.
+
+    Examples
+    --------
+    >>> from prm_sync.codegen.excitation import ExcitationError
+    >>> issubclass(ExcitationError, ValueError)
+    True
+    """
 
 
 @dataclass
 class FourierTrajectory:
     """A designed excitation trajectory: offset plus a Fourier series per coordinate.
 
-    X_j(t) = offset_j + sum_k a_jk sin(k w t) + b_jk cos(k w t), k = 1..L.
+    X_j(t) = offset_j + sum_k a_jk sin(k w t) + b_jk cos(k w t), k = 1..L, j = 1..n.
 
     Parameters
     ----------
-    offset : ndarray, shape (3,)
-        The constant part (m, rad, rad).
+    offset : ndarray, shape (n,)
+        The constant part (in the coordinates' units, e.g. m, rad).
     omega : float
         The base angular frequency w = 2 pi / period (rad/s).
-    a, b : ndarray, shape (3, L)
+    a, b : ndarray, shape (n, L)
         Sine and cosine coefficients.
     info : dict
         The design's metrics (IPOPT status, condition number, ...).
+    names : tuple of str, optional
+        The task coordinates' names (for the file's comment).
 
     Examples
     --------
@@ -57,11 +86,12 @@ class FourierTrajectory:
     >>> tr.evaluate([0.0]).X_d
     array([[0.75, 0.  , 0.  ]])
     """
-    offset: np.ndarray  # (3,)
+    offset: np.ndarray  # (n,)
     omega: float  # base angular frequency w = 2 pi / period
-    a: np.ndarray  # (3, L) sine coefficients
-    b: np.ndarray  # (3, L) cosine coefficients
+    a: np.ndarray  # (n, L) sine coefficients
+    b: np.ndarray  # (n, L) cosine coefficients
     info: dict[str, Any] = field(default_factory=dict)
+    names: tuple[str, ...] = ()
 
     def trajectory(self) -> config.Trajectory:
         """The same trajectory as a configuration Trajectory (one evaluator for all).
@@ -79,23 +109,23 @@ class FourierTrajectory:
         >>> tr.trajectory().terms[0]
         ((1.0, 0.0, 2.0), (1.0, 0.0, 4.0))
         """
-        L = self.a.shape[1]
+        n, L = self.a.shape
         terms = tuple(tuple((float(self.a[j, k]), float(self.b[j, k]), self.omega * (k + 1))
-                            for k in range(L)) for j in range(3))
+                            for k in range(L)) for j in range(n))
         return config.Trajectory(tuple(float(v) for v in self.offset), terms)  # type: ignore[arg-type]
 
-    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate(self, t: ArrayLike) -> config.TrajectorySample:
         """The pose, velocity and acceleration at some times.
 
         Parameters
         ----------
-        t : array_like, shape (n,)
+        t : array_like, shape (k,)
             Times (s).
 
         Returns
         -------
         prm_sync.config.TrajectorySample
-            ``(X_d, Xdot_d, Xddot_d)``, each of shape (n, 3).
+            ``(X_d, Xdot_d, Xddot_d)``, each of shape (k, n).
 
         Examples
         --------
@@ -123,9 +153,10 @@ class FourierTrajectory:
         >>> "[trajectory]" in tr.to_toml()
         True
         """
+        names = self.names or tuple(f"X_{j}" for j in range(self.a.shape[0]))
         lines = ["# Excitation trajectory (prm-sync excitation):",
                  "# X_j(t) = offset_j + sum_k s_k sin(w_k t) + c_k cos(w_k t)",
-                 "# terms: per coordinate [z, alpha, beta], a list of [s_k, c_k, w_k].",
+                 f"# terms: per coordinate [{', '.join(names)}], a list of [s_k, c_k, w_k].",
                  *(f"# {k}: {v}" for k, v in self.info.items()),
                  "[trajectory]", f"offset = {[float(v) for v in self.offset]}", "terms = ["]
         for row in self.trajectory().terms:
@@ -142,13 +173,13 @@ def stacked_condition(base_regressor: ca.Function, X: NDArray[np.float64],
     ----------
     base_regressor : casadi.Function
         Y_b(X, Xdot, Xdot_r, Xddot_r).
-    X, V, A : ndarray, shape (n, 3)
+    X, V, A : ndarray, shape (k, n)
         Poses, velocities and accelerations along the trajectory.
 
     Returns
     -------
     float
-        cond of the (3 n, n_base) stacked matrix, columns scaled to unit norm.
+        cond of the (n k, n_base) stacked matrix.
 
     Examples
     --------
@@ -164,10 +195,210 @@ def stacked_condition(base_regressor: ca.Function, X: NDArray[np.float64],
     True
     """
     n = X.shape[0]
-    Y = np.array(base_regressor.map(n)(X.T, V.T, V.T, A.T))  # 3 x (n_base n)
+    Y = np.array(base_regressor.map(n)(X.T, V.T, V.T, A.T))  # n_x x (n_base n)
     nb = Y.shape[1] // n
     stacked = np.vstack([Y[:, nb * k: nb * (k + 1)] for k in range(n)])
     return float(np.linalg.cond(stacked))
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """What an excitation trajectory must stay within (`bounds`).
+
+    Parameters
+    ----------
+    lower, upper : ndarray, shape (n,)
+        The workspace box (`workspace_box`).
+    velocity, acceleration : ndarray, shape (n,)
+        The largest absolute velocity and acceleration per coordinate (`motion_bounds`).
+    stroke : ndarray, shape (m, 2)
+        Each actuator's [min, max] (m).
+    force_max : ndarray, shape (m,)
+        Each actuator's force limit (N; inf: none).
+    cond_max : float
+        The largest condition estimate ||A||_F ||A^-1||_F of A = J0^T J0.
+    names : tuple of str
+        The task coordinates.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import excitation
+    >>> b = excitation.bounds(config.load())
+    >>> b.lower.tolist(), b.stroke.shape, b.force_max.shape
+    ([0.7, -0.25, -0.25], (4, 2), (4,))
+    """
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    stroke: np.ndarray
+    force_max: np.ndarray
+    cond_max: float
+    names: tuple[str, ...]
+
+
+def workspace_box(cfg: RobotConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The box an excitation trajectory stays in: the description's coordinate ranges; for
+    the built-in 2RPU-2SPR `WORKSPACE` (z in [0.70, 0.80] m, |alpha|, |beta| <= 0.25 rad).
+
+    Parameters
+    ----------
+    cfg : RobotConfig
+        The robot.
+
+    Returns
+    -------
+    tuple of (ndarray, ndarray)
+        Lower and upper bounds, shape (n,) each.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen.excitation import workspace_box
+    >>> [v.tolist() for v in workspace_box(config.load("examples/robots/3rps_config.toml"))]
+    [[0.5, -0.3, -0.3], [0.7, 0.3, 0.3]]
+    """
+    if cfg.description is None:
+        z, amax = WORKSPACE["z"], WORKSPACE["angle_max"]
+        return np.array([z[0], -amax, -amax]), np.array([z[1], amax, amax])
+    coords = description.for_config(cfg).coordinates
+    return (np.array([c.lower for c in coords], float),
+            np.array([c.upper for c in coords], float))
+
+
+def motion_bounds(coordinates: tuple[description.Coordinate, ...]
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """The velocity and acceleration bounds of task coordinates, by unit.
+
+    `VELOCITY_MAX` and `ACCELERATION_MAX` for a coordinate in m or rad; otherwise
+    `RANGE_RATES` times its range per second and per second squared.
+
+    Parameters
+    ----------
+    coordinates : tuple of Coordinate
+        The description's task coordinates.
+
+    Returns
+    -------
+    tuple of (ndarray, ndarray)
+        The largest absolute velocity and acceleration, shape (n,) each.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> from prm_sync.codegen.excitation import motion_bounds
+    >>> v, a = motion_bounds(description.from_config(config.load()).coordinates)
+    >>> v.tolist(), a.tolist()
+    ([0.2, 1.0, 1.0], [2.0, 8.0, 8.0])
+    """
+    vel = [VELOCITY_MAX.get(c.unit, RANGE_RATES[0] * (c.upper - c.lower)) for c in coordinates]
+    acc = [ACCELERATION_MAX.get(c.unit, RANGE_RATES[1] * (c.upper - c.lower))
+           for c in coordinates]
+    return np.array(vel, float), np.array(acc, float)
+
+
+def bounds(cfg: RobotConfig) -> Bounds:
+    """Every bound of an excitation trajectory of a robot.
+
+    The box (`workspace_box`), the motion bounds (`motion_bounds`), the per-limb strokes of
+    the description, ``limits.force_max`` (one value, or one per actuator) and
+    ``limits.cond_max``.
+
+    Parameters
+    ----------
+    cfg : RobotConfig
+        The robot.
+
+    Returns
+    -------
+    Bounds
+
+    Raises
+    ------
+    ExcitationError
+        If ``limits.force_max`` is neither one value nor one per actuator.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import excitation
+    >>> b = excitation.bounds(config.load("examples/robots/6ups_config.toml"))
+    >>> b.names, b.stroke[0].tolist()
+    (('x', 'y', 'z', 'roll', 'pitch', 'yaw'), [0.55, 1.0])
+    """
+    desc = description.for_config(cfg)
+    lower, upper = workspace_box(cfg)
+    vel, acc = motion_bounds(desc.coordinates)
+    m = desc.n_q
+    try:
+        fmax = np.broadcast_to(np.asarray(cfg.limits.force_max, float), (m,)).copy()
+    except ValueError:
+        raise ExcitationError(f"{cfg.source}: limits.force_max: expected one value or {m} "
+                              f"(one per actuator), got {cfg.limits.force_max!r}") from None
+    return Bounds(lower, upper, vel, acc, np.array([lb.stroke for lb in desc.limbs], float),
+                  fmax, float(cfg.limits.cond_max), desc.coordinate_names)
+
+
+_MODELS: dict[str, tuple[Any, Any]] = {}
+
+
+def _symbolic(cfg: RobotConfig) -> tuple[Any, Any]:
+    """The symbolic model (regressor, inverse kinematics, Jacobian, base regressor) and the
+    base parameters of a robot, built once per geometry (design and the default trajectory's
+    condition share it)."""
+    from . import base_parameters
+
+    key = cfg.geometry_hash()
+    if key not in _MODELS:
+        desc = description.for_config(cfg)
+        model = pipeline.build(desc, only=_NEEDED)
+        if cfg.description is None:  # the built-in 2RPU-2SPR's, exactly as generate's
+            base = base_parameters.compute(model["regressor"])
+        else:
+            base = base_parameters.compute(model["regressor"], sample=pipeline.sampler(desc),
+                                           theta_names=desc.theta_names)
+        base_parameters.add_functions(model, base)
+        _MODELS[key] = (model, base)
+    return _MODELS[key]
+
+
+def _limits_function(model: Any, theta: np.ndarray) -> ca.Function:
+    """(X, Xdot, Xddot) -> (tau_a, cond): the minimum-norm actuator forces of the parameters
+    theta, tau_a = J0 (J0^T J0)^-1 F_X with F_X = Y(X, Xdot, Xdot, Xddot) theta, and the
+    runtime's condition estimate ||A||_F ||A^-1||_F of A = J0^T J0 (prm.c, solve_spd)."""
+    reg, jac = model["regressor"], model["jacobian"]
+    n = reg.size1_in(0)
+    X, V, A = (ca.SX.sym(s, n) for s in ("X", "V", "A"))
+    F = reg(X, V, V, A) @ ca.DM(theta)
+    J = jac(X)
+    M = J.T @ J
+    Minv = ca.inv(M)
+    tau = J @ (Minv @ F)
+    cond = ca.sqrt(ca.sumsqr(M) * ca.sumsqr(Minv))
+    return ca.Function("excitation_limits", [X, V, A], [tau, cond])
+
+
+def _violations(traj: FourierTrajectory, b: Bounds, ik: ca.Function, limits: ca.Function,
+                t: np.ndarray) -> dict[str, float]:
+    """The worst ratio of each bound along the trajectory at times t (<= 1: it holds)."""
+    X, V, A = traj.evaluate(t)
+    k = t.size
+    q = np.array(ik.map(k)(X.T)[0]).T  # (k, m)
+    tau_c = limits.map(k)(X.T, V.T, A.T)
+    tau, cond = np.array(tau_c[0]).T, np.array(tau_c[1]).ravel()
+    lo, hi = b.stroke[:, 0], b.stroke[:, 1]
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    bmid, bhalf = 0.5 * (b.lower + b.upper), 0.5 * (b.upper - b.lower)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        force = np.where(np.isfinite(b.force_max), np.abs(tau) / b.force_max, 0.0)
+    return {"box": float(np.max(np.abs(X - bmid) / bhalf)),
+            "stroke": float(np.max(np.abs(q - mid) / half)),
+            "velocity": float(np.max(np.abs(V) / b.velocity)),
+            "acceleration": float(np.max(np.abs(A) / b.acceleration)),
+            "force": float(np.max(force)) if np.all(np.isfinite(tau)) else math.inf,
+            "cond": float(np.max(cond) / b.cond_max) if np.all(np.isfinite(cond)) else math.inf}
 
 
 def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples: int = 120,
@@ -176,16 +407,18 @@ def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples
            verbose: bool = False) -> FourierTrajectory:
     """Optimise the Fourier coefficients with IPOPT; returns the trajectory and its metrics.
 
-    The bounds are imposed at `samples` instants, shrunk by `margin` (a fraction of each
-    range) so that the motion between the instants stays inside the true bounds.
+    The bounds (`bounds`) are imposed at `samples` instants, shrunk by `margin` (a fraction
+    of each range) so that the motion between the instants stays inside the true bounds;
+    the result is then checked on a dense grid and its oscillation scaled down where needed.
 
     It minimises log tr(A) + log tr(A^-1) of the stacked base information matrix, within
-    the workspace, the stroke and the velocity and acceleration bounds, starting at rest.
+    the workspace, the strokes, the velocity and acceleration bounds, the actuator force
+    limits and the conditioning bound, starting at rest.
 
     Parameters
     ----------
     cfg : RobotConfig
-        The robot.
+        The robot (the built-in 2RPU-2SPR or a configuration naming a description).
     harmonics : int, optional
         Harmonics per coordinate.
     period : float, optional
@@ -194,10 +427,11 @@ def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples
         Instants at which the bounds and the information matrix are evaluated.
     seed : int, optional
         Seed of the starting coefficients.
-    offset : array_like, shape (3,), optional
-        The constant part; default the configured trajectory's offset.
+    offset : array_like, shape (n,), optional
+        The constant part; default the configured trajectory's offset (clipped into the box).
     max_iter : int, optional
-        IPOPT iterations.
+        IPOPT iterations (per solve: a second one runs if the force or conditioning bound
+        had to be added).
     margin : float, optional
         Fraction of each bound kept free.
     verbose : bool, optional
@@ -206,7 +440,15 @@ def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples
     Returns
     -------
     FourierTrajectory
-        With ``info``: harmonics, period_s, samples, ipopt_status, condition_number.
+        With ``info``: harmonics, period_s, samples, ipopt_status, condition_number, then
+        the peak actuator force (N) and Jacobian condition estimate along the trajectory,
+        and the scale applied to fit the bounds between the samples.
+
+    Raises
+    ------
+    ExcitationError
+        For a bad option, an offset of another length or outside the strokes or force
+        limits, or force limits of another length than the actuators.
 
     Examples
     --------
@@ -216,30 +458,49 @@ def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples
     >>> from prm_sync.codegen import excitation
     >>> tr = excitation.design(config.load(), harmonics=1, samples=10, max_iter=3)
     >>> tr.a.shape, sorted(tr.info)[0]
-    ((3, 1), 'condition_number')
+    ((3, 1), 'actuator_force_peak_N')
     """
-    from . import base_parameters
+    from prm_sync.config.settings import BOUNDS, shown
 
-    model = pipeline.build(description.for_config(cfg), only=_NEEDED)
-    base = base_parameters.compute(model["regressor"])
-    base_parameters.add_functions(model, base)
+    for option, value in (("harmonics", harmonics), ("samples", samples), ("period", period),
+                          ("max_iter", max_iter)):
+        why = BOUNDS[f"excitation_{option}"].problem(value)
+        if why is not None:
+            raise ExcitationError(f"{option}: {why}, got {shown(value)}")
+    if not (isinstance(margin, (int, float)) and 0 <= margin < 1):
+        raise ExcitationError(f"margin: expected a number in [0, 1), got {shown(margin)}")
+    model, base = _symbolic(cfg)
+    b = bounds(cfg)
+    n, m = b.lower.size, b.stroke.shape[0]
     Yb_f, ik = model["base_regressor"], model["inverse_kinematics"]
-    offset = np.array(cfg.trajectory.offset if offset is None else offset, float)
-    offset[0] = np.clip(offset[0], *WORKSPACE["z"])
+    offset = np.array(cfg.trajectory.offset if offset is None else offset, float).ravel()
+    if offset.shape != (n,) or not np.all(np.isfinite(offset)):
+        raise ExcitationError(f"offset: expected {n} finite numbers (one per coordinate "
+                              f"{', '.join(b.names)}), got {shown(offset.tolist())}")
+    offset = np.clip(offset, b.lower, b.upper)
+    limits = _limits_function(model, description.for_config(cfg).theta())
+    at_rest = _violations(FourierTrajectory(offset, 1.0, np.zeros((n, 1)), np.zeros((n, 1))),
+                          b, ik, limits, np.zeros(1))
+    bad = {k: v for k, v in at_rest.items() if not v <= 1.0}
+    if bad:
+        raise ExcitationError(f"{cfg.source}: the offset {offset.tolist()} itself violates "
+                              + ", ".join(f"the {k} bound ({v:.3g} x its limit)"
+                                          for k, v in bad.items())
+                              + "; give another offset (the trajectory's)")
     L = harmonics
     w0 = 2 * np.pi / period
     t = np.linspace(0.0, period, samples, endpoint=False)
     w = w0 * np.arange(1, L + 1)
     S, Cm = np.sin(np.outer(t, w)), np.cos(np.outer(t, w))
 
-    c = ca.MX.sym("c", 2 * 3 * L)
-    a = ca.reshape(c[: 3 * L], L, 3).T  # (3, L)
-    b = ca.reshape(c[3 * L:], L, 3).T
-    X = ca.repmat(ca.DM(offset).T, samples, 1) + ca.DM(S) @ a.T + ca.DM(Cm) @ b.T
-    V = ca.DM(Cm * w) @ a.T - ca.DM(S * w) @ b.T
-    Acc = -ca.DM(S * w**2) @ a.T - ca.DM(Cm * w**2) @ b.T
+    c = ca.MX.sym("c", 2 * n * L)
+    a = ca.reshape(c[: n * L], L, n).T  # (n, L)
+    bc = ca.reshape(c[n * L:], L, n).T
+    X = ca.repmat(ca.DM(offset).T, samples, 1) + ca.DM(S) @ a.T + ca.DM(Cm) @ bc.T
+    V = ca.DM(Cm * w) @ a.T - ca.DM(S * w) @ bc.T
+    Acc = -ca.DM(S * w**2) @ a.T - ca.DM(Cm * w**2) @ bc.T
 
-    Yb = Yb_f.map(samples)(X.T, V.T, V.T, Acc.T)  # 3 x (n_base samples)
+    Yb = Yb_f.map(samples)(X.T, V.T, V.T, Acc.T)  # n x (n_base samples)
     nb = base.n_base
     info = ca.MX.zeros(nb, nb)
     for k in range(samples):
@@ -248,44 +509,82 @@ def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples
     info = info / samples + 1e-12 * ca.DM.eye(nb)
     objective = ca.log(ca.trace(info)) + ca.log(ca.trace(ca.inv(info)))
 
-    q = ik.map(samples)(X.T)[0]  # 4 x samples
+    q = ik.map(samples)(X.T)[0]  # m x samples
     shrink = 1.0 - margin
-    lo, hi = cfg.limits.stroke
+    lo, hi = b.stroke[:, 0], b.stroke[:, 1]
     lo, hi = lo + margin * (hi - lo) / 2, hi - margin * (hi - lo) / 2
-    amax = WORKSPACE["angle_max"] * shrink
-    z_lo, z_hi = WORKSPACE["z"]
-    z_lo, z_hi = z_lo + margin * (z_hi - z_lo) / 2, z_hi - margin * (z_hi - z_lo) / 2
-    vmax, accmax = shrink * np.array(VELOCITY_MAX), shrink * np.array(ACCELERATION_MAX)
+    x_lo = b.lower + margin * (b.upper - b.lower) / 2
+    x_hi = b.upper - margin * (b.upper - b.lower) / 2
+    vmax, accmax = shrink * b.velocity, shrink * b.acceleration
     g = [ca.vec(X), ca.vec(V), ca.vec(Acc), ca.vec(q),
-         ca.sum2(b), (ca.DM(w).T @ a.T).T]  # start at rest at the offset
-    lbg = np.concatenate([np.repeat([z_lo, -amax, -amax], samples), np.repeat(-vmax, samples),
-                          np.repeat(-accmax, samples), np.full(4 * samples, lo), np.zeros(6)])
-    ubg = np.concatenate([np.repeat([z_hi, amax, amax], samples), np.repeat(vmax, samples),
-                          np.repeat(accmax, samples), np.full(4 * samples, hi), np.zeros(6)])
-    solver = ca.nlpsol("excitation", "ipopt", {"x": c, "f": objective, "g": ca.vertcat(*g)},
-                       {"ipopt.print_level": 5 if verbose else 0, "print_time": verbose,
-                        "ipopt.max_iter": max_iter, "ipopt.sb": "yes"})
+         ca.sum2(bc), (ca.DM(w).T @ a.T).T]  # start at rest at the offset
+    lbg = [np.repeat(x_lo, samples), np.repeat(-vmax, samples), np.repeat(-accmax, samples),
+           np.tile(lo, samples), np.zeros(2 * n)]
+    ubg = [np.repeat(x_hi, samples), np.repeat(vmax, samples), np.repeat(accmax, samples),
+           np.tile(hi, samples), np.zeros(2 * n)]
     rng = np.random.default_rng(seed)
-    c0 = 0.01 * rng.normal(size=c.shape[0]) / np.tile(np.repeat(np.arange(1, L + 1), 1), 6)
-    sol = solver(x0=c0, lbg=lbg, ubg=ubg)
-    cs = np.array(sol["x"]).ravel()
-    a_opt, b_opt = cs[: 3 * L].reshape(3, L), cs[3 * L:].reshape(3, L)
+    c0 = 0.01 * rng.normal(size=c.shape[0]) / np.tile(np.arange(1, L + 1), 2 * n)
+
+    def solve(g: list[Any], lbg: list[np.ndarray], ubg: list[np.ndarray]
+              ) -> tuple[np.ndarray, str]:
+        solver = ca.nlpsol("excitation", "ipopt",
+                           {"x": c, "f": objective, "g": ca.vertcat(*g)},
+                           {"ipopt.print_level": 5 if verbose else 0, "print_time": verbose,
+                            "ipopt.max_iter": max_iter, "ipopt.sb": "yes"})
+        sol = solver(x0=c0, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
+        return np.array(sol["x"]).ravel(), str(solver.stats()["return_status"])
+
+    def split(cs: np.ndarray) -> FourierTrajectory:
+        return FourierTrajectory(offset, w0, cs[: n * L].reshape(n, L),
+                                 cs[n * L:].reshape(n, L), names=b.names)
+
+    cs, status = solve(g, lbg, ubg)
+    # The force and conditioning bounds, only if the design without them breaks them.
+    seen = _violations(split(cs), b, ik, limits, t)
+    if not (seen["force"] <= shrink and seen["cond"] <= shrink):
+        tau_cond = limits.map(samples)(X.T, V.T, Acc.T)
+        g += [ca.vec(tau_cond[0]), ca.vec(tau_cond[1])]
+        finite_f = np.where(np.isfinite(b.force_max), shrink * b.force_max, np.inf)
+        lbg += [np.tile(-finite_f, samples), np.zeros(samples)]
+        ubg += [np.tile(finite_f, samples), np.full(samples, shrink * b.cond_max)]
+        cs, status = solve(g, lbg, ubg)
+    a_opt, b_opt = split(cs).a, split(cs).b
     # The bounds hold at the samples only, and IPOPT may stop early (max_iter): scale each
     # coordinate's oscillation about the offset so that the box holds between samples too
     # (1e-4 below the box: the dense grid's own gaps are below 1e-5 relative).
-    dense = FourierTrajectory(offset, w0, a_opt, b_opt).evaluate(
-        np.linspace(0, period, max(4000, 50 * samples), endpoint=False))[0] - offset
-    lower = np.array([WORKSPACE["z"][0], -WORKSPACE["angle_max"], -WORKSPACE["angle_max"]])
-    upper = np.array([WORKSPACE["z"][1], WORKSPACE["angle_max"], WORKSPACE["angle_max"]])
+    dense_t = np.linspace(0, period, max(4000, 50 * samples), endpoint=False)
+    dense = FourierTrajectory(offset, w0, a_opt, b_opt).evaluate(dense_t)[0] - offset
+    lower, upper = b.lower, b.upper
     with np.errstate(divide="ignore", invalid="ignore"):
         room = np.minimum(np.where(dense.max(0) > 0, (upper - offset) / dense.max(0), np.inf),
                           np.where(dense.min(0) < 0, (lower - offset) / dense.min(0), np.inf))
     scale = np.minimum(1.0, (1.0 - 1e-4) * room)[:, None]
-    traj = FourierTrajectory(offset, w0, a_opt * scale, b_opt * scale)
+    traj = FourierTrajectory(offset, w0, a_opt * scale, b_opt * scale, names=b.names)
+    # The other bounds between the samples: the whole oscillation scaled down (bisection;
+    # the offset at rest satisfies them) until they hold on the dense grid.
+    common = 1.0
+    if max(_violations(traj, b, ik, limits, dense_t).values()) > 1.0:
+        low, high = 0.0, 1.0
+        for _ in range(40):
+            mid = 0.5 * (low + high)
+            trial = FourierTrajectory(offset, w0, traj.a * mid, traj.b * mid)
+            if max(_violations(trial, b, ik, limits, dense_t).values()) <= 1.0 - 1e-4:
+                low = mid
+            else:
+                high = mid
+        common = low
+        traj = FourierTrajectory(offset, w0, traj.a * common, traj.b * common, names=b.names)
+    final = _violations(traj, b, ik, limits, dense_t)
     Xs, Vs, As = traj.evaluate(np.linspace(0, period, 400, endpoint=False))
+    tau_c = limits.map(dense_t.size)(*(v.T for v in traj.evaluate(dense_t)))
     traj.info = {"harmonics": L, "period_s": period, "samples": samples,
-                 "ipopt_status": solver.stats()["return_status"],
-                 "condition_number": stacked_condition(Yb_f, Xs, Vs, As)}
+                 "ipopt_status": status,
+                 "condition_number": stacked_condition(Yb_f, Xs, Vs, As),
+                 "actuator_force_peak_N": float(np.max(np.abs(np.array(tau_c[0])))),
+                 "jacobian_condition_peak": float(np.max(np.array(tau_c[1]))),
+                 "bounds_used": {k: float(f"{v:.4g}") for k, v in final.items()}}
+    if common < 1.0:
+        traj.info["scaled_to_fit"] = common
     return traj
 
 
@@ -312,9 +611,6 @@ def default_trajectory_condition(cfg: RobotConfig, duration: float = 8.0, n: int
     >>> default_trajectory_condition(config.load(), n=50) > 1e3
     True
     """
-    from . import base_parameters
-
-    model = pipeline.build(description.for_config(cfg), only=_NEEDED)
-    base_parameters.add_functions(model, base_parameters.compute(model["regressor"]))
+    model, _ = _symbolic(cfg)
     X, V, A = cfg.trajectory.evaluate(np.linspace(0, duration, n, endpoint=False))
     return stacked_condition(model["base_regressor"], X, V, A)

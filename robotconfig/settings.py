@@ -388,6 +388,8 @@ BOUNDS: dict[str, Bound] = {
                                   upper=MAX_TRAJECTORY_TERMS),
     "excitation_samples": Bound("excitation --samples", "integer", "", 10.0, upper=100_000),
     "excitation_period": Bound("excitation --period", "number", "s", **_POS),
+    # IPOPT's iterations per solve of the design
+    "excitation_max_iter": Bound("excitation --max-iter", "integer", "", 1.0, upper=100_000),
     # how a sweep runs (not part of a run's id): the wall-clock limit of one run (inf: none)
     "run_timeout": Bound("sweep --run-timeout", "number", "s", allow_inf=True, **_POS),
 }

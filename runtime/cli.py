@@ -202,10 +202,10 @@ def _add_identify(sub: Any) -> None:
     ident.add_argument("--noise-std", type=finite, nargs="+", default=None,
                        help="stated noise of the force per component (N, N m) for the "
                             "residual check (default: from the log's disturbance)")
-    ident.add_argument("--weights", type=finite, nargs=3, default=None,
-                       help="weights of the z, alpha, beta rows (default: 1 / the residual "
-                            "RMS of each, from a first pass)")
-    ident.add_argument("--unweighted", action="store_true", help="weights 1 1 1")
+    ident.add_argument("--weights", type=finite, nargs="+", default=None, metavar="W",
+                       help="weights of the rows, one per task coordinate (e.g. z, alpha, "
+                            "beta; default: 1 / the residual RMS of each, from a first pass)")
+    ident.add_argument("--unweighted", action="store_true", help="weight 1 for every row")
     ident.set_defaults(func=cmd_identify)
 
 
@@ -268,7 +268,10 @@ def _add_excitation(sub: Any) -> None:
     exc.add_argument("--out", type=Path, default=Path("results/excitation.toml"))
     exc.add_argument("--harmonics", type=int, default=5)
     exc.add_argument("--period", type=finite, default=8.0, help="seconds")
-    exc.add_argument("--samples", type=int, default=120)
+    exc.add_argument("--samples", type=int, default=120,
+                     help="instants where the bounds and the information matrix are evaluated")
+    exc.add_argument("--max-iter", type=int, default=200, help="IPOPT iterations per solve")
+    exc.add_argument("--seed", type=int, default=1, help="seed of the starting coefficients")
     exc.add_argument("--verbose", action="store_true")
     exc.set_defaults(func=cmd_excitation)
 

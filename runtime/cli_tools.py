@@ -60,6 +60,15 @@ def cmd_identify(args: argparse.Namespace) -> int:
     from . import identification as idn
 
     model = load_model(args)
+    coords = ", ".join(model.task_coordinates)
+    if args.weights is not None and args.unweighted:
+        raise CommandError("give --weights or --unweighted, not both")
+    if args.weights is not None and len(args.weights) != model.n_x:
+        raise CommandError(f"--weights: expected {model.n_x} values, one per task coordinate "
+                           f"({coords}) of {model.config.source}, got {len(args.weights)}")
+    if args.noise_std is not None and len(args.noise_std) not in (1, model.n_x):
+        raise CommandError(f"--noise-std: expected 1 or {model.n_x} values (one per task "
+                           f"coordinate: {coords}), got {len(args.noise_std)}")
     weights = "auto" if args.weights is None else args.weights
     if args.unweighted:
         weights = None
@@ -378,8 +387,12 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_excitation(args: argparse.Namespace) -> int:
-    """``prm-sync excitation``: design an excitation trajectory with IPOPT (about 30 s) and write
-    it as a trajectory file (needs casadi).
+    """``prm-sync excitation``: design an excitation trajectory with IPOPT and write it as a
+    trajectory file (needs casadi). For the robot of ``--config`` (the built-in 2RPU-2SPR by
+    default, or one of a description): its task coordinates, workspace box, strokes, force
+    limits and cond_max (`prm_sync.codegen.excitation.design`); the file is one that
+    ``prm-sync simulate --config C --trajectory FILE`` reads. The default design takes about
+    15 s for the 2RPU-2SPR; ``--harmonics``, ``--samples`` and ``--max-iter`` make it smaller.
 
     Parameters
     ----------
@@ -408,11 +421,11 @@ def cmd_excitation(args: argparse.Namespace) -> int:
     """
     from prm_sync.config.settings import BOUNDS, shown
 
-    for option in ("harmonics", "samples", "period"):  # checked before IPOPT's 30 s
+    for option in ("harmonics", "samples", "period", "max_iter"):  # checked before IPOPT
         value = getattr(args, option)
         why = BOUNDS[f"excitation_{option}"].problem(value)
         if why is not None:
-            raise CommandError(f"--{option}: {why}, got {shown(value)}")
+            raise CommandError(f"--{option.replace('_', '-')}: {why}, got {shown(value)}")
     _codegen()
     from .codegen import excitation
 
@@ -420,10 +433,16 @@ def cmd_excitation(args: argparse.Namespace) -> int:
     if args.out.is_dir():
         raise CommandError(f"--out {args.out}: is a directory (give the trajectory file)")
     writable_dir(args.out.parent, "--out")
+    interrupts.keep(f"nothing written to {args.out}")
     traj = excitation.design(cfg, harmonics=args.harmonics, period=args.period,
-                             samples=args.samples, verbose=args.verbose)
+                             samples=args.samples, max_iter=args.max_iter, seed=args.seed,
+                             verbose=args.verbose)
     fileio.write_text(args.out, traj.to_toml())
+    scaled = traj.info.get("scaled_to_fit")
     print(f"IPOPT: {traj.info['ipopt_status']}; condition number of the stacked base regressor "
           f"{traj.info['condition_number']:.4g} (default trajectory: "
-          f"{excitation.default_trajectory_condition(cfg):.4g}); wrote {args.out}")
+          f"{excitation.default_trajectory_condition(cfg):.4g}); peak actuator force "
+          f"{traj.info['actuator_force_peak_N']:.4g} N"
+          + (f"; oscillation scaled by {scaled:.3g} to fit the bounds between the samples"
+             if scaled is not None else "") + f"; wrote {args.out}")
     return 0
