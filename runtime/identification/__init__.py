@@ -22,8 +22,12 @@ Then `identify` gives the least-squares estimate with standard errors, condition
 warnings; `consistent_parameters` the standard parameters closest to it that are physical (a
 QP, solved by prm_sync.qp); `validate` the force prediction on another log.
 
-Units: X [m, rad, rad], Xdot [m/s, rad/s, rad/s], Xddot [m/s^2, rad/s^2, rad/s^2], task-space
-forces F_X [N, N m, N m], actuator forces tau_a N, limb lengths q m, qdot m/s, t s; masses kg,
+Every size is the loaded model's (`Model.n_x` task coordinates, `Model.n_q` actuators,
+`Model.n_theta` and `Model.n_base` parameters): the same code identifies the 2RPU-2SPR and any
+robot of a description (docs/robots.md). Units: X in the task coordinates' units (the
+2RPU-2SPR's [m, rad, rad]), Xdot and Xddot their rates, task-space forces F_X N per metre
+coordinate and N m per radian one (`force_units`), actuator forces tau_a N, limb lengths q m,
+qdot m/s, t s; masses kg,
 inertias kg m^2 (each base parameter has the unit of the standard parameter that defines it).
 
 The package's modules, each building only on those before it:
@@ -64,6 +68,7 @@ from .regression import (
     POOR_RELATIVE_SE,
     Identification,
     base_regressor,
+    force_units,
     identify,
     least_squares,
     parameter_units,
@@ -93,7 +98,7 @@ __all__ = [
     "prepare",
     # least squares
     "COND_WARNING", "NUMERICAL_FLOOR", "POOR_RELATIVE_SE", "Identification", "base_regressor",
-    "parameter_units", "identify", "least_squares",
+    "force_units", "parameter_units", "identify", "least_squares",
     # physically consistent parameters
     "Consistent", "physical_constraints", "consistent_parameters",
     # their file

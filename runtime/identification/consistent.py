@@ -93,7 +93,8 @@ def physical_constraints(model: Model, min_mass: float = 1e-6,
                                                              list[str]]:
     """The linear constraints G theta <= h of physical standard parameters.
 
-    For every body [m, Ixx, Iyy, Izz] (principal inertias at the centre of mass): m >=
+    For every body of the model (`Model.body_names`; its parameters m_BODY, Ixx_BODY,
+    Iyy_BODY, Izz_BODY: principal inertias at the centre of mass): m >=
     `min_mass`, each inertia >= `min_inertia`, and the triangle inequalities Ixx <= Iyy + Izz,
     Iyy <= Ixx + Izz, Izz <= Ixx + Iyy.
 
@@ -111,6 +112,11 @@ def physical_constraints(model: Model, min_mass: float = 1e-6,
     tuple of (ndarray, ndarray, list of str)
         G of shape (7 n_bodies, n_theta), h of shape (7 n_bodies,), and a label per row.
 
+    Raises
+    ------
+    ModelError
+        If a body's four parameters are not among the model's parameter names.
+
     Examples
     --------
     >>> from prm_sync import Model
@@ -119,17 +125,21 @@ def physical_constraints(model: Model, min_mass: float = 1e-6,
     >>> G.shape, labels[0]
     ((63, 36), 'm_platform >= 1e-06 kg')
     """
-    names = model.library.meta.THETA_NAMES
+    names = list(model.library.meta.THETA_NAMES)
     n = model.n_theta
     rows, h, labels = [], [], []
-    for b in range(n // 4):
-        i = 4 * b
-        body = names[i].removeprefix("m_")
+    for body in model.body_names:
+        try:
+            cols = [names.index(f"{p}_{body}") for p in ("m", "Ixx", "Iyy", "Izz")]
+        except ValueError:
+            raise ModelError(f"{model.library.origin}: the parameters of body {body!r} are "
+                             "not all among the model's THETA_NAMES (m_, Ixx_, Iyy_, Izz_)"
+                             ) from None
 
-        def row(coef: dict[int, float], i: int = i) -> np.ndarray:
+        def row(coef: dict[int, float], cols: list[int] = cols) -> np.ndarray:
             r = np.zeros(n)
             for k, v in coef.items():
-                r[i + k] = v
+                r[cols[k]] = v
             return r
 
         rows.append(row({0: -1.0}))
@@ -182,6 +192,11 @@ def consistent_parameters(model: Model, result: Identification, prior: Any = Non
     ------
     ModelError
         If the QP does not converge.
+
+    Notes
+    -----
+    Works for any robot: the constraints are per body of the model (`physical_constraints`)
+    and the sizes come from its metadata.
 
     Examples
     --------

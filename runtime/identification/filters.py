@@ -132,7 +132,7 @@ def trajectory_bandwidth(t: np.ndarray, X: np.ndarray) -> float:
     t : ndarray, shape (n,)
         Times (s), at a constant rate.
     X : ndarray, shape (n, n_x)
-        Poses (m, rad, rad).
+        Poses (the task coordinates, e.g. m, rad).
 
     Returns
     -------

@@ -1,9 +1,10 @@
 """The log an identification reads: its columns, and the ``.npz`` or ``.csv`` file a simulator or
 a robot writes (`load_log`, `Log`).
 
-Units: t s, X [m, rad, rad], Xdot [m/s, rad/s, rad/s], Xddot [m/s^2, rad/s^2, rad/s^2],
-task-space forces F_X and disturbances tau_d [N, N m, N m], actuator forces tau_a N, limb
-lengths q m, qdot m/s.
+Every width is the loaded robot's: n_x task coordinates (`Model.task_coordinates`) and n_q
+actuators. Units: t s; X, Xdot, Xddot in the task coordinates' units (the 2RPU-2SPR's
+[m, rad, rad] and their rates); task-space forces F_X and disturbances tau_d N or N m per
+coordinate; actuator forces tau_a N, limb lengths q m, qdot m/s.
 """
 
 from __future__ import annotations
@@ -148,6 +149,14 @@ def _width(model: Model, code: str) -> int:
     return {"1": 1, "x": model.n_x, "q": model.n_q}[code]
 
 
+def _sizes(model: Model, code: str) -> str:
+    """What a column's width is for the loaded robot, for messages."""
+    if code == "x":
+        return (f"the robot ({model.config.source}) has {model.n_x} task coordinates: "
+                f"{', '.join(model.task_coordinates)}")
+    return f"the robot ({model.config.source}) has {model.n_q} actuators"
+
+
 def _check_finite(path: Path, name: str, a: np.ndarray, csv_names: list[str] | None) -> None:
     a2 = a if a.ndim == 2 else a[:, None]
     bad = np.argwhere(~np.isfinite(a2))
@@ -170,8 +179,9 @@ def load_log(model: Model, path: str | Path) -> Log:
     then one row per sample at a constant rate, with the columns
 
     - ``t`` (s);
-    - ``X_0 .. X_{n_x-1}``: the pose z, alpha, beta (m, rad, rad), or ``q_0 .. q_{n_q-1}``:
-      the limb lengths (m), from which X is found by forward kinematics;
+    - ``X_0 .. X_{n_x-1}``: the pose in the robot's task coordinates (`Model.task_coordinates`;
+      the 2RPU-2SPR's z, alpha, beta in m, rad, rad), or ``q_0 .. q_{n_q-1}``: the limb
+      lengths (m), from which X is found by forward kinematics;
     - optionally ``Xdot_*`` (m/s, rad/s) or ``qdot_*`` (m/s), ``Xddot_*``;
     - ``tau_a_0 .. tau_a_{n_q-1}``: the actuator forces (N), or ``F_X_*`` (N, N m).
 
@@ -192,7 +202,8 @@ def load_log(model: Model, path: str | Path) -> Log:
     ------
     ModelError
         Naming the file, column and row of the first problem: another suffix, an unreadable
-        or truncated file, wrong widths, columns of different lengths, NaN or Inf.
+        or truncated file, widths other than the robot's (more columns of a kind than it has
+        coordinates or actuators, too), columns of different lengths, NaN or Inf.
 
     Examples
     --------
@@ -235,7 +246,8 @@ def load_log(model: Model, path: str | Path) -> Log:
             want = (a.shape[0],) if w == 1 else (a.shape[0] if a.ndim else 0, w)
             if a.shape != want:
                 shape = "(n,)" if w == 1 else f"(n, {w})"
-                raise ModelError(f"{path}: column {k}: expected shape {shape}, got {a.shape}")
+                raise ModelError(f"{path}: column {k}: expected shape {shape}, got {a.shape}"
+                                 + ("" if w == 1 else f" ({_sizes(model, COLUMNS[k])})"))
             columns[k] = a.astype(float)
     else:
         try:
@@ -263,11 +275,17 @@ def load_log(model: Model, path: str | Path) -> Log:
         for key, code in COLUMNS.items():
             w = _width(model, code)
             names = ["t"] if key == "t" else [f"{key}_{j}" for j in range(w)]
+            extra = f"{key}_{w}"
+            if key != "t" and extra in header:  # a log of a robot with more coordinates
+                raise ModelError(f"{path}: column {extra}: the log has more {key} columns "
+                                 f"than {key}_0 .. {key}_{w - 1}; {_sizes(model, code)} (a "
+                                 "log of another robot? give its --config)")
             if not all(c in header for c in names):
                 partial = [c for c in names if c in header]
                 if partial:
                     missing = [c for c in names if c not in header]
-                    raise ModelError(f"{path}: column {key}: has {partial} but not {missing}")
+                    raise ModelError(f"{path}: column {key}: has {partial} but not {missing}; "
+                                     f"{_sizes(model, code)}")
                 continue
             idx = [header.index(c) for c in names]
             arr = np.empty((len(rows) - 1, w))

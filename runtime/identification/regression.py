@@ -37,11 +37,11 @@ def base_regressor(model: Model, X: Any, Xdot: Any, Xdot_r: Any, Xddot_r: Any) -
     model : Model
         The model.
     X : array_like, shape (n_x,) or (n, n_x)
-        Pose [z, alpha, beta] (m, rad, rad).
+        Pose in the task coordinates (the 2RPU-2SPR's [z, alpha, beta], m, rad, rad).
     Xdot, Xdot_r : array_like, shape (n_x,) or (n, n_x)
-        Velocity and reference velocity (m/s, rad/s, rad/s).
+        Velocity and reference velocity (the coordinates' units per s).
     Xddot_r : array_like, shape (n_x,) or (n, n_x)
-        Reference acceleration (m/s^2, rad/s^2, rad/s^2).
+        Reference acceleration (per s^2).
 
     Returns
     -------
@@ -89,6 +89,30 @@ def parameter_units(model: Model) -> tuple[tuple[str, ...], tuple[str, ...]]:
     return std, tuple(std[i] for i in model.base_map.independent)
 
 
+def force_units(model: Model) -> tuple[str, ...]:
+    """The unit of the generalised force of each task coordinate: N for a coordinate in m,
+    N m for one in rad, J/UNIT otherwise.
+
+    Parameters
+    ----------
+    model : Model
+        The model (its `Model.coordinate_units`).
+
+    Returns
+    -------
+    tuple of str, one per task coordinate
+
+    Examples
+    --------
+    >>> from prm_sync import Model
+    >>> from prm_sync.identification import force_units
+    >>> force_units(Model())
+    ('N', 'N m', 'N m')
+    """
+    known = {"m": "N", "rad": "N m"}
+    return tuple(known.get(u, f"J/{u}" if u else "N") for u in model.coordinate_units)
+
+
 @dataclass
 class Identification:
     """Least-squares base parameters and what goes with them.
@@ -104,7 +128,7 @@ class Identification:
     cond_scaled : float
         The same with unit-norm columns (insensitive to the parameters' units).
     residual_rms : ndarray, shape (n_x,)
-        RMS residual per task component (N, N m, N m).
+        RMS residual per task component (`force_units`).
     n_samples : int
         Samples used.
     notes : list of str
@@ -122,6 +146,8 @@ class Identification:
         The information matrix (inverse covariance).
     method, path : str
         "exact" or "filtered", and the log's file.
+    force_units : tuple of str
+        The unit of each row's force (`force_units`), for the text.
     consistent : Consistent, optional
         The physically consistent standard parameters (`consistent_parameters`), if computed.
     validation : list of Validation
@@ -160,6 +186,7 @@ class Identification:
     path: str = ""
     consistent: Consistent | None = None
     validation: list[Validation] = field(default_factory=list)
+    force_units: tuple[str, ...] = field(default=())
 
     def table(self, reference: np.ndarray | None = None) -> str:
         """The estimates as a text table (what ``prm-sync identify`` prints).
@@ -209,7 +236,8 @@ class Identification:
             lines.append(row)
         lines.append(f"{self.method} log, {self.n_samples} samples; condition number "
                      f"{self.cond:.4g} (unit columns {self.cond_scaled:.4g}); residual RMS "
-                     f"{np.array2string(self.residual_rms, precision=3)} [N, N m, N m]")
+                     f"{np.array2string(self.residual_rms, precision=3)} "
+                     f"[{', '.join(self.force_units or ('',) * self.residual_rms.size)}]")
         if self.consistent is not None:
             c = self.consistent
             lines.append(f"consistent estimate: {c.active} constraints active, base-parameter "
@@ -305,13 +333,13 @@ def identify(model: Model, X: Any, Xdot: Any, Xddot: Any, F_X: Any,
     model : Model
         The model (its base regressor).
     X : array_like, shape (n, n_x)
-        Poses [z, alpha, beta] (m, rad, rad).
+        Poses in the task coordinates (the 2RPU-2SPR's [z, alpha, beta], m, rad, rad).
     Xdot : array_like, shape (n, n_x)
-        Task velocities (m/s, rad/s, rad/s).
+        Task velocities (the coordinates' units per s).
     Xddot : array_like, shape (n, n_x)
-        Task accelerations (m/s^2, rad/s^2, rad/s^2).
+        Task accelerations (per s^2).
     F_X : array_like, shape (n, n_x)
-        Task forces (N, N m, N m); from actuator forces, F_X = J0(X)^T tau_a.
+        Task forces (`force_units`: N, N m); from actuator forces, F_X = J0(X)^T tau_a.
     weights : None, "auto" or array_like, shape (n_x,), optional
         Row weights, as for `least_squares`.
 
@@ -400,7 +428,7 @@ def least_squares(model: Model, W: np.ndarray, F: np.ndarray, *, weights: Any = 
     W : ndarray, shape (n, n_x, n_base)
         The base regressor per sample.
     F : ndarray, shape (n, n_x)
-        The forces (N, N m, N m).
+        The forces (`force_units`).
     weights : None, "auto" or array_like, shape (n_x,), optional
         None: 1 per component; "auto": 1 / the residual RMS of each component from an
         unweighted first pass (Gautier's weighting by the noise of each equation); or n_x
@@ -486,7 +514,7 @@ def least_squares(model: Model, W: np.ndarray, F: np.ndarray, *, weights: Any = 
     result = Identification(
         beta=beta, std_error=se, cond=float(np.linalg.cond(A)), cond_scaled=float(s[0] / s[-1]),
         residual_rms=rms, n_samples=n, notes=[], names=names, units=units, cov=cov,
-        weights=w, information=info)
+        weights=w, information=info, force_units=force_units(model))
     # Poorly determined: relative standard error above POOR_RELATIVE_SE, and the directions
     # of the smallest singular values.
     rel = se / np.maximum(np.abs(beta), 1e-300)

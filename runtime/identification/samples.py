@@ -32,7 +32,7 @@ class Regression:
     W : ndarray, shape (n, n_x, n_base)
         The base regressor per sample.
     F : ndarray, shape (n, n_x)
-        The task-space forces (N, N m, N m).
+        The task-space forces (`force_units`: N, N m).
     t : ndarray, shape (n,)
         Their times (s).
     method : str

@@ -14,7 +14,7 @@ import numpy as np
 from .. import fileio
 from ..model import Model
 from .log import load_log
-from .regression import Identification, enough_samples
+from .regression import Identification, enough_samples, force_units
 from .samples import prepare
 
 
@@ -37,6 +37,9 @@ class Validation:
         Times (s).
     measured, predicted_ls, predicted_consistent, predicted_configured : ndarray, shape (n, n_x)
         The forces (N, N m, N m).
+    coordinates, force_units : tuple of str, optional
+        The task coordinates and the unit of each one's force (`force_units`), for the text
+        and the figure.
 
     Examples
     --------
@@ -62,6 +65,8 @@ class Validation:
     predicted_ls: np.ndarray
     predicted_consistent: np.ndarray | None
     predicted_configured: np.ndarray
+    coordinates: tuple[str, ...] = ()
+    force_units: tuple[str, ...] = ()
 
     def text(self) -> str:
         """One line: the RMS prediction errors and the RMS of the force.
@@ -83,7 +88,8 @@ class Validation:
         """
         f: Callable[[Any], str] = lambda a: np.array2string(np.asarray(a), precision=4)  # noqa: E731
         out = (f"validation on {self.path} ({self.n_samples} samples): RMS prediction error "
-               f"[N, N m, N m]: least squares {f(self.rms_ls)}")
+               f"[{', '.join(self.force_units or ('',) * self.rms_ls.size)}]: least squares "
+               f"{f(self.rms_ls)}")
         if self.rms_consistent is not None:
             out += f", consistent {f(self.rms_consistent)}"
         return (out + f", configured {f(self.rms_configured)}; RMS of the force "
@@ -169,7 +175,8 @@ def validate(model: Model, result: Identification, path: str | Path, **prepare_k
                    rms_consistent=None if cons is None else rms(cons),
                    rms_configured=rms(cfg), measured_rms=np.sqrt(np.mean(reg.F**2, axis=0)),
                    t=reg.t, measured=reg.F, predicted_ls=pred, predicted_consistent=cons,
-                   predicted_configured=cfg)
+                   predicted_configured=cfg, coordinates=tuple(model.task_coordinates),
+                   force_units=force_units(model))
     result.validation.append(v)
     return v
 
@@ -213,8 +220,10 @@ def validation_figure(v: Validation, out: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    labels = ("F_z (N)", "F_alpha (N m)", "F_beta (N m)")
     n_x = v.measured.shape[1]
+    names = v.coordinates or tuple(str(j) for j in range(n_x))
+    units = v.force_units or ("",) * n_x
+    labels = tuple(f"F_{c} ({u})" if u else f"F_{c}" for c, u in zip(names, units))
     fig, axes = plt.subplots(n_x, 1, figsize=(9, 2.4 * n_x), sharex=True, squeeze=False)
     for j, ax in enumerate(axes[:, 0]):
         ax.plot(v.t, v.measured[:, j], "k", lw=1.6, label="measured")
@@ -225,7 +234,7 @@ def validation_figure(v: Validation, out: str | Path) -> Path:
                     label=f"consistent (RMS err {v.rms_consistent[j]:.3g})")  # type: ignore[index]
         ax.plot(v.t, v.predicted_configured[:, j], "C3", lw=0.8, alpha=0.6,
                 label=f"configured (RMS err {v.rms_configured[j]:.3g})")
-        ax.set_ylabel(labels[j] if j < len(labels) else f"F_{j}")
+        ax.set_ylabel(labels[j])
         ax.legend(fontsize=7, loc="upper right")
         ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("t (s)")
