@@ -28,8 +28,10 @@ from prm_sync import simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 ROBOTS = ("3rps", "6ups")
-#: A small design (seconds): one 2-s period, so that a 2-s log holds all of it.
-DESIGN = ["--harmonics", "3", "--samples", "20", "--max-iter", "10", "--period", "2"]
+#: Small designs (seconds; the 6-UPS's IPOPT iterations cost 0.3 s each): one 2-s period,
+#: so that a 2-s log holds all of it.
+DESIGN = {"3rps": ["--harmonics", "3", "--samples", "40", "--max-iter", "40", "--period", "2"],
+          "6ups": ["--harmonics", "3", "--samples", "20", "--max-iter", "10", "--period", "2"]}
 #: The documented motion bounds of an excitation trajectory, by coordinate unit
 #: (docs: prm_sync.codegen.excitation): velocity, acceleration.
 MOTION = {"m": (0.2, 2.0), "rad": (1.0, 8.0)}
@@ -83,7 +85,7 @@ def designed(request, tmp_path_factory):
     cfg, model, _ = robot(name)
     tmp = tmp_path_factory.mktemp(name)
     traj = tmp / "excitation.toml"
-    code, out, err = cli("excitation", "--config", cfg.source, "--out", traj, *DESIGN)
+    code, out, err = cli("excitation", "--config", cfg.source, "--out", traj, *DESIGN[name])
     assert code == 0, err
     assert f"wrote {traj}" in out
     return name, cfg, model, traj, tmp
