@@ -256,8 +256,8 @@ def workspace_box(cfg: RobotConfig) -> tuple[np.ndarray, np.ndarray]:
     --------
     >>> from prm_sync import config
     >>> from prm_sync.codegen.excitation import workspace_box
-    >>> [v.tolist() for v in workspace_box(config.load("examples/robots/3rps_config.toml"))]
-    [[0.5, -0.3, -0.3], [0.7, 0.3, 0.3]]
+    >>> [v.tolist() for v in workspace_box(config.load())]       # the built-in robot's
+    [[0.7, -0.25, -0.25], [0.8, 0.25, 0.25]]
     """
     if cfg.description is None:
         z, amax = WORKSPACE["z"], WORKSPACE["angle_max"]
@@ -324,9 +324,9 @@ def bounds(cfg: RobotConfig) -> Bounds:
     --------
     >>> from prm_sync import config
     >>> from prm_sync.codegen import excitation
-    >>> b = excitation.bounds(config.load("examples/robots/6ups_config.toml"))
-    >>> b.names, b.stroke[0].tolist()
-    (('x', 'y', 'z', 'roll', 'pitch', 'yaw'), [0.55, 1.0])
+    >>> b = excitation.bounds(config.load())
+    >>> b.names, b.stroke[0].tolist(), b.velocity.tolist()
+    (('z', 'alpha', 'beta'), [0.5, 1.1], [0.2, 1.0, 1.0])
     """
     desc = description.for_config(cfg)
     lower, upper = workspace_box(cfg)
@@ -469,14 +469,18 @@ def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples
             raise ExcitationError(f"{option}: {why}, got {shown(value)}")
     if not (isinstance(margin, (int, float)) and 0 <= margin < 1):
         raise ExcitationError(f"margin: expected a number in [0, 1), got {shown(margin)}")
-    model, base = _symbolic(cfg)
     b = bounds(cfg)
-    n, m = b.lower.size, b.stroke.shape[0]
-    Yb_f, ik = model["base_regressor"], model["inverse_kinematics"]
-    offset = np.array(cfg.trajectory.offset if offset is None else offset, float).ravel()
+    n = b.lower.size
+    given = offset
+    try:
+        offset = np.array(cfg.trajectory.offset if given is None else given, float).ravel()
+    except (TypeError, ValueError):
+        offset = np.zeros(0)
     if offset.shape != (n,) or not np.all(np.isfinite(offset)):
-        raise ExcitationError(f"offset: expected {n} finite numbers (one per coordinate "
-                              f"{', '.join(b.names)}), got {shown(offset.tolist())}")
+        raise ExcitationError(f"offset: expected {n} finite numbers (one per coordinate: "
+                              f"{', '.join(b.names)}), got {shown(given)}")
+    model, base = _symbolic(cfg)  # after the checks: it takes seconds
+    Yb_f, ik = model["base_regressor"], model["inverse_kinematics"]
     offset = np.clip(offset, b.lower, b.upper)
     limits = _limits_function(model, description.for_config(cfg).theta())
     at_rest = _violations(FourierTrajectory(offset, 1.0, np.zeros((n, 1)), np.zeros((n, 1))),
