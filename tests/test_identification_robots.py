@@ -148,13 +148,13 @@ def test_simulator_log_identifies_exactly_through_the_cli(designed, exact_log):
     assert report["method"] == "exact" and report["n_samples"] == 2000  # 1 ms apart, 2 s
     truth = model.base_parameters()
     rel = relative_errors(report, truth)
-    # measured: 3-RPS median 1.4e-12, worst 1.1e-11; 6-UPS median 9.0e-12, worst 2.1e-9
+    # measured: 3-RPS median 3.8e-13, worst 3.1e-12; 6-UPS median 6.6e-13, worst 7.3e-10
     assert np.median(rel) <= 1e-8 and rel.max() <= 1e-6, rel
     theta = report["consistent"]["theta"]
     assert list(theta) == list(model.library.meta.THETA_NAMES)
     assert physical(theta)
     # The consistent estimate reproduces the exact base parameters too (measured: 3-RPS
-    # 1e-9; 6-UPS 5.3e-6, 8e-9 kg m^2 on the 1.5e-3 of a limb's axial inertias)
+    # 4e-10; 6-UPS 5.3e-6, 8e-9 kg m^2 on the 1.5e-3 of a limb's axial inertias)
     beta_c = model.base_map.P @ np.array(list(theta.values()))
     assert np.max(np.abs(beta_c - truth) / np.abs(truth)) <= 3e-5
     assert report["consistent"]["distance_std_errors"] <= 1.0
@@ -194,7 +194,7 @@ def test_measured_logs_identify_through_the_cli(designed, control_rate_run):
     report = json.loads(out)
     assert report["method"] == "filtered"
     rel = relative_errors(report, truth)
-    # measured: 3-RPS median 9.3e-5, 6-UPS median 2.7e-3
+    # measured: 3-RPS median 2.7e-4, 6-UPS median 7.1e-3 (at the default 40 Hz: 4.7e-4, 0.61)
     assert np.median(rel) <= 0.02, rel
     assert physical(report["consistent"]["theta"])
 
@@ -205,8 +205,8 @@ def test_measured_logs_identify_through_the_cli(designed, control_rate_run):
     est = np.array([p["estimate"] for p in report["base_parameters"]])
     se = np.array([p["std_error"] for p in report["base_parameters"]])
     z = (est - truth) / se
-    # measured: all within 3 standard errors (median relative error 3-RPS 2.2 %, 6-UPS 26 %:
-    # 2 s with 0.2 N hardly see the limbs' inertias of 1.5e-3 to 3.2e-2 kg m^2)
+    # measured: all within 3 standard errors (median relative error 3-RPS 33 %, 6-UPS 52 %:
+    # 2 s with 0.2 N hardly see the limbs' masses and inertias of 1.5e-3 to 3.2e-2 kg m^2)
     assert np.mean(np.abs(z) <= 3) >= 0.9, z
     cons = report["consistent"]
     assert cons["converged"] and cons["largest_violation"] <= 1e-9
