@@ -4,7 +4,9 @@
   names the file, the limb, the field and the reason; `DescriptionFileError` when the file
   itself cannot be read;
 - `ExpressionError` (a `ValueError`): a pose expression is not of the expression language;
-- `CodegenError` (a `RuntimeError`): a Function uses something the emitter cannot write.
+- `CodegenError` (a `RuntimeError`): a Function uses something the emitter cannot write;
+- `ExcitationError` (a `prm_sync.config.ConfigError`): an excitation design cannot keep the
+  robot's bounds, or an option of it is bad.
 
 The modules that raise them re-export them (``prm_sync.codegen.description.DescriptionError``
 and so on). The configuration's exceptions are in `prm_sync.config.errors`, the runtime's in
@@ -17,7 +19,8 @@ from typing import Any
 
 from prm_sync.config import ConfigError
 
-__all__ = ["CodegenError", "DescriptionError", "DescriptionFileError", "ExpressionError"]
+__all__ = ["CodegenError", "DescriptionError", "DescriptionFileError", "ExcitationError",
+           "ExpressionError"]
 
 
 class DescriptionError(ConfigError):
@@ -99,4 +102,16 @@ class CodegenError(RuntimeError):
     ... except CodegenError as exc:
     ...     print(exc)
     non-finite constant inf in the expression graph
+    """
+
+
+class ExcitationError(ConfigError):
+    """An excitation design that cannot satisfy the robot's bounds (e.g. an offset outside
+    the stroke), or bad design options; the message names the bound or option.
+
+    Examples
+    --------
+    >>> from prm_sync.codegen.excitation import ExcitationError
+    >>> issubclass(ExcitationError, ValueError)
+    True
     """

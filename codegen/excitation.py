@@ -29,9 +29,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from prm_sync import config
-from prm_sync.config import ConfigError, RobotConfig
+from prm_sync.config import RobotConfig
 
 from . import description, pipeline
+from .errors import ExcitationError as ExcitationError
 
 #: The Functions the excitation design uses (the base regressor is added from the regressor).
 _NEEDED = ("regressor", "inverse_kinematics", "jacobian")
@@ -45,17 +46,6 @@ VELOCITY_MAX: dict[str, float] = {"m": 0.2, "rad": 1.0}
 ACCELERATION_MAX: dict[str, float] = {"m": 2.0, "rad": 8.0}
 RANGE_RATES = (2.0, 16.0)
 
-
-class ExcitationError(ConfigError):
-    """An excitation design that cannot satisfy the robot's bounds (e.g. an offset outside
-    the stroke), or bad design options; the message names the bound or option.
-
-    Examples
-    --------
-    >>> from prm_sync.codegen.excitation import ExcitationError
-    >>> issubclass(ExcitationError, ValueError)
-    True
-    """
 
 
 @dataclass
