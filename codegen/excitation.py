@@ -432,7 +432,9 @@ def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples
     FourierTrajectory
         With ``info``: harmonics, period_s, samples, ipopt_status, condition_number, then
         the peak actuator force (N) and Jacobian condition estimate along the trajectory,
-        and the scale applied to fit the bounds between the samples.
+        the worst ratio to each bound ("bounds_used"), the bounds added to the problem
+        because the first design broke them ("added_bounds", if any) and the scale applied
+        to fit the bounds between the samples ("scaled_to_fit", if any).
 
     Raises
     ------
@@ -480,7 +482,8 @@ def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples
         raise ExcitationError(f"{cfg.source}: the offset {offset.tolist()} itself violates "
                               + ", ".join(f"the {k} bound ({v:.3g} x its limit)"
                                           for k, v in bad.items())
-                              + "; give another offset (the trajectory's)")
+                              + "; move the offset of the configured [trajectory] (or "
+                              "give design(offset=...))")
     L = harmonics
     w0 = 2 * np.pi / period
     t = np.linspace(0.0, period, samples, endpoint=False)
@@ -535,7 +538,8 @@ def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples
     cs, status = solve(g, lbg, ubg)
     # The force and conditioning bounds, only if the design without them breaks them.
     seen = _violations(split(cs), b, ik, limits, t)
-    if not (seen["force"] <= shrink and seen["cond"] <= shrink):
+    added = [k for k in ("force", "cond") if not seen[k] <= shrink]
+    if added:
         tau_cond = limits.map(samples)(X.T, V.T, Acc.T)
         g += [ca.vec(tau_cond[0]), ca.vec(tau_cond[1])]
         finite_f = np.where(np.isfinite(b.force_max), shrink * b.force_max, np.inf)
@@ -577,6 +581,8 @@ def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples
                  "actuator_force_peak_N": float(np.max(np.abs(np.array(tau_c[0])))),
                  "jacobian_condition_peak": float(np.max(np.array(tau_c[1]))),
                  "bounds_used": {k: float(f"{v:.4g}") for k, v in final.items()}}
+    if added:
+        traj.info["added_bounds"] = added
     if common < 1.0:
         traj.info["scaled_to_fit"] = common
     return traj

@@ -12,6 +12,7 @@ the parameter names.
 """
 
 import csv
+import dataclasses
 import json
 import os
 import subprocess
@@ -91,14 +92,13 @@ def designed(request, tmp_path_factory):
     return name, cfg, model, traj, tmp
 
 
-def test_designed_trajectory_keeps_the_robots_bounds(designed):
-    name, cfg, model, traj, _ = designed
+def check_bounds(cfg, model, traj, t):
+    """The trajectory file keeps every bound of the robot at times t: X, V, A, tau there."""
     n, m = model.n_x, model.n_q
-    t = np.linspace(0.0, 2.0, 4001)
     X, V, A = fourier(traj, t)
     assert X.shape[1] == n
     # Starts at rest at its offset.
-    d = tomllib.loads(traj.read_text())["trajectory"]
+    d = tomllib.loads(Path(traj).read_text())["trajectory"]
     np.testing.assert_allclose(X[0], d["offset"], rtol=0, atol=1e-14)
     np.testing.assert_allclose(V[0], 0.0, atol=1e-12)
     lower, upper = model.workspace
@@ -119,6 +119,13 @@ def test_designed_trajectory_keeps_the_robots_bounds(designed):
     JtJ = np.einsum("nki,nkj->nij", J0, J0)
     cond = np.linalg.norm(JtJ, axis=(1, 2)) * np.linalg.norm(np.linalg.inv(JtJ), axis=(1, 2))
     assert np.all(cond <= cfg.limits.cond_max)
+    return X, V, A, tau
+
+
+def test_designed_trajectory_keeps_the_robots_bounds(designed):
+    name, cfg, model, traj, _ = designed
+    t = np.linspace(0.0, 2.0, 4001)
+    X, V, A, _ = check_bounds(cfg, model, traj, t)
     # It excites the base parameters better than the configured trajectory (measured:
     # 3-RPS 1.1e4 against 1.5e6, 6-UPS 1.9e4 against 1.8e5).
     Yb = model.base_regressor(X, V, V, A)
@@ -234,3 +241,21 @@ def test_a_log_of_another_robot_is_refused_by_name(designed, control_rate_run):
                        model.library.origin, "--weights", *["1"] * (model.n_x + 1))
     assert code == 2 and f"--weights: expected {model.n_x} values" in err, err
     assert "Traceback" not in err
+
+
+def test_force_limits_bound_the_design(tmp_path):
+    """A force limit below the design's peak (34.6 N for the 3-RPS) is imposed; one below
+    the robot's weight at the offset is refused by name (one value per actuator)."""
+    from prm_sync.codegen import excitation
+
+    cfg, model, _ = robot("3rps")
+    low = dataclasses.replace(cfg, limits=dataclasses.replace(cfg.limits, force_max=30.0))
+    tr = excitation.design(low, harmonics=3, samples=40, max_iter=20, period=2.0)
+    assert tr.info["added_bounds"] == ["force"]  # the first solve broke the limit
+    (tmp_path / "low.toml").write_text(tr.to_toml())
+    _, _, _, tau = check_bounds(low, model, tmp_path / "low.toml", np.linspace(0, 2, 4001))
+    assert 25.0 < np.abs(tau).max() <= 30.0  # measured 27.9 N
+    per = dataclasses.replace(cfg, limits=dataclasses.replace(cfg.limits,
+                                                              force_max=(40.0, 25.0, 40.0)))
+    with pytest.raises(excitation.ExcitationError, match="offset .* violates the force bound"):
+        excitation.design(per, harmonics=1, samples=10, max_iter=1, period=2.0)
