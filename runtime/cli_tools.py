@@ -391,8 +391,8 @@ def cmd_excitation(args: argparse.Namespace) -> int:
     trajectory file (needs casadi). For the robot of ``--config`` (the built-in 2RPU-2SPR by
     default, or one of a description): its task coordinates, workspace box, strokes, force
     limits and cond_max (`prm_sync.codegen.excitation.design`); the file is one that
-    ``prm-sync simulate --config C --trajectory FILE`` reads. The default design takes about
-    15 s for the 2RPU-2SPR; ``--harmonics``, ``--samples`` and ``--max-iter`` make it smaller.
+    ``prm-sync simulate --config C --trajectory FILE`` reads. The default design takes 15 to 30 s
+    for the 2RPU-2SPR; ``--harmonics``, ``--samples`` and ``--max-iter`` make it smaller.
 
     Parameters
     ----------

@@ -147,12 +147,19 @@ def exact_log(designed):
 
 
 def test_simulator_log_identifies_exactly_through_the_cli(designed, exact_log):
-    name, cfg, model, _, _ = designed
+    name, cfg, model, _, tmp = designed
     code, out, err = cli("identify", exact_log, "--config", cfg.source, "--library",
-                         model.library.origin, "--json")
+                         model.library.origin, "--json", "--validate", exact_log,
+                         "--figure", tmp / "validation.png", "--save", tmp / "theta.npz")
     assert code == 0, err
     report = json.loads(out)
     assert report["method"] == "exact" and report["n_samples"] == 2000  # 1 ms apart, 2 s
+    v, = report["validation"]
+    assert len(v["rms_ls"]) == model.n_x
+    assert max(v["rms_ls"]) <= 1e-6 * max(v["measured_rms"])
+    assert (tmp / "validation.png").stat().st_size > 10_000
+    np.testing.assert_array_equal(idn.load_parameters(model, tmp / "theta.npz"),
+                                  list(report["consistent"]["theta"].values()))
     truth = model.base_parameters()
     rel = relative_errors(report, truth)
     # measured: 3-RPS median 3.8e-13, worst 3.1e-12; 6-UPS median 6.6e-13, worst 7.3e-10
