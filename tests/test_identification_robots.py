@@ -250,9 +250,10 @@ def test_a_log_of_another_robot_is_refused_by_name(designed, control_rate_run):
     assert "Traceback" not in err
 
 
-def test_force_limits_bound_the_design(tmp_path):
+def test_force_and_condition_limits_bound_the_design(tmp_path):
     """A force limit below the design's peak (34.6 N for the 3-RPS) is imposed; one below
-    the robot's weight at the offset is refused by name (one value per actuator)."""
+    the robot's weight at the offset is refused by name (one value per actuator). The same
+    for cond_max below the design's peak (142; 126 at the offset)."""
     from prm_sync.codegen import excitation
 
     cfg, model, _ = robot("3rps")
@@ -266,3 +267,8 @@ def test_force_limits_bound_the_design(tmp_path):
                                                               force_max=(40.0, 25.0, 40.0)))
     with pytest.raises(excitation.ExcitationError, match="offset .* violates the force bound"):
         excitation.design(per, harmonics=1, samples=10, max_iter=1, period=2.0)
+    tight = dataclasses.replace(cfg, limits=dataclasses.replace(cfg.limits, cond_max=130.0))
+    tr = excitation.design(tight, harmonics=3, samples=40, max_iter=20, period=2.0)
+    assert tr.info["added_bounds"] == ["cond"]
+    (tmp_path / "tight.toml").write_text(tr.to_toml())
+    check_bounds(tight, model, tmp_path / "tight.toml", np.linspace(0, 2, 4001))  # 126.6
