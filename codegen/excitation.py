@@ -322,11 +322,10 @@ def bounds(cfg: RobotConfig) -> Bounds:
     lower, upper = workspace_box(cfg)
     vel, acc = motion_bounds(desc.coordinates)
     m = desc.n_q
-    try:
-        fmax = np.broadcast_to(np.asarray(cfg.limits.force_max, float), (m,)).copy()
-    except ValueError:
+    fmax = np.array(cfg.limits.force_limits, float)
+    if fmax.shape != (m,):
         raise ExcitationError(f"{cfg.source}: limits.force_max: expected one value or {m} "
-                              f"(one per actuator), got {cfg.limits.force_max!r}") from None
+                              f"(one per actuator), got {cfg.limits.force_limits!r}")
     return Bounds(lower, upper, vel, acc, np.array([lb.stroke for lb in desc.limbs], float),
                   fmax, float(cfg.limits.cond_max), desc.coordinate_names)
 

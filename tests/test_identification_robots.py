@@ -94,7 +94,7 @@ def designed(request, tmp_path_factory):
 
 def check_bounds(cfg, model, traj, t):
     """The trajectory file keeps every bound of the robot at times t: X, V, A, tau there."""
-    n, m = model.n_x, model.n_q
+    n = model.n_x
     X, V, A = fourier(traj, t)
     assert X.shape[1] == n
     # Starts at rest at its offset.
@@ -107,14 +107,14 @@ def check_bounds(cfg, model, traj, t):
     amax = np.array([MOTION[u][1] for u in model.coordinate_units])
     assert np.all(np.abs(V) <= vmax) and np.all(np.abs(A) <= amax)
     q, _ = model.inverse_kinematics(X)
-    stroke = np.broadcast_to(np.asarray(cfg.limits.stroke, float), (m, 2))
+    stroke = np.array(cfg.limits.strokes, float)  # one [min, max] per actuator
     assert np.all((q >= stroke[:, 0]) & (q <= stroke[:, 1]))
     # The minimum-norm actuator forces of the configured parameters within force_max, and
     # the runtime's condition estimate of J0^T J0 within cond_max.
     F = np.einsum("nij,nj->ni", model.mass_matrix(X), A) + model.bias(X, V)
     J0 = model.jacobian(X)
     tau = np.stack([np.linalg.lstsq(J.T, f, rcond=None)[0] for J, f in zip(J0, F)])
-    fmax = np.broadcast_to(np.asarray(cfg.limits.force_max, float), (m,))
+    fmax = np.array(cfg.limits.force_limits, float)
     assert np.all(np.abs(tau) <= fmax)
     JtJ = np.einsum("nki,nkj->nij", J0, J0)
     cond = np.linalg.norm(JtJ, axis=(1, 2)) * np.linalg.norm(np.linalg.inv(JtJ), axis=(1, 2))
@@ -257,14 +257,15 @@ def test_force_and_condition_limits_bound_the_design(tmp_path):
     from prm_sync.codegen import excitation
 
     cfg, model, _ = robot("3rps")
-    low = dataclasses.replace(cfg, limits=dataclasses.replace(cfg.limits, force_max=30.0))
+    low = dataclasses.replace(cfg, limits=dataclasses.replace(cfg.limits,
+                                                              force_limits=(30.0,) * 3))
     tr = excitation.design(low, harmonics=3, samples=40, max_iter=20, period=2.0)
     assert tr.info["added_bounds"] == ["force"]  # the first solve broke the limit
     (tmp_path / "low.toml").write_text(tr.to_toml())
     _, _, _, tau = check_bounds(low, model, tmp_path / "low.toml", np.linspace(0, 2, 4001))
     assert 25.0 < np.abs(tau).max() <= 30.0  # measured 27.9 N
     per = dataclasses.replace(cfg, limits=dataclasses.replace(cfg.limits,
-                                                              force_max=(40.0, 25.0, 40.0)))
+                                                              force_limits=(40.0, 25.0, 40.0)))
     with pytest.raises(excitation.ExcitationError, match="offset .* violates the force bound"):
         excitation.design(per, harmonics=1, samples=10, max_iter=1, period=2.0)
     tight = dataclasses.replace(cfg, limits=dataclasses.replace(cfg.limits, cond_max=130.0))
