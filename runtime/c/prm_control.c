@@ -470,7 +470,97 @@ static int check_settings(const prm_sim_settings *s, const prm_log *log)
             return PRM_ERR_DOMAIN;
         }
     }
+    if (s->disturbance != NULL && s->disturbance_rows < s->n_steps) return PRM_ERR_DOMAIN;
     if (log != NULL && log->capacity < 0) return PRM_ERR_DOMAIN;
+    return PRM_OK;
+}
+
+/* Values of a disturbance row: PRM_N_Q in the joint space, PRM_N_X in the task space. */
+static int disturbance_width(const prm_sim_settings *s)
+{
+    return s->disturbance_space == PRM_DISTURBANCE_JOINT ? NQ : NX;
+}
+
+/* A given disturbance's first n rows are finite (NULL: nothing given). */
+static int disturbance_finite(const prm_sim_settings *s, long n)
+{
+    const int w = disturbance_width(s);
+    long k;
+    if (s->disturbance == NULL) return 1;
+    for (k = 0; k < n; ++k) {
+        if (!prm_all_finite(s->disturbance + (size_t)k * (size_t)w, w)) return 0;
+    }
+    return 1;
+}
+
+/* The disturbance of period k (held with tau_a over it): the given row k, or drawn from rng
+ * (U[-noise, noise] per component) at the periods k with k % hold == 0 (every period for a
+ * hold of 0 or 1) and else the previous draw, kept in d (joint space) or tau_d (task). */
+static void disturbance_at(const prm_sim_settings *s, int joint, long k,
+                           unsigned long long *rng, prm_real d[NQ], prm_real tau_d[NX])
+{
+    int i;
+    if (s->disturbance != NULL) {
+        const prm_real *row = s->disturbance + (size_t)k * (size_t)(joint ? NQ : NX);
+        for (i = 0; i < (joint ? NQ : NX); ++i) {
+            if (joint) d[i] = row[i]; else tau_d[i] = row[i];
+        }
+        return;
+    }
+    if (s->disturbance_hold <= 1 || k % s->disturbance_hold == 0) {
+        for (i = 0; i < (joint ? NQ : NX); ++i) {
+            const prm_real v = s->noise * (prm_real)(2.0 * prm_random_uniform(rng) - 1.0);
+            if (joint) d[i] = v; else tau_d[i] = v;
+        }
+    }
+}
+
+/* This period's sensor noise: what is added to the X and Xdot the controller sees. */
+static void sensor_offsets(const prm_sim_settings *s, unsigned long long *rng, prm_real oX[NX],
+                           prm_real oV[NX])
+{
+    prm_real n[2 * NX];
+    int i;
+    random_normal(rng, n, 2 * NX);
+    for (i = 0; i < NX; ++i) {
+        oX[i] = s->sensor_noise_X[i] * n[i];
+        oV[i] = s->sensor_noise_Xdot[i] * n[NX + i];
+    }
+}
+
+static int sensor_noise_on(const prm_sim_settings *s)
+{
+    int i, on = 0;
+    for (i = 0; i < NX; ++i) on |= s->sensor_noise_X[i] > 0 || s->sensor_noise_Xdot[i] > 0;
+    return on;
+}
+
+int prm_sim_draws(const prm_sim_settings *settings, long n, prm_real *disturbance,
+                  prm_real *sensor_X, prm_real *sensor_Xdot)
+{
+    unsigned long long rng, rng_sensor;
+    prm_real d[NQ], tau_d[NX], oX[NX], oV[NX];
+    const int joint = settings != NULL && settings->disturbance_space == PRM_DISTURBANCE_JOINT;
+    int i, sensed;
+    long k;
+    if (settings == NULL) return PRM_ERR_NULL;
+    if (n < 0 || check_settings(settings, NULL) != PRM_OK ||
+        (settings->disturbance != NULL && settings->disturbance_rows < n)) {
+        return PRM_ERR_DOMAIN;
+    }
+    if (!disturbance_finite(settings, n)) return PRM_ERR_NONFINITE;
+    rng = settings->seed;
+    rng_sensor = settings->seed + 0x8000000000000000ULL;
+    sensed = sensor_noise_on(settings);
+    for (i = 0; i < NQ; ++i) d[i] = PRM_LIT(0.0);
+    for (i = 0; i < NX; ++i) tau_d[i] = oX[i] = oV[i] = PRM_LIT(0.0);
+    for (k = 0; k < n; ++k) {
+        disturbance_at(settings, joint, k, &rng, d, tau_d);
+        if (sensed) sensor_offsets(settings, &rng_sensor, oX, oV);
+        if (disturbance != NULL) put(disturbance, k, joint ? d : tau_d, joint ? NQ : NX);
+        put(sensor_X, k, oX, NX);
+        put(sensor_Xdot, k, oV, NX);
+    }
     return PRM_OK;
 }
 
@@ -512,7 +602,7 @@ static int check_run(const prm_model *model, const prm_controller_params *params
     if (status != PRM_OK) return status;
     if (!params_finite(params) || !trajectory_finite(traj) || !prm_all_finite(X0, NX) ||
         !prm_all_finite(Xdot0, NX) || !check_state_finite(state) ||
-        !prm_all_finite(model->theta, N_TH)) {
+        !prm_all_finite(model->theta, N_TH) || !disturbance_finite(settings, settings->n_steps)) {
         return PRM_ERR_NONFINITE;
     }
     return PRM_OK;
@@ -555,14 +645,13 @@ static int lane_start(lane *L, const prm_sim_run *r)
     L->rng = settings->seed;
     L->rng_sensor = settings->seed + 0x8000000000000000ULL;  /* a stream 2^63 draws away */
     L->joint = settings->disturbance_space == PRM_DISTURBANCE_JOINT;
-    L->sensed = 0;
     L->computed = 0;
     L->k = 0;
+    L->sensed = sensor_noise_on(settings);
     for (i = 0; i < NX; ++i) {
         L->X[i] = r->X0[i];
         L->Xdot[i] = r->Xdot0[i];
         L->tau_d[i] = PRM_LIT(0.0);
-        L->sensed |= settings->sensor_noise_X[i] > 0 || settings->sensor_noise_Xdot[i] > 0;
     }
     for (i = 0; i < NQ; ++i) L->d[i] = PRM_LIT(0.0);
     return 1;
@@ -625,11 +714,11 @@ static int lane_begin(lane *L)
         L->Xdotm[i] = L->Xdot[i];
     }
     if (L->sensed) {
-        prm_real n[2 * NX];
-        random_normal(&L->rng_sensor, n, 2 * NX);
+        prm_real oX[NX], oV[NX];
+        sensor_offsets(settings, &L->rng_sensor, oX, oV);
         for (i = 0; i < NX; ++i) {
-            L->Xm[i] += settings->sensor_noise_X[i] * n[i];
-            L->Xdotm[i] += settings->sensor_noise_Xdot[i] * n[NX + i];
+            L->Xm[i] += oX[i];
+            L->Xdotm[i] += oV[i];
         }
     }
     control_reference(r->params, r->state, L->Xm, L->Xdotm, L->X_d, L->Xdot_d, L->Xddot_d,
@@ -638,28 +727,68 @@ static int lane_begin(lane *L)
 }
 
 /* The logged sample of period k (before the state is committed); 0 if it is not finite. */
+/* The logged quantities of a sample that are not the controller's (prm_sim_sample). 0 if
+ * they are not finite. */
+static int sample_of(const prm_real *theta, const prm_real X[NX], const prm_real Xdot[NX],
+                     const prm_real X_d[NX], const prm_real Xdot_d[NX],
+                     const prm_real Xddot_d[NX], const prm_real tau_p[NQ],
+                     const prm_real tau_d[NX], const prm_real *d, prm_real tad[NQ],
+                     prm_real Xddot[NX], prm_real F_X[NX], prm_real tau_d_log[NX])
+{
+    prm_real J0[NQ * NX];
+    int i, j;
+    ideal_forces(theta, X_d, Xdot_d, Xddot_d, tad);
+    /* The pair that satisfies the dynamics exactly at t: the acceleration of the first RK4
+     * stage and the task-space force it results from. */
+    plant(theta, X, Xdot, tau_p, tau_d, Xddot);
+    prm_k_jacobian(X, J0);
+    for (j = 0; j < NX; ++j) {
+        F_X[j] = -tau_d[j];
+        tau_d_log[j] = tau_d[j];  /* joint space: -J0^T d, the task equivalent */
+        for (i = 0; i < NQ; ++i) {
+            F_X[j] += J0[NX * i + j] * tau_p[i];
+            if (d != NULL) tau_d_log[j] -= J0[NX * i + j] * d[i];
+        }
+    }
+    return prm_all_finite(tad, NQ) && prm_all_finite(Xddot, NX) && prm_all_finite(F_X, NX);
+}
+
+int prm_sim_sample(const prm_model *model, const prm_real X[NX], const prm_real Xdot[NX],
+                   const prm_real X_d[NX], const prm_real Xdot_d[NX], const prm_real Xddot_d[NX],
+                   const prm_real tau[NQ], const prm_real tau_d[NX], const prm_real d[NQ],
+                   prm_real q[NQ], prm_real q_d[NQ], prm_real tau_a_d[NQ], prm_real Xddot[NX],
+                   prm_real F_X[NX], prm_real tau_d_log[NX])
+{
+    int status;
+    if (model == NULL || X == NULL || Xdot == NULL || X_d == NULL || Xdot_d == NULL ||
+        Xddot_d == NULL || tau == NULL || tau_d == NULL || q == NULL || q_d == NULL ||
+        tau_a_d == NULL || Xddot == NULL || F_X == NULL || tau_d_log == NULL) {
+        return PRM_ERR_NULL;
+    }
+    status = prm_check_model(model);
+    if (status != PRM_OK) return status;
+    if (plant_theta_domain(model->theta) != PRM_OK) return PRM_ERR_DOMAIN;
+    if (!prm_all_finite(X, NX) || !prm_all_finite(Xdot, NX) || !prm_all_finite(X_d, NX) ||
+        !prm_all_finite(Xdot_d, NX) || !prm_all_finite(Xddot_d, NX) ||
+        !prm_all_finite(tau, NQ) || !prm_all_finite(tau_d, NX) ||
+        (d != NULL && !prm_all_finite(d, NQ)) || !prm_all_finite(model->theta, N_TH)) {
+        return PRM_ERR_NONFINITE;
+    }
+    status = check_pose(model, X, q);
+    if (status != PRM_OK) return status;
+    if (check_pose(model, X_d, q_d) != PRM_OK) return PRM_ERR_DOMAIN;
+    return sample_of(model->theta, X, Xdot, X_d, Xdot_d, Xddot_d, tau, tau_d, d, tau_a_d, Xddot,
+                     F_X, tau_d_log) ? PRM_OK : PRM_ERR_NONFINITE_OUTPUT;
+}
+
 static int lane_log(lane *L)
 {
     const prm_sim_run *r = L->run;
     prm_log *log = r->log;
-    const prm_real *theta = r->model->theta;
-    prm_real tad[NQ], tt = (prm_real)L->k * r->params->dt, Xddot[NX], F_X[NX], J0[NQ * NX];
+    prm_real tad[NQ], tt = (prm_real)L->k * r->params->dt, Xddot[NX], F_X[NX];
     prm_real tau_d_log[NX];
-    int i, j;
-    ideal_forces(theta, L->X_d, L->Xdot_d, L->Xddot_d, tad);
-    /* The pair that satisfies the dynamics exactly at t: the acceleration of the first RK4
-     * stage and the task-space force it results from. */
-    plant(theta, L->X, L->Xdot, L->tau_p, L->tau_d, Xddot);
-    prm_k_jacobian(L->X, J0);
-    for (j = 0; j < NX; ++j) {
-        F_X[j] = -L->tau_d[j];
-        tau_d_log[j] = L->tau_d[j];  /* joint space: -J0^T d, the task equivalent */
-        for (i = 0; i < NQ; ++i) {
-            F_X[j] += J0[NX * i + j] * L->tau_p[i];
-            if (L->joint) tau_d_log[j] -= J0[NX * i + j] * L->d[i];
-        }
-    }
-    if (!(prm_all_finite(tad, NQ) && prm_all_finite(Xddot, NX) && prm_all_finite(F_X, NX))) {
+    if (!sample_of(r->model->theta, L->X, L->Xdot, L->X_d, L->Xdot_d, L->Xddot_d, L->tau_p,
+                   L->tau_d, L->joint ? L->d : NULL, tad, Xddot, F_X, tau_d_log)) {
         return 0;
     }
     {
@@ -705,13 +834,7 @@ static int lane_commit(lane *L)
     /* This period's disturbance, held with tau_a over it (drawn before the log so that the
      * sample records the force the plant receives), and redrawn every disturbance_hold
      * periods. */
-    if (settings->disturbance_hold <= 1 || L->k % settings->disturbance_hold == 0) {
-        for (i = 0; i < (L->joint ? NQ : NX); ++i) {
-            const prm_real v = settings->noise *
-                               (prm_real)(2.0 * prm_random_uniform(&L->rng) - 1.0);
-            if (L->joint) L->d[i] = v; else L->tau_d[i] = v;
-        }
-    }
+    disturbance_at(settings, L->joint, L->k, &L->rng, L->d, L->tau_d);
     for (i = 0; i < NQ; ++i) L->tau_p[i] = L->joint ? L->tau_a[i] + L->d[i] : L->tau_a[i];
     if (log != NULL && L->k % settings->log_every == 0 && log->count < log->capacity &&
         !lane_log(L)) {
@@ -726,28 +849,76 @@ static int lane_commit(lane *L)
     return 0;
 }
 
-/* RK4 stage s's point, before the plant kernel. */
-static void stage_point(lane *L, int s)
+/* RK4 stage s's point (Xs, Vs; kx[s] = Vs), before the plant kernel (prm_simulate and
+ * prm_plant_step: one arithmetic). */
+static void rk4_point(const prm_real X[NX], const prm_real Xdot[NX], prm_real kx[4][NX],
+                      prm_real kv[4][NX], int s, prm_real h, prm_real Xs[NX], prm_real Vs[NX])
 {
     static const prm_real c[4] = {0, 0.5, 0.5, 1};
-    const prm_real h = L->run->params->dt;
     int i;
     for (i = 0; i < NX; ++i) {
-        L->Xs[i] = s == 0 ? L->X[i] : L->X[i] + c[s] * h * L->kx[s - 1][i];
-        L->Vs[i] = s == 0 ? L->Xdot[i] : L->Xdot[i] + c[s] * h * L->kv[s - 1][i];
-        L->kx[s][i] = L->Vs[i];
+        Xs[i] = s == 0 ? X[i] : X[i] + c[s] * h * kx[s - 1][i];
+        Vs[i] = s == 0 ? Xdot[i] : Xdot[i] + c[s] * h * kv[s - 1][i];
+        kx[s][i] = Vs[i];
     }
 }
 
 /* The RK4 step from its four stages, with the forces held over the period. */
-static void rk4_step(lane *L)
+static void rk4_update(prm_real X[NX], prm_real Xdot[NX], prm_real kx[4][NX],
+                       prm_real kv[4][NX], prm_real h)
 {
-    const prm_real h = L->run->params->dt;
     int i;
     for (i = 0; i < NX; ++i) {
-        L->X[i] += h / 6 * (L->kx[0][i] + 2 * L->kx[1][i] + 2 * L->kx[2][i] + L->kx[3][i]);
-        L->Xdot[i] += h / 6 * (L->kv[0][i] + 2 * L->kv[1][i] + 2 * L->kv[2][i] + L->kv[3][i]);
+        X[i] += h / 6 * (kx[0][i] + 2 * kx[1][i] + 2 * kx[2][i] + kx[3][i]);
+        Xdot[i] += h / 6 * (kv[0][i] + 2 * kv[1][i] + 2 * kv[2][i] + kv[3][i]);
     }
+}
+
+static void stage_point(lane *L, int s)
+{
+    rk4_point(L->X, L->Xdot, L->kx, L->kv, s, L->run->params->dt, L->Xs, L->Vs);
+}
+
+static void rk4_step(lane *L)
+{
+    rk4_update(L->X, L->Xdot, L->kx, L->kv, L->run->params->dt);
+}
+
+int prm_plant_step(const prm_model *model, const prm_real X[NX], const prm_real Xdot[NX],
+                   const prm_real tau[NQ], const prm_real tau_d[NX], prm_real dt,
+                   prm_real X_next[NX], prm_real Xdot_next[NX], prm_real Xddot[NX])
+{
+    prm_real kx[4][NX], kv[4][NX], Xs[NX], Vs[NX], Xn[NX], Vn[NX];
+    int i, s, status;
+    if (model == NULL || X == NULL || Xdot == NULL || tau == NULL || tau_d == NULL ||
+        X_next == NULL || Xdot_next == NULL) {
+        return PRM_ERR_NULL;
+    }
+    status = prm_check_model(model);
+    if (status != PRM_OK) return status;
+    if (plant_theta_domain(model->theta) != PRM_OK || OUT_OF(PRM_VALID_DT, dt)) {
+        return PRM_ERR_DOMAIN;
+    }
+    if (!prm_all_finite(X, NX) || !prm_all_finite(Xdot, NX) || !prm_all_finite(tau, NQ) ||
+        !prm_all_finite(tau_d, NX) || !isfinite(dt) || !prm_all_finite(model->theta, N_TH)) {
+        return PRM_ERR_NONFINITE;
+    }
+    for (s = 0; s < 4; ++s) {
+        rk4_point(X, Xdot, kx, kv, s, dt, Xs, Vs);
+        plant(model->theta, Xs, Vs, tau, tau_d, kv[s]);
+    }
+    for (i = 0; i < NX; ++i) {
+        Xn[i] = X[i];
+        Vn[i] = Xdot[i];
+    }
+    rk4_update(Xn, Vn, kx, kv, dt);
+    if (!prm_all_finite(Xn, NX) || !prm_all_finite(Vn, NX)) return PRM_ERR_NONFINITE_OUTPUT;
+    for (i = 0; i < NX; ++i) {
+        X_next[i] = Xn[i];
+        Xdot_next[i] = Vn[i];
+        if (Xddot != NULL) Xddot[i] = kv[0][i];
+    }
+    return PRM_OK;
 }
 
 /* -- The kernels of a period for the n lanes of `at` (1 <= n <= PRM_LANES): the lane

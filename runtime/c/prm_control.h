@@ -109,6 +109,15 @@ typedef struct {
                             /* standard deviations (>= 0; m, rad and m/s, rad/s) of the
                                Gaussian noise on the X and Xdot the controller sees; the plant
                                and the logged X, Xdot stay noise-free */
+    /* A given disturbance (appended: zero-initialise the struct, e.g. = {0}, or set it). */
+    const prm_real *disturbance;  /* NULL: drawn as above. Else the disturbance of every
+                               period, replayed: row k (PRM_N_X values tau_d in the task space,
+                               PRM_N_Q values d in the joint space) acts in period k, as
+                               given (noise and disturbance_hold do not apply to it; the
+                               sensor noise is drawn as without it); all finite, else
+                               PRM_ERR_NONFINITE */
+    long disturbance_rows;  /* rows of disturbance: >= n_steps when it is not NULL, else
+                               PRM_ERR_DOMAIN */
 } prm_sim_settings;
 
 /* Caller-owned log buffers, each with room for capacity (>= 0) samples (NULL: not logged;
@@ -170,11 +179,51 @@ int prm_trajectory_eval(const prm_trajectory *traj, prm_real t, prm_real X_d[PRM
  * -1.0 (not a valid draw) if state is NULL. */
 double prm_random_uniform(unsigned long long *state);
 
+/* The random numbers of a run, as prm_simulate draws them, for its first n periods (n >= 0):
+ * disturbance (n rows of PRM_N_X values in the task space, PRM_N_Q in the joint space): the
+ * disturbance of period k, tau_d or d (settings->disturbance's rows if it is not NULL);
+ * sensor_X, sensor_Xdot (n rows of PRM_N_X): what is added in period k to the X and Xdot the
+ * controller sees (zeros without sensor noise). Each output may be NULL. PRM_ERR_NULL
+ * (settings), PRM_ERR_DOMAIN (n < 0, a setting prm_simulate refuses, or fewer
+ * disturbance_rows than n) or PRM_ERR_NONFINITE (a given disturbance). */
+int prm_sim_draws(const prm_sim_settings *settings, long n, prm_real *disturbance,
+                  prm_real *sensor_X, prm_real *sensor_Xdot);
+
+/* One period of prm_simulate's plant (model->theta): RK4 over dt of
+ *   M(X) Xddot + C(X, Xdot) Xdot + N(X) = J0(X)^T tau - tau_d
+ * with tau (PRM_N_Q actuator forces, the joint disturbance included) and tau_d (PRM_N_X, the
+ * task disturbance; zeros in the joint space) held, exactly as prm_simulate integrates.
+ * X_next, Xdot_next receive the state after the period, Xddot (may be NULL) the acceleration
+ * at its start (the logged one). PRM_ERR_NULL, PRM_ERR_DOMAIN (model limits, a plant theta
+ * prm_simulate refuses, dt not > 0), PRM_ERR_NONFINITE (inputs) or PRM_ERR_NONFINITE_OUTPUT
+ * (the state after the period is not finite: the plant diverged); on an error the outputs
+ * are unchanged. */
+int prm_plant_step(const prm_model *model, const prm_real X[PRM_N_X],
+                   const prm_real Xdot[PRM_N_X], const prm_real tau[PRM_N_Q],
+                   const prm_real tau_d[PRM_N_X], prm_real dt, prm_real X_next[PRM_N_X],
+                   prm_real Xdot_next[PRM_N_X], prm_real Xddot[PRM_N_X] /* may be NULL */);
+
+/* What prm_simulate logs of a period besides the controller's signals, for a plant at X,
+ * Xdot receiving tau and tau_d (as prm_plant_step) and, in the joint space, d (PRM_N_Q; NULL in
+ * the task space): the limb lengths q at X and q_d at X_d, the ideal forces tau_a_d along
+ * (X_d, Xdot_d, Xddot_d), the model's acceleration Xddot, F_X = J0(X)^T tau - tau_d and the
+ * logged tau_d (-J0(X)^T d in the joint space). The checks of prm_inverse_kinematics for X
+ * (then for X_d: PRM_ERR_DOMAIN), PRM_ERR_NONFINITE for the inputs, PRM_ERR_NONFINITE_OUTPUT
+ * if an output is not finite (outputs then unspecified). */
+int prm_sim_sample(const prm_model *model, const prm_real X[PRM_N_X],
+                   const prm_real Xdot[PRM_N_X], const prm_real X_d[PRM_N_X],
+                   const prm_real Xdot_d[PRM_N_X], const prm_real Xddot_d[PRM_N_X],
+                   const prm_real tau[PRM_N_Q], const prm_real tau_d[PRM_N_X],
+                   const prm_real d[PRM_N_Q] /* may be NULL */, prm_real q[PRM_N_Q],
+                   prm_real q_d[PRM_N_Q], prm_real tau_a_d[PRM_N_Q], prm_real Xddot[PRM_N_X],
+                   prm_real F_X[PRM_N_X], prm_real tau_d_log[PRM_N_X]);
+
 /* Closed loop: controller every period, plant (model->theta) by RK4 with tau_a held and
  * F_X = J0(X)^T tau_a - tau_d. Starts from X0, Xdot0 and the given controller state.
  * Random numbers: the disturbance draws (3 per draw in the task space, 4 in the joint space)
  * come from a splitmix64 state seeded with seed; the sensor noise (6 Gaussian numbers per
- * period, Box-Muller on pairs of draws: X then Xdot) from one seeded with seed + 2^63.
+ * period, Box-Muller on pairs of draws: X then Xdot) from one seeded with seed + 2^63
+ * (prm_sim_draws gives both). A given settings->disturbance replaces the draws.
  *
  * Invalid arguments return at once, before any period, with PRM_ERR_NULL, PRM_ERR_DOMAIN
  * (unusable limits, parameters or settings, log->capacity < 0, or a plant model->theta that
