@@ -7,6 +7,8 @@ The names most scripts need are exported here:
 - `Controller`: one controller, stepped once per control period;
 - `simulate`: a whole closed-loop run in C, returning a `SimulationResult`;
 - `simulate_many`: several runs in one C call, advanced in lockstep (vectorised across runs);
+- `Scenario`, `drive`, `ModelPlant`: a run's scenario (start, desired motion, disturbance,
+  sensor noise) and the controller around a plant of your own (prm_sync.closed_loop);
 - `ModelError`, `LibraryError`, `Status`: errors and the C status codes;
 - `BaseParameterMap`: the identifiable (base) parameters of a generation.
 
@@ -27,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # what the lazy exports are, for type checkers and editors
     from .errors import LibraryError, ModelError, Status
+    from .closed_loop import ModelPlant, Scenario, drive
     from .library import BaseParameterMap
     from .model import Model
     from .results import SimulationResult
@@ -36,15 +39,17 @@ if TYPE_CHECKING:  # what the lazy exports are, for type checkers and editors
 _EXPORTS = {"Model": "model", "BaseParameterMap": "library", "ModelError": "errors",
             "Status": "errors", "LibraryError": "errors", "Controller": "simulation",
             "simulate": "simulation", "simulate_many": "simulation",
-            "SimulationResult": "results", "RunSettings": "run_settings"}
+            "SimulationResult": "results", "RunSettings": "run_settings",
+            "Scenario": "closed_loop", "ModelPlant": "closed_loop", "drive": "closed_loop"}
 
 try:
     __version__ = metadata.version("prm-sync")
 except metadata.PackageNotFoundError:  # pragma: no cover - running from an unbuilt tree
     __version__ = "0+unknown"
 
-__all__ = ["BaseParameterMap", "Controller", "LibraryError", "Model", "ModelError", "RunSettings",
-           "SimulationResult", "Status", "__version__", "simulate", "simulate_many"]
+__all__ = ["BaseParameterMap", "Controller", "LibraryError", "Model", "ModelError", "ModelPlant",
+           "RunSettings", "Scenario", "SimulationResult", "Status", "__version__", "drive",
+           "simulate", "simulate_many"]
 
 
 def __getattr__(name: str) -> Any:

@@ -19,7 +19,7 @@ from prm_sync.config import SMC_NORMS, VARIANTS
 
 from . import _fastpath
 from .arrays import checked_out, nonfinite, short, single
-from .errors import ModelError, Status, status_name
+from .errors import RUN_STOPS, ModelError, RunStopped, Status, status_name
 from .model import Model
 from .run_settings import check_setting
 
@@ -275,11 +275,15 @@ class Controller:
 
         Raises
         ------
+        prm_sync.errors.RunStopped
+            For what ends a run (`simulate` returns it as the result's status): a pose X
+            outside the workspace (abs(alpha) >= alpha_max: ``ERR_SINGULAR_ALPHA``; a limb
+            outside the stroke: ``ERR_STROKE``), a desired pose X_d outside it
+            (``ERR_DOMAIN``), an ill-conditioned J0^T J0 (``ERR_ILL_CONDITIONED``) or a control
+            that is not finite (``ERR_NONFINITE_OUTPUT``); ``exc.status`` is the `Status`. A
+            RunStopped is a ModelError. The state is then unchanged.
         ModelError
-            For a bad shape or a non-finite input (``ERR_NONFINITE``), a pose X outside the
-            workspace (abs(alpha) >= alpha_max: ``ERR_SINGULAR_ALPHA``; a limb outside the
-            stroke: ``ERR_STROKE``), an ill-conditioned J0^T J0 (``ERR_ILL_CONDITIONED``) or
-            a control that is not finite (``ERR_NONFINITE_OUTPUT``). The state is then
+            For a bad shape or a non-finite input (``ERR_NONFINITE``). The state is then
             unchanged.
 
         Examples
@@ -374,7 +378,10 @@ class Controller:
                 why = str(exc).split(": ", 2)[-1]
             detail = (f"the desired pose X_d = {args['X_d'].tolist()} is outside the workspace "
                       f"({why})")
-        return ModelError(f"controller_step: {text} ({status_name(status)}): {detail}", status)
+        message = f"controller_step: {text} ({status_name(status)}): {detail}"
+        if status in RUN_STOPS:  # what ends a run: simulate's stop reasons, documented
+            return RunStopped(message, status)
+        return ModelError(message, status)
 
 
 def condition(model: Model, X: np.ndarray) -> float:

@@ -13,6 +13,9 @@ raise them re-export them under the names scripts already use:
 
 - `ModelError` (a `ValueError`): a call into the model failed, with the C status and the row
   of the batch that failed; also a run's settings that are out of bounds;
+- `RunStopped` (a `ModelError`): a condition that ends a closed-loop run (the pose or the
+  desired pose outside the workspace, ill-conditioning, a non-finite control), raised by
+  `Controller.step`; a run reports it in its result instead;
 - `LibraryError` (an `ImportError`): no compiled model could be loaded, or one does not match
   its generated metadata;
 - `CommandError`: a bad argument of a subcommand (``error: ...``, exit 2);
@@ -190,6 +193,52 @@ class ModelError(ValueError):
         self.status = status
         self.status_name = status_name(status) if status else "ARGUMENT"
         self.row = row
+
+
+class RunStopped(ModelError):
+    """A condition that ends a closed-loop run, raised by `~prm_sync.Controller.step`.
+
+    The statuses are those with which `~prm_sync.simulate` stops a run (it returns them in
+    ``SimulationResult.status`` instead of raising): the measured pose outside the workspace
+    (``ERR_SINGULAR_ALPHA``, ``ERR_STROKE``, ``ERR_WORKSPACE``), the desired pose outside it
+    (``ERR_DOMAIN``), an ill-conditioned J0^T J0 (``ERR_ILL_CONDITIONED``) or a control that
+    is not finite (``ERR_NONFINITE_OUTPUT``); the closed-loop driver
+    (`prm_sync.closed_loop`) turns it into the result's status. A bad argument (shape,
+    non-finite input) is a plain `ModelError`. Being a `ModelError`, ``except ModelError``
+    catches it too.
+
+    Parameters
+    ----------
+    message : str
+        What stopped, with the numbers.
+    status : int
+        The C status (`Status`).
+
+    Attributes
+    ----------
+    status : int
+        The C status.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from prm_sync import Controller, Model
+    >>> from prm_sync.errors import RunStopped, Status
+    >>> ctrl = Controller(Model())
+    >>> X, zero = np.array([0.75, 0.0, 0.0]), np.zeros(3)
+    >>> try:
+    ...     ctrl.step([0.75, 1.5, 0.0], zero, X, zero, zero)     # |alpha| >= alpha_max
+    ... except RunStopped as exc:
+    ...     print(Status(exc.status).name)
+    ERR_SINGULAR_ALPHA
+    """
+
+
+#: The statuses that end a run (`RunStopped`), besides ERR_SATURATED and ERR_INTERRUPTED,
+#: which only a run (not one controller step) has.
+RUN_STOPS = frozenset({Status.ERR_SINGULAR_ALPHA, Status.ERR_STROKE, Status.ERR_WORKSPACE,
+                       Status.ERR_DOMAIN, Status.ERR_ILL_CONDITIONED,
+                       Status.ERR_NONFINITE_OUTPUT})
 
 
 class LibraryError(ImportError):

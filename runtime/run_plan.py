@@ -214,6 +214,67 @@ def lanes() -> int:
     return int(Model().lib.PRM_LANES)
 
 
+def given_disturbance(value: Any, n_steps: int, hold: int, space: str, n_x: int,
+                      n_q: int) -> np.ndarray:
+    """A given disturbance (the setting ``disturbance``) as one row per period, shape
+    (n_steps, width): width n_x in the task space, n_q in the joint space; rows per draw
+    (with a hold of h > 1 periods, ceil(n_steps / h) of them) are repeated h times.
+
+    Parameters
+    ----------
+    value : array_like
+        The setting's value.
+    n_steps : int
+        The run's periods.
+    hold : int
+        Periods a draw is held (0 or 1: every period).
+    space : {"task", "joint"}
+        Where the disturbance acts.
+    n_x, n_q : int
+        The robot's task coordinates and actuators.
+
+    Returns
+    -------
+    ndarray, shape (n_steps, width)
+        A C-contiguous float64 copy.
+
+    Raises
+    ------
+    ModelError
+        Naming the setting, for a value that is not a 2-D array of numbers of one of the
+        accepted shapes, or a value that is not finite (its row and column).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from prm_sync.run_plan import given_disturbance
+    >>> given_disturbance(np.ones((2, 3)), 4, 2, "task", 3, 4).shape   # per draw, held 2
+    (4, 3)
+    """
+    width = n_q if space == "joint" else n_x
+    h = max(int(hold), 1)
+    n_draws = -(-n_steps // h)
+    shapes = f"({n_steps}, {width}) (one row per period)"
+    if h > 1:
+        shapes += f" or ({n_draws}, {width}) (one row per draw, held {h} periods)"
+    try:
+        a = np.array(value, dtype=np.float64, copy=True)
+    except (TypeError, ValueError):
+        raise ModelError(f"disturbance: expected an array of numbers of shape {shapes} for "
+                         f"disturbance_space = {space!r}, got {short(value)}") from None
+    if a.ndim != 2 or a.shape[1] != width or a.shape[0] not in (n_steps, n_draws):
+        raise ModelError(f"disturbance: expected shape {shapes} for disturbance_space = "
+                         f"{space!r}, got shape {a.shape}")
+    bad = np.argwhere(~np.isfinite(a))
+    if bad.size:
+        i, j = (int(v) for v in bad[0])
+        raise ModelError(f"disturbance: row {i}, column {j} is {a[i, j]!r}: every value must be "
+                         f"finite", Status.ERR_NONFINITE)
+    if a.shape[0] != n_steps:
+        a = np.repeat(a, h, axis=0)[:n_steps]
+    return np.ascontiguousarray(a)
+
+
 def _sensor_noise(name: str, value: Any, n_x: int) -> tuple[float, ...]:
     """One standard deviation for every coordinate, or one per coordinate."""
     if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
@@ -550,10 +611,16 @@ def plan(model: Model | RobotConfig | str | Path | None = None,
     c_settings.disturbance_hold = config.hold_periods(hold, period)
     c_settings.sensor_noise_X = list(noise_X)
     c_settings.sensor_noise_Xdot = list(noise_Xdot)
+    keep = []  # keep the cffi buffers alive for the call
+    if s.disturbance is not None:
+        given = given_disturbance(s.disturbance, n_steps, c_settings.disturbance_hold, space,
+                                  n_x, model.n_q)
+        ptr = ffi.from_buffer("double[]", given)
+        keep += [given, ptr]
+        c_settings.disturbance, c_settings.disturbance_rows = ptr, n_steps
     buffers = {k: np.full((capacity, w), np.nan) for k, w in widths.items()}
     log = ffi.new("prm_log *")
     log.capacity = capacity
-    keep = []  # keep the cffi buffers alive for the call
     for k, buf in buffers.items():
         ptr = ffi.from_buffer("double[]", buf)
         keep.append(ptr)
@@ -564,6 +631,8 @@ def plan(model: Model | RobotConfig | str | Path | None = None,
                               scenario=s.scenario or "default", disturbance_space=space,
                               disturbance_hold=hold, sensor_noise_X=tuple(noise_X),
                               sensor_noise_Xdot=tuple(noise_Xdot), **controller_overrides))
+    if s.disturbance is not None:  # the sequence itself is the caller's; record that it was
+        meta["settings"]["disturbance"] = "given"
     return RunPlan(model=model, settings=s, controller=controller, traj=traj,
                    c_settings=c_settings, X0=X0, Xdot0=Xdot0, log=log,
                    c_result=ffi.new("prm_sim_result *"), buffers=buffers, keep=keep,

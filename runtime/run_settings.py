@@ -143,6 +143,13 @@ class RunSettings:
     sensor_noise_X, sensor_noise_Xdot : float or array_like, shape (n_x,), optional
         Standard deviations of the Gaussian noise on the X and Xdot the controller sees
         (three values, or one for all; m, rad and m/s, rad/s).
+    disturbance : array_like, optional
+        A given disturbance, replayed instead of the draws: one row per period, shape
+        (n_steps, n_x) for ``disturbance_space="task"`` (tau_d, with F_X = J0^T tau_a -
+        tau_d) or (n_steps, n_q) for "joint" (d, added to tau_a); or, with a
+        ``disturbance_hold`` of h > 1 periods, one row per draw, shape (ceil(n_steps / h),
+        width), each held h periods. ``noise`` does not scale it; the sensor noise is drawn
+        as without it. `prm_sync.closed_loop.Scenario.disturbance` gives a run's draws.
     P, Q, K, Lambda : array_like, shape (n_x,), optional
         The controller's diagonal gains (`prm_sync.simulation.controller_params`).
     rho, delta, s_min, sigma : float, optional
@@ -219,6 +226,8 @@ class RunSettings:
     sensor_noise_Xdot: Any = _field(
         "std of Gaussian noise on the Xdot it sees (m/s, rad/s): one value or three",
         option="--sensor-noise-Xdot", kind="numbers", metavar="STD")
+    disturbance: Any = _field(
+        "a given disturbance, one row per period (or per draw of the hold), replayed")
     P: Any = _field("diagonal gain P", controller=True)
     Q: Any = _field("diagonal gain Q (1/s)", controller=True)
     K: Any = _field("diagonal gain K", controller=True)

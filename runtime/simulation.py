@@ -63,7 +63,8 @@ def simulate(model: Model | RobotConfig | str | Path | None = None,
         ``duration``, ``period``, ``noise``, ``seed``, ``log_every``, ``theta_hat0``,
         ``theta_hat_scale``, ``X0``, ``initial_offset``, ``Xdot0``, ``force_max``,
         ``trajectory``, ``disturbance_space``, ``disturbance_hold``, ``sensor_noise_X``,
-        ``sensor_noise_Xdot`` and the controller settings ``P``, ``Q``, ``K``, ``Lambda``,
+        ``sensor_noise_Xdot``, ``disturbance`` (a given disturbance sequence, replayed:
+        see `RunSettings`) and the controller settings ``P``, ``Q``, ``K``, ``Lambda``,
         ``rho``, ``delta``, ``s_min``, ``Gamma``, ``sigma``, ``epsddot``, ``parameters``,
         ``smc_norm`` (as for `controller_params`). Another keyword is refused, named.
 
