@@ -157,7 +157,8 @@ static void pose(prm_real X[3], double p)
 /* The functions of the API, as indices of the tables below. */
 enum {
     F_IK, F_J, F_JDOT, F_POSE, F_FK, F_M, F_C, F_N, F_H, F_FD, F_Y, F_TAU, F_CHECK, F_STATUS,
-    F_DEFAULT, F_INIT, F_STEP, F_TRAJ, F_RAND, F_SIM, F_YB, F_BETA, N_FN
+    F_DEFAULT, F_INIT, F_STEP, F_TRAJ, F_RAND, F_SIM, F_YB, F_BETA, F_DRAWS, F_PLANT,
+    F_SAMPLE, N_FN
 };
 
 static long calls[32][N_STATUS];
@@ -219,6 +220,10 @@ static const unsigned documented[N_FN] = {
     /* prm_base.h: as prm_regressor; beta = P theta as the functions taking theta */
     [F_YB] = POSE,
     [F_BETA] = ARGS | S(PRM_ERR_NONFINITE_OUTPUT),
+    /* prm_control.h: the closed loop's parts */
+    [F_DRAWS] = ARGS,
+    [F_PLANT] = ARGS | S(PRM_ERR_NONFINITE_OUTPUT),
+    [F_SAMPLE] = POSE | S(PRM_ERR_STROKE),
 };
 
 static int record(int id, const char *fn, int status)
@@ -807,6 +812,12 @@ static void fuzz_simulate(const prm_model *m)
     side();
     set.disturbance_space = chance(0.05) ? below(5) - 2 : below(2);
     set.disturbance_hold = chance(0.05) ? below(3) - 2 : below(6);
+    {   /* a given disturbance: rows of random values, sometimes too few or not finite */
+        static prm_real given[24 * 4];
+        fill(given, 24 * 4, -50, 50, 0.02);
+        set.disturbance = chance(0.3) ? given : NULL;
+        set.disturbance_rows = chance(0.05) ? below(24) : 24;
+    }
     for (i = 0; i < 3; ++i) {
         set.sensor_noise_X[i] = (prm_real)(chance(0.05) ? any_value()
                                            : chance(0.5) ? 0.0 : uniform(0, 1e-3));
@@ -860,6 +871,70 @@ static void fuzz_simulate(const prm_model *m)
                 }
             }
         }
+    }
+}
+
+/* The closed loop's parts: prm_sim_draws, prm_plant_step and prm_sim_sample. */
+static void fuzz_driver(const prm_model *m)
+{
+    prm_sim_settings set;
+    static prm_real given[16 * 4], d[16 * 4], sX[16 * 3], sV[16 * 3];
+    prm_real X[3], Xdot[3], Xd[3], Vd[3], Ad[3], tau[4], tau_d[3], dd[4], dt;
+    prm_real Xn[3], Vn[3], A[3], q[4], qd[4], tad[4], F[3], tdl[3];
+    int i, status;
+    long n;
+    set.n_steps = below(16);
+    set.noise = (prm_real)(chance(0.1) ? any_value() : uniform(0, 50));
+    set.seed = next_u64();
+    set.force_max = 1e5;
+    set.log_every = 1;
+    set.interrupt = NULL;
+    set.disturbance_space = chance(0.05) ? below(5) - 2 : below(2);
+    set.disturbance_hold = chance(0.05) ? below(3) - 2 : below(6);
+    for (i = 0; i < 3; ++i) {
+        set.sensor_noise_X[i] = (prm_real)(chance(0.05) ? any_value() : uniform(0, 1e-3));
+        set.sensor_noise_Xdot[i] = (prm_real)(chance(0.05) ? any_value() : uniform(0, 1e-2));
+    }
+    fill(given, 16 * 4, -50, 50, 0.02);
+    set.disturbance = chance(0.3) ? given : NULL;
+    set.disturbance_rows = below(17);
+    n = chance(0.05) ? below(3) - 2 : below(17);
+    status = record(F_DRAWS, "prm_sim_draws",
+                    prm_sim_draws(MAYBE(&set), n, chance(0.2) ? NULL : d,
+                                  chance(0.2) ? NULL : sX, chance(0.2) ? NULL : sV));
+    if (status == PRM_OK && set.disturbance == NULL && n > 0) {
+        for (i = 0; i < (set.disturbance_space ? 4 : 3); ++i) {
+            if (!(fabs(d[i]) <= set.noise)) {  /* a draw is in [-noise, noise] */
+                fail("prm_sim_draws", "a draw outside [-noise, noise]", status);
+                abort();
+            }
+        }
+    }
+    pose(X, 0.1);
+    fill(Xdot, 3, -1, 1, 0.1);
+    fill(tau, 4, -500, 500, 0.1);
+    fill(tau_d, 3, -10, 10, 0.1);
+    dt = (prm_real)(chance(0.1) ? any_value() : 1e-4);
+    status = record(F_PLANT, "prm_plant_step",
+                    prm_plant_step(MAYBE(m), MAYBE(X), MAYBE(Xdot), MAYBE(tau), MAYBE(tau_d),
+                                   dt, MAYBE(Xn), MAYBE(Vn), chance(0.5) ? NULL : A));
+    if (status == PRM_OK && (!finite_n(Xn, 3) || !finite_n(Vn, 3))) {
+        fail("prm_plant_step", "PRM_OK with a non-finite state", status);
+        abort();
+    }
+    pose(Xd, 0.1);
+    fill(Vd, 3, -1, 1, 0.1);
+    fill(Ad, 3, -10, 10, 0.1);
+    fill(dd, 4, -10, 10, 0.1);
+    status = record(F_SAMPLE, "prm_sim_sample",
+                    prm_sim_sample(MAYBE(m), MAYBE(X), MAYBE(Xdot), MAYBE(Xd), MAYBE(Vd),
+                                   MAYBE(Ad), MAYBE(tau), MAYBE(tau_d), chance(0.5) ? NULL : dd,
+                                   MAYBE(q), MAYBE(qd), MAYBE(tad), MAYBE(A), MAYBE(F),
+                                   MAYBE(tdl)));
+    if (status == PRM_OK && (!finite_n(tad, 4) || !finite_n(A, 3) || !finite_n(F, 3) ||
+                             !finite_n(q, 4) || !finite_n(qd, 4))) {
+        fail("prm_sim_sample", "PRM_OK with a non-finite output", status);
+        abort();
     }
 }
 
@@ -966,6 +1041,7 @@ int main(int argc, char **argv)
             break;
         case F_INIT: case F_STEP: fuzz_controller(&m, which); break;
         case F_TRAJ: case F_RAND: fuzz_trajectory(); break;
+        case F_DRAWS: case F_PLANT: case F_SAMPLE: fuzz_driver(&m); break;
         case F_SIM:
             if (chance(0.5)) fuzz_simulate(&m);
             else fuzz_kinematics(&m, F_J);

@@ -28,8 +28,8 @@ from importlib import import_module, metadata
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # what the lazy exports are, for type checkers and editors
-    from .errors import LibraryError, ModelError, Status
     from .closed_loop import ModelPlant, Scenario, drive
+    from .errors import LibraryError, ModelError, Status
     from .library import BaseParameterMap
     from .model import Model
     from .results import SimulationResult

@@ -625,14 +625,15 @@ def plan(model: Model | RobotConfig | str | Path | None = None,
         ptr = ffi.from_buffer("double[]", buf)
         keep.append(ptr)
         setattr(log, k, ptr)
-    meta = dict(variant=s.variant or cfg.controller.variant, period=period, noise=noise,
-                seed=seed, force_max=force_max,
-                settings=dict(duration=duration, log_every=log_every, force_max=force_max,
-                              scenario=s.scenario or "default", disturbance_space=space,
-                              disturbance_hold=hold, sensor_noise_X=tuple(noise_X),
-                              sensor_noise_Xdot=tuple(noise_Xdot), **controller_overrides))
+    recorded: dict[str, Any] = dict(
+        duration=duration, log_every=log_every, force_max=force_max,
+        scenario=s.scenario or "default", disturbance_space=space, disturbance_hold=hold,
+        sensor_noise_X=tuple(noise_X), sensor_noise_Xdot=tuple(noise_Xdot),
+        **controller_overrides)
     if s.disturbance is not None:  # the sequence itself is the caller's; record that it was
-        meta["settings"]["disturbance"] = "given"
+        recorded["disturbance"] = "given"
+    meta = dict(variant=s.variant or cfg.controller.variant, period=period, noise=noise,
+                seed=seed, force_max=force_max, settings=recorded)
     return RunPlan(model=model, settings=s, controller=controller, traj=traj,
                    c_settings=c_settings, X0=X0, Xdot0=Xdot0, log=log,
                    c_result=ffi.new("prm_sim_result *"), buffers=buffers, keep=keep,

@@ -145,7 +145,7 @@ int main(void)
     }
     set.n_steps = 500; set.noise = 5; set.seed = 1; set.force_max = PRM_LIT(1e5);
     set.log_every = 1; set.interrupt = NULL; set.disturbance_space = PRM_DISTURBANCE_JOINT;
-    set.disturbance_hold = 0;
+    set.disturbance_hold = 0; set.disturbance = NULL; set.disturbance_rows = 0;
     if (prm_controller_init(&p, th0, &st) != PRM_OK) return 2;
     status = prm_simulate(&model, &p, &st, &traj, &set, X0, Xdot0, NULL, &res);
     if (status != PRM_OK) return 3;
