@@ -880,7 +880,7 @@ static void fuzz_driver(const prm_model *m)
     prm_sim_settings set;
     static prm_real given[16 * 4], d[16 * 4], sX[16 * 3], sV[16 * 3];
     prm_real X[3], Xdot[3], Xd[3], Vd[3], Ad[3], tau[4], tau_d[3], dd[4], dt;
-    prm_real Xn[3], Vn[3], A[3], q[4], qd[4], tad[4], F[3], tdl[3];
+    prm_real Xn[3], Vn[3], A[3], q[4], qd[4], tad[4], F[3], tdl[3], *dout;
     int i, status;
     long n;
     set.n_steps = below(16);
@@ -899,10 +899,11 @@ static void fuzz_driver(const prm_model *m)
     set.disturbance = chance(0.3) ? given : NULL;
     set.disturbance_rows = below(17);
     n = chance(0.05) ? below(3) - 2 : below(17);
+    dout = chance(0.2) ? NULL : d;
     status = record(F_DRAWS, "prm_sim_draws",
-                    prm_sim_draws(MAYBE(&set), n, chance(0.2) ? NULL : d,
-                                  chance(0.2) ? NULL : sX, chance(0.2) ? NULL : sV));
-    if (status == PRM_OK && set.disturbance == NULL && n > 0) {
+                    prm_sim_draws(MAYBE(&set), n, dout, chance(0.2) ? NULL : sX,
+                                  chance(0.2) ? NULL : sV));
+    if (status == PRM_OK && set.disturbance == NULL && n > 0 && dout != NULL) {
         for (i = 0; i < (set.disturbance_space ? 4 : 3); ++i) {
             if (!(fabs(d[i]) <= set.noise)) {  /* a draw is in [-noise, noise] */
                 fail("prm_sim_draws", "a draw outside [-noise, noise]", status);

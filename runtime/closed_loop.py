@@ -58,7 +58,15 @@ FloatArray = NDArray[np.float64]
 
 class Desired(NamedTuple):
     """The desired motion at some times: X_d, Xdot_d, Xddot_d, each (n_x,) for a scalar time
-    or (len(t), n_x) for a vector of times."""
+    or (len(t), n_x) for a vector of times (`Scenario.desired`).
+
+    Examples
+    --------
+    >>> from prm_sync.closed_loop import Scenario
+    >>> X_d, Xdot_d, Xddot_d = Scenario(duration=0.01).desired([0.0, 0.5])
+    >>> X_d.shape, Xddot_d.shape
+    ((2, 3), (2, 3))
+    """
 
     X_d: FloatArray
     Xdot_d: FloatArray
@@ -80,7 +88,34 @@ class Plant(Protocol):
 
     def step(self, X: FloatArray, Xdot: FloatArray, tau: FloatArray, tau_d: FloatArray,
              dt: float) -> tuple[ArrayLike, ArrayLike]:
-        """The state after one period with tau and tau_d held."""
+        """The state after one period with tau and tau_d held.
+
+        Parameters
+        ----------
+        X, Xdot : ndarray, shape (n_x,)
+            The state at the period's start (noise-free).
+        tau : ndarray, shape (n_q,)
+            The actuator forces to hold (N): tau_a, plus d in the joint space.
+        tau_d : ndarray, shape (n_x,)
+            The task disturbance to hold: F_X = J0(X)^T tau - tau_d.
+        dt : float
+            The control period (s).
+
+        Returns
+        -------
+        X_next, Xdot_next : array_like, shape (n_x,)
+            The state after the period.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from prm_sync import Model
+        >>> from prm_sync.closed_loop import ModelPlant
+        >>> X, Xdot = ModelPlant(Model()).step(np.array([0.75, 0, 0]), np.zeros(3),
+        ...                                    np.zeros(4), np.zeros(3), 1e-4)
+        >>> X.shape
+        (3,)
+        """
 
 
 class ModelPlant:
@@ -504,14 +539,14 @@ def drive(plant: Plant | Callable[..., Any], model: Model | RobotConfig | str | 
 
     Examples
     --------
-    A point mass per coordinate instead of the robot (a plant of 10 kg, 0.1 kg m^2), pushed
-    by the task force J0^T tau - tau_d:
+    A point mass per coordinate instead of the robot (20 kg; 10 and 0.2 kg m^2), pushed by
+    the task force J0^T tau - tau_d:
 
     >>> import numpy as np
     >>> from prm_sync import Model
     >>> from prm_sync.closed_loop import drive
     >>> model = Model()
-    >>> mass = np.array([10.0, 0.1, 0.1])
+    >>> mass = np.array([20.0, 10.0, 0.2])
     >>> def plant(X, Xdot, tau, tau_d, dt):
     ...     a = (model.jacobian(X).T @ tau - tau_d) / mass - [9.81, 0, 0]
     ...     return X + dt * Xdot + 0.5 * dt**2 * a, Xdot + dt * a
