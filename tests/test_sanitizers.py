@@ -250,6 +250,7 @@ DOCUMENTED_STATUSES = {
     "prm_trajectory_eval": _ARGS | {8}, "prm_random_uniform": {0},
     "prm_simulate": _POSE | {4, 6, 9, 10}, "prm_base_regressor": _POSE,
     "prm_base_parameters": _ARGS | {8},
+    "prm_sim_draws": _ARGS, "prm_plant_step": _ARGS | {8}, "prm_sim_sample": _POSE | {6},
 }
 
 
