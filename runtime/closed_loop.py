@@ -255,12 +255,14 @@ class Scenario:
         The control period dt (s).
     n_steps : int
         The run's periods.
-    t : ndarray, shape (n_steps,)
-        The periods' start times k dt.
-    X0, Xdot0 : ndarray, shape (n_x,)
-        The start: X_d(0) + initial_offset (or the given X0), at rest by default.
-    theta_hat0 : ndarray, shape (n_theta,)
-        The controller's initial estimate (standard parameters).
+    t : ndarray
+        The periods' start times k dt, shape (n_steps,).
+    X0 : ndarray
+        The start pose, shape (n_x,): X_d(0) + initial_offset, or the one given.
+    Xdot0 : ndarray
+        The start velocity, shape (n_x,): at rest by default.
+    theta_hat0 : ndarray
+        The controller's initial estimate (standard parameters), shape (n_theta,).
     disturbance_space : str
         "task" or "joint".
     disturbance_hold : int
