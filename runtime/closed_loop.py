@@ -25,7 +25,8 @@ the first period; e.g. to set a MuJoCo state). Each period it receives
 
 and returns the state after the period. A state that is not finite ends the run
 (``ERR_NONFINITE_OUTPUT``, as a diverged `simulate`); a `prm_sync.errors.RunStopped` raised
-by the plant ends it with its status; any other exception propagates.
+by the plant (e.g. a limit of the hardware) ends it with its status at that period (whose
+sample is logged), or at period 0 from ``reset``; any other exception propagates.
 
 How a run stops: `drive` returns a `SimulationResult` with the status, step, time and state
 of the stop (never raises for a stop), as `simulate` does; `Controller.step` raises
@@ -668,8 +669,13 @@ def _drive(sc: Scenario, plant: Any, stop: Stop | None) -> SimulationResult:
                     if name in buf:
                         buf[name][count] = values
                 count += 1
-            X_new, Xdot_new = _state(step(X.copy(), Xdot.copy(), tau_p.copy(),
-                                          np.array(tau_d, dtype=float), dt), n_x, k)
+            try:
+                returned = step(X.copy(), Xdot.copy(), tau_p.copy(),
+                                np.array(tau_d, dtype=float), dt)
+            except RunStopped as exc:  # the plant's own stop (e.g. a hardware limit)
+                status = exc.status
+                break
+            X_new, Xdot_new = _state(returned, n_x, k)
             if not (np.all(np.isfinite(X_new)) and np.all(np.isfinite(Xdot_new))):
                 status = int(Status.ERR_NONFINITE_OUTPUT)  # diverged in period k: stop there
                 break

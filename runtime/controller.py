@@ -2,9 +2,11 @@
 parameters of a configuration's controller (`controller_params`).
 
 This is the controller `prm_sync.simulate` runs in C for a whole run; `Controller` exposes
-``prm_controller_step`` for a loop of your own (a real robot, another plant). The module also
-explains a controller's or a run's stop (`pose_detail`, `stop_detail`): which pose, limb or
-actuator, against which limit.
+``prm_controller_step`` for a loop of your own (a real robot, another plant); its
+`Controller.step` raises `prm_sync.errors.RunStopped` (carrying the `Status`) for what ends a
+run, where `simulate` returns it as the result's status. The module also explains a
+controller's or a run's stop (`pose_detail`, `stop_detail`): which pose, limb or actuator,
+against which limit.
 """
 
 from __future__ import annotations
@@ -179,6 +181,8 @@ class Controller:
     See Also
     --------
     simulate : the whole closed loop in one C call.
+    prm_sync.drive : this controller around a plant of your own, with simulate's log,
+        stop reasons and result (prm_sync.closed_loop).
 
     Examples
     --------

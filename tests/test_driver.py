@@ -294,3 +294,37 @@ def test_c_functions_check_their_arguments() -> None:
     np.testing.assert_allclose(nxt[1], 1e-4 * a0, rtol=1e-6, atol=1e-15)
     with pytest.raises(ModelError, match="tau"):
         ModelPlant(model).step(X, V, np.zeros(3), V, 1e-4)
+
+
+def test_the_controller_options_in_the_driver() -> None:
+    """Base parameters, leakage, the componentwise AS-SMC, no epsddot: the same run."""
+    model = Model()
+    for kw in (dict(parameters="base", variant="high_gain"), dict(sigma=2.0, variant="smc"),
+               dict(smc_norm="componentwise", variant="smc", epsddot="zero"),
+               dict(log_every=1, theta_hat_scale=1.0, initial_offset=[0.0, 0.01, 0.0])):
+        kw = dict(kw, duration=0.02, noise=10.0)
+        assert_same_run(drive(ModelPlant(model), model, **kw), simulate(model, **kw))
+
+
+def test_a_plant_may_stop_the_run() -> None:
+    model = Model()
+
+    class Limited:
+        def step(self, X, Xdot, tau, tau_d, dt):
+            if abs(Xdot[0]) > 0.05:
+                raise RunStopped("plant: z velocity limit", Status.ERR_STROKE)
+            return ModelPlant(model).step(X, Xdot, tau, tau_d, dt)
+
+    r = drive(Limited(), model, duration=0.05, Xdot0=[0.06, 0.0, 0.0])
+    assert r.status == Status.ERR_STROKE and r.stop_step == 0 and not r.ok
+    assert len(r.t) == 1  # period 0 was computed and logged before the plant refused it
+
+    class NoStart:
+        def reset(self, X0, Xdot0):
+            raise RunStopped("plant: not homed", Status.ERR_ILL_CONDITIONED)
+
+        def step(self, *args):
+            raise AssertionError("never stepped")
+
+    r = drive(NoStart(), model, duration=0.05)
+    assert r.status == Status.ERR_ILL_CONDITIONED and r.stop_step == 0 and len(r.t) == 0
