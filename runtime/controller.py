@@ -2,9 +2,11 @@
 parameters of a configuration's controller (`controller_params`).
 
 This is the controller `prm_sync.simulate` runs in C for a whole run; `Controller` exposes
-``prm_controller_step`` for a loop of your own (a real robot, another plant). The module also
-explains a controller's or a run's stop (`pose_detail`, `stop_detail`): which pose, limb or
-actuator, against which limit.
+``prm_controller_step`` for a loop of your own (a real robot, another plant); its
+`Controller.step` raises `prm_sync.errors.RunStopped` (carrying the `Status`) for what ends a
+run, where `simulate` returns it as the result's status. The module also explains a
+controller's or a run's stop (`pose_detail`, `stop_detail`): which pose, limb or actuator,
+against which limit.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from prm_sync.config import SMC_NORMS, VARIANTS
 
 from . import _fastpath
 from .arrays import checked_out, nonfinite, short, single
-from .errors import ModelError, Status, status_name
+from .errors import RUN_STOPS, ModelError, RunStopped, Status, status_name
 from .model import Model
 from .run_settings import check_setting
 
@@ -181,6 +183,8 @@ class Controller:
     See Also
     --------
     simulate : the whole closed loop in one C call.
+    prm_sync.drive : this controller around a plant of your own, with simulate's log,
+        stop reasons and result (prm_sync.closed_loop).
 
     Examples
     --------
@@ -277,11 +281,15 @@ class Controller:
 
         Raises
         ------
+        prm_sync.errors.RunStopped
+            For what ends a run (`simulate` returns it as the result's status): a pose X
+            outside the workspace (abs(alpha) >= alpha_max: ``ERR_SINGULAR_ALPHA``; a limb
+            outside the stroke: ``ERR_STROKE``), a desired pose X_d outside it
+            (``ERR_DOMAIN``), an ill-conditioned J0^T J0 (``ERR_ILL_CONDITIONED``) or a control
+            that is not finite (``ERR_NONFINITE_OUTPUT``); ``exc.status`` is the `Status`. A
+            RunStopped is a ModelError. The state is then unchanged.
         ModelError
-            For a bad shape or a non-finite input (``ERR_NONFINITE``), a pose X outside the
-            workspace (abs(alpha) >= alpha_max: ``ERR_SINGULAR_ALPHA``; a limb outside the
-            stroke: ``ERR_STROKE``), an ill-conditioned J0^T J0 (``ERR_ILL_CONDITIONED``) or
-            a control that is not finite (``ERR_NONFINITE_OUTPUT``). The state is then
+            For a bad shape or a non-finite input (``ERR_NONFINITE``). The state is then
             unchanged.
 
         Examples
@@ -376,7 +384,10 @@ class Controller:
                 why = str(exc).split(": ", 2)[-1]
             detail = (f"the desired pose X_d = {args['X_d'].tolist()} is outside the workspace "
                       f"({why})")
-        return ModelError(f"controller_step: {text} ({status_name(status)}): {detail}", status)
+        message = f"controller_step: {text} ({status_name(status)}): {detail}"
+        if status in RUN_STOPS:  # what ends a run: simulate's stop reasons, documented
+            return RunStopped(message, status)
+        return ModelError(message, status)
 
 
 def condition(model: Model, X: np.ndarray) -> float:
