@@ -268,8 +268,8 @@ class Scenario:
         "task" or "joint".
     disturbance_hold : int
         Periods a draw is held (0 or 1: every period).
-    force_max : float
-        The largest abs(tau_a) before the run stops (N).
+    force_max : ndarray
+        The largest abs(tau_a[i]) before the run stops (N), shape (n_q,): one per actuator.
     log_every : int
         Periods between logged samples.
 
@@ -307,7 +307,8 @@ class Scenario:
             else self.model.config.simulation.theta_hat_scale * self.model.theta)
         self.disturbance_space: str = str(p.meta["settings"]["disturbance_space"])
         self.disturbance_hold: int = int(p.c_settings.disturbance_hold)
-        self.force_max: float = float(p.meta["force_max"])
+        self.force_max: FloatArray = np.array(np.broadcast_to(
+            np.asarray(p.meta["force_max"], dtype=float), (self.model.n_q,)))
         self.log_every: int = int(p.c_settings.log_every)
         self._sensed = bool(np.any(np.array(p.meta["settings"]["sensor_noise_X"]) > 0) or
                             np.any(np.array(p.meta["settings"]["sensor_noise_Xdot"]) > 0))

@@ -184,6 +184,25 @@ def test_stops_are_those_of_simulate() -> None:
     assert_same_run(r, sc.simulate(stop))
 
 
+def test_per_actuator_force_limits_stop_the_driver_as_simulate() -> None:
+    """A configuration with one force limit per actuator: the driver stops at the period
+    where actuator 1 exceeds its own limit (53 N), as simulate does, and not where the
+    others pass 53 N."""
+    from prm_sync import config
+
+    data = config.load_dict()
+    data["limits"]["force_max"] = [53.0, 1e5, 1e5, 1e5]
+    model = Model(config.from_dict(data, "four.toml"))
+    kw = dict(duration=0.05, noise=0.0, initial_offset=[0.0, 0.0, 0.0], log_every=1)
+    sc = Scenario(model, **kw)
+    np.testing.assert_array_equal(sc.force_max, [53.0, 1e5, 1e5, 1e5])
+    want = simulate(model, **kw)
+    assert want.status == Status.ERR_SATURATED
+    assert np.abs(want.tau_a[:, 1:]).max() > 53.0  # the others passed 53 N before
+    got = drive(ModelPlant(model), model, **kw)
+    assert_same_run(got, want)
+
+
 def test_a_diverging_plant_stops_where_it_diverged() -> None:
     model = Model()
     calls = []
