@@ -2,13 +2,17 @@
 parameters of a configuration's controller (`controller_params`).
 
 This is the controller `prm_sync.simulate` runs in C for a whole run; `Controller` exposes
-``prm_controller_step`` for a loop of your own (a real robot, another plant). The module also
-explains a controller's or a run's stop (`pose_detail`, `stop_detail`): which pose, limb or
-actuator, against which limit.
+``prm_controller_step`` for a loop of your own (a real robot, another plant); its
+`Controller.step` raises `prm_sync.errors.RunStopped` (carrying the `Status`) for what ends a
+run, where `simulate` returns it as the result's status. The module also explains a
+controller's or a run's stop (`pose_detail`, `stop_detail`): which pose, limb or actuator,
+against which limit.
 """
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -19,7 +23,7 @@ from prm_sync.config import SMC_NORMS, VARIANTS
 
 from . import _fastpath
 from .arrays import checked_out, nonfinite, short, single
-from .errors import ModelError, Status, status_name
+from .errors import RUN_STOPS, ModelError, RunStopped, Status, status_name
 from .model import Model
 from .run_settings import check_setting
 
@@ -179,6 +183,8 @@ class Controller:
     See Also
     --------
     simulate : the whole closed loop in one C call.
+    prm_sync.drive : this controller around a plant of your own, with simulate's log,
+        stop reasons and result (prm_sync.closed_loop).
 
     Examples
     --------
@@ -275,11 +281,15 @@ class Controller:
 
         Raises
         ------
+        prm_sync.errors.RunStopped
+            For what ends a run (`simulate` returns it as the result's status): a pose X
+            outside the workspace (abs(alpha) >= alpha_max: ``ERR_SINGULAR_ALPHA``; a limb
+            outside the stroke: ``ERR_STROKE``), a desired pose X_d outside it
+            (``ERR_DOMAIN``), an ill-conditioned J0^T J0 (``ERR_ILL_CONDITIONED``) or a control
+            that is not finite (``ERR_NONFINITE_OUTPUT``); ``exc.status`` is the `Status`. A
+            RunStopped is a ModelError. The state is then unchanged.
         ModelError
-            For a bad shape or a non-finite input (``ERR_NONFINITE``), a pose X outside the
-            workspace (abs(alpha) >= alpha_max: ``ERR_SINGULAR_ALPHA``; a limb outside the
-            stroke: ``ERR_STROKE``), an ill-conditioned J0^T J0 (``ERR_ILL_CONDITIONED``) or
-            a control that is not finite (``ERR_NONFINITE_OUTPUT``). The state is then
+            For a bad shape or a non-finite input (``ERR_NONFINITE``). The state is then
             unchanged.
 
         Examples
@@ -374,7 +384,10 @@ class Controller:
                 why = str(exc).split(": ", 2)[-1]
             detail = (f"the desired pose X_d = {args['X_d'].tolist()} is outside the workspace "
                       f"({why})")
-        return ModelError(f"controller_step: {text} ({status_name(status)}): {detail}", status)
+        message = f"controller_step: {text} ({status_name(status)}): {detail}"
+        if status in RUN_STOPS:  # what ends a run: simulate's stop reasons, documented
+            return RunStopped(message, status)
+        return ModelError(message, status)
 
 
 def condition(model: Model, X: np.ndarray) -> float:
@@ -396,17 +409,14 @@ def pose_detail(model: Model, status: int, X: np.ndarray, with_X: bool = True) -
     if status == Status.ERR_SINGULAR_ALPHA:
         return f"{at}|alpha| = {abs(float(X[1])):.10g} >= alpha_max = {lim.alpha_max!r}"
     if status == Status.ERR_STROKE:
-        q = model.limb_lengths(X)
-        lo, hi = lim.stroke
-        out = ", ".join(f"d_{i + 1} = {d:.10g} m" for i, d in enumerate(q)
-                        if not lo <= d <= hi)
-        return f"{at}limb lengths outside the stroke [{lo}, {hi}] m: {out}"
+        return at + lim.stroke_problem(model.limb_lengths(X), model.limb_names)
     if status == Status.ERR_ILL_CONDITIONED:
         return f"{at}cond(J0^T J0) = {condition(model, X):.4g} > cond_max = {lim.cond_max:.4g}"
     return f"X = {X.tolist()}"
 
 
-def stop_detail(model: Model, status: int, result: Any, force_max: float, traj: Any) -> str:
+def stop_detail(model: Model, status: int, result: Any, force_max: float | Sequence[float],
+                traj: Any) -> str:
     """The numbers behind a stop: which limb, which actuator, which value against which limit."""
     ffi = model.ffi
     X = np.array(ffi.unpack(result.X, model.n_x))
@@ -420,9 +430,9 @@ def stop_detail(model: Model, status: int, result: Any, force_max: float, traj: 
         return pose_detail(model, status, X, with_X=False)
     if status == Status.ERR_SATURATED:
         tau = np.array(ffi.unpack(result.tau_a, model.n_q))
-        over = ", ".join(f"tau_{i + 1} = {v:.6g} N" for i, v in enumerate(tau)
-                         if not abs(v) <= force_max)
-        return f"{over} beyond force_max = {force_max:g} N"
+        limits = dataclasses.replace(  # the run's force limits (a keyword may override them)
+            model.config.limits, force_limits=tuple(np.broadcast_to(force_max, model.n_q)))
+        return limits.force_problem(tau, model.limb_names)
     if status == Status.ERR_INTERRUPTED:
         return "stopped on request (Ctrl-C / SIGINT); the samples logged until then are kept"
     if status == Status.ERR_NONFINITE_OUTPUT:

@@ -7,7 +7,8 @@ C; any failure raises `ModelError` (a ValueError) naming the argument, the row a
 Conventions: the sizes are the loaded model's, read from its generated metadata. The pose X
 has n_x = `Model.n_x` task coordinates (`Model.task_coordinates`, units
 `Model.coordinate_units`), velocities and accelerations their units per s and s^2; q are the
-lengths d_1..d_m of the m = `Model.n_q` >= n_x actuated limbs (m); theta are the
+lengths d_1..d_m of the m = `Model.n_q` >= n_x actuated limbs (`Model.limb_names`), each
+within its own stroke (m); theta are the
 `Model.n_theta` inertial parameters, per body [m, Ixx, Iyy, Izz] (kg, kg m^2) in the order
 of `Model.body_names`, of which `Model.n_base` combinations are identifiable; a task force
 F_X has one entry per coordinate (N for a length, N m for an angle); actuator forces tau_a
@@ -239,7 +240,11 @@ class Model:
         if self.has_alpha_max:
             self._c.limits.alpha_max = lim.alpha_max
         self._c.limits.cond_max = lim.cond_max
-        self._c.limits.stroke_min, self._c.limits.stroke_max = lim.stroke
+        if len(lim.strokes) != lib.n_q:  # a configuration of another robot than the library's
+            raise ModelError(f"limits: {len(lim.strokes)} actuator strokes for a model of "
+                             f"{lib.n_q} actuators")
+        self._c.limits.stroke_min = [lo for lo, _ in lim.strokes]
+        self._c.limits.stroke_max = [hi for _, hi in lim.strokes]
         self._c.limits.fk_tolerance = lim.fk_tolerance
         self._c.limits.fk_residual_max = lim.fk_residual_max
         self._c.limits.fk_max_iterations = lim.fk_max_iterations
@@ -290,6 +295,11 @@ class Model:
     def coordinate_units(self) -> tuple[str, ...]:
         """Units of the task coordinates (of the generated model), e.g. ("m", "rad", "rad")."""
         return tuple(getattr(self.library.meta, "COORDINATE_UNITS", ("m", "rad", "rad")))
+
+    @property
+    def limb_names(self) -> tuple[str, ...]:
+        """Names of the actuated limbs, in the order of q and tau_a (of the generated model)."""
+        return tuple(self.library.meta.LIMB_NAMES)
 
     @property
     def body_names(self) -> tuple[str, ...]:
@@ -410,15 +420,13 @@ class Model:
         elif status == Status.ERR_WORKSPACE and pose is not None:
             detail = f"{listed}: {self.outside_workspace(values[pose])}"
         elif status == Status.ERR_STROKE:
-            lo, hi = lim.stroke
             q = values.get("q")
             if q is None and outputs:  # inverse kinematics: the lengths it computed
                 q = outputs[0]
             detail = listed
             if q is not None:
-                out = [f"d_{i + 1} = {float(d):.6g} m" for i, d in enumerate(q)
-                       if not lo <= d <= hi]
-                detail += f"; limb lengths outside the stroke [{lo}, {hi}] m: {', '.join(out)}"
+                detail += "; " + lim.stroke_problem(np.asarray(q, dtype=float).ravel(),
+                                                    self.limb_names, digits=6)
         elif status == Status.ERR_ILL_CONDITIONED and fname == "actuator_forces":
             cond = float(outputs[1][0]) if outputs else float("nan")
             detail = (f"{listed}; cond(J0^T J0) = {cond:.4g} > cond_max = {lim.cond_max:.4g} "
@@ -595,9 +603,9 @@ class Model:
             For a bad shape or dtype; a NaN or infinite X (``ERR_NONFINITE``);
             a pose that is not valid (the 2RPU-2SPR: abs(alpha) >= ``limits.alpha_max``,
             ``ERR_SINGULAR_ALPHA``; a robot of a description: outside its workspace box,
-            ``ERR_WORKSPACE``); a limb length outside
-            ``limits.stroke`` (``ERR_STROKE``, the message names the limb); a limb of zero
-            length (``ERR_DOMAIN``).
+            ``ERR_WORKSPACE``); a limb length outside its own stroke, ``limits.strokes[i]``
+            (``ERR_STROKE``, the message names the limb); a limb of zero length
+            (``ERR_DOMAIN``).
 
         Examples
         --------
@@ -756,7 +764,7 @@ class Model:
         Parameters
         ----------
         q : array_like, shape (n_q,) or (n, n_q)
-            Limb lengths (m), within ``limits.stroke``.
+            Limb lengths (m), each within its limb's stroke ``limits.strokes[i]``.
         X0 : array_like, shape (n_x,) or (n, n_x)
             Starting pose in the task coordinates, a valid one (the 2RPU-2SPR: abs(alpha) <
             ``limits.alpha_max``; a robot of a description: inside its workspace box).

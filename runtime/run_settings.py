@@ -130,7 +130,8 @@ class RunSettings:
     Xdot0 : array_like, shape (n_x,), optional
         Initial velocity (m/s, rad/s, rad/s); default at rest.
     force_max : float, optional
-        A run stops when some abs(tau_a) exceeds this (N); default ``limits.force_max``.
+        A run stops when some abs(tau_a) exceeds this (N; the same for every actuator);
+        default the configuration's per-actuator ``limits.force_limits``.
     trajectory : dict, Trajectory, str or Path, optional
         The desired motion: a `prm_sync.config.Trajectory`, a TOML file with a
         ``[trajectory]`` table (e.g. ``examples/excitation.toml``), or a dict of keys
@@ -143,6 +144,13 @@ class RunSettings:
     sensor_noise_X, sensor_noise_Xdot : float or array_like, shape (n_x,), optional
         Standard deviations of the Gaussian noise on the X and Xdot the controller sees
         (three values, or one for all; m, rad and m/s, rad/s).
+    disturbance : array_like, optional
+        A given disturbance, replayed instead of the draws: one row per period, shape
+        (n_steps, n_x) for ``disturbance_space="task"`` (tau_d, with F_X = J0^T tau_a -
+        tau_d) or (n_steps, n_q) for "joint" (d, added to tau_a); or, with a
+        ``disturbance_hold`` of h > 1 periods, one row per draw, shape (ceil(n_steps / h),
+        width), each held h periods. ``noise`` does not scale it; the sensor noise is drawn
+        as without it. `prm_sync.closed_loop.Scenario.disturbance` gives a run's draws.
     P, Q, K, Lambda : array_like, shape (n_x,), optional
         The controller's diagonal gains (`prm_sync.simulation.controller_params`).
     rho, delta, s_min, sigma : float, optional
@@ -219,6 +227,8 @@ class RunSettings:
     sensor_noise_Xdot: Any = _field(
         "std of Gaussian noise on the Xdot it sees (m/s, rad/s): one value or three",
         option="--sensor-noise-Xdot", kind="numbers", metavar="STD")
+    disturbance: Any = _field(
+        "a given disturbance, one row per period (or per draw of the hold), replayed")
     P: Any = _field("diagonal gain P", controller=True)
     Q: Any = _field("diagonal gain Q (1/s)", controller=True)
     K: Any = _field("diagonal gain K", controller=True)
@@ -353,7 +363,10 @@ class RunSettings:
             variant=c.variant, duration=sim.duration, period=sim.period, noise=sim.noise,
             seed=sim.seed,
             theta_hat_scale=sim.theta_hat_scale, initial_offset=sim.initial_offset,
-            force_max=cfg.limits.force_max, trajectory=cfg.trajectory,
+            # per-actuator limits differ: None takes them from the configuration
+            force_max=(cfg.limits.force_limits[0]
+                       if len(set(cfg.limits.force_limits)) == 1 else None),
+            trajectory=cfg.trajectory,
             disturbance_space=sim.disturbance_space, disturbance_hold=sim.disturbance_hold,
             sensor_noise_X=sim.sensor_noise_X, sensor_noise_Xdot=sim.sensor_noise_Xdot,
             P=c.P, Q=c.Q, K=c.K, Lambda=c.Lambda, rho=c.rho, delta=c.delta, s_min=c.smc_s_min,

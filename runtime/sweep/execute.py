@@ -38,7 +38,7 @@ from ..errors import Status
 from .clusters import TLSFiles, scheduler_security, scheduler_warning
 from .ids import IdSet, id_int
 from .plant import plant_model
-from .runs import count_runs, error_row, iter_tasks, run_chunk
+from .runs import count_runs, error_row, iter_tasks, run_chunk, task_layout
 from .spec import Spec, SpecError
 from .table import locked, open_table, short
 
@@ -377,7 +377,9 @@ def run_tasks(tasks: Sequence[dict[str, Any]] | Callable[[], Iterator[dict[str, 
         expansion such as `iter_tasks`, with `total` its length).
     out : str or Path
         The table: CSV, or SQLite for the suffixes .sqlite, .sqlite3, .db (see
-        `prm_sync.sweep.db`); created, or appended to (runs already in it are skipped).
+        `prm_sync.sweep.db`); created, or appended to (runs already in it are skipped). Its
+        columns are those of the tasks' robot and settings (`prm_sync.sweep.runs.task_layout`
+        of the first task).
     client : distributed.Client, optional
         A client of a running cluster to use.
     scheduler : str, optional
@@ -416,8 +418,11 @@ def run_tasks(tasks: Sequence[dict[str, Any]] | Callable[[], Iterator[dict[str, 
     Raises
     ------
     SpecError
-        If the table is of another version, `chunk` is below 1, or the scheduler cannot be
-        reached.
+        If `chunk` is below 1, or the scheduler cannot be reached.
+    TableError
+        If the table is of another version, robot or set of settings (its columns differ).
+    prm_sync.config.ConfigError
+        If the tasks' robot has no compiled model.
     DaskMissing
         If a cluster is asked for without dask installed.
 
@@ -454,8 +459,12 @@ def run_tasks(tasks: Sequence[dict[str, Any]] | Callable[[], Iterator[dict[str, 
             print(warning, file=log, flush=True)
         security = scheduler_security(scheduler, tls)
     out = Path(out)
+    layout = None
+    for task in make():  # the table's columns: the first task's robot's (every task's)
+        layout = task_layout(task)
+        break
     with locked(out, log), contextlib.ExitStack() as stack:
-        table = stack.enter_context(open_table(out))
+        table = stack.enter_context(open_table(out, layout=layout))
         table.check()
         done = table.done_ids(retry_errors=retry_errors, repair=True)
         todo_n = total if not len(done) else _count_todo(make(), done)
