@@ -8,14 +8,13 @@ Conventions: the sizes are the loaded model's, read from its generated metadata.
 has n_x = `Model.n_x` task coordinates (`Model.task_coordinates`, units
 `Model.coordinate_units`), velocities and accelerations their units per s and s^2; q are the
 lengths d_1..d_m of the m = `Model.n_q` >= n_x actuated limbs (`Model.limb_names`), each
-within its own stroke (m); theta are the
-`Model.n_theta` inertial parameters, per body [m, Ixx, Iyy, Izz] (kg, kg m^2) in the order
-of `Model.body_names`, of which `Model.n_base` combinations are identifiable; a task force
-F_X has one entry per coordinate (N for a length, N m for an angle); actuator forces tau_a
-are in N. The examples use the built-in 2RPU-2SPR (docs/model.md): X = [z, alpha, beta]
-(m, rad, rad), F_X = [f_z, n_alpha, n_beta], n_x = 3, n_q = 4 limbs, n_theta = 36 (bodies
-platform, lower_1, upper_1, ..., lower_4, upper_4) and n_base = 18; a robot of a description
-(docs/robots.md) has its own.
+within its own stroke (m); theta are the `Model.n_theta` inertial parameters, per body
+[m, Ixx, Iyy, Izz] (kg, kg m^2) in the order of `Model.body_names`, of which `Model.n_base`
+combinations are identifiable; a task force F_X has one entry per coordinate (N for a
+length, N m for an angle); actuator forces tau_a are in N. The examples use the built-in
+2RPU-2SPR (docs/model.md): X = [z, alpha, beta] (m, rad, rad), F_X = [f_z, n_alpha, n_beta],
+n_x = 3, n_q = 4 limbs, n_theta = 36 (bodies platform, lower_1, upper_1, ..., lower_4,
+upper_4) and n_base = 18; a robot of a description (docs/robots.md) has its own.
 
 One concept, one module, though over 800 lines: `Model` is the Python face of one compiled
 model, one method per kernel (each checking its arguments and documenting shapes, units,
