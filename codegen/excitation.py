@@ -230,7 +230,7 @@ class Bounds:
 
 def workspace_box(cfg: RobotConfig) -> tuple[np.ndarray, np.ndarray]:
     """The box an excitation trajectory stays in: the description's coordinate ranges; for
-    the built-in 2RPU-2SPR `WORKSPACE` (z in [0.70, 0.80] m, |alpha|, |beta| <= 0.25 rad).
+    the built-in 2RPU-2SPR `WORKSPACE` (z in [0.70, 0.80] m, abs(alpha) and abs(beta) <= 0.25 rad).
 
     Parameters
     ----------

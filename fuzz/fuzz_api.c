@@ -899,7 +899,7 @@ static void fuzz_driver(const prm_model *m)
     set.n_steps = below(16);
     set.noise = (prm_real)(chance(0.1) ? any_value() : uniform(0, 50));
     set.seed = next_u64();
-    set.force_max = 1e5;
+    for (i = 0; i < PRM_N_Q; ++i) set.force_max[i] = PRM_LIT(1e5);
     set.log_every = 1;
     set.interrupt = NULL;
     set.disturbance_space = chance(0.05) ? below(5) - 2 : below(2);

@@ -139,7 +139,9 @@ def _validation() -> types.SimpleNamespace:
     f = np.column_stack([np.sin(t), np.cos(t), t])
     return types.SimpleNamespace(t=t, measured=f, predicted_ls=f * 1.01, predicted_consistent=None,
                                  predicted_configured=f * 0.9, rms_ls=np.ones(3),
-                                 rms_consistent=None, rms_configured=np.ones(3), path="log.npz")
+                                 rms_consistent=None, rms_configured=np.ones(3), path="log.npz",
+                                 coordinates=("z", "alpha", "beta"),
+                                 force_units=("N", "N m", "N m"))
 
 
 def _load_npz_result(p: Path) -> None:
@@ -188,7 +190,8 @@ def _cli_excitation(folder: Path, monkeypatch) -> None:
     from prm_sync.codegen import excitation
 
     traj = types.SimpleNamespace(to_toml=lambda: "[trajectory]\nperiod = 8.0\n" * 20,
-                                 info={"ipopt_status": "Solve_Succeeded", "condition_number": 1.0})
+                                 info={"ipopt_status": "Solve_Succeeded", "condition_number": 1.0,
+                                       "actuator_force_peak_N": 100.0})
     monkeypatch.setattr(excitation, "design", lambda cfg, **k: traj)
     monkeypatch.setattr(excitation, "default_trajectory_condition", lambda cfg: 2.0)
     args = build_parser().parse_args(["excitation", "--out", str(folder / "excitation.toml")])
