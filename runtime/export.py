@@ -32,7 +32,7 @@ import numpy as np
 from . import config, fileio
 from .build_ffi import C_SOURCES, GENERATED_SOURCES
 from .errors import ExportError as ExportError
-from .library import META_FILE, Meta, builtin_meta, read_meta
+from .library import META_FILE, Meta, builtin_meta, force_units, read_meta
 from .names import c_comment, c_string
 
 C_SUFFIXES = (".c", ".h")
@@ -226,6 +226,17 @@ def render(template: str, values: dict[str, str]) -> str:
     if missing:
         raise KeyError(f"template placeholders without a value: {missing}")
     return _PLACEHOLDER.sub(lambda m: values[m[1]], template)
+
+
+def _footprint(meta: Meta) -> str:
+    text = _templates().joinpath(FOOTPRINT).read_text().rstrip("\n")
+    if meta.ROBOT == builtin_meta().ROBOT and meta.N_X == builtin_meta().N_X:
+        return text
+    # The recorded figures are the built-in robot's: say so, and how to measure this one.
+    return (f"These figures are the built-in {builtin_meta().ROBOT}'s, not this robot's "
+            f"({c_comment(meta.ROBOT)}): `make firmware CONFIG=your_config.toml` in the "
+            "repository (firmware/measure.py --config) measures this kit the same way.\n\n"
+            + text)
 
 
 def _c_files(directory: Traversable) -> list[Traversable]:
@@ -530,6 +541,40 @@ def params_values(cfg: config.RobotConfig, meta: Meta) -> dict[str, str]:
     }
 
 
+def conventions(meta: Meta) -> str:
+    """The units-and-conventions list of the kit's EMBEDDING.md, for the generated robot.
+
+    Parameters
+    ----------
+    meta : Meta
+        The generated model's metadata.
+
+    Returns
+    -------
+    str
+        Markdown list items (the coordinates, limbs and bodies are the model's names).
+
+    Examples
+    --------
+    >>> from prm_sync.export import conventions
+    >>> from prm_sync.library import builtin_meta
+    >>> print(conventions(builtin_meta()).splitlines()[0])
+    - Pose `X = [z, alpha, beta]` in (m, rad, rad): `Xdot` and `Xddot` are their rates (per s,
+    """
+    coords = ", ".join(meta.TASK_COORDINATES)
+    units = ", ".join(u or "-" for u in meta.COORDINATE_UNITS)
+    forces = ", ".join(force_units(meta.COORDINATE_UNITS))
+    limbs = ", ".join(meta.LIMB_NAMES)
+    bodies = ", ".join(meta.BODY_NAMES)
+    return (f"- Pose `X = [{coords}]` in ({units}): `Xdot` and `Xddot` are their rates (per s,\n"
+            f"  per s^2). `q`: one actuated coordinate per limb, in the limbs' order "
+            f"({limbs}; m);\n"
+            f"  actuator forces `tau_a` along them (N); the task-space force `u` in ({forces}).\n"
+            f"- `theta`: {meta.N_THETA} inertial parameters, per body `[m, Ixx, Iyy, Izz]` "
+            f"(kg, kg m^2), in\n"
+            f"  the order {bodies} (`prm_params.h` names each); {meta.N_BASE} base parameters.")
+
+
 # -- the kit -----------------------------------------------------------------------------------
 
 def export(out: str | Path, generated: str | Path | None = None, *,
@@ -609,7 +654,9 @@ def export(out: str | Path, generated: str | Path | None = None, *,
         "STEM": stem,
         "UPPER": stem.upper(),
         "SOURCES": " ".join(LIBRARY_SOURCES),
-        "FOOTPRINT": _templates().joinpath(FOOTPRINT).read_text().rstrip("\n"),
+        "FOOTPRINT": _footprint(meta),
+        "N_X": str(meta.N_X), "N_Q": str(meta.N_Q), "N_THETA": str(meta.N_THETA),
+        "N_BASE": str(meta.N_BASE), "CONVENTIONS": conventions(meta),
     })
     for name, template in TEMPLATES.items():
         target = out / name

@@ -308,6 +308,29 @@ def _no_constant(name: str) -> Any:
     raise ValueError(f"{name} is not a JSON number")
 
 
+def force_units(coordinate_units: tuple[str, ...] | list[str]) -> tuple[str, ...]:
+    """The unit of the generalised force of each task coordinate: N for a coordinate in m,
+    N m for one in rad, J/UNIT otherwise (N for a coordinate without a unit).
+
+    Parameters
+    ----------
+    coordinate_units : sequence of str
+        The task coordinates' units (`Meta.COORDINATE_UNITS`).
+
+    Returns
+    -------
+    tuple of str, one per task coordinate
+
+    Examples
+    --------
+    >>> from prm_sync.library import force_units
+    >>> force_units(("m", "rad", "deg"))
+    ('N', 'N m', 'J/deg')
+    """
+    known = {"m": "N", "rad": "N m"}
+    return tuple(known.get(u, f"J/{u}" if u else "N") for u in coordinate_units)
+
+
 def builtin_meta() -> Meta:
     """The metadata of the model compiled into the package (``prm_sync/generated``).
 

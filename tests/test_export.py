@@ -94,6 +94,10 @@ def test_kit_holds_the_library_build_files_guide_and_main(kit):
                     "## Footprint on a Cortex-M4F and a Cortex-M7"):
         assert section in guide
     assert "prm_controller_step" in guide and "estimates from instruction counts" in guide
+    # The built-in robot's guide: its pose, its 36 parameters and 18 base ones, its footprint.
+    assert "`X = [z, alpha, beta]` in (m, rad, rad)" in guide
+    assert "`theta`: 36 inertial parameters" in guide and "or all 36, or 18 for" in guide
+    assert "not this robot's" not in guide
     # The default prefix renames nothing.
     code = re.sub(r"/\*.*?\*/", "", (kit / "prm_prefix.h").read_text(), flags=re.S)
     assert "#define prm_" not in code

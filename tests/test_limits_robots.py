@@ -267,6 +267,14 @@ def test_the_export_kit_of_each_example_robot_runs_its_scenario(tmp_path, name):
     cfg, model, _ = robot(name)
     kit = tmp_path / "kit"
     export.export(kit, Path(model.library.origin), cfg=cfg)
+    guide = (kit / "EMBEDDING.md").read_text()
+    meta = model.library.meta
+    # The guide speaks of this robot: its coordinates, sizes and bodies, not the 2RPU-2SPR's.
+    assert f"`X = [{', '.join(model.task_coordinates)}]`" in guide
+    assert f"`theta`: {model.n_theta} inertial parameters" in guide
+    assert ", ".join(model.body_names) in guide and "36 inertial" not in guide
+    assert f"or all {meta.N_THETA}, or {meta.N_BASE} for the base" in guide
+    assert "not this robot's" in guide  # the recorded footprint is the built-in robot's
     params = (kit / "prm_params.h").read_text()
     assert "#define PRM_FORCE_MAX {" + ", ".join(
         f"PRM_LIT({v!r})" for v in cfg.limits.force_limits) + "}" in params

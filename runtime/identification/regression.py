@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..library import force_units as library_force_units
 from ..model import Model, ModelError
 
 if TYPE_CHECKING:  # only in annotations: both modules build on this one
@@ -109,8 +110,7 @@ def force_units(model: Model) -> tuple[str, ...]:
     >>> force_units(Model())
     ('N', 'N m', 'N m')
     """
-    known = {"m": "N", "rad": "N m"}
-    return tuple(known.get(u, f"J/{u}" if u else "N") for u in model.coordinate_units)
+    return library_force_units(model.coordinate_units)
 
 
 @dataclass
