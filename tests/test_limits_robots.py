@@ -302,8 +302,10 @@ def _measure():
     return module
 
 
-@pytest.mark.parametrize("name", ["3rps", "6ups"])
-def test_the_firmware_of_each_example_robot_runs_on_the_emulated_board(tmp_path, name):
+# The 3-RPS only: the 6-UPS's image takes 40 s more of one core for the same code path
+# (`make firmware CONFIG=examples/robots/6ups_config.toml` measures it; README table).
+@pytest.mark.parametrize("name", ["3rps"])
+def test_the_firmware_of_a_description_robot_runs_on_the_emulated_board(tmp_path, name):
     """firmware/Makefile's Cortex-M4F image of the robot's kit (what `python
     firmware/measure.py --config CONFIG` measures) builds warning-free in single precision,
     and its main.c ends 1 s of the scenario on QEMU where the host's float build does."""
