@@ -225,29 +225,4 @@ def test_a_description_robot_is_strict_c_and_sanitizer_clean(tmp_path):
     assert run.stdout.split()[0] == "500"
 
 
-def test_the_export_kit_of_a_description_robot_runs_its_scenario(tmp_path):
-    """`prm-sync export` of the 3-RPS: the kit compiles under the strict flags and its
-    main.c (the controller in a firmware-style loop, sizes from prm_config.h) ends 0.1 s of
-    the scenario where the simulator does."""
-    import subprocess
-
-    from test_sanitizers import GCC, STRICT
-
-    from prm_sync import export
-
-    cfg, model, _ = robot("3rps")
-    kit = tmp_path / "kit"
-    export.export(kit, Path(model.library.origin), cfg=cfg)
-    sources = sorted(str(p) for p in kit.glob("*.c"))
-    exe = tmp_path / "main"
-    res = subprocess.run([GCC, *STRICT, "-O2", "-DPRM_MAIN_SECONDS=0.1", *sources, "-o",
-                          str(exe), "-lm"], capture_output=True, text=True)
-    assert res.returncode == 0 and not res.stderr.strip(), res.stderr
-    out = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60)
-    assert out.returncode == 0, out.stdout[-2000:]
-    rows = {line.split()[0]: line.split()[1:] for line in out.stdout.splitlines()}
-    assert rows["final"][:4] == ["step", "1000", "status", "0"]
-    X = np.array(rows["X"], dtype=float)
-    r = simulate(model, duration=0.1)
-    assert r.ok and X.shape == (model.n_x,)
-    np.testing.assert_allclose(X, r.stop_X, rtol=0, atol=1e-12)
+# The export kit of each description robot (3-RPS, 6-UPS): tests/test_limits_robots.py.
