@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import fileio
+from .errors import ModelError
 from .results import LABELS, SimulationResult
 
 if TYPE_CHECKING:
@@ -861,6 +862,28 @@ __all__ = ["metrics", "metric_values", "format_table", "write_csv", "check_claim
            "format_run_metrics", "CONVERGENCE_FACTOR"]
 
 
+def _random_states(model: Model, rng: np.random.Generator, n: int) -> NDArray[np.float64]:
+    """n random poses the model accepts: for the built-in robot the box z in [0.65, 0.85] m,
+    abs(alpha), abs(beta) <= 0.25 rad; for a robot of a description its workspace box, poses
+    outside a stroke (or otherwise refused) redrawn."""
+    box = model.workspace
+    if box is None:
+        return np.column_stack([rng.uniform(0.65, 0.85, n), rng.uniform(-0.25, 0.25, (n, 2))])
+    lo, hi = box
+    kept: list[NDArray[np.float64]] = []
+    for _ in range(100):
+        for x in rng.uniform(lo, hi, (4 * n, model.n_x)):
+            try:
+                model.inverse_kinematics(x)
+            except ModelError:
+                continue
+            kept.append(x)
+            if len(kept) == n:
+                return np.array(kept)
+    raise ModelError(f"{model}: fewer than {n} of 400 x {n} random poses of the workspace box "
+                     "are valid (strokes, conditioning)")
+
+
 def compare_adaptation(model: Model, variants: tuple[str, ...] = ("smc", "high_gain",
                                                                  "high_frequency"),
                        trajectory: dict[str, Any] | Trajectory | str | Path | None = None,
@@ -905,14 +928,17 @@ def compare_adaptation(model: Model, variants: tuple[str, ...] = ("smc", "high_g
     from .simulation import simulate
 
     rng = np.random.default_rng(0)
-    X = np.column_stack([rng.uniform(0.65, 0.85, n_states),
-                         rng.uniform(-0.25, 0.25, (n_states, 2))])
+    X = _random_states(model, rng, n_states)
     Yb = model.base_regressor(X, *(rng.normal(size=(n_states, model.n_x)) for _ in range(3)))
     Yb = Yb.reshape(-1, Yb.shape[-1])
     beta = model.base_parameters()
-    lines = [f"{'controller':<20}{'law':<10}{'RMS e_z last 4 s':>18}{'RMS e_alpha':>13}"
+    (c0, c1), (u0, u1) = model.task_coordinates[:2], model.coordinate_units[:2]
+    milli = {"m": "mm", "rad": "mrad"}  # the table's errors are in thousandths
+    h0, h1 = f"RMS e_{c0} last 4 s", f"RMS e_{c1}"
+    m0, m1 = (f"({milli.get(u, u + '/1000')})" for u in (u0, u1))
+    lines = [f"{'controller':<20}{'law':<10}{h0:>18}{h1:>13}"
              f"{'ident. error':>16}{'median |beta err|':>19}{'run (s)':>9}",
-             f"{'':<20}{'':<10}{'(mm)':>18}{'(mrad)':>13}{'start -> end':>16}"
+             f"{'':<20}{'':<10}{m0:>18}{m1:>13}{'start -> end':>16}"
              f"{'(relative)':>19}"]
     for v in variants:
         for law in ("standard", "base"):

@@ -225,3 +225,27 @@ def test_metrics_over_the_seeds_are_the_medians_of_each_seeds():
     # the seeds differ (the disturbance draws): the medians are not one seed's copy
     rms = [m.run.rms[0] for m in st.metrics if m.run.variant == "smc"]
     assert len(set(rms)) == 3
+
+
+def test_adaptation_of_another_robot_compares_the_laws_on_its_own_workspace():
+    """`prm-sync adaptation` for the 3-RPS: the identifiable error is stacked at poses of its
+    own workspace box (it used to draw the 2RPU-2SPR's and fail), the table names its first
+    two coordinates, and each row's RMS error equals that of the same run made here."""
+    cfg, model, _ = robot("3rps")
+    res = _cli("adaptation", "--config", str(CONFIGS["3rps"]), "--library",
+               str(model.library.origin))
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    assert "RMS e_z last 4 s" in lines[0] and "RMS e_alpha" in lines[0]
+    assert lines[1].split()[:2] == ["(mm)", "(mrad)"]
+    rows = [line.split() for line in lines[2:]]
+    # label, law, RMS e_z, RMS e_alpha, ident. error start, "->", end, median, run time
+    assert len(rows) == 6 and {r[1] for r in rows} == {"standard", "base"}
+    for row in rows[:2]:  # AS-SMC, standard and base: independent runs
+        assert row[0] == "AS-SMC"
+        r = simulate(model, variant="smc", parameters=row[1])
+        last = r.t >= r.t[-1] - 4.0
+        rms = np.sqrt(np.mean(r.e[last] ** 2, axis=0)) * 1e3
+        np.testing.assert_allclose([float(row[2]), float(row[3])], rms[:2], rtol=1e-3)
+        # the identifiable error falls from the initial estimate's
+        assert float(row[6]) < float(row[4])
