@@ -199,7 +199,8 @@ def _add_identify(sub: Any) -> None:
                                             "filtered pose (default) or the logged velocity")
     ident.add_argument("--hold", action=argparse.BooleanOptionalAction, default=None,
                        help="tau_a is held over each sample interval (zero-order hold; "
-                            "default when the force comes from tau_a)")
+                            "default when the force comes from tau_a and the log is at the "
+                            "configuration's control rate)")
     ident.add_argument("--noise-std", type=finite, nargs="+", default=None,
                        help="stated noise of the force per component (N, N m) for the "
                             "residual check (default: from the log's disturbance)")

@@ -286,3 +286,18 @@ def test_warnings_condition_and_residual(model, tmp_path):
     reg = idn.prepare(model, off)
     ls = idn.least_squares(model, reg.W, reg.F, noise_std=reg.noise_std)
     assert any("far above the stated noise" in w for w in ls.warnings), ls.warnings
+
+
+def test_a_log_slower_than_the_control_is_not_read_as_held(model, beta_true, tmp_path):
+    """tau_a logged every 1 ms of a 10-kHz loop changed ten times per sample: the default
+    reads it as sampled (not zero-order held) and says why; forcing --hold is worse and says
+    so too."""
+    r = simulate(model, trajectory=EXCITATION, noise=0.0, duration=2.0)
+    assert r.settings["log_every"] == 10
+    np.savez(tmp_path / "slow.npz", t=r.t, X=r.X, tau_a=r.tau_a)
+    default = idn.identify_log(model, tmp_path / "slow.npz")
+    held = idn.identify_log(model, tmp_path / "slow.npz", hold=True)
+    assert any("force taken as sampled, not held" in n for n in default.notes), default.notes
+    assert any("--no-hold is right" in n for n in held.notes), held.notes
+    err = [np.median(np.abs(e.beta - beta_true) / np.abs(beta_true)) for e in (default, held)]
+    assert err[0] < err[1], err  # measured: median 0.80 against 5.7 (2 s; a poor log either way)

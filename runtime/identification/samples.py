@@ -155,10 +155,11 @@ def prepare(model: Model, log: Log, *, force: str = "auto", cutoff: float | None
       pose (``velocity_from="position"``, the default when a pose is logged: encoders are
       precise, and the derivative of a filtered position with 1e-6 noise is far less noisy
       than a logged velocity) or from the logged velocity (Xdot, or qdot mapped by J0).
-    - `hold` (default: when the force comes from tau_a): tau_a is held over each sample
-      interval (a digital controller's zero-order hold), so the force of sample k acts from
-      t_k to t_k+1. It is evaluated with J0 at the middle of the interval and filtered with a
-      half-sample offset, which aligns it with the central differences.
+    - `hold` (default: when the force comes from tau_a and the log is at the configuration's
+      control rate, i.e. its interval is at most 1.5 control periods): tau_a is held over
+      each sample interval (a digital controller's zero-order hold), so the force of sample k
+      acts from t_k to t_k+1. It is evaluated with J0 at the middle of the interval and
+      filtered with a half-sample offset, which aligns it with the central differences.
     - The first and last (len(kernel) - 1) / 2 samples are dropped (the filter does not fit
       there), then the samples are decimated by `decimation` (default: the sampling rate
       over the filter's noise bandwidth 1 / sum(h^2) samples, i.e. about half the cut-off's
@@ -282,8 +283,21 @@ def prepare(model: Model, log: Log, *, force: str = "auto", cutoff: float | None
         raise ModelError(f"{log.path}: too few samples for the filter: {log.n} samples of "
                          f"{1 / rate:g} s, the low-pass at {cutoff:g} Hz needs {h.size} plus "
                          f"{2 * model.n_base}; log longer or raise --cutoff")
+    period = float(model.config.simulation.period)  # the configured control period
+    slower = 1.0 / rate > 1.5 * period
     if hold is None:
-        hold = "tau_a" in c and "F_X" not in c
+        # A zero-order hold over each sample holds only for a log at the control rate: a
+        # force logged every 10 periods changed nine times in between.
+        hold = "tau_a" in c and "F_X" not in c and not slower
+        if "tau_a" in c and "F_X" not in c and slower:
+            notes.append(f"force taken as sampled, not held: the log's interval "
+                         f"{1 / rate:.4g} s is longer than the configuration's control period "
+                         f"{period:.4g} s (the zero-order hold of --hold is for a log at the "
+                         "control rate)")
+    elif hold and slower:
+        notes.append(f"--hold: the force is taken as held over each {1 / rate:.4g}-s sample, "
+                     f"but the configuration's control period is {period:.4g} s: if the log "
+                     "samples a force that changed between its samples, --no-hold is right")
     X_force = np.vstack([0.5 * (X[1:] + X[:-1]), X[-1:]]) if hold else X
     F, force, fnotes = _forces(model, log, force, X_force)
     notes += fnotes
