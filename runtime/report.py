@@ -264,9 +264,12 @@ def format_table(r: SimulationResult) -> str:
     >>> from prm_sync import simulate
     >>> from prm_sync.report import format_table
     >>> print(format_table(simulate(duration=0.1)).splitlines()[0])
-    AS-SMC: completed
+    AS-SMC: completed (a run of 4 s or less: its last 4 s are the whole run)
     """
-    lines = [f"{r.label}: {r.reason}",
+    short = r.t.size == 0 or r.t[-1] - r.t[0] <= LAST_WINDOW
+    lines = [f"{r.label}: {r.reason}"
+             + (f" (a run of {LAST_WINDOW:g} s or less: its last 4 s are the whole run)"
+                if short else ""),
              f"  {'quantity':<14}{'unit':<9}{'RMS all':>11}{'max all':>11}"
              f"{'RMS last4s':>12}{'max last4s':>12}"]
     rows = metrics(r)
