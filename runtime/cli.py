@@ -10,6 +10,7 @@ command ends its child processes, removes its partial outputs and prints one lin
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 from collections.abc import Callable
@@ -50,6 +51,9 @@ from .cli_tools import (
 )
 from .errors import LibraryError
 from .run_settings import CLI_FIELDS
+
+#: SIGPIPE's number (13 on POSIX; Windows has no such signal): exit 141 on a broken pipe.
+SIGPIPE = int(getattr(signal, "SIGPIPE", 13))
 
 __all__ = ["CLAIMS_SECTION", "FIGURE_FORMATS", "FORCE_CHOICES", "NOISE_CONTROLLER",
            "NOISE_LEVELS", "CommandError", "build_parser", "cmd_adaptation", "cmd_demo",
@@ -335,7 +339,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="prm-sync", description="Symbolic dynamics, C code generation and adaptive robust "
         "synchronous control of the 2RPU-2SPR parallel manipulator.",
         epilog="Exit codes: 0 done, 1 a run stopped early, 2 bad input, 130 interrupted by "
-        "SIGINT (Ctrl-C), 143 by SIGTERM (one line says what was kept).")
+        "SIGINT (Ctrl-C), 143 by SIGTERM (one line says what was kept), 141 when the "
+        "reader of its output left (SIGPIPE, e.g. | head).")
     parser.add_argument("--version", action="version", version=f"prm-sync {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -358,7 +363,8 @@ def main(argv: list[str] | None = None) -> int:
     int
         The exit code: 0 done, 1 a run stopped early, 2 bad input (the message is printed
         as ``error: ...`` on stderr, without a traceback), 128 + the signal number when
-        interrupted (130 SIGINT, 143 SIGTERM; ``interrupted: ...`` on stderr).
+        interrupted (130 SIGINT, 143 SIGTERM; ``interrupted: ...`` on stderr), 141 when the
+        reader of its standard output left (a broken pipe: nothing is printed).
 
     Raises
     ------
@@ -389,6 +395,10 @@ def main(argv: list[str] | None = None) -> int:
         except (config.ConfigError, ValueError, LibraryError, CommandError) as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
+        except BrokenPipeError:  # stdout's reader left (`prm-sync ... | head`): as SIGPIPE
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())  # so that the exit's flush cannot fail
+            return 128 + SIGPIPE
         except OSError as exc:  # a file that cannot be read or written, named by the OS
             where = f"{exc.filename}: " if exc.filename else ""
             print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)

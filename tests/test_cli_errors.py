@@ -251,3 +251,19 @@ def test_environment_is_clean():
     res = subprocess.run([sys.executable, "-c", "import prm_sync; print(prm_sync.__file__)"],
                          capture_output=True, text=True, env=dict(os.environ))
     assert res.stdout.strip().startswith(str(ROOT))
+
+
+def test_a_reader_that_leaves_ends_the_command_quietly_with_141(tmp_path):
+    """`prm-sync simulate ... | head -1`: the reader closes the pipe after one line; the
+    command ends as a SIGPIPE would end it (141), without `error: Broken pipe` or a
+    traceback."""
+    import subprocess
+    import sys
+
+    p = subprocess.Popen([sys.executable, "-m", "prm_sync", "simulate", "--controller", "all",
+                          "--duration", "0.3", "--out", str(tmp_path / "out")],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert p.stdout.readline().startswith("[1/3] simulating AS-SMC")
+    p.stdout.close()
+    err = p.stderr.read()
+    assert p.wait(timeout=120) == 141 and err == "", err
