@@ -257,9 +257,6 @@ def test_a_reader_that_leaves_ends_the_command_quietly_with_141(tmp_path):
     """`prm-sync simulate ... | head -1`: the reader closes the pipe after one line; the
     command ends as a SIGPIPE would end it (141), without `error: Broken pipe` or a
     traceback."""
-    import subprocess
-    import sys
-
     p = subprocess.Popen([sys.executable, "-m", "prm_sync", "simulate", "--controller", "all",
                           "--duration", "0.3", "--out", str(tmp_path / "out")],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
