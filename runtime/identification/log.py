@@ -247,7 +247,8 @@ def load_log(model: Model, path: str | Path) -> Log:
             if a.shape != want:
                 shape = "(n,)" if w == 1 else f"(n, {w})"
                 raise ModelError(f"{path}: column {k}: expected shape {shape}, got {a.shape}"
-                                 + ("" if w == 1 else f" ({_sizes(model, COLUMNS[k])})"))
+                                 + ("" if w == 1 else f" ({_sizes(model, COLUMNS[k])}; a log "
+                                    "of another robot? give its --config)"))
             columns[k] = a.astype(float)
     else:
         try:
