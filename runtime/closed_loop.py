@@ -26,7 +26,14 @@ the first period; e.g. to set a MuJoCo state). Each period it receives
 and returns the state after the period. A state that is not finite ends the run
 (``ERR_NONFINITE_OUTPUT``, as a diverged `simulate`); a `prm_sync.errors.RunStopped` raised
 by the plant (e.g. a limit of the hardware) ends it with its status at that period (whose
-sample is logged), or at period 0 from ``reset``; any other exception propagates.
+sample is logged), or at period 0 from ``reset``: a result, never an exception, whatever
+the status (any `Status` but OK; a RunStopped with OK or another number is a `ModelError`),
+whose reason says so and carries the plant's message: ``r.status_text`` is "stopped by the
+plant" (or "stopped by the plant's reset") and ``r.detail`` the message, e.g. "stopped by
+the plant (PRM_ERR_STROKE) at t = 0.0049 s (period 49), X = [...], Xdot = [...]: hardware
+limit switch". Any other exception of the plant (a ValueError, a KeyboardInterrupt aside)
+propagates unchanged, and the run is lost: catch it in the plant and raise RunStopped to
+keep the log.
 
 How a run stops: `drive` returns a `SimulationResult` with the status, step, time and state
 of the stop (never raises for a stop), as `simulate` does; `Controller.step` raises
@@ -78,6 +85,11 @@ class Desired(NamedTuple):
 class Plant(Protocol):
     """A plant the driver steps: ``step(X, Xdot, tau, tau_d, dt) -> (X_next, Xdot_next)``
     (the module's docstring gives the protocol); ``reset(X0, Xdot0)`` is optional.
+
+    Either may raise ``prm_sync.errors.RunStopped(message, status)`` to end the run: the
+    driver's result then has that status, stops at that period (0 from ``reset``) and its
+    reason is "stopped by the plant" (or "... the plant's reset") with the message. Any other
+    exception propagates out of the driver unchanged.
 
     Examples
     --------
@@ -501,8 +513,12 @@ class Scenario:
         Raises
         ------
         ModelError
-            If the plant is neither callable nor has ``step``, or returns a state of another
-            shape than (n_x,) each.
+            If the plant is neither callable nor has ``step``, returns a state of another
+            shape than (n_x,) each, or raises a RunStopped whose status is not a stop (OK or
+            not a `Status`). A RunStopped of the plant with a stop's status (any, ERR_DOMAIN
+            too) is a result: its status, stop_step the period (0 from ``reset``),
+            status_text "stopped by the plant" ("stopped by the plant's reset") and detail
+            the plant's message. Any other exception of the plant propagates unchanged.
 
         Notes
         -----
@@ -540,6 +556,14 @@ def drive(plant: Plant | Callable[..., Any], model: Model | RobotConfig | str | 
     Returns
     -------
     SimulationResult
+        A stop, the plant's too: a ``RunStopped(message, status)`` raised by its ``step`` or
+        ``reset`` ends the run with that status at that period, and the reason is "stopped
+        by the plant" with the message (`Scenario.drive`).
+
+    Raises
+    ------
+    ModelError
+        As `Scenario.drive`; any other exception of the plant propagates unchanged.
 
     Examples
     --------
@@ -557,6 +581,19 @@ def drive(plant: Plant | Callable[..., Any], model: Model | RobotConfig | str | 
     >>> r = drive(plant, model, duration=0.05, noise=1.0)
     >>> r.ok, r.t.shape
     (True, (50,))
+
+    A plant that stops the run itself (a limit switch at period 30):
+
+    >>> from prm_sync.errors import RunStopped, Status
+    >>> def limited(X, Xdot, tau, tau_d, dt):
+    ...     if limited.k == 30:
+    ...         raise RunStopped("hardware limit switch", Status.ERR_STROKE)
+    ...     limited.k += 1
+    ...     return plant(X, Xdot, tau, tau_d, dt)
+    >>> limited.k = 0
+    >>> r = drive(limited, model, duration=0.05)
+    >>> r.status_name, r.stop_step, r.status_text, r.detail
+    ('PRM_ERR_STROKE', 30, 'stopped by the plant', 'hardware limit switch')
     """
     return Scenario(model, settings, **overrides).drive(plant, stop)
 
@@ -569,6 +606,19 @@ def _plant_step(plant: Any) -> Callable[..., Any]:
         return plant  # type: ignore[no-any-return]
     raise ModelError(f"plant: expected a callable plant(X, Xdot, tau, tau_d, dt) or an object "
                      f"with such a step method, got {short(plant)}")
+
+
+def _plant_stop(exc: RunStopped, where: str, own: bool) -> tuple[int, tuple[str, str] | None]:
+    """The status and reason of a RunStopped raised by the plant (in ``where``)."""
+    status = exc.status
+    if status not in set(Status) or status == Status.OK:
+        raise ModelError(f"plant: {where}: RunStopped({str(exc)!r}) carries status "
+                         f"{status_name(status)}, which is not a stop: expected a "
+                         f"prm_sync.errors.Status other than OK") from exc
+    if own:
+        return int(status), None
+    by = "the plant's reset" if where == "reset" else "the plant"
+    return int(status), (f"stopped by {by}", str(exc))
 
 
 def _state(value: Any, n_x: int, k: int) -> tuple[FloatArray, FloatArray]:
@@ -607,6 +657,11 @@ def _drive(sc: Scenario, plant: Any, stop: Stop | None) -> SimulationResult:
     X, Xdot = p.X0.copy(), p.Xdot0.copy()
     capacity, count = p.log.capacity, 0
     status, k, tau_last = int(Status.OK), 0, None
+    # who stopped the run and why, for a stop raised by the plant; None: the reason is
+    # worked out from the status. The model's own plant (not a subclass that may raise its
+    # own stops) stops as simulate does, with simulate's reasons.
+    stopped_by: tuple[str, str] | None = None
+    own = type(plant) is ModelPlant
 
     def pose(x: FloatArray, out: Any) -> int:
         st = int(lib.prm_inverse_kinematics(cm, fb("double[]", x), out, ptr["s"]))
@@ -623,7 +678,7 @@ def _drive(sc: Scenario, plant: Any, stop: Stop | None) -> SimulationResult:
             try:
                 reset(X.copy(), Xdot.copy())
             except RunStopped as exc:
-                status = exc.status
+                status, stopped_by = _plant_stop(exc, "reset", own)
         while status == Status.OK and k < sc.n_steps:
             if stop is not None and stop.requested:
                 status = int(Status.ERR_INTERRUPTED)
@@ -674,7 +729,7 @@ def _drive(sc: Scenario, plant: Any, stop: Stop | None) -> SimulationResult:
                 returned = step(X.copy(), Xdot.copy(), tau_p.copy(),
                                 np.array(tau_d, dtype=float), dt)
             except RunStopped as exc:  # the plant's own stop (e.g. a hardware limit)
-                status = exc.status
+                status, stopped_by = _plant_stop(exc, f"period {k}", own)
                 break
             X_new, Xdot_new = _state(returned, n_x, k)
             if not (np.all(np.isfinite(X_new)) and np.all(np.isfinite(Xdot_new))):
@@ -692,4 +747,4 @@ def _drive(sc: Scenario, plant: Any, stop: Stop | None) -> SimulationResult:
     r.status, r.step, r.t = status, k, float(k) * dt
     r.X, r.Xdot = list(X), list(Xdot)
     r.tau_a = list(tau_last) if tau_last is not None else [0.0] * n_q
-    return p.result(status)
+    return p.result(status, stopped_by)

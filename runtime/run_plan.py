@@ -387,13 +387,19 @@ class RunPlan:
         return _run_interruptibly(self.model.lib.prm_simulate, self.args(), self.c_settings,
                                   self.model.ffi, self.n_steps, stop)
 
-    def result(self, status: int) -> SimulationResult:
+    def result(self, status: int, stopped_by: tuple[str, str] | None = None
+               ) -> SimulationResult:
         """The SimulationResult of the run, once C returned `status`.
 
         Parameters
         ----------
         status : int
             What `run` (or `run_plans`) returned for this plan.
+        stopped_by : (str, str), optional
+            Who stopped the run and their message, for a stop the caller saw (the closed-loop
+            driver: a RunStopped raised by the user's plant): the result's status_text and
+            detail instead of the status's description and `~prm_sync.controller.stop_detail`.
+            The status is then a stop of the run, never a rejection of its settings.
 
         Returns
         -------
@@ -415,16 +421,21 @@ class RunPlan:
         model, ffi, result, m = self.model, self.model.ffi, self.c_result, self.meta
         n_x = model.n_x
         widths = series_widths(n_x, model.n_q, model.n_theta)
-        if status in (Status.ERR_NULL, Status.ERR_NONFINITE, Status.ERR_DOMAIN) and \
-                result.step == 0:
+        if stopped_by is None and result.step == 0 and \
+                status in (Status.ERR_NULL, Status.ERR_NONFINITE, Status.ERR_DOMAIN):
             # Rejected before the first period (everything checked above passed, so this
             # is what only C checks, e.g. a plant theta changed through model.c_model).
             raise status_error(model, "simulate: invalid settings", status)
         count = self.log.count
         series = {k: (v[:count, 0] if widths[k] == 1 else v[:count])
                   for k, v in self.buffers.items()}
-        detail = (stop_detail(model, status, result, m["force_max"], self.traj)
-                  if status else "")
+        if stopped_by is not None:
+            text, detail = stopped_by
+        elif status:
+            text = model.status_text(int(result.status))
+            detail = stop_detail(model, status, result, m["force_max"], self.traj)
+        else:
+            text, detail = "", ""
         base = model.base_map
         return SimulationResult(
             variant=m["variant"], period=m["period"], noise=m["noise"], seed=m["seed"],
@@ -435,7 +446,7 @@ class RunPlan:
             settings=m["settings"],
             stop_tau_a=np.array(ffi.unpack(result.tau_a, model.n_q)), detail=detail,
             parameters=PARAMETER_SETS[self.controller.params.parameters],
-            status_text=model.status_text(int(result.status)) if status else "",
+            status_text=text,
             theta_names=tuple(model.library.meta.THETA_NAMES), base_names=base.names,
             base_independent=base.independent, base_P=base.P,
             task_coordinates=model.task_coordinates, coordinate_units=model.coordinate_units)

@@ -347,3 +347,108 @@ def test_a_plant_may_stop_the_run() -> None:
 
     r = drive(NoStart(), model, duration=0.05)
     assert r.status == Status.ERR_ILL_CONDITIONED and r.stop_step == 0 and len(r.t) == 0
+
+
+#: Statuses a plant may stop with, including ERR_DOMAIN, which at period 0 of simulate
+#: would be "invalid settings", and those with a computed detail (stroke, force, M(X0)).
+PLANT_STOPS = (Status.ERR_DOMAIN, Status.ERR_ILL_CONDITIONED, Status.ERR_STROKE,
+               Status.ERR_SATURATED)
+
+
+@pytest.mark.parametrize("status", PLANT_STOPS, ids=lambda s: s.name)
+def test_a_plant_stop_is_a_result_with_the_plants_message(status: Status) -> None:
+    """reset and step raising RunStopped: a result with that status at that period (the
+    run until then is simulate's), whose reason names the plant and carries its message,
+    never the reason worked out from the status (e.g. the M(X0) or the stroke text)."""
+    model = Model()
+    kw = dict(duration=0.006, log_every=1, noise=10.0)
+    want = simulate(model, **kw)
+    assert want.ok
+
+    class NotHomed:
+        def reset(self, X0, Xdot0):
+            raise RunStopped("not homed", status)
+
+        def step(self, *args):
+            raise AssertionError("never stepped")
+
+    r = drive(NotHomed(), model, **kw)
+    assert (r.status, r.stop_step, r.stop_time, len(r.t)) == (status, 0, 0.0, 0) and not r.ok
+    assert np.array_equal(r.stop_X, want.X[0]) and np.array_equal(r.stop_Xdot, want.Xdot[0])
+    assert r.reason.startswith(f"stopped by the plant's reset (PRM_{status.name}) at t = 0")
+    assert r.reason.endswith(": not homed"), r.reason
+
+    class Switch:
+        def __init__(self) -> None:
+            self.plant, self.k = ModelPlant(model), 0
+
+        def step(self, *args):
+            if self.k == 49:
+                raise RunStopped("hardware limit switch", status)
+            self.k += 1
+            return self.plant.step(*args)
+
+    r = drive(Switch(), model, **kw)
+    assert (r.status, r.stop_step, len(r.t)) == (status, 49, 50) and not r.ok
+    assert r.stop_time == pytest.approx(49 * 1e-4, rel=1e-12)
+    for name in ("X", "Xdot", "tau_a", "theta_hat"):  # period 49 was computed and logged
+        assert np.array_equal(r.series[name], want.series[name][:50]), name
+    assert np.array_equal(r.stop_X, want.X[49]) and np.array_equal(r.stop_tau_a, want.tau_a[49])
+    assert r.status_text == "stopped by the plant" and r.detail == "hardware limit switch"
+    assert r.reason.startswith(f"stopped by the plant (PRM_{status.name}) at t = 0.0049 s "
+                               f"(period 49)"), r.reason
+    assert model.status_text(status) not in r.reason
+    assert r.reason.endswith(": hardware limit switch")
+
+
+def test_a_plant_stop_must_be_a_stop_and_other_exceptions_propagate() -> None:
+    model = Model()
+
+    def ok_is_no_stop(X, Xdot, tau, tau_d, dt):
+        raise RunStopped("go on", Status.OK)
+
+    with pytest.raises(ModelError, match=r"plant: period 0: RunStopped\('go on'\) carries "
+                                         r"status PRM_OK, which is not a stop") as exc:
+        drive(ok_is_no_stop, model, duration=0.002)
+    assert not isinstance(exc.value, RunStopped)
+
+    class Unknown:
+        def reset(self, X0, Xdot0):
+            raise RunStopped("odd", 999)
+
+        def step(self, *args):
+            raise AssertionError("never stepped")
+
+    with pytest.raises(ModelError, match=r"plant: reset: .* status PRM_STATUS_999,"):
+        drive(Unknown(), model, duration=0.002)
+
+    def broken(X, Xdot, tau, tau_d, dt):
+        raise ValueError("the plant's own bug")
+
+    with pytest.raises(ValueError, match="^the plant's own bug$") as exc2:
+        drive(broken, model, duration=0.002)
+    assert type(exc2.value) is ValueError  # unchanged, not wrapped
+
+
+def test_the_model_plants_own_stop_keeps_simulates_reason(monkeypatch) -> None:
+    """ModelPlant's own stop (its reset's M(X0) check) keeps simulate's reason; a subclass
+    of it is a user's plant, whose stops are the plant's. (C refuses a plant theta that
+    would make M(X0) fail, so the check is made to fail here.)"""
+    model = Model()
+
+    def refuse(self, X0, Xdot0):
+        raise RunStopped("plant: M(X0) is not positive definite", Status.ERR_ILL_CONDITIONED)
+
+    monkeypatch.setattr(ModelPlant, "reset", refuse)
+    r = drive(ModelPlant(model), model, duration=0.002)
+    assert (r.status, r.stop_step) == (Status.ERR_ILL_CONDITIONED, 0)
+    assert r.status_text == model.status_text(Status.ERR_ILL_CONDITIONED)
+    assert r.detail.startswith("M(X0) of the plant is not positive definite")
+
+    class Mine(ModelPlant):
+        pass
+
+    r = drive(Mine(model), model, duration=0.002)
+    assert (r.status, r.stop_step) == (Status.ERR_ILL_CONDITIONED, 0)
+    assert r.status_text == "stopped by the plant's reset"
+    assert r.detail == "plant: M(X0) is not positive definite"
