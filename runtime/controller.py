@@ -372,7 +372,7 @@ class Controller:
         if status == Status.ERR_NONFINITE:
             detail = nonfinite(args) or nonfinite({"state.theta_hat": self.theta_hat}) or (
                 "the controller state is not finite")
-        elif status in (Status.ERR_SINGULAR_ALPHA, Status.ERR_STROKE):
+        elif status in (Status.ERR_SINGULAR_ALPHA, Status.ERR_STROKE, Status.ERR_WORKSPACE):
             detail = pose_detail(self.model, status, args["X"])
         elif status == Status.ERR_ILL_CONDITIONED:
             detail += f"; {pose_detail(self.model, status, args['X'])}"
@@ -412,6 +412,8 @@ def pose_detail(model: Model, status: int, X: np.ndarray, with_X: bool = True) -
         return at + lim.stroke_problem(model.limb_lengths(X), model.limb_names)
     if status == Status.ERR_ILL_CONDITIONED:
         return f"{at}cond(J0^T J0) = {condition(model, X):.4g} > cond_max = {lim.cond_max:.4g}"
+    if status == Status.ERR_WORKSPACE:
+        return at + model.outside_workspace(X)
     return f"X = {X.tolist()}"
 
 

@@ -452,3 +452,19 @@ def test_the_model_plants_own_stop_keeps_simulates_reason(monkeypatch) -> None:
     assert (r.status, r.stop_step) == (Status.ERR_ILL_CONDITIONED, 0)
     assert r.status_text == "stopped by the plant's reset"
     assert r.detail == "plant: M(X0) is not positive definite"
+
+
+def test_a_pose_outside_the_workspace_box_is_named_by_controller_step() -> None:
+    """Controller.step of the 3-RPS at a pose above its box: RunStopped(ERR_WORKSPACE) whose
+    message names the coordinate, its value and the box, as the desired-pose message does."""
+    cfg, model, _ = robot("3rps")
+    lo, hi = model.workspace
+    X = np.array(model.library.meta.HOME, dtype=float)
+    X[0] = hi[0] + 0.01
+    ctrl = Controller(model)
+    zero = np.zeros(model.n_x)
+    with pytest.raises(RunStopped) as err:
+        ctrl.step(X, zero, np.array(model.library.meta.HOME), zero, zero)
+    assert err.value.status == Status.ERR_WORKSPACE
+    name, unit = model.task_coordinates[0], model.coordinate_units[0]
+    assert f"{name} = {X[0]:.6g} {unit} not in [{lo[0]:g}, {hi[0]:g}]" in str(err.value)
