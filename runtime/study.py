@@ -162,8 +162,7 @@ POINTS = (
     Point("Gamma x 10", "Gamma", scale={"Gamma": 10.0}),
     Point("no initial error", "initial_offset", scale={"initial_offset": 0.0}),
     Point("scenario paper-estimates", "scenario", {"scenario": "paper-estimates"},
-          paper_only="the scenario paper-estimates: "
-          + SCENARIOS["paper-estimates"].paper_only),
+          paper_only=SCENARIOS["paper-estimates"].paper_only),
 )
 
 
