@@ -435,6 +435,11 @@ def load(path: str | Path | None = None) -> RobotConfig:
     data = read_toml(path, "configuration")
     if not data:
         raise ConfigError(f"{path}: the configuration is empty (copy robotconfig/robot.toml)")
+    if "geometry" not in data and "description" not in data and (
+            "limbs" in data or "pose" in data):
+        # A description given where a configuration belongs: say so, not "missing [geometry]".
+        raise ConfigError(f"{path}: this is a robot description; a configuration names it "
+                          'with description = "..." (docs/robots.md)')
     return from_dict(data, str(path))
 
 

@@ -300,7 +300,13 @@ def cmd_generate(args: argparse.Namespace) -> int:
     print(f"built {ext}")
     if args.out is not None:
         pointer = library.register(out, cfg.geometry_hash())
-        print(f"registered in {pointer}: Model({str(cfg.source)!r}) finds it")
+        if args.description is None:
+            print(f"registered in {pointer}: Model({str(cfg.source)!r}) finds it")
+        else:  # Model() of the description's own path would read it as a configuration
+            print(f"registered in {pointer}: Model(config.for_description("
+                  f"{str(cfg.source)!r})) finds it, and so does Model() of a configuration "
+                  f'naming it (description = "...") whose geometry hash is '
+                  f"{cfg.geometry_hash()}")
     return 0
 
 

@@ -538,6 +538,7 @@ def params_values(cfg: config.RobotConfig, meta: Meta) -> dict[str, str]:
         "DISTURBANCE_HOLD": f"{config.hold_periods(sim.disturbance_hold, sim.period)}L",
         "SENSOR_NOISE_X": _list(sim.sensor_noise_X),
         "SENSOR_NOISE_XDOT": _list(sim.sensor_noise_Xdot),
+        "N_THETA": str(meta.N_THETA),
     }
 
 
@@ -573,6 +574,29 @@ def conventions(meta: Meta) -> str:
             f"- `theta`: {meta.N_THETA} inertial parameters, per body `[m, Ixx, Iyy, Izz]` "
             f"(kg, kg m^2), in\n"
             f"  the order {bodies} (`prm_params.h` names each); {meta.N_BASE} base parameters.")
+
+
+def _pose_statuses(meta: Meta) -> str:
+    """The status-table rows of the pose checks that the generated robot's C makes."""
+    rows = []
+    if meta.HAS_ALPHA_MAX:
+        rows.append(("PRM_ERR_SINGULAR_ALPHA", "abs(alpha) >= `limits.alpha_max`"))
+    if meta.WORKSPACE_BOX:
+        rows.append(("PRM_ERR_WORKSPACE", "a task coordinate `X[j]` outside "
+                     "`[limits.X_min[j], limits.X_max[j]]` (the description's workspace box)"))
+    rows.append(("PRM_ERR_STROKE", "a limb length `q[i]` outside its own stroke "
+                 "`[limits.stroke_min[i], limits.stroke_max[i]]`"))
+    return "\n".join(f"| `{status}` | {means} | "
+                     f"{'the same' if k else 'the robot is outside the workspace: safe stop'} |"
+                     for k, (status, means) in enumerate(rows))
+
+
+def _gamma_text(cfg: config.RobotConfig) -> str:
+    """The configuration's [controller] Gamma for EMBEDDING.md (as it is written there)."""
+    gamma = [float(g) for g in cfg.controller.Gamma]
+    if len(gamma) % 4 == 0 and gamma == gamma[:4] * (len(gamma) // 4):  # the same per body
+        return "`[" + ", ".join(f"{g:g}" for g in gamma[:4]) + "]` per body"
+    return f"{len(gamma)} values (`PRM_GAMMA_INIT`)"
 
 
 # -- the kit -----------------------------------------------------------------------------------
@@ -655,8 +679,14 @@ def export(out: str | Path, generated: str | Path | None = None, *,
         "UPPER": stem.upper(),
         "SOURCES": " ".join(LIBRARY_SOURCES),
         "FOOTPRINT": _footprint(meta),
-        "N_X": str(meta.N_X), "N_Q": str(meta.N_Q), "N_THETA": str(meta.N_THETA),
-        "N_BASE": str(meta.N_BASE), "CONVENTIONS": conventions(meta),
+        "N_X": str(meta.N_X), "N_Q": str(meta.N_Q), "N_BASE": str(meta.N_BASE),
+        "POSE": c_comment(", ".join(f"{c} ({u or '-'})" for c, u in
+                                    zip(meta.TASK_COORDINATES, meta.COORDINATE_UNITS))), "CONVENTIONS": conventions(meta),
+        # Escaped as SOURCE: the description's name may hold anything.
+        "ROBOT": c_comment(meta.ROBOT).replace("`", "%60"),
+        "POSE_STATUSES": _pose_statuses(meta),
+        "GAMMA_CONFIG": _gamma_text(cfg),
+        "SIGMA": f"{float(cfg.controller.sigma):g}",
     })
     for name, template in TEMPLATES.items():
         target = out / name

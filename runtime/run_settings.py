@@ -138,12 +138,13 @@ class RunSettings:
         (offset, amplitude, omega, terms) overriding the configured trajectory.
     disturbance_space : {"task", "joint"}, optional
         Where the disturbance acts: "task" (tau_d, the paper's eq. 30) or "joint" (added to
-        tau_a on the four actuators).
+        tau_a, one component per actuator).
     disturbance_hold : float, optional
         How long a draw is held (s, a whole number of periods; 0: one period).
     sensor_noise_X, sensor_noise_Xdot : float or array_like, shape (n_x,), optional
         Standard deviations of the Gaussian noise on the X and Xdot the controller sees
-        (three values, or one for all; m, rad and m/s, rad/s).
+        (n_x values, or one for all; in the task coordinates' units and their rates: for the
+        2RPU-2SPR m, rad and m/s, rad/s).
     disturbance : array_like, optional
         A given disturbance, replayed instead of the draws: one row per period, shape
         (n_steps, n_x) for ``disturbance_space="task"`` (tau_d, with F_X = J0^T tau_a -
@@ -206,7 +207,7 @@ class RunSettings:
     theta_hat_scale: float | None = _field(
         "initial estimate theta_hat(0) = scale x the plant's theta", bound="theta_hat_scale",
         option="--theta-hat-scale", kind="number")
-    X0: Any = _field("initial pose (m, rad, rad)")
+    X0: Any = _field("initial pose (n_x values, in the task coordinates' units)")
     initial_offset: Any = _field("offset of the default X0 from X_d(0)")
     Xdot0: Any = _field("initial velocity")
     force_max: float | None = _field("largest abs(tau_a) before the run stops (N)",
@@ -214,18 +215,20 @@ class RunSettings:
     trajectory: Any = _field("a trajectory file, e.g. examples/excitation.toml",
                              option="--trajectory", kind="path", commands="simulate")
     disturbance_space: str | None = _field(
-        "task: tau_d in the task space (eq. 30); joint: d added to the four actuator forces "
-        "(default: config)", choices=DISTURBANCE_SPACES, option="--disturbance-space",
+        "task: tau_d in the task space (eq. 30); joint: d added to the actuator forces, one "
+        "per actuator (default: config)", choices=DISTURBANCE_SPACES, option="--disturbance-space",
         kind="choice")
     disturbance_hold: float | None = _field(
         "hold each disturbance draw this long (a whole number of periods; 0: redrawn every "
         "period, the default)", bound="disturbance_hold", option="--disturbance-hold",
         kind="number", metavar="SECONDS")
     sensor_noise_X: Any = _field(
-        "std of Gaussian noise on the X the controller sees (m, rad): one value or three",
+        "std of Gaussian noise on the X the controller sees, in the task coordinates' units "
+        "(the 2RPU-2SPR: m, rad): one value, or one per task coordinate",
         option="--sensor-noise-X", kind="numbers", metavar="STD")
     sensor_noise_Xdot: Any = _field(
-        "std of Gaussian noise on the Xdot it sees (m/s, rad/s): one value or three",
+        "std of Gaussian noise on the Xdot it sees, in the coordinates' rates (the 2RPU-2SPR: "
+        "m/s, rad/s): one value, or one per task coordinate",
         option="--sensor-noise-Xdot", kind="numbers", metavar="STD")
     disturbance: Any = _field(
         "a given disturbance, one row per period (or per draw of the hold), replayed")
@@ -236,7 +239,9 @@ class RunSettings:
     rho: float | None = _field("the robust term's gain", bound="rho", controller=True)
     delta: float | None = _field("AS-High-Gain's delta", bound="delta", controller=True)
     s_min: float | None = _field("AS-SMC's s_min", bound="smc_s_min", controller=True)
-    Gamma: Any = _field("adaptation gain: 4 values [m, Ixx, Iyy, Izz] or 36", controller=True,
+    Gamma: Any = _field("adaptation gain: 4 values [m, Ixx, Iyy, Izz] (for every body), n_theta "
+                        "(one per inertial parameter) or, with parameters = base, n_base (the "
+                        "2RPU-2SPR: 4, 36 or 18)", controller=True,
                         option="--gamma", kind="numbers")
     sigma: float | None = _field("leakage of the adaptive law (1/s)", bound="sigma",
                                  controller=True)

@@ -98,6 +98,19 @@ def test_kit_holds_the_library_build_files_guide_and_main(kit):
     assert "`X = [z, alpha, beta]` in (m, rad, rad)" in guide
     assert "`theta`: 36 inertial parameters" in guide and "or all 36, or 18 for" in guide
     assert "not this robot's" not in guide
+    # Its name, the pose statuses of its C (alpha_max, no workspace box: the kit's
+    # prm_config.h) and robot.toml's Gamma.
+    assert "dynamics of the `2RPU-2SPR` manipulator" in guide
+    header = (kit / "prm_config.h").read_text()
+    assert re.search(r"#define PRM_HAS_ALPHA_MAX 1\b", header)
+    assert re.search(r"#define PRM_WORKSPACE_BOX 0\b", header)
+    statuses = guide.split("## Statuses")[1].split("\n## ")[0]
+    assert "| `PRM_ERR_SINGULAR_ALPHA` | abs(alpha) >= `limits.alpha_max` |" in statuses
+    assert "PRM_ERR_WORKSPACE" not in statuses and "| `PRM_ERR_STROKE` |" in statuses
+    assert "the configuration's\n   `[2, 0.02, 0.02, 0.02]` per body" in guide
+    assert "this kit's: 0)" in guide  # robot.toml's sigma: the paper's law
+    assert "Gamma (PRM_N_THETA = 36 entries" in (kit / "prm_params.h").read_text()
+    assert "(here z (m), alpha (rad), beta (rad))" in (kit / "main.c").read_text()
     # The default prefix renames nothing.
     code = re.sub(r"/\*.*?\*/", "", (kit / "prm_prefix.h").read_text(), flags=re.S)
     assert "#define prm_" not in code

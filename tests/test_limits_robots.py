@@ -20,6 +20,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -275,6 +276,23 @@ def test_the_export_kit_of_each_example_robot_runs_its_scenario(tmp_path, name):
     assert ", ".join(model.body_names) in guide and "36 inertial" not in guide
     assert f"or all {meta.N_THETA}, or {meta.N_BASE} for the base" in guide
     assert "not this robot's" in guide  # the recorded footprint is the built-in robot's
+    # Its name (the description's), the statuses its C returns for a pose (the kit's
+    # prm_config.h says which checks are compiled in), its Gamma (its configuration's file).
+    robot_name = tomllib.loads(Path(cfg.description).read_text())["name"]
+    assert f"dynamics of the `{robot_name}` manipulator" in guide and "2RPU-2SPR" not in guide
+    header = (kit / "prm_config.h").read_text()
+    assert re.search(r"#define PRM_HAS_ALPHA_MAX 0\b", header)
+    assert re.search(r"#define PRM_WORKSPACE_BOX 1\b", header)
+    statuses = guide.split("## Statuses")[1].split("\n## ")[0]
+    assert "| `PRM_ERR_WORKSPACE` |" in statuses and "SINGULAR_ALPHA" not in statuses
+    assert "| `PRM_ERR_STROKE` |" in statuses
+    gamma = tomllib.loads(Path(cfg.source).read_text())["controller"]["Gamma"]
+    assert "the configuration's\n   `[" + ", ".join(f"{g:g}" for g in gamma) + "]` per body" in guide
+    assert "no projection or leakage" not in guide
+    for name_ in ("main.c", "prm_params.h"):
+        assert "2RPU-2SPR" not in (kit / name_).read_text(), name_
+    assert f"Gamma (PRM_N_THETA = {model.n_theta} entries" in (kit / "prm_params.h").read_text()
+    assert f"(here {model.n_x} and {model.n_q})" in (kit / "main.c").read_text()
     params = (kit / "prm_params.h").read_text()
     assert "#define PRM_FORCE_MAX {" + ", ".join(
         f"PRM_LIT({v!r})" for v in cfg.limits.force_limits) + "}" in params

@@ -47,7 +47,7 @@ typedef struct {
     prm_real dt;                           /* control period (s) */
     int variant;                           /* PRM_SMC, PRM_HIGH_GAIN, PRM_HIGH_FREQUENCY */
     int epsddot;                           /* PRM_EPSDDOT_BACKWARD or PRM_EPSDDOT_ZERO */
-    int parameters;                        /* PRM_PARAMS_STANDARD (theta, 36) or
+    int parameters;                        /* PRM_PARAMS_STANDARD (theta, PRM_N_THETA) or
                                               PRM_PARAMS_BASE (beta, PRM_N_BASE; prm_base.h):
                                               then u = Y_b beta_hat + ..., beta_hat_dot =
                                               Gamma Y_b^T S on the first PRM_N_BASE entries
@@ -77,7 +77,7 @@ typedef struct {
 
 /* PRM_TRAJ_MAX_TERMS (terms per coordinate) comes from prm_config.h. */
 
-/* Desired trajectory, per component j (z, alpha, beta):
+/* Desired trajectory, per task coordinate j (the 2RPU-2SPR: z, alpha, beta):
  *   X_d,j(t) = offset[j] + sum_{k < n_terms[j]} s[j][k] sin(w[j][k] t) + c[j][k] cos(w[j][k] t)
  * The paper's trajectory is one sine term per component; an excitation trajectory (Fourier
  * series) one term per harmonic. 0 <= n_terms[j] <= PRM_TRAJ_MAX_TERMS, else PRM_ERR_DOMAIN. */
@@ -122,8 +122,8 @@ typedef struct {
 
 /* Caller-owned log buffers, each with room for capacity (>= 0) samples (NULL: not logged;
  * set every member: a pointer left uninitialised is written to).
- * Row sizes: t 1, X/Xdot/X_d/e/eps/e_star/S/u/Xddot/F_X/tau_d PRM_N_X (3),
- * q/q_d/tau_a/tau_a_d PRM_N_Q (4), theta_hat PRM_N_THETA (36).
+ * Row sizes: t 1, X/Xdot/X_d/e/eps/e_star/S/u/Xddot/F_X/tau_d PRM_N_X,
+ * q/q_d/tau_a/tau_a_d PRM_N_Q, theta_hat PRM_N_THETA (for the 2RPU-2SPR: 3, 4 and 36).
  *
  * A sample describes the instant t = k dt at the start of period k, where the dynamics hold
  * exactly for the logged quantities:
@@ -132,7 +132,7 @@ typedef struct {
  * tau_d the disturbance of that period (also held) and Xddot the plant's acceleration at t
  * (the first RK4 stage). Over the period the force the plant receives is
  * J0(X(s))^T tau_a - tau_d: tau_a and tau_d are constant, J0 follows the pose.
- * With a joint-space disturbance d (4 components), F_X = J0(X)^T (tau_a + d) and tau_d is
+ * With a joint-space disturbance d (PRM_N_Q components), F_X = J0(X)^T (tau_a + d) and tau_d is
  * its task-space equivalent at the sample, -J0(X)^T d (over the period the plant receives
  * J0(X(s))^T (tau_a + d)). e, eps, e_star, S and u are the controller's, computed from the
  * X and Xdot it saw: with sensor noise, it saw X_d - e. */
@@ -158,7 +158,8 @@ int prm_controller_init(const prm_controller_params *params,
                         const prm_real theta_hat0[PRM_N_THETA],
                         prm_controller_state *state);
 /* One period of the control law. Besides the checks of prm.h for the pose X (workspace:
- * PRM_ERR_SINGULAR_ALPHA, PRM_ERR_STROKE): PRM_ERR_NONFINITE for non-finite X, Xdot, X_d,
+ * PRM_ERR_SINGULAR_ALPHA with PRM_HAS_ALPHA_MAX, PRM_ERR_WORKSPACE with PRM_WORKSPACE_BOX,
+ * PRM_ERR_STROKE): PRM_ERR_NONFINITE for non-finite X, Xdot, X_d,
  * Xdot_d, Xddot_d or a non-finite state; PRM_ERR_DOMAIN (after the checks of X) for a
  * desired pose X_d outside the workspace, as in prm_simulate; PRM_ERR_ILL_CONDITIONED for
  * cond(J0^T J0) > cond_max; PRM_ERR_NONFINITE_OUTPUT if tau_a, the signals or the new state would not be
@@ -231,7 +232,10 @@ int prm_sim_sample(const prm_model *model, const prm_real X[PRM_N_X],
  * PRM_ERR_NONFINITE (traj, X0, Xdot0, model->theta or the controller state); result (required)
  * then holds that status, step 0, t = 0 and X0, Xdot0 (zeros where NULL). Otherwise the run stops at the first period k where
  *   - the state X, Xdot is not finite (diverged):           PRM_ERR_NONFINITE_OUTPUT
- *   - the pose X leaves the workspace:                      PRM_ERR_SINGULAR_ALPHA, PRM_ERR_STROKE
+ *   - the pose X leaves the workspace:                      PRM_ERR_SINGULAR_ALPHA (with
+ *                                                           PRM_HAS_ALPHA_MAX), PRM_ERR_WORKSPACE
+ *                                                           (with PRM_WORKSPACE_BOX),
+ *                                                           PRM_ERR_STROKE
  *   - the desired pose X_d(t) is outside the workspace:     PRM_ERR_DOMAIN
  *   - M(X0) is not usable (period 0 only):                  PRM_ERR_ILL_CONDITIONED
  *   - cond(J0^T J0) > cond_max:                             PRM_ERR_ILL_CONDITIONED
