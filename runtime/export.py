@@ -681,7 +681,8 @@ def export(out: str | Path, generated: str | Path | None = None, *,
         "FOOTPRINT": _footprint(meta),
         "N_X": str(meta.N_X), "N_Q": str(meta.N_Q), "N_BASE": str(meta.N_BASE),
         "POSE": c_comment(", ".join(f"{c} ({u or '-'})" for c, u in
-                                    zip(meta.TASK_COORDINATES, meta.COORDINATE_UNITS))), "CONVENTIONS": conventions(meta),
+                                    zip(meta.TASK_COORDINATES, meta.COORDINATE_UNITS))),
+        "CONVENTIONS": conventions(meta),
         # Escaped as SOURCE: the description's name may hold anything.
         "ROBOT": c_comment(meta.ROBOT).replace("`", "%60"),
         "POSE_STATUSES": _pose_statuses(meta),

@@ -279,7 +279,8 @@ def test_the_export_kit_of_each_example_robot_runs_its_scenario(tmp_path, name):
     # Its name (the description's), the statuses its C returns for a pose (the kit's
     # prm_config.h says which checks are compiled in), its Gamma (its configuration's file).
     robot_name = tomllib.loads(Path(cfg.description).read_text())["name"]
-    assert f"dynamics of the `{robot_name}` manipulator" in guide and "2RPU-2SPR" not in guide
+    assert f"dynamics of the `{robot_name}` manipulator" in guide
+    assert "2RPU-2SPR manipulator" not in guide  # (its footprint may be quoted, named)
     header = (kit / "prm_config.h").read_text()
     assert re.search(r"#define PRM_HAS_ALPHA_MAX 0\b", header)
     assert re.search(r"#define PRM_WORKSPACE_BOX 1\b", header)
@@ -287,7 +288,8 @@ def test_the_export_kit_of_each_example_robot_runs_its_scenario(tmp_path, name):
     assert "| `PRM_ERR_WORKSPACE` |" in statuses and "SINGULAR_ALPHA" not in statuses
     assert "| `PRM_ERR_STROKE` |" in statuses
     gamma = tomllib.loads(Path(cfg.source).read_text())["controller"]["Gamma"]
-    assert "the configuration's\n   `[" + ", ".join(f"{g:g}" for g in gamma) + "]` per body" in guide
+    per_body = ", ".join(f"{g:g}" for g in gamma)
+    assert f"the configuration's\n   `[{per_body}]` per body" in guide
     assert "no projection or leakage" not in guide
     for name_ in ("main.c", "prm_params.h"):
         assert "2RPU-2SPR" not in (kit / name_).read_text(), name_
