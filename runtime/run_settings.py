@@ -243,8 +243,10 @@ class RunSettings:
                         "(one per inertial parameter) or, with parameters = base, n_base (the "
                         "2RPU-2SPR: 4, 36 or 18)", controller=True,
                         option="--gamma", kind="numbers")
-    sigma: float | None = _field("leakage of the adaptive law (1/s)", bound="sigma",
-                                 controller=True)
+    sigma: float | None = _field("leakage of the adaptive law (1/s): theta_hat_dot = Gamma "
+                                 "Y^T S - sigma (theta_hat - theta_hat(0)); 0: the paper's law",
+                                 bound="sigma", controller=True, option="--sigma",
+                                 kind="number")
     epsddot: str | None = _field("the estimate of eps's second derivative", choices=EPSDDOT,
                                  controller=True)
     parameters: str | None = _field("the parameters the law adapts", choices=PARAMETER_SETS,

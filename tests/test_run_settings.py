@@ -86,3 +86,19 @@ def test_plans_in_lockstep_match_simulate_many(model: Model) -> None:
         assert np.array_equal(p.result(st).e, r.e)
     with pytest.raises(ModelError, match=r"runs\[1\]: .*\['bogus'\]"):
         simulate_many([dict(duration=0.02), dict(duration=0.02, bogus=1)])
+
+
+def test_the_leakage_reaches_the_run_from_the_command_line(model: Model, tmp_path) -> None:
+    """`prm-sync simulate --sigma 0.5` is simulate(sigma=0.5): the same estimates, and not
+    those of the paper's law (sigma = 0)."""
+    from prm_sync import SimulationResult
+    from prm_sync.cli import main
+
+    assert main(["simulate", "--controller", "smc", "--sigma", "0.5", "--duration", "0.3",
+                 "--out", str(tmp_path)]) == 0
+    cli = SimulationResult.load(tmp_path / "smc.npz")
+    np.testing.assert_array_equal(cli.theta_hat,
+                                  simulate(model, variant="smc", sigma=0.5,
+                                           duration=0.3).theta_hat)
+    assert not np.array_equal(cli.theta_hat,
+                              simulate(model, variant="smc", duration=0.3).theta_hat)
