@@ -21,6 +21,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import itertools
+import logging
 import math
 import os
 import pickle
@@ -526,6 +527,10 @@ def run_tasks(tasks: Sequence[dict[str, Any]] | Callable[[], Iterator[dict[str, 
                 _stream_dask(todo, client, distributed, chunker, emit)
             except KeyboardInterrupt:
                 if cluster is None and scheduler is None and running is not None:
+                    # The killed workers' connections close under the scheduler and the
+                    # client of this process, which log that with a traceback (at INFO,
+                    # after LocalCluster's silence_logs is undone): nothing to tell here.
+                    logging.getLogger("distributed").setLevel(logging.CRITICAL)
                     _end_local_workers(running)  # else closing waits for their runs
                 raise
         summary["submitted"] = progress.done
