@@ -54,6 +54,7 @@ def compiled(cfg, name: str, built: tuple) -> Path:
     for src in sorted(build_ffi.C_DIR.glob("*.[ch]")):
         h.update(src.read_bytes())
     h.update(repr(build_ffi.CFLAGS).encode())
+    h.update(b"baseline kernels only")
     out = MODEL_STORE / f"{name}-{h.hexdigest()[:16]}"
     MODEL_STORE.mkdir(parents=True, exist_ok=True)
     # One builder at a time (pytest -n: another worker's test file may want the same robot).
@@ -65,7 +66,9 @@ def compiled(cfg, name: str, built: tuple) -> Path:
             out.mkdir(parents=True, exist_ok=True)
             for key, text in files.items():
                 (out / key).write_text(text)
-            library.compile_model(out)
+            # The baseline kernels only: the x86-64-v3 build (run-time dispatch) doubles the
+            # compile and is tested on the built-in robot (tests/test_dispatch.py).
+            library.compile_model(out, dispatch=False)
     return out
 
 

@@ -121,6 +121,11 @@ def test_readme_exclusions_are_current():
 
 # -- sdist -> wheel -> fresh environment --------------------------------------------------------
 
+#: The models this module compiles (the wheel's built-in one, those the README and the
+#: tutorials generate) have the baseline kernels only: the x86-64-v3 build of the run-time
+#: dispatch doubles every compile, and tests/test_dispatch.py tests it.
+NO_DISPATCH = {"PRM_SYNC_DISPATCH": "0"}
+
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory):
     """The wheel built from the sdist, installed with the codegen and sweep extras (the
@@ -131,7 +136,8 @@ def installed(tmp_path_factory):
     res = run([sys.executable, "-m", "build", "--sdist", "--outdir", str(dist), str(ROOT)])
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     (sdist,) = dist.glob("prm_sync-*.tar.gz")
-    res = run([sys.executable, "-m", "build", "--wheel", "--outdir", str(dist), str(sdist)])
+    res = run([sys.executable, "-m", "build", "--wheel", "--outdir", str(dist), str(sdist)],
+              env=dict(os.environ, **NO_DISPATCH))
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     (wheel,) = dist.glob("prm_sync-*.whl")
     venv = tmp / "venv"
@@ -146,7 +152,7 @@ def user_env(installed, cache: Path) -> dict[str, str]:
     """A user's shell with the venv active: its commands first on PATH, no PYTHONPATH, a
     model cache of its own, figures without a display."""
     env = dict(os.environ, PRM_SYNC_CACHE=str(cache), MPLBACKEND="Agg",
-               PATH=f"{installed['bin']}{os.pathsep}{os.environ['PATH']}")
+               PATH=f"{installed['bin']}{os.pathsep}{os.environ['PATH']}", **NO_DISPATCH)
     env.pop("PYTHONPATH", None)
     return env
 
