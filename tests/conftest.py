@@ -24,6 +24,18 @@ C_DIR = build_ffi.C_DIR  # the hand-written C (runtime/c)
 C_SOURCES = tuple(build_ffi.c_sources(GENERATED))
 C_INCLUDES = (f"-I{GENERATED}", f"-I{C_DIR}")
 
+#: Test files that take minutes of one worker, run first: pytest-xdist's loadfile hands out
+#: the files in collection order, and the longest file collected last (test_wheel.py,
+#: alphabetically) left the other worker idle at the end of the suite.
+FIRST = ("test_wheel.py", "test_limits_robots.py", "test_sanitizers.py", "test_docs.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    """The files of `FIRST` before the others, each file's tests in their order."""
+    rank = {name: k for k, name in enumerate(FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(FIRST)))  # a stable sort
+
+
 # The workspace of the tests (docs/model.md section 8: z 0.7-0.8 m, angles within 0.25 rad).
 Z_RANGE = (0.65, 0.85)
 ANGLE_RANGE = (-0.25, 0.25)
