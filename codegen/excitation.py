@@ -293,8 +293,7 @@ def bounds(cfg: RobotConfig) -> Bounds:
     """Every bound of an excitation trajectory of a robot.
 
     The box (`workspace_box`), the motion bounds (`motion_bounds`), the per-limb strokes of
-    the description, ``limits.force_max`` (one value, or one per actuator) and
-    ``limits.cond_max``.
+    the description, ``limits.force_limits`` (one per actuator) and ``limits.cond_max``.
 
     Parameters
     ----------
@@ -304,11 +303,6 @@ def bounds(cfg: RobotConfig) -> Bounds:
     Returns
     -------
     Bounds
-
-    Raises
-    ------
-    ExcitationError
-        If ``limits.force_max`` is neither one value nor one per actuator.
 
     Examples
     --------
@@ -321,11 +315,8 @@ def bounds(cfg: RobotConfig) -> Bounds:
     desc = description.for_config(cfg)
     lower, upper = workspace_box(cfg)
     vel, acc = motion_bounds(desc.coordinates)
-    m = desc.n_q
+    # One force limit per actuator: `Limits` holds as many as strokes, one per limb.
     fmax = np.array(cfg.limits.force_limits, float)
-    if fmax.shape != (m,):
-        raise ExcitationError(f"{cfg.source}: limits.force_max: expected one value or {m} "
-                              f"(one per actuator), got {cfg.limits.force_limits!r}")
     return Bounds(lower, upper, vel, acc, np.array([lb.stroke for lb in desc.limbs], float),
                   fmax, float(cfg.limits.cond_max), desc.coordinate_names)
 

@@ -319,8 +319,7 @@ class Scenario:
             else self.model.config.simulation.theta_hat_scale * self.model.theta)
         self.disturbance_space: str = str(p.meta["settings"]["disturbance_space"])
         self.disturbance_hold: int = int(p.c_settings.disturbance_hold)
-        self.force_max: FloatArray = np.array(np.broadcast_to(
-            np.asarray(p.meta["force_max"], dtype=float), (self.model.n_q,)))
+        self.force_max: FloatArray = np.array(list(p.c_settings.force_max), dtype=float)
         self.log_every: int = int(p.c_settings.log_every)
         self._sensed = bool(np.any(np.array(p.meta["settings"]["sensor_noise_X"]) > 0) or
                             np.any(np.array(p.meta["settings"]["sensor_noise_Xdot"]) > 0))
