@@ -20,7 +20,7 @@ import difflib
 import hashlib
 import keyword
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -28,6 +28,7 @@ import casadi as ca
 
 from prm_sync.config import Body, ConfigError, RobotConfig, read_toml
 from prm_sync.names import problem as names_problem
+from prm_sync.theta_layout import ACTUATOR, DAMPING, FULL, PRINCIPAL, TRANSMISSIONS
 
 from . import expressions
 from .errors import DescriptionError as DescriptionError
@@ -91,8 +92,89 @@ class BodySpec:
     """
     name: str  # e.g. "platform", "lower_1"
     mass: float
-    inertia: tuple[float, float, float]  # principal Ixx, Iyy, Izz at the centre of mass
-    com: Any  # float along the limb (see joints), or a 3-vector in the platform frame
+    inertia: tuple[float, float, float]  # Ixx, Iyy, Izz at the centre of mass (body frame)
+    com: Any  # float along the limb (see joints), or a 3-vector (platform; full bodies)
+    #: the products of inertia (Ixy, Ixz, Iyz) at the centre of mass, body frame (kg m^2)
+    products: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: ten parameters (m, m c, the inertia about the body frame's origin) instead of four
+    full: bool = False
+
+    @property
+    def n_parameters(self) -> int:
+        """4 (m and the principal inertias) or 10 (a full body: `parameters`)."""
+        return 10 if self.full else 4
+
+    def parameters(self) -> tuple[float, ...]:
+        """This body's entries of theta (`Description.theta_names`).
+
+        Four: (m, Ixx, Iyy, Izz) at the centre of mass. Ten, for a full body: (m, m cx, m cy,
+        m cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz), the first moment and the inertia tensor about the
+        body frame's origin (Pinocchio's order of dynamic parameters), I_o = I_c + m (|c|^2 1 -
+        c c^T) with c the centre of mass in the body frame.
+
+        Returns
+        -------
+        tuple of float
+
+        Examples
+        --------
+        >>> from prm_sync.codegen.description import BodySpec
+        >>> b = BodySpec("upper_1", 2.0, (0.1, 0.1, 0.01), (0.0, 0.0, -0.5), full=True)
+        >>> b.parameters()                    # Ixx about the origin: 0.1 + 2 * 0.5^2
+        (2.0, 0.0, 0.0, -1.0, 0.6, 0.0, 0.6, 0.0, 0.0, 0.01)
+        """
+        if not self.full:
+            return (self.mass, *self.inertia)
+        c = tuple(float(v) for v in self.com)
+        m = self.mass
+        Ixx, Iyy, Izz = self.inertia
+        Ixy, Ixz, Iyz = self.products
+        cc = c[0] * c[0] + c[1] * c[1] + c[2] * c[2]
+        return (m, m * c[0], m * c[1], m * c[2],
+                Ixx + m * (cc - c[0] * c[0]), Ixy - m * c[0] * c[1],
+                Iyy + m * (cc - c[1] * c[1]), Ixz - m * c[0] * c[2],
+                Iyz - m * c[1] * c[2], Izz + m * (cc - c[2] * c[2]))
+
+
+@dataclass(frozen=True)
+class ActuatorSpec:
+    """A limb's actuator: its transmission, rotor inertia and friction (docs/robots.md).
+
+    The joint force tau_a (N) drives the actuated coordinate q through a transmission of
+    ratio k (motor rad per unit of q: 2 pi / lead for a ball screw, the given ratio for a
+    gear, 1 for a direct drive); the motor torque is tau_a / k. The rotor inertia J adds
+    J k^2 to the inertia the actuator sees (a direct drive's ``moving_mass`` adds itself).
+    The friction force at the joint is f = Fv qdot + Fc sign(qdot) + Fo.
+
+    Parameters
+    ----------
+    transmission : str
+        "direct", "screw" or "gear".
+    ratio : float
+        k (rad/m for a screw; 1 for direct).
+    inertia : float
+        The rotor inertia (kg m^2), or a direct drive's moving mass (kg).
+    viscous, coulomb, offset : float
+        Fv (N s/m), Fc (N), Fo (N) at the joint.
+
+    Examples
+    --------
+    >>> import math
+    >>> from prm_sync.codegen.description import ActuatorSpec
+    >>> a = ActuatorSpec("screw", 2 * math.pi / 0.005, 2e-5, 40.0, 8.0, 0.0)
+    >>> round(a.inertia * a.ratio ** 2, 2)              # the reflected inertia, kg
+    31.58
+    """
+    transmission: str = "direct"
+    ratio: float = 1.0
+    inertia: float = 0.0
+    viscous: float = 0.0
+    coulomb: float = 0.0
+    offset: float = 0.0
+
+    def parameters(self) -> tuple[float, float, float, float]:
+        """(Ia, Fv, Fc, Fo): this actuator's entries of theta."""
+        return (self.inertia, self.viscous, self.coulomb, self.offset)
 
 
 @dataclass(frozen=True)
@@ -123,6 +205,11 @@ class LimbSpec:
     force_max : float, optional
         The actuator's force limit (N; inf: none): a simulation stops when abs(tau_a) of
         this limb exceeds it (default the description's ``[limits] force_max``, else 1e5).
+    actuator : ActuatorSpec, optional
+        Its transmission, rotor inertia and friction (None: an ideal force source).
+    damping : tuple of 2 float, optional
+        Viscous friction of its passive joints at the base (or slider) and at the platform
+        (N m s/rad, on their relative angular velocity; None: none).
 
     Examples
     --------
@@ -145,6 +232,11 @@ class LimbSpec:
     stroke: tuple[float, float]  # accepted actuated-coordinate range
     bodies: tuple[BodySpec, BodySpec]
     force_max: float = 1e5  # the actuator's force limit (N); inf: none
+    #: the actuator's transmission and friction (None: an ideal force source)
+    actuator: ActuatorSpec | None = None
+    #: viscous friction of the passive joints at the base (or slider) and at the platform,
+    #: N m s/rad on their relative angular velocity (None: none)
+    damping: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -194,6 +286,80 @@ class Description:
     #: [pose] from_rotation = true: emit the sensor map X = f(R, z) of a pose X = [z, a, b]
     #: with R = Rx(a) Ry(b) and p_z = z (the 2RPU-2SPR's prm_pose_from_rotation).
     from_rotation: bool = False
+    #: the width w of the controllers' smooth Coulomb friction, Fc tanh(qdot / w) (units of
+    #: q per s; the plant has Fc sign(qdot))
+    coulomb_width: float = 1e-3
+
+    @property
+    def has_actuators(self) -> bool:
+        """Whether theta has actuator parameters (Ia, Fv, Fc, Fo per limb): some limb has an
+        ``actuator``."""
+        return any(limb.actuator is not None for limb in self.limbs)
+
+    @property
+    def has_damping(self) -> bool:
+        """Whether theta has passive-joint damping (Db, Dp per limb): some limb has some."""
+        return any(limb.damping is not None for limb in self.limbs)
+
+    def actuators(self) -> tuple[ActuatorSpec, ...]:
+        """Every limb's actuator (an ideal one where a limb has none).
+        """
+        return tuple(limb.actuator or ActuatorSpec() for limb in self.limbs)
+
+    def parameter_blocks(self) -> tuple[tuple[str, str, int, int], ...]:
+        """The blocks of theta: (name, kind, start, size), kind "principal" (4), "full" (10),
+        "actuator" (4) or "damping" (2); names are bodies' or limbs'.
+
+        Returns
+        -------
+        tuple of (str, str, int, int)
+
+        Examples
+        --------
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> desc.parameter_blocks()[:2]
+        (('platform', 'principal', 0, 4), ('lower_1', 'principal', 4, 4))
+        """
+        out: list[tuple[str, str, int, int]] = []
+        k = 0
+        for b in self.bodies():
+            out.append((b.name, "full" if b.full else "principal", k, b.n_parameters))
+            k += b.n_parameters
+        if self.has_actuators:
+            for limb in self.limbs:
+                out.append((limb.name, "actuator", k, len(ACTUATOR)))
+                k += len(ACTUATOR)
+        if self.has_damping:
+            for limb in self.limbs:
+                out.append((limb.name, "damping", k, len(DAMPING)))
+                k += len(DAMPING)
+        return tuple(out)
+
+    def _entries(self) -> list[tuple[str, str, float]]:
+        """(name, kind, value) of every entry of theta, in order."""
+        out: list[tuple[str, str, float]] = []
+        for b in self.bodies():
+            for (p, kind), v in zip(FULL if b.full else PRINCIPAL, b.parameters()):
+                out.append((f"{p}_{b.name}", kind, v))
+        if self.has_actuators:
+            for limb, act in zip(self.limbs, self.actuators()):
+                for (p, kind), v in zip(ACTUATOR, act.parameters()):
+                    out.append((f"{p}_{limb.name}", kind, v))
+        if self.has_damping:
+            for limb in self.limbs:
+                for (p, kind), v in zip(DAMPING, limb.damping or (0.0, 0.0)):
+                    out.append((f"{p}_{limb.name}", kind, v))
+        return out
+
+    @property
+    def theta_kinds(self) -> tuple[str, ...]:
+        """What each entry of theta is: "mass", "inertia" (principal, at the centre of mass),
+        "first_moment", "inertia_origin" (a diagonal entry about the body frame's origin),
+        "product", "actuator_inertia", "viscous", "coulomb", "offset" or "damping".
+        """
+        return tuple(k for _, k, _ in self._entries())
 
     @property
     def n_x(self) -> int:
@@ -232,17 +398,20 @@ class Description:
 
     @property
     def theta_names(self) -> tuple[str, ...]:
-        """The names of the standard parameters: [m, Ixx, Iyy, Izz] per body of `bodies`.
+        """The names of the standard parameters: per body of `bodies` [m, Ixx, Iyy, Izz] (a
+        full body: [m, mx, my, mz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]), then per limb the
+        actuator's [Ia, Fv, Fc, Fo] and the passive joints' [Db, Dp] if any limb has them.
         """
-        return tuple(f"{p}_{b.name}" for b in self.bodies() for p in ("m", "Ixx", "Iyy", "Izz"))
+        return tuple(n for n, _, _ in self._entries())
 
     def theta(self) -> Any:
         """The standard parameters of the description's bodies.
 
         Returns
         -------
-        ndarray, shape (4 n_bodies,)
-            kg and kg m^2, in the order of `theta_names`.
+        ndarray, shape (n_theta,)
+            kg, kg m and kg m^2 (and the actuators' units, `ActuatorSpec`), in the order of
+            `theta_names`.
 
         Examples
         --------
@@ -254,7 +423,7 @@ class Description:
         """
         import numpy as np
 
-        return np.array([v for b in self.bodies() for v in (b.mass, *b.inertia)], dtype=float)
+        return np.array([v for _, _, v in self._entries()], dtype=float)
 
     def home(self) -> tuple[float, ...]:
         """The home pose.
@@ -381,28 +550,78 @@ class _Reader:
         return str(text)  # parse accepts only a str
 
     def body(self, data: Any, field: str, name: str, *, limb: str | None = None,
-             com_kind: str = "limb") -> BodySpec:
+             com_kind: str = "limb", full: bool = False) -> BodySpec:
+        """A body: mass, inertia (3 principal values, 6 [Ixx, Iyy, Izz, Ixy, Ixz, Iyz] or a
+        3 x 3 tensor at the centre of mass, body frame), com and ``parameters``; ``full``:
+        the description's default of ten parameters."""
         if data is None:
             raise self.fail(field, "missing: a body needs mass, inertia and com", limb=limb)
-        self.table(data, field, ("mass", "inertia", "com"), limb=limb)
+        self.table(data, field, ("mass", "inertia", "com", "parameters"), limb=limb)
         mass = self.number(self.get(data, "mass", f"{field}.mass", limb=limb),
                            f"{field}.mass", limb=limb, positive=True)
         raw = self.get(data, "inertia", f"{field}.inertia", limb=limb)
-        inertia = _three(self.vector(raw, f"{field}.inertia", limb=limb))
-        if any(v <= 0 for v in inertia):
-            raise self.fail(f"{field}.inertia", "principal inertias must be positive",
-                            limb=limb, value=raw)
-        a, b, c = inertia
-        if a + b < c or b + c < a or a + c < b:
-            raise self.fail(f"{field}.inertia", "principal inertias violate the triangle "
-                            "inequality", limb=limb, value=raw)
-        com: float | tuple[float, ...]
-        if com_kind == "limb":
-            com = self.number(self.get(data, "com", f"{field}.com", limb=limb),
-                              f"{field}.com", limb=limb)
+        f_in = f"{field}.inertia"
+        products = (0.0, 0.0, 0.0)
+        if isinstance(raw, list) and raw and all(isinstance(row, list) for row in raw):
+            rows = [self.vector(row, f_in, limb=limb) for row in raw]
+            if len(rows) != 3:
+                raise self.fail(f_in, "expected a 3 x 3 tensor", limb=limb, value=raw)
+            if any(abs(rows[i][j] - rows[j][i]) > 1e-12 * max(abs(v) for r in rows for v in r)
+                   for i in range(3) for j in range(i)):
+                raise self.fail(f_in, "an inertia tensor must be symmetric", limb=limb,
+                                value=raw)
+            inertia = (rows[0][0], rows[1][1], rows[2][2])
+            products = (rows[0][1], rows[0][2], rows[1][2])
+        elif isinstance(raw, list) and len(raw) == 6:
+            six = self.vector(raw, f_in, limb=limb, n=6)
+            inertia, products = _three(six[:3]), _three(six[3:])
         else:
-            com = self.vector(data.get("com", [0.0, 0.0, 0.0]), f"{field}.com", limb=limb)
-        return BodySpec(name, mass, inertia, com)
+            if isinstance(raw, list) and len(raw) != 3:
+                raise self.fail(f_in, "expected 3 principal inertias, 6 values [Ixx, Iyy, "
+                                "Izz, Ixy, Ixz, Iyz] or a 3 x 3 tensor", limb=limb, value=raw)
+            inertia = _three(self.vector(raw, f_in, limb=limb))
+        tensor = [[inertia[0], products[0], products[1]],
+                  [products[0], inertia[1], products[2]],
+                  [products[1], products[2], inertia[2]]]
+        import numpy as np
+
+        eig = np.linalg.eigvalsh(np.array(tensor))
+        if any(products) and not eig[0] > 0:
+            raise self.fail(f_in, "the inertia tensor must be positive definite (its "
+                            f"principal moments are {', '.join(f'{v:.6g}' for v in eig)})",
+                            limb=limb, value=raw)
+        if not any(products) and any(v <= 0 for v in inertia):
+            raise self.fail(f_in, "principal inertias must be positive",
+                            limb=limb, value=raw)
+        a, b, c = (float(v) for v in eig) if any(products) else inertia
+        slack = 1e-12 * max(a, b, c) if any(products) else 0.0  # rounding of eigvalsh
+        if a + b < c - slack or b + c < a - slack or a + c < b - slack:
+            raise self.fail(f_in, "principal inertias violate the triangle "
+                            "inequality", limb=limb, value=raw)
+        kind = data.get("parameters", "full" if full else None)
+        if kind not in (None, "principal", "full"):
+            raise self.fail(f"{field}.parameters", "expected \"principal\" (4: m and the "
+                            "principal inertias) or \"full\" (10: m, m c and the inertia "
+                            "tensor)", limb=limb, value=kind)
+        com: float | tuple[float, ...]
+        raw_com = data.get("com", 0.0 if com_kind == "limb" else [0.0, 0.0, 0.0])
+        if com_kind == "limb" and "com" not in data:
+            raise self.fail(f"{field}.com", "missing", limb=limb)
+        vector_com = isinstance(raw_com, list)
+        is_full = kind == "full" or (kind is None and (any(products) or (
+            com_kind == "limb" and vector_com)))
+        if kind == "principal" and any(products):
+            raise self.fail(f"{field}.parameters", "a body with products of inertia needs "
+                            "\"full\" (ten) parameters", limb=limb, value=kind)
+        if kind == "principal" and com_kind == "limb" and vector_com:
+            raise self.fail(f"{field}.parameters", "a limb body whose centre of mass is off "
+                            "the limb axis (com a vector) needs \"full\" (ten) parameters",
+                            limb=limb, value=kind)
+        if com_kind == "limb" and not vector_com:
+            com = self.number(raw_com, f"{field}.com", limb=limb)
+        else:
+            com = self.vector(raw_com, f"{field}.com", limb=limb)
+        return BodySpec(name, mass, inertia, com, products, is_full)
 
 
 def _on_circle(r: float, angle_deg: float) -> tuple[float, float]:
@@ -428,9 +647,12 @@ def _two(v: tuple[_T, ...]) -> tuple[_T, _T]:
 
 
 _TOP = ("name", "coordinates", "pose", "platform", "limb_defaults", "limbs", "gravity",
-        "limits")
+        "limits", "dynamics")
 _LIMB = ("name", "type", "base", "platform", "base_axis", "platform_axis", "slider_axis",
-         "length", "branch", "stroke", "force_max", "lower", "upper", "slider", "link")
+         "length", "branch", "stroke", "force_max", "lower", "upper", "slider", "link",
+         "actuator", "base_damping", "platform_damping")
+_ACTUATOR = ("transmission", "lead", "ratio", "rotor_inertia", "moving_mass", "viscous",
+             "coulomb", "offset")
 
 
 def from_dict(data: dict[str, Any], source: str = "<description>") -> Description:
@@ -557,7 +779,16 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
                          "[[\"x\", \"a\"], [\"y\", \"b\"]] and position[2] = \"z\" (R = Rx(a) "
                          "Ry(b): a = atan2(R32, R22), b = atan2(R13, R11))")
 
-    platform = r.body(data.get("platform"), "platform", "platform", com_kind="platform")
+    dyn = r.table(data.get("dynamics", {}), "dynamics", ("inertial", "coulomb_width"))
+    inertial = dyn.get("inertial", "principal")
+    if inertial not in ("principal", "full"):
+        raise r.fail("dynamics.inertial", "expected \"principal\" (4 parameters per body) or "
+                     "\"full\" (10)", value=inertial)
+    full = inertial == "full"
+    coulomb_width = r.number(dyn.get("coulomb_width", 1e-3), "dynamics.coulomb_width",
+                             positive=True)
+    platform = r.body(data.get("platform"), "platform", "platform", com_kind="platform",
+                      full=full)
 
     limits = r.table(data.get("limits", {}), "limits", ("stroke", "cond_max", "force_max"))
     stroke = None
@@ -582,12 +813,12 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
         r.name("limb", limb_name, f"limbs[{k}].name")
         if limb_name in [x.name for x in limbs]:
             raise r.fail("name", "duplicate limb name", limb=limb_name)
-        limbs.append(_limb(r, {**defaults, **raw_limb}, limb_name, stroke, force_max))
+        limbs.append(_limb(r, {**defaults, **raw_limb}, limb_name, stroke, force_max, full))
     if len(limbs) < len(coords):
         raise r.fail("limbs", f"{len(limbs)} actuated limbs cannot drive {len(coords)} task "
                      "coordinates")
     return Description(name, source, tuple(coords), tuple(defines), position, rotation, matrix,
-                       platform, tuple(limbs), gravity, cond_max, from_rotation)
+                       platform, tuple(limbs), gravity, cond_max, from_rotation, coulomb_width)
 
 
 def _force_max(r: _Reader, value: Any, field: str, limb: str | None = None) -> float:
@@ -597,8 +828,54 @@ def _force_max(r: _Reader, value: Any, field: str, limb: str | None = None) -> f
     return r.number(value, field, limb=limb, positive=True)
 
 
+def _axial_com(com: float, role: str, slider_axis: Vec3 | None) -> Vec3:
+    """A centre of mass given along the limb (docs/robots.md section 2) in the body frame."""
+    if role == "slider":
+        e = slider_axis or (0.0, 0.0, 1.0)
+        return (com * e[0], com * e[1], com * e[2])
+    return (0.0, 0.0, -com if role == "upper" else com)
+
+
+def _actuator(r: _Reader, data: Any, name: str) -> ActuatorSpec:
+    """A limb's ``actuator`` table (docs/robots.md section 1)."""
+    f = "actuator"
+    r.table(data, f, _ACTUATOR, limb=name)
+    kind = data.get("transmission", "direct")
+    if kind not in TRANSMISSIONS:
+        close = difflib.get_close_matches(str(kind), list(TRANSMISSIONS), n=1, cutoff=0.5)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise r.fail(f"{f}.transmission", f"unknown transmission{hint} (known: "
+                     f"{', '.join(TRANSMISSIONS)})", limb=name, value=kind)
+    needs = {"direct": (), "screw": ("lead",), "gear": ("ratio",)}[kind]
+    for key in ("lead", "ratio"):
+        if key in data and key not in needs:
+            raise r.fail(f"{f}.{key}", f"not used by a {kind} transmission", limb=name,
+                         value=data[key])
+    for key in needs:
+        if key not in data:
+            raise r.fail(f"{f}.{key}", f"missing: a {kind} transmission needs it", limb=name)
+    if kind == "direct" and "rotor_inertia" in data:
+        raise r.fail(f"{f}.rotor_inertia", "a direct drive has no rotor: give its "
+                     "moving_mass (kg) if it is not in the limb's bodies", limb=name)
+    if kind != "direct" and "moving_mass" in data:
+        raise r.fail(f"{f}.moving_mass", f"for a direct drive; a {kind} transmission's motor "
+                     "has a rotor_inertia (kg m^2)", limb=name)
+    if kind == "screw":
+        ratio = 2 * math.pi / r.number(data["lead"], f"{f}.lead", limb=name, positive=True)
+    elif kind == "gear":
+        ratio = r.number(data["ratio"], f"{f}.ratio", limb=name, positive=True)
+    else:
+        ratio = 1.0
+    key = "moving_mass" if kind == "direct" else "rotor_inertia"
+
+    def nonneg(k: str) -> float:
+        return r.number(data.get(k, 0.0), f"{f}.{k}", limb=name, nonnegative=True)
+    return ActuatorSpec(kind, ratio, nonneg(key), nonneg("viscous"), nonneg("coulomb"),
+                        r.number(data.get("offset", 0.0), f"{f}.offset", limb=name))
+
+
 def _limb(r: _Reader, d: dict[str, Any], name: str,
-          stroke: tuple[float, ...] | None, force_max: float) -> LimbSpec:
+          stroke: tuple[float, ...] | None, force_max: float, full: bool = False) -> LimbSpec:
     r.table(d, "", _LIMB, limb=name)
     tname = r.get(d, "type", "type", limb=name)
     if tname not in LIMB_TYPES:
@@ -641,10 +918,15 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
         if role in d and role not in t.roles:
             raise r.fail(role, f"a {tname} limb has the bodies {' and '.join(t.roles)}",
                          limb=name)
-    bodies = _two(tuple(r.body(d.get(role), role, f"{role}_{name}", limb=name)
+    bodies = _two(tuple(r.body(d.get(role), role, f"{role}_{name}", limb=name,
+                               full=full and not t.axisymmetric)
                         for role in t.roles))
     if t.axisymmetric:
         for b, role in zip(bodies, t.roles):
+            if b.full:
+                raise r.fail(f"{role}.parameters", "an SPS body is symmetric about the limb "
+                             "with its centre on it (docs/robots.md section 3): it has four "
+                             "parameters, not ten", limb=name)
             if abs(b.inertia[0] - b.inertia[1]) > 1e-12 * max(b.inertia):
                 raise r.fail(f"{role}.inertia", "an SPS body must be symmetric about the limb "
                              "(Ixx = Iyy): the model takes its spin about the limb as zero, "
@@ -655,10 +937,23 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
     lim = _two(r.vector(list(raw_stroke), "stroke", limb=name, n=2))
     if not lim[0] < lim[1]:
         raise r.fail("stroke", "expected [min, max] with min < max", limb=name, value=list(lim))
+    # A full body's centre given along the limb, as a vector in its frame (docs/robots.md
+    # section 3): the lower body's and the link's frames start at the base (slider) joint,
+    # the upper body's at the platform joint, and a slider's frame is the fixed frame.
+    bodies = _two(tuple(
+        replace(b, com=_axial_com(b.com, role, slider_axis)) if b.full and not isinstance(
+            b.com, tuple) else b for b, role in zip(bodies, t.roles)))
+    actuator = _actuator(r, d["actuator"], name) if "actuator" in d else None
+    damping = None
+    if "base_damping" in d or "platform_damping" in d:
+        damping = (r.number(d.get("base_damping", 0.0), "base_damping", limb=name,
+                            nonnegative=True),
+                   r.number(d.get("platform_damping", 0.0), "platform_damping", limb=name,
+                            nonnegative=True))
     return LimbSpec(name, t, base, platform, base_axis, platform_axis,
                     slider_axis, length, float(branch) if branch is not None else 1.0,
                     lim, bodies, _force_max(r, d.get("force_max", force_max), "force_max",
-                                            limb=name))
+                                            limb=name), actuator, damping)
 
 
 def from_config(cfg: RobotConfig) -> Description:

@@ -226,6 +226,113 @@ class Motion:
     alpha: ca.SX  # Om a_r + d/dt(Om v_r) + omega x u (gyroscopic bodies)
 
 
+@dataclass
+class FullBody:
+    """A body with ten inertial parameters (docs/robots.md section 4, full bodies).
+
+    Its parameters pi = (m, h, I_o) are the mass, the first moment h = m c and the inertia
+    tensor about the body frame's origin o, in the body frame R (Pinocchio's order: m, hx,
+    hy, hz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz). With the body twist nu = (v, omega) = (R^T odot,
+    Om Xdot) = J Xdot and the spatial inertia I_s nu = (m v - h x omega, I_o omega + h x v),
+    its Slotine-Li force is
+
+        J^T (I_s (J a_r + Jdot v_r - (R^T g, 0)) + B nu_r),
+        B = [[m W, -W [h x]], [[h x] W, I_o W + W I_o]],  W = [omega x],
+
+    linear in pi. B is skew (so Mdot - 2 C is), B nu = nu x* I_s nu (so C Xdot is the true
+    one), and for h = 0 the force is the principal bodies' (DynamicBody) term for term.
+
+    Parameters
+    ----------
+    name : str
+    pi : casadi.SX, 10 x 1
+        The symbols of theta.
+    o : casadi.SX, 3 x 1
+        The frame's origin (m, fixed frame).
+    R : casadi.SX, 3 x 3
+        The body frame.
+    Jo : casadi.SX, 3 x n
+        do/dX.
+    Om : casadi.SX, 3 x n
+        The body-frame angular velocity Jacobian.
+    lin_dir, om_dir : callable
+        v -> Jo v and v -> Om v by directional derivatives.
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> from prm_sync.codegen.dynamics import FullBody
+    >>> X = ca.SX.sym("X", 1)
+    >>> pi = ca.SX.sym("pi", 10)
+    >>> b = FullBody("b", pi, ca.vertcat(X, 0, 0), ca.SX.eye(3), ca.SX([[1], [0], [0]]),
+    ...              ca.SX.zeros(3, 1), lambda v: ca.vertcat(v, 0, 0), lambda v: ca.SX.zeros(3))
+    >>> b.inertia().shape
+    (3, 3)
+    """
+
+    name: str
+    pi: ca.SX
+    o: ca.SX
+    R: ca.SX
+    Jo: ca.SX
+    Om: ca.SX
+    lin_dir: Callable[[ca.SX | ca.DM], ca.SX]
+    om_dir: Callable[[ca.SX | ca.DM], ca.SX]
+
+    def inertia(self) -> ca.SX:
+        """I_o, the inertia tensor about the origin (body frame), from pi[4:]."""
+        return _inertia(self.pi)
+
+
+@dataclass
+class Actuators:
+    """The actuators' transmissions and friction (docs/robots.md section 4).
+
+    Per limb i: the reflected inertia Ia_i k_i^2 on the actuated coordinate q_i, so that M
+    gains J0_i^T Ia_i k_i^2 J0_i and the force Ia_i k_i^2 J0_i^T (J0_i a_r + d/dt(J0_i v_r));
+    the friction force f_i = Fv_i qdot_i + Fc_i sgn(qdot_i) + Fo_i adds J0_i^T f_i. The plant's
+    sgn is sign (0 at qdot = 0: no stiction); the controllers' is tanh(qdot / width).
+
+    Parameters
+    ----------
+    q : casadi.SX, n_q x 1
+        The actuated coordinates (on the Jet's symbols).
+    J0 : casadi.SX, n_q x n
+        dq/dX.
+    q_dir : callable
+        v -> J0 v by directional derivatives.
+    ratio2 : list of float
+        k_i^2.
+    params : casadi.SX, 4 n_q x 1
+        (Ia, Fv, Fc, Fo) per limb: symbols of theta.
+    width : float
+        The smooth Coulomb friction's velocity width (units of q per s).
+    """
+
+    q: ca.SX
+    J0: ca.SX
+    q_dir: Callable[[ca.SX | ca.DM], ca.SX]
+    ratio2: list[float]
+    params: ca.SX
+    width: float
+
+
+@dataclass
+class Damper:
+    """Viscous friction b |omega_rel|^2 / 2 (dissipation) of one passive joint: the force
+    b J_rel^T J_rel Xdot, with omega_rel = J_rel Xdot the joint's relative angular velocity.
+
+    Parameters
+    ----------
+    b : casadi.SX
+        The coefficient (N m s/rad), a symbol of theta.
+    J_rel : casadi.SX, 3 x n
+    """
+
+    b: ca.SX
+    J_rel: ca.SX
+
+
 class Dynamics:
     """M, C, N, the Slotine-Li force and its regressor, for a list of DynamicBody.
 
@@ -252,11 +359,18 @@ class Dynamics:
     """
 
     def __init__(self, X: ca.SX, Xdot: ca.SX, bodies: list[DynamicBody], gravity: ca.DM,
-                 dt: Callable[[ca.SX], ca.SX] | None = None):
+                 dt: Callable[[ca.SX], ca.SX] | None = None, *,
+                 order: list[DynamicBody | FullBody] | None = None,
+                 actuators: Actuators | None = None, dampers: list[Damper] | None = None):
         self.X, self.Xdot, self.bodies, self.g = X, Xdot, bodies, gravity
         self.n = X.shape[0]
         #: the time derivative along Xdot (default: forward-mode AD in X)
         self.dt = dt if dt is not None else (lambda e: _dt(e, X, Xdot))
+        #: every body in the order of theta (the `bodies` and the full ones)
+        self.order: list[DynamicBody | FullBody] = list(bodies) if order is None else order
+        self.full = [b for b in self.order if isinstance(b, FullBody)]
+        self.actuators = actuators
+        self.dampers = dampers or []
 
     def motion(self, b: DynamicBody, v_r: ca.SX | ca.DM, a_r: ca.SX | ca.DM | None) -> Motion:
         """One body's reference quantities (module docstring).
@@ -338,13 +452,28 @@ class Dynamics:
                     merged[key][0] = merged[key][0] + c
                 else:
                     merged[key] = [c, a]
+        act = self.actuators
+        if act is not None:  # the reflected rotor inertias: Ia k^2 J0_i^T J0_i
+            for i, k2 in enumerate(act.ratio2):
+                merged[(id(act), i)] = [act.params[4 * i] * k2, act.J0[i, :]]
         rows = list(merged.values())
+        extra = [self._full_mass(b) for b in self.full]
         M = ca.SX.zeros(self.n, self.n)
         for i in range(self.n):
             for j in range(i, self.n):
                 M[i, j] = sum((c * (a[i] * a[j]) for c, a in rows), ca.SX(0))
+                for E in extra:
+                    M[i, j] = M[i, j] + E[i, j]
                 M[j, i] = M[i, j]
         return M
+
+    @staticmethod
+    def _full_mass(b: FullBody) -> ca.SX:
+        """J^T I_s J of a full body (FullBody), J = [R^T Jo; Om]."""
+        Jb = b.R.T @ b.Jo
+        m, h, Om = b.pi[0], b.pi[1:4], b.Om
+        hx = _skew(h)
+        return Jb.T @ (m * Jb - hx @ Om) + Om.T @ (b.inertia() @ Om + hx @ Jb)
 
     def coriolis_matrix(self) -> ca.SX:
         """C with C v the Slotine-Li form's velocity term for v_r = v (module docstring):
@@ -397,8 +526,12 @@ class Dynamics:
         >>> bool(np.allclose(N, V_X)), round(float(N[0, 0]), 1)      # N along z
         (True, 168.2)
         """
-        return -sum((b.body.m * (b.body.Jv.T @ self.g) for b in self.bodies),
-                    ca.SX.zeros(self.n))
+        N = -sum((b.body.m * (b.body.Jv.T @ self.g) for b in self.bodies),
+                 ca.SX.zeros(self.n))
+        for b in self.full:  # V = -g.(m o + R h)
+            gb = b.R.T @ self.g
+            N = N - b.Jo.T @ (b.pi[0] * self.g) - b.Om.T @ ca.cross(b.pi[1:4], gb)
+        return N
 
     def potential(self) -> ca.SX:
         """The potential energy of gravity, -sum m g.r.
@@ -422,7 +555,10 @@ class Dynamics:
         >>> round(float(at_home(dyn.potential())[0, 0]), 1)
         125.3
         """
-        return -sum((b.body.m * ca.dot(self.g, b.body.r) for b in self.bodies), ca.SX(0))
+        V = -sum((b.body.m * ca.dot(self.g, b.body.r) for b in self.bodies), ca.SX(0))
+        for b in self.full:
+            V = V - ca.dot(self.g, b.pi[0] * b.o + b.R @ b.pi[1:4])
+        return V
 
     def force(self, v_r: ca.SX | ca.DM, a_r: ca.SX | ca.DM | None, *,
               gravity: bool = True) -> ca.SX:
@@ -467,7 +603,93 @@ class Dynamics:
             if b.gyroscopic:
                 torque = torque + ca.cross(mo.omega, inertia * mo.u)
             terms.append((b, b.body.m * a_v, torque))
-        return self.project(terms)
+        out = self.project(terms)
+        for fb in self.full:
+            out = out + self._full_force(fb, v_r, a_r, gravity, fb.pi)
+        act = self.actuators
+        if act is not None:
+            qa = self._actuator_acceleration(v_r, a_r)
+            for i, k2 in enumerate(act.ratio2):
+                out = out + act.J0[i, :].T * (act.params[4 * i] * k2 * qa[i])
+        return out
+
+    def _actuator_acceleration(self, v_r: ca.SX | ca.DM, a_r: ca.SX | ca.DM | None
+                               ) -> ca.SX:
+        """J0 a_r + d/dt(J0 v_r): the actuated coordinates' reference acceleration."""
+        act = self.actuators
+        assert act is not None
+        qa = self.dt(act.q_dir(v_r))
+        return qa if a_r is None else qa + act.J0 @ a_r
+
+    def _full_force(self, b: FullBody, v_r: ca.SX | ca.DM, a_r: ca.SX | ca.DM | None,
+                    gravity: bool, pi: ca.SX) -> ca.SX:
+        """A full body's Slotine-Li force for the parameters pi (FullBody)."""
+        R = b.R
+        vr = R.T @ b.lin_dir(v_r)  # the reference twist nu_r = (vr, u), body frame
+        u = b.om_dir(v_r)
+        w = u if v_r is self.Xdot else b.om_dir(self.Xdot)
+        a_lin, a_ang = self.dt(vr), self.dt(u)
+        if a_r is not None:
+            a_lin = a_lin + R.T @ (b.Jo @ a_r)
+            a_ang = a_ang + b.Om @ a_r
+        if gravity:
+            a_lin = a_lin - R.T @ self.g
+        m, h, I_o = pi[0], pi[1:4], _inertia(pi)
+        # I_s (J a_r + Jdot v_r) + B nu_r, B = [[m W, -W [h]], [[h] W, I_o W + W I_o]] with
+        # W = [omega x]: skew, linear in pi, B nu = nu x* I_s nu, and for h = 0 the
+        # principal bodies' form (world-frame d/dt(Jv v_r), I alpha + omega x I u).
+        f_lin = m * (a_lin + ca.cross(w, vr)) - ca.cross(h, a_ang) - ca.cross(w, ca.cross(h, u))
+        f_ang = (I_o @ (a_ang + ca.cross(w, u)) + ca.cross(w, I_o @ u) + ca.cross(h, a_lin)
+                 + ca.cross(h, ca.cross(w, vr)))
+        return b.Jo.T @ (R @ f_lin) + b.Om.T @ f_ang
+
+    def friction(self, smooth: bool = False) -> ca.SX:
+        """The friction force of X: J0^T f(qdot) of the actuators and the passive joints'
+        b J_rel^T J_rel Xdot (zero without them).
+
+        Parameters
+        ----------
+        smooth : bool, optional
+            Coulomb friction as Fc tanh(qdot / width) (the controllers') instead of
+            Fc sign(qdot) (the plant's: 0 at qdot = 0).
+
+        Returns
+        -------
+        casadi.SX, n x 1
+            (N, N m), a function of X, Xdot and theta.
+
+        Examples
+        --------
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description, pipeline
+        >>> m = pipeline.build(description.from_config(config.load()),
+        ...                    only=("inverse_kinematics",))
+        >>> bool(m.dynamics.friction().is_zero())       # the paper's ideal actuators
+        True
+        """
+        return self._friction_terms(smooth) @ self._friction_params()
+
+    def _friction_params(self) -> ca.SX:
+        act = self.actuators
+        parts = []
+        if act is not None:
+            parts += [act.params[4 * i + k] for i in range(len(act.ratio2)) for k in (1, 2, 3)]
+        parts += [d.b for d in self.dampers]
+        return ca.vertcat(*parts) if parts else ca.SX.zeros(0, 1)
+
+    def _friction_terms(self, smooth: bool) -> ca.SX:
+        """The columns of the friction force, in the order of `_friction_params`."""
+        cols = []
+        act = self.actuators
+        if act is not None:
+            qd = act.q_dir(self.Xdot)
+            for i in range(len(act.ratio2)):
+                J = act.J0[i, :].T
+                sgn = ca.tanh(qd[i] / act.width) if smooth else ca.sign(qd[i])
+                cols += [J * qd[i], J * sgn, J]
+        for d in self.dampers:
+            cols.append(d.J_rel.T @ (d.J_rel @ self.Xdot))
+        return ca.horzcat(*cols) if cols else ca.SX.zeros(self.n, 0)
 
     def project(self, terms: list[tuple[DynamicBody, ca.SX, ca.SX]]) -> ca.SX:
         """sum Jv^T F + Om^T torque over (body, F, torque), with one projection per limb: on
@@ -553,8 +775,8 @@ class Dynamics:
             cols += [(None, half), (None, half), (None, None)]
         return cols
 
-    def regressor(self, v_r: ca.SX, a_r: ca.SX) -> ca.SX:
-        """Y (n x 4 n_bodies): Y theta = M a_r + C v_r + N (no wrench).
+    def regressor(self, v_r: ca.SX, a_r: ca.SX, smooth: bool = False) -> ca.SX:
+        """Y (n x n_theta): Y theta = M a_r + C v_r + N + the friction of Xdot (no wrench).
 
         Parameters
         ----------
@@ -562,11 +784,14 @@ class Dynamics:
             The reference velocity (m/s, rad/s).
         a_r : casadi.SX, n x 1
             The reference acceleration (m/s^2, rad/s^2).
+        smooth : bool, optional
+            The controllers' smooth Coulomb friction (`friction`).
 
         Returns
         -------
-        casadi.SX, n x 4 n_bodies
-            Free of theta; the columns of [m, Ixx, Iyy, Izz] of each body in turn.
+        casadi.SX, n x n_theta
+            Free of theta; the columns of each body's parameters in turn, then the
+            actuators' and the passive joints' (`prm_sync.codegen.description`).
 
         Examples
         --------
@@ -587,7 +812,11 @@ class Dynamics:
         True
         """
         cols = []
-        for b in self.bodies:
+        for b in self.order:
+            if isinstance(b, FullBody):  # linear in pi: its coefficients
+                f = self._full_force(b, v_r, a_r, True, b.pi)
+                cols += [ca.jacobian(f, b.pi)[:, k] for k in range(10)]
+                continue
             mo = self.motion(b, v_r, a_r)
             for lin, ang in self._coefficients(b, mo):
                 if lin is not None:
@@ -596,7 +825,28 @@ class Dynamics:
                     cols.append(b.om_project(ang))
                 else:
                     cols.append(ca.SX.zeros(self.n))
+        act = self.actuators
+        if act is not None:
+            qa = self._actuator_acceleration(v_r, a_r)
+            F = self._friction_terms(smooth)
+            for i, k2 in enumerate(act.ratio2):
+                cols += [act.J0[i, :].T * (k2 * qa[i])] + [F[:, 3 * i + k] for k in range(3)]
+        n_act = 0 if act is None else 3 * len(act.ratio2)
+        if self.dampers:
+            cols += [self._friction_terms(smooth)[:, n_act + k]
+                     for k in range(len(self.dampers))]
         return ca.horzcat(*cols)
+
+
+def _skew(w: ca.SX) -> ca.SX:
+    return ca.vertcat(ca.horzcat(0, -w[2], w[1]), ca.horzcat(w[2], 0, -w[0]),
+                      ca.horzcat(-w[1], w[0], 0))
+
+
+def _inertia(pi: ca.SX) -> ca.SX:
+    """The inertia tensor about the origin from pi[4:] (Ixx, Ixy, Iyy, Ixz, Iyz, Izz)."""
+    xx, xy, yy, xz, yz, zz = (pi[4 + k] for k in range(6))
+    return ca.vertcat(ca.horzcat(xx, xy, xz), ca.horzcat(xy, yy, yz), ca.horzcat(xz, yz, zz))
 
 
 def body_rate(R: ca.SX, dR: ca.SX) -> ca.SX:

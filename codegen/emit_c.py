@@ -29,12 +29,13 @@ _BINARY = {ca.OP_ADD: "{} + {}", ca.OP_SUB: "{} - {}", ca.OP_MUL: "{} * {}", ca.
            ca.OP_ATAN2: "PRM_ATAN2({}, {})"}
 _UNARY = {ca.OP_NEG: "-{}", ca.OP_SQ: "{0} * {0}", ca.OP_TWICE: "{0} + {0}",
           ca.OP_INV: "PRM_LIT(1.0) / {}", ca.OP_SQRT: "PRM_SQRT({})", ca.OP_SIN: "PRM_SIN({})",
-          ca.OP_COS: "PRM_COS({})", ca.OP_TAN: "PRM_TAN({})", ca.OP_FABS: "PRM_FABS({})"}
+          ca.OP_COS: "PRM_COS({})", ca.OP_TAN: "PRM_TAN({})", ca.OP_FABS: "PRM_FABS({})",
+          ca.OP_TANH: "PRM_TANH({})", ca.OP_SIGN: "PRM_SIGN({})"}
 # Operation classes reported in the op-count comment.
 _CLASS = {ca.OP_ADD: "add", ca.OP_SUB: "add", ca.OP_NEG: "add", ca.OP_TWICE: "add",
           ca.OP_MUL: "mul", ca.OP_SQ: "mul", ca.OP_DIV: "div", ca.OP_INV: "div",
           ca.OP_SQRT: "sqrt", ca.OP_SIN: "trig", ca.OP_COS: "trig", ca.OP_TAN: "trig",
-          ca.OP_ATAN2: "trig", ca.OP_FABS: "add"}
+          ca.OP_ATAN2: "trig", ca.OP_FABS: "add", ca.OP_TANH: "trig", ca.OP_SIGN: "add"}
 
 
 @dataclass(frozen=True)
@@ -307,7 +308,7 @@ def _doc(name: str, inputs: tuple[Port, ...], outputs: tuple[Port, ...], ops: Co
 
 
 #: Operations whose statement calls libm (a loop of its own in a lane kernel).
-_CALLS = {ca.OP_SQRT, ca.OP_SIN, ca.OP_COS, ca.OP_TAN, ca.OP_ATAN2, ca.OP_FABS}
+_CALLS = {ca.OP_SQRT, ca.OP_SIN, ca.OP_COS, ca.OP_TAN, ca.OP_ATAN2, ca.OP_FABS, ca.OP_TANH}
 
 
 def _statements(f: ca.Function, names: Callable[[str, str, int], str]

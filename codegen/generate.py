@@ -24,6 +24,7 @@ from prm_sync.config import MAX_TRAJECTORY_TERMS, RobotConfig
 from prm_sync.config.settings import BOUNDS, Bound
 from prm_sync.library import META_FILE
 from prm_sync.names import c_comment, c_string
+from prm_sync.theta_layout import SIGN
 
 from . import base_parameters, description, pipeline
 from .description import Description
@@ -108,6 +109,46 @@ def bounds_section() -> str:
              " * prm_controller_params; NaN is never valid. */"]
     lines += [f"#define PRM_VALID_{field}(v) ({_c_bound(BOUNDS[name])})"
               for field, name in C_SETTINGS.items()]
+    return "\n".join(lines) + "\n\n"
+
+
+def theta_signs(desc: Description) -> list[int]:
+    """Per entry of theta what the plant's check requires (prm_control.c): 2 positive, 1
+    non-negative, 0 either sign; the platform's mass and principal inertias are positive.
+
+    Parameters
+    ----------
+    desc : Description
+
+    Returns
+    -------
+    list of int
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description
+    >>> from prm_sync.codegen.generate import theta_signs
+    >>> theta_signs(description.from_config(config.load()))[:6]
+    [2, 2, 2, 2, 1, 1]
+    """
+    plat = desc.platform.n_parameters
+    return [2 if i < plat and SIGN[k] else SIGN[k] for i, k in enumerate(desc.theta_kinds)]
+
+
+def _theta_section(desc: Description) -> str:
+    """The kinds of theta's entries as the plant's check in prm_control.c reads them."""
+    full = [start for _, kind, start, _ in desc.parameter_blocks() if kind == "full"]
+    lines = ["/* What physical means for each entry of theta (the plant's check, prm_control.c):",
+             " * PRM_THETA_POSITIVE, PRM_THETA_NONNEG or PRM_THETA_FREE (either sign), and the",
+             " * first entries of the bodies with ten parameters (m, m c, I_o), whose pseudo-",
+             " * inertia [[tr(I_o)/2 - I_o, m c], [m c^T, m]] must be positive definite. */",
+             "#define PRM_THETA_FREE 0", "#define PRM_THETA_NONNEG 1",
+             "#define PRM_THETA_POSITIVE 2",
+             f"#define PRM_THETA_SIGNS_INIT {{{', '.join(map(str, theta_signs(desc)))}}}",
+             f"#define PRM_N_FULL_BODIES {len(full)}"]
+    if full:
+        lines.append(f"#define PRM_FULL_BODIES_INIT {{{', '.join(map(str, full))}}}")
     return "\n".join(lines) + "\n\n"
 
 
@@ -204,7 +245,8 @@ def config_header(cfg: RobotConfig, desc: Description,
         + f"#define PRM_ROBOT_NAME {c_string(desc.name)}\n"
         + f"#define PRM_N_X {desc.n_x}      /* task coordinates [{coords}] */\n"
         + f"#define PRM_N_Q {desc.n_q}      /* actuated limbs */\n"
-        + f"#define PRM_N_THETA {theta.size} /* inertial parameters, 4 per body */\n"
+        + f"#define PRM_N_THETA {theta.size} /* parameters: 4 or 10 per body, then the "
+          "actuators' and the joints' (THETA_NAMES of prm_meta.json) */\n"
         + f"#define PRM_N_BASE {base.n_base}  /* identifiable (base) parameters, see below */\n"
         + f"#define PRM_TRAJ_MAX_TERMS {MAX_TRAJECTORY_TERMS} /* trajectory terms per "
           "coordinate */\n"
@@ -213,6 +255,7 @@ def config_header(cfg: RobotConfig, desc: Description,
           " * the same, so the runtime can refuse a library built from another generation. */\n"
         + f'#define PRM_GENERATION_ID "{_ID_PLACEHOLDER}"\n\n'
         + _robot_section(cfg, desc)
+        + _theta_section(desc)
         + bounds_section()
         + "/* Base parameters beta = P theta (prm_k_base_parameters), Y theta = Y_b beta:\n"
         + "".join(f" *   beta[{i}] = {c_comment(n)}\n" for i, n in enumerate(base.names()))
@@ -421,6 +464,13 @@ def meta_json(cfg: RobotConfig, desc: Description, base: base_parameters.BasePar
         "BODY_NAMES": [b.name for b in desc.bodies()],
         "THETA_NAMES": desc.theta_names,
         "THETA": [float(v) for v in desc.theta()],
+        # What each entry is (codegen.description.Description.theta_kinds) and the blocks
+        # (name, kind, start, size) of bodies, actuators and passive joints.
+        "THETA_KINDS": desc.theta_kinds,
+        "THETA_BLOCKS": [list(b) for b in desc.parameter_blocks()],
+        # The transmissions: motor rad per unit of q (tau_motor = tau_a / ratio) and kind.
+        "TRANSMISSIONS": [[a.transmission, a.ratio] for a in desc.actuators()],
+        "COULOMB_WIDTH": desc.coulomb_width,
         "STROKES": [[float(lo), float(hi)] for lo, hi in cfg.limits.strokes],
         # Which robot-specific parts of the C apply (prm_config.h, docs/robots.md).
         "HAS_POSE_FROM_ROTATION": desc.from_rotation,

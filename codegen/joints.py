@@ -37,7 +37,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import casadi as ca
 
@@ -157,6 +157,10 @@ class LimbBody:
     axial: tuple[ca.SX | float, float] | None = None
     #: k with Omega's spin row = k times its y row (U at the base: (u.s)/norm(u x s)), else None
     spin_ratio: ca.SX | None = None
+    #: the origin of the body frame (a full body's parameters are about it): the base or
+    #: slider joint centre for the lower body, the slider and the link, the platform joint
+    #: centre for the upper body
+    origin: ca.SX | ca.DM | None = None
 
 
 @dataclass
@@ -346,15 +350,28 @@ def limb_kinematics(limb: LimbSpec, p: ca.SX, R: ca.SX,
                                                                  "base_axis"))), s) / n
     rates = body_rates(t, frame, s, limb, ratio)
     lo, hi = limb.bodies
+
+    def off_axis(o: ca.SX | ca.DM, F: ca.SX | ca.DM | None, c: Any) -> ca.SX:
+        """A full body's centre, o + F c (c in the body frame; the reader refuses SPS)."""
+        assert F is not None
+        return o + F @ ca.DM(list(c))
     if not t.slider:
-        bodies = [LimbBody(lo, origin + lo.com * s, frame, s, rates, (lo.com, 0.0), ratio),
-                  LimbBody(hi, origin + (q - hi.com) * s, frame, s, rates, (q - hi.com, 1.0),
-                           ratio)]
+        top = p + a  # the platform joint centre
+        bodies = [LimbBody(lo, off_axis(origin, frame, lo.com) if lo.full else
+                           origin + lo.com * s, frame, s, rates,
+                           None if lo.full else (lo.com, 0.0), ratio, origin),
+                  LimbBody(hi, off_axis(top, frame, hi.com) if hi.full else
+                           origin + (q - hi.com) * s, frame, s, rates,
+                           None if hi.full else (q - hi.com, 1.0), ratio, top)]
     else:
         e = ca.DM(list(_given(limb.slider_axis, limb, "slider_axis")))
-        bodies = [LimbBody(lo, origin + lo.com * e, ca.SX.eye(3), s,
-                           lambda J_s, J_wp: ca.SX.zeros(3, J_s.shape[1])),  # translates
-                  LimbBody(hi, origin + hi.com * s, frame, s, rates, None, ratio)]
+        fixed = ca.SX.eye(3)
+        bodies = [LimbBody(lo, off_axis(origin, fixed, lo.com) if lo.full else
+                           origin + lo.com * e, fixed, s,
+                           lambda J_s, J_wp: ca.SX.zeros(3, J_s.shape[1]),  # translates
+                           origin=origin),
+                  LimbBody(hi, off_axis(origin, frame, hi.com) if hi.full else
+                           origin + hi.com * s, frame, s, rates, None, ratio, origin)]
     return LimbKinematics(q, s, a, L, jq, bodies, conditions, regular, real, frame)
 
 

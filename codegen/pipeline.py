@@ -27,7 +27,15 @@ from .closure import constraint_gradients as constraint_gradients
 from .closure import sampler as sampler
 from .closure import workspace_states as workspace_states
 from .description import Description
-from .dynamics import DynamicBody, Dynamics, body_rate, body_rate_jacobian
+from .dynamics import (
+    Actuators,
+    Damper,
+    DynamicBody,
+    Dynamics,
+    FullBody,
+    body_rate,
+    body_rate_jacobian,
+)
 from .joints import LimbKinematics, Rates, limb_kinematics
 from .symbolic import (
     Body,
@@ -372,7 +380,9 @@ class Jet:
 
 
 def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
-                   bodies: list[Body]) -> tuple[list[DynamicBody], ca.SX, ca.SX]:
+                   bodies: list[Body]
+                   ) -> tuple[list[DynamicBody | FullBody], ca.SX, ca.SX,
+                              list[tuple[ca.SX, ca.SX]]]:
     """The bodies as codegen.dynamics sees them: the limbs rebuilt on the Jet's symbols,
     each body with its directional velocities, body-frame rates (joints.body_rates) and
     the structure of its centre (on the limb axis or not); and q, J0 = dq/dX on the
@@ -423,11 +433,19 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
         return ca.vertcat(W[2, 1], W[0, 2], W[1, 0])
 
     plat = bodies[0]
-    out = [DynamicBody(plat, body_rate_jacobian(R, X), gyroscopic=True,
-                       lin_dir=lambda v: ca.jtimes(plat.r, X, v),
-                       om_dir=lambda v: body_rate(R, ca.jtimes(R, X, v)))]
+    Om_p = body_rate_jacobian(R, X)
+    out: list[DynamicBody | FullBody] = []
+    if plat.pi is not None:
+        out.append(FullBody(plat.name, plat.pi, p, R, plat.Jv, Om_p,
+                            lambda v: ca.jtimes(p, X, v),
+                            lambda v: body_rate(R, ca.jtimes(R, X, v))))
+    else:
+        out.append(DynamicBody(plat, Om_p, gyroscopic=True,
+                               lin_dir=lambda v: ca.jtimes(plat.r, X, v),
+                               om_dir=lambda v: body_rate(R, ca.jtimes(R, X, v))))
     k = 1
     J0: list[ca.SX] = []
+    joint_rates: list[tuple[ca.SX, ca.SX]] = []
     q: list[ca.SX] = []
     for limb in desc.limbs:
         lk = limb_kinematics(limb, p, R, normalize=jet.unit)
@@ -442,6 +460,23 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
         for body in lk.bodies:
             base = bodies[k]
             k += 1
+            if base.pi is not None:  # a full body: its frame's origin, frame and rates
+                assert body.R is not None and body.origin is not None
+                if id(body.rates) not in rates:
+                    rates[id(body.rates)] = body.rates(J_s, J_wp)
+                o = body.origin
+
+                def o_dir(v: ca.SX | ca.DM, o: ca.SX | ca.DM = o) -> ca.SX:
+                    return jet.D(o, v) if isinstance(o, ca.SX) else ca.SX.zeros(3)
+
+                def f_om_dir(v: ca.SX | ca.DM, rates: Rates = body.rates,
+                             s_dir: Callable[[ca.SX | ca.DM], ca.SX] = s_dir) -> ca.SX:
+                    return rates(s_dir(v), wp_dir(v))
+                Rf = body.R if isinstance(body.R, ca.SX) else ca.SX(body.R)
+                Jo = jet.jacobian(o) if isinstance(o, ca.SX) else ca.SX.zeros(3, X.shape[0])
+                out.append(FullBody(base.name, base.pi, ca.SX(o) if isinstance(o, ca.DM)
+                                    else o, Rf, Jo, rates[id(body.rates)], o_dir, f_om_dir))
+                continue
             # (the kernels use neither R nor the world-frame Jw: it is the model's)
             jb = Body(base.name, body.r, body.s if body.R is None else body.R,
                       jet.jacobian(body.r), base.Jw, base.m, base.I_body)
@@ -462,7 +497,18 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
                 return rates(s_dir(v), wp_dir(v))
             out.append(DynamicBody(jb, Om, gyroscopic=True, lin_dir=lin_dir, om_dir=om_dir,
                                    axial=axial, spin_ratio=body.spin_ratio))
-    return out, ca.vertcat(*q), ca.vertcat(*J0)
+        # The passive joints' relative angular velocities (for their damping): the limb
+        # frame's (the link's for sliders) against the base (or the translating slider)
+        # and against the platform, in the limb frame; SPS: s x sdot, fixed frame.
+        last = lk.bodies[-1]
+        if last.R is None:
+            w = skew(lk.s) @ J_s
+            joint_rates.append((w, w - J_wp))
+        else:
+            Om_l = last.rates(J_s, J_wp)
+            Rl = last.R if isinstance(last.R, ca.SX) else ca.SX(last.R)
+            joint_rates.append((Om_l, Om_l - Rl.T @ J_wp))
+    return out, ca.vertcat(*q), ca.vertcat(*J0), joint_rates
 
 
 def build(desc: Description, *, check: bool = True,
@@ -499,7 +545,7 @@ def build(desc: Description, *, check: bool = True,
     n_x, n_b = desc.n_x, len(desc.bodies())
     X = ca.SX.sym("X", n_x)
     Xdot = ca.SX.sym("Xdot", n_x)
-    theta = ca.SX.sym("theta", 4 * n_b)
+    theta = ca.SX.sym("theta", len(desc.theta_names))
     wrench = ca.SX.sym("wrench", 6)
 
     p, R = pose(desc, X)
@@ -512,14 +558,27 @@ def build(desc: Description, *, check: bool = True,
     J_q = ca.vertcat(*[lk.jq for lk in limbs])
     J0 = J_q @ J_p
 
-    params = [theta[4 * k: 4 * k + 4] for k in range(n_b)]
+    params = [theta[start: start + size] for _, _, start, size in desc.parameter_blocks()
+              [:n_b]]
     plat = desc.platform
-    r_p = p if not any(plat.com) else p + R @ ca.DM(list(plat.com))
-    bodies = [Body(plat.name, r_p, R, ca.jacobian(r_p, X), J_wp, params[0][0],
-                   params[0][1:4])]
+    if plat.full:  # its parameters are about the platform frame's origin A
+        bodies = [Body(plat.name, p, R, J_vp, J_wp, params[0][0], params[0][4:10], params[0])]
+    else:
+        r_p = p if not any(plat.com) else p + R @ ca.DM(list(plat.com))
+        bodies = [Body(plat.name, r_p, R, ca.jacobian(r_p, X), J_wp, params[0][0],
+                       params[0][1:4])]
     for lk in limbs:
         for body in lk.bodies:
             k = len(bodies)
+            if body.spec.full:  # the frame's origin, the frame and its rates
+                assert body.R is not None and body.origin is not None  # the reader's
+                Rb = body.R if isinstance(body.R, ca.SX) else ca.SX(body.R)
+                o = ca.SX(body.origin) if isinstance(body.origin, ca.DM) else body.origin
+                Jw = angular_velocity_jacobian(Rb, X) if ca.depends_on(Rb, X) \
+                    else ca.SX.zeros(3, n_x)
+                bodies.append(Body(body.spec.name, o, Rb, ca.jacobian(o, X), Jw,
+                                   params[k][0], params[k][4:10], params[k]))
+                continue
             Jv = ca.jacobian(body.r, X)
             if body.R is None:  # SPS: w = s x sdot (zero spin)
                 Jw = skew(body.s) @ ca.jacobian(body.s, X)
@@ -535,10 +594,24 @@ def build(desc: Description, *, check: bool = True,
                                params[k][1:4]))
 
     jet = Jet(X)
-    dynamic, q_jet, J0_jet = dynamic_bodies(desc, jet, p, R, J_wp, bodies)
+    order, q_jet, J0_jet, joint_rates = dynamic_bodies(desc, jet, p, R, J_wp, bodies)
     # J0 = dq/dX (= J_q J_p) from the Jet's rules too: fewer operations in every kernel.
     J0 = jet.close(J0_jet)
-    dyn = Dynamics(X, Xdot, dynamic, ca.DM(list(desc.gravity)), dt=lambda e: jet.D(e, Xdot))
+    blocks = desc.parameter_blocks()
+    actuators = None
+    if desc.has_actuators:
+        start = next(b[2] for b in blocks if b[1] == "actuator")
+        actuators = Actuators(q_jet, J0_jet, lambda v: jet.D(q_jet, v),
+                              [a.ratio ** 2 for a in desc.actuators()],
+                              theta[start: start + 4 * desc.n_q], desc.coulomb_width)
+    dampers = []
+    if desc.has_damping:
+        start = next(b[2] for b in blocks if b[1] == "damping")
+        dampers = [Damper(theta[start + 2 * i + j], joint_rates[i][j])
+                   for i in range(desc.n_q) for j in range(2)]
+    dyn = Dynamics(X, Xdot, [b for b in order if isinstance(b, DynamicBody)],
+                   ca.DM(list(desc.gravity)), dt=lambda e: jet.D(e, Xdot), order=order,
+                   actuators=actuators, dampers=dampers)
     M = jet.close(dyn.mass_matrix())
     C = jet.close(dyn.coriolis_matrix())
     N = jet.close(dyn.gravity()) - J_p.T @ wrench
@@ -599,9 +672,17 @@ def add_dynamics_functions(m: RobotModel, dyn: Dynamics,
     tau_d = ca.SX.sym("tau_d", n_x)
 
     h0 = dyn.force(Xdot, None)  # C Xdot + N without the wrench
+    if dyn.actuators is not None or dyn.dampers:
+        h0 = h0 + dyn.friction()  # the plant's: Coulomb friction by sign(qdot)
     h = h0 - m.J_p.T @ wrench
     # Y is the coefficient of each parameter; the expression is theta-free by construction.
     Y = dyn.regressor(Xdot_r, Xddot_r)
+    # The controllers' Y: Coulomb friction smoothed (the same Y without friction).
+    Y_c = Y if dyn.actuators is None else dyn.regressor(Xdot_r, Xddot_r, smooth=True)
+    if Y_c is not Y:
+        fn_c = ca.Function("regressor_smooth", [X, Xdot, Xdot_r, Xddot_r], [m.jet.close(Y_c)],
+                           ["X", "Xdot", "Xdot_r", "Xddot_r"], ["Y"], {"cse": True})
+        m.functions["regressor_smooth"] = fn_c
     opts = {"cse": True}
 
     def fn(name: str, ins: list[ca.SX], in_names: list[str], outs: list[ca.SX],
@@ -631,7 +712,7 @@ def add_dynamics_functions(m: RobotModel, dyn: Dynamics,
     # What the controllers need of Y: Y theta_hat (the model force) and Y^T S (the adaptive
     # law), both in one kernel: Y stays in registers and CSE shares the columns' work.
     fn("regressor_products", [X, Xdot, Xdot_r, Xddot_r, theta, S],
-       ["X", "Xdot", "Xdot_r", "Xddot_r", "theta", "S"], [Y @ theta, Y.T @ S],
+       ["X", "Xdot", "Xdot_r", "Xddot_r", "theta", "S"], [Y_c @ theta, Y_c.T @ S],
        ["Y_theta", "Yt_S"])
     fn("energy", [X, Xdot, theta], ["X", "Xdot", "theta"], [m.T, m.V], ["T", "V"])
 
@@ -664,11 +745,11 @@ def base(model: RobotModel, n_states: int = 60, seed: int = 20200) -> BaseParame
     bp = base_parameters.compute(model["regressor"], n_states, seed, sample=sampler(desc),
                                  theta_names=desc.theta_names)
     base_parameters.add_functions(model, bp)
-    add_base_products(model)
+    add_base_products(model, bp)
     return bp
 
 
-def add_base_products(model: RobotModel) -> None:
+def add_base_products(model: RobotModel, base: BaseParameters | None = None) -> None:
     """base_regressor_products: Y_b beta and Y_b^T S (regressor_products for the controller
     that adapts the base parameters beta).
 
@@ -677,6 +758,9 @@ def add_base_products(model: RobotModel) -> None:
     model : RobotModel
         With ``base_regressor`` (`prm_sync.codegen.base_parameters.add_functions`); changed
         in place: gets ``base_regressor_products``.
+    base : BaseParameters, optional
+        Its base parameters: with actuator friction, the products use the controllers'
+        smooth Coulomb friction (``regressor_smooth``) in the columns of ``base.independent``.
 
     Examples
     --------
@@ -702,6 +786,8 @@ def add_base_products(model: RobotModel) -> None:
     Y_f = model["base_regressor"]
     X, Xdot, Xdot_r, Xddot_r = Y_f.sx_in()
     Y_b = Y_f(X, Xdot, Xdot_r, Xddot_r)
+    if "regressor_smooth" in model.functions and base is not None:  # smooth Coulomb
+        Y_b = model["regressor_smooth"](X, Xdot, Xdot_r, Xddot_r)[:, list(base.independent)]
     beta = ca.SX.sym("beta", Y_b.shape[1])
     S = ca.SX.sym("S", X.shape[0])
     model.functions["base_regressor_products"] = ca.Function(

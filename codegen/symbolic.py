@@ -264,7 +264,10 @@ class Body:
     Jv: ca.SX  # d r / d X
     Jw: ca.SX  # angular velocity Jacobian
     m: ca.SX  # mass (symbol, from theta)
-    I_body: ca.SX  # principal inertias (symbols, from theta)
+    I_body: ca.SX  # principal inertias (symbols, from theta); a full body's I_o (6)
+    #: a full body's ten parameters (m, m c, I_o; codegen.dynamics.FullBody), whose r is the
+    #: frame's origin; None for a body of four
+    pi: ca.SX | None = None
 
     def inertia_world(self) -> ca.SX:
         """The inertia tensor in the fixed frame, R diag(I_body) R^T.
@@ -401,9 +404,19 @@ def add_functions(m: SymbolicModel, *, V: ca.SX, T: ca.SX, pose_from_rotation: b
     q_in = ca.SX.sym("q", n_q)
     X0 = ca.SX.sym("X0", n_x)
 
-    h = coriolis_times(m, Xdot) + m.N  # bias forces C Xdot + N
-    Minv = spd_inverse(m.M)
-    Xddot = Minv @ (F_X - h)
+    dynamic = ("bias", "forward_dynamics", "plant_acceleration", "regressor")
+    if only is None or any(k in only for k in dynamic):  # the hand-written form's dynamics
+        h = coriolis_times(m, Xdot) + m.N  # bias forces C Xdot + N
+        Minv = spd_inverse(m.M)
+        Xddot = Minv @ (F_X - h)
+        # Y is exact: the expression is linear in theta, so its Jacobian is the regressor.
+        tau_model = (m.M @ Xddot_r + coriolis_times(m, Xdot_r)
+                     + ca.substitute(m.N, wrench, ca.DM.zeros(6)))
+        Y = ca.jacobian(tau_model, theta)
+        Y = ca.substitute(Y, theta, ca.DM.zeros(theta.shape[0]))  # theta-free; no dead refs
+    else:
+        h = Xddot = ca.SX.zeros(n_x)  # not made into Functions (placeholders)
+        Minv, Y = ca.SX.zeros(n_x, n_x), ca.SX.zeros(n_x, theta.shape[0])
 
     gram = m.J0.T @ m.J0
     gram_inv = spd_inverse(gram)
@@ -411,12 +424,6 @@ def add_functions(m: SymbolicModel, *, V: ca.SX, T: ca.SX, pose_from_rotation: b
     # Frobenius-norm condition estimate, an upper bound on the 2-norm condition number.
     cond = ca.norm_fro(gram) * ca.norm_fro(gram_inv)
 
-    # Y is exact: the expression is linear in theta, so its Jacobian is the regressor.
-    zero_wrench = ca.DM.zeros(6)
-    tau_model = (m.M @ Xddot_r + coriolis_times(m, Xdot_r)
-                 + ca.substitute(m.N, wrench, zero_wrench))
-    Y = ca.jacobian(tau_model, theta)
-    Y = ca.substitute(Y, theta, ca.DM.zeros(theta.shape[0]))  # theta-free; removes dead references
 
     pose = ca.vertcat(z, ca.atan2(Rm[2, 1], Rm[1, 1]), ca.atan2(Rm[0, 2], Rm[0, 0]))
 

@@ -623,7 +623,7 @@ def property_errors(model: RobotModel, n_states: int = 20, seed: int = 2) -> dic
     """The structural properties of the dynamics at random states (any theta).
 
     M symmetric positive definite (smallest eigenvalue / largest), Mdot - 2C skew, and
-    Y theta = M Xddot_r + C Xdot_r + N.
+    Y theta = M Xddot_r + C Xdot_r + N + the friction of Xdot (the bias h minus C Xdot + N).
 
     Parameters
     ----------
@@ -666,8 +666,11 @@ def property_errors(model: RobotModel, n_states: int = 20, seed: int = 2) -> dic
         out["Mdot - 2C skew"] = max(out["Mdot - 2C skew"],
                                     np.max(np.abs(A + A.T)) / max(1.0, np.max(np.abs(Md))))
         Y = np.array(model["regressor"](x, v, vr, ar), float)
-        rhs = M @ ar + np.array(model["coriolis"](x, v, th), float) @ vr + np.array(
-            model["gravity"](x, th, np.zeros(6)), float).ravel()
+        C = np.array(model["coriolis"](x, v, th), float)
+        N = np.array(model["gravity"](x, th, np.zeros(6)), float).ravel()
+        # the friction force of v: what the bias h = C v + N + friction adds
+        friction = np.array(model["bias"](x, v, th, np.zeros(6)), float).ravel() - C @ v - N
+        rhs = M @ ar + C @ vr + N + friction
         out["Y theta"] = max(out["Y theta"], np.max(np.abs(Y @ th - rhs))
                              / max(1.0, np.max(np.abs(rhs))))
     return out

@@ -8,13 +8,13 @@
 #define PRM_ROBOT_NAME "2RPU-2SPR"
 #define PRM_N_X 3      /* task coordinates [z, alpha, beta] */
 #define PRM_N_Q 4      /* actuated limbs */
-#define PRM_N_THETA 36 /* inertial parameters, 4 per body */
+#define PRM_N_THETA 36 /* parameters: 4 or 10 per body, then the actuators' and the joints' (THETA_NAMES of prm_meta.json) */
 #define PRM_N_BASE 18  /* identifiable (base) parameters, see below */
 #define PRM_TRAJ_MAX_TERMS 8 /* trajectory terms per coordinate */
 #define PRM_GEOMETRY_HASH "5d4a052a3338a870"
 /* Digest of this generation (kernels, lane kernels, this header); prm_meta.json holds
  * the same, so the runtime can refuse a library built from another generation. */
-#define PRM_GENERATION_ID "570b62960e43162a"
+#define PRM_GENERATION_ID "da9c49564c7bdc68"
 
 /* The mechanism as the hand-written C sees it (prm.c). */
 #define PRM_HAS_POSE_FROM_ROTATION 1 /* prm_pose_from_rotation is emitted */
@@ -25,6 +25,16 @@
 #define PRM_WORKSPACE_BOX 0 /* no box of coordinate ranges */
 /* Length scale of the limb check (m): the largest |b_i| + |a_i|. */
 #define PRM_LIMB_SCALE (PRM_R_A + PRM_R_B)
+
+/* What physical means for each entry of theta (the plant's check, prm_control.c):
+ * PRM_THETA_POSITIVE, PRM_THETA_NONNEG or PRM_THETA_FREE (either sign), and the
+ * first entries of the bodies with ten parameters (m, m c, I_o), whose pseudo-
+ * inertia [[tr(I_o)/2 - I_o, m c], [m c^T, m]] must be positive definite. */
+#define PRM_THETA_FREE 0
+#define PRM_THETA_NONNEG 1
+#define PRM_THETA_POSITIVE 2
+#define PRM_THETA_SIGNS_INIT {2, 2, 2, 2, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1}
+#define PRM_N_FULL_BODIES 0
 
 /* Domains of the controller settings (from the bounds table of the Python package,
  * prm_sync.config.settings): PRM_VALID_<FIELD>(v) for one value of a field of

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from . import theta_layout
 from .errors import LibraryError
 
 META_FILE = "prm_meta.json"
@@ -73,6 +74,10 @@ class Meta:
     THETA_NAMES: tuple[str, ...]
     THETA: tuple[float, ...]
     STROKES: tuple[tuple[float, float], ...]  # per actuator, as compiled (prm_config.h)
+    THETA_KINDS: tuple[str, ...]  # what each entry of theta is (prm_sync.theta_layout)
+    THETA_BLOCKS: tuple[tuple[str, str, int, int], ...]  # (name, kind, start, size)
+    TRANSMISSIONS: tuple[tuple[str, float], ...]  # per actuator (kind, motor rad per unit q)
+    COULOMB_WIDTH: float  # the controllers' smooth Coulomb friction's velocity width
     HAS_POSE_FROM_ROTATION: bool
     HAS_ALPHA_MAX: bool
     WORKSPACE_BOX: bool
@@ -141,6 +146,50 @@ class _MetaReader:
                    for v in values):
             raise self.fail(key, "expected a list of finite numbers")
         return tuple(float(v) for v in values)
+
+    def kinds(self, key: str, n: int) -> tuple[str, ...]:
+        values = self.strings(key, n)
+        bad = [v for v in values if v not in theta_layout.KINDS]
+        if bad:
+            raise self.fail(key, f"unknown kind {bad[0][:40]!r} (known: "
+                            f"{', '.join(theta_layout.KINDS)})")
+        try:
+            theta_layout.blocks(values)
+        except ValueError as exc:
+            raise self.fail(key, str(exc)) from None
+        return values
+
+    def blocks(self, key: str, kinds: tuple[str, ...]) -> tuple[tuple[str, str, int, int], ...]:
+        expected = theta_layout.blocks(kinds)
+        out = []
+        for item in self.items(key, len(expected)):
+            if not (isinstance(item, list) and len(item) == 4 and isinstance(item[0], str)
+                    and isinstance(item[1], str)):
+                raise self.fail(key, "expected [name, kind, start, size] entries")
+            out.append((item[0], item[1], self.count(key, item[2], positive=False),
+                        self.count(key, item[3])))
+        if [b[1:] for b in out] != [tuple(e) for e in expected]:
+            raise self.fail(key, "the blocks do not match THETA_KINDS")
+        return tuple(out)
+
+    def transmissions(self, key: str, n: int) -> tuple[tuple[str, float], ...]:
+        out = []
+        for item in self.items(key, n):
+            if not (isinstance(item, list) and len(item) == 2
+                    and item[0] in theta_layout.TRANSMISSIONS):
+                raise self.fail(key, "expected [transmission, ratio] entries with "
+                                f"transmission one of {', '.join(theta_layout.TRANSMISSIONS)}")
+            ratio = self.numbers(key, 1, [item[1]])[0]
+            if not ratio > 0:
+                raise self.fail(key, "a transmission ratio must be positive")
+            out.append((str(item[0]), ratio))
+        return tuple(out)
+
+    def positive(self, key: str) -> float:
+        value = self.numbers(key, 1, [self.get(key)])[0]
+        if not value > 0:
+            raise self.fail(key, "expected a positive number")
+        return value
 
     def indices(self, key: str, n: int | None, below: int) -> tuple[int, ...]:
         values = self.items(key, n)
@@ -238,6 +287,7 @@ def meta_from_dict(data: Any, where: str = "<metadata>") -> Meta:
                    for v in r.items("COORDINATE_RANGES", n_x))
     base_p = tuple(r.numbers("BASE_P", n_theta, row) for row in r.items("BASE_P", n_base))
     strokes = tuple(r.numbers("STROKES", 2, v) for v in r.items("STROKES", n_q))
+    kinds = r.kinds("THETA_KINDS", n_theta)
     return Meta(
         ABOUT=r.text("ABOUT"), GENERATION_ID=r.text("GENERATION_ID", hex16),
         GEOMETRY_HASH=r.text("GEOMETRY_HASH", hex16), CASADI_VERSION=r.text("CASADI_VERSION"),
@@ -250,6 +300,9 @@ def meta_from_dict(data: Any, where: str = "<metadata>") -> Meta:
         BODY_NAMES=r.strings("BODY_NAMES", None), THETA_NAMES=r.strings("THETA_NAMES", n_theta),
         THETA=r.numbers("THETA", n_theta),
         STROKES=tuple((lo, hi) for lo, hi in strokes),
+        THETA_KINDS=kinds, THETA_BLOCKS=r.blocks("THETA_BLOCKS", kinds),
+        TRANSMISSIONS=r.transmissions("TRANSMISSIONS", n_q),
+        COULOMB_WIDTH=r.positive("COULOMB_WIDTH"),
         HAS_POSE_FROM_ROTATION=r.flag("HAS_POSE_FROM_ROTATION"),
         HAS_ALPHA_MAX=r.flag("HAS_ALPHA_MAX"), WORKSPACE_BOX=r.flag("WORKSPACE_BOX"),
         BASE_NAMES=r.strings("BASE_NAMES", n_base),

@@ -440,18 +440,61 @@ static int check_state(const prm_model *model, const prm_real X[NX], const prm_r
     return check_pose(model, X, q);
 }
 
-/* The plant's parameters: physical so that M is positive definite everywhere (platform
- * mass and inertias > 0, the limbs' >= 0, none above PRM_THETA_PLANT_MAX), judged on the
- * finite values (their finiteness is checked after every domain, as prm.h orders). */
+/* A body's pseudo-inertia [[tr(I)/2 - I, h], [h^T, m]] (theta block m, h, Ixx, Ixy, Iyy,
+ * Ixz, Iyz, Izz about its frame's origin) is positive definite: a 4 x 4 Cholesky. */
+static int pseudo_inertia_definite(const prm_real p[10])
+{
+    const prm_real half = PRM_LIT(0.5) * (p[4] + p[6] + p[9]);
+    prm_real J[4][4];
+    int i, j, k;
+    J[0][0] = half - p[4]; J[0][1] = -p[5]; J[0][2] = -p[7]; J[0][3] = p[1];
+    J[1][1] = half - p[6]; J[1][2] = -p[8]; J[1][3] = p[2];
+    J[2][2] = half - p[9]; J[2][3] = p[3];
+    J[3][3] = p[0];
+    for (j = 0; j < 4; ++j) {
+        prm_real d = J[j][j];
+        for (k = 0; k < j; ++k) d -= J[k][j] * J[k][j];
+        if (!(d > 0)) return 0;
+        d = PRM_SQRT(d);
+        J[j][j] = d;
+        for (i = j + 1; i < 4; ++i) {
+            prm_real v = J[j][i];
+            for (k = 0; k < j; ++k) v -= J[k][j] * J[k][i];
+            J[j][i] = v / d;
+        }
+    }
+    return 1;
+}
+
+/* The plant's parameters: physical so that M is positive definite everywhere (each entry's
+ * sign as prm_config.h's PRM_THETA_SIGNS_INIT says: the platform's mass and inertias > 0,
+ * the limbs' and the friction coefficients >= 0; a ten-parameter body's pseudo-inertia
+ * positive definite; none above PRM_THETA_PLANT_MAX in magnitude), judged on the finite
+ * values (their finiteness is checked after every domain, as prm.h orders). */
 static int plant_theta_domain(const prm_real theta[N_TH])
 {
+    static const signed char sign[N_TH] = PRM_THETA_SIGNS_INIT;
     int i;
     for (i = 0; i < N_TH; ++i) {
-        if (isfinite(theta[i]) && (!(i < 4 ? theta[i] > 0 : theta[i] >= 0) ||
-                                   !(theta[i] <= PRM_THETA_PLANT_MAX))) {
+        if (!isfinite(theta[i])) continue;
+        if (!(PRM_FABS(theta[i]) <= PRM_THETA_PLANT_MAX) ||
+            (sign[i] == PRM_THETA_POSITIVE && !(theta[i] > 0)) ||
+            (sign[i] == PRM_THETA_NONNEG && !(theta[i] >= 0))) {
             return PRM_ERR_DOMAIN;
         }
     }
+#if PRM_N_FULL_BODIES > 0
+    {
+        static const int full[PRM_N_FULL_BODIES] = PRM_FULL_BODIES_INIT;
+        int b;
+        for (b = 0; b < PRM_N_FULL_BODIES; ++b) {
+            if (prm_all_finite(theta + full[b], 10) &&
+                !pseudo_inertia_definite(theta + full[b])) {
+                return PRM_ERR_DOMAIN;
+            }
+        }
+    }
+#endif
     return PRM_OK;
 }
 

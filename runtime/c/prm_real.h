@@ -57,6 +57,7 @@ typedef float prm_real;
 #define PRM_SQRT sqrtf
 #define PRM_LOG logf
 #define PRM_FABS fabsf
+#define PRM_TANH tanhf
 #define PRM_ATAN2 atan2f
 #define PRM_EPS 1.1920929e-07f
 #else
@@ -68,8 +69,12 @@ typedef double prm_real;
 #define PRM_SQRT sqrt
 #define PRM_LOG log
 #define PRM_FABS fabs
+#define PRM_TANH tanh
 #define PRM_ATAN2 atan2
 #define PRM_EPS 2.220446049250313e-16
 #endif
+
+/* sign(x): -1, 0 or 1 (0 for 0 and NaN), branch-free (the plant's Coulomb friction). */
+#define PRM_SIGN(x) ((prm_real)((x) > 0) - (prm_real)((x) < 0))
 
 #endif /* PRM_REAL_H */
