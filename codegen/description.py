@@ -28,7 +28,14 @@ import casadi as ca
 
 from prm_sync.config import Body, ConfigError, RobotConfig, read_toml
 from prm_sync.names import problem as names_problem
-from prm_sync.theta_layout import ACTUATOR, DAMPING, FULL, PRINCIPAL, TRANSMISSIONS
+from prm_sync.theta_layout import (
+    ACTUATOR,
+    DAMPING,
+    FULL,
+    PRINCIPAL,
+    TRANSMISSIONS,
+    body_is_full,
+)
 
 from . import expressions
 from .errors import DescriptionError as DescriptionError
@@ -608,8 +615,7 @@ class _Reader:
         if com_kind == "limb" and "com" not in data:
             raise self.fail(f"{field}.com", "missing", limb=limb)
         vector_com = isinstance(raw_com, list)
-        is_full = kind == "full" or (kind is None and (any(products) or (
-            com_kind == "limb" and vector_com)))
+        is_full = body_is_full(raw, raw_com, kind, limb=com_kind == "limb", default=full)
         if kind == "principal" and any(products):
             raise self.fail(f"{field}.parameters", "a body with products of inertia needs "
                             "\"full\" (ten) parameters", limb=limb, value=kind)

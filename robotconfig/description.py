@@ -13,9 +13,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from prm_sync import theta_layout
 from prm_sync.names import problem as names_problem
 
-from .geometry import PARAMS_PER_BODY
 from .limits import FORCE_MAX_DEFAULT
 from .reader import Reader, read_toml
 from .settings import BOUNDS, ConfigError
@@ -44,11 +44,22 @@ class DescriptionFacts:
     #: Per limb (N), if the description gives a force_max anywhere; else None (the
     #: configuration's [limits] force_max, default 1e5, applies).
     force_limits: tuple[float, ...] | None = None
+    #: What each entry of theta is (prm_sync.theta_layout); None: 4 per body
+    theta_kinds: tuple[str, ...] | None = None
+    #: The actuators' transmission ratios (motor rad per unit of q), per limb
+    ratios: tuple[float, ...] | None = None
+
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        """THETA_KINDS: `theta_kinds`, else four per body (the platform and two per limb)."""
+        if self.theta_kinds is not None:
+            return self.theta_kinds
+        return tuple(k for _, k in theta_layout.PRINCIPAL) * (1 + 2 * self.n_limbs)
 
     @property
     def n_theta(self) -> int:
-        """Number of inertial parameters: 4 per body, the platform and two per limb."""
-        return len(PARAMS_PER_BODY) * (1 + 2 * self.n_limbs)  # platform, two bodies per limb
+        """Number of parameters: 4 or 10 per body, then the actuators' and the joints'."""
+        return len(self.kinds)
 
 
 #: Settings a configuration that names a description must not give: the description does.
@@ -161,6 +172,7 @@ def description_facts(r: Reader, source: str
     if why is not None:
         raise ConfigError(f"{where}: [limits] cond_max = {cond_max!r}: {why}")
     digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+    kinds, ratios = theta_layout.description_layout(data)
     return str(path), DescriptionFacts(str(path), digest, tuple(c["name"] for c in coords),
                                        len(limbs), tuple(strokes), float(cond_max),
-                                       force_limits)
+                                       force_limits, kinds, ratios)

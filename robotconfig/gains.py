@@ -37,6 +37,11 @@ class ControllerGains:
         Guard of the AS-SMC switching term at S = 0.
     parameters : {"standard", "base"}, optional
         Adapt the 36 standard or the 18 base parameters.
+    actuator_parameters : {"adapt", "fixed", "none"}, optional
+        A robot with actuator models (friction, rotor inertia; docs/robots.md): their
+        parameters adapt, are held at the initial estimate, or are left out of the model.
+    Gamma_actuator, Gamma_damping : tuple of float, optional
+        Their adaptation gains (Ia, Fv, Fc, Fo) and (Db, Dp), as given (None: defaults).
 
     Examples
     --------
@@ -61,3 +66,11 @@ class ControllerGains:
     #: theta_hat(0)); 0 is the paper's law.
     sigma: float = 0.0
     smc_norm: str = "euclidean"   # AS-SMC: S/|S| ("euclidean") or sign(S_i) ("componentwise")
+    #: The actuators' and passive joints' parameters (friction, rotor inertia): adapted
+    #: ("adapt"), compensated at their initial estimate ("fixed") or left out ("none");
+    #: prm_sync.theta_layout.ACTUATOR_MODES
+    actuator_parameters: str = "adapt"
+    #: Their gains as given ((Ia, Fv, Fc, Fo) and (Db, Dp)); None: the defaults of
+    #: prm_sync.theta_layout.expand_gamma (already in Gamma)
+    Gamma_actuator: tuple[float, ...] | None = None
+    Gamma_damping: tuple[float, ...] | None = None

@@ -14,6 +14,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from prm_sync import theta_layout
+
 from .description import DescriptionFacts, description_facts
 from .gains import EPSDDOT_MODES, PARAMETER_SETS, SMC_NORMS, VARIANTS, ControllerGains
 from .geometry import BODY_NAMES, N_TASK, N_THETA, TASK_COORDINATES, Body, Geometry
@@ -288,8 +290,23 @@ def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
     if parameters == "base" and isinstance(raw_gamma, list) and 0 < len(raw_gamma) < n_theta:
         sizes = (len(raw_gamma),)
     gamma = r.setting("Gamma", sizes=sizes)
-    if len(gamma) == 4:
-        gamma = gamma * (n_theta // 4)
+    kinds = facts.kinds if facts is not None else tuple(
+        k for _, k in theta_layout.PRINCIPAL) * len(BODY_NAMES)
+    mode = (r.choice("controller.actuator_parameters", theta_layout.ACTUATOR_MODES)
+            if r.has("controller.actuator_parameters") else "adapt")
+    gamma_act = (r.setting("Gamma_actuator", sizes=(len(theta_layout.ACTUATOR),))
+                 if r.has("controller.Gamma_actuator") else None)
+    gamma_damp = (r.setting("Gamma_damping", sizes=(len(theta_layout.DAMPING),))
+                  if r.has("controller.Gamma_damping") else None)
+    for key, given, kind in (("Gamma_actuator", gamma_act, "actuator_inertia"),
+                             ("Gamma_damping", gamma_damp, "damping")):
+        if given is not None and kind not in kinds:
+            raise r.fail(f"controller.{key}", list(given), "the robot has no such parameters "
+                         "(its description gives no actuator models or joint damping)")
+    if len(gamma) != len(kinds) or mode != "adapt":
+        gamma = theta_layout.expand_gamma(
+            gamma, kinds, (facts.ratios or ()) if facts is not None else (),
+            actuator=gamma_act, damping=gamma_damp, mode=mode)
     controller = ControllerGains(
         variant=r.choice("controller.variant", VARIANTS),
         P=r.setting("P", sizes=(n_task,)), Q=r.setting("Q", sizes=(n_task,)),
@@ -304,6 +321,7 @@ def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
         sigma=r.setting("sigma") if r.has("controller.sigma") else ControllerGains.sigma,
         smc_norm=(r.choice("controller.smc_norm", SMC_NORMS) if r.has("controller.smc_norm")
                   else "euclidean"),
+        actuator_parameters=mode, Gamma_actuator=gamma_act, Gamma_damping=gamma_damp,
     )
     simulation = Simulation(
         duration=r.setting("duration"),

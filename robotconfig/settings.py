@@ -352,6 +352,9 @@ BOUNDS: dict[str, Bound] = {
     "delta": Bound("controller.delta", "number", "", **_NONNEG),
     "smc_s_min": Bound("controller.smc_s_min", "number", "", **_POS),
     "Gamma": Bound("controller.Gamma", "vector", "", **_NONNEG),
+    # the actuators' (Ia, Fv, Fc, Fo) and the passive joints' (Db, Dp) adaptation gains
+    "Gamma_actuator": Bound("controller.Gamma_actuator", "vector", "", **_NONNEG),
+    "Gamma_damping": Bound("controller.Gamma_damping", "vector", "", **_NONNEG),
     # leakage (sigma-modification) of the adaptive law; also sigma * period <= 1 (checked
     # where the period is known)
     "sigma": Bound("controller.sigma", "number", "1/s", **_NONNEG),

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from prm_sync import config
+from prm_sync import config, theta_layout
 from prm_sync.config import SMC_NORMS, VARIANTS
 
 from . import _fastpath
@@ -79,7 +79,7 @@ def controller_params(model: Model, variant: str | None = None, **overrides: Any
               "delta": c.delta, "s_min": c.smc_s_min, "Gamma": c.Gamma,
               "dt": cfg.simulation.period, "variant": variant or c.variant,
               "epsddot": c.epsddot, "parameters": c.parameters, "sigma": c.sigma,
-              "smc_norm": c.smc_norm}
+              "smc_norm": c.smc_norm, "actuator_parameters": c.actuator_parameters}
     unknown = set(overrides) - set(values)
     if unknown:
         raise ModelError(f"unknown controller setting(s): {sorted(unknown)}; known: "
@@ -101,9 +101,15 @@ def controller_params(model: Model, variant: str | None = None, **overrides: Any
     p = model.ffi.new("prm_controller_params *")
     for name in ("P", "Q", "K", "Lambda"):
         setattr(p, name, list(check_setting(name, values[name], sizes=(model.n_x,))))
+    mode = values["actuator_parameters"]
+    if not isinstance(mode, str) or mode not in theta_layout.ACTUATOR_MODES:
+        raise ModelError(f"actuator_parameters: expected one of "
+                         f"{', '.join(theta_layout.ACTUATOR_MODES)}, got {mode!r}")
     gamma = np.array(check_setting("Gamma", values["Gamma"], sizes=(4, n_base, n_theta)))
-    if gamma.size == 4:
-        gamma = np.tile(gamma, n_theta // 4)
+    if gamma.size == 4 or (gamma.size == n_theta and mode != "adapt"):
+        gamma = np.array(theta_layout.expand_gamma(
+            gamma, model.theta_kinds, model.transmission_ratios,
+            actuator=c.Gamma_actuator, damping=c.Gamma_damping, mode=mode))
     if values["parameters"] == "base":
         # Base mode: Gamma of each base parameter, by default that of the standard parameter
         # that defines it (beta_i = theta_{independent_i} + regrouped ones).
@@ -219,8 +225,12 @@ class Controller:
         self.params = controller_params(model, variant, **overrides)
         self.state = ffi.new("prm_controller_state *")
         n_theta, n_base = model.n_theta, model.n_base
-        th0 = (model.config.simulation.theta_hat_scale * model.theta if theta_hat0 is None
-               else single(theta_hat0, "theta_hat0", n_theta))
+        mode = overrides.get("actuator_parameters",
+                             model.config.controller.actuator_parameters)
+        th0 = (theta_layout.initial_estimate(model.theta,
+                                             model.config.simulation.theta_hat_scale,
+                                             model.theta_kinds, mode)
+               if theta_hat0 is None else single(theta_hat0, "theta_hat0", n_theta))
         if not np.all(np.isfinite(th0)):
             raise ModelError(nonfinite({"theta_hat0": th0}), Status.ERR_NONFINITE)
         self.base = self.params.parameters == PARAMETER_SETS.index("base")

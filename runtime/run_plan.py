@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from prm_sync import config
+from prm_sync import config, theta_layout
 from prm_sync.config import DISTURBANCE_SPACES, RobotConfig
 from prm_sync.config.settings import BOUNDS, MAX_STEPS
 
@@ -568,8 +568,10 @@ def plan(model: Model | RobotConfig | str | Path | None = None,
     noise_Xdot = (sim.sensor_noise_Xdot if s.sensor_noise_Xdot is None
                   else _sensor_noise("sensor_noise_Xdot", s.sensor_noise_Xdot, n_x))
     theta_hat0 = s.theta_hat0
+    mode = s.actuator_parameters or cfg.controller.actuator_parameters
     if s.theta_hat_scale is not None:
-        theta_hat0 = s.theta_hat_scale * model.theta
+        theta_hat0 = theta_layout.initial_estimate(model.theta, s.theta_hat_scale,
+                                                   model.theta_kinds, mode)
     if duration < period:
         raise ModelError(f"duration: must be at least one period ({period}), got {duration!r}")
     steps = duration / period

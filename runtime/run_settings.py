@@ -19,6 +19,7 @@ import functools
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
+from prm_sync import theta_layout
 from prm_sync.config import DISTURBANCE_SPACES, PARAMETER_SETS, SMC_NORMS, VARIANTS
 from prm_sync.config.settings import BOUNDS, Bound
 
@@ -165,6 +166,9 @@ class RunSettings:
         Which parameters the adaptive law estimates.
     smc_norm : {"euclidean", "componentwise"}, optional
         AS-SMC's robust term: ``rho S / |S|`` or ``rho sign(S_i)``.
+    actuator_parameters : {"adapt", "fixed", "none"}, optional
+        A robot with actuator models: their parameters (and the passive joints') adapt, are
+        held at the initial estimate, or are left out (initial estimate 0, no adaptation).
 
     Raises
     ------
@@ -254,6 +258,11 @@ class RunSettings:
     smc_norm: str | None = _field(
         "AS-SMC's robust term: rho S/|S| (euclidean) or rho sign(S_i) (componentwise)",
         choices=SMC_NORMS, controller=True, option="--smc-norm", kind="choice")
+    actuator_parameters: str | None = _field(
+        "the actuators' and passive joints' parameters (friction, rotor inertia): adapted, "
+        "held at the initial estimate (fixed) or left out of the controller's model (none)",
+        choices=theta_layout.ACTUATOR_MODES, controller=True,
+        option="--actuator-parameters", kind="choice")
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -378,7 +387,7 @@ class RunSettings:
             sensor_noise_X=sim.sensor_noise_X, sensor_noise_Xdot=sim.sensor_noise_Xdot,
             P=c.P, Q=c.Q, K=c.K, Lambda=c.Lambda, rho=c.rho, delta=c.delta, s_min=c.smc_s_min,
             Gamma=c.Gamma, sigma=c.sigma, epsddot=c.epsddot, parameters=c.parameters,
-            smc_norm=c.smc_norm)
+            smc_norm=c.smc_norm, actuator_parameters=c.actuator_parameters)
         for pair in PAIRS:  # a pair given over it replaces the configuration's
             if any(k in overrides for k in pair):
                 for k in pair:

@@ -119,3 +119,225 @@ def blocks(kinds: Sequence[str]) -> tuple[tuple[str, int, int], ...]:
             raise ValueError(f"entry {k} ({kinds[k]!r}) does not start a block of theta "
                              f"(known: {', '.join(BLOCKS)})")
     return tuple(out)
+
+
+#: [controller] actuator_parameters: the actuators' and the passive joints' parameters in the
+#: adaptive law ("adapt"), compensated at their initial estimate without adapting ("fixed"),
+#: or left out of the controller's model (no friction or rotor model: "none")
+ACTUATOR_MODES = ("adapt", "fixed", "none")
+
+
+def body_is_full(inertia: Any, com: Any, parameters: Any, *, limb: bool,
+                 default: bool) -> bool:
+    """Whether a description's body has ten parameters (docs/robots.md section 1): its
+    ``parameters`` key, else the description's default, else whether it needs them (non-zero
+    products of inertia, or a limb body's centre of mass given as a vector).
+
+    Parameters
+    ----------
+    inertia, com, parameters : object
+        The body's raw ``inertia``, ``com`` and ``parameters`` (None where missing).
+    limb : bool
+        A limb's body (whose ``com`` is otherwise a distance along the limb).
+    default : bool
+        ``[dynamics] inertial = "full"``.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> from prm_sync.theta_layout import body_is_full
+    >>> body_is_full([0.1, 0.1, 0.2], 0.2, None, limb=True, default=False)
+    False
+    >>> body_is_full([0.1, 0.1, 0.2, 0.01, 0.0, 0.0], 0.2, None, limb=True, default=False)
+    True
+    """
+    if parameters in ("full", "principal"):
+        return parameters == "full"
+    if default:
+        return True
+    products: list[Any] = []
+    if isinstance(inertia, list) and len(inertia) == 6:
+        products = inertia[3:]
+    elif isinstance(inertia, list) and len(inertia) == 3 and all(
+            isinstance(row, list) and len(row) == 3 for row in inertia):
+        products = [inertia[0][1], inertia[0][2], inertia[1][2]]
+    return any(p != 0 for p in products) or (limb and isinstance(com, list))
+
+
+def expand_gamma(gamma: Sequence[float], kinds: Sequence[str], ratios: Sequence[float], *,
+                 actuator: Sequence[float] | None = None,
+                 damping: Sequence[float] | None = None,
+                 mode: str = "adapt") -> tuple[float, ...]:
+    """The adaptation gain of every entry of theta from the per-body four of [controller]
+    Gamma (or n_theta values, kept), and the actuators' modes.
+
+    Per block: a principal body gets ``gamma`` = (m, Ixx, Iyy, Izz); a full body m's gain,
+    sqrt(g_m g_I) for its first moments and g_I = the mean of the three inertias' gains for
+    its inertia entries; an actuator ``actuator`` = (Ia, Fv, Fc, Fo), by default (g_m / k^4,
+    g_m, g_m, g_m) with k its transmission ratio (Y's column of Ia is k^2 that of a mass on
+    q, so the reflected inertia Ia k^2 adapts as a mass with gain g_m);
+    the passive joints ``damping``, by default (g_I, g_I). Mode "fixed" or "none" sets the
+    actuators' and the joints' gains to zero.
+
+    Parameters
+    ----------
+    gamma : sequence of float
+        4 values (per body) or one per entry of theta.
+    kinds : sequence of str
+        THETA_KINDS.
+    ratios : sequence of float
+        The actuators' transmission ratios (TRANSMISSIONS), one per limb.
+    actuator : sequence of 4 float, optional
+    damping : sequence of 2 float, optional
+    mode : {"adapt", "fixed", "none"}, optional
+
+    Returns
+    -------
+    tuple of float
+        One gain per entry of theta.
+
+    Raises
+    ------
+    ValueError
+        For a size that fits neither (the caller names its setting).
+
+    Examples
+    --------
+    >>> from prm_sync.theta_layout import expand_gamma
+    >>> kinds = ["mass", "inertia", "inertia", "inertia",
+    ...          "actuator_inertia", "viscous", "coulomb", "offset"]
+    >>> expand_gamma([2.0, 0.02, 0.02, 0.02], kinds, [10.0])
+    (2.0, 0.02, 0.02, 0.02, 0.0002, 2.0, 2.0, 2.0)
+    >>> expand_gamma([2.0, 0.02, 0.02, 0.02], kinds, [10.0], mode="fixed")[4:]
+    (0.0, 0.0, 0.0, 0.0)
+    """
+    if mode not in ACTUATOR_MODES:
+        raise ValueError(f"expected one of {', '.join(ACTUATOR_MODES)}, got {mode!r}")
+    gamma = [float(g) for g in gamma]
+    n = len(kinds)
+    out: list[float]
+    if len(gamma) == n:
+        out = list(gamma)
+    elif len(gamma) == len(PRINCIPAL):
+        g_m, g_i = gamma[0], sum(gamma[1:]) / 3.0
+        out = []
+        limb = 0
+        for kind, _, size in blocks(kinds):
+            if kind == "principal":
+                out += gamma
+            elif kind == "full":
+                out += [g_m] + [float(np.sqrt(g_m * g_i))] * 3 + [g_i] * 6
+            elif kind == "actuator":
+                k = float(ratios[limb % len(ratios)]) if ratios else 1.0
+                limb += 1
+                out += [float(v) for v in actuator] if actuator is not None else [
+                    g_m / k ** 4, g_m, g_m, g_m]
+            else:
+                out += [float(v) for v in damping] if damping is not None else [g_i, g_i]
+    else:
+        raise ValueError(f"expected {len(PRINCIPAL)} values (per body) or {n}, got {len(gamma)}")
+    if mode != "adapt":
+        out = [0.0 if kinds[i] not in BODY_KINDS else g for i, g in enumerate(out)]
+    return tuple(out)
+
+
+def initial_estimate(theta: Any, scale: float, kinds: Sequence[str], mode: str = "adapt"
+                     ) -> Any:
+    """The controller's initial estimate: scale times theta, with the actuators' and the
+    joints' entries zero for mode "none" (no friction or rotor model).
+
+    Parameters
+    ----------
+    theta : array_like
+        The nominal parameters.
+    scale : float
+        ``theta_hat_scale``.
+    kinds : sequence of str
+        THETA_KINDS.
+    mode : {"adapt", "fixed", "none"}, optional
+
+    Returns
+    -------
+    ndarray
+
+    Examples
+    --------
+    >>> from prm_sync.theta_layout import initial_estimate
+    >>> initial_estimate([1.0, 0.1, 0.1, 0.1, 5.0, 2.0, 1.0, 0.0],  0.5,
+    ...                  ["mass", "inertia", "inertia", "inertia", "actuator_inertia",
+    ...                   "viscous", "coulomb", "offset"], "none").tolist()
+    [0.5, 0.05, 0.05, 0.05, 0.0, 0.0, 0.0, 0.0]
+    """
+    th = scale * np.asarray(theta, dtype=float)
+    if mode == "none":
+        th = np.where([k in BODY_KINDS for k in kinds], th, 0.0)
+    return th
+
+
+def description_layout(data: Any) -> tuple[tuple[str, ...], tuple[float, ...]]:
+    """THETA_KINDS and the transmission ratios of a description from its TOML data alone
+    (the configuration's reader: codegen.description checks the description itself).
+
+    Parameters
+    ----------
+    data : dict
+        The parsed description.
+
+    Returns
+    -------
+    kinds : tuple of str
+    ratios : tuple of float
+        Per limb (1 for an ideal or direct actuator).
+
+    Examples
+    --------
+    >>> from prm_sync.theta_layout import description_layout
+    >>> body = {"mass": 1.0, "inertia": [0.1, 0.1, 0.01], "com": 0.1}
+    >>> data = {"platform": {"mass": 5.0, "inertia": [0.2, 0.2, 0.3]},
+    ...         "limbs": [{"type": "UPS", "lower": body, "upper": body,
+    ...                    "actuator": {"transmission": "gear", "ratio": 50.0}}]}
+    >>> kinds, ratios = description_layout(data)
+    >>> len(kinds), kinds[-4:], ratios
+    (16, ('actuator_inertia', 'viscous', 'coulomb', 'offset'), (50.0,))
+    """
+    def get(d: Any, key: str) -> Any:
+        return d.get(key) if isinstance(d, dict) else None
+    dyn = get(data, "dynamics")
+    default = get(dyn, "inertial") == "full"
+    limbs = get(data, "limbs")
+    limbs = limbs if isinstance(limbs, list) else []
+    defaults = get(data, "limb_defaults")
+    defaults = defaults if isinstance(defaults, dict) else {}
+    merged = [{**defaults, **limb} if isinstance(limb, dict) else dict(defaults)
+              for limb in limbs]
+    plat = get(data, "platform")
+    kinds: list[str] = []
+
+    def body(b: Any, limb: bool, sps: bool) -> None:
+        full = not sps and body_is_full(get(b, "inertia"), get(b, "com"), get(b, "parameters"),
+                                        limb=limb, default=default)
+        kinds.extend(kind for _, kind in (FULL if full else PRINCIPAL))
+    body(plat, False, False)
+    for limb in merged:
+        slider = limb.get("type") in ("PRS", "PUS")
+        for role in (("slider", "link") if slider else ("lower", "upper")):
+            body(limb.get(role), True, limb.get("type") == "SPS")
+    ratios: list[float] = []
+    for limb in merged:
+        act = limb.get("actuator")
+        ratio = 1.0
+        if isinstance(act, dict):
+            lead, gear = act.get("lead"), act.get("ratio")
+            if act.get("transmission") == "screw" and isinstance(lead, (int, float)) and lead > 0:
+                ratio = 2 * np.pi / float(lead)
+            elif act.get("transmission") == "gear" and isinstance(gear, (int, float)) and gear > 0:
+                ratio = float(gear)
+        ratios.append(ratio)
+    if any("actuator" in limb for limb in merged):
+        kinds += [kind for _ in merged for _, kind in ACTUATOR]
+    if any("base_damping" in limb or "platform_damping" in limb for limb in merged):
+        kinds += [kind for _ in merged for _, kind in DAMPING]
+    return tuple(kinds), tuple(ratios)
