@@ -156,7 +156,8 @@ class FourierTrajectory:
 
 
 def stacked_condition(base_regressor: ca.Function, X: NDArray[np.float64],
-                      V: NDArray[np.float64], A: NDArray[np.float64]) -> float:
+                      V: NDArray[np.float64], A: NDArray[np.float64], *,
+                      unit_columns: bool = False) -> float:
     """The condition number of Y_b stacked along samples (Xdot_r = Xdot, Xddot_r = Xddot).
 
     Parameters
@@ -165,6 +166,9 @@ def stacked_condition(base_regressor: ca.Function, X: NDArray[np.float64],
         Y_b(X, Xdot, Xdot_r, Xddot_r).
     X, V, A : ndarray, shape (k, n)
         Poses, velocities and accelerations along the trajectory.
+    unit_columns : bool, optional
+        Of the stacked matrix with its columns scaled to unit norm (what
+        `prm_sync.identification` reports as cond_scaled).
 
     Returns
     -------
@@ -188,6 +192,9 @@ def stacked_condition(base_regressor: ca.Function, X: NDArray[np.float64],
     Y = np.array(base_regressor.map(n)(X.T, V.T, V.T, A.T))  # n_x x (n_base n)
     nb = Y.shape[1] // n
     stacked = np.vstack([Y[:, nb * k: nb * (k + 1)] for k in range(n)])
+    if unit_columns:
+        norms = np.linalg.norm(stacked, axis=0)
+        stacked = stacked / np.where(norms > 0, norms, 1.0)
     return float(np.linalg.cond(stacked))
 
 
@@ -344,6 +351,13 @@ def _symbolic(cfg: RobotConfig) -> tuple[Any, Any]:
     return _MODELS[key]
 
 
+def _smooth_base_regressor(model: Any, base: Any) -> ca.Function:
+    """Y_b with the smooth Coulomb friction (``regressor_smooth``'s base columns)."""
+    f = model["regressor_smooth"]
+    ins = f.sx_in()
+    return ca.Function("base_regressor_smooth", ins, [f(*ins)[:, list(base.independent)]])
+
+
 def _limits_function(model: Any, theta: np.ndarray) -> ca.Function:
     """(X, Xdot, Xddot) -> (tau_a, cond): the minimum-norm actuator forces of the parameters
     theta, tau_a = J0 (J0^T J0)^-1 F_X with F_X = Y(X, Xdot, Xdot, Xddot) theta, and the
@@ -383,7 +397,7 @@ def _violations(traj: FourierTrajectory, b: Bounds, ik: ca.Function, limits: ca.
 
 def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples: int = 120,
            seed: int = 1, offset: ArrayLike | None = None, max_iter: int = 200,
-           margin: float = 0.02,
+           margin: float = 0.02, column_scaling: bool | None = None,
            verbose: bool = False) -> FourierTrajectory:
     """Optimise the Fourier coefficients with IPOPT; returns the trajectory and its metrics.
 
@@ -414,6 +428,14 @@ def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples
         had to be added).
     margin : float, optional
         Fraction of each bound kept free.
+    column_scaling : bool, optional
+        Minimise the condition of the information matrix with unit diagonal (D A D, D =
+        diag(A)^-1/2: the regressor with unit columns, the condition the identification
+        warns about) instead of A's own. Default: for a robot with actuator, damping or
+        ten-parameter bodies' parameters, whose columns differ by many decades in size (a
+        gear's reflected inertia k^2 Ia against a first moment) so that A's own condition is
+        their ratio, not the motion's; the robots of principal bodies keep the design of A
+        they always had.
     verbose : bool, optional
         Print IPOPT's log.
 
@@ -422,7 +444,8 @@ def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples
     FourierTrajectory
         With ``info``: harmonics, period_s, samples, ipopt_status, condition_number, then
         the peak actuator force (N) and Jacobian condition estimate along the trajectory,
-        the worst ratio to each bound ("bounds_used"), the bounds added to the problem
+        the worst ratio to each bound ("bounds_used"), the condition number with unit
+        columns ("condition_number_unit_columns"), the bounds added to the problem
         because the first design broke them ("added_bounds", if any) and the scale applied
         to fit the bounds between the samples ("scaled_to_fit", if any).
 
@@ -487,13 +510,24 @@ def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples
     V = ca.DM(Cm * w) @ a.T - ca.DM(S * w) @ bc.T
     Acc = -ca.DM(S * w**2) @ a.T - ca.DM(Cm * w**2) @ bc.T
 
-    Yb = Yb_f.map(samples)(X.T, V.T, V.T, Acc.T)  # n x (n_base samples)
+    kinds = description.for_config(cfg).theta_kinds
+    if column_scaling is None:
+        column_scaling = any(k not in ("mass", "inertia") for k in kinds)
+    # The smooth Coulomb friction (the controllers', tanh(qdot / width)) in the objective:
+    # sign(qdot) has no derivative, so IPOPT would not see what a reversal adds.
+    Yd_f = (_smooth_base_regressor(model, base) if "regressor_smooth" in model.functions
+            else Yb_f)
+    Yb = Yd_f.map(samples)(X.T, V.T, V.T, Acc.T)  # n x (n_base samples)
     nb = base.n_base
     info = ca.MX.zeros(nb, nb)
     for k in range(samples):
         Yk = Yb[:, nb * k: nb * (k + 1)]
         info += Yk.T @ Yk
-    info = info / samples + 1e-12 * ca.DM.eye(nb)
+    info = info / samples
+    if column_scaling:
+        d = 1.0 / ca.sqrt(ca.diag(info) + 1e-300)
+        info = info * (d @ d.T)
+    info = info + 1e-12 * ca.DM.eye(nb)
     objective = ca.log(ca.trace(info)) + ca.log(ca.trace(ca.inv(info)))
 
     q = ik.map(samples)(X.T)[0]  # m x samples
@@ -568,6 +602,8 @@ def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples
     traj.info = {"harmonics": L, "period_s": period, "samples": samples,
                  "ipopt_status": status,
                  "condition_number": stacked_condition(Yb_f, Xs, Vs, As),
+                 "condition_number_unit_columns": stacked_condition(Yb_f, Xs, Vs, As,
+                                                                    unit_columns=True),
                  "actuator_force_peak_N": float(np.max(np.abs(np.array(tau_c[0])))),
                  "jacobian_condition_peak": float(np.max(np.array(tau_c[1]))),
                  "bounds_used": {k: float(f"{v:.4g}") for k, v in final.items()}}
@@ -578,7 +614,8 @@ def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples
     return traj
 
 
-def default_trajectory_condition(cfg: RobotConfig, duration: float = 8.0, n: int = 400) -> float:
+def default_trajectory_condition(cfg: RobotConfig, duration: float = 8.0, n: int = 400, *,
+                                 unit_columns: bool = False) -> float:
     """The condition number of `stacked_condition` along the configured trajectory.
 
     Parameters
@@ -589,6 +626,8 @@ def default_trajectory_condition(cfg: RobotConfig, duration: float = 8.0, n: int
         Time span sampled (s).
     n : int, optional
         Samples.
+    unit_columns : bool, optional
+        With the columns scaled to unit norm (`stacked_condition`).
 
     Returns
     -------
@@ -603,4 +642,4 @@ def default_trajectory_condition(cfg: RobotConfig, duration: float = 8.0, n: int
     """
     model, _ = _symbolic(cfg)
     X, V, A = cfg.trajectory.evaluate(np.linspace(0, duration, n, endpoint=False))
-    return stacked_condition(model["base_regressor"], X, V, A)
+    return stacked_condition(model["base_regressor"], X, V, A, unit_columns=unit_columns)

@@ -450,7 +450,10 @@ def cmd_excitation(args: argparse.Namespace) -> int:
     scaled = traj.info.get("scaled_to_fit")
     print(f"IPOPT: {traj.info['ipopt_status']}; condition number of the stacked base regressor "
           f"{traj.info['condition_number']:.4g} (default trajectory: "
-          f"{excitation.default_trajectory_condition(cfg):.4g}); peak actuator force "
+          f"{excitation.default_trajectory_condition(cfg):.4g}; with unit columns "
+          f"{traj.info['condition_number_unit_columns']:.4g}, default "
+          f"{excitation.default_trajectory_condition(cfg, unit_columns=True):.4g}); peak "
+          "actuator force "
           f"{traj.info['actuator_force_peak_N']:.4g} N"
           + (f"; oscillation scaled by {scaled:.3g} to fit the bounds between the samples"
              if scaled is not None else "") + f"; wrote {args.out}")

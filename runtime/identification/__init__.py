@@ -20,7 +20,8 @@ The columns of a log, and the CSV a robot writes: `load_log`.
 
 Then `identify` gives the least-squares estimate with standard errors, condition numbers and
 warnings; `consistent_parameters` the standard parameters closest to it that are physical (a
-QP, solved by prm_sync.qp); `validate` the force prediction on another log.
+QP solved by prm_sync.qp; with ten-parameter bodies a semidefinite program solved by
+clarabel); `validate` the force prediction on another log.
 
 Every size is the loaded model's (`Model.n_x` task coordinates, `Model.n_q` actuators,
 `Model.n_theta` and `Model.n_base` parameters): the same code identifies the 2RPU-2SPR and any
@@ -40,7 +41,9 @@ The package's modules, each building only on those before it:
 - `prm_sync.identification.regression`: least squares (`base_regressor`, `least_squares`,
   `identify`, `Identification`);
 - `prm_sync.identification.consistent`: the physically consistent parameters
-  (`physical_constraints`, `consistent_parameters`, `Consistent`);
+  (`physical_constraints`, `pseudo_inertia_constraints`, `consistent_parameters`,
+  `Consistent`; a robot with ten-parameter bodies needs clarabel: ``pip install
+  'prm-sync[identify]'``);
 - `prm_sync.identification.parameters`: their file (`save_parameters`, `load_parameters`);
 - `prm_sync.identification.validation`: the prediction on another log (`validate`,
   `Validation`, `validation_figure`);
@@ -51,7 +54,12 @@ Every name is importable from ``prm_sync.identification`` itself, as listed in `
 
 from __future__ import annotations
 
-from .consistent import Consistent, consistent_parameters, physical_constraints
+from .consistent import (
+    Consistent,
+    consistent_parameters,
+    physical_constraints,
+    pseudo_inertia_constraints,
+)
 from .filters import (
     FILTER_ATTENUATION_DB,
     FILTER_TRANSITION,
@@ -64,6 +72,7 @@ from .parameters import load_parameters, save_parameters
 from .pipeline import identify_log
 from .regression import (
     COND_WARNING,
+    KIND_UNITS,
     NUMERICAL_FLOOR,
     POOR_RELATIVE_SE,
     Identification,
@@ -97,10 +106,12 @@ __all__ = [
     "CUTOFF_FACTOR", "CUTOFF_MAX_FRACTION", "FORCE_MODES", "VELOCITY_SOURCES", "Regression",
     "prepare",
     # least squares
-    "COND_WARNING", "NUMERICAL_FLOOR", "POOR_RELATIVE_SE", "Identification", "base_regressor",
+    "COND_WARNING", "KIND_UNITS", "NUMERICAL_FLOOR", "POOR_RELATIVE_SE", "Identification",
+    "base_regressor",
     "force_units", "parameter_units", "identify", "least_squares",
     # physically consistent parameters
-    "Consistent", "physical_constraints", "consistent_parameters",
+    "Consistent", "physical_constraints", "pseudo_inertia_constraints",
+    "consistent_parameters",
     # their file
     "save_parameters", "load_parameters",
     # validation

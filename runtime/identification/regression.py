@@ -1,8 +1,9 @@
 """Least squares on the stacked samples: the base parameters with their standard errors,
 condition numbers and warnings (`least_squares`, `identify`, `Identification`).
 
-Units: masses kg, inertias kg m^2 (each base parameter has the unit of the standard parameter
-that defines it); forces N, N m.
+Units: masses kg, first moments kg m, inertias kg m^2, friction N s/m and N, damping
+N m s/rad (`KIND_UNITS`; each base parameter has the unit of the standard parameter that
+defines it); forces N, N m.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .. import theta_layout
 from ..library import force_units as library_force_units
 from ..model import Model, ModelError
 
@@ -63,19 +65,29 @@ def base_regressor(model: Model, X: Any, Xdot: Any, Xdot_r: Any, Xddot_r: Any) -
     return model.base_regressor(X, Xdot, Xdot_r, Xddot_r)
 
 
+#: The unit of each kind of parameter (`prm_sync.theta_layout.KINDS`) for a prismatic
+#: actuator (q in m); a direct drive's "rotor inertia" is its moving mass (kg).
+KIND_UNITS = {"mass": "kg", "inertia": "kg m^2", "first_moment": "kg m",
+              "inertia_origin": "kg m^2", "product": "kg m^2", "actuator_inertia": "kg m^2",
+              "viscous": "N s/m", "coulomb": "N", "offset": "N", "damping": "N m s/rad"}
+
+
 def parameter_units(model: Model) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """The units of the standard and of the base parameters.
 
     Parameters
     ----------
     model : Model
-        The model (its parameter names and base map).
+        The model (its parameter kinds, `Model.theta_kinds`, and base map).
 
     Returns
     -------
     tuple of (tuple of str, tuple of str)
-        'kg' for a mass, 'kg m^2' for an inertia: per standard parameter (n_theta), then per
-        base parameter (n_base; the unit of the standard parameter that defines it).
+        Per standard parameter (n_theta), then per base parameter (n_base; the unit of the
+        standard parameter that defines it): 'kg' for a mass, 'kg m' for a first moment,
+        'kg m^2' for an inertia or a rotor's inertia (kg for a direct drive's moving mass),
+        'N s/m', 'N' and 'N m s/rad' for viscous, Coulomb or constant friction and damping
+        (`KIND_UNITS`).
 
     Examples
     --------
@@ -86,8 +98,18 @@ def parameter_units(model: Model) -> tuple[tuple[str, ...], tuple[str, ...]]:
     (('kg', 'kg m^2'), 18)
     """
     names = model.library.meta.THETA_NAMES
-    std = tuple("kg" if n.startswith("m_") else "kg m^2" for n in names)
-    return std, tuple(std[i] for i in model.base_map.independent)
+    kinds = tuple(getattr(model.library.meta, "THETA_KINDS", ()) or ())
+    if len(kinds) != len(names):  # a model generated before theta had kinds
+        kinds = tuple("mass" if n.startswith("m_") else "inertia" for n in names)
+    std = [KIND_UNITS.get(k, "") for k in kinds]
+    transmissions = list(getattr(model.library.meta, "TRANSMISSIONS", ()) or ())
+    limb = 0
+    for i, k in enumerate(kinds):
+        if k == "actuator_inertia":
+            if limb < len(transmissions) and transmissions[limb][0] == "direct":
+                std[i] = "kg"
+            limb += 1
+    return tuple(std), tuple(std[i] for i in model.base_map.independent)
 
 
 def force_units(model: Model) -> tuple[str, ...]:
@@ -548,12 +570,24 @@ def least_squares(model: Model, W: np.ndarray, F: np.ndarray, *, weights: Any = 
 
 
 def _check_physical(model: Model, result: Identification) -> None:
-    """Warn for base parameters that must be positive for any physical robot (those whose
-    definition adds masses or inertias with positive coefficients) and are not."""
+    """Warn for base parameters that must be positive (or non-negative) for any physical robot
+    and are not: those whose definition adds, with positive coefficients, only masses and
+    principal inertias (positive), or the rotor inertias, friction and damping coefficients
+    (non-negative). Coefficients below 1e-9 of a row's largest are rounding of the base map."""
     P = model.base_map.P
+    kinds = tuple(getattr(model.library.meta, "THETA_KINDS", ()) or ())
+    if len(kinds) != P.shape[1]:
+        kinds = tuple("mass" if u == "kg" else "inertia" for u in parameter_units(model)[0])
     for i, row in enumerate(P):
-        if np.all(row >= 0) and not result.beta[i] > 0:
-            kind = "mass" if result.units[i] == "kg" else "inertia"
-            result.warnings.append(
-                f"the {kind} estimate [{result.names[i]}] = {result.beta[i]:.4g} "
-                f"{result.units[i]} is not physical (it must be positive)")
+        big = np.abs(row) > 1e-9 * np.abs(row).max()
+        used = {kinds[j] for j in np.flatnonzero(big)}
+        if not (np.all(row[big] > 0) and all(theta_layout.SIGN.get(k) == 1 for k in used)):
+            continue
+        strict = bool(used & {"mass", "inertia"})
+        if (result.beta[i] > 0) if strict else (result.beta[i] >= 0):
+            continue
+        kind = ("mass" if result.units[i] == "kg" else "inertia") if strict else "coefficient"
+        need = "positive" if strict else "non-negative"
+        result.warnings.append(
+            f"the {kind} estimate [{result.names[i]}] = {result.beta[i]:.4g} "
+            f"{result.units[i]} is not physical (it must be {need})")

@@ -21,6 +21,9 @@ VELOCITY_SOURCES = ("auto", "position", "velocity")
 #: the sampling rate.
 CUTOFF_FACTOR = 20.0
 CUTOFF_MAX_FRACTION = 0.05
+#: Default half-width of the window dropped about a velocity reversal of a measured log, in
+#: periods of the cut-off (2 / f_c; see `prepare`).
+REVERSAL_WINDOW_FACTOR = 2.0
 
 
 @dataclass
@@ -138,7 +141,8 @@ def _sample_rate(log: Log) -> float:
 
 def prepare(model: Model, log: Log, *, force: str = "auto", cutoff: float | None = None,
             decimation: int | None = None, velocity_from: str = "auto",
-            hold: bool | None = None, filtered: bool | None = None) -> Regression:
+            hold: bool | None = None, filtered: bool | None = None,
+            reversal_window: float | None = None) -> Regression:
     """The samples of the regression F = W beta from a log.
 
     Exact (the log has Xddot, and the force is the one received, or no disturbance acted):
@@ -168,6 +172,17 @@ def prepare(model: Model, log: Log, *, force: str = "auto", cutoff: float | None
       disturbance seeds they cover the true values as a calibrated, slightly conservative
       estimator does).
 
+    - With Coulomb friction in the model (actuators with friction: Fc sign(qdot)): its
+      regressor columns are J0_i^T sign(qdot_i) at the filtered velocity, low-pass filtered
+      like the force (the force's step at a reversal is smoothed by the filter, and so must
+      be the column that explains it), which costs another half kernel at each end; and the
+      samples within `reversal_window` of a sign change of an actuator's filtered velocity
+      are dropped: about a reversal the motion sticks, or chatters at the control rate, and
+      the friction there is not sign(qdot) of a filtered velocity (measured on the geared
+      3-RPS, 20 Hz cut-off, exact forces: RMS residual of the true parameters 0.18 N with
+      every sample, 0.016 N dropping 1 / f_c about each reversal, 1.5e-3 N with 2 / f_c,
+      2.6e-4 N with 3 / f_c). A real robot's stiction and Stribeck friction sit there too.
+
     Parameters
     ----------
     model : Model
@@ -187,6 +202,10 @@ def prepare(model: Model, log: Log, *, force: str = "auto", cutoff: float | None
         Whether the force is held over each sample interval.
     filtered : bool, optional
         Force the filtered (True) or exact (False) treatment; None: by the log's columns.
+    reversal_window : float, optional
+        Samples of a filtered log within this many seconds of an actuator's velocity
+        reversal are dropped (a model with Coulomb friction only; default
+        ``REVERSAL_WINDOW_FACTOR / cutoff``; 0 keeps them).
 
     Returns
     -------
@@ -217,6 +236,10 @@ def prepare(model: Model, log: Log, *, force: str = "auto", cutoff: float | None
     if decimation is not None and not (isinstance(decimation, (int, np.integer))
                                        and not isinstance(decimation, bool) and decimation >= 1):
         raise ModelError(f"decimation: expected a positive integer, got {decimation!r}")
+    if reversal_window is not None and not (finite_number(reversal_window)
+                                            and reversal_window >= 0):
+        raise ModelError(f"reversal_window: expected a non-negative number of seconds, got "
+                         f"{reversal_window!r}")
     if velocity_from not in VELOCITY_SOURCES:
         raise ModelError(f"velocity_from: expected one of {', '.join(VELOCITY_SOURCES)}, got "
                          f"{velocity_from!r}")
@@ -232,7 +255,8 @@ def prepare(model: Model, log: Log, *, force: str = "auto", cutoff: float | None
     if not filtered:
         if "Xddot" not in c:
             raise ModelError(f"{log.path}: filtered = False needs the column Xddot")
-        given = [k for k, v in (("cutoff", cutoff), ("decimation", decimation)) if v is not None]
+        given = [k for k, v in (("cutoff", cutoff), ("decimation", decimation),
+                                ("reversal_window", reversal_window)) if v is not None]
         if given:  # they would be ignored silently
             verb, them = ("apply", "them") if len(given) > 1 else ("applies", "it")
             raise ModelError(f"{log.path}: {' and '.join(given)} {verb} to a measured log "
@@ -316,8 +340,42 @@ def prepare(model: Model, log: Log, *, force: str = "auto", cutoff: float | None
         decimation = max(1, int(1.0 / float(np.sum(h * h))))
     elif not (isinstance(decimation, int) and decimation >= 1):
         raise ModelError(f"decimation: expected a positive integer, got {decimation!r}")
-    keep = slice(2, LX.shape[0] - 2, decimation)  # where both differences are central
+    coulomb = _coulomb_columns(model)
+    # Where both differences are central; with Coulomb friction also where its column can be
+    # filtered like the force (another half kernel at each end).
+    edge = max(2, half) if coulomb else 2
+    keep = np.arange(edge, LX.shape[0] - edge, decimation)
+    dropped = 0
+    if coulomb:
+        limbs = [i for _, i in coulomb]
+        J0 = model.jacobian(LX)
+        qdot = np.einsum("nij,nj->ni", J0, LV)[:, limbs]
+        if reversal_window is None:
+            reversal_window = REVERSAL_WINDOW_FACTOR / cutoff
+        if reversal_window > 0:
+            near = _near_reversals(qdot, int(round(reversal_window * rate)))
+            dropped = int(np.sum(near[keep]))
+            keep = keep[~near[keep]]
+    if keep.size < model.n_base // n_x + 1:
+        raise ModelError(f"{log.path}: too few samples left: {keep.size} of {log.n} (the "
+                         f"low-pass at {cutoff:g} Hz drops {edge + half} at each end"
+                         + (f", the velocity reversals {dropped} more" if dropped else "")
+                         + "); log longer or raise --cutoff")
     W = model.base_regressor(LX[keep], LV[keep], LV[keep], LA[keep])
+    if coulomb:
+        # Centred on each sample (the force's kernel with hold is offset by half a sample
+        # to centre the held force on it too).
+        W[:, :, [j for j, _ in coulomb]] = _filtered_coulomb(J0, qdot, limbs, h)[keep - half]
+        notes.append("Coulomb friction: its columns sign(qdot_i) J0_i at the filtered "
+                     "velocity, averaged over each sample interval, then low-pass filtered as "
+                     "the force is (its jump at a velocity reversal is smoothed in the force, "
+                     f"so it is in the regressor too); {edge - 2} more samples dropped at "
+                     "each end")
+        if reversal_window > 0:
+            notes.append(f"{dropped} samples within {reversal_window:.4g} s of a velocity "
+                         "reversal of an actuator dropped (there the motion sticks or "
+                         "chatters, and the friction is not sign(qdot) of the filtered "
+                         "velocity)")
     tt = t[half:half + LX.shape[0]][keep]
     noise_std = None
     if log.noise is not None and force == "commanded":
@@ -329,6 +387,50 @@ def prepare(model: Model, log: Log, *, force: str = "auto", cutoff: float | None
                  + (", force held over each sample (zero-order hold)" if hold else ""))
     return Regression(W, LF[keep], tt, "filtered", notes, log.path, cutoff=cutoff,
                       decimation=decimation, noise_std=noise_std, force=force)
+
+
+def _coulomb_columns(model: Model) -> list[tuple[int, int]]:
+    """(base column, actuator) of each Coulomb friction coefficient among the base
+    parameters (a base parameter defined by theta's entry Fc_i alone)."""
+    kinds = tuple(getattr(model.library.meta, "THETA_KINDS", ()) or ())
+    if "coulomb" not in kinds:
+        return []
+    coulomb = [k for k, kind in enumerate(kinds) if kind == "coulomb"]  # in limb order
+    out = []
+    for j, col in enumerate(model.base_map.independent):
+        if col in coulomb:
+            out.append((j, coulomb.index(col)))
+    return out
+
+
+def _filtered_coulomb(J0: np.ndarray, qdot: np.ndarray, limbs: list[int],
+                      kernel: np.ndarray) -> np.ndarray:
+    """The regressor's Coulomb columns J0_i(X)^T sgn(qdot_i) (n_x each) filtered by kernel:
+    (len(qdot) - len(kernel) + 1, n_x, len(limbs)); J0 (n, n_q, n_x), qdot (n, limbs).
+
+    sgn is the mean of sign(qdot_i) over the sample's interval [k - 1/2, k + 1/2], qdot
+    taken linear there: clip(4 qdot_k / abs(qdot_k+1 - qdot_k-1), -1, 1) (sign(qdot_k)
+    where qdot does not change). So a reversal between two samples moves the filtered step
+    by its fraction of the interval, as it does in the force."""
+    step = np.zeros_like(qdot)
+    step[1:-1] = np.abs(qdot[2:] - qdot[:-2])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sgn = np.where(step > 0, np.clip(4 * qdot / step, -1.0, 1.0), np.sign(qdot))
+    cols = J0[:, limbs, :] * sgn[:, :, None]  # (n, limbs, n_x)
+    out: np.ndarray = zero_phase_fir(cols, kernel).transpose(0, 2, 1)
+    return out
+
+
+def _near_reversals(qdot: np.ndarray, width: int) -> np.ndarray:
+    """Whether each sample is within `width` samples of a sign change of a column of qdot."""
+    n = qdot.shape[0]
+    s = np.sign(qdot)
+    change = np.flatnonzero(np.any(s[1:] != s[:-1], axis=1))  # between k and k + 1
+    marks = np.zeros(n + 1)
+    np.add.at(marks, np.clip(change - width + 1, 0, n), 1.0)
+    np.add.at(marks, np.clip(change + width + 1, 0, n), -1.0)
+    near: np.ndarray = np.cumsum(marks)[:n] > 0
+    return near
 
 
 def _xdot_from_qdot(model: Model, X: np.ndarray, qdot: np.ndarray) -> np.ndarray:

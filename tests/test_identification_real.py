@@ -1,0 +1,251 @@
+"""Identification of a robot with real actuators (issue 28): the geared 3-RPS of
+examples/robots/3rps_geared.toml (88 standard parameters: seven ten-parameter bodies, per limb
+a geared actuator's rotor inertia, viscous, Coulomb and constant friction, and the passive
+joints' damping; 43 base parameters).
+
+References independent of the code under test: the configured parameters mapped by the
+generated base map (`Model.base_parameters`); the pseudo-inertias' eigenvalues by numpy's
+eigvalsh of `theta_layout.pseudo_inertia`, the signs of the friction coefficients read here
+from the parameter names; the designed trajectory's velocity reversals from the Fourier series
+evaluated here.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from example_robots import robot
+
+from prm_sync import identification as idn
+from prm_sync import simulate, theta_layout
+
+ROOT = Path(__file__).resolve().parent.parent
+#: The friction, actuator and damping parameters, by their names' prefixes.
+ACTUATOR = ("Ia_", "Fv_", "Fc_", "Fo_", "Db_", "Dp_")
+NON_NEGATIVE = ("Ia_", "Fv_", "Fc_", "Db_", "Dp_")
+
+
+def cli(*argv):
+    p = subprocess.run([sys.executable, "-m", "prm_sync", *map(str, argv)], capture_output=True,
+                       text=True, cwd=ROOT, env=os.environ.copy(), timeout=600)
+    return p.returncode, p.stdout, p.stderr
+
+
+@pytest.fixture(scope="module")
+def geared():
+    cfg, model, _ = robot("3rps_geared")
+    assert model.n_theta == 88 and model.n_base == 43
+    return cfg, model
+
+
+@pytest.fixture(scope="module")
+def design(geared, tmp_path_factory):
+    """A small design (3 harmonics of 0.5 Hz, seconds) written as a trajectory file."""
+    from prm_sync.codegen import excitation
+
+    cfg, _ = geared
+    tr = excitation.design(cfg, harmonics=3, samples=40, max_iter=40, period=2.0)
+    path = tmp_path_factory.mktemp("geared") / "excitation.toml"
+    path.write_text(tr.to_toml())
+    return tr, path
+
+
+def nonzero(model, truth):
+    """The base parameters the configuration gives a value (the limb bodies' transverse first
+    moments are 0: their base values are the base map's rounding, ~1e-11)."""
+    return np.abs(truth) > 1e-8
+
+
+def names_of(model):
+    return list(model.library.meta.THETA_NAMES)
+
+
+def check_physical(model, theta):
+    """Pseudo-inertias positive semidefinite, friction, damping and rotor inertia >= 0."""
+    names = names_of(model)
+    fulls = [start for _, kind, start, size in model.theta_blocks if kind == "full"]
+    assert len(fulls) == 7
+    for start in fulls:
+        assert names[start].startswith("m_")
+        J = theta_layout.pseudo_inertia(theta[start:start + 10])
+        assert np.linalg.eigvalsh(J)[0] >= -1e-12, (names[start], np.linalg.eigvalsh(J))
+    for i, n in enumerate(names):
+        if n.startswith(NON_NEGATIVE):
+            assert theta[i] >= -1e-12, (n, theta[i])
+
+
+def test_design_reverses_every_actuator(geared, design):
+    """The excitation keeps the force and conditioning bounds, excites the base parameters
+    (unit columns) better than the configured trajectory, and every actuator's velocity
+    changes sign within a period, with time on both sides (Coulomb against the offset)."""
+    cfg, model = geared
+    tr, _ = design
+    info = tr.info
+    assert info["bounds_used"]["force"] <= 1.0 and info["bounds_used"]["cond"] <= 1.0
+    t = np.linspace(0.0, 2.0, 2001)[:-1]
+    X, V, A = tr.evaluate(t)
+    Yb = model.base_regressor(X, V, V, A).reshape(-1, model.n_base)
+    Xc, Vc, Ac = cfg.trajectory.evaluate(np.linspace(0, 8, 4000))
+    Yc = model.base_regressor(Xc, Vc, Vc, Ac).reshape(-1, model.n_base)
+
+    def cond(Y):
+        return np.linalg.cond(Y / np.linalg.norm(Y, axis=0))
+    # measured: 5.9e5 against 1.5e7
+    assert cond(Yb) < cond(Yc)
+    qdot = np.einsum("nij,nj->ni", model.jacobian(X), V)
+    for i in range(model.n_q):
+        positive = np.mean(qdot[:, i] > 0)
+        assert 0.2 < positive < 0.8, (i, positive)
+
+
+@pytest.fixture(scope="module")
+def exact(geared, design, tmp_path_factory):
+    """The simulator's 1-ms logs along the design: one to identify, one held out."""
+    _, model = geared
+    _, traj = design
+    tmp = tmp_path_factory.mktemp("exact")
+    r = simulate(model, trajectory=traj, duration=2.0)
+    assert r.ok, r.reason
+    r.save(tmp / "run.npz")
+    held = simulate(model, trajectory=traj, duration=2.0, seed=7, noise=8.0)
+    assert held.ok, held.reason
+    held.save(tmp / "held.npz")
+    return tmp / "run.npz", tmp / "held.npz"
+
+
+def test_the_simulators_log_identifies_every_parameter_exactly(geared, exact):
+    _, model = geared
+    path, held = exact
+    result = idn.identify_log(model, path)
+    assert result.method == "exact"
+    truth = model.base_parameters()
+    big = nonzero(model, truth)
+    rel = np.abs(result.beta - truth) / np.abs(truth)
+    # measured: median 1e-9, worst 2e-7
+    assert np.median(rel[big]) <= 1e-8, rel
+    assert rel[big].max() <= 1e-5, rel
+    names = model.base_map.names
+    friction = [i for i, n in enumerate(names) if n.startswith(ACTUATOR)]
+    assert len(friction) == 18
+    assert rel[friction].max() <= 1e-6, {names[i][:5]: rel[i] for i in friction}
+    # the zero ones within rounding of the largest parameter of their unit
+    assert np.all(np.abs(result.beta - truth)[~big] <= 1e-6 * np.abs(truth).max())
+    units = dict(zip(names, result.units))
+    assert units["Ia_1"] == "kg m^2" and units[names[friction[1]]] == "N s/m"
+
+    c = result.consistent
+    assert c.converged
+    check_physical(model, c.theta)
+    # It reproduces the least-squares base parameters within their standard errors.
+    assert np.all(np.abs(c.beta - result.beta) <= result.std_error), (
+        (c.beta - result.beta) / result.std_error)
+    v = idn.validate(model, result, held)
+    assert max(v.rms_ls) <= 1e-6 * max(v.measured_rms)
+    assert max(v.rms_consistent) <= 1e-6 * max(v.measured_rms)
+
+
+def test_an_inconsistent_estimate_is_projected_onto_physical_bodies(geared, exact):
+    """A base estimate no physical robot has (the platform's Ixx above Iyy + Izz, its
+    pseudo-inertia indefinite; a negative viscous friction) is mapped by the semidefinite
+    program (clarabel) to parameters with positive semidefinite pseudo-inertias, closer to
+    it (in the information's metric) than the configured physical parameters are."""
+    pytest.importorskip("clarabel")
+    _, model = geared
+    path, _ = exact
+    result = idn.identify_log(model, path, consistent=False)
+    names = names_of(model)
+    bad = model.theta.copy()
+    i_xx, i_yy, i_zz = (names.index(f"{a}_platform") for a in ("Ixx", "Iyy", "Izz"))
+    bad[i_xx] = 1.5 * (bad[i_yy] + bad[i_zz])
+    bad[names.index("Fv_2")] = -3.0
+    assert np.linalg.eigvalsh(theta_layout.pseudo_inertia(bad[:10]))[0] < 0
+    result.beta = model.base_parameters(bad)
+    c = idn.consistent_parameters(model, result)
+    assert c.solver == "clarabel" and c.converged
+    check_physical(model, c.theta)
+
+    def dist(beta):
+        d = beta - result.beta
+        return d @ result.information @ d
+    assert dist(c.beta) < dist(model.base_parameters())
+    assert c.violation <= 1e-9
+
+
+def test_without_clarabel_the_error_names_the_extra(geared, exact, monkeypatch):
+    _, model = geared
+    path, _ = exact
+    result = idn.identify_log(model, path, consistent=False)
+    result.beta = result.beta.copy()
+    result.beta[0] = -1.0  # the platform's mass: no physical body, so the SDP must run
+    monkeypatch.setitem(sys.modules, "clarabel", None)
+    with pytest.raises(ValueError, match=r"pip install 'prm-sync\[identify\]'"):
+        idn.consistent_parameters(model, result)
+
+
+@pytest.fixture(scope="module")
+def control_rate(geared, design):
+    """No disturbance, every control period (0.1 ms), 6 s (three periods) of the design."""
+    _, model = geared
+    _, traj = design
+    r = simulate(model, trajectory=traj, noise=0.0, duration=6.0, log_every=1)
+    assert r.ok, r.reason
+    return r
+
+
+def measured(r, rng, position_noise, force_noise):
+    X = r.X + rng.normal(0.0, position_noise, r.X.shape)
+    tau = r.tau_a + rng.normal(0.0, force_noise, r.tau_a.shape)
+    return idn.Log("encoders.csv", {"t": r.t, "X": X, "tau_a": tau})
+
+
+def test_a_measured_log_identifies_friction_and_actuators(geared, control_rate):
+    """Encoders with 1e-6 noise, exact forces, 40-Hz cut-off. The friction and the rotor
+    inertias come out within a few per cent; the weak parameters (the passive joints' damping
+    of 0.01-0.03 N m s/rad, the offsets of 0.5 N against 80 N of weight) are what the
+    standard errors say they are."""
+    _, model = geared
+    truth = model.base_parameters()
+    big = nonzero(model, truth)
+    names = model.base_map.names
+    reg = idn.prepare(model, measured(control_rate, np.random.default_rng(3), 1e-6, 0.0),
+                      cutoff=40.0)
+    assert reg.method == "filtered"
+    assert any("velocity reversal" in n for n in reg.notes)
+    result = idn.least_squares(model, reg.W, reg.F, weights="auto")
+    rel = np.abs(result.beta - truth) / np.abs(truth)
+    z = (result.beta - truth) / result.std_error
+    for prefix in ("Fv_", "Fc_"):
+        idx = [i for i, n in enumerate(names) if n.startswith(prefix)]
+        assert rel[idx].max() <= 0.05, (prefix, rel[idx])
+    assert np.mean(np.abs(z) <= 3) >= 0.9, z
+    cons = idn.consistent_parameters(model, result)
+    check_physical(model, cons.theta)
+    assert np.all(np.abs(cons.beta - result.beta)[big] <= 3 * result.std_error[big])
+
+
+def test_the_cli_identifies_and_writes_the_friction(geared, exact, tmp_path):
+    cfg, model = geared
+    path, held = exact
+    lib = ["--config", cfg.source, "--library", model.library.origin]
+    code, out, err = cli("identify", path, *lib, "--validate", held, "--save",
+                         tmp_path / "theta.npz")
+    assert code == 0, err
+    rows = {line.split()[0]: line.split() for line in out.splitlines() if line.strip()}
+    for limb in ("1", "2", "3"):
+        assert rows[f"Fc_{limb}"][1] == "N"
+        assert float(rows[f"Fc_{limb}"][2]) == pytest.approx(6.0, rel=1e-6)
+        assert rows[f"Ia_{limb}"][1:3] == ["kg", "m^2"]
+    assert "validation on" in out
+    saved = np.load(tmp_path / "theta.npz")
+    theta = dict(zip(saved["theta_names"].tolist(), saved["theta"]))
+    assert theta["Fv_1"] == pytest.approx(25.0, rel=1e-6)
+    assert theta["Fc_3"] == pytest.approx(6.0, rel=1e-6)
+    code, out, err = cli("identify", path, *lib, "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["consistent"]["solver"] in ("qp", "clarabel")
+    assert d["consistent"]["theta"]["Db_2"] == pytest.approx(0.03, rel=1e-5)
