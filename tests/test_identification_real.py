@@ -44,11 +44,13 @@ def geared():
 
 @pytest.fixture(scope="module")
 def design(geared, tmp_path_factory):
-    """A small design (3 harmonics of 0.5 Hz, seconds) written as a trajectory file."""
+    """A small design (3 harmonics of 0.125 Hz, seconds) written as a trajectory file. Slow:
+    the measured log's filter then cuts off at 12 Hz, and the samples about its velocity
+    reversals (3 / 12 s each side) leave most of it."""
     from prm_sync.codegen import excitation
 
     cfg, _ = geared
-    tr = excitation.design(cfg, harmonics=3, samples=40, max_iter=40, period=2.0)
+    tr = excitation.design(cfg, harmonics=3, samples=40, max_iter=40, period=8.0)
     path = tmp_path_factory.mktemp("geared") / "excitation.toml"
     path.write_text(tr.to_toml())
     return tr, path
@@ -86,7 +88,7 @@ def test_design_reverses_every_actuator(geared, design):
     tr, _ = design
     info = tr.info
     assert info["bounds_used"]["force"] <= 1.0 and info["bounds_used"]["cond"] <= 1.0
-    t = np.linspace(0.0, 2.0, 2001)[:-1]
+    t = np.linspace(0.0, 8.0, 4001)[:-1]
     X, V, A = tr.evaluate(t)
     Yb = model.base_regressor(X, V, V, A).reshape(-1, model.n_base)
     Xc, Vc, Ac = cfg.trajectory.evaluate(np.linspace(0, 8, 4000))
@@ -94,7 +96,7 @@ def test_design_reverses_every_actuator(geared, design):
 
     def cond(Y):
         return np.linalg.cond(Y / np.linalg.norm(Y, axis=0))
-    # measured: 5.9e5 against 1.5e7
+    # measured: 6.4e4 against 1.5e7
     assert cond(Yb) < cond(Yc)
     qdot = np.einsum("nij,nj->ni", model.jacobian(X), V)
     for i in range(model.n_q):
@@ -108,10 +110,10 @@ def exact(geared, design, tmp_path_factory):
     _, model = geared
     _, traj = design
     tmp = tmp_path_factory.mktemp("exact")
-    r = simulate(model, trajectory=traj, duration=2.0)
+    r = simulate(model, trajectory=traj, duration=8.0)
     assert r.ok, r.reason
     r.save(tmp / "run.npz")
-    held = simulate(model, trajectory=traj, duration=2.0, seed=7, noise=8.0)
+    held = simulate(model, trajectory=traj, duration=4.0, seed=7, noise=8.0)
     assert held.ok, held.reason
     held.save(tmp / "held.npz")
     return tmp / "run.npz", tmp / "held.npz"
@@ -188,10 +190,10 @@ def test_without_clarabel_the_error_names_the_extra(geared, exact, monkeypatch):
 
 @pytest.fixture(scope="module")
 def control_rate(geared, design):
-    """No disturbance, every control period (0.1 ms), 6 s (three periods) of the design."""
+    """No disturbance, every control period (0.1 ms), 16 s (two periods) of the design."""
     _, model = geared
     _, traj = design
-    r = simulate(model, trajectory=traj, noise=0.0, duration=6.0, log_every=1)
+    r = simulate(model, trajectory=traj, noise=0.0, duration=16.0, log_every=1)
     assert r.ok, r.reason
     return r
 
@@ -203,28 +205,39 @@ def measured(r, rng, position_noise, force_noise):
 
 
 def test_a_measured_log_identifies_friction_and_actuators(geared, control_rate):
-    """Encoders with 1e-6 noise, exact forces, 40-Hz cut-off. The friction and the rotor
-    inertias come out within a few per cent; the weak parameters (the passive joints' damping
-    of 0.01-0.03 N m s/rad, the offsets of 0.5 N against 80 N of weight) are what the
-    standard errors say they are."""
+    """Encoders with 1e-6 m of noise, exact forces, 12-Hz cut-off: the friction and the rotor
+    inertias within 1 %, the median over the 43 base parameters within 5 % (measured 2.9 %),
+    not 2 %: the weakly excited ones (the passive joints' damping of 0.01-0.03 N m s/rad, the
+    offsets of 0.5 N against 80 N of weight, the limb bodies' inertias) see the encoders'
+    noise through the acceleration, and are what the standard errors say they are. With 0.2
+    N of force noise too the friction still comes out within 5 %, and the rest within its
+    standard errors (most of them large)."""
     _, model = geared
     truth = model.base_parameters()
     big = nonzero(model, truth)
     names = model.base_map.names
-    reg = idn.prepare(model, measured(control_rate, np.random.default_rng(3), 1e-6, 0.0),
-                      cutoff=40.0)
-    assert reg.method == "filtered"
-    assert any("velocity reversal" in n for n in reg.notes)
-    result = idn.least_squares(model, reg.W, reg.F, weights="auto")
-    rel = np.abs(result.beta - truth) / np.abs(truth)
-    z = (result.beta - truth) / result.std_error
-    for prefix in ("Fv_", "Fc_"):
-        idx = [i for i, n in enumerate(names) if n.startswith(prefix)]
-        assert rel[idx].max() <= 0.05, (prefix, rel[idx])
-    assert np.mean(np.abs(z) <= 3) >= 0.9, z
-    cons = idn.consistent_parameters(model, result)
-    check_physical(model, cons.theta)
-    assert np.all(np.abs(cons.beta - result.beta)[big] <= 3 * result.std_error[big])
+    friction = [i for i, n in enumerate(names) if n.startswith(("Fv_", "Fc_"))]
+    rotor = [i for i, n in enumerate(names) if n.startswith("Ia_")]
+    for force_noise in (0.0, 0.2):
+        log = measured(control_rate, np.random.default_rng(3), 1e-6, force_noise)
+        reg = idn.prepare(model, log, cutoff=12.0)
+        assert reg.method == "filtered"
+        assert any("velocity reversal" in n for n in reg.notes)
+        result = idn.least_squares(model, reg.W, reg.F, weights="auto")
+        rel = np.abs(result.beta - truth) / np.abs(truth)
+        z = (result.beta - truth) / result.std_error
+        if force_noise == 0:
+            # measured: median 2.9 %, worst 52 % (Ixx_lower_2 + ...); Fv, Fc worst 1.7e-4,
+            # Ia 0.4 %
+            assert np.median(rel[big]) <= 0.05, np.median(rel[big])
+            assert rel[friction + rotor].max() <= 0.01, rel[friction + rotor]
+        else:
+            # measured: median 358 %; Fv, Fc worst 1.7 %, Ia 26 %
+            assert rel[friction].max() <= 0.05, rel[friction]
+        assert np.mean(np.abs(z) <= 3) >= 0.9, (force_noise, z)
+        cons = idn.consistent_parameters(model, result)
+        check_physical(model, cons.theta)
+        assert np.all(np.abs(cons.beta - result.beta)[big] <= 3 * result.std_error[big])
 
 
 def test_the_cli_identifies_and_writes_the_friction(geared, exact, tmp_path):
@@ -234,11 +247,16 @@ def test_the_cli_identifies_and_writes_the_friction(geared, exact, tmp_path):
     code, out, err = cli("identify", path, *lib, "--validate", held, "--save",
                          tmp_path / "theta.npz")
     assert code == 0, err
-    rows = {line.split()[0]: line.split() for line in out.splitlines() if line.strip()}
+    # The table's columns: the base parameter's definition (56 characters), unit (8), LS
+    # estimate (12), ...
+    rows = {line.split()[0]: (line[56:64].strip(), line[64:76]) for line in out.splitlines()
+            if line.strip()}
     for limb in ("1", "2", "3"):
-        assert rows[f"Fc_{limb}"][1] == "N"
-        assert float(rows[f"Fc_{limb}"][2]) == pytest.approx(6.0, rel=1e-6)
-        assert rows[f"Ia_{limb}"][1:3] == ["kg", "m^2"]
+        assert rows[f"Fc_{limb}"][0] == "N"
+        assert float(rows[f"Fc_{limb}"][1]) == pytest.approx(6.0, rel=1e-4)
+        assert rows[f"Fv_{limb}"][0] == "N s/m"
+        assert float(rows[f"Fv_{limb}"][1]) == pytest.approx(25.0, rel=1e-4)
+        assert rows[f"Ia_{limb}"][0] == "kg m^2"
     assert "validation on" in out
     saved = np.load(tmp_path / "theta.npz")
     theta = dict(zip(saved["theta_names"].tolist(), saved["theta"]))

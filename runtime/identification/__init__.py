@@ -85,6 +85,7 @@ from .regression import (
 from .samples import (
     CUTOFF_FACTOR,
     CUTOFF_MAX_FRACTION,
+    REVERSAL_WINDOW_FACTOR,
     FORCE_MODES,
     VELOCITY_SOURCES,
     Regression,
@@ -103,7 +104,8 @@ __all__ = [
     "FILTER_ATTENUATION_DB", "FILTER_TRANSITION", "lowpass_kernel", "zero_phase_fir",
     "trajectory_bandwidth",
     # the samples
-    "CUTOFF_FACTOR", "CUTOFF_MAX_FRACTION", "FORCE_MODES", "VELOCITY_SOURCES", "Regression",
+    "CUTOFF_FACTOR", "CUTOFF_MAX_FRACTION", "FORCE_MODES", "REVERSAL_WINDOW_FACTOR",
+    "VELOCITY_SOURCES", "Regression",
     "prepare",
     # least squares
     "COND_WARNING", "KIND_UNITS", "NUMERICAL_FLOOR", "POOR_RELATIVE_SE", "Identification",

@@ -22,8 +22,8 @@ VELOCITY_SOURCES = ("auto", "position", "velocity")
 CUTOFF_FACTOR = 20.0
 CUTOFF_MAX_FRACTION = 0.05
 #: Default half-width of the window dropped about a velocity reversal of a measured log, in
-#: periods of the cut-off (2 / f_c; see `prepare`).
-REVERSAL_WINDOW_FACTOR = 2.0
+#: periods of the cut-off (3 / f_c; see `prepare`).
+REVERSAL_WINDOW_FACTOR = 3.0
 
 
 @dataclass
@@ -181,7 +181,9 @@ def prepare(model: Model, log: Log, *, force: str = "auto", cutoff: float | None
       the friction there is not sign(qdot) of a filtered velocity (measured on the geared
       3-RPS, 20 Hz cut-off, exact forces: RMS residual of the true parameters 0.18 N with
       every sample, 0.016 N dropping 1 / f_c about each reversal, 1.5e-3 N with 2 / f_c,
-      2.6e-4 N with 3 / f_c). A real robot's stiction and Stribeck friction sit there too.
+      2.6e-4 N with 3 / f_c, the default: below 2 / f_c the rest biases the weakly
+      excited parameters by some 10 %). A real robot's stiction and Stribeck friction sit
+      there too.
 
     Parameters
     ----------
