@@ -85,8 +85,8 @@ from .regression import (
 from .samples import (
     CUTOFF_FACTOR,
     CUTOFF_MAX_FRACTION,
-    REVERSAL_WINDOW_FACTOR,
     FORCE_MODES,
+    REVERSAL_WINDOW_FACTOR,
     VELOCITY_SOURCES,
     Regression,
     prepare,

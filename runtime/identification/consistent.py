@@ -27,6 +27,7 @@ runtime's required dependencies stay numpy, cffi and matplotlib.
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass
 from typing import Any
 
@@ -256,9 +257,9 @@ def _solve_conic(H: np.ndarray, g: np.ndarray, G: np.ndarray, h: np.ndarray,
     """min 0.5 x^T H x + g^T x, G x <= h, sum_j x_j F_j - F_0 PSD for each (F (n, 4, 4) of
     the x's coefficients, F_0 (4, 4)) in lmis, by clarabel: (x, iterations, converged, active
     constraints, status)."""
-    try:
-        import clarabel
-        from scipy import sparse
+    try:  # by name: neither has type information (Any)
+        clarabel: Any = importlib.import_module("clarabel")
+        sparse: Any = importlib.import_module("scipy.sparse")
     except ImportError:
         raise ModelError("consistent parameters: a model with ten-parameter bodies needs "
                          "clarabel (a conic solver, for the pseudo-inertias' semidefinite "

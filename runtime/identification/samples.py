@@ -352,10 +352,9 @@ def prepare(model: Model, log: Log, *, force: str = "auto", cutoff: float | None
         limbs = [i for _, i in coulomb]
         J0 = model.jacobian(LX)
         qdot = np.einsum("nij,nj->ni", J0, LV)[:, limbs]
-        if reversal_window is None:
-            reversal_window = REVERSAL_WINDOW_FACTOR / cutoff
-        if reversal_window > 0:
-            near = _near_reversals(qdot, int(round(reversal_window * rate)))
+        window = REVERSAL_WINDOW_FACTOR / cutoff if reversal_window is None else reversal_window
+        if window > 0:
+            near = _near_reversals(qdot, int(round(window * rate)))
             dropped = int(np.sum(near[keep]))
             keep = keep[~near[keep]]
     if keep.size < model.n_base // n_x + 1:
@@ -373,8 +372,8 @@ def prepare(model: Model, log: Log, *, force: str = "auto", cutoff: float | None
                      "the force is (its jump at a velocity reversal is smoothed in the force, "
                      f"so it is in the regressor too); {edge - 2} more samples dropped at "
                      "each end")
-        if reversal_window > 0:
-            notes.append(f"{dropped} samples within {reversal_window:.4g} s of a velocity "
+        if window > 0:
+            notes.append(f"{dropped} samples within {window:.4g} s of a velocity "
                          "reversal of an actuator dropped (there the motion sticks or "
                          "chatters, and the friction is not sign(qdot) of the filtered "
                          "velocity)")
