@@ -76,7 +76,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
     if args.unweighted:
         weights = None
     prep = dict(force=args.force, cutoff=args.cutoff, decimation=args.decimation,
-                velocity_from=args.velocity_from, hold=args.hold)
+                velocity_from=args.velocity_from, hold=args.hold,
+                reversal_window=getattr(args, "reversal_window", None))
     result = idn.identify_log(model, args.log, weights=weights, noise_std=args.noise_std,
                               **prep)
     for other in args.validate or []:

@@ -267,3 +267,100 @@ def test_the_cli_identifies_and_writes_the_friction(geared, exact, tmp_path):
     d = json.loads(out)
     assert d["consistent"]["solver"] in ("qp", "clarabel")
     assert d["consistent"]["theta"]["Db_2"] == pytest.approx(0.03, rel=1e-5)
+
+
+def test_the_semidefinite_program_finds_the_minimum(geared, exact):
+    """An independent solution of the same problem: each pseudo-inertia J = L L^T (its
+    Cholesky factor's ten entries), the non-negative parameters squared, the objective of
+    `consistent_parameters` minimised by scipy's least squares from the configured
+    parameters. It finds no lower objective than clarabel's."""
+    pytest.importorskip("clarabel")
+    optimize = pytest.importorskip("scipy.optimize")
+    _, model = geared
+    path, _ = exact
+    result = idn.identify_log(model, path, consistent=False)
+    names = names_of(model)
+    bad = model.theta.copy()
+    i_xx, i_yy, i_zz = (names.index(f"{a}_platform") for a in ("Ixx", "Iyy", "Izz"))
+    bad[i_xx] = 1.5 * (bad[i_yy] + bad[i_zz])
+    upper = names.index("m_upper_2")
+    bad[upper + 1:upper + 4] *= 3.0  # its centre of mass far out: J indefinite
+    assert np.linalg.eigvalsh(theta_layout.pseudo_inertia(bad[upper:upper + 10]))[0] < 0
+    result.beta = model.base_parameters(bad)
+    # A noisy estimate's information (the exact log's spans 1e18: no reference reaches it).
+    result.information = result.information / result.information.max() * 1e6
+    c = idn.consistent_parameters(model, result)
+    assert c.solver == "clarabel"
+
+    P, info, theta0 = model.base_map.P, result.information, model.theta
+    scale = np.where(theta0 != 0, np.abs(theta0), 1.0)
+    Ps = P * scale
+    lam = np.linalg.eigvalsh(Ps.T @ info @ Ps)[-1]
+    e, V = np.linalg.eigh(info)
+    R = np.sqrt(np.clip(e, 0, None))[:, None] * V.T
+    fulls = [start for _, kind, start, _ in model.theta_blocks if kind == "full"]
+    square = [i for i, n in enumerate(names) if n.startswith(NON_NEGATIVE)]
+    tril = np.tril_indices(4)
+
+    def pi_of(J):
+        S = J[:3, :3]
+        inertia = np.trace(S) * np.eye(3) - S
+        return np.array([J[3, 3], *J[:3, 3], inertia[0, 0], inertia[0, 1], inertia[1, 1],
+                         inertia[0, 2], inertia[1, 2], inertia[2, 2]])
+
+    def theta_of(p):
+        th = p.copy()
+        for start in fulls:
+            L = np.zeros((4, 4))
+            L[tril] = p[start:start + 10]
+            th[start:start + 10] = pi_of(L @ L.T + 1e-9 * np.eye(4))
+        th[square] = p[square] ** 2
+        return th
+
+    def dtheta(p):
+        """d theta / d p (pi is linear in J, J = L L^T + 1e-9 I)."""
+        D = np.eye(p.size)
+        for start in fulls:
+            L = np.zeros((4, 4))
+            L[tril] = p[start:start + 10]
+            for k, (a, b) in enumerate(zip(*tril)):
+                E = np.zeros((4, 4))
+                E[a, b] = 1.0
+                D[start:start + 10, start + k] = pi_of(E @ L.T + L @ E.T)
+        D[square, square] = 2 * p[square]
+        return D
+
+    A = np.vstack([R @ P / np.sqrt(lam), np.sqrt(1e-9) * np.diag(1 / scale)])
+
+    def residual(p):
+        th = theta_of(p)
+        return np.concatenate([R @ (P @ th - result.beta) / np.sqrt(lam),
+                               np.sqrt(1e-9) * (th - theta0) / scale])
+
+    p0 = theta0.copy()
+    for start in fulls:
+        J = theta_layout.pseudo_inertia(theta0[start:start + 10]) - 1e-9 * np.eye(4)
+        p0[start:start + 10] = np.linalg.cholesky(J)[tril]
+    p0[square] = np.sqrt(theta0[square])
+    assert np.allclose(theta_of(p0), theta0, rtol=1e-9, atol=1e-12)
+    def refine(start):
+        return theta_of(optimize.least_squares(residual, start, jac=lambda p: A @ dtheta(p),
+                                               method="lm", xtol=1e-15, ftol=1e-15,
+                                               gtol=1e-15, max_nfev=400).x)
+
+    def objective(th):
+        return float(np.sum(np.concatenate([R @ (P @ th - result.beta) / np.sqrt(lam),
+                                            np.sqrt(1e-9) * (th - theta0) / scale]) ** 2))
+    check_physical(model, c.theta)
+    # From the configured parameters the reference descends far (measured: to 1.0e-6 from
+    # 8.1e-3), not below clarabel's 1.7e-7; from clarabel's solution it finds no descent.
+    from_configured = objective(refine(p0))
+    assert from_configured <= 1e-3 * objective(theta0)
+    assert objective(c.theta) <= from_configured
+    pc = c.theta.copy()
+    for start in fulls:
+        e, V = np.linalg.eigh(theta_layout.pseudo_inertia(c.theta[start:start + 10]))
+        J = (V * np.clip(e - 1e-9, 1e-15, None)) @ V.T
+        pc[start:start + 10] = np.linalg.cholesky(J)[tril]
+    pc[square] = np.sqrt(np.clip(c.theta[square], 0, None))
+    assert objective(refine(pc)) >= objective(c.theta) * (1 - 1e-3)

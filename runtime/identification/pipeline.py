@@ -23,7 +23,8 @@ def identify_log(model: Model, path: str | Path, weights: Any = "auto", *, force
                  cutoff: float | None = None, decimation: int | None = None,
                  velocity_from: str = "auto", filtered: bool | None = None,
                  hold: bool | None = None, noise_std: Any = None,
-                 consistent: bool = True) -> Identification:
+                 consistent: bool = True,
+                 reversal_window: float | None = None) -> Identification:
     """Identify the base parameters from a log file.
 
     `load_log`, `prepare`, `least_squares` and (by default) `consistent_parameters`.
@@ -36,7 +37,7 @@ def identify_log(model: Model, path: str | Path, weights: Any = "auto", *, force
         A ``.npz`` or ``.csv`` log (see `load_log` for the columns).
     weights : None, "auto" or array_like, shape (n_x,), optional
         Row weights, as for `least_squares` (default "auto").
-    force, cutoff, decimation, velocity_from, filtered, hold
+    force, cutoff, decimation, velocity_from, filtered, hold, reversal_window
         The preparation, as for `prepare`.
     noise_std : float or array_like, shape (n_x,), optional
         The noise of the forces (N, N m; one value or n_x), overriding the one the log states.
@@ -73,7 +74,8 @@ def identify_log(model: Model, path: str | Path, weights: Any = "auto", *, force
                              f"numbers (N, N m), got {shown(noise_std)}")
     log = load_log(model, path)
     reg = prepare(model, log, force=force, cutoff=cutoff, decimation=decimation,
-                  velocity_from=velocity_from, filtered=filtered, hold=hold)
+                  velocity_from=velocity_from, filtered=filtered, hold=hold,
+                  reversal_window=reversal_window)
     stated = reg.noise_std
     if noise_std is not None:
         stated = np.broadcast_to(given.astype(float).reshape(-1), (model.n_x,)).copy()
