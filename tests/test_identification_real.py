@@ -127,13 +127,13 @@ def test_the_simulators_log_identifies_every_parameter_exactly(geared, exact):
     truth = model.base_parameters()
     big = nonzero(model, truth)
     rel = np.abs(result.beta - truth) / np.abs(truth)
-    # measured: median 1e-9, worst 2e-7
+    # measured: median 2.2e-10, worst 1.3e-9 (friction and actuators 1.2e-9)
     assert np.median(rel[big]) <= 1e-8, rel
-    assert rel[big].max() <= 1e-5, rel
+    assert rel[big].max() <= 1e-7, rel
     names = model.base_map.names
     friction = [i for i, n in enumerate(names) if n.startswith(ACTUATOR)]
     assert len(friction) == 18
-    assert rel[friction].max() <= 1e-6, {names[i][:5]: rel[i] for i in friction}
+    assert rel[friction].max() <= 1e-7, {names[i][:5]: rel[i] for i in friction}
     # the zero ones within rounding of the largest parameter of their unit
     assert np.all(np.abs(result.beta - truth)[~big] <= 1e-6 * np.abs(truth).max())
     units = dict(zip(names, result.units))
@@ -142,7 +142,8 @@ def test_the_simulators_log_identifies_every_parameter_exactly(geared, exact):
     c = result.consistent
     assert c.converged
     check_physical(model, c.theta)
-    # It reproduces the least-squares base parameters within their standard errors.
+    # It reproduces the least-squares base parameters within their standard errors
+    # (measured: 0.06 of them at most; Mahalanobis distance 0.17).
     assert np.all(np.abs(c.beta - result.beta) <= result.std_error), (
         (c.beta - result.beta) / result.std_error)
     v = idn.validate(model, result, held)
@@ -227,12 +228,13 @@ def test_a_measured_log_identifies_friction_and_actuators(geared, control_rate):
         rel = np.abs(result.beta - truth) / np.abs(truth)
         z = (result.beta - truth) / result.std_error
         if force_noise == 0:
-            # measured: median 2.9 %, worst 52 % (Ixx_lower_2 + ...); Fv, Fc worst 1.7e-4,
-            # Ia 0.4 %
+            # measured: 150 samples, median 2.9 %, worst 52 % (Ixx_lower_2 + Ixx_upper_2);
+            # Fv, Fc worst 1.7e-4, Ia 0.4 %
             assert np.median(rel[big]) <= 0.05, np.median(rel[big])
             assert rel[friction + rotor].max() <= 0.01, rel[friction + rotor]
         else:
-            # measured: median 358 %; Fv, Fc worst 1.7 %, Ia 26 %
+            # measured: median 358 % (worst Db_3: 89 times its 0.03); Fv, Fc worst 1.7 %,
+            # Ia 26 %; the consistent estimate by clarabel (7 constraints active)
             assert rel[friction].max() <= 0.05, rel[friction]
         assert np.mean(np.abs(z) <= 3) >= 0.9, (force_noise, z)
         cons = idn.consistent_parameters(model, result)
