@@ -636,6 +636,43 @@ def limb_inertia_estimates(results: Runs) -> Figure:
                             ("Ixx_lower_1", "Ixx_upper_1"), "kg m$^2$")
 
 
+def actuator_estimates(results: Runs) -> Figure:
+    """Fig. 19: estimates of limb 1's actuator parameters (docs/robots.md section 1.1): the
+    rotor inertia Ia (kg m^2), viscous Fv (N s/m), Coulomb Fc (N) and constant Fo (N) friction,
+    as Fig. 16; drawn only for a robot whose description has actuator models.
+
+    Parameters
+    ----------
+    results : mapping of str to SimulationResult, iterable of them, or one
+        The runs to draw: variant name -> run of the default scenario.
+
+    Returns
+    -------
+    NotebookFigure
+        A matplotlib Figure (not registered with pyplot).
+
+    Raises
+    ------
+    ValueError
+        If there are no runs.
+    TypeError
+        If an element is not a SimulationResult.
+
+    Examples
+    --------
+    >>> from prm_sync import figures, simulate
+    >>> fig = figures.actuator_estimates(simulate(duration=0.05))   # the paper's: none
+    >>> len(fig.axes)
+    1
+    """
+    runs = _runs(results)
+    limb = next((n.split("_", 1)[1] for r in runs for n in r.theta_names
+                 if n.startswith("Fv_")), "1")
+    return _estimate_figure(runs, f"Actuator parameter estimates (limb {limb})",
+                            tuple(f"{p}_{limb}" for p in ("Ia", "Fv", "Fc", "Fo")),
+                            "kg m$^2$, N s/m, N")
+
+
 #: File stem -> the function drawing it from the default-scenario runs, in figure order
 #: (Fig. 15, drawn from the noise runs, is fig15_z_tracking_noise: noise_tracking).
 RESULT_FIGURES: dict[str, Callable[[Runs], Figure]] = {
@@ -648,7 +685,11 @@ RESULT_FIGURES: dict[str, Callable[[Runs], Figure]] = {
     "fig16_mass_estimates": mass_estimates,
     "fig17_platform_inertia_estimates": platform_inertia_estimates,
     "fig18_limb_inertia_estimates": limb_inertia_estimates,
+    "fig19_actuator_estimates": actuator_estimates,
 }
+#: Figures drawn only when the runs' model has their first parameter (a robot with actuator
+#: models: docs/robots.md section 1.1)
+OPTIONAL_FIGURES = {"fig19_actuator_estimates": "Fv_"}
 NOISE_FIGURE = "fig15_z_tracking_noise"
 
 
@@ -659,7 +700,9 @@ def _plan(results: Runs, noise_results: NoiseRuns | None
     runs = _runs(results)
     pairs = _noise_runs(noise_results, required=False)
     plan: list[tuple[str, Callable[[], Figure]]] = [
-        (stem, lambda f=f: f(runs)) for stem, f in RESULT_FIGURES.items()]  # type: ignore[misc]
+        (stem, lambda f=f: f(runs)) for stem, f in RESULT_FIGURES.items()  # type: ignore[misc]
+        if stem not in OPTIONAL_FIGURES or any(
+            n.startswith(OPTIONAL_FIGURES[stem]) for r in runs for n in r.theta_names)]
     if pairs:
         plan.append((NOISE_FIGURE, lambda: _noise_figure(pairs)))
     return sorted(plan, key=lambda p: p[0])  # figNN_...: in figure order

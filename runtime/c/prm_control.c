@@ -440,6 +440,7 @@ static int check_state(const prm_model *model, const prm_real X[NX], const prm_r
     return check_pose(model, X, q);
 }
 
+#if PRM_N_FULL_BODIES > 0
 /* A body's pseudo-inertia [[tr(I)/2 - I, h], [h^T, m]] (theta block m, h, Ixx, Ixy, Iyy,
  * Ixz, Iyz, Izz about its frame's origin) is positive definite: a 4 x 4 Cholesky. */
 static int pseudo_inertia_definite(const prm_real p[10])
@@ -465,6 +466,7 @@ static int pseudo_inertia_definite(const prm_real p[10])
     }
     return 1;
 }
+#endif
 
 /* The plant's parameters: physical so that M is positive definite everywhere (each entry's
  * sign as prm_config.h's PRM_THETA_SIGNS_INIT says: the platform's mass and inertias > 0,
