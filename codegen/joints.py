@@ -354,7 +354,7 @@ def limb_kinematics(limb: LimbSpec, p: ca.SX, R: ca.SX,
     def off_axis(o: ca.SX | ca.DM, F: ca.SX | ca.DM | None, c: Any) -> ca.SX:
         """A full body's centre, o + F c (c in the body frame; the reader refuses SPS)."""
         assert F is not None
-        return o + F @ ca.DM(list(c))
+        return ca.SX(o + F @ ca.DM(list(c)))
     if not t.slider:
         top = p + a  # the platform joint centre
         bodies = [LimbBody(lo, off_axis(origin, frame, lo.com) if lo.full else

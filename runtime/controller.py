@@ -107,9 +107,9 @@ def controller_params(model: Model, variant: str | None = None, **overrides: Any
                          f"{', '.join(theta_layout.ACTUATOR_MODES)}, got {mode!r}")
     gamma = np.array(check_setting("Gamma", values["Gamma"], sizes=(4, n_base, n_theta)))
     if gamma.size == 4 or (gamma.size == n_theta and mode != "adapt"):
-        gamma = np.array(theta_layout.expand_gamma(
+        gamma = np.array(list(theta_layout.expand_gamma(
             gamma, model.theta_kinds, model.transmission_ratios,
-            actuator=c.Gamma_actuator, damping=c.Gamma_damping, mode=mode))
+            actuator=c.Gamma_actuator, damping=c.Gamma_damping, mode=mode)))
     if values["parameters"] == "base":
         # Base mode: Gamma of each base parameter, by default that of the standard parameter
         # that defines it (beta_i = theta_{independent_i} + regrouped ones).

@@ -155,7 +155,7 @@ def body_is_full(inertia: Any, com: Any, parameters: Any, *, limb: bool,
     True
     """
     if parameters in ("full", "principal"):
-        return parameters == "full"
+        return bool(parameters == "full")
     if default:
         return True
     products: list[Any] = []
@@ -164,10 +164,11 @@ def body_is_full(inertia: Any, com: Any, parameters: Any, *, limb: bool,
     elif isinstance(inertia, list) and len(inertia) == 3 and all(
             isinstance(row, list) and len(row) == 3 for row in inertia):
         products = [inertia[0][1], inertia[0][2], inertia[1][2]]
-    return any(p != 0 for p in products) or (limb and isinstance(com, list))
+    return bool(any(p != 0 for p in products) or (limb and isinstance(com, list)))
 
 
-def expand_gamma(gamma: Sequence[float], kinds: Sequence[str], ratios: Sequence[float], *,
+def expand_gamma(gamma: Sequence[float] | Any, kinds: Sequence[str],
+                 ratios: Sequence[float] | Any, *,
                  actuator: Sequence[float] | None = None,
                  damping: Sequence[float] | None = None,
                  mode: str = "adapt") -> tuple[float, ...]:

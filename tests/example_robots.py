@@ -1,7 +1,8 @@
 """The example robots of examples/robots/, generated and compiled once and shared by the tests.
 
 `robot(name)` returns (configuration, Model, symbolic model) for "2rpu_2spr" (the built-in
-model), "3rps", "6ups", or their variants with real actuators, "3rps_geared" and "6ups_screw". Compiled models are kept between test sessions under
+model), "3rps", "6ups", or their variants with real actuators, "3rps_geared" and
+"6ups_screw". Compiled models are kept between test sessions under
 build/test-models/, one directory per digest of everything the extension is built from (the
 6-UPS's kernels take minutes to compile), and built by one pytest worker at a time.
 """
