@@ -19,6 +19,13 @@ classical frame accelerations), are solved by the null-space method, which copes
 redundant constraints of over-constrained mechanisms (the 2RPU-2SPR) and with massless stubs.
 For trees without stubs, pinocchio.constraintDynamics (proximal) is also available (`pin_dynamics`).
 
+The bodies are the description's, with four or ten parameters (a full body's centre of mass
+and products of inertia, in its body frame, placed by the home-pose limb frame); an actuator's
+reflected rotor inertia Ia k^2 is its prismatic joint's armature; friction enters as
+generalised forces of the tree (`friction`): the actuators' Fv qdot + Fc sign(qdot) + Fo at
+their joints, and each damped passive joint's torques -b omega_rel and +b omega_rel on the two
+bodies it joins, through their angular-velocity Jacobians.
+
 Mapping of coordinates: the task state (X, Xdot) gives the tree state (q, v) in closed form (the
 joint angles are read off the limb frames of codegen.joints, the platform from p, R); that the
 mapped state satisfies Pinocchio's constraints (positions and velocities) is itself checked. The
@@ -41,7 +48,7 @@ from numpy.typing import ArrayLike, NDArray
 if TYPE_CHECKING:
     import pinocchio as pin  # untyped: its names are Any, they say what a value is
 
-    from .description import BodySpec, Description
+    from .description import ActuatorSpec, BodySpec, Description
     from .joints import LimbKinematics
     from .pipeline import RobotModel
 
@@ -109,6 +116,16 @@ class PinocchioReference:
         R0, *Rl0 = _num(ev, X0)
         C_a = R0.T  # platform-attached frame of a stub weld: the stub's orientation at X0
 
+        def inertia(spec: BodySpec, Rl0_: Array, com: ArrayLike) -> pin.Inertia:
+            """A body's spatial inertia in its joint frame, whose orientation is the body
+            frame's at the home pose (Rl0_). A full body's com is the vector in its body frame
+            (from the frame's origin, the joint frame's origin); a four-parameter body's is
+            `com` (its centre along the limb, in the joint frame)."""
+            (Ixx, Iyy, Izz), (Ixy, Ixz, Iyz) = spec.inertia, spec.products
+            I_c = np.array([[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]], float)
+            c = Rl0_ @ np.asarray(spec.com, float) if spec.full else np.asarray(com, float)
+            return pin.Inertia(spec.mass, c, Rl0_ @ I_c @ Rl0_.T)
+
         pm = pin.Model()
         pm.gravity = pin.Motion(np.array(desc.gravity), np.zeros(3))
         self.stubs = False
@@ -121,14 +138,9 @@ class PinocchioReference:
         # Platform: free flyer.
         plat = desc.platform
         j_p = pm.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "platform")
-        pm.appendBodyToJoint(j_p, pin.Inertia(plat.mass, np.array(plat.com, float),
-                                              np.diag(plat.inertia)), pin.SE3.Identity())
+        pm.appendBodyToJoint(j_p, inertia(plat, np.eye(3), plat.com), pin.SE3.Identity())
         slots.append(_Slot("ff", 0))
         bodies = {b.name: b for b in model.bodies}
-
-        def inertia(spec: BodySpec, Rl0_: Array, com: ArrayLike) -> pin.Inertia:
-            return pin.Inertia(spec.mass, np.asarray(com, float),
-                               Rl0_ @ np.diag(spec.inertia) @ Rl0_.T)
 
         def add_angle(parent: int, axis: ArrayLike, placement: pin.SE3, name: str,
                       expr: ca.SX) -> int:
@@ -174,6 +186,12 @@ class PinocchioReference:
             f: int = pm.addFrame(pin.Frame(name, joint, placement, pin.FrameType.OP_FRAME))
             return f
 
+        # Friction (generalised forces, `friction`): per limb its actuated v index and actuator;
+        # per damped passive joint (b, the limb-side joint, the platform's joint or None, the
+        # limb axis in the joint frame for SPS's zero-spin convention or None).
+        self._actuators: list[tuple[int, ActuatorSpec]] = []
+        self._dampers: list[tuple[float, int, int | None, Array | None]] = []
+        armature: dict[int, float] = {}
         for limb, lk, Rl0_ in zip(desc.limbs, model.limbs, Rl0):
             t = limb.type
             Rl = lk.frame if lk.frame is not None else self._sps_frame(lk)
@@ -199,6 +217,18 @@ class PinocchioReference:
                 pm.appendBodyToJoint(j_e, inertia(hi, Rl0_, Rl0_[:, 2] * hi.com),
                                      pin.SE3.Identity())
                 end = pin.SE3(np.eye(3), Rl0_[:, 2] * limb.length)
+            idx = self.actuated[-1]
+            if limb.actuator is not None:
+                act = limb.actuator
+                self._actuators.append((idx, act))
+                armature[idx] = act.inertia * act.ratio ** 2  # the reflected rotor inertia
+            if limb.damping is not None:
+                # the limb frame's joint (the upper body's or the link's: the limb frame's
+                # angular velocity) against the base (or the translating slider), and
+                # against the platform
+                spin = None if lk.frame is not None else Rl0_[:, 2]
+                self._dampers += [(limb.damping[0], j_e, None, spin),
+                                  (limb.damping[1], j_e, j_p, spin)]
             a_A = np.array(limb.platform, float)
             if t.platform == "S":
                 f1 = add_frame(j_e, end, f"end_{limb.name}")
@@ -226,6 +256,9 @@ class PinocchioReference:
             f2 = add_frame(j_p, pin.SE3(C_a, a_A), f"at_{limb.name}")
             self.constraints.append(("6D", f1, f2))
 
+        arm = np.zeros(pm.nv)
+        arm[list(armature)] = list(armature.values())
+        pm.armature = arm
         self.model = pm
         self.data = pm.createData()
         self.slots = slots
@@ -404,6 +437,61 @@ class PinocchioReference:
         t[self.actuated] = tau_a
         return t
 
+    def friction(self, q: Array, v: Array) -> Array:
+        """The tree's generalised friction forces: the actuators' and the passive joints'.
+
+        At each actuated prismatic joint -(Fv qdot + Fc sign(qdot) + Fo) (sign(0) = 0); for
+        each damped passive joint the torque -b omega_rel on the limb frame's body and
+        +b omega_rel on the other (the base: none; the platform), omega_rel = (J_1 - J_2) v
+        from the bodies' angular-velocity Jacobians, so -b (J_1 - J_2)^T (J_1 - J_2) v. An
+        SPS limb's angular velocity is taken without its spin about the limb (the model's
+        zero-spin convention, docs/robots.md section 3).
+
+        Parameters
+        ----------
+        q, v : ndarray
+            The tree's configuration and velocity.
+
+        Returns
+        -------
+        ndarray, shape (nv,)
+            (N, N m); zero for ideal actuators and undamped joints.
+
+        Examples
+        --------
+        >>> import dataclasses
+        >>> import numpy as np
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description, pipeline, verify
+        >>> from prm_sync.codegen.description import ActuatorSpec
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> viscous = ActuatorSpec(viscous=50.0)               # with viscous actuators
+        >>> desc = dataclasses.replace(desc, limbs=tuple(
+        ...     dataclasses.replace(limb, actuator=viscous) for limb in desc.limbs))
+        >>> ref = verify.PinocchioReference(pipeline.build(desc, only=()))  # needs pin
+        >>> q, v, _ = ref.tree_state(desc.home(), [0.1, 0.0, 0.0])
+        >>> f = ref.friction(q, v)
+        >>> bool(np.allclose(f[ref.actuated], -50.0 * v[ref.actuated]))
+        True
+        """
+        pin, pm, data = self.pin, self.model, self.data
+        out = np.zeros(pm.nv)
+        for idx, act in self._actuators:
+            qd = v[idx]
+            out[idx] -= act.viscous * qd + act.coulomb * np.sign(qd) + act.offset
+        if self._dampers:
+            pin.computeJointJacobians(pm, data, q)
+            LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            for b, j1, j2, spin in self._dampers:
+                J: Array = pin.getJointJacobian(pm, data, j1, LWA)[3:]
+                if spin is not None:  # SPS: without the spin about the limb
+                    s = data.oMi[j1].rotation @ spin
+                    J = J - np.outer(s, s @ J)
+                if j2 is not None:
+                    J = J - pin.getJointJacobian(pm, data, j2, LWA)[3:]
+                out -= b * (J.T @ (J @ v))
+        return out
+
     def forward_dynamics(self, q: Array, v: Array, tau_a: ArrayLike) -> Array:
         """Constrained qddot by the null-space method (module docstring).
 
@@ -440,7 +528,8 @@ class PinocchioReference:
         rank = int(np.sum(S > 1e-10 * S[0]))
         Z: Array = Vt[rank:].T
         a_p: Array = -np.linalg.pinv(J, rcond=1e-10) @ gamma
-        y = np.linalg.solve(Z.T @ M @ Z, Z.T @ (self.tau(tau_a) - h - M @ a_p))
+        tau = self.tau(tau_a) + self.friction(q, v)
+        y = np.linalg.solve(Z.T @ M @ Z, Z.T @ (tau - h - M @ a_p))
         return a_p + Z @ y
 
     def rigid_constraints(self) -> tuple[pin.StdVec_RigidConstraintModel,
@@ -520,8 +609,8 @@ class PinocchioReference:
         data = pm.createData()
         pin.initConstraintDynamics(pm, data, models, datas)
         prox = pin.ProximalSettings(1e-14, 1e-12, 50)
-        qddot: Array = pin.constraintDynamics(pm, data, q, v, self.tau(tau_a), models, datas,
-                                              prox)
+        tau = self.tau(tau_a) + self.friction(q, v)
+        qddot: Array = pin.constraintDynamics(pm, data, q, v, tau, models, datas, prox)
         return qddot
 
 
