@@ -60,7 +60,13 @@ def test_forward_dynamics_equal_pinocchios_with_full_bodies_armature_and_frictio
     """The generated Xddot (friction, reflected inertias, ten-parameter bodies) against the
     tree's constrained dynamics; measured 8.4e-15 (3-RPS) and 7.3e-15 (6-UPS) in qddot."""
     _, model = models[name]
-    worst = verify.compare_with_pinocchio(model, refs[name], n_states=N_STATES, seed=1)
+    ref = refs[name]
+    # the armatures are the file's rotor inertias reflected: J k^2, k = 2 pi / lead or ratio
+    act = toml(name)["limb_defaults"]["actuator"]
+    k = 2 * np.pi / act["lead"] if act["transmission"] == "screw" else act["ratio"]
+    assert np.allclose(ref.model.armature[ref.actuated], act["rotor_inertia"] * k ** 2,
+                       rtol=1e-14, atol=0)
+    worst = verify.compare_with_pinocchio(model, ref, n_states=N_STATES, seed=1)
     print(name, worst)
     assert worst["position residual"] <= 1e-12 and worst["velocity residual"] <= 1e-12, worst
     assert worst["qddot"] <= 1e-10 and worst["Xddot"] <= 1e-10, worst
@@ -92,7 +98,8 @@ def _no_platform_damping(ref):
 @pytest.mark.parametrize("change", (_more_armature, _other_product, _no_platform_damping))
 def test_the_pinocchio_comparison_sees_a_wrong_tree(models, name, change):
     """Not vacuous: 5 % more armature on one actuator, a platform Ixy 5 % off, or the platform
-    joints' damping left out, in the tree (measured 2.8e-2, 3.0e-4 to 6.3e-4, 5.1e-3 to 7.1e-3)."""
+    joints' damping left out, in the tree (measured in qddot: 2.8e-2 and 1.6e-2, 6.3e-4 and
+    3.0e-4, 2.7e-3 and 5.1e-3 for the 3-RPS and the 6-UPS)."""
     pytest.importorskip("pinocchio")
     _, model = models[name]
     ref = verify.PinocchioReference(model)
@@ -100,6 +107,84 @@ def test_the_pinocchio_comparison_sees_a_wrong_tree(models, name, change):
     ref.data = ref.model.createData()
     worst = verify.compare_with_pinocchio(model, ref, n_states=3, seed=1)
     assert worst["qddot"] > 1e-4 and worst["Xddot"] > 1e-4, worst
+
+
+def _real(data, full=True):
+    """A description with screw actuators (limb 1: a direct drive with a moving mass), damped
+    passive joints and, if `full`, ten-parameter bodies with products of inertia and centres
+    off the limb axis."""
+    d = copy.deepcopy(data)
+    ld = d["limb_defaults"]
+    ld["actuator"] = {"transmission": "screw", "lead": 0.02, "rotor_inertia": 2e-5,
+                      "viscous": 30.0, "coulomb": 5.0, "offset": 1.0}
+    d["limbs"][0]["actuator"] = {"transmission": "direct", "moving_mass": 0.7, "viscous": 10.0}
+    ld["base_damping"], ld["platform_damping"] = 0.05, 0.03
+    if full:
+        d["dynamics"] = {"inertial": "full"}
+        I = d["platform"]["inertia"]
+        d["platform"].update(com=[0.01, -0.02, 0.03], inertia=[
+            *I, 0.1 * min(I), -0.05 * min(I), 0.07 * min(I)])
+        for role in ("lower", "upper", "slider", "link"):
+            if role in ld:
+                b = ld[role]
+                I = b["inertia"]
+                b.update(com=[0.003, -0.002, -b["com"] if role == "upper" else b["com"]],
+                         inertia=[*I, 0.0, 0.1 * I[2], -0.1 * I[2]])
+    return d
+
+
+def _3prs():
+    """Sliders: vertical base sliders, revolute axes tangent to the base circle (the 3-RPS's
+    pose), full sliders and links."""
+    d = toml("3rps")
+    d["limb_defaults"] = {
+        "type": "PRS", "slider_axis": [0.0, 0.0, 1.0], "length": 0.55, "stroke": [-0.3, 0.5],
+        "slider": {"mass": 1.5, "inertia": [0.002, 0.002, 0.003], "com": 0.02},
+        "link": {"mass": 0.7, "inertia": [0.018, 0.018, 0.0003], "com": 0.25}}
+    return _real(d)
+
+
+def _3upu():
+    """Tsai's translational 3-UPU: universal platform joints, so welded stubs in the tree and
+    the platform joints' damping between the limb and the platform through the weld."""
+    d = toml("3rps")
+    d["coordinates"] = [{"name": c, "unit": "m", "range": r, "home": h} for c, r, h in (
+        ("x", [-0.05, 0.05], 0.0), ("y", [-0.05, 0.05], 0.0), ("z", [0.5, 0.7], 0.6))]
+    d["pose"] = {"position": ["x", "y", "z"],
+                 "matrix": [["1", "0", "0"], ["0", "1", "0"], ["0", "0", "1"]]}
+    d["limb_defaults"]["type"] = "UPU"
+    for limb in d["limbs"]:
+        limb["platform_axis"] = dict(limb["base_axis"])
+    return _real(d)
+
+
+def _6sps():
+    """Spherical base joints, axisymmetric bodies (four parameters): the damping of the limb's
+    angular velocity without its spin (the zero-spin convention)."""
+    d = toml("6ups")
+    for limb in d["limbs"]:
+        limb["type"] = "SPS"
+        del limb["base_axis"]
+    d["limb_defaults"]["lower"]["inertia"] = [0.02, 0.02, 0.001]
+    d["limb_defaults"]["upper"]["inertia"] = [0.012, 0.012, 0.0005]
+    return _real(d, full=False)
+
+
+@pytest.mark.parametrize("make", (_3prs, _3upu, _6sps))
+def test_the_rest_of_the_joint_library_with_real_actuators_matches_pinocchio(make):
+    """Sliders, welded stubs and SPS limbs with the new terms (measured 4.6e-15, 3.5e-15 and
+    3.8e-13 in qddot: the 6-SPS's includes the spin accelerations about its small Izz; Xddot
+    4.6e-15, 2.3e-15, 4.7e-15)."""
+    pytest.importorskip("pinocchio")
+    model = pipeline.build(description.from_dict(make(), make.__name__),
+                           only=("forward_dynamics", "jacobian", "inverse_kinematics"))
+    ref = verify.PinocchioReference(model)
+    worst = verify.compare_with_pinocchio(model, ref, n_states=5)
+    print(make.__name__, worst)
+    assert worst["position residual"] <= 1e-12 and worst["velocity residual"] <= 1e-12, worst
+    assert worst["qddot"] <= 1e-10 and worst["Xddot"] <= 1e-10, worst
+    _no_platform_damping(ref)  # the stubs' (through the weld) and the SPS's are seen
+    assert verify.compare_with_pinocchio(model, ref, n_states=2)["Xddot"] > 1e-4
 
 
 # --- the friction force from the geometry (numpy) ------------------------------------------
@@ -199,7 +284,7 @@ def model_friction(model, X, Xdot, theta):
 
 @pytest.mark.parametrize("name", NEW)
 def test_friction_equals_numpy_from_the_geometry(models, name):
-    """Measured 6.0e-16 (3-RPS) and 4.4e-16 (6-UPS), relative to the largest friction force."""
+    """Measured 2.8e-15 (3-RPS) and 1.2e-15 (6-UPS), relative to the largest friction force."""
     desc, model = models[name]
     th = desc.theta()
     worst = 0.0
@@ -232,7 +317,7 @@ def geared():
 
 def test_y_theta_of_the_compiled_model(geared, models):
     """Y theta = M a_r + C v_r + N + the friction of Xdot (numpy's), with the compiled
-    Model's kernels; the bias is C Xdot + N + friction (measured 2.2e-16 and 1.4e-16)."""
+    Model's kernels; the bias is C Xdot + N + friction (measured 1.4e-14 and 5.8e-15)."""
     cfg, model, _ = geared
     desc, _ = models["3rps_geared"]
     th = model.theta
@@ -286,7 +371,7 @@ FNS = ("mass_matrix", "coriolis", "gravity", "regressor")
 @pytest.mark.parametrize("name", ("3rps", "6ups"))
 def test_a_body_read_with_ten_parameters_is_the_same_body(name):
     """The 3-RPS and the 6-UPS read with [dynamics] inertial = "full": the same M, C, N and
-    Y theta as with four parameters per body (measured below 1e-15)."""
+    Y theta as with four parameters per body (measured 5.6e-16 and 3.4e-15)."""
     data = toml(name)
     models = {}
     for kind in ("principal", "full"):
@@ -316,7 +401,8 @@ def test_a_body_read_with_ten_parameters_is_the_same_body(name):
 
 @pytest.mark.parametrize("name", NEW)
 def test_model_properties(models, name):
-    """Mdot - 2C skew, M positive definite, Y theta (random theta within +-50 %)."""
+    """Mdot - 2C skew, M positive definite, Y theta (random theta within +-50 %; measured
+    8.0e-15 and 2.0e-15 in the skew, 2.1e-14 and 1.0e-15 in Y theta)."""
     _, model = models[name]
     errors = verify.property_errors(model, n_states=10)
     print(name, errors)
