@@ -508,7 +508,7 @@ def bench_pinocchio(model: Model, inputs: dict[str, np.ndarray],
         F_X = J0.T @ tau_a
         q, v, a = ref.tree_state(X, Xdot, model.forward_dynamics(X, Xdot, F_X))
         ours_args.append((X, Xdot, F_X))
-        tree_args.append((q, v, ref.tau(tau_a)))
+        tree_args.append((q, v, ref.tau(tau_a) + ref.friction(q, v)))
         expected.append(a)
     closures = ", ".join(f"{sum(c[0] == kd for c in ref.constraints)} x {kd}"
                          for kd in ("3D", "6D") if any(c[0] == kd for c in ref.constraints))

@@ -180,7 +180,19 @@ class ActuatorSpec:
     offset: float = 0.0
 
     def parameters(self) -> tuple[float, float, float, float]:
-        """(Ia, Fv, Fc, Fo): this actuator's entries of theta."""
+        """This actuator's entries of theta.
+
+        Returns
+        -------
+        tuple of 4 float
+            (Ia, Fv, Fc, Fo): kg m^2 (kg for a direct drive), N s/m, N, N.
+
+        Examples
+        --------
+        >>> from prm_sync.codegen.description import ActuatorSpec
+        >>> ActuatorSpec("gear", 50.0, 1e-4, 20.0, 5.0, 0.5).parameters()
+        (0.0001, 20.0, 5.0, 0.5)
+        """
         return (self.inertia, self.viscous, self.coulomb, self.offset)
 
 
@@ -310,6 +322,19 @@ class Description:
 
     def actuators(self) -> tuple[ActuatorSpec, ...]:
         """Every limb's actuator (an ideal one where a limb has none).
+
+        Returns
+        -------
+        tuple of ActuatorSpec
+            In the limbs' order.
+
+        Examples
+        --------
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
+        >>> desc.actuators()[0], desc.has_actuators
+        (ActuatorSpec(transmission='direct', ratio=1.0, inertia=0.0, viscous=0.0, coulomb=0.0, offset=0.0), False)
         """
         return tuple(limb.actuator or ActuatorSpec() for limb in self.limbs)
 

@@ -280,7 +280,23 @@ class FullBody:
     om_dir: Callable[[ca.SX | ca.DM], ca.SX]
 
     def inertia(self) -> ca.SX:
-        """I_o, the inertia tensor about the origin (body frame), from pi[4:]."""
+        """I_o, the inertia tensor about the origin (body frame), from pi[4:].
+
+        Returns
+        -------
+        casadi.SX, 3 x 3
+            Symmetric (kg m^2).
+
+        Examples
+        --------
+        >>> import casadi as ca
+        >>> from prm_sync.codegen.dynamics import FullBody
+        >>> pi = ca.SX.sym("pi", 10)
+        >>> b = FullBody("b", pi, ca.SX.zeros(3), ca.SX.eye(3), ca.SX.zeros(3, 1),
+        ...              ca.SX.zeros(3, 1), lambda v: ca.SX.zeros(3), lambda v: ca.SX.zeros(3))
+        >>> str(b.inertia()[0, 1]), str(b.inertia()[1, 0])        # Ixy, both sides
+        ('pi_5', 'pi_5')
+        """
         return _inertia(self.pi)
 
 
@@ -307,6 +323,16 @@ class Actuators:
         (Ia, Fv, Fc, Fo) per limb: symbols of theta.
     width : float
         The smooth Coulomb friction's velocity width (units of q per s).
+
+    Examples
+    --------
+    >>> from importlib import resources
+    >>> from prm_sync.codegen import description, pipeline
+    >>> path = resources.files("prm_sync.examples") / "robots" / "3rps_geared.toml"
+    >>> m = pipeline.build(description.load(str(path)), only=("inverse_kinematics",))
+    >>> act = m.dynamics.actuators
+    >>> act.params.shape, round(act.ratio2[0]), act.width
+    ((12, 1), 90000, 0.002)
     """
 
     q: ca.SX
@@ -327,6 +353,15 @@ class Damper:
     b : casadi.SX
         The coefficient (N m s/rad), a symbol of theta.
     J_rel : casadi.SX, 3 x n
+
+    Examples
+    --------
+    >>> from importlib import resources
+    >>> from prm_sync.codegen import description, pipeline
+    >>> path = resources.files("prm_sync.examples") / "robots" / "3rps_geared.toml"
+    >>> m = pipeline.build(description.load(str(path)), only=("inverse_kinematics",))
+    >>> [str(d.b) for d in m.dynamics.dampers[:2]], m.dynamics.dampers[0].J_rel.shape
+    (['theta_82', 'theta_83'], (3, 3))
     """
 
     b: ca.SX

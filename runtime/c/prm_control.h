@@ -228,7 +228,9 @@ int prm_sim_sample(const prm_model *model, const prm_real X[PRM_N_X],
  *
  * Invalid arguments return at once, before any period, with PRM_ERR_NULL, PRM_ERR_DOMAIN
  * (unusable limits, parameters or settings, log->capacity < 0, or a plant model->theta that
- * is not physical: platform mass and inertias > 0, the limbs' >= 0, all <= 1e30) or
+ * is not physical: each entry's sign as PRM_THETA_SIGNS_INIT of prm_config.h says (the
+ * platform's mass and principal inertias > 0, the limbs' and the friction coefficients >= 0),
+ * a ten-parameter body's pseudo-inertia positive definite, all within +-1e30) or
  * PRM_ERR_NONFINITE (traj, X0, Xdot0, model->theta or the controller state); result (required)
  * then holds that status, step 0, t = 0 and X0, Xdot0 (zeros where NULL). Otherwise the run stops at the first period k where
  *   - the state X, Xdot is not finite (diverged):           PRM_ERR_NONFINITE_OUTPUT
