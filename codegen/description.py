@@ -108,7 +108,7 @@ class BodySpec:
 
     @property
     def n_parameters(self) -> int:
-        """4 (m and the principal inertias) or 10 (a full body: `parameters`)."""
+        """4 (m and the principal inertias), or 10 for a full body (`parameters`)."""
         return 10 if self.full else 4
 
     def parameters(self) -> tuple[float, ...]:
@@ -116,7 +116,7 @@ class BodySpec:
 
         Four: (m, Ixx, Iyy, Izz) at the centre of mass. Ten, for a full body: (m, m cx, m cy,
         m cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz), the first moment and the inertia tensor about the
-        body frame's origin (Pinocchio's order of dynamic parameters), I_o = I_c + m (|c|^2 1 -
+        body frame's origin (Pinocchio's order of dynamic parameters), I_o = I_c + m (c.c 1 -
         c c^T) with c the centre of mass in the body frame.
 
         Returns
@@ -311,13 +311,13 @@ class Description:
 
     @property
     def has_actuators(self) -> bool:
-        """Whether theta has actuator parameters (Ia, Fv, Fc, Fo per limb): some limb has an
-        ``actuator``."""
+        """Whether theta has actuator parameters (Ia, Fv, Fc, Fo per limb), as when some limb
+        has an ``actuator``."""
         return any(limb.actuator is not None for limb in self.limbs)
 
     @property
     def has_damping(self) -> bool:
-        """Whether theta has passive-joint damping (Db, Dp per limb): some limb has some."""
+        """Whether theta has passive-joint damping (Db, Dp per limb), as when a limb has it."""
         return any(limb.damping is not None for limb in self.limbs)
 
     def actuators(self) -> tuple[ActuatorSpec, ...]:
@@ -387,7 +387,7 @@ class Description:
 
     @property
     def theta_kinds(self) -> tuple[str, ...]:
-        """What each entry of theta is: "mass", "inertia" (principal, at the centre of mass),
+        """What each entry of theta is, "mass", "inertia" (principal, at the centre of mass),
         "first_moment", "inertia_origin" (a diagonal entry about the body frame's origin),
         "product", "actuator_inertia", "viscous", "coulomb", "offset" or "damping".
         """

@@ -345,7 +345,7 @@ class Actuators:
 
 @dataclass
 class Damper:
-    """Viscous friction b |omega_rel|^2 / 2 (dissipation) of one passive joint: the force
+    """Viscous friction b omega_rel.omega_rel / 2 (dissipation) of one passive joint: the force
     b J_rel^T J_rel Xdot, with omega_rel = J_rel Xdot the joint's relative angular velocity.
 
     Parameters

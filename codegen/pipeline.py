@@ -404,12 +404,16 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
 
     Returns
     -------
-    bodies : list of DynamicBody
-        The platform's, then two per limb; functions of the Jet's Z.
+    bodies : list of DynamicBody or FullBody
+        The platform's, then two per limb, in the order of theta (a ten-parameter body is a
+        `prm_sync.codegen.dynamics.FullBody`); functions of the Jet's Z.
     q : casadi.SX, n_q x 1
         The joint coordinates (m), on the Jet's symbols.
     J0 : casadi.SX, n_q x n
         dq/dX, on the Jet's symbols.
+    joint_rates : list of (casadi.SX, casadi.SX)
+        Per limb the Jacobians (3 x n) of its passive joints' relative angular velocities, at
+        the base (or slider) and at the platform (their damping, `Damper`).
 
     Examples
     --------
@@ -419,9 +423,10 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
     >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
     >>> m = pipeline.build(desc, only=("inverse_kinematics",))
     >>> jet = pipeline.Jet(m.X)
-    >>> bodies, q, J0 = pipeline.dynamic_bodies(desc, jet, m.p, m.R, m.J_p[3:, :], m.bodies)
-    >>> len(bodies), q.shape, J0.shape
-    (9, (4, 1), (4, 3))
+    >>> bodies, q, J0, rates = pipeline.dynamic_bodies(desc, jet, m.p, m.R, m.J_p[3:, :],
+    ...                                                m.bodies)
+    >>> len(bodies), q.shape, J0.shape, len(rates)
+    (9, (4, 1), (4, 3), 4)
     >>> J0_home, ref = ca.Function("J0", [m.X], [jet.close(J0), m.J0])(desc.home())
     >>> bool(ca.norm_inf(J0_home - ref) < 1e-12)                # J0 = J_q J_p
     True

@@ -51,14 +51,14 @@ class DescriptionFacts:
 
     @property
     def kinds(self) -> tuple[str, ...]:
-        """THETA_KINDS: `theta_kinds`, else four per body (the platform and two per limb)."""
+        """THETA_KINDS, `theta_kinds` or else four per body (the platform and two per limb)."""
         if self.theta_kinds is not None:
             return self.theta_kinds
         return tuple(k for _, k in theta_layout.PRINCIPAL) * (1 + 2 * self.n_limbs)
 
     @property
     def n_theta(self) -> int:
-        """Number of parameters: 4 or 10 per body, then the actuators' and the joints'."""
+        """Number of parameters (4 or 10 per body, then the actuators' and the joints')."""
         return len(self.kinds)
 
 

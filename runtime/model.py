@@ -302,25 +302,25 @@ class Model:
 
     @property
     def body_names(self) -> tuple[str, ...]:
-        """The bodies in the order of theta (4 or 10 parameters each: `theta_blocks`)."""
+        """The bodies in the order of theta (4 or 10 parameters each, `theta_blocks`)."""
         return tuple(getattr(self.library.meta, "BODY_NAMES", BODY_NAMES))
 
     @property
     def theta_kinds(self) -> tuple[str, ...]:
-        """What each entry of theta is (`prm_sync.theta_layout`): "mass", "inertia", ...,
+        """What each entry of theta is (`prm_sync.theta_layout`), "mass", "inertia", ...,
         "viscous", "coulomb" (of the generated model)."""
         return tuple(self.library.meta.THETA_KINDS)
 
     @property
     def theta_blocks(self) -> tuple[tuple[str, str, int, int], ...]:
-        """The blocks of theta: (body or limb name, kind, start, size); kinds "principal"
-        (4), "full" (10), "actuator" (4) and "damping" (2)."""
+        """The blocks of theta, (body or limb name, kind, start, size) with the kinds
+        "principal" (4), "full" (10), "actuator" (4) and "damping" (2)."""
         return tuple(self.library.meta.THETA_BLOCKS)
 
     @property
     def transmission_ratios(self) -> np.ndarray:
-        """Each actuator's ratio k (motor rad per unit of q: 2 pi / lead for a ball screw, 1
-        for a direct drive or an ideal actuator); the motor torque is tau_a / k."""
+        """Each actuator's ratio k in motor rad per unit of q (2 pi / lead for a ball screw,
+        1 for a direct drive or an ideal actuator); the motor torque is tau_a / k."""
         return np.array([r for _, r in self.library.meta.TRANSMISSIONS], dtype=float)
 
     @property

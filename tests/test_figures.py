@@ -142,7 +142,9 @@ def test_figures_are_keyed_by_file_stem_in_figure_order(runs, monkeypatch):
     figs = figures.figures(list(results.values()), noise)  # a list of runs will do
     assert tuple(figs) == FIGURES
     assert all(isinstance(f, Figure) for f in figs.values())
-    assert tuple(figures.RESULT_FIGURES) == NO_NOISE
+    # Fig. 19 (actuator parameters) only for a robot whose model has them: not these runs
+    assert tuple(figures.RESULT_FIGURES) == NO_NOISE + ("fig19_actuator_estimates",)
+    assert set(figures.OPTIONAL_FIGURES) == {"fig19_actuator_estimates"}
     for function, stem, n_axes in FUNCTIONS:
         assert figures.RESULT_FIGURES[stem] is function
         assert len(figs[stem].axes) == n_axes

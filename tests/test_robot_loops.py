@@ -29,7 +29,9 @@ def example(request):
 def test_the_model_has_the_description_sizes_and_names(example):
     name, cfg, model, sym = example
     desc = description.for_config(cfg)
-    assert (model.n_x, model.n_q, model.n_theta) == (desc.n_x, desc.n_q, 4 * len(desc.bodies()))
+    assert (model.n_x, model.n_q, model.n_theta) == (desc.n_x, desc.n_q, len(desc.theta_names))
+    assert model.theta_kinds == desc.theta_kinds
+    assert model.theta_blocks == tuple(desc.parameter_blocks())
     assert model.task_coordinates == desc.coordinate_names
     assert model.body_names == tuple(b.name for b in desc.bodies())
     np.testing.assert_array_equal(model.theta, desc.theta())

@@ -41,7 +41,8 @@ STATEMENTS = [
     (re.compile(rf"{_W} = {_W} [-+*/] {_W};"), 1),
     (re.compile(rf"{_W} = -{_W};"), 1),
     (re.compile(rf"{_W} = PRM_LIT\(1\.0\) / {_W};"), 1),
-    (re.compile(rf"{_W} = PRM_(?:SQRT|SIN|COS|TAN|FABS)\({_W}\);"), 1),
+    # PRM_SIGN is two comparisons and a subtraction, branch-free (prm_real.h)
+    (re.compile(rf"{_W} = PRM_(?:SQRT|SIN|COS|TAN|FABS|TANH|SIGN)\({_W}\);"), 1),
     (re.compile(rf"{_W} = PRM_ATAN2\({_W}, {_W}\);"), 1),
 ]
 
@@ -91,7 +92,7 @@ def test_the_emitter_writes_every_operation_branch_free():
     x = ca.SX.sym("x", 2)
     a, b = x[0], x[1]
     outs = [a + b, a - b, a * b, a / b, ca.atan2(a, b), -a, a * a, a + a, 1 / a, ca.sqrt(a),
-            ca.sin(a), ca.cos(a), ca.tan(a), ca.fabs(a)]
+            ca.sin(a), ca.cos(a), ca.tan(a), ca.fabs(a), ca.tanh(a), ca.sign(a)]
     f = ca.Function("every_op", [x], [ca.vertcat(*outs)], ["x"], ["y"])
     used = {f.instruction_id(k) for k in range(f.n_instructions())}
     assert set(_BINARY) | set(_UNARY) <= used  # every operation the emitter translates
@@ -128,12 +129,12 @@ def test_the_builtin_kernels_divide_once_per_denominator():
     assert divs["plant_acceleration"] <= 8 and divs["regressor"] <= 5, divs
 
 
-@pytest.mark.parametrize("name", ["fmax", "fmin", "if_else", "lt", "floor", "sign"])
+@pytest.mark.parametrize("name", ["fmax", "fmin", "if_else", "lt", "floor"])
 def test_the_emitter_refuses_branching_operations(name):
     x = ca.SX.sym("x", 2)
     a, b = x[0], x[1]
     expr = {"fmax": ca.fmax(a, b), "fmin": ca.fmin(a, b), "if_else": ca.if_else(a > 0, a, b),
-            "lt": a < b, "floor": ca.floor(a), "sign": ca.sign(a)}[name]
+            "lt": a < b, "floor": ca.floor(a)}[name]
     with pytest.raises(CodegenError, match="unsupported operation"):
         emit_kernel(ca.Function(name, [x], [expr], ["x"], ["y"]))
 
