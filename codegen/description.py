@@ -333,8 +333,10 @@ class Description:
         >>> from prm_sync import config
         >>> from prm_sync.codegen import description
         >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR
-        >>> desc.actuators()[0], desc.has_actuators
-        (ActuatorSpec(transmission='direct', ratio=1.0, inertia=0.0, viscous=0.0, coulomb=0.0, offset=0.0), False)
+        >>> desc.actuators()[0].transmission, desc.actuators()[0].parameters()
+        ('direct', (0.0, 0.0, 0.0, 0.0))
+        >>> desc.has_actuators
+        False
         """
         return tuple(limb.actuator or ActuatorSpec() for limb in self.limbs)
 
