@@ -225,7 +225,7 @@ def expand_gamma(gamma: Sequence[float], kinds: Sequence[str], ratios: Sequence[
         g_m, g_i = gamma[0], sum(gamma[1:]) / 3.0
         out = []
         limb = 0
-        for kind, _, size in blocks(kinds):
+        for kind, _, _ in blocks(kinds):
             if kind == "principal":
                 out += gamma
             elif kind == "full":

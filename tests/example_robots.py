@@ -1,7 +1,7 @@
 """The example robots of examples/robots/, generated and compiled once and shared by the tests.
 
 `robot(name)` returns (configuration, Model, symbolic model) for "2rpu_2spr" (the built-in
-model), "3rps" or "6ups". Compiled models are kept between test sessions under
+model), "3rps", "6ups", or their variants with real actuators, "3rps_geared" and "6ups_screw". Compiled models are kept between test sessions under
 build/test-models/, one directory per digest of everything the extension is built from (the
 6-UPS's kernels take minutes to compile), and built by one pytest worker at a time.
 """
@@ -20,7 +20,10 @@ ROOT = Path(__file__).resolve().parent.parent
 ROBOTS = ROOT / "examples" / "robots"
 #: robot -> its scenario (None: the built-in robot.toml)
 CONFIGS = {"2rpu_2spr": None, "3rps": ROBOTS / "3rps_config.toml",
-           "6ups": ROBOTS / "6ups_config.toml"}
+           "6ups": ROBOTS / "6ups_config.toml",
+           # real actuators, friction and full inertias (docs/robots.md section 1)
+           "3rps_geared": ROBOTS / "3rps_geared_config.toml",
+           "6ups_screw": ROBOTS / "6ups_screw_config.toml"}
 _BUILT: dict[str, tuple] = {}
 
 
