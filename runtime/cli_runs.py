@@ -389,12 +389,15 @@ def cmd_study(args: argparse.Namespace) -> int:
     model = load_model(args)  # a bad configuration or model is named before any work
     paper = is_paper_robot(model)
     robot = getattr(model.library.meta, "ROBOT", "?")
-    if args.point and not paper:
+    if args.point:
         for p in points:
-            if p.paper_only:
+            if p.paper_only and not paper:
                 raise CommandError(f"--point {p.name!r}: only for the paper's robot, the "
                                    f"2RPU-2SPR (this is the {robot}): {p.paper_only}")
-    skipped = [p for p in points if p.paper_only and not paper]
+            if p.skip_reason(model):
+                raise CommandError(f"--point {p.name!r}: not for the {robot}: "
+                                   f"{p.skip_reason(model)}")
+    skipped = [p for p in points if p.skip_reason(model)]
     writable_dir(args.out, "--out")
     interrupts.keep(f"nothing written to {args.out}/")
     n = (len(points) - len(skipped)) * args.seeds
@@ -403,8 +406,8 @@ def cmd_study(args: argparse.Namespace) -> int:
     if not paper:
         print(f"robot: {robot} ({', '.join(model.task_coordinates)}): the paper's claims are "
               "the 2RPU-2SPR's; this robot: generic metrics")
-        for p in skipped:
-            print(f"skipped: {p.name}: {p.paper_only}")
+    for p in skipped:
+        print(f"skipped: {p.name}: {p.skip_reason(model)}")
     start = time.perf_counter()
 
     def progress(k: int, total: int) -> None:

@@ -49,6 +49,7 @@ from typing import Any, NamedTuple, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from prm_sync import theta_layout
 from prm_sync.config import RobotConfig
 
 from .arrays import short, single
@@ -313,10 +314,15 @@ class Scenario:
         self.X0: FloatArray = p.X0.copy()
         self.Xdot0: FloatArray = p.Xdot0.copy()
         s = p.settings
+        # as the run's controller starts (run_plan.plan, Controller): the actuators' and
+        # joints' entries zero under actuator_parameters = "none"
+        mode = s.actuator_parameters or self.model.config.controller.actuator_parameters
+        scale = s.theta_hat_scale
+        if scale is None and s.theta_hat0 is None:
+            scale = self.model.config.simulation.theta_hat_scale
         self.theta_hat0: FloatArray = (
-            s.theta_hat_scale * self.model.theta if s.theta_hat_scale is not None
-            else np.array(s.theta_hat0, dtype=float) if s.theta_hat0 is not None
-            else self.model.config.simulation.theta_hat_scale * self.model.theta)
+            theta_layout.initial_estimate(self.model.theta, scale, self.model.theta_kinds, mode)
+            if scale is not None else np.array(s.theta_hat0, dtype=float))
         self.disturbance_space: str = str(p.meta["settings"]["disturbance_space"])
         self.disturbance_hold: int = int(p.c_settings.disturbance_hold)
         self.force_max: FloatArray = np.array(list(p.c_settings.force_max), dtype=float)

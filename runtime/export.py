@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import re
+import textwrap
 from collections.abc import Iterable
 from functools import lru_cache
 from importlib import resources
@@ -29,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import config, fileio
+from . import config, fileio, theta_layout
 from .build_ffi import C_SOURCES, GENERATED_SOURCES
 from .errors import ExportError as ExportError
 from .library import META_FILE, Meta, builtin_meta, force_units, read_meta
@@ -330,9 +331,12 @@ def _named_list(values: Iterable[float], names: Iterable[str]) -> str:
 def controller_gamma(cfg: config.RobotConfig, meta: Meta) -> list[float]:
     """The n_theta entries of ``prm_controller_params.Gamma`` for a configuration.
 
-    As the runtime sets them (`prm_sync.simulation.controller_params`): 4 values repeat per
-    body; with ``parameters = "base"`` the first n_base entries are the base parameters' gains
-    (from n_theta values, each base parameter's defining standard parameter), the rest zero.
+    As the runtime sets them (`prm_sync.simulation.controller_params`): 4 values are expanded
+    by theta's layout (`prm_sync.theta_layout.expand_gamma`: per body, and the actuators' and
+    joints' from ``Gamma_actuator``, ``Gamma_damping`` and the transmission ratios), and
+    ``actuator_parameters`` other than "adapt" zeroes the actuators' and joints' gains; with
+    ``parameters = "base"`` the first n_base entries are the base parameters' gains (from
+    n_theta values, each base parameter's defining standard parameter), the rest zero.
 
     Parameters
     ----------
@@ -359,9 +363,13 @@ def controller_gamma(cfg: config.RobotConfig, meta: Meta) -> list[float]:
     [2.0, 0.02, 0.02, 0.02]
     """
     n_theta, n_base = meta.N_THETA, meta.N_BASE
-    gamma = list(cfg.controller.Gamma)
-    if len(gamma) == 4:
-        gamma = gamma * (n_theta // 4)
+    c = cfg.controller
+    gamma = list(c.Gamma)
+    if len(gamma) == len(theta_layout.PRINCIPAL) or (
+            len(gamma) == n_theta and c.actuator_parameters != "adapt"):
+        gamma = list(theta_layout.expand_gamma(
+            gamma, meta.THETA_KINDS, _ratios(meta), actuator=c.Gamma_actuator,
+            damping=c.Gamma_damping, mode=c.actuator_parameters))
     if cfg.controller.parameters == "base":
         if len(gamma) == n_theta:
             gamma = [gamma[i] for i in meta.BASE_INDEPENDENT]
@@ -378,7 +386,9 @@ def controller_gamma(cfg: config.RobotConfig, meta: Meta) -> list[float]:
 def theta_hat0(cfg: config.RobotConfig, meta: Meta) -> list[float]:
     """The initial estimate of the scenario, as `prm_sync.simulation.Controller` sets it.
 
-    theta_hat_scale x theta; with ``parameters = "base"`` P of it, padded with zeros to n_theta.
+    theta_hat_scale x theta (the actuators' and joints' entries zero with
+    ``actuator_parameters = "none"``: `prm_sync.theta_layout.initial_estimate`); with
+    ``parameters = "base"`` P of it, padded with zeros to n_theta.
 
     Parameters
     ----------
@@ -402,11 +412,17 @@ def theta_hat0(cfg: config.RobotConfig, meta: Meta) -> list[float]:
     """
     # A description's robot has its parameters in the generated model (meta.THETA).
     theta = np.asarray(meta.THETA, dtype=float) if cfg.facts is not None else cfg.theta()
-    th0 = cfg.simulation.theta_hat_scale * theta
+    th0 = theta_layout.initial_estimate(theta, cfg.simulation.theta_hat_scale, meta.THETA_KINDS,
+                                        cfg.controller.actuator_parameters)
     if cfg.controller.parameters == "base":
         beta = th0 @ np.asarray(meta.BASE_P, dtype=float).T  # as Model.base_parameters
         th0 = np.concatenate([beta, np.zeros(meta.N_THETA - meta.N_BASE)])
     return [float(v) for v in th0]
+
+
+def _ratios(meta: Meta) -> list[float]:
+    """The actuators' transmission ratios k (motor rad per unit of q), per limb."""
+    return [float(r) for _, r in meta.TRANSMISSIONS]
 
 
 def scenario_start(cfg: config.RobotConfig) -> list[float]:
@@ -542,13 +558,20 @@ def params_values(cfg: config.RobotConfig, meta: Meta) -> dict[str, str]:
     }
 
 
-def conventions(meta: Meta) -> str:
+def conventions(meta: Meta, mode: str = "adapt") -> str:
     """The units-and-conventions list of the kit's EMBEDDING.md, for the generated robot.
+
+    For a robot with ten-parameter bodies, actuator models or joint damping (docs/robots.md
+    section 1.1) it also says what theta's blocks are, that ``tau_a`` is the force at the
+    actuated joint (the motor torque is tau_a / k), and which Coulomb friction the
+    controllers and the plant use.
 
     Parameters
     ----------
     meta : Meta
         The generated model's metadata.
+    mode : {"adapt", "fixed", "none"}, optional
+        The configuration's ``[controller] actuator_parameters``.
 
     Returns
     -------
@@ -567,13 +590,58 @@ def conventions(meta: Meta) -> str:
     forces = ", ".join(force_units(meta.COORDINATE_UNITS))
     limbs = ", ".join(meta.LIMB_NAMES)
     bodies = ", ".join(meta.BODY_NAMES)
-    return (f"- Pose `X = [{coords}]` in ({units}): `Xdot` and `Xddot` are their rates (per s,\n"
+    text = (f"- Pose `X = [{coords}]` in ({units}): `Xdot` and `Xddot` are their rates (per s,\n"
             f"  per s^2). `q`: one actuated coordinate per limb, in the limbs' order "
             f"({limbs}; m);\n"
-            f"  actuator forces `tau_a` along them (N); the task-space force `u` in ({forces}).\n"
-            f"- `theta`: {meta.N_THETA} inertial parameters, per body `[m, Ixx, Iyy, Izz]` "
-            f"(kg, kg m^2), in\n"
-            f"  the order {bodies} (`prm_params.h` names each); {meta.N_BASE} base parameters.")
+            f"  actuator forces `tau_a` along them (N); the task-space force `u` in ({forces}).\n")
+    kinds = set(meta.THETA_KINDS)
+    if kinds <= {"mass", "inertia"}:  # four principal parameters per body, as the paper's
+        return text + (f"- `theta`: {meta.N_THETA} inertial parameters, per body "
+                       f"`[m, Ixx, Iyy, Izz]` (kg, kg m^2), in\n"
+                       f"  the order {bodies} (`prm_params.h` names each); {meta.N_BASE} base "
+                       "parameters.")
+    full = [name for name, kind, _, _ in meta.THETA_BLOCKS if kind == "full"]
+    theta = (f"`theta`: {meta.N_THETA} parameters (`prm_params.h` names each; THETA_BLOCKS of "
+             f"`prm_meta.json`), per body in the order {bodies}: four `[m, Ixx, Iyy, Izz]` (kg, "
+             "kg m^2: principal, at the centre of mass) or ten `[m, mx, my, mz, Ixx, Ixy, Iyy, "
+             "Ixz, Iyz, Izz]` (kg, kg m, kg m^2: the mass, the first moment m c and the inertia "
+             "tensor about the body frame's origin, docs/robots.md section 1.1; here ten for "
+             f"{', '.join(full) if full else 'none'})")
+    if "actuator_inertia" in kinds:
+        theta += (", then per limb `[Ia, Fv, Fc, Fo]` (the rotor inertia, kg m^2, or a direct "
+                  "drive's moving mass, kg; the viscous, N s/m, Coulomb, N, and constant, N, "
+                  "friction at the actuated joint)")
+    if "damping" in kinds:
+        theta += (", then per limb `[Db, Dp]` (N m s/rad: the viscous friction of the passive "
+                  "joints at the base, or slider, and at the platform)")
+    items = [theta + f"; {meta.N_BASE} base parameters."]
+    if "actuator_inertia" in kinds:
+        ratios = ", ".join(f"{k:g}" for k in _ratios(meta))
+        kinds_of = ", ".join(t for t, _ in meta.TRANSMISSIONS)
+        items += [
+            "Actuators: `tau_a[i]` is the force at limb i's actuated joint (N), what the "
+            "controllers compute and the plant takes. The motor torque is `tau_a[i] / k_i` (N m, "
+            f"ideal efficiency), with the transmission ratios k = [{ratios}] ({kinds_of}; motor "
+            "rad per m of q): command the motor drive with `tau_a[i] / k_i`, not `tau_a[i]`. "
+            "The model has the rotor's reflected inertia `Ia k^2` on q and the friction "
+            "`Fv qdot + Fc sgn(qdot) + Fo` at each actuated joint.",
+            "Coulomb friction: the controllers (`prm_controller_step`) use the smooth "
+            f"`Fc tanh(qdot / w)`, w = {meta.COULOMB_WIDTH:g} m/s (the description's "
+            "`[dynamics] coulomb_width`): a sign in the control law would chatter, and w bounds "
+            "the compensation's gain Fc / w near zero velocity. The plant "
+            "(`prm_k_plant_acceleration`, so `prm_simulate` and main.c's simulated robot) uses "
+            "`Fc sign(qdot)`, sign(0) = 0 (no stiction model)."]
+    if kinds & {"actuator_inertia", "damping"}:
+        items.append(
+            "The actuators' and joints' parameters in the controller (`[controller] "
+            f"actuator_parameters`, this kit's: \"{mode}\"): \"adapt\" estimates them with the "
+            "rest; \"fixed\" compensates them at `theta_hat0` with zero gains; \"none\" leaves "
+            "them out (their `theta_hat0` and gains zero: no friction, rotor or damping model "
+            "in the controller).")
+    text += "\n".join(textwrap.fill(item, 92, initial_indent="- ", subsequent_indent="  ",
+                                    break_on_hyphens=False, break_long_words=False)
+                      for item in items)
+    return text
 
 
 def _pose_statuses(meta: Meta) -> str:
@@ -591,12 +659,54 @@ def _pose_statuses(meta: Meta) -> str:
                      for k, (status, means) in enumerate(rows))
 
 
-def _gamma_text(cfg: config.RobotConfig) -> str:
+def _per_body(cfg: config.RobotConfig, meta: Meta) -> list[float] | None:
+    """The configuration's Gamma as the four values per body it was expanded from, if so."""
+    from .sweep.settings import per_body_gamma  # the sweep shows and sweeps the same four
+
+    c = cfg.controller
+    return per_body_gamma(c.Gamma, meta.THETA_KINDS, _ratios(meta), actuator=c.Gamma_actuator,
+                          damping=c.Gamma_damping, mode=c.actuator_parameters)
+
+
+def _values(values: Iterable[float]) -> str:
+    return "`[" + ", ".join(f"{float(g):.4g}" for g in values) + "]`"
+
+
+def _gamma_text(cfg: config.RobotConfig, meta: Meta) -> str:
     """The configuration's [controller] Gamma for EMBEDDING.md (as it is written there)."""
     gamma = [float(g) for g in cfg.controller.Gamma]
-    if len(gamma) % 4 == 0 and gamma == gamma[:4] * (len(gamma) // 4):  # the same per body
-        return "`[" + ", ".join(f"{g:g}" for g in gamma[:4]) + "]` per body"
-    return f"{len(gamma)} values (`PRM_GAMMA_INIT`)"
+    per_body = _per_body(cfg, meta)
+    if per_body is None:
+        return f"{len(gamma)} values (`PRM_GAMMA_INIT`)"
+    text = "`[" + ", ".join(f"{g:g}" for g in per_body) + "]` per body"
+    blocks = [(kind, start, size) for _, kind, start, size in meta.THETA_BLOCKS
+              if kind in ("actuator", "damping")]
+    if blocks:
+        full = list(theta_layout.expand_gamma(
+            per_body, meta.THETA_KINDS, _ratios(meta), actuator=cfg.controller.Gamma_actuator,
+            damping=cfg.controller.Gamma_damping, mode=cfg.controller.actuator_parameters))
+        for kind, what in (("actuator", "`[Ia, Fv, Fc, Fo]`"), ("damping", "`[Db, Dp]`")):
+            rows = [_values(full[start:start + size]) for k, start, size in blocks if k == kind]
+            if rows:
+                shown = rows[0] if len(set(rows)) == 1 else ", ".join(rows)
+                text += (f", {what} = {shown}" + (" per limb" if len(set(rows)) == 1 else ""))
+    return text
+
+
+def _gamma_layout(meta: Meta) -> str:
+    """How four values of Gamma are expanded for this robot's theta (a paragraph of
+    EMBEDDING.md; empty for four principal parameters per body)."""
+    if set(meta.THETA_KINDS) <= {"mass", "inertia"}:
+        return ""
+    text = ("For this robot four values of Gamma are expanded by theta's layout "
+            "(`prm_sync.theta_layout.expand_gamma`): a ten-parameter body gets g_m for m, "
+            "sqrt(g_m g_I) for its first moments and g_I, the mean of the three inertias' gains, "
+            "for its inertia entries; an actuator `[controller] Gamma_actuator = [Ia, Fv, Fc, "
+            "Fo]`, by default (g_m / k^4, g_m, g_m, g_m) (Y's Ia column is k^2 times a mass's); "
+            "the passive joints `Gamma_damping = [Db, Dp]`, by default (g_I, g_I); "
+            "`actuator_parameters` \"fixed\" or \"none\" zeroes the actuators' and joints' "
+            "gains.")
+    return textwrap.fill(text, 92, break_on_hyphens=False, break_long_words=False) + "\n\n"
 
 
 # -- the kit -----------------------------------------------------------------------------------
@@ -682,11 +792,12 @@ def export(out: str | Path, generated: str | Path | None = None, *,
         "N_X": str(meta.N_X), "N_Q": str(meta.N_Q), "N_BASE": str(meta.N_BASE),
         "POSE": c_comment(", ".join(f"{c} ({u or '-'})" for c, u in
                                     zip(meta.TASK_COORDINATES, meta.COORDINATE_UNITS))),
-        "CONVENTIONS": conventions(meta),
+        "CONVENTIONS": conventions(meta, cfg.controller.actuator_parameters),
         # Escaped as SOURCE: the description's name may hold anything.
         "ROBOT": c_comment(meta.ROBOT).replace("`", "%60"),
         "POSE_STATUSES": _pose_statuses(meta),
-        "GAMMA_CONFIG": _gamma_text(cfg),
+        "GAMMA_CONFIG": _gamma_text(cfg, meta),
+        "GAMMA_LAYOUT": _gamma_layout(meta),
         "SIGMA": f"{float(cfg.controller.sigma):g}",
     })
     for name, template in TEMPLATES.items():

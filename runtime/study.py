@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from prm_sync import theta_layout
 from prm_sync.config.settings import BOUNDS, SettingError
 
 from . import fileio, interrupts
@@ -74,13 +75,18 @@ class Point:
     paper_only : str, optional
         Why the point means something only for the paper's robot (empty: for any robot);
         `run` skips it for another robot and says why.
+    actuators_only : bool, optional
+        The point changes how the controller models the actuators and the passive joints
+        (``actuator_parameters``): `run` skips it for a robot without actuator models or
+        joint damping (`NO_ACTUATORS`).
 
     Examples
     --------
     >>> from prm_sync.study import POINTS
     >>> POINTS[1]
     Point(name='disturbance on the actuators', choice='disturbance_space',
-          settings={'disturbance_space': 'joint'}, scale={}, paper_only='')
+          settings={'disturbance_space': 'joint'}, scale={}, paper_only='',
+          actuators_only=False)
     """
 
     name: str
@@ -88,6 +94,33 @@ class Point:
     settings: dict[str, Any] = field(default_factory=dict)
     scale: dict[str, float] = field(default_factory=dict)
     paper_only: str = ""
+    actuators_only: bool = False
+
+    def skip_reason(self, model: Any) -> str:
+        """Why the point is not run for a robot ("" if it is).
+
+        Parameters
+        ----------
+        model : Model
+            The robot's model.
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> from prm_sync import Model
+        >>> from prm_sync.study import POINTS
+        >>> [p.name for p in POINTS if p.skip_reason(Model())]
+        ['actuator parameters fixed', 'actuator parameters none']
+        """
+        if self.paper_only and not is_paper_robot(model):
+            return self.paper_only
+        if self.actuators_only and all(k in theta_layout.BODY_KINDS
+                                       for k in model.theta_kinds):
+            return NO_ACTUATORS
+        return ""
 
     def __post_init__(self) -> None:
         RunSettings.build(**self.settings)  # a point's settings are checked when it is made
@@ -142,6 +175,9 @@ class Point:
         return RunSettings.build(RunSettings.build(base, **settings), **overrides)
 
 
+#: Why a point of `actuator_parameters` is not run for a robot without actuator models.
+NO_ACTUATORS = ("the robot has no actuator models or joint damping (its description gives "
+                "none): actuator_parameters changes nothing")
 #: Settings a point may give as a factor of the robot's own (`Point.scale`).
 SCALABLE = ("Gamma", "initial_offset")
 
@@ -161,6 +197,12 @@ POINTS = (
     Point("theta_hat(0) = Theta", "theta_hat0", {"theta_hat_scale": 1.0}),
     Point("Gamma x 10", "Gamma", scale={"Gamma": 10.0}),
     Point("no initial error", "initial_offset", scale={"initial_offset": 0.0}),
+    # a robot with actuator models: friction and rotor inertia compensated but not adapted,
+    # or not modelled at all
+    Point("actuator parameters fixed", "actuator_parameters",
+          {"actuator_parameters": "fixed"}, actuators_only=True),
+    Point("actuator parameters none", "actuator_parameters",
+          {"actuator_parameters": "none"}, actuators_only=True),
     Point("scenario paper-estimates", "scenario", {"scenario": "paper-estimates"},
           paper_only=SCENARIOS["paper-estimates"].paper_only),
 )
@@ -349,7 +391,7 @@ class Study:
     metrics : list of MetricRow
         Per point, seed and run (`RUNS`).
     skipped : dict of str to str
-        Points not run for this robot -> why (`Point.paper_only`).
+        Points not run for this robot -> why (`Point.skip_reason`).
 
     Examples
     --------
@@ -379,7 +421,8 @@ def run(points: Iterable[Point] = POINTS, seeds: Iterable[int] = (1, 2, 3),
 
     For each, the three controllers at noise ``NOISE_LEVELS[0]`` and AS-High-Frequency at the
     other noise levels (five runs, `RUNS`). A point that means something only for the paper's
-    robot (`Point.paper_only`) is skipped for another, with its reason in `Study.skipped`. A
+    robot (`Point.paper_only`), or only for one with actuator models (`Point.actuators_only`),
+    is skipped for another, with its reason in `Study.skipped`. A
     run that stops early is a result: its metrics hold how and why (`Study.stopped`).
 
     Parameters
@@ -435,7 +478,7 @@ def run(points: Iterable[Point] = POINTS, seeds: Iterable[int] = (1, 2, 3),
         workers = BOUNDS["study_workers"].check("workers", workers)
     model = _model(config_path, library)  # a bad configuration or model: before any run
     paper = is_paper_robot(model)
-    skipped = {p.name: p.paper_only for p in points if p.paper_only and not paper}
+    skipped = {p.name: why for p in points if (why := p.skip_reason(model))}
     tasks = [(config_path, library, p, s, base, paper) for p in points if p.name not in skipped
              for s in seeds]
     workers = min(len(tasks), os.cpu_count() or 1) if workers is None else workers

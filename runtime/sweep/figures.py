@@ -18,7 +18,7 @@ import numpy as np
 from prm_sync.config import VARIANTS
 
 from .errors import SpecError
-from .settings import SETTINGS, Setting
+from .settings import ACTUATOR, ACTUATOR_SETTING, SETTINGS, Setting
 from .table import open_table
 from .tableformat import Layout, layout_of, short
 
@@ -63,6 +63,8 @@ def _setting(layout: Layout, key: str) -> Setting:
     """A setting column's kind and axis label (a per-parameter scale's too)."""
     if key in SETTINGS:
         return SETTINGS[key]
+    if key == ACTUATOR_SETTING:
+        return ACTUATOR
     return Setting("number", f"plant {key.removesuffix('_scale')} / nominal")
 
 

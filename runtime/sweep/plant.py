@@ -135,15 +135,10 @@ def _plant_model(config_json: str, stamp: str, mass_scale: float, inertia_scale:
         nominal = _nominal(config_json, stamp)
         if not scaled and not scales:
             return nominal
-        names = nominal.library.meta.THETA_NAMES
         theta = np.array(nominal.theta, dtype=float)
-        if scaled:  # as _body scales the 2RPU-2SPR's bodies, product for product
-            for i, name in enumerate(names):
-                if name.startswith("m_"):
-                    factor = mass_scale * (platform_mass_scale if name == "m_platform" else 1.0)
-                else:
-                    factor = inertia_scale
-                theta[i] = theta[i] * factor
+        if scaled:
+            theta = scaled_theta(theta, nominal.library.meta, mass_scale, inertia_scale,
+                                 platform_mass_scale)
         return _with_scales(nominal, cfg, theta, scales,
                             f"masses x {mass_scale}, inertias x {inertia_scale}, "
                             f"platform mass x {platform_mass_scale}")
@@ -159,6 +154,58 @@ def _plant_model(config_json: str, stamp: str, mass_scale: float, inertia_scale:
     if not scales:
         return model
     return _with_scales(model, model.config, np.array(model.theta, dtype=float), scales, "")
+
+
+def scaled_theta(theta: np.ndarray, meta: Meta, mass_scale: float, inertia_scale: float,
+                 platform_mass_scale: float = 1.0) -> np.ndarray:
+    """A description's theta with every body's mass and inertia about its centre of mass
+    scaled (the sweep's mass_scale, inertia_scale, platform_mass_scale).
+
+    A body of four parameters: m and its principal inertias times the factors, as `_body`
+    scales the 2RPU-2SPR's bodies, product for product. A body of ten (m, h = m c, I_o about
+    its frame's origin): the centre of mass c stays, so h scales with m, and
+    I_o = I_c + S(h) / m (S(h) = |h|^2 1 - h h^T) becomes inertia_scale I_c + mass_scale S(h) / m,
+    a body of the same shape (its pseudo-inertia stays positive definite). The actuators' and
+    joints' parameters are not scaled.
+
+    Parameters
+    ----------
+    theta : ndarray
+        The nominal parameters.
+    meta : prm_sync.library.Meta
+        The model's metadata (THETA_BLOCKS).
+    mass_scale, inertia_scale, platform_mass_scale : float
+        The factors (platform_mass_scale on the platform's mass only, with mass_scale).
+
+    Returns
+    -------
+    ndarray
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from prm_sync.library import builtin_meta
+    >>> from prm_sync.sweep.plant import scaled_theta
+    >>> th = scaled_theta(np.ones(36), builtin_meta(), 2.0, 3.0, 5.0)
+    >>> th[:4].tolist(), th[4:8].tolist()
+    ([10.0, 3.0, 3.0, 3.0], [2.0, 3.0, 3.0, 3.0])
+    """
+    out = np.array(theta, dtype=float)
+    for name, kind, start, size in meta.THETA_BLOCKS:
+        a = mass_scale * (platform_mass_scale if name == "platform" else 1.0)
+        b = inertia_scale
+        block = out[start:start + size]
+        if kind == "principal":
+            out[start:start + size] = block * np.array([a, b, b, b])
+        elif kind == "full":
+            m, h = block[0], block[1:4]
+            xx, xy, yy, xz, yz, zz = block[4:]
+            inertia = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+            shift = (h @ h * np.eye(3) - np.outer(h, h)) / m if m > 0 else np.zeros((3, 3))
+            new = b * (inertia - shift) + a * shift
+            out[start:start + size] = [a * m, *(a * h), new[0, 0], new[0, 1], new[1, 1],
+                                       new[0, 2], new[1, 2], new[2, 2]]
+    return out
 
 
 @lru_cache(maxsize=8)
@@ -177,7 +224,7 @@ def _with_scales(model: Model, cfg: RobotConfig, theta: np.ndarray,
     names = list(model.library.meta.THETA_NAMES)
     for name, factor in scales:
         if name not in names:
-            raise SpecError(f"{cfg.source}: no inertial parameter {name!r}; the robot's are "
+            raise SpecError(f"{cfg.source}: no parameter {name!r}; the robot's are "
                              f"{', '.join(names)}")
         i = names.index(name)
         theta[i] = theta[i] * factor

@@ -23,11 +23,13 @@ from typing import Any
 
 import numpy as np
 
+from prm_sync import theta_layout
+
 from ..errors import Status
 from ..report import metric_values
 from .ids import IdSet
 from .plant import config_of, model_meta, plant_model
-from .settings import SCALE_SUFFIX, SETTINGS, defaults
+from .settings import ACTUATOR_SETTING, PER_BODY, SCALE_SUFFIX, SETTINGS, defaults
 from .spec import Spec, iter_draws
 from .tableformat import MASSES, TIMEOUT, Layout, layout_for
 
@@ -94,10 +96,16 @@ def run_id(settings: dict[str, Any], seed: int, config: str = "") -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def _extra_keys(settings: dict[str, Any]) -> list[str]:
+    """The settings after SETTINGS: actuator_parameters, the per-parameter scales."""
+    return [k for k in settings if k not in SETTINGS
+            and (k == ACTUATOR_SETTING or k.endswith(SCALE_SUFFIX))]
+
+
 def _id_keys(settings: dict[str, Any]) -> list[str]:
-    """The settings a run id hashes: those of SETTINGS, then the per-parameter scales (a
-    spec without any keeps the ids it had before they existed)."""
-    return [*SETTINGS, *(k for k in settings if k.endswith(SCALE_SUFFIX) and k not in SETTINGS)]
+    """The settings a run id hashes: those of SETTINGS, then actuator_parameters and the
+    per-parameter scales (a spec without them keeps the ids it had before they existed)."""
+    return [*SETTINGS, *_extra_keys(settings)]
 
 
 def _id_parts(settings: dict[str, Any], config: str) -> tuple[bytes, bytes]:
@@ -224,7 +232,9 @@ def task_arguments(task: dict[str, Any]) -> dict[str, Any]:
     -------
     dict
         model (the plant, `plant_model`), the controller's settings, seed, ...: the
-        controller starts from theta_hat_scale times the nominal parameters.
+        controller starts from theta_hat_scale times the nominal parameters (the actuators'
+        and joints' zero under actuator_parameters = "none": `theta_layout.initial_estimate`),
+        and Gamma of 4 values is expanded by theta's layout.
 
     Examples
     --------
@@ -240,13 +250,22 @@ def task_arguments(task: dict[str, Any]) -> dict[str, Any]:
                    if k.endswith(SCALE_SUFFIX) and k not in SETTINGS and v != 1.0)
     model = plant_model(task["config"], s["mass_scale"], s["inertia_scale"],
                         s["platform_mass_scale"], scales)
-    gamma = np.asarray(s["Gamma"], float)
-    per_body = nominal.n_theta // len(nominal.body_names)
-    if gamma.size == per_body:  # the same gains for every body
-        gamma = np.tile(gamma, nominal.n_theta // per_body)
+    c = nominal.config.controller
+    mode = s.get(ACTUATOR_SETTING, c.actuator_parameters)
+    given = [float(g) for g in s["Gamma"]]
+    if len(given) in (PER_BODY, nominal.n_theta):  # 4 per body: expanded by theta's layout
+        given = list(theta_layout.expand_gamma(
+            given, nominal.theta_kinds, [float(k) for k in nominal.transmission_ratios],
+            actuator=c.Gamma_actuator, damping=c.Gamma_damping, mode=mode))
+    gamma = np.array(given, dtype=float)
+    # the actuators' and joints' only where the robot has them (the others' runs record
+    # what they did before)
+    actuators = ({"actuator_parameters": mode}
+                 if any(k not in theta_layout.BODY_KINDS for k in nominal.theta_kinds) else {})
     return dict(model=model, variant=s["variant"], duration=s["duration"], period=s["period"],
                 noise=s["noise"], seed=task["seed"],
-                theta_hat0=s["theta_hat_scale"] * nominal.theta,
+                theta_hat0=theta_layout.initial_estimate(nominal.theta, s["theta_hat_scale"],
+                                                         nominal.theta_kinds, mode),
                 rho=s["rho"], delta=s["delta"],
                 K=np.asarray(s["K"], float) * s["K_scale"],
                 Lambda=np.asarray(s["Lambda"], float) * s["Lambda_scale"],
@@ -254,7 +273,7 @@ def task_arguments(task: dict[str, Any]) -> dict[str, Any]:
                 disturbance_space=s["disturbance_space"],
                 disturbance_hold=s["disturbance_hold"], sensor_noise_X=s["sensor_noise_X"],
                 sensor_noise_Xdot=s["sensor_noise_Xdot"], smc_norm=s["smc_norm"],
-                sigma=s["sigma"])
+                sigma=s["sigma"], **actuators)
 
 
 def simulate_task(task: dict[str, Any], stop: Any = None) -> Any:
@@ -577,5 +596,5 @@ def task_layout(task: dict[str, Any]) -> Layout:
     ('m_lower_2_scale',)
     """
     meta = model_meta(task["config"])
-    extra = tuple(k for k in task["settings"] if k.endswith(SCALE_SUFFIX) and k not in SETTINGS)
+    extra = tuple(_extra_keys(task["settings"]))
     return layout_for(meta.TASK_COORDINATES, meta.COORDINATE_UNITS, meta.N_Q, extra)

@@ -8,7 +8,13 @@ from theta_hat_scale times the *nominal* parameters.
 
 `SETTINGS` has the vector sizes of the built-in 2RPU-2SPR (from its generated metadata);
 `robot_settings` gives the table of any compiled model (a robot of a description: K of
-n_x values, Gamma of 4 per body or n_theta values, and its parameters' scale settings).
+n_x values, Gamma of 4 per body or n_theta values, and its parameters' scale settings: of
+every parameter, a ten-parameter body's first moments, an actuator's Fv_1, Ia_2, ... too). A
+robot with actuator models or joint damping may also set ``actuator_parameters`` ("adapt",
+"fixed", "none": `prm_sync.theta_layout.ACTUATOR_MODES`), a column of the table where the
+spec gives it. Gamma of 4 values is expanded by theta's layout
+(`prm_sync.theta_layout.expand_gamma`, with the configuration's Gamma_actuator and
+Gamma_damping and the run's actuator_parameters).
 """
 
 from __future__ import annotations
@@ -17,6 +23,9 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
+from prm_sync import theta_layout
 from prm_sync.config import (
     DISTURBANCE_SPACES,
     EPSDDOT_MODES,
@@ -85,8 +94,9 @@ class Setting:
 
 _BUILTIN = builtin_meta()
 _GAINS = (_BUILTIN.N_X,)
-#: Inertial parameters per body ([m, Ixx, Iyy, Izz]): a Gamma of that many values is tiled.
-PER_BODY = _BUILTIN.N_THETA // len(_BUILTIN.BODY_NAMES)
+#: Gamma's values per body ([m, Ixx, Iyy, Izz]): a Gamma of that many values is expanded by
+#: theta's layout (`prm_sync.theta_layout.expand_gamma`).
+PER_BODY = len(theta_layout.PRINCIPAL)
 #: What a spec may set per run (besides the seed), in the column order of the table; the
 #: domains come from prm_sync.config.settings.BOUNDS.
 SETTINGS: dict[str, Setting] = {
@@ -122,6 +132,90 @@ SETTINGS: dict[str, Setting] = {
 }
 SCALES = ("K_scale", "Lambda_scale", "Gamma_scale", "mass_scale", "inertia_scale",
           "platform_mass_scale")
+#: A robot with actuator models or joint damping may also set this (a column after `SETTINGS`
+#: where a spec gives it: the runs of other robots keep their ids and columns).
+ACTUATOR_SETTING = "actuator_parameters"
+ACTUATOR = Setting("choice", "actuators' and joints' parameters in the controller",
+                   options=theta_layout.ACTUATOR_MODES)
+#: The parameter names' prefixes (`prm_sync.theta_layout`): <prefix>_<body or limb>.
+PARAMETER_PREFIXES = tuple(dict.fromkeys(name for entries in theta_layout.BLOCKS.values()
+                                         for name, _ in entries))
+
+
+def per_body_gamma(gamma: Any, kinds: Any, ratios: Any, *, actuator: Any = None,
+                   damping: Any = None, mode: str = "adapt") -> list[float] | None:
+    """The four values ``[m, Ixx, Iyy, Izz]`` whose expansion by theta's layout is `gamma`,
+    or None if it is no such expansion (gains given one per parameter).
+
+    A configuration's Gamma is expanded when it is read (`prm_sync.theta_layout.expand_gamma`);
+    this gives back the per-body values that it came from, to show and to sweep.
+
+    Parameters
+    ----------
+    gamma : sequence of float
+        4 values, or one per entry of theta.
+    kinds : sequence of str
+        THETA_KINDS.
+    ratios : sequence of float
+        The actuators' transmission ratios.
+    actuator, damping : sequence of float, optional
+        ``[controller] Gamma_actuator`` and ``Gamma_damping`` (None: the defaults).
+    mode : {"adapt", "fixed", "none"}, optional
+        ``actuator_parameters``.
+
+    Returns
+    -------
+    list of float or None
+
+    Examples
+    --------
+    >>> from prm_sync.sweep.settings import per_body_gamma
+    >>> kinds = ["mass", "inertia", "inertia", "inertia", "actuator_inertia", "viscous",
+    ...          "coulomb", "offset"]
+    >>> per_body_gamma([2.0, 0.02, 0.02, 0.02, 2e-4, 2.0, 2.0, 2.0], kinds, [10.0])
+    [2.0, 0.02, 0.02, 0.02]
+    >>> per_body_gamma([2.0, 0.02, 0.02, 0.02, 1.0, 2.0, 2.0, 2.0], kinds, [10.0]) is None
+    True
+    """
+    values = [float(g) for g in gamma]
+    if len(values) == PER_BODY:
+        return values
+    kinds = list(kinds)
+    if len(values) != len(kinds):
+        return None
+    found = theta_layout.blocks(kinds)
+    first = next((b for b in found if b[0] == "principal"),
+                 next((b for b in found if b[0] == "full"), None))
+    if first is None:
+        return None
+    start = first[1]
+    # a ten-parameter body keeps m's gain and the mean of the three inertias' (all equal)
+    candidate = (values[start:start + PER_BODY] if first[0] == "principal"
+                 else [values[start]] + [values[start + 4]] * 3)
+    expanded = theta_layout.expand_gamma(candidate, kinds, ratios, actuator=actuator,
+                                         damping=damping, mode=mode)
+    return candidate if np.allclose(expanded, values, rtol=1e-12, atol=0.0) else None
+
+
+def has_actuator_parameters(meta: Meta) -> bool:
+    """Whether the robot's theta has actuator or passive-joint parameters.
+
+    Parameters
+    ----------
+    meta : prm_sync.library.Meta
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> from prm_sync.library import builtin_meta
+    >>> from prm_sync.sweep.settings import has_actuator_parameters
+    >>> has_actuator_parameters(builtin_meta())
+    False
+    """
+    return any(k not in theta_layout.BODY_KINDS for k in meta.THETA_KINDS)
 
 
 def canonical(key: str, v: Any, settings: dict[str, Setting] | None = None) -> Any:
@@ -185,7 +279,8 @@ def defaults(cfg: RobotConfig, meta: Meta | None = None,
         Its compiled model's metadata, for the sizes (``model.library.meta``; default: the
         built-in 2RPU-2SPR's).
     extra : tuple of str, optional
-        Per-parameter scale settings (`parameter_scales`) to include, at 1.
+        Per-parameter scale settings (`parameter_scales`) to include, at 1, and
+        ``actuator_parameters`` (at the configuration's).
 
     Returns
     -------
@@ -202,10 +297,13 @@ def defaults(cfg: RobotConfig, meta: Meta | None = None,
     """
     c, s = cfg.controller, cfg.simulation
     table = SETTINGS if meta is None else robot_settings(meta, c.parameters)
-    per_body = table["Gamma"].sizes[0]
     gamma = [float(g) for g in c.Gamma]
-    if len(gamma) > per_body and gamma == gamma[:per_body] * (len(gamma) // per_body):
-        gamma = gamma[:per_body]  # the same for every body: shown as one body's
+    kinds = (meta or _BUILTIN).THETA_KINDS
+    ratios = [r for _, r in (meta or _BUILTIN).TRANSMISSIONS]
+    compact = per_body_gamma(gamma, kinds, ratios, actuator=c.Gamma_actuator,
+                             damping=c.Gamma_damping, mode=c.actuator_parameters)
+    if compact is not None:
+        gamma = compact  # expanded from one body's values: shown (and swept) as those
     out = dict(variant=c.variant, noise=s.noise, rho=c.rho, delta=c.delta, duration=s.duration,
                period=s.period, theta_hat_scale=s.theta_hat_scale, epsddot=c.epsddot,
                K=list(c.K), Lambda=list(c.Lambda), P=list(c.P), Q=list(c.Q), Gamma=gamma,
@@ -214,6 +312,8 @@ def defaults(cfg: RobotConfig, meta: Meta | None = None,
                smc_norm=c.smc_norm, sigma=c.sigma)
     out.update(dict.fromkeys(SCALES, 1.0))
     out.update(dict.fromkeys(extra, 1.0))
+    if ACTUATOR_SETTING in extra:
+        out[ACTUATOR_SETTING] = c.actuator_parameters
     return {k: canonical(k, out[k], table) for k in (*SETTINGS, *extra)}
 
 
@@ -224,15 +324,16 @@ SCALE_SUFFIX = "_scale"
 def parameter_scales(meta: Meta) -> dict[str, Setting]:
     """The plant perturbations of one inertial parameter each, by the model's parameter names.
 
-    ``<parameter>_scale`` (m_platform_scale, Izz_upper_3_scale, ...) multiplies that
-    parameter of the plant (after mass_scale, inertia_scale and platform_mass_scale); masses
-    take the domain of mass_scale, inertias that of inertia_scale.
+    ``<parameter>_scale`` (m_platform_scale, Izz_upper_3_scale, mx_platform_scale,
+    Fc_1_scale, ...) multiplies that parameter of the plant (after mass_scale, inertia_scale
+    and platform_mass_scale); masses and first moments take the domain of mass_scale, the
+    others that of inertia_scale.
 
     Parameters
     ----------
     meta : prm_sync.library.Meta
         The compiled model's metadata (``model.library.meta``): its generated parameter
-        names, ``<m|Ixx|Iyy|Izz>_<body>``.
+        names, ``<m|Ixx|Iyy|Izz>_<body>`` (and ``mx_<body>``, ``Fv_<limb>``, ...: THETA_KINDS).
 
     Returns
     -------
@@ -247,8 +348,8 @@ def parameter_scales(meta: Meta) -> dict[str, Setting]:
     ['m_platform_scale', 'Ixx_platform_scale']
     """
     out = {}
-    for name in meta.THETA_NAMES:
-        mass = name.startswith("m_")
+    for name, kind in zip(meta.THETA_NAMES, meta.THETA_KINDS):
+        mass = kind in ("mass", "first_moment")
         out[name + SCALE_SUFFIX] = Setting(
             "number", f"plant {name} / nominal", domain="mass_scale" if mass else "inertia_scale")
     return out
@@ -263,7 +364,7 @@ def robot_settings(meta: Meta, parameters: str = "standard") -> dict[str, Settin
     meta : prm_sync.library.Meta
         The compiled model's metadata (``model.library.meta``): K, Lambda, P, Q and the
         sensor noises take N_X values, Gamma 4 per body (the same for every body) or
-        N_THETA.
+        N_THETA; a robot with actuator or joint parameters also ``actuator_parameters``.
     parameters : {"standard", "base"}, optional
         The adaptation law's parameters (``[controller] parameters``): under "base", Gamma
         may also take N_BASE values.
@@ -280,8 +381,7 @@ def robot_settings(meta: Meta, parameters: str = "standard") -> dict[str, Settin
     >>> table["K"].sizes, table["Gamma"].sizes, "m_lower_1_scale" in table
     ((3,), (4, 36), True)
     """
-    per_body = meta.N_THETA // len(meta.BODY_NAMES)
-    gamma: tuple[int, ...] = (per_body, meta.N_THETA)
+    gamma: tuple[int, ...] = (PER_BODY, meta.N_THETA)
     if parameters == "base":
         gamma = (*gamma, meta.N_BASE)
     out = {}
@@ -289,4 +389,6 @@ def robot_settings(meta: Meta, parameters: str = "standard") -> dict[str, Settin
         if s.kind == "vector":
             s = dataclasses.replace(s, sizes=gamma if key == "Gamma" else (meta.N_X,))
         out[key] = s
+    if has_actuator_parameters(meta):
+        out[ACTUATOR_SETTING] = ACTUATOR
     return out | parameter_scales(meta)

@@ -65,7 +65,15 @@ from ..errors import BadValue, LibraryError
 from .cluster_settings import parse_cluster_section
 from .errors import SpecError as SpecError
 from .plant import config_of, model_meta, plant_model
-from .settings import SCALE_SUFFIX, SETTINGS, Setting, canonical, robot_settings
+from .settings import (
+    ACTUATOR_SETTING,
+    PARAMETER_PREFIXES,
+    SCALE_SUFFIX,
+    SETTINGS,
+    Setting,
+    canonical,
+    robot_settings,
+)
 
 DISTRIBUTIONS = ("uniform", "loguniform", "normal", "choice")
 #: The most runs one spec may expand to. The expansion is lazy (iter_tasks) and a sweep keeps
@@ -101,8 +109,9 @@ class Spec:
     cluster : dict, optional
         The [cluster] section (where to run).
     extra : tuple of str, optional
-        The per-parameter scale settings the spec gives (``m_platform_scale``, ...), in the
-        order of the model's parameters: table columns after those of `SETTINGS`.
+        ``actuator_parameters`` if the spec gives it, then the per-parameter scale settings
+        it gives (``m_platform_scale``, ...), in the order of the model's parameters: table
+        columns after those of `SETTINGS`.
 
     Examples
     --------
@@ -122,7 +131,7 @@ class Spec:
     random_seed: int
     seeds: tuple[int, ...]
     cluster: dict[str, Any] = field(default_factory=dict)  # [cluster]: where to run, not what
-    extra: tuple[str, ...] = ()   # per-parameter scale settings, after SETTINGS
+    extra: tuple[str, ...] = ()   # actuator_parameters, per-parameter scales, after SETTINGS
 
     @property
     def swept(self) -> list[str]:
@@ -491,7 +500,8 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
         raise SpecError(f"{source}: the spec expands to {runs:,} runs ({sizes}), more than the "
                         f"{MAX_RUNS:,} a sweep may have: split it into several specs")
     cluster = parse_cluster_section(data.get("cluster", {}), source)
-    extra = tuple(n + SCALE_SUFFIX for n in names if n + SCALE_SUFFIX in seen)
+    extra = ((ACTUATOR_SETTING,) if ACTUATOR_SETTING in seen else ()) + tuple(
+        n + SCALE_SUFFIX for n in names if n + SCALE_SUFFIX in seen)
     spec = Spec(source=source, config=config_json, config_source=config_source, fixed=fixed,
                 grid=grid, random=random, samples=samples, random_seed=random_seed, seeds=seeds,
                 cluster=cluster, extra=extra)
@@ -512,10 +522,15 @@ def parse_spec(data: dict[str, Any], source: str = "<spec>",
 def _unknown_setting(key: str, meta: Any) -> str:
     """Why a key is not a setting, with the names that exist (the robot's bodies and
     parameters for what looks like a parameter's scale)."""
-    if key.endswith(SCALE_SUFFIX) and key.split("_")[0] in ("m", "Ixx", "Iyy", "Izz"):
-        return (f"no inertial parameter {key[:-len(SCALE_SUFFIX)]!r} in the model of "
+    if key == ACTUATOR_SETTING:
+        return (f"the model of {meta.ROBOT} has no actuator models or joint damping (its "
+                "description gives none): nothing for actuator_parameters to choose")
+    if key.endswith(SCALE_SUFFIX) and key.split("_")[0] in PARAMETER_PREFIXES:
+        prefixes = sorted({n.split("_")[0] for n in meta.THETA_NAMES},
+                          key=PARAMETER_PREFIXES.index)
+        return (f"no parameter {key[:-len(SCALE_SUFFIX)]!r} in the model of "
                 f"{meta.ROBOT}: its bodies are {', '.join(meta.BODY_NAMES)} (parameters "
-                "<m|Ixx|Iyy|Izz>_<body>, scaled by <parameter>_scale, e.g. "
+                f"<{'|'.join(prefixes)}>_<body or limb>, scaled by <parameter>_scale, e.g. "
                 f"{meta.THETA_NAMES[0]}_scale)")
     return (f"unknown setting; expected one of {', '.join(SETTINGS)}, or <parameter>_scale "
             f"for a parameter of the model of {meta.ROBOT} ({', '.join(meta.THETA_NAMES[:4])}, "

@@ -35,7 +35,7 @@ import numpy as np
 from ..report import LAST_WINDOW, QUANTITIES
 from .errors import TableError
 from .ids import IdSet
-from .settings import SCALE_SUFFIX, SETTINGS
+from .settings import ACTUATOR, ACTUATOR_SETTING, PARAMETER_PREFIXES, SCALE_SUFFIX, SETTINGS
 
 #: eps = H e and e* mix the z error (m) with the angle errors (rad): both scaled by 1e3.
 _UNIT_TEX = {"mm|mrad": r"$10^{-3}$, m and rad mixed"}
@@ -106,7 +106,7 @@ _MASS = re.compile(r"(m_\w+)_(hat|true)")
 #: say whether a coordinate is a length or an angle).
 _UNITS_OF = {"eps": _UNIT_TEX["mm|mrad"], "e_star": _UNIT_TEX["mm|mrad"], "joint_error": "mm",
              "force_error": "N"}
-_PARAMETER_SCALE = re.compile(r"(?:m|Ixx|Iyy|Izz)_\w+" + SCALE_SUFFIX)
+_PARAMETER_SCALE = re.compile(f"(?:{'|'.join(PARAMETER_PREFIXES)})_\\w+{SCALE_SUFFIX}")
 
 
 @dataclass(frozen=True)
@@ -120,7 +120,8 @@ class Layout:
     Parameters
     ----------
     extra : tuple of str
-        The per-parameter scale settings (``m_platform_scale``, ...), after `SETTINGS`.
+        ``actuator_parameters`` (a spec of a robot with actuator models that sets it) and the
+        per-parameter scale settings (``m_platform_scale``, ...), after `SETTINGS`.
     metric_labels : tuple of (str, str)
         The metric columns, each with its axis label.
 
@@ -169,6 +170,8 @@ class Layout:
         """
         if key in SETTINGS:
             return SETTINGS[key].kind
+        if key == ACTUATOR_SETTING and key in self.extra:
+            return ACTUATOR.kind
         return "number" if key in self.extra else ""
 
 
@@ -245,7 +248,8 @@ def layout_of(header: Sequence[str]) -> Layout | None:
         return None
     i = header.index("seed")
     extra = header[1 + n:i]
-    if any(_PARAMETER_SCALE.fullmatch(k) is None for k in extra) or \
+    scales = extra[1:] if extra[:1] == (ACTUATOR_SETTING,) else extra
+    if any(_PARAMETER_SCALE.fullmatch(k) is None for k in scales) or \
             len(set(extra)) != len(extra):
         return None
     if header[i + 1:i + 1 + len(STATUS_COLUMNS)] != STATUS_COLUMNS:
