@@ -85,8 +85,7 @@ class Point:
     >>> from prm_sync.study import POINTS
     >>> POINTS[1]
     Point(name='disturbance on the actuators', choice='disturbance_space',
-          settings={'disturbance_space': 'joint'}, scale={}, paper_only='',
-          actuators_only=False)
+          settings={'disturbance_space': 'joint'}, scale={}, paper_only='', actuators_only=False)
     """
 
     name: str

@@ -72,6 +72,7 @@ from .settings import (
     SETTINGS,
     Setting,
     canonical,
+    has_actuator_parameters,
     robot_settings,
 )
 
@@ -528,11 +529,15 @@ def _unknown_setting(key: str, meta: Any) -> str:
     if key.endswith(SCALE_SUFFIX) and key.split("_")[0] in PARAMETER_PREFIXES:
         prefixes = sorted({n.split("_")[0] for n in meta.THETA_NAMES},
                           key=PARAMETER_PREFIXES.index)
+        limbs = (f"; its limbs {', '.join(meta.LIMB_NAMES)}"
+                 if has_actuator_parameters(meta) else "")
         return (f"no parameter {key[:-len(SCALE_SUFFIX)]!r} in the model of "
-                f"{meta.ROBOT}: its bodies are {', '.join(meta.BODY_NAMES)} (parameters "
-                f"<{'|'.join(prefixes)}>_<body or limb>, scaled by <parameter>_scale, e.g. "
+                f"{meta.ROBOT}: its bodies are {', '.join(meta.BODY_NAMES)}{limbs} (parameters "
+                f"<{'|'.join(prefixes)}>_<body or limb>: {', '.join(meta.THETA_NAMES[:4])}, "
+                "...; scaled by <parameter>_scale, e.g. "
                 f"{meta.THETA_NAMES[0]}_scale)")
-    return (f"unknown setting; expected one of {', '.join(SETTINGS)}, or <parameter>_scale "
+    known = [*SETTINGS, *([ACTUATOR_SETTING] if has_actuator_parameters(meta) else [])]
+    return (f"unknown setting; expected one of {', '.join(known)}, or <parameter>_scale "
             f"for a parameter of the model of {meta.ROBOT} ({', '.join(meta.THETA_NAMES[:4])}, "
             f"...; its bodies: {', '.join(meta.BODY_NAMES)})")
 
