@@ -33,9 +33,12 @@ first n draws stay the same when `samples` grows, so a larger study extends a sm
 The settings a spec may give are those of `settings.SETTINGS`, in the domains of
 ``prm_sync.config.settings.BOUNDS``, with the sizes of the configuration's robot (the
 built-in 2RPU-2SPR, or a robot of a description whose compiled model the model cache has:
-``prm-sync generate --config FILE``), and ``<parameter>_scale`` for any inertial parameter
-of the robot's model (``<m|Ixx|Iyy|Izz>_<body>`` with the model's body names:
-`settings.parameter_scales`); seeds (and random_seed) are 64-bit unsigned integers.
+``prm-sync generate --config FILE``), and ``<parameter>_scale`` for any parameter of the
+robot's model (``<m|Ixx|Iyy|Izz>_<body>`` with the model's body names, and a robot with real
+actuators' ``mx_<body>``, ``Fc_<limb>``, ...: `settings.parameter_scales`); for a robot with
+actuator models or joint damping also ``actuator_parameters`` ("adapt", "fixed", "none": a
+column of the table where the spec gives it); seeds (and random_seed) are 64-bit unsigned
+integers.
 Reading a spec (and so ``--dry-run``) also refuses what would make runs fail in
 `prm_sync.simulate` before they start, for every duration, period and disturbance hold the
 grid, [fixed], the draws or the configuration give: a run shorter than one period, more than
