@@ -339,8 +339,8 @@ def cmd_study(args: argparse.Namespace) -> int:
     ``study.csv`` and ``study.png`` (the claims). For another robot the claims are not judged
     (they are the 2RPU-2SPR's) and the points that mean something only for the paper's robot
     are skipped, as are the points of ``actuator_parameters`` for a robot without actuator
-    models or joint damping, each with its reason. A run that stops early is a result of the study: its
-    metrics say so with the reason, and the exit code is 1.
+    models or joint damping, each with its reason. A run that stops early is a result of the
+    study: its metrics say so with the reason, and the exit code is 1.
 
     Parameters
     ----------

@@ -622,7 +622,8 @@ def conventions(meta: Meta, mode: str = "adapt") -> str:
             "Actuators: `tau_a[i]` is the force at limb i's actuated joint (N), what the "
             "controllers compute and the plant takes. The motor torque is `tau_a[i] / k_i` (N m, "
             f"ideal efficiency), with the transmission ratios k = [{ratios}] ({kinds_of}; motor "
-            "rad per m of q): command the motor drive with `tau_a[i] / k_i`, not `tau_a[i]`. "
+            "rad per m of q; a direct drive's k = 1: its force is `tau_a[i]` itself): command "
+            "a screw's or a gear's motor drive with `tau_a[i] / k_i`, not `tau_a[i]`. "
             "The model has the rotor's reflected inertia `Ia k^2` on q and the friction "
             "`Fv qdot + Fc sgn(qdot) + Fo` at each actuated joint.",
             "Coulomb friction: the controllers (`prm_controller_step`) use the smooth "
