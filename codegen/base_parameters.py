@@ -29,6 +29,7 @@ if TYPE_CHECKING:
 RANK_TOL = 1e-9  # relative to the largest diagonal entry of R
 ZERO_TOL = 1e-12  # a column whose largest entry is below this times Y's largest is zero
 SIGNIFICANT_DIGITS = 12
+NOISE_TOL = 1e-9  # a regrouping coefficient whose share of its column is below this is zero
 
 
 @dataclass(frozen=True)
@@ -248,6 +249,9 @@ def compute(regressor: ca.Function, n_states: int = 60, seed: int = 20200, *,
     dependent = sorted(nonzero[p] for p in perm[rank:])
     # Y_dep = Y_ind K by least squares on the stacked data (exact up to rounding).
     K = np.linalg.lstsq(Y[:, independent], Y[:, dependent], rcond=None)[0]
+    # A coefficient that is rounding noise in the normalised columns (their units differ by
+    # 1e5 with a transmission's k^2) is zero: Y_dep's share of it is below NOISE_TOL.
+    K[np.abs(K) * scale[independent][:, None] < NOISE_TOL * scale[dependent][None, :]] = 0.0
     P = np.zeros((rank, n_theta))
     P[np.arange(rank), independent] = 1.0
     if dependent:

@@ -33,8 +33,11 @@ from prm_sync.theta_layout import (
     DAMPING,
     FULL,
     PRINCIPAL,
+    RATIO_MAX,
+    THETA_MAX,
     TRANSMISSIONS,
     body_is_full,
+    merge_limb,
 )
 
 from . import expressions
@@ -654,7 +657,21 @@ class _Reader:
             com = self.number(raw_com, f"{field}.com", limb=limb)
         else:
             com = self.vector(raw_com, f"{field}.com", limb=limb)
-        return BodySpec(name, mass, inertia, com, products, is_full)
+        body = BodySpec(name, mass, inertia, com, products, is_full)
+        if is_full and not a + b > c:  # flat: the pseudo-inertia is singular
+            raise self.fail(f_in, "a ten-parameter body's principal moments must satisfy the "
+                            "triangle inequality strictly (a flat body's pseudo-inertia is "
+                            "singular; the plant needs it positive definite)", limb=limb,
+                            value=raw)
+        # (a full limb body's com along the limb becomes a vector of its length later)
+        pars = (replace(body, com=(0.0, 0.0, com)) if is_full and not isinstance(com, tuple)
+                else body).parameters()
+        if not all(math.isfinite(v) and abs(v) <= THETA_MAX for v in pars):
+            shown = ", ".join(f"{v:.3g}" for v in pars)
+            raise self.fail(field, f"its parameters (mass, inertia, and for ten parameters m c "
+                            f"and the inertia about the frame's origin) must be within "
+                            f"{THETA_MAX:g} in magnitude: got {shown}", limb=limb)
+        return body
 
 
 def _on_circle(r: float, angle_deg: float) -> tuple[float, float]:
@@ -846,10 +863,15 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
         r.name("limb", limb_name, f"limbs[{k}].name")
         if limb_name in [x.name for x in limbs]:
             raise r.fail("name", "duplicate limb name", limb=limb_name)
-        limbs.append(_limb(r, {**defaults, **raw_limb}, limb_name, stroke, force_max, full))
+        limbs.append(_limb(r, merge_limb(defaults, raw_limb), limb_name, stroke, force_max,
+                           full))
     if len(limbs) < len(coords):
         raise r.fail("limbs", f"{len(limbs)} actuated limbs cannot drive {len(coords)} task "
                      "coordinates")
+    if "coulomb_width" in dyn and not any(limb.actuator is not None for limb in limbs):
+        raise r.fail("dynamics.coulomb_width", "no limb has an actuator model (its Coulomb "
+                     "friction is what the width smooths): remove it or give an actuator",
+                     value=coulomb_width)
     return Description(name, source, tuple(coords), tuple(defines), position, rotation, matrix,
                        platform, tuple(limbs), gravity, cond_max, from_rotation, coulomb_width)
 
@@ -899,12 +921,20 @@ def _actuator(r: _Reader, data: Any, name: str) -> ActuatorSpec:
         ratio = r.number(data["ratio"], f"{f}.ratio", limb=name, positive=True)
     else:
         ratio = 1.0
+    if not ratio <= RATIO_MAX:
+        key = "lead" if kind == "screw" else "ratio"
+        raise r.fail(f"{f}.{key}", f"a transmission ratio of {ratio:.3g} motor rad per unit "
+                     f"of q is beyond {RATIO_MAX:g} (a lead below 2 pi um)", limb=name,
+                     value=data[key])
     key = "moving_mass" if kind == "direct" else "rotor_inertia"
 
-    def nonneg(k: str) -> float:
-        return r.number(data.get(k, 0.0), f"{f}.{k}", limb=name, nonnegative=True)
-    return ActuatorSpec(kind, ratio, nonneg(key), nonneg("viscous"), nonneg("coulomb"),
-                        r.number(data.get("offset", 0.0), f"{f}.offset", limb=name))
+    def value(k: str, nonnegative: bool = True) -> float:
+        v = r.number(data.get(k, 0.0), f"{f}.{k}", limb=name, nonnegative=nonnegative)
+        if not abs(v) <= THETA_MAX:
+            raise r.fail(f"{f}.{k}", f"beyond {THETA_MAX:g} in magnitude", limb=name, value=v)
+        return v
+    return ActuatorSpec(kind, ratio, value(key), value("viscous"), value("coulomb"),
+                        value("offset", nonnegative=False))
 
 
 def _limb(r: _Reader, d: dict[str, Any], name: str,
@@ -957,9 +987,12 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
     if t.axisymmetric:
         for b, role in zip(bodies, t.roles):
             if b.full:
-                raise r.fail(f"{role}.parameters", "an SPS body is symmetric about the limb "
-                             "with its centre on it (docs/robots.md section 3): it has four "
-                             "parameters, not ten", limb=name)
+                raw_b = d.get(role) if isinstance(d.get(role), dict) else {}
+                key = ("inertia" if any(b.products) else "com" if isinstance(
+                    raw_b.get("com"), list) else "parameters")
+                raise r.fail(f"{role}.{key}", "an SPS body is symmetric about the limb with its "
+                             "centre on it (docs/robots.md section 3): it has four parameters "
+                             "(principal inertias, com along the limb), not ten", limb=name)
             if abs(b.inertia[0] - b.inertia[1]) > 1e-12 * max(b.inertia):
                 raise r.fail(f"{role}.inertia", "an SPS body must be symmetric about the limb "
                              "(Ixx = Iyy): the model takes its spin about the limb as zero, "
@@ -979,10 +1012,13 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
     actuator = _actuator(r, d["actuator"], name) if "actuator" in d else None
     damping = None
     if "base_damping" in d or "platform_damping" in d:
-        damping = (r.number(d.get("base_damping", 0.0), "base_damping", limb=name,
-                            nonnegative=True),
-                   r.number(d.get("platform_damping", 0.0), "platform_damping", limb=name,
-                            nonnegative=True))
+        pair = []
+        for key in ("base_damping", "platform_damping"):
+            v = r.number(d.get(key, 0.0), key, limb=name, nonnegative=True)
+            if not v <= THETA_MAX:
+                raise r.fail(key, f"beyond {THETA_MAX:g}", limb=name, value=v)
+            pair.append(v)
+        damping = (pair[0], pair[1])
     return LimbSpec(name, t, base, platform, base_axis, platform_axis,
                     slider_axis, length, float(branch) if branch is not None else 1.0,
                     lim, bodies, _force_max(r, d.get("force_max", force_max), "force_max",

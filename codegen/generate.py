@@ -24,7 +24,7 @@ from prm_sync.config import MAX_TRAJECTORY_TERMS, RobotConfig
 from prm_sync.config.settings import BOUNDS, Bound
 from prm_sync.library import META_FILE
 from prm_sync.names import c_comment, c_string
-from prm_sync.theta_layout import SIGN
+from prm_sync.theta_layout import SIGN, THETA_MAX
 
 from . import base_parameters, description, pipeline
 from .description import Description
@@ -146,9 +146,14 @@ def _theta_section(desc: Description) -> str:
              "#define PRM_THETA_FREE 0", "#define PRM_THETA_NONNEG 1",
              "#define PRM_THETA_POSITIVE 2",
              f"#define PRM_THETA_SIGNS_INIT {{{', '.join(map(str, theta_signs(desc)))}}}",
+             f"#define PRM_THETA_MAX {THETA_MAX!r} /* the largest magnitude of an entry */",
              f"#define PRM_N_FULL_BODIES {len(full)}"]
     if full:
         lines.append(f"#define PRM_FULL_BODIES_INIT {{{', '.join(map(str, full))}}}")
+    lines += ["/* Each actuator's transmission ratio k (motor rad per unit of q; 1: direct or",
+              " * ideal): the motor torque is tau_a[i] / k[i]. */",
+              f"#define PRM_TRANSMISSION_RATIOS_INIT "
+              f"{_c_list(a.ratio for a in desc.actuators())}"]
     return "\n".join(lines) + "\n\n"
 
 

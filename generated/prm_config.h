@@ -14,7 +14,7 @@
 #define PRM_GEOMETRY_HASH "5d4a052a3338a870"
 /* Digest of this generation (kernels, lane kernels, this header); prm_meta.json holds
  * the same, so the runtime can refuse a library built from another generation. */
-#define PRM_GENERATION_ID "da9c49564c7bdc68"
+#define PRM_GENERATION_ID "f2511fee01cbd1ae"
 
 /* The mechanism as the hand-written C sees it (prm.c). */
 #define PRM_HAS_POSE_FROM_ROTATION 1 /* prm_pose_from_rotation is emitted */
@@ -34,7 +34,11 @@
 #define PRM_THETA_NONNEG 1
 #define PRM_THETA_POSITIVE 2
 #define PRM_THETA_SIGNS_INIT {2, 2, 2, 2, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1}
+#define PRM_THETA_MAX 1e+30 /* the largest magnitude of an entry */
 #define PRM_N_FULL_BODIES 0
+/* Each actuator's transmission ratio k (motor rad per unit of q; 1: direct or
+ * ideal): the motor torque is tau_a[i] / k[i]. */
+#define PRM_TRANSMISSION_RATIOS_INIT {1.0, 1.0, 1.0, 1.0}
 
 /* Domains of the controller settings (from the bounds table of the Python package,
  * prm_sync.config.settings): PRM_VALID_<FIELD>(v) for one value of a field of

@@ -172,7 +172,10 @@ def description_facts(r: Reader, source: str
     if why is not None:
         raise ConfigError(f"{where}: [limits] cond_max = {cond_max!r}: {why}")
     digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
-    kinds, ratios = theta_layout.description_layout(data)
+    try:
+        kinds, ratios = theta_layout.description_layout(data)
+    except ValueError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
     return str(path), DescriptionFacts(str(path), digest, tuple(c["name"] for c in coords),
                                        len(limbs), tuple(strokes), float(cond_max),
                                        force_limits, kinds, ratios)

@@ -298,15 +298,24 @@ def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
                  if r.has("controller.Gamma_actuator") else None)
     gamma_damp = (r.setting("Gamma_damping", sizes=(len(theta_layout.DAMPING),))
                   if r.has("controller.Gamma_damping") else None)
-    for key, given, kind in (("Gamma_actuator", gamma_act, "actuator_inertia"),
-                             ("Gamma_damping", gamma_damp, "damping")):
+    for key, given, kind, what in (
+            ("Gamma_actuator", gamma_act, "actuator_inertia", "no actuator models"),
+            ("Gamma_damping", gamma_damp, "damping", "no passive-joint damping")):
         if given is not None and kind not in kinds:
-            raise r.fail(f"controller.{key}", list(given), "the robot has no such parameters "
-                         "(its description gives no actuator models or joint damping)")
-    if len(gamma) != len(kinds) or mode != "adapt":
+            raise r.fail(f"controller.{key}", list(given), f"the robot has no such parameters "
+                         f"(its description gives {what})")
+        if given is not None and mode != "adapt":
+            raise r.fail(f"controller.{key}", list(given), f"has no effect with "
+                         f"actuator_parameters = {mode!r} (those parameters do not adapt)")
+    if mode != "adapt" and all(k in theta_layout.BODY_KINDS for k in kinds):
+        raise r.fail("controller.actuator_parameters", mode, "the robot has no actuator or "
+                     "passive-joint parameters (its description gives no actuator models or "
+                     "joint damping): only \"adapt\" applies")
+    # Stored for "adapt": the mode's zeros are the controller's (a run may change the mode).
+    if len(gamma) != len(kinds):
         gamma = theta_layout.expand_gamma(
             gamma, kinds, (facts.ratios or ()) if facts is not None else (),
-            actuator=gamma_act, damping=gamma_damp, mode=mode)
+            actuator=gamma_act, damping=gamma_damp)
     controller = ControllerGains(
         variant=r.choice("controller.variant", VARIANTS),
         P=r.setting("P", sizes=(n_task,)), Q=r.setting("Q", sizes=(n_task,)),

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import fileio
-from .errors import CommandError
+from .errors import CommandError, ModelError
 
 if TYPE_CHECKING:
     from .model import Model
@@ -38,6 +38,10 @@ def load_model(args: argparse.Namespace) -> Model:
 
         theta = load_parameters(Model(args.config, library=getattr(args, "library", None)),
                                 args.plant)
+        try:
+            return Model(args.config, library=getattr(args, "library", None), theta=theta)
+        except ModelError as exc:  # a non-physical plant: name the file it came from
+            raise CommandError(f"--plant {args.plant}: {exc}") from None
     return Model(args.config, library=getattr(args, "library", None), theta=theta)
 
 def writable_dir(path: Path, what: str) -> None:

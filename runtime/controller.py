@@ -105,6 +105,9 @@ def controller_params(model: Model, variant: str | None = None, **overrides: Any
     if not isinstance(mode, str) or mode not in theta_layout.ACTUATOR_MODES:
         raise ModelError(f"actuator_parameters: expected one of "
                          f"{', '.join(theta_layout.ACTUATOR_MODES)}, got {mode!r}")
+    if mode != "adapt" and all(k in theta_layout.BODY_KINDS for k in model.theta_kinds):
+        raise ModelError(f"actuator_parameters: {mode!r} means nothing for this robot: it has "
+                         "no actuator or passive-joint parameters (only 'adapt' applies)")
     gamma = np.array(check_setting("Gamma", values["Gamma"], sizes=(4, n_base, n_theta)))
     if gamma.size == 4 or (gamma.size == n_theta and mode != "adapt"):
         gamma = np.array(list(theta_layout.expand_gamma(

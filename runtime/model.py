@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 from prm_sync.config import BODY_NAMES, TASK_COORDINATES, ConfigError, RobotConfig
 from prm_sync.config import load as load_config
 
-from . import _fastpath
+from . import _fastpath, theta_layout
 from . import library as libraries
 from .arrays import array as _array
 from .arrays import checked_out as _checked_out
@@ -231,6 +231,12 @@ class Model:
                 raise ModelError(f"theta: expected {lib.n_theta} finite numbers, got "
                                  f"{_short(theta)}")
             self.theta = th.reshape(-1).copy()
+            # the plant's check of the C (prm_simulate), with the parameter's name
+            why = theta_layout.physical_problem(self.theta, lib.meta.THETA_KINDS,
+                                                lib.meta.THETA_NAMES)
+            if why is not None:
+                raise ModelError(f"theta: not a physical plant: {why} (PRM_ERR_DOMAIN)",
+                                 Status.ERR_DOMAIN)
         self.theta.setflags(write=False)  # copied into C once: changing it would not reach C
         self._c = self._ffi.new("prm_model *")
         self._c[0] = self._lib.prm_model_default()  # the compiled workspace box, if any

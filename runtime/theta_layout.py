@@ -47,6 +47,99 @@ KINDS = tuple(SIGN)
 TRANSMISSIONS = ("direct", "screw", "gear")
 #: the kinds of the rigid bodies' parameters (the rest are the actuators' and the joints')
 BODY_KINDS = ("mass", "inertia", "first_moment", "inertia_origin", "product")
+#: the largest magnitude of an entry of theta (the plant's check in C: PRM_THETA_MAX)
+THETA_MAX = 1e30
+#: the largest transmission ratio k (motor rad per unit of q: a lead of 2 pi um), so that
+#: k^2 and k^4 (`expand_gamma`) stay far inside double precision
+RATIO_MAX = 1e6
+
+
+def merge_limb(defaults: dict[str, Any], limb: dict[str, Any]) -> dict[str, Any]:
+    """A limb's table over [limb_defaults]: the limb's keys win; its ``actuator`` table is
+    merged key by key over the default one unless it names its own ``transmission`` (then
+    it replaces it: a screw's lead means nothing to a gear).
+
+    Parameters
+    ----------
+    defaults, limb : dict
+        The raw tables.
+
+    Returns
+    -------
+    dict
+
+    Examples
+    --------
+    >>> from prm_sync.theta_layout import merge_limb
+    >>> gear = {"actuator": {"transmission": "gear", "ratio": 50.0, "viscous": 2.0}}
+    >>> merge_limb(gear, {"actuator": {"viscous": 9.0}})["actuator"]
+    {'transmission': 'gear', 'ratio': 50.0, 'viscous': 9.0}
+    >>> merge_limb(gear, {"actuator": {"transmission": "direct"}})["actuator"]
+    {'transmission': 'direct'}
+    """
+    out = {**defaults, **limb}
+    base, own = defaults.get("actuator"), limb.get("actuator")
+    if isinstance(base, dict) and isinstance(own, dict) and "transmission" not in own:
+        out["actuator"] = {**base, **own}
+    return out
+
+
+def physical_problem(theta: Any, kinds: Sequence[str],
+                     names: Sequence[str] | None = None) -> str | None:
+    """Why a plant's theta is not physical (the rule of the C plant's check), or None.
+
+    Each entry's sign as `SIGN` says (the platform's mass and principal inertias positive),
+    every entry within `THETA_MAX`, and a ten-parameter body's pseudo-inertia positive
+    definite.
+
+    Parameters
+    ----------
+    theta : array_like
+        The parameters.
+    kinds : sequence of str
+        THETA_KINDS.
+    names : sequence of str, optional
+        THETA_NAMES, for the message (else entry numbers).
+
+    Returns
+    -------
+    str or None
+        E.g. "Fv_1 (viscous) = -1: must be non-negative".
+
+    Examples
+    --------
+    >>> from prm_sync.theta_layout import physical_problem
+    >>> kinds = ["mass", "inertia", "inertia", "inertia"]
+    >>> physical_problem([1.0, 0.1, 0.1, 0.1], kinds) is None
+    True
+    >>> physical_problem([0.0, 0.1, 0.1, 0.1], kinds)
+    'entry 0 (mass) = 0: must be positive'
+    """
+    th = np.asarray(theta, dtype=float)
+    first = blocks(kinds)[0][2]  # the platform's block
+
+    def entry(i: int) -> str:
+        return names[i] if names is not None else f"entry {i}"
+    for i, (v, kind) in enumerate(zip(th, kinds)):
+        if not np.isfinite(v):
+            continue
+        if not abs(v) <= THETA_MAX:
+            return f"{entry(i)} ({kind}) = {v:g}: beyond {THETA_MAX:g} in magnitude"
+        positive = i < first and SIGN[kind]
+        if positive and not v > 0:
+            return f"{entry(i)} ({kind}) = {v:g}: must be positive"
+        if SIGN[kind] and not v >= 0:
+            return f"{entry(i)} ({kind}) = {v:g}: must be non-negative"
+    for kind, start, size in blocks(kinds):
+        block = th[start:start + size]
+        if kind == "full" and np.all(np.isfinite(block)):
+            lowest = float(np.linalg.eigvalsh(pseudo_inertia(block))[0])
+            if not lowest > 0:
+                which = (f"{names[start]} .. {names[start + size - 1]}" if names is not None
+                         else f"entries {start}-{start + size - 1}")
+                return (f"{which} (a ten-parameter body): its pseudo-inertia is not positive "
+                        f"definite (smallest eigenvalue {lowest:.3g})")
+    return None
 
 
 def pseudo_inertia(pi: Sequence[float] | Any) -> Any:
@@ -232,7 +325,7 @@ def expand_gamma(gamma: Sequence[float] | Any, kinds: Sequence[str],
             elif kind == "full":
                 out += [g_m] + [float(np.sqrt(g_m * g_i))] * 3 + [g_i] * 6
             elif kind == "actuator":
-                k = float(ratios[limb % len(ratios)]) if ratios else 1.0
+                k = float(ratios[limb % len(ratios)]) if len(ratios) else 1.0
                 limb += 1
                 out += [float(v) for v in actuator] if actuator is not None else [
                     g_m / k ** 4, g_m, g_m, g_m]
@@ -293,6 +386,11 @@ def description_layout(data: Any) -> tuple[tuple[str, ...], tuple[float, ...]]:
     ratios : tuple of float
         Per limb (1 for an ideal or direct actuator).
 
+    Raises
+    ------
+    ValueError
+        For a transmission ratio beyond `RATIO_MAX` (its k^4 would overflow).
+
     Examples
     --------
     >>> from prm_sync.theta_layout import description_layout
@@ -312,7 +410,7 @@ def description_layout(data: Any) -> tuple[tuple[str, ...], tuple[float, ...]]:
     limbs = limbs if isinstance(limbs, list) else []
     defaults = get(data, "limb_defaults")
     defaults = defaults if isinstance(defaults, dict) else {}
-    merged = [{**defaults, **limb} if isinstance(limb, dict) else dict(defaults)
+    merged = [merge_limb(defaults, limb) if isinstance(limb, dict) else dict(defaults)
               for limb in limbs]
     plat = get(data, "platform")
     kinds: list[str] = []
@@ -336,6 +434,10 @@ def description_layout(data: Any) -> tuple[tuple[str, ...], tuple[float, ...]]:
                 ratio = 2 * np.pi / float(lead)
             elif act.get("transmission") == "gear" and isinstance(gear, (int, float)) and gear > 0:
                 ratio = float(gear)
+            if not ratio <= RATIO_MAX:
+                raise ValueError(f"limb {limb.get('name', len(ratios) + 1)!r}: field "
+                                 f"'actuator': a transmission ratio of {ratio:.3g} (motor rad "
+                                 f"per unit of q) is beyond {RATIO_MAX:g}")
         ratios.append(ratio)
     if any("actuator" in limb for limb in merged):
         kinds += [kind for _ in merged for _, kind in ACTUATOR]

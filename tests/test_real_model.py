@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from prm_sync import ModelError, simulate
+from prm_sync import ModelError, Status, simulate
 from prm_sync.codegen import description, pipeline, verify
 from prm_sync.codegen.description import DescriptionError
 from prm_sync.model import Model
@@ -358,9 +358,18 @@ def test_the_c_plant_refuses_a_non_physical_theta(geared):
     assert np.linalg.eigvalsh(_pseudo_inertia(nominal[start:start + 10]))[0] > 0
     viscous = nominal.copy()
     viscous[names.index("Fv_2")] = -1.0
-    for theta in (bad, viscous):
+    for theta, name in ((bad, "m_lower_1 .. Izz_lower_1"), (viscous, "Fv_2")):
+        # Python refuses it where it is given, naming the parameter ...
+        with pytest.raises(ModelError, match=rf"theta: not a physical plant: {name}.*"
+                           "PRM_ERR_DOMAIN") as err:
+            Model(cfg, library=model.library, theta=theta)
+        assert err.value.status == Status.ERR_DOMAIN
+        # ... and the C refuses it too (written into the C model behind Python's back)
+        plant = Model(cfg, library=model.library, theta=nominal)
+        for i, v in enumerate(theta):
+            plant.c_model.theta[i] = float(v)
         with pytest.raises(ModelError, match="PRM_ERR_DOMAIN"):
-            simulate(model=Model(cfg, library=model.library, theta=theta), duration=0.01)
+            simulate(model=plant, duration=0.01)
 
 
 # --- ten parameters against four --------------------------------------------------------------

@@ -106,20 +106,29 @@ def test_the_configuration_s_actuator_settings(tmp_path):
     assert cfg.n_theta == len(kinds) == 88
     assert cfg.controller.Gamma == theta_layout.expand_gamma(
         data["controller"]["Gamma"], kinds, ratios)
-    data, _ = _screw_config(tmp_path, actuator_parameters="fixed",
-                            Gamma_actuator=[0.0, 1.0, 1.0, 1.0])
+    data, _ = _screw_config(tmp_path, actuator_parameters="fixed")
     cfg = config.from_dict(data, str(path))
     assert cfg.controller.actuator_parameters == "fixed"
-    assert not any(g for g, k in zip(cfg.controller.Gamma, kinds)
-                   if k not in theta_layout.BODY_KINDS)
+    # Gamma is stored for "adapt"; the controller zeroes the mode's entries (a run may
+    # change the mode)
+    assert cfg.controller.Gamma == theta_layout.expand_gamma(
+        data["controller"]["Gamma"], kinds, ratios)
+    data, _ = _screw_config(tmp_path, actuator_parameters="none",
+                            Gamma_actuator=[0.0, 1.0, 1.0, 1.0])
+    with pytest.raises(config.ConfigError, match="Gamma_actuator.*no effect.*'none'"):
+        config.from_dict(data, str(path))
     data, _ = _screw_config(tmp_path, actuator_parameters="adaptive")
     with pytest.raises(config.ConfigError, match="actuator_parameters.*adapt"):
         config.from_dict(data, str(path))
     data, _ = _screw_config(tmp_path, Gamma_actuator=[1.0, 2.0])
     with pytest.raises(config.ConfigError, match="Gamma_actuator"):
         config.from_dict(data, str(path))
-    # a robot without actuator models refuses their gains, naming the key
+    # a robot without actuator models refuses their gains and modes, naming the key
     plain = config.load_dict()
     plain["controller"]["Gamma_actuator"] = [0.0, 1.0, 1.0, 1.0]
-    with pytest.raises(config.ConfigError, match="Gamma_actuator.*no such parameters"):
+    with pytest.raises(config.ConfigError, match="Gamma_actuator.*no actuator models"):
+        config.from_dict(plain, "robot.toml")
+    plain = config.load_dict()
+    plain["controller"]["actuator_parameters"] = "fixed"
+    with pytest.raises(config.ConfigError, match="actuator_parameters.*only \"adapt\""):
         config.from_dict(plain, "robot.toml")

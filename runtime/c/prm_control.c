@@ -12,7 +12,7 @@
 #define NQ PRM_N_Q  /* actuators */
 /* Largest accepted plant parameter of prm_simulate (kg, kg m^2): keeps M and its
  * determinant far from overflow in the plant kernel. */
-#define PRM_THETA_PLANT_MAX PRM_LIT(1e30)
+#define PRM_THETA_PLANT_MAX ((prm_real)PRM_THETA_MAX) /* prm_config.h */
 
 /* A finite value outside its domain. Domains are judged on the finite values only: prm.h
  * orders PRM_ERR_DOMAIN before PRM_ERR_NONFINITE, so a NaN or an infinity is left to the
