@@ -151,8 +151,9 @@ def _add_study(sub: Any) -> None:
         "study", help="how each choice the paper leaves open moves its four claims",
         description="Run the default scenario with one open choice changed at a time (the "
         "disturbance's place and hold, sensor noise, AS-SMC's norm, epsddot, theta_hat(0), "
-        "Gamma, the initial error, the paper-estimates scenario), for several seeds, and "
-        "judge the paper's four claims per time window.")
+        "Gamma, the initial error, the paper-estimates scenario; for a robot with actuator "
+        "models also their parameters held or left out), for several seeds, and judge the "
+        "paper's four claims per time window.")
     common_options(st)
     st.add_argument("--out", type=Path, default=Path("results/study"),
                     help="directory for study.csv, study.txt and the figure "
@@ -212,6 +213,10 @@ def _add_identify(sub: Any) -> None:
                        help="weights of the rows, one per task coordinate (e.g. z, alpha, "
                             "beta; default: 1 / the residual RMS of each, from a first pass)")
     ident.add_argument("--unweighted", action="store_true", help="weight 1 for every row")
+    ident.add_argument("--reversal-window", type=finite, default=None, metavar="SECONDS",
+                       help="a robot with Coulomb friction, measured log: drop the samples "
+                            "this close to a reversal of an actuator's filtered velocity "
+                            "(default 3 / the cut-off; 0 keeps them)")
     ident.set_defaults(func=cmd_identify)
 
 

@@ -189,10 +189,11 @@ def _component_figure(runs: Sequence[SimulationResult], title: str,
 
 
 def _estimate_figure(runs: Sequence[SimulationResult], title: str, params: Sequence[str],
-                     unit: str) -> Figure:
+                     unit: str | Sequence[str]) -> Figure:
     """One panel per parameter: the estimates of each controller, the true value dashed; the
     paper's final estimate dotted, for the paper's robot."""
     # The parameters the runs' model has (a description may name its bodies otherwise).
+    units = dict(zip(params, [unit] * len(params) if isinstance(unit, str) else unit))
     params = [p for p in params if any(p in r.theta_names for r in runs)] or list(params)[:1]
     paper = all(is_paper_robot(r) for r in runs)
     fig, axes = _new_figure(len(params), 1, (9.0, 2.4 * len(params) + 0.8), sharex=True)
@@ -215,7 +216,7 @@ def _estimate_figure(runs: Sequence[SimulationResult], title: str, params: Seque
             axes[k].axhline(PAPER_ESTIMATES[p], color="tab:red", ls=":", lw=1.2,
                             label=f"paper's final estimate {PAPER_ESTIMATES[p]:.4g}")
         combined = any(label != p for label in drawn)  # a base combination was drawn
-        axes[k].set_ylabel(f"{p}{' + …' if combined else ''} ({unit})")
+        axes[k].set_ylabel(f"{p}{' + …' if combined else ''} ({units[p]})")
         axes[k].grid(True, alpha=0.3)
         if drawn:
             axes[k].legend(fontsize=8, loc="best")
@@ -670,7 +671,7 @@ def actuator_estimates(results: Runs) -> Figure:
                  if n.startswith("Fv_")), "1")
     return _estimate_figure(runs, f"Actuator parameter estimates (limb {limb})",
                             tuple(f"{p}_{limb}" for p in ("Ia", "Fv", "Fc", "Fo")),
-                            "kg m$^2$, N s/m, N")
+                            ("kg m$^2$ or kg", "N s/m", "N", "N"))
 
 
 #: File stem -> the function drawing it from the default-scenario runs, in figure order

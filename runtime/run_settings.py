@@ -209,7 +209,8 @@ class RunSettings:
         "initial estimate of the adaptive law: theta of an .npz written by identify --save",
         option="--theta-hat0", kind="path", commands="simulate")
     theta_hat_scale: float | None = _field(
-        "initial estimate theta_hat(0) = scale x the plant's theta", bound="theta_hat_scale",
+        "initial estimate theta_hat(0) = scale x the plant's theta (with actuator_parameters "
+        "= none, 0 for the actuators' and joints' entries)", bound="theta_hat_scale",
         option="--theta-hat-scale", kind="number")
     X0: Any = _field("initial pose (n_x values, in the task coordinates' units)")
     initial_offset: Any = _field("offset of the default X0 from X_d(0)")
