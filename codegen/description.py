@@ -987,9 +987,10 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
     if t.axisymmetric:
         for b, role in zip(bodies, t.roles):
             if b.full:
-                raw_b = d.get(role) if isinstance(d.get(role), dict) else {}
-                key = ("inertia" if any(b.products) else "com" if isinstance(
-                    raw_b.get("com"), list) else "parameters")
+                raw_b = d.get(role)
+                vector_com = isinstance(raw_b, dict) and isinstance(raw_b.get("com"), list)
+                key = ("inertia" if any(b.products) else "com" if vector_com
+                       else "parameters")
                 raise r.fail(f"{role}.{key}", "an SPS body is symmetric about the limb with its "
                              "centre on it (docs/robots.md section 3): it has four parameters "
                              "(principal inertias, com along the limb), not ten", limb=name)

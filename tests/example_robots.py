@@ -22,9 +22,14 @@ ROBOTS = ROOT / "examples" / "robots"
 #: robot -> its scenario (None: the built-in robot.toml)
 CONFIGS = {"2rpu_2spr": None, "3rps": ROBOTS / "3rps_config.toml",
            "6ups": ROBOTS / "6ups_config.toml",
-           # real actuators, friction and full inertias (docs/robots.md section 1)
+           # real actuators, friction and full inertias (docs/robots.md section 1.1)
            "3rps_geared": ROBOTS / "3rps_geared_config.toml",
            "6ups_screw": ROBOTS / "6ups_screw_config.toml"}
+#: The robots whose compiled model the loop tests run (tests/test_robot_loops.py): the 6-UPS
+#: with ball screws takes 82 s to compile, beyond the suite's budget on CI's 2 cores; its
+#: model is checked against Pinocchio symbolically (tests/test_real_model.py), and the geared
+#: 3-RPS runs the same emitted C paths (ten-parameter bodies, friction, armature) compiled.
+LOOP_ROBOTS = tuple(name for name in CONFIGS if name != "6ups_screw")
 _BUILT: dict[str, tuple] = {}
 
 

@@ -191,9 +191,10 @@ def _cli_excitation(folder: Path, monkeypatch) -> None:
 
     traj = types.SimpleNamespace(to_toml=lambda: "[trajectory]\nperiod = 8.0\n" * 20,
                                  info={"ipopt_status": "Solve_Succeeded", "condition_number": 1.0,
+                                       "condition_number_unit_columns": 1.0,
                                        "actuator_force_peak_N": 100.0})
     monkeypatch.setattr(excitation, "design", lambda cfg, **k: traj)
-    monkeypatch.setattr(excitation, "default_trajectory_condition", lambda cfg: 2.0)
+    monkeypatch.setattr(excitation, "default_trajectory_condition", lambda cfg, **k: 2.0)
     args = build_parser().parse_args(["excitation", "--out", str(folder / "excitation.toml")])
     with contextlib.redirect_stdout(io.StringIO()):
         cmd_excitation(args)

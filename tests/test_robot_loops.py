@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from example_robots import CONFIGS, robot
+from example_robots import CONFIGS, LOOP_ROBOTS, robot
 from reference.numpy_loop import closed_loop
 
 from prm_sync import ModelError, build_ffi, simulate
@@ -21,7 +21,7 @@ from prm_sync.errors import Status
 LOOP_STEPS = 2000  # 0.2 s at the scenarios' 1e-4 s period
 
 
-@pytest.fixture(scope="module", params=list(CONFIGS))
+@pytest.fixture(scope="module", params=list(LOOP_ROBOTS))
 def example(request):
     return (request.param, *robot(request.param))
 
@@ -98,7 +98,8 @@ def test_the_c_loop_equals_the_numpy_loop(example, variant):
     print(name, variant, np.abs(r.stop_X - ref.X).max())
 
 
-@pytest.mark.parametrize("name", [n for n, c in CONFIGS.items() if c is not None])
+@pytest.mark.parametrize("name", [n for n, c in CONFIGS.items()
+                                  if c is not None and n in LOOP_ROBOTS])
 def test_the_scenario_runs_with_every_controller(name):
     """The whole scenario (its configured duration) with each controller, inside the
     workspace and the force limit, tracking to within the initial offset (the 2RPU-2SPR's,

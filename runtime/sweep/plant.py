@@ -164,7 +164,7 @@ def scaled_theta(theta: np.ndarray, meta: Meta, mass_scale: float, inertia_scale
     A body of four parameters: m and its principal inertias times the factors, as `_body`
     scales the 2RPU-2SPR's bodies, product for product. A body of ten (m, h = m c, I_o about
     its frame's origin): the centre of mass c stays, so h scales with m, and
-    I_o = I_c + S(h) / m (S(h) = |h|^2 1 - h h^T) becomes inertia_scale I_c + mass_scale S(h) / m,
+    I_o = I_c + S(h) / m (S(h) = h.h 1 - h h^T) becomes inertia_scale I_c + mass_scale S(h) / m,
     a body of the same shape (its pseudo-inertia stays positive definite). The actuators' and
     joints' parameters are not scaled.
 
