@@ -207,7 +207,9 @@ def measured(r, rng, position_noise, force_noise):
 
 def test_a_measured_log_identifies_friction_and_actuators(geared, control_rate):
     """Encoders with 1e-6 m of noise, exact forces, 12-Hz cut-off: the friction and the rotor
-    inertias within 1 %, the median over the 43 base parameters within 5 % (measured 2.9 %),
+    inertias within 1 %, the median over the friction and actuator parameters (with the
+    offsets and the joints' damping) within 2 % (measured 0.30 %), the median over the 43
+    base parameters within 5 % (measured 2.9 %),
     not 2 %: the weakly excited ones (the passive joints' damping of 0.01-0.03 N m s/rad, the
     offsets of 0.5 N against 80 N of weight, the limb bodies' inertias) see the encoders'
     noise through the acceleration, and are what the standard errors say they are. With 0.2
@@ -219,6 +221,9 @@ def test_a_measured_log_identifies_friction_and_actuators(geared, control_rate):
     names = model.base_map.names
     friction = [i for i, n in enumerate(names) if n.startswith(("Fv_", "Fc_"))]
     rotor = [i for i, n in enumerate(names) if n.startswith("Ia_")]
+    # every friction and actuator parameter: Ia, Fv, Fc, Fo and the joints' Db, Dp
+    actuators = [i for i, n in enumerate(names) if n.startswith(
+        ("Ia_", "Fv_", "Fc_", "Fo_", "Db_", "Dp_")) and big[i]]
     for force_noise in (0.0, 0.2):
         log = measured(control_rate, np.random.default_rng(3), 1e-6, force_noise)
         reg = idn.prepare(model, log, cutoff=12.0)
@@ -232,6 +237,8 @@ def test_a_measured_log_identifies_friction_and_actuators(geared, control_rate):
             # Fv, Fc worst 1.7e-4, Ia 0.4 %
             assert np.median(rel[big]) <= 0.05, np.median(rel[big])
             assert rel[friction + rotor].max() <= 0.01, rel[friction + rotor]
+            # measured: median 0.30 % over the 18 (offsets 10-32 %, damping 0.1-47 %)
+            assert len(actuators) == 18 and np.median(rel[actuators]) <= 0.02
         else:
             # measured: median 358 % (worst Db_3: 89 times its 0.03); Fv, Fc worst 1.7 %,
             # Ia 26 %; the consistent estimate by clarabel (7 constraints active)
