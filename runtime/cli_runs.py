@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from prm_sync import fileio
+from prm_sync import fileio, theta_layout
 from prm_sync.config import VARIANTS
 
 from . import interrupts
@@ -71,6 +71,18 @@ def cmd_model(args: argparse.Namespace) -> int:
     print(f"J0 =\n{model.jacobian(X) + 0.0}")
     print(f"M =\n{model.mass_matrix(X) + 0.0}")
     print(f"N = {model.gravity(X) + 0.0}")
+    kinds = dict(zip(model.library.meta.THETA_NAMES, model.theta_kinds))
+    if any(k not in theta_layout.BODY_KINDS for k in kinds.values()):  # docs/robots.md 1.1
+        print("actuators (force at the joint; motor torque = tau_a / k):")
+        th = dict(zip(model.library.meta.THETA_NAMES, model.theta))
+        for limb, (kind, k) in zip(model.limb_names, model.library.meta.TRANSMISSIONS):
+            values = "  ".join(f"{p} = {th[f'{p}_{limb}']:.6g}" for p in ("Ia", "Fv", "Fc", "Fo",
+                                                                          "Db", "Dp")
+                               if f"{p}_{limb}" in th)
+            print(f"  limb {limb}: {kind}, k = {k:.6g}  {values}")
+    full = [name for name, kind, _, _ in model.theta_blocks if kind == "full"]
+    if full:
+        print(f"bodies with ten inertial parameters: {', '.join(full)}")
     print("operation counts of the generated kernels:")
     for name, ops in model.library.meta.OPS.items():
         print(f"  {name:28s} {ops:6d}")

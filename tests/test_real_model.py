@@ -489,3 +489,18 @@ def test_a_bad_real_model_description_is_refused_naming_the_field(case):
     data, message = REFUSED[case]
     with pytest.raises(DescriptionError, match=r"^bad\.toml: " + message):
         description.from_dict(data, "bad.toml")
+
+
+def test_the_model_command_lists_the_actuators(geared, capsys):
+    """`prm-sync model` prints each actuator's transmission and parameters and the bodies
+    with ten parameters, from the compiled model (the file's values, read independently)."""
+    from prm_sync.cli import main
+
+    cfg, model, _ = geared
+    assert main(["model", "--config", cfg.source, "--library", model.library.origin]) == 0
+    out = capsys.readouterr().out
+    act = toml("3rps_geared")["limb_defaults"]["actuator"]
+    for limb in ("1", "2", "3"):
+        assert (f"limb {limb}: gear, k = {act['ratio']:g}  Ia = {act['rotor_inertia']:g}  "
+                f"Fv = {act['viscous']:g}  Fc = {act['coulomb']:g}") in out
+    assert "bodies with ten inertial parameters: platform, lower_1, upper_1" in out
