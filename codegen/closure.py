@@ -128,8 +128,9 @@ def check_description(m: RobotModel) -> None:
     for limb, qv in zip(desc.limbs, q_home):
         if not limb.stroke[0] <= qv <= limb.stroke[1]:
             raise DescriptionError(desc.source, "stroke", f"at the home pose the actuated "
-                                   f"coordinate is {qv:.6g}, outside the stroke "
-                                   f"[{limb.stroke[0]:g}, {limb.stroke[1]:g}]", limb=limb.name)
+                                   f"coordinate is {qv:.6g} {limb.type.unit}, outside the "
+                                   f"stroke [{limb.stroke[0]:g}, {limb.stroke[1]:g}]",
+                                   limb=limb.name)
     _check_mobility(m, states)
 
 
@@ -198,6 +199,10 @@ def _check_mobility(m: RobotModel, states: np.ndarray) -> None:
                                    f"platform {free} degrees of freedom, but the description "
                                    f"has {n} task coordinates (at X = {_fmt(x)}): the pose "
                                    "expressions fix motions that no joint constrains"
+                                   + (" (RSS, SPS and UPS limbs constrain no motion: six of "
+                                      "them need six task coordinates)" if all(
+                                          limb.type.platform == "S" and limb.type.base in "US"
+                                          or limb.type.rotary for limb in desc.limbs) else "")
                                    if free > n else "the joints constrain motions that the "
                                    "pose expressions allow")
         if _rank(np.vstack([G, J_q])) != 6 or _rank(J0) != n:

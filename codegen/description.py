@@ -217,11 +217,12 @@ class LimbSpec:
     slider_axis : tuple of 3 float or None
         Unit axis of the slider, fixed frame (PRS, PUS).
     length : float or None
-        The link length (PRS, PUS; m).
+        The link length (PRS, PUS), or the rod length (RSS; m).
     branch : float
-        +1 or -1: the root of the slider's quadratic (PRS, PUS).
+        +1 or -1: the root of the slider's quadratic (PRS, PUS), or the crank's working mode
+        (RSS, `prm_sync.codegen.joints`).
     stroke : tuple of 2 float
-        The accepted range of the actuated coordinate (m).
+        The accepted range of the actuated coordinate (m; rad for RSS).
     bodies : tuple of 2 BodySpec
         The limb's two bodies, base side first.
     force_max : float, optional
@@ -232,6 +233,10 @@ class LimbSpec:
     damping : tuple of 2 float, optional
         Viscous friction of its passive joints at the base (or slider) and at the platform
         (N m s/rad, on their relative angular velocity; None: none).
+    arm : float, optional
+        An RSS limb's crank length (m).
+    arm_axis : tuple of 3 float, optional
+        An RSS limb's crank direction at q = 0 (unit, fixed frame, perpendicular to base_axis).
 
     Examples
     --------
@@ -259,6 +264,10 @@ class LimbSpec:
     #: viscous friction of the passive joints at the base (or slider) and at the platform,
     #: N m s/rad on their relative angular velocity (None: none)
     damping: tuple[float, float] | None = None
+    #: an RSS limb's crank length (m) and its unit direction at q = 0 (fixed frame,
+    #: perpendicular to base_axis); None for other limbs
+    arm: float | None = None
+    arm_axis: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -700,7 +709,7 @@ _TOP = ("name", "coordinates", "pose", "platform", "limb_defaults", "limbs", "gr
         "limits", "dynamics")
 _LIMB = ("name", "type", "base", "platform", "base_axis", "platform_axis", "slider_axis",
          "length", "branch", "stroke", "force_max", "lower", "upper", "slider", "link",
-         "actuator", "base_damping", "platform_damping")
+         "actuator", "base_damping", "platform_damping", "arm", "arm_axis", "crank", "rod")
 _ACTUATOR = ("transmission", "lead", "ratio", "rotor_inertia", "moving_mass", "viscous",
              "coulomb", "offset")
 
@@ -888,6 +897,8 @@ def _axial_com(com: float, role: str, slider_axis: Vec3 | None) -> Vec3:
     if role == "slider":
         e = slider_axis or (0.0, 0.0, 1.0)
         return (com * e[0], com * e[1], com * e[2])
+    if role == "crank":  # its frame [u, r, u x r]: along r
+        return (0.0, com, 0.0)
     return (0.0, 0.0, -com if role == "upper" else com)
 
 
@@ -966,7 +977,29 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
                            "axis at the platform (platform frame)")
     slider_axis = needed("slider_axis", t.slider, "the direction of the base slider")
     length = branch = None
-    if t.slider:
+    arm: float | None = None
+    arm_axis: Vec3 | None = None
+    if t.rotary:
+        assert base_axis is not None  # needed above
+        arm = r.number(r.get(d, "arm", "arm", limb=name), "arm", limb=name, positive=True)
+        arm_axis = r.axis(r.get(d, "arm_axis", "arm_axis", limb=name), "arm_axis", limb=name)
+        dot = sum(x * y for x, y in zip(base_axis, arm_axis))
+        if abs(dot) > 1e-9:
+            raise r.fail("arm_axis", "the crank's direction at q = 0 must be perpendicular to "
+                         f"the base_axis it turns about (cosine {dot:.3g})", limb=name,
+                         value=d["arm_axis"])
+        length = r.number(r.get(d, "length", "length", limb=name), "length", limb=name,
+                          positive=True)
+        branch = r.get(d, "branch", "branch", limb=name)
+        if branch not in (1, -1) or isinstance(branch, bool):
+            raise r.fail("branch", "expected 1 or -1 (the crank's working mode: the sign of "
+                         "its turn about base_axis from the platform point's direction)",
+                         limb=name, value=branch)
+        for key in ("base_damping", "platform_damping"):
+            if key in d:
+                raise r.fail(key, "passive-joint damping of an RSS limb is not modelled yet",
+                             limb=name, value=d[key])
+    elif t.slider:
         length = r.number(r.get(d, "length", "length", limb=name), "length", limb=name,
                           positive=True)
         branch = d.get("branch", -1)
@@ -977,25 +1010,33 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
         for key in ("length", "branch"):
             if key in d:
                 raise r.fail(key, f"not used by a {tname} limb", limb=name, value=d[key])
-    for role in ("lower", "upper", "slider", "link"):
+    if not t.rotary:
+        for key in ("arm", "arm_axis"):
+            if key in d:
+                raise r.fail(key, f"not used by a {tname} limb", limb=name, value=d[key])
+    for role in ("lower", "upper", "slider", "link", "crank", "rod"):
         if role in d and role not in t.roles:
             raise r.fail(role, f"a {tname} limb has the bodies {' and '.join(t.roles)}",
                          limb=name)
     bodies = _two(tuple(r.body(d.get(role), role, f"{role}_{name}", limb=name,
-                               full=full and not t.axisymmetric)
+                               full=full and not t.axisymmetric and role != "rod")
                         for role in t.roles))
-    if t.axisymmetric:
-        for b, role in zip(bodies, t.roles):
+    symmetric = [(b, role) for b, role in zip(bodies, t.roles)
+                 if t.axisymmetric or role == "rod"]
+    if symmetric:
+        for b, role in symmetric:
             if b.full:
                 raw_b = d.get(role)
                 vector_com = isinstance(raw_b, dict) and isinstance(raw_b.get("com"), list)
                 key = ("inertia" if any(b.products) else "com" if vector_com
                        else "parameters")
-                raise r.fail(f"{role}.{key}", "an SPS body is symmetric about the limb with its "
-                             "centre on it (docs/robots.md section 3): it has four parameters "
-                             "(principal inertias, com along the limb), not ten", limb=name)
+                raise r.fail(f"{role}.{key}", f"an {tname} {role} is symmetric about the limb "
+                             "with its centre on it (docs/robots.md section 3): it has four "
+                             "parameters (principal inertias, com along the limb), not ten",
+                             limb=name)
             if abs(b.inertia[0] - b.inertia[1]) > 1e-12 * max(b.inertia):
-                raise r.fail(f"{role}.inertia", "an SPS body must be symmetric about the limb "
+                raise r.fail(f"{role}.inertia", f"an {tname} {role} must be symmetric about "
+                             "the limb "
                              "(Ixx = Iyy): the model takes its spin about the limb as zero, "
                              "exact only for such a body", limb=name, value=list(b.inertia))
     raw_stroke = d.get("stroke", stroke)
@@ -1003,7 +1044,8 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
         raise r.fail("stroke", "missing (here or in [limits])", limb=name)
     lim = _two(r.vector(list(raw_stroke), "stroke", limb=name, n=2))
     if not lim[0] < lim[1]:
-        raise r.fail("stroke", "expected [min, max] with min < max", limb=name, value=list(lim))
+        raise r.fail("stroke", f"expected [min, max] ({t.unit}) with min < max", limb=name,
+                     value=list(lim))
     # A full body's centre given along the limb, as a vector in its frame (docs/robots.md
     # section 3): the lower body's and the link's frames start at the base (slider) joint,
     # the upper body's at the platform joint, and a slider's frame is the fixed frame.
@@ -1023,7 +1065,7 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
     return LimbSpec(name, t, base, platform, base_axis, platform_axis,
                     slider_axis, length, float(branch) if branch is not None else 1.0,
                     lim, bodies, _force_max(r, d.get("force_max", force_max), "force_max",
-                                            limb=name), actuator, damping)
+                                            limb=name), actuator, damping, arm, arm_axis)
 
 
 def from_config(cfg: RobotConfig) -> Description:

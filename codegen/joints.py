@@ -13,6 +13,17 @@ the fixed frame, relative to the platform origin A at p). Two families:
   c = b + rho e and the link of length l joins c to a: norm(p + a - c) = l, solved in closed form
   rho = w.e + branch sqrt((w.e)^2 - norm(w)^2 + l^2), w = p + a - b. Bodies: `slider` (translates
   only; centre of mass at c + com e) and `link` (centre of mass at c + com s, s = (a + p - c)/l).
+- **Actuated base revolute with a crank and a fixed-length rod** (RSS): the actuated coordinate
+  is the crank angle q (rad) about the unit axis u at the base point b; the crank of length
+  `arm` points along r(q) = cos q r0 + sin q (u x r0) (r0 = `arm_axis`, perpendicular to u), the
+  elbow is c = b + arm r(q), and a rod of length l joins c to P = p + a by spherical joints.
+  With w = P - b, the loop |P - c| = l reads w.r(q) = K = (w.w + arm^2 - l^2)/(2 arm); with
+  A = w.r0, B = w.(u x r0): q = atan2(B, A) + branch acos(K/sqrt(A^2 + B^2)). branch = +1
+  turns the crank from the direction of w's projection on the crank plane positively about u,
+  -1 negatively (the two working modes, "elbow" on either side of the plane through u and P).
+  Bodies: `crank` (turns about u; frame [u, r, u x r] at b, centre at b + com r) and `rod`
+  (between two spherical joints: as an SPS body, symmetric about s = (P - c)/l with zero spin,
+  centre at c + com s).
 
 Orientation of the limb bodies, a frame [x, y, s] fixed by the joints (docs/robots.md):
 
@@ -67,6 +78,8 @@ class LimbType:
     roles : tuple of 2 str
         The limb's two bodies, base side first.
     summary : str
+    rotary : bool, optional
+        An actuated base revolute with a crank and a fixed-length rod (RSS; q in rad).
 
     Examples
     --------
@@ -81,6 +94,7 @@ class LimbType:
     slider: bool  # actuated base slider with a fixed-length link (else: prismatic actuator)
     roles: tuple[str, str]  # the limb's two bodies, base side first
     summary: str
+    rotary: bool = False  # actuated base revolute, crank, rod (RSS): q is an angle (rad)
 
     @property
     def needs_base_axis(self) -> bool:
@@ -96,12 +110,25 @@ class LimbType:
 
     @property
     def axisymmetric(self) -> bool:
-        """SPS: no frame; zero spin about the limb (module docstring)."""
+        """SPS: no frame; zero spin about the limb (module docstring). (RSS: its rod.)"""
         return self.base == "S" and self.platform == "S"
+
+    @property
+    def unit(self) -> str:
+        """The unit of the actuated coordinate: "rad" (rotary) or "m".
+
+        Examples
+        --------
+        >>> from prm_sync.codegen.joints import LIMB_TYPES
+        >>> LIMB_TYPES["RSS"].unit, LIMB_TYPES["UPS"].unit
+        ('rad', 'm')
+        """
+        return "rad" if self.rotary else "m"
 
 
 _PRISMATIC = ("lower", "upper")
 _SLIDER = ("slider", "link")
+_ROTARY = ("crank", "rod")
 LIMB_TYPES: dict[str, LimbType] = {t.name: t for t in (
     LimbType("RPU", "R", "U", False, _PRISMATIC, "revolute, actuated prismatic, universal"),
     LimbType("SPR", "S", "R", False, _PRISMATIC, "spherical, actuated prismatic, revolute"),
@@ -114,6 +141,9 @@ LIMB_TYPES: dict[str, LimbType] = {t.name: t for t in (
              "actuated base slider, revolute, fixed-length link, spherical"),
     LimbType("PUS", "U", "S", True, _SLIDER,
              "actuated base slider, universal, fixed-length link, spherical"),
+    LimbType("RSS", "R", "S", False, _ROTARY,
+             "actuated base revolute (crank), spherical, fixed-length rod, spherical",
+             rotary=True),
 )}
 
 
@@ -161,6 +191,9 @@ class LimbBody:
     #: slider joint centre for the lower body, the slider and the link, the platform joint
     #: centre for the upper body
     origin: ca.SX | ca.DM | None = None
+    #: an RSS crank: it turns about the fixed axis u = its frame's x, omega_b = (qdot, 0, 0)
+    #: (its rates are its limb's J_q row, built by codegen.pipeline)
+    crank: bool = False
 
 
 @dataclass
@@ -292,6 +325,8 @@ def limb_kinematics(limb: LimbSpec, p: ca.SX, R: ca.SX,
     regular: list[tuple[str, ca.SX, str]] = []
     real: list[tuple[str, ca.SX, str]] = []
     origin: ca.SX | ca.DM  # the base joint centre (a constant), or the slider joint's
+    if t.rotary:
+        return _rotary_kinematics(limb, p, a, b)
     if not t.slider:
         L = p + a - b
         s, d = normalize(L)
@@ -436,3 +471,40 @@ def body_rates(t: LimbType, frame: ca.SX | None, s: ca.SX, limb: LimbSpec,
         return lambda J_s, J_wp: ca.vertcat(-y.T @ J_s, x.T @ J_s, ratio * (x.T @ J_s))
     # SPR
     return lambda J_s, J_wp: ca.vertcat(-y.T @ J_s, x.T @ J_s, s.T @ J_wp)
+
+
+def _rotary_kinematics(limb: LimbSpec, p: ca.SX, a: ca.SX, b: ca.DM) -> LimbKinematics:
+    """An RSS limb (module docstring): the crank angle in closed form, the crank and the rod."""
+    u = ca.DM(list(_given(limb.base_axis, limb, "base_axis")))
+    r0 = ca.DM(list(_given(limb.arm_axis, limb, "arm_axis")))
+    arm = _given(limb.arm, limb, "arm")
+    length = _given(limb.length, limb, "length")
+    v0 = ca.cross(u, r0)
+    P = p + a
+    w = P - b
+    A, B = ca.dot(w, r0), ca.dot(w, v0)
+    rho2 = A * A + B * B
+    K = (ca.dot(w, w) + arm * arm - length * length) / (2 * arm)
+    real = [("length", rho2 - K * K, "the crank and the rod cannot reach the platform point "
+             "(|K| > sqrt(A^2 + B^2): no real crank angle)")]
+    q = ca.atan2(B, A) + limb.branch * ca.acos(K / ca.sqrt(rho2))
+    r = ca.cos(q) * r0 + ca.sin(q) * v0
+    t = ca.cross(u, r)  # the elbow's direction of motion
+    c = b + arm * r  # the elbow
+    L = P - c
+    s = L / length
+    st = ca.dot(s, t)
+    regular = [("arm", st, "the rod is perpendicular to the elbow's direction of motion "
+                "(s.(u x r) = 0): a boundary singularity, the crank cannot move the platform "
+                "point along the rod")]
+    jq = ca.horzcat(s.T, ca.cross(a, s).T) / (arm * st)
+    frame = ca.horzcat(u, r, t)  # the crank's body frame
+    crank, rod = limb.bodies
+
+    def crank_rates(J_s: ca.SX, J_wp: ca.SX) -> ca.SX:
+        raise AssertionError("a crank's rates are its J_q row (codegen.pipeline)")
+    crank_r = ca.SX(b + frame @ ca.DM(list(crank.com))) if crank.full else b + crank.com * r
+    bodies = [LimbBody(crank, crank_r, frame, s, crank_rates, origin=b, crank=True),
+              LimbBody(rod, c + rod.com * s, None, s, lambda J_s, J_wp: J_s,
+                       origin=c)]
+    return LimbKinematics(q, s, a, L, jq, bodies, [], regular, real, None)

@@ -465,6 +465,11 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
         for body in lk.bodies:
             base = bodies[k]
             k += 1
+            if body.crank:  # turns about its frame's x: omega_b = (qdot, 0, 0)
+                rates[id(body.rates)] = ca.vertcat(J_qi, ca.SX.zeros(2, J_qi.shape[1]))
+
+                def crank_dir(v: ca.SX | ca.DM, q: ca.SX = lk.q) -> ca.SX:
+                    return ca.vertcat(jet.D(q, v), ca.SX.zeros(2))
             if base.pi is not None:  # a full body: its frame's origin, frame and rates
                 assert body.R is not None and body.origin is not None
                 if id(body.rates) not in rates:
@@ -480,7 +485,8 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
                 Rf = body.R if isinstance(body.R, ca.SX) else ca.SX(body.R)
                 Jo = jet.jacobian(o) if isinstance(o, ca.SX) else ca.SX.zeros(3, X.shape[0])
                 out.append(FullBody(base.name, base.pi, ca.SX(o) if isinstance(o, ca.DM)
-                                    else o, Rf, Jo, rates[id(body.rates)], o_dir, f_om_dir))
+                                    else o, Rf, Jo, rates[id(body.rates)], o_dir,
+                                    crank_dir if body.crank else f_om_dir))
                 continue
             # (the kernels use neither R nor the world-frame Jw: it is the model's)
             jb = Body(base.name, body.r, body.s if body.R is None else body.R,
@@ -500,7 +506,8 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
             def om_dir(v: ca.SX | ca.DM, rates: Rates = body.rates,
                        s_dir: Callable[[ca.SX | ca.DM], ca.SX] = s_dir) -> ca.SX:
                 return rates(s_dir(v), wp_dir(v))
-            out.append(DynamicBody(jb, Om, gyroscopic=True, lin_dir=lin_dir, om_dir=om_dir,
+            out.append(DynamicBody(jb, Om, gyroscopic=True, lin_dir=lin_dir,
+                                   om_dir=crank_dir if body.crank else om_dir,
                                    axial=axial, spin_ratio=body.spin_ratio))
         # The passive joints' relative angular velocities (for their damping): the limb
         # frame's (the link's for sliders) against the base (or the translating slider)

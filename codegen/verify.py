@@ -131,7 +131,9 @@ class PinocchioReference:
         self.stubs = False
         slots: list[_Slot] = []
         angles: list[ca.SX] = []
-        spheres: list[tuple[ca.SX, ca.SX]] = []  # (F, J_w of the child body)
+        # (F, J_w of the child body, J_w of the parent or None for a fixed one; F_p the
+        # parent's world orientation, or None)
+        spheres: list[tuple[ca.SX, ca.SX, ca.SX | None, ca.SX | None]] = []
         self.actuated: list[int] = []  # v index of each actuator
         self.constraints: list[tuple[str, int, int]] = []  # (kind, frame 1, frame 2)
 
@@ -179,7 +181,7 @@ class PinocchioReference:
                                  _signed_angle(F @ a2, u, F @ u))
             j: int = pm.addJoint(parent, pin.JointModelSpherical(), placement, name)
             slots.append(_Slot("sph", len(spheres)))
-            spheres.append((F, bodies[body_name].Jw))
+            spheres.append((F, bodies[body_name].Jw, None, None))
             return j
 
         def add_frame(joint: int, placement: pin.SE3, name: str) -> int:
@@ -197,7 +199,34 @@ class PinocchioReference:
             Rl = lk.frame if lk.frame is not None else self._sps_frame(lk)
             lo, hi = limb.bodies
             at = pin.SE3(np.eye(3), np.array(limb.base, float))
-            if not t.slider:
+            if t.rotary:
+                # The crank: a revolute about u at b whose angle is q (the joint frame is the
+                # fixed frame at q = 0); the rod: a spherical joint at the elbow, its frame
+                # world-aligned at the home pose (Rl0_ is the rod's frame there).
+                assert limb.base_axis is not None and limb.arm_axis is not None
+                assert limb.arm is not None and limb.length is not None
+                u = np.array(limb.base_axis, float)
+                r0 = np.array(limb.arm_axis, float)
+                F0 = np.column_stack([u, r0, np.cross(u, r0)])  # the crank frame at q = 0
+                j_c = pm.addJoint(0, pin.JointModelRevoluteUnaligned(u), at, f"R_{limb.name}")
+                self.actuated.append(pm.joints[j_c].idx_v)
+                slots.append(_Slot("angle", len(angles)))
+                angles.append(lk.q)
+                pm.appendBodyToJoint(j_c, inertia(lo, F0, r0 * lo.com if not lo.full else
+                                                  np.zeros(3)), pin.SE3.Identity())
+                qc = lk.q
+                Uc = ca.DM(np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]]))
+                R_c = ca.DM.eye(3) + ca.sin(qc) * Uc + (1 - ca.cos(qc)) * (Uc @ Uc)
+                F_rod = Rl @ ca.DM(Rl0_).T
+                j_e = pm.addJoint(j_c, pin.JointModelSpherical(),
+                                  pin.SE3(np.eye(3), r0 * limb.arm), f"S_{limb.name}")
+                slots.append(_Slot("sph", len(spheres)))
+                spheres.append((F_rod, bodies[hi.name].Jw, ca.DM(u) @ ca.jacobian(qc, X),
+                                R_c))
+                pm.appendBodyToJoint(j_e, inertia(hi, Rl0_, Rl0_[:, 2] * hi.com),
+                                     pin.SE3.Identity())
+                end = pin.SE3(np.eye(3), Rl0_[:, 2] * limb.length)
+            elif not t.slider:
                 j_b = add_passive(0, t.base, limb.base_axis, Rl, Rl0_, at, f"base_{limb.name}",
                                   lo.name)
                 pm.appendBodyToJoint(j_b, inertia(lo, Rl0_, Rl0_[:, 2] * lo.com),
@@ -274,10 +303,21 @@ class PinocchioReference:
         sph_v: list[ca.SX] = []
         sph_a: list[ca.SX] = []
         sph_F: list[ca.SX] = []
-        for F, Jw in spheres:
-            sph_F.append(ca.vec(F))
-            sph_v.append(F.T @ (Jw @ Xdot))
-            sph_a.append(F.T @ (Jw @ Xddot + ca.jtimes(Jw @ Xdot, X, Xdot)))
+        for F, Jw, Jw_par, F_par in spheres:
+            w_c = Jw @ Xdot
+            a_c = Jw @ Xddot + ca.jtimes(w_c, X, Xdot)
+            if Jw_par is None or F_par is None:
+                sph_F.append(ca.vec(F))
+                sph_v.append(F.T @ w_c)
+                sph_a.append(F.T @ a_c)
+                continue
+            # relative to a turning parent: Q = F_par^T F, v = F^T (w_c - w_par), and
+            # dv/dt = F^T (a_c - a_par + w_c x w_par)
+            w_par = Jw_par @ Xdot
+            a_par = Jw_par @ Xddot + ca.jtimes(w_par, X, Xdot)
+            sph_F.append(ca.vec(F_par.T @ F))
+            sph_v.append(F.T @ (w_c - w_par))
+            sph_a.append(F.T @ (a_c - a_par + ca.cross(w_c, w_par)))
 
         def cat(xs: list[ca.SX]) -> ca.SX:
             return ca.vertcat(*xs) if xs else ca.SX.zeros(0, 1)
