@@ -100,7 +100,8 @@ def check_description(m: RobotModel) -> None:
                                        f"(|R^T R - I| = {np.max(np.abs(E)):.3g}, det = "
                                        f"{det.item():.3g} at X = {_fmt(x)})")
     for limb, lk in zip(desc.limbs, m.limbs):
-        groups = [("conditions", lk.conditions), ("regular", lk.regular), ("real", lk.real)]
+        # (real before regular: where no real solution exists the rest is NaN)
+        groups = [("conditions", lk.conditions), ("real", lk.real), ("regular", lk.regular)]
         exprs = [e for _, items in groups for _, e, _ in items]
         if not exprs:
             continue

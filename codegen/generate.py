@@ -27,7 +27,7 @@ from prm_sync.names import c_comment, c_string
 from prm_sync.theta_layout import SIGN, THETA_MAX
 
 from . import base_parameters, description, pipeline
-from .description import Description
+from .description import Description, DescriptionError
 from .emit_c import Kernel, emit_kernel, emit_lane_kernel
 from .signatures import Signature, signatures
 
@@ -494,6 +494,41 @@ def meta_json(cfg: RobotConfig, desc: Description, base: base_parameters.BasePar
     return "{\n" + ",\n".join(lines) + "\n}\n"
 
 
+def refuse_rotary(desc: Description) -> None:
+    """Refuse a description with a rotary (RSS) limb: the compiled runtime labels every
+    actuated coordinate in m and its effort in N, so it cannot take one yet (issue 29).
+
+    Parameters
+    ----------
+    desc : Description
+
+    Raises
+    ------
+    DescriptionError
+        Naming the first rotary limb.
+
+    Examples
+    --------
+    >>> from importlib import resources
+    >>> from prm_sync.codegen import description
+    >>> from prm_sync.codegen.generate import refuse_rotary
+    >>> robots = resources.files("prm_sync.examples") / "robots"
+    >>> refuse_rotary(description.load(robots / "6ups.toml"))   # prismatic: fine
+    >>> try:
+    ...     refuse_rotary(description.load(robots / "6rss.toml"))
+    ... except description.DescriptionError as exc:
+    ...     print(exc.limb, exc.field)
+    1 type
+    """
+    for limb in desc.limbs:
+        if limb.type.rotary:
+            raise DescriptionError(desc.source, "type", f"a {limb.type.name} limb has a "
+                                   "rotary actuator (q in rad, a torque in N m): the compiled "
+                                   "runtime does not support rotary actuators yet (the "
+                                   "symbolic model, prm_sync.codegen.pipeline.build, does)",
+                                   limb=limb.name, value=limb.type.name, has_value=True)
+
+
 def build(cfg: RobotConfig) -> tuple[Description, Any, base_parameters.BaseParameters]:
     """The description, the symbolic model with every kernel's Function, and the base
     parameters of a configuration.
@@ -516,6 +551,7 @@ def build(cfg: RobotConfig) -> tuple[Description, Any, base_parameters.BaseParam
     (3, 4, 18)
     """
     desc = description.for_config(cfg)
+    refuse_rotary(desc)
     model = pipeline.build(desc, only=_PIPELINE)
     if cfg.description is None:
         # The built-in 2RPU-2SPR: the base parameters exactly as before the description.
@@ -551,6 +587,7 @@ def render(cfg: RobotConfig, built: tuple[Any, ...] | None = None
     (True, True)
     """
     desc, model, base = build(cfg) if built is None else built
+    refuse_rotary(desc)
     names = [k for k in KERNELS if k in model.functions]
     missing = [k for k in KERNELS if k not in names and k not in OPTIONAL]
     assert not missing, missing
