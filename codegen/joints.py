@@ -18,9 +18,11 @@ the fixed frame, relative to the platform origin A at p). Two families:
   `arm` points along r(q) = cos q r0 + sin q (u x r0) (r0 = `arm_axis`, perpendicular to u), the
   elbow is c = b + arm r(q), and a rod of length l joins c to P = p + a by spherical joints.
   With w = P - b, the loop |P - c| = l reads w.r(q) = K = (w.w + arm^2 - l^2)/(2 arm); with
-  A = w.r0, B = w.(u x r0): q = atan2(B, A) + branch acos(K/sqrt(A^2 + B^2)). branch = +1
-  turns the crank from the direction of w's projection on the crank plane positively about u,
-  -1 negatively (the two working modes, "elbow" on either side of the plane through u and P).
+  A = w.r0, B = w.(u x r0): q = atan2(B, A) + branch acos(K/sqrt(A^2 + B^2)), taken in
+  (-pi, pi] (the cut is the crank along -r0; computed as one atan2 of rho^2 (cos q, sin q)).
+  branch = +1 turns the crank from the direction of w's projection on the crank plane
+  positively about u, -1 negatively (the two working modes, the elbow on either side of the
+  plane through u and P).
   Bodies: `crank` (turns about u; frame [u, r, u x r] at b, centre at b + com r) and `rod`
   (between two spherical joints: as an SPS body, symmetric about s = (P - c)/l with zero spin,
   centre at c + com s).
@@ -487,8 +489,13 @@ def _rotary_kinematics(limb: LimbSpec, p: ca.SX, a: ca.SX, b: ca.DM) -> LimbKine
     K = (ca.dot(w, w) + arm * arm - length * length) / (2 * arm)
     real = [("length", rho2 - K * K, "the crank and the rod cannot reach the platform point "
              "(|K| > sqrt(A^2 + B^2): no real crank angle)")]
-    q = ca.atan2(B, A) + limb.branch * ca.acos(K / ca.sqrt(rho2))
-    r = ca.cos(q) * r0 + ca.sin(q) * v0
+    # q = atan2(B, A) + branch acos(K/rho) (mod 2 pi) with cos and sin of the sum in
+    # closed form: one atan2 and one sqrt, no acos, and the elbow without trigonometry
+    S = ca.sqrt(rho2 - K * K)
+    br = limb.branch
+    x, y = A * K - br * (B * S), B * K + br * (A * S)  # rho^2 (cos q, sin q)
+    q = ca.atan2(y, x)
+    r = (x * r0 + y * v0) / rho2
     t = ca.cross(u, r)  # the elbow's direction of motion
     c = b + arm * r  # the elbow
     L = P - c

@@ -87,8 +87,8 @@ def _wrap(a: float) -> float:
 def test_inverse_kinematics_solves_the_loop_on_its_branch(branch: int) -> None:
     data = _data()
     data["limb_defaults"]["branch"] = branch
-    if branch == 1:  # the folded working mode: another stroke around q = 200 deg
-        data["limb_defaults"]["stroke"] = [2.0, 5.0]
+    if branch == 1:  # the folded working mode, q near -160 deg
+        data["limb_defaults"]["stroke"] = [-3.1, -2.0]
     desc = description.from_dict(data, "6rss.toml")
     m = pipeline.build(desc, only=("inverse_kinematics",))
     f = ca.Function("f", [m.X], [m.q, m.p, m.R])
@@ -98,6 +98,7 @@ def test_inverse_kinematics_solves_the_loop_on_its_branch(branch: int) -> None:
             P = p.ravel() + R @ np.array(limb.platform, float)
             ref = _loop_angle(limb, P, branch)
             assert abs(_wrap(qi - ref)) < 1e-10, (limb.name, x, qi, ref)
+            assert -math.pi < qi <= math.pi
 
 
 def test_branch_is_the_working_mode(model: pipeline.RobotModel) -> None:
