@@ -1025,17 +1025,18 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
                  if t.axisymmetric or role == "rod"]
     if symmetric:
         for b, role in symmetric:
+            what = f"{tname} body" if t.axisymmetric else f"{tname} {role}"
             if b.full:
                 raw_b = d.get(role)
                 vector_com = isinstance(raw_b, dict) and isinstance(raw_b.get("com"), list)
                 key = ("inertia" if any(b.products) else "com" if vector_com
                        else "parameters")
-                raise r.fail(f"{role}.{key}", f"an {tname} {role} is symmetric about the limb "
+                raise r.fail(f"{role}.{key}", f"an {what} is symmetric about the limb "
                              "with its centre on it (docs/robots.md section 3): it has four "
                              "parameters (principal inertias, com along the limb), not ten",
                              limb=name)
             if abs(b.inertia[0] - b.inertia[1]) > 1e-12 * max(b.inertia):
-                raise r.fail(f"{role}.inertia", f"an {tname} {role} must be symmetric about "
+                raise r.fail(f"{role}.inertia", f"an {what} must be symmetric about "
                              "the limb "
                              "(Ixx = Iyy): the model takes its spin about the limb as zero, "
                              "exact only for such a body", limb=name, value=list(b.inertia))
