@@ -154,7 +154,9 @@ class ActuatorSpec:
     ratio k (motor rad per unit of q: 2 pi / lead for a ball screw, the given ratio for a
     gear, 1 for a direct drive); the motor torque is tau_a / k. The rotor inertia J adds
     J k^2 to the inertia the actuator sees (a direct drive's ``moving_mass`` adds itself).
-    The friction force at the joint is f = Fv qdot + Fc sign(qdot) + Fo.
+    The friction force at the joint is f = Fv qdot + Fc sign(qdot) + Fo. For a rotary (RSS)
+    limb q is an angle: k is motor rad per joint rad, tau_a and f are torques (N m), Fv is in
+    N m s/rad and J k^2 in kg m^2.
 
     Parameters
     ----------
@@ -226,8 +228,9 @@ class LimbSpec:
     bodies : tuple of 2 BodySpec
         The limb's two bodies, base side first.
     force_max : float, optional
-        The actuator's force limit (N; inf: none): a simulation stops when abs(tau_a) of
-        this limb exceeds it (default the description's ``[limits] force_max``, else 1e5).
+        The actuator's force limit (N, N m for RSS; inf: none): a simulation stops when
+        abs(tau_a) of this limb exceeds it (default the description's ``[limits]
+        force_max``, else 1e5).
     actuator : ActuatorSpec, optional
         Its transmission, rotor inertia and friction (None: an ideal force source).
     damping : tuple of 2 float, optional

@@ -205,7 +205,8 @@ class LimbKinematics:
     Parameters
     ----------
     q : casadi.SX
-        The actuated coordinate (limb length, or slider displacement; m).
+        The actuated coordinate (limb length, or slider displacement; m; or the crank angle
+        of an RSS limb, rad).
     s : casadi.SX, 3 x 1
         The unit vector along the limb (the link, for sliders).
     a : casadi.SX, 3 x 1
@@ -233,7 +234,7 @@ class LimbKinematics:
     >>> bool(abs(float(ca.DM(lk.q)) - ((g.r_a - g.r_b) ** 2 + 0.75 ** 2) ** 0.5) < 1e-15)
     True
     """
-    q: ca.SX  # actuated coordinate (limb length, or slider displacement)
+    q: ca.SX  # actuated coordinate (limb length, slider displacement, or crank angle)
     s: ca.SX  # unit vector along the limb (the link, for sliders)
     a: ca.SX  # platform point relative to A, fixed frame (R a_A)
     L: ca.SX  # limb vector (base or slider joint -> platform joint)

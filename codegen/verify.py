@@ -8,7 +8,9 @@ formulation of codegen.pipeline:
   (revolute, or two revolutes for a universal joint, or a spherical joint), the actuated
   prismatic joint along the limb with the lower body before it and the upper body after it
   (sliders: the actuated prismatic joint along the slider axis carrying the slider, then the
-  revolute or universal joint carrying the link);
+  revolute or universal joint carrying the link; rotary RSS limbs: the actuated revolute about
+  the base axis carrying the crank, then a spherical joint at the elbow carrying the rod, its
+  quaternion and velocity relative to the turning crank);
 - a spherical joint at the platform is a 3D point constraint between the limb's end and the
   platform point; a revolute or universal joint at the platform is put in the chain, ending in
   a massless stub that a 6D weld constraint ties to the platform.
