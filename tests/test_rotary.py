@@ -132,6 +132,17 @@ def test_dynamics_equal_pinocchio(model: pipeline.RobotModel) -> None:
     assert proximal["qddot"] < 1e-10, proximal
 
 
+def test_folded_working_mode_equals_pinocchio() -> None:
+    """branch = +1: the cranks folded inward, q near -160 deg (near the cut at pi)."""
+    data = _data()
+    data["limb_defaults"]["branch"] = 1
+    data["limb_defaults"]["stroke"] = [-3.1, -2.0]
+    m = pipeline.build(description.from_dict(data, "6rss_folded.toml"),
+                       only=("forward_dynamics", "jacobian"))
+    worst = verify.compare_with_pinocchio(m, verify.PinocchioReference(m), n_states=10, seed=3)
+    assert worst["qddot"] < 1e-10 and worst["Xddot"] < 1e-10, worst
+
+
 def test_full_bodies_and_gears_equal_pinocchio(geared: pipeline.RobotModel) -> None:
     """Ten-parameter cranks and platform, a gear's reflected rotor inertia and the friction
     torques at the crank joints (an actuator model of issue 28, per actuated coordinate)."""
