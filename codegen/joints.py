@@ -61,6 +61,8 @@ _V = TypeVar("_V")
 
 #: (J_s, J_wp) -> Omega: a limb body's body-frame angular velocity Jacobian (`body_rates`).
 Rates = Callable[[ca.SX, ca.SX], ca.SX]
+#: (value, P, gain) -> symbols of (cos q, sin q) (`prm_sync.codegen.pipeline.Jet.angle`)
+Angle = Callable[[ca.SX, ca.SX, Callable[[ca.SX], ca.SX]], ca.SX]
 
 
 @dataclass(frozen=True)
@@ -288,8 +290,8 @@ def _given(value: _V | None, limb: LimbSpec, name: str) -> _V:
 
 
 def limb_kinematics(limb: LimbSpec, p: ca.SX, R: ca.SX,
-                    normalize: Callable[[ca.SX], tuple[ca.SX, ca.SX]] | None = None
-                    ) -> LimbKinematics:
+                    normalize: Callable[[ca.SX], tuple[ca.SX, ca.SX]] | None = None,
+                    angle: Angle | None = None) -> LimbKinematics:
     """The kinematics of one limb for the platform pose p, R.
 
     Parameters
@@ -304,6 +306,9 @@ def limb_kinematics(limb: LimbSpec, p: ca.SX, R: ca.SX,
         normalize(c) -> (c/norm(c), norm(c)) for the limb vector and a universal joint's axis; the
         default computes them, `prm_sync.codegen.pipeline.Jet` gives symbols with
         derivative rules.
+    angle : callable, optional
+        angle(value, P, gain) -> symbols of an RSS crank's (cos q, sin q) with derivative rules
+        (`prm_sync.codegen.pipeline.Jet.angle`); by default their closed form.
 
     Returns
     -------
@@ -329,7 +334,7 @@ def limb_kinematics(limb: LimbSpec, p: ca.SX, R: ca.SX,
     real: list[tuple[str, ca.SX, str]] = []
     origin: ca.SX | ca.DM  # the base joint centre (a constant), or the slider joint's
     if t.rotary:
-        return _rotary_kinematics(limb, p, a, b)
+        return _rotary_kinematics(limb, p, a, b, angle)
     if not t.slider:
         L = p + a - b
         s, d = normalize(L)
@@ -476,7 +481,8 @@ def body_rates(t: LimbType, frame: ca.SX | None, s: ca.SX, limb: LimbSpec,
     return lambda J_s, J_wp: ca.vertcat(-y.T @ J_s, x.T @ J_s, s.T @ J_wp)
 
 
-def _rotary_kinematics(limb: LimbSpec, p: ca.SX, a: ca.SX, b: ca.DM) -> LimbKinematics:
+def _rotary_kinematics(limb: LimbSpec, p: ca.SX, a: ca.SX, b: ca.DM,
+                       angle: Angle | None = None) -> LimbKinematics:
     """An RSS limb (module docstring): the crank angle in closed form, the crank and the rod."""
     u = ca.DM(list(_given(limb.base_axis, limb, "base_axis")))
     r0 = ca.DM(list(_given(limb.arm_axis, limb, "arm_axis")))
@@ -495,8 +501,21 @@ def _rotary_kinematics(limb: LimbSpec, p: ca.SX, a: ca.SX, b: ca.DM) -> LimbKine
     S = ca.sqrt(rho2 - K * K)
     br = limb.branch
     x, y = A * K - br * (B * S), B * K + br * (A * S)  # rho^2 (cos q, sin q)
-    q = ca.atan2(y, x)
-    r = (x * r0 + y * v0) / rho2
+
+    def elbow(cq: ca.SX, sq: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """The crank's direction r, the elbow's direction of motion u x r and the rod's s."""
+        r = cq * r0 + sq * v0
+        return r, ca.cross(u, r), (P - b - arm * r) / length
+    if angle is None:
+        q = ca.atan2(y, x)
+        r = (x * r0 + y * v0) / rho2
+    else:  # symbols with the rule q_v = s.P_v / (arm s.(u x r))
+        def gain(cs: ca.SX) -> ca.SX:
+            _, t_, s_ = elbow(cs[0], cs[1])
+            return s_ / (arm * ca.dot(s_, t_))
+        cs = angle(ca.vertcat(x, y) / rho2, P, gain)
+        q = ca.atan2(cs[1], cs[0])
+        r = elbow(cs[0], cs[1])[0]
     t = ca.cross(u, r)  # the elbow's direction of motion
     c = b + arm * r  # the elbow
     L = P - c

@@ -207,8 +207,9 @@ class Jet:
 
     def __init__(self, X: ca.SX) -> None:
         self.X = X
-        self.units: list[tuple[ca.SX, ca.SX, ca.SX]] = []  # (e, |c|, c)
-        self.values: list[ca.SX] = []  # [e; |c|] of each unit as a function of X only
+        #: (symbols, rule): rule(Z so far, their derivatives so far) -> the symbols' derivatives
+        self.units: list[tuple[ca.SX, Callable[[ca.SX, ca.SX], list[ca.SX]]]] = []
+        self.values: list[ca.SX] = []  # the symbols' values as functions of X only
 
     def unit(self, c: ca.SX) -> tuple[ca.SX, ca.SX]:
         """New symbols for c/norm(c) and norm(c), with their derivative rules.
@@ -238,9 +239,63 @@ class Jet:
         k = len(self.units)
         e, n = ca.SX.sym(f"e{k}", 3), ca.SX.sym(f"n{k}")
         closed = self.close(c)
-        self.units.append((e, n, c))
+
+        def rule(Z: ca.SX, parts: ca.SX) -> list[ca.SX]:
+            c_v = ca.jtimes(c, Z, parts)
+            n_v = ca.dot(e, c_v)
+            return [(c_v - e * n_v) / n, n_v]
+        self.units.append((ca.vertcat(e, n), rule))
         self.values.append(ca.vertcat(closed / ca.norm_2(closed), ca.norm_2(closed)))
         return e, n
+
+    def angle(self, value: ca.SX, P: ca.SX, gain: Callable[[ca.SX], ca.SX]) -> ca.SX:
+        """New symbols for (cos q, sin q) of an angle q driven by a point P: q_v = g.P_v.
+
+        Their derivative rule is (cos q, sin q)_v = (-sin q, cos q) q_v (an RSS crank:
+        g = s/(arm s.(u x r)), `prm_sync.codegen.joints`).
+
+        Parameters
+        ----------
+        value : casadi.SX, 2 x 1
+            (cos q, sin q) as a function of X and of earlier units' symbols.
+        P : casadi.SX, 3 x 1
+            The point whose motion turns q (a function of X and earlier symbols).
+        gain : callable
+            gain(cs) -> g (3 x 1), a function of the new symbols cs and of Z.
+
+        Returns
+        -------
+        casadi.SX, 2 x 1
+            The symbols of (cos q, sin q).
+
+        Examples
+        --------
+        The angle of the point X[:2] (q = atan2(X1, X0)), q_v = (-sin q, cos q, 0).P_v / |P|:
+
+        >>> import casadi as ca
+        >>> from prm_sync.codegen.pipeline import Jet
+        >>> X = ca.SX.sym("X", 3)
+        >>> jet = Jet(X)
+        >>> rho = ca.norm_2(X[:2])
+        >>> cs = jet.angle(X[:2] / rho, X, lambda cs: ca.vertcat(-cs[1], cs[0], 0) / rho)
+        >>> q = ca.atan2(cs[1], cs[0])
+        >>> J = ca.Function("J", [X], [jet.close(jet.jacobian(q)), ca.jacobian(ca.atan2(
+        ...     X[1], X[0]), X)])
+        >>> by_rules, by_ad = J([1.0, 2.0, 0.5])
+        >>> bool(ca.norm_inf(by_rules - by_ad) < 1e-12)
+        True
+        """
+        k = len(self.units)
+        cs = ca.SX.sym(f"a{k}", 2)
+        g = gain(cs)
+        closed = self.close(value)
+
+        def rule(Z: ca.SX, parts: ca.SX) -> list[ca.SX]:
+            q_v = ca.dot(g, ca.jtimes(P, Z, parts))
+            return [ca.vertcat(-cs[1] * q_v, cs[0] * q_v)]
+        self.units.append((cs, rule))
+        self.values.append(closed)
+        return cs
 
     @property
     def Z(self) -> ca.SX:
@@ -256,7 +311,7 @@ class Jet:
         >>> jet.Z.shape                                         # 3 + 3 + 1
         (7, 1)
         """
-        return ca.vertcat(self.X, *[ca.vertcat(e, n) for e, n, _ in self.units])
+        return ca.vertcat(self.X, *[syms for syms, _ in self.units])
 
     def tangent(self, v: ca.SX | ca.DM) -> ca.SX:
         """The derivative of Z along v: v, then each unit's (e_v, n_v) by the rules.
@@ -284,11 +339,9 @@ class Jet:
         """
         parts: list[ca.SX | ca.DM] = [v]
         Z = [self.X]
-        for e, n, c in self.units:
-            c_v = ca.jtimes(c, ca.vertcat(*Z), ca.vertcat(*parts))
-            n_v = ca.dot(e, c_v)
-            parts += [(c_v - e * n_v) / n, n_v]
-            Z += [e, n]
+        for syms, rule in self.units:
+            parts += rule(ca.vertcat(*Z), ca.vertcat(*parts))
+            Z.append(syms)
         return ca.vertcat(*parts)
 
     def D(self, f: ca.SX, v: ca.SX | ca.DM) -> ca.SX:
@@ -375,7 +428,7 @@ class Jet:
         """
         if not self.units:
             return f
-        syms = ca.vertcat(*[ca.vertcat(e, n) for e, n, _ in self.units])
+        syms = ca.vertcat(*[syms for syms, _ in self.units])
         return ca.substitute(f, syms, ca.vertcat(*self.values))
 
 
@@ -453,7 +506,7 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
     joint_rates: list[tuple[ca.SX, ca.SX]] = []
     q: list[ca.SX] = []
     for limb in desc.limbs:
-        lk = limb_kinematics(limb, p, R, normalize=jet.unit)
+        lk = limb_kinematics(limb, p, R, normalize=jet.unit, angle=jet.angle)
         q.append(lk.q)
         J_s = jet.jacobian(lk.s)
         J_qi = jet.jacobian(lk.q)
