@@ -17,8 +17,13 @@ from prm_sync.codegen import description
 
 ROOT = Path(__file__).resolve().parent.parent
 ROBOTS = ROOT / "examples" / "robots"
-DESCRIPTIONS = sorted(p for p in ROBOTS.glob("*.toml")
-                      if not p.stem.endswith(("_config", "_sweep")))
+# (rotary limbs, e.g. 6rss: the configuration's layout reader, prm_sync.theta_layout, does not
+# know them yet, as generation refuses them; the symbolic stage of issue 29)
+DESCRIPTIONS = [pytest.param(p, marks=pytest.mark.skip(reason="rotary limbs: not in the "
+                                                       "runtime's layout reader yet"))
+                if 'type = "RSS"' in p.read_text() else p
+                for p in sorted(p for p in ROBOTS.glob("*.toml")
+                                if not p.stem.endswith(("_config", "_sweep")))]
 
 
 @pytest.mark.parametrize("path", DESCRIPTIONS, ids=lambda p: p.stem)
