@@ -17,7 +17,7 @@ the fixed frame, relative to the platform origin A at p). Two families:
   is the crank angle q (rad) about the unit axis u at the base point b; the crank of length
   `arm` points along r(q) = cos q r0 + sin q (u x r0) (r0 = `arm_axis`, perpendicular to u), the
   elbow is c = b + arm r(q), and a rod of length l joins c to P = p + a by spherical joints.
-  With w = P - b, the loop |P - c| = l reads w.r(q) = K = (w.w + arm^2 - l^2)/(2 arm); with
+  With w = P - b, the loop norm(P - c) = l reads w.r(q) = K = (w.w + arm^2 - l^2)/(2 arm); with
   A = w.r0, B = w.(u x r0): q = atan2(B, A) + branch acos(K/sqrt(A^2 + B^2)), taken in
   (-pi, pi] (the cut is the crank along -r0; computed as one atan2 of rho^2 (cos q, sin q)).
   branch = +1 turns the crank from the direction of w's projection on the crank plane

@@ -270,7 +270,8 @@ class Jet:
 
         Examples
         --------
-        The angle of the point X[:2] (q = atan2(X1, X0)), q_v = (-sin q, cos q, 0).P_v / |P|:
+        The angle of the point X[:2], q = atan2(X1, X0): q_v = (-sin q, cos q, 0).X_v / rho,
+        rho = norm(X[:2]):
 
         >>> import casadi as ca
         >>> from prm_sync.codegen.pipeline import Jet
