@@ -54,6 +54,35 @@ THETA_MAX = 1e30
 RATIO_MAX = 1e6
 
 
+#: A limb type's two bodies, base side first, where they are not ("lower", "upper"), and the
+#: bodies that keep four parameters (axisymmetric, zero spin: docs/robots.md section 3); the
+#: joint library (codegen.joints.LIMB_TYPES) is tested against these
+LIMB_ROLES = {"PRS": ("slider", "link"), "PUS": ("slider", "link"), "RSS": ("crank", "rod")}
+FOUR_PARAMETERS = {"SPS": ("lower", "upper"), "RSS": ("rod",)}
+
+
+def limb_roles(limb_type: Any) -> tuple[str, str]:
+    """The two bodies of a limb type (`LIMB_ROLES`; ("lower", "upper") otherwise).
+
+    Parameters
+    ----------
+    limb_type : str
+        E.g. "UPS".
+
+    Returns
+    -------
+    tuple of 2 str
+
+    Examples
+    --------
+    >>> from prm_sync.theta_layout import limb_roles
+    >>> limb_roles("UPS"), limb_roles("RSS")
+    (('lower', 'upper'), ('crank', 'rod'))
+    """
+    return LIMB_ROLES.get(limb_type, ("lower", "upper")) if isinstance(limb_type, str) else (
+        "lower", "upper")
+
+
 def merge_limb(defaults: dict[str, Any], limb: dict[str, Any]) -> dict[str, Any]:
     """A limb's table over [limb_defaults]: the limb's keys win; its ``actuator`` table is
     merged key by key over the default one unless it names its own ``transmission`` (then
@@ -421,9 +450,10 @@ def description_layout(data: Any) -> tuple[tuple[str, ...], tuple[float, ...]]:
         kinds.extend(kind for _, kind in (FULL if full else PRINCIPAL))
     body(plat, False, False)
     for limb in merged:
-        slider = limb.get("type") in ("PRS", "PUS")
-        for role in (("slider", "link") if slider else ("lower", "upper")):
-            body(limb.get(role), True, limb.get("type") == "SPS")
+        kind = limb.get("type")
+        for role in limb_roles(kind):
+            body(limb.get(role), True, isinstance(kind, str) and role in FOUR_PARAMETERS.get(
+                kind, ()))
     ratios: list[float] = []
     for limb in merged:
         act = limb.get("actuator")

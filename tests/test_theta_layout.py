@@ -17,13 +17,20 @@ from prm_sync.codegen import description
 
 ROOT = Path(__file__).resolve().parent.parent
 ROBOTS = ROOT / "examples" / "robots"
-# (rotary limbs, e.g. 6rss: the configuration's layout reader, prm_sync.theta_layout, does not
-# know them yet, as generation refuses them; the symbolic stage of issue 29)
-DESCRIPTIONS = [pytest.param(p, marks=pytest.mark.skip(reason="rotary limbs: not in the "
-                                                       "runtime's layout reader yet"))
-                if 'type = "RSS"' in p.read_text() else p
-                for p in sorted(p for p in ROBOTS.glob("*.toml")
-                                if not p.stem.endswith(("_config", "_sweep")))]
+DESCRIPTIONS = sorted(p for p in ROBOTS.glob("*.toml")
+                      if not p.stem.endswith(("_config", "_sweep")))
+
+
+def test_the_layout_knows_the_joint_library_s_bodies():
+    """theta_layout's roles (the configuration's reader, no casadi) are the joint library's,
+    and the bodies it keeps at four parameters are those the description reader forces so."""
+    from prm_sync.codegen.joints import LIMB_TYPES
+
+    for name, t in LIMB_TYPES.items():
+        assert theta_layout.limb_roles(name) == t.roles, name
+        four = theta_layout.FOUR_PARAMETERS.get(name, ())
+        assert set(four) == ({r for r in t.roles if t.axisymmetric or (t.rotary and r == "rod")}
+                             ), name
 
 
 @pytest.mark.parametrize("path", DESCRIPTIONS, ids=lambda p: p.stem)
@@ -37,7 +44,9 @@ def test_the_configuration_reads_the_layout_the_generator_makes(path):
     variants.append(full)
     one = copy.deepcopy(data)
     one["limbs"][-1]["actuator"] = {"transmission": "gear", "ratio": 20.0, "viscous": 3.0}
-    one["limbs"][0]["platform_damping"] = 0.1
+    first_type = one["limbs"][0].get("type", one.get("limb_defaults", {}).get("type"))
+    if first_type != "RSS":  # (an RSS limb's joint damping is not modelled: refused)
+        one["limbs"][0]["platform_damping"] = 0.1
     variants.append(one)
     for v in variants:
         desc = description.from_dict(copy.deepcopy(v), str(path))
