@@ -861,15 +861,14 @@ class Dynamics:
                 else:
                     cols.append(ca.SX.zeros(self.n))
         act = self.actuators
+        F = self._friction_terms(smooth)  # the actuators' 3 columns each, then the dampers'
+        n_act = 0
         if act is not None:
             qa = self._actuator_acceleration(v_r, a_r)
-            F = self._friction_terms(smooth)
+            n_act = 3 * len(act.ratio2)
             for i, k2 in enumerate(act.ratio2):
                 cols += [act.J0[i, :].T * (k2 * qa[i])] + [F[:, 3 * i + k] for k in range(3)]
-        n_act = 0 if act is None else 3 * len(act.ratio2)
-        if self.dampers:
-            cols += [self._friction_terms(smooth)[:, n_act + k]
-                     for k in range(len(self.dampers))]
+        cols += [F[:, n_act + k] for k in range(len(self.dampers))]
         return ca.horzcat(*cols)
 
 

@@ -19,12 +19,11 @@ from typing import Any
 
 import casadi as ca
 
-from prm_sync import fileio
+from prm_sync import fileio, theta_layout
 from prm_sync.config import MAX_TRAJECTORY_TERMS, RobotConfig
 from prm_sync.config.settings import BOUNDS, Bound
 from prm_sync.library import META_FILE
 from prm_sync.names import c_comment, c_string
-from prm_sync.theta_layout import SIGN, THETA_MAX
 
 from . import base_parameters, description, pipeline
 from .description import Description, DescriptionError
@@ -112,41 +111,19 @@ def bounds_section() -> str:
     return "\n".join(lines) + "\n\n"
 
 
-def theta_signs(desc: Description) -> list[int]:
-    """Per entry of theta what the plant's check requires (prm_control.c): 2 positive, 1
-    non-negative, 0 either sign; the platform's mass and principal inertias are positive.
-
-    Parameters
-    ----------
-    desc : Description
-
-    Returns
-    -------
-    list of int
-
-    Examples
-    --------
-    >>> from prm_sync import config
-    >>> from prm_sync.codegen import description
-    >>> from prm_sync.codegen.generate import theta_signs
-    >>> theta_signs(description.from_config(config.load()))[:6]
-    [2, 2, 2, 2, 1, 1]
-    """
-    plat = desc.platform.n_parameters
-    return [2 if i < plat and SIGN[k] else SIGN[k] for i, k in enumerate(desc.theta_kinds)]
-
-
 def _theta_section(desc: Description) -> str:
     """The kinds of theta's entries as the plant's check in prm_control.c reads them."""
     full = [start for _, kind, start, _ in desc.parameter_blocks() if kind == "full"]
+    signs = theta_layout.signs(desc.theta_kinds)
     lines = ["/* What physical means for each entry of theta (the plant's check, prm_control.c):",
              " * PRM_THETA_POSITIVE, PRM_THETA_NONNEG or PRM_THETA_FREE (either sign), and the",
              " * first entries of the bodies with ten parameters (m, m c, I_o), whose pseudo-",
              " * inertia [[tr(I_o)/2 - I_o, m c], [m c^T, m]] must be positive definite. */",
              "#define PRM_THETA_FREE 0", "#define PRM_THETA_NONNEG 1",
              "#define PRM_THETA_POSITIVE 2",
-             f"#define PRM_THETA_SIGNS_INIT {{{', '.join(map(str, theta_signs(desc)))}}}",
-             f"#define PRM_THETA_MAX {THETA_MAX!r} /* the largest magnitude of an entry */",
+             f"#define PRM_THETA_SIGNS_INIT {{{', '.join(map(str, signs))}}}",
+             f"#define PRM_THETA_MAX {theta_layout.THETA_MAX!r} /* the largest magnitude "
+             "of an entry */",
              f"#define PRM_N_FULL_BODIES {len(full)}"]
     if full:
         lines.append(f"#define PRM_FULL_BODIES_INIT {{{', '.join(map(str, full))}}}")

@@ -113,6 +113,30 @@ def merge_limb(defaults: dict[str, Any], limb: dict[str, Any]) -> dict[str, Any]
     return out
 
 
+def signs(kinds: Sequence[str]) -> tuple[int, ...]:
+    """Per entry of theta what physical requires: 2 positive, 1 non-negative, 0 either sign
+    (`SIGN`, with the platform's mass and principal inertias positive); prm_config.h's
+    PRM_THETA_SIGNS_INIT, the rule of the C plant's check.
+
+    Parameters
+    ----------
+    kinds : sequence of str
+        THETA_KINDS.
+
+    Returns
+    -------
+    tuple of int
+
+    Examples
+    --------
+    >>> from prm_sync.theta_layout import signs
+    >>> signs(["mass", "inertia", "inertia", "inertia"] * 2)
+    (2, 2, 2, 2, 1, 1, 1, 1)
+    """
+    platform = blocks(kinds)[0][2]  # the first block is the platform's
+    return tuple(2 if i < platform and SIGN[k] else SIGN[k] for i, k in enumerate(kinds))
+
+
 def physical_problem(theta: Any, kinds: Sequence[str],
                      names: Sequence[str] | None = None) -> str | None:
     """Why a plant's theta is not physical (the rule of the C plant's check), or None.
@@ -145,19 +169,17 @@ def physical_problem(theta: Any, kinds: Sequence[str],
     'entry 0 (mass) = 0: must be positive'
     """
     th = np.asarray(theta, dtype=float)
-    first = blocks(kinds)[0][2]  # the platform's block
 
     def entry(i: int) -> str:
         return names[i] if names is not None else f"entry {i}"
-    for i, (v, kind) in enumerate(zip(th, kinds)):
+    for i, (v, kind, sign) in enumerate(zip(th, kinds, signs(kinds))):
         if not np.isfinite(v):
             continue
         if not abs(v) <= THETA_MAX:
             return f"{entry(i)} ({kind}) = {v:g}: beyond {THETA_MAX:g} in magnitude"
-        positive = i < first and SIGN[kind]
-        if positive and not v > 0:
+        if sign == 2 and not v > 0:
             return f"{entry(i)} ({kind}) = {v:g}: must be positive"
-        if SIGN[kind] and not v >= 0:
+        if sign == 1 and not v >= 0:
             return f"{entry(i)} ({kind}) = {v:g}: must be non-negative"
     for kind, start, size in blocks(kinds):
         block = th[start:start + size]

@@ -117,15 +117,6 @@ class Consistent:
                 "solver": self.solver}
 
 
-def _blocks(model: Model) -> tuple[tuple[str, str, int, int], ...]:
-    """(name, kind, start, size) of theta's blocks; a model generated before theta had kinds
-    has a principal block per body."""
-    meta = model.library.meta
-    if getattr(meta, "THETA_BLOCKS", None):
-        return tuple((str(n), str(k), int(s), int(z)) for n, k, s, z in meta.THETA_BLOCKS)
-    return tuple((b, "principal", 4 * i, 4) for i, b in enumerate(model.body_names))
-
-
 #: The non-negative entries of the actuators' and the joints' blocks (the others are free).
 _NON_NEGATIVE = tuple(kind for kind, sign in theta_layout.SIGN.items()
                       if sign == 1 and kind not in theta_layout.BODY_KINDS)
@@ -174,7 +165,7 @@ def physical_constraints(model: Model, min_mass: float = 1e-6,
     ((63, 36), 'm_platform >= 1e-06 kg')
     """
     names = list(model.library.meta.THETA_NAMES)
-    kinds = list(getattr(model.library.meta, "THETA_KINDS", ()) or [])
+    kinds = model.theta_kinds
     n = model.n_theta
     rows: list[np.ndarray] = []
     h: list[float] = []
@@ -188,7 +179,7 @@ def physical_constraints(model: Model, min_mass: float = 1e-6,
         h.append(bound)
         labels.append(label)
 
-    for body, kind, start, size in _blocks(model):
+    for body, kind, start, size in model.theta_blocks:
         if kind == "principal":
             try:
                 cols = [names.index(f"{p}_{body}") for p in ("m", "Ixx", "Iyy", "Izz")]
@@ -206,7 +197,7 @@ def physical_constraints(model: Model, min_mass: float = 1e-6,
             add({start: -1.0}, -min_mass, f"{names[start]} >= {min_mass:g} kg")
         else:  # actuator, damping
             for i in range(start, start + size):
-                if (kinds[i] if kinds else "") in _NON_NEGATIVE:
+                if kinds[i] in _NON_NEGATIVE:
                     add({i: -1.0}, 0.0, f"{names[i]} >= 0")
     return np.array(rows).reshape(-1, n), np.array(h), labels
 
@@ -233,7 +224,7 @@ def pseudo_inertia_constraints(model: Model) -> tuple[tuple[str, int, np.ndarray
     ()
     """
     E = np.stack([theta_layout.pseudo_inertia(np.eye(10)[j]) for j in range(10)])
-    return tuple((body, start, E) for body, kind, start, _ in _blocks(model) if kind == "full")
+    return tuple((body, start, E) for body, kind, start, _ in model.theta_blocks if kind == "full")
 
 
 #: Tolerances of clarabel's stopping criteria (its defaults are 1e-8: the consistent estimate
