@@ -223,6 +223,8 @@ class LimbKinematics:
         magnitude, or stay non-negative over the workspace.
     frame : casadi.SX, 3 x 3, or None
         The limb frame [x, y, s] (None for SPS).
+    limits : list of (str, casadi.SX, str)
+        (field, expression, reason) of the passive joints' limits: non-negative within them.
 
     Examples
     --------
@@ -249,6 +251,9 @@ class LimbKinematics:
     #: (field, expression, reason): must stay non-negative (a real solution exists)
     real: list[tuple[str, ca.SX, str]] = field(default_factory=list)
     frame: ca.SX | None = None  # the limb frame [x, y, s] (None for SPS)
+    #: (field, expression, reason): a passive joint's limit from the description (e.g. a
+    #: spherical joint's cone angle), non-negative within it; checked at run time
+    limits: list[tuple[str, ca.SX, str]] = field(default_factory=list)
 
 
 def rotate(R: ca.SX, v: Sequence[float]) -> ca.SX:
