@@ -7,7 +7,7 @@ INSTALLED := $(VENV)/.installed
 EXTENSION := build/.extension
 GENERATED := $(wildcard generated/*.c generated/*.h generated/*.py runtime/c/*.c runtime/c/*.h runtime/ext/*.c)
 
-.PHONY: all setup generate build test demo bench lint example mutation firmware docs typecheck clean
+.PHONY: all setup generate build test check demo bench lint example mutation firmware docs typecheck clean
 
 all: build
 
@@ -36,6 +36,11 @@ $(EXTENSION): $(INSTALLED) $(GENERATED) runtime/build_ffi.py
 TEST_JOBS ?= auto
 test: build
 	$(BIN)/pytest -q $(if $(filter 0,$(TEST_JOBS)),,-n $(TEST_JOBS) --dist loadfile)
+
+# The inner loop: the tests marked `check` (tests/conftest.py: the model, the C API, the
+# controllers, the configuration, the errors, a short loop), under a minute on 2 cores.
+check: build
+	$(BIN)/pytest -q -m check $(if $(filter 0,$(TEST_JOBS)),,-n $(TEST_JOBS) --dist loadfile)
 
 demo: build
 	$(BIN)/python -m prm_sync demo $(if $(CONFIG),--config $(CONFIG))

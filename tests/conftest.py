@@ -30,10 +30,29 @@ C_INCLUDES = (f"-I{GENERATED}", f"-I{C_DIR}")
 FIRST = ("test_wheel.py", "test_limits_robots.py", "test_sanitizers.py", "test_docs.py")
 
 
+#: `make check` (pytest -m check): the inner loop, under a minute on 2 cores. The model, the C
+#: API and its statuses, the controllers and their C loop against numpy, the configuration and
+#: the run settings, the errors and the command line's messages, a short loop of each kind; the
+#: tests of these files marked `slow` (compiles of other variants, sanitizers of whole
+#: programs) stay in `make test` only. Every C entry of tools/mutations.toml is caught by it
+#: (`python tools/mutation.py --suite check`).
+CHECK_FILES = frozenset({
+    "test_runtime.py", "test_control.py", "test_c_layers.py", "test_c_build.py",
+    "test_config.py", "test_robustness.py", "test_inputs.py", "test_structure.py",
+    "test_interrupt.py", "test_fastcall.py", "test_run_settings.py", "test_theta_layout.py",
+    "test_dispatch.py", "test_cli_errors.py", "test_long_runs.py", "test_workspace.py",
+    "test_lockstep.py", "test_symbolic.py", "test_sanitizers.py", "test_atomic_writes.py",
+})
+
+
 def pytest_collection_modifyitems(config, items):
-    """The files of `FIRST` before the others, each file's tests in their order."""
+    """The files of `FIRST` before the others, each file's tests in their order; the
+    `check` marker on the tests of `CHECK_FILES` that are not marked `slow`."""
     rank = {name: k for k, name in enumerate(FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(FIRST)))  # a stable sort
+    for item in items:
+        if item.path.name in CHECK_FILES and item.get_closest_marker("slow") is None:
+            item.add_marker(pytest.mark.check)
 
 
 # The workspace of the tests (docs/model.md section 8: z 0.7-0.8 m, angles within 0.25 rad).

@@ -531,6 +531,7 @@ def _check_folder(out: Path, earlier: dict[str, bytes]) -> dict[str, str]:
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="platform: POSIX signals")
+@pytest.mark.slow  # make test only (tests/conftest.py CHECK_FILES)
 def test_sigint_during_simulate_leaves_earlier_or_complete_files(tmp_path):
     out = tmp_path / "results"
     first = _simulate(out, 0.5)  # the earlier results

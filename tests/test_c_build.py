@@ -231,6 +231,7 @@ def test_example_makefile_flags_and_overrides():
 
 @needs_gcc
 @needs_make
+@pytest.mark.slow  # make test only (tests/conftest.py CHECK_FILES)
 def test_example_double_matches_runtime(cfg, example_bin):
     res = run([str(example_bin / "embedded_loop")], timeout=30)
     assert res.returncode == 0, res.stderr
@@ -266,6 +267,7 @@ def test_example_double_matches_runtime(cfg, example_bin):
 
 @needs_gcc
 @needs_make
+@pytest.mark.slow  # make test only (tests/conftest.py CHECK_FILES)
 def test_example_float_runs_and_is_close(cfg, example_bin):
     """The float build runs to the end; its outputs at its own (float) X agree with the double
     runtime to 10 float eps (achieved 0.98 for M, 0.60 for q and J0 on 2026-12-15; the float

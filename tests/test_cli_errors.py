@@ -171,6 +171,7 @@ def test_a_huge_spec_is_refused_before_it_allocates(tmp_path):
     assert not (tmp_path / "t.csv").exists()
 
 
+@pytest.mark.slow  # make test only (tests/conftest.py CHECK_FILES)
 def test_an_unreachable_scheduler_is_named_and_leaves_no_table(tmp_path):
     pytest.importorskip("distributed")
     spec = tmp_path / "spec.toml"

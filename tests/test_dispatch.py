@@ -68,6 +68,7 @@ def test_extension_has_both_builds():
         assert f"{name}.default" in kernels, f"{name}: no baseline build"
 
 
+@pytest.mark.slow  # make test only (tests/conftest.py CHECK_FILES)
 def test_rounding_difference_bounded(baseline, rng):
     if not has_cpu_feature("avx2", "fma"):
         pytest.skip("platform: this CPU runs the baseline build (no AVX2/FMA)")
@@ -93,6 +94,7 @@ def test_rounding_difference_bounded(baseline, rng):
     assert max(worst.values()) > 0, "the x86-64-v3 build gave the baseline's bits everywhere"
 
 
+@pytest.mark.slow  # make test only (tests/conftest.py CHECK_FILES)
 def test_closed_loop_difference_bounded(baseline):
     if not has_cpu_feature("avx2", "fma"):
         pytest.skip("platform: this CPU runs the baseline build (no AVX2/FMA)")

@@ -118,12 +118,14 @@ EXAMPLE_SOURCES = sorted(EXAMPLES.glob("*.c"))
 
 @pytest.mark.parametrize("prec", list(PRECISIONS))
 @pytest.mark.parametrize("example", EXAMPLE_SOURCES, ids=lambda p: p.stem)
+@pytest.mark.slow  # make test only (tests/conftest.py CHECK_FILES)
 def test_examples_run_clean_under_the_sanitizers(objects, tmp_path, example, prec):
     exe = link(objects[prec], example, tmp_path / example.stem, PRECISIONS[prec])
     res = run_clean([str(exe)])
     assert res.stdout.strip(), "the example printed nothing"
 
 
+@pytest.mark.slow  # make test only (tests/conftest.py CHECK_FILES)
 def test_sanitized_embedded_loop_matches_the_runtime(objects, tmp_path):
     """The instrumented build computes what the runtime computes (same code, other flags)."""
     exe = link(objects["double"], EXAMPLES / "embedded_loop.c", tmp_path / "loop", [])
@@ -254,6 +256,7 @@ DOCUMENTED_STATUSES = {
 }
 
 
+@pytest.mark.slow  # make test only (tests/conftest.py CHECK_FILES)
 def test_another_generation_fuzzes_clean(gravity_free, tmp_path):
     """A generation with another number of base parameters (14: no gravity) builds and fuzzes
     clean under the sanitizers too: no size of the built-in model is baked into the C."""

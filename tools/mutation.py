@@ -80,10 +80,16 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--list", type=Path, default=LIST, help="the mutations (TOML)")
     parser.add_argument("--only", action="append", default=None, help="run only these ids")
+    parser.add_argument("--suite", choices=("focused", "check"), default="focused",
+                        help="focused (default): each change's own tests; check: the C "
+                        "changes only, each against `make check`'s tests (pytest -m check)")
     args = parser.parse_args(argv)
     mutations = load(args.list)
     if args.only:
         mutations = [m for m in mutations if m["id"] in args.only]
+    if args.suite == "check":  # make check must catch every change of the C
+        mutations = [dict(m, tests=["-m", "check", "-n", "2", "--dist", "loadfile"])
+                     for m in mutations if m["file"].startswith(REBUILD)]
     with tempfile.TemporaryDirectory(prefix="prm-sync-mutation-") as tmp:
         copy = Path(tmp) / "repo"
         copy.mkdir()
