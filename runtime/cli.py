@@ -355,6 +355,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _named_by_option(message: str, parser: argparse.ArgumentParser,
+                     args: argparse.Namespace) -> str:
+    """A message that names a setting by its field ("sigma: ...") names the option it came
+    from instead ("--sigma: ..."), when that option was given."""
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for action in sub.choices[args.command]._actions:
+        given = getattr(args, action.dest, None)
+        if (action.option_strings and given is not None and given != action.default
+                and message.startswith(f"{action.dest}: ")):
+            return action.option_strings[-1] + message[len(action.dest):]
+    return message
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line (the ``prm-sync`` console script and ``python -m prm_sync``).
 
@@ -398,7 +411,7 @@ def main(argv: list[str] | None = None) -> int:
             print(note.message(signum), file=sys.stderr, flush=True)
             return 128 + signum
         except (config.ConfigError, ValueError, LibraryError, CommandError) as exc:
-            print(f"error: {exc}", file=sys.stderr)
+            print(f"error: {_named_by_option(str(exc), parser, args)}", file=sys.stderr)
             return 2
         except BrokenPipeError:  # stdout's reader left (`prm-sync ... | head`): as SIGPIPE
             devnull = os.open(os.devnull, os.O_WRONLY)

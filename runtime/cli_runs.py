@@ -127,12 +127,16 @@ def _run_all(args: argparse.Namespace, variants: list[str], noise_levels: list[f
     from .results import LABELS
     from .simulation import simulate
 
+    from .run_plan import plan
+
     model = load_model(args)
+    settings = run_settings(args, model)
+    jobs = [(v, None) for v in variants] + [(NOISE_CONTROLLER, n) for n in noise_levels]
+    for variant, noise in jobs[:1]:  # the settings checked against the robot before any write
+        plan(model, settings, variant=variant, **({} if noise is None else {"noise": noise}))
     out: Path = args.out
     writable_dir(out, "--out")
     interrupts.keep(f"nothing written to {out}/")
-    settings = run_settings(args, model)
-    jobs = [(v, None) for v in variants] + [(NOISE_CONTROLLER, n) for n in noise_levels]
     results, noise_runs = {}, {}
     saved: list[str] = []
     for k, (variant, noise) in enumerate(jobs, 1):
@@ -387,7 +391,8 @@ def cmd_study(args: argparse.Namespace) -> int:
     from . import study
     from .report import is_paper_robot
 
-    for option, name in (("seeds", "study_seeds"), ("workers", "study_workers")):
+    for option, name in (("seeds", "study_seeds"), ("workers", "study_workers"),
+                         ("duration", "duration")):
         value = getattr(args, option)
         why = BOUNDS[name].problem(value) if value is not None else None
         if why is not None:

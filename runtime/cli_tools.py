@@ -431,9 +431,11 @@ def cmd_excitation(args: argparse.Namespace) -> int:
     """
     from prm_sync.config.settings import BOUNDS, shown
 
-    for option in ("harmonics", "samples", "period", "max_iter"):  # checked before IPOPT
+    for option, key in (("harmonics", "excitation_harmonics"), ("samples", "excitation_samples"),
+                        ("period", "excitation_period"), ("max_iter", "excitation_max_iter"),
+                        ("seed", "seed")):  # checked before IPOPT
         value = getattr(args, option)
-        why = BOUNDS[f"excitation_{option}"].problem(value)
+        why = BOUNDS[key].problem(value)
         if why is not None:
             raise CommandError(f"--{option.replace('_', '-')}: {why}, got {shown(value)}")
     _codegen()

@@ -114,9 +114,14 @@ def main(argv: list[str] | None = None) -> int:
                     build(copy, env)
                 res = run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider",
                            *m["tests"]], copy, env)
-                # 1: tests failed (caught); 5: no test selected (a broken list entry)
+                # 1: tests failed (caught); 5: no test selected (a broken list entry);
+                # 2 with failures: pytest-xdist's -x interrupting the other workers (caught)
+                code = res.returncode
+                last = res.stdout.strip().splitlines()[-1] if res.stdout.strip() else ""
+                if code == 2 and " failed" in last:
+                    code = 1
                 verdict = {0: "SURVIVED", 1: "caught", 5: "no tests"}.get(
-                    res.returncode, f"error {res.returncode}")
+                    code, f"error {res.returncode}")
             except RuntimeError as exc:  # a change that does not even compile is caught
                 verdict, res = "caught (build)", None
                 print(exc, file=sys.stderr)

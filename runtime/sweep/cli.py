@@ -8,6 +8,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from prm_sync.config.settings import BOUNDS
+
 from .clusters import (
     KINDS,
     TLSFiles,
@@ -182,10 +184,13 @@ def cli_sweep(args: argparse.Namespace) -> int:
     ...     cli_sweep(args)
     0
     """
-    spec = load_spec(args.spec)
     if args.workers is not None and args.workers < 0:
         raise SpecError(f"--workers {args.workers}: must be 0 (in process) or more")
     opts = vars(args)
+    timeout = opts.get("run_timeout", DEFAULT_RUN_TIMEOUT)
+    if (why := BOUNDS["run_timeout"].problem(timeout)) is not None:  # before reading files
+        raise SpecError(f"--run-timeout {timeout!r}: {why}")
+    spec = load_spec(args.spec)
     tls = TLSFiles(opts.get("tls_ca"), opts.get("tls_cert"), opts.get("tls_key"))
     plan = _plan(args, spec) if "cluster" in opts else {"kind": "local"}
     if plan["kind"] == "local" and args.scheduler is None and tls.given():
