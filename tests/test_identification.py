@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from identification_checks import worst_identifiable
 
 from prm_sync import Model, simulate
 from prm_sync import identification as idn
@@ -93,13 +94,17 @@ def test_measured_log_at_the_control_rate_is_below_two_percent(model, beta_true,
              Xdot=r.Xdot + rng.normal(scale=1e-3, size=r.X.shape), tau_a=r.tau_a)
     res = idn.identify_log(model, tmp_path / "measured.npz")
     assert res.method == "filtered"
-    rel = np.abs(res.beta - beta_true) / np.abs(beta_true)
-    assert np.median(rel) < 0.02, rel
+    worst, n, z = worst_identifiable(res.beta, beta_true, res.std_error)
+    # achieved: all 18 identifiable, worst 3.7e-3 (Izz_lower_3 - Ixx_lower_3 - ...), |z| 0.09
+    assert n == 18 and worst <= 0.02 and z <= 3, (worst, n, z)
     # The default cut-off follows the motion's bandwidth: 0.75 Hz x 20 = 15 Hz.
     assert any("cut-off 15 Hz" in n for n in res.notes), res.notes
-    # From the noisy logged velocity instead, it is worse but still usable.
+    # From the noisy logged velocity instead, it is worse but still usable: the errors are
+    # what the standard errors say (the worst combination is only 1.3 standard errors wide).
     vel = idn.identify_log(model, tmp_path / "measured.npz", velocity_from="velocity")
-    assert np.median(np.abs(vel.beta - beta_true) / np.abs(beta_true)) < 0.2
+    rel = np.abs(vel.beta - beta_true) / np.abs(beta_true)
+    z = worst_identifiable(vel.beta, beta_true, vel.std_error)[2]
+    assert rel.max() <= 1.0 and z <= 3, (rel.max(), z)  # achieved: worst 0.19, |z| 0.15
 
 
 def test_standard_errors_are_calibrated_with_disturbance_5(model, beta_true, disturbed_runs):
@@ -299,5 +304,34 @@ def test_a_log_slower_than_the_control_is_not_read_as_held(model, beta_true, tmp
     held = idn.identify_log(model, tmp_path / "slow.npz", hold=True)
     assert any("force taken as sampled, not held" in n for n in default.notes), default.notes
     assert any("--no-hold is right" in n for n in held.notes), held.notes
-    err = [np.median(np.abs(e.beta - beta_true) / np.abs(beta_true)) for e in (default, held)]
-    assert err[0] < err[1], err  # measured: median 0.80 against 5.7 (2 s; a poor log either way)
+    err = [np.max(np.abs(e.beta - beta_true) / np.abs(beta_true)) for e in (default, held)]
+    assert err[0] < err[1], err  # measured: worst 28 against 175 (2 s; a poor log either way)
+
+
+def test_automatic_weights_shrink_errors_with_unequal_noise_per_component(model, beta_true):
+    """Force noise of 0.05 N on z and 1 N m on each moment (20 seeds, the exact 8-s log):
+    Gautier's weights (1 / each component's residual RMS) find the ratio of the noises and
+    shrink every standard error and every actual error against the unweighted fit; their
+    standard errors are calibrated (the RMS error over the seeds is what they say)."""
+    r = simulate(model, trajectory=EXCITATION, noise=0.0)
+    reg = idn.prepare(model, idn.Log.from_result(r))
+    assert reg.method == "exact"
+    sigma = np.array([0.05, 1.0, 1.0])
+    err = {"unweighted": [], "auto": []}
+    se = {"unweighted": [], "auto": []}
+    for seed in range(20):
+        F = reg.F + np.random.default_rng(seed).normal(size=reg.F.shape) * sigma
+        for kind, weights in (("unweighted", None), ("auto", "auto")):
+            res = idn.least_squares(model, reg.W, F, weights=weights)
+            err[kind].append(res.beta - beta_true)
+            se[kind].append(res.std_error)
+        # the weights' ratio is the noises' (achieved 0.053, 0.052 against 0.05)
+        np.testing.assert_allclose(res.weights / res.weights[0], sigma[0] / sigma, rtol=0.15)
+    rms = {k: np.sqrt(np.mean(np.square(v), axis=0)) for k, v in err.items()}
+    mean_se = {k: np.mean(v, axis=0) for k, v in se.items()}
+    # achieved: standard errors 0.09-0.27 times, RMS errors 0.12-0.34 times the unweighted
+    assert np.all(mean_se["auto"] <= 0.5 * mean_se["unweighted"]), mean_se
+    assert np.all(rms["auto"] <= 0.6 * rms["unweighted"]), rms
+    # achieved: RMS error / standard error 0.58-1.23 for every base parameter
+    ratio = rms["auto"] / mean_se["auto"]
+    assert np.all((ratio > 0.4) & (ratio < 2.0)), ratio

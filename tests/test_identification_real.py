@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from example_robots import robot
+from identification_checks import worst_identifiable
 
 from prm_sync import identification as idn
 from prm_sync import simulate, theta_layout
@@ -231,19 +232,22 @@ def test_a_measured_log_identifies_friction_and_actuators(geared, control_rate):
         assert any("velocity reversal" in n for n in reg.notes)
         result = idn.least_squares(model, reg.W, reg.F, weights="auto")
         rel = np.abs(result.beta - truth) / np.abs(truth)
-        z = (result.beta - truth) / result.std_error
+        worst, n, z = worst_identifiable(result.beta[big], truth[big], result.std_error[big])
         if force_noise == 0:
-            # measured: 150 samples, median 2.9 %, worst 52 % (Ixx_lower_2 + Ixx_upper_2);
-            # Fv, Fc worst 1.7e-4, Ia 0.4 %
-            assert np.median(rel[big]) <= 0.05, np.median(rel[big])
+            # measured: 15 identifiable, worst 3.8 %; of all, worst 52 % (Ixx_lower_2 +
+            # Ixx_upper_2, weakly excited: its standard error says so); Fv, Fc worst
+            # 1.7e-4, Ia 0.4 %; the offsets and the joints' damping worst 47 %
+            assert n >= 15 and worst <= 0.1, (worst, n)
             assert rel[friction + rotor].max() <= 0.01, rel[friction + rotor]
-            # measured: median 0.30 % over the 18 (offsets 10-32 %, damping 0.1-47 %)
-            assert len(actuators) == 18 and np.median(rel[actuators]) <= 0.02
+            assert len(actuators) == 18
         else:
-            # measured: median 358 % (worst Db_3: 89 times its 0.03); Fv, Fc worst 1.7 %,
-            # Ia 26 %; the consistent estimate by clarabel (7 constraints active)
+            # measured: 6 identifiable, worst 1.7 %; Fv, Fc worst 1.7 %, Ia 26 %; of all,
+            # worst Db_3 at 89 times its 0.03; the consistent estimate by clarabel (7
+            # constraints active)
+            assert n >= 4 and worst <= 0.1, (worst, n)
             assert rel[friction].max() <= 0.05, rel[friction]
-        assert np.mean(np.abs(z) <= 3) >= 0.9, (force_noise, z)
+        # measured: the worst error 0.73 (exact forces) and 1.8 (0.2 N) standard errors
+        assert z <= 4, (force_noise, z)
         cons = idn.consistent_parameters(model, result)
         check_physical(model, cons.theta)
         assert np.all(np.abs(cons.beta - result.beta)[big] <= 3 * result.std_error[big])

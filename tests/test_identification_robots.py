@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from example_robots import robot
+from identification_checks import worst_identifiable
 
 from prm_sync import identification as idn
 from prm_sync import simulate
@@ -207,9 +208,12 @@ def test_measured_logs_identify_through_the_cli(designed, control_rate_run):
     assert code == 0, err
     report = json.loads(out)
     assert report["method"] == "filtered"
-    rel = relative_errors(report, truth)
-    # measured: 3-RPS median 2.7e-4, 6-UPS median 7.1e-3 (at the default 40 Hz: 4.7e-4, 0.61)
-    assert np.median(rel) <= 0.02, rel
+    est = np.array([p["estimate"] for p in report["base_parameters"]])
+    se = np.array([p["std_error"] for p in report["base_parameters"]])
+    worst, n, z = worst_identifiable(est, truth, se)
+    # measured: 3-RPS 13 identifiable, worst 1.4e-3, |z| 0.12; 6-UPS 16, worst 1.0e-2 (the
+    # worst of all, 6.4, has a standard error of its size), |z| 0.36
+    assert n >= 13 and worst <= 0.05 and z <= 3, (worst, n, z)
     assert physical(report["consistent"]["theta"])
 
     write_csv(tmp / "noisy.csv", control_rate_run, rng, 1e-6, 0.2)
@@ -218,10 +222,11 @@ def test_measured_logs_identify_through_the_cli(designed, control_rate_run):
     report = json.loads(out)
     est = np.array([p["estimate"] for p in report["base_parameters"]])
     se = np.array([p["std_error"] for p in report["base_parameters"]])
-    z = (est - truth) / se
-    # measured: all within 3 standard errors (median relative error 3-RPS 33 %, 6-UPS 52 %:
-    # 2 s with 0.2 N hardly see the limbs' masses and inertias of 1.5e-3 to 3.2e-2 kg m^2)
-    assert np.mean(np.abs(z) <= 3) >= 0.9, z
+    # measured: the worst error 1.5 (3-RPS) and 1.8 (6-UPS) standard errors (2 s with 0.2 N
+    # hardly see the limbs' masses and inertias of 1.5e-3 to 3.2e-2 kg m^2: few combinations
+    # are identifiable, none of the 3-RPS's, two of the 6-UPS's, worst 6.7 %)
+    worst, n, z = worst_identifiable(est, truth, se)
+    assert z <= 4 and (n == 0 or worst <= 0.3), (worst, n, z)
     cons = report["consistent"]
     assert cons["converged"] and cons["largest_violation"] <= 1e-9
     assert physical(cons["theta"])
