@@ -169,3 +169,64 @@ def test_noise_lines_are_the_height_of_each_amplitude(rng):
         np.testing.assert_allclose(s.get_ydata(), err[keep], rtol=1e-12)
         rms = float(re.search(r"rms ([-+0-9.e]+)", s.get_label()).group(1))
         assert rms == pytest.approx(float(np.sqrt(np.mean(err[keep] ** 2))), rel=5e-3)
+
+
+# -- the sweep figures ------------------------------------------------------------------------
+
+
+def test_sweep_lines_are_the_median_and_range_of_their_runs(tmp_path):
+    """A sweep of noise (3 values) x 3 controllers x 4 seeds with random metrics, some runs
+    stopped: each panel's line of a controller is, at each noise value, the median of that
+    controller's completed runs' metric of the panel's label, its band their min and max;
+    stopped runs are marked at their x and counted in the legend."""
+    from prm_sync import config, sweep
+    from prm_sync.results import LABELS
+    from prm_sync.sweep import layout_of
+    from prm_sync.sweep.settings import defaults
+    from prm_sync.sweep.table import METRICS, CsvTable
+
+    rng = np.random.default_rng(7)
+    base = defaults(config.load())
+    metrics = ["e_z_rms_last4s", "force_error_1_rms_all"]
+    rows = []
+    for i, (variant, noise, seed) in enumerate(
+            (v, a, s) for v in sweep.SETTINGS["variant"].options for a in (0.0, 5.0, 10.0)
+            for s in range(1, 5)):
+        stopped = rng.random() < 0.15
+        status = "PRM_ERR_SATURATED" if stopped else "completed"
+        row = dict(run_id=f"{i:016x}", **dict(base, variant=variant, noise=noise), seed=seed,
+                   status=status, status_code=9 if stopped else 0, reason=status,
+                   stop_time=8.0, elapsed_s=0.1)
+        row.update(zip(METRICS, rng.lognormal(0.0, 1.0, len(METRICS)).tolist()))
+        rows.append(row)
+    path = tmp_path / "sweep.csv"
+    with CsvTable(path) as t:
+        t.write(rows)
+    fig = sweep.sweep_figures(path, metrics)["sweep_noise"]
+    with CsvTable(path) as t:
+        layout = layout_of(t.header())
+    axes = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(axes) == len(metrics)
+    for ax, metric in zip(axes, metrics, strict=True):
+        assert ax.get_ylabel() == layout.metrics[metric]
+        bands = list(ax.collections)
+        drawn = [ln for ln in ax.get_lines() if ln.get_transform() is ax.transData]
+        assert len(drawn) == len(bands) == 3  # one line and one band per controller
+        for ln, band in zip(drawn, bands, strict=True):
+            (variant,) = [v for v in sweep.SETTINGS["variant"].options
+                          if ln.get_label().startswith(LABELS[v])]
+            mine = [r for r in rows if r["variant"] == variant]
+            done = [r for r in mine if r["status"] == "completed"]
+            xs = sorted({r["noise"] for r in done})
+            med = [np.median([r[metric] for r in done if r["noise"] == x]) for x in xs]
+            np.testing.assert_array_equal(ln.get_xdata(), xs)
+            np.testing.assert_allclose(ln.get_ydata(), med, rtol=1e-12)
+            lo = [min(r[metric] for r in done if r["noise"] == x) for x in xs]
+            hi = [max(r[metric] for r in done if r["noise"] == x) for x in xs]
+            verts = band.get_paths()[0].vertices
+            for x, a, b in zip(xs, lo, hi, strict=True):
+                at = verts[np.isclose(verts[:, 0], x)][:, 1]
+                assert np.isclose(at.min(), a) and np.isclose(at.max(), b), (x, at, a, b)
+            failed = len(mine) - len(done)
+            assert (f"({failed} of {len(mine)} runs stopped early)" in ln.get_label()) == \
+                bool(failed), ln.get_label()
