@@ -175,6 +175,32 @@ def constraint_gradients(m: RobotModel) -> ca.Function:
     return ca.Function("G", [m.X], [G])
 
 
+def point_platform(desc: Description) -> bool:
+    """Whether the platform is a point of a planar robot: every limb a planar RRR joined to it
+    at the platform frame's origin, and the platform's centre there (its turn about the normal
+    is decoupled: docs/robots.md section 2).
+
+    Parameters
+    ----------
+    desc : Description
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> from importlib import resources
+    >>> from prm_sync.codegen import description
+    >>> from prm_sync.codegen.closure import point_platform
+    >>> robots = resources.files("prm_sync.examples") / "robots"
+    >>> point_platform(description.load(robots / "6rss.toml"))
+    False
+    """
+    return (all(limb.type.chain == "planar" and not any(limb.platform) for limb in desc.limbs)
+            and not any(desc.platform.com))
+
+
 def _rank(A: np.ndarray) -> int:
     if A.size == 0:
         return 0
@@ -194,7 +220,10 @@ def _check_mobility(m: RobotModel, states: np.ndarray) -> None:
             raise DescriptionError(desc.source, "pose", f"the platform pose does not depend on "
                                    f"the {n} task coordinates independently (rank of dp, "
                                    f"dR / dX is {_rank(J_p)} at X = {_fmt(x)})")
-        free = 6 - _rank(G)
+        # A point platform of a planar robot (every limb's revolute at the platform origin,
+        # the platform's centre there): its turn about the normal is decoupled (no joint or
+        # gravity has a moment about it) and taken as zero, as an SPS rod's spin.
+        free = 5 - _rank(G[:, :5]) if point_platform(desc) else 6 - _rank(G)
         if free != n:
             raise DescriptionError(desc.source, "pose", f"the limbs' passive joints leave the "
                                    f"platform {free} degrees of freedom, but the description "
@@ -203,7 +232,8 @@ def _check_mobility(m: RobotModel, states: np.ndarray) -> None:
                                    + (" (RSS, SPS and UPS limbs constrain no motion: six of "
                                       "them need six task coordinates)" if all(
                                           limb.type.platform == "S" and limb.type.base in "US"
-                                          or limb.type.rotary for limb in desc.limbs) else "")
+                                          or limb.type.chain in ("rod", "universal")
+                                          for limb in desc.limbs) else "")
                                    if free > n else "the joints constrain motions that the "
                                    "pose expressions allow")
         if _rank(np.vstack([G, J_q])) != 6 or _rank(J0) != n:

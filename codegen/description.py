@@ -225,8 +225,8 @@ class LimbSpec:
         (RSS, `prm_sync.codegen.joints`).
     stroke : tuple of 2 float
         The accepted range of the actuated coordinate (m; rad for RSS).
-    bodies : tuple of 2 BodySpec
-        The limb's two bodies, base side first.
+    bodies : tuple of BodySpec
+        The limb's bodies, base side first (`prm_sync.codegen.joints.LimbType.roles`).
     force_max : float, optional
         The actuator's force limit (N, N m for RSS; inf: none): a simulation stops when
         abs(tau_a) of this limb exceeds it (default the description's ``[limits]
@@ -240,6 +240,8 @@ class LimbSpec:
         An RSS limb's crank length (m).
     arm_axis : tuple of 3 float, optional
         An RSS limb's crank direction at q = 0 (unit, fixed frame, perpendicular to base_axis).
+    width : float, optional
+        A Delta limb's parallelogram width (m): its rods' ends are +-width/2 along base_axis.
 
     Examples
     --------
@@ -260,7 +262,7 @@ class LimbSpec:
     length: float | None  # link length (PRS, PUS)
     branch: float  # +1 or -1: the root of the slider's quadratic (PRS, PUS)
     stroke: tuple[float, float]  # accepted actuated-coordinate range
-    bodies: tuple[BodySpec, BodySpec]
+    bodies: tuple[BodySpec, ...]  # base side first (LimbType.roles)
     force_max: float = 1e5  # the actuator's force limit (N); inf: none
     #: the actuator's transmission and friction (None: an ideal force source)
     actuator: ActuatorSpec | None = None
@@ -271,6 +273,9 @@ class LimbSpec:
     #: perpendicular to base_axis); None for other limbs
     arm: float | None = None
     arm_axis: tuple[float, float, float] | None = None
+    #: a Delta limb's parallelogram width (m); its platform_axis is the rods' offset
+    #: direction at the platform (platform frame), R0^T base_axis from the constant rotation
+    width: float | None = None
 
 
 @dataclass(frozen=True)
@@ -288,7 +293,7 @@ class Description:
     position : tuple of 3 str
         The platform position p(X) (m).
     rotation : tuple of (str, str) or None
-        R = R_a1(e1) R_a2(e2) ... (intrinsic; axis, angle expression).
+        R = R_a1(e1) R_a2(e2) ... (intrinsic; axis, angle expression); () for none (R = 1).
     matrix : tuple of 3 tuples of 3 str or None
         Or R given entry by entry.
     platform : BodySpec
@@ -429,7 +434,7 @@ class Description:
         return tuple(c.name for c in self.coordinates)
 
     def bodies(self) -> tuple[BodySpec, ...]:
-        """Every body in the order that fixes theta: the platform, then each limb's two.
+        """Every body in the order that fixes theta: the platform, then each limb's bodies.
 
         Returns
         -------
@@ -712,7 +717,10 @@ _TOP = ("name", "coordinates", "pose", "platform", "limb_defaults", "limbs", "gr
         "limits", "dynamics")
 _LIMB = ("name", "type", "base", "platform", "base_axis", "platform_axis", "slider_axis",
          "length", "branch", "stroke", "force_max", "lower", "upper", "slider", "link",
-         "actuator", "base_damping", "platform_damping", "arm", "arm_axis", "crank", "rod")
+         "actuator", "base_damping", "platform_damping", "arm", "arm_axis", "crank", "rod",
+         "width", "rod_a", "rod_b")
+#: every body role of the joint library (a limb may give only its type's)
+_ROLES = ("lower", "upper", "slider", "link", "crank", "rod", "rod_a", "rod_b")
 _ACTUATOR = ("transmission", "lead", "ratio", "rotor_inertia", "moving_mass", "viscous",
              "coulomb", "offset")
 
@@ -804,11 +812,14 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
         raise r.fail("pose.position", "expected 3 expressions [x, y, z]", value=position)
     position = tuple(r.expression(t, f"pose.position[{k}]", names)
                      for k, t in enumerate(position))
-    rotation = matrix = None
-    if ("rotation" in pose) == ("matrix" in pose):
+    rotation: tuple[tuple[str, str], ...] | None = None
+    matrix: tuple[tuple[str, str, str], ...] | None = None
+    if "rotation" in pose and "matrix" in pose:
         raise r.fail("pose.rotation", "give either rotation (a product of elementary "
-                     "rotations) or matrix (3x3 expressions)")
-    if "rotation" in pose:
+                     "rotations) or matrix (3x3 expressions), not both (neither: R = 1)")
+    if "matrix" not in pose and "rotation" not in pose:
+        rotation = ()  # the platform does not turn: R = 1
+    elif "rotation" in pose:
         raw_rot = pose["rotation"]
         if not isinstance(raw_rot, list) or not raw_rot:
             raise r.fail("pose.rotation", "expected a list of [axis, angle] pairs",
@@ -877,6 +888,8 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
             raise r.fail("name", "duplicate limb name", limb=limb_name)
         limbs.append(_limb(r, merge_limb(defaults, raw_limb), limb_name, stroke, force_max,
                            full))
+    if any(limb.type.chain == "parallelogram" for limb in limbs):
+        limbs = _parallelograms(r, limbs, [c.name for c in coords], defines, rotation, matrix)
     if len(limbs) < len(coords):
         raise r.fail("limbs", f"{len(limbs)} actuated limbs cannot drive {len(coords)} task "
                      "coordinates")
@@ -886,6 +899,41 @@ def from_dict(data: dict[str, Any], source: str = "<description>") -> Descriptio
                      value=coulomb_width)
     return Description(name, source, tuple(coords), tuple(defines), position, rotation, matrix,
                        platform, tuple(limbs), gravity, cond_max, from_rotation, coulomb_width)
+
+
+def _parallelograms(r: _Reader, limbs: list[LimbSpec], coordinates: list[str],
+                    defines: list[tuple[str, str]], rotation: tuple[tuple[str, str], ...] | None,
+                    matrix: tuple[tuple[str, str, str], ...] | None) -> list[LimbSpec]:
+    """The Delta limbs with their rods' offset direction at the platform, R0^T u (platform
+    frame), from the pose's constant rotation R0; a rotating platform is refused."""
+    symbols = {n: ca.SX.sym(n) for n in coordinates}
+    X = ca.vertcat(*symbols.values())
+    for dname, text in defines:
+        symbols[dname] = expressions.parse(text, symbols)
+    R = ca.SX.eye(3)
+    field = "pose.matrix" if matrix is not None else "pose.rotation"
+    if matrix is not None:
+        R = ca.vertcat(*[ca.horzcat(*[expressions.parse(t, symbols) for t in row])
+                         for row in matrix])
+    from .symbolic import rot
+
+    for axis, text in rotation or ():
+        R = R @ rot(axis, expressions.parse(text, symbols))
+    first = next(limb for limb in limbs if limb.type.chain == "parallelogram")
+    moving = [n for k, n in enumerate(coordinates) if ca.depends_on(R, X[k])]
+    if moving:
+        raise r.fail(field, "a Delta limb's parallelogram keeps the platform from turning: "
+                     "the pose's rotation must be constant (give none, or a constant one), "
+                     f"but it depends on {', '.join(moving)}", limb=first.name)
+    R0 = ca.evalf(ca.substitute(R, X, ca.DM.zeros(X.shape[0]))).full()
+    out = []
+    for limb in limbs:
+        if limb.type.chain == "parallelogram":
+            assert limb.base_axis is not None  # the reader's
+            e = tuple(float(v) for v in R0.T @ list(limb.base_axis))
+            limb = replace(limb, platform_axis=_three(e))
+        out.append(limb)
+    return out
 
 
 def _force_max(r: _Reader, value: Any, field: str, limb: str | None = None) -> float:
@@ -982,6 +1030,7 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
     length = branch = None
     arm: float | None = None
     arm_axis: Vec3 | None = None
+    width: float | None = None
     if t.rotary:
         assert base_axis is not None  # needed above
         arm = r.number(r.get(d, "arm", "arm", limb=name), "arm", limb=name, positive=True)
@@ -1000,8 +1049,13 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
                          limb=name, value=branch)
         for key in ("base_damping", "platform_damping"):
             if key in d:
-                raise r.fail(key, "passive-joint damping of an RSS limb is not modelled yet",
-                             limb=name, value=d[key])
+                raise r.fail(key, f"passive-joint damping of a {tname} limb is not modelled "
+                             "yet", limb=name, value=d[key])
+        if t.chain == "parallelogram":
+            width = r.number(r.get(d, "width", "width", limb=name), "width", limb=name,
+                             positive=True)
+        if t.chain == "planar":
+            _planar(r, d, name, base, platform, base_axis)
     elif t.slider:
         length = r.number(r.get(d, "length", "length", limb=name), "length", limb=name,
                           positive=True)
@@ -1013,19 +1067,19 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
         for key in ("length", "branch"):
             if key in d:
                 raise r.fail(key, f"not used by a {tname} limb", limb=name, value=d[key])
-    if not t.rotary:
-        for key in ("arm", "arm_axis"):
-            if key in d:
-                raise r.fail(key, f"not used by a {tname} limb", limb=name, value=d[key])
-    for role in ("lower", "upper", "slider", "link", "crank", "rod"):
+    for key, used in (("arm", t.rotary), ("arm_axis", t.rotary),
+                      ("width", t.chain == "parallelogram")):
+        if key in d and not used:
+            raise r.fail(key, f"not used by a {tname} limb", limb=name, value=d[key])
+    for role in _ROLES:
         if role in d and role not in t.roles:
-            raise r.fail(role, f"a {tname} limb has the bodies {' and '.join(t.roles)}",
+            raise r.fail(role, f"a {tname} limb has the bodies {', '.join(t.roles)}",
                          limb=name)
-    bodies = _two(tuple(r.body(d.get(role), role, f"{role}_{name}", limb=name,
-                               full=full and not t.axisymmetric and role != "rod")
-                        for role in t.roles))
-    symmetric = [(b, role) for b, role in zip(bodies, t.roles)
-                 if t.axisymmetric or role == "rod"]
+    symmetric_roles = t.symmetric_roles
+    bodies = tuple(r.body(d.get(role), role, f"{role}_{name}", limb=name,
+                          full=full and role not in symmetric_roles)
+                   for role in t.roles)
+    symmetric = [(b, role) for b, role in zip(bodies, t.roles) if role in symmetric_roles]
     if symmetric:
         for b, role in symmetric:
             what = f"{tname} body" if t.axisymmetric else f"{tname} {role}"
@@ -1053,9 +1107,9 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
     # A full body's centre given along the limb, as a vector in its frame (docs/robots.md
     # section 3): the lower body's and the link's frames start at the base (slider) joint,
     # the upper body's at the platform joint, and a slider's frame is the fixed frame.
-    bodies = _two(tuple(
+    bodies = tuple(
         replace(b, com=_axial_com(b.com, role, slider_axis)) if b.full and not isinstance(
-            b.com, tuple) else b for b, role in zip(bodies, t.roles)))
+            b.com, tuple) else b for b, role in zip(bodies, t.roles))
     actuator = _actuator(r, d["actuator"], name) if "actuator" in d else None
     damping = None
     if "base_damping" in d or "platform_damping" in d:
@@ -1069,7 +1123,23 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
     return LimbSpec(name, t, base, platform, base_axis, platform_axis,
                     slider_axis, length, float(branch) if branch is not None else 1.0,
                     lim, bodies, _force_max(r, d.get("force_max", force_max), "force_max",
-                                            limb=name), actuator, damping, arm, arm_axis)
+                                            limb=name), actuator, damping, arm, arm_axis,
+                    width)
+
+
+def _planar(r: _Reader, d: dict[str, Any], name: str, base: Vec3, platform: Vec3,
+            base_axis: Vec3) -> None:
+    """A planar (RRR) limb's geometry: in the plane of motion, the fixed frame's xy-plane (and
+    the platform frame's), every axis along its normal (docs/robots.md section 2)."""
+    if abs(base_axis[0]) > 1e-12 or abs(base_axis[1]) > 1e-12:
+        raise r.fail("base_axis", "a planar RRR limb's axes are normal to the plane of "
+                     "motion (the xy-plane): expected [0, 0, 1] or [0, 0, -1]", limb=name,
+                     value=d["base_axis"])
+    for key, point, where in (("base", base, "the fixed frame's"),
+                              ("platform", platform, "the platform frame's")):
+        if abs(point[2]) > 1e-12:
+            raise r.fail(key, f"a planar RRR limb's points are in the plane of motion, "
+                         f"{where} xy-plane: expected z = 0", limb=name, value=d[key])
 
 
 def from_config(cfg: RobotConfig) -> Description:

@@ -26,6 +26,26 @@ the fixed frame, relative to the platform origin A at p). Two families:
   Bodies: `crank` (turns about u; frame [u, r, u x r] at b, centre at b + com r) and `rod`
   (between two spherical joints: as an SPS body, symmetric about s = (P - c)/l with zero spin,
   centre at c + com s).
+- **The Delta limb** (Delta): the crank of RSS and a parallelogram of two rods of `length` l
+  with spherical joints at both ends, their ends offset by +-`width`/2 along the crank axis u
+  at the elbow (c +- w/2 u) and at the platform (P +- w/2 e, e = R e_A, e_A = R0^T u with R0
+  the constant platform rotation: the reader refuses a rotating platform). While e = u both
+  rods are parallel to s = (P - c)/l, so c and q are those of RSS with the midpoints b, c, P;
+  the two rods' lengths differ by w s.(e - u) (the condition that keeps the platform from
+  turning: its gradient is the rotation about u x s). Bodies `crank`, `rod_a` (+w/2) and
+  `rod_b` (-w/2), each rod symmetric about s with zero spin, centre at c +- w/2 u + com s.
+- **Planar RRR** (RRR): the crank of RSS, a passive revolute at the elbow and a link of
+  `length` l to a revolute at the platform point, every axis along the normal n = u of the
+  plane of motion (the fixed frame's xy-plane; the platform frame's xy-plane holds the
+  platform points). The angle is that of RSS (the loop is the same with P in the plane);
+  branch = elbow up/down. Bodies `crank` and `link` (frame [n, s x n, s] at the elbow: it
+  turns about n only, omega_b = (-y.sdot, 0, 0), so only its Ixx, about the normal, acts).
+- **RUS**: the crank of RSS, a universal joint at the elbow whose first axis is parallel to
+  the crank axis u (fixed in the crank) and whose second axis x = (u x s)/norm(u x s) is on
+  the rod, a rod of `length` l and a spherical joint at the platform. The rod's frame is
+  [x, y = s x x, s] at the elbow; omega = w1 u + w2 x (the crank's turn about u adds to w1), so
+  its rates are those of a universal joint at the base, (-y.sdot, x.sdot, k x.sdot) with
+  k = (u.s)/norm(u x s). The rod may have ten parameters.
 
 Orientation of the limb bodies, a frame [x, y, s] fixed by the joints (docs/robots.md):
 
@@ -79,11 +99,14 @@ class LimbType:
         The passive joint at the platform (R, U, S).
     slider : bool
         An actuated base slider with a fixed-length link (else a prismatic actuator).
-    roles : tuple of 2 str
-        The limb's two bodies, base side first.
+    roles : tuple of str
+        The limb's bodies, base side first (two, or three for the Delta limb).
     summary : str
     rotary : bool, optional
-        An actuated base revolute with a crank and a fixed-length rod (RSS; q in rad).
+        An actuated base revolute with a crank (RSS, Delta, RRR, RUS; q in rad).
+    chain : str, optional
+        What follows a rotary limb's crank: "rod" (RSS), "parallelogram" (Delta), "planar"
+        (RRR) or "universal" (RUS); "" for the other limbs.
 
     Examples
     --------
@@ -96,9 +119,10 @@ class LimbType:
     base: str  # passive joint at the base (R, U, S), or at the slider for PRS/PUS
     platform: str  # passive joint at the platform (R, U, S)
     slider: bool  # actuated base slider with a fixed-length link (else: prismatic actuator)
-    roles: tuple[str, str]  # the limb's two bodies, base side first
+    roles: tuple[str, ...]  # the limb's bodies, base side first
     summary: str
-    rotary: bool = False  # actuated base revolute, crank, rod (RSS): q is an angle (rad)
+    rotary: bool = False  # actuated base revolute and a crank: q is an angle (rad)
+    chain: str = ""  # after a rotary limb's crank: rod, parallelogram, planar, universal
 
     @property
     def needs_base_axis(self) -> bool:
@@ -108,14 +132,30 @@ class LimbType:
 
     @property
     def needs_platform_axis(self) -> bool:
-        """Whether the platform joint (R or U) needs an axis.
+        """Whether the platform joint (R or U) needs an axis (a planar limb's is the normal).
         """
-        return self.platform in "RU"
+        return self.platform in "RU" and self.chain != "planar"
 
     @property
     def axisymmetric(self) -> bool:
         """SPS: no frame; zero spin about the limb (module docstring). (RSS: its rod.)"""
         return self.base == "S" and self.platform == "S"
+
+    @property
+    def symmetric_roles(self) -> tuple[str, ...]:
+        """The bodies symmetric about the limb with zero spin (four parameters, Ixx = Iyy):
+        an SPS limb's two, an RSS limb's rod, a Delta limb's two rods.
+
+        Examples
+        --------
+        >>> from prm_sync.codegen.joints import LIMB_TYPES
+        >>> LIMB_TYPES["Delta"].symmetric_roles, LIMB_TYPES["RUS"].symmetric_roles
+        (('rod_a', 'rod_b'), ())
+        """
+        if self.axisymmetric:
+            return self.roles
+        return tuple(r for r in self.roles if self.chain in ("rod", "parallelogram")
+                     and r.startswith("rod"))
 
     @property
     def unit(self) -> str:
@@ -133,6 +173,8 @@ class LimbType:
 _PRISMATIC = ("lower", "upper")
 _SLIDER = ("slider", "link")
 _ROTARY = ("crank", "rod")
+_DELTA = ("crank", "rod_a", "rod_b")
+_PLANAR = ("crank", "link")
 LIMB_TYPES: dict[str, LimbType] = {t.name: t for t in (
     LimbType("RPU", "R", "U", False, _PRISMATIC, "revolute, actuated prismatic, universal"),
     LimbType("SPR", "S", "R", False, _PRISMATIC, "spherical, actuated prismatic, revolute"),
@@ -147,7 +189,17 @@ LIMB_TYPES: dict[str, LimbType] = {t.name: t for t in (
              "actuated base slider, universal, fixed-length link, spherical"),
     LimbType("RSS", "R", "S", False, _ROTARY,
              "actuated base revolute (crank), spherical, fixed-length rod, spherical",
-             rotary=True),
+             rotary=True, chain="rod"),
+    LimbType("Delta", "R", "S", False, _DELTA,
+             "actuated base revolute (crank), a parallelogram of two rods with spherical "
+             "joints at both ends (the platform translates)", rotary=True,
+             chain="parallelogram"),
+    LimbType("RRR", "R", "R", False, _PLANAR,
+             "planar: actuated base revolute (crank), revolute elbow, link, revolute at the "
+             "platform (axes normal to the plane)", rotary=True, chain="planar"),
+    LimbType("RUS", "R", "S", False, _ROTARY,
+             "actuated base revolute (crank), universal at the elbow, fixed-length rod, "
+             "spherical", rotary=True, chain="universal"),
 )}
 
 
@@ -339,7 +391,7 @@ def limb_kinematics(limb: LimbSpec, p: ca.SX, R: ca.SX,
     real: list[tuple[str, ca.SX, str]] = []
     origin: ca.SX | ca.DM  # the base joint centre (a constant), or the slider joint's
     if t.rotary:
-        return _rotary_kinematics(limb, p, a, b, angle)
+        return _rotary_kinematics(limb, p, R, a, b, angle, normalize)
     if not t.slider:
         L = p + a - b
         s, d = normalize(L)
@@ -486,9 +538,13 @@ def body_rates(t: LimbType, frame: ca.SX | None, s: ca.SX, limb: LimbSpec,
     return lambda J_s, J_wp: ca.vertcat(-y.T @ J_s, x.T @ J_s, s.T @ J_wp)
 
 
-def _rotary_kinematics(limb: LimbSpec, p: ca.SX, a: ca.SX, b: ca.DM,
-                       angle: Angle | None = None) -> LimbKinematics:
-    """An RSS limb (module docstring): the crank angle in closed form, the crank and the rod."""
+def _rotary_kinematics(limb: LimbSpec, p: ca.SX, R: ca.SX, a: ca.SX, b: ca.DM,
+                       angle: Angle | None = None,
+                       normalize: Callable[[ca.SX], tuple[ca.SX, ca.SX]] = _normalize
+                       ) -> LimbKinematics:
+    """A rotary limb (module docstring): the crank angle in closed form, the crank, and the
+    bodies after it (RSS's rod, the Delta's two rods, a planar RRR's link, RUS's rod)."""
+    tp = limb.type
     u = ca.DM(list(_given(limb.base_axis, limb, "base_axis")))
     r0 = ca.DM(list(_given(limb.arm_axis, limb, "arm_axis")))
     arm = _given(limb.arm, limb, "arm")
@@ -499,7 +555,9 @@ def _rotary_kinematics(limb: LimbSpec, p: ca.SX, a: ca.SX, b: ca.DM,
     A, B = ca.dot(w, r0), ca.dot(w, v0)
     rho2 = A * A + B * B
     K = (ca.dot(w, w) + arm * arm - length * length) / (2 * arm)
-    real = [("length", rho2 - K * K, "the crank and the rod cannot reach the platform point "
+    what = {"parallelogram": "the crank and the rods", "planar": "the crank and the link"}.get(
+        tp.chain, "the crank and the rod")
+    real = [("length", rho2 - K * K, f"{what} cannot reach the platform point "
              "(|K| > sqrt(A^2 + B^2): no real crank angle)")]
     # q = atan2(B, A) + branch acos(K/rho) (mod 2 pi) with cos and sin of the sum in
     # closed form: one atan2 and one sqrt, no acos, and the elbow without trigonometry
@@ -526,17 +584,70 @@ def _rotary_kinematics(limb: LimbSpec, p: ca.SX, a: ca.SX, b: ca.DM,
     L = P - c
     s = L / length
     st = ca.dot(s, t)
-    regular = [("arm", st, "the rod is perpendicular to the elbow's direction of motion "
+    distal = {"parallelogram": "rods are", "planar": "link is"}.get(tp.chain, "rod is")
+    regular = [("arm", st, f"the {distal} perpendicular to the elbow's direction of motion "
                 "(s.(u x r) = 0): a boundary singularity, the crank cannot move the platform "
-                "point along the rod")]
+                "point along it")]
+    conditions: list[tuple[str, ca.SX, str]] = []
     jq = ca.horzcat(s.T, ca.cross(a, s).T) / (arm * st)
-    frame = ca.horzcat(u, r, t)  # the crank's body frame
-    crank, rod = limb.bodies
+    crank_frame = ca.horzcat(u, r, t)  # the crank's body frame
+    crank = limb.bodies[0]
 
     def crank_rates(J_s: ca.SX, J_wp: ca.SX) -> ca.SX:
         raise AssertionError("a crank's rates are its J_q row (codegen.pipeline)")
-    crank_r = ca.SX(b + frame @ ca.DM(list(crank.com))) if crank.full else b + crank.com * r
-    bodies = [LimbBody(crank, crank_r, frame, s, crank_rates, origin=b, crank=True),
-              LimbBody(rod, c + rod.com * s, None, s, lambda J_s, J_wp: J_s,
-                       origin=c)]
-    return LimbKinematics(q, s, a, L, jq, bodies, [], regular, real, None)
+
+    def at(o: ca.SX, F: ca.SX, spec: BodySpec) -> ca.SX:
+        """A body's centre: o + F com (a full body's vector) or o + com s (along the rod)."""
+        return ca.SX(o + F @ ca.DM(list(spec.com))) if spec.full else o + spec.com * s
+    crank_r = (ca.SX(b + crank_frame @ ca.DM(list(crank.com))) if crank.full
+               else b + crank.com * r)
+    bodies = [LimbBody(crank, crank_r, crank_frame, s, crank_rates, origin=b, crank=True)]
+    frame: ca.SX | None = None
+
+    def spinless(J_s: ca.SX, J_wp: ca.SX) -> ca.SX:  # zero spin: omega = s x sdot
+        return J_s
+    if tp.chain == "rod":  # RSS
+        rod = limb.bodies[1]
+        bodies.append(LimbBody(rod, c + rod.com * s, None, s, spinless, origin=c))
+    elif tp.chain == "parallelogram":  # Delta: two rods parallel to s while e = u
+        e = rotate(R, _given(limb.platform_axis, limb, "platform_axis"))
+        width = _given(limb.width, limb, "width")
+        conditions.append(("platform", ca.dot(s, e - u), "the parallelogram's two rods must "
+                           "keep equal lengths (s.(R e_A - u) = 0): the platform must not "
+                           "turn"))
+        regular.append(("width", ca.norm_2(ca.cross(u, s)), "the rods are along the crank "
+                        "axis (|u x s| = 0): the parallelogram is flat and does not keep the "
+                        "platform from turning"))
+        half = (0.5 * width) * u
+        for spec, sign in zip(limb.bodies[1:], (1.0, -1.0)):
+            end = c + sign * half
+            bodies.append(LimbBody(spec, end + spec.com * s, None, s, spinless, origin=end))
+    elif tp.chain == "planar":  # RRR: every axis is the normal u
+        z_p = R[:, 2]  # the platform frame's normal
+        conditions += [("platform", ca.dot(s, u), "the link must stay in the plane of motion "
+                        "(s.n = 0): the platform point leaves the plane"),
+                       ("platform", z_p[0], "the platform must stay in the plane: its "
+                        "revolute axis (the platform frame's z) must stay along the normal"),
+                       ("platform", z_p[1], "the platform must stay in the plane: its "
+                        "revolute axis (the platform frame's z) must stay along the normal")]
+        y_l = ca.cross(s, u)
+        frame = ca.horzcat(u, y_l, s)
+        link = limb.bodies[1]
+
+        def link_rates(J_s: ca.SX, J_wp: ca.SX, y_l: ca.SX = y_l) -> ca.SX:
+            return ca.vertcat(-y_l.T @ J_s, ca.SX.zeros(2, J_s.shape[1]))
+        bodies.append(LimbBody(link, at(c, frame, link), frame, s, link_rates, origin=c))
+    else:  # RUS: the universal joint's first axis is u (fixed in the crank), the second x
+        x_r, n_x = normalize(ca.cross(u, s))
+        regular.append(("base_axis", n_x, "the rod is parallel to the universal joint's "
+                        "first axis at the elbow (|u x s| = 0): the joint is singular"))
+        y_r = ca.cross(s, x_r)
+        frame = ca.horzcat(x_r, y_r, s)
+        ratio = ca.dot(u, s) / n_x
+        rod = limb.bodies[1]
+
+        def rod_rates(J_s: ca.SX, J_wp: ca.SX) -> ca.SX:
+            return ca.vertcat(-y_r.T @ J_s, x_r.T @ J_s, ratio * (x_r.T @ J_s))
+        bodies.append(LimbBody(rod, at(c, frame, rod), frame, s, rod_rates, None,
+                               None if rod.full else ratio, origin=c))
+    return LimbKinematics(q, s, a, L, jq, bodies, conditions, regular, real, frame)

@@ -168,7 +168,8 @@ def pose(desc: Description, X: ca.SX) -> tuple[ca.SX, ca.SX]:
         assert desc.matrix is not None  # the reader gives one of rotation and matrix
         R = ca.vertcat(*[ca.horzcat(*[expressions.parse(t, symbols) for t in row])
                          for row in desc.matrix])
-    assert R is not None  # the reader refuses an empty rotation
+    if R is None:  # no rotation: the platform does not turn
+        R = ca.SX.eye(3)
     return p, R
 
 

@@ -199,14 +199,15 @@ class PinocchioReference:
         for limb, lk, Rl0_ in zip(desc.limbs, model.limbs, Rl0):
             t = limb.type
             Rl = lk.frame if lk.frame is not None else self._sps_frame(lk)
-            lo, hi = limb.bodies
             at = pin.SE3(np.eye(3), np.array(limb.base, float))
             if t.rotary:
                 # The crank: a revolute about u at b whose angle is q (the joint frame is the
-                # fixed frame at q = 0); the rod: a spherical joint at the elbow, its frame
-                # world-aligned at the home pose (Rl0_ is the rod's frame there).
+                # fixed frame at q = 0); then what the chain has at the elbow (its frames
+                # world-aligned at the home pose, Rl0_ the distal body's frame there), whose
+                # end(s) a 3D point constraint ties to the platform.
                 assert limb.base_axis is not None and limb.arm_axis is not None
                 assert limb.arm is not None and limb.length is not None
+                crank = limb.bodies[0]
                 u = np.array(limb.base_axis, float)
                 r0 = np.array(limb.arm_axis, float)
                 F0 = np.column_stack([u, r0, np.cross(u, r0)])  # the crank frame at q = 0
@@ -214,21 +215,53 @@ class PinocchioReference:
                 self.actuated.append(pm.joints[j_c].idx_v)
                 slots.append(_Slot("angle", len(angles)))
                 angles.append(lk.q)
-                pm.appendBodyToJoint(j_c, inertia(lo, F0, r0 * lo.com if not lo.full else
-                                                  np.zeros(3)), pin.SE3.Identity())
+                pm.appendBodyToJoint(j_c, inertia(crank, F0, r0 * crank.com if not crank.full
+                                                  else np.zeros(3)), pin.SE3.Identity())
                 qc = lk.q
                 Uc = ca.DM(np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]]))
                 R_c = ca.DM.eye(3) + ca.sin(qc) * Uc + (1 - ca.cos(qc)) * (Uc @ Uc)
                 F_rod = Rl @ ca.DM(Rl0_).T
-                j_e = pm.addJoint(j_c, pin.JointModelSpherical(),
-                                  pin.SE3(np.eye(3), r0 * limb.arm), f"S_{limb.name}")
-                slots.append(_Slot("sph", len(spheres)))
-                spheres.append((F_rod, bodies[hi.name].Jw, ca.DM(u) @ ca.jacobian(qc, X),
-                                R_c))
-                pm.appendBodyToJoint(j_e, inertia(hi, Rl0_, Rl0_[:, 2] * hi.com),
-                                     pin.SE3.Identity())
-                end = pin.SE3(np.eye(3), Rl0_[:, 2] * limb.length)
-            elif not t.slider:
+                a_A = np.array(limb.platform, float)
+                elbow = r0 * limb.arm
+                # (elbow offset in the crank frame, platform point, distal body)
+                ends = [(np.zeros(3), a_A, limb.bodies[1])]
+                if t.chain == "parallelogram":
+                    assert limb.width is not None and limb.platform_axis is not None
+                    half_c = 0.5 * limb.width * u
+                    half_p = 0.5 * limb.width * np.array(limb.platform_axis, float)
+                    ends = [(half_c, a_A + half_p, limb.bodies[1]),
+                            (-half_c, a_A - half_p, limb.bodies[2])]
+                for k_end, (off, point, spec) in enumerate(ends):
+                    tag = f"{limb.name}_{k_end}"
+                    place = pin.SE3(np.eye(3), elbow + off)
+                    if t.chain in ("rod", "parallelogram"):  # a spherical joint at the elbow
+                        j_e = pm.addJoint(j_c, pin.JointModelSpherical(), place, f"S_{tag}")
+                        slots.append(_Slot("sph", len(spheres)))
+                        spheres.append((F_rod, bodies[spec.name].Jw,
+                                        ca.DM(u) @ ca.jacobian(qc, X), R_c))
+                    elif t.chain == "planar":  # a revolute about u, relative to the crank
+                        w0 = ca.DM(Rl0_[:, 1])
+                        j_e = add_angle(j_c, u, place, f"R_{tag}",
+                                        _signed_angle(ca.DM(u), w0, F_rod @ w0) - qc)
+                    else:  # RUS: a universal joint, first about u, then the rod's x
+                        a2 = ca.DM(Rl0_[:, 0])
+                        j_1 = add_angle(j_c, u, place, f"U_{tag}_1",
+                                        _signed_angle(ca.DM(u), a2, F_rod @ a2) - qc)
+                        j_e = add_angle(j_1, Rl0_[:, 0], pin.SE3.Identity(), f"U_{tag}_2",
+                                        _signed_angle(F_rod @ a2, ca.DM(u), F_rod @ ca.DM(u)))
+                    pm.appendBodyToJoint(j_e, inertia(spec, Rl0_, Rl0_[:, 2] * spec.com),
+                                         pin.SE3.Identity())
+                    f1 = add_frame(j_e, pin.SE3(np.eye(3), Rl0_[:, 2] * limb.length),
+                                   f"end_{tag}")
+                    f2 = add_frame(j_p, pin.SE3(np.eye(3), point), f"at_{tag}")
+                    self.constraints.append(("3D", f1, f2))
+                if limb.actuator is not None:
+                    act = limb.actuator
+                    self._actuators.append((self.actuated[-1], act))
+                    armature[self.actuated[-1]] = act.inertia * act.ratio ** 2
+                continue
+            lo, hi = limb.bodies
+            if not t.slider:
                 j_b = add_passive(0, t.base, limb.base_axis, Rl, Rl0_, at, f"base_{limb.name}",
                                   lo.name)
                 pm.appendBodyToJoint(j_b, inertia(lo, Rl0_, Rl0_[:, 2] * lo.com),

@@ -2,7 +2,7 @@
 
 theta holds, in order (docs/robots.md section 1):
 
-- per body (the platform, then each limb's two) four entries ``m, Ixx, Iyy, Izz`` (the
+- per body (the platform, then each limb's, base side first) four entries ``m, Ixx, Iyy, Izz`` (the
   mass and the principal inertias at the centre of mass), or ten for a body with full
   inertial parameters, ``m, mx, my, mz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz`` (the mass, the first
   moment m c and the inertia tensor about the body frame's origin: Pinocchio's order of
@@ -54,15 +54,18 @@ THETA_MAX = 1e30
 RATIO_MAX = 1e6
 
 
-#: A limb type's two bodies, base side first, where they are not ("lower", "upper"), and the
-#: bodies that keep four parameters (axisymmetric, zero spin: docs/robots.md section 3); the
-#: joint library (codegen.joints.LIMB_TYPES) is tested against these
-LIMB_ROLES = {"PRS": ("slider", "link"), "PUS": ("slider", "link"), "RSS": ("crank", "rod")}
-FOUR_PARAMETERS = {"SPS": ("lower", "upper"), "RSS": ("rod",)}
+#: A limb type's bodies, base side first, where they are not ("lower", "upper") (any number:
+#: the Delta limb has three), and the bodies that keep four parameters (axisymmetric, zero
+#: spin: docs/robots.md section 3); the joint library (codegen.joints.LIMB_TYPES) is tested
+#: against these
+LIMB_ROLES: dict[str, tuple[str, ...]] = {
+    "PRS": ("slider", "link"), "PUS": ("slider", "link"), "RSS": ("crank", "rod"),
+    "Delta": ("crank", "rod_a", "rod_b"), "RRR": ("crank", "link"), "RUS": ("crank", "rod")}
+FOUR_PARAMETERS = {"SPS": ("lower", "upper"), "RSS": ("rod",), "Delta": ("rod_a", "rod_b")}
 
 
-def limb_roles(limb_type: Any) -> tuple[str, str]:
-    """The two bodies of a limb type (`LIMB_ROLES`; ("lower", "upper") otherwise).
+def limb_roles(limb_type: Any) -> tuple[str, ...]:
+    """The bodies of a limb type (`LIMB_ROLES`; ("lower", "upper") otherwise).
 
     Parameters
     ----------
@@ -71,13 +74,14 @@ def limb_roles(limb_type: Any) -> tuple[str, str]:
 
     Returns
     -------
-    tuple of 2 str
+    tuple of str
+        Base side first.
 
     Examples
     --------
     >>> from prm_sync.theta_layout import limb_roles
-    >>> limb_roles("UPS"), limb_roles("RSS")
-    (('lower', 'upper'), ('crank', 'rod'))
+    >>> limb_roles("UPS"), limb_roles("RSS"), limb_roles("Delta")
+    (('lower', 'upper'), ('crank', 'rod'), ('crank', 'rod_a', 'rod_b'))
     """
     return LIMB_ROLES.get(limb_type, ("lower", "upper")) if isinstance(limb_type, str) else (
         "lower", "upper")

@@ -29,8 +29,11 @@ def test_the_layout_knows_the_joint_library_s_bodies():
     for name, t in LIMB_TYPES.items():
         assert theta_layout.limb_roles(name) == t.roles, name
         four = theta_layout.FOUR_PARAMETERS.get(name, ())
-        assert set(four) == ({r for r in t.roles if t.axisymmetric or (t.rotary and r == "rod")}
-                             ), name
+        assert set(four) == set(t.symmetric_roles), name
+    # written out: the bodies symmetric about their limb, with zero spin
+    assert LIMB_TYPES["Delta"].roles == ("crank", "rod_a", "rod_b")
+    assert {n: t.symmetric_roles for n, t in LIMB_TYPES.items() if t.symmetric_roles} == {
+        "SPS": ("lower", "upper"), "RSS": ("rod",), "Delta": ("rod_a", "rod_b")}
 
 
 @pytest.mark.parametrize("path", DESCRIPTIONS, ids=lambda p: p.stem)
@@ -45,7 +48,7 @@ def test_the_configuration_reads_the_layout_the_generator_makes(path):
     one = copy.deepcopy(data)
     one["limbs"][-1]["actuator"] = {"transmission": "gear", "ratio": 20.0, "viscous": 3.0}
     first_type = one["limbs"][0].get("type", one.get("limb_defaults", {}).get("type"))
-    if first_type != "RSS":  # (an RSS limb's joint damping is not modelled: refused)
+    if first_type not in ("RSS", "Delta", "RRR", "RUS"):  # (refused: not modelled)
         one["limbs"][0]["platform_damping"] = 0.1
     variants.append(one)
     for v in variants:

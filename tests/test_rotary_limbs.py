@@ -1,0 +1,249 @@
+"""The rotary limb library beyond RSS (issue 29): the Delta limb (a crank and a parallelogram of
+two rods), the planar RRR limb and the RUS limb. For each example robot: the closed-form crank
+angles against a bracketed root search of the loop equations written from the geometry (each
+rod's or link's ends, not the model's expressions), the forward dynamics against Pinocchio's
+constrained dynamics, the structural properties, the refusals naming the limb and the field,
+and the passive joints' limits as margins."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from prm_sync import theta_layout
+from prm_sync.codegen import description, pipeline, verify
+from prm_sync.codegen.closure import workspace_states
+from prm_sync.codegen.description import DescriptionError
+
+pytest.importorskip("pinocchio")
+
+ROBOTS = Path(__file__).resolve().parents[1] / "examples" / "robots"
+EXAMPLES = ["delta"]
+
+
+def _data(name: str) -> dict[str, Any]:
+    with open(ROBOTS / f"{name}.toml", "rb") as f:
+        return tomllib.load(f)
+
+
+_MODELS: dict[str, pipeline.RobotModel] = {}
+
+
+def _model(name: str) -> pipeline.RobotModel:
+    """The example's model, built once per test session (the 6-RUS takes a while)."""
+    if name not in _MODELS:
+        _MODELS[name] = pipeline.build(description.load(ROBOTS / f"{name}.toml"))
+    return _MODELS[name]
+
+
+def _rodrigues(u: np.ndarray, q: float) -> np.ndarray:
+    U = np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]])
+    return np.eye(3) + math.sin(q) * U + (1 - math.cos(q)) * U @ U
+
+
+def _ends(limb: description.LimbSpec, p: np.ndarray, R: np.ndarray
+          ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(elbow-side offset in the crank's rotation, platform end) of each rod or link: a Delta
+    limb's two rods end +-width/2 along the crank axis at the elbow and at the platform."""
+    a = p + R @ np.array(limb.platform, float)
+    if limb.type.chain != "parallelogram":
+        return [(np.zeros(3), a)]
+    assert limb.width is not None and limb.base_axis is not None
+    half = 0.5 * limb.width * np.array(limb.base_axis, float)
+    # the platform's offset: the crank axis at the home pose, fixed on the translating platform
+    return [(half, a + half), (-half, a - half)]
+
+
+def _loop_angle(limb: description.LimbSpec, p: np.ndarray, R: np.ndarray) -> tuple[float,
+                                                                                    float]:
+    """The crank angle closing the first rod's loop |P_end - c_end(q)| = l on the limb's
+    branch (the half period from the direction of P - b projected on the crank plane, as
+    tests/test_rotary.py), and the worst residual of every rod's loop at that angle."""
+    assert limb.base_axis is not None and limb.arm_axis is not None
+    assert limb.arm is not None and limb.length is not None
+    u, r0, b = (np.array(v, float) for v in (limb.base_axis, limb.arm_axis, limb.base))
+    ends = _ends(limb, p, R)
+
+    def gap(q: float, k: int = 0) -> float:
+        off, P = ends[k]
+        c = b + limb.arm * _rodrigues(u, q) @ r0 + off  # the offset is along u: unturned
+        return float(np.sum((P - c) ** 2) - limb.length ** 2)
+    w = p + R @ np.array(limb.platform, float) - b
+    phi = math.atan2(w @ np.cross(u, r0), w @ r0)
+    lo, hi = (phi, phi + math.pi) if limb.branch > 0 else (phi - math.pi, phi)
+    q = float(brentq(gap, lo + 1e-12, hi - 1e-12, xtol=1e-15, rtol=1e-15, maxiter=200))
+    return q, max(abs(gap(q, k)) for k in range(len(ends)))
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_inverse_kinematics_solve_the_loops_on_the_branch(name: str) -> None:
+    desc = description.load(ROBOTS / f"{name}.toml")
+    m = pipeline.build(desc, only=("inverse_kinematics",))
+    f = ca.Function("f", [m.X], [m.q, m.p, m.R])
+    for x in workspace_states(desc, 25, 7):
+        q, p, R = (np.array(o, float) for o in f(x))
+        for limb, qi in zip(desc.limbs, q.ravel()):
+            ref, residual = _loop_angle(limb, p.ravel(), R)
+            assert residual < 1e-12, (name, limb.name, x)
+            assert abs(_wrap(qi - ref)) < 1e-10, (name, limb.name, x, qi, ref)
+            assert limb.stroke[0] <= qi <= limb.stroke[1]
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_dynamics_equal_pinocchio(name: str) -> None:
+    m = _model(name)
+    ref = verify.PinocchioReference(m)
+    worst = verify.compare_with_pinocchio(m, ref, n_states=25, seed=1)
+    assert worst["position residual"] < 1e-12 and worst["velocity residual"] < 1e-12, worst
+    assert worst["qddot"] < 1e-10 and worst["Xddot"] < 1e-10, worst
+    proximal = verify.compare_with_pinocchio(m, ref, n_states=25, seed=2,
+                                             use_pin_dynamics=True)
+    assert proximal["qddot"] < 1e-10 and proximal["Xddot"] < 1e-10, proximal
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_structural_properties(name: str) -> None:
+    err = verify.property_errors(_model(name), n_states=20)
+    assert err["M asymmetry"] < 1e-14
+    assert err["M min eig / max eig"] > 1e-6
+    assert err["Mdot - 2C skew"] < 1e-12
+    assert err["Y theta"] < 1e-12, err
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_workspace_checks_pass(name: str) -> None:
+    m = _model(name)
+    pipeline.check_description(m)
+    desc = m.description
+    assert {limb.type.unit for limb in desc.limbs} == {"rad"}
+    roles = [tuple(b.name.rsplit("_", 1)[0] for b in limb.bodies) for limb in desc.limbs]
+    assert roles == [theta_layout.limb_roles(limb.type.name) for limb in desc.limbs]
+
+
+def _refused(data: dict[str, Any], name: str = "bad.toml") -> DescriptionError:
+    with pytest.raises(DescriptionError) as exc:
+        pipeline.build(description.from_dict(data, name), only=("inverse_kinematics",))
+    return exc.value
+
+
+# --------------------------------------------------------------------------------------------
+# The Delta
+
+def test_delta_pinocchio_reference_sees_the_rods() -> None:
+    """The comparison can fail: a reference whose second rods are heavier disagrees."""
+    data = _data("delta")
+    data["limb_defaults"]["rod_b"] = {**data["limb_defaults"]["rod_b"], "mass": 0.15}
+    other = pipeline.build(description.from_dict(data, "heavier.toml"))
+    worst = verify.compare_with_pinocchio(_model("delta"), verify.PinocchioReference(other),
+                                          n_states=3, seed=1)
+    assert worst["qddot"] > 1e-4
+
+
+def test_delta_bodies_and_base_parameters() -> None:
+    """Three bodies per limb; the two rods' regressor columns coincide (parallel rods at a
+    constant offset), so the base parameters regroup them under readable names."""
+    m = _model("delta")
+    desc = m.description
+    assert [b.name for b in desc.bodies()[1:4]] == ["crank_1", "rod_a_1", "rod_b_1"]
+    assert len(desc.theta_names) == 4 * (1 + 3 * 3)
+    lk = m.limbs[0]
+    crank, rod_a, rod_b = lk.bodies
+    f = ca.Function("f", [m.X], [rod_a.r - rod_b.r, lk.s])
+    limb = desc.limbs[0]
+    for x in workspace_states(desc, 5, 4):
+        d, s = (np.array(o, float).ravel() for o in f(x))
+        assert np.allclose(d, limb.width * np.array(limb.base_axis), atol=1e-15)
+    Y = m["regressor"]
+    rng = np.random.default_rng(5)
+    names = desc.theta_names
+    for x in workspace_states(desc, 5, 5):
+        Yv = np.array(Y(x, *rng.normal(size=(3, 3))), float)
+        for prefix in ("m", "Ixx", "Iyy", "Izz"):
+            ia, ib = names.index(f"{prefix}_rod_a_2"), names.index(f"{prefix}_rod_b_2")
+            assert np.allclose(Yv[:, ia], Yv[:, ib], rtol=0, atol=1e-12)
+    bp = pipeline.base(m)
+    assert bp.n_base == 10
+    joined = [n for n in bp.names() if "rod_a_1" in n]
+    assert any("m_crank_1" in n and "m_rod_b_1" in n for n in joined), bp.names()
+    assert all("rod_a_2" not in n or "rod_b_2" in n for n in bp.names())
+
+
+def test_delta_platform_does_not_turn() -> None:
+    m = _model("delta")
+    f = ca.Function("R", [m.X], [m.R, m.J_p[3:, :]])
+    R, Jw = (np.array(o, float) for o in f(m.description.home()))
+    assert np.array_equal(R, np.eye(3)) and not Jw.any()
+
+
+def test_delta_on_a_rotating_platform_is_refused() -> None:
+    data = _data("delta")
+    data["coordinates"].append({"name": "yaw", "unit": "rad", "range": [-0.1, 0.1]})
+    data["pose"]["rotation"] = [["z", "yaw"]]
+    with pytest.raises(DescriptionError) as exc:
+        description.from_dict(data, "delta_yaw.toml")
+    e = exc.value
+    assert (e.limb, e.field) == ("1", "pose.rotation") and "yaw" in e.reason
+    # a constant rotation is a platform frame turned once: accepted, the rods' platform
+    # offsets follow it
+    data = _data("delta")
+    data["pose"]["rotation"] = [["z", "0.5"]]
+    desc = description.from_dict(data, "delta_turned.toml")
+    axis = np.array(desc.limbs[0].platform_axis)
+    c, s = math.cos(0.5), math.sin(0.5)
+    assert np.allclose(np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ axis,
+                       desc.limbs[0].base_axis, atol=1e-15)
+
+
+def test_delta_refusals() -> None:
+    data = _data("delta")
+    data["limbs"][1]["branch"] = 2
+    e = _refused(data)
+    assert (e.limb, e.field) == ("2", "branch")
+    data = _data("delta")
+    data["limbs"][1]["branch"] = 1  # the folded mode is outside the stroke at home
+    e = _refused(data)
+    assert (e.limb, e.field) == ("2", "stroke") and "outside the stroke" in e.reason
+    data = _data("delta")
+    data["limbs"][2]["length"] = 0.3  # the platform is 0.75 m below the base
+    e = _refused(data)
+    assert (e.limb, e.field) == ("3", "length") and "cannot reach" in e.reason
+    data = _data("delta")
+    data["limbs"][0]["rod_b"] = {"mass": 0.12, "com": 0.375}
+    e = _refused(data)
+    assert (e.limb, e.field) == ("1", "rod_b.inertia")
+    data = _data("delta")
+    data["limbs"][0]["rod_a"] = {"mass": 0.12, "com": 0.375, "inertia": [0.0057, 0.0056, 2e-4]}
+    e = _refused(data)
+    assert (e.limb, e.field) == ("1", "rod_a.inertia") and "Ixx = Iyy" in e.reason
+    data = _data("delta")
+    del data["limb_defaults"]["width"]
+    e = _refused(data)
+    assert (e.limb, e.field) == ("1", "width")
+    data = _data("delta")
+    data["limbs"][0]["rod"] = data["limb_defaults"]["rod_a"]
+    e = _refused(data)
+    assert (e.limb, e.field) == ("1", "rod") and "crank, rod_a, rod_b" in e.reason
+    data = _data("delta")
+    data["limbs"][0]["base_damping"] = 0.01
+    assert _refused(data).field == "base_damping"
+
+
+def test_delta_without_its_third_limb_fails_mobility() -> None:
+    """Two parallelograms leave the platform a turn about (u1 x s1) x (u2 x s2)."""
+    data = _data("delta")
+    data["limbs"] = data["limbs"][:2]
+    data["coordinates"] = data["coordinates"][:2]
+    data["pose"]["position"] = ["x", "y", "-0.75"]
+    e = _refused(data)
+    assert e.field == "pose" and "degrees of freedom" in e.reason
