@@ -194,7 +194,9 @@ def point_platform(desc: Description) -> bool:
     >>> from prm_sync.codegen import description
     >>> from prm_sync.codegen.closure import point_platform
     >>> robots = resources.files("prm_sync.examples") / "robots"
-    >>> point_platform(description.load(robots / "6rss.toml"))
+    >>> point_platform(description.load(robots / "fivebar.toml"))
+    True
+    >>> point_platform(description.load(robots / "4rrr.toml"))
     False
     """
     return (all(limb.type.chain == "planar" and not any(limb.platform) for limb in desc.limbs)
@@ -212,6 +214,7 @@ def _check_mobility(m: RobotModel, states: np.ndarray) -> None:
     desc = m.description
     n = desc.n_x
     G_f = constraint_gradients(m)
+    point = point_platform(desc)
     f = ca.Function("k", [m.X], [m.J_p, m.J_q, m.J0])
     for x in states:
         G = np.array(G_f(x), float)
@@ -223,7 +226,9 @@ def _check_mobility(m: RobotModel, states: np.ndarray) -> None:
         # A point platform of a planar robot (every limb's revolute at the platform origin,
         # the platform's centre there): its turn about the normal is decoupled (no joint or
         # gravity has a moment about it) and taken as zero, as an SPS rod's spin.
-        free = 5 - _rank(G[:, :5]) if point_platform(desc) else 6 - _rank(G)
+        twist = 5 if point else 6
+        G, J_q = G[:, :twist], J_q[:, :twist]
+        free = twist - _rank(G)
         if free != n:
             raise DescriptionError(desc.source, "pose", f"the limbs' passive joints leave the "
                                    f"platform {free} degrees of freedom, but the description "
@@ -236,7 +241,7 @@ def _check_mobility(m: RobotModel, states: np.ndarray) -> None:
                                           for limb in desc.limbs) else "")
                                    if free > n else "the joints constrain motions that the "
                                    "pose expressions allow")
-        if _rank(np.vstack([G, J_q])) != 6 or _rank(J0) != n:
+        if _rank(np.vstack([G, J_q])) != twist or _rank(J0) != n:
             raise DescriptionError(desc.source, "limbs", "the actuators do not determine the "
                                    f"platform pose (rank of J0 is {_rank(J0)} of {n} at "
                                    f"X = {_fmt(x)})")

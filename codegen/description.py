@@ -1033,6 +1033,8 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
     width: float | None = None
     if t.rotary:
         assert base_axis is not None  # needed above
+        if t.chain == "planar":
+            _planar(r, d, name, base, platform, base_axis)
         arm = r.number(r.get(d, "arm", "arm", limb=name), "arm", limb=name, positive=True)
         arm_axis = r.axis(r.get(d, "arm_axis", "arm_axis", limb=name), "arm_axis", limb=name)
         dot = sum(x * y for x, y in zip(base_axis, arm_axis))
@@ -1054,8 +1056,6 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
         if t.chain == "parallelogram":
             width = r.number(r.get(d, "width", "width", limb=name), "width", limb=name,
                              positive=True)
-        if t.chain == "planar":
-            _planar(r, d, name, base, platform, base_axis)
     elif t.slider:
         length = r.number(r.get(d, "length", "length", limb=name), "length", limb=name,
                           positive=True)

@@ -25,7 +25,7 @@ from prm_sync.codegen.description import DescriptionError
 pytest.importorskip("pinocchio")
 
 ROBOTS = Path(__file__).resolve().parents[1] / "examples" / "robots"
-EXAMPLES = ["delta"]
+EXAMPLES = ["delta", "fivebar", "4rrr"]
 
 
 def _data(name: str) -> dict[str, Any]:
@@ -247,3 +247,114 @@ def test_delta_without_its_third_limb_fails_mobility() -> None:
     data["pose"]["position"] = ["x", "y", "-0.75"]
     e = _refused(data)
     assert e.field == "pose" and "degrees of freedom" in e.reason
+
+
+# --------------------------------------------------------------------------------------------
+# Planar RRR limbs: the five-bar (a point platform) and the redundantly actuated 4-RRR
+
+def test_planar_link_turns_about_the_normal_only() -> None:
+    """The link's frame is [n, s x n, s] and its rates one row: only Ixx (about the normal)
+    has a non-zero regressor column; the point platform's inertias have none."""
+    m = _model("4rrr")
+    desc = m.description
+    lk = m.limbs[0]
+    crank, link = lk.bodies
+    f = ca.Function("f", [m.X], [link.R, crank.R])
+    for x in workspace_states(desc, 3, 1):
+        F, Fc = (np.array(o, float) for o in f(x))
+        assert np.allclose(F.T @ F, np.eye(3), atol=1e-14)
+        assert np.array_equal(F[:, 0], [0.0, 0.0, 1.0]) and np.array_equal(Fc[:, 0], F[:, 0])
+    rng = np.random.default_rng(2)
+    for name, zero in (("4rrr", ("Iyy_link_1", "Izz_link_1", "Iyy_crank_1", "Izz_crank_1")),
+                       ("fivebar", ("Ixx_platform", "Iyy_platform", "Izz_platform",
+                                    "Iyy_link_2", "Izz_link_2"))):
+        mm = _model(name)
+        d = mm.description
+        Y = mm["regressor"]
+        for x in workspace_states(d, 3, 3):
+            Yv = np.array(Y(x, *rng.normal(size=(3, d.n_x))), float)
+            for n in zero:
+                assert not Yv[:, d.theta_names.index(n)].any(), (name, n)
+            assert Yv[:, d.theta_names.index("Ixx_link_1")].any()
+
+
+def test_fivebar_point_platform_passes_mobility_and_keeps_its_orientation() -> None:
+    from prm_sync.codegen.closure import point_platform
+
+    m = _model("fivebar")
+    desc = m.description
+    assert point_platform(desc) and not point_platform(_model("4rrr").description)
+    assert desc.n_x == 2 and desc.n_q == 2
+    R = np.array(ca.Function("R", [m.X], [m.R])(desc.home()), float)
+    assert np.array_equal(R, np.eye(3))
+    # the elbows are out: limb 1's to the left of its base, limb 2's to the right
+    lk1, lk2 = m.limbs
+    f = ca.Function("c", [m.X], [lk1.bodies[1].r, lk2.bodies[1].r])
+    c1, c2 = (np.array(o, float).ravel() for o in f(desc.home()))
+    assert c1[0] < -0.1 and c2[0] > 0.1
+
+
+def test_fivebar_with_its_centre_off_the_pin_fails_mobility() -> None:
+    """Off its pin the tool's turn is no longer decoupled: the model has no coordinate for
+    it, so the description is refused."""
+    data = _data("fivebar")
+    data["platform"]["com"] = [0.01, 0.0, 0.0]
+    e = _refused(data)
+    assert e.field == "pose" and "3 degrees of freedom" in e.reason
+
+
+def test_planar_refusals() -> None:
+    data = _data("fivebar")
+    data["limbs"][1]["base_axis"] = [0.0, 0.1, 1.0]
+    e = _refused(data)
+    assert (e.limb, e.field) == ("2", "base_axis") and "normal to the plane" in e.reason
+    data = _data("fivebar")
+    data["limbs"][0]["base"] = [-0.1, 0.0, 0.02]
+    e = _refused(data)
+    assert (e.limb, e.field) == ("1", "base") and "z = 0" in e.reason
+    data = _data("4rrr")
+    data["limbs"][3]["platform"] = [0.05, -0.05, 0.01]
+    e = _refused(data)
+    assert (e.limb, e.field) == ("4", "platform") and "plane" in e.reason
+    data = _data("4rrr")
+    data["limbs"][3]["platform_axis"] = [0.0, 0.0, 1.0]
+    e = _refused(data)
+    assert (e.limb, e.field) == ("4", "platform_axis") and "not used" in e.reason
+    data = _data("fivebar")
+    data["pose"]["position"] = ["x", "y", "0.01"]  # off the plane
+    e = _refused(data)
+    assert (e.limb, e.field) == ("1", "platform") and "plane" in e.reason
+    data = _data("4rrr")
+    data["pose"]["rotation"] = [["z", "phi"], ["x", "0.05"]]  # tilted out of the plane
+    e = _refused(data)
+    assert e.field == "platform" and "plane" in e.reason
+    data = _data("fivebar")
+    data["limbs"][1]["branch"] = 1  # limb 2's elbow in: outside its stroke at home
+    e = _refused(data)
+    assert (e.limb, e.field) == ("2", "stroke")
+    data = _data("fivebar")
+    data["limbs"][1]["branch"] = 0
+    assert (_refused(data).limb, _refused(data).field) == ("2", "branch")
+    data = _data("fivebar")
+    data["limbs"][0]["length"] = 0.05
+    e = _refused(data)
+    assert (e.limb, e.field) == ("1", "length") and "the crank and the link cannot reach" in \
+        e.reason
+    data = _data("4rrr")
+    data["limbs"][2]["link"] = {"mass": 0.3, "com": 0.125}
+    e = _refused(data)
+    assert (e.limb, e.field) == ("3", "link.inertia")
+
+
+def test_planar_full_link_equals_pinocchio() -> None:
+    """A ten-parameter link (its centre off the link, products of inertia) and crank."""
+    data = _data("4rrr")
+    data["limb_defaults"]["link"] = {"mass": 0.3, "com": [0.01, -0.004, 0.12],
+                                     "inertia": [0.0016, 0.0015, 0.0002, 1e-5, -2e-5, 3e-6]}
+    data["limb_defaults"]["crank"] = {"mass": 0.4, "com": [0.0, 0.11, 0.006],
+                                      "inertia": [0.0021, 0.0002, 0.002, 0.0, 1e-5, 0.0]}
+    m = pipeline.build(description.from_dict(data, "4rrr_full.toml"),
+                       only=("forward_dynamics", "jacobian"))
+    assert all(b.full for limb in m.description.limbs for b in limb.bodies)
+    worst = verify.compare_with_pinocchio(m, verify.PinocchioReference(m), n_states=25, seed=6)
+    assert worst["qddot"] < 1e-10 and worst["Xddot"] < 1e-10, worst
