@@ -25,7 +25,7 @@ from prm_sync.codegen.description import DescriptionError
 pytest.importorskip("pinocchio")
 
 ROBOTS = Path(__file__).resolve().parents[1] / "examples" / "robots"
-EXAMPLES = ["delta", "fivebar", "4rrr"]
+EXAMPLES = ["delta", "fivebar", "4rrr", "6rus"]
 
 
 def _data(name: str) -> dict[str, Any]:
@@ -358,3 +358,76 @@ def test_planar_full_link_equals_pinocchio() -> None:
     assert all(b.full for limb in m.description.limbs for b in limb.bodies)
     worst = verify.compare_with_pinocchio(m, verify.PinocchioReference(m), n_states=25, seed=6)
     assert worst["qddot"] < 1e-10 and worst["Xddot"] < 1e-10, worst
+
+
+# --------------------------------------------------------------------------------------------
+# RUS: the universal joint at the elbow fixes the rod's spin
+
+def test_rus_rod_frame_is_the_universal_joint_s() -> None:
+    """x = (u x s)/|u x s| is the joint's second axis (perpendicular to the crank axis u and to
+    the rod), and the rod's spin is no longer free: its Izz column is not zero."""
+    m = _model("6rus")
+    desc = m.description
+    limb, lk = desc.limbs[2], m.limbs[2]
+    rod = lk.bodies[1]
+    assert rod.R is not None and rod.spin_ratio is not None
+    f = ca.Function("F", [m.X], [rod.R, lk.s])
+    u = np.array(limb.base_axis)
+    for x in workspace_states(desc, 5, 8):
+        F, s = (np.array(o, float) for o in f(x))
+        assert np.allclose(F.T @ F, np.eye(3), atol=1e-14)
+        assert np.allclose(F[:, 2], s.ravel()) and abs(F[:, 0] @ u) < 1e-15
+    rng = np.random.default_rng(9)
+    Yv = np.array(m["regressor"](desc.home(), *rng.normal(size=(3, 6))), float)
+    assert np.abs(Yv[:, desc.theta_names.index("Izz_rod_3")]).max() > 1e-6
+
+
+def test_rus_pinocchio_sees_the_rod_spin() -> None:
+    """The comparison can fail: a reference whose rods have another spin inertia disagrees
+    (an RSS rod's Izz would not matter)."""
+    data = _data("6rus")
+    data["limb_defaults"]["rod"] = {**data["limb_defaults"]["rod"],
+                                    "inertia": [0.00128, 0.00124, 0.0003]}
+    other = pipeline.build(description.from_dict(data, "spin.toml"), only=())
+    worst = verify.compare_with_pinocchio(_model("6rus"), verify.PinocchioReference(other),
+                                          n_states=3, seed=1)
+    assert worst["qddot"] > 1e-6
+
+
+def test_rus_full_rod_and_gears_equal_pinocchio() -> None:
+    """Ten-parameter rods (centre off the rod, products of inertia) and cranks, geared
+    actuators with friction."""
+    data = _data("6rus")
+    data["limb_defaults"]["rod"] = {"mass": 0.18, "com": [0.004, -0.003, 0.12],
+                                    "inertia": [0.00128, 0.00124, 0.00006, 2e-6, -1e-6, 3e-6]}
+    data["limb_defaults"]["crank"] = {"mass": 0.3, "com": [0.002, 0.04, -0.003],
+                                      "inertia": [4e-4, 1e-4, 4.5e-4, 2e-6, -3e-6, 1e-6]}
+    data["limb_defaults"]["actuator"] = {"transmission": "gear", "ratio": 30.0,
+                                         "rotor_inertia": 2e-5, "viscous": 0.05,
+                                         "coulomb": 0.1, "offset": 0.02}
+    m = pipeline.build(description.from_dict(data, "6rus_full.toml"),
+                       only=("forward_dynamics", "jacobian"))
+    assert all(b.full for limb in m.description.limbs for b in limb.bodies)
+    worst = verify.compare_with_pinocchio(m, verify.PinocchioReference(m), n_states=25, seed=4)
+    assert worst["qddot"] < 1e-10 and worst["Xddot"] < 1e-10, worst
+
+
+def test_rus_refusals() -> None:
+    data = _data("6rus")
+    data["limbs"][4]["length"] = 0.1
+    e = _refused(data)
+    assert (e.limb, e.field) == ("5", "length") and "cannot reach" in e.reason
+    data = _data("6rus")
+    data["limbs"][4]["rod"] = {"mass": 0.18, "com": 0.12}
+    e = _refused(data)
+    assert (e.limb, e.field) == ("5", "rod.inertia")
+    data = _data("6rus")
+    data["limbs"][4]["branch"] = -2
+    assert (_refused(data).limb, _refused(data).field) == ("5", "branch")
+    data = _data("6rus")
+    data["limbs"][4]["branch"] = 1  # the folded mode: outside the stroke at home
+    e = _refused(data)
+    assert (e.limb, e.field) == ("5", "stroke")
+    data = _data("6rus")
+    data["limbs"][4]["platform_axis"] = [0.0, 0.0, 1.0]
+    assert _refused(data).field == "platform_axis"
