@@ -132,6 +132,15 @@ def check_description(m: RobotModel) -> None:
                                    f"coordinate is {qv:.6g} {limb.type.unit}, outside the "
                                    f"stroke [{limb.stroke[0]:g}, {limb.stroke[1]:g}]",
                                    limb=limb.name)
+    # The passive joints are within their limits at the home pose (the limits' margins).
+    for limb, lk in zip(desc.limbs, m.limbs):
+        if not lk.limits:
+            continue
+        f = ca.Function("limits", [m.X], [ca.vertcat(*[e for _, e, _ in lk.limits])])
+        for (fld, _, reason), v in zip(lk.limits, np.array(f(states[0]), float).ravel()):
+            if not v >= 0:
+                raise DescriptionError(desc.source, fld, f"at the home pose {reason} "
+                                       f"(margin {v:.3g})", limb=limb.name)
     _check_mobility(m, states)
 
 

@@ -276,6 +276,15 @@ class LimbSpec:
     #: a Delta limb's parallelogram width (m); its platform_axis is the rods' offset
     #: direction at the platform (platform frame), R0^T base_axis from the constant rotation
     width: float | None = None
+    #: the passive joints' limits (docs/robots.md section 2.2), rad: a spherical or
+    #: universal joint's cone half-angle about the limb's home direction at the base, the
+    #: elbow (rotary limbs) and the platform; the angle range of a revolute at the base
+    #: (prismatic and slider limbs) and of a planar limb's elbow; None: no limit
+    base_cone: float | None = None
+    elbow_cone: float | None = None
+    platform_cone: float | None = None
+    base_range: tuple[float, float] | None = None
+    elbow_range: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -718,7 +727,8 @@ _TOP = ("name", "coordinates", "pose", "platform", "limb_defaults", "limbs", "gr
 _LIMB = ("name", "type", "base", "platform", "base_axis", "platform_axis", "slider_axis",
          "length", "branch", "stroke", "force_max", "lower", "upper", "slider", "link",
          "actuator", "base_damping", "platform_damping", "arm", "arm_axis", "crank", "rod",
-         "width", "rod_a", "rod_b")
+         "width", "rod_a", "rod_b", "base_cone", "elbow_cone", "platform_cone", "base_range",
+         "elbow_range")
 #: every body role of the joint library (a limb may give only its type's)
 _ROLES = ("lower", "upper", "slider", "link", "crank", "rod", "rod_a", "rod_b")
 _ACTUATOR = ("transmission", "lead", "ratio", "rotor_inertia", "moving_mass", "viscous",
@@ -1111,6 +1121,7 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
         replace(b, com=_axial_com(b.com, role, slider_axis)) if b.full and not isinstance(
             b.com, tuple) else b for b, role in zip(bodies, t.roles))
     actuator = _actuator(r, d["actuator"], name) if "actuator" in d else None
+    cones, ranges = _joint_limits(r, d, name, t)
     damping = None
     if "base_damping" in d or "platform_damping" in d:
         pair = []
@@ -1124,7 +1135,48 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
                     slider_axis, length, float(branch) if branch is not None else 1.0,
                     lim, bodies, _force_max(r, d.get("force_max", force_max), "force_max",
                                             limb=name), actuator, damping, arm, arm_axis,
-                    width)
+                    width, *cones, *ranges)
+
+
+def _joint_limits(r: _Reader, d: dict[str, Any], name: str, t: LimbType
+                  ) -> tuple[tuple[float | None, float | None, float | None],
+                             tuple[tuple[float, float] | None, tuple[float, float] | None]]:
+    """A limb's passive-joint limits (docs/robots.md section 2.2): (base, elbow, platform)
+    cones and (base, elbow) ranges, rad; a key the limb's joints do not have is refused."""
+    elbow = {"rod": "S", "parallelogram": "S", "universal": "U", "planar": "R"}.get(t.chain, "")
+    base = "" if t.rotary else t.base  # a rotary limb's base joint is its actuator (stroke)
+    joints = {"base_cone": (base in "SU" and bool(base), "a spherical or universal joint at "
+                            "the base"),
+              "elbow_cone": (elbow in ("S", "U"), "a spherical or universal joint at the "
+                             "elbow"),
+              "platform_cone": (t.platform in "SU" and t.chain != "planar", "a spherical or "
+                                "universal joint at the platform"),
+              "base_range": (base == "R", "a passive revolute joint at the base"),
+              "elbow_range": (elbow == "R", "a revolute elbow")}
+    for key, (has, what) in joints.items():
+        if key in d and not has:
+            raise r.fail(key, f"a {t.name} limb has no {what}", limb=name, value=d[key])
+    cones: list[float | None] = []
+    for key in ("base_cone", "elbow_cone", "platform_cone"):
+        if key not in d:
+            cones.append(None)
+            continue
+        v = r.number(d[key], key, limb=name, positive=True)
+        if not v <= math.pi:
+            raise r.fail(key, "a cone's half-angle (rad, about the limb's direction at the "
+                         "home pose) must be in (0, pi]", limb=name, value=d[key])
+        cones.append(v)
+    ranges: list[tuple[float, float] | None] = []
+    for key in ("base_range", "elbow_range"):
+        if key not in d:
+            ranges.append(None)
+            continue
+        lo, hi = r.vector(d[key], key, limb=name, n=2)
+        if not -math.pi <= lo < hi <= math.pi:
+            raise r.fail(key, "expected [min, max] (rad) with -pi <= min < max <= pi",
+                         limb=name, value=d[key])
+        ranges.append((lo, hi))
+    return (cones[0], cones[1], cones[2]), (ranges[0], ranges[1])
 
 
 def _planar(r: _Reader, d: dict[str, Any], name: str, base: Vec3, platform: Vec3,

@@ -68,6 +68,7 @@ limb-side axis is the frame's x and its platform-side axis is v = R v_A, so x.v 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, TypeVar
@@ -651,3 +652,96 @@ def _rotary_kinematics(limb: LimbSpec, p: ca.SX, R: ca.SX, a: ca.SX, b: ca.DM,
         bodies.append(LimbBody(rod, at(c, frame, rod), frame, s, rod_rates, None,
                                None if rod.full else ratio, origin=c))
     return LimbKinematics(q, s, a, L, jq, bodies, conditions, regular, real, frame)
+
+
+def joint_limits(limb: LimbSpec, lk: LimbKinematics, R: ca.SX, s0: Sequence[float],
+                 R0: ca.DM, F0: ca.DM | None = None) -> list[tuple[str, ca.SX, str]]:
+    """The margins of a limb's passive-joint limits (`LimbKinematics.limits`): >= 0 within.
+
+    A cone (a spherical or universal joint; docs/robots.md section 2.2) is about the limb's
+    direction at the home pose, s0, fixed in the body that holds the joint's socket: the base
+    (fixed frame), the crank (its frame F) or the platform (R): the margin is
+    cos(angle) - cos(cone) = s.n - cos(cone), n = s0, F F0^T s0 or R R0^T s0. A range [lo, hi]
+    of a revolute angle theta gives theta - lo and hi - theta: at the base (prismatic and slider
+    limbs) theta is the turn of s about u from s0; at a planar limb's elbow it is the angle
+    from the crank's direction r to the link's s about the normal (0: stretched).
+
+    Parameters
+    ----------
+    limb : LimbSpec
+        Its ``base_cone``, ``elbow_cone``, ``platform_cone``, ``base_range``, ``elbow_range``.
+    lk : LimbKinematics
+        Its kinematics for the pose (`limb_kinematics`).
+    R : casadi.SX, 3 x 3
+        The platform rotation of that pose.
+    s0 : sequence of 3 float
+        The limb's s at the home pose.
+    R0 : casadi.DM, 3 x 3
+        The platform rotation at the home pose.
+    F0 : casadi.DM, 3 x 3, optional
+        A rotary limb's crank frame at the home pose.
+
+    Returns
+    -------
+    list of (str, casadi.SX, str)
+        (field, margin, reason).
+
+    Examples
+    --------
+    A 6-RSS whose rods may lean 0.05 rad from their home directions at the platform: at home
+    the margin is 1 - cos(0.05), beyond it negative.
+
+    >>> import dataclasses, math
+    >>> import casadi as ca
+    >>> from importlib import resources
+    >>> from prm_sync.codegen import description, pipeline
+    >>> from prm_sync.codegen.joints import joint_limits, limb_kinematics
+    >>> path = resources.files("prm_sync.examples") / "robots" / "6rss.toml"
+    >>> desc = description.load(str(path))
+    >>> limb = dataclasses.replace(desc.limbs[0], platform_cone=0.05)
+    >>> X = ca.SX.sym("X", 6)
+    >>> p, R = pipeline.pose(desc, X)
+    >>> lk = limb_kinematics(limb, p, R)
+    >>> at = ca.Function("at", [X], [lk.s, R, lk.bodies[0].R])
+    >>> s0, R0, F0 = at(desc.home())
+    >>> (field, margin, reason), = joint_limits(limb, lk, R, list(s0.full().ravel()), R0, F0)
+    >>> f = ca.Function("margin", [X], [margin])
+    >>> field, abs(float(f(desc.home())) - (1 - math.cos(0.05))) < 1e-15
+    ('platform_cone', True)
+    >>> float(f([0.0, 0.0, 0.26, 0.12, 0.0, 0.0])) < 0      # the platform rolled 0.12 rad
+    True
+    """
+    s = lk.s
+    n0 = ca.DM(list(s0))
+    out: list[tuple[str, ca.SX, str]] = []
+
+    def cone(field: str, value: float | None, n: ca.SX | ca.DM, where: str) -> None:
+        if value is not None:
+            out.append((field, ca.dot(s, n) - math.cos(value), f"the limb leaves the cone of "
+                        f"its joint at the {where} (more than {value:.4g} rad from its "
+                        "direction at the home pose)"))
+
+    def angle_range(field: str, value: tuple[float, float] | None, theta: ca.SX,
+                    what: str) -> None:
+        if value is not None:
+            lo, hi = value
+            out.append((field, theta - lo, f"{what} is below {lo:.4g} rad"))
+            out.append((field, hi - theta, f"{what} is above {hi:.4g} rad"))
+    cone("base_cone", limb.base_cone, n0, "base")
+    if limb.elbow_cone is not None:
+        assert F0 is not None and lk.bodies[0].R is not None  # a rotary limb's crank
+        cone("elbow_cone", limb.elbow_cone, lk.bodies[0].R @ (F0.T @ n0), "elbow")
+    cone("platform_cone", limb.platform_cone, R @ (R0.T @ n0), "platform")
+    if limb.base_range is not None:
+        u = ca.DM(list(_given(limb.base_axis, limb, "base_axis")))
+        angle_range("base_range", limb.base_range,
+                    ca.atan2(ca.dot(u, ca.cross(n0, s)), ca.dot(n0, s)),
+                    "the base revolute's turn from its home pose")
+    if limb.elbow_range is not None:
+        u = ca.DM(list(_given(limb.base_axis, limb, "base_axis")))
+        assert lk.bodies[0].R is not None
+        r = lk.bodies[0].R[:, 1]
+        angle_range("elbow_range", limb.elbow_range,
+                    ca.atan2(ca.dot(u, ca.cross(r, s)), ca.dot(r, s)),
+                    "the elbow's angle (from the crank to the link)")
+    return out

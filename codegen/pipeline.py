@@ -36,7 +36,7 @@ from .dynamics import (
     body_rate,
     body_rate_jacobian,
 )
-from .joints import LimbKinematics, Rates, limb_kinematics
+from .joints import LimbKinematics, Rates, joint_limits, limb_kinematics
 from .symbolic import (
     Body,
     SymbolicModel,
@@ -617,6 +617,13 @@ def build(desc: Description, *, check: bool = True,
 
     p, R = pose(desc, X)
     limbs = [limb_kinematics(limb, p, R) for limb in desc.limbs]
+    # the passive joints' limits, about the limbs' directions at the home pose
+    home = ca.Function("home", [X], [R] + [lk.s for lk in limbs]
+                       + [ca.SX(lk.bodies[0].R) if limb.type.rotary and lk.bodies[0].R is not None
+                          else ca.SX.eye(3) for limb, lk in zip(desc.limbs, limbs)])(desc.home())
+    R0, s0s, F0s = home[0], home[1: 1 + len(limbs)], home[1 + len(limbs):]
+    for limb, lk, s0, F0 in zip(desc.limbs, limbs, s0s, F0s):
+        lk.limits = joint_limits(limb, lk, R, list(s0.full().ravel()), R0, F0)
     q = ca.vertcat(*[lk.q for lk in limbs])
 
     J_vp = ca.jacobian(p, X)

@@ -431,3 +431,137 @@ def test_rus_refusals() -> None:
     data = _data("6rus")
     data["limbs"][4]["platform_axis"] = [0.0, 0.0, 1.0]
     assert _refused(data).field == "platform_axis"
+
+
+# --------------------------------------------------------------------------------------------
+# Passive-joint limits: margins >= 0 within them (LimbKinematics.limits)
+
+def _margins(m: pipeline.RobotModel, x: Any) -> list[tuple[str, str, float]]:
+    out = []
+    for limb, lk in zip(m.description.limbs, m.limbs):
+        f = ca.Function("f", [m.X], [ca.vertcat(*[e for _, e, _ in lk.limits])])
+        out += [(limb.name, fld, float(v)) for (fld, _, _), v in
+                zip(lk.limits, np.array(f(x), float).ravel())]
+    return out
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_examples_stay_within_their_joint_limits(name: str) -> None:
+    m = _model(name)
+    fields = {fld for _, fld, _ in _margins(m, m.description.home())}
+    assert fields == ({"elbow_range"} if name in ("fivebar", "4rrr")
+                      else {"elbow_cone", "platform_cone"})
+    for x in workspace_states(m.description, 25, 11):
+        assert all(v > 0 for _, _, v in _margins(m, x)), (name, x)
+
+
+def test_cone_margin_is_the_angle_from_the_home_direction() -> None:
+    """cos(angle) - cos(cone), the angle between the rod at X and at home measured from the
+    geometry (the crank angle of the root search), in the crank's frame at the elbow and in
+    the platform's (which only translates) at the platform; beyond the cone it is negative
+    and names the limb and the field."""
+    data = _data("delta")
+    data["limb_defaults"]["elbow_cone"] = 0.3
+    data["limb_defaults"]["platform_cone"] = 0.2
+    m = pipeline.build(description.from_dict(data, "tight.toml"), only=("inverse_kinematics",))
+    desc = m.description
+
+    def rod(limb: description.LimbSpec, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        q, _ = _loop_angle(limb, x, np.eye(3))
+        assert limb.arm is not None and limb.length is not None
+        Rq = _rodrigues(np.array(limb.base_axis), q)
+        c = np.array(limb.base) + limb.arm * Rq @ np.array(limb.arm_axis)
+        s = (x + np.array(limb.platform) - c) / limb.length
+        return s, Rq  # the crank frame turns by Rq
+    home = np.array(desc.home())
+    x = np.array([0.18, -0.15, -0.62])  # a corner of the box
+    found = {}
+    for (limb_name, fld, v) in _margins(m, x):
+        limb = next(li for li in desc.limbs if li.name == limb_name)
+        s0, R0 = rod(limb, home)
+        s, Rq = rod(limb, x)
+        n = Rq @ R0.T @ s0 if fld == "elbow_cone" else s0
+        cone = 0.3 if fld == "elbow_cone" else 0.2
+        assert abs(v - (s @ n - math.cos(cone))) < 1e-12, (limb_name, fld)
+        found[(limb_name, fld)] = v
+    assert min(found.values()) < 0
+    assert all(v > 0 for _, _, v in _margins(m, home))
+    # the margins name their limb and field (what the runtime's statuses will say)
+    lk = m.limbs[1]
+    assert [(fld, "cone" in reason) for fld, _, reason in lk.limits] == [
+        ("elbow_cone", True), ("platform_cone", True)]
+
+
+def test_planar_elbow_range_margins() -> None:
+    """theta - min and max - theta, theta the angle from the crank to the link about the
+    normal, written from the elbow's position (the root search's angle)."""
+    m = _model("fivebar")
+    desc = m.description
+    for x in workspace_states(desc, 5, 12):
+        margins = _margins(m, x)
+        for limb in desc.limbs:
+            q, _ = _loop_angle(limb, np.array([*x, 0.0]), np.eye(3))
+            assert limb.arm is not None and limb.elbow_range is not None
+            r = _rodrigues(np.array(limb.base_axis), q) @ np.array(limb.arm_axis)
+            c = np.array(limb.base) + limb.arm * r
+            s = (np.array([*x, 0.0]) - c) / limb.length
+            theta = math.atan2(np.cross(r, s)[2], r @ s)
+            lo, hi = limb.elbow_range
+            mine = [v for name, fld, v in margins if name == limb.name]
+            assert np.allclose(mine, [theta - lo, hi - theta], rtol=0, atol=1e-12)
+
+
+def test_prismatic_limbs_have_cones_and_base_ranges() -> None:
+    """A UPS limb's cones at both ends; a 3-RPS revolute's range about its home angle."""
+    data = _data("6ups")
+    data["limb_defaults"]["base_cone"] = 0.4
+    data["limb_defaults"]["platform_cone"] = 0.4
+    m = pipeline.build(description.from_dict(data, "6ups_cones.toml"),
+                       only=("inverse_kinematics",))
+    home = m.description.home()
+    assert [fld for _, fld, _ in _margins(m, home)][:2] == ["base_cone", "platform_cone"]
+    assert all(abs(v - (1 - math.cos(0.4))) < 1e-12 for _, _, v in _margins(m, home))
+    data = _data("3rps")
+    data["limb_defaults"]["base_range"] = [-0.2, 0.3]
+    m = pipeline.build(description.from_dict(data, "3rps_range.toml"),
+                       only=("inverse_kinematics",))
+    desc = m.description
+    f = ca.Function("s", [m.X], [ca.horzcat(*[lk.s for lk in m.limbs])])
+    S0 = np.array(f(desc.home()), float)
+    for x in workspace_states(desc, 5, 13):
+        S = np.array(f(x), float)
+        margins = _margins(m, x)
+        for i, limb in enumerate(desc.limbs):
+            u = np.array(limb.base_axis)
+            theta = math.atan2(u @ np.cross(S0[:, i], S[:, i]), S0[:, i] @ S[:, i])
+            mine = [v for name, _, v in margins if name == limb.name]
+            assert np.allclose(mine, [theta + 0.2, 0.3 - theta], rtol=0, atol=1e-12)
+
+
+def test_joint_limit_refusals() -> None:
+    data = _data("fivebar")
+    data["limbs"][0]["elbow_range"] = [0.5, 2.8]  # limb 1's elbow bends the other way
+    e = _refused(data)
+    assert (e.limb, e.field) == ("1", "elbow_range") and "at the home pose" in e.reason
+    data = _data("fivebar")
+    data["limbs"][0]["platform_cone"] = 0.5
+    e = _refused(data)
+    assert (e.limb, e.field) == ("1", "platform_cone") and "RRR limb has no" in e.reason
+    data = _data("delta")
+    data["limbs"][2]["elbow_range"] = [-1.0, 1.0]
+    e = _refused(data)
+    assert (e.limb, e.field) == ("3", "elbow_range")
+    data = _data("delta")
+    data["limbs"][2]["base_cone"] = 0.5  # its base joint is the actuator
+    assert (_refused(data).limb, _refused(data).field) == ("3", "base_cone")
+    data = _data("6rus")
+    data["limbs"][0]["platform_cone"] = 4.0
+    e = _refused(data)
+    assert (e.limb, e.field) == ("1", "platform_cone") and "(0, pi]" in e.reason
+    data = _data("6rus")
+    data["limbs"][0]["elbow_cone"] = 0.0
+    assert _refused(data).field == "elbow_cone"
+    data = _data("4rrr")
+    data["limbs"][1]["elbow_range"] = [1.0, -1.0]
+    e = _refused(data)
+    assert (e.limb, e.field) == ("2", "elbow_range") and "min < max" in e.reason
