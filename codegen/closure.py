@@ -243,7 +243,7 @@ def _check_mobility(m: RobotModel, states: np.ndarray) -> None:
                                    f"platform {free} degrees of freedom, but the description "
                                    f"has {n} task coordinates (at X = {_fmt(x)}): the pose "
                                    "expressions fix motions that no joint constrains"
-                                   + (" (RSS, SPS and UPS limbs constrain no motion: six of "
+                                   + (" (RSS, RUS, SPS and UPS limbs constrain no motion: six of "
                                       "them need six task coordinates)" if all(
                                           limb.type.platform == "S" and limb.type.base in "US"
                                           or limb.type.chain in ("rod", "universal")

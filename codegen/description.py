@@ -154,7 +154,7 @@ class ActuatorSpec:
     ratio k (motor rad per unit of q: 2 pi / lead for a ball screw, the given ratio for a
     gear, 1 for a direct drive); the motor torque is tau_a / k. The rotor inertia J adds
     J k^2 to the inertia the actuator sees (a direct drive's ``moving_mass`` adds itself).
-    The friction force at the joint is f = Fv qdot + Fc sign(qdot) + Fo. For a rotary (RSS)
+    The friction force at the joint is f = Fv qdot + Fc sign(qdot) + Fo. For a rotary
     limb q is an angle: k is motor rad per joint rad, tau_a and f are torques (N m), Fv is in
     N m s/rad and J k^2 in kg m^2.
 
@@ -219,16 +219,16 @@ class LimbSpec:
     slider_axis : tuple of 3 float or None
         Unit axis of the slider, fixed frame (PRS, PUS).
     length : float or None
-        The link length (PRS, PUS), or the rod length (RSS; m).
+        The link length (PRS, PUS), or the rod's or link's length (rotary limbs; m).
     branch : float
         +1 or -1: the root of the slider's quadratic (PRS, PUS), or the crank's working mode
-        (RSS, `prm_sync.codegen.joints`).
+        (rotary limbs, `prm_sync.codegen.joints`).
     stroke : tuple of 2 float
-        The accepted range of the actuated coordinate (m; rad for RSS).
+        The accepted range of the actuated coordinate (m; rad for rotary limbs).
     bodies : tuple of BodySpec
         The limb's bodies, base side first (`prm_sync.codegen.joints.LimbType.roles`).
     force_max : float, optional
-        The actuator's force limit (N, N m for RSS; inf: none): a simulation stops when
+        The actuator's force limit (N, N m for rotary limbs; inf: none): a simulation stops when
         abs(tau_a) of this limb exceeds it (default the description's ``[limits]
         force_max``, else 1e5).
     actuator : ActuatorSpec, optional
@@ -237,9 +237,10 @@ class LimbSpec:
         Viscous friction of its passive joints at the base (or slider) and at the platform
         (N m s/rad, on their relative angular velocity; None: none).
     arm : float, optional
-        An RSS limb's crank length (m).
+        A rotary limb's crank length (m).
     arm_axis : tuple of 3 float, optional
-        An RSS limb's crank direction at q = 0 (unit, fixed frame, perpendicular to base_axis).
+        A rotary limb's crank direction at q = 0 (unit, fixed frame, perpendicular to
+        base_axis).
     width : float, optional
         A Delta limb's parallelogram width (m): its rods' ends are +-width/2 along base_axis.
 
@@ -269,7 +270,7 @@ class LimbSpec:
     #: viscous friction of the passive joints at the base (or slider) and at the platform,
     #: N m s/rad on their relative angular velocity (None: none)
     damping: tuple[float, float] | None = None
-    #: an RSS limb's crank length (m) and its unit direction at q = 0 (fixed frame,
+    #: a rotary limb's crank length (m) and its unit direction at q = 0 (fixed frame,
     #: perpendicular to base_axis); None for other limbs
     arm: float | None = None
     arm_axis: tuple[float, float, float] | None = None

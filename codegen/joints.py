@@ -248,7 +248,8 @@ class LimbBody:
     #: slider joint centre for the lower body, the slider and the link, the platform joint
     #: centre for the upper body
     origin: ca.SX | ca.DM | None = None
-    #: an RSS crank: it turns about the fixed axis u = its frame's x, omega_b = (qdot, 0, 0)
+    #: a rotary limb's crank: it turns about the fixed axis u = its frame's x, omega_b =
+    #: (qdot, 0, 0)
     #: (its rates are its limb's J_q row, built by codegen.pipeline)
     crank: bool = False
 
@@ -261,7 +262,7 @@ class LimbKinematics:
     ----------
     q : casadi.SX
         The actuated coordinate (limb length, or slider displacement; m; or the crank angle
-        of an RSS limb, rad).
+        of a rotary limb, rad).
     s : casadi.SX, 3 x 1
         The unit vector along the limb (the link, for sliders).
     a : casadi.SX, 3 x 1
@@ -275,9 +276,11 @@ class LimbKinematics:
         (field, expression, reason) that must vanish, stay at least ``SINGULAR_MIN`` in
         magnitude, or stay non-negative over the workspace.
     frame : casadi.SX, 3 x 3, or None
-        The limb frame [x, y, s] (None for SPS).
+        The limb frame [x, y, s] (None for SPS; a rotary limb's link or rod frame, None for
+        RSS and Delta rods).
     limits : list of (str, casadi.SX, str)
-        (field, expression, reason) of the passive joints' limits: non-negative within them.
+        (field, expression, reason) of the passive joints' limits: non-negative within them
+        (`joint_limits`; filled by `prm_sync.codegen.pipeline.build`).
 
     Examples
     --------
@@ -365,7 +368,7 @@ def limb_kinematics(limb: LimbSpec, p: ca.SX, R: ca.SX,
         default computes them, `prm_sync.codegen.pipeline.Jet` gives symbols with
         derivative rules.
     angle : callable, optional
-        angle(value, P, gain) -> symbols of an RSS crank's (cos q, sin q) with derivative rules
+        angle(value, P, gain) -> symbols of a crank's (cos q, sin q) with derivative rules
         (`prm_sync.codegen.pipeline.Jet.angle`); by default their closed form.
 
     Returns

@@ -8,11 +8,14 @@ formulation of codegen.pipeline:
   (revolute, or two revolutes for a universal joint, or a spherical joint), the actuated
   prismatic joint along the limb with the lower body before it and the upper body after it
   (sliders: the actuated prismatic joint along the slider axis carrying the slider, then the
-  revolute or universal joint carrying the link; rotary RSS limbs: the actuated revolute about
-  the base axis carrying the crank, then a spherical joint at the elbow carrying the rod, its
-  quaternion and velocity relative to the turning crank);
+  revolute or universal joint carrying the link; rotary limbs: the actuated revolute about
+  the base axis carrying the crank, then at the elbow a spherical joint carrying the rod (RSS;
+  two at +-width/2 along the axis, each with its rod, for a Delta limb), its quaternion and
+  velocity relative to the turning crank, or a revolute carrying the link (planar RRR), or a
+  universal joint as two revolutes carrying the rod (RUS), their angles relative to the crank);
 - a spherical joint at the platform is a 3D point constraint between the limb's end and the
-  platform point; a revolute or universal joint at the platform is put in the chain, ending in
+  platform point (so is a planar limb's revolute there: the point contact leaves the turn about
+  the normal free); a revolute or universal joint at the platform is put in the chain, ending in
   a massless stub that a 6D weld constraint ties to the platform.
 
 Its constrained forward dynamics, M_t qddot + h_t = tau + J_c^T lambda with J_c qddot = -gamma

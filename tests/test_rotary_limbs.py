@@ -86,9 +86,22 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
+def _flipped(name: str) -> dict[str, Any]:
+    """The example in its other working modes: every branch flipped, the strokes open."""
+    data = _data(name)
+    for limb in data["limbs"]:
+        limb["branch"] = -limb.get("branch", data["limb_defaults"].get("branch"))
+        limb["stroke"] = [-3.1416, 3.1416]
+        limb.pop("elbow_range", None)
+    data["limb_defaults"].pop("elbow_range", None)
+    return data
+
+
+@pytest.mark.parametrize("flip", [False, True], ids=["named", "flipped"])
 @pytest.mark.parametrize("name", EXAMPLES)
-def test_inverse_kinematics_solve_the_loops_on_the_branch(name: str) -> None:
-    desc = description.load(ROBOTS / f"{name}.toml")
+def test_inverse_kinematics_solve_the_loops_on_the_branch(name: str, flip: bool) -> None:
+    desc = (description.from_dict(_flipped(name), f"{name}_flipped.toml") if flip
+            else description.load(ROBOTS / f"{name}.toml"))
     m = pipeline.build(desc, only=("inverse_kinematics",))
     f = ca.Function("f", [m.X], [m.q, m.p, m.R])
     for x in workspace_states(desc, 25, 7):
