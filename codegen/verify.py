@@ -76,7 +76,7 @@ def _num(f: ca.Function, *args: Vector) -> list[Array]:
 
 @dataclass
 class _Slot:
-    kind: str  # "ff", "angle", "sph"
+    kind: str  # "ff", "tr" (translation), "angle", "sph"
     index: int  # into the angle list or the spherical list
 
 
@@ -90,6 +90,10 @@ class PinocchioReference:
     ----------
     model : RobotModel
         A model of `prm_sync.codegen.pipeline.build`.
+    platform : {"free", "translation"}, optional
+        The platform's joint: a free flyer, or (for a platform that does not turn, a Delta's,
+        a five-bar's) a 3-D translation joint, which makes a Delta's parallelogram constraints
+        redundant (18 rows of rank 15).
 
     Examples
     --------
@@ -105,7 +109,7 @@ class PinocchioReference:
     True
     """
 
-    def __init__(self, model: RobotModel) -> None:
+    def __init__(self, model: RobotModel, platform: str = "free") -> None:
         import pinocchio as pin
 
         self.pin = pin
@@ -142,11 +146,20 @@ class PinocchioReference:
         self.actuated: list[int] = []  # v index of each actuator
         self.constraints: list[tuple[str, int, int]] = []  # (kind, frame 1, frame 2)
 
-        # Platform: free flyer.
+        # Platform: free flyer, or a translation joint whose frame is the constant R.
         plat = desc.platform
-        j_p = pm.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "platform")
+        if platform == "free":
+            j_p = pm.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "platform")
+            slots.append(_Slot("ff", 0))
+        elif platform == "translation":
+            if ca.depends_on(model.R, X):
+                raise ValueError("a translation joint for a platform that turns")
+            j_p = pm.addJoint(0, pin.JointModelTranslation(), pin.SE3(R0, np.zeros(3)),
+                              "platform")
+            slots.append(_Slot("tr", 0))
+        else:
+            raise ValueError(f"platform: expected 'free' or 'translation', got {platform!r}")
         pm.appendBodyToJoint(j_p, inertia(plat, np.eye(3), plat.com), pin.SE3.Identity())
-        slots.append(_Slot("ff", 0))
         bodies = {b.name: b for b in model.bodies}
 
         def add_angle(parent: int, axis: ArrayLike, placement: pin.SE3, name: str,
@@ -423,6 +436,10 @@ class PinocchioReference:
                 q += [*p, *pin.Quaternion(R).coeffs()]
                 v += list(ffv)
                 a += list(ffa)
+            elif slot.kind == "tr":  # R is constant: R^T p, R^T pdot, R^T pddot
+                q += list(R.T @ p)
+                v += list(ffv[:3])
+                a += list(ffa[:3])
             elif slot.kind == "angle":
                 q.append(ang[slot.index])
                 v.append(angv[slot.index])

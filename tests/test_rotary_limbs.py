@@ -192,6 +192,26 @@ def test_delta_bodies_and_base_parameters() -> None:
     assert all("rod_a_2" not in n or "rod_b_2" in n for n in bp.names())
 
 
+@pytest.mark.parametrize("name", ["delta", "fivebar"])
+def test_translating_platform_tree_has_redundant_constraints(name: str) -> None:
+    """With the platform on a translation joint the parallelograms' (and the planar chains')
+    point contacts are redundant; the null-space method and the proximal solver agree."""
+    m = _model(name)
+    ref = verify.PinocchioReference(m, platform="translation")
+    q, v, _ = ref.tree_state(m.description.home(), [0.1] * m.description.n_x)
+    _, J, _ = ref.constraint_terms(q, v)
+    sv = np.linalg.svd(J, compute_uv=False)
+    assert (J.shape[0], int(np.sum(sv > 1e-10 * sv[0]))) == {"delta": (18, 15),
+                                                             "fivebar": (6, 5)}[name]
+    worst = verify.compare_with_pinocchio(m, ref, n_states=25, seed=1)
+    assert worst["qddot"] < 1e-10 and worst["Xddot"] < 1e-10, worst
+    proximal = verify.compare_with_pinocchio(m, ref, n_states=25, seed=1,
+                                             use_pin_dynamics=True)
+    assert proximal["qddot"] < 1e-10 and proximal["Xddot"] < 1e-10, proximal
+    with pytest.raises(ValueError, match="turns"):
+        verify.PinocchioReference(_model("4rrr"), platform="translation")
+
+
 def test_delta_platform_does_not_turn() -> None:
     m = _model("delta")
     f = ca.Function("R", [m.X], [m.R, m.J_p[3:, :]])
