@@ -243,6 +243,9 @@ class LimbSpec:
         base_axis).
     width : float, optional
         A Delta limb's parallelogram width (m): its rods' ends are +-width/2 along base_axis.
+    elbow_axis : tuple of 3 float, optional
+        A RUS limb's universal joint's first axis, fixed in the crank, at q = 0 (unit, fixed
+        frame; default the crank axis).
 
     Examples
     --------
@@ -277,6 +280,9 @@ class LimbSpec:
     #: a Delta limb's parallelogram width (m); its platform_axis is the rods' offset
     #: direction at the platform (platform frame), R0^T base_axis from the constant rotation
     width: float | None = None
+    #: a RUS limb's universal joint's first axis at the elbow, fixed in the crank: its
+    #: direction at q = 0 (unit, fixed frame; None: the crank axis base_axis)
+    elbow_axis: tuple[float, float, float] | None = None
     #: the passive joints' limits (docs/robots.md section 2.2), rad: a spherical or
     #: universal joint's cone half-angle about the limb's home direction at the base, the
     #: elbow (rotary limbs) and the platform; the angle range of a revolute at the base
@@ -728,8 +734,8 @@ _TOP = ("name", "coordinates", "pose", "platform", "limb_defaults", "limbs", "gr
 _LIMB = ("name", "type", "base", "platform", "base_axis", "platform_axis", "slider_axis",
          "length", "branch", "stroke", "force_max", "lower", "upper", "slider", "link",
          "actuator", "base_damping", "platform_damping", "arm", "arm_axis", "crank", "rod",
-         "width", "rod_a", "rod_b", "base_cone", "elbow_cone", "platform_cone", "base_range",
-         "elbow_range")
+         "width", "elbow_axis", "rod_a", "rod_b", "base_cone", "elbow_cone", "platform_cone",
+         "base_range", "elbow_range")
 #: every body role of the joint library (a limb may give only its type's)
 _ROLES = ("lower", "upper", "slider", "link", "crank", "rod", "rod_a", "rod_b")
 _ACTUATOR = ("transmission", "lead", "ratio", "rotor_inertia", "moving_mass", "viscous",
@@ -1042,6 +1048,7 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
     arm: float | None = None
     arm_axis: Vec3 | None = None
     width: float | None = None
+    elbow_axis: Vec3 | None = None
     if t.rotary:
         assert base_axis is not None  # needed above
         if t.chain == "planar":
@@ -1067,6 +1074,8 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
         if t.chain == "parallelogram":
             width = r.number(r.get(d, "width", "width", limb=name), "width", limb=name,
                              positive=True)
+        if t.chain == "universal" and "elbow_axis" in d:
+            elbow_axis = r.axis(d["elbow_axis"], "elbow_axis", limb=name)
     elif t.slider:
         length = r.number(r.get(d, "length", "length", limb=name), "length", limb=name,
                           positive=True)
@@ -1079,7 +1088,8 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
             if key in d:
                 raise r.fail(key, f"not used by a {tname} limb", limb=name, value=d[key])
     for key, used in (("arm", t.rotary), ("arm_axis", t.rotary),
-                      ("width", t.chain == "parallelogram")):
+                      ("width", t.chain == "parallelogram"),
+                      ("elbow_axis", t.chain == "universal")):
         if key in d and not used:
             raise r.fail(key, f"not used by a {tname} limb", limb=name, value=d[key])
     for role in _ROLES:
@@ -1136,7 +1146,7 @@ def _limb(r: _Reader, d: dict[str, Any], name: str,
                     slider_axis, length, float(branch) if branch is not None else 1.0,
                     lim, bodies, _force_max(r, d.get("force_max", force_max), "force_max",
                                             limb=name), actuator, damping, arm, arm_axis,
-                    width, *cones, *ranges)
+                    width, elbow_axis, *cones, *ranges)
 
 
 def _joint_limits(r: _Reader, d: dict[str, Any], name: str, t: LimbType

@@ -252,6 +252,9 @@ class LimbBody:
     #: (qdot, 0, 0)
     #: (its rates are its limb's J_q row, built by codegen.pipeline)
     crank: bool = False
+    #: c with Omega's spin row = (its rates' spin row) + c J_q (a RUS rod whose universal
+    #: joint's first axis, fixed in the crank, is not the crank axis), else None
+    q_rate: ca.SX | None = None
 
 
 @dataclass
@@ -641,19 +644,30 @@ def _rotary_kinematics(limb: LimbSpec, p: ca.SX, R: ca.SX, a: ca.SX, b: ca.DM,
         def link_rates(J_s: ca.SX, J_wp: ca.SX, y_l: ca.SX = y_l) -> ca.SX:
             return ca.vertcat(-y_l.T @ J_s, ca.SX.zeros(2, J_s.shape[1]))
         bodies.append(LimbBody(link, at(c, frame, link), frame, s, link_rates, origin=c))
-    else:  # RUS: the universal joint's first axis is u (fixed in the crank), the second x
-        x_r, n_x = normalize(ca.cross(u, s))
-        regular.append(("base_axis", n_x, "the rod is parallel to the universal joint's "
-                        "first axis at the elbow (|u x s| = 0): the joint is singular"))
+    else:  # RUS: the universal joint's first axis v is fixed in the crank, the second x
+        e0 = ca.DM(list(limb.elbow_axis)) if limb.elbow_axis is not None else u
+        parallel = float(ca.norm_2(ca.cross(e0, u))) < 1e-12
+        # v turns with the crank: its components on [u, r0, u x r0] at q = 0 stay on [u, r, t]
+        v = u if parallel else (float(ca.dot(e0, u)) * u + float(ca.dot(e0, r0)) * r
+                                + float(ca.dot(e0, v0)) * t)
+        x_r, n_x = normalize(ca.cross(v, s))
+        regular.append(("base_axis" if limb.elbow_axis is None else "elbow_axis", n_x,
+                        "the rod is parallel to the universal joint's first axis at the "
+                        "elbow (|v x s| = 0): the joint is singular"))
         y_r = ca.cross(s, x_r)
         frame = ca.horzcat(x_r, y_r, s)
-        ratio = ca.dot(u, s) / n_x
+        # omega = qdot u + w1 v + w2 x: omega.y = qdot u.y + w1 |v x s| gives w1, so the spin
+        # omega.s = k x.sdot + (u.s - k u.y) qdot, k = (v.s)/|v x s| (the second term
+        # vanishes for v = u, as for a universal joint at a fixed base)
+        ratio = ca.dot(v, s) / n_x
+        q_rate = None if parallel else ca.dot(u, s) - ratio * ca.dot(u, y_r)
         rod = limb.bodies[1]
 
         def rod_rates(J_s: ca.SX, J_wp: ca.SX) -> ca.SX:
             return ca.vertcat(-y_r.T @ J_s, x_r.T @ J_s, ratio * (x_r.T @ J_s))
         bodies.append(LimbBody(rod, at(c, frame, rod), frame, s, rod_rates, None,
-                               None if rod.full else ratio, origin=c))
+                               ratio if parallel and not rod.full else None, origin=c,
+                               q_rate=q_rate))
     return LimbKinematics(q, s, a, L, jq, bodies, conditions, regular, real, frame)
 
 

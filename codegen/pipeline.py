@@ -525,18 +525,22 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
 
                 def crank_dir(v: ca.SX | ca.DM, q: ca.SX = lk.q) -> ca.SX:
                     return ca.vertcat(jet.D(q, v), ca.SX.zeros(2))
+            if id(body.rates) not in rates:
+                rates[id(body.rates)] = body.rates(J_s, J_wp) if body.q_rate is None else (
+                    body.rates(J_s, J_wp) + ca.vertcat(ca.SX.zeros(2, J_qi.shape[1]),
+                                                       body.q_rate * J_qi))
             if base.pi is not None:  # a full body: its frame's origin, frame and rates
                 assert body.R is not None and body.origin is not None
-                if id(body.rates) not in rates:
-                    rates[id(body.rates)] = body.rates(J_s, J_wp)
                 o = body.origin
 
                 def o_dir(v: ca.SX | ca.DM, o: ca.SX | ca.DM = o) -> ca.SX:
                     return jet.D(o, v) if isinstance(o, ca.SX) else ca.SX.zeros(3)
 
                 def f_om_dir(v: ca.SX | ca.DM, rates: Rates = body.rates,
-                             s_dir: Callable[[ca.SX | ca.DM], ca.SX] = s_dir) -> ca.SX:
-                    return rates(s_dir(v), wp_dir(v))
+                             s_dir: Callable[[ca.SX | ca.DM], ca.SX] = s_dir,
+                             c_q: ca.SX | None = body.q_rate, q: ca.SX = lk.q) -> ca.SX:
+                    w = rates(s_dir(v), wp_dir(v))
+                    return w if c_q is None else w + ca.vertcat(0, 0, c_q * jet.D(q, v))
                 Rf = body.R if isinstance(body.R, ca.SX) else ca.SX(body.R)
                 Jo = jet.jacobian(o) if isinstance(o, ca.SX) else ca.SX.zeros(3, X.shape[0])
                 out.append(FullBody(base.name, base.pi, ca.SX(o) if isinstance(o, ca.DM)
@@ -546,8 +550,6 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
             # (the kernels use neither R nor the world-frame Jw: it is the model's)
             jb = Body(base.name, body.r, body.s if body.R is None else body.R,
                       jet.jacobian(body.r), base.Jw, base.m, base.I_body)
-            if id(body.rates) not in rates:
-                rates[id(body.rates)] = body.rates(J_s, J_wp)
             Om = rates[id(body.rates)]
             axial = None if body.axial is None else (*body.axial, J_qi)
 
@@ -559,8 +561,10 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
                 continue
 
             def om_dir(v: ca.SX | ca.DM, rates: Rates = body.rates,
-                       s_dir: Callable[[ca.SX | ca.DM], ca.SX] = s_dir) -> ca.SX:
-                return rates(s_dir(v), wp_dir(v))
+                       s_dir: Callable[[ca.SX | ca.DM], ca.SX] = s_dir,
+                       c_q: ca.SX | None = body.q_rate, q: ca.SX = lk.q) -> ca.SX:
+                w = rates(s_dir(v), wp_dir(v))
+                return w if c_q is None else w + ca.vertcat(0, 0, c_q * jet.D(q, v))
             out.append(DynamicBody(jb, Om, gyroscopic=True, lin_dir=lin_dir,
                                    om_dir=crank_dir if body.crank else om_dir,
                                    axial=axial, spin_ratio=body.spin_ratio))

@@ -259,12 +259,20 @@ class PinocchioReference:
                         w0 = ca.DM(Rl0_[:, 1])
                         j_e = add_angle(j_c, u, place, f"R_{tag}",
                                         _signed_angle(ca.DM(u), w0, F_rod @ w0) - qc)
-                    else:  # RUS: a universal joint, first about u, then the rod's x
+                    else:  # RUS: a universal joint, first about v (fixed in the crank), then
+                        # about the rod's x. Its first joint frame is R_c(q) R_c(q0)^T, so that
+                        # the rod's is F (world-aligned at home): G = R_c(q0) R_c(q)^T F =
+                        # Rot(v(q0), t1) Rot(x0, t2) with v(q0) = R_c(q0) v, x0 the home x
+                        Rc0 = np.array(ca.evalf(ca.substitute(R_c, X, ca.DM(X0))), float)
+                        e0 = np.array(limb.elbow_axis if limb.elbow_axis is not None else u,
+                                      float)
+                        ax1 = Rc0 @ e0
+                        G = ca.DM(Rc0) @ R_c.T @ F_rod
                         a2 = ca.DM(Rl0_[:, 0])
-                        j_1 = add_angle(j_c, u, place, f"U_{tag}_1",
-                                        _signed_angle(ca.DM(u), a2, F_rod @ a2) - qc)
+                        j_1 = add_angle(j_c, ax1, pin.SE3(Rc0.T, elbow + off), f"U_{tag}_1",
+                                        _signed_angle(ca.DM(ax1), a2, G @ a2))
                         j_e = add_angle(j_1, Rl0_[:, 0], pin.SE3.Identity(), f"U_{tag}_2",
-                                        _signed_angle(F_rod @ a2, ca.DM(u), F_rod @ ca.DM(u)))
+                                        _signed_angle(G @ a2, ca.DM(ax1), G @ ca.DM(ax1)))
                     pm.appendBodyToJoint(j_e, inertia(spec, Rl0_, Rl0_[:, 2] * spec.com),
                                          pin.SE3.Identity())
                     f1 = add_frame(j_e, pin.SE3(np.eye(3), Rl0_[:, 2] * limb.length),

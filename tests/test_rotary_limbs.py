@@ -598,3 +598,42 @@ def test_joint_limit_refusals() -> None:
     data["limbs"][1]["elbow_range"] = [1.0, -1.0]
     e = _refused(data)
     assert (e.limb, e.field) == ("2", "elbow_range") and "min < max" in e.reason
+
+
+def _tilted_rus() -> dict[str, Any]:
+    """The 6-RUS with each universal joint's first axis tilted from the crank axis (fixed in
+    the crank: u + 0.3 r0 + 0.2 u x r0 at q = 0)."""
+    data = _data("6rus")
+    desc = description.load(ROBOTS / "6rus.toml")
+    for raw, limb in zip(data["limbs"], desc.limbs):
+        u, r0 = np.array(limb.base_axis), np.array(limb.arm_axis)
+        raw["elbow_axis"] = list(u + 0.3 * r0 + 0.2 * np.cross(u, r0))
+    return data
+
+
+def test_rus_tilted_first_axis_equals_pinocchio() -> None:
+    """The crank's rate then adds to the rod's spin (Omega's spin row gets a J_q term); the
+    Pinocchio tree has the first revolute about the tilted axis in the crank's frame."""
+    m = pipeline.build(description.from_dict(_tilted_rus(), "6rus_tilted.toml"))
+    rod = m.limbs[0].bodies[1]
+    assert rod.q_rate is not None and rod.spin_ratio is None
+    worst = verify.compare_with_pinocchio(m, verify.PinocchioReference(m), n_states=25, seed=5)
+    assert worst["position residual"] < 1e-12 and worst["velocity residual"] < 1e-12, worst
+    assert worst["qddot"] < 1e-10 and worst["Xddot"] < 1e-10, worst
+    err = verify.property_errors(m, n_states=10)
+    assert err["Mdot - 2C skew"] < 1e-12 and err["Y theta"] < 1e-12, err
+    # the comparison sees the tilt: the untilted model disagrees with this tree
+    other = verify.compare_with_pinocchio(_model("6rus"), verify.PinocchioReference(m),
+                                          n_states=3, seed=5)
+    assert other["qddot"] > 1e-6 or other["velocity residual"] > 1e-6
+
+
+def test_rus_elbow_axis_refusals() -> None:
+    data = _data("6rus")
+    data["limbs"][1]["elbow_axis"] = [0.0, 0.0, 0.0]
+    e = _refused(data)
+    assert (e.limb, e.field) == ("2", "elbow_axis")
+    data = _data("delta")
+    data["limbs"][1]["elbow_axis"] = [0.0, 0.0, 1.0]
+    e = _refused(data)
+    assert (e.limb, e.field) == ("2", "elbow_axis") and "not used" in e.reason
