@@ -132,6 +132,15 @@ def check_description(m: RobotModel) -> None:
                                    f"coordinate is {qv:.6g} {limb.type.unit}, outside the "
                                    f"stroke [{limb.stroke[0]:g}, {limb.stroke[1]:g}]",
                                    limb=limb.name)
+    # The passive joints are within their limits at the home pose (the limits' margins).
+    for limb, lk in zip(desc.limbs, m.limbs):
+        if not lk.limits:
+            continue
+        f = ca.Function("limits", [m.X], [ca.vertcat(*[e for _, e, _ in lk.limits])])
+        for (fld, _, reason), v in zip(lk.limits, np.array(f(states[0]), float).ravel()):
+            if not v >= 0:
+                raise DescriptionError(desc.source, fld, f"at the home pose {reason} "
+                                       f"(margin {v:.3g})", limb=limb.name)
     _check_mobility(m, states)
 
 
@@ -175,6 +184,34 @@ def constraint_gradients(m: RobotModel) -> ca.Function:
     return ca.Function("G", [m.X], [G])
 
 
+def point_platform(desc: Description) -> bool:
+    """Whether the platform is a point of a planar robot: every limb a planar RRR joined to it
+    at the platform frame's origin, and the platform's centre there (its turn about the normal
+    is decoupled: docs/robots.md section 2).
+
+    Parameters
+    ----------
+    desc : Description
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> from importlib import resources
+    >>> from prm_sync.codegen import description
+    >>> from prm_sync.codegen.closure import point_platform
+    >>> robots = resources.files("prm_sync.examples") / "robots"
+    >>> point_platform(description.load(robots / "fivebar.toml"))
+    True
+    >>> point_platform(description.load(robots / "4rrr.toml"))
+    False
+    """
+    return (all(limb.type.chain == "planar" and not any(limb.platform) for limb in desc.limbs)
+            and not any(desc.platform.com))
+
+
 def _rank(A: np.ndarray) -> int:
     if A.size == 0:
         return 0
@@ -186,6 +223,7 @@ def _check_mobility(m: RobotModel, states: np.ndarray) -> None:
     desc = m.description
     n = desc.n_x
     G_f = constraint_gradients(m)
+    point = point_platform(desc)
     f = ca.Function("k", [m.X], [m.J_p, m.J_q, m.J0])
     for x in states:
         G = np.array(G_f(x), float)
@@ -194,19 +232,25 @@ def _check_mobility(m: RobotModel, states: np.ndarray) -> None:
             raise DescriptionError(desc.source, "pose", f"the platform pose does not depend on "
                                    f"the {n} task coordinates independently (rank of dp, "
                                    f"dR / dX is {_rank(J_p)} at X = {_fmt(x)})")
-        free = 6 - _rank(G)
+        # A point platform of a planar robot (every limb's revolute at the platform origin,
+        # the platform's centre there): its turn about the normal is decoupled (no joint or
+        # gravity has a moment about it) and taken as zero, as an SPS rod's spin.
+        twist = 5 if point else 6
+        G, J_q = G[:, :twist], J_q[:, :twist]
+        free = twist - _rank(G)
         if free != n:
             raise DescriptionError(desc.source, "pose", f"the limbs' passive joints leave the "
                                    f"platform {free} degrees of freedom, but the description "
                                    f"has {n} task coordinates (at X = {_fmt(x)}): the pose "
                                    "expressions fix motions that no joint constrains"
-                                   + (" (RSS, SPS and UPS limbs constrain no motion: six of "
+                                   + (" (RSS, RUS, SPS and UPS limbs constrain no motion: six of "
                                       "them need six task coordinates)" if all(
                                           limb.type.platform == "S" and limb.type.base in "US"
-                                          or limb.type.rotary for limb in desc.limbs) else "")
+                                          or limb.type.chain in ("rod", "universal")
+                                          for limb in desc.limbs) else "")
                                    if free > n else "the joints constrain motions that the "
                                    "pose expressions allow")
-        if _rank(np.vstack([G, J_q])) != 6 or _rank(J0) != n:
+        if _rank(np.vstack([G, J_q])) != twist or _rank(J0) != n:
             raise DescriptionError(desc.source, "limbs", "the actuators do not determine the "
                                    f"platform pose (rank of J0 is {_rank(J0)} of {n} at "
                                    f"X = {_fmt(x)})")

@@ -36,7 +36,7 @@ from .dynamics import (
     body_rate,
     body_rate_jacobian,
 )
-from .joints import LimbKinematics, Rates, limb_kinematics
+from .joints import LimbKinematics, Rates, joint_limits, limb_kinematics
 from .symbolic import (
     Body,
     SymbolicModel,
@@ -168,7 +168,8 @@ def pose(desc: Description, X: ca.SX) -> tuple[ca.SX, ca.SX]:
         assert desc.matrix is not None  # the reader gives one of rotation and matrix
         R = ca.vertcat(*[ca.horzcat(*[expressions.parse(t, symbols) for t in row])
                          for row in desc.matrix])
-    assert R is not None  # the reader refuses an empty rotation
+    if R is None:  # no rotation: the platform does not turn
+        R = ca.SX.eye(3)
     return p, R
 
 
@@ -524,18 +525,22 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
 
                 def crank_dir(v: ca.SX | ca.DM, q: ca.SX = lk.q) -> ca.SX:
                     return ca.vertcat(jet.D(q, v), ca.SX.zeros(2))
+            if id(body.rates) not in rates:
+                rates[id(body.rates)] = body.rates(J_s, J_wp) if body.q_rate is None else (
+                    body.rates(J_s, J_wp) + ca.vertcat(ca.SX.zeros(2, J_qi.shape[1]),
+                                                       body.q_rate * J_qi))
             if base.pi is not None:  # a full body: its frame's origin, frame and rates
                 assert body.R is not None and body.origin is not None
-                if id(body.rates) not in rates:
-                    rates[id(body.rates)] = body.rates(J_s, J_wp)
                 o = body.origin
 
                 def o_dir(v: ca.SX | ca.DM, o: ca.SX | ca.DM = o) -> ca.SX:
                     return jet.D(o, v) if isinstance(o, ca.SX) else ca.SX.zeros(3)
 
                 def f_om_dir(v: ca.SX | ca.DM, rates: Rates = body.rates,
-                             s_dir: Callable[[ca.SX | ca.DM], ca.SX] = s_dir) -> ca.SX:
-                    return rates(s_dir(v), wp_dir(v))
+                             s_dir: Callable[[ca.SX | ca.DM], ca.SX] = s_dir,
+                             c_q: ca.SX | None = body.q_rate, q: ca.SX = lk.q) -> ca.SX:
+                    w = rates(s_dir(v), wp_dir(v))
+                    return w if c_q is None else w + ca.vertcat(0, 0, c_q * jet.D(q, v))
                 Rf = body.R if isinstance(body.R, ca.SX) else ca.SX(body.R)
                 Jo = jet.jacobian(o) if isinstance(o, ca.SX) else ca.SX.zeros(3, X.shape[0])
                 out.append(FullBody(base.name, base.pi, ca.SX(o) if isinstance(o, ca.DM)
@@ -545,8 +550,6 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
             # (the kernels use neither R nor the world-frame Jw: it is the model's)
             jb = Body(base.name, body.r, body.s if body.R is None else body.R,
                       jet.jacobian(body.r), base.Jw, base.m, base.I_body)
-            if id(body.rates) not in rates:
-                rates[id(body.rates)] = body.rates(J_s, J_wp)
             Om = rates[id(body.rates)]
             axial = None if body.axial is None else (*body.axial, J_qi)
 
@@ -558,8 +561,10 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
                 continue
 
             def om_dir(v: ca.SX | ca.DM, rates: Rates = body.rates,
-                       s_dir: Callable[[ca.SX | ca.DM], ca.SX] = s_dir) -> ca.SX:
-                return rates(s_dir(v), wp_dir(v))
+                       s_dir: Callable[[ca.SX | ca.DM], ca.SX] = s_dir,
+                       c_q: ca.SX | None = body.q_rate, q: ca.SX = lk.q) -> ca.SX:
+                w = rates(s_dir(v), wp_dir(v))
+                return w if c_q is None else w + ca.vertcat(0, 0, c_q * jet.D(q, v))
             out.append(DynamicBody(jb, Om, gyroscopic=True, lin_dir=lin_dir,
                                    om_dir=crank_dir if body.crank else om_dir,
                                    axial=axial, spin_ratio=body.spin_ratio))
@@ -616,6 +621,13 @@ def build(desc: Description, *, check: bool = True,
 
     p, R = pose(desc, X)
     limbs = [limb_kinematics(limb, p, R) for limb in desc.limbs]
+    # the passive joints' limits, about the limbs' directions at the home pose
+    home = ca.Function("home", [X], [R] + [lk.s for lk in limbs]
+                       + [ca.SX(lk.bodies[0].R) if limb.type.rotary and lk.bodies[0].R is not None
+                          else ca.SX.eye(3) for limb, lk in zip(desc.limbs, limbs)])(desc.home())
+    R0, s0s, F0s = home[0], home[1: 1 + len(limbs)], home[1 + len(limbs):]
+    for limb, lk, s0, F0 in zip(desc.limbs, limbs, s0s, F0s):
+        lk.limits = joint_limits(limb, lk, R, list(s0.full().ravel()), R0, F0)
     q = ca.vertcat(*[lk.q for lk in limbs])
 
     J_vp = ca.jacobian(p, X)
