@@ -14,8 +14,9 @@ mechanism as a kinematic tree (docs/export.md):
 - the loops close at the platform: a spherical joint there is a point closure (MJCF
   ``connect``, Pinocchio CONTACT_3D) between the limb's end and the platform point; a revolute
   or universal joint at the platform (and a damped spherical one, whose damping needs a
-  joint) stays in the chain and ends in a stub, a body of negligible mass (`STUB_MASS`)
-  welded to the platform (``weld``, CONTACT_6D);
+  joint) stays in the chain and ends in a stub welded to the platform (``weld``,
+  CONTACT_6D); the stubs and the platform share the platform's inertia equally (welded, they
+  are one rigid body with the platform's inertia; MuJoCo refuses a moving body without mass);
 - actuators at the actuated joints: gear = the transmission ratio k (the control is the
   motor torque, tau_a / k), armature Ia k^2, joint damping Fv, frictionloss Fc and the
   offset Fo as a constant bias; passive-joint damping as joint damping.
@@ -45,10 +46,6 @@ if TYPE_CHECKING:
 
 Array = NDArray[np.float64]
 
-#: The mass (kg) and principal inertia (kg m^2) of a stub: MuJoCo refuses a moving body
-#: without mass; their gravity and inertia forces are below 1e-8 N.
-STUB_MASS = 1e-9
-STUB_INERTIA = 1e-12
 #: MJCF simulation options: a small step, the Newton solver to a tight tolerance, and stiff
 #: equality constraints (solref's time constant is kept >= 2 timesteps by MuJoCo).
 TIMESTEP = 5e-4
@@ -361,12 +358,29 @@ class Tree:
                 joints, coords = passive("U", Rl0[:, 0], R0 @ np.array(limb.platform_axis,
                                                                         float), G,
                                          f"platform_{n}", b_plat)
-            j_t = add(Link(f"stub_{n}", j_e, end, joints, STUB_MASS, np.zeros(3),
-                           STUB_INERTIA * np.eye(3), F_p, w_p, coords, stub=True))
+            j_t = add(Link(f"stub_{n}", j_e, end, joints, 0.0, -at, np.zeros((3, 3)), F_p,
+                           w_p, coords, stub=True))
             self.closures.append(Closure(f"closure_{n}", "weld", site(f"end_{n}", j_t,
                                                                       np.zeros(3)),
                                          site(f"at_{n}", 0, at)))
+        self._share_platform()
         self._build_maps()
+
+    def _share_platform(self) -> None:
+        """Give the stubs equal shares of the platform's inertia: welded to it, they and the
+        platform are one rigid body with the platform's inertia, and no body is nearly
+        massless (MuJoCo's soft constraints scale with each row's effective inertia)."""
+        stubs = [link for link in self.links if link.stub]
+        if not stubs:
+            return
+        plat = self.links[0]
+        share = 1.0 / (len(stubs) + 1)
+        for stub in stubs:  # its origin is the platform point `at`: com -at + c_p
+            stub.mass = share * plat.mass
+            stub.com = stub.com + plat.com
+            stub.inertia = share * plat.inertia
+        plat.mass *= share
+        plat.inertia = share * plat.inertia
 
     # ----------------------------------------------------------------------------------------
     def _build_maps(self) -> None:
@@ -839,7 +853,6 @@ def urdf(tree: Tree) -> tuple[str, dict[str, Any]]:
                        "unit": a.unit} for a in tree.actuators],
         "armature": armature,
         "friction": passive,
-        "stub_mass": STUB_MASS,
         "gravity": list(map(float, desc.gravity)),
     }
     return "\n".join(out), sidecar
