@@ -788,18 +788,18 @@ def urdf(tree: Tree) -> tuple[str, dict[str, Any]]:
             out.append(f"  <link name={_attr(name)}/>")
             return
         I = link.inertia
-        out += [f"  <link name={_attr(name)}>", "    <inertial>",
+        out.extend([f"  <link name={_attr(name)}>", "    <inertial>",
                 f"      <origin xyz=\"{_v(link.com)}\" rpy=\"0 0 0\"/>",
                 f"      <mass value=\"{_f(link.mass)}\"/>",
                 f"      <inertia ixx=\"{_f(I[0, 0])}\" ixy=\"{_f(I[0, 1])}\" "
                 f"ixz=\"{_f(I[0, 2])}\" iyy=\"{_f(I[1, 1])}\" iyz=\"{_f(I[1, 2])}\" "
-                f"izz=\"{_f(I[2, 2])}\"/>", "    </inertial>", "  </link>"]
+                f"izz=\"{_f(I[2, 2])}\"/>", "    </inertial>", "  </link>"])
 
     def joint_xml(name: str, kind: str, parent: str, child: str, xyz: Any, axis: Any,
                   limits: tuple[float, float] | None, j: Joint | None) -> None:
         out.append(f"  <joint name={_attr(name)} type=\"{kind}\">")
-        out += [f"    <parent link={_attr(parent)}/>", f"    <child link={_attr(child)}/>",
-                f"    <origin xyz=\"{_v(xyz)}\" rpy=\"0 0 0\"/>"]
+        out.extend([f"    <parent link={_attr(parent)}/>", f"    <child link={_attr(child)}/>",
+                    f"    <origin xyz=\"{_v(xyz)}\" rpy=\"0 0 0\"/>"])
         if axis is not None:
             out.append(f"    <axis xyz=\"{_v(axis)}\"/>")
         if kind in ("revolute", "prismatic"):
@@ -887,15 +887,20 @@ def export(desc: Description, fmt: str, out: Path) -> list[Path]:
 
     if fmt not in FORMATS:
         raise ExportError(f"format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
+    from ..fileio import atomic_open
+
     tree = Tree(build(desc, only=()))
     if fmt == "mjcf":
-        out.write_text(mjcf(tree))
+        with atomic_open(out) as f:
+            f.write(mjcf(tree))
         return [out]
     text, sidecar = urdf(tree)
     side = sidecar_path(out)
     sidecar["urdf"] = out.name
-    out.write_text(text)
-    side.write_text(json.dumps(sidecar, indent=2) + "\n")
+    with atomic_open(side) as f:
+        f.write(json.dumps(sidecar, indent=2) + "\n")
+    with atomic_open(out) as f:
+        f.write(text)
     return [out, side]
 
 

@@ -57,7 +57,8 @@ SIGPIPE = int(getattr(signal, "SIGPIPE", 13))
 
 __all__ = ["CLAIMS_SECTION", "FIGURE_FORMATS", "FORCE_CHOICES", "NOISE_CONTROLLER",
            "NOISE_LEVELS", "CommandError", "build_parser", "cmd_adaptation", "cmd_demo",
-           "cmd_examples", "cmd_excitation", "cmd_export", "cmd_figures", "cmd_generate",
+           "cmd_examples", "cmd_excitation", "cmd_export", "cmd_export_model", "cmd_figures",
+           "cmd_generate",
            "cmd_identify", "cmd_model", "cmd_simulate", "cmd_study", "cmd_sweep",
            "cmd_sweep_export", "cmd_sweep_figures", "main"]
 
@@ -143,6 +144,80 @@ def _add_generate(sub: Any) -> None:
     gen.add_argument("--no-build", action="store_true",
                      help="only write the sources (make generate uses this for generated/)")
     gen.set_defaults(func=cmd_generate)
+
+
+def _add_export_model(sub: Any) -> None:
+    """export-model."""
+    em = sub.add_parser(
+        "export-model", help="write a robot as MJCF (MuJoCo) or URDF with its loop closures",
+        description="Write the mechanism of a robot description (or of the description a "
+        "configuration names) as MJCF, with the loop closures as equality constraints, the "
+        "actuators, bodies, transmissions and friction, or as URDF of the spanning tree and "
+        "a sidecar NAME.closures.json of the closures (docs/export.md). Needs casadi.")
+    em.add_argument("source", type=Path, nargs="?", default=None, metavar="CONFIG_OR_DESCRIPTION",
+                    help="a robot description (docs/robots.md) or a configuration TOML "
+                         "(default: the paper's robot)")
+    em.add_argument("--format", choices=("mjcf", "urdf"), required=True,
+                    help="mjcf: one MuJoCo XML file; urdf: the URDF and its closure sidecar")
+    em.add_argument("--out", type=Path, required=True,
+                    help="the file to write (urdf: the sidecar goes beside it, "
+                         "NAME.closures.json)")
+    em.set_defaults(func=cmd_export_model)
+
+
+def cmd_export_model(args: argparse.Namespace) -> int:
+    """``prm-sync export-model``: a description as MJCF or URDF (`codegen.export_model`).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+
+    Returns
+    -------
+    int
+        0.
+
+    Raises
+    ------
+    CommandError
+        If casadi is missing, or the source is not a readable description or configuration.
+
+    Examples
+    --------
+    >>> import contextlib, io, pathlib, tempfile
+    >>> from prm_sync.cli import main
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "robot.xml"
+    >>> with contextlib.redirect_stdout(io.StringIO()) as text:
+    ...     code = main(["export-model", "--format", "mjcf", "--out", str(out)])
+    >>> code, out.read_text().startswith("<mujoco")
+    (0, True)
+    """
+    import importlib.util
+    import tomllib
+
+    if importlib.util.find_spec("casadi") is None:
+        raise CommandError("export-model needs casadi: pip install 'prm-sync[codegen]'")
+    from .codegen import description
+    from .codegen.export_model import ExportError, export
+
+    try:
+        if args.source is None:
+            desc = description.from_config(config.load())
+        else:
+            try:
+                data = tomllib.loads(args.source.read_text())
+            except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+                raise CommandError(f"{args.source}: {exc}") from None
+            desc = (description.load(args.source) if "coordinates" in data
+                    else description.for_config(config.load(args.source)))
+        if args.out.parent and not args.out.parent.is_dir():
+            raise CommandError(f"--out: no directory {args.out.parent}")
+        written = export(desc, args.format, args.out)
+    except (ValueError, ExportError) as exc:
+        raise CommandError(str(exc)) from None
+    for path in written:
+        print(f"wrote {path}")
+    return 0
 
 
 def _add_study(sub: Any) -> None:
@@ -350,7 +425,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     for add in (_add_generate, _add_model, _add_runs, _add_study, _add_identify,
-                _add_adaptation, _add_sweep, _add_excitation, _add_export, _add_examples):
+                _add_adaptation, _add_sweep, _add_excitation, _add_export, _add_export_model,
+                _add_examples):
         add(sub)
     return parser
 
