@@ -816,6 +816,7 @@ def urdf(tree: Tree) -> tuple[str, dict[str, Any]]:
             if j.damping or j.frictionloss:
                 passive[name] = {"damping": j.damping, "coulomb": j.frictionloss}
 
+    ball_damping: list[dict[str, Any]] = []
     for link in tree.links:
         parent = tree.links[link.parent].name if link.parent >= 0 else "base"
         chain: list[tuple[str, str, Any, Joint]] = []  # (urdf joint, type, axis, joint)
@@ -823,9 +824,13 @@ def urdf(tree: Tree) -> tuple[str, dict[str, Any]]:
             if j.kind == "free":
                 chain.append((j.name, "floating", None, j))
             elif j.kind == "ball":
+                # its damping -b omega is not per-axis on the angles' rates: in the sidecar
                 for ax, e in zip("xyz", np.eye(3)):
-                    jj = Joint(f"{j.name}_{ax}", "hinge", e, j.damping)
+                    jj = Joint(f"{j.name}_{ax}", "hinge", e)
                     chain.append((jj.name, "revolute", e, jj))
+                if j.damping:
+                    ball_damping.append({"joints": [f"{j.name}_{ax}" for ax in "xyz"],
+                                         "damping": j.damping})
             else:
                 chain.append((j.name, "revolute" if j.kind == "hinge" else "prismatic",
                               j.axis, j))
@@ -834,7 +839,9 @@ def urdf(tree: Tree) -> tuple[str, dict[str, Any]]:
             child = link.name if k == len(chain) - 1 else f"{link.name}__{jname}"
             if k < len(chain) - 1:
                 link_xml(child, None)
-            joint_xml(jname, kind, prev, child, link.pos if k == 0 else np.zeros(3), axis,
+            # (a floating joint's q is the absolute pose: its origin is the base's)
+            at0 = link.pos if k == 0 and kind != "floating" else np.zeros(3)
+            joint_xml(jname, kind, prev, child, at0, axis,
                       j.limits if j.kind != "free" else None, j)
             prev = child
         link_xml(link.name, link)
@@ -853,6 +860,7 @@ def urdf(tree: Tree) -> tuple[str, dict[str, Any]]:
                        "unit": a.unit} for a in tree.actuators],
         "armature": armature,
         "friction": passive,
+        "ball_damping": ball_damping,
         "gravity": list(map(float, desc.gravity)),
     }
     return "\n".join(out), sidecar

@@ -42,12 +42,16 @@ class ClosedLoopModel:
         return [self.model.joints[self.model.getJointId(a["joint"])].idx_v
                 for a in self.sidecar["actuators"]]
 
-    def passive_forces(self, v: NDArray[np.float64]) -> NDArray[np.float64]:
+    def passive_forces(self, q: NDArray[np.float64], v: NDArray[np.float64]
+                       ) -> NDArray[np.float64]:
         """The joints' friction: -(damping v + coulomb sign(v)) at each joint of the sidecar's
-        ``friction`` table, and the actuators' offsets -Fo (the plant's law).
+        ``friction`` table, -b omega at each spherical joint of ``ball_damping`` (three
+        revolutes x, y, z: omega = E(a, b) (adot, bdot, cdot), torques -b E^T E rates), and
+        the actuators' offsets -Fo (the plant's law).
 
         Parameters
         ----------
+        q : ndarray, shape (nq,)
         v : ndarray, shape (nv,)
 
         Returns
@@ -58,6 +62,13 @@ class ClosedLoopModel:
         for name, f in self.sidecar["friction"].items():
             i = self.model.joints[self.model.getJointId(name)].idx_v
             out[i] -= f["damping"] * v[i] + f["coulomb"] * np.sign(v[i])
+        for ball in self.sidecar.get("ball_damping", []):
+            js = [self.model.joints[self.model.getJointId(n)] for n in ball["joints"]]
+            a, b = q[js[0].idx_q], q[js[1].idx_q]
+            E = np.array([[1.0, 0.0, np.sin(b)], [0.0, np.cos(a), -np.sin(a) * np.cos(b)],
+                          [0.0, np.sin(a), np.cos(a) * np.cos(b)]])
+            idx = [j.idx_v for j in js]
+            out[idx] -= ball["damping"] * (E.T @ (E @ v[idx]))
         for i, a in zip(self.actuated(), self.sidecar["actuators"]):
             out[i] -= a["offset"]
         return out
