@@ -846,12 +846,10 @@ def urdf(tree: Tree) -> tuple[str, dict[str, Any]]:
             prev = child
         link_xml(link.name, link)
     out += ["</robot>", ""]
-    closures = []
-    for c in tree.closures:
-        closures.append({
-            "name": c.name, "type": c.kind,
-            "frame1": {"link": tree.links[c.site1.link].name, "xyz": list(map(float, c.site1.pos))},
-            "frame2": {"link": tree.links[c.site2.link].name, "xyz": list(map(float, c.site2.pos))}})
+    def frame(s: Site) -> dict[str, Any]:
+        return {"link": tree.links[s.link].name, "xyz": [float(x) for x in s.pos]}
+    closures = [{"name": c.name, "type": c.kind, "frame1": frame(c.site1),
+                 "frame2": frame(c.site2)} for c in tree.closures]
     sidecar: dict[str, Any] = {
         "format": SIDECAR_FORMAT, "version": SIDECAR_VERSION, "robot": desc.name,
         "closures": closures,

@@ -334,10 +334,10 @@ def test_cli_writes_every_example(fmt, tmp_path):
 
 def test_cli_refuses_bad_input(tmp_path):
     bad = tmp_path / "bad.toml"
-    bad.write_text("coordinates = 3\n")
+    bad.write_text('name = "x"\ncoordinates = 3\n')
     for args in (["export-model", str(bad), "--format", "mjcf", "--out", str(tmp_path / "a")],
                  ["export-model", "--format", "sdf", "--out", str(tmp_path / "a")]):
         r = subprocess.run([sys.executable, "-m", "prm_sync", *args], capture_output=True,
                            text=True, timeout=120)
         assert r.returncode == 2
-        assert "coordinates" in r.stderr or "--format" in r.stderr
+        assert ("bad.toml" in r.stderr and "coordinates" in r.stderr) or "--format" in r.stderr
