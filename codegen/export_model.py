@@ -210,12 +210,14 @@ class Tree:
 
         def frame_of(lk: Any) -> ca.SX:
             if lk.frame is not None:
-                return lk.frame
+                frame: ca.SX = lk.frame
+                return frame
             s = lk.s  # some frame with z along the rod: its spin is immaterial
             s0 = num(s).ravel()
             x = ca.cross(ca.DM(_perpendicular(s0)), s)
             x = x / ca.norm_2(x)
-            return ca.horzcat(x, ca.cross(s, x), s)
+            out: ca.SX = ca.horzcat(x, ca.cross(s, x), s)
+            return out
 
         def passive(kind: str, axis: Array | None, Rl0: Array, G: ca.SX, name: str,
                     b: float) -> tuple[list[Joint], list[ca.SX]]:
@@ -616,7 +618,8 @@ def _quat(F: Array) -> Array:
         v[k] = (F[k, i] + F[i, k]) / s
         q = [(F[k, j] - F[j, k]) / s, *v]
     out = np.array(q, float)
-    return out / np.linalg.norm(out)
+    unit: Array = out / np.linalg.norm(out)
+    return unit
 
 
 def _rot(q: Array) -> Array:
