@@ -58,12 +58,29 @@ FORMATS = ("mjcf", "urdf")
 
 
 class ExportError(ValueError):
-    """A description the exporter cannot write (what, and why)."""
+    """A description the exporter cannot write (what, and why).
+
+    Examples
+    --------
+    >>> from prm_sync.codegen.export_model import ExportError
+    >>> issubclass(ExportError, ValueError)
+    True
+    """
 
 
 @dataclass
 class Joint:
-    """One joint of the tree, in the frame of the body it moves (world-aligned at home)."""
+    """One joint of the tree, in the frame of the body it moves (world-aligned at home).
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description, pipeline
+    >>> from prm_sync.codegen.export_model import Tree
+    >>> tree = Tree(pipeline.build(description.from_config(config.load()), only=()))
+    >>> [(j.name, j.kind) for j in tree.links[1].joints]   # limb 1 is SPR: S at the base
+    [('base_1', 'ball')]
+    """
     name: str
     kind: str  # "hinge", "slide", "ball", "free"
     axis: Array | None = None
@@ -75,7 +92,17 @@ class Joint:
 
 @dataclass
 class Link:
-    """A body of the tree and how it moves with the task state."""
+    """A body of the tree and how it moves with the task state.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description, pipeline
+    >>> from prm_sync.codegen.export_model import Tree
+    >>> tree = Tree(pipeline.build(description.from_config(config.load()), only=()))
+    >>> [link.name for link in tree.links][:3]
+    ['platform', 'lower_1', 'upper_1']
+    """
     name: str
     parent: int  # index into Tree.links, -1 for the world
     pos: Array  # origin relative to the parent's, at home (world-aligned frames)
@@ -92,7 +119,17 @@ class Link:
 
 @dataclass
 class Site:
-    """A frame fixed in a link (orientation that of the link)."""
+    """A frame fixed in a link (orientation that of the link).
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description, pipeline
+    >>> from prm_sync.codegen.export_model import Tree
+    >>> tree = Tree(pipeline.build(description.from_config(config.load()), only=()))
+    >>> tree.sites[0].name, tree.links[tree.sites[0].link].name
+    ('end_1', 'stub_1')
+    """
     name: str
     link: int
     pos: Array
@@ -100,7 +137,18 @@ class Site:
 
 @dataclass
 class Closure:
-    """A loop closure: "point" (the sites' origins coincide) or "weld" (their frames do)."""
+    """A loop closure: "point" (the sites' origins coincide) or "weld" (their frames do).
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description, pipeline
+    >>> from prm_sync.codegen.export_model import Tree
+    >>> tree = Tree(pipeline.build(description.from_config(config.load()), only=()))
+    >>> c = tree.closures[0]
+    >>> c.kind, c.site1.name, c.site2.name
+    ('weld', 'end_1', 'at_1')
+    """
     name: str
     kind: str
     site1: Site
@@ -109,7 +157,18 @@ class Closure:
 
 @dataclass
 class Actuator:
-    """An actuator at an actuated joint (`prm_sync.codegen.description.ActuatorSpec`)."""
+    """An actuator at an actuated joint (`prm_sync.codegen.description.ActuatorSpec`).
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description, pipeline
+    >>> from prm_sync.codegen.export_model import Tree
+    >>> tree = Tree(pipeline.build(description.from_config(config.load()), only=()))
+    >>> a = tree.actuators[0]
+    >>> a.joint, a.gear, a.unit
+    ('actuated_1', 1.0, 'N')
+    """
     name: str
     joint: str
     gear: float
@@ -296,7 +355,7 @@ class Tree:
                     else:  # RUS: the first axis fixed in the crank, the second the rod's x
                         e0 = np.array(limb.elbow_axis if limb.elbow_axis is not None else u,
                                       float)
-                        Rc0 = np.array(F_c_abs(u, q0), float)
+                        Rc0 = _rot_about(u, q0)
                         joints, coords = passive("U", Rc0 @ e0, Rl0[:, 0], G,
                                                  f"elbow_{n}{tag}", 0.0)
                     c_r, I_r = _body_inertia(spec, Rl0, Rl0[:, 2] * float(spec.com)
@@ -592,11 +651,30 @@ class Tree:
 
     # ----------------------------------------------------------------------------------------
     def children(self, index: int) -> list[int]:
-        """The links whose parent is `index` (-1: the world), in order."""
+        """The links whose parent is `index` (-1: the world), in order.
+
+        Parameters
+        ----------
+        index : int
+            Into `links`, or -1.
+
+        Returns
+        -------
+        list of int
+
+        Examples
+        --------
+        >>> from prm_sync import config
+        >>> from prm_sync.codegen import description, pipeline
+        >>> from prm_sync.codegen.export_model import Tree
+        >>> tree = Tree(pipeline.build(description.from_config(config.load()), only=()))
+        >>> [tree.links[k].name for k in tree.children(-1)][:2]
+        ['platform', 'lower_1']
+        """
         return [k for k, link in enumerate(self.links) if link.parent == index]
 
 
-def F_c_abs(u: Array, q: float) -> Array:
+def _rot_about(u: Array, q: float) -> Array:
     """Rot(u, q) (Rodrigues)."""
     U = _cross(u)
     return np.eye(3) + math.sin(q) * U + (1 - math.cos(q)) * (U @ U)
@@ -914,5 +992,21 @@ def export(desc: Description, fmt: str, out: Path) -> list[Path]:
 
 
 def sidecar_path(urdf_path: Path) -> Path:
-    """The sidecar beside a URDF: robot.urdf -> robot.closures.json."""
+    """The sidecar beside a URDF: robot.urdf -> robot.closures.json.
+
+    Parameters
+    ----------
+    urdf_path : Path
+
+    Returns
+    -------
+    Path
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> from prm_sync.codegen.export_model import sidecar_path
+    >>> sidecar_path(Path("out/robot.urdf")).as_posix()
+    'out/robot.closures.json'
+    """
     return urdf_path.with_suffix(".closures.json")

@@ -32,13 +32,43 @@ class ClosedLoopModel:
     constraints : pinocchio.StdVec_RigidConstraintModel
     sidecar : dict
         The sidecar as read.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from prm_sync.codegen import description
+    >>> from prm_sync.codegen.export_model import export
+    >>> from prm_sync.urdf_closures import load
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "robot.urdf"
+    >>> _ = export(description.load("examples/robots/3rps_geared.toml"), "urdf", out)
+    >>> robot = load(out)                                   # needs pin (Pinocchio)
+    >>> len(robot.constraints), robot.model.nv
+    (3, 21)
     """
     model: Any
     constraints: Any
     sidecar: dict[str, Any]
 
     def actuated(self) -> list[int]:
-        """The v index of each actuated joint, in the order of the description's limbs."""
+        """The v index of each actuated joint, in the order of the description's limbs.
+
+        Returns
+        -------
+        list of int
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.codegen import description
+        >>> from prm_sync.codegen.export_model import export
+        >>> from prm_sync.urdf_closures import load
+        >>> out = pathlib.Path(tempfile.mkdtemp()) / "robot.urdf"
+        >>> _ = export(description.load("examples/robots/3rps_geared.toml"), "urdf", out)
+        >>> robot = load(out)                                   # needs pin (Pinocchio)
+        >>> idx_v = list(robot.model.idx_vs)                 # joint -> its first v index
+        >>> [robot.model.names[idx_v.index(i)] for i in robot.actuated()]
+        ['actuated_1', 'actuated_2', 'actuated_3']
+        """
         return [self.model.joints[self.model.getJointId(a["joint"])].idx_v
                 for a in self.sidecar["actuators"]]
 
@@ -57,6 +87,21 @@ class ClosedLoopModel:
         Returns
         -------
         ndarray, shape (nv,)
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync.codegen import description
+        >>> from prm_sync.codegen.export_model import export
+        >>> from prm_sync.urdf_closures import load
+        >>> out = pathlib.Path(tempfile.mkdtemp()) / "robot.urdf"
+        >>> _ = export(description.load("examples/robots/3rps_geared.toml"), "urdf", out)
+        >>> robot = load(out)                                   # needs pin (Pinocchio)
+        >>> import numpy as np, pinocchio as pin
+        >>> v = np.zeros(robot.model.nv)
+        >>> f = robot.passive_forces(pin.neutral(robot.model), v)   # at rest: -Fo only
+        >>> [float(f[i]) for i in robot.actuated()]
+        [-0.5, -0.5, -0.5]
         """
         out = np.zeros(self.model.nv)
         for name, f in self.sidecar["friction"].items():
