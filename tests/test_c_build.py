@@ -262,7 +262,7 @@ def test_example_double_matches_runtime(cfg, example_bin):
         for name, w in want.items():
             assert v[name].shape == w.shape, (tick, name)
             # achieved: equal (Y 5.7e-18; the example prints 17 digits) on 2026-12-15
-            assert norm_rel(v[name], w) <= 1e-15, (tick, name, v[name], w)
+            assert norm_rel(v[name], w) <= 5e-16, (tick, name, v[name], w)
 
 
 @needs_gcc

@@ -31,7 +31,7 @@ def test_kernel_is_scipys_kaiser_firwin(cutoff, rate):
     numtaps, beta = signal.kaiserord(FILTER_ATTENUATION_DB, FILTER_TRANSITION * cutoff / (rate / 2))
     assert abs(m - numtaps) <= 2, (m, numtaps)
     ref = signal.firwin(m, cutoff, window=("kaiser", beta), fs=rate)  # unit DC gain
-    np.testing.assert_allclose(h, ref, rtol=0, atol=1e-15)  # achieved 3.5e-18
+    np.testing.assert_allclose(h, ref, rtol=0, atol=3e-16)  # achieved 3.5e-18
 
 
 @pytest.mark.parametrize(("cutoff", "rate"), CASES)

@@ -187,7 +187,7 @@ def test_qp_against_ipopt(model, disturbed_runs):
                        {"ipopt.print_level": 0, "print_time": 0, "ipopt.tol": 1e-12,
                         "ipopt.bound_relax_factor": 0.0})
         xr = np.array(Sq(lbg=-np.inf, ubg=hq)["x"]).ravel()
-        np.testing.assert_allclose(res.x, xr, atol=1e-9)  # achieved 9.0e-12
+        np.testing.assert_allclose(res.x, xr, atol=5e-10)  # achieved 9.0e-12
         assert np.all(Gq @ res.x <= hq + 1e-12) and np.all(res.z >= 0)
         # KKT: stationarity and complementarity.
         assert np.max(np.abs(Hq @ res.x + g + Gq.T @ res.z)) <= 1e-8
