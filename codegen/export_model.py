@@ -761,6 +761,7 @@ def mjcf(tree: Tree) -> str:
            "  </option>",
            "  <default>",
            f'    <equality solref="{_v(SOLREF)}" solimp="{_v(SOLIMP)}"/>',
+           f'    <joint solreffriction="{_v(SOLREF)}" solimpfriction="{_v(SOLIMP)}"/>',
            '    <geom contype="0" conaffinity="0" group="1" size="0.01" '
            'rgba="0.6 0.6 0.7 1"/>',
            '    <site size="0.008" rgba="0.9 0.4 0.2 1"/>',

@@ -3,8 +3,8 @@
 MuJoCo: at 25 workspace states with random velocities and actuator forces, (1) the exported
 model's own quantities (MuJoCo's mass matrix, bias, passive and actuator forces, the closures'
 site Jacobians and their velocity-product accelerations) solved as hard constraints equal the
-generated forward dynamics; (2) MuJoCo's solver itself, at zero velocity (its constraint rows
-have no Jdot v term: docs/export.md), agrees to its softness, and the softness extrapolated to
+generated forward dynamics; (2) MuJoCo's solver itself, moving fast (its frictionloss sliding)
+and at rest (its frictionloss off), agrees to its softness, and the softness extrapolated to
 zero agrees much closer. URDF: Pinocchio's model has the description's masses, the home pose's
 frames, and pin.constraintDynamics with the sidecar's closures equals the generated model.
 """
@@ -115,7 +115,8 @@ def _hard(mujoco, m, d, tree):
     return a_p + Z @ np.linalg.solve(Z.T @ M @ Z, Z.T @ (f - M @ a_p))
 
 
-MJ_ROBOTS = ["3rps", "6ups", "3rps_geared", "6rss", "delta", "2rpu_2spr"]
+MJ_ROBOTS = ["3rps", "6ups", "3rps_geared", "6ups_screw", "2rpu_2spr", "6rss", "delta",
+             "fivebar", "4rrr", "6rus"]
 
 
 @pytest.mark.parametrize("name", MJ_ROBOTS)
@@ -137,29 +138,38 @@ def test_mjcf_dynamics_equal_the_generated_model(name):
     desc, model, tree = robot(name)
     mujoco, m, d = _mj(tree)
     worst = {"hard": 0.0, "solver": 0.0, "extrapolated": 0.0}
-    zero = np.zeros(desc.n_x)
     eps = [(1 - dd) / dd for dd in (0.999, 0.9999)]
+    off = int(mujoco.mjtDisableBit.mjDSBL_FRICTIONLOSS)
+
+    def solver(x, xd, tau, xdd):
+        """MuJoCo's own solver at two softnesses, and extrapolated to none."""
+        out = []
+        for dd in (0.999, 0.9999):
+            m.eq_solimp[:, :2] = dd
+            mujoco.mj_forward(m, d)
+            out.append(_task(m, tree, x, xd, d.qacc))
+        ext = (eps[0] * out[1] - eps[1] * out[0]) / (eps[0] - eps[1])  # linear in eps -> 0
+        scale = np.abs(xdd).max()
+        worst["solver"] = max(worst["solver"], np.abs(out[1] - xdd).max() / scale)
+        worst["extrapolated"] = max(worst["extrapolated"], np.abs(ext - xdd).max() / scale)
+
     for x, xd, tau in states(desc):
         xdd = generated(model, desc, x, xd, tau)
         _set(m, d, tree, x, xd, tau)
         mujoco.mj_forward(m, d)
         err = np.abs(_task(m, tree, x, xd, _hard(mujoco, m, d, tree)) - xdd).max()
         worst["hard"] = max(worst["hard"], err / np.abs(xdd).max())
-        # MuJoCo's solver at zero velocity; its frictionloss (static there) off: the plant's
+        # MuJoCo's solver moving fast (its frictionloss then slides: -Fc sign(qdot)) ...
+        fast = 10.0 * xd
+        _set(m, d, tree, x, fast, tau)
+        solver(x, fast, tau, generated(model, desc, x, fast, tau))
+        # ... and at rest, its frictionloss (static friction there) off: the plant's
         # Coulomb term sign(0) Fc is zero
-        xdd0 = generated(model, desc, x, zero, tau)
+        zero = np.zeros(desc.n_x)
         _set(m, d, tree, x, zero, tau)
-        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_FRICTIONLOSS)
-        out = []
-        for dd in (0.999, 0.9999):
-            m.eq_solimp[:, :2] = dd
-            mujoco.mj_forward(m, d)
-            out.append(_task(m, tree, x, zero, d.qacc))
-        m.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_FRICTIONLOSS)
-        scale = np.abs(xdd0).max()
-        worst["solver"] = max(worst["solver"], np.abs(out[1] - xdd0).max() / scale)
-        ext = (eps[0] * out[1] - eps[1] * out[0]) / (eps[0] - eps[1])  # linear in eps -> 0
-        worst["extrapolated"] = max(worst["extrapolated"], np.abs(ext - xdd0).max() / scale)
+        m.opt.disableflags |= off
+        solver(x, zero, tau, generated(model, desc, x, zero, tau))
+        m.opt.disableflags &= ~off
     print(name, worst)
     assert worst["hard"] < 1e-11
     # the over-constrained 2RPU-2SPR: its redundant welds share the softness unevenly
