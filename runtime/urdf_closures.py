@@ -35,15 +35,21 @@ class ClosedLoopModel:
 
     Examples
     --------
-    >>> import pathlib, tempfile
+    >>> import dataclasses, pathlib, tempfile
+    >>> from prm_sync import config
     >>> from prm_sync.codegen import description
+    >>> from prm_sync.codegen.description import ActuatorSpec
     >>> from prm_sync.codegen.export_model import export
     >>> from prm_sync.urdf_closures import load
+    >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR, geared
+    >>> gear = ActuatorSpec("gear", 50.0, 1e-4, 20.0, 5.0, 0.5)
+    >>> desc = dataclasses.replace(desc, limbs=tuple(
+    ...     dataclasses.replace(limb, actuator=gear) for limb in desc.limbs))
     >>> out = pathlib.Path(tempfile.mkdtemp()) / "robot.urdf"
-    >>> _ = export(description.load("examples/robots/3rps_geared.toml"), "urdf", out)
+    >>> _ = export(desc, "urdf", out)
     >>> robot = load(out)                                   # needs pin (Pinocchio)
-    >>> len(robot.constraints), robot.model.nv
-    (3, 21)
+    >>> len(robot.constraints), robot.sidecar["armature"]["actuated_1"]   # Ia k^2
+    (4, 0.25)
     """
     model: Any
     constraints: Any
@@ -58,16 +64,22 @@ class ClosedLoopModel:
 
         Examples
         --------
-        >>> import pathlib, tempfile
+        >>> import dataclasses, pathlib, tempfile
+        >>> from prm_sync import config
         >>> from prm_sync.codegen import description
+        >>> from prm_sync.codegen.description import ActuatorSpec
         >>> from prm_sync.codegen.export_model import export
         >>> from prm_sync.urdf_closures import load
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR, geared
+        >>> gear = ActuatorSpec("gear", 50.0, 1e-4, 20.0, 5.0, 0.5)
+        >>> desc = dataclasses.replace(desc, limbs=tuple(
+        ...     dataclasses.replace(limb, actuator=gear) for limb in desc.limbs))
         >>> out = pathlib.Path(tempfile.mkdtemp()) / "robot.urdf"
-        >>> _ = export(description.load("examples/robots/3rps_geared.toml"), "urdf", out)
+        >>> _ = export(desc, "urdf", out)
         >>> robot = load(out)                                   # needs pin (Pinocchio)
         >>> idx_v = list(robot.model.idx_vs)                 # joint -> its first v index
         >>> [robot.model.names[idx_v.index(i)] for i in robot.actuated()]
-        ['actuated_1', 'actuated_2', 'actuated_3']
+        ['actuated_1', 'actuated_2', 'actuated_3', 'actuated_4']
         """
         return [self.model.joints[self.model.getJointId(a["joint"])].idx_v
                 for a in self.sidecar["actuators"]]
@@ -90,18 +102,24 @@ class ClosedLoopModel:
 
         Examples
         --------
-        >>> import pathlib, tempfile
+        >>> import dataclasses, pathlib, tempfile
+        >>> from prm_sync import config
         >>> from prm_sync.codegen import description
+        >>> from prm_sync.codegen.description import ActuatorSpec
         >>> from prm_sync.codegen.export_model import export
         >>> from prm_sync.urdf_closures import load
+        >>> desc = description.from_config(config.load())      # the paper's 2RPU-2SPR, geared
+        >>> gear = ActuatorSpec("gear", 50.0, 1e-4, 20.0, 5.0, 0.5)
+        >>> desc = dataclasses.replace(desc, limbs=tuple(
+        ...     dataclasses.replace(limb, actuator=gear) for limb in desc.limbs))
         >>> out = pathlib.Path(tempfile.mkdtemp()) / "robot.urdf"
-        >>> _ = export(description.load("examples/robots/3rps_geared.toml"), "urdf", out)
+        >>> _ = export(desc, "urdf", out)
         >>> robot = load(out)                                   # needs pin (Pinocchio)
         >>> import numpy as np, pinocchio as pin
         >>> v = np.zeros(robot.model.nv)
         >>> f = robot.passive_forces(pin.neutral(robot.model), v)   # at rest: -Fo only
         >>> [float(f[i]) for i in robot.actuated()]
-        [-0.5, -0.5, -0.5]
+        [-0.5, -0.5, -0.5, -0.5]
         """
         out = np.zeros(self.model.nv)
         for name, f in self.sidecar["friction"].items():
