@@ -17,6 +17,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -262,9 +263,10 @@ def test_urdf_masses_inertias_and_home_frames(name, tmp_path):
     for b in bodies[1:]:  # each limb body's mass and its rotational inertia's invariants
         I = pm.inertias[pm.frames[pm.getFrameId(b.name)].parentJoint]
         assert I.mass == pytest.approx(b.mass, rel=1e-12)
-        ev = np.sort(np.linalg.eigvalsh(I.inertia))
-        if not any(b.products):
-            assert ev == pytest.approx(np.sort(b.inertia), rel=1e-9, abs=1e-15)
+        (Ixx, Iyy, Izz), (Ixy, Ixz, Iyz) = b.inertia, b.products
+        I_c = np.array([[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]])
+        assert np.linalg.eigvalsh(I.inertia) == pytest.approx(np.linalg.eigvalsh(I_c),
+                                                              rel=1e-9, abs=1e-15)
     # home pose: the limbs' base joints where the description puts them, the closures shut
     q, _, _ = tree.pinocchio_state(desc.home(), np.zeros(desc.n_x))
     qv = pin.neutral(pm)
@@ -298,6 +300,8 @@ def test_urdf_constraint_dynamics_equal_the_generated_model(name, tmp_path):
     pin.initConstraintDynamics(pm, data, models, datas)
     prox = pin.ProximalSettings(1e-14, 1e-10, 100)
     free = pm.joints[pm.getJointId("platform_free")]
+    pose = ca.Function("pose", [model.X], [model.p, model.R])
+    R0 = np.array(pose(desc.home())[1], float)
     worst = 0.0
     for x, xd, tau in states(desc):
         xdd = generated(model, desc, x, xd, tau)
@@ -310,6 +314,17 @@ def test_urdf_constraint_dynamics_equal_the_generated_model(name, tmp_path):
         t = np.zeros(pm.nv)
         t[robot_.actuated()] = tau
         t += robot_.passive_forces(qv, vv)
+        # the kinematics: the platform where the model puts it, every closure shut
+        kin = pm.createData()
+        pin.forwardKinematics(pm, kin, qv)
+        p, R = (np.array(o, float) for o in pose(x))
+        M_p = kin.oMi[pm.getJointId("platform_free")]
+        assert np.abs(M_p.translation - p.ravel()).max() < 1e-14
+        assert np.abs(M_p.rotation - R @ R0.T).max() < 1e-14
+        for c in models:
+            M1 = kin.oMi[c.joint1_id] * c.joint1_placement
+            M2 = kin.oMi[c.joint2_id] * c.joint2_placement
+            assert np.abs(M1.translation - M2.translation).max() < 1e-13
         a = pin.constraintDynamics(pm, data, qv, vv, t, models, datas, prox)
         joints, J, bias = tree.velocity_map(x, xd, "pinocchio")
         assert joints[0][0] == "platform_free"
