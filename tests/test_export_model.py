@@ -366,3 +366,17 @@ def test_cli_refuses_bad_input(tmp_path):
                            text=True, timeout=120)
         assert r.returncode == 2
         assert ("bad.toml" in r.stderr and "coordinates" in r.stderr) or "--format" in r.stderr
+
+
+def test_damping_of_a_rotary_limb_is_refused():
+    """The formats would need its law on the elbow joints: refused, naming the limb."""
+    import dataclasses
+
+    from prm_sync.codegen.export_model import ExportError
+
+    desc = description.load(ROBOTS / "6rss.toml")
+    limbs = list(desc.limbs)
+    limbs[2] = dataclasses.replace(limbs[2], damping=(0.01, 0.0))
+    damped = dataclasses.replace(desc, limbs=tuple(limbs))
+    with pytest.raises(ExportError, match=f"limb '{limbs[2].name}'"):
+        Tree(pipeline.build(damped, only=(), check=False))
