@@ -19,14 +19,14 @@ from typing import Any
 
 import casadi as ca
 
-from prm_sync import fileio, theta_layout
+from prm_sync import fileio, theta_layout, units
 from prm_sync.config import MAX_TRAJECTORY_TERMS, RobotConfig
 from prm_sync.config.settings import BOUNDS, Bound
 from prm_sync.library import META_FILE
 from prm_sync.names import c_comment, c_string
 
 from . import base_parameters, description, pipeline
-from .description import Description, DescriptionError
+from .description import Description
 from .emit_c import Kernel, emit_kernel, emit_lane_kernel
 from .signatures import Signature, signatures
 
@@ -34,16 +34,20 @@ from .signatures import Signature, signatures
 KERNELS = (
     "inverse_kinematics", "jacobian", "jacobian_dot_times_xdot", "pose_from_rotation",
     "mass_matrix", "coriolis", "gravity", "bias", "forward_dynamics", "regressor",
-    "actuator_forces", "base_regressor", "base_parameters", "plant_acceleration",
+    "actuator_forces", "base_regressor", "base_parameters", "plant_acceleration", "margins",
 )
 #: Kernels also emitted for PRM_LANES points at once (emit_lane_kernel): those of the closed
 #: loop's period, which prm_simulate_many advances for several runs in lockstep.
 LANE_KERNELS = ("plant_acceleration", "regressor", "base_regressor", "actuator_forces")
 #: Functions the pipeline must make (the base ones follow from the regressor).
-_PIPELINE = tuple(k for k in KERNELS if k not in ("base_regressor", "base_parameters"))
+_PIPELINE = tuple(k for k in KERNELS if k not in ("base_regressor", "base_parameters",
+                                                  "margins"))
 #: Kernels only some descriptions have (docs/robots.md): pose_from_rotation needs
-#: [pose] from_rotation = true.
-OPTIONAL = ("pose_from_rotation",)
+#: [pose] from_rotation = true; margins a robot whose limbs have a real-solution condition or
+#: a passive-joint limit (`margin_table`).
+OPTIONAL = ("pose_from_rotation", "margins")
+#: The kinds of margin, in the order the C checks them, and the status of a negative one
+MARGIN_KINDS = {"real": "PRM_ERR_NO_SOLUTION", "limit": "PRM_ERR_JOINT_LIMIT"}
 #: Every file generate() writes; nothing else belongs in its output directory.
 OUTPUTS = ("prm_config.h", "prm_kernels.h", "prm_kernels.c", "prm_lanes.h", "prm_lanes.c",
            META_FILE, "__init__.py")
@@ -165,8 +169,31 @@ def _robot_section(cfg: RobotConfig, desc: Description) -> str:
     return "\n".join(lines) + "\n\n"
 
 
+def _margins_section(desc: Description, margins: list[tuple[int, str, str, str]]) -> str:
+    """The actuators' kinds of coordinate and the table of the pose's margins (prm.c)."""
+    lengths = [int(limb.type.unit == "m") for limb in desc.limbs]
+    lines = ["/* Each actuated coordinate: 1 a length (m: 0 <= stroke_min and the zero-length",
+             " * check PRM_LIMB_MIN apply), 0 an angle (rad, a crank: any stroke in [-pi, pi]). */",
+             f"#define PRM_Q_IS_LENGTH_INIT {{{', '.join(map(str, lengths))}}}",
+             "/* The margins of a pose, prm_k_margins(X), each >= 0 where it is fine, checked",
+             " * in this order before the inverse kinematics (prm.c): per margin its limb and",
+             " * kind, 0 a real solution exists (else PRM_ERR_NO_SOLUTION), 1 a passive joint",
+             " * within its limit (else PRM_ERR_JOINT_LIMIT); prm_meta.json's MARGINS names them.",
+             *(f" *   margin[{k}]: limb {c_comment(desc.limbs[i].name)}, {kind}, "
+               f"{c_comment(fld)}" for k, (i, kind, fld, _) in enumerate(margins)),
+             " */",
+             f"#define PRM_N_MARGINS {len(margins)}",
+             f"#define PRM_MARGINS_SIZE {max(len(margins), 1)} /* prm_margins' array */"]
+    if margins:
+        lines += [f"#define PRM_MARGIN_LIMB_INIT {{{', '.join(str(m[0]) for m in margins)}}}",
+                  "#define PRM_MARGIN_KIND_INIT {"
+                  + ", ".join(str(list(MARGIN_KINDS).index(m[1])) for m in margins) + "}"]
+    return "\n".join(lines) + "\n\n"
+
+
 def config_header(cfg: RobotConfig, desc: Description,
-                  base: base_parameters.BaseParameters) -> str:
+                  base: base_parameters.BaseParameters,
+                  margins: list[tuple[int, str, str, str]] | None = None) -> str:
     """The text of prm_config.h: sizes, geometry, generation id, base parameters, defaults.
 
     Parameters
@@ -177,6 +204,8 @@ def config_header(cfg: RobotConfig, desc: Description,
         Its mechanism (`prm_sync.codegen.description.for_config`).
     base : BaseParameters
         Its base parameters.
+    margins : list of (int, str, str, str), optional
+        (limb index, kind, field, reason) of each margin (`margin_table`); none if None.
 
     Returns
     -------
@@ -237,6 +266,7 @@ def config_header(cfg: RobotConfig, desc: Description,
           " * the same, so the runtime can refuse a library built from another generation. */\n"
         + f'#define PRM_GENERATION_ID "{_ID_PLACEHOLDER}"\n\n'
         + _robot_section(cfg, desc)
+        + _margins_section(desc, margins or [])
         + _theta_section(desc)
         + bounds_section()
         + "/* Base parameters beta = P theta (prm_k_base_parameters), Y theta = Y_b beta:\n"
@@ -245,7 +275,8 @@ def config_header(cfg: RobotConfig, desc: Description,
         + geometry
         + "/* Initializers for prm_model (prm.h) with the configured values. */\n"
         + f"#define PRM_THETA_INIT {{{theta_lines}}}\n"
-        + "/* Each actuator's stroke (m), in the limbs' order. */\n"
+        + "/* Each actuator's stroke (m, or rad for an angle: PRM_Q_IS_LENGTH_INIT), in the "
+          "limbs' order. */\n"
         + f"#define PRM_STROKE_MIN_INIT {_c_list(lo for lo, _ in lim.strokes)}\n"
         + f"#define PRM_STROKE_MAX_INIT {_c_list(hi for _, hi in lim.strokes)}\n"
         + "#define PRM_LIMITS_INIT {" + limits + "}\n"
@@ -393,7 +424,8 @@ def lanes_source(cfg: RobotConfig, lanes: list[Kernel]) -> str:
 
 
 def meta_json(cfg: RobotConfig, desc: Description, base: base_parameters.BaseParameters,
-              sigs: tuple[Signature, ...], kernels: list[Kernel]) -> str:
+              sigs: tuple[Signature, ...], kernels: list[Kernel],
+              margins: list[tuple[int, str, str, str]] | None = None) -> str:
     """The text of prm_meta.json: what the runtime needs to know about a generation.
 
     Sizes, names, the base-parameter map, the batch signatures, operation counts and the
@@ -412,6 +444,8 @@ def meta_json(cfg: RobotConfig, desc: Description, base: base_parameters.BasePar
         The batch table.
     kernels : list of Kernel
         The emitted kernels (for their operation counts).
+    margins : list of (int, str, str, str), optional
+        (limb index, kind, field, reason) of each margin (`margin_table`); none if None.
 
     Returns
     -------
@@ -443,6 +477,11 @@ def meta_json(cfg: RobotConfig, desc: Description, base: base_parameters.BasePar
         "COORDINATE_RANGES": [(c.lower, c.upper) for c in desc.coordinates],
         "HOME": desc.home(),
         "LIMB_NAMES": [limb.name for limb in desc.limbs],
+        # Each actuated coordinate's unit (the joint library's LimbType.unit) and its effort's
+        "ACTUATOR_UNITS": [limb.type.unit for limb in desc.limbs],
+        "EFFORT_UNITS": [units.effort(limb.type.unit) for limb in desc.limbs],
+        # The pose's margins (prm_k_margins, prm_config.h): [limb, kind, field, reason]
+        "MARGINS": [[desc.limbs[i].name, kind, fld, why] for i, kind, fld, why in margins or []],
         "BODY_NAMES": [b.name for b in desc.bodies()],
         "THETA_NAMES": desc.theta_names,
         "THETA": [float(v) for v in desc.theta()],
@@ -471,39 +510,47 @@ def meta_json(cfg: RobotConfig, desc: Description, base: base_parameters.BasePar
     return "{\n" + ",\n".join(lines) + "\n}\n"
 
 
-def refuse_rotary(desc: Description) -> None:
-    """Refuse a description with a rotary (RSS) limb: the compiled runtime labels every
-    actuated coordinate in m and its effort in N, so it cannot take one yet (issue 29).
+def margin_table(model: pipeline.RobotModel) -> list[tuple[int, str, str, str, ca.SX]]:
+    """The pose's margins: every limb's real-solution conditions (`LimbKinematics.real`),
+    then every limb's passive-joint limits (`LimbKinematics.limits`), each non-negative where
+    the pose is fine.
 
     Parameters
     ----------
-    desc : Description
+    model : RobotModel
 
-    Raises
-    ------
-    DescriptionError
-        Naming the first rotary limb.
+    Returns
+    -------
+    list of (int, str, str, str, casadi.SX)
+        (limb index, kind "real" or "limit", field, reason, expression), in the order the C
+        checks them: a pose where a limb has no solution is PRM_ERR_NO_SOLUTION before any
+        limit (whose expression means nothing there).
 
     Examples
     --------
     >>> from importlib import resources
-    >>> from prm_sync.codegen import description
-    >>> from prm_sync.codegen.generate import refuse_rotary
+    >>> from prm_sync.codegen import description, pipeline
+    >>> from prm_sync.codegen.generate import margin_table
     >>> robots = resources.files("prm_sync.examples") / "robots"
-    >>> refuse_rotary(description.load(robots / "6ups.toml"))   # prismatic: fine
-    >>> try:
-    ...     refuse_rotary(description.load(robots / "6rss.toml"))
-    ... except description.DescriptionError as exc:
-    ...     print(exc.limb, exc.field)
-    1 type
+    >>> model = pipeline.build(description.load(robots / "6rss.toml"), only=())
+    >>> [(i, kind, field) for i, kind, field, _, _ in margin_table(model)][:2]
+    [(0, 'real', 'length'), (1, 'real', 'length')]
     """
-    for limb in desc.limbs:
-        if limb.type.rotary:
-            raise DescriptionError(desc.source, "type", f"a {limb.type.name} limb has a "
-                                   "rotary actuator (q in rad, a torque in N m): the compiled "
-                                   "runtime does not support rotary actuators yet (the "
-                                   "symbolic model, prm_sync.codegen.pipeline.build, does)",
-                                   limb=limb.name, value=limb.type.name, has_value=True)
+    out = []
+    for kind in MARGIN_KINDS:
+        for i, lk in enumerate(model.limbs):
+            for fld, expr, reason in (lk.real if kind == "real" else lk.limits):
+                out.append((i, kind, fld, reason, expr))
+    return out
+
+
+def _add_margins(model: pipeline.RobotModel) -> None:
+    """The kernel margins(X) of `margin_table`, if the robot has any."""
+    table = margin_table(model)
+    if table:
+        m = ca.vertcat(*[ca.SX(e) for *_, e in table])
+        model.functions["margins"] = ca.Function("margins", [model.X], [m], ["X"],
+                                                 ["margin"], {"cse": True})
 
 
 def build(cfg: RobotConfig) -> tuple[Description, Any, base_parameters.BaseParameters]:
@@ -528,8 +575,8 @@ def build(cfg: RobotConfig) -> tuple[Description, Any, base_parameters.BaseParam
     (3, 4, 18)
     """
     desc = description.for_config(cfg)
-    refuse_rotary(desc)
     model = pipeline.build(desc, only=_PIPELINE)
+    _add_margins(model)
     if cfg.description is None:
         # The built-in 2RPU-2SPR: the base parameters exactly as before the description.
         base = base_parameters.compute(model["regressor"])
@@ -564,7 +611,7 @@ def render(cfg: RobotConfig, built: tuple[Any, ...] | None = None
     (True, True)
     """
     desc, model, base = build(cfg) if built is None else built
-    refuse_rotary(desc)
+    margins = [m[:4] for m in margin_table(model)]
     names = [k for k in KERNELS if k in model.functions]
     missing = [k for k in KERNELS if k not in names and k not in OPTIONAL]
     assert not missing, missing
@@ -573,12 +620,12 @@ def render(cfg: RobotConfig, built: tuple[Any, ...] | None = None
     sigs = tuple(s for s in signatures(desc.n_x, desc.n_q, len(desc.theta_names), base.n_base)
                  if s.name in names)
     files = {
-        "prm_config.h": config_header(cfg, desc, base),
+        "prm_config.h": config_header(cfg, desc, base, margins),
         "prm_kernels.h": kernels_header(cfg, kernels),
         "prm_kernels.c": kernels_source(cfg, kernels),
         "prm_lanes.h": lanes_header(cfg, lanes),
         "prm_lanes.c": lanes_source(cfg, lanes),
-        META_FILE: meta_json(cfg, desc, base, sigs, kernels),
+        META_FILE: meta_json(cfg, desc, base, sigs, kernels, margins),
         "__init__.py": _py_banner(cfg, "__init__.py - the generated model as package data.")
         + '"""Emitted C sources and metadata (prm_meta.json) of the built-in model."""\n',
     }

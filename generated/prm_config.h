@@ -14,7 +14,7 @@
 #define PRM_GEOMETRY_HASH "5d4a052a3338a870"
 /* Digest of this generation (kernels, lane kernels, this header); prm_meta.json holds
  * the same, so the runtime can refuse a library built from another generation. */
-#define PRM_GENERATION_ID "f2511fee01cbd1ae"
+#define PRM_GENERATION_ID "fceca993d82c52ac"
 
 /* The mechanism as the hand-written C sees it (prm.c). */
 #define PRM_HAS_POSE_FROM_ROTATION 1 /* prm_pose_from_rotation is emitted */
@@ -25,6 +25,17 @@
 #define PRM_WORKSPACE_BOX 0 /* no box of coordinate ranges */
 /* Length scale of the limb check (m): the largest |b_i| + |a_i|. */
 #define PRM_LIMB_SCALE (PRM_R_A + PRM_R_B)
+
+/* Each actuated coordinate: 1 a length (m: 0 <= stroke_min and the zero-length
+ * check PRM_LIMB_MIN apply), 0 an angle (rad, a crank: any stroke in [-pi, pi]). */
+#define PRM_Q_IS_LENGTH_INIT {1, 1, 1, 1}
+/* The margins of a pose, prm_k_margins(X), each >= 0 where it is fine, checked
+ * in this order before the inverse kinematics (prm.c): per margin its limb and
+ * kind, 0 a real solution exists (else PRM_ERR_NO_SOLUTION), 1 a passive joint
+ * within its limit (else PRM_ERR_JOINT_LIMIT); prm_meta.json's MARGINS names them.
+ */
+#define PRM_N_MARGINS 0
+#define PRM_MARGINS_SIZE 1 /* prm_margins' array */
 
 /* What physical means for each entry of theta (the plant's check, prm_control.c):
  * PRM_THETA_POSITIVE, PRM_THETA_NONNEG or PRM_THETA_FREE (either sign), and the
@@ -121,7 +132,7 @@
     0.0265 /* Ixx_upper_4 */,\
     0.0267 /* Iyy_upper_4 */,\
     0.0003 /* Izz_upper_4 */}
-/* Each actuator's stroke (m), in the limbs' order. */
+/* Each actuator's stroke (m, or rad for an angle: PRM_Q_IS_LENGTH_INIT), in the limbs' order. */
 #define PRM_STROKE_MIN_INIT {0.5, 0.5, 0.5, 0.5}
 #define PRM_STROKE_MAX_INIT {1.1, 1.1, 1.1, 1.1}
 #define PRM_LIMITS_INIT {1.4, 100000000.0, PRM_STROKE_MIN_INIT, PRM_STROKE_MAX_INIT, 1e-12, 1e-06, 50}

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from prm_sync import theta_layout
+from prm_sync import theta_layout, units
 from prm_sync.names import problem as names_problem
 
 from .limits import FORCE_MAX_DEFAULT
@@ -48,6 +48,21 @@ class DescriptionFacts:
     theta_kinds: tuple[str, ...] | None = None
     #: The actuators' transmission ratios (motor rad per unit of q), per limb
     ratios: tuple[float, ...] | None = None
+    #: Each actuated coordinate's unit ("m" or "rad", prm_sync.units.limb_unit); None: all m
+    units: tuple[str, ...] | None = None
+
+    @property
+    def actuator_units(self) -> tuple[str, ...]:
+        """`units`, or "m" for every limb.
+
+        Examples
+        --------
+        >>> from prm_sync import config
+        >>> config.DescriptionFacts("r.toml", "0" * 16, ("z",), 2, ((0.5, 0.9),) * 2,
+        ...                         1e8).actuator_units
+        ('m', 'm')
+        """
+        return self.units if self.units is not None else ("m",) * self.n_limbs
 
     @property
     def kinds(self) -> tuple[str, ...]:
@@ -143,14 +158,19 @@ def description_facts(r: Reader, source: str
     defaults: dict[str, Any] = raw_defaults if isinstance(raw_defaults, dict) else {}
     top: dict[str, Any] = raw_top if isinstance(raw_top, dict) else {}
     strokes: list[tuple[float, float]] = []
+    units_: list[str] = []
     forces: list[float] = []
     given: list[bool] = []
     for k, limb in enumerate(limbs):
         name = limb.get("name", k + 1)
+        unit = units.limb_unit(limb.get("type", defaults.get("type")))
+        units_.append(unit)
         st = limb.get("stroke", defaults.get("stroke", top.get("stroke")))
-        why = BOUNDS["stroke"].problem(st) if st is not None else "missing"
+        bound = BOUNDS["stroke" if unit == "m" else "stroke_angle"]
+        why = bound.problem(st) if st is not None else "missing"
         if why is not None or not isinstance(st, list) or not st[0] < st[1]:
-            raise ConfigError(f"{where}: limb {name!r}: stroke = {st!r}: "
+            what = "a limb length range, m" if unit == "m" else "a crank angle range, rad"
+            raise ConfigError(f"{where}: limb {name!r}: stroke = {st!r} ({what}): "
                               f"{why or 'expected [min, max] with min < max'}")
         strokes.append((float(st[0]), float(st[1])))
         fm = limb.get("force_max", defaults.get("force_max", top.get("force_max")))
@@ -178,4 +198,4 @@ def description_facts(r: Reader, source: str
         raise ConfigError(f"{where}: {exc}") from None
     return str(path), DescriptionFacts(str(path), digest, tuple(c["name"] for c in coords),
                                        len(limbs), tuple(strokes), float(cond_max),
-                                       force_limits, kinds, ratios)
+                                       force_limits, kinds, ratios, tuple(units_))

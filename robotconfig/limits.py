@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
+from prm_sync import units as _units
+
 from .errors import ConfigError
 
 #: The default actuator force limit (N), of every actuator.
@@ -26,17 +28,19 @@ class Limits:
     cond_max : float
         Largest accepted condition estimate of J0^T J0 and of M.
     strokes : tuple of (float, float) pairs
-        Accepted length [min, max] of each limb (m): the C ``stroke_min[i]``,
-        ``stroke_max[i]``.
+        Accepted [min, max] of each actuated coordinate (a limb length in m, or a crank
+        angle in rad: `units`): the C ``stroke_min[i]``, ``stroke_max[i]``.
     fk_tolerance : float
         Forward kinematics stops when its step norm is below this (m).
     fk_residual_max : float
-        ... and succeeds only if norm(q(X) - q) is below this (m).
+        ... and succeeds only if norm(q(X) - q) is below this (the unit of q).
     fk_max_iterations : int
         Largest number of Gauss-Newton steps.
     force_limits : tuple of float
-        A simulation stops when some abs(tau_a[i]) exceeds force_limits[i] (N); inf: no
-        limit. One per actuator, as ``strokes``.
+        A simulation stops when some abs(tau_a[i]) exceeds force_limits[i] (N, or N m for a
+        rotary actuator); inf: no limit. One per actuator, as ``strokes``.
+    units : tuple of str, optional
+        Each actuated coordinate's unit, "m" or "rad" (`prm_sync.units`); empty: all "m".
 
     Examples
     --------
@@ -48,16 +52,32 @@ class Limits:
 
     alpha_max: float | None  # None for a robot of a description (its coordinate ranges bound it)
     cond_max: float
-    strokes: tuple[tuple[float, float], ...]  # per actuator: limb length range (m)
+    strokes: tuple[tuple[float, float], ...]  # per actuator: q's range (m or rad: units)
     fk_tolerance: float
     fk_residual_max: float
     fk_max_iterations: int
     force_limits: tuple[float, ...]  # per actuator: |tau_a[i]| above it stops a simulation
+    units: tuple[str, ...] = ()  # per actuator: "m" or "rad"; empty: all "m"
 
     def __post_init__(self) -> None:
         if len(self.force_limits) != len(self.strokes):  # a programming error, not input
             raise ConfigError(f"limits: {len(self.strokes)} strokes but "
                               f"{len(self.force_limits)} force limits (one per actuator)")
+        if self.units and len(self.units) != len(self.strokes):
+            raise ConfigError(f"limits: {len(self.strokes)} strokes but {len(self.units)} "
+                              "units (one per actuator)")
+
+    @property
+    def actuator_units(self) -> tuple[str, ...]:
+        """Each actuated coordinate's unit ("m" or "rad").
+
+        Examples
+        --------
+        >>> from prm_sync import config
+        >>> config.load().limits.actuator_units
+        ('m', 'm', 'm', 'm')
+        """
+        return self.units if self.units else ("m",) * len(self.strokes)
 
     @property
     def stroke(self) -> tuple[float, float]:
@@ -109,21 +129,22 @@ class Limits:
 
     def stroke_problem(self, q: Iterable[float], names: Sequence[str] | None = None,
                        digits: int = 10) -> str:
-        """The limbs whose length lies outside their own stroke, in words (for messages).
+        """The actuators whose coordinate lies outside their own stroke, in words (for
+        messages): limb lengths d_i (m) or crank angles q_i (rad).
 
         Parameters
         ----------
         q : iterable of float
-            One length per actuator (m).
+            One coordinate per actuator (m or rad: `actuator_units`).
         names : sequence of str, optional
             The limbs' names (default 1, 2, ...), named where the strokes differ.
         digits : int, optional
-            Significant digits of the lengths.
+            Significant digits of the values.
 
         Returns
         -------
         str
-            Empty if every length is inside its stroke.
+            Empty if every coordinate is inside its stroke.
 
         Examples
         --------
@@ -136,28 +157,33 @@ class Limits:
                if not lo <= d <= hi]
         if not out:
             return ""
-        if len(set(self.strokes)) == 1:
+        us = self.actuator_units
+        what = {"m": "limb lengths", "rad": "crank angles"}
+        sym = {"m": "d", "rad": "q"}
+        label = " and ".join(what[u] for u in sorted(set(us[i] for i in out)))
+        if len(set(self.strokes)) == 1 and len(set(us)) == 1:
             lo, hi = self.strokes[0]
-            return (f"limb lengths outside the stroke [{lo}, {hi}] m: "
-                    + ", ".join(f"d_{i + 1} = {values[i]:.{digits}g} m" for i in out))
-        return "limb lengths outside their strokes: " + ", ".join(
-            f"d_{i + 1} = {values[i]:.{digits}g} m (limb {_name(names, i)}: stroke "
-            f"[{self.strokes[i][0]}, {self.strokes[i][1]}] m)" for i in out)
+            return (f"{label} outside the stroke [{lo}, {hi}] {us[0]}: "
+                    + ", ".join(f"{sym[us[i]]}_{i + 1} = {values[i]:.{digits}g} {us[i]}"
+                                for i in out))
+        return f"{label} outside their strokes: " + ", ".join(
+            f"{sym[us[i]]}_{i + 1} = {values[i]:.{digits}g} {us[i]} (limb {_name(names, i)}: "
+            f"stroke [{self.strokes[i][0]}, {self.strokes[i][1]}] {us[i]})" for i in out)
 
     def force_problem(self, tau_a: Iterable[float], names: Sequence[str] | None = None) -> str:
-        """The actuators whose force exceeds their own limit, in words (for messages).
+        """The actuators whose effort exceeds their own limit, in words (for messages).
 
         Parameters
         ----------
         tau_a : iterable of float
-            One force per actuator (N).
+            One effort per actuator (N, or N m for a rotary one: `actuator_units`).
         names : sequence of str, optional
             The limbs' names (default 1, 2, ...), named where the limits differ.
 
         Returns
         -------
         str
-            Empty if every force is within its limit.
+            Empty if every effort is within its limit.
 
         Examples
         --------
@@ -170,11 +196,13 @@ class Limits:
                if not abs(v) <= fmax]
         if not out:
             return ""
-        if len(set(self.force_limits)) == 1:
-            return (", ".join(f"tau_{i + 1} = {values[i]:.6g} N" for i in out)
-                    + f" beyond force_max = {self.force_limits[0]:g} N")
-        return ", ".join(f"tau_{i + 1} = {values[i]:.6g} N beyond limb {_name(names, i)}'s "
-                         f"force_max = {self.force_limits[i]:g} N" for i in out)
+        eff = [_units.effort(u) for u in self.actuator_units]
+        if len(set(self.force_limits)) == 1 and len(set(eff)) == 1:
+            return (", ".join(f"tau_{i + 1} = {values[i]:.6g} {eff[i]}" for i in out)
+                    + f" beyond force_max = {self.force_limits[0]:g} {eff[0]}")
+        return ", ".join(f"tau_{i + 1} = {values[i]:.6g} {eff[i]} beyond limb "
+                         f"{_name(names, i)}'s force_max = {self.force_limits[i]:g} {eff[i]}"
+                         for i in out)
 
 
 def _name(names: Sequence[str] | None, i: int) -> str:

@@ -362,6 +362,10 @@ BOUNDS: dict[str, Bound] = {
     "alpha_max": Bound("limits.alpha_max", "number", "rad", **_POS),  # and below pi/2
     "cond_max": Bound("limits.cond_max", "number", "", 1.0, True, allow_inf=True),
     "stroke": Bound("limits.stroke", "vector", "m", sizes=(2,), **_POS),
+    # a rotary actuator's stroke: a crank angle range (may be negative) within (-pi, pi],
+    # where its inverse kinematics puts q
+    "stroke_angle": Bound("limits.stroke", "vector", "rad", -math.pi, upper=math.pi,
+                          sizes=(2,)),
     "force_max": Bound("limits.force_max", "number", "N", allow_inf=True, **_POS),
     "fk_tolerance": Bound("limits.fk_tolerance", "number", "m", **_POS),
     "fk_residual_max": Bound("limits.fk_residual_max", "number", "m", **_POS),

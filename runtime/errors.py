@@ -44,7 +44,8 @@ _STATUS_DOC = """The C API's ``prm_status`` (``runtime/c/prm.h``): what a model 
 ``Status.OK`` (0) is success; every other member is the reason of a failure, in the order
 in which the C functions check them (see the C API reference): ERR_NULL, ERR_NONFINITE,
 ERR_SINGULAR_ALPHA, ERR_ILL_CONDITIONED, ERR_NO_CONVERGENCE, ERR_STROKE, ERR_DOMAIN,
-ERR_NONFINITE_OUTPUT, and for simulations ERR_SATURATED and ERR_INTERRUPTED. The members
+ERR_NONFINITE_OUTPUT, and for simulations ERR_SATURATED and ERR_INTERRUPTED; ERR_WORKSPACE,
+ERR_NO_SOLUTION and ERR_JOINT_LIMIT are checked with the pose (docs/c-api). The members
 are read from the installed header. `ModelError.status` holds one, and
 ``SimulationResult.status`` is the one a run stopped with.
 
@@ -89,6 +90,10 @@ if TYPE_CHECKING:
         ERR_WORKSPACE = 11
         #: The model was generated without this function (pose_from_rotation).
         ERR_UNSUPPORTED = 12
+        #: A limb's inverse kinematics has no real solution at the pose (it cannot reach).
+        ERR_NO_SOLUTION = 13
+        #: A passive joint is beyond its limit at the pose.
+        ERR_JOINT_LIMIT = 14
 
 
 def header_statuses() -> dict[str, int]:
@@ -200,7 +205,8 @@ class RunStopped(ModelError):
 
     The statuses are those with which `~prm_sync.simulate` stops a run (it returns them in
     ``SimulationResult.status`` instead of raising): the measured pose outside the workspace
-    (``ERR_SINGULAR_ALPHA``, ``ERR_STROKE``, ``ERR_WORKSPACE``), the desired pose outside it
+    (``ERR_SINGULAR_ALPHA``, ``ERR_STROKE``, ``ERR_WORKSPACE``, ``ERR_NO_SOLUTION``: a limb
+    cannot reach, ``ERR_JOINT_LIMIT``), the desired pose outside it
     (``ERR_DOMAIN``), an ill-conditioned J0^T J0 (``ERR_ILL_CONDITIONED``) or a control that
     is not finite (``ERR_NONFINITE_OUTPUT``); the closed-loop driver
     (`prm_sync.closed_loop`) turns it into the result's status. A bad argument (shape,
@@ -238,7 +244,8 @@ class RunStopped(ModelError):
 #: which only a run (not one controller step) has.
 RUN_STOPS = frozenset({Status.ERR_SINGULAR_ALPHA, Status.ERR_STROKE, Status.ERR_WORKSPACE,
                        Status.ERR_DOMAIN, Status.ERR_ILL_CONDITIONED,
-                       Status.ERR_NONFINITE_OUTPUT})
+                       Status.ERR_NONFINITE_OUTPUT, Status.ERR_NO_SOLUTION,
+                       Status.ERR_JOINT_LIMIT})
 
 
 class LibraryError(ImportError):

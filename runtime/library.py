@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from . import theta_layout
+from . import theta_layout, units
 from .errors import LibraryError
 
 META_FILE = "prm_meta.json"
@@ -70,6 +70,9 @@ class Meta:
     COORDINATE_RANGES: tuple[tuple[float, float], ...]
     HOME: tuple[float, ...]
     LIMB_NAMES: tuple[str, ...]
+    ACTUATOR_UNITS: tuple[str, ...]  # per actuator, "m" or "rad" (prm_sync.units)
+    EFFORT_UNITS: tuple[str, ...]  # per actuator, "N" or "N m"
+    MARGINS: tuple[tuple[str, str, str, str], ...]  # the pose's margins: limb, kind, field, why
     BODY_NAMES: tuple[str, ...]
     THETA_NAMES: tuple[str, ...]
     THETA: tuple[float, ...]
@@ -146,6 +149,23 @@ class _MetaReader:
                    for v in values):
             raise self.fail(key, "expected a list of finite numbers")
         return tuple(float(v) for v in values)
+
+    def units(self, key: str, n: int, allowed: tuple[str, ...]) -> tuple[str, ...]:
+        values = self.strings(key, n)
+        bad = [v for v in values if v not in allowed]
+        if bad:
+            raise self.fail(key, f"unknown unit {bad[0]!r} (expected one of {allowed})")
+        return values
+
+    def margins(self, key: str, limbs: tuple[str, ...]) -> tuple[tuple[str, str, str, str], ...]:
+        out = []
+        for v in self.items(key, None):
+            if not (isinstance(v, list) and len(v) == 4 and all(isinstance(x, str) for x in v)
+                    and v[0] in limbs and v[1] in ("real", "limit")):
+                raise self.fail(key, "expected [limb, kind, field, reason] per margin, with a "
+                                "limb of LIMB_NAMES and the kind 'real' or 'limit'")
+            out.append((v[0], v[1], v[2], v[3]))
+        return tuple(out)
 
     def kinds(self, key: str, n: int) -> tuple[str, ...]:
         values = self.strings(key, n)
@@ -288,6 +308,11 @@ def meta_from_dict(data: Any, where: str = "<metadata>") -> Meta:
     base_p = tuple(r.numbers("BASE_P", n_theta, row) for row in r.items("BASE_P", n_base))
     strokes = tuple(r.numbers("STROKES", 2, v) for v in r.items("STROKES", n_q))
     kinds = r.kinds("THETA_KINDS", n_theta)
+    limbs = r.strings("LIMB_NAMES", n_q)
+    q_units = r.units("ACTUATOR_UNITS", n_q, units.UNITS)
+    if r.units("EFFORT_UNITS", n_q, ("N", "N m")) != tuple(units.effort(u) for u in q_units):
+        raise r.fail("EFFORT_UNITS", "expected N for each actuator in m, N m for each in rad "
+                     "(ACTUATOR_UNITS)")
     return Meta(
         ABOUT=r.text("ABOUT"), GENERATION_ID=r.text("GENERATION_ID", hex16),
         GEOMETRY_HASH=r.text("GEOMETRY_HASH", hex16), CASADI_VERSION=r.text("CASADI_VERSION"),
@@ -296,7 +321,9 @@ def meta_from_dict(data: Any, where: str = "<metadata>") -> Meta:
         TASK_COORDINATES=r.strings("TASK_COORDINATES", n_x),
         COORDINATE_UNITS=r.strings("COORDINATE_UNITS", n_x),
         COORDINATE_RANGES=tuple((lo, hi) for lo, hi in ranges),
-        HOME=r.numbers("HOME", n_x), LIMB_NAMES=r.strings("LIMB_NAMES", n_q),
+        HOME=r.numbers("HOME", n_x), LIMB_NAMES=limbs,
+        ACTUATOR_UNITS=q_units, EFFORT_UNITS=tuple(units.effort(u) for u in q_units),
+        MARGINS=r.margins("MARGINS", limbs),
         BODY_NAMES=r.strings("BODY_NAMES", None), THETA_NAMES=r.strings("THETA_NAMES", n_theta),
         THETA=r.numbers("THETA", n_theta),
         STROKES=tuple((lo, hi) for lo, hi in strokes),

@@ -307,6 +307,115 @@ class Model:
         return tuple(self.library.meta.LIMB_NAMES)
 
     @property
+    def actuator_units(self) -> tuple[str, ...]:
+        """Unit of each actuated coordinate q_i, in the order of q: "m" (a limb length or a
+        slider's position) or "rad" (a crank angle), from the generated model
+        (`prm_sync.units`).
+
+        Examples
+        --------
+        >>> from prm_sync import Model
+        >>> Model().actuator_units
+        ('m', 'm', 'm', 'm')
+        """
+        return tuple(self.library.meta.ACTUATOR_UNITS)
+
+    @property
+    def effort_units(self) -> tuple[str, ...]:
+        """Unit of each actuator effort tau_a[i]: "N" (for q in m) or "N m" (for q in rad).
+
+        Examples
+        --------
+        >>> from prm_sync import Model
+        >>> Model().effort_units
+        ('N', 'N', 'N', 'N')
+        """
+        return tuple(self.library.meta.EFFORT_UNITS)
+
+    @property
+    def margin_names(self) -> tuple[tuple[str, str, str, str], ...]:
+        """The pose's margins of the generated model (prm_margins): per margin (limb, kind,
+        field, reason), kind "real" (a real solution of the limb's inverse kinematics) or
+        "limit" (a passive joint within its limit); empty for a robot without any.
+
+        Examples
+        --------
+        >>> from prm_sync import Model
+        >>> Model().margin_names
+        ()
+        """
+        return tuple(self.library.meta.MARGINS)
+
+    def margins(self, X: ArrayLike) -> FloatArray:
+        """The pose's margins (`margin_names`), each >= 0 where the pose is fine: a negative
+        one is why the model returns ``ERR_NO_SOLUTION`` or ``ERR_JOINT_LIMIT`` there.
+
+        Parameters
+        ----------
+        X : array_like, shape (n_x,)
+            A finite pose (not checked against the workspace: this is for diagnosis).
+
+        Returns
+        -------
+        ndarray, shape (len(margin_names),)
+
+        Raises
+        ------
+        ModelError
+            If X is not n_x finite numbers.
+
+        Examples
+        --------
+        >>> from prm_sync import Model
+        >>> Model().margins([0.75, 0.0, 0.0]).shape
+        (0,)
+        """
+        x = np.ascontiguousarray(X, dtype=float).reshape(-1)
+        if x.shape != (self.n_x,) or not np.all(np.isfinite(x)):
+            raise ModelError(f"margins: X: expected {self.n_x} finite numbers, got {_short(X)}")
+        out = np.zeros(max(len(self.margin_names), 1))
+        ffi = self._ffi
+        status = self._lib.prm_margins(self._c, ffi.from_buffer("double[]", x),
+                                       ffi.from_buffer("double[]", out))
+        if status != Status.OK:
+            raise ModelError(f"margins: {self.status_text(status)} ({status_name(status)})",
+                             status)
+        return out[:len(self.margin_names)]
+
+    def margin_problem(self, X: ArrayLike, kind: str | None = None) -> str:
+        """The negative margins of a pose in words, naming the limb and the field, e.g.
+        "limb 3 cannot reach the pose (field 'length': no real crank angle ...)".
+
+        Parameters
+        ----------
+        X : array_like, shape (n_x,)
+        kind : {"real", "limit"}, optional
+            Only margins of this kind.
+
+        Returns
+        -------
+        str
+            Empty if every margin is non-negative (or X is not finite).
+
+        Examples
+        --------
+        >>> from prm_sync import Model
+        >>> Model().margin_problem([0.75, 0.0, 0.0])
+        ''
+        """
+        try:
+            m = self.margins(X)
+        except ModelError:
+            return ""
+        parts = []
+        for (limb, k, fld, why), v in zip(self.margin_names, m):
+            if (kind is None or k == kind) and not v >= 0:
+                what = "cannot reach the pose" if k == "real" else "has a passive joint " \
+                    "beyond its limit"
+                parts.append(f"limb {limb} {what} (field {fld!r}: {why}; margin {v:.3g})")
+        return "; ".join(parts)
+
+    @property
     def body_names(self) -> tuple[str, ...]:
         """The bodies in the order of theta (4 or 10 parameters each, `theta_blocks`)."""
         return tuple(getattr(self.library.meta, "BODY_NAMES", BODY_NAMES))
@@ -450,6 +559,10 @@ class Model:
             if q is not None:
                 detail += "; " + lim.stroke_problem(np.asarray(q, dtype=float).ravel(),
                                                     self.limb_names, digits=6)
+        elif status in (Status.ERR_NO_SOLUTION, Status.ERR_JOINT_LIMIT) and pose is not None:
+            why = self.margin_problem(values[pose], "real" if status == Status.ERR_NO_SOLUTION
+                                      else "limit")
+            detail = f"{listed}: {why}" if why else listed
         elif status == Status.ERR_ILL_CONDITIONED and fname == "actuator_forces":
             cond = float(outputs[1][0]) if outputs else float("nan")
             detail = (f"{listed}; cond(J0^T J0) = {cond:.4g} > cond_max = {lim.cond_max:.4g} "

@@ -1,8 +1,8 @@
 """The example robots of examples/robots/, generated and compiled once and shared by the tests.
 
 `robot(name)` returns (configuration, Model, symbolic model) for "2rpu_2spr" (the built-in
-model), "3rps", "6ups", or their variants with real actuators, "3rps_geared" and
-"6ups_screw". Compiled models are kept between test sessions under
+model), "3rps", "6ups", their variants with real actuators, "3rps_geared" and
+"6ups_screw", or the rotary "6rss". Compiled models are kept between test sessions under
 build/test-models/, one directory per digest of everything the extension is built from (the
 6-UPS's kernels take minutes to compile), and built by one pytest worker at a time.
 """
@@ -24,7 +24,9 @@ CONFIGS = {"2rpu_2spr": None, "3rps": ROBOTS / "3rps_config.toml",
            "6ups": ROBOTS / "6ups_config.toml",
            # real actuators, friction and full inertias (docs/robots.md section 1.1)
            "3rps_geared": ROBOTS / "3rps_geared_config.toml",
-           "6ups_screw": ROBOTS / "6ups_screw_config.toml"}
+           "6ups_screw": ROBOTS / "6ups_screw_config.toml",
+           # rotary actuators: q in rad, efforts in N m (its kernels compile in ~25 s)
+           "6rss": ROBOTS / "6rss_config.toml"}
 #: The robots whose compiled model the loop tests run (tests/test_robot_loops.py): the 6-UPS
 #: with ball screws takes 82 s to compile, beyond the suite's budget on CI's 2 cores; its
 #: model is checked against Pinocchio symbolically (tests/test_real_model.py), and the geared

@@ -1,12 +1,11 @@
 """Rotary-actuated limbs (RSS, issue 29, symbolic stage): the crank angle's closed-form inverse
 kinematics against a numerical solve of the loop, the dynamics against Pinocchio's constrained
-dynamics, the structural properties, the reader's and the checks' refusals, and the refusal of
-code generation (the compiled runtime labels actuated coordinates in m and N)."""
+dynamics, the structural properties, the reader's and the checks' refusals, and what code
+generation writes for it (the compiled model: tests/test_rotunits.py)."""
 
 from __future__ import annotations
 
 import copy
-import dataclasses
 import math
 import tomllib
 from pathlib import Path
@@ -297,13 +296,16 @@ def test_six_rss_passes_the_checks(model: pipeline.RobotModel) -> None:
     pipeline.check_description(model)  # passes again, explicitly
 
 
-def test_generation_refuses_rotary_limbs() -> None:
-    cfg = dataclasses.replace(config.load(), description=str(PATH))
-    with pytest.raises(DescriptionError) as exc:
-        generate.build(cfg)
-    e = exc.value
-    assert (e.limb, e.field) == ("1", "type")
-    assert "does not support rotary actuators yet" in e.reason
-    desc = description.load(PATH)
-    with pytest.raises(DescriptionError, match="rotary actuators"):
-        generate.render(cfg, (desc, None, None))
+def test_generation_writes_the_rotary_units_and_margins() -> None:
+    """Generation takes the rotary robot (the compiled model: tests/test_rotunits.py): its
+    actuated coordinates in rad, efforts in N m, no zero-length check, one margin per limb."""
+    import json
+    cfg = config.load(ROOT / "examples" / "robots" / "6rss_config.toml")
+    files, kernels = generate.render(cfg)
+    meta = json.loads(files["prm_meta.json"])
+    assert meta["ACTUATOR_UNITS"] == ["rad"] * 6 and meta["EFFORT_UNITS"] == ["N m"] * 6
+    assert [m[:3] for m in meta["MARGINS"]] == [[str(i), "real", "length"] for i in range(1, 7)]
+    header = files["prm_config.h"]
+    assert "#define PRM_Q_IS_LENGTH_INIT {0, 0, 0, 0, 0, 0}" in header
+    assert "#define PRM_N_MARGINS 6" in header
+    assert "prm_k_margins" in {k.name for k in kernels}

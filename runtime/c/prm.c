@@ -31,6 +31,15 @@
 
 #define TRY(expr) do { int status_ = (expr); if (status_ != PRM_OK) return status_; } while (0)
 
+/* Which actuated coordinates are lengths (m: 0 <= stroke_min, the zero-length check) and
+ * which are angles (rad: a crank's, any stroke); prm_config.h. */
+static const int q_is_length[NQ] = PRM_Q_IS_LENGTH_INIT;
+#if PRM_N_MARGINS > 0
+/* The pose's margins (prm_k_margins): each one's limb and kind (0: a real solution,
+ * 1: a passive-joint limit); prm_config.h. */
+static const int margin_kind[PRM_N_MARGINS] = PRM_MARGIN_KIND_INIT;
+#endif
+
 /* The limits must be usable; NaN fails every comparison below. */
 static int check_limits(const prm_model *model)
 {
@@ -51,7 +60,8 @@ static int check_limits(const prm_model *model)
     {
         int i;  /* every actuator's own stroke */
         for (i = 0; i < NQ; ++i) {
-            if (!(isfinite(l->stroke_min[i]) && l->stroke_min[i] >= PRM_LIT(0.0) &&
+            if (!(isfinite(l->stroke_min[i]) &&
+                  (!q_is_length[i] || l->stroke_min[i] >= PRM_LIT(0.0)) &&
                   l->stroke_max[i] > l->stroke_min[i])) {
                 return PRM_ERR_DOMAIN;
             }
@@ -100,11 +110,31 @@ static int check_coordinates(const prm_limits *l, const prm_real X[NX])
  * silent zeros.
  * Finally no limb may be (numerically) of zero length: its direction s_i = L_i / d_i would
  * be rounding noise. The limits must have been checked. */
+/* The pose's margins, in their order: the first negative (or NaN) one gives its status,
+ * PRM_ERR_NO_SOLUTION (a limb's inverse kinematics has no real solution: its q would be NaN)
+ * or PRM_ERR_JOINT_LIMIT (a passive joint beyond its limit). */
+static int check_margins(const prm_real X[NX])
+{
+#if PRM_N_MARGINS > 0
+    prm_real m[PRM_N_MARGINS];
+    int k;
+    prm_k_margins(X, m);
+    for (k = 0; k < PRM_N_MARGINS; ++k) {
+        if (!(m[k] >= PRM_LIT(0.0))) {
+            return margin_kind[k] ? PRM_ERR_JOINT_LIMIT : PRM_ERR_NO_SOLUTION;
+        }
+    }
+#endif
+    (void)X;
+    return PRM_OK;
+}
+
 static int check_workspace(const prm_model *model, const prm_real X[NX], prm_real q[NQ],
                            prm_real s[3 * NQ], int stroke)
 {
     int i;
     TRY(check_coordinates(&model->limits, X));
+    TRY(check_margins(X));
     prm_k_inverse_kinematics(X, q, s);
     if (stroke) {
         TRY(check_stroke(model, q));
@@ -112,7 +142,7 @@ static int check_workspace(const prm_model *model, const prm_real X[NX], prm_rea
         return PRM_ERR_NONFINITE_OUTPUT;
     }
     for (i = 0; i < NQ; ++i) {
-        if (!(q[i] > PRM_LIMB_MIN)) return PRM_ERR_DOMAIN;
+        if (q_is_length[i] && !(q[i] > PRM_LIMB_MIN)) return PRM_ERR_DOMAIN;
     }
     return PRM_OK;
 }
@@ -179,6 +209,9 @@ const char *prm_status_string(int status)
     case PRM_ERR_WORKSPACE:
         return "a task coordinate is outside the workspace box [limits.X_min, limits.X_max]";
     case PRM_ERR_UNSUPPORTED: return "this robot's model does not have this function";
+    case PRM_ERR_NO_SOLUTION:
+        return "a limb's inverse kinematics has no real solution at the pose (it cannot reach)";
+    case PRM_ERR_JOINT_LIMIT: return "a passive joint is beyond its limit at the pose";
     default: return "unknown status";
     }
 }
@@ -198,6 +231,21 @@ int prm_inverse_kinematics(const prm_model *model, const prm_real X[PRM_N_X],
     TRY(check_workspace(model, X, q, s, 1));
     TRY(finish(q, NQ));
     return finish(s, 3 * NQ);
+}
+
+int prm_margins(const prm_model *model, const prm_real X[PRM_N_X],
+                prm_real margin[PRM_MARGINS_SIZE])
+{
+    if (model == NULL || X == NULL || margin == NULL) return PRM_ERR_NULL;
+    TRY(check_limits(model));
+    TRY(check_vector(X, NX));
+#if PRM_N_MARGINS > 0
+    prm_k_margins(X, margin);
+    return finish(margin, PRM_N_MARGINS);
+#else
+    margin[0] = PRM_LIT(0.0);  /* no margins: nothing can fail */
+    return PRM_OK;
+#endif
 }
 
 int prm_jacobian(const prm_model *model, const prm_real X[PRM_N_X],

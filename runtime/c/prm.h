@@ -33,6 +33,15 @@
  *                                singular at pi/2, and huge just below it);
  *        PRM_ERR_WORKSPACE       (a robot of a description, PRM_WORKSPACE_BOX, instead of
  *                                the alpha check) a coordinate outside [X_min, X_max];
+ *        PRM_ERR_NO_SOLUTION     (every pose-taking function, a robot with margins:
+ *                                PRM_N_MARGINS > 0) a limb's inverse kinematics has no real
+ *                                solution at X, e.g. an RSS crank and rod that cannot reach
+ *                                the platform point: the first negative margin of kind
+ *                                "real" (prm_margins, prm_config.h's table), checked before
+ *                                anything is evaluated at X, so such a pose never gives NaN;
+ *        PRM_ERR_JOINT_LIMIT     (likewise) a passive joint beyond its limit from the
+ *                                description: the first negative margin of kind "limit"
+ *                                (every "real" margin comes first in the table);
  *        PRM_ERR_STROKE          a limb length d_i(X) lies outside its own stroke
  *                                [stroke_min[i], stroke_max[i]] (also when it overflows). Checked where the limb lengths
  *                                are the point: prm_inverse_kinematics, the q of
@@ -42,7 +51,8 @@
  *        limb lengths are finite, and return PRM_ERR_NONFINITE_OUTPUT for a pose so far
  *        away (|z| ~ 1e154 or more) that a limb length overflows;
  *        PRM_ERR_DOMAIN          (every pose-taking function) a limb of numerically zero
- *                                length, d_i <= sqrt(eps) (r_a + r_b): a pose below the
+ *                                length (a length coordinate, PRM_Q_IS_LENGTH_INIT; an
+ *                                angle has no such check), d_i <= sqrt(eps) (r_a + r_b): a pose below the
  *                                base where a platform joint meets a base joint, at which
  *                                the limb direction s_i = L_i / d_i is undefined;
  *     5. the mathematics:
@@ -60,7 +70,10 @@
  *   prm_status_string() gives a one-line description of any status.
  *
  *   Statuses per function (besides PRM_ERR_NULL, and PRM_ERR_DOMAIN for unusable limits
- *   or, where a pose is taken, a limb of zero length, which any of them can return):
+ *   or, where a pose is taken, a limb of zero length, which any of them can return; and,
+ *   where a pose is taken, NO_SOLUTION and JOINT_LIMIT for a robot with margins):
+ *     prm_margins                  NONFINITE, NONFINITE_OUTPUT (no pose check: it is the
+ *                                  diagnosis of one)
  *     prm_inverse_kinematics       NONFINITE, SINGULAR_ALPHA, STROKE, NONFINITE_OUTPUT
  *     prm_jacobian                 NONFINITE, SINGULAR_ALPHA, NONFINITE_OUTPUT
  *     prm_jacobian_dot_times_xdot  same as prm_jacobian
@@ -101,20 +114,26 @@ typedef enum {
     PRM_ERR_INTERRUPTED = 10,     /* the caller asked a running simulation to stop */
     PRM_ERR_WORKSPACE = 11,       /* a task coordinate outside [limits.X_min, limits.X_max]
                                      (robots of a description, PRM_WORKSPACE_BOX) */
-    PRM_ERR_UNSUPPORTED = 12      /* this robot's model has no such function (e.g.
+    PRM_ERR_UNSUPPORTED = 12,     /* this robot's model has no such function (e.g.
                                      prm_pose_from_rotation without PRM_HAS_POSE_FROM_ROTATION) */
+    PRM_ERR_NO_SOLUTION = 13,     /* a limb's inverse kinematics has no real solution at the
+                                     pose (a margin of kind "real" is negative) */
+    PRM_ERR_JOINT_LIMIT = 14      /* a passive joint is beyond its limit at the pose (a margin
+                                     of kind "limit" is negative) */
 } prm_status;
 
 /* Validity limits, applied on every call. Usable limits (else PRM_ERR_DOMAIN):
  * 0 < alpha_max < pi/2, cond_max >= 1 (INFINITY: no bound), for every actuator i
- * 0 <= stroke_min[i] < stroke_max[i] (stroke_max[i] may be INFINITY), fk_tolerance and fk_residual_max finite and >= 0,
+ * stroke_min[i] < stroke_max[i], stroke_min[i] finite and, for a length (m; not for a crank
+ * angle in rad, PRM_Q_IS_LENGTH_INIT), >= 0 (stroke_max[i] may be INFINITY), fk_tolerance and fk_residual_max finite and >= 0,
  * fk_max_iterations >= 0. NaN is never usable. */
 typedef struct {
 #if PRM_HAS_ALPHA_MAX
     prm_real alpha_max;         /* |alpha| must stay below this (< pi/2) */
 #endif
     prm_real cond_max;          /* largest accepted condition estimate of J0^T J0 and of M */
-    prm_real stroke_min[PRM_N_Q];  /* actuator strokes: limb i's length range (m) */
+    prm_real stroke_min[PRM_N_Q];  /* actuator strokes: q_i's range (a length in m or a
+                                      crank angle in rad: PRM_Q_IS_LENGTH_INIT) */
     prm_real stroke_max[PRM_N_Q];
     prm_real fk_tolerance;      /* forward kinematics: stop when the step norm is below this */
     prm_real fk_residual_max;   /* ... and succeed only if |q(X) - q| is below this (m) */
@@ -145,6 +164,13 @@ const char *prm_status_string(int status);
 /* PRM_OK if model's limits are usable (see prm_limits) and model->theta is finite;
  * PRM_ERR_NULL, PRM_ERR_DOMAIN or PRM_ERR_NONFINITE otherwise. */
 int prm_check_model(const prm_model *model);
+
+/* The pose's margins (prm_config.h: PRM_N_MARGINS, each one's limb and kind; prm_meta.json's
+ * MARGINS names them), each >= 0 where the pose is fine, for any finite X (no pose check):
+ * the diagnosis of PRM_ERR_NO_SOLUTION and PRM_ERR_JOINT_LIMIT. Without margins
+ * (PRM_N_MARGINS = 0) margin[0] = 0. */
+int prm_margins(const prm_model *model, const prm_real X[PRM_N_X],
+                prm_real margin[PRM_MARGINS_SIZE]);
 
 /* Kinematics */
 /* On PRM_ERR_STROKE, q and s hold the limb lengths (possibly +Inf) and directions. */
