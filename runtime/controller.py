@@ -385,7 +385,8 @@ class Controller:
         if status == Status.ERR_NONFINITE:
             detail = nonfinite(args) or nonfinite({"state.theta_hat": self.theta_hat}) or (
                 "the controller state is not finite")
-        elif status in (Status.ERR_SINGULAR_ALPHA, Status.ERR_STROKE, Status.ERR_WORKSPACE):
+        elif status in (Status.ERR_SINGULAR_ALPHA, Status.ERR_STROKE, Status.ERR_WORKSPACE,
+                        Status.ERR_NO_SOLUTION, Status.ERR_JOINT_LIMIT):
             detail = pose_detail(self.model, status, args["X"])
         elif status == Status.ERR_ILL_CONDITIONED:
             detail += f"; {pose_detail(self.model, status, args['X'])}"
@@ -427,6 +428,9 @@ def pose_detail(model: Model, status: int, X: np.ndarray, with_X: bool = True) -
         return f"{at}cond(J0^T J0) = {condition(model, X):.4g} > cond_max = {lim.cond_max:.4g}"
     if status == Status.ERR_WORKSPACE:
         return at + model.outside_workspace(X)
+    if status in (Status.ERR_NO_SOLUTION, Status.ERR_JOINT_LIMIT):
+        return at + model.margin_problem(X, "real" if status == Status.ERR_NO_SOLUTION
+                                         else "limit")
     return f"X = {X.tolist()}"
 
 
@@ -436,7 +440,8 @@ def stop_detail(model: Model, status: int, result: Any, force_max: float | Seque
     ffi = model.ffi
     X = np.array(ffi.unpack(result.X, model.n_x))
     Xdot = np.array(ffi.unpack(result.Xdot, model.n_x))
-    if status in (Status.ERR_SINGULAR_ALPHA, Status.ERR_STROKE) and np.all(np.isfinite(X)):
+    if status in (Status.ERR_SINGULAR_ALPHA, Status.ERR_STROKE, Status.ERR_NO_SOLUTION,
+                  Status.ERR_JOINT_LIMIT) and np.all(np.isfinite(X)):
         return pose_detail(model, status, X, with_X=False)
     if status == Status.ERR_ILL_CONDITIONED:  # J0^T J0 at X, or (period 0 only) M(X0)
         if condition(model, X) <= model.config.limits.cond_max:

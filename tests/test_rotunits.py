@@ -1,0 +1,229 @@
+"""Rotary actuators through the compiled runtime (issue 29): the 6-RSS generated and compiled,
+its actuated coordinates in rad and efforts in N m from the metadata, the pose's margins and
+the statuses PRM_ERR_NO_SOLUTION (a limb that cannot reach) and PRM_ERR_JOINT_LIMIT, strokes
+that are angle ranges. Its closed loops are tests/test_robot_loops.py's (example "6rss")."""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from example_robots import CONFIGS, compiled, robot
+
+from prm_sync import Model, ModelError, config, units
+from prm_sync.codegen import description, generate, joints, pipeline
+from prm_sync.config import ConfigError
+from prm_sync.errors import Status
+
+ROOT = Path(__file__).resolve().parents[1]
+RSS = ROOT / "examples" / "robots" / "6rss.toml"
+
+
+def test_the_units_table_is_the_joint_library() -> None:
+    """prm_sync.units (the configuration's reader: no CasADi) agrees with LimbType.unit."""
+    for name, t in joints.LIMB_TYPES.items():
+        assert units.limb_unit(name) == t.unit, name
+    assert units.effort("rad") == "N m" and units.effort("m") == "N"
+    with pytest.raises(ValueError, match="unknown actuator unit"):
+        units.effort("deg")
+
+
+@pytest.fixture(scope="module")
+def rss():
+    t0 = time.perf_counter()
+    built = robot("6rss")
+    print(f"6-RSS generated and compiled (or reused) in {time.perf_counter() - t0:.1f} s")
+    return built
+
+
+def test_the_compiled_model_has_rad_and_n_m(rss) -> None:
+    cfg, model, sym = rss
+    assert model.actuator_units == ("rad",) * 6 and model.effort_units == ("N m",) * 6
+    assert cfg.limits.actuator_units == ("rad",) * 6
+    assert [m[:3] for m in model.margin_names] == [(str(i), "real", "length")
+                                                  for i in range(1, 7)]
+    assert model.lib.PRM_N_MARGINS == 6
+    # the compiled strokes are the description's angle ranges, negative lower ends included
+    assert model.library.meta.STROKES == ((-1.2, 1.2),) * 6
+
+
+def _numpy_pose(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """p and R = Rz(yaw) Ry(pitch) Rx(roll) of the 6-RSS's coordinates [x, y, z, roll, pitch,
+    yaw] (examples/robots/6rss.toml), written from the description."""
+    x, y, z, a, b, c = X
+    Rx = np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
+    Ry = np.array([[math.cos(b), 0, math.sin(b)], [0, 1, 0], [-math.sin(b), 0, math.cos(b)]])
+    Rz = np.array([[math.cos(c), -math.sin(c), 0], [math.sin(c), math.cos(c), 0], [0, 0, 1]])
+    return np.array([x, y, z]), Rz @ Ry @ Rx
+
+
+def _reaches(X: np.ndarray) -> list[bool]:
+    """Whether each limb can reach its platform point: the crank's circle (centre b, radius
+    arm, in the plane normal to u) has points at the rod's length from P, i.e.
+    (rho - arm)^2 + h^2 <= length^2 <= (rho + arm)^2 + h^2 with h and rho P - b's axial and
+    radial parts (independent of the joint library's closed form)."""
+    desc = description.load(RSS)
+    p, R = _numpy_pose(X)
+    out = []
+    for limb in desc.limbs:
+        d = p + R @ np.array(limb.platform) - np.array(limb.base)
+        u = np.array(limb.base_axis)
+        h = d @ u
+        rho = np.linalg.norm(d - h * u)
+        out.append((rho - limb.arm) ** 2 + h * h <= limb.length ** 2
+                   <= (rho + limb.arm) ** 2 + h * h)
+    return out
+
+
+def _wide(model: Model) -> Model:
+    """The model with its workspace box opened (the description's box keeps every limb
+    reachable, so the statuses of the margins need poses outside it)."""
+    for i in range(model.n_x):
+        model.c_model.limits.X_min[i] = -10.0
+        model.c_model.limits.X_max[i] = 10.0
+    return model
+
+
+def test_the_margins_are_the_symbolic_ones_and_the_reach(rss) -> None:
+    cfg, model, sym = rss
+    built = generate.build(cfg)[1]
+    f = built["margins"]
+    rng = np.random.default_rng(29)
+    signs = set()
+    for _ in range(200):
+        X = np.array([*rng.uniform(-0.15, 0.15, 2), rng.uniform(0.05, 0.45),
+                      *rng.uniform(-0.5, 0.5, 3)])
+        m = model.margins(X)
+        np.testing.assert_allclose(m, np.ravel(f(X)), rtol=1e-12, atol=1e-15)
+        assert [bool(v >= 0) for v in m] == _reaches(X), X
+        signs |= {bool(v >= 0) for v in m}
+    assert signs == {True, False}  # both kinds of pose were drawn
+
+
+def test_a_pose_with_no_solution_names_the_limb(rss) -> None:
+    cfg, model, sym = rss
+    wide = _wide(Model(cfg, library=model.library))
+    # limb 1 alone cannot reach: the platform pushed away from its base joint
+    X = np.array([-0.19, 0.08, 0.26, 0.0, 0.0, 0.0])
+    assert _reaches(X) == [False, True, True, True, True, True]
+    zero = np.zeros(6)
+    calls = {"inverse_kinematics": lambda: wide.inverse_kinematics(X),
+             "jacobian": lambda: wide.jacobian(X),
+             "mass_matrix": lambda: wide.mass_matrix(X),
+             "actuator_forces": lambda: wide.actuator_forces(X, zero),
+             "forward_dynamics": lambda: wide.forward_dynamics(X, zero, zero),
+             "regressor": lambda: wide.regressor(X, zero, zero, zero)}
+    for name, call in calls.items():
+        with pytest.raises(ModelError, match="limb 1 cannot reach the pose") as err:
+            call()
+        assert err.value.status == Status.ERR_NO_SOLUTION, name
+        assert "no real crank angle" in str(err.value) and "limb 2" not in str(err.value)
+    assert "no real solution" in wide.status_text(Status.ERR_NO_SOLUTION)
+    # the same pose through the C directly: the status, not NaN nor NONFINITE_OUTPUT
+    ffi = wide.ffi
+    q, s = np.zeros(6), np.zeros(18)
+    assert wide.lib.prm_inverse_kinematics(
+        wide.c_model, ffi.from_buffer("double[]", X), ffi.from_buffer("double[]", q),
+        ffi.from_buffer("double[]", s)) == wide.lib.PRM_ERR_NO_SOLUTION
+    # inside the box the description's workspace check comes first (the order of prm.h)
+    with pytest.raises(ModelError) as err:
+        model.mass_matrix(X)
+    assert err.value.status == Status.ERR_WORKSPACE
+
+
+def test_the_controller_stops_where_a_limb_cannot_reach(rss) -> None:
+    from prm_sync import Controller
+    from prm_sync.errors import RunStopped
+    cfg, model, sym = rss
+    wide = _wide(Model(cfg, library=model.library))
+    ctrl = Controller(wide)
+    X = np.array([-0.19, 0.08, 0.26, 0.0, 0.0, 0.0])
+    home, zero = np.array([0.0, 0.0, 0.26, 0.0, 0.0, 0.0]), np.zeros(6)
+    with pytest.raises(RunStopped) as err:
+        ctrl.step(X, zero, home, zero, zero)
+    assert err.value.status == Status.ERR_NO_SOLUTION
+    assert "limb 1" in str(err.value)
+
+
+def test_kernels_equal_the_symbolic_model(rss) -> None:
+    cfg, model, sym = rss
+    desc = description.for_config(cfg)
+    for x in pipeline.workspace_states(desc, 6, 5):
+        q, s = model.inverse_kinematics(x)
+        np.testing.assert_allclose(q, np.ravel(sym["inverse_kinematics"](x)[0]), rtol=1e-12,
+                                   atol=1e-13)
+        np.testing.assert_allclose(model.jacobian(x), np.array(sym["jacobian"](x)),
+                                   rtol=1e-11, atol=1e-11)
+
+
+def test_strokes_are_angle_ranges_for_rad_only(tmp_path: Path) -> None:
+    """A crank's stroke may be negative; a prismatic limb's may not (the messages name the
+    limb and the unit); the C's check of the limits agrees."""
+    text = RSS.read_text().replace("stroke = [-1.2, 1.2]", "stroke = [-4.0, 1.2]")
+    (tmp_path / "bad.toml").write_text(text)
+    (tmp_path / "c.toml").write_text('description = "bad.toml"\n')
+    with pytest.raises(ConfigError, match=r"limb '1': stroke = \[-4.0, 1.2\] \(a crank angle "
+                                          r"range, rad\): element 0 \(-4(\.0)?\) must be at least"):
+        config.load(tmp_path / "c.toml")
+    ups = (ROOT / "examples" / "robots" / "6ups.toml").read_text()
+    assert "stroke = " in ups
+    import re
+    ups = re.sub(r"stroke = \[[^\]]*\]", "stroke = [-0.1, 0.9]", ups, count=1)
+    (tmp_path / "ups.toml").write_text(ups)
+    (tmp_path / "u.toml").write_text('description = "ups.toml"\n')
+    with pytest.raises(ConfigError, match=r"stroke = \[-0.1, 0.9\] \(a limb length range, m\): "
+                                          "element 0 .* must be positive"):
+        config.load(tmp_path / "u.toml")
+
+
+def test_the_c_refuses_a_negative_length_stroke_only(rss) -> None:
+    cfg, model, sym = rss
+    assert model.lib.prm_check_model(model.c_model) == 0  # the 6-RSS's [-1.2, 1.2] rad
+    prismatic = Model()
+    c = prismatic.ffi.new("prm_model *", prismatic.c_model[0])
+    c.limits.stroke_min[0] = -0.1
+    assert prismatic.lib.prm_check_model(c) == prismatic.lib.PRM_ERR_DOMAIN
+
+
+def test_messages_label_rad_and_n_m(rss) -> None:
+    cfg, model, sym = rss
+    lim = cfg.limits
+    assert lim.stroke_problem([1.5, 0, 0, 0, 0, 0]) == (
+        "crank angles outside the stroke [-1.2, 1.2] rad: q_1 = 1.5 rad")
+    assert lim.force_problem([60.0, 0, 0, 0, 0, 0]) == (
+        "tau_1 = 60 N m beyond force_max = 50 N m")
+
+
+def test_a_joint_limit_gives_its_status(monkeypatch, tmp_path) -> None:
+    """A passive-joint limit (LimbKinematics.limits; here one added by hand to every RSS
+    limb: the rod within 28 deg of the vertical, which it is at z = 0.34 m but not at
+    home, z = 0.26 m, where it leans 29.1 deg) gives PRM_ERR_JOINT_LIMIT, after the
+    real-solution check, naming the limb and the field."""
+    real = joints._rotary_kinematics
+
+    def with_limit(limb, p, a, b, angle=None):
+        lk = real(limb, p, a, b, angle)
+        lk.limits.append(("rod_cone", lk.s[2] - math.cos(math.radians(28.0)),
+                          "the rod is beyond 28 deg from the vertical (test)"))
+        return lk
+    monkeypatch.setattr(joints, "_rotary_kinematics", with_limit)
+    cfg = config.load(CONFIGS["6rss"])
+    built = generate.build(cfg)
+    assert [m[1:3] for m in generate.margin_table(built[1])][6:] == [("limit", "rod_cone")] * 6
+    lib = compiled(cfg, "6rss_limit", built)
+    model = _wide(Model(cfg, library=lib))
+    assert model.lib.PRM_N_MARGINS == 12
+    model.mass_matrix([0.0, 0.0, 0.34, 0.0, 0.0, 0.0])
+    home = np.array([0.0, 0.0, 0.26, 0.0, 0.0, 0.0])
+    assert all(_reaches(home))
+    with pytest.raises(ModelError, match="limb 1 has a passive joint beyond its limit "
+                                         r"\(field 'rod_cone'") as err:
+        model.inverse_kinematics(home)
+    assert err.value.status == Status.ERR_JOINT_LIMIT
+    far = np.array([-0.19, 0.08, 0.26, 0.0, 0.0, 0.0])  # no solution comes first
+    with pytest.raises(ModelError) as err:
+        model.jacobian(far)
+    assert err.value.status == Status.ERR_NO_SOLUTION
