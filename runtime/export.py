@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from . import config, fileio, theta_layout
+from . import units as _units
 from .build_ffi import C_SOURCES, GENERATED_SOURCES
 from .errors import ExportError as ExportError
 from .library import META_FILE, Meta, builtin_meta, force_units, read_meta
@@ -590,10 +591,16 @@ def conventions(meta: Meta, mode: str = "adapt") -> str:
     forces = ", ".join(force_units(meta.COORDINATE_UNITS))
     limbs = ", ".join(meta.LIMB_NAMES)
     bodies = ", ".join(meta.BODY_NAMES)
+    q_units = getattr(meta, "ACTUATOR_UNITS", ("m",) * meta.N_Q)
+    q_unit = _units.common(q_units)
+    eff = _units.common_of(q_units, _units.effort)
+    what = {"m": "actuator forces", "rad": "actuator torques"}.get(q_unit, "actuator efforts")
+    per = "" if len(set(q_units)) == 1 else (
+        " (per limb: " + ", ".join(f"{n} {u}" for n, u in zip(meta.LIMB_NAMES, q_units)) + ")")
     text = (f"- Pose `X = [{coords}]` in ({units}): `Xdot` and `Xddot` are their rates (per s,\n"
             f"  per s^2). `q`: one actuated coordinate per limb, in the limbs' order "
-            f"({limbs}; m);\n"
-            f"  actuator forces `tau_a` along them (N); the task-space force `u` in ({forces}).\n")
+            f"({limbs}; {q_unit}){per};\n"
+            f"  {what} `tau_a` along them ({eff}); the task-space force `u` in ({forces}).\n")
     kinds = set(meta.THETA_KINDS)
     if kinds <= {"mass", "inertia"}:  # four principal parameters per body, as the paper's
         return text + (f"- `theta`: {meta.N_THETA} inertial parameters, per body "
@@ -607,10 +614,11 @@ def conventions(meta: Meta, mode: str = "adapt") -> str:
              "Ixz, Iyz, Izz]` (kg, kg m, kg m^2: the mass, the first moment m c and the inertia "
              "tensor about the body frame's origin, docs/robots.md section 1.1; here ten for "
              f"{', '.join(full) if full else 'none'})")
+    viscous = _units.common_of(q_units, _units.viscous)
     if "actuator_inertia" in kinds:
         theta += (", then per limb `[Ia, Fv, Fc, Fo]` (the rotor inertia, kg m^2, or a direct "
-                  "drive's moving mass, kg; the viscous, N s/m, Coulomb, N, and constant, N, "
-                  "friction at the actuated joint)")
+                  f"drive's moving mass, kg; the viscous, {viscous}, Coulomb, {eff}, and "
+                  f"constant, {eff}, friction at the actuated joint)")
     if "damping" in kinds:
         theta += (", then per limb `[Db, Dp]` (N m s/rad: the viscous friction of the passive "
                   "joints at the base, or slider, and at the platform)")
@@ -619,15 +627,17 @@ def conventions(meta: Meta, mode: str = "adapt") -> str:
         ratios = ", ".join(f"{k:g}" for k in _ratios(meta))
         kinds_of = ", ".join(t for t, _ in meta.TRANSMISSIONS)
         items += [
-            "Actuators: `tau_a[i]` is the force at limb i's actuated joint (N), what the "
+            f"Actuators: `tau_a[i]` is the effort at limb i's actuated joint ({eff}), what the "
             "controllers compute and the plant takes. The motor torque is `tau_a[i] / k_i` (N m, "
             f"ideal efficiency), with the transmission ratios k = [{ratios}] ({kinds_of}; motor "
-            "rad per m of q; a direct drive's k = 1: its force is `tau_a[i]` itself): command "
+            f"rad per {q_unit} of q; a direct drive's k = 1: its effort is `tau_a[i]` itself): "
+            "command "
             "a screw's or a gear's motor drive with `tau_a[i] / k_i`, not `tau_a[i]`. "
             "The model has the rotor's reflected inertia `Ia k^2` on q and the friction "
             "`Fv qdot + Fc sgn(qdot) + Fo` at each actuated joint.",
             "Coulomb friction: the controllers (`prm_controller_step`) use the smooth "
-            f"`Fc tanh(qdot / w)`, w = {meta.COULOMB_WIDTH:g} m/s (the description's "
+            f"`Fc tanh(qdot / w)`, w = {meta.COULOMB_WIDTH:g} "
+            f"{_units.common_of(q_units, _units.rate)} (the description's "
             "`[dynamics] coulomb_width`): a sign in the control law would chatter, and w bounds "
             "the compensation's gain Fc / w near zero velocity. The plant "
             "(`prm_k_plant_acceleration`, so `prm_simulate` and main.c's simulated robot) uses "
@@ -653,8 +663,20 @@ def _pose_statuses(meta: Meta) -> str:
     if meta.WORKSPACE_BOX:
         rows.append(("PRM_ERR_WORKSPACE", "a task coordinate `X[j]` outside "
                      "`[limits.X_min[j], limits.X_max[j]]` (the description's workspace box)"))
-    rows.append(("PRM_ERR_STROKE", "a limb length `q[i]` outside its own stroke "
-                 "`[limits.stroke_min[i], limits.stroke_max[i]]`"))
+    margins = getattr(meta, "MARGINS", ())
+    if any(k == "real" for _, k, _, _ in margins):
+        rows.append(("PRM_ERR_NO_SOLUTION", "a limb cannot reach the pose: its inverse "
+                     "kinematics has no real solution (a negative margin of `prm_margins`, "
+                     "limbs " + ", ".join(dict.fromkeys(n for n, k, _, _ in margins
+                                                        if k == "real")) + ")"))
+    if any(k == "limit" for _, k, _, _ in margins):
+        rows.append(("PRM_ERR_JOINT_LIMIT", "a passive joint beyond its limit (" + ", ".join(
+            f"limb {n} {f}" for n, k, f, _ in margins if k == "limit") + ")"))
+    q_units = getattr(meta, "ACTUATOR_UNITS", ("m",) * meta.N_Q)
+    what = {"m": "a limb length", "rad": "a crank angle"}.get(_units.common(q_units),
+                                                               "an actuated coordinate")
+    rows.append(("PRM_ERR_STROKE", f"{what} `q[i]` ({_units.common(q_units)}) outside its own "
+                 "stroke `[limits.stroke_min[i], limits.stroke_max[i]]`"))
     return "\n".join(f"| `{status}` | {means} | "
                      f"{'the same' if k else 'the robot is outside the workspace: safe stop'} |"
                      for k, (status, means) in enumerate(rows))

@@ -32,6 +32,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from . import fileio
+from . import units as _units
 from .report import is_paper_robot
 from .results import SimulationResult
 from .scenarios import PAPER_ESTIMATES
@@ -362,7 +363,8 @@ def cross_coupling_errors(results: Runs) -> Figure:
 
 
 def joint_errors(results: Runs) -> Figure:
-    """Fig. 12: joint position errors q(X_d) - q(X) of the four actuators (mm).
+    """Fig. 12: joint position errors q(X_d) - q(X) of the actuators (mm, or mrad for a crank
+    angle).
 
     Parameters
     ----------
@@ -393,7 +395,8 @@ def joint_errors(results: Runs) -> Figure:
     limbs = _limbs(runs)
     return _component_figure(
         runs, r"Joint position errors $q(X_d) - q(X)$", lambda r: r.joint_error,
-        tuple(rf"$q_{{d,{i}}} - q_{i}$" for i in limbs), ("mm",) * len(limbs), 1e3, _WINDOWS)
+        tuple(rf"$q_{{d,{i}}} - q_{i}$" for i in limbs),
+        tuple(_units.small(u) for u in runs[0].actuator_units), 1e3, _WINDOWS)
 
 
 _FORCE_TITLE = r"Actuator force errors $\tau_a - \tau_{a,d}$"
@@ -404,7 +407,8 @@ def _force_names(runs: Sequence[SimulationResult]) -> tuple[str, ...]:
 
 
 def force_errors(results: Runs) -> Figure:
-    """Fig. 13: actuator force errors tau_a - tau_a,d (N), laid out as Fig. 9.
+    """Fig. 13: actuator force errors tau_a - tau_a,d (N, or N m for a rotary actuator), laid
+    out as Fig. 9.
 
     Parameters
     ----------
@@ -434,7 +438,7 @@ def force_errors(results: Runs) -> Figure:
     runs = _runs(results)
     names = _force_names(runs)
     return _component_figure(runs, _FORCE_TITLE, lambda r: r.force_error,
-                             names, ("N",) * len(names), 1.0, _WINDOWS)
+                             names, runs[0].effort_units, 1.0, _WINDOWS)
 
 
 def force_errors_zoom(results: Runs) -> Figure:
@@ -470,7 +474,7 @@ def force_errors_zoom(results: Runs) -> Figure:
     lo = max(0.0, _t_end(runs) - ZOOM_LAST)
     names = _force_names(runs)
     return _component_figure(runs, rf"{_FORCE_TITLE}, last {ZOOM_LAST:g} s",
-                             lambda r: r.force_error, names, ("N",) * len(names), 1.0,
+                             lambda r: r.force_error, names, runs[0].effort_units, 1.0,
                              ((lo, np.inf, rf"$t \geq$ {lo:.1f} s"),), split=True)
 
 
@@ -639,7 +643,8 @@ def limb_inertia_estimates(results: Runs) -> Figure:
 
 def actuator_estimates(results: Runs) -> Figure:
     """Fig. 19: estimates of limb 1's actuator parameters (docs/robots.md section 1.1): the
-    rotor inertia Ia (kg m^2), viscous Fv (N s/m), Coulomb Fc (N) and constant Fo (N) friction,
+    rotor inertia Ia (kg m^2), viscous Fv (N s/m; N m s/rad for a crank), Coulomb Fc and
+    constant Fo (N; N m) friction,
     as Fig. 16; drawn only for a robot whose description has actuator models.
 
     Parameters
@@ -669,9 +674,13 @@ def actuator_estimates(results: Runs) -> Figure:
     runs = _runs(results)
     limb = next((n.split("_", 1)[1] for r in runs for n in r.theta_names
                  if n.startswith("Fv_")), "1")
+    # the first actuator's unit (its k-th limb, as named in theta, is not known here)
+    u = runs[0].actuator_units[0] if runs[0].actuator_units else "m"
+    eff = _units.effort(u)
     return _estimate_figure(runs, f"Actuator parameter estimates (limb {limb})",
                             tuple(f"{p}_{limb}" for p in ("Ia", "Fv", "Fc", "Fo")),
-                            ("kg m$^2$ or kg", "N s/m", "N", "N"))
+                            ("kg m$^2$ or kg" if u == "m" else "kg m$^2$",
+                             _units.viscous(u), eff, eff))
 
 
 #: File stem -> the function drawing it from the default-scenario runs, in figure order

@@ -308,7 +308,7 @@ class Model:
 
     @property
     def actuator_units(self) -> tuple[str, ...]:
-        """Unit of each actuated coordinate q_i, in the order of q: "m" (a limb length or a
+        """Unit of each actuated coordinate, in the limbs' order: "m" (a limb length or a
         slider's position) or "rad" (a crank angle), from the generated model
         (`prm_sync.units`).
 
@@ -322,7 +322,8 @@ class Model:
 
     @property
     def effort_units(self) -> tuple[str, ...]:
-        """Unit of each actuator effort tau_a[i]: "N" (for q in m) or "N m" (for q in rad).
+        """Unit of each actuator's effort, in the limbs' order: "N" (a coordinate in m) or
+        "N m" (in rad).
 
         Examples
         --------

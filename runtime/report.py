@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import fileio
+from . import units as _units
 from .errors import ModelError
 from .results import LABELS, SimulationResult
 
@@ -98,7 +99,8 @@ QUANTITIES: tuple[tuple[str, Callable[[SimulationResult], NDArray[np.float64]], 
 def quantities(r: SimulationResult) -> tuple[Any, ...]:
     """The error quantities of a run's robot, as `QUANTITIES`.
 
-    Its task coordinates (names, mm or mrad) and its actuators; for the 2RPU-2SPR, QUANTITIES.
+    Its task coordinates (names, mm or mrad) and its actuators (joint errors in mm or mrad,
+    efforts in N or N m: the run's actuator_units); for the 2RPU-2SPR, QUANTITIES.
 
     Parameters
     ----------
@@ -127,8 +129,9 @@ def quantities(r: SimulationResult) -> tuple[Any, ...]:
     return (("e", QUANTITIES[0][1], tuple(r.task_coordinates), (1e3,) * n_x, units),
             ("eps", QUANTITIES[1][1], idx, (1e3,) * n_x, (mixed,) * n_x),
             ("e_star", QUANTITIES[2][1], idx, (1e3,) * n_x, (mixed,) * n_x),
-            ("joint_error", QUANTITIES[3][1], limbs, (1e3,) * n_q, ("mm",) * n_q),
-            ("force_error", QUANTITIES[4][1], limbs, (1.0,) * n_q, ("N",) * n_q))
+            ("joint_error", QUANTITIES[3][1], limbs, (1e3,) * n_q,
+             tuple(_units.small(u) for u in r.actuator_units)),
+            ("force_error", QUANTITIES[4][1], limbs, (1.0,) * n_q, r.effort_units))
 
 
 def metrics(r: SimulationResult) -> list[dict[str, Any]]:
@@ -434,7 +437,7 @@ class RunMetrics:
         The time (s) from which the tracking error of every coordinate stays within
         `CONVERGENCE_FACTOR` times its peak in the steady window; NaN for a stopped run.
     peak_force : float
-        The largest actuator force magnitude (N) of the logged periods and of the last
+        The largest actuator effort magnitude (`effort_unit`) of the logged periods and of the last
         period computed (for a saturated run, the force that saturated).
     peak_force_actuator : int
         Which actuator had it (1-based).
@@ -444,6 +447,8 @@ class RunMetrics:
         (as benchmarks/soak.py); base parameters under the base-parameter law.
     drift_parameter : str
         The parameter of `drift`.
+    effort_unit : str, optional
+        The unit of `peak_force`: "N", "N m" or "N or N m".
 
     Examples
     --------
@@ -469,6 +474,8 @@ class RunMetrics:
     peak_force_actuator: int
     drift: float
     drift_parameter: str
+    #: The unit of peak_force: "N", "N m" (rotary actuators) or "N or N m" (both)
+    effort_unit: str = "N"
 
     @property
     def ok(self) -> bool:
@@ -568,7 +575,8 @@ def run_metrics(r: SimulationResult, duration: float | None = None) -> RunMetric
         stop_time=float(r.stop_time), stop_reason=r.reason, window=(start, end),
         coordinates=tuple(r.task_coordinates), units=milli_units(tuple(r.coordinate_units)),
         rms=tuple(rms), peak=tuple(peak), convergence_time=conv, peak_force=peak_force,
-        peak_force_actuator=j_force + 1, drift=drift, drift_parameter=drift_name)
+        peak_force_actuator=j_force + 1, drift=drift, drift_parameter=drift_name,
+        effort_unit=_units.common(r.effort_units))
 
 
 def format_run_metrics(ms: list[RunMetrics], names: list[str] | None = None) -> str:
@@ -602,7 +610,8 @@ def format_run_metrics(ms: list[RunMetrics], names: list[str] | None = None) -> 
     lo, hi = first.window
     head = [f"Tracking error over the steady window [{lo:g}, {hi:g}) s (RMS / peak per "
             f"coordinate), convergence time (s: from when every coordinate's error stays "
-            f"within {CONVERGENCE_FACTOR:g} x its steady peak), peak actuator force (N), "
+            f"within {CONVERGENCE_FACTOR:g} x its steady peak), peak actuator force "
+            f"({first.effort_unit}), "
             "parameter drift (largest relative change of an estimate over the run):"]
     cols = [f"{c} ({u})" for c, u in zip(first.coordinates, first.units)]
     head.append(f"   {'run':<{width}}" + "".join(f"{c:>20}" for c in cols)

@@ -20,7 +20,7 @@ import numpy as np
 from prm_sync.config import PARAMETER_SETS, VARIANTS
 from prm_sync.config.settings import BOUNDS, MAX_NPZ_BYTES
 
-from . import fileio
+from . import fileio, units
 from ._series import SeriesAccess
 from .errors import ModelError, status_name
 
@@ -288,8 +288,13 @@ class SimulationResult(SeriesAccess):
     #: 2RPU-2SPR's z, alpha, beta in m, rad, rad, as results saved before these fields).
     task_coordinates: tuple[str, ...] = ()
     coordinate_units: tuple[str, ...] = ()
+    #: Unit of each actuated coordinate, "m" or "rad" (empty: all "m", as results saved
+    #: before this field); the efforts' are "N" and "N m" (`effort_units`).
+    actuator_units: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        if not self.actuator_units:
+            self.actuator_units = ("m",) * self.stop_tau_a.size
         if not self.task_coordinates and self.stop_X.size == 3:
             self.task_coordinates = ("z", "alpha", "beta")
             self.coordinate_units = ("m", "rad", "rad")
@@ -440,14 +445,21 @@ class SimulationResult(SeriesAccess):
         return sync
 
     @property
+    def effort_units(self) -> tuple[str, ...]:
+        """Unit of each actuator effort: "N" (q in m) or "N m" (q in rad)."""
+        return tuple(units.effort(u) for u in self.actuator_units)
+
+    @property
     def joint_error(self) -> np.ndarray:
-        """Joint position errors q_d - q (m), shape (n, n_q) (the paper's Fig. 12)."""
+        """Joint position errors q_d - q (m or rad: `actuator_units`), shape (n, n_q) (the
+        paper's Fig. 12)."""
         err: np.ndarray = self.series["q_d"] - self.series["q"]
         return err
 
     @property
     def force_error(self) -> np.ndarray:
-        """Actuator force errors tau_a - tau_a_d (N), shape (n, n_q) (Fig. 13)."""
+        """Actuator effort errors tau_a - tau_a_d (N or N m: `effort_units`), shape (n, n_q)
+        (Fig. 13)."""
         err: np.ndarray = self.series["tau_a"] - self.series["tau_a_d"]
         return err
 
@@ -485,7 +497,8 @@ class SimulationResult(SeriesAccess):
             theta_names=np.array(self.theta_names), base_names=np.array(self.base_names),
             base_independent=np.array(self.base_independent, dtype=np.int64),
             base_P=self.base_P, task_coordinates=np.array(self.task_coordinates),
-            coordinate_units=np.array(self.coordinate_units)).items()}
+            coordinate_units=np.array(self.coordinate_units),
+            actuator_units=np.array(self.actuator_units)).items()}
         with fileio.atomic_path(fileio.npz_path(path)) as tmp:
             # One mapping: numpy's stub would match a ** of arrays against allow_pickle.
             arrays: dict[str, Any] = {**meta, **self.series}
@@ -608,6 +621,12 @@ class SimulationResult(SeriesAccess):
                     stop_X.size:
                 raise ModelError(f"{where}: the task coordinates' names and units do not fit "
                                  "stop_X")
+        if "actuator_units" in d:
+            au = tuple(str(s) for s in get("actuator_units", None, "U"))
+            if len(au) != n_q or set(au) - set(units.UNITS):
+                raise ModelError(f"{where}: entry 'actuator_units' = {list(au)}: expected "
+                                 f"{n_q} of {', '.join(units.UNITS)}")
+            names["actuator_units"] = au
         return cls(variant=variant, period=period, noise=noise, seed=seed,
                    theta=theta.astype(float),
                    series=series, status=integer("status"),

@@ -449,7 +449,8 @@ class RunPlan:
             status_text=text,
             theta_names=tuple(model.library.meta.THETA_NAMES), base_names=base.names,
             base_independent=base.independent, base_P=base.P,
-            task_coordinates=model.task_coordinates, coordinate_units=model.coordinate_units)
+            task_coordinates=model.task_coordinates, coordinate_units=model.coordinate_units,
+            actuator_units=model.actuator_units)
 
 
 def run_plans(plans: list[RunPlan], stop: Stop | None = None) -> list[int]:

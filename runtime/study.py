@@ -824,7 +824,8 @@ def format_metrics(metrics: list[MetricRow]) -> str:
             lines.append(f"   {point:<{width}}{name:<30}{v['completed']:>3}/{v['seeds']:<2}"
                          + cells)
     lines.append(f"  convergence time (s: from when every coordinate's error stays within "
-                 f"{CONVERGENCE_FACTOR:g} x its steady peak), peak actuator force (N), "
+                 f"{CONVERGENCE_FACTOR:g} x its steady peak), peak actuator force "
+                 f"({first.effort_unit}), "
                  "parameter drift (largest relative change of an estimate over the run):")
     lines.append(f"   {'point':<{width}}{'run':<30}{'done':>6}{'converged':>12}"
                  f"{'peak force':>12}{'drift':>10}")

@@ -57,6 +57,15 @@ def limb_unit(limb_type: Any) -> str:
 def effort(unit: str) -> str:
     """The effort unit of an actuated coordinate in `unit`: "N" for "m", "N m" for "rad".
 
+    Parameters
+    ----------
+    unit : str
+        "m" or "rad".
+
+    Returns
+    -------
+    str
+
     Examples
     --------
     >>> from prm_sync.units import effort
@@ -68,6 +77,15 @@ def effort(unit: str) -> str:
 
 def rate(unit: str) -> str:
     """The unit of qdot: "m/s" or "rad/s".
+
+    Parameters
+    ----------
+    unit : str
+        "m" or "rad".
+
+    Returns
+    -------
+    str
 
     Examples
     --------
@@ -81,6 +99,15 @@ def rate(unit: str) -> str:
 def viscous(unit: str) -> str:
     """The unit of a viscous friction coefficient: "N s/m" or "N m s/rad".
 
+    Parameters
+    ----------
+    unit : str
+        "m" or "rad".
+
+    Returns
+    -------
+    str
+
     Examples
     --------
     >>> from prm_sync.units import viscous
@@ -92,6 +119,15 @@ def viscous(unit: str) -> str:
 
 def inertia(unit: str) -> str:
     """The unit of an actuator's reflected inertia: "kg" (a moving mass) or "kg m^2".
+
+    Parameters
+    ----------
+    unit : str
+        "m" or "rad".
+
+    Returns
+    -------
+    str
 
     Examples
     --------
@@ -105,6 +141,15 @@ def inertia(unit: str) -> str:
 def small(unit: str) -> str:
     """The unit a joint error is shown in (1e3 of `unit`): "mm" or "mrad".
 
+    Parameters
+    ----------
+    unit : str
+        "m" or "rad".
+
+    Returns
+    -------
+    str
+
     Examples
     --------
     >>> from prm_sync.units import small
@@ -116,6 +161,15 @@ def small(unit: str) -> str:
 
 def common(units: Sequence[str]) -> str:
     """One label for several actuators: their unit if they share one, else "m or rad".
+
+    Parameters
+    ----------
+    units : sequence of str
+        "m" or "rad" (or any labels) per actuator.
+
+    Returns
+    -------
+    str
 
     Examples
     --------
@@ -129,6 +183,17 @@ def common(units: Sequence[str]) -> str:
 
 def common_of(units: Sequence[str], of: Any) -> str:
     """`common` of `of(unit)` for each unit, e.g. the efforts' label.
+
+    Parameters
+    ----------
+    units : sequence of str
+        "m" or "rad" per actuator.
+    of : callable
+        unit -> label, e.g. `effort`.
+
+    Returns
+    -------
+    str
 
     Examples
     --------

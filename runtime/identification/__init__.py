@@ -27,8 +27,9 @@ Every size is the loaded model's (`Model.n_x` task coordinates, `Model.n_q` actu
 `Model.n_theta` and `Model.n_base` parameters): the same code identifies the 2RPU-2SPR and any
 robot of a description (docs/robots.md). Units: X in the task coordinates' units (the
 2RPU-2SPR's [m, rad, rad]), Xdot and Xddot their rates, task-space forces F_X N per metre
-coordinate and N m per radian one (`force_units`), actuator forces tau_a N, limb lengths q m,
-qdot m/s, t s; masses kg,
+coordinate and N m per radian one (`force_units`), actuator efforts tau_a N and actuated
+coordinates q m (qdot m/s), or N m and rad (rad/s) for a rotary actuator
+(`Model.actuator_units`), t s; masses kg,
 inertias kg m^2 (each base parameter has the unit of the standard parameter that defines it).
 
 The package's modules, each building only on those before it:

@@ -4,7 +4,8 @@ a robot writes (`load_log`, `Log`).
 Every width is the loaded robot's: n_x task coordinates (`Model.task_coordinates`) and n_q
 actuators. Units: t s; X, Xdot, Xddot in the task coordinates' units (the 2RPU-2SPR's
 [m, rad, rad] and their rates); task-space forces F_X and disturbances tau_d N or N m per
-coordinate; actuator forces tau_a N, limb lengths q m, qdot m/s.
+coordinate; actuator efforts tau_a N (N m for a rotary actuator), actuated coordinates q in
+m (limb lengths) or rad (crank angles: `Model.actuator_units`), qdot m/s or rad/s.
 """
 
 from __future__ import annotations
@@ -181,9 +182,12 @@ def load_log(model: Model, path: str | Path) -> Log:
     - ``t`` (s);
     - ``X_0 .. X_{n_x-1}``: the pose in the robot's task coordinates (`Model.task_coordinates`;
       the 2RPU-2SPR's z, alpha, beta in m, rad, rad), or ``q_0 .. q_{n_q-1}``: the limb
-      lengths (m), from which X is found by forward kinematics;
-    - optionally ``Xdot_*`` (m/s, rad/s) or ``qdot_*`` (m/s), ``Xddot_*``;
-    - ``tau_a_0 .. tau_a_{n_q-1}``: the actuator forces (N), or ``F_X_*`` (N, N m).
+      lengths (m) or crank angles (rad, `Model.actuator_units`), from which X is found by
+      forward kinematics;
+    - optionally ``Xdot_*`` (m/s, rad/s) or ``qdot_*`` (m/s, or rad/s for a crank),
+      ``Xddot_*``;
+    - ``tau_a_0 .. tau_a_{n_q-1}``: the actuator efforts (N, or N m for a crank), or
+      ``F_X_*`` (N, N m).
 
     Other columns are ignored.
 

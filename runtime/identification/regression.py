@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import theta_layout
+from .. import units as _units
 from ..library import force_units as library_force_units
 from ..model import Model, ModelError
 
@@ -66,7 +67,8 @@ def base_regressor(model: Model, X: Any, Xdot: Any, Xdot_r: Any, Xddot_r: Any) -
 
 
 #: The unit of each kind of parameter (`prm_sync.theta_layout.KINDS`) for a prismatic
-#: actuator (q in m); a direct drive's "rotor inertia" is its moving mass (kg).
+#: actuator (q in m); a direct drive's "rotor inertia" is its moving mass (kg); a rotary
+#: actuator's (q in rad) friction is in N m s/rad and N m (`parameter_units`).
 KIND_UNITS = {"mass": "kg", "inertia": "kg m^2", "first_moment": "kg m",
               "inertia_origin": "kg m^2", "product": "kg m^2", "actuator_inertia": "kg m^2",
               "viscous": "N s/m", "coulomb": "N", "offset": "N", "damping": "N m s/rad"}
@@ -85,9 +87,10 @@ def parameter_units(model: Model) -> tuple[tuple[str, ...], tuple[str, ...]]:
     tuple of (tuple of str, tuple of str)
         Per standard parameter (n_theta), then per base parameter (n_base; the unit of the
         standard parameter that defines it): 'kg' for a mass, 'kg m' for a first moment,
-        'kg m^2' for an inertia or a rotor's inertia (kg for a direct drive's moving mass),
-        'N s/m', 'N' and 'N m s/rad' for viscous, Coulomb or constant friction and damping
-        (`KIND_UNITS`).
+        'kg m^2' for an inertia or a rotor's inertia (kg for a direct linear drive's moving
+        mass), 'N s/m', 'N' and 'N m s/rad' for viscous, Coulomb or constant friction and
+        damping (`KIND_UNITS`); 'N m s/rad' and 'N m' for a rotary actuator's friction
+        (`Model.actuator_units`).
 
     Examples
     --------
@@ -103,12 +106,17 @@ def parameter_units(model: Model) -> tuple[tuple[str, ...], tuple[str, ...]]:
         kinds = tuple("mass" if n.startswith("m_") else "inertia" for n in names)
     std = [KIND_UNITS.get(k, "") for k in kinds]
     transmissions = list(getattr(model.library.meta, "TRANSMISSIONS", ()) or ())
-    limb = 0
+    q_units = model.actuator_units
+    limb = -1  # the actuator block [Ia, Fv, Fc, Fo] of each limb in turn
     for i, k in enumerate(kinds):
         if k == "actuator_inertia":
-            if limb < len(transmissions) and transmissions[limb][0] == "direct":
-                std[i] = "kg"
             limb += 1
+            rotary = limb < len(q_units) and q_units[limb] == "rad"
+            if not rotary and limb < len(transmissions) and transmissions[limb][0] == "direct":
+                std[i] = "kg"  # a direct linear drive's moving mass
+        elif k in ("viscous", "coulomb", "offset") and 0 <= limb < len(q_units):
+            u = q_units[limb]
+            std[i] = _units.viscous(u) if k == "viscous" else _units.effort(u)
     return tuple(std), tuple(std[i] for i in model.base_map.independent)
 
 

@@ -597,4 +597,5 @@ def task_layout(task: dict[str, Any]) -> Layout:
     """
     meta = model_meta(task["config"])
     extra = tuple(_extra_keys(task["settings"]))
-    return layout_for(meta.TASK_COORDINATES, meta.COORDINATE_UNITS, meta.N_Q, extra)
+    return layout_for(meta.TASK_COORDINATES, meta.COORDINATE_UNITS, meta.N_Q, extra,
+                      meta.ACTUATOR_UNITS)

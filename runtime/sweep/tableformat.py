@@ -179,7 +179,8 @@ BUILTIN = Layout()
 
 
 def layout_for(task_coordinates: Sequence[str], coordinate_units: Sequence[str], n_q: int,
-               extra: Sequence[str] = ()) -> Layout:
+               extra: Sequence[str] = (), actuator_units: Sequence[str] | None = None
+               ) -> Layout:
     """The layout of a robot's table: its metrics are those of `prm_sync.report.quantities`
     for its coordinates and actuators.
 
@@ -191,6 +192,8 @@ def layout_for(task_coordinates: Sequence[str], coordinate_units: Sequence[str],
         Its actuators (``model.n_q``).
     extra : sequence of str, optional
         The per-parameter scale settings of the spec (`Spec.extra`).
+    actuator_units : sequence of str, optional
+        Each actuator's unit, "m" or "rad" (``model.actuator_units``); default all "m".
 
     Returns
     -------
@@ -204,17 +207,21 @@ def layout_for(task_coordinates: Sequence[str], coordinate_units: Sequence[str],
     >>> "e_yaw_rms_all" in layout_for(("x", "yaw"), ("m", "rad"), 6).metrics
     True
     """
-    return _layout_for(tuple(task_coordinates), tuple(coordinate_units), int(n_q), tuple(extra))
+    au = tuple(actuator_units) if actuator_units is not None else ("m",) * int(n_q)
+    return _layout_for(tuple(task_coordinates), tuple(coordinate_units), int(n_q), tuple(extra),
+                       au)
 
 
 @lru_cache(maxsize=64)
 def _layout_for(coords: tuple[str, ...], units: tuple[str, ...], n_q: int,
-                extra: tuple[str, ...]) -> Layout:
+                extra: tuple[str, ...], actuator_units: tuple[str, ...]) -> Layout:
+    from .. import units as _units
     from ..report import quantities
 
     # quantities() reads only these of a result
     probe = SimpleNamespace(task_coordinates=coords, coordinate_units=units,
-                            stop_tau_a=np.zeros(n_q))
+                            stop_tau_a=np.zeros(n_q), actuator_units=actuator_units,
+                            effort_units=tuple(_units.effort(u) for u in actuator_units))
     return Layout(extra, tuple(_metric_columns(quantities(cast(Any, probe))).items()))
 
 
