@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from prm_sync import fileio, theta_layout
+from prm_sync import fileio, theta_layout, units
 from prm_sync.config import VARIANTS
 
 from . import interrupts
@@ -67,13 +67,16 @@ def cmd_model(args: argparse.Namespace) -> int:
     q, _ = model.inverse_kinematics(X)
     print(repr(model))
     print(f"home pose X = {X.tolist()} ({', '.join(model.task_coordinates)})")
-    print(f"limb lengths q = {q}")
+    qu = units.common(model.actuator_units)
+    what = {"m": "limb lengths", "rad": "crank angles"}.get(qu, "actuated coordinates")
+    print(f"{what} q = {q} ({qu})")
     print(f"J0 =\n{model.jacobian(X) + 0.0}")
     print(f"M =\n{model.mass_matrix(X) + 0.0}")
     print(f"N = {model.gravity(X) + 0.0}")
     kinds = dict(zip(model.library.meta.THETA_NAMES, model.theta_kinds))
     if any(k not in theta_layout.BODY_KINDS for k in kinds.values()):  # docs/robots.md 1.1
-        print("actuators (force at the joint; motor torque = tau_a / k):")
+        eff = units.common(model.effort_units)
+        print(f"actuators (effort at the joint, {eff}; motor torque = tau_a / k, N m):")
         th = dict(zip(model.library.meta.THETA_NAMES, model.theta))
         for limb, (kind, k) in zip(model.limb_names, model.library.meta.TRANSMISSIONS):
             values = "  ".join(f"{p} = {th[f'{p}_{limb}']:.6g}" for p in ("Ia", "Fv", "Fc", "Fo",
