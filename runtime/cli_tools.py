@@ -18,7 +18,7 @@ from importlib.resources.abc import Traversable
 from pathlib import Path
 from types import ModuleType
 
-from prm_sync import config, fileio
+from prm_sync import config, fileio, units
 
 from . import interrupts
 from .cli_common import CommandError, load_model, writable_dir
@@ -455,7 +455,8 @@ def cmd_excitation(args: argparse.Namespace) -> int:
           f"{traj.info['condition_number_unit_columns']:.4g}, default "
           f"{excitation.default_trajectory_condition(cfg, unit_columns=True):.4g}); peak "
           "actuator force "
-          f"{traj.info['actuator_force_peak_N']:.4g} N"
+          f"{traj.info['actuator_force_peak_N']:.4g} "
+          f"{units.common_of(cfg.limits.actuator_units, units.effort)}"
           + (f"; oscillation scaled by {scaled:.3g} to fit the bounds between the samples"
              if scaled is not None else "") + f"; wrote {args.out}")
     return 0

@@ -549,6 +549,7 @@ def params_values(cfg: config.RobotConfig, meta: Meta) -> dict[str, str]:
         "NOISE": _lit(sim.noise),
         "SEED": f"{sim.seed}ULL",
         "FORCE_MAX": _list(lim.force_limits),  # one per actuator
+        "EFFORT_UNIT": _units.common_of(meta.ACTUATOR_UNITS, _units.effort),
         "LOG_EVERY": f"{log_every}L",
         "DISTURBANCE_SPACE": {"task": "PRM_DISTURBANCE_TASK",
                               "joint": "PRM_DISTURBANCE_JOINT"}[sim.disturbance_space],
@@ -653,6 +654,13 @@ def conventions(meta: Meta, mode: str = "adapt") -> str:
                                     break_on_hyphens=False, break_long_words=False)
                       for item in items)
     return text
+
+
+def _efforts(meta: Meta) -> str:
+    """The actuators' efforts in words with their unit, e.g. 'actuator torques (N m)'."""
+    u = _units.common(meta.ACTUATOR_UNITS)
+    what = {"m": "actuator forces", "rad": "actuator torques"}.get(u, "actuator efforts")
+    return f"{what} ({_units.common_of(meta.ACTUATOR_UNITS, _units.effort)})"
 
 
 def _pose_statuses(meta: Meta) -> str:
@@ -816,6 +824,7 @@ def export(out: str | Path, generated: str | Path | None = None, *,
         "POSE": c_comment(", ".join(f"{c} ({u or '-'})" for c, u in
                                     zip(meta.TASK_COORDINATES, meta.COORDINATE_UNITS))),
         "CONVENTIONS": conventions(meta, cfg.controller.actuator_parameters),
+        "EFFORTS": _efforts(meta),
         # Escaped as SOURCE: the description's name may hold anything.
         "ROBOT": c_comment(meta.ROBOT).replace("`", "%60"),
         "POSE_STATUSES": _pose_statuses(meta),

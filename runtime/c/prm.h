@@ -1,8 +1,10 @@
 /* prm.h - C API of a parallel manipulator model (the 2RPU-2SPR of the paper by default).
  *
  * Conventions
- *   Sizes come from prm_config.h: PRM_N_X task coordinates X, PRM_N_Q actuated limb lengths
- *   q, PRM_N_THETA inertial parameters theta, per body [m, Ixx, Iyy, Izz] in the order
+ *   Sizes come from prm_config.h: PRM_N_X task coordinates X, PRM_N_Q actuated coordinates
+ *   q (limb lengths in m; for a rotary actuator, an RSS crank, an angle in rad and its effort
+ *   tau_a a torque in N m: PRM_Q_IS_LENGTH_INIT, prm_meta.json's ACTUATOR_UNITS; s is then
+ *   the rod's direction), PRM_N_THETA inertial parameters theta, per body [m, Ixx, Iyy, Izz] in the order
  *   platform, then each limb's two bodies. For the 2RPU-2SPR: X = [z, alpha, beta] (m, rad),
  *   q = limb lengths d_1..d_4 (m), theta = 36 parameters (platform, lower_1, upper_1, ...,
  *   lower_4, upper_4); the comments below use it as the example. A robot generated from a

@@ -342,6 +342,9 @@ def summarize(r: Any) -> dict[str, Any]:
         out[k_rms] = rms
         out[k_max] = mx
     for name in MASSES:  # the same in both adaptation laws: the masses are base parameters
+        if name not in r.theta_names:  # a robot without these bodies (e.g. an RSS crank/rod)
+            out[f"{name}_hat"] = out[f"{name}_true"] = float("nan")
+            continue
         _, series, true = r.estimate(name)
         out[f"{name}_hat"] = float(series[-1]) if series.size else float("nan")
         out[f"{name}_true"] = true

@@ -104,8 +104,10 @@ _QUANTITY = re.compile(r"(e_star|eps|e|joint_error|force_error)_(\w+)_(rms|max)_
 _MASS = re.compile(r"(m_\w+)_(hat|true)")
 #: The units of the quantities whose unit does not depend on the coordinate (a table does not
 #: say whether a coordinate is a length or an angle).
-_UNITS_OF = {"eps": _UNIT_TEX["mm|mrad"], "e_star": _UNIT_TEX["mm|mrad"], "joint_error": "mm",
-             "force_error": "N"}
+# (a table does not hold its actuators' units: a crank's joint error is in mrad, its effort
+# in N m, prm_sync.units)
+_UNITS_OF = {"eps": _UNIT_TEX["mm|mrad"], "e_star": _UNIT_TEX["mm|mrad"],
+             "joint_error": "mm or mrad", "force_error": "N or N m"}
 _PARAMETER_SCALE = re.compile(f"(?:{'|'.join(PARAMETER_PREFIXES)})_\\w+{SCALE_SUFFIX}")
 
 
@@ -264,7 +266,7 @@ def layout_of(header: Sequence[str]) -> Layout | None:
     metrics = header[i + 1 + len(STATUS_COLUMNS):-1]
     labels = []
     for k in metrics:
-        if k in METRICS:
+        if k in METRICS and not k.startswith(("joint_error_", "force_error_")):
             labels.append((k, METRICS[k]))
         elif (m := _QUANTITY.fullmatch(k)) is not None:
             name, comp, stat, window = m.groups()
