@@ -616,6 +616,7 @@ def conventions(meta: Meta, mode: str = "adapt") -> str:
              "tensor about the body frame's origin, docs/robots.md section 1.1; here ten for "
              f"{', '.join(full) if full else 'none'})")
     viscous = _units.common_of(q_units, _units.viscous)
+    effort_word = {"m": "force", "rad": "torque"}.get(q_unit, "effort")
     if "actuator_inertia" in kinds:
         theta += (", then per limb `[Ia, Fv, Fc, Fo]` (the rotor inertia, kg m^2, or a direct "
                   f"drive's moving mass, kg; the viscous, {viscous}, Coulomb, {eff}, and "
@@ -628,10 +629,12 @@ def conventions(meta: Meta, mode: str = "adapt") -> str:
         ratios = ", ".join(f"{k:g}" for k in _ratios(meta))
         kinds_of = ", ".join(t for t, _ in meta.TRANSMISSIONS)
         items += [
-            f"Actuators: `tau_a[i]` is the effort at limb i's actuated joint ({eff}), what the "
+            f"Actuators: `tau_a[i]` is the {effort_word} at limb i's actuated joint ({eff}), "
+            "what the "
             "controllers compute and the plant takes. The motor torque is `tau_a[i] / k_i` (N m, "
             f"ideal efficiency), with the transmission ratios k = [{ratios}] ({kinds_of}; motor "
-            f"rad per {q_unit} of q; a direct drive's k = 1: its effort is `tau_a[i]` itself): "
+            f"rad per {q_unit} of q; a direct drive's k = 1: its {effort_word} is `tau_a[i]` "
+            "itself): "
             "command "
             "a screw's or a gear's motor drive with `tau_a[i] / k_i`, not `tau_a[i]`. "
             "The model has the rotor's reflected inertia `Ia k^2` on q and the friction "

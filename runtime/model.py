@@ -617,7 +617,8 @@ class Model:
         return ", ".join(out) + " (the workspace box of the description's coordinate ranges)"
 
     def limb_lengths(self, X: ArrayLike) -> FloatArray:
-        """Limb lengths d_i(X) for one pose, also outside the stroke.
+        """Limb lengths d_i(X) (m; a crank's angle in rad, `actuator_units`) for one pose,
+        also outside the stroke.
 
         Unlike `inverse_kinematics`, this does not raise where a limb is outside the stroke or
         the pose is invalid: it is for diagnosing such poses.
@@ -731,8 +732,9 @@ class Model:
         Returns
         -------
         IKResult
-            ``(q, s)``: limb lengths q, shape (n_q,) or (n, n_q) (m), and unit limb vectors
-            s, shape (n_q, 3) or (n, n_q, 3), in the fixed frame.
+            ``(q, s)``: the actuated coordinates q, shape (n_q,) or (n, n_q) (limb lengths in
+            m, or crank angles in rad: `actuator_units`), and unit limb vectors s (an RSS
+            limb's: its rod's), shape (n_q, 3) or (n, n_q, 3), in the fixed frame.
 
         Raises
         ------
@@ -740,9 +742,11 @@ class Model:
             For a bad shape or dtype; a NaN or infinite X (``ERR_NONFINITE``);
             a pose that is not valid (the 2RPU-2SPR: abs(alpha) >= ``limits.alpha_max``,
             ``ERR_SINGULAR_ALPHA``; a robot of a description: outside its workspace box,
-            ``ERR_WORKSPACE``); a limb length outside its own stroke, ``limits.strokes[i]``
-            (``ERR_STROKE``, the message names the limb); a limb of zero length
-            (``ERR_DOMAIN``).
+            ``ERR_WORKSPACE``); a limb that cannot reach the pose (``ERR_NO_SOLUTION``) or a
+            passive joint beyond its limit (``ERR_JOINT_LIMIT``), the message naming the limb
+            and the field (`margin_problem`); an actuated coordinate outside its own stroke,
+            ``limits.strokes[i]`` (``ERR_STROKE``, the message names the limb); a limb of
+            zero length (``ERR_DOMAIN``).
 
         Examples
         --------

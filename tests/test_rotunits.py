@@ -227,3 +227,32 @@ def test_a_joint_limit_gives_its_status(monkeypatch, tmp_path) -> None:
     with pytest.raises(ModelError) as err:
         model.jacobian(far)
     assert err.value.status == Status.ERR_NO_SOLUTION
+
+
+def test_figures_report_results_and_kit_show_rad_and_n_m(rss, tmp_path: Path) -> None:
+    """What the figures, the report, a saved result and the kit write, read back."""
+    from prm_sync import SimulationResult, export, figures, simulate
+    from prm_sync.report import quantities
+    cfg, model, sym = rss
+    r = simulate(model, duration=0.05)
+    assert r.ok and r.actuator_units == ("rad",) * 6 and r.effort_units == ("N m",) * 6
+    r.save(tmp_path / "run.npz")
+    back = SimulationResult.load(tmp_path / "run.npz")
+    assert back.actuator_units == ("rad",) * 6
+    q = {name: units_ for name, _, _, _, units_ in quantities(back)}
+    assert q["joint_error"] == ("mrad",) * 6 and q["force_error"] == ("N m",) * 6
+    assert q["e"] == ("mm", "mm", "mm", "mrad", "mrad", "mrad")
+    labels = [ax.get_ylabel() for ax in figures.joint_errors(back).axes]
+    assert labels and all(lab.endswith("(mrad)") for lab in labels if lab)
+    labels = [ax.get_ylabel() for ax in figures.force_errors(back).axes]
+    assert labels and all(lab.endswith("(N m)") for lab in labels if lab)
+    kit = tmp_path / "kit"
+    export.export(kit, model.library.origin, cfg=cfg)
+    text = (kit / "EMBEDDING.md").read_text()
+    assert "in the limbs' order (1, 2, 3, 4, 5, 6; rad)" in text
+    assert "actuator torques `tau_a` along them (N m)" in text
+    assert "`PRM_ERR_NO_SOLUTION`" in text and "a crank angle `q[i]` (rad)" in text
+    assert "actuator torques (N m) held over the period" in (kit / "main.c").read_text()
+    assert "each actuator's force limit (N m)" in (kit / "prm_params.h").read_text()
+    assert "#define PRM_Q_IS_LENGTH_INIT {0, 0, 0, 0, 0, 0}" in (
+        kit / "prm_config.h").read_text()
