@@ -197,36 +197,62 @@ def test_messages_label_rad_and_n_m(rss) -> None:
         "tau_1 = 60 N m beyond force_max = 50 N m")
 
 
-def test_a_joint_limit_gives_its_status(monkeypatch, tmp_path) -> None:
-    """A passive-joint limit (LimbKinematics.limits; here one added by hand to every RSS
-    limb: the rod within 28 deg of the vertical, which it is at z = 0.34 m but not at
-    home, z = 0.26 m, where it leans 29.1 deg) gives PRM_ERR_JOINT_LIMIT, after the
-    real-solution check, naming the limb and the field."""
+def test_margins_list_every_real_condition_before_any_limit(monkeypatch) -> None:
+    """The table the C checks in order: a limb without a solution is NO_SOLUTION before a
+    limit's expression (meaningless there) is read."""
     real = joints._rotary_kinematics
 
     def with_limit(limb, p, a, b, angle=None):
         lk = real(limb, p, a, b, angle)
-        lk.limits.append(("rod_cone", lk.s[2] - math.cos(math.radians(28.0)),
-                          "the rod is beyond 28 deg from the vertical (test)"))
+        lk.limits.append(("rod_cone", lk.s[2] - 0.5, "test"))
         return lk
     monkeypatch.setattr(joints, "_rotary_kinematics", with_limit)
-    cfg = config.load(CONFIGS["6rss"])
+    model = pipeline.build(description.load(RSS), only=())
+    table = [(i, kind, fld) for i, kind, fld, _, _ in generate.margin_table(model)]
+    assert table == [(i, "real", "length") for i in range(6)] + [
+        (i, "limit", "rod_cone") for i in range(6)]
+
+
+def test_a_joint_limit_gives_its_status(monkeypatch) -> None:
+    """A passive-joint limit (LimbKinematics.limits; here one added by hand to every limb of
+    the 3-RPS, whose kernels compile in seconds: the limb within 15 deg of the vertical,
+    which it is at home, 14 deg, but limb 3 is not at alpha = 0.3 rad) gives
+    PRM_ERR_JOINT_LIMIT naming the limb and the field, from every pose-taking function and
+    the controller; the limb direction there is checked against the kernel's s."""
+    from prm_sync import Controller
+    from prm_sync.errors import RunStopped
+    real = pipeline.limb_kinematics
+    cone = math.cos(math.radians(15.0))
+
+    def with_limit(limb, p, R, **kw):
+        lk = real(limb, p, R, **kw)
+        lk.limits.append(("cone", lk.s[2] - cone, "the limb is beyond 15 deg of the vertical"))
+        return lk
+    monkeypatch.setattr(pipeline, "limb_kinematics", with_limit)
+    cfg = config.load(CONFIGS["3rps"])
     built = generate.build(cfg)
-    assert [m[1:3] for m in generate.margin_table(built[1])][6:] == [("limit", "rod_cone")] * 6
-    lib = compiled(cfg, "6rss_limit", built)
-    model = _wide(Model(cfg, library=lib))
-    assert model.lib.PRM_N_MARGINS == 12
-    model.mass_matrix([0.0, 0.0, 0.34, 0.0, 0.0, 0.0])
-    home = np.array([0.0, 0.0, 0.26, 0.0, 0.0, 0.0])
-    assert all(_reaches(home))
-    with pytest.raises(ModelError, match="limb 1 has a passive joint beyond its limit "
-                                         r"\(field 'rod_cone'") as err:
-        model.inverse_kinematics(home)
+    model = Model(cfg, library=compiled(cfg, "3rps_limit", built))
+    assert model.lib.PRM_N_MARGINS == 3
+    assert [m[:3] for m in model.margin_names] == [(str(i), "limit", "cone") for i in (1, 2, 3)]
+    home = np.array([0.6, 0.0, 0.0])
+    q, s = model.inverse_kinematics(home)
+    assert np.all(s[:, 2] > cone)
+    X = np.array([0.6, 0.3, 0.0])
+    s = np.array(built[1]["inverse_kinematics"](X)[1])  # the symbolic limb directions
+    assert list(s[:, 2] > cone) == [True, True, False]
+    np.testing.assert_allclose(model.margins(X), s[:, 2] - cone, rtol=0, atol=1e-14)
+    zero = np.zeros(3)
+    for call in (lambda: model.inverse_kinematics(X), lambda: model.mass_matrix(X),
+                 lambda: model.actuator_forces(X, zero), lambda: model.jacobian(X)):
+        with pytest.raises(ModelError, match=r"limb 3 has a passive joint beyond its limit "
+                                             r"\(field 'cone'") as err:
+            call()
+        assert err.value.status == Status.ERR_JOINT_LIMIT
+        assert "limb 1" not in str(err.value)
+    assert "beyond its limit" in model.status_text(Status.ERR_JOINT_LIMIT)
+    with pytest.raises(RunStopped, match="limb 3") as err:
+        Controller(model).step(X, zero, home, zero, zero)
     assert err.value.status == Status.ERR_JOINT_LIMIT
-    far = np.array([-0.19, 0.08, 0.26, 0.0, 0.0, 0.0])  # no solution comes first
-    with pytest.raises(ModelError) as err:
-        model.jacobian(far)
-    assert err.value.status == Status.ERR_NO_SOLUTION
 
 
 def test_figures_report_results_and_kit_show_rad_and_n_m(rss, tmp_path: Path) -> None:
