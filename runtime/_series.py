@@ -90,17 +90,18 @@ class SeriesAccess:
 
     @property
     def q_d(self) -> Series:
-        """Desired limb lengths q(X_d) (m), shape (n, n_q)."""
+        """Desired actuated coordinates q(X_d) (m; rad for a crank), shape (n, n_q)."""
         return self._get("q_d")
 
     @property
     def tau_a(self) -> Series:
-        """Actuator forces applied (N), shape (n, n_q)."""
+        """Actuator forces applied (N; torques in N m for a rotary actuator), shape (n, n_q)."""
         return self._get("tau_a")
 
     @property
     def tau_a_d(self) -> Series:
-        """Actuator forces the true model needs along X_d (N), shape (n, n_q)."""
+        """Actuator forces the true model needs along X_d (N; N m for a rotary actuator), shape
+        (n, n_q)."""
         return self._get("tau_a_d")
 
     @property

@@ -575,7 +575,9 @@ class Model:
                       "R[0, 1] = 0)")
         elif status == Status.ERR_DOMAIN and pose is not None:
             q = self.limb_lengths(values[pose])
-            short = [f"d_{i + 1} = {d:.3g} m" for i, d in enumerate(q) if not d > 1e-6]
+            lengths = zip(q, self.actuator_units)  # angles have no such check
+            short = [f"d_{i + 1} = {d:.3g} m" for i, (d, u) in enumerate(lengths)
+                     if u == "m" and not d > 1e-6]
             detail = (f"{listed}: a limb of zero length ({', '.join(short)}): its direction is "
                       "undefined (a degenerate pose below the base)" if short else
                       f"{listed}: check the model's limits ({lim})")

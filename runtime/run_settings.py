@@ -215,8 +215,8 @@ class RunSettings:
     X0: Any = _field("initial pose (n_x values, in the task coordinates' units)")
     initial_offset: Any = _field("offset of the default X0 from X_d(0)")
     Xdot0: Any = _field("initial velocity")
-    force_max: float | None = _field("largest abs(tau_a) before the run stops (N)",
-                                     bound="force_max")
+    force_max: float | None = _field("largest abs(tau_a) before the run stops (N; N m for a "
+                                     "rotary actuator)", bound="force_max")
     trajectory: Any = _field("a trajectory file, e.g. examples/excitation.toml",
                              option="--trajectory", kind="path", commands="simulate")
     disturbance_space: str | None = _field(
