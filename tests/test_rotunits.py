@@ -282,3 +282,20 @@ def test_figures_report_results_and_kit_show_rad_and_n_m(rss, tmp_path: Path) ->
     assert "each actuator's force limit (N m)" in (kit / "prm_params.h").read_text()
     assert "#define PRM_Q_IS_LENGTH_INIT {0, 0, 0, 0, 0, 0}" in (
         kit / "prm_config.h").read_text()
+
+
+def test_friction_parameters_of_a_crank_are_in_n_m() -> None:
+    """parameter_units: a rotary actuator's viscous and Coulomb friction in N m s/rad and
+    N m, its rotor inertia in kg m^2 also for a direct drive; a prismatic one's as before."""
+    from types import SimpleNamespace
+
+    from prm_sync.identification import parameter_units
+    kinds = ("mass", "inertia", "inertia", "inertia") + (
+        "actuator_inertia", "viscous", "coulomb", "offset") * 2
+    meta = SimpleNamespace(THETA_NAMES=tuple(f"p{i}" for i in range(len(kinds))),
+                           THETA_KINDS=kinds, TRANSMISSIONS=(("direct", 1.0), ("direct", 1.0)))
+    fake = SimpleNamespace(library=SimpleNamespace(meta=meta), actuator_units=("rad", "m"),
+                           base_map=SimpleNamespace(independent=tuple(range(len(kinds)))))
+    std, _ = parameter_units(fake)
+    assert std[4:8] == ("kg m^2", "N m s/rad", "N m", "N m")
+    assert std[8:] == ("kg", "N s/m", "N", "N")
