@@ -26,6 +26,26 @@ the fixed frame, relative to the platform origin A at p). Two families:
   Bodies: `crank` (turns about u; frame [u, r, u x r] at b, centre at b + com r) and `rod`
   (between two spherical joints: as an SPS body, symmetric about s = (P - c)/l with zero spin,
   centre at c + com s).
+- **The Delta limb** (Delta): the crank of RSS and a parallelogram of two rods of `length` l
+  with spherical joints at both ends, their ends offset by +-`width`/2 along the crank axis u
+  at the elbow (c +- w/2 u) and at the platform (P +- w/2 e, e = R e_A, e_A = R0^T u with R0
+  the constant platform rotation: the reader refuses a rotating platform). While e = u both
+  rods are parallel to s = (P - c)/l, so c and q are those of RSS with the midpoints b, c, P;
+  the two rods' lengths differ by w s.(e - u) (the condition that keeps the platform from
+  turning: its gradient is the rotation about u x s). Bodies `crank`, `rod_a` (+w/2) and
+  `rod_b` (-w/2), each rod symmetric about s with zero spin, centre at c +- w/2 u + com s.
+- **Planar RRR** (RRR): the crank of RSS, a passive revolute at the elbow and a link of
+  `length` l to a revolute at the platform point, every axis along the normal n = u of the
+  plane of motion (the fixed frame's xy-plane; the platform frame's xy-plane holds the
+  platform points). The angle is that of RSS (the loop is the same with P in the plane);
+  branch = elbow up/down. Bodies `crank` and `link` (frame [n, s x n, s] at the elbow: it
+  turns about n only, omega_b = (-y.sdot, 0, 0), so only its Ixx, about the normal, acts).
+- **RUS**: the crank of RSS, a universal joint at the elbow whose first axis is parallel to
+  the crank axis u (fixed in the crank) and whose second axis x = (u x s)/norm(u x s) is on
+  the rod, a rod of `length` l and a spherical joint at the platform. The rod's frame is
+  [x, y = s x x, s] at the elbow; omega = w1 u + w2 x (the crank's turn about u adds to w1), so
+  its rates are those of a universal joint at the base, (-y.sdot, x.sdot, k x.sdot) with
+  k = (u.s)/norm(u x s). The rod may have ten parameters.
 
 Orientation of the limb bodies, a frame [x, y, s] fixed by the joints (docs/robots.md):
 
@@ -48,6 +68,7 @@ limb-side axis is the frame's x and its platform-side axis is v = R v_A, so x.v 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, TypeVar
@@ -79,11 +100,14 @@ class LimbType:
         The passive joint at the platform (R, U, S).
     slider : bool
         An actuated base slider with a fixed-length link (else a prismatic actuator).
-    roles : tuple of 2 str
-        The limb's two bodies, base side first.
+    roles : tuple of str
+        The limb's bodies, base side first (two, or three for the Delta limb).
     summary : str
     rotary : bool, optional
-        An actuated base revolute with a crank and a fixed-length rod (RSS; q in rad).
+        An actuated base revolute with a crank (RSS, Delta, RRR, RUS; q in rad).
+    chain : str, optional
+        What follows a rotary limb's crank: "rod" (RSS), "parallelogram" (Delta), "planar"
+        (RRR) or "universal" (RUS); "" for the other limbs.
 
     Examples
     --------
@@ -96,9 +120,10 @@ class LimbType:
     base: str  # passive joint at the base (R, U, S), or at the slider for PRS/PUS
     platform: str  # passive joint at the platform (R, U, S)
     slider: bool  # actuated base slider with a fixed-length link (else: prismatic actuator)
-    roles: tuple[str, str]  # the limb's two bodies, base side first
+    roles: tuple[str, ...]  # the limb's bodies, base side first
     summary: str
-    rotary: bool = False  # actuated base revolute, crank, rod (RSS): q is an angle (rad)
+    rotary: bool = False  # actuated base revolute and a crank: q is an angle (rad)
+    chain: str = ""  # after a rotary limb's crank: rod, parallelogram, planar, universal
 
     @property
     def needs_base_axis(self) -> bool:
@@ -108,14 +133,30 @@ class LimbType:
 
     @property
     def needs_platform_axis(self) -> bool:
-        """Whether the platform joint (R or U) needs an axis.
+        """Whether the platform joint (R or U) needs an axis (a planar limb's is the normal).
         """
-        return self.platform in "RU"
+        return self.platform in "RU" and self.chain != "planar"
 
     @property
     def axisymmetric(self) -> bool:
         """SPS: no frame; zero spin about the limb (module docstring). (RSS: its rod.)"""
         return self.base == "S" and self.platform == "S"
+
+    @property
+    def symmetric_roles(self) -> tuple[str, ...]:
+        """The bodies symmetric about the limb with zero spin (four parameters, Ixx = Iyy):
+        an SPS limb's two, an RSS limb's rod, a Delta limb's two rods.
+
+        Examples
+        --------
+        >>> from prm_sync.codegen.joints import LIMB_TYPES
+        >>> LIMB_TYPES["Delta"].symmetric_roles, LIMB_TYPES["RUS"].symmetric_roles
+        (('rod_a', 'rod_b'), ())
+        """
+        if self.axisymmetric:
+            return self.roles
+        return tuple(r for r in self.roles if self.chain in ("rod", "parallelogram")
+                     and r.startswith("rod"))
 
     @property
     def unit(self) -> str:
@@ -133,6 +174,8 @@ class LimbType:
 _PRISMATIC = ("lower", "upper")
 _SLIDER = ("slider", "link")
 _ROTARY = ("crank", "rod")
+_DELTA = ("crank", "rod_a", "rod_b")
+_PLANAR = ("crank", "link")
 LIMB_TYPES: dict[str, LimbType] = {t.name: t for t in (
     LimbType("RPU", "R", "U", False, _PRISMATIC, "revolute, actuated prismatic, universal"),
     LimbType("SPR", "S", "R", False, _PRISMATIC, "spherical, actuated prismatic, revolute"),
@@ -147,7 +190,17 @@ LIMB_TYPES: dict[str, LimbType] = {t.name: t for t in (
              "actuated base slider, universal, fixed-length link, spherical"),
     LimbType("RSS", "R", "S", False, _ROTARY,
              "actuated base revolute (crank), spherical, fixed-length rod, spherical",
-             rotary=True),
+             rotary=True, chain="rod"),
+    LimbType("Delta", "R", "S", False, _DELTA,
+             "actuated base revolute (crank), a parallelogram of two rods with spherical "
+             "joints at both ends (the platform translates)", rotary=True,
+             chain="parallelogram"),
+    LimbType("RRR", "R", "R", False, _PLANAR,
+             "planar: actuated base revolute (crank), revolute elbow, link, revolute at the "
+             "platform (axes normal to the plane)", rotary=True, chain="planar"),
+    LimbType("RUS", "R", "S", False, _ROTARY,
+             "actuated base revolute (crank), universal at the elbow, fixed-length rod, "
+             "spherical", rotary=True, chain="universal"),
 )}
 
 
@@ -195,9 +248,13 @@ class LimbBody:
     #: slider joint centre for the lower body, the slider and the link, the platform joint
     #: centre for the upper body
     origin: ca.SX | ca.DM | None = None
-    #: an RSS crank: it turns about the fixed axis u = its frame's x, omega_b = (qdot, 0, 0)
+    #: a rotary limb's crank: it turns about the fixed axis u = its frame's x, omega_b =
+    #: (qdot, 0, 0)
     #: (its rates are its limb's J_q row, built by codegen.pipeline)
     crank: bool = False
+    #: c with Omega's spin row = (its rates' spin row) + c J_q (a RUS rod whose universal
+    #: joint's first axis, fixed in the crank, is not the crank axis), else None
+    q_rate: ca.SX | None = None
 
 
 @dataclass
@@ -208,7 +265,7 @@ class LimbKinematics:
     ----------
     q : casadi.SX
         The actuated coordinate (limb length, or slider displacement; m; or the crank angle
-        of an RSS limb, rad).
+        of a rotary limb, rad).
     s : casadi.SX, 3 x 1
         The unit vector along the limb (the link, for sliders).
     a : casadi.SX, 3 x 1
@@ -222,9 +279,11 @@ class LimbKinematics:
         (field, expression, reason) that must vanish, stay at least ``SINGULAR_MIN`` in
         magnitude, or stay non-negative over the workspace.
     frame : casadi.SX, 3 x 3, or None
-        The limb frame [x, y, s] (None for SPS).
+        The limb frame [x, y, s] (None for SPS; a rotary limb's link or rod frame, None for
+        RSS and Delta rods).
     limits : list of (str, casadi.SX, str)
-        (field, expression, reason) of the passive joints' limits: non-negative within them.
+        (field, expression, reason) of the passive joints' limits: non-negative within them
+        (`joint_limits`; filled by `prm_sync.codegen.pipeline.build`).
 
     Examples
     --------
@@ -312,7 +371,7 @@ def limb_kinematics(limb: LimbSpec, p: ca.SX, R: ca.SX,
         default computes them, `prm_sync.codegen.pipeline.Jet` gives symbols with
         derivative rules.
     angle : callable, optional
-        angle(value, P, gain) -> symbols of an RSS crank's (cos q, sin q) with derivative rules
+        angle(value, P, gain) -> symbols of a crank's (cos q, sin q) with derivative rules
         (`prm_sync.codegen.pipeline.Jet.angle`); by default their closed form.
 
     Returns
@@ -339,7 +398,7 @@ def limb_kinematics(limb: LimbSpec, p: ca.SX, R: ca.SX,
     real: list[tuple[str, ca.SX, str]] = []
     origin: ca.SX | ca.DM  # the base joint centre (a constant), or the slider joint's
     if t.rotary:
-        return _rotary_kinematics(limb, p, a, b, angle)
+        return _rotary_kinematics(limb, p, R, a, b, angle, normalize)
     if not t.slider:
         L = p + a - b
         s, d = normalize(L)
@@ -486,9 +545,13 @@ def body_rates(t: LimbType, frame: ca.SX | None, s: ca.SX, limb: LimbSpec,
     return lambda J_s, J_wp: ca.vertcat(-y.T @ J_s, x.T @ J_s, s.T @ J_wp)
 
 
-def _rotary_kinematics(limb: LimbSpec, p: ca.SX, a: ca.SX, b: ca.DM,
-                       angle: Angle | None = None) -> LimbKinematics:
-    """An RSS limb (module docstring): the crank angle in closed form, the crank and the rod."""
+def _rotary_kinematics(limb: LimbSpec, p: ca.SX, R: ca.SX, a: ca.SX, b: ca.DM,
+                       angle: Angle | None = None,
+                       normalize: Callable[[ca.SX], tuple[ca.SX, ca.SX]] = _normalize
+                       ) -> LimbKinematics:
+    """A rotary limb (module docstring): the crank angle in closed form, the crank, and the
+    bodies after it (RSS's rod, the Delta's two rods, a planar RRR's link, RUS's rod)."""
+    tp = limb.type
     u = ca.DM(list(_given(limb.base_axis, limb, "base_axis")))
     r0 = ca.DM(list(_given(limb.arm_axis, limb, "arm_axis")))
     arm = _given(limb.arm, limb, "arm")
@@ -499,7 +562,9 @@ def _rotary_kinematics(limb: LimbSpec, p: ca.SX, a: ca.SX, b: ca.DM,
     A, B = ca.dot(w, r0), ca.dot(w, v0)
     rho2 = A * A + B * B
     K = (ca.dot(w, w) + arm * arm - length * length) / (2 * arm)
-    real = [("length", rho2 - K * K, "the crank and the rod cannot reach the platform point "
+    what = {"parallelogram": "the crank and the rods", "planar": "the crank and the link"}.get(
+        tp.chain, "the crank and the rod")
+    real = [("length", rho2 - K * K, f"{what} cannot reach the platform point "
              "(|K| > sqrt(A^2 + B^2): no real crank angle)")]
     # q = atan2(B, A) + branch acos(K/rho) (mod 2 pi) with cos and sin of the sum in
     # closed form: one atan2 and one sqrt, no acos, and the elbow without trigonometry
@@ -526,17 +591,174 @@ def _rotary_kinematics(limb: LimbSpec, p: ca.SX, a: ca.SX, b: ca.DM,
     L = P - c
     s = L / length
     st = ca.dot(s, t)
-    regular = [("arm", st, "the rod is perpendicular to the elbow's direction of motion "
+    distal = {"parallelogram": "rods are", "planar": "link is"}.get(tp.chain, "rod is")
+    regular = [("arm", st, f"the {distal} perpendicular to the elbow's direction of motion "
                 "(s.(u x r) = 0): a boundary singularity, the crank cannot move the platform "
-                "point along the rod")]
+                "point along it")]
+    conditions: list[tuple[str, ca.SX, str]] = []
     jq = ca.horzcat(s.T, ca.cross(a, s).T) / (arm * st)
-    frame = ca.horzcat(u, r, t)  # the crank's body frame
-    crank, rod = limb.bodies
+    crank_frame = ca.horzcat(u, r, t)  # the crank's body frame
+    crank = limb.bodies[0]
 
     def crank_rates(J_s: ca.SX, J_wp: ca.SX) -> ca.SX:
         raise AssertionError("a crank's rates are its J_q row (codegen.pipeline)")
-    crank_r = ca.SX(b + frame @ ca.DM(list(crank.com))) if crank.full else b + crank.com * r
-    bodies = [LimbBody(crank, crank_r, frame, s, crank_rates, origin=b, crank=True),
-              LimbBody(rod, c + rod.com * s, None, s, lambda J_s, J_wp: J_s,
-                       origin=c)]
-    return LimbKinematics(q, s, a, L, jq, bodies, [], regular, real, None)
+
+    def at(o: ca.SX, F: ca.SX, spec: BodySpec) -> ca.SX:
+        """A body's centre: o + F com (a full body's vector) or o + com s (along the rod)."""
+        return ca.SX(o + F @ ca.DM(list(spec.com))) if spec.full else o + spec.com * s
+    crank_r = (ca.SX(b + crank_frame @ ca.DM(list(crank.com))) if crank.full
+               else b + crank.com * r)
+    bodies = [LimbBody(crank, crank_r, crank_frame, s, crank_rates, origin=b, crank=True)]
+    frame: ca.SX | None = None
+
+    def spinless(J_s: ca.SX, J_wp: ca.SX) -> ca.SX:  # zero spin: omega = s x sdot
+        return J_s
+    if tp.chain == "rod":  # RSS
+        rod = limb.bodies[1]
+        bodies.append(LimbBody(rod, c + rod.com * s, None, s, spinless, origin=c))
+    elif tp.chain == "parallelogram":  # Delta: two rods parallel to s while e = u
+        e = rotate(R, _given(limb.platform_axis, limb, "platform_axis"))
+        width = _given(limb.width, limb, "width")
+        conditions.append(("platform", ca.dot(s, e - u), "the parallelogram's two rods must "
+                           "keep equal lengths (s.(R e_A - u) = 0): the platform must not "
+                           "turn"))
+        regular.append(("width", ca.norm_2(ca.cross(u, s)), "the rods are along the crank "
+                        "axis (|u x s| = 0): the parallelogram is flat and does not keep the "
+                        "platform from turning"))
+        half = (0.5 * width) * u
+        for spec, sign in zip(limb.bodies[1:], (1.0, -1.0)):
+            end = c + sign * half
+            bodies.append(LimbBody(spec, end + spec.com * s, None, s, spinless, origin=end))
+    elif tp.chain == "planar":  # RRR: every axis is the normal u
+        z_p = R[:, 2]  # the platform frame's normal
+        conditions += [("platform", ca.dot(s, u), "the link must stay in the plane of motion "
+                        "(s.n = 0): the platform point leaves the plane"),
+                       ("platform", z_p[0], "the platform must stay in the plane: its "
+                        "revolute axis (the platform frame's z) must stay along the normal"),
+                       ("platform", z_p[1], "the platform must stay in the plane: its "
+                        "revolute axis (the platform frame's z) must stay along the normal")]
+        y_l = ca.cross(s, u)
+        frame = ca.horzcat(u, y_l, s)
+        link = limb.bodies[1]
+
+        def link_rates(J_s: ca.SX, J_wp: ca.SX, y_l: ca.SX = y_l) -> ca.SX:
+            return ca.vertcat(-y_l.T @ J_s, ca.SX.zeros(2, J_s.shape[1]))
+        bodies.append(LimbBody(link, at(c, frame, link), frame, s, link_rates, origin=c))
+    else:  # RUS: the universal joint's first axis v is fixed in the crank, the second x
+        e0 = ca.DM(list(limb.elbow_axis)) if limb.elbow_axis is not None else u
+        parallel = float(ca.norm_2(ca.cross(e0, u))) < 1e-12
+        # v turns with the crank: its components on [u, r0, u x r0] at q = 0 stay on [u, r, t]
+        v = u if parallel else (float(ca.dot(e0, u)) * u + float(ca.dot(e0, r0)) * r
+                                + float(ca.dot(e0, v0)) * t)
+        x_r, n_x = normalize(ca.cross(v, s))
+        regular.append(("base_axis" if limb.elbow_axis is None else "elbow_axis", n_x,
+                        "the rod is parallel to the universal joint's first axis at the "
+                        "elbow (|v x s| = 0): the joint is singular"))
+        y_r = ca.cross(s, x_r)
+        frame = ca.horzcat(x_r, y_r, s)
+        # omega = qdot u + w1 v + w2 x: omega.y = qdot u.y + w1 |v x s| gives w1, so the spin
+        # omega.s = k x.sdot + (u.s - k u.y) qdot, k = (v.s)/|v x s| (the second term
+        # vanishes for v = u, as for a universal joint at a fixed base)
+        ratio = ca.dot(v, s) / n_x
+        q_rate = None if parallel else ca.dot(u, s) - ratio * ca.dot(u, y_r)
+        rod = limb.bodies[1]
+
+        def rod_rates(J_s: ca.SX, J_wp: ca.SX) -> ca.SX:
+            return ca.vertcat(-y_r.T @ J_s, x_r.T @ J_s, ratio * (x_r.T @ J_s))
+        bodies.append(LimbBody(rod, at(c, frame, rod), frame, s, rod_rates, None,
+                               ratio if parallel and not rod.full else None, origin=c,
+                               q_rate=q_rate))
+    return LimbKinematics(q, s, a, L, jq, bodies, conditions, regular, real, frame)
+
+
+def joint_limits(limb: LimbSpec, lk: LimbKinematics, R: ca.SX, s0: Sequence[float],
+                 R0: ca.DM, F0: ca.DM | None = None) -> list[tuple[str, ca.SX, str]]:
+    """The margins of a limb's passive-joint limits (`LimbKinematics.limits`): >= 0 within.
+
+    A cone (a spherical or universal joint; docs/robots.md section 2.2) is about the limb's
+    direction at the home pose, s0, fixed in the body that holds the joint's socket: the base
+    (fixed frame), the crank (its frame F) or the platform (R): the margin is
+    cos(angle) - cos(cone) = s.n - cos(cone), n = s0, F F0^T s0 or R R0^T s0. A range [lo, hi]
+    of a revolute angle theta gives theta - lo and hi - theta: at the base (prismatic and slider
+    limbs) theta is the turn of s about u from s0; at a planar limb's elbow it is the angle
+    from the crank's direction r to the link's s about the normal (0: stretched).
+
+    Parameters
+    ----------
+    limb : LimbSpec
+        Its ``base_cone``, ``elbow_cone``, ``platform_cone``, ``base_range``, ``elbow_range``.
+    lk : LimbKinematics
+        Its kinematics for the pose (`limb_kinematics`).
+    R : casadi.SX, 3 x 3
+        The platform rotation of that pose.
+    s0 : sequence of 3 float
+        The limb's s at the home pose.
+    R0 : casadi.DM, 3 x 3
+        The platform rotation at the home pose.
+    F0 : casadi.DM, 3 x 3, optional
+        A rotary limb's crank frame at the home pose.
+
+    Returns
+    -------
+    list of (str, casadi.SX, str)
+        (field, margin, reason).
+
+    Examples
+    --------
+    A 6-RSS whose rods may lean 0.05 rad from their home directions at the platform: at home
+    the margin is 1 - cos(0.05), beyond it negative.
+
+    >>> import dataclasses, math
+    >>> import casadi as ca
+    >>> from importlib import resources
+    >>> from prm_sync.codegen import description, pipeline
+    >>> from prm_sync.codegen.joints import joint_limits, limb_kinematics
+    >>> path = resources.files("prm_sync.examples") / "robots" / "6rss.toml"
+    >>> desc = description.load(str(path))
+    >>> limb = dataclasses.replace(desc.limbs[0], platform_cone=0.05)
+    >>> X = ca.SX.sym("X", 6)
+    >>> p, R = pipeline.pose(desc, X)
+    >>> lk = limb_kinematics(limb, p, R)
+    >>> at = ca.Function("at", [X], [lk.s, R, lk.bodies[0].R])
+    >>> s0, R0, F0 = at(desc.home())
+    >>> (field, margin, reason), = joint_limits(limb, lk, R, list(s0.full().ravel()), R0, F0)
+    >>> f = ca.Function("margin", [X], [margin])
+    >>> field, abs(float(f(desc.home())) - (1 - math.cos(0.05))) < 1e-15
+    ('platform_cone', True)
+    >>> float(f([0.0, 0.0, 0.26, 0.12, 0.0, 0.0])) < 0      # the platform rolled 0.12 rad
+    True
+    """
+    s = lk.s
+    n0 = ca.DM(list(s0))
+    out: list[tuple[str, ca.SX, str]] = []
+
+    def cone(field: str, value: float | None, n: ca.SX | ca.DM, where: str) -> None:
+        if value is not None:
+            out.append((field, ca.dot(s, n) - math.cos(value), f"the limb leaves the cone of "
+                        f"its joint at the {where} (more than {value:.4g} rad from its "
+                        "direction at the home pose)"))
+
+    def angle_range(field: str, value: tuple[float, float] | None, theta: ca.SX,
+                    what: str) -> None:
+        if value is not None:
+            lo, hi = value
+            out.append((field, theta - lo, f"{what} is below {lo:.4g} rad"))
+            out.append((field, hi - theta, f"{what} is above {hi:.4g} rad"))
+    cone("base_cone", limb.base_cone, n0, "base")
+    if limb.elbow_cone is not None:
+        assert F0 is not None and lk.bodies[0].R is not None  # a rotary limb's crank
+        cone("elbow_cone", limb.elbow_cone, lk.bodies[0].R @ (F0.T @ n0), "elbow")
+    cone("platform_cone", limb.platform_cone, R @ (R0.T @ n0), "platform")
+    if limb.base_range is not None:
+        u = ca.DM(list(_given(limb.base_axis, limb, "base_axis")))
+        angle_range("base_range", limb.base_range,
+                    ca.atan2(ca.dot(u, ca.cross(n0, s)), ca.dot(n0, s)),
+                    "the base revolute's turn from its home pose")
+    if limb.elbow_range is not None:
+        u = ca.DM(list(_given(limb.base_axis, limb, "base_axis")))
+        assert lk.bodies[0].R is not None
+        r = lk.bodies[0].R[:, 1]
+        angle_range("elbow_range", limb.elbow_range,
+                    ca.atan2(ca.dot(u, ca.cross(r, s)), ca.dot(r, s)),
+                    "the elbow's angle (from the crank to the link)")
+    return out

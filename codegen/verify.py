@@ -8,11 +8,14 @@ formulation of codegen.pipeline:
   (revolute, or two revolutes for a universal joint, or a spherical joint), the actuated
   prismatic joint along the limb with the lower body before it and the upper body after it
   (sliders: the actuated prismatic joint along the slider axis carrying the slider, then the
-  revolute or universal joint carrying the link; rotary RSS limbs: the actuated revolute about
-  the base axis carrying the crank, then a spherical joint at the elbow carrying the rod, its
-  quaternion and velocity relative to the turning crank);
+  revolute or universal joint carrying the link; rotary limbs: the actuated revolute about
+  the base axis carrying the crank, then at the elbow a spherical joint carrying the rod (RSS;
+  two at +-width/2 along the axis, each with its rod, for a Delta limb), its quaternion and
+  velocity relative to the turning crank, or a revolute carrying the link (planar RRR), or a
+  universal joint as two revolutes carrying the rod (RUS), their angles relative to the crank);
 - a spherical joint at the platform is a 3D point constraint between the limb's end and the
-  platform point; a revolute or universal joint at the platform is put in the chain, ending in
+  platform point (so is a planar limb's revolute there: the point contact leaves the turn about
+  the normal free); a revolute or universal joint at the platform is put in the chain, ending in
   a massless stub that a 6D weld constraint ties to the platform.
 
 Its constrained forward dynamics, M_t qddot + h_t = tau + J_c^T lambda with J_c qddot = -gamma
@@ -73,7 +76,7 @@ def _num(f: ca.Function, *args: Vector) -> list[Array]:
 
 @dataclass
 class _Slot:
-    kind: str  # "ff", "angle", "sph"
+    kind: str  # "ff", "tr" (translation), "angle", "sph"
     index: int  # into the angle list or the spherical list
 
 
@@ -87,6 +90,10 @@ class PinocchioReference:
     ----------
     model : RobotModel
         A model of `prm_sync.codegen.pipeline.build`.
+    platform : {"free", "translation"}, optional
+        The platform's joint: a free flyer, or (for a platform that does not turn, a Delta's,
+        a five-bar's) a 3-D translation joint, which makes a Delta's parallelogram constraints
+        redundant (18 rows of rank 15).
 
     Examples
     --------
@@ -102,7 +109,7 @@ class PinocchioReference:
     True
     """
 
-    def __init__(self, model: RobotModel) -> None:
+    def __init__(self, model: RobotModel, platform: str = "free") -> None:
         import pinocchio as pin
 
         self.pin = pin
@@ -139,11 +146,20 @@ class PinocchioReference:
         self.actuated: list[int] = []  # v index of each actuator
         self.constraints: list[tuple[str, int, int]] = []  # (kind, frame 1, frame 2)
 
-        # Platform: free flyer.
+        # Platform: free flyer, or a translation joint whose frame is the constant R.
         plat = desc.platform
-        j_p = pm.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "platform")
+        if platform == "free":
+            j_p = pm.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "platform")
+            slots.append(_Slot("ff", 0))
+        elif platform == "translation":
+            if ca.depends_on(model.R, X):
+                raise ValueError("a translation joint for a platform that turns")
+            j_p = pm.addJoint(0, pin.JointModelTranslation(), pin.SE3(R0, np.zeros(3)),
+                              "platform")
+            slots.append(_Slot("tr", 0))
+        else:
+            raise ValueError(f"platform: expected 'free' or 'translation', got {platform!r}")
         pm.appendBodyToJoint(j_p, inertia(plat, np.eye(3), plat.com), pin.SE3.Identity())
-        slots.append(_Slot("ff", 0))
         bodies = {b.name: b for b in model.bodies}
 
         def add_angle(parent: int, axis: ArrayLike, placement: pin.SE3, name: str,
@@ -199,14 +215,15 @@ class PinocchioReference:
         for limb, lk, Rl0_ in zip(desc.limbs, model.limbs, Rl0):
             t = limb.type
             Rl = lk.frame if lk.frame is not None else self._sps_frame(lk)
-            lo, hi = limb.bodies
             at = pin.SE3(np.eye(3), np.array(limb.base, float))
             if t.rotary:
                 # The crank: a revolute about u at b whose angle is q (the joint frame is the
-                # fixed frame at q = 0); the rod: a spherical joint at the elbow, its frame
-                # world-aligned at the home pose (Rl0_ is the rod's frame there).
+                # fixed frame at q = 0); then what the chain has at the elbow (its frames
+                # world-aligned at the home pose, Rl0_ the distal body's frame there), whose
+                # end(s) a 3D point constraint ties to the platform.
                 assert limb.base_axis is not None and limb.arm_axis is not None
                 assert limb.arm is not None and limb.length is not None
+                crank = limb.bodies[0]
                 u = np.array(limb.base_axis, float)
                 r0 = np.array(limb.arm_axis, float)
                 F0 = np.column_stack([u, r0, np.cross(u, r0)])  # the crank frame at q = 0
@@ -214,21 +231,61 @@ class PinocchioReference:
                 self.actuated.append(pm.joints[j_c].idx_v)
                 slots.append(_Slot("angle", len(angles)))
                 angles.append(lk.q)
-                pm.appendBodyToJoint(j_c, inertia(lo, F0, r0 * lo.com if not lo.full else
-                                                  np.zeros(3)), pin.SE3.Identity())
+                pm.appendBodyToJoint(j_c, inertia(crank, F0, r0 * crank.com if not crank.full
+                                                  else np.zeros(3)), pin.SE3.Identity())
                 qc = lk.q
                 Uc = ca.DM(np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]]))
                 R_c = ca.DM.eye(3) + ca.sin(qc) * Uc + (1 - ca.cos(qc)) * (Uc @ Uc)
                 F_rod = Rl @ ca.DM(Rl0_).T
-                j_e = pm.addJoint(j_c, pin.JointModelSpherical(),
-                                  pin.SE3(np.eye(3), r0 * limb.arm), f"S_{limb.name}")
-                slots.append(_Slot("sph", len(spheres)))
-                spheres.append((F_rod, bodies[hi.name].Jw, ca.DM(u) @ ca.jacobian(qc, X),
-                                R_c))
-                pm.appendBodyToJoint(j_e, inertia(hi, Rl0_, Rl0_[:, 2] * hi.com),
-                                     pin.SE3.Identity())
-                end = pin.SE3(np.eye(3), Rl0_[:, 2] * limb.length)
-            elif not t.slider:
+                a_A = np.array(limb.platform, float)
+                elbow = r0 * limb.arm
+                # (elbow offset in the crank frame, platform point, distal body)
+                ends = [(np.zeros(3), a_A, limb.bodies[1])]
+                if t.chain == "parallelogram":
+                    assert limb.width is not None and limb.platform_axis is not None
+                    half_c = 0.5 * limb.width * u
+                    half_p = 0.5 * limb.width * np.array(limb.platform_axis, float)
+                    ends = [(half_c, a_A + half_p, limb.bodies[1]),
+                            (-half_c, a_A - half_p, limb.bodies[2])]
+                for k_end, (off, point, spec) in enumerate(ends):
+                    tag = f"{limb.name}_{k_end}"
+                    place = pin.SE3(np.eye(3), elbow + off)
+                    if t.chain in ("rod", "parallelogram"):  # a spherical joint at the elbow
+                        j_e = pm.addJoint(j_c, pin.JointModelSpherical(), place, f"S_{tag}")
+                        slots.append(_Slot("sph", len(spheres)))
+                        spheres.append((F_rod, bodies[spec.name].Jw,
+                                        ca.DM(u) @ ca.jacobian(qc, X), R_c))
+                    elif t.chain == "planar":  # a revolute about u, relative to the crank
+                        w0 = ca.DM(Rl0_[:, 1])
+                        j_e = add_angle(j_c, u, place, f"R_{tag}",
+                                        _signed_angle(ca.DM(u), w0, F_rod @ w0) - qc)
+                    else:  # RUS: a universal joint, first about v (fixed in the crank), then
+                        # about the rod's x. Its first joint frame is R_c(q) R_c(q0)^T, so that
+                        # the rod's is F (world-aligned at home): G = R_c(q0) R_c(q)^T F =
+                        # Rot(v(q0), t1) Rot(x0, t2) with v(q0) = R_c(q0) v, x0 the home x
+                        Rc0 = np.array(ca.evalf(ca.substitute(R_c, X, ca.DM(X0))), float)
+                        e0 = np.array(limb.elbow_axis if limb.elbow_axis is not None else u,
+                                      float)
+                        ax1 = Rc0 @ e0
+                        G = ca.DM(Rc0) @ R_c.T @ F_rod
+                        a2 = ca.DM(Rl0_[:, 0])
+                        j_1 = add_angle(j_c, ax1, pin.SE3(Rc0.T, elbow + off), f"U_{tag}_1",
+                                        _signed_angle(ca.DM(ax1), a2, G @ a2))
+                        j_e = add_angle(j_1, Rl0_[:, 0], pin.SE3.Identity(), f"U_{tag}_2",
+                                        _signed_angle(G @ a2, ca.DM(ax1), G @ ca.DM(ax1)))
+                    pm.appendBodyToJoint(j_e, inertia(spec, Rl0_, Rl0_[:, 2] * spec.com),
+                                         pin.SE3.Identity())
+                    f1 = add_frame(j_e, pin.SE3(np.eye(3), Rl0_[:, 2] * limb.length),
+                                   f"end_{tag}")
+                    f2 = add_frame(j_p, pin.SE3(np.eye(3), point), f"at_{tag}")
+                    self.constraints.append(("3D", f1, f2))
+                if limb.actuator is not None:
+                    act = limb.actuator
+                    self._actuators.append((self.actuated[-1], act))
+                    armature[self.actuated[-1]] = act.inertia * act.ratio ** 2
+                continue
+            lo, hi = limb.bodies
+            if not t.slider:
                 j_b = add_passive(0, t.base, limb.base_axis, Rl, Rl0_, at, f"base_{limb.name}",
                                   lo.name)
                 pm.appendBodyToJoint(j_b, inertia(lo, Rl0_, Rl0_[:, 2] * lo.com),
@@ -387,6 +444,10 @@ class PinocchioReference:
                 q += [*p, *pin.Quaternion(R).coeffs()]
                 v += list(ffv)
                 a += list(ffa)
+            elif slot.kind == "tr":  # R is constant: R^T p, R^T pdot, R^T pddot
+                q += list(R.T @ p)
+                v += list(ffv[:3])
+                a += list(ffa[:3])
             elif slot.kind == "angle":
                 q.append(ang[slot.index])
                 v.append(angv[slot.index])

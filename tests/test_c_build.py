@@ -231,6 +231,7 @@ def test_example_makefile_flags_and_overrides():
 
 @needs_gcc
 @needs_make
+@pytest.mark.slow  # make test only (tests/conftest.py CHECK_FILES)
 def test_example_double_matches_runtime(cfg, example_bin):
     res = run([str(example_bin / "embedded_loop")], timeout=30)
     assert res.returncode == 0, res.stderr
@@ -261,11 +262,12 @@ def test_example_double_matches_runtime(cfg, example_bin):
         for name, w in want.items():
             assert v[name].shape == w.shape, (tick, name)
             # achieved: equal (Y 5.7e-18; the example prints 17 digits) on 2026-12-15
-            assert norm_rel(v[name], w) <= 1e-15, (tick, name, v[name], w)
+            assert norm_rel(v[name], w) <= 5e-16, (tick, name, v[name], w)
 
 
 @needs_gcc
 @needs_make
+@pytest.mark.slow  # make test only (tests/conftest.py CHECK_FILES)
 def test_example_float_runs_and_is_close(cfg, example_bin):
     """The float build runs to the end; its outputs at its own (float) X agree with the double
     runtime to 10 float eps (achieved 0.98 for M, 0.60 for q and J0 on 2026-12-15; the float
