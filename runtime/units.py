@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from typing import Any
 
 #: Limb types whose actuated coordinate is an angle (codegen.joints.LimbType.unit == "rad")
-ROTARY_LIMB_TYPES = frozenset({"RSS"})
+ROTARY_LIMB_TYPES = frozenset({"RSS", "RUS", "Delta", "RRR"})
 #: The units an actuated coordinate can have
 UNITS = ("m", "rad")
 _EFFORT = {"m": "N", "rad": "N m"}

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from example_robots import CONFIGS, compiled, robot
+from example_robots import compiled, robot
 
 from prm_sync import Model, ModelError, config, units
 from prm_sync.codegen import description, generate, joints, pipeline
@@ -197,55 +197,71 @@ def test_messages_label_rad_and_n_m(rss) -> None:
         "tau_1 = 60 N m beyond force_max = 50 N m")
 
 
-def test_margins_list_every_real_condition_before_any_limit(monkeypatch) -> None:
+def test_margins_list_every_real_condition_before_any_limit(tmp_path: Path) -> None:
     """The table the C checks in order: a limb without a solution is NO_SOLUTION before a
     limit's expression (meaningless there) is read."""
-    real = joints._rotary_kinematics
-
-    def with_limit(limb, p, a, b, angle=None):
-        lk = real(limb, p, a, b, angle)
-        lk.limits.append(("rod_cone", lk.s[2] - 0.5, "test"))
-        return lk
-    monkeypatch.setattr(joints, "_rotary_kinematics", with_limit)
-    model = pipeline.build(description.load(RSS), only=())
+    text = RSS.read_text().replace("branch = -1\n", "branch = -1\nplatform_cone = 0.6\n")
+    (tmp_path / "cone.toml").write_text(text)
+    model = pipeline.build(description.load(tmp_path / "cone.toml"), only=())
     table = [(i, kind, fld) for i, kind, fld, _, _ in generate.margin_table(model)]
     assert table == [(i, "real", "length") for i in range(6)] + [
-        (i, "limit", "rod_cone") for i in range(6)]
+        (i, "limit", "platform_cone") for i in range(6)]
 
 
-def test_a_joint_limit_gives_its_status(monkeypatch) -> None:
-    """A passive-joint limit (LimbKinematics.limits; here one added by hand to every limb of
-    the 3-RPS, whose kernels compile in seconds: the limb within 15 deg of the vertical,
-    which it is at home, 14 deg, but limb 3 is not at alpha = 0.3 rad) gives
-    PRM_ERR_JOINT_LIMIT naming the limb and the field, from every pose-taking function and
-    the controller; the limb direction there is checked against the kernel's s."""
+def _cone_robot(tmp_path: Path, cone: float) -> tuple[config.RobotConfig, Model, dict]:
+    """The 3-RPS (whose kernels compile in seconds) with a cone limit on its platform ball
+    joints, generated and compiled."""
+    robots = ROOT / "examples" / "robots"
+    text = (robots / "3rps.toml").read_text().replace(
+        'type = "RPS"\n', f'type = "RPS"\nplatform_cone = {cone!r}\n')
+    (tmp_path / "3rps_cone.toml").write_text(text)
+    (tmp_path / "3rps_cone_config.toml").write_text(
+        (robots / "3rps_config.toml").read_text().replace('"3rps.toml"', '"3rps_cone.toml"'))
+    cfg = config.load(tmp_path / "3rps_cone_config.toml")
+    built = generate.build(cfg)
+    return cfg, Model(cfg, library=compiled(cfg, "3rps_cone", built)), built[1].functions
+
+
+def test_a_joint_limit_gives_its_status(tmp_path: Path) -> None:
+    """A passive-joint limit from the description (the 3-RPS with platform_cone = 0.1 rad:
+    each limb within 0.1 rad of its home direction in the platform) gives PRM_ERR_JOINT_LIMIT
+    where exactly one limb leaves it, naming the limb and the field, from every pose-taking
+    function and the controller; its margin is the cone's, computed here from the kernel's
+    limb directions and the pose's rotation."""
     from prm_sync import Controller
     from prm_sync.errors import RunStopped
-    real = pipeline.limb_kinematics
-    cone = math.cos(math.radians(15.0))
-
-    def with_limit(limb, p, R, **kw):
-        lk = real(limb, p, R, **kw)
-        lk.limits.append(("cone", lk.s[2] - cone, "the limb is beyond 15 deg of the vertical"))
-        return lk
-    monkeypatch.setattr(pipeline, "limb_kinematics", with_limit)
-    cfg = config.load(CONFIGS["3rps"])
-    built = generate.build(cfg)
-    model = Model(cfg, library=compiled(cfg, "3rps_limit", built))
-    assert model.lib.PRM_N_MARGINS == 3
-    assert [m[:3] for m in model.margin_names] == [(str(i), "limit", "cone") for i in (1, 2, 3)]
+    cone = 0.1
+    cfg, model, fns = _cone_robot(tmp_path, cone)
+    assert [m[:3] for m in model.margin_names] == [(str(i), "limit", "platform_cone")
+                                                  for i in (1, 2, 3)]
     home = np.array([0.6, 0.0, 0.0])
-    q, s = model.inverse_kinematics(home)
-    assert np.all(s[:, 2] > cone)
-    X = np.array([0.6, 0.3, 0.0])
-    s = np.array(built[1]["inverse_kinematics"](X)[1])  # the symbolic limb directions
-    assert list(s[:, 2] > cone) == [True, True, False]
-    np.testing.assert_allclose(model.margins(X), s[:, 2] - cone, rtol=0, atol=1e-14)
+    _, s0 = model.inverse_kinematics(home)
+    R0 = np.array(fns["pose"](home)[1])
+
+    def angles(X):  # each limb's angle from its home direction, in the platform's frame
+        _, s = (np.asarray(v) for v in fns["inverse_kinematics"](X))
+        R = np.array(fns["pose"](X)[1])
+        return np.arccos(np.clip(np.einsum("ij,ij->i", s, (R @ R0.T @ s0.T).T), -1, 1))
+    found = None
+    for a in np.linspace(-0.25, 0.25, 51):
+        for b in np.linspace(-0.25, 0.25, 51):
+            X = np.array([0.6, a, b])
+            inside = angles(X) <= cone
+            if list(inside) == [True, True, False]:
+                found = X
+                break
+        if found is not None:
+            break
+    assert found is not None
+    X = found
+    ang = angles(X)
+    np.testing.assert_allclose(model.margins(X), np.cos(ang) - math.cos(cone), rtol=0,
+                               atol=1e-12)
     zero = np.zeros(3)
     for call in (lambda: model.inverse_kinematics(X), lambda: model.mass_matrix(X),
                  lambda: model.actuator_forces(X, zero), lambda: model.jacobian(X)):
         with pytest.raises(ModelError, match=r"limb 3 has a passive joint beyond its limit "
-                                             r"\(field 'cone'") as err:
+                                             r"\(field 'platform_cone'") as err:
             call()
         assert err.value.status == Status.ERR_JOINT_LIMIT
         assert "limb 1" not in str(err.value)
