@@ -128,9 +128,8 @@ def _run_all(args: argparse.Namespace, variants: list[str], noise_levels: list[f
              ) -> tuple[dict[str, SimulationResult], dict[float, SimulationResult]]:
     """Run the scenario for each controller and the noise study, with progress lines."""
     from .results import LABELS
-    from .simulation import simulate
-
     from .run_plan import plan
+    from .simulation import simulate
 
     model = load_model(args)
     settings = run_settings(args, model)
