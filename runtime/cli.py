@@ -364,7 +364,7 @@ def _named_by_option(message: str, parser: argparse.ArgumentParser,
         given = getattr(args, action.dest, None)
         if (action.option_strings and given is not None and given != action.default
                 and message.startswith(f"{action.dest}: ")):
-            return action.option_strings[-1] + message[len(action.dest):]
+            return str(action.option_strings[-1]) + message[len(action.dest):]
     return message
 
 
