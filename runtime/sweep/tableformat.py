@@ -104,8 +104,10 @@ _QUANTITY = re.compile(r"(e_star|eps|e|joint_error|force_error)_(\w+)_(rms|max)_
 _MASS = re.compile(r"(m_\w+)_(hat|true)")
 #: The units of the quantities whose unit does not depend on the coordinate (a table does not
 #: say whether a coordinate is a length or an angle).
-_UNITS_OF = {"eps": _UNIT_TEX["mm|mrad"], "e_star": _UNIT_TEX["mm|mrad"], "joint_error": "mm",
-             "force_error": "N"}
+# (a table does not hold its actuators' units: a crank's joint error is in mrad, its effort
+# in N m, prm_sync.units)
+_UNITS_OF = {"eps": _UNIT_TEX["mm|mrad"], "e_star": _UNIT_TEX["mm|mrad"],
+             "joint_error": "mm or mrad", "force_error": "N or N m"}
 _PARAMETER_SCALE = re.compile(f"(?:{'|'.join(PARAMETER_PREFIXES)})_\\w+{SCALE_SUFFIX}")
 
 
@@ -179,7 +181,8 @@ BUILTIN = Layout()
 
 
 def layout_for(task_coordinates: Sequence[str], coordinate_units: Sequence[str], n_q: int,
-               extra: Sequence[str] = ()) -> Layout:
+               extra: Sequence[str] = (), actuator_units: Sequence[str] | None = None
+               ) -> Layout:
     """The layout of a robot's table: its metrics are those of `prm_sync.report.quantities`
     for its coordinates and actuators.
 
@@ -191,6 +194,8 @@ def layout_for(task_coordinates: Sequence[str], coordinate_units: Sequence[str],
         Its actuators (``model.n_q``).
     extra : sequence of str, optional
         The per-parameter scale settings of the spec (`Spec.extra`).
+    actuator_units : sequence of str, optional
+        Each actuator's unit, "m" or "rad" (``model.actuator_units``); default all "m".
 
     Returns
     -------
@@ -204,17 +209,21 @@ def layout_for(task_coordinates: Sequence[str], coordinate_units: Sequence[str],
     >>> "e_yaw_rms_all" in layout_for(("x", "yaw"), ("m", "rad"), 6).metrics
     True
     """
-    return _layout_for(tuple(task_coordinates), tuple(coordinate_units), int(n_q), tuple(extra))
+    au = tuple(actuator_units) if actuator_units is not None else ("m",) * int(n_q)
+    return _layout_for(tuple(task_coordinates), tuple(coordinate_units), int(n_q), tuple(extra),
+                       au)
 
 
 @lru_cache(maxsize=64)
 def _layout_for(coords: tuple[str, ...], units: tuple[str, ...], n_q: int,
-                extra: tuple[str, ...]) -> Layout:
+                extra: tuple[str, ...], actuator_units: tuple[str, ...]) -> Layout:
+    from .. import units as _units
     from ..report import quantities
 
     # quantities() reads only these of a result
     probe = SimpleNamespace(task_coordinates=coords, coordinate_units=units,
-                            stop_tau_a=np.zeros(n_q))
+                            stop_tau_a=np.zeros(n_q), actuator_units=actuator_units,
+                            effort_units=tuple(_units.effort(u) for u in actuator_units))
     return Layout(extra, tuple(_metric_columns(quantities(cast(Any, probe))).items()))
 
 
@@ -257,7 +266,7 @@ def layout_of(header: Sequence[str]) -> Layout | None:
     metrics = header[i + 1 + len(STATUS_COLUMNS):-1]
     labels = []
     for k in metrics:
-        if k in METRICS:
+        if k in METRICS and not k.startswith(("joint_error_", "force_error_")):
             labels.append((k, METRICS[k]))
         elif (m := _QUANTITY.fullmatch(k)) is not None:
             name, comp, stat, window = m.groups()
