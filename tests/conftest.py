@@ -37,9 +37,9 @@ FIRST = ("test_wheel.py", "test_limits_robots.py", "test_sanitizers.py", "test_d
 #: programs) stay in `make test` only. Every C entry of tools/mutations.toml is caught by it
 #: (`python tools/mutation.py --suite check`).
 CHECK_FILES = frozenset({
-    "test_runtime.py", "test_control.py", "test_c_layers.py", "test_c_build.py",
+    "test_model.py", "test_controller.py", "test_c_layers.py", "test_c_build.py",
     "test_config.py", "test_robustness.py", "test_inputs.py", "test_structure.py",
-    "test_interrupt.py", "test_fastcall.py", "test_run_settings.py", "test_theta_layout.py",
+    "test_interrupts.py", "test_fastcall.py", "test_run_settings.py", "test_theta_layout.py",
     "test_dispatch.py", "test_cli_errors.py", "test_long_runs.py", "test_workspace.py",
     "test_lockstep.py", "test_symbolic.py", "test_sanitizers.py", "test_atomic_writes.py",
 })

@@ -493,7 +493,7 @@ def test_the_raw_write_finder_finds_raw_writes(tmp_path):
 
 def _sigint_default() -> None:
     # a background job of a non-interactive shell inherits SIGINT ignored; Python then installs
-    # no KeyboardInterrupt handler (tests/test_interrupt.py)
+    # no KeyboardInterrupt handler (tests/test_interrupts.py)
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 

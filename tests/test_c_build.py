@@ -193,7 +193,7 @@ def parse_example(text: str) -> dict[int, dict[str, np.ndarray]]:
 
 
 def norm_rel(got: np.ndarray, want: np.ndarray) -> float:
-    """max|got - want| / max(1, max|want|), the measure of tests/test_runtime.py."""
+    """max|got - want| / max(1, max|want|), the measure of tests/test_model.py."""
     return float(np.abs(got - want).max() / max(1.0, np.abs(want).max()))
 
 
@@ -271,7 +271,7 @@ def test_example_double_matches_runtime(cfg, example_bin):
 def test_example_float_runs_and_is_close(cfg, example_bin):
     """The float build runs to the end; its outputs at its own (float) X agree with the double
     runtime to 10 float eps (achieved 0.98 for M, 0.60 for q and J0 on 2026-12-15; the float
-    error analysis is in tests/test_runtime.py)."""
+    error analysis is in tests/test_model.py)."""
     res = run([str(example_bin / "embedded_loop_float")], timeout=30)
     assert res.returncode == 0, res.stderr
     ticks = parse_example(res.stdout)

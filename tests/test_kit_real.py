@@ -228,7 +228,7 @@ def test_full_bodies_scale_about_their_centre_of_mass(geared):
 
 @pytest.mark.parametrize("mode", ["adapt", "fixed", "none"])
 def test_the_driver_around_the_model_plant_is_simulate(geared, mode):
-    from test_driver import VARIANTS, assert_same_run
+    from test_closed_loop import VARIANTS, assert_same_run
 
     _, model = geared
     for variant in VARIANTS:

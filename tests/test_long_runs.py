@@ -126,7 +126,7 @@ def test_c_loop_with_leakage_equals_numpy_reference(sym, cfg, model, variant, pa
     n_est = ref.log_theta_hat.shape[1]
     est = r.theta_hat[:, :n_est]
     # achieved (2026-12-25): X 3.5e-18 m, u 9.2e-16 and theta_hat 4.0e-16 relative (as the
-    # loop without leakage, tests/test_control.py): the bounds are within 100 times of them
+    # loop without leakage, tests/test_controller.py): the bounds are within 100 times of them
     assert np.max(np.abs(r.X - ref.log_X)) <= 1e-15
     assert np.max(np.abs(r.u - ref.log_u)) <= 2e-14 * max(1.0, np.max(np.abs(ref.log_u)))
     assert np.max(np.abs(est - ref.log_theta_hat)) <= 2e-14 * np.max(np.abs(ref.log_theta_hat))

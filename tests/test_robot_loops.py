@@ -103,7 +103,7 @@ def test_the_c_loop_equals_the_numpy_loop(example, variant):
 def test_the_scenario_runs_with_every_controller(name):
     """The whole scenario (its configured duration) with each controller, inside the
     workspace and the force limit, tracking to within the initial offset (the 2RPU-2SPR's,
-    the paper's scenario, is tested by tests/test_claims.py and tests/test_control.py)."""
+    the paper's scenario, is tested by tests/test_claims.py and tests/test_controller.py)."""
     cfg, model, sym = robot(name)
     for variant in VARIANTS:
         r = simulate(model, variant=variant, log_every=100)

@@ -46,7 +46,7 @@ FUZZ = settings(max_examples=500, deadline=None, derandomize=True, database=None
 OK, NULL, NONFINITE, SINGULAR_ALPHA, ILL, NO_CONVERGENCE, STROKE, DOMAIN, NONFINITE_OUT, SAT = \
     range(10)
 
-# Norm-wise relative agreement with the CasADi reference, as in tests/test_runtime.py: bit for
+# Norm-wise relative agreement with the CasADi reference, as in tests/test_model.py: bit for
 # bit except the forward dynamics (Cholesky against CasADi's adjugate), worst 5.0e-16 over the
 # 300 examples below (2026-12-15).
 RTOL = 1e-14

@@ -12,7 +12,7 @@
 
 With linear constraints only (every body principal: the paper's 2RPU-2SPR) the problem is a QP
 solved by the dependency-free interior-point solver `prm_sync.qp.solve_qp`
-(tests/test_qp_reference.py checks it against clarabel). With a ten-parameter body it is a
+(tests/test_qp.py checks it against clarabel). With a ten-parameter body it is a
 semidefinite program, solved by clarabel (its PSD triangle cone), the optional dependency of
 ``pip install 'prm-sync[identify]'``.
 

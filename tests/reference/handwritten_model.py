@@ -4,7 +4,7 @@ numpy loop (tests/reference/numpy_loop.py).
 
 It was the product until the description pipeline (codegen.pipeline) replaced it; it is kept,
 written from the paper's geometry independently of the descriptions, to check the pipeline's
-kernels against (tests/test_runtime.py, test_workspace.py, test_robots.py) and as the
+kernels against (tests/test_model.py, test_workspace.py, test_robots.py) and as the
 benchmarks' "hand-written" row. `build_model(cfg)` returns a `SymbolicModel` with the same
 named Functions (`prm_sync.codegen.symbolic.add_functions`).
 """
