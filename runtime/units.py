@@ -1,5 +1,5 @@
 """Units of the actuated coordinates and efforts: "m" and "N" (a prismatic actuator or a base
-slider) or "rad" and "N m" (a rotary actuator: the RSS crank).
+slider) or "rad" and "N m" (a rotary actuator: the crank of an RSS, Delta, RRR or RUS limb).
 
 The generator writes each actuator's unit into prm_meta.json (ACTUATOR_UNITS, EFFORT_UNITS,
 from the joint library's ``LimbType.unit``); the runtime labels q, qdot, strokes, efforts,
@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from typing import Any
 
 #: Limb types whose actuated coordinate is an angle (codegen.joints.LimbType.unit == "rad")
-ROTARY_LIMB_TYPES = frozenset({"RSS"})
+ROTARY_LIMB_TYPES = frozenset({"RSS", "Delta", "RRR", "RUS"})
 #: The units an actuated coordinate can have
 UNITS = ("m", "rad")
 _EFFORT = {"m": "N", "rad": "N m"}

@@ -26,7 +26,11 @@ CONFIGS = {"2rpu_2spr": None, "3rps": ROBOTS / "3rps_config.toml",
            "3rps_geared": ROBOTS / "3rps_geared_config.toml",
            "6ups_screw": ROBOTS / "6ups_screw_config.toml",
            # rotary actuators: q in rad, efforts in N m (its kernels compile in ~25 s)
-           "6rss": ROBOTS / "6rss_config.toml"}
+           "6rss": ROBOTS / "6rss_config.toml",
+           # the other rotary examples (issue 29): a Delta, a 6-RUS, a planar five-bar and
+           # the redundantly actuated 4-RRR
+           "delta": ROBOTS / "delta_config.toml", "6rus": ROBOTS / "6rus_config.toml",
+           "fivebar": ROBOTS / "fivebar_config.toml", "4rrr": ROBOTS / "4rrr_config.toml"}
 #: The robots whose compiled model the loop tests run (tests/test_robot_loops.py): the 6-UPS
 #: with ball screws takes 82 s to compile, beyond the suite's budget on CI's 2 cores; its
 #: model is checked against Pinocchio symbolically (tests/test_real_model.py), and the geared
