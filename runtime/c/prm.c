@@ -38,6 +38,7 @@ static const int q_is_length[NQ] = PRM_Q_IS_LENGTH_INIT;
 /* The pose's margins (prm_k_margins): each one's limb and kind (0: a real solution,
  * 1: a passive-joint limit); prm_config.h. */
 static const int margin_kind[PRM_N_MARGINS] = PRM_MARGIN_KIND_INIT;
+static const int margin_limb[PRM_N_MARGINS] = PRM_MARGIN_LIMB_INIT;
 #endif
 
 /* The limits must be usable; NaN fails every comparison below. */
@@ -240,8 +241,23 @@ int prm_margins(const prm_model *model, const prm_real X[PRM_N_X],
     TRY(check_limits(model));
     TRY(check_vector(X, NX));
 #if PRM_N_MARGINS > 0
-    prm_k_margins(X, margin);
-    return finish(margin, PRM_N_MARGINS);
+    {
+        int k, j;
+        prm_k_margins(X, margin);
+        /* A limit's expression means nothing for a limb with no real solution (it is NaN
+         * there): NaN on purpose, so that the limb's real margin alone says why. */
+        for (k = 0; k < PRM_N_MARGINS; ++k) {
+            if (margin_kind[k] || margin[k] >= PRM_LIT(0.0)) continue;
+            TRY(finish(&margin[k], 1));
+            for (j = 0; j < PRM_N_MARGINS; ++j) {
+                if (margin_kind[j] && margin_limb[j] == margin_limb[k]) margin[j] = (prm_real)NAN;
+            }
+        }
+        for (k = 0; k < PRM_N_MARGINS; ++k) {
+            if (!margin_kind[k] || margin[k] == margin[k]) TRY(finish(&margin[k], 1));
+        }
+        return PRM_OK;
+    }
 #else
     margin[0] = PRM_LIT(0.0);  /* no margins: nothing can fail */
     return PRM_OK;

@@ -75,7 +75,8 @@
  *   or, where a pose is taken, a limb of zero length, which any of them can return; and,
  *   where a pose is taken, NO_SOLUTION and JOINT_LIMIT for a robot with margins):
  *     prm_margins                  NONFINITE, NONFINITE_OUTPUT (no pose check: it is the
- *                                  diagnosis of one)
+ *                                  diagnosis of one; the limits' margins of a limb with no
+ *                                  real solution are NaN)
  *     prm_inverse_kinematics       NONFINITE, SINGULAR_ALPHA, STROKE, NONFINITE_OUTPUT
  *     prm_jacobian                 NONFINITE, SINGULAR_ALPHA, NONFINITE_OUTPUT
  *     prm_jacobian_dot_times_xdot  same as prm_jacobian
