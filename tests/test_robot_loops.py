@@ -19,6 +19,12 @@ from prm_sync.config import VARIANTS
 from prm_sync.errors import Status
 
 LOOP_STEPS = 2000  # 0.2 s at the scenarios' 1e-4 s period
+#: Relative bounds of the C loop against the numpy loop (X, Xdot, u), 1e-9 unless given:
+#: the rotary examples' within ~100x of what they achieve, the worst of the three
+#: controllers (measured: five-bar u 1.5e-15, Delta 3.3e-15, 6-RUS 1.6e-15 of their peaks,
+#: X and Xdot below 1e-16; the 4-RRR's AS-SMC u 6.7e-12, Xdot 1.4e-13: its four actuators'
+#: minimum-norm forces round differently)
+LOOP_BOUND = {"fivebar": 1e-13, "delta": 1e-12, "6rus": 1e-12, "4rrr": 1e-9}
 
 
 @pytest.fixture(scope="module", params=list(LOOP_ROBOTS))
@@ -88,13 +94,14 @@ def test_the_c_loop_equals_the_numpy_loop(example, variant):
     r = simulate(model, variant=variant, duration=LOOP_STEPS * cfg.simulation.period)
     assert r.ok, (name, variant, r.reason)
     ref = closed_loop(sym.functions, cfg, LOOP_STEPS, variant=variant, theta=model.theta)
+    bound = LOOP_BOUND.get(name, 1e-9)
     scale = max(1.0, float(np.abs(ref.X).max()))
-    assert np.abs(r.stop_X - ref.X).max() <= 1e-9 * scale, (name, variant)
-    assert np.abs(r.stop_Xdot - ref.Xdot).max() <= 1e-9 * max(1.0, np.abs(ref.Xdot).max())
+    assert np.abs(r.stop_X - ref.X).max() <= bound * scale, (name, variant)
+    assert np.abs(r.stop_Xdot - ref.Xdot).max() <= bound * max(1.0, np.abs(ref.Xdot).max())
     # The logged controls (one sample per ms) are the numpy loop's of the same periods.
     every = r.settings["log_every"]
     u_ref = ref.log_u[::every][: len(r.series["u"])]
-    assert np.abs(r.series["u"] - u_ref).max() <= 1e-9 * max(1.0, np.abs(u_ref).max())
+    assert np.abs(r.series["u"] - u_ref).max() <= bound * max(1.0, np.abs(u_ref).max())
     print(name, variant, np.abs(r.stop_X - ref.X).max())
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -58,7 +59,6 @@ class Numpy:
         self.home = np.array(self.desc.home())
         self.q_home = model.inverse_kinematics(self.home)[0]
         # the branch: which root of the closed form the description's working mode is at home
-        self.sign = [1.0, ] * len(self.desc.limbs)
         self.sign = [min((1.0, -1.0), key=lambda g: abs(math.remainder(
             self.crank(i, self.home, g) - q, 2 * math.pi))) for i, q in enumerate(self.q_home)]
         self.d_home = [self.direction(i, self.home, q) for i, q in enumerate(self.q_home)]
@@ -262,3 +262,62 @@ def test_a_run_leaving_the_allowed_set_stops_naming_the_limb(example) -> None:
                                          r"pose \(field 'length'") as e:
         simulate(wide, variant="smc", duration=0.01, noise=0.0)
     assert e.value.status == Status.ERR_NO_SOLUTION
+
+
+def test_the_delta_is_identified_from_the_simulators_exact_log(tmp_path) -> None:
+    """2 s of the Delta's scenario, saved and identified (the exact method: the simulator's
+    X, Xdot, Xddot and F_X): its 10 base parameters, against the configured ones mapped by
+    the generated base map."""
+    from prm_sync import identification as idn
+
+    cfg, model, _ = robot("delta")
+    r = simulate(model, duration=2.0)
+    assert r.ok, r.reason
+    r.save(tmp_path / "delta.npz")
+    res = idn.identify_log(model, tmp_path / "delta.npz")
+    assert res.method == "exact" and res.n_samples == 2000 and model.n_base == 10
+    truth = model.base_parameters()
+    rel = np.abs(res.beta - truth) / np.abs(truth)
+    assert rel.max() <= 1e-10, rel  # measured: worst 6.3e-13, median 1.7e-13
+    # each crank's combination: its mass with its two rods' (the rods' ends at the elbow)
+    assert "m_crank_1 + 1.36364*m_rod_a_1 + 1.36364*m_rod_b_1" in res.names
+    assert res.consistent is not None
+
+
+def test_a_small_sweep_of_the_delta(tmp_path, monkeypatch) -> None:
+    """A sweep of the Delta's platform mass and one rod's (the model's parameter names),
+    run in lockstep: every row completed, its plant's parameters, and a row's metrics those
+    of the same run made here."""
+    from prm_sync import library, sweep
+    from prm_sync.report import metrics
+    from prm_sync.simulation import simulate_many
+
+    cfg, model, _ = robot("delta")
+    monkeypatch.setenv("PRM_SYNC_CACHE", str(tmp_path / "cache"))  # as `generate` registers
+    library.register(Path(model.library.origin), model.library.geometry_hash)
+    spec = sweep.parse_spec({"sweep": {"config": str(cfg.source), "seeds": 1},
+                             "fixed": {"duration": 0.05},
+                             "grid": {"m_platform_scale": [1.0, 1.5],
+                                      "m_rod_a_2_scale": [1.0, 2.0]}})
+    rows = sweep.run_chunk(sweep.expand(spec))
+    assert [r["status"] for r in rows] == ["completed"] * 4
+    names = list(model.library.meta.THETA_NAMES)
+    i_p, i_r = names.index("m_platform"), names.index("m_rod_a_2")
+    # the table's mass columns are the platform's (and the paper's robot's limb bodies, NaN
+    # here); the rod's scale reaches the plant: the runs of its two values differ
+    assert sorted(float(r["m_platform_true"]) for r in rows) == [0.6, 0.6, 0.6 * 1.5, 0.6 * 1.5]
+    force = {(float(r["m_platform_scale"]), float(r["m_rod_a_2_scale"])):
+             float(r["force_error_2_rms_all"]) for r in rows}
+    assert force[(1.0, 1.0)] != force[(1.0, 2.0)]
+    row = next(r for r in rows if float(r["m_platform_scale"]) == 1.5
+               and float(r["m_rod_a_2_scale"]) == 2.0)
+    plant = model.theta.copy()
+    plant[i_p] *= 1.5
+    plant[i_r] *= 2.0
+    run = simulate_many([dict(model=Model(cfg, library=model.library, theta=plant),
+                              duration=0.05, seed=int(row["seed"]),
+                              theta_hat0=cfg.simulation.theta_hat_scale * model.theta)])[0]
+    want = {f"{m['quantity']}_{m['component']}_{s}_{m['window']}": m[s]
+            for m in metrics(run) for s in ("rms", "max")}
+    assert {k: float(row[k]) for k in want} == want
+    assert "force_error_3_rms_all" in row and "e_z_rms_all" in row
