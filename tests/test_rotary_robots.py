@@ -321,3 +321,33 @@ def test_a_small_sweep_of_the_delta(tmp_path, monkeypatch) -> None:
             for m in metrics(run) for s in ("rms", "max")}
     assert {k: float(row[k]) for k in want} == want
     assert "force_error_3_rms_all" in row and "e_z_rms_all" in row
+
+
+def test_the_five_bars_kit_builds_strict_and_ends_where_the_simulator_does(tmp_path) -> None:
+    """`prm-sync export` of the five-bar (the cheapest rotary kit to compile; the others'
+    kits were built with their CMakeLists.txt by hand, their main.c run to the end): under
+    the strict flags, 0.1 s of its scenario; its efforts named torques in N m."""
+    import subprocess
+
+    from test_sanitizers import GCC, STRICT
+
+    from prm_sync import export
+
+    cfg, model, _ = robot("fivebar")
+    kit = tmp_path / "kit"
+    export.export(kit, Path(model.library.origin), cfg=cfg)
+    assert "actuator torques (N m) held over the period" in (kit / "main.c").read_text()
+    assert "#define PRM_Q_IS_LENGTH_INIT {0, 0}" in (kit / "prm_config.h").read_text()
+    guide = (kit / "EMBEDDING.md").read_text()
+    assert "`PRM_ERR_NO_SOLUTION`" in guide and "`PRM_ERR_JOINT_LIMIT`" in guide
+    exe = tmp_path / "main"
+    res = subprocess.run([GCC, *STRICT, "-O1", "-DPRM_MAIN_SECONDS=0.1",
+                          *sorted(str(p) for p in kit.glob("*.c")), "-o", str(exe), "-lm"],
+                         capture_output=True, text=True)
+    assert res.returncode == 0 and not res.stderr.strip(), res.stderr
+    out = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stdout[-2000:]
+    rows = {line.split()[0]: line.split()[1:] for line in out.stdout.splitlines()}
+    assert rows["final"][:4] == ["step", "1000", "status", "0"]
+    r = simulate(model, duration=0.1)
+    np.testing.assert_allclose(np.array(rows["X"], dtype=float), r.stop_X, rtol=0, atol=1e-12)
