@@ -359,6 +359,7 @@ class Model:
         Returns
         -------
         ndarray, shape (len(margin_names),)
+            NaN for the limits of a limb that cannot reach (meaningless there).
 
         Raises
         ------
@@ -410,6 +411,8 @@ class Model:
             return ""
         parts = []
         for (limb, k, fld, why), v in zip(self.margin_names, m):
+            if k == "limit" and np.isnan(v):  # its limb cannot reach: said by its "real"
+                continue
             if (kind is None or k == kind) and not v >= 0:
                 what = "cannot reach the pose" if k == "real" else "has a passive joint " \
                     "beyond its limit"
