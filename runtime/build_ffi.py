@@ -40,6 +40,9 @@ CDEF_HEADERS = ("prm.h", "prm_control.h", "prm_base.h", "prm_batch.h")
 # No -ffast-math: the runtime must reproduce the symbolic model to 1e-12. The strict warning
 # flags are checked on the C sources by the tests; cffi's own wrapper is not pedantic-clean.
 CFLAGS = ["-O2", "-std=c99", "-fno-fast-math"]
+#: The optimisation levels `make_ffi` accepts instead of CFLAGS' -O2 (the tests build the
+#: example robots at -O1: half the compile, the same results, tests/example_robots.py)
+OPTIMIZATIONS = ("-O1", "-O2", "-O3")
 #: On x86-64, the kernels are also built for x86-64-v3 (AVX2, FMA) and picked at load time by
 #: the CPU (PRM_KERNEL in prm_real.h). Contraction to FMA is allowed for that build only (the
 #: baseline has no FMA instruction); it changes the rounding of the kernels, a difference the
@@ -220,7 +223,8 @@ def dispatch_default() -> bool:
 
 
 def make_ffi(generated: Path | None = None, module: str = BUILTIN_MODULE,
-             relative_to: Path | None = None, dispatch: bool | None = None) -> FFI:
+             relative_to: Path | None = None, dispatch: bool | None = None,
+             optimization: str = "-O2") -> FFI:
     """The cffi builder of a generated model (nothing is compiled yet).
 
     Parameters
@@ -235,11 +239,18 @@ def make_ffi(generated: Path | None = None, module: str = BUILTIN_MODULE,
     dispatch : bool, optional
         Build the kernels for x86-64-v3 (AVX2, FMA) too, picked at load time by the CPU
         (default: `dispatch_default`, i.e. on x86-64 unless ``PRM_SYNC_DISPATCH=0``).
+    optimization : {"-O1", "-O2", "-O3"}, optional
+        The compiler's optimisation level in place of CFLAGS' -O2.
 
     Returns
     -------
     cffi.FFI
         With the cdef of `header_cdef` and the sources of `c_sources`.
+
+    Raises
+    ------
+    ValueError
+        For an optimisation level not in `OPTIMIZATIONS`.
 
     Examples
     --------
@@ -249,6 +260,8 @@ def make_ffi(generated: Path | None = None, module: str = BUILTIN_MODULE,
     """
     if dispatch is None:
         dispatch = dispatch_default()
+    if optimization not in OPTIMIZATIONS:
+        raise ValueError(f"optimization: expected one of {OPTIMIZATIONS}, got {optimization!r}")
     generated = Path(generated) if generated is not None else _default_generated()
     sources = c_sources(generated)
     # The runtime's headers first: a file left in an older generation's folder (its
@@ -263,7 +276,8 @@ def make_ffi(generated: Path | None = None, module: str = BUILTIN_MODULE,
     ffi.cdef(cdef + "\n" + decls)
     ffi.set_source(module, '#include "prm_control.h"\n#include "prm_batch.h"\n' + defs,
                    sources=[str(p) for p in sources], include_dirs=[str(d) for d in dirs],
-                   extra_compile_args=CFLAGS + (DISPATCH_FLAGS if dispatch else []),
+                   extra_compile_args=[optimization, *CFLAGS[1:]]
+                   + (DISPATCH_FLAGS if dispatch else []),
                    libraries=["m"])
     return ffi
 
@@ -285,7 +299,7 @@ def ffibuilder() -> FFI:
 
 
 def compile_extension(generated: Path, module: str, target_dir: Path,
-                      dispatch: bool | None = None) -> Path:
+                      dispatch: bool | None = None, optimization: str = "-O2") -> Path:
     """Compile a generated model into ``target_dir/<module>.<extension suffix>``.
 
     The intermediate files go to a temporary directory; an older extension of the same
@@ -300,6 +314,8 @@ def compile_extension(generated: Path, module: str, target_dir: Path,
     target_dir : Path
         Where the extension goes.
     dispatch : bool, optional
+        As for `make_ffi`.
+    optimization : str, optional
         As for `make_ffi`.
 
     Returns
@@ -320,7 +336,7 @@ def compile_extension(generated: Path, module: str, target_dir: Path,
     """
     generated = Path(generated).resolve()  # cffi compiles in its temporary directory
     with tempfile.TemporaryDirectory(prefix="prm-sync-build-") as tmp:
-        built = _compile_in_child(generated, module, tmp, dispatch)
+        built = _compile_in_child(generated, module, tmp, dispatch, optimization)
         return install_extension(built, target_dir, module)
 
 
@@ -345,17 +361,20 @@ _CHILD = ("import importlib.util, sys\n"
 
 
 def _child(arguments: str) -> None:
-    generated, module, tmp, dispatch = json.loads(arguments)
-    ffi = make_ffi(Path(generated), module, dispatch=dispatch)
+    generated, module, tmp, dispatch, optimization = json.loads(arguments)
+    ffi = make_ffi(Path(generated), module, dispatch=dispatch, optimization=optimization)
     print(_BUILT + str(ffi.compile(tmpdir=tmp, verbose=False)), flush=True)
 
 
-def _compile_in_child(generated: Path, module: str, tmp: str, dispatch: bool | None) -> Path:
+def _compile_in_child(generated: Path, module: str, tmp: str, dispatch: bool | None,
+                      optimization: str = "-O2") -> Path:
     """ffi.compile in a child process of its own process group (session), with the compiler
     processes setuptools starts: an interrupt of this process (KeyboardInterrupt, SIGTERM
     turned into one by prm_sync.cli) ends the whole group at once instead of leaving a
     compiler running."""
-    arguments = json.dumps([str(generated), module, tmp, dispatch])
+    if optimization not in OPTIMIZATIONS:  # refused before a child is started
+        raise ValueError(f"optimization: expected one of {OPTIMIZATIONS}, got {optimization!r}")
+    arguments = json.dumps([str(generated), module, tmp, dispatch, optimization])
     posix = os.name == "posix"
     proc = subprocess.Popen([sys.executable, "-c", _CHILD, str(Path(__file__).resolve()),
                              arguments], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,

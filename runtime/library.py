@@ -831,7 +831,8 @@ def find(geometry_hash: str) -> Library | None:
     return None
 
 
-def compile_model(generated: Path, dispatch: bool | None = None) -> Path:
+def compile_model(generated: Path, dispatch: bool | None = None,
+                  optimization: str = "-O2") -> Path:
     """Compile a generated model's directory in place (needs a C compiler).
 
     Parameters
@@ -840,6 +841,8 @@ def compile_model(generated: Path, dispatch: bool | None = None) -> Path:
         A directory written by ``prm-sync generate --no-build``.
     dispatch : bool, optional
         Build the kernels for x86-64-v3 too (default: `prm_sync.build_ffi.dispatch_default`).
+    optimization : {"-O1", "-O2", "-O3"}, optional
+        The compiler's optimisation level (`prm_sync.build_ffi.OPTIMIZATIONS`).
 
     Returns
     -------
@@ -864,7 +867,8 @@ def compile_model(generated: Path, dispatch: bool | None = None) -> Path:
 
     meta = read_meta(Path(generated) / META_FILE)
     return build_ffi.compile_extension(Path(generated), f"_prm_{meta.GEOMETRY_HASH}",
-                                       Path(generated), dispatch=dispatch)
+                                       Path(generated), dispatch=dispatch,
+                                       optimization=optimization)
 
 
 __all__ = ["Library", "BaseParameterMap", "Meta", "meta_from_dict", "read_meta", "builtin_meta",

@@ -69,7 +69,7 @@ def compiled(cfg, name: str, built: tuple) -> Path:
     for src in sorted(build_ffi.C_DIR.glob("*.[ch]")):
         h.update(src.read_bytes())
     h.update(repr(build_ffi.CFLAGS).encode())
-    h.update(b"baseline kernels only")
+    h.update(f"baseline kernels only, {OPTIMIZATION}".encode())
     out = MODEL_STORE / f"{name}-{h.hexdigest()[:16]}"
     MODEL_STORE.mkdir(parents=True, exist_ok=True)
     # One builder at a time (pytest -n: another worker's test file may want the same robot).
@@ -83,9 +83,15 @@ def compiled(cfg, name: str, built: tuple) -> Path:
                 (out / key).write_text(text)
             # The baseline kernels only: the x86-64-v3 build (run-time dispatch) doubles the
             # compile and is tested on the built-in robot (tests/test_dispatch.py).
-            library.compile_model(out, dispatch=False)
+            library.compile_model(out, dispatch=False, optimization=OPTIMIZATION)
     return out
 
+
+#: The example robots' test models are built at -O1: half the compile of -O2 (the 6-RUS: 24 s
+#: against 48 s), and the same closed loops (the 6-RUS's three 0.2-s loops at -O1 equal the
+#: -O2 build's bit for bit, measured 2026-12-25); the -O2 build is the built-in model's, tested
+#: everywhere else (tests/test_c_build.py compiles generated/ at -O2 and -O0).
+OPTIMIZATION = "-O1"
 
 FNS = ("regressor", "actuator_forces", "jacobian", "forward_dynamics", "inverse_kinematics",
        "mass_matrix")
