@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from prm_sync import fileio, theta_layout, units
+from prm_sync import config, fileio, theta_layout, units
 from prm_sync.config import VARIANTS
 
 from . import interrupts
@@ -243,6 +243,32 @@ def _draw(results: dict[str, SimulationResult], noise_runs: dict[float, Simulati
     return save_all(results, noise_runs, out, formats=formats)
 
 
+def noise_levels(args: argparse.Namespace) -> list[float]:
+    """The disturbance amplitudes of the noise study (Fig. 15): the paper's 5, 10 and 40 scaled
+    by the configuration's noise over the paper's 5 (a 0.5 of a small robot gives 0.5, 1 and
+    4; a configuration without noise keeps the paper's).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of ``figures`` or ``demo`` (their --config).
+
+    Returns
+    -------
+    list of float
+
+    Examples
+    --------
+    >>> from prm_sync.cli import build_parser
+    >>> from prm_sync.cli_runs import noise_levels
+    >>> noise_levels(build_parser().parse_args(["demo"]))     # the paper's robot: noise 5
+    [5.0, 10.0, 40.0]
+    """
+    noise = config.load(args.config).simulation.noise
+    scale = noise / NOISE_LEVELS[0] if noise > 0 else 1.0
+    return [float(f"{level * scale:.6g}") for level in NOISE_LEVELS]
+
+
 def cmd_figures(args: argparse.Namespace) -> int:
     """``prm-sync figures``: draw Figures 9-18 from the saved runs, simulating those missing.
 
@@ -275,10 +301,11 @@ def cmd_figures(args: argparse.Namespace) -> int:
 
     results = {v: SimulationResult.load(args.out / f"{v}.npz") for v in VARIANTS
                if (args.out / f"{v}.npz").exists()}
-    noise_runs = {n: SimulationResult.load(args.out / f"noise_{n:g}.npz") for n in NOISE_LEVELS
+    levels = noise_levels(args)
+    noise_runs = {n: SimulationResult.load(args.out / f"noise_{n:g}.npz") for n in levels
                   if (args.out / f"noise_{n:g}.npz").exists()}
     missing = [v for v in VARIANTS if v not in results]
-    missing_noise = [n for n in NOISE_LEVELS if n not in noise_runs]
+    missing_noise = [n for n in levels if n not in noise_runs]
     failed = []
     if missing or missing_noise:
         more, more_noise = _run_all(args, missing, missing_noise)
@@ -327,7 +354,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     cmd_model(args)
     print()
-    results, noise_runs = _run_all(args, list(VARIANTS), NOISE_LEVELS)
+    results, noise_runs = _run_all(args, list(VARIANTS), noise_levels(args))
     status = _summarize(results, noise_runs, args.out)
     runs = list({(r.variant, r.noise): r for r in [*results.values(), *noise_runs.values()]
                  }.values())  # the noise study's run at the scenario's noise once
