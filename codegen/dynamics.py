@@ -18,7 +18,19 @@ the generalised force of the Slotine-Li form M a_r + C v_r + N is, per body,
 
 the same C as the world-frame form (Jw = R Omega, Jwdot = [w x] R Omega + R Omegadot), so
 Mdot - 2C stays skew. The regressor's columns are the coefficients of m and of each I_j:
-Jv^T (a_v - g) and Omega^T (e_j alpha_j + omega x e_j u_j). Velocities are directional
+Jv^T (a_v - g) and Omega^T (e_j alpha_j + omega x e_j u_j).
+
+That C is not the Christoffel one (C_ij = Gamma_ijk Xdot_k, a function of M alone): they
+differ by the skew S(Xdot) v_r = -Omega^T (I (omega x u) + omega x I u + I omega x u)/2, with
+S(v) v = 0. Summed over bodies it matters when M and N cannot tell two sets of parameters
+apart but S can: a rod between spherical joints (RSS, RUS) is, in M and N, point masses at its
+elbow and at its platform joint, and point masses on the platform are platform inertia, whose
+S a point mass does not have; the combination is then seen by C v_r but not by any real motion
+(v_r = Xdot), so it is not identifiable. `christoffel=True` takes the symmetric part of the
+velocity terms (the Christoffel C: Omega_j x Omega_k = d_k Omega_j - d_j Omega_k gives the
+swapped form), alpha = Omega a_r + d/dt(Omega v_r) + (omega x u)/2 and the torque I alpha +
+(omega x I u + u x I omega)/2 (full bodies likewise, `Dynamics._full_force`); Mdot - 2C stays
+skew and C Xdot is unchanged. Velocities are directional
 derivatives and their time derivatives along Xdot forward-mode AD (`dt`; the pipeline's Jet
 adds the derivative rules of its unit vectors), never derived by hand. What the structure
 saves: M sums merged rows (mass_rows), a limb's forces fold into one projection (project).
@@ -381,6 +393,9 @@ class Dynamics:
     dt : callable, optional
         e -> de/dt along Xdot (default: forward-mode AD in X; the pipeline passes its
         `prm_sync.codegen.pipeline.Jet`'s).
+    christoffel : bool, optional
+        The Christoffel C (symmetric in Xdot and v_r) instead of the Slotine-Li body form
+        (module docstring); the same C Xdot.
 
     Examples
     --------
@@ -396,8 +411,11 @@ class Dynamics:
     def __init__(self, X: ca.SX, Xdot: ca.SX, bodies: list[DynamicBody], gravity: ca.DM,
                  dt: Callable[[ca.SX], ca.SX] | None = None, *,
                  order: list[DynamicBody | FullBody] | None = None,
-                 actuators: Actuators | None = None, dampers: list[Damper] | None = None):
+                 actuators: Actuators | None = None, dampers: list[Damper] | None = None,
+                 christoffel: bool = False):
         self.X, self.Xdot, self.bodies, self.g = X, Xdot, bodies, gravity
+        #: the Christoffel C instead of the Slotine-Li body form (module docstring)
+        self.christoffel = christoffel
         self.n = X.shape[0]
         #: the time derivative along Xdot (default: forward-mode AD in X)
         self.dt = dt if dt is not None else (lambda e: _dt(e, X, Xdot))
@@ -451,7 +469,7 @@ class Dynamics:
             a_v = a_v + Jv @ a_r
             alpha = alpha + Om @ a_r
         if b.gyroscopic and not same:
-            alpha = alpha + ca.cross(omega, u)
+            alpha = alpha + (0.5 if self.christoffel else 1.0) * ca.cross(omega, u)
         return Motion(a_v, u, omega, alpha)
 
     def mass_matrix(self) -> ca.SX:
@@ -636,7 +654,7 @@ class Dynamics:
             inertia = b.inertia
             torque = inertia * mo.alpha
             if b.gyroscopic:
-                torque = torque + ca.cross(mo.omega, inertia * mo.u)
+                torque = torque + self._gyro(mo.omega, mo.u, inertia * mo.u, inertia * mo.omega)
             terms.append((b, b.body.m * a_v, torque))
         out = self.project(terms)
         for fb in self.full:
@@ -647,6 +665,14 @@ class Dynamics:
             for i, k2 in enumerate(act.ratio2):
                 out = out + act.J0[i, :].T * (act.params[4 * i] * k2 * qa[i])
         return out
+
+    def _gyro(self, omega: ca.SX, u: ca.SX, Iu: ca.SX, Iw: ca.SX) -> ca.SX:
+        """omega x I u (Slotine-Li), or its symmetric part (omega x I u + u x I omega)/2."""
+        if not self.christoffel:
+            return ca.cross(omega, Iu)
+        if u is omega:
+            return ca.cross(omega, Iw)
+        return 0.5 * (ca.cross(omega, Iu) + ca.cross(u, Iw))
 
     def _actuator_acceleration(self, v_r: ca.SX | ca.DM, a_r: ca.SX | ca.DM | None
                                ) -> ca.SX:
@@ -670,12 +696,25 @@ class Dynamics:
         if gravity:
             a_lin = a_lin - R.T @ self.g
         m, h, I_o = pi[0], pi[1:4], _inertia(pi)
-        # I_s (J a_r + Jdot v_r) + B nu_r, B = [[m W, -W [h]], [[h] W, I_o W + W I_o]] with
-        # W = [omega x]: skew, linear in pi, B nu = nu x* I_s nu, and for h = 0 the
-        # principal bodies' form (world-frame d/dt(Jv v_r), I alpha + omega x I u).
-        f_lin = m * (a_lin + ca.cross(w, vr)) - ca.cross(h, a_ang) - ca.cross(w, ca.cross(h, u))
-        f_ang = (I_o @ (a_ang + ca.cross(w, u)) + ca.cross(w, I_o @ u) + ca.cross(h, a_lin)
-                 + ca.cross(h, ca.cross(w, vr)))
+
+        def sl(a_lin: ca.SX, a_ang: ca.SX, w: ca.SX, vw: ca.SX, u: ca.SX, vr: ca.SX
+               ) -> tuple[ca.SX, ca.SX]:  # (w, vw): the twist of Xdot, (u, vr): nu_r
+            # I_s (J a_r + Jdot v_r) + B nu_r, B = [[m W, -W [h]], [[h] W, I_o W + W I_o]]
+            # with W = [omega x]: skew, linear in pi, B nu = nu x* I_s nu, and for h = 0 the
+            # principal bodies' form (world-frame d/dt(Jv v_r), I alpha + omega x I u).
+            f_lin = (m * (a_lin + ca.cross(w, vr)) - ca.cross(h, a_ang)
+                     - ca.cross(w, ca.cross(h, u)))
+            f_ang = (I_o @ (a_ang + ca.cross(w, u)) + ca.cross(w, I_o @ u) + ca.cross(h, a_lin)
+                     + ca.cross(h, ca.cross(w, vr)))
+            return f_lin, f_ang
+        f_lin, f_ang = sl(a_lin, a_ang, w, vr, u, vr)
+        if self.christoffel and v_r is not self.Xdot:
+            # the symmetric part: Jdot along v_r times Xdot is Jdot v_r + nu x nu_r (the body
+            # twist's structure equation), so the swapped form needs no new derivative
+            vw = R.T @ b.lin_dir(self.Xdot)
+            g_lin, g_ang = sl(a_lin + ca.cross(w, vr) - ca.cross(u, vw),
+                              a_ang + ca.cross(w, u), u, vr, w, vw)
+            f_lin, f_ang = 0.5 * (f_lin + g_lin), 0.5 * (f_ang + g_ang)
         return b.Jo.T @ (R @ f_lin) + b.Om.T @ f_ang
 
     def friction(self, smooth: bool = False) -> ca.SX:
@@ -803,7 +842,7 @@ class Dynamics:
             for j in range(3):
                 e = ca.DM.zeros(3)
                 e[j] = 1
-                ang = e * mo.alpha[j] + ca.cross(mo.omega, e) * mo.u[j]
+                ang = e * mo.alpha[j] + self._gyro(mo.omega, mo.u, e * mo.u[j], e * mo.omega[j])
                 cols.append((None, ang))
         else:
             half = 0.5 * mo.alpha

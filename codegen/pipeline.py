@@ -583,7 +583,7 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
 
 
 def build(desc: Description, *, check: bool = True,
-          only: tuple[str, ...] | None = None) -> RobotModel:
+          only: tuple[str, ...] | None = None, christoffel: bool | None = None) -> RobotModel:
     """Every expression and Function of the model of one description.
 
     Parameters
@@ -594,6 +594,11 @@ def build(desc: Description, *, check: bool = True,
     only : tuple of str, optional
         Make just these Functions of `prm_sync.codegen.symbolic.add_functions` (and ``pose``):
         making the big ones with CSE takes longer.
+    christoffel : bool, optional
+        The Christoffel C (`prm_sync.codegen.dynamics`, module docstring) instead of the
+        Slotine-Li body form; None: for a robot with rotary limbs, whose rods make point
+        masses on the platform that the body form's C tells from platform inertia (a
+        parameter no real motion identifies); the prismatic robots keep the body form.
 
     Returns
     -------
@@ -689,7 +694,9 @@ def build(desc: Description, *, check: bool = True,
                    for i in range(desc.n_q) for j in range(2)]
     dyn = Dynamics(X, Xdot, [b for b in order if isinstance(b, DynamicBody)],
                    ca.DM(list(desc.gravity)), dt=lambda e: jet.D(e, Xdot), order=order,
-                   actuators=actuators, dampers=dampers)
+                   actuators=actuators, dampers=dampers,
+                   christoffel=(any(limb.type.rotary for limb in desc.limbs)
+                                if christoffel is None else christoffel))
     M = jet.close(dyn.mass_matrix())
     C = jet.close(dyn.coriolis_matrix())
     N = jet.close(dyn.gravity()) - J_p.T @ wrench
