@@ -582,6 +582,35 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
     return out, ca.vertcat(*q), ca.vertcat(*J0), joint_rates
 
 
+def needs_christoffel(desc: Description) -> bool:
+    """Whether the model takes the Christoffel C rather than the Slotine-Li body form.
+
+    Yes for rotary limbs (a rod between spherical joints is, in M and N, point masses at its
+    elbow and at its platform joint) and for ten-parameter bodies (a limb body's mass at its
+    frame's origin, a platform joint): point masses on the platform are platform parameters
+    that the body form's C tells apart by a skew part no real motion shows, a base parameter
+    that identification cannot find (`prm_sync.codegen.dynamics`). The other robots keep the
+    body form (and their generated code); tests/test_real_motion_rank.py checks every example.
+
+    Parameters
+    ----------
+    desc : Description
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description, pipeline
+    >>> pipeline.needs_christoffel(description.from_config(config.load()))   # the paper's
+    False
+    """
+    return (any(limb.type.rotary for limb in desc.limbs)
+            or any(b.full for b in desc.bodies()))
+
+
 def build(desc: Description, *, check: bool = True,
           only: tuple[str, ...] | None = None, christoffel: bool | None = None) -> RobotModel:
     """Every expression and Function of the model of one description.
@@ -596,9 +625,7 @@ def build(desc: Description, *, check: bool = True,
         making the big ones with CSE takes longer.
     christoffel : bool, optional
         The Christoffel C (`prm_sync.codegen.dynamics`, module docstring) instead of the
-        Slotine-Li body form; None: for a robot with rotary limbs, whose rods make point
-        masses on the platform that the body form's C tells from platform inertia (a
-        parameter no real motion identifies); the prismatic robots keep the body form.
+        Slotine-Li body form; None: `needs_christoffel`.
 
     Returns
     -------
@@ -695,8 +722,7 @@ def build(desc: Description, *, check: bool = True,
     dyn = Dynamics(X, Xdot, [b for b in order if isinstance(b, DynamicBody)],
                    ca.DM(list(desc.gravity)), dt=lambda e: jet.D(e, Xdot), order=order,
                    actuators=actuators, dampers=dampers,
-                   christoffel=(any(limb.type.rotary for limb in desc.limbs)
-                                if christoffel is None else christoffel))
+                   christoffel=needs_christoffel(desc) if christoffel is None else christoffel)
     M = jet.close(dyn.mass_matrix())
     C = jet.close(dyn.coriolis_matrix())
     N = jet.close(dyn.gravity()) - J_p.T @ wrench
