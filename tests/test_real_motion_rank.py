@@ -154,6 +154,11 @@ def test_the_6rss_is_identified_from_the_simulators_exact_log(tmp_path):
     truth = model.base_parameters()
     est = np.array([p["estimate"] for p in report["base_parameters"]])
     assert est.shape == truth.shape == (25,)
-    rel = np.abs(est - truth) / np.abs(truth)
-    # measured: median 2e-12, worst 1e-9
+    err = np.abs(est - truth)
+    # Three base parameters are zero for the configured rods (Ixx + Iyy = 0.045 m_rod - ...):
+    # against the largest there; the others relative. measured: 1.5e-15 of max|beta|, the
+    # others median 1.5e-13, worst 6.9e-13
+    big = np.abs(truth) > 1e-6 * np.max(np.abs(truth))
+    assert np.sum(~big) == 3 and np.max(err[~big]) <= 1e-12 * np.max(np.abs(truth))
+    rel = err[big] / np.abs(truth[big])
     assert np.median(rel) <= 1e-8 and rel.max() <= 1e-6, rel
