@@ -20,16 +20,17 @@ the same C as the world-frame form (Jw = R Omega, Jwdot = [w x] R Omega + R Omeg
 Mdot - 2C stays skew. The regressor's columns are the coefficients of m and of each I_j:
 Jv^T (a_v - g) and Omega^T (e_j alpha_j + omega x e_j u_j).
 
-That C is not the Christoffel one (C_ij = Gamma_ijk Xdot_k, a function of M alone): they
-differ by the skew S(Xdot) v_r = -Omega^T (I (omega x u) + omega x I u + I omega x u)/2, with
-S(v) v = 0. Summed over bodies it matters when M and N cannot tell two sets of parameters
-apart but S can: a rod between spherical joints (RSS, RUS) is, in M and N, point masses at its
-elbow and at its platform joint, and point masses on the platform are platform inertia, whose
-S a point mass does not have; the combination is then seen by C v_r but not by any real motion
-(v_r = Xdot), so it is not identifiable. `christoffel=True` takes the symmetric part of the
-velocity terms (the Christoffel C: Omega_j x Omega_k = d_k Omega_j - d_j Omega_k gives the
-swapped form), alpha = Omega a_r + d/dt(Omega v_r) + (omega x u)/2 and the torque I alpha +
-(omega x I u + u x I omega)/2 (full bodies likewise, `Dynamics._full_force`); Mdot - 2C stays
+That C is not the Christoffel one (C_ij = Gamma_ijk Xdot_k, a function of M alone): they differ
+by a skew S: C - C_Christoffel = S, S(Xdot) v_r = Omega^T (I (omega x u) + omega x I u + I
+omega x u)/2, S(v) v = 0. Summed over bodies it matters when M and N cannot tell two sets of
+parameters apart but S can: a rod between spherical joints (RSS, RUS) is, in M and N, point
+masses at its elbow and at its platform joint, and point masses on the platform are platform
+inertia, whose S a point mass does not have; the combination is then seen by C v_r but not by
+any real motion (v_r = Xdot), so it is not identifiable. `christoffel=True` takes the symmetric
+part of the velocity terms (the Christoffel C: Omega_j x Omega_k = d_k Omega_j - d_j Omega_k
+gives the swapped form), alpha = Omega a_r + d/dt(Omega v_r) + (omega x u)/2 and the torque I
+alpha + (omega x I u + u x I omega)/2 (full bodies likewise, `Dynamics._full_force`); Mdot - 2C
+stays
 skew and C Xdot is unchanged. Velocities are directional
 derivatives and their time derivatives along Xdot forward-mode AD (`dt`; the pipeline's Jet
 adds the derivative rules of its unit vectors), never derived by hand. What the structure
