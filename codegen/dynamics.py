@@ -30,9 +30,10 @@ any real motion (v_r = Xdot), so it is not identifiable. `christoffel=True` take
 part of the velocity terms (the Christoffel C: Omega_j x Omega_k = d_k Omega_j - d_j Omega_k
 gives the swapped form), alpha = Omega a_r + d/dt(Omega v_r) + (omega x u)/2 and the torque I
 alpha + (omega x I u + u x I omega)/2 (full bodies likewise, `Dynamics._full_force`); Mdot - 2C
-stays
-skew and C Xdot is unchanged. Velocities are directional
-derivatives and their time derivatives along Xdot forward-mode AD (`dt`; the pipeline's Jet
+stays skew and C Xdot is unchanged.
+
+Velocities are directional derivatives and their time derivatives along Xdot forward-mode AD
+(`dt`; the pipeline's Jet
 adds the derivative rules of its unit vectors), never derived by hand. What the structure
 saves: M sums merged rows (mass_rows), a limb's forces fold into one projection (project).
 
