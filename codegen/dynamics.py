@@ -33,9 +33,9 @@ alpha + (omega x I u + u x I omega)/2 (full bodies likewise, `Dynamics._full_for
 stays skew and C Xdot is unchanged.
 
 Velocities are directional derivatives and their time derivatives along Xdot forward-mode AD
-(`dt`; the pipeline's Jet
-adds the derivative rules of its unit vectors), never derived by hand. What the structure
-saves: M sums merged rows (mass_rows), a limb's forces fold into one projection (project).
+(`dt`; the pipeline's Jet adds the derivative rules of its unit vectors), never derived by
+hand. What the structure saves: M sums merged rows (mass_rows), a limb's forces fold into one
+projection (project).
 
 SPS bodies (no frame, no spin, inertia I_t (1 - s s^T) + I_zz s s^T, codegen.joints): with
 w = s x sdot, Jw^T Jw = J_s^T J_s and Jw^T (Jw a_r + d/dt(Jw v_r)) = J_s^T (J_s a_r +
