@@ -582,8 +582,37 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
     return out, ca.vertcat(*q), ca.vertcat(*J0), joint_rates
 
 
+def needs_christoffel(desc: Description) -> bool:
+    """Whether the model takes the Christoffel C rather than the Slotine-Li body form.
+
+    Yes for rotary limbs: a rod between spherical joints is, in M and N, point masses at its
+    elbow and at its platform joint, and point masses on the platform are platform
+    parameters that the body form's C tells apart by a skew part no real motion shows: a
+    base parameter identification cannot find (`prm_sync.codegen.dynamics`). The prismatic
+    robots keep the body form and their generated code. Known: ten-parameter limb bodies
+    (a mass at the frame's origin, a platform joint) do the same (the 6-UPS with ball screws:
+    107 base parameters, 106 from real motion; tests/test_real_motion_rank.py).
+
+    Parameters
+    ----------
+    desc : Description
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description, pipeline
+    >>> pipeline.needs_christoffel(description.from_config(config.load()))   # the paper's
+    False
+    """
+    return any(limb.type.rotary for limb in desc.limbs)
+
+
 def build(desc: Description, *, check: bool = True,
-          only: tuple[str, ...] | None = None) -> RobotModel:
+          only: tuple[str, ...] | None = None, christoffel: bool | None = None) -> RobotModel:
     """Every expression and Function of the model of one description.
 
     Parameters
@@ -594,6 +623,9 @@ def build(desc: Description, *, check: bool = True,
     only : tuple of str, optional
         Make just these Functions of `prm_sync.codegen.symbolic.add_functions` (and ``pose``):
         making the big ones with CSE takes longer.
+    christoffel : bool, optional
+        The Christoffel C (`prm_sync.codegen.dynamics`, module docstring) instead of the
+        Slotine-Li body form; None: `needs_christoffel`.
 
     Returns
     -------
@@ -689,7 +721,8 @@ def build(desc: Description, *, check: bool = True,
                    for i in range(desc.n_q) for j in range(2)]
     dyn = Dynamics(X, Xdot, [b for b in order if isinstance(b, DynamicBody)],
                    ca.DM(list(desc.gravity)), dt=lambda e: jet.D(e, Xdot), order=order,
-                   actuators=actuators, dampers=dampers)
+                   actuators=actuators, dampers=dampers,
+                   christoffel=needs_christoffel(desc) if christoffel is None else christoffel)
     M = jet.close(dyn.mass_matrix())
     C = jet.close(dyn.coriolis_matrix())
     N = jet.close(dyn.gravity()) - J_p.T @ wrench
