@@ -585,13 +585,15 @@ def dynamic_bodies(desc: Description, jet: Jet, p: ca.SX, R: ca.SX, J_wp: ca.SX,
 def needs_christoffel(desc: Description) -> bool:
     """Whether the model takes the Christoffel C rather than the Slotine-Li body form.
 
-    Yes for rotary limbs: a rod between spherical joints is, in M and N, point masses at its
-    elbow and at its platform joint, and point masses on the platform are platform
-    parameters that the body form's C tells apart by a skew part no real motion shows: a
-    base parameter identification cannot find (`prm_sync.codegen.dynamics`). The prismatic
-    robots keep the body form and their generated code. Known: ten-parameter limb bodies
-    (a mass at the frame's origin, a platform joint) do the same (the 6-UPS with ball screws:
-    107 base parameters, 106 from real motion; tests/test_real_motion_rank.py).
+    Yes for rotary limbs and for ten-parameter bodies: a rod between spherical joints is, in
+    M and N, point masses at its elbow and at its platform joint, and a ten-parameter limb
+    body's mass at its frame's origin (a platform joint) is a point mass on the platform;
+    point masses on the platform are platform parameters that the body form's C tells apart
+    by a skew part no real motion shows: a base parameter identification cannot find
+    (`prm_sync.codegen.dynamics`; the 6-RSS had 26 base parameters, 25 from real motion, the
+    6-UPS with ball screws 107 and 106; tests/test_real_motion_rank.py). The prismatic robots
+    of four-parameter bodies, the paper's among them, keep the body form and their generated
+    code.
 
     Parameters
     ----------
@@ -608,7 +610,7 @@ def needs_christoffel(desc: Description) -> bool:
     >>> pipeline.needs_christoffel(description.from_config(config.load()))   # the paper's
     False
     """
-    return any(limb.type.rotary for limb in desc.limbs)
+    return any(limb.type.rotary for limb in desc.limbs) or any(b.full for b in desc.bodies())
 
 
 def build(desc: Description, *, check: bool = True,

@@ -380,14 +380,16 @@ FNS = ("mass_matrix", "coriolis", "gravity", "regressor")
 @pytest.mark.parametrize("name", ("3rps", "6ups"))
 def test_a_body_read_with_ten_parameters_is_the_same_body(name):
     """The 3-RPS and the 6-UPS read with [dynamics] inertial = "full": the same M, C, N and
-    Y theta as with four parameters per body (measured 5.6e-16 and 3.4e-15)."""
+    Y theta as with four parameters per body (measured 5.6e-16 and 3.4e-15), in the body form
+    of C (the ten-parameter reading takes the Christoffel C by default, pipeline.needs_
+    christoffel: it differs from the body form's by a skew S with S(Xdot) Xdot = 0)."""
     data = toml(name)
     models = {}
     for kind in ("principal", "full"):
         d = copy.deepcopy(data)
         d["dynamics"] = {"inertial": kind}
         desc = description.from_dict(d, f"{name}.toml")
-        models[kind] = (desc, pipeline.build(desc, only=FNS))
+        models[kind] = (desc, pipeline.build(desc, only=FNS, christoffel=False))
     (dp, mp), (df, mf) = models["principal"], models["full"]
     assert (dp.theta().size, df.theta().size) == (4 * (1 + 2 * dp.n_q), 10 * (1 + 2 * dp.n_q))
     tp, tf = dp.theta(), df.theta()

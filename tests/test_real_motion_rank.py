@@ -51,12 +51,12 @@ def load(name):
             else description.load(ROBOTS / name))
 
 
-#: Known: the body form's C-only parameter of ten-parameter limb bodies (the upper body's mass
-#: at its frame's origin, a platform joint, is platform mass and inertia in M and N): 107
-#: base parameters, 106 from real motion. The Christoffel C (pipeline.build(christoffel=True))
-#: gives 106 and 106; kept out of pipeline.needs_christoffel so that the prismatic examples
-#: keep their numbers and a body read with ten parameters keeps the principal reading's C.
-KNOWN = {"6ups_screw.toml": "the body form's C-only parameter of ten-parameter limb bodies"}
+#: None left: the 6-UPS with ball screws had the body form's C-only parameter of
+#: ten-parameter limb bodies (an upper body's mass at its frame's origin, a platform joint, is
+#: platform mass and inertia in M and N), 107 base parameters and 106 from real motion; the
+#: Christoffel C, which pipeline.needs_christoffel now takes for ten-parameter bodies, gives
+#: 106 and 106.
+KNOWN: dict[str, str] = {}  # descriptions whose base parameters real motion cannot identify
 
 
 @pytest.mark.parametrize("name", ["paper", *[
