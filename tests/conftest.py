@@ -32,7 +32,8 @@ FIRST = ("test_wheel.py", "test_limits_robots.py", "test_sanitizers.py", "test_d
 
 #: `make check` (pytest -m check): the inner loop, under a minute on 2 cores. The model, the C
 #: API and its statuses, the controllers and their C loop against numpy, the configuration and
-#: the run settings, the errors and the command line's messages, a short loop of each kind; the
+#: the run settings, the errors (test_robustness, test_inputs; the command line's own,
+#: test_cli_errors, take 45 s of subprocesses: make test), a short loop of each kind; the
 #: tests of these files marked `slow` (compiles of other variants, sanitizers of whole
 #: programs) stay in `make test` only. Every C entry of tools/mutations.toml is caught by it
 #: (`python tools/mutation.py --suite check`).
@@ -40,7 +41,7 @@ CHECK_FILES = frozenset({
     "test_model.py", "test_controller.py", "test_c_layers.py", "test_c_build.py",
     "test_config.py", "test_robustness.py", "test_inputs.py", "test_structure.py",
     "test_interrupts.py", "test_fastcall.py", "test_run_settings.py", "test_theta_layout.py",
-    "test_dispatch.py", "test_cli_errors.py", "test_long_runs.py", "test_workspace.py",
+    "test_dispatch.py", "test_long_runs.py", "test_workspace.py",
     "test_lockstep.py", "test_symbolic.py", "test_sanitizers.py", "test_atomic_writes.py",
 })
 

@@ -379,6 +379,7 @@ class FloatModel:
         raise KeyError(name)
 
 
+@pytest.mark.slow  # make test only (tests/conftest.py CHECK_FILES)
 def test_float_default_model(cfg, float_lib):
     ffi, lib = float_lib
     m = lib.prm_model_default()
