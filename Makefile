@@ -38,7 +38,7 @@ test: build
 	$(BIN)/pytest -q $(if $(filter 0,$(TEST_JOBS)),,-n $(TEST_JOBS) --dist loadfile)
 
 # The inner loop: the tests marked `check` (tests/conftest.py: the model, the C API, the
-# controllers, the configuration, the errors, a short loop), under a minute on 2 cores.
+# controllers, the configuration, the errors, a short loop); about a minute on 2 cores.
 check: build
 	$(BIN)/pytest -q -m check $(if $(filter 0,$(TEST_JOBS)),,-n $(TEST_JOBS) --dist loadfile)
 
