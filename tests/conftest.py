@@ -30,8 +30,9 @@ C_INCLUDES = (f"-I{GENERATED}", f"-I{C_DIR}")
 FIRST = ("test_wheel.py", "test_limits_robots.py", "test_sanitizers.py", "test_docs.py")
 
 
-#: `make check` (pytest -m check): the inner loop (goal: under a minute on 2 cores; 66-71 s). The model, the C
-#: API and its statuses, the controllers and their C loop against numpy, the configuration and
+#: `make check` (pytest -m check): the inner loop (goal: under a minute on 2 cores;
+#: 66-71 s). The model,
+#: the C API and its statuses, the controllers and their C loop against numpy, the configuration and
 #: the run settings, the errors (test_robustness, test_inputs; the command line's own,
 #: test_cli_errors, take 45 s of subprocesses: make test), a short loop of each kind; the
 #: tests of these files marked `slow` (compiles of other variants, sanitizers of whole
