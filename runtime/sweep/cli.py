@@ -8,8 +8,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from prm_sync.config.settings import BOUNDS
-
 from .clusters import (
     KINDS,
     TLSFiles,
@@ -20,7 +18,13 @@ from .clusters import (
     scheduler_warning,
     start_cluster,
 )
-from .execute import DEFAULT_RUN_TIMEOUT, DaskMissing, import_distributed, run_sweep
+from .execute import (
+    DEFAULT_RUN_TIMEOUT,
+    DaskMissing,
+    checked_run_timeout,
+    import_distributed,
+    run_sweep,
+)
 from .export import FORMATS as EXPORT_FORMATS
 from .export import export_table
 from .figures import draw_figures
@@ -187,9 +191,7 @@ def cli_sweep(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 0:
         raise SpecError(f"--workers {args.workers}: must be 0 (in process) or more")
     opts = vars(args)
-    timeout = opts.get("run_timeout", DEFAULT_RUN_TIMEOUT)
-    if (why := BOUNDS["run_timeout"].problem(timeout)) is not None:  # before reading files
-        raise SpecError(f"--run-timeout {timeout!r}: {why}")
+    checked_run_timeout(opts.get("run_timeout", DEFAULT_RUN_TIMEOUT))  # before reading files
     spec = load_spec(args.spec)
     tls = TLSFiles(opts.get("tls_ca"), opts.get("tls_cert"), opts.get("tls_key"))
     plan = _plan(args, spec) if "cluster" in opts else {"kind": "local"}

@@ -451,9 +451,7 @@ def run_tasks(tasks: Sequence[dict[str, Any]] | Callable[[], Iterator[dict[str, 
         total = sum(1 for _ in make())
     if chunk is not None and chunk < 1:
         raise SpecError(f"--chunk {chunk}: must be at least 1")
-    if (why := BOUNDS["run_timeout"].problem(run_timeout)) is not None:
-        raise SpecError(f"--run-timeout {run_timeout!r}: {why}")
-    run_timeout = float(run_timeout)
+    run_timeout = checked_run_timeout(run_timeout)
     security = None
     if client is None and scheduler is not None:  # said before anything is read or written
         if (warning := scheduler_warning(scheduler)) is not None and log is not None:
@@ -550,6 +548,34 @@ def _end_local_workers(cluster: Any) -> None:
         if pid is not None:
             with contextlib.suppress(OSError):
                 os.kill(pid, getattr(signal, "SIGKILL", signal.SIGTERM))
+
+
+def checked_run_timeout(run_timeout: Any) -> float:
+    """The wall-clock limit per run, checked against the bounds table's run_timeout.
+
+    Parameters
+    ----------
+    run_timeout : float
+        Seconds (inf: none).
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    SpecError
+        Naming --run-timeout and the value.
+
+    Examples
+    --------
+    >>> from prm_sync.sweep.execute import checked_run_timeout
+    >>> checked_run_timeout(30)
+    30.0
+    """
+    if (why := BOUNDS["run_timeout"].problem(run_timeout)) is not None:
+        raise SpecError(f"--run-timeout {run_timeout!r}: {why}")
+    return float(run_timeout)
 
 
 def run_sweep(spec: Spec, out: str | Path = DEFAULT_TABLE, **kwargs: Any) -> dict[str, Any]:
