@@ -222,6 +222,11 @@ def dispatch_default() -> bool:
     return platform.machine().lower() in ("x86_64", "amd64") and sys.platform != "win32"
 
 
+def _check_optimization(optimization: str) -> None:
+    if optimization not in OPTIMIZATIONS:
+        raise ValueError(f"optimization: expected one of {OPTIMIZATIONS}, got {optimization!r}")
+
+
 def make_ffi(generated: Path | None = None, module: str = BUILTIN_MODULE,
              relative_to: Path | None = None, dispatch: bool | None = None,
              optimization: str = "-O2") -> FFI:
@@ -260,8 +265,7 @@ def make_ffi(generated: Path | None = None, module: str = BUILTIN_MODULE,
     """
     if dispatch is None:
         dispatch = dispatch_default()
-    if optimization not in OPTIMIZATIONS:
-        raise ValueError(f"optimization: expected one of {OPTIMIZATIONS}, got {optimization!r}")
+    _check_optimization(optimization)
     generated = Path(generated) if generated is not None else _default_generated()
     sources = c_sources(generated)
     # The runtime's headers first: a file left in an older generation's folder (its
@@ -372,8 +376,7 @@ def _compile_in_child(generated: Path, module: str, tmp: str, dispatch: bool | N
     processes setuptools starts: an interrupt of this process (KeyboardInterrupt, SIGTERM
     turned into one by prm_sync.cli) ends the whole group at once instead of leaving a
     compiler running."""
-    if optimization not in OPTIMIZATIONS:  # refused before a child is started
-        raise ValueError(f"optimization: expected one of {OPTIMIZATIONS}, got {optimization!r}")
+    _check_optimization(optimization)  # refused before a child is started
     arguments = json.dumps([str(generated), module, tmp, dispatch, optimization])
     posix = os.name == "posix"
     proc = subprocess.Popen([sys.executable, "-c", _CHILD, str(Path(__file__).resolve()),
