@@ -134,7 +134,8 @@ def _run_all(args: argparse.Namespace, variants: list[str], noise_levels: list[f
     model = load_model(args)
     settings = run_settings(args, model)
     jobs = [(v, None) for v in variants] + [(NOISE_CONTROLLER, n) for n in noise_levels]
-    for variant, noise in jobs[:1]:  # the settings checked against the robot before any write
+    if jobs:  # the settings checked against the robot before anything is written
+        variant, noise = jobs[0]
         plan(model, settings, variant=variant, **({} if noise is None else {"noise": noise}))
     out: Path = args.out
     writable_dir(out, "--out")

@@ -113,21 +113,21 @@ def _cases():
 
 
 @pytest.mark.parametrize("path, key", list(_cases()))
-def test_deleting_an_optional_key_gives_its_documented_default(path, key, tmp_path):
+def test_deleting_an_optional_key_gives_its_documented_default(path, key):
     import tomllib
 
     data = tomllib.loads(path.read_text())
     assert _has(data, key), f"{path.name} must write {key} at its documented default"
-    given = _read(data, path, tmp_path)
+    given = _read(data, path)
     deleted = copy.deepcopy(data)
     _delete(deleted, key)
-    assert _equal(_read(deleted, path, tmp_path), given), key
+    assert _equal(_read(deleted, path), given), key
     other = copy.deepcopy(data)
     _set(other, key, OTHER[key])
-    assert not _equal(_read(other, path, tmp_path), given), f"{key} is not read"
+    assert not _equal(_read(other, path), given), f"{key} is not read"
 
 
-def _read(data: dict, path: Path, tmp_path: Path):  # noqa: ARG001
+def _read(data: dict, path: Path):
     """The configuration of data, read as if it were the file at path (a description it
     names is found beside it)."""
     if "description" in data:

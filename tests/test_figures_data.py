@@ -52,17 +52,20 @@ def _window(title: str) -> tuple[float, float]:
     return (-np.inf, a) if m.group(1) == "leq" else (a, np.inf)
 
 
+def _run_label(label: str) -> str:
+    """The run's label at the start of a legend entry ("AS-SMC, rms ...")."""
+    return label.split(",")[0].split(" (stopped")[0]
+
+
 def _run_of(label: str, runs: dict) -> object:
-    name = label.split(",")[0].split(" (stopped")[0]
-    matches = [r for r in runs.values() if r.label == name]
+    matches = [r for r in runs.values() if r.label == _run_label(label)]
     assert len(matches) == 1, (label, [r.label for r in runs.values()])
     return matches[0]
 
 
 def _data_lines(ax, runs):
     labels = {r.label for r in runs.values()}
-    return [ln for ln in ax.get_lines()
-            if ln.get_label().split(",")[0].split(" (stopped")[0] in labels]
+    return [ln for ln in ax.get_lines() if _run_label(ln.get_label()) in labels]
 
 
 def _tex(r, k: int) -> str:
@@ -107,8 +110,8 @@ def test_component_lines_are_the_labelled_series_window_and_unit(runs, name):
             for ln in lines:
                 r = _run_of(ln.get_label(), runs)
                 keep = (r.t >= window[0]) & (r.t <= window[1])
-                assert keep.any() and not keep.all() or name == "force_errors_zoom" or \
-                    window[0] == -np.inf
+                if name != "force_errors_zoom" and window[0] != -np.inf:
+                    assert keep.any() and not keep.all()  # the run after the transient
                 np.testing.assert_array_equal(ln.get_xdata(), r.t[keep])
                 want = series(r)[keep, k] * scale
                 np.testing.assert_allclose(ln.get_ydata(), want, rtol=1e-12, atol=0)
