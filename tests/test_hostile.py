@@ -1,8 +1,10 @@
 """The corpus of hostile inputs (tests/hostile/, format in its README.md).
 
-Every case runs `python -m prm_sync` in a subprocess, where a crash or a traceback would show,
-and, where it says how, the same input through the Python API, which must raise one of the
-project's own exceptions naming the file, key or argument.
+Every case runs `python -m prm_sync` in a process of its own, where a crash or a traceback
+would show (a child of one warm interpreter, tests/forkrun.py, but for the cases that set
+environment variables, which start a fresh one), and, where it says how, the same input
+through the Python API, which must raise one of the project's own exceptions naming the file,
+key or argument.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from forkrun import ForkRunner
 
 CORPUS = Path(__file__).resolve().parent / "hostile"
 CASES = sorted(CORPUS.glob("*/*.toml"))
@@ -66,16 +69,26 @@ def test_corpus_is_not_empty() -> None:
         _case(path)
 
 
+@pytest.fixture(scope="module")
+def runner() -> Any:
+    with ForkRunner() as r:
+        yield r
+
+
 @pytest.mark.parametrize("path", _has("argv"), ids=_ids(_has("argv")))
-def test_command_line(path: Path, tmp_path: Path) -> None:
+def test_command_line(path: Path, tmp_path: Path, runner: ForkRunner) -> None:
     case = _case(path)
     _lay_out(case, tmp_path)
     argv = [a.replace("{dir}", str(tmp_path)) for a in case["argv"]]
     env = {**os.environ, **{k: v.replace("{dir}", str(tmp_path))
                             for k, v in case.get("env", {}).items()}}
-    res = subprocess.run([sys.executable, "-m", "prm_sync", *argv], cwd=tmp_path, env=env,
-                         capture_output=True, text=True, timeout=case.get("timeout", 120),
-                         stdin=subprocess.DEVNULL)
+    timeout = case.get("timeout", 120)
+    if "env" in case:  # what the package reads at import time must see them
+        res = subprocess.run([sys.executable, "-m", "prm_sync", *argv], cwd=tmp_path, env=env,
+                             capture_output=True, text=True, timeout=timeout,
+                             stdin=subprocess.DEVNULL)
+    else:
+        res = runner.run(argv, cwd=tmp_path, env=env, timeout=timeout)
     shown = f"{path.name}: exit {res.returncode}\nstdout: {res.stdout[-1500:]}\n" \
             f"stderr: {res.stderr[-3000:]}"
     assert res.returncode == case.get("exit", 2), shown
@@ -85,11 +98,11 @@ def test_command_line(path: Path, tmp_path: Path) -> None:
         assert word in res.stderr, f"missing {word!r}\n{shown}"
 
 
-#: Runs a case's Python in a fresh interpreter (a hang or a crash cannot take the suite with
-#: it) and prints what it raised as JSON.
+#: Runs a case's Python (its first argument, the code its second) in a process of its own (a
+#: hang or a crash cannot take the suite with it) and prints what it raised as JSON.
 _RUNNER = """
 import json, pathlib, sys
-code, where = sys.stdin.read(), pathlib.Path(sys.argv[1])
+where, code = pathlib.Path(sys.argv[1]), sys.argv[2]
 try:
     exec(compile(code, "case", "exec"), {"dir": where})
 except BaseException as exc:
@@ -100,12 +113,11 @@ else:
 
 
 @pytest.mark.parametrize("path", _has("python"), ids=_ids(_has("python")))
-def test_python_api(path: Path, tmp_path: Path) -> None:
+def test_python_api(path: Path, tmp_path: Path, runner: ForkRunner) -> None:
     case = _case(path)
     _lay_out(case, tmp_path)
-    res = subprocess.run([sys.executable, "-c", _RUNNER, str(tmp_path)], input=case["python"],
-                         cwd=tmp_path, capture_output=True, text=True,
-                         timeout=case.get("timeout", 120))
+    res = runner.run_python(_RUNNER, [str(tmp_path), case["python"]], cwd=tmp_path,
+                            timeout=case.get("timeout", 120))
     assert res.returncode == 0, (path.name, res.stdout[-1500:], res.stderr[-3000:])
     raised = json.loads(res.stdout.splitlines()[-1])
     assert raised is not None, f"{path.name}: raised nothing"
@@ -114,3 +126,20 @@ def test_python_api(path: Path, tmp_path: Path) -> None:
         f"{path.name}: {module}.{name} is not the project's: {message}")
     for word in _words(case, tmp_path):
         assert word in message, f"{path.name}: missing {word!r} in {name}: {message}"
+
+
+def test_the_runner_shows_what_a_fresh_interpreter_would(runner: ForkRunner,
+                                                         tmp_path: Path) -> None:
+    """The warm runner hides no crash, traceback, exit code, stream or working directory."""
+    res = runner.run_python("raise ValueError('boom')", [], cwd=tmp_path)
+    assert res.returncode == 1 and "Traceback" in res.stderr and "boom" in res.stderr
+    res = runner.run_python("import os; os.abort()", [], cwd=tmp_path)
+    assert res.returncode == -6
+    res = runner.run_python("import os, sys; print(os.getcwd()); sys.exit(3)", [], cwd=tmp_path)
+    assert (res.returncode, res.stdout.strip()) == (3, str(tmp_path))
+    res = runner.run(["simulate", "--duration", "-1"], cwd=tmp_path)
+    assert res.returncode == 2 and res.stderr.startswith("error: ") and not res.stdout
+    with pytest.raises(subprocess.TimeoutExpired):
+        runner.run_python("import time; time.sleep(30)", [], cwd=tmp_path, timeout=0.5)
+    res = runner.run(["model"], cwd=tmp_path)  # the server still serves after a timeout
+    assert res.returncode == 0 and res.stdout.startswith("Model(")
