@@ -24,10 +24,11 @@ Examples
 (3, 4, 36)
 """
 
-from importlib import import_module, metadata
+from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # what the lazy exports are, for type checkers and editors
+    __version__: str
     from .closed_loop import ModelPlant, Scenario, drive
     from .errors import LibraryError, ModelError, Status
     from .library import BaseParameterMap
@@ -42,17 +43,24 @@ _EXPORTS = {"Model": "model", "BaseParameterMap": "library", "ModelError": "erro
             "SimulationResult": "results", "RunSettings": "run_settings",
             "Scenario": "closed_loop", "ModelPlant": "closed_loop", "drive": "closed_loop"}
 
-try:
-    __version__ = metadata.version("prm-sync")
-except metadata.PackageNotFoundError:  # pragma: no cover - running from an unbuilt tree
-    __version__ = "0+unknown"
-
 __all__ = ["BaseParameterMap", "Controller", "LibraryError", "Model", "ModelError", "ModelPlant",
            "RunSettings", "Scenario", "SimulationResult", "Status", "__version__", "drive",
            "simulate", "simulate_many"]
 
 
+def _version() -> str:
+    # importlib.metadata costs a command's start ~50 ms: read on first use only
+    from importlib import metadata
+    try:
+        return metadata.version("prm-sync")
+    except metadata.PackageNotFoundError:  # pragma: no cover - running from an unbuilt tree
+        return "0+unknown"
+
+
 def __getattr__(name: str) -> Any:
+    if name == "__version__":
+        globals()["__version__"] = version = _version()
+        return version
     if name in _EXPORTS:
         return getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
     raise AttributeError(f"module 'prm_sync' has no attribute {name!r}")

@@ -17,7 +17,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from prm_sync import __version__, config
+import prm_sync
+from prm_sync import config
 from prm_sync.config import VARIANTS
 
 from . import interrupts
@@ -400,6 +401,15 @@ def _add_examples(sub: Any) -> None:
     ex.set_defaults(func=cmd_examples)
 
 
+class _Version(argparse.Action):
+    """--version, the package's version read only when asked for."""
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: Any, option_string: str | None = None) -> None:
+        print(f"prm-sync {prm_sync.__version__}")
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``prm-sync`` command line: one subparser per subcommand (the reference's CLI page).
 
@@ -421,7 +431,8 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Exit codes: 0 done, 1 a run stopped early, 2 bad input, 130 interrupted by "
         "SIGINT (Ctrl-C), 143 by SIGTERM (one line says what was kept), 141 when the "
         "reader of its output left (SIGPIPE, e.g. | head).")
-    parser.add_argument("--version", action="version", version=f"prm-sync {__version__}")
+    parser.add_argument("--version", action=_Version, nargs=0,
+                        help="show the program's version number and exit")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     for add in (_add_generate, _add_model, _add_runs, _add_study, _add_identify,
