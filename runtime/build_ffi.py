@@ -83,7 +83,7 @@ def header_cdef(generated: Path, real: str = "double") -> str:
     --------
     >>> from prm_sync.build_ffi import _default_generated, header_cdef
     >>> cdef = header_cdef(_default_generated())
-    >>> "int prm_mass_matrix(" in cdef, "#define PRM_N_THETA 36" in cdef
+    >>> "prm_status prm_mass_matrix(" in cdef, "#define PRM_N_THETA 36" in cdef
     (True, True)
     """
     parts = [f"typedef {real} prm_real;"]  # "float" for a -DPRM_SINGLE build
@@ -140,7 +140,8 @@ def trampolines(cdef: str) -> tuple[str, str]:
 
     ``int prm_fc_<name>(void *const *args)`` calls ``prm_<name>(args[0], args[1], ...)``, so
     the fast caller can call any of them through one function-pointer type (calling a
-    function through a pointer of another type would be undefined in C). Functions with a
+    function through a pointer of another type would be undefined in C); the trampoline
+    returns the function's ``prm_status`` as an int, the caller's type. Functions with a
     parameter that is not a pointer, and the batch functions, get none.
 
     Parameters
@@ -156,15 +157,15 @@ def trampolines(cdef: str) -> tuple[str, str]:
     Examples
     --------
     >>> from prm_sync.build_ffi import trampolines
-    >>> decl, src = trampolines("int prm_gravity(const prm_model *model, const prm_real *X, "
-    ...                         "prm_real N[3]);")
+    >>> decl, src = trampolines("prm_status prm_gravity(const prm_model *model, "
+    ...                         "const prm_real *X, prm_real N[3]);")
     >>> decl
     'int prm_fc_gravity(void *const *args);'
     >>> "return prm_gravity(args[0], args[1], args[2]);" in src
     True
     """
     decls, defs = [], []
-    for name, params in re.findall(r"^\s*int\s+prm_(\w+)\s*\(([^;]*?)\)\s*;", cdef,
+    for name, params in re.findall(r"^\s*prm_status\s+prm_(\w+)\s*\(([^;]*?)\)\s*;", cdef,
                                    flags=re.M | re.S):
         parts = [p.strip() for p in params.split(",")]
         if name.startswith("batch_") or not all(("*" in p or "[" in p) and "(" not in p

@@ -10,11 +10,16 @@ and, rendered from the templates of prm_sync/templates (which hold only placehol
 - prm_prefix.h    the symbol prefix: with ``--prefix NAME_``, one #define per public symbol
                   (prm_controller_step -> NAME_controller_step, prm_k_* -> NAME_k_*, the
                   types too), so two robots link into one program;
-- CMakeLists.txt  a static library target (option <NAME>_SINGLE for single precision);
+- CMakeLists.txt  a static library target (option <NAME>_SINGLE for single precision) with
+                  install rules: the library, the headers under include/<name>/ and the
+                  CMake package <name> (find_package(<name>), target <name>::<name>);
+- package-config.cmake  that package's <name>Config.cmake;
 - prm.mk          the same as a plain Makefile fragment;
 - EMBEDDING.md    the guide: one control tick, units, statuses, threading, stack, Gamma,
-                  footprint on Cortex-M4F/M7;
-- main.c          a minimal program: the controller in a fixed-period loop.
+                  footprint on Cortex-M4F/M7, C++;
+- main.c          a minimal program: the controller in a fixed-period loop;
+- controller_example.cpp  the controller in the shape of a ros2_control controller (C++17,
+                  through prm.hpp, the header-only C++ wrapper copied from prm_sync/cpp).
 """
 
 from __future__ import annotations
@@ -38,6 +43,8 @@ from .library import META_FILE, Meta, builtin_meta, force_units, read_meta
 from .names import c_comment, c_string
 
 C_SUFFIXES = (".c", ".h")
+#: The C++ wrapper's headers (prm_sync/cpp), copied into the kit beside the C.
+CXX_SUFFIXES = (".hpp",)
 DEFAULT_PREFIX = "prm_"
 #: The library's sources, in build order (main.c is not one of them).
 LIBRARY_SOURCES = GENERATED_SOURCES + C_SOURCES
@@ -48,6 +55,8 @@ TEMPLATES = {
     "prm.mk": "prm.mk.in",
     "EMBEDDING.md": "EMBEDDING.md.in",
     "main.c": "main.c.in",
+    "package-config.cmake": "package-config.cmake.in",
+    "controller_example.cpp": "controller_example.cpp.in",
 }
 PREFIX_TEMPLATE = "prm_prefix.h.in"
 #: Measured footprint (firmware/measure.py --write), inserted into EMBEDDING.md.
@@ -147,10 +156,12 @@ def normalize_prefix(name: str) -> str:
 
 @lru_cache(maxsize=1)
 def _identifiers() -> frozenset[str]:
-    texts = [_templates().joinpath(TEMPLATES["main.c"]).read_text()]
+    texts = [_templates().joinpath(TEMPLATES[name]).read_text()
+             for name in ("main.c", "controller_example.cpp")]
     for folder in (resources.files("prm_sync").joinpath("c"),
                    resources.files("prm_sync.generated")):
         texts += [f.read_text() for f in _c_files(folder)]
+    texts += [f.read_text() for f in _cxx_files()]
     names: set[str] = set()
     for text in texts:
         code = re.sub(r'/\*.*?\*/|//[^\n]*|"(?:\\.|[^"\\\n])*"', " ", text, flags=re.S)
@@ -160,10 +171,11 @@ def _identifiers() -> frozenset[str]:
 
 @lru_cache(maxsize=1)
 def library_identifiers() -> frozenset[str]:
-    """Every identifier of the library's C and of the kit's main.c (not the prm_* ones).
+    """Every identifier of the library's C, its C++ wrapper and the kit's main.c and C++
+    example (not the prm_* ones).
 
     Read from the code (comments and string literals removed) of the hand-written C and
-    the built-in model's emitted C; another robot's emitted C has the same names.
+    C++ and the built-in model's emitted C; another robot's emitted C has the same names.
 
     Returns
     -------
@@ -246,6 +258,43 @@ def _c_files(directory: Traversable) -> list[Traversable]:
                   key=lambda f: f.name)
 
 
+def _cxx_files() -> list[Traversable]:
+    folder = resources.files("prm_sync").joinpath("cpp")
+    return sorted((f for f in folder.iterdir() if f.name.endswith(CXX_SUFFIXES)),
+                  key=lambda f: f.name)
+
+
+def kit_version() -> str:
+    """The kit's version for CMake (``project(VERSION)``, the package's version file).
+
+    The numeric part (up to four components) of prm-sync's version: ``0.1.0``, and
+    ``0.2.0`` for ``0.2.0.dev3+g1234``; ``0`` if it has none.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from prm_sync.export import kit_version
+    >>> all(part.isdigit() for part in kit_version().split("."))
+    True
+    """
+    from . import __version__
+
+    m = re.match(r"\d+(?:\.\d+){0,3}", __version__)
+    return m[0] if m else "0"
+
+
+def _interface_names(meta: Meta) -> tuple[str, str]:
+    """The C++ example's ros2_control interface names: "<coordinate>/position", then
+    "<coordinate>/velocity" per task coordinate; "<limb>/effort" per limb."""
+    states = [f"{c}/position" for c in meta.TASK_COORDINATES]
+    states += [f"{c}/velocity" for c in meta.TASK_COORDINATES]
+    commands = [f"{name}/effort" for name in meta.LIMB_NAMES]
+    return (", ".join(c_string(s) for s in states), ", ".join(c_string(s) for s in commands))
+
+
 def _load_meta(generated: str | Path | None) -> Meta:
     return builtin_meta() if generated is None else read_meta(Path(generated) / META_FILE)
 
@@ -306,7 +355,7 @@ def prefix_header(prefix: str, symbols: list[str]) -> str:
                       for s in symbols)
     template = _templates().joinpath(PREFIX_TEMPLATE).read_text()
     return render(template, {"PREFIX": c_comment(prefix), "PREFIX_STRING": c_string(prefix),
-                             "DEFINES": defines.rstrip("\n")})
+                             "STEM": prefix.rstrip("_"), "DEFINES": defines.rstrip("\n")})
 
 
 # -- the controller parameters and the scenario --------------------------------------------------
@@ -752,11 +801,12 @@ def export(out: str | Path, generated: str | Path | None = None, *,
 
     The folder gets the emitted kernels and ``prm_config.h`` of the generation, the
     hand-written checked API, batch loops, controllers and simulator with their headers,
-    and, from the templates, ``prm_params.h`` (the configuration's gains and scenario as
-    initializers), ``CMakeLists.txt``, ``prm.mk``, ``EMBEDDING.md`` and ``main.c`` (see the
-    module docstring); with a `prefix` other than ``prm_`` also ``prm_prefix.h``. Compile every
-    library source with a C99 compiler and link libm (``-lm``); ``-DPRM_SINGLE`` builds it in
-    single precision.
+    and the C++ wrapper ``prm.hpp``, and, from the templates, ``prm_params.h`` (the
+    configuration's gains and scenario as initializers), ``CMakeLists.txt``,
+    ``package-config.cmake``, ``prm.mk``, ``EMBEDDING.md``, ``main.c`` and
+    ``controller_example.cpp`` (see the module docstring); with a `prefix` other than
+    ``prm_`` also ``prm_prefix.h``. Compile every library source with a C99 compiler and link
+    libm (``-lm``); ``-DPRM_SINGLE`` builds it in single precision.
 
     Parameters
     ----------
@@ -807,7 +857,8 @@ def export(out: str | Path, generated: str | Path | None = None, *,
                else resources.files("prm_sync.generated"))
     written: list[Path] = []
     headers: dict[str, str] = {}
-    for source in _c_files(emitted) + _c_files(resources.files("prm_sync").joinpath("c")):
+    for source in (_c_files(emitted) + _c_files(resources.files("prm_sync").joinpath("c"))
+                   + _cxx_files()):
         target = out / source.name
         data = source.read_bytes()
         fileio.write_bytes(target, data)
@@ -817,7 +868,12 @@ def export(out: str | Path, generated: str | Path | None = None, *,
     if prefix != DEFAULT_PREFIX:
         fileio.write_text(out / "prm_prefix.h", prefix_header(prefix, public_symbols(headers)))
     values = params_values(cfg, meta)
+    states, commands = _interface_names(meta)
     values.update({
+        "VERSION": kit_version(),
+        "CXX_NAMESPACE": stem,  # prm.hpp's (prm_prefix.h: PRM_CXX_NAMESPACE)
+        "STATE_INTERFACES": states,
+        "COMMAND_INTERFACES": commands,
         "PREFIX": prefix,
         "STEM": stem,
         "UPPER": stem.upper(),

@@ -131,7 +131,7 @@ def _declaration(s: Signature) -> str:
     params += [f"const prm_real *{name}" for name, _ in s.shared]
     params += [f"prm_real *{name}" for name, _ in s.outputs]
     params.append("long *failed_row")
-    return f"int prm_batch_{s.name}({', '.join(params)})"
+    return f"prm_status prm_batch_{s.name}({', '.join(params)})"
 
 
 def _sizes() -> dict[str, int]:
@@ -147,17 +147,17 @@ def _table() -> tuple[Signature, ...]:
 def test_batch_declarations_are_those_of_the_table():
     header = re.sub(r"\s+", " ", re.sub(r"/\*.*?\*/", "", (C_DIR / "prm_batch.h").read_text(),
                                         flags=re.S))
-    declared = re.findall(r"int prm_batch_\w+\([^)]*\)", header)
+    declared = re.findall(r"prm_status prm_batch_\w+\([^)]*\)", header)
     expected = [_declaration(s) for s in _table()]
     assert [d for d in declared if "forward_kinematics" not in d] == expected
-    assert "#if PRM_HAS_POSE_FROM_ROTATION int prm_batch_pose_from_rotation(" in header
+    assert "#if PRM_HAS_POSE_FROM_ROTATION prm_status prm_batch_pose_from_rotation(" in header
 
 
 def test_batch_strides_are_the_row_sizes_of_the_table():
     n = _sizes()
     source = re.sub(r"\s+", " ", (C_DIR / "prm_batch.c").read_text())
     for s in _table():
-        call = re.search(rf"int status = prm_{s.name}\(model, ([^;]*)\);", source)
+        call = re.search(rf"prm_status status = prm_{s.name}\(model, ([^;]*)\);", source)
         assert call is not None, s.name
         args = call.group(1).split(", ")
         per_row = [*s.rows, *s.outputs]

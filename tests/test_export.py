@@ -34,7 +34,7 @@ KIT_FILES = {"prm_config.h", "prm_kernels.h", "prm_kernels.c", "prm_lanes.h", "p
              "prm.h", "prm.c", "prm_base.h", "prm_control.h", "prm_control.c", "prm_real.h",
              "prm_internal.h",
              "prm_prefix.h", "prm_params.h", "CMakeLists.txt", "prm.mk", "EMBEDDING.md",
-             "main.c"}
+             "main.c", "prm.hpp", "package-config.cmake", "controller_example.cpp"}
 
 
 def need(*tools: str) -> None:
@@ -85,7 +85,8 @@ def kit(tmp_path_factory) -> Path:
 
 def test_kit_holds_the_library_build_files_guide_and_main(kit):
     assert {p.name for p in kit.iterdir()} == KIT_FILES
-    for name in ("CMakeLists.txt", "prm.mk", "EMBEDDING.md", "main.c", "prm_params.h"):
+    for name in ("CMakeLists.txt", "prm.mk", "EMBEDDING.md", "main.c", "prm_params.h",
+                 "package-config.cmake", "controller_example.cpp"):
         text = (kit / name).read_text()
         assert not re.search(r"@[A-Z][A-Z0-9_]*@", text), f"{name}: unreplaced placeholder"
     guide = (kit / "EMBEDDING.md").read_text()

@@ -29,7 +29,8 @@
 #define NX PRM_N_X
 #define NQ PRM_N_Q
 
-#define TRY(expr) do { int status_ = (expr); if (status_ != PRM_OK) return status_; } while (0)
+#define TRY(expr) \
+    do { prm_status status_ = (expr); if (status_ != PRM_OK) return status_; } while (0)
 
 /* Which actuated coordinates are lengths (m: 0 <= stroke_min, the zero-length check) and
  * which are angles (rad: a crank's, any stroke); prm_config.h. */
@@ -42,7 +43,7 @@ static const int margin_limb[PRM_N_MARGINS] = PRM_MARGIN_LIMB_INIT;
 #endif
 
 /* The limits must be usable; NaN fails every comparison below. */
-static int check_limits(const prm_model *model)
+static prm_status check_limits(const prm_model *model)
 {
     const prm_limits *l;
     if (model == NULL) return PRM_ERR_NULL;
@@ -76,7 +77,7 @@ static int check_limits(const prm_model *model)
     return PRM_OK;
 }
 
-static int check_stroke(const prm_model *model, const prm_real q[NQ])
+static prm_status check_stroke(const prm_model *model, const prm_real q[NQ])
 {
     int i;
     for (i = 0; i < NQ; ++i) {
@@ -89,7 +90,7 @@ static int check_stroke(const prm_model *model, const prm_real q[NQ])
 
 /* The task coordinates inside their bounds: |alpha| < alpha_max (the 2RPU-2SPR), or the
  * workspace box X_min <= X <= X_max of a description's coordinate ranges. */
-static int check_coordinates(const prm_limits *l, const prm_real X[NX])
+static prm_status check_coordinates(const prm_limits *l, const prm_real X[NX])
 {
 #if PRM_HAS_ALPHA_MAX
     if (!(PRM_FABS(X[PRM_ALPHA_INDEX]) < l->alpha_max)) return PRM_ERR_SINGULAR_ALPHA;
@@ -114,7 +115,7 @@ static int check_coordinates(const prm_limits *l, const prm_real X[NX])
 /* The pose's margins, in their order: the first negative (or NaN) one gives its status,
  * PRM_ERR_NO_SOLUTION (a limb's inverse kinematics has no real solution: its q would be NaN)
  * or PRM_ERR_JOINT_LIMIT (a passive joint beyond its limit). */
-static int check_margins(const prm_real X[NX])
+static prm_status check_margins(const prm_real X[NX])
 {
 #if PRM_N_MARGINS > 0
     prm_real m[PRM_N_MARGINS];
@@ -130,8 +131,8 @@ static int check_margins(const prm_real X[NX])
     return PRM_OK;
 }
 
-static int check_workspace(const prm_model *model, const prm_real X[NX], prm_real q[NQ],
-                           prm_real s[3 * NQ], int stroke)
+static prm_status check_workspace(const prm_model *model, const prm_real X[NX], prm_real q[NQ],
+                                  prm_real s[3 * NQ], int stroke)
 {
     int i;
     TRY(check_coordinates(&model->limits, X));
@@ -149,23 +150,23 @@ static int check_workspace(const prm_model *model, const prm_real X[NX], prm_rea
 }
 
 /* Limits, then a finite pose with |alpha| < alpha_max and finite limb lengths. */
-static int check_pose(const prm_model *model, const prm_real *X)
+static prm_status check_pose(const prm_model *model, const prm_real *X)
 {
     prm_real q[NQ], s[3 * NQ];
-    int status = check_limits(model);
+    prm_status status = check_limits(model);
     if (status != PRM_OK) return status;
     if (!prm_all_finite(X, NX)) return PRM_ERR_NONFINITE;
     return check_workspace(model, X, q, s, 0);
 }
 
-static int check_vector(const prm_real *v, int n)
+static prm_status check_vector(const prm_real *v, int n)
 {
     return prm_all_finite(v, n) ? PRM_OK : PRM_ERR_NONFINITE;
 }
 
 /* theta/wrench: NULL selects the default; otherwise it must be finite. */
-static int resolve_optional(const prm_real *given, const prm_real *fallback, int n,
-                            const prm_real **out)
+static prm_status resolve_optional(const prm_real *given, const prm_real *fallback, int n,
+                                   const prm_real **out)
 {
     *out = given != NULL ? given : fallback;
     return prm_all_finite(*out, n) ? PRM_OK : PRM_ERR_NONFINITE;
@@ -178,7 +179,7 @@ static const prm_real *zero_wrench(prm_real buf[6])
     return buf;
 }
 
-static int finish(const prm_real *out, int n)
+static prm_status finish(const prm_real *out, int n)
 {
     return prm_all_finite(out, n) ? PRM_OK : PRM_ERR_NONFINITE_OUTPUT;
 }
@@ -217,14 +218,14 @@ const char *prm_status_string(int status)
     }
 }
 
-int prm_check_model(const prm_model *model)
+prm_status prm_check_model(const prm_model *model)
 {
     TRY(check_limits(model));
     return check_vector(model->theta, PRM_N_THETA);
 }
 
-int prm_inverse_kinematics(const prm_model *model, const prm_real X[PRM_N_X],
-                           prm_real q[PRM_N_Q], prm_real s[3 * PRM_N_Q])
+prm_status prm_inverse_kinematics(const prm_model *model, const prm_real X[PRM_N_X],
+                                  prm_real q[PRM_N_Q], prm_real s[3 * PRM_N_Q])
 {
     if (model == NULL || X == NULL || q == NULL || s == NULL) return PRM_ERR_NULL;
     TRY(check_limits(model));
@@ -234,8 +235,8 @@ int prm_inverse_kinematics(const prm_model *model, const prm_real X[PRM_N_X],
     return finish(s, 3 * NQ);
 }
 
-int prm_margins(const prm_model *model, const prm_real X[PRM_N_X],
-                prm_real margin[PRM_MARGINS_SIZE])
+prm_status prm_margins(const prm_model *model, const prm_real X[PRM_N_X],
+                       prm_real margin[PRM_MARGINS_SIZE])
 {
     if (model == NULL || X == NULL || margin == NULL) return PRM_ERR_NULL;
     TRY(check_limits(model));
@@ -264,8 +265,8 @@ int prm_margins(const prm_model *model, const prm_real X[PRM_N_X],
 #endif
 }
 
-int prm_jacobian(const prm_model *model, const prm_real X[PRM_N_X],
-                 prm_real J0[PRM_N_Q * PRM_N_X])
+prm_status prm_jacobian(const prm_model *model, const prm_real X[PRM_N_X],
+                        prm_real J0[PRM_N_Q * PRM_N_X])
 {
     if (model == NULL || X == NULL || J0 == NULL) return PRM_ERR_NULL;
     TRY(check_pose(model, X));
@@ -273,8 +274,8 @@ int prm_jacobian(const prm_model *model, const prm_real X[PRM_N_X],
     return finish(J0, NQ * NX);
 }
 
-int prm_jacobian_dot_times_xdot(const prm_model *model, const prm_real X[PRM_N_X],
-                                const prm_real Xdot[PRM_N_X], prm_real Jdot0_Xdot[PRM_N_Q])
+prm_status prm_jacobian_dot_times_xdot(const prm_model *model, const prm_real X[PRM_N_X],
+                                       const prm_real Xdot[PRM_N_X], prm_real Jdot0_Xdot[PRM_N_Q])
 {
     if (model == NULL || X == NULL || Xdot == NULL || Jdot0_Xdot == NULL) return PRM_ERR_NULL;
     TRY(check_limits(model));
@@ -285,8 +286,8 @@ int prm_jacobian_dot_times_xdot(const prm_model *model, const prm_real X[PRM_N_X
     return finish(Jdot0_Xdot, NQ);
 }
 
-int prm_pose_from_rotation(const prm_model *model, const prm_real R[9], prm_real z,
-                           prm_real X[PRM_N_X])
+prm_status prm_pose_from_rotation(const prm_model *model, const prm_real R[9], prm_real z,
+                                  prm_real X[PRM_N_X])
 {
 #if PRM_HAS_POSE_FROM_ROTATION
     int i, j, k;
@@ -370,8 +371,8 @@ static void cholesky_solve(const prm_real L[NX * NX], const prm_real b[NX], prm_
  * when A is not positive definite). A is scaled by its largest |entry| first, so a huge or
  * a tiny (denormal) A neither overflows nor underflows in the factorisation; x itself may
  * still overflow, which the caller detects. PRM_ERR_ILL_CONDITIONED otherwise. */
-static int solve_spd(const prm_real A[NX * NX], const prm_real b[NX], prm_real cond_max,
-                     prm_real x[NX], prm_real *cond)
+static prm_status solve_spd(const prm_real A[NX * NX], const prm_real b[NX], prm_real cond_max,
+                            prm_real x[NX], prm_real *cond)
 {
     prm_real scale = PRM_LIT(0.0), As[NX * NX], L[NX * NX], col[NX], e[NX];
     prm_real norm_a = PRM_LIT(0.0), norm_inv = PRM_LIT(0.0), c;
@@ -493,15 +494,17 @@ static int gauss_newton(const prm_limits *lim, const prm_real q[NQ], prm_real Xk
 /* Steps that polish a solution moved by the wrapping of an angle (which rounds in float). */
 #define PRM_FK_POLISH 5
 
-int prm_forward_kinematics(const prm_model *model, const prm_real q[PRM_N_Q],
-                           const prm_real X0[PRM_N_X], prm_real X[PRM_N_X], prm_fk_info *info)
+prm_status prm_forward_kinematics(const prm_model *model, const prm_real q[PRM_N_Q],
+                                  const prm_real X0[PRM_N_X], prm_real X[PRM_N_X],
+                                  prm_fk_info *info)
 {
     prm_real Xk[NX], qk[NQ], r[NQ], A[NX * NX], g[NX], dx[NX], res, cond;
 #if PRM_FK_MIRROR || defined(PRM_FK_WRAP_INDEX)
     prm_real Xt[NX], qt[NQ], res_t;
 #endif
     const prm_limits *lim;
-    int i, iterations, status;
+    int i, iterations;
+    prm_status status;
     if (info != NULL) {
         info->iterations = 0;
         info->residual = (prm_real)HUGE_VAL;
@@ -561,8 +564,8 @@ int prm_forward_kinematics(const prm_model *model, const prm_real q[PRM_N_Q],
     return finish(X, NX);
 }
 
-int prm_mass_matrix(const prm_model *model, const prm_real X[PRM_N_X], const prm_real *theta,
-                    prm_real M[PRM_N_X * PRM_N_X])
+prm_status prm_mass_matrix(const prm_model *model, const prm_real X[PRM_N_X], const prm_real *theta,
+                           prm_real M[PRM_N_X * PRM_N_X])
 {
     const prm_real *th;
     if (model == NULL || X == NULL || M == NULL) return PRM_ERR_NULL;
@@ -574,8 +577,9 @@ int prm_mass_matrix(const prm_model *model, const prm_real X[PRM_N_X], const prm
     return finish(M, NX * NX);
 }
 
-int prm_coriolis(const prm_model *model, const prm_real X[PRM_N_X], const prm_real Xdot[PRM_N_X],
-                 const prm_real *theta, prm_real C[PRM_N_X * PRM_N_X])
+prm_status prm_coriolis(const prm_model *model, const prm_real X[PRM_N_X],
+                        const prm_real Xdot[PRM_N_X], const prm_real *theta,
+                        prm_real C[PRM_N_X * PRM_N_X])
 {
     const prm_real *th;
     if (model == NULL || X == NULL || Xdot == NULL || C == NULL) return PRM_ERR_NULL;
@@ -588,8 +592,8 @@ int prm_coriolis(const prm_model *model, const prm_real X[PRM_N_X], const prm_re
     return finish(C, NX * NX);
 }
 
-int prm_gravity(const prm_model *model, const prm_real X[PRM_N_X], const prm_real *theta,
-                const prm_real *wrench, prm_real N[PRM_N_X])
+prm_status prm_gravity(const prm_model *model, const prm_real X[PRM_N_X], const prm_real *theta,
+                       const prm_real *wrench, prm_real N[PRM_N_X])
 {
     const prm_real *th, *wr;
     prm_real zero[6];
@@ -603,8 +607,8 @@ int prm_gravity(const prm_model *model, const prm_real X[PRM_N_X], const prm_rea
     return finish(N, NX);
 }
 
-int prm_bias(const prm_model *model, const prm_real X[PRM_N_X], const prm_real Xdot[PRM_N_X],
-             const prm_real *theta, const prm_real *wrench, prm_real h[PRM_N_X])
+prm_status prm_bias(const prm_model *model, const prm_real X[PRM_N_X], const prm_real Xdot[PRM_N_X],
+                    const prm_real *theta, const prm_real *wrench, prm_real h[PRM_N_X])
 {
     const prm_real *th, *wr;
     prm_real zero[6];
@@ -619,10 +623,10 @@ int prm_bias(const prm_model *model, const prm_real X[PRM_N_X], const prm_real X
     return finish(h, NX);
 }
 
-int prm_forward_dynamics(const prm_model *model, const prm_real X[PRM_N_X],
-                         const prm_real Xdot[PRM_N_X], const prm_real F_X[PRM_N_X],
-                         const prm_real *theta, const prm_real *wrench,
-                         prm_real Xddot[PRM_N_X])
+prm_status prm_forward_dynamics(const prm_model *model, const prm_real X[PRM_N_X],
+                                const prm_real Xdot[PRM_N_X], const prm_real F_X[PRM_N_X],
+                                const prm_real *theta, const prm_real *wrench,
+                                prm_real Xddot[PRM_N_X])
 {
     const prm_real *th, *wr;
     prm_real zero[6], M[NX * NX], h[NX], rhs[NX];
@@ -650,9 +654,9 @@ int prm_forward_dynamics(const prm_model *model, const prm_real X[PRM_N_X],
 }
 
 /* Checks shared by the two regressors. */
-static int check_regressor_args(const prm_model *model, const prm_real *X, const prm_real *Xdot,
-                                const prm_real *Xdot_r, const prm_real *Xddot_r,
-                                const prm_real *out)
+static prm_status check_regressor_args(const prm_model *model, const prm_real *X,
+                                       const prm_real *Xdot, const prm_real *Xdot_r,
+                                       const prm_real *Xddot_r, const prm_real *out)
 {
     if (model == NULL || X == NULL || Xdot == NULL || Xdot_r == NULL || Xddot_r == NULL ||
         out == NULL) {
@@ -666,9 +670,9 @@ static int check_regressor_args(const prm_model *model, const prm_real *X, const
     return check_pose(model, X);
 }
 
-int prm_regressor(const prm_model *model, const prm_real X[PRM_N_X], const prm_real Xdot[PRM_N_X],
-                  const prm_real Xdot_r[PRM_N_X], const prm_real Xddot_r[PRM_N_X],
-                  prm_real Y[PRM_N_X * PRM_N_THETA])
+prm_status prm_regressor(const prm_model *model, const prm_real X[PRM_N_X],
+                         const prm_real Xdot[PRM_N_X], const prm_real Xdot_r[PRM_N_X],
+                         const prm_real Xddot_r[PRM_N_X], prm_real Y[PRM_N_X * PRM_N_THETA])
 {
     TRY(check_regressor_args(model, X, Xdot, Xdot_r, Xddot_r, Y));
     prm_k_regressor(X, Xdot, Xdot_r, Xddot_r, Y);
@@ -676,17 +680,17 @@ int prm_regressor(const prm_model *model, const prm_real X[PRM_N_X], const prm_r
 }
 
 /* prm_base.h */
-int prm_base_regressor(const prm_model *model, const prm_real X[PRM_N_X],
-                       const prm_real Xdot[PRM_N_X], const prm_real Xdot_r[PRM_N_X],
-                       const prm_real Xddot_r[PRM_N_X], prm_real Y_b[PRM_N_X * PRM_N_BASE])
+prm_status prm_base_regressor(const prm_model *model, const prm_real X[PRM_N_X],
+                              const prm_real Xdot[PRM_N_X], const prm_real Xdot_r[PRM_N_X],
+                              const prm_real Xddot_r[PRM_N_X], prm_real Y_b[PRM_N_X * PRM_N_BASE])
 {
     TRY(check_regressor_args(model, X, Xdot, Xdot_r, Xddot_r, Y_b));
     prm_k_base_regressor(X, Xdot, Xdot_r, Xddot_r, Y_b);
     return finish(Y_b, NX * PRM_N_BASE);
 }
 
-int prm_base_parameters(const prm_model *model, const prm_real *theta,
-                        prm_real beta[PRM_N_BASE])
+prm_status prm_base_parameters(const prm_model *model, const prm_real *theta,
+                               prm_real beta[PRM_N_BASE])
 {
     const prm_real *th;
     if (model == NULL || beta == NULL) return PRM_ERR_NULL;
@@ -696,8 +700,8 @@ int prm_base_parameters(const prm_model *model, const prm_real *theta,
     return finish(beta, PRM_N_BASE);
 }
 
-int prm_actuator_forces(const prm_model *model, const prm_real X[PRM_N_X],
-                        const prm_real F_X[PRM_N_X], prm_real tau_a[PRM_N_Q], prm_real *cond)
+prm_status prm_actuator_forces(const prm_model *model, const prm_real X[PRM_N_X],
+                               const prm_real F_X[PRM_N_X], prm_real tau_a[PRM_N_Q], prm_real *cond)
 {
     prm_real c[1];
     if (model == NULL || X == NULL || F_X == NULL || tau_a == NULL) return PRM_ERR_NULL;

@@ -166,27 +166,27 @@ prm_model prm_model_default(void);
 const char *prm_status_string(int status);
 /* PRM_OK if model's limits are usable (see prm_limits) and model->theta is finite;
  * PRM_ERR_NULL, PRM_ERR_DOMAIN or PRM_ERR_NONFINITE otherwise. */
-int prm_check_model(const prm_model *model);
+prm_status prm_check_model(const prm_model *model);
 
 /* The pose's margins (prm_config.h: PRM_N_MARGINS, each one's limb and kind; prm_meta.json's
  * MARGINS names them), each >= 0 where the pose is fine, for any finite X (no pose check):
  * the diagnosis of PRM_ERR_NO_SOLUTION and PRM_ERR_JOINT_LIMIT. Without margins
  * (PRM_N_MARGINS = 0) margin[0] = 0. */
-int prm_margins(const prm_model *model, const prm_real X[PRM_N_X],
-                prm_real margin[PRM_MARGINS_SIZE]);
+prm_status prm_margins(const prm_model *model, const prm_real X[PRM_N_X],
+                       prm_real margin[PRM_MARGINS_SIZE]);
 
 /* Kinematics */
 /* On PRM_ERR_STROKE, q and s hold the limb lengths (possibly +Inf) and directions. */
-int prm_inverse_kinematics(const prm_model *model, const prm_real X[PRM_N_X],
-                           prm_real q[PRM_N_Q], prm_real s[3 * PRM_N_Q]);
-int prm_jacobian(const prm_model *model, const prm_real X[PRM_N_X],
-                 prm_real J0[PRM_N_Q * PRM_N_X]);
-int prm_jacobian_dot_times_xdot(const prm_model *model, const prm_real X[PRM_N_X],
-                                const prm_real Xdot[PRM_N_X], prm_real Jdot0_Xdot[PRM_N_Q]);
+prm_status prm_inverse_kinematics(const prm_model *model, const prm_real X[PRM_N_X],
+                                  prm_real q[PRM_N_Q], prm_real s[3 * PRM_N_Q]);
+prm_status prm_jacobian(const prm_model *model, const prm_real X[PRM_N_X],
+                        prm_real J0[PRM_N_Q * PRM_N_X]);
+prm_status prm_jacobian_dot_times_xdot(const prm_model *model, const prm_real X[PRM_N_X],
+                                       const prm_real Xdot[PRM_N_X], prm_real Jdot0_Xdot[PRM_N_Q]);
 /* PRM_ERR_UNSUPPORTED (after the NULL checks' place, for any arguments) unless
  * PRM_HAS_POSE_FROM_ROTATION. */
-int prm_pose_from_rotation(const prm_model *model, const prm_real R[9], prm_real z,
-                           prm_real X[PRM_N_X]);
+prm_status prm_pose_from_rotation(const prm_model *model, const prm_real R[9], prm_real z,
+                                  prm_real X[PRM_N_X]);
 /* Gauss-Newton with step halving on q(X) = q from X0 (any finite X0 with |alpha| <
  * alpha_max; each q[i] must lie in its stroke). PRM_OK only if |q(X) - q| <= fk_residual_max and
  * cond(J0^T J0) <= cond_max at X, so a success is never a wrong pose. The solution is
@@ -195,33 +195,35 @@ int prm_pose_from_rotation(const prm_model *model, const prm_real R[9], prm_real
  * polished by a few steps, still meets fk_residual_max (in double precision, always). On
  * PRM_ERR_NO_CONVERGENCE, X holds the best iterate (finite) and info its residual and the
  * iteration count. */
-int prm_forward_kinematics(const prm_model *model, const prm_real q[PRM_N_Q],
-                           const prm_real X0[PRM_N_X], prm_real X[PRM_N_X],
-                           prm_fk_info *info /* may be NULL */);
+prm_status prm_forward_kinematics(const prm_model *model, const prm_real q[PRM_N_Q],
+                                  const prm_real X0[PRM_N_X], prm_real X[PRM_N_X],
+                                  prm_fk_info *info /* may be NULL */);
 
 /* Dynamics: F_X = M Xddot + C Xdot + N. M, C, N and Y are evaluated for any finite theta;
  * only prm_forward_dynamics, which solves with M, requires M positive definite. */
-int prm_mass_matrix(const prm_model *model, const prm_real X[PRM_N_X], const prm_real *theta,
-                    prm_real M[PRM_N_X * PRM_N_X]);
-int prm_coriolis(const prm_model *model, const prm_real X[PRM_N_X], const prm_real Xdot[PRM_N_X],
-                 const prm_real *theta, prm_real C[PRM_N_X * PRM_N_X]);
-int prm_gravity(const prm_model *model, const prm_real X[PRM_N_X], const prm_real *theta,
-                const prm_real *wrench, prm_real N[PRM_N_X]);
-int prm_bias(const prm_model *model, const prm_real X[PRM_N_X], const prm_real Xdot[PRM_N_X],
-             const prm_real *theta, const prm_real *wrench, prm_real h[PRM_N_X]);
+prm_status prm_mass_matrix(const prm_model *model, const prm_real X[PRM_N_X], const prm_real *theta,
+                           prm_real M[PRM_N_X * PRM_N_X]);
+prm_status prm_coriolis(const prm_model *model, const prm_real X[PRM_N_X],
+                        const prm_real Xdot[PRM_N_X], const prm_real *theta,
+                        prm_real C[PRM_N_X * PRM_N_X]);
+prm_status prm_gravity(const prm_model *model, const prm_real X[PRM_N_X], const prm_real *theta,
+                       const prm_real *wrench, prm_real N[PRM_N_X]);
+prm_status prm_bias(const prm_model *model, const prm_real X[PRM_N_X], const prm_real Xdot[PRM_N_X],
+                    const prm_real *theta, const prm_real *wrench, prm_real h[PRM_N_X]);
 /* Xddot = M^-1 (F_X - C Xdot - N), M by a scaled Cholesky factorisation: PRM_ERR_ILL_CONDITIONED
  * if M is not positive definite or its condition estimate exceeds cond_max. */
-int prm_forward_dynamics(const prm_model *model, const prm_real X[PRM_N_X],
-                         const prm_real Xdot[PRM_N_X], const prm_real F_X[PRM_N_X],
-                         const prm_real *theta, const prm_real *wrench,
-                         prm_real Xddot[PRM_N_X]);
-int prm_regressor(const prm_model *model, const prm_real X[PRM_N_X], const prm_real Xdot[PRM_N_X],
-                  const prm_real Xdot_r[PRM_N_X], const prm_real Xddot_r[PRM_N_X],
-                  prm_real Y[PRM_N_X * PRM_N_THETA]);
+prm_status prm_forward_dynamics(const prm_model *model, const prm_real X[PRM_N_X],
+                                const prm_real Xdot[PRM_N_X], const prm_real F_X[PRM_N_X],
+                                const prm_real *theta, const prm_real *wrench,
+                                prm_real Xddot[PRM_N_X]);
+prm_status prm_regressor(const prm_model *model, const prm_real X[PRM_N_X],
+                         const prm_real Xdot[PRM_N_X], const prm_real Xdot_r[PRM_N_X],
+                         const prm_real Xddot_r[PRM_N_X], prm_real Y[PRM_N_X * PRM_N_THETA]);
 /* Minimum-norm actuator forces tau_a = J0 (J0^T J0)^-1 F_X; cond (may be NULL) receives the
  * condition estimate of J0^T J0, also with PRM_ERR_ILL_CONDITIONED (then it may be NaN/Inf). */
-int prm_actuator_forces(const prm_model *model, const prm_real X[PRM_N_X],
-                        const prm_real F_X[PRM_N_X], prm_real tau_a[PRM_N_Q], prm_real *cond);
+prm_status prm_actuator_forces(const prm_model *model, const prm_real X[PRM_N_X],
+                               const prm_real F_X[PRM_N_X], prm_real tau_a[PRM_N_Q],
+                               prm_real *cond);
 
 #ifdef __cplusplus
 }

@@ -13,12 +13,12 @@
 extern "C" {
 #endif
 
-int prm_base_regressor(const prm_model *model, const prm_real X[PRM_N_X],
-                       const prm_real Xdot[PRM_N_X], const prm_real Xdot_r[PRM_N_X],
-                       const prm_real Xddot_r[PRM_N_X], prm_real Y_b[PRM_N_X * PRM_N_BASE]);
+prm_status prm_base_regressor(const prm_model *model, const prm_real X[PRM_N_X],
+                              const prm_real Xdot[PRM_N_X], const prm_real Xdot_r[PRM_N_X],
+                              const prm_real Xddot_r[PRM_N_X], prm_real Y_b[PRM_N_X * PRM_N_BASE]);
 /* beta = P theta; theta NULL selects model->theta. */
-int prm_base_parameters(const prm_model *model, const prm_real *theta,
-                        prm_real beta[PRM_N_BASE]);
+prm_status prm_base_parameters(const prm_model *model, const prm_real *theta,
+                               prm_real beta[PRM_N_BASE]);
 
 #ifdef __cplusplus
 }

@@ -3,41 +3,42 @@
 
 #include <stddef.h>
 
-int prm_batch_inverse_kinematics(const prm_model *model, long n, const prm_real *X, prm_real *q,
-                                 prm_real *s, long *failed_row)
+prm_status prm_batch_inverse_kinematics(const prm_model *model, long n, const prm_real *X,
+                                        prm_real *q, prm_real *s, long *failed_row)
 {
     long i;
     if (failed_row == NULL) return PRM_ERR_NULL;
     for (i = 0; i < n; ++i) {
-        int status = prm_inverse_kinematics(model, X + PRM_N_X * i, q + PRM_N_Q * i,
-                                            s + (3 * PRM_N_Q) * i);
+        prm_status status = prm_inverse_kinematics(model, X + PRM_N_X * i, q + PRM_N_Q * i,
+                                                   s + (3 * PRM_N_Q) * i);
         if (status != PRM_OK) { *failed_row = i; return status; }
     }
     *failed_row = -1;
     return PRM_OK;
 }
 
-int prm_batch_jacobian(const prm_model *model, long n, const prm_real *X, prm_real *J0,
-                       long *failed_row)
+prm_status prm_batch_jacobian(const prm_model *model, long n, const prm_real *X, prm_real *J0,
+                              long *failed_row)
 {
     long i;
     if (failed_row == NULL) return PRM_ERR_NULL;
     for (i = 0; i < n; ++i) {
-        int status = prm_jacobian(model, X + PRM_N_X * i, J0 + (PRM_N_Q * PRM_N_X) * i);
+        prm_status status = prm_jacobian(model, X + PRM_N_X * i, J0 + (PRM_N_Q * PRM_N_X) * i);
         if (status != PRM_OK) { *failed_row = i; return status; }
     }
     *failed_row = -1;
     return PRM_OK;
 }
 
-int prm_batch_jacobian_dot_times_xdot(const prm_model *model, long n, const prm_real *X,
-                                      const prm_real *Xdot, prm_real *Jdot0_Xdot, long *failed_row)
+prm_status prm_batch_jacobian_dot_times_xdot(const prm_model *model, long n, const prm_real *X,
+                                             const prm_real *Xdot, prm_real *Jdot0_Xdot,
+                                             long *failed_row)
 {
     long i;
     if (failed_row == NULL) return PRM_ERR_NULL;
     for (i = 0; i < n; ++i) {
-        int status = prm_jacobian_dot_times_xdot(model, X + PRM_N_X * i, Xdot + PRM_N_X * i,
-                                                 Jdot0_Xdot + PRM_N_Q * i);
+        prm_status status = prm_jacobian_dot_times_xdot(model, X + PRM_N_X * i, Xdot + PRM_N_X * i,
+                                                        Jdot0_Xdot + PRM_N_Q * i);
         if (status != PRM_OK) { *failed_row = i; return status; }
     }
     *failed_row = -1;
@@ -45,13 +46,13 @@ int prm_batch_jacobian_dot_times_xdot(const prm_model *model, long n, const prm_
 }
 
 #if PRM_HAS_POSE_FROM_ROTATION
-int prm_batch_pose_from_rotation(const prm_model *model, long n, const prm_real *R,
-                                 const prm_real *z, prm_real *X, long *failed_row)
+prm_status prm_batch_pose_from_rotation(const prm_model *model, long n, const prm_real *R,
+                                        const prm_real *z, prm_real *X, long *failed_row)
 {
     long i;
     if (failed_row == NULL) return PRM_ERR_NULL;
     for (i = 0; i < n; ++i) {
-        int status = prm_pose_from_rotation(model, R + 9 * i, z[i], X + PRM_N_X * i);
+        prm_status status = prm_pose_from_rotation(model, R + 9 * i, z[i], X + PRM_N_X * i);
         if (status != PRM_OK) { *failed_row = i; return status; }
     }
     *failed_row = -1;
@@ -59,129 +60,134 @@ int prm_batch_pose_from_rotation(const prm_model *model, long n, const prm_real 
 }
 #endif
 
-int prm_batch_mass_matrix(const prm_model *model, long n, const prm_real *X, const prm_real *theta,
-                          prm_real *M, long *failed_row)
+prm_status prm_batch_mass_matrix(const prm_model *model, long n, const prm_real *X,
+                                 const prm_real *theta, prm_real *M, long *failed_row)
 {
     long i;
     if (failed_row == NULL) return PRM_ERR_NULL;
     for (i = 0; i < n; ++i) {
-        int status = prm_mass_matrix(model, X + PRM_N_X * i, theta, M + (PRM_N_X * PRM_N_X) * i);
+        prm_status status = prm_mass_matrix(model, X + PRM_N_X * i, theta,
+                                            M + (PRM_N_X * PRM_N_X) * i);
         if (status != PRM_OK) { *failed_row = i; return status; }
     }
     *failed_row = -1;
     return PRM_OK;
 }
 
-int prm_batch_coriolis(const prm_model *model, long n, const prm_real *X, const prm_real *Xdot,
-                       const prm_real *theta, prm_real *C, long *failed_row)
-{
-    long i;
-    if (failed_row == NULL) return PRM_ERR_NULL;
-    for (i = 0; i < n; ++i) {
-        int status = prm_coriolis(model, X + PRM_N_X * i, Xdot + PRM_N_X * i, theta,
-                                  C + (PRM_N_X * PRM_N_X) * i);
-        if (status != PRM_OK) { *failed_row = i; return status; }
-    }
-    *failed_row = -1;
-    return PRM_OK;
-}
-
-int prm_batch_gravity(const prm_model *model, long n, const prm_real *X, const prm_real *theta,
-                      const prm_real *wrench, prm_real *N, long *failed_row)
-{
-    long i;
-    if (failed_row == NULL) return PRM_ERR_NULL;
-    for (i = 0; i < n; ++i) {
-        int status = prm_gravity(model, X + PRM_N_X * i, theta, wrench, N + PRM_N_X * i);
-        if (status != PRM_OK) { *failed_row = i; return status; }
-    }
-    *failed_row = -1;
-    return PRM_OK;
-}
-
-int prm_batch_bias(const prm_model *model, long n, const prm_real *X, const prm_real *Xdot,
-                   const prm_real *theta, const prm_real *wrench, prm_real *h, long *failed_row)
-{
-    long i;
-    if (failed_row == NULL) return PRM_ERR_NULL;
-    for (i = 0; i < n; ++i) {
-        int status = prm_bias(model, X + PRM_N_X * i, Xdot + PRM_N_X * i, theta, wrench,
-                              h + PRM_N_X * i);
-        if (status != PRM_OK) { *failed_row = i; return status; }
-    }
-    *failed_row = -1;
-    return PRM_OK;
-}
-
-int prm_batch_forward_dynamics(const prm_model *model, long n, const prm_real *X,
-                               const prm_real *Xdot, const prm_real *F_X, const prm_real *theta,
-                               const prm_real *wrench, prm_real *Xddot, long *failed_row)
-{
-    long i;
-    if (failed_row == NULL) return PRM_ERR_NULL;
-    for (i = 0; i < n; ++i) {
-        int status = prm_forward_dynamics(model, X + PRM_N_X * i, Xdot + PRM_N_X * i,
-                                          F_X + PRM_N_X * i, theta, wrench,
-                                          Xddot + PRM_N_X * i);
-        if (status != PRM_OK) { *failed_row = i; return status; }
-    }
-    *failed_row = -1;
-    return PRM_OK;
-}
-
-int prm_batch_regressor(const prm_model *model, long n, const prm_real *X, const prm_real *Xdot,
-                        const prm_real *Xdot_r, const prm_real *Xddot_r, prm_real *Y,
-                        long *failed_row)
-{
-    long i;
-    if (failed_row == NULL) return PRM_ERR_NULL;
-    for (i = 0; i < n; ++i) {
-        int status = prm_regressor(model, X + PRM_N_X * i, Xdot + PRM_N_X * i,
-                                   Xdot_r + PRM_N_X * i, Xddot_r + PRM_N_X * i,
-                                   Y + (PRM_N_X * PRM_N_THETA) * i);
-        if (status != PRM_OK) { *failed_row = i; return status; }
-    }
-    *failed_row = -1;
-    return PRM_OK;
-}
-
-int prm_batch_actuator_forces(const prm_model *model, long n, const prm_real *X,
-                              const prm_real *F_X, prm_real *tau_a, prm_real *cond,
+prm_status prm_batch_coriolis(const prm_model *model, long n, const prm_real *X,
+                              const prm_real *Xdot, const prm_real *theta, prm_real *C,
                               long *failed_row)
 {
     long i;
     if (failed_row == NULL) return PRM_ERR_NULL;
     for (i = 0; i < n; ++i) {
-        int status = prm_actuator_forces(model, X + PRM_N_X * i, F_X + PRM_N_X * i,
-                                         tau_a + PRM_N_Q * i, cond + i);
+        prm_status status = prm_coriolis(model, X + PRM_N_X * i, Xdot + PRM_N_X * i, theta,
+                                         C + (PRM_N_X * PRM_N_X) * i);
         if (status != PRM_OK) { *failed_row = i; return status; }
     }
     *failed_row = -1;
     return PRM_OK;
 }
 
-int prm_batch_base_regressor(const prm_model *model, long n, const prm_real *X,
-                             const prm_real *Xdot, const prm_real *Xdot_r, const prm_real *Xddot_r,
-                             prm_real *Y_b, long *failed_row)
+prm_status prm_batch_gravity(const prm_model *model, long n, const prm_real *X,
+                             const prm_real *theta, const prm_real *wrench, prm_real *N,
+                             long *failed_row)
 {
     long i;
     if (failed_row == NULL) return PRM_ERR_NULL;
     for (i = 0; i < n; ++i) {
-        int status = prm_base_regressor(model, X + PRM_N_X * i, Xdot + PRM_N_X * i,
-                                        Xdot_r + PRM_N_X * i, Xddot_r + PRM_N_X * i,
-                                        Y_b + (PRM_N_X * PRM_N_BASE) * i);
+        prm_status status = prm_gravity(model, X + PRM_N_X * i, theta, wrench, N + PRM_N_X * i);
         if (status != PRM_OK) { *failed_row = i; return status; }
     }
     *failed_row = -1;
     return PRM_OK;
 }
 
-int prm_batch_forward_kinematics(const prm_model *model, long n, const prm_real *q,
-                                 const prm_real *X0, prm_real *X, int *iterations,
-                                 prm_real *residual, int *statuses)
+prm_status prm_batch_bias(const prm_model *model, long n, const prm_real *X, const prm_real *Xdot,
+                          const prm_real *theta, const prm_real *wrench, prm_real *h,
+                          long *failed_row)
 {
     long i;
-    int worst = PRM_OK;
+    if (failed_row == NULL) return PRM_ERR_NULL;
+    for (i = 0; i < n; ++i) {
+        prm_status status = prm_bias(model, X + PRM_N_X * i, Xdot + PRM_N_X * i, theta, wrench,
+                                     h + PRM_N_X * i);
+        if (status != PRM_OK) { *failed_row = i; return status; }
+    }
+    *failed_row = -1;
+    return PRM_OK;
+}
+
+prm_status prm_batch_forward_dynamics(const prm_model *model, long n, const prm_real *X,
+                                      const prm_real *Xdot, const prm_real *F_X,
+                                      const prm_real *theta, const prm_real *wrench,
+                                      prm_real *Xddot, long *failed_row)
+{
+    long i;
+    if (failed_row == NULL) return PRM_ERR_NULL;
+    for (i = 0; i < n; ++i) {
+        prm_status status = prm_forward_dynamics(model, X + PRM_N_X * i, Xdot + PRM_N_X * i,
+                                                 F_X + PRM_N_X * i, theta, wrench,
+                                                 Xddot + PRM_N_X * i);
+        if (status != PRM_OK) { *failed_row = i; return status; }
+    }
+    *failed_row = -1;
+    return PRM_OK;
+}
+
+prm_status prm_batch_regressor(const prm_model *model, long n, const prm_real *X,
+                               const prm_real *Xdot, const prm_real *Xdot_r,
+                               const prm_real *Xddot_r, prm_real *Y, long *failed_row)
+{
+    long i;
+    if (failed_row == NULL) return PRM_ERR_NULL;
+    for (i = 0; i < n; ++i) {
+        prm_status status = prm_regressor(model, X + PRM_N_X * i, Xdot + PRM_N_X * i,
+                                          Xdot_r + PRM_N_X * i, Xddot_r + PRM_N_X * i,
+                                          Y + (PRM_N_X * PRM_N_THETA) * i);
+        if (status != PRM_OK) { *failed_row = i; return status; }
+    }
+    *failed_row = -1;
+    return PRM_OK;
+}
+
+prm_status prm_batch_actuator_forces(const prm_model *model, long n, const prm_real *X,
+                                     const prm_real *F_X, prm_real *tau_a, prm_real *cond,
+                                     long *failed_row)
+{
+    long i;
+    if (failed_row == NULL) return PRM_ERR_NULL;
+    for (i = 0; i < n; ++i) {
+        prm_status status = prm_actuator_forces(model, X + PRM_N_X * i, F_X + PRM_N_X * i,
+                                                tau_a + PRM_N_Q * i, cond + i);
+        if (status != PRM_OK) { *failed_row = i; return status; }
+    }
+    *failed_row = -1;
+    return PRM_OK;
+}
+
+prm_status prm_batch_base_regressor(const prm_model *model, long n, const prm_real *X,
+                                    const prm_real *Xdot, const prm_real *Xdot_r,
+                                    const prm_real *Xddot_r, prm_real *Y_b, long *failed_row)
+{
+    long i;
+    if (failed_row == NULL) return PRM_ERR_NULL;
+    for (i = 0; i < n; ++i) {
+        prm_status status = prm_base_regressor(model, X + PRM_N_X * i, Xdot + PRM_N_X * i,
+                                               Xdot_r + PRM_N_X * i, Xddot_r + PRM_N_X * i,
+                                               Y_b + (PRM_N_X * PRM_N_BASE) * i);
+        if (status != PRM_OK) { *failed_row = i; return status; }
+    }
+    *failed_row = -1;
+    return PRM_OK;
+}
+
+prm_status prm_batch_forward_kinematics(const prm_model *model, long n, const prm_real *q,
+                                        const prm_real *X0, prm_real *X, int *iterations,
+                                        prm_real *residual, int *statuses)
+{
+    long i;
+    prm_status worst = PRM_OK;
     if (statuses == NULL || iterations == NULL || residual == NULL) return PRM_ERR_NULL;
     for (i = 0; i < n; ++i) {
         prm_fk_info info;
@@ -189,7 +195,7 @@ int prm_batch_forward_kinematics(const prm_model *model, long n, const prm_real 
                                              X + PRM_N_X * i, &info);
         iterations[i] = info.iterations;
         residual[i] = info.residual;
-        if (statuses[i] != PRM_OK && worst == PRM_OK) worst = statuses[i];
+        if (statuses[i] != PRM_OK && worst == PRM_OK) worst = (prm_status)statuses[i];
     }
     return worst;
 }

@@ -15,42 +15,46 @@
 extern "C" {
 #endif
 
-int prm_batch_inverse_kinematics(const prm_model *model, long n, const prm_real *X, prm_real *q,
-                                 prm_real *s, long *failed_row);
-int prm_batch_jacobian(const prm_model *model, long n, const prm_real *X, prm_real *J0,
-                       long *failed_row);
-int prm_batch_jacobian_dot_times_xdot(const prm_model *model, long n, const prm_real *X,
-                                      const prm_real *Xdot, prm_real *Jdot0_Xdot,
-                                      long *failed_row);
-#if PRM_HAS_POSE_FROM_ROTATION
-int prm_batch_pose_from_rotation(const prm_model *model, long n, const prm_real *R,
-                                 const prm_real *z, prm_real *X, long *failed_row);
-#endif
-int prm_batch_mass_matrix(const prm_model *model, long n, const prm_real *X, const prm_real *theta,
-                          prm_real *M, long *failed_row);
-int prm_batch_coriolis(const prm_model *model, long n, const prm_real *X, const prm_real *Xdot,
-                       const prm_real *theta, prm_real *C, long *failed_row);
-int prm_batch_gravity(const prm_model *model, long n, const prm_real *X, const prm_real *theta,
-                      const prm_real *wrench, prm_real *N, long *failed_row);
-int prm_batch_bias(const prm_model *model, long n, const prm_real *X, const prm_real *Xdot,
-                   const prm_real *theta, const prm_real *wrench, prm_real *h, long *failed_row);
-int prm_batch_forward_dynamics(const prm_model *model, long n, const prm_real *X,
-                               const prm_real *Xdot, const prm_real *F_X, const prm_real *theta,
-                               const prm_real *wrench, prm_real *Xddot, long *failed_row);
-int prm_batch_regressor(const prm_model *model, long n, const prm_real *X, const prm_real *Xdot,
-                        const prm_real *Xdot_r, const prm_real *Xddot_r, prm_real *Y,
-                        long *failed_row);
-int prm_batch_actuator_forces(const prm_model *model, long n, const prm_real *X,
-                              const prm_real *F_X, prm_real *tau_a, prm_real *cond,
+prm_status prm_batch_inverse_kinematics(const prm_model *model, long n, const prm_real *X,
+                                        prm_real *q, prm_real *s, long *failed_row);
+prm_status prm_batch_jacobian(const prm_model *model, long n, const prm_real *X, prm_real *J0,
                               long *failed_row);
-int prm_batch_base_regressor(const prm_model *model, long n, const prm_real *X,
-                             const prm_real *Xdot, const prm_real *Xdot_r, const prm_real *Xddot_r,
-                             prm_real *Y_b, long *failed_row);
+prm_status prm_batch_jacobian_dot_times_xdot(const prm_model *model, long n, const prm_real *X,
+                                             const prm_real *Xdot, prm_real *Jdot0_Xdot,
+                                             long *failed_row);
+#if PRM_HAS_POSE_FROM_ROTATION
+prm_status prm_batch_pose_from_rotation(const prm_model *model, long n, const prm_real *R,
+                                        const prm_real *z, prm_real *X, long *failed_row);
+#endif
+prm_status prm_batch_mass_matrix(const prm_model *model, long n, const prm_real *X,
+                                 const prm_real *theta, prm_real *M, long *failed_row);
+prm_status prm_batch_coriolis(const prm_model *model, long n, const prm_real *X,
+                              const prm_real *Xdot, const prm_real *theta, prm_real *C,
+                              long *failed_row);
+prm_status prm_batch_gravity(const prm_model *model, long n, const prm_real *X,
+                             const prm_real *theta, const prm_real *wrench, prm_real *N,
+                             long *failed_row);
+prm_status prm_batch_bias(const prm_model *model, long n, const prm_real *X, const prm_real *Xdot,
+                          const prm_real *theta, const prm_real *wrench, prm_real *h,
+                          long *failed_row);
+prm_status prm_batch_forward_dynamics(const prm_model *model, long n, const prm_real *X,
+                                      const prm_real *Xdot, const prm_real *F_X,
+                                      const prm_real *theta, const prm_real *wrench,
+                                      prm_real *Xddot, long *failed_row);
+prm_status prm_batch_regressor(const prm_model *model, long n, const prm_real *X,
+                               const prm_real *Xdot, const prm_real *Xdot_r,
+                               const prm_real *Xddot_r, prm_real *Y, long *failed_row);
+prm_status prm_batch_actuator_forces(const prm_model *model, long n, const prm_real *X,
+                                     const prm_real *F_X, prm_real *tau_a, prm_real *cond,
+                                     long *failed_row);
+prm_status prm_batch_base_regressor(const prm_model *model, long n, const prm_real *X,
+                                    const prm_real *Xdot, const prm_real *Xdot_r,
+                                    const prm_real *Xddot_r, prm_real *Y_b, long *failed_row);
 /* Forward kinematics reports every row's status: one failed row does not stop the
  * batch; returns the first failing status (PRM_OK if none). */
-int prm_batch_forward_kinematics(const prm_model *model, long n, const prm_real *q,
-                                 const prm_real *X0, prm_real *X, int *iterations,
-                                 prm_real *residual, int *statuses);
+prm_status prm_batch_forward_kinematics(const prm_model *model, long n, const prm_real *q,
+                                        const prm_real *X0, prm_real *X, int *iterations,
+                                        prm_real *residual, int *statuses);
 /* PRM_GENERATION_ID (prm_config.h) of the generation this library was compiled from. */
 const char *prm_generation_id(void);
 

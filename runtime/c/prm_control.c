@@ -21,7 +21,7 @@
 
 /* The controller parameters' domains come from the one bounds table (PRM_VALID_* of
  * prm_config.h). */
-static int params_domain(const prm_controller_params *p)
+static prm_status params_domain(const prm_controller_params *p)
 {
     int i;
     if (OUT_OF(PRM_VALID_DT, p->dt) || OUT_OF(PRM_VALID_S_MIN, p->s_min) ||
@@ -65,9 +65,9 @@ static int params_finite(const prm_controller_params *p)
            isfinite(p->sigma);
 }
 
-static int check_params(const prm_controller_params *p)
+static prm_status check_params(const prm_controller_params *p)
 {
-    int status;
+    prm_status status;
     if (p == NULL) return PRM_ERR_NULL;
     status = params_domain(p);
     if (status != PRM_OK) return status;
@@ -80,10 +80,11 @@ static int check_state_finite(const prm_controller_state *st)
            prm_all_finite(st->Xdot_prev, NX) && prm_all_finite(st->theta_hat0, N_TH);
 }
 
-int prm_controller_init(const prm_controller_params *params, const prm_real theta_hat0[PRM_N_THETA],
-                        prm_controller_state *state)
+prm_status prm_controller_init(const prm_controller_params *params,
+                               const prm_real theta_hat0[PRM_N_THETA], prm_controller_state *state)
 {
-    int i, status;
+    int i;
+    prm_status status;
     if (state == NULL || theta_hat0 == NULL || params == NULL) return PRM_ERR_NULL;
     status = check_params(params);
     if (status != PRM_OK) return status;
@@ -246,8 +247,8 @@ static prm_real control_law(const prm_controller_params *p, const prm_controller
 }
 
 /* Checks of the outcome of control_law: conditioning, then finiteness of everything. */
-static int check_control(const prm_model *model, prm_real cond, const prm_real tau_a[NQ],
-                         const prm_controller_signals *sig, const next_state *next)
+static prm_status check_control(const prm_model *model, prm_real cond, const prm_real tau_a[NQ],
+                                const prm_controller_signals *sig, const next_state *next)
 {
     if (!(cond <= model->limits.cond_max)) return PRM_ERR_ILL_CONDITIONED;
     if (!prm_all_finite(tau_a, NQ) || !prm_all_finite(sig->e, NX) ||
@@ -272,21 +273,22 @@ static void commit(prm_controller_state *st, const next_state *next, const prm_r
 
 /* Usable limits and a pose inside the workspace (via the checked inverse kinematics);
  * q receives the limb lengths. PRM_ERR_NONFINITE for a non-finite pose. */
-static int check_pose(const prm_model *model, const prm_real X[NX], prm_real q[NQ])
+static prm_status check_pose(const prm_model *model, const prm_real X[NX], prm_real q[NQ])
 {
     prm_real s[3 * NQ];
-    int status = prm_inverse_kinematics(model, X, q, s);
+    prm_status status = prm_inverse_kinematics(model, X, q, s);
     /* The inverse kinematics' own overflow is a pose outside the workspace. */
     return status == PRM_ERR_NONFINITE_OUTPUT ? PRM_ERR_STROKE : status;
 }
 
-int prm_controller_step(const prm_model *model, const prm_controller_params *params,
-                        prm_controller_state *state, const prm_real X[NX],
-                        const prm_real Xdot[NX], const prm_real X_d[NX],
-                        const prm_real Xdot_d[NX], const prm_real Xddot_d[NX],
-                        prm_real tau_a[NQ], prm_controller_signals *signals)
+prm_status prm_controller_step(const prm_model *model, const prm_controller_params *params,
+                               prm_controller_state *state, const prm_real X[NX],
+                               const prm_real Xdot[NX], const prm_real X_d[NX],
+                               const prm_real Xdot_d[NX], const prm_real Xddot_d[NX],
+                               prm_real tau_a[NQ], prm_controller_signals *signals)
 {
-    int status, i;
+    prm_status status;
+    int i;
     prm_real cond, q[NQ], tau[NQ];
     prm_controller_signals sig;
     next_state next;
@@ -332,7 +334,7 @@ static void trajectory_at(const prm_trajectory *traj, prm_real t, prm_real X_d[N
     }
 }
 
-static int trajectory_domain(const prm_trajectory *traj)
+static prm_status trajectory_domain(const prm_trajectory *traj)
 {
     int i;
     for (i = 0; i < NX; ++i) {
@@ -356,17 +358,17 @@ static int trajectory_finite(const prm_trajectory *traj)
     return 1;
 }
 
-static int check_trajectory(const prm_trajectory *traj)
+static prm_status check_trajectory(const prm_trajectory *traj)
 {
-    int status = trajectory_domain(traj);
+    prm_status status = trajectory_domain(traj);
     if (status != PRM_OK) return status;
     return trajectory_finite(traj) ? PRM_OK : PRM_ERR_NONFINITE;
 }
 
-int prm_trajectory_eval(const prm_trajectory *traj, prm_real t, prm_real X_d[NX],
-                        prm_real Xdot_d[NX], prm_real Xddot_d[NX])
+prm_status prm_trajectory_eval(const prm_trajectory *traj, prm_real t, prm_real X_d[NX],
+                               prm_real Xdot_d[NX], prm_real Xddot_d[NX])
 {
-    int status;
+    prm_status status;
     if (traj == NULL || X_d == NULL || Xdot_d == NULL || Xddot_d == NULL) return PRM_ERR_NULL;
     status = check_trajectory(traj);
     if (status != PRM_OK) return status;
@@ -433,8 +435,8 @@ static void ideal_forces(const prm_real *theta, const prm_real X_d[NX], const pr
 }
 
 /* The plant's state: finite (else it diverged), then inside the workspace. */
-static int check_state(const prm_model *model, const prm_real X[NX], const prm_real Xdot[NX],
-                       prm_real q[NQ])
+static prm_status check_state(const prm_model *model, const prm_real X[NX], const prm_real Xdot[NX],
+                              prm_real q[NQ])
 {
     if (!prm_all_finite(X, NX) || !prm_all_finite(Xdot, NX)) return PRM_ERR_NONFINITE_OUTPUT;
     return check_pose(model, X, q);
@@ -473,7 +475,7 @@ static int pseudo_inertia_definite(const prm_real p[10])
  * the limbs' and the friction coefficients >= 0; a ten-parameter body's pseudo-inertia
  * positive definite; none above PRM_THETA_PLANT_MAX in magnitude), judged on the finite
  * values (their finiteness is checked after every domain, as prm.h orders). */
-static int plant_theta_domain(const prm_real theta[N_TH])
+static prm_status plant_theta_domain(const prm_real theta[N_TH])
 {
     static const signed char sign[N_TH] = PRM_THETA_SIGNS_INIT;
     int i;
@@ -500,7 +502,7 @@ static int plant_theta_domain(const prm_real theta[N_TH])
     return PRM_OK;
 }
 
-static int check_settings(const prm_sim_settings *s, const prm_log *log)
+static prm_status check_settings(const prm_sim_settings *s, const prm_log *log)
 {
     int i;
     if (s->n_steps < 0 || s->log_every < 1 || !(s->noise >= 0) || !isfinite(s->noise) ||
@@ -583,8 +585,8 @@ static int sensor_noise_on(const prm_sim_settings *s)
     return on;
 }
 
-int prm_sim_draws(const prm_sim_settings *settings, long n, prm_real *disturbance,
-                  prm_real *sensor_X, prm_real *sensor_Xdot)
+prm_status prm_sim_draws(const prm_sim_settings *settings, long n, prm_real *disturbance,
+                         prm_real *sensor_X, prm_real *sensor_Xdot)
 {
     unsigned long long rng, rng_sensor;
     prm_real d[NQ], tau_d[NX], oX[NX], oV[NX];
@@ -612,7 +614,7 @@ int prm_sim_draws(const prm_sim_settings *settings, long n, prm_real *disturbanc
     return PRM_OK;
 }
 
-static void fill_result(prm_sim_result *result, int status, long step, prm_real t,
+static void fill_result(prm_sim_result *result, prm_status status, long step, prm_real t,
                         const prm_real *X, const prm_real *Xdot, const prm_real *tau_a)
 {
     int i;
@@ -627,12 +629,12 @@ static void fill_result(prm_sim_result *result, int status, long step, prm_real 
 }
 
 /* Arguments of prm_simulate, before any period. */
-static int check_run(const prm_model *model, const prm_controller_params *params,
-                     const prm_controller_state *state, const prm_trajectory *traj,
-                     const prm_sim_settings *settings, const prm_real X0[NX],
-                     const prm_real Xdot0[NX], const prm_log *log)
+static prm_status check_run(const prm_model *model, const prm_controller_params *params,
+                            const prm_controller_state *state, const prm_trajectory *traj,
+                            const prm_sim_settings *settings, const prm_real X0[NX],
+                            const prm_real Xdot0[NX], const prm_log *log)
 {
-    int status;
+    prm_status status;
     if (model == NULL || params == NULL || state == NULL || traj == NULL || settings == NULL ||
         X0 == NULL || Xdot0 == NULL) {
         return PRM_ERR_NULL;
@@ -671,7 +673,8 @@ typedef struct {
     prm_controller_signals sig;
     next_state next;
     unsigned long long rng, rng_sensor;
-    int joint, sensed, computed, status;
+    int joint, sensed, computed;
+    prm_status status;
     long k;
 } lane;
 
@@ -710,7 +713,8 @@ static void lane_end(lane *L)
 {
     const prm_sim_run *r = L->run;
     long k = L->k;
-    int i, status = L->status;
+    int i;
+    prm_status status = L->status;
     if (status == PRM_OK) status = check_state(r->model, L->X, L->Xdot, L->q);
     if (status == PRM_ERR_NONFINITE_OUTPUT && k > 0 && !(prm_all_finite(L->X, NX) &&
                                                         prm_all_finite(L->Xdot, NX))) {
@@ -801,13 +805,14 @@ static int sample_of(const prm_real *theta, const prm_real X[NX], const prm_real
     return prm_all_finite(tad, NQ) && prm_all_finite(Xddot, NX) && prm_all_finite(F_X, NX);
 }
 
-int prm_sim_sample(const prm_model *model, const prm_real X[NX], const prm_real Xdot[NX],
-                   const prm_real X_d[NX], const prm_real Xdot_d[NX], const prm_real Xddot_d[NX],
-                   const prm_real tau[NQ], const prm_real tau_d[NX], const prm_real d[NQ],
-                   prm_real q[NQ], prm_real q_d[NQ], prm_real tau_a_d[NQ], prm_real Xddot[NX],
-                   prm_real F_X[NX], prm_real tau_d_log[NX])
+prm_status prm_sim_sample(const prm_model *model, const prm_real X[NX], const prm_real Xdot[NX],
+                          const prm_real X_d[NX], const prm_real Xdot_d[NX],
+                          const prm_real Xddot_d[NX], const prm_real tau[NQ],
+                          const prm_real tau_d[NX], const prm_real d[NQ], prm_real q[NQ],
+                          prm_real q_d[NQ], prm_real tau_a_d[NQ], prm_real Xddot[NX],
+                          prm_real F_X[NX], prm_real tau_d_log[NX])
 {
-    int status;
+    prm_status status;
     if (model == NULL || X == NULL || Xdot == NULL || X_d == NULL || Xdot_d == NULL ||
         Xddot_d == NULL || tau == NULL || tau_d == NULL || q == NULL || q_d == NULL ||
         tau_a_d == NULL || Xddot == NULL || F_X == NULL || tau_d_log == NULL) {
@@ -932,12 +937,13 @@ static void rk4_step(lane *L)
     rk4_update(L->X, L->Xdot, L->kx, L->kv, L->run->params->dt);
 }
 
-int prm_plant_step(const prm_model *model, const prm_real X[NX], const prm_real Xdot[NX],
-                   const prm_real tau[NQ], const prm_real tau_d[NX], prm_real dt,
-                   prm_real X_next[NX], prm_real Xdot_next[NX], prm_real Xddot[NX])
+prm_status prm_plant_step(const prm_model *model, const prm_real X[NX], const prm_real Xdot[NX],
+                          const prm_real tau[NQ], const prm_real tau_d[NX], prm_real dt,
+                          prm_real X_next[NX], prm_real Xdot_next[NX], prm_real Xddot[NX])
 {
     prm_real kx[4][NX], kv[4][NX], Xs[NX], Vs[NX], Xn[NX], Vn[NX];
-    int i, s, status;
+    int i, s;
+    prm_status status;
     if (model == NULL || X == NULL || Xdot == NULL || tau == NULL || tau_d == NULL ||
         X_next == NULL || Xdot_next == NULL) {
         return PRM_ERR_NULL;
@@ -1078,7 +1084,7 @@ static void lanes_plant(lane *const at[], int n, int single, int s)
 }
 
 /* prm_simulate_many with single (1: one lane, the single-point kernels) or PRM_LANES lanes. */
-static int simulate_runs(const prm_sim_run *runs, long n, int single)
+static prm_status simulate_runs(const prm_sim_run *runs, long n, int single)
 {
     lane lanes[PRM_LANES];
     const int width = single ? 1 : PRM_LANES;
@@ -1138,15 +1144,15 @@ static int simulate_runs(const prm_sim_run *runs, long n, int single)
     return PRM_OK;
 }
 
-int prm_simulate_many(const prm_sim_run *runs, long n)
+prm_status prm_simulate_many(const prm_sim_run *runs, long n)
 {
     return simulate_runs(runs, n, PRM_LANES == 1);
 }
 
-int prm_simulate(const prm_model *model, const prm_controller_params *params,
-                 prm_controller_state *state, const prm_trajectory *traj,
-                 const prm_sim_settings *settings, const prm_real X0[NX], const prm_real Xdot0[NX],
-                 prm_log *log, prm_sim_result *result)
+prm_status prm_simulate(const prm_model *model, const prm_controller_params *params,
+                        prm_controller_state *state, const prm_trajectory *traj,
+                        const prm_sim_settings *settings, const prm_real X0[NX],
+                        const prm_real Xdot0[NX], prm_log *log, prm_sim_result *result)
 {
     prm_sim_run run;
     if (result == NULL) return PRM_ERR_NULL;
@@ -1160,5 +1166,5 @@ int prm_simulate(const prm_model *model, const prm_controller_params *params,
     run.log = log;
     run.result = result;
     simulate_runs(&run, 1, 1);
-    return result->status;
+    return (prm_status)result->status;
 }

@@ -154,9 +154,9 @@ typedef struct {
 } prm_sim_result;
 
 /* PRM_ERR_NULL, or the parameter checks above, or PRM_ERR_NONFINITE for theta_hat0. */
-int prm_controller_init(const prm_controller_params *params,
-                        const prm_real theta_hat0[PRM_N_THETA],
-                        prm_controller_state *state);
+prm_status prm_controller_init(const prm_controller_params *params,
+                               const prm_real theta_hat0[PRM_N_THETA],
+                               prm_controller_state *state);
 /* One period of the control law. Besides the checks of prm.h for the pose X (workspace:
  * PRM_ERR_SINGULAR_ALPHA with PRM_HAS_ALPHA_MAX, PRM_ERR_WORKSPACE with PRM_WORKSPACE_BOX,
  * PRM_ERR_STROKE): PRM_ERR_NONFINITE for non-finite X, Xdot, X_d,
@@ -164,17 +164,18 @@ int prm_controller_init(const prm_controller_params *params,
  * desired pose X_d outside the workspace, as in prm_simulate; PRM_ERR_ILL_CONDITIONED for
  * cond(J0^T J0) > cond_max; PRM_ERR_NONFINITE_OUTPUT if tau_a, the signals or the new state would not be
  * finite. On any non-zero status the state is left unchanged. */
-int prm_controller_step(const prm_model *model, const prm_controller_params *params,
-                        prm_controller_state *state, const prm_real X[PRM_N_X],
-                        const prm_real Xdot[PRM_N_X], const prm_real X_d[PRM_N_X],
-                        const prm_real Xdot_d[PRM_N_X], const prm_real Xddot_d[PRM_N_X],
-                        prm_real tau_a[PRM_N_Q], prm_controller_signals *signals /* may be NULL */);
+prm_status prm_controller_step(const prm_model *model, const prm_controller_params *params,
+                               prm_controller_state *state, const prm_real X[PRM_N_X],
+                               const prm_real Xdot[PRM_N_X], const prm_real X_d[PRM_N_X],
+                               const prm_real Xdot_d[PRM_N_X], const prm_real Xddot_d[PRM_N_X],
+                               prm_real tau_a[PRM_N_Q],
+                               prm_controller_signals *signals /* may be NULL */);
 
 /* X_d, Xdot_d, Xddot_d at time t: PRM_ERR_NULL, PRM_ERR_NONFINITE (traj or t),
  * PRM_ERR_DOMAIN (n_terms out of range) or PRM_ERR_NONFINITE_OUTPUT (overflow, e.g.
  * w = 1e200). */
-int prm_trajectory_eval(const prm_trajectory *traj, prm_real t, prm_real X_d[PRM_N_X],
-                        prm_real Xdot_d[PRM_N_X], prm_real Xddot_d[PRM_N_X]);
+prm_status prm_trajectory_eval(const prm_trajectory *traj, prm_real t, prm_real X_d[PRM_N_X],
+                               prm_real Xdot_d[PRM_N_X], prm_real Xddot_d[PRM_N_X]);
 
 /* Uniform double in [0, 1) from a splitmix64 state (reproducible across platforms);
  * -1.0 (not a valid draw) if state is NULL. */
@@ -187,8 +188,8 @@ double prm_random_uniform(unsigned long long *state);
  * controller sees (zeros without sensor noise). Each output may be NULL. PRM_ERR_NULL
  * (settings), PRM_ERR_DOMAIN (n < 0, a setting prm_simulate refuses, or fewer
  * disturbance_rows than n) or PRM_ERR_NONFINITE (a given disturbance). */
-int prm_sim_draws(const prm_sim_settings *settings, long n, prm_real *disturbance,
-                  prm_real *sensor_X, prm_real *sensor_Xdot);
+prm_status prm_sim_draws(const prm_sim_settings *settings, long n, prm_real *disturbance,
+                         prm_real *sensor_X, prm_real *sensor_Xdot);
 
 /* One period of prm_simulate's plant (model->theta): RK4 over dt of
  *   M(X) Xddot + C(X, Xdot) Xdot + N(X) = J0(X)^T tau - tau_d
@@ -199,10 +200,10 @@ int prm_sim_draws(const prm_sim_settings *settings, long n, prm_real *disturbanc
  * prm_simulate refuses, dt not > 0), PRM_ERR_NONFINITE (inputs) or PRM_ERR_NONFINITE_OUTPUT
  * (the state after the period is not finite: the plant diverged); on an error the outputs
  * are unchanged. */
-int prm_plant_step(const prm_model *model, const prm_real X[PRM_N_X],
-                   const prm_real Xdot[PRM_N_X], const prm_real tau[PRM_N_Q],
-                   const prm_real tau_d[PRM_N_X], prm_real dt, prm_real X_next[PRM_N_X],
-                   prm_real Xdot_next[PRM_N_X], prm_real Xddot[PRM_N_X] /* may be NULL */);
+prm_status prm_plant_step(const prm_model *model, const prm_real X[PRM_N_X],
+                          const prm_real Xdot[PRM_N_X], const prm_real tau[PRM_N_Q],
+                          const prm_real tau_d[PRM_N_X], prm_real dt, prm_real X_next[PRM_N_X],
+                          prm_real Xdot_next[PRM_N_X], prm_real Xddot[PRM_N_X] /* may be NULL */);
 
 /* What prm_simulate logs of a period besides the controller's signals, for a plant at X,
  * Xdot receiving tau and tau_d (as prm_plant_step) and, in the joint space, d (PRM_N_Q; NULL in
@@ -211,13 +212,13 @@ int prm_plant_step(const prm_model *model, const prm_real X[PRM_N_X],
  * logged tau_d (-J0(X)^T d in the joint space). The checks of prm_inverse_kinematics for X
  * (then for X_d: PRM_ERR_DOMAIN), PRM_ERR_NONFINITE for the inputs, PRM_ERR_NONFINITE_OUTPUT
  * if an output is not finite (outputs then unspecified). */
-int prm_sim_sample(const prm_model *model, const prm_real X[PRM_N_X],
-                   const prm_real Xdot[PRM_N_X], const prm_real X_d[PRM_N_X],
-                   const prm_real Xdot_d[PRM_N_X], const prm_real Xddot_d[PRM_N_X],
-                   const prm_real tau[PRM_N_Q], const prm_real tau_d[PRM_N_X],
-                   const prm_real d[PRM_N_Q] /* may be NULL */, prm_real q[PRM_N_Q],
-                   prm_real q_d[PRM_N_Q], prm_real tau_a_d[PRM_N_Q], prm_real Xddot[PRM_N_X],
-                   prm_real F_X[PRM_N_X], prm_real tau_d_log[PRM_N_X]);
+prm_status prm_sim_sample(const prm_model *model, const prm_real X[PRM_N_X],
+                          const prm_real Xdot[PRM_N_X], const prm_real X_d[PRM_N_X],
+                          const prm_real Xdot_d[PRM_N_X], const prm_real Xddot_d[PRM_N_X],
+                          const prm_real tau[PRM_N_Q], const prm_real tau_d[PRM_N_X],
+                          const prm_real d[PRM_N_Q] /* may be NULL */, prm_real q[PRM_N_Q],
+                          prm_real q_d[PRM_N_Q], prm_real tau_a_d[PRM_N_Q], prm_real Xddot[PRM_N_X],
+                          prm_real F_X[PRM_N_X], prm_real tau_d_log[PRM_N_X]);
 
 /* Closed loop: controller every period, plant (model->theta) by RK4 with tau_a held and
  * F_X = J0(X)^T tau_a - tau_d. Starts from X0, Xdot0 and the given controller state.
@@ -249,10 +250,10 @@ int prm_sim_sample(const prm_model *model, const prm_real X[PRM_N_X],
  * controller state is that of the start of period k. A state that became non-finite in
  * period k - 1 is reported as stopping at k - 1, with the last finite state (where that
  * period started). The return value is result->status. */
-int prm_simulate(const prm_model *model, const prm_controller_params *params,
-                 prm_controller_state *state, const prm_trajectory *traj,
-                 const prm_sim_settings *settings, const prm_real X0[PRM_N_X],
-                 const prm_real Xdot0[PRM_N_X], prm_log *log, prm_sim_result *result);
+prm_status prm_simulate(const prm_model *model, const prm_controller_params *params,
+                        prm_controller_state *state, const prm_trajectory *traj,
+                        const prm_sim_settings *settings, const prm_real X0[PRM_N_X],
+                        const prm_real Xdot0[PRM_N_X], prm_log *log, prm_sim_result *result);
 
 /* One run of prm_simulate_many: the arguments of prm_simulate. */
 typedef struct {
@@ -276,7 +277,7 @@ typedef struct {
  * Returns PRM_ERR_DOMAIN for n < 0, PRM_ERR_NULL for runs NULL (n > 0) or any run's
  * result NULL (then no run is started), else PRM_OK: each run's status is its
  * result->status. */
-int prm_simulate_many(const prm_sim_run *runs, long n);
+prm_status prm_simulate_many(const prm_sim_run *runs, long n);
 
 #ifdef __cplusplus
 }
