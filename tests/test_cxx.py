@@ -24,6 +24,7 @@ import os
 import re
 import shutil
 import subprocess
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -326,40 +327,110 @@ int main()
 """
 
 
+NO_EXCEPTIONS = r"""
+#include <cmath>
+#include <cstdio>
+
+#include "prm.hpp"
+#include "prm_params.h"
+
+int main()
+{
+    const prm::Model model;
+    std::error_code ec;
+    prm::Controller ctl(prm_controller_params PRM_CONTROLLER_PARAMS_INIT,
+                        prm::Theta PRM_THETA_HAT0_INIT, ec);
+    prm::Motion d;
+    prm::Joints tau;
+    prm::Pose X = PRM_X0_INIT;
+    if (ec || prm::Trajectory(prm_trajectory PRM_TRAJECTORY_INIT).at(0, d)) return 2;
+    const int good = ctl.step(model, X, prm::Pose{}, d, tau).value();
+    X[0] = INFINITY;
+    std::printf("%d %d\n", good, ctl.step(model, X, prm::Pose{}, d, tau).value());
+    return 0;
+}
+"""
+
+
+PREFIXED = r"""
+#include <type_traits>
+
+#include "prm.hpp"
+
+static_assert(std::is_same_v<left::Pose, std::array<prm_real, PRM_N_X>>);
+static_assert(std::is_base_of_v<std::system_error, left::error>);
+static_assert(std::is_error_code_enum<left_status>::value);  // prm_status, renamed
+int tick(const left::Model &model, left::Controller &ctl, const left::Motion &d)
+{
+    left::Joints tau;
+    return ctl.step(model, left::Pose{}, left::Pose{}, d, tau).value();
+}
+"""
+
+
+def snippet_source(kit: Path) -> str:
+    """EMBEDDING.md's C++ snippet in a function, with the X, Xdot, t and safe_stop it uses."""
+    guide = (kit / "EMBEDDING.md").read_text()
+    [snippet] = re.findall(r"```cpp\n(.*?)```", guide, re.S)
+    includes = [ln for ln in snippet.splitlines() if ln.startswith("#include")]
+    body = [ln for ln in snippet.splitlines() if not ln.startswith("#include")]
+    return "\n".join(includes + [
+        "#include <cstdio>", "#include <string>",
+        "static void safe_stop(const std::string &why) { std::printf(\"stop %s\\n\", "
+        "why.c_str()); }",
+        "static int snippet(const prm::Pose &X, const prm::Pose &Xdot, prm_real t)", "{",
+        *body, "    return ec.value();", "}",
+        "int main() { return snippet(prm::Pose PRM_X0_INIT, prm::Pose{}, 0); }"])
+
+
 @pytest.fixture(scope="module")
-def library(kit, tmp_path_factory) -> Path:
-    """The kit's library, built at -O1 with strict warnings."""
-    need("gcc")
-    tmp = tmp_path_factory.mktemp("lib")
-    objects = []
-    procs = []
-    for name in kit_export.LIBRARY_SOURCES:
-        obj = tmp / name.replace(".c", ".o")
-        procs.append(subprocess.Popen(["gcc", "-std=c99", "-O1", *STRICT, f"-I{kit}", "-c",
-                                       str(kit / name), "-o", str(obj)], env=ENV))
-        objects.append(obj)
-    assert all(p.wait(timeout=300) == 0 for p in procs)
-    lib = tmp / "libprm.a"
-    ok(run(["ar", "rcs", lib, *objects]))
+def library(installed) -> Path:
+    """The installed kit's static library (built with strict warnings)."""
+    [lib] = installed.glob("lib*/libprm.a")
     return lib
 
 
-def build_cxx(source: str, name: str, kit: Path, library: Path | None, tmp: Path,
-              *flags: str) -> Path:
-    """Compile a C++ program against the kit and its library (None: compile only)."""
+@pytest.fixture(scope="module")
+def built(kit, library, tmp_path_factory) -> dict[str, tuple[subprocess.CompletedProcess, Path]]:
+    """Every C++ program of the tests (g++ -std=c++17 -Wall -Wextra -pedantic -Werror), two
+    compiled at a time: name -> (the compiler's run, the program; the kit for "left")."""
     need("g++")
-    src = tmp / f"{name}.cpp"
-    src.write_text(source)
-    if library is None:
-        ok(run([*CXX, *flags, f"-I{kit}", "-fsyntax-only", src]))
-        return src
-    exe = tmp / name
-    ok(run([*CXX, *flags, f"-I{kit}", "-o", exe, src, library, "-lm"]))
-    return exe
+    tmp = tmp_path_factory.mktemp("cxx")
+    left = tmp / "left"
+    assert cli(["export", str(left), "--prefix", "left_"]) == 0
+    single = ["-DPRM_SINGLE", "-Wdouble-promotion", "-Wconversion", "-Wshadow"]
+    jobs = {  # name: source, the kit, flags, linked (else compiled only)
+        "wrapper": (WRAPPER, kit, [], True),
+        "no_exceptions": (NO_EXCEPTIONS, kit, ["-fno-exceptions"], True),
+        "snippet": (snippet_source(kit), kit, [], True),
+        "controller_example": ((kit / "controller_example.cpp").read_text(), kit, [], True),
+        "single_hpp": ('#include "prm.hpp"\n', kit, single, False),
+        "single_example": ('#include "controller_example.cpp"\n', kit, single, False),
+        "prefixed": (PREFIXED, left, [], False),
+    }
+
+    def build(name: str) -> tuple[subprocess.CompletedProcess, Path]:
+        source, folder, flags, linked = jobs[name]
+        src, exe = tmp / f"{name}.cpp", tmp / name
+        src.write_text(source)
+        if linked:
+            return run([*CXX, *flags, f"-I{folder}", "-o", exe, src, library, "-lm"]), exe
+        return run([*CXX, *flags, f"-I{folder}", "-fsyntax-only", src]), src
+
+    with ThreadPoolExecutor(2) as pool:
+        out = dict(zip(jobs, pool.map(build, jobs)))
+    return out | {"left": (subprocess.CompletedProcess([], 0), left)}
 
 
-def test_wrapper_results_statuses_and_no_heap(kit, library, tmp_path, cfg):
-    out = lines(ok(run([build_cxx(WRAPPER, "wrapper", kit, library, tmp_path)])).stdout)
+def program(built: dict[str, tuple[subprocess.CompletedProcess, Path]], name: str) -> Path:
+    """A program of `built`, once its compilation is checked (no error, no warning)."""
+    res, path = built[name]
+    ok(res)
+    return path
+
+
+def test_wrapper_results_statuses_and_no_heap(built, cfg):
+    out = lines(ok(run([program(built, "wrapper")])).stdout)
     model = Model(cfg)
     X, Xdot = np.array([0.8, 0.1, 0.2]), np.array([0.01, -0.02, 0.03])
     q = model.inverse_kinematics(X).q
@@ -396,88 +467,29 @@ def test_wrapper_results_statuses_and_no_heap(kit, library, tmp_path, cfg):
     assert out["counter_counts"] == ["1"]
 
 
-NO_EXCEPTIONS = r"""
-#include <cmath>
-#include <cstdio>
-
-#include "prm.hpp"
-#include "prm_params.h"
-
-int main()
-{
-    const prm::Model model;
-    std::error_code ec;
-    prm::Controller ctl(prm_controller_params PRM_CONTROLLER_PARAMS_INIT,
-                        prm::Theta PRM_THETA_HAT0_INIT, ec);
-    prm::Motion d;
-    prm::Joints tau;
-    prm::Pose X = PRM_X0_INIT;
-    if (ec || prm::Trajectory(prm_trajectory PRM_TRAJECTORY_INIT).at(0, d)) return 2;
-    const int good = ctl.step(model, X, prm::Pose{}, d, tau).value();
-    X[0] = INFINITY;
-    std::printf("%d %d\n", good, ctl.step(model, X, prm::Pose{}, d, tau).value());
-    return 0;
-}
-"""
+def test_wrapper_without_exceptions(built):
+    assert ok(run([program(built, "no_exceptions")])).stdout.split() == ["0", "2"]
 
 
-def test_wrapper_without_exceptions(kit, library, tmp_path):
-    exe = build_cxx(NO_EXCEPTIONS, "noexc", kit, library, tmp_path, "-fno-exceptions")
-    assert ok(run([exe])).stdout.split() == ["0", "2"]
+@pytest.mark.parametrize("name", ["single_hpp", "single_example"])
+def test_wrapper_and_example_compile_in_single_precision(built, name):
+    program(built, name)  # -DPRM_SINGLE -Wdouble-promotion -Wconversion -Wshadow, no warning
 
 
-def test_wrapper_and_example_compile_in_single_precision(kit, tmp_path):
-    for name in ("prm.hpp", "controller_example.cpp"):
-        build_cxx(f'#include "{kit / name}"\n', name.replace(".", "_"), kit, None, tmp_path,
-                  "-DPRM_SINGLE", "-Wdouble-promotion", "-Wconversion", "-Wshadow")
+def test_wrapper_takes_the_prefix_as_namespace(built, tmp_path):
+    program(built, "prefixed")
+    assert "left::Model" in (built["left"][1] / "EMBEDDING.md").read_text()
 
 
-PREFIXED = r"""
-#include <type_traits>
-
-#include "prm.hpp"
-
-static_assert(std::is_same_v<left::Pose, std::array<prm_real, PRM_N_X>>);
-static_assert(std::is_base_of_v<std::system_error, left::error>);
-static_assert(std::is_error_code_enum<left_status>::value);  // prm_status, renamed
-int tick(const left::Model &model, left::Controller &ctl, const left::Motion &d)
-{
-    left::Joints tau;
-    return ctl.step(model, left::Pose{}, left::Pose{}, d, tau).value();
-}
-"""
-
-
-def test_wrapper_takes_the_prefix_as_namespace(tmp_path):
-    out = tmp_path / "left"
-    assert cli(["export", str(out), "--prefix", "left_"]) == 0
-    build_cxx(PREFIXED, "prefixed", out, None, tmp_path)
-    assert "left::Model" in (out / "EMBEDDING.md").read_text()
-
-
-def test_embedding_guide_cxx_snippet_compiles_and_runs(kit, library, tmp_path):
-    guide = (kit / "EMBEDDING.md").read_text()
-    [snippet] = re.findall(r"```cpp\n(.*?)```", guide, re.S)
-    includes = [ln for ln in snippet.splitlines() if ln.startswith("#include")]
-    body = [ln for ln in snippet.splitlines() if not ln.startswith("#include")]
-    source = "\n".join(includes + [
-        "#include <cstdio>", "#include <string>",
-        "static void safe_stop(const std::string &why) { std::printf(\"stop %s\\n\", "
-        "why.c_str()); }",
-        "static int snippet(const prm::Pose &X, const prm::Pose &Xdot, prm_real t)", "{",
-        *body, "    return ec.value();", "}",
-        "int main() { return snippet(prm::Pose PRM_X0_INIT, prm::Pose{}, 0); }"])
-    res = ok(run([build_cxx(source, "snippet", kit, library, tmp_path)]))
-    assert res.stdout == ""
+def test_embedding_guide_cxx_snippet_compiles_and_runs(built):
+    assert ok(run([program(built, "snippet")])).stdout == ""
 
 
 # -- the C++ controller example -----------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def example(kit, library, tmp_path_factory) -> Path:
-    tmp = tmp_path_factory.mktemp("example")
-    return build_cxx((kit / "controller_example.cpp").read_text(), "controller_example", kit,
-                     library, tmp)
+def example(built) -> Path:
+    return program(built, "controller_example")
 
 
 def runtime_closed_loop(model: Model, seconds: float) -> np.ndarray:
