@@ -1,18 +1,25 @@
 """C and C++ users: prm_status returns, the kit as a CMake package, prm.hpp and the C++ example.
 
+For the built-in robot and the 3-RPS of examples/robots/3rps.toml (ROBOTS), each kit built
+once and on first use (`Kits`):
+
 - Every status-returning function of the C headers returns ``prm_status``.
 - The kit configures, builds (strict warnings) and installs into a temporary prefix; a
   consumer project (C and C++) finds it with ``find_package(prm <version> REQUIRED)``, links
-  ``prm::prm`` and runs, with the kit's folder deleted (only the install is seen); another
-  minor version is refused.
+  ``prm::prm`` and runs, with the kit's folder deleted (only the install is seen); its first
+  tick is the runtime controller's. Another minor version is refused.
 - prm.hpp (g++ -std=c++17 -Wall -Wextra -pedantic -Werror): its results equal the Python
-  binding's; a NaN state gives PRM_ERR_NONFINITE as a std::error_code and as prm::error,
-  and leaves the controller's state unchanged; bad parameters give PRM_ERR_DOMAIN; the step
-  path allocates nothing (operator new counted); it builds with -fno-exceptions, in single
-  precision (also -Wdouble-promotion) and under a prefix's namespace; EMBEDDING.md's C++
-  snippet compiles and runs.
-- controller_example.cpp (the ros2_control shape) ends 0.2 s of the scenario where the
-  runtime's prm_simulate does; a NaN sensor reading stops it with PRM_ERR_NONFINITE.
+  binding's (the plant's period: an RK4 written here from the model's forward dynamics); a
+  NaN state gives PRM_ERR_NONFINITE as a std::error_code and as prm::error, and leaves the
+  controller's state unchanged; bad parameters give PRM_ERR_DOMAIN; the step path allocates
+  nothing (operator new counted). For the built-in robot also: it builds with
+  -fno-exceptions, in single precision (also -Wdouble-promotion -Wconversion) and under a
+  prefix's namespace; EMBEDDING.md's C++ snippet compiles and runs.
+- controller_example.cpp (the ros2_control shape), built by the consumer project with
+  strict warnings, ends 0.2 s of the scenario where `prm_sync.simulate` does, with the
+  tracking error of the trajectory written here from the configuration; a NaN sensor reading
+  stops it with PRM_ERR_NONFINITE. The kit's own option PRM_CXX_EXAMPLE builds the same
+  program (3-RPS).
 
 Needs gcc, g++ and cmake: skipped with the reason where they are missing, a failure under CI
 (.ci/run installs them).
@@ -29,12 +36,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from example_robots import robot as example_robot
 
-from prm_sync import Model
+from prm_sync import Model, config, simulate
 from prm_sync import export as kit_export
 from prm_sync.build_ffi import C_DIR
 from prm_sync.cli import main as cli
-from prm_sync.simulation import Controller, c_trajectory
+from prm_sync.simulation import Controller
 
 STRICT = ["-Wall", "-Wextra", "-pedantic", "-Werror"]
 CXX = ["g++", "-std=c++17", *STRICT]
@@ -88,33 +96,108 @@ def test_every_status_returning_function_returns_prm_status():
     assert declared["prm_status_string"] == "const char *"
 
 
-# -- the kit, installed -----------------------------------------------------------------------
+# -- the kits of the robots, installed ---------------------------------------------------------
+
+#: The built-in robot and a description of examples/robots/.
+ROBOTS = ("2rpu_2spr", "3rps")
+BUILTIN = ROBOTS[0]
+
+
+class Kits:
+    """The robots' kits, each step made once per module and only when a test needs it
+    (whatever the order of the tests): the model, the exported kit, its install and the
+    consumer project built against the install."""
+
+    def __init__(self, tmp: pytest.TempPathFactory) -> None:
+        self.tmp = tmp
+        self._done: dict[tuple[str, str], object] = {}
+
+    def _once(self, step: str, name: str, make):
+        if (step, name) not in self._done:
+            self._done[step, name] = make()
+        return self._done[step, name]
+
+    def robot(self, name: str) -> tuple[config.RobotConfig, Model, Path | None]:
+        """(configuration, Model, generated directory; None: the built-in model)."""
+        def make():
+            if name == BUILTIN:
+                cfg = config.load()
+                return cfg, Model(cfg), None
+            pytest.importorskip("casadi")  # generates the description's C
+            cfg, model, _ = example_robot(name)
+            return cfg, model, Path(model.library.origin)
+        return self._once("robot", name, make)
+
+    def kit(self, name: str) -> Path:
+        """The folder `prm-sync export` writes for the robot."""
+        def make():
+            cfg, _, generated = self.robot(name)
+            out = self.tmp.mktemp(f"kit-{name}")
+            kit_export.export(out, generated, cfg=cfg)
+            return out
+        return self._once("kit", name, make)
+
+    def installed(self, name: str) -> Path:
+        """The kit configured, built (strict warnings) and installed into a prefix; the kit's
+        sources and build folder are then deleted, so that only the install remains. The
+        3-RPS's also builds the kit's C++ example (PRM_CXX_EXAMPLE), kept as
+        <prefix>/../controller_example."""
+        def make():
+            need("gcc", "g++", "cmake")
+            tmp = self.tmp.mktemp(f"install-{name}")
+            src, build, prefix = tmp / "kit", tmp / "build", tmp / "prefix"
+            shutil.copytree(self.kit(name), src)
+            example = name != BUILTIN
+            flags = " ".join(STRICT)
+            cxx = [f"-DCMAKE_CXX_FLAGS={flags}", "-DPRM_CXX_EXAMPLE=ON"] if example else []
+            ok(run(["cmake", "-S", src, "-B", build, f"-DCMAKE_C_FLAGS={flags}",
+                    "-DPRM_MAIN=OFF", *cxx]))
+            ok(run(["cmake", "--build", build, "-j2"]))
+            ok(run(["cmake", "--install", build, "--prefix", prefix]))
+            if example:
+                shutil.copy(build / "prm_controller_example", tmp / "controller_example")
+            shutil.rmtree(src)
+            shutil.rmtree(build)
+            return prefix
+        return self._once("installed", name, make)
+
+    def consumer(self, name: str) -> Path:
+        """The build folder of a consumer project of the install (tick, controller)."""
+        def make():
+            prefix = self.installed(name)
+            tmp = self.tmp.mktemp(f"consumer-{name}")
+            src = consumer_project(tmp / "src", self.kit(name), kit_export.kit_version())
+            build = tmp / "build"
+            flags = " ".join(STRICT)
+            ok(run(["cmake", "-S", src, "-B", build, f"-DCMAKE_PREFIX_PATH={prefix}",
+                    f"-DCMAKE_C_FLAGS={flags}", f"-DCMAKE_CXX_FLAGS={flags}"]))
+            ok(run(["cmake", "--build", build, "-j2"]))  # no warning (ok)
+            return build
+        return self._once("consumer", name, make)
+
 
 @pytest.fixture(scope="module")
-def kit(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("kit")
-    assert cli(["export", str(out)]) == 0
-    return out
+def kits(tmp_path_factory) -> Kits:
+    return Kits(tmp_path_factory)
 
 
-@pytest.fixture(scope="module")
-def installed(kit, tmp_path_factory) -> Path:
-    """The kit configured, built (strict warnings) and installed into a prefix; the kit's
-    sources and build folder are then deleted, so that only the install remains."""
-    need("gcc", "cmake")
-    tmp = tmp_path_factory.mktemp("install")
-    src, build, prefix = tmp / "kit", tmp / "build", tmp / "prefix"
-    shutil.copytree(kit, src)
-    ok(run(["cmake", "-S", src, "-B", build, f"-DCMAKE_C_FLAGS={' '.join(STRICT)}",
-            "-DPRM_MAIN=OFF"]))
-    ok(run(["cmake", "--build", build, "-j2"]))
-    ok(run(["cmake", "--install", build, "--prefix", prefix]))
-    shutil.rmtree(src)
-    shutil.rmtree(build)
-    return prefix
+def desired(cfg: config.RobotConfig, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """X_d, Xdot_d, Xddot_d at t, from the configuration's [trajectory]: per coordinate
+    offset + sum of s sin(w t) + c cos(w t)."""
+    traj = cfg.trajectory
+    X, V, A = (np.array(traj.offset, float), np.zeros(len(traj.terms)),
+               np.zeros(len(traj.terms)))
+    for j, terms in enumerate(traj.terms):
+        for s, c, w in terms:
+            X[j] += s * np.sin(w * t) + c * np.cos(w * t)
+            V[j] += w * (s * np.cos(w * t) - c * np.sin(w * t))
+            A[j] += -w * w * (s * np.sin(w * t) + c * np.cos(w * t))
+    return X, V, A
 
 
-def test_install_holds_the_library_headers_and_package(installed, kit):
+@pytest.mark.parametrize("name", ROBOTS)
+def test_install_holds_the_library_headers_and_package(kits, name):
+    installed, kit = kits.installed(name), kits.kit(name)
     include = installed / "include" / "prm"
     headers = {p.name for p in kit.glob("*.h")} | {"prm.hpp"}
     assert {p.name for p in include.iterdir()} == headers
@@ -139,12 +222,15 @@ int main(void)
     const prm_real X[PRM_N_X] = PRM_X0_INIT, Xdot[PRM_N_X] = PRM_XDOT0_INIT;
     prm_real Xd[PRM_N_X], Vd[PRM_N_X], Ad[PRM_N_X], tau[PRM_N_Q];
     prm_controller_state state;
+    int i;
     prm_status status = prm_controller_init(&params, theta_hat0, &state);
     if (status == PRM_OK) status = prm_trajectory_eval(&traj, 0, Xd, Vd, Ad);
     if (status == PRM_OK)
         status = prm_controller_step(&model, &params, &state, X, Xdot, Xd, Vd, Ad, tau, NULL);
     printf("status %d %s\n", (int)status, prm_status_string(status));
-    printf("tau %.17g\n", (double)tau[0]);
+    printf("tau");
+    for (i = 0; i < PRM_N_Q; ++i) printf(" %.17g", (double)tau[i]);
+    printf("\n");
     return status != PRM_OK;
 }
 """
@@ -166,57 +252,41 @@ target_link_libraries(controller PRIVATE prm::prm)
 """
 
 
-def consumer(tmp: Path, kit: Path, version: str) -> Path:
-    tmp.mkdir()
-    (tmp / "CMakeLists.txt").write_text(CONSUMER.format(version=version))
-    (tmp / "tick.c").write_text(TICK_C)
-    shutil.copy(kit / "controller_example.cpp", tmp)
-    return tmp
+def consumer_project(src: Path, kit: Path, version: str) -> Path:
+    """A project of its own: tick.c and the kit's controller_example.cpp, linked with
+    prm::prm of find_package(prm <version>)."""
+    src.mkdir()
+    (src / "CMakeLists.txt").write_text(CONSUMER.format(version=version))
+    (src / "tick.c").write_text(TICK_C)
+    shutil.copy(kit / "controller_example.cpp", src)
+    return src
 
 
-def test_find_package_links_an_installed_kit(installed, kit, tmp_path, cfg):
-    need("gcc", "g++", "cmake")
-    src = consumer(tmp_path / "consumer", kit, kit_export.kit_version())
-    build = tmp_path / "build"
-    flags = " ".join(STRICT)
-    ok(run(["cmake", "-S", src, "-B", build, f"-DCMAKE_PREFIX_PATH={installed}",
-            f"-DCMAKE_C_FLAGS={flags}", f"-DCMAKE_CXX_FLAGS={flags}"]))
-    ok(run(["cmake", "--build", build, "-j2"]))
-    tick = lines(ok(run([build / "tick"])).stdout)
+@pytest.mark.parametrize("name", ROBOTS)
+def test_find_package_links_an_installed_kit(kits, name):
+    tick = lines(ok(run([kits.consumer(name) / "tick"])).stdout)
     assert tick["status"] == ["0", "ok"]
-    # The first tick's force, as the runtime's controller computes it.
-    model = Model(cfg)
-    ctl = Controller(model)
+    # The first tick's forces, as the runtime's controller computes them.
+    cfg, model, _ = kits.robot(name)
     X0 = np.array(kit_export.scenario_start(cfg))
-    Xd, Vd, Ad = desired(model, 0.0)
-    tau = ctl.step(X0, np.zeros(3), Xd, Vd, Ad)
-    assert float(tick["tau"][0]) == pytest.approx(float(np.asarray(tau).ravel()[0]),
-                                                  rel=1e-12, abs=1e-12)
-    out = lines(ok(run([build / "controller", "0.05"])).stdout)
-    assert out["final"][:2] == ["step", "500"]
+    tau = Controller(model).step(X0, np.zeros(model.n_x), *desired(cfg, 0.0))
+    np.testing.assert_allclose(np.array(tick["tau"], float), np.asarray(tau).ravel(),
+                               rtol=1e-12, atol=1e-12)
 
 
-def test_find_package_refuses_another_minor_version(installed, kit, tmp_path):
-    need("gcc", "g++", "cmake")
+def test_find_package_refuses_another_minor_version(kits, tmp_path):
+    installed = kits.installed(BUILTIN)
     major = kit_export.kit_version().split(".")[0]
-    src = consumer(tmp_path / "consumer", kit, f"{major}.999")
+    src = consumer_project(tmp_path / "consumer", kits.kit(BUILTIN), f"{major}.999")
     res = run(["cmake", "-S", src, "-B", tmp_path / "build",
                f"-DCMAKE_PREFIX_PATH={installed}"])
     assert res.returncode != 0
-    assert "prmConfigVersion.cmake" in res.stderr or "version" in res.stderr.lower()
+    text = " ".join(res.stderr.split())
+    assert f'package "prm" that is compatible with requested version "{major}.999"' in text, text
+    assert f"prmConfig.cmake, version: {kit_export.kit_version()}" in text, text
 
 
 # -- prm.hpp ----------------------------------------------------------------------------------
-
-def desired(model: Model, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """X_d, Xdot_d, Xddot_d of the configured trajectory at t (prm_trajectory_eval)."""
-    ffi, lib = model.ffi, model.lib
-    traj = c_trajectory(model, model.config.trajectory)
-    out = [np.zeros(3) for _ in range(3)]
-    bufs = [ffi.from_buffer("double[]", a) for a in out]
-    assert lib.prm_trajectory_eval(traj, t, *bufs) == 0
-    return out[0], out[1], out[2]
-
 
 WRAPPER = r"""
 #include <cmath>
@@ -252,7 +322,7 @@ int main()
     const prm::Trajectory traj{prm_trajectory PRM_TRAJECTORY_INIT};
     const prm_controller_params params = PRM_CONTROLLER_PARAMS_INIT;
     const prm::Theta theta_hat0 = PRM_THETA_HAT0_INIT;
-    const prm::Pose X = {0.8, 0.1, 0.2}, Xdot = {0.01, -0.02, 0.03};
+    const prm::Pose X = PRM_X0_INIT, Xdot = {0.01, -0.02, 0.03};
 
     // Results of both overloads, for the Python binding to check.
     const prm::Joints q = model.inverse_kinematics(X);
@@ -262,8 +332,10 @@ int main()
     row("M", M.data(), M.size());
     const prm::Pose Xddot = model.forward_dynamics(X, Xdot, prm::Pose{1.0, 2.0, 3.0});
     row("Xddot", Xddot.data(), Xddot.size());
-    const prm::PlantState next = model.plant_step(X, Xdot, q, prm::Pose{}, 1e-3);
+    const prm::PlantState next = model.plant_step(X, Xdot, q, prm::Pose{0.5, -0.25, 0.125},
+                                                  1e-3);
     row("next", next.X.data(), next.X.size());
+    row("next_Xdot", next.Xdot.data(), next.Xdot.size());
 
     // A NaN state: a status, and no change to the controller.
     prm::Controller ctl(params, theta_hat0);
@@ -383,56 +455,84 @@ def snippet_source(kit: Path) -> str:
         "int main() { return snippet(prm::Pose PRM_X0_INIT, prm::Pose{}, 0); }"])
 
 
-@pytest.fixture(scope="module")
-def library(installed) -> Path:
-    """The installed kit's static library (built with strict warnings)."""
-    [lib] = installed.glob("lib*/libprm.a")
-    return lib
-
-
-@pytest.fixture(scope="module")
-def built(kit, library, tmp_path_factory) -> dict[str, tuple[subprocess.CompletedProcess, Path]]:
-    """Every C++ program of the tests (g++ -std=c++17 -Wall -Wextra -pedantic -Werror), two
-    compiled at a time: name -> (the compiler's run, the program; the kit for "left")."""
+def compile_all(jobs: dict[str, tuple[str, Path, list[str], Path | None]], tmp: Path
+                ) -> dict[str, tuple[subprocess.CompletedProcess, Path]]:
+    """C++ programs (g++ -std=c++17 -Wall -Wextra -pedantic -Werror), two compiled at a time:
+    name: (source, the kit, flags, the library to link; None: compile only) -> (the
+    compiler's run, the program or the source)."""
     need("g++")
-    tmp = tmp_path_factory.mktemp("cxx")
-    left = tmp / "left"
-    assert cli(["export", str(left), "--prefix", "left_"]) == 0
-    single = ["-DPRM_SINGLE", "-Wdouble-promotion", "-Wconversion", "-Wshadow"]
-    jobs = {  # name: source, the kit, flags, linked (else compiled only)
-        "wrapper": (WRAPPER, kit, [], True),
-        "no_exceptions": (NO_EXCEPTIONS, kit, ["-fno-exceptions"], True),
-        "snippet": (snippet_source(kit), kit, [], True),
-        "controller_example": ((kit / "controller_example.cpp").read_text(), kit, [], True),
-        "single_hpp": ('#include "prm.hpp"\n', kit, single, False),
-        "single_example": ('#include "controller_example.cpp"\n', kit, single, False),
-        "prefixed": (PREFIXED, left, [], False),
-    }
 
     def build(name: str) -> tuple[subprocess.CompletedProcess, Path]:
-        source, folder, flags, linked = jobs[name]
+        source, folder, flags, library = jobs[name]
         src, exe = tmp / f"{name}.cpp", tmp / name
         src.write_text(source)
-        if linked:
+        if library is not None:
             return run([*CXX, *flags, f"-I{folder}", "-o", exe, src, library, "-lm"]), exe
         return run([*CXX, *flags, f"-I{folder}", "-fsyntax-only", src]), src
 
     with ThreadPoolExecutor(2) as pool:
-        out = dict(zip(jobs, pool.map(build, jobs)))
+        return dict(zip(jobs, pool.map(build, jobs)))
+
+
+def library_of(kits: Kits, name: str) -> Path:
+    """The installed kit's static library (built with strict warnings)."""
+    [lib] = kits.installed(name).glob("lib*/libprm.a")
+    return lib
+
+
+@pytest.fixture(scope="module")
+def wrappers(kits, tmp_path_factory) -> dict[str, tuple[subprocess.CompletedProcess, Path]]:
+    """WRAPPER against each robot's installed kit: robot -> (the compiler's run, program)."""
+    tmp = tmp_path_factory.mktemp("wrappers")
+    return compile_all({name: (WRAPPER, kits.installed(name) / "include" / "prm", [],
+                               library_of(kits, name)) for name in ROBOTS}, tmp)
+
+
+@pytest.fixture(scope="module")
+def built(kits, tmp_path_factory) -> dict[str, tuple[subprocess.CompletedProcess, Path]]:
+    """The built-in robot's other C++ programs (compile_all); "left": its kit exported with
+    the prefix left_ (the folder)."""
+    tmp = tmp_path_factory.mktemp("cxx")
+    kit, library = kits.kit(BUILTIN), library_of(kits, BUILTIN)
+    left = tmp / "left"
+    assert cli(["export", str(left), "--prefix", "left_"]) == 0
+    single = ["-DPRM_SINGLE", "-Wdouble-promotion", "-Wconversion", "-Wshadow"]
+    out = compile_all({
+        "no_exceptions": (NO_EXCEPTIONS, kit, ["-fno-exceptions"], library),
+        "snippet": (snippet_source(kit), kit, [], library),
+        "single_hpp": ('#include "prm.hpp"\n', kit, single, None),
+        "single_example": ('#include "controller_example.cpp"\n', kit, single, None),
+        "prefixed": (PREFIXED, left, [], None),
+    }, tmp)
     return out | {"left": (subprocess.CompletedProcess([], 0), left)}
 
 
 def program(built: dict[str, tuple[subprocess.CompletedProcess, Path]], name: str) -> Path:
-    """A program of `built`, once its compilation is checked (no error, no warning)."""
+    """A program of `built` or `wrappers`, once its compilation is checked (no error, no
+    warning)."""
     res, path = built[name]
     ok(res)
     return path
 
 
-def test_wrapper_results_statuses_and_no_heap(built, cfg):
-    out = lines(ok(run([program(built, "wrapper")])).stdout)
-    model = Model(cfg)
-    X, Xdot = np.array([0.8, 0.1, 0.2]), np.array([0.01, -0.02, 0.03])
+def plant_period(model: Model, X, Xdot, tau, tau_d, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """One RK4 period of Xddot = M^-1 (F_X - C Xdot - N), F_X = J0(X)^T tau - tau_d held
+    (docs/model.md's plant), written here from the model's forward dynamics and Jacobian."""
+    def f(x, v):
+        return v, model.forward_dynamics(x, v, model.jacobian(x).T @ tau - tau_d)
+    kx1, kv1 = f(X, Xdot)
+    kx2, kv2 = f(X + dt / 2 * kx1, Xdot + dt / 2 * kv1)
+    kx3, kv3 = f(X + dt / 2 * kx2, Xdot + dt / 2 * kv2)
+    kx4, kv4 = f(X + dt * kx3, Xdot + dt * kv3)
+    return (X + dt / 6 * (kx1 + 2 * kx2 + 2 * kx3 + kx4),
+            Xdot + dt / 6 * (kv1 + 2 * kv2 + 2 * kv3 + kv4))
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_wrapper_results_statuses_and_no_heap(kits, wrappers, name):
+    out = lines(ok(run([program(wrappers, name)])).stdout)
+    cfg, model, _ = kits.robot(name)
+    X, Xdot = np.array(kit_export.scenario_start(cfg)), np.array([0.01, -0.02, 0.03])
     q = model.inverse_kinematics(X).q
     np.testing.assert_allclose(np.array(out["q"], float), q, rtol=1e-14)
     np.testing.assert_allclose(np.array(out["M"], float), model.mass_matrix(X).ravel(),
@@ -440,15 +540,10 @@ def test_wrapper_results_statuses_and_no_heap(built, cfg):
     F = np.array([1.0, 2.0, 3.0])
     np.testing.assert_allclose(np.array(out["Xddot"], float),
                                model.forward_dynamics(X, Xdot, F), rtol=1e-12)
-    # The plant's period with the forces q (any forces will do), by the C of the binding.
-    ffi, lib = model.ffi, model.lib
-    Xn, Vn = np.zeros(3), np.zeros(3)
-    assert lib.prm_plant_step(model.c_model, ffi.from_buffer("double[]", X),
-                              ffi.from_buffer("double[]", Xdot), ffi.from_buffer("double[]", q),
-                              ffi.from_buffer("double[]", np.zeros(3)), 1e-3,
-                              ffi.from_buffer("double[]", Xn), ffi.from_buffer("double[]", Vn),
-                              ffi.NULL) == 0
-    np.testing.assert_allclose(np.array(out["next"], float), Xn, rtol=1e-14)
+    # The plant's period with the forces q (any forces will do) and a disturbance.
+    Xn, Vn = plant_period(model, X, Xdot, q, np.array([0.5, -0.25, 0.125]), 1e-3)
+    np.testing.assert_allclose(np.array(out["next"], float), Xn, rtol=1e-13)
+    np.testing.assert_allclose(np.array(out["next_Xdot"], float), Vn, rtol=1e-9, atol=1e-12)
 
     assert out["nan_value"] == ["2"]  # PRM_ERR_NONFINITE
     assert out["nan_category"] == ["prm_status"]
@@ -476,7 +571,7 @@ def test_wrapper_and_example_compile_in_single_precision(built, name):
     program(built, name)  # -DPRM_SINGLE -Wdouble-promotion -Wconversion -Wshadow, no warning
 
 
-def test_wrapper_takes_the_prefix_as_namespace(built, tmp_path):
+def test_wrapper_takes_the_prefix_as_namespace(built):
     program(built, "prefixed")
     assert "left::Model" in (built["left"][1] / "EMBEDDING.md").read_text()
 
@@ -487,49 +582,44 @@ def test_embedding_guide_cxx_snippet_compiles_and_runs(built):
 
 # -- the C++ controller example -----------------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def example(built) -> Path:
-    return program(built, "controller_example")
+SECONDS = 0.2  # of the scenario
 
 
-def runtime_closed_loop(model: Model, seconds: float) -> np.ndarray:
-    """The final X of prm_simulate (the runtime's closed loop) for the configured scenario."""
-    cfg = model.config
-    ffi, lib = model.ffi, model.lib
-    ctl = Controller(model)
-    traj = c_trajectory(model, cfg.trajectory)
-    settings = ffi.new("prm_sim_settings *")
-    settings.n_steps = round(seconds / cfg.simulation.period)
-    settings.noise, settings.seed = cfg.simulation.noise, cfg.simulation.seed
-    settings.force_max, settings.log_every = list(cfg.limits.force_limits), 1
-    X0 = np.array(kit_export.scenario_start(cfg))
-    result = ffi.new("prm_sim_result *")
-    status = lib.prm_simulate(model.c_model, ctl.params, ctl.state, traj, settings,
-                              ffi.from_buffer("double[]", X0),
-                              ffi.from_buffer("double[]", np.zeros(3)), ffi.NULL, result)
-    assert status == 0
-    return np.array(list(result.X))
-
-
-def test_example_runs_the_closed_loop_of_prm_simulate(example, cfg):
-    res = ok(run([example, "0.2"]))
-    out = lines(res.stdout)
-    assert out["final"] == ["step", "2000", "t", "0.20000000000000001", "status", "0"]
-    model = Model(cfg)
-    X = runtime_closed_loop(model, 0.2)
-    np.testing.assert_allclose(np.array(out["X"], float), X, rtol=0, atol=1e-12)
-    e = desired(model, 0.2)[0] - X
+@pytest.mark.parametrize("name", ROBOTS)
+def test_example_runs_the_closed_loop_of_simulate(kits, name):
+    out = lines(ok(run([kits.consumer(name) / "controller", str(SECONDS)])).stdout)
+    cfg, model, _ = kits.robot(name)
+    n = round(SECONDS / cfg.simulation.period)
+    assert out["final"][:2] == ["step", str(n)] and out["final"][4:] == ["status", "0"]
+    assert float(out["final"][3]) == n * cfg.simulation.period
+    r = simulate(model, duration=SECONDS)
+    assert r.ok and r.stop_step == n
+    np.testing.assert_allclose(np.array(out["X"], float), r.stop_X, rtol=0, atol=1e-12)
+    e = desired(cfg, n * cfg.simulation.period)[0] - r.stop_X
     np.testing.assert_allclose(np.array(out["e"], float), e, rtol=0, atol=1e-12)
     assert float(out["max_abs_e"][0]) == pytest.approx(np.abs(e).max(), abs=1e-12)
     assert np.abs(e).max() < 5e-3  # tracking, 0.2 s into the scenario
 
 
-def test_example_stops_on_a_nan_sensor_reading(example):
-    res = run([example, "0.2", "100"])
-    assert res.returncode == 1, res.stderr
+@pytest.mark.parametrize("name", ROBOTS)
+def test_example_stops_on_a_nan_sensor_reading(kits, name):
+    res = run([kits.consumer(name) / "controller", str(SECONDS), "100"])
+    assert res.returncode == 1, res.stdout + res.stderr
     text = res.stdout.splitlines()
     assert text[0] == ("update failed at period 100: an input is NaN or infinite "
                        "(prm_status 2)")
     out = lines(res.stdout)
-    assert out["final"] == ["step", "100", "t", "0.01", "status", "2"]
+    cfg = kits.robot(name)[0]
+    assert out["final"][:2] == ["step", "100"] and out["final"][4:] == ["status", "2"]
+    assert float(out["final"][3]) == pytest.approx(100 * cfg.simulation.period, rel=1e-15)
     assert all(np.isfinite(np.array(out["X"], float)))  # the robot itself is fine
+
+
+def test_kits_cxx_example_option_builds_the_same_program(kits):
+    """-DPRM_CXX_EXAMPLE=ON (the 3-RPS's install) builds controller_example.cpp in the kit's
+    own project: it prints what the consumer's build of the same source does."""
+    kits.installed("3rps")
+    exe = kits.installed("3rps").parent / "controller_example"
+    mine = ok(run([exe, "0.05"])).stdout
+    assert mine == ok(run([kits.consumer("3rps") / "controller", "0.05"])).stdout
+    assert lines(mine)["final"][:2] == ["step", "500"]
