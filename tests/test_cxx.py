@@ -13,8 +13,10 @@ once and on first use (`Kits`):
   NaN state gives PRM_ERR_NONFINITE as a std::error_code and as prm::error, and leaves the
   controller's state unchanged; bad parameters give PRM_ERR_DOMAIN; the step path allocates
   nothing (operator new counted). For the built-in robot also: it builds with
-  -fno-exceptions, in single precision (also -Wdouble-promotion -Wconversion) and under a
-  prefix's namespace; EMBEDDING.md's C++ snippet compiles and runs.
+  -fno-exceptions and in single precision (also -Wdouble-promotion -Wconversion);
+  EMBEDDING.md's C++ snippet compiles and runs; a kit exported with --prefix left_ and
+  installed in single precision is find_package(left), left::left, namespace left, category
+  left_status, and left_SINGLE says so.
 - controller_example.cpp (the ros2_control shape), built by the consumer project with
   strict warnings, ends 0.2 s of the scenario where `prm_sync.simulate` does, with the
   tracking error of the trajectory written here from the configuration; a NaN sensor reading
@@ -425,19 +427,72 @@ int main()
 
 
 PREFIXED = r"""
+#include <cmath>
+#include <cstdio>
 #include <type_traits>
 
 #include "prm.hpp"
+#include "prm_params.h"
 
-static_assert(std::is_same_v<left::Pose, std::array<prm_real, PRM_N_X>>);
+static_assert(std::is_same_v<left::Pose, std::array<float, PRM_N_X>>);  // left_SINGLE
 static_assert(std::is_base_of_v<std::system_error, left::error>);
 static_assert(std::is_error_code_enum<left_status>::value);  // prm_status, renamed
-int tick(const left::Model &model, left::Controller &ctl, const left::Motion &d)
+
+int main()
 {
+    const left::Model model;
+    left::Controller ctl(prm_controller_params PRM_CONTROLLER_PARAMS_INIT,
+                         left::Theta PRM_THETA_HAT0_INIT);
+    const left::Motion d = left::Trajectory(prm_trajectory PRM_TRAJECTORY_INIT).at(0);
     left::Joints tau;
-    return ctl.step(model, left::Pose{}, left::Pose{}, d, tau).value();
+    const std::error_code good = ctl.step(model, left::Pose PRM_X0_INIT, left::Pose{}, d, tau);
+    left::Pose bad = PRM_X0_INIT;
+    bad[0] = NAN;
+    const std::error_code ec = ctl.step(model, bad, left::Pose{}, d, tau);
+    std::printf("%d %d %s %s\n", good.value(), ec.value(), ec.category().name(),
+                prm_status_string(PRM_OK));
+    return 0;
 }
 """
+
+LEFT_CONSUMER = """\
+cmake_minimum_required(VERSION 3.13)
+project(left_consumer LANGUAGES CXX)
+find_package(left {version} REQUIRED)
+if(NOT left_SINGLE)
+  message(FATAL_ERROR "left_SINGLE: the installed kit is single precision")
+endif()
+add_executable(prefixed prefixed.cpp)
+set_target_properties(prefixed PROPERTIES CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON
+                      CXX_EXTENSIONS OFF)
+target_link_libraries(prefixed PRIVATE left::left)
+"""
+
+
+@pytest.fixture(scope="module")
+def left(tmp_path_factory) -> Path:
+    """The built-in robot's kit exported with the prefix left_, built in single precision
+    (LEFT_SINGLE) and installed; a consumer finds it as find_package(left), links left::left
+    and builds PREFIXED. Returns the folder holding "kit", "prefix" and the program
+    "prefixed"."""
+    need("gcc", "g++", "cmake")
+    tmp = tmp_path_factory.mktemp("left")
+    kit, build, prefix = tmp / "kit", tmp / "build", tmp / "prefix"
+    assert cli(["export", str(kit), "--prefix", "left_"]) == 0
+    flags = " ".join(STRICT)
+    ok(run(["cmake", "-S", kit, "-B", build, f"-DCMAKE_C_FLAGS={flags}", "-DLEFT_MAIN=OFF",
+            "-DLEFT_SINGLE=ON"]))
+    ok(run(["cmake", "--build", build, "-j2"]))
+    ok(run(["cmake", "--install", build, "--prefix", prefix]))
+    src = tmp / "src"
+    src.mkdir()
+    (src / "CMakeLists.txt").write_text(LEFT_CONSUMER.format(version=kit_export.kit_version()))
+    (src / "prefixed.cpp").write_text(PREFIXED)
+    ok(run(["cmake", "-S", src, "-B", tmp / "consumer", f"-DCMAKE_PREFIX_PATH={prefix}",
+            f"-DCMAKE_CXX_FLAGS={flags}"]))
+    ok(run(["cmake", "--build", tmp / "consumer"]))
+    shutil.copy(tmp / "consumer" / "prefixed", tmp)
+    return tmp
 
 
 def snippet_source(kit: Path) -> str:
@@ -490,21 +545,16 @@ def wrappers(kits, tmp_path_factory) -> dict[str, tuple[subprocess.CompletedProc
 
 @pytest.fixture(scope="module")
 def built(kits, tmp_path_factory) -> dict[str, tuple[subprocess.CompletedProcess, Path]]:
-    """The built-in robot's other C++ programs (compile_all); "left": its kit exported with
-    the prefix left_ (the folder)."""
+    """The built-in robot's other C++ programs (compile_all)."""
     tmp = tmp_path_factory.mktemp("cxx")
     kit, library = kits.kit(BUILTIN), library_of(kits, BUILTIN)
-    left = tmp / "left"
-    assert cli(["export", str(left), "--prefix", "left_"]) == 0
     single = ["-DPRM_SINGLE", "-Wdouble-promotion", "-Wconversion", "-Wshadow"]
-    out = compile_all({
+    return compile_all({
         "no_exceptions": (NO_EXCEPTIONS, kit, ["-fno-exceptions"], library),
         "snippet": (snippet_source(kit), kit, [], library),
         "single_hpp": ('#include "prm.hpp"\n', kit, single, None),
         "single_example": ('#include "controller_example.cpp"\n', kit, single, None),
-        "prefixed": (PREFIXED, left, [], None),
     }, tmp)
-    return out | {"left": (subprocess.CompletedProcess([], 0), left)}
 
 
 def program(built: dict[str, tuple[subprocess.CompletedProcess, Path]], name: str) -> Path:
@@ -571,9 +621,20 @@ def test_wrapper_and_example_compile_in_single_precision(built, name):
     program(built, name)  # -DPRM_SINGLE -Wdouble-promotion -Wconversion -Wshadow, no warning
 
 
-def test_wrapper_takes_the_prefix_as_namespace(built):
-    program(built, "prefixed")
-    assert "left::Model" in (built["left"][1] / "EMBEDDING.md").read_text()
+def test_wrapper_takes_the_prefix_as_namespace(left):
+    """A kit exported with --prefix left_: package, target and namespace left, the category
+    left_status, single precision through the package; the C symbols are left_ ones."""
+    assert ok(run([left / "prefixed"])).stdout.split() == ["0", "2", "left_status", "ok"]
+    assert "left::Model" in (left / "kit" / "EMBEDDING.md").read_text()
+    [lib] = (left / "prefix").glob("lib*/libleft.a")
+    [package] = (left / "prefix").glob("lib*/cmake/left")
+    assert (package / "leftConfig.cmake").is_file()
+    assert (left / "prefix" / "include" / "left" / "prm.hpp").is_file()
+    need("nm")
+    listing = ok(run(["nm", "--defined-only", "-g", "-P", lib])).stdout.splitlines()
+    symbols = [ln.split()[0] for ln in listing if ln and not ln.endswith(":")]  # not members
+    assert "left_controller_step" in symbols
+    assert not [s for s in symbols if s.startswith("prm_")]
 
 
 def test_embedding_guide_cxx_snippet_compiles_and_runs(built):

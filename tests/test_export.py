@@ -357,12 +357,13 @@ int main()
     const prm_model model = prm_model_default();
     prm_controller_state state;
     prm_real X[3] = PRM_X0_INIT, Xdot[3] = PRM_XDOT0_INIT, Xd[3], Vd[3], Ad[3], tau[4];
-    int status = prm_controller_init(&params, theta_hat0, &state);
+    prm_status status = prm_controller_init(&params, theta_hat0, &state);
     if (status == PRM_OK) status = prm_trajectory_eval(&traj, 0, Xd, Vd, Ad);
     if (status == PRM_OK)
         status = prm_controller_step(&model, &params, &state, X, Xdot, Xd, Vd, Ad, tau, nullptr);
-    std::printf("%d %s %g\n", status, prm_status_string(status), static_cast<double>(tau[0]));
-    return status;
+    std::printf("%d %s %g\n", static_cast<int>(status), prm_status_string(status),
+                static_cast<double>(tau[0]));
+    return static_cast<int>(status);
 }
 """
 
