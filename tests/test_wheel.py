@@ -180,6 +180,9 @@ def test_wheel_installs_one_top_level_package(installed):
     for needed in ("prm_sync/c/prm.h", "prm_sync/c/prm_control.c",
                    "prm_sync/generated/prm_meta.json", "prm_sync/generated/prm_kernels.c",
                    "prm_sync/config/robot.toml",
+                   # the kit's C++ wrapper and CMake package (tests/test_cxx.py)
+                   "prm_sync/cpp/prm.hpp", "prm_sync/templates/package-config.cmake.in",
+                   "prm_sync/templates/controller_example.cpp.in",
                    "prm_sync/py.typed"):  # PEP 561: type checkers read the package's hints
         assert needed in members, needed
     assert not any(m.startswith("prm_sync/bench") for m in members)
@@ -194,7 +197,7 @@ def test_wheel_installs_one_top_level_package(installed):
         files = {"/".join(n.split("/")[1:]) for n in t.getnames()}
     assert {"runtime/c/prm.h", "runtime/c/prm_batch.h", "generated/prm_kernels.h",
             "generated/prm_meta.json", "docs/model.md", "LICENSE",
-            "runtime/ext/_fastcall.c"} <= files
+            "runtime/ext/_fastcall.c", "runtime/cpp/prm.hpp"} <= files
     assert {f"examples/{n}" for n in shipped_examples()} <= files
 
 
@@ -330,6 +333,9 @@ def test_c_examples_from_the_wheel(workdir):
             ("kit_3rps", ["--config", "examples/robots/3rps_config.toml"], 3, 3),):
         res = run(["prm-sync", "export", kit, *args], cwd=where, env=env, timeout=600)
         assert res.returncode == 0, res.stderr
+        # the C++ wrapper, the ros2_control-shaped example and the CMake package's config
+        assert {"prm.hpp", "controller_example.cpp", "package-config.cmake"} <= {
+            p.name for p in (where / kit).iterdir()}
         res = run(["make", "-s", "-j2", "-C", "examples", f"KIT=../{kit}", f"OUT=../bin_{kit}"],
                   cwd=where, env=env, timeout=600)
         assert res.returncode == 0, res.stdout + res.stderr
