@@ -115,9 +115,16 @@ class Kits:
         self._done: dict[tuple[str, str], object] = {}
 
     def _once(self, step: str, name: str, make):
+        """make()'s value, or its exception (a failure, a skip), the same every time."""
         if (step, name) not in self._done:
-            self._done[step, name] = make()
-        return self._done[step, name]
+            try:
+                self._done[step, name] = make()
+            except BaseException as exc:  # pytest's skip and fail are BaseExceptions
+                self._done[step, name] = exc
+        done = self._done[step, name]
+        if isinstance(done, BaseException):
+            raise done
+        return done
 
     def robot(self, name: str) -> tuple[config.RobotConfig, Model, Path | None]:
         """(configuration, Model, generated directory; None: the built-in model)."""
