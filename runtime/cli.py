@@ -368,7 +368,9 @@ def _add_export(sub: Any) -> None:
         "export", help="write the C for embedding, with build files and a guide, into a folder",
         description="Write the model's C (emitted kernels, checked API, controllers), "
         "prm_params.h (the configuration's controller parameters and scenario), "
-        "CMakeLists.txt, prm.mk, EMBEDDING.md and main.c into DIR.")
+        "CMakeLists.txt (also installs a CMake package: find_package(prm)), prm.mk, "
+        "EMBEDDING.md, main.c, the C++17 wrapper prm.hpp and controller_example.cpp (the "
+        "controller in a ros2_control controller's shape) into DIR.")
     export.add_argument("out", type=Path, metavar="DIR", help="folder to write")
     export.add_argument("--config", type=Path, default=None,
                         help="generate for this configuration (needs casadi; default: the "
