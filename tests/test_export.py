@@ -34,7 +34,7 @@ KIT_FILES = {"prm_config.h", "prm_kernels.h", "prm_kernels.c", "prm_lanes.h", "p
              "prm.h", "prm.c", "prm_base.h", "prm_control.h", "prm_control.c", "prm_real.h",
              "prm_internal.h",
              "prm_prefix.h", "prm_params.h", "CMakeLists.txt", "prm.mk", "EMBEDDING.md",
-             "main.c"}
+             "main.c", "prm.hpp", "package-config.cmake", "controller_example.cpp"}
 
 
 def need(*tools: str) -> None:
@@ -85,7 +85,8 @@ def kit(tmp_path_factory) -> Path:
 
 def test_kit_holds_the_library_build_files_guide_and_main(kit):
     assert {p.name for p in kit.iterdir()} == KIT_FILES
-    for name in ("CMakeLists.txt", "prm.mk", "EMBEDDING.md", "main.c", "prm_params.h"):
+    for name in ("CMakeLists.txt", "prm.mk", "EMBEDDING.md", "main.c", "prm_params.h",
+                 "package-config.cmake", "controller_example.cpp"):
         text = (kit / name).read_text()
         assert not re.search(r"@[A-Z][A-Z0-9_]*@", text), f"{name}: unreplaced placeholder"
     guide = (kit / "EMBEDDING.md").read_text()
@@ -356,12 +357,13 @@ int main()
     const prm_model model = prm_model_default();
     prm_controller_state state;
     prm_real X[3] = PRM_X0_INIT, Xdot[3] = PRM_XDOT0_INIT, Xd[3], Vd[3], Ad[3], tau[4];
-    int status = prm_controller_init(&params, theta_hat0, &state);
+    prm_status status = prm_controller_init(&params, theta_hat0, &state);
     if (status == PRM_OK) status = prm_trajectory_eval(&traj, 0, Xd, Vd, Ad);
     if (status == PRM_OK)
         status = prm_controller_step(&model, &params, &state, X, Xdot, Xd, Vd, Ad, tau, nullptr);
-    std::printf("%d %s %g\n", status, prm_status_string(status), static_cast<double>(tau[0]));
-    return status;
+    std::printf("%d %s %g\n", static_cast<int>(status), prm_status_string(status),
+                static_cast<double>(tau[0]));
+    return static_cast<int>(status);
 }
 """
 
