@@ -25,7 +25,7 @@ from prm_sync.config.settings import BOUNDS, Bound
 from prm_sync.library import META_FILE
 from prm_sync.names import c_comment, c_string
 
-from . import base_parameters, description, pipeline
+from . import base_parameters, description, joint_points, pipeline
 from .description import Description
 from .emit_c import Kernel, emit_kernel, emit_lane_kernel
 from .signatures import Signature, signatures
@@ -35,6 +35,7 @@ KERNELS = (
     "inverse_kinematics", "jacobian", "jacobian_dot_times_xdot", "pose_from_rotation",
     "mass_matrix", "coriolis", "gravity", "bias", "forward_dynamics", "regressor",
     "actuator_forces", "base_regressor", "base_parameters", "plant_acceleration", "margins",
+    "joint_points",
 )
 #: Kernels also emitted for PRM_LANES points at once (emit_lane_kernel): those of the closed
 #: loop's period, which prm_simulate_many advances for several runs in lockstep.
@@ -259,6 +260,8 @@ def config_header(cfg: RobotConfig, desc: Description,
         + f"#define PRM_N_THETA {theta.size} /* parameters: 4 or 10 per body, then the "
           "actuators' and the joints' (THETA_NAMES of prm_meta.json) */\n"
         + f"#define PRM_N_BASE {base.n_base}  /* identifiable (base) parameters, see below */\n"
+        + f"#define PRM_N_JOINT_POINTS {len(joint_points.table(desc)[0])} /* points of "
+          "prm_joint_points (JOINT_POINTS of prm_meta.json) */\n"
         + f"#define PRM_TRAJ_MAX_TERMS {MAX_TRAJECTORY_TERMS} /* trajectory terms per "
           "coordinate */\n"
         + f'#define PRM_GEOMETRY_HASH "{cfg.geometry_hash()}"\n'
@@ -502,6 +505,10 @@ def meta_json(cfg: RobotConfig, desc: Description, base: base_parameters.BasePar
         "BASE_DEPENDENT": [int(i) for i in base.dependent],
         "BASE_ZERO": [int(i) for i in base.zero],
         "BASE_P": [[float(v) for v in row] for row in base.P],
+        # The drawing's points (prm_joint_points): [name, limb, kind, joint] per row, and
+        # the links between them [from, to, kind] (codegen.joint_points)
+        "JOINT_POINTS": [pt.as_list() for pt in joint_points.table(desc)[0]],
+        "JOINT_LINKS": [list(link) for link in joint_points.table(desc)[1]],
         "OPS": {k.name.removeprefix("prm_k_"): k.op_total for k in kernels},
         "SIGNATURES": {s.name: s.as_dict() for s in sigs},
     }

@@ -20,7 +20,7 @@ from dataclasses import KW_ONLY, dataclass, field
 
 import casadi as ca
 
-from . import base_parameters, expressions
+from . import base_parameters, expressions, joint_points
 from .base_parameters import BaseParameters
 from .closure import check_description as check_description
 from .closure import constraint_gradients as constraint_gradients
@@ -743,6 +743,8 @@ def build(desc: Description, *, check: bool = True,
     add_dynamics_functions(model, dyn, only=only)
     opts = {"cse": True}
     model.functions["pose"] = ca.Function("pose", [X], [p, R], ["X"], ["p", "R"], opts)
+    if only is None or "joint_points" in only:  # the drawing's points (codegen.joint_points)
+        joint_points.add_function(model)
     return model
 
 

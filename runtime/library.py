@@ -91,6 +91,11 @@ class Meta:
     BASE_P: tuple[tuple[float, ...], ...]
     OPS: Mapping[str, int]
     SIGNATURES: Mapping[str, Mapping[str, Any]]
+    #: The points of prm_joint_points, [name, limb, kind, joint] each, and the links between
+    #: them, [from, to, kind] (prm_sync.codegen.joint_points); empty for a generation made
+    #: before that kernel
+    JOINT_POINTS: tuple[tuple[str, str, str, str], ...] = ()
+    JOINT_LINKS: tuple[tuple[int, int, str], ...] = ()
 
 
 class _MetaReader:
@@ -165,6 +170,32 @@ class _MetaReader:
                 raise self.fail(key, "expected [limb, kind, field, reason] per margin, with a "
                                 "limb of LIMB_NAMES and the kind 'real' or 'limit'")
             out.append((v[0], v[1], v[2], v[3]))
+        return tuple(out)
+
+    def joint_points(self, key: str, limbs: tuple[str, ...]
+                     ) -> tuple[tuple[str, str, str, str], ...]:
+        if key not in self.data:  # a generation made before the kernel
+            return ()
+        out = []
+        for v in self.items(key, None):
+            if not (isinstance(v, list) and len(v) == 4 and all(isinstance(x, str) for x in v)
+                    and v[1] in (*limbs, "") and v[3] in ("R", "U", "S", "")):
+                raise self.fail(key, "expected [name, limb, kind, joint] per point, with a "
+                                "limb of LIMB_NAMES (or '') and the joint R, U, S or ''")
+            out.append((v[0], v[1], v[2], v[3]))
+        return tuple(out)
+
+    def joint_links(self, key: str, n_points: int) -> tuple[tuple[int, int, str], ...]:
+        if key not in self.data:
+            return ()
+        out = []
+        for v in self.items(key, None):
+            if not (isinstance(v, list) and len(v) == 3 and isinstance(v[2], str)
+                    and all(isinstance(i, int) and not isinstance(i, bool) and 0 <= i < n_points
+                            for i in v[:2])):
+                raise self.fail(key, f"expected [from, to, kind] per link, with indices in "
+                                f"[0, {n_points}) of JOINT_POINTS")
+            out.append((v[0], v[1], v[2]))
         return tuple(out)
 
     def kinds(self, key: str, n: int) -> tuple[str, ...]:
@@ -262,7 +293,8 @@ def meta_from_dict(data: Any, where: str = "<metadata>") -> Meta:
     """Check parsed metadata (the JSON of ``prm_meta.json``) and make the `Meta`.
 
     Every key must be there with its type and size (the sizes N_X, N_Q, N_THETA, N_BASE fix
-    the lengths of the lists); no other key is accepted.
+    the lengths of the lists), but JOINT_POINTS and JOINT_LINKS, which a generation made
+    before the joint-points kernel does not have; no other key is accepted.
 
     Parameters
     ----------
@@ -313,7 +345,9 @@ def meta_from_dict(data: Any, where: str = "<metadata>") -> Meta:
     if r.units("EFFORT_UNITS", n_q, ("N", "N m")) != tuple(units.effort(u) for u in q_units):
         raise r.fail("EFFORT_UNITS", "expected N for each actuator in m, N m for each in rad "
                      "(ACTUATOR_UNITS)")
+    points = r.joint_points("JOINT_POINTS", limbs)
     return Meta(
+        JOINT_POINTS=points, JOINT_LINKS=r.joint_links("JOINT_LINKS", len(points)),
         ABOUT=r.text("ABOUT"), GENERATION_ID=r.text("GENERATION_ID", hex16),
         GEOMETRY_HASH=r.text("GEOMETRY_HASH", hex16), CASADI_VERSION=r.text("CASADI_VERSION"),
         ROBOT=r.text("ROBOT"), N_X=n_x, N_Q=n_q, N_THETA=n_theta, N_BASE=n_base,

@@ -420,6 +420,83 @@ class Model:
         return "; ".join(parts)
 
     @property
+    def joint_point_names(self) -> tuple[tuple[str, str, str, str], ...]:
+        """The points of `joint_points`: per point (name, limb, kind, joint), from the
+        generated model (prm_meta.json's JOINT_POINTS, `prm_sync.codegen.joint_points`).
+
+        kind is "origin" (the platform's, limb ""), "base", "slider", "elbow", "elbow_a",
+        "elbow_b", "platform", "platform_a" or "platform_b"; joint "R", "U", "S" or "" (none
+        there). Empty for a model generated before the kernel.
+
+        Examples
+        --------
+        >>> from prm_sync import Model
+        >>> Model().joint_point_names[:2]
+        (('platform', '', 'origin', ''), ('1.base', '1', 'base', 'S'))
+        """
+        return tuple(self.library.meta.JOINT_POINTS)
+
+    @property
+    def joint_links(self) -> tuple[tuple[int, int, str], ...]:
+        """The links between the points of `joint_points`: (from, to, kind), kind "limb" (an
+        actuated prismatic limb), "slider", "link", "crank", "rod" or "axle" (a Delta's bar
+        between its rods' ends).
+
+        Examples
+        --------
+        >>> from prm_sync import Model
+        >>> Model().joint_links[0]
+        (1, 2, 'limb')
+        """
+        return tuple(self.library.meta.JOINT_LINKS)
+
+    def joint_points(self, X: ArrayLike) -> FloatArray:
+        """The mechanism's points at a pose (`joint_point_names`), from the generated
+        kinematics (``prm_joint_points``): the platform origin, then per limb its joints.
+
+        Parameters
+        ----------
+        X : array_like, shape (n_x,) or (n, n_x)
+            Pose in the task coordinates (`task_coordinates`).
+
+        Returns
+        -------
+        ndarray, shape (n_points, 3) or (n, n_points, 3)
+            Positions in the fixed frame (m), one row per point.
+
+        Raises
+        ------
+        ModelError
+            For a bad shape, a NaN or infinite X, a pose that is not valid (as
+            `jacobian`), or a model generated before the kernel (``ERR_UNSUPPORTED``:
+            regenerate it).
+
+        Examples
+        --------
+        >>> from prm_sync import Model
+        >>> P = Model().joint_points([0.75, 0.0, 0.0])
+        >>> P.shape, P[0].round(3).tolist()          # the platform origin p
+        ((9, 3), [0.0, 0.0, 0.75])
+        """
+        n_points = len(self.joint_point_names)
+        fn = getattr(self._lib, "prm_joint_points", None)
+        if fn is None or n_points == 0:
+            raise ModelError(f"joint_points: the compiled model ({self.library.origin}) was "
+                             "generated before the joint-points kernel: regenerate it with "
+                             "`prm-sync generate`", Status.ERR_UNSUPPORTED)
+        x, _, single = _array(X, "X", (self.n_x,))
+        rows = x.reshape(-1, self.n_x)
+        out = np.empty((rows.shape[0], n_points, 3))
+        ffi = self._ffi
+        for i, row in enumerate(rows):
+            status = fn(self._c, ffi.from_buffer("double[]", row),
+                        ffi.from_buffer("double[]", out[i]))
+            if status != Status.OK:
+                raise ModelError(self._explain("joint_points", status, -1 if single else i,
+                                               {"X": row}), status, i)
+        return out[0] if single else out
+
+    @property
     def body_names(self) -> tuple[str, ...]:
         """The bodies in the order of theta (4 or 10 parameters each, `theta_blocks`)."""
         return tuple(getattr(self.library.meta, "BODY_NAMES", BODY_NAMES))

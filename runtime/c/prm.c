@@ -285,6 +285,15 @@ int prm_jacobian_dot_times_xdot(const prm_model *model, const prm_real X[PRM_N_X
     return finish(Jdot0_Xdot, NQ);
 }
 
+int prm_joint_points(const prm_model *model, const prm_real X[PRM_N_X],
+                     prm_real points[3 * PRM_N_JOINT_POINTS])
+{
+    if (model == NULL || X == NULL || points == NULL) return PRM_ERR_NULL;
+    TRY(check_pose(model, X));
+    prm_k_joint_points(X, points);
+    return finish(points, 3 * PRM_N_JOINT_POINTS);
+}
+
 int prm_pose_from_rotation(const prm_model *model, const prm_real R[9], prm_real z,
                            prm_real X[PRM_N_X])
 {

@@ -80,6 +80,7 @@
  *     prm_inverse_kinematics       NONFINITE, SINGULAR_ALPHA, STROKE, NONFINITE_OUTPUT
  *     prm_jacobian                 NONFINITE, SINGULAR_ALPHA, NONFINITE_OUTPUT
  *     prm_jacobian_dot_times_xdot  same as prm_jacobian
+ *     prm_joint_points             same as prm_jacobian
  *     prm_pose_from_rotation       NONFINITE, DOMAIN (R not of the form Rx Ry),
  *                                  SINGULAR_ALPHA (of the resulting pose), NONFINITE_OUTPUT
  *     prm_forward_kinematics       NONFINITE, SINGULAR_ALPHA (X0), STROKE (q),
@@ -183,6 +184,12 @@ int prm_jacobian(const prm_model *model, const prm_real X[PRM_N_X],
                  prm_real J0[PRM_N_Q * PRM_N_X]);
 int prm_jacobian_dot_times_xdot(const prm_model *model, const prm_real X[PRM_N_X],
                                 const prm_real Xdot[PRM_N_X], prm_real Jdot0_Xdot[PRM_N_Q]);
+/* The mechanism's points at X, fixed frame (m), for drawing it: point k (prm_meta.json's
+ * JOINT_POINTS[k]: its name, limb, kind and joint; JOINT_LINKS joins them) at
+ * points[3k .. 3k + 2]: the platform origin, then per limb its base joint, the joints between
+ * (a slider's, a crank's elbow, a Delta's rod ends) and its platform joint. */
+int prm_joint_points(const prm_model *model, const prm_real X[PRM_N_X],
+                     prm_real points[3 * PRM_N_JOINT_POINTS]);
 /* PRM_ERR_UNSUPPORTED (after the NULL checks' place, for any arguments) unless
  * PRM_HAS_POSE_FROM_ROTATION. */
 int prm_pose_from_rotation(const prm_model *model, const prm_real R[9], prm_real z,
