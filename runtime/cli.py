@@ -49,6 +49,7 @@ from .cli_tools import (
     cmd_sweep_export,
     cmd_sweep_figures,
 )
+from .cli_view import add_view
 from .errors import LibraryError
 from .run_settings import CLI_FIELDS
 
@@ -426,7 +427,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     for add in (_add_generate, _add_model, _add_runs, _add_study, _add_identify,
                 _add_adaptation, _add_sweep, _add_excitation, _add_export, _add_export_model,
-                _add_examples):
+                _add_examples, add_view):
         add(sub)
     return parser
 
