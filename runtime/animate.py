@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import logging
 import shutil
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -122,7 +123,12 @@ def _caption(model: Model, t: float, e: np.ndarray) -> str:
 
 
 def check_result(result: SimulationResult, model: Model, where: str = "result") -> None:
-    """That a run is one of this model's robot (its task coordinates); ModelError otherwise.
+    """That a run is one of this model's robot; ModelError otherwise.
+
+    The run's task coordinates and their units, its number of actuators and (for a run saved
+    with them) its parameter names must be the model's. Two geometries of one robot (the
+    same names, other dimensions) cannot be told apart: give the configuration the run was
+    simulated with.
 
     Parameters
     ----------
@@ -134,7 +140,7 @@ def check_result(result: SimulationResult, model: Model, where: str = "result") 
     Raises
     ------
     ModelError
-        If the run's coordinates are not the model's.
+        If the run is not of the model's robot, or has no samples.
 
     Examples
     --------
@@ -142,14 +148,108 @@ def check_result(result: SimulationResult, model: Model, where: str = "result") 
     >>> from prm_sync.animate import check_result
     >>> check_result(simulate(duration=0.01), Model())
     """
+    robot = model.library.meta.ROBOT
     coords = tuple(result.task_coordinates)
-    if coords != model.task_coordinates or result.X.shape[1:] != (model.n_x,):
+    hint = "give the --config it was simulated with"
+    if (coords != model.task_coordinates or result.X.ndim != 2
+            or result.X.shape[1] != model.n_x or result.X_d.shape != result.X.shape):
         raise ModelError(f"{where}: a run of a robot with the task coordinates "
-                         f"({', '.join(coords)}), the model ({model.library.meta.ROBOT}) has "
-                         f"({', '.join(model.task_coordinates)}): give the --config it was "
-                         "simulated with")
+                         f"({', '.join(coords)}), the model ({robot}) has "
+                         f"({', '.join(model.task_coordinates)}): {hint}")
+    if tuple(result.coordinate_units) != model.coordinate_units:
+        raise ModelError(f"{where}: the run's task coordinates are in "
+                         f"({', '.join(result.coordinate_units)}), the model's ({robot}) in "
+                         f"({', '.join(model.coordinate_units)}): {hint}")
+    n_q = len(model.limb_names)
+    theta = tuple(model.library.meta.THETA_NAMES)
+    if (result.stop_tau_a.size != n_q
+            or (result.theta_names and tuple(result.theta_names) != theta)):
+        raise ModelError(f"{where}: a run of a robot with {result.stop_tau_a.size} actuators "
+                         f"and {len(result.theta_names) or 'unknown'} parameters, the model "
+                         f"({robot}) has {n_q} and {len(theta)}: {hint}")
     if len(result.t) == 0:
         raise ModelError(f"{where}: the run has no samples to animate")
+
+
+@dataclass(frozen=True)
+class Frames:
+    """What `animate` draws, computed before any frame is (`frames`).
+
+    Attributes
+    ----------
+    index : ndarray of int, shape (n_frames,)
+        The samples drawn (`frame_indices`).
+    t : ndarray, shape (n_frames,)
+        Their times (s).
+    measured, desired : ndarray, shape (n_frames, n_points, 3)
+        The mechanism's points (`prm_sync.Model.joint_points`) at X and at X_d.
+    captions : list of str
+        Per frame, the time and the tracking errors X_d - X in mm and mrad.
+    """
+
+    index: np.ndarray
+    t: np.ndarray
+    measured: np.ndarray
+    desired: np.ndarray
+    captions: list[str]
+
+
+def frames(result: SimulationResult, model: Model, *, fps: float = FPS,
+           stride: int | None = None, where: str = "result") -> Frames:
+    """The frames of a run's animation: its samples, the points at X and X_d, the captions.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run (of this model's robot: `check_result`).
+    model : Model
+    fps : float, optional
+        Frames per second (default 25).
+    stride : int, optional
+        Every stride-th sample (default: real time at fps, `frame_indices`).
+    where : str, optional
+        The run's file, for messages.
+
+    Returns
+    -------
+    Frames
+
+    Raises
+    ------
+    ModelError
+        For a run of another robot, or a pose the model refuses (named by its sample, time
+        and series).
+    ValueError
+        For fps or stride.
+
+    Examples
+    --------
+    >>> from prm_sync import Model, simulate
+    >>> from prm_sync.animate import frames
+    >>> f = frames(simulate(duration=0.2), Model(), fps=10)
+    >>> f.index.tolist(), f.measured.shape, f.captions[0][:9]
+    ([0, 100], (2, 9, 3), 't = 0.000')
+    """
+    check_result(result, model, where)
+    idx = frame_indices(result.t, fps, stride)
+    series = {}
+    for what in ("X", "X_d"):
+        poses = getattr(result, what)[idx]
+        try:
+            series[what] = model.joint_points(poses)
+        except ModelError:  # name the first pose refused by its sample and time
+            for k, x in enumerate(poses):
+                try:
+                    model.joint_points(x)
+                except ModelError as exc:
+                    i = int(idx[k])
+                    raise ModelError(f"{where}: sample {i} (t = {result.t[i]:.6g} s): {what} "
+                                     f"= {np.round(x, 6).tolist()}: {exc}") from None
+            raise
+    e = result.tracking_error[idx]
+    t = np.asarray(result.t, dtype=float)[idx]
+    return Frames(idx, t, series["X"], series["X_d"],
+                  [_caption(model, float(tk), ek) for tk, ek in zip(t, e)])
 
 
 def animate(result: SimulationResult, model: Model, out: str | Path, *, fps: float = FPS,
@@ -203,25 +303,15 @@ def animate(result: SimulationResult, model: Model, out: str | Path, *, fps: flo
     """
     out = Path(out)
     writer = _writer(out, fps)
-    if not (isinstance(dpi, int) and dpi > 0):
+    if isinstance(dpi, bool) or not isinstance(dpi, (int, np.integer)) or dpi < 1:
         raise ValueError(f"dpi: expected a positive integer, got {dpi!r}")
-    check_result(result, model, where)
-    idx = frame_indices(result.t, fps, stride)
-    X, X_d = result.X[idx], result.X_d[idx]
-    e = result.tracking_error[idx]
-    measured, desired = [], []
-    for k, i in enumerate(idx):
-        for poses, points, what in ((X, measured, "X"), (X_d, desired, "X_d")):
-            try:
-                points.append(model.joint_points(poses[k]))
-            except ModelError as exc:
-                raise ModelError(f"{where}: sample {i} (t = {result.t[i]:.6g} s): {what}: "
-                                 f"{exc}") from None
-    every = np.vstack(measured + desired)
-    first = draw_robot(model, X[0], limits=every, label="measured",
+    plan = frames(result, model, fps=fps, stride=stride, where=where)
+    every = np.vstack([plan.measured.reshape(-1, 3), plan.desired.reshape(-1, 3)])
+    first = draw_robot(model, result.X[plan.index[0]], limits=every, label="measured",
                        title=f"{model.library.meta.ROBOT}, {result.label}",
                        workspace=workspace)
-    ghost = draw_robot(model, X_d[0], ax=first.ax, ghost=True, label="desired")
+    ghost = draw_robot(model, result.X_d[plan.index[0]], ax=first.ax, ghost=True,
+                       label="desired")
     first.ax.legend(loc="upper right", fontsize=8)
     fig = first.figure
     engine = fig.get_layout_engine()
@@ -231,14 +321,15 @@ def animate(result: SimulationResult, model: Model, out: str | Path, *, fps: flo
     if not result.ok:
         fig.text(0.02, 0.045, f"stopped at t = {result.stop_time:.4g} s: {result.reason}"[:110],
                  fontsize=7, color="C3")
-    log.info("animate: %d frames of %s to %s", len(idx), where, out)
+    n = len(plan.index)
+    log.info("animate: %d frames of %s to %s", n, where, out)
     with fileio.atomic_path(out) as tmp:
-        with writer.saving(fig, str(tmp), dpi):
-            for k, i in enumerate(idx):
-                first.update(points=measured[k])
-                ghost.update(points=desired[k])
-                caption.set_text(_caption(model, float(result.t[i]), e[k]))
+        with writer.saving(fig, str(tmp), int(dpi)):
+            for k in range(n):
+                first.update(points=plan.measured[k])
+                ghost.update(points=plan.desired[k])
+                caption.set_text(plan.captions[k])
                 writer.grab_frame()
                 if (k + 1) % 100 == 0:
-                    log.info("animate: frame %d of %d", k + 1, len(idx))
-    return len(idx)
+                    log.info("animate: frame %d of %d", k + 1, n)
+    return n

@@ -83,6 +83,13 @@ class RobotDrawing:
     _base_order: list[int] | None = field(default=None, repr=False)
 
     @property
+    def platform_vertices(self) -> np.ndarray | None:
+        """The platform polygon's vertices (m), in order around it; None without one."""
+        if self._platform_order is None:
+            return None
+        return self.points[self._platform_order]
+
+    @property
     def figure(self) -> Figure:
         """The figure of the axes."""
         fig: Figure = self.ax.figure
@@ -206,7 +213,7 @@ def workspace_box(model: Model, n: int = 3) -> tuple[np.ndarray, np.ndarray]:
     >>> try:
     ...     workspace_box(Model())
     ... except Exception as exc:
-    ...     print(str(exc)[:43])
+    ...     print(str(exc)[:42])
     workspace: this model has no workspace box
     """
     box = model.workspace
@@ -298,6 +305,9 @@ def draw_robot(model: Model, X: ArrayLike, ax: Axes | None = None, *, ghost: boo
     """
     P = model.joint_points(X)
     names = model.joint_point_names
+    if ax is not None and not hasattr(ax, "get_zlim"):
+        raise ValueError("draw_robot: ax: expected 3-D axes (add_subplot(projection='3d')), "
+                         f"got {type(ax).__name__}")
     if ax is None:
         fig = NotebookFigure(figsize=(5.5, 5.0), layout="constrained")
         ax = fig.add_subplot(projection="3d")
