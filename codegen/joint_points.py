@@ -77,6 +77,12 @@ class JointPoint:
         Returns
         -------
         list of str
+
+        Examples
+        --------
+        >>> from prm_sync.codegen.joint_points import JointPoint
+        >>> JointPoint("platform", "", "origin", "").as_list()
+        ['platform', '', 'origin', '']
         """
         return [self.name, self.limb, self.kind, self.joint]
 

@@ -94,7 +94,8 @@ def _writer(out: Path, fps: float) -> Any:
 
     suffix = out.suffix.lower()
     if suffix == ".gif":
-        return animation.PillowWriter(fps=fps)
+        # matplotlib's stubs say int; any positive fps works (a frame lasts 1000/fps ms)
+        return animation.PillowWriter(fps=fps)  # type: ignore[arg-type]
     if suffix != ".mp4":
         raise ValueError(f"{out}: unknown animation format {out.suffix!r} (expected "
                          f"{' or '.join(FORMATS)})")
@@ -112,7 +113,8 @@ def _writer(out: Path, fps: float) -> Any:
     import matplotlib
 
     matplotlib.rcParams["animation.ffmpeg_path"] = path
-    return animation.FFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
+    return animation.FFMpegWriter(fps=fps, codec="h264",  # type: ignore[arg-type]
+                                  extra_args=["-pix_fmt", "yuv420p"])
 
 
 def _caption(model: Model, t: float, e: np.ndarray) -> str:
@@ -185,6 +187,14 @@ class Frames:
         The mechanism's points (`prm_sync.Model.joint_points`) at X and at X_d.
     captions : list of str
         Per frame, the time and the tracking errors X_d - X in mm and mrad.
+
+    Examples
+    --------
+    >>> from prm_sync import Model, simulate
+    >>> from prm_sync.animate import frames
+    >>> f = frames(simulate(duration=0.1), Model(), fps=20)
+    >>> f.t.tolist(), f.desired.shape
+    ([0.0, 0.05], (2, 9, 3))
     """
 
     index: np.ndarray
@@ -314,8 +324,10 @@ def animate(result: SimulationResult, model: Model, out: str | Path, *, fps: flo
                        label="desired")
     first.ax.legend(loc="upper right", fontsize=8)
     fig = first.figure
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
     engine = fig.get_layout_engine()
-    if engine is not None:  # room for the caption below the axes
+    if isinstance(engine, ConstrainedLayoutEngine):  # room for the caption below the axes
         engine.set(rect=(0.0, 0.07, 1.0, 0.93))
     caption = fig.text(0.02, 0.01, "", fontsize=8, family="monospace")
     if not result.ok:

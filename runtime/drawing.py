@@ -29,7 +29,6 @@ from .errors import ModelError
 from .figures import NotebookFigure
 
 if TYPE_CHECKING:
-    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
     from .model import Model
@@ -252,7 +251,7 @@ def _set_equal(ax: Any, pts: np.ndarray) -> None:
     ax.set_box_aspect((1.0, 1.0, 1.0))
 
 
-def draw_robot(model: Model, X: ArrayLike, ax: Axes | None = None, *, ghost: bool = False,
+def draw_robot(model: Model, X: ArrayLike, ax: Any = None, *, ghost: bool = False,
                color: str | None = None, workspace: bool | tuple[ArrayLike, ArrayLike] = False,
                title: str | None = None, label: str | None = None,
                limits: ArrayLike | None = None) -> RobotDrawing:
@@ -323,7 +322,7 @@ def draw_robot(model: Model, X: ArrayLike, ax: Axes | None = None, *, ghost: boo
                           label=label if n == 0 else None, solid_capstyle="round")
         links.append(line)
     joint_index: dict[str, list[int]] = {}
-    for k, (_, _, kind, joint) in enumerate(names):
+    for k, (_, _, _, joint) in enumerate(names):
         joint_index.setdefault(joint, []).append(k)
     joints = {}
     for joint, idx in joint_index.items():
@@ -332,7 +331,7 @@ def draw_robot(model: Model, X: ArrayLike, ax: Axes | None = None, *, ghost: boo
                           color="k" if not ghost else "0.45", mfc="w" if joint else "k",
                           alpha=alpha)
         joints[joint] = line
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # type: ignore[import-untyped]
 
     polygons: dict[str, tuple[Any, list[int] | None]] = {}
     for what, kinds, face in (("platform", PLATFORM_KINDS, "C1"), ("base", BASE_KINDS, "0.6")):

@@ -58,16 +58,22 @@ class Part:
     Attributes
     ----------
     path : str
-        Its path in the scene, e.g. "links/3" or "joints/1.base".
+        Its path in the scene, e.g. "links/3", "platform/0" or "joints/1.base".
     shape : str
         "cylinder" (between points a and b) or "sphere" (at point a).
     a, b : int
-        Indices of its points in `Model.joint_point_names` (b = a for a sphere; -1 for the
-        outlines' fixed vertices, given by `fixed`).
+        Indices of its points in `Model.joint_point_names` (b = a for a sphere; an
+        outline's edge joins two of the platform's or the base's points).
     radius : float
         m.
     color : int
         0xRRGGBB.
+
+    Examples
+    --------
+    >>> from prm_sync.viewer import Part
+    >>> Part("links/0", "cylinder", 1, 2, 0.01, 0x1F77B4).shape
+    'cylinder'
     """
 
     path: str
