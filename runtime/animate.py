@@ -321,7 +321,7 @@ def animate(result: SimulationResult, model: Model, out: str | Path, *, fps: flo
                        title=f"{model.library.meta.ROBOT}, {result.label}",
                        workspace=workspace)
     ghost = draw_robot(model, result.X_d[plan.index[0]], ax=first.ax, ghost=True,
-                       label="desired")
+                       color="C3", label="desired")
     first.ax.legend(loc="upper right", fontsize=8)
     fig = first.figure
     from matplotlib.layout_engine import ConstrainedLayoutEngine
@@ -338,6 +338,8 @@ def animate(result: SimulationResult, model: Model, out: str | Path, *, fps: flo
     with fileio.atomic_path(out) as tmp:
         with writer.saving(fig, str(tmp), int(dpi)):
             for k in range(n):
+                if k == 1:  # the layout of the first frame holds for all (fixed limits)
+                    fig.set_layout_engine("none")
                 first.update(points=plan.measured[k])
                 ghost.update(points=plan.desired[k])
                 caption.set_text(plan.captions[k])

@@ -264,6 +264,32 @@ def test_animation_of_a_one_second_run(run_dir, tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["run.gif"]  # no temporary left
 
 
+def test_animation_of_a_description_robot(tmp_path):
+    """A Delta's run, simulated and animated from the command line with its configuration:
+    the frames' points are the Delta's geometry at the run's poses."""
+    from PIL import Image
+
+    model = compiled("delta")
+    cfg = ["--config", ROBOTS / "delta_config.toml", "--library", model.library.origin]
+    code, _, stderr = cli("simulate", *cfg, "--duration", 0.4, "--controller", "smc",
+                          "--out", tmp_path)
+    assert code == 0, stderr
+    out = tmp_path / "delta.gif"
+    code, stdout, stderr = cli("animate", tmp_path, *cfg, "--out", out, "--fps", 10,
+                               "--dpi", 20, "--workspace")
+    assert code == 0, stderr
+    with Image.open(out) as im:
+        assert im.n_frames == 4  # 0, 0.1, 0.2 and 0.3 s of a 0.4-s run
+    r = SimulationResult.load(tmp_path / "smc.npz")
+    f = frames(r, model, fps=10)
+    desc = description("delta")
+    names = [n[0] for n in model.joint_point_names]
+    for k, i in enumerate(f.index):
+        pts, _ = ref.points(desc, r.X[i])
+        np.testing.assert_allclose(f.measured[k], [pts[n] for n in names], rtol=0, atol=TOL)
+    assert "x +" in f.captions[1] or "x -" in f.captions[1]
+
+
 def test_frames_hold_the_poses_and_errors(run_dir):
     r = SimulationResult.load(run_dir / "smc.npz")
     desc = description("builtin")
