@@ -95,7 +95,7 @@ def link_frame(a: ArrayLike, b: ArrayLike) -> tuple[np.ndarray, np.ndarray, floa
     Returns
     -------
     R : ndarray, shape (3, 3)
-        A rotation whose second column is (b - a)/|b - a|.
+        A rotation whose second column is (b - a)/norm(b - a).
     mid : ndarray, shape (3,)
     length : float
 
@@ -120,7 +120,7 @@ def link_frame(a: ArrayLike, b: ArrayLike) -> tuple[np.ndarray, np.ndarray, floa
 
 
 def transform(a: ArrayLike, b: ArrayLike) -> np.ndarray:
-    """The 4 x 4 transform of a unit cylinder from a to b: rotation, scale (1, |b - a|, 1),
+    """The 4 x 4 transform of a unit cylinder from a to b: rotation, scale (1, norm(b - a), 1),
     translation (`link_frame`).
 
     Parameters
