@@ -215,6 +215,14 @@ def test_the_installed_package_works_outside_the_tree(installed, tmp_path):
     out = cli("simulate", "--duration", "0.5", "--controller", "high_frequency",
               "--out", "runs")
     assert "completed" in out and (tmp_path / "runs" / "high_frequency.npz").exists()
+    # the run drawn in 3-D (docs/viewing.md): 0 and 0.25 s of it at 4 frames per second
+    out = cli("animate", "runs", "--controller", "high_frequency", "--out", "run.gif",
+              "--fps", "4", "--dpi", "20")
+    assert out.startswith("wrote run.gif (2 frames")
+    from PIL import Image
+
+    with Image.open(tmp_path / "run.gif") as im:
+        assert im.n_frames == 2
     res = run([str(bin_ / "python"), "-m", "prm_sync", "identify", "runs/high_frequency.npz"],
               cwd=tmp_path, env=env)
     assert res.returncode == 0, res.stderr
@@ -246,6 +254,8 @@ def test_the_installed_package_works_outside_the_tree(installed, tmp_path):
             # a generated model has the fast caller's trampolines too
             "import numpy as np\nX = np.array([0.75, 0.0, 0.0])\nassert m._fastcall\n"
             "assert np.array_equal(m.inverse_kinematics(X)[0], m.inverse_kinematics([X]).q[0])\n"
+            # the generated model's points for the drawing: the platform origin first
+            "assert np.allclose(m.joint_points(X)[0], [0, 0, 0.75])\n"
             "print(Model('my.toml', library='mymodel').inverse_kinematics([0.75, 0, 0])[0]"
             ".tolist())")
     res = run([str(bin_ / "python"), "-c", code], cwd=tmp_path, env=env)
