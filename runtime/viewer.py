@@ -317,17 +317,16 @@ def play(result: SimulationResult, model: Model, *, vis: Any = None, fps: float 
     >>> window.sent[-1]["type"]
     'set_animation'
     """
-    from .animate import check_result, frame_indices
+    from .animate import frames
 
     meshcat = _meshcat()
-    check_result(result, model)
-    idx = frame_indices(result.t, fps, stride)
-    vis = show(model, result.X[0], X_d=result.X_d[0], vis=vis, prefix=prefix)
+    plan = frames(result, model, fps=fps, stride=stride)  # checked, every pose valid
+    first = int(plan.index[0])
+    vis = show(model, result.X[first], X_d=result.X_d[first], vis=vis, prefix=prefix)
     anim = meshcat.animation.Animation(default_framerate=fps)
-    for name, series in (("robot", result.X), ("desired", result.X_d)):
-        points = model.joint_points(series[idx])
+    for name, points in (("robot", plan.measured), ("desired", plan.desired)):
         items = parts(model, points[0])
-        for k in range(len(idx)):
+        for k in range(len(plan.index)):
             with anim.at_frame(vis, k) as frame:
                 for part, T in _placements(items, points[k]):
                     node = frame[prefix][name][part.path]
