@@ -198,6 +198,34 @@ def test_drawing_equals_the_compiled_kinematics(name):
         np.testing.assert_array_equal(P, model.joint_points(x))
 
 
+@pytest.mark.parametrize("name", ["builtin", "delta"])
+def test_c_joint_points(name):
+    """prm_joint_points of the C API: point k at points[3k .. 3k + 2] (row-major, the
+    reference's), PRM_N_JOINT_POINTS rows, and the statuses of a pose function."""
+    from prm_sync import Status
+
+    model, desc = compiled(name), description(name)
+    ffi, lib = model.ffi, model.lib
+    assert lib.PRM_N_JOINT_POINTS == len(model.joint_point_names)
+    x = sample_poses(desc, 2, seed=11, model=model)[1]
+    X = ffi.new("double[]", list(x))
+    out = ffi.new("double[]", 3 * lib.PRM_N_JOINT_POINTS)
+    assert lib.prm_joint_points(model.c_model, X, out) == Status.OK
+    pts, _ = ref.points(desc, x)
+    np.testing.assert_allclose(np.array(ffi.unpack(out, 3 * lib.PRM_N_JOINT_POINTS)),
+                               np.ravel([pts[n[0]] for n in model.joint_point_names]),
+                               rtol=0, atol=TOL)
+    n = ffi.NULL
+    assert lib.prm_joint_points(n, X, out) == Status.ERR_NULL
+    assert lib.prm_joint_points(model.c_model, n, out) == Status.ERR_NULL
+    assert lib.prm_joint_points(model.c_model, X, n) == Status.ERR_NULL
+    X[0] = float("nan")
+    assert lib.prm_joint_points(model.c_model, X, out) == Status.ERR_NONFINITE
+    with pytest.raises(ModelError, match="not finite") as exc:
+        model.joint_points(np.array(ffi.unpack(X, desc.n_x)))
+    assert exc.value.status == Status.ERR_NONFINITE
+
+
 def test_drawing_refuses_bad_input():
     model = Model()
     with pytest.raises(ModelError, match="X"):
