@@ -375,6 +375,8 @@ def test_bad_inputs_are_clear_errors(run_dir, tmp_path):
     assert "high_gain" in error(run_dir, "--controller", "high_gain", "--out", gif)
     (tmp_path / "bad.npz").write_bytes(b"not a result")
     assert "bad.npz" in error(tmp_path / "bad.npz", "--out", gif)
+    msg = error(run_dir, "--out", gif, "--config", tmp_path / "nope.toml")
+    assert "nope.toml" in msg and "cannot read configuration" in msg
     # a run of the 2RPU-2SPR animated with the Delta's model
     model = compiled("delta")
     msg = error(run_dir, "--out", gif, "--config", ROBOTS / "delta_config.toml",
