@@ -1,6 +1,7 @@
 """The mechanism in 3-D: base, platform, limbs and joints at a pose, as a matplotlib figure.
 
-`draw_robot(model, X)` draws any described robot from its own generated kinematics: the
+`draw_robot(model, X)` (or `robot_figure`, which returns the Figure as the functions of
+`prm_sync.figures` do) draws any described robot from its own generated kinematics: the
 points come from the model's ``prm_joint_points`` kernel (`prm_sync.Model.joint_points`),
 named and joined by its metadata (`Model.joint_point_names`, `Model.joint_links`), so that
 nothing of a limb's geometry is derived again here. Drawn are the base (the polygon of the
@@ -365,3 +366,50 @@ def draw_robot(model: Model, X: ArrayLike, ax: Any = None, *, ghost: bool = Fals
     return RobotDrawing(ax, P, links, joints, polygons["platform"][0], polygons["base"][0],
                         model, link_index, joint_index, polygons["platform"][1],
                         polygons["base"][1])
+
+
+def robot_figure(model: Model, X: ArrayLike, X_d: ArrayLike | None = None, *,
+                 workspace: bool | tuple[ArrayLike, ArrayLike] = False,
+                 title: str | None = None) -> Figure:
+    """A figure of the robot at the pose X (and X_d as a ghost), as the functions of
+    `prm_sync.figures` return theirs.
+
+    Parameters
+    ----------
+    model : Model
+        The compiled model (`Model.joint_points`).
+    X : array_like, shape (n_x,)
+        The pose.
+    X_d : array_like, shape (n_x,), optional
+        A second pose (e.g. the desired one), drawn transparent and dashed in red.
+    workspace : bool or (lo, hi), optional
+        Also draw a box (`draw_robot`).
+    title : str, optional
+        The title (default: the robot and the pose X).
+
+    Returns
+    -------
+    NotebookFigure
+        A matplotlib Figure made without pyplot (shown in IPython as a PNG).
+
+    Raises
+    ------
+    ModelError
+        For a pose the model refuses.
+
+    Examples
+    --------
+    >>> import io
+    >>> from prm_sync import Model
+    >>> from prm_sync.drawing import robot_figure
+    >>> fig = robot_figure(Model(), [0.75, 0.05, 0.0], X_d=[0.75, 0.0, 0.0])
+    >>> fig.savefig(io.BytesIO(), format="png", dpi=40)
+    >>> [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    ['X', 'X_d']
+    """
+    d = draw_robot(model, X, workspace=workspace, title=title,
+                   label="X" if X_d is not None else None)
+    if X_d is not None:
+        draw_robot(model, X_d, ax=d.ax, ghost=True, color="C3", label="X_d")
+        d.ax.legend(loc="upper right", fontsize=8)
+    return d.figure

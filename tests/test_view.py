@@ -226,6 +226,29 @@ def test_c_joint_points(name):
     assert exc.value.status == Status.ERR_NONFINITE
 
 
+def test_robot_figure_is_a_figure_with_the_ghost():
+    from matplotlib.figure import Figure
+
+    from prm_sync.drawing import robot_figure
+
+    model, desc = compiled("3rps"), description("3rps")
+    x, x_d = sample_poses(desc, 2, seed=13, model=model)
+    fig = robot_figure(model, x, X_d=x_d)
+    assert isinstance(fig, Figure) and len(fig.axes) == 1
+    ax = fig.axes[0]
+    n = len(model.joint_links)
+    k = len({m[3] for m in model.joint_point_names})  # marker lines, one per joint type
+    names = [m[0] for m in model.joint_point_names]
+    # drawn in order: the links and markers at X, then those of the ghost at X_d
+    for lines, pose, style in ((ax.lines[:n], x, "-"), (ax.lines[n + k:2 * n + k], x_d, "--")):
+        pts, _ = ref.points(desc, pose)
+        for line, (i, j, _) in zip(lines, model.joint_links):
+            assert line.get_linestyle() == style
+            np.testing.assert_allclose(np.array(line.get_data_3d()).T,
+                                       [pts[names[i]], pts[names[j]]], rtol=0, atol=TOL)
+    assert fig._repr_png_()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 def test_drawing_refuses_bad_input():
     model = Model()
     with pytest.raises(ModelError, match="X"):
