@@ -475,7 +475,7 @@ class Model:
         --------
         >>> from prm_sync import Model
         >>> P = Model().joint_points([0.75, 0.0, 0.0])
-        >>> P.shape, P[0].round(3).tolist()          # the platform origin p
+        >>> P.shape, (P[0] + 0.0).round(3).tolist()  # the platform origin p (+ 0.0: no -0.0)
         ((9, 3), [0.0, 0.0, 0.75])
         """
         n_points = len(self.joint_point_names)
