@@ -59,7 +59,7 @@ def add_view(sub: Any) -> None:
                         "(then --controller picks the run)")
     p.add_argument("--out", type=Path, required=True,
                    help=f"the animation to write: {' or '.join(FORMATS)} (written beside, "
-                        "then renamed)")
+                        "then renamed; required, no default)")
     p.add_argument("--controller", choices=VARIANTS, default=None,
                    help="which controller's run of a RESULT directory (default: smc, else the "
                         "only run there); for a file, checked against its run")
