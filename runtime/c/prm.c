@@ -286,6 +286,15 @@ prm_status prm_jacobian_dot_times_xdot(const prm_model *model, const prm_real X[
     return finish(Jdot0_Xdot, NQ);
 }
 
+prm_status prm_joint_points(const prm_model *model, const prm_real X[PRM_N_X],
+                            prm_real points[3 * PRM_N_JOINT_POINTS])
+{
+    if (model == NULL || X == NULL || points == NULL) return PRM_ERR_NULL;
+    TRY(check_pose(model, X));
+    prm_k_joint_points(X, points);
+    return finish(points, 3 * PRM_N_JOINT_POINTS);
+}
+
 prm_status prm_pose_from_rotation(const prm_model *model, const prm_real R[9], prm_real z,
                                   prm_real X[PRM_N_X])
 {
