@@ -20,7 +20,10 @@ read.
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import math
+import sys
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -28,7 +31,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from prm_sync import config
+from prm_sync import config, reporting
 from prm_sync.config import RobotConfig
 
 from . import description, pipeline
@@ -395,6 +398,49 @@ def _violations(traj: FourierTrajectory, b: Bounds, ik: ca.Function, limits: ca.
             "cond": float(np.max(cond) / b.cond_max) if np.all(np.isfinite(cond)) else math.inf}
 
 
+_log = logging.getLogger(__name__)
+
+
+class _Iterations(ca.Callback):  # type: ignore[misc]  # casadi has no type information
+    """IPOPT's iteration callback: counts the iterations and reports them as progress."""
+
+    def __init__(self, n_x: int, n_g: int, max_iter: int, progress: reporting.Progress
+                 ) -> None:
+        ca.Callback.__init__(self)
+        self.n_x, self.n_g, self.max_iter, self.progress = n_x, n_g, max_iter, progress
+        self.k, self.f = 0, math.nan
+        self.construct("excitation_iterations", {})
+
+    def get_n_in(self) -> int:
+        return int(ca.nlpsol_n_out())
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return str(ca.nlpsol_out(i))
+
+    def get_name_out(self, i: int) -> str:
+        return "ret"
+
+    def get_sparsity_in(self, i: int) -> Any:
+        name = ca.nlpsol_out(i)
+        if name == "f":
+            return ca.Sparsity.scalar()
+        if name in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.n_x)
+        if name in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.n_g)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg: list[Any]) -> list[Any]:
+        self.f = float(arg[ca.nlpsol_out().index("f")])
+        self.progress.update(self.k, f"iteration {self.k} (at most {self.max_iter}), "
+                             f"objective {self.f:.6g}, {self.progress.elapsed:.0f} s")
+        self.k += 1
+        return [0]
+
+
 def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples: int = 120,
            seed: int = 1, offset: ArrayLike | None = None, max_iter: int = 200,
            margin: float = 0.02, column_scaling: bool | None = None,
@@ -437,7 +483,9 @@ def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples
         their ratio, not the motion's; the robots of principal bodies keep the design of A
         they always had.
     verbose : bool, optional
-        Print IPOPT's log.
+        Print IPOPT's log, on stderr. Without it each solve's iterations are reported as
+        progress (`prm_sync.reporting.Progress`) to this module's logger at INFO: shown by
+        ``prm-sync excitation``, silent in a program that does not show INFO records.
 
     Returns
     -------
@@ -546,14 +594,30 @@ def design(cfg: RobotConfig, *, harmonics: int = 5, period: float = 8.0, samples
     rng = np.random.default_rng(seed)
     c0 = 0.01 * rng.normal(size=c.shape[0]) / np.tile(np.arange(1, L + 1), 2 * n)
 
+    solves = [0]
+
     def solve(g: list[Any], lbg: list[np.ndarray], ubg: list[np.ndarray]
               ) -> tuple[np.ndarray, str]:
+        solves[0] += 1
+        what = "excitation: IPOPT" + (" (with the force and conditioning bounds)"
+                                      if solves[0] > 1 else "")
+        progress = reporting.Progress(what, max_iter, logger=_log)
+        g_all = ca.vertcat(*g)
+        monitor = _Iterations(c.shape[0], g_all.shape[0], max_iter, progress)
         solver = ca.nlpsol("excitation", "ipopt",
-                           {"x": c, "f": objective, "g": ca.vertcat(*g)},
+                           {"x": c, "f": objective, "g": g_all},
                            {"ipopt.print_level": 5 if verbose else 0, "print_time": verbose,
-                            "ipopt.max_iter": max_iter, "ipopt.sb": "yes"})
-        sol = solver(x0=c0, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
-        return np.array(sol["x"]).ravel(), str(solver.stats()["return_status"])
+                            "ipopt.max_iter": max_iter, "ipopt.sb": "yes",
+                            "iteration_callback": monitor})
+        # IPOPT's own log (verbose) goes where casadi prints, Python's stdout: sent to stderr,
+        # so that stdout holds the command's results only.
+        with contextlib.redirect_stdout(sys.stderr):
+            sol = solver(x0=c0, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
+        stats = solver.stats()
+        status = str(stats["return_status"])
+        progress.finish(f"{status} after {stats.get('iter_count', monitor.k)} iterations, "
+                        f"objective {float(sol['f']):.6g}, {progress.elapsed:.1f} s")
+        return np.array(sol["x"]).ravel(), status
 
     def split(cs: np.ndarray) -> FourierTrajectory:
         return FourierTrajectory(offset, w0, cs[: n * L].reshape(n, L),

@@ -20,7 +20,7 @@ from typing import Any
 from prm_sync import __version__, config
 from prm_sync.config import VARIANTS
 
-from . import interrupts
+from . import interrupts, reporting
 from .cli_common import (
     CLAIMS_SECTION,
     FIGURE_FORMATS,
@@ -31,6 +31,7 @@ from .cli_common import (
     finite,
     periods,
 )
+from .cli_data import add_series, cmd_series
 from .cli_runs import (
     cmd_adaptation,
     cmd_demo,
@@ -59,7 +60,7 @@ __all__ = ["CLAIMS_SECTION", "FIGURE_FORMATS", "FORCE_CHOICES", "NOISE_CONTROLLE
            "NOISE_LEVELS", "CommandError", "build_parser", "cmd_adaptation", "cmd_demo",
            "cmd_examples", "cmd_excitation", "cmd_export", "cmd_export_model", "cmd_figures",
            "cmd_generate",
-           "cmd_identify", "cmd_model", "cmd_simulate", "cmd_study", "cmd_sweep",
+           "cmd_identify", "cmd_model", "cmd_series", "cmd_simulate", "cmd_study", "cmd_sweep",
            "cmd_sweep_export", "cmd_sweep_figures", "main"]
 
 #: What a field's kind of option takes on the command line (RunSettings' metadata).
@@ -109,7 +110,9 @@ def _add_runs(sub: Any) -> None:
     """simulate, figures and demo."""
     sim = _run_command(sub, "simulate", cmd_simulate,
                        "run the paper scenario, save .npz and summary.csv")
-    sim.add_argument("--controller", choices=(*VARIANTS, "all"), default="all")
+    sim.add_argument("--controller", choices=(*VARIANTS, "all"), default="all",
+                     help="the controller to run: smc (AS-SMC), high_gain, high_frequency, or "
+                          "all three one after the other")
     sim.add_argument("--plant", type=Path, default=None,
                      help="simulate the plant with theta of an .npz written by identify "
                           "--save (default: the configured parameters)")
@@ -351,14 +354,16 @@ def _add_excitation(sub: Any) -> None:
     """excitation."""
     exc = sub.add_parser("excitation", help="design an excitation trajectory (IPOPT)")
     common_options(exc, library=False)
-    exc.add_argument("--out", type=Path, default=Path("results/excitation.toml"))
-    exc.add_argument("--harmonics", type=int, default=5)
-    exc.add_argument("--period", type=finite, default=8.0, help="seconds")
+    exc.add_argument("--out", type=Path, default=Path("results/excitation.toml"),
+                     help="the trajectory file to write (simulate --trajectory reads it)")
+    exc.add_argument("--harmonics", type=int, default=5,
+                     help="harmonics of the Fourier series per task coordinate")
+    exc.add_argument("--period", type=finite, default=8.0,
+                     help="period of the trajectory (s)")
     exc.add_argument("--samples", type=int, default=120,
                      help="instants where the bounds and the information matrix are evaluated")
     exc.add_argument("--max-iter", type=int, default=200, help="IPOPT iterations per solve")
     exc.add_argument("--seed", type=int, default=1, help="seed of the starting coefficients")
-    exc.add_argument("--verbose", action="store_true")
     exc.set_defaults(func=cmd_excitation)
 
 
@@ -418,16 +423,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="prm-sync", description="Symbolic dynamics, C code generation and adaptive robust "
         "synchronous control of the 2RPU-2SPR parallel manipulator.",
-        epilog="Exit codes: 0 done, 1 a run stopped early, 2 bad input, 130 interrupted by "
-        "SIGINT (Ctrl-C), 143 by SIGTERM (one line says what was kept), 141 when the "
-        "reader of its output left (SIGPIPE, e.g. | head).")
+        epilog="Results (tables, numbers, the files written) go to stdout; progress, messages "
+        "and errors to stderr (-q: warnings and errors only, -qq: errors only, -v: debug "
+        "messages too; every command takes -q/-v). Exit codes: 0 done, 1 a run stopped "
+        "early, 2 bad input, 130 interrupted by SIGINT (Ctrl-C), 143 by SIGTERM (one line "
+        "says what was kept), 141 when the reader of its output left (SIGPIPE, e.g. | head).")
     parser.add_argument("--version", action="version", version=f"prm-sync {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     for add in (_add_generate, _add_model, _add_runs, _add_study, _add_identify,
                 _add_adaptation, _add_sweep, _add_excitation, _add_export, _add_export_model,
-                _add_examples):
+                _add_examples, add_series):
         add(sub)
+    reporting.add_options(parser)  # last: -q/-v and the defaults' help for every command
     return parser
 
 
@@ -478,7 +486,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if getattr(args, "format", "unset") is None:
         args.format = ["png"]
-    with interrupts.handling(args.command) as note:
+    with interrupts.handling(args.command) as note, \
+            reporting.configured(args.quiet, args.verbose):
         try:
             return int(args.func(args))
         except KeyboardInterrupt as exc:  # Interrupted (SIGINT, SIGTERM), or a bare Ctrl-C

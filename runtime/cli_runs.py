@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import signal
 import sys
 import time
@@ -15,7 +16,7 @@ import numpy as np
 from prm_sync import config, fileio, theta_layout, units
 from prm_sync.config import VARIANTS
 
-from . import interrupts
+from . import interrupts, reporting
 from .cli_common import (
     CLAIMS_SECTION,
     NOISE_CONTROLLER,
@@ -30,6 +31,8 @@ from .run_settings import RunSettings
 if TYPE_CHECKING:
     from .model import Model
     from .results import SimulationResult
+
+_log = logging.getLogger(__name__)
 
 
 def cmd_model(args: argparse.Namespace) -> int:
@@ -142,17 +145,19 @@ def _run_all(args: argparse.Namespace, variants: list[str], noise_levels: list[f
     interrupts.keep(f"nothing written to {out}/")
     results, noise_runs = {}, {}
     saved: list[str] = []
+    # Progress on stderr: a bar on a terminal, a line per run start and end otherwise.
+    progress = reporting.Progress("", len(jobs), interval=0.0, logger=_log)
     for k, (variant, noise) in enumerate(jobs, 1):
         what = LABELS[variant] + (f", noise {noise:g}" if noise is not None else "")
-        print(f"[{k}/{len(jobs)}] simulating {what} ...", end=" ", flush=True)
+        progress.update(k - 1, f"[{k}/{len(jobs)}] simulating {what} ...", force=True)
         start = time.perf_counter()
         overrides: dict[str, Any] = {"variant": variant}
         if noise is not None:
             overrides["noise"] = noise
         r = simulate(model, settings, **overrides)
         interrupted = r.status == Status.ERR_INTERRUPTED
-        print(f"{time.perf_counter() - start:.2f} s, "
-              + (f"interrupted at t = {r.stop_time:g} s" if interrupted else r.reason))
+        _log.info(f"[{k}/{len(jobs)}] {what}: {time.perf_counter() - start:.2f} s, "
+                  + (f"interrupted at t = {r.stop_time:g} s" if interrupted else r.reason))
         if interrupted:  # SIGINT/SIGTERM stopped the C loop
             # Not saved: `figures` would take a truncated run for a complete one, and
             # compressing a long run's samples takes longer than the second an interrupt has.
@@ -171,18 +176,22 @@ def _run_all(args: argparse.Namespace, variants: list[str], noise_levels: list[f
         saved.append(name)
         interrupts.keep(f"{k} of {len(jobs)} runs saved in {out}/ ({', '.join(saved)}); "
                         "summary.csv not written")
+    progress.finish()
     interrupts.keep(f"{len(jobs)} of {len(jobs)} runs saved in {out}/; summary.csv not "
                     "written")
     return results, noise_runs
 
 
 def _summarize(results: dict[str, SimulationResult], noise_runs: dict[float, SimulationResult],
-               out: Path) -> int:
+               out: Path, after: bool = False) -> int:
+    """The runs' tables, estimates and summary.csv (on stdout; a blank line first `after` an
+    earlier output, the demo's model)."""
     from .report import format_estimates, format_table, is_paper_robot, write_csv
 
     runs = list(results.values()) + list(noise_runs.values())
-    for r in results.values():
-        print()
+    for k, r in enumerate(results.values()):
+        if k or after:
+            print()
         if r.t.size:
             print(format_table(r))
         else:  # stopped in its first period: nothing was logged to summarize
@@ -241,7 +250,8 @@ def _draw(results: dict[str, SimulationResult], noise_runs: dict[float, Simulati
 
     interrupts.keep(f"the runs are saved in {out}/; the figures were being drawn there (those "
                     "written are complete)")
-    return save_all(results, noise_runs, out, formats=formats)
+    with reporting.working(f"drawing the figures into {out}/", logger=_log):
+        return save_all(results, noise_runs, out, formats=formats)
 
 
 def noise_levels(args: argparse.Namespace) -> list[float]:
@@ -356,7 +366,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     cmd_model(args)
     print()
     results, noise_runs = _run_all(args, list(VARIANTS), noise_levels(args))
-    status = _summarize(results, noise_runs, args.out)
+    status = _summarize(results, noise_runs, args.out, after=True)
     runs = list({(r.variant, r.noise): r for r in [*results.values(), *noise_runs.values()]
                  }.values())  # the noise study's run at the scenario's noise once
     if all(is_paper_robot(r) for r in runs):
@@ -456,13 +466,15 @@ def cmd_study(args: argparse.Namespace) -> int:
               "the 2RPU-2SPR's; this robot: generic metrics")
     for p in skipped:
         print(f"skipped: {p.name}: {p.skip_reason(model)}")
-    start = time.perf_counter()
+    bar = reporting.Progress("study", None, interval=2.0, logger=_log)
 
     def progress(k: int, total: int) -> None:
-        print(f"  [{k}/{total}] {time.perf_counter() - start:.0f} s", flush=True)
+        bar.total = total
+        bar.update(k, f"[{k}/{total}] points x seeds, {bar.elapsed:.0f} s", force=k == total)
 
-    st = study.run(points, range(1, args.seeds + 1), args.config, args.duration,
-                   args.workers, progress, library=args.library)
+    with bar:
+        st = study.run(points, range(1, args.seeds + 1), args.config, args.duration,
+                       args.workers, progress, library=args.library)
     text = study.format_run(st)
     print(text)
     written = []

@@ -8,6 +8,7 @@ import argparse
 import contextlib
 import fnmatch
 import importlib.util
+import logging
 import os
 import shutil
 import tempfile
@@ -20,8 +21,10 @@ from types import ModuleType
 
 from prm_sync import config, fileio, units
 
-from . import interrupts
+from . import interrupts, reporting
 from .cli_common import CommandError, load_model, writable_dir
+
+_log = logging.getLogger(__name__)
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
@@ -283,15 +286,16 @@ def cmd_generate(args: argparse.Namespace) -> int:
     # or a failure leaves `out` as it was.
     with _staged(out, created=not existed) as stage:
         try:
-            kernels = generate(cfg, stage)
+            with reporting.working(f"generating the C of {cfg.source}", logger=_log):
+                kernels = generate(cfg, stage)
         except RuntimeError as exc:  # CodegenError: something the emitter cannot write
             raise CommandError(f"{cfg.source}: {exc}") from None
         for k in kernels:
             print(f"  {k.name:32s} {k.op_total:6d} ops  {k.n_temps:4d} temporaries")
         if not args.no_build:
-            print(f"compiling {out}/ ...", flush=True)
             try:
-                ext = out / library.compile_model(stage).name
+                with reporting.working(f"compiling {out}/", logger=_log):
+                    ext = out / library.compile_model(stage).name
             except CompileError as exc:  # the compiler's output, without a traceback
                 raise CommandError(str(exc)) from None
     print(f"wrote {out}/ in {time.perf_counter() - start:.2f} s "
@@ -386,7 +390,8 @@ def cmd_export(args: argparse.Namespace) -> int:
 
             cfg = config.load(args.config)
             generated = Path(tmp)
-            generate(cfg, generated)
+            with reporting.working(f"generating the C of {cfg.source}", logger=_log):
+                generate(cfg, generated)
         try:
             written = export(args.out, generated, prefix=args.prefix, cfg=cfg)
         except ExportError as exc:
@@ -448,7 +453,7 @@ def cmd_excitation(args: argparse.Namespace) -> int:
     interrupts.keep(f"nothing written to {args.out}")
     traj = excitation.design(cfg, harmonics=args.harmonics, period=args.period,
                              samples=args.samples, max_iter=args.max_iter, seed=args.seed,
-                             verbose=args.verbose)
+                             verbose=getattr(args, "verbose", 0) > 0)
     fileio.write_text(args.out, traj.to_toml())
     scaled = traj.info.get("scaled_to_fit")
     print(f"IPOPT: {traj.info['ipopt_status']}; condition number of the stacked base regressor "

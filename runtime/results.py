@@ -190,6 +190,55 @@ def read_npz(path: str | Path, what: str, names: Iterable[str] | None = None, *,
     return out
 
 
+#: The unit of a standard parameter by its name's prefix (`prm_sync.theta_layout`), for a
+#: prismatic actuator; a rotary one's friction is per radian (`theta_units_of`).
+_PREFIX_UNITS = {"m": "kg", "mx": "kg m", "my": "kg m", "mz": "kg m", "Ixx": "kg m^2",
+                 "Iyy": "kg m^2", "Izz": "kg m^2", "Ixy": "kg m^2", "Ixz": "kg m^2",
+                 "Iyz": "kg m^2", "Db": "N m s/rad", "Dp": "N m s/rad"}
+
+
+def theta_units_of(names: Iterable[str], actuator_units: tuple[str, ...]) -> tuple[str, ...]:
+    """The units of standard parameters from their names alone (for results saved without
+    their ``theta_units``): "" where the name does not tell (a linear actuator's Ia is a
+    rotor's inertia, kg m^2, or a direct drive's moving mass, kg).
+
+    Parameters
+    ----------
+    names : iterable of str
+        Standard parameter names, ``PREFIX_BODY`` (e.g. "m_platform", "Fv_1").
+    actuator_units : tuple of str
+        "m" or "rad" per actuator (the friction's units).
+
+    Returns
+    -------
+    tuple of str
+
+    Examples
+    --------
+    >>> from prm_sync.results import theta_units_of
+    >>> theta_units_of(["m_platform", "Ixx_platform", "Fv_1", "Ia_1"], ("rad",))
+    ('kg', 'kg m^2', 'N m s/rad', 'kg m^2')
+    """
+    out = []
+    actuators = 0  # the actuator block Ia, Fv, Fc, Fo of each limb in turn
+    for name in names:
+        prefix = name.split("_", 1)[0]
+        if prefix == "Ia":
+            actuators += 1
+        u = actuator_units[actuators - 1] if 0 < actuators <= len(actuator_units) else ""
+        if prefix in _PREFIX_UNITS:
+            out.append(_PREFIX_UNITS[prefix])
+        elif prefix == "Ia":
+            out.append("kg m^2" if u == "rad" else "")
+        elif prefix == "Fv" and u:
+            out.append(units.viscous(u))
+        elif prefix in ("Fc", "Fo") and u:
+            out.append(units.effort(u))
+        else:
+            out.append("")
+    return tuple(out)
+
+
 @lru_cache(maxsize=1)
 def _builtin_meta() -> Any:
     from .library import builtin_meta
@@ -291,6 +340,10 @@ class SimulationResult(SeriesAccess):
     #: Unit of each actuated coordinate, "m" or "rad" (empty: all "m", as results saved
     #: before this field); the efforts' are "N" and "N m" (`effort_units`).
     actuator_units: tuple[str, ...] = ()
+    #: Unit of each standard parameter, "kg", "kg m", "kg m^2", "N s/m", ...
+    #: (`prm_sync.identification.parameter_units`; empty in results saved before this field:
+    #: then inferred from the names, `theta_units_of`).
+    theta_units: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.actuator_units:
@@ -306,6 +359,8 @@ class SimulationResult(SeriesAccess):
             self.base_names = tuple(_builtin_meta().BASE_NAMES)
             self.base_independent = tuple(_builtin_meta().BASE_INDEPENDENT)
             self.base_P = np.array(_builtin_meta().BASE_P)
+        if len(self.theta_units) != len(self.theta_names):
+            self.theta_units = theta_units_of(self.theta_names, self.actuator_units)
 
     def base_parameters(self, theta: Any) -> np.ndarray:
         """The base parameters beta = P theta, with the map of the model that ran.
@@ -463,6 +518,106 @@ class SimulationResult(SeriesAccess):
         err: np.ndarray = self.series["tau_a"] - self.series["tau_a_d"]
         return err
 
+    def to_dataframe(self) -> Any:
+        """The time series as a pandas DataFrame: one column per component, the time as index.
+
+        Columns are named ``SERIES_COMPONENT [UNIT]`` (`prm_sync.result_data.columns`):
+        ``X_z [m]``, ``Xdot_alpha [rad/s]``, ``tau_a_1 [N]`` (``[N m]`` for a crank),
+        ``theta_hat_m_platform [kg]``; the index is ``t [s]``. The values are the result's own
+        arrays (``df["X_z [m]"]`` equals ``r.X[:, 0]``); ``df.attrs`` holds how the run was
+        made and how it ended (`prm_sync.result_data.metadata`).
+
+        Returns
+        -------
+        pandas.DataFrame
+
+        Raises
+        ------
+        prm_sync.result_data.MissingExtra
+            Without pandas (``pip install 'prm-sync[data]'``).
+
+        Examples
+        --------
+        >>> from prm_sync import simulate
+        >>> df = simulate(duration=0.05).to_dataframe()          # doctest: +SKIP
+        >>> df.index.name, list(df.columns[:3]), df.attrs["controller"]  # doctest: +SKIP
+        ('t [s]', ['X_z [m]', 'X_alpha [rad]', 'X_beta [rad]'], 'AS-SMC')
+        """
+        from .result_data import to_dataframe
+
+        return to_dataframe(self)
+
+    def to_xarray(self) -> Any:
+        """The time series as an xarray Dataset: one variable per series, with dimensions.
+
+        Each series is a variable over ``t`` and its components' dimension: ``coordinate``
+        (the task coordinates' names), ``actuator`` (1, 2, ...) or ``parameter`` (the
+        standard parameters' names; ``base_parameter`` and the variable ``beta_hat`` under the
+        base law); its ``units`` attribute is the unit, or the components' units joined by
+        ", " where they differ (``X``: "m, rad, rad"). The Dataset's attributes say how the
+        run was made and how it ended.
+
+        Returns
+        -------
+        xarray.Dataset
+
+        Raises
+        ------
+        prm_sync.result_data.MissingExtra
+            Without xarray (``pip install 'prm-sync[data]'``).
+
+        Examples
+        --------
+        >>> from prm_sync import simulate
+        >>> ds = simulate(duration=0.05).to_xarray()             # doctest: +SKIP
+        >>> ds["X"].sel(coordinate="alpha").attrs["units"], ds["tau_a"].dims  # doctest: +SKIP
+        ('m, rad, rad', ('t', 'actuator'))
+        """
+        from .result_data import to_xarray
+
+        return to_xarray(self)
+
+    def write_series(self, path: str | Path, fmt: str | None = None) -> Path:
+        """Write the time series as CSV or Parquet (what ``prm-sync series`` writes).
+
+        The columns of `to_dataframe`, with the time first as the column ``t [s]``. CSV needs
+        nothing more (each number in the shortest form that reads back to the same double);
+        Parquet needs pyarrow (the ``parquet`` extra) and keeps the run's metadata as JSON
+        under the schema's key ``prm_sync``. Written atomically (`prm_sync.fileio`).
+
+        Parameters
+        ----------
+        path : str or Path
+            The file.
+        fmt : {"csv", "parquet"}, optional
+            Default: from the suffix of `path` (.csv, .parquet or .pq).
+
+        Returns
+        -------
+        Path
+            `path`.
+
+        Raises
+        ------
+        ValueError
+            For another format, or a name that does not tell it.
+        prm_sync.result_data.MissingExtra
+            For Parquet without pyarrow.
+
+        Examples
+        --------
+        >>> import csv, pathlib, tempfile
+        >>> from prm_sync import simulate
+        >>> r = simulate(duration=0.05)
+        >>> path = r.write_series(pathlib.Path(tempfile.mkdtemp()) / "run.csv")
+        >>> rows = list(csv.reader(path.open()))
+        >>> rows[0][:3], len(rows) - 1 == len(r.t), float(rows[1][1]) == r.X[0, 0]
+        (['t [s]', 'X_z [m]', 'X_alpha [rad]'], True, True)
+        """
+        from .result_data import write_series
+
+        return write_series(self, path, fmt)
+
     def save(self, path: str | Path) -> None:
         """Write the result to a compressed ``.npz`` file (read it back with `load`).
 
@@ -498,7 +653,8 @@ class SimulationResult(SeriesAccess):
             base_independent=np.array(self.base_independent, dtype=np.int64),
             base_P=self.base_P, task_coordinates=np.array(self.task_coordinates),
             coordinate_units=np.array(self.coordinate_units),
-            actuator_units=np.array(self.actuator_units)).items()}
+            actuator_units=np.array(self.actuator_units),
+            theta_units=np.array(self.theta_units)).items()}
         with fileio.atomic_path(fileio.npz_path(path)) as tmp:
             # One mapping: numpy's stub would match a ** of arrays against allow_pickle.
             arrays: dict[str, Any] = {**meta, **self.series}
@@ -627,6 +783,12 @@ class SimulationResult(SeriesAccess):
                 raise ModelError(f"{where}: entry 'actuator_units' = {list(au)}: expected "
                                  f"{n_q} of {', '.join(units.UNITS)}")
             names["actuator_units"] = au
+        if "theta_units" in d:
+            tu = tuple(str(s) for s in get("theta_units", None, "U"))
+            if len(tu) != theta.size:
+                raise ModelError(f"{where}: entry 'theta_units': {len(tu)} units for "
+                                 f"{theta.size} parameters")
+            names["theta_units"] = tu
         return cls(variant=variant, period=period, noise=noise, seed=seed,
                    theta=theta.astype(float),
                    series=series, status=integer("status"),

@@ -450,7 +450,15 @@ class RunPlan:
             theta_names=tuple(model.library.meta.THETA_NAMES), base_names=base.names,
             base_independent=base.independent, base_P=base.P,
             task_coordinates=model.task_coordinates, coordinate_units=model.coordinate_units,
-            actuator_units=model.actuator_units)
+            actuator_units=model.actuator_units, theta_units=_theta_units(model))
+
+
+def _theta_units(model: Model) -> tuple[str, ...]:
+    """The units of the model's standard parameters, saved with each result (its table's
+    column names: `prm_sync.result_data`)."""
+    from .identification.regression import parameter_units
+
+    return parameter_units(model)[0]
 
 
 def run_plans(plans: list[RunPlan], stop: Stop | None = None) -> list[int]:

@@ -558,9 +558,11 @@ def test_sigint_during_simulate_leaves_earlier_or_complete_files(tmp_path):
                 time.sleep(rng.uniform(0.3, 2.0))
             elif kind == "save":
                 k = rng.randint(1, 3)
-                for _ in range(k):
-                    line = proc.stdout.readline()
-                    assert line.startswith("["), line  # "[k/3] simulating ... 0.2 s, ..."
+                ended = 0  # progress is on stderr: "[k/3] simulating ...", then "[k/3] X: ..."
+                while ended < k:
+                    line = proc.stderr.readline()
+                    assert line.startswith("["), line
+                    ended += "simulating" not in line
                 time.sleep(rng.uniform(0.0, 0.08))
             else:  # summary.csv is written (about 40 ms) right after the estimates are printed
                 for line in proc.stdout:
@@ -577,7 +579,7 @@ def test_sigint_during_simulate_leaves_earlier_or_complete_files(tmp_path):
         state = _check_folder(out, earlier)
         if kind == "save":
             # stopped in the writing of run k: no later run started, no summary written
-            assert "simulating" not in stdout and "wrote" not in stdout, (k, stdout, stderr)
+            assert "simulating" not in stderr and "wrote" not in stdout, (k, stdout, stderr)
             later = [f"{v}.npz" for v in VARIANTS[k:]]
             assert all(state[f] == "earlier" for f in later + ["summary.csv"]), (k, state)
             assert all(state[f"{v}.npz"] == "new" for v in VARIANTS[:k - 1]), (k, state)

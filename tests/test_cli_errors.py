@@ -257,11 +257,12 @@ def test_environment_is_clean():
 def test_a_reader_that_leaves_ends_the_command_quietly_with_141(tmp_path):
     """`prm-sync simulate ... | head -1`: the reader closes the pipe after one line; the
     command ends as a SIGPIPE would end it (141), without `error: Broken pipe` or a
-    traceback."""
+    traceback. The first line of stdout is a result (the summary's first line: progress goes
+    to stderr), and -q leaves stderr empty."""
     p = subprocess.Popen([sys.executable, "-m", "prm_sync", "simulate", "--controller", "all",
-                          "--duration", "0.3", "--out", str(tmp_path / "out")],
+                          "--duration", "0.3", "--out", str(tmp_path / "out"), "-q"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert p.stdout.readline().startswith("[1/3] simulating AS-SMC")
+    assert p.stdout.readline().startswith("AS-SMC: completed")  # its table's title
     p.stdout.close()
     err = p.stderr.read()
     assert p.wait(timeout=120) == 141 and err == "", err

@@ -245,25 +245,31 @@ class Identification:
         >>> idn.identify_log(model, log).table().splitlines()[1].split()
         ['m_platform', 'kg', '12.75', '...', '12.75']
         """
+        from ..reporting import wrap_table
+
         names = self.names or tuple(f"beta[{i}]" for i in range(self.beta.size))
         units = self.units or ("",) * self.beta.size
-        head = f"{'base parameter':<56}{'unit':<8}{'LS estimate':>12}{'std err':>10}"
+        head = ["base parameter", "unit", "LS estimate", "std err"]
+        widths = [56, 11, 12, 10]
         cons = self.consistent.beta if self.consistent is not None else None
         if cons is not None:
-            head += f"{'consistent':>12}"
+            head.append("consistent")
+            widths.append(12)
         if reference is not None:
-            head += f"{'configured':>12}{'(LS-cfg)/se':>12}"
-        lines = [head]
+            head += ["configured", "(LS-cfg)/se"]
+            widths += [12, 12]
+        rows = []
         for i, name in enumerate(names):
-            row = (f"{name[:55]:<56}{units[i]:<8}{self.beta[i]:>12.5g}"
-                   f"{self.std_error[i]:>10.3g}")
+            row = [name, units[i], f"{self.beta[i]:.5g}", f"{self.std_error[i]:.3g}"]
             if cons is not None:
-                row += f"{cons[i]:>12.5g}"
+                row.append(f"{cons[i]:.5g}")
             if reference is not None:
                 z = ((self.beta[i] - reference[i]) / self.std_error[i] if self.std_error[i]
                      else 0.0)
-                row += f"{reference[i]:>12.5g}{z:>12.2f}"
-            lines.append(row)
+                row += [f"{reference[i]:.5g}", f"{z:.2f}"]
+            rows.append(row)
+        # A long name (a base parameter regrouping many) wraps onto further lines, indented.
+        lines = wrap_table(head, rows, widths, "<<" + ">" * (len(widths) - 2)).splitlines()
         lines.append(f"{self.method} log, {self.n_samples} samples; condition number "
                      f"{self.cond:.4g} (unit columns {self.cond_scaled:.4g}); residual RMS "
                      f"{np.array2string(self.residual_rms, precision=3)} "

@@ -4,10 +4,12 @@ prm_sync.cli, `add_sweep_options`)."""
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from pathlib import Path
 from typing import Any
 
+from .. import reporting
 from .clusters import (
     KINDS,
     TLSFiles,
@@ -31,6 +33,8 @@ from .figures import draw_figures
 from .runs import count_runs, iter_tasks, task_layout
 from .spec import SpecError, load_spec
 from .table import open_table
+
+_log = logging.getLogger(__name__)
 
 
 def add_sweep_options(sweep: argparse.ArgumentParser) -> None:
@@ -145,7 +149,7 @@ def _dry_run(args: argparse.Namespace, spec: Any, plan: dict[str, Any], tls: TLS
           f"run(s) already; nothing is run (--dry-run)")
     if args.scheduler is not None:
         if (warning := scheduler_warning(args.scheduler)) is not None:
-            print(warning, file=sys.stderr)
+            _log.warning(warning)
         secure = scheduler_security(args.scheduler, tls) is not None
         print(f"scheduler: {args.scheduler} ({'TLS' if secure else 'no TLS'}), not contacted")
     elif args.workers == 0:
@@ -201,11 +205,12 @@ def cli_sweep(args: argparse.Namespace) -> int:
     if opts.get("dry_run"):
         return _dry_run(args, spec, plan, tls)
     cluster = None
+    log = reporting.LogStream(_log)  # progress and messages: on stderr, silenced by -q
     if plan["kind"] != "local":
         shared = str(Path(args.out).parent.resolve())
 
         def cluster() -> Any:
-            return start_cluster(plan, tls, shared, log=sys.stderr)
+            return start_cluster(plan, tls, shared, log=log)
     try:
         if args.workers != 0 or args.scheduler is not None or cluster is not None:
             import_distributed()
@@ -213,14 +218,14 @@ def cli_sweep(args: argparse.Namespace) -> int:
                             retry_errors=args.retry_errors,
                             series_dir=getattr(args, "series", None), tls=tls,
                             cluster=cluster, chunk=opts.get("chunk"),
-                            run_timeout=opts.get("run_timeout", DEFAULT_RUN_TIMEOUT))
+                            run_timeout=opts.get("run_timeout", DEFAULT_RUN_TIMEOUT), log=log)
     except DaskMissing as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     counts = ", ".join(f"{k}: {v}" for k, v in sorted(summary["statuses"].items()))
-    print(f"sweep: wrote {summary['submitted']} rows to {args.out}"
-          + (f" ({counts})" if counts else "")
-          + f"; {summary['skipped']} were already there", file=sys.stderr)
+    _log.info(f"sweep: wrote {summary['submitted']} rows to {args.out}"
+              + (f" ({counts})" if counts else "")
+              + f"; {summary['skipped']} were already there")
     early = {s: n for s, n in summary["statuses"].items() if n and s != "completed"}
     if early:  # exit 1, as for every command where a run stopped early
         print(f"error: {sum(early.values())} of the {summary['submitted']} runs stopped early ("

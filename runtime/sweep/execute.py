@@ -337,9 +337,13 @@ class Progress:
         status = ("completed" if ok else row.get("reason", "") if row["status"] != "error"
                   else f"error: {row.get('reason', '')}")
         width = len(str(self.total))
-        print(f"[{self.done:>{width}}/{self.total}] {what} seed={row['seed']}: "
-              f"{status} ({rate:.2f} runs/s, ETA {_duration(eta)})", file=self.stream,
-              flush=True)
+        line = (f"[{self.done:>{width}}/{self.total}] {what} seed={row['seed']}: "
+                f"{status} ({rate:.2f} runs/s, ETA {_duration(eta)})")
+        bar = getattr(self.stream, "progress", None)  # a prm_sync.reporting.LogStream
+        if bar is not None:  # a bar on a terminal; a run that did not complete kept above it
+            bar(self.done, self.total, line, keep=not ok)
+        else:
+            print(line, file=self.stream, flush=True)
 
 
 def _duration(seconds: float) -> str:
