@@ -156,9 +156,10 @@ def _run_all(args: argparse.Namespace, variants: list[str], noise_levels: list[f
             overrides["noise"] = noise
         r = simulate(model, settings, **overrides)
         interrupted = r.status == Status.ERR_INTERRUPTED
-        _log.info(f"[{k}/{len(jobs)}] {what}: {time.perf_counter() - start:.2f} s, "
-                  + (f"interrupted at t = {r.stop_time:g} s" if interrupted else r.reason))
-        if interrupted:  # SIGINT/SIGTERM stopped the C loop
+        if not interrupted:  # an interrupted run: the one line of `interrupts` tells it
+            _log.info(f"[{k}/{len(jobs)}] {what}: {time.perf_counter() - start:.2f} s, "
+                      f"{r.reason}")
+        else:  # SIGINT/SIGTERM stopped the C loop
             # Not saved: `figures` would take a truncated run for a complete one, and
             # compressing a long run's samples takes longer than the second an interrupt has.
             interrupts.keep(f"{what} stopped at t = {r.stop_time:g} s, not saved; {k - 1} of "

@@ -415,7 +415,8 @@ def test_three_concurrent_sqlite_writers(tmp_path):
     ids = [r for r, _ in db_rows(out)]
     assert len(ids) == len(set(ids)) == 40
     assert set(ids) == {t["run_id"] for t in sweep.expand(sweep.load_spec(spec))}
-    assert sum(int(err.split("sweep: wrote ")[1].split()[0]) for _, err in results) == 40
+    # the summary line is the result, on stdout
+    assert sum(int(out.split("sweep: wrote ")[1].split()[0]) for out, _ in results) == 40
 
 
 def test_kill_9_mid_sweep_then_resume_runs_only_the_missing(tmp_path):

@@ -188,9 +188,11 @@ def cli_sweep(args: argparse.Namespace) -> int:
     >>> _ = (tmp / "spec.toml").write_text("[fixed]\\nduration = 0.05\\n")
     >>> args = argparse.Namespace(spec=tmp / "spec.toml", out=tmp / "t.csv", scheduler=None,
     ...                           workers=0, retry_errors=False, series=None)
-    >>> with contextlib.redirect_stderr(io.StringIO()):
-    ...     cli_sweep(args)
-    0
+    >>> with contextlib.redirect_stdout(io.StringIO()) as out, \\
+    ...         contextlib.redirect_stderr(io.StringIO()):
+    ...     code = cli_sweep(args)
+    >>> code, out.getvalue().split(" (")[0] == f"sweep: wrote 1 rows to {tmp / 't.csv'}"
+    (0, True)
     """
     if args.workers is not None and args.workers < 0:
         raise SpecError(f"--workers {args.workers}: must be 0 (in process) or more")
@@ -223,9 +225,10 @@ def cli_sweep(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     counts = ", ".join(f"{k}: {v}" for k, v in sorted(summary["statuses"].items()))
-    _log.info(f"sweep: wrote {summary['submitted']} rows to {args.out}"
-              + (f" ({counts})" if counts else "")
-              + f"; {summary['skipped']} were already there")
+    # the result, on stdout (the runs' progress above went to stderr)
+    print(f"sweep: wrote {summary['submitted']} rows to {args.out}"
+          + (f" ({counts})" if counts else "")
+          + f"; {summary['skipped']} were already there", flush=True)
     early = {s: n for s, n in summary["statuses"].items() if n and s != "completed"}
     if early:  # exit 1, as for every command where a run stopped early
         print(f"error: {sum(early.values())} of the {summary['submitted']} runs stopped early ("
