@@ -305,7 +305,8 @@ def test_the_cli_names_the_destination_of_a_full_disk(tmp_path):
     err = io.StringIO()
     with disk_full_under(out), contextlib.redirect_stdout(io.StringIO()), \
             contextlib.redirect_stderr(err):
-        code = main(["simulate", "--controller", "smc", "--duration", "0.05", "--out", str(out)])
+        code = main(["simulate", "--controller", "smc", "--duration", "0.05", "--out", str(out),
+                     "-q"])  # -q: the error alone on stderr (no progress lines)
     assert code == 2, err.getvalue()
     assert err.getvalue().strip() == f"error: {out / 'smc.npz'}: {ENOSPC_TEXT}"
     assert _listing(out) == earlier

@@ -610,7 +610,7 @@ def test_the_command_line_prints_the_reason_and_exits_non_zero(tmp_path):
     res = cli("--controller", "smc", "--noise", "5000", "--duration", "0.1")
     assert res.returncode == 1, res.stderr
     assert "stopped early (PRM_ERR_SATURATED)" in res.stderr and "force_max" in res.stderr
-    assert "PRM_ERR_SATURATED" in res.stdout  # the progress line and the table say it too
+    assert "PRM_ERR_SATURATED" in res.stdout  # the table says it (the progress: on stderr)
     res = cli("--controller", "smc", "--duration", "-1")
     assert res.returncode == 2 and "duration" in res.stderr
     weak = tmp_path / "weak.toml"
