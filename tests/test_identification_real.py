@@ -260,9 +260,9 @@ def test_the_cli_identifies_and_writes_the_friction(geared, exact, tmp_path):
     code, out, err = cli("identify", path, *lib, "--validate", held, "--save",
                          tmp_path / "theta.npz")
     assert code == 0, err
-    # The table's columns: the base parameter's definition (56 characters), unit (8), LS
-    # estimate (12), ...
-    rows = {line.split()[0]: (line[56:64].strip(), line[64:76]) for line in out.splitlines()
+    # The table's columns: the base parameter's definition (56 characters, a longer one
+    # wrapped onto further lines), unit (11: "N m s/rad" fits), LS estimate (12), ...
+    rows = {line.split()[0]: (line[56:67].strip(), line[67:79]) for line in out.splitlines()
             if line.strip()}
     for limb in ("1", "2", "3"):
         assert rows[f"Fc_{limb}"][0] == "N"

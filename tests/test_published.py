@@ -177,15 +177,26 @@ def test_identify_prints_the_estimates_and_saves_them_for_simulate(tmp_path):
     assert status == 0, stdout[-2000:]
     lines = stdout.splitlines()
     assert lines[0].startswith("base parameter") and "configured" in lines[0]
-    rows = lines[1:1 + model.n_base]
+    end = next(k for k, line in enumerate(lines) if line.startswith("exact log"))
+    # a base parameter's row; a long definition goes on over further lines, indented
+    rows = [line for line in lines[1:end] if not line.startswith(" ")]
+    assert len(rows) == model.n_base, lines[:end]
+    names: list[str] = []  # each definition whole (the longest, 68 characters, wraps)
+    for line in lines[1:end]:
+        if line.startswith(" "):
+            names[-1] += " " + line[:56].strip()
+        else:
+            names.append(line[:56].strip())
+    assert [n.replace(" ", "") for n in names] == [
+        n.replace(" ", "") for n in model.library.meta.BASE_NAMES]
     beta = model.base_parameters()
     for i, row in enumerate(rows):  # columns: LS estimate, std err, consistent, configured
         ls, _, consistent, configured = (float(row[a:b]) for a, b in
-                                         ((64, 76), (76, 86), (86, 98), (98, 110)))
+                                         ((67, 79), (79, 89), (89, 101), (101, 113)))
         assert configured == pytest.approx(beta[i], rel=5e-5, abs=0)  # printed to 5 digits
         assert ls == pytest.approx(beta[i], rel=1e-4, abs=0), row  # exact: equal to 5 digits
         assert consistent == pytest.approx(beta[i], rel=1e-4, abs=0), row
-    summary = lines[1 + model.n_base]
+    summary = lines[end]
     m = re.fullmatch(r"exact log, 8000 samples; condition number (\S+) \(unit columns (\S+)\);"
                      r" residual RMS .*", summary)
     assert m, summary

@@ -583,3 +583,16 @@ def test_stdout_of_a_library_call_is_untouched(capsys):
         p.update(1, "one")
         p.finish("done")
     assert err.getvalue() == "" and capsys.readouterr().out == ""
+
+
+def test_series_without_pyarrow_names_the_extra(run, tmp_path, monkeypatch, capsys):
+    npz = tmp_path / "run.npz"
+    run.save(npz)
+    monkeypatch.setitem(sys.modules, "pyarrow", None)
+    monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)
+    assert cli.main(["series", str(npz), "--out", str(tmp_path / "r.parquet")]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err == (f"error: --out {tmp_path / 'r.parquet'}: Parquet output needs "
+                            "pyarrow, which is not installed: pip install 'prm-sync[parquet]'\n")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.npz"]

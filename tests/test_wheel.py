@@ -219,6 +219,19 @@ def test_the_installed_package_works_outside_the_tree(installed, tmp_path):
               cwd=tmp_path, env=env)
     assert res.returncode == 0, res.stderr
     assert "m_platform" in res.stdout
+    # the run's time series as data: CSV with nothing more; Parquet needs pyarrow (an extra)
+    out = cli("series", "runs/high_frequency.npz", "--out", "runs/hf.csv", "-q")
+    assert out.startswith("wrote runs/hf.csv (500 samples, ")
+    assert (tmp_path / "runs" / "hf.csv").read_text().startswith("t [s],X_z [m],X_alpha [rad],")
+    has_arrow = run([str(bin_ / "python"), "-c", "import pyarrow"], cwd=tmp_path,
+                    env=env).returncode == 0
+    res = run([str(bin_ / "prm-sync"), "series", "runs/high_frequency.npz", "--out",
+               "runs/hf.parquet"], cwd=tmp_path, env=env)
+    if has_arrow:
+        assert res.returncode == 0, res.stderr
+    else:
+        assert res.returncode == 2 and res.stderr.startswith("error: --out runs/hf.parquet: ")
+        assert "pip install 'prm-sync[parquet]'" in res.stderr and "Traceback" not in res.stderr
     code = ("from prm_sync import simulate\nimport prm_sync, sys\n"
             "r = simulate(duration=0.2, parameters='base')\n"
             "assert r.ok and r.beta_hat.shape[1] == r.base_P.shape[0], r.reason\n"
