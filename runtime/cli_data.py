@@ -13,7 +13,22 @@ from .result_data import FORMATS, MissingExtra, columns, series_format, write_cs
 
 
 def add_series(sub: Any) -> None:
-    """The ``series`` subcommand's parser."""
+    """Add the ``series`` subcommand to the command line's subparsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        ``parser.add_subparsers()`` of `prm_sync.cli.build_parser`.
+
+    Examples
+    --------
+    >>> import argparse
+    >>> from prm_sync.cli_data import add_series
+    >>> parser = argparse.ArgumentParser(prog="prm-sync")
+    >>> add_series(parser.add_subparsers(dest="command"))
+    >>> parser.parse_args(["series", "run.npz", "--out", "run.csv"]).out
+    'run.csv'
+    """
     p = sub.add_parser(
         "series", help="a saved result's time series as CSV or Parquet (one column per "
         "component, with units)",

@@ -132,11 +132,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     >>> tmp = pathlib.Path(tempfile.mkdtemp())
     >>> spec = '[fixed]\\nduration = 0.05\\n[grid]\\nnoise = [0.0, 5.0]\\n'
     >>> _ = (tmp / "spec.toml").write_text(spec)
-    >>> with contextlib.redirect_stderr(io.StringIO()):
+    >>> with contextlib.redirect_stderr(io.StringIO()), \\
+    ...         contextlib.redirect_stdout(io.StringIO()) as out:
     ...     code = main(["sweep", str(tmp / "spec.toml"), "--workers", "0",
     ...                  "--out", str(tmp / "sweep.csv")])
-    >>> code, len((tmp / "sweep.csv").read_text().splitlines())
-    (0, 3)
+    >>> summary = out.getvalue().split(" (")[0]              # the result, on stdout
+    >>> code, len((tmp / "sweep.csv").read_text().splitlines()), summary.split(" to ")[0]
+    (0, 3, 'sweep: wrote 2 rows')
     """
     from .sweep import cli_sweep
 
@@ -169,7 +171,8 @@ def cmd_sweep_figures(args: argparse.Namespace) -> int:
     >>> tmp = pathlib.Path(tempfile.mkdtemp())
     >>> spec = '[fixed]\\nduration = 0.05\\n[grid]\\nnoise = [0.0, 5.0]\\n'
     >>> _ = (tmp / "spec.toml").write_text(spec)
-    >>> with contextlib.redirect_stderr(io.StringIO()):
+    >>> with contextlib.redirect_stderr(io.StringIO()), \\
+    ...         contextlib.redirect_stdout(io.StringIO()):
     ...     _ = main(["sweep", str(tmp / "spec.toml"), "--workers", "0",
     ...               "--out", str(tmp / "sweep.csv")])
     >>> with contextlib.redirect_stdout(io.StringIO()) as out:

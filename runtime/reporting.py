@@ -109,6 +109,22 @@ class StderrHandler(logging.Handler):
         self.setFormatter(_Formatter())
 
     def emit(self, record: logging.LogRecord) -> None:
+        """Write the record's line (a bar on the terminal cleared first).
+
+        Parameters
+        ----------
+        record : logging.LogRecord
+
+        Examples
+        --------
+        >>> import contextlib, io, logging
+        >>> from prm_sync.reporting import StderrHandler
+        >>> record = logging.LogRecord("prm_sync", logging.ERROR, "", 0, "no disk", None, None)
+        >>> with contextlib.redirect_stderr(io.StringIO()) as err:
+        ...     StderrHandler().emit(record)
+        >>> err.getvalue()
+        'error: no disk\\n'
+        """
         try:
             text = self.format(record)
             with _LOCK:
@@ -278,6 +294,18 @@ class Progress:
             What is being done now (kept until the next note).
         force : bool, optional
             Off a terminal: log the line whatever the interval.
+
+        Examples
+        --------
+        >>> import contextlib, io
+        >>> from prm_sync import reporting
+        >>> with contextlib.redirect_stderr(io.StringIO()) as err, reporting.configured():
+        ...     p = reporting.Progress("sweep", 4, interval=60)
+        ...     p.update(1, "run 1")                # the first line
+        ...     p.update(2, "run 2")                # within the interval: not shown
+        ...     p.update(3, "run 3", force=True)    # shown whatever the interval
+        >>> err.getvalue().splitlines()
+        ['sweep: run 1', 'sweep: run 3']
         """
         if done is not None:
             self.done = done
@@ -301,6 +329,15 @@ class Progress:
         ----------
         note : str, optional
             How it ended, e.g. "converged in 12 iterations".
+
+        Examples
+        --------
+        >>> import contextlib, io
+        >>> from prm_sync import reporting
+        >>> with contextlib.redirect_stderr(io.StringIO()) as err, reporting.configured():
+        ...     reporting.Progress("compile", None).finish("done in 3 s")
+        >>> err.getvalue()
+        'compile: done in 3 s\\n'
         """
         if self.bar:
             with _LOCK:
@@ -404,7 +441,28 @@ class LogStream:
         self._bar: Progress | None = None
 
     def write(self, text: str) -> int:
-        """Log each complete line of `text` (the rest waits for its newline)."""
+        """Log each complete line of `text` (the rest waits for its newline).
+
+        Parameters
+        ----------
+        text : str
+
+        Returns
+        -------
+        int
+            ``len(text)``, as a text stream's write.
+
+        Examples
+        --------
+        >>> import contextlib, io
+        >>> from prm_sync import reporting
+        >>> stream = reporting.LogStream()
+        >>> with contextlib.redirect_stderr(io.StringIO()) as err, reporting.configured():
+        ...     n = stream.write("half a ")
+        ...     n = stream.write("line\\nerror: a failed run\\n")
+        >>> err.getvalue().splitlines()
+        ['half a line', 'error: a failed run']
+        """
         *lines, self._partial = (self._partial + text).split("\n")
         for line in lines:
             if line.startswith("warning:"):
@@ -416,10 +474,27 @@ class LogStream:
         return len(text)
 
     def flush(self) -> None:
-        """Nothing to flush (each complete line is logged as it comes)."""
+        """Nothing to flush (each complete line is logged as it comes).
+
+        Examples
+        --------
+        >>> from prm_sync.reporting import LogStream
+        >>> LogStream().flush()
+        """
 
     def isatty(self) -> bool:
-        """False: the lines go through the logger (`progress` draws the bar)."""
+        """False: the lines go through the logger (`progress` draws the bar).
+
+        Returns
+        -------
+        bool
+
+        Examples
+        --------
+        >>> from prm_sync.reporting import LogStream
+        >>> LogStream().isatty()
+        False
+        """
         return False
 
     def progress(self, done: int, total: int, line: str, *, keep: bool = False) -> None:
@@ -433,6 +508,17 @@ class LogStream:
             The line off a terminal (also the bar's note).
         keep : bool, optional
             Log `line` on a terminal too (a run that failed).
+
+        Examples
+        --------
+        >>> import contextlib, io
+        >>> from prm_sync import reporting
+        >>> with contextlib.redirect_stderr(io.StringIO()) as err, reporting.configured():
+        ...     stream = reporting.LogStream()
+        ...     stream.progress(1, 2, "[1/2] run a: completed")
+        ...     stream.progress(2, 2, "[2/2] run b: completed")
+        >>> err.getvalue().splitlines()      # off a terminal: the lines
+        ['[1/2] run a: completed', '[2/2] run b: completed']
         """
         if self._bar is None:
             self._bar = Progress("", total, interval=0.0, logger=self.logger)

@@ -107,6 +107,12 @@ class Column:
         The coordinate's name, the actuator's number, or the parameter's name.
     unit : str
         "" where unknown (a coordinate saved without a unit).
+
+    Examples
+    --------
+    >>> from prm_sync.result_data import Column
+    >>> Column("tau_a_1 [N]", "tau_a", 0, "1", "N").series
+    'tau_a'
     """
 
     name: str
@@ -232,7 +238,31 @@ def metadata(result: SimulationResult) -> dict[str, Any]:
 
 
 def to_dataframe(result: SimulationResult) -> Any:
-    """The result's series as a pandas DataFrame (see `SimulationResult.to_dataframe`)."""
+    """The result's series as a pandas DataFrame (see `SimulationResult.to_dataframe`).
+
+    Parameters
+    ----------
+    result : SimulationResult
+
+    Returns
+    -------
+    pandas.DataFrame
+        A column per `columns` entry, the index ``t [s]``, the `metadata` in ``attrs``.
+
+    Raises
+    ------
+    MissingExtra
+        Without pandas.
+
+    Examples
+    --------
+    >>> from prm_sync import simulate
+    >>> from prm_sync.result_data import to_dataframe
+    >>> r = simulate(duration=0.01)
+    >>> df = to_dataframe(r)                                 # doctest: +SKIP
+    >>> bool((df["X_z [m]"].to_numpy() == r.X[:, 0]).all())  # doctest: +SKIP
+    True
+    """
     pd = require("pandas", "SimulationResult.to_dataframe")
     cols = columns(result)
     data = {c.name: _values(result, c) for c in cols}
@@ -258,7 +288,30 @@ def _dims(result: SimulationResult) -> dict[str, tuple[str, list[Any], list[str]
 
 
 def to_xarray(result: SimulationResult) -> Any:
-    """The result's series as an xarray Dataset (see `SimulationResult.to_xarray`)."""
+    """The result's series as an xarray Dataset (see `SimulationResult.to_xarray`).
+
+    Parameters
+    ----------
+    result : SimulationResult
+
+    Returns
+    -------
+    xarray.Dataset
+        A variable per series over ``t`` and its components' dimension, with units.
+
+    Raises
+    ------
+    MissingExtra
+        Without xarray.
+
+    Examples
+    --------
+    >>> from prm_sync import simulate
+    >>> from prm_sync.result_data import to_xarray
+    >>> ds = to_xarray(simulate(duration=0.01))              # doctest: +SKIP
+    >>> ds["q"].dims, ds["q"].attrs["units"]                  # doctest: +SKIP
+    (('t', 'actuator'), 'm')
+    """
     xr = require("xarray", "SimulationResult.to_xarray")
     t = result.series["t"]
     variables: dict[str, Any] = {}
@@ -318,7 +371,26 @@ def series_format(path: Path, fmt: str | None = None) -> str:
 
 def write_csv(result: SimulationResult, stream: Any) -> None:
     """The table as CSV into a text stream: a header row (``t [s]``, then `columns`), one row
-    per sample, each number in the shortest form that reads back to the same double."""
+    per sample, each number in the shortest form that reads back to the same double.
+
+    Parameters
+    ----------
+    result : SimulationResult
+    stream : text stream
+        E.g. an open file, or ``sys.stdout`` (``prm-sync series --out -``).
+
+    Examples
+    --------
+    >>> import io
+    >>> from prm_sync import simulate
+    >>> from prm_sync.result_data import write_csv
+    >>> r = simulate(duration=0.01)
+    >>> buffer = io.StringIO()
+    >>> write_csv(r, buffer)
+    >>> lines = buffer.getvalue().splitlines()
+    >>> lines[0].split(",")[:2], len(lines) == 1 + len(r.t)
+    (['t [s]', 'X_z [m]'], True)
+    """
     cols = columns(result)
     w = csv.writer(stream, lineterminator="\n")
     w.writerow([TIME_COLUMN, *(c.name for c in cols)])
@@ -328,7 +400,37 @@ def write_csv(result: SimulationResult, stream: Any) -> None:
 
 
 def write_series(result: SimulationResult, path: str | Path, fmt: str | None = None) -> Path:
-    """Write the result's time series as CSV or Parquet (see `SimulationResult.write_series`)."""
+    """Write the result's time series as CSV or Parquet (see `SimulationResult.write_series`).
+
+    Parameters
+    ----------
+    result : SimulationResult
+    path : str or Path
+        The file, written atomically.
+    fmt : {"csv", "parquet"}, optional
+        Default: from the suffix of `path` (`series_format`).
+
+    Returns
+    -------
+    Path
+        `path`.
+
+    Raises
+    ------
+    ValueError
+        For a format that is not known or not told by the name.
+    MissingExtra
+        For Parquet without pyarrow.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from prm_sync import simulate
+    >>> from prm_sync.result_data import write_series
+    >>> path = write_series(simulate(duration=0.01), pathlib.Path(tempfile.mkdtemp()) / "r.csv")
+    >>> path.read_text().split(",")[0]
+    't [s]'
+    """
     path = Path(path)
     fmt = series_format(path, fmt)
     if fmt == "csv":

@@ -216,8 +216,8 @@ def theta_units_of(names: Iterable[str], actuator_units: tuple[str, ...]) -> tup
     Examples
     --------
     >>> from prm_sync.results import theta_units_of
-    >>> theta_units_of(["m_platform", "Ixx_platform", "Fv_1", "Ia_1"], ("rad",))
-    ('kg', 'kg m^2', 'N m s/rad', 'kg m^2')
+    >>> theta_units_of(["m_platform", "Ixx_platform", "Ia_1", "Fv_1", "Fc_1"], ("rad",))
+    ('kg', 'kg m^2', 'kg m^2', 'N m s/rad', 'N m')
     """
     out = []
     actuators = 0  # the actuator block Ia, Fv, Fc, Fo of each limb in turn
@@ -611,7 +611,7 @@ class SimulationResult(SeriesAccess):
         >>> r = simulate(duration=0.05)
         >>> path = r.write_series(pathlib.Path(tempfile.mkdtemp()) / "run.csv")
         >>> rows = list(csv.reader(path.open()))
-        >>> rows[0][:3], len(rows) - 1 == len(r.t), float(rows[1][1]) == r.X[0, 0]
+        >>> rows[0][:3], len(rows) - 1 == len(r.t), bool(float(rows[1][1]) == r.X[0, 0])
         (['t [s]', 'X_z [m]', 'X_alpha [rad]'], True, True)
         """
         from .result_data import write_series
