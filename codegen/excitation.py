@@ -24,6 +24,7 @@ import contextlib
 import logging
 import math
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -401,7 +402,7 @@ def _violations(traj: FourierTrajectory, b: Bounds, ik: ca.Function, limits: ca.
 _log = logging.getLogger(__name__)
 
 
-class _Iterations(ca.Callback):  # type: ignore[misc]  # casadi has no type information
+class _Iterations(ca.Callback):
     """IPOPT's iteration callback: counts the iterations and reports them as progress."""
 
     def __init__(self, n_x: int, n_g: int, max_iter: int, progress: reporting.Progress
@@ -433,7 +434,7 @@ class _Iterations(ca.Callback):  # type: ignore[misc]  # casadi has no type info
             return ca.Sparsity.dense(self.n_g)
         return ca.Sparsity(0, 0)
 
-    def eval(self, arg: list[Any]) -> list[Any]:
+    def eval(self, arg: Sequence[Any]) -> list[Any]:
         self.f = float(arg[ca.nlpsol_out().index("f")])
         self.progress.update(self.k, f"iteration {self.k} (at most {self.max_iter}), "
                              f"objective {self.f:.6g}, {self.progress.elapsed:.0f} s")
