@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -12,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from . import fileio
+from . import fileio, reporting
 from . import units as _units
 from .errors import ModelError
 from .results import LABELS, SimulationResult
@@ -952,17 +953,22 @@ def compare_adaptation(model: Model, variants: tuple[str, ...] = ("smc", "high_g
              f"{'ident. error':>16}{'median |beta err|':>19}{'run (s)':>9}",
              f"{'':<20}{'':<10}{m0:>18}{m1:>13}{'start -> end':>16}"
              f"{'(relative)':>19}"]
-    for v in variants:
-        for law in ("standard", "base"):
-            start = time.perf_counter()
-            r = simulate(model, variant=v, parameters=law, trajectory=trajectory, noise=noise)
-            elapsed = time.perf_counter() - start
-            last = r.t >= r.t[-1] - LAST_WINDOW
-            rms = np.sqrt(np.mean(r.e[last] ** 2, axis=0)) * 1e3
-            err = [np.linalg.norm(Yb @ (b - beta)) / np.linalg.norm(Yb @ beta)
-                   for b in (r.beta_hat[0], r.beta_hat[-1])]
-            rel = np.median(np.abs(r.beta_hat[-1] - beta) / np.abs(beta))
-            lines.append(f"{r.label:<20}{law:<10}{rms[0]:>18.4g}{rms[1]:>13.4g}"
-                         f"{err[0]:>8.3f} -> {err[1]:.4f}{rel:>15.3f}{elapsed:>9.3f}"
-                         + ("" if r.ok else f"  {r.reason}"))
+    # progress on stderr under the command line (`prm_sync.reporting`), silent in a library
+    progress = reporting.Progress("adaptation", 2 * len(variants), interval=0.0,
+                                  logger=logging.getLogger(__name__))
+    for k, (v, law) in enumerate((v, law) for v in variants for law in ("standard", "base")):
+        progress.update(k, f"[{k + 1}/{2 * len(variants)}] simulating {LABELS[v]}, {law} law "
+                        "...", force=True)
+        start = time.perf_counter()
+        r = simulate(model, variant=v, parameters=law, trajectory=trajectory, noise=noise)
+        elapsed = time.perf_counter() - start
+        last = r.t >= r.t[-1] - LAST_WINDOW
+        rms = np.sqrt(np.mean(r.e[last] ** 2, axis=0)) * 1e3
+        err = [np.linalg.norm(Yb @ (b - beta)) / np.linalg.norm(Yb @ beta)
+               for b in (r.beta_hat[0], r.beta_hat[-1])]
+        rel = np.median(np.abs(r.beta_hat[-1] - beta) / np.abs(beta))
+        lines.append(f"{r.label:<20}{law:<10}{rms[0]:>18.4g}{rms[1]:>13.4g}"
+                     f"{err[0]:>8.3f} -> {err[1]:.4f}{rel:>15.3f}{elapsed:>9.3f}"
+                     + ("" if r.ok else f"  {r.reason}"))
+    progress.finish()
     return "\n".join(lines)

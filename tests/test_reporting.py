@@ -596,3 +596,22 @@ def test_series_without_pyarrow_names_the_extra(run, tmp_path, monkeypatch, caps
     assert captured.err == (f"error: --out {tmp_path / 'r.parquet'}: Parquet output needs "
                             "pyarrow, which is not installed: pip install 'prm-sync[parquet]'\n")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.npz"]
+
+
+def test_adaptation_progress_on_stderr_table_on_stdout(capsys):
+    """`prm-sync adaptation` runs six simulations (seconds): one line on stderr as each starts;
+    stdout the table alone, the same under -q."""
+    assert cli.main(["adaptation"]) == 0
+    out, err = capsys.readouterr()
+    labels = [f"{lab}, {law} law" for lab in ("AS-SMC", "AS-High-Gain", "AS-High-Frequency")
+              for law in ("standard", "base")]
+    assert err.splitlines() == [f"adaptation: [{k}/6] simulating {w} ..."
+                                for k, w in enumerate(labels, 1)]
+    assert out.startswith("controller ") and len(out.splitlines()) == 2 + 6
+    assert "simulating" not in out
+    assert cli.main(["adaptation", "-q"]) == 0
+    quiet_out, quiet_err = capsys.readouterr()
+    assert quiet_err == ""
+    # the same table but for the run times (the last column)
+    assert [ln.rsplit(None, 1)[0] for ln in quiet_out.splitlines()[2:]] == \
+        [ln.rsplit(None, 1)[0] for ln in out.splitlines()[2:]]
