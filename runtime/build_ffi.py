@@ -32,11 +32,11 @@ from cffi import FFI
 HERE = Path(__file__).resolve().parent
 C_DIR = HERE / "c"  # the hand-written C: checked API, controllers, simulator
 #: The hand-written C sources and headers, compiled with every generated model.
-C_SOURCES = ("prm.c", "prm_control.c", "prm_batch.c")
+C_SOURCES = ("prm.c", "prm_control.c", "prm_batch.c", "prm_distribute.c")
 #: The emitted sources (codegen.generate writes them; prm_config.h first in the cdef).
 GENERATED_SOURCES = ("prm_kernels.c", "prm_lanes.c")
 #: Hand-written headers (C_DIR) whose declarations the binding exposes, in include order.
-CDEF_HEADERS = ("prm.h", "prm_control.h", "prm_base.h", "prm_batch.h")
+CDEF_HEADERS = ("prm.h", "prm_distribute.h", "prm_control.h", "prm_base.h", "prm_batch.h")
 # No -ffast-math: the runtime must reproduce the symbolic model to 1e-12. The strict warning
 # flags are checked on the C sources by the tests; cffi's own wrapper is not pedantic-clean.
 CFLAGS = ["-O2", "-std=c99", "-fno-fast-math"]
@@ -194,7 +194,7 @@ def c_sources(generated: Path) -> list[Path]:
     >>> from pathlib import Path
     >>> from prm_sync.build_ffi import c_sources
     >>> [p.name for p in c_sources(Path("generated"))]
-    ['prm_kernels.c', 'prm_lanes.c', 'prm.c', 'prm_control.c', 'prm_batch.c']
+    ['prm_kernels.c', 'prm_lanes.c', 'prm.c', 'prm_control.c', 'prm_batch.c', 'prm_distribute.c']
     """
     return [generated / s for s in GENERATED_SOURCES] + [C_DIR / s for s in C_SOURCES]
 

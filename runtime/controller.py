@@ -25,6 +25,7 @@ from . import _fastpath
 from .arrays import checked_out, nonfinite, short, single
 from .errors import RUN_STOPS, ModelError, RunStopped, Status, status_name
 from .model import Model
+from .distribute import distribution_defaults, set_distribution
 from .run_settings import check_setting
 
 PARAMETER_SETS = config.PARAMETER_SETS  # order of prm_controller_params.parameters
@@ -51,7 +52,8 @@ def controller_params(model: Model, variant: str | None = None, **overrides: Any
         Settings replacing the configured ones: P, Q, K, Lambda (3 values each, the
         diagonal gains), rho, delta, s_min, sigma (1/s), Gamma, dt (control period, s),
         epsddot ("backward_difference" or "zero"), parameters ("standard" or "base"),
-        smc_norm ("euclidean" or "componentwise").
+        smc_norm ("euclidean" or "componentwise"), distribution ("pseudo-inverse" or
+        "limits") with its preload, force_min and force_max (`prm_sync.distribute`).
 
     Returns
     -------
@@ -79,7 +81,8 @@ def controller_params(model: Model, variant: str | None = None, **overrides: Any
               "delta": c.delta, "s_min": c.smc_s_min, "Gamma": c.Gamma,
               "dt": cfg.simulation.period, "variant": variant or c.variant,
               "epsddot": c.epsddot, "parameters": c.parameters, "sigma": c.sigma,
-              "smc_norm": c.smc_norm, "actuator_parameters": c.actuator_parameters}
+              "smc_norm": c.smc_norm, "actuator_parameters": c.actuator_parameters,
+              **distribution_defaults(cfg)}
     unknown = set(overrides) - set(values)
     if unknown:
         raise ModelError(f"unknown controller setting(s): {sorted(unknown)}; known: "
@@ -137,6 +140,7 @@ def controller_params(model: Model, variant: str | None = None, **overrides: Any
     p.epsddot = 0 if values["epsddot"] == "backward_difference" else 1
     p.parameters = PARAMETER_SETS.index(values["parameters"])
     p.smc_norm = SMC_NORMS.index(values["smc_norm"])
+    set_distribution(model, p, values)
     return p
 
 

@@ -45,7 +45,8 @@ _STATUS_DOC = """The C API's ``prm_status`` (``runtime/c/prm.h``): what a model 
 in which the C functions check them (see the C API reference): ERR_NULL, ERR_NONFINITE,
 ERR_SINGULAR_ALPHA, ERR_ILL_CONDITIONED, ERR_NO_CONVERGENCE, ERR_STROKE, ERR_DOMAIN,
 ERR_NONFINITE_OUTPUT, and for simulations ERR_SATURATED and ERR_INTERRUPTED; ERR_WORKSPACE,
-ERR_NO_SOLUTION and ERR_JOINT_LIMIT are checked with the pose (docs/c-api). The members
+ERR_NO_SOLUTION and ERR_JOINT_LIMIT are checked with the pose (docs/c-api); ERR_INFEASIBLE
+and ERR_ITERATION_LIMIT come from the force distribution with limits (prm_sync.distribute). The members
 are read from the installed header. `ModelError.status` holds one, and
 ``SimulationResult.status`` is the one a run stopped with.
 
@@ -94,6 +95,10 @@ if TYPE_CHECKING:
         ERR_NO_SOLUTION = 13
         #: A passive joint is beyond its limit at the pose.
         ERR_JOINT_LIMIT = 14
+        #: No actuator efforts within their limits produce the task force (prm_distribute.h).
+        ERR_INFEASIBLE = 15
+        #: The force distribution's active-set method reached its iteration limit.
+        ERR_ITERATION_LIMIT = 16
 
 
 def header_statuses() -> dict[str, int]:
@@ -245,7 +250,7 @@ class RunStopped(ModelError):
 RUN_STOPS = frozenset({Status.ERR_SINGULAR_ALPHA, Status.ERR_STROKE, Status.ERR_WORKSPACE,
                        Status.ERR_DOMAIN, Status.ERR_ILL_CONDITIONED,
                        Status.ERR_NONFINITE_OUTPUT, Status.ERR_NO_SOLUTION,
-                       Status.ERR_JOINT_LIMIT})
+                       Status.ERR_JOINT_LIMIT, Status.ERR_INFEASIBLE})
 
 
 class LibraryError(ImportError):

@@ -595,7 +595,9 @@ def plan(model: Model | RobotConfig | str | Path | None = None,
             f"{math.ceil(n_steps * sum(widths.values()) * 8 / MAX_LOG_BYTES)}")
 
     controller_overrides = s.controller_overrides()
-    controller = Controller(model, s.variant, theta_hat0, dt=period, **controller_overrides)
+    # the run's force limits are also the upper limits of distribution = "limits"
+    controller = Controller(model, s.variant, theta_hat0, dt=period, **controller_overrides,
+                            force_max=list(force_limits))
     tr = resolve_trajectory(cfg.trajectory, s.trajectory, model.task_coordinates)
     traj = c_trajectory(model, tr)
     Xd0, Vd0, Ad0 = np.empty(n_x), np.empty(n_x), np.empty(n_x)

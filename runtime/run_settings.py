@@ -33,6 +33,9 @@ __all__ = ["CLI_FIELDS", "CONTROLLER_FIELDS", "FIELDS", "RunSettings", "check_se
 
 #: The ways of the estimate (epsddot) the controller takes.
 EPSDDOT = ("backward_difference", "zero")
+#: How a controller maps its task force to actuator efforts (PRM_DISTRIBUTION_* of
+#: prm_distribute.h, in order): the minimum-norm pseudo-inverse, or prm_distribute's limits.
+DISTRIBUTIONS = ("pseudo-inverse", "limits")
 #: Pairs of fields that give one setting two ways: at most one of each may be given.
 PAIRS = (("theta_hat0", "theta_hat_scale"), ("X0", "initial_offset"))
 
@@ -169,6 +172,15 @@ class RunSettings:
     actuator_parameters : {"adapt", "fixed", "none"}, optional
         A robot with actuator models: their parameters (and the passive joints') adapt, are
         held at the initial estimate, or are left out (initial estimate 0, no adaptation).
+    distribution : {"pseudo-inverse", "limits"}, optional
+        How the controller maps its task force u to actuator efforts: the minimum-norm
+        pseudo-inverse (the default), or the efforts within ``force_min`` .. the run's
+        ``force_max`` nearest ``preload`` (`prm_sync.distribute`; an infeasible period stops
+        the run with ``ERR_INFEASIBLE``).
+    preload : float or array_like, shape (n_q,), optional
+        With ``distribution="limits"``: the efforts the norm is measured from (default 0).
+    force_min : float or array_like, shape (n_q,), optional
+        With ``distribution="limits"``: the lower limits (default -force_max).
 
     Raises
     ------
@@ -264,6 +276,19 @@ class RunSettings:
         "held at the initial estimate (fixed) or left out of the controller's model (none)",
         choices=theta_layout.ACTUATOR_MODES, controller=True,
         option="--actuator-parameters", kind="choice")
+    distribution: str | None = _field(
+        "how the task force u becomes actuator efforts: pseudo-inverse (minimum norm, the "
+        "default) or limits (within force_min..force_max, nearest the preload; "
+        "docs/redundancy.md)", choices=DISTRIBUTIONS, controller=True,
+        option="--distribution", kind="choice")
+    preload: Any = _field(
+        "with distribution = limits: the efforts (N, N m; one value, or one per actuator) the "
+        "weighted norm is measured from; its null-space part is an internal force",
+        controller=True, option="--preload", kind="numbers", metavar="EFFORT")
+    force_min: Any = _field(
+        "with distribution = limits: the lower limit of the efforts (one value, or one per "
+        "actuator; default -force_max); > 0 keeps an actuator loaded", controller=True,
+        option="--force-min", kind="numbers", metavar="EFFORT")
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):

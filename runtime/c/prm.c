@@ -213,6 +213,10 @@ const char *prm_status_string(int status)
     case PRM_ERR_NO_SOLUTION:
         return "a limb's inverse kinematics has no real solution at the pose (it cannot reach)";
     case PRM_ERR_JOINT_LIMIT: return "a passive joint is beyond its limit at the pose";
+    case PRM_ERR_INFEASIBLE:
+        return "no actuator efforts within their limits produce the task force";
+    case PRM_ERR_ITERATION_LIMIT:
+        return "the force distribution reached its iteration limit";
     default: return "unknown status";
     }
 }

@@ -68,7 +68,8 @@
  *                                overflowed (e.g. Xdot = 1e200 in prm_bias, which is
  *                                quadratic in Xdot).
  *   PRM_ERR_SATURATED and PRM_ERR_INTERRUPTED are reported by prm_simulate only (see
- *   prm_control.h).
+ *   prm_control.h); PRM_ERR_INFEASIBLE and PRM_ERR_ITERATION_LIMIT by the force distribution
+ *   with limits (prm_distribute.h) and the controllers that use it.
  *   prm_status_string() gives a one-line description of any status.
  *
  *   Statuses per function (besides PRM_ERR_NULL, and PRM_ERR_DOMAIN for unusable limits
@@ -121,8 +122,12 @@ typedef enum {
                                      prm_pose_from_rotation without PRM_HAS_POSE_FROM_ROTATION) */
     PRM_ERR_NO_SOLUTION = 13,     /* a limb's inverse kinematics has no real solution at the
                                      pose (a margin of kind "real" is negative) */
-    PRM_ERR_JOINT_LIMIT = 14      /* a passive joint is beyond its limit at the pose (a margin
+    PRM_ERR_JOINT_LIMIT = 14,     /* a passive joint is beyond its limit at the pose (a margin
                                      of kind "limit" is negative) */
+    PRM_ERR_INFEASIBLE = 15,      /* no actuator efforts within their limits produce the task
+                                     force (prm_distribute.h) */
+    PRM_ERR_ITERATION_LIMIT = 16  /* the force distribution's active-set method reached its
+                                     iteration limit (prm_distribute.h) */
 } prm_status;
 
 /* Validity limits, applied on every call. Usable limits (else PRM_ERR_DOMAIN):

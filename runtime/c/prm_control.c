@@ -51,6 +51,11 @@ static int params_domain(const prm_controller_params *p)
     if (p->smc_norm != PRM_SMC_NORM_EUCLIDEAN && p->smc_norm != PRM_SMC_NORM_COMPONENTWISE) {
         return PRM_ERR_DOMAIN;
     }
+    if (p->distribution != PRM_DISTRIBUTION_PSEUDO_INVERSE &&
+        (p->distribution != PRM_DISTRIBUTION_LIMITS ||
+         prm_distribution_check(&p->dist) == PRM_ERR_DOMAIN)) {
+        return PRM_ERR_DOMAIN;
+    }
     for (i = 0; i < N_TH; ++i) {
         if (OUT_OF(PRM_VALID_GAMMA, p->Gamma[i])) return PRM_ERR_DOMAIN;
     }
@@ -62,7 +67,9 @@ static int params_finite(const prm_controller_params *p)
     return prm_all_finite(p->P, NX) && prm_all_finite(p->Q, NX) && prm_all_finite(p->K, NX) &&
            prm_all_finite(p->Lambda, NX) && prm_all_finite(p->Gamma, N_TH) &&
            isfinite(p->rho) && isfinite(p->delta) && isfinite(p->s_min) && isfinite(p->dt) &&
-           isfinite(p->sigma);
+           isfinite(p->sigma) &&
+           (p->distribution != PRM_DISTRIBUTION_LIMITS ||
+            prm_distribution_check(&p->dist) == PRM_OK);
 }
 
 static int check_params(const prm_controller_params *p)
@@ -228,12 +235,29 @@ static void regressor_of(const prm_controller_params *p, const prm_real X[NX],
     }
 }
 
+/* With PRM_DISTRIBUTION_LIMITS, the efforts within the limits in place of the minimum-norm
+ * ones of the kernel (tau_a unchanged otherwise); their status. */
+static int distribute_control(const prm_controller_params *p, const prm_real X[NX],
+                              const prm_real u[NX], prm_real tau_a[NQ])
+{
+    prm_real J0[NQ * NX], tau[NQ];
+    int i, status;
+    if (p->distribution != PRM_DISTRIBUTION_LIMITS) return PRM_OK;
+    prm_k_jacobian(X, J0);  /* the matrix of prm_k_actuator_forces */
+    status = prm_distribute(J0, u, &p->dist, tau, NULL);
+    if (status == PRM_OK) {
+        for (i = 0; i < NQ; ++i) tau_a[i] = tau[i];
+    }
+    return status;
+}
+
 /* The control law on validated inputs: tau_a, the signals and the next state (the state
- * itself is not touched). Returns cond(J0^T J0). */
+ * itself is not touched). Returns cond(J0^T J0); *dist the distribution's status. */
 static prm_real control_law(const prm_controller_params *p, const prm_controller_state *st,
                             const prm_real X[NX], const prm_real Xdot[NX], const prm_real X_d[NX],
                             const prm_real Xdot_d[NX], const prm_real Xddot_d[NX],
-                            prm_real tau_a[NQ], prm_controller_signals *sig, next_state *next)
+                            prm_real tau_a[NQ], prm_controller_signals *sig, next_state *next,
+                            int *dist)
 {
     reference r;
     prm_real u[NX], Y[NX * N_TH], cond[1];
@@ -241,15 +265,19 @@ static prm_real control_law(const prm_controller_params *p, const prm_controller
     regressor_of(p, X, Xdot, &r, Y);
     control_force(p, st, &r, Y, u);
     prm_k_actuator_forces(X, u, tau_a, cond);
+    *dist = distribute_control(p, X, u, tau_a);
     control_update(p, st, &r, Y, u, sig, next);
     return cond[0];
 }
 
-/* Checks of the outcome of control_law: conditioning, then finiteness of everything. */
-static int check_control(const prm_model *model, prm_real cond, const prm_real tau_a[NQ],
-                         const prm_controller_signals *sig, const next_state *next)
+/* Checks of the outcome of control_law: conditioning, the distribution (dist, its status),
+ * then finiteness of everything. */
+static int check_control(const prm_model *model, prm_real cond, int dist,
+                         const prm_real tau_a[NQ], const prm_controller_signals *sig,
+                         const next_state *next)
 {
     if (!(cond <= model->limits.cond_max)) return PRM_ERR_ILL_CONDITIONED;
+    if (dist != PRM_OK) return dist;
     if (!prm_all_finite(tau_a, NQ) || !prm_all_finite(sig->e, NX) ||
         !prm_all_finite(sig->eps, NX) || !prm_all_finite(sig->e_star, NX) ||
         !prm_all_finite(sig->S, NX) || !prm_all_finite(sig->u, NX) ||
@@ -286,7 +314,7 @@ int prm_controller_step(const prm_model *model, const prm_controller_params *par
                         const prm_real Xdot_d[NX], const prm_real Xddot_d[NX],
                         prm_real tau_a[NQ], prm_controller_signals *signals)
 {
-    int status, i;
+    int status, i, dist;
     prm_real cond, q[NQ], tau[NQ];
     prm_controller_signals sig;
     next_state next;
@@ -305,8 +333,8 @@ int prm_controller_step(const prm_model *model, const prm_controller_params *par
     status = check_pose(model, X, q);
     if (status != PRM_OK) return status;
     if (check_pose(model, X_d, q) != PRM_OK) return PRM_ERR_DOMAIN;  /* as prm_simulate */
-    cond = control_law(params, state, X, Xdot, X_d, Xdot_d, Xddot_d, tau, &sig, &next);
-    status = check_control(model, cond, tau, &sig, &next);
+    cond = control_law(params, state, X, Xdot, X_d, Xdot_d, Xddot_d, tau, &sig, &next, &dist);
+    status = check_control(model, cond, dist, tau, &sig, &next);
     if (status != PRM_OK) return status;
     commit(state, &next, Xdot);
     for (i = 0; i < NQ; ++i) tau_a[i] = tau[i];
@@ -666,6 +694,7 @@ typedef struct {
     prm_real q[NQ], qd[NQ], tau_last[NQ], X_prev[NX], Xdot_prev[NX];
     prm_real tau_p[NQ], d[NQ], Xm[NX], Xdotm[NX];  /* plant's forces; measured */
     prm_real Y[NX * N_TH], u[NX], cond;
+    int dist;  /* the distribution's status */
     prm_real kx[4][NX], kv[4][NX], Xs[NX], Vs[NX];  /* the RK4 stages */
     reference ref;
     prm_controller_signals sig;
@@ -871,7 +900,8 @@ static int lane_commit(lane *L)
     const prm_log *log = r->log;
     int i;
     control_update(r->params, r->state, &L->ref, L->Y, L->u, &L->sig, &L->next);
-    L->status = check_control(r->model, L->cond, L->tau_a, &L->sig, &L->next);
+    L->dist = distribute_control(r->params, L->Xm, L->u, L->tau_a);
+    L->status = check_control(r->model, L->cond, L->dist, L->tau_a, &L->sig, &L->next);
     if (L->status != PRM_OK) return 1;
     L->computed = 1;
     for (i = 0; i < NQ; ++i) L->tau_last[i] = L->tau_a[i];

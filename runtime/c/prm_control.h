@@ -7,6 +7,8 @@
  *   Xdot_r = Xdot_d + P epsdot + Q eps + Lambda e*,  Xddot_r = Xddot_d + P epsddot + Q epsdot
  *            + Lambda edot*,  S = Xdot_r - Xdot
  *   u = Y(X, Xdot, Xdot_r, Xddot_r) theta_hat + K S + u_aux,  tau_a = J0 (J0^T J0)^-1 u
+ *   (or, with distribution = PRM_DISTRIBUTION_LIMITS, the efforts of prm_distribute.h:
+ *   J0^T tau_a = u within the limits and preload of params.dist)
  * Adaptive law: theta_hat_dot = Gamma Y^T S - sigma (theta_hat - theta_hat0) (sigma = 0: the
  * paper's law). Discretisation: int(eps) and theta_hat advance by forward Euler after the
  * control is computed; epsddot uses the backward difference (Xdot_k - Xdot_{k-1}) / dt of
@@ -22,13 +24,17 @@
  * Errors (prm_status of prm.h; checked in the order of prm.h: NULL, DOMAIN, NONFINITE,
  * workspace, mathematics, NONFINITE_OUTPUT). Usable controller parameters: everything
  * finite, dt > 0, s_min > 0, rho >= 0, delta >= 0 (> 0 for PRM_HIGH_GAIN), Gamma >= 0,
- * 0 <= sigma <= 1 / dt, a known variant, epsddot mode and smc_norm; otherwise
- * PRM_ERR_NONFINITE or PRM_ERR_DOMAIN.
+ * 0 <= sigma <= 1 / dt, a known variant, epsddot mode, smc_norm and distribution (with
+ * PRM_DISTRIBUTION_LIMITS, dist as prm_distribution_check accepts it); otherwise
+ * PRM_ERR_NONFINITE or PRM_ERR_DOMAIN. With PRM_DISTRIBUTION_LIMITS, a period whose u no
+ * efforts within the limits produce returns PRM_ERR_INFEASIBLE (prm_controller_step) or stops
+ * the run with it (prm_simulate), after the check of cond(J0^T J0).
  */
 #ifndef PRM_CONTROL_H
 #define PRM_CONTROL_H
 
 #include "prm.h"
+#include "prm_distribute.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -59,6 +65,13 @@ typedef struct {
     int smc_norm;                          /* AS-SMC's robust term: PRM_SMC_NORM_EUCLIDEAN
                                               (0) rho S/|S|, or PRM_SMC_NORM_COMPONENTWISE
                                               rho sign(S_i) per component */
+    /* Appended (zero-initialise the struct, e.g. = {0}, or set them): how u becomes tau_a. */
+    int distribution;                      /* PRM_DISTRIBUTION_PSEUDO_INVERSE (0): tau_a =
+                                              J0 (J0^T J0)^-1 u; PRM_DISTRIBUTION_LIMITS:
+                                              tau_a = prm_distribute(J0, u, &dist), within
+                                              dist's limits (else PRM_ERR_INFEASIBLE) */
+    prm_distribution dist;                 /* with PRM_DISTRIBUTION_LIMITS: the limits,
+                                              preload and weights (prm_distribute.h) */
 } prm_controller_params;
 
 /* The controller's own state, owned by the caller. */
@@ -162,7 +175,8 @@ int prm_controller_init(const prm_controller_params *params,
  * PRM_ERR_STROKE): PRM_ERR_NONFINITE for non-finite X, Xdot, X_d,
  * Xdot_d, Xddot_d or a non-finite state; PRM_ERR_DOMAIN (after the checks of X) for a
  * desired pose X_d outside the workspace, as in prm_simulate; PRM_ERR_ILL_CONDITIONED for
- * cond(J0^T J0) > cond_max; PRM_ERR_NONFINITE_OUTPUT if tau_a, the signals or the new state would not be
+ * cond(J0^T J0) > cond_max; PRM_ERR_INFEASIBLE (distribution = PRM_DISTRIBUTION_LIMITS:
+ * no efforts within params->dist's limits produce u); PRM_ERR_NONFINITE_OUTPUT if tau_a, the signals or the new state would not be
  * finite. On any non-zero status the state is left unchanged. */
 int prm_controller_step(const prm_model *model, const prm_controller_params *params,
                         prm_controller_state *state, const prm_real X[PRM_N_X],
@@ -241,6 +255,8 @@ int prm_sim_sample(const prm_model *model, const prm_real X[PRM_N_X],
  *   - the desired pose X_d(t) is outside the workspace:     PRM_ERR_DOMAIN
  *   - M(X0) is not usable (period 0 only):                  PRM_ERR_ILL_CONDITIONED
  *   - cond(J0^T J0) > cond_max:                             PRM_ERR_ILL_CONDITIONED
+ *   - (distribution = PRM_DISTRIBUTION_LIMITS) no efforts
+ *     within the limits give u:                             PRM_ERR_INFEASIBLE
  *   - the control is not finite:                            PRM_ERR_NONFINITE_OUTPUT
  *   - some |tau_a[i]| > force_max[i]:                       PRM_ERR_SATURATED
  *   - *settings->interrupt became non-zero:                 PRM_ERR_INTERRUPTED
