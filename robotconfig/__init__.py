@@ -37,16 +37,23 @@ define them, lowest first:
 from __future__ import annotations
 
 from .description import DescriptionFacts
-from .gains import EPSDDOT_MODES, PARAMETER_SETS, SMC_NORMS, VARIANTS, ControllerGains
+from .gains import (
+                    DISTRIBUTIONS,
+                    EPSDDOT_MODES,
+                    PARAMETER_SETS,
+                    SMC_NORMS,
+                    VARIANTS,
+                    ControllerGains,
+)
 from .geometry import (
-    BODY_NAMES,
-    N_TASK,
-    N_THETA,
-    PARAMS_PER_BODY,
-    TASK_COORDINATES,
-    THETA_NAMES,
-    Body,
-    Geometry,
+                    BODY_NAMES,
+                    N_TASK,
+                    N_THETA,
+                    PARAMS_PER_BODY,
+                    TASK_COORDINATES,
+                    THETA_NAMES,
+                    Body,
+                    Geometry,
 )
 from .limits import Limits
 from .reader import read_toml
@@ -63,7 +70,7 @@ from .trajectory import TrajectorySample as TrajectorySample
 
 __all__ = [
     "BODY_NAMES", "PARAMS_PER_BODY", "TASK_COORDINATES", "N_TASK", "N_THETA", "THETA_NAMES",
-    "VARIANTS", "EPSDDOT_MODES", "DISTURBANCE_SPACES", "SMC_NORMS", "hold_periods",
+    "VARIANTS", "EPSDDOT_MODES", "DISTURBANCE_SPACES", "SMC_NORMS", "DISTRIBUTIONS", "hold_periods",
     "hold_problem",
     "PARAMETER_SETS", "ConfigError", "Body", "Geometry", "Limits", "ControllerGains",
     "DescriptionFacts",

@@ -9,6 +9,9 @@ EPSDDOT_MODES = ("backward_difference", "zero")
 PARAMETER_SETS = ("standard", "base")
 #: AS-SMC's robust term: rho S/norm(S) (Euclidean norm) or rho sign(S_i) per component.
 SMC_NORMS = ("euclidean", "componentwise")
+#: How the controllers map their task force to actuator efforts (PRM_DISTRIBUTION_* of
+#: prm_distribute.h, in order): the minimum-norm pseudo-inverse, or within limits and a preload.
+DISTRIBUTIONS = ("pseudo-inverse", "limits")
 
 
 @dataclass(frozen=True)
@@ -42,6 +45,11 @@ class ControllerGains:
         parameters adapt, are held at the initial estimate, or are left out of the model.
     Gamma_actuator, Gamma_damping : tuple of float, optional
         Their adaptation gains (Ia, Fv, Fc, Fo) and (Db, Dp), as given (None: defaults).
+    distribution : {"pseudo-inverse", "limits"}, optional
+        How the task force becomes actuator efforts (docs/redundancy.md).
+    preload, force_min : tuple of float, optional
+        With "limits": the efforts the norm is measured from, and the lower limits (one per
+        actuator; None: 0 and -force_max).
 
     Examples
     --------
@@ -74,3 +82,8 @@ class ControllerGains:
     #: prm_sync.theta_layout.expand_gamma (already in Gamma)
     Gamma_actuator: tuple[float, ...] | None = None
     Gamma_damping: tuple[float, ...] | None = None
+    #: How u becomes tau_a: DISTRIBUTIONS; with "limits", the preload and the lower limits
+    #: (one per actuator; None: 0 and -force_max)
+    distribution: str = "pseudo-inverse"
+    preload: tuple[float, ...] | None = None
+    force_min: tuple[float, ...] | None = None

@@ -17,7 +17,14 @@ from numpy.typing import NDArray
 from prm_sync import theta_layout
 
 from .description import DescriptionFacts, description_facts
-from .gains import EPSDDOT_MODES, PARAMETER_SETS, SMC_NORMS, VARIANTS, ControllerGains
+from .gains import (
+    DISTRIBUTIONS,
+    EPSDDOT_MODES,
+    PARAMETER_SETS,
+    SMC_NORMS,
+    VARIANTS,
+    ControllerGains,
+)
 from .geometry import BODY_NAMES, N_TASK, N_THETA, TASK_COORDINATES, Body, Geometry
 from .limits import FORCE_MAX_DEFAULT, Limits
 from .reader import Reader, read_toml
@@ -207,6 +214,29 @@ def _body(r: Reader, name: str) -> Body:
 
 
 
+def _distribution(r: Reader, force_limits: tuple[float, ...]) -> tuple[
+        str, tuple[float, ...] | None, tuple[float, ...] | None]:
+    """[controller] distribution, preload and force_min (optional; one value or one per
+    actuator), the last two only with distribution = "limits"; force_min <= force_limits."""
+    n_q = len(force_limits)
+    mode = (r.choice("controller.distribution", DISTRIBUTIONS)
+            if r.has("controller.distribution") else DISTRIBUTIONS[0])
+    values: list[tuple[float, ...] | None] = []
+    for name in ("preload", "force_min"):
+        if not r.has(f"controller.{name}"):
+            values.append(None)
+            continue
+        v = r.setting(name, sizes=(1, n_q))
+        if mode != "limits":
+            raise r.fail(f"controller.{name}", list(v), "has no effect with distribution = "
+                         f"{mode!r} (give distribution = \"limits\")")
+        values.append(v * n_q if len(v) == 1 else v)
+    if values[1] is not None and any(lo > hi for lo, hi in zip(values[1], force_limits)):
+        raise r.fail("controller.force_min", list(values[1]), "must not exceed the force "
+                     f"limits {list(force_limits)}")
+    return mode, values[0], values[1]
+
+
 def _force_limits(r: Reader, n_q: int, facts: DescriptionFacts | None) -> tuple[float, ...]:
     """The actuators' force limits: [limits] force_max, one number for all or a list of one
     per actuator (optional: older configurations lack it), else the description's limbs'."""
@@ -317,6 +347,7 @@ def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
         gamma = theta_layout.expand_gamma(
             gamma, kinds, (facts.ratios or ()) if facts is not None else (),
             actuator=gamma_act, damping=gamma_damp)
+    distribution, preload, force_min = _distribution(r, limits.force_limits)
     controller = ControllerGains(
         variant=r.choice("controller.variant", VARIANTS),
         P=r.setting("P", sizes=(n_task,)), Q=r.setting("Q", sizes=(n_task,)),
@@ -332,6 +363,7 @@ def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
         smc_norm=(r.choice("controller.smc_norm", SMC_NORMS) if r.has("controller.smc_norm")
                   else "euclidean"),
         actuator_parameters=mode, Gamma_actuator=gamma_act, Gamma_damping=gamma_damp,
+        distribution=distribution, preload=preload, force_min=force_min,
     )
     simulation = Simulation(
         duration=r.setting("duration"),

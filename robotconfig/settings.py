@@ -358,6 +358,10 @@ BOUNDS: dict[str, Bound] = {
     # leakage (sigma-modification) of the adaptive law; also sigma * period <= 1 (checked
     # where the period is known)
     "sigma": Bound("controller.sigma", "number", "1/s", **_NONNEG),
+    # distribution = "limits" (docs/redundancy.md): the efforts the norm is measured from and
+    # the lower limits, one value or one per actuator (lower <= force_max: checked in C)
+    "preload": Bound("controller.preload", "vector", "N, N m"),
+    "force_min": Bound("controller.force_min", "vector", "N, N m"),
     # limits
     "alpha_max": Bound("limits.alpha_max", "number", "rad", **_POS),  # and below pi/2
     "cond_max": Bound("limits.cond_max", "number", "", 1.0, True, allow_inf=True),

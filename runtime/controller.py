@@ -23,9 +23,9 @@ from prm_sync.config import SMC_NORMS, VARIANTS
 
 from . import _fastpath
 from .arrays import checked_out, nonfinite, short, single
+from .distribute import distribution_defaults, set_distribution
 from .errors import RUN_STOPS, ModelError, RunStopped, Status, status_name
 from .model import Model
-from .distribute import distribution_defaults, set_distribution
 from .run_settings import check_setting
 
 PARAMETER_SETS = config.PARAMETER_SETS  # order of prm_controller_params.parameters
@@ -83,6 +83,8 @@ def controller_params(model: Model, variant: str | None = None, **overrides: Any
               "epsddot": c.epsddot, "parameters": c.parameters, "sigma": c.sigma,
               "smc_norm": c.smc_norm, "actuator_parameters": c.actuator_parameters,
               **distribution_defaults(cfg)}
+    if overrides.get("distribution") == "pseudo-inverse":  # the configuration's limits go
+        values.update(preload=None, force_min=None)        # with its "limits"
     unknown = set(overrides) - set(values)
     if unknown:
         raise ModelError(f"unknown controller setting(s): {sorted(unknown)}; known: "

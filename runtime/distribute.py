@@ -24,9 +24,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .arrays import single
-from .errors import ModelError, status_name
+from .errors import ModelError, Status, status_name
 from .model import Model
-from .run_settings import DISTRIBUTIONS
+from .run_settings import DISTRIBUTIONS, check_setting
 
 if TYPE_CHECKING:
     from prm_sync.config import RobotConfig
@@ -60,6 +60,16 @@ class Distribution:
     iterations: int
     bound: int
     active: int
+
+
+def _per_actuator(name: str, value: Any, n: int) -> Any:
+    """One number for every actuator: n copies; a sequence of one: n copies; else as given
+    (checked by the caller)."""
+    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
+        return [value] * n
+    if isinstance(value, (list, tuple, np.ndarray)) and np.ndim(value) == 1 and len(value) == 1:
+        return [value[0]] * n
+    return value
 
 
 def _broadcast(value: Any, name: str, n: int, default: float) -> NDArray[np.float64]:
@@ -139,10 +149,11 @@ def distribution_params(model: Model, *, tau_min: ArrayLike | None = None,
 
 def _problem(v: dict[str, NDArray[np.float64]]) -> str:
     """Which setting the C check refused, with its values."""
+    if np.any(v["tau_min"] == np.inf) or np.any(v["tau_max"] == -np.inf):
+        return (f"tau_min = inf or tau_max = -inf (tau_min = {v['tau_min'].tolist()}, "
+                f"tau_max = {v['tau_max'].tolist()})")
     if np.any(v["tau_min"] > v["tau_max"]):
         return f"tau_min = {v['tau_min'].tolist()} above tau_max = {v['tau_max'].tolist()}"
-    if np.any(v["tau_min"] == np.inf) or np.any(v["tau_max"] == -np.inf):
-        return "tau_min = inf or tau_max = -inf"
     if not np.all(v["weight"] > 0):
         return f"weights must be positive, got {v['weight'].tolist()}"
     bad = [k for k, a in v.items() if np.any(np.isnan(a)) or
@@ -310,8 +321,7 @@ def distribution_defaults(cfg: RobotConfig) -> dict[str, Any]:
     'pseudo-inverse'
     """
     c = cfg.controller
-    return {"distribution": getattr(c, "distribution", DISTRIBUTIONS[0]),
-            "preload": getattr(c, "preload", None), "force_min": getattr(c, "force_min", None),
+    return {"distribution": c.distribution, "preload": c.preload, "force_min": c.force_min,
             "force_max": None}
 
 
@@ -353,15 +363,25 @@ def set_distribution(model: Model, params: Any, values: dict[str, Any]) -> None:
                 raise ModelError(f"{key}: has no effect with distribution = 'pseudo-inverse' "
                                  f"(give distribution = 'limits'), got {values[key]!r}")
         return
-    hi = values["force_max"]
-    hi = np.asarray(model.config.limits.force_limits if hi is None else
-                    _broadcast(hi, "force_max", model.n_q, 0.0), dtype=float)
-    lo = -hi if values["force_min"] is None else _broadcast(values["force_min"], "force_min",
-                                                            model.n_q, 0.0)
-    preload = 0.0 if values["preload"] is None else values["preload"]
-    try:
-        d = distribution_params(model, tau_min=lo, tau_max=hi, preload=preload)
-    except ModelError as exc:
-        message = str(exc).replace("tau_min", "force_min").replace("tau_max", "force_max")
-        raise ModelError(message, exc.status) from None
+    n = model.n_q
+    if values["force_max"] is None:
+        hi = np.asarray(model.config.limits.force_limits, dtype=float)
+    else:
+        given = _per_actuator("force_max", values["force_max"], n)
+        if np.ndim(given) != 1 or len(given) != n:
+            raise ModelError(f"force_max: expected one number or {n} (one per actuator), got "
+                             f"{given!r}")
+        hi = np.array([check_setting("force_max", v) for v in given])
+    lo = -hi if values["force_min"] is None else np.array(
+        check_setting("force_min", _per_actuator("force_min", values["force_min"], n),
+                      sizes=(n,)))
+    preload = np.zeros(n) if values["preload"] is None else np.array(
+        check_setting("preload", _per_actuator("preload", values["preload"], n), sizes=(n,)))
+    bad = np.flatnonzero(lo > hi)
+    if bad.size:
+        i = int(bad[0])
+        raise ModelError(f"force_min: actuator {i} ({float(lo[i])!r}) above its force_max "
+                         f"({float(hi[i])!r}); force_min = {lo.tolist()}, force_max = "
+                         f"{hi.tolist()}", Status.ERR_DOMAIN)
+    d = distribution_params(model, tau_min=lo, tau_max=hi, preload=preload)
     params.dist = d[0]

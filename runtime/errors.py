@@ -46,8 +46,8 @@ in which the C functions check them (see the C API reference): ERR_NULL, ERR_NON
 ERR_SINGULAR_ALPHA, ERR_ILL_CONDITIONED, ERR_NO_CONVERGENCE, ERR_STROKE, ERR_DOMAIN,
 ERR_NONFINITE_OUTPUT, and for simulations ERR_SATURATED and ERR_INTERRUPTED; ERR_WORKSPACE,
 ERR_NO_SOLUTION and ERR_JOINT_LIMIT are checked with the pose (docs/c-api); ERR_INFEASIBLE
-and ERR_ITERATION_LIMIT come from the force distribution with limits (prm_sync.distribute). The members
-are read from the installed header. `ModelError.status` holds one, and
+and ERR_ITERATION_LIMIT come from the force distribution with limits (prm_sync.distribute).
+The members are read from the installed header. `ModelError.status` holds one, and
 ``SimulationResult.status`` is the one a run stopped with.
 
 Examples

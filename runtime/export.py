@@ -473,6 +473,19 @@ def _trajectory_init(cfg: config.RobotConfig, max_terms: int) -> str:
     return "{" + ",".join(f"\\\n    {p}" for p in parts) + "}"
 
 
+def _distribution_init(c: config.ControllerGains, force_limits: Iterable[float]) -> str:
+    """The prm_distribution of [controller] distribution = "limits" (prm_distribute.h): lower
+    limits force_min (default -force_max), upper force_max, the preload, unit weights, the
+    default iteration bound, the closed form where it applies. With the pseudo-inverse the
+    controllers ignore it (the same defaults, for a firmware that switches)."""
+    hi = [float(v) for v in force_limits]
+    lo = list(c.force_min) if c.force_min is not None else [-v for v in hi]
+    preload = list(c.preload) if c.preload is not None else [0.0] * len(hi)
+    return ("{" + f"{_list(lo)} /* tau_min */, {_list(hi)} /* tau_max */, "
+            f"{_list(preload)} /* preload */, {_list([1.0] * len(hi))} /* weight */, "
+            "0 /* max_iterations: the bound */, PRM_DISTRIBUTE_AUTO}")
+
+
 def params_values(cfg: config.RobotConfig, meta: Meta) -> dict[str, str]:
     """The placeholder values of ``prm_params.h`` for a configuration.
 
@@ -520,7 +533,10 @@ def params_values(cfg: config.RobotConfig, meta: Meta) -> dict[str, str]:
               "PRM_GAMMA_INIT", "PRM_PERIOD", variant, epsddot, parameters,
               f"{_lit(c.sigma)} /* sigma */",
               {"euclidean": "PRM_SMC_NORM_EUCLIDEAN",
-               "componentwise": "PRM_SMC_NORM_COMPONENTWISE"}[c.smc_norm]]
+               "componentwise": "PRM_SMC_NORM_COMPONENTWISE"}[c.smc_norm],
+              {"pseudo-inverse": "PRM_DISTRIBUTION_PSEUDO_INVERSE",
+               "limits": "PRM_DISTRIBUTION_LIMITS"}[c.distribution],
+              _distribution_init(c, lim.force_limits)]
     steps = sim.duration / sim.period
     n_steps = int(round(steps))
     log_every = max(1, round(1e-3 / sim.period))

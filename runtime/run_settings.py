@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from prm_sync import theta_layout
-from prm_sync.config import DISTURBANCE_SPACES, PARAMETER_SETS, SMC_NORMS, VARIANTS
+from prm_sync.config import DISTRIBUTIONS, DISTURBANCE_SPACES, PARAMETER_SETS, SMC_NORMS, VARIANTS
 from prm_sync.config.settings import BOUNDS, Bound
 
 from .errors import ModelError
@@ -29,13 +29,11 @@ from .scenarios import SCENARIOS, scenario_settings
 if TYPE_CHECKING:
     from prm_sync.config import RobotConfig
 
-__all__ = ["CLI_FIELDS", "CONTROLLER_FIELDS", "FIELDS", "RunSettings", "check_setting"]
+__all__ = ["CLI_FIELDS", "CONTROLLER_FIELDS", "DISTRIBUTIONS", "FIELDS", "RunSettings",
+           "check_setting"]
 
 #: The ways of the estimate (epsddot) the controller takes.
 EPSDDOT = ("backward_difference", "zero")
-#: How a controller maps its task force to actuator efforts (PRM_DISTRIBUTION_* of
-#: prm_distribute.h, in order): the minimum-norm pseudo-inverse, or prm_distribute's limits.
-DISTRIBUTIONS = ("pseudo-inverse", "limits")
 #: Pairs of fields that give one setting two ways: at most one of each may be given.
 PAIRS = (("theta_hat0", "theta_hat_scale"), ("X0", "initial_offset"))
 
@@ -413,7 +411,10 @@ class RunSettings:
             sensor_noise_X=sim.sensor_noise_X, sensor_noise_Xdot=sim.sensor_noise_Xdot,
             P=c.P, Q=c.Q, K=c.K, Lambda=c.Lambda, rho=c.rho, delta=c.delta, s_min=c.smc_s_min,
             Gamma=c.Gamma, sigma=c.sigma, epsddot=c.epsddot, parameters=c.parameters,
-            smc_norm=c.smc_norm, actuator_parameters=c.actuator_parameters)
+            smc_norm=c.smc_norm, actuator_parameters=c.actuator_parameters,
+            distribution=c.distribution, preload=c.preload, force_min=c.force_min)
+        if overrides.get("distribution") == "pseudo-inverse":  # the limits go with "limits"
+            values.update(preload=None, force_min=None)
         for pair in PAIRS:  # a pair given over it replaces the configuration's
             if any(k in overrides for k in pair):
                 for k in pair:

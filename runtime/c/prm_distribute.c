@@ -3,7 +3,9 @@
  * `make generate`. */
 #include "prm_distribute.h"
 #include "prm_internal.h"
+#ifndef PRM_DISTRIBUTE_ONLY
 #include "prm_kernels.h"
+#endif
 
 #include <stddef.h>
 
@@ -36,7 +38,7 @@ int prm_distribute_max_iterations(void)
     return bound > 1000000000L ? 1000000000 : (int)bound;
 }
 
-static int distribution_domain(const prm_distribution *d)
+static prm_status distribution_domain(const prm_distribution *d)
 {
     int i;
     if (d->max_iterations < 0) return PRM_ERR_DOMAIN;
@@ -54,9 +56,10 @@ static int distribution_domain(const prm_distribution *d)
     return PRM_OK;
 }
 
-int prm_distribution_check(const prm_distribution *dist)
+prm_status prm_distribution_check(const prm_distribution *dist)
 {
-    int i, status;
+    int i;
+    prm_status status;
     if (dist == NULL) return PRM_ERR_NULL;
     status = distribution_domain(dist);
     if (status != PRM_OK) return status;
@@ -75,8 +78,8 @@ typedef struct {
 
 /* Householder QR of B = W^-1/2 J0 = Q [R; 0]: tau0 = p + W^-1/2 Q1 R^-T (F - J0^T p) and
  * N = W^-1/2 Q2. PRM_ERR_ILL_CONDITIONED if R has a (relatively) zero diagonal. */
-static int null_space_form(const prm_real J0[NQ * NX], const prm_real F[NX],
-                           const prm_distribution *d, null_form *out)
+static prm_status null_space_form(const prm_real J0[NQ * NX], const prm_real F[NX],
+                                  const prm_distribution *d, null_form *out)
 {
     prm_real A[NQ][NX], Q[NQ][NQ], s[NQ], g[NX], c[NX], v[NQ], rmax = PRM_LIT(0.0);
     int i, j, l;
@@ -154,7 +157,7 @@ static prm_real tolerance(const prm_distribution *d, const null_form *f, int i, 
 
 #if K == 1
 /* k = 1: the interval of y that every actuator's limits allow; y = clamp(0, y_lo, y_hi). */
-static int closed_form(const prm_distribution *d, const null_form *f, prm_real *y)
+static prm_status closed_form(const prm_distribution *d, const null_form *f, prm_real *y)
 {
     prm_real lo = -(prm_real)INFINITY, hi = (prm_real)INFINITY;
     int i;
@@ -296,8 +299,8 @@ static prm_real rhs_of(const prm_distribution *d, const null_form *f, int c)
     return (c & 1) ? f->tau0[i] - d->tau_max[i] : d->tau_min[i] - f->tau0[i];
 }
 
-static int active_set_method(const prm_distribution *d, const null_form *f, int cap,
-                             prm_real y[KA], int *iterations)
+static prm_status active_set_method(const prm_distribution *d, const null_form *f,
+                                    int cap, prm_real y[KA], int *iterations)
 {
     active_set a;
     prm_real row_norm[NQ];
@@ -371,13 +374,14 @@ static int active_set_method(const prm_distribution *d, const null_form *f, int 
 }
 #endif
 
-int prm_distribute(const prm_real J0[PRM_N_Q * PRM_N_X], const prm_real F[PRM_N_X],
-                   const prm_distribution *dist, prm_real tau[PRM_N_Q],
-                   prm_distribute_info *info)
+prm_status prm_distribute(const prm_real J0[PRM_N_Q * PRM_N_X], const prm_real F[PRM_N_X],
+                          const prm_distribution *dist, prm_real tau[PRM_N_Q],
+                          prm_distribute_info *info)
 {
     null_form f;
     prm_real y[KA];
-    int i, status, bound, cap, iterations = 0, active = 0;
+    prm_status status;
+    int i, bound, cap, iterations = 0, active = 0;
     if (J0 == NULL || F == NULL || dist == NULL || tau == NULL) return PRM_ERR_NULL;
     status = prm_distribution_check(dist);
     if (status != PRM_OK) return status;
@@ -426,12 +430,31 @@ int prm_distribute(const prm_real J0[PRM_N_Q * PRM_N_X], const prm_real F[PRM_N_
     return prm_all_finite(tau, NQ) ? PRM_OK : PRM_ERR_NONFINITE_OUTPUT;
 }
 
-int prm_distribute_forces(const prm_model *model, const prm_real X[PRM_N_X],
-                          const prm_real F[PRM_N_X], const prm_distribution *dist,
-                          prm_real tau[PRM_N_Q], prm_distribute_info *info)
+prm_status prm_distribute_many(int count, const prm_real *J0, const prm_real *F,
+                               const prm_distribution *dist, int shared, prm_real *tau,
+                               int *status, prm_distribute_info *info)
+{
+    int c;
+    if (J0 == NULL || F == NULL || dist == NULL || tau == NULL || status == NULL) {
+        return PRM_ERR_NULL;
+    }
+    if (count < 0) return PRM_ERR_DOMAIN;
+    for (c = 0; c < count; ++c) {
+        status[c] = (int)prm_distribute(J0 + (size_t)c * NQ * NX, F + (size_t)c * NX,
+                                        shared ? dist : dist + c, tau + (size_t)c * NQ,
+                                        info != NULL ? info + c : NULL);
+    }
+    return PRM_OK;
+}
+
+#ifndef PRM_DISTRIBUTE_ONLY
+prm_status prm_distribute_forces(const prm_model *model, const prm_real X[PRM_N_X],
+                                 const prm_real F[PRM_N_X], const prm_distribution *dist,
+                                 prm_real tau[PRM_N_Q], prm_distribute_info *info)
 {
     prm_real J0[NQ * NX];
-    int status, settings;
+    int status;
+    prm_status settings;
     if (model == NULL || X == NULL || F == NULL || dist == NULL || tau == NULL) {
         return PRM_ERR_NULL;
     }
@@ -445,3 +468,4 @@ int prm_distribute_forces(const prm_model *model, const prm_real X[PRM_N_X],
     prm_k_jacobian(X, J0);
     return prm_distribute(J0, F, dist, tau, info);
 }
+#endif

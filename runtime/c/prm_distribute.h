@@ -96,18 +96,29 @@ int prm_distribute_max_iterations(void);
 
 /* PRM_OK, PRM_ERR_NULL, PRM_ERR_DOMAIN or PRM_ERR_NONFINITE for a distribution's settings
  * (the checks of prm_distribute, in its order). */
-int prm_distribution_check(const prm_distribution *dist);
+prm_status prm_distribution_check(const prm_distribution *dist);
 
 /* The efforts tau of the problem above for a given J0 (row-major PRM_N_Q x PRM_N_X) and F. */
-int prm_distribute(const prm_real J0[PRM_N_Q * PRM_N_X], const prm_real F[PRM_N_X],
-                   const prm_distribution *dist, prm_real tau[PRM_N_Q],
-                   prm_distribute_info *info /* may be NULL */);
+prm_status prm_distribute(const prm_real J0[PRM_N_Q * PRM_N_X], const prm_real F[PRM_N_X],
+                          const prm_distribution *dist, prm_real tau[PRM_N_Q],
+                          prm_distribute_info *info /* may be NULL */);
 
-/* The same at a pose X, J0 = J0(X): first the checks of prm_actuator_forces (pose,
+/* count independent problems in one call (tests, maps of force capability): problem c has
+ * J0 at J0 + c PRM_N_Q PRM_N_X, F at F + c PRM_N_X, its settings at dist[c] (or dist[0] for
+ * all if shared != 0), writes tau + c PRM_N_Q, status[c] and (if info is not NULL) info[c].
+ * Returns PRM_ERR_NULL (nothing written) or PRM_ERR_DOMAIN for count < 0, else PRM_OK: the
+ * problems' own statuses are in status[]. */
+prm_status prm_distribute_many(int count, const prm_real *J0, const prm_real *F,
+                               const prm_distribution *dist, int shared, prm_real *tau,
+                               int *status, prm_distribute_info *info /* may be NULL */);
+
+/* The same at a pose X, J0 = J0(X) (not compiled with -DPRM_DISTRIBUTE_ONLY: the solver
+ * alone, without a model, e.g. for other sizes PRM_N_Q x PRM_N_X): first the checks of prm_actuator_forces (pose,
  * cond(J0^T J0) <= cond_max: PRM_ERR_ILL_CONDITIONED), then prm_distribute's. */
-int prm_distribute_forces(const prm_model *model, const prm_real X[PRM_N_X],
-                          const prm_real F[PRM_N_X], const prm_distribution *dist,
-                          prm_real tau[PRM_N_Q], prm_distribute_info *info /* may be NULL */);
+prm_status prm_distribute_forces(const prm_model *model, const prm_real X[PRM_N_X],
+                                 const prm_real F[PRM_N_X], const prm_distribution *dist,
+                                 prm_real tau[PRM_N_Q],
+                                 prm_distribute_info *info /* may be NULL */);
 
 #ifdef __cplusplus
 }
