@@ -62,7 +62,9 @@ static void scenario(const prm_model *model, prm_controller_params *params,
         {PRM_LIT(100.0), PRM_LIT(50.0), PRM_LIT(50.0)},
         PRM_LIT(10.0), PRM_LIT(0.5), PRM_LIT(1e-9), {0}, PRM_LIT(1e-4), PRM_HIGH_FREQUENCY,
         PRM_EPSDDOT_BACKWARD, PRM_PARAMS_STANDARD, PRM_LIT(0.0) /* sigma: no leakage */,
-        PRM_SMC_NORM_EUCLIDEAN};
+        PRM_SMC_NORM_EUCLIDEAN,
+        PRM_DISTRIBUTION_PSEUDO_INVERSE /* or _LIMITS with the dist below */,
+        {{0}, {0}, {0}, {0}, 0, PRM_DISTRIBUTE_AUTO} /* dist: prm_distribute.h */};
     /* The default trajectory X_d = offset + s sin(w t), one term per coordinate. */
     static const prm_trajectory tr = {
         {PRM_LIT(0.75), PRM_LIT(0.0), PRM_LIT(0.0)}, {1, 1, 1},

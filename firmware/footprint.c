@@ -8,9 +8,16 @@
  * out the 40-instruction tick. Stack: the region below the caller's stack pointer is painted
  * with a pattern before a call and searched for the deepest overwritten word after it.
  *
+ * The force distribution with limits (prm_distribute.h) is timed on the controller's u at
+ * the sampled periods, with limits around the pseudo-inverse's efforts tau_pi (+-a, so the
+ * problem is feasible) and a preload far outside them, so that limits are active: once with
+ * the method for the robot's k (prm_distribute: the closed form for k <= 1), once with the
+ * active set forced (prm_distribute_active_set).
+ *
  * Output, one line per entry point (integers only):
  *     calibration insn_per_tick <n>
  *     entry <name> calls <n> insn_mean <n> insn_max <n> stack <bytes>
+ *     distribute iterations_max <n> bound <n> active_max <n> failed <n>
  *     done status <first non-OK status or 0>
  */
 #include <stdint.h>
@@ -18,6 +25,7 @@
 
 #include "prm_base.h"
 #include "prm_control.h"
+#include "prm_distribute.h"
 #include "prm_kernels.h"
 #include "prm_params.h"
 
@@ -56,7 +64,8 @@ typedef struct {
 enum {
     E_CONTROLLER_INIT, E_CONTROLLER_STEP, E_TRAJECTORY_EVAL, E_PLANT_PERIOD, E_PLANT_ACCELERATION,
     E_INVERSE_KINEMATICS, E_JACOBIAN, E_MASS_MATRIX, E_REGRESSOR, E_FORWARD_DYNAMICS,
-    E_ACTUATOR_FORCES, E_FORWARD_KINEMATICS, E_SIMULATE_PERIOD, N_ENTRIES
+    E_ACTUATOR_FORCES, E_FORWARD_KINEMATICS, E_SIMULATE_PERIOD, E_DISTRIBUTE,
+    E_DISTRIBUTE_ACTIVE_SET, N_ENTRIES
 };
 
 static entry entries[N_ENTRIES] = {
@@ -65,7 +74,8 @@ static entry entries[N_ENTRIES] = {
     {"prm_inverse_kinematics", 0, 0, 0, 0}, {"prm_jacobian", 0, 0, 0, 0},
     {"prm_mass_matrix", 0, 0, 0, 0}, {"prm_regressor", 0, 0, 0, 0},
     {"prm_forward_dynamics", 0, 0, 0, 0}, {"prm_actuator_forces", 0, 0, 0, 0},
-    {"prm_forward_kinematics", 0, 0, 0, 0}, {"prm_simulate_period", 0, 0, 0, 0}};
+    {"prm_forward_kinematics", 0, 0, 0, 0}, {"prm_simulate_period", 0, 0, 0, 0},
+    {"prm_distribute", 0, 0, 0, 0}, {"prm_distribute_active_set", 0, 0, 0, 0}};
 
 /* The arguments of every call, in static storage: the calls below take no arguments, so
  * that one timing and painting harness serves them all. */
@@ -162,6 +172,46 @@ static void call_forward_kinematics(void)
     status = prm_forward_kinematics(&model, q, X_d, X_fk, NULL);
 }
 
+/* The force distribution: J0 and u of the current period, the settings of set_distribution. */
+static prm_distribution dist;
+static prm_distribute_info dist_info;
+static prm_real J0[NQ * NX], tau_dist[NQ];
+static int dist_iterations_max, dist_active_max, dist_failed;
+
+/* Limits tau_pi +- a around the pseudo-inverse's efforts (feasible), a = 0.1 (1 + max
+ * |tau_pi|), and a preload tau_pi + 10 a (+1, -1, +1, ...) beyond them: limits become
+ * active. 0 if the pose or u is unusable (then nothing is timed). */
+static int set_distribution(int method)
+{
+    prm_real tau_pi[NQ], a = 0;
+    int i;
+    if (prm_jacobian(&model, X, J0) != PRM_OK) return 0;
+    if (prm_actuator_forces(&model, X, sig.u, tau_pi, NULL) != PRM_OK) return 0;
+    for (i = 0; i < NQ; ++i) {
+        const prm_real m = tau_pi[i] < 0 ? -tau_pi[i] : tau_pi[i];
+        if (m > a) a = m;
+    }
+    a = (prm_real)0.1 * (1 + a);
+    for (i = 0; i < NQ; ++i) {
+        dist.tau_min[i] = tau_pi[i] - a;
+        dist.tau_max[i] = tau_pi[i] + a;
+        dist.preload[i] = tau_pi[i] + (i % 2 ? -10 : 10) * a;
+        dist.weight[i] = 1;
+    }
+    dist.max_iterations = 0;
+    dist.method = method;
+    return 1;
+}
+
+static void call_distribute(void)
+{
+    const int st = prm_distribute(J0, sig.u, &dist, tau_dist, &dist_info);
+    /* A problem the limits make infeasible is counted, not an error of the run. */
+    if (st != PRM_OK) ++dist_failed;
+    if (dist_info.iterations > dist_iterations_max) dist_iterations_max = dist_info.iterations;
+    if (st == PRM_OK && dist_info.active > dist_active_max) dist_active_max = dist_info.active;
+}
+
 /* prm_simulate over SIM_PERIODS periods from the current state (a copy of the controller). */
 #define SIM_PERIODS 10
 static void call_simulate(void)
@@ -248,6 +298,11 @@ int main(void)
         if (sample) {
             measure(E_ACTUATOR_FORCES, call_actuator_forces, 1);
             measure(E_PLANT_ACCELERATION, call_plant_acceleration, 1);
+            if (set_distribution(PRM_DISTRIBUTE_AUTO)) {
+                measure(E_DISTRIBUTE, call_distribute, 1);
+                dist.method = PRM_DISTRIBUTE_ACTIVE_SET;
+                measure(E_DISTRIBUTE_ACTIVE_SET, call_distribute, 1);
+            }
         }
         for (i = 0; i < NX; ++i) {
             tau_d[i] = PRM_NOISE * (prm_real)(2.0 * prm_random_uniform(&rng) - 1.0);
@@ -262,6 +317,8 @@ int main(void)
                (unsigned long)((n->ticks * per_tick + calls / 2) / calls),
                (unsigned long)(n->max_ticks * per_tick / per), (unsigned long)n->stack);
     }
+    printf("distribute iterations_max %d bound %d active_max %d failed %d\n",
+           dist_iterations_max, prm_distribute_max_iterations(), dist_active_max, dist_failed);
     printf("done status %d\n", first_error);
     return first_error == PRM_OK ? 0 : 1;
 }

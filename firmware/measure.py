@@ -60,7 +60,11 @@ ENTRY_POINTS = (
     ("prm_forward_dynamics", "checked API"),
     ("prm_actuator_forces", "checked API"),
     ("prm_forward_kinematics", "checked API"),
+    ("prm_distribute", "force distribution with limits (prm_distribute.h; limits active)"),
 )
+#: Measured entries timed inside another entry point's code (their flash and stack are
+#: those of the entry point): footprint.c's name -> the symbol.
+MEASURED_IN = {"prm_distribute_active_set": "prm_distribute"}
 #: The controller path: what a firmware calls every period.
 CONTROLLER_PATH = ("prm_controller_init", "prm_controller_step", "prm_trajectory_eval")
 
@@ -188,6 +192,32 @@ class Measured:
     insn_mean: int
     insn_max: int
     stack: int
+
+
+@dataclass
+class DistributeRun:
+    """footprint.c's ``distribute`` line: the most active-set iterations seen, the bound
+    (prm_distribute_max_iterations), the most limits active at a solution, infeasible
+    problems."""
+    iterations_max: int
+    bound: int
+    active_max: int
+    failed: int
+
+
+def parse_distribute(text: str) -> DistributeRun | None:
+    """The ``distribute`` line of footprint.elf's output (None if it has none).
+
+    >>> parse_distribute("distribute iterations_max 1 bound 18 active_max 2 failed 0")
+    DistributeRun(iterations_max=1, bound=18, active_max=2, failed=0)
+    """
+    for line in text.splitlines():
+        w = line.split()
+        if w and w[0] == "distribute":
+            f = dict(zip(w[1::2], w[2::2]))
+            return DistributeRun(int(f["iterations_max"]), int(f["bound"]),
+                                 int(f["active_max"]), int(f["failed"]))
+    return None
 
 
 def parse_footprint(text: str) -> tuple[int, dict[str, Measured], int]:
@@ -564,6 +594,7 @@ class CpuResult:
     library_ram: int = -1
     mix: Mix | None = None
     funcs: dict[int, Function] = field(default_factory=dict)
+    distribute: DistributeRun | None = None
 
 
 def measure_cpu(kit: Path, cpu: str, out: Path, full: bool = True) -> CpuResult:
@@ -577,6 +608,7 @@ def measure_cpu(kit: Path, cpu: str, out: Path, full: bool = True) -> CpuResult:
         r.scenario = parse_main(r.scenario_run.stdout)
     fp = qemu(out / "footprint.elf", cpu, icount=True)
     r.per_tick, r.measured, r.footprint_status = parse_footprint(fp.stdout)
+    r.distribute = parse_distribute(fp.stdout)
     r.funcs = analyse(out / "footprint.elf")
     r.double = soft_double(r.funcs, list(CONTROLLER_PATH))
     r.double_simulate = soft_double(r.funcs, ["prm_simulate"])
@@ -637,6 +669,30 @@ def relative(got: list[float], want: list[float]) -> float:
     return max(abs(g - w) for g, w in zip(got, want)) / scale
 
 
+def distribute_lines(m4: CpuResult, m7: CpuResult) -> list[str]:
+    """The table's row of the active set forced, and the worst cases of the distribution."""
+    a4 = m4.measured.get("prm_distribute_active_set")
+    a7 = m7.measured.get("prm_distribute_active_set")
+    c4, d = m4.measured.get("prm_distribute"), m4.distribute
+    if a4 is None or a7 is None or c4 is None or d is None:
+        return []
+    return [
+        f"| `prm_distribute` (active set forced) | the same with `method = "
+        f"PRM_DISTRIBUTE_ACTIVE_SET` | (as above) | (as above) | {a4.insn_mean:,} / "
+        f"{a7.insn_mean:,} ({a4.insn_max:,} / {a7.insn_max:,}) |",
+        "",
+        f"- **Force distribution, worst case**: over {c4.calls} problems of the scenario "
+        f"(limits around the pseudo-inverse's efforts, a preload beyond them; up to "
+        f"{d.active_max} limits active, {d.failed} infeasible), `prm_distribute` took at most "
+        f"{c4.insn_max:,} instructions on the M4F. For a null space of dimension k <= 1 it "
+        "is the closed form, the same operations for every input but the clamping's "
+        "branches: that maximum is its worst case. The active set, forced, took at most "
+        f"{a4.insn_max:,} with {d.iterations_max} iterations seen of its bound of "
+        f"{d.bound} (`prm_distribute_max_iterations()`); its worst case is bounded by the "
+        "bound times the cost of one iteration (docs/redundancy.md).",
+    ]
+
+
 def _kib(n: int) -> str:
     return f"{n / 1024:.1f} KiB"
 
@@ -678,6 +734,7 @@ def table(results: dict[str, CpuResult], host: MainOutput, robot: str = "the bui
                     else "-")
         lines.append(f"| `{name}` | {what} | {_kib(f4)} / {_kib(f7)} | "
                      f"{st}{'' if bounded else '+'} B / {painted} | {insn} |")
+    lines += distribute_lines(m4, m7)
     cp4, cp7 = m4.flash["controller path"], m7.flash["controller path"]
     plant = m4.measured["plant_rk4_period"], m7.measured["plant_rk4_period"]
     step = m4.measured["prm_controller_step"], m7.measured["prm_controller_step"]

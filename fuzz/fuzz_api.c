@@ -37,7 +37,7 @@
 #include "prm_control.h"
 #include "prm_kernels.h"
 
-#define N_STATUS 11
+#define N_STATUS 17
 #define MAX_LOG 8
 
 /* -- random numbers --------------------------------------------------------------------- */
@@ -212,11 +212,12 @@ static const unsigned documented[N_FN] = {
     [F_DEFAULT] = S(PRM_OK),  /* prm_check_model of the default model */
     /* prm_control.h */
     [F_INIT] = ARGS,
-    [F_STEP] = POSE | S(PRM_ERR_STROKE) | S(PRM_ERR_ILL_CONDITIONED),
+    [F_STEP] = POSE | S(PRM_ERR_STROKE) | S(PRM_ERR_ILL_CONDITIONED) |
+               S(PRM_ERR_INFEASIBLE),  /* distribution = PRM_DISTRIBUTION_LIMITS */
     [F_TRAJ] = ARGS | S(PRM_ERR_NONFINITE_OUTPUT),
     [F_RAND] = S(PRM_OK),     /* recorded as 0: the draw is checked */
     [F_SIM] = POSE | S(PRM_ERR_STROKE) | S(PRM_ERR_ILL_CONDITIONED) | S(PRM_ERR_SATURATED) |
-              S(PRM_ERR_INTERRUPTED),
+              S(PRM_ERR_INTERRUPTED) | S(PRM_ERR_INFEASIBLE),
     /* prm_base.h: as prm_regressor; beta = P theta as the functions taking theta */
     [F_YB] = POSE,
     [F_BETA] = ARGS | S(PRM_ERR_NONFINITE_OUTPUT),
@@ -644,6 +645,20 @@ static void default_params(prm_controller_params *p)
     p->epsddot = below(2);
     side();
     p->smc_norm = chance(0.02) ? below(5) - 2 : below(2);
+    /* the distribution: mostly the pseudo-inverse; limits (some tight, some preloaded, now
+     * and then not usable), or an unknown value */
+    p->distribution = chance(0.8) ? PRM_DISTRIBUTION_PSEUDO_INVERSE
+                      : chance(0.95) ? PRM_DISTRIBUTION_LIMITS : below(5) - 2;
+    for (i = 0; i < PRM_N_Q; ++i) {
+        p->dist.tau_min[i] = (prm_real)(chance(0.5) ? -1e5 : uniform(-300, 50));
+        p->dist.tau_max[i] = (prm_real)(chance(0.5) ? 1e5 : uniform(50, 300));
+        p->dist.preload[i] = (prm_real)(chance(0.5) ? 0 : uniform(-100, 100));
+        p->dist.weight[i] = (prm_real)(chance(0.5) ? 1 : uniform(0.1, 10));
+    }
+    if (chance(0.05)) p->dist.tau_min[below(PRM_N_Q)] = (prm_real)any_value();
+    if (chance(0.05)) p->dist.weight[below(PRM_N_Q)] = (prm_real)any_value();
+    p->dist.max_iterations = 0;
+    p->dist.method = chance(0.02) ? below(5) - 2 : below(2);
     side();
 }
 
@@ -736,6 +751,16 @@ static void fuzz_controller(const prm_model *m, int which)
         if (status == PRM_OK && !state_finite(&st)) {
             fail("prm_controller_step", "PRM_OK with a non-finite state", status);
             abort();
+        }
+        if (status == PRM_OK && p.distribution == PRM_DISTRIBUTION_LIMITS) {
+            for (i = 0; i < PRM_N_Q; ++i) {
+                if (!(tau[i] >= p.dist.tau_min[i] && tau[i] <= p.dist.tau_max[i])) {
+                    fail("prm_controller_step", "PRM_OK with tau_a beyond params.dist's limits",
+                         status);
+                    dump("tau_a", tau, PRM_N_Q);
+                    abort();
+                }
+            }
         }
     }
 }

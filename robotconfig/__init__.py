@@ -70,7 +70,7 @@ from .trajectory import TrajectorySample as TrajectorySample
 
 __all__ = [
     "BODY_NAMES", "PARAMS_PER_BODY", "TASK_COORDINATES", "N_TASK", "N_THETA", "THETA_NAMES",
-    "VARIANTS", "EPSDDOT_MODES", "DISTURBANCE_SPACES", "SMC_NORMS", "DISTRIBUTIONS", "hold_periods",
+    "VARIANTS", "EPSDDOT_MODES", "DISTURBANCE_SPACES", "SMC_NORMS", "hold_periods",
     "hold_problem",
     "PARAMETER_SETS", "ConfigError", "Body", "Geometry", "Limits", "ControllerGains",
     "DescriptionFacts",

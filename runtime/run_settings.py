@@ -275,17 +275,19 @@ class RunSettings:
         choices=theta_layout.ACTUATOR_MODES, controller=True,
         option="--actuator-parameters", kind="choice")
     distribution: str | None = _field(
-        "how the task force u becomes actuator efforts: pseudo-inverse (minimum norm, the "
-        "default) or limits (within force_min..force_max, nearest the preload; "
-        "docs/redundancy.md)", choices=DISTRIBUTIONS, controller=True,
+        "how the task force u becomes actuator efforts: pseudo-inverse (minimum norm) or "
+        "limits (within force_min..force_max, nearest the preload; docs/redundancy.md); "
+        "default: config (robot.toml: pseudo-inverse)", choices=DISTRIBUTIONS, controller=True,
         option="--distribution", kind="choice")
     preload: Any = _field(
         "with distribution = limits: the efforts (N, N m; one value, or one per actuator) the "
-        "weighted norm is measured from; its null-space part is an internal force",
+        "weighted norm is measured from; its null-space part is an internal force (default: "
+        "config, else 0)",
         controller=True, option="--preload", kind="numbers", metavar="EFFORT")
     force_min: Any = _field(
         "with distribution = limits: the lower limit of the efforts (one value, or one per "
-        "actuator; default -force_max); > 0 keeps an actuator loaded", controller=True,
+        "actuator); > 0 keeps an actuator loaded (default: config, else -force_max)",
+        controller=True,
         option="--force-min", kind="numbers", metavar="EFFORT")
 
     def __post_init__(self) -> None:

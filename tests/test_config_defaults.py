@@ -30,13 +30,16 @@ OTHER = {
     "controller.smc_norm": "componentwise", "simulation.disturbance_space": "joint",
     "simulation.disturbance_hold": 1.0e-3, "simulation.sensor_noise_X": [1e-5, 1e-5, 1e-5],
     "simulation.sensor_noise_Xdot": [1e-4, 1e-4, 1e-4],
-    "controller.actuator_parameters": "fixed",
+    "controller.actuator_parameters": "fixed", "controller.distribution": "limits",
 }
 #: Optional keys that are not settings with a written default: whether the file names a
 #: description, and the actuator and damping gains, whose defaults are derived from Gamma and
 #: the transmissions (docs/robots.md section 1.1; tests/test_theta_layout.py
 #: test_gamma_follows_the_blocks checks them against that rule)
-NOT_DEFAULTS = {"description", "controller.Gamma_actuator", "controller.Gamma_damping"}
+NOT_DEFAULTS = {"description", "controller.Gamma_actuator", "controller.Gamma_damping",
+                # distribution = "limits" only (refused with the default pseudo-inverse);
+                # their defaults, 0 and -force_max: tests/test_distribute.py
+                "controller.preload", "controller.force_min"}
 
 
 def _asked(path: Path, monkeypatch) -> set[str]:

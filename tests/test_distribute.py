@@ -516,3 +516,55 @@ def test_controller_step_matches_distribute(model):
                      tau_max=model.config.limits.force_limits[0], preload=[0, 50.0, 0, 50.0])
     assert np.abs(tau - ref.tau).max() <= 1e-12 * np.abs(ref.tau).max()
     assert tau.min() >= 35.0
+
+
+def test_limits_defaults(model):
+    """distribution = "limits" without force_min or preload: -force_max .. force_max (the
+    configuration's limits.force_limits), preload 0, unit weights, the iteration bound."""
+    from prm_sync.simulation import controller_params
+
+    p = controller_params(model, distribution="limits")
+    force = list(model.config.limits.force_limits)
+    assert p.distribution == 1
+    assert list(p.dist.tau_min) == [-f for f in force] and list(p.dist.tau_max) == force
+    assert list(p.dist.preload) == [0.0] * 4 and list(p.dist.weight) == [1.0] * 4
+    assert (p.dist.max_iterations, p.dist.method) == (0, 0)
+    assert controller_params(model).distribution == 0  # the pseudo-inverse by default
+
+
+@pytest.mark.parametrize("name", ["4rrr", "fivebar"])
+def test_example_robots(name):
+    """The example descriptions where it applies: the redundantly actuated 4-RRR (m = 4,
+    n = 3, rotary actuators: efforts in N m) and the five-bar (m = n = 2: no freedom, the
+    one solution or ERR_INFEASIBLE), with their own J0 at poses around their home, against
+    clarabel; and a closed-loop run with limits that never bind equals the pseudo-inverse's."""
+    from example_robots import robot
+    from prm_sync import simulate
+
+    cfg, m, _ = robot(name)
+    rng = np.random.default_rng(5)
+    home = np.asarray(cfg.trajectory.offset, dtype=float)
+    J0 = []
+    while len(J0) < 300:
+        x = home + rng.normal(scale=0.01, size=home.size)
+        try:
+            J0.append(m.jacobian(x))
+        except ModelError:
+            continue
+    J0 = np.array(J0)
+    scale = 10.0
+    if m.n_q > m.n_x:
+        F, lo, hi, p, w = feasible_problems(rng, J0, scale)
+        worst, most = compare(m.ffi, m.lib, J0, F, lo, hi, p, w, AUTO)
+        assert most == 0 and worst <= TOL
+        worst, most = compare(m.ffi, m.lib, J0, F, lo, hi, p, w, ACTIVE_SET)
+        assert most <= iteration_bound(m) == bound_formula(m.n_q, m.n_x)
+    else:
+        assert iteration_bound(m) == 1
+    F, lo, hi, p, w = infeasible_problems(rng, J0, scale)
+    _, status, _, _ = solve_many(m.ffi, m.lib, J0, F, lo, hi, p, w, AUTO)
+    assert np.all(status == Status.ERR_INFEASIBLE)
+    free = simulate(m, duration=0.05)
+    wide = simulate(m, duration=0.05, distribution="limits")
+    assert free.status == wide.status == Status.OK
+    assert np.abs(wide.tau_a - free.tau_a).max() <= 1e-8 * np.abs(free.tau_a).max()

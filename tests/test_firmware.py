@@ -127,7 +127,8 @@ def test_footprint_program_runs_and_the_stack_bound_holds(firmware, cpu):
     step = r.measured["prm_controller_step"]
     assert step.calls >= 1000 and 5_000 < step.insn_mean <= step.insn_max < 20_000
     # The static bound from the image's call graph holds what painting measured.
-    names = {"plant_rk4_period": None, "prm_simulate_period": "prm_simulate"}
+    names = {"plant_rk4_period": None, "prm_simulate_period": "prm_simulate",
+             **measure.MEASURED_IN}
     for name, m in r.measured.items():
         root = names.get(name, name)
         if root is None:
@@ -161,3 +162,38 @@ def test_documented_instruction_counts_are_current(firmware):
             f"{documented}: run `python firmware/measure.py --write`")
     kit_guide = (firmware["kit"] / "EMBEDDING.md").read_text()
     assert row in kit_guide
+
+
+@pytest.mark.parametrize("cpu", CPUS)
+def test_force_distribution_is_measured_within_its_bound(firmware, cpu):
+    """footprint.c times prm_distribute with limits active, closed form and active set
+    forced: every problem solved, iterations within the bound, the counts in the table."""
+    r = firmware[cpu]
+    d = r.distribute
+    assert d is not None and d.failed == 0 and d.active_max >= 1
+    assert d.bound == 18 and 1 <= d.iterations_max <= d.bound
+    closed, active = r.measured["prm_distribute"], r.measured["prm_distribute_active_set"]
+    assert closed.calls == active.calls >= 50
+    assert 0 < closed.insn_max and 0 < active.insn_max
+    lines = measure.distribute_lines(firmware["m4"], firmware["m7"])
+    assert any(f"{d.iterations_max} iterations seen of its bound of 18" in ln for ln in lines)
+
+
+def test_footprint_program_compiles_on_the_host(tmp_path):
+    """footprint.c with the exported kit, checked by the host's gcc (no ARM toolchain
+    needed): the force distribution's timing code is warning-free in single and double
+    precision (the stack painting's 32-bit address casts aside), and the parser of its
+    ``distribute`` line reads what it prints."""
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc not found")
+    kit = measure.export_kit(tmp_path / "kit")
+    for flags in ([], ["-DPRM_SINGLE", "-Wdouble-promotion"]):
+        res = measure._run(["gcc", "-fsyntax-only", "-std=c99", "-Wall", "-Wextra", "-pedantic",
+                            "-Werror", "-Wno-int-to-pointer-cast", *flags, f"-I{kit}",
+                            str(ROOT / "firmware" / "footprint.c")])
+        assert res.returncode == 0 and res.stderr == "", res.stderr
+    source = (ROOT / "firmware" / "footprint.c").read_text()
+    fmt = re.search(r'printf\("(distribute [^"]*)\\n"', source)[1]
+    line = fmt.replace("%d", "7")
+    assert measure.parse_distribute(line) == measure.DistributeRun(7, 7, 7, 7)
+    assert {"prm_distribute"} <= {n for n, _ in measure.ENTRY_POINTS}

@@ -149,6 +149,7 @@ int main(void)
     p.rho = 10; p.delta = PRM_LIT(0.5); p.s_min = PRM_LIT(1e-9); p.dt = PRM_LIT(1e-4);
     p.variant = PRM_HIGH_FREQUENCY; p.epsddot = PRM_EPSDDOT_BACKWARD;
     p.parameters = PRM_PARAMS_STANDARD; p.sigma = 0; p.smc_norm = PRM_SMC_NORM_EUCLIDEAN;
+    p.distribution = PRM_DISTRIBUTION_PSEUDO_INVERSE;  /* p.dist is not read then */
     for (i = 0; i < PRM_N_THETA; ++i) {
         p.Gamma[i] = i % 4 == 0 ? PRM_LIT(2.0) : PRM_LIT(0.002);
         th0[i] = PRM_LIT(0.7) * model.theta[i];

@@ -238,7 +238,8 @@ def test_fuzz_api_runs_clean(fuzzers, prec, seed):
 
 
 # Status numbers of prm.h: 0 OK, 1 NULL, 2 NONFINITE, 3 SINGULAR_ALPHA, 4 ILL_CONDITIONED,
-# 5 NO_CONVERGENCE, 6 STROKE, 7 DOMAIN, 8 NONFINITE_OUTPUT, 9 SATURATED, 10 INTERRUPTED.
+# 5 NO_CONVERGENCE, 6 STROKE, 7 DOMAIN, 8 NONFINITE_OUTPUT, 9 SATURATED, 10 INTERRUPTED,
+# 15 INFEASIBLE (a controller with distribution = limits).
 _ARGS = {0, 1, 2, 7}
 _POSE = _ARGS | {3, 8}
 DOCUMENTED_STATUSES = {
@@ -248,9 +249,9 @@ DOCUMENTED_STATUSES = {
     "prm_coriolis": _POSE, "prm_gravity": _POSE, "prm_bias": _POSE, "prm_regressor": _POSE,
     "prm_forward_dynamics": _POSE | {4}, "prm_actuator_forces": _POSE | {4},
     "prm_check_model": _ARGS, "prm_status_string": {0}, "prm_model_default": {0},
-    "prm_controller_init": _ARGS, "prm_controller_step": _POSE | {4, 6},
+    "prm_controller_init": _ARGS, "prm_controller_step": _POSE | {4, 6, 15},
     "prm_trajectory_eval": _ARGS | {8}, "prm_random_uniform": {0},
-    "prm_simulate": _POSE | {4, 6, 9, 10}, "prm_base_regressor": _POSE,
+    "prm_simulate": _POSE | {4, 6, 9, 10, 15}, "prm_base_regressor": _POSE,
     "prm_base_parameters": _ARGS | {8},
     "prm_sim_draws": _ARGS, "prm_plant_step": _ARGS | {8}, "prm_sim_sample": _POSE | {6},
 }
