@@ -37,23 +37,17 @@ define them, lowest first:
 from __future__ import annotations
 
 from .description import DescriptionFacts
-from .gains import (
-                    DISTRIBUTIONS,
-                    EPSDDOT_MODES,
-                    PARAMETER_SETS,
-                    SMC_NORMS,
-                    VARIANTS,
-                    ControllerGains,
-)
+from .gains import DISTRIBUTIONS as DISTRIBUTIONS
+from .gains import EPSDDOT_MODES, PARAMETER_SETS, SMC_NORMS, VARIANTS, ControllerGains
 from .geometry import (
-                    BODY_NAMES,
-                    N_TASK,
-                    N_THETA,
-                    PARAMS_PER_BODY,
-                    TASK_COORDINATES,
-                    THETA_NAMES,
-                    Body,
-                    Geometry,
+    BODY_NAMES,
+    N_TASK,
+    N_THETA,
+    PARAMS_PER_BODY,
+    TASK_COORDINATES,
+    THETA_NAMES,
+    Body,
+    Geometry,
 )
 from .limits import Limits
 from .reader import read_toml

@@ -212,8 +212,6 @@ def _body(r: Reader, name: str) -> Body:
     return Body(mass, inertia)
 
 
-
-
 def _distribution(r: Reader, force_limits: tuple[float, ...]) -> tuple[
         str, tuple[float, ...] | None, tuple[float, ...] | None]:
     """[controller] distribution, preload and force_min (optional; one value or one per

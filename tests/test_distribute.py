@@ -539,6 +539,7 @@ def test_example_robots(name):
     one solution or ERR_INFEASIBLE), with their own J0 at poses around their home, against
     clarabel; and a closed-loop run with limits that never bind equals the pseudo-inverse's."""
     from example_robots import robot
+
     from prm_sync import simulate
 
     cfg, m, _ = robot(name)
@@ -568,3 +569,48 @@ def test_example_robots(name):
     wide = simulate(m, duration=0.05, distribution="limits")
     assert free.status == wide.status == Status.OK
     assert np.abs(wide.tau_a - free.tau_a).max() <= 1e-8 * np.abs(free.tau_a).max()
+
+
+def test_export_kit_selects_the_distribution(tmp_path):
+    """A configuration with [controller] distribution = "limits": `prm-sync export` writes
+    it into PRM_CONTROLLER_PARAMS_INIT, the kit compiles warning-free (-Werror) with
+    prm_distribute.c, and its main.c (1 s of the scenario, prm_controller_step per tick)
+    ends where the runtime's prm_simulate with that configuration ends, every printed
+    effort within the limits."""
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc not found")
+    import subprocess
+
+    from prm_sync import config
+    from prm_sync import export as kit_export
+    from test_export import parse_main, runtime_closed_loop
+
+    base = (ROOT / "robotconfig" / "robot.toml").read_text()
+    text = base.replace('distribution = "pseudo-inverse"',
+                        'distribution = "limits"\nforce_min = [-100.0]\npreload = [0, 20, 0, 20]')
+    text = re.sub(r"initial_offset = \[[^\]]*\]", "initial_offset = [0.0, 0.0, 0.0]", text)
+    path = tmp_path / "limits.toml"
+    path.write_text(text)
+    cfg = config.load(path)
+    kit = tmp_path / "kit"
+    kit_export.export(kit, cfg=cfg)
+    params = (kit / "prm_params.h").read_text()
+    assert "PRM_DISTRIBUTION_LIMITS" in params
+    assert "{PRM_LIT(-100.0), PRM_LIT(-100.0), PRM_LIT(-100.0), PRM_LIT(-100.0)} /* tau_min */" \
+        in params
+    exe = tmp_path / "main"
+    sources = [str(kit / "main.c")] + [str(kit / s) for s in kit_export.LIBRARY_SOURCES]
+    build = subprocess.run(["gcc", "-std=c99", "-O1", "-Wall", "-Wextra", "-pedantic", "-Werror",
+                            f"-I{kit}", "-o", str(exe), *sources, "-lm"],
+                           capture_output=True, text=True)
+    assert build.returncode == 0 and build.stderr == "", build.stderr
+    run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stdout + run.stderr
+    out = parse_main(run.stdout)
+    status, X, _, theta_hat = runtime_closed_loop(Model(cfg), 1.0)
+    assert status == Status.OK
+    np.testing.assert_allclose(out["X"], X, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out["theta_hat"], theta_hat, rtol=1e-10, atol=1e-14)
+    taus = [[float(v) for v in line.split("tau")[1].split()] for line in run.stdout.splitlines()
+            if line.startswith("t ") and " tau " in line]
+    assert taus and min(min(t) for t in taus) >= -100.0

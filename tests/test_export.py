@@ -30,7 +30,7 @@ PRECISIONS = ("double", "single")
 CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
 LIBRARY = list(kit_export.LIBRARY_SOURCES)
 KIT_FILES = {"prm_config.h", "prm_kernels.h", "prm_kernels.c", "prm_lanes.h", "prm_lanes.c",
-             "prm_batch.h", "prm_batch.c",
+             "prm_batch.h", "prm_batch.c", "prm_distribute.h", "prm_distribute.c",
              "prm.h", "prm.c", "prm_base.h", "prm_control.h", "prm_control.c", "prm_real.h",
              "prm_internal.h",
              "prm_prefix.h", "prm_params.h", "CMakeLists.txt", "prm.mk", "EMBEDDING.md",

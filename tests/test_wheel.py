@@ -231,6 +231,13 @@ def test_the_installed_package_works_outside_the_tree(installed, tmp_path):
             "from prm_sync import Model\nm = Model()\nassert m._fastcall\n"
             "X = np.array([0.75, 0.01, 0.0])\n"
             "assert np.array_equal(m.mass_matrix(X), m.mass_matrix(X[None])[0])\n"
+            # the wheel's force distribution with limits (prm_distribute.c), and in a run
+            "from prm_sync.distribute import distribute_at\n"
+            "d = distribute_at(m, [0.75, 0, 0], m.gravity([0.75, 0, 0]), tau_min=0.0,\n"
+            "                  preload=[-100.0, 100.0, -100.0, 100.0])\n"
+            "assert d.active == 2 and d.tau.min() == 0.0, d\n"
+            "r = simulate(duration=0.05, distribution='limits', force_min=-2000.0)\n"
+            "assert r.ok and r.tau_a.min() >= -2000.0, r.reason\n"
             "print(prm_sync.__file__)")
     res = run([str(bin_ / "python"), "-c", code], cwd=tmp_path, env=env)
     assert res.returncode == 0, res.stderr
