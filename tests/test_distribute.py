@@ -581,9 +581,10 @@ def test_export_kit_selects_the_distribution(tmp_path):
         pytest.skip("gcc not found")
     import subprocess
 
+    from test_export import parse_main, runtime_closed_loop
+
     from prm_sync import config
     from prm_sync import export as kit_export
-    from test_export import parse_main, runtime_closed_loop
 
     base = (ROOT / "robotconfig" / "robot.toml").read_text()
     text = base.replace('distribution = "pseudo-inverse"',
@@ -614,3 +615,21 @@ def test_export_kit_selects_the_distribution(tmp_path):
     taus = [[float(v) for v in line.split("tau")[1].split()] for line in run.stdout.splitlines()
             if line.startswith("t ") and " tau " in line]
     assert taus and min(min(t) for t in taus) >= -100.0
+
+
+def test_lockstep_runs_equal_single_runs(model):
+    """simulate_many (the lane kernels, prm_simulate's lockstep path) with the limits
+    distribution: each run equals its single run."""
+    from prm_sync import simulate, simulate_many
+
+    runs = [dict(duration=0.05, initial_offset=[0.0, 0.0, 0.0], distribution="limits",
+                 force_min=-100.0, variant=v) for v in ("smc", "high_gain", "high_frequency")]
+    statuses = []
+    for many, kw in zip(simulate_many(runs), runs, strict=True):
+        single = simulate(model, **kw)
+        assert many.status == single.status  # AS-High-Gain's first u is infeasible here
+        assert many.stop_step == single.stop_step
+        np.testing.assert_allclose(many.tau_a, single.tau_a, rtol=1e-9, atol=1e-9)
+        assert many.tau_a.size == 0 or many.tau_a.min() >= -100.0
+        statuses.append(int(many.status))
+    assert statuses == [Status.OK, Status.ERR_INFEASIBLE, Status.OK]
