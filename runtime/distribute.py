@@ -46,7 +46,7 @@ class Distribution:
 
     Attributes
     ----------
-    tau : ndarray, shape (n_q,)
+    tau : ndarray, shape (m,)
         The actuator efforts (N, or N m for a rotary actuator).
     iterations : int
         Active-set steps taken (0 for the closed form).
@@ -54,6 +54,17 @@ class Distribution:
         The iteration bound that applied (`iteration_bound`, or a smaller max_iterations).
     active : int
         Actuators at one of their limits.
+
+    Examples
+    --------
+    >>> from prm_sync import Model
+    >>> from prm_sync.distribute import distribute_at
+    >>> model = Model()
+    >>> X = [0.75, 0.0, 0.0]
+    >>> r = distribute_at(model, X, model.gravity(X), tau_min=0.0, preload=[-100.0, 100.0,
+    ...                                                                    -100.0, 100.0])
+    >>> r.tau.round(2).tolist(), r.active, r.iterations, r.bound
+    ([0.0, 85.53, 0.0, 85.53], 2, 0, 18)
     """
 
     tau: NDArray[np.float64]
@@ -93,12 +104,12 @@ def distribution_params(model: Model, *, tau_min: ArrayLike | None = None,
     ----------
     model : Model
         The model (its C library and sizes; its force limits are the default limits).
-    tau_min, tau_max : float or array_like, shape (n_q,), optional
+    tau_min, tau_max : float or array_like, shape (m,), optional
         The limits (N, N m); -inf / inf for none. Default: -force_max and force_max of
         ``model.config.limits.force_limits``.
-    preload : float or array_like, shape (n_q,), optional
+    preload : float or array_like, shape (m,), optional
         The efforts p the norm is measured from (0: the minimum-norm efforts).
-    weights : float or array_like, shape (n_q,), optional
+    weights : float or array_like, shape (m,), optional
         The weights w > 0 of the norm.
     max_iterations : int, optional
         A smaller iteration limit of the active-set method (0: `iteration_bound`).
@@ -175,8 +186,8 @@ def distribute(model: Model, J0: ArrayLike, F: ArrayLike, **settings: Any) -> Di
     ----------
     model : Model
         The model whose C library solves (its sizes n_q, n_x).
-    J0 : array_like, shape (n_q, n_x)
-        The Jacobian dq/dX (`Model.jacobian`).
+    J0 : array_like, shape (m, n)
+        The Jacobian dq/dX (`Model.jacobian`), m = n_q rows, n = n_x columns.
     F : array_like, shape (n_x,)
         The task force (N, N m).
     **settings
