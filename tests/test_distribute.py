@@ -454,6 +454,8 @@ def test_configuration_keys(tmp_path):
     from prm_sync import config
 
     base = (ROOT / "robotconfig" / "robot.toml").read_text()
+    assert 'distribution = "pseudo-inverse"\n' in base  # its documented default, written
+    base = base.replace('distribution = "pseudo-inverse"\n', "")
 
     def write(extra: str) -> Path:
         path = tmp_path / "robot.toml"
