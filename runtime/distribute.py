@@ -87,7 +87,12 @@ def _broadcast(value: Any, name: str, n: int, default: float) -> NDArray[np.floa
     """One value for every actuator or one per actuator, as floats (None: `default`)."""
     if value is None:
         return np.full(n, default)
-    a = np.asarray(value, dtype=float) if not isinstance(value, str) else None
+    a = None
+    if not isinstance(value, (str, bytes, bool)):
+        try:
+            a = np.asarray(value, dtype=float)
+        except (ValueError, TypeError):  # words, ragged lists, objects
+            a = None
     if a is None or a.ndim > 1 or a.size not in (1, n):
         raise ModelError(f"{name}: expected one number or {n} (one per actuator), got "
                          f"{value!r}")

@@ -416,6 +416,8 @@ def test_status_order_and_checks(model):
     ({"method": "simplex"}, "method: expected one of auto, active_set"),
     ({"max_iterations": -1}, "max_iterations"),
     ({"tau_max": "big"}, "tau_max: expected one number"),
+    ({"tau_max": ["a", 1, 2, 3]}, "tau_max: expected one number or 4"),
+    ({"weights": [[1.0, 1.0], [1.0, 1.0]]}, "weights: expected one number or 4"),
 ])
 def test_bad_settings_are_named(model, settings, words):
     with pytest.raises(ModelError, match=re.escape(words)):
