@@ -37,6 +37,7 @@ define them, lowest first:
 from __future__ import annotations
 
 from .description import DescriptionFacts
+from .gains import DISTRIBUTIONS as DISTRIBUTIONS
 from .gains import EPSDDOT_MODES, PARAMETER_SETS, SMC_NORMS, VARIANTS, ControllerGains
 from .geometry import (
     BODY_NAMES,

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from prm_sync import theta_layout
-from prm_sync.config import DISTURBANCE_SPACES, PARAMETER_SETS, SMC_NORMS, VARIANTS
+from prm_sync.config import DISTRIBUTIONS, DISTURBANCE_SPACES, PARAMETER_SETS, SMC_NORMS, VARIANTS
 from prm_sync.config.settings import BOUNDS, Bound
 
 from .errors import ModelError
@@ -29,7 +29,8 @@ from .scenarios import SCENARIOS, scenario_settings
 if TYPE_CHECKING:
     from prm_sync.config import RobotConfig
 
-__all__ = ["CLI_FIELDS", "CONTROLLER_FIELDS", "FIELDS", "RunSettings", "check_setting"]
+__all__ = ["CLI_FIELDS", "CONTROLLER_FIELDS", "DISTRIBUTIONS", "FIELDS", "RunSettings",
+           "check_setting"]
 
 #: The ways of the estimate (epsddot) the controller takes.
 EPSDDOT = ("backward_difference", "zero")
@@ -169,6 +170,15 @@ class RunSettings:
     actuator_parameters : {"adapt", "fixed", "none"}, optional
         A robot with actuator models: their parameters (and the passive joints') adapt, are
         held at the initial estimate, or are left out (initial estimate 0, no adaptation).
+    distribution : {"pseudo-inverse", "limits"}, optional
+        How the controller maps its task force u to actuator efforts: the minimum-norm
+        pseudo-inverse (the default), or the efforts within ``force_min`` .. the run's
+        ``force_max`` nearest ``preload`` (`prm_sync.distribute`; an infeasible period stops
+        the run with ``ERR_INFEASIBLE``).
+    preload : float or array_like, shape (n_q,), optional
+        With ``distribution="limits"``: the efforts the norm is measured from (default 0).
+    force_min : float or array_like, shape (n_q,), optional
+        With ``distribution="limits"``: the lower limits (default -force_max).
 
     Raises
     ------
@@ -264,6 +274,21 @@ class RunSettings:
         "held at the initial estimate (fixed) or left out of the controller's model (none)",
         choices=theta_layout.ACTUATOR_MODES, controller=True,
         option="--actuator-parameters", kind="choice")
+    distribution: str | None = _field(
+        "how the task force u becomes actuator efforts: pseudo-inverse (minimum norm) or "
+        "limits (within force_min..force_max, nearest the preload; docs/redundancy.md); "
+        "default: config (robot.toml: pseudo-inverse)", choices=DISTRIBUTIONS, controller=True,
+        option="--distribution", kind="choice")
+    preload: Any = _field(
+        "with distribution = limits: the efforts (N, N m; one value, or one per actuator) the "
+        "weighted norm is measured from; its null-space part is an internal force (default: "
+        "config, else 0)",
+        controller=True, option="--preload", kind="numbers", metavar="EFFORT")
+    force_min: Any = _field(
+        "with distribution = limits: the lower limit of the efforts (one value, or one per "
+        "actuator); > 0 keeps an actuator loaded (default: config, else -force_max)",
+        controller=True,
+        option="--force-min", kind="numbers", metavar="EFFORT")
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -388,7 +413,10 @@ class RunSettings:
             sensor_noise_X=sim.sensor_noise_X, sensor_noise_Xdot=sim.sensor_noise_Xdot,
             P=c.P, Q=c.Q, K=c.K, Lambda=c.Lambda, rho=c.rho, delta=c.delta, s_min=c.smc_s_min,
             Gamma=c.Gamma, sigma=c.sigma, epsddot=c.epsddot, parameters=c.parameters,
-            smc_norm=c.smc_norm, actuator_parameters=c.actuator_parameters)
+            smc_norm=c.smc_norm, actuator_parameters=c.actuator_parameters,
+            distribution=c.distribution, preload=c.preload, force_min=c.force_min)
+        if overrides.get("distribution") == "pseudo-inverse":  # the limits go with "limits"
+            values.update(preload=None, force_min=None)
         for pair in PAIRS:  # a pair given over it replaces the configuration's
             if any(k in overrides for k in pair):
                 for k in pair:
