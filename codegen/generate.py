@@ -25,7 +25,7 @@ from prm_sync.config.settings import BOUNDS, Bound
 from prm_sync.library import META_FILE
 from prm_sync.names import c_comment, c_string
 
-from . import base_parameters, description, pipeline
+from . import base_parameters, description, pipeline, singularity
 from .description import Description
 from .emit_c import Kernel, emit_kernel, emit_lane_kernel
 from .signatures import Signature, signatures
@@ -35,17 +35,18 @@ KERNELS = (
     "inverse_kinematics", "jacobian", "jacobian_dot_times_xdot", "pose_from_rotation",
     "mass_matrix", "coriolis", "gravity", "bias", "forward_dynamics", "regressor",
     "actuator_forces", "base_regressor", "base_parameters", "plant_acceleration", "margins",
+    "singularity",
 )
 #: Kernels also emitted for PRM_LANES points at once (emit_lane_kernel): those of the closed
 #: loop's period, which prm_simulate_many advances for several runs in lockstep.
 LANE_KERNELS = ("plant_acceleration", "regressor", "base_regressor", "actuator_forces")
 #: Functions the pipeline must make (the base ones follow from the regressor).
 _PIPELINE = tuple(k for k in KERNELS if k not in ("base_regressor", "base_parameters",
-                                                  "margins"))
+                                                  "margins", "singularity"))
 #: Kernels only some descriptions have (docs/robots.md): pose_from_rotation needs
 #: [pose] from_rotation = true; margins a robot whose limbs have a real-solution condition or
 #: a passive-joint limit (`margin_table`).
-OPTIONAL = ("pose_from_rotation", "margins")
+OPTIONAL = ("pose_from_rotation", "margins", "singularity")
 #: The kinds of margin, in the order the C checks them, and the status of a negative one
 MARGIN_KINDS = {"real": "PRM_ERR_NO_SOLUTION", "limit": "PRM_ERR_JOINT_LIMIT"}
 #: Every file generate() writes; nothing else belongs in its output directory.
@@ -169,6 +170,24 @@ def _robot_section(cfg: RobotConfig, desc: Description) -> str:
     return "\n".join(lines) + "\n\n"
 
 
+def _singularity_min(lim: Any) -> float:
+    """The configured limits.singularity_min (0.0: no bound, the default)."""
+    return float(getattr(lim, "singularity_min", 0.0))
+
+
+def _singularity_section(singular: tuple[int, int, int, float] | None) -> str:
+    """The sizes of the singularity kernel (prm_k_singularity, codegen.singularity)."""
+    if singular is None:
+        return "#define PRM_HAS_SINGULARITY 0\n\n"
+    rows, rank, modelled, length = singular
+    return ("/* The singularity kernel (prm_k_singularity -> A, W; prm_singularity). */\n"
+            "#define PRM_HAS_SINGULARITY 1\n"
+            f"#define PRM_N_CONSTRAINT_ROWS {rows} /* rows of W (one zero row if none) */\n"
+            f"#define PRM_CONSTRAINT_RANK {rank} /* rank of W at the home pose */\n"
+            f"#define PRM_CONSTRAINTS_MODELLED {modelled} /* every limb's constraints in W */\n"
+            f"#define PRM_SINGULARITY_LENGTH {length!r} /* the characteristic length L (m) */\n\n")
+
+
 def _margins_section(desc: Description, margins: list[tuple[int, str, str, str]]) -> str:
     """The actuators' kinds of coordinate and the table of the pose's margins (prm.c)."""
     lengths = [int(limb.type.unit == "m") for limb in desc.limbs]
@@ -193,7 +212,8 @@ def _margins_section(desc: Description, margins: list[tuple[int, str, str, str]]
 
 def config_header(cfg: RobotConfig, desc: Description,
                   base: base_parameters.BaseParameters,
-                  margins: list[tuple[int, str, str, str]] | None = None) -> str:
+                  margins: list[tuple[int, str, str, str]] | None = None,
+                  singular: tuple[int, int, int, float] | None = None) -> str:
     """The text of prm_config.h: sizes, geometry, generation id, base parameters, defaults.
 
     Parameters
@@ -206,6 +226,10 @@ def config_header(cfg: RobotConfig, desc: Description,
         Its base parameters.
     margins : list of (int, str, str, str), optional
         (limb index, kind, field, reason) of each margin (`margin_table`); none if None.
+    singular : tuple of (int, int, int, float), optional
+        The singularity kernel's rows of W, the constraint rank, whether every limb's
+        constraints are modelled, and the characteristic length (`_singularity_section`);
+        None: no singularity kernel.
 
     Returns
     -------
@@ -239,7 +263,8 @@ def config_header(cfg: RobotConfig, desc: Description,
                     f"#define PRM_GRAVITY_INIT {_c_list(g.gravity)}\n\n")
         limits = (f"{lim.alpha_max!r}, {lim.cond_max!r}, PRM_STROKE_MIN_INIT, "
                   "PRM_STROKE_MAX_INIT, "
-                  f"{lim.fk_tolerance!r}, {lim.fk_residual_max!r}, {lim.fk_max_iterations}")
+                  f"{lim.fk_tolerance!r}, {lim.fk_residual_max!r}, {lim.fk_max_iterations}, "
+                  f"{_singularity_min(lim)!r}")
     else:
         geometry = ("/* Gravity as compiled into the kernels (m/s^2), for reference. */\n"
                     f"#define PRM_GRAVITY_INIT {_c_list(desc.gravity)}\n"
@@ -248,7 +273,7 @@ def config_header(cfg: RobotConfig, desc: Description,
                     f"#define PRM_X_MAX_INIT {_c_list(c.upper for c in desc.coordinates)}\n\n")
         limits = (f"{lim.cond_max!r}, PRM_STROKE_MIN_INIT, PRM_STROKE_MAX_INIT, "
                   f"{lim.fk_tolerance!r}, {lim.fk_residual_max!r}, {lim.fk_max_iterations}, "
-                  "PRM_X_MIN_INIT, PRM_X_MAX_INIT")
+                  f"PRM_X_MIN_INIT, PRM_X_MAX_INIT, {_singularity_min(lim)!r}")
     return (
         _c_banner(cfg, "prm_config.h - sizes and constants of the configured robot.")
         + "#ifndef PRM_CONFIG_H\n#define PRM_CONFIG_H\n\n"
@@ -266,6 +291,7 @@ def config_header(cfg: RobotConfig, desc: Description,
           " * the same, so the runtime can refuse a library built from another generation. */\n"
         + f'#define PRM_GENERATION_ID "{_ID_PLACEHOLDER}"\n\n'
         + _robot_section(cfg, desc)
+        + _singularity_section(singular)
         + _margins_section(desc, margins or [])
         + _theta_section(desc)
         + bounds_section()
@@ -553,6 +579,16 @@ def _add_margins(model: pipeline.RobotModel) -> None:
                                                  ["margin"], {"cse": True})
 
 
+def _singular(model: pipeline.RobotModel) -> tuple[int, int, int, float] | None:
+    """What `config_header` writes of the singularity kernel (None: the model has none)."""
+    if "singularity" not in model.functions:
+        return None
+    fn = model.functions["singularity"]
+    return (max(singularity.n_constraints(model), 1), singularity.constraint_rank(model, fn),
+            int(singularity.modelled(model.description)),
+            singularity.characteristic_length(model.description))
+
+
 def build(cfg: RobotConfig) -> tuple[Description, Any, base_parameters.BaseParameters]:
     """The description, the symbolic model with every kernel's Function, and the base
     parameters of a configuration.
@@ -577,6 +613,7 @@ def build(cfg: RobotConfig) -> tuple[Description, Any, base_parameters.BaseParam
     desc = description.for_config(cfg)
     model = pipeline.build(desc, only=_PIPELINE)
     _add_margins(model)
+    singularity.add_function(model)
     if cfg.description is None:
         # The built-in 2RPU-2SPR: the base parameters exactly as before the description.
         base = base_parameters.compute(model["regressor"])
@@ -620,7 +657,7 @@ def render(cfg: RobotConfig, built: tuple[Any, ...] | None = None
     sigs = tuple(s for s in signatures(desc.n_x, desc.n_q, len(desc.theta_names), base.n_base)
                  if s.name in names)
     files = {
-        "prm_config.h": config_header(cfg, desc, base, margins),
+        "prm_config.h": config_header(cfg, desc, base, margins, _singular(model)),
         "prm_kernels.h": kernels_header(cfg, kernels),
         "prm_kernels.c": kernels_source(cfg, kernels),
         "prm_lanes.h": lanes_header(cfg, lanes),

@@ -58,6 +58,7 @@ static int check_limits(const prm_model *model)
     }
 #endif
     if (!(l->cond_max >= PRM_LIT(1.0))) return PRM_ERR_DOMAIN;
+    if (!(l->singularity_min >= PRM_LIT(0.0))) return PRM_ERR_DOMAIN;
     {
         int i;  /* every actuator's own stroke */
         for (i = 0; i < NQ; ++i) {
@@ -696,6 +697,108 @@ int prm_base_parameters(const prm_model *model, const prm_real *theta,
     return finish(beta, PRM_N_BASE);
 }
 
+/* The singular values of the m x n matrix a (row-major; overwritten) by one-sided Jacobi
+ * (Hestenes): rotate column pairs until they are orthogonal, then the column norms; sorted
+ * into sv[0..n-1], largest first. A fixed number of sweeps bounds the time. */
+#if PRM_HAS_SINGULARITY
+#define PRM_SVD_SWEEPS 30
+static void singular_values(prm_real *a, int m, int n, prm_real *sv)
+{
+    int sweep, i, j, k;
+    for (sweep = 0; sweep < PRM_SVD_SWEEPS; ++sweep) {
+        int rotated = 0;
+        for (i = 0; i < n - 1; ++i) {
+            for (j = i + 1; j < n; ++j) {
+                prm_real al = PRM_LIT(0.0), be = PRM_LIT(0.0), ga = PRM_LIT(0.0);
+                prm_real zeta, t, c, sn;
+                for (k = 0; k < m; ++k) {
+                    al += a[k * n + i] * a[k * n + i];
+                    be += a[k * n + j] * a[k * n + j];
+                    ga += a[k * n + i] * a[k * n + j];
+                }
+                if (!(PRM_FABS(ga) > PRM_EPS * PRM_SQRT(al * be))) continue;
+                rotated = 1;
+                zeta = (be - al) / (PRM_LIT(2.0) * ga);
+                t = (zeta >= PRM_LIT(0.0) ? PRM_LIT(1.0) : PRM_LIT(-1.0))
+                    / (PRM_FABS(zeta) + PRM_SQRT(PRM_LIT(1.0) + zeta * zeta));
+                c = PRM_LIT(1.0) / PRM_SQRT(PRM_LIT(1.0) + t * t);
+                sn = c * t;
+                for (k = 0; k < m; ++k) {
+                    prm_real ai = a[k * n + i], aj = a[k * n + j];
+                    a[k * n + i] = c * ai - sn * aj;
+                    a[k * n + j] = sn * ai + c * aj;
+                }
+            }
+        }
+        if (!rotated) break;
+    }
+    for (j = 0; j < n; ++j) {
+        prm_real ss = PRM_LIT(0.0);
+        for (k = 0; k < m; ++k) ss += a[k * n + j] * a[k * n + j];
+        sv[j] = PRM_SQRT(ss);
+    }
+    for (i = 1; i < n; ++i) {  /* insertion sort, largest first */
+        prm_real v = sv[i];
+        for (j = i; j > 0 && sv[j - 1] < v; --j) sv[j] = sv[j - 1];
+        sv[j] = v;
+    }
+}
+
+#define NW PRM_N_CONSTRAINT_ROWS
+/* The measures of prm_singularity at a finite X (no checks). */
+static void singularity_measures(const prm_real X[NX], prm_real measure[3])
+{
+    prm_real A[NQ * NX], W[NW * 6], sv[NQ > NW ? NQ : NW];
+    prm_k_singularity(X, A, W);
+    singular_values(A, NQ, NX, sv);
+    measure[0] = sv[NX - 1];
+    measure[1] = sv[0] > PRM_LIT(0.0) ? sv[NX - 1] / sv[0] : PRM_LIT(0.0);
+#if PRM_CONSTRAINT_RANK > 0 && PRM_CONSTRAINTS_MODELLED
+    {
+        prm_real Wt[6 * NW];
+        int i, j;
+        for (i = 0; i < NW; ++i) {
+            for (j = 0; j < 6; ++j) Wt[j * NW + i] = W[i * 6 + j];
+        }
+        singular_values(Wt, 6, NW, sv);
+        measure[2] = sv[PRM_CONSTRAINT_RANK - 1];
+    }
+#else
+    measure[2] = PRM_CONSTRAINTS_MODELLED ? PRM_LIT(1.0) : PRM_LIT(-1.0);
+#endif
+}
+#endif
+
+int prm_singularity(const prm_model *model, const prm_real X[PRM_N_X], prm_real measure[3])
+{
+    if (model == NULL || X == NULL || measure == NULL) return PRM_ERR_NULL;
+    TRY(check_limits(model));
+    TRY(check_vector(X, NX));
+#if PRM_HAS_SINGULARITY
+    singularity_measures(X, measure);
+    return finish(measure, 3);
+#else
+    return PRM_ERR_UNSUPPORTED;
+#endif
+}
+
+/* limits.singularity_min (0: no check, the default) against the robot's own measures. */
+static int check_singularity(const prm_model *model, const prm_real X[NX])
+{
+#if PRM_HAS_SINGULARITY
+    prm_real m[3];
+    if (!(model->limits.singularity_min > PRM_LIT(0.0))) return PRM_OK;
+    singularity_measures(X, m);
+    if (!(m[0] >= model->limits.singularity_min)) return PRM_ERR_ILL_CONDITIONED;
+    if (PRM_CONSTRAINTS_MODELLED && !(m[2] >= model->limits.singularity_min)) {
+        return PRM_ERR_ILL_CONDITIONED;
+    }
+#else
+    (void)model; (void)X;
+#endif
+    return PRM_OK;
+}
+
 int prm_actuator_forces(const prm_model *model, const prm_real X[PRM_N_X],
                         const prm_real F_X[PRM_N_X], prm_real tau_a[PRM_N_Q], prm_real *cond)
 {
@@ -708,5 +811,6 @@ int prm_actuator_forces(const prm_model *model, const prm_real X[PRM_N_X],
     prm_k_actuator_forces(X, F_X, tau_a, c);
     if (cond != NULL) *cond = c[0];
     if (!(c[0] <= model->limits.cond_max)) return PRM_ERR_ILL_CONDITIONED;
+    TRY(check_singularity(model, X));
     return finish(tau_a, NQ);
 }

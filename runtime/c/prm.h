@@ -145,6 +145,8 @@ typedef struct {
     prm_real X_min[PRM_N_X];    /* workspace box: X_min < X_max (either may be infinite) */
     prm_real X_max[PRM_N_X];
 #endif
+    prm_real singularity_min;   /* smallest accepted singularity measure (prm_singularity:
+                                   min of its Type II and constraint measures); 0: no bound */
 } prm_limits;
 
 /* The constant part of the model (cf. Pinocchio's Model); geometry is compiled in. */
@@ -174,6 +176,16 @@ int prm_check_model(const prm_model *model);
  * (PRM_N_MARGINS = 0) margin[0] = 0. */
 int prm_margins(const prm_model *model, const prm_real X[PRM_N_X],
                 prm_real margin[PRM_MARGINS_SIZE]);
+
+/* The singularity measures at X (docs/design.md), for any finite X (no pose check, like
+ * prm_margins): measure[0] = sigma_min(A), A = D_q J0 D_x the inverse Jacobian made
+ * dimensionless by the characteristic length L (PRM_SINGULARITY_LENGTH: a coordinate or
+ * actuator in rad counts as L times its rate), 0 at a parallel (Type II) singularity;
+ * measure[1] = sigma_min(A) / sigma_max(A) (the inverse condition number of A, in [0, 1]);
+ * measure[2] = the PRM_CONSTRAINT_RANK-th singular value of the unit constraint wrenches W
+ * (0 at a constraint singularity), 1 for a robot with none, -1 where they are not modelled.
+ * PRM_ERR_UNSUPPORTED for a model generated without the kernel (PRM_HAS_SINGULARITY 0). */
+int prm_singularity(const prm_model *model, const prm_real X[PRM_N_X], prm_real measure[3]);
 
 /* Kinematics */
 /* On PRM_ERR_STROKE, q and s hold the limb lengths (possibly +Inf) and directions. */
@@ -219,7 +231,9 @@ int prm_regressor(const prm_model *model, const prm_real X[PRM_N_X], const prm_r
                   const prm_real Xdot_r[PRM_N_X], const prm_real Xddot_r[PRM_N_X],
                   prm_real Y[PRM_N_X * PRM_N_THETA]);
 /* Minimum-norm actuator forces tau_a = J0 (J0^T J0)^-1 F_X; cond (may be NULL) receives the
- * condition estimate of J0^T J0, also with PRM_ERR_ILL_CONDITIONED (then it may be NaN/Inf). */
+ * condition estimate of J0^T J0, also with PRM_ERR_ILL_CONDITIONED (then it may be NaN/Inf).
+ * Also PRM_ERR_ILL_CONDITIONED where limits.singularity_min > 0 and a measure of
+ * prm_singularity (measure[0] or a modelled measure[2]) is below it. */
 int prm_actuator_forces(const prm_model *model, const prm_real X[PRM_N_X],
                         const prm_real F_X[PRM_N_X], prm_real tau_a[PRM_N_Q], prm_real *cond);
 

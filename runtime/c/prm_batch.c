@@ -194,4 +194,42 @@ int prm_batch_forward_kinematics(const prm_model *model, long n, const prm_real 
     return worst;
 }
 
+int prm_batch_margins(const prm_model *model, long n, const prm_real *X, prm_real *margin,
+                      long *failed_row)
+{
+    long i;
+    if (failed_row == NULL) return PRM_ERR_NULL;
+    for (i = 0; i < n; ++i) {
+        int status = prm_margins(model, X + PRM_N_X * i, margin + PRM_MARGINS_SIZE * i);
+        if (status != PRM_OK) { *failed_row = i; return status; }
+    }
+    *failed_row = -1;
+    return PRM_OK;
+}
+
+int prm_batch_workspace(const prm_model *model, long n, const prm_real *X, prm_real *cond,
+                        prm_real *measure, int *statuses)
+{
+    long i;
+    int k, worst = PRM_OK;
+    if (statuses == NULL || cond == NULL || measure == NULL) return PRM_ERR_NULL;
+    for (i = 0; i < n; ++i) {
+        prm_real q[PRM_N_Q], s[3 * PRM_N_Q], F[PRM_N_X], tau[PRM_N_Q];
+        const prm_real *x = X + PRM_N_X * i;
+        int status;
+        for (k = 0; k < PRM_N_X; ++k) F[k] = PRM_LIT(0.0);
+        cond[i] = (prm_real)NAN;
+        status = prm_singularity(model, x, measure + 3 * i);
+        if (status != PRM_OK) {
+            for (k = 0; k < 3; ++k) measure[3 * i + k] = (prm_real)NAN;
+            if (status == PRM_ERR_UNSUPPORTED) status = PRM_OK;  /* a model without it */
+        }
+        if (status == PRM_OK) status = prm_inverse_kinematics(model, x, q, s);
+        if (status == PRM_OK) status = prm_actuator_forces(model, x, F, tau, cond + i);
+        statuses[i] = status;
+        if (status != PRM_OK && worst == PRM_OK) worst = status;
+    }
+    return worst;
+}
+
 const char *prm_generation_id(void) { return PRM_GENERATION_ID; }

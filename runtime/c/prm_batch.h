@@ -51,6 +51,17 @@ int prm_batch_base_regressor(const prm_model *model, long n, const prm_real *X,
 int prm_batch_forward_kinematics(const prm_model *model, long n, const prm_real *q,
                                  const prm_real *X0, prm_real *X, int *iterations,
                                  prm_real *residual, int *statuses);
+/* The pose's margins (prm_margins), PRM_MARGINS_SIZE per row. */
+int prm_batch_margins(const prm_model *model, long n, const prm_real *X, prm_real *margin,
+                      long *failed_row);
+/* Whether each pose is in the workspace, every row's status reported (like forward
+ * kinematics): statuses[i] is that of prm_inverse_kinematics (workspace box, margins,
+ * strokes), then of prm_actuator_forces at F_X = 0 (limits.cond_max on J0^T J0, and
+ * limits.singularity_min), cond[i] its condition estimate (NaN where not reached), and
+ * measure[3 i..3 i + 2] prm_singularity's measures (NaN where it failed). Returns the first
+ * failing status (PRM_OK if none). */
+int prm_batch_workspace(const prm_model *model, long n, const prm_real *X, prm_real *cond,
+                        prm_real *measure, int *statuses);
 /* PRM_GENERATION_ID (prm_config.h) of the generation this library was compiled from. */
 const char *prm_generation_id(void);
 
