@@ -14,7 +14,7 @@
 #define PRM_GEOMETRY_HASH "5d4a052a3338a870"
 /* Digest of this generation (kernels, lane kernels, this header); prm_meta.json holds
  * the same, so the runtime can refuse a library built from another generation. */
-#define PRM_GENERATION_ID "fceca993d82c52ac"
+#define PRM_GENERATION_ID "04c96c187f4957c3"
 
 /* The mechanism as the hand-written C sees it (prm.c). */
 #define PRM_HAS_POSE_FROM_ROTATION 1 /* prm_pose_from_rotation is emitted */
@@ -25,6 +25,13 @@
 #define PRM_WORKSPACE_BOX 0 /* no box of coordinate ranges */
 /* Length scale of the limb check (m): the largest |b_i| + |a_i|. */
 #define PRM_LIMB_SCALE (PRM_R_A + PRM_R_B)
+
+/* The singularity kernel (prm_k_singularity -> A, W; prm_singularity). */
+#define PRM_HAS_SINGULARITY 1
+#define PRM_N_CONSTRAINT_ROWS 6 /* rows of W (one zero row if none) */
+#define PRM_CONSTRAINT_RANK 3 /* rank of W at the home pose */
+#define PRM_CONSTRAINTS_MODELLED 1 /* every limb's constraints in W */
+#define PRM_SINGULARITY_LENGTH 0.2 /* the characteristic length L (m) */
 
 /* Each actuated coordinate: 1 a length (m: 0 <= stroke_min and the zero-length
  * check PRM_LIMB_MIN apply), 0 an angle (rad, a crank: any stroke in [-pi, pi]). */
@@ -135,7 +142,7 @@
 /* Each actuator's stroke (m, or rad for an angle: PRM_Q_IS_LENGTH_INIT), in the limbs' order. */
 #define PRM_STROKE_MIN_INIT {0.5, 0.5, 0.5, 0.5}
 #define PRM_STROKE_MAX_INIT {1.1, 1.1, 1.1, 1.1}
-#define PRM_LIMITS_INIT {1.4, 100000000.0, PRM_STROKE_MIN_INIT, PRM_STROKE_MAX_INIT, 1e-12, 1e-06, 50}
+#define PRM_LIMITS_INIT {1.4, 100000000.0, PRM_STROKE_MIN_INIT, PRM_STROKE_MAX_INIT, 1e-12, 1e-06, 50, 0.0}
 #define PRM_MODEL_INIT {PRM_THETA_INIT, PRM_LIMITS_INIT}
 
 #endif /* PRM_CONFIG_H */
