@@ -20,7 +20,7 @@ from typing import Any
 from prm_sync import __version__, config
 from prm_sync.config import VARIANTS
 
-from . import interrupts
+from . import cli_design, interrupts
 from .cli_common import (
     CLAIMS_SECTION,
     FIGURE_FORMATS,
@@ -426,7 +426,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     for add in (_add_generate, _add_model, _add_runs, _add_study, _add_identify,
                 _add_adaptation, _add_sweep, _add_excitation, _add_export, _add_export_model,
-                _add_examples):
+                _add_examples, cli_design.add_workspace):
         add(sub)
     return parser
 
