@@ -41,6 +41,10 @@ class Limits:
         rotary actuator); inf: no limit. One per actuator, as ``strokes``.
     units : tuple of str, optional
         Each actuated coordinate's unit, "m" or "rad" (`prm_sync.units`); empty: all "m".
+    singularity_min : float, optional
+        The smallest accepted singularity measure (the C ``prm_singularity``'s Type II and
+        modelled constraint measures, docs/design.md): below it prm_actuator_forces returns
+        PRM_ERR_ILL_CONDITIONED; 0 (the default): no bound.
 
     Examples
     --------
@@ -58,6 +62,7 @@ class Limits:
     fk_max_iterations: int
     force_limits: tuple[float, ...]  # per actuator: |tau_a[i]| above it stops a simulation
     units: tuple[str, ...] = ()  # per actuator: "m" or "rad"; empty: all "m"
+    singularity_min: float = 0.0  # prm_singularity's measures below it: ERR_ILL_CONDITIONED
 
     def __post_init__(self) -> None:
         if len(self.force_limits) != len(self.strokes):  # a programming error, not input

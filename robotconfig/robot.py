@@ -278,6 +278,8 @@ def from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotConfig:
         fk_max_iterations=r.setting("fk_max_iterations"),
         force_limits=_force_limits(r, n_q, facts),
         units=facts.actuator_units if facts is not None else (),
+        singularity_min=(r.setting("singularity_min") if r.has("limits.singularity_min")
+                         else 0.0),
     )
     if limits.alpha_max is not None and limits.alpha_max >= math.pi / 2:
         raise r.fail("limits.alpha_max", limits.alpha_max, "must be below pi/2")

@@ -370,6 +370,8 @@ BOUNDS: dict[str, Bound] = {
     "fk_tolerance": Bound("limits.fk_tolerance", "number", "m", **_POS),
     "fk_residual_max": Bound("limits.fk_residual_max", "number", "m", **_POS),
     "fk_max_iterations": Bound("limits.fk_max_iterations", "integer", "", 1.0, upper=C_INT_MAX),
+    # the smallest accepted singularity measure (prm_singularity, docs/design.md); 0: none
+    "singularity_min": Bound("limits.singularity_min", "number", "", **_NONNEG),
     # geometry and bodies
     "r_a": Bound("geometry.r_a", "number", "m", **_POS),
     "r_b": Bound("geometry.r_b", "number", "m", **_POS),

@@ -253,6 +253,7 @@ class Model:
         self._c.limits.fk_tolerance = lim.fk_tolerance
         self._c.limits.fk_residual_max = lim.fk_residual_max
         self._c.limits.fk_max_iterations = lim.fk_max_iterations
+        self._c.limits.singularity_min = lim.singularity_min
         # single-state calls bound to self._c: in C (prm_sync._fastcall) unless not built
         self._fastcall = _fastpath.fastcall_active() and _fastpath.has_entry_points(lib)
         self._fast = _fastpath.bind(lib, self._c, self._fastcall)
