@@ -88,6 +88,13 @@ def _perpendicular(u: list[float]) -> tuple[ca.DM, ca.DM]:
     return ca.DM(list(e1)), ca.DM(list(e2))
 
 
+def _axis(v: tuple[float, float, float] | None, limb: str) -> list[float]:
+    """A limb's joint axis (the description reader gives every limb type that needs one)."""
+    if v is None:
+        raise ValueError(f"limb {limb}: its type's constraint wrenches need a joint axis")
+    return list(v)
+
+
 def constraint_wrenches(model: Any) -> list[ca.SX]:
     """Each limb's constraint wrenches [f; m] (6 x 1, moment about the platform origin p).
 
@@ -108,28 +115,28 @@ def constraint_wrenches(model: Any) -> list[ca.SX]:
         name = limb.type.name
         top = p + lk.a  # the platform joint centre
 
-        def force(direction: Any, through: Any) -> ca.SX:
+        def force(direction: Any, through: Any) -> Any:
             f = _unit(direction)
             return ca.vertcat(f, ca.cross(through - p, f))
 
-        def couple(direction: Any) -> ca.SX:
+        def couple(direction: Any) -> Any:
             return ca.vertcat(ca.SX.zeros(3), _unit(direction))
 
         if name in ("RPS", "PRS"):
-            out.append(force(ca.DM(list(limb.base_axis)), top))
+            out.append(force(ca.DM(_axis(limb.base_axis, limb.name)), top))
         elif name == "SPR":
-            v = R @ ca.DM(list(limb.platform_axis))
+            v = R @ ca.DM(_axis(limb.platform_axis, limb.name))
             out.append(force(v, ca.DM(list(limb.base))))
         elif name == "RPU":
-            u = ca.DM(list(limb.base_axis))
-            v = R @ ca.DM(list(limb.platform_axis))
+            u = ca.DM(_axis(limb.base_axis, limb.name))
+            v = R @ ca.DM(_axis(limb.platform_axis, limb.name))
             out += [force(u, top), couple(ca.cross(u, v))]
         elif name == "RRR":
-            n = list(limb.base_axis)
+            n = _axis(limb.base_axis, limb.name)
             e1, e2 = _perpendicular(n)
             out += [force(ca.DM(n), top), couple(e1), couple(e2)]
         elif name == "Delta":
-            e1, e2 = _perpendicular(list(limb.base_axis))
+            e1, e2 = _perpendicular(_axis(limb.base_axis, limb.name))
             out += [couple(e1), couple(e2)]
     return out
 

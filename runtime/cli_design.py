@@ -42,21 +42,36 @@ def add_workspace(sub: Any) -> None:
     p.add_argument("config", type=Path, nargs="?", default=None, metavar="CONFIG",
                    help="a configuration TOML (default: the paper's robot)")
     p.add_argument("--library", type=Path, default=None,
-                   help="a model generated with `prm-sync generate --out DIR`")
+                   help="directory of a model made by `prm-sync generate --out DIR` "
+                   "(default: found by the configuration's geometry)")
     p.add_argument("--axes", nargs="+", default=None, metavar="NAME",
-                   help="the mapped task coordinates (default: all)")
+                   help="the mapped task coordinates (default: all of them)")
     p.add_argument("--grid", type=int, nargs="+", default=None, metavar="N",
-                   help="points per axis of a grid (default: random samples)")
-    p.add_argument("--samples", type=int, default=20000, help="random poses (default 20000)")
-    p.add_argument("--seed", type=int, default=0)
+                   help="points per axis of a cell-centred grid, one count or one per axis "
+                   "(default: random samples)")
+    p.add_argument("--samples", type=int, default=20000,
+                   help="random poses, without --grid (default 20000)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the random samples (default 0)")
     p.add_argument("--range", dest="ranges", type=_pair, action="append", default=[],
-                   metavar="NAME=LO:HI", help="a coordinate's range (repeatable)")
+                   metavar="NAME=LO:HI",
+                   help="a coordinate's range (repeatable; default: the workspace box of a "
+                   "description, for the built-in robot z in [0, the largest stroke] and "
+                   "angles within alpha_max)")
     p.add_argument("--fix", dest="fixed", type=_fix, action="append", default=[],
-                   metavar="NAME=VALUE", help="a value of a coordinate not mapped (repeatable)")
+                   metavar="NAME=VALUE",
+                   help="a value of a coordinate not mapped (repeatable; default: the middle "
+                   "of its range)")
     p.add_argument("--cond-max", type=finite, default=None,
-                   help="a bound on cond(J0^T J0) tighter than the configuration's")
+                   help="a bound on cond(J0^T J0) tighter than the configuration's "
+                   "(default: none beyond limits.cond_max)")
     p.add_argument("--singularity-min", type=finite, default=None,
-                   help="a lower bound on the singularity measures (docs/design.md)")
+                   help="a lower bound on the Type II and constraint measures (docs/design.md; "
+                   "default: none beyond limits.singularity_min)")
+    p.add_argument("--no-box", dest="box", action="store_false",
+                   help="lift the description's workspace box (its coordinate ranges) so that "
+                   "wider --range values show where the strokes and joint limits cut "
+                   "(default: the box applies)")
     p.add_argument("--out", type=Path, required=True, help="the output directory")
     p.set_defaults(func=cmd_workspace)
 
@@ -102,7 +117,7 @@ def cmd_workspace(args: argparse.Namespace) -> int:
         wmap = workspace(model, args.axes, grid=grid, samples=args.samples, seed=args.seed,
                          ranges={n: (lo, hi) for n, lo, hi in args.ranges},
                          fixed=dict(args.fixed), cond_max=args.cond_max,
-                         singularity_min=args.singularity_min,
+                         singularity_min=args.singularity_min, box=args.box,
                          progress=lambda done, total: _log.info("%d of %d poses", done, total))
     except ModelError as exc:
         raise CommandError(str(exc)) from None

@@ -124,20 +124,18 @@ def test_paper_volume_matches_brute_force() -> None:
 
 def test_rps_volume_matches_brute_force() -> None:
     _, m, _ = robot("3rps")
-    # a box wider than the description's, so that the strokes cut it
+    # ranges wider than the description's box (lifted), so that the strokes cut them, and
+    # no conditioning bound: the strokes alone (a few poses near the Type II surface have
+    # cond(J0^T J0) above the description's 1e8; test_progress_and_bounds checks it)
     lo, hi = np.array([0.05, -1.0, -1.0]), np.array([1.1, 1.0, 1.0])
-    # and no conditioning bound: the strokes alone (a few poses near the Type II surface
-    # have cond(J0^T J0) above the description's 1e8; test_progress_and_bounds checks it)
-    m.c_model.limits.X_min = list(lo)
-    m.c_model.limits.X_max = list(hi)
     m.c_model.limits.cond_max = np.inf
     try:
-        w = workspace(m, samples=20000, seed=2)
+        w = workspace(m, samples=20000, seed=2, box=False,
+                      ranges={c: (a, b) for c, a, b in zip(m.task_coordinates, lo, hi)})
     finally:
-        box = Model(m.config, library=m.library).workspace
-        assert box is not None
-        m.c_model.limits.X_min, m.c_model.limits.X_max = list(box[0]), list(box[1])
         m.c_model.limits.cond_max = m.config.limits.cond_max
+    assert m.workspace is not None and m.workspace[1][0] == 0.7  # the box restored
+    assert ("workspace box", "lifted") in w.table()
     assert np.array_equal(w.inside, rps_inside(w.X))
     assert 0.05 < w.fraction < 0.95
     v_ref, e_ref = brute_volume(rps_inside, lo, hi, 400_000, seed=8)

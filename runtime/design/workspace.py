@@ -8,12 +8,20 @@ zero force too (cond(J0^T J0) <= limits.cond_max, and limits.singularity_min): o
 into C per `CHUNK` poses (prm_batch_workspace), every pose's status kept. Bounds tighter than
 the model's (`cond_max`, `singularity_min` arguments) apply on top.
 
-The coordinates not mapped keep fixed values. The volume is the fraction of the box that is
-inside times the box's volume (in the product of the mapped coordinates' units), with its
-sampling error: for random samples the binomial standard error V sqrt(p (1 - p) / N); for a
-grid, half the volume of the cells on the boundary (cells inside with a neighbour outside,
-and the reverse), a bound of the midpoint rule's error for a region whose boundary is
-resolved by the grid.
+The workspace box of a description (its coordinate ranges, limits.X_min and X_max) is a
+declared operating range, not a mechanical limit: ``box=False`` lifts it for the map, so that
+ranges wider than it show where the strokes and joint limits cut (the built-in robot's
+alpha_max, where tan(alpha) is singular, stays).
+
+The coordinates not mapped keep fixed values. The volume is the fraction of the sampled
+ranges that is inside times their volume V (in the product of the mapped coordinates'
+units), with its sampling error: for N random samples of which k are inside, the standard
+deviation of the fraction under a uniform prior, V sqrt(p' (1 - p') / (N + 3)) with
+p' = (k + 1) / (N + 2) (the binomial standard error V sqrt(p (1 - p) / N) for 0 < k < N, and
+not zero when every sample, or none, is inside); for a grid, half the volume of the cells on
+the boundary (cells inside with a face neighbour outside, and the reverse), a bound of the
+midpoint rule's error for a region whose boundary the grid resolves (a feature smaller than
+a cell can be missed).
 """
 
 from __future__ import annotations
@@ -64,6 +72,10 @@ class WorkspaceMap:
         The grid's shape (points per axis), None for random samples.
     volume, volume_error : float
         The volume (product of the axes' units) and its sampling error.
+    bounds : dict
+        The bounds applied on top of the model's (cond_max, singularity_min).
+    box : bool
+        Whether the model's workspace box applied (`workspace`'s ``box``).
     """
 
     coordinates: tuple[str, ...]
@@ -80,6 +92,7 @@ class WorkspaceMap:
     volume: float
     volume_error: float
     bounds: dict[str, float] = field(default_factory=dict)
+    box: bool = True
 
     @property
     def volume_unit(self) -> str:
@@ -118,6 +131,7 @@ class WorkspaceMap:
                 ("poses inside", f"{int(self.inside.sum())} of {len(self.X)}"),
                 ("volume", f"{self.volume:.6g} +- {self.volume_error:.2g} {self.volume_unit}")]
         rows += [(f"bound {k}", f"{v:g}") for k, v in self.bounds.items()]
+        rows.append(("workspace box", "applied" if self.box else "lifted"))
         for code, count in self.status_counts().items():
             rows.append((f"status {status_name(code)}", str(count)))
         ins = self.measure[self.inside]
@@ -172,7 +186,8 @@ def default_ranges(model: Model) -> dict[str, tuple[float, float]]:
         return {c: (float(lo), float(hi)) for c, lo, hi in zip(model.task_coordinates, *box)}
     lim = model.config.limits
     top = max(hi for _, hi in lim.strokes)
-    return {c: ((0.0, float(top)) if u == "m" else (-lim.alpha_max, lim.alpha_max))
+    am = float(lim.alpha_max if lim.alpha_max is not None else math.pi / 2)
+    return {c: ((0.0, float(top)) if u == "m" else (-am, am))
             for c, u in zip(model.task_coordinates, model.coordinate_units)}
 
 
@@ -192,24 +207,24 @@ def _checked_axes(model: Model, axes: Sequence[str] | None,
     for k, v in (ranges or {}).items():
         if k not in names:
             raise ModelError(f"ranges: {k!r} is not a task coordinate ({', '.join(names)})")
-        lo, hi = (float(x) for x in v)
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        low, high = (float(x) for x in v)
+        if not (math.isfinite(low) and math.isfinite(high) and low < high):
             raise ModelError(f"ranges: {k} = {list(v)}: expected finite lower < upper")
-        rng[k] = (lo, hi)
+        rng[k] = (low, high)
     for a in axes_t:
-        lo, hi = rng[a]
-        if not (math.isfinite(lo) and math.isfinite(hi)):
-            raise ModelError(f"ranges: {a} has the infinite range [{lo}, {hi}]: give one")
+        low, high = rng[a]
+        if not (math.isfinite(low) and math.isfinite(high)):
+            raise ModelError(f"ranges: {a} has the infinite range [{low}, {high}]: give one")
     fix = {c: 0.5 * (rng[c][0] + rng[c][1]) for c in names if c not in axes_t}
-    for k, v in (fixed or {}).items():
+    for k, value in (fixed or {}).items():
         if k not in names:
             raise ModelError(f"fixed: {k!r} is not a task coordinate ({', '.join(names)})")
         if k in axes_t:
             raise ModelError(f"fixed: {k!r} is mapped (in axes); fix only the others")
-        if not math.isfinite(float(v)):
-            raise ModelError(f"fixed: {k} = {v!r}: expected a finite number")
-        fix[k] = float(v)
-    bad = [c for c, v in fix.items() if not math.isfinite(v)]
+        if not math.isfinite(float(value)):
+            raise ModelError(f"fixed: {k} = {value!r}: expected a finite number")
+        fix[k] = float(value)
+    bad = [c for c, f in fix.items() if not math.isfinite(f)]
     if bad:
         raise ModelError(f"fixed: give a value for {', '.join(bad)} (no finite range)")
     return axes_t, np.array([rng[a] for a in axes_t], dtype=float), fix
@@ -233,7 +248,7 @@ def workspace(model: Model, axes: Sequence[str] | None = None, *,
               ranges: Mapping[str, tuple[float, float]] | None = None,
               fixed: Mapping[str, float] | None = None, seed: int = 0,
               cond_max: float | None = None, singularity_min: float | None = None,
-              progress: Progress | None = None) -> WorkspaceMap:
+              box: bool = True, progress: Progress | None = None) -> WorkspaceMap:
     """Map the workspace over some task coordinates (module docstring).
 
     Parameters
@@ -254,6 +269,9 @@ def workspace(model: Model, axes: Sequence[str] | None = None, *,
         A bound on cond(J0^T J0) tighter than the model's limits.cond_max.
     singularity_min : float, optional
         A lower bound on the Type II and (modelled) constraint measures.
+    box : bool, optional
+        False: lift the model's workspace box (limits.X_min, X_max) during the map (module
+        docstring); it is restored afterwards. No effect on the built-in robot (no box).
     progress : callable, optional
         progress(done, total) after each batch call.
 
@@ -278,7 +296,7 @@ def workspace(model: Model, axes: Sequence[str] | None = None, *,
     names = model.task_coordinates
     d = len(axes_t)
     if grid is not None:
-        counts = [int(grid)] * d if np.ndim(grid) == 0 else [int(g) for g in grid]  # type: ignore[arg-type]
+        counts = [int(grid)] * d if isinstance(grid, (int, np.integer)) else [int(g) for g in grid]
         if len(counts) != d or min(counts) < 2:
             raise ModelError(f"grid: expected {d} counts >= 2 (one per axis), got {grid!r}")
         lines = [lo + (np.arange(k) + 0.5) * (hi - lo) / k for (lo, hi), k in zip(rng, counts)]
@@ -295,7 +313,16 @@ def workspace(model: Model, axes: Sequence[str] | None = None, *,
     for j, c in enumerate(names):
         X[:, j] = pts[:, axes_t.index(c)] if c in axes_t else fix[c]
     _log.info("workspace: %d poses over %s", len(X), ", ".join(axes_t))
-    status, cond, measure = evaluate(model, X, progress)
+    if box or model.workspace is None:
+        status, cond, measure = evaluate(model, X, progress)
+    else:
+        lim = model.c_model.limits
+        saved = list(lim.X_min), list(lim.X_max)
+        lim.X_min, lim.X_max = [-math.inf] * len(names), [math.inf] * len(names)
+        try:
+            status, cond, measure = evaluate(model, X, progress)
+        finally:
+            lim.X_min, lim.X_max = saved
     inside = status == 0
     bounds: dict[str, float] = {}
     if cond_max is not None:
@@ -305,18 +332,19 @@ def workspace(model: Model, axes: Sequence[str] | None = None, *,
         m2 = np.where(np.isnan(measure[:, 2]), np.inf, measure[:, 2])
         inside &= (measure[:, 0] >= float(singularity_min)) & (m2 >= float(singularity_min))
         bounds["singularity_min"] = float(singularity_min)
-    box = float(np.prod(rng[:, 1] - rng[:, 0]))
+    volume_box = float(np.prod(rng[:, 1] - rng[:, 0]))
     n = len(X)
-    p = float(inside.mean())
-    volume = box * p
+    volume = volume_box * float(inside.mean())
     if shape is None:
-        error = box * math.sqrt(p * (1.0 - p) / n)
+        pp = (float(inside.sum()) + 1.0) / (n + 2.0)
+        error = volume_box * math.sqrt(pp * (1.0 - pp) / (n + 3.0))
     else:
-        error = 0.5 * _boundary_cells(inside.reshape(shape)) * box / n
+        error = 0.5 * _boundary_cells(inside.reshape(shape)) * volume_box / n
     _log.info("workspace: %d of %d inside, volume %.6g +- %.2g", int(inside.sum()), n,
               volume, error)
     return WorkspaceMap(tuple(names), model.coordinate_units, axes_t, rng, fix, X, status,
-                        cond, measure, inside, shape, volume, error, bounds)
+                        cond, measure, inside, shape, volume, error, bounds,
+                        box or model.workspace is None)
 
 
 def summary_dict(wmap: WorkspaceMap) -> dict[str, Any]:
