@@ -415,6 +415,24 @@ def condition(model: Model, X: np.ndarray) -> float:
     return float(cond[0])
 
 
+def singularity_problem(model: Model, X: np.ndarray) -> str:
+    """The singularity measures below limits.singularity_min at X, in words ("" if none, or
+    if the bound is 0 or the model has no singularity kernel)."""
+    bound = float(model.c_model.limits.singularity_min)
+    if not bound > 0.0 or not getattr(model.lib, "PRM_HAS_SINGULARITY", 0):
+        return ""
+    ffi = model.ffi
+    m = np.empty(3)
+    if model.lib.prm_singularity(model.c_model,
+                                 ffi.from_buffer("double[]", np.ascontiguousarray(X, float)),
+                                 ffi.from_buffer("double[]", m)) != 0:
+        return ""
+    low = [f"{name} = {v:.4g}" for name, v in (("type2", m[0]), ("constraint", m[2]))
+           if v >= 0.0 and not v >= bound]
+    return (f"singularity measure {', '.join(low)} < singularity_min = {bound:g} "
+            "(docs/design.md)") if low else ""
+
+
 def pose_detail(model: Model, status: int, X: np.ndarray, with_X: bool = True) -> str:
     """Why the pose X is outside the workspace (or ill-conditioned), with the numbers."""
     lim = model.config.limits
@@ -425,7 +443,11 @@ def pose_detail(model: Model, status: int, X: np.ndarray, with_X: bool = True) -
     if status == Status.ERR_STROKE:
         return at + lim.stroke_problem(model.limb_lengths(X), model.limb_names)
     if status == Status.ERR_ILL_CONDITIONED:
-        return f"{at}cond(J0^T J0) = {condition(model, X):.4g} > cond_max = {lim.cond_max:.4g}"
+        cond = condition(model, X)
+        why = singularity_problem(model, X)
+        if why and cond <= lim.cond_max:
+            return at + why
+        return f"{at}cond(J0^T J0) = {cond:.4g} > cond_max = {lim.cond_max:.4g}"
     if status == Status.ERR_WORKSPACE:
         return at + model.outside_workspace(X)
     if status in (Status.ERR_NO_SOLUTION, Status.ERR_JOINT_LIMIT):
@@ -445,6 +467,9 @@ def stop_detail(model: Model, status: int, result: Any, force_max: float | Seque
         return pose_detail(model, status, X, with_X=False)
     if status == Status.ERR_ILL_CONDITIONED:  # J0^T J0 at X, or (period 0 only) M(X0)
         if condition(model, X) <= model.config.limits.cond_max:
+            why = singularity_problem(model, X)
+            if why:
+                return why
             return ("M(X0) of the plant is not positive definite or is ill-conditioned: "
                     "check the plant's theta")
         return pose_detail(model, status, X, with_X=False)

@@ -72,7 +72,7 @@ if TYPE_CHECKING:
         #: abs(alpha) >= limits.alpha_max (tan and sec are singular at pi/2).
         ERR_SINGULAR_ALPHA = 3
         #: J0^T J0 or M is singular, not positive definite, or its condition estimate exceeds
-        #: limits.cond_max.
+        #: limits.cond_max; or a singularity measure is below limits.singularity_min.
         ERR_ILL_CONDITIONED = 4
         #: Forward kinematics did not reach limits.fk_residual_max.
         ERR_NO_CONVERGENCE = 5

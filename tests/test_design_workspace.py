@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 from example_robots import robot
 
-from prm_sync import Model, Status, config
+from prm_sync import Controller, Model, Status, config, simulate
 from prm_sync.cli import main
 from prm_sync.config import ConfigError
 from prm_sync.design import force_capability, singularity, workspace
@@ -353,6 +353,28 @@ def test_singularity_min_guard_refuses_a_near_singular_pose() -> None:
     finally:
         lim.singularity_min = 0.0
         lim.X_min, lim.X_max, lim.stroke_min = lo, hi, smin
+
+
+def test_singularity_min_guard_in_the_controller_and_the_closed_loop() -> None:
+    """The controller's step and prm_simulate (its lanes) apply the same guard at the
+    measured pose: a bound above the 3-RPS's measures everywhere (type2 <= 1.19 in its box)
+    stops the run at period 0, and the message names the measure."""
+    _, m, _ = robot("3rps")
+    X = [0.6, 0.0, 0.0]
+    home = [X, [0.0] * 3, X, [0.0] * 3, [0.0] * 3]
+    tau0 = Controller(m).step(*home)
+    assert simulate(m, duration=0.005).ok
+    m.c_model.limits.singularity_min = 10.0
+    try:
+        with pytest.raises(ModelError) as exc:
+            Controller(m).step(*home)
+        assert exc.value.status == Status.ERR_ILL_CONDITIONED
+        assert "type2 = 1.188" in str(exc.value) and "singularity_min = 10" in str(exc.value)
+        run = simulate(m, duration=0.005)
+        assert run.status == Status.ERR_ILL_CONDITIONED and "singularity_min = 10" in run.reason
+    finally:
+        m.c_model.limits.singularity_min = 0.0
+    assert np.array_equal(Controller(m).step(*home), tau0)  # the bound off: as before
 
 
 def wmap_ranges(wmap) -> dict[str, tuple[float, float]]:

@@ -201,7 +201,8 @@ const char *prm_status_string(int status)
         return "|alpha| is at or beyond limits.alpha_max (tan and sec are singular at pi/2)";
     case PRM_ERR_ILL_CONDITIONED:
         return "ill-conditioned: J0^T J0 or M is singular, not positive definite, or its "
-               "condition estimate is above limits.cond_max";
+               "condition estimate is above limits.cond_max (or a singularity measure is "
+               "below limits.singularity_min)";
     case PRM_ERR_NO_CONVERGENCE: return "forward kinematics did not converge";
     case PRM_ERR_STROKE: return "a limb length is outside the actuator stroke";
     case PRM_ERR_DOMAIN: return "an argument or a limit is outside its domain";
@@ -783,7 +784,7 @@ int prm_singularity(const prm_model *model, const prm_real X[PRM_N_X], prm_real 
 }
 
 /* limits.singularity_min (0: no check, the default) against the robot's own measures. */
-static int check_singularity(const prm_model *model, const prm_real X[NX])
+int prm_check_singularity(const prm_model *model, const prm_real X[PRM_N_X])
 {
 #if PRM_HAS_SINGULARITY
     prm_real m[3];
@@ -811,6 +812,6 @@ int prm_actuator_forces(const prm_model *model, const prm_real X[PRM_N_X],
     prm_k_actuator_forces(X, F_X, tau_a, c);
     if (cond != NULL) *cond = c[0];
     if (!(c[0] <= model->limits.cond_max)) return PRM_ERR_ILL_CONDITIONED;
-    TRY(check_singularity(model, X));
+    TRY(prm_check_singularity(model, X));
     return finish(tau_a, NQ);
 }

@@ -63,6 +63,9 @@
  *                                above limits.cond_max: J0^T J0 (prm_actuator_forces,
  *                                prm_forward_kinematics at its solution, the controllers),
  *                                M (prm_forward_dynamics: M must be positive definite);
+ *                                also a singularity measure of prm_singularity below
+ *                                limits.singularity_min > 0 (prm_actuator_forces, the
+ *                                controllers);
  *        PRM_ERR_NO_CONVERGENCE  forward kinematics did not reach limits.fk_residual_max;
  *     6. PRM_ERR_NONFINITE_OUTPUT finite inputs gave a non-finite result: the arithmetic
  *                                overflowed (e.g. Xdot = 1e200 in prm_bias, which is
@@ -106,7 +109,8 @@ typedef enum {
     PRM_ERR_NONFINITE = 2,        /* an input is NaN or infinite */
     PRM_ERR_SINGULAR_ALPHA = 3,   /* |alpha| >= limits.alpha_max (tan, sec singular at pi/2) */
     PRM_ERR_ILL_CONDITIONED = 4,  /* J0^T J0 or M singular, not positive definite, or its
-                                     condition estimate above limits.cond_max */
+                                     condition estimate above limits.cond_max; or a
+                                     singularity measure below limits.singularity_min */
     PRM_ERR_NO_CONVERGENCE = 5,   /* forward kinematics did not reach limits.fk_residual_max */
     PRM_ERR_STROKE = 6,           /* a limb length d_i lies outside its stroke
                                      [stroke_min[i], stroke_max[i]] */

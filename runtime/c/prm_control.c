@@ -245,11 +245,14 @@ static prm_real control_law(const prm_controller_params *p, const prm_controller
     return cond[0];
 }
 
-/* Checks of the outcome of control_law: conditioning, then finiteness of everything. */
-static int check_control(const prm_model *model, prm_real cond, const prm_real tau_a[NQ],
-                         const prm_controller_signals *sig, const next_state *next)
+/* Checks of the outcome of control_law at the measured pose X: conditioning (cond_max and
+ * singularity_min), then finiteness of everything. */
+static int check_control(const prm_model *model, const prm_real X[NX], prm_real cond,
+                         const prm_real tau_a[NQ], const prm_controller_signals *sig,
+                         const next_state *next)
 {
     if (!(cond <= model->limits.cond_max)) return PRM_ERR_ILL_CONDITIONED;
+    if (prm_check_singularity(model, X) != PRM_OK) return PRM_ERR_ILL_CONDITIONED;
     if (!prm_all_finite(tau_a, NQ) || !prm_all_finite(sig->e, NX) ||
         !prm_all_finite(sig->eps, NX) || !prm_all_finite(sig->e_star, NX) ||
         !prm_all_finite(sig->S, NX) || !prm_all_finite(sig->u, NX) ||
@@ -306,7 +309,7 @@ int prm_controller_step(const prm_model *model, const prm_controller_params *par
     if (status != PRM_OK) return status;
     if (check_pose(model, X_d, q) != PRM_OK) return PRM_ERR_DOMAIN;  /* as prm_simulate */
     cond = control_law(params, state, X, Xdot, X_d, Xdot_d, Xddot_d, tau, &sig, &next);
-    status = check_control(model, cond, tau, &sig, &next);
+    status = check_control(model, X, cond, tau, &sig, &next);
     if (status != PRM_OK) return status;
     commit(state, &next, Xdot);
     for (i = 0; i < NQ; ++i) tau_a[i] = tau[i];
@@ -871,7 +874,7 @@ static int lane_commit(lane *L)
     const prm_log *log = r->log;
     int i;
     control_update(r->params, r->state, &L->ref, L->Y, L->u, &L->sig, &L->next);
-    L->status = check_control(r->model, L->cond, L->tau_a, &L->sig, &L->next);
+    L->status = check_control(r->model, L->Xm, L->cond, L->tau_a, &L->sig, &L->next);
     if (L->status != PRM_OK) return 1;
     L->computed = 1;
     for (i = 0; i < NQ; ++i) L->tau_last[i] = L->tau_a[i];

@@ -162,7 +162,8 @@ int prm_controller_init(const prm_controller_params *params,
  * PRM_ERR_STROKE): PRM_ERR_NONFINITE for non-finite X, Xdot, X_d,
  * Xdot_d, Xddot_d or a non-finite state; PRM_ERR_DOMAIN (after the checks of X) for a
  * desired pose X_d outside the workspace, as in prm_simulate; PRM_ERR_ILL_CONDITIONED for
- * cond(J0^T J0) > cond_max; PRM_ERR_NONFINITE_OUTPUT if tau_a, the signals or the new state would not be
+ * cond(J0^T J0) > cond_max or a singularity measure of prm_singularity at X below
+ * limits.singularity_min (if > 0); PRM_ERR_NONFINITE_OUTPUT if tau_a, the signals or the new state would not be
  * finite. On any non-zero status the state is left unchanged. */
 int prm_controller_step(const prm_model *model, const prm_controller_params *params,
                         prm_controller_state *state, const prm_real X[PRM_N_X],
@@ -241,6 +242,7 @@ int prm_sim_sample(const prm_model *model, const prm_real X[PRM_N_X],
  *   - the desired pose X_d(t) is outside the workspace:     PRM_ERR_DOMAIN
  *   - M(X0) is not usable (period 0 only):                  PRM_ERR_ILL_CONDITIONED
  *   - cond(J0^T J0) > cond_max:                             PRM_ERR_ILL_CONDITIONED
+ *   - a singularity measure below limits.singularity_min > 0: PRM_ERR_ILL_CONDITIONED
  *   - the control is not finite:                            PRM_ERR_NONFINITE_OUTPUT
  *   - some |tau_a[i]| > force_max[i]:                       PRM_ERR_SATURATED
  *   - *settings->interrupt became non-zero:                 PRM_ERR_INTERRUPTED

@@ -3,7 +3,7 @@
 #ifndef PRM_INTERNAL_H
 #define PRM_INTERNAL_H
 
-#include "prm_real.h"
+#include "prm.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -19,6 +19,11 @@ static inline int prm_all_finite(const prm_real *v, int n)
     }
     return 1;
 }
+
+/* PRM_OK, or PRM_ERR_ILL_CONDITIONED where limits.singularity_min > 0 and the Type II or a
+ * modelled constraint measure of prm_singularity at the finite X is below it (prm.c): the
+ * guard of prm_actuator_forces and of the controller's step. */
+int prm_check_singularity(const prm_model *model, const prm_real X[PRM_N_X]);
 
 #ifdef __cplusplus
 }
