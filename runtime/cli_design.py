@@ -4,14 +4,12 @@
 from __future__ import annotations
 
 import argparse
-import logging
+import sys
 from pathlib import Path
 from typing import Any
 
 from . import fileio
 from .cli_common import CommandError, finite, load_model, writable_dir
-
-_log = logging.getLogger(__name__)
 
 
 def _pair(text: str) -> tuple[str, float, float]:
@@ -29,6 +27,10 @@ def _fix(text: str) -> tuple[str, float]:
         return name, float(value)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}") from None
+
+
+def _progress(done: int, total: int) -> None:
+    print(f"workspace: {done} of {total} poses", file=sys.stderr, flush=True)
 
 
 def add_workspace(sub: Any) -> None:
@@ -72,6 +74,9 @@ def add_workspace(sub: Any) -> None:
                    help="lift the description's workspace box (its coordinate ranges) so that "
                    "wider --range values show where the strokes and joint limits cut "
                    "(default: the box applies)")
+    p.add_argument("--progress", action="store_true",
+                   help="print 'N of M poses' on stderr after each batch of 4096 poses "
+                   "(default: quiet)")
     p.add_argument("--out", type=Path, required=True, help="the output directory")
     p.set_defaults(func=cmd_workspace)
 
@@ -118,7 +123,7 @@ def cmd_workspace(args: argparse.Namespace) -> int:
                          ranges={n: (lo, hi) for n, lo, hi in args.ranges},
                          fixed=dict(args.fixed), cond_max=args.cond_max,
                          singularity_min=args.singularity_min, box=args.box,
-                         progress=lambda done, total: _log.info("%d of %d poses", done, total))
+                         progress=_progress if args.progress else None)
     except ModelError as exc:
         raise CommandError(str(exc)) from None
     md = wmap.to_markdown()

@@ -401,7 +401,7 @@ def test_singularity_min_from_the_configuration(tmp_path: Path) -> None:
 def test_cli_writes_figures_and_table(tmp_path: Path, capsys) -> None:
     out = tmp_path / "ws"
     assert main(["workspace", "--axes", "alpha", "beta", "--grid", "12", "10",
-                 "--fix", "z=0.75", "--out", str(out)]) == 0
+                 "--fix", "z=0.75", "--progress", "--out", str(out)]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["slice.png", "view3d.png",
                                                      "workspace.csv", "workspace.md",
                                                      "workspace.npz"]
@@ -409,7 +409,8 @@ def test_cli_writes_figures_and_table(tmp_path: Path, capsys) -> None:
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     md = (out / "workspace.md").read_text()
     assert "| sampling | grid 12x10 |" in md and "| fixed | z = 0.75 |" in md
-    assert md in capsys.readouterr().out
+    printed = capsys.readouterr()
+    assert md in printed.out and printed.err == "workspace: 120 of 120 poses\n"
     rows = (out / "workspace.csv").read_text().splitlines()
     assert len(rows) == 1 + 120 and rows[0].startswith("z,alpha,beta,status,inside,cond")
     data = np.load(out / "workspace.npz")

@@ -129,7 +129,8 @@ NO_DISPATCH = {"PRM_SYNC_DISPATCH": "0"}
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory):
     """The wheel built from the sdist, installed with the codegen and sweep extras (the
-    tutorials use both) into a new venv."""
+    tutorials use both) and the design extra (scipy: test_design_from_the_wheel) into a new
+    venv."""
     pytest.importorskip("build")
     tmp = tmp_path_factory.mktemp("package")
     dist = tmp / "dist"
@@ -143,7 +144,7 @@ def installed(tmp_path_factory):
     venv = tmp / "venv"
     assert run([sys.executable, "-m", "venv", str(venv)]).returncode == 0
     res = run([str(venv / "bin" / "pip"), "install", "--quiet", "--disable-pip-version-check",
-               f"{wheel}[codegen,sweep]"])
+               f"{wheel}[codegen,sweep,design]"])
     assert res.returncode == 0, res.stderr[-3000:]
     return {"sdist": sdist, "wheel": wheel, "bin": venv / "bin", "tmp": tmp}
 
@@ -346,3 +347,43 @@ def test_c_examples_from_the_wheel(workdir):
             else:
                 q = [line.split()[3:] for line in lines if line.split()[2] == "q"]
                 assert q and all(len(v) == n_q for v in q), (kit, program)
+
+
+def test_design_from_the_wheel(workdir):
+    """prm-sync workspace and prm_sync.design (docs/design.md) from the wheel: the built-in
+    robot and the 3-RPS of the copied examples, their files, the measures, the force
+    capability (scipy, the design extra) and a bad option's exit 2."""
+    where, env, bin_ = workdir
+
+    def cli(*args, ok=0):
+        res = run([str(bin_ / "prm-sync"), *args], cwd=where, env=env, timeout=900)
+        assert res.returncode == ok, f"prm-sync {' '.join(args)}:\n{res.stdout}\n{res.stderr}"
+        assert "Traceback" not in res.stderr
+        return res
+
+    files = ["slice.png", "view3d.png", "workspace.csv", "workspace.md", "workspace.npz"]
+    assert "| volume |" in cli("workspace", "--samples", "2000", "--out", "ws/paper").stdout
+    assert sorted(p.name for p in (where / "ws" / "paper").iterdir()) == files
+    cfg = "examples/robots/3rps_config.toml"
+    cli("generate", "--config", cfg)  # into the cache (a no-op compile if the README's ran)
+    out = cli("workspace", cfg, "--no-box", "--range", "z=0.05:1.1", "--range", "alpha=-1:1",
+              "--range", "beta=-1:1", "--samples", "2000", "--out", "ws/3rps").stdout
+    assert "| workspace box | lifted |" in out and "status ERR_STROKE" in out
+    assert sorted(p.name for p in (where / "ws" / "3rps").iterdir()) == files
+    bad = cli("workspace", cfg, "--axes", "gamma", "--out", "ws/bad", ok=2)
+    assert "error: " in bad.stderr and "'gamma' is not a task coordinate" in bad.stderr
+    code = ("import numpy as np\nfrom prm_sync import Model\n"
+            "from prm_sync.design import force_capability, singularity\n"
+            "m = Model()\nassert singularity(m, [0.0, 0.0, 0.0])[0] == 0.0\n"
+            "fc = force_capability(m, [0.75, 0.0, 0.0], force_max=1000.0)\n"
+            "r = Model('examples/robots/3rps_config.toml')\n"
+            "X = [0.6, 0.1, -0.05]\nJ = r.jacobian(X)\n"
+            "t = force_capability(r, X, force_max=500.0).axis_max\n"
+            # the non-redundant closed form: t_k = min_i f / |(J0^-T e_k)_i|
+            "ref = np.min(500.0 / np.abs(np.linalg.inv(J.T)), axis=0)\n"
+            "assert np.allclose(t, ref, rtol=1e-8), (t, ref)\n"
+            "print(fc.axis_max.round(3).tolist(), len(fc.vertices))")
+    res = run([str(bin_ / "python"), "-c", code], cwd=where, env=env, timeout=300)
+    assert res.returncode == 0, res.stderr
+    axis, vertices = res.stdout.strip().rsplit(" ", 1)
+    assert int(vertices) == 14 and np.all(np.array(axis.strip("[],").split(","), float) > 0)
