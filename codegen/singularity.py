@@ -69,7 +69,24 @@ def characteristic_length(desc: Description) -> float:
 
 
 def modelled(desc: Description) -> bool:
-    """Whether every limb's constraint wrenches are written (`CONSTRAINED` or none)."""
+    """Whether every limb's constraint wrenches are written (`CONSTRAINED` or none).
+
+    Parameters
+    ----------
+    desc : Description
+
+    Returns
+    -------
+    bool
+        False if a limb type is in `UNMODELLED`.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description, singularity
+    >>> singularity.modelled(description.from_config(config.load()))
+    True
+    """
     return not any(lb.type.name in UNMODELLED for lb in desc.limbs)
 
 
@@ -107,6 +124,14 @@ def constraint_wrenches(model: Any) -> list[ca.SX]:
     -------
     list of casadi.SX
         Forces of unit direction and couples of unit moment.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description, pipeline, singularity
+    >>> model = pipeline.build(description.from_config(config.load()), only=("jacobian",))
+    >>> len(singularity.constraint_wrenches(model))   # two RPU limbs: 2 each; two SPR: 1
+    6
     """
     desc: Description = model.description
     p, R = model.p, model.R
@@ -143,7 +168,26 @@ def constraint_wrenches(model: Any) -> list[ca.SX]:
 
 def scaled(model: Any) -> tuple[ca.SX, ca.SX]:
     """(A, W) of the module docstring: the scaled J0 and the scaled unit constraint wrenches
-    (one zero row where there are none, so that the kernel has an output)."""
+    (one zero row where there are none, so that the kernel has an output).
+
+    Parameters
+    ----------
+    model : RobotModel
+
+    Returns
+    -------
+    tuple of casadi.SX
+        A (n_q x n_x) and W (rows x 6).
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description, pipeline, singularity
+    >>> model = pipeline.build(description.from_config(config.load()), only=("jacobian",))
+    >>> A, W = singularity.scaled(model)
+    >>> A.shape, W.shape
+    ((4, 3), (6, 6))
+    """
     desc: Description = model.description
     L = characteristic_length(desc)
     dx = ca.DM([L if c.unit == "rad" else 1.0 for c in desc.coordinates])
@@ -158,12 +202,50 @@ def scaled(model: Any) -> tuple[ca.SX, ca.SX]:
 
 
 def n_constraints(model: Any) -> int:
-    """The number of constraint wrenches (rows of W that are wrenches; 0 for none)."""
+    """The number of constraint wrenches (rows of W that are wrenches; 0 for none).
+
+    Parameters
+    ----------
+    model : RobotModel
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description, pipeline, singularity
+    >>> model = pipeline.build(description.from_config(config.load()), only=("jacobian",))
+    >>> singularity.n_constraints(model)
+    6
+    """
     return len(constraint_wrenches(model))
 
 
 def constraint_rank(model: Any, fn: ca.Function) -> int:
-    """The rank of W at the home pose: the constraint measure is its rank-th singular value."""
+    """The rank of W at the home pose: the constraint measure is its rank-th singular value.
+
+    Parameters
+    ----------
+    model : RobotModel
+    fn : casadi.Function
+        The ``singularity`` Function (`add_function`).
+
+    Returns
+    -------
+    int
+        0 for a robot without constraint wrenches.
+
+    Examples
+    --------
+    >>> from prm_sync import config
+    >>> from prm_sync.codegen import description, pipeline, singularity
+    >>> model = pipeline.build(description.from_config(config.load()), only=("jacobian",))
+    >>> singularity.add_function(model)
+    >>> singularity.constraint_rank(model, model.functions["singularity"])
+    3
+    """
     if n_constraints(model) == 0:
         return 0
     W = np.asarray(fn(model.description.home())[1], dtype=float)

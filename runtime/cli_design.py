@@ -34,7 +34,22 @@ def _progress(done: int, total: int) -> None:
 
 
 def add_workspace(sub: Any) -> None:
-    """Register ``workspace`` on the subparsers of `prm_sync.cli.build_parser`."""
+    """Register ``workspace`` on the subparsers of `prm_sync.cli.build_parser`.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The subparsers.
+
+    Examples
+    --------
+    >>> import argparse
+    >>> from prm_sync.cli_design import add_workspace
+    >>> parser = argparse.ArgumentParser()
+    >>> add_workspace(parser.add_subparsers())
+    >>> parser.parse_args(["workspace", "--grid", "5", "--out", "ws"]).grid
+    [5]
+    """
     p = sub.add_parser(
         "workspace", help="map the workspace: volume, slices, 3-D view, singularity measures",
         description="Map the poses reachable within the strokes, the passive joints' limits "
@@ -104,7 +119,8 @@ def cmd_workspace(args: argparse.Namespace) -> int:
     >>> from prm_sync.cli import main
     >>> out = pathlib.Path(tempfile.mkdtemp())
     >>> with contextlib.redirect_stdout(io.StringIO()):
-    ...     main(["workspace", "--samples", "300", "--out", str(out)])
+    ...     code = main(["workspace", "--samples", "300", "--out", str(out)])
+    >>> code
     0
     >>> sorted(p.name for p in out.iterdir())
     ['slice.png', 'view3d.png', 'workspace.csv', 'workspace.md', 'workspace.npz']

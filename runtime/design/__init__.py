@@ -10,8 +10,8 @@ transmission index. docs/design.md explains the measures and their scaling.
 from __future__ import annotations
 
 from .force import ForceCapability, force_capability, force_map
-from .singularity import MEASURES, singularity, singularity_along
-from .workspace import WorkspaceMap, workspace
+from .measures import MEASURES, singularity, singularity_along
+from .workspace_map import WorkspaceMap, workspace
 
 __all__ = ["MEASURES", "ForceCapability", "WorkspaceMap", "force_capability", "force_map",
            "singularity", "singularity_along", "workspace"]

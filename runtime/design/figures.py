@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from .singularity import MEASURES
-from .workspace import WorkspaceMap
+from .measures import MEASURES
+from .workspace_map import WorkspaceMap
 
 
 def _label(wmap: WorkspaceMap, axis: str) -> str:
@@ -17,6 +17,16 @@ def _label(wmap: WorkspaceMap, axis: str) -> str:
 def slice_figure(wmap: WorkspaceMap, measure: str = "type2") -> Figure:
     """The inside poses of a map over its first two axes (the others' values all drawn
     over each other), coloured by a singularity measure (`MEASURES`).
+
+    Parameters
+    ----------
+    wmap : WorkspaceMap
+    measure : str, optional
+        One of `MEASURES`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
 
     Examples
     --------
@@ -51,6 +61,16 @@ def slice_figure(wmap: WorkspaceMap, measure: str = "type2") -> Figure:
 def view3d_figure(wmap: WorkspaceMap, measure: str = "type2") -> Figure:
     """A 3-D scatter of the inside poses over the first three axes (or two and the measure).
 
+    Parameters
+    ----------
+    wmap : WorkspaceMap
+    measure : str, optional
+        The measure that colours the points (`MEASURES`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
     Examples
     --------
     >>> from prm_sync import Model
@@ -79,7 +99,30 @@ def view3d_figure(wmap: WorkspaceMap, measure: str = "type2") -> Figure:
 
 
 def measure_figure(t: np.ndarray, values: dict[str, np.ndarray]) -> Figure:
-    """The singularity measures along a trajectory (`singularity_along`'s arrays)."""
+    """The singularity measures along a trajectory (`singularity_along`'s arrays).
+
+    Parameters
+    ----------
+    t : ndarray
+        Times (s).
+    values : dict
+        Arrays by measure name, as `prm_sync.design.singularity_along` returns.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from prm_sync import Model
+    >>> from prm_sync.design import singularity_along
+    >>> from prm_sync.design.figures import measure_figure
+    >>> t = np.linspace(0.0, 1.0, 11)
+    >>> out = singularity_along(Model(), t, np.column_stack([0.75 + 0 * t, 0.3 * t, 0 * t]))
+    >>> len(measure_figure(t, out).axes[0].lines)
+    3
+    """
     fig = Figure(figsize=(6, 3.5))
     ax = fig.add_subplot()
     for name in MEASURES:

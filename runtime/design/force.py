@@ -29,8 +29,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ModelError
 from ..model import Model
-from .singularity import Progress, singularity
-from .workspace import WorkspaceMap
+from .measures import Progress, singularity
+from .workspace_map import WorkspaceMap
 
 _log = logging.getLogger(__name__)
 #: Largest number of actuators for the vertex enumeration (2^n sign patterns).
@@ -53,18 +53,28 @@ class ForceCapability:
 
     Attributes
     ----------
-    X : ndarray, shape (n_x,)
-    force_max : ndarray, shape (n_q,)
-        The actuators' limits (N, or N m for a rotary actuator).
-    axis_max : ndarray, shape (n_x,)
+    X : ndarray
+        The pose (n_x values).
+    force_max : ndarray
+        The actuators' limits (N, or N m for a rotary actuator), one per actuator.
+    axis_max : ndarray
         The largest task force along each axis, alone (N for a length coordinate, N m for an
-        angle).
-    axis_efforts : ndarray, shape (n_x, n_q)
-        The efforts that give it.
-    vertices : ndarray, shape (k, n_x)
-        The zonotope's vertices (empty when n_q > `MAX_VERTEX_ACTUATORS`).
+        angle), one per task coordinate.
+    axis_efforts : ndarray
+        The efforts that give it: one row of n_q per task coordinate.
+    vertices : ndarray
+        The zonotope's vertices, one row of n_x each (none when n_q >
+        `MAX_VERTEX_ACTUATORS`).
     transmission : float
         sigma_min / sigma_max of the scaled J0 (module docstring).
+
+    Examples
+    --------
+    >>> from prm_sync import Model
+    >>> from prm_sync.design import force_capability
+    >>> fc = force_capability(Model(), [0.75, 0.0, 0.0], force_max=1000.0)
+    >>> fc.axis_efforts.shape, round(fc.transmission, 4)
+    ((3, 4), 0.59)
     """
 
     X: NDArray[np.float64]
@@ -128,6 +138,17 @@ def axis_forces(J0: NDArray[np.float64], force_max: NDArray[np.float64]
 def zonotope_vertices(J0: NDArray[np.float64], force_max: NDArray[np.float64]
                       ) -> NDArray[np.float64]:
     """The vertices of the J0^T-image of the box |tau_i| <= force_max_i.
+
+    Parameters
+    ----------
+    J0 : ndarray, shape (n_q, n_x)
+    force_max : ndarray, shape (n_q,)
+
+    Returns
+    -------
+    ndarray, shape (k, n_x)
+        The vertices on the convex hull (all the sign patterns' sums if the zonotope is flat;
+        none above `MAX_VERTEX_ACTUATORS` actuators).
 
     Examples
     --------

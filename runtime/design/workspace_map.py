@@ -31,7 +31,6 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,7 +38,7 @@ from numpy.typing import NDArray
 from .. import fileio
 from ..errors import ModelError
 from ..model import Model
-from .singularity import MEASURES, Progress, evaluate
+from .measures import MEASURES, Progress, evaluate
 
 _log = logging.getLogger(__name__)
 
@@ -54,28 +53,36 @@ class WorkspaceMap:
         The model's task coordinates and their units.
     axes : tuple of str
         The mapped coordinates.
-    ranges : ndarray, shape (len(axes), 2)
-        Their ranges.
+    ranges : ndarray
+        Their ranges, one row [lower, upper] per axis.
     fixed : dict
         The values of the coordinates not mapped.
-    X : ndarray, shape (N, n_x)
-        The poses evaluated.
-    status : ndarray of int, shape (N,)
-        Each pose's status (0: in the C model's workspace; `prm_sync.Status`).
-    cond : ndarray, shape (N,)
-        cond(J0^T J0) (NaN where not reached).
-    measure : ndarray, shape (N, 3)
-        The singularity measures (`prm_sync.design.singularity.MEASURES`).
-    inside : ndarray of bool, shape (N,)
-        In the workspace (status 0 and the extra bounds).
-    shape : tuple of int or None
-        The grid's shape (points per axis), None for random samples.
+    X : ndarray
+        The poses evaluated, one row per pose (N rows of n_x).
+    status : ndarray
+        Each pose's status, int (0: in the C model's workspace; `prm_sync.Status`).
+    cond : ndarray
+        cond(J0^T J0) per pose (NaN where not reached).
+    measure : ndarray
+        The singularity measures per pose, N rows of 3 (`MEASURES`).
+    inside : ndarray
+        Per pose, bool: in the workspace (status 0 and the extra bounds).
+    shape : tuple or None
+        The grid's points per axis, None for random samples.
     volume, volume_error : float
         The volume (product of the axes' units) and its sampling error.
     bounds : dict
         The bounds applied on top of the model's (cond_max, singularity_min).
     box : bool
         Whether the model's workspace box applied (`workspace`'s ``box``).
+
+    Examples
+    --------
+    >>> from prm_sync import Model
+    >>> from prm_sync.design import workspace
+    >>> w = workspace(Model(), ["z"], grid=11, fixed={"alpha": 0.0, "beta": 0.0})
+    >>> w.volume_unit, w.shape, int(w.inside.sum())
+    ('m', (11,), 6)
     """
 
     coordinates: tuple[str, ...]
@@ -110,16 +117,59 @@ class WorkspaceMap:
         return float(np.mean(self.inside)) if self.inside.size else 0.0
 
     def axis_values(self, axis: str) -> NDArray[np.float64]:
-        """The mapped values of one axis, per pose."""
+        """The values of one coordinate, per pose.
+
+        Parameters
+        ----------
+        axis : str
+            A task coordinate.
+
+        Returns
+        -------
+        ndarray
+            One value per pose.
+
+        Examples
+        --------
+        >>> from prm_sync import Model
+        >>> from prm_sync.design import workspace
+        >>> workspace(Model(), ["z"], grid=4).axis_values("z").round(4).tolist()
+        [0.1375, 0.4125, 0.6875, 0.9625]
+        """
         return self.X[:, self.coordinates.index(axis)]
 
     def status_counts(self) -> dict[int, int]:
-        """How many poses have each status (0: inside the C model's workspace)."""
+        """How many poses have each status (0: inside the C model's workspace).
+
+        Returns
+        -------
+        dict
+            status code -> count.
+
+        Examples
+        --------
+        >>> from prm_sync import Model
+        >>> from prm_sync.design import workspace
+        >>> workspace(Model(), ["z"], grid=4).status_counts()  # ERR_STROKE: 6
+        {0: 2, 6: 2}
+        """
         vals, counts = np.unique(self.status, return_counts=True)
         return {int(v): int(c) for v, c in zip(vals, counts)}
 
     def table(self) -> list[tuple[str, str]]:
-        """The summary as (quantity, value) rows (what ``prm-sync workspace`` writes)."""
+        """The summary as (quantity, value) rows (what ``prm-sync workspace`` writes).
+
+        Returns
+        -------
+        list of (str, str)
+
+        Examples
+        --------
+        >>> from prm_sync import Model
+        >>> from prm_sync.design import workspace
+        >>> dict(workspace(Model(), ["z"], grid=4).table())["poses inside"]
+        '2 of 4'
+        """
         from ..errors import status_name
 
         rows = [("mapped coordinates", ", ".join(self.axes)),
@@ -143,7 +193,23 @@ class WorkspaceMap:
         return rows
 
     def to_csv(self, path: str | Path) -> None:
-        """Every pose as a CSV row: the coordinates, status, inside, cond and the measures."""
+        """Every pose as a CSV row: the coordinates, status, inside, cond and the measures
+        (written atomically).
+
+        Parameters
+        ----------
+        path : str or Path
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from prm_sync import Model
+        >>> from prm_sync.design import workspace
+        >>> path = pathlib.Path(tempfile.mkdtemp()) / "w.csv"
+        >>> workspace(Model(), ["z"], grid=4).to_csv(path)
+        >>> path.read_text().splitlines()[0]
+        'z,alpha,beta,status,inside,cond,type2,inverse_condition,constraint'
+        """
         cols = list(self.coordinates) + ["status", "inside", "cond"] + list(MEASURES)
         lines = [",".join(cols)]
         for i in range(len(self.X)):
@@ -155,13 +221,42 @@ class WorkspaceMap:
         fileio.write_text(path, "\n".join(lines) + "\n")
 
     def to_markdown(self) -> str:
-        """The summary `table` as a markdown table."""
+        """The summary `table` as a markdown table.
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> from prm_sync import Model
+        >>> from prm_sync.design import workspace
+        >>> workspace(Model(), ["z"], grid=4).to_markdown().splitlines()[0]
+        '| quantity | value |'
+        """
         rows = self.table()
         return "| quantity | value |\n|---|---|\n" + "".join(
             f"| {k} | {v} |\n" for k, v in rows)
 
     def save(self, path: str | Path) -> None:
-        """The map's arrays as a .npz file (written atomically)."""
+        """The map's arrays as a .npz file (written atomically).
+
+        Parameters
+        ----------
+        path : str or Path
+            The file (".npz" is appended if missing).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> import numpy as np
+        >>> from prm_sync import Model
+        >>> from prm_sync.design import workspace
+        >>> path = pathlib.Path(tempfile.mkdtemp()) / "w.npz"
+        >>> workspace(Model(), ["z"], grid=4).save(path)
+        >>> np.load(path)["inside"].tolist()
+        [False, False, True, True]
+        """
         with fileio.atomic_path(fileio.npz_path(path)) as tmp:
             np.savez(tmp, X=self.X, status=self.status, cond=self.cond, measure=self.measure,
                      inside=self.inside, ranges=self.ranges, axes=np.array(self.axes),
@@ -174,10 +269,19 @@ def default_ranges(model: Model) -> dict[str, tuple[float, float]]:
     built-in robot (no box) a length in [0, the largest stroke] and an angle in
     [-alpha_max, alpha_max].
 
+    Parameters
+    ----------
+    model : Model
+
+    Returns
+    -------
+    dict
+        coordinate -> (lower, upper).
+
     Examples
     --------
     >>> from prm_sync import Model
-    >>> from prm_sync.design.workspace import default_ranges
+    >>> from prm_sync.design.workspace_map import default_ranges
     >>> default_ranges(Model())["z"]
     (0.0, 1.1)
     """
@@ -346,7 +450,3 @@ def workspace(model: Model, axes: Sequence[str] | None = None, *,
                         cond, measure, inside, shape, volume, error, bounds,
                         box or model.workspace is None)
 
-
-def summary_dict(wmap: WorkspaceMap) -> dict[str, Any]:
-    """The map's summary as a dict (for JSON or a data frame)."""
-    return dict(wmap.table())

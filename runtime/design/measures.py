@@ -50,7 +50,23 @@ def _poses(model: Model, X: ArrayLike, name: str = "X") -> NDArray[np.float64]:
 
 
 def has_kernel(model: Model) -> bool:
-    """Whether the model was generated with the singularity kernel (PRM_HAS_SINGULARITY)."""
+    """Whether the model was generated with the singularity kernel (PRM_HAS_SINGULARITY).
+
+    Parameters
+    ----------
+    model : Model
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> from prm_sync import Model
+    >>> from prm_sync.design.measures import has_kernel
+    >>> has_kernel(Model())
+    True
+    """
     return bool(getattr(model.lib, "PRM_HAS_SINGULARITY", 0))
 
 
@@ -80,8 +96,8 @@ def evaluate(model: Model, X: ArrayLike, progress: Progress | None = None
     Examples
     --------
     >>> from prm_sync import Model
-    >>> from prm_sync.design import singularity as sg
-    >>> status, cond, measure = sg.evaluate(Model(), [[0.75, 0.0, 0.0], [0.3, 0.0, 0.0]])
+    >>> from prm_sync.design import measures
+    >>> status, cond, measure = measures.evaluate(Model(), [[0.75, 0.0, 0.0], [0.3, 0.0, 0.0]])
     >>> status.tolist()          # the second pose is outside the strokes (ERR_STROKE)
     [0, 6]
     """
@@ -135,7 +151,7 @@ def singularity(model: Model, X: ArrayLike) -> NDArray[np.float64]:
     --------
     >>> from prm_sync import Model
     >>> from prm_sync.design import singularity
-    >>> singularity(Model(), [0.0, 0.0, 0.0])[0]        # the platform in the base plane
+    >>> float(singularity(Model(), [0.0, 0.0, 0.0])[0])  # the platform in the base plane
     0.0
     """
     if not has_kernel(model):
