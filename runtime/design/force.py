@@ -1,6 +1,6 @@
 """Force capability and transmission at a pose, and maps of them over a workspace.
 
-With the actuator efforts in the box |tau_i| <= force_max_i, the task forces F_X = J0^T tau
+With the actuator efforts in the box abs(tau_i) <= force_max_i, the task forces F_X = J0^T tau
 (J0 the inverse Jacobian, qdot = J0 Xdot) fill a zonotope, the J0^T-image of the box,
 symmetric about 0. `force_capability` gives:
 
@@ -137,7 +137,7 @@ def axis_forces(J0: NDArray[np.float64], force_max: NDArray[np.float64]
 
 def zonotope_vertices(J0: NDArray[np.float64], force_max: NDArray[np.float64]
                       ) -> NDArray[np.float64]:
-    """The vertices of the J0^T-image of the box |tau_i| <= force_max_i.
+    """The vertices of the J0^T-image of the box abs(tau_i) <= force_max_i.
 
     Parameters
     ----------
