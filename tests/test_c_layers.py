@@ -149,7 +149,9 @@ def test_batch_declarations_are_those_of_the_table():
                                         flags=re.S))
     declared = re.findall(r"int prm_batch_\w+\([^)]*\)", header)
     expected = [_declaration(s) for s in _table()]
-    assert [d for d in declared if "forward_kinematics" not in d] == expected
+    # hand-written loops with their own signature: every row's status reported
+    own = ("prm_batch_forward_kinematics(", "prm_batch_workspace(")
+    assert [d for d in declared if not any(o in d for o in own)] == expected
     assert "#if PRM_HAS_POSE_FROM_ROTATION int prm_batch_pose_from_rotation(" in header
 
 

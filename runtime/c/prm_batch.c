@@ -194,19 +194,6 @@ int prm_batch_forward_kinematics(const prm_model *model, long n, const prm_real 
     return worst;
 }
 
-int prm_batch_margins(const prm_model *model, long n, const prm_real *X, prm_real *margin,
-                      long *failed_row)
-{
-    long i;
-    if (failed_row == NULL) return PRM_ERR_NULL;
-    for (i = 0; i < n; ++i) {
-        int status = prm_margins(model, X + PRM_N_X * i, margin + PRM_MARGINS_SIZE * i);
-        if (status != PRM_OK) { *failed_row = i; return status; }
-    }
-    *failed_row = -1;
-    return PRM_OK;
-}
-
 int prm_batch_workspace(const prm_model *model, long n, const prm_real *X, prm_real *cond,
                         prm_real *measure, int *statuses)
 {

@@ -51,9 +51,6 @@ int prm_batch_base_regressor(const prm_model *model, long n, const prm_real *X,
 int prm_batch_forward_kinematics(const prm_model *model, long n, const prm_real *q,
                                  const prm_real *X0, prm_real *X, int *iterations,
                                  prm_real *residual, int *statuses);
-/* The pose's margins (prm_margins), PRM_MARGINS_SIZE per row. */
-int prm_batch_margins(const prm_model *model, long n, const prm_real *X, prm_real *margin,
-                      long *failed_row);
 /* Whether each pose is in the workspace, every row's status reported (like forward
  * kinematics): statuses[i] is that of prm_inverse_kinematics (workspace box, margins,
  * strokes), then of prm_actuator_forces at F_X = 0 (limits.cond_max on J0^T J0, and
