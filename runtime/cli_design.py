@@ -127,10 +127,12 @@ def cmd_workspace(args: argparse.Namespace) -> int:
     """
     from .design import workspace
     from .design.figures import slice_figure, view3d_figure
+    from .design.workspace_map import MAX_POSES
     from .errors import ModelError
 
-    if args.samples < 1:
-        raise CommandError(f"--samples: expected an integer >= 1, got {args.samples}")
+    if not 1 <= args.samples <= MAX_POSES:
+        raise CommandError(f"--samples: expected an integer in [1, {MAX_POSES}], got "
+                           f"{args.samples}")
     writable_dir(args.out, "--out")
     model = load_model(args)
     grid = None if args.grid is None else (args.grid[0] if len(args.grid) == 1 else args.grid)

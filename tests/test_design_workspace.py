@@ -422,7 +422,8 @@ def test_cli_writes_figures_and_table(tmp_path: Path, capsys) -> None:
 @pytest.mark.parametrize("args,needle", [
     (["--axes", "gamma"], "'gamma' is not a task coordinate"),
     (["--range", "z=1.0:0.5"], "z = [1.0, 0.5]: expected finite lower < upper"),
-    (["--samples", "0"], "--samples: expected an integer >= 1"),
+    (["--samples", "0"], "--samples: expected an integer in [1, 10000000], got 0"),
+    (["--grid", "400", "400", "400"], "grid: 400x400x400 = 64000000 poses, more than"),
     (["--grid", "3", "4"], "grid: expected 3 counts"),
     (["--fix", "z"], "expected NAME=VALUE"),
     (["--singularity-min", "nan"], "expected a finite number"),

@@ -41,6 +41,9 @@ from ..model import Model
 from .measures import MEASURES, Progress, evaluate
 
 _log = logging.getLogger(__name__)
+#: Most poses of one map (a 6-D grid of 20 points per axis has 64 million): X alone takes
+#: 8 n_x bytes per pose.
+MAX_POSES = 10_000_000
 
 
 @dataclass
@@ -403,13 +406,18 @@ def workspace(model: Model, axes: Sequence[str] | None = None, *,
         counts = [int(grid)] * d if isinstance(grid, (int, np.integer)) else [int(g) for g in grid]
         if len(counts) != d or min(counts) < 2:
             raise ModelError(f"grid: expected {d} counts >= 2 (one per axis), got {grid!r}")
+        if math.prod(counts) > MAX_POSES:
+            raise ModelError(f"grid: {'x'.join(map(str, counts))} = {math.prod(counts)} poses, "
+                             f"more than MAX_POSES = {MAX_POSES}: use fewer points per axis, "
+                             "fewer axes or random samples")
         lines = [lo + (np.arange(k) + 0.5) * (hi - lo) / k for (lo, hi), k in zip(rng, counts)]
         mesh = np.meshgrid(*lines, indexing="ij")
         pts = np.column_stack([m.reshape(-1) for m in mesh])
         shape: tuple[int, ...] | None = tuple(counts)
     else:
-        if int(samples) < 1:
-            raise ModelError(f"samples: expected an integer >= 1, got {samples!r}")
+        if not 1 <= int(samples) <= MAX_POSES:
+            raise ModelError(f"samples: expected an integer in [1, MAX_POSES = {MAX_POSES}], "
+                             f"got {samples!r}")
         gen = np.random.default_rng(seed)
         pts = rng[:, 0] + gen.random((int(samples), d)) * (rng[:, 1] - rng[:, 0])
         shape = None
