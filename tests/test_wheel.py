@@ -368,7 +368,7 @@ def test_design_from_the_wheel(workdir):
     cli("generate", "--config", cfg)  # into the cache (a no-op compile if the README's ran)
     out = cli("workspace", cfg, "--no-box", "--range", "z=0.05:1.1", "--range", "alpha=-1:1",
               "--range", "beta=-1:1", "--samples", "2000", "--out", "ws/3rps").stdout
-    assert "| workspace box | lifted |" in out and "status ERR_STROKE" in out
+    assert "| workspace box | lifted |" in out and "| status PRM_ERR_STROKE |" in out
     assert sorted(p.name for p in (where / "ws" / "3rps").iterdir()) == files
     bad = cli("workspace", cfg, "--axes", "gamma", "--out", "ws/bad", ok=2)
     assert "error: " in bad.stderr and "'gamma' is not a task coordinate" in bad.stderr
