@@ -21,7 +21,7 @@ import prm_sync
 from prm_sync import config
 from prm_sync.config import VARIANTS
 
-from . import interrupts, reporting
+from . import cli_design, interrupts, reporting
 from .cli_common import (
     CLAIMS_SECTION,
     FIGURE_FORMATS,
@@ -447,7 +447,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     for add in (_add_generate, _add_model, _add_runs, _add_study, _add_identify,
                 _add_adaptation, _add_sweep, _add_excitation, _add_export, _add_export_model,
-                _add_examples, add_series, add_view):
+                _add_examples, add_series, add_view, cli_design.add_workspace):
         add(sub)
     reporting.add_options(parser)  # last: -q/-v and the defaults' help for every command
     return parser

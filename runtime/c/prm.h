@@ -63,6 +63,9 @@
  *                                above limits.cond_max: J0^T J0 (prm_actuator_forces,
  *                                prm_forward_kinematics at its solution, the controllers),
  *                                M (prm_forward_dynamics: M must be positive definite);
+ *                                also a singularity measure of prm_singularity below
+ *                                limits.singularity_min > 0 (prm_actuator_forces, the
+ *                                controllers);
  *        PRM_ERR_NO_CONVERGENCE  forward kinematics did not reach limits.fk_residual_max;
  *     6. PRM_ERR_NONFINITE_OUTPUT finite inputs gave a non-finite result: the arithmetic
  *                                overflowed (e.g. Xdot = 1e200 in prm_bias, which is
@@ -108,7 +111,8 @@ typedef enum {
     PRM_ERR_NONFINITE = 2,        /* an input is NaN or infinite */
     PRM_ERR_SINGULAR_ALPHA = 3,   /* |alpha| >= limits.alpha_max (tan, sec singular at pi/2) */
     PRM_ERR_ILL_CONDITIONED = 4,  /* J0^T J0 or M singular, not positive definite, or its
-                                     condition estimate above limits.cond_max */
+                                     condition estimate above limits.cond_max; or a
+                                     singularity measure below limits.singularity_min */
     PRM_ERR_NO_CONVERGENCE = 5,   /* forward kinematics did not reach limits.fk_residual_max */
     PRM_ERR_STROKE = 6,           /* a limb length d_i lies outside its stroke
                                      [stroke_min[i], stroke_max[i]] */
@@ -151,6 +155,8 @@ typedef struct {
     prm_real X_min[PRM_N_X];    /* workspace box: X_min < X_max (either may be infinite) */
     prm_real X_max[PRM_N_X];
 #endif
+    prm_real singularity_min;   /* smallest accepted singularity measure (prm_singularity:
+                                   min of its Type II and constraint measures); 0: no bound */
 } prm_limits;
 
 /* The constant part of the model (cf. Pinocchio's Model); geometry is compiled in. */
@@ -180,6 +186,17 @@ prm_status prm_check_model(const prm_model *model);
  * (PRM_N_MARGINS = 0) margin[0] = 0. */
 prm_status prm_margins(const prm_model *model, const prm_real X[PRM_N_X],
                        prm_real margin[PRM_MARGINS_SIZE]);
+
+/* The singularity measures at X (docs/design.md), for any finite X (no pose check, like
+ * prm_margins): measure[0] = sigma_min(A), A = D_q J0 D_x the inverse Jacobian made
+ * dimensionless by the characteristic length L (PRM_SINGULARITY_LENGTH: a coordinate or
+ * actuator in rad counts as L times its rate), 0 at a parallel (Type II) singularity;
+ * measure[1] = sigma_min(A) / sigma_max(A) (the inverse condition number of A, in [0, 1]);
+ * measure[2] = the PRM_CONSTRAINT_RANK-th singular value of the unit constraint wrenches W
+ * (0 at a constraint singularity), 1 for a robot with none, -1 where they are not modelled.
+ * PRM_ERR_UNSUPPORTED for a model generated without the kernel (PRM_HAS_SINGULARITY 0). */
+prm_status prm_singularity(const prm_model *model, const prm_real X[PRM_N_X],
+                           prm_real measure[3]);
 
 /* Kinematics */
 /* On PRM_ERR_STROKE, q and s hold the limb lengths (possibly +Inf) and directions. */
@@ -232,7 +249,9 @@ prm_status prm_regressor(const prm_model *model, const prm_real X[PRM_N_X],
                          const prm_real Xdot[PRM_N_X], const prm_real Xdot_r[PRM_N_X],
                          const prm_real Xddot_r[PRM_N_X], prm_real Y[PRM_N_X * PRM_N_THETA]);
 /* Minimum-norm actuator forces tau_a = J0 (J0^T J0)^-1 F_X; cond (may be NULL) receives the
- * condition estimate of J0^T J0, also with PRM_ERR_ILL_CONDITIONED (then it may be NaN/Inf). */
+ * condition estimate of J0^T J0, also with PRM_ERR_ILL_CONDITIONED (then it may be NaN/Inf).
+ * Also PRM_ERR_ILL_CONDITIONED where limits.singularity_min > 0 and a measure of
+ * prm_singularity (measure[0] or a modelled measure[2]) is below it. */
 prm_status prm_actuator_forces(const prm_model *model, const prm_real X[PRM_N_X],
                                const prm_real F_X[PRM_N_X], prm_real tau_a[PRM_N_Q],
                                prm_real *cond);
