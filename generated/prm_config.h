@@ -10,11 +10,12 @@
 #define PRM_N_Q 4      /* actuated limbs */
 #define PRM_N_THETA 36 /* parameters: 4 or 10 per body, then the actuators' and the joints' (THETA_NAMES of prm_meta.json) */
 #define PRM_N_BASE 18  /* identifiable (base) parameters, see below */
+#define PRM_N_JOINT_POINTS 9 /* points of prm_joint_points (JOINT_POINTS of prm_meta.json) */
 #define PRM_TRAJ_MAX_TERMS 8 /* trajectory terms per coordinate */
 #define PRM_GEOMETRY_HASH "5d4a052a3338a870"
 /* Digest of this generation (kernels, lane kernels, this header); prm_meta.json holds
  * the same, so the runtime can refuse a library built from another generation. */
-#define PRM_GENERATION_ID "04c96c187f4957c3"
+#define PRM_GENERATION_ID "fb3235bf994a6984"
 
 /* The mechanism as the hand-written C sees it (prm.c). */
 #define PRM_HAS_POSE_FROM_ROTATION 1 /* prm_pose_from_rotation is emitted */

@@ -10889,6 +10889,76 @@ PRM_KERNEL void prm_k_plant_acceleration(const prm_real *PRM_RESTRICT X, const p
   Xddot[2] = w16;
 }
 
+/* joint_points: X[3] (3) -> points[27] (9x3 row-major)
+ * ops: 27 (add 9, mul 13, trig 5); temporaries: 12 */
+PRM_KERNEL void prm_k_joint_points(const prm_real *PRM_RESTRICT X, prm_real *PRM_RESTRICT points)
+{
+  prm_real w0, w1, w2, w3, w4, w5, w6, w7, w8, w9;
+  prm_real w10, w11;
+  w0 = PRM_LIT(0.0);
+  points[0] = w0;
+  w1 = PRM_LIT(0.339);
+  points[3] = w1;
+  w2 = PRM_LIT(0.2);
+  w3 = X[2];
+  w4 = PRM_COS(w3);
+  w5 = w2 * w4;
+  points[6] = w5;
+  points[9] = w0;
+  points[12] = w0;
+  w5 = PRM_LIT(-0.339);
+  points[15] = w5;
+  w6 = PRM_LIT(-0.2);
+  w4 = w6 * w4;
+  points[18] = w4;
+  points[21] = w0;
+  points[24] = w0;
+  w4 = X[0];
+  w7 = X[1];
+  w8 = PRM_TAN(w7);
+  w8 = w4 * w8;
+  w9 = -w8;
+  points[1] = w9;
+  points[4] = w0;
+  w9 = PRM_SIN(w7);
+  w3 = PRM_SIN(w3);
+  w10 = w9 * w3;
+  w11 = w2 * w10;
+  w11 = w11 - w8;
+  points[7] = w11;
+  points[10] = w1;
+  w7 = PRM_COS(w7);
+  w1 = w2 * w7;
+  w1 = w1 - w8;
+  points[13] = w1;
+  points[16] = w0;
+  w10 = w6 * w10;
+  w10 = w10 - w8;
+  points[19] = w10;
+  points[22] = w5;
+  w5 = w6 * w7;
+  w5 = w5 - w8;
+  points[25] = w5;
+  points[2] = w4;
+  points[5] = w0;
+  w7 = w7 * w3;
+  w3 = w2 * w7;
+  w3 = w4 - w3;
+  points[8] = w3;
+  points[11] = w0;
+  w2 = w2 * w9;
+  w2 = w4 + w2;
+  points[14] = w2;
+  points[17] = w0;
+  w7 = w6 * w7;
+  w7 = w4 - w7;
+  points[20] = w7;
+  points[23] = w0;
+  w6 = w6 * w9;
+  w4 = w4 + w6;
+  points[26] = w4;
+}
+
 /* singularity: X[3] (3) -> A[12] (4x3 row-major), W[36] (6x6 row-major)
  * ops: 190 (add 50, mul 113, div 13, sqrt 9, trig 5); temporaries: 33 */
 PRM_KERNEL void prm_k_singularity(const prm_real *PRM_RESTRICT X, prm_real *PRM_RESTRICT A, prm_real *PRM_RESTRICT W)

@@ -21,6 +21,7 @@
 #define PRM_K_BASE_REGRESSOR_OPS 1352
 #define PRM_K_BASE_PARAMETERS_OPS 18
 #define PRM_K_PLANT_ACCELERATION_OPS 1377
+#define PRM_K_JOINT_POINTS_OPS 27
 #define PRM_K_SINGULARITY_OPS 190
 
 #ifdef __cplusplus
@@ -82,6 +83,10 @@ void prm_k_base_parameters(const prm_real *PRM_RESTRICT theta, prm_real *PRM_RES
 /* plant_acceleration: X[3] (3), Xdot[3] (3), tau_a[4] (4), tau_d[3] (3), theta[36] (36) -> Xddot[3] (3)
  * ops: 1377 (add 515, mul 845, div 8, sqrt 4, trig 5); temporaries: 142 */
 void prm_k_plant_acceleration(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT tau_a, const prm_real *PRM_RESTRICT tau_d, const prm_real *PRM_RESTRICT theta, prm_real *PRM_RESTRICT Xddot);
+
+/* joint_points: X[3] (3) -> points[27] (9x3 row-major)
+ * ops: 27 (add 9, mul 13, trig 5); temporaries: 12 */
+void prm_k_joint_points(const prm_real *PRM_RESTRICT X, prm_real *PRM_RESTRICT points);
 
 /* singularity: X[3] (3) -> A[12] (4x3 row-major), W[36] (6x6 row-major)
  * ops: 190 (add 50, mul 113, div 13, sqrt 9, trig 5); temporaries: 33 */
