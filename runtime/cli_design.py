@@ -4,11 +4,10 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
-from . import fileio
+from . import fileio, reporting
 from .cli_common import CommandError, finite, load_model, writable_dir
 
 
@@ -27,10 +26,6 @@ def _fix(text: str) -> tuple[str, float]:
         return name, float(value)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}") from None
-
-
-def _progress(done: int, total: int) -> None:
-    print(f"workspace: {done} of {total} poses", file=sys.stderr, flush=True)
 
 
 def add_workspace(sub: Any) -> None:
@@ -89,9 +84,6 @@ def add_workspace(sub: Any) -> None:
                    help="lift the description's workspace box (its coordinate ranges) so that "
                    "wider --range values show where the strokes and joint limits cut "
                    "(default: the box applies)")
-    p.add_argument("--progress", action="store_true",
-                   help="print 'N of M poses' on stderr after each batch of 4096 poses "
-                   "(default: quiet)")
     p.add_argument("--out", type=Path, required=True, help="the output directory")
     p.set_defaults(func=cmd_workspace)
 
@@ -136,12 +128,14 @@ def cmd_workspace(args: argparse.Namespace) -> int:
     writable_dir(args.out, "--out")
     model = load_model(args)
     grid = None if args.grid is None else (args.grid[0] if len(args.grid) == 1 else args.grid)
+    # the poses mapped so far, on stderr (the reporting of every command: -q silences it)
+    bar = reporting.Progress("workspace")
     try:
         wmap = workspace(model, args.axes, grid=grid, samples=args.samples, seed=args.seed,
                          ranges={n: (lo, hi) for n, lo, hi in args.ranges},
                          fixed=dict(args.fixed), cond_max=args.cond_max,
                          singularity_min=args.singularity_min, box=args.box,
-                         progress=_progress if args.progress else None)
+                         progress=lambda done, total: bar.update(done, f"{done} of {total} poses"))
     except ModelError as exc:
         raise CommandError(str(exc)) from None
     md = wmap.to_markdown()

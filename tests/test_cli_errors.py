@@ -1,7 +1,10 @@
 """Bad input on the command line: `error: ...` naming the file, key or argument, exit 2, no
 traceback and no partial output; concurrent sweeps that neither lose nor double rows.
 
-Every case runs `python -m prm_sync` in a subprocess, where a crash would show.
+Every case runs `python -m prm_sync` in a process of its own, where a crash would show: a
+child forked from one warm interpreter (tests/forkrun.py, which shows crashes, tracebacks and
+exit codes as a fresh interpreter would), but for the concurrent writers and the reader that
+leaves, which start fresh interpreters.
 """
 
 from __future__ import annotations
@@ -14,14 +17,26 @@ from pathlib import Path
 
 import pytest
 from conftest import ROOT
+from forkrun import ForkRunner
 
 CONFIG = ROOT / "robotconfig" / "robot.toml"
 SPEC = "[sweep]\nseeds = 2\n[fixed]\nduration = 0.05\n[grid]\nnoise = [0.0, 5.0]\n"
 
 
+_RUNNER: list[ForkRunner] = []  # the module's runner (`fork_runner`)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def fork_runner():
+    with ForkRunner() as r:
+        _RUNNER.append(r)
+        yield r
+        _RUNNER.remove(r)
+
+
 def cli(*args: str, cwd: Path | None = None, timeout: float = 120) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "prm_sync", *map(str, args)], cwd=cwd,
-                          capture_output=True, text=True, timeout=timeout)
+    return _RUNNER[-1].run([str(a) for a in args], cwd=Path.cwd() if cwd is None else cwd,
+                           timeout=timeout)
 
 
 def assert_bad_input(res: subprocess.CompletedProcess, *needles: str) -> None:

@@ -401,7 +401,7 @@ def test_singularity_min_from_the_configuration(tmp_path: Path) -> None:
 def test_cli_writes_figures_and_table(tmp_path: Path, capsys) -> None:
     out = tmp_path / "ws"
     assert main(["workspace", "--axes", "alpha", "beta", "--grid", "12", "10",
-                 "--fix", "z=0.75", "--progress", "--out", str(out)]) == 0
+                 "--fix", "z=0.75", "--out", str(out)]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["slice.png", "view3d.png",
                                                      "workspace.csv", "workspace.md",
                                                      "workspace.npz"]
@@ -410,7 +410,12 @@ def test_cli_writes_figures_and_table(tmp_path: Path, capsys) -> None:
     md = (out / "workspace.md").read_text()
     assert "| sampling | grid 12x10 |" in md and "| fixed | z = 0.75 |" in md
     printed = capsys.readouterr()
-    assert md in printed.out and printed.err == "workspace: 120 of 120 poses\n"
+    # the table on stdout, alone; the progress on stderr (prm_sync.reporting), none with -q
+    assert printed.out == md and "workspace: 120 of 120 poses\n" in printed.err
+    assert main(["workspace", "--axes", "alpha", "beta", "--grid", "12", "10",
+                 "--fix", "z=0.75", "-q", "--out", str(out)]) == 0
+    printed = capsys.readouterr()
+    assert printed.out == md and printed.err == ""
     rows = (out / "workspace.csv").read_text().splitlines()
     assert len(rows) == 1 + 120 and rows[0].startswith("z,alpha,beta,status,inside,cond")
     data = np.load(out / "workspace.npz")

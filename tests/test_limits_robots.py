@@ -300,7 +300,9 @@ def test_the_export_kit_of_each_example_robot_runs_its_scenario(tmp_path, name):
         f"PRM_LIT({v!r})" for v in cfg.limits.force_limits) + "}" in params
     sources = sorted(str(p) for p in kit.glob("*.c"))
     exe = tmp_path / "main"
-    res = subprocess.run([GCC, *STRICT, "-O2", "-DPRM_MAIN_SECONDS=0.1", *sources, "-o",
+    # -O1 as the test models (example_robots.OPTIMIZATION: half the compile of -O2, the same
+    # loop); the kit at -O2 is compiled by tests/test_export.py and tests/test_cxx.py.
+    res = subprocess.run([GCC, *STRICT, "-O1", "-DPRM_MAIN_SECONDS=0.1", *sources, "-o",
                           str(exe), "-lm"], capture_output=True, text=True)
     assert res.returncode == 0 and not res.stderr.strip(), res.stderr
     out = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120)

@@ -18,7 +18,20 @@ from prm_sync.codegen import description, pipeline
 from prm_sync.config import VARIANTS
 from prm_sync.errors import Status
 
-LOOP_STEPS = 2000  # 0.2 s at the scenarios' 1e-4 s period
+#: Periods of the C loop against the numpy loop (the scenarios' period is 1e-4 s): 0.2 s with one
+#: controller per robot, in turn (`loop_steps`), 0.05 s with the other two. A wrong formula
+#: shows at the first periods; the long run is for drift of the adaptation, and each robot
+#: and each controller still has one. The numpy loop is the cost (it was 8 % of the suite's
+#: time with 0.2 s everywhere).
+LOOP_STEPS = 2000
+SHORT_STEPS = 500
+
+
+def loop_steps(name: str, variant: str) -> int:
+    """LOOP_STEPS for one controller of each robot (the robots' order picks which), else
+    SHORT_STEPS."""
+    long_variant = VARIANTS[LOOP_ROBOTS.index(name) % len(VARIANTS)]
+    return LOOP_STEPS if variant == long_variant else SHORT_STEPS
 #: Relative bounds of the C loop against the numpy loop (X, Xdot, u), 1e-9 unless given:
 #: the rotary examples' within ~100x of what they achieve, the worst of the three
 #: controllers (measured: five-bar u 1.5e-15, Delta 3.3e-15, 6-RUS 1.6e-15 of their peaks,
@@ -88,12 +101,13 @@ def test_the_workspace_is_the_description_box(example):
 
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_the_c_loop_equals_the_numpy_loop(example, variant):
-    """0.2 s of the scenario with each controller: the C loop (prm_simulate) against the numpy
-    loop over the CasADi Functions of the same description."""
+    """The scenario with each controller (0.2 s or 0.05 s, `loop_steps`): the C loop
+    (prm_simulate) against the numpy loop over the CasADi Functions of the same description."""
     name, cfg, model, sym = example
-    r = simulate(model, variant=variant, duration=LOOP_STEPS * cfg.simulation.period)
+    steps = loop_steps(name, variant)
+    r = simulate(model, variant=variant, duration=steps * cfg.simulation.period)
     assert r.ok, (name, variant, r.reason)
-    ref = closed_loop(sym.functions, cfg, LOOP_STEPS, variant=variant, theta=model.theta)
+    ref = closed_loop(sym.functions, cfg, steps, variant=variant, theta=model.theta)
     bound = LOOP_BOUND.get(name, 1e-9)
     scale = max(1.0, float(np.abs(ref.X).max()))
     assert np.abs(r.stop_X - ref.X).max() <= bound * scale, (name, variant)
