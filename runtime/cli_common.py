@@ -70,6 +70,41 @@ def finite(text: str) -> float:
     return value
 
 
+def check_bounds(args: argparse.Namespace, options: dict[str, str]) -> None:
+    """Refuse an option's value outside its setting's bounds (the one table,
+    `prm_sync.config.settings.BOUNDS`), naming the option; None (not given) passes.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    options : dict
+        Option dest -> its key in BOUNDS.
+
+    Raises
+    ------
+    CommandError
+        ``--OPTION: WHY, got VALUE`` for the first value out of bounds.
+
+    Examples
+    --------
+    >>> import argparse
+    >>> from prm_sync.cli_common import CommandError, check_bounds
+    >>> try:
+    ...     check_bounds(argparse.Namespace(seed=-1), {"seed": "seed"})
+    ... except CommandError as exc:
+    ...     print(exc)
+    --seed: expected an integer >= 0, got -1
+    """
+    from prm_sync.config.settings import BOUNDS, shown
+
+    for option, key in options.items():
+        value = getattr(args, option)
+        why = BOUNDS[key].problem(value) if value is not None else None
+        if why is not None:
+            raise CommandError(f"--{option.replace('_', '-')}: {why}, got {shown(value)}")
+
+
 def periods(text: str) -> int:
     """A count of control periods: an integer >= 1 (the bounds table's log_every)."""
     from prm_sync.config.settings import BOUNDS

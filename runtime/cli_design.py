@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from . import fileio, reporting
-from .cli_common import CommandError, finite, load_model, writable_dir
+from .cli_common import CommandError, check_bounds, finite, load_model, writable_dir
 
 
 def _pair(text: str) -> tuple[str, float, float]:
@@ -125,6 +125,8 @@ def cmd_workspace(args: argparse.Namespace) -> int:
     if not 1 <= args.samples <= MAX_POSES:
         raise CommandError(f"--samples: expected an integer in [1, {MAX_POSES}], got "
                            f"{args.samples}")
+    check_bounds(args, {"seed": "seed", "cond_max": "cond_max",
+                        "singularity_min": "singularity_min"})
     writable_dir(args.out, "--out")
     model = load_model(args)
     grid = None if args.grid is None else (args.grid[0] if len(args.grid) == 1 else args.grid)

@@ -22,6 +22,7 @@ from .cli_common import (
     NOISE_CONTROLLER,
     NOISE_LEVELS,
     CommandError,
+    check_bounds,
     load_model,
     writable_dir,
 )
@@ -427,17 +428,11 @@ def cmd_study(args: argparse.Namespace) -> int:
     >>> code, out.getvalue().splitlines()[0]
     (0, 'study: 1 points x 1 seeds, 5 runs each (5 runs)')
     """
-    from prm_sync.config.settings import BOUNDS, shown
-
     from . import study
     from .report import is_paper_robot
 
-    for option, name in (("seeds", "study_seeds"), ("workers", "study_workers"),
-                         ("duration", "duration")):
-        value = getattr(args, option)
-        why = BOUNDS[name].problem(value) if value is not None else None
-        if why is not None:
-            raise CommandError(f"--{option}: {why}, got {shown(value)}")
+    check_bounds(args, {"seeds": "study_seeds", "workers": "study_workers",
+                        "duration": "duration"})
     points: tuple[study.Point, ...] = study.POINTS
     if args.point:
         known = {p.name: p for p in study.POINTS}

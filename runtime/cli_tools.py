@@ -22,7 +22,7 @@ from types import ModuleType
 from prm_sync import config, fileio, units
 
 from . import interrupts, reporting
-from .cli_common import CommandError, load_model, writable_dir
+from .cli_common import CommandError, check_bounds, load_model, writable_dir
 
 _log = logging.getLogger(__name__)
 
@@ -437,15 +437,9 @@ def cmd_excitation(args: argparse.Namespace) -> int:
     >>> code, err.getvalue().split(":")[0]
     (2, 'error')
     """
-    from prm_sync.config.settings import BOUNDS, shown
-
-    for option, key in (("harmonics", "excitation_harmonics"), ("samples", "excitation_samples"),
-                        ("period", "excitation_period"), ("max_iter", "excitation_max_iter"),
-                        ("seed", "seed")):  # checked before IPOPT
-        value = getattr(args, option)
-        why = BOUNDS[key].problem(value)
-        if why is not None:
-            raise CommandError(f"--{option.replace('_', '-')}: {why}, got {shown(value)}")
+    check_bounds(args, {"harmonics": "excitation_harmonics",  # checked before IPOPT
+                        "samples": "excitation_samples", "period": "excitation_period",
+                        "max_iter": "excitation_max_iter", "seed": "seed"})
     _codegen()
     from .codegen import excitation
 

@@ -59,7 +59,7 @@ class Part:
     ----------
     path : str
         Its path in the scene, e.g. "links/3", "platform/0" or "joints/1.base".
-    shape : str
+    kind : str
         "cylinder" (between points a and b) or "sphere" (at point a).
     a, b : int
         Indices of its points in `Model.joint_point_names` (b = a for a sphere; an
@@ -72,12 +72,12 @@ class Part:
     Examples
     --------
     >>> from prm_sync.viewer import Part
-    >>> Part("links/0", "cylinder", 1, 2, 0.01, 0x1F77B4).shape
+    >>> Part("links/0", "cylinder", 1, 2, 0.01, 0x1F77B4).kind
     'cylinder'
     """
 
     path: str
-    shape: str
+    kind: str
     a: int
     b: int
     radius: float
@@ -173,7 +173,7 @@ def parts(model: Model, points: np.ndarray) -> list[Part]:
     >>> from prm_sync.viewer import parts
     >>> model = Model()
     >>> ps = parts(model, model.joint_points([0.75, 0.0, 0.0]))
-    >>> [p.path for p in ps][:2], sum(p.shape == "sphere" for p in ps)
+    >>> [p.path for p in ps][:2], sum(p.kind == "sphere" for p in ps)
     (['links/0', 'links/1'], 9)
     """
     names = model.joint_point_names
@@ -198,14 +198,14 @@ def _material(meshcat: Any, color: int, opacity: float) -> Any:
 def _objects(meshcat: Any, vis: Any, items: list[Part], opacity: float) -> None:
     g = meshcat.geometry
     for part in items:
-        geometry = (g.Cylinder(1.0, part.radius) if part.shape == "cylinder"
+        geometry = (g.Cylinder(1.0, part.radius) if part.kind == "cylinder"
                     else g.Sphere(part.radius))
         vis[part.path].set_object(geometry, _material(meshcat, part.color, opacity))
 
 
 def _placements(items: list[Part], P: np.ndarray) -> Iterator[tuple[Part, np.ndarray]]:
     for part in items:
-        yield part, (transform(P[part.a], P[part.b]) if part.shape == "cylinder"
+        yield part, (transform(P[part.a], P[part.b]) if part.kind == "cylinder"
                      else _translation(P[part.a]))
 
 
@@ -331,7 +331,7 @@ def play(result: SimulationResult, model: Model, *, vis: Any = None, fps: float 
                 for part, T in _placements(items, points[k]):
                     node = frame[prefix][name][part.path]
                     rigid = T.copy()
-                    if part.shape == "cylinder":  # position and turn; the length by scale
+                    if part.kind == "cylinder":  # position and turn; the length by scale
                         R, _, length = link_frame(points[k][part.a], points[k][part.b])
                         rigid[:3, :3] = R
                         node.set_property("scale", "vector3", [1.0, length, 1.0])

@@ -388,6 +388,8 @@ ALLOWED = {
     "temporary name), removed at once",
     ("runtime/sweep/export.py", "_write_csv"): "writes the temporary path export_table's "
     "fileio.atomic_path gives it",
+    ("runtime/cli_design.py", "cmd_workspace"): "WorkspaceMap.to_csv, a method of that name "
+    "that writes through fileio.write_text itself",
     ("runtime/sweep/csvtable.py", "write"): "the CSV table is append-only: a cut-off last line is "
     "found and truncated away (tests/test_sweep_reliability.py), earlier rows never rewritten",
 }

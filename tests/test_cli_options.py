@@ -20,7 +20,8 @@ from prm_sync.config.settings import BOUNDS
 #: The required positional arguments of a command (placeholders: a bad option must be refused
 #: whatever they are).
 POSITIONAL = {"identify": ["log.csv"], "sweep": ["spec.toml"], "sweep-figures": ["table.csv"],
-              "sweep-export": ["table.csv"], "export": ["kit"]}
+              "sweep-export": ["table.csv"], "export": ["kit"],
+              "workspace": ["--out", "ws"]}  # (a required option)
 #: option dest -> its key in BOUNDS, where the names differ
 BOUND_OF = {("excitation", "period"): "excitation_period",
             ("excitation", "harmonics"): "excitation_harmonics",

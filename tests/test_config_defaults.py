@@ -31,6 +31,7 @@ OTHER = {
     "simulation.disturbance_hold": 1.0e-3, "simulation.sensor_noise_X": [1e-5, 1e-5, 1e-5],
     "simulation.sensor_noise_Xdot": [1e-4, 1e-4, 1e-4],
     "controller.actuator_parameters": "fixed", "controller.distribution": "limits",
+    "limits.singularity_min": 0.05,
 }
 #: Optional keys that are not settings with a written default: whether the file names a
 #: description, and the actuator and damping gains, whose defaults are derived from Gamma and

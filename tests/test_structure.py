@@ -76,7 +76,7 @@ def test_emitted_kernels_are_straight_line_code():
     header = (GENERATED / "prm_kernels.h").read_text()
     bodies = kernel_bodies(source)
     declared = re.findall(r"^void (prm_k_\w+)\(", header, flags=re.M)
-    assert sorted(bodies) == sorted(declared) and len(bodies) == 14, sorted(bodies)
+    assert sorted(bodies) == sorted(declared) and len(bodies) == 16, sorted(bodies)
     # nothing outside the kernels but the banner comment, the include and the doc comments
     rest = re.sub(r"^PRM_KERNEL void prm_k_\w+\([^)]*\)\n\{\n.*?\n\}$", "", source,
                   flags=re.M | re.S)

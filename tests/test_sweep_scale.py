@@ -439,7 +439,7 @@ def test_kill_9_mid_sweep_then_resume_runs_only_the_missing(tmp_path):
     assert res.returncode == 0, res.stderr
     missing = 1000 - len(before)
     assert f"{len(before)} already in {out}, {missing} to run" in res.stderr
-    assert f"wrote {missing} rows" in res.stderr
+    assert f"wrote {missing} rows" in res.stdout  # the result, on stdout
     after = [r for r, _ in db_rows(out)]
     assert after[:len(before)] == before  # the rows already there are untouched
     assert len(after) == len(set(after)) == 1000

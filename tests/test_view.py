@@ -494,12 +494,12 @@ def test_viewer_scene_places_the_parts_at_the_points(name):
         items = parts(model, P)
         n_links = len(model.joint_links)
         assert sum(p.path.startswith("links/") for p in items) == n_links
-        assert sum(p.shape == "sphere" for p in items) == len(names)
+        assert sum(p.kind == "sphere" for p in items) == len(names)
         for part in items:
             path = f"/meshcat/robot3d/{what}/{part.path}"
             T = transforms[path]
             assert objects[path]["materials"][0]["opacity"] == opacity
-            if part.shape == "sphere":
+            if part.kind == "sphere":
                 np.testing.assert_allclose(T[:3, 3], P[part.a], rtol=0, atol=TOL)
             else:
                 np.testing.assert_allclose(_ends(T), P[[part.a, part.b]], rtol=0, atol=TOL)

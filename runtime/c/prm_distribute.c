@@ -218,14 +218,15 @@ static void factor(const null_form *f, active_set *a)
     for (q = 0; q < a->n && q < K; ++q) {
         prm_real n[KA], w[KA], norm;
         normal_of(f, a->c[q], n);
-        for (j = 0; j < a->n; ++j) a->Ra[j][q] = PRM_LIT(0.0);
+        /* column q of Ra above and on its diagonal: only the upper triangle is ever read */
         for (j = 0; j < K; ++j) w[j] = n[j];
         for (pass = 0; pass < 2; ++pass) {
             for (l = 0; l < q; ++l) {
                 prm_real h = PRM_LIT(0.0);
                 for (j = 0; j < K; ++j) h += a->Qa[j][l] * w[j];
                 for (j = 0; j < K; ++j) w[j] -= h * a->Qa[j][l];
-                a->Ra[l][q] += h;
+                /* set, then add: no zeroing loop (gcc makes one a memset call, beyond libm) */
+                a->Ra[l][q] = pass == 0 ? h : a->Ra[l][q] + h;
             }
         }
         norm = PRM_SQRT(dot_k(w, w));
@@ -306,6 +307,10 @@ static prm_status active_set_method(const prm_distribution *d, const null_form *
     prm_real row_norm[NQ];
     int i, j, p;
     a.n = 0;
+    for (i = 0; i < KA; ++i) {  /* once, all of it: a fixed size (no memset call) */
+        a.c[i] = 0;
+        for (j = 0; j < KA; ++j) a.Ra[i][j] = PRM_LIT(0.0);
+    }
     for (j = 0; j < K; ++j) y[j] = PRM_LIT(0.0);
     for (i = 0; i < NQ; ++i) row_norm[i] = PRM_SQRT(dot_k(f->N[i], f->N[i]));
     *iterations = 0;
