@@ -94,7 +94,7 @@ def check_bounds(args: argparse.Namespace, options: dict[str, str]) -> None:
     ...     check_bounds(argparse.Namespace(seed=-1), {"seed": "seed"})
     ... except CommandError as exc:
     ...     print(exc)
-    --seed: expected an integer >= 0, got -1
+    --seed: must be at least 0, got -1
     """
     from prm_sync.config.settings import BOUNDS, shown
 

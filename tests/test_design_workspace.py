@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -383,15 +384,14 @@ def wmap_ranges(wmap) -> dict[str, tuple[float, float]]:
 
 def test_singularity_min_from_the_configuration(tmp_path: Path) -> None:
     text = (Path(config.__file__).with_name("robot.toml")).read_text()
-    assert "fk_max_iterations = 50\n" in text
+    line = re.search(r"^singularity_min = 0\.0\b.*$", text, re.M)
+    assert line is not None  # robot.toml writes the default
     good = tmp_path / "good.toml"
-    good.write_text(text.replace("fk_max_iterations = 50\n",
-                                 "fk_max_iterations = 50\nsingularity_min = 0.25\n"))
+    good.write_text(text.replace(line.group(0), "singularity_min = 0.25"))
     assert Model(config.load(good)).c_model.limits.singularity_min == 0.25
     assert Model().c_model.limits.singularity_min == 0.0  # the default: no bound
     bad = tmp_path / "bad.toml"
-    bad.write_text(text.replace("fk_max_iterations = 50\n",
-                                "fk_max_iterations = 50\nsingularity_min = -0.1\n"))
+    bad.write_text(text.replace(line.group(0), "singularity_min = -0.1"))
     with pytest.raises(ConfigError, match=r"limits.singularity_min\] = -0.1"):
         config.load(bad)
 
