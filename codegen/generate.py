@@ -35,6 +35,7 @@ KERNELS = (
     "inverse_kinematics", "jacobian", "jacobian_dot_times_xdot", "pose_from_rotation",
     "mass_matrix", "coriolis", "gravity", "bias", "forward_dynamics", "regressor",
     "actuator_forces", "base_regressor", "base_parameters", "plant_acceleration", "margins",
+    "forward_dynamics_derivatives", "actuator_forces_derivatives",
 )
 #: Kernels also emitted for PRM_LANES points at once (emit_lane_kernel): those of the closed
 #: loop's period, which prm_simulate_many advances for several runs in lockstep.

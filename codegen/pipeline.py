@@ -20,7 +20,7 @@ from dataclasses import KW_ONLY, dataclass, field
 
 import casadi as ca
 
-from . import base_parameters, expressions
+from . import base_parameters, derivatives, expressions
 from .base_parameters import BaseParameters
 from .closure import check_description as check_description
 from .closure import constraint_gradients as constraint_gradients
@@ -741,6 +741,7 @@ def build(desc: Description, *, check: bool = True,
                                               else ()) if only is None or k in only)
     add_functions(model, V=V, T=T, pose_from_rotation=desc.from_rotation, only=kinematic)
     add_dynamics_functions(model, dyn, only=only)
+    derivatives.add_functions(model, only=only)
     opts = {"cse": True}
     model.functions["pose"] = ca.Function("pose", [X], [p, R], ["X"], ["p", "R"], opts)
     return model

@@ -90,4 +90,10 @@ def signatures(n_x: int, n_q: int, n_theta: int, n_base: int) -> tuple[Signature
         Signature("regressor", (X, V, Vr, Ar), (), (("Y", (n_x, n_theta)),)),
         Signature("actuator_forces", (X, F), (), (("tau_a", (n_q,)), ("cond", (1,)))),
         Signature("base_regressor", (X, V, Vr, Ar), (), (("Y_b", (n_x, n_base)),)),
+        Signature("forward_dynamics_derivatives", (X, V, F), (theta, wrench),
+                  (("dXddot_dX", (n_x, n_x)), ("dXddot_dXdot", (n_x, n_x)),
+                   ("dXddot_dF", (n_x, n_x)), ("Xddot", (n_x,)))),
+        Signature("actuator_forces_derivatives", (X, F), (),
+                  (("dtau_dX", (n_q, n_x)), ("dtau_dF", (n_q, n_x)), ("tau_a", (n_q,)),
+                   ("cond", (1,)))),
     )

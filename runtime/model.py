@@ -33,6 +33,7 @@ from prm_sync.config import BODY_NAMES, TASK_COORDINATES, ConfigError, RobotConf
 from prm_sync.config import load as load_config
 
 from . import _fastpath, theta_layout
+from .derivatives import ActuatorForcesDerivatives, ForwardDynamicsDerivatives
 from . import library as libraries
 from .arrays import array as _array
 from .arrays import checked_out as _checked_out
@@ -1194,6 +1195,110 @@ class Model:
         if res is None:
             res = self._invoke("forward_dynamics", X, Xdot, F_X, theta, wrench, out=out)
         return res
+
+    def forward_dynamics_derivatives(self, X: ArrayLike, Xdot: ArrayLike, F_X: ArrayLike,
+                                     theta: ArrayLike | None = None,
+                                     wrench: ArrayLike | None = None
+                                     ) -> ForwardDynamicsDerivatives:
+        """The partial derivatives of Xddot = FD(X, Xdot, F_X) (`forward_dynamics`).
+
+        dXddot/dX = -M^-1 d(M a + C Xdot + N)/dX at a = Xddot, dXddot/dXdot = -M^-1
+        d(C Xdot)/dXdot and dXddot/dF_X = M^-1, from the emitted kernel of the Jacobians of
+        the inverse dynamics and the checked Cholesky factor of M
+        (``prm_forward_dynamics_derivatives``, docs/c_api.rst). With Coulomb friction,
+        sign(qdot) counts as constant.
+
+        Parameters
+        ----------
+        X : array_like, shape (n_x,) or (n, n_x)
+            Pose in the task coordinates (`task_coordinates`).
+        Xdot : array_like, shape (n_x,) or (n, n_x)
+            Task velocity.
+        F_X : array_like, shape (n_x,) or (n, n_x)
+            Task-space force (N for a length, N m for an angle); F_X = J0^T tau_a.
+        theta : array_like, shape (n_theta,), optional
+            Inertial parameters; None uses the configured ones.
+        wrench : array_like, shape (6,), optional
+            External platform wrench (N, N m); None: none.
+
+        Returns
+        -------
+        ForwardDynamicsDerivatives
+            The named tuple ``(dXddot_dX, dXddot_dXdot, dXddot_dF, Xddot)``: three arrays of
+            shape (n_x, n_x) (one state) or (n, n_x, n_x) (a batch), entry [i, j] the
+            derivative of Xddot_i by the j-th entry, and Xddot.
+
+        Raises
+        ------
+        ModelError
+            As `forward_dynamics`.
+
+        Examples
+        --------
+        Linearise the dynamics about a state (x' = A x + B F for x = (X, Xdot)):
+
+        >>> import numpy as np
+        >>> from prm_sync import Model
+        >>> model = Model()
+        >>> X, Xdot, F = [0.75, 0.05, 0.0], [0.1, 0.0, -0.2], [90.0, 1.0, 0.0]
+        >>> dX, dXdot, dF, Xddot = model.forward_dynamics_derivatives(X, Xdot, F)
+        >>> A = np.block([[np.zeros((3, 3)), np.eye(3)], [dX, dXdot]])
+        >>> B = np.vstack([np.zeros((3, 3)), dF])
+        >>> eps = 1e-6                                    # a central difference in X[0]
+        >>> col = (model.forward_dynamics(np.add(X, [eps, 0, 0]), Xdot, F)
+        ...        - model.forward_dynamics(np.subtract(X, [eps, 0, 0]), Xdot, F)) / (2 * eps)
+        >>> bool(np.allclose(col, dX[:, 0], rtol=1e-6, atol=1e-6))
+        True
+        >>> batch = model.forward_dynamics_derivatives([X, X], [Xdot, Xdot], [F, F])
+        >>> batch.dXddot_dX.shape
+        (2, 3, 3)
+        """
+        res = self._fast["forward_dynamics_derivatives"](X, Xdot, F_X, theta, wrench, None)
+        if res is None:
+            res = self._invoke("forward_dynamics_derivatives", X, Xdot, F_X, theta, wrench)
+        return ForwardDynamicsDerivatives(*res)
+
+    def actuator_forces_derivatives(self, X: ArrayLike, F_X: ArrayLike
+                                    ) -> ActuatorForcesDerivatives:
+        """The partial derivatives of the minimum-norm tau_a = J0 (J0^T J0)^-1 F_X
+        (`actuator_forces`).
+
+        Parameters
+        ----------
+        X : array_like, shape (n_x,) or (n, n_x)
+            Pose in the task coordinates (`task_coordinates`).
+        F_X : array_like, shape (n_x,) or (n, n_x)
+            Task-space force (N for a length, N m for an angle).
+
+        Returns
+        -------
+        ActuatorForcesDerivatives
+            The named tuple ``(dtau_dX, dtau_dF, tau_a)``: dtau_a/dX at F_X and dtau_a/dF_X
+            = J0 (J0^T J0)^-1, shape (n_q, n_x) or (n, n_q, n_x), and tau_a.
+
+        Raises
+        ------
+        ModelError
+            As `actuator_forces`.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from prm_sync import Model
+        >>> model = Model()
+        >>> X, F = [0.75, 0.05, 0.0], [90.0, 1.0, 0.0]
+        >>> dX, dF, tau_a = model.actuator_forces_derivatives(X, F)
+        >>> eps = 1e-6
+        >>> col = (model.actuator_forces(np.add(X, [0, eps, 0]), F)
+        ...        - model.actuator_forces(np.subtract(X, [0, eps, 0]), F)) / (2 * eps)
+        >>> bool(np.allclose(col, dX[:, 1], rtol=1e-6, atol=1e-6)), dF.shape
+        (True, (4, 3))
+        """
+        res = self._fast["actuator_forces_derivatives"](X, F_X, None)
+        if res is None:
+            res = self._invoke("actuator_forces_derivatives", X, F_X)
+        dtau_dX, dtau_dF, tau_a, _ = res
+        return ActuatorForcesDerivatives(dtau_dX, dtau_dF, tau_a)
 
     def regressor(self, X: ArrayLike, Xdot: ArrayLike, Xdot_r: ArrayLike,
                   Xddot_r: ArrayLike, *,

@@ -710,3 +710,111 @@ int prm_actuator_forces(const prm_model *model, const prm_real X[PRM_N_X],
     if (!(c[0] <= model->limits.cond_max)) return PRM_ERR_ILL_CONDITIONED;
     return finish(tau_a, NQ);
 }
+
+/* The inverse of a symmetric A with the checks of solve_spd (the same scaled Cholesky
+ * factor and condition estimate, whose columns of A^-1 are the inverse). */
+static int inverse_spd(const prm_real A[NX * NX], prm_real cond_max, prm_real Ainv[NX * NX])
+{
+    prm_real scale = PRM_LIT(0.0), As[NX * NX], L[NX * NX], col[NX], e[NX];
+    prm_real norm_a = PRM_LIT(0.0), norm_inv = PRM_LIT(0.0), c;
+    int i, j;
+    if (!prm_all_finite(A, NX * NX)) return PRM_ERR_ILL_CONDITIONED;
+    for (i = 0; i < NX * NX; ++i) {
+        if (PRM_FABS(A[i]) > scale) scale = PRM_FABS(A[i]);
+    }
+    if (!(scale > PRM_LIT(0.0))) return PRM_ERR_ILL_CONDITIONED;
+    for (i = 0; i < NX * NX; ++i) {
+        As[i] = A[i] / scale;
+        norm_a += As[i] * As[i];
+    }
+    if (!cholesky(As, L)) return PRM_ERR_ILL_CONDITIONED;
+    for (j = 0; j < NX; ++j) {
+        for (i = 0; i < NX; ++i) e[i] = i == j ? PRM_LIT(1.0) : PRM_LIT(0.0);
+        cholesky_solve(L, e, col);
+        for (i = 0; i < NX; ++i) {
+            norm_inv += col[i] * col[i];
+            Ainv[NX * i + j] = col[i] / scale;
+        }
+    }
+    c = PRM_SQRT(norm_a) * PRM_SQRT(norm_inv);
+    if (!(c <= cond_max)) return PRM_ERR_ILL_CONDITIONED;
+    return PRM_OK;
+}
+
+/* out = -A B for n x n A (row-major) and n x n B */
+static void neg_product(const prm_real A[NX * NX], const prm_real B[NX * NX],
+                        prm_real out[NX * NX])
+{
+    int i, j, k;
+    for (i = 0; i < NX; ++i) {
+        for (j = 0; j < NX; ++j) {
+            prm_real acc = PRM_LIT(0.0);
+            for (k = 0; k < NX; ++k) acc += A[NX * i + k] * B[NX * k + j];
+            out[NX * i + j] = -acc;
+        }
+    }
+}
+
+int prm_forward_dynamics_derivatives(const prm_model *model, const prm_real X[PRM_N_X],
+                                     const prm_real Xdot[PRM_N_X], const prm_real F_X[PRM_N_X],
+                                     const prm_real *theta, const prm_real *wrench,
+                                     prm_real dXddot_dX[PRM_N_X * PRM_N_X],
+                                     prm_real dXddot_dXdot[PRM_N_X * PRM_N_X],
+                                     prm_real dXddot_dF[PRM_N_X * PRM_N_X],
+                                     prm_real *Xddot)
+{
+    const prm_real *th, *wr;
+    prm_real zero[6], M[NX * NX], a[NX], R_X[NX * NX], R_Xdot[NX * NX];
+    int i;
+    if (model == NULL || X == NULL || Xdot == NULL || F_X == NULL || dXddot_dX == NULL ||
+        dXddot_dXdot == NULL || dXddot_dF == NULL) {
+        return PRM_ERR_NULL;
+    }
+    TRY(check_limits(model));
+    TRY(check_vector(X, NX));
+    TRY(check_vector(Xdot, NX));
+    TRY(check_vector(F_X, NX));
+    TRY(resolve_optional(theta, model->theta, PRM_N_THETA, &th));
+    TRY(resolve_optional(wrench, zero_wrench(zero), 6, &wr));
+    TRY(check_pose(model, X));
+    /* M, Xddot and the Jacobians R of M a + h at a = Xddot in one kernel (shared
+     * kinematics); then M^-1 from the checked factorisation: dXddot = -M^-1 R. */
+    prm_k_forward_dynamics_derivatives(X, Xdot, F_X, th, wr, M, a, R_X, R_Xdot);
+    TRY(finish(M, NX * NX));
+    TRY(inverse_spd(M, model->limits.cond_max, dXddot_dF));
+    neg_product(dXddot_dF, R_X, dXddot_dX);
+    neg_product(dXddot_dF, R_Xdot, dXddot_dXdot);
+    if (Xddot != NULL) {
+        for (i = 0; i < NX; ++i) Xddot[i] = a[i];
+        TRY(finish(Xddot, NX));
+    }
+    TRY(finish(dXddot_dF, NX * NX));
+    TRY(finish(dXddot_dX, NX * NX));
+    return finish(dXddot_dXdot, NX * NX);
+}
+
+int prm_actuator_forces_derivatives(const prm_model *model, const prm_real X[PRM_N_X],
+                                    const prm_real F_X[PRM_N_X],
+                                    prm_real dtau_dX[PRM_N_Q * PRM_N_X],
+                                    prm_real dtau_dF[PRM_N_Q * PRM_N_X], prm_real *tau_a,
+                                    prm_real *cond)
+{
+    prm_real c[1], tau[NQ];
+    int i;
+    if (model == NULL || X == NULL || F_X == NULL || dtau_dX == NULL || dtau_dF == NULL) {
+        return PRM_ERR_NULL;
+    }
+    TRY(check_limits(model));
+    TRY(check_vector(X, NX));
+    TRY(check_vector(F_X, NX));
+    TRY(check_pose(model, X));
+    prm_k_actuator_forces_derivatives(X, F_X, tau, c, dtau_dX, dtau_dF);
+    if (cond != NULL) *cond = c[0];
+    if (!(c[0] <= model->limits.cond_max)) return PRM_ERR_ILL_CONDITIONED;
+    if (tau_a != NULL) {
+        for (i = 0; i < NQ; ++i) tau_a[i] = tau[i];
+    }
+    TRY(finish(tau, NQ));
+    TRY(finish(dtau_dF, NQ * NX));
+    return finish(dtau_dX, NQ * NX);
+}

@@ -1,0 +1,71 @@
+"""The results of the derivative methods of `prm_sync.Model` (docs/c_api.rst, Derivatives).
+
+`Model.forward_dynamics_derivatives` and `Model.actuator_forces_derivatives` call the C API's
+prm_forward_dynamics_derivatives and prm_actuator_forces_derivatives (through their batch
+loops) and return these named tuples.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["ActuatorForcesDerivatives", "ForwardDynamicsDerivatives"]
+
+
+class ForwardDynamicsDerivatives(NamedTuple):
+    """What ``Model.forward_dynamics_derivatives`` returns (a tuple).
+
+    Attributes
+    ----------
+    dXddot_dX, dXddot_dXdot, dXddot_dF : ndarray, shape (n_x, n_x) or (n, n_x, n_x)
+        The partial derivatives of Xddot = FD(X, Xdot, F_X): entry [i, j] is
+        dXddot_i / dX_j (1/s^2), dXddot_i / dXdot_j (1/s) and dXddot_i / dF_j (M^-1).
+    Xddot : ndarray, shape (n_x,) or (n, n_x)
+        The acceleration itself, as `Model.forward_dynamics` gives it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from prm_sync import Model
+    >>> model = Model()
+    >>> d = model.forward_dynamics_derivatives([0.75, 0.0, 0.0], [0, 0, 0], [90.0, 0, 0])
+    >>> bool(np.allclose(d.dXddot_dF, np.linalg.inv(model.mass_matrix([0.75, 0.0, 0.0]))))
+    True
+    """
+
+    dXddot_dX: FloatArray
+    dXddot_dXdot: FloatArray
+    dXddot_dF: FloatArray
+    Xddot: FloatArray
+
+
+class ActuatorForcesDerivatives(NamedTuple):
+    """What ``Model.actuator_forces_derivatives`` returns (a tuple).
+
+    Attributes
+    ----------
+    dtau_dX, dtau_dF : ndarray, shape (n_q, n_x) or (n, n_q, n_x)
+        The partial derivatives of the minimum-norm tau_a = J0 (J0^T J0)^-1 F_X: dtau_i /
+        dX_j at F_X, and dtau_i / dF_j = (J0 (J0^T J0)^-1)_ij.
+    tau_a : ndarray, shape (n_q,) or (n, n_q)
+        The forces themselves (N; N m for a crank), as `Model.actuator_forces` gives them.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from prm_sync import Model
+    >>> model = Model()
+    >>> d = model.actuator_forces_derivatives([0.75, 0.0, 0.0], [90.0, 0, 0])
+    >>> J0 = model.jacobian([0.75, 0.0, 0.0])
+    >>> bool(np.allclose(J0.T @ d.dtau_dF, np.eye(3)))        # J0^T tau_a = F_X
+    True
+    """
+
+    dtau_dX: FloatArray
+    dtau_dF: FloatArray
+    tau_a: FloatArray
