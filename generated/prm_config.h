@@ -14,7 +14,7 @@
 #define PRM_GEOMETRY_HASH "5d4a052a3338a870"
 /* Digest of this generation (kernels, lane kernels, this header); prm_meta.json holds
  * the same, so the runtime can refuse a library built from another generation. */
-#define PRM_GENERATION_ID "fceca993d82c52ac"
+#define PRM_GENERATION_ID "f152d1e2905975f6"
 
 /* The mechanism as the hand-written C sees it (prm.c). */
 #define PRM_HAS_POSE_FROM_ROTATION 1 /* prm_pose_from_rotation is emitted */
