@@ -572,7 +572,8 @@ class Model:
             cond = float(outputs[1][0]) if outputs else float("nan")
             detail = (f"{listed}; cond(J0^T J0) = {cond:.4g} > cond_max = {lim.cond_max:.4g} "
                       "(a singular or near-singular pose)")
-        elif status == Status.ERR_ILL_CONDITIONED and fname == "forward_dynamics":
+        elif status == Status.ERR_ILL_CONDITIONED and fname in ("forward_dynamics",
+                                                               "forward_dynamics_derivatives"):
             detail = listed + "; " + self._mass_matrix_diagnosis(values)
         elif status == Status.ERR_DOMAIN and fname == "pose_from_rotation":
             detail = (f"{listed}: R must be a rotation Rx(alpha) Ry(beta) (orthonormal to 1e-6, "
