@@ -26,6 +26,7 @@ from prm_sync.library import META_FILE
 from prm_sync.names import c_comment, c_string
 
 from . import base_parameters, description, pipeline
+from . import derivatives as derivative_kernels
 from .description import Description
 from .emit_c import Kernel, emit_kernel, emit_lane_kernel
 from .signatures import Signature, signatures
@@ -40,13 +41,15 @@ KERNELS = (
 #: Kernels also emitted for PRM_LANES points at once (emit_lane_kernel): those of the closed
 #: loop's period, which prm_simulate_many advances for several runs in lockstep.
 LANE_KERNELS = ("plant_acceleration", "regressor", "base_regressor", "actuator_forces")
-#: Functions the pipeline must make (the base ones follow from the regressor).
+#: Functions the pipeline must make (the base ones follow from the regressor; the derivative
+#: kernels only with derivatives=True).
 _PIPELINE = tuple(k for k in KERNELS if k not in ("base_regressor", "base_parameters",
-                                                  "margins"))
+                                                  "margins", *derivative_kernels.NAMES))
 #: Kernels only some descriptions have (docs/robots.md): pose_from_rotation needs
 #: [pose] from_rotation = true; margins a robot whose limbs have a real-solution condition or
-#: a passive-joint limit (`margin_table`).
-OPTIONAL = ("pose_from_rotation", "margins")
+#: a passive-joint limit (`margin_table`); the derivative kernels a generation with
+#: derivatives=True (``prm-sync generate --derivatives``).
+OPTIONAL = ("pose_from_rotation", "margins", *derivative_kernels.NAMES)
 #: The kinds of margin, in the order the C checks them, and the status of a negative one
 MARGIN_KINDS = {"real": "PRM_ERR_NO_SOLUTION", "limit": "PRM_ERR_JOINT_LIMIT"}
 #: Every file generate() writes; nothing else belongs in its output directory.
@@ -139,14 +142,16 @@ def _theta_section(desc: Description) -> str:
     return "\n".join(lines) + "\n\n"
 
 
-def _robot_section(cfg: RobotConfig, desc: Description) -> str:
+def _robot_section(cfg: RobotConfig, desc: Description, has_derivatives: bool = False) -> str:
     """What the hand-written C needs to know about the mechanism (docs/robots.md, section 9):
     which robot-specific parts of prm.c apply, and the geometry scale of its limb check."""
     builtin = cfg.description is None
     coords = desc.coordinate_names
     lines = ["/* The mechanism as the hand-written C sees it (prm.c). */",
              f"#define PRM_HAS_POSE_FROM_ROTATION {int(desc.from_rotation)} "
-             "/* prm_pose_from_rotation is emitted */"]
+             "/* prm_pose_from_rotation is emitted */",
+             f"#define PRM_HAS_DERIVATIVES {int(has_derivatives)} /* the derivative kernels are "
+             "emitted (generate --derivatives) */"]
     if builtin:
         alpha = coords.index("alpha")
         lines += [
@@ -194,7 +199,8 @@ def _margins_section(desc: Description, margins: list[tuple[int, str, str, str]]
 
 def config_header(cfg: RobotConfig, desc: Description,
                   base: base_parameters.BaseParameters,
-                  margins: list[tuple[int, str, str, str]] | None = None) -> str:
+                  margins: list[tuple[int, str, str, str]] | None = None,
+                  has_derivatives: bool = False) -> str:
     """The text of prm_config.h: sizes, geometry, generation id, base parameters, defaults.
 
     Parameters
@@ -207,6 +213,8 @@ def config_header(cfg: RobotConfig, desc: Description,
         Its base parameters.
     margins : list of (int, str, str, str), optional
         (limb index, kind, field, reason) of each margin (`margin_table`); none if None.
+    has_derivatives : bool, optional
+        Whether the derivative kernels are emitted (PRM_HAS_DERIVATIVES).
 
     Returns
     -------
@@ -266,7 +274,7 @@ def config_header(cfg: RobotConfig, desc: Description,
         + f"/* Digest of this generation (kernels, lane kernels, this header); {META_FILE} holds\n"
           " * the same, so the runtime can refuse a library built from another generation. */\n"
         + f'#define PRM_GENERATION_ID "{_ID_PLACEHOLDER}"\n\n'
-        + _robot_section(cfg, desc)
+        + _robot_section(cfg, desc, has_derivatives)
         + _margins_section(desc, margins or [])
         + _theta_section(desc)
         + bounds_section()
@@ -496,6 +504,8 @@ def meta_json(cfg: RobotConfig, desc: Description, base: base_parameters.BasePar
         "STROKES": [[float(lo), float(hi)] for lo, hi in cfg.limits.strokes],
         # Which robot-specific parts of the C apply (prm_config.h, docs/robots.md).
         "HAS_POSE_FROM_ROTATION": desc.from_rotation,
+        # The derivative kernels (generate --derivatives; PRM_HAS_DERIVATIVES).
+        "HAS_DERIVATIVES": "prm_k_forward_dynamics_derivatives" in (k.name for k in kernels),
         "HAS_ALPHA_MAX": cfg.description is None,
         "WORKSPACE_BOX": cfg.description is not None,
         "BASE_NAMES": list(base.names()),
@@ -554,7 +564,8 @@ def _add_margins(model: pipeline.RobotModel) -> None:
                                                  ["margin"], {"cse": True})
 
 
-def build(cfg: RobotConfig) -> tuple[Description, Any, base_parameters.BaseParameters]:
+def build(cfg: RobotConfig, *, derivatives: bool = False
+          ) -> tuple[Description, Any, base_parameters.BaseParameters]:
     """The description, the symbolic model with every kernel's Function, and the base
     parameters of a configuration.
 
@@ -562,6 +573,8 @@ def build(cfg: RobotConfig) -> tuple[Description, Any, base_parameters.BaseParam
     ----------
     cfg : RobotConfig
         The robot (the built-in 2RPU-2SPR, or a configuration naming a description).
+    derivatives : bool, optional
+        Also the derivative kernels (`prm_sync.codegen.derivatives`; default False).
 
     Returns
     -------
@@ -576,7 +589,8 @@ def build(cfg: RobotConfig) -> tuple[Description, Any, base_parameters.BaseParam
     (3, 4, 18)
     """
     desc = description.for_config(cfg)
-    model = pipeline.build(desc, only=_PIPELINE)
+    wanted = _PIPELINE + (derivative_kernels.NAMES if derivatives else ())
+    model = pipeline.build(desc, only=wanted)
     _add_margins(model)
     if cfg.description is None:
         # The built-in 2RPU-2SPR: the base parameters exactly as before the description.
@@ -587,8 +601,8 @@ def build(cfg: RobotConfig) -> tuple[Description, Any, base_parameters.BaseParam
     return desc, model, base
 
 
-def render(cfg: RobotConfig, built: tuple[Any, ...] | None = None
-           ) -> tuple[dict[str, str], list[Kernel]]:
+def render(cfg: RobotConfig, built: tuple[Any, ...] | None = None, *,
+           derivatives: bool = False) -> tuple[dict[str, str], list[Kernel]]:
     """Every output file's text, and the kernels (nothing is written).
 
     Parameters
@@ -596,7 +610,10 @@ def render(cfg: RobotConfig, built: tuple[Any, ...] | None = None
     cfg : RobotConfig
         The robot.
     built : tuple, optional
-        What `build` returned for cfg (else it is built here).
+        What `build` returned for cfg (else it is built here, with `derivatives`); the
+        derivative kernels are emitted if its model has them.
+    derivatives : bool, optional
+        Build with the derivative kernels (when `built` is None; default False).
 
     Returns
     -------
@@ -611,17 +628,18 @@ def render(cfg: RobotConfig, built: tuple[Any, ...] | None = None
     >>> sorted(files) == sorted(OUTPUTS), len(kernels) > 10
     (True, True)
     """
-    desc, model, base = build(cfg) if built is None else built
+    desc, model, base = build(cfg, derivatives=derivatives) if built is None else built
     margins = [m[:4] for m in margin_table(model)]
     names = [k for k in KERNELS if k in model.functions]
     missing = [k for k in KERNELS if k not in names and k not in OPTIONAL]
     assert not missing, missing
+    has_derivatives = all(k in names for k in derivative_kernels.NAMES)
     kernels = [emit_kernel(model[name]) for name in names]
     lanes = [emit_lane_kernel(model[name]) for name in LANE_KERNELS]
     sigs = tuple(s for s in signatures(desc.n_x, desc.n_q, len(desc.theta_names), base.n_base)
                  if s.name in names)
     files = {
-        "prm_config.h": config_header(cfg, desc, base, margins),
+        "prm_config.h": config_header(cfg, desc, base, margins, has_derivatives),
         "prm_kernels.h": kernels_header(cfg, kernels),
         "prm_kernels.c": kernels_source(cfg, kernels),
         "prm_lanes.h": lanes_header(cfg, lanes),
@@ -636,7 +654,7 @@ def render(cfg: RobotConfig, built: tuple[Any, ...] | None = None
     return files, kernels
 
 
-def generate(cfg: RobotConfig, out_dir: Path) -> list[Kernel]:
+def generate(cfg: RobotConfig, out_dir: Path, *, derivatives: bool = False) -> list[Kernel]:
     """Write every generated file (`OUTPUTS`) into out_dir (``prm-sync generate --no-build``).
 
     Other files in out_dir are left alone; compile the result with
@@ -648,6 +666,11 @@ def generate(cfg: RobotConfig, out_dir: Path) -> list[Kernel]:
         The robot (its geometry is compiled in).
     out_dir : Path
         The folder, created if missing.
+    derivatives : bool, optional
+        Also emit the derivative kernels (``prm-sync generate --derivatives``; default
+        False): without them PRM_HAS_DERIVATIVES is 0, prm_forward_dynamics_derivatives and
+        prm_actuator_forces_derivatives return PRM_ERR_UNSUPPORTED and the Model methods
+        raise.
 
     Returns
     -------
@@ -670,7 +693,7 @@ def generate(cfg: RobotConfig, out_dir: Path) -> list[Kernel]:
     >>> sorted(p.name for p in out.iterdir())[:3]
     ['__init__.py', 'prm_config.h', 'prm_kernels.c']
     """
-    files, kernels = render(cfg)
+    files, kernels = render(cfg, derivatives=derivatives)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     for name, text in files.items():

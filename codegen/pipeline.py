@@ -624,7 +624,8 @@ def build(desc: Description, *, check: bool = True,
         Check the description (`check_description`).
     only : tuple of str, optional
         Make just these Functions of `prm_sync.codegen.symbolic.add_functions` (and ``pose``):
-        making the big ones with CSE takes longer.
+        making the big ones with CSE takes longer. The derivative Functions
+        (`prm_sync.codegen.derivatives.NAMES`) are made only when named here.
     christoffel : bool, optional
         The Christoffel C (`prm_sync.codegen.dynamics`, module docstring) instead of the
         Slotine-Li body form; None: `needs_christoffel`.
@@ -741,7 +742,8 @@ def build(desc: Description, *, check: bool = True,
                                               else ()) if only is None or k in only)
     add_functions(model, V=V, T=T, pose_from_rotation=desc.from_rotation, only=kinematic)
     add_dynamics_functions(model, dyn, only=only)
-    derivatives.add_functions(model, only=only)
+    # The derivative kernels are opt-in (codegen.derivatives): only when `only` names them.
+    derivatives.add_functions(model, only=() if only is None else only)
     opts = {"cse": True}
     model.functions["pose"] = ca.Function("pose", [X], [p, R], ["X"], ["p", "R"], opts)
     return model

@@ -164,7 +164,7 @@ def trampolines(cdef: str) -> tuple[str, str]:
     True
     """
     decls, defs = [], []
-    for name, params in re.findall(r"^\s*int\s+prm_(\w+)\s*\(([^;]*?)\)\s*;", cdef,
+    for name, params in re.findall(r"^\s*(?:int|prm_status)\s+prm_(\w+)\s*\(([^;]*?)\)\s*;", cdef,
                                    flags=re.M | re.S):
         parts = [p.strip() for p in params.split(",")]
         if name.startswith("batch_") or not all(("*" in p or "[" in p) and "(" not in p

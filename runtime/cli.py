@@ -143,6 +143,10 @@ def _add_generate(sub: Any) -> None:
                      help="output directory (default: the model cache, see prm_sync.library)")
     gen.add_argument("--no-build", action="store_true",
                      help="only write the sources (make generate uses this for generated/)")
+    gen.add_argument("--derivatives", action="store_true",
+                     help="also emit the derivative kernels (prm_forward_dynamics_derivatives, "
+                          "prm_actuator_forces_derivatives; docs/c_api.rst); default: off, "
+                          "and those functions return PRM_ERR_UNSUPPORTED")
     gen.set_defaults(func=cmd_generate)
 
 

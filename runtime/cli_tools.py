@@ -283,7 +283,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     # or a failure leaves `out` as it was.
     with _staged(out, created=not existed) as stage:
         try:
-            kernels = generate(cfg, stage)
+            kernels = generate(cfg, stage, derivatives=args.derivatives)
         except RuntimeError as exc:  # CodegenError: something the emitter cannot write
             raise CommandError(f"{cfg.source}: {exc}") from None
         for k in kernels:

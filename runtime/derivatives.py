@@ -2,7 +2,8 @@
 
 `Model.forward_dynamics_derivatives` and `Model.actuator_forces_derivatives` call the C API's
 prm_forward_dynamics_derivatives and prm_actuator_forces_derivatives (through their batch
-loops) and return these named tuples.
+loops) and return these named tuples. They need a model generated with the derivative
+kernels (``prm-sync generate --derivatives``); others raise ModelError (ERR_UNSUPPORTED).
 """
 
 from __future__ import annotations
@@ -30,12 +31,14 @@ class ForwardDynamicsDerivatives(NamedTuple):
 
     Examples
     --------
+    `prm_sync.Model.forward_dynamics_derivatives` shows one from a model; a tuple by hand:
+
     >>> import numpy as np
-    >>> from prm_sync import Model
-    >>> model = Model()
-    >>> d = model.forward_dynamics_derivatives([0.75, 0.0, 0.0], [0, 0, 0], [90.0, 0, 0])
-    >>> bool(np.allclose(d.dXddot_dF, np.linalg.inv(model.mass_matrix([0.75, 0.0, 0.0]))))
-    True
+    >>> from prm_sync.derivatives import ForwardDynamicsDerivatives
+    >>> d = ForwardDynamicsDerivatives(np.zeros((3, 3)), -np.eye(3), np.eye(3), np.zeros(3))
+    >>> dX, dXdot, dF, Xddot = d                          # or by name: d.dXddot_dXdot
+    >>> float(d.dXddot_dXdot[0, 0])
+    -1.0
     """
 
     dXddot_dX: FloatArray
@@ -57,13 +60,13 @@ class ActuatorForcesDerivatives(NamedTuple):
 
     Examples
     --------
+    `prm_sync.Model.forward_dynamics_derivatives` shows one from a model; a tuple by hand:
+
     >>> import numpy as np
-    >>> from prm_sync import Model
-    >>> model = Model()
-    >>> d = model.actuator_forces_derivatives([0.75, 0.0, 0.0], [90.0, 0, 0])
-    >>> J0 = model.jacobian([0.75, 0.0, 0.0])
-    >>> bool(np.allclose(J0.T @ d.dtau_dF, np.eye(3)))        # J0^T tau_a = F_X
-    True
+    >>> from prm_sync.derivatives import ActuatorForcesDerivatives
+    >>> d = ActuatorForcesDerivatives(np.zeros((4, 3)), np.ones((4, 3)), np.zeros(4))
+    >>> d.dtau_dF.shape
+    (4, 3)
     """
 
     dtau_dX: FloatArray

@@ -82,6 +82,7 @@ class Meta:
     TRANSMISSIONS: tuple[tuple[str, float], ...]  # per actuator (kind, motor rad per unit q)
     COULOMB_WIDTH: float  # the controllers' smooth Coulomb friction's velocity width
     HAS_POSE_FROM_ROTATION: bool
+    HAS_DERIVATIVES: bool  # the derivative kernels (generate --derivatives); False if absent
     HAS_ALPHA_MAX: bool
     WORKSPACE_BOX: bool
     BASE_NAMES: tuple[str, ...]
@@ -331,6 +332,8 @@ def meta_from_dict(data: Any, where: str = "<metadata>") -> Meta:
         TRANSMISSIONS=r.transmissions("TRANSMISSIONS", n_q),
         COULOMB_WIDTH=r.positive("COULOMB_WIDTH"),
         HAS_POSE_FROM_ROTATION=r.flag("HAS_POSE_FROM_ROTATION"),
+        # absent in the metadata of generations before the option: none emitted
+        HAS_DERIVATIVES="HAS_DERIVATIVES" in r.data and r.flag("HAS_DERIVATIVES"),
         HAS_ALPHA_MAX=r.flag("HAS_ALPHA_MAX"), WORKSPACE_BOX=r.flag("WORKSPACE_BOX"),
         BASE_NAMES=r.strings("BASE_NAMES", n_base),
         BASE_INDEPENDENT=r.indices("BASE_INDEPENDENT", n_base, n_theta),

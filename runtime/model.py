@@ -33,12 +33,12 @@ from prm_sync.config import BODY_NAMES, TASK_COORDINATES, ConfigError, RobotConf
 from prm_sync.config import load as load_config
 
 from . import _fastpath, theta_layout
-from .derivatives import ActuatorForcesDerivatives, ForwardDynamicsDerivatives
 from . import library as libraries
 from .arrays import array as _array
 from .arrays import checked_out as _checked_out
 from .arrays import nonfinite as _nonfinite
 from .arrays import short as _short
+from .derivatives import ActuatorForcesDerivatives, ForwardDynamicsDerivatives
 from .errors import ModelError, Status, status_name
 from .library import BaseParameterMap
 
@@ -1197,6 +1197,19 @@ class Model:
             res = self._invoke("forward_dynamics", X, Xdot, F_X, theta, wrench, out=out)
         return res
 
+    def _require_derivatives(self, name: str) -> None:
+        """ModelError (ERR_UNSUPPORTED) naming the option unless the derivative kernels are
+        emitted."""
+        meta = self.library.meta
+        if not meta.HAS_DERIVATIVES or name not in meta.SIGNATURES:
+            raise ModelError(
+                f"{name}: the model of {meta.ROBOT} ({self.library.origin}) was generated "
+                "without the derivative kernels: generate it with `prm-sync generate "
+                "--derivatives --out DIR` (or prm_sync.codegen.generate.generate(cfg, DIR, "
+                "derivatives=True)) and load Model(config, library=DIR): "
+                f"{self.status_text(Status.ERR_UNSUPPORTED)} (PRM_ERR_UNSUPPORTED)",
+                Status.ERR_UNSUPPORTED)
+
     def forward_dynamics_derivatives(self, X: ArrayLike, Xdot: ArrayLike, F_X: ArrayLike,
                                      theta: ArrayLike | None = None,
                                      wrench: ArrayLike | None = None
@@ -1232,15 +1245,23 @@ class Model:
         Raises
         ------
         ModelError
-            As `forward_dynamics`.
+            As `forward_dynamics`; ``ERR_UNSUPPORTED`` for a model generated without the derivative
+            kernels (``prm-sync generate --derivatives``).
 
         Examples
         --------
-        Linearise the dynamics about a state (x' = A x + B F for x = (X, Xdot)):
+        Generate the built-in robot with the derivative kernels (``prm-sync generate
+        --derivatives --out DIR``; needs casadi and a C compiler), then linearise the dynamics
+        about a state (x' = A x + B F for x = (X, Xdot)):
 
+        >>> import pathlib, tempfile
         >>> import numpy as np
-        >>> from prm_sync import Model
-        >>> model = Model()
+        >>> from prm_sync import Model, config, library
+        >>> from prm_sync.codegen import generate
+        >>> cfg, out = config.load(), pathlib.Path(tempfile.mkdtemp())
+        >>> _ = generate.generate(cfg, out, derivatives=True)
+        >>> _ = library.compile_model(out, dispatch=False, optimization="-O1")  # quicker
+        >>> model = Model(cfg, library=out)
         >>> X, Xdot, F = [0.75, 0.05, 0.0], [0.1, 0.0, -0.2], [90.0, 1.0, 0.0]
         >>> dX, dXdot, dF, Xddot = model.forward_dynamics_derivatives(X, Xdot, F)
         >>> A = np.block([[np.zeros((3, 3)), np.eye(3)], [dX, dXdot]])
@@ -1250,10 +1271,14 @@ class Model:
         ...        - model.forward_dynamics(np.subtract(X, [eps, 0, 0]), Xdot, F)) / (2 * eps)
         >>> bool(np.allclose(col, dX[:, 0], rtol=1e-6, atol=1e-6))
         True
+        >>> dtau_dX, dtau_dF, tau_a = model.actuator_forces_derivatives(X, F)
+        >>> dtau_dF.shape                                 # J0 (J0^T J0)^-1
+        (4, 3)
         >>> batch = model.forward_dynamics_derivatives([X, X], [Xdot, Xdot], [F, F])
         >>> batch.dXddot_dX.shape
         (2, 3, 3)
         """
+        self._require_derivatives("forward_dynamics_derivatives")
         res = self._fast["forward_dynamics_derivatives"](X, Xdot, F_X, theta, wrench, None)
         if res is None:
             res = self._invoke("forward_dynamics_derivatives", X, Xdot, F_X, theta, wrench)
@@ -1280,21 +1305,22 @@ class Model:
         Raises
         ------
         ModelError
-            As `actuator_forces`.
+            As `actuator_forces`; ``ERR_UNSUPPORTED`` for a model generated without the derivative
+            kernels (``prm-sync generate --derivatives``).
 
         Examples
         --------
-        >>> import numpy as np
+        `forward_dynamics_derivatives` shows a model generated with the derivative kernels;
+        the built-in model is generated without them:
+
         >>> from prm_sync import Model
-        >>> model = Model()
-        >>> X, F = [0.75, 0.05, 0.0], [90.0, 1.0, 0.0]
-        >>> dX, dF, tau_a = model.actuator_forces_derivatives(X, F)
-        >>> eps = 1e-6
-        >>> col = (model.actuator_forces(np.add(X, [0, eps, 0]), F)
-        ...        - model.actuator_forces(np.subtract(X, [0, eps, 0]), F)) / (2 * eps)
-        >>> bool(np.allclose(col, dX[:, 1], rtol=1e-6, atol=1e-6)), dF.shape
-        (True, (4, 3))
+        >>> Model().actuator_forces_derivatives([0.75, 0.0, 0.0], [90.0, 0.0, 0.0])
+        Traceback (most recent call last):
+        ...
+        prm_sync.errors.ModelError: actuator_forces_derivatives: the model of 2RPU-2SPR ...
+        without the derivative kernels: generate it with `prm-sync generate --derivatives ...
         """
+        self._require_derivatives("actuator_forces_derivatives")
         res = self._fast["actuator_forces_derivatives"](X, F_X, None)
         if res is None:
             res = self._invoke("actuator_forces_derivatives", X, F_X)

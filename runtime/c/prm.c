@@ -371,7 +371,7 @@ static void cholesky_solve(const prm_real L[NX * NX], const prm_real b[NX], prm_
  * a tiny (denormal) A neither overflows nor underflows in the factorisation; x itself may
  * still overflow, which the caller detects. PRM_ERR_ILL_CONDITIONED otherwise. */
 static int solve_spd(const prm_real A[NX * NX], const prm_real b[NX], prm_real cond_max,
-                     prm_real x[NX], prm_real *cond)
+                     prm_real x[NX], prm_real *cond, prm_real *inverse)
 {
     prm_real scale = PRM_LIT(0.0), As[NX * NX], L[NX * NX], col[NX], e[NX];
     prm_real norm_a = PRM_LIT(0.0), norm_inv = PRM_LIT(0.0), c;
@@ -391,6 +391,9 @@ static int solve_spd(const prm_real A[NX * NX], const prm_real b[NX], prm_real c
         for (i = 0; i < NX; ++i) e[i] = i == j ? PRM_LIT(1.0) : PRM_LIT(0.0);
         cholesky_solve(L, e, col);
         for (i = 0; i < NX; ++i) norm_inv += col[i] * col[i];
+        if (inverse != NULL) {  /* A^-1 = As^-1 / scale, symmetric */
+            for (i = 0; i < NX; ++i) inverse[NX * i + j] = col[i] / scale;
+        }
     }
     c = PRM_SQRT(norm_a) * PRM_SQRT(norm_inv);
     if (!isfinite(c)) c = (prm_real)HUGE_VAL;
@@ -461,7 +464,7 @@ static int gauss_newton(const prm_limits *lim, const prm_real q[NQ], prm_real Xk
     for (it = 1; it <= max_it && *res > PRM_LIT(0.0); ++it) {
         for (i = 0; i < NQ; ++i) r[i] = q[i] - qk[i];
         normal_equations(Xk, r, A, g);
-        if (solve_spd(A, g, (prm_real)HUGE_VAL, dx, NULL) != PRM_OK ||
+        if (solve_spd(A, g, (prm_real)HUGE_VAL, dx, NULL, NULL) != PRM_OK ||
             !prm_all_finite(dx, NX)) {
             break;
         }
@@ -556,7 +559,7 @@ int prm_forward_kinematics(const prm_model *model, const prm_real q[PRM_N_Q],
     /* A solution where J0^T J0 is ill-conditioned is not locally unique. */
     for (i = 0; i < NQ; ++i) r[i] = PRM_LIT(0.0);
     normal_equations(Xk, r, A, g);
-    status = solve_spd(A, g, lim->cond_max, dx, &cond);
+    status = solve_spd(A, g, lim->cond_max, dx, &cond, NULL);
     if (status != PRM_OK) return status;
     return finish(X, NX);
 }
@@ -645,7 +648,7 @@ int prm_forward_dynamics(const prm_model *model, const prm_real X[PRM_N_X],
     /* An overflow of C Xdot + N (h, rhs) shows in Xddot: it is reported after the check of
      * M, the mathematics before the output (the order of prm.h). */
     for (i = 0; i < NX; ++i) rhs[i] = F_X[i] - h[i];
-    TRY(solve_spd(M, rhs, model->limits.cond_max, Xddot, NULL));
+    TRY(solve_spd(M, rhs, model->limits.cond_max, Xddot, NULL, NULL));
     return finish(Xddot, NX);
 }
 
@@ -711,36 +714,7 @@ int prm_actuator_forces(const prm_model *model, const prm_real X[PRM_N_X],
     return finish(tau_a, NQ);
 }
 
-/* The inverse of a symmetric A with the checks of solve_spd (the same scaled Cholesky
- * factor and condition estimate, whose columns of A^-1 are the inverse). */
-static int inverse_spd(const prm_real A[NX * NX], prm_real cond_max, prm_real Ainv[NX * NX])
-{
-    prm_real scale = PRM_LIT(0.0), As[NX * NX], L[NX * NX], col[NX], e[NX];
-    prm_real norm_a = PRM_LIT(0.0), norm_inv = PRM_LIT(0.0), c;
-    int i, j;
-    if (!prm_all_finite(A, NX * NX)) return PRM_ERR_ILL_CONDITIONED;
-    for (i = 0; i < NX * NX; ++i) {
-        if (PRM_FABS(A[i]) > scale) scale = PRM_FABS(A[i]);
-    }
-    if (!(scale > PRM_LIT(0.0))) return PRM_ERR_ILL_CONDITIONED;
-    for (i = 0; i < NX * NX; ++i) {
-        As[i] = A[i] / scale;
-        norm_a += As[i] * As[i];
-    }
-    if (!cholesky(As, L)) return PRM_ERR_ILL_CONDITIONED;
-    for (j = 0; j < NX; ++j) {
-        for (i = 0; i < NX; ++i) e[i] = i == j ? PRM_LIT(1.0) : PRM_LIT(0.0);
-        cholesky_solve(L, e, col);
-        for (i = 0; i < NX; ++i) {
-            norm_inv += col[i] * col[i];
-            Ainv[NX * i + j] = col[i] / scale;
-        }
-    }
-    c = PRM_SQRT(norm_a) * PRM_SQRT(norm_inv);
-    if (!(c <= cond_max)) return PRM_ERR_ILL_CONDITIONED;
-    return PRM_OK;
-}
-
+#if PRM_HAS_DERIVATIVES
 /* out = -A B for n x n A (row-major) and n x n B */
 static void neg_product(const prm_real A[NX * NX], const prm_real B[NX * NX],
                         prm_real out[NX * NX])
@@ -754,17 +728,20 @@ static void neg_product(const prm_real A[NX * NX], const prm_real B[NX * NX],
         }
     }
 }
+#endif
 
-int prm_forward_dynamics_derivatives(const prm_model *model, const prm_real X[PRM_N_X],
-                                     const prm_real Xdot[PRM_N_X], const prm_real F_X[PRM_N_X],
-                                     const prm_real *theta, const prm_real *wrench,
-                                     prm_real dXddot_dX[PRM_N_X * PRM_N_X],
-                                     prm_real dXddot_dXdot[PRM_N_X * PRM_N_X],
-                                     prm_real dXddot_dF[PRM_N_X * PRM_N_X],
-                                     prm_real *Xddot)
+prm_status prm_forward_dynamics_derivatives(const prm_model *model, const prm_real X[PRM_N_X],
+                                            const prm_real Xdot[PRM_N_X],
+                                            const prm_real F_X[PRM_N_X],
+                                            const prm_real *theta, const prm_real *wrench,
+                                            prm_real dXddot_dX[PRM_N_X * PRM_N_X],
+                                            prm_real dXddot_dXdot[PRM_N_X * PRM_N_X],
+                                            prm_real dXddot_dF[PRM_N_X * PRM_N_X],
+                                            prm_real *Xddot)
 {
+#if PRM_HAS_DERIVATIVES
     const prm_real *th, *wr;
-    prm_real zero[6], M[NX * NX], a[NX], R_X[NX * NX], R_Xdot[NX * NX];
+    prm_real zero[6], M[NX * NX], h[NX], rhs[NX], a[NX], R_X[NX * NX], R_Xdot[NX * NX];
     int i;
     if (model == NULL || X == NULL || Xdot == NULL || F_X == NULL || dXddot_dX == NULL ||
         dXddot_dXdot == NULL || dXddot_dF == NULL) {
@@ -777,28 +754,45 @@ int prm_forward_dynamics_derivatives(const prm_model *model, const prm_real X[PR
     TRY(resolve_optional(theta, model->theta, PRM_N_THETA, &th));
     TRY(resolve_optional(wrench, zero_wrench(zero), 6, &wr));
     TRY(check_pose(model, X));
-    /* M, Xddot and the Jacobians R of M a + h at a = Xddot in one kernel (shared
-     * kinematics); then M^-1 from the checked factorisation: dXddot = -M^-1 R. */
-    prm_k_forward_dynamics_derivatives(X, Xdot, F_X, th, wr, M, a, R_X, R_Xdot);
+    /* Xddot as prm_forward_dynamics computes it, and M^-1 from the same checked factor; then
+     * the Jacobians R of M a + h at a = Xddot (the kernel): dXddot = -M^-1 R. */
+    prm_k_mass_matrix(X, th, M);
+    prm_k_bias(X, Xdot, th, wr, h);
     TRY(finish(M, NX * NX));
-    TRY(inverse_spd(M, model->limits.cond_max, dXddot_dF));
+    for (i = 0; i < NX; ++i) rhs[i] = F_X[i] - h[i];
+    TRY(solve_spd(M, rhs, model->limits.cond_max, a, NULL, dXddot_dF));
+    TRY(finish(a, NX));
+    prm_k_forward_dynamics_derivatives(X, Xdot, a, th, wr, R_X, R_Xdot);
     neg_product(dXddot_dF, R_X, dXddot_dX);
     neg_product(dXddot_dF, R_Xdot, dXddot_dXdot);
     if (Xddot != NULL) {
         for (i = 0; i < NX; ++i) Xddot[i] = a[i];
-        TRY(finish(Xddot, NX));
     }
     TRY(finish(dXddot_dF, NX * NX));
     TRY(finish(dXddot_dX, NX * NX));
-    return finish(dXddot_dXdot, NX * NX);
+    return (prm_status)finish(dXddot_dXdot, NX * NX);
+#else
+    (void)model;
+    (void)X;
+    (void)Xdot;
+    (void)F_X;
+    (void)theta;
+    (void)wrench;
+    (void)dXddot_dX;
+    (void)dXddot_dXdot;
+    (void)dXddot_dF;
+    (void)Xddot;
+    return PRM_ERR_UNSUPPORTED;  /* generated without --derivatives */
+#endif
 }
 
-int prm_actuator_forces_derivatives(const prm_model *model, const prm_real X[PRM_N_X],
-                                    const prm_real F_X[PRM_N_X],
-                                    prm_real dtau_dX[PRM_N_Q * PRM_N_X],
-                                    prm_real dtau_dF[PRM_N_Q * PRM_N_X], prm_real *tau_a,
-                                    prm_real *cond)
+prm_status prm_actuator_forces_derivatives(const prm_model *model, const prm_real X[PRM_N_X],
+                                           const prm_real F_X[PRM_N_X],
+                                           prm_real dtau_dX[PRM_N_Q * PRM_N_X],
+                                           prm_real dtau_dF[PRM_N_Q * PRM_N_X],
+                                           prm_real *tau_a, prm_real *cond)
 {
+#if PRM_HAS_DERIVATIVES
     prm_real c[1], tau[NQ];
     int i;
     if (model == NULL || X == NULL || F_X == NULL || dtau_dX == NULL || dtau_dF == NULL) {
@@ -816,5 +810,15 @@ int prm_actuator_forces_derivatives(const prm_model *model, const prm_real X[PRM
     }
     TRY(finish(tau, NQ));
     TRY(finish(dtau_dF, NQ * NX));
-    return finish(dtau_dX, NQ * NX);
+    return (prm_status)finish(dtau_dX, NQ * NX);
+#else
+    (void)model;
+    (void)X;
+    (void)F_X;
+    (void)dtau_dX;
+    (void)dtau_dF;
+    (void)tau_a;
+    (void)cond;
+    return PRM_ERR_UNSUPPORTED;  /* generated without --derivatives */
+#endif
 }

@@ -90,7 +90,8 @@
  *     prm_forward_dynamics         the same and ILL_CONDITIONED (M)
  *     prm_actuator_forces          the same and ILL_CONDITIONED (J0^T J0)
  *     prm_forward_dynamics_derivatives, prm_actuator_forces_derivatives
- *                                  those of prm_forward_dynamics, prm_actuator_forces
+ *                                  those of prm_forward_dynamics, prm_actuator_forces;
+ *                                  UNSUPPORTED unless PRM_HAS_DERIVATIVES
  */
 #ifndef PRM_H
 #define PRM_H
@@ -225,27 +226,31 @@ int prm_regressor(const prm_model *model, const prm_real X[PRM_N_X], const prm_r
 int prm_actuator_forces(const prm_model *model, const prm_real X[PRM_N_X],
                         const prm_real F_X[PRM_N_X], prm_real tau_a[PRM_N_Q], prm_real *cond);
 
-/* Derivatives (docs/c_api.rst, "Derivatives"). The partial derivatives of Xddot =
- * FD(X, Xdot, F_X) of prm_forward_dynamics, n x n row-major (entry [i][j] = dXddot_i/dv_j):
+/* Derivatives (docs/c_api.rst, "Derivatives"): only in a model generated with
+ * `prm-sync generate --derivatives` (PRM_HAS_DERIVATIVES 1); otherwise both return
+ * PRM_ERR_UNSUPPORTED for any arguments. The partial derivatives of Xddot = FD(X, Xdot, F_X)
+ * of prm_forward_dynamics, n x n row-major (entry [i][j] = dXddot_i/dv_j):
  * dXddot_dX = -M^-1 d(M a + C Xdot + N)/dX at a = Xddot, dXddot_dXdot = -M^-1 d(C Xdot)/dXdot
- * and dXddot_dF = M^-1, with the checks and statuses of prm_forward_dynamics (M by the same
- * scaled Cholesky factorisation and condition estimate). Xddot (may be NULL) receives the
- * acceleration. With Coulomb friction, sign(qdot) counts as constant (derivative 0). */
-int prm_forward_dynamics_derivatives(const prm_model *model, const prm_real X[PRM_N_X],
-                                     const prm_real Xdot[PRM_N_X], const prm_real F_X[PRM_N_X],
-                                     const prm_real *theta, const prm_real *wrench,
-                                     prm_real dXddot_dX[PRM_N_X * PRM_N_X],
-                                     prm_real dXddot_dXdot[PRM_N_X * PRM_N_X],
-                                     prm_real dXddot_dF[PRM_N_X * PRM_N_X],
-                                     prm_real *Xddot);
+ * and dXddot_dF = M^-1, with the checks and statuses of prm_forward_dynamics (Xddot and M^-1
+ * from the same scaled Cholesky factorisation and condition estimate). Xddot (may be NULL)
+ * receives the acceleration, equal to prm_forward_dynamics'. With Coulomb friction,
+ * sign(qdot) counts as constant (derivative 0). */
+prm_status prm_forward_dynamics_derivatives(const prm_model *model, const prm_real X[PRM_N_X],
+                                            const prm_real Xdot[PRM_N_X],
+                                            const prm_real F_X[PRM_N_X],
+                                            const prm_real *theta, const prm_real *wrench,
+                                            prm_real dXddot_dX[PRM_N_X * PRM_N_X],
+                                            prm_real dXddot_dXdot[PRM_N_X * PRM_N_X],
+                                            prm_real dXddot_dF[PRM_N_X * PRM_N_X],
+                                            prm_real *Xddot);
 /* The partial derivatives of tau_a = J0 (J0^T J0)^-1 F_X of prm_actuator_forces, n_q x n_x
  * row-major: dtau_dX at F_X, and dtau_dF = J0 (J0^T J0)^-1; the checks and statuses of
- * prm_actuator_forces; tau_a and cond may be NULL. */
-int prm_actuator_forces_derivatives(const prm_model *model, const prm_real X[PRM_N_X],
-                                    const prm_real F_X[PRM_N_X],
-                                    prm_real dtau_dX[PRM_N_Q * PRM_N_X],
-                                    prm_real dtau_dF[PRM_N_Q * PRM_N_X], prm_real *tau_a,
-                                    prm_real *cond);
+ * prm_actuator_forces; tau_a and cond may be NULL. PRM_ERR_UNSUPPORTED as above. */
+prm_status prm_actuator_forces_derivatives(const prm_model *model, const prm_real X[PRM_N_X],
+                                           const prm_real F_X[PRM_N_X],
+                                           prm_real dtau_dX[PRM_N_Q * PRM_N_X],
+                                           prm_real dtau_dF[PRM_N_Q * PRM_N_X],
+                                           prm_real *tau_a, prm_real *cond);
 
 #ifdef __cplusplus
 }

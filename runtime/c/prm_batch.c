@@ -176,18 +176,18 @@ int prm_batch_base_regressor(const prm_model *model, long n, const prm_real *X,
     return PRM_OK;
 }
 
-int prm_batch_forward_dynamics_derivatives(const prm_model *model, long n, const prm_real *X,
-                                           const prm_real *Xdot, const prm_real *F_X,
-                                           const prm_real *theta, const prm_real *wrench,
-                                           prm_real *dXddot_dX, prm_real *dXddot_dXdot,
-                                           prm_real *dXddot_dF, prm_real *Xddot,
-                                           long *failed_row)
+prm_status prm_batch_forward_dynamics_derivatives(const prm_model *model, long n,
+                                                  const prm_real *X, const prm_real *Xdot,
+                                                  const prm_real *F_X, const prm_real *theta,
+                                                  const prm_real *wrench, prm_real *dXddot_dX,
+                                                  prm_real *dXddot_dXdot, prm_real *dXddot_dF,
+                                                  prm_real *Xddot, long *failed_row)
 {
     long i;
     const long nn = PRM_N_X * PRM_N_X;
     if (failed_row == NULL) return PRM_ERR_NULL;
     for (i = 0; i < n; ++i) {
-        int status = prm_forward_dynamics_derivatives(
+        prm_status status = prm_forward_dynamics_derivatives(
             model, X + PRM_N_X * i, Xdot + PRM_N_X * i, F_X + PRM_N_X * i, theta, wrench,
             dXddot_dX + nn * i, dXddot_dXdot + nn * i, dXddot_dF + nn * i,
             Xddot == NULL ? NULL : Xddot + PRM_N_X * i);
@@ -197,16 +197,17 @@ int prm_batch_forward_dynamics_derivatives(const prm_model *model, long n, const
     return PRM_OK;
 }
 
-int prm_batch_actuator_forces_derivatives(const prm_model *model, long n, const prm_real *X,
-                                          const prm_real *F_X, prm_real *dtau_dX,
-                                          prm_real *dtau_dF, prm_real *tau_a, prm_real *cond,
-                                          long *failed_row)
+prm_status prm_batch_actuator_forces_derivatives(const prm_model *model, long n,
+                                                 const prm_real *X, const prm_real *F_X,
+                                                 prm_real *dtau_dX, prm_real *dtau_dF,
+                                                 prm_real *tau_a, prm_real *cond,
+                                                 long *failed_row)
 {
     long i;
     const long nm = PRM_N_Q * PRM_N_X;
     if (failed_row == NULL) return PRM_ERR_NULL;
     for (i = 0; i < n; ++i) {
-        int status = prm_actuator_forces_derivatives(
+        prm_status status = prm_actuator_forces_derivatives(
             model, X + PRM_N_X * i, F_X + PRM_N_X * i, dtau_dX + nm * i, dtau_dF + nm * i,
             tau_a == NULL ? NULL : tau_a + PRM_N_Q * i, cond == NULL ? NULL : cond + i);
         if (status != PRM_OK) { *failed_row = i; return status; }

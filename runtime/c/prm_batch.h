@@ -46,17 +46,19 @@ int prm_batch_actuator_forces(const prm_model *model, long n, const prm_real *X,
 int prm_batch_base_regressor(const prm_model *model, long n, const prm_real *X,
                              const prm_real *Xdot, const prm_real *Xdot_r, const prm_real *Xddot_r,
                              prm_real *Y_b, long *failed_row);
-/* Xddot and tau_a, cond may be NULL (not computed), as in prm.h. */
-int prm_batch_forward_dynamics_derivatives(const prm_model *model, long n, const prm_real *X,
-                                           const prm_real *Xdot, const prm_real *F_X,
-                                           const prm_real *theta, const prm_real *wrench,
-                                           prm_real *dXddot_dX, prm_real *dXddot_dXdot,
-                                           prm_real *dXddot_dF, prm_real *Xddot,
-                                           long *failed_row);
-int prm_batch_actuator_forces_derivatives(const prm_model *model, long n, const prm_real *X,
-                                          const prm_real *F_X, prm_real *dtau_dX,
-                                          prm_real *dtau_dF, prm_real *tau_a, prm_real *cond,
-                                          long *failed_row);
+/* Xddot and tau_a, cond may be NULL (not computed), as in prm.h; PRM_ERR_UNSUPPORTED (row
+ * 0) unless PRM_HAS_DERIVATIVES. */
+prm_status prm_batch_forward_dynamics_derivatives(const prm_model *model, long n,
+                                                  const prm_real *X, const prm_real *Xdot,
+                                                  const prm_real *F_X, const prm_real *theta,
+                                                  const prm_real *wrench, prm_real *dXddot_dX,
+                                                  prm_real *dXddot_dXdot, prm_real *dXddot_dF,
+                                                  prm_real *Xddot, long *failed_row);
+prm_status prm_batch_actuator_forces_derivatives(const prm_model *model, long n,
+                                                 const prm_real *X, const prm_real *F_X,
+                                                 prm_real *dtau_dX, prm_real *dtau_dF,
+                                                 prm_real *tau_a, prm_real *cond,
+                                                 long *failed_row);
 /* Forward kinematics reports every row's status: one failed row does not stop the
  * batch; returns the first failing status (PRM_OK if none). */
 int prm_batch_forward_kinematics(const prm_model *model, long n, const prm_real *q,
