@@ -14,10 +14,11 @@
 #define PRM_GEOMETRY_HASH "5d4a052a3338a870"
 /* Digest of this generation (kernels, lane kernels, this header); prm_meta.json holds
  * the same, so the runtime can refuse a library built from another generation. */
-#define PRM_GENERATION_ID "f152d1e2905975f6"
+#define PRM_GENERATION_ID "a2ff3242cb81ab11"
 
 /* The mechanism as the hand-written C sees it (prm.c). */
 #define PRM_HAS_POSE_FROM_ROTATION 1 /* prm_pose_from_rotation is emitted */
+#define PRM_HAS_DERIVATIVES 0 /* the derivative kernels are emitted (generate --derivatives) */
 #define PRM_HAS_ALPHA_MAX 1 /* |X[PRM_ALPHA_INDEX]| < limits.alpha_max */
 #define PRM_ALPHA_INDEX 1
 #define PRM_FK_MIRROR 1 /* q(-X) = q(X): forward kinematics returns X[0] >= 0 */

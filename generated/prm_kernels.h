@@ -21,8 +21,6 @@
 #define PRM_K_BASE_REGRESSOR_OPS 1352
 #define PRM_K_BASE_PARAMETERS_OPS 18
 #define PRM_K_PLANT_ACCELERATION_OPS 1377
-#define PRM_K_FORWARD_DYNAMICS_DERIVATIVES_OPS 8829
-#define PRM_K_ACTUATOR_FORCES_DERIVATIVES_OPS 1424
 
 #ifdef __cplusplus
 extern "C" {
@@ -83,14 +81,6 @@ void prm_k_base_parameters(const prm_real *PRM_RESTRICT theta, prm_real *PRM_RES
 /* plant_acceleration: X[3] (3), Xdot[3] (3), tau_a[4] (4), tau_d[3] (3), theta[36] (36) -> Xddot[3] (3)
  * ops: 1377 (add 515, mul 845, div 8, sqrt 4, trig 5); temporaries: 142 */
 void prm_k_plant_acceleration(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT tau_a, const prm_real *PRM_RESTRICT tau_d, const prm_real *PRM_RESTRICT theta, prm_real *PRM_RESTRICT Xddot);
-
-/* forward_dynamics_derivatives: X[3] (3), Xdot[3] (3), F_X[3] (3), theta[36] (36), wrench[6] (6) -> M[9] (3x3 row-major), Xddot[3] (3), R_X[9] (3x3 row-major), R_Xdot[9] (3x3 row-major)
- * ops: 8829 (add 3827, mul 4984, div 9, sqrt 4, trig 5); temporaries: 555 */
-void prm_k_forward_dynamics_derivatives(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT Xdot, const prm_real *PRM_RESTRICT F_X, const prm_real *PRM_RESTRICT theta, const prm_real *PRM_RESTRICT wrench, prm_real *PRM_RESTRICT M, prm_real *PRM_RESTRICT Xddot, prm_real *PRM_RESTRICT R_X, prm_real *PRM_RESTRICT R_Xdot);
-
-/* actuator_forces_derivatives: X[3] (3), F_X[3] (3) -> tau_a[4] (4), cond[1] (1), dtau_dX[12] (4x3 row-major), dtau_dF[12] (4x3 row-major)
- * ops: 1424 (add 589, mul 810, div 14, sqrt 6, trig 5); temporaries: 167 */
-void prm_k_actuator_forces_derivatives(const prm_real *PRM_RESTRICT X, const prm_real *PRM_RESTRICT F_X, prm_real *PRM_RESTRICT tau_a, prm_real *PRM_RESTRICT cond, prm_real *PRM_RESTRICT dtau_dX, prm_real *PRM_RESTRICT dtau_dF);
 
 #ifdef __cplusplus
 }
