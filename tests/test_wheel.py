@@ -241,11 +241,14 @@ def test_the_installed_package_works_outside_the_tree(installed, tmp_path):
     res = run([str(bin_ / "python"), "-c", "from prm_sync import Model; Model('my.toml')"],
               cwd=tmp_path, env=env)
     assert res.returncode == 1 and "prm-sync generate --config my.toml" in res.stderr
-    cli("generate", "--config", "my.toml", "--out", "mymodel")
+    cli("generate", "--config", "my.toml", "--out", "mymodel", "--derivatives")
     code = ("from prm_sync import Model\nm = Model('my.toml')\nprint(m.library.origin)\n"
             # a generated model has the fast caller's trampolines too
             "import numpy as np\nX = np.array([0.75, 0.0, 0.0])\nassert m._fastcall\n"
             "assert np.array_equal(m.inverse_kinematics(X)[0], m.inverse_kinematics([X]).q[0])\n"
+            # generated with --derivatives: dXddot/dF = M^-1
+            "d = m.forward_dynamics_derivatives(X, [0, 0, 0], [90.0, 0, 0])\n"
+            "assert np.allclose(d.dXddot_dF @ m.mass_matrix(X), np.eye(3))\n"
             "print(Model('my.toml', library='mymodel').inverse_kinematics([0.75, 0, 0])[0]"
             ".tolist())")
     res = run([str(bin_ / "python"), "-c", code], cwd=tmp_path, env=env)
