@@ -5,8 +5,9 @@ installed package (it imports casadi and prm_sync.codegen, and needs pin).
 
 For the built-in 2RPU-2SPR and the 6-UPS of examples/robots/, each generated with the
 derivative kernels (``generate(cfg, DIR, derivatives=True)``, as ``prm-sync generate
---derivatives``) and compiled as ``prm-sync generate`` compiles (-O2; kept under
-build/bench-models/, one directory per digest of what the extension is built from), prints
+--derivatives``) and compiled at -O2 with the baseline (x86-64) kernels only, no run-time
+dispatch to the x86-64-v3 build (kept under build/bench-models/, one directory per digest
+of what the extension is built from), prints
 side by side, at the same random states (`prm_sync.codegen.verify_derivatives.states`):
 
 - ours, C: ``prm_batch_forward_dynamics_derivatives`` over the states in one cffi call (the
@@ -69,7 +70,7 @@ def derivative_model(cfg: config.RobotConfig, label: str) -> tuple[Model, Any]:
         for key, text in files.items():
             (out / key).write_text(text)
         print(f"compiling {label} with the derivative kernels into {out} ...", flush=True)
-        library.compile_model(out)
+        library.compile_model(out, dispatch=False)  # -O2, the baseline kernels only
     return Model(cfg, library=out), built[1]
 
 

@@ -17,8 +17,14 @@ force with v_r = Xdot; no inverse of M is expanded symbolically. The hand-writte
 (prm_forward_dynamics_derivatives in prm.c) computes Xddot exactly as prm_forward_dynamics
 (M, h, the checked, scaled Cholesky factorisation), takes M^-1 from the same factor (the
 columns its condition estimate computes anyway), calls the kernel at a = Xddot and forms the
-products with -M^-1. ``actuator_forces_derivatives`` gives the minimum-norm tau_a = J0 (J0^T
-J0)^-1 F_X with dtau_a/dX (AD) and dtau_a/dF_X = J0 (J0^T J0)^-1.
+products with -M^-1. For the minimum-norm actuator forces tau_a = J0 w, w = (J0^T J0)^-1 F_X,
+
+    dtau_a/dX_j = dJ0_j w - P (dJ0_j^T tau_a + J0^T dJ0_j w),    dtau_a/dF_X = P = J0 (J0^T J0)^-1
+
+(dJ0_j = dJ0/dX_j, from d(J0^T J0) = dJ0^T J0 + J0^T dJ0): the kernel
+``actuator_forces_derivatives`` gives A = d(J0 w)/dX and B = d(J0^T tau_a)/dX at given w and
+tau_a, and prm_actuator_forces_derivatives forms dtau_a/dX = A - P (J0^T A + B) with P from
+a Cholesky factorisation of J0^T J0 (tau_a and its check are prm_actuator_forces').
 """
 
 from __future__ import annotations
@@ -26,8 +32,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import casadi as ca
-
-from .symbolic import spd_inverse
 
 if TYPE_CHECKING:
     from .pipeline import RobotModel
@@ -44,7 +48,7 @@ def add_functions(m: RobotModel, only: tuple[str, ...] | None = None) -> None:
     m : RobotModel
         Changed in place: gets ``forward_dynamics_derivatives`` (X, Xdot, a, theta, wrench
         -> R_X = dID/dX, R_Xdot = dID/dXdot, ID = M a + h) and ``actuator_forces_derivatives``
-        (X, F_X -> tau_a, cond, dtau_dX, dtau_dF).
+        (X, w, tau_a -> A = d(J0 w)/dX, B = d(J0^T tau_a)/dX).
     only : tuple of str, optional
         Make just these of them (default: both).
 
@@ -85,14 +89,13 @@ def add_functions(m: RobotModel, only: tuple[str, ...] | None = None) -> None:
             "forward_dynamics_derivatives", [X, Xdot, a, theta, wrench], [R_X, R_Xdot],
             ["X", "Xdot", "a", "theta", "wrench"], ["R_X", "R_Xdot"], opts)
     if "actuator_forces_derivatives" in want:
-        F_X = ca.SX.sym("F_X", n_x)
-        J0 = m.J0
-        gram = J0.T @ J0
-        gram_inv = spd_inverse(gram)
-        pinv_t = J0 @ gram_inv  # dtau_a/dF_X
-        tau = pinv_t @ F_X
-        cond = ca.norm_fro(gram) * ca.norm_fro(gram_inv)  # as actuator_forces'
+        # tau_a = J0 w, w = (J0^T J0)^-1 F_X: with the J0 of the kernels and w, tau_a held,
+        # A = d(J0 w)/dX and B = d(J0^T tau_a)/dX; the C forms dtau_a/dX = A - P (J0^T A + B),
+        # P = J0 (J0^T J0)^-1 (module docstring): no inverse of J0^T J0 here.
+        n_q = m.J0.shape[0]
+        w, tau = ca.SX.sym("w", n_x), ca.SX.sym("tau_a", n_q)
+        jet, J0 = m.jet, m.J0_jet  # on the Jet's symbols, as J0 = jet.close(J0_jet)
         m.functions["actuator_forces_derivatives"] = ca.Function(
-            "actuator_forces_derivatives", [X, F_X],
-            [tau, cond, ca.jacobian(tau, X), pinv_t], ["X", "F_X"],
-            ["tau_a", "cond", "dtau_dX", "dtau_dF"], opts)
+            "actuator_forces_derivatives", [X, w, tau],
+            [jet.close(jet.jacobian(J0 @ w)), jet.close(jet.jacobian(J0.T @ tau))],
+            ["X", "w", "tau_a"], ["A", "B"], opts)

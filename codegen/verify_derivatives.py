@@ -170,7 +170,7 @@ class TaskDerivatives:
         >>> float(tau.sum())
         160.0
         """
-        q, v, _ = self.ref.tree_state(X, Xdot)
+        q, v, _ = self.ref.tree_state(np.asarray(X, float), np.asarray(Xdot, float))
         return q, v, self.ref.tau(tau_a) + self.ref.friction(q, v)
 
     def __call__(self, X: ArrayLike, Xdot: ArrayLike, tau_a: ArrayLike
@@ -208,12 +208,13 @@ class TaskDerivatives:
                                    self.settings)
         A_q, A_v, A_tau = pin.computeConstraintDynamicsDerivatives(
             pm, self.data, self.models, self.datas, self.settings)[:3]
-        n = len(np.asarray(X))
-        b = np.asarray(self._map(X, Xdot, np.zeros(n))[0]).ravel()  # Jdot_t Xdot
-        J_t = np.asarray(self._map(X, Xdot, np.zeros(n))[1])
+        x, xd = np.asarray(X, float), np.asarray(Xdot, float)
+        n = len(x)
+        b = np.asarray(self._map(x, xd, np.zeros(n))[0]).ravel()  # Jdot_t Xdot
+        J_t = np.asarray(self._map(x, xd, np.zeros(n))[1])
         P = np.linalg.pinv(J_t)
         Xddot = P @ (a - b)
-        _, _, V_X, A_X, A_V = (np.asarray(o) for o in self._map(X, Xdot, Xddot))
+        _, _, V_X, A_X, A_V = (np.asarray(o) for o in self._map(x, xd, Xddot))
         dX = P @ (A_q @ J_t + A_v @ V_X - A_X)
         dXdot = P @ (A_v @ J_t - A_V)
         dtau = P @ A_tau[:, self.ref.actuated]
@@ -248,14 +249,16 @@ class TaskDerivatives:
         >>> dtau.shape
         (3, 4)
         """
-        _, dF_dX = (np.asarray(o) for o in self._forces(X, tau_a))
+        x, t = np.asarray(X, float), np.asarray(tau_a, float)
+        _, dF_dX = (np.asarray(o) for o in self._forces(x, t))
         M_inv = np.asarray(dXddot_dF)
-        J0 = self._jacobian(X, len(np.asarray(tau_a)))
+        J0 = self._jacobian(x, len(t))
         return np.asarray(dXddot_dX) + M_inv @ dF_dX, M_inv @ J0.T
 
     def _jacobian(self, X: ArrayLike, n_q: int) -> Array:
         """J0 (n_q x n_x) from the force map's linearity in tau_a."""
-        cols = [np.asarray(self._forces(X, e)[0]).ravel() for e in np.eye(n_q)]
+        x = np.asarray(X, float)
+        cols = [np.asarray(self._forces(x, e)[0]).ravel() for e in np.eye(n_q)]
         return np.array(cols)  # row i: J0^T e_i = J0[i, :]
 
 

@@ -53,6 +53,9 @@ def derivative_model(name: str) -> tuple:
 def _states(name: str, n: int = N_STATES, seed: int = 7):
     model, sym = derivative_model(name)
     X, Xdot, tau_a = verify_derivatives.states(sym.description, n, seed)
+    # pulled towards home by 10 %: the differences' X +- 2h stay inside a workspace box
+    home = np.asarray(sym.description.home(), float)
+    X = home + 0.9 * (X - home)
     F = np.einsum("nqx,nq->nx", model.jacobian(X), tau_a)  # F_X = J0^T tau_a
     return model, sym, X, Xdot, F, tau_a
 

@@ -793,8 +793,9 @@ prm_status prm_actuator_forces_derivatives(const prm_model *model, const prm_rea
                                            prm_real *tau_a, prm_real *cond)
 {
 #if PRM_HAS_DERIVATIVES
-    prm_real c[1], tau[NQ];
-    int i;
+    prm_real c[1], tau[NQ], J0[NQ * NX], G[NX * NX], Ginv[NX * NX], w[NX], zero[NX];
+    prm_real A[NQ * NX], B[NX * NX], S[NX * NX];
+    int i, j, k;
     if (model == NULL || X == NULL || F_X == NULL || dtau_dX == NULL || dtau_dF == NULL) {
         return PRM_ERR_NULL;
     }
@@ -802,13 +803,53 @@ prm_status prm_actuator_forces_derivatives(const prm_model *model, const prm_rea
     TRY(check_vector(X, NX));
     TRY(check_vector(F_X, NX));
     TRY(check_pose(model, X));
-    prm_k_actuator_forces_derivatives(X, F_X, tau, c, dtau_dX, dtau_dF);
+    /* tau_a and its check as prm_actuator_forces */
+    prm_k_actuator_forces(X, F_X, tau, c);
     if (cond != NULL) *cond = c[0];
     if (!(c[0] <= model->limits.cond_max)) return PRM_ERR_ILL_CONDITIONED;
+    TRY(finish(tau, NQ));
+    /* P = J0 (J0^T J0)^-1 = dtau_dF and w = (J0^T J0)^-1 F_X from a Cholesky factor */
+    prm_k_jacobian(X, J0);
+    for (i = 0; i < NX; ++i) {
+        zero[i] = PRM_LIT(0.0);
+        for (j = 0; j < NX; ++j) {
+            prm_real acc = PRM_LIT(0.0);
+            for (k = 0; k < NQ; ++k) acc += J0[NX * k + i] * J0[NX * k + j];
+            G[NX * i + j] = acc;
+        }
+    }
+    TRY(solve_spd(G, zero, (prm_real)HUGE_VAL, w, NULL, Ginv));
+    for (i = 0; i < NX; ++i) {
+        prm_real acc = PRM_LIT(0.0);
+        for (j = 0; j < NX; ++j) acc += Ginv[NX * i + j] * F_X[j];
+        w[i] = acc;
+    }
+    for (i = 0; i < NQ; ++i) {
+        for (j = 0; j < NX; ++j) {
+            prm_real acc = PRM_LIT(0.0);
+            for (k = 0; k < NX; ++k) acc += J0[NX * i + k] * Ginv[NX * k + j];
+            dtau_dF[NX * i + j] = acc;
+        }
+    }
+    /* A = d(J0 w)/dX, B = d(J0^T tau_a)/dX; dtau_dX = A - P (J0^T A + B) */
+    prm_k_actuator_forces_derivatives(X, w, tau, A, B);
+    for (i = 0; i < NX; ++i) {
+        for (j = 0; j < NX; ++j) {
+            prm_real acc = B[NX * i + j];
+            for (k = 0; k < NQ; ++k) acc += J0[NX * k + i] * A[NX * k + j];
+            S[NX * i + j] = acc;
+        }
+    }
+    for (i = 0; i < NQ; ++i) {
+        for (j = 0; j < NX; ++j) {
+            prm_real acc = A[NX * i + j];
+            for (k = 0; k < NX; ++k) acc -= dtau_dF[NX * i + k] * S[NX * k + j];
+            dtau_dX[NX * i + j] = acc;
+        }
+    }
     if (tau_a != NULL) {
         for (i = 0; i < NQ; ++i) tau_a[i] = tau[i];
     }
-    TRY(finish(tau, NQ));
     TRY(finish(dtau_dF, NQ * NX));
     return (prm_status)finish(dtau_dX, NQ * NX);
 #else
