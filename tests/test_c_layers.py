@@ -147,7 +147,8 @@ def _table() -> tuple[Signature, ...]:
 def test_batch_declarations_are_those_of_the_table():
     header = re.sub(r"\s+", " ", re.sub(r"/\*.*?\*/", "", (C_DIR / "prm_batch.h").read_text(),
                                         flags=re.S))
-    declared = re.findall(r"int prm_batch_\w+\([^)]*\)", header)
+    declared = [re.sub(r"^prm_status ", "int ", d)  # the new functions return prm_status
+                for d in re.findall(r"(?:int|prm_status) prm_batch_\w+\([^)]*\)", header)]
     expected = [_declaration(s) for s in _table()]
     assert [d for d in declared if "forward_kinematics" not in d] == expected
     assert "#if PRM_HAS_POSE_FROM_ROTATION int prm_batch_pose_from_rotation(" in header
@@ -157,7 +158,8 @@ def test_batch_strides_are_the_row_sizes_of_the_table():
     n = _sizes()
     source = re.sub(r"\s+", " ", (C_DIR / "prm_batch.c").read_text())
     for s in _table():
-        call = re.search(rf"int status = prm_{s.name}\(model, ([^;]*)\);", source)
+        call = re.search(rf"(?:int|prm_status) status = prm_{s.name}\(model, ([^;]*)\);",
+                         source)
         assert call is not None, s.name
         args = call.group(1).split(", ")
         per_row = [*s.rows, *s.outputs]

@@ -184,13 +184,15 @@ prm_status prm_batch_forward_dynamics_derivatives(const prm_model *model, long n
                                                   prm_real *Xddot, long *failed_row)
 {
     long i;
-    const long nn = PRM_N_X * PRM_N_X;
     if (failed_row == NULL) return PRM_ERR_NULL;
     for (i = 0; i < n; ++i) {
-        prm_status status = prm_forward_dynamics_derivatives(
-            model, X + PRM_N_X * i, Xdot + PRM_N_X * i, F_X + PRM_N_X * i, theta, wrench,
-            dXddot_dX + nn * i, dXddot_dXdot + nn * i, dXddot_dF + nn * i,
-            Xddot == NULL ? NULL : Xddot + PRM_N_X * i);
+        prm_status status = prm_forward_dynamics_derivatives(model, X + PRM_N_X * i,
+                                                             Xdot + PRM_N_X * i, F_X + PRM_N_X * i,
+                                                             theta, wrench,
+                                                             dXddot_dX + PRM_N_X * PRM_N_X * i,
+                                                             dXddot_dXdot + PRM_N_X * PRM_N_X * i,
+                                                             dXddot_dF + PRM_N_X * PRM_N_X * i,
+                                                             Xddot + PRM_N_X * i);
         if (status != PRM_OK) { *failed_row = i; return status; }
     }
     *failed_row = -1;
@@ -204,12 +206,13 @@ prm_status prm_batch_actuator_forces_derivatives(const prm_model *model, long n,
                                                  long *failed_row)
 {
     long i;
-    const long nm = PRM_N_Q * PRM_N_X;
     if (failed_row == NULL) return PRM_ERR_NULL;
     for (i = 0; i < n; ++i) {
-        prm_status status = prm_actuator_forces_derivatives(
-            model, X + PRM_N_X * i, F_X + PRM_N_X * i, dtau_dX + nm * i, dtau_dF + nm * i,
-            tau_a == NULL ? NULL : tau_a + PRM_N_Q * i, cond == NULL ? NULL : cond + i);
+        prm_status status = prm_actuator_forces_derivatives(model, X + PRM_N_X * i,
+                                                            F_X + PRM_N_X * i,
+                                                            dtau_dX + PRM_N_Q * PRM_N_X * i,
+                                                            dtau_dF + PRM_N_Q * PRM_N_X * i,
+                                                            tau_a + PRM_N_Q * i, cond + i);
         if (status != PRM_OK) { *failed_row = i; return status; }
     }
     *failed_row = -1;

@@ -46,8 +46,8 @@ int prm_batch_actuator_forces(const prm_model *model, long n, const prm_real *X,
 int prm_batch_base_regressor(const prm_model *model, long n, const prm_real *X,
                              const prm_real *Xdot, const prm_real *Xdot_r, const prm_real *Xddot_r,
                              prm_real *Y_b, long *failed_row);
-/* Xddot and tau_a, cond may be NULL (not computed), as in prm.h; PRM_ERR_UNSUPPORTED (row
- * 0) unless PRM_HAS_DERIVATIVES. */
+/* Every output is required (unlike the one-state functions' Xddot, tau_a, cond);
+ * PRM_ERR_UNSUPPORTED (failed_row 0) unless PRM_HAS_DERIVATIVES. */
 prm_status prm_batch_forward_dynamics_derivatives(const prm_model *model, long n,
                                                   const prm_real *X, const prm_real *Xdot,
                                                   const prm_real *F_X, const prm_real *theta,
