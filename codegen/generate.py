@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections import Counter
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -601,6 +602,36 @@ def build(cfg: RobotConfig, *, derivatives: bool = False
     return desc, model, base
 
 
+def _emitted(model: Any, name: str) -> list[Kernel]:
+    """The kernel of a Function; a forward-dynamics derivative kernel above
+    `derivatives.SPLIT_OPS` operations as its parts (`derivatives.parts`) and a wrapper of the
+    same name and signature that calls them."""
+    k = emit_kernel(model[name])
+    if name != "forward_dynamics_derivatives" or k.op_total <= derivative_kernels.SPLIT_OPS:
+        return [k]
+    pieces = [(emit_kernel(f), out, col) for f, out, col in derivative_kernels.parts(model[name])]
+    n = k.outputs[0].rows
+    args = ", ".join(p.name for p in k.inputs)
+    body = [f"  prm_real col[{n}];", "  int i;"]
+    for piece, out, col in pieces:
+        if col is None:
+            body.append(f"  {piece.name}({args}, {out});")
+        else:
+            body += [f"  {piece.name}({args}, col);",
+                     f"  for (i = 0; i < {n}; ++i) {out}[{n} * i + {col}] = col[i];"]
+    signature = k.declaration.strip().splitlines()[-1].removesuffix(";")
+    doc = (f"/* {k.name}: in {len(pieces)} parts (codegen.derivatives.SPLIT_OPS), one per column "
+           "of R_X and R_Xdot;\n * the fused kernel would have "
+           f"{k.op_total} operations. */")
+    ops: Counter[str] = Counter()
+    for piece, _, _ in pieces:
+        ops.update(piece.ops)
+    wrapper = Kernel(k.name, k.inputs, k.outputs, ops, max(p.n_temps for p, _, _ in pieces),
+                     f"{doc}\n{signature};\n", f"{doc}\n{signature}\n{{\n"
+                     + "\n".join(body) + "\n}\n")
+    return [p for p, _, _ in pieces] + [wrapper]
+
+
 def render(cfg: RobotConfig, built: tuple[Any, ...] | None = None, *,
            derivatives: bool = False) -> tuple[dict[str, str], list[Kernel]]:
     """Every output file's text, and the kernels (nothing is written).
@@ -634,7 +665,7 @@ def render(cfg: RobotConfig, built: tuple[Any, ...] | None = None, *,
     missing = [k for k in KERNELS if k not in names and k not in OPTIONAL]
     assert not missing, missing
     has_derivatives = all(k in names for k in derivative_kernels.NAMES)
-    kernels = [emit_kernel(model[name]) for name in names]
+    kernels = [k for name in names for k in _emitted(model, name)]
     lanes = [emit_lane_kernel(model[name]) for name in LANE_KERNELS]
     sigs = tuple(s for s in signatures(desc.n_x, desc.n_q, len(desc.theta_names), base.n_base)
                  if s.name in names)
