@@ -101,16 +101,18 @@ def add_functions(m: RobotModel, only: tuple[str, ...] | None = None) -> None:
             ["X", "w", "tau_a"], ["A", "B"], opts)
 
 
-#: A forward-dynamics derivative kernel above this many operations is emitted in parts
-#: (`parts`, `prm_sync.codegen.generate`): gcc's time on one straight-line function grows
-#: faster than its length (the 6-UPS's fused kernel of 51,049 operations took 51.6 s of CPU
-#: at -O1, its seven parts of 74,897 operations together 10.7 s; measured 2026-12-25).
+#: A forward-dynamics derivative kernel above this many operations is emitted in two parts,
+#: R_X and R_Xdot (`parts`, `prm_sync.codegen.generate`): gcc's time on one straight-line
+#: function grows faster than its length. The 6-UPS's fused kernel of 51,049 operations took
+#: 51.6 s of CPU at -O1, its two parts (54,728 operations) 26.6 s; one part per column of R_X
+#: (74,897 operations) 10.7 s, but ran 1.7 times as long as the fused kernel (measured
+#: 2026-12-25 on a loaded machine, benchmarks/derivatives.py).
 SPLIT_OPS = 20000
 
 
-def parts(f: ca.Function) -> list[tuple[ca.Function, str, int | None]]:
-    """The forward-dynamics derivative kernel as one Function per column of R_X and one of
-    R_Xdot, each with the inputs of ``f`` (what an emitted wrapper calls in turn).
+def parts(f: ca.Function) -> list[tuple[ca.Function, str]]:
+    """The forward-dynamics derivative kernel as two Functions, one of R_X and one of R_Xdot,
+    each with the inputs of ``f`` (what an emitted wrapper calls in turn).
 
     Parameters
     ----------
@@ -119,9 +121,8 @@ def parts(f: ca.Function) -> list[tuple[ca.Function, str, int | None]]:
 
     Returns
     -------
-    list of (casadi.Function, str, int or None)
-        Each part, the output it fills (``R_X`` or ``R_Xdot``) and the column of R_X (None
-        for the whole R_Xdot).
+    list of (casadi.Function, str)
+        Each part and the output of ``f`` it fills (``R_X``, ``R_Xdot``).
 
     Examples
     --------
@@ -132,19 +133,14 @@ def parts(f: ca.Function) -> list[tuple[ca.Function, str, int | None]]:
     >>> m = pipeline.build(desc, only=("forward_dynamics_derivatives",))
     >>> f = m["forward_dynamics_derivatives"]
     >>> ps = derivatives.parts(f)
-    >>> [(p.name().removeprefix("forward_dynamics_derivatives"), out, col) for p, out, col in ps]
-    [('_x0', 'R_X', 0), ('_x1', 'R_X', 1), ('_x2', 'R_X', 2), ('_xdot', 'R_Xdot', None)]
+    >>> [(p.name(), out) for p, out in ps]
+    [('forward_dynamics_derivatives_x', 'R_X'), ('forward_dynamics_derivatives_xdot', 'R_Xdot')]
     >>> args = [desc.home(), [0.1, 0.2, 0.0], [1.0, 0.0, 2.0], desc.theta(), np.zeros(6)]
-    >>> bool(np.array_equal(ps[1][0](*args).full().ravel(), f(*args)[0].full()[:, 1]))
+    >>> bool(np.array_equal(ps[0][0](*args).full(), f(*args)[0].full()))
     True
     """
     ins = f.sx_in()
     R_X, R_Xdot = f.call(ins)
     names = f.name_in()
-    out: list[tuple[ca.Function, str, int | None]] = []
-    for j in range(R_X.shape[1]):
-        out.append((ca.Function(f"{f.name()}_x{j}", ins, [R_X[:, j]], names, [f"R_X_{j}"],
-                                {"cse": True}), "R_X", j))
-    out.append((ca.Function(f"{f.name()}_xdot", ins, [R_Xdot], names, ["R_Xdot"],
-                            {"cse": True}), "R_Xdot", None))
-    return out
+    return [(ca.Function(f"{f.name()}_{suffix}", ins, [R], names, [out], {"cse": True}), out)
+            for suffix, R, out in (("x", R_X, "R_X"), ("xdot", R_Xdot, "R_Xdot"))]

@@ -604,32 +604,24 @@ def build(cfg: RobotConfig, *, derivatives: bool = False
 
 def _emitted(model: Any, name: str) -> list[Kernel]:
     """The kernel of a Function; a forward-dynamics derivative kernel above
-    `derivatives.SPLIT_OPS` operations as its parts (`derivatives.parts`) and a wrapper of the
-    same name and signature that calls them."""
+    `derivatives.SPLIT_OPS` operations as its two parts (`derivatives.parts`) and a wrapper of
+    the same name and signature that calls them."""
     k = emit_kernel(model[name])
     if name != "forward_dynamics_derivatives" or k.op_total <= derivative_kernels.SPLIT_OPS:
         return [k]
-    pieces = [(emit_kernel(f), out, col) for f, out, col in derivative_kernels.parts(model[name])]
-    n = k.outputs[0].rows
+    pieces = [(emit_kernel(f), out) for f, out in derivative_kernels.parts(model[name])]
     args = ", ".join(p.name for p in k.inputs)
-    body = [f"  prm_real col[{n}];", "  int i;"]
-    for piece, out, col in pieces:
-        if col is None:
-            body.append(f"  {piece.name}({args}, {out});")
-        else:
-            body += [f"  {piece.name}({args}, col);",
-                     f"  for (i = 0; i < {n}; ++i) {out}[{n} * i + {col}] = col[i];"]
+    body = [f"  {piece.name}({args}, {out});" for piece, out in pieces]
     signature = k.declaration.strip().splitlines()[-1].removesuffix(";")
-    doc = (f"/* {k.name}: in {len(pieces)} parts (codegen.derivatives.SPLIT_OPS), one per column "
-           "of R_X and R_Xdot;\n * the fused kernel would have "
-           f"{k.op_total} operations. */")
+    doc = (f"/* {k.name}: in {len(pieces)} parts, R_X and R_Xdot (codegen.derivatives."
+           f"SPLIT_OPS);\n * the fused kernel would have {k.op_total} operations. */")
     ops: Counter[str] = Counter()
-    for piece, _, _ in pieces:
+    for piece, _ in pieces:
         ops.update(piece.ops)
-    wrapper = Kernel(k.name, k.inputs, k.outputs, ops, max(p.n_temps for p, _, _ in pieces),
+    wrapper = Kernel(k.name, k.inputs, k.outputs, ops, max(p.n_temps for p, _ in pieces),
                      f"{doc}\n{signature};\n", f"{doc}\n{signature}\n{{\n"
                      + "\n".join(body) + "\n}\n")
-    return [p for p, _, _ in pieces] + [wrapper]
+    return [p for p, _ in pieces] + [wrapper]
 
 
 def render(cfg: RobotConfig, built: tuple[Any, ...] | None = None, *,

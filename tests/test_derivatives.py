@@ -3,8 +3,8 @@
 Models generated with the option (``generate.build(cfg, derivatives=True)``, as
 ``prm-sync generate --derivatives``) of the built-in 2RPU-2SPR and of the 6-UPS of
 examples/robots/, compiled once into build/test-models/ (tests/example_robots.py): the
-built-in's forward-dynamics derivative kernel is one function, the 6-UPS's is emitted in parts
-with a wrapper (codegen.derivatives.SPLIT_OPS), so both emissions are tested. Compared
+built-in's forward-dynamics derivative kernel is one function, the 6-UPS's is emitted in two
+parts with a wrapper (codegen.derivatives.SPLIT_OPS), so both emissions are tested. Compared
 against
 
 - finite differences of the compiled model's own forward dynamics and actuator forces: the
