@@ -23,11 +23,13 @@ class ForwardDynamicsDerivatives(NamedTuple):
 
     Attributes
     ----------
-    dXddot_dX, dXddot_dXdot, dXddot_dF : ndarray, shape (n_x, n_x) or (n, n_x, n_x)
-        The partial derivatives of Xddot = FD(X, Xdot, F_X): entry [i, j] is
-        dXddot_i / dX_j (1/s^2), dXddot_i / dXdot_j (1/s) and dXddot_i / dF_j (M^-1).
-    Xddot : ndarray, shape (n_x,) or (n, n_x)
-        The acceleration itself, as `Model.forward_dynamics` gives it.
+    dXddot_dX, dXddot_dXdot, dXddot_dF : ndarray
+        The partial derivatives of Xddot = FD(X, Xdot, F_X), shape (n_x, n_x) or (n, n_x,
+        n_x): entry [i, j] is dXddot_i / dX_j (1/s^2), dXddot_i / dXdot_j (1/s) and
+        dXddot_i / dF_j (M^-1).
+    Xddot : ndarray
+        The acceleration itself, as `Model.forward_dynamics` gives it, shape (n_x,) or
+        (n, n_x).
 
     Examples
     --------
@@ -52,11 +54,13 @@ class ActuatorForcesDerivatives(NamedTuple):
 
     Attributes
     ----------
-    dtau_dX, dtau_dF : ndarray, shape (n_q, n_x) or (n, n_q, n_x)
-        The partial derivatives of the minimum-norm tau_a = J0 (J0^T J0)^-1 F_X: dtau_i /
-        dX_j at F_X, and dtau_i / dF_j = (J0 (J0^T J0)^-1)_ij.
-    tau_a : ndarray, shape (n_q,) or (n, n_q)
-        The forces themselves (N; N m for a crank), as `Model.actuator_forces` gives them.
+    dtau_dX, dtau_dF : ndarray
+        The partial derivatives of the minimum-norm tau_a = J0 (J0^T J0)^-1 F_X, shape
+        (n_q, n_x) or (n, n_q, n_x): dtau_i / dX_j at F_X, and dtau_i / dF_j =
+        (J0 (J0^T J0)^-1)_ij.
+    tau_a : ndarray
+        The forces themselves (N; N m for a crank), as `Model.actuator_forces` gives them,
+        shape (n_q,) or (n, n_q).
 
     Examples
     --------
