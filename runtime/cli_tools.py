@@ -290,7 +290,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     with _staged(out, created=not existed) as stage:
         try:
             with reporting.working(f"generating the C of {cfg.source}", logger=_log):
-                kernels = generate(cfg, stage)
+                kernels = generate(cfg, stage, derivatives=args.derivatives)
         except RuntimeError as exc:  # CodegenError: something the emitter cannot write
             raise CommandError(f"{cfg.source}: {exc}") from None
         for k in kernels:

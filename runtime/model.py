@@ -38,6 +38,7 @@ from .arrays import array as _array
 from .arrays import checked_out as _checked_out
 from .arrays import nonfinite as _nonfinite
 from .arrays import short as _short
+from .derivatives import ActuatorForcesDerivatives, ForwardDynamicsDerivatives
 from .errors import ModelError, Status, status_name
 from .library import BaseParameterMap
 
@@ -649,7 +650,8 @@ class Model:
             cond = float(outputs[1][0]) if outputs else float("nan")
             detail = (f"{listed}; cond(J0^T J0) = {cond:.4g} > cond_max = {lim.cond_max:.4g} "
                       "(a singular or near-singular pose)")
-        elif status == Status.ERR_ILL_CONDITIONED and fname == "forward_dynamics":
+        elif status == Status.ERR_ILL_CONDITIONED and fname in ("forward_dynamics",
+                                                               "forward_dynamics_derivatives"):
             detail = listed + "; " + self._mass_matrix_diagnosis(values)
         elif status == Status.ERR_DOMAIN and fname == "pose_from_rotation":
             detail = (f"{listed}: R must be a rotation Rx(alpha) Ry(beta) (orthonormal to 1e-6, "
@@ -1272,6 +1274,136 @@ class Model:
         if res is None:
             res = self._invoke("forward_dynamics", X, Xdot, F_X, theta, wrench, out=out)
         return res
+
+    def _require_derivatives(self, name: str) -> None:
+        """ModelError (ERR_UNSUPPORTED) naming the option unless the derivative kernels are
+        emitted."""
+        meta = self.library.meta
+        if not meta.HAS_DERIVATIVES or name not in meta.SIGNATURES:
+            raise ModelError(
+                f"{name}: the model of {meta.ROBOT} ({self.library.origin}) was generated "
+                "without the derivative kernels: generate it with `prm-sync generate "
+                "--derivatives --out DIR` (or prm_sync.codegen.generate.generate(cfg, DIR, "
+                "derivatives=True)) and load Model(config, library=DIR): "
+                f"{self.status_text(Status.ERR_UNSUPPORTED)} (PRM_ERR_UNSUPPORTED)",
+                Status.ERR_UNSUPPORTED)
+
+    def forward_dynamics_derivatives(self, X: ArrayLike, Xdot: ArrayLike, F_X: ArrayLike,
+                                     theta: ArrayLike | None = None,
+                                     wrench: ArrayLike | None = None
+                                     ) -> ForwardDynamicsDerivatives:
+        """The partial derivatives of Xddot = FD(X, Xdot, F_X) (`forward_dynamics`).
+
+        dXddot/dX = -M^-1 d(M a + C Xdot + N)/dX at a = Xddot, dXddot/dXdot = -M^-1
+        d(C Xdot)/dXdot and dXddot/dF_X = M^-1, from the emitted kernel of the Jacobians of
+        the inverse dynamics and the checked Cholesky factor of M
+        (``prm_forward_dynamics_derivatives``, docs/c_api.rst). With Coulomb friction,
+        sign(qdot) counts as constant.
+
+        Parameters
+        ----------
+        X : array_like, shape (n_x,) or (n, n_x)
+            Pose in the task coordinates (`task_coordinates`).
+        Xdot : array_like, shape (n_x,) or (n, n_x)
+            Task velocity.
+        F_X : array_like, shape (n_x,) or (n, n_x)
+            Task-space force (N for a length, N m for an angle); F_X = J0^T tau_a.
+        theta : array_like, shape (n_theta,), optional
+            Inertial parameters; None uses the configured ones.
+        wrench : array_like, shape (6,), optional
+            External platform wrench (N, N m); None: none.
+
+        Returns
+        -------
+        ForwardDynamicsDerivatives
+            The named tuple ``(dXddot_dX, dXddot_dXdot, dXddot_dF, Xddot)``: three arrays of
+            shape (n_x, n_x) (one state) or (n, n_x, n_x) (a batch), entry [i, j] the
+            derivative of Xddot_i by the j-th entry, and Xddot.
+
+        Raises
+        ------
+        ModelError
+            As `forward_dynamics`; ``ERR_UNSUPPORTED`` for a model generated without the derivative
+            kernels (``prm-sync generate --derivatives``).
+
+        Examples
+        --------
+        Generate the built-in robot with the derivative kernels (``prm-sync generate
+        --derivatives --out DIR``; needs casadi and a C compiler), then linearise the dynamics
+        about a state (x' = A x + B F for x = (X, Xdot)):
+
+        >>> import pathlib, tempfile
+        >>> import numpy as np
+        >>> from prm_sync import Model, config, library
+        >>> from prm_sync.codegen import generate
+        >>> cfg, out = config.load(), pathlib.Path(tempfile.mkdtemp())
+        >>> _ = generate.generate(cfg, out, derivatives=True)
+        >>> _ = library.compile_model(out, dispatch=False, optimization="-O1")  # quicker
+        >>> model = Model(cfg, library=out)
+        >>> X, Xdot, F = [0.75, 0.05, 0.0], [0.1, 0.0, -0.2], [90.0, 1.0, 0.0]
+        >>> dX, dXdot, dF, Xddot = model.forward_dynamics_derivatives(X, Xdot, F)
+        >>> A = np.block([[np.zeros((3, 3)), np.eye(3)], [dX, dXdot]])
+        >>> B = np.vstack([np.zeros((3, 3)), dF])
+        >>> eps = 1e-6                                    # a central difference in X[0]
+        >>> col = (model.forward_dynamics(np.add(X, [eps, 0, 0]), Xdot, F)
+        ...        - model.forward_dynamics(np.subtract(X, [eps, 0, 0]), Xdot, F)) / (2 * eps)
+        >>> bool(np.allclose(col, dX[:, 0], rtol=1e-6, atol=1e-6))
+        True
+        >>> dtau_dX, dtau_dF, tau_a = model.actuator_forces_derivatives(X, F)
+        >>> dtau_dF.shape                                 # J0 (J0^T J0)^-1
+        (4, 3)
+        >>> batch = model.forward_dynamics_derivatives([X, X], [Xdot, Xdot], [F, F])
+        >>> batch.dXddot_dX.shape
+        (2, 3, 3)
+        """
+        self._require_derivatives("forward_dynamics_derivatives")
+        res = self._fast["forward_dynamics_derivatives"](X, Xdot, F_X, theta, wrench, None)
+        if res is None:
+            res = self._invoke("forward_dynamics_derivatives", X, Xdot, F_X, theta, wrench)
+        return ForwardDynamicsDerivatives(*res)
+
+    def actuator_forces_derivatives(self, X: ArrayLike, F_X: ArrayLike
+                                    ) -> ActuatorForcesDerivatives:
+        """The partial derivatives of the minimum-norm tau_a = J0 (J0^T J0)^-1 F_X
+        (`actuator_forces`).
+
+        Parameters
+        ----------
+        X : array_like, shape (n_x,) or (n, n_x)
+            Pose in the task coordinates (`task_coordinates`).
+        F_X : array_like, shape (n_x,) or (n, n_x)
+            Task-space force (N for a length, N m for an angle).
+
+        Returns
+        -------
+        ActuatorForcesDerivatives
+            The named tuple ``(dtau_dX, dtau_dF, tau_a)``: dtau_a/dX at F_X and dtau_a/dF_X
+            = J0 (J0^T J0)^-1, shape (n_q, n_x) or (n, n_q, n_x), and tau_a.
+
+        Raises
+        ------
+        ModelError
+            As `actuator_forces`; ``ERR_UNSUPPORTED`` for a model generated without the derivative
+            kernels (``prm-sync generate --derivatives``).
+
+        Examples
+        --------
+        `forward_dynamics_derivatives` shows a model generated with the derivative kernels;
+        the built-in model is generated without them:
+
+        >>> from prm_sync import Model
+        >>> Model().actuator_forces_derivatives([0.75, 0.0, 0.0], [90.0, 0.0, 0.0])
+        Traceback (most recent call last):
+        ...
+        prm_sync.errors.ModelError: actuator_forces_derivatives: the model of 2RPU-2SPR ...
+        without the derivative kernels: generate it with `prm-sync generate --derivatives ...
+        """
+        self._require_derivatives("actuator_forces_derivatives")
+        res = self._fast["actuator_forces_derivatives"](X, F_X, None)
+        if res is None:
+            res = self._invoke("actuator_forces_derivatives", X, F_X)
+        dtau_dX, dtau_dF, tau_a, _ = res
+        return ActuatorForcesDerivatives(dtau_dX, dtau_dF, tau_a)
 
     def regressor(self, X: ArrayLike, Xdot: ArrayLike, Xdot_r: ArrayLike,
                   Xddot_r: ArrayLike, *,

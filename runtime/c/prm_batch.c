@@ -103,6 +103,49 @@ prm_status prm_batch_gravity(const prm_model *model, long n, const prm_real *X,
     return PRM_OK;
 }
 
+prm_status prm_batch_forward_dynamics_derivatives(const prm_model *model, long n,
+                                                  const prm_real *X, const prm_real *Xdot,
+                                                  const prm_real *F_X, const prm_real *theta,
+                                                  const prm_real *wrench, prm_real *dXddot_dX,
+                                                  prm_real *dXddot_dXdot, prm_real *dXddot_dF,
+                                                  prm_real *Xddot, long *failed_row)
+{
+    long i;
+    if (failed_row == NULL) return PRM_ERR_NULL;
+    for (i = 0; i < n; ++i) {
+        prm_status status = prm_forward_dynamics_derivatives(model, X + PRM_N_X * i,
+                                                             Xdot + PRM_N_X * i, F_X + PRM_N_X * i,
+                                                             theta, wrench,
+                                                             dXddot_dX + PRM_N_X * PRM_N_X * i,
+                                                             dXddot_dXdot + PRM_N_X * PRM_N_X * i,
+                                                             dXddot_dF + PRM_N_X * PRM_N_X * i,
+                                                             Xddot + PRM_N_X * i);
+        if (status != PRM_OK) { *failed_row = i; return status; }
+    }
+    *failed_row = -1;
+    return PRM_OK;
+}
+
+prm_status prm_batch_actuator_forces_derivatives(const prm_model *model, long n,
+                                                 const prm_real *X, const prm_real *F_X,
+                                                 prm_real *dtau_dX, prm_real *dtau_dF,
+                                                 prm_real *tau_a, prm_real *cond,
+                                                 long *failed_row)
+{
+    long i;
+    if (failed_row == NULL) return PRM_ERR_NULL;
+    for (i = 0; i < n; ++i) {
+        prm_status status = prm_actuator_forces_derivatives(model, X + PRM_N_X * i,
+                                                            F_X + PRM_N_X * i,
+                                                            dtau_dX + PRM_N_Q * PRM_N_X * i,
+                                                            dtau_dF + PRM_N_Q * PRM_N_X * i,
+                                                            tau_a + PRM_N_Q * i, cond + i);
+        if (status != PRM_OK) { *failed_row = i; return status; }
+    }
+    *failed_row = -1;
+    return PRM_OK;
+}
+
 prm_status prm_batch_bias(const prm_model *model, long n, const prm_real *X, const prm_real *Xdot,
                           const prm_real *theta, const prm_real *wrench, prm_real *h,
                           long *failed_row)
