@@ -1,10 +1,13 @@
 """The derivative kernels (prm_forward_dynamics_derivatives, prm_actuator_forces_derivatives).
 
 Models generated with the option (``generate.build(cfg, derivatives=True)``, as
-``prm-sync generate --derivatives``) of the built-in 2RPU-2SPR and of the 6-UPS of
+``prm-sync generate --derivatives``) of the built-in 2RPU-2SPR and of the 3-RPS of
 examples/robots/, compiled once into build/test-models/ (tests/example_robots.py): the
-built-in's forward-dynamics derivative kernel is one function, the 6-UPS's is emitted in two
-parts with a wrapper (codegen.derivatives.SPLIT_OPS), so both emissions are tested. Compared
+built-in's forward-dynamics derivative kernel is one function, the 3-RPS's is emitted in two
+parts with a wrapper (as a kernel above codegen.derivatives.SPLIT_OPS is, the 6-UPS's: its
+split is forced here, `SPLIT`), so both emissions are tested. (The 6-UPS with its
+derivatives takes 75 s of CPU to compile, too much of the suite's budget; its figures are
+benchmarks/derivatives.py's.) Compared
 against
 
 - finite differences of the compiled model's own forward dynamics and actuator forces: the
@@ -31,9 +34,12 @@ import pytest
 from example_robots import CONFIGS, compiled
 
 from prm_sync import Model, ModelError, Status, config
+from prm_sync.codegen import derivatives as derivative_kernels
 from prm_sync.codegen import generate, verify_derivatives
 
-ROBOTS = ("2rpu_2spr", "6ups")
+ROBOTS = ("2rpu_2spr", "3rps")
+#: Robots whose forward-dynamics derivative kernel is emitted in two parts whatever its size.
+SPLIT = {"3rps"}
 N_STATES = 3
 #: The steps of the central differences (module docstring).
 H_STATE, H_FORCE = 1e-3, 1.0
@@ -46,8 +52,13 @@ def derivative_model(name: str) -> tuple:
     if name not in _MODELS:
         cfg = config.load(CONFIGS[name])
         built = generate.build(cfg, derivatives=True)
-        # "derivatives_" first: the store's stale-build cleanup globs "<robot>-*"
-        library = compiled(cfg, f"derivatives_{name}", built)
+        with pytest.MonkeyPatch.context() as patch:
+            if name in SPLIT:  # the kernel in two parts (codegen.generate reads SPLIT_OPS)
+                patch.setattr(derivative_kernels, "SPLIT_OPS", 0)
+                files, _ = generate.render(cfg, built)
+                assert "SPLIT_OPS" in files["prm_kernels.c"], "the kernel was not split"
+            # "derivatives_" first: the store's stale-build cleanup globs "<robot>-*"
+            library = compiled(cfg, f"derivatives_{name}", built)
         _MODELS[name] = (Model(cfg, library=library), built[1])
     return _MODELS[name]
 
@@ -105,11 +116,12 @@ def test_equal_to_pinocchio(name):
 
 
 def test_batch_equals_single():
-    model, _, X, Xdot, F, _ = _states("6ups", n=4)
+    model, _, X, Xdot, F, _ = _states("3rps", n=4)
+    nx, nq = model.n_x, model.n_q
     batch = model.forward_dynamics_derivatives(X, Xdot, F)
-    assert batch.dXddot_dX.shape == (4, 6, 6) and batch.Xddot.shape == (4, 6)
+    assert batch.dXddot_dX.shape == (4, nx, nx) and batch.Xddot.shape == (4, nx)
     forces = model.actuator_forces_derivatives(X, F)
-    assert forces.dtau_dX.shape == (4, 6, 6)
+    assert forces.dtau_dX.shape == (4, nq, nx)
     for i in range(4):
         for one, many in ((model.forward_dynamics_derivatives(X[i], Xdot[i], F[i]), batch),
                           (model.actuator_forces_derivatives(X[i], F[i]), forces)):
@@ -117,7 +129,7 @@ def test_batch_equals_single():
                 np.testing.assert_array_equal(a, b[i])
     # a single state broadcasts over a batch, like forward_dynamics
     wide = model.forward_dynamics_derivatives(X[0], Xdot, F[0])
-    assert wide.dXddot_dXdot.shape == (4, 6, 6)
+    assert wide.dXddot_dXdot.shape == (4, nx, nx)
     np.testing.assert_array_equal(wide.dXddot_dXdot[2],
                                   model.forward_dynamics_derivatives(X[0], Xdot[2],
                                                                      F[0]).dXddot_dXdot)
