@@ -48,13 +48,24 @@ PARAMS := $(if $(wildcard $(GEN)/prm_params.h $(CSRC)/prm_params.h),-DPRM_EXAMPL
 
 all: $(foreach p,$(PROGRAMS),$(OUT)/$(p) $(OUT)/$(p)_float)
 
-$(OUT)/%_float: $(HERE)/%.c $(LIBRARY) $(HEADERS) | $(OUT)
-	$(CC) $(WARNINGS) $(CFLAGS) -DPRM_SINGLE $(PARAMS) $(INCLUDES) -o $@ $< $(LIBRARY) $(LDFLAGS) $(LDLIBS)
+# The model's C compiled once per precision (obj/, obj_float/), shared by both programs.
+OBJECTS := $(addprefix $(OUT)/obj/,$(notdir $(LIBRARY:.c=.o)))
+OBJECTS_FLOAT := $(addprefix $(OUT)/obj_float/,$(notdir $(LIBRARY:.c=.o)))
+define object
+$(OUT)/obj/$(notdir $(1:.c=.o)): $(1) $(HEADERS) | $(OUT)/obj
+	$$(CC) $$(WARNINGS) $$(CFLAGS) $$(INCLUDES) -c -o $$@ $$<
+$(OUT)/obj_float/$(notdir $(1:.c=.o)): $(1) $(HEADERS) | $(OUT)/obj_float
+	$$(CC) $$(WARNINGS) $$(CFLAGS) -DPRM_SINGLE $$(INCLUDES) -c -o $$@ $$<
+endef
+$(foreach src,$(LIBRARY),$(eval $(call object,$(src))))
 
-$(OUT)/%: $(HERE)/%.c $(LIBRARY) $(HEADERS) | $(OUT)
-	$(CC) $(WARNINGS) $(CFLAGS) $(PARAMS) $(INCLUDES) -o $@ $< $(LIBRARY) $(LDFLAGS) $(LDLIBS)
+$(OUT)/%_float: $(HERE)/%.c $(OBJECTS_FLOAT) $(HEADERS) | $(OUT)
+	$(CC) $(WARNINGS) $(CFLAGS) -DPRM_SINGLE $(PARAMS) $(INCLUDES) -o $@ $< $(OBJECTS_FLOAT) $(LDFLAGS) $(LDLIBS)
 
-$(OUT):
+$(OUT)/%: $(HERE)/%.c $(OBJECTS) $(HEADERS) | $(OUT)
+	$(CC) $(WARNINGS) $(CFLAGS) $(PARAMS) $(INCLUDES) -o $@ $< $(OBJECTS) $(LDFLAGS) $(LDLIBS)
+
+$(OUT) $(OUT)/obj $(OUT)/obj_float:
 	mkdir -p $@
 
 run: all

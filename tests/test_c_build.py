@@ -213,14 +213,24 @@ def test_example_makefile_flags_and_overrides():
     res = run([MAKE, "-n", "-B", "-C", str(EXAMPLES), "OUT=/nonexistent/out"], env=MAKE_ENV)
     assert res.returncode == 0, res.stderr
     cmds = [line for line in res.stdout.splitlines() if " -o /nonexistent/out/" in line]
-    assert len(cmds) == 4  # embedded_loop and control_loop, each in double and float
+    # every generated/*.c and runtime/c/*.c (the wildcard) compiled once per precision into
+    # obj/ and obj_float/, and the two programs linked from them, each in double and float
+    objects = [c for c in cmds if " -c " in f" {c} "]
+    programs = [c for c in cmds if " -c " not in f" {c} "]
+    assert len(programs) == 4 and len(objects) == 2 * len(sources()), cmds
     for cmd in cmds:
-        for flag in STRICT + ["-O2", "-lm"]:
+        for flag in STRICT + ["-O2"]:
             assert f" {flag}" in f" {cmd} ", f"{flag} missing: {cmd}"
-        for src in sources():  # every generated/*.c, via the wildcard
-            assert src.name in cmd
+    for src in sources():
+        made = [c for c in objects if c.endswith(f"/{src.name}") or f" {src} " in f" {c} "]
+        assert len(made) == 2 and sum("-DPRM_SINGLE" in c for c in made) == 1, (src, made)
     for program in ("embedded_loop", "control_loop"):
-        assert sum("-DPRM_SINGLE" in c and f"{program}_float" in c for c in cmds) == 1
+        both = [c for c in programs if f"/{program}" in c]
+        assert sum("-DPRM_SINGLE" in c and f"{program}_float" in c for c in both) == 1
+        for cmd in both:  # linked with libm, from the objects of its precision
+            assert " -lm" in f" {cmd} "
+            folder = "obj_float" if "_float" in cmd.split(" -o ")[1].split()[0] else "obj"
+            assert all(f"/nonexistent/out/{folder}/{src.stem}.o" in cmd for src in sources())
     res = run([MAKE, "-n", "-B", "-C", str(EXAMPLES), "CC=my-cc", "CFLAGS=-Os -g"],
               env=MAKE_ENV)
     assert res.returncode == 0, res.stderr

@@ -9,9 +9,9 @@ from an empty directory outside the repository.
 - the C examples build and run against an exported kit of the 3-RPS
   (`make -C examples KIT=DIR`).
 
-The wheel is built and installed once per session of this module (about 110 s with the
-codegen and sweep extras); the tutorials and the README commands share one model cache.
-The whole module took 5 min 33 s on the 2-core machine shared with other work (2026-12-24).
+The wheel is built and installed once per session of this module (49 s with the codegen,
+sweep and design extras); the tutorials and the README commands share one model cache. The
+whole module took 175 s of one worker of `make test` on the idle 2-core machine (2026-12-25).
 """
 
 from __future__ import annotations
@@ -134,7 +134,10 @@ def installed(tmp_path_factory):
     pytest.importorskip("build")
     tmp = tmp_path_factory.mktemp("package")
     dist = tmp / "dist"
-    res = run([sys.executable, "-m", "build", "--sdist", "--outdir", str(dist), str(ROOT)])
+    # The sdist in this environment (it compiles nothing: an isolated one would only install
+    # setuptools again, 4 s); the wheel from it in isolation, as pip builds one for a user.
+    res = run([sys.executable, "-m", "build", "--sdist", "--no-isolation", "--outdir",
+               str(dist), str(ROOT)])
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     (sdist,) = dist.glob("prm_sync-*.tar.gz")
     res = run([sys.executable, "-m", "build", "--wheel", "--outdir", str(dist), str(sdist)],
