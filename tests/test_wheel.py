@@ -134,10 +134,7 @@ def installed(tmp_path_factory):
     pytest.importorskip("build")
     tmp = tmp_path_factory.mktemp("package")
     dist = tmp / "dist"
-    # The sdist in this environment (it compiles nothing: an isolated one would only install
-    # setuptools again, 4 s); the wheel from it in isolation, as pip builds one for a user.
-    res = run([sys.executable, "-m", "build", "--sdist", "--no-isolation", "--outdir",
-               str(dist), str(ROOT)])
+    res = run([sys.executable, "-m", "build", "--sdist", "--outdir", str(dist), str(ROOT)])
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     (sdist,) = dist.glob("prm_sync-*.tar.gz")
     res = run([sys.executable, "-m", "build", "--wheel", "--outdir", str(dist), str(sdist)],

@@ -641,34 +641,49 @@ prm_status prm_bias(const prm_model *model, const prm_real X[PRM_N_X], const prm
     return finish(h, NX);
 }
 
+/* prm_forward_dynamics after its NULL checks, in the order of prm.h: Xddot, and M^-1 into
+ * Minv unless NULL (from the same checked factor); *th and *wr the parameters and the wrench
+ * used (zero: room for a zero wrench). */
+static prm_status forward_dynamics_checked(const prm_model *model, const prm_real X[NX],
+                                           const prm_real Xdot[NX], const prm_real F_X[NX],
+                                           const prm_real *theta, const prm_real *wrench,
+                                           prm_real zero[6], const prm_real **th,
+                                           const prm_real **wr, prm_real Xddot[NX],
+                                           prm_real *Minv)
+{
+    prm_real M[NX * NX], h[NX], rhs[NX];
+    int i;
+    TRY(check_limits(model));
+    TRY(check_vector(X, NX));
+    TRY(check_vector(Xdot, NX));
+    TRY(check_vector(F_X, NX));
+    TRY(resolve_optional(theta, model->theta, PRM_N_THETA, th));
+    TRY(resolve_optional(wrench, zero_wrench(zero), 6, wr));
+    TRY(check_pose(model, X));
+    /* M and C Xdot + N separately, then a checked solve: the kernel's adjugate inverse
+     * cannot tell an indefinite M, and its determinant overflows (to a silent 0) first. */
+    prm_k_mass_matrix(X, *th, M);
+    prm_k_bias(X, Xdot, *th, *wr, h);
+    TRY(finish(M, NX * NX));
+    /* An overflow of C Xdot + N (h, rhs) shows in Xddot: it is reported after the check of
+     * M, the mathematics before the output (the order of prm.h). */
+    for (i = 0; i < NX; ++i) rhs[i] = F_X[i] - h[i];
+    TRY(solve_spd(M, rhs, model->limits.cond_max, Xddot, NULL, Minv));
+    return finish(Xddot, NX);
+}
+
 prm_status prm_forward_dynamics(const prm_model *model, const prm_real X[PRM_N_X],
                                 const prm_real Xdot[PRM_N_X], const prm_real F_X[PRM_N_X],
                                 const prm_real *theta, const prm_real *wrench,
                                 prm_real Xddot[PRM_N_X])
 {
     const prm_real *th, *wr;
-    prm_real zero[6], M[NX * NX], h[NX], rhs[NX];
-    int i;
+    prm_real zero[6];
     if (model == NULL || X == NULL || Xdot == NULL || F_X == NULL || Xddot == NULL) {
         return PRM_ERR_NULL;
     }
-    TRY(check_limits(model));
-    TRY(check_vector(X, NX));
-    TRY(check_vector(Xdot, NX));
-    TRY(check_vector(F_X, NX));
-    TRY(resolve_optional(theta, model->theta, PRM_N_THETA, &th));
-    TRY(resolve_optional(wrench, zero_wrench(zero), 6, &wr));
-    TRY(check_pose(model, X));
-    /* M and C Xdot + N separately, then a checked solve: the kernel's adjugate inverse
-     * cannot tell an indefinite M, and its determinant overflows (to a silent 0) first. */
-    prm_k_mass_matrix(X, th, M);
-    prm_k_bias(X, Xdot, th, wr, h);
-    TRY(finish(M, NX * NX));
-    /* An overflow of C Xdot + N (h, rhs) shows in Xddot: it is reported after the check of
-     * M, the mathematics before the output (the order of prm.h). */
-    for (i = 0; i < NX; ++i) rhs[i] = F_X[i] - h[i];
-    TRY(solve_spd(M, rhs, model->limits.cond_max, Xddot, NULL, NULL));
-    return finish(Xddot, NX);
+    return forward_dynamics_checked(model, X, Xdot, F_X, theta, wrench, zero, &th, &wr, Xddot,
+                                    NULL);
 }
 
 /* Checks shared by the two regressors. */
@@ -864,27 +879,16 @@ prm_status prm_forward_dynamics_derivatives(const prm_model *model, const prm_re
 {
 #if PRM_HAS_DERIVATIVES
     const prm_real *th, *wr;
-    prm_real zero[6], M[NX * NX], h[NX], rhs[NX], a[NX], R_X[NX * NX], R_Xdot[NX * NX];
+    prm_real zero[6], a[NX], R_X[NX * NX], R_Xdot[NX * NX];
     int i;
     if (model == NULL || X == NULL || Xdot == NULL || F_X == NULL || dXddot_dX == NULL ||
         dXddot_dXdot == NULL || dXddot_dF == NULL) {
         return PRM_ERR_NULL;
     }
-    TRY(check_limits(model));
-    TRY(check_vector(X, NX));
-    TRY(check_vector(Xdot, NX));
-    TRY(check_vector(F_X, NX));
-    TRY(resolve_optional(theta, model->theta, PRM_N_THETA, &th));
-    TRY(resolve_optional(wrench, zero_wrench(zero), 6, &wr));
-    TRY(check_pose(model, X));
     /* Xddot as prm_forward_dynamics computes it, and M^-1 from the same checked factor; then
      * the Jacobians R of M a + h at a = Xddot (the kernel): dXddot = -M^-1 R. */
-    prm_k_mass_matrix(X, th, M);
-    prm_k_bias(X, Xdot, th, wr, h);
-    TRY(finish(M, NX * NX));
-    for (i = 0; i < NX; ++i) rhs[i] = F_X[i] - h[i];
-    TRY(solve_spd(M, rhs, model->limits.cond_max, a, NULL, dXddot_dF));
-    TRY(finish(a, NX));
+    TRY(forward_dynamics_checked(model, X, Xdot, F_X, theta, wrench, zero, &th, &wr, a,
+                                 dXddot_dF));
     prm_k_forward_dynamics_derivatives(X, Xdot, a, th, wr, R_X, R_Xdot);
     neg_product(dXddot_dF, R_X, dXddot_dX);
     neg_product(dXddot_dF, R_Xdot, dXddot_dXdot);
