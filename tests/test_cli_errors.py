@@ -220,6 +220,37 @@ def test_concurrent_writers_of_one_table(tmp_path, writers):
     assert len(ids) == len(set(ids)) == 4  # 2 noise levels x 2 seeds, each exactly once
 
 
+@pytest.mark.skipif(sys.platform == "win32", reason="platform: fcntl.flock (POSIX)")
+def test_a_sweep_waits_while_another_holds_its_table(tmp_path):
+    """The lock itself, without a race: with <table>.lock held here, a sweep says it waits
+    and writes nothing until the lock is released (the concurrent writers above overlap only
+    when their runs happen to)."""
+    import fcntl
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text(SPEC)
+    table = tmp_path / "t.csv"
+    fd = os.open(tmp_path / "t.csv.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    proc = subprocess.Popen([sys.executable, "-m", "prm_sync", "sweep", str(spec), "--workers",
+                             "0", "--out", str(table)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stderr is not None
+        seen = []
+        for line in proc.stderr:  # until it says that it waits (or it ends: a failure)
+            seen.append(line)
+            if "another sweep is writing" in line:
+                break
+        assert "another sweep is writing" in "".join(seen), seen
+        assert proc.poll() is None and not table.exists()  # waiting, nothing written
+    finally:
+        os.close(fd)  # releases the lock
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    assert len(table_rows(table)[1]) == 4
+
+
 def test_a_row_cut_short_is_run_again(tmp_path):
     spec = tmp_path / "spec.toml"
     spec.write_text(SPEC)
